@@ -1,0 +1,34 @@
+"""The `recovery` command line. Each subcommand lives in its own module under gcs/commands/.
+
+A command module defines `register(subparsers)`, which adds its parser and sets `func` (a callable
+taking the parsed args and returning an exit code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# Subcommand modules, in the order `recovery --help` lists them.
+COMMAND_MODULES = (
+    "gcs.commands.path",
+    "gcs.commands.plan",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="recovery", description="Aerial recovery of a UAV swarm by a mother aircraft")
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    for module_name in COMMAND_MODULES:
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

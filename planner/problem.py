@@ -1,0 +1,117 @@
+"""The planner's inputs: frozen value objects, validated on construction.
+
+Defaults are the paper's (Liu et al. 2020, Tables 5 and section 5): UAVs at 100 m/s with a 2 km
+minimum turn radius, mother at 150 m/s, 60 s service time, route sampled every 100 m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from planner.errors import ProblemError
+from planner.path import Path, Pose
+
+SOLVER_METHODS = ("auto", "ga", "exact")
+
+
+def _require_positive(field_name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ProblemError(field_name, f"must be a positive finite number, got {value!r}")
+
+
+def _require_non_negative(field_name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        raise ProblemError(field_name, f"must be a non-negative finite number, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class UavState:
+    """One UAV at the planning epoch."""
+
+    uav_id: int
+    pose: Pose
+
+
+@dataclass(frozen=True, slots=True)
+class RecoveryParameters:
+    uav_speed_m_s: float = 100.0
+    uav_turn_radius_m: float = 2000.0
+    mother_speed_m_s: float = 150.0
+    service_time_s: float = 60.0
+    sample_spacing_m: float = 100.0
+    alpha: float = 0.5
+    beta: float = 0.5
+    # Horizontal separation every pair of airborne UAVs must keep (all are assumed at one altitude).
+    safe_separation_m: float = 500.0
+
+    def __post_init__(self):
+        for name in ("uav_speed_m_s", "uav_turn_radius_m", "mother_speed_m_s", "service_time_s",
+                     "sample_spacing_m"):
+            _require_positive(f"parameters.{name}", getattr(self, name))
+        for name in ("alpha", "beta", "safe_separation_m"):
+            _require_non_negative(f"parameters.{name}", getattr(self, name))
+        if self.alpha + self.beta <= 0:
+            raise ProblemError("parameters.alpha", "alpha + beta must be positive")
+
+
+@dataclass(frozen=True, slots=True)
+class SolverSettings:
+    """How the recovery order is searched. Defaults are the paper's Table 5."""
+
+    method: str = "auto"
+    generations: int = 3000
+    population: int = 100
+    elite: int = 3
+    crossover_probability: float = 0.95
+    mutation_probability: float = 0.01
+    seed: int = 0
+    # 'auto' uses the exact subset DP up to this many UAVs (2^N * N work).
+    exact_max_uavs: int = 20
+    # Polish the GA's result with insertion-and-swap local search (off = the paper's GA exactly).
+    local_search: bool = True
+
+    def __post_init__(self):
+        if self.method not in SOLVER_METHODS:
+            raise ProblemError("solver.method", f"must be one of {SOLVER_METHODS}, got {self.method!r}")
+        for name in ("generations", "population"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ProblemError(f"solver.{name}", f"must be a positive integer, got {value!r}")
+        if not isinstance(self.elite, int) or not 0 <= self.elite < self.population:
+            raise ProblemError("solver.elite", f"must be an integer in [0, population), got {self.elite!r}")
+        for name in ("crossover_probability", "mutation_probability"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
+                raise ProblemError(f"solver.{name}", f"must be in [0, 1], got {value!r}")
+        if not isinstance(self.exact_max_uavs, int) or not 0 <= self.exact_max_uavs <= 24:
+            raise ProblemError("solver.exact_max_uavs", "must be an integer in [0, 24] (memory grows as 2^N)")
+
+
+@dataclass(frozen=True)
+class RecoveryProblem:
+    """UAV poses at the epoch, the mother's route from her pose at the epoch, and parameters."""
+
+    uavs: tuple[UavState, ...]
+    mother_route: Path
+    parameters: RecoveryParameters = field(default_factory=RecoveryParameters)
+    solver: SolverSettings = field(default_factory=SolverSettings)
+
+    def __post_init__(self):
+        object.__setattr__(self, "uavs", tuple(self.uavs))
+        if not self.uavs:
+            raise ProblemError("uavs", "the swarm is empty: give at least one UAV")
+        seen: set[int] = set()
+        for index, uav in enumerate(self.uavs):
+            for name in ("east_m", "north_m", "heading_rad"):
+                if not math.isfinite(getattr(uav.pose, name)):
+                    raise ProblemError(f"uavs[{index}].{name}", "must be finite")
+            if uav.uav_id in seen:
+                raise ProblemError(f"uavs[{index}].uav_id", f"duplicate UAV id {uav.uav_id}")
+            seen.add(uav.uav_id)
+        if not self.mother_route.length_m > 0:
+            raise ProblemError("mother.route", "the route has zero length: give at least one segment")
+
+    @property
+    def uav_ids(self) -> tuple[int, ...]:
+        return tuple(uav.uav_id for uav in self.uavs)

@@ -1,0 +1,63 @@
+"""The planner's outputs: frozen value objects."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from planner.path import Path, Pose
+
+
+class SolverStatus(enum.StrEnum):
+    OPTIMAL = "optimal"          # proven optimal (exact solver, or GA matched a proven bound)
+    FEASIBLE = "feasible"        # a valid plan, optimality not proven
+    INFEASIBLE = "infeasible"    # nobody can be recovered; the plan says why for each UAV
+
+
+@dataclass(frozen=True, slots=True)
+class TimeWindow:
+    """A closed interval of recovery times (s from the epoch) sampled on the mother's route."""
+
+    start_s: float
+    end_s: float
+
+
+@dataclass(frozen=True)
+class UavPlan:
+    uav_id: int
+    recovered: bool
+    windows: tuple[TimeWindow, ...]
+    reason: str | None = None            # why not recovered; None when recovered
+    recovery_time_s: float | None = None
+    recovery_pose: Pose | None = None
+    path: Path | None = None
+    homotopy: str | None = None          # which construction made the path length: "dubins", "1", "2", "3"
+    base_word: str | None = None         # the Dubins word the path is built on
+
+
+@dataclass(frozen=True, slots=True)
+class SolverReport:
+    method: str                           # the method that produced the sequence: "exact", "ga", "ga+ls"
+    status: SolverStatus
+    runtime_s: float
+    generations_run: int = 0
+    upper_bound: float | None = None      # best proven upper bound on the objective, when known
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class RecoveryPlan:
+    objective: float                      # J of Eq. 10, in [0, 1] (the paper's tables print 100 * J)
+    recovered_count: int
+    completion_time_s: float              # t_N: last recovery time plus the service time (0 if none)
+    sequence: tuple[int, ...]             # UAV ids in recovery order (recovered ones only)
+    solver: SolverReport
+    min_separation_m: float               # closest approach between two airborne UAVs (inf if < 2 fly)
+    min_separation_pair: tuple[int, int] | None
+    uavs: tuple[UavPlan, ...]
+
+    def uav(self, uav_id: int) -> UavPlan:
+        for uav_plan in self.uavs:
+            if uav_plan.uav_id == uav_id:
+                return uav_plan
+        raise KeyError(f"no UAV {uav_id} in this plan")
