@@ -1,0 +1,172 @@
+"""Translation between the JSON formats (gcs.schemas) and the planner's value objects.
+
+The only place where compass degrees become planner radians (through planner.angles) and where a
+segment's {"kind", "radius_m", "turn"} becomes a signed curvature (+ = left) and back.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from gcs.schemas import (
+    PathModel,
+    PlanModel,
+    PoseModel,
+    RouteModel,
+    ScenarioModel,
+    SegmentModel,
+    SolverReportModel,
+    UavPlanModel,
+    UavStateModel,
+)
+from planner.angles import compass_deg_to_math_rad, math_rad_to_compass_deg
+from planner.path import Path, Pose, Segment
+from planner.problem import RecoveryParameters, RecoveryProblem, SolverSettings, UavState
+from planner.result import RecoveryPlan, UavPlan
+
+# Planner parameter names -> the scenario field that sets them.
+_PARAMETER_FIELDS = {
+    "uav_speed_m_s": "uav.speed_m_s",
+    "uav_turn_radius_m": "uav.turn_radius_m",
+    "mother_speed_m_s": "mother.speed_m_s",
+    "service_time_s": "recovery.service_time_s",
+    "sample_spacing_m": "recovery.sample_spacing_m",
+    "alpha": "recovery.alpha",
+    "beta": "recovery.beta",
+    "safe_separation_m": "recovery.safe_separation_m",
+}
+_UAV_FIELDS = {"uav_id": "id", "heading_rad": "heading_deg", "east_m": "east_m", "north_m": "north_m"}
+
+
+# ---------------------------------------------------------------- values
+
+
+def pose_from_model(pose: PoseModel) -> Pose:
+    return Pose(float(pose.east_m), float(pose.north_m), compass_deg_to_math_rad(pose.heading_deg))
+
+
+def pose_to_model(pose: Pose) -> PoseModel:
+    heading_deg = math_rad_to_compass_deg(pose.heading_rad)
+    return PoseModel(east_m=pose.east_m, north_m=pose.north_m, heading_deg=heading_deg)
+
+
+def segment_from_model(segment: SegmentModel) -> Segment:
+    if segment.kind == "line":
+        return Segment.line(segment.length_m)
+    sign = 1.0 if segment.turn == "left" else -1.0
+    return Segment(sign / segment.radius_m, float(segment.length_m))
+
+
+def segment_to_model(segment: Segment) -> SegmentModel:
+    if segment.is_line:
+        return SegmentModel(kind="line", length_m=segment.length_m)
+    return SegmentModel(
+        kind="arc",
+        length_m=segment.length_m,
+        radius_m=segment.radius_m,
+        turn="left" if segment.curvature_per_m > 0 else "right",
+    )
+
+
+def uav_start_pose(uav: UavStateModel) -> Pose:
+    return Pose(float(uav.east_m), float(uav.north_m), compass_deg_to_math_rad(uav.heading_deg))
+
+
+def path_from_model(route: RouteModel | PathModel) -> Path:
+    """A route or a planned path as a planner Path (for sampling, plotting, mission encoding)."""
+    return Path(pose_from_model(route.start), tuple(segment_from_model(s) for s in route.segments))
+
+
+def path_to_model(path: Path, homotopy: str | None = None, base_word: str | None = None) -> PathModel:
+    return PathModel(
+        start=pose_to_model(path.start),
+        segments=[segment_to_model(segment) for segment in path.segments],
+        length_m=path.length_m,
+        homotopy=homotopy,
+        base_word=base_word,
+    )
+
+
+# ---------------------------------------------------------------- scenario -> problem
+
+
+def scenario_field(planner_field: str) -> str:
+    """The scenario field a planner ProblemError.field refers to, e.g. 'uavs[3].uav_id' -> 'uavs[3].id'."""
+    head, _, name = planner_field.partition(".")
+    if head == "parameters" and name in _PARAMETER_FIELDS:
+        return _PARAMETER_FIELDS[name]
+    match = re.fullmatch(r"uavs\[(\d+)\]\.(\w+)", planner_field)
+    if match and match.group(2) in _UAV_FIELDS:
+        return f"uavs[{match.group(1)}].{_UAV_FIELDS[match.group(2)]}"
+    if planner_field == "mother.route":
+        return "mother.route.segments"
+    return planner_field
+
+
+def scenario_to_problem(scenario: ScenarioModel) -> RecoveryProblem:
+    """Raises planner.errors.ProblemError (its field in planner terms: see scenario_field)."""
+    parameters = RecoveryParameters(
+        uav_speed_m_s=scenario.uav.speed_m_s,
+        uav_turn_radius_m=scenario.uav.turn_radius_m,
+        mother_speed_m_s=scenario.mother.speed_m_s,
+        service_time_s=scenario.recovery.service_time_s,
+        sample_spacing_m=scenario.recovery.sample_spacing_m,
+        alpha=scenario.recovery.alpha,
+        beta=scenario.recovery.beta,
+        safe_separation_m=scenario.recovery.safe_separation_m,
+    )
+    solver = SolverSettings(**scenario.solver.model_dump())
+    uavs = tuple(UavState(uav.id, uav_start_pose(uav)) for uav in scenario.uavs)
+    return RecoveryProblem(uavs=uavs, mother_route=path_from_model(scenario.mother.route),
+                           parameters=parameters, solver=solver)
+
+
+# ---------------------------------------------------------------- plan -> model
+
+
+def _uav_plan_to_model(uav_plan: UavPlan, scenario: ScenarioModel) -> UavPlanModel:
+    state = next(uav for uav in scenario.uavs if uav.id == uav_plan.uav_id)
+    path = None
+    if uav_plan.path is not None:
+        path = path_to_model(uav_plan.path, uav_plan.homotopy, uav_plan.base_word)
+    return UavPlanModel(
+        id=uav_plan.uav_id,
+        system_id=state.system_id,
+        recovered=uav_plan.recovered,
+        reason=uav_plan.reason,
+        windows_s=[(window.start_s, window.end_s) for window in uav_plan.windows],
+        start=PoseModel(east_m=state.east_m, north_m=state.north_m, heading_deg=state.heading_deg),
+        recovery_time_s=uav_plan.recovery_time_s,
+        recovery_pose=None if uav_plan.recovery_pose is None else pose_to_model(uav_plan.recovery_pose),
+        path=path,
+    )
+
+
+def plan_to_model(plan: RecoveryPlan, scenario: ScenarioModel) -> PlanModel:
+    """The plan as its JSON model, carrying the scenario parameters needed to build missions."""
+    solver = plan.solver
+    return PlanModel(
+        name=scenario.name,
+        objective=plan.objective,
+        recovered=plan.recovered_count,
+        uav_count=len(plan.uavs),
+        completion_time_s=plan.completion_time_s,
+        sequence=list(plan.sequence),
+        solver=SolverReportModel(
+            method=solver.method,
+            status=str(solver.status),
+            runtime_s=solver.runtime_s,
+            generations_run=solver.generations_run,
+            upper_bound=solver.upper_bound,
+            note=solver.note,
+        ),
+        # JSON has no infinity: "nobody else airborne" is written as null.
+        min_separation_m=plan.min_separation_m if math.isfinite(plan.min_separation_m) else None,
+        min_separation_pair=plan.min_separation_pair,
+        uavs=[_uav_plan_to_model(uav_plan, scenario) for uav_plan in plan.uavs],
+        origin=scenario.origin,
+        uav=scenario.uav,
+        mother=scenario.mother,
+        recovery=scenario.recovery,
+    )
