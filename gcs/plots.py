@@ -107,8 +107,9 @@ def plot_timeline(plan: PlanModel, file: str | FilePath) -> FilePath:
                              facecolor="black", alpha=0.8)
             axes.plot(uav.recovery_time_s, row, marker="D", color="red", markersize=5, linestyle="none")
         elif not windows:
-            axes.annotate(uav.reason or "no window", (0, row), textcoords="offset points", xytext=(3, -3),
-                          fontsize=7, color="dimgrey")
+            # x in axes coordinates so the note shows whatever the time range is.
+            axes.text(0.01, row, uav.reason or "no window", transform=axes.get_yaxis_transform(),
+                      fontsize=7, color="dimgrey", va="center")
     axes.broken_barh([], (0, 0), facecolor="grey", alpha=0.45, label="recovery window")
     axes.broken_barh([], (0, 0), facecolor="black", alpha=0.8, label=f"service ({service_s:g} s)")
     axes.plot([], [], marker="D", color="red", linestyle="none", label="recovery time")
