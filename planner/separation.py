@@ -1,0 +1,106 @@
+"""Safe separation between airborne UAVs over time.
+
+Every UAV is airborne from the epoch until its recovery; an unrecovered UAV holds its course. All UAVs
+are assumed at one altitude, so separation is horizontal distance. Positions are sampled on a common
+time grid and the closest approach is computed exactly for the linear motion between samples (a 1 s
+step on a 2 km turn radius deviates from the true arc by under a metre).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.path import Path, Pose, Segment
+
+DEFAULT_TIME_STEP_S = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class FlightTrack:
+    """Where one UAV is on the common time grid: positions until it leaves the air (then NaN)."""
+
+    uav_id: int
+    east_m: np.ndarray
+    north_m: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class ClosestApproach:
+    uav_a: int
+    uav_b: int
+    distance_m: float
+    time_s: float
+
+
+def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S) -> np.ndarray:
+    count = int(math.ceil(horizon_s / step_s - 1e-9))
+    grid = np.arange(count + 1) * step_s
+    grid[-1] = horizon_s
+    return grid
+
+
+def track_along_path(uav_id: int, path: Path, speed_m_s: float, airborne_until_s: float,
+                     grid_s: np.ndarray) -> FlightTrack:
+    """The UAV flies path at speed_m_s and is airborne until airborne_until_s (inclusive)."""
+    samples = path.sample(np.minimum(grid_s, airborne_until_s) * speed_m_s)
+    airborne = grid_s <= airborne_until_s + 1e-9
+    return FlightTrack(uav_id, np.where(airborne, samples.east_m, np.nan), np.where(airborne, samples.north_m, np.nan))
+
+
+def holding_course(uav_id: int, pose: Pose, speed_m_s: float, grid_s: np.ndarray) -> FlightTrack:
+    path = Path(pose, (Segment.line(speed_m_s * float(grid_s[-1]) + 1.0),))
+    return track_along_path(uav_id, path, speed_m_s, float(grid_s[-1]), grid_s)
+
+
+def closest_approach(a: FlightTrack, b: FlightTrack, grid_s: np.ndarray) -> ClosestApproach:
+    """Closest approach while both are airborne; distance inf if they never share the air."""
+    rel_east = a.east_m - b.east_m
+    rel_north = a.north_m - b.north_m
+    e0, e1 = rel_east[:-1], rel_east[1:]
+    n0, n1 = rel_north[:-1], rel_north[1:]
+    both = np.isfinite(e0) & np.isfinite(e1)
+    if not np.any(both):
+        single = np.isfinite(rel_east)
+        if not np.any(single):
+            return ClosestApproach(a.uav_id, b.uav_id, math.inf, math.nan)
+        distances = np.hypot(rel_east[single], rel_north[single])
+        index = int(np.argmin(distances))
+        return ClosestApproach(a.uav_id, b.uav_id, float(distances[index]), float(grid_s[single][index]))
+    e0, e1, n0, n1 = e0[both], e1[both], n0[both], n1[both]
+    de, dn = e1 - e0, n1 - n0
+    speed_sq = de * de + dn * dn
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fraction = np.where(speed_sq > 0, np.clip(-(e0 * de + n0 * dn) / speed_sq, 0.0, 1.0), 0.0)
+    distances = np.hypot(e0 + fraction * de, n0 + fraction * dn)
+    index = int(np.argmin(distances))
+    t0 = grid_s[:-1][both][index]
+    t1 = grid_s[1:][both][index]
+    return ClosestApproach(a.uav_id, b.uav_id, float(distances[index]), float(t0 + fraction[index] * (t1 - t0)))
+
+
+@dataclass(frozen=True)
+class SeparationReport:
+    min_distance_m: float                   # inf when fewer than two UAVs share the air
+    closest: ClosestApproach | None
+    conflicts: tuple[ClosestApproach, ...]  # pairs closer than the safe separation
+
+    @property
+    def is_safe(self) -> bool:
+        return not self.conflicts
+
+
+def separation_report(tracks: list[FlightTrack], grid_s: np.ndarray, safe_separation_m: float) -> SeparationReport:
+    closest: ClosestApproach | None = None
+    conflicts = []
+    for i in range(len(tracks)):
+        for j in range(i + 1, len(tracks)):
+            approach = closest_approach(tracks[i], tracks[j], grid_s)
+            if closest is None or approach.distance_m < closest.distance_m:
+                closest = approach
+            if approach.distance_m < safe_separation_m:
+                conflicts.append(approach)
+    minimum = closest.distance_m if closest is not None else math.inf
+    return SeparationReport(minimum, closest if closest and math.isfinite(minimum) else None, tuple(conflicts))

@@ -1,0 +1,49 @@
+import math
+
+import numpy as np
+import pytest
+
+from planner.path import Path, Pose, Segment
+from planner.separation import closest_approach, holding_course, separation_report, time_grid, track_along_path
+
+
+def test_head_on_offset_tracks_meet_at_their_offset():
+    # Two UAVs 10 km apart flying towards each other on lines 300 m apart: closest 300 m at t = 50 s.
+    grid = time_grid(120.0, 1.7)  # a step that does not land on the crossing time
+    a = holding_course(1, Pose(0.0, 0.0, 0.0), 100.0, grid)
+    b = holding_course(2, Pose(10000.0, 300.0, math.pi), 100.0, grid)
+    approach = closest_approach(a, b, grid)
+    assert approach.distance_m == pytest.approx(300.0, abs=1e-6)
+    assert approach.time_s == pytest.approx(50.0, abs=1e-6)
+
+
+def test_recovered_uav_leaves_the_air():
+    grid = time_grid(200.0)
+    path = Path(Pose(0.0, 0.0, 0.0), (Segment.line(20000.0),))
+    a = track_along_path(1, path, 100.0, 40.0, grid)          # recovered at t = 40 s, 4 km out
+    b = holding_course(2, Pose(10000.0, 0.0, math.pi), 100.0, grid)
+    approach = closest_approach(a, b, grid)
+    assert approach.distance_m == pytest.approx(10000.0 - 8000.0, abs=1e-6)
+    assert approach.time_s == pytest.approx(40.0)
+
+
+def test_report_lists_conflicts_below_the_safe_separation():
+    grid = time_grid(100.0)
+    tracks = [holding_course(i, Pose(0.0, offset, 0.0), 100.0, grid) for i, offset in enumerate((0.0, 400.0, 2000.0))]
+    report = separation_report(tracks, grid, safe_separation_m=500.0)
+    assert report.min_distance_m == pytest.approx(400.0)
+    assert [(c.uav_a, c.uav_b) for c in report.conflicts] == [(0, 1)]
+    assert not report.is_safe
+    assert separation_report(tracks[:1], grid, 500.0).min_distance_m == math.inf
+
+
+def test_arc_sampling_error_is_below_a_metre():
+    # Two UAVs on concentric circles (radii 2000 and 2600 m) at the same angular rate: always 600 m apart.
+    grid = time_grid(300.0)
+    omega = 100.0 / 2000.0
+    inner = Path(Pose(2000.0, 0.0, math.pi / 2), (Segment(1 / 2000.0, 2000.0 * omega * 300),))
+    outer = Path(Pose(2600.0, 0.0, math.pi / 2), (Segment(1 / 2600.0, 2600.0 * omega * 300),))
+    a = track_along_path(1, inner, 100.0, 300.0, grid)
+    b = track_along_path(2, outer, 130.0, 300.0, grid)
+    assert closest_approach(a, b, grid).distance_m == pytest.approx(600.0, abs=1.0)
+    assert np.all(np.isfinite(a.east_m))
