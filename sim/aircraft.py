@@ -1,0 +1,100 @@
+"""One simulated aircraft: kinematic state, flight mode, navigator, and recovery status.
+
+No I/O here. The MAVLink side reads snapshots and drains events; the stepping loop calls step().
+Modes (ArduPlane numbering, so ground stations show familiar names): AUTO flies the mission (and
+holds course when there is none or it is finished); CRUISE holds the current heading. A captured UAV
+no longer flies: it is carried by the mother aircraft, disarmed, and reports so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sim.kinematics import KinematicState, VehicleLimits, step, with_speed
+from sim.navigator import NavCommand, Navigator, NavigatorEvent, NavigatorMessage, SpeedChanged
+
+MODE_CRUISE = 7  # ArduPlane custom_mode numbers
+MODE_AUTO = 10
+MODE_NAMES = {MODE_CRUISE: "CRUISE", MODE_AUTO: "AUTO"}
+
+ROLE_UAV = "uav"
+ROLE_MOTHER = "mother"
+
+
+@dataclass(frozen=True, slots=True)
+class AircraftSnapshot:
+    system_id: int
+    role: str
+    time_s: float
+    state: KinematicState
+    mode: int
+    armed: bool
+    captured: bool
+    current_seq: int
+    mission_count: int
+    mission_finished: bool
+
+
+class Aircraft:
+    def __init__(self, system_id: int, role: str, initial_state: KinematicState, limits: VehicleLimits,
+                 navigator: Navigator, mode: int = MODE_AUTO):
+        self.system_id = system_id
+        self.role = role
+        self.state = initial_state
+        self.limits = limits
+        self.navigator = navigator
+        self.mode = mode
+        self.captured = False
+        self.time_s = 0.0
+        self._events: list[NavigatorEvent] = []
+
+    @property
+    def armed(self) -> bool:
+        return not self.captured
+
+    def step(self, dt_s: float, time_s: float) -> None:
+        """Advance from time_s to time_s + dt_s."""
+        if self.captured:
+            self.time_s = time_s + dt_s
+            return
+        if self.mode == MODE_AUTO:
+            command = self.navigator.command(self.state, time_s)
+            for event in self.navigator.drain_events():
+                if isinstance(event, SpeedChanged):
+                    self.state = with_speed(self.state, event.speed_m_s)
+                self._events.append(event)
+        else:
+            command = NavCommand(0.0, self.state.up_m)
+        self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s)
+        self.time_s = time_s + dt_s
+
+    def set_mode(self, mode: int) -> bool:
+        if mode not in MODE_NAMES or self.captured:
+            return False
+        if mode != self.mode:
+            self.mode = mode
+            self._events.append(NavigatorMessage(f"Mode {MODE_NAMES[mode]}"))
+        return True
+
+    def set_speed(self, speed_m_s: float) -> None:
+        self.state = with_speed(self.state, speed_m_s)
+
+    def capture_by(self, mother_state: KinematicState) -> None:
+        self.captured = True
+        self.carry_with(mother_state)
+        self._events.append(NavigatorMessage("Captured by mother aircraft", severity=5))
+
+    def carry_with(self, mother_state: KinematicState) -> None:
+        """A captured UAV rides on the mother aircraft."""
+        self.state = KinematicState(mother_state.east_m, mother_state.north_m, mother_state.heading_rad, 0.0,
+                                    mother_state.up_m)
+
+    def drain_events(self) -> list[NavigatorEvent]:
+        events = self._events + self.navigator.drain_events()
+        self._events = []
+        return events
+
+    def snapshot(self) -> AircraftSnapshot:
+        return AircraftSnapshot(self.system_id, self.role, self.time_s, self.state, self.mode, self.armed,
+                                self.captured, self.navigator.current_seq, len(self.navigator.mission),
+                                self.navigator.finished)

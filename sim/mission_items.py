@@ -1,0 +1,100 @@
+"""Mission items as the autopilot stores them: MISSION_ITEM_INT fields, as values.
+
+The numbers below are MAVLink's (common.xml); they are spelled out here so the pure flight code does
+not need pymavlink. Latitude/longitude are stored as degE7 integers, exactly as received, so a
+download returns bit for bit what was uploaded.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+# MAV_CMD
+NAV_WAYPOINT = 16
+NAV_LOITER_UNLIM = 17
+NAV_LOITER_TURNS = 18
+NAV_LOITER_TIME = 19
+NAV_ARC_WAYPOINT = 36
+DO_CHANGE_SPEED = 178
+NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_ARC_WAYPOINT})
+FLOWN_COMMANDS = NAV_COMMANDS | {DO_CHANGE_SPEED}
+
+# MAV_FRAME
+FRAME_GLOBAL = 0
+FRAME_MISSION = 2
+FRAME_GLOBAL_RELATIVE_ALT = 3
+FRAME_GLOBAL_INT = 5
+FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+FRAME_GLOBAL_TERRAIN_ALT = 10
+FRAME_GLOBAL_TERRAIN_ALT_INT = 11
+GLOBAL_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT,
+                           FRAME_GLOBAL_TERRAIN_ALT, FRAME_GLOBAL_TERRAIN_ALT_INT})
+ABSOLUTE_ALT_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_INT})
+
+# MAV_MISSION_TYPE
+MISSION_TYPE_MISSION = 0
+MISSION_TYPE_ALL = 255
+
+# MAV_MISSION_RESULT
+MISSION_ACCEPTED = 0
+MISSION_ERROR = 1
+MISSION_UNSUPPORTED_FRAME = 2
+MISSION_UNSUPPORTED = 3
+MISSION_NO_SPACE = 4
+MISSION_INVALID_PARAM1 = 6
+MISSION_INVALID_PARAM3 = 8
+MISSION_INVALID_PARAM5_X = 11
+MISSION_INVALID_PARAM6_Y = 12
+MISSION_INVALID_SEQUENCE = 14
+MISSION_DENIED = 15
+MISSION_OPERATION_CANCELLED = 16
+
+
+@dataclass(frozen=True, slots=True)
+class MissionItem:
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = MISSION_TYPE_MISSION
+
+    @property
+    def lat_deg(self) -> float:
+        return self.x / 1e7
+
+    @property
+    def lon_deg(self) -> float:
+        return self.y / 1e7
+
+    @property
+    def has_position(self) -> bool:
+        """ArduPilot's convention, kept here: a nav item at lat/lon 0/0 means 'where the vehicle is'."""
+        return not (self.x == 0 and self.y == 0)
+
+
+def validate_item(item: MissionItem) -> int:
+    """MISSION_ACCEPTED, or the MAV_MISSION_RESULT that rejects the whole upload."""
+    if item.command in NAV_COMMANDS:
+        if item.frame not in GLOBAL_FRAMES:
+            return MISSION_UNSUPPORTED_FRAME
+        if not -900_000_000 <= item.x <= 900_000_000:
+            return MISSION_INVALID_PARAM5_X
+        if not -1_800_000_000 <= item.y <= 1_800_000_000:
+            return MISSION_INVALID_PARAM6_Y
+    # NaN is MAVLink's "unset" for most params and is accepted; the ones below have no default.
+    if item.command == NAV_ARC_WAYPOINT and not -359.0 <= item.param1 <= 359.0:
+        return MISSION_INVALID_PARAM1
+    if item.command == NAV_LOITER_TURNS and not (math.isfinite(item.param1) and item.param1 > 0):
+        return MISSION_INVALID_PARAM1
+    if item.command == NAV_LOITER_TIME and not (math.isfinite(item.param1) and item.param1 >= 0):
+        return MISSION_INVALID_PARAM1
+    return MISSION_ACCEPTED

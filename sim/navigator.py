@@ -1,0 +1,277 @@
+"""Mission execution: which item is current, what it asks of the guidance law, when it is reached.
+
+This is the part of an autopilot that turns stored mission items into legs to fly. It works in the
+local plane; item positions are converted with sim.geodesy around the configured origin.
+
+Semantics (documented, ArduPlane-like):
+- Items are flown from seq 0. A nav item at lat/lon 0/0 means the vehicle's own position, so a
+  single zeroed item (how MAVSDK "clears" an ArduPilot-type vehicle) is harmless.
+- NAV_WAYPOINT: a straight leg from the previous waypoint (or from where the vehicle was when the leg
+  started, for the first leg and after a loiter) to the item, with cross-track correction. Reached on
+  passing the plane through the waypoint perpendicular to the leg, or within param2 metres if set.
+- NAV_ARC_WAYPOINT: an arc from the previous position to the exit point (x, y) turning by param1
+  degrees (positive clockwise). Reached when the vehicle has swept that angle about the arc centre.
+- NAV_LOITER_TURNS: param1 turns (fractions allowed) about (x, y), radius |param3| (positive
+  clockwise; 0 or NaN: the default loiter radius). Turns are counted once the vehicle is on the circle.
+- NAV_LOITER_TIME (param1 seconds) and NAV_LOITER_UNLIM orbit the same way, by time or forever.
+- DO_CHANGE_SPEED: param2 m/s (ignored if <= 0), executed when it becomes current.
+- Other commands are skipped with a message. After the last item the vehicle holds its heading:
+  it keeps flying straight, at its speed and altitude, as it did before it had a mission.
+- Altitude: z sets the target altitude (relative frames: above the origin; absolute frames: MSL);
+  z = 0 keeps the current target, so no item can fly the aircraft into the ground.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sim import mission_items as mi
+from sim.geodesy import EastNorth, GeoOrigin, latlon_to_local
+from sim.guidance import GuidanceTuning, circle_turn_rate, line_turn_rate
+from sim.kinematics import KinematicState, VehicleLimits
+
+# A loiter starts counting turns when the vehicle is within this band of the circle.
+_ORBIT_CAPTURE_FRACTION = 0.05
+_ORBIT_CAPTURE_MIN_M = 5.0
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class ItemReached:
+    seq: int
+
+
+@dataclass(frozen=True, slots=True)
+class CurrentChanged:
+    seq: int
+
+
+@dataclass(frozen=True, slots=True)
+class NavigatorMessage:
+    text: str
+    severity: int = 6  # MAV_SEVERITY_INFO
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedChanged:
+    speed_m_s: float
+
+
+NavigatorEvent = ItemReached | CurrentChanged | NavigatorMessage | SpeedChanged
+
+
+@dataclass(frozen=True, slots=True)
+class NavCommand:
+    turn_rate_rad_s: float
+    target_up_m: float
+
+
+class _LineLeg:
+    def __init__(self, start: EastNorth, end: EastNorth, acceptance_m: float):
+        self.start, self.end, self.acceptance_m = start, end, acceptance_m
+        self.length_m = math.hypot(end.east_m - start.east_m, end.north_m - start.north_m)
+
+    def turn_rate(self, state, limits, tuning, time_s) -> float:
+        return line_turn_rate(state, self.start.east_m, self.start.north_m, self.end.east_m, self.end.north_m,
+                              limits, tuning)
+
+    def is_done(self, state, time_s) -> bool:
+        if self.length_m < 1e-6:
+            return True
+        dx, dy = self.end.east_m - self.start.east_m, self.end.north_m - self.start.north_m
+        along_m = ((state.east_m - self.start.east_m) * dx + (state.north_m - self.start.north_m) * dy) / self.length_m
+        if along_m >= self.length_m:
+            return True
+        return self.acceptance_m > 0 and math.hypot(state.east_m - self.end.east_m,
+                                                    state.north_m - self.end.north_m) <= self.acceptance_m
+
+
+class _OrbitLeg:
+    """Circle following with swept-angle bookkeeping: arcs, loiter turns, loiter time, loiter forever."""
+
+    def __init__(self, centre: EastNorth, radius_m: float, clockwise: bool, sweep_rad: float,
+                 duration_s: float = math.inf, start_bearing_rad: float | None = None):
+        self.centre, self.radius_m, self.clockwise = centre, radius_m, clockwise
+        self.sweep_rad, self.duration_s = sweep_rad, duration_s
+        # Arcs count from their geometric start; loiters from where the vehicle joins the circle.
+        self._start_bearing = start_bearing_rad
+        self._last_bearing: float | None = None
+        self._swept_rad = 0.0
+        self._joined_time_s: float | None = None
+
+    def turn_rate(self, state, limits, tuning, time_s) -> float:
+        return circle_turn_rate(state, self.centre.east_m, self.centre.north_m, self.radius_m, self.clockwise,
+                                limits, tuning)
+
+    def is_done(self, state, time_s) -> bool:
+        dx, dy = state.east_m - self.centre.east_m, state.north_m - self.centre.north_m
+        bearing = math.atan2(dy, dx)
+        direction = -1.0 if self.clockwise else 1.0
+        if self._last_bearing is None:
+            if self._start_bearing is None:
+                band = max(_ORBIT_CAPTURE_FRACTION * self.radius_m, _ORBIT_CAPTURE_MIN_M)
+                if abs(math.hypot(dx, dy) - self.radius_m) > band:
+                    return False
+                self._joined_time_s = time_s
+            else:
+                self._joined_time_s = time_s
+                self._swept_rad = direction * math.remainder(bearing - self._start_bearing, _TWO_PI)
+            self._last_bearing = bearing
+        else:
+            self._swept_rad += direction * math.remainder(bearing - self._last_bearing, _TWO_PI)
+            self._last_bearing = bearing
+        return self._swept_rad >= self.sweep_rad or time_s - self._joined_time_s >= self.duration_s
+
+
+class Navigator:
+    """Holds the active mission and the current item, and turns them into turn-rate commands."""
+
+    def __init__(self, origin: GeoOrigin, limits: VehicleLimits, tuning: GuidanceTuning,
+                 default_loiter_radius_m: float):
+        self.origin = origin
+        self.limits = limits
+        self.tuning = tuning
+        self.default_loiter_radius_m = default_loiter_radius_m
+        self.mission: tuple[mi.MissionItem, ...] = ()
+        self.current_seq = 0
+        self.finished = False
+        self._leg = None
+        self._leg_origin: EastNorth | None = None
+        self._target_up_m: float | None = None
+        self._events: list[NavigatorEvent] = []
+
+    # -- mission management (called by the MAVLink side) --------------------------------------------------
+
+    def replace_mission(self, items: tuple[mi.MissionItem, ...]) -> None:
+        """Install a complete, accepted mission and restart it from item 0."""
+        self.mission = tuple(items)
+        self.set_current(0)
+
+    def set_current(self, seq: int) -> bool:
+        if self.mission and not 0 <= seq < len(self.mission):
+            return False
+        self.current_seq = seq if self.mission else 0
+        self.finished = False
+        self._leg = None
+        self._leg_origin = None
+        self._events.append(CurrentChanged(self.current_seq))
+        return True
+
+    def drain_events(self) -> list[NavigatorEvent]:
+        events, self._events = self._events, []
+        return events
+
+    @property
+    def has_mission(self) -> bool:
+        return bool(self.mission)
+
+    # -- flying --------------------------------------------------------------------------------------------
+
+    def command(self, state: KinematicState, time_s: float) -> NavCommand:
+        """The turn rate and altitude to fly now; advances through reached items first."""
+        if self._target_up_m is None:
+            self._target_up_m = state.up_m
+        # Each pass either flies the current leg or consumes one item, so this ends within len(mission).
+        for _ in range(len(self.mission) + 1):
+            if not self.mission or self.finished:
+                return NavCommand(0.0, self._target_up_m)
+            if self._leg is None:
+                self._leg = self._start_item(self.mission[self.current_seq], state)
+            if self._leg is not None and not self._leg.is_done(state, time_s):
+                return NavCommand(self._leg.turn_rate(state, self.limits, self.tuning, time_s), self._target_up_m)
+            self._advance(state)
+        return NavCommand(0.0, self._target_up_m)
+
+    def _advance(self, state: KinematicState) -> None:
+        leg = self._leg
+        item = self.mission[self.current_seq]
+        if item.command in mi.NAV_COMMANDS:
+            self._events.append(ItemReached(item.seq))
+            # Where the next leg starts: the waypoint or arc exit just reached; after a loiter, wherever
+            # the vehicle leaves the circle. DO items leave it unchanged.
+            if isinstance(leg, _LineLeg):
+                self._leg_origin = leg.end
+            elif item.command == mi.NAV_ARC_WAYPOINT:
+                self._leg_origin = self._item_position(item, state)
+            else:
+                self._leg_origin = None
+        self._leg = None
+        if self.current_seq + 1 < len(self.mission):
+            self.current_seq += 1
+            self._events.append(CurrentChanged(self.current_seq))
+        else:
+            self.finished = True
+            self._events.append(NavigatorMessage("Mission complete: holding course"))
+
+    def _item_position(self, item: mi.MissionItem, state: KinematicState) -> EastNorth:
+        if not item.has_position:
+            return EastNorth(state.east_m, state.north_m)
+        return latlon_to_local(item.lat_deg, item.lon_deg, self.origin)
+
+    def _leg_start(self, state: KinematicState) -> EastNorth:
+        return self._leg_origin if self._leg_origin is not None else EastNorth(state.east_m, state.north_m)
+
+    def _update_altitude(self, item: mi.MissionItem) -> None:
+        if item.z != 0 and math.isfinite(item.z):
+            self._target_up_m = item.z - self.origin.alt_m if item.frame in mi.ABSOLUTE_ALT_FRAMES else item.z
+
+    def _start_item(self, item: mi.MissionItem, state: KinematicState):
+        """The leg for a nav item, or None for an item that completes at once."""
+        if item.command == mi.DO_CHANGE_SPEED:
+            if math.isfinite(item.param2) and item.param2 > 0:
+                self._events.append(SpeedChanged(float(item.param2)))
+            return None
+        if item.command not in mi.NAV_COMMANDS:
+            self._events.append(NavigatorMessage(f"Skipping unsupported command {item.command}", severity=4))
+            return None
+        self._update_altitude(item)
+        target = self._item_position(item, state)
+        if item.command == mi.NAV_WAYPOINT:
+            acceptance_m = item.param2 if math.isfinite(item.param2) and item.param2 > 0 else 0.0
+            return _LineLeg(self._leg_start(state), target, acceptance_m)
+        if item.command == mi.NAV_ARC_WAYPOINT:
+            return self._arc_leg(self._leg_start(state), target, item.param1)
+        radius_m = abs(item.param3) if math.isfinite(item.param3) and item.param3 != 0 else self.default_loiter_radius_m
+        clockwise = not (math.isfinite(item.param3) and item.param3 < 0)
+        if item.command == mi.NAV_LOITER_TURNS:
+            return _OrbitLeg(target, radius_m, clockwise, sweep_rad=_TWO_PI * item.param1)
+        if item.command == mi.NAV_LOITER_TIME:
+            return _OrbitLeg(target, radius_m, clockwise, sweep_rad=math.inf, duration_s=item.param1)
+        return _OrbitLeg(target, radius_m, clockwise, sweep_rad=math.inf)  # NAV_LOITER_UNLIM
+
+    @staticmethod
+    def _arc_leg(start: EastNorth, end: EastNorth, arc_angle_deg: float):
+        chord_m = math.hypot(end.east_m - start.east_m, end.north_m - start.north_m)
+        sweep_rad = math.radians(abs(arc_angle_deg))
+        if chord_m < 1e-6:
+            return None
+        if sweep_rad < 1e-9:
+            return _LineLeg(start, end, 0.0)
+        arc = arc_geometry(start, end, arc_angle_deg)
+        start_bearing = math.atan2(start.north_m - arc.centre.north_m, start.east_m - arc.centre.east_m)
+        return _OrbitLeg(arc.centre, arc.radius_m, arc.clockwise, sweep_rad, start_bearing_rad=start_bearing)
+
+
+@dataclass(frozen=True, slots=True)
+class ArcGeometry:
+    centre: EastNorth
+    radius_m: float
+    clockwise: bool
+
+
+def arc_geometry(start: EastNorth, end: EastNorth, arc_angle_deg: float) -> ArcGeometry:
+    """The circle of an arc from start to end that turns by arc_angle_deg (positive clockwise)."""
+    chord_east, chord_north = end.east_m - start.east_m, end.north_m - start.north_m
+    chord_m = math.hypot(chord_east, chord_north)
+    half_angle = 0.5 * math.radians(abs(arc_angle_deg))
+    radius_m = chord_m / (2.0 * math.sin(half_angle))
+    # Signed distance from the chord's midpoint to the centre, towards the turn side (negative past 180 deg).
+    offset_m = radius_m * math.cos(half_angle)
+    clockwise = arc_angle_deg > 0
+    side = 1.0 if clockwise else -1.0
+    # Right-hand normal of the chord direction (east, north) is (north, -east).
+    normal_east, normal_north = side * chord_north / chord_m, -side * chord_east / chord_m
+    centre = EastNorth(start.east_m + 0.5 * chord_east + offset_m * normal_east,
+                       start.north_m + 0.5 * chord_north + offset_m * normal_north)
+    return ArcGeometry(centre, radius_m, clockwise)

@@ -1,0 +1,151 @@
+"""The few fields of the planner's scenario JSON that the simulator needs, parsed here on purpose.
+
+The simulator does not depend on the service's pydantic models (gcs/): it reads only what it flies
+and ignores every other field, so the scenario format can grow without breaking it. Headings in the
+file are compass degrees (0 = north, clockwise); positions are metres in the local east/north plane
+around `origin` (default: sim.geodesy's documented origin).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+from typing import Any
+
+from planner.angles import compass_deg_to_math_rad
+from planner.path import Path, Pose, Segment
+from sim.errors import ScenarioError
+from sim.geodesy import GeoOrigin
+
+
+@dataclass(frozen=True, slots=True)
+class UavStart:
+    uav_id: int
+    east_m: float
+    north_m: float
+    heading_deg: float
+
+
+@dataclass(frozen=True)
+class SimScenario:
+    uav_speed_m_s: float
+    uav_turn_radius_m: float
+    mother_speed_m_s: float
+    mother_route: Path
+    service_time_s: float
+    uavs: tuple[UavStart, ...]
+    origin: GeoOrigin
+
+
+def load_scenario(path: str | FilePath) -> SimScenario:
+    try:
+        document = json.loads(FilePath(path).read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ScenarioError("file", f"cannot read {path}: {error}") from error
+    return parse_scenario(document)
+
+
+def parse_scenario(document: dict[str, Any]) -> SimScenario:
+    if not isinstance(document, dict):
+        raise ScenarioError("(root)", "must be a JSON object")
+    uav = _object(document, "uav")
+    mother = _object(document, "mother")
+    recovery = _object(document, "recovery")
+    uav_entries = document.get("uavs")
+    if not isinstance(uav_entries, list):
+        raise ScenarioError("uavs", "must be a list of {id, east_m, north_m, heading_deg}")
+    uavs = tuple(_uav_start(entry, f"uavs[{index}]") for index, entry in enumerate(uav_entries))
+    ids = [start.uav_id for start in uavs]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError("uavs", f"UAV ids must be unique, got {ids}")
+    return SimScenario(
+        uav_speed_m_s=_positive(uav, "speed_m_s", "uav.speed_m_s"),
+        uav_turn_radius_m=_positive(uav, "turn_radius_m", "uav.turn_radius_m"),
+        mother_speed_m_s=_positive(mother, "speed_m_s", "mother.speed_m_s"),
+        mother_route=_route(_object(mother, "route", "mother.route"), "mother.route"),
+        service_time_s=_number(recovery, "service_time_s", "recovery.service_time_s", minimum=0.0),
+        uavs=uavs,
+        origin=_origin(document.get("origin")),
+    )
+
+
+def _object(parent: dict, key: str, field: str | None = None) -> dict:
+    value = parent.get(key)
+    if not isinstance(value, dict):
+        raise ScenarioError(field or key, "missing or not a JSON object")
+    return value
+
+
+def _number(parent: dict, key: str, field: str, minimum: float | None = None) -> float:
+    value = parent.get(key)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ScenarioError(field, f"must be a finite number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ScenarioError(field, f"must be >= {minimum}, got {value}")
+    return float(value)
+
+
+def _positive(parent: dict, key: str, field: str) -> float:
+    value = _number(parent, key, field)
+    if value <= 0:
+        raise ScenarioError(field, f"must be positive, got {value}")
+    return value
+
+
+def _uav_start(entry: Any, field: str) -> UavStart:
+    if not isinstance(entry, dict):
+        raise ScenarioError(field, "must be a JSON object")
+    uav_id = entry.get("id")
+    if isinstance(uav_id, bool) or not isinstance(uav_id, int) or not 1 <= uav_id <= 254:
+        raise ScenarioError(f"{field}.id", f"must be an integer MAVLink system id in 1..254, got {uav_id!r}")
+    return UavStart(
+        uav_id=uav_id,
+        east_m=_number(entry, "east_m", f"{field}.east_m"),
+        north_m=_number(entry, "north_m", f"{field}.north_m"),
+        heading_deg=_number(entry, "heading_deg", f"{field}.heading_deg"),
+    )
+
+
+def _route(route: dict, field: str) -> Path:
+    start = _object(route, "start", f"{field}.start")
+    pose = Pose(
+        _number(start, "east_m", f"{field}.start.east_m"),
+        _number(start, "north_m", f"{field}.start.north_m"),
+        compass_deg_to_math_rad(_number(start, "heading_deg", f"{field}.start.heading_deg")),
+    )
+    entries = route.get("segments")
+    if not isinstance(entries, list):
+        raise ScenarioError(f"{field}.segments", "must be a list")
+    return Path(pose, tuple(_segment(entry, f"{field}.segments[{index}]") for index, entry in enumerate(entries)))
+
+
+def _segment(entry: Any, field: str) -> Segment:
+    if not isinstance(entry, dict):
+        raise ScenarioError(field, "must be a JSON object")
+    kind = entry.get("kind")
+    length_m = _positive(entry, "length_m", f"{field}.length_m")
+    if kind == "line":
+        return Segment.line(length_m)
+    if kind == "arc":
+        radius_m = _positive(entry, "radius_m", f"{field}.radius_m")
+        turn = entry.get("turn")
+        if turn not in ("left", "right"):
+            raise ScenarioError(f"{field}.turn", f"must be 'left' or 'right', got {turn!r}")
+        turn_rad = length_m / radius_m
+        return Segment.arc(radius_m, turn_rad if turn == "left" else -turn_rad)
+    raise ScenarioError(f"{field}.kind", f"must be 'line' or 'arc', got {kind!r}")
+
+
+def _origin(value: Any) -> GeoOrigin:
+    if value is None:
+        return GeoOrigin()
+    if not isinstance(value, dict):
+        raise ScenarioError("origin", "must be a JSON object {lat_deg, lon_deg, alt_m}")
+    lat = _number(value, "lat_deg", "origin.lat_deg")
+    lon = _number(value, "lon_deg", "origin.lon_deg")
+    if not (-90 < lat < 90 and -180 <= lon <= 180):
+        raise ScenarioError("origin", f"lat/lon out of range: {lat}, {lon}")
+    alt = _number(value, "alt_m", "origin.alt_m") if "alt_m" in value else GeoOrigin().alt_m
+    return GeoOrigin(lat, lon, alt)
