@@ -9,7 +9,7 @@ from planner.dubins import WORDS, dubins_word_paths, dubins_words, shortest_dubi
 from planner.path import Pose
 from tests.planner.reference_geometry import integrate_segments, reference_dubins_length
 
-VECTORS = json.loads((FilePath(__file__).parents[3] / "shared/reference/dubins_vectors.json").read_text())["vectors"]
+VECTORS = json.loads((FilePath(__file__).parents[1] / "reference/dubins_vectors.json").read_text())["vectors"]
 
 
 @pytest.mark.parametrize("vector", VECTORS, ids=[str(i) for i in range(len(VECTORS))])

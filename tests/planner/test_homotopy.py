@@ -11,7 +11,7 @@ from planner.homotopy import PathVariant, length_coverage, path_of_length
 from planner.path import Pose
 from tests.planner.reference_geometry import integrate_segments
 
-TABLES = json.loads((FilePath(__file__).parents[3] / "shared/reference/paper_tables.json").read_text())
+TABLES = json.loads((FilePath(__file__).parents[1] / "reference/paper_tables.json").read_text())
 R_M = 2000.0
 
 

@@ -1,0 +1,175 @@
+"""The recovery planning framework, assembled: windows -> order -> schedule -> exact-length paths.
+
+plan_recovery(problem) is the planner's one entry point. Methods:
+
+* "exact": the subset DP (planner.exact), proven optimal (or an honest upper bound) for small swarms.
+* "ga": the paper's GA exactly (Table 5 settings by default), with the death penalty for separation.
+* "auto" (default): "exact" up to solver.exact_max_uavs UAVs; above that the paper's GA followed by
+  insertion-and-swap local search from the GA's best candidates and from earliest-window order, the
+  best of all (solver.local_search=False gives the plain GA).
+
+Whatever the method, candidate schedules are tried best first until one keeps every recovered UAV at the
+safe separation from all others, with the homotopies' free choices searched to make that possible.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner import exact, ga
+from planner.feasibility import FeasibilityTable
+from planner.problem import RecoveryProblem
+from planner.rendezvous import RendezvousPaths, RendezvousPlanner
+from planner.result import RecoveryPlan, SolverReport, SolverStatus, UavPlan
+from planner.schedule import ScheduleOutcome, evaluate_sequence
+from planner.windows import WindowSet, compute_windows
+
+# How many ranked candidate schedules are tried for separation before giving up on the better ones.
+MAX_CANDIDATES = 40
+
+
+@dataclass(frozen=True)
+class _OrderSearch:
+    candidates: tuple[ScheduleOutcome, ...]   # ranked best first
+    method: str
+    status: SolverStatus
+    upper_bound: float | None
+    generations_run: int
+    note: str
+
+
+def plan_recovery(problem: RecoveryProblem) -> RecoveryPlan:
+    started = time.perf_counter()
+    windows = compute_windows(problem)
+    rendezvous = RendezvousPlanner(problem, windows.samples)
+    search = _search_order(problem, windows.table, rendezvous)
+    chosen, paths, tried = _first_safe(search.candidates, rendezvous)
+    status, note = search.status, search.note
+    if tried > 1:
+        note = _join(note, f"the {tried - 1} better-ranked schedule(s) could not keep the safe separation; "
+                           f"candidate {tried} was used")
+        if status is SolverStatus.OPTIMAL:
+            status = SolverStatus.FEASIBLE
+    if not paths.separation.is_safe:
+        worst = paths.separation.conflicts[0]
+        note = _join(note, f"no candidate schedule keeps the safe separation: UAVs {worst.uav_a} and "
+                           f"{worst.uav_b} come within {worst.distance_m:.0f} m at t = {worst.time_s:.0f} s")
+        status = SolverStatus.FEASIBLE if chosen.recovered_count else SolverStatus.INFEASIBLE
+    if chosen.recovered_count == 0:
+        status = SolverStatus.INFEASIBLE
+    report = SolverReport(search.method, status, time.perf_counter() - started, search.generations_run,
+                          search.upper_bound, note)
+    return _assemble(problem, windows, chosen, paths, report)
+
+
+def _join(first: str, second: str) -> str:
+    return f"{first}; {second}" if first else second
+
+
+def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous: RendezvousPlanner) -> _OrderSearch:
+    params, solver = problem.parameters, problem.solver
+    tau, alpha, beta = params.service_time_s, params.alpha, params.beta
+    n = len(problem.uavs)
+    use_exact = solver.method == "exact" or (solver.method == "auto" and n <= solver.exact_max_uavs)
+    if use_exact:
+        result = exact.solve_exact(table, tau, alpha, beta, max_uavs=max(solver.exact_max_uavs, n)
+                                   if solver.method == "exact" else solver.exact_max_uavs,
+                                   alternatives=MAX_CANDIDATES)
+        note = "" if result.status is not SolverStatus.FEASIBLE else \
+            f"optimality not proven: upper bound {result.upper_bound:.6f}"
+        return _OrderSearch(result.alternatives, "exact", result.status, result.upper_bound, 0, note)
+
+    def is_sequence_safe(sequence: np.ndarray) -> bool:
+        outcome = evaluate_sequence(table, sequence, tau, alpha, beta)
+        return rendezvous.is_safe(outcome.recovery_sample_index)
+
+    settings = ga.GaSettings(generations=solver.generations, population=solver.population, elite=solver.elite,
+                             crossover_probability=solver.crossover_probability,
+                             mutation_probability=solver.mutation_probability)
+    rng = np.random.default_rng(solver.seed)
+    result = ga.run_ga(table, tau, alpha, beta, settings, rng, is_sequence_safe=is_sequence_safe)
+    population = [evaluate_sequence(table, row, tau, alpha, beta) for row in result.final_population]
+    method = "ga"
+    if solver.method == "auto" and solver.local_search:
+        from planner import local_search  # TEMP until local_search lands
+        improved = local_search.improve(table, tau, alpha, beta, [result.best_sequence, *result.final_population[:5]])
+        population = [*improved, *population]
+        method = "ga+ls"
+    ranked = _rank_unique(population)
+    return _OrderSearch(tuple(ranked[:MAX_CANDIDATES]), method, result.status, None, result.generations_run, "")
+
+
+def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:
+    """Best objective first, one per recovered order (the order alone determines the paths)."""
+    seen: set[tuple[int, ...]] = set()
+    unique = []
+    for outcome in sorted(outcomes, key=lambda o: -o.objective):
+        if outcome.recovered_order not in seen:
+            seen.add(outcome.recovered_order)
+            unique.append(outcome)
+    return unique
+
+
+def _first_safe(candidates, rendezvous: RendezvousPlanner) -> tuple[ScheduleOutcome, RendezvousPaths, int]:
+    first_paths = None
+    for tried, outcome in enumerate(candidates, start=1):
+        paths = rendezvous.plan(outcome.recovery_sample_index)
+        if paths.separation.is_safe:
+            return outcome, paths, tried
+        first_paths = first_paths or (outcome, paths)
+    return first_paths[0], first_paths[1], 1
+
+
+def _assemble(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutcome, paths: RendezvousPaths,
+              report: SolverReport) -> RecoveryPlan:
+    ids = problem.uav_ids
+    reasons = _reasons(problem, windows, chosen)
+    uav_plans = []
+    for index, uav in enumerate(problem.uavs):
+        uav_windows = windows.windows(index)
+        if chosen.recovered[index]:
+            shaped = paths.paths[index]
+            sample = int(chosen.recovery_sample_index[index])
+            uav_plans.append(UavPlan(uav.uav_id, True, uav_windows, None, float(chosen.recovery_time_s[index]),
+                                     windows.samples.pose(sample), shaped.path, shaped.homotopy, shaped.base_word))
+        else:
+            uav_plans.append(UavPlan(uav.uav_id, False, uav_windows, reasons[index]))
+    closest = paths.overall_closest
+    return RecoveryPlan(
+        objective=float(chosen.objective),
+        recovered_count=int(chosen.recovered_count),
+        completion_time_s=float(chosen.completion_time_s),
+        sequence=tuple(ids[i] for i in chosen.recovered_order),
+        solver=report,
+        min_separation_m=float(paths.overall_min_distance_m),
+        min_separation_pair=(closest.uav_a, closest.uav_b) if closest else None,
+        uavs=tuple(uav_plans),
+    )
+
+
+def _reasons(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutcome) -> dict[int, str]:
+    """Why each unrecovered UAV is not recovered, in words a crew can act on."""
+    ids = problem.uav_ids
+    table = windows.table
+    route_end_s = float(windows.samples.times_s[-1])
+    reasons: dict[int, str] = {}
+    mother_free_s, busy_with = 0.0, None
+    for index in chosen.sequence:
+        if chosen.recovered[index]:
+            mother_free_s = float(chosen.recovery_time_s[index]) + problem.parameters.service_time_s
+            busy_with = ids[index]
+            continue
+        if not windows.reachable[index].any():
+            reasons[index] = (f"no recovery window: it cannot reach any point of the mother's route before she "
+                              f"passes it (route flown until t = {route_end_s:.0f} s)")
+        elif not table.feasible[index].any():
+            reasons[index] = ("no recovery window: every route point it can reach in time needs an extra path "
+                              "length that no construction can fly (the coverage gap of short straight segments)")
+        else:
+            last_s = float(table.times_s[np.flatnonzero(table.feasible[index])[-1]])
+            reasons[index] = (f"its recovery windows close at t = {last_s:.0f} s, before the mother is free again "
+                              f"(t = {mother_free_s:.0f} s, after recovering UAV {busy_with})")
+    return reasons
