@@ -1,0 +1,72 @@
+"""`recovery plan SCENARIO.json [-o PLAN.json] [--plot DIR]`: plan a recovery and write it as JSON.
+
+User errors (a missing or invalid scenario, a value the planner rejects, an unwritable output) are
+exit code 2 with the offending fields on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path as FilePath
+
+from gcs.commands.common import print_error
+from gcs.convert import plan_to_model
+from gcs.scenario_io import ScenarioError, load_problem, problem_error_issue
+from gcs.schemas import PlanModel
+from planner.errors import ProblemError
+from planner.solve import plan_recovery
+
+EXIT_USER_ERROR = 2
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "plan",
+        help="plan who is recovered, when, where, and each UAV's path",
+        description="Reads a scenario (JSON), plans the recovery and writes the plan (JSON) to stdout or -o. "
+        "With --plot, also writes paths.png, timeline.png and distance.png into DIR.",
+    )
+    parser.add_argument("scenario", metavar="SCENARIO.json", help="the scenario file")
+    parser.add_argument("-o", "--output", metavar="PLAN.json", help="write the plan here instead of stdout")
+    parser.add_argument("--plot", metavar="DIR", help="write PNG plots of the plan into this directory")
+    parser.set_defaults(func=run)
+
+
+def _summary(plan: PlanModel, scenario_file: str) -> str:
+    solver = plan.solver
+    return (f"{plan.name or scenario_file}: {plan.recovered}/{plan.uav_count} recovered, "
+            f"J = {plan.objective:.4f}, completion {plan.completion_time_s:.1f} s, "
+            f"solver {solver.method} ({solver.status}, {solver.runtime_s:.2f} s)")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        scenario, problem = load_problem(args.scenario)
+        plan = plan_recovery(problem)
+    except ScenarioError as error:
+        print_error(str(error))
+        return EXIT_USER_ERROR
+    except ProblemError as error:
+        print_error(f"invalid scenario {args.scenario}:\n  {problem_error_issue(error)}")
+        return EXIT_USER_ERROR
+    plan_model = plan_to_model(plan, scenario)
+    text = plan_model.model_dump_json(indent=2) + "\n"
+    try:
+        if args.output:
+            FilePath(args.output).write_text(text, encoding="utf-8")
+        else:
+            sys.stdout.write(text)
+        written = []
+        if args.plot:
+            from gcs.plots import write_plots  # matplotlib only when plots are asked for
+
+            written = write_plots(plan_model, args.plot)
+    except OSError as error:
+        print_error(f"cannot write {error.filename}: {error.strerror}")
+        return EXIT_USER_ERROR
+    print(_summary(plan_model, args.scenario), file=sys.stderr)
+    for file in [args.output, *written]:
+        if file:
+            print(f"  wrote {file}", file=sys.stderr)
+    return 0
