@@ -1,5 +1,8 @@
 """Generate examples/ from the paper's tables (shared/reference/paper_tables.json).
 
+The default input is the repository's copy, tests/reference/paper_tables.json (identical to
+shared/reference/paper_tables.json); --tables reads another.
+
     python tools/make_examples.py            # (re)write examples/*.json
     python tools/make_examples.py --check    # exit 1 if examples/ differs from what this would write
 
@@ -25,7 +28,7 @@ from pathlib import Path
 from gcs.schemas import DEFAULT_ORIGIN_ALT_M, DEFAULT_ORIGIN_LAT_DEG, DEFAULT_ORIGIN_LON_DEG, ScenarioModel
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_TABLES = REPO.parent / "shared" / "reference" / "paper_tables.json"
+DEFAULT_TABLES = REPO / "tests" / "reference" / "paper_tables.json"
 DEFAULT_OUT = REPO / "examples"
 SWARM_SIZES = (10, 20, 30)
 MOTHER_SYSTEM_ID = 200

@@ -17,9 +17,8 @@ from gcs.schemas import PlanModel, PoseModel
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = REPO / "examples"
-PAPER_TABLES = REPO.parent / "shared" / "reference" / "paper_tables.json"
+PAPER_TABLES = REPO / "tests" / "reference" / "paper_tables.json"   # a copy of shared/reference
 SWARM_FILES = sorted(EXAMPLES.glob("swarm*.json"))
-needs_paper_tables = pytest.mark.skipif(not PAPER_TABLES.exists(), reason="shared/reference not available")
 
 
 def test_all_six_swarm_examples_are_there():
@@ -49,7 +48,6 @@ def test_example_loads_and_converts(file):
         assert inside.mean() > 0.6
 
 
-@needs_paper_tables
 @pytest.mark.parametrize("file", SWARM_FILES, ids=[f.stem for f in SWARM_FILES])
 def test_example_uavs_are_the_paper_table4_rows(file):
     rows = json.loads(PAPER_TABLES.read_text())["table4_swarm"]
@@ -63,7 +61,6 @@ def test_example_uavs_are_the_paper_table4_rows(file):
         assert min(gap, 2 * math.pi - gap) < 1e-9
 
 
-@needs_paper_tables
 def test_generator_output_is_committed_and_deterministic():
     result = subprocess.run([sys.executable, str(REPO / "tools" / "make_examples.py"), "--check"],
                             capture_output=True, text=True, timeout=120, cwd=REPO)
