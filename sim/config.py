@@ -1,0 +1,80 @@
+"""Simulator settings, with their documented defaults."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sim.errors import ConfigError
+from sim.lossy_link import LossSettings
+from sim.mission_protocol import MissionTiming
+from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG, DEFAULT_NEAR_MISS_RADIUS_M
+from sim.scenario import SimScenario
+from sim.vehicle_link import TelemetryRates
+
+DEFAULT_LINK_URL = "udpin:127.0.0.1:14560"
+DEFAULT_MOTHER_SYSTEM_ID = 250
+DEFAULT_GCS_SYSTEM_ID = 255
+# The vehicles' own minimum turn radius, as a fraction of the planner's R: a little tighter, so a
+# planned path at exactly R leaves the guidance law some turn rate to correct errors with.
+DEFAULT_TURN_RADIUS_FRACTION = 0.95
+# Largest heading change per step (rad) allowed by step_s; keeps the guidance loop well inside stability.
+MAX_TURN_PER_STEP_RAD = 0.1
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    scenario: SimScenario
+    link_urls: tuple[str, ...] = (DEFAULT_LINK_URL,)
+    # One udpin port per vehicle, BASE + index (UAVs in scenario order, then the mother); 0 = free ports.
+    port_per_vehicle_base: int | None = None
+    port_per_vehicle_host: str = "127.0.0.1"
+    speedup: float = 1.0  # simulated seconds per wall second; 0 = as fast as possible
+    step_s: float = 0.1
+    duration_s: float | None = None  # simulated seconds; None = until stopped
+    mother_system_id: int = DEFAULT_MOTHER_SYSTEM_ID
+    # Kept for documentation and the CLI: ground stations use 255; the simulator answers any system id.
+    gcs_system_id: int = DEFAULT_GCS_SYSTEM_ID
+    turn_radius_fraction: float = DEFAULT_TURN_RADIUS_FRACTION
+    cruise_up_m: float = 100.0  # initial altitude above the origin
+    default_loiter_radius_m: float | None = None  # None: the planner's turn radius
+    capture_radius_m: float = DEFAULT_CAPTURE_RADIUS_M
+    heading_tolerance_deg: float = DEFAULT_HEADING_TOLERANCE_DEG
+    near_miss_radius_m: float = DEFAULT_NEAR_MISS_RADIUS_M
+    event_log_path: str | None = None
+    signing_key: bytes | None = None
+    loss: LossSettings = field(default_factory=LossSettings)
+    telemetry: TelemetryRates = field(default_factory=TelemetryRates)
+    mission_timing: MissionTiming = field(default_factory=MissionTiming)
+    start_utc_s: float | None = None  # SYSTEM_TIME at sim time 0; None = the wall clock at start
+
+    def __post_init__(self):
+        if self.speedup < 0:
+            raise ConfigError(f"speedup must be >= 0 (0 = as fast as possible), got {self.speedup}")
+        if self.step_s <= 0:
+            raise ConfigError(f"step_s must be positive, got {self.step_s}")
+        if not 0 < self.turn_radius_fraction <= 1:
+            raise ConfigError(f"turn_radius_fraction must be in (0, 1], got {self.turn_radius_fraction}")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise ConfigError(f"a MAVLink signing key is 32 bytes, got {len(self.signing_key)}")
+        if not 1 <= self.mother_system_id <= 254:
+            raise ConfigError(f"mother system id must be in 1..254, got {self.mother_system_id}")
+        uav_ids = {start.uav_id for start in self.scenario.uavs}
+        if self.mother_system_id in uav_ids:
+            raise ConfigError(f"mother system id {self.mother_system_id} is also a UAV id; pick another")
+        scenario = self.scenario
+        for name, speed, radius in (("UAV", scenario.uav_speed_m_s, self.uav_turn_radius_m),
+                                    ("mother", scenario.mother_speed_m_s, self.mother_turn_radius_m)):
+            turn_per_step = speed / radius * self.step_s
+            if turn_per_step > MAX_TURN_PER_STEP_RAD:
+                raise ConfigError(f"step_s={self.step_s} is too coarse for the {name} (speed {speed} m/s, turn "
+                                  f"radius {radius:.1f} m): use step_s <= {MAX_TURN_PER_STEP_RAD * radius / speed:.3f}")
+
+    @property
+    def uav_turn_radius_m(self) -> float:
+        return self.turn_radius_fraction * self.scenario.uav_turn_radius_m
+
+    @property
+    def mother_turn_radius_m(self) -> float:
+        """Tighter than the route's tightest arc (or than the UAVs' R for an all-straight route)."""
+        arcs = [segment.radius_m for segment in self.scenario.mother_route.segments if not segment.is_line]
+        return self.turn_radius_fraction * min(arcs, default=self.scenario.uav_turn_radius_m)

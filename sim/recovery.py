@@ -1,0 +1,136 @@
+"""Capture of UAVs by the mother aircraft, and the event log of captures and near misses.
+
+A UAV is captured when, within one simulation step, its closest approach to the mother is within
+the capture radius, its heading is within the heading tolerance of the mother's, and the mother is
+free. Closest approach is computed on the straight relative motion during the step, so a fast pass
+cannot jump over the capture zone between two steps. After a capture the mother is busy for the
+service time. An encounter (the UAV inside the near-miss radius) that ends without a capture is a
+near miss, logged at its closest approach with the reason it failed.
+
+Defaults: capture radius 100 m (1 s of the 50 m/s closing speed of the paper's 100 and 150 m/s),
+heading tolerance 15 deg, near-miss radius 1000 m.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path as FilePath
+
+from sim.kinematics import KinematicState
+
+DEFAULT_CAPTURE_RADIUS_M = 100.0
+DEFAULT_HEADING_TOLERANCE_DEG = 15.0
+DEFAULT_NEAR_MISS_RADIUS_M = 1000.0
+
+
+@dataclass(frozen=True, slots=True)
+class CaptureRules:
+    capture_radius_m: float = DEFAULT_CAPTURE_RADIUS_M
+    heading_tolerance_deg: float = DEFAULT_HEADING_TOLERANCE_DEG
+    near_miss_radius_m: float = DEFAULT_NEAR_MISS_RADIUS_M
+    service_time_s: float = 60.0
+
+
+@dataclass(frozen=True, slots=True)
+class RecoveryEvent:
+    kind: str  # "capture" or "near_miss"
+    uav_id: int
+    time_s: float
+    miss_distance_m: float
+    heading_error_deg: float
+    mother_busy: bool
+    reason: str  # "" for a capture; otherwise why it was not one
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True, slots=True)
+class _Approach:
+    time_s: float
+    distance_m: float
+    heading_error_deg: float
+    mother_busy: bool
+
+
+def closest_approach(uav_before: KinematicState, uav_after: KinematicState, mother_before: KinematicState,
+                     mother_after: KinematicState) -> tuple[float, float]:
+    """(fraction of the step in [0, 1], distance) of the closest approach, relative motion taken straight."""
+    rel0_e = uav_before.east_m - mother_before.east_m
+    rel0_n = uav_before.north_m - mother_before.north_m
+    d_e = (uav_after.east_m - mother_after.east_m) - rel0_e
+    d_n = (uav_after.north_m - mother_after.north_m) - rel0_n
+    span = d_e * d_e + d_n * d_n
+    fraction = 0.0 if span <= 0 else min(max(-(rel0_e * d_e + rel0_n * d_n) / span, 0.0), 1.0)
+    return fraction, math.hypot(rel0_e + fraction * d_e, rel0_n + fraction * d_n)
+
+
+def heading_error_deg(uav: KinematicState, mother: KinematicState) -> float:
+    return abs(math.degrees(math.remainder(uav.heading_rad - mother.heading_rad, 2.0 * math.pi)))
+
+
+class RecoveryMonitor:
+    """Decides captures step by step and keeps the event log (in memory, optionally mirrored to a file)."""
+
+    def __init__(self, rules: CaptureRules, log_path: str | FilePath | None = None):
+        self.rules = rules
+        self.log_path = FilePath(log_path) if log_path is not None else None
+        self.mother_busy_until_s = -math.inf
+        self.events: list[RecoveryEvent] = []
+        self._encounters: dict[int, _Approach] = {}
+        if self.log_path is not None:
+            self._write()
+
+    def check(self, uav_id: int, uav_before: KinematicState, uav_after: KinematicState,
+              mother_before: KinematicState, mother_after: KinematicState, step_start_s: float,
+              dt_s: float) -> bool:
+        """Record this step of one airborne UAV; True if it is captured now."""
+        fraction, distance_m = closest_approach(uav_before, uav_after, mother_before, mother_after)
+        rules = self.rules
+        if distance_m > rules.near_miss_radius_m:
+            encounter = self._encounters.pop(uav_id, None)
+            if encounter is not None:
+                self._log_near_miss(uav_id, encounter)
+            return False
+        time_s = step_start_s + fraction * dt_s
+        heading_error = heading_error_deg(uav_after, mother_after)
+        busy = time_s < self.mother_busy_until_s
+        if distance_m <= rules.capture_radius_m and heading_error <= rules.heading_tolerance_deg and not busy:
+            self._encounters.pop(uav_id, None)
+            self.mother_busy_until_s = time_s + rules.service_time_s
+            self._append(RecoveryEvent("capture", uav_id, time_s, distance_m, heading_error, False, ""))
+            return True
+        best = self._encounters.get(uav_id)
+        if best is None or distance_m < best.distance_m:
+            self._encounters[uav_id] = _Approach(time_s, distance_m, heading_error, busy)
+        return False
+
+    def _log_near_miss(self, uav_id: int, approach: _Approach) -> None:
+        reasons = []
+        if approach.distance_m > self.rules.capture_radius_m:
+            reasons.append("outside capture radius")
+        if approach.heading_error_deg > self.rules.heading_tolerance_deg:
+            reasons.append("heading error too large")
+        if approach.mother_busy:
+            reasons.append("mother busy")
+        self._append(RecoveryEvent("near_miss", uav_id, approach.time_s, approach.distance_m,
+                                   approach.heading_error_deg, approach.mother_busy, ", ".join(reasons)))
+
+    def _append(self, event: RecoveryEvent) -> None:
+        self.events.append(event)
+        if self.log_path is not None:
+            self._write()
+
+    def _write(self) -> None:
+        # Rewritten whole after each event (there are few): the file is always a complete JSON document.
+        document = {"rules": asdict(self.rules), "events": [event.to_json() for event in self.events]}
+        temporary = self.log_path.with_suffix(self.log_path.suffix + ".tmp")
+        temporary.write_text(json.dumps(document, indent=2))
+        temporary.replace(self.log_path)
+
+
+def load_event_log(path: str | FilePath) -> list[RecoveryEvent]:
+    document = json.loads(FilePath(path).read_text())
+    return [RecoveryEvent(**entry) for entry in document["events"]]

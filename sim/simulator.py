@@ -1,0 +1,317 @@
+"""The stepping loop: fixed-step flight of every aircraft, captures, and MAVLink I/O, paced by --speedup.
+
+One thread does everything, so the aircraft, the recovery monitor and the MAVLink state are never
+shared. Simulated time advances in fixed steps of step_s; the loop keeps simulated time at
+speedup x wall time (or runs flat out with speedup 0), processing I/O at least every 20 ms of wall
+time even when it falls behind. If it cannot keep up it does not sprint later to catch up: the
+achieved speedup is reported instead. Other threads read published, immutable snapshots.
+
+Use `SimulatorProcess(config)` as a context manager from tests and the service, or
+`run_simulator(config)` (blocking) from the CLI.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import threading
+import time
+from dataclasses import dataclass
+
+from planner.angles import compass_deg_to_math_rad
+from sim.aircraft import ROLE_MOTHER, ROLE_UAV, Aircraft, AircraftSnapshot
+from sim.config import SimConfig
+from sim.endpoint import InputCounters, LinkSpec, UdpLink, sum_counters
+from sim.guidance import GuidanceTuning
+from sim.kinematics import KinematicState, VehicleLimits
+from sim.navigator import Navigator
+from sim.recovery import CaptureRules, RecoveryEvent, RecoveryMonitor
+from sim.route_mission import route_to_mission
+from sim.vehicle_link import SimClock, VehicleLink
+
+_IO_PERIOD_S = 0.02
+_SNAPSHOT_PERIOD_S = 0.05
+
+
+@dataclass(frozen=True, slots=True)
+class LinkAddress:
+    host: str
+    port: int
+    mode: str
+    system_ids: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class RunStatistics:
+    sim_time_s: float
+    wall_time_s: float
+    steps: int
+    frames_sent: int
+
+    @property
+    def achieved_speedup(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+
+class Simulator:
+    def __init__(self, config: SimConfig):
+        self.config = config
+        scenario = config.scenario
+        self.origin = scenario.origin
+        self.time_s = 0.0
+        self.steps = 0
+        self.frames_sent = 0
+        self.start_utc_s = config.start_utc_s if config.start_utc_s is not None else time.time()
+        self._now_s = time.monotonic()
+        self.aircraft: dict[int, Aircraft] = {}
+        tuning = GuidanceTuning()
+        loiter_radius = config.default_loiter_radius_m or scenario.uav_turn_radius_m
+        uav_limits = VehicleLimits(config.uav_turn_radius_m)
+        for start in scenario.uavs:
+            state = KinematicState(start.east_m, start.north_m, compass_deg_to_math_rad(start.heading_deg),
+                                   scenario.uav_speed_m_s, config.cruise_up_m)
+            navigator = Navigator(self.origin, uav_limits, tuning, loiter_radius)
+            self.aircraft[start.uav_id] = Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
+        route = scenario.mother_route
+        mother_limits = VehicleLimits(config.mother_turn_radius_m)
+        mother_navigator = Navigator(self.origin, mother_limits, tuning, loiter_radius)
+        mother_state = KinematicState(route.start.east_m, route.start.north_m, route.start.heading_rad,
+                                      scenario.mother_speed_m_s, config.cruise_up_m)
+        self.mother = Aircraft(config.mother_system_id, ROLE_MOTHER, mother_state, mother_limits, mother_navigator)
+        mother_navigator.replace_mission(route_to_mission(route, scenario.mother_speed_m_s, config.cruise_up_m,
+                                                          self.origin))
+        self.aircraft[self.mother.system_id] = self.mother
+        self.recovery = RecoveryMonitor(
+            CaptureRules(config.capture_radius_m, config.heading_tolerance_deg, config.near_miss_radius_m,
+                         scenario.service_time_s), config.event_log_path)
+        self.links: list[UdpLink] = []
+        self.vehicle_links: dict[int, VehicleLink] = {}
+        self._links_of: dict[int, list[UdpLink]] = {sysid: [] for sysid in self.aircraft}
+        self._build_links()
+
+    # -- construction -------------------------------------------------------------------------------------
+
+    def _build_links(self) -> None:
+        config = self.config
+        for index, (sysid, aircraft) in enumerate(self.aircraft.items()):
+            self.vehicle_links[sysid] = VehicleLink(
+                aircraft, self.origin, self._transmitter(sysid), self._clock, config.telemetry,
+                config.mission_timing, config.signing_key, self._malformed_count,
+                stagger_s=index * 0.013)
+        specs: list[tuple[LinkSpec, list[int]]] = []
+        if config.port_per_vehicle_base is not None:
+            for index, sysid in enumerate(self.aircraft):
+                port = 0 if config.port_per_vehicle_base == 0 else config.port_per_vehicle_base + index
+                specs.append((LinkSpec("udpin", config.port_per_vehicle_host, port), [sysid]))
+        else:
+            for url in config.link_urls:
+                specs.append((LinkSpec.parse(url), list(self.aircraft)))
+        try:
+            for stream, (spec, sysids) in enumerate(specs):
+                link = UdpLink(spec, [self.vehicle_links[s] for s in sysids], config.loss, stream, config.signing_key)
+                self.links.append(link)
+                for sysid in sysids:
+                    self._links_of[sysid].append(link)
+        except Exception:
+            self.close()
+            raise
+
+    def _transmitter(self, sysid: int):
+        def transmit(frame: bytes) -> None:
+            self.frames_sent += 1
+            for link in self._links_of[sysid]:
+                link.transmit(frame, self._now_s)
+        return transmit
+
+    def _clock(self) -> SimClock:
+        return SimClock(self.time_s, self.start_utc_s)
+
+    def _malformed_count(self) -> int:
+        return self.counters().malformed
+
+    # -- state --------------------------------------------------------------------------------------------
+
+    def addresses(self) -> list[LinkAddress]:
+        return [LinkAddress(link.address[0], link.port, link.spec.mode, tuple(link.vehicles)) for link in self.links]
+
+    def counters(self) -> InputCounters:
+        return sum_counters(link.snapshot_counters() for link in self.links)
+
+    def snapshots(self) -> dict[int, AircraftSnapshot]:
+        return {sysid: aircraft.snapshot() for sysid, aircraft in self.aircraft.items()}
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+
+    # -- stepping -----------------------------------------------------------------------------------------
+
+    def step(self) -> None:
+        """Advance every aircraft by one step and decide captures."""
+        dt = self.config.step_s
+        t = self.time_s
+        mother = self.mother
+        mother_before = mother.state
+        mother.step(dt, t)
+        for aircraft in self.aircraft.values():
+            if aircraft is mother:
+                continue
+            if aircraft.captured:
+                aircraft.carry_with(mother.state)
+                aircraft.step(dt, t)
+                continue
+            before = aircraft.state
+            aircraft.step(dt, t)
+            if self.recovery.check(aircraft.system_id, before, aircraft.state, mother_before, mother.state, t, dt):
+                aircraft.capture_by(mother.state)
+        self.steps += 1
+        self.time_s = self.steps * dt
+
+    def service_io(self, now_s: float) -> None:
+        self._now_s = now_s
+        for link in self.links:
+            link.poll(now_s)
+        for vehicle_link in self.vehicle_links.values():
+            vehicle_link.service(now_s)
+
+    def run(self, stop: threading.Event, on_progress=None) -> RunStatistics:
+        """Run until `stop` is set or duration_s of simulated time has passed."""
+        config = self.config
+        speedup = config.speedup
+        dt = config.step_s
+        wall_start = time.monotonic()
+        pace_origin_wall, pace_origin_sim = wall_start, self.time_s
+        sockets = [link.sock for link in self.links]
+        last_publish = -math.inf
+        while not stop.is_set():
+            if config.duration_s is not None and self.time_s >= config.duration_s - 1e-9:
+                break
+            now = time.monotonic()
+            io_deadline = now + _IO_PERIOD_S
+            target_sim = math.inf if speedup == 0 else pace_origin_sim + (now - pace_origin_wall) * speedup
+            if config.duration_s is not None:
+                target_sim = min(target_sim, config.duration_s)
+            stepped = 0
+            while self.time_s + dt <= target_sim + 1e-9:
+                self.step()
+                stepped += 1
+                if stepped % 16 == 0 and time.monotonic() >= io_deadline:
+                    break
+            now = time.monotonic()
+            if speedup > 0 and target_sim - self.time_s > speedup * 1.0:
+                # More than a wall second behind: re-anchor the pace rather than sprint later.
+                pace_origin_wall, pace_origin_sim = now, self.time_s
+            self.service_io(now)
+            if on_progress is not None and now - last_publish >= _SNAPSHOT_PERIOD_S:
+                on_progress(self)
+                last_publish = now
+            if speedup == 0:
+                wait = 0.0
+            else:
+                next_step_wall = pace_origin_wall + (self.time_s + dt - pace_origin_sim) / speedup
+                next_telemetry = min(vl.next_due_s() for vl in self.vehicle_links.values())
+                wait = min(next_step_wall, next_telemetry, now + _IO_PERIOD_S) - time.monotonic()
+            if wait > 0:
+                select.select(sockets, [], [], wait)
+            elif speedup == 0:
+                select.select(sockets, [], [], 0)
+        if on_progress is not None:
+            on_progress(self)
+        return RunStatistics(self.time_s, time.monotonic() - wall_start, self.steps, self.frames_sent)
+
+
+class SimulatorProcess:
+    """The simulator on a background thread, with a clean stop. Use as a context manager.
+
+    Construction binds the sockets (so ports are known at once); start() starts flying.
+    """
+
+    def __init__(self, config: SimConfig):
+        self._simulator = Simulator(config)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._snapshots = self._simulator.snapshots()
+        self._events: tuple[RecoveryEvent, ...] = ()
+        self._counters = self._simulator.counters()
+        self._time_s = 0.0
+        self.statistics: RunStatistics | None = None
+        self.error: BaseException | None = None
+
+    def addresses(self) -> list[LinkAddress]:
+        return self._simulator.addresses()
+
+    def port_of(self, system_id: int) -> int:
+        for address in self.addresses():
+            if system_id in address.system_ids:
+                return address.port
+        raise KeyError(f"no link serves system id {system_id}")
+
+    @property
+    def mother_system_id(self) -> int:
+        return self._simulator.mother.system_id
+
+    def start(self) -> SimulatorProcess:
+        self._thread = threading.Thread(target=self._run, name="sitl-simulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        try:
+            self.statistics = self._simulator.run(self._stop, on_progress=self._publish)
+        except BaseException as error:  # surfaced to the owner by stop()/error, never lost
+            self.error = error
+        finally:
+            self._simulator.close()
+
+    def _publish(self, simulator: Simulator) -> None:
+        snapshots = simulator.snapshots()
+        events = tuple(simulator.recovery.events)
+        counters = simulator.counters()
+        with self._lock:
+            self._snapshots, self._events, self._counters = snapshots, events, counters
+            self._time_s = simulator.time_s
+
+    def snapshot(self, system_id: int) -> AircraftSnapshot:
+        with self._lock:
+            return self._snapshots[system_id]
+
+    def events(self) -> tuple[RecoveryEvent, ...]:
+        with self._lock:
+            return self._events
+
+    def counters(self) -> InputCounters:
+        with self._lock:
+            return self._counters
+
+    @property
+    def sim_time_s(self) -> float:
+        with self._lock:
+            return self._time_s
+
+    def is_running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+        else:
+            self._simulator.close()
+        if self.error is not None:
+            raise RuntimeError(f"simulator thread failed: {self.error!r}") from self.error
+
+    def __enter__(self) -> SimulatorProcess:
+        return self.start()
+
+    def __exit__(self, *exc_info) -> None:
+        self.stop()
+
+
+def run_simulator(config: SimConfig, stop: threading.Event | None = None, on_progress=None) -> RunStatistics:
+    """Run in this thread until stopped (or duration_s). Closes the sockets on the way out."""
+    simulator = Simulator(config)
+    try:
+        return simulator.run(stop or threading.Event(), on_progress)
+    finally:
+        simulator.close()
