@@ -26,8 +26,9 @@ def test_write_plots_makes_three_real_images(tmp_path, plan, scenario):
     for file, size_in in zip(files, (PATHS_SIZE_IN, TIMELINE_SIZE_IN, DISTANCE_SIZE_IN), strict=True):
         image = matplotlib.image.imread(file)
         assert image.shape[:2] == _expected_shape(size_in), file.name
-        # Something was drawn: a blank canvas has a single colour.
-        assert np.unique(image.reshape(-1, image.shape[2]), axis=0).shape[0] > 10, file.name
+        # Something was drawn: a blank canvas is all white. Axes, text and curves darken > 1 % of it.
+        drawn = (image[..., :3] < 0.8).any(axis=2).mean()
+        assert 0.01 < drawn < 0.9, (file.name, drawn)
 
 
 def test_plots_of_a_plan_where_nobody_is_recovered(tmp_path, scenario):
