@@ -178,6 +178,11 @@ class ScenarioModel(StrictModel):
                     f"duplicate UAV id {uav.id} (also uavs[{first_index_of_id[uav.id]}].id)",
                 )
             first_index_of_id[uav.id] = index
+        if self.solver.method == "exact" and len(self.uavs) > self.solver.exact_max_uavs:
+            # The subset DP needs 2^N * N memory: refuse here rather than exhaust the machine.
+            raise field_error("solver.method", f"'exact' is limited to solver.exact_max_uavs = "
+                              f"{self.solver.exact_max_uavs} UAVs and this swarm has {len(self.uavs)}: use 'auto' "
+                              f"or 'ga', or raise solver.exact_max_uavs (at most 24)")
         used_system_ids: dict[int, str] = {}
         owners = [(f"uavs[{i}].system_id", u.system_id) for i, u in enumerate(self.uavs)]
         owners.append(("mother.system_id", self.mother.system_id))

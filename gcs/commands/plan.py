@@ -14,7 +14,7 @@ from gcs.commands.common import print_error
 from gcs.convert import plan_to_model
 from gcs.scenario_io import ScenarioError, load_problem, problem_error_issue
 from gcs.schemas import PlanModel
-from planner.errors import ProblemError
+from planner.errors import PlannerError, ProblemError
 from planner.solve import plan_recovery
 
 EXIT_USER_ERROR = 2
@@ -49,6 +49,10 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USER_ERROR
     except ProblemError as error:
         print_error(f"invalid scenario {args.scenario}:\n  {problem_error_issue(error)}")
+        return EXIT_USER_ERROR
+    except PlannerError as error:
+        # The planner's deliberate refusals (typed, with actionable messages), not bugs.
+        print_error(f"cannot plan {args.scenario}: {error}")
         return EXIT_USER_ERROR
     plan_model = plan_to_model(plan, scenario)
     text = plan_model.model_dump_json(indent=2) + "\n"

@@ -208,3 +208,21 @@ def test_console_script_prints_no_traceback_for_user_errors(tmp_path):
                             timeout=120)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and "not valid JSON" in result.stderr
+
+
+def test_plan_surfaces_planner_refusals_as_exit_2(capsys, scenario_file, monkeypatch):
+    from planner.errors import PlannerError, ProblemError
+
+    def refuse(problem):
+        raise ProblemError("parameters.sample_spacing_m", "is too coarse for this route")
+
+    monkeypatch.setattr("gcs.commands.plan.plan_recovery", refuse)
+    code, out, err = _run(capsys, ["plan", str(scenario_file)])
+    assert code == 2 and out == "" and "recovery.sample_spacing_m: is too coarse" in err
+
+    def give_up(problem):
+        raise PlannerError("the exact solver is limited to 20 UAVs")
+
+    monkeypatch.setattr("gcs.commands.plan.plan_recovery", give_up)
+    code, out, err = _run(capsys, ["plan", str(scenario_file)])
+    assert code == 2 and out == "" and "limited to 20 UAVs" in err

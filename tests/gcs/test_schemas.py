@@ -72,6 +72,8 @@ BAD_INPUTS = [
     ("id that is not an integer", lambda d: d["uavs"][0].update(id="seven"), "uavs[0].id", "integer"),
     ("duplicate system id", lambda d: d["uavs"][1].update(system_id=200), "mother.system_id", "also used by"),
     ("unknown solver method", lambda d: d.update(solver={"method": "anneal"}), "solver.method", "'ga'"),
+    ("exact solver on a large swarm",
+     lambda d: d.update(solver={"method": "exact", "exact_max_uavs": 2}), "solver.method", "limited to"),
     ("too many elites", lambda d: d.update(solver={"population": 10, "elite": 10}), "solver.elite", "below"),
     ("probability above 1", lambda d: d.update(solver={"mutation_probability": 1.5}),
      "solver.mutation_probability", "less than or equal to 1"),
