@@ -14,6 +14,7 @@ import sys
 COMMAND_MODULES = (
     "gcs.commands.path",
     "gcs.commands.plan",
+    "gcs.commands.sim",
 )
 
 

@@ -63,13 +63,15 @@ class MissionServer:
 
     def __init__(self, encoder, send: Callable, install_mission: Callable[[tuple[mi.MissionItem, ...]], None],
                  active_mission: Callable[[], tuple[mi.MissionItem, ...]], set_current: Callable[[int], bool],
-                 timing: MissionTiming | None = None):
+                 timing: MissionTiming | None = None,
+                 check_item: Callable[[mi.MissionItem], int] = lambda item: mi.MISSION_ACCEPTED):
         self._encoder = encoder
         self._send = send
         self._install_mission = install_mission
         self._active_mission = active_mission
         self._set_current = set_current
         self.timing = timing or MissionTiming()
+        self._check_item = check_item
         self._partner: Partner | None = None
         self._staged: list[mi.MissionItem] = []
         self._expected_count = 0
@@ -156,6 +158,8 @@ class MissionServer:
             return
         item = item_from_message(msg)
         result = mi.validate_item(item)
+        if result == mi.MISSION_ACCEPTED:
+            result = self._check_item(item)
         if result != mi.MISSION_ACCEPTED:
             self._abort(partner, result)
             return

@@ -4,8 +4,10 @@ This is the part of an autopilot that turns stored mission items into legs to fl
 local plane; item positions are converted with sim.geodesy around the configured origin.
 
 Semantics (documented, ArduPlane-like):
-- Items are flown from seq 0. A nav item at lat/lon 0/0 means the vehicle's own position, so a
-  single zeroed item (how MAVSDK "clears" an ArduPilot-type vehicle) is harmless.
+- Items are flown from seq 0. A nav item at lat/lon 0/0 means the vehicle's own position (ArduPilot's
+  convention), so a single zeroed item (how MAVSDK "clears" an ArduPilot-type vehicle) is harmless;
+  except when the origin is near 0/0 itself, where 0/0 is an ordinary place in the local frame.
+  Uploads with a position beyond the local frame's range are refused (MAV_MISSION_INVALID_PARAM5_X).
 - NAV_WAYPOINT: a straight leg from the previous waypoint (or from where the vehicle was when the leg
   started, for the first leg and after a loiter) to the item, with cross-track correction. Reached on
   passing the plane through the waypoint perpendicular to the leg, or within param2 metres if set.
@@ -140,6 +142,7 @@ class Navigator:
         self._leg_origin: EastNorth | None = None
         self._target_up_m: float | None = None
         self._events: list[NavigatorEvent] = []
+        self._null_island_far: bool | None = None
 
     # -- mission management (called by the MAVLink side) --------------------------------------------------
 
@@ -205,9 +208,34 @@ class Navigator:
             self._events.append(NavigatorMessage("Mission complete: holding course"))
 
     def _item_position(self, item: mi.MissionItem, state: KinematicState) -> EastNorth:
-        if not item.has_position:
+        if not item.has_position and self._null_island_is_out_of_range:
             return EastNorth(state.east_m, state.north_m)
-        return latlon_to_local(item.lat_deg, item.lon_deg, self.origin)
+        try:
+            return latlon_to_local(item.lat_deg, item.lon_deg, self.origin)
+        except ValueError:  # out of the local frame's range; uploads are checked, so only a defence
+            self._events.append(NavigatorMessage(f"Item {item.seq} out of range: flying to own position", 4))
+            return EastNorth(state.east_m, state.north_m)
+
+    def check_item(self, item: mi.MissionItem) -> int:
+        """MISSION_ACCEPTED, or why this vehicle cannot fly the item's position (beyond the local frame)."""
+        if item.command not in mi.NAV_COMMANDS or (not item.has_position and self._null_island_is_out_of_range):
+            return mi.MISSION_ACCEPTED
+        try:
+            latlon_to_local(item.lat_deg, item.lon_deg, self.origin)
+        except ValueError:
+            return mi.MISSION_INVALID_PARAM5_X
+        return mi.MISSION_ACCEPTED
+
+    @property
+    def _null_island_is_out_of_range(self) -> bool:
+        """Whether lat/lon 0/0 can only mean ArduPilot's 'own position' (it is no place this vehicle flies)."""
+        if self._null_island_far is None:
+            try:
+                latlon_to_local(0.0, 0.0, self.origin)
+                self._null_island_far = False
+            except ValueError:
+                self._null_island_far = True
+        return self._null_island_far
 
     def _leg_start(self, state: KinematicState) -> EastNorth:
         return self._leg_origin if self._leg_origin is not None else EastNorth(state.east_m, state.north_m)

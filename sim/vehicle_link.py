@@ -93,7 +93,7 @@ class VehicleLink:
             self.encoder.signing.timestamp = signing_timestamp_now()
         self.missions = MissionServer(self.encoder, self.send, self._install_mission,
                                       lambda: self.aircraft.navigator.mission, self._set_current,
-                                      mission_timing or MissionTiming())
+                                      mission_timing or MissionTiming(), aircraft.navigator.check_item)
         self._default_intervals = (rates or TelemetryRates()).by_message_id()
         self._intervals = dict(self._default_intervals)
         self._next_due: dict[int, float] = {}

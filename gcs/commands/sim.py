@@ -1,0 +1,134 @@
+"""`recovery sim`: fly a scenario's UAVs and mother aircraft as simulated autopilots speaking MAVLink.
+
+Prints one JSON line per MAVLink link ({"link": ..., "host", "port", "system_ids"}) as soon as the
+sockets are bound, runs until Ctrl-C (or --duration-s of simulated time), then prints one JSON line
+with the run statistics, the input counters and the recovery events.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import signal
+import sys
+import threading
+from dataclasses import asdict
+
+from gcs.commands.common import finite_float, positive_float, print_error
+from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
+from sim.errors import SimulatorError
+from sim.lossy_link import LossSettings
+from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
+from sim.scenario import load_scenario
+from sim.simulator import Simulator
+
+EXIT_USER_ERROR = 2
+
+
+def non_negative_float(text: str) -> float:
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def fraction(text: str) -> float:
+    value = finite_float(text)
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text!r}")
+    return value
+
+
+def signing_key(text: str) -> bytes:
+    """64 hex digits are the key itself; anything else is a passphrase hashed with SHA-256 (as MAVProxy)."""
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode()).digest()
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "sim",
+        help="simulate the scenario's aircraft as MAVLink autopilots (SITL)",
+        description="Kinematic software-in-the-loop simulator: every UAV of the scenario (system id = UAV id) "
+        "and the mother aircraft fly as curvature-bounded vehicles and speak MAVLink over UDP.",
+    )
+    parser.add_argument("scenario", help="scenario JSON file (the planner's format)")
+    parser.add_argument("--mavlink", action="append", metavar="URL",
+                        help=f"link serving all vehicles, udpin:HOST:PORT or udpout:HOST:PORT; repeatable "
+                        f"(default {DEFAULT_LINK_URL})")
+    parser.add_argument("--port-per-vehicle", type=int, metavar="BASE",
+                        help="one udpin port per vehicle instead: BASE+index (UAVs in scenario order, then the "
+                        "mother); 0 picks free ports")
+    parser.add_argument("--host", default="127.0.0.1", help="address for --port-per-vehicle (default 127.0.0.1)")
+    parser.add_argument("--speedup", type=non_negative_float, default=1.0,
+                        help="simulated seconds per wall second (default 1; 0 = as fast as possible)")
+    parser.add_argument("--step-s", type=positive_float, default=0.1, help="integration step (default 0.1 s)")
+    parser.add_argument("--duration-s", type=positive_float, help="stop after this much simulated time")
+    parser.add_argument("--mother-sysid", type=int, default=DEFAULT_MOTHER_SYSTEM_ID,
+                        help=f"mother aircraft's MAVLink system id (default {DEFAULT_MOTHER_SYSTEM_ID})")
+    parser.add_argument("--turn-radius-fraction", type=positive_float, default=0.95,
+                        help="vehicles' own minimum turn radius as a fraction of the planner's (default 0.95)")
+    parser.add_argument("--capture-radius-m", type=positive_float, default=DEFAULT_CAPTURE_RADIUS_M)
+    parser.add_argument("--heading-tolerance-deg", type=positive_float, default=DEFAULT_HEADING_TOLERANCE_DEG)
+    parser.add_argument("--event-log", metavar="PATH", help="JSON file of captures and near misses")
+    parser.add_argument("--signing-key", type=signing_key, metavar="HEX|PASSPHRASE",
+                        help="require MAVLink 2 signing: unsigned or badly signed commands are refused")
+    parser.add_argument("--drop", type=fraction, default=0.0, help="fraction of datagrams dropped (tests)")
+    parser.add_argument("--duplicate", type=fraction, default=0.0, help="fraction of datagrams duplicated")
+    parser.add_argument("--delay", type=fraction, default=0.0, help="fraction of datagrams delayed")
+    parser.add_argument("--delay-s", type=non_negative_float, default=0.2, help="delay of delayed datagrams")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the lossy-link shim")
+    parser.set_defaults(func=run)
+
+
+def config_from_args(args) -> SimConfig:
+    return SimConfig(
+        scenario=load_scenario(args.scenario),
+        link_urls=tuple(args.mavlink or (DEFAULT_LINK_URL,)),
+        port_per_vehicle_base=args.port_per_vehicle,
+        port_per_vehicle_host=args.host,
+        speedup=args.speedup,
+        step_s=args.step_s,
+        duration_s=args.duration_s,
+        mother_system_id=args.mother_sysid,
+        turn_radius_fraction=args.turn_radius_fraction,
+        capture_radius_m=args.capture_radius_m,
+        heading_tolerance_deg=args.heading_tolerance_deg,
+        event_log_path=args.event_log,
+        signing_key=args.signing_key,
+        loss=LossSettings(args.drop, args.duplicate, args.delay, args.delay_s, args.seed),
+    )
+
+
+def run(args) -> int:
+    try:
+        simulator = Simulator(config_from_args(args))
+    except (SimulatorError, ValueError) as error:
+        print_error(str(error))
+        return EXIT_USER_ERROR
+    stop = threading.Event()
+    previous_handlers = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for address in simulator.addresses():
+            print(json.dumps({"link": address.mode, "host": address.host, "port": address.port,
+                              "system_ids": list(address.system_ids)}), flush=True)
+        statistics = simulator.run(stop)
+    finally:
+        simulator.close()
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
+    summary = {
+        "sim_time_s": statistics.sim_time_s,
+        "wall_time_s": statistics.wall_time_s,
+        "achieved_speedup": statistics.achieved_speedup,
+        "counters": asdict(simulator.counters()),
+        "events": [event.to_json() for event in simulator.recovery.events],
+    }
+    print(json.dumps(summary), flush=True)
+    sys.stdout.flush()
+    return 0
