@@ -1,0 +1,189 @@
+"""The proven optimum of Eq. 10 for small swarms: a dynamic programme over subsets of UAVs.
+
+For a set R of UAVs that are all recovered, the earliest completion time T*(R) is a sufficient statistic,
+because "earliest feasible sample >= t" never decreases as t grows. So
+    best[R] = min over i in R of next_i(best[R - {i}])          (tau is built into next_i)
+gives T*(R) for every R in about 2^N * N steps, computed here one popcount layer at a time.
+
+The subtlety is that Eq. 7 is *forced*: a UAV feasible at its turn is recovered. A recovered set R with
+completion T is achievable as a sequence iff every outsider u has its last feasible time L_u < T (put
+the outsiders at the end: they are then skipped; anywhere earlier they would be skipped only at an even
+earlier time, which is harder). So for every sequence recovering exactly R, its completion T satisfies
+T >= T*(R) and T > max_{u not in R} L_u, and J(|R|, T) is at most
+    bound(R) = J(|R|, earliest completion sample that satisfies both).
+A mask is *closed* when T*(R) itself satisfies the second condition; then bound(R) is reached by the
+DP's own order followed by the outsiders. The best closed mask is therefore a valid sequence, and it is
+proven optimal iff no other mask has a strictly higher bound. Otherwise the answer is reported as
+feasible with the honest upper bound max_R bound(R), so the caller can state the gap.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.errors import PlannerError
+from planner.feasibility import FeasibilityTable
+from planner.result import SolverStatus
+from planner.schedule import SampleTransitions, ScheduleOutcome, evaluate_sequence, objective_value
+
+DEFAULT_MAX_UAVS = 22
+DEFAULT_ALTERNATIVES = 5
+
+
+class ExactSolverError(PlannerError):
+    """The exact solver could not produce a certified answer."""
+
+
+class ExactSolverLimitError(ExactSolverError, ValueError):
+    """The swarm is too large for the subset DP, whose memory and time grow as 2^N."""
+
+    def __init__(self, uav_count: int, max_uavs: int):
+        states = 2 ** uav_count
+        # best (int32) + chosen UAV (int8) + objective and bound (float64) per subset, roughly.
+        approx_mib = states * (4 + 1 + 8 + 8 + 8) / 2 ** 20
+        super().__init__(
+            f"the exact solver is limited to {max_uavs} UAVs and this swarm has {uav_count}: it keeps one "
+            f"state per subset of UAVs (2^{uav_count} = {states} subsets, about {approx_mib:.0f} MiB and "
+            f"2^N * N steps). Use the GA (method 'ga'), or raise max_uavs if the memory is there.")
+        self.uav_count = uav_count
+        self.max_uavs = max_uavs
+
+
+@dataclass(frozen=True)
+class ExactResult:
+    status: SolverStatus                      # optimal / feasible (gap possible) / infeasible
+    objective: float                          # J of the returned sequence
+    upper_bound: float                        # proven upper bound on J over all sequences
+    sequence: tuple[int, ...]                 # full sequence: recovered UAVs in order, then the rest
+    outcome: ScheduleOutcome                  # evaluate_sequence of `sequence` (verified)
+    runtime_s: float
+    alternatives: tuple[ScheduleOutcome, ...]  # achievable sequences ranked by J, best first (incl. it)
+
+    @property
+    def gap(self) -> float:
+        return self.upper_bound - self.objective
+
+
+def _subset_dp(transitions: SampleTransitions, uav_count: int, sample_count: int):
+    """best[mask] (rank: 0 = start, j+1 = last recovery at sample j, INF = not achievable) and the
+    UAV recovered last on the optimal order of each mask."""
+    n, k_count = uav_count, sample_count
+    inf = k_count + 1
+    # Rank table: rank_next[i, r] = rank after recovering UAV i from rank r, INF if it cannot be.
+    threshold = np.concatenate(([transitions.start_index], transitions.first_after)).astype(np.intp)
+    sample = transitions.next_feasible[:, threshold].astype(np.int64)            # (N, K+1)
+    rank_next = np.full((n, k_count + 2), inf, dtype=np.int32)
+    rank_next[:, : k_count + 1] = np.where(sample < k_count, sample + 1, inf)
+
+    mask_count = 1 << n
+    masks = np.arange(mask_count, dtype=np.int32)
+    popcount = np.bitwise_count(masks).astype(np.uint8)
+    by_layer = np.argsort(popcount, kind="stable").astype(np.int32)           # radix sort on uint8
+    layer_ends = np.cumsum(np.bincount(popcount, minlength=n + 1))
+
+    best = np.full(mask_count, inf, dtype=np.int32)
+    best[0] = 0
+    last_uav = np.full(mask_count, -1, dtype=np.int8)
+    for layer in range(1, n + 1):
+        layer_masks = by_layer[layer_ends[layer - 1]: layer_ends[layer]]
+        layer_best = np.full(layer_masks.size, inf, dtype=np.int32)
+        layer_last = np.full(layer_masks.size, -1, dtype=np.int8)
+        for uav in range(n):
+            # For masks without this bit, mask ^ bit is in the next layer, still INF, so it adds nothing.
+            previous = best[layer_masks ^ np.int32(1 << uav)]
+            candidate = rank_next[uav][previous]
+            better = candidate < layer_best
+            np.copyto(layer_best, candidate, where=better)
+            layer_last[better] = uav
+        best[layer_masks] = layer_best
+        last_uav[layer_masks] = layer_last
+    return best, last_uav, popcount
+
+
+def _outsider_last_time(last_feasible_time_s: np.ndarray) -> np.ndarray:
+    """For every mask, the latest last-feasible time of the UAVs NOT in it (-inf for the full mask)."""
+    n = last_feasible_time_s.size
+    inside = np.full(1 << n, -np.inf)
+    for uav in range(n):
+        low = 1 << uav
+        inside[low: 2 * low] = np.maximum(inside[:low], last_feasible_time_s[uav])
+    return inside[::-1]          # complement of mask = (2^N - 1) - mask: the reversed array
+
+
+def _reconstruct(mask: int, last_uav: np.ndarray, uav_count: int) -> tuple[int, ...]:
+    order = []
+    while mask:
+        uav = int(last_uav[mask])
+        order.append(uav)
+        mask ^= 1 << uav
+    recovered = order[::-1]
+    rest = sorted(set(range(uav_count)) - set(recovered))
+    return tuple(recovered + rest)
+
+
+def solve_exact(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
+                max_uavs: int = DEFAULT_MAX_UAVS, alternatives: int = DEFAULT_ALTERNATIVES) -> ExactResult:
+    """The best sequence under Eq. 7/Eq. 10 with a proven upper bound, for N <= max_uavs.
+
+    Assumes alpha, beta >= 0 (J then never increases with t_N, which the bounds rely on).
+    """
+    started = time.perf_counter()
+    n, k_count = table.uav_count, table.sample_count
+    if n > max_uavs:
+        raise ExactSolverLimitError(n, max_uavs)
+    if alpha < 0 or beta < 0:
+        raise ExactSolverError(f"the bounds need alpha, beta >= 0, got alpha={alpha}, beta={beta}")
+    transitions = SampleTransitions.build(table, service_time_s)
+
+    if n == 0 or not np.any(transitions.next_feasible[:, transitions.start_index] < k_count):
+        sequence = tuple(range(n))
+        outcome = evaluate_sequence(table, sequence, service_time_s, alpha, beta)
+        return ExactResult(SolverStatus.INFEASIBLE, outcome.objective, 0.0, sequence, outcome,
+                           time.perf_counter() - started, (outcome,))
+
+    best, last_uav, popcount = _subset_dp(transitions, n, k_count)
+    inf = k_count + 1
+    achievable = best < inf
+    completion_by_rank = np.concatenate(([0.0], transitions.completion_time_s, [np.inf]))
+    completion = completion_by_rank[best]
+    objective = objective_value(popcount, completion, n, service_time_s, alpha, beta)
+
+    outsider_last = _outsider_last_time(transitions.last_feasible_time_s)
+    closed = achievable & (outsider_last < completion)
+    # Earliest completion sample any sequence recovering exactly this mask could have (see module doc).
+    first_closing = np.searchsorted(transitions.completion_time_s, outsider_last, side="right")
+    earliest = np.maximum(best.astype(np.int64) - 1, first_closing)
+    reachable = achievable & (earliest < k_count)
+    bound = np.full(best.size, -np.inf)
+    bound[reachable] = objective_value(popcount[reachable],
+                                       transitions.completion_time_s[earliest[reachable]], n,
+                                       service_time_s, alpha, beta)
+    bound[closed] = objective[closed]          # exact for closed masks (incl. the empty one)
+    upper_bound = float(bound.max())
+
+    closed_masks = np.flatnonzero(closed)
+    closed_objective = objective[closed_masks]
+    keep = min(max(alternatives, 1), closed_masks.size)
+    if keep < closed_masks.size:
+        threshold_value = np.partition(closed_objective, closed_objective.size - keep)[-keep]
+        chosen = closed_objective >= threshold_value
+        closed_masks, closed_objective = closed_masks[chosen], closed_objective[chosen]
+    ranked = closed_masks[np.lexsort((closed_masks, -closed_objective))][:keep]
+
+    outcomes = []
+    for mask in ranked:
+        sequence = _reconstruct(int(mask), last_uav, n)
+        outcome = evaluate_sequence(table, sequence, service_time_s, alpha, beta)
+        expected_recovered = [(int(mask) >> uav) & 1 == 1 for uav in range(n)]
+        if outcome.recovered.tolist() != expected_recovered or outcome.objective != objective[mask]:
+            raise ExactSolverError(f"internal inconsistency: the DP's sequence {sequence} evaluates to "
+                                   f"J={outcome.objective}, the DP predicted J={objective[mask]}")
+        outcomes.append(outcome)
+
+    best_outcome = outcomes[0]
+    status = SolverStatus.OPTIMAL if best_outcome.objective >= upper_bound else SolverStatus.FEASIBLE
+    return ExactResult(status, best_outcome.objective, max(upper_bound, best_outcome.objective),
+                       best_outcome.sequence, best_outcome, time.perf_counter() - started, tuple(outcomes))

@@ -1,0 +1,316 @@
+"""The paper's genetic algorithm for the recovery order (Section 4.1, Table 5), vectorised with numpy.
+
+Chromosome: a permutation of the N UAV rows. Each generation: evaluate J (Eq. 10) for the whole population
+at once, keep the Ne best as elites, pick parents by roulette wheel, cross pairs with OX1 with
+probability Pc, and give every gene of every child an exchange (swap) mutation with probability Pm.
+Stop after Ng generations, or earlier once the best J reaches a proven upper bound (e.g. from
+planner.exact).
+
+Choices the paper leaves open, made here and kept fixed:
+
+* Roulette weights are max(fitness, 0): an individual is drawn with probability J / sum J. When every
+  weight is zero (nobody recovers anyone, or everything left is penalised) parents are drawn uniformly
+  among individuals not known to be unsafe, or among all if every one is. A -1 ("death penalty")
+  individual therefore never becomes a parent while anything else can.
+* Death penalty: the separation check is expensive, so it is applied only to candidates about to enter
+  the elite set. The population is walked best first; each candidate is checked (the answer is cached by
+  its recovered order, which alone determines the paths) until Ne safe ones are found, and every unsafe
+  one met on the way gets fitness -1. Candidates below the elites are never checked: they can only be
+  parents, and any child good enough to matter is checked when it reaches the elite set. At most
+  `safety_checks_per_generation` new checks are made per generation; if the budget runs out, the
+  generation keeps fewer elites.
+* Children per generation: Np - Ne, made in pairs (both OX1 children of a pair), the last one dropped
+  when Np - Ne is odd. Elites are copied unmutated.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.errors import PlannerError
+from planner.feasibility import FeasibilityTable
+from planner.result import SolverStatus
+from planner.schedule import BatchEvaluator, ScheduleOutcome, evaluate_sequence
+
+DEATH_PENALTY_FITNESS = -1.0
+# J values are compared with the exact solver's bound, computed by the same formula; the tolerance only
+# absorbs a last-bit difference should one ever appear.
+UPPER_BOUND_TOLERANCE = 1e-12
+
+SafetyCheck = Callable[[np.ndarray], bool]
+
+
+class GaSettingsError(PlannerError, ValueError):
+    """A GA setting is out of range."""
+
+
+@dataclass(frozen=True, slots=True)
+class GaSettings:
+    """Table 5 of the paper by default."""
+
+    generations: int = 3000               # Ng
+    population: int = 100                 # Np
+    elite: int = 3                        # Ne
+    crossover_probability: float = 0.95   # Pc, per parent pair
+    mutation_probability: float = 0.01    # Pm, per gene
+    safety_checks_per_generation: int = 20
+
+    def __post_init__(self):
+        for name in ("generations", "population"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise GaSettingsError(f"GaSettings.{name} must be a positive integer, got {value!r}")
+        if not isinstance(self.elite, int) or not 0 <= self.elite < self.population:
+            raise GaSettingsError(f"GaSettings.elite must be an integer in [0, population), got {self.elite!r}")
+        for name in ("crossover_probability", "mutation_probability"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
+                raise GaSettingsError(f"GaSettings.{name} must be in [0, 1], got {value!r}")
+        if not isinstance(self.safety_checks_per_generation, int) or self.safety_checks_per_generation < 1:
+            raise GaSettingsError("GaSettings.safety_checks_per_generation must be a positive integer")
+
+
+# ---- operators: small pure functions, the Generator injected -------------------------------------------
+
+class OrderCrossover:
+    """OX1 (Davis' order crossover) on permutations of 0..N-1, vectorised over rows.
+
+    The child keeps segment_parents[lo..hi] in place and fills the other positions, starting after hi
+    and wrapping, with the remaining genes in the order they appear in order_parents read from hi+1
+    (as in Eiben & Smith and DEAP's cxOrdered). No sort and no Python loop: the k-th gene of
+    order_parents (read from hi+1) that is outside the segment goes to position (hi + 1 + k) mod N.
+    The index tables depend only on N, so they are built once here; numpy's integer modulo is slow,
+    so every rotation is a row of wrap[s, j] = (s + j) mod N.
+    """
+
+    def __init__(self, gene_count: int):
+        n = gene_count
+        self.gene_count = n
+        self._wrap = (np.arange(2 * n) % n)[np.add.outer(np.arange(n + 1), np.arange(n))]
+        self._pair_lo, self._pair_hi = np.triu_indices(n, k=1)        # every cut pair lo < hi
+
+    def draw_cut_points(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Two distinct cut positions per row, uniformly, sorted; the segment is [lo, hi] inclusive."""
+        pick = (rng.random(count) * self._pair_lo.size).astype(np.intp)
+        return self._pair_lo[pick], self._pair_hi[pick]
+
+    def __call__(self, segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray,
+                 cut_hi: np.ndarray) -> np.ndarray:
+        m, n = segment_parents.shape
+        row_start = (np.arange(m) * n)[:, None]
+        fill_count = n - 1 - (cut_hi - cut_lo)                              # positions outside [lo, hi]
+        # Child position p is filled by the ((p - hi - 1) mod n)-th gene read; the segment reads last.
+        fill_rank = self._wrap.take(n - 1 - cut_hi, axis=0)
+        outside_positions = fill_rank < fill_count[:, None]
+        gene_outside = np.empty(m * n, dtype=bool)
+        gene_outside[row_start + segment_parents] = outside_positions
+        read_order = order_parents.ravel().take(row_start + self._wrap.take(cut_hi + 1, axis=0), mode="clip")
+        fill_genes = read_order[gene_outside.take(row_start + read_order, mode="clip")]     # all rows, concatenated
+        fill_start = np.cumsum(fill_count) - fill_count
+        # Segment positions index past their row's fill genes (into the next row or the padding);
+        # the segment itself replaces them.
+        filled = np.append(fill_genes, np.zeros(n, dtype=fill_genes.dtype)).take(
+            fill_start[:, None] + fill_rank, mode="clip")
+        return np.where(outside_positions, filled, segment_parents)
+
+    def crossover_pairs(self, rng: np.random.Generator, population: np.ndarray, parent_rows: np.ndarray,
+                        probability: float) -> np.ndarray:
+        """Pair parent_rows[p] with parent_rows[P + p] (2P rows). With probability Pc a pair is crossed
+        and yields both OX1 children (same cut points), otherwise copies of its parents. Returns (2P, N):
+        row p keeps the first parent's segment, row P + p the second's."""
+        pairs = parent_rows.size // 2
+        first_parents = population[parent_rows]
+        crossed = rng.random(pairs) < probability
+        if self.gene_count < 2:
+            return first_parents
+        lo, hi = self.draw_cut_points(rng, pairs)
+        # An uncrossed pair gets the segment [0, N-1]: OX1 then returns the parent unchanged, which
+        # costs less than selecting rows.
+        lo = np.where(crossed, lo, 0)
+        hi = np.where(crossed, hi, self.gene_count - 1)
+        second_parents = population[np.concatenate((parent_rows[pairs:], parent_rows[:pairs]))]
+        return self(first_parents, second_parents, np.concatenate((lo, lo)), np.concatenate((hi, hi)))
+
+
+def order_crossover(segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray,
+                    cut_hi: np.ndarray) -> np.ndarray:
+    """OX1 of each row pair with segment [cut_lo, cut_hi] inclusive; see OrderCrossover."""
+    return OrderCrossover(segment_parents.shape[1])(segment_parents, order_parents, np.asarray(cut_lo),
+                                                    np.asarray(cut_hi))
+
+
+def exchange_mutation(rng: np.random.Generator, population: np.ndarray, probability: float) -> np.ndarray:
+    """Each gene, with probability Pm, swaps places with another position of its row drawn uniformly
+    (DEAP's mutShuffleIndexes). Only the hits are looped over (about M*N*Pm of them), in the order a
+    per-gene loop would apply them."""
+    mutated = population.copy()
+    m, n = mutated.shape
+    if n < 2:
+        return mutated
+    # float32 draws cost half; their 2^-24 resolution is far below any meaningful Pm.
+    hits = np.flatnonzero(rng.random(m * n, dtype=np.float32) < probability)
+    positions = hits % n
+    partners = (rng.random(hits.size) * (n - 1)).astype(np.intp)
+    partners += partners >= positions                        # any other position, uniformly
+    flat = mutated.reshape(-1)
+    for hit, partner in zip(hits.tolist(), (hits - positions + partners).tolist(), strict=True):
+        flat[hit], flat[partner] = flat[partner], flat[hit]
+    return mutated
+
+
+def roulette_select(rng: np.random.Generator, fitness: np.ndarray, count: int) -> np.ndarray:
+    """Row indices drawn with probability proportional to max(fitness, 0); see the module doc for the
+    all-zero case."""
+    weights = np.maximum(fitness, 0.0)
+    total = weights.sum()
+    if not total > 0:
+        weights = (fitness > DEATH_PENALTY_FITNESS).astype(float)
+        if not weights.any():
+            weights = np.ones_like(fitness)
+        total = weights.sum()
+    cumulative = np.cumsum(weights)
+    picks = np.searchsorted(cumulative, rng.random(count) * total, side="right")
+    return np.minimum(picks, fitness.size - 1)          # guards a draw that rounds onto the total
+
+
+def random_population(rng: np.random.Generator, size: int, gene_count: int) -> np.ndarray:
+    return rng.permuted(np.tile(np.arange(gene_count), (size, 1)), axis=1)
+
+
+# ---- the algorithm --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class GaResult:
+    best_sequence: tuple[int, ...]
+    best_outcome: ScheduleOutcome
+    best_is_safe: bool | None          # None when no safety check was given
+    generations_run: int
+    fitness_history: np.ndarray        # (generations_run,) best fitness of each generation
+    final_population: np.ndarray       # (Np, N) last population, best first (fallbacks for the caller)
+    final_fitness: np.ndarray          # (Np,) its fitness; -1 marks candidates found unsafe
+    reached_upper_bound: bool          # stopped early: the best J equals the given proven bound
+    nobody_feasible: bool              # no UAV has any feasible sample at or after t_0
+    safety_checks: int                 # calls made to the safety check (cache misses)
+    runtime_s: float
+
+    @property
+    def status(self) -> SolverStatus:
+        if self.nobody_feasible:
+            return SolverStatus.INFEASIBLE
+        return SolverStatus.OPTIMAL if self.reached_upper_bound else SolverStatus.FEASIBLE
+
+
+class _DeathPenalty:
+    """Checks elite candidates with the caller's separation test, caching by recovered order."""
+
+    def __init__(self, is_sequence_safe: SafetyCheck, checks_per_generation: int):
+        self._is_sequence_safe = is_sequence_safe
+        self._checks_per_generation = checks_per_generation
+        self._cache: dict[tuple[int, ...], bool] = {}
+        self.calls = 0
+
+    def is_known_safe(self, sequence: np.ndarray, recovered_at_step: np.ndarray) -> bool | None:
+        return self._cache.get(tuple(sequence[recovered_at_step].tolist()))
+
+    def select_elites(self, population: np.ndarray, recovered_at_step: np.ndarray, fitness: np.ndarray,
+                      wanted: int) -> list[int]:
+        """Rows of the `wanted` best safe candidates; penalises (in place) the unsafe ones met."""
+        elites: list[int] = []
+        new_checks = 0
+        for row in np.argsort(-fitness, kind="stable"):
+            if len(elites) == wanted:
+                break
+            key = tuple(population[row][recovered_at_step[row]].tolist())
+            safe = self._cache.get(key)
+            if safe is None:
+                if new_checks == self._checks_per_generation:
+                    break
+                safe = bool(self._is_sequence_safe(population[row].copy()))
+                self._cache[key] = safe
+                new_checks += 1
+                self.calls += 1
+            if safe:
+                elites.append(int(row))
+            else:
+                fitness[row] = DEATH_PENALTY_FITNESS
+        return elites
+
+
+def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
+           settings: GaSettings | None = None, rng: np.random.Generator | int = 0,
+           upper_bound: float | None = None, is_sequence_safe: SafetyCheck | None = None) -> GaResult:
+    """The paper's GA. Same Generator state (or seed) and inputs -> same result."""
+    started = time.perf_counter()
+    settings = settings or GaSettings()
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    evaluator = BatchEvaluator(table, service_time_s, alpha, beta)
+    crossover = OrderCrossover(table.uav_count)
+    n, size, elite_count = table.uav_count, settings.population, settings.elite
+    penalty = _DeathPenalty(is_sequence_safe, settings.safety_checks_per_generation) \
+        if is_sequence_safe is not None else None
+    # With a safety check, at least the best is checked every generation, so the answer is a safe one.
+    wanted_safe = max(elite_count, 1)
+
+    population = random_population(rng, size, n)
+    history = np.empty(settings.generations)
+    best_sequence, best_fitness = population[0].copy(), -math.inf
+    best_checked = penalty is None          # without a safety check every candidate counts as checked
+    reached_bound = False
+    generation = 0
+    while True:
+        if penalty is None:
+            fitness = evaluator.objectives_unchecked(population)
+            ranking = np.argsort(-fitness, kind="stable")
+            elites = ranking[:elite_count]
+            best_row, row_checked = int(ranking[0]), True
+        else:
+            batch = evaluator.evaluate(population)
+            fitness = batch.objective.copy()
+            safe_rows = penalty.select_elites(population, batch.recovered_at_step, fitness, wanted_safe)
+            elites = np.array(safe_rows[:elite_count], dtype=np.intp)
+            best_row, row_checked = (safe_rows[0], True) if safe_rows else (int(np.argmax(fitness)), False)
+        history[generation] = fitness.max()
+        # A checked-safe best always beats an unchecked one; among equals, a strictly higher J wins.
+        if (row_checked, fitness[best_row]) > (best_checked, best_fitness):
+            best_sequence, best_fitness = population[best_row].copy(), float(fitness[best_row])
+            best_checked = row_checked
+        generation += 1
+        if (upper_bound is not None and best_checked
+                and best_fitness >= upper_bound - UPPER_BOUND_TOLERANCE):
+            reached_bound = True
+            break
+        if generation == settings.generations:
+            break
+        child_count = size - len(elites)
+        pair_count = math.ceil(child_count / 2)
+        parents = roulette_select(rng, fitness, 2 * pair_count)
+        children = crossover.crossover_pairs(rng, population, parents, settings.crossover_probability)
+        children = exchange_mutation(rng, children[:child_count], settings.mutation_probability)
+        population = np.concatenate((population[elites], children))
+
+    final_order = np.argsort(-fitness, kind="stable")
+    outcome = evaluate_sequence(table, best_sequence, service_time_s, alpha, beta)
+    best_is_safe = None
+    if penalty is not None:
+        recovered_at_step = outcome.recovered[best_sequence]
+        best_is_safe = penalty.is_known_safe(best_sequence, recovered_at_step) is True
+    transitions = evaluator.transitions
+    nobody_feasible = not np.any(transitions.next_feasible[:, transitions.start_index] < table.sample_count)
+    return GaResult(
+        best_sequence=tuple(int(u) for u in best_sequence),
+        best_outcome=outcome,
+        best_is_safe=best_is_safe,
+        generations_run=generation,
+        fitness_history=history[:generation].copy(),
+        final_population=population[final_order].copy(),
+        final_fitness=fitness[final_order].copy(),
+        reached_upper_bound=reached_bound,
+        nobody_feasible=nobody_feasible,
+        safety_checks=0 if penalty is None else penalty.calls,
+        runtime_s=time.perf_counter() - started,
+    )
