@@ -1,0 +1,136 @@
+"""Shared builders for the simulator tests: scenarios, mission items, and a small pymavlink ground station."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from links.mavlink_dialect import get_mavutil
+from sim import mission_items as mi
+from sim.geodesy import GeoOrigin, local_to_latlon
+
+# Away from lat/lon 0/0, so an item at local (0, 0) is an ordinary waypoint.
+ORIGIN = GeoOrigin(47.4, 8.5, 488.0)
+ORIGIN_JSON = {"lat_deg": ORIGIN.lat_deg, "lon_deg": ORIGIN.lon_deg, "alt_m": ORIGIN.alt_m}
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = 190
+
+
+def scenario_document(uavs=((1, 0.0, 0.0, 0.0),), uav_speed_m_s=20.0, turn_radius_m=100.0,
+                      mother_speed_m_s=30.0, service_time_s=10.0, route=None) -> dict:
+    route = route or {"start": {"east_m": 0.0, "north_m": -3000.0, "heading_deg": 90.0},
+                      "segments": [{"kind": "line", "length_m": 3000.0},
+                                   {"kind": "arc", "length_m": 0.5 * math.pi * 400.0, "radius_m": 400.0,
+                                    "turn": "left"},
+                                   {"kind": "line", "length_m": 2000.0}]}
+    return {
+        "uav": {"speed_m_s": uav_speed_m_s, "turn_radius_m": turn_radius_m, "extra": "ignored"},
+        "mother": {"speed_m_s": mother_speed_m_s, "route": route},
+        "recovery": {"service_time_s": service_time_s, "sample_spacing_m": 100},
+        "uavs": [{"id": uid, "east_m": e, "north_m": n, "heading_deg": h} for uid, e, n, h in uavs],
+        "origin": ORIGIN_JSON,
+        "solver": {"method": "ga"},
+    }
+
+
+def nav_item(seq: int, command: int, east_m: float, north_m: float, param1=0.0, param2=0.0, param3=0.0,
+             param4=0.0, z=100.0, frame=mi.FRAME_GLOBAL_RELATIVE_ALT_INT) -> mi.MissionItem:
+    latlon = local_to_latlon(east_m, north_m, ORIGIN)
+    return mi.MissionItem(seq, frame, command, 0, 1, float(param1), float(param2), float(param3), float(param4),
+                          round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7), float(z))
+
+
+def speed_item(seq: int, speed_m_s: float) -> mi.MissionItem:
+    return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, 0, 1, 1.0, speed_m_s, -1.0, 0.0, 0, 0, 0.0)
+
+
+def lines_arcs_loiter_mission() -> tuple[mi.MissionItem, ...]:
+    """A mission with every item kind the simulator flies: speed, lines, an arc, loiter turns."""
+    return (
+        speed_item(0, 22.0),
+        nav_item(1, mi.NAV_WAYPOINT, 0.0, 500.0),
+        nav_item(2, mi.NAV_ARC_WAYPOINT, 300.0, 800.0, param1=90.0),
+        nav_item(3, mi.NAV_WAYPOINT, 1000.0, 800.0),
+        nav_item(4, mi.NAV_LOITER_TURNS, 1000.0, 500.0, param1=2.0, param3=300.0),
+        nav_item(5, mi.NAV_WAYPOINT, 2500.0, 800.0, param2=15.0),
+    )
+
+
+class Gcs:
+    """A pymavlink ground station on udpout to the simulator, with bounded waits."""
+
+    def __init__(self, port: int, signing_key: bytes | None = None, sign: bool = True):
+        mavutil = get_mavutil()
+        self.connection = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=GCS_SYSTEM_ID,
+                                                     source_component=GCS_COMPONENT_ID)
+        if signing_key is not None and sign:
+            self.connection.setup_signing(signing_key, sign_outgoing=True)
+        self.mav = self.connection.mav
+        self.heartbeat()
+
+    def heartbeat(self) -> None:
+        self.mav.heartbeat_send(6, 8, 0, 0, 4)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
+
+    def wait(self, message_type, timeout_s=3.0, condition=None, src=None):
+        deadline = time.monotonic() + timeout_s
+        types = [message_type] if isinstance(message_type, str) else list(message_type)
+        last_beat = 0.0
+        while time.monotonic() < deadline:
+            if time.monotonic() - last_beat > 0.5:
+                self.heartbeat()
+                last_beat = time.monotonic()
+            msg = self.connection.recv_match(type=types, blocking=True, timeout=0.1)
+            if msg is None:
+                continue
+            if src is not None and msg.get_srcSystem() != src:
+                continue
+            if condition is None or condition(msg):
+                return msg
+        return None
+
+    def upload(self, target: int, items, timeout_s=10.0, mission_type=0) -> int | None:
+        """Upload and return the MISSION_ACK type (None on timeout); answers re-requests."""
+        self.mav.mission_count_send(target, 1, len(items), mission_type)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout_s=1.0, src=target)
+            if msg is None:
+                self.mav.mission_count_send(target, 1, len(items), mission_type)
+                continue
+            if msg.get_type() == "MISSION_ACK":
+                return msg.type
+            item = items[msg.seq]
+            self.mav.mission_item_int_send(target, 1, item.seq, item.frame, item.command, item.current,
+                                           item.autocontinue, item.param1, item.param2, item.param3,
+                                           item.param4, item.x, item.y, item.z, item.mission_type)
+        return None
+
+    def download(self, target: int, timeout_s=10.0):
+        deadline = time.monotonic() + timeout_s
+        count = None
+        while count is None and time.monotonic() < deadline:
+            self.mav.mission_request_list_send(target, 1, 0)
+            msg = self.wait("MISSION_COUNT", timeout_s=1.0, src=target)
+            count = None if msg is None else msg.count
+        if count is None:
+            return None
+        items = []
+        while len(items) < count and time.monotonic() < deadline:
+            expected_seq = len(items)
+            self.mav.mission_request_int_send(target, 1, expected_seq, 0)
+            msg = self.wait("MISSION_ITEM_INT", timeout_s=0.5, src=target,
+                            condition=lambda m: m.seq == expected_seq)  # noqa: B023 (used before the loop moves on)
+            if msg is not None:
+                items.append(mi.MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
+                                            msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z,
+                                            msg.mission_type))
+        self.mav.mission_ack_send(target, 1, 0, 0)
+        return items if len(items) == count else None
+
+    def command_long(self, target: int, command: int, *params: float, timeout_s=3.0):
+        values = list(params) + [0.0] * (7 - len(params))
+        self.mav.command_long_send(target, 1, command, 0, *values)
+        return self.wait("COMMAND_ACK", timeout_s=timeout_s, src=target, condition=lambda m: m.command == command)
+
+    def close(self) -> None:
+        self.connection.close()
