@@ -176,15 +176,23 @@ class DubinsPath:
 
 def dubins_word_paths(start: Pose, goal: Pose, turn_radius_m: float) -> list[DubinsPath]:
     """Every existing word from start to goal, shortest first."""
-    words = dubins_words(start.east_m, start.north_m, start.heading_rad,
-                         goal.east_m, goal.north_m, goal.heading_rad, turn_radius_m)
-    order = np.argsort(words.lengths_m, kind="stable")
-    paths = []
-    for index in order:
-        if np.isfinite(words.lengths_m[index]):
-            paths.append(DubinsPath(WORDS[index], start, float(turn_radius_m),
-                                    tuple(float(v) for v in words.params[index])))
-    return paths
+    return dubins_word_paths_many([start], [goal], turn_radius_m)[0]
+
+
+def dubins_word_paths_many(starts: list[Pose], goals: list[Pose], turn_radius_m: float) -> list[list[DubinsPath]]:
+    """dubins_word_paths for many pairs with one vectorised computation."""
+    words = dubins_words([s.east_m for s in starts], [s.north_m for s in starts], [s.heading_rad for s in starts],
+                         [g.east_m for g in goals], [g.north_m for g in goals], [g.heading_rad for g in goals],
+                         turn_radius_m)
+    order = np.argsort(words.lengths_m, axis=0, kind="stable")
+    finite = np.isfinite(words.lengths_m)
+    params = words.params.tolist()
+    radius = float(turn_radius_m)
+    out = []
+    for column, start in enumerate(starts):
+        out.append([DubinsPath(WORDS[index], start, radius, tuple(params[index][column]))
+                    for index in order[:, column].tolist() if finite[index, column]])
+    return out
 
 
 def shortest_dubins_path(start: Pose, goal: Pose, turn_radius_m: float) -> DubinsPath:

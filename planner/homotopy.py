@@ -162,7 +162,13 @@ class ShapedPath:
 def path_of_length(start: Pose, goal: Pose, turn_radius_m: float, length_m: float,
                    variant: PathVariant = PathVariant()) -> ShapedPath:
     """A curvature-bounded path from start to goal of exactly length_m, or UncoveredLengthError."""
-    words = dubins_word_paths(start, goal, turn_radius_m)
+    return shape_from_words(dubins_word_paths(start, goal, turn_radius_m), goal, turn_radius_m, length_m, variant)
+
+
+def shape_from_words(words: list[DubinsPath], goal: Pose, turn_radius_m: float, length_m: float,
+                     variant: PathVariant = PathVariant()) -> ShapedPath:
+    """path_of_length, given every Dubins word from the start to goal (shortest first)."""
+    start = words[0].start
     for word in words:
         extra = length_m - word.length_m
         code = int(construction_for_extra(extra, word.line_length_m, turn_radius_m))

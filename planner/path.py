@@ -64,9 +64,15 @@ class Segment:
 
 def advance_pose(pose: Pose, segment: Segment, distance_m: float | None = None) -> Pose:
     """The pose reached after flying distance_m (default: all) along segment from pose."""
-    s = segment.length_m if distance_m is None else distance_m
-    east, north, heading = _advance(pose.east_m, pose.north_m, pose.heading_rad, segment.curvature_per_m, s)
-    return Pose(float(east), float(north), float(wrap_to_2pi(heading)))
+    s = segment.length_m if distance_m is None else float(distance_m)
+    heading, curvature = pose.heading_rad, segment.curvature_per_m
+    if abs(curvature) <= _STRAIGHT_CURVATURE_PER_M:
+        return Pose(pose.east_m + s * math.cos(heading), pose.north_m + s * math.sin(heading),
+                    float(wrap_to_2pi(heading)))
+    new_heading = heading + curvature * s
+    return Pose(pose.east_m + (math.sin(new_heading) - math.sin(heading)) / curvature,
+                pose.north_m - (math.cos(new_heading) - math.cos(heading)) / curvature,
+                new_heading % (2.0 * math.pi))
 
 
 def _advance(east, north, heading, curvature, s):
@@ -126,28 +132,27 @@ class Path:
         return Path(self.start, tuple(kept))
 
     def sample(self, arc_length_m) -> PathSamples:
-        """Poses at the given arc lengths (clipped to [0, length]); vectorised per segment."""
+        """Poses at the given arc lengths (clipped to [0, length]), all segments in one vectorised pass."""
         s = np.clip(np.asarray(arc_length_m, dtype=float), 0.0, self.length_m)
-        east = np.empty_like(s)
-        north = np.empty_like(s)
-        heading = np.empty_like(s)
-        starts = self.segment_start_poses()
-        offset = 0.0
-        assigned = np.zeros(s.shape, dtype=bool)
-        for index, segment in enumerate(self.segments):
-            end = offset + segment.length_m
-            last = index == len(self.segments) - 1
-            in_segment = ~assigned & ((s <= end) | last)
-            if np.any(in_segment):
-                pose = starts[index]
-                e, n, h = _advance(
-                    pose.east_m, pose.north_m, pose.heading_rad, segment.curvature_per_m, s[in_segment] - offset
-                )
-                east[in_segment], north[in_segment], heading[in_segment] = e, n, h
-                assigned |= in_segment
-            offset = end
         if not self.segments:
-            east[:], north[:], heading[:] = self.start.east_m, self.start.north_m, self.start.heading_rad
+            full = np.full(s.shape, 1.0)
+            return PathSamples(s, full * self.start.east_m, full * self.start.north_m,
+                               full * self.start.heading_rad)
+        starts = self.segment_start_poses()[:-1]
+        offsets = np.cumsum([0.0] + [segment.length_m for segment in self.segments[:-1]])
+        index = np.clip(np.searchsorted(offsets, s, side="right") - 1, 0, len(self.segments) - 1)
+        east0 = np.array([p.east_m for p in starts])[index]
+        north0 = np.array([p.north_m for p in starts])[index]
+        heading0 = np.array([p.heading_rad for p in starts])[index]
+        curvature = np.array([segment.curvature_per_m for segment in self.segments])[index]
+        along = s - offsets[index]
+        heading = heading0 + curvature * along
+        straight = np.abs(curvature) <= _STRAIGHT_CURVATURE_PER_M
+        safe_curvature = np.where(straight, 1.0, curvature)
+        east = np.where(straight, east0 + along * np.cos(heading0),
+                        east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature)
+        north = np.where(straight, north0 + along * np.sin(heading0),
+                         north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature)
         return PathSamples(s, east, north, wrap_to_2pi(heading))
 
     def sample_every(self, spacing_m: float) -> PathSamples:

@@ -4,6 +4,11 @@ A schedule fixes, for each recovered UAV, the route sample where it meets the mo
 follows (speed * time). What is still free is each construction's side and the position of its loop
 or legged bump along the straight segment (planner.homotopy.PathVariant). Those choices are searched
 greedily so that no recovered UAV comes closer than the safe separation to any other airborne UAV.
+
+Separation is checked in two steps: a conservative bound from tracks sampled every COARSE_STEP_S, and
+the exact closest approach on a FINE_STEP_S grid only for pairs the bound cannot clear. Paths, tracks
+and pair results are cached by (UAV, recovery sample, variant), because the GA's death penalty asks
+about many schedules that share most of their UAVs' paths.
 """
 
 from __future__ import annotations
@@ -13,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.homotopy import PathVariant, ShapedPath, path_of_length
+from planner.dubins import dubins_word_paths_many
+from planner.homotopy import PathVariant, ShapedPath, shape_from_words
 from planner.problem import RecoveryProblem
 from planner.route import RouteSamples
 from planner.separation import (
@@ -21,6 +27,7 @@ from planner.separation import (
     FlightTrack,
     SeparationReport,
     closest_approach,
+    distance_lower_bounds,
     holding_course,
     time_grid,
     track_along_path,
@@ -30,6 +37,10 @@ from planner.separation import (
 VARIANTS = (PathVariant(1, 0.5), PathVariant(-1, 0.5), PathVariant(1, 0.15), PathVariant(-1, 0.15),
             PathVariant(1, 0.85), PathVariant(-1, 0.85))
 NOT_RECOVERED = -1
+COARSE_STEP_S = 5.0
+FINE_STEP_S = 1.0
+
+Key = tuple[int, int, int]   # (UAV index, recovery sample index or NOT_RECOVERED, variant index)
 
 
 @dataclass(frozen=True)
@@ -48,89 +59,125 @@ class RendezvousPlanner:
     def __init__(self, problem: RecoveryProblem, samples: RouteSamples):
         self._problem = problem
         self._samples = samples
-        self._grid_s = time_grid(float(samples.times_s[-1]))
-        self._shapes: dict[tuple[int, int, int], ShapedPath] = {}
-        self._tracks: dict[tuple[int, int, int], FlightTrack] = {}
-        self._approaches: dict[tuple, ClosestApproach] = {}
+        horizon_s = float(samples.times_s[-1])
+        self._coarse_s = time_grid(horizon_s, COARSE_STEP_S)
+        self._fine_s = time_grid(horizon_s, FINE_STEP_S)
+        # Every UAV flies at the same speed, so two close at most at twice that.
+        self._closing_speed_m_s = 2.0 * problem.parameters.uav_speed_m_s
+        self._shapes: dict[Key, ShapedPath] = {}
+        self._coarse: dict[Key, FlightTrack] = {}
+        self._fine: dict[Key, FlightTrack] = {}
+        self._bounds: dict[tuple[Key, Key], float] = {}
+        self._approaches: dict[tuple[Key, Key], ClosestApproach] = {}
 
-    # --- building blocks, cached by (uav index, sample index, variant index)
+    # --- paths and tracks
 
-    def shaped_path(self, uav_index: int, sample_index: int, variant_index: int = 0) -> ShapedPath:
-        key = (uav_index, sample_index, variant_index)
+    def shaped_path(self, key: Key) -> ShapedPath:
         if key not in self._shapes:
-            params = self._problem.parameters
-            time_s = float(self._samples.times_s[sample_index])
-            self._shapes[key] = path_of_length(
-                self._problem.uavs[uav_index].pose, self._samples.pose(sample_index), params.uav_turn_radius_m,
-                params.uav_speed_m_s * time_s, VARIANTS[variant_index])
+            self._prepare_shapes([key])
         return self._shapes[key]
 
-    def _track(self, key: tuple[int, int, int]) -> FlightTrack:
-        if key not in self._tracks:
+    def _prepare_shapes(self, keys) -> None:
+        """Build the missing paths; their Dubins words in one vectorised call."""
+        missing = [k for k in dict.fromkeys(keys) if k[1] != NOT_RECOVERED and k not in self._shapes]
+        if not missing:
+            return
+        params = self._problem.parameters
+        goals = [self._samples.pose(k[1]) for k in missing]
+        words = dubins_word_paths_many([self._problem.uavs[k[0]].pose for k in missing], goals,
+                                       params.uav_turn_radius_m)
+        for key, goal, word_paths in zip(missing, goals, words, strict=True):
+            length_m = params.uav_speed_m_s * float(self._samples.times_s[key[1]])
+            self._shapes[key] = shape_from_words(word_paths, goal, params.uav_turn_radius_m, length_m,
+                                                 VARIANTS[key[2]])
+
+    def _track(self, key: Key, fine: bool) -> FlightTrack:
+        cache, grid = (self._fine, self._fine_s) if fine else (self._coarse, self._coarse_s)
+        if key not in cache:
             uav_index, sample_index, _ = key
             uav = self._problem.uavs[uav_index]
             speed = self._problem.parameters.uav_speed_m_s
             if sample_index == NOT_RECOVERED:
-                self._tracks[key] = holding_course(uav.uav_id, uav.pose, speed, self._grid_s)
+                cache[key] = holding_course(uav.uav_id, uav.pose, speed, grid)
             else:
-                path = self.shaped_path(*key).path
-                self._tracks[key] = track_along_path(uav.uav_id, path, speed,
-                                                     float(self._samples.times_s[sample_index]), self._grid_s)
-        return self._tracks[key]
+                cache[key] = track_along_path(uav.uav_id, self.shaped_path(key).path, speed,
+                                              float(self._samples.times_s[sample_index]), grid)
+        return cache[key]
 
-    def _approach(self, key_a, key_b) -> ClosestApproach:
-        pair = (key_a, key_b) if key_a <= key_b else (key_b, key_a)
+    def _lower_bounds(self, key: Key, others: list[Key]) -> list[float]:
+        missing = [o for o in others if _pair(key, o) not in self._bounds]
+        if missing:
+            bounds = distance_lower_bounds(self._track(key, False), [self._track(o, False) for o in missing],
+                                           self._coarse_s, self._closing_speed_m_s)
+            for other, bound in zip(missing, bounds.tolist(), strict=True):
+                self._bounds[_pair(key, other)] = bound
+        return [self._bounds[_pair(key, o)] for o in others]
+
+    def _approach(self, key_a: Key, key_b: Key) -> ClosestApproach:
+        pair = _pair(key_a, key_b)
         if pair not in self._approaches:
-            self._approaches[pair] = closest_approach(self._track(pair[0]), self._track(pair[1]), self._grid_s)
+            self._approaches[pair] = closest_approach(self._track(pair[0], True), self._track(pair[1], True),
+                                                      self._fine_s)
         return self._approaches[pair]
 
     # --- schedules
 
-    def plan(self, recovery_sample: np.ndarray) -> RendezvousPaths:
-        """Paths for a schedule (recovery sample index per UAV, NOT_RECOVERED for none), deconflicted."""
+    def plan(self, recovery_sample: np.ndarray, report: bool = True, deconflict: bool = True) -> RendezvousPaths:
+        """Paths for a schedule (recovery sample index per UAV, NOT_RECOVERED for none).
+
+        deconflict: search the variants to remove conflicts (else the default variants are kept).
+        report: compute the closest approaches (else only the conflicts, a quicker yes/no).
+        """
         recovery_sample = np.asarray(recovery_sample)
         safe_m = self._problem.parameters.safe_separation_m
         recovered = [int(i) for i in np.argsort(recovery_sample, kind="stable") if recovery_sample[i] >= 0]
         variant = {i: 0 for i in recovered}
-        keys = self._keys(recovery_sample, variant)
+        keys = {i: (i, int(recovery_sample[i]), 0) for i in range(len(recovery_sample))}
+        self._prepare_shapes(keys.values())
+        conflicts: dict[tuple[int, int], ClosestApproach] = {}
+        for i in recovered:
+            self._record_conflicts(i, keys, safe_m, conflicts)
         # Each round fixes the worst conflict by moving one UAV to its least-conflicting variant.
-        for _ in range(4 * len(recovered) + 1):
-            conflicts = self._conflicts(keys, recovered, safe_m)
+        for _ in range(4 * len(recovered) + 1 if deconflict else 0):
             if not conflicts:
                 break
-            if not self._resolve_one(conflicts[0], recovery_sample, variant, keys, recovered, safe_m):
+            (i, j), _ = min(conflicts.items(), key=lambda item: item[1].distance_m)
+            moved = self._resolve_one(i, j, recovery_sample, variant, keys, safe_m)
+            if moved is None:
                 break
-        return self._result(keys, recovered, safe_m)
+            for pair in [pair for pair in conflicts if moved in pair]:
+                del conflicts[pair]
+            self._record_conflicts(moved, keys, safe_m, conflicts)
+        return self._result(keys, recovered, conflicts, report)
 
     def is_safe(self, recovery_sample: np.ndarray) -> bool:
-        return self.plan(recovery_sample).separation.is_safe
+        """Whether some choice of variants keeps this schedule at the safe separation (the GA's death
+        penalty). Searching the variants here, not only in the final plan, matters: with 30 UAVs most
+        good schedules have a conflict or two in their default paths, and rejecting them all costs the
+        GA more checks and a worse answer than resolving them."""
+        return self.plan(recovery_sample, report=False).separation.is_safe
 
-    def _keys(self, recovery_sample, variant) -> dict[int, tuple[int, int, int]]:
-        return {i: (i, int(recovery_sample[i]), variant.get(i, 0)) for i in range(len(recovery_sample))}
-
-    def _conflicts(self, keys, recovered, safe_m) -> list[tuple[ClosestApproach, int, int]]:
+    def _conflicts_of(self, uav_index: int, key: Key, keys: dict[int, Key], safe_m: float):
+        """Conflicts of one UAV (flying `key`) with every other UAV: screened, then computed exactly."""
+        others = [other for other in keys if other != uav_index]
         found = []
-        recovered_set = set(recovered)
-        for i in range(len(keys)):
-            for j in range(i + 1, len(keys)):
-                if i in recovered_set or j in recovered_set:
-                    approach = self._approach(keys[i], keys[j])
-                    if approach.distance_m < safe_m:
-                        found.append((approach, i, j))
-        found.sort(key=lambda item: item[0].distance_m)
+        for other, bound in zip(others, self._lower_bounds(key, [keys[o] for o in others]), strict=True):
+            if bound < safe_m:
+                approach = self._approach(key, keys[other])
+                if approach.distance_m < safe_m:
+                    found.append((approach, other))
         return found
 
-    def _conflict_count(self, uav_index, key, keys, safe_m) -> tuple[int, float]:
-        count, worst = 0, math.inf
-        for other, other_key in keys.items():
-            if other != uav_index:
-                distance = self._approach(key, other_key).distance_m
-                worst = min(worst, distance)
-                count += distance < safe_m
-        return count, -worst
+    def _record_conflicts(self, uav_index, keys, safe_m, conflicts) -> None:
+        for approach, other in self._conflicts_of(uav_index, keys[uav_index], keys, safe_m):
+            conflicts[(min(uav_index, other), max(uav_index, other))] = approach
 
-    def _resolve_one(self, conflict, recovery_sample, variant, keys, recovered, safe_m) -> bool:
-        _, i, j = conflict
+    def _conflict_count(self, uav_index, key, keys, safe_m) -> tuple[int, float]:
+        conflicts = self._conflicts_of(uav_index, key, keys, safe_m)
+        return len(conflicts), -min((a.distance_m for a, _ in conflicts), default=math.inf)
+
+    def _resolve_one(self, i, j, recovery_sample, variant, keys, safe_m) -> int | None:
+        """Move i or j to a variant with fewer conflicts; returns the UAV moved, or None if neither can."""
         # The later-recovered UAV moves first: it has the longer, more flexible path.
         movable = sorted((u for u in (i, j) if u in variant), key=lambda u: -recovery_sample[u])
         for uav_index in movable:
@@ -146,27 +193,36 @@ class RendezvousPlanner:
             if best_score[0] < current[0]:
                 variant[uav_index] = best_variant
                 keys[uav_index] = (uav_index, int(recovery_sample[uav_index]), best_variant)
-                return True
-        return False
+                return uav_index
+        return None
 
-    def _result(self, keys, recovered, safe_m) -> RendezvousPaths:
+    def _result(self, keys, recovered, conflicts, report: bool) -> RendezvousPaths:
         recovered_set = set(recovered)
-        relevant_closest: ClosestApproach | None = None
-        overall: ClosestApproach | None = None
-        conflicts = []
+        report_conflicts = tuple(sorted(conflicts.values(), key=lambda c: c.distance_m))
+        paths = {i: self.shaped_path(keys[i]) for i in recovered}
+        if not report:
+            return RendezvousPaths(paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None)
+        relevant = self._closest_pair(keys, lambda i, j: i in recovered_set or j in recovered_set)
+        separation = SeparationReport(relevant.distance_m if relevant else math.inf, relevant, report_conflicts)
+        overall = self._closest_pair(keys, lambda i, j: True)
+        return RendezvousPaths(paths, separation, overall.distance_m if overall else math.inf, overall)
+
+    def _closest_pair(self, keys, wanted) -> ClosestApproach | None:
+        """The exact closest pair, by branch and bound: exact approaches only where the bound could win."""
+        bounded = []
         for i in range(len(keys)):
-            for j in range(i + 1, len(keys)):
-                approach = self._approach(keys[i], keys[j])
-                if overall is None or approach.distance_m < overall.distance_m:
-                    overall = approach
-                if i in recovered_set or j in recovered_set:
-                    if relevant_closest is None or approach.distance_m < relevant_closest.distance_m:
-                        relevant_closest = approach
-                    if approach.distance_m < safe_m:
-                        conflicts.append(approach)
-        relevant_min = relevant_closest.distance_m if relevant_closest else math.inf
-        report = SeparationReport(relevant_min, relevant_closest if math.isfinite(relevant_min) else None,
-                                  tuple(sorted(conflicts, key=lambda c: c.distance_m)))
-        overall_min = overall.distance_m if overall else math.inf
-        paths = {i: self.shaped_path(*keys[i]) for i in recovered}
-        return RendezvousPaths(paths, report, overall_min, overall if math.isfinite(overall_min) else None)
+            others = [j for j in range(i + 1, len(keys)) if wanted(i, j)]
+            lower = self._lower_bounds(keys[i], [keys[j] for j in others])
+            bounded.extend((b, i, j) for b, j in zip(lower, others, strict=True) if math.isfinite(b))
+        best: ClosestApproach | None = None
+        for bound, i, j in sorted(bounded):
+            if best is not None and bound >= best.distance_m:
+                break
+            approach = self._approach(keys[i], keys[j])
+            if best is None or approach.distance_m < best.distance_m:
+                best = approach
+        return best
+
+
+def _pair(key_a: Key, key_b: Key) -> tuple[Key, Key]:
+    return (key_a, key_b) if key_a <= key_b else (key_b, key_a)

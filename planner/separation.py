@@ -20,11 +20,21 @@ DEFAULT_TIME_STEP_S = 1.0
 
 @dataclass(frozen=True, slots=True)
 class FlightTrack:
-    """Where one UAV is on the common time grid: positions until it leaves the air (then NaN)."""
+    """Where one UAV is on the common time grid: positions while airborne, NaN after it leaves the air.
+
+    A UAV is airborne on a prefix of the grid (from the epoch until its recovery), up to last_index.
+    """
 
     uav_id: int
     east_m: np.ndarray
     north_m: np.ndarray
+    last_index: int          # last grid index at which it is airborne (-1: never)
+
+    @staticmethod
+    def of(uav_id: int, east_m: np.ndarray, north_m: np.ndarray) -> FlightTrack:
+        finite = np.isfinite(east_m)
+        last = int(finite.size - 1 - np.argmax(finite[::-1])) if finite.any() else -1
+        return FlightTrack(uav_id, east_m, north_m, last)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,7 +57,8 @@ def track_along_path(uav_id: int, path: Path, speed_m_s: float, airborne_until_s
     """The UAV flies path at speed_m_s and is airborne until airborne_until_s (inclusive)."""
     samples = path.sample(np.minimum(grid_s, airborne_until_s) * speed_m_s)
     airborne = grid_s <= airborne_until_s + 1e-9
-    return FlightTrack(uav_id, np.where(airborne, samples.east_m, np.nan), np.where(airborne, samples.north_m, np.nan))
+    return FlightTrack.of(uav_id, np.where(airborne, samples.east_m, np.nan),
+                          np.where(airborne, samples.north_m, np.nan))
 
 
 def holding_course(uav_id: int, pose: Pose, speed_m_s: float, grid_s: np.ndarray) -> FlightTrack:
@@ -104,3 +115,30 @@ def separation_report(tracks: list[FlightTrack], grid_s: np.ndarray, safe_separa
                 conflicts.append(approach)
     minimum = closest.distance_m if closest is not None else math.inf
     return SeparationReport(minimum, closest if closest and math.isfinite(minimum) else None, tuple(conflicts))
+
+
+def distance_lower_bounds(track: FlightTrack, others: list[FlightTrack], grid_s: np.ndarray,
+                          closing_speed_m_s: float) -> np.ndarray:
+    """A cheap lower bound on the closest approach of `track` to each of `others` (inf: never together).
+
+    Meant for tracks on a coarse grid. Two aircraft closing at most at closing_speed_m_s cannot get
+    closer between two grid instants t0, t1 than (d0 + d1 - v (t1 - t0)) / 2, nor, after the last common
+    grid instant t0 and before the next one, closer than d0 - v (t1 - t0).
+    """
+    if not others:
+        return np.zeros(0)
+    east = np.stack([o.east_m for o in others])
+    north = np.stack([o.north_m for o in others])
+    distance = np.hypot(east - track.east_m, north - track.north_m)
+    step_s = np.diff(grid_s)
+    with np.errstate(invalid="ignore"):
+        bound = (distance[:, :-1] + distance[:, 1:] - closing_speed_m_s * step_s) / 2.0
+    bound = np.where(np.isnan(bound), np.inf, bound)  # not both airborne over that interval
+    lower = bound.min(axis=1, initial=np.inf)
+    last_common = np.minimum(np.array([o.last_index for o in others]), track.last_index)
+    rows = np.flatnonzero(last_common >= 0)
+    tail_step_s = np.append(step_s, step_s[-1] if step_s.size else 0.0)[last_common[rows]]
+    tail = distance[rows, last_common[rows]] - closing_speed_m_s * tail_step_s
+    lower[rows] = np.minimum(lower[rows], tail)
+    lower[last_common < 0] = np.inf
+    return lower
