@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import exact, ga
+from planner import exact, ga, local_search
 from planner.feasibility import FeasibilityTable
 from planner.problem import RecoveryProblem
 from planner.rendezvous import RendezvousPaths, RendezvousPlanner
@@ -90,15 +90,17 @@ def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous:
                              crossover_probability=solver.crossover_probability,
                              mutation_probability=solver.mutation_probability)
     rng = np.random.default_rng(solver.seed)
-    result = ga.run_ga(table, tau, alpha, beta, settings, rng, is_sequence_safe=is_sequence_safe)
-    population = [evaluate_sequence(table, row, tau, alpha, beta) for row in result.final_population]
-    method = "ga"
     if solver.method == "auto" and solver.local_search:
-        from planner import local_search  # TEMP until local_search lands
-        improved = local_search.improve(table, tau, alpha, beta, [result.best_sequence, *result.final_population[:5]])
-        population = [*improved, *population]
+        memetic = local_search.memetic_search(table, tau, alpha, beta, settings, rng, is_sequence_safe=is_sequence_safe)
+        result = memetic.ga
+        polished = [run.outcome for run in memetic.polish.runs]
         method = "ga+ls"
-    ranked = _rank_unique(population)
+    else:
+        result = ga.run_ga(table, tau, alpha, beta, settings, rng, is_sequence_safe=is_sequence_safe)
+        polished = []
+        method = "ga"
+    population = [evaluate_sequence(table, row, tau, alpha, beta) for row in result.final_population]
+    ranked = _rank_unique([*polished, result.best_outcome, *population])
     return _OrderSearch(tuple(ranked[:MAX_CANDIDATES]), method, result.status, None, result.generations_run, "")
 
 
