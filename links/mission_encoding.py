@@ -1,0 +1,332 @@
+"""A planner path to MAVLink mission items and back, in profiles that suit different autopilots.
+
+Profiles (the first item is always DO_CHANGE_SPEED when a speed is given, the second the path's start
+point as a NAV_WAYPOINT, which makes the start of the path the point the vehicle first flies to):
+
+- `arc` (default): NAV_WAYPOINT at each line end, NAV_ARC_WAYPOINT (cmd 36) for arcs: param1 the arc
+  angle in degrees, positive clockwise, x/y the exit point; the arc starts at the previous position.
+  Arcs are split into equal pieces of at most `max_arc_piece_deg` (180 by default). The spec only
+  needs pieces under 359 deg; 180 keeps the chord long, so degE7 rounding of the end points moves the
+  decoded arc by no more than it moves the points themselves (a 358 deg arc has a chord 3% of its radius
+  and would magnify the rounding thirty-fold).
+- `loiter`: full circles as NAV_LOITER_TURNS (cmd 18: param1 whole turns, param3 radius, positive
+  clockwise, x/y the circle's centre; the preceding waypoint is the tangent point where the circle is
+  entered and left). Other arcs are densified as in `waypoints`. Meant for ArduPlane, which flies loiter
+  turns but not arc waypoints.
+- `waypoints`: every arc densified into NAV_WAYPOINTs lying on the arc, so the polyline deviates from it
+  by at most `chord_tolerance_m` (the sagitta). The polyline is shorter than the arc; the length change
+  is reported in EncodedMission.length_change_m. For PX4 and anything that only flies straight lines.
+
+Decoding turns items back into a planner Path. Headings are not in the items, so they are rebuilt from
+geometry: a line's from its two end points, an arc's from its chord and param1. Heading jumps (the
+corners of a polyline, and the microradian mismatches degE7 rounding leaves where legs meet) become
+turns on a 1 micrometre radius (CORNER_RADIUS_M); jumps over CORNER_TOLERANCE_RAD are counted as
+corners. So a waypoints mission still decodes to a Path that samples the polyline exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from links.geodesy import LocalFrame
+from links.mission_items import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_ARC_WAYPOINT,
+    MAV_CMD_NAV_LOITER_TURNS,
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    MAV_FRAME_MISSION,
+    SPEED_TYPE_GROUNDSPEED,
+    MissionItem,
+    from_deg_e7,
+    to_deg_e7,
+)
+from planner.angles import wrap_to_pi
+from planner.path import Path, Pose, Segment, advance_pose
+
+PROFILES = ("arc", "loiter", "waypoints")
+DEFAULT_PROFILE = "arc"
+
+# A corner (heading jump) in a decoded path is a turn on this radius: tiny enough that positions are
+# the polyline's to a micrometre, finite so Path can integrate it.
+CORNER_RADIUS_M = 1e-6
+# Heading jumps above this are reported as corners; smaller ones come from degE7 rounding of short legs.
+CORNER_TOLERANCE_RAD = 0.02
+_FULL_TURN = 2.0 * math.pi
+# Adjacent segments whose curvatures differ less than this are one segment.
+_SAME_CURVATURE_PER_M = 1e-12
+# Segments shorter than this are dropped before encoding.
+_EMPTY_SEGMENT_M = 1e-6
+
+
+class EncodingError(ValueError):
+    """A path or a set of options cannot be encoded, or items cannot be decoded into a path."""
+
+
+@dataclass(frozen=True, slots=True)
+class EncodingOptions:
+    profile: str = DEFAULT_PROFILE
+    # None: no DO_CHANGE_SPEED item.
+    speed_m_s: float | None = None
+    # Ground speed by default: arrival time follows from length and ground speed.
+    speed_type: int = SPEED_TYPE_GROUNDSPEED
+    altitude_m: float = 500.0
+    altitude_frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT
+    chord_tolerance_m: float = 1.0
+    max_arc_piece_deg: float = 180.0
+    # ArduPilot keeps its home position in item 0 and overwrites whatever is uploaded there; True puts a
+    # placeholder waypoint (the start point) first so the speed change and the path survive.
+    leading_home_item: bool = False
+
+    def __post_init__(self):
+        if self.profile not in PROFILES:
+            raise EncodingError(f"unknown profile {self.profile!r}: choose one of {', '.join(PROFILES)}")
+        if self.speed_m_s is not None and not (math.isfinite(self.speed_m_s) and self.speed_m_s > 0):
+            raise EncodingError(f"speed_m_s must be positive, got {self.speed_m_s}")
+        if not (math.isfinite(self.chord_tolerance_m) and self.chord_tolerance_m > 0):
+            raise EncodingError(f"chord_tolerance_m must be positive, got {self.chord_tolerance_m}")
+        if not 1.0 <= self.max_arc_piece_deg < 359.0:
+            raise EncodingError(f"max_arc_piece_deg must be in [1, 359), got {self.max_arc_piece_deg}")
+        if not math.isfinite(self.altitude_m):
+            raise EncodingError(f"altitude_m must be finite, got {self.altitude_m}")
+
+
+@dataclass(frozen=True)
+class EncodedMission:
+    items: tuple[MissionItem, ...]
+    profile: str
+    path_length_m: float
+    # Length of the geometry the items describe: the path's for `arc` and full loiter circles, the
+    # polyline's where arcs were densified.
+    mission_length_m: float
+    chord_tolerance_m: float
+
+    @property
+    def length_change_m(self) -> float:
+        return self.mission_length_m - self.path_length_m
+
+
+@dataclass(frozen=True)
+class DecodedMission:
+    path: Path
+    speed_m_s: float | None
+    altitude_m: float | None
+    corner_count: int
+    # Commands that carry no geometry and were passed over (e.g. DO_ commands other than speed).
+    skipped_commands: tuple[int, ...]
+
+
+def canonical_segments(path: Path) -> tuple[Segment, ...]:
+    """The path's segments with empty ones dropped and neighbours of equal curvature merged."""
+    merged: list[Segment] = []
+    for segment in path.segments:
+        if segment.length_m <= _EMPTY_SEGMENT_M:
+            continue
+        if merged and abs(merged[-1].curvature_per_m - segment.curvature_per_m) <= _SAME_CURVATURE_PER_M:
+            merged[-1] = Segment(merged[-1].curvature_per_m, merged[-1].length_m + segment.length_m)
+        else:
+            merged.append(segment)
+    return tuple(merged)
+
+
+def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = EncodingOptions()) -> EncodedMission:
+    """Mission items that fly `path` (local plane of `frame`) in the chosen profile."""
+    encoder = _Encoder(frame, options)
+    if options.leading_home_item:
+        encoder.add_waypoint(path.start)
+    if options.speed_m_s is not None:
+        encoder.items.append(
+            MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, float(options.speed_type),
+                        float(options.speed_m_s), -1.0, 0.0, 0, 0, 0.0)
+        )
+    pose = path.start
+    encoder.add_waypoint(pose)
+    for segment in canonical_segments(path):
+        if segment.is_line:
+            pose = advance_pose(pose, segment)
+            encoder.add_waypoint(pose)
+            encoder.mission_length_m += segment.length_m
+        elif options.profile == "arc":
+            pose = encoder.add_arc_pieces(pose, segment)
+        elif options.profile == "loiter":
+            pose = encoder.add_loiter_then_densify(pose, segment)
+        else:
+            pose = encoder.add_densified_arc(pose, segment)
+    return EncodedMission(tuple(encoder.items), options.profile, path.length_m, encoder.mission_length_m,
+                          options.chord_tolerance_m)
+
+
+class _Encoder:
+    """Accumulates items; one method per way of flying a segment."""
+
+    def __init__(self, frame: LocalFrame, options: EncodingOptions):
+        self.frame = frame
+        self.options = options
+        self.items: list[MissionItem] = []
+        self.mission_length_m = 0.0
+
+    def _position_item(self, command: int, east_m: float, north_m: float, **params: float) -> MissionItem:
+        lat_deg, lon_deg, _ = self.frame.to_geodetic(east_m, north_m)
+        return MissionItem(command, self.options.altitude_frame, x=to_deg_e7(lat_deg), y=to_deg_e7(lon_deg),
+                           z=float(self.options.altitude_m), **params)
+
+    def add_waypoint(self, pose: Pose) -> None:
+        self.items.append(self._position_item(MAV_CMD_NAV_WAYPOINT, pose.east_m, pose.north_m))
+
+    def add_arc_pieces(self, pose: Pose, segment: Segment) -> Pose:
+        pieces = max(1, math.ceil(abs(math.degrees(segment.turn_rad)) / self.options.max_arc_piece_deg - 1e-9))
+        piece = Segment(segment.curvature_per_m, segment.length_m / pieces)
+        for _ in range(pieces):
+            pose = advance_pose(pose, piece)
+            # MAVLink's arc angle is positive clockwise; the planner's turn is positive left.
+            self.items.append(self._position_item(MAV_CMD_NAV_ARC_WAYPOINT, pose.east_m, pose.north_m,
+                                                  param1=-math.degrees(piece.turn_rad)))
+        self.mission_length_m += segment.length_m
+        return pose
+
+    def add_loiter_then_densify(self, pose: Pose, segment: Segment) -> Pose:
+        full_turns = math.floor(abs(segment.turn_rad) / _FULL_TURN + 1e-9)
+        if full_turns >= 1:
+            side = 1.0 if segment.curvature_per_m > 0 else -1.0
+            radius_m = segment.radius_m
+            centre_east = pose.east_m - side * radius_m * math.sin(pose.heading_rad)
+            centre_north = pose.north_m + side * radius_m * math.cos(pose.heading_rad)
+            self.items.append(self._position_item(
+                MAV_CMD_NAV_LOITER_TURNS, centre_east, centre_north, param1=float(full_turns),
+                param3=-side * radius_m))
+            self.mission_length_m += full_turns * _FULL_TURN * radius_m
+            remaining_m = segment.length_m - full_turns * _FULL_TURN * radius_m
+            if remaining_m <= _EMPTY_SEGMENT_M:
+                return pose
+            segment = Segment(segment.curvature_per_m, remaining_m)
+        return self.add_densified_arc(pose, segment)
+
+    def add_densified_arc(self, pose: Pose, segment: Segment) -> Pose:
+        radius_m = segment.radius_m
+        tolerance_m = self.options.chord_tolerance_m
+        # Largest angle per chord whose sagitta R(1 - cos(phi/2)) stays within the tolerance.
+        max_piece_rad = math.pi if tolerance_m >= radius_m else 2.0 * math.acos(1.0 - tolerance_m / radius_m)
+        pieces = max(1, math.ceil(abs(segment.turn_rad) / max_piece_rad - 1e-9))
+        piece = Segment(segment.curvature_per_m, segment.length_m / pieces)
+        chord_m = 2.0 * radius_m * math.sin(abs(piece.turn_rad) / 2.0)
+        for _ in range(pieces):
+            pose = advance_pose(pose, piece)
+            self.items.append(self._position_item(MAV_CMD_NAV_WAYPOINT, pose.east_m, pose.north_m))
+        self.mission_length_m += pieces * chord_m
+        return pose
+
+
+# ---------------------------------------------------------------------------------------------- decoding
+
+
+@dataclass(frozen=True, slots=True)
+class _Leg:
+    """One piece of geometry between two known points, in the local plane."""
+
+    kind: str  # "line", "arc" or "circle"
+    start: tuple[float, float]
+    end: tuple[float, float]
+    turn_rad: float = 0.0  # arcs and circles, positive left
+    radius_m: float = 0.0  # circles only (arcs take theirs from the end points)
+    centre: tuple[float, float] | None = None  # circles only
+
+
+def decode_mission(items: Sequence[MissionItem], frame: LocalFrame, skip_items: int = 0) -> DecodedMission:
+    """The path that `items` describe (inverse of encode_path for every profile).
+
+    Each leg is rebuilt from its own two end points (and, for an arc, its angle), so its displacement is
+    exactly the rounded chord and rounding errors never accumulate along the path. The headings where
+    legs meet then differ by about rounding/leg length (microradians); those differences, and real
+    corners, become corner turns. skip_items leaves out that many leading items, e.g. 1 for ArduPilot's
+    home in item 0.
+    """
+    legs, speed_m_s, altitude_m, skipped = _legs_from_items(items[skip_items:], frame)
+    if not legs:
+        raise EncodingError("the mission has fewer than two positions: there is no path to decode")
+    start = Pose(legs[0].start[0], legs[0].start[1], _leg_start_heading(legs[0]))
+    segments: list[Segment] = []
+    corners = 0
+    heading = start.heading_rad
+    for leg in legs:
+        delta = wrap_to_pi(_leg_start_heading(leg) - heading)
+        if abs(delta) > 1e-12:
+            segments.append(Segment.arc(CORNER_RADIUS_M, delta))
+            corners += abs(delta) > CORNER_TOLERANCE_RAD
+        segment = _leg_segment(leg)
+        segments.append(segment)
+        heading = _leg_start_heading(leg) + segment.turn_rad
+    return DecodedMission(Path(start, tuple(segments)), speed_m_s, altitude_m, corners, tuple(skipped))
+
+
+def _leg_start_heading(leg: _Leg) -> float:
+    if leg.kind == "line":
+        return _direction(leg.start, leg.end)
+    if leg.kind == "arc":
+        # A circular arc leaves at half its turn off the chord.
+        return _direction(leg.start, leg.end) - leg.turn_rad / 2.0
+    side = 1.0 if leg.turn_rad > 0 else -1.0
+    return _direction(leg.start, leg.centre) - side * math.pi / 2.0
+
+
+def _leg_segment(leg: _Leg) -> Segment:
+    chord_m = math.dist(leg.start, leg.end)
+    if leg.kind == "line":
+        return Segment.line(chord_m)
+    if leg.kind == "arc":
+        return Segment.arc(chord_m / (2.0 * math.sin(abs(leg.turn_rad) / 2.0)), leg.turn_rad)
+    return Segment.arc(leg.radius_m, leg.turn_rad)
+
+
+def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame):
+    legs: list[_Leg] = []
+    speed_m_s = None
+    altitude_m = None
+    skipped: list[int] = []
+    previous: tuple[float, float] | None = None
+    for index, item in enumerate(items):
+        if item.command == MAV_CMD_DO_CHANGE_SPEED:
+            if item.param2 > 0:
+                speed_m_s = float(item.param2)
+            continue
+        if not item.is_position:
+            if 16 <= item.command < 100:
+                # A NAV command we cannot turn into lines and arcs (take-off, land, timed loiter...).
+                raise EncodingError(f"item {index}: navigation command {item.command} has no line/arc meaning")
+            skipped.append(item.command)
+            continue
+        east, north, _ = frame.to_local(from_deg_e7(item.x), from_deg_e7(item.y))
+        point = (float(east), float(north))
+        altitude_m = float(item.z)
+        if item.command == MAV_CMD_NAV_WAYPOINT:
+            if previous is not None and math.dist(previous, point) > 1e-6:
+                legs.append(_Leg("line", previous, point))
+            previous = point
+            continue
+        if previous is None:
+            raise EncodingError(f"item {index}: command {item.command} needs a waypoint before it (its start)")
+        if item.command == MAV_CMD_NAV_ARC_WAYPOINT:
+            if not 0.0 < abs(item.param1) < 360.0:
+                raise EncodingError(f"item {index}: arc angle {item.param1} deg outside (-360, 360) or zero")
+            legs.append(_Leg("arc", previous, point, turn_rad=-math.radians(item.param1)))
+            previous = point
+        else:  # LOITER_TURNS: circles around `point`, entered and left at `previous`
+            radius_m = abs(float(item.param3)) or math.dist(previous, point)
+            if abs(math.dist(previous, point) - radius_m) > max(1.0, 1e-3 * radius_m):
+                raise EncodingError(
+                    f"item {index}: loiter circle of radius {radius_m:.1f} m is "
+                    f"{math.dist(previous, point):.1f} m from the previous waypoint; it must pass through it")
+            # param3 positive = clockwise = a right turn, negative in the planner's convention.
+            direction = -1.0 if item.param3 > 0 else 1.0
+            turn = direction * _FULL_TURN * float(item.param1)
+            legs.append(_Leg("circle", previous, previous, turn_rad=turn, radius_m=radius_m, centre=point))
+            if float(item.param1) != round(float(item.param1)):
+                raise EncodingError(f"item {index}: {item.param1} loiter turns; only whole turns decode")
+    return legs, speed_m_s, altitude_m, skipped
+
+
+def _direction(start: tuple[float, float], end: tuple[float, float]) -> float:
+    return math.atan2(end[1] - start[1], end[0] - start[0])
+
+
