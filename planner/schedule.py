@@ -65,9 +65,10 @@ def objective_value(recovered_count, completion_time_s, uav_count: int, service_
     return float(value) if value.ndim == 0 else value
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ScheduleOutcome:
-    """What one sequence yields under Eq. 7. Per-UAV arrays are indexed by table row (UAV index)."""
+    """What one sequence yields under Eq. 7. Per-UAV arrays are indexed by table row (UAV index).
+    Two outcomes are equal when every field is (arrays element-wise, nan equal to nan)."""
 
     sequence: tuple[int, ...]              # the full sequence evaluated (all N rows, in order)
     recovered: np.ndarray                  # (N,) bool
@@ -76,6 +77,17 @@ class ScheduleOutcome:
     recovered_count: int                   # f1
     completion_time_s: float               # t_N: last recovery time + tau (0 when f1 = 0)
     objective: float                       # J of Eq. 10
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ScheduleOutcome):
+            return NotImplemented
+        return (self.sequence == other.sequence and self.recovered_count == other.recovered_count
+                and self.completion_time_s == other.completion_time_s and self.objective == other.objective
+                and np.array_equal(self.recovered, other.recovered)
+                and np.array_equal(self.recovery_sample_index, other.recovery_sample_index)
+                and np.array_equal(self.recovery_time_s, other.recovery_time_s, equal_nan=True))
+
+    __hash__ = None   # holds arrays
 
     @property
     def recovered_order(self) -> tuple[int, ...]:
@@ -213,8 +225,12 @@ class BatchEvaluator:
         # t_N and J per recovered UAV for each final state. The start state means nothing was recovered:
         # t_N = t_0 = 0 and J = 0, which a rate of 0 gives without a branch.
         self._completion_by_state = np.append(self.transitions.completion_time_s, 0.0)
+        # Samples before the epoch can give t_N <= 0, but no recovery ever lands on them; inf keeps
+        # their (unused) rate finite without a division by zero.
+        completion = self.transitions.completion_time_s
         self._rate_by_state = np.append(
-            objective_rate(self.transitions.completion_time_s, n, self.service_time_s, self.alpha, self.beta),
+            objective_rate(np.where(completion > 0, completion, np.inf), n, self.service_time_s, self.alpha,
+                           self.beta),
             0.0)
 
     def states(self, population: np.ndarray) -> np.ndarray:

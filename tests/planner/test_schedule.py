@@ -1,0 +1,192 @@
+"""Eq. 7 / Eq. 10: the scalar reference against hand-worked answers, the batch evaluator against it.
+
+The table helpers here are shared by the other stage-2 test modules.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.errors import PlannerError
+from planner.feasibility import FeasibilityTable
+from planner.schedule import BatchEvaluator, SequenceError, evaluate_sequence, objective_value
+
+# ---- table helpers (imported by test_ga, test_exact, test_local_search) --------------------------------
+
+
+def random_table(rng: np.random.Generator, uav_count: int, sample_count: int = 120,
+                 spacing_s: float = 0.7, max_regions: int = 3, start_s: float = 0.0) -> FeasibilityTable:
+    """Windows of 0..max_regions regions each (so some are empty), at a non-integer sample spacing."""
+    times = start_s + np.arange(sample_count) * spacing_s
+    feasible = np.zeros((uav_count, sample_count), dtype=bool)
+    for uav in range(uav_count):
+        for _ in range(int(rng.integers(0, max_regions + 1))):
+            first = int(rng.integers(0, sample_count))
+            feasible[uav, first: first + int(rng.integers(1, max(2, sample_count // 3)))] = True
+    return FeasibilityTable(times, feasible)
+
+
+def late_window_table(rng: np.random.Generator, uav_count: int, sample_count: int = 80) -> FeasibilityTable:
+    """Early short windows, windows that open only very late, and two-region windows: the mix that
+    makes the subset with the best DP value non-closed (a late UAV cannot be left out early)."""
+    times = np.arange(sample_count) * 1.0
+    feasible = np.zeros((uav_count, sample_count), dtype=bool)
+    for uav in range(uav_count):
+        kind = int(rng.integers(0, 3))
+        if kind == 0:
+            first = int(rng.integers(0, sample_count // 4))
+            feasible[uav, first: first + int(rng.integers(1, 8))] = True
+        elif kind == 1:
+            first = int(rng.integers(sample_count // 2, sample_count))
+            feasible[uav, first: first + int(rng.integers(1, 4))] = True
+        else:
+            for _ in range(2):
+                first = int(rng.integers(0, sample_count))
+                feasible[uav, first: first + int(rng.integers(1, 10))] = True
+    return FeasibilityTable(times, feasible)
+
+
+def realistic_table(rng: np.random.Generator, uav_count: int, sample_count: int = 3000,
+                    spacing_s: float = 100.0 / 150.0) -> FeasibilityTable:
+    """Like stage 1 produces: each window opens somewhere along the route and has 1-3 long regions
+    separated by gaps (the homotopy coverage gap), sampled every 100 m at 150 m/s."""
+    times = np.arange(sample_count) * spacing_s
+    feasible = np.zeros((uav_count, sample_count), dtype=bool)
+    for uav in range(uav_count):
+        first = int(rng.integers(0, sample_count * 2 // 3))
+        for _ in range(int(rng.integers(1, 4))):
+            length = int(rng.integers(50, 900))
+            feasible[uav, first: first + length] = True
+            first += length + int(rng.integers(30, 400))
+    return FeasibilityTable(times, feasible)
+
+
+def worked_table() -> FeasibilityTable:
+    """Samples every 10 s from 0 to 70 s. UAV 0: 10-20 s; UAV 1: 0 s and 60 s (two regions); UAV 2: 30 s.
+    With tau = 15 s the answers below are worked by hand."""
+    feasible = np.zeros((3, 8), dtype=bool)
+    feasible[0, [1, 2]] = True
+    feasible[1, [0, 6]] = True
+    feasible[2, 3] = True
+    return FeasibilityTable(np.arange(8) * 10.0, feasible)
+
+
+WORKED_TAU_S = 15.0
+
+# ---- the scalar reference ------------------------------------------------------------------------------
+
+
+def test_worked_example_forced_greedy_skips_a_uav_whose_window_has_passed():
+    # 0 at 10 s (t=25); 1: first >= 25 is 60 s (t=75); 2: needs >= 75, only 30 s: skipped, t stays 75.
+    outcome = evaluate_sequence(worked_table(), (0, 1, 2), WORKED_TAU_S)
+    assert outcome.recovered.tolist() == [True, True, False]
+    assert outcome.recovery_sample_index.tolist() == [1, 6, -1]
+    assert outcome.recovery_time_s[:2].tolist() == [10.0, 60.0] and np.isnan(outcome.recovery_time_s[2])
+    assert outcome.recovered_count == 2
+    assert outcome.completion_time_s == 75.0
+    assert outcome.objective == pytest.approx(0.5 * 2 / 3 + 0.5 * 15 * 2 / 75)
+    assert outcome.recovered_order == (0, 1)
+
+
+def test_worked_example_best_order_uses_the_second_region_of_a_window():
+    # 0 at 10 (t=25), 2 at 30 (t=45), 1 in its second region at 60 (t=75): all three.
+    outcome = evaluate_sequence(worked_table(), (0, 2, 1), WORKED_TAU_S)
+    assert outcome.recovered_count == 3
+    assert outcome.recovery_time_s.tolist() == [10.0, 60.0, 30.0]
+    assert outcome.completion_time_s == 75.0
+    assert outcome.objective == pytest.approx(0.5 + 0.5 * 15 * 3 / 75)
+
+
+def test_worked_example_service_time_pushes_the_next_recovery():
+    # 1 at 0 s (t=15), then 0 cannot take 10 s and takes 20 s (t=35), then 2 (30 s < 35) is skipped.
+    outcome = evaluate_sequence(worked_table(), (1, 0, 2), WORKED_TAU_S)
+    assert outcome.recovery_time_s[:2].tolist() == [20.0, 0.0]
+    assert outcome.completion_time_s == 35.0
+    assert outcome.objective == pytest.approx(0.5 * 2 / 3 + 0.5 * 15 * 2 / 35)
+
+
+def test_recovery_exactly_at_previous_completion_is_allowed():
+    # UAV 1 feasible exactly at 0 + tau: ">= t_(s-1)" admits it.
+    feasible = np.array([[True, False, False], [False, True, False]])
+    outcome = evaluate_sequence(FeasibilityTable([0.0, 15.0, 30.0], feasible), (0, 1), 15.0)
+    assert outcome.recovery_time_s.tolist() == [0.0, 15.0]
+
+
+def test_samples_before_the_epoch_are_never_used():
+    feasible = np.array([[True, False, True]])
+    outcome = evaluate_sequence(FeasibilityTable([-5.0, 0.0, 5.0], feasible), (0,), 1.0)
+    assert outcome.recovery_time_s.tolist() == [5.0]
+
+
+def test_nobody_recovered_gives_zero_objective_and_zero_completion():
+    outcome = evaluate_sequence(FeasibilityTable([0.0, 1.0], np.zeros((2, 2), bool)), (1, 0), 60.0)
+    assert outcome.recovered_count == 0
+    assert outcome.completion_time_s == 0.0
+    assert outcome.objective == 0.0
+
+
+def test_objective_weights_follow_eq_10():
+    assert objective_value(3, 300.0, 4, 60.0, 1.0, 0.0) == pytest.approx(0.75)
+    assert objective_value(3, 300.0, 4, 60.0, 0.0, 1.0) == pytest.approx(60.0 * 3 / 300.0)
+    assert objective_value(0, 0.0, 4, 60.0, 0.5, 0.5) == 0.0
+
+
+@pytest.mark.parametrize("sequence", [(0, 1), (0, 1, 1), (0, 1, 3), (0.0, 1.0, 2.0), [[0, 1, 2]]])
+def test_a_sequence_must_be_a_permutation(sequence):
+    with pytest.raises(SequenceError):
+        evaluate_sequence(worked_table(), sequence, WORKED_TAU_S)
+
+
+@pytest.mark.parametrize("service_time_s", [0.0, -1.0, float("nan")])
+def test_service_time_must_be_positive(service_time_s):
+    with pytest.raises(SequenceError) as error:
+        evaluate_sequence(worked_table(), (0, 1, 2), service_time_s)
+    assert isinstance(error.value, PlannerError)
+
+
+# ---- batch == scalar -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_batch_agrees_exactly_with_scalar_on_random_tables(seed):
+    rng = np.random.default_rng(seed)
+    uav_count = int(rng.integers(1, 12))
+    table = random_table(rng, uav_count, sample_count=int(rng.integers(1, 200)),
+                         spacing_s=float(rng.choice([0.7, 1.0 / 3.0, 2.5])),
+                         start_s=float(rng.choice([0.0, -3.1, 4.2])))
+    tau = float(rng.choice([0.9, 7.3, 12.5, 60.0]))
+    alpha = float(rng.choice([0.5, 0.2, 1.0]))
+    evaluator = BatchEvaluator(table, tau, alpha, 1.0 - alpha)
+    population = np.array([rng.permutation(uav_count) for _ in range(64)])
+    batch = evaluator.evaluate(population)
+    objectives = evaluator.objectives(population)
+    for row, sequence in enumerate(population):
+        scalar = evaluate_sequence(table, sequence, tau, alpha, 1.0 - alpha)
+        assert objectives[row] == scalar.objective                     # bit for bit
+        assert batch.objective[row] == scalar.objective
+        assert batch.recovered_count[row] == scalar.recovered_count
+        assert batch.completion_time_s[row] == scalar.completion_time_s
+        assert batch.recovered_at_step[row].tolist() == scalar.recovered[sequence].tolist()
+
+
+def test_batch_agrees_with_scalar_on_a_realistic_table():
+    rng = np.random.default_rng(42)
+    table = realistic_table(rng, 30)
+    evaluator = BatchEvaluator(table, 60.0)
+    population = np.array([rng.permutation(30) for _ in range(50)])
+    expected = [evaluate_sequence(table, row, 60.0).objective for row in population]
+    assert evaluator.objectives(population).tolist() == expected
+
+
+def test_batch_handles_a_table_with_no_samples():
+    evaluator = BatchEvaluator(FeasibilityTable(np.empty(0), np.zeros((3, 0), bool)), 60.0)
+    assert evaluator.objectives(np.array([[0, 1, 2], [2, 1, 0]])).tolist() == [0.0, 0.0]
+
+
+def test_batch_rejects_a_population_of_the_wrong_shape_or_range():
+    evaluator = BatchEvaluator(worked_table(), WORKED_TAU_S)
+    with pytest.raises(SequenceError):
+        evaluator.objectives(np.array([0, 1, 2]))
+    with pytest.raises(SequenceError):
+        evaluator.objectives(np.array([[0, 1, 3]]))
