@@ -1,0 +1,200 @@
+"""Scheduling benchmarks, all in one run on the same tables:
+
+(b) the paper-configured GA (Table 5: Ng=3000, Np=100, Ne=3, Pc=0.95, Pm=0.01) on N=30, next to DEAP
+    running the same operators and configuration (OX1 = tools.cxOrdered, exchange mutation =
+    tools.mutShuffleIndexes(indpb=Pm), roulette = tools.selRoulette, Ne elites) on the same fitness
+    (the scalar planner.schedule.evaluate_sequence); then what the default solver (GA + local search)
+    adds.
+(c) the exact subset DP at N=20, and the GA's gap to it.
+
+Tables: examples/swarm30_*.json through the lead's planner.windows when available, and a synthetic
+table with multi-region windows (K=3000, fixed seed) in any case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import sys
+import time
+from pathlib import Path as FilePath
+
+import numpy as np
+
+ROOT = FilePath(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from planner.exact import solve_exact  # noqa: E402
+from planner.feasibility import FeasibilityTable  # noqa: E402
+from planner.ga import GaSettings, run_ga  # noqa: E402
+from planner.local_search import earliest_window_order, local_search, memetic_search  # noqa: E402
+from planner.schedule import evaluate_sequence  # noqa: E402
+
+TAU_S, ALPHA, BETA = 60.0, 0.5, 0.5
+PAPER = GaSettings()                    # Table 5
+DEAP_BUDGET_S = 60.0
+
+
+def synthetic_table(uav_count: int = 30, sample_count: int = 3000, seed: int = 2020) -> FeasibilityTable:
+    """Windows like stage 1 makes them: opening somewhere on the route (150 m/s, a sample per 100 m),
+    1-3 long regions separated by gaps."""
+    rng = np.random.default_rng(seed)
+    feasible = np.zeros((uav_count, sample_count), dtype=bool)
+    for uav in range(uav_count):
+        first = int(rng.integers(0, sample_count * 2 // 3))
+        for _ in range(int(rng.integers(1, 4))):
+            length = int(rng.integers(50, 900))
+            feasible[uav, first: first + length] = True
+            first += length + int(rng.integers(30, 400))
+    return FeasibilityTable(np.arange(sample_count) * 100.0 / 150.0, feasible)
+
+
+def example_table(name: str) -> FeasibilityTable | None:
+    try:
+        from gcs.scenario_io import load_problem  # noqa: PLC0415 - optional: the lead's loader
+        from planner.windows import compute_windows  # noqa: PLC0415
+    except ImportError:
+        return None
+    path = ROOT / "examples" / f"{name}.json"
+    if not path.exists():
+        return None
+    _, problem = load_problem(path)
+    return compute_windows(problem).table
+
+
+def describe(table: FeasibilityTable) -> str:
+    regions = np.count_nonzero(np.diff(table.feasible.astype(np.int8), axis=1) == 1, axis=1) + table.feasible[:, 0]
+    return (f"N={table.uav_count}, K={table.sample_count}, empty windows {int((regions == 0).sum())}, "
+            f"multi-region {int((regions > 1).sum())}")
+
+
+# ---- DEAP, the same GA ---------------------------------------------------------------------------------
+
+def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int):
+    """The same algorithm with DEAP's operators; only changed individuals are re-evaluated."""
+    from deap import base, creator, tools  # noqa: PLC0415 - bench-only dependency
+
+    if not hasattr(creator, "RecoveryFitness"):
+        creator.create("RecoveryFitness", base.Fitness, weights=(1.0,))
+        creator.create("RecoveryOrder", list, fitness=creator.RecoveryFitness)
+    random.seed(seed)
+    n = table.uav_count
+    fitness_time = [0.0]
+
+    def evaluate(individual):
+        started = time.perf_counter()
+        value = evaluate_sequence(table, individual, TAU_S, ALPHA, BETA).objective
+        fitness_time[0] += time.perf_counter() - started
+        return (value,)
+
+    toolbox = base.Toolbox()
+    toolbox.register("indices", random.sample, range(n), n)
+    toolbox.register("individual", tools.initIterate, creator.RecoveryOrder, toolbox.indices)
+    toolbox.register("population", tools.initRepeat, list, toolbox.individual)
+    toolbox.register("mate", tools.cxOrdered)
+    toolbox.register("mutate", tools.mutShuffleIndexes, indpb=settings.mutation_probability)
+    toolbox.register("select", tools.selRoulette)
+
+    started = time.perf_counter()
+    population = toolbox.population(n=settings.population)
+    for individual in population:
+        individual.fitness.values = evaluate(individual)
+    child_count = settings.population - settings.elite
+    for _ in range(settings.generations - 1):
+        elites = [toolbox.clone(ind) for ind in tools.selBest(population, settings.elite)]
+        offspring = [toolbox.clone(ind) for ind in toolbox.select(population, child_count + child_count % 2)]
+        for first, second in zip(offspring[::2], offspring[1::2], strict=True):
+            if random.random() < settings.crossover_probability:
+                toolbox.mate(first, second)
+                del first.fitness.values, second.fitness.values
+        for child in offspring[:child_count]:
+            before = list(child)
+            toolbox.mutate(child)
+            if child != before and child.fitness.valid:
+                del child.fitness.values
+        offspring = offspring[:child_count]
+        for child in offspring:
+            if not child.fitness.valid:
+                child.fitness.values = evaluate(child)
+        population = elites + offspring
+    elapsed = time.perf_counter() - started
+    best = tools.selBest(population, 1)[0]
+    return elapsed, best.fitness.values[0], fitness_time[0]
+
+
+# ---- the benches ---------------------------------------------------------------------------------------
+
+def timed(function, *args, **kwargs):
+    started_wall, started_cpu = time.perf_counter(), time.process_time()
+    value = function(*args, **kwargs)
+    return value, time.perf_counter() - started_wall, time.process_time() - started_cpu
+
+
+def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: int) -> None:
+    print("(b) paper GA (Ng=3000, Np=100, Ne=3, Pc=0.95, Pm=0.01), vectorised numpy")
+    for name, table in tables.items():
+        result, wall_s, cpu_s = timed(run_ga, table, TAU_S, ALPHA, BETA, PAPER, seed)
+        memetic, memetic_s, _ = timed(memetic_search, table, TAU_S, ALPHA, BETA, PAPER, seed)
+        baseline = local_search(table, earliest_window_order(table), TAU_S, ALPHA, BETA)
+        print(f"    {name} ({describe(table)}):")
+        print(f"      GA {result.generations_run} generations: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), "
+              f"J*100 = {result.best_outcome.objective * 100:.3f}, recovered "
+              f"{result.best_outcome.recovered_count}/{table.uav_count}")
+        print(f"      GA + local search (default solver): {memetic_s:.2f} s, J*100 = "
+              f"{memetic.best.objective * 100:.3f}; local search from earliest-window order alone: "
+              f"J*100 = {baseline.objective * 100:.3f}")
+
+    table = tables[deap_table_name]
+    probe = GaSettings(generations=5)
+    probe_s, _, _ = deap_ga(table, probe, seed)
+    per_generation_s = probe_s / probe.generations
+    generations = PAPER.generations
+    if per_generation_s * generations > DEAP_BUDGET_S:
+        generations = max(10, int(DEAP_BUDGET_S / per_generation_s))
+    settings = GaSettings(generations=generations)
+    note = "" if generations == PAPER.generations else (
+        f" -- DEAP would take ~{per_generation_s * PAPER.generations:.0f} s for 3000 generations, so BOTH "
+        f"run {generations} generations here")
+    print(f"    DEAP vs numpy, same operators and settings, {deap_table_name}, {generations} generations{note}:")
+    deap_s, deap_objective, deap_fitness_s = deap_ga(table, settings, seed)
+    ours, ours_s, ours_cpu_s = timed(run_ga, table, TAU_S, ALPHA, BETA, settings, seed)
+    print(f"      DEAP  : {deap_s:.2f} s (of which scalar fitness {deap_fitness_s:.2f} s), "
+          f"J*100 = {deap_objective * 100:.3f}")
+    print(f"      numpy : {ours_s:.3f} s ({ours_cpu_s:.3f} s CPU), J*100 = {ours.best_outcome.objective * 100:.3f}")
+    print(f"      speed ratio DEAP/numpy: {deap_s / ours_s:.0f}x "
+          f"(DEAP operators alone, fitness excluded: {(deap_s - deap_fitness_s) / ours_s:.0f}x)")
+
+
+def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
+    print("(c) exact subset DP at N=20 (first 20 UAVs of each table)")
+    for name, table in tables.items():
+        sub = FeasibilityTable(table.times_s, table.feasible[:20])
+        result, wall_s, cpu_s = timed(solve_exact, sub, TAU_S, ALPHA, BETA)
+        ga, ga_s, _ = timed(run_ga, sub, TAU_S, ALPHA, BETA, PAPER, seed, upper_bound=result.upper_bound)
+        memetic = memetic_search(sub, TAU_S, ALPHA, BETA, PAPER, seed, upper_bound=result.upper_bound)
+        print(f"    {name}: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), status {result.status}, "
+              f"J*100 = {result.objective * 100:.3f} (upper bound {result.upper_bound * 100:.3f}); "
+              f"paper GA J*100 = {ga.best_outcome.objective * 100:.3f} after {ga.generations_run} generations "
+              f"({ga_s:.2f} s, gap {(result.objective - ga.best_outcome.objective) * 100:.3f}); "
+              f"GA + local search J*100 = {memetic.best.objective * 100:.3f}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    tables = {"synthetic K=3000": synthetic_table()}
+    for name in ("swarm30_straight", "swarm30_maneuvering"):
+        table = example_table(name)
+        if table is None:
+            print(f"    (examples/{name}.json or planner.windows unavailable: skipped)")
+        else:
+            tables[f"examples/{name}"] = table
+    deap_table = "examples/swarm30_maneuvering" if "examples/swarm30_maneuvering" in tables else "synthetic K=3000"
+    bench_ga(tables, deap_table, args.seed)
+    bench_exact(tables, args.seed)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
