@@ -1,0 +1,308 @@
+"""The ground side of the MAVLink mission protocol, for one vehicle: upload, download, clear, set current,
+and the mode switch to AUTO.
+
+Timing follows the spec (and QGroundControl): 1500 ms for the answer to MISSION_COUNT,
+MISSION_REQUEST_LIST, MISSION_CLEAR_ALL and commands, 250 ms per item, 5 retries per step (all in
+ProtocolTiming). A retry resends our last message; any progress resets the retry count.
+
+Upload: the vehicle may ask for items in any order and ask again (its own retries); every request in
+range is answered, and the legacy MISSION_REQUEST is answered with a legacy MISSION_ITEM (float
+lat/lon: the vehicle asked for it; read-back then allows the float32 rounding). An error MISSION_ACK
+ends the transfer with its MAV_MISSION_RESULT name. If every item was sent but the final ACK never
+came (lost on a bad link), the transfer is not declared failed: read-back verification decides.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from links.connection import MavlinkConnection
+from links.mavlink_dialect import get_dialect, get_mavutil
+from links.mission_items import MAV_MISSION_TYPE_MISSION, MissionItem, float32, same_on_the_wire
+
+AUTOPILOT_COMPONENT_ID = 1
+_MISSION_MESSAGES = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT",
+                     "MISSION_ITEM", "MISSION_CURRENT", "COMMAND_ACK")
+
+
+@dataclass(frozen=True, slots=True)
+class ProtocolTiming:
+    response_timeout_s: float = 1.5
+    item_timeout_s: float = 0.25
+    retries: int = 5
+
+    def __post_init__(self):
+        if not (self.response_timeout_s > 0 and self.item_timeout_s > 0 and self.retries >= 0):
+            raise ValueError("timeouts must be positive and retries non-negative")
+
+    @property
+    def silent_vehicle_budget_s(self) -> float:
+        """How long a step waits for a vehicle that never answers before giving up."""
+        return (1 + self.retries) * self.response_timeout_s
+
+
+class MissionProtocolError(RuntimeError):
+    """A mission transfer or command failed. `result_name` is the vehicle's MAV_MISSION_RESULT or MAV_RESULT
+    name when it refused; None when it did not answer (`timed_out`)."""
+
+    def __init__(self, system_id: int, step: str, message: str, result_name: str | None = None,
+                 timed_out: bool = False, items_sent: int = 0):
+        super().__init__(f"vehicle {system_id}: {step}: {message}")
+        self.system_id = system_id
+        self.step = step
+        self.result_name = result_name
+        self.timed_out = timed_out
+        # For uploads: how many distinct items the vehicle had asked for before it failed.
+        self.items_sent = items_sent
+
+
+@dataclass(frozen=True, slots=True)
+class TransferStats:
+    items: int
+    requests: int  # item requests answered, including repeats
+    re_requests: int  # requests for an item already sent
+    resends: int  # our own retries after a timeout
+    legacy_requests: int
+    acknowledged: bool  # False: final ACK lost, left to verification
+    duration_s: float
+
+
+def mission_result_name(result: int) -> str:
+    entry = get_dialect().enums["MAV_MISSION_RESULT"].get(result)
+    return entry.name if entry is not None else f"MAV_MISSION_RESULT({result})"
+
+
+def command_result_name(result: int) -> str:
+    entry = get_dialect().enums["MAV_RESULT"].get(result)
+    return entry.name if entry is not None else f"MAV_RESULT({result})"
+
+
+class MissionClient:
+    """Mission protocol with one vehicle over a MavlinkConnection. One operation at a time per vehicle."""
+
+    def __init__(self, connection: MavlinkConnection, system_id: int, component_id: int = AUTOPILOT_COMPONENT_ID,
+                 timing: ProtocolTiming = ProtocolTiming(), on_item: Callable[[int, int], None] | None = None):
+        self.connection = connection
+        self.system_id = system_id
+        self.component_id = component_id
+        self.timing = timing
+        # Called with (distinct items sent or received so far, total) as a transfer progresses.
+        self.on_item = on_item or (lambda done, total: None)
+        self._dialect = get_dialect()
+
+    # -- upload ----------------------------------------------------------------------------------------------
+
+    def upload(self, items: Sequence[MissionItem], mission_type: int = MAV_MISSION_TYPE_MISSION) -> TransferStats:
+        d = self._dialect
+        count = len(items)
+        started = time.monotonic()
+        requested: set[int] = set()
+        requests = re_requests = resends = legacy = 0
+        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+            last_sent = d.MAVLink_mission_count_message(self.system_id, self.component_id, count, mission_type)
+            self._send(last_sent)
+            timeout_s = self.timing.response_timeout_s
+            retries_left = self.timing.retries
+            while True:
+                message = inbox.get(timeout_s) if timeout_s > 0 else None
+                if message is None:
+                    if len(requested) == count and count > 0:
+                        if retries_left == 0:
+                            return TransferStats(count, requests, re_requests, resends, legacy, False,
+                                                 time.monotonic() - started)
+                    elif retries_left == 0:
+                        waiting_for = "MISSION_COUNT" if not requested else f"the next request ({len(requested)}" \
+                            f" of {count} items sent)"
+                        raise MissionProtocolError(
+                            self.system_id, "upload",
+                            f"no answer to {waiting_for} after {self.timing.retries} retries", timed_out=True,
+                            items_sent=len(requested))
+                    retries_left -= 1
+                    resends += 1
+                    self._send(last_sent)
+                    continue
+                kind = message.get_type()
+                if getattr(message, "mission_type", mission_type) != mission_type:
+                    continue
+                if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+                    seq = message.seq
+                    if not 0 <= seq < count:
+                        continue
+                    requests += 1
+                    re_requests += seq in requested
+                    requested.add(seq)
+                    if kind == "MISSION_REQUEST":
+                        legacy += 1
+                        last_sent = self._legacy_item_message(items[seq], seq, mission_type)
+                    else:
+                        last_sent = self._item_message(items[seq], seq, mission_type)
+                    self._send(last_sent)
+                    self.on_item(len(requested), count)
+                    timeout_s = self.timing.item_timeout_s
+                    retries_left = self.timing.retries
+                elif kind == "MISSION_ACK":
+                    if message.type == d.MAV_MISSION_ACCEPTED:
+                        if len(requested) < count:
+                            # An ACCEPTED before all items were asked for is a stale ACK from an earlier
+                            # transfer, or a vehicle that will not store them all: read-back decides.
+                            pass
+                        return TransferStats(count, requests, re_requests, resends, legacy, True,
+                                             time.monotonic() - started)
+                    raise MissionProtocolError(self.system_id, "upload", f"vehicle refused the mission: "
+                                               f"{mission_result_name(message.type)}",
+                                               result_name=mission_result_name(message.type),
+                                               items_sent=len(requested))
+
+    def _item_message(self, item: MissionItem, seq: int, mission_type: int):
+        return self._dialect.MAVLink_mission_item_int_message(
+            self.system_id, self.component_id, seq, item.frame, item.command, 0, item.autocontinue, item.param1,
+            item.param2, item.param3, item.param4, item.x, item.y, item.z, mission_type)
+
+    def _legacy_item_message(self, item: MissionItem, seq: int, mission_type: int):
+        x, y = (item.lat_deg, item.lon_deg) if item.is_position else (float(item.x), float(item.y))
+        return self._dialect.MAVLink_mission_item_message(
+            self.system_id, self.component_id, seq, item.frame, item.command, 0, item.autocontinue, item.param1,
+            item.param2, item.param3, item.param4, x, y, item.z, mission_type)
+
+    # -- download --------------------------------------------------------------------------------------------
+
+    def download(self, mission_type: int = MAV_MISSION_TYPE_MISSION) -> tuple[MissionItem, ...]:
+        d = self._dialect
+        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+            request = d.MAVLink_mission_request_list_message(self.system_id, self.component_id, mission_type)
+            count_message = self._exchange(inbox, request, self.timing.response_timeout_s, "download",
+                                           lambda m: m.get_type() == "MISSION_COUNT"
+                                           and getattr(m, "mission_type", mission_type) == mission_type,
+                                           "MISSION_COUNT")
+            count = count_message.count
+            items = []
+            for seq in range(count):
+                request = d.MAVLink_mission_request_int_message(self.system_id, self.component_id, seq, mission_type)
+                message = self._exchange(inbox, request, self.timing.item_timeout_s, "download",
+                                         lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
+                                         and m.seq == s, f"item {seq} of {count}")
+                items.append(_item_from_message(message))
+                self.on_item(seq + 1, count)
+            self._send(d.MAVLink_mission_ack_message(self.system_id, self.component_id, d.MAV_MISSION_ACCEPTED,
+                                                     mission_type))
+        return tuple(items)
+
+    # -- clear, set current, mode ----------------------------------------------------------------------------
+
+    def clear(self, mission_type: int = MAV_MISSION_TYPE_MISSION) -> None:
+        d = self._dialect
+        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+            message = self._exchange(inbox, d.MAVLink_mission_clear_all_message(self.system_id, self.component_id,
+                                                                                mission_type),
+                                     self.timing.response_timeout_s, "clear",
+                                     lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK")
+        if message.type != d.MAV_MISSION_ACCEPTED:
+            name = mission_result_name(message.type)
+            raise MissionProtocolError(self.system_id, "clear", f"vehicle refused: {name}", result_name=name)
+
+    def set_current(self, seq: int) -> None:
+        """MISSION_SET_CURRENT, acknowledged by a MISSION_CURRENT that reports `seq`."""
+        d = self._dialect
+        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+            self._exchange(inbox, d.MAVLink_mission_set_current_message(self.system_id, self.component_id, seq),
+                           self.timing.response_timeout_s, "set current",
+                           lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == seq, f"MISSION_CURRENT {seq}")
+
+    def command(self, command: int, params: Sequence[float], step: str) -> None:
+        """COMMAND_LONG acknowledged by COMMAND_ACK; a result other than ACCEPTED raises with its name."""
+        d = self._dialect
+        padded = [float(p) for p in params] + [0.0] * (7 - len(params))
+        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+            confirmation = 0
+            retries_left = self.timing.retries
+            while True:
+                self._send(d.MAVLink_command_long_message(self.system_id, self.component_id, command, confirmation,
+                                                          *padded))
+                message = _wait_for(inbox, self.timing.response_timeout_s,
+                                    lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
+                if message is not None:
+                    break
+                if retries_left == 0:
+                    raise MissionProtocolError(self.system_id, step, f"no COMMAND_ACK for command {command} after "
+                                               f"{self.timing.retries} retries", timed_out=True)
+                retries_left -= 1
+                confirmation = min(confirmation + 1, 255)
+        if message.result != d.MAV_RESULT_ACCEPTED:
+            name = command_result_name(message.result)
+            raise MissionProtocolError(self.system_id, step, f"vehicle answered {name}", result_name=name)
+
+    def set_mode_auto(self, vehicle_type: int, autopilot: int) -> None:
+        """MAV_CMD_DO_SET_MODE to the autopilot's AUTO (mission) mode."""
+        self.command(get_dialect().MAV_CMD_DO_SET_MODE, auto_mode_parameters(vehicle_type, autopilot), "set AUTO")
+
+    # -- plumbing --------------------------------------------------------------------------------------------
+
+    def _send(self, message) -> None:
+        self.connection.send(message, self.system_id)
+
+    def _exchange(self, inbox, request, timeout_s: float, step: str, accept, waiting_for: str):
+        """Send `request` and wait for a message `accept` takes, resending up to `retries` times."""
+        for attempt in range(self.timing.retries + 1):
+            self._send(request)
+            message = _wait_for(inbox, timeout_s, accept)
+            if message is not None:
+                return message
+            del attempt
+        raise MissionProtocolError(self.system_id, step, f"no {waiting_for} after {self.timing.retries} retries "
+                                   f"({timeout_s * (self.timing.retries + 1):.2f} s)", timed_out=True)
+
+
+def _wait_for(inbox, timeout_s: float, accept):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return None
+        message = inbox.get(remaining)
+        if message is not None and accept(message):
+            return message
+
+
+def _item_from_message(message) -> MissionItem:
+    if message.get_type() == "MISSION_ITEM_INT":
+        x, y = int(message.x), int(message.y)
+    else:
+        probe = MissionItem(int(message.command))
+        x, y = (round(message.x * 1e7), round(message.y * 1e7)) if probe.is_position else (int(message.x),
+                                                                                            int(message.y))
+    return MissionItem(int(message.command), int(message.frame), float(message.param1), float(message.param2),
+                       float(message.param3), float(message.param4), x, y, float(message.z),
+                       int(message.autocontinue))
+
+
+def auto_mode_parameters(vehicle_type: int, autopilot: int) -> tuple[float, ...]:
+    """DO_SET_MODE params for AUTO: ArduPilot's number for its vehicle type, PX4's AUTO/MISSION, else the
+    standard AUTO flag."""
+    d = get_dialect()
+    if autopilot == d.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        mapping = get_mavutil().mode_mapping_byname(vehicle_type) or {}
+        if "AUTO" in mapping:
+            return (float(d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(mapping["AUTO"]))
+    if autopilot == d.MAV_AUTOPILOT_PX4:
+        px4_main_auto, px4_sub_mission = 4, 4
+        return (float(d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(px4_main_auto), float(px4_sub_mission))
+    return (float(d.MAV_MODE_FLAG_AUTO_ENABLED),)
+
+
+def verify_read_back(system_id: int, sent: Sequence[MissionItem], received: Sequence[MissionItem],
+                     legacy_used: bool) -> None:
+    """Raise MissionProtocolError unless the vehicle holds exactly what was sent (as float32 on the wire)."""
+    if len(sent) != len(received):
+        raise MissionProtocolError(system_id, "verify", f"vehicle holds {len(received)} items, {len(sent)} were sent")
+    for seq, (a, b) in enumerate(zip(sent, received, strict=True)):
+        # A legacy MISSION_ITEM carries lat/lon as float32 degrees: allow that rounding (~1e-7 relative).
+        tolerance = 0
+        if legacy_used and a.is_position:
+            tolerance = int(math.ceil(max(abs(a.x), abs(a.y)) * 2.0 ** -23)) + 1
+        if not same_on_the_wire(a, b, tolerance):
+            raise MissionProtocolError(system_id, "verify", f"item {seq} read back differs: sent command {a.command} "
+                                       f"({a.x}, {a.y}, {float32(a.param1)}), vehicle holds command {b.command} "
+                                       f"({b.x}, {b.y}, {b.param1})")

@@ -1,0 +1,170 @@
+"""Deliver missions to many vehicles at once: upload, read back and compare, set the first item current,
+switch to AUTO. Every vehicle has its own thread and its own result; one that fails (silent, refusing,
+corrupting) fails alone and says why, while the others carry on.
+
+Progress is observable while the upload runs: UploadMonitor.snapshot() returns each vehicle's step and
+item counts, updated from the worker threads.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
+
+from links.connection import MavlinkConnection
+from links.mission_items import MissionItem
+from links.mission_protocol import (
+    AUTOPILOT_COMPONENT_ID,
+    MissionClient,
+    MissionProtocolError,
+    ProtocolTiming,
+    verify_read_back,
+)
+
+STEP_WAITING = "waiting"
+STEP_UPLOAD = "upload"
+STEP_VERIFY = "verify"
+STEP_SET_CURRENT = "set current"
+STEP_AUTO = "set AUTO"
+STEP_DONE = "done"
+STEP_FAILED = "failed"
+
+
+@dataclass(frozen=True, slots=True)
+class UploadOptions:
+    timing: ProtocolTiming = ProtocolTiming()
+    verify: bool = True
+    # Make this item current and switch to AUTO after a verified upload (None: leave the vehicle alone).
+    start_item: int | None = 0
+    switch_to_auto: bool = True
+    # Whole-transfer attempts for a vehicle that answered but whose transfer broke off (a bad link).
+    # A vehicle that never answers fails after one attempt, within timing.silent_vehicle_budget_s.
+    attempts: int = 3
+    component_id: int = AUTOPILOT_COMPONENT_ID
+    # How long to wait for a HEARTBEAT to learn the vehicle's address and autopilot before starting.
+    discovery_timeout_s: float = 1.5
+
+    @property
+    def silent_vehicle_budget_s(self) -> float:
+        """The longest a vehicle that never answers can take to fail."""
+        return self.discovery_timeout_s + self.timing.silent_vehicle_budget_s
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleProgress:
+    system_id: int
+    step: str
+    items_done: int
+    items_total: int
+    attempt: int
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleUploadResult:
+    system_id: int
+    ok: bool
+    step: str  # STEP_DONE, or the step that failed
+    reason: str  # "" when ok
+    result_name: str | None  # the vehicle's MAV_MISSION_RESULT / MAV_RESULT name when it refused
+    items: int
+    attempts: int
+    verified: bool
+    acknowledged: bool
+    started: bool  # first item current and AUTO, both acknowledged
+    requests: int
+    re_requests: int
+    resends: int
+    legacy_requests: int
+    duration_s: float
+
+
+class UploadMonitor:
+    """Thread-safe progress board for a running upload."""
+
+    def __init__(self, system_ids: Sequence[int], item_counts: Mapping[int, int]):
+        self._lock = threading.Lock()
+        self._progress = {sid: VehicleProgress(sid, STEP_WAITING, 0, item_counts[sid], 0) for sid in system_ids}
+
+    def update(self, system_id: int, **changes) -> None:
+        with self._lock:
+            self._progress[system_id] = replace(self._progress[system_id], **changes)
+
+    def snapshot(self) -> dict[int, VehicleProgress]:
+        with self._lock:
+            return dict(self._progress)
+
+
+def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequence[MissionItem]],
+                    options: UploadOptions = UploadOptions(),
+                    monitor: UploadMonitor | None = None) -> dict[int, VehicleUploadResult]:
+    """Upload each vehicle's mission concurrently; returns one result per system id (never raises for a
+    vehicle's failure)."""
+    system_ids = sorted(missions)
+    monitor = monitor or UploadMonitor(system_ids, {sid: len(missions[sid]) for sid in system_ids})
+    if not system_ids:
+        return {}
+    with ThreadPoolExecutor(max_workers=len(system_ids), thread_name_prefix="mission-upload") as pool:
+        futures = {sid: pool.submit(_deliver, connection, sid, tuple(missions[sid]), options, monitor)
+                   for sid in system_ids}
+        return {sid: futures[sid].result() for sid in system_ids}
+
+
+def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[MissionItem, ...], options: UploadOptions,
+             monitor: UploadMonitor) -> VehicleUploadResult:
+    started_s = time.monotonic()
+    endpoint = connection.wait_for_vehicles([system_id], options.discovery_timeout_s).get(system_id)
+    component_id = endpoint.component_id if endpoint is not None else options.component_id
+    client = MissionClient(connection, system_id, component_id, options.timing,
+                           on_item=lambda done, total: monitor.update(system_id, items_done=done, items_total=total))
+    stats = None
+    verified = False
+    attempt = 0
+    step = STEP_UPLOAD
+    try:
+        for attempt in range(1, options.attempts + 1):
+            try:
+                step = STEP_UPLOAD
+                monitor.update(system_id, step=step, attempt=attempt, items_done=0, items_total=len(items))
+                stats = client.upload(items)
+                if options.verify:
+                    step = STEP_VERIFY
+                    monitor.update(system_id, step=step, items_done=0)
+                    verify_read_back(system_id, items, client.download(), stats.legacy_requests > 0)
+                    verified = True
+                break
+            except MissionProtocolError as error:
+                # Retry only a transfer that broke off on a vehicle that did answer; a refusal is final and a
+                # vehicle silent from the first message fails now, within the retry budget.
+                answered = not error.timed_out or error.items_sent > 0 or step == STEP_VERIFY
+                if error.result_name is not None or not answered or attempt == options.attempts:
+                    raise
+        if options.start_item is not None:
+            step = STEP_SET_CURRENT
+            monitor.update(system_id, step=step)
+            client.set_current(options.start_item)
+            if options.switch_to_auto:
+                step = STEP_AUTO
+                monitor.update(system_id, step=step)
+                vehicle = connection.vehicles().get(system_id)
+                if vehicle is None:
+                    raise MissionProtocolError(system_id, STEP_AUTO, "no HEARTBEAT heard: autopilot type unknown")
+                client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot)
+    except MissionProtocolError as error:
+        monitor.update(system_id, step=STEP_FAILED)
+        return _result(system_id, False, step, str(error), error.result_name, items, attempt, verified, stats,
+                       False, started_s)
+    monitor.update(system_id, step=STEP_DONE)
+    return _result(system_id, True, STEP_DONE, "", None, items, attempt, verified, stats,
+                   options.start_item is not None, started_s)
+
+
+def _result(system_id, ok, step, reason, result_name, items, attempts, verified, stats, started,
+            started_s) -> VehicleUploadResult:
+    return VehicleUploadResult(
+        system_id, ok, step, reason, result_name, len(items), attempts, verified,
+        stats.acknowledged if stats else False, started, stats.requests if stats else 0,
+        stats.re_requests if stats else 0, stats.resends if stats else 0, stats.legacy_requests if stats else 0,
+        time.monotonic() - started_s)

@@ -1,0 +1,230 @@
+"""A registry of vehicles and their latest state, fed by MavlinkConnection.
+
+A system id becomes a vehicle when its HEARTBEAT is heard (other traffic from unknown ids is ignored,
+so a stray or spoofed position without a heartbeat never creates one). Its role is `mother` if its id
+is the configured mother id, `uav` if it is among the configured UAV ids (or any id when none are
+configured), else `other`.
+
+Times: `last_heard_s` is monotonic ground time (for staleness, which is about the link). Everything
+about the vehicle's state carries vehicle time: time_boot_s from the message's own time_boot_ms, and
+vehicle UTC from SYSTEM_TIME (its UTC minus its boot time gives the offset applied to every later
+timestamp). So a SITL that runs faster than real time is handled the same as a real aircraft.
+
+Packet loss is counted per (system, component) from MAVLink sequence numbers: a jump of n means n-1
+frames were lost (a duplicate or reordered frame, seen as a jump > 128, is not counted as loss).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field, replace
+
+from links.connection import Received
+from links.mavlink_dialect import get_mavutil
+from planner.angles import compass_deg_to_math_rad
+
+ROLE_UAV = "uav"
+ROLE_MOTHER = "mother"
+ROLE_OTHER = "other"
+DEFAULT_STALE_AFTER_S = 3.0
+_UINT16_UNKNOWN = 65535
+
+
+class TelemetryError(LookupError):
+    """A vehicle is unknown to the registry, or has not reported what was asked for."""
+
+
+@dataclass(frozen=True, slots=True)
+class VehiclePose:
+    lat_deg: float
+    lon_deg: float
+    alt_m: float  # above mean sea level
+    relative_alt_m: float
+    heading_deg: float  # compass, 0 = north, clockwise
+    ground_speed_m_s: float
+    climb_m_s: float
+    time_boot_s: float  # the vehicle's clock when the position was measured
+
+    @property
+    def heading_rad(self) -> float:
+        """Planner convention: radians CCW from east."""
+        return compass_deg_to_math_rad(self.heading_deg)
+
+
+@dataclass(frozen=True, slots=True)
+class LinkHealth:
+    last_heard_s: float  # monotonic ground time
+    received: int
+    lost: int
+
+    @property
+    def loss_fraction(self) -> float:
+        total = self.received + self.lost
+        return self.lost / total if total else 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class MissionProgress:
+    current_seq: int | None = None
+    total_items: int | None = None
+    last_reached_seq: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    system_id: int
+    component_id: int
+    role: str
+    vehicle_type: int
+    autopilot: int
+    mode: str
+    custom_mode: int
+    armed: bool
+    pose: VehiclePose | None
+    mission: MissionProgress
+    link: LinkHealth
+    # Vehicle UTC minus vehicle boot time, from SYSTEM_TIME; None until one is heard.
+    utc_at_boot_s: float | None = None
+    latest_time_boot_s: float | None = None
+
+    def pose_utc_s(self) -> float | None:
+        """The vehicle's UTC time at which `pose` was measured."""
+        if self.pose is None or self.utc_at_boot_s is None:
+            return None
+        return self.utc_at_boot_s + self.pose.time_boot_s
+
+    def age_s(self, now_s: float | None = None) -> float:
+        """Seconds of ground (monotonic) time since anything was heard."""
+        return (time.monotonic() if now_s is None else now_s) - self.link.last_heard_s
+
+    def is_stale(self, stale_after_s: float = DEFAULT_STALE_AFTER_S, now_s: float | None = None) -> bool:
+        return self.age_s(now_s) > stale_after_s
+
+
+@dataclass(frozen=True)
+class RoleConfig:
+    mother_system_id: int | None = None
+    # Empty: every vehicle that is not the mother is a UAV.
+    uav_system_ids: frozenset[int] = field(default_factory=frozenset)
+
+    def role_of(self, system_id: int) -> str:
+        if system_id == self.mother_system_id:
+            return ROLE_MOTHER
+        if not self.uav_system_ids or system_id in self.uav_system_ids:
+            return ROLE_UAV
+        return ROLE_OTHER
+
+
+class _SequenceCounter:
+    def __init__(self):
+        self.last: dict[int, int] = {}
+        self.received = 0
+        self.lost = 0
+
+    def count(self, component_id: int, seq: int) -> None:
+        self.received += 1
+        previous = self.last.get(component_id)
+        self.last[component_id] = seq
+        if previous is None:
+            return
+        gap = (seq - previous) % 256
+        if 1 < gap <= 128:
+            self.lost += gap - 1
+
+
+class TelemetryRegistry:
+    """Thread-safe: `on_message` runs on the link reader threads, readers take immutable snapshots."""
+
+    def __init__(self, roles: RoleConfig = RoleConfig()):
+        self.roles = roles
+        self._lock = threading.Lock()
+        self._states: dict[int, VehicleState] = {}
+        self._sequences: dict[int, _SequenceCounter] = {}
+
+    def attach(self, connection) -> TelemetryRegistry:
+        connection.subscribe(self.on_message)
+        return self
+
+    def on_message(self, received: Received) -> None:
+        message = received.message
+        system_id = message.get_srcSystem()
+        kind = message.get_type()
+        with self._lock:
+            state = self._states.get(system_id)
+            if state is None:
+                if kind != "HEARTBEAT" or message.type == get_mavutil().mavlink.MAV_TYPE_GCS:
+                    return
+                state = self._new_state(system_id, message, received.received_s)
+            counter = self._sequences.setdefault(system_id, _SequenceCounter())
+            counter.count(message.get_srcComponent(), message.get_seq())
+            state = replace(state, link=LinkHealth(received.received_s, counter.received, counter.lost))
+            self._states[system_id] = _apply(state, kind, message)
+
+    def _new_state(self, system_id: int, heartbeat, received_s: float) -> VehicleState:
+        return VehicleState(system_id, heartbeat.get_srcComponent(), self.roles.role_of(system_id), heartbeat.type,
+                            heartbeat.autopilot, "", 0, False, None, MissionProgress(),
+                            LinkHealth(received_s, 0, 0))
+
+    # -- queries -------------------------------------------------------------------------------------------
+
+    def get(self, system_id: int) -> VehicleState:
+        with self._lock:
+            state = self._states.get(system_id)
+        if state is None:
+            raise TelemetryError(f"vehicle {system_id} has not been heard (no HEARTBEAT yet)")
+        return state
+
+    def vehicles(self, role: str | None = None) -> dict[int, VehicleState]:
+        with self._lock:
+            states = dict(self._states)
+        return {sid: s for sid, s in sorted(states.items()) if role is None or s.role == role}
+
+    def mother(self) -> VehicleState:
+        if self.roles.mother_system_id is None:
+            raise TelemetryError("no mother system id is configured")
+        return self.get(self.roles.mother_system_id)
+
+    def wait_for_pose(self, system_ids: Iterable[int], timeout_s: float) -> dict[int, VehicleState]:
+        """States of those of `system_ids` that have a pose within timeout_s (bounded polling)."""
+        wanted = set(system_ids)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            states = {sid: s for sid, s in self.vehicles().items() if sid in wanted and s.pose is not None}
+            if len(states) == len(wanted) or time.monotonic() >= deadline:
+                return states
+            time.sleep(0.02)
+
+
+def _apply(state: VehicleState, kind: str, message) -> VehicleState:
+    """The state after one message; unknown kinds change only the link health."""
+    if kind == "HEARTBEAT":
+        mavutil = get_mavutil()
+        armed = bool(message.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        return replace(state, vehicle_type=message.type, autopilot=message.autopilot,
+                       mode=mavutil.mode_string_v10(message), custom_mode=message.custom_mode, armed=armed)
+    if kind == "GLOBAL_POSITION_INT":
+        north_m_s, east_m_s = message.vx / 100.0, message.vy / 100.0
+        if message.hdg != _UINT16_UNKNOWN:
+            heading_deg = message.hdg / 100.0
+        elif math.hypot(north_m_s, east_m_s) > 0.1:
+            heading_deg = math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0
+        else:
+            heading_deg = state.pose.heading_deg if state.pose else 0.0
+        pose = VehiclePose(message.lat / 1e7, message.lon / 1e7, message.alt / 1000.0, message.relative_alt / 1000.0,
+                           heading_deg, math.hypot(north_m_s, east_m_s), -message.vz / 100.0,
+                           message.time_boot_ms / 1000.0)
+        return replace(state, pose=pose, latest_time_boot_s=pose.time_boot_s)
+    if kind == "SYSTEM_TIME":
+        time_boot_s = message.time_boot_ms / 1000.0
+        utc_at_boot = message.time_unix_usec / 1e6 - time_boot_s if message.time_unix_usec else state.utc_at_boot_s
+        return replace(state, utc_at_boot_s=utc_at_boot, latest_time_boot_s=time_boot_s)
+    if kind == "MISSION_CURRENT":
+        total = getattr(message, "total", None)
+        total = None if total in (None, _UINT16_UNKNOWN) else total
+        return replace(state, mission=replace(state.mission, current_seq=message.seq, total_items=total))
+    if kind == "MISSION_ITEM_REACHED":
+        return replace(state, mission=replace(state.mission, last_reached_seq=message.seq))
+    return state
