@@ -18,11 +18,14 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from pydantic_core import PydanticCustomError
 
-# The geodetic origin used when a scenario gives none: ArduPilot SITL's default home (CMAC, Canberra).
-# Any origin works for planning, which happens in the local plane; the MAVLink side needs one.
-DEFAULT_ORIGIN_LAT_DEG = -35.363261
-DEFAULT_ORIGIN_LON_DEG = 149.165230
-DEFAULT_ORIGIN_ALT_M = 584.0
+from links.geodesy import DEFAULT_ORIGIN
+
+# The geodetic origin used when a scenario gives none: the project-wide default of links.geodesy
+# (0 deg N, 0 deg E, 0 m), so the ground side and the simulator agree. Planning happens in the local
+# plane and does not depend on it; the MAVLink side needs it, so real operations should give one.
+DEFAULT_ORIGIN_LAT_DEG = DEFAULT_ORIGIN.lat_deg
+DEFAULT_ORIGIN_LON_DEG = DEFAULT_ORIGIN.lon_deg
+DEFAULT_ORIGIN_ALT_M = DEFAULT_ORIGIN.alt_m
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -92,7 +95,8 @@ class MotherRouteModel(RouteModel):
 class OriginModel(StrictModel):
     """Geodetic position of the local plane's origin (east_m = north_m = 0), WGS84."""
 
-    lat_deg: Annotated[float, Field(ge=-90, le=90)] = DEFAULT_ORIGIN_LAT_DEG
+    # The local frame (links.geodesy) refuses origins closer than 1 deg to a pole.
+    lat_deg: Annotated[float, Field(ge=-89, le=89)] = DEFAULT_ORIGIN_LAT_DEG
     lon_deg: Annotated[float, Field(ge=-180, le=180)] = DEFAULT_ORIGIN_LON_DEG
     alt_m: float = Field(default=DEFAULT_ORIGIN_ALT_M, description="altitude above mean sea level")
 

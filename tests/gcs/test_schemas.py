@@ -79,6 +79,8 @@ BAD_INPUTS = [
      "solver.mutation_probability", "less than or equal to 1"),
     ("negative service time", lambda d: d.update(recovery={"service_time_s": -60}), "recovery.service_time_s",
      "greater than 0"),
+    ("origin at a pole", lambda d: d.update(origin={"lat_deg": 90.0, "lon_deg": 0.0}), "origin.lat_deg",
+     "less than or equal to 89"),
     ("objective weights both zero", lambda d: d.update(recovery={"alpha": 0, "beta": 0}), "recovery.alpha",
      "alpha + beta"),
 ]
@@ -187,7 +189,11 @@ def test_load_problem_from_file(tmp_path, scenario_data):
     file.write_text(json.dumps(scenario_data))
     scenario, problem = load_problem(file)
     assert scenario.name == "hand-made"
-    assert scenario.origin.lat_deg == pytest.approx(-35.363261)     # the documented default origin
+    # The documented default origin is the project-wide one of links.geodesy.
+    from links.geodesy import DEFAULT_ORIGIN
+
+    assert (scenario.origin.lat_deg, scenario.origin.lon_deg, scenario.origin.alt_m) == (
+        DEFAULT_ORIGIN.lat_deg, DEFAULT_ORIGIN.lon_deg, DEFAULT_ORIGIN.alt_m)
     assert problem.mother_route.length_m == 300000.0
 
 
