@@ -89,20 +89,40 @@ class Gcs:
         return None
 
     def upload(self, target: int, items, timeout_s=10.0, mission_type=0) -> int | None:
-        """Upload and return the MISSION_ACK type (None on timeout); answers re-requests."""
-        self.mav.mission_count_send(target, 1, len(items), mission_type)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout_s=1.0, src=target)
-            if msg is None:
-                self.mav.mission_count_send(target, 1, len(items), mission_type)
-                continue
-            if msg.get_type() == "MISSION_ACK":
-                return msg.type
-            item = items[msg.seq]
+        """Upload and return the MISSION_ACK type (None on timeout).
+
+        Retries like a real ground station: after a silent second it re-sends the item last requested
+        (the vehicle's ACK may have been lost), and after two it starts over with MISSION_COUNT.
+        """
+        def send_item(seq: int) -> None:
+            item = items[seq]
             self.mav.mission_item_int_send(target, 1, item.seq, item.frame, item.command, item.current,
                                            item.autocontinue, item.param1, item.param2, item.param3,
                                            item.param4, item.x, item.y, item.z, item.mission_type)
+
+        self.mav.mission_count_send(target, 1, len(items), mission_type)
+        deadline = time.monotonic() + timeout_s
+        last_requested = None
+        silent_periods = 0
+        while time.monotonic() < deadline:
+            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], timeout_s=1.0, src=target)
+            if msg is None:
+                silent_periods += 1
+                if last_requested is None or silent_periods >= 2:
+                    self.mav.mission_count_send(target, 1, len(items), mission_type)
+                    last_requested, silent_periods = None, 0
+                else:
+                    send_item(last_requested)
+                continue
+            silent_periods = 0
+            if msg.get_type() == "MISSION_ACK":
+                # On a lossy link a late or duplicated ACCEPTED of an earlier upload can still arrive.
+                if msg.type != 0 or last_requested == len(items) - 1 or not items:
+                    return msg.type
+                continue
+            if 0 <= msg.seq < len(items):
+                last_requested = msg.seq
+                send_item(msg.seq)
         return None
 
     def download(self, target: int, timeout_s=10.0):
