@@ -136,9 +136,9 @@ def bench_plan() -> None:
         if not example.exists():
             print(f"(d) {name}: example missing, skipped")
             continue
-        from gcs.scenario_io import load_scenario_problem  # noqa: PLC0415
+        from gcs.scenario_io import load_problem  # noqa: PLC0415
 
-        problem = load_scenario_problem(example)
+        _, problem = load_problem(example)
         start = time.perf_counter()
         plan = plan_recovery(problem)
         elapsed = time.perf_counter() - start

@@ -18,6 +18,7 @@ import importlib
 import os
 from types import ModuleType
 
+
 def _ensure_mavlink2() -> None:
     os.environ.setdefault("MAVLINK20", "1")
 
