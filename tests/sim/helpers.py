@@ -40,14 +40,15 @@ def nav_item(seq: int, command: int, east_m: float, north_m: float, param1=0.0, 
                           round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7), float(z))
 
 
-def speed_item(seq: int, speed_m_s: float) -> mi.MissionItem:
-    return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, 0, 1, 1.0, speed_m_s, -1.0, 0.0, 0, 0, 0.0)
+def speed_item(seq: int, speed_m_s: float, current: int = 0) -> mi.MissionItem:
+    return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, current, 1, 1.0, speed_m_s, -1.0, 0.0, 0, 0,
+                          0.0)
 
 
 def lines_arcs_loiter_mission() -> tuple[mi.MissionItem, ...]:
     """A mission with every item kind the simulator flies: speed, lines, an arc, loiter turns."""
     return (
-        speed_item(0, 22.0),
+        speed_item(0, 22.0, current=1),  # ground stations flag the first item current (MAVSDK insists)
         nav_item(1, mi.NAV_WAYPOINT, 0.0, 500.0),
         nav_item(2, mi.NAV_ARC_WAYPOINT, 300.0, 800.0, param1=90.0),
         nav_item(3, mi.NAV_WAYPOINT, 1000.0, 800.0),
