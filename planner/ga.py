@@ -84,38 +84,63 @@ class OrderCrossover:
     and wrapping, with the remaining genes in the order they appear in order_parents read from hi+1
     (as in Eiben & Smith and DEAP's cxOrdered). No sort and no Python loop: the k-th gene of
     order_parents (read from hi+1) that is outside the segment goes to position (hi + 1 + k) mod N.
-    The index tables depend only on N, so they are built once here; numpy's integer modulo is slow,
-    so every rotation is a row of wrap[s, j] = (s + j) mod N.
+    Everything that depends only on the cut pair (rotations, masks) is tabulated once per N here,
+    because with ~100 rows a numpy call costs more than the work it does.
     """
 
     def __init__(self, gene_count: int):
         n = gene_count
         self.gene_count = n
-        self._wrap = (np.arange(2 * n) % n)[np.add.outer(np.arange(n + 1), np.arange(n))]
-        self._pair_lo, self._pair_hi = np.triu_indices(n, k=1)        # every cut pair lo < hi
+        wrap = (np.arange(2 * n) % n)[np.add.outer(np.arange(n + 1), np.arange(n))]   # (s+j) mod n
+        lo, hi = np.triu_indices(n, k=1)                                 # every cut pair lo < hi
+        self._pair_lo, self._pair_hi = lo, hi
+        self._pair_of = np.full((max(n, 1), max(n, 1)), -1, dtype=np.intp)
+        self._pair_of[lo, hi] = np.arange(lo.size)
+        self._whole_pair = int(self._pair_of[0, n - 1]) if n >= 2 else -1
+        # Per pair: how many positions lie outside [lo, hi]; for child position p, its rank in the
+        # filling order, (p - hi - 1) mod n (the segment ranks last); whether p is outside; and the
+        # positions of order_parents read from hi+1 round.
+        self._fill_count = n - 1 - (hi - lo)
+        self._fill_rank = wrap[n - 1 - hi]
+        self._outside = self._fill_rank < self._fill_count[:, None]
+        self._read_positions = wrap[(hi + 1) % max(n, 1)] if n else wrap[:0]
+        self._row_start_memo = np.empty((0, 1), dtype=np.intp)
+
+    def _row_start(self, rows: int) -> np.ndarray:
+        """(rows, 1) flat index of each row's first gene; kept, since the GA asks for the same size."""
+        if self._row_start_memo.shape[0] != rows:
+            self._row_start_memo = (np.arange(rows) * self.gene_count)[:, None]
+        return self._row_start_memo
 
     def draw_cut_points(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
         """Two distinct cut positions per row, uniformly, sorted; the segment is [lo, hi] inclusive."""
-        pick = (rng.random(count) * self._pair_lo.size).astype(np.intp)
-        return self._pair_lo[pick], self._pair_hi[pick]
+        pair = self._draw_pairs(rng, count)
+        return self._pair_lo[pair], self._pair_hi[pair]
+
+    def _draw_pairs(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        return (rng.random(count) * self._pair_lo.size).astype(np.intp)
 
     def __call__(self, segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray,
                  cut_hi: np.ndarray) -> np.ndarray:
+        pair = self._pair_of[np.asarray(cut_lo), np.asarray(cut_hi)]
+        if np.any(pair < 0):
+            raise ValueError("OX1 cut points must satisfy 0 <= lo < hi < N")
+        return self._cross(segment_parents, order_parents, pair)
+
+    def _cross(self, segment_parents: np.ndarray, order_parents: np.ndarray, pair: np.ndarray) -> np.ndarray:
         m, n = segment_parents.shape
-        row_start = (np.arange(m) * n)[:, None]
-        fill_count = n - 1 - (cut_hi - cut_lo)                              # positions outside [lo, hi]
-        # Child position p is filled by the ((p - hi - 1) mod n)-th gene read; the segment reads last.
-        fill_rank = self._wrap.take(n - 1 - cut_hi, axis=0)
-        outside_positions = fill_rank < fill_count[:, None]
+        row_start = self._row_start(m)
+        fill_count = self._fill_count.take(pair)
+        fill_rank = self._fill_rank.take(pair, axis=0)
+        outside_positions = self._outside.take(pair, axis=0)
         gene_outside = np.empty(m * n, dtype=bool)
         gene_outside[row_start + segment_parents] = outside_positions
-        read_order = order_parents.ravel().take(row_start + self._wrap.take(cut_hi + 1, axis=0), mode="clip")
-        fill_genes = read_order[gene_outside.take(row_start + read_order, mode="clip")]     # all rows, concatenated
+        read_order = order_parents.ravel().take(row_start + self._read_positions.take(pair, axis=0))
+        fill_genes = read_order.ravel().compress(gene_outside.take(row_start + read_order).ravel())  # all rows
         fill_start = np.cumsum(fill_count) - fill_count
         # Segment positions index past their row's fill genes (into the next row or the padding);
         # the segment itself replaces them.
-        filled = np.append(fill_genes, np.zeros(n, dtype=fill_genes.dtype)).take(
-            fill_start[:, None] + fill_rank, mode="clip")
+        filled = np.append(fill_genes, np.zeros(n, dtype=fill_genes.dtype)).take(fill_start[:, None] + fill_rank)
         return np.where(outside_positions, filled, segment_parents)
 
     def crossover_pairs(self, rng: np.random.Generator, population: np.ndarray, parent_rows: np.ndarray,
@@ -128,32 +153,42 @@ class OrderCrossover:
         crossed = rng.random(pairs) < probability
         if self.gene_count < 2:
             return first_parents
-        lo, hi = self.draw_cut_points(rng, pairs)
         # An uncrossed pair gets the segment [0, N-1]: OX1 then returns the parent unchanged, which
         # costs less than selecting rows.
-        lo = np.where(crossed, lo, 0)
-        hi = np.where(crossed, hi, self.gene_count - 1)
+        pair = np.where(crossed, self._draw_pairs(rng, pairs), self._whole_pair)
         second_parents = population[np.concatenate((parent_rows[pairs:], parent_rows[:pairs]))]
-        return self(first_parents, second_parents, np.concatenate((lo, lo)), np.concatenate((hi, hi)))
+        return self._cross(first_parents, second_parents, np.concatenate((pair, pair)))
 
 
 def order_crossover(segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray,
                     cut_hi: np.ndarray) -> np.ndarray:
     """OX1 of each row pair with segment [cut_lo, cut_hi] inclusive; see OrderCrossover."""
-    return OrderCrossover(segment_parents.shape[1])(segment_parents, order_parents, np.asarray(cut_lo),
-                                                    np.asarray(cut_hi))
+    return OrderCrossover(segment_parents.shape[1])(segment_parents, order_parents, cut_lo, cut_hi)
 
 
 def exchange_mutation(rng: np.random.Generator, population: np.ndarray, probability: float) -> np.ndarray:
     """Each gene, with probability Pm, swaps places with another position of its row drawn uniformly
-    (DEAP's mutShuffleIndexes). Only the hits are looped over (about M*N*Pm of them), in the order a
-    per-gene loop would apply them."""
-    mutated = population.copy()
+    (DEAP's mutShuffleIndexes), the swaps applied in the order a per-gene loop would apply them.
+    Returns a mutated copy.
+
+    Only the hits are drawn and looped over (about M*N*Pm of them): the gaps between successes of
+    independent Bernoulli(Pm) trials are independent Geometric(Pm), so drawing gaps gives exactly the
+    per-gene distribution without a draw per gene.
+    """
+    return _mutate_in_place(rng, population.copy(), probability)
+
+
+def _mutate_in_place(rng: np.random.Generator, mutated: np.ndarray, probability: float) -> np.ndarray:
     m, n = mutated.shape
-    if n < 2:
+    total = m * n
+    if n < 2 or probability <= 0.0:
         return mutated
-    # float32 draws cost half; their 2^-24 resolution is far below any meaningful Pm.
-    hits = np.flatnonzero(rng.random(m * n, dtype=np.float32) < probability)
+    expected = total * probability
+    hits = np.cumsum(rng.geometric(probability, size=int(expected + 6.0 * math.sqrt(expected) + 8))) - 1
+    while hits[-1] < total:                                  # not enough gaps drawn: extremely rare
+        more = np.cumsum(rng.geometric(probability, size=int(expected) + 8)) + hits[-1]
+        hits = np.concatenate((hits, more))
+    hits = hits[: np.searchsorted(hits, total)]
     positions = hits % n
     partners = (rng.random(hits.size) * (n - 1)).astype(np.intp)
     partners += partners >= positions                        # any other position, uniformly
@@ -166,15 +201,11 @@ def exchange_mutation(rng: np.random.Generator, population: np.ndarray, probabil
 def roulette_select(rng: np.random.Generator, fitness: np.ndarray, count: int) -> np.ndarray:
     """Row indices drawn with probability proportional to max(fitness, 0); see the module doc for the
     all-zero case."""
-    weights = np.maximum(fitness, 0.0)
-    total = weights.sum()
-    if not total > 0:
+    cumulative = np.cumsum(np.maximum(fitness, 0.0))
+    if not cumulative[-1] > 0:
         weights = (fitness > DEATH_PENALTY_FITNESS).astype(float)
-        if not weights.any():
-            weights = np.ones_like(fitness)
-        total = weights.sum()
-    cumulative = np.cumsum(weights)
-    picks = np.searchsorted(cumulative, rng.random(count) * total, side="right")
+        cumulative = np.cumsum(weights if weights.any() else np.ones_like(fitness))
+    picks = np.searchsorted(cumulative, rng.random(count) * cumulative[-1], side="right")
     return np.minimum(picks, fitness.size - 1)          # guards a draw that rounds onto the total
 
 
@@ -267,17 +298,18 @@ def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, b
             fitness = evaluator.objectives_unchecked(population)
             ranking = np.argsort(-fitness, kind="stable")
             elites = ranking[:elite_count]
-            best_row, row_checked = int(ranking[0]), True
+            best_row, row_checked = ranking[0], True
         else:
             batch = evaluator.evaluate(population)
             fitness = batch.objective.copy()
             safe_rows = penalty.select_elites(population, batch.recovered_at_step, fitness, wanted_safe)
             elites = np.array(safe_rows[:elite_count], dtype=np.intp)
             best_row, row_checked = (safe_rows[0], True) if safe_rows else (int(np.argmax(fitness)), False)
-        history[generation] = fitness.max()
+        generation_best = float(fitness[best_row])
+        history[generation] = generation_best if row_checked else fitness.max()
         # A checked-safe best always beats an unchecked one; among equals, a strictly higher J wins.
-        if (row_checked, fitness[best_row]) > (best_checked, best_fitness):
-            best_sequence, best_fitness = population[best_row].copy(), float(fitness[best_row])
+        if (row_checked, generation_best) > (best_checked, best_fitness):
+            best_sequence, best_fitness = population[best_row].copy(), generation_best
             best_checked = row_checked
         generation += 1
         if (upper_bound is not None and best_checked
@@ -290,7 +322,8 @@ def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, b
         pair_count = math.ceil(child_count / 2)
         parents = roulette_select(rng, fitness, 2 * pair_count)
         children = crossover.crossover_pairs(rng, population, parents, settings.crossover_probability)
-        children = exchange_mutation(rng, children[:child_count], settings.mutation_probability)
+        # The children are fresh arrays: mutate them where they are.
+        children = _mutate_in_place(rng, children[:child_count], settings.mutation_probability)
         population = np.concatenate((population[elites], children))
 
     final_order = np.argsort(-fitness, kind="stable")

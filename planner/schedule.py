@@ -240,7 +240,7 @@ class BatchEvaluator:
     def _states(self, population: np.ndarray) -> np.ndarray:
         m = population.shape[0]
         # intp throughout: take() with any other index type converts the indices on every call.
-        offsets = population.T.astype(np.intp) * self._stride                  # (N, M), row per step
+        offsets = np.multiply(population.T, self._stride, dtype=np.intp, order="C")   # (N, M): a row a step
         states = np.empty((self.uav_count + 1, m), dtype=np.intp)
         states[0] = self._start_state
         index = np.empty(m, dtype=np.intp)
