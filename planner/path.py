@@ -6,6 +6,7 @@ plane: metres, radians, heading counter-clockwise from east.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -118,14 +119,22 @@ class Path:
 
     def segment_start_poses(self) -> list[Pose]:
         """The pose at the start of each segment, followed by the end pose."""
+        return list(self._segment_table[0])
+
+    @functools.cached_property
+    def _segment_table(self) -> tuple[tuple[Pose, ...], np.ndarray]:
+        """Start poses (and the end pose), and per segment [east, north, heading, curvature, offset]."""
         poses = [self.start]
         for segment in self.segments:
             poses.append(advance_pose(poses[-1], segment))
-        return poses
+        offsets = np.cumsum([0.0] + [segment.length_m for segment in self.segments[:-1]])
+        table = np.array([[p.east_m, p.north_m, p.heading_rad, segment.curvature_per_m, offset]
+                          for p, segment, offset in zip(poses, self.segments, offsets, strict=False)]).reshape(-1, 5)
+        return tuple(poses), table
 
     @property
     def end(self) -> Pose:
-        return self.segment_start_poses()[-1]
+        return self._segment_table[0][-1]
 
     def without_empty_segments(self, tolerance_m: float = 1e-9) -> Path:
         kept = [segment for segment in self.segments if segment.length_m > tolerance_m]
@@ -138,14 +147,10 @@ class Path:
             full = np.full(s.shape, 1.0)
             return PathSamples(s, full * self.start.east_m, full * self.start.north_m,
                                full * self.start.heading_rad)
-        starts = self.segment_start_poses()[:-1]
-        offsets = np.cumsum([0.0] + [segment.length_m for segment in self.segments[:-1]])
-        index = np.clip(np.searchsorted(offsets, s, side="right") - 1, 0, len(self.segments) - 1)
-        east0 = np.array([p.east_m for p in starts])[index]
-        north0 = np.array([p.north_m for p in starts])[index]
-        heading0 = np.array([p.heading_rad for p in starts])[index]
-        curvature = np.array([segment.curvature_per_m for segment in self.segments])[index]
-        along = s - offsets[index]
+        table = self._segment_table[1]
+        index = np.clip(np.searchsorted(table[:, 4], s, side="right") - 1, 0, len(self.segments) - 1)
+        east0, north0, heading0, curvature, offset = table[index].T
+        along = s - offset
         heading = heading0 + curvature * along
         straight = np.abs(curvature) <= _STRAIGHT_CURVATURE_PER_M
         safe_curvature = np.where(straight, 1.0, curvature)

@@ -27,8 +27,8 @@ from planner.separation import (
     FlightTrack,
     SeparationReport,
     closest_approach,
-    distance_lower_bounds,
     holding_course,
+    pair_lower_bounds,
     time_grid,
     track_along_path,
 )
@@ -65,8 +65,12 @@ class RendezvousPlanner:
         # Every UAV flies at the same speed, so two close at most at twice that.
         self._closing_speed_m_s = 2.0 * problem.parameters.uav_speed_m_s
         self._shapes: dict[Key, ShapedPath] = {}
-        self._coarse: dict[Key, FlightTrack] = {}
         self._fine: dict[Key, FlightTrack] = {}
+        # Coarse tracks live as rows of growing matrices, so pairs can be gathered by index.
+        self._coarse_row: dict[Key, int] = {}
+        self._coarse_east = np.empty((64, self._coarse_s.size))
+        self._coarse_north = np.empty((64, self._coarse_s.size))
+        self._coarse_last = np.empty(64, dtype=np.int64)
         self._bounds: dict[tuple[Key, Key], float] = {}
         self._approaches: dict[tuple[Key, Key], ClosestApproach] = {}
 
@@ -91,32 +95,50 @@ class RendezvousPlanner:
             self._shapes[key] = shape_from_words(word_paths, goal, params.uav_turn_radius_m, length_m,
                                                  VARIANTS[key[2]])
 
-    def _track(self, key: Key, fine: bool) -> FlightTrack:
-        cache, grid = (self._fine, self._fine_s) if fine else (self._coarse, self._coarse_s)
-        if key not in cache:
-            uav_index, sample_index, _ = key
-            uav = self._problem.uavs[uav_index]
-            speed = self._problem.parameters.uav_speed_m_s
-            if sample_index == NOT_RECOVERED:
-                cache[key] = holding_course(uav.uav_id, uav.pose, speed, grid)
-            else:
-                cache[key] = track_along_path(uav.uav_id, self.shaped_path(key).path, speed,
-                                              float(self._samples.times_s[sample_index]), grid)
-        return cache[key]
+    def _track(self, key: Key, grid_s: np.ndarray) -> FlightTrack:
+        uav_index, sample_index, _ = key
+        uav = self._problem.uavs[uav_index]
+        speed = self._problem.parameters.uav_speed_m_s
+        if sample_index == NOT_RECOVERED:
+            return holding_course(uav.uav_id, uav.pose, speed, grid_s)
+        return track_along_path(uav.uav_id, self.shaped_path(key).path, speed,
+                                float(self._samples.times_s[sample_index]), grid_s)
 
-    def _lower_bounds(self, key: Key, others: list[Key]) -> list[float]:
-        missing = [o for o in others if _pair(key, o) not in self._bounds]
+    def _fine_track(self, key: Key) -> FlightTrack:
+        if key not in self._fine:
+            self._fine[key] = self._track(key, self._fine_s)
+        return self._fine[key]
+
+    def _row(self, key: Key) -> int:
+        if key not in self._coarse_row:
+            row = len(self._coarse_row)
+            if row == self._coarse_last.size:
+                self._coarse_east = np.concatenate([self._coarse_east, np.empty_like(self._coarse_east)])
+                self._coarse_north = np.concatenate([self._coarse_north, np.empty_like(self._coarse_north)])
+                self._coarse_last = np.concatenate([self._coarse_last, np.empty_like(self._coarse_last)])
+            track = self._track(key, self._coarse_s)
+            self._coarse_east[row], self._coarse_north[row], self._coarse_last[row] = \
+                track.east_m, track.north_m, track.last_index
+            self._coarse_row[key] = row
+        return self._coarse_row[key]
+
+    def _lower_bounds(self, pairs: list[tuple[Key, Key]]) -> np.ndarray:
+        """Lower bounds on the closest approach of each pair of keys, computed for new pairs in one pass."""
+        missing = list(dict.fromkeys(_pair(a, b) for a, b in pairs if _pair(a, b) not in self._bounds))
         if missing:
-            bounds = distance_lower_bounds(self._track(key, False), [self._track(o, False) for o in missing],
-                                           self._coarse_s, self._closing_speed_m_s)
-            for other, bound in zip(missing, bounds.tolist(), strict=True):
-                self._bounds[_pair(key, other)] = bound
-        return [self._bounds[_pair(key, o)] for o in others]
+            self._prepare_shapes([k for pair in missing for k in pair])
+            a = np.array([self._row(pair[0]) for pair in missing])
+            b = np.array([self._row(pair[1]) for pair in missing])
+            bounds = pair_lower_bounds(self._coarse_east[a], self._coarse_north[a], self._coarse_last[a],
+                                       self._coarse_east[b], self._coarse_north[b], self._coarse_last[b],
+                                       self._coarse_s, self._closing_speed_m_s)
+            self._bounds.update(zip(missing, bounds.tolist(), strict=True))
+        return np.array([self._bounds[_pair(a, b)] for a, b in pairs])
 
     def _approach(self, key_a: Key, key_b: Key) -> ClosestApproach:
         pair = _pair(key_a, key_b)
         if pair not in self._approaches:
-            self._approaches[pair] = closest_approach(self._track(pair[0], True), self._track(pair[1], True),
+            self._approaches[pair] = closest_approach(self._fine_track(pair[0]), self._fine_track(pair[1]),
                                                       self._fine_s)
         return self._approaches[pair]
 
@@ -134,9 +156,7 @@ class RendezvousPlanner:
         variant = {i: 0 for i in recovered}
         keys = {i: (i, int(recovery_sample[i]), 0) for i in range(len(recovery_sample))}
         self._prepare_shapes(keys.values())
-        conflicts: dict[tuple[int, int], ClosestApproach] = {}
-        for i in recovered:
-            self._record_conflicts(i, keys, safe_m, conflicts)
+        conflicts = self._all_conflicts(keys, set(recovered), safe_m)
         # Each round fixes the worst conflict by moving one UAV to its least-conflicting variant.
         for _ in range(4 * len(recovered) + 1 if deconflict else 0):
             if not conflicts:
@@ -157,11 +177,24 @@ class RendezvousPlanner:
         GA more checks and a worse answer than resolving them."""
         return self.plan(recovery_sample, report=False).separation.is_safe
 
+    def _all_conflicts(self, keys: dict[int, Key], recovered: set[int], safe_m: float):
+        """Every pair closer than safe_m with at least one recovered UAV: screened, then exact."""
+        pairs = [(i, j) for i in keys for j in keys if i < j and (i in recovered or j in recovered)]
+        conflicts: dict[tuple[int, int], ClosestApproach] = {}
+        lower = self._lower_bounds([(keys[i], keys[j]) for i, j in pairs])
+        for (i, j), bound in zip(pairs, lower.tolist(), strict=True):
+            if bound < safe_m:
+                approach = self._approach(keys[i], keys[j])
+                if approach.distance_m < safe_m:
+                    conflicts[(i, j)] = approach
+        return conflicts
+
     def _conflicts_of(self, uav_index: int, key: Key, keys: dict[int, Key], safe_m: float):
         """Conflicts of one UAV (flying `key`) with every other UAV: screened, then computed exactly."""
         others = [other for other in keys if other != uav_index]
         found = []
-        for other, bound in zip(others, self._lower_bounds(key, [keys[o] for o in others]), strict=True):
+        lower = self._lower_bounds([(key, keys[o]) for o in others])
+        for other, bound in zip(others, lower.tolist(), strict=True):
             if bound < safe_m:
                 approach = self._approach(key, keys[other])
                 if approach.distance_m < safe_m:
@@ -209,15 +242,14 @@ class RendezvousPlanner:
 
     def _closest_pair(self, keys, wanted) -> ClosestApproach | None:
         """The exact closest pair, by branch and bound: exact approaches only where the bound could win."""
-        bounded = []
-        for i in range(len(keys)):
-            others = [j for j in range(i + 1, len(keys)) if wanted(i, j)]
-            lower = self._lower_bounds(keys[i], [keys[j] for j in others])
-            bounded.extend((b, i, j) for b, j in zip(lower, others, strict=True) if math.isfinite(b))
+        pairs = [(i, j) for i in keys for j in keys if i < j and wanted(i, j)]
+        lower = self._lower_bounds([(keys[i], keys[j]) for i, j in pairs])
         best: ClosestApproach | None = None
-        for bound, i, j in sorted(bounded):
-            if best is not None and bound >= best.distance_m:
+        for index in np.argsort(lower, kind="stable"):
+            bound = lower[index]
+            if not math.isfinite(bound) or (best is not None and bound >= best.distance_m):
                 break
+            i, j = pairs[index]
             approach = self._approach(keys[i], keys[j])
             if best is None or approach.distance_m < best.distance_m:
                 best = approach

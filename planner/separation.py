@@ -117,25 +117,22 @@ def separation_report(tracks: list[FlightTrack], grid_s: np.ndarray, safe_separa
     return SeparationReport(minimum, closest if closest and math.isfinite(minimum) else None, tuple(conflicts))
 
 
-def distance_lower_bounds(track: FlightTrack, others: list[FlightTrack], grid_s: np.ndarray,
-                          closing_speed_m_s: float) -> np.ndarray:
-    """A cheap lower bound on the closest approach of `track` to each of `others` (inf: never together).
+def pair_lower_bounds(a_east_m: np.ndarray, a_north_m: np.ndarray, a_last: np.ndarray, b_east_m: np.ndarray,
+                      b_north_m: np.ndarray, b_last: np.ndarray, grid_s: np.ndarray,
+                      closing_speed_m_s: float) -> np.ndarray:
+    """Cheap lower bounds on the closest approach of P pairs of tracks, row p of a against row p of b.
 
-    Meant for tracks on a coarse grid. Two aircraft closing at most at closing_speed_m_s cannot get
-    closer between two grid instants t0, t1 than (d0 + d1 - v (t1 - t0)) / 2, nor, after the last common
-    grid instant t0 and before the next one, closer than d0 - v (t1 - t0).
+    Rows are positions on a coarse grid (NaN once not airborne; each track is airborne up to its last
+    index). Two aircraft closing at most at closing_speed_m_s cannot get closer between two grid
+    instants t0, t1 than (d0 + d1 - v (t1 - t0)) / 2, nor, after their last common grid instant t0 and
+    before the next one, closer than d0 - v (t1 - t0). inf: never airborne together.
     """
-    if not others:
-        return np.zeros(0)
-    east = np.stack([o.east_m for o in others])
-    north = np.stack([o.north_m for o in others])
-    distance = np.hypot(east - track.east_m, north - track.north_m)
+    distance = np.hypot(a_east_m - b_east_m, a_north_m - b_north_m)
     step_s = np.diff(grid_s)
     with np.errstate(invalid="ignore"):
         bound = (distance[:, :-1] + distance[:, 1:] - closing_speed_m_s * step_s) / 2.0
-    bound = np.where(np.isnan(bound), np.inf, bound)  # not both airborne over that interval
-    lower = bound.min(axis=1, initial=np.inf)
-    last_common = np.minimum(np.array([o.last_index for o in others]), track.last_index)
+        lower = np.fmin.reduce(bound, axis=1, initial=np.inf)  # fmin skips NaN: not both airborne there
+    last_common = np.minimum(a_last, b_last)
     rows = np.flatnonzero(last_common >= 0)
     tail_step_s = np.append(step_s, step_s[-1] if step_s.size else 0.0)[last_common[rows]]
     tail = distance[rows, last_common[rows]] - closing_speed_m_s * tail_step_s

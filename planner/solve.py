@@ -75,8 +75,8 @@ def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous:
     n = len(problem.uavs)
     use_exact = solver.method == "exact" or (solver.method == "auto" and n <= solver.exact_max_uavs)
     if use_exact:
-        result = exact.solve_exact(table, tau, alpha, beta, max_uavs=max(solver.exact_max_uavs, n)
-                                   if solver.method == "exact" else solver.exact_max_uavs,
+        # Raises ExactSolverLimitError (with the memory it would need) above exact_max_uavs.
+        result = exact.solve_exact(table, tau, alpha, beta, max_uavs=solver.exact_max_uavs,
                                    alternatives=MAX_CANDIDATES)
         note = "" if result.status is not SolverStatus.FEASIBLE else \
             f"optimality not proven: upper bound {result.upper_bound:.6f}"

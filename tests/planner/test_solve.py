@@ -111,3 +111,10 @@ def test_recovery_pose_lies_on_the_route_for_a_closed_form_case():
     assert uav.recovery_pose.east_m == pytest.approx(150.0 * uav.recovery_time_s, abs=1e-6)
     assert np.isclose(uav.recovery_pose.heading_rad % (2 * math.pi), 0.0, atol=1e-9)
     assert_plan_is_flyable(problem, plan)
+
+
+def test_exact_refuses_swarms_beyond_its_limit_with_a_reason():
+    from planner.exact import ExactSolverLimitError
+
+    with pytest.raises(ExactSolverLimitError, match="limited to 5 UAVs"):
+        plan_recovery(table4_problem(6, method="exact", exact_max_uavs=5))
