@@ -13,8 +13,17 @@ T >= T*(R) and T > max_{u not in R} L_u, and J(|R|, T) is at most
     bound(R) = J(|R|, earliest completion sample that satisfies both).
 A mask is *closed* when T*(R) itself satisfies the second condition; then bound(R) is reached by the
 DP's own order followed by the outsiders. The best closed mask is therefore a valid sequence, and it is
-proven optimal iff no other mask has a strictly higher bound. Otherwise the answer is reported as
+proven optimal iff no other mask has a strictly higher bound. Otherwise the answer would be reported as
 feasible with the honest upper bound max_R bound(R), so the caller can state the gap.
+
+With the second condition in the bound, that never happens (for alpha, beta >= 0, not both 0): take a
+non-closed R with bound J(f, T0), T0 > L_max(R), T0 >= T*(R) >= f*tau. Append to R's optimal order an
+outsider still feasible at its end, and repeat from the DP order of the larger set while it is not
+closed. Each appended UAV is an outsider of R, so it is recovered by L_max(R) and the chain ends after
+m >= 1 steps at a closed set with completion T_m < T0 + tau. Then (f+m)/T_m > (f+m)/(T0+tau) >= f/T0
+because m*T0 >= f*tau, so that closed set's J beats bound(R). The best closed mask is thus always
+proven optimal; the "feasible" branch stays as a guard, and the tests brute-force it on random tables.
+Without the second condition (the plain DP value as bound) a late-opening window leaves a gap.
 """
 
 from __future__ import annotations
@@ -42,8 +51,8 @@ class ExactSolverLimitError(ExactSolverError, ValueError):
 
     def __init__(self, uav_count: int, max_uavs: int):
         states = 2 ** uav_count
-        # best (int32) + chosen UAV (int8) + objective and bound (float64) per subset, roughly.
-        approx_mib = states * (4 + 1 + 8 + 8 + 8) / 2 ** 20
+        # Measured peak: about 100 bytes per subset (state tables plus the per-subset bounds).
+        approx_mib = states * 100 / 2 ** 20
         super().__init__(
             f"the exact solver is limited to {max_uavs} UAVs and this swarm has {uav_count}: it keeps one "
             f"state per subset of UAVs (2^{uav_count} = {states} subsets, about {approx_mib:.0f} MiB and "

@@ -14,7 +14,8 @@ Choices the paper leaves open, made here and kept fixed:
   individual therefore never becomes a parent while anything else can.
 * Death penalty: the separation check is expensive, so it is applied only to candidates about to enter
   the elite set. The population is walked best first; each candidate is checked (the answer is cached by
-  its recovered order, which alone determines the paths) until Ne safe ones are found, and every unsafe
+  its recovered order, which alone determines the paths) until Ne safe ones are found (at least one, so
+  the returned best is always a checked one), and every unsafe
   one met on the way gets fitness -1. Candidates below the elites are never checked: they can only be
   parents, and any child good enough to matter is checked when it reaches the elite set. At most
   `safety_checks_per_generation` new checks are made per generation; if the budget runs out, the

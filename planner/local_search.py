@@ -24,6 +24,9 @@ from planner.ga import GaResult, GaSettings, SafetyCheck, run_ga
 from planner.schedule import BatchEvaluator, ScheduleOutcome, check_sequence, evaluate_sequence
 
 DEFAULT_MAX_MOVES = 10_000
+# With a safety check, at most this many improving neighbours are checked per move (best first) before
+# the search stops: each check plans paths, and a neighbourhood has ~N^2 members.
+DEFAULT_SAFETY_CHECKS_PER_MOVE = 20
 
 
 def earliest_window_order(table: FeasibilityTable) -> tuple[int, ...]:
@@ -89,11 +92,13 @@ class _SafetyCache:
 def local_search(table: FeasibilityTable, start: Sequence[int], service_time_s: float, alpha: float = 0.5,
                  beta: float = 0.5, is_sequence_safe: SafetyCheck | None = None,
                  evaluator: BatchEvaluator | None = None, max_moves: int = DEFAULT_MAX_MOVES,
-                 ) -> LocalSearchResult:
+                 safety_checks_per_move: int = DEFAULT_SAFETY_CHECKS_PER_MOVE) -> LocalSearchResult:
     """Best-improvement insertion-and-swap local search from `start`.
 
-    With `is_sequence_safe`, a move is taken only to a neighbour that passes it (the best improving
-    safe neighbour); the start itself is taken as given.
+    With `is_sequence_safe`, a move is taken only to a neighbour that passes it: the improving
+    neighbours are checked best first, at most `safety_checks_per_move` of them (cached answers are
+    free), and the search stops when none of those is safe. The start itself is taken as given;
+    `is_safe` on the result says whether the final sequence passed.
     """
     started = time.perf_counter()
     evaluator = evaluator or BatchEvaluator(table, service_time_s, alpha, beta)
@@ -110,7 +115,7 @@ def local_search(table: FeasibilityTable, start: Sequence[int], service_time_s: 
         improving = np.flatnonzero(objective > current_objective)
         if improving.size == 0:
             break
-        chosen = _best_acceptable(neighbours, objective, improving, evaluator, safety)
+        chosen = _best_acceptable(neighbours, objective, improving, evaluator, safety, safety_checks_per_move)
         if chosen is None:
             break
         current, current_objective = neighbours[chosen], float(objective[chosen])
@@ -124,11 +129,12 @@ def local_search(table: FeasibilityTable, start: Sequence[int], service_time_s: 
 
 
 def _best_acceptable(neighbours: np.ndarray, objective: np.ndarray, improving: np.ndarray,
-                     evaluator: BatchEvaluator, safety: _SafetyCache | None) -> int | None:
+                     evaluator: BatchEvaluator, safety: _SafetyCache | None, checks: int) -> int | None:
     # Best J first; among equal J the lower row index, so the search is deterministic.
     ranked = improving[np.argsort(-objective[improving], kind="stable")]
     if safety is None:
         return int(ranked[0])
+    ranked = ranked[:checks]
     recovered_at_step = evaluator.evaluate(neighbours[ranked]).recovered_at_step
     for rank, row in enumerate(ranked):
         if safety(neighbours[row], recovered_at_step[rank]):
