@@ -16,14 +16,14 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/ruff check planner gcs links sim tests bench
+	$(BIN)/ruff check planner gcs links sim tests bench tools
 	$(BIN)/python -m pytest -q
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not sitl"
 
 lint: $(STAMP)
-	$(BIN)/ruff check planner gcs links sim tests bench
+	$(BIN)/ruff check planner gcs links sim tests bench tools
 
 demo: $(STAMP)
 	$(BIN)/recovery plan examples/swarm30_maneuvering.json -o demo-out/plan.json --plot demo-out
