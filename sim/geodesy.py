@@ -8,10 +8,13 @@ by the navigator as height above the origin.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
-from links.geodesy import DEFAULT_ORIGIN, GeodeticPoint, LocalFrame
+from pymap3d import vincenty
+
+from links.geodesy import DEFAULT_ORIGIN, GeodesyError, GeodeticPoint, LocalFrame
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +42,17 @@ def _frame(origin: GeoOrigin) -> LocalFrame:
 
 
 def local_to_latlon(east_m: float, north_m: float, origin: GeoOrigin) -> LatLon:
-    lat, lon, _alt = _frame(origin).to_geodetic(float(east_m), float(north_m))
+    """Never refuses: an aircraft that has flown beyond the local frame's range still reports a position.
+
+    Past links.geodesy's range guard the same azimuthal-equidistant formula is applied directly (a
+    simulated vehicle flies wherever its course takes it; only planning inputs need the guard).
+    """
+    try:
+        lat, lon, _alt = _frame(origin).to_geodetic(float(east_m), float(north_m))
+    except GeodesyError:
+        azimuth_deg = math.degrees(math.atan2(east_m, north_m)) % 360.0
+        lat, lon = vincenty.vreckon(origin.lat_deg, origin.lon_deg, math.hypot(east_m, north_m), azimuth_deg)
+        lon = (float(lon) - origin.lon_deg + 180.0) % 360.0 - 180.0 + origin.lon_deg
     return LatLon(float(lat), float(lon))
 
 

@@ -103,3 +103,12 @@ def test_capture_then_mother_busy_then_near_miss_log(tmp_path):
     assert "heading" in events[2].reason and events[2].heading_error_deg == pytest.approx(40.0)
     assert events[0].time_s == pytest.approx(10.1)  # closest at the end of the step
     assert monitor.mother_busy_until_s == pytest.approx(10.1 + 60.0)
+
+
+def test_positions_beyond_the_local_frame_range_are_still_reported():
+    """A vehicle may fly past links.geodesy's 500 km planning guard; its telemetry must not fail."""
+    from sim.geodesy import GeoOrigin, local_to_latlon
+    origin = GeoOrigin(0.0, 0.0, 0.0)
+    inside, outside = local_to_latlon(499_000.0, 0.0, origin), local_to_latlon(501_000.0, 0.0, origin)
+    metres_per_deg_at_equator = 111_319.49
+    assert (outside.lon_deg - inside.lon_deg) * metres_per_deg_at_equator == pytest.approx(2000.0, abs=0.5)
