@@ -32,7 +32,7 @@ from planner.schedule import evaluate_sequence  # noqa: E402
 
 TAU_S, ALPHA, BETA = 60.0, 0.5, 0.5
 PAPER = GaSettings()                    # Table 5
-DEAP_BUDGET_S = 60.0
+DEAP_BUDGET_S = 45.0           # keeps the DEAP run under a minute; the probe underestimates a little
 
 
 def synthetic_table(uav_count: int = 30, sample_count: int = 3000, seed: int = 2020) -> FeasibilityTable:
