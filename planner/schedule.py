@@ -46,8 +46,9 @@ def _check_service_time(service_time_s: float) -> float:
 
 
 def objective_rate(completion_time_s, uav_count: int, service_time_s: float, alpha: float, beta: float):
-    """J per recovered UAV: alpha/N + beta*tau/t_N, so that J = f1 * rate (Eq. 10 regrouped)."""
-    return alpha / uav_count + (beta * service_time_s) / completion_time_s
+    """J per recovered UAV: alpha/N + beta*tau/t_N, so that J = f1 * rate (Eq. 10 regrouped).
+    (An empty swarm recovers nobody, so its J is 0 whatever N is taken to be.)"""
+    return alpha / max(uav_count, 1) + (beta * service_time_s) / completion_time_s
 
 
 def objective_value(recovered_count, completion_time_s, uav_count: int, service_time_s: float,
@@ -98,6 +99,8 @@ class ScheduleOutcome:
 def check_sequence(sequence, uav_count: int) -> np.ndarray:
     """Return `sequence` as an int array, or raise SequenceError if it is not a permutation of 0..N-1."""
     array = np.asarray(sequence)
+    if array.size == 0 and array.ndim == 1:
+        array = array.astype(np.int64)          # () has no integer dtype of its own
     if array.ndim != 1 or array.size != uav_count or not np.issubdtype(array.dtype, np.integer):
         raise SequenceError(f"a sequence must be {uav_count} integer UAV row indices, got shape "
                             f"{array.shape} dtype {array.dtype}")

@@ -159,6 +159,13 @@ def test_reaches_the_exact_optimum_on_small_swarms(seed):
     assert result.generations_run < 3000                                       # stopped early
 
 
+def test_an_empty_swarm_is_infeasible_not_an_error():
+    table = FeasibilityTable(np.arange(4.0), np.zeros((0, 4), dtype=bool))
+    result = run_ga(table, 60.0, settings=GaSettings(generations=3, population=4), rng=0)
+    assert result.status == SolverStatus.INFEASIBLE and result.best_sequence == ()
+    assert solve_exact(table, 60.0).status == SolverStatus.INFEASIBLE
+
+
 def test_nobody_feasible_is_infeasible():
     table = FeasibilityTable(np.arange(4.0), np.zeros((5, 4), dtype=bool))
     result = run_ga(table, 60.0, settings=GaSettings(generations=5, population=10), rng=0)
