@@ -63,6 +63,7 @@ class _Counters:
     unknown_message: int = 0
     foreign_target: int = 0
     not_handled: int = 0
+    handler_errors: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +80,7 @@ class InputCounters:
     unknown_message: int
     foreign_target: int
     not_handled: int
+    handler_errors: int
 
     @property
     def malformed(self) -> int:
@@ -228,6 +230,9 @@ class UdpLink:
         if kind.startswith("UNKNOWN"):
             counters.unknown_message += 1
             return True
+        if msg.get_srcSystem() in self.vehicles:
+            counters.foreign_target += 1  # our own frames looped back by a router: not a command
+            return True
         return False
 
     def _route(self, msg, now_s: float) -> None:
@@ -247,7 +252,11 @@ class UdpLink:
             return
         handled = False
         for vehicle in targets:
-            handled = vehicle.handle(msg, now_s) or handled
+            try:
+                handled = vehicle.handle(msg, now_s) or handled
+            except Exception:  # a field value no handler anticipated: count it, keep flying
+                self.counters.handler_errors += 1
+                handled = True
         if not handled:
             self.counters.not_handled += 1
 

@@ -148,6 +148,8 @@ class VehicleLink:
         aircraft = self.aircraft
         navigator = aircraft.navigator
         if command == d.MAV_CMD_DO_SET_MODE:
+            if not (math.isfinite(params[0]) and math.isfinite(params[1])):
+                return d.MAV_RESULT_DENIED, None
             base_mode, custom_mode = int(params[0]), int(params[1])
             if base_mode & d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 mode = custom_mode

@@ -133,6 +133,10 @@ def test_commands_params_clear_and_set_current(start_sim):
     assert gcs.command_long(1, d.MAV_CMD_DO_SET_MISSION_CURRENT, 4).result == d.MAV_RESULT_ACCEPTED
     assert gcs.wait("MISSION_CURRENT", src=1, condition=lambda m: m.seq == 4) is not None
     assert gcs.command_long(1, d.MAV_CMD_DO_SET_MISSION_CURRENT, 99).result == d.MAV_RESULT_DENIED
+    gcs.mav.mission_set_current_send(1, 1, 2)
+    assert gcs.wait("MISSION_CURRENT", src=1, condition=lambda m: m.seq == 2) is not None
+    nan = float("nan")
+    assert gcs.command_long(1, d.MAV_CMD_DO_SET_MODE, nan, nan).result == d.MAV_RESULT_DENIED
     assert gcs.command_long(1, d.MAV_CMD_DO_CHANGE_SPEED, 1, 31.0, -1).result == d.MAV_RESULT_ACCEPTED
     assert gcs.wait("VFR_HUD", src=1, condition=lambda m: abs(m.groundspeed - 31.0) < 1e-3) is not None
     # COMMAND_INT too
