@@ -184,19 +184,23 @@ def _mutate_in_place(rng: np.random.Generator, mutated: np.ndarray, probability:
     total = m * n
     if n < 2 or probability <= 0.0:
         return mutated
-    expected = total * probability
-    hits = np.cumsum(rng.geometric(probability, size=int(expected + 6.0 * math.sqrt(expected) + 8))) - 1
-    while hits[-1] < total:                                  # not enough gaps drawn: extremely rare
-        more = np.cumsum(rng.geometric(probability, size=int(expected) + 8)) + hits[-1]
-        hits = np.concatenate((hits, more))
-    hits = hits[: np.searchsorted(hits, total)]
-    positions = hits % n
-    partners = (rng.random(hits.size) * (n - 1)).astype(np.intp)
-    partners += partners >= positions                        # any other position, uniformly
     flat = mutated.reshape(-1)
-    for hit, partner in zip(hits.tolist(), (hits - positions + partners).tolist(), strict=True):
-        flat[hit], flat[partner] = flat[partner], flat[hit]
-    return mutated
+    expected = total * probability
+    batch = int(expected + 6.0 * math.sqrt(expected) + 8)       # gaps drawn per call: almost always enough
+    hit = -1
+    while True:
+        gaps = rng.geometric(probability, size=batch).tolist()
+        partner_draws = rng.random(batch).tolist()
+        # A plain loop over the ~M*N*Pm hits beats a dozen numpy calls on arrays of thirty.
+        for gap, draw in zip(gaps, partner_draws, strict=True):
+            hit += gap
+            if hit >= total:
+                return mutated
+            position = hit % n
+            partner = int(draw * (n - 1))
+            partner += partner >= position                      # any other position, uniformly
+            other = hit - position + partner
+            flat[hit], flat[other] = flat[other], flat[hit]
 
 
 def roulette_select(rng: np.random.Generator, fitness: np.ndarray, count: int) -> np.ndarray:

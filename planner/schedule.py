@@ -228,6 +228,7 @@ class BatchEvaluator:
         # t_N and J per recovered UAV for each final state. The start state means nothing was recovered:
         # t_N = t_0 = 0 and J = 0, which a rate of 0 gives without a branch.
         self._completion_by_state = np.append(self.transitions.completion_time_s, 0.0)
+        self._buffer: tuple[np.ndarray, list[np.ndarray], np.ndarray] | None = None
         # Samples before the epoch can give t_N <= 0, but no recovery ever lands on them; inf keeps
         # their (unused) rate finite without a division by zero.
         completion = self.transitions.completion_time_s
@@ -240,15 +241,21 @@ class BatchEvaluator:
         """(N+1, M) states: row 0 is the start state, row s the state after the s-th step."""
         return self._states(self._check_population(population))
 
-    def _states(self, population: np.ndarray) -> np.ndarray:
+    def _states(self, population: np.ndarray, reuse_buffer: bool = False) -> np.ndarray:
         m = population.shape[0]
         # intp throughout: take() with any other index type converts the indices on every call.
         offsets = np.multiply(population.T, self._stride, dtype=np.intp, order="C")   # (N, M): a row a step
-        states = np.empty((self.uav_count + 1, m), dtype=np.intp)
+        if reuse_buffer:
+            if self._buffer is None or self._buffer[0].shape[1] != m:
+                states = np.empty((self.uav_count + 1, m), dtype=np.intp)
+                self._buffer = (states, list(states), np.empty(m, dtype=np.intp))
+            states, state_rows, index = self._buffer
+        else:
+            states = np.empty((self.uav_count + 1, m), dtype=np.intp)
+            state_rows, index = list(states), np.empty(m, dtype=np.intp)
         states[0] = self._start_state
-        index = np.empty(m, dtype=np.intp)
         take, add = self._flat_transition.take, np.add
-        state_rows, offset_rows = list(states), list(offsets)                  # views, made once
+        offset_rows = list(offsets)                                            # views, made once
         for step in range(self.uav_count):
             add(offset_rows[step], state_rows[step], out=index)
             # Indices are in range by construction (rows checked, states < K+1); mode="clip" skips
@@ -272,7 +279,8 @@ class BatchEvaluator:
     def objectives_unchecked(self, population: np.ndarray) -> np.ndarray:
         """`objectives` without the input check, for callers whose rows are permutations by construction
         (the GA, the local search)."""
-        states = self._states(population)
+        # The states are consumed here, so one buffer serves every call (the GA makes thousands).
+        states = self._states(population, reuse_buffer=True)
         f1 = np.count_nonzero(states[1:] != states[:-1], axis=0)
         return f1 * self._rate_by_state[states[-1]]
 

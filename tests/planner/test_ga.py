@@ -102,6 +102,16 @@ def test_exchange_mutation_is_applied_gene_by_gene_in_order():
     assert exchange_mutation(np.random.default_rng(3), population, 1.0).tolist() == population.tolist()
 
 
+def test_exchange_mutation_hits_each_gene_independently_with_probability_pm():
+    # Two genes per row: the row ends swapped iff an odd number of its two genes were hit, which for
+    # independent per-gene hits has probability 2 Pm (1 - Pm).
+    rows = np.tile([0, 1], (40_000, 1))
+    for probability in (0.3, 0.05):
+        mutated = exchange_mutation(np.random.default_rng(8), rows, probability)
+        swapped = np.mean(mutated[:, 0] == 1)
+        assert swapped == pytest.approx(2 * probability * (1 - probability), abs=0.01)
+
+
 def test_roulette_is_fitness_proportional():
     picks = roulette_select(np.random.default_rng(4), np.array([1.0, 3.0, 0.0]), 40_000)
     frequency = np.bincount(picks, minlength=3) / picks.size
