@@ -206,6 +206,7 @@ class BatchEvaluator:
     transition[i, state] is the state after offering UAV i in that state: its recovery sample if it has
     one at or after the state's earliest admissible sample, else the state itself (Eq. 7's skip). The
     table is stored flat so one step over a population is `take(flat, uav * (K+1) + state)`.
+    `objectives*` reuse one scratch buffer, so an evaluator must not be shared between threads.
     """
 
     def __init__(self, table: FeasibilityTable, service_time_s: float, alpha: float = 0.5,
