@@ -2,20 +2,25 @@
 
 No I/O here. The MAVLink side reads snapshots and drains events; the stepping loop calls step().
 Modes (ArduPlane numbering, so ground stations show familiar names): AUTO flies the mission (and
-holds course when there is none or it is finished); CRUISE holds the current heading. A captured UAV
-no longer flies: it is carried by the mother aircraft, disarmed, and reports so.
+holds course when there is none or it is finished); CRUISE holds the current heading; LOITER circles
+clockwise, at the default loiter radius, on a circle through the point where it was entered (how
+MAVSDK pauses an ArduPilot mission). A captured UAV no longer flies: it is carried by the mother
+aircraft, disarmed, and reports so.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+from sim.guidance import circle_turn_rate
 from sim.kinematics import KinematicState, VehicleLimits, step, with_speed
 from sim.navigator import NavCommand, Navigator, NavigatorEvent, NavigatorMessage, SpeedChanged
 
 MODE_CRUISE = 7  # ArduPlane custom_mode numbers
 MODE_AUTO = 10
-MODE_NAMES = {MODE_CRUISE: "CRUISE", MODE_AUTO: "AUTO"}
+MODE_LOITER = 12
+MODE_NAMES = {MODE_CRUISE: "CRUISE", MODE_AUTO: "AUTO", MODE_LOITER: "LOITER"}
 
 ROLE_UAV = "uav"
 ROLE_MOTHER = "mother"
@@ -47,6 +52,7 @@ class Aircraft:
         self.captured = False
         self.time_s = 0.0
         self._events: list[NavigatorEvent] = []
+        self._loiter_centre: tuple[float, float] | None = None
 
     @property
     def armed(self) -> bool:
@@ -63,6 +69,10 @@ class Aircraft:
                 if isinstance(event, SpeedChanged):
                     self.state = with_speed(self.state, event.speed_m_s)
                 self._events.append(event)
+        elif self.mode == MODE_LOITER:
+            centre_east, centre_north = self._loiter_centre
+            command = NavCommand(circle_turn_rate(self.state, centre_east, centre_north, self._loiter_radius_m,
+                                                  True, self.limits, self.navigator.tuning), self.state.up_m)
         else:
             command = NavCommand(0.0, self.state.up_m)
         self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s)
@@ -72,9 +82,19 @@ class Aircraft:
         if mode not in MODE_NAMES or self.captured:
             return False
         if mode != self.mode:
+            if mode == MODE_LOITER:
+                # Clockwise circle whose centre is abeam to the right: the vehicle is on it already.
+                radius = self._loiter_radius_m
+                heading = self.state.heading_rad
+                self._loiter_centre = (self.state.east_m + radius * math.sin(heading),
+                                       self.state.north_m - radius * math.cos(heading))
             self.mode = mode
             self._events.append(NavigatorMessage(f"Mode {MODE_NAMES[mode]}"))
         return True
+
+    @property
+    def _loiter_radius_m(self) -> float:
+        return max(self.navigator.default_loiter_radius_m, self.limits.min_turn_radius_m)
 
     def set_speed(self, speed_m_s: float) -> None:
         self.state = with_speed(self.state, speed_m_s)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sim import mission_items as mi
-from sim.aircraft import MODE_CRUISE, ROLE_UAV, Aircraft
+from sim.aircraft import MODE_CRUISE, MODE_LOITER, ROLE_UAV, Aircraft
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits, step
 from sim.navigator import ItemReached, Navigator
@@ -195,3 +195,13 @@ def test_zeroed_item_means_own_position_so_a_mavsdk_style_clear_is_harmless():
     _track, reached = fly(aircraft, [zeroed], max_time_s=10.0)
     assert 0 in reached and aircraft.navigator.finished
     assert aircraft.state.north_m == pytest.approx(0.0, abs=1e-9)
+
+
+def test_loiter_mode_circles_clockwise_through_the_entry_point():
+    aircraft = make_aircraft(0.0, 0.0, 0.0)  # heading east: the clockwise circle is centred 200 m south
+    assert aircraft.set_mode(MODE_LOITER)
+    distances = []
+    for index in range(2000):
+        aircraft.step(DT_S, index * DT_S)
+        distances.append(math.hypot(aircraft.state.east_m, aircraft.state.north_m + 200.0))
+    assert max(abs(d - 200.0) for d in distances) < 0.5

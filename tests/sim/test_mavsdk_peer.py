@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from sim.aircraft import MODE_AUTO, MODE_LOITER
 from sim.lossy_link import LossSettings
 from tests.sim.helpers import lines_arcs_loiter_mission
 
@@ -61,6 +62,12 @@ def test_mission_raw_upload_download_lines_arcs_loiter_then_clear(start_sim):
         assert_same_items(mission_raw.download_mission(), items)
         assert wait_until(lambda: sim.snapshot(1).mission_count == len(items))
         assert wait_until(lambda: sim.snapshot(1).current_seq >= 1)  # it flies it
+        mission_raw.set_current_mission_item(4)
+        assert wait_until(lambda: sim.snapshot(1).current_seq == 4)
+        mission_raw.pause_mission()  # ArduPilot-type: MAVSDK switches to LOITER
+        assert wait_until(lambda: sim.snapshot(1).mode == MODE_LOITER)
+        mission_raw.start_mission()  # and back to AUTO
+        assert wait_until(lambda: sim.snapshot(1).mode == MODE_AUTO and sim.snapshot(1).current_seq == 4)
         # MAVSDK "clears" an ArduPilot-type vehicle by uploading a single zeroed item: harmless here.
         mission_raw.clear_mission()
         assert wait_until(lambda: sim.snapshot(1).mission_count <= 1 and sim.snapshot(1).mission_finished)
