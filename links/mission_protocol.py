@@ -3,7 +3,10 @@ and the mode switch to AUTO.
 
 Timing follows the spec (and QGroundControl): 1500 ms for the answer to MISSION_COUNT,
 MISSION_REQUEST_LIST, MISSION_CLEAR_ALL and commands, 250 ms per item, 5 retries per step (all in
-ProtocolTiming). A retry resends our last message; any progress resets the retry count.
+ProtocolTiming). A retry resends our last message; any progress resets the retry count. The 250 ms
+item timeout is the receiver's: ours when downloading. When uploading, the vehicle is the receiver
+and re-requests on its own timer, so between items we wait the 1500 ms sender timeout before
+resending the last item.
 
 Upload: the vehicle may ask for items in any order and ask again (its own retries); every request in
 range is answered, and the legacy MISSION_REQUEST is answered with a legacy MISSION_ITEM (float
@@ -141,7 +144,9 @@ class MissionClient:
                         last_sent = self._item_message(items[seq], seq, mission_type)
                     self._send(last_sent)
                     self.on_item(len(requested), count)
-                    timeout_s = self.timing.item_timeout_s
+                    # The vehicle, as receiver, re-requests on its own 250 ms timer; resending faster than
+                    # that would keep resetting its timer (MAVSDK's does) and starve its retries.
+                    timeout_s = self.timing.response_timeout_s
                     retries_left = self.timing.retries
                 elif kind == "MISSION_ACK":
                     if message.type == d.MAV_MISSION_ACCEPTED:
@@ -183,7 +188,7 @@ class MissionClient:
                 request = d.MAVLink_mission_request_int_message(self.system_id, self.component_id, seq, mission_type)
                 message = self._exchange(inbox, request, self.timing.item_timeout_s, "download",
                                          lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
-                                         and m.seq == s, f"item {seq} of {count}")
+                                         and m.seq == s, f"item {seq} of {count}", items_done=seq)
                 items.append(_item_from_message(message))
                 self.on_item(seq + 1, count)
             self._send(d.MAVLink_mission_ack_message(self.system_id, self.component_id, d.MAV_MISSION_ACCEPTED,
@@ -243,7 +248,7 @@ class MissionClient:
     def _send(self, message) -> None:
         self.connection.send(message, self.system_id)
 
-    def _exchange(self, inbox, request, timeout_s: float, step: str, accept, waiting_for: str):
+    def _exchange(self, inbox, request, timeout_s: float, step: str, accept, waiting_for: str, items_done: int = 0):
         """Send `request` and wait for a message `accept` takes, resending up to `retries` times."""
         for attempt in range(self.timing.retries + 1):
             self._send(request)
@@ -252,7 +257,8 @@ class MissionClient:
                 return message
             del attempt
         raise MissionProtocolError(self.system_id, step, f"no {waiting_for} after {self.timing.retries} retries "
-                                   f"({timeout_s * (self.timing.retries + 1):.2f} s)", timed_out=True)
+                                   f"({timeout_s * (self.timing.retries + 1):.2f} s)", timed_out=True,
+                                   items_sent=items_done)
 
 
 def _wait_for(inbox, timeout_s: float, accept):

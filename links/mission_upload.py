@@ -125,22 +125,26 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
     step = STEP_UPLOAD
     try:
         for attempt in range(1, options.attempts + 1):
+            monitor.update(system_id, step=step, attempt=attempt, items_done=0, items_total=len(items))
             try:
-                step = STEP_UPLOAD
-                monitor.update(system_id, step=step, attempt=attempt, items_done=0, items_total=len(items))
                 stats = client.upload(items)
-                if options.verify:
-                    step = STEP_VERIFY
-                    monitor.update(system_id, step=step, items_done=0)
-                    verify_read_back(system_id, items, client.download(), stats.legacy_requests > 0)
-                    verified = True
                 break
             except MissionProtocolError as error:
-                # Retry only a transfer that broke off on a vehicle that did answer; a refusal is final and a
-                # vehicle silent from the first message fails now, within the retry budget.
-                answered = not error.timed_out or error.items_sent > 0 or step == STEP_VERIFY
-                if error.result_name is not None or not answered or attempt == options.attempts:
+                if not _worth_another_attempt(error) or attempt == options.attempts:
                     raise
+        if options.verify:
+            step = STEP_VERIFY
+            for verify_attempt in range(1, options.attempts + 1):
+                monitor.update(system_id, step=step, items_done=0)
+                try:
+                    held = client.download()
+                    break
+                except MissionProtocolError as error:
+                    # The vehicle has just answered the upload: any silence now is the link, so retry.
+                    if error.result_name is not None or verify_attempt == options.attempts:
+                        raise
+            verify_read_back(system_id, items, held, stats.legacy_requests > 0)
+            verified = True
         if options.start_item is not None:
             step = STEP_SET_CURRENT
             monitor.update(system_id, step=step)
@@ -159,6 +163,14 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
     monitor.update(system_id, step=STEP_DONE)
     return _result(system_id, True, STEP_DONE, "", None, items, attempt, verified, stats,
                    options.start_item is not None, started_s)
+
+
+def _worth_another_attempt(error: MissionProtocolError) -> bool:
+    """Retry a transfer that broke off on a vehicle that did answer (a bad link). A refusal is final, and a
+    vehicle silent from the first message fails now, within the retry budget."""
+    if error.result_name == "MAV_MISSION_OPERATION_CANCELLED":
+        return True  # the vehicle gave up waiting for us: its own timeout on a lossy link
+    return error.result_name is None and error.items_sent > 0
 
 
 def _result(system_id, ok, step, reason, result_name, items, attempts, verified, stats, started,
