@@ -214,6 +214,21 @@ def test_death_penalty_keeps_unsafe_sequences_out_of_the_elites():
     assert all(not is_safe(row) for row in result.final_population[penalised])
 
 
+def test_when_nothing_is_safe_the_result_says_so_and_checks_stay_bounded():
+    table = realistic_table(np.random.default_rng(4), 10, sample_count=600)
+    calls = []
+
+    def never_safe(sequence):
+        calls.append(1)
+        return False
+
+    settings = GaSettings(generations=30, population=20, safety_checks_per_generation=5)
+    result = run_ga(table, 60.0, settings=settings, rng=0, is_sequence_safe=never_safe)
+    assert result.best_is_safe is False
+    assert len(calls) == result.safety_checks <= 30 * 5
+    assert result.status == SolverStatus.FEASIBLE and not result.reached_upper_bound
+
+
 @pytest.mark.parametrize("field, value", [("generations", 0), ("population", 1.5), ("elite", 100),
                                           ("crossover_probability", 1.2), ("mutation_probability", -0.1)])
 def test_settings_are_validated_with_a_typed_error(field, value):

@@ -111,3 +111,19 @@ def test_memetic_search_is_at_least_as_good_as_its_parts_and_bounded_by_the_opti
     assert result.best.objective >= baseline.objective
     assert result.best.objective <= exact.upper_bound
     assert result.best.outcome == evaluate_sequence(table, result.best.sequence, 60.0)
+
+
+def test_improve_prefers_a_safe_result_to_a_better_unsafe_one():
+    rng = np.random.default_rng(21)
+    table = realistic_table(rng, 8, sample_count=600)
+    plain = improve(table, [], 60.0)
+    unsafe_order = plain.best.outcome.recovered_order
+
+    def is_safe(sequence):                      # the unconstrained best schedule is declared unsafe
+        return evaluate_sequence(table, sequence, 60.0).recovered_order != unsafe_order
+
+    constrained = improve(table, [tuple(int(u) for u in rng.permutation(8)) for _ in range(3)], 60.0,
+                          is_sequence_safe=is_safe)
+    assert any(run.is_safe for run in constrained.runs) and not all(run.is_safe for run in constrained.runs)
+    assert constrained.best.is_safe is True
+    assert constrained.best.outcome.recovered_order != unsafe_order
