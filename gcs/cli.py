@@ -15,6 +15,7 @@ COMMAND_MODULES = (
     "gcs.commands.path",
     "gcs.commands.plan",
     "gcs.commands.sim",
+    "gcs.commands.serve",
 )
 
 

@@ -1,0 +1,181 @@
+"""The REST API's own bodies: requests, stored records and public responses (pydantic v2).
+
+The scenario and plan formats themselves are gcs.schemas' (ScenarioModel, PlanModel); these models
+wrap them with ids, times and MAVLink results. Units in names, headings in compass degrees.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from gcs.schemas import (
+    OriginModel,
+    PlanModel,
+    RecoveryModel,
+    RouteModel,
+    ScenarioModel,
+    SolverModel,
+    UavParametersModel,
+)
+
+PLAN_SOURCES = ("live", "scenario")
+PROFILES = ("arc", "loiter", "waypoints")
+
+
+class ApiModel(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+# ---------------------------------------------------------------- requests
+
+
+class LivePlanRequest(ApiModel):
+    """Plan from the ingested telemetry, for an epoch lead_time_s (vehicle seconds) after the newest report."""
+
+    source: Literal["live"]
+    name: str = ""
+    lead_time_s: Annotated[float, Field(gt=0, le=3600)] | None = Field(
+        default=None,
+        description="vehicle seconds from the newest telemetry to the epoch; default RECOVERY_LEAD_TIME_S")
+    uav_ids: list[int] | None = Field(default=None, description="UAV system ids to plan for; default every UAV heard")
+    origin: OriginModel | None = Field(default=None, description="local plane origin; default RECOVERY_ORIGIN_*")
+    uav: UavParametersModel = Field(default_factory=UavParametersModel)
+    mother_speed_m_s: Annotated[float, Field(gt=0)] | None = Field(
+        default=None, description="default: the speed in the mother's route mission, else her ground speed")
+    recovery: RecoveryModel = Field(default_factory=RecoveryModel)
+    solver: SolverModel = Field(default_factory=SolverModel)
+
+
+class UploadRequest(ApiModel):
+    start: bool = Field(default=False, description="make item 0 current and switch each UAV to AUTO")
+    profile: Literal["arc", "loiter", "waypoints"] = Field(
+        default="arc", description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others")
+    leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")
+    chord_tolerance_m: Annotated[float, Field(gt=0)] = 1.0
+    altitude_m: float | None = Field(default=None, description="default RECOVERY_MISSION_ALTITUDE_M")
+    uav_ids: list[int] | None = Field(default=None, description="default: every UAV the plan recovers")
+    wait: bool = Field(default=True, description="answer when done (true) or at once with progress (false, 202)")
+
+
+# ---------------------------------------------------------------- plans
+
+
+class PlanRecord(ApiModel):
+    """A stored plan: the plan itself, the scenario it was made from, and when it is for."""
+
+    id: str
+    source: Literal["live", "scenario"]
+    created_utc_s: float
+    epoch_utc_s: float | None = Field(description="vehicle UTC of the plan's time 0 (live plans); null otherwise")
+    lead_time_s: float | None = None
+    scenario: ScenarioModel
+    plan: PlanModel
+
+
+class PlanSummary(ApiModel):
+    id: str
+    source: str
+    created_utc_s: float
+    epoch_utc_s: float | None
+    name: str
+    recovered: int
+    uav_count: int
+    objective: float
+    solver_status: str
+
+
+# ---------------------------------------------------------------- uploads
+
+
+class VehicleUploadStatus(ApiModel):
+    uav_id: int
+    system_id: int
+    step: str
+    ok: bool | None = Field(default=None, description="null while running")
+    reason: str = ""
+    items_done: int = 0
+    items_total: int = 0
+    attempts: int = 0
+    verified: bool = False
+    started: bool = False
+    duration_s: float | None = None
+    late: bool | None = Field(default=None, description="finished after the plan's epoch (live plans)")
+
+
+class UploadRecord(ApiModel):
+    plan_id: str
+    state: Literal["running", "done", "partial", "failed"]
+    profile: str
+    start: bool
+    started_utc_s: float
+    finished_utc_s: float | None = None
+    vehicles: list[VehicleUploadStatus]
+
+
+# ---------------------------------------------------------------- vehicles and route
+
+
+class VehicleOut(ApiModel):
+    system_id: int
+    role: str
+    mode: str
+    armed: bool
+    lat_deg: float | None
+    lon_deg: float | None
+    alt_m: float | None
+    east_m: float | None = Field(description="in the default local plane (RECOVERY_ORIGIN_*)")
+    north_m: float | None
+    heading_deg: float | None
+    ground_speed_m_s: float | None
+    vehicle_utc_s: float | None = Field(description="vehicle time of the position (SYSTEM_TIME + time_boot_ms)")
+    age_s: float = Field(description="ground seconds since the vehicle was last heard")
+    stale: bool
+    packets_received: int
+    packets_lost: int
+    loss_fraction: float
+    mission_current_seq: int | None
+    mission_total_items: int | None
+
+
+class MotherRouteOut(ApiModel):
+    system_id: int
+    origin: OriginModel
+    speed_m_s: float | None
+    item_count: int
+    length_m: float
+    route: RouteModel
+
+
+# ---------------------------------------------------------------- execution
+
+
+class UavExecution(ApiModel):
+    id: int
+    system_id: int
+    planned_recovered: bool
+    planned_time_s: float | None = Field(description="planned recovery time, s from the epoch")
+    captured: bool
+    capture_time_s: float | None = Field(description="vehicle time of the capture report, s from the epoch")
+    time_error_s: float | None = Field(description="capture_time_s - planned_time_s")
+    miss_distance_m: float | None = Field(
+        description="closest approach to the mother before the capture, from telemetry (null: not captured)")
+    closest_approach_m: float | None = Field(description="closest approach to the mother seen in telemetry so far")
+    recovery_point_error_m: float | None = Field(
+        description="distance from the planned recovery point to the mother at the capture time")
+    status: Literal["captured", "pending", "missed", "not planned", "no telemetry"]
+
+
+class ExecutionOut(ApiModel):
+    plan_id: str
+    epoch_utc_s: float | None
+    vehicle_time_s: float | None = Field(description="the mother's clock now, s from the epoch")
+    captured: int
+    planned_recovered: int
+    uavs: list[UavExecution]
+
+
+class ErrorOut(BaseModel):
+    error: str
+    detail: list[dict] | dict | None = None

@@ -1,0 +1,19 @@
+"""GET /plans/{id}/execution: per UAV, captured or not, miss distance and time error against the plan."""
+
+from __future__ import annotations
+
+import anyio.to_thread
+from fastapi import APIRouter
+
+from gcs.api.models import ExecutionOut
+from gcs.deps import ServicesDep
+from gcs.services.execution import execution_report
+
+router = APIRouter(prefix="/plans", tags=["execution"])
+
+
+@router.get("/{plan_id}/execution")
+async def plan_execution(services: ServicesDep, plan_id: str) -> ExecutionOut:
+    record = await services.plans.get(plan_id)
+    return await anyio.to_thread.run_sync(execution_report, record, services.link.recorder,
+                                          services.settings.mother_system_id)

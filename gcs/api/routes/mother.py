@@ -1,0 +1,25 @@
+"""GET /mother/route: the mother's route as read from her autopilot (cached; ?refresh=true reads again)."""
+
+from __future__ import annotations
+
+import anyio.to_thread
+from fastapi import APIRouter
+
+from gcs.api.models import MotherRouteOut
+from gcs.convert import path_to_model
+from gcs.deps import ServicesDep
+from gcs.schemas import OriginModel, RouteModel
+from gcs.services.live_problem import frame_of
+from gcs.services.plans import default_origin
+
+router = APIRouter(tags=["mother"])
+
+
+@router.get("/mother/route")
+async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRouteOut:
+    origin: OriginModel = default_origin(services.settings)
+    route = await anyio.to_thread.run_sync(services.routes.route, frame_of(origin), refresh)
+    path = path_to_model(route.path)
+    return MotherRouteOut(system_id=route.system_id, origin=origin, speed_m_s=route.speed_m_s,
+                          item_count=route.item_count, length_m=route.path.length_m,
+                          route=RouteModel(start=path.start, segments=path.segments))

@@ -1,0 +1,79 @@
+"""Plans: make one (live or from an explicit scenario), list, read, plots and per-UAV mission files."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import anyio.to_thread
+from fastapi import APIRouter, Body, Query, Response, status
+from pydantic import Discriminator, Tag
+
+from gcs.api.models import LivePlanRequest, PlanRecord, PlanSummary
+from gcs.deps import ServicesDep
+from gcs.schemas import ScenarioModel
+from gcs.services.missions import FORMATS, MissionSettings, build_mission, mission_text
+from gcs.services.plans import PLOT_NAMES, render_plot
+
+router = APIRouter(prefix="/plans", tags=["plans"])
+
+
+def _body_kind(value) -> str:
+    source = value.get("source") if isinstance(value, dict) else getattr(value, "source", None)
+    return "live" if source == "live" else "scenario"
+
+
+PlanRequest = Annotated[
+    Annotated[LivePlanRequest, Tag("live")] | Annotated[ScenarioModel, Tag("scenario")],
+    Discriminator(_body_kind),
+]
+
+_EXAMPLES = {
+    "live": {"summary": "plan from live telemetry",
+             "value": {"source": "live", "lead_time_s": 60, "solver": {"method": "auto"}}},
+    "scenario": {"summary": "an explicit scenario (the planner's format)",
+                 "value": {"mother": {"route": {"start": {"east_m": 100000, "north_m": 0, "heading_deg": 0},
+                                                "segments": [{"kind": "line", "length_m": 300000}]}},
+                           "uavs": [{"id": 1, "east_m": 112140, "north_m": 8810, "heading_deg": 216.32}]}},
+}
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+async def create_plan(services: ServicesDep,
+                      body: Annotated[PlanRequest, Body(openapi_examples=_EXAMPLES)]) -> PlanRecord:
+    """Plan from live telemetry (`{"source": "live", ...}`) or from an explicit scenario."""
+    if isinstance(body, LivePlanRequest):
+        return await services.plans.create_live(body)
+    return await services.plans.create_from_scenario(body)
+
+
+@router.get("")
+async def list_plans(services: ServicesDep) -> list[PlanSummary]:
+    return await services.plans.summaries()
+
+
+@router.get("/{plan_id}")
+async def get_plan(services: ServicesDep, plan_id: str) -> PlanRecord:
+    return await services.plans.get(plan_id)
+
+
+@router.get("/{plan_id}/plot/{name}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}}})
+async def get_plot(services: ServicesDep, plan_id: str, name: Literal["paths", "timeline", "distance"]) -> Response:
+    record = await services.plans.get(plan_id)
+    assert name in PLOT_NAMES
+    png = await anyio.to_thread.run_sync(render_plot, record.plan, name)
+    return Response(png, media_type="image/png")
+
+
+@router.get("/{plan_id}/missions/{uav_id}", response_class=Response)
+async def get_mission(services: ServicesDep, plan_id: str, uav_id: int,
+                      profile: Annotated[Literal["arc", "loiter", "waypoints"], Query()] = "arc",
+                      format: Annotated[Literal["json", "plan", "wpl"], Query()] = "json",
+                      altitude_m: float | None = None, leading_home_item: bool = False) -> Response:
+    """The UAV's mission: `json` (items), `plan` (QGroundControl .plan) or `wpl` (QGC WPL 110)."""
+    record = await services.plans.get(plan_id)
+    altitude = altitude_m if altitude_m is not None else services.settings.mission_altitude_m
+    mission = build_mission(record.plan, uav_id, MissionSettings(profile, altitude, leading_home_item))
+    suffix = {"json": "json", "plan": "plan", "wpl": "waypoints"}[format]
+    return Response(mission_text(mission, format), media_type=FORMATS[format],
+                    headers={"Content-Disposition": f'inline; filename="plan-{plan_id}-uav-{uav_id}.{suffix}"'})

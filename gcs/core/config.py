@@ -1,0 +1,61 @@
+"""Service settings, read from environment variables with the RECOVERY_ prefix (pydantic-settings).
+
+| variable | default | meaning |
+|---|---|---|
+| RECOVERY_MAVLINK_URLS | "" | comma-separated MAVLink links, e.g. `udpin:127.0.0.1:14550,udpout:10.0.0.2:14555`; |
+|  |  | empty: no links (explicit-scenario plans only) |
+| RECOVERY_HOST / RECOVERY_PORT | 127.0.0.1 / 8000 | where `recovery serve` listens |
+| RECOVERY_API_TOKEN | unset | when set, every route except /health needs `Authorization: Bearer TOKEN` |
+| RECOVERY_DATABASE_PATH | recovery.sqlite3 | SQLite file holding plans and upload results |
+| RECOVERY_MOTHER_SYSTEM_ID | 250 | the mother aircraft's MAVLink system id |
+| RECOVERY_UAV_SYSTEM_IDS | "" | comma-separated UAV system ids; empty: every other vehicle heard is a UAV |
+| RECOVERY_GCS_SYSTEM_ID | 255 | the service's own MAVLink system id |
+| RECOVERY_SIGNING_PASSPHRASE | unset | sign MAVLink 2 traffic with the SHA-256 of this passphrase |
+| RECOVERY_STALE_AFTER_S | 3.0 | a vehicle unheard for longer (ground seconds) is stale: no live plan from it |
+| RECOVERY_LEAD_TIME_S | 30.0 | lead time of live plans (vehicle seconds from the newest telemetry to the epoch) |
+| RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M | 0 / 0 / 0 | default geodetic origin of the local plane for live plans |
+| RECOVERY_MISSION_ALTITUDE_M | 100.0 | altitude of uploaded missions (relative to home) |
+| RECOVERY_PLANNING_WORKERS | 2 | planner processes; plans run there, never on the event loop |
+| RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL) or `thread` |
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    return tuple(int(part) for part in text.split(",") if part.strip())
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="RECOVERY_", extra="ignore")
+
+    mavlink_urls: str = ""
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    api_token: SecretStr | None = None
+    database_path: str = "recovery.sqlite3"
+    mother_system_id: int = Field(default=250, ge=1, le=255)
+    uav_system_ids: str = ""
+    gcs_system_id: int = Field(default=255, ge=1, le=255)
+    signing_passphrase: SecretStr | None = None
+    stale_after_s: float = Field(default=3.0, gt=0)
+    lead_time_s: float = Field(default=30.0, gt=0)
+    origin_lat_deg: float = Field(default=0.0, ge=-89, le=89)
+    origin_lon_deg: float = Field(default=0.0, ge=-180, le=180)
+    origin_alt_m: float = 0.0
+    mission_altitude_m: float = 100.0
+    planning_workers: int = Field(default=2, ge=1, le=16)
+    planning_executor: Literal["process", "thread"] = "process"
+
+    @property
+    def mavlink_url_list(self) -> tuple[str, ...]:
+        return tuple(part.strip() for part in self.mavlink_urls.split(",") if part.strip())
+
+    @property
+    def uav_system_id_set(self) -> frozenset[int]:
+        return frozenset(_int_list(self.uav_system_ids))

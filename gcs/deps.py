@@ -1,0 +1,55 @@
+"""FastAPI dependencies: settings, the services built in the app's lifespan, and bearer-token auth."""
+
+from __future__ import annotations
+
+import hmac
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, status
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from gcs.core.config import Settings
+from gcs.services.mother_route import MotherRouteService
+from gcs.services.plans import PlanService
+from gcs.services.uploads import UploadService
+from gcs.services.vehicle_link import VehicleLink
+from gcs.store import Store
+
+
+@dataclass(frozen=True)
+class Services:
+    """Everything the routes use, created in the lifespan (gcs.main) and closed with it."""
+
+    settings: Settings
+    store: Store
+    link: VehicleLink
+    routes: MotherRouteService
+    plans: PlanService
+    uploads: UploadService
+
+
+def get_services(request: Request) -> Services:
+    return request.app.state.services
+
+
+ServicesDep = Annotated[Services, Depends(get_services)]
+
+_bearer = HTTPBearer(auto_error=False, description="RECOVERY_API_TOKEN, when the service is started with one")
+
+
+def require_token(request: Request,
+                  credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
+    """With RECOVERY_API_TOKEN set, every request must carry `Authorization: Bearer <token>`."""
+    token = request.app.state.settings.api_token
+    if token is None:
+        return
+    given = credentials.credentials if credentials is not None else ""
+    # compare_digest: the time taken does not reveal how much of the token was right.
+    if not hmac.compare_digest(given.encode(), token.get_secret_value().encode()):
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED,
+                            "missing or wrong bearer token: send 'Authorization: Bearer <RECOVERY_API_TOKEN>'",
+                            headers={"WWW-Authenticate": "Bearer"})
+
+
+Authorized = Depends(require_token)

@@ -1,0 +1,138 @@
+"""How a plan is being flown: for each UAV, captured or not, and the miss distance and time error
+against the plan, from telemetry tracks and the vehicles' capture reports (STATUSTEXT).
+
+Definitions (all times vehicle UTC, reported in seconds from the plan's epoch):
+- capture_time_s: when the UAV reported its capture; time_error_s = capture_time_s - planned time.
+- miss_distance_m: the UAV's closest approach to the mother before its capture, on the relative track
+  between telemetry samples (the mother interpolated at the UAV's sample times), extrapolated over the
+  last interval before the capture report. It is what the capture rule itself measures.
+- recovery_point_error_m: where the mother was at the capture time against the planned recovery point.
+A planned UAV not captured by 120 s after its planned time is `missed`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from gcs.api.models import ExecutionOut, PlanRecord, UavExecution
+from gcs.services.live_problem import frame_of
+from gcs.services.missions import system_id_of
+from gcs.services.vehicle_link import CaptureReport, TrackRecorder, TrackSample
+from links.geodesy import LocalFrame
+
+MISSED_AFTER_S = 120.0
+# Samples before the capture over which the miss distance is looked for.
+_MISS_WINDOW_S = 60.0
+_AIRBORNE_MIN_SPEED_M_S = 1.0
+
+
+def _local_track(frame: LocalFrame, samples: Sequence[TrackSample]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    times = np.array([s.utc_s for s in samples], dtype=float)
+    if not samples:
+        return times, np.zeros(0), np.zeros(0)
+    east, north, _ = frame.to_local(np.array([s.lat_deg for s in samples]), np.array([s.lon_deg for s in samples]))
+    return times, np.atleast_1d(east), np.atleast_1d(north)
+
+
+def _segment_minimum(rel_east: np.ndarray, rel_north: np.ndarray) -> float:
+    """Smallest distance on the straight relative motion between consecutive relative positions."""
+    distances = np.hypot(rel_east, rel_north)
+    best = float(np.min(distances))
+    if len(rel_east) < 2:
+        return best
+    d_e, d_n = np.diff(rel_east), np.diff(rel_north)
+    span = d_e * d_e + d_n * d_n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fraction = np.clip(-(rel_east[:-1] * d_e + rel_north[:-1] * d_n) / np.where(span > 0, span, 1.0), 0.0, 1.0)
+    closest = np.hypot(rel_east[:-1] + fraction * d_e, rel_north[:-1] + fraction * d_n)
+    return min(best, float(np.min(closest)))
+
+
+def _relative_track(uav, mother, until_utc_s: float | None):
+    """UAV minus mother at the UAV's airborne sample times inside the mother's track."""
+    (tu, eu, nu, speed), (tm, em, nm) = uav, mother
+    keep = speed > _AIRBORNE_MIN_SPEED_M_S
+    if until_utc_s is not None:
+        keep &= tu <= until_utc_s
+    if len(tm) >= 2:
+        keep &= (tu >= tm[0]) & (tu <= tm[-1])
+    else:
+        keep &= False
+    t = tu[keep]
+    return t, eu[keep] - np.interp(t, tm, em), nu[keep] - np.interp(t, tm, nm)
+
+
+def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: TrackRecorder,
+                   captures: list[CaptureReport], mother, now_s: float | None) -> UavExecution:
+    epoch = record.epoch_utc_s
+    sid = system_id_of(entry)
+    planned_time = entry.recovery_time_s if entry.recovered else None
+    since = epoch - (record.lead_time_s or 0.0)
+    capture = next((c for c in captures if c.system_id == sid and c.utc_s >= since), None)
+    samples = recorder.track(sid, since)
+    base = dict(id=entry.id, system_id=sid, planned_recovered=entry.recovered, planned_time_s=planned_time)
+    if not samples:
+        return UavExecution(**base, captured=capture is not None, capture_time_s=None, time_error_s=None,
+                            miss_distance_m=None, closest_approach_m=None, recovery_point_error_m=None,
+                            status="no telemetry")
+    tu, eu, nu = _local_track(frame, samples)
+    speed = np.array([s.ground_speed_m_s for s in samples])
+    capture_utc = capture.utc_s if capture else None
+    t, rel_e, rel_n = _relative_track((tu, eu, nu, speed), mother, capture_utc)
+    closest = _segment_minimum(rel_e, rel_n) if len(t) else None
+    miss = capture_time = time_error = point_error = None
+    if capture is not None:
+        capture_time = capture_utc - epoch
+        time_error = capture_time - planned_time if planned_time is not None else None
+        window = t >= capture_utc - _MISS_WINDOW_S
+        if np.count_nonzero(window) >= 1:
+            we, wn, wt = rel_e[window], rel_n[window], t[window]
+            if len(wt) >= 2 and wt[-1] > wt[-2]:
+                # Carry the last relative motion on to the capture report: the capture happened in between.
+                rate_e = (we[-1] - we[-2]) / (wt[-1] - wt[-2])
+                rate_n = (wn[-1] - wn[-2]) / (wt[-1] - wt[-2])
+                dt = min(capture_utc - wt[-1], wt[-1] - wt[-2])
+                we = np.append(we, we[-1] + rate_e * dt)
+                wn = np.append(wn, wn[-1] + rate_n * dt)
+            miss = _segment_minimum(we, wn)
+            closest = miss if closest is None else min(closest, miss)
+        tm, em, nm = mother
+        if entry.recovery_pose is not None and len(tm) >= 2:
+            point_error = math.hypot(float(np.interp(capture_utc, tm, em)) - entry.recovery_pose.east_m,
+                                     float(np.interp(capture_utc, tm, nm)) - entry.recovery_pose.north_m)
+    if capture is not None:
+        status = "captured"
+    elif not entry.recovered:
+        status = "not planned"
+    elif now_s is not None and now_s > planned_time + MISSED_AFTER_S:
+        status = "missed"
+    else:
+        status = "pending"
+    return UavExecution(**base, captured=capture is not None, capture_time_s=capture_time, time_error_s=time_error,
+                        miss_distance_m=miss, closest_approach_m=closest, recovery_point_error_m=point_error,
+                        status=status)
+
+
+def execution_report(record: PlanRecord, recorder: TrackRecorder, mother_system_id: int) -> ExecutionOut:
+    plan = record.plan
+    if record.epoch_utc_s is None:
+        # An explicit scenario has no vehicle-time epoch, so telemetry cannot be set against it.
+        uavs = [UavExecution(id=e.id, system_id=system_id_of(e), planned_recovered=e.recovered,
+                             planned_time_s=e.recovery_time_s, captured=False, capture_time_s=None,
+                             time_error_s=None, miss_distance_m=None, closest_approach_m=None,
+                             recovery_point_error_m=None, status="no telemetry") for e in plan.uavs]
+        return ExecutionOut(plan_id=record.id, epoch_utc_s=None, vehicle_time_s=None, captured=0,
+                            planned_recovered=plan.recovered, uavs=uavs)
+    frame = frame_of(plan.origin)
+    since = record.epoch_utc_s - (record.lead_time_s or 0.0)
+    mother_id = plan.mother.system_id or mother_system_id
+    mother = _local_track(frame, recorder.track(mother_id, since))
+    now_utc = recorder.vehicle_now_utc_s(mother_id)
+    now_s = None if now_utc is None else now_utc - record.epoch_utc_s
+    captures = recorder.captures()
+    uavs = [_uav_execution(record, entry, frame, recorder, captures, mother, now_s) for entry in plan.uavs]
+    return ExecutionOut(plan_id=record.id, epoch_utc_s=record.epoch_utc_s, vehicle_time_s=now_s,
+                        captured=sum(u.captured for u in uavs), planned_recovered=plan.recovered, uavs=uavs)

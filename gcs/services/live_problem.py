@@ -1,0 +1,128 @@
+"""Live vehicle states -> a scenario for an epoch a lead time ahead (DESIGN.md section 4).
+
+Plans are made for an epoch, not for "now": the vehicles keep flying while the service plans and uploads.
+The epoch is the newest vehicle time seen (vehicle UTC, never the service's clock) plus the lead time.
+Each UAV is predicted there by holding its course at its ground speed; the mother is moved along her
+route at her speed, and the route is cut at that point. The result is an ordinary ScenarioModel, so live
+and explicit plans share one pipeline, and a live plan stays reproducible from what it stores.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from gcs.api.models import LivePlanRequest
+from gcs.convert import path_to_model
+from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
+from gcs.services.route_tracking import RouteTrackingError, locate_on_route, route_ahead
+from gcs.services.vehicle_link import ROLE_UAV, VehicleView
+from links.geodesy import GeodeticPoint, LocalFrame
+from planner.angles import compass_deg_to_math_rad
+from planner.path import Path
+
+
+class LiveStateError(RuntimeError):
+    """Telemetry is missing or stale for some vehicles; `missing` and `stale` name their system ids."""
+
+    def __init__(self, message: str, missing: tuple[int, ...] = (), stale: tuple[int, ...] = ()):
+        super().__init__(message)
+        self.missing = missing
+        self.stale = stale
+
+
+@dataclass(frozen=True)
+class LiveScenario:
+    scenario: ScenarioModel
+    epoch_utc_s: float
+    lead_time_s: float
+
+
+def frame_of(origin: OriginModel) -> LocalFrame:
+    return LocalFrame(GeodeticPoint(origin.lat_deg, origin.lon_deg, origin.alt_m))
+
+
+def _check_fresh(system_ids: list[int], vehicles: Mapping[int, VehicleView], stale_after_s: float,
+                 labels: Mapping[int, str]) -> None:
+    missing = tuple(sid for sid in system_ids if sid not in vehicles or not vehicles[sid].has_pose
+                    or vehicles[sid].pose_utc_s is None)
+    stale = tuple(sid for sid in system_ids if sid not in missing and vehicles[sid].age_s > stale_after_s)
+    if not missing and not stale:
+        return
+    parts = []
+    if missing:
+        parts.append("no position with vehicle time (GLOBAL_POSITION_INT and SYSTEM_TIME) from "
+                     + ", ".join(labels.get(sid, f"UAV {sid}") for sid in missing))
+    if stale:
+        parts.append(f"telemetry older than {stale_after_s:g} s from "
+                     + ", ".join(f"{labels.get(sid, f'UAV {sid}')} ({vehicles[sid].age_s:.1f} s)" for sid in stale))
+    raise LiveStateError("cannot plan from live telemetry: " + "; ".join(parts), missing, stale)
+
+
+def predict_straight(east_m: float, north_m: float, heading_deg: float, speed_m_s: float,
+                     dt_s: float) -> tuple[float, float]:
+    """Position after holding the course for dt_s."""
+    heading_rad = compass_deg_to_math_rad(heading_deg)
+    return (east_m + speed_m_s * dt_s * math.cos(heading_rad), north_m + speed_m_s * dt_s * math.sin(heading_rad))
+
+
+def checked_uav_ids(request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int,
+                    stale_after_s: float) -> list[int]:
+    """The UAVs to plan for, once their and the mother's telemetry is known fresh (else LiveStateError)."""
+    if request.uav_ids is not None:
+        uav_ids = sorted(set(request.uav_ids))
+    else:
+        uav_ids = sorted(sid for sid, view in vehicles.items() if view.role == ROLE_UAV)
+    if not uav_ids:
+        raise LiveStateError("cannot plan from live telemetry: no UAV has been heard (no HEARTBEAT yet)")
+    labels = {mother_system_id: f"mother {mother_system_id}"}
+    _check_fresh([*uav_ids, mother_system_id], vehicles, stale_after_s, labels)
+    return uav_ids
+
+
+def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int,
+                        mother_route: Path, route_speed_m_s: float | None, default_origin: OriginModel,
+                        default_lead_time_s: float, stale_after_s: float) -> LiveScenario:
+    """The scenario at the epoch. Raises LiveStateError (409: which vehicles) or RouteTrackingError."""
+    uav_ids = checked_uav_ids(request, vehicles, mother_system_id, stale_after_s)
+    origin = request.origin or default_origin
+    frame = frame_of(origin)
+    lead_time_s = request.lead_time_s or default_lead_time_s
+    involved = [vehicles[sid] for sid in [*uav_ids, mother_system_id]]
+    epoch_utc_s = max(view.pose_utc_s for view in involved) + lead_time_s
+
+    mother = vehicles[mother_system_id]
+    mother_east, mother_north, _ = frame.to_local(mother.lat_deg, mother.lon_deg)
+    mother_speed_m_s = request.mother_speed_m_s or route_speed_m_s or mother.ground_speed_m_s
+    if not mother_speed_m_s or mother_speed_m_s <= 0:
+        raise LiveStateError(f"mother {mother_system_id} reports no speed and her route gives none: "
+                             "pass mother_speed_m_s", stale=(mother_system_id,))
+    along_now_m = locate_on_route(mother_route, mother_east, mother_north,
+                                  compass_deg_to_math_rad(mother.heading_deg))
+    along_epoch_m = along_now_m + mother_speed_m_s * (epoch_utc_s - mother.pose_utc_s)
+    route_model = path_to_model(route_ahead(mother_route, along_epoch_m))
+
+    uavs = []
+    for sid in uav_ids:
+        view = vehicles[sid]
+        east_m, north_m, _ = frame.to_local(view.lat_deg, view.lon_deg)
+        reported_m_s = view.ground_speed_m_s or 0.0
+        speed_m_s = reported_m_s if reported_m_s > 1 else request.uav.speed_m_s
+        east_m, north_m = predict_straight(east_m, north_m, view.heading_deg, speed_m_s, epoch_utc_s - view.pose_utc_s)
+        uavs.append(UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=view.heading_deg % 360.0,
+                                  system_id=sid))
+    scenario = ScenarioModel(
+        name=request.name or f"live plan, epoch {epoch_utc_s:.1f} s UTC",
+        description=f"from live telemetry, {lead_time_s:g} s lead time",
+        origin=origin, uav=request.uav,
+        mother=MotherModel(speed_m_s=mother_speed_m_s, system_id=mother_system_id,
+                           route=MotherRouteModel(start=route_model.start, segments=route_model.segments)),
+        recovery=request.recovery, uavs=uavs, solver=request.solver,
+    )
+    return LiveScenario(scenario, epoch_utc_s, lead_time_s)
+
+
+__all__ = ["LiveScenario", "LiveStateError", "RouteTrackingError", "build_live_scenario", "checked_uav_ids",
+           "frame_of",
+           "predict_straight"]

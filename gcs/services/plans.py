@@ -1,0 +1,90 @@
+"""Making, storing and reading plans: explicit scenarios and live plans share one pipeline
+(scenario -> planner in a worker -> PlanRecord in the store)."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+import uuid
+from pathlib import Path as FilePath
+
+import anyio.to_thread
+
+from gcs.api.models import LivePlanRequest, PlanRecord, PlanSummary
+from gcs.core.config import Settings
+from gcs.schemas import OriginModel, PlanModel, ScenarioModel
+from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
+from gcs.services.mother_route import MotherRouteService
+from gcs.services.planning import PlanningService
+from gcs.services.vehicle_link import VehicleLink
+from gcs.store import Store
+
+PLOT_NAMES = ("paths", "timeline", "distance")
+
+
+class PlanNotFoundError(LookupError):
+    """No plan has this id."""
+
+
+def default_origin(settings: Settings) -> OriginModel:
+    return OriginModel(lat_deg=settings.origin_lat_deg, lon_deg=settings.origin_lon_deg, alt_m=settings.origin_alt_m)
+
+
+class PlanService:
+    def __init__(self, settings: Settings, store: Store, planning: PlanningService, link: VehicleLink,
+                 routes: MotherRouteService):
+        self._settings = settings
+        self._store = store
+        self._planning = planning
+        self._link = link
+        self._routes = routes
+
+    async def _save(self, source: str, scenario: ScenarioModel, plan: PlanModel, epoch_utc_s: float | None,
+                    lead_time_s: float | None) -> PlanRecord:
+        record = PlanRecord(id=uuid.uuid4().hex[:12], source=source, created_utc_s=time.time(),
+                            epoch_utc_s=epoch_utc_s, lead_time_s=lead_time_s, scenario=scenario, plan=plan)
+        await anyio.to_thread.run_sync(self._store.save_plan, record.id, record.created_utc_s,
+                                       record.model_dump(mode="json"))
+        return record
+
+    async def create_from_scenario(self, scenario: ScenarioModel) -> PlanRecord:
+        plan = await self._planning.plan(scenario)
+        return await self._save("scenario", scenario, plan, None, None)
+
+    async def create_live(self, request: LivePlanRequest) -> PlanRecord:
+        settings = self._settings
+        self._link._require_connection()
+        origin = request.origin or default_origin(settings)
+        # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
+        checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s)
+        build = dict(request=request, mother_system_id=settings.mother_system_id,
+                     default_origin=default_origin(settings),
+                     default_lead_time_s=settings.lead_time_s, stale_after_s=settings.stale_after_s)
+        route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin))
+        live = build_live_scenario(vehicles=self._link.vehicles(), mother_route=route.path,
+                                   route_speed_m_s=route.speed_m_s, **build)
+        plan = await self._planning.plan(live.scenario)
+        return await self._save("live", live.scenario, plan, live.epoch_utc_s, live.lead_time_s)
+
+    async def get(self, plan_id: str) -> PlanRecord:
+        document = await anyio.to_thread.run_sync(self._store.plan, plan_id)
+        if document is None:
+            raise PlanNotFoundError(f"no plan with id {plan_id!r}: see GET /plans")
+        return PlanRecord.model_validate(document)
+
+    async def summaries(self) -> list[PlanSummary]:
+        documents = await anyio.to_thread.run_sync(self._store.plans)
+        return [PlanSummary(id=d["id"], source=d["source"], created_utc_s=d["created_utc_s"],
+                            epoch_utc_s=d["epoch_utc_s"], name=d["plan"]["name"], recovered=d["plan"]["recovered"],
+                            uav_count=d["plan"]["uav_count"], objective=d["plan"]["objective"],
+                            solver_status=d["plan"]["solver"]["status"]) for d in documents]
+
+
+def render_plot(plan: PlanModel, name: str) -> bytes:
+    """One of the plan's plots as PNG bytes (blocking: call from a worker thread)."""
+    from gcs import plots  # matplotlib only when a plot is asked for
+
+    makers = {"paths": plots.plot_paths, "timeline": plots.plot_timeline, "distance": plots.plot_distance}
+    with tempfile.TemporaryDirectory() as directory:
+        file = makers[name](plan, FilePath(directory) / f"{name}.png")
+        return FilePath(file).read_bytes()

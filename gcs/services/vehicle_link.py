@@ -1,0 +1,298 @@
+"""The service's one adapter to links/: MAVLink connections, the telemetry registry, mission transfers,
+and a recorder of position tracks and capture reports for execution tracking.
+
+Everything the rest of gcs/ needs from links/ goes through here, as values defined here, so changes to
+links/ stay local to this module (and to services/missions.py for encoding).
+
+Vehicle time: a vehicle's clock is its UTC from SYSTEM_TIME (utc at boot) plus the time_boot_ms of each
+message. Capture reports (STATUSTEXT) carry no timestamp, so their vehicle time is extrapolated from the
+vehicle's latest position timestamp at the vehicle clock's observed rate against the ground's monotonic
+clock (1 for a real aircraft, the speedup for a fast SITL).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+from gcs.core.config import Settings
+from links.connection import (
+    ConnectionSettings,
+    MavlinkConnection,
+    MavlinkConnectionError,
+    Received,
+    signing_key_from_passphrase,
+)
+from links.mission_items import MissionItem
+from links.mission_protocol import MissionClient, MissionProtocolError
+from links.mission_upload import UploadMonitor, UploadOptions, VehicleUploadResult, upload_missions
+from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
+
+__all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
+           "TrackSample", "CaptureReport", "UploadProgress", "UploadOutcome"]
+
+# Ground seconds of samples used to estimate a vehicle clock's rate.
+_CLOCK_RATE_WINDOW_S = 3.0
+_TRACK_SAMPLES_KEPT = 100_000
+_CAPTURE_WORDS = ("captured",)
+
+
+class LinkUnavailableError(RuntimeError):
+    """No MAVLink link is configured, or the link could not be opened."""
+
+
+class MissionTransferError(RuntimeError):
+    """A mission download (e.g. the mother's route) failed; the message says which vehicle and why."""
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleView:
+    """One vehicle as the service reports it."""
+
+    system_id: int
+    role: str
+    mode: str
+    armed: bool
+    lat_deg: float | None
+    lon_deg: float | None
+    alt_m: float | None
+    heading_deg: float | None
+    ground_speed_m_s: float | None
+    pose_utc_s: float | None  # vehicle UTC at which the position was measured (None: no SYSTEM_TIME yet)
+    age_s: float  # ground seconds since anything was heard
+    received: int
+    lost: int
+    loss_fraction: float
+    mission_current_seq: int | None
+    mission_total_items: int | None
+
+    @property
+    def has_pose(self) -> bool:
+        return self.lat_deg is not None
+
+
+@dataclass(frozen=True, slots=True)
+class TrackSample:
+    utc_s: float  # vehicle time of the position
+    lat_deg: float
+    lon_deg: float
+    heading_deg: float
+    ground_speed_m_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class CaptureReport:
+    system_id: int
+    utc_s: float  # estimated vehicle time of the report
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
+class UploadProgress:
+    system_id: int
+    step: str
+    items_done: int
+    items_total: int
+    attempt: int
+
+
+@dataclass(frozen=True, slots=True)
+class UploadOutcome:
+    system_id: int
+    ok: bool
+    step: str
+    reason: str
+    items: int
+    attempts: int
+    verified: bool
+    started: bool
+    duration_s: float
+    finished_utc_s: float | None  # the vehicle's clock when its upload finished (None: unknown)
+
+
+class _Track:
+    def __init__(self):
+        self.samples: deque[TrackSample] = deque(maxlen=_TRACK_SAMPLES_KEPT)
+        # (ground monotonic s, vehicle utc s) of recent samples, for the clock rate.
+        self.clock_points: deque[tuple[float, float]] = deque()
+
+    def add(self, ground_s: float, sample: TrackSample) -> None:
+        self.samples.append(sample)
+        self.clock_points.append((ground_s, sample.utc_s))
+        while self.clock_points and ground_s - self.clock_points[0][0] > _CLOCK_RATE_WINDOW_S:
+            self.clock_points.popleft()
+
+    def vehicle_time_at(self, ground_s: float) -> float | None:
+        if not self.clock_points:
+            return None
+        g1, u1 = self.clock_points[-1]
+        g0, u0 = self.clock_points[0]
+        rate = (u1 - u0) / (g1 - g0) if g1 - g0 > 0.2 else 1.0
+        return u1 + max(rate, 0.0) * (ground_s - g1)
+
+
+class TrackRecorder:
+    """Position tracks and capture reports, fed on the link reader threads (after the registry)."""
+
+    def __init__(self, registry: TelemetryRegistry):
+        self._registry = registry
+        self._lock = threading.Lock()
+        self._tracks: dict[int, _Track] = {}
+        self._captures: list[CaptureReport] = []
+
+    def on_message(self, received: Received) -> None:
+        message = received.message
+        kind = message.get_type()
+        if kind not in ("GLOBAL_POSITION_INT", "STATUSTEXT"):
+            return
+        system_id = message.get_srcSystem()
+        try:
+            state = self._registry.get(system_id)
+        except TelemetryError:
+            return
+        if kind == "GLOBAL_POSITION_INT":
+            utc_s = state.pose_utc_s()
+            if utc_s is None:
+                return
+            pose = state.pose
+            sample = TrackSample(utc_s, pose.lat_deg, pose.lon_deg, pose.heading_deg, pose.ground_speed_m_s)
+            with self._lock:
+                self._tracks.setdefault(system_id, _Track()).add(received.received_s, sample)
+            return
+        text = message.text if isinstance(message.text, str) else bytes(message.text).decode(errors="replace")
+        if not any(word in text.lower() for word in _CAPTURE_WORDS):
+            return
+        with self._lock:
+            track = self._tracks.get(system_id)
+            utc_s = track.vehicle_time_at(received.received_s) if track else None
+            if utc_s is not None:
+                self._captures.append(CaptureReport(system_id, utc_s, text.rstrip("\x00")))
+
+    def track(self, system_id: int, since_utc_s: float = float("-inf")) -> list[TrackSample]:
+        with self._lock:
+            track = self._tracks.get(system_id)
+            samples = list(track.samples) if track else []
+        return [sample for sample in samples if sample.utc_s >= since_utc_s]
+
+    def captures(self) -> list[CaptureReport]:
+        with self._lock:
+            return list(self._captures)
+
+    def vehicle_now_utc_s(self, system_id: int) -> float | None:
+        with self._lock:
+            track = self._tracks.get(system_id)
+            return track.vehicle_time_at(time.monotonic()) if track else None
+
+
+def _view(state: VehicleState, now_s: float) -> VehicleView:
+    pose = state.pose
+    return VehicleView(
+        system_id=state.system_id, role=state.role, mode=state.mode, armed=state.armed,
+        lat_deg=pose.lat_deg if pose else None, lon_deg=pose.lon_deg if pose else None,
+        alt_m=pose.alt_m if pose else None, heading_deg=pose.heading_deg if pose else None,
+        ground_speed_m_s=pose.ground_speed_m_s if pose else None, pose_utc_s=state.pose_utc_s(),
+        age_s=state.age_s(now_s), received=state.link.received, lost=state.link.lost,
+        loss_fraction=state.link.loss_fraction, mission_current_seq=state.mission.current_seq,
+        mission_total_items=state.mission.total_items,
+    )
+
+
+class VehicleLink:
+    """The MAVLink side of the service. With no URLs configured it is closed: queries return nothing and
+    transfers raise LinkUnavailableError."""
+
+    def __init__(self, settings: Settings):
+        self.settings = settings
+        self.mother_system_id = settings.mother_system_id
+        self._registry = TelemetryRegistry(RoleConfig(settings.mother_system_id, settings.uav_system_id_set))
+        self.recorder = TrackRecorder(self._registry)
+        self._connection: MavlinkConnection | None = None
+
+    @property
+    def is_open(self) -> bool:
+        return self._connection is not None
+
+    def open(self) -> VehicleLink:
+        urls = self.settings.mavlink_url_list
+        if not urls:
+            return self
+        key = None
+        if self.settings.signing_passphrase is not None:
+            key = signing_key_from_passphrase(self.settings.signing_passphrase.get_secret_value())
+        connection_settings = ConnectionSettings(urls, gcs_system_id=self.settings.gcs_system_id, signing_key=key)
+        try:
+            connection = MavlinkConnection(connection_settings).open()
+        except MavlinkConnectionError as error:
+            raise LinkUnavailableError(str(error)) from error
+        # Order matters: the recorder reads the registry's state for the same message.
+        self._registry.attach(connection)
+        connection.subscribe(self.recorder.on_message)
+        self._connection = connection
+        return self
+
+    def close(self) -> None:
+        if self._connection is not None:
+            self._connection.close()
+            self._connection = None
+
+    def _require_connection(self) -> MavlinkConnection:
+        if self._connection is None:
+            raise LinkUnavailableError("no MAVLink link is configured: start the service with --mavlink URL "
+                                       "(or RECOVERY_MAVLINK_URLS)")
+        return self._connection
+
+    # -- telemetry -----------------------------------------------------------------------------------------
+
+    def vehicles(self) -> dict[int, VehicleView]:
+        now_s = time.monotonic()
+        return {sid: _view(state, now_s) for sid, state in self._registry.vehicles().items()}
+
+    # -- missions ------------------------------------------------------------------------------------------
+
+    def download_mission(self, system_id: int) -> tuple[MissionItem, ...]:
+        connection = self._require_connection()
+        try:
+            return MissionClient(connection, system_id).download()
+        except MissionProtocolError as error:
+            raise MissionTransferError(str(error)) from error
+
+    def upload(self, missions: Mapping[int, Sequence[MissionItem]], start: bool,
+               on_progress: Callable[[dict[int, UploadProgress]], None] | None = None,
+               progress_period_s: float = 0.2) -> dict[int, UploadOutcome]:
+        """Upload every vehicle's mission concurrently (one result each, never raising for one vehicle);
+        with start, make item 0 current and switch to AUTO. on_progress is called periodically."""
+        connection = self._require_connection()
+        monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
+        options = UploadOptions(start_item=0 if start else None, switch_to_auto=start)
+        done = threading.Event()
+
+        def report() -> None:
+            while not done.wait(progress_period_s):
+                on_progress(_progress(monitor))
+
+        reporter = None
+        if on_progress is not None:
+            reporter = threading.Thread(target=report, name="upload-progress", daemon=True)
+            reporter.start()
+        try:
+            results = upload_missions(connection, missions, options, monitor)
+        finally:
+            done.set()
+            if reporter is not None:
+                reporter.join(timeout=2.0)
+        if on_progress is not None:
+            on_progress(_progress(monitor))
+        return {sid: self._outcome(result) for sid, result in results.items()}
+
+    def _outcome(self, result: VehicleUploadResult) -> UploadOutcome:
+        return UploadOutcome(result.system_id, result.ok, result.step, result.reason, result.items, result.attempts,
+                             result.verified, result.started, result.duration_s,
+                             self.recorder.vehicle_now_utc_s(result.system_id))
+
+
+def _progress(monitor: UploadMonitor) -> dict[int, UploadProgress]:
+    return {sid: UploadProgress(p.system_id, p.step, p.items_done, p.items_total, p.attempt)
+            for sid, p in monitor.snapshot().items()}
