@@ -30,8 +30,8 @@ def swarm_scenario(uav_count: int) -> dict:
 
 @contextlib.contextmanager
 def running_simulator(uav_count: int, drop_fraction: float = 0.0, seed: int = 0, signing_key: bytes | None = None,
-                      speedup: float = 1.0):
-    config = SimConfig(parse_scenario(swarm_scenario(uav_count)), link_urls=("udpin:127.0.0.1:0",),
+                      speedup: float = 1.0, link_url: str = "udpin:127.0.0.1:0"):
+    config = SimConfig(parse_scenario(swarm_scenario(uav_count)), link_urls=(link_url,),
                        mother_system_id=MOTHER_SYSTEM_ID, speedup=speedup, signing_key=signing_key,
                        loss=LossSettings(drop_fraction=drop_fraction, seed=seed), start_utc_s=1_700_000_000.0)
     with SimulatorProcess(config) as process:

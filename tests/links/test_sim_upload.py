@@ -33,7 +33,8 @@ def _missions(seed: int):
     return missions
 
 
-def _upload(process, missions, options=UploadOptions()):
+def _upload(process, missions, options=None):
+    options = options or UploadOptions()
     port = process.addresses()[0].port
     with MavlinkConnection(ConnectionSettings((f"udpout:127.0.0.1:{port}",))) as connection:
         registry = TelemetryRegistry(RoleConfig(MOTHER_SYSTEM_ID)).attach(connection)
