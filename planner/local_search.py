@@ -8,7 +8,9 @@ worse than it started and it terminates.
 `earliest_window_order` is the natural greedy start: UAVs sorted by their first feasible time.
 
 `memetic_search` is the solver the planner uses above the exact solver's limit: the paper's GA, then
-local search from the GA's best distinct elites and from the earliest-window order, best of all.
+local search from the GA's best distinct elites and from the earliest-window order, best of all. It
+holds its answer against planner.exact.release_date_upper_bound, so on tables whose windows stay open
+it can prove optimality for any N.
 """
 
 from __future__ import annotations
@@ -19,8 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.exact import release_date_upper_bound
 from planner.feasibility import FeasibilityTable
-from planner.ga import GaResult, GaSettings, SafetyCheck, run_ga
+from planner.ga import UPPER_BOUND_TOLERANCE, GaResult, GaSettings, SafetyCheck, run_ga
+from planner.result import SolverStatus
 from planner.schedule import BatchEvaluator, ScheduleOutcome, check_sequence, evaluate_sequence
 
 DEFAULT_MAX_MOVES = 10_000
@@ -171,12 +175,28 @@ def improve(table: FeasibilityTable, candidates: Sequence[Sequence[int]], servic
 
 @dataclass(frozen=True)
 class MemeticResult:
-    ga: GaResult
+    ga: GaResult | None          # None only when skip_ga_when_proven let local search settle it first
     polish: ImproveResult
+    upper_bound: float           # a proven bound on J: the caller's, or release_date_upper_bound
 
     @property
     def best(self) -> LocalSearchResult:
         return self.polish.best
+
+    @property
+    def proven_optimal(self) -> bool:
+        return self.best.is_safe is not False and self.best.objective >= self.upper_bound - UPPER_BOUND_TOLERANCE
+
+    @property
+    def status(self) -> SolverStatus:
+        # The earliest-window start recovers its first UAV whenever anyone can be recovered at all.
+        if self.polish.runs[0].outcome.recovered_count == 0:
+            return SolverStatus.INFEASIBLE
+        return SolverStatus.OPTIMAL if self.proven_optimal else SolverStatus.FEASIBLE
+
+    @property
+    def generations_run(self) -> int:
+        return 0 if self.ga is None else self.ga.generations_run
 
 
 def distinct_best_rows(population: np.ndarray, count: int) -> list[tuple[int, ...]]:
@@ -194,12 +214,25 @@ def distinct_best_rows(population: np.ndarray, count: int) -> list[tuple[int, ..
 def memetic_search(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
                    settings: GaSettings | None = None, rng: np.random.Generator | int = 0,
                    upper_bound: float | None = None, is_sequence_safe: SafetyCheck | None = None,
-                   polish_starts: int | None = None) -> MemeticResult:
+                   polish_starts: int | None = None, skip_ga_when_proven: bool = False) -> MemeticResult:
     """The default solver above the exact limit: the paper's GA, then `improve` from the GA's best
-    `polish_starts` distinct individuals (default: Ne, at least 1) and from the earliest-window order."""
+    `polish_starts` distinct individuals (default: Ne, at least 1) and from the earliest-window order.
+
+    `upper_bound` defaults to planner.exact.release_date_upper_bound; the GA stops as soon as it reaches
+    it, and the result's status is OPTIMAL when the best (safe) answer does. With skip_ga_when_proven,
+    local search from the earliest-window order runs first and the GA only if that is not proven
+    optimal (milliseconds instead of a second when the windows stay open).
+    """
     settings = settings or GaSettings()
-    ga = run_ga(table, service_time_s, alpha, beta, settings, rng, upper_bound, is_sequence_safe)
+    bound = upper_bound if upper_bound is not None else \
+        release_date_upper_bound(table, service_time_s, alpha, beta)
+    if skip_ga_when_proven:
+        first = improve(table, [], service_time_s, alpha, beta, is_sequence_safe)
+        settled = MemeticResult(ga=None, polish=first, upper_bound=bound)
+        if settled.proven_optimal or settled.status is SolverStatus.INFEASIBLE:
+            return settled
+    ga = run_ga(table, service_time_s, alpha, beta, settings, rng, bound, is_sequence_safe)
     count = polish_starts if polish_starts is not None else max(settings.elite, 1)
     candidates = [ga.best_sequence, *distinct_best_rows(ga.final_population, count)]
     polish = improve(table, candidates[: count + 1], service_time_s, alpha, beta, is_sequence_safe)
-    return MemeticResult(ga=ga, polish=polish)
+    return MemeticResult(ga=ga, polish=polish, upper_bound=bound)

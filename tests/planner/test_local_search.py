@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from planner.exact import solve_exact
+from planner.exact import release_date_upper_bound, solve_exact
 from planner.feasibility import FeasibilityTable
 from planner.ga import GaSettings
 from planner.local_search import (
@@ -17,6 +17,7 @@ from planner.local_search import (
     memetic_search,
     neighbourhood_index,
 )
+from planner.result import SolverStatus
 from planner.schedule import SequenceError, evaluate_sequence
 from tests.planner.test_schedule import random_table, realistic_table
 
@@ -127,3 +128,25 @@ def test_improve_prefers_a_safe_result_to_a_better_unsafe_one():
     assert any(run.is_safe for run in constrained.runs) and not all(run.is_safe for run in constrained.runs)
     assert constrained.best.is_safe is True
     assert constrained.best.outcome.recovered_order != unsafe_order
+
+
+def test_memetic_search_proves_optimality_when_it_reaches_the_release_date_bound():
+    rng = np.random.default_rng(13)
+    times = np.arange(900) * 100.0 / 150.0
+    feasible = np.arange(900)[None, :] >= rng.integers(0, 700, size=25)[:, None]    # windows stay open
+    table = FeasibilityTable(times, feasible)
+    result = memetic_search(table, 60.0, settings=GaSettings(generations=50), rng=0)
+    assert result.upper_bound == release_date_upper_bound(table, 60.0)
+    assert result.status == SolverStatus.OPTIMAL and result.best.objective == result.upper_bound
+    assert result.ga is not None and result.ga.generations_run <= 50
+    skipped = memetic_search(table, 60.0, rng=0, skip_ga_when_proven=True)
+    assert skipped.ga is None and skipped.generations_run == 0
+    assert skipped.status == SolverStatus.OPTIMAL and skipped.best.objective == result.best.objective
+
+
+def test_memetic_search_without_a_proof_reports_feasible():
+    rng = np.random.default_rng(77)
+    table = realistic_table(rng, 14, sample_count=900)
+    result = memetic_search(table, 60.0, settings=GaSettings(generations=5, population=10), rng=0,
+                            upper_bound=2.0)                                        # J <= 1: unreachable
+    assert result.status == SolverStatus.FEASIBLE and not result.proven_optimal
