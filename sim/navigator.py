@@ -11,6 +11,11 @@ Semantics (documented, ArduPlane-like):
 - NAV_WAYPOINT: a straight leg from the previous waypoint (or from where the vehicle was when the leg
   started, for the first leg and after a loiter) to the item, with cross-track correction. Reached on
   passing the plane through the waypoint perpendicular to the leg, or within param2 metres if set.
+  When the next nav item is also a waypoint the corner is flown by (as ArduPlane and PX4 do): the leg
+  ends r*tan(turn/2) before the waypoint and an arc of radius r = 1.05 x the vehicle's own minimum,
+  tangent to both legs, joins the next leg (reported reached where the arc starts). Turns over 150 deg
+  and corners too short for the fillet are flown by overshooting instead. Densified arcs are thus
+  flown close to the arc.
 - NAV_ARC_WAYPOINT: an arc from the previous position to the exit point (x, y) turning by param1
   degrees (positive clockwise). Reached when the vehicle has swept that angle about the arc centre.
 - NAV_LOITER_TURNS: param1 turns (fractions allowed) about (x, y), radius |param3| (positive
@@ -36,6 +41,8 @@ from sim.kinematics import KinematicState, VehicleLimits
 # A loiter starts counting turns when the vehicle is within this band of the circle.
 _ORBIT_CAPTURE_FRACTION = 0.05
 _ORBIT_CAPTURE_MIN_M = 5.0
+# Fly-by fillets at this multiple of the vehicle's own minimum turn radius (margin to correct errors).
+FLY_BY_RADIUS_FACTOR = 1.05
 _TWO_PI = 2.0 * math.pi
 
 
@@ -70,23 +77,56 @@ class NavCommand:
 
 
 class _LineLeg:
-    def __init__(self, start: EastNorth, end: EastNorth, acceptance_m: float):
+    """Line following towards a waypoint, optionally entered through a fly-by fillet from the previous leg."""
+
+    def __init__(self, start: EastNorth, end: EastNorth, acceptance_m: float, fly_by: _FlyBy | None = None,
+                 entry: _OrbitLeg | None = None):
         self.start, self.end, self.acceptance_m = start, end, acceptance_m
         self.length_m = math.hypot(end.east_m - start.east_m, end.north_m - start.north_m)
+        self.fly_by = fly_by
+        self.entry = entry
 
     def turn_rate(self, state, limits, tuning, time_s) -> float:
+        if self.entry is not None:
+            return self.entry.turn_rate(state, limits, tuning, time_s)
         return line_turn_rate(state, self.start.east_m, self.start.north_m, self.end.east_m, self.end.north_m,
                               limits, tuning)
 
     def is_done(self, state, time_s) -> bool:
+        if self.entry is not None:
+            if not self.entry.is_done(state, time_s):
+                return False
+            self.entry = None
         if self.length_m < 1e-6:
             return True
         dx, dy = self.end.east_m - self.start.east_m, self.end.north_m - self.start.north_m
         along_m = ((state.east_m - self.start.east_m) * dx + (state.north_m - self.start.north_m) * dy) / self.length_m
-        if along_m >= self.length_m:
+        anticipation_m = self.fly_by.anticipation_m if self.fly_by is not None else 0.0
+        if along_m >= self.length_m - anticipation_m:
             return True
         return self.acceptance_m > 0 and math.hypot(state.east_m - self.end.east_m,
                                                     state.north_m - self.end.north_m) <= self.acceptance_m
+
+    def exit_fillet(self) -> _OrbitLeg | None:
+        """The arc tangent to this leg and the next one, flown from where this leg ended early."""
+        fly_by = self.fly_by
+        if fly_by is None or fly_by.anticipation_m <= 0 or self.length_m < 1e-6:
+            return None
+        unit_east = (self.end.east_m - self.start.east_m) / self.length_m
+        unit_north = (self.end.north_m - self.start.north_m) / self.length_m
+        tangent_east = self.end.east_m - fly_by.anticipation_m * unit_east
+        tangent_north = self.end.north_m - fly_by.anticipation_m * unit_north
+        radius_m = fly_by.anticipation_m / math.tan(abs(fly_by.turn_rad) / 2.0)
+        side = 1.0 if fly_by.turn_rad > 0 else -1.0  # left turns: centre on the left-hand normal
+        centre = EastNorth(tangent_east - side * radius_m * unit_north, tangent_north + side * radius_m * unit_east)
+        start_bearing = math.atan2(tangent_north - centre.north_m, tangent_east - centre.east_m)
+        return _OrbitLeg(centre, radius_m, fly_by.turn_rad < 0, abs(fly_by.turn_rad), start_bearing_rad=start_bearing)
+
+
+@dataclass(frozen=True, slots=True)
+class _FlyBy:
+    anticipation_m: float
+    turn_rad: float  # signed, positive left
 
 
 class _OrbitLeg:
@@ -143,6 +183,7 @@ class Navigator:
         self._target_up_m: float | None = None
         self._events: list[NavigatorEvent] = []
         self._null_island_far: bool | None = None
+        self._entry_fillet: _OrbitLeg | None = None
 
     # -- mission management (called by the MAVLink side) --------------------------------------------------
 
@@ -158,6 +199,7 @@ class Navigator:
         self.finished = False
         self._leg = None
         self._leg_origin = None
+        self._entry_fillet = None
         self._events.append(CurrentChanged(self.current_seq))
         return True
 
@@ -195,11 +237,14 @@ class Navigator:
             # the vehicle leaves the circle. DO items leave it unchanged.
             if isinstance(leg, _LineLeg):
                 self._leg_origin = leg.end
+                self._entry_fillet = leg.exit_fillet()
             elif item.command == mi.NAV_ARC_WAYPOINT:
                 self._leg_origin = self._item_position(item, state)
             else:
                 self._leg_origin = None
         self._leg = None
+        if not isinstance(leg, _LineLeg) and item.command in mi.NAV_COMMANDS:
+            self._entry_fillet = None
         if self.current_seq + 1 < len(self.mission):
             self.current_seq += 1
             self._events.append(CurrentChanged(self.current_seq))
@@ -257,7 +302,9 @@ class Navigator:
         target = self._item_position(item, state)
         if item.command == mi.NAV_WAYPOINT:
             acceptance_m = item.param2 if math.isfinite(item.param2) and item.param2 > 0 else 0.0
-            return _LineLeg(self._leg_start(state), target, acceptance_m)
+            start = self._leg_start(state)
+            entry, self._entry_fillet = self._entry_fillet, None
+            return _LineLeg(start, target, acceptance_m, self._fly_by(start, target, state), entry)
         if item.command == mi.NAV_ARC_WAYPOINT:
             return self._arc_leg(self._leg_start(state), target, item.param1)
         radius_m = abs(item.param3) if math.isfinite(item.param3) and item.param3 != 0 else self.default_loiter_radius_m
@@ -267,6 +314,36 @@ class Navigator:
         if item.command == mi.NAV_LOITER_TIME:
             return _OrbitLeg(target, radius_m, clockwise, sweep_rad=math.inf, duration_s=item.param1)
         return _OrbitLeg(target, radius_m, clockwise, sweep_rad=math.inf)  # NAV_LOITER_UNLIM
+
+    def _fly_by(self, start: EastNorth, corner: EastNorth, state: KinematicState) -> _FlyBy | None:
+        """Fly-by geometry if the next nav item is a waypoint (as ArduPlane and PX4 do), else None.
+
+        The fillet radius is FLY_BY_RADIUS_FACTOR times the vehicle's own minimum, so the vehicle still has
+        turn rate left to correct errors on it; the anticipation is that radius * tan(turn / 2), capped by
+        the legs' lengths (a shorter anticipation means a tighter fillet: never tighter than the vehicle).
+        """
+        following = next((item for item in self.mission[self.current_seq + 1:] if item.command in mi.NAV_COMMANDS),
+                         None)
+        if following is None or following.command != mi.NAV_WAYPOINT:
+            return None
+        after = self._item_position(following, state)
+        length_in = math.hypot(corner.east_m - start.east_m, corner.north_m - start.north_m)
+        length_out = math.hypot(after.east_m - corner.east_m, after.north_m - corner.north_m)
+        if length_in < 1e-6 or length_out < 1e-6:
+            return None
+        course_in = math.atan2(corner.north_m - start.north_m, corner.east_m - start.east_m)
+        course_out = math.atan2(after.north_m - corner.north_m, after.east_m - corner.east_m)
+        turn = math.remainder(course_out - course_in, 2.0 * math.pi)
+        if abs(turn) < 1e-6 or abs(turn) > math.radians(150.0):
+            return None  # straight on, or a reversal better flown by overshooting
+        radius_m = FLY_BY_RADIUS_FACTOR * self.limits.min_turn_radius_m
+        anticipation_m = radius_m * math.tan(abs(turn) / 2.0)
+        limit_m = min(length_in, length_out)
+        if anticipation_m > limit_m:
+            if limit_m / math.tan(abs(turn) / 2.0) < self.limits.min_turn_radius_m:
+                return None
+            anticipation_m = limit_m
+        return _FlyBy(anticipation_m, turn)
 
     @staticmethod
     def _arc_leg(start: EastNorth, end: EastNorth, arc_angle_deg: float):

@@ -2,9 +2,9 @@
 
 Vehicle: 20 m/s, own minimum turn radius 95 m (0.95 x the planner's 100 m), step 0.1 s.
 Tolerances, stated: on a circle that the vehicle can fly (radius >= its own), the flown radius stays
-within 0.5 m and positions match the closed-form circle within 2 m; a waypoint is passed within 5 m;
-after a 90 degree corner the vehicle swings out by its own turn radius (+-15%) and is back within 5 m
-of the new edge over the last 40% of a 1 km edge.
+within 0.5 m and positions match the closed-form circle within 2 m; a square of waypoints is flown
+within 0.5 m of the closed-form rounded square (fly-by fillets of 1.05 x the own radius) and finished
+within one step of its length over the speed.
 """
 
 from __future__ import annotations
@@ -14,11 +14,12 @@ import math
 import numpy as np
 import pytest
 
+from planner.path import Path, Pose, Segment
 from sim import mission_items as mi
 from sim.aircraft import MODE_CRUISE, MODE_LOITER, ROLE_UAV, Aircraft
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits, step
-from sim.navigator import ItemReached, Navigator
+from sim.navigator import FLY_BY_RADIUS_FACTOR, ItemReached, Navigator
 from tests.sim.helpers import ORIGIN, nav_item, speed_item
 
 SPEED_M_S = 20.0
@@ -67,31 +68,45 @@ def test_kinematics_clamp_turn_rate_to_the_own_radius_and_integrate_the_arc_exac
         assert math.hypot(state.east_m, state.north_m - OWN_RADIUS_M) == pytest.approx(OWN_RADIUS_M, abs=1e-9)
 
 
-def test_square_of_waypoints():
+def test_square_of_waypoints_is_flown_by_with_tangent_fillets():
+    """Closed form: corners cut by arcs of radius 1.05 r tangent to both edges (fly-by waypoints)."""
     side = 1000.0
     corners = [(0.0, 0.0), (side, 0.0), (side, side), (0.0, side), (0.0, 0.0)]
     items = [nav_item(seq, mi.NAV_WAYPOINT, east, north) for seq, (east, north) in enumerate(corners)]
     track, reached = fly(make_aircraft(), items)
     assert sorted(reached) == [0, 1, 2, 3, 4]
-    for seq, (east, north) in enumerate(corners):
+    fillet_m = FLY_BY_RADIUS_FACTOR * OWN_RADIUS_M
+    quarter = Segment.arc(fillet_m, math.pi / 2)  # counter-clockwise square: left turns
+    expected = Path(Pose(-200.0, 0.0, 0.0), (Segment.line(200.0 + side - fillet_m), quarter,
+                                             Segment.line(side - 2 * fillet_m), quarter,
+                                             Segment.line(side - 2 * fillet_m), quarter,
+                                             Segment.line(side - fillet_m)))
+    # The vehicle holds course after the last waypoint; the track ends a step or two past it.
+    samples = Path(expected.start, expected.segments + (Segment.line(10.0),)).sample_every(0.5)
+    points = np.column_stack([samples.east_m, samples.north_m])
+    deviation = [float(np.min(np.hypot(*(points - row[1:3]).T))) for row in track]
+    assert max(deviation) < 0.5
+    # Each corner is passed at the fillet's distance r (sqrt 2 - 1) from it, and reported reached where
+    # its fillet starts, r before it. Events are seen after the step that follows the detection, so
+    # positions and times below are known to two steps.
+    for east, north in corners[1:4]:
+        closest = np.min(np.hypot(track[:, 1] - east, track[:, 2] - north))
+        assert closest == pytest.approx(fillet_m * (math.sqrt(2) - 1), abs=0.5)
+    for seq in (1, 2, 3):
         _t, e, n, _h = reached[seq]
-        miss_m = math.hypot(e - east, n - north)
-        assert miss_m < 5.0, f"waypoint {seq} passed {miss_m:.1f} m off"
-    east, north, seq = track[:, 1], track[:, 2], track[:, 4]
-    # First edge: the vehicle starts on the line, so it never leaves it.
-    assert np.max(np.abs(north[seq == 1])) < 0.01
-    # Each corner turn at the own radius swings out by that radius.
-    assert 0.85 * OWN_RADIUS_M < east.max() - side < 1.15 * OWN_RADIUS_M
-    assert 0.85 * OWN_RADIUS_M < north.max() - side < 1.15 * OWN_RADIUS_M
-    # Last 40 % of edges 2..4: back on the line within 5 m.
-    edges = {2: (east, side, north, lambda v: v > 0.6 * side), 3: (north, side, east, lambda v: v < 0.4 * side),
-             4: (east, 0.0, north, lambda v: v < 0.4 * side)}
-    for edge_seq, (cross, line_value, along, late) in edges.items():
-        on_edge = (seq == edge_seq) & late(along)
-        assert on_edge.sum() > 50
-        assert np.max(np.abs(cross[on_edge] - line_value)) < 5.0
-    # Constant speed: the flown time is the flown distance over the speed, at least the perimeter.
-    assert track[-1, 0] > 4 * side / SPEED_M_S
+        assert math.hypot(e - corners[seq][0], n - corners[seq][1]) == pytest.approx(fillet_m,
+                                                                                     abs=2 * SPEED_M_S * DT_S)
+    # Constant speed: the last waypoint is passed at the closed-form path length over the speed (two
+    # steps of event latency, plus 0.1 s for the fillets flown up to 0.5 m wide).
+    assert reached[4][0] == pytest.approx(expected.length_m / SPEED_M_S, abs=2 * DT_S + 0.1)
+
+
+def test_reversal_is_flown_by_overshooting_not_by_an_impossible_fillet():
+    items = [nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0), nav_item(1, mi.NAV_WAYPOINT, 1000.0, 0.0),
+             nav_item(2, mi.NAV_WAYPOINT, 0.0, 0.0)]
+    track, reached = fly(make_aircraft(), items)
+    assert math.hypot(reached[1][1] - 1000.0, reached[1][2]) < 5.0  # passes the waypoint itself
+    assert track[:, 1].max() > 1000.0 + 0.9 * OWN_RADIUS_M  # then turns round at its own radius
 
 
 @pytest.mark.parametrize("arc_angle_deg, exit_point, centre, next_point", [
