@@ -13,6 +13,7 @@ from sim.vehicle_link import TelemetryRates
 
 DEFAULT_LINK_URL = "udpin:127.0.0.1:14560"
 DEFAULT_MOTHER_SYSTEM_ID = 250
+# The simulated autopilots answer any ground station; the service uses system id 255 by convention.
 DEFAULT_GCS_SYSTEM_ID = 255
 # The vehicles' own minimum turn radius, as a fraction of the planner's R: a little tighter, so a
 # planned path at exactly R leaves the guidance law some turn rate to correct errors with.
@@ -32,8 +33,6 @@ class SimConfig:
     step_s: float = 0.1
     duration_s: float | None = None  # simulated seconds; None = until stopped
     mother_system_id: int = DEFAULT_MOTHER_SYSTEM_ID
-    # Kept for documentation and the CLI: ground stations use 255; the simulator answers any system id.
-    gcs_system_id: int = DEFAULT_GCS_SYSTEM_ID
     turn_radius_fraction: float = DEFAULT_TURN_RADIUS_FRACTION
     cruise_up_m: float = 100.0  # initial altitude above the origin
     default_loiter_radius_m: float | None = None  # None: the planner's turn radius
