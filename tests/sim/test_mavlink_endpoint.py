@@ -276,3 +276,25 @@ def test_upload_through_20_percent_loss_completes_and_never_half_replaces(start_
     assert result == d.MAV_MISSION_ACCEPTED
     assert counts_seen <= {len(first), len(second)}
     assert gcs.download(1, timeout_s=30.0) == list(second)
+
+
+def test_udpout_link_pushes_telemetry_to_a_listening_ground_station(start_sim):
+    import socket
+
+    from links.mavlink_dialect import get_mavutil
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    listener = get_mavutil().mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=GCS_SYSTEM_ID)
+    try:
+        sim = start_sim(link_urls=(f"udpout:127.0.0.1:{port}",))
+        assert sim.addresses()[0].mode == "udpout"
+        heartbeat = listener.recv_match(type="HEARTBEAT", blocking=True, timeout=3.0)
+        assert heartbeat is not None and heartbeat.get_srcSystem() in (1, 250)
+        # And it answers over the same socket.
+        listener.mav.mission_request_list_send(250, 1, 0)
+        count = listener.recv_match(type="MISSION_COUNT", blocking=True, timeout=3.0)
+        assert count is not None and count.count == 5
+    finally:
+        listener.close()
