@@ -115,6 +115,7 @@ class FakeVehicle:
         self.connection.close()
 
     def _request(self, seq: int) -> None:
+        self._last_request_s = time.monotonic()
         if self.legacy_requests:
             self.mav.mission_request_send(255, 190, seq, 0)
         else:
@@ -128,7 +129,7 @@ class FakeVehicle:
 
     def _run(self) -> None:
         last_beat = 0.0
-        last_request = 0.0
+        self._last_request_s = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
             if now - last_beat > self.heartbeat_period_s:
@@ -137,10 +138,9 @@ class FakeVehicle:
                 self.mav.global_position_int_send(int(now * 1000) % 2**32, round(self.position[0] * 1e7),
                                                   round(self.position[1] * 1e7), 500000, 100000, 1000, 0, 0, 9000)
                 self.mav.system_time_send(1_700_000_000_000_000, int(now * 1000) % 2**32)
-            if self._expected and now - last_request > 0.25:
+            if self._expected and now - self._last_request_s > 0.25:
                 missing = self._next_missing()
                 if missing is not None:
-                    last_request = now
                     self._request(missing)
             message = self.connection.recv_match(blocking=True, timeout=0.02)
             if message is None:

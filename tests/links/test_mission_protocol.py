@@ -1,0 +1,81 @@
+"""Protocol corner cases against a small fake vehicle (a unit-test helper; the real peers are MAVSDK's
+MissionRawServer and the simulator, in test_mavsdk_upload.py and test_sim_upload.py)."""
+
+import time
+
+import pytest
+
+from links.connection import ConnectionSettings, MavlinkConnection
+from links.geodesy import GeodeticPoint, LocalFrame
+from links.mission_encoding import EncodingOptions, encode_path
+from links.mission_protocol import MissionClient, MissionProtocolError, ProtocolTiming, auto_mode_parameters
+from links.mission_upload import UploadOptions, upload_missions
+from planner.path import Path, Pose, Segment
+from tests.links.udp_helpers import FakeVehicle, free_udp_port
+
+pytestmark = [pytest.mark.sitl, pytest.mark.timeout(60)]
+
+FRAME = LocalFrame(GeodeticPoint(47.3977, 8.5456, 488.0))
+ITEMS = encode_path(Path(Pose(0.0, 0.0, 0.5), (Segment.line(2000.0), Segment.arc(2000.0, 2.0), Segment.line(500.0))),
+                    FRAME, EncodingOptions(speed_m_s=100.0)).items
+FAST = ProtocolTiming(response_timeout_s=0.4, item_timeout_s=0.2, retries=2)
+
+
+def _connection():
+    port = free_udp_port()
+    return port, MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",)))
+
+
+def test_full_delivery_ends_in_auto_with_ardupilot_mode_number():
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 5) as vehicle:
+        result = upload_missions(connection, {5: ITEMS}, UploadOptions(timing=FAST))[5]
+        assert result.ok, result.reason
+        assert result.verified and result.started
+    assert [m.command for m in vehicle.items] == [item.command for item in ITEMS]
+    assert vehicle.custom_mode == 10  # ArduPlane AUTO
+    assert auto_mode_parameters(1, 3) == (1.0, 10.0)
+
+
+def test_legacy_requests_are_answered_and_verified_with_float_tolerance():
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 6, legacy_requests=True) as vehicle:
+        result = upload_missions(connection, {6: ITEMS}, UploadOptions(timing=FAST, switch_to_auto=False))[6]
+    assert result.ok and result.verified, result.reason
+    assert result.legacy_requests == len(ITEMS)
+    assert all(m.get_type() == "MISSION_ITEM" for m in vehicle.items)
+
+
+def test_items_requested_in_reverse_order_still_upload():
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 7, request_order="reversed") as vehicle:
+        stats = MissionClient(connection, 7, timing=FAST).upload(ITEMS)
+    assert stats.acknowledged and stats.requests == len(ITEMS)
+    assert [m.seq for m in vehicle.items] == list(range(len(ITEMS)))
+
+
+def test_error_ack_is_surfaced_by_name_and_not_retried():
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 8, refuse_with=4) as _:  # MAV_MISSION_NO_SPACE
+        result = upload_missions(connection, {8: ITEMS}, UploadOptions(timing=FAST))[8]
+    assert not result.ok and result.result_name == "MAV_MISSION_NO_SPACE" and result.attempts == 1
+    assert "MAV_MISSION_NO_SPACE" in result.reason
+
+
+def test_silent_vehicle_times_out_after_the_configured_retries():
+    port, connection = _connection()
+    with connection:
+        started = time.monotonic()
+        with pytest.raises(MissionProtocolError, match="no answer to MISSION_COUNT after 2 retries") as error:
+            MissionClient(connection, 99, timing=FAST).upload(ITEMS)
+        elapsed = time.monotonic() - started
+    assert error.value.timed_out and error.value.result_name is None
+    assert elapsed == pytest.approx(FAST.silent_vehicle_budget_s, abs=0.2)
+
+
+def test_progress_callback_sees_every_item():
+    port, connection = _connection()
+    seen = []
+    with connection, FakeVehicle(port, 9):
+        MissionClient(connection, 9, timing=FAST, on_item=lambda done, total: seen.append((done, total))).upload(ITEMS)
+    assert seen[-1] == (len(ITEMS), len(ITEMS)) and len(seen) == len(ITEMS)
