@@ -141,8 +141,15 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
               f"J*100 = {result.best_outcome.objective * 100:.3f}, recovered "
               f"{result.best_outcome.recovered_count}/{table.uav_count}")
         print(f"      GA + local search (default solver): {memetic_s:.2f} s, J*100 = "
-              f"{memetic.best.objective * 100:.3f}; local search from earliest-window order alone: "
-              f"J*100 = {baseline.objective * 100:.3f}")
+              f"{memetic.best.objective * 100:.3f}, status {memetic.status} against the release-date "
+              f"bound {memetic.upper_bound * 100:.3f} (GA stopped after {memetic.generations_run} "
+              f"generations); local search from earliest-window order alone: J*100 = "
+              f"{baseline.objective * 100:.3f}")
+        skipped, skipped_s, _ = timed(memetic_search, table, TAU_S, ALPHA, BETA, PAPER, seed,
+                                      skip_ga_when_proven=True)
+        print(f"      same with skip_ga_when_proven: {skipped_s:.3f} s, J*100 = "
+              f"{skipped.best.objective * 100:.3f}, status {skipped.status}, GA "
+              f"{'skipped' if skipped.ga is None else 'run'}")
 
     table = tables[deap_table_name]
     probe = GaSettings(generations=5)
