@@ -1,0 +1,192 @@
+"""The REST routes through FastAPI's TestClient: explicit-scenario plans against closed-form answers,
+422/404/409/401 paths, auth on and off, restart persistence, concurrent plan requests."""
+
+from __future__ import annotations
+
+import copy
+import json
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path as FilePath
+
+import pytest
+
+from gcs.services.planning import plan_document
+from gcs.services.vehicle_link import UploadOutcome
+from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
+
+EXAMPLES = FilePath(__file__).resolve().parents[2] / "examples"
+MOTHER_SPEED_M_S = 150.0
+
+
+def test_explicit_scenario_plan_matches_closed_form(tmp_path, scenario_data):
+    with client_for(settings_for(tmp_path)) as client:
+        response = client.post("/plans", json=scenario_data)
+        assert response.status_code == 201, response.text
+        record = response.json()
+        assert record["source"] == "scenario" and record["epoch_utc_s"] is None
+        # The same plan as the planner gives for the same scenario outside the service.
+        direct = plan_document(scenario_data).plan
+        assert record["plan"]["sequence"] == direct["sequence"]
+        assert record["plan"]["objective"] == pytest.approx(direct["objective"], rel=1e-12)
+        uavs = {uav["id"]: uav for uav in record["plan"]["uavs"]}
+        assert uavs[1]["recovered"] and uavs[2]["recovered"]
+        assert not uavs[3]["recovered"] and uavs[3]["reason"]
+        for uav_id in (1, 2):
+            # The mother flies east from the origin at 150 m/s: at time t she is at (150 t, 0), heading east.
+            time_s, pose = uavs[uav_id]["recovery_time_s"], uavs[uav_id]["recovery_pose"]
+            assert pose["east_m"] == pytest.approx(MOTHER_SPEED_M_S * time_s, abs=1e-6)
+            assert pose["north_m"] == pytest.approx(0.0, abs=1e-6) and pose["heading_deg"] == pytest.approx(90.0)
+            assert uavs[uav_id]["path"]["length_m"] == pytest.approx(100.0 * time_s, abs=1e-3)
+        # Read back, listed, missions and plots.
+        assert client.get(f"/plans/{record['id']}").json() == record
+        assert [p["id"] for p in client.get("/plans").json()] == [record["id"]]
+        mission = client.get(f"/plans/{record['id']}/missions/1").json()
+        assert mission["system_id"] == 11
+        assert abs(mission["path_length_m"] - 100.0 * uavs[1]["recovery_time_s"]) < 1e-6
+        wpl = client.get(f"/plans/{record['id']}/missions/2", params={"format": "wpl", "profile": "waypoints"})
+        assert wpl.status_code == 200 and wpl.text.startswith("QGC WPL 110")
+        qgc = client.get(f"/plans/{record['id']}/missions/2", params={"format": "plan", "profile": "loiter"}).json()
+        assert qgc["fileType"] == "Plan"
+        png = client.get(f"/plans/{record['id']}/plot/timeline.png")
+        assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_422_names_the_fields(tmp_path, scenario_data):
+    with client_for(settings_for(tmp_path)) as client:
+        duplicate = copy.deepcopy(scenario_data)
+        duplicate["uavs"][2]["id"] = 1
+        body = client.post("/plans", json=duplicate)
+        assert body.status_code == 422
+        assert body.json()["detail"][0]["field"] == "uavs[2].id" and "duplicate" in body.json()["error"]
+        unknown = dict(scenario_data, speed=3)
+        assert client.post("/plans", json=unknown).json()["detail"][0]["field"] == "speed"
+        live = client.post("/plans", json={"source": "live", "lead_time_s": -5})
+        assert live.status_code == 422 and live.json()["detail"][0]["field"] == "lead_time_s"
+        broken = client.post("/plans", content=b"{not json", headers={"content-type": "application/json"})
+        assert broken.status_code == 422 and "error" in broken.json()
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        bad_upload = client.post(f"/plans/{plan_id}/upload", json={"profile": "spline"})
+        assert bad_upload.status_code == 422 and bad_upload.json()["detail"][0]["field"] == "profile"
+
+
+def test_404_for_unknown_ids(tmp_path, scenario_data):
+    with client_for(settings_for(tmp_path)) as client:
+        for path in ("/plans/nope", "/plans/nope/execution", "/plans/nope/upload", "/plans/nope/plot/paths.png",
+                     "/plans/nope/missions/1"):
+            response = client.get(path)
+            assert response.status_code == 404, path
+            assert "nope" in response.json()["error"]
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        assert client.get(f"/plans/{plan_id}/missions/42").status_code == 404
+        not_recovered = client.get(f"/plans/{plan_id}/missions/3")
+        assert not_recovered.status_code == 404 and "not recovered" in not_recovered.json()["error"]
+        assert client.get(f"/plans/{plan_id}/upload").status_code == 404  # never uploaded
+
+
+def test_live_plan_409_names_stale_and_missing_vehicles(tmp_path, monkeypatch):
+    with client_for(settings_for(tmp_path, mother_system_id=250)) as client:
+        link = client.app.state.services.link
+        assert client.post("/plans", json={"source": "live"}).status_code == 503  # no MAVLink link at all
+        views = {1: view(1), 2: view(2, age_s=12.5), 3: view(3, has_pose=False),
+                 250: view(250, role=ROLE_MOTHER, speed_m_s=150.0)}
+        monkeypatch.setattr(link, "vehicles", lambda: views)
+        monkeypatch.setattr(link, "_require_connection", lambda: None)
+        response = client.post("/plans", json={"source": "live"})
+        assert response.status_code == 409
+        body = response.json()
+        assert body["detail"] == {"missing": [3], "stale": [2]}
+        assert "UAV 3" in body["error"] and "UAV 2 (12.5 s)" in body["error"]
+        response = client.post("/plans", json={"source": "live", "uav_ids": [1, 7]})
+        assert response.status_code == 409 and response.json()["detail"]["missing"] == [7]
+        del views[250]
+        response = client.post("/plans", json={"source": "live", "uav_ids": [1]})
+        assert response.status_code == 409 and "mother 250" in response.json()["error"]
+
+
+def test_auth_on_and_off(tmp_path, scenario_data):
+    with client_for(settings_for(tmp_path)) as client:
+        assert client.get("/plans").status_code == 200
+    secured = settings_for(tmp_path, api_token="s3cret")
+    with client_for(secured) as client:
+        assert client.get("/health").status_code == 200
+        for method, path in (("get", "/plans"), ("get", "/vehicles"), ("get", "/mother/route"), ("post", "/plans")):
+            response = getattr(client, method)(path)
+            assert response.status_code == 401, path
+            assert "bearer" in response.json()["error"].lower()
+        assert client.get("/plans", headers={"Authorization": "Bearer wrong"}).status_code == 401
+        good = {"Authorization": "Bearer s3cret"}
+        assert client.get("/plans", headers=good).status_code == 200
+        assert client.post("/plans", json=scenario_data, headers=good).status_code == 201
+
+
+def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, monkeypatch):
+    settings = settings_for(tmp_path)
+    with client_for(settings) as client:
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        link = client.app.state.services.link
+        sent = {}
+
+        def fake_upload(missions, start, on_progress=None):
+            sent.update(missions)
+            return {sid: UploadOutcome(sid, sid != 12, "done" if sid != 12 else "upload",
+                                       "" if sid != 12 else "vehicle 12: upload: no answer", len(items), 1,
+                                       sid != 12, start and sid != 12, 0.1, None)
+                    for sid, items in missions.items()}
+
+        monkeypatch.setattr(link, "_require_connection", lambda: None)
+        monkeypatch.setattr(link, "upload", fake_upload)
+        result = client.post(f"/plans/{plan_id}/upload", json={"start": True})
+        assert result.status_code == 200, result.text
+        assert sorted(sent) == [11, 12]  # the system ids of the recovered UAVs
+        first = result.json()
+    with client_for(settings) as client:
+        assert client.get(f"/plans/{plan_id}").json()["id"] == plan_id
+        stored = client.get(f"/plans/{plan_id}/upload").json()
+        assert stored == first
+        assert stored["state"] == "partial"
+        by_system = {v["system_id"]: v for v in stored["vehicles"]}
+        assert by_system[11]["ok"] and by_system[11]["started"]
+        assert not by_system[12]["ok"] and "no answer" in by_system[12]["reason"]
+
+
+@pytest.mark.slow
+def test_concurrent_plan_requests_each_answered_correctly(tmp_path):
+    """Four plans at once in the process pool, each equal to planning its scenario directly; /health
+    keeps answering meanwhile (the event loop is never blocked by planning)."""
+    base = json.loads((EXAMPLES / "swarm10_maneuvering.json").read_text())
+    scenarios = []
+    for count in (3, 5, 7, 10):
+        scenario = copy.deepcopy(base)
+        scenario["name"] = f"first {count}"
+        scenario["uavs"] = scenario["uavs"][:count]
+        scenarios.append(scenario)
+    expected = [plan_document(s).plan for s in scenarios]
+    with client_for(settings_for(tmp_path, planning_executor="process", planning_workers=2)) as client:
+        client.post("/plans", json=scenarios[0])  # start the worker processes before timing anything
+        health_latencies = []
+        done = threading.Event()
+
+        def poll_health():
+            while not done.is_set():
+                started = time.monotonic()
+                assert client.get("/health").status_code == 200
+                health_latencies.append(time.monotonic() - started)
+                time.sleep(0.05)
+
+        poller = threading.Thread(target=poll_health, daemon=True)
+        poller.start()
+        with ThreadPoolExecutor(4) as pool:
+            responses = list(pool.map(lambda s: client.post("/plans", json=s), scenarios))
+        done.set()
+        poller.join(timeout=5)
+    assert [r.status_code for r in responses] == [201] * 4
+    for response, want in zip(responses, expected, strict=True):
+        got = response.json()["plan"]
+        assert got["name"] == want["name"]
+        assert got["uav_count"] == want["uav_count"]
+        assert got["sequence"] == want["sequence"]
+        assert got["objective"] == pytest.approx(want["objective"], rel=1e-12)
+    assert len({r.json()["id"] for r in responses}) == 4
+    assert health_latencies and max(health_latencies) < 1.0
