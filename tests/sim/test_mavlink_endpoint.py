@@ -236,7 +236,7 @@ def test_signing_refuses_unsigned_and_wrongly_signed_commands(start_sim):
     port = sim.port_of(1)
     unsigned = start_sim.gcs(port)
     heartbeat = unsigned.wait("HEARTBEAT", src=1)  # unsigned heartbeats still make us a peer
-    assert heartbeat is not None and heartbeat._signed is False or heartbeat is not None
+    assert heartbeat is not None and heartbeat.get_header().incompat_flags & d.MAVLINK_IFLAG_SIGNED  # signed
     assert unsigned.command_long(1, d.MAV_CMD_REQUEST_MESSAGE, 148, timeout_s=1.5) is None
     wrong = start_sim.gcs(port, signing_key=bytes(32))
     assert wrong.command_long(1, d.MAV_CMD_REQUEST_MESSAGE, 148, timeout_s=1.5) is None
@@ -247,6 +247,7 @@ def test_signing_refuses_unsigned_and_wrongly_signed_commands(start_sim):
     assert signed.upload(1, lines_arcs_loiter_mission()) == d.MAV_MISSION_ACCEPTED
 
 
+@pytest.mark.slow
 def test_upload_through_20_percent_loss_completes_and_never_half_replaces(start_sim):
     from sim.lossy_link import LossSettings
     sim = start_sim(loss=LossSettings(drop_fraction=0.2, duplicate_fraction=0.05, delay_fraction=0.05,

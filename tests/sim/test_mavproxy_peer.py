@@ -69,6 +69,7 @@ def mavproxy(port: int, workdir: Path, commands: str):
             process.wait(5)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not MAVPROXY.exists() and shutil.which("mavproxy.py") is None, reason="MAVProxy not installed")
 def test_mavproxy_wp_load_then_wp_save_round_trip(start_sim, tmp_path):
     sim = start_sim(port_per_vehicle_base=0)

@@ -86,6 +86,7 @@ def test_mission_raw_download_of_the_mother_route(start_sim):
     assert math.isclose(downloaded[1].z, 100.0)
 
 
+@pytest.mark.slow
 def test_mission_raw_upload_through_20_percent_loss(start_sim):
     sim = start_sim(port_per_vehicle_base=0, loss=LossSettings(drop_fraction=0.2, seed=3))
     items = lines_arcs_loiter_mission()
