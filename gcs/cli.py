@@ -16,6 +16,8 @@ COMMAND_MODULES = (
     "gcs.commands.plan",
     "gcs.commands.sim",
     "gcs.commands.serve",
+    "gcs.commands.mission",
+    "gcs.commands.upload",
 )
 
 

@@ -72,7 +72,7 @@ class EncodingOptions:
     speed_m_s: float | None = None
     # Ground speed by default: arrival time follows from length and ground speed.
     speed_type: int = SPEED_TYPE_GROUNDSPEED
-    altitude_m: float = 500.0
+    altitude_m: float = 100.0
     altitude_frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT
     chord_tolerance_m: float = 1.0
     max_arc_piece_deg: float = 180.0

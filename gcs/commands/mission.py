@@ -1,0 +1,103 @@
+"""`recovery mission PLAN.json --uav ID`: one UAV's planned path as MAVLink mission items.
+
+Formats: `json` (items with decoded positions, and the length change of the profile), `plan`
+(QGroundControl .plan, mission version 2) and `wpl` (QGC WPL 110, as Mission Planner and MAVProxy
+load). Printed on stdout, or written to --output.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path as FilePath
+
+from gcs.commands.common import positive_float, print_error
+from links.geodesy import GeodesyError, LocalFrame
+from links.mission_encoding import (
+    DEFAULT_PROFILE,
+    PROFILES,
+    EncodedMission,
+    EncodingError,
+    EncodingOptions,
+    encode_path,
+)
+from links.mission_files import write_qgc_plan_text, write_wpl_text
+from links.plan_paths import PlanFileError, PlanPaths, load_plan_paths
+
+EXIT_USER_ERROR = 2
+FORMATS = ("json", "plan", "wpl")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "mission", help="one UAV's planned path as MAVLink mission items (JSON, QGC .plan or WPL)",
+        description="Encodes a UAV's planned path as mission items in a profile: 'arc' (NAV_ARC_WAYPOINT, "
+        "default), 'loiter' (full circles as LOITER_TURNS, other arcs densified; for ArduPlane) or "
+        "'waypoints' (arcs densified to --chord-tolerance-m; for PX4 and others).")
+    parser.add_argument("plan", help="plan JSON written by `recovery plan`")
+    parser.add_argument("--uav", type=int, required=True, help="the UAV's id in the plan")
+    add_encoding_arguments(parser)
+    parser.add_argument("--format", choices=FORMATS, default="json")
+    parser.add_argument("--output", "-o", help="write here instead of stdout")
+    parser.set_defaults(func=run)
+
+
+def add_encoding_arguments(parser) -> None:
+    parser.add_argument("--profile", choices=PROFILES, default=DEFAULT_PROFILE)
+    parser.add_argument("--altitude-m", type=float, default=100.0,
+                        help="mission altitude, metres above home (default 100)")
+    parser.add_argument("--chord-tolerance-m", type=positive_float, default=1.0,
+                        help="largest distance of a densified polyline from its arc (default 1 m)")
+    parser.add_argument("--home-item", action="store_true",
+                        help="put a placeholder waypoint in item 0, which ArduPilot overwrites with its home")
+
+
+def encoding_options(args, plan: PlanPaths) -> EncodingOptions:
+    return EncodingOptions(profile=args.profile, speed_m_s=plan.speed_m_s, altitude_m=args.altitude_m,
+                           chord_tolerance_m=args.chord_tolerance_m, leading_home_item=args.home_item)
+
+
+def encode_uav(plan: PlanPaths, uav_id: int, options: EncodingOptions) -> EncodedMission:
+    uav = plan.uav(uav_id)
+    if uav.path is None:
+        raise PlanFileError(f"UAV {uav_id} has no path in the plan (not recovered)")
+    return encode_path(uav.path, LocalFrame(plan.origin), options)
+
+
+def mission_json(uav_id: int, system_id: int, encoded: EncodedMission) -> dict:
+    return {
+        "uav": uav_id,
+        "system_id": system_id,
+        "profile": encoded.profile,
+        "path_length_m": encoded.path_length_m,
+        "mission_length_m": encoded.mission_length_m,
+        "length_change_m": encoded.length_change_m,
+        "chord_tolerance_m": encoded.chord_tolerance_m,
+        "items": [
+            {"seq": seq, "command": item.command, "frame": item.frame,
+             "params": [item.param1, item.param2, item.param3, item.param4], "x": item.x, "y": item.y, "z": item.z,
+             **({"lat_deg": item.lat_deg, "lon_deg": item.lon_deg} if item.is_position else {})}
+            for seq, item in enumerate(encoded.items)
+        ],
+    }
+
+
+def run(args) -> int:
+    try:
+        plan = load_plan_paths(args.plan)
+        encoded = encode_uav(plan, args.uav, encoding_options(args, plan))
+        system_id = plan.uav(args.uav).system_id
+    except (PlanFileError, EncodingError, GeodesyError) as error:
+        print_error(str(error))
+        return EXIT_USER_ERROR
+    if args.format == "json":
+        text = json.dumps(mission_json(args.uav, system_id, encoded), indent=2) + "\n"
+    elif args.format == "plan":
+        text = write_qgc_plan_text(encoded.items, cruise_speed_m_s=plan.speed_m_s)
+    else:
+        text = write_wpl_text(encoded.items)
+    if args.output:
+        FilePath(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0
