@@ -26,7 +26,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check planner gcs links sim tests bench tools
 
 demo: $(STAMP)
-	$(BIN)/recovery plan examples/swarm30_maneuvering.json -o demo-out/plan.json --plot demo-out
+	$(BIN)/python tools/demo.py
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_planner.py
