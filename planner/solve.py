@@ -4,9 +4,10 @@ plan_recovery(problem) is the planner's one entry point. Methods:
 
 * "exact": the subset DP (planner.exact), proven optimal (or an honest upper bound) for small swarms.
 * "ga": the paper's GA exactly (Table 5 settings by default), with the death penalty for separation.
-* "auto" (default): "exact" up to solver.exact_max_uavs UAVs; above that the paper's GA followed by
-  insertion-and-swap local search from the GA's best candidates and from earliest-window order, the
-  best of all (solver.local_search=False gives the plain GA).
+* "auto" (default): "exact" up to solver.exact_max_uavs UAVs. Above that, insertion-and-swap local
+  search from earliest-window order; if that does not reach the proven release-date upper bound, the
+  paper's GA (stopping early at the bound) and local search from its best candidates, the best of all
+  (solver.local_search=False gives the plain GA).
 
 Whatever the method, candidate schedules are tried best first until one keeps every recovered UAV at the
 safe separation from all others, with the homotopies' free choices searched to make that possible.
@@ -29,6 +30,8 @@ from planner.windows import WindowSet, compute_windows
 
 # How many ranked candidate schedules are tried for separation before giving up on the better ones.
 MAX_CANDIDATES = 40
+# Objectives come from one formula (planner.schedule.objective_value); this only absorbs a last bit.
+OPTIMALITY_TOLERANCE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -47,22 +50,32 @@ def plan_recovery(problem: RecoveryProblem) -> RecoveryPlan:
     rendezvous = RendezvousPlanner(problem, windows.samples)
     search = _search_order(problem, windows.table, rendezvous)
     chosen, paths, tried = _first_safe(search.candidates, rendezvous)
-    status, note = search.status, search.note
+    note = search.note
     if tried > 1:
-        note = _join(note, f"the {tried - 1} better-ranked schedule(s) could not keep the safe separation; "
+        note = _join(note, f"the first {tried - 1} ranked schedule(s) could not keep the safe separation; "
                            f"candidate {tried} was used")
-        if status is SolverStatus.OPTIMAL:
-            status = SolverStatus.FEASIBLE
     if not paths.separation.is_safe:
         worst = paths.separation.conflicts[0]
         note = _join(note, f"no candidate schedule keeps the safe separation: UAVs {worst.uav_a} and "
                            f"{worst.uav_b} come within {worst.distance_m:.0f} m at t = {worst.time_s:.0f} s")
-        status = SolverStatus.FEASIBLE if chosen.recovered_count else SolverStatus.INFEASIBLE
-    if chosen.recovered_count == 0:
-        status = SolverStatus.INFEASIBLE
+    overall = paths.overall_closest
+    if paths.separation.is_safe and overall and overall.distance_m < problem.parameters.safe_separation_m:
+        note = _join(note, f"UAVs {overall.uav_a} and {overall.uav_b} are not recovered and, holding their "
+                           f"courses, come within {overall.distance_m:.0f} m of each other at "
+                           f"t = {overall.time_s:.0f} s")
+    status = _status(search, chosen, paths)
     report = SolverReport(search.method, status, time.perf_counter() - started, search.generations_run,
                           search.upper_bound, note)
     return _assemble(problem, windows, chosen, paths, report)
+
+
+def _status(search: _OrderSearch, chosen: ScheduleOutcome, paths: RendezvousPaths) -> SolverStatus:
+    """Optimal only for a safe plan that reaches a proven upper bound (proven without the separation
+    constraint, so it bounds the constrained problem too)."""
+    if chosen.recovered_count == 0:
+        return SolverStatus.INFEASIBLE
+    proven = search.upper_bound is not None and chosen.objective >= search.upper_bound - OPTIMALITY_TOLERANCE
+    return SolverStatus.OPTIMAL if proven and paths.separation.is_safe else SolverStatus.FEASIBLE
 
 
 def _join(first: str, second: str) -> str:
@@ -91,17 +104,26 @@ def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous:
                              mutation_probability=solver.mutation_probability)
     rng = np.random.default_rng(solver.seed)
     if solver.method == "auto" and solver.local_search:
-        memetic = local_search.memetic_search(table, tau, alpha, beta, settings, rng, is_sequence_safe=is_sequence_safe)
-        result = memetic.ga
-        polished = [run.outcome for run in memetic.polish.runs]
-        method = "ga+ls"
-    else:
-        result = ga.run_ga(table, tau, alpha, beta, settings, rng, is_sequence_safe=is_sequence_safe)
-        polished = []
-        method = "ga"
-    population = [evaluate_sequence(table, row, tau, alpha, beta) for row in result.final_population]
-    ranked = _rank_unique([*polished, result.best_outcome, *population])
-    return _OrderSearch(tuple(ranked[:MAX_CANDIDATES]), method, result.status, None, result.generations_run, "")
+        # Local search from earliest-window order first; the GA runs unless that is proven optimal
+        # against the release-date upper bound.
+        memetic = local_search.memetic_search(table, tau, alpha, beta, settings, rng,
+                                              is_sequence_safe=is_sequence_safe, skip_ga_when_proven=True)
+        outcomes = [run.outcome for run in memetic.polish.runs]
+        if memetic.ga is not None:
+            outcomes += [memetic.ga.best_outcome, *_evaluate_rows(table, memetic.ga.final_population, tau, alpha, beta)]
+        method = "ga+ls" if memetic.ga is not None else "ls"
+        return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), method, memetic.status,
+                            memetic.upper_bound, memetic.generations_run, "")
+    # The paper's GA stops at Ng, or earlier once it reaches a proven optimum (here: the bound).
+    bound = exact.release_date_upper_bound(table, tau, alpha, beta)
+    result = ga.run_ga(table, tau, alpha, beta, settings, rng, bound, is_sequence_safe=is_sequence_safe)
+    outcomes = [result.best_outcome, *_evaluate_rows(table, result.final_population, tau, alpha, beta)]
+    return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), "ga", result.status, bound,
+                        result.generations_run, "")
+
+
+def _evaluate_rows(table, rows, tau, alpha, beta) -> list[ScheduleOutcome]:
+    return [evaluate_sequence(table, row, tau, alpha, beta) for row in rows]
 
 
 def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:

@@ -90,5 +90,7 @@ def test_default_beats_plain_local_search_on_thirty(name):
     baseline = local_search(table, earliest_window_order(table), tau).objective
     for seed in range(3):
         plan = plan_recovery(_with(problem, seed=seed))
-        assert plan.solver.method == "ga+ls"
+        assert plan.solver.method in ("ls", "ga+ls")
         assert plan.objective >= baseline - 1e-12
+        # Both examples are proven optimal against the release-date upper bound.
+        assert plan.solver.status is SolverStatus.OPTIMAL
