@@ -30,6 +30,9 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_planner.py
+	$(BIN)/python bench/bench_scheduling.py
+	$(BIN)/python bench/bench_sim.py
+	$(BIN)/python bench/bench_upload.py
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache
