@@ -1,0 +1,97 @@
+"""Live state -> scenario at the epoch, against closed-form geometry: straight-line prediction, the mother
+moved along her route, the route cut at that point, and the refusals that name vehicles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gcs.api.models import LivePlanRequest
+from gcs.schemas import OriginModel
+from gcs.services.execution import _segment_minimum
+from gcs.services.live_problem import LiveStateError, build_live_scenario, frame_of, predict_straight
+from gcs.services.route_tracking import RouteTrackingError, locate_on_route, route_ahead
+from planner.path import Path, Pose, Segment
+from tests.gcs.service_helpers import ROLE_MOTHER, view
+
+ORIGIN = OriginModel(lat_deg=45.0, lon_deg=7.0, alt_m=0.0)
+EAST_LINE = Path(Pose(0.0, 0.0, 0.0), (Segment.line(300_000.0),))
+
+
+def test_prediction_holds_the_course():
+    assert predict_straight(10.0, 20.0, 90.0, 100.0, 10.0) == pytest.approx((1010.0, 20.0))
+    assert predict_straight(10.0, 20.0, 0.0, 100.0, 10.0) == pytest.approx((10.0, 1020.0))
+    east, north = predict_straight(0.0, 0.0, 225.0, 50.0, 2.0)
+    assert (east, north) == pytest.approx((-100.0 / math.sqrt(2), -100.0 / math.sqrt(2)))
+
+
+def test_route_ahead_cuts_inside_an_arc():
+    radius_m = 500.0
+    route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(1000.0), Segment.arc(radius_m, math.pi / 2), Segment.line(200.0)))
+    ahead = route_ahead(route, 1000.0 + radius_m * math.pi / 4)
+    # Left arc about (1000, 500): after 45 degrees the aircraft is at (1000 + R sin 45, R - R cos 45), heading 45.
+    assert ahead.start.east_m == pytest.approx(1000.0 + radius_m * math.sin(math.pi / 4))
+    assert ahead.start.north_m == pytest.approx(radius_m - radius_m * math.cos(math.pi / 4))
+    assert ahead.start.heading_rad == pytest.approx(math.pi / 4)
+    assert ahead.length_m == pytest.approx(radius_m * math.pi / 4 + 200.0)
+    assert ahead.end.east_m == pytest.approx(route.end.east_m) and ahead.end.north_m == pytest.approx(route.end.north_m)
+    with pytest.raises(RouteTrackingError, match="past the route's end"):
+        route_ahead(route, route.length_m + 1.0)
+
+
+def test_locate_on_route_projects_and_checks_heading():
+    assert locate_on_route(EAST_LINE, 3000.0, 40.0, 0.0) == pytest.approx(3000.0)
+    assert locate_on_route(EAST_LINE, 12_345.6, -80.0, 0.05) == pytest.approx(12_345.6)
+    with pytest.raises(RouteTrackingError, match="against it"):
+        locate_on_route(EAST_LINE, 3000.0, 0.0, math.pi)  # flying the route backwards
+
+
+def _at(frame, east_m: float, north_m: float) -> tuple[float, float]:
+    lat, lon, _ = frame.to_geodetic(east_m, north_m)
+    return float(lat), float(lon)
+
+
+def test_live_scenario_at_the_epoch():
+    frame = frame_of(ORIGIN)
+    mother_lat, mother_lon = _at(frame, 1500.0, 0.0)
+    uav_lat, uav_lon = _at(frame, 20_000.0, 3000.0)
+    vehicles = {
+        250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0, speed_m_s=150.0,
+                  pose_utc_s=1000.0),
+        7: view(7, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=1002.0),
+    }
+    request = LivePlanRequest(source="live", lead_time_s=60.0, origin=ORIGIN)
+    live = build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, OriginModel(), 30.0, 3.0)
+    assert live.epoch_utc_s == pytest.approx(1062.0)  # newest report + lead time
+    scenario = live.scenario
+    start = scenario.mother.route.start
+    # The mother flies 150 m/s for 62 s from 1500 m along her line.
+    assert start.east_m == pytest.approx(1500.0 + 150.0 * 62.0, abs=0.01)
+    assert start.north_m == pytest.approx(0.0, abs=0.01) and start.heading_deg == pytest.approx(90.0)
+    assert scenario.mother.route.length_m == pytest.approx(300_000.0 - 1500.0 - 150.0 * 62.0, abs=0.01)
+    (uav,) = scenario.uavs
+    assert (uav.id, uav.system_id) == (7, 7)
+    # The UAV flies north at 100 m/s for 60 s.
+    assert uav.east_m == pytest.approx(20_000.0, abs=0.01) and uav.north_m == pytest.approx(3000.0 + 6000.0, abs=0.01)
+    assert scenario.origin == ORIGIN
+
+
+def test_refusals_name_the_vehicles():
+    vehicles = {1: view(1), 2: view(2, age_s=9.0), 250: view(250, role=ROLE_MOTHER)}
+    request = LivePlanRequest(source="live")
+    with pytest.raises(LiveStateError) as caught:
+        build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+    assert caught.value.stale == (2,) and caught.value.missing == ()
+    with pytest.raises(LiveStateError) as caught:
+        build_live_scenario(request, {1: view(1)}, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+    assert caught.value.missing == (250,) and "mother 250" in str(caught.value)
+    with pytest.raises(LiveStateError, match="no UAV has been heard"):
+        build_live_scenario(request, {250: view(250, role=ROLE_MOTHER)}, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+
+
+def test_closest_approach_between_samples():
+    # Relative track passing 30 m abeam between two samples 200 m apart: the minimum is between them.
+    assert _segment_minimum(np.array([-100.0, 100.0]), np.array([30.0, 30.0])) == pytest.approx(30.0)
+    assert _segment_minimum(np.array([-300.0, -100.0]), np.array([0.0, 0.0])) == pytest.approx(100.0)
