@@ -98,7 +98,7 @@ def test_live_plan_upload_fly_capture(tmp_path):
             execution = {u["id"]: u for u in client.get(f"/plans/{record['id']}/execution").json()["uavs"]}
         events = {e.uav_id: e for e in simulator.events() if e.kind == "capture"}
 
-    misses, time_errors, service_misses = [], [], []
+    misses, time_errors, service_misses, laterals = [], [], [], []
     for uav_id, uav in planned.items():
         assert uav_id in events, f"UAV {uav_id} was planned for recovery at {uav['recovery_time_s']:.1f} s " \
             f"but not captured; simulator log: {simulator.events()}"
@@ -111,14 +111,18 @@ def test_live_plan_upload_fly_capture(tmp_path):
         assert seen["captured"] and seen["status"] == "captured"
         assert seen["time_error_s"] == pytest.approx(time_error_s, abs=0.5)
         assert seen["miss_distance_m"] == pytest.approx(event.miss_distance_m, abs=20.0)
+        # Lined up behind her: well inside the capture radius across her track.
+        assert seen["lateral_offset_m"] <= DEFAULT_CAPTURE_RADIUS_M / 2
         misses.append(event.miss_distance_m)
         time_errors.append(time_error_s)
         service_misses.append(seen["miss_distance_m"])
+        laterals.append(seen["lateral_offset_m"])
     print(f"\n{len(planned)}/{plan['uav_count']} planned, all captured; simulator: median miss "
           f"{statistics.median(misses):.1f} m, worst {max(misses):.1f} m, time error "
           f"{min(time_errors):.2f}..{max(time_errors):.2f} s (worst |error| {max(map(abs, time_errors)):.2f} s); "
           f"service from telemetry: median miss {statistics.median(service_misses):.1f} m, worst "
-          f"{max(service_misses):.1f} m")
+          f"{max(service_misses):.1f} m, lateral offset median {statistics.median(laterals):.1f} m, worst "
+          f"{max(laterals):.1f} m")
 
     # The plan and its upload results are still there after a restart (no MAVLink this time).
     with client_for(Settings(database_path=str(tmp_path / "e2e.sqlite3"), planning_executor="thread",

@@ -181,6 +181,7 @@ def run(args) -> int:
         report_uavs.append({"id": uav["id"], "planned_recovered": uav["planned_recovered"],
                             "planned_time_s": uav["planned_time_s"], "captured": uav["captured"],
                             "capture_time_s": uav["capture_time_s"], "miss_distance_m": uav["miss_distance_m"],
+                            "lateral_offset_m": uav["lateral_offset_m"],
                             "time_error_s": uav["time_error_s"], "status": uav["status"],
                             **_simulator_view(captures.get(uav["id"]), epoch_sim_s, uav["planned_time_s"])})
     missed = [u["id"] for u in report_uavs if u["planned_recovered"] and not u["captured"]]
@@ -191,14 +192,15 @@ def run(args) -> int:
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
 
     print()
-    print("                                 service (telemetry)      simulator's log")
-    print(f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'miss (m)':>9} {'time err (s)':>13}"
-          f" {'miss (m)':>9} {'time err (s)':>13}")
+    print("                                    service (from telemetry)            simulator's log")
+    print(f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'miss (m)':>9} {'lateral (m)':>12}"
+          f" {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}")
     for uav in report_uavs:
         planned_text = "yes" if uav["planned_recovered"] else "no"
         captured_text = "yes" if uav["captured"] else "no"
         print(f"{uav['id']:>4} {planned_text:>8} {captured_text:>9} "
-              f"{fmt(uav['planned_time_s']):>14} {fmt(uav['miss_distance_m']):>9} {fmt(uav['time_error_s'], 2):>13}"
+              f"{fmt(uav['planned_time_s']):>14} {fmt(uav['miss_distance_m']):>9} {fmt(uav['lateral_offset_m']):>12}"
+              f" {fmt(uav['time_error_s'], 2):>13}"
               f" {fmt(uav['sim_capture_distance_m']):>9} {fmt(uav['sim_time_error_s'], 2):>13}")
     print("(captures happen when the mother, closing at 50 m/s, is within the 100 m capture radius: about 2 s "
           "before the planned meeting)")

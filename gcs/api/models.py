@@ -161,6 +161,7 @@ class UavExecution(ApiModel):
     time_error_s: float | None = Field(description="capture_time_s - planned_time_s")
     miss_distance_m: float | None = Field(
         description="closest approach to the mother before the capture, from telemetry (null: not captured)")
+    lateral_offset_m: float | None = Field(description="offset across the mother's heading at the capture")
     closest_approach_m: float | None = Field(description="closest approach to the mother seen in telemetry so far")
     recovery_point_error_m: float | None = Field(
         description="distance from the planned recovery point to the mother at the capture time")

@@ -6,6 +6,9 @@ Definitions (all times vehicle UTC, reported in seconds from the plan's epoch):
 - miss_distance_m: the UAV's closest approach to the mother before its capture, on the relative track
   between telemetry samples (the mother interpolated at the UAV's sample times), extrapolated over the
   last interval before the capture report. It is what the capture rule itself measures.
+- lateral_offset_m: the UAV's offset across the mother's heading at the capture (same extrapolation): how
+  well its path lined it up behind her. Captures happen as she closes to the capture radius, so the miss
+  distance is about that radius by construction; the lateral offset measures the aim.
 - recovery_point_error_m: where the mother was at the capture time against the planned recovery point.
 A planned UAV not captured by 120 s after its planned time is `missed`.
 """
@@ -51,9 +54,16 @@ def _segment_minimum(rel_east: np.ndarray, rel_north: np.ndarray) -> float:
     return min(best, float(np.min(closest)))
 
 
+def _lateral_offset_m(rel_east: float, rel_north: float, mother_heading_deg: float) -> float:
+    """|component of the relative position across the mother's heading| (compass degrees)."""
+    heading = math.radians(mother_heading_deg)
+    along_east, along_north = math.sin(heading), math.cos(heading)
+    return abs(rel_east * along_north - rel_north * along_east)
+
+
 def _relative_track(uav, mother, until_utc_s: float | None):
     """UAV minus mother at the UAV's airborne sample times inside the mother's track."""
-    (tu, eu, nu, speed), (tm, em, nm) = uav, mother
+    (tu, eu, nu, speed), (tm, em, nm, _heading) = uav, mother
     keep = speed > _AIRBORNE_MIN_SPEED_M_S
     if until_utc_s is not None:
         keep &= tu <= until_utc_s
@@ -76,14 +86,14 @@ def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: Track
     base = dict(id=entry.id, system_id=sid, planned_recovered=entry.recovered, planned_time_s=planned_time)
     if not samples:
         return UavExecution(**base, captured=capture is not None, capture_time_s=None, time_error_s=None,
-                            miss_distance_m=None, closest_approach_m=None, recovery_point_error_m=None,
-                            status="no telemetry")
+                            miss_distance_m=None, lateral_offset_m=None, closest_approach_m=None,
+                            recovery_point_error_m=None, status="no telemetry")
     tu, eu, nu = _local_track(frame, samples)
     speed = np.array([s.ground_speed_m_s for s in samples])
     capture_utc = capture.utc_s if capture else None
     t, rel_e, rel_n = _relative_track((tu, eu, nu, speed), mother, capture_utc)
     closest = _segment_minimum(rel_e, rel_n) if len(t) else None
-    miss = capture_time = time_error = point_error = None
+    miss = capture_time = time_error = point_error = lateral = None
     if capture is not None:
         capture_time = capture_utc - epoch
         time_error = capture_time - planned_time if planned_time is not None else None
@@ -99,7 +109,11 @@ def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: Track
                 wn = np.append(wn, wn[-1] + rate_n * dt)
             miss = _segment_minimum(we, wn)
             closest = miss if closest is None else min(closest, miss)
-        tm, em, nm = mother
+            tm, heading = mother[0], mother[3]
+            if len(tm):
+                nearest = int(np.argmin(np.abs(tm - capture_utc)))
+                lateral = _lateral_offset_m(float(we[-1]), float(wn[-1]), float(heading[nearest]))
+        tm, em, nm, _heading = mother
         if entry.recovery_pose is not None and len(tm) >= 2:
             point_error = math.hypot(float(np.interp(capture_utc, tm, em)) - entry.recovery_pose.east_m,
                                      float(np.interp(capture_utc, tm, nm)) - entry.recovery_pose.north_m)
@@ -112,8 +126,8 @@ def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: Track
     else:
         status = "pending"
     return UavExecution(**base, captured=capture is not None, capture_time_s=capture_time, time_error_s=time_error,
-                        miss_distance_m=miss, closest_approach_m=closest, recovery_point_error_m=point_error,
-                        status=status)
+                        miss_distance_m=miss, lateral_offset_m=lateral, closest_approach_m=closest,
+                        recovery_point_error_m=point_error, status=status)
 
 
 def execution_report(record: PlanRecord, recorder: TrackRecorder, mother_system_id: int) -> ExecutionOut:
@@ -122,14 +136,15 @@ def execution_report(record: PlanRecord, recorder: TrackRecorder, mother_system_
         # An explicit scenario has no vehicle-time epoch, so telemetry cannot be set against it.
         uavs = [UavExecution(id=e.id, system_id=system_id_of(e), planned_recovered=e.recovered,
                              planned_time_s=e.recovery_time_s, captured=False, capture_time_s=None,
-                             time_error_s=None, miss_distance_m=None, closest_approach_m=None,
+                             time_error_s=None, miss_distance_m=None, lateral_offset_m=None, closest_approach_m=None,
                              recovery_point_error_m=None, status="no telemetry") for e in plan.uavs]
         return ExecutionOut(plan_id=record.id, epoch_utc_s=None, vehicle_time_s=None, captured=0,
                             planned_recovered=plan.recovered, uavs=uavs)
     frame = frame_of(plan.origin)
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
     mother_id = plan.mother.system_id or mother_system_id
-    mother = _local_track(frame, recorder.track(mother_id, since))
+    mother_samples = recorder.track(mother_id, since)
+    mother = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
     now_utc = recorder.vehicle_now_utc_s(mother_id)
     now_s = None if now_utc is None else now_utc - record.epoch_utc_s
     captures = recorder.captures()

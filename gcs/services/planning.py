@@ -49,12 +49,20 @@ def plan_document(scenario_document: dict) -> PlanningOutcome:
     return PlanningOutcome(plan_to_model(plan, scenario).model_dump(mode="json"))
 
 
+def _warm_up() -> None:
+    """Runs in each new worker: importing the planner there now saves it from the first live plan."""
+
+
 class PlanningService:
     def __init__(self, executor_kind: str = "process", workers: int = 2):
         self._executor: Executor
         if executor_kind == "process":
             # spawn, not fork: the service has MAVLink reader threads, which must not be forked mid-lock.
             self._executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            # Start the workers now (in the background), so the first plan does not pay for their start-up
+            # out of its lead time.
+            for _ in range(workers):
+                self._executor.submit(_warm_up)
         else:
             self._executor = ThreadPoolExecutor(workers, thread_name_prefix="planner")
 

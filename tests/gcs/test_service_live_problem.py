@@ -10,7 +10,7 @@ import pytest
 
 from gcs.api.models import LivePlanRequest
 from gcs.schemas import OriginModel
-from gcs.services.execution import _segment_minimum
+from gcs.services.execution import _lateral_offset_m, _segment_minimum
 from gcs.services.live_problem import LiveStateError, build_live_scenario, frame_of, predict_straight
 from gcs.services.route_tracking import RouteTrackingError, locate_on_route, route_ahead
 from planner.path import Path, Pose, Segment
@@ -95,3 +95,12 @@ def test_closest_approach_between_samples():
     # Relative track passing 30 m abeam between two samples 200 m apart: the minimum is between them.
     assert _segment_minimum(np.array([-100.0, 100.0]), np.array([30.0, 30.0])) == pytest.approx(30.0)
     assert _segment_minimum(np.array([-300.0, -100.0]), np.array([0.0, 0.0])) == pytest.approx(100.0)
+
+
+def test_lateral_offset_across_the_mother_heading():
+    # Mother heading east (compass 90): the offset across her track is the north component.
+    assert _lateral_offset_m(-100.0, 30.0, 90.0) == pytest.approx(30.0)
+    # Heading north: the east component.
+    assert _lateral_offset_m(-12.0, -95.0, 0.0) == pytest.approx(12.0)
+    # Heading north-east: a point straight behind her has no offset.
+    assert _lateral_offset_m(-70.0, -70.0, 45.0) == pytest.approx(0.0, abs=1e-9)

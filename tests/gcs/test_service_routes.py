@@ -13,7 +13,7 @@ from pathlib import Path as FilePath
 import pytest
 
 from gcs.services.planning import plan_document
-from gcs.services.vehicle_link import UploadOutcome
+from gcs.services.vehicle_link import UploadOutcome, UploadProgress
 from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
 
 EXAMPLES = FilePath(__file__).resolve().parents[2] / "examples"
@@ -149,6 +149,42 @@ def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, mon
         by_system = {v["system_id"]: v for v in stored["vehicles"]}
         assert by_system[11]["ok"] and by_system[11]["started"]
         assert not by_system[12]["ok"] and "no answer" in by_system[12]["reason"]
+
+
+def test_upload_progress_while_running(tmp_path, scenario_data, monkeypatch):
+    """wait: false answers 202 at once; GET shows the running upload's per-vehicle progress, then the results."""
+    with client_for(settings_for(tmp_path)) as client:
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        link = client.app.state.services.link
+        release = threading.Event()
+
+        def slow_upload(missions, start, on_progress=None):
+            progress = {sid: UploadProgress(sid, "upload", 2, len(items), 1) for sid, items in missions.items()}
+            on_progress(progress)
+            assert release.wait(10), "the test never released the upload"
+            return {sid: UploadOutcome(sid, True, "done", "", len(items), 1, True, start, 0.2, None)
+                    for sid, items in missions.items()}
+
+        monkeypatch.setattr(link, "_require_connection", lambda: None)
+        monkeypatch.setattr(link, "upload", slow_upload)
+        accepted = client.post(f"/plans/{plan_id}/upload", json={"wait": False, "profile": "waypoints"})
+        assert accepted.status_code == 202 and accepted.json()["state"] == "running"
+
+        def running_with_progress():
+            body = client.get(f"/plans/{plan_id}/upload").json()
+            return body["state"] == "running" and all(v["items_done"] == 2 for v in body["vehicles"])
+        deadline = time.monotonic() + 5
+        while not running_with_progress():
+            assert time.monotonic() < deadline, "no progress reported"
+            time.sleep(0.02)
+        assert client.post(f"/plans/{plan_id}/upload", json={}).status_code == 409  # one upload at a time
+        release.set()
+        deadline = time.monotonic() + 5
+        while (body := client.get(f"/plans/{plan_id}/upload").json())["state"] == "running":
+            assert time.monotonic() < deadline, "the upload never finished"
+            time.sleep(0.02)
+        assert body["state"] == "done" and body["profile"] == "waypoints"
+        assert all(v["ok"] and v["verified"] and v["items_done"] == v["items_total"] for v in body["vehicles"])
 
 
 @pytest.mark.slow
