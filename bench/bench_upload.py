@@ -63,7 +63,8 @@ def run_once(uav_count: int, drop_fraction: float, profile: str, seed: int) -> d
             "items_per_mission": len(next(iter(missions.values()))), "ok": sum(r.ok for r in results.values()),
             "total_s": elapsed_s, "median_vehicle_s": statistics.median(durations), "max_vehicle_s": max(durations),
             "attempts_over_1": sum(r.attempts > 1 for r in results.values()),
-            "retries": sum(r.resends + r.re_requests for r in results.values())}
+            "retries": sum(r.resends + r.re_requests for r in results.values()),
+            "failures": [r.reason for r in results.values() if not r.ok]}
 
 
 def main() -> None:
@@ -80,6 +81,8 @@ def main() -> None:
         print(f"{row['drop_fraction']:>5.2f} {row['vehicles']:>4} {row['items_per_mission']:>5} {row['ok']:>3} "
               f"{row['total_s']:>8.2f} {row['median_vehicle_s']:>8.2f} {row['max_vehicle_s']:>6.2f} "
               f"{row['attempts_over_1']:>7} {row['retries']:>7}", flush=True)
+        for reason in row["failures"]:
+            print(f"      failed: {reason}", flush=True)
 
 
 if __name__ == "__main__":

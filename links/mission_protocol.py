@@ -174,8 +174,12 @@ class MissionClient:
 
     # -- download --------------------------------------------------------------------------------------------
 
-    def download(self, mission_type: int = MAV_MISSION_TYPE_MISSION) -> tuple[MissionItem, ...]:
+    def download(self, mission_type: int = MAV_MISSION_TYPE_MISSION,
+                 partial: list[MissionItem] | None = None) -> tuple[MissionItem, ...]:
+        """The vehicle's mission. Pass the same `partial` list to a retry after a broken-off download to
+        resume where it stopped instead of starting over (items received are appended to it)."""
         d = self._dialect
+        items = partial if partial is not None else []
         with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
             request = d.MAVLink_mission_request_list_message(self.system_id, self.component_id, mission_type)
             count_message = self._exchange(inbox, request, self.timing.response_timeout_s, "download",
@@ -183,8 +187,9 @@ class MissionClient:
                                            and getattr(m, "mission_type", mission_type) == mission_type,
                                            "MISSION_COUNT")
             count = count_message.count
-            items = []
-            for seq in range(count):
+            if len(items) > count:
+                items.clear()  # the mission changed since the broken-off attempt
+            for seq in range(len(items), count):
                 request = d.MAVLink_mission_request_int_message(self.system_id, self.component_id, seq, mission_type)
                 message = self._exchange(inbox, request, self.timing.item_timeout_s, "download",
                                          lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")

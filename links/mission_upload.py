@@ -134,10 +134,11 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                     raise
         if options.verify:
             step = STEP_VERIFY
+            partial: list[MissionItem] = []
             for verify_attempt in range(1, options.attempts + 1):
                 monitor.update(system_id, step=step, items_done=0)
                 try:
-                    held = client.download()
+                    held = client.download(partial=partial)
                     break
                 except MissionProtocolError as error:
                     # The vehicle has just answered the upload: any silence now is the link, so retry.

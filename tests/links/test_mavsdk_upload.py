@@ -84,6 +84,7 @@ def test_dead_vehicle_fails_alone_within_budget_while_others_succeed():
     assert elapsed < options.silent_vehicle_budget_s + 1.0
 
 
+@pytest.mark.slow
 def test_lossy_link_still_completes_and_verifies():
     path = random_path(np.random.default_rng(8), segment_count=6)
     items = encode_path(path, FRAME, EncodingOptions(speed_m_s=100.0)).items
