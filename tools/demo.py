@@ -69,8 +69,8 @@ def wait_until(what: str, timeout_s: float, check, period_s: float = 0.25):
 
 def start_service(sim_port: int, api_port: int, out: FilePath) -> subprocess.Popen:
     env = dict(os.environ, RECOVERY_DATABASE_PATH=str(out / "recovery.sqlite3"),
-               RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID), RECOVERY_API_TOKEN="")
-    env.pop("RECOVERY_API_TOKEN")
+               RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID))
+    env.pop("RECOVERY_API_TOKEN", None)  # the demo talks to its own service without a token
     log = (out / "service.log").open("w")
     return subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--mavlink", f"udpout:127.0.0.1:{sim_port}",
                              "--host", "127.0.0.1", "--port", str(api_port)], cwd=ROOT, env=env, stdout=log,

@@ -226,3 +226,23 @@ def test_concurrent_plan_requests_each_answered_correctly(tmp_path):
         assert got["objective"] == pytest.approx(want["objective"], rel=1e-12)
     assert len({r.json()["id"] for r in responses}) == 4
     assert health_latencies and max(health_latencies) < 1.0
+
+
+def test_serve_command_binds_loopback_by_default(tmp_path, monkeypatch):
+    import uvicorn
+
+    from gcs.cli import main
+
+    served = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, host, port, **_: served.update(app=app, host=host, port=port))
+    monkeypatch.delenv("RECOVERY_HOST", raising=False)
+    monkeypatch.delenv("RECOVERY_PORT", raising=False)
+    database = str(tmp_path / "serve.sqlite3")
+    assert main(["serve", "--mavlink", "udpin:127.0.0.1:14550", "--mavlink", "udpout:127.0.0.1:14560",
+                 "--database", database]) == 0
+    assert (served["host"], served["port"]) == ("127.0.0.1", 8000)
+    settings = served["app"].state.settings
+    assert settings.mavlink_url_list == ("udpin:127.0.0.1:14550", "udpout:127.0.0.1:14560")
+    assert settings.database_path == database
+    assert main(["serve", "--host", "0.0.0.0", "--port", "9001", "--database", database]) == 0
+    assert (served["host"], served["port"]) == ("0.0.0.0", 9001)
