@@ -10,12 +10,14 @@ from mavsdk.plugins.mission_raw_server import MissionRawServer
 
 
 class MavsdkVehicle:
-    def __init__(self, system_id: int, gcs_port: int):
+    def __init__(self, system_id: int, gcs_port: int | None = None, url: str | None = None):
+        """On udpout to a ground station's udpin `gcs_port`, or on any MAVSDK `url` (e.g. tcpin://...)."""
         self.system_id = system_id
         self._mavsdk = Mavsdk(Configuration.create_manual(system_id, 1, True))
-        result = self._mavsdk.add_any_connection(f"udpout://127.0.0.1:{gcs_port}")
+        url = url or f"udpout://127.0.0.1:{gcs_port}"
+        result = self._mavsdk.add_any_connection(url)
         if int(result) != 0:  # ConnectionResult.SUCCESS
-            raise RuntimeError(f"MAVSDK could not open udpout to {gcs_port}: {result}")
+            raise RuntimeError(f"MAVSDK could not open {url}: {result}")
         self._server = MissionRawServer(self._mavsdk.server_component())
         self._lock = threading.Lock()
         self._arrived = threading.Condition(self._lock)

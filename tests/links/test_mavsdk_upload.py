@@ -14,7 +14,7 @@ from links.mission_protocol import ProtocolTiming
 from links.mission_upload import UploadMonitor, UploadOptions, upload_missions
 from tests.links.mavsdk_vehicle import MavsdkVehicle
 from tests.links.path_fixtures import random_path
-from tests.links.udp_helpers import LossyUdpProxy, free_udp_port
+from tests.links.udp_helpers import LossyUdpProxy, free_tcp_port, free_udp_port
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(120)]
 
@@ -100,3 +100,22 @@ def test_lossy_link_still_completes_and_verifies():
         _assert_arrived_item_for_item(items, vehicle.missions[-1])
     assert sum(r.resends + r.re_requests for r in results.values()) > 0  # loss was really recovered from
     assert all(p.step == "done" for p in monitor.snapshot().values())
+
+
+def test_several_links_at_once_udp_and_tcp_each_vehicle_on_its_own():
+    items = encode_path(random_path(np.random.default_rng(9), segment_count=4), FRAME).items
+    other_items = items[:-1]
+    udp_port = free_udp_port()
+    tcp_port = free_tcp_port()
+    tcp_vehicle = MavsdkVehicle(42, url=f"tcpin://127.0.0.1:{tcp_port}")
+    try:
+        with vehicles([41], udp_port) as (udp_vehicle,), MavlinkConnection(
+                ConnectionSettings((f"udpin:127.0.0.1:{udp_port}", f"tcp:127.0.0.1:{tcp_port}"))) as connection:
+            endpoints = connection.wait_for_vehicles([41, 42], 5.0)
+            assert (endpoints[41].link_index, endpoints[42].link_index) == (0, 1)
+            results = upload_missions(connection, {41: items, 42: other_items}, NO_AUTO)
+            assert results[41].ok and results[42].ok, (results[41].reason, results[42].reason)
+            _assert_arrived_item_for_item(items, udp_vehicle.wait_for_missions(1, 5.0)[-1])
+            _assert_arrived_item_for_item(other_items, tcp_vehicle.wait_for_missions(1, 5.0)[-1])
+    finally:
+        tcp_vehicle.close()

@@ -23,6 +23,12 @@ def free_udp_port() -> int:
         return probe.getsockname()[1]
 
 
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 class LossyUdpProxy:
     """Vehicles send to `port`; each vehicle address gets its own socket towards the ground station at
     `gcs_port`, so the ground station sees one peer per vehicle. Each datagram, either way, is dropped
