@@ -21,7 +21,6 @@ from sim.config import SimConfig
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
 from sim.scenario import load_scenario
 from sim.simulator import SimulatorProcess
-from sim.vehicle_link import TelemetryRates
 from tests.gcs.service_helpers import client_for
 
 SCENARIO = FilePath(__file__).resolve().parents[1] / "examples" / "swarm10_maneuvering.json"
@@ -30,6 +29,8 @@ LEAD_TIME_S = 120.0
 START_UTC_S = 1_700_000_000.0
 MOTHER_SYSTEM_ID = 250
 CLOSING_SPEED_M_S = 150.0 - 100.0
+# The service asks every vehicle for this many positions per wall second: one per simulated second at 25x.
+POSITION_RATE_HZ = 25.0
 EXPECTED_EARLY_S = DEFAULT_CAPTURE_RADIUS_M / CLOSING_SPEED_M_S
 # The capture step (0.1 s) and the guidance's small along-track errors.
 CAPTURE_TIME_TOLERANCE_S = 1.0
@@ -51,12 +52,12 @@ def wait_for(what: str, timeout_s: float, check, period_s: float = 0.2):
 def test_live_plan_upload_fly_capture(tmp_path):
     scenario = load_scenario(SCENARIO)
     config = SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=SPEEDUP, start_utc_s=START_UTC_S,
-                       mother_system_id=MOTHER_SYSTEM_ID, telemetry=TelemetryRates(global_position_int_s=0.04))
+                       mother_system_id=MOTHER_SYSTEM_ID)
     expected_ids = {start.uav_id for start in scenario.uavs}
     with SimulatorProcess(config) as simulator:
         settings = Settings(database_path=str(tmp_path / "e2e.sqlite3"), planning_executor="process",
                             mavlink_urls=f"udpout:127.0.0.1:{simulator.addresses()[0].port}",
-                            mother_system_id=MOTHER_SYSTEM_ID, api_token=None)
+                            mother_system_id=MOTHER_SYSTEM_ID, api_token=None, position_rate_hz=POSITION_RATE_HZ)
         with client_for(settings) as client:
             def fresh():
                 vehicles = client.get("/vehicles").json()

@@ -32,12 +32,12 @@ sys.path.insert(0, str(ROOT))
 from sim.config import SimConfig  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.simulator import SimulatorProcess  # noqa: E402
-from sim.vehicle_link import TelemetryRates  # noqa: E402
 
 SCENARIO = ROOT / "examples" / "swarm10_maneuvering.json"
 MOTHER_SYSTEM_ID = 250
-# Positions at 25 Hz of wall time: one per simulated second at 25x, enough to measure miss distances.
-POSITION_INTERVAL_S = 0.04
+# The service asks each vehicle for positions at 25 Hz of wall time: one per simulated second at 25x,
+# enough to measure miss distances from telemetry.
+POSITION_RATE_HZ = 25
 FLIGHT_MARGIN_S = 60.0  # simulated seconds flown after the last planned recovery
 
 
@@ -69,7 +69,7 @@ def wait_until(what: str, timeout_s: float, check, period_s: float = 0.25):
 
 def start_service(sim_port: int, api_port: int, out: FilePath) -> subprocess.Popen:
     env = dict(os.environ, RECOVERY_DATABASE_PATH=str(out / "recovery.sqlite3"),
-               RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID))
+               RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID), RECOVERY_POSITION_RATE_HZ=str(POSITION_RATE_HZ))
     env.pop("RECOVERY_API_TOKEN", None)  # the demo talks to its own service without a token
     log = (out / "service.log").open("w")
     return subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--mavlink", f"udpout:127.0.0.1:{sim_port}",
@@ -112,7 +112,6 @@ def run(args) -> int:
     start_utc_s = round(time.time())  # the simulator's SYSTEM_TIME at its time 0, to compare its log with the plan
     config = SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=args.speedup,
                        mother_system_id=MOTHER_SYSTEM_ID, start_utc_s=start_utc_s,
-                       telemetry=TelemetryRates(global_position_int_s=POSITION_INTERVAL_S),
                        event_log_path=str(out / "sim-events.json"))
     expected = {start.uav_id for start in scenario.uavs} | {MOTHER_SYSTEM_ID}
     started = time.monotonic()

@@ -42,6 +42,7 @@ class LivePlanRequest(ApiModel):
     uav_ids: list[int] | None = Field(default=None, description="UAV system ids to plan for; default every UAV heard")
     origin: OriginModel | None = Field(default=None, description="local plane origin; default RECOVERY_ORIGIN_*")
     uav: UavParametersModel = Field(default_factory=UavParametersModel)
+    refresh_route: bool = Field(default=False, description="read the mother's route again (it is cached)")
     mother_speed_m_s: Annotated[float, Field(gt=0)] | None = Field(
         default=None, description="default: the speed in the mother's route mission, else her ground speed")
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)

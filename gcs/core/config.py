@@ -15,6 +15,7 @@
 | RECOVERY_LEAD_TIME_S | 30.0 | lead time of live plans (vehicle seconds from the newest telemetry to the epoch) |
 | RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M | 0 / 0 / 0 | default geodetic origin of the local plane for live plans |
 | RECOVERY_MISSION_ALTITUDE_M | 100.0 | altitude of uploaded missions (relative to home) |
+| RECOVERY_POSITION_RATE_HZ | 0 | ask each vehicle for GLOBAL_POSITION_INT at this rate (0: leave its rates alone) |
 | RECOVERY_PLANNING_WORKERS | 2 | planner processes; plans run there, never on the event loop |
 | RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL) or `thread` |
 """
@@ -49,6 +50,7 @@ class Settings(BaseSettings):
     origin_lon_deg: float = Field(default=0.0, ge=-180, le=180)
     origin_alt_m: float = 0.0
     mission_altitude_m: float = 100.0
+    position_rate_hz: float = Field(default=0.0, ge=0, le=100)
     planning_workers: int = Field(default=2, ge=1, le=16)
     planning_executor: Literal["process", "thread"] = "process"
 

@@ -60,7 +60,7 @@ class PlanService:
         build = dict(request=request, mother_system_id=settings.mother_system_id,
                      default_origin=default_origin(settings),
                      default_lead_time_s=settings.lead_time_s, stale_after_s=settings.stale_after_s)
-        route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin))
+        route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin), request.refresh_route)
         live = build_live_scenario(vehicles=self._link.vehicles(), mother_route=route.path,
                                    route_speed_m_s=route.speed_m_s, **build)
         plan = await self._planning.plan(live.scenario)

@@ -12,10 +12,12 @@ clock (1 for a real aircraft, the speedup for a fast SITL).
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 from gcs.core.config import Settings
@@ -34,6 +36,12 @@ from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, T
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
            "TrackSample", "CaptureReport", "UploadProgress", "UploadOutcome"]
 
+log = logging.getLogger(__name__)
+
+# common.xml numbers, for asking a vehicle to stream positions faster.
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+GLOBAL_POSITION_INT_ID = 33
+_MAV_TYPE_GCS = 6
 # Ground seconds of samples used to estimate a vehicle clock's rate.
 _CLOCK_RATE_WINDOW_S = 3.0
 _TRACK_SAMPLES_KEPT = 100_000
@@ -210,6 +218,9 @@ class VehicleLink:
         self._registry = TelemetryRegistry(RoleConfig(settings.mother_system_id, settings.uav_system_id_set))
         self.recorder = TrackRecorder(self._registry)
         self._connection: MavlinkConnection | None = None
+        # Commands to newly heard vehicles go out on this worker, never on a link's reader thread.
+        self._commands: ThreadPoolExecutor | None = None
+        self._rate_requested: set[int] = set()
 
     @property
     def is_open(self) -> bool:
@@ -231,12 +242,41 @@ class VehicleLink:
         self._registry.attach(connection)
         connection.subscribe(self.recorder.on_message)
         self._connection = connection
+        if self.settings.position_rate_hz > 0:
+            self._commands = ThreadPoolExecutor(1, thread_name_prefix="vehicle-commands")
+            connection.subscribe(self._on_heartbeat)
         return self
 
     def close(self) -> None:
+        if self._commands is not None:
+            self._commands.shutdown(wait=False, cancel_futures=True)
+            self._commands = None
         if self._connection is not None:
             self._connection.close()
             self._connection = None
+
+    def _on_heartbeat(self, received: Received) -> None:
+        """Ask each vehicle, once, for positions at RECOVERY_POSITION_RATE_HZ (execution tracking measures
+        miss distances from them; autopilots often stream only a few per second)."""
+        message = received.message
+        if message.get_type() != "HEARTBEAT" or message.type == _MAV_TYPE_GCS:
+            return
+        system_id = message.get_srcSystem()
+        if system_id in self._rate_requested or self._commands is None:
+            return
+        self._rate_requested.add(system_id)
+        self._commands.submit(self._request_position_rate, system_id)
+
+    def _request_position_rate(self, system_id: int) -> None:
+        connection = self._connection
+        if connection is None:
+            return
+        interval_us = 1e6 / self.settings.position_rate_hz
+        try:
+            MissionClient(connection, system_id).command(MAV_CMD_SET_MESSAGE_INTERVAL,
+                                                         [GLOBAL_POSITION_INT_ID, interval_us], "position rate")
+        except MissionProtocolError as error:
+            log.warning("vehicle %d keeps its position rate: %s", system_id, error)
 
     def _require_connection(self) -> MavlinkConnection:
         if self._connection is None:
