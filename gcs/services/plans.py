@@ -53,7 +53,7 @@ class PlanService:
 
     async def create_live(self, request: LivePlanRequest) -> PlanRecord:
         settings = self._settings
-        self._link._require_connection()
+        self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
         checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s)

@@ -42,7 +42,7 @@ class UploadService:
         return {mission.system_id: mission for mission in built}
 
     async def start(self, record: PlanRecord, request: UploadRequest) -> UploadRecord:
-        self._link._require_connection()  # fail at once (LinkUnavailableError) rather than per vehicle
+        self._link.require_connection()  # fail at once (LinkUnavailableError) rather than per vehicle
         missions = self.missions_for(record, request)
         uav_of = {sid: mission.uav_id for sid, mission in missions.items()}
         initial = UploadRecord(

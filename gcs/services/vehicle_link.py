@@ -278,7 +278,7 @@ class VehicleLink:
         except MissionProtocolError as error:
             log.warning("vehicle %d keeps its position rate: %s", system_id, error)
 
-    def _require_connection(self) -> MavlinkConnection:
+    def require_connection(self) -> MavlinkConnection:
         if self._connection is None:
             raise LinkUnavailableError("no MAVLink link is configured: start the service with --mavlink URL "
                                        "(or RECOVERY_MAVLINK_URLS)")
@@ -293,7 +293,7 @@ class VehicleLink:
     # -- missions ------------------------------------------------------------------------------------------
 
     def download_mission(self, system_id: int) -> tuple[MissionItem, ...]:
-        connection = self._require_connection()
+        connection = self.require_connection()
         try:
             return MissionClient(connection, system_id).download()
         except MissionProtocolError as error:
@@ -304,7 +304,7 @@ class VehicleLink:
                progress_period_s: float = 0.2) -> dict[int, UploadOutcome]:
         """Upload every vehicle's mission concurrently (one result each, never raising for one vehicle);
         with start, make item 0 current and switch to AUTO. on_progress is called periodically."""
-        connection = self._require_connection()
+        connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
         options = UploadOptions(start_item=0 if start else None, switch_to_auto=start)
         done = threading.Event()

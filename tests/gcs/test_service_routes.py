@@ -92,7 +92,7 @@ def test_live_plan_409_names_stale_and_missing_vehicles(tmp_path, monkeypatch):
         views = {1: view(1), 2: view(2, age_s=12.5), 3: view(3, has_pose=False),
                  250: view(250, role=ROLE_MOTHER, speed_m_s=150.0)}
         monkeypatch.setattr(link, "vehicles", lambda: views)
-        monkeypatch.setattr(link, "_require_connection", lambda: None)
+        monkeypatch.setattr(link, "require_connection", lambda: None)
         response = client.post("/plans", json={"source": "live"})
         assert response.status_code == 409
         body = response.json()
@@ -135,7 +135,7 @@ def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, mon
                                        sid != 12, start and sid != 12, 0.1, None)
                     for sid, items in missions.items()}
 
-        monkeypatch.setattr(link, "_require_connection", lambda: None)
+        monkeypatch.setattr(link, "require_connection", lambda: None)
         monkeypatch.setattr(link, "upload", fake_upload)
         result = client.post(f"/plans/{plan_id}/upload", json={"start": True})
         assert result.status_code == 200, result.text
@@ -165,7 +165,7 @@ def test_upload_progress_while_running(tmp_path, scenario_data, monkeypatch):
             return {sid: UploadOutcome(sid, True, "done", "", len(items), 1, True, start, 0.2, None)
                     for sid, items in missions.items()}
 
-        monkeypatch.setattr(link, "_require_connection", lambda: None)
+        monkeypatch.setattr(link, "require_connection", lambda: None)
         monkeypatch.setattr(link, "upload", slow_upload)
         accepted = client.post(f"/plans/{plan_id}/upload", json={"wait": False, "profile": "waypoints"})
         assert accepted.status_code == 202 and accepted.json()["state"] == "running"
