@@ -348,7 +348,8 @@ class MavlinkConnection:
         """Send to the link and address `target_system` was heard on, or to every link if unknown/None."""
         if self._stop.is_set():
             raise MavlinkConnectionError("the MAVLink connection is closed")
-        endpoint = self._vehicles.get(target_system) if target_system is not None else None
+        with self._lock:
+            endpoint = self._vehicles.get(target_system) if target_system is not None else None
         if endpoint is not None:
             self._links[endpoint.link_index].send(message, endpoint.address)
             return
