@@ -32,6 +32,8 @@ from planner.schedule import evaluate_sequence  # noqa: E402
 
 TAU_S, ALPHA, BETA = 60.0, 0.5, 0.5
 PAPER = GaSettings()                    # Table 5
+QUALITY_SEEDS = range(1, 7)
+QUALITY_GENERATIONS = 150
 DEAP_BUDGET_S = 45.0           # keeps the DEAP run under a minute; the probe underestimates a little
 
 
@@ -170,6 +172,13 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
     print(f"      numpy : {ours_s:.3f} s ({ours_cpu_s:.3f} s CPU), J*100 = {ours.best_outcome.objective * 100:.3f}")
     print(f"      speed ratio DEAP/numpy: {deap_s / ours_s:.0f}x "
           f"(DEAP operators alone, fitness excluded: {(deap_s - deap_fitness_s) / ours_s:.0f}x)")
+    # One run of a GA says little about its quality: compare the mean over seeds, same generations.
+    short = GaSettings(generations=QUALITY_GENERATIONS)
+    deap_objectives = [deap_ga(table, short, s)[1] for s in QUALITY_SEEDS]
+    ours_objectives = [run_ga(table, TAU_S, ALPHA, BETA, short, s).best_outcome.objective for s in QUALITY_SEEDS]
+    print(f"      quality over seeds {list(QUALITY_SEEDS)} at {QUALITY_GENERATIONS} generations: "
+          f"DEAP mean J*100 = {np.mean(deap_objectives) * 100:.3f} (min {min(deap_objectives) * 100:.3f}), "
+          f"numpy mean J*100 = {np.mean(ours_objectives) * 100:.3f} (min {min(ours_objectives) * 100:.3f})")
 
 
 def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
