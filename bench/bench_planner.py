@@ -8,6 +8,7 @@ formulas and the same coverage rule, on the same 30 UAVs and a route of 3001 sam
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -139,11 +140,15 @@ def bench_plan() -> None:
         from gcs.scenario_io import load_problem  # noqa: PLC0415
 
         _, problem = load_problem(example)
-        start = time.perf_counter()
-        plan = plan_recovery(problem)
-        elapsed = time.perf_counter() - start
-        print(f"(d) whole plan {name}: {elapsed:.2f} s, recovered {plan.recovered_count}/{len(problem.uavs)}, "
-              f"J*100 = {plan.objective * 100:.2f}, solver {plan.solver.method} ({plan.solver.status})")
+        # The default, then the paper's GA alone (3000 generations with the separation death penalty).
+        for method in ("auto", "ga"):
+            variant = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, method=method))
+            start = time.perf_counter()
+            plan = plan_recovery(variant)
+            elapsed = time.perf_counter() - start
+            print(f"(d) whole plan {name}, method {method}: {elapsed:.2f} s, recovered "
+                  f"{plan.recovered_count}/{len(problem.uavs)}, J*100 = {plan.objective * 100:.2f}, solver "
+                  f"{plan.solver.method} ({plan.solver.status}, {plan.solver.generations_run} generations)")
 
 
 def main() -> int:
