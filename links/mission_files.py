@@ -10,7 +10,7 @@ import json
 import math
 from collections.abc import Sequence
 
-from links.mission_items import MissionItem, from_deg_e7, to_deg_e7
+from links.mission_items import DEG_E7_PER_DEG, MissionItem, from_deg_e7, to_deg_e7
 
 WPL_HEADER = "QGC WPL 110"
 MAV_AUTOPILOT_GENERIC = 0
@@ -86,12 +86,20 @@ def read_qgc_plan_text(text: str) -> tuple[MissionItem, ...]:
 
 
 def write_wpl_text(items: Sequence[MissionItem]) -> str:
-    """QGC WPL 110: one tab-separated line per item, `current` set on item 0 as QGC and MAVProxy write."""
+    """QGC WPL 110: one tab-separated line per item, `current` set on item 0 as QGC and MAVProxy write.
+
+    Latitude and longitude are written 0.4e-7 deg away from zero from our degE7 value: MAVProxy turns
+    them into degE7 with int() (truncating, so 47.4129313 can become 474129312), readers that round
+    are unaffected, and both then get exactly our value.
+    """
     lines = [WPL_HEADER]
     for index, item in enumerate(items):
-        x, y = _position_or_zero(item)
+        if item.is_position:
+            x_text, y_text = _wpl_degrees(item.x), _wpl_degrees(item.y)
+        else:
+            x_text, y_text = _wpl_number(float(item.x)), _wpl_number(float(item.y))
         fields = [str(index), "1" if index == 0 else "0", str(item.frame), str(item.command),
-                  *(_wpl_number(value) for value in item.params()), f"{x:.7f}", f"{y:.7f}",
+                  *(_wpl_number(value) for value in item.params()), x_text, y_text,
                   _wpl_number(item.z), str(item.autocontinue)]
         lines.append("\t".join(fields))
     return "\n".join(lines) + "\n"
@@ -113,6 +121,10 @@ def read_wpl_text(text: str) -> tuple[MissionItem, ...]:
         x_int, y_int = (to_deg_e7(x), to_deg_e7(y)) if MissionItem(command).is_position else (int(x), int(y))
         items.append(MissionItem(command, int(fields[2]), p1, p2, p3, p4, x_int, y_int, z, int(fields[11])))
     return tuple(items)
+
+
+def _wpl_degrees(angle_e7: int) -> str:
+    return f"{(angle_e7 + math.copysign(0.4, angle_e7)) / DEG_E7_PER_DEG:.9f}"
 
 
 def _json_number(value: float):
