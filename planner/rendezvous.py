@@ -144,10 +144,9 @@ class RendezvousPlanner:
 
     # --- schedules
 
-    def plan(self, recovery_sample: np.ndarray, report: bool = True, deconflict: bool = True) -> RendezvousPaths:
-        """Paths for a schedule (recovery sample index per UAV, NOT_RECOVERED for none).
+    def plan(self, recovery_sample: np.ndarray, report: bool = True) -> RendezvousPaths:
+        """Paths for a schedule (recovery sample index per UAV, NOT_RECOVERED for none), deconflicted.
 
-        deconflict: search the variants to remove conflicts (else the default variants are kept).
         report: compute the closest approaches (else only the conflicts, a quicker yes/no).
         """
         recovery_sample = np.asarray(recovery_sample)
@@ -158,7 +157,7 @@ class RendezvousPlanner:
         self._prepare_shapes(keys.values())
         conflicts = self._all_conflicts(keys, set(recovered), safe_m)
         # Each round fixes the worst conflict by moving one UAV to its least-conflicting variant.
-        for _ in range(4 * len(recovered) + 1 if deconflict else 0):
+        for _ in range(4 * len(recovered) + 1):
             if not conflicts:
                 break
             (i, j), _ = min(conflicts.items(), key=lambda item: item[1].distance_m)

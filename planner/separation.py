@@ -103,20 +103,6 @@ class SeparationReport:
         return not self.conflicts
 
 
-def separation_report(tracks: list[FlightTrack], grid_s: np.ndarray, safe_separation_m: float) -> SeparationReport:
-    closest: ClosestApproach | None = None
-    conflicts = []
-    for i in range(len(tracks)):
-        for j in range(i + 1, len(tracks)):
-            approach = closest_approach(tracks[i], tracks[j], grid_s)
-            if closest is None or approach.distance_m < closest.distance_m:
-                closest = approach
-            if approach.distance_m < safe_separation_m:
-                conflicts.append(approach)
-    minimum = closest.distance_m if closest is not None else math.inf
-    return SeparationReport(minimum, closest if closest and math.isfinite(minimum) else None, tuple(conflicts))
-
-
 def pair_lower_bounds(a_east_m: np.ndarray, a_north_m: np.ndarray, a_last: np.ndarray, b_east_m: np.ndarray,
                       b_north_m: np.ndarray, b_last: np.ndarray, grid_s: np.ndarray,
                       closing_speed_m_s: float) -> np.ndarray:

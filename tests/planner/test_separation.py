@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from planner.path import Path, Pose, Segment
-from planner.separation import closest_approach, holding_course, separation_report, time_grid, track_along_path
+from planner.separation import closest_approach, holding_course, pair_lower_bounds, time_grid, track_along_path
 
 
 def test_head_on_offset_tracks_meet_at_their_offset():
@@ -27,14 +27,27 @@ def test_recovered_uav_leaves_the_air():
     assert approach.time_s == pytest.approx(40.0)
 
 
-def test_report_lists_conflicts_below_the_safe_separation():
-    grid = time_grid(100.0)
-    tracks = [holding_course(i, Pose(0.0, offset, 0.0), 100.0, grid) for i, offset in enumerate((0.0, 400.0, 2000.0))]
-    report = separation_report(tracks, grid, safe_separation_m=500.0)
-    assert report.min_distance_m == pytest.approx(400.0)
-    assert [(c.uav_a, c.uav_b) for c in report.conflicts] == [(0, 1)]
-    assert not report.is_safe
-    assert separation_report(tracks[:1], grid, 500.0).min_distance_m == math.inf
+def test_coarse_lower_bounds_never_exceed_the_exact_closest_approach():
+    rng = np.random.default_rng(21)
+    fine, coarse = time_grid(600.0, 1.0), time_grid(600.0, 5.0)
+    below = 0
+    for _ in range(200):
+        tracks = []
+        for uav_id in (1, 2):
+            pose = Pose(*rng.uniform(-20000, 20000, 2), rng.uniform(0, 2 * math.pi))
+            path = Path(pose, (Segment.line(rng.uniform(0, 20000)), Segment(rng.choice([-1, 1]) / 2000.0, 30000.0),
+                               Segment.line(20000.0)))
+            until = rng.uniform(50, 600)
+            tracks.append((track_along_path(uav_id, path, 100.0, until, fine),
+                           track_along_path(uav_id, path, 100.0, until, coarse)))
+        (a_fine, a_coarse), (b_fine, b_coarse) = tracks
+        exact = closest_approach(a_fine, b_fine, fine).distance_m
+        (bound,) = pair_lower_bounds(a_coarse.east_m[None], a_coarse.north_m[None], np.array([a_coarse.last_index]),
+                                     b_coarse.east_m[None], b_coarse.north_m[None], np.array([b_coarse.last_index]),
+                                     coarse, 200.0)
+        assert bound <= exact + 1e-6
+        below += exact < 3000.0
+    assert below > 5
 
 
 def test_arc_sampling_error_is_below_a_metre():
