@@ -79,6 +79,10 @@ class EncodingOptions:
     # ArduPilot keeps its home position in item 0 and overwrites whatever is uploaded there; True puts a
     # placeholder waypoint (the start point) first so the speed change and the path survive.
     leading_home_item: bool = False
+    # `loiter` profile: the step in which the autopilot stores a loiter radius (ArduPlane: 10 m above
+    # 255 m). The radius is rounded to it, the circle stays tangent at the same point, and the length
+    # change (2 pi turns x the rounding) is reported instead of being discovered in flight.
+    loiter_radius_step_m: float | None = None
 
     def __post_init__(self):
         if self.profile not in PROFILES:
@@ -89,6 +93,8 @@ class EncodingOptions:
             raise EncodingError(f"chord_tolerance_m must be positive, got {self.chord_tolerance_m}")
         if not 1.0 <= self.max_arc_piece_deg < 359.0:
             raise EncodingError(f"max_arc_piece_deg must be in [1, 359), got {self.max_arc_piece_deg}")
+        if self.loiter_radius_step_m is not None and not self.loiter_radius_step_m > 0:
+            raise EncodingError(f"loiter_radius_step_m must be positive, got {self.loiter_radius_step_m}")
         if not math.isfinite(self.altitude_m):
             raise EncodingError(f"altitude_m must be finite, got {self.altitude_m}")
 
@@ -191,13 +197,16 @@ class _Encoder:
         if full_turns >= 1:
             side = 1.0 if segment.curvature_per_m > 0 else -1.0
             radius_m = segment.radius_m
+            step_m = self.options.loiter_radius_step_m
+            if step_m is not None:
+                radius_m = max(step_m, round(radius_m / step_m) * step_m)
             centre_east = pose.east_m - side * radius_m * math.sin(pose.heading_rad)
             centre_north = pose.north_m + side * radius_m * math.cos(pose.heading_rad)
             self.items.append(self._position_item(
                 MAV_CMD_NAV_LOITER_TURNS, centre_east, centre_north, param1=float(full_turns),
                 param3=-side * radius_m))
             self.mission_length_m += full_turns * _FULL_TURN * radius_m
-            remaining_m = segment.length_m - full_turns * _FULL_TURN * radius_m
+            remaining_m = segment.length_m - full_turns * _FULL_TURN * segment.radius_m
             if remaining_m <= _EMPTY_SEGMENT_M:
                 return pose
             segment = Segment(segment.curvature_per_m, remaining_m)

@@ -48,13 +48,17 @@ def add_encoding_arguments(parser) -> None:
                         help="mission altitude, metres above home (default 100)")
     parser.add_argument("--chord-tolerance-m", type=positive_float, default=1.0,
                         help="largest distance of a densified polyline from its arc (default 1 m)")
+    parser.add_argument("--loiter-radius-step-m", type=positive_float,
+                        help="loiter profile: round loiter radii to this step, as the autopilot stores them "
+                        "(ArduPlane: 10 above 255 m); the length change is reported")
     parser.add_argument("--home-item", action="store_true",
                         help="put a placeholder waypoint in item 0, which ArduPilot overwrites with its home")
 
 
 def encoding_options(args, plan: PlanPaths) -> EncodingOptions:
     return EncodingOptions(profile=args.profile, speed_m_s=plan.speed_m_s, altitude_m=args.altitude_m,
-                           chord_tolerance_m=args.chord_tolerance_m, leading_home_item=args.home_item)
+                           chord_tolerance_m=args.chord_tolerance_m, leading_home_item=args.home_item,
+                           loiter_radius_step_m=args.loiter_radius_step_m)
 
 
 def encode_uav(plan: PlanPaths, uav_id: int, options: EncodingOptions) -> EncodedMission:

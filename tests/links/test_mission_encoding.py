@@ -164,3 +164,15 @@ def test_canonical_segments_merge_split_arcs():
     path = Path(Pose(0, 0, 0), (Segment.arc(100, 1.0), Segment.arc(100, 1.0), Segment.line(0.0), Segment.line(5)))
     merged = canonical_segments(path)
     assert len(merged) == 2 and merged[0].turn_rad == pytest.approx(2.0)
+
+
+def test_loiter_radius_step_rounds_the_radius_and_reports_the_length_change():
+    # ArduPlane stores loiter radii above 255 m in 10 m steps: 2346 m becomes 2350 m.
+    path = Path(Pose(0.0, 0.0, 0.0), (Segment.line(1000.0), Segment.arc(2346.0, 2 * 2 * math.pi), Segment.line(500.0)))
+    encoded = encode_path(path, FRAME, EncodingOptions(profile="loiter", loiter_radius_step_m=10.0))
+    loiter = next(item for item in encoded.items if item.command == MAV_CMD_NAV_LOITER_TURNS)
+    assert loiter.param3 == pytest.approx(-2350.0)
+    assert encoded.length_change_m == pytest.approx(2 * 2 * math.pi * 4.0)
+    decoded = decode_mission(encoded.items, FRAME)
+    assert decoded.path.length_m == pytest.approx(path.length_m + encoded.length_change_m, abs=2 * ONE_CM)
+    assert decoded.path.end.distance_to_m(path.end) < ONE_CM

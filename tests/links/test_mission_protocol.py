@@ -79,3 +79,10 @@ def test_progress_callback_sees_every_item():
     with connection, FakeVehicle(port, 9):
         MissionClient(connection, 9, timing=FAST, on_item=lambda done, total: seen.append((done, total))).upload(ITEMS)
     assert seen[-1] == (len(ITEMS), len(ITEMS)) and len(seen) == len(ITEMS)
+
+
+def test_lost_final_ack_is_left_to_read_back_verification():
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 10, send_final_ack=False):
+        result = upload_missions(connection, {10: ITEMS}, UploadOptions(timing=FAST, switch_to_auto=False))[10]
+    assert result.ok and result.verified and not result.acknowledged, result.reason

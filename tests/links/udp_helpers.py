@@ -90,7 +90,7 @@ class FakeVehicle:
 
     def __init__(self, gcs_port: int, system_id: int, *, legacy_requests: bool = False,
                  refuse_with: int | None = None, request_order: str = "in order", signing_key: bytes | None = None,
-                 position=(47.3977, 8.5456), heartbeat_period_s: float = 0.2):
+                 position=(47.3977, 8.5456), heartbeat_period_s: float = 0.2, send_final_ack: bool = True):
         mavutil = get_mavutil()
         self.connection = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=system_id,
                                                      source_component=1)
@@ -103,6 +103,7 @@ class FakeVehicle:
         self.request_order = request_order
         self.position = position
         self.heartbeat_period_s = heartbeat_period_s
+        self.send_final_ack = send_final_ack
         self.items: list = []
         self.current = 0
         self.custom_mode = 0
@@ -172,7 +173,8 @@ class FakeVehicle:
             if missing is None:
                 self.items = [self._staging[seq] for seq in range(self._expected)]
                 self._expected = 0
-                self.mav.mission_ack_send(255, 190, 0, 0)
+                if self.send_final_ack:
+                    self.mav.mission_ack_send(255, 190, 0, 0)
             else:
                 self._request(missing)
         elif kind == "MISSION_REQUEST_LIST":
