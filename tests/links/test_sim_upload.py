@@ -1,6 +1,8 @@
 """30 UAVs of the project's simulator receive their missions concurrently over one loopback endpoint."""
 
+import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -40,24 +42,50 @@ def _upload(process, missions, options=None):
         registry = TelemetryRegistry(RoleConfig(MOTHER_SYSTEM_ID)).attach(connection)
         connection.wait_for_vehicles(UAV_IDS, 10.0)
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
+        observed = []
+        finished = threading.Event()
+
+        def watch():  # what an operator's progress display would see while the upload runs
+            while not finished.wait(0.005):
+                observed.extend(monitor.snapshot().values())
+
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
         started = time.monotonic()
         results = upload_missions(connection, missions, options, monitor)
         elapsed = time.monotonic() - started
+        finished.set()
+        watcher.join(2.0)
+
         time.sleep(1.5)  # a few heartbeats after the switch to AUTO
         modes = {sid: registry.get(sid).mode for sid in UAV_IDS if sid in registry.vehicles()}
         held = {sid: MissionClient(connection, sid).download() for sid in (1, 30)}
-    return results, elapsed, modes, monitor, held
+    return UploadRun(results, elapsed, modes, monitor, observed, held)
+
+
+@dataclass(frozen=True)
+class UploadRun:
+    results: dict
+    elapsed_s: float
+    modes: dict
+    monitor: UploadMonitor
+    observed: list  # progress snapshots taken while the upload ran
+    held: dict  # missions downloaded afterwards from UAVs 1 and 30
 
 
 def test_thirty_uavs_receive_their_missions_concurrently():
     missions = _missions(1)
     with running_simulator(30) as process:
-        results, elapsed, modes, monitor, held = _upload(process, missions)
+        run = _upload(process, missions)
+    results, elapsed, modes, monitor, held = run.results, run.elapsed_s, run.modes, run.monitor, run.held
     failed = {sid: r.reason for sid, r in results.items() if not r.ok}
     assert not failed
     assert all(r.verified and r.started for r in results.values())
     assert all(mode == "AUTO" for mode in modes.values()) and len(modes) == 30
     assert all(p.step == "done" for p in monitor.snapshot().values())
+    # Progress was visible during the run: vehicles part-way through their upload and their read-back.
+    assert any(p.step == "upload" and 0 < p.items_done < p.items_total for p in run.observed)
+    assert any(p.step == "verify" for p in run.observed)
     # The simulator holds what was sent, and it decodes back to the planned path.
     for sid in (1, 30):
         assert decode_mission(held[sid], FRAME).path.end.distance_to_m(
@@ -69,7 +97,7 @@ def test_thirty_uavs_receive_their_missions_concurrently():
 def test_twenty_percent_loss_still_completes_and_verifies():
     missions = _missions(2)
     with running_simulator(30, drop_fraction=0.2, seed=7) as process:
-        results, _, _, _, _ = _upload(process, missions)
+        results = _upload(process, missions).results
     failed = {sid: r.reason for sid, r in results.items() if not r.ok}
     assert not failed
     assert all(r.verified for r in results.values())
@@ -82,7 +110,7 @@ def test_one_silent_vehicle_fails_alone_within_the_retry_budget():
     missions[silent_id] = missions[1]
     options = UploadOptions()
     with running_simulator(30) as process:
-        results, elapsed, _, _, _ = _upload(process, missions, options)
+        results = _upload(process, missions, options).results
     assert all(results[sid].ok for sid in UAV_IDS), {sid: results[sid].reason for sid in UAV_IDS}
     silent = results[silent_id]
     assert not silent.ok and silent.step == "upload" and "no answer to MISSION_COUNT" in silent.reason
