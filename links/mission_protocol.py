@@ -110,7 +110,7 @@ class MissionClient:
             timeout_s = self.timing.response_timeout_s
             retries_left = self.timing.retries
             while True:
-                message = inbox.get(timeout_s) if timeout_s > 0 else None
+                message = inbox.get(timeout_s)
                 if message is None:
                     if len(requested) == count and count > 0:
                         if retries_left == 0:
@@ -150,10 +150,9 @@ class MissionClient:
                     retries_left = self.timing.retries
                 elif kind == "MISSION_ACK":
                     if message.type == d.MAV_MISSION_ACCEPTED:
-                        if len(requested) < count:
-                            # An ACCEPTED before all items were asked for is a stale ACK from an earlier
-                            # transfer, or a vehicle that will not store them all: read-back decides.
-                            pass
+                        if not requested and count > 0:
+                            continue  # a late ACK of an earlier transfer: this one has not started
+                        # ACCEPTED with items never asked for: read-back verification decides.
                         return TransferStats(count, requests, re_requests, resends, legacy, True,
                                              time.monotonic() - started)
                     raise MissionProtocolError(self.system_id, "upload", f"vehicle refused the mission: "
@@ -255,12 +254,11 @@ class MissionClient:
 
     def _exchange(self, inbox, request, timeout_s: float, step: str, accept, waiting_for: str, items_done: int = 0):
         """Send `request` and wait for a message `accept` takes, resending up to `retries` times."""
-        for attempt in range(self.timing.retries + 1):
+        for _ in range(self.timing.retries + 1):
             self._send(request)
             message = _wait_for(inbox, timeout_s, accept)
             if message is not None:
                 return message
-            del attempt
         raise MissionProtocolError(self.system_id, step, f"no {waiting_for} after {self.timing.retries} retries "
                                    f"({timeout_s * (self.timing.retries + 1):.2f} s)", timed_out=True,
                                    items_sent=items_done)
