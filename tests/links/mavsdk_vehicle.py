@@ -24,7 +24,9 @@ class MavsdkVehicle:
         self.missions: list[list] = []
         self.results: list = []
         self.current_items: list[int] = []
+        self.clears = 0
         self._server.subscribe_incoming_mission(self._on_mission)
+        self._server.subscribe_clear_all(self._on_clear)
         self._server.subscribe_current_item_changed(self._on_current)
 
     def _on_mission(self, result, plan, _user_data) -> None:
@@ -32,6 +34,10 @@ class MavsdkVehicle:
             self.results.append(result)
             self.missions.append(list(plan.mission_items))
             self._arrived.notify_all()
+
+    def _on_clear(self, _mission_type, _user_data) -> None:
+        with self._lock:
+            self.clears += 1
 
     def _on_current(self, item, _user_data) -> None:
         with self._lock:

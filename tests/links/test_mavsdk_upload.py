@@ -10,7 +10,7 @@ from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import PROFILES, EncodingOptions, encode_path
 from links.mission_items import float32
-from links.mission_protocol import ProtocolTiming
+from links.mission_protocol import MissionClient, ProtocolTiming
 from links.mission_upload import UploadMonitor, UploadOptions, upload_missions
 from tests.links.mavsdk_vehicle import MavsdkVehicle
 from tests.links.path_fixtures import random_path
@@ -119,3 +119,18 @@ def test_several_links_at_once_udp_and_tcp_each_vehicle_on_its_own():
             _assert_arrived_item_for_item(other_items, tcp_vehicle.wait_for_missions(1, 5.0)[-1])
     finally:
         tcp_vehicle.close()
+
+
+def test_clear_is_acknowledged():
+    items = encode_path(random_path(np.random.default_rng(4), segment_count=3), FRAME).items
+    port = free_udp_port()
+    with MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection, \
+            vehicles([51], port) as (vehicle,):
+        connection.wait_for_vehicles([51], 5.0)
+        client = MissionClient(connection, 51)
+        client.upload(items)
+        client.clear()
+        deadline = time.monotonic() + 3.0
+        while not vehicle.clears and time.monotonic() < deadline:
+            time.sleep(0.05)
+    assert vehicle.clears

@@ -14,6 +14,7 @@ from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import PROFILES, EncodingOptions, encode_path
 from links.mission_upload import UploadOptions, upload_missions
+from links.telemetry import TelemetryRegistry
 from planner.path import Path, Pose, Segment
 from tests.links.path_fixtures import distance_to_path_m
 from tests.links.sim_fixtures import ORIGIN, running_simulator
@@ -40,18 +41,24 @@ def test_uploaded_profile_is_flown_along_the_path(profile):
     with running_simulator(1, speedup=SPEEDUP) as process:
         port = process.addresses()[0].port
         with MavlinkConnection(ConnectionSettings((f"udpout:127.0.0.1:{port}",))) as connection:
+            registry = TelemetryRegistry().attach(connection)
             result = upload_missions(connection, {1: items}, UploadOptions())[1]
             assert result.ok, result.reason
-        east, north = [], []
-        deadline = time.monotonic() + (flight_s + 200.0) / SPEEDUP + 10.0
-        while time.monotonic() < deadline:
-            snapshot = process.snapshot(1)
-            east.append(snapshot.state.east_m)
-            north.append(snapshot.state.north_m)
-            if snapshot.mission_finished:
-                break
-            time.sleep(0.02)
-        assert snapshot.mission_finished
+            east, north = [], []
+            deadline = time.monotonic() + (flight_s + 200.0) / SPEEDUP + 10.0
+            while time.monotonic() < deadline:
+                snapshot = process.snapshot(1)
+                east.append(snapshot.state.east_m)
+                north.append(snapshot.state.north_m)
+                if snapshot.mission_finished:
+                    break
+                time.sleep(0.02)
+            assert snapshot.mission_finished
+            time.sleep(0.5)
+            progress = registry.get(1).mission
+        # Mission progress as telemetry reports it: the last item reached, out of all of them.
+        assert progress.last_reached_seq == len(items) - 1
+        assert progress.total_items in (None, len(items))
     east, north = np.array(east), np.array(north)
     # Samples from the start point on (before it the UAV is still on its way in, on the same line)...
     along_start = (east - START.east_m) * math.cos(START.heading_rad) + (north - START.north_m) * math.sin(
