@@ -6,11 +6,14 @@ speed, so sample k at arc length s_k is passed at t_k = s_k / speed.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from planner.path import Path, Pose
+from planner.angles import wrap_to_pi
+from planner.errors import PlannerError
+from planner.path import Path, Pose, Segment, advance_pose
 
 
 @dataclass(frozen=True)
@@ -43,3 +46,83 @@ def mother_position_at(route: Path, mother_speed_m_s: float, time_s) -> tuple[np
     """Where the mother is at the given times (held at the route's end after she reaches it)."""
     samples = route.sample(np.asarray(time_s, dtype=float) * mother_speed_m_s)
     return samples.east_m, samples.north_m
+
+
+class RouteError(PlannerError, ValueError):
+    """A position cannot be placed on the route, or no route is left after it."""
+
+
+@dataclass(frozen=True, slots=True)
+class RoutePosition:
+    along_track_m: float     # arc length from the route's start to the nearest route point
+    cross_track_m: float     # signed distance from the route: positive to the left of travel
+    distance_m: float        # unsigned distance to that nearest point
+    segment_index: int
+
+
+# By default a route point only matches an aircraft flying within 60 degrees of the route's heading
+# there, so a route that passes near itself (a 270 degree turn) is not confused with its other leg.
+DEFAULT_HEADING_TOLERANCE_RAD = math.radians(60.0)
+
+
+def locate_on_route(route: Path, east_m: float, north_m: float, heading_rad: float | None = None,
+                    heading_tolerance_rad: float = DEFAULT_HEADING_TOLERANCE_RAD) -> RoutePosition:
+    """The nearest route point to a position (exact per segment: projection onto lines, angle about the
+    centre for arcs). With heading_rad, only points where the route heads within the tolerance of it."""
+    best: RoutePosition | None = None
+    offset_m = 0.0
+    for index, (pose, segment) in enumerate(zip(route.segment_start_poses(), route.segments, strict=False)):
+        for along_m in _candidates_on_segment(pose, segment, east_m, north_m):
+            point = advance_pose(pose, segment, along_m)
+            if heading_rad is not None and abs(wrap_to_pi(point.heading_rad - heading_rad)) > heading_tolerance_rad:
+                continue
+            de, dn = east_m - point.east_m, north_m - point.north_m
+            distance = math.hypot(de, dn)
+            if best is None or distance < best.distance_m - 1e-9:
+                left = -de * math.sin(point.heading_rad) + dn * math.cos(point.heading_rad)
+                best = RoutePosition(offset_m + along_m, left, distance, index)
+        offset_m += segment.length_m
+    if best is None:
+        raise RouteError("no point of the route heads the way the aircraft flies (it flies against its route, "
+                         "or the route has no segments)")
+    return best
+
+
+def _candidates_on_segment(pose: Pose, segment: Segment, east_m: float, north_m: float) -> list[float]:
+    """Arc lengths along the segment where the nearest point can be: its ends and the perpendicular foot."""
+    dx, dy = east_m - pose.east_m, north_m - pose.north_m
+    cos_h, sin_h = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+    candidates = [0.0, segment.length_m]
+    if segment.is_line:
+        candidates.append(min(max(dx * cos_h + dy * sin_h, 0.0), segment.length_m))
+        return candidates
+    side = 1.0 if segment.curvature_per_m > 0 else -1.0
+    radius = segment.radius_m
+    centre_e, centre_n = pose.east_m - side * radius * sin_h, pose.north_m + side * radius * cos_h
+    start_angle = math.atan2(pose.north_m - centre_n, pose.east_m - centre_e)
+    swept = (side * (math.atan2(north_m - centre_n, east_m - centre_e) - start_angle)) % (2 * math.pi)
+    # The foot of the perpendicular, on every lap of an arc longer than a full turn.
+    lap_m = 2 * math.pi * radius
+    along = swept * radius
+    while along <= segment.length_m:
+        candidates.append(along)
+        along += lap_m
+    return candidates
+
+
+def route_ahead(route: Path, along_track_m: float) -> Path:
+    """The route from along_track_m (clipped at 0) to its end, as a Path that starts there."""
+    if along_track_m >= route.length_m:
+        raise RouteError(f"the point {along_track_m:.0f} m along is past the route's end ({route.length_m:.0f} m): "
+                         "no route is left to recover on")
+    along_track_m = max(along_track_m, 0.0)
+    offset_m = 0.0
+    poses = route.segment_start_poses()
+    for index, segment in enumerate(route.segments):
+        if along_track_m < offset_m + segment.length_m:
+            into_m = along_track_m - offset_m
+            start = advance_pose(poses[index], segment, into_m)
+            rest = Segment(segment.curvature_per_m, segment.length_m - into_m)
+            return Path(start, (rest, *route.segments[index + 1:])).without_empty_segments()
+        offset_m += segment.length_m
+    raise RouteError("the route has no segment left")  # unreachable: guarded above

@@ -16,11 +16,19 @@ from dataclasses import dataclass
 from gcs.api.models import LivePlanRequest
 from gcs.convert import path_to_model
 from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
-from gcs.services.route_tracking import RouteTrackingError, locate_on_route, route_ahead
 from gcs.services.vehicle_link import ROLE_UAV, VehicleView
 from links.geodesy import GeodeticPoint, LocalFrame
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path
+from planner.route import RouteError, locate_on_route, route_ahead
+
+# The mother must be this close to her downloaded route for a live plan: farther off, the route she
+# reported is not the one she flies.
+MAX_ROUTE_OFFSET_M = 2000.0
+
+
+class RouteTrackingError(ValueError):
+    """The mother is not on her route (too far off it, flying against it, or past its end)."""
 
 
 class LiveStateError(RuntimeError):
@@ -98,10 +106,16 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
     if not mother_speed_m_s or mother_speed_m_s <= 0:
         raise LiveStateError(f"mother {mother_system_id} reports no speed and her route gives none: "
                              "pass mother_speed_m_s", stale=(mother_system_id,))
-    along_now_m = locate_on_route(mother_route, mother_east, mother_north,
-                                  compass_deg_to_math_rad(mother.heading_deg))
-    along_epoch_m = along_now_m + mother_speed_m_s * (epoch_utc_s - mother.pose_utc_s)
-    route_model = path_to_model(route_ahead(mother_route, along_epoch_m))
+    try:
+        position = locate_on_route(mother_route, float(mother_east), float(mother_north),
+                                   compass_deg_to_math_rad(mother.heading_deg))
+        if position.distance_m > MAX_ROUTE_OFFSET_M:
+            raise RouteTrackingError(f"the mother is {position.distance_m:.0f} m from her route; is the "
+                                     "downloaded route the one she flies?")
+        along_epoch_m = position.along_track_m + mother_speed_m_s * (epoch_utc_s - mother.pose_utc_s)
+        route_model = path_to_model(route_ahead(mother_route, along_epoch_m))
+    except RouteError as error:
+        raise RouteTrackingError(f"mother {mother_system_id}: {error}") from error
 
     uavs = []
     for sid in uav_ids:

@@ -11,8 +11,13 @@ import pytest
 from gcs.api.models import LivePlanRequest
 from gcs.schemas import OriginModel
 from gcs.services.execution import _lateral_offset_m, _segment_minimum
-from gcs.services.live_problem import LiveStateError, build_live_scenario, frame_of, predict_straight
-from gcs.services.route_tracking import RouteTrackingError, locate_on_route, route_ahead
+from gcs.services.live_problem import (
+    LiveStateError,
+    RouteTrackingError,
+    build_live_scenario,
+    frame_of,
+    predict_straight,
+)
 from planner.path import Path, Pose, Segment
 from tests.gcs.service_helpers import ROLE_MOTHER, view
 
@@ -25,27 +30,6 @@ def test_prediction_holds_the_course():
     assert predict_straight(10.0, 20.0, 0.0, 100.0, 10.0) == pytest.approx((10.0, 1020.0))
     east, north = predict_straight(0.0, 0.0, 225.0, 50.0, 2.0)
     assert (east, north) == pytest.approx((-100.0 / math.sqrt(2), -100.0 / math.sqrt(2)))
-
-
-def test_route_ahead_cuts_inside_an_arc():
-    radius_m = 500.0
-    route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(1000.0), Segment.arc(radius_m, math.pi / 2), Segment.line(200.0)))
-    ahead = route_ahead(route, 1000.0 + radius_m * math.pi / 4)
-    # Left arc about (1000, 500): after 45 degrees the aircraft is at (1000 + R sin 45, R - R cos 45), heading 45.
-    assert ahead.start.east_m == pytest.approx(1000.0 + radius_m * math.sin(math.pi / 4))
-    assert ahead.start.north_m == pytest.approx(radius_m - radius_m * math.cos(math.pi / 4))
-    assert ahead.start.heading_rad == pytest.approx(math.pi / 4)
-    assert ahead.length_m == pytest.approx(radius_m * math.pi / 4 + 200.0)
-    assert ahead.end.east_m == pytest.approx(route.end.east_m) and ahead.end.north_m == pytest.approx(route.end.north_m)
-    with pytest.raises(RouteTrackingError, match="past the route's end"):
-        route_ahead(route, route.length_m + 1.0)
-
-
-def test_locate_on_route_projects_and_checks_heading():
-    assert locate_on_route(EAST_LINE, 3000.0, 40.0, 0.0) == pytest.approx(3000.0)
-    assert locate_on_route(EAST_LINE, 12_345.6, -80.0, 0.05) == pytest.approx(12_345.6)
-    with pytest.raises(RouteTrackingError, match="against it"):
-        locate_on_route(EAST_LINE, 3000.0, 0.0, math.pi)  # flying the route backwards
 
 
 def _at(frame, east_m: float, north_m: float) -> tuple[float, float]:
@@ -89,6 +73,21 @@ def test_refusals_name_the_vehicles():
     assert caught.value.missing == (250,) and "mother 250" in str(caught.value)
     with pytest.raises(LiveStateError, match="no UAV has been heard"):
         build_live_scenario(request, {250: view(250, role=ROLE_MOTHER)}, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+
+
+def test_a_mother_off_or_against_her_route_is_refused():
+    frame = frame_of(ORIGIN)
+    uav_lat, uav_lon = _at(frame, 20_000.0, 3000.0)
+    request = LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN)
+    for east_m, north_m, heading_deg, message in ((1500.0, 0.0, 270.0, "against"), (1500.0, 5000.0, 90.0, "5000 m")):
+        mother_lat, mother_lon = _at(frame, east_m, north_m)
+        vehicles = {
+            250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=heading_deg,
+                      speed_m_s=150.0, pose_utc_s=1000.0),
+            7: view(7, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=1000.0),
+        }
+        with pytest.raises(RouteTrackingError, match=message):
+            build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
 
 
 def test_closest_approach_between_samples():

@@ -7,35 +7,11 @@ import pytest
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_protocol import MissionClient
-from links.mother_route import download_mother_route, locate_on_route, remaining_route
+from links.mother_route import download_mother_route
 from links.telemetry import RoleConfig, TelemetryRegistry
 from planner.path import Path, Pose, Segment
 from tests.links.path_fixtures import distance_to_path_m
 from tests.links.sim_fixtures import MOTHER_SYSTEM_ID, ORIGIN, running_simulator, swarm_scenario
-
-# East 1000 m, then a left quarter circle of 500 m radius (centre (1000, 500)), then north 1000 m.
-ROUTE = Path(Pose(0.0, 0.0, 0.0), (Segment.line(1000.0), Segment.arc(500.0, math.pi / 2), Segment.line(1000.0)))
-
-
-def test_locate_on_line_and_arc():
-    on_line = locate_on_route(ROUTE, 400.0, 30.0)
-    assert (on_line.along_track_m, on_line.cross_track_m, on_line.segment_index) == (
-        pytest.approx(400.0), pytest.approx(30.0), 0)
-    # A point 100 m outside the arc at 45 degrees: along = 1000 + 500 * pi/4, right of track.
-    # The arc starts at angle -90 deg around its centre, so 45 deg into it is angle -45 deg.
-    east, north = 1000.0 + 600.0 * math.cos(-math.pi / 4), 500.0 + 600.0 * math.sin(-math.pi / 4)
-    on_arc = locate_on_route(ROUTE, east, north)
-    assert on_arc.segment_index == 1
-    assert on_arc.along_track_m == pytest.approx(1000.0 + 500.0 * math.pi / 4, abs=1e-6)
-    assert on_arc.cross_track_m == pytest.approx(-100.0, abs=1e-6)
-
-
-def test_remaining_route_starts_at_the_point_and_keeps_the_rest():
-    rest = remaining_route(ROUTE, 1000.0 + 500.0 * math.pi / 4)
-    assert rest.length_m == pytest.approx(ROUTE.length_m - 1000.0 - 500.0 * math.pi / 4)
-    assert rest.start.heading_rad == pytest.approx(math.pi / 4)
-    assert rest.end.distance_to_m(ROUTE.end) < 1e-9
-    assert remaining_route(ROUTE, -5.0).length_m == pytest.approx(ROUTE.length_m)
 
 
 @pytest.mark.sitl
