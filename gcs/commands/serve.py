@@ -51,5 +51,10 @@ def run(args: argparse.Namespace) -> int:
     except ValidationError as error:
         print_error(f"invalid settings: {error}")
         return EXIT_USER_ERROR
+    if not settings.host_is_loopback and settings.api_token is None:
+        print_error(f"refusing to listen on {settings.host}, which is not a loopback address, without a token: "
+                    "set RECOVERY_API_TOKEN (clients then send 'Authorization: Bearer <token>'), or listen on "
+                    "127.0.0.1")
+        return EXIT_USER_ERROR
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
     return 0

@@ -5,7 +5,8 @@
 | RECOVERY_MAVLINK_URLS | "" | comma-separated MAVLink links, e.g. `udpin:127.0.0.1:14550,udpout:10.0.0.2:14555`; |
 |  |  | empty: no links (explicit-scenario plans only) |
 | RECOVERY_HOST / RECOVERY_PORT | 127.0.0.1 / 8000 | where `recovery serve` listens |
-| RECOVERY_API_TOKEN | unset | when set, every route except /health needs `Authorization: Bearer TOKEN` |
+| RECOVERY_API_TOKEN | unset | when set, every route except /health needs `Authorization: Bearer TOKEN`; |
+|  |  | must not be empty; required when RECOVERY_HOST is not a loopback address |
 | RECOVERY_DATABASE_PATH | recovery.sqlite3 | SQLite file holding plans and upload results |
 | RECOVERY_MOTHER_SYSTEM_ID | 250 | the mother aircraft's MAVLink system id |
 | RECOVERY_UAV_SYSTEM_IDS | "" | comma-separated UAV system ids; empty: every other vehicle heard is a UAV |
@@ -22,10 +23,21 @@
 
 from __future__ import annotations
 
+import ipaddress
 from typing import Literal
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def is_loopback_host(host: str) -> bool:
+    """127.0.0.0/8, ::1 or 'localhost': only this machine can reach a service bound there."""
+    if host.strip().lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip().strip("[]")).is_loopback
+    except ValueError:
+        return False  # a host name other than localhost may resolve to anything
 
 
 def _int_list(text: str) -> tuple[int, ...]:
@@ -53,6 +65,19 @@ class Settings(BaseSettings):
     position_rate_hz: float = Field(default=0.0, ge=0, le=100)
     planning_workers: int = Field(default=2, ge=1, le=16)
     planning_executor: Literal["process", "thread"] = "process"
+
+    @field_validator("api_token")
+    @classmethod
+    def _token_not_empty(cls, token: SecretStr | None) -> SecretStr | None:
+        # An empty token would compare equal to an absent Authorization header: auth silently off.
+        if token is not None and not token.get_secret_value().strip():
+            raise ValueError("RECOVERY_API_TOKEN is empty: set a real token, or unset it for no auth "
+                             "(loopback only)")
+        return token
+
+    @property
+    def host_is_loopback(self) -> bool:
+        return is_loopback_host(self.host)
 
     @property
     def mavlink_url_list(self) -> tuple[str, ...]:

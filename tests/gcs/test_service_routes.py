@@ -237,6 +237,7 @@ def test_serve_command_binds_loopback_by_default(tmp_path, monkeypatch):
     monkeypatch.setattr(uvicorn, "run", lambda app, host, port, **_: served.update(app=app, host=host, port=port))
     monkeypatch.delenv("RECOVERY_HOST", raising=False)
     monkeypatch.delenv("RECOVERY_PORT", raising=False)
+    monkeypatch.delenv("RECOVERY_API_TOKEN", raising=False)
     database = str(tmp_path / "serve.sqlite3")
     assert main(["serve", "--mavlink", "udpin:127.0.0.1:14550", "--mavlink", "udpout:127.0.0.1:14560",
                  "--database", database]) == 0
@@ -244,5 +245,6 @@ def test_serve_command_binds_loopback_by_default(tmp_path, monkeypatch):
     settings = served["app"].state.settings
     assert settings.mavlink_url_list == ("udpin:127.0.0.1:14550", "udpout:127.0.0.1:14560")
     assert settings.database_path == database
+    monkeypatch.setenv("RECOVERY_API_TOKEN", "s3cret")  # a public address needs a token
     assert main(["serve", "--host", "0.0.0.0", "--port", "9001", "--database", database]) == 0
     assert (served["host"], served["port"]) == ("0.0.0.0", 9001)
