@@ -38,6 +38,7 @@ from links.mission_items import (
     MAV_CMD_NAV_WAYPOINT,
     MAV_FRAME_GLOBAL_RELATIVE_ALT,
     MAV_FRAME_MISSION,
+    SPEED_TYPE_AIRSPEED,
     SPEED_TYPE_GROUNDSPEED,
     MissionItem,
     from_deg_e7,
@@ -70,8 +71,10 @@ class EncodingOptions:
     profile: str = DEFAULT_PROFILE
     # None: no DO_CHANGE_SPEED item.
     speed_m_s: float | None = None
-    # Ground speed by default: arrival time follows from length and ground speed.
-    speed_type: int = SPEED_TYPE_GROUNDSPEED
+    # DO_CHANGE_SPEED param1. Airspeed (0) by default: ArduPlane and PX4 both take it as the cruise target.
+    # ArduPlane reads ground speed (1) as the minimum ground speed only (Plane::do_change_speed), so the
+    # planned speed would never be flown. Choose 1 for an autopilot that flies a ground speed target.
+    speed_type: int = SPEED_TYPE_AIRSPEED
     altitude_m: float = 100.0
     altitude_frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT
     chord_tolerance_m: float = 1.0
@@ -89,6 +92,9 @@ class EncodingOptions:
             raise EncodingError(f"unknown profile {self.profile!r}: choose one of {', '.join(PROFILES)}")
         if self.speed_m_s is not None and not (math.isfinite(self.speed_m_s) and self.speed_m_s > 0):
             raise EncodingError(f"speed_m_s must be positive, got {self.speed_m_s}")
+        if self.speed_type not in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
+            raise EncodingError(f"speed_type must be {SPEED_TYPE_AIRSPEED} (airspeed) or {SPEED_TYPE_GROUNDSPEED} "
+                                f"(ground speed), got {self.speed_type}")
         if not (math.isfinite(self.chord_tolerance_m) and self.chord_tolerance_m > 0):
             raise EncodingError(f"chord_tolerance_m must be positive, got {self.chord_tolerance_m}")
         if not 1.0 <= self.max_arc_piece_deg < 359.0:
@@ -296,6 +302,7 @@ def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame):
     previous: tuple[float, float] | None = None
     for index, item in enumerate(items):
         if item.command == MAV_CMD_DO_CHANGE_SPEED:
+            # Any speed type (airspeed, ground speed...) is the planned speed; -1 and 0 mean "no change".
             if item.param2 > 0:
                 speed_m_s = float(item.param2)
             continue

@@ -19,6 +19,8 @@ from links.mission_items import (
     MAV_CMD_NAV_ARC_WAYPOINT,
     MAV_CMD_NAV_LOITER_TURNS,
     MAV_CMD_NAV_WAYPOINT,
+    SPEED_TYPE_AIRSPEED,
+    SPEED_TYPE_GROUNDSPEED,
     MissionItem,
 )
 from planner.path import Path, Pose, Segment
@@ -176,3 +178,17 @@ def test_loiter_radius_step_rounds_the_radius_and_reports_the_length_change():
     decoded = decode_mission(encoded.items, FRAME)
     assert decoded.path.length_m == pytest.approx(path.length_m + encoded.length_change_m, abs=2 * ONE_CM)
     assert decoded.path.end.distance_to_m(path.end) < ONE_CM
+
+
+def test_speed_is_an_airspeed_by_default_and_decodes_from_either_type():
+    # ArduPlane takes speed type 1 (ground speed) as a minimum ground speed only, so the planned speed
+    # is sent as airspeed (0), the cruise target of both ArduPlane and PX4.
+    path = Path(Pose(0.0, 0.0, 0.0), (Segment.line(1000.0),))
+    default = encode_path(path, FRAME, EncodingOptions(speed_m_s=25.0)).items[0]
+    assert (default.command, default.param1, default.param2) == (MAV_CMD_DO_CHANGE_SPEED, SPEED_TYPE_AIRSPEED, 25.0)
+    ground = encode_path(path, FRAME, EncodingOptions(speed_m_s=25.0, speed_type=SPEED_TYPE_GROUNDSPEED)).items
+    assert ground[0].param1 == SPEED_TYPE_GROUNDSPEED
+    for items in (encode_path(path, FRAME, EncodingOptions(speed_m_s=25.0)).items, ground):
+        assert decode_mission(items, FRAME).speed_m_s == pytest.approx(25.0)
+    with pytest.raises(EncodingError, match="speed_type"):
+        EncodingOptions(speed_m_s=25.0, speed_type=2)
