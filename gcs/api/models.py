@@ -39,7 +39,8 @@ class LivePlanRequest(ApiModel):
     lead_time_s: Annotated[float, Field(gt=0, le=3600)] | None = Field(
         default=None,
         description="vehicle seconds from the newest telemetry to the epoch; default RECOVERY_LEAD_TIME_S")
-    uav_ids: list[int] | None = Field(default=None, description="UAV system ids to plan for; default every UAV heard")
+    uav_ids: list[int] | None = Field(default=None, min_length=1,
+                                      description="UAV system ids to plan for; default every UAV heard")
     origin: OriginModel | None = Field(default=None, description="local plane origin; default RECOVERY_ORIGIN_*")
     uav: UavParametersModel = Field(default_factory=UavParametersModel)
     refresh_route: bool = Field(default=False, description="read the mother's route again (it is cached)")
@@ -56,7 +57,8 @@ class UploadRequest(ApiModel):
     leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")
     chord_tolerance_m: Annotated[float, Field(gt=0)] = 1.0
     altitude_m: float | None = Field(default=None, description="default RECOVERY_MISSION_ALTITUDE_M")
-    uav_ids: list[int] | None = Field(default=None, description="default: every UAV the plan recovers")
+    uav_ids: list[int] | None = Field(default=None, min_length=1,
+                                      description="UAV ids to upload; default: every UAV the plan recovers")
     wait: bool = Field(default=True, description="answer when done (true) or at once with progress (false, 202)")
 
 

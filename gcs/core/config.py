@@ -40,7 +40,7 @@ def is_loopback_host(host: str) -> bool:
         return False  # a host name other than localhost may resolve to anything
 
 
-def _int_list(text: str) -> tuple[int, ...]:
+def _system_ids(text: str) -> tuple[int, ...]:
     return tuple(int(part) for part in text.split(",") if part.strip())
 
 
@@ -75,6 +75,19 @@ class Settings(BaseSettings):
                              "(loopback only)")
         return token
 
+    @field_validator("uav_system_ids")
+    @classmethod
+    def _system_ids_valid(cls, text: str) -> str:
+        try:
+            system_ids = _system_ids(text)
+        except ValueError:
+            raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS must be comma-separated integers, e.g. '1,2,3', "
+                             f"got {text!r}") from None
+        outside = [sid for sid in system_ids if not 1 <= sid <= 255]
+        if outside:
+            raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
+        return text
+
     @property
     def host_is_loopback(self) -> bool:
         return is_loopback_host(self.host)
@@ -85,4 +98,4 @@ class Settings(BaseSettings):
 
     @property
     def uav_system_id_set(self) -> frozenset[int]:
-        return frozenset(_int_list(self.uav_system_ids))
+        return frozenset(_system_ids(self.uav_system_ids))

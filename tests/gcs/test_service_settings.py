@@ -58,3 +58,27 @@ def test_auth_is_on_with_any_real_token(tmp_path):
         assert client.get("/plans").status_code == 401
         assert client.get("/plans", headers={"Authorization": "Bearer "}).status_code == 401
         assert client.get("/plans", headers={"Authorization": "Bearer t"}).status_code == 200
+
+
+@pytest.mark.parametrize("text", ["1,a", "300", "0", "1,,x"])
+def test_a_malformed_uav_id_list_is_an_invalid_setting_naming_the_variable(tmp_path, served, monkeypatch,
+                                                                            capsys, text):
+    monkeypatch.setenv("RECOVERY_UAV_SYSTEM_IDS", text)
+    assert main(["serve", "--database", str(tmp_path / "db.sqlite3")]) == 2
+    error = capsys.readouterr().err
+    assert "invalid settings" in error and "RECOVERY_UAV_SYSTEM_IDS" in error and "Traceback" not in error
+    assert served == {}
+
+
+def test_a_good_uav_id_list_is_read(tmp_path):
+    assert settings_for(tmp_path, uav_system_ids=" 3, 1,255 ").uav_system_id_set == {1, 3, 255}
+    assert settings_for(tmp_path, uav_system_ids="").uav_system_id_set == frozenset()
+
+
+def test_empty_uav_id_lists_are_422(tmp_path, scenario_data):
+    with client_for(settings_for(tmp_path)) as client:
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        upload = client.post(f"/plans/{plan_id}/upload", json={"uav_ids": []})
+        assert upload.status_code == 422 and upload.json()["detail"][0]["field"] == "uav_ids"
+        live = client.post("/plans", json={"source": "live", "uav_ids": []})
+        assert live.status_code == 422 and live.json()["detail"][0]["field"] == "uav_ids"
