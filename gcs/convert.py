@@ -164,6 +164,7 @@ def plan_to_model(plan: RecoveryPlan, scenario: ScenarioModel) -> PlanModel:
         # JSON has no infinity: "nobody else airborne" is written as null.
         min_separation_m=plan.min_separation_m if math.isfinite(plan.min_separation_m) else None,
         min_separation_pair=plan.min_separation_pair,
+        separation_ok=plan.separation_ok,
         uavs=[_uav_plan_to_model(uav_plan, scenario) for uav_plan in plan.uavs],
         origin=scenario.origin,
         uav=scenario.uav,

@@ -253,6 +253,10 @@ class PlanModel(StrictModel):
         description="closest approach between two airborne UAVs; null when fewer than two fly (infinite)"
     )
     min_separation_pair: tuple[int, int] | None = None
+    separation_ok: bool | None = Field(
+        default=None,
+        description="every recovered UAV keeps recovery.safe_separation_m from every other airborne UAV; "
+                    "false: no schedule could, do not fly this plan as is (null: not recorded)")
     uavs: list[UavPlanModel]
     origin: OriginModel
     uav: UavParametersModel

@@ -61,7 +61,9 @@ class RendezvousPlanner:
         self._samples = samples
         horizon_s = float(samples.times_s[-1])
         self._coarse_s = time_grid(horizon_s, COARSE_STEP_S)
-        self._fine_s = time_grid(horizon_s, FINE_STEP_S)
+        # Every possible recovery time (a route sample's time) is on the fine grid, so each UAV's last
+        # airborne moment is checked exactly; the coarse bound covers the tail past its last instant.
+        self._fine_s = time_grid(horizon_s, FINE_STEP_S, including_s=samples.times_s)
         # Every UAV flies at the same speed, so two close at most at twice that.
         self._closing_speed_m_s = 2.0 * problem.parameters.uav_speed_m_s
         self._shapes: dict[Key, ShapedPath] = {}

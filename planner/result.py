@@ -54,6 +54,9 @@ class RecoveryPlan:
     solver: SolverReport
     min_separation_m: float               # closest approach between two airborne UAVs (inf if < 2 fly)
     min_separation_pair: tuple[int, int] | None
+    # Every recovered UAV keeps the safe separation from every other airborne UAV. False only when no
+    # candidate schedule could: the plan is then returned for inspection, and must not be flown as is.
+    separation_ok: bool
     uavs: tuple[UavPlan, ...]
 
     def uav(self, uav_id: int) -> UavPlan:

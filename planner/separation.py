@@ -45,10 +45,16 @@ class ClosestApproach:
     time_s: float
 
 
-def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S) -> np.ndarray:
+def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S, including_s=None) -> np.ndarray:
+    """Instants from 0 to horizon_s at most step_s apart, plus every instant in including_s (within the
+    horizon). Recovery times must be on the grid: a UAV leaves the air at its recovery instant, and
+    the moments just before it, next to the mother, are the ones that matter most."""
     count = int(math.ceil(horizon_s / step_s - 1e-9))
     grid = np.arange(count + 1) * step_s
     grid[-1] = horizon_s
+    if including_s is not None:
+        extra = np.asarray(including_s, dtype=float)
+        grid = np.union1d(grid, extra[(extra >= 0.0) & (extra <= horizon_s)])
     return grid
 
 

@@ -170,6 +170,7 @@ def _assemble(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutc
         solver=report,
         min_separation_m=float(paths.overall_min_distance_m),
         min_separation_pair=(closest.uav_a, closest.uav_b) if closest else None,
+        separation_ok=paths.separation.is_safe,
         uavs=tuple(uav_plans),
     )
 

@@ -35,9 +35,12 @@ def register(subparsers) -> None:
 
 def _summary(plan: PlanModel, scenario_file: str) -> str:
     solver = plan.solver
-    return (f"{plan.name or scenario_file}: {plan.recovered}/{plan.uav_count} recovered, "
-            f"J = {plan.objective:.4f}, completion {plan.completion_time_s:.1f} s, "
-            f"solver {solver.method} ({solver.status}, {solver.runtime_s:.2f} s)")
+    summary = (f"{plan.name or scenario_file}: {plan.recovered}/{plan.uav_count} recovered, "
+               f"J = {plan.objective:.4f}, completion {plan.completion_time_s:.1f} s, "
+               f"solver {solver.method} ({solver.status}, {solver.runtime_s:.2f} s)")
+    if plan.separation_ok is False:
+        summary += f"\n  WARNING: this plan breaks the safe separation; do not fly it as is: {solver.note}"
+    return summary
 
 
 def run(args: argparse.Namespace) -> int:

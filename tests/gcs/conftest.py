@@ -74,6 +74,7 @@ def hand_made_plan(min_separation_m: float = 4000.0) -> RecoveryPlan:
         solver=SolverReport("exact", SolverStatus.OPTIMAL, 0.01),
         min_separation_m=min_separation_m,
         min_separation_pair=(1, 2) if math.isfinite(min_separation_m) else None,
+        separation_ok=True,
         uavs=uavs,
     )
 

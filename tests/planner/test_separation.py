@@ -17,6 +17,23 @@ def test_head_on_offset_tracks_meet_at_their_offset():
     assert approach.time_s == pytest.approx(50.0, abs=1e-6)
 
 
+def test_the_recovery_instant_is_checked_even_between_whole_seconds():
+    # A is recovered at t = 40.9 s at (4090, 0); B flies north through (4090, 0) at exactly 40.9 s.
+    path_a = Path(Pose(0.0, 0.0, 0.0), (Segment.line(20000.0),))
+    path_b = Path(Pose(4090.0, -4090.0, math.pi / 2), (Segment.line(20000.0),))
+    grid = time_grid(100.0, 1.0, including_s=[40.9])
+    a = track_along_path(1, path_a, 100.0, 40.9, grid)
+    b = track_along_path(2, path_b, 100.0, 100.0, grid)
+    approach = closest_approach(a, b, grid)
+    assert approach.distance_m == pytest.approx(0.0, abs=1e-6)
+    assert approach.time_s == pytest.approx(40.9)
+    # On a whole-second grid the last 0.9 s would be missed: 127 m instead of 0.
+    coarse = time_grid(100.0, 1.0)
+    missed = closest_approach(track_along_path(1, path_a, 100.0, 40.9, coarse),
+                              track_along_path(2, path_b, 100.0, 100.0, coarse), coarse)
+    assert missed.distance_m > 100.0
+
+
 def test_recovered_uav_leaves_the_air():
     grid = time_grid(200.0)
     path = Path(Pose(0.0, 0.0, 0.0), (Segment.line(20000.0),))

@@ -97,6 +97,8 @@ def test_separation_conflicts_are_avoided_or_reported():
     # With an impossible separation, no schedule with two or more airborne UAVs is safe: say so.
     assert plan.solver.status is not SolverStatus.OPTIMAL
     assert "safe separation" in plan.solver.note
+    assert plan.separation_ok is False
+    assert plan_recovery(problem).separation_ok is True
     assert_plan_is_flyable(tight, plan)
 
 
