@@ -12,6 +12,8 @@
 | RECOVERY_UAV_SYSTEM_IDS | "" | comma-separated UAV system ids; empty: every other vehicle heard is a UAV |
 | RECOVERY_GCS_SYSTEM_ID | 255 | the service's own MAVLink system id |
 | RECOVERY_SIGNING_PASSPHRASE | unset | sign MAVLink 2 traffic with the SHA-256 of this passphrase |
+| RECOVERY_REQUIRE_SIGNING | true | with a passphrase, drop unsigned or badly signed traffic before it reaches the |
+|  |  | registry; `false` (explicitly) accepts unsigned traffic too, e.g. a mixed fleet during migration |
 | RECOVERY_STALE_AFTER_S | 3.0 | a vehicle unheard for longer (ground seconds) is stale: no live plan from it |
 | RECOVERY_LEAD_TIME_S | 30.0 | lead time of live plans (vehicle seconds from the newest telemetry to the epoch) |
 | RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M | 0 / 0 / 0 | default geodetic origin of the local plane for live plans |
@@ -56,6 +58,7 @@ class Settings(BaseSettings):
     uav_system_ids: str = ""
     gcs_system_id: int = Field(default=255, ge=1, le=255)
     signing_passphrase: SecretStr | None = None
+    require_signing: bool = True
     stale_after_s: float = Field(default=3.0, gt=0)
     lead_time_s: float = Field(default=30.0, gt=0)
     origin_lat_deg: float = Field(default=0.0, ge=-89, le=89)

@@ -233,7 +233,10 @@ class VehicleLink:
         key = None
         if self.settings.signing_passphrase is not None:
             key = signing_key_from_passphrase(self.settings.signing_passphrase.get_secret_value())
-        connection_settings = ConnectionSettings(urls, gcs_system_id=self.settings.gcs_system_id, signing_key=key)
+        # With a key, signing is required unless explicitly turned off: accepting unsigned traffic would let
+        # anyone on the network put vehicles and positions into the registry that live plans are made from.
+        connection_settings = ConnectionSettings(urls, gcs_system_id=self.settings.gcs_system_id, signing_key=key,
+                                                 signing_required=key is not None and self.settings.require_signing)
         try:
             connection = MavlinkConnection(connection_settings).open()
         except MavlinkConnectionError as error:

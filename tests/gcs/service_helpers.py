@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import socket
 
 from fastapi.testclient import TestClient
 
@@ -24,6 +25,12 @@ def client_for(settings: Settings, headers: dict | None = None):
         yield client
 
 
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
 def view(system_id: int, role: str = ROLE_UAV, age_s: float = 0.1, has_pose: bool = True, lat_deg: float = 0.0,
          lon_deg: float = 0.0, heading_deg: float = 90.0, speed_m_s: float = 100.0,
          pose_utc_s: float | None = 1000.0) -> VehicleView:
@@ -35,4 +42,4 @@ def view(system_id: int, role: str = ROLE_UAV, age_s: float = 0.1, has_pose: boo
                        mission_total_items=None)
 
 
-__all__ = ["ROLE_MOTHER", "ROLE_UAV", "client_for", "settings_for", "view"]
+__all__ = ["ROLE_MOTHER", "ROLE_UAV", "client_for", "free_udp_port", "settings_for", "view"]
