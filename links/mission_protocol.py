@@ -302,16 +302,23 @@ def auto_mode_parameters(vehicle_type: int, autopilot: int) -> tuple[float, ...]
 
 
 def verify_read_back(system_id: int, sent: Sequence[MissionItem], received: Sequence[MissionItem],
-                     legacy_used: bool) -> None:
-    """Raise MissionProtocolError unless the vehicle holds exactly what was sent (as float32 on the wire)."""
+                     legacy_used: bool, *, home_item: bool = False) -> None:
+    """Raise MissionProtocolError unless the vehicle holds exactly what was sent (as float32 on the wire).
+
+    home_item: item 0 was a placeholder for the home position, which ArduPilot replaces with its own
+    home; it must exist but is not compared.
+    """
     if len(sent) != len(received):
         raise MissionProtocolError(system_id, "verify", f"vehicle holds {len(received)} items, {len(sent)} were sent")
     for seq, (a, b) in enumerate(zip(sent, received, strict=True)):
+        if seq == 0 and home_item:
+            continue
         # A legacy MISSION_ITEM carries lat/lon as float32 degrees: allow that rounding (~1e-7 relative).
         tolerance = 0
         if legacy_used and a.is_position:
             tolerance = int(math.ceil(max(abs(a.x), abs(a.y)) * 2.0 ** -23)) + 1
         if not same_on_the_wire(a, b, tolerance):
             raise MissionProtocolError(system_id, "verify", f"item {seq} read back differs: sent command {a.command} "
-                                       f"({a.x}, {a.y}, {float32(a.param1)}), vehicle holds command {b.command} "
-                                       f"({b.x}, {b.y}, {b.param1})")
+                                       f"({a.x}, {a.y}, {float32(a.param1)}, {float32(a.param3)}), vehicle holds "
+                                       f"command {b.command} ({b.x}, {b.y}, {b.param1}, {b.param3})")
+

@@ -46,6 +46,9 @@ class UploadOptions:
     component_id: int = AUTOPILOT_COMPONENT_ID
     # How long to wait for a HEARTBEAT to learn the vehicle's address and autopilot before starting.
     discovery_timeout_s: float = 1.5
+    # Read-back verification. leading_home_item: item 0 is the home placeholder (EncodingOptions'
+    # leading_home_item), which ArduPilot overwrites with its own home, so it is only checked to exist.
+    leading_home_item: bool = False
 
     @property
     def silent_vehicle_budget_s(self) -> float:
@@ -144,7 +147,8 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                     # The vehicle has just answered the upload: any silence now is the link, so retry.
                     if error.result_name is not None or verify_attempt == options.attempts:
                         raise
-            verify_read_back(system_id, items, held, stats.legacy_requests > 0)
+            verify_read_back(system_id, items, held, stats.legacy_requests > 0,
+                             home_item=options.leading_home_item)
             verified = True
         if options.start_item is not None:
             step = STEP_SET_CURRENT

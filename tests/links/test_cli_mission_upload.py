@@ -13,6 +13,7 @@ from links.mission_files import read_qgc_plan_text
 from links.mission_items import MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_ARC_WAYPOINT, MissionItem
 from tests.links.path_fixtures import distance_to_path_m
 from tests.links.sim_fixtures import ORIGIN, running_simulator
+from tests.links.udp_helpers import FakeVehicle, free_udp_port
 
 FRAME = LocalFrame(GeodeticPoint(ORIGIN["lat_deg"], ORIGIN["lon_deg"], ORIGIN["alt_m"]))
 
@@ -82,3 +83,16 @@ def test_upload_prints_a_table_and_json_and_fails_only_the_missing_vehicle(tmp_p
     assert [results[sid]["ok"] for sid in (1, 2, 3, 4)] == [True, True, True, False]
     assert "FAILED" in table and "no answer to MISSION_COUNT" in results[4]["reason"]
     assert all(snapshots[sid].mission_count == results[sid]["items"] for sid in (1, 2, 3))
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(60)
+def test_upload_with_home_item_verifies_against_a_vehicle_that_keeps_its_home_in_item_0(tmp_path):
+    port = free_udp_port()
+    with FakeVehicle(port, 1, home_in_item_0=(47.1, 8.2, 612.0)) as vehicle:
+        code = main(["upload", str(_plan(tmp_path, uav_ids=(1,))), "--uav", "1", "--connect",
+                     f"udpin:127.0.0.1:{port}", "--home-item", "--no-start", "--response-timeout-s", "0.5",
+                     "--retries", "2", "--json", str(tmp_path / "results.json")])
+    result = json.loads((tmp_path / "results.json").read_text())["results"][0]
+    assert code == 0 and result["ok"] and result["verified"], result["reason"]
+    assert vehicle.items[0].x == round(47.1 * 1e7)

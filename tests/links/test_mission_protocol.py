@@ -86,3 +86,17 @@ def test_lost_final_ack_is_left_to_read_back_verification():
     with connection, FakeVehicle(port, 10, send_final_ack=False):
         result = upload_missions(connection, {10: ITEMS}, UploadOptions(timing=FAST, switch_to_auto=False))[10]
     assert result.ok and result.verified and not result.acknowledged, result.reason
+
+
+def test_home_written_into_item_0_by_the_vehicle_passes_verification_of_a_home_item_mission():
+    items = encode_path(Path(Pose(0.0, 0.0, 0.5), (Segment.line(2000.0), Segment.arc(2000.0, 2.0))), FRAME,
+                        EncodingOptions(speed_m_s=100.0, leading_home_item=True)).items
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 11, home_in_item_0=(47.1, 8.2, 612.0)) as vehicle:
+        refused = upload_missions(connection, {11: items}, UploadOptions(timing=FAST, start_item=None))[11]
+        result = upload_missions(connection, {11: items}, UploadOptions(timing=FAST, start_item=None,
+                                                                        leading_home_item=True))[11]
+    assert not refused.ok and refused.step == "verify" and "item 0" in refused.reason
+    assert result.ok and result.verified, result.reason
+    assert vehicle.items[0].x == round(47.1 * 1e7)  # the vehicle really kept its own home
+

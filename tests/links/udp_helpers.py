@@ -90,7 +90,8 @@ class FakeVehicle:
 
     def __init__(self, gcs_port: int, system_id: int, *, legacy_requests: bool = False,
                  refuse_with: int | None = None, request_order: str = "in order", signing_key: bytes | None = None,
-                 position=(47.3977, 8.5456), heartbeat_period_s: float = 0.2, send_final_ack: bool = True):
+                 position=(47.3977, 8.5456), heartbeat_period_s: float = 0.2, send_final_ack: bool = True,
+                 home_in_item_0: tuple[float, float, float] | None = None):
         mavutil = get_mavutil()
         self.connection = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=system_id,
                                                      source_component=1)
@@ -104,6 +105,8 @@ class FakeVehicle:
         self.position = position
         self.heartbeat_period_s = heartbeat_period_s
         self.send_final_ack = send_final_ack
+        # As ArduPilot: item 0 holds this home (lat deg, lon deg, alt m AMSL) whatever was uploaded there.
+        self.home_in_item_0 = home_in_item_0
         self.items: list = []
         self.current = 0
         self.custom_mode = 0
@@ -154,6 +157,14 @@ class FakeVehicle:
                 continue
             self._handle(message)
 
+    def _stored(self, seq: int, item):
+        if seq == 0 and self.home_in_item_0 is not None:
+            lat_deg, lon_deg, alt_m = self.home_in_item_0
+            home = self.mav.mission_item_int_encode(255, 190, 0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0,
+                                                    round(lat_deg * 1e7), round(lon_deg * 1e7), alt_m, 0)
+            return home  # MAV_FRAME_GLOBAL, absolute altitude: ArduPilot's home
+        return item
+
     def _handle(self, message) -> None:
         kind = message.get_type()
         if kind == "MISSION_COUNT":
@@ -171,7 +182,7 @@ class FakeVehicle:
             self._staging[message.seq] = message
             missing = self._next_missing()
             if missing is None:
-                self.items = [self._staging[seq] for seq in range(self._expected)]
+                self.items = [self._stored(seq, self._staging[seq]) for seq in range(self._expected)]
                 self._expected = 0
                 if self.send_final_ack:
                     self.mav.mission_ack_send(255, 190, 0, 0)
