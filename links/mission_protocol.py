@@ -20,11 +20,17 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from links.connection import MavlinkConnection
 from links.mavlink_dialect import get_dialect, get_mavutil
-from links.mission_items import MAV_MISSION_TYPE_MISSION, MissionItem, float32, same_on_the_wire
+from links.mission_items import (
+    MAV_CMD_NAV_LOITER_TURNS,
+    MAV_MISSION_TYPE_MISSION,
+    MissionItem,
+    float32,
+    same_on_the_wire,
+)
 
 AUTOPILOT_COMPONENT_ID = 1
 _MISSION_MESSAGES = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT",
@@ -302,11 +308,14 @@ def auto_mode_parameters(vehicle_type: int, autopilot: int) -> tuple[float, ...]
 
 
 def verify_read_back(system_id: int, sent: Sequence[MissionItem], received: Sequence[MissionItem],
-                     legacy_used: bool, *, home_item: bool = False) -> None:
+                     legacy_used: bool, *, home_item: bool = False,
+                     loiter_radius_step_m: float | None = None) -> None:
     """Raise MissionProtocolError unless the vehicle holds exactly what was sent (as float32 on the wire).
 
     home_item: item 0 was a placeholder for the home position, which ArduPilot replaces with its own
-    home; it must exist but is not compared.
+    home; it must exist but is not compared. loiter_radius_step_m: the step in which the vehicle stores
+    loiter radii (ArduPlane: 10 m above 255 m); a LOITER_TURNS radius may come back rounded by less than
+    a step, but one that is already a multiple of the step (the encoder rounded it) must come back exactly.
     """
     if len(sent) != len(received):
         raise MissionProtocolError(system_id, "verify", f"vehicle holds {len(received)} items, {len(sent)} were sent")
@@ -317,8 +326,23 @@ def verify_read_back(system_id: int, sent: Sequence[MissionItem], received: Sequ
         tolerance = 0
         if legacy_used and a.is_position:
             tolerance = int(math.ceil(max(abs(a.x), abs(a.y)) * 2.0 ** -23)) + 1
+        if loiter_radius_step_m is not None and _radius_stored_in_steps(a, b, loiter_radius_step_m):
+            b = replace(b, param3=a.param3)
         if not same_on_the_wire(a, b, tolerance):
             raise MissionProtocolError(system_id, "verify", f"item {seq} read back differs: sent command {a.command} "
                                        f"({a.x}, {a.y}, {float32(a.param1)}, {float32(a.param3)}), vehicle holds "
                                        f"command {b.command} ({b.x}, {b.y}, {b.param1}, {b.param3})")
 
+
+def _radius_stored_in_steps(sent: MissionItem, received: MissionItem, step_m: float) -> bool:
+    """True when `received` is a LOITER_TURNS whose radius is the sent one as a vehicle storing radii in
+    `step_m` steps keeps it: same direction, less than a step off, and unchanged if it was on a step."""
+    if not sent.command == received.command == MAV_CMD_NAV_LOITER_TURNS:
+        return False
+    sent_m, received_m = float32(sent.param3), float32(received.param3)
+    if sent_m == received_m:
+        return True
+    steps = abs(sent_m) / step_m
+    already_on_a_step = abs(steps - round(steps)) <= 1e-6 * max(1.0, steps)
+    same_direction = (sent_m < 0) == (received_m < 0)
+    return not already_on_a_step and same_direction and abs(abs(sent_m) - abs(received_m)) < step_m

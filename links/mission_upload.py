@@ -49,6 +49,14 @@ class UploadOptions:
     # Read-back verification. leading_home_item: item 0 is the home placeholder (EncodingOptions'
     # leading_home_item), which ArduPilot overwrites with its own home, so it is only checked to exist.
     leading_home_item: bool = False
+    # The step in which the vehicle stores loiter radii (EncodingOptions' loiter_radius_step_m; ArduPlane:
+    # 10 m above 255 m): a LOITER_TURNS radius read back rounded by less than a step is accepted, one the
+    # encoder already rounded to the step must match exactly. None: every radius must match exactly.
+    loiter_radius_step_m: float | None = None
+
+    def __post_init__(self):
+        if self.loiter_radius_step_m is not None and not self.loiter_radius_step_m > 0:
+            raise ValueError(f"loiter_radius_step_m must be positive, got {self.loiter_radius_step_m}")
 
     @property
     def silent_vehicle_budget_s(self) -> float:
@@ -148,7 +156,8 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                     if error.result_name is not None or verify_attempt == options.attempts:
                         raise
             verify_read_back(system_id, items, held, stats.legacy_requests > 0,
-                             home_item=options.leading_home_item)
+                             home_item=options.leading_home_item,
+                             loiter_radius_step_m=options.loiter_radius_step_m)
             verified = True
         if options.start_item is not None:
             step = STEP_SET_CURRENT

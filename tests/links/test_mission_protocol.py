@@ -1,6 +1,7 @@
 """Protocol corner cases against a small fake vehicle (a unit-test helper; the real peers are MAVSDK's
 MissionRawServer and the simulator, in test_mavsdk_upload.py and test_sim_upload.py)."""
 
+import math
 import time
 
 import pytest
@@ -100,3 +101,18 @@ def test_home_written_into_item_0_by_the_vehicle_passes_verification_of_a_home_i
     assert result.ok and result.verified, result.reason
     assert vehicle.items[0].x == round(47.1 * 1e7)  # the vehicle really kept its own home
 
+
+def test_loiter_radii_stored_in_10_m_steps_pass_verification_with_the_step():
+    path = Path(Pose(0.0, 0.0, 0.3), (Segment.line(3000.0), Segment.arc(1234.5, -4 * math.pi), Segment.line(500.0)))
+    unrounded = encode_path(path, FRAME, EncodingOptions(profile="loiter")).items
+    rounded = encode_path(path, FRAME, EncodingOptions(profile="loiter", loiter_radius_step_m=10.0)).items
+    options = UploadOptions(timing=FAST, start_item=None, loiter_radius_step_m=10.0)
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 12, arduplane_loiter_radii=True) as vehicle:
+        refused = upload_missions(connection, {12: unrounded}, UploadOptions(timing=FAST, start_item=None))[12]
+        tolerated = upload_missions(connection, {12: unrounded}, options)[12]
+        exact = upload_missions(connection, {12: rounded}, options)[12]
+    assert not refused.ok and refused.step == "verify"
+    assert tolerated.ok and tolerated.verified, tolerated.reason
+    assert exact.ok and exact.verified, exact.reason
+    assert [item.param3 for item in vehicle.items if item.command == 18] == [1230.0]

@@ -91,7 +91,7 @@ class FakeVehicle:
     def __init__(self, gcs_port: int, system_id: int, *, legacy_requests: bool = False,
                  refuse_with: int | None = None, request_order: str = "in order", signing_key: bytes | None = None,
                  position=(47.3977, 8.5456), heartbeat_period_s: float = 0.2, send_final_ack: bool = True,
-                 home_in_item_0: tuple[float, float, float] | None = None):
+                 home_in_item_0: tuple[float, float, float] | None = None, arduplane_loiter_radii: bool = False):
         mavutil = get_mavutil()
         self.connection = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=system_id,
                                                      source_component=1)
@@ -107,6 +107,8 @@ class FakeVehicle:
         self.send_final_ack = send_final_ack
         # As ArduPilot: item 0 holds this home (lat deg, lon deg, alt m AMSL) whatever was uploaded there.
         self.home_in_item_0 = home_in_item_0
+        # As ArduPlane's AP_Mission: loiter radii stored as whole metres up to 255 m, in 10 m steps above.
+        self.arduplane_loiter_radii = arduplane_loiter_radii
         self.items: list = []
         self.current = 0
         self.custom_mode = 0
@@ -163,6 +165,11 @@ class FakeVehicle:
             home = self.mav.mission_item_int_encode(255, 190, 0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0,
                                                     round(lat_deg * 1e7), round(lon_deg * 1e7), alt_m, 0)
             return home  # MAV_FRAME_GLOBAL, absolute altitude: ArduPilot's home
+        if self.arduplane_loiter_radii and item.command == 18:
+            radius_m = abs(item.param3)
+            # AP_Mission truncates to a uint8 of metres, or of tens of metres above 255 m.
+            stored_m = float(int(radius_m)) if radius_m <= 255 else 10.0 * min(255, int(radius_m * 0.1))
+            item.param3 = -stored_m if item.param3 < 0 else stored_m
         return item
 
     def _handle(self, message) -> None:
