@@ -154,7 +154,9 @@ class DubinsPath:
 
     @property
     def length_m(self) -> float:
-        return math.fsum(self.params) * self.turn_radius_m
+        # Summed in the same order as DubinsWords.lengths_m (np.sum over the last axis), so the windows
+        # and the path builder see bit-identical lengths at the edges of a construction's range.
+        return sum(self.params) * self.turn_radius_m
 
     @property
     def line_length_m(self) -> float:

@@ -121,7 +121,7 @@ def _word_intervals(base_extra_m: float, line_m: float, turn_radius_m: float) ->
 def length_coverage(start: Pose, goal: Pose, turn_radius_m: float) -> LengthCoverage:
     """Coverage of extra lengths. by_construction keys "1", "2", "3" are on the shortest word;
     "other_words" is the union of all constructions on the other Dubins words."""
-    words = dubins_word_paths(start, goal, turn_radius_m)
+    words = _words_or_error(start, goal, turn_radius_m)
     shortest = words[0]
     base = shortest.length_m
     by_construction = {key: _merge(value) for key, value in
@@ -162,7 +162,15 @@ class ShapedPath:
 def path_of_length(start: Pose, goal: Pose, turn_radius_m: float, length_m: float,
                    variant: PathVariant = PathVariant()) -> ShapedPath:
     """A curvature-bounded path from start to goal of exactly length_m, or UncoveredLengthError."""
-    return shape_from_words(dubins_word_paths(start, goal, turn_radius_m), goal, turn_radius_m, length_m, variant)
+    return shape_from_words(_words_or_error(start, goal, turn_radius_m), goal, turn_radius_m, length_m, variant)
+
+
+def _words_or_error(start: Pose, goal: Pose, turn_radius_m: float) -> list[DubinsPath]:
+    words = dubins_word_paths(start, goal, turn_radius_m)
+    if not words:
+        raise PlannerError(f"no Dubins path could be computed from {start} to {goal} with a {turn_radius_m:g} m "
+                           "turn radius: the radius or the coordinates are out of the numerically usable range")
+    return words
 
 
 def shape_from_words(words: list[DubinsPath], goal: Pose, turn_radius_m: float, length_m: float,

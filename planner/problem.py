@@ -14,6 +14,20 @@ from planner.path import Path, Pose
 
 SOLVER_METHODS = ("auto", "ga", "exact")
 
+# Limits of the local plane the planner is built for: a turn radius below a metre or coordinates beyond
+# 10 000 km make the Dubins computation lose all precision, and more route samples than this make the
+# N x K tables outgrow memory.
+MIN_TURN_RADIUS_M = 1.0
+MAX_COORDINATE_M = 1.0e7
+MAX_ROUTE_SAMPLES = 200_000
+
+
+def check_local_coordinates(field_name: str, *values_m: float) -> None:
+    for value in values_m:
+        if not (math.isfinite(value) and abs(value) <= MAX_COORDINATE_M):
+            raise ProblemError(field_name, f"must be finite and within {MAX_COORDINATE_M:.0e} m of the origin, "
+                                           f"got {value!r}")
+
 
 def _require_positive(field_name: str, value: float) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -51,6 +65,9 @@ class RecoveryParameters:
             _require_positive(f"parameters.{name}", getattr(self, name))
         for name in ("alpha", "beta", "safe_separation_m"):
             _require_non_negative(f"parameters.{name}", getattr(self, name))
+        if self.uav_turn_radius_m < MIN_TURN_RADIUS_M:
+            raise ProblemError("parameters.uav_turn_radius_m",
+                               f"must be at least {MIN_TURN_RADIUS_M} m, got {self.uav_turn_radius_m!r}")
         if self.alpha + self.beta <= 0:
             raise ProblemError("parameters.alpha", "alpha + beta must be positive")
 
@@ -103,14 +120,22 @@ class RecoveryProblem:
             raise ProblemError("uavs", "the swarm is empty: give at least one UAV")
         seen: set[int] = set()
         for index, uav in enumerate(self.uavs):
-            for name in ("east_m", "north_m", "heading_rad"):
-                if not math.isfinite(getattr(uav.pose, name)):
-                    raise ProblemError(f"uavs[{index}].{name}", "must be finite")
+            check_local_coordinates(f"uavs[{index}].east_m", uav.pose.east_m)
+            check_local_coordinates(f"uavs[{index}].north_m", uav.pose.north_m)
+            if not math.isfinite(uav.pose.heading_rad):
+                raise ProblemError(f"uavs[{index}].heading_rad", "must be finite")
             if uav.uav_id in seen:
                 raise ProblemError(f"uavs[{index}].uav_id", f"duplicate UAV id {uav.uav_id}")
             seen.add(uav.uav_id)
-        if not self.mother_route.length_m > 0:
+        route = self.mother_route
+        check_local_coordinates("mother.route.start", route.start.east_m, route.start.north_m)
+        if not route.length_m > 0:
             raise ProblemError("mother.route", "the route has zero length: give at least one segment")
+        samples = route.length_m / self.parameters.sample_spacing_m
+        if samples > MAX_ROUTE_SAMPLES:
+            raise ProblemError("parameters.sample_spacing_m",
+                               f"{self.parameters.sample_spacing_m!r} m along a {route.length_m / 1000:.0f} km route "
+                               f"makes {samples:.0f} samples; at most {MAX_ROUTE_SAMPLES} are allowed")
 
     @property
     def uav_ids(self) -> tuple[int, ...]:

@@ -72,9 +72,15 @@ def locate_on_route(route: Path, east_m: float, north_m: float, heading_rad: flo
     best: RoutePosition | None = None
     offset_m = 0.0
     for index, (pose, segment) in enumerate(zip(route.segment_start_poses(), route.segments, strict=False)):
-        for along_m in _candidates_on_segment(pose, segment, east_m, north_m):
+        candidates = _candidates_on_segment(pose, segment, east_m, north_m)
+        if heading_rad is not None and not segment.is_line:
+            # On an arc the best admissible point may be where the heading band starts or ends.
+            for edge_rad in (heading_rad - heading_tolerance_rad, heading_rad + heading_tolerance_rad):
+                candidates.extend(_arc_lengths_at_heading(pose, segment, edge_rad))
+        for along_m in candidates:
             point = advance_pose(pose, segment, along_m)
-            if heading_rad is not None and abs(wrap_to_pi(point.heading_rad - heading_rad)) > heading_tolerance_rad:
+            if (heading_rad is not None
+                    and abs(wrap_to_pi(point.heading_rad - heading_rad)) > heading_tolerance_rad + 1e-9):
                 continue
             de, dn = east_m - point.east_m, north_m - point.north_m
             distance = math.hypot(de, dn)
@@ -108,6 +114,15 @@ def _candidates_on_segment(pose: Pose, segment: Segment, east_m: float, north_m:
         candidates.append(along)
         along += lap_m
     return candidates
+
+
+def _arc_lengths_at_heading(pose: Pose, segment: Segment, heading_rad: float) -> list[float]:
+    """Every arc length along an arc segment where its heading is heading_rad."""
+    side = 1.0 if segment.curvature_per_m > 0 else -1.0
+    first_m = (side * (heading_rad - pose.heading_rad)) % (2 * math.pi) * segment.radius_m
+    lap_m = 2 * math.pi * segment.radius_m
+    return [first_m + lap * lap_m for lap in range(int((segment.length_m - first_m) // lap_m) + 1)
+            if first_m + lap * lap_m <= segment.length_m]
 
 
 def route_ahead(route: Path, along_track_m: float) -> Path:

@@ -15,8 +15,9 @@ import sys
 from gcs.commands.common import finite_float, positive_float, print_error
 from gcs.convert import path_to_model, pose_from_model
 from gcs.schemas import PoseModel
-from planner.errors import PlannerError, UncoveredLengthError
+from planner.errors import PlannerError, ProblemError, UncoveredLengthError
 from planner.homotopy import length_coverage, path_of_length
+from planner.problem import MIN_TURN_RADIUS_M, check_local_coordinates
 
 EXIT_USER_ERROR = 2
 
@@ -75,7 +76,15 @@ def _uncovered_text(error: UncoveredLengthError, output: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     start, goal = _pose_model(args.start), _pose_model(args.goal)
-    output = coverage_json(start, goal, args.turn_radius_m)
+    try:
+        for name, pose in (("--start", start), ("--goal", goal)):
+            check_local_coordinates(name, pose.east_m, pose.north_m)
+        if args.turn_radius_m < MIN_TURN_RADIUS_M:
+            raise ProblemError("--turn-radius-m", f"must be at least {MIN_TURN_RADIUS_M} m")
+        output = coverage_json(start, goal, args.turn_radius_m)
+    except PlannerError as error:
+        print_error(str(error))
+        return EXIT_USER_ERROR
     if args.length_m is not None:
         try:
             shaped = path_of_length(pose_from_model(start), pose_from_model(goal), args.turn_radius_m,

@@ -226,3 +226,27 @@ def test_plan_surfaces_planner_refusals_as_exit_2(capsys, scenario_file, monkeyp
     monkeypatch.setattr("gcs.commands.plan.plan_recovery", give_up)
     code, out, err = _run(capsys, ["plan", str(scenario_file)])
     assert code == 2 and out == "" and "limited to 20 UAVs" in err
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--start", "0", "0", "0", "--goal", "1000", "0", "90", "--turn-radius-m", "1e-300"], "--turn-radius-m"),
+    (["--start", "1e300", "0", "0", "--goal", "0", "0", "0", "--turn-radius-m", "2000"], "--start"),
+    (["--start", "0", "0", "0", "--goal", "0", "2e7", "0", "--turn-radius-m", "2000"], "--goal"),
+])
+def test_path_out_of_range_geometry_is_exit_2_naming_the_argument(capsys, argv, field):
+    code, out, err = _run(capsys, ["path", *argv])
+    assert code == 2 and out == "" and field in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda d: d.setdefault("uav", {}).update(turn_radius_m=1e-200), "uav.turn_radius_m"),
+    (lambda d: d.setdefault("recovery", {}).update(sample_spacing_m=0.001), "recovery.sample_spacing_m"),
+    (lambda d: d["uavs"][0].update(east_m=1e12), "uavs[0].east_m"),
+])
+def test_plan_out_of_range_scenarios_are_exit_2_naming_the_field(capsys, tmp_path, edit, field):
+    data = hand_made_scenario_data()
+    edit(data)
+    file = tmp_path / "scenario.json"
+    file.write_text(json.dumps(data))
+    code, out, err = _run(capsys, ["plan", str(file)])
+    assert code == 2 and out == "" and field in err and "Traceback" not in err

@@ -42,6 +42,15 @@ def test_heading_tells_the_legs_of_a_self_crossing_route_apart():
         locate_on_route(Path(Pose(0, 0, 0), (Segment.line(1000.0),)), 500.0, 0.0, math.pi)
 
 
+def test_on_an_arc_the_nearest_admissible_point_can_be_at_the_heading_band_edge():
+    # A left half circle (radius 1 km, centre (0, 1000)) from (0, 0) heading east to (0, 2000) heading west.
+    # An aircraft at the circle's centre-right, flying north-west (135 deg), only matches route points with
+    # a heading in [75, 195] deg: the nearest of them is where the route heads 75 deg.
+    route = Path(Pose(0.0, 0.0, 0.0), (Segment.arc(1000.0, math.pi),))
+    position = locate_on_route(route, 1500.0, 300.0, math.radians(135.0))
+    assert position.along_track_m == pytest.approx(1000.0 * math.radians(75.0), abs=1e-6)
+
+
 def test_route_ahead_cuts_inside_an_arc_and_refuses_past_the_end():
     ahead = route_ahead(ROUTE, 1000.0 + 500.0 * math.pi / 4)
     assert ahead.start.east_m == pytest.approx(1000.0 + 500.0 * math.sin(math.pi / 4))
