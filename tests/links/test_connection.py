@@ -1,0 +1,62 @@
+"""Routing decisions of MavlinkConnection, fed real MAVLink frames (packed and parsed by pymavlink)
+without sockets: which HEARTBEAT names a vehicle's endpoint."""
+
+import pytest
+
+from links.connection import ConnectionSettings, MavlinkConnection, Received
+from links.mavlink_dialect import get_dialect
+
+D = get_dialect()
+MAV_TYPE_FIXED_WING, MAV_TYPE_GIMBAL, MAV_TYPE_ONBOARD_CONTROLLER = 1, 26, 18
+MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_INVALID = 3, 8
+GIMBAL_COMPONENT, COMPANION_COMPONENT = 154, 191
+
+
+def _frame(message, system_id: int, component_id: int):
+    """The message as it arrives: packed by a sender with these ids, parsed back."""
+    sender = D.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+    parsed = D.MAVLink(None).parse_buffer(bytearray(message.pack(sender)))
+    assert parsed and len(parsed) == 1
+    return parsed[0]
+
+
+def _heartbeat(system_id: int, component_id: int, vehicle_type: int, autopilot: int):
+    return _frame(D.MAVLink_heartbeat_message(vehicle_type, autopilot, 0, 0, D.MAV_STATE_ACTIVE, 3), system_id,
+                  component_id)
+
+
+def _deliver(connection: MavlinkConnection, message, address=("127.0.0.1", 14555)) -> None:
+    connection._dispatch(Received(message, 0, 0.0, address))
+
+
+@pytest.fixture
+def connection():
+    # Never opened: no sockets, no threads; only the dispatch logic is exercised.
+    return MavlinkConnection(ConnectionSettings(("udpin:127.0.0.1:0",)))
+
+
+def test_a_gimbal_heartbeat_does_not_replace_the_autopilot_endpoint(connection):
+    _deliver(connection, _heartbeat(5, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA))
+    _deliver(connection, _heartbeat(5, GIMBAL_COMPONENT, MAV_TYPE_GIMBAL, MAV_AUTOPILOT_INVALID), ("10.0.0.9", 1))
+    endpoint = connection.vehicles()[5]
+    assert (endpoint.component_id, endpoint.vehicle_type, endpoint.autopilot, endpoint.address) == (
+        1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA, ("127.0.0.1", 14555))
+
+
+def test_a_companion_computer_alone_is_not_a_vehicle(connection):
+    _deliver(connection, _heartbeat(6, COMPANION_COMPONENT, MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID))
+    assert 6 not in connection.vehicles()
+    assert connection.wait_for_vehicles([6], 0.05) == {}
+    _deliver(connection, _heartbeat(6, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA))
+    assert connection.wait_for_vehicles([6], 0.05)[6].component_id == 1
+
+
+def test_component_1_is_preferred_among_autopilot_components(connection):
+    _deliver(connection, _heartbeat(7, 2, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA))
+    assert connection.vehicles()[7].component_id == 2  # the only autopilot heard so far
+    _deliver(connection, _heartbeat(7, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA))
+    _deliver(connection, _heartbeat(7, 2, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA))
+    assert connection.vehicles()[7].component_id == 1
+    # The same component may move (a new address after a link change).
+    _deliver(connection, _heartbeat(7, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA), ("127.0.0.1", 14600))
+    assert connection.vehicles()[7].address == ("127.0.0.1", 14600)
