@@ -132,7 +132,7 @@ def bench_windows() -> None:
 def bench_plan() -> None:
     from planner.solve import plan_recovery  # noqa: PLC0415 - only the plan bench needs the solvers
 
-    for name in ("swarm30_straight", "swarm30_maneuvering"):
+    for name in [f"swarm{n}_{route}" for n in (10, 20, 30) for route in ("straight", "maneuvering")]:
         example = ROOT / "examples" / f"{name}.json"
         if not example.exists():
             print(f"(d) {name}: example missing, skipped")
@@ -140,15 +140,17 @@ def bench_plan() -> None:
         from gcs.scenario_io import load_problem  # noqa: PLC0415
 
         _, problem = load_problem(example)
-        # The default, then the paper's GA alone (3000 generations with the separation death penalty).
-        for method in ("auto", "ga"):
+        # The default, then (at N = 30) the paper's GA alone, 3000 generations with the death penalty.
+        for method in ("auto", "ga") if len(problem.uavs) == 30 else ("auto",):
             variant = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, method=method))
             start = time.perf_counter()
             plan = plan_recovery(variant)
             elapsed = time.perf_counter() - start
-            print(f"(d) whole plan {name}, method {method}: {elapsed:.2f} s, recovered "
+            no_window = sum(not uav.windows for uav in plan.uavs)
+            print(f"(d) whole plan {name}, method {method}: {elapsed:.2f} s, no window {no_window}, recovered "
                   f"{plan.recovered_count}/{len(problem.uavs)}, J*100 = {plan.objective * 100:.2f}, solver "
-                  f"{plan.solver.method} ({plan.solver.status}, {plan.solver.generations_run} generations)")
+                  f"{plan.solver.method} ({plan.solver.status}, {plan.solver.generations_run} generations), "
+                  f"min separation {plan.min_separation_m:.0f} m")
 
 
 def main() -> int:
