@@ -2,9 +2,11 @@
 
 The SQLite store, the MAVLink links and the planner workers are created in the app's lifespan and
 reach the routes through gcs.deps; routes call services and hold no algorithm. Every error is JSON,
-{"error": message, "detail": ...}: 422 for bad bodies and unplannable scenarios, 404 for unknown ids,
+{"error": message, "detail": ...}: 422 for bad bodies, unplannable scenarios, paths that cannot be
+encoded as missions and positions outside the origin's local plane (500 km), 404 for unknown ids,
 409 for live plans without fresh telemetry (naming the vehicles) or a busy upload, 401 without the token,
-502 when a vehicle does not answer a mission transfer, 503 when no MAVLink link is configured.
+502 when a vehicle does not answer a mission transfer, 503 when no MAVLink link is configured. Anything
+else is a 500 with the same JSON shape, its traceback in the service log.
 """
 
 from __future__ import annotations
@@ -21,14 +23,16 @@ from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.scenario_io import validation_issues
-from gcs.services.live_problem import LiveStateError, RouteTrackingError
-from gcs.services.missions import MissionBuildError
+from gcs.services.live_problem import FarFromOriginError, LiveStateError, RouteTrackingError
+from gcs.services.missions import MissionBuildError, MissionEncodingError
 from gcs.services.mother_route import MotherRouteService, RouteUnavailableError
 from gcs.services.planning import PlanningError, PlanningService
 from gcs.services.plans import PlanNotFoundError, PlanService
 from gcs.services.uploads import UploadConflictError, UploadService
 from gcs.services.vehicle_link import LinkUnavailableError, MissionTransferError, VehicleLink
 from gcs.store import Store
+from links.geodesy import GeodesyError
+from links.mission_encoding import EncodingError
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +91,16 @@ def _install_error_handlers(app: FastAPI) -> None:
     async def stale(_request: Request, error: LiveStateError):
         return _error(409, str(error), {"missing": list(error.missing), "stale": list(error.stale)})
 
-    simple = {PlanNotFoundError: 404, MissionBuildError: 404, RouteTrackingError: 409, UploadConflictError: 409,
+    @app.exception_handler(Exception)
+    async def unexpected(request: Request, error: Exception):
+        # The last resort, so that errors are always JSON; the traceback goes to the log, not the client.
+        log.error("unhandled error on %s %s", request.method, request.url.path, exc_info=error)
+        return _error(500, "internal error: the service log has the traceback",
+                      {"exception": type(error).__name__, "path": request.url.path})
+
+    # GeodesyError and EncodingError are mapped where they arise, with context; these are the backstop.
+    simple = {PlanNotFoundError: 404, MissionBuildError: 404, MissionEncodingError: 422, FarFromOriginError: 422,
+              GeodesyError: 422, EncodingError: 422, RouteTrackingError: 409, UploadConflictError: 409,
               MissionTransferError: 502, RouteUnavailableError: 502, LinkUnavailableError: 503}
     for error_type, status_code in simple.items():
         async def handler(_request: Request, error: Exception, status_code=status_code):

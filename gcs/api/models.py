@@ -140,6 +140,8 @@ class VehicleOut(ApiModel):
     loss_fraction: float
     mission_current_seq: int | None
     mission_total_items: int | None
+    note: str | None = Field(default=None, description="why east_m/north_m are null for a vehicle with a "
+                             "position (e.g. too far from RECOVERY_ORIGIN_* for the local plane)")
 
 
 class MotherRouteOut(ApiModel):

@@ -17,7 +17,7 @@ from gcs.api.models import LivePlanRequest
 from gcs.convert import path_to_model
 from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
 from gcs.services.vehicle_link import ROLE_UAV, VehicleView
-from links.geodesy import GeodeticPoint, LocalFrame
+from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path
 from planner.route import RouteError, locate_on_route, route_ahead
@@ -29,6 +29,10 @@ MAX_ROUTE_OFFSET_M = 2000.0
 
 class RouteTrackingError(ValueError):
     """The mother is not on her route (too far off it, flying against it, or past its end)."""
+
+
+class FarFromOriginError(ValueError):
+    """A vehicle is outside the local plane of the plan's origin (links.geodesy's 500 km): 422."""
 
 
 class LiveStateError(RuntimeError):
@@ -49,6 +53,15 @@ class LiveScenario:
 
 def frame_of(origin: OriginModel) -> LocalFrame:
     return LocalFrame(GeodeticPoint(origin.lat_deg, origin.lon_deg, origin.alt_m))
+
+
+def _local_position(frame: LocalFrame, view: VehicleView, label: str) -> tuple[float, float]:
+    try:
+        east_m, north_m, _ = frame.to_local(view.lat_deg, view.lon_deg)
+    except GeodesyError as error:
+        raise FarFromOriginError(f"{label}: {error} (pass `origin` in the request or set RECOVERY_ORIGIN_*)") \
+            from error
+    return float(east_m), float(north_m)
 
 
 def _check_fresh(system_ids: list[int], vehicles: Mapping[int, VehicleView], stale_after_s: float,
@@ -101,7 +114,7 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
     epoch_utc_s = max(view.pose_utc_s for view in involved) + lead_time_s
 
     mother = vehicles[mother_system_id]
-    mother_east, mother_north, _ = frame.to_local(mother.lat_deg, mother.lon_deg)
+    mother_east, mother_north = _local_position(frame, mother, f"mother {mother_system_id}")
     mother_speed_m_s = request.mother_speed_m_s or route_speed_m_s or mother.ground_speed_m_s
     if not mother_speed_m_s or mother_speed_m_s <= 0:
         raise LiveStateError(f"mother {mother_system_id} reports no speed and her route gives none: "
@@ -120,7 +133,7 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
     uavs = []
     for sid in uav_ids:
         view = vehicles[sid]
-        east_m, north_m, _ = frame.to_local(view.lat_deg, view.lon_deg)
+        east_m, north_m = _local_position(frame, view, f"UAV {sid}")
         reported_m_s = view.ground_speed_m_s or 0.0
         speed_m_s = reported_m_s if reported_m_s > 1 else request.uav.speed_m_s
         east_m, north_m = predict_straight(east_m, north_m, view.heading_deg, speed_m_s, epoch_utc_s - view.pose_utc_s)
@@ -137,6 +150,5 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
     return LiveScenario(scenario, epoch_utc_s, lead_time_s)
 
 
-__all__ = ["LiveScenario", "LiveStateError", "RouteTrackingError", "build_live_scenario", "checked_uav_ids",
-           "frame_of",
-           "predict_straight"]
+__all__ = ["FarFromOriginError", "LiveScenario", "LiveStateError", "RouteTrackingError", "build_live_scenario",
+           "checked_uav_ids", "frame_of", "predict_straight"]

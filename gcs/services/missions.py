@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from gcs.convert import path_from_model
 from gcs.schemas import PlanModel, UavPlanModel
 from gcs.services.live_problem import frame_of
+from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError, EncodingOptions, encode_path
 from links.mission_files import write_qgc_plan_text, write_wpl_text
 from links.mission_items import MissionItem
@@ -20,7 +21,12 @@ FORMATS = {"json": "application/json", "plan": "application/json", "wpl": "text/
 
 
 class MissionBuildError(LookupError):
-    """The UAV is not in the plan, or has no path (not recovered), or the path cannot be encoded."""
+    """The UAV is not in the plan, or has no path (not recovered): 404."""
+
+
+class MissionEncodingError(ValueError):
+    """The UAV's path cannot be made a mission with these settings (an encoding option, or a path that
+    leaves the origin's local plane): 422."""
 
 
 @dataclass(frozen=True)
@@ -60,8 +66,8 @@ def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> Bu
                                   altitude_m=settings.altitude_m, chord_tolerance_m=settings.chord_tolerance_m,
                                   leading_home_item=settings.leading_home_item)
         encoded = encode_path(path_from_model(entry.path), frame_of(plan.origin), options)
-    except EncodingError as error:
-        raise MissionBuildError(f"UAV {uav_id}: {error}") from error
+    except (EncodingError, GeodesyError) as error:
+        raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
     return BuiltMission(uav_id, system_id_of(entry), encoded.items, encoded.path_length_m, encoded.mission_length_m)
 
 

@@ -20,8 +20,9 @@ def settings_for(tmp_path, **overrides) -> Settings:
 
 
 @contextlib.contextmanager
-def client_for(settings: Settings, headers: dict | None = None):
-    with TestClient(create_app(settings), headers=headers or {}) as client:
+def client_for(settings: Settings, headers: dict | None = None, raise_server_exceptions: bool = True):
+    with TestClient(create_app(settings), headers=headers or {},
+                    raise_server_exceptions=raise_server_exceptions) as client:
         yield client
 
 

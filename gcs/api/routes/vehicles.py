@@ -8,6 +8,7 @@ from gcs.api.models import VehicleOut
 from gcs.deps import ServicesDep
 from gcs.services.live_problem import frame_of
 from gcs.services.plans import default_origin
+from links.geodesy import GeodesyError
 
 router = APIRouter(tags=["vehicles"])
 
@@ -18,14 +19,17 @@ def list_vehicles(services: ServicesDep) -> list[VehicleOut]:
     stale_after_s = services.settings.stale_after_s
     result = []
     for view in services.link.vehicles().values():
-        east = north = None
+        east = north = note = None
         if view.has_pose:
-            east, north, _ = frame.to_local(view.lat_deg, view.lon_deg)
+            try:
+                east, north, _ = frame.to_local(view.lat_deg, view.lon_deg)
+            except GeodesyError as error:  # one far vehicle must not hide the others
+                note = f"no local coordinates: {error} (RECOVERY_ORIGIN_*)"
         result.append(VehicleOut(
             system_id=view.system_id, role=view.role, mode=view.mode, armed=view.armed, lat_deg=view.lat_deg,
             lon_deg=view.lon_deg, alt_m=view.alt_m, east_m=east, north_m=north, heading_deg=view.heading_deg,
             ground_speed_m_s=view.ground_speed_m_s, vehicle_utc_s=view.pose_utc_s, age_s=view.age_s,
             stale=view.age_s > stale_after_s or not view.has_pose, packets_received=view.received,
             packets_lost=view.lost, loss_fraction=view.loss_fraction, mission_current_seq=view.mission_current_seq,
-            mission_total_items=view.mission_total_items))
+            mission_total_items=view.mission_total_items, note=note))
     return result
