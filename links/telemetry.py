@@ -30,6 +30,8 @@ ROLE_UAV = "uav"
 ROLE_MOTHER = "mother"
 ROLE_OTHER = "other"
 DEFAULT_STALE_AFTER_S = 3.0
+# Below this ground speed the course over ground falls back to the heading.
+MIN_COURSE_SPEED_M_S = 1.0
 _UINT16_UNKNOWN = 65535
 
 
@@ -43,15 +45,24 @@ class VehiclePose:
     lon_deg: float
     alt_m: float  # above mean sea level
     relative_alt_m: float
-    heading_deg: float  # compass, 0 = north, clockwise
+    heading_deg: float  # compass, 0 = north, clockwise: where the nose points (GLOBAL_POSITION_INT hdg)
     ground_speed_m_s: float
     climb_m_s: float
     time_boot_s: float  # the vehicle's clock when the position was measured
+    # Compass course over ground from the velocity (vx, vy), where the vehicle is going: what predicts its
+    # position (wind makes it differ from the heading). The heading when slower than MIN_COURSE_SPEED_M_S,
+    # where the velocity's direction is noise.
+    course_deg: float
 
     @property
     def heading_rad(self) -> float:
         """Planner convention: radians CCW from east."""
         return compass_deg_to_math_rad(self.heading_deg)
+
+    @property
+    def course_rad(self) -> float:
+        """Course over ground in the planner convention: radians CCW from east."""
+        return compass_deg_to_math_rad(self.course_deg)
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,9 +224,12 @@ def _apply(state: VehicleState, kind: str, message) -> VehicleState:
             heading_deg = math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0
         else:
             heading_deg = state.pose.heading_deg if state.pose else 0.0
+        ground_speed_m_s = math.hypot(north_m_s, east_m_s)
+        course_deg = (math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0 if ground_speed_m_s > MIN_COURSE_SPEED_M_S
+                      else heading_deg)
         pose = VehiclePose(message.lat / 1e7, message.lon / 1e7, message.alt / 1000.0, message.relative_alt / 1000.0,
-                           heading_deg, math.hypot(north_m_s, east_m_s), -message.vz / 100.0,
-                           message.time_boot_ms / 1000.0)
+                           heading_deg, ground_speed_m_s, -message.vz / 100.0, message.time_boot_ms / 1000.0,
+                           course_deg)
         return replace(state, pose=pose, latest_time_boot_s=pose.time_boot_s)
     if kind == "SYSTEM_TIME":
         time_boot_s = message.time_boot_ms / 1000.0

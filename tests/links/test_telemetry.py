@@ -1,0 +1,52 @@
+"""The telemetry registry fed real MAVLink frames (packed and parsed by pymavlink), without sockets."""
+
+import math
+
+import pytest
+
+from links.connection import Received
+from links.mavlink_dialect import get_dialect
+from links.telemetry import TelemetryRegistry
+
+D = get_dialect()
+
+
+def _received(message, system_id: int = 5, component_id: int = 1) -> Received:
+    sender = D.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+    (parsed,) = D.MAVLink(None).parse_buffer(bytearray(message.pack(sender)))
+    return Received(parsed, 0, 0.0, None)
+
+
+def _heartbeat(vehicle_type: int = 1, autopilot: int = 3):
+    return D.MAVLink_heartbeat_message(vehicle_type, autopilot, 0, 0, D.MAV_STATE_ACTIVE, 3)
+
+
+def _position(north_m_s: float, east_m_s: float, heading_deg: float | None):
+    hdg = 65535 if heading_deg is None else round(heading_deg * 100)
+    return D.MAVLink_global_position_int_message(1000, 473977000, 85456000, 500000, 100000, round(north_m_s * 100),
+                                                  round(east_m_s * 100), 0, hdg)
+
+
+def _pose_after(*messages):
+    registry = TelemetryRegistry()
+    for message in (_heartbeat(), *messages):
+        registry.on_message(_received(message))
+    return registry.get(5).pose
+
+
+def test_course_over_ground_comes_from_the_velocity_and_heading_stays_the_nose():
+    # Nose east (hdg 90), crabbing in a wind so the track is north-east: course 45 deg.
+    pose = _pose_after(_position(10.0, 10.0, 90.0))
+    assert pose.heading_deg == pytest.approx(90.0)
+    assert pose.course_deg == pytest.approx(45.0)
+    assert pose.ground_speed_m_s == pytest.approx(math.hypot(10.0, 10.0))
+    assert pose.course_rad == pytest.approx(math.pi / 4)  # planner convention: CCW from east
+    # Due west and due south-south-east: compass degrees in [0, 360).
+    assert _pose_after(_position(0.0, -5.0, 10.0)).course_deg == pytest.approx(270.0)
+    assert _pose_after(_position(-20.0, 8.0, None)).course_deg == pytest.approx(
+        math.degrees(math.atan2(8.0, -20.0)))
+
+
+def test_slow_vehicles_take_their_heading_as_course():
+    pose = _pose_after(_position(0.5, -0.5, 123.0))  # 0.7 m/s: the velocity's direction is noise
+    assert (pose.heading_deg, pose.course_deg) == (pytest.approx(123.0), pytest.approx(123.0))
