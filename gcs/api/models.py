@@ -51,7 +51,8 @@ class LivePlanRequest(ApiModel):
 
 
 class UploadRequest(ApiModel):
-    start: bool = Field(default=False, description="make item 0 current and switch each UAV to AUTO")
+    start: bool = Field(default=False, description="make the first item current (item 1 with leading_home_item, "
+                        "else 0) and switch each UAV to AUTO")
     profile: Literal["arc", "loiter", "waypoints"] = Field(
         default="arc", description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others")
     leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")

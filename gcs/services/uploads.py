@@ -23,6 +23,14 @@ class UploadConflictError(RuntimeError):
     """An upload of this plan is already running."""
 
 
+def start_item(request: UploadRequest) -> int | None:
+    """The item each UAV starts at (None: not started). ArduPilot keeps home in item 0: with a leading home
+    item the mission proper begins at 1, and starting at 0 would fly to the placeholder first."""
+    if not request.start:
+        return None
+    return 1 if request.leading_home_item else 0
+
+
 class UploadService:
     def __init__(self, link: VehicleLink, store: Store, default_altitude_m: float):
         self._link = link
@@ -73,7 +81,7 @@ class UploadService:
                 self._running[record.id] = current.model_copy(update={"vehicles": vehicles})
 
         try:
-            outcomes = await anyio.to_thread.run_sync(self._link.upload, missions, request.start, on_progress)
+            outcomes = await anyio.to_thread.run_sync(self._link.upload, missions, start_item(request), on_progress)
         except Exception as error:  # the link failed as a whole: every vehicle fails with its reason
             outcomes = {sid: UploadOutcome(sid, False, "upload", str(error), len(items), 0, False, False, 0.0, None)
                         for sid, items in missions.items()}

@@ -302,14 +302,15 @@ class VehicleLink:
         except MissionProtocolError as error:
             raise MissionTransferError(str(error)) from error
 
-    def upload(self, missions: Mapping[int, Sequence[MissionItem]], start: bool,
+    def upload(self, missions: Mapping[int, Sequence[MissionItem]], start_item: int | None,
                on_progress: Callable[[dict[int, UploadProgress]], None] | None = None,
                progress_period_s: float = 0.2) -> dict[int, UploadOutcome]:
         """Upload every vehicle's mission concurrently (one result each, never raising for one vehicle);
-        with start, make item 0 current and switch to AUTO. on_progress is called periodically."""
+        with a start_item, make it current and switch to AUTO (None: leave the vehicles alone).
+        on_progress is called periodically."""
         connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
-        options = UploadOptions(start_item=0 if start else None, switch_to_auto=start)
+        options = UploadOptions(start_item=start_item, switch_to_auto=start_item is not None)
         done = threading.Event()
 
         def report() -> None:

@@ -14,7 +14,8 @@ router = APIRouter(prefix="/plans", tags=["uploads"])
 @router.post("/{plan_id}/upload")
 async def upload_plan(services: ServicesDep, plan_id: str, response: Response,
                       request: UploadRequest | None = None) -> UploadRecord:
-    """Upload each recovered UAV's mission (optionally `start`: item 0 current and AUTO). With `wait`
+    """Upload each recovered UAV's mission (optionally `start`: the first item, 1 after a leading home item,
+    current and AUTO). With `wait`
     (default) the answer holds every vehicle's result; otherwise 202 and progress."""
     request = request or UploadRequest()
     record = await services.plans.get(plan_id)
