@@ -177,6 +177,22 @@ class _Link:
             self.conn.close()
 
 
+def names_vehicle(heartbeat, known_component_id: int | None) -> bool:
+    """Whether this HEARTBEAT speaks for its vehicle (mission target, vehicle type, autopilot, mode), given
+    the component that does so far (None: none yet).
+
+    A gimbal, camera or companion computer on the same system id sends MAV_AUTOPILOT_INVALID and must
+    never become the target. Of several autopilot components, MAV_COMP_ID_AUTOPILOT1 (1) is kept once
+    heard; the same component may update what it said (e.g. a new address).
+    """
+    d = get_dialect()
+    if heartbeat.type == d.MAV_TYPE_GCS or heartbeat.autopilot == d.MAV_AUTOPILOT_INVALID:
+        return False
+    component_id = heartbeat.get_srcComponent()
+    return (known_component_id is None or component_id == known_component_id
+            or (component_id == d.MAV_COMP_ID_AUTOPILOT1 and known_component_id != d.MAV_COMP_ID_AUTOPILOT1))
+
+
 @dataclass(frozen=True, slots=True)
 class VehicleEndpoint:
     """Where a vehicle was heard: link, address, and the autopilot component that sent its HEARTBEAT."""
@@ -304,7 +320,8 @@ class MavlinkConnection:
             return
         kind = message.get_type()
         with self._lock:
-            if kind == "HEARTBEAT" and self._is_autopilot_heartbeat(message, self._vehicles.get(system_id)):
+            known = self._vehicles.get(system_id)
+            if kind == "HEARTBEAT" and names_vehicle(message, known.component_id if known else None):
                 self._vehicles[system_id] = VehicleEndpoint(system_id, message.get_srcComponent(),
                                                             received.link_index, received.address, message.type,
                                                             message.autopilot)
@@ -319,21 +336,6 @@ class MavlinkConnection:
                 callback(received)
             except Exception as error:  # one bad subscriber must not stop the link
                 log.warning("telemetry subscriber failed on %s: %s", kind, error)
-
-    @staticmethod
-    def _is_autopilot_heartbeat(heartbeat, known: VehicleEndpoint | None) -> bool:
-        """Whether this HEARTBEAT names the vehicle's endpoint: the mission target and the autopilot type.
-
-        A gimbal, camera or companion computer on the same system id sends MAV_AUTOPILOT_INVALID and must
-        never become the target. Of several autopilot components, MAV_COMP_ID_AUTOPILOT1 (1) is kept once
-        heard; the same component may update its endpoint (e.g. a new address).
-        """
-        d = get_dialect()
-        if heartbeat.type == d.MAV_TYPE_GCS or heartbeat.autopilot == d.MAV_AUTOPILOT_INVALID:
-            return False
-        component_id = heartbeat.get_srcComponent()
-        return (known is None or component_id == known.component_id
-                or (component_id == d.MAV_COMP_ID_AUTOPILOT1 and known.component_id != d.MAV_COMP_ID_AUTOPILOT1))
 
     def _is_for_us(self, message) -> bool:
         target = getattr(message, "target_system", 0)

@@ -1,7 +1,9 @@
 """A registry of vehicles and their latest state, fed by MavlinkConnection.
 
-A system id becomes a vehicle when its HEARTBEAT is heard (other traffic from unknown ids is ignored,
-so a stray or spoofed position without a heartbeat never creates one). Its role is `mother` if its id
+A system id becomes a vehicle when its autopilot's HEARTBEAT is heard (other traffic from unknown ids is
+ignored, so a stray or spoofed position without a heartbeat never creates one). Type, autopilot, mode and
+armed come from that component only (links.connection.names_vehicle): a gimbal or companion computer
+on the same id (MAV_AUTOPILOT_INVALID) changes only the link health. Its role is `mother` if its id
 is the configured mother id, `uav` if it is among the configured UAV ids (or any id when none are
 configured), else `other`.
 
@@ -22,7 +24,7 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
-from links.connection import Received
+from links.connection import Received, names_vehicle
 from links.mavlink_dialect import get_mavutil
 from planner.angles import compass_deg_to_math_rad
 
@@ -165,8 +167,12 @@ class TelemetryRegistry:
         kind = message.get_type()
         with self._lock:
             state = self._states.get(system_id)
+            if kind == "HEARTBEAT" and not names_vehicle(message, state.component_id if state else None):
+                if state is None:
+                    return
+                kind = "HEARTBEAT of another component"  # a gimbal or companion: link health only
             if state is None:
-                if kind != "HEARTBEAT" or message.type == get_mavutil().mavlink.MAV_TYPE_GCS:
+                if kind != "HEARTBEAT":
                     return
                 state = self._new_state(system_id, message, received.received_s)
             counter = self._sequences.setdefault(system_id, _SequenceCounter())
@@ -214,7 +220,8 @@ def _apply(state: VehicleState, kind: str, message) -> VehicleState:
     if kind == "HEARTBEAT":
         mavutil = get_mavutil()
         armed = bool(message.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        return replace(state, vehicle_type=message.type, autopilot=message.autopilot,
+        return replace(state, component_id=message.get_srcComponent(), vehicle_type=message.type,
+                       autopilot=message.autopilot,
                        mode=mavutil.mode_string_v10(message), custom_mode=message.custom_mode, armed=armed)
     if kind == "GLOBAL_POSITION_INT":
         north_m_s, east_m_s = message.vx / 100.0, message.vy / 100.0

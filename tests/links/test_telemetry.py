@@ -50,3 +50,18 @@ def test_course_over_ground_comes_from_the_velocity_and_heading_stays_the_nose()
 def test_slow_vehicles_take_their_heading_as_course():
     pose = _pose_after(_position(0.5, -0.5, 123.0))  # 0.7 m/s: the velocity's direction is noise
     assert (pose.heading_deg, pose.course_deg) == (pytest.approx(123.0), pytest.approx(123.0))
+
+
+def test_a_gimbal_heartbeat_changes_neither_the_vehicle_nor_its_mode():
+    registry = TelemetryRegistry()
+    gimbal = D.MAVLink_heartbeat_message(26, D.MAV_AUTOPILOT_INVALID, 0, 0, D.MAV_STATE_ACTIVE, 3)
+    registry.on_message(_received(gimbal, component_id=154))
+    assert 5 not in registry.vehicles()  # a gimbal alone is no vehicle
+    armed_auto = D.MAVLink_heartbeat_message(1, 3, D.MAV_MODE_FLAG_SAFETY_ARMED | D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                             10, D.MAV_STATE_ACTIVE, 3)
+    registry.on_message(_received(armed_auto))
+    registry.on_message(_received(gimbal, component_id=154))
+    state = registry.get(5)
+    assert (state.component_id, state.vehicle_type, state.autopilot, state.mode, state.armed) == (
+        1, 1, 3, "AUTO", True)
+    assert state.link.received == 2  # the gimbal's frames still count for the link
