@@ -224,6 +224,8 @@ class RendezvousPlanner:
                 score = self._conflict_count(uav_index, key, keys, safe_m)
                 if score < best_score:
                     best_variant, best_score = candidate, score
+                if best_score[0] == 0:
+                    break  # no conflict left for this UAV: no other variant can do better on that count
             if best_score[0] < current[0]:
                 variant[uav_index] = best_variant
                 keys[uav_index] = (uav_index, int(recovery_sample[uav_index]), best_variant)

@@ -61,10 +61,13 @@ def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S, including_s
 def track_along_path(uav_id: int, path: Path, speed_m_s: float, airborne_until_s: float,
                      grid_s: np.ndarray) -> FlightTrack:
     """The UAV flies path at speed_m_s and is airborne until airborne_until_s (inclusive)."""
-    samples = path.sample(np.minimum(grid_s, airborne_until_s) * speed_m_s)
-    airborne = grid_s <= airborne_until_s + 1e-9
-    return FlightTrack.of(uav_id, np.where(airborne, samples.east_m, np.nan),
-                          np.where(airborne, samples.north_m, np.nan))
+    # The grid is sorted and a UAV is airborne on a prefix of it: sample only that prefix.
+    last = int(np.searchsorted(grid_s, airborne_until_s + 1e-9, side="right"))
+    east = np.full(grid_s.shape, np.nan)
+    north = np.full(grid_s.shape, np.nan)
+    samples = path.sample(grid_s[:last] * speed_m_s)
+    east[:last], north[:last] = samples.east_m, samples.north_m
+    return FlightTrack(uav_id, east, north, last - 1)
 
 
 def holding_course(uav_id: int, pose: Pose, speed_m_s: float, grid_s: np.ndarray) -> FlightTrack:
