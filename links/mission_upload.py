@@ -8,13 +8,14 @@ item counts, updated from the worker threads.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
-from links.connection import MavlinkConnection
+from links.connection import MavlinkConnection, MavlinkConnectionError
 from links.mission_items import MissionItem
 from links.mission_protocol import (
     AUTOPILOT_COMPONENT_ID,
@@ -23,6 +24,8 @@ from links.mission_protocol import (
     ProtocolTiming,
     verify_read_back,
 )
+
+log = logging.getLogger(__name__)
 
 STEP_WAITING = "waiting"
 STEP_UPLOAD = "upload"
@@ -120,21 +123,33 @@ def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequen
     with ThreadPoolExecutor(max_workers=len(system_ids), thread_name_prefix="mission-upload") as pool:
         futures = {sid: pool.submit(_deliver, connection, sid, tuple(missions[sid]), options, monitor)
                    for sid in system_ids}
-        return {sid: futures[sid].result() for sid in system_ids}
+        return {sid: _settled(futures[sid], sid, len(missions[sid])) for sid in system_ids}
+
+
+def _settled(future, system_id: int, item_count: int) -> VehicleUploadResult:
+    """The vehicle's result; should its worker itself have failed, a failed result saying why, so that one
+    vehicle's fault never raises out of upload_missions."""
+    try:
+        return future.result()
+    except Exception as error:
+        log.exception("vehicle %d: upload worker failed", system_id)
+        return VehicleUploadResult(system_id, False, STEP_FAILED, f"vehicle {system_id}: {type(error).__name__}: "
+                                   f"{error}", None, item_count, 0, False, False, False, 0, 0, 0, 0, 0.0)
 
 
 def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[MissionItem, ...], options: UploadOptions,
              monitor: UploadMonitor) -> VehicleUploadResult:
     started_s = time.monotonic()
-    endpoint = connection.wait_for_vehicles([system_id], options.discovery_timeout_s).get(system_id)
-    component_id = endpoint.component_id if endpoint is not None else options.component_id
-    client = MissionClient(connection, system_id, component_id, options.timing,
-                           on_item=lambda done, total: monitor.update(system_id, items_done=done, items_total=total))
     stats = None
     verified = False
     attempt = 0
     step = STEP_UPLOAD
     try:
+        endpoint = connection.wait_for_vehicles([system_id], options.discovery_timeout_s).get(system_id)
+        component_id = endpoint.component_id if endpoint is not None else options.component_id
+        client = MissionClient(connection, system_id, component_id, options.timing,
+                               on_item=lambda done, total: monitor.update(system_id, items_done=done,
+                                                                          items_total=total))
         for attempt in range(1, options.attempts + 1):
             monitor.update(system_id, step=step, attempt=attempt, items_done=0, items_total=len(items))
             try:
@@ -174,6 +189,12 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
         monitor.update(system_id, step=STEP_FAILED)
         return _result(system_id, False, step, str(error), error.result_name, items, attempt, verified, stats,
                        False, started_s)
+    except Exception as error:  # e.g. MavlinkConnectionError when the link closes: this vehicle fails alone
+        if not isinstance(error, MavlinkConnectionError):
+            log.exception("vehicle %d: %s failed unexpectedly", system_id, step)
+        monitor.update(system_id, step=STEP_FAILED)
+        return _result(system_id, False, step, f"vehicle {system_id}: {step}: {type(error).__name__}: {error}",
+                       None, items, attempt, verified, stats, False, started_s)
     monitor.update(system_id, step=STEP_DONE)
     return _result(system_id, True, STEP_DONE, "", None, items, attempt, verified, stats,
                    options.start_item is not None, started_s)

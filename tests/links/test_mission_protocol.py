@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from links.connection import ConnectionSettings, MavlinkConnection
+from links.connection import ConnectionSettings, MavlinkConnection, MavlinkConnectionError
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import EncodingOptions, encode_path
 from links.mission_protocol import MissionClient, MissionProtocolError, ProtocolTiming, auto_mode_parameters
@@ -116,3 +116,38 @@ def test_loiter_radii_stored_in_10_m_steps_pass_verification_with_the_step():
     assert tolerated.ok and tolerated.verified, tolerated.reason
     assert exact.ok and exact.verified, exact.reason
     assert [item.param3 for item in vehicle.items if item.command == 18] == [1230.0]
+
+
+class _LinkBreaksFor:
+    """The connection, except that sending to `broken_system_id` fails as a closed link does."""
+
+    def __init__(self, connection, broken_system_id: int):
+        self._connection = connection
+        self._broken_system_id = broken_system_id
+
+    def send(self, message, target_system=None):
+        if target_system == self._broken_system_id:
+            raise MavlinkConnectionError("the MAVLink connection is closed")
+        self._connection.send(message, target_system)
+
+    def __getattr__(self, name):
+        return getattr(self._connection, name)
+
+
+def test_a_link_error_fails_that_vehicle_alone_with_the_error_text():
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 13), FakeVehicle(port, 14):
+        results = upload_missions(_LinkBreaksFor(connection, 14), {13: ITEMS, 14: ITEMS},
+                                  UploadOptions(timing=FAST, switch_to_auto=False))
+    assert results[13].ok, results[13].reason
+    broken = results[14]
+    assert not broken.ok and broken.step == "upload" and broken.result_name is None
+    assert "MavlinkConnectionError: the MAVLink connection is closed" in broken.reason
+
+
+def test_uploading_on_a_closed_connection_returns_failed_results():
+    _, connection = _connection()
+    with connection:
+        pass
+    results = upload_missions(connection, {15: ITEMS, 16: ITEMS}, UploadOptions(timing=FAST, discovery_timeout_s=0.1))
+    assert all(not result.ok and "connection is closed" in result.reason for result in results.values())
