@@ -11,8 +11,9 @@ resending the last item.
 Upload: the vehicle may ask for items in any order and ask again (its own retries); every request in
 range is answered, and the legacy MISSION_REQUEST is answered with a legacy MISSION_ITEM (float
 lat/lon: the vehicle asked for it; read-back then allows the float32 rounding). An error MISSION_ACK
-ends the transfer with its MAV_MISSION_RESULT name. If every item was sent but the final ACK never
-came (lost on a bad link), the transfer is not declared failed: read-back verification decides.
+ends the transfer (upload or download) at once with its MAV_MISSION_RESULT name. If every item was
+sent but the final ACK never came (lost on a bad link), the transfer is not declared failed: read-back
+verification decides.
 """
 
 from __future__ import annotations
@@ -185,20 +186,36 @@ class MissionClient:
         resume where it stopped instead of starting over (items received are appended to it)."""
         d = self._dialect
         items = partial if partial is not None else []
+
+        def refused(message) -> bool:
+            # The vehicle ends the transfer with an error MISSION_ACK (e.g. ArduPilot's DENIED when busy):
+            # stop at once rather than wait out the retries.
+            return (message.get_type() == "MISSION_ACK" and message.type != d.MAV_MISSION_ACCEPTED
+                    and getattr(message, "mission_type", mission_type) == mission_type)
+
+        def answer_or_refusal(message, waiting_for: str):
+            if message.get_type() == "MISSION_ACK":
+                name = mission_result_name(message.type)
+                raise MissionProtocolError(self.system_id, "download", f"vehicle refused the download at "
+                                           f"{waiting_for}: {name}", result_name=name, items_sent=len(items))
+            return message
+
         with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
             request = d.MAVLink_mission_request_list_message(self.system_id, self.component_id, mission_type)
-            count_message = self._exchange(inbox, request, self.timing.response_timeout_s, "download",
-                                           lambda m: m.get_type() == "MISSION_COUNT"
-                                           and getattr(m, "mission_type", mission_type) == mission_type,
-                                           "MISSION_COUNT")
+            count_message = answer_or_refusal(self._exchange(
+                inbox, request, self.timing.response_timeout_s, "download",
+                lambda m: (m.get_type() == "MISSION_COUNT"
+                           and getattr(m, "mission_type", mission_type) == mission_type) or refused(m),
+                "MISSION_COUNT"), "MISSION_COUNT")
             count = count_message.count
             if len(items) > count:
                 items.clear()  # the mission changed since the broken-off attempt
             for seq in range(len(items), count):
                 request = d.MAVLink_mission_request_int_message(self.system_id, self.component_id, seq, mission_type)
-                message = self._exchange(inbox, request, self.timing.item_timeout_s, "download",
-                                         lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
-                                         and m.seq == s, f"item {seq} of {count}", items_done=seq)
+                message = answer_or_refusal(self._exchange(
+                    inbox, request, self.timing.item_timeout_s, "download",
+                    lambda m, s=seq: (m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == s)
+                    or refused(m), f"item {seq} of {count}", items_done=seq), f"item {seq} of {count}")
                 items.append(_item_from_message(message))
                 self.on_item(seq + 1, count)
             self._send(d.MAVLink_mission_ack_message(self.system_id, self.component_id, d.MAV_MISSION_ACCEPTED,

@@ -151,3 +151,29 @@ def test_uploading_on_a_closed_connection_returns_failed_results():
         pass
     results = upload_missions(connection, {15: ITEMS, 16: ITEMS}, UploadOptions(timing=FAST, discovery_timeout_s=0.1))
     assert all(not result.ok and "connection is closed" in result.reason for result in results.values())
+
+
+@pytest.mark.parametrize("refuse_at_item", [None, 2])
+def test_error_ack_ends_a_download_at_once_with_its_name(refuse_at_item):
+    # Timeouts long enough that waiting them out (4 s for the count, 2 s per item) cannot pass for refusal.
+    patient = ProtocolTiming(response_timeout_s=1.0, item_timeout_s=0.5, retries=3)
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 17, refuse_download_with=14, refuse_download_at_item=refuse_at_item):
+        client = MissionClient(connection, 17, timing=patient)
+        client.upload(ITEMS)
+        connection.wait_for_vehicles([17], 2.0)
+        started = time.monotonic()
+        with pytest.raises(MissionProtocolError, match="refused the download.*MAV_MISSION_DENIED") as error:
+            client.download()
+        elapsed = time.monotonic() - started
+    assert error.value.result_name == "MAV_MISSION_DENIED" and not error.value.timed_out
+    assert error.value.items_sent == (refuse_at_item or 0)
+    assert elapsed < 0.4
+
+
+def test_download_refused_during_verification_fails_the_vehicle_without_retrying():
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 18, refuse_download_with=14):
+        result = upload_missions(connection, {18: ITEMS}, UploadOptions(timing=FAST, switch_to_auto=False))[18]
+    assert not result.ok and result.step == "verify" and result.result_name == "MAV_MISSION_DENIED"
+    assert result.duration_s < FAST.silent_vehicle_budget_s

@@ -91,7 +91,8 @@ class FakeVehicle:
     def __init__(self, gcs_port: int, system_id: int, *, legacy_requests: bool = False,
                  refuse_with: int | None = None, request_order: str = "in order", signing_key: bytes | None = None,
                  position=(47.3977, 8.5456), heartbeat_period_s: float = 0.2, send_final_ack: bool = True,
-                 home_in_item_0: tuple[float, float, float] | None = None, arduplane_loiter_radii: bool = False):
+                 home_in_item_0: tuple[float, float, float] | None = None, arduplane_loiter_radii: bool = False,
+                 refuse_download_with: int | None = None, refuse_download_at_item: int | None = None):
         mavutil = get_mavutil()
         self.connection = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=system_id,
                                                      source_component=1)
@@ -109,6 +110,9 @@ class FakeVehicle:
         self.home_in_item_0 = home_in_item_0
         # As ArduPlane's AP_Mission: loiter radii stored as whole metres up to 255 m, in 10 m steps above.
         self.arduplane_loiter_radii = arduplane_loiter_radii
+        # Answer a download with this error MISSION_ACK: at the list request, or at the request for an item.
+        self.refuse_download_with = refuse_download_with
+        self.refuse_download_at_item = refuse_download_at_item
         self.items: list = []
         self.current = 0
         self.custom_mode = 0
@@ -196,7 +200,13 @@ class FakeVehicle:
             else:
                 self._request(missing)
         elif kind == "MISSION_REQUEST_LIST":
-            self.mav.mission_count_send(255, 190, len(self.items), 0)
+            if self.refuse_download_with is not None and self.refuse_download_at_item is None:
+                self.mav.mission_ack_send(255, 190, self.refuse_download_with, 0)
+            else:
+                self.mav.mission_count_send(255, 190, len(self.items), 0)
+        elif kind == "MISSION_REQUEST_INT" and self.refuse_download_with is not None \
+                and message.seq == self.refuse_download_at_item:
+            self.mav.mission_ack_send(255, 190, self.refuse_download_with, 0)
         elif kind == "MISSION_REQUEST_INT" and message.seq < len(self.items):
             item = self.items[message.seq]
             x, y = (item.x, item.y) if item.get_type() == "MISSION_ITEM_INT" else (
