@@ -338,8 +338,12 @@ class MavlinkConnection:
                 log.warning("telemetry subscriber failed on %s: %s", kind, error)
 
     def _is_for_us(self, message) -> bool:
-        target = getattr(message, "target_system", 0)
-        return target in (0, self.settings.gcs_system_id)
+        """Addressed to us or broadcast: by system and by component, since another ground station may share
+        our system id (e.g. 255) and its MISSION_REQUESTs must not be answered by us."""
+        target_system = getattr(message, "target_system", 0)
+        target_component = getattr(message, "target_component", 0)  # 0: MAV_COMP_ID_ALL
+        return (target_system in (0, self.settings.gcs_system_id)
+                and target_component in (0, self.settings.gcs_component_id))
 
     # -- vehicles ------------------------------------------------------------------------------------------
 

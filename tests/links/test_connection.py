@@ -60,3 +60,17 @@ def test_component_1_is_preferred_among_autopilot_components(connection):
     # The same component may move (a new address after a link change).
     _deliver(connection, _heartbeat(7, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA), ("127.0.0.1", 14600))
     assert connection.vehicles()[7].address == ("127.0.0.1", 14600)
+
+
+def test_only_requests_for_our_system_and_component_reach_a_protocol(connection):
+    ours = (connection.settings.gcs_system_id, connection.settings.gcs_component_id)  # 255, 190
+    with connection.inbox(5, ["MISSION_REQUEST_INT"]) as inbox:
+        for seq, (target_system, target_component) in enumerate(
+                [ours, (ours[0], 0), (0, 0), (ours[0], 191), (254, ours[1]), (254, 0)]):
+            _deliver(connection, _frame(D.MAVLink_mission_request_int_message(target_system, target_component, seq,
+                                                                              0), 5, 1))
+        arrived = []
+        while (message := inbox.get(0.0)) is not None:
+            arrived.append(message.seq)
+    # 3: another ground station's component on our system id; 4 and 5: another system.
+    assert arrived == [0, 1, 2]
