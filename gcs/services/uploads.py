@@ -1,6 +1,8 @@
 """Uploading a plan's missions to its UAVs, with progress while it runs and the results persisted.
 
-One upload at a time per plan. The transfer itself (links' concurrent upload, one thread per vehicle)
+One upload at a time per plan, and one transfer at a time per vehicle: a second upload that touches any
+UAV system id with a transfer in progress (of any plan) is refused, naming them, so two plans' missions can
+never interleave on a vehicle. The transfer itself (links' concurrent upload, one thread per vehicle)
 runs in a worker thread; progress lands in an in-memory record that GET /plans/{id}/upload reads, and
 the final record is written to the store, so results survive a restart.
 """
@@ -20,7 +22,7 @@ from gcs.store import Store
 
 
 class UploadConflictError(RuntimeError):
-    """An upload of this plan is already running."""
+    """An upload of this plan, or to one of its vehicles, is already running."""
 
 
 def start_item(request: UploadRequest) -> int | None:
@@ -38,6 +40,8 @@ class UploadService:
         self._default_altitude_m = default_altitude_m
         self._lock = threading.Lock()
         self._running: dict[str, UploadRecord] = {}
+        # UAV system id -> the plan whose transfer to it is in progress.
+        self._busy_systems: dict[int, str] = {}
         self._tasks: set[asyncio.Task] = set()
 
     def missions_for(self, record: PlanRecord, request: UploadRequest):
@@ -59,9 +63,7 @@ class UploadService:
             vehicles=[VehicleUploadStatus(uav_id=uav_of[sid], system_id=sid, step="waiting",
                                           items_total=len(missions[sid].items)) for sid in sorted(missions)])
         with self._lock:
-            if record.id in self._running:
-                raise UploadConflictError(f"an upload of plan {record.id} is already running: see GET "
-                                          f"/plans/{record.id}/upload")
+            self._claim(record.id, missions)
             self._running[record.id] = initial
         task = asyncio.create_task(self._run(record, request, {sid: m.items for sid, m in missions.items()}, uav_of))
         self._tasks.add(task)
@@ -69,6 +71,20 @@ class UploadService:
         if request.wait:
             return await asyncio.shield(task)
         return initial
+
+    def _claim(self, plan_id: str, missions) -> None:
+        """Reserve the plan and its vehicles, or raise UploadConflictError (call with the lock held)."""
+        if plan_id in self._running:
+            raise UploadConflictError(f"an upload of plan {plan_id} is already running: see GET "
+                                      f"/plans/{plan_id}/upload")
+        busy = sorted(sid for sid in missions if sid in self._busy_systems)
+        if busy:
+            holders = sorted({self._busy_systems[sid] for sid in busy})
+            raise UploadConflictError(
+                f"UAV system ids {', '.join(map(str, busy))} have a mission transfer in progress (plan "
+                f"{', '.join(holders)}): wait for it to finish (GET /plans/{holders[0]}/upload)")
+        for sid in missions:
+            self._busy_systems[sid] = plan_id
 
     async def _run(self, record: PlanRecord, request: UploadRequest, missions, uav_of) -> UploadRecord:
         def on_progress(progress: dict[int, UploadProgress]) -> None:
@@ -85,11 +101,17 @@ class UploadService:
         except Exception as error:  # the link failed as a whole: every vehicle fails with its reason
             outcomes = {sid: UploadOutcome(sid, False, "upload", str(error), len(items), 0, False, False, 0.0, None)
                         for sid, items in missions.items()}
-        final = self._final_record(record, outcomes, uav_of)
-        await anyio.to_thread.run_sync(self._store.save_upload, record.id, time.time(), final.model_dump(mode="json"))
-        with self._lock:
-            self._running.pop(record.id, None)
-        return final
+        try:
+            final = self._final_record(record, outcomes, uav_of)
+            await anyio.to_thread.run_sync(self._store.save_upload, record.id, time.time(),
+                                           final.model_dump(mode="json"))
+            return final
+        finally:
+            with self._lock:
+                self._running.pop(record.id, None)
+                for sid in missions:
+                    if self._busy_systems.get(sid) == record.id:
+                        del self._busy_systems[sid]
 
     def _final_record(self, record: PlanRecord, outcomes: dict[int, UploadOutcome], uav_of) -> UploadRecord:
         with self._lock:

@@ -5,6 +5,9 @@ recorded per vehicle, and shutdown waiting for running transfers."""
 from __future__ import annotations
 
 import contextlib
+import copy
+import threading
+import time
 
 import pytest
 
@@ -52,8 +55,74 @@ def test_the_mission_starts_after_the_home_slot(tmp_path, monkeypatch, scenario_
         plan_id = client.post("/plans", json=scenario_data).json()["id"]
         response = client.post(f"/plans/{plan_id}/upload", json=body)
         assert response.status_code == 200, response.text
-    ((missions, options),) = transfers
-    assert (options.start_item, options.switch_to_auto) == (start_item, auto)
-    if start_item == 1:
-        # Item 0 is the placeholder ArduPilot overwrites with home; the mission proper (its speed) is item 1.
-        assert all(items[1].command == MAV_CMD_DO_CHANGE_SPEED for items in missions.values())
+    assert sorted(sid for missions, _ in transfers for sid in missions) == [11, 12]
+    for missions, options in transfers:
+        assert (options.start_item, options.switch_to_auto) == (start_item, auto)
+        if start_item == 1:
+            # Item 0 is the placeholder ArduPilot overwrites with home; the mission proper (its speed) is item 1.
+            assert all(items[1].command == MAV_CMD_DO_CHANGE_SPEED for items in missions.values())
+
+
+class Gate:
+    """upload_missions replaced by transfers that wait for release() (bounded), logging what happened."""
+
+    def __init__(self, fail_system_ids: frozenset[int] = frozenset()):
+        self.released = threading.Event()
+        self.events: list[str] = []
+        self.fail_system_ids = fail_system_ids
+
+    def release(self) -> None:
+        self.released.set()
+
+    def upload_missions(self, connection, missions, options, monitor=None):
+        assert self.released.wait(10), "the test never released the transfer"
+        for system_id in missions:
+            if system_id in self.fail_system_ids:
+                self.events.append(f"failed {system_id}")
+                raise RuntimeError(f"socket buffer vanished under vehicle {system_id}")
+        self.events.extend(f"done {system_id}" for system_id in missions)
+        return {sid: _result(sid, len(items), options.start_item is not None) for sid, items in missions.items()}
+
+
+@pytest.fixture
+def gate(monkeypatch):
+    gate = Gate()
+    monkeypatch.setattr(vehicle_link, "upload_missions", gate.upload_missions)
+    yield gate
+    gate.release()  # never leave a transfer thread waiting
+
+
+def _with_system_ids(scenario_data: dict, system_ids: dict[int, int]) -> dict:
+    data = copy.deepcopy(scenario_data)
+    for uav in data["uavs"]:
+        if uav["id"] in system_ids:
+            uav["system_id"] = system_ids[uav["id"]]
+    return data
+
+
+def _wait_state(client, plan_id: str, timeout_s: float = 10.0) -> dict:
+    deadline = time.monotonic() + timeout_s
+    while (body := client.get(f"/plans/{plan_id}/upload").json())["state"] == "running":
+        assert time.monotonic() < deadline, "the upload never finished"
+        time.sleep(0.02)
+    return body
+
+
+def test_a_second_upload_to_a_busy_vehicle_is_409_naming_it(tmp_path, monkeypatch, scenario_data, gate):
+    with connected_client(tmp_path, monkeypatch) as client:
+        first = client.post("/plans", json=scenario_data).json()["id"]  # system ids 11, 12
+        overlapping = client.post("/plans", json=_with_system_ids(scenario_data, {1: 31})).json()["id"]  # 31, 12
+        separate = client.post("/plans", json=_with_system_ids(scenario_data, {1: 21, 2: 22})).json()["id"]
+        assert client.post(f"/plans/{first}/upload", json={"wait": False}).status_code == 202
+        refused = client.post(f"/plans/{overlapping}/upload", json={"wait": False})
+        assert refused.status_code == 409, refused.text
+        message = refused.json()["error"]
+        assert "12" in message and "31" not in message and first in message
+        # Other vehicles are not held up by the busy ones.
+        assert client.post(f"/plans/{separate}/upload", json={"wait": False}).status_code == 202
+        gate.release()
+        assert _wait_state(client, first)["state"] == "done"
+        assert _wait_state(client, separate)["state"] == "done"
+        # Once the transfer to 12 is over, the overlapping plan may go.
+        again = client.post(f"/plans/{overlapping}/upload", json={})
+        assert again.status_code == 200 and again.json()["state"] == "done"
