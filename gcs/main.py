@@ -114,23 +114,25 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
-        store = Store(settings.database_path)
-        link = VehicleLink(settings)
-        planning = PlanningService(settings.planning_executor, settings.planning_workers)
-        try:
+        # The exit stack is the finally block: whatever was opened is closed in reverse order, even when
+        # start-up fails half-way or one close raises. Uploads are waited for before the links close.
+        async with contextlib.AsyncExitStack() as opened:
+            store = Store(settings.database_path)
+            opened.callback(store.close)
+            planning = PlanningService(settings.planning_executor, settings.planning_workers)
+            opened.callback(planning.close)
+            link = VehicleLink(settings)
+            opened.callback(link.close)
             link.open()
             routes = MotherRouteService(link)
-            uploads_service = UploadService(link, store, settings.mission_altitude_m)
+            uploads_service = UploadService(link, store, settings.mission_altitude_m,
+                                            settings.upload_shutdown_timeout_s)
+            opened.push_async_callback(uploads_service.close)
             app.state.services = Services(settings, store, link, routes,
                                           PlanService(settings, store, planning, link, routes), uploads_service)
             log.info("service ready: MAVLink %s, database %s", settings.mavlink_url_list or "off",
                      settings.database_path)
             yield
-            await uploads_service.close()
-        finally:
-            link.close()
-            planning.close()
-            store.close()
 
     app = FastAPI(title="swarm-recovery ground control", description=DESCRIPTION, version="0.1.0",
                   lifespan=lifespan)

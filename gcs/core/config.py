@@ -19,6 +19,8 @@
 | RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M | 0 / 0 / 0 | default geodetic origin of the local plane for live plans |
 | RECOVERY_MISSION_ALTITUDE_M | 100.0 | altitude of uploaded missions (relative to home) |
 | RECOVERY_POSITION_RATE_HZ | 0 | ask each vehicle for GLOBAL_POSITION_INT at this rate (0: leave its rates alone) |
+| RECOVERY_UPLOAD_SHUTDOWN_TIMEOUT_S | 10 | at shutdown, how long running uploads may take to finish before the links |
+|  |  | are closed; uploads still running then are recorded as failed |
 | RECOVERY_PLANNING_WORKERS | 2 | planner processes; plans run there, never on the event loop |
 | RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL) or `thread` |
 """
@@ -66,6 +68,7 @@ class Settings(BaseSettings):
     origin_alt_m: float = 0.0
     mission_altitude_m: float = 100.0
     position_rate_hz: float = Field(default=0.0, ge=0, le=100)
+    upload_shutdown_timeout_s: float = Field(default=10.0, ge=0, le=600)
     planning_workers: int = Field(default=2, ge=1, le=16)
     planning_executor: Literal["process", "thread"] = "process"
 

@@ -322,14 +322,28 @@ class VehicleLink:
             reporter = threading.Thread(target=report, name="upload-progress", daemon=True)
             reporter.start()
         try:
-            results = upload_missions(connection, missions, options, monitor)
+            # One links transfer per vehicle, so that an unexpected error in one vehicle's transfer becomes that
+            # vehicle's failure instead of discarding every other vehicle's result.
+            with ThreadPoolExecutor(max(len(missions), 1), thread_name_prefix="vehicle-upload") as pool:
+                futures = {sid: pool.submit(upload_missions, connection, {sid: items}, options, monitor)
+                           for sid, items in missions.items()}
+                outcomes = {sid: self._vehicle_outcome(sid, len(missions[sid]), future)
+                            for sid, future in futures.items()}
         finally:
             done.set()
             if reporter is not None:
                 reporter.join(timeout=2.0)
         if on_progress is not None:
             on_progress(_progress(monitor))
-        return {sid: self._outcome(result) for sid, result in results.items()}
+        return outcomes
+
+    def _vehicle_outcome(self, system_id: int, item_count: int, future) -> UploadOutcome:
+        try:
+            return self._outcome(future.result()[system_id])
+        except Exception as error:  # not only MissionProtocolError: whatever it was, it is this vehicle's failure
+            log.exception("vehicle %d: the mission upload failed unexpectedly", system_id)
+            return UploadOutcome(system_id, False, "upload", f"vehicle {system_id}: upload failed: "
+                                 f"{type(error).__name__}: {error}", item_count, 0, False, False, 0.0, None)
 
     def _outcome(self, result: VehicleUploadResult) -> UploadOutcome:
         return UploadOutcome(result.system_id, result.ok, result.step, result.reason, result.items, result.attempts,

@@ -126,3 +126,59 @@ def test_a_second_upload_to_a_busy_vehicle_is_409_naming_it(tmp_path, monkeypatc
         # Once the transfer to 12 is over, the overlapping plan may go.
         again = client.post(f"/plans/{overlapping}/upload", json={})
         assert again.status_code == 200 and again.json()["state"] == "done"
+
+
+def test_an_unexpected_error_in_one_vehicle_is_its_failure_and_is_stored(tmp_path, monkeypatch, scenario_data,
+                                                                        gate):
+    gate.fail_system_ids = frozenset({12})
+    gate.release()
+    settings = settings_for(tmp_path)
+    with client_for(settings) as client:
+        monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        response = client.post(f"/plans/{plan_id}/upload", json={"start": True})
+        assert response.status_code == 200, response.text
+    with client_for(settings) as client:
+        stored = client.get(f"/plans/{plan_id}/upload").json()
+    assert stored["state"] == "partial"
+    by_system = {v["system_id"]: v for v in stored["vehicles"]}
+    assert by_system[11]["ok"] and by_system[11]["started"]
+    assert not by_system[12]["ok"] and "RuntimeError" in by_system[12]["reason"]
+    assert "socket buffer vanished under vehicle 12" in by_system[12]["reason"]
+
+
+def test_shutdown_waits_for_a_running_upload_before_closing_the_links(tmp_path, monkeypatch, scenario_data, gate):
+    settings = settings_for(tmp_path)
+    real_close = vehicle_link.VehicleLink.close
+
+    def close_logged(link):
+        gate.events.append("links closed")
+        real_close(link)
+
+    monkeypatch.setattr(vehicle_link.VehicleLink, "close", close_logged)
+    with client_for(settings) as client:
+        monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        assert client.post(f"/plans/{plan_id}/upload", json={"wait": False}).status_code == 202
+        threading.Timer(0.5, gate.release).start()
+        shutdown_started = time.monotonic()
+    waited_s = time.monotonic() - shutdown_started
+    assert waited_s >= 0.3  # the lifespan waited for the transfer (released after 0.5 s)
+    assert sorted(gate.events[:2]) == ["done 11", "done 12"] and gate.events[2] == "links closed"
+    with client_for(settings) as client:
+        assert client.get(f"/plans/{plan_id}/upload").json()["state"] == "done"
+
+
+def test_shutdown_is_bounded_and_records_unfinished_uploads_as_failed(tmp_path, monkeypatch, scenario_data, gate):
+    settings = settings_for(tmp_path, upload_shutdown_timeout_s=0.3)
+    with client_for(settings) as client:
+        monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        assert client.post(f"/plans/{plan_id}/upload", json={"wait": False}).status_code == 202
+        shutdown_started = time.monotonic()
+    assert time.monotonic() - shutdown_started < 5.0  # the transfer is still held: shutdown did not wait for it
+    gate.release()
+    with client_for(settings) as client:
+        stored = client.get(f"/plans/{plan_id}/upload").json()
+    assert stored["state"] == "failed"
+    assert all(not v["ok"] and "shut down" in v["reason"] for v in stored["vehicles"])
