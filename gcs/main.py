@@ -5,7 +5,8 @@ reach the routes through gcs.deps; routes call services and hold no algorithm. E
 {"error": message, "detail": ...}: 422 for bad bodies, unplannable scenarios, paths that cannot be
 encoded as missions and positions outside the origin's local plane (500 km), 404 for unknown ids,
 409 for live plans without fresh telemetry (naming the vehicles) or a busy upload, 401 without the token,
-502 when a vehicle does not answer a mission transfer, 503 when no MAVLink link is configured. Anything
+502 when a vehicle does not answer a mission transfer, 503 when no MAVLink link is configured or the
+planner workers had to be restarted, 504 when a plan exceeds RECOVERY_PLAN_TIMEOUT_S. Anything
 else is a 500 with the same JSON shape, its traceback in the service log.
 """
 
@@ -26,7 +27,7 @@ from gcs.scenario_io import validation_issues
 from gcs.services.live_problem import FarFromOriginError, LiveStateError, RouteTrackingError
 from gcs.services.missions import MissionBuildError, MissionEncodingError
 from gcs.services.mother_route import MotherRouteService, RouteUnavailableError
-from gcs.services.planning import PlanningError, PlanningService
+from gcs.services.planning import PlannerUnavailableError, PlanningError, PlanningService, PlanTimeoutError
 from gcs.services.plans import PlanNotFoundError, PlanService
 from gcs.services.uploads import UploadConflictError, UploadService
 from gcs.services.vehicle_link import LinkUnavailableError, MissionTransferError, VehicleLink
@@ -101,7 +102,8 @@ def _install_error_handlers(app: FastAPI) -> None:
     # GeodesyError and EncodingError are mapped where they arise, with context; these are the backstop.
     simple = {PlanNotFoundError: 404, MissionBuildError: 404, MissionEncodingError: 422, FarFromOriginError: 422,
               GeodesyError: 422, EncodingError: 422, RouteTrackingError: 409, UploadConflictError: 409,
-              MissionTransferError: 502, RouteUnavailableError: 502, LinkUnavailableError: 503}
+              MissionTransferError: 502, RouteUnavailableError: 502, LinkUnavailableError: 503,
+              PlannerUnavailableError: 503, PlanTimeoutError: 504}
     for error_type, status_code in simple.items():
         async def handler(_request: Request, error: Exception, status_code=status_code):
             return _error(status_code, str(error))
@@ -119,7 +121,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         async with contextlib.AsyncExitStack() as opened:
             store = Store(settings.database_path)
             opened.callback(store.close)
-            planning = PlanningService(settings.planning_executor, settings.planning_workers)
+            planning = PlanningService(settings.planning_executor, settings.planning_workers, settings.plan_timeout_s)
             opened.callback(planning.close)
             link = VehicleLink(settings)
             opened.callback(link.close)

@@ -22,6 +22,8 @@
 | RECOVERY_UPLOAD_SHUTDOWN_TIMEOUT_S | 10 | at shutdown, how long running uploads may take to finish before the links |
 |  |  | are closed; uploads still running then are recorded as failed |
 | RECOVERY_PLANNING_WORKERS | 2 | planner processes; plans run there, never on the event loop |
+| RECOVERY_PLAN_TIMEOUT_S | 120 | longest a plan computation may take (504 beyond; the worker pool is then |
+|  |  | replaced). Solver settings are capped too: generations <= 20000, population <= 2000 (422) |
 | RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL) or `thread` |
 """
 
@@ -71,6 +73,7 @@ class Settings(BaseSettings):
     upload_shutdown_timeout_s: float = Field(default=10.0, ge=0, le=600)
     planning_workers: int = Field(default=2, ge=1, le=16)
     planning_executor: Literal["process", "thread"] = "process"
+    plan_timeout_s: float = Field(default=120.0, gt=0, le=3600)
 
     @field_validator("api_token")
     @classmethod

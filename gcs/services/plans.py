@@ -15,7 +15,7 @@ from gcs.core.config import Settings
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel
 from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
 from gcs.services.mother_route import MotherRouteService
-from gcs.services.planning import PlanningService
+from gcs.services.planning import PlanningService, check_solver_limits
 from gcs.services.vehicle_link import VehicleLink
 from gcs.store import Store
 
@@ -48,11 +48,13 @@ class PlanService:
         return record
 
     async def create_from_scenario(self, scenario: ScenarioModel) -> PlanRecord:
+        check_solver_limits(scenario.solver)
         plan = await self._planning.plan(scenario)
         return await self._save("scenario", scenario, plan, None, None)
 
     async def create_live(self, request: LivePlanRequest) -> PlanRecord:
         settings = self._settings
+        check_solver_limits(request.solver)
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
