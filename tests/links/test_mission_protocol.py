@@ -10,7 +10,7 @@ from links.connection import ConnectionSettings, MavlinkConnection, MavlinkConne
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import EncodingOptions, encode_path
 from links.mission_protocol import MissionClient, MissionProtocolError, ProtocolTiming, auto_mode_parameters
-from links.mission_upload import UploadOptions, upload_missions
+from links.mission_upload import UploadMonitor, UploadOptions, upload_missions
 from planner.path import Path, Pose, Segment
 from tests.links.udp_helpers import FakeVehicle, free_udp_port
 
@@ -177,3 +177,13 @@ def test_download_refused_during_verification_fails_the_vehicle_without_retrying
         result = upload_missions(connection, {18: ITEMS}, UploadOptions(timing=FAST, switch_to_auto=False))[18]
     assert not result.ok and result.step == "verify" and result.result_name == "MAV_MISSION_DENIED"
     assert result.duration_s < FAST.silent_vehicle_budget_s
+
+
+def test_a_failing_upload_worker_still_gives_a_failed_result():
+    # A monitor that does not know vehicle 20 makes that vehicle's worker itself fail (KeyError).
+    _, connection = _connection()
+    monitor = UploadMonitor([19], {19: len(ITEMS)})
+    with connection:
+        results = upload_missions(connection, {20: ITEMS}, UploadOptions(timing=FAST, discovery_timeout_s=0.0),
+                                  monitor)
+    assert not results[20].ok and "KeyError" in results[20].reason
