@@ -67,14 +67,22 @@ def wait_until(what: str, timeout_s: float, check, period_s: float = 0.25):
     raise DemoError(f"timed out after {timeout_s:.0f} s waiting for {what}{cause}")
 
 
-def start_service(sim_port: int, api_port: int, out: FilePath) -> subprocess.Popen:
-    env = dict(os.environ, RECOVERY_DATABASE_PATH=str(out / "recovery.sqlite3"),
-               RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID), RECOVERY_POSITION_RATE_HZ=str(POSITION_RATE_HZ))
-    env.pop("RECOVERY_API_TOKEN", None)  # the demo talks to its own service without a token
-    log = (out / "service.log").open("w")
-    return subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--mavlink", f"udpout:127.0.0.1:{sim_port}",
-                             "--host", "127.0.0.1", "--port", str(api_port)], cwd=ROOT, env=env, stdout=log,
-                            stderr=subprocess.STDOUT)
+def service_environment(out: FilePath, origin: dict) -> dict[str, str]:
+    """The service's environment: the caller's without any RECOVERY_* (a token, a signing passphrase or an
+    origin set for another service must not change the demo), plus exactly what the demo needs."""
+    env = {name: value for name, value in os.environ.items() if not name.startswith("RECOVERY_")}
+    env.update(RECOVERY_DATABASE_PATH=str(out / "recovery.sqlite3"), RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID),
+               RECOVERY_POSITION_RATE_HZ=str(POSITION_RATE_HZ), RECOVERY_ORIGIN_LAT_DEG=str(origin["lat_deg"]),
+               RECOVERY_ORIGIN_LON_DEG=str(origin["lon_deg"]), RECOVERY_ORIGIN_ALT_M=str(origin["alt_m"]))
+    return env
+
+
+def start_service(sim_port: int, api_port: int, out: FilePath, origin: dict) -> subprocess.Popen:
+    # The child gets its own copy of the log's descriptor: ours is closed as soon as it has started.
+    with (out / "service.log").open("w") as log:
+        return subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--mavlink",
+                                 f"udpout:127.0.0.1:{sim_port}", "--host", "127.0.0.1", "--port", str(api_port)],
+                                cwd=ROOT, env=service_environment(out, origin), stdout=log, stderr=subprocess.STDOUT)
 
 
 def stop_service(process: subprocess.Popen) -> None:
@@ -119,7 +127,7 @@ def run(args) -> int:
         sim_port = simulator.addresses()[0].port
         api_port = free_tcp_port()
         print(f"simulator: {len(expected) - 1} UAVs and the mother on udpin:127.0.0.1:{sim_port}, {args.speedup:g}x")
-        service = start_service(sim_port, api_port, out)
+        service = start_service(sim_port, api_port, out, json.loads(SCENARIO.read_text())["origin"])
         try:
             base = f"http://127.0.0.1:{api_port}"
             with httpx.Client(base_url=base, timeout=30.0) as api:
