@@ -1,6 +1,7 @@
 """`recovery serve [--mavlink URL ...] [--host 127.0.0.1] [--port 8000]`: run the REST service.
 
-Options override the RECOVERY_* environment variables (gcs/core/config.py lists them all).
+Options override the RECOVERY_* environment variables (gcs/core/config.py lists them all). Exit 2 on
+invalid settings, and when asked to listen on a non-loopback address without RECOVERY_API_TOKEN.
 """
 
 from __future__ import annotations

@@ -183,15 +183,15 @@ class UploadService:
             log.warning("plan %s: upload still running after %.0f s at shutdown; recorded as failed", plan_id,
                         self._shutdown_timeout_s)
             if current is not None:
-                outcomes = {v.system_id: _failed(v.system_id, v.items_total, SHUTDOWN_REASON)
-                            for v in current.vehicles}
-                await self._persist(self._final_record_from(current, outcomes))
+                await self._persist(_shut_down(current))
             task.cancel()
 
-    def _final_record_from(self, current: UploadRecord, outcomes: dict[int, UploadOutcome]) -> UploadRecord:
-        vehicles = [v.model_copy(update=dict(ok=False, step=outcomes[v.system_id].step,
-                                             reason=outcomes[v.system_id].reason)) for v in current.vehicles]
-        return current.model_copy(update=dict(state="failed", finished_utc_s=time.time(), vehicles=vehicles))
+
+def _shut_down(current: UploadRecord) -> UploadRecord:
+    """A running upload recorded as failed at shutdown. Each vehicle keeps the step it had reached, so the
+    crew knows what it may hold."""
+    vehicles = [v.model_copy(update=dict(ok=False, reason=SHUTDOWN_REASON)) for v in current.vehicles]
+    return current.model_copy(update=dict(state="failed", finished_utc_s=time.time(), vehicles=vehicles))
 
 
 def _failed(system_id: int, item_count: int, reason: str) -> UploadOutcome:
