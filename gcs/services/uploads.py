@@ -19,7 +19,13 @@ import anyio.to_thread
 
 from gcs.api.models import PlanRecord, UploadRecord, UploadRequest, VehicleUploadStatus
 from gcs.services.missions import MissionSettings, build_mission
-from gcs.services.vehicle_link import LinkUnavailableError, UploadOutcome, UploadProgress, VehicleLink
+from gcs.services.vehicle_link import (
+    LinkUnavailableError,
+    TransferOptions,
+    UploadOutcome,
+    UploadProgress,
+    VehicleLink,
+)
 from gcs.store import Store
 
 log = logging.getLogger(__name__)
@@ -32,12 +38,11 @@ class UploadConflictError(RuntimeError):
     """An upload of this plan, or to one of its vehicles, is already running."""
 
 
-def start_item(request: UploadRequest) -> int | None:
+def transfer_options(request: UploadRequest) -> TransferOptions:
     """The item each UAV starts at (None: not started). ArduPilot keeps home in item 0: with a leading home
     item the mission proper begins at 1, and starting at 0 would fly to the placeholder first."""
-    if not request.start:
-        return None
-    return 1 if request.leading_home_item else 0
+    start_item = (1 if request.leading_home_item else 0) if request.start else None
+    return TransferOptions(start_item=start_item, leading_home_item=request.leading_home_item)
 
 
 class UploadService:
@@ -115,7 +120,7 @@ class UploadService:
 
         try:
             try:
-                outcomes = await anyio.to_thread.run_sync(self._link.upload, missions, start_item(request),
+                outcomes = await anyio.to_thread.run_sync(self._link.upload, missions, transfer_options(request),
                                                           on_progress)
             except Exception as error:  # the link failed as a whole: every vehicle fails with its reason
                 log.exception("plan %s: the upload failed as a whole", record.id)

@@ -34,7 +34,7 @@ from links.mission_upload import UploadMonitor, UploadOptions, VehicleUploadResu
 from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
 
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
-           "TrackSample", "CaptureReport", "UploadProgress", "UploadOutcome"]
+           "TrackSample", "CaptureReport", "TransferOptions", "UploadProgress", "UploadOutcome"]
 
 log = logging.getLogger(__name__)
 
@@ -105,6 +105,16 @@ class UploadProgress:
     items_done: int
     items_total: int
     attempt: int
+
+
+@dataclass(frozen=True, slots=True)
+class TransferOptions:
+    """How the missions are sent: the item to start at (None: upload only, the vehicles are left alone), and
+    whether item 0 is a home placeholder (ArduPilot reads its own home back there, so verification only
+    checks that it exists)."""
+
+    start_item: int | None = None
+    leading_home_item: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -302,15 +312,15 @@ class VehicleLink:
         except MissionProtocolError as error:
             raise MissionTransferError(str(error)) from error
 
-    def upload(self, missions: Mapping[int, Sequence[MissionItem]], start_item: int | None,
+    def upload(self, missions: Mapping[int, Sequence[MissionItem]], transfer: TransferOptions,
                on_progress: Callable[[dict[int, UploadProgress]], None] | None = None,
                progress_period_s: float = 0.2) -> dict[int, UploadOutcome]:
         """Upload every vehicle's mission concurrently (one result each, never raising for one vehicle);
-        with a start_item, make it current and switch to AUTO (None: leave the vehicles alone).
-        on_progress is called periodically."""
+        with a start item, make it current and switch to AUTO. on_progress is called periodically."""
         connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
-        options = UploadOptions(start_item=start_item, switch_to_auto=start_item is not None)
+        options = UploadOptions(start_item=transfer.start_item, switch_to_auto=transfer.start_item is not None,
+                                leading_home_item=transfer.leading_home_item)
         done = threading.Event()
 
         def report() -> None:

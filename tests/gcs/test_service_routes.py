@@ -128,11 +128,11 @@ def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, mon
         link = client.app.state.services.link
         sent = {}
 
-        def fake_upload(missions, start_item, on_progress=None):
+        def fake_upload(missions, transfer, on_progress=None):
             sent.update(missions)
             return {sid: UploadOutcome(sid, sid != 12, "done" if sid != 12 else "upload",
                                        "" if sid != 12 else "vehicle 12: upload: no answer", len(items), 1,
-                                       sid != 12, start_item is not None and sid != 12, 0.1, None)
+                                       sid != 12, transfer.start_item is not None and sid != 12, 0.1, None)
                     for sid, items in missions.items()}
 
         monkeypatch.setattr(link, "require_connection", lambda: None)
@@ -158,11 +158,12 @@ def test_upload_progress_while_running(tmp_path, scenario_data, monkeypatch):
         link = client.app.state.services.link
         release = threading.Event()
 
-        def slow_upload(missions, start_item, on_progress=None):
+        def slow_upload(missions, transfer, on_progress=None):
             progress = {sid: UploadProgress(sid, "upload", 2, len(items), 1) for sid, items in missions.items()}
             on_progress(progress)
             assert release.wait(10), "the test never released the upload"
-            return {sid: UploadOutcome(sid, True, "done", "", len(items), 1, True, start_item is not None, 0.2, None)
+            started = transfer.start_item is not None
+            return {sid: UploadOutcome(sid, True, "done", "", len(items), 1, True, started, 0.2, None)
                     for sid, items in missions.items()}
 
         monkeypatch.setattr(link, "require_connection", lambda: None)

@@ -58,6 +58,8 @@ def test_the_mission_starts_after_the_home_slot(tmp_path, monkeypatch, scenario_
     assert sorted(sid for missions, _ in transfers for sid in missions) == [11, 12]
     for missions, options in transfers:
         assert (options.start_item, options.switch_to_auto) == (start_item, auto)
+        # Verification knows item 0 is the home slot, which ArduPilot reads back as its own home.
+        assert options.leading_home_item == body.get("leading_home_item", False)
         if start_item == 1:
             # Item 0 is the placeholder ArduPilot overwrites with home; the mission proper (its speed) is item 1.
             assert all(items[1].command == MAV_CMD_DO_CHANGE_SPEED for items in missions.values())
