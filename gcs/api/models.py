@@ -57,6 +57,9 @@ class UploadRequest(ApiModel):
         default="arc", description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others")
     leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")
     chord_tolerance_m: Annotated[float, Field(gt=0)] = 1.0
+    loiter_radius_step_m: Annotated[float, Field(gt=0)] | None = Field(
+        default=None, description="loiter profile: the step the autopilot stores loiter radii in (ArduPlane: 10 "
+        "above 255 m); radii are rounded to it and the read-back accepts the vehicle's rounding")
     altitude_m: float | None = Field(default=None, description="default RECOVERY_MISSION_ALTITUDE_M")
     uav_ids: list[int] | None = Field(default=None, min_length=1,
                                       description="UAV ids to upload; default: every UAV the plan recovers")

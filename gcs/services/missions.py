@@ -35,6 +35,8 @@ class MissionSettings:
     altitude_m: float = 100.0
     leading_home_item: bool = False
     chord_tolerance_m: float = 1.0
+    # `loiter` profile: the step in which the autopilot stores loiter radii (ArduPlane: 10 m above 255 m).
+    loiter_radius_step_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,8 @@ def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> Bu
     try:
         options = EncodingOptions(profile=settings.profile, speed_m_s=plan.uav.speed_m_s,
                                   altitude_m=settings.altitude_m, chord_tolerance_m=settings.chord_tolerance_m,
-                                  leading_home_item=settings.leading_home_item)
+                                  leading_home_item=settings.leading_home_item,
+                                  loiter_radius_step_m=settings.loiter_radius_step_m)
         encoded = encode_path(path_from_model(entry.path), frame_of(plan.origin), options)
     except (EncodingError, GeodesyError) as error:
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error

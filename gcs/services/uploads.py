@@ -42,7 +42,8 @@ def transfer_options(request: UploadRequest) -> TransferOptions:
     """The item each UAV starts at (None: not started). ArduPilot keeps home in item 0: with a leading home
     item the mission proper begins at 1, and starting at 0 would fly to the placeholder first."""
     start_item = (1 if request.leading_home_item else 0) if request.start else None
-    return TransferOptions(start_item=start_item, leading_home_item=request.leading_home_item)
+    return TransferOptions(start_item=start_item, leading_home_item=request.leading_home_item,
+                           loiter_radius_step_m=request.loiter_radius_step_m)
 
 
 class UploadService:
@@ -66,7 +67,8 @@ class UploadService:
         plan = record.plan
         uav_ids = request.uav_ids if request.uav_ids is not None else [u.id for u in plan.uavs if u.recovered]
         settings = MissionSettings(request.profile, request.altitude_m if request.altitude_m is not None
-                                   else self._default_altitude_m, request.leading_home_item, request.chord_tolerance_m)
+                                   else self._default_altitude_m, request.leading_home_item, request.chord_tolerance_m,
+                                   request.loiter_radius_step_m)
         built = [build_mission(plan, uav_id, settings) for uav_id in uav_ids]
         return {mission.system_id: mission for mission in built}
 

@@ -115,6 +115,7 @@ class TransferOptions:
 
     start_item: int | None = None
     leading_home_item: bool = False
+    loiter_radius_step_m: float | None = None  # as encoded: read-back accepts the vehicle's rounding
 
 
 @dataclass(frozen=True, slots=True)
@@ -320,7 +321,8 @@ class VehicleLink:
         connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
         options = UploadOptions(start_item=transfer.start_item, switch_to_auto=transfer.start_item is not None,
-                                leading_home_item=transfer.leading_home_item)
+                                leading_home_item=transfer.leading_home_item,
+                                loiter_radius_step_m=transfer.loiter_radius_step_m)
         done = threading.Event()
 
         def report() -> None:

@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+import gcs.services.missions as missions_service
 import gcs.services.vehicle_link as vehicle_link
 from links.mission_items import MAV_CMD_DO_CHANGE_SPEED
 from links.mission_upload import VehicleUploadResult
@@ -184,3 +185,22 @@ def test_shutdown_is_bounded_and_records_unfinished_uploads_as_failed(tmp_path, 
         stored = client.get(f"/plans/{plan_id}/upload").json()
     assert stored["state"] == "failed"
     assert all(not v["ok"] and "shut down" in v["reason"] for v in stored["vehicles"])
+
+
+def test_loiter_radii_are_sent_in_the_autopilots_step_and_verified_so(tmp_path, monkeypatch, scenario_data,
+                                                                      transfers):
+    encoded_with = []
+    real_encode = missions_service.encode_path
+
+    def encode_recorded(path, frame, options):
+        encoded_with.append(options)
+        return real_encode(path, frame, options)
+
+    monkeypatch.setattr(missions_service, "encode_path", encode_recorded)
+    with connected_client(tmp_path, monkeypatch) as client:
+        plan_id = client.post("/plans", json=scenario_data).json()["id"]
+        body = {"profile": "loiter", "loiter_radius_step_m": 10.0, "uav_ids": [2]}
+        assert client.post(f"/plans/{plan_id}/upload", json=body).status_code == 200
+    # The encoder rounds loiter radii to the step, and the read-back accepts the vehicle's rounding to it.
+    ((_, options),) = transfers
+    assert [o.loiter_radius_step_m for o in encoded_with] == [10.0] and options.loiter_radius_step_m == 10.0
