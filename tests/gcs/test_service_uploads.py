@@ -204,3 +204,23 @@ def test_loiter_radii_are_sent_in_the_autopilots_step_and_verified_so(tmp_path, 
     # The encoder rounds loiter radii to the step, and the read-back accepts the vehicle's rounding to it.
     ((_, options),) = transfers
     assert [o.loiter_radius_step_m for o in encoded_with] == [10.0] and options.loiter_radius_step_m == 10.0
+
+
+def test_everything_is_closed_even_when_one_close_fails(tmp_path, monkeypatch):
+    import gcs.main
+    import gcs.services.planning as planning
+
+    closed = []
+
+    def failing_link_close(link):
+        closed.append("links")
+        raise RuntimeError("the serial port vanished")
+
+    real_planning_close, real_store_close = planning.PlanningService.close, gcs.main.Store.close
+    monkeypatch.setattr(vehicle_link.VehicleLink, "close", failing_link_close)
+    monkeypatch.setattr(planning.PlanningService, "close",
+                        lambda service: (closed.append("planner"), real_planning_close(service)))
+    monkeypatch.setattr(gcs.main.Store, "close", lambda store: (closed.append("store"), real_store_close(store)))
+    with pytest.raises(RuntimeError, match="serial port vanished"), client_for(settings_for(tmp_path)) as client:
+        assert client.get("/health").status_code == 200
+    assert closed == ["links", "planner", "store"]
