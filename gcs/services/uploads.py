@@ -75,17 +75,16 @@ class UploadService:
     async def start(self, record: PlanRecord, request: UploadRequest) -> UploadRecord:
         self._link.require_connection()  # fail at once (LinkUnavailableError) rather than per vehicle
         missions = self.missions_for(record, request)
-        uav_of = {sid: mission.uav_id for sid, mission in missions.items()}
         initial = UploadRecord(
             plan_id=record.id, state="running", profile=request.profile, start=request.start,
             started_utc_s=time.time(),
-            vehicles=[VehicleUploadStatus(uav_id=uav_of[sid], system_id=sid, step="waiting",
+            vehicles=[VehicleUploadStatus(uav_id=missions[sid].uav_id, system_id=sid, step="waiting",
                                           items_total=len(missions[sid].items)) for sid in sorted(missions)])
         with self._lock:
             self._claim(record.id, missions)
             self._running[record.id] = initial
             self._unsaved.pop(record.id, None)
-        task = asyncio.create_task(self._run(record, request, {sid: m.items for sid, m in missions.items()}, uav_of))
+        task = asyncio.create_task(self._run(record, request, {sid: m.items for sid, m in missions.items()}))
         self._tasks[task] = record.id
         task.add_done_callback(lambda done: self._tasks.pop(done, None))
         if request.wait:
@@ -108,7 +107,7 @@ class UploadService:
         for sid in missions:
             self._busy_systems[sid] = plan_id
 
-    async def _run(self, record: PlanRecord, request: UploadRequest, missions, uav_of) -> UploadRecord:
+    async def _run(self, record: PlanRecord, request: UploadRequest, missions) -> UploadRecord:
         def on_progress(progress: dict[int, UploadProgress]) -> None:
             with self._lock:
                 current = self._running.get(record.id)
