@@ -10,7 +10,7 @@ import pytest
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import EncodingOptions, decode_mission, encode_path
-from links.mission_protocol import MissionClient
+from links.mission_protocol import MissionClient, ProtocolTiming
 from links.mission_upload import UploadMonitor, UploadOptions, upload_missions
 from links.telemetry import RoleConfig, TelemetryRegistry
 from planner.path import Path, Pose
@@ -96,8 +96,12 @@ def test_thirty_uavs_receive_their_missions_concurrently():
 @pytest.mark.slow
 def test_twenty_percent_loss_still_completes_and_verifies():
     missions = _missions(2)
+    # Each exchange (request and answer) survives 20 % loss each way with p = 0.64. With the spec's 5
+    # retries a command then fails 0.36^6 = 0.2 % of the time, and two commands on each of 30 vehicles make
+    # a run fail about one time in eight, although nothing is wrong. A lossy link gets a bigger budget.
+    options = UploadOptions(timing=ProtocolTiming(retries=10))
     with running_simulator(30, drop_fraction=0.2, seed=7) as process:
-        results = _upload(process, missions).results
+        results = _upload(process, missions, options).results
     failed = {sid: r.reason for sid, r in results.items() if not r.ok}
     assert not failed
     assert all(r.verified for r in results.values())
