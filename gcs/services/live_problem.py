@@ -121,7 +121,7 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
                              "pass mother_speed_m_s", stale=(mother_system_id,))
     try:
         position = locate_on_route(mother_route, float(mother_east), float(mother_north),
-                                   compass_deg_to_math_rad(mother.heading_deg))
+                                   compass_deg_to_math_rad(mother.track_deg))
         if position.distance_m > MAX_ROUTE_OFFSET_M:
             raise RouteTrackingError(f"the mother is {position.distance_m:.0f} m from her route; is the "
                                      "downloaded route the one she flies?")
@@ -136,8 +136,8 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
         east_m, north_m = _local_position(frame, view, f"UAV {sid}")
         reported_m_s = view.ground_speed_m_s or 0.0
         speed_m_s = reported_m_s if reported_m_s > 1 else request.uav.speed_m_s
-        east_m, north_m = predict_straight(east_m, north_m, view.heading_deg, speed_m_s, epoch_utc_s - view.pose_utc_s)
-        uavs.append(UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=view.heading_deg % 360.0,
+        east_m, north_m = predict_straight(east_m, north_m, view.track_deg, speed_m_s, epoch_utc_s - view.pose_utc_s)
+        uavs.append(UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=view.track_deg % 360.0,
                                   system_id=sid))
     scenario = ScenarioModel(
         name=request.name or f"live plan, epoch {epoch_utc_s:.1f} s UTC",

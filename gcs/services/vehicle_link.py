@@ -76,10 +76,18 @@ class VehicleView:
     loss_fraction: float
     mission_current_seq: int | None
     mission_total_items: int | None
+    # Course over ground (compass deg): where the aircraft is going, which is what prediction and the
+    # planned start need; it differs from the heading by the crab angle in a crosswind.
+    course_deg: float | None = None
 
     @property
     def has_pose(self) -> bool:
         return self.lat_deg is not None
+
+    @property
+    def track_deg(self) -> float | None:
+        """Course over ground when known, else the heading."""
+        return self.course_deg if self.course_deg is not None else self.heading_deg
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,6 +224,7 @@ def _view(state: VehicleState, now_s: float) -> VehicleView:
         age_s=state.age_s(now_s), received=state.link.received, lost=state.link.lost,
         loss_fraction=state.link.loss_fraction, mission_current_seq=state.mission.current_seq,
         mission_total_items=state.mission.total_items,
+        course_deg=pose.course_deg if pose else None,
     )
 
 

@@ -34,13 +34,13 @@ def free_udp_port() -> int:
 
 def view(system_id: int, role: str = ROLE_UAV, age_s: float = 0.1, has_pose: bool = True, lat_deg: float = 0.0,
          lon_deg: float = 0.0, heading_deg: float = 90.0, speed_m_s: float = 100.0,
-         pose_utc_s: float | None = 1000.0) -> VehicleView:
+         pose_utc_s: float | None = 1000.0, course_deg: float | None = None) -> VehicleView:
     return VehicleView(system_id=system_id, role=role, mode="AUTO", armed=True,
                        lat_deg=lat_deg if has_pose else None, lon_deg=lon_deg if has_pose else None,
                        alt_m=100.0 if has_pose else None, heading_deg=heading_deg if has_pose else None,
                        ground_speed_m_s=speed_m_s if has_pose else None, pose_utc_s=pose_utc_s if has_pose else None,
                        age_s=age_s, received=10, lost=0, loss_fraction=0.0, mission_current_seq=None,
-                       mission_total_items=None)
+                       mission_total_items=None, course_deg=course_deg if has_pose else None)
 
 
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "client_for", "free_udp_port", "settings_for", "view"]

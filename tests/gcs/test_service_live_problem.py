@@ -62,6 +62,25 @@ def test_live_scenario_at_the_epoch():
     assert scenario.origin == ORIGIN
 
 
+def test_prediction_follows_the_course_over_ground_not_the_heading():
+    # Crabbing in a crosswind: nose at 90 deg, but the aircraft moves along 80 deg.
+    frame = frame_of(ORIGIN)
+    mother_lat, mother_lon = _at(frame, 1500.0, 0.0)
+    uav_lat, uav_lon = _at(frame, 0.0, 0.0)
+    vehicles = {
+        250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0, speed_m_s=150.0,
+                  pose_utc_s=1000.0),
+        7: view(7, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=90.0, course_deg=80.0, speed_m_s=100.0,
+                pose_utc_s=1000.0),
+    }
+    live = build_live_scenario(LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN), vehicles, 250,
+                               EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+    (uav,) = live.scenario.uavs
+    assert uav.heading_deg == pytest.approx(80.0)
+    assert uav.east_m == pytest.approx(1000.0 * math.sin(math.radians(80.0)), abs=0.5)
+    assert uav.north_m == pytest.approx(1000.0 * math.cos(math.radians(80.0)), abs=0.5)
+
+
 def test_refusals_name_the_vehicles():
     vehicles = {1: view(1), 2: view(2, age_s=9.0), 250: view(250, role=ROLE_MOTHER)}
     request = LivePlanRequest(source="live")
