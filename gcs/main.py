@@ -126,7 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             link = VehicleLink(settings)
             opened.callback(link.close)
             link.open()
-            routes = MotherRouteService(link)
+            routes = MotherRouteService(link, settings.mother_route_skip_items)
             uploads_service = UploadService(link, store, settings.mission_altitude_m,
                                             settings.upload_shutdown_timeout_s)
             opened.push_async_callback(uploads_service.close)

@@ -64,7 +64,10 @@ def _connection_settings(args) -> ConnectionSettings:
         raise MavlinkConnectionError("--require-signing needs RECOVERY_SIGNING_PASSPHRASE set")
     return ConnectionSettings(tuple(args.connect), gcs_system_id=args.gcs_system_id or settings.gcs_system_id,
                               signing_key=signing_key_from_passphrase(passphrase) if passphrase else None,
-                              signing_required=args.require_signing)
+                              # As in the service: a passphrase means signed traffic only, unless
+                              # RECOVERY_REQUIRE_SIGNING=false says otherwise.
+                              signing_required=args.require_signing or (passphrase is not None
+                                                                        and settings.require_signing))
 
 
 def _missions(args):

@@ -18,6 +18,7 @@
 | RECOVERY_LEAD_TIME_S | 30.0 | lead time of live plans (vehicle seconds from the newest telemetry to the epoch) |
 | RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M | 0 / 0 / 0 | default geodetic origin of the local plane for live plans |
 | RECOVERY_MISSION_ALTITUDE_M | 100.0 | altitude of uploaded missions (relative to home) |
+| RECOVERY_MOTHER_ROUTE_SKIP_ITEMS | 0 | items before the route in the mother's mission (ArduPilot: 1, its home) |
 | RECOVERY_POSITION_RATE_HZ | 0 | ask each vehicle for GLOBAL_POSITION_INT at this rate (0: leave its rates alone) |
 | RECOVERY_UPLOAD_SHUTDOWN_TIMEOUT_S | 10 | at shutdown, how long running uploads may take to finish before the links |
 |  |  | are closed; uploads still running then are recorded as failed |
@@ -69,6 +70,8 @@ class Settings(BaseSettings):
     origin_lon_deg: float = Field(default=0.0, ge=-180, le=180)
     origin_alt_m: float = 0.0
     mission_altitude_m: float = 100.0
+    # Items before the route in the mother's mission: 1 for ArduPilot, which keeps its home in item 0.
+    mother_route_skip_items: int = Field(default=0, ge=0, le=10)
     position_rate_hz: float = Field(default=0.0, ge=0, le=100)
     upload_shutdown_timeout_s: float = Field(default=10.0, ge=0, le=600)
     planning_workers: int = Field(default=2, ge=1, le=16)

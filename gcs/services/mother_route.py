@@ -27,8 +27,9 @@ class MotherRoute:
 
 
 class MotherRouteService:
-    def __init__(self, link: VehicleLink):
+    def __init__(self, link: VehicleLink, skip_items: int = 0):
         self._link = link
+        self._skip_items = skip_items  # items before the route (ArduPilot: its home in item 0)
         self._lock = threading.Lock()
         self._cache: dict[tuple[int, LocalFrame], MotherRoute] = {}
 
@@ -41,7 +42,7 @@ class MotherRouteService:
                 return self._cache[key]
             items = self._link.download_mission(system_id)
             try:
-                decoded = decode_mission(items, frame)
+                decoded = decode_mission(items, frame, skip_items=self._skip_items)
             except EncodingError as error:
                 raise RouteUnavailableError(f"mother {system_id}'s mission is not a route of lines and arcs: "
                                             f"{error}") from error

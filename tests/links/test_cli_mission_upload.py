@@ -96,3 +96,18 @@ def test_upload_with_home_item_verifies_against_a_vehicle_that_keeps_its_home_in
     result = json.loads((tmp_path / "results.json").read_text())["results"][0]
     assert code == 0 and result["ok"] and result["verified"], result["reason"]
     assert vehicle.items[0].x == round(47.1 * 1e7)
+
+
+def test_upload_requires_signing_when_a_passphrase_is_set_unless_told_not_to(monkeypatch):
+    import argparse
+
+    from gcs.commands.upload import _connection_settings
+
+    args = argparse.Namespace(connect=["udpin:127.0.0.1:14999"], gcs_system_id=None, require_signing=False)
+    monkeypatch.delenv("RECOVERY_SIGNING_PASSPHRASE", raising=False)
+    monkeypatch.delenv("RECOVERY_REQUIRE_SIGNING", raising=False)
+    assert _connection_settings(args).signing_required is False
+    monkeypatch.setenv("RECOVERY_SIGNING_PASSPHRASE", "correct horse")
+    assert _connection_settings(args).signing_required is True
+    monkeypatch.setenv("RECOVERY_REQUIRE_SIGNING", "false")
+    assert _connection_settings(args).signing_required is False
