@@ -135,6 +135,8 @@ class VehicleOut(ApiModel):
     east_m: float | None = Field(description="in the default local plane (RECOVERY_ORIGIN_*)")
     north_m: float | None
     heading_deg: float | None
+    course_deg: float | None = Field(default=None, description="course over ground (compass deg), from the "
+                                                                 "velocity above 1 m/s, else the heading")
     ground_speed_m_s: float | None
     vehicle_utc_s: float | None = Field(description="vehicle time of the position (SYSTEM_TIME + time_boot_ms)")
     age_s: float = Field(description="ground seconds since the vehicle was last heard")

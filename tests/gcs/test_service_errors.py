@@ -31,13 +31,15 @@ def _origin_settings(tmp_path, **overrides):
 
 def test_a_far_vehicle_is_listed_without_local_coordinates(tmp_path, monkeypatch):
     near_lat, near_lon = _near(3000.0, 4000.0)
-    views = {1: view(1, lat_deg=near_lat, lon_deg=near_lon), 2: view(2, lat_deg=FAR_LAT_DEG, lon_deg=7.0)}
+    views = {1: view(1, lat_deg=near_lat, lon_deg=near_lon, course_deg=80.0),
+             2: view(2, lat_deg=FAR_LAT_DEG, lon_deg=7.0)}
     with client_for(_origin_settings(tmp_path)) as client:
         monkeypatch.setattr(client.app.state.services.link, "vehicles", lambda: views)
         response = client.get("/vehicles")
         assert response.status_code == 200, response.text
         by_id = {v["system_id"]: v for v in response.json()}
     assert by_id[1]["east_m"] == pytest.approx(3000.0, abs=0.01) and by_id[1]["note"] is None
+    assert by_id[1]["course_deg"] == 80.0 and by_id[1]["heading_deg"] == 90.0
     assert by_id[2]["east_m"] is None and by_id[2]["north_m"] is None
     assert by_id[2]["lat_deg"] == FAR_LAT_DEG and "km from the origin" in by_id[2]["note"]
 
