@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.errors import ConfigError
 from sim.lossy_link import LossSettings
 from sim.mission_protocol import MissionTiming
@@ -45,8 +46,14 @@ class SimConfig:
     telemetry: TelemetryRates = field(default_factory=TelemetryRates)
     mission_timing: MissionTiming = field(default_factory=MissionTiming)
     start_utc_s: float | None = None  # SYSTEM_TIME at sim time 0; None = the wall clock at start
+    # "verbatim": missions are stored as sent and flown from item 0. "ardupilot": the UAVs store them as
+    # ArduPilot's AP_Mission does (home in item 0, packed loiter radii, ground speed as a minimum).
+    mission_storage: str = MISSION_STORAGE_VERBATIM
 
     def __post_init__(self):
+        if self.mission_storage not in MISSION_STORAGES:
+            raise ConfigError(f"mission_storage must be one of {', '.join(MISSION_STORAGES)}, "
+                              f"got {self.mission_storage!r}")
         if self.speedup < 0:
             raise ConfigError(f"speedup must be >= 0 (0 = as fast as possible), got {self.speedup}")
         if self.step_s <= 0:

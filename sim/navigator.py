@@ -4,7 +4,9 @@ This is the part of an autopilot that turns stored mission items into legs to fl
 local plane; item positions are converted with sim.geodesy around the configured origin.
 
 Semantics (documented, ArduPlane-like):
-- Items are flown from seq 0. A nav item at lat/lon 0/0 means the vehicle's own position (ArduPilot's
+- Items are flown from seq 0 (from `first_flown_seq`, 1 in the ArduPilot storage mode, whose item 0 is
+  home; setting a lower current item starts there instead, as ArduPilot does). A nav item at lat/lon
+  0/0 means the vehicle's own position (ArduPilot's
   convention), so a single zeroed item (how MAVSDK "clears" an ArduPilot-type vehicle) is harmless;
   except when the origin is near 0/0 itself, where 0/0 is an ordinary place in the local frame.
   Uploads with a position beyond the local frame's range are refused (MAV_MISSION_INVALID_PARAM5_X).
@@ -21,7 +23,8 @@ Semantics (documented, ArduPlane-like):
 - NAV_LOITER_TURNS: param1 turns (fractions allowed) about (x, y), radius |param3| (positive
   clockwise; 0 or NaN: the default loiter radius). Turns are counted once the vehicle is on the circle.
 - NAV_LOITER_TIME (param1 seconds) and NAV_LOITER_UNLIM orbit the same way, by time or forever.
-- DO_CHANGE_SPEED: param2 m/s (ignored if <= 0), executed when it becomes current.
+- DO_CHANGE_SPEED: param2 m/s (ignored if <= 0), executed when it becomes current. With
+  `ground_speed_is_minimum` (ArduPlane), param1 = 1 only sets a minimum ground speed under the cruise speed.
 - Other commands are skipped with a message. After the last item the vehicle holds its heading:
   it keeps flying straight, at its speed and altitude, as it did before it had a mission.
 - Altitude: z sets the target altitude (relative frames: above the origin; absolute frames: MSL);
@@ -44,6 +47,8 @@ _ORBIT_CAPTURE_MIN_M = 5.0
 # Fly-by fillets at this multiple of the vehicle's own minimum turn radius (margin to correct errors).
 FLY_BY_RADIUS_FACTOR = 1.05
 _TWO_PI = 2.0 * math.pi
+# DO_CHANGE_SPEED param1 (SPEED_TYPE_GROUNDSPEED).
+_SPEED_TYPE_GROUND = 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,11 +175,17 @@ class Navigator:
     """Holds the active mission and the current item, and turns them into turn-rate commands."""
 
     def __init__(self, origin: GeoOrigin, limits: VehicleLimits, tuning: GuidanceTuning,
-                 default_loiter_radius_m: float):
+                 default_loiter_radius_m: float, first_flown_seq: int = 0, ground_speed_is_minimum: bool = False):
         self.origin = origin
         self.limits = limits
         self.tuning = tuning
         self.default_loiter_radius_m = default_loiter_radius_m
+        # ArduPilot: 1 (item 0 is home and never flown); set-current below it means this item.
+        self.first_flown_seq = first_flown_seq
+        # ArduPlane: DO_CHANGE_SPEED with param1 = 1 (ground speed) only sets a minimum ground speed.
+        self.ground_speed_is_minimum = ground_speed_is_minimum
+        self._cruise_speed_m_s: float | None = None
+        self._min_ground_speed_m_s = 0.0
         self.mission: tuple[mi.MissionItem, ...] = ()
         self.current_seq = 0
         self.finished = False
@@ -188,11 +199,20 @@ class Navigator:
     # -- mission management (called by the MAVLink side) --------------------------------------------------
 
     def replace_mission(self, items: tuple[mi.MissionItem, ...]) -> None:
-        """Install a complete, accepted mission and restart it from item 0."""
+        """Install a complete, accepted mission and restart it from its first flown item."""
         self.mission = tuple(items)
-        self.set_current(0)
+        if not self.set_current(self.first_flown_seq):
+            # Nothing to fly (ArduPilot: a mission of only its home item): complete at once.
+            self.current_seq = 0
+            self.finished = True
+            self._leg = None
+            self._leg_origin = None
+            self._entry_fillet = None
+            self._events.append(CurrentChanged(0))
 
     def set_current(self, seq: int) -> bool:
+        if self.mission and 0 <= seq < self.first_flown_seq:
+            seq = self.first_flown_seq  # as ArduPilot: MISSION_SET_CURRENT 0 starts at item 1
         if self.mission and not 0 <= seq < len(self.mission):
             return False
         self.current_seq = seq if self.mission else 0
@@ -293,7 +313,7 @@ class Navigator:
         """The leg for a nav item, or None for an item that completes at once."""
         if item.command == mi.DO_CHANGE_SPEED:
             if math.isfinite(item.param2) and item.param2 > 0:
-                self._events.append(SpeedChanged(float(item.param2)))
+                self._events.append(SpeedChanged(self._speed_after_change(item, state)))
             return None
         if item.command not in mi.NAV_COMMANDS:
             self._events.append(NavigatorMessage(f"Skipping unsupported command {item.command}", severity=4))
@@ -314,6 +334,22 @@ class Navigator:
         if item.command == mi.NAV_LOITER_TIME:
             return _OrbitLeg(target, radius_m, clockwise, sweep_rad=math.inf, duration_s=item.param1)
         return _OrbitLeg(target, radius_m, clockwise, sweep_rad=math.inf)  # NAV_LOITER_UNLIM
+
+    def _speed_after_change(self, item: mi.MissionItem, state: KinematicState) -> float:
+        """The speed to fly after a DO_CHANGE_SPEED whose param2 is a valid speed.
+
+        Without wind, air and ground speed are equal, so a minimum ground speed is a floor under the cruise
+        speed: it only speeds the vehicle up when the cruise speed is slower.
+        """
+        if not self.ground_speed_is_minimum:
+            return float(item.param2)
+        if self._cruise_speed_m_s is None:
+            self._cruise_speed_m_s = state.speed_m_s
+        if item.param1 == _SPEED_TYPE_GROUND:
+            self._min_ground_speed_m_s = float(item.param2)
+        else:
+            self._cruise_speed_m_s = float(item.param2)
+        return max(self._cruise_speed_m_s, self._min_ground_speed_m_s)
 
     def _fly_by(self, start: EastNorth, corner: EastNorth, state: KinematicState) -> _FlyBy | None:
         """Fly-by geometry if the next nav item is a waypoint (as ArduPlane and PX4 do), else None.

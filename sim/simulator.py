@@ -20,10 +20,13 @@ from dataclasses import dataclass
 
 from planner.angles import compass_deg_to_math_rad
 from sim.aircraft import ROLE_MOTHER, ROLE_UAV, Aircraft, AircraftSnapshot
+from sim.ardupilot_storage import ARDUPILOT_FIRST_FLOWN_SEQ, MISSION_STORAGE_ARDUPILOT, home_item
 from sim.config import SimConfig
 from sim.endpoint import InputCounters, LinkSpec, UdpLink, sum_counters
+from sim.geodesy import local_to_latlon
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits
+from sim.mission_items import MissionItem
 from sim.navigator import Navigator
 from sim.recovery import CaptureRules, RecoveryEvent, RecoveryMonitor
 from sim.route_mission import route_to_mission
@@ -67,10 +70,13 @@ class Simulator:
         tuning = GuidanceTuning()
         loiter_radius = config.default_loiter_radius_m or scenario.uav_turn_radius_m
         uav_limits = VehicleLimits(config.uav_turn_radius_m)
+        ardupilot = config.mission_storage == MISSION_STORAGE_ARDUPILOT
+        uav_semantics = ({"first_flown_seq": ARDUPILOT_FIRST_FLOWN_SEQ, "ground_speed_is_minimum": True}
+                         if ardupilot else {})
         for start in scenario.uavs:
             state = KinematicState(start.east_m, start.north_m, compass_deg_to_math_rad(start.heading_deg),
                                    scenario.uav_speed_m_s, config.cruise_up_m)
-            navigator = Navigator(self.origin, uav_limits, tuning, loiter_radius)
+            navigator = Navigator(self.origin, uav_limits, tuning, loiter_radius, **uav_semantics)
             self.aircraft[start.uav_id] = Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
         route = scenario.mother_route
         mother_limits = VehicleLimits(config.mother_turn_radius_m)
@@ -91,13 +97,21 @@ class Simulator:
 
     # -- construction -------------------------------------------------------------------------------------
 
+    def _ardupilot_home(self, aircraft: Aircraft) -> MissionItem | None:
+        """A UAV's home in the ArduPilot storage mode: where it was at start (it is armed from the start)."""
+        if self.config.mission_storage != MISSION_STORAGE_ARDUPILOT or aircraft.role != ROLE_UAV:
+            return None
+        state = aircraft.state
+        latlon = local_to_latlon(state.east_m, state.north_m, self.origin)
+        return home_item(round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7), self.origin.alt_m + state.up_m)
+
     def _build_links(self) -> None:
         config = self.config
         for index, (sysid, aircraft) in enumerate(self.aircraft.items()):
             self.vehicle_links[sysid] = VehicleLink(
                 aircraft, self.origin, self._transmitter(sysid), self._clock, config.telemetry,
                 config.mission_timing, config.signing_key, self._malformed_count,
-                stagger_s=index * 0.013)
+                stagger_s=index * 0.013, ardupilot_home=self._ardupilot_home(aircraft))
         specs: list[tuple[LinkSpec, list[int]]] = []
         if config.port_per_vehicle_base is not None:
             for index, sysid in enumerate(self.aircraft):

@@ -21,7 +21,9 @@ from dataclasses import dataclass
 from links.mavlink_dialect import get_dialect
 from planner.angles import math_rad_to_compass_deg
 from sim.aircraft import MODE_AUTO, Aircraft
+from sim.ardupilot_storage import stored_mission
 from sim.geodesy import GeoOrigin, local_to_latlon
+from sim.mission_items import MissionItem
 from sim.mission_protocol import MissionServer, MissionTiming
 from sim.navigator import CurrentChanged, ItemReached, NavigatorMessage
 
@@ -79,8 +81,11 @@ class VehicleLink:
     def __init__(self, aircraft: Aircraft, origin: GeoOrigin, transmit: Callable[[bytes], None],
                  clock: Callable[[], SimClock], rates: TelemetryRates | None = None,
                  mission_timing: MissionTiming | None = None, signing_key: bytes | None = None,
-                 malformed_count: Callable[[], int] = lambda: 0, stagger_s: float = 0.0):
+                 malformed_count: Callable[[], int] = lambda: 0, stagger_s: float = 0.0,
+                 ardupilot_home: MissionItem | None = None):
         self.dialect = get_dialect()
+        # ArduPilot storage mode: the home that item 0 always holds; None stores missions verbatim.
+        self._ardupilot_home = ardupilot_home
         self.aircraft = aircraft
         self.origin = origin
         self._clock = clock
@@ -204,6 +209,8 @@ class VehicleLink:
         return d.MAV_RESULT_ACCEPTED
 
     def _install_mission(self, items) -> None:
+        if self._ardupilot_home is not None:
+            items = stored_mission(tuple(items), self._ardupilot_home)
         self.aircraft.navigator.replace_mission(items)
 
     def _set_current(self, seq: int) -> bool:
@@ -319,8 +326,13 @@ class VehicleLink:
                                                         [0] * 8, 0, 0, self.system_id))
 
     def _send_home_position(self) -> None:
-        self.send(self.encoder.home_position_encode(round(self.origin.lat_deg * 1e7), round(self.origin.lon_deg * 1e7),
-                                                    round(self.origin.alt_m * 1000), 0.0, 0.0, 0.0,
+        home = self._ardupilot_home
+        if home is not None:
+            lat_e7, lon_e7, alt_m = home.x, home.y, home.z
+        else:
+            origin = self.origin
+            lat_e7, lon_e7, alt_m = round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7), origin.alt_m
+        self.send(self.encoder.home_position_encode(lat_e7, lon_e7, round(alt_m * 1000), 0.0, 0.0, 0.0,
                                                     [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
 
 

@@ -16,6 +16,7 @@ import threading
 from dataclasses import asdict
 
 from gcs.commands.common import finite_float, positive_float, print_error
+from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
 from sim.errors import SimulatorError
 from sim.lossy_link import LossSettings
@@ -83,6 +84,10 @@ def register(subparsers) -> None:
     parser.add_argument("--delay", type=fraction, default=0.0, help="fraction of datagrams delayed")
     parser.add_argument("--delay-s", type=non_negative_float, default=0.2, help="delay of delayed datagrams")
     parser.add_argument("--seed", type=int, default=0, help="seed of the lossy-link shim")
+    parser.add_argument("--mission-storage", choices=MISSION_STORAGES, default=MISSION_STORAGE_VERBATIM,
+                        help="how the UAVs store missions: verbatim (default), or as ArduPilot does (its home in "
+                        "item 0, flown from item 1; loiter radii in 10 m steps above 255 m; ground speed as a "
+                        "minimum)")
     parser.set_defaults(func=run)
 
 
@@ -102,6 +107,7 @@ def config_from_args(args) -> SimConfig:
         event_log_path=args.event_log,
         signing_key=args.signing_key,
         loss=LossSettings(args.drop, args.duplicate, args.delay, args.delay_s, args.seed),
+        mission_storage=args.mission_storage,
     )
 
 
