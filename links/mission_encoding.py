@@ -66,6 +66,11 @@ class EncodingError(ValueError):
     """A path or a set of options cannot be encoded, or items cannot be decoded into a path."""
 
 
+# With loiter_radius_step_m set, a loiter radius is stored as a count of steps in one byte, as ArduPilot's
+# AP_Mission does above 255 m: 255 steps at most.
+LOITER_RADIUS_STEPS_STORED = 255
+
+
 @dataclass(frozen=True, slots=True)
 class EncodingOptions:
     profile: str = DEFAULT_PROFILE
@@ -206,6 +211,10 @@ class _Encoder:
             step_m = self.options.loiter_radius_step_m
             if step_m is not None:
                 radius_m = max(step_m, round(radius_m / step_m) * step_m)
+                if radius_m > LOITER_RADIUS_STEPS_STORED * step_m:
+                    # The autopilot cannot store this radius (ArduPlane: 255 steps of 10 m, 2550 m at most;
+                    # homotopy-2 loops reach 2R = 4 km): fly the circle as waypoints instead.
+                    return self.add_densified_arc(pose, segment)
             centre_east = pose.east_m - side * radius_m * math.sin(pose.heading_rad)
             centre_north = pose.north_m + side * radius_m * math.cos(pose.heading_rad)
             self.items.append(self._position_item(

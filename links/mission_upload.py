@@ -177,7 +177,10 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
         if options.start_item is not None:
             step = STEP_SET_CURRENT
             monitor.update(system_id, step=step)
-            client.set_current(options.start_item)
+            # Item 0 is the home slot with a leading home item: the mission proper starts at 1 (ArduPilot
+            # turns a request for 0 into 1 and confirms 1, so asking for 0 would never be confirmed).
+            start_item = 1 if options.leading_home_item and options.start_item == 0 else options.start_item
+            client.set_current(start_item)
             if options.switch_to_auto:
                 step = STEP_AUTO
                 monitor.update(system_id, step=step)

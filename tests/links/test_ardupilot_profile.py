@@ -15,8 +15,7 @@ import pytest
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import EncodingOptions, encode_path
-from links.mission_protocol import ProtocolTiming
-from links.mission_upload import STEP_DONE, STEP_SET_CURRENT, STEP_VERIFY, UploadOptions, upload_missions
+from links.mission_upload import STEP_DONE, STEP_VERIFY, UploadOptions, upload_missions
 from planner.path import Path, Pose, Segment
 from sim.config import SimConfig
 from sim.scenario import parse_scenario
@@ -139,13 +138,11 @@ def test_without_the_home_item_a_vehicle_started_anyway_loses_the_speed_change()
     assert snapshot.state.speed_m_s == pytest.approx(SCENARIO_SPEED_M_S)  # planned: PLANNED_SPEED_M_S
 
 
-def test_start_item_0_is_answered_with_item_1_so_set_current_0_never_confirms():
-    # ArduPilot makes item 1 current for MISSION_SET_CURRENT 0 (item 0 is home): links waits for
-    # MISSION_CURRENT 0 in vain. Hence start_item=1 in the ArduPlane guidance. Short timeouts: it only has to fail.
+def test_with_a_home_item_start_item_0_means_the_first_item_after_home():
+    # ArduPilot makes item 1 current for MISSION_SET_CURRENT 0 (item 0 is home) and confirms 1; links asks
+    # for 1 itself when a home item leads, so the default start_item=0 works against ArduPilot too.
     items = encode_path(PATH, FRAME, ARDUPLANE_ENCODING).items
-    quick = ProtocolTiming(response_timeout_s=0.3, retries=2)
     with ardupilot_simulator() as process:
-        result = upload(process, items, UploadOptions(timing=quick, leading_home_item=True, loiter_radius_step_m=10.0,
+        result = upload(process, items, UploadOptions(leading_home_item=True, loiter_radius_step_m=10.0,
                                                       start_item=0))
-    assert result.verified and not result.ok and result.step == STEP_SET_CURRENT, result.reason
-    assert "MISSION_CURRENT 0" in result.reason, result.reason
+    assert result.ok and result.verified and result.started, result.reason

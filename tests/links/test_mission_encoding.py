@@ -180,6 +180,19 @@ def test_loiter_radius_step_rounds_the_radius_and_reports_the_length_change():
     assert decoded.path.end.distance_to_m(path.end) < ONE_CM
 
 
+def test_loiters_too_large_for_the_radius_storage_are_flown_as_waypoints():
+    # 255 steps of 10 m: a 3 km homotopy-2 loop cannot be a LOITER_TURNS on ArduPlane; a 2.5 km one can.
+    for radius_m, loiters in ((3000.0, False), (2500.0, True)):
+        path = Path(Pose(0.0, 0.0, 0.0),
+                    (Segment.line(1000.0), Segment.arc(radius_m, 2 * math.pi), Segment.line(500.0)))
+        encoded = encode_path(path, FRAME, EncodingOptions(profile="loiter", loiter_radius_step_m=10.0))
+        commands = {item.command for item in encoded.items}
+        assert (MAV_CMD_NAV_LOITER_TURNS in commands) == loiters
+        decoded = decode_mission(encoded.items, FRAME)
+        assert decoded.path.end.distance_to_m(path.end) < ONE_CM
+        assert decoded.path.length_m == pytest.approx(path.length_m + encoded.length_change_m, abs=0.05)
+
+
 def test_speed_is_an_airspeed_by_default_and_decodes_from_either_type():
     # ArduPlane takes speed type 1 (ground speed) as a minimum ground speed only, so the planned speed
     # is sent as airspeed (0), the cruise target of both ArduPlane and PX4.
