@@ -29,6 +29,7 @@ from planner.feasibility import FeasibilityTable  # noqa: E402
 from planner.ga import GaSettings, run_ga  # noqa: E402
 from planner.local_search import earliest_window_order, local_search, memetic_search  # noqa: E402
 from planner.schedule import evaluate_sequence  # noqa: E402
+from tests.planner.tables import realistic_table  # noqa: E402
 
 TAU_S, ALPHA, BETA = 60.0, 0.5, 0.5
 PAPER = GaSettings()                    # Table 5
@@ -37,18 +38,9 @@ QUALITY_GENERATIONS = 150
 DEAP_BUDGET_S = 45.0           # keeps the DEAP run under a minute; the probe underestimates a little
 
 
-def synthetic_table(uav_count: int = 30, sample_count: int = 3000, seed: int = 2020) -> FeasibilityTable:
-    """Windows like stage 1 makes them: opening somewhere on the route (150 m/s, a sample per 100 m),
-    1-3 long regions separated by gaps."""
-    rng = np.random.default_rng(seed)
-    feasible = np.zeros((uav_count, sample_count), dtype=bool)
-    for uav in range(uav_count):
-        first = int(rng.integers(0, sample_count * 2 // 3))
-        for _ in range(int(rng.integers(1, 4))):
-            length = int(rng.integers(50, 900))
-            feasible[uav, first: first + length] = True
-            first += length + int(rng.integers(30, 400))
-    return FeasibilityTable(np.arange(sample_count) * 100.0 / 150.0, feasible)
+def synthetic_table() -> FeasibilityTable:
+    """Windows like stage 1 makes them (see tests/planner/tables.py): 30 UAVs, 3000 samples, a fixed seed."""
+    return realistic_table(np.random.default_rng(2020), 30, 3000)
 
 
 def example_table(name: str) -> FeasibilityTable | None:

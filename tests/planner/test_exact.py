@@ -12,7 +12,7 @@ from planner.exact import ExactSolverLimitError, release_date_upper_bound, solve
 from planner.feasibility import FeasibilityTable
 from planner.result import SolverStatus
 from planner.schedule import BatchEvaluator, evaluate_sequence
-from tests.planner.test_schedule import WORKED_TAU_S, late_window_table, random_table, worked_table
+from tests.planner.tables import WORKED_TAU_S, late_window_table, random_table, worked_table
 
 
 def brute_force_best(table: FeasibilityTable, tau: float, alpha: float, beta: float) -> float:
@@ -105,7 +105,7 @@ def test_too_many_uavs_is_a_typed_error_that_says_why():
 
 
 def test_twenty_uavs_on_a_realistic_table_is_certified():
-    from tests.planner.test_schedule import realistic_table
+    from tests.planner.tables import realistic_table
     table = realistic_table(np.random.default_rng(3), 20, sample_count=1500)
     result = solve_exact(table, 60.0)
     assert result.status == SolverStatus.OPTIMAL

@@ -21,7 +21,7 @@ from planner.ga import (
 )
 from planner.result import SolverStatus
 from planner.schedule import evaluate_sequence
-from tests.planner.test_schedule import random_table, realistic_table
+from tests.planner.tables import random_table, realistic_table
 
 # ---- OX1 -----------------------------------------------------------------------------------------------
 

@@ -19,7 +19,7 @@ from planner.local_search import (
 )
 from planner.result import SolverStatus
 from planner.schedule import SequenceError, evaluate_sequence
-from tests.planner.test_schedule import random_table, realistic_table
+from tests.planner.tables import random_table, realistic_table
 
 
 def one_move_neighbours(sequence: tuple[int, ...]) -> set[tuple[int, ...]]:
