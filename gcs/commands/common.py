@@ -6,6 +6,9 @@ import argparse
 import math
 import sys
 
+# Exit code of every subcommand for a user error (bad input, refused request), as argparse uses.
+EXIT_USER_ERROR = 2
+
 
 def finite_float(text: str) -> float:
     try:

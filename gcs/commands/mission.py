@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path as FilePath
 
-from gcs.commands.common import positive_float, print_error
+from gcs.commands.common import EXIT_USER_ERROR, positive_float, print_error
 from links.geodesy import GeodesyError, LocalFrame
 from links.mission_encoding import (
     DEFAULT_PROFILE,
@@ -24,7 +24,6 @@ from links.mission_encoding import (
 from links.mission_files import write_qgc_plan_text, write_wpl_text
 from links.plan_paths import PlanFileError, PlanPaths, load_plan_paths
 
-EXIT_USER_ERROR = 2
 FORMATS = ("json", "plan", "wpl")
 
 

@@ -12,14 +12,12 @@ import json
 import math
 import sys
 
-from gcs.commands.common import finite_float, positive_float, print_error
+from gcs.commands.common import EXIT_USER_ERROR, finite_float, positive_float, print_error
 from gcs.convert import path_to_model, pose_from_model
 from gcs.schemas import PoseModel
 from planner.errors import PlannerError, ProblemError, UncoveredLengthError
 from planner.homotopy import length_coverage, path_of_length
 from planner.problem import MIN_TURN_RADIUS_M, check_local_coordinates
-
-EXIT_USER_ERROR = 2
 
 
 def register(subparsers) -> None:

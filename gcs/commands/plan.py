@@ -10,14 +10,12 @@ import argparse
 import sys
 from pathlib import Path as FilePath
 
-from gcs.commands.common import print_error
+from gcs.commands.common import EXIT_USER_ERROR, print_error
 from gcs.convert import plan_to_model
 from gcs.scenario_io import ScenarioError, load_problem, problem_error_issue
 from gcs.schemas import PlanModel
 from planner.errors import PlannerError, ProblemError
 from planner.solve import plan_recovery
-
-EXIT_USER_ERROR = 2
 
 
 def register(subparsers) -> None:

@@ -10,9 +10,7 @@ import argparse
 
 from pydantic import ValidationError
 
-from gcs.commands.common import print_error
-
-EXIT_USER_ERROR = 2
+from gcs.commands.common import EXIT_USER_ERROR, print_error
 
 
 def register(subparsers) -> None:

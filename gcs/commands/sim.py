@@ -15,7 +15,7 @@ import sys
 import threading
 from dataclasses import asdict
 
-from gcs.commands.common import finite_float, positive_float, print_error
+from gcs.commands.common import EXIT_USER_ERROR, finite_float, positive_float, print_error
 from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
 from sim.errors import SimulatorError
@@ -23,8 +23,6 @@ from sim.lossy_link import LossSettings
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
 from sim.scenario import load_scenario
 from sim.simulator import Simulator
-
-EXIT_USER_ERROR = 2
 
 
 def non_negative_float(text: str) -> float:

@@ -15,7 +15,7 @@ import threading
 from dataclasses import asdict
 from pathlib import Path as FilePath
 
-from gcs.commands.common import positive_float, print_error
+from gcs.commands.common import EXIT_USER_ERROR, positive_float, print_error
 from gcs.commands.mission import add_encoding_arguments, encode_uav, encoding_options
 from gcs.core.config import Settings
 from links.connection import (
@@ -30,7 +30,6 @@ from links.mission_protocol import ProtocolTiming
 from links.mission_upload import UploadMonitor, UploadOptions, VehicleUploadResult, upload_missions
 from links.plan_paths import PlanFileError, load_plan_paths
 
-EXIT_USER_ERROR = 2
 EXIT_UPLOAD_FAILED = 1
 
 
