@@ -122,7 +122,7 @@ def bench_windows() -> None:
     start = time.perf_counter()
     scalar = scalar_windows(problem, windows.samples)
     scalar_s = time.perf_counter() - start
-    agree = np.array_equal(scalar, windows.table.feasible)
+    agree = np.array_equal(scalar, windows.table.dense_mask())
     print(f"(a) windows, 30 UAVs x {len(windows.samples)} samples: "
           f"vectorised {vectorised_s * 1e3:.1f} ms (best of 20), "
           f"scalar per-pair loop {scalar_s * 1e3:.0f} ms, ratio {scalar_s / vectorised_s:.0f}x, "

@@ -57,7 +57,7 @@ def example_table(name: str) -> FeasibilityTable | None:
 
 
 def describe(table: FeasibilityTable) -> str:
-    regions = np.count_nonzero(np.diff(table.feasible.astype(np.int8), axis=1) == 1, axis=1) + table.feasible[:, 0]
+    regions = np.diff(table.run_offsets)
     return (f"N={table.uav_count}, K={table.sample_count}, empty windows {int((regions == 0).sum())}, "
             f"multi-region {int((regions > 1).sum())}")
 
@@ -176,7 +176,7 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
 def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
     print("(c) exact subset DP at N=20 (first 20 UAVs of each table)")
     for name, table in tables.items():
-        sub = FeasibilityTable(table.times_s, table.feasible[:20])
+        sub = table.rows(range(20))
         result, wall_s, cpu_s = timed(solve_exact, sub, TAU_S, ALPHA, BETA)
         ga, ga_s, _ = timed(run_ga, sub, TAU_S, ALPHA, BETA, PAPER, seed, upper_bound=result.upper_bound)
         memetic = memetic_search(sub, TAU_S, ALPHA, BETA, PAPER, seed, upper_bound=result.upper_bound)

@@ -76,14 +76,14 @@ class ExactResult:
         return self.upper_bound - self.objective
 
 
-def _subset_dp(transitions: SampleTransitions, uav_count: int, sample_count: int):
+def _subset_dp(table: FeasibilityTable, transitions: SampleTransitions):
     """best[mask] (rank: 0 = start, j+1 = last recovery at sample j, INF = not achievable) and the
     UAV recovered last on the optimal order of each mask."""
-    n, k_count = uav_count, sample_count
+    n, k_count = table.uav_count, table.sample_count
     inf = k_count + 1
     # Rank table: rank_next[i, r] = rank after recovering UAV i from rank r, INF if it cannot be.
-    threshold = np.concatenate(([transitions.start_index], transitions.first_after)).astype(np.intp)
-    sample = transitions.next_feasible[:, threshold].astype(np.int64)            # (N, K+1)
+    threshold = np.concatenate(([transitions.start_index], transitions.first_after))
+    sample = table.next_feasible(np.arange(n)[:, None], threshold[None, :])          # (N, K+1)
     rank_next = np.full((n, k_count + 2), inf, dtype=np.int32)
     rank_next[:, : k_count + 1] = np.where(sample < k_count, sample + 1, inf)
 
@@ -112,13 +112,13 @@ def _subset_dp(transitions: SampleTransitions, uav_count: int, sample_count: int
     return best, last_uav, popcount
 
 
-def _outsider_last_time(last_feasible_time_s: np.ndarray) -> np.ndarray:
-    """For every mask, the latest last-feasible time of the UAVs NOT in it (-inf for the full mask)."""
-    n = last_feasible_time_s.size
-    inside = np.full(1 << n, -np.inf)
+def _outsider_last_index(last_feasible_index: np.ndarray) -> np.ndarray:
+    """For every mask, the latest last-feasible sample of the UAVs NOT in it (-1 for the full mask)."""
+    n = last_feasible_index.size
+    inside = np.full(1 << n, -1, dtype=np.int64)
     for uav in range(n):
         low = 1 << uav
-        inside[low: 2 * low] = np.maximum(inside[:low], last_feasible_time_s[uav])
+        inside[low: 2 * low] = np.maximum(inside[:low], last_feasible_index[uav])
     return inside[::-1]          # complement of mask = (2^N - 1) - mask: the reversed array
 
 
@@ -149,7 +149,7 @@ def release_date_upper_bound(table: FeasibilityTable, service_time_s: float, alp
     """
     transitions = SampleTransitions.build(table, service_time_s)
     k_count = table.sample_count
-    first = transitions.next_feasible[:, transitions.start_index]
+    first = transitions.first_feasible(table)
     releases = np.sort(first[first < k_count])
     best, sample = 0.0, -1
     for count, release in enumerate(releases.tolist(), start=1):
@@ -175,23 +175,27 @@ def solve_exact(table: FeasibilityTable, service_time_s: float, alpha: float = 0
         raise ExactSolverError(f"the bounds need alpha, beta >= 0, got alpha={alpha}, beta={beta}")
     transitions = SampleTransitions.build(table, service_time_s)
 
-    if n == 0 or not np.any(transitions.next_feasible[:, transitions.start_index] < k_count):
+    if n == 0 or not np.any(transitions.first_feasible(table) < k_count):
         sequence = tuple(range(n))
         outcome = evaluate_sequence(table, sequence, service_time_s, alpha, beta)
         return ExactResult(SolverStatus.INFEASIBLE, outcome.objective, 0.0, sequence, outcome,
                            time.perf_counter() - started, (outcome,))
 
-    best, last_uav, popcount = _subset_dp(transitions, n, k_count)
+    best, last_uav, popcount = _subset_dp(table, transitions)
     inf = k_count + 1
     achievable = best < inf
     completion_by_rank = np.concatenate(([0.0], transitions.completion_time_s, [np.inf]))
     completion = completion_by_rank[best]
     objective = objective_value(popcount, completion, n, service_time_s, alpha, beta)
 
-    outsider_last = _outsider_last_time(transitions.last_feasible_time_s)
-    closed = achievable & (outsider_last < completion)
-    # Earliest completion sample any sequence recovering exactly this mask could have (see module doc).
-    first_closing = np.searchsorted(transitions.completion_time_s, outsider_last, side="right")
+    # "Every outsider has closed its windows by the completion" is decided in sample indices with the exact
+    # service-time rule: an outsider offered after the last recovery (at sample j) is skipped iff its last
+    # feasible sample comes before first_after[j] (before start_index when nothing is recovered).
+    outsider_last = _outsider_last_index(table.last_feasible_index)
+    usable_by_rank = np.concatenate(([transitions.start_index], transitions.first_after, [k_count]))
+    closed = achievable & (outsider_last < usable_by_rank[best])
+    # Earliest last recovery sample any sequence recovering exactly this mask could have (see module doc).
+    first_closing = np.searchsorted(transitions.first_after, outsider_last, side="right")
     earliest = np.maximum(best.astype(np.int64) - 1, first_closing)
     reachable = achievable & (earliest < k_count)
     bound = np.full(best.size, -np.inf)

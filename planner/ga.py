@@ -338,7 +338,7 @@ def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, b
         recovered_at_step = outcome.recovered[best_sequence]
         best_is_safe = penalty.is_known_safe(best_sequence, recovered_at_step) is True
     transitions = evaluator.transitions
-    nobody_feasible = not np.any(transitions.next_feasible[:, transitions.start_index] < table.sample_count)
+    nobody_feasible = not np.any(transitions.first_feasible(table) < table.sample_count)
     return GaResult(
         best_sequence=tuple(int(u) for u in best_sequence),
         best_outcome=outcome,

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.exact import release_date_upper_bound
-from planner.feasibility import FeasibilityTable
+from planner.feasibility import FeasibilityTable, first_sample_at_or_after_epoch
 from planner.ga import UPPER_BOUND_TOLERANCE, GaResult, GaSettings, SafetyCheck, run_ga
 from planner.result import SolverStatus
 from planner.schedule import BatchEvaluator, ScheduleOutcome, check_sequence, evaluate_sequence
@@ -36,10 +36,8 @@ DEFAULT_SAFETY_CHECKS_PER_MOVE = 20
 def earliest_window_order(table: FeasibilityTable) -> tuple[int, ...]:
     """UAV rows sorted by their first feasible sample time at or after t_0 = 0; UAVs with no such
     sample last; ties keep row order."""
-    usable = table.feasible & (table.times_s >= 0.0)[None, :]
-    first_time = np.where(usable.any(axis=1), table.times_s[np.argmax(usable, axis=1)], np.inf) \
-        if table.sample_count else np.full(table.uav_count, np.inf)
-    return tuple(int(u) for u in np.argsort(first_time, kind="stable"))
+    first = table.next_feasible(np.arange(table.uav_count), first_sample_at_or_after_epoch(table.times_s))
+    return tuple(int(u) for u in np.argsort(first, kind="stable"))
 
 
 def neighbourhood_index(uav_count: int) -> np.ndarray:

@@ -18,11 +18,17 @@ from planner.path import Path, Pose, Segment, advance_pose
 
 @dataclass(frozen=True)
 class RouteSamples:
+    """The route sampled every spacing: sample k at arc length k * spacing, passed at k * step, for
+    k < regular_count; the route's end is the last sample, off the grid when the length is not a whole
+    number of spacings."""
+
     arc_length_m: np.ndarray
     east_m: np.ndarray
     north_m: np.ndarray
     heading_rad: np.ndarray
     times_s: np.ndarray
+    step_s: float | None = None
+    regular_count: int = 0
 
     def __len__(self) -> int:
         return self.times_s.size
@@ -33,12 +39,17 @@ class RouteSamples:
 
 def sample_route(route: Path, mother_speed_m_s: float, spacing_m: float) -> RouteSamples:
     samples = route.sample_every(spacing_m)
+    on_grid = samples.arc_length_m.size
+    if samples.arc_length_m[-1] != (on_grid - 1) * spacing_m:
+        on_grid -= 1          # the route's end, appended off the grid (Path.sample_every)
     return RouteSamples(
         arc_length_m=samples.arc_length_m,
         east_m=samples.east_m,
         north_m=samples.north_m,
         heading_rad=samples.heading_rad,
         times_s=samples.arc_length_m / mother_speed_m_s,
+        step_s=spacing_m / mother_speed_m_s,
+        regular_count=on_grid,
     )
 
 

@@ -10,11 +10,12 @@ Two evaluators live here and must agree exactly:
   `ScheduleOutcome`.
 * `BatchEvaluator`: the same rule for a whole population of sequences at once, for the GA and the local
   search. It works on sample *indices*: the state after each step is "the sample index of the last
-  recovery" (or a start state), and a precomputed table maps (UAV, state) -> next state. One sequence
-  step then costs two numpy calls over the population, whatever K is.
+  recovery" (or a start state), and (UAV, state) -> next state is a table lookup. One sequence step then
+  costs two numpy calls over the population, whatever K is.
 
-Both compare times as `times_s[k] >= times_s[j] + tau` computed in float64 in the same way, so they agree
-bit for bit, also for non-integer tau and sample spacing.
+Both decide "at least tau after the last recovery" with the one rule of
+planner.feasibility.first_admissible_samples (exact, not float64 rounding), so they agree bit for bit, and
+so do the exact solver and the bounds, which use it too.
 """
 
 from __future__ import annotations
@@ -24,7 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.errors import PlannerError
-from planner.feasibility import FeasibilityTable
+from planner.feasibility import FeasibilityTable, first_sample_at_or_after_epoch
+
+# Above this many (UAV, state) entries the batch evaluator searches the runs instead of a flat table
+# (4 M entries: 32 MB).
+DENSE_TRANSITION_CELLS = 1 << 22
 
 
 class SequenceError(PlannerError, ValueError):
@@ -114,23 +119,24 @@ def evaluate_sequence(table: FeasibilityTable, sequence, service_time_s: float, 
                       beta: float = 0.5) -> ScheduleOutcome:
     """Eq. 7 and Eq. 10 for one sequence, written to be obviously right rather than fast."""
     tau = _check_service_time(service_time_s)
-    n = table.uav_count
+    n, k_count = table.uav_count, table.sample_count
     order = check_sequence(sequence, n)
     times = table.times_s
+    admissible_after = table.first_admissible(tau)
     recovered = np.zeros(n, dtype=bool)
     sample_index = np.full(n, -1, dtype=np.int64)
     recovery_time = np.full(n, np.nan)
+    earliest = first_sample_at_or_after_epoch(times)        # the first sample the mother can use now
     t_s = 0.0
     for uav in order:
-        first_candidate = int(np.searchsorted(times, t_s, side="left"))   # first sample with time >= t
-        feasible_after = np.flatnonzero(table.feasible[uav, first_candidate:])
-        if feasible_after.size == 0:
-            continue                                                       # not recovered, t unchanged
-        k = first_candidate + int(feasible_after[0])
+        k = int(table.next_feasible(uav, earliest))
+        if k >= k_count:
+            continue                                         # not recovered, t unchanged
         recovered[uav] = True
         sample_index[uav] = k
         recovery_time[uav] = times[k]
         t_s = float(times[k]) + tau
+        earliest = int(admissible_after[k])
     f1 = int(recovered.sum())
     completion = t_s if f1 > 0 else 0.0
     return ScheduleOutcome(
@@ -146,47 +152,36 @@ def evaluate_sequence(table: FeasibilityTable, sequence, service_time_s: float, 
 
 @dataclass(frozen=True)
 class SampleTransitions:
-    """Index tables shared by the batch evaluator and the exact solver (K = number of samples).
+    """Index tables shared by the evaluators, the exact solver and the bounds (K = number of samples).
 
-    next_feasible[i, k]: first feasible sample of UAV i with index >= k, or K if none (column K = K).
-    first_after[j]: first sample index whose time is >= times[j] + tau (K if none).
-    start_index: first sample index whose time is >= t_0 = 0.
+    first_after[j]: the first sample at least tau after sample j (K if none), by the exact rule.
+    start_index: the first sample at or after t_0 = 0.
+    threshold_by_state[s]: the earliest sample usable in state s (s < K: the last recovery was at sample s;
+    s = K: nothing recovered yet), i.e. first_after with start_index appended.
     completion_time_s[j] = times[j] + tau: t_s after a recovery at sample j.
-    last_feasible_time_s[i]: time of UAV i's last feasible sample, -inf if it has none.
     """
 
-    next_feasible: np.ndarray      # (N, K+1) int32
-    first_after: np.ndarray        # (K,) int32
+    first_after: np.ndarray           # (K,) int64
     start_index: int
-    completion_time_s: np.ndarray  # (K,) float
-    last_feasible_time_s: np.ndarray  # (N,) float
+    threshold_by_state: np.ndarray    # (K+1,) int64
+    completion_time_s: np.ndarray     # (K,) float
 
     @staticmethod
     def build(table: FeasibilityTable, service_time_s: float) -> SampleTransitions:
         tau = _check_service_time(service_time_s)
-        n, k_count = table.uav_count, table.sample_count
         times = table.times_s
-        # Scan right to left: next_feasible[:, k] = k if feasible there, else next_feasible[:, k+1].
-        # Done as a reversed running minimum over "k if feasible else K".
-        candidate = np.where(table.feasible, np.arange(k_count, dtype=np.int64), k_count)
-        next_feasible = np.full((n, k_count + 1), k_count, dtype=np.int32)
-        if k_count:
-            next_feasible[:, :k_count] = np.minimum.accumulate(candidate[:, ::-1], axis=1)[:, ::-1]
-        completion = times + tau
-        first_after = np.searchsorted(times, completion, side="left").astype(np.int32)
-        start_index = int(np.searchsorted(times, 0.0, side="left"))
-        last_time = np.full(n, -np.inf)
-        if k_count:
-            last_index = k_count - 1 - np.argmax(table.feasible[:, ::-1], axis=1)
-            has_any = table.feasible.any(axis=1)
-            last_time[has_any] = times[last_index[has_any]]
+        first_after = table.first_admissible(tau)
+        start_index = first_sample_at_or_after_epoch(times)
         return SampleTransitions(
-            next_feasible=_readonly(next_feasible),
             first_after=_readonly(first_after),
             start_index=start_index,
-            completion_time_s=_readonly(completion),
-            last_feasible_time_s=_readonly(last_time),
+            threshold_by_state=_readonly(np.append(first_after, np.int64(start_index))),
+            completion_time_s=_readonly(times + tau),
         )
+
+    def first_feasible(self, table: FeasibilityTable) -> np.ndarray:
+        """(N,) each UAV's first feasible sample at or after the epoch (K if none)."""
+        return table.next_feasible(np.arange(table.uav_count), self.start_index)
 
 
 @dataclass(frozen=True)
@@ -220,12 +215,13 @@ class BatchEvaluator:
         self.uav_count = n
         self._start_state = k_count
         self._stride = k_count + 1
-        # Earliest admissible sample for each state: after the last recovery + tau, or >= 0 at the start.
-        threshold = np.append(self.transitions.first_after, np.int32(self.transitions.start_index))
-        recovery = self.transitions.next_feasible[:, threshold]                # (N, K+1)
-        states = np.arange(k_count + 1, dtype=np.int32)
-        transition = np.where(recovery < k_count, recovery, states[None, :])
-        self._flat_transition = np.ascontiguousarray(transition, dtype=np.intp).ravel()
+        # The flat (UAV, state) table is fastest, but N x (K+1) entries: above DENSE_TRANSITION_CELLS the
+        # runs are searched at each step instead (a few more numpy calls, no N x K memory).
+        self._flat_transition = None
+        if n * self._stride <= DENSE_TRANSITION_CELLS:
+            states = np.arange(self._stride, dtype=np.int64)
+            self._flat_transition = np.ascontiguousarray(
+                self.next_states(np.arange(n)[:, None], states[None, :]), dtype=np.intp).ravel()
         # t_N and J per recovered UAV for each final state. The start state means nothing was recovered:
         # t_N = t_0 = 0 and J = 0, which a rate of 0 gives without a branch.
         self._completion_by_state = np.append(self.transitions.completion_time_s, 0.0)
@@ -237,6 +233,12 @@ class BatchEvaluator:
             objective_rate(np.where(completion > 0, completion, np.inf), n, self.service_time_s, self.alpha,
                            self.beta),
             0.0)
+
+    def next_states(self, uav: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """The state after offering each UAV in each state (Eq. 7: its recovery sample, or the same state
+        when it has no feasible sample from the earliest usable one on)."""
+        recovery = self.table.next_feasible(uav, self.transitions.threshold_by_state[state])
+        return np.where(recovery < self._start_state, recovery, state)
 
     def states(self, population: np.ndarray) -> np.ndarray:
         """(N+1, M) states: row 0 is the start state, row s the state after the s-th step."""
@@ -255,6 +257,10 @@ class BatchEvaluator:
             states = np.empty((self.uav_count + 1, m), dtype=np.intp)
             state_rows, index = list(states), np.empty(m, dtype=np.intp)
         states[0] = self._start_state
+        if self._flat_transition is None:
+            for step in range(self.uav_count):
+                states[step + 1] = self.next_states(population[:, step], states[step])
+            return states
         take, add = self._flat_transition.take, np.add
         offset_rows = list(offsets)                                            # views, made once
         for step in range(self.uav_count):

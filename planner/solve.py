@@ -187,14 +187,14 @@ def _reasons(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutco
             mother_free_s = float(chosen.recovery_time_s[index]) + problem.parameters.service_time_s
             busy_with = ids[index]
             continue
-        if not windows.reachable[index].any():
+        if not windows.can_reach[index]:
             reasons[index] = (f"no recovery window: it cannot reach any point of the mother's route before she "
                               f"passes it (route flown until t = {route_end_s:.0f} s)")
-        elif not table.feasible[index].any():
+        elif not table.has_window[index]:
             reasons[index] = ("no recovery window: every route point it can reach in time needs an extra path "
                               "length that no construction can fly (the coverage gap of short straight segments)")
         else:
-            last_s = float(table.times_s[np.flatnonzero(table.feasible[index])[-1]])
+            last_s = float(table.times_s[table.last_feasible_index[index]])
             reasons[index] = (f"its recovery windows close at t = {last_s:.0f} s, before the mother is free again "
                               f"(t = {mother_free_s:.0f} s, after recovering UAV {busy_with})")
     return reasons

@@ -17,7 +17,7 @@ def random_table(rng: np.random.Generator, uav_count: int, sample_count: int = 1
         for _ in range(int(rng.integers(0, max_regions + 1))):
             first = int(rng.integers(0, sample_count))
             feasible[uav, first: first + int(rng.integers(1, max(2, sample_count // 3)))] = True
-    return FeasibilityTable(times, feasible)
+    return FeasibilityTable.from_mask(times, feasible)
 
 
 def late_window_table(rng: np.random.Generator, uav_count: int, sample_count: int = 80) -> FeasibilityTable:
@@ -37,7 +37,7 @@ def late_window_table(rng: np.random.Generator, uav_count: int, sample_count: in
             for _ in range(2):
                 first = int(rng.integers(0, sample_count))
                 feasible[uav, first: first + int(rng.integers(1, 10))] = True
-    return FeasibilityTable(times, feasible)
+    return FeasibilityTable.from_mask(times, feasible)
 
 
 def realistic_table(rng: np.random.Generator, uav_count: int, sample_count: int = 3000,
@@ -52,7 +52,7 @@ def realistic_table(rng: np.random.Generator, uav_count: int, sample_count: int 
             length = int(rng.integers(50, 900))
             feasible[uav, first: first + length] = True
             first += length + int(rng.integers(30, 400))
-    return FeasibilityTable(times, feasible)
+    return FeasibilityTable.from_mask(times, feasible)
 
 
 def worked_table() -> FeasibilityTable:
@@ -62,7 +62,7 @@ def worked_table() -> FeasibilityTable:
     feasible[0, [1, 2]] = True
     feasible[1, [0, 6]] = True
     feasible[2, 3] = True
-    return FeasibilityTable(np.arange(8) * 10.0, feasible)
+    return FeasibilityTable.from_mask(np.arange(8) * 10.0, feasible)
 
 
 WORKED_TAU_S = 15.0

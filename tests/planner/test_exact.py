@@ -47,7 +47,7 @@ def test_a_late_uav_cannot_be_left_out_of_an_early_schedule():
     feasible = np.zeros((2, times.size), dtype=bool)
     feasible[0, :2] = True                                  # A: 0-10 s
     feasible[1, -1] = True                                  # B: 1000 s
-    table = FeasibilityTable(times, feasible)
+    table = FeasibilityTable.from_mask(times, feasible)
     result = assert_matches_brute_force(table, 60.0, 0.5, 0.5)
     assert result.status == SolverStatus.OPTIMAL
     assert result.sequence == (0, 1)
@@ -89,7 +89,7 @@ def test_alternatives_are_distinct_achievable_sequences_ranked_best_first():
 
 
 def test_nobody_feasible_is_infeasible():
-    table = FeasibilityTable(np.arange(5.0), np.zeros((4, 5), dtype=bool))
+    table = FeasibilityTable.from_mask(np.arange(5.0), np.zeros((4, 5), dtype=bool))
     result = solve_exact(table, 60.0)
     assert result.status == SolverStatus.INFEASIBLE
     assert result.objective == 0.0 and result.upper_bound == 0.0
@@ -97,7 +97,7 @@ def test_nobody_feasible_is_infeasible():
 
 
 def test_too_many_uavs_is_a_typed_error_that_says_why():
-    table = FeasibilityTable(np.arange(3.0), np.ones((6, 3), dtype=bool))
+    table = FeasibilityTable.from_mask(np.arange(3.0), np.ones((6, 3), dtype=bool))
     with pytest.raises(ExactSolverLimitError) as error:
         solve_exact(table, 1.0, max_uavs=5)
     assert isinstance(error.value, PlannerError)
@@ -138,5 +138,5 @@ def test_release_date_bound_is_exact_when_windows_stay_open():
     rng = np.random.default_rng(12)
     times = np.arange(600) * 100.0 / 150.0
     feasible = np.arange(600)[None, :] >= rng.integers(0, 500, size=12)[:, None]
-    table = FeasibilityTable(times, feasible)
+    table = FeasibilityTable.from_mask(times, feasible)
     assert release_date_upper_bound(table, 60.0) == solve_exact(table, 60.0).objective

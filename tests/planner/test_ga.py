@@ -170,14 +170,14 @@ def test_reaches_the_exact_optimum_on_small_swarms(seed):
 
 
 def test_an_empty_swarm_is_infeasible_not_an_error():
-    table = FeasibilityTable(np.arange(4.0), np.zeros((0, 4), dtype=bool))
+    table = FeasibilityTable.from_mask(np.arange(4.0), np.zeros((0, 4), dtype=bool))
     result = run_ga(table, 60.0, settings=GaSettings(generations=3, population=4), rng=0)
     assert result.status == SolverStatus.INFEASIBLE and result.best_sequence == ()
     assert solve_exact(table, 60.0).status == SolverStatus.INFEASIBLE
 
 
 def test_nobody_feasible_is_infeasible():
-    table = FeasibilityTable(np.arange(4.0), np.zeros((5, 4), dtype=bool))
+    table = FeasibilityTable.from_mask(np.arange(4.0), np.zeros((5, 4), dtype=bool))
     result = run_ga(table, 60.0, settings=GaSettings(generations=5, population=10), rng=0)
     assert result.status == SolverStatus.INFEASIBLE and result.best_outcome.objective == 0.0
 

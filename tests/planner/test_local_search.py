@@ -53,7 +53,7 @@ def test_earliest_window_order_sorts_by_first_feasible_time_empty_last():
     feasible[0, 4] = True
     feasible[1, [0, 5]] = True      # sample 0 is before the epoch: first usable is sample 5
     feasible[3, 2:4] = True         # UAV 2 has no window at all
-    table = FeasibilityTable(np.arange(6.0) - 1.0, feasible)
+    table = FeasibilityTable.from_mask(np.arange(6.0) - 1.0, feasible)
     assert earliest_window_order(table) == (3, 0, 1, 2)
 
 
@@ -134,7 +134,7 @@ def test_memetic_search_proves_optimality_when_it_reaches_the_release_date_bound
     rng = np.random.default_rng(13)
     times = np.arange(900) * 100.0 / 150.0
     feasible = np.arange(900)[None, :] >= rng.integers(0, 700, size=25)[:, None]    # windows stay open
-    table = FeasibilityTable(times, feasible)
+    table = FeasibilityTable.from_mask(times, feasible)
     result = memetic_search(table, 60.0, settings=GaSettings(generations=50), rng=0)
     assert result.upper_bound == release_date_upper_bound(table, 60.0)
     assert result.status == SolverStatus.OPTIMAL and result.best.objective == result.upper_bound

@@ -45,18 +45,18 @@ def test_worked_example_service_time_pushes_the_next_recovery():
 def test_recovery_exactly_at_previous_completion_is_allowed():
     # UAV 1 feasible exactly at 0 + tau: ">= t_(s-1)" admits it.
     feasible = np.array([[True, False, False], [False, True, False]])
-    outcome = evaluate_sequence(FeasibilityTable([0.0, 15.0, 30.0], feasible), (0, 1), 15.0)
+    outcome = evaluate_sequence(FeasibilityTable.from_mask([0.0, 15.0, 30.0], feasible), (0, 1), 15.0)
     assert outcome.recovery_time_s.tolist() == [0.0, 15.0]
 
 
 def test_samples_before_the_epoch_are_never_used():
     feasible = np.array([[True, False, True]])
-    outcome = evaluate_sequence(FeasibilityTable([-5.0, 0.0, 5.0], feasible), (0,), 1.0)
+    outcome = evaluate_sequence(FeasibilityTable.from_mask([-5.0, 0.0, 5.0], feasible), (0,), 1.0)
     assert outcome.recovery_time_s.tolist() == [5.0]
 
 
 def test_nobody_recovered_gives_zero_objective_and_zero_completion():
-    outcome = evaluate_sequence(FeasibilityTable([0.0, 1.0], np.zeros((2, 2), bool)), (1, 0), 60.0)
+    outcome = evaluate_sequence(FeasibilityTable.from_mask([0.0, 1.0], np.zeros((2, 2), bool)), (1, 0), 60.0)
     assert outcome.recovered_count == 0
     assert outcome.completion_time_s == 0.0
     assert outcome.objective == 0.0
@@ -116,7 +116,7 @@ def test_batch_agrees_with_scalar_on_a_realistic_table():
 
 
 def test_batch_handles_a_table_with_no_samples():
-    evaluator = BatchEvaluator(FeasibilityTable(np.empty(0), np.zeros((3, 0), bool)), 60.0)
+    evaluator = BatchEvaluator(FeasibilityTable.from_mask(np.empty(0), np.zeros((3, 0), bool)), 60.0)
     assert evaluator.objectives(np.array([[0, 1, 2], [2, 1, 0]])).tolist() == [0.0, 0.0]
 
 

@@ -30,7 +30,7 @@ def test_prefiltered_windows_equal_the_full_computation():
                          samples.heading_rad[None], problem.parameters.uav_turn_radius_m)
     available = problem.parameters.uav_speed_m_s * samples.times_s[None, :]
     full = feasible_lengths(words, np.broadcast_to(available, words.shortest_length_m.shape))
-    assert np.array_equal(windows.table.feasible, full)
+    assert np.array_equal(windows.table.dense_mask(), full)
     assert full.any() and not full.all()
 
 
@@ -39,7 +39,7 @@ def test_window_times_are_flyable_and_others_are_not():
     problem = _random_problem(rng, 8)
     windows = compute_windows(problem)
     params = problem.parameters
-    feasible = windows.table.feasible
+    feasible = windows.table.dense_mask()
     checked_in = checked_out = 0
     for _ in range(300):
         i = int(rng.integers(feasible.shape[0]))
