@@ -133,34 +133,6 @@ def _reconstruct(mask: int, last_uav: np.ndarray, uav_count: int) -> tuple[int, 
     return tuple(recovered + rest)
 
 
-def release_date_upper_bound(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5,
-                             beta: float = 0.5) -> float:
-    """A proven upper bound on J for any N, in O(N log N): relax every window to [its first feasible
-    sample, end of route).
-
-    Any sequence recovering f UAVs recovers them at sample times r_1 < ... < r_f with r_(k+1) the first
-    sample at or after r_k + tau or later, and r_k no earlier than that UAV's first feasible sample.
-    The k recovered first include k distinct UAVs, so r_k is also no earlier than the k-th smallest first
-    feasible sample e_(k) of the whole swarm. By induction r_k >= c_k, where c_1 = e_(1) and
-    c_k = max(first sample >= c_(k-1) + tau, e_(k)); so t_N >= c_f + tau, and J <= max_f J(f, c_f + tau).
-    The bound is reached when the windows do not close early (then the earliest-window order attains
-    it), which is common for long-range recovery; when a solver reaches it, it has proven its answer
-    optimal. The completion times are the evaluators' own, so "reached" is an exact comparison.
-    """
-    transitions = SampleTransitions.build(table, service_time_s)
-    k_count = table.sample_count
-    first = transitions.first_feasible(table)
-    releases = np.sort(first[first < k_count])
-    best, sample = 0.0, -1
-    for count, release in enumerate(releases.tolist(), start=1):
-        sample = release if count == 1 else max(int(transitions.first_after[sample]), release)
-        if sample >= k_count:
-            break
-        best = max(best, objective_value(count, transitions.completion_time_s[sample], table.uav_count,
-                                         service_time_s, alpha, beta))
-    return best
-
-
 def solve_exact(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
                 max_uavs: int = DEFAULT_MAX_UAVS, alternatives: int = DEFAULT_ALTERNATIVES) -> ExactResult:
     """The best sequence under Eq. 7/Eq. 10 with a proven upper bound, for N <= max_uavs.

@@ -9,7 +9,7 @@ worse than it started and it terminates.
 
 `memetic_search` is the solver the planner uses above the exact solver's limit: the paper's GA, then
 local search from the GA's best distinct elites and from the earliest-window order, best of all. It
-holds its answer against planner.exact.release_date_upper_bound, so on tables whose windows stay open
+holds its answer against planner.bounds.release_date_upper_bound, so on tables whose windows stay open
 it can prove optimality for any N.
 """
 
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.exact import release_date_upper_bound
+from planner.bounds import release_date_upper_bound
 from planner.feasibility import FeasibilityTable, first_sample_at_or_after_epoch
 from planner.ga import UPPER_BOUND_TOLERANCE, GaResult, GaSettings, SafetyCheck, run_ga
 from planner.result import SolverStatus
@@ -216,7 +216,7 @@ def memetic_search(table: FeasibilityTable, service_time_s: float, alpha: float 
     """The default solver above the exact limit: the paper's GA, then `improve` from the GA's best
     `polish_starts` distinct individuals (default: Ne, at least 1) and from the earliest-window order.
 
-    `upper_bound` defaults to planner.exact.release_date_upper_bound; the GA stops as soon as it reaches
+    `upper_bound` defaults to planner.bounds.release_date_upper_bound; the GA stops as soon as it reaches
     it, and the result's status is OPTIMAL when the best (safe) answer does. With skip_ga_when_proven,
     local search from the earliest-window order runs first and the GA only if that is not proven
     optimal (milliseconds instead of a second when the windows stay open).

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import exact, ga, local_search
+from planner import bounds, exact, ga, local_search
 from planner.feasibility import FeasibilityTable
 from planner.problem import RecoveryProblem
 from planner.rendezvous import RendezvousPaths, RendezvousPlanner
@@ -115,7 +115,7 @@ def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous:
         return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), method, memetic.status,
                             memetic.upper_bound, memetic.generations_run, "")
     # The paper's GA stops at Ng, or earlier once it reaches a proven optimum (here: the bound).
-    bound = exact.release_date_upper_bound(table, tau, alpha, beta)
+    bound = bounds.release_date_upper_bound(table, tau, alpha, beta)
     result = ga.run_ga(table, tau, alpha, beta, settings, rng, bound, is_sequence_safe=is_sequence_safe)
     outcomes = [result.best_outcome, *_evaluate_rows(table, result.final_population, tau, alpha, beta)]
     return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), "ga", result.status, bound,

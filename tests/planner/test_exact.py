@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner.errors import PlannerError
-from planner.exact import ExactSolverLimitError, release_date_upper_bound, solve_exact
+from planner.exact import ExactSolverLimitError, solve_exact
 from planner.feasibility import FeasibilityTable
 from planner.result import SolverStatus
 from planner.schedule import BatchEvaluator, evaluate_sequence
@@ -110,33 +110,3 @@ def test_twenty_uavs_on_a_realistic_table_is_certified():
     result = solve_exact(table, 60.0)
     assert result.status == SolverStatus.OPTIMAL
     assert result.outcome == evaluate_sequence(table, result.sequence, 60.0)
-
-
-# ---- the release-date bound ----------------------------------------------------------------------------
-
-
-def test_release_date_bound_worked_example():
-    # First feasible samples 0, 10, 30 s (UAVs 1, 0, 2); tau = 15: c = 0, then first sample >= 15 is 20,
-    # then first sample >= 35 is 40 (after 30): three recoveries done by 55 s.
-    expected = max(0.5 / 3 + 0.5 * 15 / 15, 2 * (0.5 / 3 + 0.5 * 15 / 35), 0.5 + 0.5 * 15 * 3 / 55)
-    assert release_date_upper_bound(worked_table(), WORKED_TAU_S) == pytest.approx(expected)
-
-
-@pytest.mark.parametrize("seed", range(30))
-def test_release_date_bound_is_never_below_the_optimum(seed):
-    rng = np.random.default_rng(2000 + seed)
-    uav_count = int(rng.integers(1, 8))
-    table = late_window_table(rng, uav_count) if seed % 2 else random_table(rng, uav_count, sample_count=90)
-    alpha = float(rng.choice([0.5, 0.1, 0.0, 1.0]))
-    tau = float(rng.choice([2.0, 7.3, 12.5]))
-    assert release_date_upper_bound(table, tau, alpha, 1.0 - alpha) >= brute_force_best(table, tau, alpha,
-                                                                                         1.0 - alpha)
-
-
-def test_release_date_bound_is_exact_when_windows_stay_open():
-    # Windows from a random first sample to the end of the route: the relaxation is no relaxation.
-    rng = np.random.default_rng(12)
-    times = np.arange(600) * 100.0 / 150.0
-    feasible = np.arange(600)[None, :] >= rng.integers(0, 500, size=12)[:, None]
-    table = FeasibilityTable.from_mask(times, feasible)
-    assert release_date_upper_bound(table, 60.0) == solve_exact(table, 60.0).objective

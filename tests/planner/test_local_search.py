@@ -7,7 +7,8 @@ import itertools
 import numpy as np
 import pytest
 
-from planner.exact import release_date_upper_bound, solve_exact
+from planner.bounds import release_date_upper_bound
+from planner.exact import solve_exact
 from planner.feasibility import FeasibilityTable
 from planner.ga import GaSettings
 from planner.local_search import (

@@ -12,7 +12,8 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from planner.exact import release_date_upper_bound, solve_exact
+from planner.bounds import release_date_upper_bound
+from planner.exact import solve_exact
 from planner.feasibility import FeasibilityTable, first_admissible_samples
 from planner.path import Path, Pose, Segment
 from planner.route import sample_route
