@@ -159,6 +159,9 @@ def plan_to_model(plan: RecoveryPlan, scenario: ScenarioModel) -> PlanModel:
             runtime_s=solver.runtime_s,
             generations_run=solver.generations_run,
             upper_bound=solver.upper_bound,
+            gap=solver.gap,
+            relative_gap=solver.relative_gap,
+            time_limited=solver.time_limited,
             note=solver.note,
         ),
         # JSON has no infinity: "nobody else airborne" is written as null.

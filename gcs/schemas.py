@@ -139,7 +139,8 @@ class UavStateModel(StrictModel):
 
 
 class SolverModel(StrictModel):
-    """How the recovery order is searched. Defaults: the paper's Table 5, plus our local search."""
+    """How the recovery order is searched. 'auto': the exact DP up to exact_max_uavs, else local search proven
+    against a bound where it can be. 'ga': the paper's GA with its Table 5 defaults."""
 
     method: Literal["ga", "exact", "auto"] = "auto"
     generations: Annotated[int, Field(ge=1)] = 3000
@@ -149,7 +150,8 @@ class SolverModel(StrictModel):
     mutation_probability: Probability = 0.01
     seed: int = 0
     exact_max_uavs: Annotated[int, Field(ge=0, le=24)] = 20
-    local_search: bool = True
+    time_limit_s: Annotated[float, Field(gt=0, le=3600, description="the order search stops here with the best "
+                                         "order found so far (it is anytime)")] = 5.0
 
     @model_validator(mode="after")
     def _check_elite(self) -> SolverModel:
@@ -236,6 +238,10 @@ class SolverReportModel(StrictModel):
     runtime_s: NonNegativeFloat
     generations_run: int = 0
     upper_bound: float | None = Field(default=None, description="proven bound on the objective, if known")
+    gap: float | None = Field(default=None, description="upper_bound - objective: 0 when proven optimal")
+    relative_gap: float | None = Field(default=None, description="gap / upper_bound")
+    time_limited: bool = Field(default=False, description="solver.time_limit_s stopped the search with the best "
+                                                          "order found so far")
     note: str = ""
 
 

@@ -161,6 +161,14 @@ class FeasibilityTable:
         found = (self._run_uav[run] == uav) & (self.run_last[run] >= sample)
         return np.where(found, np.maximum(sample, self.run_first[run]), k_count)
 
+    def run_last_through(self, uav_index, sample_index) -> np.ndarray:
+        """The last sample of the run holding each (UAV, feasible sample); vectorised. The samples must be
+        feasible (from next_feasible, say)."""
+        uav = np.asarray(uav_index, dtype=np.int64)
+        run = np.searchsorted(self._run_last_key, uav * (self.sample_count + 1) + np.asarray(sample_index),
+                              side="left")
+        return self.run_last[run]
+
     def is_feasible(self, uav_index, sample_index) -> np.ndarray:
         return self.next_feasible(uav_index, sample_index) == np.asarray(sample_index)
 

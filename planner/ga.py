@@ -233,6 +233,7 @@ class GaResult:
     nobody_feasible: bool              # no UAV has any feasible sample at or after t_0
     safety_checks: int                 # calls made to the safety check (cache misses)
     runtime_s: float
+    time_limited: bool = False         # stopped at the deadline before Ng generations
 
     @property
     def status(self) -> SolverStatus:
@@ -279,8 +280,10 @@ class _DeathPenalty:
 
 def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
            settings: GaSettings | None = None, rng: np.random.Generator | int = 0,
-           upper_bound: float | None = None, is_sequence_safe: SafetyCheck | None = None) -> GaResult:
-    """The paper's GA. Same Generator state (or seed) and inputs -> same result."""
+           upper_bound: float | None = None, is_sequence_safe: SafetyCheck | None = None,
+           deadline: float | None = None) -> GaResult:
+    """The paper's GA. Same Generator state (or seed) and inputs -> same result, unless `deadline` (a
+    time.perf_counter() value) stops it before Ng generations; `time_limited` on the result says so."""
     started = time.perf_counter()
     settings = settings or GaSettings()
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
@@ -296,7 +299,7 @@ def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, b
     history = np.empty(settings.generations)
     best_sequence, best_fitness = population[0].copy(), -math.inf
     best_checked = penalty is None          # without a safety check every candidate counts as checked
-    reached_bound = False
+    reached_bound = time_limited = False
     generation = 0
     while True:
         if penalty is None:
@@ -322,6 +325,9 @@ def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, b
             reached_bound = True
             break
         if generation == settings.generations:
+            break
+        if deadline is not None and time.perf_counter() >= deadline:
+            time_limited = True
             break
         child_count = size - len(elites)
         pair_count = math.ceil(child_count / 2)
@@ -351,4 +357,5 @@ def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, b
         nobody_feasible=nobody_feasible,
         safety_checks=0 if penalty is None else penalty.calls,
         runtime_s=time.perf_counter() - started,
+        time_limited=time_limited,
     )

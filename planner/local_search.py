@@ -1,64 +1,80 @@
-"""Insertion-and-swap local search on the recovery order, and the memetic default for large swarms.
+"""Local search on the recovery order: constructive starts, descents to a local optimum, and iterated
+local search.
 
-`local_search` repeatedly evaluates every insertion move (take the UAV at position i, put it at
-position j) and every swap move of the current sequence in ONE batch call, takes the best strictly
-improving neighbour (best improvement), and stops when none improves J. J only rises, so it never ends
-worse than it started and it terminates.
+Starts:
+* `earliest_window_order`: UAVs sorted by their first feasible sample.
+* `earliest_closing_order`: a list schedule. Whenever the mother is free, of the UAVs she can recover
+  soonest, take the one whose current run of feasible samples ends first (earliest deadline first). Where
+  windows have gaps it serves a UAV before its gap rather than waiting through it.
 
-`earliest_window_order` is the natural greedy start: UAVs sorted by their first feasible time.
+Descents (planner.moves evaluates a whole batch of neighbours incrementally):
+* `descend`: variable neighbourhood descent over pairwise swaps, insertions, or-opt of blocks of 2 and 3, and
+  2-opt reversals, each to a local optimum, starting again from the first whenever one improves. Moves are
+  taken best first within batches of DESCENT_BATCH_MOVES (first improvement between batches). With a safety
+  check, a move is taken only to a neighbour that passes it, and an unsafe start moves to a safe neighbour
+  whatever its J.
+* `swap_hill_climb`: first-improvement pairwise swaps in lexicographic order, the plainest climb there is;
+  the default solver runs it too, so it can never do worse.
+* `iterated_local_search`: from a local optimum, shuffle a window of the order (centred, mostly, where the
+  mother waits or a UAV is skipped) and descend again; keep the better. Stops at a deadline, at a proven
+  bound, or after a run of rounds without improvement.
 
-`memetic_search` is the solver the planner uses above the exact solver's limit: the paper's GA, then
-local search from the GA's best distinct elites and from the earliest-window order, best of all. It
-holds its answer against planner.bounds.release_date_upper_bound, so on tables whose windows stay open
-it can prove optimality for any N.
+J only ever rises, so every function returns something at least as good as its start.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from planner.bounds import release_date_upper_bound
 from planner.feasibility import FeasibilityTable, first_sample_at_or_after_epoch
-from planner.ga import UPPER_BOUND_TOLERANCE, GaResult, GaSettings, SafetyCheck, run_ga
-from planner.result import SolverStatus
-from planner.schedule import BatchEvaluator, ScheduleOutcome, check_sequence, evaluate_sequence
+from planner.moves import Moves, OrderWalk, block_moves, insertion_moves, reversal_moves, swap_moves
+from planner.schedule import BatchEvaluator, SampleTransitions, ScheduleOutcome, check_sequence, evaluate_sequence
 
-DEFAULT_MAX_MOVES = 10_000
-# With a safety check, at most this many improving neighbours are checked per move (best first) before
-# the search stops: each check plans paths, and a neighbourhood has ~N^2 members.
-DEFAULT_SAFETY_CHECKS_PER_MOVE = 20
+SafetyCheck = Callable[[np.ndarray], bool]
+
+# Neighbours evaluated per batch: large enough to amortise numpy's per-call cost, small enough that an
+# improving move is taken without evaluating the whole neighbourhood of a large swarm first.
+DESCENT_BATCH_MOVES = 32_768
+# Each neighbourhood is limited to about this many moves, by the distance between the positions a move
+# touches: full up to N of about 180 for insertions (2N^2 moves), and the nearest moves beyond.
+NEIGHBOURHOOD_MOVES = 65_536
+# With a safety check, at most this many improving neighbours are checked per move, best first: each
+# check plans paths.
+SAFETY_CHECKS_PER_MOVE = 20
+# J values equal to within this are equal (they come from one formula; this absorbs a last bit).
+OBJECTIVE_TOLERANCE = 1e-12
 
 
 def earliest_window_order(table: FeasibilityTable) -> tuple[int, ...]:
-    """UAV rows sorted by their first feasible sample time at or after t_0 = 0; UAVs with no such
-    sample last; ties keep row order."""
+    """UAV rows sorted by their first feasible sample at or after t_0 = 0; UAVs with none last; ties keep
+    row order."""
     first = table.next_feasible(np.arange(table.uav_count), first_sample_at_or_after_epoch(table.times_s))
     return tuple(int(u) for u in np.argsort(first, kind="stable"))
 
 
-def neighbourhood_index(uav_count: int) -> np.ndarray:
-    """(moves, N) position index: sequence[index[m]] is the m-th neighbour. All insertion moves and all
-    swap moves, without duplicates (an adjacent swap is also an insertion) and without the identity."""
-    n = uav_count
-    rows = []
-    positions = list(range(n))
-    for source in range(n):
-        rest = positions[:source] + positions[source + 1:]
-        for target in range(n):
-            if target != source:
-                rows.append(rest[:target] + [source] + rest[target:])
-    for a in range(n):
-        for b in range(a + 1, n):
-            swapped = positions.copy()
-            swapped[a], swapped[b] = b, a
-            rows.append(swapped)
-    if not rows:
-        return np.empty((0, n), dtype=np.intp)
-    return np.unique(np.array(rows, dtype=np.intp), axis=0)
+def earliest_closing_order(table: FeasibilityTable, service_time_s: float) -> tuple[int, ...]:
+    """The list schedule described in the module doc, as a sequence (UAVs it never recovers last, in row
+    order). Their windows have all closed by then, so Eq. 7 recovers exactly the ones it chose."""
+    transitions = SampleTransitions.build(table, service_time_s)
+    k_count = table.sample_count
+    remaining = np.arange(table.uav_count)
+    earliest = transitions.start_index
+    order: list[int] = []
+    while remaining.size and earliest < k_count:
+        soonest = table.next_feasible(remaining, earliest)
+        now = int(soonest.min())
+        if now >= k_count:
+            break
+        ready = remaining[soonest == now]
+        chosen = int(ready[np.argmin(table.run_last_through(ready, now))])   # first of equals: row order
+        order.append(chosen)
+        remaining = remaining[remaining != chosen]
+        earliest = int(transitions.first_after[now])
+    return tuple(order + sorted(int(u) for u in remaining))
 
 
 @dataclass(frozen=True)
@@ -68,7 +84,7 @@ class LocalSearchResult:
     sequence: tuple[int, ...]
     outcome: ScheduleOutcome          # evaluate_sequence of `sequence`
     moves: int                        # improving moves taken
-    evaluations: int                  # sequences evaluated (batch rows)
+    evaluations: int                  # neighbours evaluated
     runtime_s: float
     is_safe: bool | None = None       # the final sequence passed the safety check (None: no check given)
 
@@ -77,7 +93,7 @@ class LocalSearchResult:
         return self.outcome.objective
 
 
-class _SafetyCache:
+class SafetyCache:
     """The caller's separation check, cached by recovered order (which alone fixes the paths)."""
 
     def __init__(self, is_sequence_safe: SafetyCheck):
@@ -91,146 +107,199 @@ class _SafetyCache:
         return self._cache[key]
 
 
-def local_search(table: FeasibilityTable, start: Sequence[int], service_time_s: float, alpha: float = 0.5,
-                 beta: float = 0.5, is_sequence_safe: SafetyCheck | None = None,
-                 evaluator: BatchEvaluator | None = None, max_moves: int = DEFAULT_MAX_MOVES,
-                 safety_checks_per_move: int = DEFAULT_SAFETY_CHECKS_PER_MOVE) -> LocalSearchResult:
-    """Best-improvement insertion-and-swap local search from `start`.
+@dataclass
+class SearchContext:
+    """What every descent of one search shares: the evaluator, the neighbourhoods, the deadline and the bound."""
 
-    With `is_sequence_safe`, a move is taken only to a neighbour that passes it: the improving
-    neighbours are checked best first, at most `safety_checks_per_move` of them (cached answers are
-    free), and the search stops when none of those is safe. The start itself is taken as given;
-    `is_safe` on the result says whether the final sequence passed.
-    """
+    evaluator: BatchEvaluator
+    neighbourhoods: tuple[Moves, ...]
+    deadline: float = float("inf")              # time.perf_counter() value
+    upper_bound: float = float("inf")           # stop once this is reached: nothing can be better
+    safety: SafetyCache | None = None
+    evaluations: int = 0
+
+    @staticmethod
+    def build(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
+              deadline: float = float("inf"), upper_bound: float = float("inf"),
+              is_sequence_safe: SafetyCheck | None = None) -> SearchContext:
+        return SearchContext(BatchEvaluator(table, service_time_s, alpha, beta),
+                             default_neighbourhoods(table.uav_count), deadline, upper_bound,
+                             SafetyCache(is_sequence_safe) if is_sequence_safe is not None else None)
+
+    def expired(self) -> bool:
+        return time.perf_counter() >= self.deadline
+
+    def proven(self, objective: float) -> bool:
+        return objective >= self.upper_bound - OBJECTIVE_TOLERANCE
+
+
+def default_neighbourhoods(uav_count: int, moves_per_neighbourhood: int = NEIGHBOURHOOD_MOVES) -> tuple[Moves, ...]:
+    """Swaps, insertions, or-opt blocks and reversals, each limited to about moves_per_neighbourhood moves."""
+    builders = ((swap_moves, 1), (insertion_moves, 2), (lambda n, d: block_moves(n, (2, 3), d), 4),
+                (reversal_moves, 1))
+    hoods = []
+    for build, moves_per_pair in builders:
+        # A move per (position, distance) pair and direction: N * d * moves_per_pair moves at distance <= d.
+        distance = max(2, moves_per_neighbourhood // max(uav_count * moves_per_pair, 1))
+        hoods.append(build(uav_count, None if distance >= uav_count else distance))
+    return tuple(hood for hood in hoods if len(hood))
+
+
+def _result(table, start, start_objective, current, moves, evaluations, started, context: SearchContext,
+            tau, alpha, beta) -> LocalSearchResult:
+    outcome = evaluate_sequence(table, current, tau, alpha, beta)
+    is_safe = None if context.safety is None else context.safety(current, outcome.recovered[current])
+    return LocalSearchResult(tuple(int(u) for u in start), start_objective, outcome.sequence, outcome, moves,
+                             evaluations, time.perf_counter() - started, is_safe)
+
+
+def descend(table: FeasibilityTable, start: Sequence[int], service_time_s: float, alpha: float = 0.5,
+            beta: float = 0.5, context: SearchContext | None = None,
+            is_sequence_safe: SafetyCheck | None = None) -> LocalSearchResult:
+    """Variable neighbourhood descent from `start` (module doc). With a safety check, moves go only to safe
+    neighbours, and from an unsafe start to the best safe neighbour whatever its J (safe before better);
+    `is_safe` on the result says whether the final sequence passed."""
     started = time.perf_counter()
-    evaluator = evaluator or BatchEvaluator(table, service_time_s, alpha, beta)
+    context = context or SearchContext.build(table, service_time_s, alpha, beta, is_sequence_safe=is_sequence_safe)
     current = check_sequence(start, table.uav_count)
-    safety = _SafetyCache(is_sequence_safe) if is_sequence_safe is not None else None
-    index = neighbourhood_index(table.uav_count)
-    current_objective = float(evaluator.objectives_unchecked(current[None, :])[0])
-    start_objective = current_objective
+    walk = OrderWalk(context.evaluator, current)
+    start_objective = walk.objective
+    safe = context.safety is None or context.safety(current, _recovered_at_step(context, current))
     moves = evaluations = 0
-    while moves < max_moves and index.shape[0]:
-        neighbours = current[index]
-        objective = evaluator.objectives_unchecked(neighbours)
-        evaluations += neighbours.shape[0]
-        improving = np.flatnonzero(objective > current_objective)
-        if improving.size == 0:
-            break
-        chosen = _best_acceptable(neighbours, objective, improving, evaluator, safety, safety_checks_per_move)
-        if chosen is None:
-            break
-        current, current_objective = neighbours[chosen], float(objective[chosen])
+    hood = 0
+    while (hood < len(context.neighbourhoods) and not context.expired()
+           and not (safe and context.proven(walk.objective))):
+        taken = _first_improving_batch(walk, context.neighbourhoods[hood], context, any_objective=not safe)
+        evaluations += taken[1]
+        if taken[0] is None:
+            hood += 1
+            continue
+        walk = OrderWalk(context.evaluator, taken[0])
+        safe = True
         moves += 1
-    outcome = evaluate_sequence(table, current, service_time_s, alpha, beta)
-    is_safe = None if safety is None else safety(current, outcome.recovered[current])
-    return LocalSearchResult(
-        start_sequence=tuple(int(u) for u in start), start_objective=start_objective,
-        sequence=outcome.sequence, outcome=outcome, moves=moves, evaluations=evaluations,
-        runtime_s=time.perf_counter() - started, is_safe=is_safe)
+        hood = 0
+    context.evaluations += evaluations
+    return _result(table, start, start_objective, walk.sequence, moves, evaluations, started, context,
+                   service_time_s, alpha, beta)
 
 
-def _best_acceptable(neighbours: np.ndarray, objective: np.ndarray, improving: np.ndarray,
-                     evaluator: BatchEvaluator, safety: _SafetyCache | None, checks: int) -> int | None:
-    # Best J first; among equal J the lower row index, so the search is deterministic.
+def _recovered_at_step(context: SearchContext, sequence: np.ndarray) -> np.ndarray:
+    return context.evaluator.evaluate(sequence[None, :]).recovered_at_step[0]
+
+
+def _first_improving_batch(walk: OrderWalk, hood: Moves, context: SearchContext,
+                           any_objective: bool = False) -> tuple[np.ndarray | None, int]:
+    """The best acceptable improving neighbour (any neighbour, with any_objective) of the first batch that has
+    one, and the neighbours evaluated."""
+    evaluated = 0
+    for lo in range(0, len(hood), DESCENT_BATCH_MOVES):
+        batch = hood.take(np.arange(lo, min(lo + DESCENT_BATCH_MOVES, len(hood))))
+        objective = walk.evaluate(batch)
+        evaluated += len(batch)
+        threshold = -np.inf if any_objective else walk.objective + OBJECTIVE_TOLERANCE
+        improving = np.flatnonzero(objective > threshold)
+        if improving.size:
+            chosen = _best_acceptable(walk, batch, objective, improving, context)
+            if chosen is not None:
+                return chosen, evaluated
+        if context.expired():
+            break
+    return None, evaluated
+
+
+def _best_acceptable(walk: OrderWalk, batch: Moves, objective: np.ndarray, improving: np.ndarray,
+                     context: SearchContext) -> np.ndarray | None:
+    # Best J first; among equal J the earlier move, so the search is deterministic.
     ranked = improving[np.argsort(-objective[improving], kind="stable")]
-    if safety is None:
-        return int(ranked[0])
-    ranked = ranked[:checks]
-    recovered_at_step = evaluator.evaluate(neighbours[ranked]).recovered_at_step
-    for rank, row in enumerate(ranked):
-        if safety(neighbours[row], recovered_at_step[rank]):
-            return int(row)
+    if context.safety is None:
+        return batch.apply(walk.sequence, int(ranked[0]))
+    for index in ranked[:SAFETY_CHECKS_PER_MOVE]:
+        neighbour = batch.apply(walk.sequence, int(index))
+        if context.safety(neighbour, _recovered_at_step(context, neighbour)):
+            return neighbour
     return None
 
 
-@dataclass(frozen=True)
-class ImproveResult:
-    best: LocalSearchResult
-    runs: tuple[LocalSearchResult, ...]     # one per distinct start; earliest-window start first
-
-
-def improve(table: FeasibilityTable, candidates: Sequence[Sequence[int]], service_time_s: float,
-            alpha: float = 0.5, beta: float = 0.5, is_sequence_safe: SafetyCheck | None = None,
-            ) -> ImproveResult:
-    """Local search from the earliest-window order and from every distinct candidate; the best result
-    (ties: the earliest-window run, then the candidates in the order given). By construction never
-    worse than plain local search from the earliest-window order. With a safety check, a safe result
-    beats any unsafe one whatever their J."""
-    evaluator = BatchEvaluator(table, service_time_s, alpha, beta)
-    starts: list[tuple[int, ...]] = []
-    for start in [earliest_window_order(table), *(tuple(int(u) for u in c) for c in candidates)]:
-        if start not in starts:
-            starts.append(start)
-    runs = tuple(local_search(table, start, service_time_s, alpha, beta, is_sequence_safe, evaluator)
-                 for start in starts)
-    best = runs[0]
-    for run in runs[1:]:
-        if (run.is_safe is not False, run.objective) > (best.is_safe is not False, best.objective):
-            best = run
-    return ImproveResult(best=best, runs=runs)
-
-
-@dataclass(frozen=True)
-class MemeticResult:
-    ga: GaResult | None          # None only when skip_ga_when_proven let local search settle it first
-    polish: ImproveResult
-    upper_bound: float           # a proven bound on J: the caller's, or release_date_upper_bound
-
-    @property
-    def best(self) -> LocalSearchResult:
-        return self.polish.best
-
-    @property
-    def proven_optimal(self) -> bool:
-        return self.best.is_safe is not False and self.best.objective >= self.upper_bound - UPPER_BOUND_TOLERANCE
-
-    @property
-    def status(self) -> SolverStatus:
-        # The earliest-window start recovers its first UAV whenever anyone can be recovered at all.
-        if self.polish.runs[0].outcome.recovered_count == 0:
-            return SolverStatus.INFEASIBLE
-        return SolverStatus.OPTIMAL if self.proven_optimal else SolverStatus.FEASIBLE
-
-    @property
-    def generations_run(self) -> int:
-        return 0 if self.ga is None else self.ga.generations_run
-
-
-def distinct_best_rows(population: np.ndarray, count: int) -> list[tuple[int, ...]]:
-    """The first `count` distinct rows of a population sorted best first."""
-    rows: list[tuple[int, ...]] = []
-    for row in population:
-        key = tuple(int(u) for u in row)
-        if key not in rows:
-            rows.append(key)
-            if len(rows) == count:
+def swap_hill_climb(table: FeasibilityTable, start: Sequence[int], service_time_s: float, alpha: float = 0.5,
+                    beta: float = 0.5, context: SearchContext | None = None) -> LocalSearchResult:
+    """First-improvement pairwise swaps: scan the pairs (i, j), i < j, in lexicographic order, make each
+    improving swap at once and scan on from the next pair, until a whole scan improves nothing."""
+    started = time.perf_counter()
+    context = context or SearchContext.build(table, service_time_s, alpha, beta)
+    walk = OrderWalk(context.evaluator, check_sequence(start, table.uav_count))
+    start_objective = walk.objective
+    pairs = swap_moves(table.uav_count)
+    # swap_moves lists pairs by first position, then distance: the lexicographic order of (i, j).
+    order = np.lexsort((pairs.last, pairs.first))
+    pairs = pairs.take(order)
+    moves = evaluations = 0
+    position, improved_in_scan = 0, False
+    while len(pairs) and not context.expired() and not context.proven(walk.objective):
+        if position >= len(pairs):
+            if not improved_in_scan:
                 break
-    return rows
+            position, improved_in_scan = 0, False
+        batch_index = np.arange(position, min(position + DESCENT_BATCH_MOVES, len(pairs)))
+        objective = walk.evaluate(pairs.take(batch_index))
+        evaluations += batch_index.size
+        improving = np.flatnonzero(objective > walk.objective + OBJECTIVE_TOLERANCE)
+        if improving.size == 0:
+            position = int(batch_index[-1]) + 1
+            continue
+        move = int(batch_index[improving[0]])
+        walk = OrderWalk(context.evaluator, pairs.apply(walk.sequence, move))
+        moves += 1
+        improved_in_scan = True
+        position = move + 1
+    context.evaluations += evaluations
+    return _result(table, start, start_objective, walk.sequence, moves, evaluations, started, context,
+                   service_time_s, alpha, beta)
 
 
-def memetic_search(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
-                   settings: GaSettings | None = None, rng: np.random.Generator | int = 0,
-                   upper_bound: float | None = None, is_sequence_safe: SafetyCheck | None = None,
-                   polish_starts: int | None = None, skip_ga_when_proven: bool = False) -> MemeticResult:
-    """The default solver above the exact limit: the paper's GA, then `improve` from the GA's best
-    `polish_starts` distinct individuals (default: Ne, at least 1) and from the earliest-window order.
+def _waiting_positions(walk: OrderWalk, minimum_step: int) -> np.ndarray:
+    """Positions where the mother waits (the state jumps by more than one service time) or a UAV is skipped:
+    where a better order can gain."""
+    states = walk.states
+    start = walk.evaluator.start_state
+    previous, following = states[:-1], states[1:]
+    skipped = previous == following
+    recovered = ~skipped & (previous != start)
+    waited = np.zeros_like(skipped)
+    waited[recovered] = following[recovered] - previous[recovered] > minimum_step
+    return np.flatnonzero(skipped | waited)
 
-    `upper_bound` defaults to planner.bounds.release_date_upper_bound; the GA stops as soon as it reaches
-    it, and the result's status is OPTIMAL when the best (safe) answer does. With skip_ga_when_proven,
-    local search from the earliest-window order runs first and the GA only if that is not proven
-    optimal (milliseconds instead of a second when the windows stay open).
-    """
-    settings = settings or GaSettings()
-    bound = upper_bound if upper_bound is not None else \
-        release_date_upper_bound(table, service_time_s, alpha, beta)
-    if skip_ga_when_proven:
-        first = improve(table, [], service_time_s, alpha, beta, is_sequence_safe)
-        settled = MemeticResult(ga=None, polish=first, upper_bound=bound)
-        if settled.proven_optimal or settled.status is SolverStatus.INFEASIBLE:
-            return settled
-    ga = run_ga(table, service_time_s, alpha, beta, settings, rng, bound, is_sequence_safe)
-    count = polish_starts if polish_starts is not None else max(settings.elite, 1)
-    candidates = [ga.best_sequence, *distinct_best_rows(ga.final_population, count)]
-    polish = improve(table, candidates[: count + 1], service_time_s, alpha, beta, is_sequence_safe)
-    return MemeticResult(ga=ga, polish=polish, upper_bound=bound)
+
+def iterated_local_search(table: FeasibilityTable, start: LocalSearchResult, service_time_s: float,
+                          rng: np.random.Generator, alpha: float = 0.5, beta: float = 0.5,
+                          context: SearchContext | None = None, max_stale_rounds: int = 40,
+                          on_local_optimum: Callable[[LocalSearchResult], None] | None = None) -> LocalSearchResult:
+    """Perturb and descend from `start` (a local optimum) until the deadline, the bound, or max_stale_rounds
+    rounds in a row without a strictly better J. Equal J is accepted, so the search drifts along plateaus.
+    `on_local_optimum` sees every local optimum reached (the caller keeps candidates for the separation check)."""
+    context = context or SearchContext.build(table, service_time_s, alpha, beta)
+    n = table.uav_count
+    best = start
+    if n < 3:
+        return best
+    transitions = context.evaluator.transitions
+    # One service time in samples (at the route's start), to tell waiting from back-to-back recoveries.
+    service_steps = int(transitions.first_after[0]) if table.sample_count else 1
+    stale = 0
+    while stale < max_stale_rounds and not context.expired() and not context.proven(best.objective):
+        sequence = np.array(best.sequence)
+        walk = OrderWalk(context.evaluator, sequence)
+        hot = _waiting_positions(walk, service_steps)
+        width = int(rng.integers(3, min(12, n) + 1))
+        centre = int(rng.choice(hot)) if hot.size and rng.random() < 0.7 else int(rng.integers(n))
+        first = min(max(centre - width // 2, 0), n - width)
+        sequence[first: first + width] = rng.permutation(sequence[first: first + width])
+        local = descend(table, sequence, service_time_s, alpha, beta, context)
+        if on_local_optimum is not None:
+            on_local_optimum(local)
+        if local.objective > best.objective + OBJECTIVE_TOLERANCE:
+            best, stale = local, 0
+        else:
+            stale += 1
+            if local.objective >= best.objective - OBJECTIVE_TOLERANCE and (context.safety is None or local.is_safe):
+                best = local
+    return best

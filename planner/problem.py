@@ -20,6 +20,8 @@ SOLVER_METHODS = ("auto", "ga", "exact")
 MIN_TURN_RADIUS_M = 1.0
 MAX_COORDINATE_M = 1.0e7
 MAX_ROUTE_SAMPLES = 200_000
+# The order search's time limit: an hour is more than any plan should take to be useful.
+MAX_TIME_LIMIT_S = 3600.0
 
 
 def check_local_coordinates(field_name: str, *values_m: float) -> None:
@@ -85,8 +87,9 @@ class SolverSettings:
     seed: int = 0
     # 'auto' uses the exact subset DP up to this many UAVs (2^N * N work).
     exact_max_uavs: int = 20
-    # Polish the GA's result with insertion-and-swap local search (off = the paper's GA exactly).
-    local_search: bool = True
+    # The order search is anytime: it stops here with the best order so far (the plan says so). The exact DP
+    # is not interrupted (0.5 s at 20 UAVs).
+    time_limit_s: float = 5.0
 
     def __post_init__(self):
         if self.method not in SOLVER_METHODS:
@@ -101,6 +104,9 @@ class SolverSettings:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
                 raise ProblemError(f"solver.{name}", f"must be in [0, 1], got {value!r}")
+        if not (isinstance(self.time_limit_s, int | float) and 0 < self.time_limit_s <= MAX_TIME_LIMIT_S):
+            raise ProblemError("solver.time_limit_s", f"must be in (0, {MAX_TIME_LIMIT_S:g}] s, "
+                                                      f"got {self.time_limit_s!r}")
         if not isinstance(self.exact_max_uavs, int) or not 0 <= self.exact_max_uavs <= 24:
             raise ProblemError("solver.exact_max_uavs", "must be an integer in [0, 24] (memory grows as 2^N)")
 

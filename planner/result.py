@@ -37,12 +37,29 @@ class UavPlan:
 
 @dataclass(frozen=True, slots=True)
 class SolverReport:
-    method: str                           # the method that produced the sequence: "exact", "ga", "ga+ls"
+    method: str                           # what produced the sequence: "exact", "ga", "ls" or "ils"
     status: SolverStatus
     runtime_s: float
     generations_run: int = 0
     upper_bound: float | None = None      # best proven upper bound on the objective, when known
     note: str = ""
+    time_limited: bool = False            # solver.time_limit_s stopped the search before its own criteria
+    objective: float | None = None        # J of the plan, so the gap can be stated here
+
+    @property
+    def gap(self) -> float | None:
+        """upper_bound - J: how much better any plan could be (0 when proven optimal)."""
+        if self.upper_bound is None or self.objective is None:
+            return None
+        return max(self.upper_bound - self.objective, 0.0)
+
+    @property
+    def relative_gap(self) -> float | None:
+        """gap / upper_bound (0 when the bound is 0)."""
+        gap = self.gap
+        if gap is None:
+            return None
+        return gap / self.upper_bound if self.upper_bound > 0 else 0.0
 
 
 @dataclass(frozen=True)

@@ -221,7 +221,7 @@ class BatchEvaluator:
         if n * self._stride <= DENSE_TRANSITION_CELLS:
             states = np.arange(self._stride, dtype=np.int64)
             self._flat_transition = np.ascontiguousarray(
-                self.next_states(np.arange(n)[:, None], states[None, :]), dtype=np.intp).ravel()
+                self._searched_next_states(np.arange(n)[:, None], states[None, :]), dtype=np.intp).ravel()
         # t_N and J per recovered UAV for each final state. The start state means nothing was recovered:
         # t_N = t_0 = 0 and J = 0, which a rate of 0 gives without a branch.
         self._completion_by_state = np.append(self.transitions.completion_time_s, 0.0)
@@ -234,11 +234,25 @@ class BatchEvaluator:
                            self.beta),
             0.0)
 
+    @property
+    def start_state(self) -> int:
+        """The state before any recovery (K)."""
+        return self._start_state
+
     def next_states(self, uav: np.ndarray, state: np.ndarray) -> np.ndarray:
         """The state after offering each UAV in each state (Eq. 7: its recovery sample, or the same state
-        when it has no feasible sample from the earliest usable one on)."""
+        when it has no feasible sample from the earliest usable one on). Vectorised, broadcasts."""
+        if self._flat_transition is not None:
+            return self._flat_transition.take(np.asarray(uav) * self._stride + state)
+        return self._searched_next_states(uav, state)
+
+    def _searched_next_states(self, uav: np.ndarray, state: np.ndarray) -> np.ndarray:
         recovery = self.table.next_feasible(uav, self.transitions.threshold_by_state[state])
         return np.where(recovery < self._start_state, recovery, state)
+
+    def objective_of(self, recovered_count: np.ndarray, final_state: np.ndarray) -> np.ndarray:
+        """J of walks that recovered this many UAVs and ended in these states."""
+        return recovered_count * self._rate_by_state[final_state]
 
     def states(self, population: np.ndarray) -> np.ndarray:
         """(N+1, M) states: row 0 is the start state, row s the state after the s-th step."""
@@ -259,7 +273,7 @@ class BatchEvaluator:
         states[0] = self._start_state
         if self._flat_transition is None:
             for step in range(self.uav_count):
-                states[step + 1] = self.next_states(population[:, step], states[step])
+                states[step + 1] = self._searched_next_states(population[:, step], states[step])
             return states
         take, add = self._flat_transition.take, np.add
         offset_rows = list(offsets)                                            # views, made once

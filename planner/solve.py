@@ -2,15 +2,14 @@
 
 plan_recovery(problem) is the planner's one entry point. Methods:
 
-* "exact": the subset DP (planner.exact), proven optimal (or an honest upper bound) for small swarms.
+* "exact": the subset DP (planner.exact), proven optimal for small swarms.
 * "ga": the paper's GA exactly (Table 5 settings by default), with the death penalty for separation.
-* "auto" (default): "exact" up to solver.exact_max_uavs UAVs. Above that, insertion-and-swap local
-  search from earliest-window order; if that does not reach the proven release-date upper bound, the
-  paper's GA (stopping early at the bound) and local search from its best candidates, the best of all
-  (solver.local_search=False gives the plain GA).
+* "auto" (default): "exact" up to solver.exact_max_uavs UAVs; above that, planner.order_search (descents,
+  the swap climb and iterated local search, stopping at the proven closing bound or the time limit).
 
 Whatever the method, candidate schedules are tried best first until one keeps every recovered UAV at the
-safe separation from all others, with the homotopies' free choices searched to make that possible.
+safe separation from all others, with the homotopies' free choices searched to make that possible. If none
+of auto's candidates does, the order search runs again with the separation check on every move.
 """
 
 from __future__ import annotations
@@ -20,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import bounds, exact, ga, local_search
+from planner import bounds, exact, ga
 from planner.feasibility import FeasibilityTable
+from planner.order_search import search_order
 from planner.problem import RecoveryProblem
 from planner.rendezvous import RendezvousPaths, RendezvousPlanner
 from planner.result import RecoveryPlan, SolverReport, SolverStatus, UavPlan
@@ -41,15 +41,26 @@ class _OrderSearch:
     status: SolverStatus
     upper_bound: float | None
     generations_run: int
-    note: str
+    time_limited: bool
+    note: str = ""
 
 
 def plan_recovery(problem: RecoveryProblem) -> RecoveryPlan:
+    """Plan the recovery of problem's swarm: who is recovered, when, where, on which path.
+
+    Raises planner.errors.ProblemError subclasses for inputs it refuses (see RecoveryProblem) and
+    ExactSolverLimitError for method "exact" beyond its limit. Never returns a plan that breaks the safe
+    separation without saying so (RecoveryPlan.separation_ok and the solver note).
+    """
     started = time.perf_counter()
+    deadline = started + problem.solver.time_limit_s
     windows = compute_windows(problem)
     rendezvous = RendezvousPlanner(problem, windows.samples)
-    search = _search_order(problem, windows.table, rendezvous)
+    search = _search_order(problem, windows.table, rendezvous, deadline)
     chosen, paths, tried = _first_safe(search.candidates, rendezvous)
+    if not paths.separation.is_safe and search.method in ("ls", "ils"):
+        search = _search_safe_order(problem, windows.table, rendezvous, deadline, search)
+        chosen, paths, tried = _first_safe(search.candidates, rendezvous)
     note = search.note
     if tried > 1:
         note = _join(note, f"the first {tried - 1} ranked schedule(s) could not keep the safe separation; "
@@ -64,8 +75,12 @@ def plan_recovery(problem: RecoveryProblem) -> RecoveryPlan:
                            f"courses, come within {overall.distance_m:.0f} m of each other at "
                            f"t = {overall.time_s:.0f} s")
     status = _status(search, chosen, paths)
+    if search.time_limited and status is SolverStatus.FEASIBLE:
+        note = _join(note, f"the order search stopped at solver.time_limit_s = {problem.solver.time_limit_s:g} s "
+                           "with the best order found so far")
+    upper_bound = None if search.upper_bound is None else max(search.upper_bound, float(chosen.objective))
     report = SolverReport(search.method, status, time.perf_counter() - started, search.generations_run,
-                          search.upper_bound, note)
+                          upper_bound, note, search.time_limited, float(chosen.objective))
     return _assemble(problem, windows, chosen, paths, report)
 
 
@@ -82,7 +97,8 @@ def _join(first: str, second: str) -> str:
     return f"{first}; {second}" if first else second
 
 
-def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous: RendezvousPlanner) -> _OrderSearch:
+def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous: RendezvousPlanner,
+                  deadline: float) -> _OrderSearch:
     params, solver = problem.parameters, problem.solver
     tau, alpha, beta = params.service_time_s, params.alpha, params.beta
     n = len(problem.uavs)
@@ -93,33 +109,47 @@ def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous:
                                    alternatives=MAX_CANDIDATES)
         note = "" if result.status is not SolverStatus.FEASIBLE else \
             f"optimality not proven: upper bound {result.upper_bound:.6f}"
-        return _OrderSearch(result.alternatives, "exact", result.status, result.upper_bound, 0, note)
+        return _OrderSearch(result.alternatives, "exact", result.status, result.upper_bound, 0, False, note)
+    if solver.method == "auto":
+        found = search_order(table, tau, alpha, beta, solver.seed, max(deadline - time.perf_counter(), 0.0),
+                             MAX_CANDIDATES)
+        return _OrderSearch(found.candidates, found.method, found.status, found.upper_bound, 0, found.time_limited)
 
     def is_sequence_safe(sequence: np.ndarray) -> bool:
         outcome = evaluate_sequence(table, sequence, tau, alpha, beta)
         return rendezvous.is_safe(outcome.recovery_sample_index)
 
+    # The paper's GA stops at Ng, or earlier once it reaches a proven optimum (here: the bound).
     settings = ga.GaSettings(generations=solver.generations, population=solver.population, elite=solver.elite,
                              crossover_probability=solver.crossover_probability,
                              mutation_probability=solver.mutation_probability)
-    rng = np.random.default_rng(solver.seed)
-    if solver.method == "auto" and solver.local_search:
-        # Local search from earliest-window order first; the GA runs unless that is proven optimal
-        # against the release-date upper bound.
-        memetic = local_search.memetic_search(table, tau, alpha, beta, settings, rng,
-                                              is_sequence_safe=is_sequence_safe, skip_ga_when_proven=True)
-        outcomes = [run.outcome for run in memetic.polish.runs]
-        if memetic.ga is not None:
-            outcomes += [memetic.ga.best_outcome, *_evaluate_rows(table, memetic.ga.final_population, tau, alpha, beta)]
-        method = "ga+ls" if memetic.ga is not None else "ls"
-        return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), method, memetic.status,
-                            memetic.upper_bound, memetic.generations_run, "")
-    # The paper's GA stops at Ng, or earlier once it reaches a proven optimum (here: the bound).
-    bound = bounds.release_date_upper_bound(table, tau, alpha, beta)
-    result = ga.run_ga(table, tau, alpha, beta, settings, rng, bound, is_sequence_safe=is_sequence_safe)
+    bound = bounds.closing_upper_bound(table, tau, alpha, beta)
+    result = ga.run_ga(table, tau, alpha, beta, settings, np.random.default_rng(solver.seed), bound,
+                       is_sequence_safe=is_sequence_safe, deadline=deadline)
     outcomes = [result.best_outcome, *_evaluate_rows(table, result.final_population, tau, alpha, beta)]
     return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), "ga", result.status, bound,
-                        result.generations_run, "")
+                        result.generations_run, result.time_limited)
+
+
+def _search_safe_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous: RendezvousPlanner,
+                       deadline: float, unconstrained: _OrderSearch) -> _OrderSearch:
+    """The order search again, every move checked for separation; the unconstrained candidates follow its
+    results, so the first safe one of either is used."""
+    params, solver = problem.parameters, problem.solver
+    tau, alpha, beta = params.service_time_s, params.alpha, params.beta
+
+    def is_sequence_safe(sequence: np.ndarray) -> bool:
+        outcome = evaluate_sequence(table, sequence, tau, alpha, beta)
+        return rendezvous.is_safe(outcome.recovery_sample_index)
+
+    found = search_order(table, tau, alpha, beta, solver.seed, max(deadline - time.perf_counter(), 0.0),
+                         MAX_CANDIDATES, is_sequence_safe=is_sequence_safe)
+    candidates = _rank_unique(list(found.candidates)) + [c for c in unconstrained.candidates
+                                                         if c.recovered_order not in
+                                                         {f.recovered_order for f in found.candidates}]
+    return _OrderSearch(tuple(candidates), found.method, found.status, unconstrained.upper_bound, 0,
+                        found.time_limited or unconstrained.time_limited,
+                        "separation checked on every move of the order search")
 
 
 def _evaluate_rows(table, rows, tau, alpha, beta) -> list[ScheduleOutcome]:

@@ -12,7 +12,7 @@ import pytest
 from gcs.scenario_io import load_problem
 from planner.exact import solve_exact
 from planner.ga import GaSettings, run_ga
-from planner.local_search import earliest_window_order, local_search
+from planner.local_search import earliest_window_order, swap_hill_climb
 from planner.result import SolverStatus
 from planner.solve import plan_recovery
 from planner.windows import compute_windows
@@ -83,14 +83,14 @@ def test_paper_ga_on_the_manoeuvring_twenty_stays_close_to_the_optimum():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["swarm30_straight", "swarm30_maneuvering"])
-def test_default_beats_plain_local_search_on_thirty(name):
+def test_default_beats_the_plain_swap_climb_on_thirty(name):
     problem = _example(name)
     table = compute_windows(problem).table
     tau = problem.parameters.service_time_s
-    baseline = local_search(table, earliest_window_order(table), tau).objective
+    baseline = swap_hill_climb(table, earliest_window_order(table), tau).objective
     for seed in range(3):
         plan = plan_recovery(_with(problem, seed=seed))
-        assert plan.solver.method in ("ls", "ga+ls")
+        assert plan.solver.method in ("ls", "ils")
         assert plan.objective >= baseline - 1e-12
-        # Both examples are proven optimal against the release-date upper bound.
-        assert plan.solver.status is SolverStatus.OPTIMAL
+        # Both examples are proven optimal against the closing bound.
+        assert plan.solver.status is SolverStatus.OPTIMAL and plan.solver.gap == 0.0

@@ -218,7 +218,8 @@ def test_plan_round_trip_through_json(plan, scenario):
     assert data["sequence"] == [1, 2]
     assert data["recovered"] == 2 and data["uav_count"] == 3
     assert data["solver"] == {"method": "exact", "status": "optimal", "runtime_s": 0.01, "generations_run": 0,
-                              "upper_bound": None, "note": ""}
+                              "upper_bound": None, "gap": None, "relative_gap": None, "time_limited": False,
+                              "note": ""}
     assert data["min_separation_m"] == 4000.0 and data["min_separation_pair"] == [1, 2]
     uav1, uav2, uav3 = data["uavs"]
     assert uav1["windows_s"] == [[350.0, 2000.0]]

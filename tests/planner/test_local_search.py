@@ -1,4 +1,4 @@
-"""Insertion-and-swap local search, the earliest-window start, and the memetic combination."""
+"""Starts, descents, the swap climb and iterated local search, checked against plain reimplementations."""
 
 from __future__ import annotations
 
@@ -7,24 +7,21 @@ import itertools
 import numpy as np
 import pytest
 
-from planner.bounds import release_date_upper_bound
-from planner.exact import solve_exact
 from planner.feasibility import FeasibilityTable
-from planner.ga import GaSettings
 from planner.local_search import (
+    SearchContext,
+    descend,
+    earliest_closing_order,
     earliest_window_order,
-    improve,
-    local_search,
-    memetic_search,
-    neighbourhood_index,
+    iterated_local_search,
+    swap_hill_climb,
 )
-from planner.result import SolverStatus
 from planner.schedule import SequenceError, evaluate_sequence
-from tests.planner.tables import random_table, realistic_table
+from tests.planner.tables import late_window_table, random_table, realistic_table
 
 
-def one_move_neighbours(sequence: tuple[int, ...]) -> set[tuple[int, ...]]:
-    """Every sequence one insertion or one swap away, by the definitions, written plainly."""
+def every_neighbour(sequence: tuple[int, ...]) -> set[tuple[int, ...]]:
+    """Every sequence one swap, insertion, block move (2 or 3) or reversal away, written plainly."""
     found = set()
     n = len(sequence)
     for i, j in itertools.product(range(n), repeat=2):
@@ -34,19 +31,32 @@ def one_move_neighbours(sequence: tuple[int, ...]) -> set[tuple[int, ...]]:
         swapped = list(sequence)
         swapped[i], swapped[j] = swapped[j], swapped[i]
         found.add(tuple(swapped))
+        if i < j:
+            found.add(tuple(sequence[:i]) + tuple(reversed(sequence[i: j + 1])) + tuple(sequence[j + 1:]))
+    for length in (2, 3):
+        for i in range(n - length + 1):
+            block, rest = list(sequence[i: i + length]), list(sequence[:i]) + list(sequence[i + length:])
+            for j in range(len(rest) + 1):
+                found.add(tuple(rest[:j] + block + rest[j:]))
     found.discard(tuple(sequence))
     return found
 
 
-@pytest.mark.parametrize("uav_count", [1, 2, 3, 5, 8])
-def test_neighbourhood_is_every_insertion_and_swap_once(uav_count):
-    index = neighbourhood_index(uav_count)
-    start = tuple(int(u) for u in np.random.default_rng(uav_count).permutation(uav_count))
-    rows = [tuple(np.array(start)[row].tolist()) for row in index]
-    assert len(rows) == len(set(rows))
-    assert set(rows) == one_move_neighbours(start)
-    # Distinct insertions (n-1)^2, plus swaps n(n-1)/2 less the n-1 adjacent ones counted already.
-    assert len(rows) == (uav_count - 1) ** 2 + uav_count * (uav_count - 1) // 2 - max(uav_count - 1, 0)
+def literal_swap_climb(table, start, tau) -> tuple[int, ...]:
+    """First-improvement pairwise swaps in lexicographic order, one scalar evaluation at a time."""
+    current = list(start)
+    best = evaluate_sequence(table, current, tau).objective
+    improved = True
+    while improved:
+        improved = False
+        for i in range(len(current)):
+            for j in range(i + 1, len(current)):
+                trial = current.copy()
+                trial[i], trial[j] = trial[j], trial[i]
+                value = evaluate_sequence(table, trial, tau).objective
+                if value > best + 1e-12:
+                    current, best, improved = trial, value, True
+    return tuple(current)
 
 
 def test_earliest_window_order_sorts_by_first_feasible_time_empty_last():
@@ -58,96 +68,97 @@ def test_earliest_window_order_sorts_by_first_feasible_time_empty_last():
     assert earliest_window_order(table) == (3, 0, 1, 2)
 
 
-@pytest.mark.parametrize("seed", range(10))
-def test_local_search_never_worse_than_its_start_and_ends_in_a_local_optimum(seed):
+def test_earliest_closing_order_serves_a_uav_before_its_gap():
+    # UAV 0 opens first but is feasible for a long time; UAV 1 opens a sample later and closes soon, then
+    # reopens much later. Earliest-window order recovers 0 first and loses 1's first run (it then waits
+    # for 1's second run); the list schedule takes 1 while it can.
+    feasible = np.zeros((2, 60), dtype=bool)
+    feasible[0, 0:60] = True
+    feasible[1, 0:5] = True
+    feasible[1, 50:60] = True
+    table = FeasibilityTable.from_mask(np.arange(60.0), feasible)
+    assert earliest_window_order(table) == (0, 1)
+    assert earliest_closing_order(table, 10.0) == (1, 0)
+    assert evaluate_sequence(table, (1, 0), 10.0).completion_time_s == 20.0
+    assert evaluate_sequence(table, (0, 1), 10.0).completion_time_s == 60.0
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_earliest_closing_order_recovers_exactly_the_uavs_it_schedules_in_order(seed):
     rng = np.random.default_rng(seed)
-    table = random_table(rng, int(rng.integers(2, 9)), sample_count=100)
+    table = random_table(rng, int(rng.integers(1, 15))) if seed % 2 else late_window_table(rng, 10)
+    order = earliest_closing_order(table, 2.5)
+    assert sorted(order) == list(range(table.uav_count))
+    outcome = evaluate_sequence(table, order, 2.5)
+    # The recovered ones form a prefix: the rest were appended after every window had closed.
+    assert list(outcome.recovered[list(order)]) == sorted(outcome.recovered[list(order)], reverse=True)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_descend_is_never_worse_than_its_start_and_ends_in_a_local_optimum(seed):
+    rng = np.random.default_rng(seed)
+    table = random_table(rng, int(rng.integers(2, 9)), sample_count=100) if seed % 2 else \
+        late_window_table(rng, int(rng.integers(2, 9)))
     start = tuple(int(u) for u in rng.permutation(table.uav_count))
-    result = local_search(table, start, 4.0)
+    result = descend(table, start, 4.0)
     assert result.objective >= evaluate_sequence(table, start, 4.0).objective == result.start_objective
     assert result.outcome == evaluate_sequence(table, result.sequence, 4.0)
-    for neighbour in one_move_neighbours(result.sequence):      # checked with the scalar reference
-        assert evaluate_sequence(table, neighbour, 4.0).objective <= result.objective
+    for neighbour in every_neighbour(result.sequence):      # checked with the scalar reference
+        assert evaluate_sequence(table, neighbour, 4.0).objective <= result.objective + 1e-12
 
 
-def test_local_search_rejects_a_start_that_is_not_a_permutation():
+def test_descend_rejects_a_start_that_is_not_a_permutation():
     table = random_table(np.random.default_rng(0), 4)
     with pytest.raises(SequenceError):
-        local_search(table, (0, 1, 1, 2), 4.0)
+        descend(table, (0, 1, 1, 2), 4.0)
 
 
-def test_local_search_only_moves_to_safe_neighbours():
+def test_descend_only_moves_to_safe_neighbours():
     rng = np.random.default_rng(3)
-    table = random_table(rng, 6, sample_count=100)
+    table = random_table(rng, 7, sample_count=100)
+    banned = descend(table, earliest_window_order(table), 4.0).outcome.recovered_order[0]
+    checked = []
 
-    def is_safe(sequence):                      # stand-in separation check: UAV 5 never recovered first
+    def is_safe(sequence):        # stand-in separation check: the unconstrained best's first UAV never first
         order = evaluate_sequence(table, sequence, 4.0).recovered_order
-        return not order or order[0] != 5
+        checked.append(order)
+        return not order or order[0] != banned
 
-    start = tuple(int(u) for u in rng.permutation(6))
-    result = local_search(table, start, 4.0, is_sequence_safe=is_safe)
-    if result.moves:
-        assert result.is_safe is True
-    assert result.is_safe == is_safe(np.array(result.sequence))
-
-
-@pytest.mark.parametrize("seed", range(8))
-def test_improve_is_never_worse_than_local_search_from_earliest_window_order(seed):
-    rng = np.random.default_rng(50 + seed)
-    table = realistic_table(rng, 12, sample_count=800)
-    baseline = local_search(table, earliest_window_order(table), 60.0)
-    candidates = [tuple(int(u) for u in rng.permutation(12)) for _ in range(3)]
-    combined = improve(table, candidates, 60.0)
-    assert combined.best.objective >= baseline.objective
-    assert combined.runs[0].sequence == baseline.sequence
-    assert combined.best.objective == max(run.objective for run in combined.runs)
+    for _ in range(10):
+        start = tuple(int(u) for u in rng.permutation(7))
+        result = descend(table, start, 4.0, is_sequence_safe=is_safe)
+        if result.moves:
+            assert result.is_safe is True
+        assert result.is_safe == is_safe(np.array(result.sequence))
+    assert any(order and order[0] == banned for order in checked)    # the check did refuse some neighbours
 
 
-def test_memetic_search_is_at_least_as_good_as_its_parts_and_bounded_by_the_optimum():
-    rng = np.random.default_rng(77)
-    table = realistic_table(rng, 14, sample_count=900)
-    exact = solve_exact(table, 60.0)
-    result = memetic_search(table, 60.0, settings=GaSettings(generations=30, population=30), rng=0)
-    baseline = local_search(table, earliest_window_order(table), 60.0)
-    assert result.best.objective >= result.ga.best_outcome.objective
-    assert result.best.objective >= baseline.objective
-    assert result.best.objective <= exact.upper_bound
-    assert result.best.outcome == evaluate_sequence(table, result.best.sequence, 60.0)
+@pytest.mark.parametrize("seed", range(10))
+def test_swap_hill_climb_is_the_literal_first_improvement_climb(seed):
+    rng = np.random.default_rng(40 + seed)
+    table = random_table(rng, int(rng.integers(3, 11))) if seed % 2 else late_window_table(rng, 9)
+    start = tuple(int(u) for u in rng.permutation(table.uav_count))
+    assert swap_hill_climb(table, start, 3.0).sequence == literal_swap_climb(table, start, 3.0)
 
 
-def test_improve_prefers_a_safe_result_to_a_better_unsafe_one():
-    rng = np.random.default_rng(21)
-    table = realistic_table(rng, 8, sample_count=600)
-    plain = improve(table, [], 60.0)
-    unsafe_order = plain.best.outcome.recovered_order
-
-    def is_safe(sequence):                      # the unconstrained best schedule is declared unsafe
-        return evaluate_sequence(table, sequence, 60.0).recovered_order != unsafe_order
-
-    constrained = improve(table, [tuple(int(u) for u in rng.permutation(8)) for _ in range(3)], 60.0,
-                          is_sequence_safe=is_safe)
-    assert any(run.is_safe for run in constrained.runs) and not all(run.is_safe for run in constrained.runs)
-    assert constrained.best.is_safe is True
-    assert constrained.best.outcome.recovered_order != unsafe_order
+@pytest.mark.parametrize("seed", range(4))
+def test_iterated_local_search_never_loses_and_is_reproducible(seed):
+    rng = np.random.default_rng(90 + seed)
+    table = late_window_table(rng, 24, sample_count=160) if seed % 2 else realistic_table(rng, 30, 2500)
+    tau = 4.0 if seed % 2 else 60.0
+    start = descend(table, earliest_window_order(table), tau)
+    first = iterated_local_search(table, start, tau, np.random.default_rng(5), max_stale_rounds=15)
+    again = iterated_local_search(table, start, tau, np.random.default_rng(5), max_stale_rounds=15)
+    assert first.objective >= start.objective
+    assert first.sequence == again.sequence
+    assert first.outcome == evaluate_sequence(table, first.sequence, tau)
 
 
-def test_memetic_search_proves_optimality_when_it_reaches_the_release_date_bound():
-    rng = np.random.default_rng(13)
-    times = np.arange(900) * 100.0 / 150.0
-    feasible = np.arange(900)[None, :] >= rng.integers(0, 700, size=25)[:, None]    # windows stay open
-    table = FeasibilityTable.from_mask(times, feasible)
-    result = memetic_search(table, 60.0, settings=GaSettings(generations=50), rng=0)
-    assert result.upper_bound == release_date_upper_bound(table, 60.0)
-    assert result.status == SolverStatus.OPTIMAL and result.best.objective == result.upper_bound
-    assert result.ga is not None and result.ga.generations_run <= 50
-    skipped = memetic_search(table, 60.0, rng=0, skip_ga_when_proven=True)
-    assert skipped.ga is None and skipped.generations_run == 0
-    assert skipped.status == SolverStatus.OPTIMAL and skipped.best.objective == result.best.objective
-
-
-def test_memetic_search_without_a_proof_reports_feasible():
-    rng = np.random.default_rng(77)
-    table = realistic_table(rng, 14, sample_count=900)
-    result = memetic_search(table, 60.0, settings=GaSettings(generations=5, population=10), rng=0,
-                            upper_bound=2.0)                                        # J <= 1: unreachable
-    assert result.status == SolverStatus.FEASIBLE and not result.proven_optimal
+def test_a_search_context_stops_at_its_bound_and_its_deadline():
+    rng = np.random.default_rng(7)
+    table = late_window_table(rng, 20, sample_count=150)
+    start = tuple(int(u) for u in rng.permutation(20))
+    at_bound = descend(table, start, 4.0, context=SearchContext.build(table, 4.0, upper_bound=0.0))
+    assert at_bound.moves == 0                               # already "proven": nothing to do
+    expired = descend(table, start, 4.0, context=SearchContext.build(table, 4.0, deadline=0.0))
+    assert expired.moves == 0 and expired.sequence == start

@@ -125,15 +125,16 @@ def test_exact_refuses_swarms_beyond_its_limit_with_a_reason():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_large_swarms_with_closing_windows_report_an_honest_status(seed):
     # 24 UAVs ahead of the mother on a straight route, flying roughly her way: the mother overtakes them,
-    # so windows close and the order matters. Above the exact limit: the memetic search.
+    # so windows close and the order matters. Above the exact limit: the order search.
     rng = np.random.default_rng(seed)
     route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(150000.0),))
     uavs = tuple(UavState(i + 1, Pose(rng.uniform(10000, 60000), rng.uniform(-8000, 8000), rng.uniform(-0.6, 0.6)))
                  for i in range(24))
     problem = RecoveryProblem(uavs, route)
     plan = plan_recovery(problem)
-    assert plan.solver.method in ("ls", "ga+ls")
+    assert plan.solver.method in ("ls", "ils")
     assert plan.objective <= plan.solver.upper_bound + 1e-12
+    assert plan.solver.gap == pytest.approx(plan.solver.upper_bound - plan.objective, abs=1e-15)
     assert (plan.solver.status is SolverStatus.OPTIMAL) == (plan.objective >= plan.solver.upper_bound - 1e-12)
     if plan.min_separation_m < problem.parameters.safe_separation_m:
         assert "safe separation" in plan.solver.note or "are not recovered and" in plan.solver.note
