@@ -3,12 +3,14 @@
 (b) the paper-configured GA (Table 5: Ng=3000, Np=100, Ne=3, Pc=0.95, Pm=0.01) on N=30, next to DEAP
     running the same operators and configuration (OX1 = tools.cxOrdered, exchange mutation =
     tools.mutShuffleIndexes(indpb=Pm), roulette = tools.selRoulette, Ne elites) on the same fitness
-    (the scalar planner.schedule.evaluate_sequence); then what the default solver (GA + local search)
-    adds.
-(c) the exact subset DP at N=20, and the GA's gap to it.
+    (the scalar planner.schedule.evaluate_sequence); then the default order search (planner.order_search)
+    and the plain first-improvement swap climb on the same tables.
+(c) the exact subset DP at N=20, and the GA's and the order search's gaps to it.
+(d) whether the GA adds anything to the order search: the GA followed by descents from its best
+    individuals, next to the order search, on random, adversarial and realistic tables of 25-80 UAVs.
 
 Tables: examples/swarm30_*.json through the lead's planner.windows when available, and a synthetic
-table with multi-region windows (K=3000, fixed seed) in any case.
+table with multi-region windows (K=3000, fixed seed) in any case; (d) makes its own.
 """
 
 from __future__ import annotations
@@ -27,9 +29,10 @@ sys.path.insert(0, str(ROOT))
 from planner.exact import solve_exact  # noqa: E402
 from planner.feasibility import FeasibilityTable  # noqa: E402
 from planner.ga import GaSettings, run_ga  # noqa: E402
-from planner.local_search import earliest_window_order, local_search, memetic_search  # noqa: E402
+from planner.local_search import descend, earliest_window_order, swap_hill_climb  # noqa: E402
+from planner.order_search import search_order  # noqa: E402
 from planner.schedule import evaluate_sequence  # noqa: E402
-from tests.planner.tables import realistic_table  # noqa: E402
+from tests.planner.tables import late_window_table, random_table, realistic_table  # noqa: E402
 
 TAU_S, ALPHA, BETA = 60.0, 0.5, 0.5
 PAPER = GaSettings()                    # Table 5
@@ -128,22 +131,16 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
     print("(b) paper GA (Ng=3000, Np=100, Ne=3, Pc=0.95, Pm=0.01), vectorised numpy")
     for name, table in tables.items():
         result, wall_s, cpu_s = timed(run_ga, table, TAU_S, ALPHA, BETA, PAPER, seed)
-        memetic, memetic_s, _ = timed(memetic_search, table, TAU_S, ALPHA, BETA, PAPER, seed)
-        baseline = local_search(table, earliest_window_order(table), TAU_S, ALPHA, BETA)
+        found, found_s, _ = timed(search_order, table, TAU_S, ALPHA, BETA, seed, 10.0)
+        baseline = swap_hill_climb(table, earliest_window_order(table), TAU_S, ALPHA, BETA)
         print(f"    {name} ({describe(table)}):")
         print(f"      GA {result.generations_run} generations: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), "
               f"J*100 = {result.best_outcome.objective * 100:.3f}, recovered "
               f"{result.best_outcome.recovered_count}/{table.uav_count}")
-        print(f"      GA + local search (default solver): {memetic_s:.2f} s, J*100 = "
-              f"{memetic.best.objective * 100:.3f}, status {memetic.status} against the release-date "
-              f"bound {memetic.upper_bound * 100:.3f} (GA stopped after {memetic.generations_run} "
-              f"generations); local search from earliest-window order alone: J*100 = "
-              f"{baseline.objective * 100:.3f}")
-        skipped, skipped_s, _ = timed(memetic_search, table, TAU_S, ALPHA, BETA, PAPER, seed,
-                                      skip_ga_when_proven=True)
-        print(f"      same with skip_ga_when_proven: {skipped_s:.3f} s, J*100 = "
-              f"{skipped.best.objective * 100:.3f}, status {skipped.status}, GA "
-              f"{'skipped' if skipped.ga is None else 'run'}")
+        print(f"      order search (the default above N=20): {found_s:.3f} s, J*100 = "
+              f"{found.best.objective * 100:.3f}, {found.status} against the closing bound "
+              f"{found.upper_bound * 100:.3f} (by {found.method}); first-improvement swap climb from "
+              f"earliest-window order alone: J*100 = {baseline.objective * 100:.3f}")
 
     table = tables[deap_table_name]
     probe = GaSettings(generations=5)
@@ -179,12 +176,44 @@ def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
         sub = table.rows(range(20))
         result, wall_s, cpu_s = timed(solve_exact, sub, TAU_S, ALPHA, BETA)
         ga, ga_s, _ = timed(run_ga, sub, TAU_S, ALPHA, BETA, PAPER, seed, upper_bound=result.upper_bound)
-        memetic = memetic_search(sub, TAU_S, ALPHA, BETA, PAPER, seed, upper_bound=result.upper_bound)
+        found, found_s, _ = timed(search_order, sub, TAU_S, ALPHA, BETA, seed, 10.0)
         print(f"    {name}: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), status {result.status}, "
               f"J*100 = {result.objective * 100:.3f} (upper bound {result.upper_bound * 100:.3f}); "
               f"paper GA J*100 = {ga.best_outcome.objective * 100:.3f} after {ga.generations_run} generations "
               f"({ga_s:.2f} s, gap {(result.objective - ga.best_outcome.objective) * 100:.3f}); "
-              f"GA + local search J*100 = {memetic.best.objective * 100:.3f}")
+              f"order search J*100 = {found.best.objective * 100:.3f} ({found_s:.2f} s)")
+
+
+def bench_ga_in_auto(seed: int) -> None:
+    """Does the paper's GA, followed by descents from its best distinct individuals, find better orders than
+    the order search? Side by side on random, adversarial and realistic tables of 25-80 UAVs."""
+    print("(d) the order search against the GA followed by descents from its 5 best distinct individuals")
+    wins = {"search": 0, "ga": 0, "tie": 0}
+    for index in range(12):
+        rng = np.random.default_rng(seed * 1000 + index)
+        kind = index % 3
+        n = int(rng.integers(25, 80))
+        table = (random_table(rng, n, sample_count=400) if kind == 0 else late_window_table(rng, n, 300) if kind == 1
+                 else realistic_table(rng, n, 6000))
+        tau = TAU_S if kind == 2 else 4.0
+        found, found_s, _ = timed(search_order, table, tau, ALPHA, BETA, seed, 30.0)
+
+        def ga_then_descents(table=table, tau=tau):
+            ga = run_ga(table, tau, ALPHA, BETA, PAPER, seed)
+            starts = [ga.best_sequence]
+            for row in ga.final_population:
+                if tuple(int(u) for u in row) not in starts and len(starts) < 5:
+                    starts.append(tuple(int(u) for u in row))
+            return max(descend(table, start, tau, ALPHA, BETA).objective for start in starts)
+
+        ga_best, ga_s, _ = timed(ga_then_descents)
+        verdict = "tie" if abs(ga_best - found.best.objective) < 1e-12 else \
+            "search" if found.best.objective > ga_best else "ga"
+        wins[verdict] += 1
+        print(f"    {('random', 'adversarial', 'realistic')[kind]:>11} N={n:2d}: order search J*100 = "
+              f"{found.best.objective * 100:.3f} in {found_s:.2f} s ({found.status}); GA + descents J*100 = "
+              f"{ga_best * 100:.3f} in {ga_s:.2f} s")
+    print(f"    better: order search {wins['search']}, GA + descents {wins['ga']}, equal {wins['tie']}")
 
 
 def main() -> int:
@@ -201,6 +230,7 @@ def main() -> int:
     deap_table = "examples/swarm30_maneuvering" if "examples/swarm30_maneuvering" in tables else "synthetic K=3000"
     bench_ga(tables, deap_table, args.seed)
     bench_exact(tables, args.seed)
+    bench_ga_in_auto(args.seed)
     return 0
 
 

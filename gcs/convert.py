@@ -21,6 +21,7 @@ from gcs.schemas import (
     UavStateModel,
 )
 from planner.angles import compass_deg_to_math_rad, math_rad_to_compass_deg
+from planner.limits import PlannerLimits
 from planner.path import Path, Pose, Segment
 from planner.problem import RecoveryParameters, RecoveryProblem, SolverSettings, UavState
 from planner.result import RecoveryPlan, UavPlan
@@ -104,8 +105,9 @@ def scenario_field(planner_field: str) -> str:
     return planner_field
 
 
-def scenario_to_problem(scenario: ScenarioModel) -> RecoveryProblem:
-    """Raises planner.errors.ProblemError (its field in planner terms: see scenario_field)."""
+def scenario_to_problem(scenario: ScenarioModel, limits: PlannerLimits | None = None) -> RecoveryProblem:
+    """Raises planner.errors.ProblemError (its field in planner terms: see scenario_field); a problem beyond
+    `limits` (default PlannerLimits()) raises its WorkLimitError subclass."""
     parameters = RecoveryParameters(
         uav_speed_m_s=scenario.uav.speed_m_s,
         uav_turn_radius_m=scenario.uav.turn_radius_m,
@@ -119,7 +121,7 @@ def scenario_to_problem(scenario: ScenarioModel) -> RecoveryProblem:
     solver = SolverSettings(**scenario.solver.model_dump())
     uavs = tuple(UavState(uav.id, uav_start_pose(uav)) for uav in scenario.uavs)
     return RecoveryProblem(uavs=uavs, mother_route=path_from_model(scenario.mother.route),
-                           parameters=parameters, solver=solver)
+                           parameters=parameters, solver=solver, limits=limits or PlannerLimits())
 
 
 # ---------------------------------------------------------------- plan -> model

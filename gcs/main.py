@@ -121,7 +121,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         async with contextlib.AsyncExitStack() as opened:
             store = Store(settings.database_path)
             opened.callback(store.close)
-            planning = PlanningService(settings.planning_executor, settings.planning_workers, settings.plan_timeout_s)
+            planning = PlanningService(settings.planning_executor, settings.planning_workers, settings.plan_timeout_s,
+                                       limits=settings.planner_limits)
             opened.callback(planning.close)
             link = VehicleLink(settings)
             opened.callback(link.close)

@@ -16,6 +16,7 @@ from pydantic import ValidationError
 from gcs.convert import scenario_field, scenario_to_problem
 from gcs.schemas import ScenarioModel
 from planner.errors import ProblemError
+from planner.limits import PlannerLimits
 from planner.problem import RecoveryProblem
 
 # Friendlier words for pydantic's commonest error types.
@@ -111,9 +112,10 @@ def problem_error_issue(error: ProblemError) -> FieldIssue:
     return FieldIssue(scenario_field(error.field), error.message)
 
 
-def to_problem(scenario: ScenarioModel, source: str = "<scenario>") -> RecoveryProblem:
+def to_problem(scenario: ScenarioModel, source: str = "<scenario>",
+               limits: PlannerLimits | None = None) -> RecoveryProblem:
     try:
-        return scenario_to_problem(scenario)
+        return scenario_to_problem(scenario, limits)
     except ProblemError as error:
         raise ScenarioError(source, [problem_error_issue(error)]) from None
 

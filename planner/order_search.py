@@ -7,9 +7,10 @@
 3. Iterated local search from the best, until the bound, a run of rounds without improvement, or the time
    limit.
 
-The paper's GA is not part of it: measured on random, adversarial and realistic tables of 25 to 80 UAVs
-(bench/bench_scheduling.py), the GA followed by descents from its best individuals never found a better order
-than these steps did, and took twice as long. It remains the 'ga' method, as the paper describes it.
+The paper's GA is not part of it: on random, adversarial and realistic tables of 25 to 80 UAVs
+(bench/bench_scheduling.py (d)), the GA followed by descents from its five best distinct individuals never
+found a better order than these steps did (better on 6 of 12, equal on 6). It remains the 'ga' method, as the
+paper describes it.
 
 Separation is not checked here. Every local optimum reached is kept, so that planner.solve can try the best
 distinct schedules in turn until one keeps the safe separation.

@@ -10,16 +10,19 @@ import math
 from dataclasses import dataclass, field
 
 from planner.errors import ProblemError
+from planner.limits import PlannerLimits, WorkEstimate, check_work, estimate_work
 from planner.path import Path, Pose
 
 SOLVER_METHODS = ("auto", "ga", "exact")
 
 # Limits of the local plane the planner is built for: a turn radius below a metre or coordinates beyond
-# 10 000 km make the Dubins computation lose all precision, and more route samples than this make the
-# N x K tables outgrow memory.
+# 10 000 km make the Dubins computation lose all precision.
 MIN_TURN_RADIUS_M = 1.0
 MAX_COORDINATE_M = 1.0e7
-MAX_ROUTE_SAMPLES = 200_000
+# Airspeeds outside this range are unit mistakes (km/h, km/s), not aircraft: below 1 m/s nothing flies, and
+# 1000 m/s is Mach 3.
+MIN_SPEED_M_S = 1.0
+MAX_SPEED_M_S = 1000.0
 # The order search's time limit: an hour is more than any plan should take to be useful.
 MAX_TIME_LIMIT_S = 3600.0
 
@@ -67,6 +70,18 @@ class RecoveryParameters:
             _require_positive(f"parameters.{name}", getattr(self, name))
         for name in ("alpha", "beta", "safe_separation_m"):
             _require_non_negative(f"parameters.{name}", getattr(self, name))
+        for name in ("uav_speed_m_s", "mother_speed_m_s"):
+            speed = getattr(self, name)
+            if not MIN_SPEED_M_S <= speed <= MAX_SPEED_M_S:
+                raise ProblemError(f"parameters.{name}", f"must be an airspeed between {MIN_SPEED_M_S:g} and "
+                                                         f"{MAX_SPEED_M_S:g} m/s, got {speed!r}")
+        step_s = self.sample_spacing_m / self.mother_speed_m_s
+        if step_s > self.service_time_s:
+            raise ProblemError("parameters.sample_spacing_m",
+                               f"{self.sample_spacing_m!r} m at the mother's {self.mother_speed_m_s!r} m/s puts route "
+                               f"samples {step_s:.3g} s apart, longer than the service time "
+                               f"({self.service_time_s!r} s): recovery times would be coarser than a recovery; use "
+                               f"at most {self.service_time_s * self.mother_speed_m_s:.0f} m")
         if self.uav_turn_radius_m < MIN_TURN_RADIUS_M:
             raise ProblemError("parameters.uav_turn_radius_m",
                                f"must be at least {MIN_TURN_RADIUS_M} m, got {self.uav_turn_radius_m!r}")
@@ -119,6 +134,7 @@ class RecoveryProblem:
     mother_route: Path
     parameters: RecoveryParameters = field(default_factory=RecoveryParameters)
     solver: SolverSettings = field(default_factory=SolverSettings)
+    limits: PlannerLimits = field(default_factory=PlannerLimits)
 
     def __post_init__(self):
         object.__setattr__(self, "uavs", tuple(self.uavs))
@@ -137,11 +153,13 @@ class RecoveryProblem:
         check_local_coordinates("mother.route.start", route.start.east_m, route.start.north_m)
         if not route.length_m > 0:
             raise ProblemError("mother.route", "the route has zero length: give at least one segment")
-        samples = route.length_m / self.parameters.sample_spacing_m
-        if samples > MAX_ROUTE_SAMPLES:
-            raise ProblemError("parameters.sample_spacing_m",
-                               f"{self.parameters.sample_spacing_m!r} m along a {route.length_m / 1000:.0f} km route "
-                               f"makes {samples:.0f} samples; at most {MAX_ROUTE_SAMPLES} are allowed")
+        check_work(self.work, self.limits)
+
+    @property
+    def work(self) -> WorkEstimate:
+        params = self.parameters
+        return estimate_work(len(self.uavs), self.mother_route.length_m, params.sample_spacing_m,
+                             params.mother_speed_m_s)
 
     @property
     def uav_ids(self) -> tuple[int, ...]:

@@ -55,6 +55,12 @@ def run(args: argparse.Namespace) -> int:
         # The planner's deliberate refusals (typed, with actionable messages), not bugs.
         print_error(f"cannot plan {args.scenario}: {error}")
         return EXIT_USER_ERROR
+    except MemoryError:
+        # The work caps (planner.limits) are meant to refuse such a problem first; should the estimate be
+        # wrong, still no traceback.
+        print_error(f"cannot plan {args.scenario}: this machine ran out of memory; plan fewer UAVs or a shorter "
+                    "route")
+        return EXIT_USER_ERROR
     plan_model = plan_to_model(plan, scenario)
     text = plan_model.model_dump_json(indent=2) + "\n"
     try:

@@ -26,6 +26,11 @@
 | RECOVERY_PLAN_TIMEOUT_S | 120 | longest a plan computation may take (504 beyond; the worker pool is then |
 |  |  | replaced). Solver settings are capped too: generations <= 20000, population <= 2000 (422) |
 | RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL) or `thread` |
+| RECOVERY_MAX_UAVS | 2000 | most UAVs one plan may hold (422 beyond) |
+| RECOVERY_MAX_ROUTE_SAMPLES | 500000 | most route samples (route length / sample spacing) in one plan (422 beyond) |
+| RECOVERY_MAX_WINDOW_CELLS | 5e8 | most UAVs x route samples one plan may evaluate (422 beyond) |
+| RECOVERY_MAX_UAV_SECONDS | 3e8 | most UAVs x route duration (route length / mother speed) in one plan (422 beyond) |
+| RECOVERY_MAX_PLAN_MEMORY_MB | 4096 | a plan whose estimated memory is larger is refused up front (422) |
 """
 
 from __future__ import annotations
@@ -35,6 +40,10 @@ from typing import Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from planner.limits import PlannerLimits
+
+_DEFAULT_LIMITS = PlannerLimits()
 
 
 def is_loopback_host(host: str) -> bool:
@@ -77,6 +86,11 @@ class Settings(BaseSettings):
     planning_workers: int = Field(default=2, ge=1, le=16)
     planning_executor: Literal["process", "thread"] = "process"
     plan_timeout_s: float = Field(default=120.0, gt=0, le=3600)
+    max_uavs: int = Field(default=_DEFAULT_LIMITS.max_uavs, ge=1)
+    max_route_samples: int = Field(default=_DEFAULT_LIMITS.max_route_samples, ge=2)
+    max_window_cells: int = Field(default=_DEFAULT_LIMITS.max_window_cells, ge=1)
+    max_uav_seconds: float = Field(default=_DEFAULT_LIMITS.max_uav_seconds, gt=0)
+    max_plan_memory_mb: int = Field(default=_DEFAULT_LIMITS.max_memory_bytes // 2**20, ge=64)
 
     @field_validator("api_token")
     @classmethod
@@ -99,6 +113,12 @@ class Settings(BaseSettings):
         if outside:
             raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
         return text
+
+    @property
+    def planner_limits(self) -> PlannerLimits:
+        return PlannerLimits(max_uavs=self.max_uavs, max_route_samples=self.max_route_samples,
+                             max_window_cells=self.max_window_cells, max_uav_seconds=self.max_uav_seconds,
+                             max_memory_bytes=self.max_plan_memory_mb * 2**20)
 
     @property
     def host_is_loopback(self) -> bool:

@@ -25,6 +25,7 @@ from gcs.convert import plan_to_model
 from gcs.scenario_io import FieldIssue, ScenarioError, parse_scenario, problem_error_issue, to_problem
 from gcs.schemas import PlanModel, ScenarioModel, SolverModel
 from planner.errors import PlannerError, ProblemError
+from planner.limits import PlannerLimits
 from planner.solve import plan_recovery
 
 log = logging.getLogger(__name__)
@@ -63,11 +64,12 @@ class PlanningOutcome:
     issues: tuple[tuple[str, str], ...] = ()  # (field, message)
 
 
-def plan_document(scenario_document: dict) -> PlanningOutcome:
-    """Worker entry point: a scenario (as JSON data) -> the plan (as JSON data) or why not."""
+def plan_document(scenario_document: dict, limits: PlannerLimits | None = None) -> PlanningOutcome:
+    """Worker entry point: a scenario (as JSON data) -> the plan (as JSON data) or why not. A problem beyond
+    `limits` is refused before anything is allocated (422, naming the fields)."""
     try:
         scenario = parse_scenario(scenario_document)
-        plan = plan_recovery(to_problem(scenario))
+        plan = plan_recovery(to_problem(scenario, limits=limits))
     except ScenarioError as error:
         return PlanningOutcome(None, "invalid scenario", tuple((i.field, i.message) for i in error.issues))
     except ProblemError as error:
@@ -84,10 +86,12 @@ def _warm_up() -> None:
 
 class PlanningService:
     def __init__(self, executor_kind: str = "process", workers: int = 2, timeout_s: float = 120.0,
-                 work: Callable[[dict], PlanningOutcome] | None = None):
+                 work: Callable[[dict, PlannerLimits], PlanningOutcome] | None = None,
+                 limits: PlannerLimits | None = None):
         self._executor_kind = executor_kind
         self._workers = workers
         self._timeout_s = timeout_s
+        self._limits = limits or PlannerLimits()
         # The worker entry point; tests pass another importable function.
         self._work = work or plan_document
         self._executor = self._new_executor()
@@ -119,7 +123,8 @@ class PlanningService:
         executor = self._executor
         try:
             outcome = await asyncio.wait_for(
-                loop.run_in_executor(executor, self._work, scenario.model_dump(mode="json")), self._timeout_s)
+                loop.run_in_executor(executor, self._work, scenario.model_dump(mode="json"), self._limits),
+                self._timeout_s)
         except TimeoutError:
             log.warning("a plan took longer than %g s: its worker pool is replaced", self._timeout_s)
             self._replace_executor(executor)

@@ -242,6 +242,10 @@ def test_path_out_of_range_geometry_is_exit_2_naming_the_argument(capsys, argv, 
     (lambda d: d.setdefault("uav", {}).update(turn_radius_m=1e-200), "uav.turn_radius_m"),
     (lambda d: d.setdefault("recovery", {}).update(sample_spacing_m=0.001), "recovery.sample_spacing_m"),
     (lambda d: d["uavs"][0].update(east_m=1e12), "uavs[0].east_m"),
+    (lambda d: d["mother"].update(speed_m_s=0.003), "mother.speed_m_s"),
+    (lambda d: d["mother"].update(speed_m_s=1e-300), "mother.speed_m_s"),
+    (lambda d: d.setdefault("recovery", {}).update(sample_spacing_m=1e7), "recovery.sample_spacing_m"),
+    (lambda d: d.update(uavs=[dict(d["uavs"][0], id=i + 1) for i in range(2001)]), "uavs"),
 ])
 def test_plan_out_of_range_scenarios_are_exit_2_naming_the_field(capsys, tmp_path, edit, field):
     data = hand_made_scenario_data()

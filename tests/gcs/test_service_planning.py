@@ -16,6 +16,7 @@ import pytest
 import gcs.services.planning as planning
 from gcs.schemas import ScenarioModel
 from gcs.services.planning import PlannerUnavailableError, PlanningService, plan_document
+from planner.limits import PlannerLimits
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import client_for, settings_for
 
@@ -38,10 +39,35 @@ def test_solver_settings_beyond_the_limits_are_422(tmp_path, scenario_data, fiel
         assert client.post("/plans", json=at_the_limit).status_code == 201
 
 
+@pytest.mark.parametrize(("setting", "value", "edit", "field", "limit"), [
+    ("max_uavs", 2, lambda d: None, "uavs", "max_uavs"),
+    ("max_uav_seconds", 1000.0, lambda d: None, "mother.speed_m_s", "max_uav_seconds"),
+    ("max_route_samples", 100, lambda d: None, "recovery.sample_spacing_m", "max_route_samples"),
+])
+def test_work_beyond_the_configured_caps_is_422_naming_the_field_and_the_limit(tmp_path, scenario_data, setting,
+                                                                               value, edit, field, limit):
+    with client_for(settings_for(tmp_path, **{setting: value})) as client:
+        response = client.post("/plans", json=scenario_data)
+        assert response.status_code == 422, response.text
+        (issue,) = response.json()["detail"]
+        assert issue["field"] == field and limit in issue["message"]
+        assert client.get("/health").status_code == 200
+
+
+def test_a_mother_speed_near_zero_is_422_naming_it(tmp_path, scenario_data):
+    with client_for(settings_for(tmp_path)) as client:
+        for speed in (0.003, 1e-300):
+            slow = copy.deepcopy(scenario_data)
+            slow["mother"]["speed_m_s"] = speed
+            response = client.post("/plans", json=slow)
+            assert response.status_code == 422, response.text
+            assert response.json()["detail"][0]["field"] == "mother.speed_m_s"
+
+
 def test_a_plan_past_the_timeout_is_a_json_504(tmp_path, scenario_data, monkeypatch):
-    def slow_plan(document):
+    def slow_plan(document, limits):
         time.sleep(1.0)
-        return plan_document(document)
+        return plan_document(document, limits)
 
     monkeypatch.setattr(planning, "plan_document", slow_plan)
     with client_for(settings_for(tmp_path, plan_timeout_s=0.2)) as client:
@@ -56,11 +82,11 @@ def test_a_plan_past_the_timeout_is_a_json_504(tmp_path, scenario_data, monkeypa
 def test_a_broken_pool_answers_503_and_is_replaced(tmp_path, scenario_data, monkeypatch):
     calls = []
 
-    def breaks_once(document):
+    def breaks_once(document, limits):
         calls.append(document["name"])
         if len(calls) == 1:
             raise BrokenProcessPool("a worker died")
-        return plan_document(document)
+        return plan_document(document, limits)
 
     monkeypatch.setattr(planning, "plan_document", breaks_once)
     with client_for(settings_for(tmp_path)) as client:
@@ -70,14 +96,14 @@ def test_a_broken_pool_answers_503_and_is_replaced(tmp_path, scenario_data, monk
     assert len(calls) == 2
 
 
-def crash_once(document: dict) -> planning.PlanningOutcome:
+def crash_once(document: dict, limits: PlannerLimits) -> planning.PlanningOutcome:
     """Worker entry point for the real pool test: the first call kills its worker process (as a crash or an
     out-of-memory kill would), later calls plan. The marker file is named by the scenario's description."""
     marker = FilePath(document["description"])
     if not marker.exists():
         marker.write_text("crashed once\n")
         os._exit(1)
-    return plan_document(document)
+    return plan_document(document, limits)
 
 
 @pytest.mark.slow
@@ -99,11 +125,11 @@ def test_a_dead_worker_process_breaks_one_request_only(tmp_path):
     assert plan.recovered == 2
 
 
-def hang_when_asked(document: dict) -> planning.PlanningOutcome:
+def hang_when_asked(document: dict, limits: PlannerLimits) -> planning.PlanningOutcome:
     """Worker entry point: a scenario described as 'hang' never finishes on its own (bounded at 60 s)."""
     if document["description"] == "hang":
         time.sleep(60)
-    return plan_document(document)
+    return plan_document(document, limits)
 
 
 @pytest.mark.slow
