@@ -144,10 +144,15 @@ class PathVariant:
 
     side: +1 bumps and loops to the left of the straight segment, -1 to the right.
     position: where along the straight segment a loop or legged bump sits, 0 (start) .. 1 (end).
+    option: which (Dubins word, construction) pair makes the length, in construction_options' order: 0 is the
+    shortest word that can and the paper's preferred construction on it; others approach the goal from
+    another side or stretch the path another way, which is what separates two UAVs whose default paths
+    cross.
     """
 
     side: int = 1
     position: float = 0.5
+    option: int = 0
 
 
 @dataclass(frozen=True)
@@ -173,17 +178,39 @@ def _words_or_error(start: Pose, goal: Pose, turn_radius_m: float) -> list[Dubin
     return words
 
 
-def shape_from_words(words: list[DubinsPath], goal: Pose, turn_radius_m: float, length_m: float,
-                     variant: PathVariant = PathVariant()) -> ShapedPath:
-    """path_of_length, given every Dubins word from the start to goal (shortest first)."""
-    start = words[0].start
+def construction_options(words: list[DubinsPath], length_m: float,
+                         turn_radius_m: float) -> list[tuple[DubinsPath, int]]:
+    """Every (word, construction) pair that makes exactly length_m: words shortest first, and on each word the
+    preferred construction (construction_for_extra) first, then the others that also cover the extra length."""
+    options = []
     for word in words:
         extra = length_m - word.length_m
-        code = int(construction_for_extra(extra, word.line_length_m, turn_radius_m))
-        if code != HOMOTOPY_NONE:
-            shaped = _build(word, extra, code, turn_radius_m, variant)
-            verify_path(shaped.path, goal, turn_radius_m, length_m)
-            return shaped
+        preferred = int(construction_for_extra(extra, word.line_length_m, turn_radius_m))
+        if preferred == HOMOTOPY_NONE:
+            continue
+        options.append((word, preferred))
+        alternatives = {HOMOTOPY_LOOPS: extra >= TWO_PI * turn_radius_m,
+                        HOMOTOPY_LEGGED_BUMP: word.word in CSC_WORDS and word.line_length_m >= 4.0 * turn_radius_m
+                        and extra >= (TWO_PI - 4.0) * turn_radius_m}
+        options.extend((word, code) for code, covers in alternatives.items() if covers and code != preferred)
+    return options
+
+
+def shape_from_words(words: list[DubinsPath], goal: Pose, turn_radius_m: float, length_m: float,
+                     variant: PathVariant = PathVariant()) -> ShapedPath:
+    """path_of_length, given every Dubins word from the start to goal (shortest first). A variant whose option
+    does not exist for this length raises UncoveredLengthError like an uncovered length (option 0 exists
+    whenever the length can be flown at all)."""
+    start = words[0].start
+    options = construction_options(words, length_m, turn_radius_m)
+    if variant.option < len(options):
+        word, code = options[variant.option]
+        shaped = _build(word, length_m - word.length_m, code, turn_radius_m, variant)
+        verify_path(shaped.path, goal, turn_radius_m, length_m)
+        return shaped
+    if options:
+        raise UncoveredLengthError(f"this length has {len(options)} construction option(s); option "
+                                   f"{variant.option} does not exist", length_m - words[0].length_m, (0.0, 0.0))
     coverage = length_coverage(start, goal, turn_radius_m)
     extra = length_m - coverage.dubins_length_m
     if extra < 0:

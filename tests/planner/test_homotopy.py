@@ -5,9 +5,9 @@ from pathlib import Path as FilePath
 import numpy as np
 import pytest
 
-from planner.dubins import shortest_dubins_path
+from planner.dubins import dubins_word_paths, shortest_dubins_path
 from planner.errors import UncoveredLengthError
-from planner.homotopy import PathVariant, length_coverage, path_of_length
+from planner.homotopy import PathVariant, construction_options, length_coverage, path_of_length
 from planner.path import Pose
 from tests.planner.reference_geometry import integrate_segments
 
@@ -125,3 +125,27 @@ def test_variants_keep_length_and_ends_but_change_the_shape():
     mid_a, mid_b = a.path.sample([30000.0]), b.path.sample([30000.0])
     assert mid_a.north_m[0] == pytest.approx(-mid_b.north_m[0], abs=1e-6)
     assert abs(mid_a.north_m[0]) > 1000
+
+
+def test_every_construction_option_is_flyable_and_options_differ():
+    rng = np.random.default_rng(12)
+    multi = 0
+    for _ in range(150):
+        start = Pose(*rng.uniform(-30000, 30000, 2), rng.uniform(0, 2 * math.pi))
+        goal = Pose(*rng.uniform(-30000, 30000, 2), rng.uniform(0, 2 * math.pi))
+        words = dubins_word_paths(start, goal, R_M)
+        length = words[0].length_m + rng.choice([rng.uniform(0, 3000), rng.uniform(8000, 60000)])
+        options = construction_options(words, length, R_M)
+        midpoints = set()
+        for option in range(len(options)):
+            shaped = path_of_length(start, goal, R_M, length, PathVariant(1, 0.5, option))
+            assert_flyable(shaped, start, goal, length, R_M)
+            word, code = options[option]
+            assert shaped.base_word == word.word and shaped.homotopy in (str(code), "dubins")
+            mid = shaped.path.sample([length / 2])
+            midpoints.add((round(float(mid.east_m[0])), round(float(mid.north_m[0]))))
+        multi += len(options) > 1
+        assert len(midpoints) == len(options)              # each option is a different path
+        with pytest.raises(UncoveredLengthError):
+            path_of_length(start, goal, R_M, length, PathVariant(1, 0.5, len(options)))
+    assert multi > 60           # most lengths can be made more than one way
