@@ -211,7 +211,8 @@ def bench_ga_in_auto(seed: int) -> None:
             "search" if found.best.objective > ga_best else "ga"
         wins[verdict] += 1
         print(f"    {('random', 'adversarial', 'realistic')[kind]:>11} N={n:2d}: order search J*100 = "
-              f"{found.best.objective * 100:.3f} in {found_s:.2f} s ({found.status}); GA + descents J*100 = "
+              f"{found.best.objective * 100:.3f} in {found_s:.2f} s ({found.status}, closing bound "
+              f"{found.upper_bound * 100:.3f}); GA + descents J*100 = "
               f"{ga_best * 100:.3f} in {ga_s:.2f} s")
     print(f"    better: order search {wins['search']}, GA + descents {wins['ga']}, equal {wins['tie']}")
 
