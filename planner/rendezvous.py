@@ -5,15 +5,19 @@ follows (speed * time). What is still free is each construction's side and the p
 or legged bump along the straight segment (planner.homotopy.PathVariant). Those choices are searched
 greedily so that no recovered UAV comes closer than the safe separation to any other airborne UAV.
 
-Separation is checked in two steps: a conservative bound from tracks sampled every COARSE_STEP_S, and
-the exact closest approach on a FINE_STEP_S grid only for pairs the bound cannot clear. Paths, tracks
-and pair results are cached by (UAV, recovery sample, variant), because the GA's death penalty asks
-about many schedules that share most of their UAVs' paths.
+Separation is checked by planner.separation's sweep: per UAV and time block, a box that contains its
+path; only pairs whose boxes come within the safe separation are computed exactly. A schedule's boxes
+are indexed once; when the greedy search moves a UAV to another variant, only that UAV's boxes change,
+so they are kept beside the index (and the index rebuilt once many have moved).
+
+Paths and their boxes are cached by (UAV, recovery sample, variant), in bounded least-recently-used
+caches, because the GA's death penalty asks about many schedules that share most of their UAVs' paths.
 """
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,29 +27,42 @@ from planner.homotopy import PathVariant, ShapedPath, shape_from_words
 from planner.problem import RecoveryProblem
 from planner.route import RouteSamples
 from planner.separation import (
+    DEFAULT_GRID,
+    BoxIndex,
     ClosestApproach,
-    FlightTrack,
+    Flight,
+    FlightBoxes,
+    PairApproach,
     SeparationReport,
-    closest_approach,
-    holding_course,
-    pair_lower_bounds,
-    time_grid,
-    track_along_path,
+    block_closest_approaches,
+    boxes_within,
+    closest_pair,
+    flight_boxes,
+    pair_minima,
 )
 
 # Tried in order: the default first, then the mirror image, then the loop moved along the segment.
 VARIANTS = (PathVariant(1, 0.5), PathVariant(-1, 0.5), PathVariant(1, 0.15), PathVariant(-1, 0.15),
             PathVariant(1, 0.85), PathVariant(-1, 0.85))
 NOT_RECOVERED = -1
-COARSE_STEP_S = 5.0
-FINE_STEP_S = 1.0
+# Paths and boxes kept: enough for the GA's thousands of schedules of a small swarm to share them,
+# and for one plan of a large swarm (its N paths and the variants tried) to fit.
+MIN_CACHED_KEYS = 4096
+CACHED_KEYS_PER_UAV = 3
+# Moved UAVs are compared one by one beside the index; past this many the index is rebuilt.
+MAX_MOVED_BESIDE_INDEX = 32
 
 Key = tuple[int, int, int]   # (UAV index, recovery sample index or NOT_RECOVERED, variant index)
 
 
 @dataclass(frozen=True)
 class RendezvousPaths:
-    """The paths for one schedule and how well they keep the swarm apart."""
+    """The paths for one schedule and how well they keep the swarm apart.
+
+    Minimum distances are exact (on the separation fine grid); inf when fewer than two UAVs fly (or none
+    is recovered, for `separation`); planner.separation.REPORT_RADIUS_CAP_M, with no closest pair, when no
+    pair comes within that cap; nan when plan(report=False).
+    """
 
     paths: dict[int, ShapedPath]        # by UAV index (row in the problem), recovered UAVs only
     separation: SeparationReport        # over pairs with at least one recovered UAV
@@ -53,35 +70,104 @@ class RendezvousPaths:
     overall_closest: ClosestApproach | None
 
 
+@dataclass
+class SweepStats:
+    """What the separation checks have done since the planner was made (for benchmarks)."""
+
+    schedules: int = 0          # plan() calls
+    candidate_pairs: int = 0    # distinct pairs the broad phase could not clear, in whole-schedule checks
+    exact_blocks: int = 0       # (pair, time block)s whose closest approach was computed exactly
+
+
+class _LruCache:
+    def __init__(self, capacity: int):
+        self._capacity = capacity
+        self._items: OrderedDict = OrderedDict()
+
+    def get(self, key):
+        value = self._items.get(key)
+        if value is not None:
+            self._items.move_to_end(key)
+        return value
+
+    def put(self, key, value) -> None:
+        self._items[key] = value
+        self._items.move_to_end(key)
+        while len(self._items) > self._capacity:
+            self._items.popitem(last=False)
+
+    def __contains__(self, key) -> bool:
+        return key in self._items
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+
+class _Schedule:
+    """The UAVs' current keys during one plan call, their flights and boxes, and a box index over them.
+
+    Boxes of UAVs moved since the index was built are marked stale in it and compared directly instead.
+    """
+
+    def __init__(self, keys: dict[int, Key], tracks: list[tuple[Flight, FlightBoxes]], safe_m: float,
+                 max_extent_m: float):
+        self.keys = keys
+        self.flights = [flight for flight, _ in tracks]
+        self.boxes = [boxes for _, boxes in tracks]
+        self.recovered = np.array([keys[i][1] != NOT_RECOVERED for i in range(len(keys))], dtype=bool)
+        self._safe_m = safe_m
+        self._max_extent_m = max_extent_m
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        self.index = BoxIndex(self.boxes, self._safe_m, self._max_extent_m)
+        self._stale = np.zeros(len(self.boxes), dtype=bool)
+        self._moved: list[int] = []
+
+    def move(self, uav_index: int, key: Key, track: tuple[Flight, FlightBoxes]) -> None:
+        self.keys[uav_index] = key
+        self.flights[uav_index], self.boxes[uav_index] = track
+        if not self._stale[uav_index]:
+            self._stale[uav_index] = True
+            self._moved.append(uav_index)
+        if len(self._moved) > MAX_MOVED_BESIDE_INDEX:
+            self._rebuild()
+
+    def near(self, uav_index: int, boxes: FlightBoxes) -> tuple[np.ndarray, np.ndarray]:
+        """(other UAV, block) wherever another UAV's current boxes come within the safe separation of boxes."""
+        ignore = self._stale.copy()
+        ignore[uav_index] = True
+        others, blocks = self.index.against(boxes, ignore)
+        found_others, found_blocks = [others], [blocks]
+        for other in self._moved:
+            if other != uav_index:
+                near_blocks = boxes_within(boxes, self.boxes[other], self._safe_m)
+                found_others.append(np.full(near_blocks.size, other, dtype=np.int64))
+                found_blocks.append(near_blocks)
+        return np.concatenate(found_others), np.concatenate(found_blocks)
+
+
 class RendezvousPlanner:
-    """Builds and caches paths and tracks for one problem. Not thread-safe; one per plan call."""
+    """Builds and caches paths and their boxes for one problem. Not thread-safe."""
 
     def __init__(self, problem: RecoveryProblem, samples: RouteSamples):
         self._problem = problem
         self._samples = samples
-        horizon_s = float(samples.times_s[-1])
-        self._coarse_s = time_grid(horizon_s, COARSE_STEP_S)
-        # Every possible recovery time (a route sample's time) is on the fine grid, so each UAV's last
-        # airborne moment is checked exactly; the coarse bound covers the tail past its last instant.
-        self._fine_s = time_grid(horizon_s, FINE_STEP_S, including_s=samples.times_s)
-        # Every UAV flies at the same speed, so two close at most at twice that.
-        self._closing_speed_m_s = 2.0 * problem.parameters.uav_speed_m_s
-        self._shapes: dict[Key, ShapedPath] = {}
-        self._fine: dict[Key, FlightTrack] = {}
-        # Coarse tracks live as rows of growing matrices, so pairs can be gathered by index.
-        self._coarse_row: dict[Key, int] = {}
-        self._coarse_east = np.empty((64, self._coarse_s.size))
-        self._coarse_north = np.empty((64, self._coarse_s.size))
-        self._coarse_last = np.empty(64, dtype=np.int64)
-        self._bounds: dict[tuple[Key, Key], float] = {}
-        self._approaches: dict[tuple[Key, Key], ClosestApproach] = {}
+        self._horizon_s = float(samples.times_s[-1])
+        self._grid = DEFAULT_GRID
+        capacity = max(MIN_CACHED_KEYS, CACHED_KEYS_PER_UAV * len(problem.uavs))
+        self._shapes = _LruCache(capacity)
+        self._tracks = _LruCache(capacity)
+        self.stats = SweepStats()
 
-    # --- paths and tracks
+    # --- paths, flights and boxes
 
     def shaped_path(self, key: Key) -> ShapedPath:
-        if key not in self._shapes:
+        shaped = self._shapes.get(key)
+        if shaped is None:
             self._prepare_shapes([key])
-        return self._shapes[key]
+            shaped = self._shapes.get(key)
+        return shaped
 
     def _prepare_shapes(self, keys) -> None:
         """Build the missing paths; their Dubins words in one vectorised call."""
@@ -94,55 +180,29 @@ class RendezvousPlanner:
                                        params.uav_turn_radius_m)
         for key, goal, word_paths in zip(missing, goals, words, strict=True):
             length_m = params.uav_speed_m_s * float(self._samples.times_s[key[1]])
-            self._shapes[key] = shape_from_words(word_paths, goal, params.uav_turn_radius_m, length_m,
-                                                 VARIANTS[key[2]])
+            self._shapes.put(key, shape_from_words(word_paths, goal, params.uav_turn_radius_m, length_m,
+                                                   VARIANTS[key[2]]))
 
-    def _track(self, key: Key, grid_s: np.ndarray) -> FlightTrack:
-        uav_index, sample_index, _ = key
-        uav = self._problem.uavs[uav_index]
-        speed = self._problem.parameters.uav_speed_m_s
-        if sample_index == NOT_RECOVERED:
-            return holding_course(uav.uav_id, uav.pose, speed, grid_s)
-        return track_along_path(uav.uav_id, self.shaped_path(key).path, speed,
-                                float(self._samples.times_s[sample_index]), grid_s)
+    def _track(self, key: Key) -> tuple[Flight, FlightBoxes]:
+        track = self._tracks.get(key)
+        if track is None:
+            uav_index, sample_index, _ = key
+            uav = self._problem.uavs[uav_index]
+            speed = self._problem.parameters.uav_speed_m_s
+            if sample_index == NOT_RECOVERED:
+                flight = Flight.holding(uav.uav_id, uav.pose, speed, self._horizon_s)
+            else:
+                flight = Flight(uav.uav_id, self.shaped_path(key).path, speed,
+                                float(self._samples.times_s[sample_index]))
+            track = (flight, flight_boxes(flight, self._grid))
+            self._tracks.put(key, track)
+        return track
 
-    def _fine_track(self, key: Key) -> FlightTrack:
-        if key not in self._fine:
-            self._fine[key] = self._track(key, self._fine_s)
-        return self._fine[key]
-
-    def _row(self, key: Key) -> int:
-        if key not in self._coarse_row:
-            row = len(self._coarse_row)
-            if row == self._coarse_last.size:
-                self._coarse_east = np.concatenate([self._coarse_east, np.empty_like(self._coarse_east)])
-                self._coarse_north = np.concatenate([self._coarse_north, np.empty_like(self._coarse_north)])
-                self._coarse_last = np.concatenate([self._coarse_last, np.empty_like(self._coarse_last)])
-            track = self._track(key, self._coarse_s)
-            self._coarse_east[row], self._coarse_north[row], self._coarse_last[row] = \
-                track.east_m, track.north_m, track.last_index
-            self._coarse_row[key] = row
-        return self._coarse_row[key]
-
-    def _lower_bounds(self, pairs: list[tuple[Key, Key]]) -> np.ndarray:
-        """Lower bounds on the closest approach of each pair of keys, computed for new pairs in one pass."""
-        missing = list(dict.fromkeys(_pair(a, b) for a, b in pairs if _pair(a, b) not in self._bounds))
-        if missing:
-            self._prepare_shapes([k for pair in missing for k in pair])
-            a = np.array([self._row(pair[0]) for pair in missing])
-            b = np.array([self._row(pair[1]) for pair in missing])
-            bounds = pair_lower_bounds(self._coarse_east[a], self._coarse_north[a], self._coarse_last[a],
-                                       self._coarse_east[b], self._coarse_north[b], self._coarse_last[b],
-                                       self._coarse_s, self._closing_speed_m_s)
-            self._bounds.update(zip(missing, bounds.tolist(), strict=True))
-        return np.array([self._bounds[_pair(a, b)] for a, b in pairs])
-
-    def _approach(self, key_a: Key, key_b: Key) -> ClosestApproach:
-        pair = _pair(key_a, key_b)
-        if pair not in self._approaches:
-            self._approaches[pair] = closest_approach(self._fine_track(pair[0]), self._fine_track(pair[1]),
-                                                      self._fine_s)
-        return self._approaches[pair]
+    def _schedule(self, keys: dict[int, Key]) -> _Schedule:
+        self._prepare_shapes(keys.values())
+        max_extent_m = self._grid.box_extent_bound_m(self._problem.parameters.uav_speed_m_s)
+        return _Schedule(keys, [self._track(keys[i]) for i in range(len(keys))],
+                         self._problem.parameters.safe_separation_m, max_extent_m)
 
     # --- schedules
 
@@ -152,24 +212,24 @@ class RendezvousPlanner:
         report: compute the closest approaches (else only the conflicts, a quicker yes/no).
         """
         recovery_sample = np.asarray(recovery_sample)
-        safe_m = self._problem.parameters.safe_separation_m
+        self.stats.schedules += 1
         recovered = [int(i) for i in np.argsort(recovery_sample, kind="stable") if recovery_sample[i] >= 0]
         variant = {i: 0 for i in recovered}
-        keys = {i: (i, int(recovery_sample[i]), 0) for i in range(len(recovery_sample))}
-        self._prepare_shapes(keys.values())
-        conflicts = self._all_conflicts(keys, set(recovered), safe_m)
+        schedule = self._schedule({i: (i, int(recovery_sample[i]), 0) for i in range(len(recovery_sample))})
+        conflicts = self._all_conflicts(schedule)
         # Each round fixes the worst conflict by moving one UAV to its least-conflicting variant.
         for _ in range(4 * len(recovered) + 1):
             if not conflicts:
                 break
             (i, j), _ = min(conflicts.items(), key=lambda item: item[1].distance_m)
-            moved = self._resolve_one(i, j, recovery_sample, variant, keys, safe_m)
+            moved = self._resolve_one(i, j, recovery_sample, variant, schedule)
             if moved is None:
                 break
             for pair in [pair for pair in conflicts if moved in pair]:
                 del conflicts[pair]
-            self._record_conflicts(moved, keys, safe_m, conflicts)
-        return self._result(keys, recovered, conflicts, report)
+            for approach, other in self._conflicts_of(moved, schedule.keys[moved], schedule):
+                conflicts[(min(moved, other), max(moved, other))] = approach
+        return self._result(schedule, recovered, conflicts, report)
 
     def is_safe(self, recovery_sample: np.ndarray) -> bool:
         """Whether some choice of variants keeps this schedule at the safe separation (the GA's death
@@ -178,86 +238,95 @@ class RendezvousPlanner:
         GA more checks and a worse answer than resolving them."""
         return self.plan(recovery_sample, report=False).separation.is_safe
 
-    def _all_conflicts(self, keys: dict[int, Key], recovered: set[int], safe_m: float):
-        """Every pair closer than safe_m with at least one recovered UAV: screened, then exact."""
-        pairs = [(i, j) for i in keys for j in keys if i < j and (i in recovered or j in recovered)]
-        conflicts: dict[tuple[int, int], ClosestApproach] = {}
-        lower = self._lower_bounds([(keys[i], keys[j]) for i, j in pairs])
-        for (i, j), bound in zip(pairs, lower.tolist(), strict=True):
-            if bound < safe_m:
-                approach = self._approach(keys[i], keys[j])
-                if approach.distance_m < safe_m:
-                    conflicts[(i, j)] = approach
-        return conflicts
+    def _approach(self, schedule: _Schedule, a: int, b: int, distance_m: float, time_s: float) -> ClosestApproach:
+        first, second = (a, b) if a < b else (b, a)
+        return ClosestApproach(schedule.flights[first].uav_id, schedule.flights[second].uav_id, distance_m, time_s)
 
-    def _conflicts_of(self, uav_index: int, key: Key, keys: dict[int, Key], safe_m: float):
-        """Conflicts of one UAV (flying `key`) with every other UAV: screened, then computed exactly."""
-        others = [other for other in keys if other != uav_index]
+    def _all_conflicts(self, schedule: _Schedule) -> dict[tuple[int, int], ClosestApproach]:
+        """Every pair closer than the safe separation with at least one recovered UAV."""
+        candidates = schedule.index.pairs(schedule.recovered)
+        distance, time = block_closest_approaches(schedule.flights, candidates.flight_a, candidates.flight_b,
+                                                  candidates.block, self._grid)
+        a, b, distance, time = pair_minima(candidates.flight_a, candidates.flight_b, distance, time)
+        self.stats.candidate_pairs += a.size
+        self.stats.exact_blocks += len(candidates)
+        safe_m = self._problem.parameters.safe_separation_m
+        return {(int(a[k]), int(b[k])): self._approach(schedule, int(a[k]), int(b[k]), float(distance[k]),
+                                                       float(time[k]))
+                for k in np.flatnonzero(distance < safe_m)}
+
+    def _conflicts_of(self, uav_index: int, key: Key, schedule: _Schedule) -> list[tuple[ClosestApproach, int]]:
+        """Conflicts of one UAV, flying `key`, with every other UAV as the schedule flies them now."""
+        flight, boxes = self._track(key)
+        others, blocks = schedule.near(uav_index, boxes)
+        if not others.size:
+            return []
+        involved, local = np.unique(others, return_inverse=True)
+        flights = [flight, *(schedule.flights[o] for o in involved)]
+        distance, time = block_closest_approaches(flights, np.zeros_like(local), local + 1, blocks, self._grid)
+        self.stats.exact_blocks += blocks.size
+        _, b, distance, time = pair_minima(np.zeros_like(local), local + 1, distance, time)
+        safe_m = self._problem.parameters.safe_separation_m
         found = []
-        lower = self._lower_bounds([(key, keys[o]) for o in others])
-        for other, bound in zip(others, lower.tolist(), strict=True):
-            if bound < safe_m:
-                approach = self._approach(key, keys[other])
-                if approach.distance_m < safe_m:
-                    found.append((approach, other))
+        for k in np.flatnonzero(distance < safe_m):
+            other = int(involved[b[k] - 1])
+            first, second = (flight, schedule.flights[other]) if uav_index < other else \
+                (schedule.flights[other], flight)
+            found.append((ClosestApproach(first.uav_id, second.uav_id, float(distance[k]), float(time[k])), other))
         return found
 
-    def _record_conflicts(self, uav_index, keys, safe_m, conflicts) -> None:
-        for approach, other in self._conflicts_of(uav_index, keys[uav_index], keys, safe_m):
-            conflicts[(min(uav_index, other), max(uav_index, other))] = approach
-
-    def _conflict_count(self, uav_index, key, keys, safe_m) -> tuple[int, float]:
-        conflicts = self._conflicts_of(uav_index, key, keys, safe_m)
+    def _conflict_count(self, uav_index: int, key: Key, schedule: _Schedule) -> tuple[int, float]:
+        conflicts = self._conflicts_of(uav_index, key, schedule)
         return len(conflicts), -min((a.distance_m for a, _ in conflicts), default=math.inf)
 
-    def _resolve_one(self, i, j, recovery_sample, variant, keys, safe_m) -> int | None:
+    def _resolve_one(self, i, j, recovery_sample, variant, schedule: _Schedule) -> int | None:
         """Move i or j to a variant with fewer conflicts; returns the UAV moved, or None if neither can."""
         # The later-recovered UAV moves first: it has the longer, more flexible path.
         movable = sorted((u for u in (i, j) if u in variant), key=lambda u: -recovery_sample[u])
         for uav_index in movable:
-            current = self._conflict_count(uav_index, keys[uav_index], keys, safe_m)
+            current = self._conflict_count(uav_index, schedule.keys[uav_index], schedule)
             best_variant, best_score = variant[uav_index], current
             for candidate in range(len(VARIANTS)):
                 if candidate == variant[uav_index]:
                     continue
                 key = (uav_index, int(recovery_sample[uav_index]), candidate)
-                score = self._conflict_count(uav_index, key, keys, safe_m)
+                score = self._conflict_count(uav_index, key, schedule)
                 if score < best_score:
                     best_variant, best_score = candidate, score
                 if best_score[0] == 0:
                     break  # no conflict left for this UAV: no other variant can do better on that count
             if best_score[0] < current[0]:
                 variant[uav_index] = best_variant
-                keys[uav_index] = (uav_index, int(recovery_sample[uav_index]), best_variant)
+                key = (uav_index, int(recovery_sample[uav_index]), best_variant)
+                schedule.move(uav_index, key, self._track(key))
                 return uav_index
         return None
 
-    def _result(self, keys, recovered, conflicts, report: bool) -> RendezvousPaths:
-        recovered_set = set(recovered)
+    def _result(self, schedule: _Schedule, recovered, conflicts, report: bool) -> RendezvousPaths:
         report_conflicts = tuple(sorted(conflicts.values(), key=lambda c: c.distance_m))
-        paths = {i: self.shaped_path(keys[i]) for i in recovered}
+        paths = {i: self.shaped_path(schedule.keys[i]) for i in recovered}
         if not report:
             return RendezvousPaths(paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None)
-        relevant = self._closest_pair(keys, lambda i, j: i in recovered_set or j in recovered_set)
-        separation = SeparationReport(relevant.distance_m if relevant else math.inf, relevant, report_conflicts)
-        overall = self._closest_pair(keys, lambda i, j: True)
-        return RendezvousPaths(paths, separation, overall.distance_m if overall else math.inf, overall)
+        overall_m, overall = self._closest(schedule, None)
+        if report_conflicts:
+            # Every pair closer than the safe separation is a conflict: the closest one is the minimum.
+            relevant_m, relevant = report_conflicts[0].distance_m, report_conflicts[0]
+        elif overall is not None and schedule.recovered[[overall.flight_a, overall.flight_b]].any():
+            relevant_m, relevant = overall_m, self._as_approach(schedule, overall)
+        else:
+            relevant_m, relevant_pair = self._closest(schedule, schedule.recovered)
+            relevant = self._as_approach(schedule, relevant_pair)
+        return RendezvousPaths(paths, SeparationReport(relevant_m, relevant, report_conflicts), overall_m,
+                               self._as_approach(schedule, overall))
 
-    def _closest_pair(self, keys, wanted) -> ClosestApproach | None:
-        """The exact closest pair, by branch and bound: exact approaches only where the bound could win."""
-        pairs = [(i, j) for i in keys for j in keys if i < j and wanted(i, j)]
-        lower = self._lower_bounds([(keys[i], keys[j]) for i, j in pairs])
-        best: ClosestApproach | None = None
-        for index in np.argsort(lower, kind="stable"):
-            bound = lower[index]
-            if not math.isfinite(bound) or (best is not None and bound >= best.distance_m):
-                break
-            i, j = pairs[index]
-            approach = self._approach(keys[i], keys[j])
-            if best is None or approach.distance_m < best.distance_m:
-                best = approach
-        return best
+    def _closest(self, schedule: _Schedule, eligible: np.ndarray | None) -> tuple[float, PairApproach | None]:
+        params = self._problem.parameters
+        found = closest_pair(schedule.flights, schedule.boxes, params.safe_separation_m, eligible,
+                             max_extent_m=self._grid.box_extent_bound_m(params.uav_speed_m_s), grid=self._grid)
+        self.stats.exact_blocks += found.candidates_examined
+        return found.distance_m, found.approach
 
-
-def _pair(key_a: Key, key_b: Key) -> tuple[Key, Key]:
-    return (key_a, key_b) if key_a <= key_b else (key_b, key_a)
+    def _as_approach(self, schedule: _Schedule, pair: PairApproach | None) -> ClosestApproach | None:
+        if pair is None:
+            return None
+        return self._approach(schedule, pair.flight_a, pair.flight_b, pair.distance_m, pair.time_s)

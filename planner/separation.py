@@ -1,14 +1,44 @@
-"""Safe separation between airborne UAVs over time.
+"""Safe separation between airborne UAVs over time, in time and memory that grow with N x horizon.
 
-Every UAV is airborne from the epoch until its recovery; an unrecovered UAV holds its course. All UAVs
-are assumed at one altitude, so separation is horizontal distance. Positions are sampled on a common
-time grid and the closest approach is computed exactly for the linear motion between samples (a 1 s
-step on a 2 km turn radius deviates from the true arc by under a metre).
+Model. Every UAV flies its path at constant speed from the epoch (t = 0) and is airborne until its
+recovery; an unrecovered UAV holds its course until the horizon. All UAVs are at one altitude, so
+separation is horizontal distance.
+
+The closest approach of a pair ("exact" below) is that of the piecewise-linear motion through their
+positions at every whole fine step (1 s) and at the instant t_c the first of the two leaves the air.
+t_c is a node because a UAV leaves the air at its recovery instant, and the last moments next to the
+mother matter most. A 1 s step on a 2 km turn radius deviates from the true arc by under a metre.
+
+Doing that for every pair costs N^2 x horizon. Instead:
+
+* Broad phase. Time is cut into blocks (BLOCK_S). Each flight is summarised per block by an
+  axis-aligned box of its positions every COARSE_STEP_S, grown by V * step / 2: between two samples a
+  UAV flies at most V * step, so it is never further than half of that from one of them. The box thus
+  contains the continuous path in the block, its fine samples and (being convex) the linear motion
+  between them. If two boxes are more than r apart on either axis, the UAVs are more than r apart
+  throughout the block. The pairs of boxes within r on both axes are found with a grid hash: cells at
+  least a box's width plus r wide, so the lower-left corners of such boxes lie in the same or adjacent
+  cells. Work and memory follow the number of boxes and of close pairs, never N^2.
+* Narrow phase. The exact closest approach is computed only for candidate (pair, block)s, sampling
+  the paths at just those instants, all candidates in one vectorised pass.
+
+Conservative: a (pair, block) in which the pair comes within r (on the fine grid or continuously) has
+boxes within r on both axes, so it is a candidate; a conflict is never missed.
+
+The minimum separation is found with the same machinery and an expanding radius: the closest exact
+approach among the candidates within r is the global minimum if it is at most r (every other pair stays
+further than r apart); otherwise r grows (doubled, or to the closest approach found) and the search is
+repeated, up to a cap (see closest_pair).
+
+time_grid, track_along_path, holding_course and closest_approach are the brute-force reference: whole
+tracks on a common grid, every pair compared.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,25 +46,374 @@ import numpy as np
 from planner.path import Path, Pose, Segment
 
 DEFAULT_TIME_STEP_S = 1.0
+# Beyond this no pair is searched for the minimum separation: UAVs further apart than this are
+# reported as "at least this far apart" (see closest_pair).
+REPORT_RADIUS_CAP_M = 100_000.0
+# Candidate rows handled at once, so memory stays bounded however crowded the sky.
+_PAIR_CHUNK = 1 << 20
+_NARROW_CHUNK = 1 << 13
+# Relative slack on cell sizes and box margins, against rounding at cell and box edges.
+_SLACK = 1e-9
 
 
 @dataclass(frozen=True, slots=True)
-class FlightTrack:
-    """Where one UAV is on the common time grid: positions while airborne, NaN after it leaves the air.
+class SweepGrid:
+    """The time steps of the sweep. block_s must be a whole number of both steps."""
 
-    A UAV is airborne on a prefix of the grid (from the epoch until its recovery), up to last_index.
-    """
+    fine_step_s: float = 1.0
+    coarse_step_s: float = 5.0
+    block_s: float = 60.0
+
+    def __post_init__(self):
+        for name in ("fine_step_s", "coarse_step_s", "block_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        for name in ("fine_step_s", "coarse_step_s"):
+            ratio = self.block_s / getattr(self, name)
+            if abs(ratio - round(ratio)) > 1e-9:
+                raise ValueError(f"block_s ({self.block_s}) must be a whole number of {name} ({getattr(self, name)})")
+
+    @property
+    def fine_per_block(self) -> int:
+        return round(self.block_s / self.fine_step_s)
+
+    @property
+    def coarse_per_block(self) -> int:
+        return round(self.block_s / self.coarse_step_s)
+
+    def block_count(self, airborne_until_s: float) -> int:
+        """Blocks a flight airborne on [0, airborne_until_s] touches (its last instant closes the last one)."""
+        return max(1, math.ceil(airborne_until_s / self.block_s - 1e-12))
+
+    def box_extent_bound_m(self, speed_m_s: float) -> float:
+        """No box of a flight at this speed is wider or taller than this."""
+        return speed_m_s * (self.block_s + self.coarse_step_s) * (1.0 + _SLACK) + 1e-6
+
+
+DEFAULT_GRID = SweepGrid()
+
+
+# ----------------------------------------------------------------------------- flights and boxes
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One UAV flying `path` at speed_m_s from t = 0, airborne until airborne_until_s (inclusive)."""
 
     uav_id: int
-    east_m: np.ndarray
-    north_m: np.ndarray
-    last_index: int          # last grid index at which it is airborne (-1: never)
+    path: Path
+    speed_m_s: float
+    airborne_until_s: float
 
     @staticmethod
-    def of(uav_id: int, east_m: np.ndarray, north_m: np.ndarray) -> FlightTrack:
-        finite = np.isfinite(east_m)
-        last = int(finite.size - 1 - np.argmax(finite[::-1])) if finite.any() else -1
-        return FlightTrack(uav_id, east_m, north_m, last)
+    def holding(uav_id: int, pose: Pose, speed_m_s: float, until_s: float) -> Flight:
+        return Flight(uav_id, Path(pose, (Segment.line(speed_m_s * until_s + 1.0),)), speed_m_s, until_s)
+
+    def positions(self, time_s) -> tuple[np.ndarray, np.ndarray]:
+        samples = self.path.sample(np.asarray(time_s, dtype=float) * self.speed_m_s)
+        return samples.east_m, samples.north_m
+
+    @functools.cached_property
+    def segment_table(self) -> np.ndarray:
+        """Per segment [start east, start north, start heading, curvature, start arc length]."""
+        poses = self.path.segment_start_poses()
+        segments = self.path.segments or (Segment.line(0.0),)
+        offsets = np.cumsum([0.0] + [segment.length_m for segment in segments[:-1]])
+        return np.array([[pose.east_m, pose.north_m, pose.heading_rad, segment.curvature_per_m, offset]
+                         for pose, segment, offset in zip(poses, segments, offsets, strict=False)])
+
+
+@dataclass(frozen=True)
+class FlightBoxes:
+    """Per time block of one flight (block j covers [j, j + 1] * block_s), a box containing every
+    position it flies in that block while airborne."""
+
+    east_min_m: np.ndarray
+    east_max_m: np.ndarray
+    north_min_m: np.ndarray
+    north_max_m: np.ndarray
+
+    @property
+    def block_count(self) -> int:
+        return self.east_min_m.size
+
+
+def flight_boxes(flight: Flight, grid: SweepGrid = DEFAULT_GRID) -> FlightBoxes:
+    until_s = flight.airborne_until_s
+    blocks = grid.block_count(until_s)
+    per_block = grid.coarse_per_block
+    # One shared sample at each block edge; the last sample is the last airborne instant.
+    time_s = np.minimum(np.arange(blocks * per_block + 1) * grid.coarse_step_s, until_s)
+    east, north = flight.positions(time_s)
+    rows = np.arange(blocks)[:, None] * per_block + np.arange(per_block + 1)[None, :]
+    margin_m = flight.speed_m_s * grid.coarse_step_s / 2.0 * (1.0 + _SLACK) + 1e-6
+    east, north = east[rows], north[rows]
+    return FlightBoxes(east.min(axis=1) - margin_m, east.max(axis=1) + margin_m,
+                       north.min(axis=1) - margin_m, north.max(axis=1) + margin_m)
+
+
+def boxes_within(a: FlightBoxes, b: FlightBoxes, radius_m: float) -> np.ndarray:
+    """Blocks in which the boxes of a and b are within radius_m on both axes."""
+    common = min(a.block_count, b.block_count)
+    near = _near(a.east_min_m[:common], a.east_max_m[:common], a.north_min_m[:common], a.north_max_m[:common],
+                 b.east_min_m[:common], b.east_max_m[:common], b.north_min_m[:common], b.north_max_m[:common],
+                 radius_m)
+    return np.flatnonzero(near)
+
+
+def _near(ae0, ae1, an0, an1, be0, be1, bn0, bn1, radius_m):
+    return (ae0 - be1 <= radius_m) & (be0 - ae1 <= radius_m) & (an0 - bn1 <= radius_m) & (bn0 - an1 <= radius_m)
+
+
+def _box_gap_m(ae0, ae1, an0, an1, be0, be1, bn0, bn1) -> np.ndarray:
+    """Euclidean distance between boxes: a lower bound on the distance between anything inside them."""
+    gap_e = np.maximum(0.0, np.maximum(ae0 - be1, be0 - ae1))
+    gap_n = np.maximum(0.0, np.maximum(an0 - bn1, bn0 - an1))
+    return np.hypot(gap_e, gap_n)
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """(pair, block)s the broad phase cannot clear. flight_a < flight_b, indices into the flights given."""
+
+    flight_a: np.ndarray
+    flight_b: np.ndarray
+    block: np.ndarray
+    lower_bound_m: np.ndarray   # distance between the two boxes: no closer than this in that block
+
+    def __len__(self) -> int:
+        return self.block.size
+
+    def take(self, rows) -> Candidates:
+        return Candidates(self.flight_a[rows], self.flight_b[rows], self.block[rows], self.lower_bound_m[rows])
+
+    @staticmethod
+    def empty() -> Candidates:
+        none = np.empty(0, dtype=np.int64)
+        return Candidates(none, none, none, np.empty(0))
+
+    @staticmethod
+    def concatenate(parts: Sequence[Candidates]) -> Candidates:
+        if not parts:
+            return Candidates.empty()
+        return Candidates(*(np.concatenate([getattr(p, name) for p in parts])
+                            for name in ("flight_a", "flight_b", "block", "lower_bound_m")))
+
+
+# Half of the 3 x 3 neighbourhood (besides the cell itself): each pair of adjacent cells is visited once.
+_HALF_NEIGHBOURS = ((1, -1), (1, 0), (1, 1), (0, 1))
+_ALL_NEIGHBOURS = tuple((de, dn) for de in (-1, 0, 1) for dn in (-1, 0, 1))
+
+
+class BoxIndex:
+    """The boxes of many flights, hashed by (block, cell of the lower-left corner), for one radius.
+
+    Flights are numbered by their position in the list given. max_extent_m bounds the width and height
+    of any box queried later (with against); the boxes given are measured anyway.
+    """
+
+    def __init__(self, boxes: Sequence[FlightBoxes], radius_m: float, max_extent_m: float = 0.0):
+        self.radius_m = float(radius_m)
+        counts = np.array([b.block_count for b in boxes], dtype=np.int64)
+        owner = np.repeat(np.arange(len(boxes), dtype=np.int64), counts)
+        block = np.arange(owner.size, dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+        columns = [np.concatenate([getattr(b, name) for b in boxes]) if boxes else np.empty(0)
+                   for name in ("east_min_m", "east_max_m", "north_min_m", "north_max_m")]
+        east_min, east_max, north_min, north_max = columns
+        extent = max(float(max_extent_m), float(np.max(east_max - east_min, initial=0.0)),
+                     float(np.max(north_max - north_min, initial=0.0)))
+        # Two boxes within r with corners in cells two apart would need a box wider than the cell minus r.
+        self.cell_m = (extent + self.radius_m) * (1.0 + 1e-6) + 1.0
+        self._origin = (float(np.min(east_min, initial=0.0)), float(np.min(north_min, initial=0.0)))
+        cell_e, cell_n = self._cells(east_min, north_min)
+        self._shape = (int(np.max(block, initial=0)) + 1, int(np.max(cell_e, initial=0)) + 1,
+                       int(np.max(cell_n, initial=0)) + 1)
+        while math.prod(self._shape) >= 2 ** 62:     # keys must fit in int64: coarser cells are still correct
+            self.cell_m *= 2.0
+            cell_e, cell_n = self._cells(east_min, north_min)
+            self._shape = (self._shape[0], int(cell_e.max()) + 1, int(cell_n.max()) + 1)
+        key = self._key(block, cell_e, cell_n)
+        order = np.argsort(key, kind="stable")
+        self._key_sorted = key[order]
+        self.owner, self.block = owner[order], block[order]
+        self._cell_e, self._cell_n = cell_e[order], cell_n[order]
+        self._box = tuple(column[order] for column in columns)
+
+    def __len__(self) -> int:
+        return self.owner.size
+
+    def _cells(self, east_m, north_m) -> tuple[np.ndarray, np.ndarray]:
+        return (np.floor((east_m - self._origin[0]) / self.cell_m).astype(np.int64),
+                np.floor((north_m - self._origin[1]) / self.cell_m).astype(np.int64))
+
+    def _key(self, block, cell_e, cell_n):
+        return (block * self._shape[1] + cell_e) * self._shape[2] + cell_n
+
+    def _range(self, block, cell_e, cell_n) -> tuple[np.ndarray, np.ndarray]:
+        """[start, stop) of the sorted rows in each given cell (empty for cells outside the grid)."""
+        inside = (cell_e >= 0) & (cell_e < self._shape[1]) & (cell_n >= 0) & (cell_n < self._shape[2]) \
+            & (block >= 0) & (block < self._shape[0])
+        key = self._key(block, cell_e, cell_n)
+        start = np.searchsorted(self._key_sorted, key, side="left")
+        stop = np.where(inside, np.searchsorted(self._key_sorted, key, side="right"), start)
+        return start, stop
+
+    def pairs(self, eligible: np.ndarray | None = None) -> Candidates:
+        """Every (pair, block) of different flights whose boxes are within the radius, with at least one
+        eligible flight of the two (all flights when eligible is None)."""
+        rows = np.arange(len(self), dtype=np.int64)
+        own_stop = np.searchsorted(self._key_sorted, self._key_sorted, side="right")
+        ranges = [(rows, rows + 1, own_stop)]    # later rows in the same cell
+        for de, dn in _HALF_NEIGHBOURS:
+            ranges.append((rows, *self._range(self.block, self._cell_e + de, self._cell_n + dn)))
+        parts = [self._pairs_in(query, start, stop, eligible) for query, start, stop in ranges]
+        return Candidates.concatenate([part for part in parts if len(part)])
+
+    def _pairs_in(self, query, start, stop, eligible) -> Candidates:
+        parts = []
+        for query_rows, other_rows in _expand_ranges(query, start, stop):
+            a, b = self.owner[query_rows], self.owner[other_rows]
+            keep = a != b
+            if eligible is not None:
+                keep &= eligible[a] | eligible[b]
+            box_a = [column[query_rows] for column in self._box]
+            box_b = [column[other_rows] for column in self._box]
+            keep &= _near(*box_a, *box_b, self.radius_m)
+            if np.any(keep):
+                lower = _box_gap_m(*(c[keep] for c in box_a), *(c[keep] for c in box_b))
+                parts.append(Candidates(np.minimum(a, b)[keep], np.maximum(a, b)[keep], self.block[query_rows][keep],
+                                        lower))
+        return Candidates.concatenate(parts)
+
+    def against(self, query: FlightBoxes, ignore: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(flight, block) of every indexed box within the radius of the query's box in the same block,
+        skipping flights where ignore is True."""
+        blocks = np.arange(min(query.block_count, self._shape[0]), dtype=np.int64)
+        q_box = [getattr(query, name)[:blocks.size] for name in ("east_min_m", "east_max_m", "north_min_m",
+                                                                 "north_max_m")]
+        cell_e, cell_n = self._cells(q_box[0], q_box[2])
+        flights, found_blocks = [], []
+        for de, dn in _ALL_NEIGHBOURS:
+            start, stop = self._range(blocks, cell_e + de, cell_n + dn)
+            for query_rows, other_rows in _expand_ranges(blocks, start, stop):
+                keep = _near(*(c[query_rows] for c in q_box), *(c[other_rows] for c in self._box), self.radius_m)
+                owner = self.owner[other_rows]
+                if ignore is not None:
+                    keep &= ~ignore[owner]
+                flights.append(owner[keep])
+                found_blocks.append(self.block[other_rows][keep])
+        if not flights:
+            return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+        return np.concatenate(flights), np.concatenate(found_blocks)
+
+
+def _expand_ranges(query, start, stop):
+    """Yield (query row, other row) arrays pairing query[i] with every row in [start[i], stop[i]),
+    in chunks of at most _PAIR_CHUNK pairs."""
+    counts = np.maximum(stop - start, 0)
+    nonzero = np.flatnonzero(counts)
+    query, start, counts = query[nonzero], start[nonzero], counts[nonzero]
+    ends = np.cumsum(counts)
+    first = 0
+    while first < counts.size:
+        last = max(first + 1, int(np.searchsorted(ends, (ends[first] - counts[first]) + _PAIR_CHUNK, side="right")))
+        c = counts[first:last]
+        offsets = np.arange(int(c.sum()), dtype=np.int64) - np.repeat(np.cumsum(c) - c, c)
+        yield np.repeat(query[first:last], c), np.repeat(start[first:last], c) + offsets
+        first = last
+
+
+# ----------------------------------------------------------------------------- narrow phase
+
+
+class _StackedPaths:
+    """The segment tables of several flights end to end, so that positions along any of them can be
+    computed in one vectorised pass (the same closed forms as Path.sample)."""
+
+    def __init__(self, flights: Sequence[Flight]):
+        tables = [flight.segment_table for flight in flights]
+        sizes = np.array([table.shape[0] for table in tables], dtype=np.int64)
+        self._table = np.concatenate(tables)
+        self._first = np.cumsum(sizes) - sizes
+        self._last = self._first + sizes - 1
+        self._length_m = np.array([flight.path.length_m for flight in flights])
+        self._speed_m_s = np.array([flight.speed_m_s for flight in flights])
+        # Each path starts where the previous one ends (plus a metre), so one sorted array locates any
+        # (path, arc length); the arc length within the segment is then taken from the local offset.
+        self._base_m = np.cumsum(self._length_m + 1.0) - (self._length_m + 1.0)
+        self._global_start_m = self._table[:, 4] + np.repeat(self._base_m, sizes)
+
+    def positions(self, flight: np.ndarray, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions of flight[i] at time_s[i] (flight broadcast against time_s's trailing axis)."""
+        flight = np.broadcast_to(flight, time_s.shape)
+        s = np.clip(time_s * self._speed_m_s[flight], 0.0, self._length_m[flight])
+        index = np.searchsorted(self._global_start_m, self._base_m[flight] + s, side="right") - 1
+        index = np.clip(index, self._first[flight], self._last[flight])
+        east0, north0, heading0, curvature, offset = np.moveaxis(self._table[index], -1, 0)
+        along = s - offset
+        straight = np.abs(curvature) <= 1e-12
+        safe_curvature = np.where(straight, 1.0, curvature)
+        heading = heading0 + curvature * along
+        east = np.where(straight, east0 + along * np.cos(heading0),
+                        east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature)
+        north = np.where(straight, north0 + along * np.sin(heading0),
+                         north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature)
+        return east, north
+
+
+def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, flight_b: np.ndarray,
+                             block: np.ndarray, grid: SweepGrid = DEFAULT_GRID) -> tuple[np.ndarray, np.ndarray]:
+    """Exact closest approach (distance, time) of each (flight_a[i], flight_b[i]) within block[i], on the
+    fine grid closed by the first of the two leaving the air. Blocks must be ones both fly in."""
+    flight_a, flight_b, block = (np.asarray(x, dtype=np.int64) for x in (flight_a, flight_b, block))
+    distance_m, time_s = np.empty(block.size), np.empty(block.size)
+    if not block.size:
+        return distance_m, time_s
+    involved, inverse = np.unique(np.concatenate([flight_a, flight_b]), return_inverse=True)
+    stacked = _StackedPaths([flights[i] for i in involved])
+    local_a, local_b = inverse[:block.size], inverse[block.size:]
+    until_s = np.array([flights[i].airborne_until_s for i in involved])
+    offsets_s = np.arange(grid.fine_per_block + 1) * grid.fine_step_s
+    for first in range(0, block.size, _NARROW_CHUNK):
+        rows = slice(first, first + _NARROW_CHUNK)
+        a, b = local_a[rows], local_b[rows]
+        common_until_s = np.minimum(until_s[a], until_s[b])
+        # Nodes past the first landing collapse onto it: it closes the grid, as a node of its own.
+        nodes_s = np.minimum(block[rows, None] * grid.block_s + offsets_s[None, :], common_until_s[:, None])
+        east_a, north_a = stacked.positions(a[:, None], nodes_s)
+        east_b, north_b = stacked.positions(b[:, None], nodes_s)
+        distance_m[rows], time_s[rows] = _polyline_minimum(east_a - east_b, north_a - north_b, nodes_s)
+    return distance_m, time_s
+
+
+def _polyline_minimum(rel_east_m, rel_north_m, nodes_s) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the smallest norm of the piecewise-linear relative position through the nodes, and when."""
+    e0, n0 = rel_east_m[:, :-1], rel_north_m[:, :-1]
+    de, dn = rel_east_m[:, 1:] - e0, rel_north_m[:, 1:] - n0
+    speed_sq = de * de + dn * dn
+    moving = speed_sq > 0
+    fraction = np.clip(-(e0 * de + n0 * dn) / np.where(moving, speed_sq, 1.0), 0.0, 1.0) * moving
+    distance = np.hypot(e0 + fraction * de, n0 + fraction * dn)
+    best = np.argmin(distance, axis=1)
+    rows = np.arange(distance.shape[0])
+    t0, t1 = nodes_s[rows, best], nodes_s[rows, best + 1]
+    return distance[rows, best], t0 + fraction[rows, best] * (t1 - t0)
+
+
+def pair_minima(flight_a: np.ndarray, flight_b: np.ndarray, distance_m: np.ndarray, time_s: np.ndarray):
+    """The smallest distance (and its time) per distinct pair: (flight_a, flight_b, distance, time)."""
+    if not distance_m.size:
+        return flight_a, flight_b, distance_m, time_s
+    order = np.lexsort((time_s, distance_m, flight_b, flight_a))
+    a, b = flight_a[order], flight_b[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = (a[1:] != a[:-1]) | (b[1:] != b[:-1])
+    keep = order[first]
+    return flight_a[keep], flight_b[keep], distance_m[keep], time_s[keep]
+
+
+# ----------------------------------------------------------------------------- reports
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,10 +424,114 @@ class ClosestApproach:
     time_s: float
 
 
+@dataclass(frozen=True)
+class SeparationReport:
+    # inf when fewer than two UAVs share the air; REPORT_RADIUS_CAP_M (closest None) when no pair comes
+    # within it; nan when not computed
+    min_distance_m: float
+    closest: ClosestApproach | None
+    conflicts: tuple[ClosestApproach, ...]  # pairs closer than the safe separation
+
+    @property
+    def is_safe(self) -> bool:
+        return not self.conflicts
+
+
+@dataclass(frozen=True)
+class PairApproach:
+    """A closest approach by flight index (into the flights given)."""
+
+    flight_a: int
+    flight_b: int
+    distance_m: float
+    time_s: float
+
+
+def find_conflicts(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], safe_m: float,
+                   eligible: np.ndarray | None = None, grid: SweepGrid = DEFAULT_GRID) -> list[PairApproach]:
+    """Every pair (with an eligible flight, if given) closer than safe_m, closest first."""
+    candidates = BoxIndex(boxes, safe_m).pairs(eligible)
+    distance, time = block_closest_approaches(flights, candidates.flight_a, candidates.flight_b,
+                                              candidates.block, grid)
+    a, b, distance, time = pair_minima(candidates.flight_a, candidates.flight_b, distance, time)
+    close = np.flatnonzero(distance < safe_m)
+    close = close[np.argsort(distance[close], kind="stable")]
+    return [PairApproach(int(a[i]), int(b[i]), float(distance[i]), float(time[i])) for i in close]
+
+
+@dataclass(frozen=True)
+class ClosestPair:
+    """The result of closest_pair: approach None and distance inf when fewer than two flights
+    (one eligible) exist; approach None and distance = the cap when no such pair comes within it."""
+
+    approach: PairApproach | None
+    distance_m: float
+    candidates_examined: int
+
+
+def closest_pair(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], start_radius_m: float,
+                 eligible: np.ndarray | None = None, cap_m: float = REPORT_RADIUS_CAP_M,
+                 max_extent_m: float = 0.0, grid: SweepGrid = DEFAULT_GRID) -> ClosestPair:
+    """The exact closest pair (with at least one eligible flight, if given) over the whole flight.
+
+    Every flight is airborne at t = 0, so any two share the air. Within a radius, candidates are taken
+    closest box gap first and computed exactly until the next gap exceeds the best distance found.
+    """
+    count = len(flights)
+    if count < 2 or (eligible is not None and not np.any(eligible)):
+        return ClosestPair(None, math.inf, 0)
+    radius_m = min(max(float(start_radius_m), 1.0), cap_m)
+    examined = 0
+    while True:
+        candidates = BoxIndex(boxes, radius_m, max_extent_m).pairs(eligible)
+        best, computed = _best_by_branch_and_bound(flights, candidates, grid)
+        examined += computed
+        if best is not None and best.distance_m <= radius_m:
+            return ClosestPair(best, best.distance_m, examined)
+        if radius_m >= cap_m:
+            return ClosestPair(None, cap_m, examined)
+        # Up to the approach already found the next round is sure to end; doubling bounds the rounds.
+        radius_m = min(2.0 * radius_m, best.distance_m if best is not None else math.inf, cap_m)
+
+
+def _best_by_branch_and_bound(flights, candidates: Candidates, grid: SweepGrid) -> tuple[PairApproach | None, int]:
+    order = np.argsort(candidates.lower_bound_m, kind="stable")
+    best: PairApproach | None = None
+    computed, batch = 0, 256
+    while computed < order.size:
+        rows = order[computed:computed + batch]
+        if best is not None and candidates.lower_bound_m[rows[0]] >= best.distance_m:
+            break
+        chosen = candidates.take(rows)
+        distance, time = block_closest_approaches(flights, chosen.flight_a, chosen.flight_b, chosen.block, grid)
+        index = int(np.argmin(distance))
+        if best is None or distance[index] < best.distance_m:
+            best = PairApproach(int(chosen.flight_a[index]), int(chosen.flight_b[index]), float(distance[index]),
+                                float(time[index]))
+        computed += rows.size
+        batch = min(2 * batch, _NARROW_CHUNK)
+    return best, computed
+
+
+# ----------------------------------------------------------------------------- brute-force reference
+
+
+@dataclass(frozen=True, slots=True)
+class FlightTrack:
+    """Where one UAV is on a common time grid: positions while airborne, NaN after it leaves the air.
+
+    A UAV is airborne on a prefix of the grid (from the epoch until its recovery), up to last_index.
+    """
+
+    uav_id: int
+    east_m: np.ndarray
+    north_m: np.ndarray
+    last_index: int          # last grid index at which it is airborne (-1: never)
+
+
 def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S, including_s=None) -> np.ndarray:
     """Instants from 0 to horizon_s at most step_s apart, plus every instant in including_s (within the
-    horizon). Recovery times must be on the grid: a UAV leaves the air at its recovery instant, and
-    the moments just before it, next to the mother, are the ones that matter most."""
+    horizon), such as recovery times: a UAV leaves the air at its recovery instant."""
     count = int(math.ceil(horizon_s / step_s - 1e-9))
     grid = np.arange(count + 1) * step_s
     grid[-1] = horizon_s
@@ -61,7 +544,6 @@ def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S, including_s
 def track_along_path(uav_id: int, path: Path, speed_m_s: float, airborne_until_s: float,
                      grid_s: np.ndarray) -> FlightTrack:
     """The UAV flies path at speed_m_s and is airborne until airborne_until_s (inclusive)."""
-    # The grid is sorted and a UAV is airborne on a prefix of it: sample only that prefix.
     last = int(np.searchsorted(grid_s, airborne_until_s + 1e-9, side="right"))
     east = np.full(grid_s.shape, np.nan)
     north = np.full(grid_s.shape, np.nan)
@@ -99,38 +581,3 @@ def closest_approach(a: FlightTrack, b: FlightTrack, grid_s: np.ndarray) -> Clos
     t0 = grid_s[:-1][both][index]
     t1 = grid_s[1:][both][index]
     return ClosestApproach(a.uav_id, b.uav_id, float(distances[index]), float(t0 + fraction[index] * (t1 - t0)))
-
-
-@dataclass(frozen=True)
-class SeparationReport:
-    min_distance_m: float                   # inf when fewer than two UAVs share the air
-    closest: ClosestApproach | None
-    conflicts: tuple[ClosestApproach, ...]  # pairs closer than the safe separation
-
-    @property
-    def is_safe(self) -> bool:
-        return not self.conflicts
-
-
-def pair_lower_bounds(a_east_m: np.ndarray, a_north_m: np.ndarray, a_last: np.ndarray, b_east_m: np.ndarray,
-                      b_north_m: np.ndarray, b_last: np.ndarray, grid_s: np.ndarray,
-                      closing_speed_m_s: float) -> np.ndarray:
-    """Cheap lower bounds on the closest approach of P pairs of tracks, row p of a against row p of b.
-
-    Rows are positions on a coarse grid (NaN once not airborne; each track is airborne up to its last
-    index). Two aircraft closing at most at closing_speed_m_s cannot get closer between two grid
-    instants t0, t1 than (d0 + d1 - v (t1 - t0)) / 2, nor, after their last common grid instant t0 and
-    before the next one, closer than d0 - v (t1 - t0). inf: never airborne together.
-    """
-    distance = np.hypot(a_east_m - b_east_m, a_north_m - b_north_m)
-    step_s = np.diff(grid_s)
-    with np.errstate(invalid="ignore"):
-        bound = (distance[:, :-1] + distance[:, 1:] - closing_speed_m_s * step_s) / 2.0
-        lower = np.fmin.reduce(bound, axis=1, initial=np.inf)  # fmin skips NaN: not both airborne there
-    last_common = np.minimum(a_last, b_last)
-    rows = np.flatnonzero(last_common >= 0)
-    tail_step_s = np.append(step_s, step_s[-1] if step_s.size else 0.0)[last_common[rows]]
-    tail = distance[rows, last_common[rows]] - closing_speed_m_s * tail_step_s
-    lower[rows] = np.minimum(lower[rows], tail)
-    lower[last_common < 0] = np.inf
-    return lower

@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from planner.path import Path, Pose, Segment
-from planner.separation import closest_approach, holding_course, pair_lower_bounds, time_grid, track_along_path
+from planner.separation import (
+    Flight,
+    SweepGrid,
+    closest_approach,
+    flight_boxes,
+    holding_course,
+    time_grid,
+    track_along_path,
+)
 
 
 def test_head_on_offset_tracks_meet_at_their_offset():
@@ -44,27 +52,26 @@ def test_recovered_uav_leaves_the_air():
     assert approach.time_s == pytest.approx(40.0)
 
 
-def test_coarse_lower_bounds_never_exceed_the_exact_closest_approach():
+def test_boxes_contain_the_whole_flight_in_their_block():
     rng = np.random.default_rng(21)
-    fine, coarse = time_grid(600.0, 1.0), time_grid(600.0, 5.0)
-    below = 0
-    for _ in range(200):
-        tracks = []
-        for uav_id in (1, 2):
-            pose = Pose(*rng.uniform(-20000, 20000, 2), rng.uniform(0, 2 * math.pi))
-            path = Path(pose, (Segment.line(rng.uniform(0, 20000)), Segment(rng.choice([-1, 1]) / 2000.0, 30000.0),
-                               Segment.line(20000.0)))
-            until = rng.uniform(50, 600)
-            tracks.append((track_along_path(uav_id, path, 100.0, until, fine),
-                           track_along_path(uav_id, path, 100.0, until, coarse)))
-        (a_fine, a_coarse), (b_fine, b_coarse) = tracks
-        exact = closest_approach(a_fine, b_fine, fine).distance_m
-        (bound,) = pair_lower_bounds(a_coarse.east_m[None], a_coarse.north_m[None], np.array([a_coarse.last_index]),
-                                     b_coarse.east_m[None], b_coarse.north_m[None], np.array([b_coarse.last_index]),
-                                     coarse, 200.0)
-        assert bound <= exact + 1e-6
-        below += exact < 3000.0
-    assert below > 5
+    grid = SweepGrid()
+    for _ in range(50):
+        pose = Pose(*rng.uniform(-20000, 20000, 2), rng.uniform(0, 2 * math.pi))
+        path = Path(pose, (Segment.line(rng.uniform(0, 20000)), Segment(rng.choice([-1, 1]) / 2000.0, 30000.0),
+                           Segment.line(20000.0)))
+        flight = Flight(1, path, 100.0, rng.uniform(0.0, 600.0))
+        boxes = flight_boxes(flight, grid)
+        dense_s = np.linspace(0.0, flight.airborne_until_s, 20001)
+        east, north = flight.positions(dense_s)
+        block = np.minimum((dense_s // grid.block_s).astype(int), boxes.block_count - 1)
+        assert boxes.block_count == max(1, math.ceil(flight.airborne_until_s / grid.block_s))
+        assert np.all((boxes.east_min_m[block] <= east) & (east <= boxes.east_max_m[block]))
+        assert np.all((boxes.north_min_m[block] <= north) & (north <= boxes.north_max_m[block]))
+        # A block's last instant is the next one's first: both boxes hold it.
+        edges = np.flatnonzero(np.isclose(dense_s % grid.block_s, 0.0) & (dense_s > 0) & (block > 0))
+        for i in edges:
+            j = block[i] - 1
+            assert boxes.east_min_m[j] <= east[i] <= boxes.east_max_m[j]
 
 
 def test_arc_sampling_error_is_below_a_metre():
