@@ -49,6 +49,8 @@ NOT_RECOVERED = -1
 # and for one plan of a large swarm (its N paths and the variants tried) to fit.
 MIN_CACHED_KEYS = 4096
 CACHED_KEYS_PER_UAV = 3
+# Pair results kept (about 200 bytes each).
+CACHED_PAIRS = 1 << 16
 # Moved UAVs are compared one by one beside the index; past this many the index is rebuilt.
 MAX_MOVED_BESIDE_INDEX = 32
 
@@ -158,6 +160,7 @@ class RendezvousPlanner:
         capacity = max(MIN_CACHED_KEYS, CACHED_KEYS_PER_UAV * len(problem.uavs))
         self._shapes = _LruCache(capacity)
         self._tracks = _LruCache(capacity)
+        self._approaches = _LruCache(CACHED_PAIRS)
         self.stats = SweepStats()
 
     # --- paths, flights and boxes
@@ -245,11 +248,9 @@ class RendezvousPlanner:
     def _all_conflicts(self, schedule: _Schedule) -> dict[tuple[int, int], ClosestApproach]:
         """Every pair closer than the safe separation with at least one recovered UAV."""
         candidates = schedule.index.pairs(schedule.recovered)
-        distance, time = block_closest_approaches(schedule.flights, candidates.flight_a, candidates.flight_b,
-                                                  candidates.block, self._grid)
-        a, b, distance, time = pair_minima(candidates.flight_a, candidates.flight_b, distance, time)
+        a, b, distance, time = self._pair_approaches(schedule.flights, schedule.keys, candidates.flight_a,
+                                                     candidates.flight_b, candidates.block)
         self.stats.candidate_pairs += a.size
-        self.stats.exact_blocks += len(candidates)
         safe_m = self._problem.parameters.safe_separation_m
         return {(int(a[k]), int(b[k])): self._approach(schedule, int(a[k]), int(b[k]), float(distance[k]),
                                                        float(time[k]))
@@ -263,17 +264,42 @@ class RendezvousPlanner:
             return []
         involved, local = np.unique(others, return_inverse=True)
         flights = [flight, *(schedule.flights[o] for o in involved)]
-        distance, time = block_closest_approaches(flights, np.zeros_like(local), local + 1, blocks, self._grid)
-        self.stats.exact_blocks += blocks.size
-        _, b, distance, time = pair_minima(np.zeros_like(local), local + 1, distance, time)
-        safe_m = self._problem.parameters.safe_separation_m
+        keys = [key, *(schedule.keys[int(o)] for o in involved)]
+        _, b, distance, time = self._pair_approaches(flights, keys, np.zeros_like(local), local + 1, blocks)
         found = []
-        for k in np.flatnonzero(distance < safe_m):
+        for k in np.flatnonzero(distance < self._problem.parameters.safe_separation_m):
             other = int(involved[b[k] - 1])
             first, second = (flight, schedule.flights[other]) if uav_index < other else \
                 (schedule.flights[other], flight)
             found.append((ClosestApproach(first.uav_id, second.uav_id, float(distance[k]), float(time[k])), other))
         return found
+
+    def _pair_approaches(self, flights, keys, flight_a: np.ndarray, flight_b: np.ndarray, block: np.ndarray):
+        """Per distinct pair among the candidate (pair, block)s: (a, b, distance, time), the closest approach
+        if under the safe separation (else at least that, or inf). A pair's candidate blocks depend on its
+        two paths alone, so the result is cached by their keys."""
+        pair_code = flight_a * len(flights) + flight_b
+        codes, first_row, inverse = np.unique(pair_code, return_index=True, return_inverse=True)
+        a, b = flight_a[first_row], flight_b[first_row]
+        distance, time = np.empty(codes.size), np.empty(codes.size)
+        missing = np.zeros(codes.size, dtype=bool)
+        for k, (i, j) in enumerate(zip(a.tolist(), b.tolist(), strict=True)):
+            cached = self._approaches.get(_pair(keys[i], keys[j]))
+            if cached is None:
+                missing[k] = True
+            else:
+                distance[k], time[k] = cached
+        rows = np.flatnonzero(missing[inverse])
+        if rows.size:
+            found = block_closest_approaches(flights, flight_a[rows], flight_b[rows], block[rows], self._grid,
+                                             below_m=self._problem.parameters.safe_separation_m)
+            self.stats.exact_blocks += rows.size
+            found_a, found_b, found_m, found_s = pair_minima(flight_a[rows], flight_b[rows], *found)
+            at = np.searchsorted(codes, found_a * len(flights) + found_b)
+            distance[at], time[at] = found_m, found_s
+            for i, j, d, t in zip(found_a.tolist(), found_b.tolist(), found_m.tolist(), found_s.tolist(), strict=True):
+                self._approaches.put(_pair(keys[i], keys[j]), (d, t))
+        return a, b, distance, time
 
     def _conflict_count(self, uav_index: int, key: Key, schedule: _Schedule) -> tuple[int, float]:
         conflicts = self._conflicts_of(uav_index, key, schedule)
@@ -330,3 +356,7 @@ class RendezvousPlanner:
         if pair is None:
             return None
         return self._approach(schedule, pair.flight_a, pair.flight_b, pair.distance_m, pair.time_s)
+
+
+def _pair(key_a: Key, key_b: Key) -> tuple[Key, Key]:
+    return (key_a, key_b) if key_a <= key_b else (key_b, key_a)

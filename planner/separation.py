@@ -52,15 +52,18 @@ REPORT_RADIUS_CAP_M = 100_000.0
 # Candidate rows handled at once, so memory stays bounded however crowded the sky.
 _PAIR_CHUNK = 1 << 20
 _NARROW_CHUNK = 1 << 13
-# Relative slack on cell sizes and box margins, against rounding at cell and box edges.
-_SLACK = 1e-9
+# Boxes are grown by this much, against rounding (the narrow phase computes positions separately).
+_BOX_SLACK_M = 0.01
+# As in planner.path: below this curvature a segment is straight.
+_STRAIGHT_CURVATURE_PER_M = 1e-12
+TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True, slots=True)
 class SweepGrid:
-    """The time steps of the sweep. block_s must be a whole number of both steps."""
+    """The time steps of the sweep: block_s a whole number of coarse steps, each a whole number of fine steps."""
 
-    fine_step_s: float = 1.0
+    fine_step_s: float = 0.5
     coarse_step_s: float = 5.0
     block_s: float = 60.0
 
@@ -69,10 +72,11 @@ class SweepGrid:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
-        for name in ("fine_step_s", "coarse_step_s"):
-            ratio = self.block_s / getattr(self, name)
-            if abs(ratio - round(ratio)) > 1e-9:
-                raise ValueError(f"block_s ({self.block_s}) must be a whole number of {name} ({getattr(self, name)})")
+        for longer, shorter in (("block_s", "coarse_step_s"), ("coarse_step_s", "fine_step_s")):
+            ratio = getattr(self, longer) / getattr(self, shorter)
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+                raise ValueError(f"{longer} ({getattr(self, longer)}) must be a whole number of {shorter} "
+                                 f"({getattr(self, shorter)})")
 
     @property
     def fine_per_block(self) -> int:
@@ -82,13 +86,17 @@ class SweepGrid:
     def coarse_per_block(self) -> int:
         return round(self.block_s / self.coarse_step_s)
 
+    @property
+    def fine_per_coarse(self) -> int:
+        return round(self.coarse_step_s / self.fine_step_s)
+
     def block_count(self, airborne_until_s: float) -> int:
         """Blocks a flight airborne on [0, airborne_until_s] touches (its last instant closes the last one)."""
         return max(1, math.ceil(airborne_until_s / self.block_s - 1e-12))
 
     def box_extent_bound_m(self, speed_m_s: float) -> float:
-        """No box of a flight at this speed is wider or taller than this."""
-        return speed_m_s * (self.block_s + self.coarse_step_s) * (1.0 + _SLACK) + 1e-6
+        """No box of a flight at this speed is wider or taller than this: it flies speed * block_s in one."""
+        return speed_m_s * self.block_s * (1.0 + 1e-9) + 2.0 * _BOX_SLACK_M + 1e-6
 
 
 DEFAULT_GRID = SweepGrid()
@@ -140,17 +148,78 @@ class FlightBoxes:
 
 
 def flight_boxes(flight: Flight, grid: SweepGrid = DEFAULT_GRID) -> FlightBoxes:
-    until_s = flight.airborne_until_s
-    blocks = grid.block_count(until_s)
-    per_block = grid.coarse_per_block
-    # One shared sample at each block edge; the last sample is the last airborne instant.
-    time_s = np.minimum(np.arange(blocks * per_block + 1) * grid.coarse_step_s, until_s)
-    east, north = flight.positions(time_s)
-    rows = np.arange(blocks)[:, None] * per_block + np.arange(per_block + 1)[None, :]
-    margin_m = flight.speed_m_s * grid.coarse_step_s / 2.0 * (1.0 + _SLACK) + 1e-6
-    east, north = east[rows], north[rows]
-    return FlightBoxes(east.min(axis=1) - margin_m, east.max(axis=1) + margin_m,
-                       north.min(axis=1) - margin_m, north.max(axis=1) + margin_m)
+    """The bounding box of the continuous path in each block, exactly, grown by _BOX_SLACK_M.
+
+    The path in a block is cut at segment ends into single lines and arcs. A line lies between its
+    ends; an arc also reaches its circle's eastmost point where its heading sweeps through north (or
+    south, turning right), and likewise for the other three sides.
+    """
+    table = flight.segment_table
+    blocks = grid.block_count(flight.airborne_until_s)
+    end_m = min(flight.speed_m_s * flight.airborne_until_s, flight.path.length_m)
+    edges_m = np.minimum(np.arange(blocks + 1) * (grid.block_s * flight.speed_m_s), end_m)
+    segment_starts_m = table[:, 4]
+    cuts_m = np.union1d(edges_m, segment_starts_m[(segment_starts_m > 0.0) & (segment_starts_m < end_m)])
+    start_m, stop_m = cuts_m[:-1], cuts_m[1:]
+    piece_block = np.clip(np.searchsorted(edges_m, start_m, side="right") - 1, 0, blocks - 1)
+    segment = np.clip(np.searchsorted(segment_starts_m, start_m, side="right") - 1, 0, table.shape[0] - 1)
+    east_min, east_max, north_min, north_max = _piece_boxes(table[segment], start_m, stop_m)
+    # Each block holds its edge positions too, so a block left with no piece (a zero-length end) has a box.
+    edge_east, edge_north = _along_segments(
+        table[np.clip(np.searchsorted(segment_starts_m, edges_m, side="right") - 1, 0, table.shape[0] - 1)], edges_m)
+    box = [np.minimum(edge_east[:-1], edge_east[1:]), np.maximum(edge_east[:-1], edge_east[1:]),
+           np.minimum(edge_north[:-1], edge_north[1:]), np.maximum(edge_north[:-1], edge_north[1:])]
+    for column, values, reduce in zip(box, (east_min, east_max, north_min, north_max),
+                                      (np.minimum, np.maximum, np.minimum, np.maximum), strict=True):
+        reduce.at(column, piece_block, values)
+    return FlightBoxes(box[0] - _BOX_SLACK_M, box[1] + _BOX_SLACK_M, box[2] - _BOX_SLACK_M, box[3] + _BOX_SLACK_M)
+
+
+def _piece_boxes(rows: np.ndarray, start_m: np.ndarray, stop_m: np.ndarray):
+    """Bounding boxes of pieces [start_m, stop_m] (arc length along the path) of the segments in rows."""
+    east_a, north_a = _along_segments(rows, start_m)
+    east_b, north_b = _along_segments(rows, stop_m)
+    east0, north0, heading0, curvature, offset = rows.T
+    curved = np.abs(curvature) > _STRAIGHT_CURVATURE_PER_M
+    signed_radius = 1.0 / np.where(curved, curvature, 1.0)
+    heading_a = heading0 + curvature * (start_m - offset)
+    heading_b = heading0 + curvature * (stop_m - offset)
+    low, high = np.minimum(heading_a, heading_b), np.maximum(heading_a, heading_b)
+    # On an arc, position = centre + signed_radius * (sin heading, -cos heading).
+    centre_e = east0 - signed_radius * np.sin(heading0)
+    centre_n = north0 + signed_radius * np.cos(heading0)
+    radius = np.abs(signed_radius)
+    left = curvature > 0
+
+    def reached(heading_if_left, heading_if_right):
+        target = np.where(left, heading_if_left, heading_if_right)
+        return curved & (np.ceil((low - target) / TWO_PI) <= np.floor((high - target) / TWO_PI))
+
+    half_pi = math.pi / 2.0
+    east_min = np.minimum(east_a, east_b)
+    east_max = np.maximum(east_a, east_b)
+    north_min = np.minimum(north_a, north_b)
+    north_max = np.maximum(north_a, north_b)
+    east_max = np.where(reached(half_pi, -half_pi), np.maximum(east_max, centre_e + radius), east_max)
+    east_min = np.where(reached(-half_pi, half_pi), np.minimum(east_min, centre_e - radius), east_min)
+    north_max = np.where(reached(math.pi, 0.0), np.maximum(north_max, centre_n + radius), north_max)
+    north_min = np.where(reached(0.0, math.pi), np.minimum(north_min, centre_n - radius), north_min)
+    return east_min, east_max, north_min, north_max
+
+
+def _along_segments(rows: np.ndarray, arc_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions at arc lengths arc_m of the segments in rows ([..., 5] rows of a segment table): the
+    closed forms of planner.path."""
+    east0, north0, heading0, curvature, offset = np.moveaxis(rows, -1, 0)
+    along = arc_m - offset
+    straight = np.abs(curvature) <= _STRAIGHT_CURVATURE_PER_M
+    safe_curvature = np.where(straight, 1.0, curvature)
+    heading = heading0 + curvature * along
+    east = np.where(straight, east0 + along * np.cos(heading0),
+                    east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature)
+    north = np.where(straight, north0 + along * np.sin(heading0),
+                     north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature)
+    return east, north
 
 
 def boxes_within(a: FlightBoxes, b: FlightBoxes, radius_m: float) -> np.ndarray:
@@ -201,11 +270,6 @@ class Candidates:
                             for name in ("flight_a", "flight_b", "block", "lower_bound_m")))
 
 
-# Half of the 3 x 3 neighbourhood (besides the cell itself): each pair of adjacent cells is visited once.
-_HALF_NEIGHBOURS = ((1, -1), (1, 0), (1, 1), (0, 1))
-_ALL_NEIGHBOURS = tuple((de, dn) for de in (-1, 0, 1) for dn in (-1, 0, 1))
-
-
 class BoxIndex:
     """The boxes of many flights, hashed by (block, cell of the lower-left corner), for one radius.
 
@@ -250,24 +314,26 @@ class BoxIndex:
     def _key(self, block, cell_e, cell_n):
         return (block * self._shape[1] + cell_e) * self._shape[2] + cell_n
 
-    def _range(self, block, cell_e, cell_n) -> tuple[np.ndarray, np.ndarray]:
-        """[start, stop) of the sorted rows in each given cell (empty for cells outside the grid)."""
-        inside = (cell_e >= 0) & (cell_e < self._shape[1]) & (cell_n >= 0) & (cell_n < self._shape[2]) \
-            & (block >= 0) & (block < self._shape[0])
-        key = self._key(block, cell_e, cell_n)
-        start = np.searchsorted(self._key_sorted, key, side="left")
-        stop = np.where(inside, np.searchsorted(self._key_sorted, key, side="right"), start)
-        return start, stop
+    def _column_range(self, block, cell_e, cell_n_low, cell_n_high) -> tuple[np.ndarray, np.ndarray]:
+        """[start, stop) of the sorted rows in cells (block, cell_e, cell_n_low .. cell_n_high): one run
+        of keys, since the north cell is the key's last digit. Empty outside the grid."""
+        low, high = np.maximum(cell_n_low, 0), np.minimum(cell_n_high, self._shape[2] - 1)
+        inside = (cell_e >= 0) & (cell_e < self._shape[1]) & (block >= 0) & (block < self._shape[0]) & (low <= high)
+        start = np.searchsorted(self._key_sorted, self._key(block, cell_e, low), side="left")
+        stop = np.searchsorted(self._key_sorted, self._key(block, cell_e, high), side="right")
+        return start, np.where(inside, stop, start)
 
     def pairs(self, eligible: np.ndarray | None = None) -> Candidates:
         """Every (pair, block) of different flights whose boxes are within the radius, with at least one
         eligible flight of the two (all flights when eligible is None)."""
         rows = np.arange(len(self), dtype=np.int64)
-        own_stop = np.searchsorted(self._key_sorted, self._key_sorted, side="right")
-        ranges = [(rows, rows + 1, own_stop)]    # later rows in the same cell
-        for de, dn in _HALF_NEIGHBOURS:
-            ranges.append((rows, *self._range(self.block, self._cell_e + de, self._cell_n + dn)))
-        parts = [self._pairs_in(query, start, stop, eligible) for query, start, stop in ranges]
+        block, cell_e, cell_n = self.block, self._cell_e, self._cell_n
+        # Half of the neighbourhood, so each pair of cells is visited once: the later rows of the same
+        # cell, the cell to the north, and the three cells of the next column east.
+        ranges = [(rows + 1, np.searchsorted(self._key_sorted, self._key_sorted, side="right")),
+                  self._column_range(block, cell_e, cell_n + 1, cell_n + 1),
+                  self._column_range(block, cell_e + 1, cell_n - 1, cell_n + 1)]
+        parts = [self._pairs_in(rows, start, stop, eligible) for start, stop in ranges]
         return Candidates.concatenate([part for part in parts if len(part)])
 
     def _pairs_in(self, query, start, stop, eligible) -> Candidates:
@@ -294,8 +360,8 @@ class BoxIndex:
                                                                  "north_max_m")]
         cell_e, cell_n = self._cells(q_box[0], q_box[2])
         flights, found_blocks = [], []
-        for de, dn in _ALL_NEIGHBOURS:
-            start, stop = self._range(blocks, cell_e + de, cell_n + dn)
+        for de in (-1, 0, 1):
+            start, stop = self._column_range(blocks, cell_e + de, cell_n - 1, cell_n + 1)
             for query_rows, other_rows in _expand_ranges(blocks, start, stop):
                 keep = _near(*(c[query_rows] for c in q_box), *(c[other_rows] for c in self._box), self.radius_m)
                 owner = self.owner[other_rows]
@@ -350,41 +416,79 @@ class _StackedPaths:
         s = np.clip(time_s * self._speed_m_s[flight], 0.0, self._length_m[flight])
         index = np.searchsorted(self._global_start_m, self._base_m[flight] + s, side="right") - 1
         index = np.clip(index, self._first[flight], self._last[flight])
-        east0, north0, heading0, curvature, offset = np.moveaxis(self._table[index], -1, 0)
-        along = s - offset
-        straight = np.abs(curvature) <= 1e-12
-        safe_curvature = np.where(straight, 1.0, curvature)
-        heading = heading0 + curvature * along
-        east = np.where(straight, east0 + along * np.cos(heading0),
-                        east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature)
-        north = np.where(straight, north0 + along * np.sin(heading0),
-                         north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature)
-        return east, north
+        return _along_segments(self._table[index], s)
 
 
 def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, flight_b: np.ndarray,
-                             block: np.ndarray, grid: SweepGrid = DEFAULT_GRID) -> tuple[np.ndarray, np.ndarray]:
+                             block: np.ndarray, grid: SweepGrid = DEFAULT_GRID,
+                             below_m: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
     """Exact closest approach (distance, time) of each (flight_a[i], flight_b[i]) within block[i], on the
-    fine grid closed by the first of the two leaving the air. Blocks must be ones both fly in."""
+    fine grid closed by the first of the two leaving the air. Blocks must be ones both fly in.
+
+    Only approaches closer than below_m are wanted: where a pair provably stays at least below_m apart,
+    the distance is inf (and the time nan) instead.
+    """
     flight_a, flight_b, block = (np.asarray(x, dtype=np.int64) for x in (flight_a, flight_b, block))
-    distance_m, time_s = np.empty(block.size), np.empty(block.size)
+    distance_m, time_s = np.full(block.size, math.inf), np.full(block.size, math.nan)
     if not block.size:
         return distance_m, time_s
     involved, inverse = np.unique(np.concatenate([flight_a, flight_b]), return_inverse=True)
     stacked = _StackedPaths([flights[i] for i in involved])
     local_a, local_b = inverse[:block.size], inverse[block.size:]
     until_s = np.array([flights[i].airborne_until_s for i in involved])
-    offsets_s = np.arange(grid.fine_per_block + 1) * grid.fine_step_s
+    speed_m_s = np.array([flights[i].speed_m_s for i in involved])
     for first in range(0, block.size, _NARROW_CHUNK):
-        rows = slice(first, first + _NARROW_CHUNK)
+        rows = np.arange(first, min(first + _NARROW_CHUNK, block.size))
         a, b = local_a[rows], local_b[rows]
         common_until_s = np.minimum(until_s[a], until_s[b])
+        start_s = block[rows] * grid.block_s
+        if math.isfinite(below_m):
+            rows, a, b, common_until_s, start_s = _coarse_screen(stacked, rows, a, b, common_until_s, start_s,
+                                                                 speed_m_s[a] + speed_m_s[b], grid, below_m)
+            step_s, steps = grid.coarse_step_s, grid.fine_per_coarse
+            if not rows.size:
+                continue
+        else:
+            step_s, steps = grid.block_s, grid.fine_per_block
         # Nodes past the first landing collapse onto it: it closes the grid, as a node of its own.
-        nodes_s = np.minimum(block[rows, None] * grid.block_s + offsets_s[None, :], common_until_s[:, None])
+        offsets_s = np.arange(steps + 1) * grid.fine_step_s
+        nodes_s = np.minimum(start_s[:, None] + offsets_s[None, :],
+                             np.minimum(start_s + step_s, common_until_s)[:, None])
         east_a, north_a = stacked.positions(a[:, None], nodes_s)
         east_b, north_b = stacked.positions(b[:, None], nodes_s)
-        distance_m[rows], time_s[rows] = _polyline_minimum(east_a - east_b, north_a - north_b, nodes_s)
+        found_m, found_s = _polyline_minimum(east_a - east_b, north_a - north_b, nodes_s)
+        _keep_smallest(distance_m, time_s, rows, found_m, found_s)
     return distance_m, time_s
+
+
+def _coarse_screen(stacked, rows, a, b, common_until_s, start_s, closing_m_s, grid: SweepGrid, below_m: float):
+    """The coarse intervals of each row in which the pair may come closer than below_m.
+
+    Two UAVs closing at most at closing_m_s, d0 and d1 apart at the ends of an interval of length h, are
+    never closer than (d0 + d1 - closing_m_s * h) / 2 within it; nor is their linear motion between fine
+    nodes inside it, whose nodes are positions they really fly. Returns the surviving (row, interval)s,
+    each interval as its start.
+    """
+    offsets_s = np.arange(grid.coarse_per_block + 1) * grid.coarse_step_s
+    nodes_s = np.minimum(start_s[:, None] + offsets_s[None, :], common_until_s[:, None])
+    east_a, north_a = stacked.positions(a[:, None], nodes_s)
+    east_b, north_b = stacked.positions(b[:, None], nodes_s)
+    apart_m = np.hypot(east_a - east_b, north_a - north_b)
+    lower_m = (apart_m[:, :-1] + apart_m[:, 1:] - closing_m_s[:, None] * np.diff(nodes_s, axis=1)) / 2.0
+    row, interval = np.nonzero(lower_m < below_m)
+    return rows[row], a[row], b[row], common_until_s[row], nodes_s[row, interval]
+
+
+def _keep_smallest(distance_m, time_s, rows, found_m, found_s) -> None:
+    """distance_m[rows] = min(distance_m[rows], found_m), with the time of the minimum; rows may repeat."""
+    order = np.lexsort((found_m, rows))
+    rows, found_m, found_s = rows[order], found_m[order], found_s[order]
+    first = np.ones(rows.size, dtype=bool)
+    first[1:] = rows[1:] != rows[:-1]
+    rows, found_m, found_s = rows[first], found_m[first], found_s[first]
+    better = found_m < distance_m[rows]
+    distance_m[rows[better]] = found_m[better]
+    time_s[rows[better]] = found_s[better]
 
 
 def _polyline_minimum(rel_east_m, rel_north_m, nodes_s) -> tuple[np.ndarray, np.ndarray]:
@@ -452,7 +556,7 @@ def find_conflicts(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], safe
     """Every pair (with an eligible flight, if given) closer than safe_m, closest first."""
     candidates = BoxIndex(boxes, safe_m).pairs(eligible)
     distance, time = block_closest_approaches(flights, candidates.flight_a, candidates.flight_b,
-                                              candidates.block, grid)
+                                              candidates.block, grid, below_m=safe_m)
     a, b, distance, time = pair_minima(candidates.flight_a, candidates.flight_b, distance, time)
     close = np.flatnonzero(distance < safe_m)
     close = close[np.argsort(distance[close], kind="stable")]
@@ -461,12 +565,12 @@ def find_conflicts(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], safe
 
 @dataclass(frozen=True)
 class ClosestPair:
-    """The result of closest_pair: approach None and distance inf when fewer than two flights
-    (one eligible) exist; approach None and distance = the cap when no such pair comes within it."""
+    """The result of closest_pair. approach None: distance inf when fewer than two flights (or none
+    eligible) exist, else no such pair comes within the cap and distance is the cap (a lower bound)."""
 
     approach: PairApproach | None
     distance_m: float
-    candidates_examined: int
+    candidates_examined: int    # (pair, block)s computed exactly, over all radii
 
 
 def closest_pair(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], start_radius_m: float,
@@ -474,38 +578,44 @@ def closest_pair(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], start_
                  max_extent_m: float = 0.0, grid: SweepGrid = DEFAULT_GRID) -> ClosestPair:
     """The exact closest pair (with at least one eligible flight, if given) over the whole flight.
 
-    Every flight is airborne at t = 0, so any two share the air. Within a radius, candidates are taken
-    closest box gap first and computed exactly until the next gap exceeds the best distance found.
+    Every flight is airborne at t = 0, so any two share the air. At radius r, the closest approach found
+    among the candidates is the global minimum if it is at most r; if not, r doubles (or grows to the
+    approach found, if that is closer: the next round then surely ends), up to cap_m. Past the cap the
+    swarm is reported as at least cap_m apart: the search would then cost more and tell nothing useful.
     """
-    count = len(flights)
-    if count < 2 or (eligible is not None and not np.any(eligible)):
+    if len(flights) < 2 or (eligible is not None and not np.any(eligible)):
         return ClosestPair(None, math.inf, 0)
     radius_m = min(max(float(start_radius_m), 1.0), cap_m)
     examined = 0
     while True:
         candidates = BoxIndex(boxes, radius_m, max_extent_m).pairs(eligible)
-        best, computed = _best_by_branch_and_bound(flights, candidates, grid)
+        # Approaches up to 2r are computed exactly: enough to end this round or choose the next radius.
+        best, computed = _best_by_branch_and_bound(flights, candidates, 2.0 * radius_m, grid)
         examined += computed
         if best is not None and best.distance_m <= radius_m:
             return ClosestPair(best, best.distance_m, examined)
         if radius_m >= cap_m:
             return ClosestPair(None, cap_m, examined)
-        # Up to the approach already found the next round is sure to end; doubling bounds the rounds.
         radius_m = min(2.0 * radius_m, best.distance_m if best is not None else math.inf, cap_m)
 
 
-def _best_by_branch_and_bound(flights, candidates: Candidates, grid: SweepGrid) -> tuple[PairApproach | None, int]:
+def _best_by_branch_and_bound(flights, candidates: Candidates, below_m: float,
+                              grid: SweepGrid) -> tuple[PairApproach | None, int]:
+    """The closest approach below below_m among the candidates, taken in order of their box gaps, until
+    the next gap is no smaller than the best found."""
     order = np.argsort(candidates.lower_bound_m, kind="stable")
     best: PairApproach | None = None
     computed, batch = 0, 256
     while computed < order.size:
         rows = order[computed:computed + batch]
-        if best is not None and candidates.lower_bound_m[rows[0]] >= best.distance_m:
+        bound_m = best.distance_m if best is not None else below_m
+        if candidates.lower_bound_m[rows[0]] >= bound_m:
             break
         chosen = candidates.take(rows)
-        distance, time = block_closest_approaches(flights, chosen.flight_a, chosen.flight_b, chosen.block, grid)
+        distance, time = block_closest_approaches(flights, chosen.flight_a, chosen.flight_b, chosen.block, grid,
+                                                  below_m=bound_m)
         index = int(np.argmin(distance))
-        if best is None or distance[index] < best.distance_m:
+        if distance[index] < bound_m:
             best = PairApproach(int(chosen.flight_a[index]), int(chosen.flight_b[index]), float(distance[index]),
                                 float(time[index]))
         computed += rows.size
