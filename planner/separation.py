@@ -5,25 +5,28 @@ recovery; an unrecovered UAV holds its course until the horizon. All UAVs are at
 separation is horizontal distance.
 
 The closest approach of a pair ("exact" below) is that of the piecewise-linear motion through their
-positions at every whole fine step (1 s) and at the instant t_c the first of the two leaves the air.
-t_c is a node because a UAV leaves the air at its recovery instant, and the last moments next to the
-mother matter most. A 1 s step on a 2 km turn radius deviates from the true arc by under a metre.
+positions at every fine step (SweepGrid.fine_step_s, 0.5 s) and at the instant t_c the first of the two
+leaves the air. t_c is a node because a UAV leaves the air at its recovery instant, and the moments
+just before it, next to the mother, matter most. On a 2 km turn a 0.5 s chord is within 0.16 m of the
+arc (a 1 s chord within 0.63 m, and two UAVs' errors add up).
 
 Doing that for every pair costs N^2 x horizon. Instead:
 
-* Broad phase. Time is cut into blocks (BLOCK_S). Each flight is summarised per block by an
-  axis-aligned box of its positions every COARSE_STEP_S, grown by V * step / 2: between two samples a
-  UAV flies at most V * step, so it is never further than half of that from one of them. The box thus
-  contains the continuous path in the block, its fine samples and (being convex) the linear motion
-  between them. If two boxes are more than r apart on either axis, the UAVs are more than r apart
-  throughout the block. The pairs of boxes within r on both axes are found with a grid hash: cells at
-  least a box's width plus r wide, so the lower-left corners of such boxes lie in the same or adjacent
-  cells. Work and memory follow the number of boxes and of close pairs, never N^2.
-* Narrow phase. The exact closest approach is computed only for candidate (pair, block)s, sampling
-  the paths at just those instants, all candidates in one vectorised pass.
+* Broad phase. Time is cut into blocks (60 s). Each flight is summarised per block by the exact
+  axis-aligned bounding box of its continuous path in that block (lines and arcs have closed-form
+  boxes), so the box also holds its fine samples and, being convex, the linear motion between them.
+  If two boxes are more than r apart on either axis, the UAVs are more than r apart throughout the
+  block. Box pairs within r on both axes are found with a grid hash per block: cells at least a box's
+  width plus r wide, so the lower-left corners of two such boxes lie in the same or adjacent cells.
+  Work and memory follow the number of boxes and of close pairs, never N^2.
+* Narrow phase, for candidate (pair, block)s only, all in one vectorised pass. The pair's positions
+  every coarse step (5 s) give a lower bound per interval: two UAVs d0 and d1 apart at its ends, closing
+  at most at V_a + V_b, are never closer than (d0 + d1 - (V_a + V_b) h) / 2 within it. Only intervals
+  that bound cannot clear are computed exactly, on the fine grid.
 
 Conservative: a (pair, block) in which the pair comes within r (on the fine grid or continuously) has
-boxes within r on both axes, so it is a candidate; a conflict is never missed.
+boxes within r on both axes, so it is a candidate, and its close interval survives the screen; a
+conflict is never missed.
 
 The minimum separation is found with the same machinery and an expanding radius: the closest exact
 approach among the candidates within r is the global minimum if it is at most r (every other pair stays
@@ -210,7 +213,7 @@ def _piece_boxes(rows: np.ndarray, start_m: np.ndarray, stop_m: np.ndarray):
 def _along_segments(rows: np.ndarray, arc_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Positions at arc lengths arc_m of the segments in rows ([..., 5] rows of a segment table): the
     closed forms of planner.path."""
-    east0, north0, heading0, curvature, offset = np.moveaxis(rows, -1, 0)
+    east0, north0, heading0, curvature, offset = (rows[..., column] for column in range(5))
     along = arc_m - offset
     straight = np.abs(curvature) <= _STRAIGHT_CURVATURE_PER_M
     safe_curvature = np.where(straight, 1.0, curvature)
