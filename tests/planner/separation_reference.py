@@ -81,3 +81,13 @@ def pair_block_minima(a: Flight, b: Flight, block_s: float = DEFAULT_GRID.block_
     for j, d in zip(block.tolist(), distance.tolist(), strict=True):
         minima[j] = min(d, minima.get(j, math.inf))
     return minima
+
+
+def planned_flights(problem, samples, recovery_sample, paths) -> list[Flight]:
+    """The flights a plan makes: recovered UAVs along their paths until their recovery, the others
+    holding their course until the route's last sample time."""
+    speed = problem.parameters.uav_speed_m_s
+    horizon_s = float(samples.times_s[-1])
+    return [Flight(uav.uav_id, paths[i].path, speed, float(samples.times_s[recovery_sample[i]]))
+            if recovery_sample[i] >= 0 else Flight.holding(uav.uav_id, uav.pose, speed, horizon_s)
+            for i, uav in enumerate(problem.uavs)]

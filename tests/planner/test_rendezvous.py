@@ -1,23 +1,28 @@
 import itertools
 import math
+import tracemalloc
 from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
 
-from gcs.scenario_io import load_problem
+from gcs.scenario_io import load_problem, to_problem
+from gcs.synthetic import SyntheticSwarm, synthetic_scenario
+from planner import rendezvous
 from planner.ga import GaSettings, run_ga
+from planner.local_search import earliest_window_order
 from planner.rendezvous import VARIANTS, RendezvousPlanner
 from planner.schedule import evaluate_sequence
 from planner.separation import closest_approach, holding_course, time_grid, track_along_path
 from planner.windows import compute_windows
+from tests.planner.separation_reference import all_pairs, pair_grid_closest, planned_flights
 
 EXAMPLE = FilePath(__file__).parents[2] / "examples" / "swarm30_maneuvering.json"
 
 
-def brute_force_min_separation(problem, schedule, paths) -> float:
-    """Every pair with a recovered UAV, sampled every 0.1 s (and at each recovery instant): no screening,
-    no caches, and a grid ten times finer than the planner's."""
+def brute_force_min_separation(problem, schedule, paths, every_pair: bool = False) -> float:
+    """Every pair with a recovered UAV (every pair at all with every_pair), sampled every 0.1 s (and at
+    each recovery instant): no screening, no caches, and a grid five times finer than the planner's."""
     speed = problem.parameters.uav_speed_m_s
     recovery_times = schedule.recovery_time_s[np.isfinite(schedule.recovery_time_s)]
     grid = time_grid(float(recovery_times.max()) + 1.0, 0.1, including_s=recovery_times)
@@ -29,7 +34,7 @@ def brute_force_min_separation(problem, schedule, paths) -> float:
             tracks.append(holding_course(uav.uav_id, uav.pose, speed, grid))
     distances = [closest_approach(tracks[i], tracks[j], grid).distance_m
                  for i, j in itertools.combinations(range(len(tracks)), 2)
-                 if schedule.recovered[i] or schedule.recovered[j]]
+                 if every_pair or schedule.recovered[i] or schedule.recovered[j]]
     return min(distances, default=math.inf)
 
 
@@ -45,10 +50,13 @@ def test_deconflicted_paths_are_safe_by_brute_force_and_keep_their_schedule():
         schedule = evaluate_sequence(windows.table, row, tau)
         planned = planner.plan(schedule.recovery_sample_index)
         brute = brute_force_min_separation(problem, schedule, planned.paths)
+        # Linear motion between 0.5 s samples on 2 km turns is within a metre of the 0.1 s reference.
+        assert planned.separation.min_distance_m == pytest.approx(brute, abs=1.0)
+        # The horizon of this reference ends a second after the last recovery: the holding UAVs fly on.
+        overall = brute_force_min_separation(problem, schedule, planned.paths, every_pair=True)
+        assert planned.overall_min_distance_m <= overall + 1.0
         if planned.separation.is_safe:
             safe += 1
-            # Linear motion between 1 s samples on 2 km turns is within a metre of the 0.1 s reference.
-            assert planned.separation.min_distance_m == pytest.approx(brute, abs=1.0)
             assert brute >= problem.parameters.safe_separation_m - 1.0
             resolved += any(shaped.variant != VARIANTS[0] for shaped in planned.paths.values())
         else:
@@ -60,6 +68,129 @@ def test_deconflicted_paths_are_safe_by_brute_force_and_keep_their_schedule():
                                                          * schedule.recovery_time_s[index], abs=1e-3)
             goal = windows.samples.pose(int(schedule.recovery_sample_index[index]))
             assert shaped.path.end.distance_to_m(goal) < 1e-3
-    assert safe > 0
+    assert safe > 0 and unsafe > 0
     # Some of these schedules were only made safe by moving a bump or loop (a non-default variant).
     assert resolved > 0
+
+
+def _example_schedules():
+    """Two GA schedules of the example: one made safe only by moving UAVs to other variants, one that
+    stays unsafe."""
+    _, problem = load_problem(EXAMPLE)
+    windows = compute_windows(problem)
+    tau = problem.parameters.service_time_s
+    result = run_ga(windows.table, tau, settings=GaSettings(generations=200), rng=3)
+    planner = RendezvousPlanner(problem, windows.samples)
+    chosen = {}
+    for row in result.final_population:
+        schedule = evaluate_sequence(windows.table, row, tau)
+        planned = planner.plan(schedule.recovery_sample_index)
+        moved = any(shaped.variant != VARIANTS[0] for shaped in planned.paths.values())
+        kind = "unsafe" if not planned.separation.is_safe else "resolved" if moved else None
+        if kind and kind not in chosen:
+            chosen[kind] = schedule.recovery_sample_index
+        if len(chosen) == 2:
+            break
+    return problem, windows.samples, [chosen["resolved"], chosen["unsafe"]]
+
+
+@pytest.fixture(scope="module")
+def example_schedules():
+    return _example_schedules()
+
+
+def _uav_pair(problem, approach) -> tuple[int, int]:
+    index = {uav.uav_id: i for i, uav in enumerate(problem.uavs)}
+    return index[approach.uav_a], index[approach.uav_b]
+
+
+def test_plans_agree_with_an_all_pairs_brute_force_on_the_planners_own_grid(example_schedules):
+    problem, samples, schedules = example_schedules
+    safe_m = problem.parameters.safe_separation_m
+    for recovery_sample in schedules:
+        planned = RendezvousPlanner(problem, samples).plan(recovery_sample)
+        flights = planned_flights(problem, samples, recovery_sample, planned.paths)
+        recovered = recovery_sample >= 0
+        relevant = all_pairs(flights, eligible=recovered)
+        everyone = all_pairs(flights)
+        conflicts = {_uav_pair(problem, c): c.distance_m for c in planned.separation.conflicts}
+        assert conflicts.keys() == {pair for pair, d in relevant.items() if d < safe_m}
+        assert all(conflicts[pair] == pytest.approx(relevant[pair], abs=1e-6) for pair in conflicts)
+        assert planned.separation.min_distance_m == pytest.approx(min(relevant.values()), abs=1e-6)
+        assert planned.overall_min_distance_m == pytest.approx(min(everyone.values()), abs=1e-6)
+        closest = planned.overall_closest
+        assert everyone[_uav_pair(problem, closest)] == pytest.approx(closest.distance_m, abs=1e-6)
+        assert planned.separation.is_safe == (not conflicts)
+
+
+def test_incremental_index_and_small_caches_change_no_decision(example_schedules, monkeypatch):
+    problem, samples, schedules = example_schedules
+
+    def outcome(planner, recovery_sample):
+        planned = planner.plan(recovery_sample)
+        return ({i: s.variant for i, s in planned.paths.items()}, planned.separation.conflicts,
+                planned.separation.min_distance_m, planned.overall_closest)
+
+    reference = RendezvousPlanner(problem, samples)
+    expected = [outcome(reference, s) for s in schedules]
+    # Asked again, from the caches: the same answers.
+    assert [outcome(reference, s) for s in schedules] == expected
+    # Rebuilding the index after every move, and caches that evict all the time: the same answers too.
+    monkeypatch.setattr(rendezvous, "MAX_MOVED_BESIDE_INDEX", 1)
+    monkeypatch.setattr(rendezvous, "MIN_CACHED_KEYS", 8)
+    monkeypatch.setattr(rendezvous, "CACHED_KEYS_PER_UAV", 0)
+    monkeypatch.setattr(rendezvous, "CACHED_PAIRS", 4)
+    small = RendezvousPlanner(problem, samples)
+    assert [outcome(small, s) for s in schedules + schedules] == expected + expected
+    assert len(small._tracks) <= 8 and len(small._approaches) <= 4
+
+
+def test_is_safe_is_the_plans_verdict(example_schedules):
+    problem, samples, schedules = example_schedules
+    planner = RendezvousPlanner(problem, samples)
+    assert [planner.is_safe(s) for s in schedules] == [True, False]
+    quick = planner.plan(schedules[1], report=False)
+    assert math.isnan(quick.separation.min_distance_m) and quick.separation.conflicts
+
+
+def test_a_lone_uav_has_no_separation_to_keep():
+    _, problem = load_problem(EXAMPLE)
+    problem = type(problem)(problem.uavs[:1], problem.mother_route, problem.parameters, problem.solver)
+    windows = compute_windows(problem)
+    schedule = evaluate_sequence(windows.table, (0,), problem.parameters.service_time_s)
+    planned = RendezvousPlanner(problem, windows.samples).plan(schedule.recovery_sample_index)
+    assert planned.separation.is_safe and planned.separation.min_distance_m == math.inf
+    assert planned.overall_min_distance_m == math.inf and planned.overall_closest is None
+
+
+def earliest_window_schedule(uav_count: int, seed: int = 0):
+    problem = to_problem(synthetic_scenario(SyntheticSwarm(uav_count, seed)))
+    windows = compute_windows(problem)
+    outcome = evaluate_sequence(windows.table, earliest_window_order(windows.table),
+                                problem.parameters.service_time_s)
+    return problem, windows.samples, outcome.recovery_sample_index
+
+
+@pytest.mark.slow
+def test_two_hundred_uavs_plan_in_modest_memory():
+    # The all-pairs check this replaced held arrays of 614 MB each here (pairs x 5 s samples over 19 000 s)
+    # and died at 16 GB.
+    problem, samples, recovery_sample = earliest_window_schedule(200)
+    assert samples.times_s[-1] > 15000.0
+    planner = RendezvousPlanner(problem, samples)
+    tracemalloc.start()
+    try:
+        planned = planner.plan(recovery_sample)
+        peak_bytes = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak_bytes < 1.5e9
+    assert len(planned.paths) == int(np.count_nonzero(recovery_sample >= 0))
+    # What it reports is what the flights do.
+    flights = planned_flights(problem, samples, recovery_sample, planned.paths)
+    for conflict in planned.separation.conflicts:
+        i, j = _uav_pair(problem, conflict)
+        assert pair_grid_closest(flights[i], flights[j])[0] == pytest.approx(conflict.distance_m, abs=1e-6)
+    i, j = _uav_pair(problem, planned.overall_closest)
+    assert pair_grid_closest(flights[i], flights[j])[0] == pytest.approx(planned.overall_min_distance_m, abs=1e-6)
+    assert planned.overall_min_distance_m <= planned.separation.min_distance_m

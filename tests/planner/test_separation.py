@@ -288,6 +288,18 @@ def test_overtaking_at_different_speeds():
 # ----------------------------------------------------------------------------- the minimum's edge cases
 
 
+def test_the_minimum_is_searched_beyond_the_first_close_pair_found():
+    # Within 500 m of each other's boxes only A and B: their paths cross 34.5 s apart, closest 636 m. C and
+    # D fly side by side 560 m apart, far away: not candidates at 500 m, yet the closest pair.
+    flights = [line_flight(1, 0.0, 0.0, 0.0, 100.0), line_flight(2, 3000.0, -3900.0, math.pi / 2, 100.0),
+               line_flight(3, 100000.0, 0.0, 0.0, 100.0), line_flight(4, 100000.0, 560.0, 0.0, 100.0)]
+    boxes = [flight_boxes(f) for f in flights]
+    assert all_pairs(flights)[(0, 1)] == pytest.approx(450.0 * math.sqrt(2.0), abs=1e-6)
+    found = closest_pair(flights, boxes, 500.0)
+    assert (found.approach.flight_a, found.approach.flight_b) == (2, 3)
+    assert found.distance_m == pytest.approx(560.0, abs=1e-6)
+
+
 def test_the_minimum_is_inf_when_fewer_than_two_fly_and_the_cap_beyond_it():
     lonely = [line_flight(1, 0.0, 0.0, 0.0, 100.0)]
     assert closest_pair(lonely, [flight_boxes(lonely[0])], 500.0).distance_m == math.inf
