@@ -13,7 +13,7 @@ from planner.ga import GaSettings, run_ga
 from planner.local_search import earliest_window_order
 from planner.rendezvous import VARIANTS, RendezvousPlanner
 from planner.schedule import evaluate_sequence
-from planner.separation import closest_approach, holding_course, time_grid, track_along_path
+from planner.separation import BoxIndex, closest_approach, holding_course, time_grid, track_along_path
 from planner.windows import compute_windows
 from tests.planner.separation_reference import all_pairs, pair_grid_closest, planned_flights
 
@@ -73,30 +73,47 @@ def test_deconflicted_paths_are_safe_by_brute_force_and_keep_their_schedule():
     assert resolved > 0
 
 
-def _example_schedules():
-    """Two GA schedules of the example: one made safe only by moving UAVs to other variants, one that
-    stays unsafe."""
-    _, problem = load_problem(EXAMPLE)
+def _ga_schedules(name: str, wanted) -> tuple:
+    """The first schedules of a GA population on an example that pass each test in wanted (a function
+    of the schedule and its plan), in that order."""
+    _, problem = load_problem(EXAMPLE.with_name(f"{name}.json"))
     windows = compute_windows(problem)
     tau = problem.parameters.service_time_s
     result = run_ga(windows.table, tau, settings=GaSettings(generations=200), rng=3)
     planner = RendezvousPlanner(problem, windows.samples)
-    chosen = {}
+    chosen = [None] * len(wanted)
     for row in result.final_population:
         schedule = evaluate_sequence(windows.table, row, tau)
         planned = planner.plan(schedule.recovery_sample_index)
-        moved = any(shaped.variant != VARIANTS[0] for shaped in planned.paths.values())
-        kind = "unsafe" if not planned.separation.is_safe else "resolved" if moved else None
-        if kind and kind not in chosen:
-            chosen[kind] = schedule.recovery_sample_index
-        if len(chosen) == 2:
+        for k, test in enumerate(wanted):
+            if chosen[k] is None and test(problem, schedule, planned):
+                chosen[k] = schedule.recovery_sample_index
+        if all(c is not None for c in chosen):
             break
-    return problem, windows.samples, [chosen["resolved"], chosen["unsafe"]]
+    assert all(c is not None for c in chosen)
+    return problem, windows.samples, chosen
+
+
+def _moved(planned) -> int:
+    return sum(shaped.variant != VARIANTS[0] for shaped in planned.paths.values())
+
+
+def _closest_pair_unrecovered(problem, schedule, planned) -> bool:
+    i, j = _uav_pair(problem, planned.overall_closest)
+    return not (schedule.recovered[i] or schedule.recovered[j])
 
 
 @pytest.fixture(scope="module")
 def example_schedules():
-    return _example_schedules()
+    """Schedules that exercise the planner: on the straight route (ten UAVs without a window hold their
+    course) one made safe by moving UAVs whose closest pair is two unrecovered UAVs, and an unsafe one;
+    on the manoeuvring route one that needs five variant moves."""
+    straight = _ga_schedules("swarm30_straight", [
+        lambda problem, s, p: p.separation.is_safe and _moved(p) > 0 and _closest_pair_unrecovered(problem, s, p),
+        lambda problem, s, p: not p.separation.is_safe])
+    maneuvering = _ga_schedules("swarm30_maneuvering", [lambda problem, s, p: _moved(p) >= 5])
+    return [(straight[0], straight[1], schedule) for schedule in straight[2]] + \
+        [(maneuvering[0], maneuvering[1], maneuvering[2][0])]
 
 
 def _uav_pair(problem, approach) -> tuple[int, int]:
@@ -105,9 +122,8 @@ def _uav_pair(problem, approach) -> tuple[int, int]:
 
 
 def test_plans_agree_with_an_all_pairs_brute_force_on_the_planners_own_grid(example_schedules):
-    problem, samples, schedules = example_schedules
-    safe_m = problem.parameters.safe_separation_m
-    for recovery_sample in schedules:
+    for problem, samples, recovery_sample in example_schedules:
+        safe_m = problem.parameters.safe_separation_m
         planned = RendezvousPlanner(problem, samples).plan(recovery_sample)
         flights = planned_flights(problem, samples, recovery_sample, planned.paths)
         recovered = recovery_sample >= 0
@@ -123,33 +139,58 @@ def test_plans_agree_with_an_all_pairs_brute_force_on_the_planners_own_grid(exam
         assert planned.separation.is_safe == (not conflicts)
 
 
+def _outcome(planner, recovery_sample):
+    planned = planner.plan(recovery_sample)
+    return ({i: s.variant for i, s in planned.paths.items()}, planned.separation.conflicts,
+            planned.separation.min_distance_m, planned.overall_closest)
+
+
 def test_incremental_index_and_small_caches_change_no_decision(example_schedules, monkeypatch):
-    problem, samples, schedules = example_schedules
+    for problem, samples, recovery_sample in example_schedules:
+        reference = RendezvousPlanner(problem, samples)
+        expected = _outcome(reference, recovery_sample)
+        # Asked again, from the caches: the same answer.
+        assert _outcome(reference, recovery_sample) == expected
+        # Rebuilding the index after every move, and caches that evict all the time: the same answer too.
+        with monkeypatch.context() as patch:
+            patch.setattr(rendezvous, "MAX_MOVED_BESIDE_INDEX", 1)
+            patch.setattr(rendezvous, "MIN_CACHED_KEYS", 8)
+            patch.setattr(rendezvous, "CACHED_KEYS_PER_UAV", 0)
+            patch.setattr(rendezvous, "CACHED_PAIRS", 4)
+            small = RendezvousPlanner(problem, samples)
+            assert _outcome(small, recovery_sample) == expected
+            assert _outcome(small, recovery_sample) == expected
+            assert len(small._tracks) <= 8 and len(small._approaches) <= 4
 
-    def outcome(planner, recovery_sample):
-        planned = planner.plan(recovery_sample)
-        return ({i: s.variant for i, s in planned.paths.items()}, planned.separation.conflicts,
-                planned.separation.min_distance_m, planned.overall_closest)
 
-    reference = RendezvousPlanner(problem, samples)
-    expected = [outcome(reference, s) for s in schedules]
-    # Asked again, from the caches: the same answers.
-    assert [outcome(reference, s) for s in schedules] == expected
-    # Rebuilding the index after every move, and caches that evict all the time: the same answers too.
-    monkeypatch.setattr(rendezvous, "MAX_MOVED_BESIDE_INDEX", 1)
-    monkeypatch.setattr(rendezvous, "MIN_CACHED_KEYS", 8)
-    monkeypatch.setattr(rendezvous, "CACHED_KEYS_PER_UAV", 0)
-    monkeypatch.setattr(rendezvous, "CACHED_PAIRS", 4)
-    small = RendezvousPlanner(problem, samples)
-    assert [outcome(small, s) for s in schedules + schedules] == expected + expected
-    assert len(small._tracks) <= 8 and len(small._approaches) <= 4
+def test_a_moved_uav_is_seen_by_every_other_as_it_flies_now(example_schedules):
+    # White box: the schedule's index plus the moved UAVs beside it find what a fresh index of the
+    # current paths finds, through moves past the rebuild threshold.
+    problem, samples, recovery_sample = example_schedules[-1]
+    planner = RendezvousPlanner(problem, samples)
+    recovered = np.flatnonzero(recovery_sample >= 0)
+    schedule = planner._schedule({i: (i, int(recovery_sample[i]), 0) for i in range(len(problem.uavs))})
+    rng = np.random.default_rng(5)
+    safe_m = problem.parameters.safe_separation_m
+    for step in range(rendezvous.MAX_MOVED_BESIDE_INDEX + 8):
+        uav = int(rng.choice(recovered))
+        key = (uav, int(recovery_sample[uav]), int(rng.integers(len(VARIANTS))))
+        schedule.move(uav, key, planner._track(key))
+        fresh = BoxIndex(schedule.boxes, safe_m)
+        for other in rng.choice(len(problem.uavs), 6, replace=False):
+            ignore = np.zeros(len(problem.uavs), dtype=bool)
+            ignore[other] = True
+            expected = sorted(zip(*(x.tolist() for x in fresh.against(schedule.boxes[other], ignore)), strict=True))
+            found = sorted(zip(*(x.tolist() for x in schedule.near(int(other), schedule.boxes[other])), strict=True))
+            assert found == expected, step
 
 
 def test_is_safe_is_the_plans_verdict(example_schedules):
-    problem, samples, schedules = example_schedules
+    problem, samples, _ = example_schedules[0]
     planner = RendezvousPlanner(problem, samples)
-    assert [planner.is_safe(s) for s in schedules] == [True, False]
-    quick = planner.plan(schedules[1], report=False)
+    safe, unsafe = example_schedules[0][2], example_schedules[1][2]
+    assert planner.is_safe(safe) and not planner.is_safe(unsafe)
+    quick = planner.plan(unsafe, report=False)
     assert math.isnan(quick.separation.min_distance_m) and quick.separation.conflicts
 
 
