@@ -232,6 +232,7 @@ class RendezvousPlanner:
                 del conflicts[pair]
             for approach, other in self._conflicts_of(moved, schedule.keys[moved], schedule):
                 conflicts[(min(moved, other), max(moved, other))] = approach
+        schedule.index = None    # the minimum's search builds indexes of its own: free this one first
         return self._result(schedule, recovered, conflicts, report)
 
     def is_safe(self, recovery_sample: np.ndarray) -> bool:

@@ -53,7 +53,7 @@ DEFAULT_TIME_STEP_S = 1.0
 # reported as "at least this far apart" (see closest_pair).
 REPORT_RADIUS_CAP_M = 100_000.0
 # Candidate rows handled at once, so memory stays bounded however crowded the sky.
-_PAIR_CHUNK = 1 << 20
+_PAIR_CHUNK = 1 << 18
 _NARROW_CHUNK = 1 << 13
 # Boxes are grown by this much, against rounding (the narrow phase computes positions separately).
 _BOX_SLACK_M = 0.01
