@@ -78,7 +78,7 @@ class SweepStats:
 
     schedules: int = 0          # plan() calls
     candidate_pairs: int = 0    # distinct pairs the broad phase could not clear, in whole-schedule checks
-    exact_blocks: int = 0       # (pair, time block)s whose closest approach was computed exactly
+    exact_blocks: int = 0       # (pair, time block)s handed to the narrow phase (screened, then exact)
 
 
 class _LruCache:
@@ -125,6 +125,10 @@ class _Schedule:
         self.index = BoxIndex(self.boxes, self._safe_m, self._max_extent_m)
         self._stale = np.zeros(len(self.boxes), dtype=bool)
         self._moved: list[int] = []
+
+    def drop_index(self) -> None:
+        """Free the index (the minimum's search builds its own): near() cannot be used after this."""
+        self.index = None
 
     def move(self, uav_index: int, key: Key, track: tuple[Flight, FlightBoxes]) -> None:
         self.keys[uav_index] = key
@@ -232,7 +236,7 @@ class RendezvousPlanner:
                 del conflicts[pair]
             for approach, other in self._conflicts_of(moved, schedule.keys[moved], schedule):
                 conflicts[(min(moved, other), max(moved, other))] = approach
-        schedule.index = None    # the minimum's search builds indexes of its own: free this one first
+        schedule.drop_index()
         return self._result(schedule, recovered, conflicts, report)
 
     def is_safe(self, recovery_sample: np.ndarray) -> bool:

@@ -428,8 +428,9 @@ def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, fl
     """Exact closest approach (distance, time) of each (flight_a[i], flight_b[i]) within block[i], on the
     fine grid closed by the first of the two leaving the air. Blocks must be ones both fly in.
 
-    Only approaches closer than below_m are wanted: where a pair provably stays at least below_m apart,
-    the distance is inf (and the time nan) instead.
+    Only approaches closer than below_m are wanted: coarse intervals that provably stay at least that far
+    apart are skipped, so a distance of below_m or more is only that of the rest of the block, or inf
+    (time nan) when nothing was left.
     """
     flight_a, flight_b, block = (np.asarray(x, dtype=np.int64) for x in (flight_a, flight_b, block))
     distance_m, time_s = np.full(block.size, math.inf), np.full(block.size, math.nan)
