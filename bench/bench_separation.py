@@ -163,7 +163,7 @@ def main() -> int:
         return 0
     print("plan() on the earliest-window order schedule of gcs.synthetic swarms (seed 0)")
     print("old: pairs = pairs bounded on the 5 s grid, exact = pairs computed on the 1 s grid")
-    print("new: pairs = distinct pairs the box sweep passed on, exact = (pair, 60 s block)s computed exactly")
+    print("new: pairs = distinct pairs the box sweep passed on, exact = (pair, 60 s block)s given to the narrow phase")
     with tempfile.TemporaryDirectory() as scratch:
         for uav_count in args.sizes:
             started = time.perf_counter()
