@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from gcs.convert import segment_to_model
 from gcs.schemas import (
@@ -46,6 +47,8 @@ class SyntheticSwarm:
     turn_deg: tuple[float, float] = (120.0, 150.0)
     lateral_offset_m: tuple[float, float] = (20_000.0, 150_000.0)
     scattered_fraction: float = 0.7
+    # No two UAVs start closer than this: a swarm already inside its safe separation cannot be planned apart.
+    min_start_spacing_m: float = 2_000.0
 
     def __post_init__(self):
         if not isinstance(self.uav_count, int) or self.uav_count < 1:
@@ -73,17 +76,32 @@ def zigzag_route(rng: np.random.Generator, length_m: float, swarm: SyntheticSwar
     return Path(Pose(0.0, 0.0, math.pi / 2.0), tuple(segments))
 
 
+def _scattered_positions(rng: np.random.Generator, route: Path, swarm: SyntheticSwarm) -> tuple[np.ndarray, np.ndarray]:
+    """UAV positions beside the route's first part, redrawn until none is within min_start_spacing_m of another."""
+    n = swarm.uav_count
+    east_m, north_m = np.empty(n), np.empty(n)
+    redraw = np.arange(n)
+    for _ in range(100):
+        along_m = rng.uniform(0.0, swarm.scattered_fraction * route.length_m, redraw.size)
+        beside = route.sample(along_m)
+        offset_m = rng.uniform(*swarm.lateral_offset_m, redraw.size) * np.where(rng.random(redraw.size) < 0.5, 1, -1)
+        east_m[redraw] = beside.east_m - offset_m * np.sin(beside.heading_rad)
+        north_m[redraw] = beside.north_m + offset_m * np.cos(beside.heading_rad)
+        tree = cKDTree(np.column_stack((east_m, north_m)))
+        pairs = tree.query_pairs(swarm.min_start_spacing_m, output_type="ndarray")
+        if not pairs.size:
+            return east_m, north_m
+        redraw = np.unique(pairs.max(axis=1))              # the later of each close pair is drawn again
+    raise ValueError(f"cannot place {n} UAVs {swarm.min_start_spacing_m:g} m apart beside this route")
+
+
 def synthetic_scenario(swarm: SyntheticSwarm) -> ScenarioModel:
     """A scenario in the JSON format of examples/, built from the seed alone (same seed, same file)."""
     rng = np.random.default_rng(swarm.seed)
     n = swarm.uav_count
     length_m = max(swarm.min_route_m, swarm.route_factor * n * swarm.service_time_s * swarm.mother_speed_m_s)
     route = zigzag_route(rng, length_m, swarm)
-    along_m = rng.uniform(0.0, swarm.scattered_fraction * route.length_m, n)
-    beside = route.sample(along_m)
-    offset_m = rng.uniform(*swarm.lateral_offset_m, n) * np.where(rng.random(n) < 0.5, 1.0, -1.0)
-    east_m = beside.east_m - offset_m * np.sin(beside.heading_rad)
-    north_m = beside.north_m + offset_m * np.cos(beside.heading_rad)
+    east_m, north_m = _scattered_positions(rng, route, swarm)
     heading_rad = rng.uniform(0.0, 2.0 * math.pi, n)
     uavs = [UavStateModel(id=index + 1, east_m=round(float(e), 1), north_m=round(float(nn), 1),
                           heading_deg=round(math_rad_to_compass_deg(float(h)), 3))

@@ -148,11 +148,14 @@ class PathVariant:
     shortest word that can and the paper's preferred construction on it; others approach the goal from
     another side or stretch the path another way, which is what separates two UAVs whose default paths
     cross.
+    tight_loops: loops ("2") in as many turns as fit at radius >= R (the paper's k = ceil(e / 4 pi R) makes
+    them as wide as 2R): a long loiter then takes the smallest disc, which keeps it clear of its neighbours'.
     """
 
     side: int = 1
     position: float = 0.5
     option: int = 0
+    tight_loops: bool = False
 
 
 @dataclass(frozen=True)
@@ -180,20 +183,21 @@ def _words_or_error(start: Pose, goal: Pose, turn_radius_m: float) -> list[Dubin
 
 def construction_options(words: list[DubinsPath], length_m: float,
                          turn_radius_m: float) -> list[tuple[DubinsPath, int]]:
-    """Every (word, construction) pair that makes exactly length_m: words shortest first, and on each word the
-    preferred construction (construction_for_extra) first, then the others that also cover the extra length."""
-    options = []
+    """Every (word, construction) pair that makes exactly length_m: first each word that can (shortest first)
+    with its preferred construction (construction_for_extra), then the other constructions that also cover
+    the extra length on each word. Option 1 is thus another word where there is one: another first turn."""
+    preferred, alternatives = [], []
     for word in words:
         extra = length_m - word.length_m
-        preferred = int(construction_for_extra(extra, word.line_length_m, turn_radius_m))
-        if preferred == HOMOTOPY_NONE:
+        code = int(construction_for_extra(extra, word.line_length_m, turn_radius_m))
+        if code == HOMOTOPY_NONE:
             continue
-        options.append((word, preferred))
-        alternatives = {HOMOTOPY_LOOPS: extra >= TWO_PI * turn_radius_m,
-                        HOMOTOPY_LEGGED_BUMP: word.word in CSC_WORDS and word.line_length_m >= 4.0 * turn_radius_m
-                        and extra >= (TWO_PI - 4.0) * turn_radius_m}
-        options.extend((word, code) for code, covers in alternatives.items() if covers and code != preferred)
-    return options
+        preferred.append((word, code))
+        covers = {HOMOTOPY_LOOPS: extra >= TWO_PI * turn_radius_m,
+                  HOMOTOPY_LEGGED_BUMP: word.word in CSC_WORDS and word.line_length_m >= 4.0 * turn_radius_m
+                  and extra >= (TWO_PI - 4.0) * turn_radius_m}
+        alternatives.extend((word, other) for other, covered in covers.items() if covered and other != code)
+    return preferred + alternatives
 
 
 def shape_from_words(words: list[DubinsPath], goal: Pose, turn_radius_m: float, length_m: float,
@@ -235,7 +239,7 @@ def _build(word: DubinsPath, extra_m: float, code: int, turn_radius_m: float,
         stretched = _bump(line_m, extra_m, turn_radius_m, side)
         homotopy = "1"
     elif code == HOMOTOPY_LOOPS:
-        loops = _loops(extra_m, turn_radius_m, side)
+        loops = _loops(extra_m, turn_radius_m, side, variant.tight_loops)
         if word.word in CSC_WORDS:
             before = line_m * variant.position
             stretched = (Segment.line(before), loops, Segment.line(line_m - before))
@@ -274,8 +278,11 @@ def _bump(line_m: float, extra_m: float, turn_radius_m: float, side: float) -> t
             Segment(side * curvature, quarter))
 
 
-def _loops(extra_m: float, turn_radius_m: float, side: float) -> Segment:
-    turns = max(1, math.ceil(extra_m / (2.0 * TWO_PI * turn_radius_m) - 1e-12))
+def _loops(extra_m: float, turn_radius_m: float, side: float, tight: bool = False) -> Segment:
+    if tight:
+        turns = max(1, math.floor(extra_m / (TWO_PI * turn_radius_m) + 1e-12))
+    else:
+        turns = max(1, math.ceil(extra_m / (2.0 * TWO_PI * turn_radius_m) - 1e-12))
     radius = extra_m / (TWO_PI * turns)
     radius = min(max(radius, turn_radius_m), 2.0 * turn_radius_m)
     return Segment(side / radius, extra_m)

@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from planner.dubins import dubins_word_paths_many
+from planner.errors import UncoveredLengthError
 from planner.homotopy import PathVariant, ShapedPath, shape_from_words
 from planner.problem import RecoveryProblem
 from planner.route import RouteSamples
@@ -41,9 +42,17 @@ from planner.separation import (
     pair_minima,
 )
 
-# Tried in order: the default first, then the mirror image, then the loop moved along the segment.
-VARIANTS = (PathVariant(1, 0.5), PathVariant(-1, 0.5), PathVariant(1, 0.15), PathVariant(-1, 0.15),
-            PathVariant(1, 0.85), PathVariant(-1, 0.85))
+# Tried in order. The default loiters first, in the tightest loops, at the start of the straight segment:
+# near where the UAV is, where the swarm is spread out, rather than on the way in, where paths converge on
+# the route (on 1000-UAV synthetic swarms it starts with a seventh of the conflicts of mid-segment loops as wide
+# as 2R). Then its mirror image, the loops moved along the segment, the widest loops, and the other (Dubins
+# word, construction) options that make the length, which leave with another first turn or approach the
+# recovery point another way. A variant that does not exist for a path is skipped.
+_SHAPES = ((1, 0.0), (-1, 0.0), (1, 0.15), (-1, 0.15), (1, 0.5), (-1, 0.5), (1, 0.85), (-1, 0.85))
+_OTHER_OPTION_SHAPES = ((1, 0.0), (-1, 0.0), (1, 0.5), (-1, 0.5))
+VARIANTS = (tuple(PathVariant(side, position, 0, tight) for tight in (True, False) for side, position in _SHAPES)
+            + tuple(PathVariant(side, position, option, True) for option in range(1, 6)
+                    for side, position in _OTHER_OPTION_SHAPES))
 NOT_RECOVERED = -1
 # Paths and boxes kept: enough for the GA's thousands of schedules of a small swarm to share them,
 # and for one plan of a large swarm (its N paths and the variants tried) to fit.
@@ -51,6 +60,8 @@ MIN_CACHED_KEYS = 4096
 CACHED_KEYS_PER_UAV = 3
 # Pair results kept (about 200 bytes each).
 CACHED_PAIRS = 1 << 16
+# Pairs of variants that keep two stuck UAVs apart, checked against everyone else, before giving up on them.
+PAIR_TRIALS = 40
 # Moved UAVs are compared one by one beside the index; past this many the index is rebuilt.
 MAX_MOVED_BESIDE_INDEX = 32
 
@@ -70,6 +81,7 @@ class RendezvousPaths:
     separation: SeparationReport        # over pairs with at least one recovered UAV
     overall_min_distance_m: float       # over every pair of airborne UAVs, unrecovered ones included
     overall_closest: ClosestApproach | None
+    keys: dict[int, Key] = field(default_factory=dict)   # every UAV's final (UAV, sample, variant)
 
 
 @dataclass
@@ -167,14 +179,17 @@ class RendezvousPlanner:
         self._approaches = _LruCache(CACHED_PAIRS)
         self.stats = SweepStats()
 
+    @property
+    def problem(self) -> RecoveryProblem:
+        return self._problem
+
     # --- paths, flights and boxes
 
-    def shaped_path(self, key: Key) -> ShapedPath:
-        shaped = self._shapes.get(key)
-        if shaped is None:
+    def shaped_path(self, key: Key) -> ShapedPath | None:
+        """The path of a key; None for a variant whose option does not exist for it."""
+        if key not in self._shapes:
             self._prepare_shapes([key])
-            shaped = self._shapes.get(key)
-        return shaped
+        return self._shapes.get(key)
 
     def _prepare_shapes(self, keys) -> None:
         """Build the missing paths; their Dubins words in one vectorised call."""
@@ -187,8 +202,16 @@ class RendezvousPlanner:
                                        params.uav_turn_radius_m)
         for key, goal, word_paths in zip(missing, goals, words, strict=True):
             length_m = params.uav_speed_m_s * float(self._samples.times_s[key[1]])
-            self._shapes.put(key, shape_from_words(word_paths, goal, params.uav_turn_radius_m, length_m,
-                                                   VARIANTS[key[2]]))
+            try:
+                shaped = shape_from_words(word_paths, goal, params.uav_turn_radius_m, length_m, VARIANTS[key[2]])
+            except UncoveredLengthError:
+                if key[2] == 0:
+                    raise     # the schedule's own sample is always flyable: this would be a planner bug
+                shaped = None     # this variant's option does not exist for this path
+            self._shapes.put(key, shaped)
+
+    def variant_exists(self, key: Key) -> bool:
+        return key[1] == NOT_RECOVERED or self.shaped_path(key) is not None
 
     def _track(self, key: Key) -> tuple[Flight, FlightBoxes]:
         track = self._tracks.get(key)
@@ -213,29 +236,43 @@ class RendezvousPlanner:
 
     # --- schedules
 
-    def plan(self, recovery_sample: np.ndarray, report: bool = True) -> RendezvousPaths:
+    def plan(self, recovery_sample: np.ndarray, report: bool = True,
+             warm_start: RendezvousPaths | None = None) -> RendezvousPaths:
         """Paths for a schedule (recovery sample index per UAV, NOT_RECOVERED for none), deconflicted.
 
         report: compute the closest approaches (else only the conflicts, a quicker yes/no).
+        warm_start: a plan of a schedule that differs in a few UAVs; those with the same recovery sample start
+        from its variants, so only the conflicts near the change are searched again.
         """
         recovery_sample = np.asarray(recovery_sample)
         self.stats.schedules += 1
         recovered = [int(i) for i in np.argsort(recovery_sample, kind="stable") if recovery_sample[i] >= 0]
-        variant = {i: 0 for i in recovered}
-        schedule = self._schedule({i: (i, int(recovery_sample[i]), 0) for i in range(len(recovery_sample))})
+        keys = {i: (i, int(recovery_sample[i]), 0) for i in range(len(recovery_sample))}
+        if warm_start is not None:
+            keys.update({i: key for i, key in warm_start.keys.items() if key[1] == keys[i][1]})
+        variant = {i: keys[i][2] for i in recovered}
+        schedule = self._schedule(keys)
         conflicts = self._all_conflicts(schedule)
-        # Each round fixes the worst conflict by moving one UAV to its least-conflicting variant.
+        # Each round takes the worst conflict not yet found stuck and moves one of its UAVs to its
+        # least-conflicting variant. A conflict neither UAV can reduce is set aside, not the end of the search.
+        stuck: set[tuple[int, int]] = set()
         for _ in range(4 * len(recovered) + 1):
-            if not conflicts:
+            open_conflicts = [item for item in conflicts.items() if item[0] not in stuck]
+            if not open_conflicts:
                 break
-            (i, j), _ = min(conflicts.items(), key=lambda item: item[1].distance_m)
+            (i, j), _ = min(open_conflicts, key=lambda item: item[1].distance_m)
             moved = self._resolve_one(i, j, recovery_sample, variant, schedule)
-            if moved is None:
-                break
-            for pair in [pair for pair in conflicts if moved in pair]:
+            moved_uavs = [moved] if moved is not None else self._resolve_pair(i, j, recovery_sample, variant,
+                                                                             schedule)
+            if not moved_uavs:
+                stuck.add((i, j))
+                continue
+            stuck = {pair for pair in stuck if not set(pair) & set(moved_uavs)}
+            for pair in [pair for pair in conflicts if set(pair) & set(moved_uavs)]:
                 del conflicts[pair]
-            for approach, other in self._conflicts_of(moved, schedule.keys[moved], schedule):
-                conflicts[(min(moved, other), max(moved, other))] = approach
+            for uav in moved_uavs:
+                for approach, other in self._conflicts_of(uav, schedule.keys[uav], schedule):
+                    conflicts[(min(uav, other), max(uav, other))] = approach
         schedule.drop_index()
         return self._result(schedule, recovered, conflicts, report)
 
@@ -321,6 +358,8 @@ class RendezvousPlanner:
                 if candidate == variant[uav_index]:
                     continue
                 key = (uav_index, int(recovery_sample[uav_index]), candidate)
+                if not self.variant_exists(key):
+                    continue
                 score = self._conflict_count(uav_index, key, schedule)
                 if score < best_score:
                     best_variant, best_score = candidate, score
@@ -333,11 +372,52 @@ class RendezvousPlanner:
                 return uav_index
         return None
 
+    def _resolve_pair(self, i, j, recovery_sample, variant, schedule: _Schedule) -> list[int]:
+        """Move i and j together, when neither alone can leave the other: the first pair of variants (fewest
+        changes first) that keeps the two apart and gives them fewer conflicts with everyone than now.
+        Needed where two UAVs fly nearly the same path (neighbours in the swarm and in the order): any loop
+        one of them moves is still in the other's way."""
+        if i not in variant or j not in variant:
+            return []
+        safe_m = self._problem.parameters.safe_separation_m
+        sample_i, sample_j = int(recovery_sample[i]), int(recovery_sample[j])
+        options_i = [v for v in range(len(VARIANTS)) if self.variant_exists((i, sample_i, v))]
+        options_j = [v for v in range(len(VARIANTS)) if self.variant_exists((j, sample_j, v))]
+        now = {pair for u in (i, j) for _, other in self._conflicts_of(u, schedule.keys[u], schedule)
+               for pair in [(min(u, other), max(u, other))]}
+        checked_against_all = 0
+        for vi, vj in sorted(((a, b) for a in options_i for b in options_j), key=lambda ab: (ab[0] + ab[1], ab)):
+            key_i, key_j = (i, sample_i, vi), (j, sample_j, vj)
+            if self._pair_distance_m(key_i, key_j) < safe_m:
+                continue
+            checked_against_all += 1
+            if checked_against_all > PAIR_TRIALS:
+                break
+            others = {(min(u, other), max(u, other)) for u, key in ((i, key_i), (j, key_j))
+                      for _, other in self._conflicts_of(u, key, schedule) if other not in (i, j)}
+            if len(others) < len(now):
+                for uav, key, chosen in ((i, key_i, vi), (j, key_j, vj)):
+                    variant[uav] = chosen
+                    schedule.move(uav, key, self._track(key))
+                return [i, j]
+        return []
+
+    def _pair_distance_m(self, key_a: Key, key_b: Key) -> float:
+        """Closest approach of two keys alone (at least the safe separation when they stay that far apart)."""
+        (flight_a, boxes_a), (flight_b, boxes_b) = self._track(key_a), self._track(key_b)
+        blocks = boxes_within(boxes_a, boxes_b, self._problem.parameters.safe_separation_m)
+        if not blocks.size:
+            return math.inf
+        zeros = np.zeros(blocks.size, dtype=np.int64)
+        _, _, distance, _ = self._pair_approaches([flight_a, flight_b], [key_a, key_b], zeros, zeros + 1, blocks)
+        return float(distance.min())
+
     def _result(self, schedule: _Schedule, recovered, conflicts, report: bool) -> RendezvousPaths:
         report_conflicts = tuple(sorted(conflicts.values(), key=lambda c: c.distance_m))
         paths = {i: self.shaped_path(schedule.keys[i]) for i in recovered}
+        keys = dict(schedule.keys)
         if not report:
-            return RendezvousPaths(paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None)
+            return RendezvousPaths(paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None, keys)
         overall_m, overall = self._closest(schedule, None)
         if report_conflicts:
             # Every pair closer than the safe separation is a conflict: the closest one is the minimum.
@@ -348,7 +428,7 @@ class RendezvousPlanner:
             relevant_m, relevant_pair = self._closest(schedule, schedule.recovered)
             relevant = self._as_approach(schedule, relevant_pair)
         return RendezvousPaths(paths, SeparationReport(relevant_m, relevant, report_conflicts), overall_m,
-                               self._as_approach(schedule, overall))
+                               self._as_approach(schedule, overall), keys)
 
     def _closest(self, schedule: _Schedule, eligible: np.ndarray | None) -> tuple[float, PairApproach | None]:
         params = self._problem.parameters

@@ -9,7 +9,8 @@ plan_recovery(problem) is the planner's one entry point. Methods:
 
 Whatever the method, candidate schedules are tried best first until one keeps every recovered UAV at the
 safe separation from all others, with the homotopies' free choices searched to make that possible. If none
-of auto's candidates does, the order search runs again with the separation check on every move.
+does, planner.deconflict changes the order around the conflicts of the best one (a second time budget of
+solver.time_limit_s).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner import bounds, exact, ga
+from planner.deconflict import repair
 from planner.feasibility import FeasibilityTable
 from planner.order_search import search_order
 from planner.problem import RecoveryProblem
@@ -53,22 +55,15 @@ def plan_recovery(problem: RecoveryProblem) -> RecoveryPlan:
     separation without saying so (RecoveryPlan.separation_ok and the solver note).
     """
     started = time.perf_counter()
-    deadline = started + problem.solver.time_limit_s
     windows = compute_windows(problem)
     rendezvous = RendezvousPlanner(problem, windows.samples)
-    search = _search_order(problem, windows.table, rendezvous, deadline)
-    chosen, paths, tried = _first_safe(search.candidates, rendezvous)
-    if not paths.separation.is_safe and search.method in ("ls", "ils"):
-        search = _search_safe_order(problem, windows.table, rendezvous, deadline, search)
-        chosen, paths, tried = _first_safe(search.candidates, rendezvous)
-    note = search.note
-    if tried > 1:
-        note = _join(note, f"the first {tried - 1} ranked schedule(s) could not keep the safe separation; "
-                           f"candidate {tried} was used")
+    # solver.time_limit_s bounds the order search itself (not the windows before it); the repair of
+    # separation conflicts after it gets a budget of the same length.
+    search = _search_order(problem, windows.table, rendezvous, time.perf_counter() + problem.solver.time_limit_s)
+    chosen, paths, separation_note = _separate(problem, windows.table, search.candidates, rendezvous)
+    note = _join(search.note, separation_note) if separation_note else search.note
     if not paths.separation.is_safe:
-        worst = paths.separation.conflicts[0]
-        note = _join(note, f"no candidate schedule keeps the safe separation: UAVs {worst.uav_a} and "
-                           f"{worst.uav_b} come within {worst.distance_m:.0f} m at t = {worst.time_s:.0f} s")
+        note = _join(note, _unsafe_note(problem, paths))
     overall = paths.overall_closest
     if paths.separation.is_safe and overall and overall.distance_m < problem.parameters.safe_separation_m:
         note = _join(note, f"UAVs {overall.uav_a} and {overall.uav_b} are not recovered and, holding their "
@@ -91,6 +86,22 @@ def _status(search: _OrderSearch, chosen: ScheduleOutcome, paths: RendezvousPath
         return SolverStatus.INFEASIBLE
     proven = search.upper_bound is not None and chosen.objective >= search.upper_bound - OPTIMALITY_TOLERANCE
     return SolverStatus.OPTIMAL if proven and paths.separation.is_safe else SolverStatus.FEASIBLE
+
+
+def _unsafe_note(problem: RecoveryProblem, paths: RendezvousPaths) -> str:
+    """Why the plan breaks the safe separation, and whether any plan could have kept it."""
+    safe_m = problem.parameters.safe_separation_m
+    pose_of = {uav.uav_id: uav.pose for uav in problem.uavs}
+    already = [c for c in paths.separation.conflicts if pose_of[c.uav_a].distance_to_m(pose_of[c.uav_b]) < safe_m]
+    worst = paths.separation.conflicts[0]
+    note = (f"no candidate schedule keeps the safe separation: UAVs {worst.uav_a} and {worst.uav_b} come within "
+            f"{worst.distance_m:.0f} m at t = {worst.time_s:.0f} s")
+    if already:
+        pairs = ", ".join(f"{c.uav_a} and {c.uav_b} "
+                          f"({pose_of[c.uav_a].distance_to_m(pose_of[c.uav_b]):.0f} m)" for c in already[:5])
+        note += (f"; UAVs {pairs} are already closer than {safe_m:.0f} m at the epoch, so no plan can keep them "
+                 "apart: separate them before planning")
+    return note
 
 
 def _join(first: str, second: str) -> str:
@@ -131,27 +142,6 @@ def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous:
                         result.generations_run, result.time_limited)
 
 
-def _search_safe_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous: RendezvousPlanner,
-                       deadline: float, unconstrained: _OrderSearch) -> _OrderSearch:
-    """The order search again, every move checked for separation; the unconstrained candidates follow its
-    results, so the first safe one of either is used."""
-    params, solver = problem.parameters, problem.solver
-    tau, alpha, beta = params.service_time_s, params.alpha, params.beta
-
-    def is_sequence_safe(sequence: np.ndarray) -> bool:
-        outcome = evaluate_sequence(table, sequence, tau, alpha, beta)
-        return rendezvous.is_safe(outcome.recovery_sample_index)
-
-    found = search_order(table, tau, alpha, beta, solver.seed, max(deadline - time.perf_counter(), 0.0),
-                         MAX_CANDIDATES, is_sequence_safe=is_sequence_safe)
-    candidates = _rank_unique(list(found.candidates)) + [c for c in unconstrained.candidates
-                                                         if c.recovered_order not in
-                                                         {f.recovered_order for f in found.candidates}]
-    return _OrderSearch(tuple(candidates), found.method, found.status, unconstrained.upper_bound, 0,
-                        found.time_limited or unconstrained.time_limited,
-                        "separation checked on every move of the order search")
-
-
 def _evaluate_rows(table, rows, tau, alpha, beta) -> list[ScheduleOutcome]:
     return [evaluate_sequence(table, row, tau, alpha, beta) for row in rows]
 
@@ -167,14 +157,34 @@ def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:
     return unique
 
 
-def _first_safe(candidates, rendezvous: RendezvousPlanner) -> tuple[ScheduleOutcome, RendezvousPaths, int]:
-    first_paths = None
-    for tried, outcome in enumerate(candidates, start=1):
-        paths = rendezvous.plan(outcome.recovery_sample_index)
-        if paths.separation.is_safe:
-            return outcome, paths, tried
-        first_paths = first_paths or (outcome, paths)
-    return first_paths[0], first_paths[1], 1
+def _separate(problem: RecoveryProblem, table: FeasibilityTable, candidates: tuple[ScheduleOutcome, ...],
+              rendezvous: RendezvousPlanner) -> tuple[ScheduleOutcome, RendezvousPaths, str]:
+    """The best candidate that keeps the safe separation, and what it took.
+
+    The best candidate as planned (its paths' variants searched); else the best repaired by changing the order
+    near its conflicts (planner.deconflict), kept if no later candidate could beat it; else the later
+    candidates in turn. If none is safe, the best one, repaired as far as it went. After the first plan,
+    this gets a budget of solver.time_limit_s.
+    """
+    best = candidates[0]
+    paths = rendezvous.plan(best.recovery_sample_index)
+    if paths.separation.is_safe:
+        return best, paths, ""
+    deadline = time.perf_counter() + problem.solver.time_limit_s
+    params = problem.parameters
+    repaired = repair(table, best, paths, rendezvous, params.service_time_s, params.alpha, params.beta, deadline)
+    repair_note = (f"the best schedule had {len(paths.separation.conflicts)} separation conflict(s) its paths' "
+                   f"variants could not remove; {repaired.moves} change(s) to the order near them "
+                   f"({repaired.trials} schedules tried) left {len(repaired.paths.separation.conflicts)}")
+    repaired_safe = repaired.paths.separation.is_safe
+    for tried, outcome in enumerate(candidates[1:], start=2):
+        if (repaired_safe and outcome.objective <= repaired.outcome.objective) or time.perf_counter() >= deadline:
+            break
+        candidate_paths = rendezvous.plan(outcome.recovery_sample_index, warm_start=paths)
+        if candidate_paths.separation.is_safe:
+            return outcome, candidate_paths, (f"the first {tried - 1} ranked schedule(s) could not keep the safe "
+                                              f"separation; candidate {tried} was used")
+    return repaired.outcome, repaired.paths, repair_note
 
 
 def _assemble(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutcome, paths: RendezvousPaths,

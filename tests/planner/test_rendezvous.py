@@ -68,21 +68,26 @@ def test_deconflicted_paths_are_safe_by_brute_force_and_keep_their_schedule():
                                                          * schedule.recovery_time_s[index], abs=1e-3)
             goal = windows.samples.pose(int(schedule.recovery_sample_index[index]))
             assert shaped.path.end.distance_to_m(goal) < 1e-3
-    assert safe > 0 and unsafe > 0
+    # With the construction options and tighter loops among the variants, all twelve are made safe (with
+    # the six side and position variants alone, some were not); the unsafe branch is exercised by the
+    # straight-route schedules below.
+    assert safe == 12 and unsafe == 0
     # Some of these schedules were only made safe by moving a bump or loop (a non-default variant).
     assert resolved > 0
 
 
 def _ga_schedules(name: str, wanted) -> tuple:
-    """The first schedules of a GA population on an example that pass each test in wanted (a function
-    of the schedule and its plan), in that order."""
+    """The first schedules of a GA population on an example, then of seeded random orders, that pass each
+    test in wanted (a function of the schedule and its plan), in that order."""
     _, problem = load_problem(EXAMPLE.with_name(f"{name}.json"))
     windows = compute_windows(problem)
     tau = problem.parameters.service_time_s
     result = run_ga(windows.table, tau, settings=GaSettings(generations=200), rng=3)
     planner = RendezvousPlanner(problem, windows.samples)
     chosen = [None] * len(wanted)
-    for row in result.final_population:
+    rng = np.random.default_rng(0)
+    random_orders = [rng.permutation(len(problem.uavs)) for _ in range(600)]
+    for row in [*result.final_population, *random_orders]:
         schedule = evaluate_sequence(windows.table, row, tau)
         planned = planner.plan(schedule.recovery_sample_index)
         for k, test in enumerate(wanted):
@@ -106,14 +111,15 @@ def _closest_pair_unrecovered(problem, schedule, planned) -> bool:
 @pytest.fixture(scope="module")
 def example_schedules():
     """Schedules that exercise the planner: on the straight route (ten UAVs without a window hold their
-    course) one made safe by moving UAVs whose closest pair is two unrecovered UAVs, and an unsafe one;
-    on the manoeuvring route one that needs five variant moves."""
+    course) one made safe by moving UAVs whose closest pair is two unrecovered UAVs; on the manoeuvring
+    route an unsafe one (3 random orders in 600 are, with every variant tried) and a safe one that needs five
+    variant moves (last)."""
     straight = _ga_schedules("swarm30_straight", [
-        lambda problem, s, p: p.separation.is_safe and _moved(p) > 0 and _closest_pair_unrecovered(problem, s, p),
-        lambda problem, s, p: not p.separation.is_safe])
-    maneuvering = _ga_schedules("swarm30_maneuvering", [lambda problem, s, p: _moved(p) >= 5])
-    return [(straight[0], straight[1], schedule) for schedule in straight[2]] + \
-        [(maneuvering[0], maneuvering[1], maneuvering[2][0])]
+        lambda problem, s, p: p.separation.is_safe and _moved(p) > 0 and _closest_pair_unrecovered(problem, s, p)])
+    maneuvering = _ga_schedules("swarm30_maneuvering", [lambda problem, s, p: not p.separation.is_safe,
+                                                        lambda problem, s, p: p.separation.is_safe and _moved(p) >= 5])
+    return [(straight[0], straight[1], straight[2][0])] + \
+        [(maneuvering[0], maneuvering[1], schedule) for schedule in maneuvering[2]]
 
 
 def _uav_pair(problem, approach) -> tuple[int, int]:
@@ -174,7 +180,8 @@ def test_a_moved_uav_is_seen_by_every_other_as_it_flies_now(example_schedules):
     safe_m = problem.parameters.safe_separation_m
     for step in range(rendezvous.MAX_MOVED_BESIDE_INDEX + 8):
         uav = int(rng.choice(recovered))
-        key = (uav, int(recovery_sample[uav]), int(rng.integers(len(VARIANTS))))
+        existing = [v for v in range(len(VARIANTS)) if planner.variant_exists((uav, int(recovery_sample[uav]), v))]
+        key = (uav, int(recovery_sample[uav]), int(rng.choice(existing)))
         schedule.move(uav, key, planner._track(key))
         fresh = BoxIndex(schedule.boxes, safe_m)
         for other in rng.choice(len(problem.uavs), 6, replace=False):
@@ -186,9 +193,9 @@ def test_a_moved_uav_is_seen_by_every_other_as_it_flies_now(example_schedules):
 
 
 def test_is_safe_is_the_plans_verdict(example_schedules):
-    problem, samples, _ = example_schedules[0]
+    problem, samples, _ = example_schedules[1]
     planner = RendezvousPlanner(problem, samples)
-    safe, unsafe = example_schedules[0][2], example_schedules[1][2]
+    safe, unsafe = example_schedules[2][2], example_schedules[1][2]
     assert planner.is_safe(safe) and not planner.is_safe(unsafe)
     quick = planner.plan(unsafe, report=False)
     assert math.isnan(quick.separation.min_distance_m) and quick.separation.conflicts
