@@ -31,6 +31,8 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench_planner.py
 	$(BIN)/python bench/bench_scheduling.py
+	$(BIN)/python bench/bench_separation.py
+	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_sim.py
 	$(BIN)/python bench/bench_upload.py
 

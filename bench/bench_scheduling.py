@@ -6,11 +6,11 @@
     (the scalar planner.schedule.evaluate_sequence); then the default order search (planner.order_search)
     and the plain first-improvement swap climb on the same tables.
 (c) the exact subset DP at N=20, and the GA's and the order search's gaps to it.
-(d) whether the GA adds anything to the order search: the GA followed by descents from its best
+(e) whether the GA adds anything to the order search: the GA followed by descents from its best
     individuals, next to the order search, on random, adversarial and realistic tables of 25-80 UAVs.
 
 Tables: examples/swarm30_*.json through the lead's planner.windows when available, and a synthetic
-table with multi-region windows (K=3000, fixed seed) in any case; (d) makes its own.
+table with multi-region windows (K=3000, fixed seed) in any case; (e) makes its own.
 """
 
 from __future__ import annotations
@@ -187,7 +187,7 @@ def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
 def bench_ga_in_auto(seed: int) -> None:
     """Does the paper's GA, followed by descents from its best distinct individuals, find better orders than
     the order search? Side by side on random, adversarial and realistic tables of 25-80 UAVs."""
-    print("(d) the order search against the GA followed by descents from its 5 best distinct individuals")
+    print("(e) the order search against the GA followed by descents from its 5 best distinct individuals")
     wins = {"search": 0, "ga": 0, "tie": 0}
     for index in range(12):
         rng = np.random.default_rng(seed * 1000 + index)

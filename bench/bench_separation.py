@@ -34,9 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from gcs.scenario_io import to_problem  # noqa: E402
 from gcs.synthetic import SyntheticSwarm, synthetic_scenario  # noqa: E402
-from planner.feasibility import FeasibilityTable  # noqa: E402
 from planner.local_search import earliest_window_order  # noqa: E402
-from planner.problem import RecoveryProblem  # noqa: E402
 from planner.schedule import evaluate_sequence  # noqa: E402
 from planner.windows import compute_windows  # noqa: E402
 
@@ -44,21 +42,14 @@ OLD_COMMIT = "9ab0276"          # the last commit with the all-pairs check
 SIZES = (30, 200, 1000)
 OLD_SIZES = (30, 200)           # at 1000 the old check cannot even start
 OLD_MEMORY_LIMIT_GB = 6.0
-WINDOW_CHUNK_UAVS = 100
 
 
 def earliest_window_schedule(uav_count: int, seed: int = 0):
     problem = to_problem(synthetic_scenario(SyntheticSwarm(uav_count, seed)))
-    rows, samples = [], None
-    for first in range(0, uav_count, WINDOW_CHUNK_UAVS):
-        part = RecoveryProblem(problem.uavs[first:first + WINDOW_CHUNK_UAVS], problem.mother_route,
-                               problem.parameters, problem.solver)
-        windows = compute_windows(part)
-        rows.append(windows.table.feasible)
-        samples = windows.samples
-    table = FeasibilityTable(samples.times_s, np.vstack(rows))
+    windows = compute_windows(problem)
+    table = windows.table
     outcome = evaluate_sequence(table, earliest_window_order(table), problem.parameters.service_time_s)
-    return problem, samples, outcome.recovery_sample_index
+    return problem, windows.samples, outcome.recovery_sample_index
 
 
 def old_planner_class():

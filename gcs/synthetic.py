@@ -56,7 +56,7 @@ class SyntheticSwarm:
 
 
 def zigzag_route(rng: np.random.Generator, length_m: float, swarm: SyntheticSwarm) -> Path:
-    """Legs and alternating arcs from the origin, heading north, until the route is length_m long."""
+    """Legs and alternating arcs from the origin, heading north, exactly length_m long."""
     segments: list[Segment] = []
     flown_m, side = 0.0, 1.0 if rng.random() < 0.5 else -1.0
     first_turn = True
@@ -70,6 +70,9 @@ def zigzag_route(rng: np.random.Generator, length_m: float, swarm: SyntheticSwar
         turn_rad = math.radians(rng.uniform(*swarm.turn_deg)) * (0.5 if first_turn else 1.0)
         first_turn = False
         arc = Segment.arc(rng.uniform(*swarm.turn_radius_m), side * turn_rad)
+        if flown_m + arc.length_m > length_m:        # no room for the turn: finish straight, exactly on length
+            segments.append(Segment.line(length_m - flown_m))
+            break
         segments.append(arc)
         flown_m += arc.length_m
         side = -side

@@ -20,13 +20,15 @@ from dataclasses import dataclass
 
 from planner.errors import ProblemError
 
-# Memory model (bytes). Base: the interpreter, numpy, scipy; chunk: compute_windows' arrays (CHUNK_CELLS
-# cells, several float64 arrays each); per sample: route samples, clocks and index tables; per UAV-second:
-# the separation check's coarse tracks and boxes.
-BASE_BYTES = 150 * 2**20
-WINDOW_CHUNK_BYTES = 120 * 2**20
+# Memory model (bytes), fitted to bench/bench_scale.py's measured peaks (102 MB at N = 30, 121 MB at 200,
+# 132 MB at 500, 240-335 MB at 1000: about 1.3-2.3 bytes per UAV-second above the base) with a margin of two.
+# Base: the interpreter, numpy, scipy; chunk: compute_windows' arrays (CHUNK_CELLS cells, several float64
+# arrays each); per sample: route samples, clocks and index tables; per UAV-second: the separation check's
+# paths, boxes and their caches.
+BASE_BYTES = 100 * 2**20
+WINDOW_CHUNK_BYTES = 60 * 2**20
 BYTES_PER_SAMPLE = 200
-BYTES_PER_UAV_SECOND = 8.0
+BYTES_PER_UAV_SECOND = 4.0
 
 
 class WorkLimitError(ProblemError):

@@ -8,7 +8,7 @@
    limit.
 
 The paper's GA is not part of it: on random, adversarial and realistic tables of 25 to 80 UAVs
-(bench/bench_scheduling.py (d)), the GA followed by descents from its five best distinct individuals never
+(bench/bench_scheduling.py (e)), the GA followed by descents from its five best distinct individuals never
 found a better order than these steps did (better on 6 of 12, equal on 6). It remains the 'ga' method, as the
 paper describes it.
 

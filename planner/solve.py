@@ -7,10 +7,10 @@ plan_recovery(problem) is the planner's one entry point. Methods:
 * "auto" (default): "exact" up to solver.exact_max_uavs UAVs; above that, planner.order_search (descents,
   the swap climb and iterated local search, stopping at the proven closing bound or the time limit).
 
-Whatever the method, candidate schedules are tried best first until one keeps every recovered UAV at the
-safe separation from all others, with the homotopies' free choices searched to make that possible. If none
-does, planner.deconflict changes the order around the conflicts of the best one (a second time budget of
-solver.time_limit_s).
+Whatever the method, the best schedule is planned first, with the homotopies' free choices searched to keep
+every recovered UAV at the safe separation from all others. Conflicts they cannot remove are repaired by
+changing the order near them (planner.deconflict); only then are worse candidates tried (_separate; a second
+time budget of solver.time_limit_s).
 """
 
 from __future__ import annotations
