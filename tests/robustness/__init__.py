@@ -1,0 +1,1 @@
+"""Robustness: bad input, hostile networks, faults and crashes. Every test here is bounded in time."""
