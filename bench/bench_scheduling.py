@@ -31,7 +31,7 @@ from planner.feasibility import FeasibilityTable  # noqa: E402
 from planner.ga import GaSettings, run_ga  # noqa: E402
 from planner.local_search import descend, earliest_window_order, swap_hill_climb  # noqa: E402
 from planner.order_search import search_order  # noqa: E402
-from planner.schedule import evaluate_sequence  # noqa: E402
+from planner.schedule import ScheduleRules  # noqa: E402
 from tests.planner.tables import late_window_table, random_table, realistic_table  # noqa: E402
 
 TAU_S, ALPHA, BETA = 60.0, 0.5, 0.5
@@ -80,7 +80,7 @@ def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int):
 
     def evaluate(individual):
         started = time.perf_counter()
-        value = evaluate_sequence(table, individual, TAU_S, ALPHA, BETA).objective
+        value = ScheduleRules(table, TAU_S, ALPHA, BETA).evaluate(individual).objective
         fitness_time[0] += time.perf_counter() - started
         return (value,)
 
@@ -132,7 +132,7 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
     for name, table in tables.items():
         result, wall_s, cpu_s = timed(run_ga, table, TAU_S, ALPHA, BETA, PAPER, seed)
         found, found_s, _ = timed(search_order, table, TAU_S, ALPHA, BETA, seed, 10.0)
-        baseline = swap_hill_climb(table, earliest_window_order(table), TAU_S, ALPHA, BETA)
+        baseline = swap_hill_climb(ScheduleRules(table, TAU_S, ALPHA, BETA), earliest_window_order(table))
         print(f"    {name} ({describe(table)}):")
         print(f"      GA {result.generations_run} generations: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), "
               f"J*100 = {result.best_outcome.objective * 100:.3f}, recovered "
@@ -164,7 +164,8 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
     # One run of a GA says little about its quality: compare the mean over seeds, same generations.
     short = GaSettings(generations=QUALITY_GENERATIONS)
     deap_objectives = [deap_ga(table, short, s)[1] for s in QUALITY_SEEDS]
-    ours_objectives = [run_ga(table, TAU_S, ALPHA, BETA, short, s).best_outcome.objective for s in QUALITY_SEEDS]
+    rules = ScheduleRules(table, TAU_S, ALPHA, BETA)
+    ours_objectives = [run_ga(rules, short, s).best_outcome.objective for s in QUALITY_SEEDS]
     print(f"      quality over seeds {list(QUALITY_SEEDS)} at {QUALITY_GENERATIONS} generations: "
           f"DEAP mean J*100 = {np.mean(deap_objectives) * 100:.3f} (min {min(deap_objectives) * 100:.3f}), "
           f"numpy mean J*100 = {np.mean(ours_objectives) * 100:.3f} (min {min(ours_objectives) * 100:.3f})")
@@ -199,12 +200,12 @@ def bench_ga_in_auto(seed: int) -> None:
         found, found_s, _ = timed(search_order, table, tau, ALPHA, BETA, seed, 30.0)
 
         def ga_then_descents(table=table, tau=tau):
-            ga = run_ga(table, tau, ALPHA, BETA, PAPER, seed)
+            ga = run_ga(ScheduleRules(table, tau, ALPHA, BETA), PAPER, seed)
             starts = [ga.best_sequence]
             for row in ga.final_population:
                 if tuple(int(u) for u in row) not in starts and len(starts) < 5:
                     starts.append(tuple(int(u) for u in row))
-            return max(descend(table, start, tau, ALPHA, BETA).objective for start in starts)
+            return max(descend(ScheduleRules(table, tau, ALPHA, BETA), start).objective for start in starts)
 
         ga_best, ga_s, _ = timed(ga_then_descents)
         verdict = "tie" if abs(ga_best - found.best.objective) < 1e-12 else \

@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 from gcs.scenario_io import to_problem  # noqa: E402
 from gcs.synthetic import SyntheticSwarm, synthetic_scenario  # noqa: E402
 from planner.local_search import earliest_window_order  # noqa: E402
-from planner.schedule import evaluate_sequence  # noqa: E402
+from planner.schedule import ScheduleRules  # noqa: E402
 from planner.windows import compute_windows  # noqa: E402
 
 OLD_COMMIT = "9ab0276"          # the last commit with the all-pairs check
@@ -48,7 +48,7 @@ def earliest_window_schedule(uav_count: int, seed: int = 0):
     problem = to_problem(synthetic_scenario(SyntheticSwarm(uav_count, seed)))
     windows = compute_windows(problem)
     table = windows.table
-    outcome = evaluate_sequence(table, earliest_window_order(table), problem.parameters.service_time_s)
+    outcome = ScheduleRules(table, problem.parameters.service_time_s).evaluate(earliest_window_order(table))
     return problem, windows.samples, outcome.recovery_sample_index
 
 

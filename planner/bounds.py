@@ -30,8 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.feasibility import FeasibilityTable
-from planner.schedule import SampleTransitions, objective_value
+from planner.schedule import SampleTransitions, ScheduleRules
 
 
 def _release_chain(transitions: SampleTransitions, first_feasible: np.ndarray, sample_count: int) -> np.ndarray:
@@ -45,22 +44,38 @@ def _release_chain(transitions: SampleTransitions, first_feasible: np.ndarray, s
     return np.array(chain, dtype=np.int64)
 
 
-def release_date_upper_bound(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5,
-                             beta: float = 0.5) -> float:
+def release_date_upper_bound(rules: ScheduleRules) -> float:
     """J <= max_f J(f, t_(c_f) + tau): every window relaxed to [its first feasible sample, end of route)."""
-    transitions = SampleTransitions.build(table, service_time_s)
+    table, transitions = rules.table, rules.transitions
     chain = _release_chain(transitions, transitions.first_feasible(table), table.sample_count)
     if chain.size == 0:
         return 0.0
-    values = objective_value(np.arange(1, chain.size + 1), transitions.completion_time_s[chain], table.uav_count,
-                             service_time_s, alpha, beta)
+    values = rules.objective(np.arange(1, chain.size + 1), transitions.completion_time_s[chain])
     return float(np.max(values))
 
 
-def closing_upper_bound(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5,
-                        beta: float = 0.5) -> float:
-    """The release-date bound, restricted to last recovery samples that the forced rule admits (module doc)."""
-    transitions = SampleTransitions.build(table, service_time_s)
+def closing_upper_bound(rules: ScheduleRules) -> float:
+    """The release-date bound, restricted to last recovery samples that the forced rule admits (module doc).
+
+    Parameters
+    ----------
+    rules : ScheduleRules
+        The table, tau, alpha and beta (alpha, beta >= 0).
+
+    Returns
+    -------
+    float
+        An upper bound on J over every recovery order: a plan that reaches it is optimal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from planner.feasibility import FeasibilityTable
+    >>> mask = np.zeros((2, 101), dtype=bool); mask[0, :] = True; mask[1, 60:] = True
+    >>> round(closing_upper_bound(ScheduleRules(FeasibilityTable.from_mask(np.arange(101.0), mask), 10.0)), 4)
+    0.6429
+    """
+    table, transitions = rules.table, rules.transitions
     k_count = table.sample_count
     first = transitions.first_feasible(table)
     chain = _release_chain(transitions, first, k_count)
@@ -80,6 +95,5 @@ def closing_upper_bound(table: FeasibilityTable, service_time_s: float, alpha: f
     admissible = (most_recovered >= 1) & (must_count <= most_recovered) & (must_latest_release <= candidates)
     if not admissible.any():
         return 0.0
-    values = objective_value(most_recovered[admissible], transitions.completion_time_s[admissible],
-                             table.uav_count, service_time_s, alpha, beta)
+    values = rules.objective(most_recovered[admissible], transitions.completion_time_s[admissible])
     return float(np.max(values))

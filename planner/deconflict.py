@@ -18,10 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.feasibility import FeasibilityTable
 from planner.moves import ROTATE, SWAP, Moves, OrderWalk
 from planner.rendezvous import RendezvousPaths, RendezvousPlanner
-from planner.schedule import BatchEvaluator, ScheduleOutcome, evaluate_sequence
+from planner.schedule import ScheduleOutcome, ScheduleRules
 
 # How far a UAV of a conflicting pair is moved along the order, and how many of the best moves by J are
 # planned per conflict (each is a rendezvous plan of the whole swarm).
@@ -53,10 +52,10 @@ def _moves_around(first: int, second: int, uav_count: int) -> Moves:
     return Moves(np.array(kinds, dtype=np.int8), np.array(firsts), np.array(lasts), np.array(shifts))
 
 
-def repair(table: FeasibilityTable, outcome: ScheduleOutcome, paths: RendezvousPaths, rendezvous: RendezvousPlanner,
-           service_time_s: float, alpha: float, beta: float, deadline: float) -> RepairResult:
+def repair(rules: ScheduleRules, outcome: ScheduleOutcome, paths: RendezvousPaths, rendezvous: RendezvousPlanner,
+           deadline: float) -> RepairResult:
     """The repaired schedule and its paths (the given ones if nothing helped)."""
-    evaluator = BatchEvaluator(table, service_time_s, alpha, beta)
+    table, evaluator = rules.table, rules.batch
     row_of_id = {uav.uav_id: row for row, uav in enumerate(rendezvous.problem.uavs)}
     moves = trials = 0
     tried: set[tuple[int, ...]] = {outcome.recovered_order}
@@ -69,7 +68,7 @@ def repair(table: FeasibilityTable, outcome: ScheduleOutcome, paths: RendezvousP
             candidates = _moves_around(position[a], position[b], table.uav_count)
             objective = OrderWalk(evaluator, sequence).evaluate(candidates)
             for index in np.argsort(-objective, kind="stable")[:TRIALS_PER_CONFLICT]:
-                trial = evaluate_sequence(table, candidates.apply(sequence, int(index)), service_time_s, alpha, beta)
+                trial = rules.evaluate(candidates.apply(sequence, int(index)))
                 if trial.recovered_order in tried or time.perf_counter() >= deadline:
                     continue
                 tried.add(trial.recovered_order)

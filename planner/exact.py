@@ -36,7 +36,7 @@ import numpy as np
 from planner.errors import PlannerError
 from planner.feasibility import FeasibilityTable
 from planner.result import SolverStatus
-from planner.schedule import SampleTransitions, ScheduleOutcome, evaluate_sequence, objective_value
+from planner.schedule import SampleTransitions, ScheduleOutcome, ScheduleRules
 
 DEFAULT_MAX_UAVS = 22
 DEFAULT_ALTERNATIVES = 5
@@ -133,23 +133,48 @@ def _reconstruct(mask: int, last_uav: np.ndarray, uav_count: int) -> tuple[int, 
     return tuple(recovered + rest)
 
 
-def solve_exact(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
-                max_uavs: int = DEFAULT_MAX_UAVS, alternatives: int = DEFAULT_ALTERNATIVES) -> ExactResult:
-    """The best sequence under Eq. 7/Eq. 10 with a proven upper bound, for N <= max_uavs.
+def solve_exact(rules: ScheduleRules, max_uavs: int = DEFAULT_MAX_UAVS,
+                alternatives: int = DEFAULT_ALTERNATIVES) -> ExactResult:
+    """The best sequence under Eq. 7 / Eq. 10 with a proven upper bound, for N <= max_uavs.
 
-    Assumes alpha, beta >= 0 (J then never increases with t_N, which the bounds rely on).
+    Parameters
+    ----------
+    rules : ScheduleRules
+        The feasibility table, tau, alpha and beta.
+    max_uavs : int
+        Refuse larger swarms: memory and time grow as 2^N.
+    alternatives : int
+        How many achievable sequences to return, best first (the separation check tries them in turn).
+
+    Returns
+    -------
+    ExactResult
+        Status OPTIMAL with the best sequence (the module doc proves it always is), its outcome, the bound, and
+        the ranked alternatives; INFEASIBLE when nobody can be recovered.
+
+    Raises
+    ------
+    ExactSolverLimitError
+        For more than max_uavs UAVs, with the memory the DP would need.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from planner.feasibility import FeasibilityTable
+    >>> mask = np.zeros((3, 8), dtype=bool); mask[0, [1, 2]] = True; mask[1, [0, 6]] = True; mask[2, 3] = True
+    >>> solve_exact(ScheduleRules(FeasibilityTable.from_mask(np.arange(8) * 10.0, mask), 15.0)).sequence
+    (0, 2, 1)
     """
     started = time.perf_counter()
+    table = rules.table
     n, k_count = table.uav_count, table.sample_count
     if n > max_uavs:
         raise ExactSolverLimitError(n, max_uavs)
-    if alpha < 0 or beta < 0:
-        raise ExactSolverError(f"the bounds need alpha, beta >= 0, got alpha={alpha}, beta={beta}")
-    transitions = SampleTransitions.build(table, service_time_s)
+    transitions = rules.transitions
 
     if n == 0 or not np.any(transitions.first_feasible(table) < k_count):
         sequence = tuple(range(n))
-        outcome = evaluate_sequence(table, sequence, service_time_s, alpha, beta)
+        outcome = rules.evaluate(sequence)
         return ExactResult(SolverStatus.INFEASIBLE, outcome.objective, 0.0, sequence, outcome,
                            time.perf_counter() - started, (outcome,))
 
@@ -158,7 +183,7 @@ def solve_exact(table: FeasibilityTable, service_time_s: float, alpha: float = 0
     achievable = best < inf
     completion_by_rank = np.concatenate(([0.0], transitions.completion_time_s, [np.inf]))
     completion = completion_by_rank[best]
-    objective = objective_value(popcount, completion, n, service_time_s, alpha, beta)
+    objective = rules.objective(popcount, completion)
 
     # "Every outsider has closed its windows by the completion" is decided in sample indices with the exact
     # service-time rule: an outsider offered after the last recovery (at sample j) is skipped iff its last
@@ -171,9 +196,7 @@ def solve_exact(table: FeasibilityTable, service_time_s: float, alpha: float = 0
     earliest = np.maximum(best.astype(np.int64) - 1, first_closing)
     reachable = achievable & (earliest < k_count)
     bound = np.full(best.size, -np.inf)
-    bound[reachable] = objective_value(popcount[reachable],
-                                       transitions.completion_time_s[earliest[reachable]], n,
-                                       service_time_s, alpha, beta)
+    bound[reachable] = rules.objective(popcount[reachable], transitions.completion_time_s[earliest[reachable]])
     bound[closed] = objective[closed]          # exact for closed masks (incl. the empty one)
     upper_bound = float(bound.max())
 
@@ -189,7 +212,7 @@ def solve_exact(table: FeasibilityTable, service_time_s: float, alpha: float = 0
     outcomes = []
     for mask in ranked:
         sequence = _reconstruct(int(mask), last_uav, n)
-        outcome = evaluate_sequence(table, sequence, service_time_s, alpha, beta)
+        outcome = rules.evaluate(sequence)
         expected_recovered = [(int(mask) >> uav) & 1 == 1 for uav in range(n)]
         if outcome.recovered.tolist() != expected_recovered or outcome.objective != objective[mask]:
             raise ExactSolverError(f"internal inconsistency: the DP's sequence {sequence} evaluates to "

@@ -34,9 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.errors import PlannerError
-from planner.feasibility import FeasibilityTable
 from planner.result import SolverStatus
-from planner.schedule import BatchEvaluator, ScheduleOutcome, evaluate_sequence
+from planner.schedule import ScheduleOutcome, ScheduleRules
 
 DEATH_PENALTY_FITNESS = -1.0
 # J values are compared with the exact solver's bound, computed by the same formula; the tolerance only
@@ -278,16 +277,44 @@ class _DeathPenalty:
         return elites
 
 
-def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
-           settings: GaSettings | None = None, rng: np.random.Generator | int = 0,
+def run_ga(rules: ScheduleRules, settings: GaSettings | None = None, rng: np.random.Generator | int = 0,
            upper_bound: float | None = None, is_sequence_safe: SafetyCheck | None = None,
            deadline: float | None = None) -> GaResult:
-    """The paper's GA. Same Generator state (or seed) and inputs -> same result, unless `deadline` (a
-    time.perf_counter() value) stops it before Ng generations; `time_limited` on the result says so."""
+    """The paper's GA (module doc).
+
+    Parameters
+    ----------
+    rules : ScheduleRules
+        The feasibility table, tau, alpha and beta.
+    settings : GaSettings, optional
+        Ng, Np, Ne, Pc, Pm; the paper's Table 5 by default.
+    rng : numpy.random.Generator or int
+        The random stream or its seed. Same stream and inputs, same result, unless `deadline` stops the run.
+    upper_bound : float, optional
+        A proven bound on J: the run stops once its best (safe) individual reaches it.
+    is_sequence_safe : callable, optional
+        The separation check for the death penalty; without it every individual counts as safe.
+    deadline : float, optional
+        A time.perf_counter() value; the run stops there before Ng generations (`time_limited` says so).
+
+    Returns
+    -------
+    GaResult
+        The best sequence and its outcome, the final population best first, and how the run ended.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from planner.feasibility import FeasibilityTable
+    >>> table = FeasibilityTable.from_mask(np.arange(40.0), np.ones((4, 40), dtype=bool))
+    >>> run_ga(ScheduleRules(table, 5.0), GaSettings(generations=20, population=10), rng=0).best_outcome.recovered_count
+    4
+    """
     started = time.perf_counter()
+    table = rules.table
     settings = settings or GaSettings()
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    evaluator = BatchEvaluator(table, service_time_s, alpha, beta)
+    evaluator = rules.batch
     crossover = OrderCrossover(table.uav_count)
     n, size, elite_count = table.uav_count, settings.population, settings.elite
     penalty = _DeathPenalty(is_sequence_safe, settings.safety_checks_per_generation) \
@@ -338,7 +365,7 @@ def run_ga(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, b
         population = np.concatenate((population[elites], children))
 
     final_order = np.argsort(-fitness, kind="stable")
-    outcome = evaluate_sequence(table, best_sequence, service_time_s, alpha, beta)
+    outcome = rules.evaluate(best_sequence)
     best_is_safe = None
     if penalty is not None:
         recovered_at_step = outcome.recovered[best_sequence]

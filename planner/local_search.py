@@ -32,7 +32,7 @@ import numpy as np
 
 from planner.feasibility import FeasibilityTable, first_sample_at_or_after_epoch
 from planner.moves import Moves, OrderWalk, block_moves, insertion_moves, reversal_moves, swap_moves
-from planner.schedule import BatchEvaluator, SampleTransitions, ScheduleOutcome, check_sequence, evaluate_sequence
+from planner.schedule import BatchEvaluator, ScheduleOutcome, ScheduleRules, check_sequence
 
 SafetyCheck = Callable[[np.ndarray], bool]
 
@@ -56,10 +56,10 @@ def earliest_window_order(table: FeasibilityTable) -> tuple[int, ...]:
     return tuple(int(u) for u in np.argsort(first, kind="stable"))
 
 
-def earliest_closing_order(table: FeasibilityTable, service_time_s: float) -> tuple[int, ...]:
+def earliest_closing_order(rules: ScheduleRules) -> tuple[int, ...]:
     """The list schedule described in the module doc, as a sequence (UAVs it never recovers last, in row
     order). Their windows have all closed by then, so Eq. 7 recovers exactly the ones it chose."""
-    transitions = SampleTransitions.build(table, service_time_s)
+    table, transitions = rules.table, rules.transitions
     k_count = table.sample_count
     remaining = np.arange(table.uav_count)
     earliest = transitions.start_index
@@ -111,7 +111,7 @@ class SafetyCache:
 class SearchContext:
     """What every descent of one search shares: the evaluator, the neighbourhoods, the deadline and the bound."""
 
-    evaluator: BatchEvaluator
+    rules: ScheduleRules
     neighbourhoods: tuple[Moves, ...]
     deadline: float = float("inf")              # time.perf_counter() value
     upper_bound: float = float("inf")           # stop once this is reached: nothing can be better
@@ -119,12 +119,14 @@ class SearchContext:
     evaluations: int = 0
 
     @staticmethod
-    def build(table: FeasibilityTable, service_time_s: float, alpha: float = 0.5, beta: float = 0.5,
-              deadline: float = float("inf"), upper_bound: float = float("inf"),
+    def build(rules: ScheduleRules, deadline: float = float("inf"), upper_bound: float = float("inf"),
               is_sequence_safe: SafetyCheck | None = None) -> SearchContext:
-        return SearchContext(BatchEvaluator(table, service_time_s, alpha, beta),
-                             default_neighbourhoods(table.uav_count), deadline, upper_bound,
+        return SearchContext(rules, default_neighbourhoods(rules.uav_count), deadline, upper_bound,
                              SafetyCache(is_sequence_safe) if is_sequence_safe is not None else None)
+
+    @property
+    def evaluator(self) -> BatchEvaluator:
+        return self.rules.batch
 
     def expired(self) -> bool:
         return time.perf_counter() >= self.deadline
@@ -145,23 +147,51 @@ def default_neighbourhoods(uav_count: int, moves_per_neighbourhood: int = NEIGHB
     return tuple(hood for hood in hoods if len(hood))
 
 
-def _result(table, start, start_objective, current, moves, evaluations, started, context: SearchContext,
-            tau, alpha, beta) -> LocalSearchResult:
-    outcome = evaluate_sequence(table, current, tau, alpha, beta)
+def _result(start, start_objective, current, moves, evaluations, started, context: SearchContext) -> LocalSearchResult:
+    outcome = context.rules.evaluate(current)
     is_safe = None if context.safety is None else context.safety(current, outcome.recovered[current])
     return LocalSearchResult(tuple(int(u) for u in start), start_objective, outcome.sequence, outcome, moves,
                              evaluations, time.perf_counter() - started, is_safe)
 
 
-def descend(table: FeasibilityTable, start: Sequence[int], service_time_s: float, alpha: float = 0.5,
-            beta: float = 0.5, context: SearchContext | None = None,
+def descend(rules: ScheduleRules, start: Sequence[int], context: SearchContext | None = None,
             is_sequence_safe: SafetyCheck | None = None) -> LocalSearchResult:
-    """Variable neighbourhood descent from `start` (module doc). With a safety check, moves go only to safe
-    neighbours, and from an unsafe start to the best safe neighbour whatever its J (safe before better);
-    `is_safe` on the result says whether the final sequence passed."""
+    """Variable neighbourhood descent from `start` (module doc).
+
+    Parameters
+    ----------
+    rules : ScheduleRules
+        The feasibility table, tau, alpha and beta.
+    start : sequence of int
+        A permutation of the UAV rows.
+    context : SearchContext, optional
+        Shared by the descents of one search: neighbourhoods, deadline, bound, safety check.
+    is_sequence_safe : callable, optional
+        With it (and no context), moves go only to safe neighbours, and from an unsafe start to the best safe
+        neighbour whatever its J (safe before better).
+
+    Returns
+    -------
+    LocalSearchResult
+        The local optimum reached (never worse than the start), its outcome, and whether it passed the safety
+        check (`is_safe`, None without one).
+
+    Raises
+    ------
+    SequenceError
+        If start is not a permutation of the rows.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from planner.feasibility import FeasibilityTable
+    >>> mask = np.zeros((2, 60), dtype=bool); mask[0, :] = True; mask[1, 0:5] = True
+    >>> descend(ScheduleRules(FeasibilityTable.from_mask(np.arange(60.0), mask), 10.0), (0, 1)).sequence
+    (1, 0)
+    """
     started = time.perf_counter()
-    context = context or SearchContext.build(table, service_time_s, alpha, beta, is_sequence_safe=is_sequence_safe)
-    current = check_sequence(start, table.uav_count)
+    context = context or SearchContext.build(rules, is_sequence_safe=is_sequence_safe)
+    current = check_sequence(start, rules.uav_count)
     walk = OrderWalk(context.evaluator, current)
     start_objective = walk.objective
     safe = context.safety is None or context.safety(current, _recovered_at_step(context, current))
@@ -179,8 +209,7 @@ def descend(table: FeasibilityTable, start: Sequence[int], service_time_s: float
         moves += 1
         hood = 0
     context.evaluations += evaluations
-    return _result(table, start, start_objective, walk.sequence, moves, evaluations, started, context,
-                   service_time_s, alpha, beta)
+    return _result(start, start_objective, walk.sequence, moves, evaluations, started, context)
 
 
 def _recovered_at_step(context: SearchContext, sequence: np.ndarray) -> np.ndarray:
@@ -220,15 +249,15 @@ def _best_acceptable(walk: OrderWalk, batch: Moves, objective: np.ndarray, impro
     return None
 
 
-def swap_hill_climb(table: FeasibilityTable, start: Sequence[int], service_time_s: float, alpha: float = 0.5,
-                    beta: float = 0.5, context: SearchContext | None = None) -> LocalSearchResult:
+def swap_hill_climb(rules: ScheduleRules, start: Sequence[int], context: SearchContext | None = None
+                    ) -> LocalSearchResult:
     """First-improvement pairwise swaps: scan the pairs (i, j), i < j, in lexicographic order, make each
     improving swap at once and scan on from the next pair, until a whole scan improves nothing."""
     started = time.perf_counter()
-    context = context or SearchContext.build(table, service_time_s, alpha, beta)
-    walk = OrderWalk(context.evaluator, check_sequence(start, table.uav_count))
+    context = context or SearchContext.build(rules)
+    walk = OrderWalk(context.evaluator, check_sequence(start, rules.uav_count))
     start_objective = walk.objective
-    pairs = swap_moves(table.uav_count)
+    pairs = swap_moves(rules.uav_count)
     # swap_moves lists pairs by first position, then distance: the lexicographic order of (i, j).
     order = np.lexsort((pairs.last, pairs.first))
     pairs = pairs.take(order)
@@ -252,8 +281,7 @@ def swap_hill_climb(table: FeasibilityTable, start: Sequence[int], service_time_
         improved_in_scan = True
         position = move + 1
     context.evaluations += evaluations
-    return _result(table, start, start_objective, walk.sequence, moves, evaluations, started, context,
-                   service_time_s, alpha, beta)
+    return _result(start, start_objective, walk.sequence, moves, evaluations, started, context)
 
 
 def _waiting_positions(walk: OrderWalk, minimum_step: int) -> np.ndarray:
@@ -269,14 +297,14 @@ def _waiting_positions(walk: OrderWalk, minimum_step: int) -> np.ndarray:
     return np.flatnonzero(skipped | waited)
 
 
-def iterated_local_search(table: FeasibilityTable, start: LocalSearchResult, service_time_s: float,
-                          rng: np.random.Generator, alpha: float = 0.5, beta: float = 0.5,
+def iterated_local_search(rules: ScheduleRules, start: LocalSearchResult, rng: np.random.Generator,
                           context: SearchContext | None = None, max_stale_rounds: int = 40,
                           on_local_optimum: Callable[[LocalSearchResult], None] | None = None) -> LocalSearchResult:
     """Perturb and descend from `start` (a local optimum) until the deadline, the bound, or max_stale_rounds
     rounds in a row without a strictly better J. Equal J is accepted, so the search drifts along plateaus.
     `on_local_optimum` sees every local optimum reached (the caller keeps candidates for the separation check)."""
-    context = context or SearchContext.build(table, service_time_s, alpha, beta)
+    context = context or SearchContext.build(rules)
+    table = rules.table
     n = table.uav_count
     best = start
     if n < 3:
@@ -293,7 +321,7 @@ def iterated_local_search(table: FeasibilityTable, start: LocalSearchResult, ser
         centre = int(rng.choice(hot)) if hot.size and rng.random() < 0.7 else int(rng.integers(n))
         first = min(max(centre - width // 2, 0), n - width)
         sequence[first: first + width] = rng.permutation(sequence[first: first + width])
-        local = descend(table, sequence, service_time_s, alpha, beta, context)
+        local = descend(rules, sequence, context)
         if on_local_optimum is not None:
             on_local_optimum(local)
         if local.objective > best.objective + OBJECTIVE_TOLERANCE:

@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.bounds import closing_upper_bound
-from planner.feasibility import FeasibilityTable
 from planner.local_search import (
     OBJECTIVE_TOLERANCE,
     LocalSearchResult,
@@ -39,7 +38,7 @@ from planner.local_search import (
     swap_hill_climb,
 )
 from planner.result import SolverStatus
-from planner.schedule import ScheduleOutcome
+from planner.schedule import ScheduleOutcome, ScheduleRules
 
 # Iterated local search stops after this many rounds in a row without a better J (plus one per 10 UAVs).
 STALE_ROUNDS = 40
@@ -76,15 +75,41 @@ class CandidatePool:
         return sorted(self._by_order.values(), key=lambda item: -item[0].objective)[: self._capacity]
 
 
-def search_order(table: FeasibilityTable, service_time_s: float, alpha: float, beta: float, seed: int,
-                 time_limit_s: float, candidates: int = 40,
+def search_order(rules: ScheduleRules, seed: int, time_limit_s: float, candidates: int = 40,
                  is_sequence_safe: SafetyCheck | None = None) -> OrderSearchResult:
-    """The pipeline of the module doc. With `is_sequence_safe`, every descent only moves to safe neighbours
-    (the fallback when no unconstrained candidate keeps the separation)."""
+    """The pipeline of the module doc.
+
+    Parameters
+    ----------
+    rules : ScheduleRules
+        The feasibility table, tau, alpha and beta.
+    seed : int
+        Seeds the iterated local search's perturbations: same seed, same answer (unless time-limited).
+    time_limit_s : float
+        The search stops there with the best orders found so far.
+    candidates : int
+        How many distinct schedules to keep, best first, for the separation check.
+    is_sequence_safe : callable, optional
+        With it, every descent only moves to safe neighbours and only safe schedules are kept.
+
+    Returns
+    -------
+    OrderSearchResult
+        The candidates best first, the proven bound, and OPTIMAL when the best reaches it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from planner.feasibility import FeasibilityTable
+    >>> table = FeasibilityTable.from_mask(np.arange(300.0), np.arange(300)[None, :] >= [[0], [40], [90]])
+    >>> search_order(ScheduleRules(table, 20.0), seed=0, time_limit_s=5.0).status
+    <SolverStatus.OPTIMAL: 'optimal'>
+    """
     started = time.perf_counter()
+    table = rules.table
     deadline = started + time_limit_s
-    bound = closing_upper_bound(table, service_time_s, alpha, beta)
-    context = SearchContext.build(table, service_time_s, alpha, beta, deadline, bound, is_sequence_safe)
+    bound = closing_upper_bound(rules)
+    context = SearchContext.build(rules, deadline, bound, is_sequence_safe)
     pool = CandidatePool(candidates)
     rng = np.random.default_rng(seed)
 
@@ -98,16 +123,15 @@ def search_order(table: FeasibilityTable, service_time_s: float, alpha: float, b
         return bool(ranked) and context.proven(ranked[0][0].objective) or context.expired()
 
     early = earliest_window_order(table)
-    runs = [keep(descend(table, early, service_time_s, alpha, beta, context), "ls")]
+    runs = [keep(descend(rules, early, context), "ls")]
     if not settled():
-        runs.append(keep(descend(table, earliest_closing_order(table, service_time_s), service_time_s, alpha,
-                                 beta, context), "ls"))
+        runs.append(keep(descend(rules, earliest_closing_order(rules), context), "ls"))
     if not settled() and context.safety is None:
-        runs.append(keep(swap_hill_climb(table, early, service_time_s, alpha, beta, context), "ls"))
+        runs.append(keep(swap_hill_climb(rules, early, context), "ls"))
     if not settled():
         best_run = max(runs, key=lambda run: (run.is_safe is not False, run.objective))
         stale_rounds = STALE_ROUNDS + table.uav_count // 10
-        keep(iterated_local_search(table, best_run, service_time_s, rng, alpha, beta, context, stale_rounds,
+        keep(iterated_local_search(rules, best_run, rng, context, stale_rounds,
                                    on_local_optimum=lambda local: keep(local, "ils")), "ils")
     ranked = pool.ranked()
     if not ranked:        # a safety-constrained search that found nothing safe: the plain start, unchecked

@@ -20,6 +20,7 @@ so do the exact solver and the bounds, which use it too.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,14 +116,14 @@ def check_sequence(sequence, uav_count: int) -> np.ndarray:
     return array.astype(np.int64)
 
 
-def evaluate_sequence(table: FeasibilityTable, sequence, service_time_s: float, alpha: float = 0.5,
-                      beta: float = 0.5) -> ScheduleOutcome:
-    """Eq. 7 and Eq. 10 for one sequence, written to be obviously right rather than fast."""
-    tau = _check_service_time(service_time_s)
+def evaluate_sequence(rules: ScheduleRules, sequence) -> ScheduleOutcome:
+    """Eq. 7 and Eq. 10 for one sequence, written to be obviously right rather than fast (the reference the
+    batch evaluator, the DP and the searches are tested against)."""
+    table, tau = rules.table, rules.service_time_s
     n, k_count = table.uav_count, table.sample_count
     order = check_sequence(sequence, n)
     times = table.times_s
-    admissible_after = table.first_admissible(tau)
+    admissible_after = rules.transitions.first_after
     recovered = np.zeros(n, dtype=bool)
     sample_index = np.full(n, -1, dtype=np.int64)
     recovery_time = np.full(n, np.nan)
@@ -146,8 +147,70 @@ def evaluate_sequence(table: FeasibilityTable, sequence, service_time_s: float, 
         recovery_time_s=_readonly(recovery_time),
         recovered_count=f1,
         completion_time_s=completion,
-        objective=objective_value(f1, completion, n, tau, alpha, beta),
+        objective=rules.objective(f1, completion),
     )
+
+
+@dataclass(frozen=True, eq=False)
+class ScheduleRules:
+    """What a recovery order yields (Eq. 7) and what it is worth (Eq. 10) on one feasibility table: the table,
+    the service time tau and the weights alpha, beta of J, travelling together.
+
+    Parameters
+    ----------
+    table : FeasibilityTable
+        Each UAV's runs of feasible route samples (stage 1).
+    service_time_s : float
+        tau, the time the mother is busy with each recovery; positive.
+    alpha, beta : float
+        The weights of J = alpha f1 / N + beta tau f1 / t_N; non-negative, not both zero. The paper's 0.5.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> table = FeasibilityTable.from_mask(np.arange(8) * 10.0, np.eye(2, 8, dtype=bool))
+    >>> ScheduleRules(table, 15.0).evaluate((0, 1)).recovered_count
+    1
+
+    The batch evaluator and the transitions are built once, on first use, and shared by everyone holding these
+    rules; the batch evaluator keeps a scratch buffer, so rules must not be shared between threads.
+    """
+
+    table: FeasibilityTable
+    service_time_s: float
+    alpha: float = 0.5
+    beta: float = 0.5
+
+    def __post_init__(self):
+        object.__setattr__(self, "service_time_s", _check_service_time(self.service_time_s))
+        for name in ("alpha", "beta"):
+            value = float(getattr(self, name))
+            if not (np.isfinite(value) and value >= 0):
+                raise SequenceError(f"{name} must be a non-negative finite number, got {value}")
+            object.__setattr__(self, name, value)
+        if self.alpha + self.beta <= 0:
+            raise SequenceError("alpha + beta must be positive")
+
+    @property
+    def uav_count(self) -> int:
+        return self.table.uav_count
+
+    @functools.cached_property
+    def transitions(self) -> SampleTransitions:
+        return SampleTransitions.build(self.table, self.service_time_s)
+
+    @functools.cached_property
+    def batch(self) -> BatchEvaluator:
+        return BatchEvaluator(self)
+
+    def evaluate(self, sequence) -> ScheduleOutcome:
+        """Eq. 7 and Eq. 10 for one sequence (evaluate_sequence)."""
+        return evaluate_sequence(self, sequence)
+
+    def objective(self, recovered_count, completion_time_s):
+        """J for scalars or arrays of (f1, t_N) (objective_value)."""
+        return objective_value(recovered_count, completion_time_s, self.uav_count, self.service_time_s,
+                               self.alpha, self.beta)
 
 
 @dataclass(frozen=True)
@@ -204,13 +267,10 @@ class BatchEvaluator:
     `objectives*` reuse one scratch buffer, so an evaluator must not be shared between threads.
     """
 
-    def __init__(self, table: FeasibilityTable, service_time_s: float, alpha: float = 0.5,
-                 beta: float = 0.5):
-        self.table = table
-        self.service_time_s = _check_service_time(service_time_s)
-        self.alpha = float(alpha)
-        self.beta = float(beta)
-        self.transitions = SampleTransitions.build(table, self.service_time_s)
+    def __init__(self, rules: ScheduleRules):
+        self.rules = rules
+        table = self.table = rules.table
+        self.transitions = rules.transitions
         n, k_count = table.uav_count, table.sample_count
         self.uav_count = n
         self._start_state = k_count
@@ -230,8 +290,8 @@ class BatchEvaluator:
         # their (unused) rate finite without a division by zero.
         completion = self.transitions.completion_time_s
         self._rate_by_state = np.append(
-            objective_rate(np.where(completion > 0, completion, np.inf), n, self.service_time_s, self.alpha,
-                           self.beta),
+            objective_rate(np.where(completion > 0, completion, np.inf), n, rules.service_time_s, rules.alpha,
+                           rules.beta),
             0.0)
 
     @property

@@ -22,12 +22,11 @@ import numpy as np
 
 from planner import bounds, exact, ga
 from planner.deconflict import repair
-from planner.feasibility import FeasibilityTable
 from planner.order_search import search_order
 from planner.problem import RecoveryProblem
 from planner.rendezvous import RendezvousPaths, RendezvousPlanner
 from planner.result import RecoveryPlan, SolverReport, SolverStatus, UavPlan
-from planner.schedule import ScheduleOutcome, evaluate_sequence
+from planner.schedule import ScheduleOutcome, ScheduleRules
 from planner.windows import WindowSet, compute_windows
 
 # How many ranked candidate schedules are tried for separation before giving up on the better ones.
@@ -48,19 +47,47 @@ class _OrderSearch:
 
 
 def plan_recovery(problem: RecoveryProblem) -> RecoveryPlan:
-    """Plan the recovery of problem's swarm: who is recovered, when, where, on which path.
+    """Plan the recovery of a swarm: who is recovered, when, where, and on which path of exactly the right length.
 
-    Raises planner.errors.ProblemError subclasses for inputs it refuses (see RecoveryProblem) and
-    ExactSolverLimitError for method "exact" beyond its limit. Never returns a plan that breaks the safe
-    separation without saying so (RecoveryPlan.separation_ok and the solver note).
+    Parameters
+    ----------
+    problem : RecoveryProblem
+        The UAVs' poses at the epoch, the mother's route from her pose then, the parameters and solver settings
+        (validated on construction, work caps included).
+
+    Returns
+    -------
+    RecoveryPlan
+        J, the recovery order, each UAV's window, recovery time, pose and path (or the reason it is not
+        recovered), the solver's status with its proven bound and gap, and the separation achieved. A plan
+        that breaks the safe separation says so (separation_ok false, and the note names the pair).
+
+    Raises
+    ------
+    ExactSolverLimitError
+        For method "exact" beyond solver.exact_max_uavs.
+    PlannerError
+        For the planner's other deliberate refusals, each with a message a user can act on.
+
+    Examples
+    --------
+    >>> import math
+    >>> from planner.path import Path, Pose, Segment
+    >>> from planner.problem import RecoveryProblem, UavState
+    >>> route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(200_000.0),))
+    >>> plan = plan_recovery(RecoveryProblem((UavState(1, Pose(30_000.0, 0.0, 0.0)),), route))
+    >>> plan.sequence, plan.solver.status.value, round(plan.uav(1).path.length_m / plan.uav(1).recovery_time_s)
+    ((1,), 'optimal', 100)
     """
     started = time.perf_counter()
     windows = compute_windows(problem)
     rendezvous = RendezvousPlanner(problem, windows.samples)
     # solver.time_limit_s bounds the order search itself (not the windows before it); the repair of
     # separation conflicts after it gets a budget of the same length.
-    search = _search_order(problem, windows.table, rendezvous, time.perf_counter() + problem.solver.time_limit_s)
-    chosen, paths, separation_note = _separate(problem, windows.table, search.candidates, rendezvous)
+    params = problem.parameters
+    rules = ScheduleRules(windows.table, params.service_time_s, params.alpha, params.beta)
+    search = _search_order(problem, rules, rendezvous, time.perf_counter() + problem.solver.time_limit_s)
+    chosen, paths, separation_note = _separate(problem, rules, search.candidates, rendezvous)
     note = _join(search.note, separation_note) if separation_note else search.note
     if not paths.separation.is_safe:
         note = _join(note, _unsafe_note(problem, paths))
@@ -108,42 +135,34 @@ def _join(first: str, second: str) -> str:
     return f"{first}; {second}" if first else second
 
 
-def _search_order(problem: RecoveryProblem, table: FeasibilityTable, rendezvous: RendezvousPlanner,
+def _search_order(problem: RecoveryProblem, rules: ScheduleRules, rendezvous: RendezvousPlanner,
                   deadline: float) -> _OrderSearch:
-    params, solver = problem.parameters, problem.solver
-    tau, alpha, beta = params.service_time_s, params.alpha, params.beta
+    solver = problem.solver
     n = len(problem.uavs)
     use_exact = solver.method == "exact" or (solver.method == "auto" and n <= solver.exact_max_uavs)
     if use_exact:
         # Raises ExactSolverLimitError (with the memory it would need) above exact_max_uavs.
-        result = exact.solve_exact(table, tau, alpha, beta, max_uavs=solver.exact_max_uavs,
-                                   alternatives=MAX_CANDIDATES)
+        result = exact.solve_exact(rules, max_uavs=solver.exact_max_uavs, alternatives=MAX_CANDIDATES)
         note = "" if result.status is not SolverStatus.FEASIBLE else \
             f"optimality not proven: upper bound {result.upper_bound:.6f}"
         return _OrderSearch(result.alternatives, "exact", result.status, result.upper_bound, 0, False, note)
     if solver.method == "auto":
-        found = search_order(table, tau, alpha, beta, solver.seed, max(deadline - time.perf_counter(), 0.0),
-                             MAX_CANDIDATES)
+        found = search_order(rules, solver.seed, max(deadline - time.perf_counter(), 0.0), MAX_CANDIDATES)
         return _OrderSearch(found.candidates, found.method, found.status, found.upper_bound, 0, found.time_limited)
 
     def is_sequence_safe(sequence: np.ndarray) -> bool:
-        outcome = evaluate_sequence(table, sequence, tau, alpha, beta)
-        return rendezvous.is_safe(outcome.recovery_sample_index)
+        return rendezvous.is_safe(rules.evaluate(sequence).recovery_sample_index)
 
     # The paper's GA stops at Ng, or earlier once it reaches a proven optimum (here: the bound).
     settings = ga.GaSettings(generations=solver.generations, population=solver.population, elite=solver.elite,
                              crossover_probability=solver.crossover_probability,
                              mutation_probability=solver.mutation_probability)
-    bound = bounds.closing_upper_bound(table, tau, alpha, beta)
-    result = ga.run_ga(table, tau, alpha, beta, settings, np.random.default_rng(solver.seed), bound,
+    bound = bounds.closing_upper_bound(rules)
+    result = ga.run_ga(rules, settings, np.random.default_rng(solver.seed), bound,
                        is_sequence_safe=is_sequence_safe, deadline=deadline)
-    outcomes = [result.best_outcome, *_evaluate_rows(table, result.final_population, tau, alpha, beta)]
+    outcomes = [result.best_outcome, *(rules.evaluate(row) for row in result.final_population)]
     return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), "ga", result.status, bound,
                         result.generations_run, result.time_limited)
-
-
-def _evaluate_rows(table, rows, tau, alpha, beta) -> list[ScheduleOutcome]:
-    return [evaluate_sequence(table, row, tau, alpha, beta) for row in rows]
 
 
 def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:
@@ -157,7 +176,7 @@ def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:
     return unique
 
 
-def _separate(problem: RecoveryProblem, table: FeasibilityTable, candidates: tuple[ScheduleOutcome, ...],
+def _separate(problem: RecoveryProblem, rules: ScheduleRules, candidates: tuple[ScheduleOutcome, ...],
               rendezvous: RendezvousPlanner) -> tuple[ScheduleOutcome, RendezvousPaths, str]:
     """The best candidate that keeps the safe separation, and what it took.
 
@@ -171,8 +190,7 @@ def _separate(problem: RecoveryProblem, table: FeasibilityTable, candidates: tup
     if paths.separation.is_safe:
         return best, paths, ""
     deadline = time.perf_counter() + problem.solver.time_limit_s
-    params = problem.parameters
-    repaired = repair(table, best, paths, rendezvous, params.service_time_s, params.alpha, params.beta, deadline)
+    repaired = repair(rules, best, paths, rendezvous, deadline)
     repair_note = (f"the best schedule had {len(paths.separation.conflicts)} separation conflict(s) its paths' "
                    f"variants could not remove; {repaired.moves} change(s) to the order near them "
                    f"({repaired.trials} schedules tried) left {len(repaired.paths.separation.conflicts)}")

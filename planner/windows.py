@@ -44,7 +44,29 @@ def intervals_of(mask: np.ndarray, times_s: np.ndarray) -> tuple[TimeWindow, ...
 
 
 def compute_windows(problem: RecoveryProblem) -> WindowSet:
-    """Stage 1 for every UAV, a chunk of UAVs at a time; the table holds only the runs."""
+    """Stage 1: every UAV's recovery time windows on the mother's sampled route.
+
+    Parameters
+    ----------
+    problem : RecoveryProblem
+        The swarm, the route and the parameters (speeds, turn radius, sample spacing).
+
+    Returns
+    -------
+    WindowSet
+        The route samples, the feasibility table (each UAV's runs of samples it can be recovered at, on a path
+        the path layer can fly), and which UAVs can reach the route at all. Computed a chunk of UAVs at a time,
+        so memory does not grow with N x K.
+
+    Examples
+    --------
+    >>> from planner.path import Path, Pose, Segment
+    >>> from planner.problem import RecoveryProblem, UavState
+    >>> route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(200_000.0),))
+    >>> windows = compute_windows(RecoveryProblem((UavState(1, Pose(30_000.0, 0.0, 0.0)),), route))
+    >>> [(round(w.start_s), round(w.end_s)) for w in windows.windows(0)][-1]
+    (200, 600)
+    """
     params = problem.parameters
     samples = sample_route(problem.mother_route, params.mother_speed_m_s, params.sample_spacing_m)
     uav_count = len(problem.uavs)

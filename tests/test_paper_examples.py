@@ -14,6 +14,7 @@ from planner.exact import solve_exact
 from planner.ga import GaSettings, run_ga
 from planner.local_search import earliest_window_order, swap_hill_climb
 from planner.result import SolverStatus
+from planner.schedule import ScheduleRules
 from planner.solve import plan_recovery
 from planner.windows import compute_windows
 
@@ -36,7 +37,7 @@ def test_auto_is_the_proven_optimum_for_small_swarms(name):
     problem = _example(name)
     plan = plan_recovery(problem)
     table = compute_windows(problem).table
-    exact = solve_exact(table, problem.parameters.service_time_s)
+    exact = solve_exact(ScheduleRules(table, problem.parameters.service_time_s))
     assert plan.solver.method == "exact"
     assert plan.solver.status is SolverStatus.OPTIMAL
     assert plan.objective == pytest.approx(exact.objective, abs=1e-12)
@@ -57,9 +58,9 @@ def test_figure11_notes_hold_on_our_routes():
 def test_paper_ga_reaches_the_exact_optimum_on_every_seed(name):
     problem = _example(name)
     table = compute_windows(problem).table
-    optimum = solve_exact(table, problem.parameters.service_time_s).objective
+    optimum = solve_exact(ScheduleRules(table, problem.parameters.service_time_s)).objective
     for seed in SEEDS:
-        result = run_ga(table, problem.parameters.service_time_s, rng=seed, settings=GaSettings())
+        result = run_ga(ScheduleRules(table, problem.parameters.service_time_s), rng=seed, settings=GaSettings())
         assert result.best_outcome.objective == pytest.approx(optimum, abs=1e-12), f"seed {seed}"
 
 
@@ -71,10 +72,10 @@ def test_paper_ga_on_the_manoeuvring_twenty_stays_close_to_the_optimum():
     # beat the proven optimum, and stays close to it on average.
     problem = _example("swarm20_maneuvering")
     table = compute_windows(problem).table
-    optimum = solve_exact(table, problem.parameters.service_time_s).objective
+    optimum = solve_exact(ScheduleRules(table, problem.parameters.service_time_s)).objective
     gaps = []
     for seed in SEEDS:
-        found = run_ga(table, problem.parameters.service_time_s, rng=seed).best_outcome.objective
+        found = run_ga(ScheduleRules(table, problem.parameters.service_time_s), rng=seed).best_outcome.objective
         assert found <= optimum + 1e-12, f"seed {seed} beats the proven optimum"
         gaps.append(optimum - found)
     assert max(gaps) < 0.02
@@ -87,7 +88,7 @@ def test_default_beats_the_plain_swap_climb_on_thirty(name):
     problem = _example(name)
     table = compute_windows(problem).table
     tau = problem.parameters.service_time_s
-    baseline = swap_hill_climb(table, earliest_window_order(table), tau).objective
+    baseline = swap_hill_climb(ScheduleRules(table, tau), earliest_window_order(table)).objective
     for seed in range(3):
         plan = plan_recovery(_with(problem, seed=seed))
         assert plan.solver.method in ("ls", "ils")

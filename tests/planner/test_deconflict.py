@@ -15,7 +15,7 @@ from planner.path import Path, Pose, Segment
 from planner.problem import RecoveryProblem, UavState
 from planner.rendezvous import RendezvousPlanner
 from planner.result import SolverStatus
-from planner.schedule import evaluate_sequence
+from planner.schedule import ScheduleRules
 from planner.solve import plan_recovery
 from planner.windows import compute_windows
 from tests.planner.test_rendezvous import brute_force_min_separation
@@ -36,14 +36,14 @@ def one_variant(monkeypatch):
 def test_repair_separates_the_swarm_by_changing_the_order_near_the_conflict(uav_count, seed, one_variant):
     problem = to_problem(synthetic_scenario(SyntheticSwarm(uav_count, seed)))
     windows = compute_windows(problem)
-    best = search_order(windows.table, 60.0, 0.5, 0.5, seed=0, time_limit_s=30.0).best
+    best = search_order(ScheduleRules(windows.table, 60.0, 0.5, 0.5), seed=0, time_limit_s=30.0).best
     rendezvous = RendezvousPlanner(problem, windows.samples)
     paths = rendezvous.plan(best.recovery_sample_index)
     assert not paths.separation.is_safe                  # the case this test is about
     assert brute_force_min_separation(problem, best, paths.paths) < problem.parameters.safe_separation_m
-    repaired = repair(windows.table, best, paths, rendezvous, 60.0, 0.5, 0.5, deadline=math.inf)
+    repaired = repair(ScheduleRules(windows.table, 60.0, 0.5, 0.5), best, paths, rendezvous, deadline=math.inf)
     assert repaired.paths.separation.is_safe and repaired.moves >= 1
-    assert repaired.outcome == evaluate_sequence(windows.table, repaired.outcome.sequence, 60.0)
+    assert repaired.outcome == ScheduleRules(windows.table, 60.0).evaluate(repaired.outcome.sequence)
     # With the mother busy, exchanging neighbours in the order costs nothing.
     assert repaired.outcome.objective == best.objective
     safe_m = problem.parameters.safe_separation_m
@@ -65,10 +65,10 @@ def test_a_repair_that_cannot_help_returns_the_schedule_it_was_given():
             UavState(3, Pose(-40_000.0, 90_000.0, 0.0)))
     problem = RecoveryProblem(uavs, route)
     windows = compute_windows(problem)
-    best = search_order(windows.table, 60.0, 0.5, 0.5, seed=0, time_limit_s=30.0).best
+    best = search_order(ScheduleRules(windows.table, 60.0, 0.5, 0.5), seed=0, time_limit_s=30.0).best
     rendezvous = RendezvousPlanner(problem, windows.samples)
     paths = rendezvous.plan(best.recovery_sample_index)
-    repaired = repair(windows.table, best, paths, rendezvous, 60.0, 0.5, 0.5, deadline=math.inf)
+    repaired = repair(ScheduleRules(windows.table, 60.0, 0.5, 0.5), best, paths, rendezvous, deadline=math.inf)
     assert repaired.moves == 0 and repaired.outcome is best and not repaired.paths.separation.is_safe
     plan = plan_recovery(dataclasses.replace(problem))
     assert not plan.separation_ok
@@ -78,9 +78,9 @@ def test_a_repair_that_cannot_help_returns_the_schedule_it_was_given():
 def test_a_spent_deadline_changes_nothing(one_variant):
     problem = to_problem(synthetic_scenario(SyntheticSwarm(*UNSAFE_WITH_ONE_VARIANT[1])))
     windows = compute_windows(problem)
-    best = search_order(windows.table, 60.0, 0.5, 0.5, seed=0, time_limit_s=30.0).best
+    best = search_order(ScheduleRules(windows.table, 60.0, 0.5, 0.5), seed=0, time_limit_s=30.0).best
     rendezvous = RendezvousPlanner(problem, windows.samples)
     paths = rendezvous.plan(best.recovery_sample_index)
-    repaired = repair(windows.table, best, paths, rendezvous, 60.0, 0.5, 0.5, deadline=0.0)
+    repaired = repair(ScheduleRules(windows.table, 60.0, 0.5, 0.5), best, paths, rendezvous, deadline=0.0)
     assert repaired.trials == 0 and repaired.outcome is best
     assert np.array_equal(repaired.outcome.recovery_sample_index, best.recovery_sample_index)

@@ -11,28 +11,28 @@ from planner.errors import PlannerError
 from planner.exact import ExactSolverLimitError, solve_exact
 from planner.feasibility import FeasibilityTable
 from planner.result import SolverStatus
-from planner.schedule import BatchEvaluator, evaluate_sequence
+from planner.schedule import BatchEvaluator, ScheduleRules
 from tests.planner.tables import WORKED_TAU_S, late_window_table, random_table, worked_table
 
 
 def brute_force_best(table: FeasibilityTable, tau: float, alpha: float, beta: float) -> float:
     permutations = np.array(list(itertools.permutations(range(table.uav_count))))
-    return float(BatchEvaluator(table, tau, alpha, beta).objectives(permutations).max())
+    return float(BatchEvaluator(ScheduleRules(table, tau, alpha, beta)).objectives(permutations).max())
 
 
 def assert_matches_brute_force(table: FeasibilityTable, tau: float, alpha: float, beta: float):
-    result = solve_exact(table, tau, alpha, beta)
+    result = solve_exact(ScheduleRules(table, tau, alpha, beta))
     best = brute_force_best(table, tau, alpha, beta)
     assert best <= result.upper_bound                       # the bound is a bound
     assert result.objective <= best                         # the sequence is a real one
     if result.status == SolverStatus.OPTIMAL:
         assert result.objective == best
-    assert result.outcome == evaluate_sequence(table, result.sequence, tau, alpha, beta)
+    assert result.outcome == ScheduleRules(table, tau, alpha, beta).evaluate(result.sequence)
     return result
 
 
 def test_worked_example_optimum():
-    result = solve_exact(worked_table(), WORKED_TAU_S)
+    result = solve_exact(ScheduleRules(worked_table(), WORKED_TAU_S))
     assert result.status == SolverStatus.OPTIMAL
     assert result.sequence == (0, 2, 1)                     # worked by hand in test_schedule
     assert result.objective == pytest.approx(0.5 + 0.5 * 15 * 3 / 75)
@@ -78,19 +78,19 @@ def test_equals_brute_force_on_late_window_tables(seed):
 def test_alternatives_are_distinct_achievable_sequences_ranked_best_first():
     rng = np.random.default_rng(7)
     table = random_table(rng, 7, sample_count=100)
-    result = solve_exact(table, 5.0, alternatives=6)
+    result = solve_exact(ScheduleRules(table, 5.0), alternatives=6)
     assert result.alternatives[0] == result.outcome
     objectives = [alternative.objective for alternative in result.alternatives]
     assert objectives == sorted(objectives, reverse=True)
     recovered_sets = {tuple(alternative.recovered.tolist()) for alternative in result.alternatives}
     assert len(recovered_sets) == len(result.alternatives)        # one per recovered set
     for alternative in result.alternatives:
-        assert alternative == evaluate_sequence(table, alternative.sequence, 5.0)
+        assert alternative == ScheduleRules(table, 5.0).evaluate(alternative.sequence)
 
 
 def test_nobody_feasible_is_infeasible():
     table = FeasibilityTable.from_mask(np.arange(5.0), np.zeros((4, 5), dtype=bool))
-    result = solve_exact(table, 60.0)
+    result = solve_exact(ScheduleRules(table, 60.0))
     assert result.status == SolverStatus.INFEASIBLE
     assert result.objective == 0.0 and result.upper_bound == 0.0
     assert sorted(result.sequence) == [0, 1, 2, 3]
@@ -99,7 +99,7 @@ def test_nobody_feasible_is_infeasible():
 def test_too_many_uavs_is_a_typed_error_that_says_why():
     table = FeasibilityTable.from_mask(np.arange(3.0), np.ones((6, 3), dtype=bool))
     with pytest.raises(ExactSolverLimitError) as error:
-        solve_exact(table, 1.0, max_uavs=5)
+        solve_exact(ScheduleRules(table, 1.0), max_uavs=5)
     assert isinstance(error.value, PlannerError)
     assert "2^6" in str(error.value) and "GA" in str(error.value)
 
@@ -107,6 +107,6 @@ def test_too_many_uavs_is_a_typed_error_that_says_why():
 def test_twenty_uavs_on_a_realistic_table_is_certified():
     from tests.planner.tables import realistic_table
     table = realistic_table(np.random.default_rng(3), 20, sample_count=1500)
-    result = solve_exact(table, 60.0)
+    result = solve_exact(ScheduleRules(table, 60.0))
     assert result.status == SolverStatus.OPTIMAL
-    assert result.outcome == evaluate_sequence(table, result.sequence, 60.0)
+    assert result.outcome == ScheduleRules(table, 60.0).evaluate(result.sequence)

@@ -5,7 +5,7 @@ import pytest
 
 from planner import schedule
 from planner.feasibility import FeasibilityTable, runs_of_mask
-from planner.schedule import BatchEvaluator, evaluate_sequence
+from planner.schedule import BatchEvaluator, ScheduleRules
 from tests.planner.tables import random_table, realistic_table
 
 
@@ -59,12 +59,12 @@ def test_the_batch_evaluator_searching_runs_equals_its_flat_table(seed, monkeypa
     table = realistic_table(rng, 25, 2500) if seed % 2 else random_table(rng, 12)
     population = rng.permuted(np.tile(np.arange(table.uav_count), (64, 1)), axis=1)
     tau = 60.0 if seed % 2 else 2.1
-    flat = BatchEvaluator(table, tau).evaluate(population)
+    flat = BatchEvaluator(ScheduleRules(table, tau)).evaluate(population)
     monkeypatch.setattr(schedule, "DENSE_TRANSITION_CELLS", 0)
-    searched_evaluator = BatchEvaluator(table, tau)
+    searched_evaluator = BatchEvaluator(ScheduleRules(table, tau))
     searched = searched_evaluator.evaluate(population)
     assert np.array_equal(flat.objective, searched.objective)
     assert np.array_equal(flat.recovered_at_step, searched.recovered_at_step)
     assert np.array_equal(searched_evaluator.objectives(population), searched.objective)
-    scalar = [evaluate_sequence(table, row, tau).objective for row in population]
+    scalar = [ScheduleRules(table, tau).evaluate(row).objective for row in population]
     assert np.array_equal(np.array(scalar), searched.objective)

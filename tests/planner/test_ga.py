@@ -20,7 +20,7 @@ from planner.ga import (
     run_ga,
 )
 from planner.result import SolverStatus
-from planner.schedule import evaluate_sequence
+from planner.schedule import ScheduleRules
 from tests.planner.tables import random_table, realistic_table
 
 # ---- OX1 -----------------------------------------------------------------------------------------------
@@ -132,9 +132,9 @@ def test_roulette_never_picks_the_death_penalty_while_anything_else_can_be():
 def test_same_seed_same_result_and_another_seed_differs():
     table = realistic_table(np.random.default_rng(0), 15, sample_count=600)
     settings = GaSettings(generations=60, population=30)
-    first = run_ga(table, 60.0, settings=settings, rng=11)
-    again = run_ga(table, 60.0, settings=settings, rng=np.random.default_rng(11))
-    other = run_ga(table, 60.0, settings=settings, rng=12)
+    first = run_ga(ScheduleRules(table, 60.0), settings=settings, rng=11)
+    again = run_ga(ScheduleRules(table, 60.0), settings=settings, rng=np.random.default_rng(11))
+    other = run_ga(ScheduleRules(table, 60.0), settings=settings, rng=12)
     assert first.best_sequence == again.best_sequence
     assert first.fitness_history.tolist() == again.fitness_history.tolist()
     assert first.final_population.tolist() == again.final_population.tolist()
@@ -143,10 +143,10 @@ def test_same_seed_same_result_and_another_seed_differs():
 
 def test_result_is_consistent():
     table = realistic_table(np.random.default_rng(1), 12, sample_count=600)
-    result = run_ga(table, 60.0, settings=GaSettings(generations=40, population=20), rng=0)
+    result = run_ga(ScheduleRules(table, 60.0), settings=GaSettings(generations=40, population=20), rng=0)
     assert result.generations_run == 40 and result.fitness_history.size == 40
     assert np.all(np.diff(result.fitness_history) >= 0)            # elitism: the best never gets worse
-    assert result.best_outcome == evaluate_sequence(table, result.best_sequence, 60.0)
+    assert result.best_outcome == ScheduleRules(table, 60.0).evaluate(result.best_sequence)
     assert result.best_outcome.objective == result.fitness_history[-1] == result.final_fitness[0]
     assert np.all(np.diff(result.final_fitness) <= 0)              # sorted best first
     assert result.final_population.shape == (20, 12)
@@ -161,9 +161,9 @@ def test_reaches_the_exact_optimum_on_small_swarms(seed):
         table, tau = random_table(rng, uav_count, sample_count=150, spacing_s=1.0), 5.0
     else:
         table, tau = realistic_table(rng, uav_count, sample_count=900), 60.0
-    exact = solve_exact(table, tau)
+    exact = solve_exact(ScheduleRules(table, tau))
     assert exact.status == SolverStatus.OPTIMAL
-    result = run_ga(table, tau, rng=seed, upper_bound=exact.upper_bound)      # Table 5 settings
+    result = run_ga(ScheduleRules(table, tau), rng=seed, upper_bound=exact.upper_bound)      # Table 5 settings
     assert result.best_outcome.objective == exact.objective
     assert result.reached_upper_bound and result.status == SolverStatus.OPTIMAL
     assert result.generations_run < 3000                                       # stopped early
@@ -171,14 +171,14 @@ def test_reaches_the_exact_optimum_on_small_swarms(seed):
 
 def test_an_empty_swarm_is_infeasible_not_an_error():
     table = FeasibilityTable.from_mask(np.arange(4.0), np.zeros((0, 4), dtype=bool))
-    result = run_ga(table, 60.0, settings=GaSettings(generations=3, population=4), rng=0)
+    result = run_ga(ScheduleRules(table, 60.0), settings=GaSettings(generations=3, population=4), rng=0)
     assert result.status == SolverStatus.INFEASIBLE and result.best_sequence == ()
-    assert solve_exact(table, 60.0).status == SolverStatus.INFEASIBLE
+    assert solve_exact(ScheduleRules(table, 60.0)).status == SolverStatus.INFEASIBLE
 
 
 def test_nobody_feasible_is_infeasible():
     table = FeasibilityTable.from_mask(np.arange(4.0), np.zeros((5, 4), dtype=bool))
-    result = run_ga(table, 60.0, settings=GaSettings(generations=5, population=10), rng=0)
+    result = run_ga(ScheduleRules(table, 60.0), settings=GaSettings(generations=5, population=10), rng=0)
     assert result.status == SolverStatus.INFEASIBLE and result.best_outcome.objective == 0.0
 
 
@@ -191,7 +191,7 @@ def test_death_penalty_keeps_unsafe_sequences_out_of_the_elites():
     calls = []
 
     def recovered_order(sequence):
-        outcome = evaluate_sequence(table, sequence, 5.0)
+        outcome = ScheduleRules(table, 5.0).evaluate(sequence)
         return outcome.recovered_order
 
     def is_safe(sequence):
@@ -199,10 +199,10 @@ def test_death_penalty_keeps_unsafe_sequences_out_of_the_elites():
         order = recovered_order(sequence)
         return not order or order[0] not in (0, 1)
 
-    best_safe = max(evaluate_sequence(table, p, 5.0).objective
+    best_safe = max(ScheduleRules(table, 5.0).evaluate(p).objective
                     for p in itertools.permutations(range(6)) if is_safe(np.array(p)))
     calls.clear()
-    result = run_ga(table, 5.0, settings=GaSettings(generations=200, population=40), rng=1,
+    result = run_ga(ScheduleRules(table, 5.0), settings=GaSettings(generations=200, population=40), rng=1,
                     is_sequence_safe=is_safe)
     assert result.best_is_safe is True
     assert result.best_outcome.objective == pytest.approx(best_safe)
@@ -223,7 +223,7 @@ def test_when_nothing_is_safe_the_result_says_so_and_checks_stay_bounded():
         return False
 
     settings = GaSettings(generations=30, population=20, safety_checks_per_generation=5)
-    result = run_ga(table, 60.0, settings=settings, rng=0, is_sequence_safe=never_safe)
+    result = run_ga(ScheduleRules(table, 60.0), settings=settings, rng=0, is_sequence_safe=never_safe)
     assert result.best_is_safe is False
     assert len(calls) == result.safety_checks <= 30 * 5
     assert result.status == SolverStatus.FEASIBLE and not result.reached_upper_bound

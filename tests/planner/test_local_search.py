@@ -16,7 +16,7 @@ from planner.local_search import (
     iterated_local_search,
     swap_hill_climb,
 )
-from planner.schedule import SequenceError, evaluate_sequence
+from planner.schedule import ScheduleRules, SequenceError
 from tests.planner.tables import late_window_table, random_table, realistic_table
 
 
@@ -45,7 +45,7 @@ def every_neighbour(sequence: tuple[int, ...]) -> set[tuple[int, ...]]:
 def literal_swap_climb(table, start, tau) -> tuple[int, ...]:
     """First-improvement pairwise swaps in lexicographic order, one scalar evaluation at a time."""
     current = list(start)
-    best = evaluate_sequence(table, current, tau).objective
+    best = ScheduleRules(table, tau).evaluate(current).objective
     improved = True
     while improved:
         improved = False
@@ -53,7 +53,7 @@ def literal_swap_climb(table, start, tau) -> tuple[int, ...]:
             for j in range(i + 1, len(current)):
                 trial = current.copy()
                 trial[i], trial[j] = trial[j], trial[i]
-                value = evaluate_sequence(table, trial, tau).objective
+                value = ScheduleRules(table, tau).evaluate(trial).objective
                 if value > best + 1e-12:
                     current, best, improved = trial, value, True
     return tuple(current)
@@ -78,18 +78,18 @@ def test_earliest_closing_order_serves_a_uav_before_its_gap():
     feasible[1, 50:60] = True
     table = FeasibilityTable.from_mask(np.arange(60.0), feasible)
     assert earliest_window_order(table) == (0, 1)
-    assert earliest_closing_order(table, 10.0) == (1, 0)
-    assert evaluate_sequence(table, (1, 0), 10.0).completion_time_s == 20.0
-    assert evaluate_sequence(table, (0, 1), 10.0).completion_time_s == 60.0
+    assert earliest_closing_order(ScheduleRules(table, 10.0)) == (1, 0)
+    assert ScheduleRules(table, 10.0).evaluate((1, 0)).completion_time_s == 20.0
+    assert ScheduleRules(table, 10.0).evaluate((0, 1)).completion_time_s == 60.0
 
 
 @pytest.mark.parametrize("seed", range(20))
 def test_earliest_closing_order_recovers_exactly_the_uavs_it_schedules_in_order(seed):
     rng = np.random.default_rng(seed)
     table = random_table(rng, int(rng.integers(1, 15))) if seed % 2 else late_window_table(rng, 10)
-    order = earliest_closing_order(table, 2.5)
+    order = earliest_closing_order(ScheduleRules(table, 2.5))
     assert sorted(order) == list(range(table.uav_count))
-    outcome = evaluate_sequence(table, order, 2.5)
+    outcome = ScheduleRules(table, 2.5).evaluate(order)
     # The recovered ones form a prefix: the rest were appended after every window had closed.
     assert list(outcome.recovered[list(order)]) == sorted(outcome.recovered[list(order)], reverse=True)
 
@@ -100,33 +100,33 @@ def test_descend_is_never_worse_than_its_start_and_ends_in_a_local_optimum(seed)
     table = random_table(rng, int(rng.integers(2, 9)), sample_count=100) if seed % 2 else \
         late_window_table(rng, int(rng.integers(2, 9)))
     start = tuple(int(u) for u in rng.permutation(table.uav_count))
-    result = descend(table, start, 4.0)
-    assert result.objective >= evaluate_sequence(table, start, 4.0).objective == result.start_objective
-    assert result.outcome == evaluate_sequence(table, result.sequence, 4.0)
+    result = descend(ScheduleRules(table, 4.0), start)
+    assert result.objective >= ScheduleRules(table, 4.0).evaluate(start).objective == result.start_objective
+    assert result.outcome == ScheduleRules(table, 4.0).evaluate(result.sequence)
     for neighbour in every_neighbour(result.sequence):      # checked with the scalar reference
-        assert evaluate_sequence(table, neighbour, 4.0).objective <= result.objective + 1e-12
+        assert ScheduleRules(table, 4.0).evaluate(neighbour).objective <= result.objective + 1e-12
 
 
 def test_descend_rejects_a_start_that_is_not_a_permutation():
     table = random_table(np.random.default_rng(0), 4)
     with pytest.raises(SequenceError):
-        descend(table, (0, 1, 1, 2), 4.0)
+        descend(ScheduleRules(table, 4.0), (0, 1, 1, 2))
 
 
 def test_descend_only_moves_to_safe_neighbours():
     rng = np.random.default_rng(3)
     table = random_table(rng, 7, sample_count=100)
-    banned = descend(table, earliest_window_order(table), 4.0).outcome.recovered_order[0]
+    banned = descend(ScheduleRules(table, 4.0), earliest_window_order(table)).outcome.recovered_order[0]
     checked = []
 
     def is_safe(sequence):        # stand-in separation check: the unconstrained best's first UAV never first
-        order = evaluate_sequence(table, sequence, 4.0).recovered_order
+        order = ScheduleRules(table, 4.0).evaluate(sequence).recovered_order
         checked.append(order)
         return not order or order[0] != banned
 
     for _ in range(10):
         start = tuple(int(u) for u in rng.permutation(7))
-        result = descend(table, start, 4.0, is_sequence_safe=is_safe)
+        result = descend(ScheduleRules(table, 4.0), start, is_sequence_safe=is_safe)
         if result.moves:
             assert result.is_safe is True
         assert result.is_safe == is_safe(np.array(result.sequence))
@@ -138,7 +138,7 @@ def test_swap_hill_climb_is_the_literal_first_improvement_climb(seed):
     rng = np.random.default_rng(40 + seed)
     table = random_table(rng, int(rng.integers(3, 11))) if seed % 2 else late_window_table(rng, 9)
     start = tuple(int(u) for u in rng.permutation(table.uav_count))
-    assert swap_hill_climb(table, start, 3.0).sequence == literal_swap_climb(table, start, 3.0)
+    assert swap_hill_climb(ScheduleRules(table, 3.0), start).sequence == literal_swap_climb(table, start, 3.0)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -146,19 +146,20 @@ def test_iterated_local_search_never_loses_and_is_reproducible(seed):
     rng = np.random.default_rng(90 + seed)
     table = late_window_table(rng, 24, sample_count=160) if seed % 2 else realistic_table(rng, 30, 2500)
     tau = 4.0 if seed % 2 else 60.0
-    start = descend(table, earliest_window_order(table), tau)
-    first = iterated_local_search(table, start, tau, np.random.default_rng(5), max_stale_rounds=15)
-    again = iterated_local_search(table, start, tau, np.random.default_rng(5), max_stale_rounds=15)
+    start = descend(ScheduleRules(table, tau), earliest_window_order(table))
+    first = iterated_local_search(ScheduleRules(table, tau), start, np.random.default_rng(5), max_stale_rounds=15)
+    again = iterated_local_search(ScheduleRules(table, tau), start, np.random.default_rng(5), max_stale_rounds=15)
     assert first.objective >= start.objective
     assert first.sequence == again.sequence
-    assert first.outcome == evaluate_sequence(table, first.sequence, tau)
+    assert first.outcome == ScheduleRules(table, tau).evaluate(first.sequence)
 
 
 def test_a_search_context_stops_at_its_bound_and_its_deadline():
     rng = np.random.default_rng(7)
     table = late_window_table(rng, 20, sample_count=150)
     start = tuple(int(u) for u in rng.permutation(20))
-    at_bound = descend(table, start, 4.0, context=SearchContext.build(table, 4.0, upper_bound=0.0))
+    rules = ScheduleRules(table, 4.0)
+    at_bound = descend(rules, start, context=SearchContext.build(rules, upper_bound=0.0))
     assert at_bound.moves == 0                               # already "proven": nothing to do
-    expired = descend(table, start, 4.0, context=SearchContext.build(table, 4.0, deadline=0.0))
+    expired = descend(rules, start, context=SearchContext.build(rules, deadline=0.0))
     assert expired.moves == 0 and expired.sequence == start

@@ -13,7 +13,7 @@ from planner.moves import (
     reversal_moves,
     swap_moves,
 )
-from planner.schedule import BatchEvaluator
+from planner.schedule import BatchEvaluator, ScheduleRules
 from tests.planner.tables import late_window_table, random_table, realistic_table
 
 
@@ -68,7 +68,7 @@ def test_incremental_objectives_equal_a_full_evaluation_of_every_neighbour(seed)
              late_window_table(rng, int(rng.integers(2, 12))) if kind == 1 else
              realistic_table(rng, int(rng.integers(5, 25)), sample_count=1500))
     tau = float(rng.choice([2.0, 7.3, 60.0]))
-    evaluator = BatchEvaluator(table, tau)
+    evaluator = BatchEvaluator(ScheduleRules(table, tau))
     sequence = rng.permutation(table.uav_count)
     moves = all_moves(table.uav_count, None if seed % 2 else 4)
     walk = OrderWalk(evaluator, sequence)

@@ -12,7 +12,7 @@ from planner import rendezvous
 from planner.ga import GaSettings, run_ga
 from planner.local_search import earliest_window_order
 from planner.rendezvous import VARIANTS, RendezvousPlanner
-from planner.schedule import evaluate_sequence
+from planner.schedule import ScheduleRules
 from planner.separation import BoxIndex, closest_approach, holding_course, time_grid, track_along_path
 from planner.windows import compute_windows
 from tests.planner.separation_reference import all_pairs, pair_grid_closest, planned_flights
@@ -43,11 +43,11 @@ def test_deconflicted_paths_are_safe_by_brute_force_and_keep_their_schedule():
     _, problem = load_problem(EXAMPLE)
     windows = compute_windows(problem)
     tau = problem.parameters.service_time_s
-    result = run_ga(windows.table, tau, settings=GaSettings(generations=200), rng=3)
+    result = run_ga(ScheduleRules(windows.table, tau), settings=GaSettings(generations=200), rng=3)
     planner = RendezvousPlanner(problem, windows.samples)
     safe = unsafe = resolved = 0
     for row in result.final_population[:12]:
-        schedule = evaluate_sequence(windows.table, row, tau)
+        schedule = ScheduleRules(windows.table, tau).evaluate(row)
         planned = planner.plan(schedule.recovery_sample_index)
         brute = brute_force_min_separation(problem, schedule, planned.paths)
         # Linear motion between 0.5 s samples on 2 km turns is within a metre of the 0.1 s reference.
@@ -82,13 +82,13 @@ def _ga_schedules(name: str, wanted) -> tuple:
     _, problem = load_problem(EXAMPLE.with_name(f"{name}.json"))
     windows = compute_windows(problem)
     tau = problem.parameters.service_time_s
-    result = run_ga(windows.table, tau, settings=GaSettings(generations=200), rng=3)
+    result = run_ga(ScheduleRules(windows.table, tau), settings=GaSettings(generations=200), rng=3)
     planner = RendezvousPlanner(problem, windows.samples)
     chosen = [None] * len(wanted)
     rng = np.random.default_rng(0)
     random_orders = [rng.permutation(len(problem.uavs)) for _ in range(600)]
     for row in [*result.final_population, *random_orders]:
-        schedule = evaluate_sequence(windows.table, row, tau)
+        schedule = ScheduleRules(windows.table, tau).evaluate(row)
         planned = planner.plan(schedule.recovery_sample_index)
         for k, test in enumerate(wanted):
             if chosen[k] is None and test(problem, schedule, planned):
@@ -205,7 +205,7 @@ def test_a_lone_uav_has_no_separation_to_keep():
     _, problem = load_problem(EXAMPLE)
     problem = type(problem)(problem.uavs[:1], problem.mother_route, problem.parameters, problem.solver)
     windows = compute_windows(problem)
-    schedule = evaluate_sequence(windows.table, (0,), problem.parameters.service_time_s)
+    schedule = ScheduleRules(windows.table, problem.parameters.service_time_s).evaluate((0,))
     planned = RendezvousPlanner(problem, windows.samples).plan(schedule.recovery_sample_index)
     assert planned.separation.is_safe and planned.separation.min_distance_m == math.inf
     assert planned.overall_min_distance_m == math.inf and planned.overall_closest is None
@@ -214,8 +214,8 @@ def test_a_lone_uav_has_no_separation_to_keep():
 def earliest_window_schedule(uav_count: int, seed: int = 0):
     problem = to_problem(synthetic_scenario(SyntheticSwarm(uav_count, seed)))
     windows = compute_windows(problem)
-    outcome = evaluate_sequence(windows.table, earliest_window_order(windows.table),
-                                problem.parameters.service_time_s)
+    rules = ScheduleRules(windows.table, problem.parameters.service_time_s)
+    outcome = rules.evaluate(earliest_window_order(windows.table))
     return problem, windows.samples, outcome.recovery_sample_index
 
 

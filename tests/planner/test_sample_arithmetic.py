@@ -17,7 +17,7 @@ from planner.exact import solve_exact
 from planner.feasibility import FeasibilityTable, first_admissible_samples
 from planner.path import Path, Pose, Segment
 from planner.route import sample_route
-from planner.schedule import BatchEvaluator, evaluate_sequence
+from planner.schedule import BatchEvaluator, ScheduleRules
 
 # (spacing m, mother speed m/s) as decimal strings: none of these steps is a binary fraction.
 CLOCKS = [("100", "150"), ("70", "130"), ("33.3", "111"), ("100", "150.5"), ("12.5", "97")]
@@ -94,10 +94,10 @@ def test_every_evaluator_keeps_the_recovery_exactly_tau_later():
         mask = np.zeros((2, times.size), dtype=bool)
         mask[0, j] = mask[1, j + 90] = True
         table = FeasibilityTable.from_mask(times, mask, step, regular)
-        scalar = evaluate_sequence(table, (0, 1), tau_s)
-        batch = BatchEvaluator(table, tau_s).evaluate(np.array([[0, 1]]))
-        exact = solve_exact(table, tau_s)
-        bound = release_date_upper_bound(table, tau_s)
+        scalar = ScheduleRules(table, tau_s).evaluate((0, 1))
+        batch = BatchEvaluator(ScheduleRules(table, tau_s)).evaluate(np.array([[0, 1]]))
+        exact = solve_exact(ScheduleRules(table, tau_s))
+        bound = release_date_upper_bound(ScheduleRules(table, tau_s))
         if not (scalar.recovered_count == 2 and batch.recovered_count[0] == 2 and exact.outcome.recovered_count == 2
                 and bound == pytest.approx(scalar.objective, abs=0)):
             lost.append(j)
@@ -155,8 +155,8 @@ def test_exact_solver_equals_brute_force_in_fractions_on_real_clocks():
     for _ in range(220):
         table, mask, exact_times_s, tau, tau_s = random_clock_table(rng)
         best = float(brute_force_best(mask, exact_times_s, tau))
-        result = solve_exact(table, tau_s)
+        result = solve_exact(ScheduleRules(table, tau_s))
         assert result.objective == pytest.approx(best, rel=1e-12, abs=1e-15)
         assert result.upper_bound >= best - 1e-12
-        assert release_date_upper_bound(table, tau_s) >= best - 1e-12
-        assert evaluate_sequence(table, result.sequence, tau_s).objective == result.objective
+        assert release_date_upper_bound(ScheduleRules(table, tau_s)) >= best - 1e-12
+        assert ScheduleRules(table, tau_s).evaluate(result.sequence).objective == result.objective
