@@ -8,13 +8,19 @@ These two functions are the only place where one is turned into the other.
 from __future__ import annotations
 
 import math
+from typing import overload
 
 import numpy as np
 
 TWO_PI = 2.0 * math.pi
 
 
-def wrap_to_2pi(angle_rad):
+# A float gives a float; an array gives an array, except a 0-d one, which gives a float.
+@overload
+def wrap_to_2pi(angle_rad: float) -> float: ...
+@overload
+def wrap_to_2pi(angle_rad: np.ndarray) -> float | np.ndarray: ...
+def wrap_to_2pi(angle_rad: float | np.ndarray) -> float | np.ndarray:
     """Wrap to [0, 2*pi). Works on floats and numpy arrays."""
     wrapped = np.mod(angle_rad, TWO_PI)
     # np.mod can return exactly 2*pi for tiny negative inputs; fold it back.
@@ -22,7 +28,11 @@ def wrap_to_2pi(angle_rad):
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 
 
-def wrap_to_pi(angle_rad):
+@overload
+def wrap_to_pi(angle_rad: float) -> float: ...
+@overload
+def wrap_to_pi(angle_rad: np.ndarray) -> float | np.ndarray: ...
+def wrap_to_pi(angle_rad: float | np.ndarray) -> float | np.ndarray:
     """Wrap to [-pi, pi). Works on floats and numpy arrays."""
     wrapped = np.mod(np.asarray(angle_rad) + math.pi, TWO_PI) - math.pi
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped

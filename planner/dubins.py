@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.path import Path, Pose, Segment
 
@@ -31,7 +33,7 @@ _FULL_TURN_TOL = 1e-9
 _ACOS_TOL = 1e-12
 
 
-def _mod2pi(angle):
+def _mod2pi(angle: np.ndarray) -> np.ndarray:
     # floor-based modulo: several times faster than np.mod on large float arrays.
     wrapped = angle - TWO_PI * np.floor(angle * (1.0 / TWO_PI))
     return np.where((wrapped > TWO_PI - _FULL_TURN_TOL) | (wrapped < 0.0), 0.0, wrapped)
@@ -50,13 +52,15 @@ class DubinsWords:
     params: np.ndarray
     turn_radius_m: float
 
+    # numpy's stubs type a reduction along an axis as Any; it is an array (a numpy scalar, which acts as a 0-d
+    # array, when the words were computed for scalars).
     @property
     def shortest_index(self) -> np.ndarray:
-        return np.argmin(self.lengths_m, axis=0)
+        return cast(np.ndarray, np.argmin(self.lengths_m, axis=0))
 
     @property
     def shortest_length_m(self) -> np.ndarray:
-        return np.min(self.lengths_m, axis=0)
+        return cast(np.ndarray, np.min(self.lengths_m, axis=0))
 
     @property
     def line_lengths_m(self) -> np.ndarray:
@@ -67,8 +71,9 @@ class DubinsWords:
         return lines
 
 
-def dubins_words(start_east_m, start_north_m, start_heading_rad, goal_east_m, goal_north_m,
-                 goal_heading_rad, turn_radius_m: float) -> DubinsWords:
+def dubins_words(start_east_m: npt.ArrayLike, start_north_m: npt.ArrayLike, start_heading_rad: npt.ArrayLike,
+                 goal_east_m: npt.ArrayLike, goal_north_m: npt.ArrayLike, goal_heading_rad: npt.ArrayLike,
+                 turn_radius_m: float) -> DubinsWords:
     """Every Dubins word between (broadcast) starts and goals. Headings are CCW from east, radians."""
     if not turn_radius_m > 0:
         raise ValueError(f"turn radius must be positive, got {turn_radius_m}")
@@ -137,7 +142,7 @@ def dubins_words(start_east_m, start_north_m, start_heading_rad, goal_east_m, go
     return DubinsWords(lengths, params, float(turn_radius_m))
 
 
-def _store(out, ok, t, p, q):
+def _store(out: np.ndarray, ok: np.ndarray, t: np.ndarray, p: np.ndarray, q: np.ndarray) -> None:
     out[..., 0] = np.where(ok, t, np.nan)
     out[..., 1] = np.where(ok, p, np.nan)
     out[..., 2] = np.where(ok, q, np.nan)
@@ -163,14 +168,14 @@ class DubinsPath:
         return self.params[1] * self.turn_radius_m if self.word in CSC_WORDS else 0.0
 
     def segments(self) -> tuple[Segment, Segment, Segment]:
-        radius = self.turn_radius_m
-        out = []
-        for letter, value in zip(self.word, self.params, strict=True):
-            if letter == "S":
-                out.append(Segment.line(value * radius))
-            else:
-                out.append(Segment.arc(radius, value if letter == "L" else -value))
-        return tuple(out)
+        first, middle, last = (self._segment(letter, value)
+                               for letter, value in zip(self.word, self.params, strict=True))
+        return first, middle, last
+
+    def _segment(self, letter: str, value: float) -> Segment:
+        if letter == "S":
+            return Segment.line(value * self.turn_radius_m)
+        return Segment.arc(self.turn_radius_m, value if letter == "L" else -value)
 
     def to_path(self) -> Path:
         return Path(self.start, self.segments())

@@ -76,7 +76,7 @@ class ExactResult:
         return self.upper_bound - self.objective
 
 
-def _subset_dp(table: FeasibilityTable, transitions: SampleTransitions):
+def _subset_dp(table: FeasibilityTable, transitions: SampleTransitions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """best[mask] (rank: 0 = start, j+1 = last recovery at sample j, INF = not achievable) and the
     UAV recovered last on the optimal order of each mask."""
     n, k_count = table.uav_count, table.sample_count
@@ -183,7 +183,7 @@ def solve_exact(rules: ScheduleRules, max_uavs: int = DEFAULT_MAX_UAVS,
     achievable = best < inf
     completion_by_rank = np.concatenate(([0.0], transitions.completion_time_s, [np.inf]))
     completion = completion_by_rank[best]
-    objective = rules.objective(popcount, completion)
+    objective = np.asarray(rules.objective(popcount, completion))    # one J per mask: already an array, not copied
 
     # "Every outsider has closed its windows by the completion" is decided in sample indices with the exact
     # service-time rule: an outsider offered after the last recovery (at sample j) is skipped iff its last

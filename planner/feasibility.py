@@ -16,9 +16,12 @@ search): see first_admissible_samples.
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 # Two sample times closer than this are the same instant. Sample times are arc_length / speed in float64,
 # so "exactly tau later" is only ever exact to a few ulps; this is far below any physical time step and far
@@ -79,14 +82,14 @@ class FeasibilityTable:
     service-time rule use integer offsets; None/0 for arbitrary times.
     """
 
-    times_s: np.ndarray        # (K,) strictly increasing times at which the mother passes each sample
-    run_first: np.ndarray      # (R,) int64
-    run_last: np.ndarray       # (R,) int64
-    run_offsets: np.ndarray    # (N+1,) int64
+    times_s: npt.NDArray[np.float64]       # (K,) strictly increasing times at which the mother passes each sample
+    run_first: npt.NDArray[np.int64]       # (R,)
+    run_last: npt.NDArray[np.int64]        # (R,)
+    run_offsets: npt.NDArray[np.int64]     # (N+1,)
     sample_step_s: float | None = None
     regular_sample_count: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         times = np.asarray(self.times_s, dtype=float)
         first = np.asarray(self.run_first, dtype=np.int64)
         last = np.asarray(self.run_last, dtype=np.int64)
@@ -111,7 +114,7 @@ class FeasibilityTable:
             object.__setattr__(self, name, array)
 
     @staticmethod
-    def from_mask(times_s, feasible, sample_step_s: float | None = None,
+    def from_mask(times_s: npt.ArrayLike, feasible: npt.ArrayLike, sample_step_s: float | None = None,
                   regular_sample_count: int = 0) -> FeasibilityTable:
         """From a dense (N, K) boolean table (small tables, tests)."""
         feasible = np.asarray(feasible, dtype=bool)
@@ -140,7 +143,7 @@ class FeasibilityTable:
         return self.run_first[lo:hi], self.run_last[lo:hi]
 
     @functools.cached_property
-    def _run_uav(self) -> np.ndarray:
+    def _run_uav(self) -> npt.NDArray[np.int64]:
         return np.repeat(np.arange(self.uav_count, dtype=np.int64), np.diff(self.run_offsets))
 
     @functools.cached_property
@@ -148,7 +151,7 @@ class FeasibilityTable:
         # One sorted key for every run: (UAV, last sample) flattened, so a lookup is one searchsorted.
         return self._run_uav * (self.sample_count + 1) + self.run_last
 
-    def next_feasible(self, uav_index, sample_index) -> np.ndarray:
+    def next_feasible(self, uav_index: npt.ArrayLike, sample_index: npt.ArrayLike) -> np.ndarray:
         """First feasible sample of each UAV at or after sample_index (K if none); vectorised, broadcasts.
         sample_index may be K ("after the route")."""
         uav = np.asarray(uav_index, dtype=np.int64)
@@ -161,16 +164,17 @@ class FeasibilityTable:
         found = (self._run_uav[run] == uav) & (self.run_last[run] >= sample)
         return np.where(found, np.maximum(sample, self.run_first[run]), k_count)
 
-    def run_last_through(self, uav_index, sample_index) -> np.ndarray:
+    def run_last_through(self, uav_index: npt.ArrayLike, sample_index: npt.ArrayLike) -> np.ndarray:
         """The last sample of the run holding each (UAV, feasible sample); vectorised. The samples must be
         feasible (from next_feasible, say)."""
         uav = np.asarray(uav_index, dtype=np.int64)
         run = np.searchsorted(self._run_last_key, uav * (self.sample_count + 1) + np.asarray(sample_index),
                               side="left")
-        return self.run_last[run]
+        return cast(np.ndarray, self.run_last[run])        # numpy's stubs: indexing by an untyped array is Any
 
-    def is_feasible(self, uav_index, sample_index) -> np.ndarray:
-        return self.next_feasible(uav_index, sample_index) == np.asarray(sample_index)
+    def is_feasible(self, uav_index: npt.ArrayLike, sample_index: npt.ArrayLike) -> np.ndarray:
+        # numpy's stubs type == on arrays as Any; it is a boolean array.
+        return cast(np.ndarray, self.next_feasible(uav_index, sample_index) == np.asarray(sample_index))
 
     @functools.cached_property
     def has_window(self) -> np.ndarray:
@@ -195,7 +199,7 @@ class FeasibilityTable:
         np.add.at(mask, (self._run_uav, self.run_last + 1), -1)
         return np.cumsum(mask, axis=1)[:, :-1] > 0
 
-    def rows(self, uav_indices) -> FeasibilityTable:
+    def rows(self, uav_indices: Iterable[int]) -> FeasibilityTable:
         """The table of a subset of the UAVs, in the order given."""
         indices = [int(i) for i in uav_indices]
         pieces = [np.arange(self.run_offsets[i], self.run_offsets[i + 1]) for i in indices]

@@ -30,6 +30,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -60,7 +61,7 @@ class GaSettings:
     mutation_probability: float = 0.01    # Pm, per gene
     safety_checks_per_generation: int = 20
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("generations", "population"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
@@ -149,7 +150,7 @@ class OrderCrossover:
         and yields both OX1 children (same cut points), otherwise copies of its parents. Returns (2P, N):
         row p keeps the first parent's segment, row P + p the second's."""
         pairs = parent_rows.size // 2
-        first_parents = population[parent_rows]
+        first_parents: np.ndarray = population[parent_rows]
         crossed = rng.random(pairs) < probability
         if self.gene_count < 2:
             return first_parents
@@ -210,7 +211,8 @@ def roulette_select(rng: np.random.Generator, fitness: np.ndarray, count: int) -
         weights = (fitness > DEATH_PENALTY_FITNESS).astype(float)
         cumulative = np.cumsum(weights if weights.any() else np.ones_like(fitness))
     picks = np.searchsorted(cumulative, rng.random(count) * cumulative[-1], side="right")
-    return np.minimum(picks, fitness.size - 1)          # guards a draw that rounds onto the total
+    # Guards a draw that rounds onto the total. (The cast: numpy's stubs type this as Any.)
+    return cast(np.ndarray, np.minimum(picks, fitness.size - 1))
 
 
 def random_population(rng: np.random.Generator, size: int, gene_count: int) -> np.ndarray:

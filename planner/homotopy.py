@@ -20,9 +20,12 @@ never approximated: a returned path always has the requested length.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import brentq
 
 from planner.dubins import CSC_WORDS, DubinsPath, DubinsWords, dubins_word_paths
@@ -41,7 +44,7 @@ END_POSITION_TOLERANCE_M = 1e-3
 END_HEADING_TOLERANCE_RAD = 1e-6
 
 
-def bump_max_extra_m(line_length_m, turn_radius_m: float):
+def bump_max_extra_m(line_length_m: npt.ArrayLike, turn_radius_m: float) -> np.ndarray:
     """Largest extra length homotopy 1 can add to a straight segment (vectorised)."""
     line = np.asarray(line_length_m, dtype=float)
     ratio = np.clip(line / (4.0 * turn_radius_m), 0.0, 1.0)
@@ -49,7 +52,7 @@ def bump_max_extra_m(line_length_m, turn_radius_m: float):
                     4.0 * turn_radius_m * np.arcsin(ratio) - line)
 
 
-def construction_for_extra(extra_m, line_length_m, turn_radius_m: float):
+def construction_for_extra(extra_m: npt.ArrayLike, line_length_m: npt.ArrayLike, turn_radius_m: float) -> np.ndarray:
     """Which construction makes this extra length on a word with this straight length (vectorised).
 
     Returns HOMOTOPY_NONE (0) where no construction can, else 1, 2 or 3, preferring the paper's "1",
@@ -66,12 +69,12 @@ def construction_for_extra(extra_m, line_length_m, turn_radius_m: float):
                     np.where(by_loops, HOMOTOPY_LOOPS, np.where(by_legged, HOMOTOPY_LEGGED_BUMP, HOMOTOPY_NONE)))
 
 
-def feasible_lengths(words: DubinsWords, path_length_m) -> np.ndarray:
+def feasible_lengths(words: DubinsWords, path_length_m: npt.ArrayLike) -> np.ndarray:
     """Whether a path of exactly path_length_m exists, given all Dubins words (vectorised)."""
     lines = words.line_lengths_m
     extras = np.asarray(path_length_m, dtype=float) - words.lengths_m
     codes = construction_for_extra(np.where(np.isfinite(extras), extras, -1.0), lines, words.turn_radius_m)
-    return np.any(codes != HOMOTOPY_NONE, axis=0)
+    return cast(np.ndarray, np.any(codes != HOMOTOPY_NONE, axis=0))     # numpy's stubs: a reduction is Any
 
 
 # ----------------------------------------------------------------------------- coverage
@@ -101,7 +104,10 @@ class LengthCoverage:
         return lo, hi
 
 
-def _merge(intervals):
+Intervals = tuple[tuple[float, float], ...]     # (lo, hi) bands of extra length, m; hi may be inf
+
+
+def _merge(intervals: Iterable[tuple[float, float]]) -> Intervals:
     merged: list[list[float]] = []
     for lo, hi in sorted(intervals):
         if merged and lo <= merged[-1][1] + 1e-9:
@@ -111,9 +117,10 @@ def _merge(intervals):
     return tuple((lo, hi) for lo, hi in merged)
 
 
-def _word_intervals(base_extra_m: float, line_m: float, turn_radius_m: float) -> dict[str, tuple]:
-    out = {"1": ((base_extra_m, base_extra_m + float(bump_max_extra_m(line_m, turn_radius_m))),),
-           "2": ((base_extra_m + TWO_PI * turn_radius_m, math.inf),)}
+def _word_intervals(base_extra_m: float, line_m: float, turn_radius_m: float) -> dict[str, Intervals]:
+    out: dict[str, Intervals] = {
+        "1": ((base_extra_m, base_extra_m + float(bump_max_extra_m(line_m, turn_radius_m))),),
+        "2": ((base_extra_m + TWO_PI * turn_radius_m, math.inf),)}
     out["3"] = ((base_extra_m + (TWO_PI - 4.0) * turn_radius_m, math.inf),) if line_m >= 4.0 * turn_radius_m else ()
     return out
 
@@ -126,7 +133,7 @@ def length_coverage(start: Pose, goal: Pose, turn_radius_m: float) -> LengthCove
     base = shortest.length_m
     by_construction = {key: _merge(value) for key, value in
                        _word_intervals(0.0, shortest.line_length_m, turn_radius_m).items()}
-    others = []
+    others: list[tuple[float, float]] = []
     for word in words[1:]:
         for intervals in _word_intervals(word.length_m - base, word.line_length_m, turn_radius_m).values():
             others.extend(intervals)
@@ -186,7 +193,8 @@ def construction_options(words: list[DubinsPath], length_m: float,
     """Every (word, construction) pair that makes exactly length_m: first each word that can (shortest first)
     with its preferred construction (construction_for_extra), then the other constructions that also cover
     the extra length on each word. Option 1 is thus another word where there is one: another first turn."""
-    preferred, alternatives = [], []
+    preferred: list[tuple[DubinsPath, int]] = []
+    alternatives: list[tuple[DubinsPath, int]] = []
     for word in words:
         extra = length_m - word.length_m
         code = int(construction_for_extra(extra, word.line_length_m, turn_radius_m))
@@ -255,7 +263,8 @@ def _build(word: DubinsPath, extra_m: float, code: int, turn_radius_m: float,
     return _finish(word, (first, *stretched, last), homotopy, extra_m, variant)
 
 
-def _finish(word, segments, homotopy, extra_m, variant) -> ShapedPath:
+def _finish(word: DubinsPath, segments: tuple[Segment, ...], homotopy: str, extra_m: float,
+            variant: PathVariant) -> ShapedPath:
     path = Path(word.start, tuple(segments)).without_empty_segments()
     return ShapedPath(path, homotopy, word.word, float(extra_m), variant)
 
@@ -288,7 +297,8 @@ def _loops(extra_m: float, turn_radius_m: float, side: float, tight: bool = Fals
     return Segment(side / radius, extra_m)
 
 
-def _legged_bump(line_m, extra_m, turn_radius_m, side, position) -> tuple[Segment, ...]:
+def _legged_bump(line_m: float, extra_m: float, turn_radius_m: float, side: float,
+                 position: float) -> tuple[Segment, ...]:
     radius = turn_radius_m
     leg = max(0.0, (extra_m - (TWO_PI - 4.0) * radius) / 2.0)
     spare = max(0.0, line_m - 4.0 * radius)

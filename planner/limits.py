@@ -50,7 +50,7 @@ class PlannerLimits:
     max_uav_seconds: float = 3.0e8
     max_memory_bytes: int = 4 * 2**30
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("max_uavs", "max_route_samples", "max_window_cells", "max_uav_seconds", "max_memory_bytes"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and value > 0):

@@ -27,6 +27,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -147,14 +148,15 @@ def default_neighbourhoods(uav_count: int, moves_per_neighbourhood: int = NEIGHB
     return tuple(hood for hood in hoods if len(hood))
 
 
-def _result(start, start_objective, current, moves, evaluations, started, context: SearchContext) -> LocalSearchResult:
+def _result(start: Sequence[int] | np.ndarray, start_objective: float, current: np.ndarray, moves: int,
+            evaluations: int, started: float, context: SearchContext) -> LocalSearchResult:
     outcome = context.rules.evaluate(current)
     is_safe = None if context.safety is None else context.safety(current, outcome.recovered[current])
     return LocalSearchResult(tuple(int(u) for u in start), start_objective, outcome.sequence, outcome, moves,
                              evaluations, time.perf_counter() - started, is_safe)
 
 
-def descend(rules: ScheduleRules, start: Sequence[int], context: SearchContext | None = None,
+def descend(rules: ScheduleRules, start: Sequence[int] | np.ndarray, context: SearchContext | None = None,
             is_sequence_safe: SafetyCheck | None = None) -> LocalSearchResult:
     """Variable neighbourhood descent from `start` (module doc).
 
@@ -213,7 +215,8 @@ def descend(rules: ScheduleRules, start: Sequence[int], context: SearchContext |
 
 
 def _recovered_at_step(context: SearchContext, sequence: np.ndarray) -> np.ndarray:
-    return context.evaluator.evaluate(sequence[None, :]).recovered_at_step[0]
+    # (The cast: numpy's stubs type indexing by an untyped array as Any.)
+    return cast(np.ndarray, context.evaluator.evaluate(sequence[None, :]).recovered_at_step[0])
 
 
 def _first_improving_batch(walk: OrderWalk, hood: Moves, context: SearchContext,
@@ -249,7 +252,7 @@ def _best_acceptable(walk: OrderWalk, batch: Moves, objective: np.ndarray, impro
     return None
 
 
-def swap_hill_climb(rules: ScheduleRules, start: Sequence[int], context: SearchContext | None = None
+def swap_hill_climb(rules: ScheduleRules, start: Sequence[int] | np.ndarray, context: SearchContext | None = None
                     ) -> LocalSearchResult:
     """First-improvement pairwise swaps: scan the pairs (i, j), i < j, in lexicographic order, make each
     improving swap at once and scan on from the next pair, until a whole scan improves nothing."""
@@ -299,7 +302,7 @@ def _waiting_positions(walk: OrderWalk, minimum_step: int) -> np.ndarray:
 
 def iterated_local_search(rules: ScheduleRules, start: LocalSearchResult, rng: np.random.Generator,
                           context: SearchContext | None = None, max_stale_rounds: int = 40,
-                          on_local_optimum: Callable[[LocalSearchResult], None] | None = None) -> LocalSearchResult:
+                          on_local_optimum: Callable[[LocalSearchResult], object] | None = None) -> LocalSearchResult:
     """Perturb and descend from `start` (a local optimum) until the deadline, the bound, or max_stale_rounds
     rounds in a row without a strictly better J. Equal J is accepted, so the search drifts along plateaus.
     `on_local_optimum` sees every local optimum reached (the caller keeps candidates for the separation check)."""

@@ -17,7 +17,9 @@ the sum of the moves' widths and resynchronisation lengths, not M x N.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -38,7 +40,7 @@ class Moves:
     def __len__(self) -> int:
         return self.kind.size
 
-    def take(self, index) -> Moves:
+    def take(self, index: np.ndarray) -> Moves:
         return Moves(self.kind[index], self.first[index], self.last[index], self.shift[index])
 
     @staticmethod
@@ -63,7 +65,7 @@ class Moves:
         """The neighbour made by move `index`."""
         one = self.take(np.array([index]))
         positions = np.arange(sequence.size)
-        return sequence[one.source_positions(positions)]
+        return cast(np.ndarray, sequence[one.source_positions(positions)])   # numpy's stubs: indexing is Any
 
 
 def _moves(first: np.ndarray, last: np.ndarray, kind: int, shift: np.ndarray | None = None) -> Moves:
@@ -96,7 +98,7 @@ def insertion_moves(uav_count: int, max_distance: int | None = None) -> Moves:
                               _moves(first, last, ROTATE, width - 1)])
 
 
-def block_moves(uav_count: int, block_lengths=(2, 3), max_distance: int | None = None) -> Moves:
+def block_moves(uav_count: int, block_lengths: Sequence[int] = (2, 3), max_distance: int | None = None) -> Moves:
     """Or-opt: a block of consecutive UAVs moved at least two places, either way, keeping its order. (A
     rotation by s of a range of width w moves its first s UAVs to its end, i.e. its last w - s to its front.)"""
     firsts, lasts, shifts = [], [], []

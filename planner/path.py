@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.angles import wrap_to_2pi
 
@@ -76,7 +77,8 @@ def advance_pose(pose: Pose, segment: Segment, distance_m: float | None = None) 
                 new_heading % (2.0 * math.pi))
 
 
-def _advance(east, north, heading, curvature, s):
+def _advance(east: float, north: float, heading: float, curvature: float,
+             s: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray, float | np.ndarray]:
     """Closed-form integration of the unicycle along one segment; broadcasts over arrays of s."""
     if abs(curvature) <= _STRAIGHT_CURVATURE_PER_M:
         return east + s * np.cos(heading), north + s * np.sin(heading), heading + 0.0 * s
@@ -103,7 +105,7 @@ class Path:
     start: Pose
     segments: tuple[Segment, ...]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "segments", tuple(self.segments))
         for index, segment in enumerate(self.segments):
             if not (segment.length_m >= 0 and math.isfinite(segment.length_m)):
@@ -140,7 +142,7 @@ class Path:
         kept = [segment for segment in self.segments if segment.length_m > tolerance_m]
         return Path(self.start, tuple(kept))
 
-    def sample(self, arc_length_m) -> PathSamples:
+    def sample(self, arc_length_m: npt.ArrayLike) -> PathSamples:
         """Poses at the given arc lengths (clipped to [0, length]), all segments in one vectorised pass."""
         s = np.clip(np.asarray(arc_length_m, dtype=float), 0.0, self.length_m)
         if not self.segments:

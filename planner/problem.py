@@ -64,7 +64,7 @@ class RecoveryParameters:
     # Horizontal separation every pair of airborne UAVs must keep (all are assumed at one altitude).
     safe_separation_m: float = 500.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("uav_speed_m_s", "uav_turn_radius_m", "mother_speed_m_s", "service_time_s",
                      "sample_spacing_m"):
             _require_positive(f"parameters.{name}", getattr(self, name))
@@ -106,7 +106,7 @@ class SolverSettings:
     # is not interrupted (0.5 s at 20 UAVs).
     time_limit_s: float = 5.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.method not in SOLVER_METHODS:
             raise ProblemError("solver.method", f"must be one of {SOLVER_METHODS}, got {self.method!r}")
         for name in ("generations", "population"):
@@ -136,7 +136,7 @@ class RecoveryProblem:
     solver: SolverSettings = field(default_factory=SolverSettings)
     limits: PlannerLimits = field(default_factory=PlannerLimits)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "uavs", tuple(self.uavs))
         if not self.uavs:
             raise ProblemError("uavs", "the swarm is empty: give at least one UAV")

@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 import numpy as np
 
 from planner.dubins import dubins_word_paths_many
-from planner.errors import UncoveredLengthError
+from planner.errors import PlannerError, UncoveredLengthError
 from planner.homotopy import PathVariant, ShapedPath, shape_from_words
 from planner.problem import RecoveryProblem
 from planner.route import RouteSamples
@@ -66,6 +68,8 @@ PAIR_TRIALS = 40
 MAX_MOVED_BESIDE_INDEX = 32
 
 Key = tuple[int, int, int]   # (UAV index, recovery sample index or NOT_RECOVERED, variant index)
+CacheKey = TypeVar("CacheKey")
+CacheValue = TypeVar("CacheValue")
 
 
 @dataclass(frozen=True)
@@ -93,24 +97,24 @@ class SweepStats:
     exact_blocks: int = 0       # (pair, time block)s handed to the narrow phase (screened, then exact)
 
 
-class _LruCache:
+class _LruCache(Generic[CacheKey, CacheValue]):
     def __init__(self, capacity: int):
         self._capacity = capacity
-        self._items: OrderedDict = OrderedDict()
+        self._items: OrderedDict[CacheKey, CacheValue] = OrderedDict()
 
-    def get(self, key):
+    def get(self, key: CacheKey) -> CacheValue | None:
         value = self._items.get(key)
         if value is not None:
             self._items.move_to_end(key)
         return value
 
-    def put(self, key, value) -> None:
+    def put(self, key: CacheKey, value: CacheValue) -> None:
         self._items[key] = value
         self._items.move_to_end(key)
         while len(self._items) > self._capacity:
             self._items.popitem(last=False)
 
-    def __contains__(self, key) -> bool:
+    def __contains__(self, key: object) -> bool:
         return key in self._items
 
     def __len__(self) -> int:
@@ -134,13 +138,20 @@ class _Schedule:
         self._rebuild()
 
     def _rebuild(self) -> None:
-        self.index = BoxIndex(self.boxes, self._safe_m, self._max_extent_m)
+        self._index: BoxIndex | None = BoxIndex(self.boxes, self._safe_m, self._max_extent_m)
         self._stale = np.zeros(len(self.boxes), dtype=bool)
         self._moved: list[int] = []
 
     def drop_index(self) -> None:
         """Free the index (the minimum's search builds its own): near() cannot be used after this."""
-        self.index = None
+        self._index = None
+
+    @property
+    def index(self) -> BoxIndex:
+        """The box index (of the boxes as at its last rebuild, see move)."""
+        if self._index is None:
+            raise PlannerError("internal: a schedule's box index was used after drop_index()")
+        return self._index
 
     def move(self, uav_index: int, key: Key, track: tuple[Flight, FlightBoxes]) -> None:
         self.keys[uav_index] = key
@@ -174,9 +185,10 @@ class RendezvousPlanner:
         self._horizon_s = float(samples.times_s[-1])
         self._grid = DEFAULT_GRID
         capacity = max(MIN_CACHED_KEYS, CACHED_KEYS_PER_UAV * len(problem.uavs))
-        self._shapes = _LruCache(capacity)
-        self._tracks = _LruCache(capacity)
-        self._approaches = _LruCache(CACHED_PAIRS)
+        # A shape is None where its variant's option does not exist for that path.
+        self._shapes: _LruCache[Key, ShapedPath | None] = _LruCache(capacity)
+        self._tracks: _LruCache[Key, tuple[Flight, FlightBoxes]] = _LruCache(capacity)
+        self._approaches: _LruCache[tuple[Key, Key], tuple[float, float]] = _LruCache(CACHED_PAIRS)
         self.stats = SweepStats()
 
     @property
@@ -191,7 +203,14 @@ class RendezvousPlanner:
             self._prepare_shapes([key])
         return self._shapes.get(key)
 
-    def _prepare_shapes(self, keys) -> None:
+    def _flown_path(self, key: Key) -> ShapedPath:
+        """The path of a key a schedule flies: recovered, with a variant that exists (plan only picks those)."""
+        shaped = self.shaped_path(key)
+        if shaped is None:
+            raise PlannerError(f"internal: UAV row {key[0]} has no path variant {key[2]} for recovery sample {key[1]}")
+        return shaped
+
+    def _prepare_shapes(self, keys: Iterable[Key]) -> None:
         """Build the missing paths; their Dubins words in one vectorised call."""
         missing = [k for k in dict.fromkeys(keys) if k[1] != NOT_RECOVERED and k not in self._shapes]
         if not missing:
@@ -222,7 +241,7 @@ class RendezvousPlanner:
             if sample_index == NOT_RECOVERED:
                 flight = Flight.holding(uav.uav_id, uav.pose, speed, self._horizon_s)
             else:
-                flight = Flight(uav.uav_id, self.shaped_path(key).path, speed,
+                flight = Flight(uav.uav_id, self._flown_path(key).path, speed,
                                 float(self._samples.times_s[sample_index]))
             track = (flight, flight_boxes(flight, self._grid))
             self._tracks.put(key, track)
@@ -316,7 +335,9 @@ class RendezvousPlanner:
             found.append((ClosestApproach(first.uav_id, second.uav_id, float(distance[k]), float(time[k])), other))
         return found
 
-    def _pair_approaches(self, flights, keys, flight_a: np.ndarray, flight_b: np.ndarray, block: np.ndarray):
+    def _pair_approaches(self, flights: Sequence[Flight], keys: Sequence[Key] | Mapping[int, Key],
+                         flight_a: np.ndarray, flight_b: np.ndarray,
+                         block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per distinct pair among the candidate (pair, block)s: (a, b, distance, time), the closest approach
         if under the safe separation (else at least that, or inf). A pair's candidate blocks depend on its
         two paths alone, so the result is cached by their keys."""
@@ -347,7 +368,8 @@ class RendezvousPlanner:
         conflicts = self._conflicts_of(uav_index, key, schedule)
         return len(conflicts), -min((a.distance_m for a, _ in conflicts), default=math.inf)
 
-    def _resolve_one(self, i, j, recovery_sample, variant, schedule: _Schedule) -> int | None:
+    def _resolve_one(self, i: int, j: int, recovery_sample: np.ndarray, variant: dict[int, int],
+                     schedule: _Schedule) -> int | None:
         """Move i or j to a variant with fewer conflicts; returns the UAV moved, or None if neither can."""
         # The later-recovered UAV moves first: it has the longer, more flexible path.
         movable = sorted((u for u in (i, j) if u in variant), key=lambda u: -recovery_sample[u])
@@ -372,7 +394,8 @@ class RendezvousPlanner:
                 return uav_index
         return None
 
-    def _resolve_pair(self, i, j, recovery_sample, variant, schedule: _Schedule) -> list[int]:
+    def _resolve_pair(self, i: int, j: int, recovery_sample: np.ndarray, variant: dict[int, int],
+                      schedule: _Schedule) -> list[int]:
         """Move i and j together, when neither alone can leave the other: the first pair of variants (fewest
         changes first) that keeps the two apart and gives them fewer conflicts with everyone than now.
         Needed where two UAVs fly nearly the same path (neighbours in the swarm and in the order): any loop
@@ -412,13 +435,15 @@ class RendezvousPlanner:
         _, _, distance, _ = self._pair_approaches([flight_a, flight_b], [key_a, key_b], zeros, zeros + 1, blocks)
         return float(distance.min())
 
-    def _result(self, schedule: _Schedule, recovered, conflicts, report: bool) -> RendezvousPaths:
+    def _result(self, schedule: _Schedule, recovered: list[int], conflicts: dict[tuple[int, int], ClosestApproach],
+                report: bool) -> RendezvousPaths:
         report_conflicts = tuple(sorted(conflicts.values(), key=lambda c: c.distance_m))
-        paths = {i: self.shaped_path(schedule.keys[i]) for i in recovered}
+        paths = {i: self._flown_path(schedule.keys[i]) for i in recovered}
         keys = dict(schedule.keys)
         if not report:
             return RendezvousPaths(paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None, keys)
         overall_m, overall = self._closest(schedule, None)
+        relevant: ClosestApproach | None
         if report_conflicts:
             # Every pair closer than the safe separation is a conflict: the closest one is the minimum.
             relevant_m, relevant = report_conflicts[0].distance_m, report_conflicts[0]

@@ -56,10 +56,10 @@ class SolverReport:
     @property
     def relative_gap(self) -> float | None:
         """gap / upper_bound (0 when the bound is 0)."""
-        gap = self.gap
-        if gap is None:
+        gap, upper_bound = self.gap, self.upper_bound
+        if gap is None or upper_bound is None:     # gap is None whenever upper_bound is
             return None
-        return gap / self.upper_bound if self.upper_bound > 0 else 0.0
+        return gap / upper_bound if upper_bound > 0 else 0.0
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.angles import wrap_to_pi
 from planner.errors import PlannerError
@@ -53,7 +54,7 @@ def sample_route(route: Path, mother_speed_m_s: float, spacing_m: float) -> Rout
     )
 
 
-def mother_position_at(route: Path, mother_speed_m_s: float, time_s) -> tuple[np.ndarray, np.ndarray]:
+def mother_position_at(route: Path, mother_speed_m_s: float, time_s: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Where the mother is at the given times (held at the route's end after she reaches it)."""
     samples = route.sample(np.asarray(time_s, dtype=float) * mother_speed_m_s)
     return samples.east_m, samples.north_m

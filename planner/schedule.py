@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import ClassVar, cast, overload
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.errors import PlannerError
 from planner.feasibility import FeasibilityTable, first_sample_at_or_after_epoch
@@ -51,14 +53,22 @@ def _check_service_time(service_time_s: float) -> float:
     return service_time_s
 
 
-def objective_rate(completion_time_s, uav_count: int, service_time_s: float, alpha: float, beta: float):
+def objective_rate(completion_time_s: float | np.ndarray, uav_count: int, service_time_s: float, alpha: float,
+                   beta: float) -> float | np.ndarray:
     """J per recovered UAV: alpha/N + beta*tau/t_N, so that J = f1 * rate (Eq. 10 regrouped).
     (An empty swarm recovers nobody, so its J is 0 whatever N is taken to be.)"""
     return alpha / max(uav_count, 1) + (beta * service_time_s) / completion_time_s
 
 
-def objective_value(recovered_count, completion_time_s, uav_count: int, service_time_s: float,
-                    alpha: float, beta: float):
+# Scalars give a float; arrays give an array, except 0-d ones, which give a float.
+@overload
+def objective_value(recovered_count: float, completion_time_s: float, uav_count: int, service_time_s: float,
+                    alpha: float, beta: float) -> float: ...
+@overload
+def objective_value(recovered_count: float | np.ndarray, completion_time_s: float | np.ndarray, uav_count: int,
+                    service_time_s: float, alpha: float, beta: float) -> float | np.ndarray: ...
+def objective_value(recovered_count: float | np.ndarray, completion_time_s: float | np.ndarray, uav_count: int,
+                    service_time_s: float, alpha: float, beta: float) -> float | np.ndarray:
     """Eq. 10 for scalars or arrays: J = f1 * (alpha/N + beta*tau/t_N), and 0 where f1 = 0.
 
     Every evaluator computes J in exactly this order of operations, so equal (f1, t_N) give
@@ -94,7 +104,9 @@ class ScheduleOutcome:
                 and np.array_equal(self.recovery_sample_index, other.recovery_sample_index)
                 and np.array_equal(self.recovery_time_s, other.recovery_time_s, equal_nan=True))
 
-    __hash__ = None   # holds arrays
+    # Unhashable: it holds arrays. (The ignore: object declares __hash__ as a method, and setting it to None,
+    # the way a class opts out of hashing, is an assignment mypy flags.)
+    __hash__: ClassVar[None] = None   # type: ignore[assignment]
 
     @property
     def recovered_order(self) -> tuple[int, ...]:
@@ -102,7 +114,7 @@ class ScheduleOutcome:
         return tuple(uav for uav in self.sequence if self.recovered[uav])
 
 
-def check_sequence(sequence, uav_count: int) -> np.ndarray:
+def check_sequence(sequence: npt.ArrayLike, uav_count: int) -> np.ndarray:
     """Return `sequence` as an int array, or raise SequenceError if it is not a permutation of 0..N-1."""
     array = np.asarray(sequence)
     if array.size == 0 and array.ndim == 1:
@@ -116,7 +128,7 @@ def check_sequence(sequence, uav_count: int) -> np.ndarray:
     return array.astype(np.int64)
 
 
-def evaluate_sequence(rules: ScheduleRules, sequence) -> ScheduleOutcome:
+def evaluate_sequence(rules: ScheduleRules, sequence: npt.ArrayLike) -> ScheduleOutcome:
     """Eq. 7 and Eq. 10 for one sequence, written to be obviously right rather than fast (the reference the
     batch evaluator, the DP and the searches are tested against)."""
     table, tau = rules.table, rules.service_time_s
@@ -181,7 +193,7 @@ class ScheduleRules:
     alpha: float = 0.5
     beta: float = 0.5
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "service_time_s", _check_service_time(self.service_time_s))
         for name in ("alpha", "beta"):
             value = float(getattr(self, name))
@@ -203,11 +215,17 @@ class ScheduleRules:
     def batch(self) -> BatchEvaluator:
         return BatchEvaluator(self)
 
-    def evaluate(self, sequence) -> ScheduleOutcome:
+    def evaluate(self, sequence: npt.ArrayLike) -> ScheduleOutcome:
         """Eq. 7 and Eq. 10 for one sequence (evaluate_sequence)."""
         return evaluate_sequence(self, sequence)
 
-    def objective(self, recovered_count, completion_time_s):
+    @overload
+    def objective(self, recovered_count: float, completion_time_s: float) -> float: ...
+    @overload
+    def objective(self, recovered_count: float | np.ndarray,
+                  completion_time_s: float | np.ndarray) -> float | np.ndarray: ...
+    def objective(self, recovered_count: float | np.ndarray,
+                  completion_time_s: float | np.ndarray) -> float | np.ndarray:
         """J for scalars or arrays of (f1, t_N) (objective_value)."""
         return objective_value(recovered_count, completion_time_s, self.uav_count, self.service_time_s,
                                self.alpha, self.beta)
@@ -277,7 +295,7 @@ class BatchEvaluator:
         self._stride = k_count + 1
         # The flat (UAV, state) table is fastest, but N x (K+1) entries: above DENSE_TRANSITION_CELLS the
         # runs are searched at each step instead (a few more numpy calls, no N x K memory).
-        self._flat_transition = None
+        self._flat_transition: np.ndarray | None = None
         if n * self._stride <= DENSE_TRANSITION_CELLS:
             states = np.arange(self._stride, dtype=np.int64)
             self._flat_transition = np.ascontiguousarray(
@@ -303,7 +321,8 @@ class BatchEvaluator:
         """The state after offering each UAV in each state (Eq. 7: its recovery sample, or the same state
         when it has no feasible sample from the earliest usable one on). Vectorised, broadcasts."""
         if self._flat_transition is not None:
-            return self._flat_transition.take(np.asarray(uav) * self._stride + state)
+            # numpy's stubs type take() by an untyped index array as Any (as they do indexing by one).
+            return cast(np.ndarray, self._flat_transition.take(np.asarray(uav) * self._stride + state))
         return self._searched_next_states(uav, state)
 
     def _searched_next_states(self, uav: np.ndarray, state: np.ndarray) -> np.ndarray:
@@ -312,7 +331,7 @@ class BatchEvaluator:
 
     def objective_of(self, recovered_count: np.ndarray, final_state: np.ndarray) -> np.ndarray:
         """J of walks that recovered this many UAVs and ended in these states."""
-        return recovered_count * self._rate_by_state[final_state]
+        return cast(np.ndarray, recovered_count * self._rate_by_state[final_state])
 
     def states(self, population: np.ndarray) -> np.ndarray:
         """(N+1, M) states: row 0 is the start state, row s the state after the s-th step."""
@@ -363,7 +382,7 @@ class BatchEvaluator:
         # The states are consumed here, so one buffer serves every call (the GA makes thousands).
         states = self._states(population, reuse_buffer=True)
         f1 = np.count_nonzero(states[1:] != states[:-1], axis=0)
-        return f1 * self._rate_by_state[states[-1]]
+        return cast(np.ndarray, f1 * self._rate_by_state[states[-1]])
 
     def _check_population(self, population: np.ndarray) -> np.ndarray:
         # Shape and range only: a full permutation check per row would cost more than the evaluation.

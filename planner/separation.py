@@ -41,10 +41,12 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from planner.path import Path, Pose, Segment
 
@@ -70,7 +72,7 @@ class SweepGrid:
     coarse_step_s: float = 5.0
     block_s: float = 60.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("fine_step_s", "coarse_step_s", "block_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -121,7 +123,7 @@ class Flight:
     def holding(uav_id: int, pose: Pose, speed_m_s: float, until_s: float) -> Flight:
         return Flight(uav_id, Path(pose, (Segment.line(speed_m_s * until_s + 1.0),)), speed_m_s, until_s)
 
-    def positions(self, time_s) -> tuple[np.ndarray, np.ndarray]:
+    def positions(self, time_s: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         samples = self.path.sample(np.asarray(time_s, dtype=float) * self.speed_m_s)
         return samples.east_m, samples.north_m
 
@@ -178,7 +180,8 @@ def flight_boxes(flight: Flight, grid: SweepGrid = DEFAULT_GRID) -> FlightBoxes:
     return FlightBoxes(box[0] - _BOX_SLACK_M, box[1] + _BOX_SLACK_M, box[2] - _BOX_SLACK_M, box[3] + _BOX_SLACK_M)
 
 
-def _piece_boxes(rows: np.ndarray, start_m: np.ndarray, stop_m: np.ndarray):
+def _piece_boxes(rows: np.ndarray, start_m: np.ndarray,
+                 stop_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Bounding boxes of pieces [start_m, stop_m] (arc length along the path) of the segments in rows."""
     east_a, north_a = _along_segments(rows, start_m)
     east_b, north_b = _along_segments(rows, stop_m)
@@ -194,9 +197,10 @@ def _piece_boxes(rows: np.ndarray, start_m: np.ndarray, stop_m: np.ndarray):
     radius = np.abs(signed_radius)
     left = curvature > 0
 
-    def reached(heading_if_left, heading_if_right):
+    def reached(heading_if_left: float, heading_if_right: float) -> np.ndarray:
         target = np.where(left, heading_if_left, heading_if_right)
-        return curved & (np.ceil((low - target) / TWO_PI) <= np.floor((high - target) / TWO_PI))
+        # (The casts here and below: numpy's stubs type arithmetic and comparisons of arrays of unknown dtype as Any.)
+        return cast(np.ndarray, curved & (np.ceil((low - target) / TWO_PI) <= np.floor((high - target) / TWO_PI)))
 
     half_pi = math.pi / 2.0
     east_min = np.minimum(east_a, east_b)
@@ -234,15 +238,27 @@ def boxes_within(a: FlightBoxes, b: FlightBoxes, radius_m: float) -> np.ndarray:
     return np.flatnonzero(near)
 
 
-def _near(ae0, ae1, an0, an1, be0, be1, bn0, bn1, radius_m):
-    return (ae0 - be1 <= radius_m) & (be0 - ae1 <= radius_m) & (an0 - bn1 <= radius_m) & (bn0 - an1 <= radius_m)
+# A box per row: (east_min, east_max, north_min, north_max), m.
+Box = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def _box_gap_m(ae0, ae1, an0, an1, be0, be1, bn0, bn1) -> np.ndarray:
+def _box_rows(box: Box, rows: np.ndarray) -> Box:
+    east_min, east_max, north_min, north_max = box
+    return east_min[rows], east_max[rows], north_min[rows], north_max[rows]
+
+
+def _near(ae0: np.ndarray, ae1: np.ndarray, an0: np.ndarray, an1: np.ndarray, be0: np.ndarray, be1: np.ndarray,
+          bn0: np.ndarray, bn1: np.ndarray, radius_m: float) -> np.ndarray:
+    return cast(np.ndarray, (ae0 - be1 <= radius_m) & (be0 - ae1 <= radius_m) & (an0 - bn1 <= radius_m)
+                & (bn0 - an1 <= radius_m))
+
+
+def _box_gap_m(ae0: np.ndarray, ae1: np.ndarray, an0: np.ndarray, an1: np.ndarray, be0: np.ndarray,
+               be1: np.ndarray, bn0: np.ndarray, bn1: np.ndarray) -> np.ndarray:
     """Euclidean distance between boxes: a lower bound on the distance between anything inside them."""
     gap_e = np.maximum(0.0, np.maximum(ae0 - be1, be0 - ae1))
     gap_n = np.maximum(0.0, np.maximum(an0 - bn1, bn0 - an1))
-    return np.hypot(gap_e, gap_n)
+    return cast(np.ndarray, np.hypot(gap_e, gap_n))
 
 
 @dataclass(frozen=True)
@@ -257,7 +273,7 @@ class Candidates:
     def __len__(self) -> int:
         return self.block.size
 
-    def take(self, rows) -> Candidates:
+    def take(self, rows: np.ndarray) -> Candidates:
         return Candidates(self.flight_a[rows], self.flight_b[rows], self.block[rows], self.lower_bound_m[rows])
 
     @staticmethod
@@ -305,19 +321,20 @@ class BoxIndex:
         self._key_sorted = key[order]
         self.owner, self.block = owner[order], block[order]
         self._cell_e, self._cell_n = cell_e[order], cell_n[order]
-        self._box = tuple(column[order] for column in columns)
+        self._box: Box = (east_min[order], east_max[order], north_min[order], north_max[order])
 
     def __len__(self) -> int:
         return self.owner.size
 
-    def _cells(self, east_m, north_m) -> tuple[np.ndarray, np.ndarray]:
+    def _cells(self, east_m: np.ndarray, north_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return (np.floor((east_m - self._origin[0]) / self.cell_m).astype(np.int64),
                 np.floor((north_m - self._origin[1]) / self.cell_m).astype(np.int64))
 
-    def _key(self, block, cell_e, cell_n):
-        return (block * self._shape[1] + cell_e) * self._shape[2] + cell_n
+    def _key(self, block: np.ndarray, cell_e: np.ndarray, cell_n: np.ndarray) -> np.ndarray:
+        return cast(np.ndarray, (block * self._shape[1] + cell_e) * self._shape[2] + cell_n)
 
-    def _column_range(self, block, cell_e, cell_n_low, cell_n_high) -> tuple[np.ndarray, np.ndarray]:
+    def _column_range(self, block: np.ndarray, cell_e: np.ndarray, cell_n_low: np.ndarray,
+                      cell_n_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """[start, stop) of the sorted rows in cells (block, cell_e, cell_n_low .. cell_n_high): one run
         of keys, since the north cell is the key's last digit. Empty outside the grid."""
         low, high = np.maximum(cell_n_low, 0), np.minimum(cell_n_high, self._shape[2] - 1)
@@ -339,18 +356,18 @@ class BoxIndex:
         parts = [self._pairs_in(rows, start, stop, eligible) for start, stop in ranges]
         return Candidates.concatenate([part for part in parts if len(part)])
 
-    def _pairs_in(self, query, start, stop, eligible) -> Candidates:
+    def _pairs_in(self, query: np.ndarray, start: np.ndarray, stop: np.ndarray,
+                  eligible: np.ndarray | None) -> Candidates:
         parts = []
         for query_rows, other_rows in _expand_ranges(query, start, stop):
             a, b = self.owner[query_rows], self.owner[other_rows]
             keep = a != b
             if eligible is not None:
                 keep &= eligible[a] | eligible[b]
-            box_a = [column[query_rows] for column in self._box]
-            box_b = [column[other_rows] for column in self._box]
+            box_a, box_b = _box_rows(self._box, query_rows), _box_rows(self._box, other_rows)
             keep &= _near(*box_a, *box_b, self.radius_m)
             if np.any(keep):
-                lower = _box_gap_m(*(c[keep] for c in box_a), *(c[keep] for c in box_b))
+                lower = _box_gap_m(*_box_rows(box_a, keep), *_box_rows(box_b, keep))
                 parts.append(Candidates(np.minimum(a, b)[keep], np.maximum(a, b)[keep], self.block[query_rows][keep],
                                         lower))
         return Candidates.concatenate(parts)
@@ -359,14 +376,14 @@ class BoxIndex:
         """(flight, block) of every indexed box within the radius of the query's box in the same block,
         skipping flights where ignore is True."""
         blocks = np.arange(min(query.block_count, self._shape[0]), dtype=np.int64)
-        q_box = [getattr(query, name)[:blocks.size] for name in ("east_min_m", "east_max_m", "north_min_m",
-                                                                 "north_max_m")]
+        q_box: Box = (query.east_min_m[:blocks.size], query.east_max_m[:blocks.size], query.north_min_m[:blocks.size],
+                      query.north_max_m[:blocks.size])
         cell_e, cell_n = self._cells(q_box[0], q_box[2])
         flights, found_blocks = [], []
         for de in (-1, 0, 1):
             start, stop = self._column_range(blocks, cell_e + de, cell_n - 1, cell_n + 1)
             for query_rows, other_rows in _expand_ranges(blocks, start, stop):
-                keep = _near(*(c[query_rows] for c in q_box), *(c[other_rows] for c in self._box), self.radius_m)
+                keep = _near(*_box_rows(q_box, query_rows), *_box_rows(self._box, other_rows), self.radius_m)
                 owner = self.owner[other_rows]
                 if ignore is not None:
                     keep &= ~ignore[owner]
@@ -377,7 +394,8 @@ class BoxIndex:
         return np.concatenate(flights), np.concatenate(found_blocks)
 
 
-def _expand_ranges(query, start, stop):
+def _expand_ranges(query: np.ndarray, start: np.ndarray,
+                   stop: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Yield (query row, other row) arrays pairing query[i] with every row in [start[i], stop[i]),
     in chunks of at most _PAIR_CHUNK pairs."""
     counts = np.maximum(stop - start, 0)
@@ -465,7 +483,9 @@ def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, fl
     return distance_m, time_s
 
 
-def _coarse_screen(stacked, rows, a, b, common_until_s, start_s, closing_m_s, grid: SweepGrid, below_m: float):
+def _coarse_screen(stacked: _StackedPaths, rows: np.ndarray, a: np.ndarray, b: np.ndarray,
+                   common_until_s: np.ndarray, start_s: np.ndarray, closing_m_s: np.ndarray, grid: SweepGrid,
+                   below_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The coarse intervals of each row in which the pair may come closer than below_m.
 
     Two UAVs closing at most at closing_m_s, d0 and d1 apart at the ends of an interval of length h, are
@@ -483,7 +503,8 @@ def _coarse_screen(stacked, rows, a, b, common_until_s, start_s, closing_m_s, gr
     return rows[row], a[row], b[row], common_until_s[row], nodes_s[row, interval]
 
 
-def _keep_smallest(distance_m, time_s, rows, found_m, found_s) -> None:
+def _keep_smallest(distance_m: np.ndarray, time_s: np.ndarray, rows: np.ndarray, found_m: np.ndarray,
+                   found_s: np.ndarray) -> None:
     """distance_m[rows] = min(distance_m[rows], found_m), with the time of the minimum; rows may repeat."""
     order = np.lexsort((found_m, rows))
     rows, found_m, found_s = rows[order], found_m[order], found_s[order]
@@ -495,7 +516,8 @@ def _keep_smallest(distance_m, time_s, rows, found_m, found_s) -> None:
     time_s[rows[better]] = found_s[better]
 
 
-def _polyline_minimum(rel_east_m, rel_north_m, nodes_s) -> tuple[np.ndarray, np.ndarray]:
+def _polyline_minimum(rel_east_m: np.ndarray, rel_north_m: np.ndarray,
+                      nodes_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the smallest norm of the piecewise-linear relative position through the nodes, and when."""
     e0, n0 = rel_east_m[:, :-1], rel_north_m[:, :-1]
     de, dn = rel_east_m[:, 1:] - e0, rel_north_m[:, 1:] - n0
@@ -509,7 +531,8 @@ def _polyline_minimum(rel_east_m, rel_north_m, nodes_s) -> tuple[np.ndarray, np.
     return distance[rows, best], t0 + fraction[rows, best] * (t1 - t0)
 
 
-def pair_minima(flight_a: np.ndarray, flight_b: np.ndarray, distance_m: np.ndarray, time_s: np.ndarray):
+def pair_minima(flight_a: np.ndarray, flight_b: np.ndarray, distance_m: np.ndarray,
+                time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The smallest distance (and its time) per distinct pair: (flight_a, flight_b, distance, time)."""
     if not distance_m.size:
         return flight_a, flight_b, distance_m, time_s
@@ -603,7 +626,7 @@ def closest_pair(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], start_
         radius_m = min(2.0 * radius_m, best.distance_m if best is not None else math.inf, cap_m)
 
 
-def _best_by_branch_and_bound(flights, candidates: Candidates, below_m: float,
+def _best_by_branch_and_bound(flights: Sequence[Flight], candidates: Candidates, below_m: float,
                               grid: SweepGrid) -> tuple[PairApproach | None, int]:
     """The closest approach below below_m among the candidates, taken in order of their box gaps, until
     the next gap is no smaller than the best found."""
@@ -643,7 +666,8 @@ class FlightTrack:
     last_index: int          # last grid index at which it is airborne (-1: never)
 
 
-def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S, including_s=None) -> np.ndarray:
+def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S,
+              including_s: npt.ArrayLike | None = None) -> np.ndarray:
     """Instants from 0 to horizon_s at most step_s apart, plus every instant in including_s (within the
     horizon), such as recovery times: a UAV leaves the air at its recovery instant."""
     count = int(math.ceil(horizon_s / step_s - 1e-9))

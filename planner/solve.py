@@ -142,10 +142,11 @@ def _search_order(problem: RecoveryProblem, rules: ScheduleRules, rendezvous: Re
     use_exact = solver.method == "exact" or (solver.method == "auto" and n <= solver.exact_max_uavs)
     if use_exact:
         # Raises ExactSolverLimitError (with the memory it would need) above exact_max_uavs.
-        result = exact.solve_exact(rules, max_uavs=solver.exact_max_uavs, alternatives=MAX_CANDIDATES)
-        note = "" if result.status is not SolverStatus.FEASIBLE else \
-            f"optimality not proven: upper bound {result.upper_bound:.6f}"
-        return _OrderSearch(result.alternatives, "exact", result.status, result.upper_bound, 0, False, note)
+        exact_result = exact.solve_exact(rules, max_uavs=solver.exact_max_uavs, alternatives=MAX_CANDIDATES)
+        note = "" if exact_result.status is not SolverStatus.FEASIBLE else \
+            f"optimality not proven: upper bound {exact_result.upper_bound:.6f}"
+        return _OrderSearch(exact_result.alternatives, "exact", exact_result.status, exact_result.upper_bound, 0,
+                            False, note)
     if solver.method == "auto":
         found = search_order(rules, solver.seed, max(deadline - time.perf_counter(), 0.0), MAX_CANDIDATES)
         return _OrderSearch(found.candidates, found.method, found.status, found.upper_bound, 0, found.time_limited)
@@ -158,11 +159,11 @@ def _search_order(problem: RecoveryProblem, rules: ScheduleRules, rendezvous: Re
                              crossover_probability=solver.crossover_probability,
                              mutation_probability=solver.mutation_probability)
     bound = bounds.closing_upper_bound(rules)
-    result = ga.run_ga(rules, settings, np.random.default_rng(solver.seed), bound,
-                       is_sequence_safe=is_sequence_safe, deadline=deadline)
-    outcomes = [result.best_outcome, *(rules.evaluate(row) for row in result.final_population)]
-    return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), "ga", result.status, bound,
-                        result.generations_run, result.time_limited)
+    ga_result = ga.run_ga(rules, settings, np.random.default_rng(solver.seed), bound,
+                          is_sequence_safe=is_sequence_safe, deadline=deadline)
+    outcomes = [ga_result.best_outcome, *(rules.evaluate(row) for row in ga_result.final_population)]
+    return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), "ga", ga_result.status, bound,
+                        ga_result.generations_run, ga_result.time_limited)
 
 
 def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:

@@ -9,6 +9,7 @@ disjoint regions.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,7 +17,7 @@ import numpy as np
 from planner.dubins import dubins_words
 from planner.feasibility import FeasibilityTable, runs_of_mask
 from planner.homotopy import feasible_lengths
-from planner.problem import RecoveryProblem
+from planner.problem import RecoveryProblem, UavState
 from planner.result import TimeWindow
 from planner.route import RouteSamples, sample_route
 
@@ -85,7 +86,8 @@ def compute_windows(problem: RecoveryProblem) -> WindowSet:
     return WindowSet(samples, table, np.concatenate(can_reach))
 
 
-def _window_masks(problem: RecoveryProblem, samples: RouteSamples, uavs) -> tuple[np.ndarray, np.ndarray]:
+def _window_masks(problem: RecoveryProblem, samples: RouteSamples,
+                  uavs: Sequence[UavState]) -> tuple[np.ndarray, np.ndarray]:
     """(feasible, reachable) boolean (len(uavs), K) masks."""
     params = problem.parameters
     east = np.array([uav.pose.east_m for uav in uavs])[:, None]
