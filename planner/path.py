@@ -77,17 +77,6 @@ def advance_pose(pose: Pose, segment: Segment, distance_m: float | None = None) 
                 new_heading % (2.0 * math.pi))
 
 
-def _advance(east: float, north: float, heading: float, curvature: float,
-             s: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray, float | np.ndarray]:
-    """Closed-form integration of the unicycle along one segment; broadcasts over arrays of s."""
-    if abs(curvature) <= _STRAIGHT_CURVATURE_PER_M:
-        return east + s * np.cos(heading), north + s * np.sin(heading), heading + 0.0 * s
-    new_heading = heading + curvature * s
-    east_out = east + (np.sin(new_heading) - np.sin(heading)) / curvature
-    north_out = north - (np.cos(new_heading) - np.cos(heading)) / curvature
-    return east_out, north_out, new_heading
-
-
 @dataclass(frozen=True, slots=True)
 class PathSamples:
     """Positions and headings at given arc lengths along a path."""
