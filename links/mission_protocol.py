@@ -8,6 +8,13 @@ item timeout is the receiver's: ours when downloading. When uploading, the vehic
 and re-requests on its own timer, so between items we wait the 1500 ms sender timeout before
 resending the last item.
 
+Every wait has a deadline on the monotonic clock, and only the awaited reply moves it: each exchange
+listens for its own reply types only, and a message that is not the reply (MISSION_CURRENT, which vehicles
+send every second, a late ACK, a request out of range) leaves the deadline where it was. So a vehicle that
+talks but ignores us (e.g. it requires signing and we do not sign) fails after the retries, like a
+silent one: 6 x 1.5 s = 9 s by default. The error then says when signing may be the cause
+(MavlinkConnection.signing_hint). A closed connection ends every wait at once.
+
 Upload: the vehicle may ask for items in any order and ask again (its own retries); every request in
 range is answered, and the legacy MISSION_REQUEST is answered with a legacy MISSION_ITEM (float
 lat/lon: the vehicle asked for it; read-back then allows the float32 rounding). An error MISSION_ACK
@@ -34,8 +41,13 @@ from links.mission_items import (
 )
 
 AUTOPILOT_COMPONENT_ID = 1
-_MISSION_MESSAGES = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT",
-                     "MISSION_ITEM", "MISSION_CURRENT", "COMMAND_ACK")
+# What each exchange awaits, and nothing else: a message of another type in the inbox would wake the wait
+# for nothing (MISSION_CURRENT arrives every second from every vehicle).
+_UPLOAD_REPLIES = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK")
+_DOWNLOAD_REPLIES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")
+_CLEAR_REPLIES = ("MISSION_ACK",)
+_SET_CURRENT_REPLIES = ("MISSION_CURRENT",)
+_COMMAND_REPLIES = ("COMMAND_ACK",)
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,43 +118,65 @@ class MissionClient:
     # -- upload ----------------------------------------------------------------------------------------------
 
     def upload(self, items: Sequence[MissionItem], mission_type: int = MAV_MISSION_TYPE_MISSION) -> TransferStats:
+        """Send the mission. Each wait has a deadline on the monotonic clock that only the awaited reply (an
+        item request in range, or a MISSION_ACK, of this mission type) moves: a vehicle that keeps talking
+        (MISSION_CURRENT at 1 Hz, a stale ACK) but ignores MISSION_COUNT fails after the retries like a
+        silent one.
+
+        Two deadlines bound every wait. reply: response_timeout_s after our last message or the vehicle's
+        last request; when it passes we resend, up to `retries` times. progress: silent_vehicle_budget_s
+        after the last request for an item not yet asked for; a vehicle that only asks again for items it
+        already has (or never asks) fails when it passes.
+        """
         d = self._dialect
         count = len(items)
         started = time.monotonic()
         requested: set[int] = set()
         requests = re_requests = resends = legacy = 0
-        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+
+        def unacknowledged() -> TransferStats:
+            return TransferStats(count, requests, re_requests, resends, legacy, False, time.monotonic() - started)
+
+        def no_answer() -> MissionProtocolError:
+            waiting_for = ("MISSION_COUNT" if not requested
+                           else f"the next request ({len(requested)} of {count} items sent)")
+            return self._timed_out("upload", f"no answer to {waiting_for} after {self.timing.retries} retries "
+                                   f"({time.monotonic() - started:.1f} s)", len(requested))
+
+        with self.connection.inbox(self.system_id, _UPLOAD_REPLIES) as inbox:
             last_sent = d.MAVLink_mission_count_message(self.system_id, self.component_id, count, mission_type)
             self._send(last_sent)
-            timeout_s = self.timing.response_timeout_s
+            now_s = time.monotonic()
+            reply_deadline_s = now_s + self.timing.response_timeout_s
+            progress_deadline_s = now_s + self.timing.silent_vehicle_budget_s
             retries_left = self.timing.retries
             while True:
-                message = inbox.get(timeout_s)
-                if message is None:
+                now_s = time.monotonic()
+                if now_s >= progress_deadline_s:
                     if len(requested) == count and count > 0:
-                        if retries_left == 0:
-                            return TransferStats(count, requests, re_requests, resends, legacy, False,
-                                                 time.monotonic() - started)
-                    elif retries_left == 0:
-                        waiting_for = "MISSION_COUNT" if not requested else f"the next request ({len(requested)}" \
-                            f" of {count} items sent)"
-                        raise MissionProtocolError(
-                            self.system_id, "upload",
-                            f"no answer to {waiting_for} after {self.timing.retries} retries", timed_out=True,
-                            items_sent=len(requested))
+                        return unacknowledged()  # every item went out: read-back verification decides
+                    raise no_answer()
+                if now_s >= reply_deadline_s:
+                    if retries_left == 0:
+                        if len(requested) == count and count > 0:
+                            return unacknowledged()
+                        raise no_answer()
                     retries_left -= 1
                     resends += 1
                     self._send(last_sent)
+                    reply_deadline_s = now_s + self.timing.response_timeout_s
                     continue
+                message = inbox.get(min(reply_deadline_s, progress_deadline_s) - now_s)
+                if message is None or getattr(message, "mission_type", mission_type) != mission_type:
+                    continue  # the deadlines stand: only the awaited reply moves them
                 kind = message.get_type()
-                if getattr(message, "mission_type", mission_type) != mission_type:
-                    continue
                 if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
                     seq = message.seq
                     if not 0 <= seq < count:
                         continue
                     requests += 1
-                    re_requests += seq in requested
+                    is_new = seq not in requested
+                    re_requests += not is_new
                     requested.add(seq)
                     if kind == "MISSION_REQUEST":
                         legacy += 1
@@ -153,8 +187,10 @@ class MissionClient:
                     self.on_item(len(requested), count)
                     # The vehicle, as receiver, re-requests on its own 250 ms timer; resending faster than
                     # that would keep resetting its timer (MAVSDK's does) and starve its retries.
-                    timeout_s = self.timing.response_timeout_s
-                    retries_left = self.timing.retries
+                    reply_deadline_s = time.monotonic() + self.timing.response_timeout_s
+                    if is_new:
+                        retries_left = self.timing.retries
+                        progress_deadline_s = time.monotonic() + self.timing.silent_vehicle_budget_s
                 elif kind == "MISSION_ACK":
                     if message.type == d.MAV_MISSION_ACCEPTED:
                         if not requested and count > 0:
@@ -200,7 +236,7 @@ class MissionClient:
                                            f"{waiting_for}: {name}", result_name=name, items_sent=len(items))
             return message
 
-        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+        with self.connection.inbox(self.system_id, _DOWNLOAD_REPLIES) as inbox:
             request = d.MAVLink_mission_request_list_message(self.system_id, self.component_id, mission_type)
             count_message = answer_or_refusal(self._exchange(
                 inbox, request, self.timing.response_timeout_s, "download",
@@ -226,7 +262,7 @@ class MissionClient:
 
     def clear(self, mission_type: int = MAV_MISSION_TYPE_MISSION) -> None:
         d = self._dialect
-        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+        with self.connection.inbox(self.system_id, _CLEAR_REPLIES) as inbox:
             message = self._exchange(inbox, d.MAVLink_mission_clear_all_message(self.system_id, self.component_id,
                                                                                 mission_type),
                                      self.timing.response_timeout_s, "clear",
@@ -238,7 +274,7 @@ class MissionClient:
     def set_current(self, seq: int) -> None:
         """MISSION_SET_CURRENT, acknowledged by a MISSION_CURRENT that reports `seq`."""
         d = self._dialect
-        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+        with self.connection.inbox(self.system_id, _SET_CURRENT_REPLIES) as inbox:
             self._exchange(inbox, d.MAVLink_mission_set_current_message(self.system_id, self.component_id, seq),
                            self.timing.response_timeout_s, "set current",
                            lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == seq, f"MISSION_CURRENT {seq}")
@@ -247,7 +283,7 @@ class MissionClient:
         """COMMAND_LONG acknowledged by COMMAND_ACK; a result other than ACCEPTED raises with its name."""
         d = self._dialect
         padded = [float(p) for p in params] + [0.0] * (7 - len(params))
-        with self.connection.inbox(self.system_id, _MISSION_MESSAGES) as inbox:
+        with self.connection.inbox(self.system_id, _COMMAND_REPLIES) as inbox:
             confirmation = 0
             retries_left = self.timing.retries
             while True:
@@ -258,8 +294,8 @@ class MissionClient:
                 if message is not None:
                     break
                 if retries_left == 0:
-                    raise MissionProtocolError(self.system_id, step, f"no COMMAND_ACK for command {command} after "
-                                               f"{self.timing.retries} retries", timed_out=True)
+                    raise self._timed_out(step, f"no COMMAND_ACK for command {command} after "
+                                          f"{self.timing.retries} retries")
                 retries_left -= 1
                 confirmation = min(confirmation + 1, 255)
         if message.result != d.MAV_RESULT_ACCEPTED:
@@ -275,6 +311,12 @@ class MissionClient:
     def _send(self, message) -> None:
         self.connection.send(message, self.system_id)
 
+    def _timed_out(self, step: str, message: str, items_done: int = 0) -> MissionProtocolError:
+        """The error for a vehicle that did not answer, saying when its traffic suggests signing is why."""
+        hint = self.connection.signing_hint(self.system_id)
+        return MissionProtocolError(self.system_id, step, f"{message}; {hint}" if hint else message, timed_out=True,
+                                    items_sent=items_done)
+
     def _exchange(self, inbox, request, timeout_s: float, step: str, accept, waiting_for: str, items_done: int = 0):
         """Send `request` and wait for a message `accept` takes, resending up to `retries` times."""
         for _ in range(self.timing.retries + 1):
@@ -282,9 +324,8 @@ class MissionClient:
             message = _wait_for(inbox, timeout_s, accept)
             if message is not None:
                 return message
-        raise MissionProtocolError(self.system_id, step, f"no {waiting_for} after {self.timing.retries} retries "
-                                   f"({timeout_s * (self.timing.retries + 1):.2f} s)", timed_out=True,
-                                   items_sent=items_done)
+        raise self._timed_out(step, f"no {waiting_for} after {self.timing.retries} retries "
+                              f"({timeout_s * (self.timing.retries + 1):.2f} s)", items_done)
 
 
 def _wait_for(inbox, timeout_s: float, accept):

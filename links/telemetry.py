@@ -14,6 +14,11 @@ timestamp). So a SITL that runs faster than real time is handled the same as a r
 
 Packet loss is counted per (system, component) from MAVLink sequence numbers: a jump of n means n-1
 frames were lost (a duplicate or reordered frame, seen as a jump > 128, is not counted as loss).
+
+Spoofing (without signing anyone can send any system id): with `RoleConfig.only_configured_ids`, an id that
+is neither the mother's nor a configured UAV id never enters the registry. With `expire_after_s`, a vehicle
+unheard that long is dropped, so a one-off HEARTBEAT does not leave a vehicle behind forever. Which
+address speaks for a vehicle is the connection's business (links.connection: sticky addresses).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ ROLE_UAV = "uav"
 ROLE_MOTHER = "mother"
 ROLE_OTHER = "other"
 DEFAULT_STALE_AFTER_S = 3.0
+_PRUNE_PERIOD_S = 1.0
 # Below this ground speed the course over ground falls back to the heading.
 MIN_COURSE_SPEED_M_S = 1.0
 _UINT16_UNKNOWN = 65535
@@ -122,6 +128,14 @@ class RoleConfig:
     mother_system_id: int | None = None
     # Empty: every vehicle that is not the mother is a UAV.
     uav_system_ids: frozenset[int] = field(default_factory=frozenset)
+    # True (and UAV ids given): only the mother and the configured UAVs are kept; others are ignored rather
+    # than listed with the role `other`.
+    only_configured_ids: bool = False
+
+    def admits(self, system_id: int) -> bool:
+        if not self.only_configured_ids or not self.uav_system_ids:
+            return True
+        return system_id == self.mother_system_id or system_id in self.uav_system_ids
 
     def role_of(self, system_id: int) -> str:
         if system_id == self.mother_system_id:
@@ -151,11 +165,16 @@ class _SequenceCounter:
 class TelemetryRegistry:
     """Thread-safe: `on_message` runs on the link reader threads, readers take immutable snapshots."""
 
-    def __init__(self, roles: RoleConfig = RoleConfig()):
+    def __init__(self, roles: RoleConfig = RoleConfig(), expire_after_s: float | None = None):
+        if expire_after_s is not None and not expire_after_s > 0:
+            raise ValueError(f"expire_after_s must be positive (or None: never), got {expire_after_s}")
         self.roles = roles
+        # None: a vehicle once heard stays. Otherwise one unheard for this long (ground seconds) is dropped.
+        self.expire_after_s = expire_after_s
         self._lock = threading.Lock()
         self._states: dict[int, VehicleState] = {}
         self._sequences: dict[int, _SequenceCounter] = {}
+        self._pruned_s = float("-inf")
 
     def attach(self, connection) -> TelemetryRegistry:
         connection.subscribe(self.on_message)
@@ -164,8 +183,11 @@ class TelemetryRegistry:
     def on_message(self, received: Received) -> None:
         message = received.message
         system_id = message.get_srcSystem()
+        if not self.roles.admits(system_id):
+            return
         kind = message.get_type()
         with self._lock:
+            self._prune_locked(received.received_s)
             state = self._states.get(system_id)
             if kind == "HEARTBEAT" and not names_vehicle(message, state.component_id if state else None):
                 if state is None:
@@ -185,17 +207,39 @@ class TelemetryRegistry:
                             heartbeat.autopilot, "", 0, False, None, MissionProgress(),
                             LinkHealth(received_s, 0, 0))
 
+    def _prune_locked(self, now_s: float, force: bool = False) -> None:
+        """Drop vehicles unheard for expire_after_s (at most once a second unless forced; lock held)."""
+        if self.expire_after_s is None or (not force and now_s - self._pruned_s < _PRUNE_PERIOD_S):
+            return
+        self._pruned_s = now_s
+        for system_id in [sid for sid, state in self._states.items()
+                          if now_s - state.link.last_heard_s > self.expire_after_s]:
+            del self._states[system_id]
+            self._sequences.pop(system_id, None)
+
     # -- queries -------------------------------------------------------------------------------------------
 
     def get(self, system_id: int) -> VehicleState:
+        now_s = time.monotonic()
         with self._lock:
+            self._prune_locked(now_s)
             state = self._states.get(system_id)
+        if state is not None and self.expire_after_s is not None and state.age_s(now_s) > self.expire_after_s:
+            state = None  # expired since the last pruning
         if state is None:
-            raise TelemetryError(f"vehicle {system_id} has not been heard (no HEARTBEAT yet)")
+            expiry = (f" or unheard for more than {self.expire_after_s:g} s" if self.expire_after_s is not None
+                      else "")
+            raise TelemetryError(f"vehicle {system_id} has not been heard (no HEARTBEAT yet{expiry})")
         return state
+
+    def stale_system_ids(self, stale_after_s: float = DEFAULT_STALE_AFTER_S) -> frozenset[int]:
+        """Vehicles in the registry unheard for more than stale_after_s: no live plan should name them."""
+        now_s = time.monotonic()
+        return frozenset(sid for sid, state in self.vehicles().items() if state.is_stale(stale_after_s, now_s))
 
     def vehicles(self, role: str | None = None) -> dict[int, VehicleState]:
         with self._lock:
+            self._prune_locked(time.monotonic(), force=True)
             states = dict(self._states)
         return {sid: s for sid, s in sorted(states.items()) if role is None or s.role == role}
 

@@ -25,8 +25,8 @@ def _heartbeat(system_id: int, component_id: int, vehicle_type: int, autopilot: 
                   component_id)
 
 
-def _deliver(connection: MavlinkConnection, message, address=("127.0.0.1", 14555)) -> None:
-    connection._dispatch(Received(message, 0, 0.0, address))
+def _deliver(connection: MavlinkConnection, message, address=("127.0.0.1", 14555), received_s: float = 0.0) -> None:
+    connection._dispatch(Received(message, 0, received_s, address))
 
 
 @pytest.fixture
@@ -57,8 +57,14 @@ def test_component_1_is_preferred_among_autopilot_components(connection):
     _deliver(connection, _heartbeat(7, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA))
     _deliver(connection, _heartbeat(7, 2, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA))
     assert connection.vehicles()[7].component_id == 1
-    # The same component may move (a new address after a link change).
-    _deliver(connection, _heartbeat(7, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA), ("127.0.0.1", 14600))
+    # The same component may move (a new address after a link change), once its old address has been silent
+    # for the takeover time; before that the new address is another sender using its id.
+    takeover_s = connection.settings.address_takeover_after_s
+    _deliver(connection, _heartbeat(7, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA), ("127.0.0.1", 14600),
+             received_s=takeover_s - 0.5)
+    assert connection.vehicles()[7].address == ("127.0.0.1", 14555)
+    _deliver(connection, _heartbeat(7, 1, MAV_TYPE_FIXED_WING, MAV_AUTOPILOT_ARDUPILOTMEGA), ("127.0.0.1", 14600),
+             received_s=takeover_s + 0.1)
     assert connection.vehicles()[7].address == ("127.0.0.1", 14600)
 
 
