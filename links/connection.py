@@ -126,6 +126,7 @@ class Received:
 
 @dataclass(frozen=True, slots=True)
 class LinkStatistics:
+    datagrams: int  # UDP datagrams (or stream reads) received
     messages: int  # parsed and passed on to the connection (before the checks counted below)
     rejected_signature: int
     bad_data: int  # bad prefix, CRC, length, truncated: any datagram part that is not a whole valid frame
@@ -169,6 +170,7 @@ class _Link:
         self.send_lock = threading.Lock()
         # Address -> monotonic time last heard; only addresses whose traffic the connection accepted.
         self.peers: dict[object, float] = {}
+        self.datagrams = 0  # UDP datagrams (or stream reads) received, whatever they held
         self.messages = 0
         self.rejected_signature = 0
         self.bad_data = 0
@@ -201,6 +203,7 @@ class _Link:
             data = self.conn.recv(4096)
         if not data:
             return [], []
+        self.datagrams += 1
         parser = self.conn.mav
         try:
             messages = parser.parse_buffer(bytearray(data)) or []
@@ -622,5 +625,9 @@ class MavlinkConnection:
             self._stop.wait(self.settings.heartbeat_period_s)
 
     def statistics(self) -> list[LinkStatistics]:
-        return [LinkStatistics(link.messages, link.rejected_signature, link.bad_data, link.foreign_system,
-                               link.address_conflicts) for link in self._links]
+        return [LinkStatistics(link.datagrams, link.messages, link.rejected_signature, link.bad_data,
+                               link.foreign_system, link.address_conflicts) for link in self._links]
+
+    def local_addresses(self) -> list[object]:
+        """Each link's local socket address (host, port) on UDP, None otherwise: where peers must send."""
+        return [link.conn.port.getsockname() if link.is_udp else None for link in self._links]

@@ -8,6 +8,12 @@ Vehicle time: a vehicle's clock is its UTC from SYSTEM_TIME (utc at boot) plus t
 message. Capture reports (STATUSTEXT) carry no timestamp, so their vehicle time is extrapolated from the
 vehicle's latest position timestamp at the vehicle clock's observed rate against the ground's monotonic
 clock (1 for a real aircraft, the speedup for a fast SITL).
+
+Spoofing with signing off: with RECOVERY_UAV_SYSTEM_IDS set, only those ids and the mother's are heard at
+all (links drops every other id before the registry, the mission target addresses and the transfers). A
+vehicle's address is sticky while it is alive (links.connection), and a vehicle unheard for
+`vehicle_expiry_s` is forgotten, so a one-off spoofed HEARTBEAT leaves nothing behind. `stale_system_ids()`
+names the vehicles heard but stale, so that only plans naming them need be refused.
 """
 
 from __future__ import annotations
@@ -18,10 +24,11 @@ import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 from gcs.core.config import Settings
 from links.connection import (
+    DEFAULT_ADDRESS_TAKEOVER_AFTER_S,
     ConnectionSettings,
     MavlinkConnection,
     MavlinkConnectionError,
@@ -46,6 +53,10 @@ _MAV_TYPE_GCS = 6
 _CLOCK_RATE_WINDOW_S = 3.0
 _TRACK_SAMPLES_KEPT = 100_000
 _CAPTURE_WORDS = ("captured",)
+# A vehicle unheard this long is forgotten, unless told otherwise: long past staleness (3 s by default), so a
+# link that drops out for a few seconds keeps its vehicles, short enough that a spoofed or departed vehicle
+# does not linger in /vehicles and /health.
+DEFAULT_VEHICLE_EXPIRY_S = 30.0
 
 
 class LinkUnavailableError(RuntimeError):
@@ -79,6 +90,9 @@ class VehicleView:
     # Course over ground (compass deg): where the aircraft is going, which is what prediction and the
     # planned start need; it differs from the heading by the crab angle in a crosswind.
     course_deg: float | None = None
+    # Unheard for longer than RECOVERY_STALE_AFTER_S: no live plan should name it (it is dropped altogether
+    # after the vehicle expiry).
+    stale: bool = False
 
     @property
     def has_pose(self) -> bool:
@@ -214,7 +228,7 @@ class TrackRecorder:
             return track.vehicle_time_at(time.monotonic()) if track else None
 
 
-def _view(state: VehicleState, now_s: float) -> VehicleView:
+def _view(state: VehicleState, now_s: float, stale_after_s: float) -> VehicleView:
     pose = state.pose
     return VehicleView(
         system_id=state.system_id, role=state.role, mode=state.mode, armed=state.armed,
@@ -224,18 +238,32 @@ def _view(state: VehicleState, now_s: float) -> VehicleView:
         age_s=state.age_s(now_s), received=state.link.received, lost=state.link.lost,
         loss_fraction=state.link.loss_fraction, mission_current_seq=state.mission.current_seq,
         mission_total_items=state.mission.total_items,
-        course_deg=pose.course_deg if pose else None,
+        course_deg=pose.course_deg if pose else None, stale=state.is_stale(stale_after_s, now_s),
     )
 
 
 class VehicleLink:
     """The MAVLink side of the service. With no URLs configured it is closed: queries return nothing and
-    transfers raise LinkUnavailableError."""
+    transfers raise LinkUnavailableError.
 
-    def __init__(self, settings: Settings):
+    vehicle_expiry_s: a vehicle unheard this long (ground seconds) is forgotten; None gives
+    DEFAULT_VEHICLE_EXPIRY_S, or twice RECOVERY_STALE_AFTER_S if that is longer.
+    """
+
+    def __init__(self, settings: Settings, vehicle_expiry_s: float | None = None):
         self.settings = settings
         self.mother_system_id = settings.mother_system_id
-        self._registry = TelemetryRegistry(RoleConfig(settings.mother_system_id, settings.uav_system_id_set))
+        self.vehicle_expiry_s = (vehicle_expiry_s if vehicle_expiry_s is not None
+                                 else max(DEFAULT_VEHICLE_EXPIRY_S, 2.0 * settings.stale_after_s))
+        if not self.vehicle_expiry_s > DEFAULT_ADDRESS_TAKEOVER_AFTER_S:
+            raise ValueError(f"vehicle_expiry_s must be longer than {DEFAULT_ADDRESS_TAKEOVER_AFTER_S:g} s (the "
+                             f"address takeover time), got {self.vehicle_expiry_s}")
+        uav_ids = settings.uav_system_id_set
+        # With UAV ids configured, nothing else is heard: neither as a vehicle nor as telemetry nor as a mission
+        # target address. Without them every id is a candidate UAV, as before.
+        self.allowed_system_ids = frozenset(uav_ids | {settings.mother_system_id}) if uav_ids else None
+        self._registry = TelemetryRegistry(RoleConfig(settings.mother_system_id, uav_ids, only_configured_ids=True),
+                                           expire_after_s=self.vehicle_expiry_s)
         self.recorder = TrackRecorder(self._registry)
         self._connection: MavlinkConnection | None = None
         # Commands to newly heard vehicles go out on this worker, never on a link's reader thread.
@@ -256,7 +284,9 @@ class VehicleLink:
         # With a key, signing is required unless explicitly turned off: accepting unsigned traffic would let
         # anyone on the network put vehicles and positions into the registry that live plans are made from.
         connection_settings = ConnectionSettings(urls, gcs_system_id=self.settings.gcs_system_id, signing_key=key,
-                                                 signing_required=key is not None and self.settings.require_signing)
+                                                 signing_required=key is not None and self.settings.require_signing,
+                                                 allowed_system_ids=self.allowed_system_ids,
+                                                 vehicle_expiry_s=self.vehicle_expiry_s)
         try:
             connection = MavlinkConnection(connection_settings).open()
         except MavlinkConnectionError as error:
@@ -310,8 +340,23 @@ class VehicleLink:
     # -- telemetry -----------------------------------------------------------------------------------------
 
     def vehicles(self) -> dict[int, VehicleView]:
+        """Every vehicle heard within the vehicle expiry (expired ones are gone), stale or not."""
         now_s = time.monotonic()
-        return {sid: _view(state, now_s) for sid, state in self._registry.vehicles().items()}
+        stale_after_s = self.settings.stale_after_s
+        return {sid: _view(state, now_s, stale_after_s) for sid, state in self._registry.vehicles().items()}
+
+    def stale_system_ids(self) -> frozenset[int]:
+        """Vehicles heard, but not within RECOVERY_STALE_AFTER_S: a live plan naming one must be refused, and
+        one that names none of them need not be."""
+        return self._registry.stale_system_ids(self.settings.stale_after_s)
+
+    def link_statistics(self) -> list[dict[str, int]]:
+        """Per link: frames passed on, and frames dropped (bad signature, malformed, foreign system id,
+        another address using a live vehicle's id). Empty when no link is open."""
+        connection = self._connection
+        if connection is None:
+            return []
+        return [asdict(statistics) for statistics in connection.statistics()]
 
     # -- missions ------------------------------------------------------------------------------------------
 
