@@ -43,8 +43,9 @@ class UploadOptions:
     # Make this item current and switch to AUTO after a verified upload (None: leave the vehicle alone).
     start_item: int | None = 0
     switch_to_auto: bool = True
-    # Whole-transfer attempts for a vehicle that answered but whose transfer broke off (a bad link).
-    # A vehicle that never answers fails after one attempt, within timing.silent_vehicle_budget_s.
+    # Whole-transfer attempts for a vehicle that answered but whose transfer broke off (a bad link), and
+    # attempts at the read-back, set-current and AUTO steps after a timeout (the vehicle has answered by then).
+    # A vehicle that never answers fails after one attempt, within silent_vehicle_budget_s.
     attempts: int = 3
     component_id: int = AUTOPILOT_COMPONENT_ID
     # How long to wait for a HEARTBEAT to learn the vehicle's address and autopilot before starting.
@@ -180,14 +181,14 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
             # Item 0 is the home slot with a leading home item: the mission proper starts at 1 (ArduPilot
             # turns a request for 0 into 1 and confirms 1, so asking for 0 would never be confirmed).
             start_item = 1 if options.leading_home_item and options.start_item == 0 else options.start_item
-            client.set_current(start_item)
+            _with_attempts(lambda: client.set_current(start_item), options.attempts)
             if options.switch_to_auto:
                 step = STEP_AUTO
                 monitor.update(system_id, step=step)
                 vehicle = connection.vehicles().get(system_id)
                 if vehicle is None:
                     raise MissionProtocolError(system_id, STEP_AUTO, "no HEARTBEAT heard: autopilot type unknown")
-                client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot)
+                _with_attempts(lambda: client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot), options.attempts)
     except MissionProtocolError as error:
         monitor.update(system_id, step=STEP_FAILED)
         return _result(system_id, False, step, str(error), error.result_name, items, attempt, verified, stats,
@@ -201,6 +202,19 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
     monitor.update(system_id, step=STEP_DONE)
     return _result(system_id, True, STEP_DONE, "", None, items, attempt, verified, stats,
                    options.start_item is not None, started_s)
+
+
+def _with_attempts(step, attempts: int) -> None:
+    """Run a set-current or mode step, again after a timeout, up to `attempts` times. The vehicle has just
+    answered the whole transfer, so silence now is the link (at 25 % loss each way one exchange of six tries
+    fails 0.7 % of the time); both steps are idempotent. A refusal is final."""
+    for attempt in range(1, attempts + 1):
+        try:
+            step()
+            return
+        except MissionProtocolError as error:
+            if not error.timed_out or attempt == attempts:
+                raise
 
 
 def _worth_another_attempt(error: MissionProtocolError) -> bool:
