@@ -10,7 +10,7 @@ import pytest
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import EncodingOptions, decode_mission, encode_path
-from links.mission_protocol import MissionClient, ProtocolTiming
+from links.mission_protocol import MissionClient, MissionProtocolError, ProtocolTiming
 from links.mission_upload import UploadMonitor, UploadOptions, upload_missions
 from links.telemetry import RoleConfig, TelemetryRegistry
 from planner.path import Path, Pose
@@ -59,8 +59,20 @@ def _upload(process, missions, options=None):
 
         time.sleep(1.5)  # a few heartbeats after the switch to AUTO
         modes = {sid: registry.get(sid).mode for sid in UAV_IDS if sid in registry.vehicles()}
-        held = {sid: MissionClient(connection, sid).download() for sid in (1, 30)}
+        held = {sid: _download(MissionClient(connection, sid)) for sid in (1, 30)}
     return UploadRun(results, elapsed, modes, monitor, observed, held)
+
+
+def _download(client: MissionClient, attempts: int = 3):
+    """The vehicle's mission, resuming a broken-off download as the upload's read-back does: on a lossy link
+    one item exchange of six tries fails now and then (0.36^6 = 0.2 % at 20 % loss each way)."""
+    partial: list = []
+    for attempt in range(1, attempts + 1):
+        try:
+            return client.download(partial=partial)
+        except MissionProtocolError:
+            if attempt == attempts:
+                raise
 
 
 @dataclass(frozen=True)

@@ -114,6 +114,7 @@ def test_a_signing_mismatched_vehicle_fails_alone_within_15_s_saying_signing_may
         started = time.monotonic()
         results = upload_missions(connection, missions, UploadOptions())
         elapsed_s = time.monotonic() - started
+    print(f"\n{case}: UAV {odd_id} failed after {results[odd_id].duration_s:.2f} s: {results[odd_id].reason}")
     assert all(results[sid].ok and results[sid].verified for sid in good_ids), \
         {sid: results[sid].reason for sid in good_ids if not results[sid].ok}
     odd = results[odd_id]
@@ -136,6 +137,7 @@ def test_a_silent_vehicle_fails_alone_within_15_s_and_no_signing_is_blamed():
             results = upload_missions(connection, missions, UploadOptions())
     assert all(results[sid].ok for sid in good_ids)
     silent = results[silent_id]
+    print(f"\nsilent: UAV {silent_id} failed after {silent.duration_s:.2f} s: {silent.reason}")
     assert not silent.ok and "no answer to MISSION_COUNT" in silent.reason
     assert "signing" not in silent.reason  # nothing was heard from it: no grounds to blame signing
     assert silent.duration_s < ISSUE_DEADLINE_S
