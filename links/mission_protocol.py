@@ -71,7 +71,7 @@ class MissionProtocolError(RuntimeError):
     name when it refused; None when it did not answer (`timed_out`)."""
 
     def __init__(self, system_id: int, step: str, message: str, result_name: str | None = None,
-                 timed_out: bool = False, items_sent: int = 0):
+                 timed_out: bool = False, items_sent: int = 0, resends: int = 0):
         super().__init__(f"vehicle {system_id}: {step}: {message}")
         self.system_id = system_id
         self.step = step
@@ -79,6 +79,8 @@ class MissionProtocolError(RuntimeError):
         self.timed_out = timed_out
         # For uploads: how many distinct items the vehicle had asked for before it failed.
         self.items_sent = items_sent
+        # Our own resends after a deadline passed, in the failed transfer.
+        self.resends = resends
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,7 +143,7 @@ class MissionClient:
             waiting_for = ("MISSION_COUNT" if not requested
                            else f"the next request ({len(requested)} of {count} items sent)")
             return self._timed_out("upload", f"no answer to {waiting_for} after {self.timing.retries} retries "
-                                   f"({time.monotonic() - started:.1f} s)", len(requested))
+                                   f"({time.monotonic() - started:.1f} s)", len(requested), resends)
 
         with self.connection.inbox(self.system_id, _UPLOAD_REPLIES) as inbox:
             last_sent = d.MAVLink_mission_count_message(self.system_id, self.component_id, count, mission_type)
@@ -295,7 +297,7 @@ class MissionClient:
                     break
                 if retries_left == 0:
                     raise self._timed_out(step, f"no COMMAND_ACK for command {command} after "
-                                          f"{self.timing.retries} retries")
+                                          f"{self.timing.retries} retries", resends=self.timing.retries)
                 retries_left -= 1
                 confirmation = min(confirmation + 1, 255)
         if message.result != d.MAV_RESULT_ACCEPTED:
@@ -311,11 +313,11 @@ class MissionClient:
     def _send(self, message) -> None:
         self.connection.send(message, self.system_id)
 
-    def _timed_out(self, step: str, message: str, items_done: int = 0) -> MissionProtocolError:
+    def _timed_out(self, step: str, message: str, items_done: int = 0, resends: int = 0) -> MissionProtocolError:
         """The error for a vehicle that did not answer, saying when its traffic suggests signing is why."""
         hint = self.connection.signing_hint(self.system_id)
         return MissionProtocolError(self.system_id, step, f"{message}; {hint}" if hint else message, timed_out=True,
-                                    items_sent=items_done)
+                                    items_sent=items_done, resends=resends)
 
     def _exchange(self, inbox, request, timeout_s: float, step: str, accept, waiting_for: str, items_done: int = 0):
         """Send `request` and wait for a message `accept` takes, resending up to `retries` times."""
@@ -325,7 +327,7 @@ class MissionClient:
             if message is not None:
                 return message
         raise self._timed_out(step, f"no {waiting_for} after {self.timing.retries} retries "
-                              f"({timeout_s * (self.timing.retries + 1):.2f} s)", items_done)
+                              f"({timeout_s * (self.timing.retries + 1):.2f} s)", items_done, self.timing.retries)
 
 
 def _wait_for(inbox, timeout_s: float, accept):

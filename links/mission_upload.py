@@ -22,6 +22,7 @@ from links.mission_protocol import (
     MissionClient,
     MissionProtocolError,
     ProtocolTiming,
+    TransferStats,
     verify_read_back,
 )
 
@@ -191,6 +192,8 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                 _with_attempts(lambda: client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot), options.attempts)
     except MissionProtocolError as error:
         monitor.update(system_id, step=STEP_FAILED)
+        if stats is None:  # the upload itself failed: report its resends, so a silent vehicle shows its retries
+            stats = TransferStats(len(items), 0, 0, error.resends, 0, False, 0.0)
         return _result(system_id, False, step, str(error), error.result_name, items, attempt, verified, stats,
                        False, started_s)
     except Exception as error:  # e.g. MavlinkConnectionError when the link closes: this vehicle fails alone

@@ -39,7 +39,7 @@ def test_a_vehicle_that_talks_but_ignores_mission_count_gets_every_retry_and_the
             MissionClient(connection, 1, timing=FAST).upload(items)
         time.sleep(0.1)  # the last MISSION_COUNT is in flight on loopback
         chatter = vehicle.mission_current_sent
-    assert raised.value.timed_out and raised.value.items_sent == 0
+    assert raised.value.timed_out and raised.value.items_sent == 0 and raised.value.resends == FAST.retries
     # The first MISSION_COUNT and each of the 5 retries reached the vehicle, while it sent far more
     # MISSION_CURRENTs than that: they no longer hold the timeout open.
     assert vehicle.counts_received == 1 + FAST.retries
@@ -119,7 +119,7 @@ def test_a_signing_mismatched_vehicle_fails_alone_within_15_s_saying_signing_may
         {sid: results[sid].reason for sid in good_ids if not results[sid].ok}
     odd = results[odd_id]
     assert not odd.ok and odd.step == "upload"
-    assert "no answer to MISSION_COUNT after 5 retries" in odd.reason
+    assert "no answer to MISSION_COUNT after 5 retries" in odd.reason and odd.resends == 5
     assert "signing may be the cause" in odd.reason and hint in odd.reason, odd.reason
     # The documented retry budget, and the issue's bound: it fails, it does not hang.
     assert UploadOptions().timing.silent_vehicle_budget_s <= odd.duration_s < ISSUE_DEADLINE_S
