@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import select
 import threading
 import time
 
@@ -237,14 +236,3 @@ def mutated_frame(rng: np.random.Generator, kind: str, spoofed_ids, foreign_ids)
         frame[7], frame[8], frame[9] = 0xEE, 0xEE, 0x0E  # no such message in any dialect
     return bytes(frame)
 
-
-def drain(sock, timeout_s: float = 0.0) -> int:
-    """Read and discard whatever is waiting on a socket; how many datagrams."""
-    count = 0
-    while select.select([sock], [], [], timeout_s)[0]:
-        try:
-            sock.recvfrom(65535)
-        except OSError:
-            break
-        count += 1
-    return count

@@ -11,11 +11,12 @@ import time
 
 import pytest
 
+from gcs.services.vehicle_link import TransferOptions, VehicleLink
 from links.connection import ConnectionSettings, MavlinkConnection, signing_key_from_passphrase
 from links.mission_protocol import MissionClient, MissionProtocolError, ProtocolTiming
 from links.mission_upload import UploadOptions, upload_missions
 from tests.links.udp_helpers import free_udp_port
-from tests.robustness.links_helpers import ChattyDeafVehicle, missions_for, simulator
+from tests.robustness.links_helpers import ChattyDeafVehicle, missions_for, service_settings, simulator
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -81,6 +82,28 @@ def test_closing_the_connection_ends_a_running_upload_at_once():
     assert ended_after_s < 1.0
     result = results[1]
     assert not result.ok and "closed" in result.reason
+
+
+def test_closing_the_service_link_ends_its_uploads_at_once():
+    """What the service's shutdown does after its upload grace period: VehicleLink.close() must not wait
+    for the retries of an upload to a vehicle that does not answer."""
+    port = free_udp_port()
+    link = VehicleLink(service_settings(mavlink_urls=f"udpin:127.0.0.1:{port}")).open()
+    outcomes = {}
+    with ChattyDeafVehicle(port, 1, ignore_counts=None):
+        try:
+            assert link.require_connection().wait_for_vehicles([1], 5.0)
+            worker = threading.Thread(target=lambda: outcomes.update(link.upload(
+                missions_for([1], seed=6), TransferOptions(start_item=0))), daemon=True)
+            worker.start()
+            time.sleep(0.5)  # waiting for an answer to MISSION_COUNT, 8.5 s of retries still ahead
+            closed_at = time.monotonic()
+        finally:
+            link.close()
+        worker.join(10.0)
+        ended_after_s = time.monotonic() - closed_at
+    assert not worker.is_alive() and ended_after_s < 1.0
+    assert not outcomes[1].ok and "closed" in outcomes[1].reason
 
 
 def _wait_for_all(connection, system_ids, timeout_s: float = 10.0):
