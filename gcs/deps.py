@@ -1,4 +1,8 @@
-"""FastAPI dependencies: settings, the services built in the app's lifespan, and bearer-token auth."""
+"""FastAPI dependencies: settings, the services built in the app's lifespan, and bearer-token auth.
+
+The token is enforced first by gcs.api.middleware.BearerToken, before any body is read; require_token checks
+it again on each protected route and declares the scheme in OpenAPI.
+"""
 
 from __future__ import annotations
 
@@ -10,8 +14,10 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from gcs.core.config import Settings
+from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.plans import PlanService
+from gcs.services.track_archive import TrackArchive
 from gcs.services.uploads import UploadService
 from gcs.services.vehicle_link import VehicleLink
 from gcs.store import Store
@@ -27,6 +33,8 @@ class Services:
     routes: MotherRouteService
     plans: PlanService
     uploads: UploadService
+    missions: MissionBuilder
+    tracks: TrackArchive
 
 
 def get_services(request: Request) -> Services:

@@ -1,37 +1,51 @@
 """The ground-control service: create_app() assembles the FastAPI app.
 
-The SQLite store, the MAVLink links and the planner workers are created in the app's lifespan and
-reach the routes through gcs.deps; routes call services and hold no algorithm. Every error is JSON,
-{"error": message, "detail": ...}: 422 for bad bodies, unplannable scenarios, paths that cannot be
-encoded as missions and positions outside the origin's local plane (500 km), 404 for unknown ids,
-409 for live plans without fresh telemetry (naming the vehicles) or a busy upload, 401 without the token,
-502 when a vehicle does not answer a mission transfer, 503 when no MAVLink link is configured or the
-planner workers had to be restarted, 504 when a plan exceeds RECOVERY_PLAN_TIMEOUT_S. Anything
-else is a 500 with the same JSON shape, its traceback in the service log.
+The SQLite store, the MAVLink links, the planner workers, the mission builder and the telemetry archive are
+created in the app's lifespan and reach the routes through gcs.deps; routes call services and hold no
+algorithm.
+
+Every error is JSON, {"error": message, "detail": ...} (gcs.api.models.ErrorOut), and documented in OpenAPI
+(gcs.api.errors): 401 without the token (before the body is read), 404 for unknown ids, 409 for live plans
+without fresh telemetry (naming the vehicles) or a busy upload, 413 for a body over RECOVERY_MAX_BODY_BYTES,
+422 for bad bodies and queries, work beyond the caps and missions over RECOVERY_MAX_MISSION_ITEMS, 502 when
+a vehicle does not answer a mission transfer, 503 when no MAVLink link is configured, the planner workers
+had to be restarted or the database refuses (a computed plan is then returned in the 503), 504 when a plan
+or a mission build runs past its timeout. Anything else is a 500 with the same JSON shape, its traceback in
+the service log, and the client's connection stays open.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import re
 
-from fastapi import FastAPI, Request, status
+from fastapi import Depends, FastAPI, Request, status
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from gcs.api.errors import error_responses
+from gcs.api.middleware import BearerToken, BodyLimit, ErrorBoundary
 from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.scenario_io import validation_issues
 from gcs.services.live_problem import FarFromOriginError, LiveStateError, RouteTrackingError
-from gcs.services.missions import MissionBuildError, MissionEncodingError
+from gcs.services.missions import (
+    MissionBuilder,
+    MissionBuildError,
+    MissionBuildTimeoutError,
+    MissionEncodingError,
+    MissionTooLargeError,
+)
 from gcs.services.mother_route import MotherRouteService, RouteUnavailableError
 from gcs.services.planning import PlannerUnavailableError, PlanningError, PlanningService, PlanTimeoutError
-from gcs.services.plans import PlanNotFoundError, PlanService
+from gcs.services.plans import PlanNotFoundError, PlanNotStoredError, PlanService, StoredRecordError
+from gcs.services.track_archive import TrackArchive
 from gcs.services.uploads import UploadConflictError, UploadService
 from gcs.services.vehicle_link import LinkUnavailableError, MissionTransferError, VehicleLink
-from gcs.store import Store
+from gcs.store import Store, StoreError
 from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError
 
@@ -39,19 +53,30 @@ log = logging.getLogger(__name__)
 
 DESCRIPTION = """Plans the aerial recovery of a UAV swarm by a mother aircraft from live MAVLink telemetry
 (or an explicit scenario), uploads each UAV's path as a mission, and tracks the captures.
-Units: metres, seconds; headings in compass degrees (0 = north, clockwise)."""
+Units: metres, seconds; headings in compass degrees (0 = north, clockwise).
+Every error is JSON, `{"error": message, "detail": ...}`."""
+
+# Python refuses to read integers longer than this from text (sys.get_int_max_str_digits()).
+_INT_DIGITS_LIMIT = 4300
 
 
-def _error(status_code: int, message: str, detail=None) -> JSONResponse:
-    body = {"error": message}
-    if detail is not None:
-        body["detail"] = detail
-    return JSONResponse(body, status_code=status_code)
+def _error(status_code: int, message: str, detail) -> JSONResponse:
+    return JSONResponse({"error": message, "detail": detail}, status_code=status_code)
 
 
-class _BodyErrors:
-    """A RequestValidationError with the 'body' prefix and the body-kind tag taken off each location,
-    so fields read 'uavs[3].id' exactly as in a scenario file."""
+def error_kind(error: Exception) -> str:
+    """PlanNotFoundError -> 'plan_not_found': the detail's machine-readable kind."""
+    name = type(error).__name__.removesuffix("Error")
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def _issues_detail(issues) -> list[dict]:
+    return [{"field": issue.field, "message": issue.message} for issue in issues]
+
+
+class _RequestErrors:
+    """A RequestValidationError with the 'body', 'query' or 'path' prefix (and the body-kind tag) taken off
+    each location, so fields read 'uavs[3].id' exactly as in a scenario file, and query parameters by name."""
 
     def __init__(self, error: RequestValidationError):
         self._error = error
@@ -64,51 +89,122 @@ class _BodyErrors:
                 location = location[1:]
                 if location[:1] in (["live"], ["scenario"]):
                     location = location[1:]
+            elif location[:1] in (["query"], ["path"]):
+                location = location[1:]
             cleaned.append({**detail, "loc": tuple(location)})
         return cleaned
+
+
+def _json_syntax_message(error: RequestValidationError) -> str | None:
+    """'not valid JSON: Expecting value at line 3 column 7 (character 25)' for a JSON syntax error."""
+    for detail in error.errors():
+        if detail.get("type") != "json_invalid":
+            continue
+        position = detail["loc"][-1] if detail.get("loc") else 0
+        document = error.body if isinstance(error.body, str) else ""
+        position = position if isinstance(position, int) else 0
+        line = document.count("\n", 0, position) + 1
+        column = position - (document.rfind("\n", 0, position) + 1) + 1
+        reason = (detail.get("ctx") or {}).get("error", "JSON decode error")
+        return f"the body is not valid JSON: {reason} at line {line} column {column} (character {position})"
+    return None
+
+
+def _unreadable_body_message(cause: BaseException | None) -> str:
+    """Why a body could not be decoded as JSON at all, from the exception behind FastAPI's 400."""
+    if isinstance(cause, UnicodeDecodeError):
+        return (f"the body is not UTF-8 text: byte 0x{cause.object[cause.start]:02x} at position {cause.start} "
+                "cannot be decoded; send JSON encoded as UTF-8")
+    if isinstance(cause, RecursionError):
+        return "the body is nested too deeply to be read: no field of this API nests more than a few levels"
+    if isinstance(cause, ValueError) and "integer string conversion" in str(cause):
+        return (f"the body holds an integer with more than {_INT_DIGITS_LIMIT} digits, which cannot be read: no "
+                "field of this API takes such a number")
+    name = type(cause).__name__ if cause is not None else "unknown"
+    return f"the body could not be read as JSON ({name}); send a UTF-8 JSON document"
 
 
 def _install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def invalid_request(_request: Request, error: RequestValidationError):
-        issues = validation_issues(_BodyErrors(error))
-        return _error(422, "invalid request: " + "; ".join(str(issue) for issue in issues),
-                      [{"field": issue.field, "message": issue.message} for issue in issues])
+        syntax = _json_syntax_message(error)
+        if syntax is not None:
+            return _error(422, syntax, [{"field": "", "message": syntax}])
+        issues = validation_issues(_RequestErrors(error))
+        return _error(422, "invalid request: " + "; ".join(str(issue) for issue in issues), _issues_detail(issues))
 
     @app.exception_handler(StarletteHTTPException)
-    async def http_error(_request: Request, error: StarletteHTTPException):
-        response = _error(error.status_code, str(error.detail))
+    async def http_error(request: Request, error: StarletteHTTPException):
+        if error.status_code == 400 and error.detail == "There was an error parsing the body":
+            # FastAPI's answer to a body json.loads cannot decode (not UTF-8, too deep, huge integers): say why.
+            message = _unreadable_body_message(error.__cause__)
+            return _error(422, message, [{"field": "", "message": message}])
+        message = str(error.detail)
+        if error.status_code == 404 and message == "Not Found":
+            message = f"no such route: {request.method} {request.url.path} (see /docs)"
+        response = _error(error.status_code, message, {"kind": "http", "status": error.status_code})
         for name, value in (error.headers or {}).items():
             response.headers[name] = value
         return response
 
     @app.exception_handler(PlanningError)
     async def unplannable(_request: Request, error: PlanningError):
-        detail = [{"field": issue.field, "message": issue.message} for issue in error.issues] or None
         message = str(error) + (": " + "; ".join(str(i) for i in error.issues) if error.issues else "")
+        detail = _issues_detail(error.issues) if error.issues else [{"field": "", "message": message}]
         return _error(422, message, detail)
 
     @app.exception_handler(LiveStateError)
     async def stale(_request: Request, error: LiveStateError):
         return _error(409, str(error), {"missing": list(error.missing), "stale": list(error.stale)})
 
-    @app.exception_handler(Exception)
-    async def unexpected(request: Request, error: Exception):
-        # The last resort, so that errors are always JSON; the traceback goes to the log, not the client.
-        log.error("unhandled error on %s %s", request.method, request.url.path, exc_info=error)
-        return _error(500, "internal error: the service log has the traceback",
-                      {"exception": type(error).__name__, "path": request.url.path})
+    @app.exception_handler(StoredRecordError)
+    async def stored_record(_request: Request, error: StoredRecordError):
+        return _error(409, str(error), {"kind": error_kind(error), "issues": _issues_detail(error.issues)})
+
+    @app.exception_handler(PlanNotStoredError)
+    async def not_stored(_request: Request, error: PlanNotStoredError):
+        log.error("%s", error)
+        return _error(503, str(error), {"kind": error_kind(error), "record": error.record.model_dump(mode="json")})
+
+    @app.exception_handler(StoreError)
+    async def store_failed(_request: Request, error: StoreError):
+        log.error("the database refused: %s", error)
+        return _error(503, f"{error}; retry once the database is writable (RECOVERY_DATABASE_PATH)",
+                      {"kind": "store_unavailable"})
 
     # GeodesyError and EncodingError are mapped where they arise, with context; these are the backstop.
-    simple = {PlanNotFoundError: 404, MissionBuildError: 404, MissionEncodingError: 422, FarFromOriginError: 422,
-              GeodesyError: 422, EncodingError: 422, RouteTrackingError: 409, UploadConflictError: 409,
-              MissionTransferError: 502, RouteUnavailableError: 502, LinkUnavailableError: 503,
-              PlannerUnavailableError: 503, PlanTimeoutError: 504}
+    simple = {PlanNotFoundError: 404, MissionBuildError: 404, MissionEncodingError: 422, MissionTooLargeError: 422,
+              FarFromOriginError: 422, GeodesyError: 422, EncodingError: 422, RouteTrackingError: 409,
+              UploadConflictError: 409, MissionTransferError: 502, RouteUnavailableError: 502,
+              LinkUnavailableError: 503, PlannerUnavailableError: 503, PlanTimeoutError: 504,
+              MissionBuildTimeoutError: 504}
     for error_type, status_code in simple.items():
         async def handler(_request: Request, error: Exception, status_code=status_code):
-            return _error(status_code, str(error))
+            return _error(status_code, str(error), {"kind": error_kind(error)})
 
         app.add_exception_handler(error_type, handler)
+
+
+def _query_names(dependant) -> set[str]:
+    """The query parameters a route (FastAPI's Dependant) and its dependencies take."""
+    names = {param.alias for param in dependant.query_params}
+    for sub in dependant.dependencies:
+        names |= _query_names(sub)
+    return names
+
+
+def _reject_unknown_query(request: Request) -> None:
+    """422 for a query parameter the route does not take: a misspelt option must not be silently ignored."""
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None:
+        return
+    allowed = _query_names(dependant)
+    unknown = [name for name in request.query_params if name not in allowed]
+    if unknown:
+        raise RequestValidationError([{"type": "extra_forbidden", "loc": ("query", name),
+                                       "msg": "unknown query parameter", "input": request.query_params[name]}
+                                      for name in unknown])
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -119,31 +215,43 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # The exit stack is the finally block: whatever was opened is closed in reverse order, even when
         # start-up fails half-way or one close raises. Uploads are waited for before the links close.
         async with contextlib.AsyncExitStack() as opened:
-            store = Store(settings.database_path)
+            store = Store(settings.database_path, timeout_s=settings.database_timeout_s)
             opened.callback(store.close)
             planning = PlanningService(settings.planning_executor, settings.planning_workers, settings.plan_timeout_s,
-                                       limits=settings.planner_limits)
+                                       limits=settings.planner_limits, memory_limit_mb=settings.planner_memory_mb)
             opened.callback(planning.close)
             link = VehicleLink(settings)
             opened.callback(link.close)
             link.open()
+            tracks = TrackArchive(link.recorder, store, lambda: link.vehicles().keys(), settings.track_retention_s)
+            opened.callback(tracks.close)
+            tracks.start()
             routes = MotherRouteService(link, settings.mother_route_skip_items)
+            missions = MissionBuilder(settings.max_mission_items, settings.mission_build_timeout_s)
+            opened.callback(missions.close)
             uploads_service = UploadService(link, store, settings.mission_altitude_m,
-                                            settings.upload_shutdown_timeout_s)
+                                            settings.upload_shutdown_timeout_s, missions)
+            uploads_service.recover_interrupted()
             opened.push_async_callback(uploads_service.close)
             app.state.services = Services(settings, store, link, routes,
-                                          PlanService(settings, store, planning, link, routes), uploads_service)
+                                          PlanService(settings, store, planning, link, routes), uploads_service,
+                                          missions, tracks)
             log.info("service ready: MAVLink %s, database %s", settings.mavlink_url_list or "off",
                      settings.database_path)
             yield
 
     app = FastAPI(title="swarm-recovery ground control", description=DESCRIPTION, version="0.1.0",
-                  lifespan=lifespan)
+                  lifespan=lifespan, dependencies=[Depends(_reject_unknown_query)])
     app.state.settings = settings
     _install_error_handlers(app)
-    app.include_router(health.router)
+    app.include_router(health.router, responses=error_responses(413, 422, 500))
     for router in (vehicles.router, mother.router, plans.router, uploads.router, execution.router):
-        app.include_router(router, dependencies=[Authorized])
+        app.include_router(router, dependencies=[Authorized], responses=error_responses(401, 413, 422, 500))
+    # Added innermost first: ErrorBoundary ends up outermost, then BodyLimit, then BearerToken.
+    api_token = settings.api_token.get_secret_value() if settings.api_token is not None else None
+    app.add_middleware(BearerToken, token=api_token)
+    app.add_middleware(BodyLimit, max_body_bytes=settings.max_body_bytes)
+    app.add_middleware(ErrorBoundary)
     return app
 
 

@@ -15,10 +15,11 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictInt, model_validator
 from pydantic_core import PydanticCustomError
 
 from links.geodesy import DEFAULT_ORIGIN
+from planner.problem import MAX_COORDINATE_M, MAX_SPEED_M_S, MAX_TIME_LIMIT_S, MIN_SPEED_M_S, MIN_TURN_RADIUS_M
 
 # The geodetic origin used when a scenario gives none: the project-wide default of links.geodesy
 # (0 deg N, 0 deg E, 0 m), so the ground side and the simulator agree. Planning happens in the local
@@ -27,11 +28,53 @@ DEFAULT_ORIGIN_LAT_DEG = DEFAULT_ORIGIN.lat_deg
 DEFAULT_ORIGIN_LON_DEG = DEFAULT_ORIGIN.lon_deg
 DEFAULT_ORIGIN_ALT_M = DEFAULT_ORIGIN.alt_m
 
+MAX_UAV_ID = 2**31 - 1
+MAX_SEGMENT_M = 4.0e7
+# numpy's SeedSequence takes any non-negative integer (a negative one was a 500); int64 keeps seeds exact
+# for JSON readers that hold integers in 64 bits.
+MAX_SEED = 2**63 - 1
+
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Probability = Annotated[float, Field(ge=0, le=1)]
 HeadingDeg = Annotated[float, Field(ge=-360, le=360, description="compass degrees, 0 = north, clockwise")]
-SystemId = Annotated[int, Field(ge=1, le=255, description="MAVLink system id")]
+# Strict: true, "7" and 7.0 are not system ids. MAVLink system ids are one byte, and 0 means "everyone".
+SystemId = Annotated[StrictInt, Field(ge=1, le=255, description="MAVLink system id, an integer from 1 to 255")]
+# A UAV's id names it in plans and requests; it is its system id unless system_id is given. int32, so every
+# JSON reader holds it exactly.
+UavId = Annotated[StrictInt, Field(ge=1, le=MAX_UAV_ID, description="UAV id, an integer from 1 to 2147483647; "
+                                   "also its MAVLink system id (1 to 255) unless system_id is given")]
+# The planner's local plane (planner.problem.MAX_COORDINATE_M): beyond 10 000 km the Dubins computations
+# lose all precision, and the MAVLink side's local plane is far smaller (links.geodesy, 500 km).
+CoordinateM = Annotated[float, Field(ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M,
+                                     description="metres in the local plane, within 10 000 km of the origin")]
+
+
+def _airspeed(speed_m_s: float) -> float:
+    if not MIN_SPEED_M_S <= speed_m_s <= MAX_SPEED_M_S:
+        raise PydanticCustomError("airspeed", "must be an airspeed from {low:g} to {high:g} m/s, got {speed}: "
+                                  "a value outside is a unit mistake (km/h? km/s?), not an aircraft",
+                                  {"low": MIN_SPEED_M_S, "high": MAX_SPEED_M_S, "speed": speed_m_s})
+    return speed_m_s
+
+
+def _turn_radius(radius_m: float) -> float:
+    if radius_m < MIN_TURN_RADIUS_M:
+        raise PydanticCustomError("turn_radius", "must be at least {low:g} m, got {radius}: below that the path "
+                                  "computations lose their precision", {"low": MIN_TURN_RADIUS_M, "radius": radius_m})
+    return radius_m
+
+
+# Airspeeds outside 1-1000 m/s are unit mistakes (km/h, km/s), not aircraft; the planner refuses them too.
+# gt=0 first, so that a zero or negative speed reads as such.
+AirspeedMS = Annotated[float, Field(gt=0, description="airspeed in m/s, from 1 to 1000 (Mach 3)",
+                                    json_schema_extra={"minimum": MIN_SPEED_M_S, "maximum": MAX_SPEED_M_S}),
+                       AfterValidator(_airspeed)]
+TurnRadiusM = Annotated[float, Field(gt=0, le=MAX_COORDINATE_M, description="metres, at least 1",
+                                     json_schema_extra={"minimum": MIN_TURN_RADIUS_M}),
+                        AfterValidator(_turn_radius)]
+# A segment longer than the Earth's circumference is a unit mistake, not a route.
+SegmentLengthM = Annotated[float, Field(ge=0, le=MAX_SEGMENT_M, description="metres, at most 40 000 km")]
 
 
 def field_error(relative_field: str, message: str) -> PydanticCustomError:
@@ -54,6 +97,16 @@ class PoseModel(StrictModel):
     heading_deg: HeadingDeg
 
 
+class LocalPoseModel(PoseModel):
+    """A pose given as input (a route's start): within the planner's local plane."""
+
+    # A PoseModel (a path's start, made in Python) is accepted, and checked, field by field.
+    model_config = ConfigDict(from_attributes=True)
+
+    east_m: CoordinateM
+    north_m: CoordinateM
+
+
 class SegmentModel(StrictModel):
     kind: Literal["line", "arc"]
     length_m: NonNegativeFloat
@@ -73,11 +126,19 @@ class SegmentModel(StrictModel):
         return self
 
 
+class RouteSegmentModel(SegmentModel):
+    """A segment given as input (a route's): at most 40 000 km long."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    length_m: SegmentLengthM
+
+
 class RouteModel(StrictModel):
     """A path: a start pose, then segments flown one after the other."""
 
-    start: PoseModel
-    segments: list[SegmentModel]
+    start: LocalPoseModel
+    segments: list[RouteSegmentModel]
 
     @property
     def length_m(self) -> float:
@@ -98,42 +159,50 @@ class OriginModel(StrictModel):
     # The local frame (links.geodesy) refuses origins closer than 1 deg to a pole.
     lat_deg: Annotated[float, Field(ge=-89, le=89)] = DEFAULT_ORIGIN_LAT_DEG
     lon_deg: Annotated[float, Field(ge=-180, le=180)] = DEFAULT_ORIGIN_LON_DEG
-    alt_m: float = Field(default=DEFAULT_ORIGIN_ALT_M, description="altitude above mean sea level")
+    alt_m: float = Field(default=DEFAULT_ORIGIN_ALT_M, ge=-500, le=20000,
+                         description="altitude above mean sea level, -500 to 20000 m")
 
 
 class UavParametersModel(StrictModel):
     """What every UAV of the swarm shares."""
 
-    speed_m_s: PositiveFloat = 100.0
-    turn_radius_m: PositiveFloat = 2000.0
+    speed_m_s: AirspeedMS = 100.0
+    turn_radius_m: TurnRadiusM = 2000.0
 
 
 class MotherModel(StrictModel):
-    speed_m_s: PositiveFloat = 150.0
+    speed_m_s: AirspeedMS = 150.0
     route: MotherRouteModel
     system_id: SystemId | None = None
 
 
 class RecoveryModel(StrictModel):
-    service_time_s: PositiveFloat = 60.0
-    sample_spacing_m: PositiveFloat = 100.0
-    alpha: NonNegativeFloat = 0.5
-    beta: NonNegativeFloat = 0.5
-    safe_separation_m: NonNegativeFloat = 500.0
+    """J = alpha f1/N + beta tau f1/t_N (Eq. 10). Both ratios are in [0, 1] (t_N, the completion time, is at
+    least f1 service times), so J is in [0, 1] exactly when alpha + beta <= 1."""
+
+    service_time_s: Annotated[float, Field(gt=0, le=86400, description="seconds, at most a day")] = 60.0
+    sample_spacing_m: Annotated[float, Field(gt=0, le=MAX_SEGMENT_M)] = 100.0
+    alpha: Annotated[float, Field(ge=0, le=1, description="weight of the recovered fraction; alpha + beta <= 1")] = 0.5
+    beta: Annotated[float, Field(ge=0, le=1, description="weight of the recovery rate; alpha + beta <= 1")] = 0.5
+    safe_separation_m: Annotated[float, Field(ge=0, le=1e6, description="metres, at most 1000 km")] = 500.0
 
     @model_validator(mode="after")
     def _check_weights(self) -> RecoveryModel:
         if self.alpha + self.beta <= 0:
             raise field_error("alpha", "alpha + beta must be positive")
+        # A tolerance of a few ulps, so that weights written as 0.7 and 0.3 pass.
+        if self.alpha + self.beta > 1 + 1e-9:
+            raise field_error("alpha", f"alpha + beta must be at most 1, so that J stays in [0, 1]; got "
+                              f"{self.alpha:g} + {self.beta:g}")
         return self
 
 
 class UavStateModel(StrictModel):
     """One UAV at the planning epoch."""
 
-    id: int
-    east_m: float
-    north_m: float
+    id: UavId
+    east_m: CoordinateM
+    north_m: CoordinateM
     heading_deg: HeadingDeg
     system_id: SystemId | None = None
 
@@ -148,10 +217,10 @@ class SolverModel(StrictModel):
     elite: Annotated[int, Field(ge=0)] = 3
     crossover_probability: Probability = 0.95
     mutation_probability: Probability = 0.01
-    seed: int = 0
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED, description="a non-negative integer below 2^63")] = 0
     exact_max_uavs: Annotated[int, Field(ge=0, le=24)] = 20
-    time_limit_s: Annotated[float, Field(gt=0, le=3600, description="the order search stops here with the best "
-                                         "order found so far (it is anytime)")] = 5.0
+    time_limit_s: Annotated[float, Field(gt=0, le=MAX_TIME_LIMIT_S, description="the order search stops here "
+                                         "with the best order found so far (it is anytime)")] = 5.0
 
     @model_validator(mode="after")
     def _check_elite(self) -> SolverModel:
@@ -163,8 +232,8 @@ class SolverModel(StrictModel):
 class ScenarioModel(StrictModel):
     """Everything the planner needs: the swarm at the epoch, the mother's route, parameters."""
 
-    name: str = ""
-    description: str = ""
+    name: Annotated[str, Field(max_length=200)] = ""
+    description: Annotated[str, Field(max_length=10_000)] = ""
     origin: OriginModel = Field(default_factory=OriginModel)
     uav: UavParametersModel = Field(default_factory=UavParametersModel)
     mother: MotherModel

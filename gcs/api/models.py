@@ -6,22 +6,36 @@ wrap them with ids, times and MAVLink results. Units in names, headings in compa
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from gcs.schemas import (
+    AirspeedMS,
     OriginModel,
     PlanModel,
     RecoveryModel,
     RouteModel,
     ScenarioModel,
     SolverModel,
+    SystemId,
+    UavId,
     UavParametersModel,
 )
 
 PLAN_SOURCES = ("live", "scenario")
 PROFILES = ("arc", "loiter", "waypoints")
+
+# Mission-building options, shared by uploads and GET /plans/{id}/missions/{uav_id}. Below 0.1 m a chord
+# tolerance only multiplies the waypoints (1e-12 once made millions and froze the service); a relative
+# altitude outside -500..20000 m is a mistake, not a mission.
+ChordToleranceM = Annotated[float, Field(ge=0.1, le=10_000, description="waypoints and loiter profiles: how far "
+                                         "the chords of a densified arc may stray from it, 0.1 to 10000 m")]
+LoiterRadiusStepM = Annotated[float, Field(ge=0.1, le=1000, description="loiter profile: the step the autopilot "
+                                           "stores loiter radii in (ArduPlane: 10 above 255 m); radii are rounded "
+                                           "to it and the read-back accepts the vehicle's rounding")]
+MissionAltitudeM = Annotated[float, Field(ge=-500, le=20_000, description="mission altitude relative to home, "
+                                          "-500 to 20000 m")]
 
 
 class ApiModel(BaseModel):
@@ -35,16 +49,16 @@ class LivePlanRequest(ApiModel):
     """Plan from the ingested telemetry, for an epoch lead_time_s (vehicle seconds) after the newest report."""
 
     source: Literal["live"]
-    name: str = ""
+    name: Annotated[str, Field(max_length=200)] = ""
     lead_time_s: Annotated[float, Field(gt=0, le=3600)] | None = Field(
         default=None,
         description="vehicle seconds from the newest telemetry to the epoch; default RECOVERY_LEAD_TIME_S")
-    uav_ids: list[int] | None = Field(default=None, min_length=1,
-                                      description="UAV system ids to plan for; default every UAV heard")
+    uav_ids: list[SystemId] | None = Field(default=None, min_length=1, max_length=255,
+                                           description="UAV system ids to plan for; default every UAV heard")
     origin: OriginModel | None = Field(default=None, description="local plane origin; default RECOVERY_ORIGIN_*")
     uav: UavParametersModel = Field(default_factory=UavParametersModel)
     refresh_route: bool = Field(default=False, description="read the mother's route again (it is cached)")
-    mother_speed_m_s: Annotated[float, Field(gt=0)] | None = Field(
+    mother_speed_m_s: AirspeedMS | None = Field(
         default=None, description="default: the speed in the mother's route mission, else her ground speed")
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
     solver: SolverModel = Field(default_factory=SolverModel)
@@ -56,13 +70,11 @@ class UploadRequest(ApiModel):
     profile: Literal["arc", "loiter", "waypoints"] = Field(
         default="arc", description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others")
     leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")
-    chord_tolerance_m: Annotated[float, Field(gt=0)] = 1.0
-    loiter_radius_step_m: Annotated[float, Field(gt=0)] | None = Field(
-        default=None, description="loiter profile: the step the autopilot stores loiter radii in (ArduPlane: 10 "
-        "above 255 m); radii are rounded to it and the read-back accepts the vehicle's rounding")
-    altitude_m: float | None = Field(default=None, description="default RECOVERY_MISSION_ALTITUDE_M")
-    uav_ids: list[int] | None = Field(default=None, min_length=1,
-                                      description="UAV ids to upload; default: every UAV the plan recovers")
+    chord_tolerance_m: ChordToleranceM = 1.0
+    loiter_radius_step_m: LoiterRadiusStepM | None = None
+    altitude_m: MissionAltitudeM | None = Field(default=None, description="default RECOVERY_MISSION_ALTITUDE_M")
+    uav_ids: list[UavId] | None = Field(default=None, min_length=1, max_length=10_000,
+                                        description="UAV ids to upload; default: every UAV the plan recovers")
     wait: bool = Field(default=True, description="answer when done (true) or at once with progress (false, 202)")
 
 
@@ -112,8 +124,11 @@ class VehicleUploadStatus(ApiModel):
 
 
 class UploadRecord(ApiModel):
+    """`interrupted`: the service stopped (a crash, a kill) while this upload ran; each vehicle keeps the step
+    it had reached, and what it holds is unknown until it is uploaded again."""
+
     plan_id: str
-    state: Literal["running", "done", "partial", "failed"]
+    state: Literal["running", "done", "partial", "failed", "interrupted"]
     profile: str
     start: bool
     started_utc_s: float
@@ -188,6 +203,24 @@ class ExecutionOut(ApiModel):
     uavs: list[UavExecution]
 
 
+class HealthOut(ApiModel):
+    status: Literal["ok", "degraded"] = Field(description="degraded: the service answers, but cannot plan live "
+                                                          "(reason says why)")
+    mavlink: bool = Field(description="a MAVLink link is open")
+    vehicles: int = Field(description="vehicles heard")
+    stale_vehicles: int = Field(description="vehicles unheard for longer than RECOVERY_STALE_AFTER_S")
+    reason: str | None = Field(default=None, description="why the status is degraded; null when ok")
+
+
+class FieldIssueOut(BaseModel):
+    field: str = Field(description="the field as in a scenario file, e.g. 'uavs[2].id'; '' for the whole body")
+    message: str
+
+
 class ErrorOut(BaseModel):
-    error: str
-    detail: list[dict] | dict | None = None
+    """Every error's body."""
+
+    error: str = Field(description="what went wrong and what to do about it")
+    detail: list[FieldIssueOut] | dict[str, Any] = Field(
+        description="422: one entry per problem, naming its field; 409 for live plans: {missing, stale} system "
+                    "ids; otherwise {kind, ...} with the error's kind and its particulars")

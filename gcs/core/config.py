@@ -7,7 +7,10 @@
 | RECOVERY_HOST / RECOVERY_PORT | 127.0.0.1 / 8000 | where `recovery serve` listens |
 | RECOVERY_API_TOKEN | unset | when set, every route except /health needs `Authorization: Bearer TOKEN`; |
 |  |  | must not be empty; required when RECOVERY_HOST is not a loopback address |
-| RECOVERY_DATABASE_PATH | recovery.sqlite3 | SQLite file holding plans and upload results |
+| RECOVERY_DATABASE_PATH | recovery.sqlite3 | SQLite file holding plans, upload records and telemetry tracks |
+| RECOVERY_DATABASE_TIMEOUT_S | 5 | how long a write waits for another connection's lock before the request is |
+|  |  | answered 503 (the database is locked) |
+| RECOVERY_MAX_BODY_BYTES | 5242880 | largest request body (5 MiB); larger ones are 413, refused before they are read |
 | RECOVERY_MOTHER_SYSTEM_ID | 250 | the mother aircraft's MAVLink system id |
 | RECOVERY_UAV_SYSTEM_IDS | "" | comma-separated UAV system ids; empty: every other vehicle heard is a UAV |
 | RECOVERY_GCS_SYSTEM_ID | 255 | the service's own MAVLink system id |
@@ -17,15 +20,24 @@
 | RECOVERY_STALE_AFTER_S | 3.0 | a vehicle unheard for longer (ground seconds) is stale: no live plan from it |
 | RECOVERY_LEAD_TIME_S | 30.0 | lead time of live plans (vehicle seconds from the newest telemetry to the epoch) |
 | RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M | 0 / 0 / 0 | default geodetic origin of the local plane for live plans |
-| RECOVERY_MISSION_ALTITUDE_M | 100.0 | altitude of uploaded missions (relative to home) |
+| RECOVERY_MISSION_ALTITUDE_M | 100.0 | altitude of uploaded missions (relative to home), -500 to 20000 m |
+| RECOVERY_MAX_MISSION_ITEMS | 10000 | most items in one UAV's mission (422 beyond, before anything is built or sent); |
+|  |  | MAVLink counts items in 16 bits, so at most 65535 |
+| RECOVERY_MISSION_BUILD_TIMEOUT_S | 30 | longest the encoding of one request's missions may take (504 beyond) |
 | RECOVERY_MOTHER_ROUTE_SKIP_ITEMS | 0 | items before the route in the mother's mission (ArduPilot: 1, its home) |
 | RECOVERY_POSITION_RATE_HZ | 0 | ask each vehicle for GLOBAL_POSITION_INT at this rate (0: leave its rates alone) |
 | RECOVERY_UPLOAD_SHUTDOWN_TIMEOUT_S | 10 | at shutdown, how long running uploads may take to finish before the links |
 |  |  | are closed; uploads still running then are recorded as failed |
 | RECOVERY_PLANNING_WORKERS | 2 | planner processes; plans run there, never on the event loop |
 | RECOVERY_PLAN_TIMEOUT_S | 120 | longest a plan computation may take (504 beyond; the worker pool is then |
-|  |  | replaced). Solver settings are capped too: generations <= 20000, population <= 2000 (422) |
+|  |  | replaced) |
 | RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL) or `thread` |
+| RECOVERY_PLANNER_MEMORY_MB | 6144 | address-space limit (RLIMIT_AS) of each planner process: a plan that needs more |
+|  |  | fails alone (422) and the worker lives on; 0: no limit. Keep it above RECOVERY_MAX_PLAN_MEMORY_MB |
+| RECOVERY_MAX_GENERATIONS / RECOVERY_MAX_POPULATION | 20000 / 2000 | caps on solver.generations and |
+|  |  | solver.population in a request (422 beyond) |
+| RECOVERY_MAX_SOLVER_TIME_LIMIT_S | 3600 | cap on solver.time_limit_s in a request (422 beyond) |
+| RECOVERY_TRACK_RETENTION_S | 21600 | vehicle seconds of telemetry tracks kept in the database for execution reports |
 | RECOVERY_MAX_UAVS | 2000 | most UAVs one plan may hold (422 beyond) |
 | RECOVERY_MAX_ROUTE_SAMPLES | 500000 | most route samples (route length / sample spacing) in one plan (422 beyond) |
 | RECOVERY_MAX_WINDOW_CELLS | 5e8 | most UAVs x route samples one plan may evaluate (422 beyond) |
@@ -68,6 +80,9 @@ class Settings(BaseSettings):
     port: int = Field(default=8000, ge=0, le=65535)
     api_token: SecretStr | None = None
     database_path: str = "recovery.sqlite3"
+    database_timeout_s: float = Field(default=5.0, gt=0, le=60)
+    # 5 MiB holds a scenario of about 20 000 UAVs, ten times the planner's default max_uavs.
+    max_body_bytes: int = Field(default=5 * 2**20, ge=1024, le=2**30)
     mother_system_id: int = Field(default=250, ge=1, le=255)
     uav_system_ids: str = ""
     gcs_system_id: int = Field(default=255, ge=1, le=255)
@@ -78,7 +93,10 @@ class Settings(BaseSettings):
     origin_lat_deg: float = Field(default=0.0, ge=-89, le=89)
     origin_lon_deg: float = Field(default=0.0, ge=-180, le=180)
     origin_alt_m: float = 0.0
-    mission_altitude_m: float = 100.0
+    mission_altitude_m: float = Field(default=100.0, ge=-500, le=20000)
+    # MAVLink's MISSION_COUNT is a uint16: 65535 items at most, whatever the autopilot stores.
+    max_mission_items: int = Field(default=10_000, ge=2, le=65_535)
+    mission_build_timeout_s: float = Field(default=30.0, gt=0, le=600)
     # Items before the route in the mother's mission: 1 for ArduPilot, which keeps its home in item 0.
     mother_route_skip_items: int = Field(default=0, ge=0, le=10)
     position_rate_hz: float = Field(default=0.0, ge=0, le=100)
@@ -86,6 +104,12 @@ class Settings(BaseSettings):
     planning_workers: int = Field(default=2, ge=1, le=16)
     planning_executor: Literal["process", "thread"] = "process"
     plan_timeout_s: float = Field(default=120.0, gt=0, le=3600)
+    # 0: no limit. Below 512 MB a worker could not even hold the planner's libraries once it starts work.
+    planner_memory_mb: int = Field(default=6144, ge=0)
+    max_generations: int = Field(default=20_000, ge=1)
+    max_population: int = Field(default=2_000, ge=2)
+    max_solver_time_limit_s: float = Field(default=3600.0, gt=0, le=3600)
+    track_retention_s: float = Field(default=6 * 3600.0, gt=0)
     max_uavs: int = Field(default=_DEFAULT_LIMITS.max_uavs, ge=1)
     max_route_samples: int = Field(default=_DEFAULT_LIMITS.max_route_samples, ge=2)
     max_window_cells: int = Field(default=_DEFAULT_LIMITS.max_window_cells, ge=1)
@@ -100,6 +124,14 @@ class Settings(BaseSettings):
             raise ValueError("RECOVERY_API_TOKEN is empty: set a real token, or unset it for no auth "
                              "(loopback only)")
         return token
+
+    @field_validator("planner_memory_mb")
+    @classmethod
+    def _memory_limit_usable(cls, megabytes: int) -> int:
+        if 0 < megabytes < 512:
+            raise ValueError(f"RECOVERY_PLANNER_MEMORY_MB must be 0 (no limit) or at least 512, got {megabytes}: "
+                             "a planner process holds about 350 MB of address space before it plans anything")
+        return megabytes
 
     @field_validator("uav_system_ids")
     @classmethod

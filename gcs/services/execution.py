@@ -17,14 +17,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 
 from gcs.api.models import ExecutionOut, PlanRecord, UavExecution
 from gcs.services.live_problem import frame_of
 from gcs.services.missions import system_id_of
-from gcs.services.vehicle_link import CaptureReport, TrackRecorder, TrackSample
+from gcs.services.vehicle_link import CaptureReport, TrackSample
 from links.geodesy import LocalFrame
+
+
+class TrackSource(Protocol):
+    """Where tracks come from: the link's TrackRecorder, or TrackArchive (the recorder plus what the store
+    kept from before a restart)."""
+
+    def track(self, system_id: int, since_utc_s: float = ...) -> list[TrackSample]: ...
+
+    def captures(self) -> list[CaptureReport]: ...
+
+    def vehicle_now_utc_s(self, system_id: int) -> float | None: ...
+
 
 MISSED_AFTER_S = 120.0
 # Samples before the capture over which the miss distance is looked for.
@@ -75,7 +88,7 @@ def _relative_track(uav, mother, until_utc_s: float | None):
     return t, eu[keep] - np.interp(t, tm, em), nu[keep] - np.interp(t, tm, nm)
 
 
-def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: TrackRecorder,
+def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: TrackSource,
                    captures: list[CaptureReport], mother, now_s: float | None) -> UavExecution:
     epoch = record.epoch_utc_s
     sid = system_id_of(entry)
@@ -130,7 +143,7 @@ def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: Track
                         recovery_point_error_m=point_error, status=status)
 
 
-def execution_report(record: PlanRecord, recorder: TrackRecorder, mother_system_id: int) -> ExecutionOut:
+def execution_report(record: PlanRecord, recorder: TrackSource, mother_system_id: int) -> ExecutionOut:
     plan = record.plan
     if record.epoch_utc_s is None:
         # An explicit scenario has no vehicle-time epoch, so telemetry cannot be set against it.

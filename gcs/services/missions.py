@@ -2,22 +2,42 @@
 
 The first position item is the path's start, the UAV's predicted pose at the epoch, so a UAV holding its
 course flies into its planned path on time; a DO_CHANGE_SPEED item before it sets the plan's speed.
+
+Building is bounded before it starts: each mission's item count is computed from its path and the options
+(count_mission_items, a few operations per segment) and a mission over RECOVERY_MAX_MISSION_ITEMS, or over
+MAVLink's 65535 (MISSION_COUNT is a uint16), is refused with a 422 naming the UAV and the count. The
+encoding itself runs on MissionBuilder's worker thread, never on the event loop, one UAV at a time and
+under RECOVERY_MISSION_BUILD_TIMEOUT_S (504 beyond), so /health and telemetry are answered meanwhile.
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
+import math
+import threading
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 from gcs.convert import path_from_model
 from gcs.schemas import PlanModel, UavPlanModel
 from gcs.services.live_problem import frame_of
 from links.geodesy import GeodesyError
-from links.mission_encoding import EncodingError, EncodingOptions, encode_path
+from links.mission_encoding import EncodingError, EncodingOptions, canonical_segments, encode_path
 from links.mission_files import write_qgc_plan_text, write_wpl_text
 from links.mission_items import MissionItem
+from planner.path import Path, Segment
 
 FORMATS = {"json": "application/json", "plan": "application/json", "wpl": "text/plain"}
+
+# MISSION_COUNT.count is a uint16.
+MAVLINK_MAX_MISSION_ITEMS = 65_535
+# links.mission_encoding's own thresholds, which the item count must follow exactly (a test compares
+# count_mission_items with the encoder on many paths and options).
+_FULL_TURN_RAD = 2.0 * math.pi
+_EMPTY_SEGMENT_M = 1e-6
+_LOITER_RADIUS_STEPS_STORED = 255
 
 
 class MissionBuildError(LookupError):
@@ -27,6 +47,14 @@ class MissionBuildError(LookupError):
 class MissionEncodingError(ValueError):
     """The UAV's path cannot be made a mission with these settings (an encoding option, or a path that
     leaves the origin's local plane): 422."""
+
+
+class MissionTooLargeError(ValueError):
+    """A mission would hold more items than the configured cap or MAVLink allows: 422."""
+
+
+class MissionBuildTimeoutError(RuntimeError):
+    """Encoding the missions took longer than RECOVERY_MISSION_BUILD_TIMEOUT_S: 504."""
 
 
 @dataclass(frozen=True)
@@ -59,16 +87,87 @@ def system_id_of(entry: UavPlanModel) -> int:
     return entry.system_id if entry.system_id is not None else entry.id
 
 
-def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> BuiltMission:
+def _encoding_options(plan: PlanModel, uav_id: int, settings: MissionSettings) -> EncodingOptions:
+    try:
+        return EncodingOptions(profile=settings.profile, speed_m_s=plan.uav.speed_m_s,
+                               altitude_m=settings.altitude_m, chord_tolerance_m=settings.chord_tolerance_m,
+                               leading_home_item=settings.leading_home_item,
+                               loiter_radius_step_m=settings.loiter_radius_step_m)
+    except EncodingError as error:
+        raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
+
+
+def _densified_items(segment: Segment, chord_tolerance_m: float) -> float:
+    """Waypoints of an arc densified so its chords stay within the tolerance (inf if there is no bound)."""
+    radius_m = segment.radius_m
+    # Largest angle per chord whose sagitta R(1 - cos(phi/2)) stays within the tolerance.
+    max_piece_rad = math.pi if chord_tolerance_m >= radius_m else 2.0 * math.acos(1.0 - chord_tolerance_m / radius_m)
+    if not max_piece_rad > 0:
+        return math.inf  # a tolerance far below the radius's precision: no finite number of chords does
+    return max(1.0, math.ceil(abs(segment.turn_rad) / max_piece_rad - 1e-9))
+
+
+def count_mission_items(path: Path, options: EncodingOptions) -> float:
+    """How many items encode_path(path, ..., options) makes, without making them (inf when unbounded).
+    Follows links.mission_encoding.encode_path segment by segment."""
+    count = float(options.leading_home_item) + float(options.speed_m_s is not None) + 1.0
+    for segment in canonical_segments(path):
+        if segment.is_line:
+            count += 1
+        elif options.profile == "arc":
+            count += max(1, math.ceil(abs(math.degrees(segment.turn_rad)) / options.max_arc_piece_deg - 1e-9))
+        elif options.profile == "loiter":
+            count += _loiter_items(segment, options)
+        else:
+            count += _densified_items(segment, options.chord_tolerance_m)
+    return count
+
+
+def _loiter_items(segment: Segment, options: EncodingOptions) -> float:
+    full_turns = math.floor(abs(segment.turn_rad) / _FULL_TURN_RAD + 1e-9)
+    if full_turns < 1:
+        return _densified_items(segment, options.chord_tolerance_m)
+    step_m = options.loiter_radius_step_m
+    if step_m is not None:
+        radius_m = max(step_m, round(segment.radius_m / step_m) * step_m)
+        if radius_m > _LOITER_RADIUS_STEPS_STORED * step_m:
+            return _densified_items(segment, options.chord_tolerance_m)  # flown as waypoints
+    remaining_m = segment.length_m - full_turns * _FULL_TURN_RAD * segment.radius_m
+    if remaining_m <= _EMPTY_SEGMENT_M:
+        return 1.0
+    return 1.0 + _densified_items(Segment(segment.curvature_per_m, remaining_m), options.chord_tolerance_m)
+
+
+def _path_of(plan: PlanModel, uav_id: int) -> tuple[UavPlanModel, Path]:
     entry = uav_plan(plan, uav_id)
     if entry.path is None:
         raise MissionBuildError(f"UAV {uav_id} is not recovered in this plan, so it has no path: {entry.reason}")
+    return entry, path_from_model(entry.path)
+
+
+def check_mission_size(plan: PlanModel, uav_id: int, settings: MissionSettings, max_items: int) -> int:
+    """The UAV's item count, or MissionTooLargeError (422) above max_items or MAVLink's limit."""
+    entry, path = _path_of(plan, uav_id)
+    options = _encoding_options(plan, uav_id, settings)
+    count = count_mission_items(path, options)
+    cap = min(max_items, MAVLINK_MAX_MISSION_ITEMS)
+    if count > cap:
+        shown = "an unbounded number of" if math.isinf(count) else f"{int(count)}"
+        why = ("RECOVERY_MAX_MISSION_ITEMS" if max_items < MAVLINK_MAX_MISSION_ITEMS
+               else "MAVLink counts mission items in 16 bits")
+        raise MissionTooLargeError(
+            f"UAV {uav_id}: its mission would hold {shown} items with profile {settings.profile!r} and "
+            f"chord_tolerance_m {settings.chord_tolerance_m:g}, more than the {cap} allowed ({why}): raise "
+            "chord_tolerance_m, or use profile 'arc' (or 'loiter' for full circles)")
+    return int(count)
+
+
+def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> BuiltMission:
+    """Blocking: call check_mission_size first, and from a worker thread (MissionBuilder)."""
+    entry, path = _path_of(plan, uav_id)
+    options = _encoding_options(plan, uav_id, settings)
     try:
-        options = EncodingOptions(profile=settings.profile, speed_m_s=plan.uav.speed_m_s,
-                                  altitude_m=settings.altitude_m, chord_tolerance_m=settings.chord_tolerance_m,
-                                  leading_home_item=settings.leading_home_item,
-                                  loiter_radius_step_m=settings.loiter_radius_step_m)
-        encoded = encode_path(path_from_model(entry.path), frame_of(plan.origin), options)
+        encoded = encode_path(path, frame_of(plan.origin), options)
     except (EncodingError, GeodesyError) as error:
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
     return BuiltMission(uav_id, system_id_of(entry), encoded.items, encoded.path_length_m, encoded.mission_length_m)
@@ -88,3 +187,53 @@ def mission_text(mission: BuiltMission, file_format: str) -> str:
                    "autocontinue": item.autocontinue} for seq, item in enumerate(mission.items)],
     }
     return json.dumps(document, indent=2) + "\n"
+
+
+class MissionBuilder:
+    """Builds missions on its own worker thread, with a deadline: the event loop only awaits."""
+
+    def __init__(self, max_items: int = 10_000, timeout_s: float = 30.0):
+        self.max_items = max_items
+        self.timeout_s = timeout_s
+        # One thread: builds are short once their size is checked, and one at a time keeps a burst of
+        # requests from taking every core away from the event loop.
+        self._executor = ThreadPoolExecutor(1, thread_name_prefix="mission-build")
+
+    def _build_all(self, plan: PlanModel, uav_ids: Sequence[int], settings: MissionSettings,
+                   cancelled: threading.Event, file_format: str | None) -> list[tuple[BuiltMission, str | None]]:
+        # Every size first: a request with one oversized mission builds none.
+        for uav_id in uav_ids:
+            check_mission_size(plan, uav_id, settings, self.max_items)
+        built = []
+        for uav_id in uav_ids:
+            if cancelled.is_set():
+                return []  # the request has timed out; nobody will read the result
+            mission = build_mission(plan, uav_id, settings)
+            built.append((mission, mission_text(mission, file_format) if file_format else None))
+        return built
+
+    async def _run(self, plan, uav_ids, settings, file_format):
+        cancelled = threading.Event()
+        future = asyncio.get_running_loop().run_in_executor(self._executor, self._build_all, plan, list(uav_ids),
+                                                            settings, cancelled, file_format)
+        try:
+            return await asyncio.wait_for(future, self.timeout_s)
+        except TimeoutError:
+            cancelled.set()  # the thread stops at the next UAV
+            raise MissionBuildTimeoutError(
+                f"building {len(uav_ids)} missions took longer than {self.timeout_s:g} s "
+                "(RECOVERY_MISSION_BUILD_TIMEOUT_S): raise chord_tolerance_m, or upload fewer UAVs at once") from None
+
+    async def build(self, plan: PlanModel, uav_ids: Sequence[int], settings: MissionSettings) -> list[BuiltMission]:
+        """The UAVs' missions, in order. MissionBuildError (404), MissionTooLargeError or MissionEncodingError
+        (422), MissionBuildTimeoutError (504)."""
+        return [mission for mission, _ in await self._run(plan, uav_ids, settings, None)]
+
+    async def text(self, plan: PlanModel, uav_id: int, settings: MissionSettings,
+                   file_format: str) -> tuple[BuiltMission, str]:
+        """One UAV's mission and its file text, both made off the event loop."""
+        ((mission, text),) = await self._run(plan, [uav_id], settings, file_format)
+        return mission, text
+
+    def close(self) -> None:
+        self._executor.shutdown(wait=False, cancel_futures=True)

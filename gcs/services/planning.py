@@ -4,18 +4,35 @@ Planning can take seconds (the GA at N = 30); in a worker process it never holds
 telemetry keeps flowing and other requests are answered meanwhile. Workers exchange plain JSON-ready
 dicts and a small outcome value, so nothing that might not pickle (planner exceptions) crosses over.
 
-Limits: the API caps the solver settings (SOLVER_LIMITS: generations <= 20000, population <= 2000; 422
-beyond), and a plan computation gets RECOVERY_PLAN_TIMEOUT_S (default 120 s; 504 beyond). A timed-out
-plan's worker cannot be interrupted, so the process pool is replaced and its workers stopped: plans running
-in that pool at that moment fail with a 503 and can be retried. A pool whose worker died (BrokenProcessPool)
-is replaced the same way, and that request gets a 503; later plans use the new pool.
+Limits: the API caps the solver settings (RECOVERY_MAX_GENERATIONS, RECOVERY_MAX_POPULATION, default
+SOLVER_LIMITS; solver.time_limit_s at most RECOVERY_PLAN_TIMEOUT_S; 422 beyond), and a plan computation
+gets RECOVERY_PLAN_TIMEOUT_S (default 120 s; 504 beyond). A timed-out plan's worker cannot be interrupted,
+so the process pool is replaced and its workers stopped: plans running in that pool at that moment fail
+with a 503 and can be retried. A pool whose worker died (BrokenProcessPool) is replaced the same way, and
+that request gets a 503; later plans use the new pool.
+
+Each worker process (worker_initializer) also:
+- has its own address-space limit, RLIMIT_AS = RECOVERY_PLANNER_MEMORY_MB, so a plan that would need more
+  fails alone with a MemoryError inside that worker (reported as a 422, the worker lives on and gives the
+  memory back) instead of pushing the machine into swap or the OOM killer;
+- ends with the service: on Linux the kernel sends it SIGKILL when the service dies (PR_SET_PDEATHSIG,
+  even on kill -9), and a watchdog thread exits it when its parent is gone, for platforms without prctl.
+  With the workers gone the multiprocessing resource tracker, whose pipe they held, ends as well.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import ctypes
+import gc
 import logging
 import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -32,6 +49,9 @@ log = logging.getLogger(__name__)
 
 # Solver settings beyond these would tie a worker up for hours (the GA's cost grows with their product).
 SOLVER_LIMITS = {"generations": 20_000, "population": 2_000}
+# How often a worker's watchdog looks for its parent.
+PARENT_CHECK_PERIOD_S = 0.5
+_PR_SET_PDEATHSIG = 1
 
 class PlanningError(ValueError):
     """The scenario cannot be planned (a value the planner rejects, or a deliberate refusal): 422."""
@@ -49,10 +69,12 @@ class PlannerUnavailableError(RuntimeError):
     """The planner workers broke (a worker died, or was stopped after a timeout); retry: 503."""
 
 
-def check_solver_limits(solver: SolverModel) -> None:
-    """PlanningError (422, naming the field) for solver settings beyond SOLVER_LIMITS."""
+def check_solver_limits(solver: SolverModel, limits: dict[str, float] | None = None) -> None:
+    """PlanningError (422, naming the field) for solver settings beyond `limits` (field name -> largest value;
+    default SOLVER_LIMITS)."""
+    limits = limits or SOLVER_LIMITS
     issues = tuple(FieldIssue(f"solver.{name}", f"must be at most {limit}, got {getattr(solver, name)}")
-                   for name, limit in SOLVER_LIMITS.items() if getattr(solver, name) > limit)
+                   for name, limit in limits.items() if getattr(solver, name) > limit)
     if issues:
         raise PlanningError("solver settings beyond the service's limits", issues)
 
@@ -62,6 +84,10 @@ class PlanningOutcome:
     plan: dict | None
     error: str = ""
     issues: tuple[tuple[str, str], ...] = ()  # (field, message)
+
+
+OUT_OF_MEMORY_MESSAGE = ("the plan needed more memory than a planner process may use (RECOVERY_PLANNER_MEMORY_MB); "
+                         "plan fewer UAVs, a shorter route or a coarser recovery.sample_spacing_m")
 
 
 def plan_document(scenario_document: dict, limits: PlannerLimits | None = None) -> PlanningOutcome:
@@ -77,21 +103,69 @@ def plan_document(scenario_document: dict, limits: PlannerLimits | None = None) 
         return PlanningOutcome(None, "invalid scenario", ((issue.field, issue.message),))
     except PlannerError as error:
         return PlanningOutcome(None, f"cannot plan: {error}")
+    except MemoryError:
+        # The worker's RLIMIT_AS was reached. Returning (rather than raising) drops the traceback and with it
+        # every array the failed plan held, so the memory goes back before the next plan.
+        _give_memory_back()
+        return PlanningOutcome(None, "cannot plan", (("", OUT_OF_MEMORY_MESSAGE),))
     return PlanningOutcome(plan_to_model(plan, scenario).model_dump(mode="json"))
+
+
+def _give_memory_back() -> None:
+    gc.collect()
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL("libc.so.6").malloc_trim(0)  # glibc keeps freed heap pages otherwise
 
 
 def _warm_up() -> None:
     """Runs in each new worker: importing the planner there now saves it from the first live plan."""
 
 
+def _exit_when_orphaned(parent_pid: int, period_s: float) -> None:
+    while True:
+        if os.getppid() != parent_pid:
+            os._exit(1)  # the service is gone: nobody will read this worker's result
+        time.sleep(period_s)
+
+
+def worker_initializer(memory_limit_bytes: int | None, parent_pid: int) -> None:
+    """Runs first in each planner process: its memory limit, and ending with the service."""
+    if memory_limit_bytes:
+        import resource  # POSIX only, so imported where it is used
+
+        _soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        limit = memory_limit_bytes if hard == resource.RLIM_INFINITY else min(memory_limit_bytes, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            # SIGKILL from the kernel when the thread that started this process ends; the pool starts its
+            # workers from the event loop's thread, which lives as long as the service.
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent_pid:
+        os._exit(1)  # the service died before the death signal was armed
+    threading.Thread(target=_exit_when_orphaned, args=(parent_pid, PARENT_CHECK_PERIOD_S),
+                     name="parent-watchdog", daemon=True).start()
+
+
+def memory_limit_of_this_process() -> int | None:
+    """The RLIMIT_AS soft limit in bytes (None: unlimited); a worker entry point for tests."""
+    import resource
+
+    soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
+    return None if soft == resource.RLIM_INFINITY else soft
+
+
 class PlanningService:
     def __init__(self, executor_kind: str = "process", workers: int = 2, timeout_s: float = 120.0,
                  work: Callable[[dict, PlannerLimits], PlanningOutcome] | None = None,
-                 limits: PlannerLimits | None = None):
+                 limits: PlannerLimits | None = None, memory_limit_mb: int = 0):
         self._executor_kind = executor_kind
         self._workers = workers
         self._timeout_s = timeout_s
         self._limits = limits or PlannerLimits()
+        # Only worker processes can have a memory limit of their own: a thread shares the service's.
+        self._memory_limit_bytes = memory_limit_mb * 2**20 if memory_limit_mb else None
         # The worker entry point; tests pass another importable function.
         self._work = work or plan_document
         self._executor = self._new_executor()
@@ -100,7 +174,9 @@ class PlanningService:
         if self._executor_kind != "process":
             return ThreadPoolExecutor(self._workers, thread_name_prefix="planner")
         # spawn, not fork: the service has MAVLink reader threads, which must not be forked mid-lock.
-        executor = ProcessPoolExecutor(self._workers, mp_context=multiprocessing.get_context("spawn"))
+        executor = ProcessPoolExecutor(self._workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=worker_initializer,
+                                       initargs=(self._memory_limit_bytes, os.getpid()))
         # Start the workers now (in the background), so the first plan does not pay for their start-up out
         # of its lead time.
         for _ in range(self._workers):
@@ -143,4 +219,11 @@ class PlanningService:
         return PlanModel.model_validate(outcome.plan)
 
     def close(self) -> None:
-        self._executor.shutdown(wait=True, cancel_futures=True)
+        """Stop the pool without waiting for a plan still running (its request is answered 503 as the service
+        goes): a long plan must not keep the service from ending."""
+        processes = list((getattr(self._executor, "_processes", None) or {}).values())
+        self._executor.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(timeout=5.0)

@@ -1,5 +1,9 @@
 """Making, storing and reading plans: explicit scenarios and live plans share one pipeline
-(scenario -> planner in a worker -> PlanRecord in the store)."""
+(scenario -> planner in a worker -> PlanRecord in the store).
+
+A plan the store refuses (locked, read-only, full) is not lost: the 503 says it was computed but not
+stored, and carries the whole record, so the crew can fly it or plan again once the database is back.
+"""
 
 from __future__ import annotations
 
@@ -9,21 +13,41 @@ import uuid
 from pathlib import Path as FilePath
 
 import anyio.to_thread
+from pydantic import ValidationError
 
 from gcs.api.models import LivePlanRequest, PlanRecord, PlanSummary
 from gcs.core.config import Settings
+from gcs.scenario_io import validation_issues
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel
 from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
 from gcs.services.mother_route import MotherRouteService
-from gcs.services.planning import PlanningService, check_solver_limits
+from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
 from gcs.services.vehicle_link import VehicleLink
-from gcs.store import Store
+from gcs.store import Store, StoreError
 
 PLOT_NAMES = ("paths", "timeline", "distance")
 
 
 class PlanNotFoundError(LookupError):
     """No plan has this id."""
+
+
+class PlanNotStoredError(StoreError):
+    """The plan was computed, but the store refused it: 503, with the record in the answer."""
+
+    def __init__(self, record: PlanRecord, cause: StoreError):
+        super().__init__(f"plan {record.id} was computed but could not be stored, so it is not kept: {cause}. "
+                         "The whole plan record is in detail.record; retry once the database is writable")
+        self.record = record
+
+
+class StoredRecordError(ValueError):
+    """A stored plan that this version's rules refuse (stored before they existed): 409."""
+
+    def __init__(self, plan_id: str, issues: list):
+        super().__init__(f"plan {plan_id} was stored by an earlier version with values this version refuses ("
+                         + "; ".join(str(issue) for issue in issues[:5]) + "): plan it again")
+        self.issues = issues
 
 
 def default_origin(settings: Settings) -> OriginModel:
@@ -43,18 +67,27 @@ class PlanService:
                     lead_time_s: float | None) -> PlanRecord:
         record = PlanRecord(id=uuid.uuid4().hex[:12], source=source, created_utc_s=time.time(),
                             epoch_utc_s=epoch_utc_s, lead_time_s=lead_time_s, scenario=scenario, plan=plan)
-        await anyio.to_thread.run_sync(self._store.save_plan, record.id, record.created_utc_s,
-                                       record.model_dump(mode="json"))
+        try:
+            await anyio.to_thread.run_sync(self._store.save_plan, record.id, record.created_utc_s,
+                                           record.model_dump(mode="json"))
+        except StoreError as error:
+            raise PlanNotStoredError(record, error) from error
         return record
 
+    def _check_solver(self, scenario_solver) -> None:
+        settings = self._settings
+        check_solver_limits(scenario_solver, {"generations": settings.max_generations,
+                                              "population": settings.max_population,
+                                              "time_limit_s": settings.max_solver_time_limit_s})
+
     async def create_from_scenario(self, scenario: ScenarioModel) -> PlanRecord:
-        check_solver_limits(scenario.solver)
+        self._check_solver(scenario.solver)
         plan = await self._planning.plan(scenario)
         return await self._save("scenario", scenario, plan, None, None)
 
     async def create_live(self, request: LivePlanRequest) -> PlanRecord:
         settings = self._settings
-        check_solver_limits(request.solver)
+        self._check_solver(request.solver)
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
@@ -63,8 +96,14 @@ class PlanService:
                      default_origin=default_origin(settings),
                      default_lead_time_s=settings.lead_time_s, stale_after_s=settings.stale_after_s)
         route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin), request.refresh_route)
-        live = build_live_scenario(vehicles=self._link.vehicles(), mother_route=route.path,
-                                   route_speed_m_s=route.speed_m_s, **build)
+        try:
+            live = build_live_scenario(vehicles=self._link.vehicles(), mother_route=route.path,
+                                       route_speed_m_s=route.speed_m_s, **build)
+        except ValidationError as error:
+            # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):
+            # the fields are named as in a scenario.
+            raise PlanningError("the live state is not a plannable scenario",
+                                tuple(validation_issues(error))) from None
         plan = await self._planning.plan(live.scenario)
         return await self._save("live", live.scenario, plan, live.epoch_utc_s, live.lead_time_s)
 
@@ -72,14 +111,15 @@ class PlanService:
         document = await anyio.to_thread.run_sync(self._store.plan, plan_id)
         if document is None:
             raise PlanNotFoundError(f"no plan with id {plan_id!r}: see GET /plans")
-        return PlanRecord.model_validate(document)
+        try:
+            return PlanRecord.model_validate(document)
+        except ValidationError as error:
+            raise StoredRecordError(plan_id, validation_issues(error)) from None
 
     async def summaries(self) -> list[PlanSummary]:
-        documents = await anyio.to_thread.run_sync(self._store.plans)
-        return [PlanSummary(id=d["id"], source=d["source"], created_utc_s=d["created_utc_s"],
-                            epoch_utc_s=d["epoch_utc_s"], name=d["plan"]["name"], recovered=d["plan"]["recovered"],
-                            uav_count=d["plan"]["uav_count"], objective=d["plan"]["objective"],
-                            solver_status=d["plan"]["solver"]["status"]) for d in documents]
+        """From the store's summary columns: no plan document is read."""
+        rows = await anyio.to_thread.run_sync(self._store.plan_summaries)
+        return [PlanSummary(**row) for row in rows]
 
 
 def render_plot(plan: PlanModel, name: str) -> bytes:

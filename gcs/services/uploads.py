@@ -2,10 +2,16 @@
 
 One upload at a time per plan, and one transfer at a time per vehicle: a second upload that touches any
 UAV system id with a transfer in progress (of any plan) is refused, naming them, so two plans' missions can
-never interleave on a vehicle. The transfer itself (one thread per vehicle) runs in a worker thread;
-progress lands in an in-memory record that GET /plans/{id}/upload reads, and the final record is written to
-the store, so results survive a restart. Shutdown (close) waits a bounded time for running uploads, and
-records the ones still running as failed, before the links are closed.
+never interleave on a vehicle. Missions are built off the event loop (MissionBuilder), sizes checked first.
+The transfer itself (one thread per vehicle) runs in a worker thread; progress lands in an in-memory record
+that GET /plans/{id}/upload reads.
+
+Persistence, so that a crash loses nothing: the upload is recorded as `running` in the store before its
+first MAVLink byte (if the store refuses, nothing is sent: 503), its progress is written at most once a
+second while it runs, and the final record replaces it. A record still `running` when the service starts
+was cut short by a crash or a kill: recover_interrupted() marks it `interrupted`, each vehicle keeping the
+step it had reached. Shutdown (close) waits a bounded time for running uploads, and records the ones still
+running as failed, before the links are closed.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import time
 import anyio.to_thread
 
 from gcs.api.models import PlanRecord, UploadRecord, UploadRequest, VehicleUploadStatus
-from gcs.services.missions import MissionSettings, build_mission
+from gcs.services.missions import BuiltMission, MissionBuilder, MissionSettings
 from gcs.services.vehicle_link import (
     LinkUnavailableError,
     TransferOptions,
@@ -26,12 +32,16 @@ from gcs.services.vehicle_link import (
     UploadProgress,
     VehicleLink,
 )
-from gcs.store import Store
+from gcs.store import Store, StoreError
 
 log = logging.getLogger(__name__)
 
 DEFAULT_SHUTDOWN_TIMEOUT_S = 10.0
 SHUTDOWN_REASON = "the service shut down before this vehicle's upload finished"
+INTERRUPTED_REASON = ("the service stopped (a crash or a kill) while this vehicle's upload ran: what the vehicle "
+                      "holds is unknown; upload the plan again")
+# Progress is written to the store at most this often while an upload runs.
+PROGRESS_SAVE_PERIOD_S = 1.0
 
 
 class UploadConflictError(RuntimeError):
@@ -48,9 +58,10 @@ def transfer_options(request: UploadRequest) -> TransferOptions:
 
 class UploadService:
     def __init__(self, link: VehicleLink, store: Store, default_altitude_m: float,
-                 shutdown_timeout_s: float = DEFAULT_SHUTDOWN_TIMEOUT_S):
+                 shutdown_timeout_s: float = DEFAULT_SHUTDOWN_TIMEOUT_S, builder: MissionBuilder | None = None):
         self._link = link
         self._store = store
+        self._builder = builder or MissionBuilder()
         self._default_altitude_m = default_altitude_m
         self._shutdown_timeout_s = shutdown_timeout_s
         self._lock = threading.Lock()
@@ -60,21 +71,37 @@ class UploadService:
         # Final records the store could not take (kept so GET still answers until a restart).
         self._unsaved: dict[str, UploadRecord] = {}
         self._tasks: dict[asyncio.Task, str] = {}
+        self._writers: dict[str, _ProgressWriter] = {}
         self._closing = False
 
-    def missions_for(self, record: PlanRecord, request: UploadRequest):
-        """Built missions per system id. Raises MissionBuildError for a UAV without a path."""
+    async def missions_for(self, record: PlanRecord, request: UploadRequest) -> dict[int, BuiltMission]:
+        """Built missions per system id, off the event loop. MissionBuildError (404) for a UAV without a path,
+        MissionTooLargeError (422) for an oversized mission, MissionBuildTimeoutError (504)."""
         plan = record.plan
         uav_ids = request.uav_ids if request.uav_ids is not None else [u.id for u in plan.uavs if u.recovered]
         settings = MissionSettings(request.profile, request.altitude_m if request.altitude_m is not None
                                    else self._default_altitude_m, request.leading_home_item, request.chord_tolerance_m,
                                    request.loiter_radius_step_m)
-        built = [build_mission(plan, uav_id, settings) for uav_id in uav_ids]
+        built = await self._builder.build(plan, uav_ids, settings)
         return {mission.system_id: mission for mission in built}
+
+    def recover_interrupted(self) -> list[str]:
+        """Mark uploads a crash left `running` as `interrupted` (call once at start-up); their plan ids."""
+        recovered = []
+        for document in self._store.uploads_in_state("running"):
+            record = UploadRecord.model_validate(document)
+            vehicles = [v.model_copy(update=dict(ok=False, reason=INTERRUPTED_REASON)) if v.ok is None else v
+                        for v in record.vehicles]
+            interrupted = record.model_copy(update=dict(state="interrupted", vehicles=vehicles))
+            self._store.save_upload(record.plan_id, time.time(), interrupted.model_dump(mode="json"))
+            log.warning("plan %s: its upload was cut short by a crash or kill; recorded as interrupted",
+                        record.plan_id)
+            recovered.append(record.plan_id)
+        return recovered
 
     async def start(self, record: PlanRecord, request: UploadRequest) -> UploadRecord:
         self._link.require_connection()  # fail at once (LinkUnavailableError) rather than per vehicle
-        missions = self.missions_for(record, request)
+        missions = await self.missions_for(record, request)
         initial = UploadRecord(
             plan_id=record.id, state="running", profile=request.profile, start=request.start,
             started_utc_s=time.time(),
@@ -84,6 +111,16 @@ class UploadService:
             self._claim(record.id, missions)
             self._running[record.id] = initial
             self._unsaved.pop(record.id, None)
+        self._writers[record.id] = _ProgressWriter(self._store, record.id)
+        try:
+            # Recorded before the first MAVLink byte: a crash from here on leaves a record to mark interrupted.
+            await anyio.to_thread.run_sync(self._store.save_upload, record.id, time.time(),
+                                           initial.model_dump(mode="json"))
+        except StoreError as error:
+            self._release(record.id, missions)
+            self._writers.pop(record.id, None)
+            raise StoreError(f"the upload was not started, because its record could not be stored: {error}") \
+                from error
         task = asyncio.create_task(self._run(record, request, {sid: m.items for sid, m in missions.items()}))
         self._tasks[task] = record.id
         task.add_done_callback(lambda done: self._tasks.pop(done, None))
@@ -107,8 +144,18 @@ class UploadService:
         for sid in missions:
             self._busy_systems[sid] = plan_id
 
+    def _release(self, plan_id: str, missions) -> None:
+        with self._lock:
+            self._running.pop(plan_id, None)
+            for sid in missions:
+                if self._busy_systems.get(sid) == plan_id:
+                    del self._busy_systems[sid]
+
     async def _run(self, record: PlanRecord, request: UploadRequest, missions) -> UploadRecord:
+        writer = self._writers[record.id]
+
         def on_progress(progress: dict[int, UploadProgress]) -> None:
+            # Called on the link's progress thread, never the event loop: writing to the store here is fine.
             with self._lock:
                 current = self._running.get(record.id)
                 if current is None:
@@ -117,7 +164,9 @@ class UploadService:
                                                      items_done=progress[v.system_id].items_done,
                                                      attempts=progress[v.system_id].attempt))
                             if v.system_id in progress else v for v in current.vehicles]
-                self._running[record.id] = current.model_copy(update={"vehicles": vehicles})
+                current = current.model_copy(update={"vehicles": vehicles})
+                self._running[record.id] = current
+            writer.save_progress(current)
 
         try:
             try:
@@ -128,14 +177,12 @@ class UploadService:
                 outcomes = {sid: _failed(sid, len(items), f"{type(error).__name__}: {error}")
                             for sid, items in missions.items()}
             final = self._final_record(record, outcomes)
+            await anyio.to_thread.run_sync(writer.finish)
             await self._persist(final)
             return final
         finally:
-            with self._lock:
-                self._running.pop(record.id, None)
-                for sid in missions:
-                    if self._busy_systems.get(sid) == record.id:
-                        del self._busy_systems[sid]
+            self._release(record.id, missions)
+            self._writers.pop(record.id, None)
 
     async def _persist(self, final: UploadRecord) -> None:
         try:
@@ -189,8 +236,43 @@ class UploadService:
             log.warning("plan %s: upload still running after %.0f s at shutdown; recorded as failed", plan_id,
                         self._shutdown_timeout_s)
             if current is not None:
+                writer = self._writers.get(plan_id)
+                if writer is not None:
+                    await anyio.to_thread.run_sync(writer.finish)
                 await self._persist(_shut_down(current))
             task.cancel()
+
+
+class _ProgressWriter:
+    """Writes one running upload's progress to the store, at most once per PROGRESS_SAVE_PERIOD_S and only
+    when it changed. finish() stops it: once the final record is written, no late progress write may
+    replace it (progress arrives on the link's thread, the final record on the event loop's)."""
+
+    def __init__(self, store: Store, plan_id: str):
+        self._store = store
+        self._plan_id = plan_id
+        self._lock = threading.Lock()
+        self._saved_at_s = time.monotonic()
+        self._saved_steps: list | None = None
+        self._finished = False
+
+    def save_progress(self, current: UploadRecord) -> None:
+        steps = [(v.step, v.items_done, v.attempts) for v in current.vehicles]
+        if steps == self._saved_steps or time.monotonic() - self._saved_at_s < PROGRESS_SAVE_PERIOD_S:
+            return
+        with self._lock:
+            if self._finished:
+                return
+            self._saved_at_s, self._saved_steps = time.monotonic(), steps
+            try:
+                self._store.save_upload(self._plan_id, time.time(), current.model_dump(mode="json"))
+            except StoreError:
+                log.warning("plan %s: upload progress could not be stored (the final record will be tried)",
+                            self._plan_id, exc_info=True)
+
+    def finish(self) -> None:
+        with self._lock:
+            self._finished = True
 
 
 def _shut_down(current: UploadRecord) -> UploadRecord:

@@ -59,7 +59,7 @@ def test_missions_that_leave_the_local_plane_or_bad_options_are_422(tmp_path, mo
         far = client.get(f"/plans/{plan_id}/missions/2")
         assert far.status_code == 422 and "UAV 2" in far.json()["error"] and "530 km" in far.json()["error"]
         infinite = client.get(f"/plans/{plan_id}/missions/1", params={"altitude_m": "inf"})
-        assert infinite.status_code == 422 and "altitude_m must be finite" in infinite.json()["error"]
+        assert infinite.status_code == 422 and infinite.json()["detail"][0]["field"] == "altitude_m"
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: None)
         upload = client.post(f"/plans/{plan_id}/upload", json={"uav_ids": [2]})
         assert upload.status_code == 422 and "530 km" in upload.json()["error"]
@@ -91,7 +91,7 @@ def test_an_unforeseen_error_is_a_json_500_logged_with_its_traceback(tmp_path, m
             response = client.get("/plans")
     assert response.status_code == 500
     assert set(response.json()) == {"error", "detail"}
-    assert response.json()["detail"] == {"exception": "RuntimeError", "path": "/plans"}
+    assert response.json()["detail"] == {"kind": "internal", "exception": "RuntimeError", "path": "/plans"}
     assert "the disk caught fire" not in response.text  # the details stay in the log
     logged = [record for record in caplog.records if record.name == "gcs.main" and record.exc_info]
     assert logged and "the disk caught fire" in str(logged[0].exc_info[1])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import anyio.to_thread
 from fastapi import APIRouter
 
+from gcs.api.errors import error_responses
 from gcs.api.models import ExecutionOut
 from gcs.deps import ServicesDep
 from gcs.services.execution import execution_report
@@ -12,8 +13,9 @@ from gcs.services.execution import execution_report
 router = APIRouter(prefix="/plans", tags=["execution"])
 
 
-@router.get("/{plan_id}/execution")
+@router.get("/{plan_id}/execution", responses=error_responses(404, 409, 503))
 async def plan_execution(services: ServicesDep, plan_id: str) -> ExecutionOut:
     record = await services.plans.get(plan_id)
-    return await anyio.to_thread.run_sync(execution_report, record, services.link.recorder,
+    # The tracks come from the telemetry archive, so a report still has them after a restart.
+    return await anyio.to_thread.run_sync(execution_report, record, services.tracks,
                                           services.settings.mother_system_id)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import anyio.to_thread
 from fastapi import APIRouter
 
+from gcs.api.errors import error_responses
 from gcs.api.models import MotherRouteOut
 from gcs.convert import path_to_model
 from gcs.deps import ServicesDep
@@ -15,7 +16,7 @@ from gcs.services.plans import default_origin
 router = APIRouter(tags=["mother"])
 
 
-@router.get("/mother/route")
+@router.get("/mother/route", responses=error_responses(502, 503))
 async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRouteOut:
     origin: OriginModel = default_origin(services.settings)
     route = await anyio.to_thread.run_sync(services.routes.route, frame_of(origin), refresh)

@@ -5,13 +5,21 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import anyio.to_thread
-from fastapi import APIRouter, Body, Query, Response, status
+from fastapi import APIRouter, Body, Path, Query, Response, status
 from pydantic import Discriminator, Tag
 
-from gcs.api.models import LivePlanRequest, PlanRecord, PlanSummary
+from gcs.api.errors import error_responses
+from gcs.api.models import (
+    ChordToleranceM,
+    LivePlanRequest,
+    LoiterRadiusStepM,
+    MissionAltitudeM,
+    PlanRecord,
+    PlanSummary,
+)
 from gcs.deps import ServicesDep
-from gcs.schemas import ScenarioModel
-from gcs.services.missions import FORMATS, MissionSettings, build_mission, mission_text
+from gcs.schemas import MAX_UAV_ID, ScenarioModel
+from gcs.services.missions import FORMATS, MissionSettings
 from gcs.services.plans import PLOT_NAMES, render_plot
 
 router = APIRouter(prefix="/plans", tags=["plans"])
@@ -37,7 +45,7 @@ _EXAMPLES = {
 }
 
 
-@router.post("", status_code=status.HTTP_201_CREATED)
+@router.post("", status_code=status.HTTP_201_CREATED, responses=error_responses(409, 502, 503, 504))
 async def create_plan(services: ServicesDep,
                       body: Annotated[PlanRequest, Body(openapi_examples=_EXAMPLES)]) -> PlanRecord:
     """Plan from live telemetry (`{"source": "live", ...}`) or from an explicit scenario."""
@@ -46,18 +54,19 @@ async def create_plan(services: ServicesDep,
     return await services.plans.create_from_scenario(body)
 
 
-@router.get("")
+@router.get("", responses=error_responses(503))
 async def list_plans(services: ServicesDep) -> list[PlanSummary]:
+    """Every plan's summary, oldest first (from the store's columns: no plan document is read)."""
     return await services.plans.summaries()
 
 
-@router.get("/{plan_id}")
+@router.get("/{plan_id}", responses=error_responses(404, 409, 503))
 async def get_plan(services: ServicesDep, plan_id: str) -> PlanRecord:
     return await services.plans.get(plan_id)
 
 
 @router.get("/{plan_id}/plot/{name}.png", response_class=Response,
-            responses={200: {"content": {"image/png": {}}}})
+            responses={200: {"content": {"image/png": {}}}, **error_responses(404, 409, 503)})
 async def get_plot(services: ServicesDep, plan_id: str, name: Literal["paths", "timeline", "distance"]) -> Response:
     record = await services.plans.get(plan_id)
     assert name in PLOT_NAMES
@@ -65,15 +74,25 @@ async def get_plot(services: ServicesDep, plan_id: str, name: Literal["paths", "
     return Response(png, media_type="image/png")
 
 
-@router.get("/{plan_id}/missions/{uav_id}", response_class=Response)
-async def get_mission(services: ServicesDep, plan_id: str, uav_id: int,
+_MISSION_CONTENT = {"application/json": {"schema": {"type": "object"}}, "text/plain": {"schema": {"type": "string"}}}
+
+
+@router.get("/{plan_id}/missions/{uav_id}", response_class=Response,
+            responses={200: {"content": _MISSION_CONTENT, "description": "the mission file"},
+                       **error_responses(404, 409, 503, 504)})
+async def get_mission(services: ServicesDep, plan_id: str, uav_id: Annotated[int, Path(ge=1, le=MAX_UAV_ID)],
                       profile: Annotated[Literal["arc", "loiter", "waypoints"], Query()] = "arc",
                       format: Annotated[Literal["json", "plan", "wpl"], Query()] = "json",
-                      altitude_m: float | None = None, leading_home_item: bool = False) -> Response:
-    """The UAV's mission: `json` (items), `plan` (QGroundControl .plan) or `wpl` (QGC WPL 110)."""
+                      altitude_m: Annotated[MissionAltitudeM | None, Query()] = None,
+                      leading_home_item: bool = False,
+                      chord_tolerance_m: Annotated[ChordToleranceM, Query()] = 1.0,
+                      loiter_radius_step_m: Annotated[LoiterRadiusStepM | None, Query()] = None) -> Response:
+    """The UAV's mission: `json` (items), `plan` (QGroundControl .plan) or `wpl` (QGC WPL 110), built with the
+    same options as an upload (ArduPlane: `profile=loiter&leading_home_item=true&loiter_radius_step_m=10`)."""
     record = await services.plans.get(plan_id)
     altitude = altitude_m if altitude_m is not None else services.settings.mission_altitude_m
-    mission = build_mission(record.plan, uav_id, MissionSettings(profile, altitude, leading_home_item))
+    settings = MissionSettings(profile, altitude, leading_home_item, chord_tolerance_m, loiter_radius_step_m)
+    _mission, text = await services.missions.text(record.plan, uav_id, settings, format)
     suffix = {"json": "json", "plan": "plan", "wpl": "waypoints"}[format]
-    return Response(mission_text(mission, format), media_type=FORMATS[format],
+    return Response(text, media_type=FORMATS[format],
                     headers={"Content-Disposition": f'inline; filename="plan-{plan_id}-uav-{uav_id}.{suffix}"'})

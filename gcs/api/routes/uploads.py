@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
+from gcs.api.errors import error_responses
 from gcs.api.models import UploadRecord, UploadRequest
 from gcs.deps import ServicesDep
 from gcs.services.plans import PlanNotFoundError
@@ -11,7 +12,8 @@ from gcs.services.plans import PlanNotFoundError
 router = APIRouter(prefix="/plans", tags=["uploads"])
 
 
-@router.post("/{plan_id}/upload")
+@router.post("/{plan_id}/upload", responses={202: {"model": UploadRecord, "description": "started (wait: false)"},
+                                             **error_responses(404, 409, 503, 504)})
 async def upload_plan(services: ServicesDep, plan_id: str, response: Response,
                       request: UploadRequest | None = None) -> UploadRecord:
     """Upload each recovered UAV's mission (optionally `start`: the first item, 1 after a leading home item,
@@ -25,7 +27,7 @@ async def upload_plan(services: ServicesDep, plan_id: str, response: Response,
     return result
 
 
-@router.get("/{plan_id}/upload")
+@router.get("/{plan_id}/upload", responses=error_responses(404, 409, 503))
 async def upload_status(services: ServicesDep, plan_id: str) -> UploadRecord:
     await services.plans.get(plan_id)
     result = await services.uploads.status(plan_id)
