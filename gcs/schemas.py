@@ -52,16 +52,15 @@ CoordinateM = Annotated[float, Field(ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M,
 
 def _airspeed(speed_m_s: float) -> float:
     if not MIN_SPEED_M_S <= speed_m_s <= MAX_SPEED_M_S:
-        raise PydanticCustomError("airspeed", "must be an airspeed from {low:g} to {high:g} m/s, got {speed}: "
-                                  "a value outside is a unit mistake (km/h? km/s?), not an aircraft",
-                                  {"low": MIN_SPEED_M_S, "high": MAX_SPEED_M_S, "speed": speed_m_s})
+        raise PydanticCustomError("airspeed", f"must be an airspeed from {MIN_SPEED_M_S:g} to {MAX_SPEED_M_S:g} "
+                                  "m/s: a value outside is a unit mistake (km/h? km/s?), not an aircraft")
     return speed_m_s
 
 
 def _turn_radius(radius_m: float) -> float:
     if radius_m < MIN_TURN_RADIUS_M:
-        raise PydanticCustomError("turn_radius", "must be at least {low:g} m, got {radius}: below that the path "
-                                  "computations lose their precision", {"low": MIN_TURN_RADIUS_M, "radius": radius_m})
+        raise PydanticCustomError("turn_radius", f"must be at least {MIN_TURN_RADIUS_M:g} m: below that the path "
+                                  "computations lose their precision")
     return radius_m
 
 
