@@ -93,9 +93,20 @@ OUT_OF_MEMORY_MESSAGE = ("the plan needed more memory than a planner process may
 def plan_document(scenario_document: dict, limits: PlannerLimits | None = None) -> PlanningOutcome:
     """Worker entry point: a scenario (as JSON data) -> the plan (as JSON data) or why not. A problem beyond
     `limits` is refused before anything is allocated (422, naming the fields)."""
-    try:
+
+    def compute() -> dict:
         scenario = parse_scenario(scenario_document)
         plan = plan_recovery(to_problem(scenario, limits=limits))
+        return plan_to_model(plan, scenario).model_dump(mode="json")
+
+    return planning_outcome(compute)
+
+
+def planning_outcome(compute: Callable[[], dict]) -> PlanningOutcome:
+    """compute()'s plan, or what went wrong as a PlanningOutcome: the one place where errors inside a worker
+    (a bad scenario, a refusal, the worker's memory limit) become answers."""
+    try:
+        return PlanningOutcome(compute())
     except ScenarioError as error:
         return PlanningOutcome(None, "invalid scenario", tuple((i.field, i.message) for i in error.issues))
     except ProblemError as error:
@@ -104,11 +115,11 @@ def plan_document(scenario_document: dict, limits: PlannerLimits | None = None) 
     except PlannerError as error:
         return PlanningOutcome(None, f"cannot plan: {error}")
     except MemoryError:
-        # The worker's RLIMIT_AS was reached. Returning (rather than raising) drops the traceback and with it
-        # every array the failed plan held, so the memory goes back before the next plan.
-        _give_memory_back()
-        return PlanningOutcome(None, "cannot plan", (("", OUT_OF_MEMORY_MESSAGE),))
-    return PlanningOutcome(plan_to_model(plan, scenario).model_dump(mode="json"))
+        pass  # the worker's RLIMIT_AS was reached: answered below, once the exception is gone
+    # Out of the except block the traceback is released, and with it every array the failed plan's frames
+    # held, so the memory goes back before the next plan instead of staying with this worker.
+    _give_memory_back()
+    return PlanningOutcome(None, "cannot plan", (("", OUT_OF_MEMORY_MESSAGE),))
 
 
 def _give_memory_back() -> None:
