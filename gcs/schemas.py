@@ -106,7 +106,28 @@ class LocalPoseModel(PoseModel):
     north_m: CoordinateM
 
 
+def _segment_json_schema(schema: dict) -> None:
+    """Publish a segment as what it is, a line or an arc, each with exactly its fields (the model itself is one
+    class with a validator, so that errors name 'segments[2].radius_m' rather than a union tag)."""
+    properties = schema.pop("properties")
+    schema.pop("required", None)
+    schema.pop("additionalProperties", None)
+    schema.pop("type", None)
+    radius = next(option for option in properties["radius_m"]["anyOf"] if option.get("type") == "number")
+    nothing = {"type": "null"}
+    schema["oneOf"] = [
+        {"type": "object", "additionalProperties": False, "required": ["kind", "length_m"],
+         "properties": {"kind": {"const": "line"}, "length_m": properties["length_m"], "radius_m": nothing,
+                        "turn": nothing}},
+        {"type": "object", "additionalProperties": False, "required": ["kind", "length_m", "radius_m", "turn"],
+         "properties": {"kind": {"const": "arc"}, "length_m": properties["length_m"], "radius_m": radius,
+                        "turn": {"enum": ["left", "right"]}}},
+    ]
+
+
 class SegmentModel(StrictModel):
+    model_config = ConfigDict(json_schema_extra=_segment_json_schema)
+
     kind: Literal["line", "arc"]
     length_m: NonNegativeFloat
     radius_m: PositiveFloat | None = Field(default=None, description="arcs only")
@@ -128,7 +149,7 @@ class SegmentModel(StrictModel):
 class RouteSegmentModel(SegmentModel):
     """A segment given as input (a route's): at most 40 000 km long."""
 
-    model_config = ConfigDict(from_attributes=True)
+    model_config = ConfigDict(from_attributes=True, json_schema_extra=_segment_json_schema)
 
     length_m: SegmentLengthM
 

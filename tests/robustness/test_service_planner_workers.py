@@ -6,12 +6,14 @@ consistent database."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import copy
 import json
 import os
 import sqlite3
 import threading
 import time
+from pathlib import Path
 
 import httpx
 import pytest
@@ -171,10 +173,8 @@ def test_kill_9_during_planning_leaves_no_orphans_and_a_consistent_database(tmp_
 
 
 def _post_quietly(base_url: str, body: dict) -> None:
-    try:
+    with contextlib.suppress(httpx.HTTPError):  # the service is killed under this request, as the test intends
         httpx.post(base_url + "/plans", json=copy.deepcopy(body), timeout=120)
-    except httpx.HTTPError:
-        pass  # the service was killed under this request, as the test intends
 
 
 def _busy_workers(service_pid: int, last_ticks: dict[int, int]) -> dict[int, str] | None:
@@ -191,7 +191,7 @@ def _busy_workers(service_pid: int, last_ticks: dict[int, int]) -> dict[int, str
 
 def _cpu_ticks(pid: int) -> int:
     try:
-        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
         return 0
     return int(fields[11]) + int(fields[12])  # utime + stime
