@@ -24,7 +24,14 @@ import time
 import anyio.to_thread
 
 from gcs.api.models import PlanRecord, UploadRecord, UploadRequest, VehicleUploadStatus
-from gcs.services.missions import BuiltMission, MissionBuilder, MissionSettings
+from gcs.services.missions import (
+    BuiltMission,
+    MissionBuilder,
+    MissionEncodingError,
+    MissionSettings,
+    system_id_of,
+    uav_plan,
+)
 from gcs.services.vehicle_link import (
     LinkUnavailableError,
     TransferOptions,
@@ -82,6 +89,12 @@ class UploadService:
         settings = MissionSettings(request.profile, request.altitude_m if request.altitude_m is not None
                                    else self._default_altitude_m, request.leading_home_item, request.chord_tolerance_m,
                                    request.loiter_radius_step_m)
+        # A UAV id doubles as its system id when none is given, and ids go far beyond MAVLink's one byte.
+        unaddressable = [uav_id for uav_id in uav_ids if not 1 <= system_id_of(uav_plan(plan, uav_id)) <= 255]
+        if unaddressable:
+            raise MissionEncodingError(
+                f"UAVs {', '.join(map(str, unaddressable))} have no MAVLink system id (1 to 255): their ids are "
+                "larger, so give each a system_id in the scenario")
         built = await self._builder.build(plan, uav_ids, settings)
         return {mission.system_id: mission for mission in built}
 

@@ -104,3 +104,18 @@ def test_health_is_degraded_with_the_reason_when_every_vehicle_is_stale(tmp_path
         views[2] = view(2, age_s=0.5)
         fresh_one = client.get("/health").json()
         assert fresh_one["status"] == "ok" and fresh_one["stale_vehicles"] == 2 and fresh_one["reason"] is None
+
+
+def test_a_uav_whose_id_is_no_system_id_is_refused_before_anything_is_sent(tmp_path, monkeypatch):
+    sent = []
+    monkeypatch.setattr(vehicle_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
+    data = hand_made_scenario_data()
+    data["uavs"][0].update(id=1000)
+    del data["uavs"][0]["system_id"]
+    with client_for(settings_for(tmp_path)) as client:
+        monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
+        plan = client.post("/plans", json=data)
+        assert plan.status_code == 201, plan.text  # planning needs no system id
+        refused = client.post(f"/plans/{plan.json()['id']}/upload", json={})
+        assert refused.status_code == 422 and "UAVs 1000 have no MAVLink system id" in refused.json()["error"]
+    assert sent == []
