@@ -93,8 +93,8 @@ class UploadService:
         unaddressable = [uav_id for uav_id in uav_ids if not 1 <= system_id_of(uav_plan(plan, uav_id)) <= 255]
         if unaddressable:
             raise MissionEncodingError(
-                f"UAVs {', '.join(map(str, unaddressable))} have no MAVLink system id (1 to 255): their ids are "
-                "larger, so give each a system_id in the scenario")
+                f"no MAVLink system id (1 to 255) for UAV ids {', '.join(map(str, unaddressable))}: a UAV id is "
+                "its system id unless uavs[i].system_id is given, so give those UAVs one in the scenario")
         built = await self._builder.build(plan, uav_ids, settings)
         return {mission.system_id: mission for mission in built}
 

@@ -226,3 +226,17 @@ def test_a_read_only_database_is_a_json_503(server, client):
 def test_the_openapi_document_is_served_and_json(client):
     spec = client.get("/openapi.json").json()
     assert json.dumps(spec)  # serialisable, and so publishable
+
+
+def test_even_an_unforeseen_500_keeps_the_connection(server, client, monkeypatch):
+    _base_url, app = server
+
+    async def broken():
+        raise RuntimeError("a bug nobody foresaw")
+
+    client.get("/health")
+    monkeypatch.setattr(app.state.services.plans, "summaries", broken)
+    response = client.get("/plans")
+    body = _check_error(response, 500, None, "internal error")
+    assert body["detail"]["exception"] == "RuntimeError" and "nobody foresaw" not in response.text
+    _same_connection_still_works(client, response)

@@ -117,5 +117,5 @@ def test_a_uav_whose_id_is_no_system_id_is_refused_before_anything_is_sent(tmp_p
         plan = client.post("/plans", json=data)
         assert plan.status_code == 201, plan.text  # planning needs no system id
         refused = client.post(f"/plans/{plan.json()['id']}/upload", json={})
-        assert refused.status_code == 422 and "UAVs 1000 have no MAVLink system id" in refused.json()["error"]
+        assert refused.status_code == 422 and "system id (1 to 255) for UAV ids 1000" in refused.json()["error"]
     assert sent == []
