@@ -74,6 +74,9 @@ class BuiltMission:
     items: tuple[MissionItem, ...]
     path_length_m: float
     mission_length_m: float
+    profile: str = "arc"
+    chord_tolerance_m: float = 1.0
+    cruise_speed_m_s: float | None = None  # the plan's UAV speed, for QGroundControl's .plan header
 
 
 def uav_plan(plan: PlanModel, uav_id: int) -> UavPlanModel:
@@ -170,21 +173,26 @@ def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> Bu
         encoded = encode_path(path, frame_of(plan.origin), options)
     except (EncodingError, GeodesyError) as error:
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
-    return BuiltMission(uav_id, system_id_of(entry), encoded.items, encoded.path_length_m, encoded.mission_length_m)
+    return BuiltMission(uav_id, system_id_of(entry), encoded.items, encoded.path_length_m, encoded.mission_length_m,
+                        encoded.profile, encoded.chord_tolerance_m, plan.uav.speed_m_s)
 
 
 def mission_text(mission: BuiltMission, file_format: str) -> str:
-    """The mission as `json` (our item list), `plan` (QGroundControl) or `wpl` (QGC WPL 110) text."""
+    """The mission as `json` (our item list), `plan` (QGroundControl) or `wpl` (QGC WPL 110) text. The JSON
+    has the shape `recovery mission` prints (gcs/commands/mission.py; a test keeps the two equal)."""
     if file_format == "plan":
-        return write_qgc_plan_text(mission.items)
+        return write_qgc_plan_text(mission.items, cruise_speed_m_s=mission.cruise_speed_m_s)
     if file_format == "wpl":
         return write_wpl_text(mission.items)
     document = {
-        "uav_id": mission.uav_id, "system_id": mission.system_id, "path_length_m": mission.path_length_m,
-        "mission_length_m": mission.mission_length_m,
-        "items": [{"seq": seq, "command": item.command, "frame": item.frame,
-                   "params": list(item.params()), "x": item.x, "y": item.y, "z": item.z,
-                   "autocontinue": item.autocontinue} for seq, item in enumerate(mission.items)],
+        "uav": mission.uav_id, "system_id": mission.system_id, "profile": mission.profile,
+        "path_length_m": mission.path_length_m, "mission_length_m": mission.mission_length_m,
+        "length_change_m": mission.mission_length_m - mission.path_length_m,
+        "chord_tolerance_m": mission.chord_tolerance_m,
+        "items": [{"seq": seq, "command": item.command, "frame": item.frame, "params": list(item.params()),
+                   "x": item.x, "y": item.y, "z": item.z,
+                   **({"lat_deg": item.lat_deg, "lon_deg": item.lon_deg} if item.is_position else {})}
+                  for seq, item in enumerate(mission.items)],
     }
     return json.dumps(document, indent=2) + "\n"
 

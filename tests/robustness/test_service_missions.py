@@ -196,3 +196,26 @@ def test_the_item_count_is_the_encoders_on_random_paths():
                                   leading_home_item=rng.random() < 0.5,
                                   loiter_radius_step_m=rng.choice([None, 10.0, 0.1]))
         assert count_mission_items(path, options) == len(encode_path(path, frame, options).items), (path, options)
+
+
+@pytest.mark.parametrize("file_format", ["json", "plan", "wpl"])
+def test_rest_and_cli_give_the_same_mission_file(tmp_path, capsys, file_format):
+    from gcs.cli import main
+
+    options = {"profile": "loiter", "altitude_m": "120", "chord_tolerance_m": "2.5", "loiter_radius_step_m": "10",
+               "leading_home_item": "true"}
+    with client_for(settings_for(tmp_path)) as client:
+        plan_id = _store_plan_with_loops(client, circles=2)
+        rest = client.get(f"/plans/{plan_id}/missions/2", params={**options, "format": file_format})
+        assert rest.status_code == 200, rest.text
+        plan_file = tmp_path / "plan.json"
+        plan_file.write_text(json.dumps(client.get(f"/plans/{plan_id}").json()["plan"]))
+    capsys.readouterr()
+    assert main(["mission", str(plan_file), "--uav", "2", "--profile", "loiter", "--altitude-m", "120",
+                 "--chord-tolerance-m", "2.5", "--loiter-radius-step-m", "10", "--home-item",
+                 "--format", file_format]) == 0
+    cli = capsys.readouterr().out
+    if file_format == "wpl":
+        assert rest.text == cli
+    else:
+        assert json.loads(rest.text) == json.loads(cli)  # one shape for both: uav, profile, items with lat/lon
