@@ -220,7 +220,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             planning = PlanningService(settings.planning_executor, settings.planning_workers, settings.plan_timeout_s,
                                        limits=settings.planner_limits, memory_limit_mb=settings.planner_memory_mb)
             opened.callback(planning.close)
-            link = VehicleLink(settings)
+            link = VehicleLink(settings, vehicle_expiry_s=settings.vehicle_expiry_s)
             opened.callback(link.close)
             link.open()
             tracks = TrackArchive(link.recorder, store, lambda: link.vehicles().keys(), settings.track_retention_s)

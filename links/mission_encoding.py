@@ -60,6 +60,8 @@ _FULL_TURN = 2.0 * math.pi
 _SAME_CURVATURE_PER_M = 1e-12
 # Segments shorter than this are dropped before encoding.
 _EMPTY_SEGMENT_M = 1e-6
+# Chords finer than this (a sagitta of 10 cm) only multiply waypoints: no autopilot tracks a path that closely.
+MIN_CHORD_TOLERANCE_M = 0.1
 
 
 class EncodingError(ValueError):
@@ -100,14 +102,75 @@ class EncodingOptions:
         if self.speed_type not in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
             raise EncodingError(f"speed_type must be {SPEED_TYPE_AIRSPEED} (airspeed) or {SPEED_TYPE_GROUNDSPEED} "
                                 f"(ground speed), got {self.speed_type}")
-        if not (math.isfinite(self.chord_tolerance_m) and self.chord_tolerance_m > 0):
-            raise EncodingError(f"chord_tolerance_m must be positive, got {self.chord_tolerance_m}")
+        if not (math.isfinite(self.chord_tolerance_m) and self.chord_tolerance_m >= MIN_CHORD_TOLERANCE_M):
+            raise EncodingError(f"chord_tolerance_m must be at least {MIN_CHORD_TOLERANCE_M} m (finer makes millions "
+                                f"of waypoints and no autopilot flies closer), got {self.chord_tolerance_m}")
         if not 1.0 <= self.max_arc_piece_deg < 359.0:
             raise EncodingError(f"max_arc_piece_deg must be in [1, 359), got {self.max_arc_piece_deg}")
         if self.loiter_radius_step_m is not None and not self.loiter_radius_step_m > 0:
             raise EncodingError(f"loiter_radius_step_m must be positive, got {self.loiter_radius_step_m}")
         if not math.isfinite(self.altitude_m):
             raise EncodingError(f"altitude_m must be finite, got {self.altitude_m}")
+
+
+def arc_piece_count(segment: Segment, max_arc_piece_deg: float) -> int:
+    """How many NAV_ARC_WAYPOINT items fly an arc (`arc` profile)."""
+    return max(1, math.ceil(abs(math.degrees(segment.turn_rad)) / max_arc_piece_deg - 1e-9))
+
+
+def densified_piece_count(segment: Segment, chord_tolerance_m: float) -> int:
+    """How many chords fly an arc within the tolerance: the largest angle per chord keeps its sagitta
+    R (1 - cos(phi / 2)) within chord_tolerance_m."""
+    radius_m = segment.radius_m
+    max_piece_rad = math.pi if chord_tolerance_m >= radius_m else 2.0 * math.acos(1.0 - chord_tolerance_m / radius_m)
+    if not max_piece_rad > 0:
+        return 1      # a radius beyond 2^52 tolerances: within any flyable length the arc is straight to 1 ulp
+    return max(1, math.ceil(abs(segment.turn_rad) / max_piece_rad - 1e-9))
+
+
+@dataclass(frozen=True, slots=True)
+class _LoiterSplit:
+    """How the `loiter` profile flies an arc: full_turns loiter turns at radius_m (0 turns: none), then the rest
+    of the arc as chords (None: nothing left)."""
+
+    full_turns: int
+    radius_m: float
+    rest: Segment | None
+
+
+def _loiter_split(segment: Segment, options: EncodingOptions) -> _LoiterSplit:
+    full_turns = math.floor(abs(segment.turn_rad) / _FULL_TURN + 1e-9)
+    if full_turns < 1:
+        return _LoiterSplit(0, 0.0, segment)
+    radius_m = segment.radius_m
+    step_m = options.loiter_radius_step_m
+    if step_m is not None:
+        radius_m = max(step_m, round(radius_m / step_m) * step_m)
+        if radius_m > LOITER_RADIUS_STEPS_STORED * step_m:
+            # The autopilot cannot store this radius (ArduPlane: 255 steps of 10 m, 2550 m at most;
+            # homotopy-2 loops reach 2R = 4 km): fly the circle as waypoints instead.
+            return _LoiterSplit(0, 0.0, segment)
+    remaining_m = segment.length_m - full_turns * _FULL_TURN * segment.radius_m
+    rest = Segment(segment.curvature_per_m, remaining_m) if remaining_m > _EMPTY_SEGMENT_M else None
+    return _LoiterSplit(full_turns, radius_m, rest)
+
+
+def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int:
+    """How many items encode_path(path, ..., options) makes, without making them: to refuse a mission too
+    large for the autopilot (MAVLink counts items in 16 bits) before spending the time to build it."""
+    count = int(options.leading_home_item) + int(options.speed_m_s is not None) + 1
+    for segment in canonical_segments(path):
+        if segment.is_line:
+            count += 1
+        elif options.profile == "arc":
+            count += arc_piece_count(segment, options.max_arc_piece_deg)
+        elif options.profile == "loiter":
+            split = _loiter_split(segment, options)
+            count += (split.full_turns > 0) + (densified_piece_count(split.rest, options.chord_tolerance_m)
+                                               if split.rest is not None else 0)
+        else:
+            count += densified_piece_count(segment, options.chord_tolerance_m)
+    return count
 
 
 @dataclass(frozen=True)
@@ -193,7 +256,7 @@ class _Encoder:
         self.items.append(self._position_item(MAV_CMD_NAV_WAYPOINT, pose.east_m, pose.north_m))
 
     def add_arc_pieces(self, pose: Pose, segment: Segment) -> Pose:
-        pieces = max(1, math.ceil(abs(math.degrees(segment.turn_rad)) / self.options.max_arc_piece_deg - 1e-9))
+        pieces = arc_piece_count(segment, self.options.max_arc_piece_deg)
         piece = Segment(segment.curvature_per_m, segment.length_m / pieces)
         for _ in range(pieces):
             pose = advance_pose(pose, piece)
@@ -204,37 +267,21 @@ class _Encoder:
         return pose
 
     def add_loiter_then_densify(self, pose: Pose, segment: Segment) -> Pose:
-        full_turns = math.floor(abs(segment.turn_rad) / _FULL_TURN + 1e-9)
-        if full_turns >= 1:
+        split = _loiter_split(segment, self.options)
+        if split.full_turns:
             side = 1.0 if segment.curvature_per_m > 0 else -1.0
-            radius_m = segment.radius_m
-            step_m = self.options.loiter_radius_step_m
-            if step_m is not None:
-                radius_m = max(step_m, round(radius_m / step_m) * step_m)
-                if radius_m > LOITER_RADIUS_STEPS_STORED * step_m:
-                    # The autopilot cannot store this radius (ArduPlane: 255 steps of 10 m, 2550 m at most;
-                    # homotopy-2 loops reach 2R = 4 km): fly the circle as waypoints instead.
-                    return self.add_densified_arc(pose, segment)
-            centre_east = pose.east_m - side * radius_m * math.sin(pose.heading_rad)
-            centre_north = pose.north_m + side * radius_m * math.cos(pose.heading_rad)
+            centre_east = pose.east_m - side * split.radius_m * math.sin(pose.heading_rad)
+            centre_north = pose.north_m + side * split.radius_m * math.cos(pose.heading_rad)
             self.items.append(self._position_item(
-                MAV_CMD_NAV_LOITER_TURNS, centre_east, centre_north, param1=float(full_turns),
-                param3=-side * radius_m))
-            self.mission_length_m += full_turns * _FULL_TURN * radius_m
-            remaining_m = segment.length_m - full_turns * _FULL_TURN * segment.radius_m
-            if remaining_m <= _EMPTY_SEGMENT_M:
-                return pose
-            segment = Segment(segment.curvature_per_m, remaining_m)
-        return self.add_densified_arc(pose, segment)
+                MAV_CMD_NAV_LOITER_TURNS, centre_east, centre_north, param1=float(split.full_turns),
+                param3=-side * split.radius_m))
+            self.mission_length_m += split.full_turns * _FULL_TURN * split.radius_m
+        return pose if split.rest is None else self.add_densified_arc(pose, split.rest)
 
     def add_densified_arc(self, pose: Pose, segment: Segment) -> Pose:
-        radius_m = segment.radius_m
-        tolerance_m = self.options.chord_tolerance_m
-        # Largest angle per chord whose sagitta R(1 - cos(phi/2)) stays within the tolerance.
-        max_piece_rad = math.pi if tolerance_m >= radius_m else 2.0 * math.acos(1.0 - tolerance_m / radius_m)
-        pieces = max(1, math.ceil(abs(segment.turn_rad) / max_piece_rad - 1e-9))
+        pieces = densified_piece_count(segment, self.options.chord_tolerance_m)
         piece = Segment(segment.curvature_per_m, segment.length_m / pieces)
-        chord_m = 2.0 * radius_m * math.sin(abs(piece.turn_rad) / 2.0)
+        chord_m = 2.0 * segment.radius_m * math.sin(abs(piece.turn_rad) / 2.0)
         for _ in range(pieces):
             pose = advance_pose(pose, piece)
             self.items.append(self._position_item(MAV_CMD_NAV_WAYPOINT, pose.east_m, pose.north_m))

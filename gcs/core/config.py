@@ -17,7 +17,10 @@
 | RECOVERY_SIGNING_PASSPHRASE | unset | sign MAVLink 2 traffic with the SHA-256 of this passphrase |
 | RECOVERY_REQUIRE_SIGNING | true | with a passphrase, drop unsigned or badly signed traffic before it reaches the |
 |  |  | registry; `false` (explicitly) accepts unsigned traffic too, e.g. a mixed fleet during migration |
-| RECOVERY_STALE_AFTER_S | 3.0 | a vehicle unheard for longer (ground seconds) is stale: no live plan from it |
+| RECOVERY_STALE_AFTER_S | 3.0 | a vehicle unheard for longer (ground seconds) is stale: live plans that name it are |
+|  |  | refused (409), others leave it out and say so |
+| RECOVERY_VEHICLE_EXPIRY_S | 30 | a vehicle unheard this long is forgotten (a one-off spoofed HEARTBEAT leaves |
+|  |  | nothing behind) |
 | RECOVERY_LEAD_TIME_S | 30.0 | lead time of live plans (vehicle seconds from the newest telemetry to the epoch) |
 | RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M | 0 / 0 / 0 | default geodetic origin of the local plane for live plans |
 | RECOVERY_MISSION_ALTITUDE_M | 100.0 | altitude of uploaded missions (relative to home), -500 to 20000 m |
@@ -89,6 +92,8 @@ class Settings(BaseSettings):
     signing_passphrase: SecretStr | None = None
     require_signing: bool = True
     stale_after_s: float = Field(default=3.0, gt=0)
+    # Longer than staleness and than links' 5 s address takeover: a vehicle unheard this long is forgotten.
+    vehicle_expiry_s: float = Field(default=30.0, gt=5.0)
     lead_time_s: float = Field(default=30.0, gt=0)
     origin_lat_deg: float = Field(default=0.0, ge=-89, le=89)
     origin_lon_deg: float = Field(default=0.0, ge=-180, le=180)

@@ -90,16 +90,36 @@ def predict_straight(east_m: float, north_m: float, heading_deg: float, speed_m_
 
 def checked_uav_ids(request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int,
                     stale_after_s: float) -> list[int]:
-    """The UAVs to plan for, once their and the mother's telemetry is known fresh (else LiveStateError)."""
+    """The UAVs to plan for, once their and the mother's telemetry is known fresh (else LiveStateError).
+
+    Named UAVs must all be fresh. Without names, every UAV heard and not stale is planned: a stale vehicle
+    (a lost link, or a one-off spoofed HEARTBEAT until it expires) blocks only plans that name it; the plan's
+    description lists the ones left out (stale_uav_ids)."""
     if request.uav_ids is not None:
         uav_ids = sorted(set(request.uav_ids))
     else:
-        uav_ids = sorted(sid for sid, view in vehicles.items() if view.role == ROLE_UAV)
+        uav_ids = sorted(sid for sid, view in vehicles.items()
+                         if view.role == ROLE_UAV and _plannable(view, stale_after_s))
     if not uav_ids:
-        raise LiveStateError("cannot plan from live telemetry: no UAV has been heard (no HEARTBEAT yet)")
+        stale = stale_uav_ids(vehicles, stale_after_s)
+        heard = (f"every UAV heard is stale ({', '.join(f'UAV {sid}' for sid in stale)})" if stale
+                 else "no UAV has been heard (no HEARTBEAT yet)")
+        raise LiveStateError(f"cannot plan from live telemetry: {heard}", stale=stale)
     labels = {mother_system_id: f"mother {mother_system_id}"}
     _check_fresh([*uav_ids, mother_system_id], vehicles, stale_after_s, labels)
     return uav_ids
+
+
+def _plannable(view: VehicleView, stale_after_s: float) -> bool:
+    """A position with vehicle time, fresh: what a live plan needs of a vehicle."""
+    return view.has_pose and view.pose_utc_s is not None and not view.stale and view.age_s <= stale_after_s
+
+
+def stale_uav_ids(vehicles: Mapping[int, VehicleView], stale_after_s: float) -> tuple[int, ...]:
+    """UAVs heard and not yet expired, but stale or without a position: left out of plans that do not name
+    them."""
+    return tuple(sorted(sid for sid, view in vehicles.items()
+                        if view.role == ROLE_UAV and not _plannable(view, stale_after_s)))
 
 
 def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int,
@@ -139,9 +159,14 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
         east_m, north_m = predict_straight(east_m, north_m, view.track_deg, speed_m_s, epoch_utc_s - view.pose_utc_s)
         uavs.append(UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=view.track_deg % 360.0,
                                   system_id=sid))
+    left_out = [sid for sid in stale_uav_ids(vehicles, stale_after_s) if sid not in uav_ids]
+    description = f"from live telemetry, {lead_time_s:g} s lead time"
+    if left_out:
+        description += "; left out, no fresh position: " + ", ".join(
+            f"UAV {sid} ({vehicles[sid].age_s:.1f} s since heard)" for sid in left_out[:50])
     scenario = ScenarioModel(
         name=request.name or f"live plan, epoch {epoch_utc_s:.1f} s UTC",
-        description=f"from live telemetry, {lead_time_s:g} s lead time",
+        description=description,
         origin=origin, uav=request.uav,
         mother=MotherModel(speed_m_s=mother_speed_m_s, system_id=mother_system_id,
                            route=MotherRouteModel(start=route_model.start, segments=route_model.segments)),

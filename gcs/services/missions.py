@@ -4,17 +4,17 @@ The first position item is the path's start, the UAV's predicted pose at the epo
 course flies into its planned path on time; a DO_CHANGE_SPEED item before it sets the plan's speed.
 
 Building is bounded before it starts: each mission's item count is computed from its path and the options
-(count_mission_items, a few operations per segment) and a mission over RECOVERY_MAX_MISSION_ITEMS, or over
-MAVLink's 65535 (MISSION_COUNT is a uint16), is refused with a 422 naming the UAV and the count. The
-encoding itself runs on MissionBuilder's worker thread, never on the event loop, one UAV at a time and
-under RECOVERY_MISSION_BUILD_TIMEOUT_S (504 beyond), so /health and telemetry are answered meanwhile.
+(links.mission_encoding.count_items, a few operations per segment), and a mission over
+RECOVERY_MAX_MISSION_ITEMS, or over MAVLink's 65535 (MISSION_COUNT is a uint16), is refused with a 422 naming
+the UAV and the count. The encoding itself runs on MissionBuilder's worker thread, never on the event loop,
+one UAV at a time and under RECOVERY_MISSION_BUILD_TIMEOUT_S (504 beyond), so /health and telemetry are
+answered meanwhile.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
-import math
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -24,20 +24,15 @@ from gcs.convert import path_from_model
 from gcs.schemas import PlanModel, UavPlanModel
 from gcs.services.live_problem import frame_of
 from links.geodesy import GeodesyError
-from links.mission_encoding import EncodingError, EncodingOptions, canonical_segments, encode_path
+from links.mission_encoding import EncodingError, EncodingOptions, count_items, encode_path
 from links.mission_files import write_qgc_plan_text, write_wpl_text
 from links.mission_items import MissionItem
-from planner.path import Path, Segment
+from planner.path import Path
 
 FORMATS = {"json": "application/json", "plan": "application/json", "wpl": "text/plain"}
 
 # MISSION_COUNT.count is a uint16.
 MAVLINK_MAX_MISSION_ITEMS = 65_535
-# links.mission_encoding's own thresholds, which the item count must follow exactly (a test compares
-# count_mission_items with the encoder on many paths and options).
-_FULL_TURN_RAD = 2.0 * math.pi
-_EMPTY_SEGMENT_M = 1e-6
-_LOITER_RADIUS_STEPS_STORED = 255
 
 
 class MissionBuildError(LookupError):
@@ -100,47 +95,6 @@ def _encoding_options(plan: PlanModel, uav_id: int, settings: MissionSettings) -
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
 
 
-def _densified_items(segment: Segment, chord_tolerance_m: float) -> float:
-    """Waypoints of an arc densified so its chords stay within the tolerance (inf if there is no bound)."""
-    radius_m = segment.radius_m
-    # Largest angle per chord whose sagitta R(1 - cos(phi/2)) stays within the tolerance.
-    max_piece_rad = math.pi if chord_tolerance_m >= radius_m else 2.0 * math.acos(1.0 - chord_tolerance_m / radius_m)
-    if not max_piece_rad > 0:
-        return math.inf  # a tolerance far below the radius's precision: no finite number of chords does
-    return max(1.0, math.ceil(abs(segment.turn_rad) / max_piece_rad - 1e-9))
-
-
-def count_mission_items(path: Path, options: EncodingOptions) -> float:
-    """How many items encode_path(path, ..., options) makes, without making them (inf when unbounded).
-    Follows links.mission_encoding.encode_path segment by segment."""
-    count = float(options.leading_home_item) + float(options.speed_m_s is not None) + 1.0
-    for segment in canonical_segments(path):
-        if segment.is_line:
-            count += 1
-        elif options.profile == "arc":
-            count += max(1, math.ceil(abs(math.degrees(segment.turn_rad)) / options.max_arc_piece_deg - 1e-9))
-        elif options.profile == "loiter":
-            count += _loiter_items(segment, options)
-        else:
-            count += _densified_items(segment, options.chord_tolerance_m)
-    return count
-
-
-def _loiter_items(segment: Segment, options: EncodingOptions) -> float:
-    full_turns = math.floor(abs(segment.turn_rad) / _FULL_TURN_RAD + 1e-9)
-    if full_turns < 1:
-        return _densified_items(segment, options.chord_tolerance_m)
-    step_m = options.loiter_radius_step_m
-    if step_m is not None:
-        radius_m = max(step_m, round(segment.radius_m / step_m) * step_m)
-        if radius_m > _LOITER_RADIUS_STEPS_STORED * step_m:
-            return _densified_items(segment, options.chord_tolerance_m)  # flown as waypoints
-    remaining_m = segment.length_m - full_turns * _FULL_TURN_RAD * segment.radius_m
-    if remaining_m <= _EMPTY_SEGMENT_M:
-        return 1.0
-    return 1.0 + _densified_items(Segment(segment.curvature_per_m, remaining_m), options.chord_tolerance_m)
-
-
 def _path_of(plan: PlanModel, uav_id: int) -> tuple[UavPlanModel, Path]:
     entry = uav_plan(plan, uav_id)
     if entry.path is None:
@@ -152,17 +106,16 @@ def check_mission_size(plan: PlanModel, uav_id: int, settings: MissionSettings, 
     """The UAV's item count, or MissionTooLargeError (422) above max_items or MAVLink's limit."""
     entry, path = _path_of(plan, uav_id)
     options = _encoding_options(plan, uav_id, settings)
-    count = count_mission_items(path, options)
+    count = count_items(path, options)
     cap = min(max_items, MAVLINK_MAX_MISSION_ITEMS)
     if count > cap:
-        shown = "an unbounded number of" if math.isinf(count) else f"{int(count)}"
         why = ("RECOVERY_MAX_MISSION_ITEMS" if max_items < MAVLINK_MAX_MISSION_ITEMS
                else "MAVLink counts mission items in 16 bits")
         raise MissionTooLargeError(
-            f"UAV {uav_id}: its mission would hold {shown} items with profile {settings.profile!r} and "
+            f"UAV {uav_id}: its mission would hold {count} items with profile {settings.profile!r} and "
             f"chord_tolerance_m {settings.chord_tolerance_m:g}, more than the {cap} allowed ({why}): raise "
             "chord_tolerance_m, or use profile 'arc' (or 'loiter' for full circles)")
-    return int(count)
+    return count
 
 
 def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> BuiltMission:

@@ -69,7 +69,7 @@ class TrackArchive:
         rows = []
         for system_id in list(self._system_ids()):
             after = saved_until.get(system_id, -math.inf)
-            fresh = [s for s in self._recorder.track(system_id, after) if s.utc_s > after]
+            fresh = self._recorder.track_after(system_id, after)
             if fresh:
                 rows.extend((system_id, s.utc_s, s.lat_deg, s.lon_deg, s.heading_deg, s.ground_speed_m_s)
                             for s in fresh)

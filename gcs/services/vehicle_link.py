@@ -161,10 +161,24 @@ class _Track:
         self.clock_points: deque[tuple[float, float]] = deque()
 
     def add(self, ground_s: float, sample: TrackSample) -> None:
+        # Samples stay in vehicle-time order: a delayed or duplicated older report adds nothing, and the order
+        # lets recent samples be read from the end (since()).
+        if self.samples and sample.utc_s < self.samples[-1].utc_s:
+            return
         self.samples.append(sample)
         self.clock_points.append((ground_s, sample.utc_s))
         while self.clock_points and ground_s - self.clock_points[0][0] > _CLOCK_RATE_WINDOW_S:
             self.clock_points.popleft()
+
+    def since(self, since_utc_s: float, inclusive: bool = True) -> list[TrackSample]:
+        """Samples at or after (inclusive) or strictly after since_utc_s, oldest first; reads only those."""
+        recent = []
+        for sample in reversed(self.samples):
+            if sample.utc_s < since_utc_s or (not inclusive and sample.utc_s == since_utc_s):
+                break
+            recent.append(sample)
+        recent.reverse()
+        return recent
 
     def vehicle_time_at(self, ground_s: float) -> float | None:
         if not self.clock_points:
@@ -213,10 +227,16 @@ class TrackRecorder:
                 self._captures.append(CaptureReport(system_id, utc_s, text.rstrip("\x00")))
 
     def track(self, system_id: int, since_utc_s: float = float("-inf")) -> list[TrackSample]:
+        """The vehicle's samples at or after since_utc_s, oldest first."""
         with self._lock:
             track = self._tracks.get(system_id)
-            samples = list(track.samples) if track else []
-        return [sample for sample in samples if sample.utc_s >= since_utc_s]
+            return track.since(since_utc_s) if track else []
+
+    def track_after(self, system_id: int, after_utc_s: float) -> list[TrackSample]:
+        """The samples strictly after after_utc_s: what is new since the last one seen (cheap when few are)."""
+        with self._lock:
+            track = self._tracks.get(system_id)
+            return track.since(after_utc_s, inclusive=False) if track else []
 
     def captures(self) -> list[CaptureReport]:
         with self._lock:

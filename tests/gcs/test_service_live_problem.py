@@ -83,15 +83,40 @@ def test_prediction_follows_the_course_over_ground_not_the_heading():
 
 def test_refusals_name_the_vehicles():
     vehicles = {1: view(1), 2: view(2, age_s=9.0), 250: view(250, role=ROLE_MOTHER)}
-    request = LivePlanRequest(source="live")
+    named = LivePlanRequest(source="live", uav_ids=[1, 2])
     with pytest.raises(LiveStateError) as caught:
-        build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+        build_live_scenario(named, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
     assert caught.value.stale == (2,) and caught.value.missing == ()
+    request = LivePlanRequest(source="live")
+    only_stale = {2: view(2, age_s=9.0), 250: view(250, role=ROLE_MOTHER)}
+    with pytest.raises(LiveStateError, match="every UAV heard is stale") as caught:
+        build_live_scenario(request, only_stale, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+    assert caught.value.stale == (2,)
     with pytest.raises(LiveStateError) as caught:
         build_live_scenario(request, {1: view(1)}, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
     assert caught.value.missing == (250,) and "mother 250" in str(caught.value)
     with pytest.raises(LiveStateError, match="no UAV has been heard"):
         build_live_scenario(request, {250: view(250, role=ROLE_MOTHER)}, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+
+
+def test_a_stale_uav_blocks_only_plans_that_name_it():
+    # A one-off spoofed HEARTBEAT (UAV 77, no position) and a UAV gone quiet (UAV 2) stay in the registry until
+    # they expire; a plan that names no UAVs plans the fresh one and says whom it left out.
+    frame = frame_of(ORIGIN)
+    mother_lat, mother_lon = _at(frame, 1500.0, 0.0)
+    uav_lat, uav_lon = _at(frame, 20_000.0, 3000.0)
+    vehicles = {
+        250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0, speed_m_s=150.0,
+                  pose_utc_s=1000.0),
+        1: view(1, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=1000.0),
+        2: view(2, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=990.0, age_s=9.0),
+        77: view(77, has_pose=False, pose_utc_s=None),
+    }
+    live = build_live_scenario(LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN), vehicles, 250,
+                               EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+    assert [uav.id for uav in live.scenario.uavs] == [1]
+    assert "left out" in live.scenario.description and "UAV 2" in live.scenario.description
+    assert "UAV 77" in live.scenario.description
 
 
 def test_a_mother_off_or_against_her_route_is_refused():

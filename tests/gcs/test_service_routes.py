@@ -93,11 +93,16 @@ def test_live_plan_409_names_stale_and_missing_vehicles(tmp_path, monkeypatch):
                  250: view(250, role=ROLE_MOTHER, speed_m_s=150.0)}
         monkeypatch.setattr(link, "vehicles", lambda: views)
         monkeypatch.setattr(link, "require_connection", lambda: None)
-        response = client.post("/plans", json={"source": "live"})
+        response = client.post("/plans", json={"source": "live", "uav_ids": [1, 2, 3]})
         assert response.status_code == 409
         body = response.json()
         assert body["detail"] == {"missing": [3], "stale": [2]}
         assert "UAV 3" in body["error"] and "UAV 2 (12.5 s)" in body["error"]
+        # Naming no UAVs, the stale and position-less ones are left out, and the plan says so.
+        monkeypatch.setattr(link, "vehicles", lambda: {sid: v for sid, v in views.items() if sid != 1})
+        response = client.post("/plans", json={"source": "live"})
+        assert response.status_code == 409 and "every UAV heard is stale" in response.json()["error"]
+        monkeypatch.setattr(link, "vehicles", lambda: views)
         response = client.post("/plans", json={"source": "live", "uav_ids": [1, 7]})
         assert response.status_code == 409 and response.json()["detail"]["missing"] == [7]
         del views[250]
@@ -249,3 +254,15 @@ def test_serve_command_binds_loopback_by_default(tmp_path, monkeypatch):
     monkeypatch.setenv("RECOVERY_API_TOKEN", "s3cret")  # a public address needs a token
     assert main(["serve", "--host", "0.0.0.0", "--port", "9001", "--database", database]) == 0
     assert (served["host"], served["port"]) == ("0.0.0.0", 9001)
+
+
+def test_a_track_keeps_vehicle_time_order_and_reads_recent_samples_from_its_end():
+    from gcs.services.vehicle_link import TrackSample, _Track
+
+    track = _Track()
+    for ground_s, utc_s in ((0.0, 10.0), (0.1, 11.0), (0.2, 10.5), (0.3, 12.0), (0.4, 12.0)):
+        track.add(ground_s, TrackSample(utc_s, 0.0, 0.0, 0.0, 0.0))
+    assert [s.utc_s for s in track.samples] == [10.0, 11.0, 12.0, 12.0]     # the delayed 10.5 is dropped
+    assert [s.utc_s for s in track.since(11.0)] == [11.0, 12.0, 12.0]
+    assert [s.utc_s for s in track.since(11.0, inclusive=False)] == [12.0, 12.0]
+    assert track.since(13.0) == []

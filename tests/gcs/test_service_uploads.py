@@ -120,7 +120,9 @@ def test_a_second_upload_to_a_busy_vehicle_is_409_naming_it(tmp_path, monkeypatc
         refused = client.post(f"/plans/{overlapping}/upload", json={"wait": False})
         assert refused.status_code == 409, refused.text
         message = refused.json()["error"]
-        assert "12" in message and "31" not in message and first in message
+        # The plan id is random hex and may hold "31" itself: look for the system ids elsewhere.
+        named = message.replace(first, "")
+        assert "12" in named and "31" not in named and first in message
         # Other vehicles are not held up by the busy ones.
         assert client.post(f"/plans/{separate}/upload", json={"wait": False}).status_code == 202
         gate.release()

@@ -14,9 +14,8 @@ import time
 import httpx
 import pytest
 
-from gcs.services.missions import count_mission_items
 from links.geodesy import GeodeticPoint, LocalFrame
-from links.mission_encoding import EncodingOptions, encode_path
+from links.mission_encoding import EncodingOptions, count_items, encode_path
 from links.mission_items import MAV_CMD_NAV_LOITER_TURNS
 from planner.path import Path, Pose, Segment
 from tests.gcs.conftest import hand_made_scenario_data
@@ -60,7 +59,7 @@ def _encoded_count(client, plan_id: str, chord_tolerance_m: float) -> int:
 
 
 def _counted(client, plan_id: str, chord_tolerance_m: float) -> int:
-    return int(count_mission_items(_uav2_path(client, plan_id), _waypoint_options(chord_tolerance_m)))
+    return int(count_items(_uav2_path(client, plan_id), _waypoint_options(chord_tolerance_m)))
 
 
 def test_chord_tolerance_below_a_tenth_of_a_metre_is_refused(tmp_path):
@@ -195,7 +194,7 @@ def test_the_item_count_is_the_encoders_on_random_paths():
                                   chord_tolerance_m=rng.choice([1.0, 5.0, 100.0, 10_000.0]),
                                   leading_home_item=rng.random() < 0.5,
                                   loiter_radius_step_m=rng.choice([None, 10.0, 0.1]))
-        assert count_mission_items(path, options) == len(encode_path(path, frame, options).items), (path, options)
+        assert count_items(path, options) == len(encode_path(path, frame, options).items), (path, options)
 
 
 @pytest.mark.parametrize("file_format", ["json", "plan", "wpl"])

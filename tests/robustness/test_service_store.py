@@ -110,6 +110,9 @@ class FakeRecorder:
     def track(self, system_id, since_utc_s=float("-inf")):
         return [s for s in self.samples.get(system_id, []) if s.utc_s >= since_utc_s]
 
+    def track_after(self, system_id, after_utc_s):
+        return [s for s in self.samples.get(system_id, []) if s.utc_s > after_utc_s]
+
     def captures(self):
         return list(self.reports)
 
