@@ -6,8 +6,13 @@ they sat behind one MAVLink router (`--mavlink`), or one vehicle each (`--port-p
   only peers it has heard a valid MAVLink message from (peers are forgotten after 30 s of silence).
 - `udpout:HOST:PORT` binds an ephemeral port and always sends to HOST:PORT (plus any peer heard).
 Every datagram is parsed on its own: bytes left over at its end are a truncated frame. Garbage,
-wrong CRCs, bad or missing signatures, unknown message ids, messages for other system ids or
-components are dropped and counted, never raised.
+wrong CRCs, bad or missing signatures, replayed signed frames, unknown message ids, messages for other
+system ids or components are dropped and counted, never raised.
+
+Signing (with a key): the link checks each frame's signature itself (sim.signing), and each vehicle
+refuses replays per sender stream (system, component, link id), not per UDP address, so a captured
+command sent again from anywhere is refused. Unsigned HEARTBEAT and RADIO_STATUS still pass, so that a
+ground station can be discovered.
 """
 
 from __future__ import annotations
@@ -22,7 +27,8 @@ from dataclasses import dataclass, fields
 from links.mavlink_dialect import get_dialect
 from sim.errors import ConfigError
 from sim.lossy_link import LossSettings, LossyLink
-from sim.vehicle_link import AUTOPILOT_COMPONENT_ID, VehicleLink, signing_timestamp_now
+from sim.signing import Signature, signature_matches, signature_of
+from sim.vehicle_link import AUTOPILOT_COMPONENT_ID, VehicleLink
 
 PEER_TIMEOUT_S = 30.0
 _MAX_DATAGRAMS_PER_POLL = 500
@@ -64,11 +70,16 @@ class _Counters:
     foreign_target: int = 0
     not_handled: int = 0
     handler_errors: int = 0
+    replayed: int = 0
 
 
 @dataclass(frozen=True, slots=True)
 class InputCounters:
-    """What the endpoint received and refused. malformed = garbage + bad_crc + truncated + malformed_other."""
+    """What the endpoint received and refused. malformed = garbage + bad_crc + truncated + malformed_other.
+
+    bad_signature counts commands that were unsigned or wrongly signed while signing is required; replayed
+    counts correctly signed frames refused because their stream had already sent that timestamp or a newer one.
+    """
 
     datagrams: int
     messages: int
@@ -81,16 +92,11 @@ class InputCounters:
     foreign_target: int
     not_handled: int
     handler_errors: int
+    replayed: int
 
     @property
     def malformed(self) -> int:
         return self.garbage + self.bad_crc + self.truncated + self.malformed_other
-
-
-class _Peer:
-    def __init__(self, parser, heard_s: float):
-        self.parser = parser
-        self.heard_s = heard_s
 
 
 class UdpLink:
@@ -113,7 +119,12 @@ class UdpLink:
             raise ConfigError(f"cannot bind UDP {spec.host}:{spec.port}: {error}") from error
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
-        self._peers: dict[tuple, _Peer] = {}
+        # When each peer (UDP address) was last heard from, in wall seconds.
+        self._peers: dict[tuple, float] = {}
+        # One parser for the link: each datagram is parsed on its own (the parser is reset after each), and
+        # no security state lives in it, so nothing depends on which address a datagram came from.
+        self._parser = self.dialect.MAVLink(None)
+        self._parser.robust_parsing = True
         self._loss_out = LossyLink(loss, stream=2 * stream)
         self._loss_in = LossyLink(loss, stream=2 * stream + 1)
         self._delayed: list[tuple[float, int, str, tuple | None, bytes]] = []
@@ -168,29 +179,16 @@ class UdpLink:
                 self._send_now(datagram)
             else:
                 self._receive(datagram, address, now_s)
-        for address in [a for a, peer in self._peers.items() if now_s - peer.heard_s > PEER_TIMEOUT_S]:
+        for address in [a for a, heard_s in self._peers.items() if now_s - heard_s > PEER_TIMEOUT_S]:
             del self._peers[address]
 
     def next_delayed_s(self) -> float | None:
         return self._delayed[0][0] if self._delayed else None
 
-    def _parser_for(self, address) -> object:
-        peer = self._peers.get(address)
-        if peer is not None:
-            return peer.parser
-        parser = self.dialect.MAVLink(None)
-        parser.robust_parsing = True
-        if self._signing_key is not None:
-            parser.signing.secret_key = self._signing_key
-            parser.signing.timestamp = signing_timestamp_now()
-            parser.signing.allow_unsigned_callback = (
-                lambda _mav, message_id: message_id in _UNSIGNED_ALLOWED_MESSAGE_IDS)
-        return parser
-
     def _receive(self, datagram: bytes, address, now_s: float) -> None:
         counters = self.counters
         counters.datagrams += 1
-        parser = self._parser_for(address)
+        parser = self._parser
         try:
             messages = parser.parse_buffer(datagram) or []
         except Exception:  # pymavlink raises for a few malformed inputs even in robust mode
@@ -199,19 +197,26 @@ class UdpLink:
         if parser.buf_len() > 0:
             counters.truncated += 1
         _reset_parser(parser, self.dialect.HEADER_LEN_V1 + 2)
-        valid = False
         for msg in messages:
             if self._classify_bad(msg):
                 continue
-            valid = True
-            counters.messages += 1
-            self._route(msg, now_s)
-        if valid:
-            peer = self._peers.get(address)
-            if peer is None:
-                self._peers[address] = _Peer(parser, now_s)
-            else:
-                peer.heard_s = now_s
+            accepted, signature = self._check_signature(msg)
+            if accepted and self._route(msg, signature, address, now_s):
+                counters.messages += 1
+
+    def _check_signature(self, msg) -> tuple[bool, Signature | None]:
+        """(accepted, the verified signature or None). Without a key everything is accepted unverified; with
+        one, correctly signed frames are, and so are the unsigned discovery messages."""
+        if self._signing_key is None:
+            return True, None
+        frame = msg.get_msgbuf()
+        signature = signature_of(frame)
+        if signature is not None and signature_matches(frame, self._signing_key):
+            return True, signature
+        if msg.get_msgId() in _UNSIGNED_ALLOWED_MESSAGE_IDS:
+            return True, None
+        self.counters.bad_signature += 1
+        return False, None
 
     def _classify_bad(self, msg) -> bool:
         counters = self.counters
@@ -235,21 +240,32 @@ class UdpLink:
             return True
         return False
 
-    def _route(self, msg, now_s: float) -> None:
+    def _route(self, msg, signature: Signature | None, address, now_s: float) -> bool:
+        """Note the sender as a peer and hand the message to the vehicles it is for.
+
+        False if it was refused as a replay (its sender is then not noted), True otherwise.
+        """
         target_system = getattr(msg, "target_system", None)
-        if target_system is None:
-            return  # broadcasts such as a ground station's HEARTBEAT: the peer is noted, nothing to do
         target_component = getattr(msg, "target_component", 0)
-        if target_system == 0:
+        if target_system is None:
+            targets = []  # broadcasts such as a ground station's HEARTBEAT: only the peer is noted
+        elif target_component not in (0, AUTOPILOT_COMPONENT_ID) or (target_system != 0
+                                                                     and target_system not in self.vehicles):
+            targets = []
+            self.counters.foreign_target += 1
+        elif target_system == 0:
             targets = list(self.vehicles.values())
-        elif target_system in self.vehicles:
-            targets = [self.vehicles[target_system]]
         else:
-            self.counters.foreign_target += 1
-            return
-        if target_component not in (0, AUTOPILOT_COMPONENT_ID):
-            self.counters.foreign_target += 1
-            return
+            targets = [self.vehicles[target_system]]
+        if targets and signature is not None:
+            targets = _not_replayed(msg, signature, targets)
+            if not targets:
+                self.counters.replayed += 1
+                return False
+        # Noted before the vehicles answer, so that the reply to a first message reaches its sender.
+        self._peers[address] = now_s
+        if not targets:
+            return True
         handled = False
         for vehicle in targets:
             try:
@@ -259,9 +275,17 @@ class UdpLink:
                 handled = True
         if not handled:
             self.counters.not_handled += 1
+        return True
 
     def snapshot_counters(self) -> InputCounters:
         return InputCounters(**{f.name: getattr(self.counters, f.name) for f in fields(_Counters)})
+
+
+def _not_replayed(msg, signature: Signature, targets: list[VehicleLink]) -> list[VehicleLink]:
+    """The targets whose own replay state admits this verified signed frame (and records it)."""
+    source_system, source_component = msg.get_srcSystem(), msg.get_srcComponent()
+    return [vehicle for vehicle in targets
+            if vehicle.replay_guard is None or vehicle.replay_guard.admit(source_system, source_component, signature)]
 
 
 def _reset_parser(parser, initial_expected_length: int) -> None:

@@ -14,7 +14,6 @@ MAV_CMD_SET_MESSAGE_INTERVAL.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,11 +25,10 @@ from sim.geodesy import GeoOrigin, local_to_latlon
 from sim.mission_items import MissionItem
 from sim.mission_protocol import MissionServer, MissionTiming
 from sim.navigator import CurrentChanged, ItemReached, NavigatorMessage
+from sim.signing import ReplayGuard, signing_timestamp_now
 
 AUTOPILOT_COMPONENT_ID = 1
 _GRAVITY_M_S2 = 9.80665
-# Signing timestamps count 10 us ticks since 2015-01-01 (MAVLink 2 signing spec).
-_SIGNING_EPOCH_S = 1420070400
 
 # Message ids
 HEARTBEAT, SYS_STATUS, SYSTEM_TIME, ATTITUDE, GLOBAL_POSITION_INT = 0, 1, 2, 30, 33
@@ -73,10 +71,6 @@ class _FrameSink:
         self._transmit(bytes(frame))
 
 
-def signing_timestamp_now() -> int:
-    return int((max(time.time(), _SIGNING_EPOCH_S) - _SIGNING_EPOCH_S) * 100_000)
-
-
 class VehicleLink:
     def __init__(self, aircraft: Aircraft, origin: GeoOrigin, transmit: Callable[[bytes], None],
                  clock: Callable[[], SimClock], rates: TelemetryRates | None = None,
@@ -92,10 +86,14 @@ class VehicleLink:
         self._malformed_count = malformed_count
         self.encoder = self.dialect.MAVLink(_FrameSink(transmit), srcSystem=aircraft.system_id,
                                             srcComponent=AUTOPILOT_COMPONENT_ID)
+        # With signing, this vehicle's own replay state (per sender stream; see sim.signing). Every link
+        # that serves the vehicle shares it, as an autopilot shares one table across its channels.
+        self.replay_guard: ReplayGuard | None = None
         if signing_key is not None:
             self.encoder.signing.secret_key = signing_key
             self.encoder.signing.sign_outgoing = True
             self.encoder.signing.timestamp = signing_timestamp_now()
+            self.replay_guard = ReplayGuard()
         self.missions = MissionServer(self.encoder, self.send, self._install_mission,
                                       lambda: self.aircraft.navigator.mission, self._set_current,
                                       mission_timing or MissionTiming(), aircraft.navigator.check_item)
