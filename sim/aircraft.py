@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 from sim.guidance import circle_turn_rate
-from sim.kinematics import KinematicState, VehicleLimits, step, with_speed
+from sim.kinematics import KinematicState, VehicleLimits, commandable_speed, step, with_speed
 from sim.navigator import NavCommand, Navigator, NavigatorEvent, NavigatorMessage, SpeedChanged
 
 MODE_CRUISE = 7  # ArduPlane custom_mode numbers
@@ -67,7 +67,7 @@ class Aircraft:
             command = self.navigator.command(self.state, time_s)
             for event in self.navigator.drain_events():
                 if isinstance(event, SpeedChanged):
-                    self.state = with_speed(self.state, event.speed_m_s)
+                    self.set_speed(event.speed_m_s)
                 self._events.append(event)
         elif self.mode == MODE_LOITER:
             centre_east, centre_north = self._loiter_centre
@@ -96,8 +96,12 @@ class Aircraft:
     def _loiter_radius_m(self) -> float:
         return max(self.navigator.default_loiter_radius_m, self.limits.min_turn_radius_m)
 
-    def set_speed(self, speed_m_s: float) -> None:
-        self.state = with_speed(self.state, speed_m_s)
+    def set_speed(self, speed_m_s: float) -> bool:
+        """Fly at this speed from now on; False (and no change) for a speed no command may set."""
+        if not commandable_speed(speed_m_s):
+            return False
+        self.state = with_speed(self.state, float(speed_m_s))
+        return True
 
     def capture_by(self, mother_state: KinematicState) -> None:
         self.captured = True

@@ -14,6 +14,14 @@ from dataclasses import dataclass
 
 # Below this turn rate a step is integrated as a straight line (avoids dividing by ~0).
 _STRAIGHT_TURN_RATE_RAD_S = 1e-12
+# The fastest speed a command may set: the planner's own airspeed bound (planner.limits refuses faster
+# scenarios), so a hostile DO_CHANGE_SPEED or TRIM_ARSPD_CM cannot fling a vehicle into overflow.
+MAX_COMMANDED_SPEED_M_S = 1000.0
+
+
+def commandable_speed(speed_m_s: float) -> bool:
+    """Whether a commanded speed can be flown: finite, positive, at most MAX_COMMANDED_SPEED_M_S."""
+    return math.isfinite(speed_m_s) and 0.0 < speed_m_s <= MAX_COMMANDED_SPEED_M_S
 
 
 @dataclass(frozen=True, slots=True)

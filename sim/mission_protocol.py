@@ -15,6 +15,7 @@ uploads refused with MAV_MISSION_UNSUPPORTED.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,6 +26,7 @@ from sim import mission_items as mi
 _LEGACY_SCALE_GLOBAL = 1e7
 _LEGACY_SCALE_LOCAL = 1e4
 _LOCAL_FRAMES = frozenset({1, 4, 7, 8, 9, 20, 21})
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,13 +48,30 @@ def _legacy_scale(frame: int) -> float:
     return _LEGACY_SCALE_LOCAL if frame in _LOCAL_FRAMES else 1.0
 
 
+class ItemRefused(ValueError):
+    """A mission item that cannot be stored; `result` is the MAV_MISSION_RESULT to answer with."""
+
+    def __init__(self, result: int, message: str):
+        super().__init__(message)
+        self.result = result
+
+
+def _legacy_coordinate(value: float, scale: float, result: int) -> int:
+    """A legacy MISSION_ITEM float x/y as the stored int32 (degE7 or 1e4 m); NaN, inf or overflow refused."""
+    scaled = value * scale
+    if not (math.isfinite(scaled) and _INT32_MIN <= scaled <= _INT32_MAX):
+        raise ItemRefused(result, f"coordinate {value!r} does not fit MISSION_ITEM_INT's int32")
+    return round(scaled)
+
+
 def item_from_message(msg) -> mi.MissionItem:
-    """A stored item from MISSION_ITEM_INT, or from legacy MISSION_ITEM (float x/y)."""
+    """A stored item from MISSION_ITEM_INT, or from legacy MISSION_ITEM (float x/y). Raises ItemRefused."""
     if msg.get_type() == "MISSION_ITEM_INT":
         x, y = int(msg.x), int(msg.y)
     else:
         scale = _legacy_scale(msg.frame)
-        x, y = round(msg.x * scale), round(msg.y * scale)
+        x = _legacy_coordinate(msg.x, scale, mi.MISSION_INVALID_PARAM5_X)
+        y = _legacy_coordinate(msg.y, scale, mi.MISSION_INVALID_PARAM6_Y)
     return mi.MissionItem(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current), int(msg.autocontinue),
                           float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4), x, y,
                           float(msg.z), int(getattr(msg, "mission_type", 0)))
@@ -156,7 +175,11 @@ class MissionServer:
         if msg.seq != expected_seq:
             self._request(expected_seq, now_s)  # duplicate or out of order: ask again for the one we need
             return
-        item = item_from_message(msg)
+        try:
+            item = item_from_message(msg)
+        except ItemRefused as refusal:
+            self._abort(partner, refusal.result)
+            return
         result = mi.validate_item(item)
         if result == mi.MISSION_ACCEPTED:
             result = self._check_item(item)

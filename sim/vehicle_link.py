@@ -28,6 +28,9 @@ from sim.navigator import CurrentChanged, ItemReached, NavigatorMessage
 from sim.signing import ReplayGuard, signing_timestamp_now
 
 AUTOPILOT_COMPONENT_ID = 1
+# The shortest interval MAV_CMD_SET_MESSAGE_INTERVAL may set (100 Hz per message): a shorter one would make
+# the stepping loop send telemetry on every pass, flooding the link and starving the other vehicles.
+MIN_MESSAGE_INTERVAL_S = 0.01
 _GRAVITY_M_S2 = 9.80665
 
 # Message ids
@@ -175,10 +178,7 @@ class VehicleLink:
             speed_m_s = params[1]
             if speed_m_s == -1:
                 return d.MAV_RESULT_ACCEPTED, None
-            if not (math.isfinite(speed_m_s) and speed_m_s > 0):
-                return d.MAV_RESULT_DENIED, None
-            aircraft.set_speed(float(speed_m_s))
-            return d.MAV_RESULT_ACCEPTED, None
+            return (d.MAV_RESULT_ACCEPTED if aircraft.set_speed(speed_m_s) else d.MAV_RESULT_DENIED), None
         if command == d.MAV_CMD_REQUEST_MESSAGE:
             sender = self._message_sender(int(params[0]) if math.isfinite(params[0]) else -1)
             return (d.MAV_RESULT_ACCEPTED, sender) if sender else (d.MAV_RESULT_DENIED, None)
@@ -196,6 +196,8 @@ class VehicleLink:
         d = self.dialect
         if not math.isfinite(message_id) or int(message_id) not in self._default_intervals:
             return d.MAV_RESULT_DENIED
+        if not math.isfinite(interval_us) or 0 < interval_us < MIN_MESSAGE_INTERVAL_S * 1e6:
+            return d.MAV_RESULT_DENIED  # NaN, or faster than the simulator streams: a flood, not a rate
         message_id = int(message_id)
         if interval_us == 0:
             self._intervals[message_id] = self._default_intervals[message_id]
@@ -280,10 +282,13 @@ class VehicleLink:
         north_cm_s = state.speed_m_s * math.sin(state.heading_rad) * 100
         east_cm_s = state.speed_m_s * math.cos(state.heading_rad) * 100
         heading_cdeg = round(math_rad_to_compass_deg(state.heading_rad) * 100) % 36000
+        # Saturated like an autopilot's fixed-width fields: vx/vy/vz are int16 cm/s, so above 327 m/s (the
+        # simulator flies up to 1000 m/s) they read full scale instead of failing to pack.
         self.send(self.encoder.global_position_int_encode(
             self._time_boot_ms(), round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7),
-            round((self.origin.alt_m + state.up_m) * 1000), round(state.up_m * 1000), round(north_cm_s),
-            round(east_cm_s), round(-state.climb_rate_m_s * 100), heading_cdeg))
+            _saturated((self.origin.alt_m + state.up_m) * 1000, 32), _saturated(state.up_m * 1000, 32),
+            _saturated(north_cm_s, 16), _saturated(east_cm_s, 16), _saturated(-state.climb_rate_m_s * 100, 16),
+            heading_cdeg))
 
     def _send_attitude(self) -> None:
         state = self.aircraft.state
@@ -332,6 +337,12 @@ class VehicleLink:
             lat_e7, lon_e7, alt_m = round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7), origin.alt_m
         self.send(self.encoder.home_position_encode(lat_e7, lon_e7, round(alt_m * 1000), 0.0, 0.0, 0.0,
                                                     [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
+
+
+def _saturated(value: float, bits: int) -> int:
+    """value rounded and clamped to a signed integer field of that many bits."""
+    limit = 2 ** (bits - 1)
+    return min(max(round(value), -limit), limit - 1)
 
 
 class _ParameterTable:
