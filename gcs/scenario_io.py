@@ -2,11 +2,22 @@
 
 Every user mistake (missing file, bad JSON, schema violation, a value the planner rejects) becomes one
 ScenarioError listing "field: message" lines such as "uavs[3].id: duplicate UAV id 7".
+
+Hostile files are refused the same way, before pydantic or the planner see them, because Python's own
+JSON reader turns them into exceptions that are not user errors:
+- a file over MAX_SCENARIO_BYTES (read no further than that, so a FIFO or /dev/zero cannot exhaust memory);
+- bytes that are not UTF-8 (UnicodeDecodeError), named by offset, line and column;
+- nesting deeper than MAX_JSON_DEPTH (json raises RecursionError near 1000 levels);
+- integer literals of more than MAX_INTEGER_DIGITS digits (int() raises ValueError past 4300 digits), and
+  integers or floats whose magnitude exceeds MAX_NUMBER_MAGNITUDE (1e400 reads as inf, 1e308 overflows the
+  planner's arithmetic), named by field;
+- NaN and Infinity, which Python's json reads although JSON has no such numbers.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
@@ -18,6 +29,17 @@ from gcs.schemas import ScenarioModel
 from planner.errors import ProblemError
 from planner.limits import PlannerLimits
 from planner.problem import RecoveryProblem
+
+# A 2000-UAV scenario (the planner's default cap) is about 400 kB; 5 MiB leaves room for descriptions.
+MAX_SCENARIO_BYTES = 5 * 2**20
+# A scenario is 5 levels deep (mother.route.segments[i].length_m); the limit leaves room and stays far
+# below the recursion depth at which Python's JSON reader fails.
+MAX_JSON_DEPTH = 32
+# No quantity in a scenario needs more: 2**63 has 19 digits.
+MAX_INTEGER_DIGITS = 20
+# Metres and seconds: 1e15 m is 6700 astronomical units. Larger values can only be mistakes, and they
+# overflow the planner's arithmetic (squares, sample counts) rather than fail validation cleanly.
+MAX_NUMBER_MAGNITUDE = 1e15
 
 # Friendlier words for pydantic's commonest error types.
 _MESSAGES = {
@@ -35,18 +57,34 @@ class FieldIssue:
         return f"{self.field}: {self.message}" if self.field else self.message
 
 
-class ScenarioError(ValueError):
-    """A scenario that cannot be planned. `issues` lists every problem found, each naming its field."""
+class DocumentError(ValueError):
+    """A JSON document (a scenario, a plan file) that cannot be used. `issues` lists every problem found.
 
-    def __init__(self, source: str, issues: list[FieldIssue]):
+    Its text is one line for one problem ("invalid scenario FILE: field: message"), and one line per
+    problem after a heading otherwise.
+    """
+
+    def __init__(self, source: str, issues: list[FieldIssue], kind: str = "document"):
         self.source = source
+        self.kind = kind
         self.issues = tuple(issues)
-        lines = "\n".join(f"  {issue}" for issue in self.issues)
-        super().__init__(f"invalid scenario {source}:\n{lines}")
+        if len(self.issues) == 1:
+            text = f"invalid {kind} {source}: {self.issues[0]}"
+        else:
+            lines = "\n".join(f"  {issue}" for issue in self.issues)
+            text = f"invalid {kind} {source} ({len(self.issues)} problems):\n{lines}"
+        super().__init__(text)
 
     @property
     def fields(self) -> tuple[str, ...]:
         return tuple(issue.field for issue in self.issues)
+
+
+class ScenarioError(DocumentError):
+    """A scenario that cannot be planned, each issue naming its field (e.g. "uavs[3].id: duplicate UAV id 7")."""
+
+    def __init__(self, source: str, issues: list[FieldIssue]):
+        super().__init__(source, issues, "scenario")
 
 
 def format_location(location: tuple[str | int, ...]) -> str:
@@ -76,35 +114,192 @@ def validation_issues(error: ValidationError) -> list[FieldIssue]:
             field = _join_fields(field, context["field"])
         message = _MESSAGES.get(detail["type"], detail["msg"])
         if detail["type"] not in ("missing", "invalid_field") and "input" in detail:
-            message += f" (got {json.dumps(detail['input'], default=str)[:60]})"
+            message += f" (got {brief_value(detail['input'])})"
         issues.append(FieldIssue(field, message))
     return issues
 
 
-def parse_scenario(data: Any, source: str = "<scenario>") -> ScenarioModel:
-    """Validate already-decoded JSON data."""
-    if not isinstance(data, dict):
-        issue = FieldIssue("", f"the scenario must be a JSON object, got {type(data).__name__}")
-        raise ScenarioError(source, [issue])
+def brief_value(value: Any, max_chars: int = 60) -> str:
+    """A short JSON-like rendering of an input for an error message. Never raises: a 5000-digit integer
+    (whose str() Python refuses) or a deeply nested list still gets a description."""
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    if isinstance(value, int):
+        digits = _decimal_digits(value)
+        return str(value) if digits <= max_chars else f"an integer of {digits} digits"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else json.dumps(value)
+    if isinstance(value, str):
+        return json.dumps(value[:max_chars])[:max_chars]
+    if isinstance(value, list | tuple):
+        return f"a list of {len(value)} items"
+    if isinstance(value, dict):
+        return f"an object with {len(value)} fields"
+    return type(value).__name__
+
+
+def _decimal_digits(value: int) -> int:
+    """How many decimal digits abs(value) has, without str() (Python limits that to 4300 digits)."""
+    magnitude = abs(value)
+    digits = max(1, int(magnitude.bit_length() * math.log10(2)))
+    while digits > 1 and magnitude < 10 ** (digits - 1):
+        digits -= 1
+    while magnitude >= 10 ** digits:
+        digits += 1
+    return digits
+
+
+# -- decoding JSON ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _RefusedNumber:
+    """A number literal the reader would not hold: replaced by this marker, reported with its field."""
+
+    message: str
+
+
+def _integer_literal(text: str) -> int | _RefusedNumber:
+    digits = len(text.lstrip("-"))
+    if digits > MAX_INTEGER_DIGITS:
+        return _RefusedNumber(f"an integer of {digits} digits is far too large (at most {MAX_INTEGER_DIGITS} "
+                              "digits)")
+    return int(text)
+
+
+def _float_literal(text: str) -> float | _RefusedNumber:
+    value = float(text)
+    if not math.isfinite(value):  # 1e400 reads as inf
+        shown = text if len(text) <= 24 else f"a number of {len(text)} characters"
+        return _RefusedNumber(f"{shown} is beyond the range of a 64-bit float")
+    return value
+
+
+def _constant_literal(name: str) -> _RefusedNumber:
+    return _RefusedNumber(f"{name} is not a number JSON allows; give a finite number")
+
+
+def decode_json_document(data: bytes, source: str = "<document>", kind: str = "document") -> Any:
+    """Bytes of a JSON document -> its data, or DocumentError. Refused number literals come back as markers
+    that number_issues reports with their field: use read_json_file, which does both, for files."""
     try:
-        return ScenarioModel.model_validate(data)
+        text = data.decode("utf-8-sig")  # a UTF-8 byte-order mark, as some editors write, is allowed
+    except UnicodeDecodeError as error:
+        line = data.count(b"\n", 0, error.start) + 1
+        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
+        raise DocumentError(source, [FieldIssue("", f"not UTF-8 text: byte 0x{data[error.start]:02x} at offset "
+                                                    f"{error.start} (line {line} column {column}) is not valid "
+                                                    "UTF-8; save the file as UTF-8")], kind) from None
+    try:
+        return json.loads(text, parse_int=_integer_literal, parse_float=_float_literal,
+                          parse_constant=_constant_literal)
+    except json.JSONDecodeError as error:
+        issue = FieldIssue("", f"not valid JSON: {error.msg} at line {error.lineno} column {error.colno}")
+        raise DocumentError(source, [issue], kind) from None
+    except RecursionError:
+        issue = FieldIssue("", f"nested far too deeply (a {kind} is at most {MAX_JSON_DEPTH} levels deep)")
+        raise DocumentError(source, [issue], kind) from None
+
+
+def number_issues(data: Any) -> list[FieldIssue]:
+    """Every refused number literal, out-of-range number, and nesting beyond MAX_JSON_DEPTH, by field.
+
+    Iterative (an explicit stack), so a deep document cannot exhaust Python's recursion limit here.
+    """
+    issues: list[FieldIssue] = []
+    stack: list[tuple[Any, tuple[str | int, ...]]] = [(data, ())]
+    while stack:
+        value, location = stack.pop()
+        field = format_location(location)
+        if len(location) > MAX_JSON_DEPTH:
+            issues.append(FieldIssue(field, f"nested too deeply (at most {MAX_JSON_DEPTH} levels)"))
+            continue
+        if isinstance(value, _RefusedNumber):
+            issues.append(FieldIssue(field, value.message))
+        elif isinstance(value, int | float) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                issues.append(FieldIssue(field, f"{brief_value(value)} is not a number JSON allows; give a "
+                                                "finite number"))
+            elif abs(value) > MAX_NUMBER_MAGNITUDE:
+                issues.append(FieldIssue(field, f"{brief_value(value)} is out of range: numbers here are at most "
+                                                f"{MAX_NUMBER_MAGNITUDE:g} in magnitude"))
+        elif isinstance(value, dict):
+            stack.extend((item, (*location, str(key))) for key, item in reversed(value.items()))
+        elif isinstance(value, list):
+            stack.extend((item, (*location, index)) for index, item in reversed(list(enumerate(value))))
+    return issues
+
+
+def parse_scenario(data: Any, source: str = "<scenario>") -> ScenarioModel:
+    """Validate already-decoded JSON data (from decode_json_document, or a REST body)."""
+    if not isinstance(data, dict):
+        issue = FieldIssue("", f"the scenario must be a JSON object, got {_json_kind(data)}")
+        raise ScenarioError(source, [issue])
+    issues = number_issues(data)
+    if issues:
+        # Checked before pydantic, which would report these values less clearly or pass them on.
+        raise ScenarioError(source, issues)
+    try:
+        scenario = ScenarioModel.model_validate(data)
     except ValidationError as error:
         raise ScenarioError(source, validation_issues(error)) from None
+    except RecursionError:  # deep nesting that was not decoded by decode_json_document
+        raise ScenarioError(source, [FieldIssue("", "nested far too deeply")]) from None
+    issues = _planner_input_issues(scenario)
+    if issues:
+        raise ScenarioError(source, issues)
+    return scenario
+
+
+def _planner_input_issues(scenario: ScenarioModel) -> list[FieldIssue]:
+    """Values the schema accepts but the planner cannot take, which would otherwise fail deep inside it.
+
+    The schema is the right home for these rules; once gcs.schemas bounds a field, its check here never fires.
+    """
+    issues = []
+    if scenario.solver.seed < 0:
+        # numpy's generators take only non-negative seeds (ValueError: expected non-negative integer).
+        issues.append(FieldIssue("solver.seed", f"must be 0 or more, got {brief_value(scenario.solver.seed)}"))
+    return issues
+
+
+def _json_kind(data: Any) -> str:
+    kinds = {dict: "an object", list: "an array", str: "a string", bool: "true or false", type(None): "null"}
+    if isinstance(data, int | float) and not isinstance(data, bool):
+        return "a number"
+    return kinds.get(type(data), type(data).__name__)
+
+
+def read_json_file(path: str | FilePath, kind: str = "document", max_bytes: int = MAX_SCENARIO_BYTES) -> Any:
+    """The JSON data in a file, every number in it finite and in range.
+
+    At most max_bytes are read. Every failure, from an unreadable file to a 5000-digit integer, is a
+    DocumentError naming the file (and the field where there is one).
+    """
+    source = str(path)
+    try:
+        with open(path, "rb") as file:
+            data = file.read(max_bytes + 1)
+    except OSError as error:
+        issue = FieldIssue("", f"cannot read the file: {error.strerror or error}")
+        raise DocumentError(source, [issue], kind) from None
+    if len(data) > max_bytes:
+        issue = FieldIssue("", f"the file is larger than {max_bytes} bytes ({max_bytes / 2**20:g} MiB), the limit "
+                               f"for a {kind}")
+        raise DocumentError(source, [issue], kind)
+    document = decode_json_document(data, source, kind)
+    issues = number_issues(document)
+    if issues:
+        raise DocumentError(source, issues, kind)
+    return document
 
 
 def load_scenario(path: str | FilePath) -> ScenarioModel:
-    source = str(path)
     try:
-        text = FilePath(path).read_text(encoding="utf-8")
-    except OSError as error:
-        issue = FieldIssue("", f"cannot read the file: {error.strerror or error}")
-        raise ScenarioError(source, [issue]) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        issue = FieldIssue("", f"not valid JSON: {error.msg} at line {error.lineno} column {error.colno}")
-        raise ScenarioError(source, [issue]) from None
-    return parse_scenario(data, source)
+        document = read_json_file(path, "scenario")
+    except DocumentError as error:
+        raise ScenarioError(error.source, list(error.issues)) from None
+    return parse_scenario(document, str(path))
 
 
 def problem_error_issue(error: ProblemError) -> FieldIssue:

@@ -12,11 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from planner.problem import MAX_SPEED_M_S
+
 # Below this turn rate a step is integrated as a straight line (avoids dividing by ~0).
 _STRAIGHT_TURN_RATE_RAD_S = 1e-12
-# The fastest speed a command may set: the planner's own airspeed bound (planner.limits refuses faster
-# scenarios), so a hostile DO_CHANGE_SPEED or TRIM_ARSPD_CM cannot fling a vehicle into overflow.
-MAX_COMMANDED_SPEED_M_S = 1000.0
+# The fastest speed a command may set: the planner's own airspeed bound (it refuses faster scenarios), so
+# a hostile DO_CHANGE_SPEED or TRIM_ARSPD_CM cannot fling a vehicle into overflow.
+MAX_COMMANDED_SPEED_M_S = MAX_SPEED_M_S
 
 
 def commandable_speed(speed_m_s: float) -> bool:

@@ -1,7 +1,9 @@
 """The few fields of the planner's scenario JSON that the simulator needs, parsed here on purpose.
 
 The simulator does not depend on the service's pydantic models (gcs/): it reads only what it flies
-and ignores every other field, so the scenario format can grow without breaking it. Headings in the
+and ignores every other field, so the scenario format can grow without breaking it. As in that format,
+only `mother.route` and `uavs` are required; the rest defaults to the planner's values
+(planner.problem.RecoveryParameters). Airspeeds must be the planner's (1 to 1000 m/s). Headings in the
 file are compass degrees (0 = north, clockwise); positions are metres in the local east/north plane
 around `origin` (default: sim.geodesy's documented origin).
 """
@@ -16,6 +18,7 @@ from typing import Any
 
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
+from planner.problem import MAX_SPEED_M_S, MIN_SPEED_M_S, RecoveryParameters
 from sim.errors import ScenarioError
 from sim.geodesy import GeoOrigin
 
@@ -37,22 +40,26 @@ class SimScenario:
     service_time_s: float
     uavs: tuple[UavStart, ...]
     origin: GeoOrigin
+    mother_system_id: int | None = None  # the scenario's mother.system_id, when it gives one
 
 
 def load_scenario(path: str | FilePath) -> SimScenario:
+    """The scenario in a JSON file. `recovery sim` reads files with gcs.scenario_io's stricter reader (size,
+    nesting and number limits); this one only makes sure that every failure is a ScenarioError."""
     try:
-        document = json.loads(FilePath(path).read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        raise ScenarioError("file", f"cannot read {path}: {error}") from error
+        document = json.loads(FilePath(path).read_bytes().decode("utf-8-sig"))
+    except (OSError, ValueError, RecursionError) as error:  # ValueError: bad JSON, not UTF-8, 5000 digits
+        raise ScenarioError("file", f"cannot read {path}: {error}") from None
     return parse_scenario(document)
 
 
 def parse_scenario(document: dict[str, Any]) -> SimScenario:
     if not isinstance(document, dict):
         raise ScenarioError("(root)", "must be a JSON object")
-    uav = _object(document, "uav")
+    uav = _optional_object(document, "uav")
     mother = _object(document, "mother")
-    recovery = _object(document, "recovery")
+    recovery = _optional_object(document, "recovery")
+    defaults = RecoveryParameters()
     uav_entries = document.get("uavs")
     if not isinstance(uav_entries, list):
         raise ScenarioError("uavs", "must be a list of {id, east_m, north_m, heading_deg}")
@@ -61,13 +68,15 @@ def parse_scenario(document: dict[str, Any]) -> SimScenario:
     if len(set(ids)) != len(ids):
         raise ScenarioError("uavs", f"UAV ids must be unique, got {ids}")
     return SimScenario(
-        uav_speed_m_s=_positive(uav, "speed_m_s", "uav.speed_m_s"),
-        uav_turn_radius_m=_positive(uav, "turn_radius_m", "uav.turn_radius_m"),
-        mother_speed_m_s=_positive(mother, "speed_m_s", "mother.speed_m_s"),
+        uav_speed_m_s=_airspeed(uav, "speed_m_s", "uav.speed_m_s", defaults.uav_speed_m_s),
+        uav_turn_radius_m=_positive(uav, "turn_radius_m", "uav.turn_radius_m", defaults.uav_turn_radius_m),
+        mother_speed_m_s=_airspeed(mother, "speed_m_s", "mother.speed_m_s", defaults.mother_speed_m_s),
         mother_route=_route(_object(mother, "route", "mother.route"), "mother.route"),
-        service_time_s=_number(recovery, "service_time_s", "recovery.service_time_s", minimum=0.0),
+        service_time_s=_number(recovery, "service_time_s", "recovery.service_time_s", minimum=0.0,
+                               default=defaults.service_time_s),
         uavs=uavs,
         origin=_origin(document.get("origin")),
+        mother_system_id=_optional_system_id(mother, "system_id", "mother.system_id"),
     )
 
 
@@ -78,8 +87,15 @@ def _object(parent: dict, key: str, field: str | None = None) -> dict:
     return value
 
 
-def _number(parent: dict, key: str, field: str, minimum: float | None = None) -> float:
-    value = parent.get(key)
+def _optional_object(parent: dict, key: str) -> dict:
+    value = parent.get(key, {})
+    if not isinstance(value, dict):
+        raise ScenarioError(key, "must be a JSON object")
+    return value
+
+
+def _number(parent: dict, key: str, field: str, minimum: float | None = None, default: float | None = None) -> float:
+    value = parent.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ScenarioError(field, f"must be a finite number, got {value!r}")
     if minimum is not None and value < minimum:
@@ -87,10 +103,27 @@ def _number(parent: dict, key: str, field: str, minimum: float | None = None) ->
     return float(value)
 
 
-def _positive(parent: dict, key: str, field: str) -> float:
-    value = _number(parent, key, field)
+def _positive(parent: dict, key: str, field: str, default: float | None = None) -> float:
+    value = _number(parent, key, field, default=default)
     if value <= 0:
         raise ScenarioError(field, f"must be positive, got {value}")
+    return value
+
+
+def _airspeed(parent: dict, key: str, field: str, default: float) -> float:
+    value = _number(parent, key, field, default=default)
+    if not MIN_SPEED_M_S <= value <= MAX_SPEED_M_S:
+        raise ScenarioError(field, f"must be an airspeed between {MIN_SPEED_M_S:g} and {MAX_SPEED_M_S:g} m/s, "
+                                   f"got {value:g}")
+    return value
+
+
+def _optional_system_id(parent: dict, key: str, field: str) -> int | None:
+    value = parent.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 254:
+        raise ScenarioError(field, f"must be an integer MAVLink system id in 1..254, got {value!r}")
     return value
 
 

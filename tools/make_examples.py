@@ -4,7 +4,8 @@ The default input is the repository's copy, tests/reference/paper_tables.json (i
 shared/reference/paper_tables.json); --tables reads another.
 
     python tools/make_examples.py            # (re)write examples/*.json
-    python tools/make_examples.py --check    # exit 1 if examples/ differs from what this would write
+    python tools/make_examples.py --check    # compare only: list each file and whether it is up to date;
+                                             # exit 1 if any differs from what this would write
 
 The paper (Liu et al., Appl. Sci. 2020) prints positions in km and headings in degrees counter-
 clockwise from east. The project's formats use metres and compass headings (0 = north, clockwise), so
@@ -31,7 +32,9 @@ REPO = Path(__file__).resolve().parents[1]
 DEFAULT_TABLES = REPO / "tests" / "reference" / "paper_tables.json"
 DEFAULT_OUT = REPO / "examples"
 SWARM_SIZES = (10, 20, 30)
-MOTHER_SYSTEM_ID = 200
+# The mother's MAVLink system id: the simulator's and the service's default (sim.config, RECOVERY_MOTHER_SYSTEM_ID),
+# so that `recovery sim` and `recovery serve` agree with the examples out of the box.
+MOTHER_SYSTEM_ID = 250
 
 # Mother routes in the paper's units: start (x_km, y_km, heading CCW from east in degrees), then
 # ("line", length_km) or ("arc", radius_km, turn_deg) with turn_deg > 0 = left (CCW), < 0 = right.
@@ -161,6 +164,28 @@ def render(tables: dict) -> dict[str, str]:
     return {name: json.dumps(document, indent=2) + "\n" for name, document in documents.items()}
 
 
+def check(files: dict[str, str], out: Path, tables: Path) -> int:
+    """Compare the files that would be written with those in `out`; print each verdict and a summary line."""
+    stale = []
+    for name, text in files.items():
+        path = out / name
+        if not path.exists():
+            verdict = "missing"
+        elif path.read_text(encoding="utf-8") != text:
+            verdict = "out of date"
+        else:
+            verdict = "up to date"
+        if verdict != "up to date":
+            stale.append(name)
+        print(f"{verdict:>11}: {path}")
+    if stale:
+        print(f"{len(stale)} of {len(files)} files differ from what {tables} gives; run "
+              "`python tools/make_examples.py` to regenerate them", file=sys.stderr)
+        return 1
+    print(f"all {len(files)} files match what {tables} gives")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tables", type=Path, default=DEFAULT_TABLES, help="paper_tables.json")
@@ -169,11 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     files = render(json.loads(args.tables.read_text(encoding="utf-8")))
     if args.check:
-        stale = [name for name, text in files.items()
-                 if not (args.out / name).exists() or (args.out / name).read_text(encoding="utf-8") != text]
-        for name in stale:
-            print(f"out of date: {args.out / name}", file=sys.stderr)
-        return 1 if stale else 0
+        return check(files, args.out, args.tables)
     args.out.mkdir(parents=True, exist_ok=True)
     for name, text in files.items():
         (args.out / name).write_text(text, encoding="utf-8")

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path as FilePath
 
 from gcs.commands.common import EXIT_USER_ERROR, positive_float, print_error
+from gcs.scenario_io import DocumentError, read_json_file
 from links.geodesy import GeodesyError, LocalFrame
 from links.mission_encoding import (
     DEFAULT_PROFILE,
@@ -22,7 +23,7 @@ from links.mission_encoding import (
     encode_path,
 )
 from links.mission_files import write_qgc_plan_text, write_wpl_text
-from links.plan_paths import PlanFileError, PlanPaths, load_plan_paths
+from links.plan_paths import PlanFileError, PlanPaths, read_plan_paths
 
 FORMATS = ("json", "plan", "wpl")
 
@@ -60,6 +61,17 @@ def encoding_options(args, plan: PlanPaths) -> EncodingOptions:
                            loiter_radius_step_m=args.loiter_radius_step_m)
 
 
+def load_plan(path: str) -> PlanPaths:
+    """The plan file's paths. Raises DocumentError (unreadable, not sound JSON) or PlanFileError."""
+    # The hardened reader of gcs.scenario_io: a hostile file is one error line, never a traceback.
+    return read_plan_paths(read_json_file(path, "plan"))
+
+
+def write_output(path: str, text: str) -> None:
+    """Write a result file; an OSError names the file (the caller prints it, exit 2)."""
+    FilePath(path).write_text(text, encoding="utf-8")
+
+
 def encode_uav(plan: PlanPaths, uav_id: int, options: EncodingOptions) -> EncodedMission:
     uav = plan.uav(uav_id)
     if uav.path is None:
@@ -87,10 +99,10 @@ def mission_json(uav_id: int, system_id: int, encoded: EncodedMission) -> dict:
 
 def run(args) -> int:
     try:
-        plan = load_plan_paths(args.plan)
+        plan = load_plan(args.plan)
         encoded = encode_uav(plan, args.uav, encoding_options(args, plan))
         system_id = plan.uav(args.uav).system_id
-    except (PlanFileError, EncodingError, GeodesyError) as error:
+    except (DocumentError, PlanFileError, EncodingError, GeodesyError) as error:
         print_error(str(error))
         return EXIT_USER_ERROR
     if args.format == "json":
@@ -100,7 +112,11 @@ def run(args) -> int:
     else:
         text = write_wpl_text(encoded.items)
     if args.output:
-        FilePath(args.output).write_text(text)
+        try:
+            write_output(args.output, text)
+        except OSError as error:
+            print_error(f"cannot write {args.output}: {error.strerror or error}")
+            return EXIT_USER_ERROR
     else:
         sys.stdout.write(text)
     return 0

@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         print_error(str(error))
         return EXIT_USER_ERROR
     except ProblemError as error:
-        print_error(f"invalid scenario {args.scenario}:\n  {problem_error_issue(error)}")
+        print_error(f"invalid scenario {args.scenario}: {problem_error_issue(error)}")
         return EXIT_USER_ERROR
     except PlannerError as error:
         # The planner's deliberate refusals (typed, with actionable messages), not bugs.

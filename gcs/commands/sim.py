@@ -16,12 +16,13 @@ import threading
 from dataclasses import asdict
 
 from gcs.commands.common import EXIT_USER_ERROR, finite_float, positive_float, print_error
+from gcs.scenario_io import DocumentError, read_json_file
 from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
 from sim.errors import SimulatorError
 from sim.lossy_link import LossSettings
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
-from sim.scenario import load_scenario
+from sim.scenario import parse_scenario
 from sim.simulator import Simulator
 
 
@@ -68,8 +69,9 @@ def register(subparsers) -> None:
                         help="simulated seconds per wall second (default 1; 0 = as fast as possible)")
     parser.add_argument("--step-s", type=positive_float, default=0.1, help="integration step (default 0.1 s)")
     parser.add_argument("--duration-s", type=positive_float, help="stop after this much simulated time")
-    parser.add_argument("--mother-sysid", type=int, default=DEFAULT_MOTHER_SYSTEM_ID,
-                        help=f"mother aircraft's MAVLink system id (default {DEFAULT_MOTHER_SYSTEM_ID})")
+    parser.add_argument("--mother-sysid", type=int,
+                        help="mother aircraft's MAVLink system id (default: the scenario's mother.system_id, else "
+                        f"{DEFAULT_MOTHER_SYSTEM_ID}, the service's default)")
     parser.add_argument("--turn-radius-fraction", type=positive_float, default=0.95,
                         help="vehicles' own minimum turn radius as a fraction of the planner's (default 0.95)")
     parser.add_argument("--capture-radius-m", type=positive_float, default=DEFAULT_CAPTURE_RADIUS_M)
@@ -90,15 +92,22 @@ def register(subparsers) -> None:
 
 
 def config_from_args(args) -> SimConfig:
+    """Raises DocumentError for a file that is not sound JSON, SimulatorError for one it cannot fly."""
+    # The same hardened reader as `recovery plan`: size limit, UTF-8, nesting and number checks.
+    document = read_json_file(args.scenario, "scenario")
+    scenario = parse_scenario(document)
+    mother_system_id = args.mother_sysid
+    if mother_system_id is None:
+        mother_system_id = scenario.mother_system_id or DEFAULT_MOTHER_SYSTEM_ID
     return SimConfig(
-        scenario=load_scenario(args.scenario),
+        scenario=scenario,
         link_urls=tuple(args.mavlink or (DEFAULT_LINK_URL,)),
         port_per_vehicle_base=args.port_per_vehicle,
         port_per_vehicle_host=args.host,
         speedup=args.speedup,
         step_s=args.step_s,
         duration_s=args.duration_s,
-        mother_system_id=args.mother_sysid,
+        mother_system_id=mother_system_id,
         turn_radius_fraction=args.turn_radius_fraction,
         capture_radius_m=args.capture_radius_m,
         heading_tolerance_deg=args.heading_tolerance_deg,
@@ -112,7 +121,7 @@ def config_from_args(args) -> SimConfig:
 def run(args) -> int:
     try:
         simulator = Simulator(config_from_args(args))
-    except (SimulatorError, ValueError) as error:
+    except (DocumentError, SimulatorError, ValueError) as error:
         print_error(str(error))
         return EXIT_USER_ERROR
     stop = threading.Event()

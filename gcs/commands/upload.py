@@ -2,9 +2,10 @@
 
 Each UAV's mission goes to its system id (the plan's system_id, else its id). Every vehicle is uploaded,
 read back and compared, given its first item as current and switched to AUTO; each gets its own
-result. Prints a table and the results as JSON. Exit 0 when every upload succeeded, 1 when any failed,
-2 on bad input. Signing uses RECOVERY_SIGNING_PASSPHRASE (never printed); --require-signing refuses
-unsigned traffic.
+result. stdout carries one thing, never two mixed: the results as JSON, with the per-vehicle table on
+stderr (as `recovery plan` prints its summary), or, with --json FILE, the table, the JSON going to FILE.
+Exit 0 when every upload succeeded, 1 when any failed, 2 on bad input. Signing uses
+RECOVERY_SIGNING_PASSPHRASE (never printed); --require-signing refuses unsigned traffic.
 """
 
 from __future__ import annotations
@@ -13,11 +14,11 @@ import json
 import sys
 import threading
 from dataclasses import asdict
-from pathlib import Path as FilePath
 
 from gcs.commands.common import EXIT_USER_ERROR, positive_float, print_error
-from gcs.commands.mission import add_encoding_arguments, encode_uav, encoding_options
+from gcs.commands.mission import add_encoding_arguments, encode_uav, encoding_options, load_plan, write_output
 from gcs.core.config import Settings
+from gcs.scenario_io import DocumentError
 from links.connection import (
     ConnectionSettings,
     MavlinkConnection,
@@ -28,7 +29,7 @@ from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError
 from links.mission_protocol import ProtocolTiming
 from links.mission_upload import UploadMonitor, UploadOptions, VehicleUploadResult, upload_missions
-from links.plan_paths import PlanFileError, load_plan_paths
+from links.plan_paths import PlanFileError
 
 EXIT_UPLOAD_FAILED = 1
 
@@ -51,7 +52,8 @@ def register(subparsers) -> None:
     parser.add_argument("--no-start", action="store_true", help="upload and verify only: no set-current, no AUTO")
     parser.add_argument("--require-signing", action="store_true", help="refuse unsigned MAVLink traffic")
     parser.add_argument("--gcs-system-id", type=int, help="our system id (default RECOVERY_GCS_SYSTEM_ID, 255)")
-    parser.add_argument("--json", dest="json_path", help="write the JSON results here instead of stdout")
+    parser.add_argument("--json", dest="json_path", help="write the JSON results here instead of stdout (stdout then "
+                        "gets the table, which otherwise goes to stderr)")
     parser.add_argument("--progress", action="store_true", help="print progress to stderr while uploading")
     parser.set_defaults(func=run)
 
@@ -70,7 +72,7 @@ def _connection_settings(args) -> ConnectionSettings:
 
 
 def _missions(args):
-    plan = load_plan_paths(args.plan)
+    plan = load_plan(args.plan)
     options = encoding_options(args, plan)
     wanted = args.uav or [uav.uav_id for uav in plan.uavs if uav.path is not None]
     missions = {}
@@ -106,7 +108,7 @@ def run(args) -> int:
         missions = _missions(args)
         settings = _connection_settings(args)
         timing = ProtocolTiming(args.response_timeout_s, args.item_timeout_s, args.retries)
-    except (PlanFileError, EncodingError, GeodesyError, MavlinkConnectionError, ValueError) as error:
+    except (DocumentError, PlanFileError, EncodingError, GeodesyError, MavlinkConnectionError, ValueError) as error:
         print_error(str(error))
         return EXIT_USER_ERROR
     options = UploadOptions(timing=timing, start_item=None if args.no_start else (1 if args.home_item else 0),
@@ -127,10 +129,18 @@ def run(args) -> int:
     finally:
         done.set()
     document = {"results": [{"uav": uav_of[sid], **asdict(result)} for sid, result in sorted(results.items())]}
-    print(result_table(results, uav_of))
+    # The table is for the operator, the JSON for programs: stdout never holds both, so it can be piped.
+    table = result_table(results, uav_of)
     text = json.dumps(document, indent=2) + "\n"
     if args.json_path:
-        FilePath(args.json_path).write_text(text)
+        try:
+            write_output(args.json_path, text)
+        except OSError as error:
+            print(table, file=sys.stderr)
+            print_error(f"cannot write {args.json_path}: {error.strerror or error}")
+            return EXIT_USER_ERROR
+        print(table)
     else:
+        print(table, file=sys.stderr)
         sys.stdout.write(text)
     return 0 if all(result.ok for result in results.values()) else EXIT_UPLOAD_FAILED

@@ -61,10 +61,40 @@ def test_example_uavs_are_the_paper_table4_rows(file):
         assert min(gap, 2 * math.pi - gap) < 1e-9
 
 
+def _check(*extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "tools" / "make_examples.py"), "--check", *extra],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
+
+
 def test_generator_output_is_committed_and_deterministic():
-    result = subprocess.run([sys.executable, str(REPO / "tools" / "make_examples.py"), "--check"],
-                            capture_output=True, text=True, timeout=120, cwd=REPO)
+    result = _check()
     assert result.returncode == 0, result.stderr
+    # --check says what it compared and the verdict, one line per file and a summary.
+    for file in [*SWARM_FILES, EXAMPLES / "table1_cases.json"]:
+        assert f"up to date: {file}" in result.stdout
+    assert "all 7 files match" in result.stdout
+
+
+def test_check_names_a_stale_or_missing_file_and_fails(tmp_path):
+    for file in EXAMPLES.glob("*.json"):
+        (tmp_path / file.name).write_text(file.read_text())
+    edited = tmp_path / "swarm10_straight.json"
+    edited.write_text(edited.read_text().replace('"system_id": 250', '"system_id": 200'))
+    (tmp_path / "table1_cases.json").unlink()
+    result = _check("--out", str(tmp_path))
+    assert result.returncode == 1
+    assert f"out of date: {edited}" in result.stdout and f"missing: {tmp_path / 'table1_cases.json'}" in result.stdout
+    assert f"up to date: {tmp_path / 'swarm30_maneuvering.json'}" in result.stdout
+    assert "2 of 7 files differ" in result.stderr
+
+
+@pytest.mark.parametrize("file", SWARM_FILES, ids=[f.stem for f in SWARM_FILES])
+def test_examples_name_the_mother_as_the_simulator_and_the_service_do(file):
+    from gcs.core.config import Settings
+    from sim.config import DEFAULT_MOTHER_SYSTEM_ID
+
+    scenario, _ = load_problem(file)
+    assert scenario.mother.system_id == DEFAULT_MOTHER_SYSTEM_ID == Settings.model_fields["mother_system_id"].default
 
 
 def test_table1_cases():

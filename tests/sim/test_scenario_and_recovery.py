@@ -36,7 +36,10 @@ def test_scenario_reads_the_fields_it_needs_and_ignores_the_rest():
     (lambda d: d["uavs"][0].update(id=0), "uavs[0].id"),
     (lambda d: d["mother"]["route"]["segments"][1].update(turn="up"), "mother.route.segments[1].turn"),
     (lambda d: d["uav"].update(speed_m_s=-1), "uav.speed_m_s"),
-    (lambda d: d.pop("recovery"), "recovery"),
+    (lambda d: d.update(recovery=5), "recovery"),
+    (lambda d: d["mother"].update(speed_m_s=1e-300), "mother.speed_m_s"),
+    (lambda d: d["uav"].update(speed_m_s=3e8), "uav.speed_m_s"),
+    (lambda d: d["mother"].update(system_id=250.5), "mother.system_id"),
 ])
 def test_scenario_errors_name_the_field(mutate, field):
     document = scenario_document()
@@ -44,6 +47,20 @@ def test_scenario_errors_name_the_field(mutate, field):
     with pytest.raises(ScenarioError) as error:
         parse_scenario(document)
     assert error.value.field == field
+
+
+def test_only_the_route_and_the_uavs_are_required_as_in_the_scenario_format():
+    from planner.problem import RecoveryParameters
+
+    document = scenario_document()
+    minimal = {"mother": {"route": document["mother"]["route"]}, "uavs": document["uavs"]}
+    scenario = parse_scenario(minimal)
+    defaults = RecoveryParameters()
+    assert (scenario.uav_speed_m_s, scenario.uav_turn_radius_m, scenario.mother_speed_m_s,
+            scenario.service_time_s) == (defaults.uav_speed_m_s, defaults.uav_turn_radius_m,
+                                         defaults.mother_speed_m_s, defaults.service_time_s)
+    assert scenario.mother_system_id is None
+    assert parse_scenario({**minimal, "mother": {**minimal["mother"], "system_id": 250}}).mother_system_id == 250
 
 
 def test_mother_route_mission_flies_the_route():
