@@ -9,6 +9,7 @@ from sim.errors import ConfigError
 from sim.lossy_link import LossSettings
 from sim.mission_protocol import MissionTiming
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG, DEFAULT_NEAR_MISS_RADIUS_M
+from sim.route_mission import DEGENERATE_SEGMENT_M
 from sim.scenario import SimScenario
 from sim.vehicle_link import TelemetryRates
 
@@ -82,5 +83,7 @@ class SimConfig:
     @property
     def mother_turn_radius_m(self) -> float:
         """Tighter than the route's tightest arc (or than the UAVs' R for an all-straight route)."""
-        arcs = [segment.radius_m for segment in self.scenario.mother_route.segments if not segment.is_line]
+        # Corners (segments shorter than DEGENERATE_SEGMENT_M) are flown as fly-by turns, not at their radius.
+        arcs = [segment.radius_m for segment in self.scenario.mother_route.segments
+                if not segment.is_line and segment.length_m >= DEGENERATE_SEGMENT_M]
         return self.turn_radius_fraction * min(arcs, default=self.scenario.uav_turn_radius_m)

@@ -14,6 +14,10 @@ from sim import mission_items as mi
 from sim.geodesy import GeoOrigin, local_to_latlon
 
 _MAX_ARC_PIECE_RAD = math.pi
+# Segments shorter than this are corners, not legs: a route decoded from a mission (links.mission_encoding)
+# holds 1e-13 m arcs of radius 1e-6 m where its legs meet. They get no mission item of their own (an item
+# at the previous item's position would be a zero-length leg), and no turn radius (sim.config).
+DEGENERATE_SEGMENT_M = 1e-3
 
 
 def _split(segment: Segment) -> list[Segment]:
@@ -38,6 +42,9 @@ def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: GeoOrig
     pose = route.start
     add_nav(mi.NAV_WAYPOINT, 0.0, pose.east_m, pose.north_m)
     for segment in route.segments:
+        if segment.length_m < DEGENERATE_SEGMENT_M:
+            pose = advance_pose(pose, segment)  # a corner: the next item's leg starts from here
+            continue
         for piece in _split(segment):
             pose = advance_pose(pose, piece)
             if piece.is_line:

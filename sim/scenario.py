@@ -158,7 +158,8 @@ def _segment(entry: Any, field: str) -> Segment:
     if not isinstance(entry, dict):
         raise ScenarioError(field, "must be a JSON object")
     kind = entry.get("kind")
-    length_m = _positive(entry, "length_m", f"{field}.length_m")
+    # Zero is allowed, as in the scenario format: such a segment is a corner (see sim.route_mission).
+    length_m = _number(entry, "length_m", f"{field}.length_m", minimum=0.0)
     if kind == "line":
         return Segment.line(length_m)
     if kind == "arc":

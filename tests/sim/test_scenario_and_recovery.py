@@ -129,3 +129,28 @@ def test_positions_beyond_the_local_frame_range_are_still_reported():
     inside, outside = local_to_latlon(499_000.0, 0.0, origin), local_to_latlon(501_000.0, 0.0, origin)
     metres_per_deg_at_equator = 111_319.49
     assert (outside.lon_deg - inside.lon_deg) * metres_per_deg_at_equator == pytest.approx(2000.0, abs=0.5)
+
+
+def test_a_route_read_back_from_a_mission_with_its_corner_arcs_is_flown_as_the_route():
+    """links.mission_encoding decodes a mission into a route with 1e-13 m arcs of radius 1e-6 m where its legs
+    meet (degE7 rounding). Given back to the simulator, they are corners: no zero-length mission items, and
+    no 1e-6 m turn radius for the mother (which used to refuse the scenario: 'step_s is too coarse')."""
+    from sim.config import SimConfig
+
+    route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(2000.0), Segment.arc(500.0, -1.5 * math.pi),
+                                       Segment.line(1000.0)))
+    with_corners = Path(route.start, (route.segments[0], Segment.arc(1e-6, 1.2e-7), route.segments[1],
+                                      Segment.arc(1e-6, -0.9e-7), route.segments[2], Segment.line(0.0)))
+    plain_items = route_to_mission(route, 30.0, 100.0, ORIGIN)
+    corner_items = route_to_mission(with_corners, 30.0, 100.0, ORIGIN)
+    assert [item.command for item in corner_items] == [item.command for item in plain_items]
+    for plain, corner in zip(plain_items[1:], corner_items[1:], strict=True):  # after DO_CHANGE_SPEED
+        gap = latlon_to_local(corner.lat_deg, corner.lon_deg, ORIGIN)
+        expected = latlon_to_local(plain.lat_deg, plain.lon_deg, ORIGIN)
+        assert math.hypot(gap.east_m - expected.east_m, gap.north_m - expected.north_m) < 1e-3
+
+    document = scenario_document()
+    document["mother"]["route"]["segments"][1:1] = [{"kind": "arc", "length_m": 1.2e-13, "radius_m": 1e-6,
+                                                     "turn": "left"}, {"kind": "line", "length_m": 0.0}]
+    config = SimConfig(parse_scenario(document))
+    assert config.mother_turn_radius_m == pytest.approx(0.95 * 400.0)
