@@ -1,7 +1,7 @@
-"""Generate examples/ from the paper's tables (shared/reference/paper_tables.json).
+"""Generate examples/ from the paper's tables (tests/reference/paper_tables.json).
 
-The default input is the repository's copy, tests/reference/paper_tables.json (identical to
-shared/reference/paper_tables.json); --tables reads another.
+The default input is the repository's copy of the paper's tables, tests/reference/paper_tables.json;
+--tables reads another.
 
     python tools/make_examples.py            # (re)write examples/*.json
     python tools/make_examples.py --check    # compare only: list each file and whether it is up to date;

@@ -123,8 +123,8 @@ def database_problem(path: str) -> str | None:
         finally:
             connection.close()
     except sqlite3.Error as error:
-        return (f"cannot write the database {path!r}: {error} (check that the directory and file are writable "
-                "by this user, and that no other process holds the database)")
+        return (f"cannot write the database {path!r}: {error} (the directory and the file must be writable by "
+                f"uid {os.getuid()}, and no other process may hold the database locked)")
     return None
 
 

@@ -17,7 +17,7 @@ from gcs.schemas import PlanModel, PoseModel
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = REPO / "examples"
-PAPER_TABLES = REPO / "tests" / "reference" / "paper_tables.json"   # a copy of shared/reference
+PAPER_TABLES = REPO / "tests" / "reference" / "paper_tables.json"   # the paper's tables
 SWARM_FILES = sorted(EXAMPLES.glob("swarm*.json"))
 
 
