@@ -254,3 +254,29 @@ def test_plan_out_of_range_scenarios_are_exit_2_naming_the_field(capsys, tmp_pat
     file.write_text(json.dumps(data))
     code, out, err = _run(capsys, ["plan", str(file)])
     assert code == 2 and out == "" and field in err and "Traceback" not in err
+
+
+# ---------------------------------------------------------------- recovery upload: stdout holds one thing
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(60)
+def test_upload_prints_json_on_stdout_and_the_table_on_stderr_or_the_table_alone_with_json_file(capsys, tmp_path):
+    from tests.links.sim_fixtures import ORIGIN, running_simulator
+
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"origin": ORIGIN, "uav": {"speed_m_s": 100.0}, "uavs": [
+        {"id": 1, "recovered": True, "path": {"start": {"east_m": 0.0, "north_m": 0.0, "heading_deg": 45.0},
+                                              "segments": [{"kind": "line", "length_m": 5000.0}]}}]}))
+    with running_simulator(1) as simulator:
+        connect = ["--connect", f"udpout:127.0.0.1:{simulator.addresses()[0].port}", "--no-start"]
+        code, out, err = _run(capsys, ["upload", str(plan), *connect])
+        assert code == 0, err
+        results = json.loads(out)["results"]  # all of stdout is the JSON
+        assert [(r["uav"], r["ok"]) for r in results] == [(1, True)]
+        assert err.splitlines()[0].split()[:3] == ["sysid", "uav", "result"]
+        results_file = tmp_path / "results.json"
+        code, out, err = _run(capsys, ["upload", str(plan), *connect, "--json", str(results_file)])
+        assert code == 0, err
+        assert out.splitlines()[0].split()[:3] == ["sysid", "uav", "result"] and "{" not in out
+        assert json.loads(results_file.read_text())["results"][0]["ok"] is True
