@@ -41,6 +41,9 @@ MAX_INTEGER_DIGITS = 20
 # overflow the planner's arithmetic (squares, sample counts) rather than fail validation cleanly.
 MAX_NUMBER_MAGNITUDE = 1e15
 
+# At most this many number problems are listed, then one line saying there are more.
+MAX_NUMBER_ISSUES = 20
+
 # Friendlier words for pydantic's commonest error types.
 _MESSAGES = {
     "extra_forbidden": "unknown field (check the spelling; see the scenario format)",
@@ -107,6 +110,9 @@ def _join_fields(base: str, relative: str) -> str:
 def validation_issues(error: ValidationError) -> list[FieldIssue]:
     issues = []
     for detail in error.errors():
+        if detail["type"] == "json_invalid":
+            issues.append(_json_invalid_issue(detail))
+            continue
         field = format_location(tuple(detail["loc"]))
         context = detail.get("ctx") or {}
         if "field" in context:
@@ -117,6 +123,15 @@ def validation_issues(error: ValidationError) -> list[FieldIssue]:
             message += f" (got {brief_value(detail['input'])})"
         issues.append(FieldIssue(field, message))
     return issues
+
+
+def _json_invalid_issue(detail: dict) -> FieldIssue:
+    """A JSON syntax error is about the document, not a field: FastAPI locates it by character offset
+    (loc ('body', 10)), which read as the field "[10]", and gives {} as the input."""
+    location = tuple(detail.get("loc", ()))
+    reason = (detail.get("ctx") or {}).get("error") or detail.get("msg", "decode error")
+    where = f" at character {location[-1]}" if location and isinstance(location[-1], int) else ""
+    return FieldIssue("", f"not valid JSON: {reason}{where}")
 
 
 def brief_value(value: Any, max_chars: int = 60) -> str:
@@ -130,11 +145,18 @@ def brief_value(value: Any, max_chars: int = 60) -> str:
     if isinstance(value, float):
         return repr(value) if math.isfinite(value) else json.dumps(value)
     if isinstance(value, str):
-        return json.dumps(value[:max_chars])[:max_chars]
-    if isinstance(value, list | tuple):
-        return f"a list of {len(value)} items"
-    if isinstance(value, dict):
-        return f"an object with {len(value)} fields"
+        return json.dumps(value) if len(value) <= max_chars - 2 else json.dumps(value[:max_chars - 5]) + "..."
+    if isinstance(value, list | tuple | dict):
+        # Short containers are shown as JSON; long, deep or unprintable ones (huge ints) are described.
+        if len(value) <= 10:
+            try:
+                text = json.dumps(value, default=str)
+            except (ValueError, TypeError, RecursionError):
+                text = ""
+            if text and len(text) <= max_chars:
+                return text
+        return f"a list of {len(value)} items" if isinstance(value, list | tuple) else \
+            f"an object with {len(value)} fields"
     return type(value).__name__
 
 
@@ -209,6 +231,10 @@ def number_issues(data: Any) -> list[FieldIssue]:
     issues: list[FieldIssue] = []
     stack: list[tuple[Any, tuple[str | int, ...]]] = [(data, ())]
     while stack:
+        if len(issues) == MAX_NUMBER_ISSUES:
+            # A file of a million NaNs must not print a million lines.
+            issues.append(FieldIssue("", f"more numbers are out of range; fix these {MAX_NUMBER_ISSUES} first"))
+            break
         value, location = stack.pop()
         field = format_location(location)
         if len(location) > MAX_JSON_DEPTH:
