@@ -112,3 +112,21 @@ def test_without_signing_the_same_frames_are_all_accepted():
         finally:
             ground.close()
             other.close()
+
+
+def test_a_capture_replayed_to_another_link_of_the_same_vehicle_is_refused():
+    """Replay state belongs to the vehicle, as an autopilot keeps one table for all its channels."""
+    with running_sim(signing_key=SIGNING_KEY, link_urls=("udpin:127.0.0.1:0", "udpin:127.0.0.1:0")) as sim:
+        first_port, second_port = (address.port for address in sim.addresses())
+        ground = RawStation(first_port, SIGNING_KEY, link_id=0)
+        attacker = RawStation(second_port)
+        try:
+            captured = _set_speed(ground, sim, 23.0)
+            _set_speed(ground, sim, 21.0)
+            attacker.heartbeat()
+            attacker.send_frame(captured)
+            assert wait_until(lambda: sim.counters().replayed == 1, 2.0), sim.counters()
+            assert _speed_m_s(sim) == pytest.approx(21.0)
+        finally:
+            ground.close()
+            attacker.close()
