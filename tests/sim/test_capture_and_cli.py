@@ -67,10 +67,10 @@ def test_recovery_sim_command_runs_and_reports(tmp_path):
 
 def test_recovery_sim_command_rejects_a_bad_scenario_with_the_field_named(tmp_path):
     document = scenario_document()
-    del document["uav"]["turn_radius_m"]
+    document["uav"]["turn_radius_m"] = "wide"  # a missing one takes the format's default (2000 m)
     scenario = tmp_path / "bad.json"
     scenario.write_text(json.dumps(document))
     result = subprocess.run([sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--duration-s", "1"],
                             cwd=REPO, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
-    assert "uav.turn_radius_m" in result.stderr
+    assert "uav.turn_radius_m" in result.stderr and "Traceback" not in result.stderr
