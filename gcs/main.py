@@ -25,6 +25,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from gcs import package_version
 from gcs.api.errors import error_responses
 from gcs.api.middleware import BearerToken, BodyLimit, ErrorBoundary
 from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
@@ -240,7 +241,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                      settings.database_path)
             yield
 
-    app = FastAPI(title="swarm-recovery ground control", description=DESCRIPTION, version="0.1.0",
+    app = FastAPI(title="swarm-recovery ground control", description=DESCRIPTION, version=package_version(),
                   lifespan=lifespan, dependencies=[Depends(_reject_unknown_query)])
     app.state.settings = settings
     _install_error_handlers(app)

@@ -164,5 +164,7 @@ def run(args: argparse.Namespace) -> int:
 
     from gcs.main import create_app
 
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
+    # A request still running at SIGTERM (a long plan) must not hold the shutdown past the uploads' own grace.
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info",
+                timeout_graceful_shutdown=int(settings.upload_shutdown_timeout_s) + 5)
     return 0

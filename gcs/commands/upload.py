@@ -68,7 +68,10 @@ def _connection_settings(args) -> ConnectionSettings:
                               # As in the service: a passphrase means signed traffic only, unless
                               # RECOVERY_REQUIRE_SIGNING=false says otherwise.
                               signing_required=args.require_signing or (passphrase is not None
-                                                                        and settings.require_signing))
+                                                                        and settings.require_signing),
+                              # As in the service: with UAV ids configured, no other id is heard at all.
+                              allowed_system_ids=(settings.uav_system_id_set | {settings.mother_system_id}
+                                                  if settings.uav_system_id_set else None))
 
 
 def _missions(args):

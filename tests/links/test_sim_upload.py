@@ -59,7 +59,8 @@ def _upload(process, missions, options=None):
 
         time.sleep(1.5)  # a few heartbeats after the switch to AUTO
         modes = {sid: registry.get(sid).mode for sid in UAV_IDS if sid in registry.vehicles()}
-        held = {sid: _download(MissionClient(connection, sid)) for sid in (1, 30)}
+        # The read-back uses the upload's own timing: on a lossy link that means its extra retries.
+        held = {sid: _download(MissionClient(connection, sid, timing=options.timing)) for sid in (1, 30)}
     return UploadRun(results, elapsed, modes, monitor, observed, held)
 
 
