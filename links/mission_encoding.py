@@ -155,6 +155,16 @@ def _loiter_split(segment: Segment, options: EncodingOptions) -> _LoiterSplit:
     return _LoiterSplit(full_turns, radius_m, rest)
 
 
+def without_rounding_turns(path: Path) -> Path:
+    """The decoded path as a person should read it: the corner turns that only absorb degE7 rounding where legs
+    meet (CORNER_RADIUS_M arcs turning no more than CORNER_TOLERANCE_RAD) left out. Real corners stay. Positions
+    move by at most a couple of centimetres; plan on the decoded path itself, which is exact."""
+    kept = tuple(segment for segment in path.segments
+                 if not (segment.length_m <= 2.0 * CORNER_RADIUS_M * CORNER_TOLERANCE_RAD
+                         and abs(segment.turn_rad) <= CORNER_TOLERANCE_RAD))
+    return Path(path.start, kept)
+
+
 def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int:
     """How many items encode_path(path, ..., options) makes, without making them: to refuse a mission too
     large for the autopilot (MAVLink counts items in 16 bits) before spending the time to build it."""

@@ -205,3 +205,17 @@ def test_speed_is_an_airspeed_by_default_and_decodes_from_either_type():
         assert decode_mission(items, FRAME).speed_m_s == pytest.approx(25.0)
     with pytest.raises(EncodingError, match="speed_type"):
         EncodingOptions(speed_m_s=25.0, speed_type=2)
+
+
+def test_a_decoded_route_reads_without_its_rounding_turns():
+    from links.mission_encoding import CORNER_RADIUS_M, without_rounding_turns
+    from planner.path import Path, Pose, Segment
+
+    rounding = Segment.arc(CORNER_RADIUS_M, 2e-7)          # what degE7 rounding leaves where legs meet
+    corner = Segment.arc(CORNER_RADIUS_M, 0.5)               # a real waypoint corner
+    path = Path(Pose(0.0, 0.0, 0.0), (Segment.line(1000.0), rounding, Segment.line(500.0), corner,
+                                      Segment.line(200.0), Segment.arc(3000.0, 1e-3)))
+    shown = without_rounding_turns(path)
+    assert shown.segments == (Segment.line(1000.0), Segment.line(500.0), corner, Segment.line(200.0),
+                              Segment.arc(3000.0, 1e-3))
+    assert shown.end.distance_to_m(path.end) < 0.02

@@ -12,6 +12,7 @@ from gcs.deps import ServicesDep
 from gcs.schemas import OriginModel, RouteModel
 from gcs.services.live_problem import frame_of
 from gcs.services.plans import default_origin
+from links.mission_encoding import without_rounding_turns
 
 router = APIRouter(tags=["mother"])
 
@@ -20,7 +21,8 @@ router = APIRouter(tags=["mother"])
 async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRouteOut:
     origin: OriginModel = default_origin(services.settings)
     route = await anyio.to_thread.run_sync(services.routes.route, frame_of(origin), refresh)
-    path = path_to_model(route.path)
+    # Shown without the micrometre turns that only absorb coordinate rounding (planning uses the exact path).
+    path = path_to_model(without_rounding_turns(route.path))
     return MotherRouteOut(system_id=route.system_id, origin=origin, speed_m_s=route.speed_m_s,
                           item_count=route.item_count, length_m=route.path.length_m,
                           route=RouteModel(start=path.start, segments=path.segments))
