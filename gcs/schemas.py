@@ -13,9 +13,9 @@ error locations read "mother.route.segments[2].radius_m" with no union tag in th
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictInt, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
 from links.geodesy import DEFAULT_ORIGIN
@@ -249,6 +249,22 @@ class SolverModel(StrictModel):
         return self
 
 
+def _duplicate_uav_id(uavs: Any) -> PydanticCustomError | None:
+    """The error for the first repeated UAV id in a list of UAV entries (raw or validated), if any."""
+    if not isinstance(uavs, list):
+        return None
+    first_index_of_id: dict[Any, int] = {}
+    for index, uav in enumerate(uavs):
+        uav_id = uav.get("id") if isinstance(uav, dict) else None
+        if not isinstance(uav_id, int) or isinstance(uav_id, bool):
+            continue
+        if uav_id in first_index_of_id:
+            return field_error(f"uavs[{index}].id",
+                               f"duplicate UAV id {uav_id} (also uavs[{first_index_of_id[uav_id]}].id)")
+        first_index_of_id[uav_id] = index
+    return None
+
+
 class ScenarioModel(StrictModel):
     """Everything the planner needs: the swarm at the epoch, the mother's route, parameters."""
 
@@ -261,18 +277,30 @@ class ScenarioModel(StrictModel):
     uavs: list[UavStateModel]
     solver: SolverModel = Field(default_factory=SolverModel)
 
+    @model_validator(mode="wrap")
+    @classmethod
+    def _duplicates_reported_with_other_errors(cls, data: Any, handler: Any) -> ScenarioModel:
+        """A duplicate UAV id is named beside the other errors, not only once they are fixed: the after
+        validator below runs only on a document that is otherwise valid."""
+        try:
+            return handler(data)
+        except ValidationError as error:
+            duplicate = _duplicate_uav_id(data.get("uavs") if isinstance(data, dict) else None)
+            if duplicate is None:
+                raise
+            kept = [{"type": PydanticCustomError(d["type"], d["msg"].replace("{", "{{").replace("}", "}}"),
+                                                 d.get("ctx")), "loc": d["loc"], "input": d["input"]}
+                    for d in error.errors()]
+            kept.append({"type": duplicate, "loc": (), "input": data})
+            raise ValidationError.from_exception_data(error.title, kept) from None
+
     @model_validator(mode="after")
     def _check_swarm(self) -> ScenarioModel:
         if not self.uavs:
             raise field_error("uavs", "the swarm is empty: give at least one UAV")
-        first_index_of_id: dict[int, int] = {}
-        for index, uav in enumerate(self.uavs):
-            if uav.id in first_index_of_id:
-                raise field_error(
-                    f"uavs[{index}].id",
-                    f"duplicate UAV id {uav.id} (also uavs[{first_index_of_id[uav.id]}].id)",
-                )
-            first_index_of_id[uav.id] = index
+        duplicate = _duplicate_uav_id([uav.model_dump() for uav in self.uavs])
+        if duplicate is not None:
+            raise duplicate
         if self.solver.method == "exact" and len(self.uavs) > self.solver.exact_max_uavs:
             # The subset DP needs 2^N * N memory: refuse here rather than exhaust the machine.
             raise field_error("solver.method", f"'exact' is limited to solver.exact_max_uavs = "

@@ -265,3 +265,16 @@ def test_plan_model_forbids_unknown_fields(plan, scenario):
     data["uavs"][0]["eta_s"] = 3
     with pytest.raises(ValueError, match="eta_s"):
         PlanModel.model_validate(copy.deepcopy(data))
+
+
+def test_a_duplicate_uav_id_is_named_beside_the_other_errors():
+    from gcs.scenario_io import ScenarioError, parse_scenario
+    from tests.gcs.conftest import hand_made_scenario_data
+
+    data = hand_made_scenario_data()
+    data["uavs"].append(dict(data["uavs"][0]))
+    data["uavs"][1]["heading_deg"] = 9999
+    with pytest.raises(ScenarioError) as caught:
+        parse_scenario(data)
+    fields = caught.value.fields
+    assert "uavs[1].heading_deg" in fields and f"uavs[{len(data['uavs']) - 1}].id" in fields
