@@ -271,22 +271,7 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> ScenarioModel:
         raise ScenarioError(source, validation_issues(error)) from None
     except RecursionError:  # deep nesting that was not decoded by decode_json_document
         raise ScenarioError(source, [FieldIssue("", "nested far too deeply")]) from None
-    issues = _planner_input_issues(scenario)
-    if issues:
-        raise ScenarioError(source, issues)
     return scenario
-
-
-def _planner_input_issues(scenario: ScenarioModel) -> list[FieldIssue]:
-    """Values the schema accepts but the planner cannot take, which would otherwise fail deep inside it.
-
-    The schema is the right home for these rules; once gcs.schemas bounds a field, its check here never fires.
-    """
-    issues = []
-    if scenario.solver.seed < 0:
-        # numpy's generators take only non-negative seeds (ValueError: expected non-negative integer).
-        issues.append(FieldIssue("solver.seed", f"must be 0 or more, got {brief_value(scenario.solver.seed)}"))
-    return issues
 
 
 def _json_kind(data: Any) -> str:

@@ -70,7 +70,7 @@ SCENARIO_CASES = [
     ("1e300 m segment", _scenario_text(lambda d: d["mother"]["route"]["segments"][0].update(length_m=1e300)).encode(),
      ["mother.route.segments[0].length_m", "out of range"]),
     ("negative seed", _scenario_text(lambda d: d.update(solver={"method": "ga", "seed": -1})).encode(),
-     ["solver.seed", "0 or more"]),
+     ["solver.seed", "greater than or equal to 0"]),
     ("NaN", _with_literal(("recovery",), '{"alpha": NaN}').encode(), ["recovery.alpha", "NaN"]),
     ("deep nesting beyond the JSON reader", _deep(100_000).encode(), ["nested far too deeply"]),
     ("deep nesting the reader takes", _deep(200).encode(), ["name[0]", "nested too deeply"]),
