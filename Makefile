@@ -4,8 +4,12 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# Every directory of Python the linters and the formatter look at.
+PACKAGES := planner gcs links sim tests bench tools
+# What mypy checks: strict on planner/ and links/ (pyproject.toml), default on the rest. tests/ is not type-checked.
+TYPED_PACKAGES := planner links gcs sim bench tools
 
-.PHONY: venv test test-fast lint demo bench clean
+.PHONY: venv test test-fast lint format coverage demo bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,14 +20,23 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/ruff check planner gcs links sim tests bench tools
+	$(BIN)/ruff check $(PACKAGES)
 	$(BIN)/python -m pytest -q
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not sitl"
 
 lint: $(STAMP)
-	$(BIN)/ruff check planner gcs links sim tests bench tools
+	$(BIN)/ruff check $(PACKAGES)
+	$(BIN)/ruff format --check $(PACKAGES)
+	$(BIN)/mypy $(TYPED_PACKAGES)
+
+format: $(STAMP)
+	$(BIN)/ruff format $(PACKAGES)
+	$(BIN)/ruff check --fix $(PACKAGES)
+
+coverage: $(STAMP)
+	$(BIN)/python -m pytest -q --cov=planner --cov=links --cov=sim --cov=gcs --cov-report=term-missing:skip-covered
 
 demo: $(STAMP)
 	$(BIN)/python tools/demo.py
