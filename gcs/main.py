@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import re
 
 from fastapi import Depends, FastAPI, Request, status
 from fastapi.exceptions import RequestValidationError
@@ -31,22 +30,16 @@ from gcs.api.middleware import BearerToken, BodyLimit, ErrorBoundary
 from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
+from gcs.errors import ServiceError, error_kind
 from gcs.scenario_io import validation_issues
-from gcs.services.live_problem import FarFromOriginError, LiveStateError, RouteTrackingError
-from gcs.services.missions import (
-    MissionBuilder,
-    MissionBuildError,
-    MissionBuildTimeoutError,
-    MissionEncodingError,
-    MissionTooLargeError,
-)
+from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService, RouteUnavailableError
-from gcs.services.planning import PlannerUnavailableError, PlanningError, PlanningService, PlanTimeoutError
-from gcs.services.plans import PlanNotFoundError, PlanNotStoredError, PlanService, StoredRecordError
+from gcs.services.planning import PlanningService
+from gcs.services.plans import PlanService
 from gcs.services.track_archive import TrackArchive
 from gcs.services.uploads import UploadConflictError, UploadService
 from gcs.services.vehicle_link import LinkUnavailableError, MissionTransferError, VehicleLink
-from gcs.store import Store, StoreError
+from gcs.store import Store
 from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError
 
@@ -63,12 +56,6 @@ _INT_DIGITS_LIMIT = 4300
 
 def _error(status_code: int, message: str, detail) -> JSONResponse:
     return JSONResponse({"error": message, "detail": detail}, status_code=status_code)
-
-
-def error_kind(error: Exception) -> str:
-    """PlanNotFoundError -> 'plan_not_found': the detail's machine-readable kind."""
-    name = type(error).__name__.removesuffix("Error")
-    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
 def _issues_detail(issues) -> list[dict]:
@@ -148,37 +135,16 @@ def _install_error_handlers(app: FastAPI) -> None:
             response.headers[name] = value
         return response
 
-    @app.exception_handler(PlanningError)
-    async def unplannable(_request: Request, error: PlanningError):
-        message = str(error) + (": " + "; ".join(str(i) for i in error.issues) if error.issues else "")
-        detail = _issues_detail(error.issues) if error.issues else [{"field": "", "message": message}]
-        return _error(422, message, detail)
-
-    @app.exception_handler(LiveStateError)
-    async def stale(_request: Request, error: LiveStateError):
-        return _error(409, str(error), {"missing": list(error.missing), "stale": list(error.stale)})
-
-    @app.exception_handler(StoredRecordError)
-    async def stored_record(_request: Request, error: StoredRecordError):
-        return _error(409, str(error), {"kind": error_kind(error), "issues": _issues_detail(error.issues)})
-
-    @app.exception_handler(PlanNotStoredError)
-    async def not_stored(_request: Request, error: PlanNotStoredError):
-        log.error("%s", error)
-        return _error(503, str(error), {"kind": error_kind(error), "record": error.record.model_dump(mode="json")})
-
-    @app.exception_handler(StoreError)
-    async def store_failed(_request: Request, error: StoreError):
-        log.error("the database refused: %s", error)
-        return _error(503, f"{error}; retry once the database is writable (RECOVERY_DATABASE_PATH)",
-                      {"kind": "store_unavailable"})
+    @app.exception_handler(ServiceError)
+    async def service_error(_request: Request, error: ServiceError):
+        if error.http_status >= 500:
+            log.error("%s: %s", type(error).__name__, error)
+        return _error(error.http_status, error.message(), error.detail())
 
     # GeodesyError and EncodingError are mapped where they arise, with context; these are the backstop.
-    simple = {PlanNotFoundError: 404, MissionBuildError: 404, MissionEncodingError: 422, MissionTooLargeError: 422,
-              FarFromOriginError: 422, GeodesyError: 422, EncodingError: 422, RouteTrackingError: 409,
-              UploadConflictError: 409, MissionTransferError: 502, RouteUnavailableError: 502,
-              LinkUnavailableError: 503, PlannerUnavailableError: 503, PlanTimeoutError: 504,
-              MissionBuildTimeoutError: 504}
+    # The upload-side errors are listed until they join the ServiceError family.
+    simple = {GeodesyError: 422, EncodingError: 422, UploadConflictError: 409, MissionTransferError: 502,
+              RouteUnavailableError: 502, LinkUnavailableError: 503}
     for error_type, status_code in simple.items():
         async def handler(_request: Request, error: Exception, status_code=status_code):
             return _error(status_code, str(error), {"kind": error_kind(error)})

@@ -22,6 +22,8 @@ import threading
 from collections.abc import Iterable
 from pathlib import Path as FilePath
 
+from gcs.errors import ServiceError
+
 SCHEMA_VERSION = 2
 
 _TABLES = """
@@ -67,8 +69,16 @@ SUMMARY_FIELDS = ("id", "source", "created_utc_s", *[name for name in _PLAN_SUMM
 _MIGRATION_BATCH = 200
 
 
-class StoreError(RuntimeError):
-    """The database cannot be opened, read or written (locked, read-only, full, corrupt)."""
+class StoreError(ServiceError, RuntimeError):
+    """The database cannot be opened, read or written (locked, read-only, full, corrupt): 503."""
+
+    http_status = 503
+
+    def message(self) -> str:
+        return f"{self}; retry once the database is writable (RECOVERY_DATABASE_PATH)"
+
+    def detail(self) -> object:
+        return {"kind": "store_unavailable"}
 
 
 def plan_summary_values(document: dict) -> dict:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from gcs.api.models import LivePlanRequest
 from gcs.convert import path_to_model
+from gcs.errors import ServiceError
 from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
 from gcs.services.vehicle_link import ROLE_UAV, VehicleView
 from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
@@ -27,21 +28,30 @@ from planner.route import RouteError, locate_on_route, route_ahead
 MAX_ROUTE_OFFSET_M = 2000.0
 
 
-class RouteTrackingError(ValueError):
-    """The mother is not on her route (too far off it, flying against it, or past its end)."""
+class RouteTrackingError(ServiceError, ValueError):
+    """The mother is not on her route (too far off it, flying against it, or past its end): 409."""
+
+    http_status = 409
 
 
-class FarFromOriginError(ValueError):
+class FarFromOriginError(ServiceError, ValueError):
     """A vehicle is outside the local plane of the plan's origin (links.geodesy's 500 km): 422."""
 
+    http_status = 422
 
-class LiveStateError(RuntimeError):
-    """Telemetry is missing or stale for some vehicles; `missing` and `stale` name their system ids."""
+
+class LiveStateError(ServiceError, RuntimeError):
+    """Telemetry is missing or stale for some vehicles; `missing` and `stale` name their system ids: 409."""
+
+    http_status = 409
 
     def __init__(self, message: str, missing: tuple[int, ...] = (), stale: tuple[int, ...] = ()):
         super().__init__(message)
         self.missing = missing
         self.stale = stale
+
+    def detail(self) -> object:
+        return {"missing": list(self.missing), "stale": list(self.stale)}
 
 
 @dataclass(frozen=True)

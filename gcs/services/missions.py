@@ -21,6 +21,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 from gcs.convert import path_from_model
+from gcs.errors import ServiceError
 from gcs.schemas import PlanModel, UavPlanModel
 from gcs.services.live_problem import frame_of
 from links.geodesy import GeodesyError
@@ -35,21 +36,29 @@ FORMATS = {"json": "application/json", "plan": "application/json", "wpl": "text/
 MAVLINK_MAX_MISSION_ITEMS = 65_535
 
 
-class MissionBuildError(LookupError):
+class MissionBuildError(ServiceError, LookupError):
     """The UAV is not in the plan, or has no path (not recovered): 404."""
 
+    http_status = 404
 
-class MissionEncodingError(ValueError):
+
+class MissionEncodingError(ServiceError, ValueError):
     """The UAV's path cannot be made a mission with these settings (an encoding option, or a path that
     leaves the origin's local plane): 422."""
 
+    http_status = 422
 
-class MissionTooLargeError(ValueError):
+
+class MissionTooLargeError(ServiceError, ValueError):
     """A mission would hold more items than the configured cap or MAVLink allows: 422."""
 
+    http_status = 422
 
-class MissionBuildTimeoutError(RuntimeError):
+
+class MissionBuildTimeoutError(ServiceError, RuntimeError):
     """Encoding the missions took longer than RECOVERY_MISSION_BUILD_TIMEOUT_S: 504."""
+
+    http_status = 504
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 from gcs.convert import plan_to_model
+from gcs.errors import ServiceError
 from gcs.scenario_io import FieldIssue, ScenarioError, parse_scenario, problem_error_issue, to_problem
 from gcs.schemas import PlanModel, ScenarioModel, SolverModel
 from planner.errors import PlannerError, ProblemError
@@ -53,20 +54,36 @@ SOLVER_LIMITS = {"generations": 20_000, "population": 2_000}
 PARENT_CHECK_PERIOD_S = 0.5
 _PR_SET_PDEATHSIG = 1
 
-class PlanningError(ValueError):
-    """The scenario cannot be planned (a value the planner rejects, or a deliberate refusal): 422."""
+class PlanningError(ServiceError, ValueError):
+    """The scenario cannot be planned (a value the planner rejects, or a deliberate refusal): 422.
+
+    Its REST message lists every issue after the summary; the detail gives each issue's field."""
+
+    http_status = 422
 
     def __init__(self, message: str, issues: tuple[FieldIssue, ...] = ()):
         super().__init__(message)
         self.issues = issues
 
+    def message(self) -> str:
+        return str(self) + (": " + "; ".join(str(issue) for issue in self.issues) if self.issues else "")
 
-class PlanTimeoutError(RuntimeError):
+    def detail(self) -> object:
+        if not self.issues:
+            return [{"field": "", "message": self.message()}]
+        return [{"field": issue.field, "message": issue.message} for issue in self.issues]
+
+
+class PlanTimeoutError(ServiceError, RuntimeError):
     """The plan took longer than RECOVERY_PLAN_TIMEOUT_S: 504."""
 
+    http_status = 504
 
-class PlannerUnavailableError(RuntimeError):
+
+class PlannerUnavailableError(ServiceError, RuntimeError):
     """The planner workers broke (a worker died, or was stopped after a timeout); retry: 503."""
+
+    http_status = 503
 
 
 def check_solver_limits(solver: SolverModel, limits: dict[str, float] | None = None) -> None:

@@ -17,6 +17,7 @@ from pydantic import ValidationError
 
 from gcs.api.models import LivePlanRequest, PlanRecord, PlanSummary
 from gcs.core.config import Settings
+from gcs.errors import ServiceError
 from gcs.scenario_io import validation_issues
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel
 from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
@@ -28,8 +29,10 @@ from gcs.store import Store, StoreError
 PLOT_NAMES = ("paths", "timeline", "distance")
 
 
-class PlanNotFoundError(LookupError):
-    """No plan has this id."""
+class PlanNotFoundError(ServiceError, LookupError):
+    """No plan has this id: 404."""
+
+    http_status = 404
 
 
 class PlanNotStoredError(StoreError):
@@ -40,14 +43,26 @@ class PlanNotStoredError(StoreError):
                          "The whole plan record is in detail.record; retry once the database is writable")
         self.record = record
 
+    def message(self) -> str:
+        return str(self)
 
-class StoredRecordError(ValueError):
+    def detail(self) -> object:
+        return {"kind": self.kind, "record": self.record.model_dump(mode="json")}
+
+
+class StoredRecordError(ServiceError, ValueError):
     """A stored plan that this version's rules refuse (stored before they existed): 409."""
+
+    http_status = 409
 
     def __init__(self, plan_id: str, issues: list):
         super().__init__(f"plan {plan_id} was stored by an earlier version with values this version refuses ("
                          + "; ".join(str(issue) for issue in issues[:5]) + "): plan it again")
         self.issues = issues
+
+    def detail(self) -> object:
+        return {"kind": self.kind, "issues": [{"field": issue.field, "message": issue.message}
+                                              for issue in self.issues]}
 
 
 def default_origin(settings: Settings) -> OriginModel:
