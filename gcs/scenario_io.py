@@ -1,7 +1,7 @@
 """Reading a scenario file into a validated model and a planner problem, with errors that name fields.
 
 Every user mistake (missing file, bad JSON, schema violation, a value the planner rejects) becomes one
-ScenarioError listing "field: message" lines such as "uavs[3].id: duplicate UAV id 7".
+InvalidScenarioError listing "field: message" lines such as "uavs[3].id: duplicate UAV id 7".
 
 Hostile files are refused the same way, before pydantic or the planner see them, because Python's own
 JSON reader turns them into exceptions that are not user errors:
@@ -83,7 +83,7 @@ class DocumentError(ValueError):
         return tuple(issue.field for issue in self.issues)
 
 
-class ScenarioError(DocumentError):
+class InvalidScenarioError(DocumentError):
     """A scenario that cannot be planned, each issue naming its field (e.g. "uavs[3].id: duplicate UAV id 7")."""
 
     def __init__(self, source: str, issues: list[FieldIssue]):
@@ -260,17 +260,17 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> ScenarioModel:
     """Validate already-decoded JSON data (from decode_json_document, or a REST body)."""
     if not isinstance(data, dict):
         issue = FieldIssue("", f"the scenario must be a JSON object, got {_json_kind(data)}")
-        raise ScenarioError(source, [issue])
+        raise InvalidScenarioError(source, [issue])
     issues = number_issues(data)
     if issues:
         # Checked before pydantic, which would report these values less clearly or pass them on.
-        raise ScenarioError(source, issues)
+        raise InvalidScenarioError(source, issues)
     try:
         scenario = ScenarioModel.model_validate(data)
     except ValidationError as error:
-        raise ScenarioError(source, validation_issues(error)) from None
+        raise InvalidScenarioError(source, validation_issues(error)) from None
     except RecursionError:  # deep nesting that was not decoded by decode_json_document
-        raise ScenarioError(source, [FieldIssue("", "nested far too deeply")]) from None
+        raise InvalidScenarioError(source, [FieldIssue("", "nested far too deeply")]) from None
     return scenario
 
 
@@ -309,7 +309,7 @@ def load_scenario(path: str | FilePath) -> ScenarioModel:
     try:
         document = read_json_file(path, "scenario")
     except DocumentError as error:
-        raise ScenarioError(error.source, list(error.issues)) from None
+        raise InvalidScenarioError(error.source, list(error.issues)) from None
     return parse_scenario(document, str(path))
 
 
@@ -323,7 +323,7 @@ def to_problem(scenario: ScenarioModel, source: str = "<scenario>",
     try:
         return scenario_to_problem(scenario, limits)
     except ProblemError as error:
-        raise ScenarioError(source, [problem_error_issue(error)]) from None
+        raise InvalidScenarioError(source, [problem_error_issue(error)]) from None
 
 
 def load_problem(path: str | FilePath) -> tuple[ScenarioModel, RecoveryProblem]:

@@ -12,7 +12,7 @@ from pathlib import Path as FilePath
 
 from gcs.commands.common import EXIT_USER_ERROR, print_error
 from gcs.convert import plan_to_model
-from gcs.scenario_io import ScenarioError, load_problem, problem_error_issue
+from gcs.scenario_io import InvalidScenarioError, load_problem, problem_error_issue
 from gcs.schemas import PlanModel
 from planner.errors import PlannerError, ProblemError
 from planner.solve import plan_recovery
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         scenario, problem = load_problem(args.scenario)
         plan = plan_recovery(problem)
-    except ScenarioError as error:
+    except InvalidScenarioError as error:
         print_error(str(error))
         return EXIT_USER_ERROR
     except ProblemError as error:

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 from gcs.convert import plan_to_model
 from gcs.errors import ServiceError
-from gcs.scenario_io import FieldIssue, ScenarioError, parse_scenario, problem_error_issue, to_problem
+from gcs.scenario_io import FieldIssue, InvalidScenarioError, parse_scenario, problem_error_issue, to_problem
 from gcs.schemas import PlanModel, ScenarioModel, SolverModel
 from planner.errors import PlannerError, ProblemError
 from planner.limits import PlannerLimits
@@ -124,7 +124,7 @@ def planning_outcome(compute: Callable[[], dict]) -> PlanningOutcome:
     (a bad scenario, a refusal, the worker's memory limit) become answers."""
     try:
         return PlanningOutcome(compute())
-    except ScenarioError as error:
+    except InvalidScenarioError as error:
         return PlanningOutcome(None, "invalid scenario", tuple((i.field, i.message) for i in error.issues))
     except ProblemError as error:
         issue = problem_error_issue(error)

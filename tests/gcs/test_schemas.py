@@ -18,7 +18,7 @@ from gcs.convert import (
     segment_from_model,
     segment_to_model,
 )
-from gcs.scenario_io import ScenarioError, load_problem, load_scenario, parse_scenario
+from gcs.scenario_io import InvalidScenarioError, load_problem, load_scenario, parse_scenario
 from gcs.schemas import PlanModel, RecoveryModel, ScenarioModel, SegmentModel, SolverModel, UavParametersModel
 from planner.path import Segment
 from planner.problem import RecoveryParameters, SolverSettings
@@ -26,7 +26,7 @@ from tests.gcs.conftest import UAV2_RECOVERY_S, hand_made_plan, hand_made_scenar
 
 
 def _issues_of(data) -> list[str]:
-    with pytest.raises(ScenarioError) as caught:
+    with pytest.raises(InvalidScenarioError) as caught:
         parse_scenario(data)
     return [str(issue) for issue in caught.value.issues]
 
@@ -98,25 +98,25 @@ def test_every_problem_is_reported_at_once():
         data["uav"] = {"speed_m_s": 0}
         data["uavs"][0]["bogus"] = 1
 
-    with pytest.raises(ScenarioError) as caught:
+    with pytest.raises(InvalidScenarioError) as caught:
         parse_scenario(_mutated(break_twice))
     assert set(caught.value.fields) == {"uav.speed_m_s", "uavs[0].bogus"}
 
 
 def test_file_errors_are_scenario_errors(tmp_path):
-    with pytest.raises(ScenarioError, match="cannot read"):
+    with pytest.raises(InvalidScenarioError, match="cannot read"):
         load_scenario(tmp_path / "missing.json")
     broken = tmp_path / "broken.json"
     broken.write_text('{"uavs": [}')
-    with pytest.raises(ScenarioError, match="not valid JSON: .* line 1 column 11"):
+    with pytest.raises(InvalidScenarioError, match="not valid JSON: .* line 1 column 11"):
         load_scenario(broken)
     array = tmp_path / "array.json"
     array.write_text("[1, 2]")
-    with pytest.raises(ScenarioError, match="must be a JSON object"):
+    with pytest.raises(InvalidScenarioError, match="must be a JSON object"):
         load_scenario(array)
     nan = tmp_path / "nan.json"
     nan.write_text(json.dumps(hand_made_scenario_data()).replace("20000.0", "NaN", 1))
-    with pytest.raises(ScenarioError, match=r"uavs\[0\].east_m"):
+    with pytest.raises(InvalidScenarioError, match=r"uavs\[0\].east_m"):
         load_scenario(nan)
 
 
@@ -268,13 +268,13 @@ def test_plan_model_forbids_unknown_fields(plan, scenario):
 
 
 def test_a_duplicate_uav_id_is_named_beside_the_other_errors():
-    from gcs.scenario_io import ScenarioError, parse_scenario
+    from gcs.scenario_io import InvalidScenarioError, parse_scenario
     from tests.gcs.conftest import hand_made_scenario_data
 
     data = hand_made_scenario_data()
     data["uavs"].append(dict(data["uavs"][0]))
     data["uavs"][1]["heading_deg"] = 9999
-    with pytest.raises(ScenarioError) as caught:
+    with pytest.raises(InvalidScenarioError) as caught:
         parse_scenario(data)
     fields = caught.value.fields
     assert "uavs[1].heading_deg" in fields and f"uavs[{len(data['uavs']) - 1}].id" in fields

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from gcs.scenario_io import (
     MAX_NUMBER_ISSUES,
-    ScenarioError,
+    InvalidScenarioError,
     brief_value,
     number_issues,
     parse_scenario,
@@ -67,6 +67,6 @@ def test_a_document_of_many_bad_numbers_lists_a_few_and_says_there_are_more():
     data["description"] = [float("nan")] * 10_000
     issues = number_issues(data)
     assert len(issues) == MAX_NUMBER_ISSUES + 1 and "more numbers" in issues[-1].message
-    with pytest.raises(ScenarioError) as caught:
+    with pytest.raises(InvalidScenarioError) as caught:
         parse_scenario(data)
     assert len(str(caught.value).splitlines()) == MAX_NUMBER_ISSUES + 2  # the heading, the issues, "more"
