@@ -21,6 +21,7 @@ from gcs.schemas import (
     UavStateModel,
 )
 from planner.angles import compass_deg_to_math_rad, math_rad_to_compass_deg
+from planner.homotopy import Homotopy
 from planner.limits import PlannerLimits
 from planner.path import Path, Pose, Segment
 from planner.problem import RecoveryParameters, RecoveryProblem, SolverSettings, UavState
@@ -79,7 +80,7 @@ def path_from_model(route: RouteModel | PathModel) -> Path:
     return Path(pose_from_model(route.start), tuple(segment_from_model(s) for s in route.segments))
 
 
-def path_to_model(path: Path, homotopy: str | None = None, base_word: str | None = None) -> PathModel:
+def path_to_model(path: Path, homotopy: Homotopy | None = None, base_word: str | None = None) -> PathModel:
     return PathModel(
         start=pose_to_model(path.start),
         segments=[segment_to_model(segment) for segment in path.segments],

@@ -19,6 +19,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictInt, Va
 from pydantic_core import PydanticCustomError
 
 from links.geodesy import DEFAULT_ORIGIN
+from planner.homotopy import Homotopy
 from planner.problem import MAX_COORDINATE_M, MAX_SPEED_M_S, MAX_TIME_LIMIT_S, MIN_SPEED_M_S, MIN_TURN_RADIUS_M
 
 # The geodetic origin used when a scenario gives none: the project-wide default of links.geodesy
@@ -37,6 +38,8 @@ MAX_SEED = 2**63 - 1
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Probability = Annotated[float, Field(ge=0, le=1)]
+SegmentKind = Literal["line", "arc"]
+TurnDirection = Literal["left", "right"]
 HeadingDeg = Annotated[float, Field(ge=-360, le=360, description="compass degrees, 0 = north, clockwise")]
 # Strict: true, "7" and 7.0 are not system ids. MAVLink system ids are one byte, and 0 means "everyone".
 SystemId = Annotated[StrictInt, Field(ge=1, le=255, description="MAVLink system id, an integer from 1 to 255")]
@@ -128,10 +131,10 @@ def _segment_json_schema(schema: dict) -> None:
 class SegmentModel(StrictModel):
     model_config = ConfigDict(json_schema_extra=_segment_json_schema)
 
-    kind: Literal["line", "arc"]
+    kind: SegmentKind
     length_m: NonNegativeFloat
     radius_m: PositiveFloat | None = Field(default=None, description="arcs only")
-    turn: Literal["left", "right"] | None = Field(default=None, description="arcs only")
+    turn: TurnDirection | None = Field(default=None, description="arcs only")
 
     @model_validator(mode="after")
     def _check_kind_fields(self) -> SegmentModel:
@@ -331,8 +334,8 @@ class PathModel(StrictModel):
     start: PoseModel
     segments: list[SegmentModel]
     length_m: NonNegativeFloat
-    homotopy: str | None = Field(
-        default=None, description="the construction that made the length: 'dubins', '1', '2', '3'"
+    homotopy: Homotopy | None = Field(
+        default=None, description="the construction that made the length: 'dubins' (none needed), '1', '2', '3'"
     )
     base_word: str | None = Field(default=None, description="the Dubins word the path stretches, e.g. 'LSR'")
 

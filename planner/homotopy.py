@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import cast
+from typing import Literal, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -33,10 +33,14 @@ from planner.errors import PlannerError, UncoveredLengthError
 from planner.path import Path, Pose, Segment
 
 TWO_PI = 2.0 * math.pi
+# The constructions as integer codes, for the vectorised predicate (construction_for_extra), and as the names a
+# path carries (ShapedPath.homotopy, the plan's JSON): "dubins" is a path that needed no stretch.
 HOMOTOPY_NONE = 0
-HOMOTOPY_BUMP = 1        # "1"
-HOMOTOPY_LOOPS = 2       # "2"
-HOMOTOPY_LEGGED_BUMP = 3  # "3"
+HOMOTOPY_BUMP = 1
+HOMOTOPY_LOOPS = 2
+HOMOTOPY_LEGGED_BUMP = 3
+Homotopy = Literal["dubins", "1", "2", "3"]
+HOMOTOPY_NAMES: dict[int, Homotopy] = {HOMOTOPY_BUMP: "1", HOMOTOPY_LOOPS: "2", HOMOTOPY_LEGGED_BUMP: "3"}
 
 # A path's length and end pose are checked to these tolerances before it is returned.
 LENGTH_TOLERANCE_M = 1e-3
@@ -168,7 +172,7 @@ class PathVariant:
 @dataclass(frozen=True)
 class ShapedPath:
     path: Path
-    homotopy: str          # "dubins" (no stretch needed), "1", "2" or "3"
+    homotopy: Homotopy
     base_word: str
     extra_m: float
     variant: PathVariant
@@ -245,7 +249,6 @@ def _build(word: DubinsPath, extra_m: float, code: int, turn_radius_m: float,
         return ShapedPath(word.to_path().without_empty_segments(), "dubins", word.word, 0.0, variant)
     if code == HOMOTOPY_BUMP:
         stretched = _bump(line_m, extra_m, turn_radius_m, side)
-        homotopy = "1"
     elif code == HOMOTOPY_LOOPS:
         loops = _loops(extra_m, turn_radius_m, side, variant.tight_loops)
         if word.word in CSC_WORDS:
@@ -253,17 +256,15 @@ def _build(word: DubinsPath, extra_m: float, code: int, turn_radius_m: float,
             stretched = (Segment.line(before), loops, Segment.line(line_m - before))
         else:
             # CCC words have no straight segment: loop at the start pose, before the first arc.
-            return _finish(word, (loops, first, middle, last), "2", extra_m, variant)
-        homotopy = "2"
+            return _finish(word, (loops, first, middle, last), HOMOTOPY_NAMES[code], extra_m, variant)
     elif code == HOMOTOPY_LEGGED_BUMP:
         stretched = _legged_bump(line_m, extra_m, turn_radius_m, side, variant.position)
-        homotopy = "3"
     else:
         raise PlannerError(f"internal: unknown construction {code}")
-    return _finish(word, (first, *stretched, last), homotopy, extra_m, variant)
+    return _finish(word, (first, *stretched, last), HOMOTOPY_NAMES[code], extra_m, variant)
 
 
-def _finish(word: DubinsPath, segments: tuple[Segment, ...], homotopy: str, extra_m: float,
+def _finish(word: DubinsPath, segments: tuple[Segment, ...], homotopy: Homotopy, extra_m: float,
             variant: PathVariant) -> ShapedPath:
     path = Path(word.start, tuple(segments)).without_empty_segments()
     return ShapedPath(path, homotopy, word.word, float(extra_m), variant)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from planner.homotopy import Homotopy
 from planner.path import Path, Pose
 
 
@@ -31,7 +32,7 @@ class UavPlan:
     recovery_time_s: float | None = None
     recovery_pose: Pose | None = None
     path: Path | None = None
-    homotopy: str | None = None          # which construction made the path length: "dubins", "1", "2", "3"
+    homotopy: Homotopy | None = None     # which construction made the path length
     base_word: str | None = None         # the Dubins word the path is built on
 
 

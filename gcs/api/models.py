@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from gcs.schemas import (
     AirspeedMS,
@@ -18,13 +18,13 @@ from gcs.schemas import (
     RouteModel,
     ScenarioModel,
     SolverModel,
+    StrictModel,
     SystemId,
     UavId,
     UavParametersModel,
 )
 
-PLAN_SOURCES = ("live", "scenario")
-PROFILES = ("arc", "loiter", "waypoints")
+PlanSource = Literal["live", "scenario"]
 
 # Mission-building options, shared by uploads and GET /plans/{id}/missions/{uav_id}. Below 0.1 m a chord
 # tolerance only multiplies the waypoints (1e-12 once made millions and froze the service); a relative
@@ -38,14 +38,10 @@ MissionAltitudeM = Annotated[float, Field(ge=-500, le=20_000, description="missi
                                           "-500 to 20000 m")]
 
 
-class ApiModel(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
 # ---------------------------------------------------------------- requests
 
 
-class LivePlanRequest(ApiModel):
+class LivePlanRequest(StrictModel):
     """Plan from the ingested telemetry, for an epoch lead_time_s (vehicle seconds) after the newest report."""
 
     source: Literal["live"]
@@ -64,7 +60,7 @@ class LivePlanRequest(ApiModel):
     solver: SolverModel = Field(default_factory=SolverModel)
 
 
-class UploadRequest(ApiModel):
+class UploadRequest(StrictModel):
     start: bool = Field(default=False, description="make the first item current (item 1 with leading_home_item, "
                         "else 0) and switch each UAV to AUTO")
     profile: Literal["arc", "loiter", "waypoints"] = Field(
@@ -81,11 +77,11 @@ class UploadRequest(ApiModel):
 # ---------------------------------------------------------------- plans
 
 
-class PlanRecord(ApiModel):
+class PlanRecord(StrictModel):
     """A stored plan: the plan itself, the scenario it was made from, and when it is for."""
 
     id: str
-    source: Literal["live", "scenario"]
+    source: PlanSource
     created_utc_s: float
     epoch_utc_s: float | None = Field(description="vehicle UTC of the plan's time 0 (live plans); null otherwise")
     lead_time_s: float | None = None
@@ -93,7 +89,7 @@ class PlanRecord(ApiModel):
     plan: PlanModel
 
 
-class PlanSummary(ApiModel):
+class PlanSummary(StrictModel):
     id: str
     source: str
     created_utc_s: float
@@ -108,7 +104,7 @@ class PlanSummary(ApiModel):
 # ---------------------------------------------------------------- uploads
 
 
-class VehicleUploadStatus(ApiModel):
+class VehicleUploadStatus(StrictModel):
     uav_id: int
     system_id: int
     step: str
@@ -123,7 +119,7 @@ class VehicleUploadStatus(ApiModel):
     late: bool | None = Field(default=None, description="finished after the plan's epoch (live plans)")
 
 
-class UploadRecord(ApiModel):
+class UploadRecord(StrictModel):
     """`interrupted`: the service stopped (a crash, a kill) while this upload ran; each vehicle keeps the step
     it had reached, and what it holds is unknown until it is uploaded again."""
 
@@ -139,7 +135,7 @@ class UploadRecord(ApiModel):
 # ---------------------------------------------------------------- vehicles and route
 
 
-class VehicleOut(ApiModel):
+class VehicleOut(StrictModel):
     system_id: int
     role: str
     mode: str
@@ -165,7 +161,7 @@ class VehicleOut(ApiModel):
                              "position (e.g. too far from RECOVERY_ORIGIN_* for the local plane)")
 
 
-class MotherRouteOut(ApiModel):
+class MotherRouteOut(StrictModel):
     system_id: int
     origin: OriginModel
     speed_m_s: float | None
@@ -177,7 +173,7 @@ class MotherRouteOut(ApiModel):
 # ---------------------------------------------------------------- execution
 
 
-class UavExecution(ApiModel):
+class UavExecution(StrictModel):
     id: int
     system_id: int
     planned_recovered: bool
@@ -194,7 +190,7 @@ class UavExecution(ApiModel):
     status: Literal["captured", "pending", "missed", "not planned", "no telemetry"]
 
 
-class ExecutionOut(ApiModel):
+class ExecutionOut(StrictModel):
     plan_id: str
     epoch_utc_s: float | None
     vehicle_time_s: float | None = Field(description="the mother's clock now, s from the epoch")
@@ -203,7 +199,7 @@ class ExecutionOut(ApiModel):
     uavs: list[UavExecution]
 
 
-class HealthOut(ApiModel):
+class HealthOut(StrictModel):
     status: Literal["ok", "degraded"] = Field(description="degraded: the service answers, but cannot plan live "
                                                           "(reason says why)")
     mavlink: bool = Field(description="a MAVLink link is open")

@@ -15,7 +15,7 @@ from pathlib import Path as FilePath
 import anyio.to_thread
 from pydantic import ValidationError
 
-from gcs.api.models import LivePlanRequest, PlanRecord, PlanSummary
+from gcs.api.models import LivePlanRequest, PlanRecord, PlanSource, PlanSummary
 from gcs.core.config import Settings
 from gcs.errors import ServiceError
 from gcs.scenario_io import validation_issues
@@ -78,7 +78,7 @@ class PlanService:
         self._link = link
         self._routes = routes
 
-    async def _save(self, source: str, scenario: ScenarioModel, plan: PlanModel, epoch_utc_s: float | None,
+    async def _save(self, source: PlanSource, scenario: ScenarioModel, plan: PlanModel, epoch_utc_s: float | None,
                     lead_time_s: float | None) -> PlanRecord:
         record = PlanRecord(id=uuid.uuid4().hex[:12], source=source, created_utc_s=time.time(),
                             epoch_utc_s=epoch_utc_s, lead_time_s=lead_time_s, scenario=scenario, plan=plan)

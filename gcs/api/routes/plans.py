@@ -15,6 +15,7 @@ from gcs.api.models import (
     LoiterRadiusStepM,
     MissionAltitudeM,
     PlanRecord,
+    PlanSource,
     PlanSummary,
 )
 from gcs.deps import ServicesDep
@@ -25,7 +26,7 @@ from gcs.services.plans import PLOT_NAMES, render_plot
 router = APIRouter(prefix="/plans", tags=["plans"])
 
 
-def _body_kind(value) -> str:
+def _body_kind(value: object) -> PlanSource:
     source = value.get("source") if isinstance(value, dict) else getattr(value, "source", None)
     return "live" if source == "live" else "scenario"
 
