@@ -47,9 +47,9 @@ def _sample_path_km(path_model, points: int = _ROUTE_DRAW_POINTS):
 
 
 def _heading_vector(pose: PoseModel) -> tuple[float, float]:
-    """Unit vector (east, north) of a compass heading."""
-    heading_rad = np.radians(pose.heading_deg)
-    return float(np.sin(heading_rad)), float(np.cos(heading_rad))
+    """Unit vector (east, north) of a compass heading (clockwise from north, so east is its sine)."""
+    compass_rad = np.radians(pose.heading_deg)
+    return float(np.sin(compass_rad)), float(np.cos(compass_rad))
 
 
 def plot_paths(plan: PlanModel, file: str | FilePath) -> FilePath:
