@@ -175,6 +175,29 @@ def _reject_unknown_query(request: Request) -> None:
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
+    """The service's FastAPI app, assembled from its settings; nothing opens until uvicorn starts it.
+
+    The store, the MAVLink links, the planner workers, the mission builder and the track archive are opened in
+    the app's lifespan (so importing or creating the app has no side effect) and closed in reverse order when
+    it stops, uploads first.
+
+    Parameters
+    ----------
+    settings
+        The service's settings; by default read from the ``RECOVERY_*`` environment variables.
+
+    Returns
+    -------
+    FastAPI
+        The app, with its routes, its error handlers (one for the ServiceError family) and its middleware
+        (error boundary, body limit, bearer token).
+
+    Examples
+    --------
+    >>> app = create_app(Settings(mavlink_urls=""))
+    >>> [path for path in app.openapi()["paths"] if path.startswith("/plans")][:2]
+    ['/plans', '/plans/{plan_id}']
+    """
     settings = settings or Settings()
 
     @contextlib.asynccontextmanager

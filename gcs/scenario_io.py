@@ -327,6 +327,36 @@ def to_problem(scenario: ScenarioModel, source: str = "<scenario>",
 
 
 def load_problem(path: str | FilePath) -> tuple[ScenarioModel, RecoveryProblem]:
-    """The validated scenario at path and the planner problem it describes."""
+    """The validated scenario at path and the planner problem it describes.
+
+    Parameters
+    ----------
+    path
+        A scenario JSON file (the format of gcs.schemas.ScenarioModel; examples/ holds some).
+
+    Returns
+    -------
+    tuple of (ScenarioModel, RecoveryProblem)
+        The scenario as read, and the problem planner.solve.plan_recovery takes.
+
+    Raises
+    ------
+    InvalidScenarioError
+        The file cannot be read, is not sound JSON, or holds values the schema or the planner refuses; each
+        issue names its field ("uavs[3].id: duplicate UAV id 7").
+
+    Examples
+    --------
+    >>> import json, pathlib, tempfile
+    >>> scenario = {"mother": {"speed_m_s": 150, "route": {"start": {"east_m": 0, "north_m": 0,
+    ...             "heading_deg": 90}, "segments": [{"kind": "line", "length_m": 300000}]}},
+    ...             "uavs": [{"id": 1, "east_m": 20000, "north_m": 30000, "heading_deg": 180}]}
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = pathlib.Path(folder, "one_uav.json")
+    ...     _ = path.write_text(json.dumps(scenario))
+    ...     _, problem = load_problem(path)
+    >>> len(problem.uavs)
+    1
+    """
     scenario = load_scenario(path)
     return scenario, to_problem(scenario, str(path))
