@@ -35,6 +35,10 @@ MAX_SEGMENT_M = 4.0e7
 # for JSON readers that hold integers in 64 bits.
 MAX_SEED = 2**63 - 1
 
+# A model dumped to JSON data (model_dump(mode="json")), or a JSON object read back: field names to any JSON value.
+# What crosses to planner workers and what the store keeps; pydantic validates it on the way back.
+JsonObject = dict[str, Any]
+
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Probability = Annotated[float, Field(ge=0, le=1)]

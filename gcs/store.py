@@ -19,10 +19,12 @@ from __future__ import annotations
 import json
 import sqlite3
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path as FilePath
+from typing import TypeVar
 
 from gcs.errors import ServiceError
+from gcs.schemas import JsonObject
 
 SCHEMA_VERSION = 2
 
@@ -68,6 +70,15 @@ _UPLOAD_COLUMNS = {"state": "TEXT"}
 SUMMARY_FIELDS = ("id", "source", "created_utc_s", *[name for name in _PLAN_SUMMARY_COLUMNS if name != "source"])
 _MIGRATION_BATCH = 200
 
+# (system_id, utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s), as save_track_samples takes them.
+TrackSampleRow = tuple[int, float, float, float, float, float]
+# (utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s), as track_samples returns them.
+StoredTrackSample = tuple[float, float, float, float, float]
+# (system_id, utc_s, text) of a capture report.
+CaptureRow = tuple[int, float, str]
+
+_Result = TypeVar("_Result")
+
 
 class StoreError(ServiceError, RuntimeError):
     """The database cannot be opened, read or written (locked, read-only, full, corrupt): 503."""
@@ -81,12 +92,18 @@ class StoreError(ServiceError, RuntimeError):
         return {"kind": "store_unavailable"}
 
 
-def plan_summary_values(document: dict) -> dict:
+def plan_summary_values(document: JsonObject) -> dict[str, object]:
     """The summary columns of a stored plan record."""
     plan = document["plan"]
     return {"source": document["source"], "epoch_utc_s": document.get("epoch_utc_s"), "name": plan["name"],
             "recovered": plan["recovered"], "uav_count": plan["uav_count"], "objective": plan["objective"],
             "solver_status": plan["solver"]["status"]}
+
+
+def _document(text: str) -> JsonObject:
+    """A stored document back as JSON data (only this module writes them: always an object)."""
+    document: JsonObject = json.loads(text)
+    return document
 
 
 class Store:
@@ -156,7 +173,7 @@ class Store:
             self._db.execute("UPDATE uploads SET state = ? WHERE plan_id = ?",
                              (json.loads(document)["state"], plan_id))
 
-    def _run(self, what: str, operation):
+    def _run(self, what: str, operation: Callable[[sqlite3.Connection], _Result]) -> _Result:
         """operation(db) under the lock, in a transaction; sqlite3 failures become StoreError naming `what`."""
         try:
             with self._lock, self._db:
@@ -166,7 +183,7 @@ class Store:
 
     # -- plans ---------------------------------------------------------------------------------------------
 
-    def save_plan(self, plan_id: str, created_utc_s: float, document: dict) -> None:
+    def save_plan(self, plan_id: str, created_utc_s: float, document: JsonObject) -> None:
         values = plan_summary_values(document)
         names = ", ".join(values)
         marks = ", ".join("?" for _ in values)
@@ -175,12 +192,12 @@ class Store:
             f"INSERT INTO plans (id, created_utc_s, document, {names}) VALUES (?, ?, ?, {marks})",
             (plan_id, created_utc_s, text, *values.values())))
 
-    def plan(self, plan_id: str) -> dict | None:
+    def plan(self, plan_id: str) -> JsonObject | None:
         row = self._run("read the plan", lambda db: db.execute(
             "SELECT document FROM plans WHERE id = ?", (plan_id,)).fetchone())
-        return None if row is None else json.loads(row[0])
+        return None if row is None else _document(row[0])
 
-    def plan_summaries(self) -> list[dict]:
+    def plan_summaries(self) -> list[dict[str, object]]:
         """Every plan's summary (SUMMARY_FIELDS), oldest first, from the columns alone."""
         rows = self._run("list the plans", lambda db: db.execute(
             f"SELECT {', '.join(SUMMARY_FIELDS)} FROM plans ORDER BY created_utc_s, id").fetchall())
@@ -188,50 +205,50 @@ class Store:
 
     # -- uploads -------------------------------------------------------------------------------------------
 
-    def save_upload(self, plan_id: str, updated_utc_s: float, document: dict) -> None:
+    def save_upload(self, plan_id: str, updated_utc_s: float, document: JsonObject) -> None:
         text = json.dumps(document)
         self._run("store the upload record", lambda db: db.execute(
             "INSERT OR REPLACE INTO uploads (plan_id, updated_utc_s, document, state) VALUES (?, ?, ?, ?)",
             (plan_id, updated_utc_s, text, document["state"])))
 
-    def upload(self, plan_id: str) -> dict | None:
+    def upload(self, plan_id: str) -> JsonObject | None:
         row = self._run("read the upload record", lambda db: db.execute(
             "SELECT document FROM uploads WHERE plan_id = ?", (plan_id,)).fetchone())
-        return None if row is None else json.loads(row[0])
+        return None if row is None else _document(row[0])
 
-    def uploads_in_state(self, state: str) -> list[dict]:
+    def uploads_in_state(self, state: str) -> list[JsonObject]:
         rows = self._run("read the upload records", lambda db: db.execute(
             "SELECT document FROM uploads WHERE state = ? ORDER BY plan_id", (state,)).fetchall())
-        return [json.loads(row[0]) for row in rows]
+        return [_document(row[0]) for row in rows]
 
     # -- telemetry tracks ----------------------------------------------------------------------------------
 
-    def save_track_samples(self, samples: Iterable[tuple[int, float, float, float, float, float]]) -> None:
+    def save_track_samples(self, samples: Iterable[TrackSampleRow]) -> None:
         """(system_id, utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s) rows; repeats are ignored."""
         rows = list(samples)
         if rows:
             self._run("store telemetry", lambda db: db.executemany(
                 "INSERT OR IGNORE INTO track_samples VALUES (?, ?, ?, ?, ?, ?)", rows))
 
-    def track_samples(self, system_id: int, since_utc_s: float, before_utc_s: float) -> list[tuple]:
+    def track_samples(self, system_id: int, since_utc_s: float, before_utc_s: float) -> list[StoredTrackSample]:
         """(utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s) in [since, before), oldest first."""
         return self._run("read telemetry", lambda db: db.execute(
             "SELECT utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s FROM track_samples "
             "WHERE system_id = ? AND utc_s >= ? AND utc_s < ? ORDER BY utc_s",
             (system_id, since_utc_s, before_utc_s)).fetchall())
 
-    def save_captures(self, captures: Iterable[tuple[int, float, str]]) -> None:
+    def save_captures(self, captures: Iterable[CaptureRow]) -> None:
         rows = list(captures)
         if rows:
             self._run("store capture reports", lambda db: db.executemany(
                 "INSERT OR IGNORE INTO captures VALUES (?, ?, ?)", rows))
 
-    def captures(self) -> list[tuple[int, float, str]]:
+    def captures(self) -> list[CaptureRow]:
         return self._run("read capture reports", lambda db: db.execute(
             "SELECT system_id, utc_s, text FROM captures ORDER BY utc_s").fetchall())
 
     def forget_telemetry_before(self, utc_s: float) -> None:
-        def forget(db):
+        def forget(db: sqlite3.Connection) -> None:
             db.execute("DELETE FROM track_samples WHERE utc_s < ?", (utc_s,))
             db.execute("DELETE FROM captures WHERE utc_s < ?", (utc_s,))
 

@@ -173,6 +173,9 @@ class MotherRouteOut(StrictModel):
 # ---------------------------------------------------------------- execution
 
 
+ExecutionStatus = Literal["captured", "pending", "missed", "not planned", "no telemetry"]
+
+
 class UavExecution(StrictModel):
     id: int
     system_id: int
@@ -187,7 +190,7 @@ class UavExecution(StrictModel):
     closest_approach_m: float | None = Field(description="closest approach to the mother seen in telemetry so far")
     recovery_point_error_m: float | None = Field(
         description="distance from the planned recovery point to the mother at the capture time")
-    status: Literal["captured", "pending", "missed", "not planned", "no telemetry"]
+    status: ExecutionStatus
 
 
 class ExecutionOut(StrictModel):

@@ -21,7 +21,8 @@ from typing import Protocol
 
 import numpy as np
 
-from gcs.api.models import ExecutionOut, PlanRecord, UavExecution
+from gcs.api.models import ExecutionOut, ExecutionStatus, PlanRecord, UavExecution
+from gcs.schemas import UavPlanModel
 from gcs.services.live_problem import frame_of
 from gcs.services.missions import system_id_of
 from gcs.services.vehicle_link import CaptureReport, TrackSample
@@ -43,6 +44,10 @@ MISSED_AFTER_S = 120.0
 # Samples before the capture over which the miss distance is looked for.
 _MISS_WINDOW_S = 60.0
 _AIRBORNE_MIN_SPEED_M_S = 1.0
+
+# A vehicle's track in the local plane, one entry per sample: (utc_s, east_m, north_m, and ground_speed_m_s for a
+# UAV or heading_deg for the mother).
+_Track = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 def _local_track(frame: LocalFrame, samples: Sequence[TrackSample]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -74,7 +79,8 @@ def _lateral_offset_m(rel_east: float, rel_north: float, mother_heading_deg: flo
     return abs(rel_east * along_north - rel_north * along_east)
 
 
-def _relative_track(uav, mother, until_utc_s: float | None):
+def _relative_track(uav: _Track, mother: _Track,
+                    until_utc_s: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """UAV minus mother at the UAV's airborne sample times inside the mother's track."""
     (tu, eu, nu, speed), (tm, em, nm, _heading) = uav, mother
     keep = speed > _AIRBORNE_MIN_SPEED_M_S
@@ -88,26 +94,31 @@ def _relative_track(uav, mother, until_utc_s: float | None):
     return t, eu[keep] - np.interp(t, tm, em), nu[keep] - np.interp(t, tm, nm)
 
 
-def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: TrackSource,
-                   captures: list[CaptureReport], mother, now_s: float | None) -> UavExecution:
-    epoch = record.epoch_utc_s
+def _uav_execution(record: PlanRecord, epoch: float, entry: UavPlanModel, frame: LocalFrame, recorder: TrackSource,
+                   captures: list[CaptureReport], mother: _Track, now_s: float | None) -> UavExecution:
+    """epoch is the record's epoch_utc_s, known for this report."""
     sid = system_id_of(entry)
     planned_time = entry.recovery_time_s if entry.recovered else None
     since = epoch - (record.lead_time_s or 0.0)
     capture = next((c for c in captures if c.system_id == sid and c.utc_s >= since), None)
     samples = recorder.track(sid, since)
-    base = dict(id=entry.id, system_id=sid, planned_recovered=entry.recovered, planned_time_s=planned_time)
     if not samples:
-        return UavExecution(**base, captured=capture is not None, capture_time_s=None, time_error_s=None,
-                            miss_distance_m=None, lateral_offset_m=None, closest_approach_m=None,
+        return UavExecution(id=entry.id, system_id=sid, planned_recovered=entry.recovered,
+                            planned_time_s=planned_time, captured=capture is not None, capture_time_s=None,
+                            time_error_s=None, miss_distance_m=None, lateral_offset_m=None, closest_approach_m=None,
                             recovery_point_error_m=None, status="no telemetry")
     tu, eu, nu = _local_track(frame, samples)
     speed = np.array([s.ground_speed_m_s for s in samples])
     capture_utc = capture.utc_s if capture else None
     t, rel_e, rel_n = _relative_track((tu, eu, nu, speed), mother, capture_utc)
     closest = _segment_minimum(rel_e, rel_n) if len(t) else None
-    miss = capture_time = time_error = point_error = lateral = None
+    miss: float | None = None
+    capture_time: float | None = None
+    time_error: float | None = None
+    point_error: float | None = None
+    lateral: float | None = None
     if capture is not None:
+        capture_utc = capture.utc_s  # as above, now known to be a time
         capture_time = capture_utc - epoch
         time_error = capture_time - planned_time if planned_time is not None else None
         window = t >= capture_utc - _MISS_WINDOW_S
@@ -130,15 +141,17 @@ def _uav_execution(record: PlanRecord, entry, frame: LocalFrame, recorder: Track
         if entry.recovery_pose is not None and len(tm) >= 2:
             point_error = math.hypot(float(np.interp(capture_utc, tm, em)) - entry.recovery_pose.east_m,
                                      float(np.interp(capture_utc, tm, nm)) - entry.recovery_pose.north_m)
+    status: ExecutionStatus
     if capture is not None:
         status = "captured"
     elif not entry.recovered:
         status = "not planned"
-    elif now_s is not None and now_s > planned_time + MISSED_AFTER_S:
+    elif now_s is not None and planned_time is not None and now_s > planned_time + MISSED_AFTER_S:
         status = "missed"
     else:
         status = "pending"
-    return UavExecution(**base, captured=capture is not None, capture_time_s=capture_time, time_error_s=time_error,
+    return UavExecution(id=entry.id, system_id=sid, planned_recovered=entry.recovered, planned_time_s=planned_time,
+                        captured=capture is not None, capture_time_s=capture_time, time_error_s=time_error,
                         miss_distance_m=miss, lateral_offset_m=lateral, closest_approach_m=closest,
                         recovery_point_error_m=point_error, status=status)
 
@@ -157,10 +170,11 @@ def execution_report(record: PlanRecord, recorder: TrackSource, mother_system_id
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
     mother_id = plan.mother.system_id or mother_system_id
     mother_samples = recorder.track(mother_id, since)
-    mother = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
+    mother: _Track = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
     now_utc = recorder.vehicle_now_utc_s(mother_id)
     now_s = None if now_utc is None else now_utc - record.epoch_utc_s
     captures = recorder.captures()
-    uavs = [_uav_execution(record, entry, frame, recorder, captures, mother, now_s) for entry in plan.uavs]
+    uavs = [_uav_execution(record, record.epoch_utc_s, entry, frame, recorder, captures, mother, now_s)
+            for entry in plan.uavs]
     return ExecutionOut(plan_id=record.id, epoch_utc_s=record.epoch_utc_s, vehicle_time_s=now_s,
                         captured=sum(u.captured for u in uavs), planned_recovered=plan.recovered, uavs=uavs)

@@ -65,13 +65,33 @@ def frame_of(origin: OriginModel) -> LocalFrame:
     return LocalFrame(GeodeticPoint(origin.lat_deg, origin.lon_deg, origin.alt_m))
 
 
-def _local_position(frame: LocalFrame, view: VehicleView, label: str) -> tuple[float, float]:
+@dataclass(frozen=True)
+class _Fix:
+    """What a live plan reads of a vehicle: where it is, where it is going and when (vehicle UTC)."""
+
+    lat_deg: float
+    lon_deg: float
+    track_deg: float
+    pose_utc_s: float
+
+
+def _fix_of(view: VehicleView) -> _Fix:
+    """The view's fix. _check_fresh has refused vehicles without a position or vehicle time, and a position
+    always comes with a heading: the LiveStateError is for a view that breaks that."""
+    track_deg = view.track_deg
+    if view.lat_deg is None or view.lon_deg is None or track_deg is None or view.pose_utc_s is None:
+        raise LiveStateError(f"cannot plan from live telemetry: no position with vehicle time from vehicle "
+                             f"{view.system_id}", missing=(view.system_id,))
+    return _Fix(view.lat_deg, view.lon_deg, track_deg, view.pose_utc_s)
+
+
+def _local_position(frame: LocalFrame, fix: _Fix, label: str) -> tuple[float, float]:
     try:
-        east_m, north_m, _ = frame.to_local(view.lat_deg, view.lon_deg)
+        local = frame.point_to_local(GeodeticPoint(fix.lat_deg, fix.lon_deg))
     except GeodesyError as error:
         raise FarFromOriginError(f"{label}: {error} (pass `origin` in the request or set RECOVERY_ORIGIN_*)") \
             from error
-    return float(east_m), float(north_m)
+    return float(local.east_m), float(local.north_m)
 
 
 def _check_fresh(system_ids: list[int], vehicles: Mapping[int, VehicleView], stale_after_s: float,
@@ -140,34 +160,35 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
     origin = request.origin or default_origin
     frame = frame_of(origin)
     lead_time_s = request.lead_time_s or default_lead_time_s
-    involved = [vehicles[sid] for sid in [*uav_ids, mother_system_id]]
-    epoch_utc_s = max(view.pose_utc_s for view in involved) + lead_time_s
+    fixes = {sid: _fix_of(vehicles[sid]) for sid in [*uav_ids, mother_system_id]}
+    epoch_utc_s = max(fix.pose_utc_s for fix in fixes.values()) + lead_time_s
 
     mother = vehicles[mother_system_id]
-    mother_east, mother_north = _local_position(frame, mother, f"mother {mother_system_id}")
+    mother_fix = fixes[mother_system_id]
+    mother_east, mother_north = _local_position(frame, mother_fix, f"mother {mother_system_id}")
     mother_speed_m_s = request.mother_speed_m_s or route_speed_m_s or mother.ground_speed_m_s
     if not mother_speed_m_s or mother_speed_m_s <= 0:
         raise LiveStateError(f"mother {mother_system_id} reports no speed and her route gives none: "
                              "pass mother_speed_m_s", stale=(mother_system_id,))
     try:
         position = locate_on_route(mother_route, float(mother_east), float(mother_north),
-                                   compass_deg_to_math_rad(mother.track_deg))
+                                   compass_deg_to_math_rad(mother_fix.track_deg))
         if position.distance_m > MAX_ROUTE_OFFSET_M:
             raise RouteTrackingError(f"the mother is {position.distance_m:.0f} m from her route; is the "
                                      "downloaded route the one she flies?")
-        along_epoch_m = position.along_track_m + mother_speed_m_s * (epoch_utc_s - mother.pose_utc_s)
+        along_epoch_m = position.along_track_m + mother_speed_m_s * (epoch_utc_s - mother_fix.pose_utc_s)
         route_model = path_to_model(route_ahead(mother_route, along_epoch_m))
     except RouteError as error:
         raise RouteTrackingError(f"mother {mother_system_id}: {error}") from error
 
     uavs = []
     for sid in uav_ids:
-        view = vehicles[sid]
-        east_m, north_m = _local_position(frame, view, f"UAV {sid}")
-        reported_m_s = view.ground_speed_m_s or 0.0
+        fix = fixes[sid]
+        east_m, north_m = _local_position(frame, fix, f"UAV {sid}")
+        reported_m_s = vehicles[sid].ground_speed_m_s or 0.0
         speed_m_s = reported_m_s if reported_m_s > 1 else request.uav.speed_m_s
-        east_m, north_m = predict_straight(east_m, north_m, view.track_deg, speed_m_s, epoch_utc_s - view.pose_utc_s)
-        uavs.append(UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=view.track_deg % 360.0,
+        east_m, north_m = predict_straight(east_m, north_m, fix.track_deg, speed_m_s, epoch_utc_s - fix.pose_utc_s)
+        uavs.append(UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=fix.track_deg % 360.0,
                                   system_id=sid))
     left_out = [sid for sid in stale_uav_ids(vehicles, stale_after_s) if sid not in uav_ids]
     description = f"from live telemetry, {lead_time_s:g} s lead time"
@@ -178,8 +199,10 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
         name=request.name or f"live plan, epoch {epoch_utc_s:.1f} s UTC",
         description=description,
         origin=origin, uav=request.uav,
+        # model_validate checks the path's start and segments as a route's (LocalPoseModel, RouteSegmentModel).
         mother=MotherModel(speed_m_s=mother_speed_m_s, system_id=mother_system_id,
-                           route=MotherRouteModel(start=route_model.start, segments=route_model.segments)),
+                           route=MotherRouteModel.model_validate({"start": route_model.start,
+                                                                  "segments": route_model.segments})),
         recovery=request.recovery, uavs=uavs, solver=request.solver,
     )
     return LiveScenario(scenario, epoch_utc_s, lead_time_s)

@@ -182,7 +182,8 @@ class MissionBuilder:
             built.append((mission, mission_text(mission, file_format) if file_format else None))
         return built
 
-    async def _run(self, plan, uav_ids, settings, file_format):
+    async def _run(self, plan: PlanModel, uav_ids: Sequence[int], settings: MissionSettings,
+                   file_format: str | None) -> list[tuple[BuiltMission, str | None]]:
         cancelled = threading.Event()
         future = asyncio.get_running_loop().run_in_executor(self._executor, self._build_all, plan, list(uav_ids),
                                                             settings, cancelled, file_format)
@@ -203,6 +204,7 @@ class MissionBuilder:
                    file_format: str) -> tuple[BuiltMission, str]:
         """One UAV's mission and its file text, both made off the event loop."""
         ((mission, text),) = await self._run(plan, [uav_id], settings, file_format)
+        assert text is not None  # _build_all writes the text of every mission when given a format
         return mission, text
 
     def close(self) -> None:

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from gcs.convert import plan_to_model
 from gcs.errors import ServiceError
 from gcs.scenario_io import FieldIssue, InvalidScenarioError, parse_scenario, problem_error_issue, to_problem
-from gcs.schemas import PlanModel, ScenarioModel, SolverModel
+from gcs.schemas import JsonObject, PlanModel, ScenarioModel, SolverModel
 from planner.errors import PlannerError, ProblemError
 from planner.limits import PlannerLimits
 from planner.solve import plan_recovery
@@ -49,7 +49,7 @@ from planner.solve import plan_recovery
 log = logging.getLogger(__name__)
 
 # Solver settings beyond these would tie a worker up for hours (the GA's cost grows with their product).
-SOLVER_LIMITS = {"generations": 20_000, "population": 2_000}
+SOLVER_LIMITS: dict[str, float] = {"generations": 20_000, "population": 2_000}
 # How often a worker's watchdog looks for its parent.
 PARENT_CHECK_PERIOD_S = 0.5
 _PR_SET_PDEATHSIG = 1
@@ -98,7 +98,7 @@ def check_solver_limits(solver: SolverModel, limits: dict[str, float] | None = N
 
 @dataclass(frozen=True)
 class PlanningOutcome:
-    plan: dict | None
+    plan: JsonObject | None
     error: str = ""
     issues: tuple[tuple[str, str], ...] = ()  # (field, message)
 
@@ -107,11 +107,11 @@ OUT_OF_MEMORY_MESSAGE = ("the plan needed more memory than a planner process may
                          "plan fewer UAVs, a shorter route or a coarser recovery.sample_spacing_m")
 
 
-def plan_document(scenario_document: dict, limits: PlannerLimits | None = None) -> PlanningOutcome:
+def plan_document(scenario_document: JsonObject, limits: PlannerLimits | None = None) -> PlanningOutcome:
     """Worker entry point: a scenario (as JSON data) -> the plan (as JSON data) or why not. A problem beyond
     `limits` is refused before anything is allocated (422, naming the fields)."""
 
-    def compute() -> dict:
+    def compute() -> JsonObject:
         scenario = parse_scenario(scenario_document)
         plan = plan_recovery(to_problem(scenario, limits=limits))
         return plan_to_model(plan, scenario).model_dump(mode="json")
@@ -119,7 +119,7 @@ def plan_document(scenario_document: dict, limits: PlannerLimits | None = None) 
     return planning_outcome(compute)
 
 
-def planning_outcome(compute: Callable[[], dict]) -> PlanningOutcome:
+def planning_outcome(compute: Callable[[], JsonObject]) -> PlanningOutcome:
     """compute()'s plan, or what went wrong as a PlanningOutcome: the one place where errors inside a worker
     (a bad scenario, a refusal, the worker's memory limit) become answers."""
     try:
@@ -186,7 +186,7 @@ def memory_limit_of_this_process() -> int | None:
 
 class PlanningService:
     def __init__(self, executor_kind: str = "process", workers: int = 2, timeout_s: float = 120.0,
-                 work: Callable[[dict, PlannerLimits], PlanningOutcome] | None = None,
+                 work: Callable[[JsonObject, PlannerLimits], PlanningOutcome] | None = None,
                  limits: PlannerLimits | None = None, memory_limit_mb: int = 0):
         self._executor_kind = executor_kind
         self._workers = workers

@@ -18,8 +18,8 @@ from pydantic import ValidationError
 from gcs.api.models import LivePlanRequest, PlanRecord, PlanSource, PlanSummary
 from gcs.core.config import Settings
 from gcs.errors import ServiceError
-from gcs.scenario_io import validation_issues
-from gcs.schemas import OriginModel, PlanModel, ScenarioModel
+from gcs.scenario_io import FieldIssue, validation_issues
+from gcs.schemas import OriginModel, PlanModel, ScenarioModel, SolverModel
 from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
@@ -55,7 +55,7 @@ class StoredRecordError(ServiceError, ValueError):
 
     http_status = 409
 
-    def __init__(self, plan_id: str, issues: list):
+    def __init__(self, plan_id: str, issues: list[FieldIssue]):
         super().__init__(f"plan {plan_id} was stored by an earlier version with values this version refuses ("
                          + "; ".join(str(issue) for issue in issues[:5]) + "): plan it again")
         self.issues = issues
@@ -89,7 +89,7 @@ class PlanService:
             raise PlanNotStoredError(record, error) from error
         return record
 
-    def _check_solver(self, scenario_solver) -> None:
+    def _check_solver(self, scenario_solver: SolverModel) -> None:
         settings = self._settings
         check_solver_limits(scenario_solver, {"generations": settings.max_generations,
                                               "population": settings.max_population,
@@ -107,13 +107,13 @@ class PlanService:
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
         checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s)
-        build = dict(request=request, mother_system_id=settings.mother_system_id,
-                     default_origin=default_origin(settings),
-                     default_lead_time_s=settings.lead_time_s, stale_after_s=settings.stale_after_s)
+        fallback_origin = default_origin(settings)
         route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin), request.refresh_route)
         try:
-            live = build_live_scenario(vehicles=self._link.vehicles(), mother_route=route.path,
-                                       route_speed_m_s=route.speed_m_s, **build)
+            live = build_live_scenario(request=request, vehicles=self._link.vehicles(),
+                                       mother_system_id=settings.mother_system_id, mother_route=route.path,
+                                       route_speed_m_s=route.speed_m_s, default_origin=fallback_origin,
+                                       default_lead_time_s=settings.lead_time_s, stale_after_s=settings.stale_after_s)
         except ValidationError as error:
             # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):
             # the fields are named as in a scenario.
@@ -134,7 +134,7 @@ class PlanService:
     async def summaries(self) -> list[PlanSummary]:
         """From the store's summary columns: no plan document is read."""
         rows = await anyio.to_thread.run_sync(self._store.plan_summaries)
-        return [PlanSummary(**row) for row in rows]
+        return [PlanSummary.model_validate(row) for row in rows]
 
 
 def render_plot(plan: PlanModel, name: str) -> bytes:

@@ -15,7 +15,7 @@ import threading
 from collections.abc import Callable, Iterable
 
 from gcs.services.vehicle_link import CaptureReport, TrackRecorder, TrackSample
-from gcs.store import Store, StoreError
+from gcs.store import Store, StoreError, TrackSampleRow
 
 log = logging.getLogger(__name__)
 
@@ -66,7 +66,7 @@ class TrackArchive:
     def _copy_new(self) -> None:
         newest_utc_s = -math.inf
         saved_until = dict(self._saved_until_utc_s)
-        rows = []
+        rows: list[TrackSampleRow] = []
         for system_id in list(self._system_ids()):
             after = saved_until.get(system_id, -math.inf)
             fresh = self._recorder.track_after(system_id, after)
