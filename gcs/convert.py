@@ -56,6 +56,7 @@ def pose_to_model(pose: Pose) -> PoseModel:
 def segment_from_model(segment: SegmentModel) -> Segment:
     if segment.kind == "line":
         return Segment.line(segment.length_m)
+    assert segment.radius_m is not None  # SegmentModel's validator: an arc has a radius
     sign = 1.0 if segment.turn == "left" else -1.0
     return Segment(sign / segment.radius_m, float(segment.length_m))
 
@@ -158,7 +159,7 @@ def plan_to_model(plan: RecoveryPlan, scenario: ScenarioModel) -> PlanModel:
         sequence=list(plan.sequence),
         solver=SolverReportModel(
             method=solver.method,
-            status=str(solver.status),
+            status=solver.status.value,
             runtime_s=solver.runtime_s,
             generations_run=solver.generations_run,
             upper_bound=solver.upper_bound,

@@ -8,11 +8,15 @@ gets its own Agg canvas: no pyplot, no global backend switch, nothing happens at
 from __future__ import annotations
 
 from pathlib import Path as FilePath
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from gcs.convert import path_from_model
-from gcs.schemas import PlanModel, PoseModel
+from gcs.schemas import PathModel, PlanModel, PoseModel, RouteModel
+
+if TYPE_CHECKING:  # matplotlib is imported where a figure is drawn, never at import
+    from matplotlib.figure import Figure
 
 DPI = 100
 PATHS_SIZE_IN = (9.0, 9.0)
@@ -25,7 +29,7 @@ _ROUTE_DRAW_POINTS = 3000
 _DISTANCE_POINTS = 600
 
 
-def _new_figure(size_in: tuple[float, float]):
+def _new_figure(size_in: tuple[float, float]) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -34,13 +38,14 @@ def _new_figure(size_in: tuple[float, float]):
     return figure
 
 
-def _colour(index: int):
+def _colour(index: int) -> tuple[float, float, float, float]:
     from matplotlib import colormaps
 
     return colormaps["tab20"](index % 20)
 
 
-def _sample_path_km(path_model, points: int = _ROUTE_DRAW_POINTS):
+def _sample_path_km(path_model: RouteModel | PathModel,
+                    points: int = _ROUTE_DRAW_POINTS) -> tuple[np.ndarray, np.ndarray]:
     path = path_from_model(path_model)
     samples = path.sample(np.linspace(0.0, path.length_m, points))
     return samples.east_m / 1000.0, samples.north_m / 1000.0
@@ -132,7 +137,8 @@ def distance_to_mother_m(plan: PlanModel, uav_id: int, times_s: np.ndarray) -> n
         raise ValueError(f"UAV {uav_id} has no path")
     uav_at = path_from_model(uav.path).sample(plan.uav.speed_m_s * times_s)
     mother_at = path_from_model(plan.mother.route).sample(plan.mother.speed_m_s * times_s)
-    return np.hypot(uav_at.east_m - mother_at.east_m, uav_at.north_m - mother_at.north_m)
+    # numpy's stubs: a ufunc of two arrays is Any
+    return cast(np.ndarray, np.hypot(uav_at.east_m - mother_at.east_m, uav_at.north_m - mother_at.north_m))
 
 
 def plot_distance(plan: PlanModel, file: str | FilePath) -> FilePath:
@@ -157,7 +163,7 @@ def plot_distance(plan: PlanModel, file: str | FilePath) -> FilePath:
     return _save(figure, file)
 
 
-def _save(figure, file: str | FilePath) -> FilePath:
+def _save(figure: Figure, file: str | FilePath) -> FilePath:
     file = FilePath(file)
     figure.savefig(file, dpi=DPI)
     return file

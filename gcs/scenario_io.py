@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path as FilePath
-from typing import Any
+from typing import Any, Protocol
 
 from pydantic import ValidationError
 
@@ -107,7 +108,14 @@ def _join_fields(base: str, relative: str) -> str:
     return base + relative if relative.startswith("[") else f"{base}.{relative}"
 
 
-def validation_issues(error: ValidationError) -> list[FieldIssue]:
+class ValidationErrors(Protocol):
+    """What validation_issues reads: a pydantic ValidationError, or FastAPI's request errors (gcs.main), whose
+    details are plain dicts of the same keys."""
+
+    def errors(self) -> Sequence[Mapping[str, Any]]: ...
+
+
+def validation_issues(error: ValidationErrors) -> list[FieldIssue]:
     issues = []
     for detail in error.errors():
         if detail["type"] == "json_invalid":
@@ -125,7 +133,7 @@ def validation_issues(error: ValidationError) -> list[FieldIssue]:
     return issues
 
 
-def _json_invalid_issue(detail: dict) -> FieldIssue:
+def _json_invalid_issue(detail: Mapping[str, Any]) -> FieldIssue:
     """A JSON syntax error is about the document, not a field: FastAPI locates it by character offset
     (loc ('body', 10)), which read as the field "[10]", and gives {} as the input."""
     location = tuple(detail.get("loc", ()))

@@ -15,8 +15,17 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
-from pydantic_core import PydanticCustomError
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ModelWrapValidatorHandler,
+    StrictInt,
+    ValidationError,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from links.geodesy import DEFAULT_ORIGIN
 from planner.homotopy import Homotopy
@@ -113,7 +122,7 @@ class LocalPoseModel(PoseModel):
     north_m: CoordinateM
 
 
-def _segment_json_schema(schema: dict) -> None:
+def _segment_json_schema(schema: dict[str, Any]) -> None:
     """Publish a segment as what it is, a line or an arc, each with exactly its fields (the model itself is one
     class with a validator, so that errors name 'segments[2].radius_m' rather than a union tag)."""
     properties = schema.pop("properties")
@@ -286,7 +295,8 @@ class ScenarioModel(StrictModel):
 
     @model_validator(mode="wrap")
     @classmethod
-    def _duplicates_reported_with_other_errors(cls, data: Any, handler: Any) -> ScenarioModel:
+    def _duplicates_reported_with_other_errors(cls, data: Any,
+                                               handler: ModelWrapValidatorHandler[ScenarioModel]) -> ScenarioModel:
         """A duplicate UAV id is named beside the other errors, not only once they are fixed: the after
         validator below runs only on a document that is otherwise valid."""
         try:
@@ -295,9 +305,10 @@ class ScenarioModel(StrictModel):
             duplicate = _duplicate_uav_id(data.get("uavs") if isinstance(data, dict) else None)
             if duplicate is None:
                 raise
-            kept = [{"type": PydanticCustomError(d["type"], d["msg"].replace("{", "{{").replace("}", "}}"),
-                                                 d.get("ctx")), "loc": d["loc"], "input": d["input"]}
-                    for d in error.errors()]
+            kept: list[InitErrorDetails] = [
+                {"type": PydanticCustomError(d["type"], d["msg"].replace("{", "{{").replace("}", "}}"), d.get("ctx")),
+                 "loc": d["loc"], "input": d["input"]}
+                for d in error.errors()]
             kept.append({"type": duplicate, "loc": (), "input": data})
             raise ValidationError.from_exception_data(error.title, kept) from None
 
@@ -356,9 +367,13 @@ class UavPlanModel(StrictModel):
     path: PathModel | None = None
 
 
+# planner.result.SolverStatus's values (mypy checks gcs.convert's use of them against these).
+SolverStatusName = Literal["optimal", "feasible", "infeasible"]
+
+
 class SolverReportModel(StrictModel):
     method: str
-    status: Literal["optimal", "feasible", "infeasible"]
+    status: SolverStatusName
     runtime_s: NonNegativeFloat
     generations_run: int = 0
     upper_bound: float | None = Field(default=None, description="proven bound on the objective, if known")

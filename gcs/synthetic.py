@@ -50,7 +50,7 @@ class SyntheticSwarm:
     # No two UAVs start closer than this: a swarm already inside its safe separation cannot be planned apart.
     min_start_spacing_m: float = 2_000.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.uav_count, int) or self.uav_count < 1:
             raise ValueError(f"uav_count must be a positive integer, got {self.uav_count!r}")
 
@@ -116,8 +116,9 @@ def synthetic_scenario(swarm: SyntheticSwarm) -> ScenarioModel:
         description=(f"Synthetic swarm of {n} UAVs (gcs.synthetic, seed {swarm.seed}): a "
                      f"{route.length_m / 1000:.0f} km zig-zag route, UAVs 20-150 km beside its first 70 %, "
                      f"random headings."),
+        # model_validate checks the start and the segments as a route's (LocalPoseModel, RouteSegmentModel).
         mother=MotherModel(speed_m_s=swarm.mother_speed_m_s,
-                           route=MotherRouteModel(start=start, segments=segments)),
+                           route=MotherRouteModel.model_validate({"start": start, "segments": segments})),
         recovery=RecoveryModel(service_time_s=swarm.service_time_s),
         uavs=uavs,
         solver=SolverModel(),
