@@ -38,7 +38,8 @@ class Services:
 
 
 def get_services(request: Request) -> Services:
-    return request.app.state.services
+    services: Services = request.app.state.services  # app.state is untyped; the lifespan (gcs.main) sets this
+    return services
 
 
 ServicesDep = Annotated[Services, Depends(get_services)]

@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
+from collections.abc import AsyncIterator
+from typing import Any
 
 from fastapi import Depends, FastAPI, Request, status
+from fastapi.dependencies.models import Dependant
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -31,7 +34,7 @@ from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.errors import ServiceError, error_kind
-from gcs.scenario_io import validation_issues
+from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService, RouteUnavailableError
 from gcs.services.planning import PlanningService
@@ -54,11 +57,11 @@ Every error is JSON, `{"error": message, "detail": ...}`."""
 _INT_DIGITS_LIMIT = 4300
 
 
-def _error(status_code: int, message: str, detail) -> JSONResponse:
+def _error(status_code: int, message: str, detail: object) -> JSONResponse:
     return JSONResponse({"error": message, "detail": detail}, status_code=status_code)
 
 
-def _issues_detail(issues) -> list[dict]:
+def _issues_detail(issues: list[FieldIssue]) -> list[dict[str, str]]:
     return [{"field": issue.field, "message": issue.message} for issue in issues]
 
 
@@ -69,7 +72,7 @@ class _RequestErrors:
     def __init__(self, error: RequestValidationError):
         self._error = error
 
-    def errors(self) -> list[dict]:
+    def errors(self) -> list[dict[str, Any]]:
         cleaned = []
         for detail in self._error.errors():
             location = list(detail.get("loc", ()))
@@ -114,7 +117,7 @@ def _unreadable_body_message(cause: BaseException | None) -> str:
 
 def _install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
-    async def invalid_request(_request: Request, error: RequestValidationError):
+    async def invalid_request(_request: Request, error: RequestValidationError) -> JSONResponse:
         syntax = _json_syntax_message(error)
         if syntax is not None:
             return _error(422, syntax, [{"field": "", "message": syntax}])
@@ -122,7 +125,7 @@ def _install_error_handlers(app: FastAPI) -> None:
         return _error(422, "invalid request: " + "; ".join(str(issue) for issue in issues), _issues_detail(issues))
 
     @app.exception_handler(StarletteHTTPException)
-    async def http_error(request: Request, error: StarletteHTTPException):
+    async def http_error(request: Request, error: StarletteHTTPException) -> JSONResponse:
         if error.status_code == 400 and error.detail == "There was an error parsing the body":
             # FastAPI's answer to a body json.loads cannot decode (not UTF-8, too deep, huge integers): say why.
             message = _unreadable_body_message(error.__cause__)
@@ -136,7 +139,7 @@ def _install_error_handlers(app: FastAPI) -> None:
         return response
 
     @app.exception_handler(ServiceError)
-    async def service_error(_request: Request, error: ServiceError):
+    async def service_error(_request: Request, error: ServiceError) -> JSONResponse:
         if error.http_status >= 500:
             log.error("%s: %s", type(error).__name__, error)
         return _error(error.http_status, error.message(), error.detail())
@@ -146,13 +149,13 @@ def _install_error_handlers(app: FastAPI) -> None:
     simple = {GeodesyError: 422, EncodingError: 422, UploadConflictError: 409, MissionTransferError: 502,
               RouteUnavailableError: 502, LinkUnavailableError: 503}
     for error_type, status_code in simple.items():
-        async def handler(_request: Request, error: Exception, status_code=status_code):
+        async def handler(_request: Request, error: Exception, status_code: int = status_code) -> JSONResponse:
             return _error(status_code, str(error), {"kind": error_kind(error)})
 
         app.add_exception_handler(error_type, handler)
 
 
-def _query_names(dependant) -> set[str]:
+def _query_names(dependant: Dependant) -> set[str]:
     """The query parameters a route (FastAPI's Dependant) and its dependencies take."""
     names = {param.alias for param in dependant.query_params}
     for sub in dependant.dependencies:
@@ -201,7 +204,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
 
     @contextlib.asynccontextmanager
-    async def lifespan(app: FastAPI):
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         # The exit stack is the finally block: whatever was opened is closed in reverse order, even when
         # start-up fails half-way or one close raises. Uploads are waited for before the links close.
         async with contextlib.AsyncExitStack() as opened:

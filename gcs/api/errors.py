@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from gcs.api.models import ErrorOut
 
 ERROR_DESCRIPTIONS = {
@@ -22,6 +24,6 @@ ERROR_DESCRIPTIONS = {
 }
 
 
-def error_responses(*status_codes: int) -> dict[int | str, dict]:
+def error_responses(*status_codes: int) -> dict[int | str, dict[str, Any]]:
     """FastAPI `responses` for these statuses, each with its description and the ErrorOut model."""
     return {code: {"model": ErrorOut, "description": ERROR_DESCRIPTIONS[code]} for code in status_codes}

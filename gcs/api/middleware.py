@@ -19,7 +19,7 @@ import contextlib
 import hmac
 import json
 import logging
-from collections.abc import Awaitable, Callable, MutableMapping
+from collections.abc import Awaitable, Callable, Iterable, MutableMapping, Sequence
 from typing import Any
 
 log = logging.getLogger("gcs.main")
@@ -34,7 +34,8 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 OPEN_PATHS = frozenset({"/health", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
 
 
-async def send_json(send: Send, status: int, body: dict, headers: list[tuple[bytes, bytes]] = ()) -> None:
+async def send_json(send: Send, status: int, body: dict[str, object],
+                    headers: Sequence[tuple[bytes, bytes]] = ()) -> None:
     content = json.dumps(body).encode()
     await send({"type": "http.response.start", "status": status,
                 "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(content)).encode()),
@@ -43,7 +44,8 @@ async def send_json(send: Send, status: int, body: dict, headers: list[tuple[byt
 
 
 def _header(scope: Scope, name: bytes) -> bytes | None:
-    for key, value in scope.get("headers", ()):
+    headers: Iterable[tuple[bytes, bytes]] = scope.get("headers", ())  # ASGI: (name, value) byte pairs
+    for key, value in headers:
         if key.lower() == name:
             return value
     return None
@@ -85,7 +87,7 @@ class BodyLimit:
         self.app = app
         self.max_body_bytes = max_body_bytes
 
-    def _too_large(self) -> dict:
+    def _too_large(self) -> dict[str, object]:
         return {"error": f"the request body is larger than {self.max_body_bytes} bytes (RECOVERY_MAX_BODY_BYTES)",
                 "detail": {"kind": "body_too_large", "max_body_bytes": self.max_body_bytes}}
 

@@ -5,6 +5,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import TypeAlias
+
+# What `register(subparsers)` receives: argparse's subparser action (a private class, generic only in its
+# stubs, hence the string).
+Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 
 # Exit code of every subcommand for a user error (bad input, refused request), as argparse uses.
 EXIT_USER_ERROR = 2

@@ -7,12 +7,14 @@ load). Printed on stdout, or written to --output.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path as FilePath
 
-from gcs.commands.common import EXIT_USER_ERROR, positive_float, print_error
+from gcs.commands.common import EXIT_USER_ERROR, Subparsers, positive_float, print_error
 from gcs.scenario_io import DocumentError, read_json_file
+from gcs.schemas import JsonObject
 from links.geodesy import GeodesyError, LocalFrame
 from links.mission_encoding import (
     DEFAULT_PROFILE,
@@ -28,7 +30,7 @@ from links.plan_paths import PlanFileError, PlanPaths, read_plan_paths
 FORMATS = ("json", "plan", "wpl")
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "mission", help="one UAV's planned path as MAVLink mission items (JSON, QGC .plan or WPL)",
         description="Encodes a UAV's planned path as mission items in a profile: 'arc' (NAV_ARC_WAYPOINT, "
@@ -42,7 +44,7 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def add_encoding_arguments(parser) -> None:
+def add_encoding_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", choices=PROFILES, default=DEFAULT_PROFILE)
     parser.add_argument("--altitude-m", type=float, default=100.0,
                         help="mission altitude, metres above home (default 100)")
@@ -55,7 +57,7 @@ def add_encoding_arguments(parser) -> None:
                         help="put a placeholder waypoint in item 0, which ArduPilot overwrites with its home")
 
 
-def encoding_options(args, plan: PlanPaths) -> EncodingOptions:
+def encoding_options(args: argparse.Namespace, plan: PlanPaths) -> EncodingOptions:
     return EncodingOptions(profile=args.profile, speed_m_s=plan.speed_m_s, altitude_m=args.altitude_m,
                            chord_tolerance_m=args.chord_tolerance_m, leading_home_item=args.home_item,
                            loiter_radius_step_m=args.loiter_radius_step_m)
@@ -79,7 +81,7 @@ def encode_uav(plan: PlanPaths, uav_id: int, options: EncodingOptions) -> Encode
     return encode_path(uav.path, LocalFrame(plan.origin), options)
 
 
-def mission_json(uav_id: int, system_id: int, encoded: EncodedMission) -> dict:
+def mission_json(uav_id: int, system_id: int, encoded: EncodedMission) -> JsonObject:
     return {
         "uav": uav_id,
         "system_id": system_id,
@@ -97,7 +99,7 @@ def mission_json(uav_id: int, system_id: int, encoded: EncodedMission) -> dict:
     }
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     try:
         plan = load_plan(args.plan)
         encoded = encode_uav(plan, args.uav, encoding_options(args, plan))

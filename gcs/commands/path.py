@@ -11,16 +11,17 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Iterable
 
-from gcs.commands.common import EXIT_USER_ERROR, finite_float, positive_float, print_error
+from gcs.commands.common import EXIT_USER_ERROR, Subparsers, finite_float, positive_float, print_error
 from gcs.convert import path_to_model, pose_from_model
-from gcs.schemas import PoseModel
+from gcs.schemas import JsonObject, PoseModel
 from planner.errors import PlannerError, ProblemError, UncoveredLengthError
 from planner.homotopy import length_coverage, path_of_length
 from planner.problem import MIN_TURN_RADIUS_M, check_local_coordinates
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "path",
         help="length coverage between two poses, and a path of an exact length",
@@ -41,12 +42,12 @@ def _pose_model(values: list[float]) -> PoseModel:
     return PoseModel(east_m=east_m, north_m=north_m, heading_deg=heading_deg % 360.0)
 
 
-def intervals_json(intervals) -> list[list[float | None]]:
+def intervals_json(intervals: Iterable[tuple[float, float]]) -> list[list[float | None]]:
     """[(lo, hi), ...] as JSON lists; an unbounded hi (math.inf) is null."""
     return [[float(lo), None if math.isinf(hi) else float(hi)] for lo, hi in intervals]
 
 
-def coverage_json(start: PoseModel, goal: PoseModel, turn_radius_m: float) -> dict:
+def coverage_json(start: PoseModel, goal: PoseModel, turn_radius_m: float) -> JsonObject:
     coverage = length_coverage(pose_from_model(start), pose_from_model(goal), turn_radius_m)
     return {
         "start": start.model_dump(),
@@ -65,7 +66,7 @@ def _band_text(band_m: tuple[float, float]) -> str:
     return f"({lo:.1f} m, {'unbounded' if math.isinf(hi) else f'{hi:.1f} m'})"
 
 
-def _uncovered_text(error: UncoveredLengthError, output: dict) -> str:
+def _uncovered_text(error: UncoveredLengthError, output: JsonObject) -> str:
     if error.requested_extra_m < 0:
         return f"shorter than the shortest path between these poses ({output['dubins_length_m']:.1f} m)"
     return (f"the extra length {error.requested_extra_m:.1f} m lies in the uncovered band "

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path as FilePath
 
-from gcs.commands.common import EXIT_USER_ERROR, print_error
+from gcs.commands.common import EXIT_USER_ERROR, Subparsers, print_error
 from gcs.convert import plan_to_model
 from gcs.scenario_io import InvalidScenarioError, load_problem, problem_error_issue
 from gcs.schemas import PlanModel
@@ -18,7 +18,7 @@ from planner.errors import PlannerError, ProblemError
 from planner.solve import plan_recovery
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "plan",
         help="plan who is recovered, when, where, and each UAV's path",

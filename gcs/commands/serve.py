@@ -14,10 +14,11 @@ import os
 import socket
 import sqlite3
 from pathlib import Path as FilePath
+from typing import Any
 
 from pydantic import ValidationError
 
-from gcs.commands.common import EXIT_USER_ERROR, print_error
+from gcs.commands.common import EXIT_USER_ERROR, Subparsers, print_error
 
 URL_FORMS = "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device such as /dev/ttyUSB0,57600"
 _NETWORK_SCHEMES = ("udpin", "udpout", "udp", "tcp", "tcpin")
@@ -25,7 +26,7 @@ _NETWORK_SCHEMES = ("udpin", "udpout", "udp", "tcp", "tcpin")
 _DATABASE_LOCK_TIMEOUT_S = 2.0
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "serve",
         help="run the ground-control REST service (OpenAPI docs at /docs)",
@@ -131,7 +132,7 @@ def database_problem(path: str) -> str | None:
 def run(args: argparse.Namespace) -> int:
     from gcs.core.config import Settings
 
-    overrides = {}
+    overrides: dict[str, Any] = {}  # strings and the port (an int): Settings validates each
     if args.mavlink:
         overrides["mavlink_urls"] = ",".join(args.mavlink)
     if args.host:

@@ -15,7 +15,7 @@ import sys
 import threading
 from dataclasses import asdict
 
-from gcs.commands.common import EXIT_USER_ERROR, finite_float, positive_float, print_error
+from gcs.commands.common import EXIT_USER_ERROR, Subparsers, finite_float, positive_float, print_error
 from gcs.scenario_io import DocumentError, read_json_file
 from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
@@ -50,7 +50,7 @@ def signing_key(text: str) -> bytes:
     return hashlib.sha256(text.encode()).digest()
 
 
-def register(subparsers) -> None:
+def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
         "sim",
         help="simulate the scenario's aircraft as MAVLink autopilots (SITL)",
@@ -91,7 +91,7 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def config_from_args(args) -> SimConfig:
+def config_from_args(args: argparse.Namespace) -> SimConfig:
     """Raises DocumentError for a file that is not sound JSON, SimulatorError for one it cannot fly."""
     # The same hardened reader as `recovery plan`: size limit, UTF-8, nesting and number checks.
     document = read_json_file(args.scenario, "scenario")
@@ -118,7 +118,7 @@ def config_from_args(args) -> SimConfig:
     )
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     try:
         simulator = Simulator(config_from_args(args))
     except (DocumentError, SimulatorError, ValueError) as error:

@@ -25,4 +25,5 @@ async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRo
     path = path_to_model(without_rounding_turns(route.path))
     return MotherRouteOut(system_id=route.system_id, origin=origin, speed_m_s=route.speed_m_s,
                           item_count=route.item_count, length_m=route.path.length_m,
-                          route=RouteModel(start=path.start, segments=path.segments))
+                          # model_validate checks the path's start and segments as a route's.
+                          route=RouteModel.model_validate({"start": path.start, "segments": path.segments}))

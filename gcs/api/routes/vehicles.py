@@ -8,7 +8,7 @@ from gcs.api.models import VehicleOut
 from gcs.deps import ServicesDep
 from gcs.services.live_problem import frame_of
 from gcs.services.plans import default_origin
-from links.geodesy import GeodesyError
+from links.geodesy import GeodesyError, GeodeticPoint
 
 router = APIRouter(tags=["vehicles"])
 
@@ -20,9 +20,10 @@ def list_vehicles(services: ServicesDep) -> list[VehicleOut]:
     result = []
     for view in services.link.vehicles().values():
         east = north = note = None
-        if view.has_pose:
+        if view.lat_deg is not None and view.lon_deg is not None:  # view.has_pose, spelt out for the types
             try:
-                east, north, _ = frame.to_local(view.lat_deg, view.lon_deg)
+                local = frame.point_to_local(GeodeticPoint(view.lat_deg, view.lon_deg))
+                east, north = local.east_m, local.north_m
             except GeodesyError as error:  # one far vehicle must not hide the others
                 note = f"no local coordinates: {error} (RECOVERY_ORIGIN_*)"
         result.append(VehicleOut(
