@@ -137,7 +137,8 @@ class MissionClient:
         requests = re_requests = resends = legacy = 0
 
         def unacknowledged() -> TransferStats:
-            return TransferStats(count, requests, re_requests, resends, legacy, False, time.monotonic() - started)
+            return TransferStats(items=count, requests=requests, re_requests=re_requests, resends=resends,
+                                 legacy_requests=legacy, acknowledged=False, duration_s=time.monotonic() - started)
 
         def no_answer() -> MissionProtocolError:
             waiting_for = ("MISSION_COUNT" if not requested
@@ -198,8 +199,9 @@ class MissionClient:
                         if not requested and count > 0:
                             continue  # a late ACK of an earlier transfer: this one has not started
                         # ACCEPTED with items never asked for: read-back verification decides.
-                        return TransferStats(count, requests, re_requests, resends, legacy, True,
-                                             time.monotonic() - started)
+                        return TransferStats(items=count, requests=requests, re_requests=re_requests,
+                                             resends=resends, legacy_requests=legacy, acknowledged=True,
+                                             duration_s=time.monotonic() - started)
                     raise MissionProtocolError(self.system_id, "upload", f"vehicle refused the mission: "
                                                f"{mission_result_name(message.type)}",
                                                result_name=mission_result_name(message.type),

@@ -96,13 +96,23 @@ class VehicleUploadResult:
     legacy_requests: int
     duration_s: float
 
+    @classmethod
+    def failed(cls, system_id: int, step: str, reason: str, items: int) -> VehicleUploadResult:
+        """The result of a vehicle whose transfer failed before it exchanged anything (or whose worker
+        itself failed): no transfer counts to report."""
+        return cls(system_id=system_id, ok=False, step=step, reason=reason, result_name=None, items=items,
+                   attempts=0, verified=False, acknowledged=False, started=False, requests=0, re_requests=0,
+                   resends=0, legacy_requests=0, duration_s=0.0)
+
 
 class UploadMonitor:
     """Thread-safe progress board for a running upload."""
 
     def __init__(self, system_ids: Sequence[int], item_counts: Mapping[int, int]):
         self._lock = threading.Lock()
-        self._progress = {sid: VehicleProgress(sid, STEP_WAITING, 0, item_counts[sid], 0) for sid in system_ids}
+        self._progress = {sid: VehicleProgress(system_id=sid, step=STEP_WAITING, items_done=0,
+                                               items_total=item_counts[sid], attempt=0)
+                          for sid in system_ids}
 
     def update(self, system_id: int, **changes) -> None:
         with self._lock:
@@ -135,8 +145,8 @@ def _settled(future, system_id: int, item_count: int) -> VehicleUploadResult:
         return future.result()
     except Exception as error:
         log.exception("vehicle %d: upload worker failed", system_id)
-        return VehicleUploadResult(system_id, False, STEP_FAILED, f"vehicle {system_id}: {type(error).__name__}: "
-                                   f"{error}", None, item_count, 0, False, False, False, 0, 0, 0, 0, 0.0)
+        return VehicleUploadResult.failed(system_id, STEP_FAILED, f"vehicle {system_id}: {type(error).__name__}: "
+                                          f"{error}", item_count)
 
 
 def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[MissionItem, ...], options: UploadOptions,
@@ -193,7 +203,8 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
     except MissionProtocolError as error:
         monitor.update(system_id, step=STEP_FAILED)
         if stats is None:  # the upload itself failed: report its resends, so a silent vehicle shows its retries
-            stats = TransferStats(len(items), 0, 0, error.resends, 0, False, 0.0)
+            stats = TransferStats(items=len(items), requests=0, re_requests=0, resends=error.resends,
+                                  legacy_requests=0, acknowledged=False, duration_s=0.0)
         return _result(system_id, False, step, str(error), error.result_name, items, attempt, verified, stats,
                        False, started_s)
     except Exception as error:  # e.g. MavlinkConnectionError when the link closes: this vehicle fails alone
@@ -231,7 +242,8 @@ def _worth_another_attempt(error: MissionProtocolError) -> bool:
 def _result(system_id, ok, step, reason, result_name, items, attempts, verified, stats, started,
             started_s) -> VehicleUploadResult:
     return VehicleUploadResult(
-        system_id, ok, step, reason, result_name, len(items), attempts, verified,
-        stats.acknowledged if stats else False, started, stats.requests if stats else 0,
-        stats.re_requests if stats else 0, stats.resends if stats else 0, stats.legacy_requests if stats else 0,
-        time.monotonic() - started_s)
+        system_id=system_id, ok=ok, step=step, reason=reason, result_name=result_name, items=len(items),
+        attempts=attempts, verified=verified, acknowledged=stats.acknowledged if stats else False, started=started,
+        requests=stats.requests if stats else 0, re_requests=stats.re_requests if stats else 0,
+        resends=stats.resends if stats else 0, legacy_requests=stats.legacy_requests if stats else 0,
+        duration_s=time.monotonic() - started_s)

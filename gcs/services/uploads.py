@@ -32,14 +32,9 @@ from gcs.services.missions import (
     system_id_of,
     uav_plan,
 )
-from gcs.services.vehicle_link import (
-    LinkUnavailableError,
-    TransferOptions,
-    UploadOutcome,
-    UploadProgress,
-    VehicleLink,
-)
+from gcs.services.vehicle_link import LinkUnavailableError, TransferOptions, VehicleLink
 from gcs.store import Store, StoreError
+from links.mission_upload import VehicleProgress, VehicleUploadResult
 
 log = logging.getLogger(__name__)
 
@@ -167,7 +162,7 @@ class UploadService:
     async def _run(self, record: PlanRecord, request: UploadRequest, missions) -> UploadRecord:
         writer = self._writers[record.id]
 
-        def on_progress(progress: dict[int, UploadProgress]) -> None:
+        def on_progress(progress: dict[int, VehicleProgress]) -> None:
             # Called on the link's progress thread, never the event loop: writing to the store here is fine.
             with self._lock:
                 current = self._running.get(record.id)
@@ -182,14 +177,17 @@ class UploadService:
             writer.save_progress(current)
 
         try:
+            finished_utc_s: dict[int, float | None] = {}
             try:
-                outcomes = await anyio.to_thread.run_sync(self._link.upload, missions, transfer_options(request),
-                                                          on_progress)
+                results = await anyio.to_thread.run_sync(self._link.upload, missions, transfer_options(request),
+                                                         on_progress)
+                # The vehicles' clocks as their uploads end: whether each finished after the plan's epoch.
+                finished_utc_s = {sid: self._link.recorder.vehicle_now_utc_s(sid) for sid in results}
             except Exception as error:  # the link failed as a whole: every vehicle fails with its reason
                 log.exception("plan %s: the upload failed as a whole", record.id)
-                outcomes = {sid: _failed(sid, len(items), f"{type(error).__name__}: {error}")
-                            for sid, items in missions.items()}
-            final = self._final_record(record, outcomes)
+                results = {sid: _failed(sid, len(items), f"{type(error).__name__}: {error}")
+                           for sid, items in missions.items()}
+            final = self._final_record(record, results, finished_utc_s)
             await anyio.to_thread.run_sync(writer.finish)
             await self._persist(final)
             return final
@@ -207,20 +205,22 @@ class UploadService:
             with self._lock:
                 self._unsaved[final.plan_id] = final
 
-    def _final_record(self, record: PlanRecord, outcomes: dict[int, UploadOutcome]) -> UploadRecord:
+    def _final_record(self, record: PlanRecord, results: dict[int, VehicleUploadResult],
+                      finished_utc_s: dict[int, float | None]) -> UploadRecord:
         with self._lock:
             current = self._running[record.id]
         vehicles = []
         for status in current.vehicles:
-            outcome = outcomes.get(status.system_id) or _failed(status.system_id, status.items_total,
-                                                                "no result was reported for this vehicle")
+            result = results.get(status.system_id) or _failed(status.system_id, status.items_total,
+                                                              "no result was reported for this vehicle")
+            finished_s = finished_utc_s.get(status.system_id)
             late = None
-            if record.epoch_utc_s is not None and outcome.finished_utc_s is not None:
-                late = outcome.finished_utc_s > record.epoch_utc_s
+            if record.epoch_utc_s is not None and finished_s is not None:
+                late = finished_s > record.epoch_utc_s
             vehicles.append(status.model_copy(update=dict(
-                step=outcome.step, ok=outcome.ok, reason=outcome.reason, attempts=outcome.attempts,
-                items_done=outcome.items if outcome.ok else status.items_done, verified=outcome.verified,
-                started=outcome.started, duration_s=outcome.duration_s, late=late)))
+                step=result.step, ok=result.ok, reason=result.reason, attempts=result.attempts,
+                items_done=result.items if result.ok else status.items_done, verified=result.verified,
+                started=result.started, duration_s=result.duration_s, late=late)))
         good = sum(v.ok for v in vehicles)
         state = "done" if good == len(vehicles) else ("failed" if good == 0 else "partial")
         return current.model_copy(update=dict(state=state, finished_utc_s=time.time(), vehicles=vehicles))
@@ -295,5 +295,6 @@ def _shut_down(current: UploadRecord) -> UploadRecord:
     return current.model_copy(update=dict(state="failed", finished_utc_s=time.time(), vehicles=vehicles))
 
 
-def _failed(system_id: int, item_count: int, reason: str) -> UploadOutcome:
-    return UploadOutcome(system_id, False, "upload", reason, item_count, 0, False, False, 0.0, None)
+def _failed(system_id: int, item_count: int, reason: str) -> VehicleUploadResult:
+    """The result of a vehicle links never reported on (the link failed as a whole, or no result came)."""
+    return VehicleUploadResult.failed(system_id, "upload", reason, item_count)

@@ -1,8 +1,9 @@
 """The service's one adapter to links/: MAVLink connections, the telemetry registry, mission transfers,
 and a recorder of position tracks and capture reports for execution tracking.
 
-Everything the rest of gcs/ needs from links/ goes through here, as values defined here, so changes to
-links/ stay local to this module (and to services/missions.py for encoding).
+Everything the rest of gcs/ needs from the MAVLink links goes through here (encoding is services/missions.py's).
+Upload results and progress are links' own values (links.mission_upload), used as they are rather than copied
+into look-alikes.
 
 Vehicle time: a vehicle's clock is its UTC from SYSTEM_TIME (utc at boot) plus the time_boot_ms of each
 message. Capture reports (STATUSTEXT) carry no timestamp, so their vehicle time is extrapolated from the
@@ -37,11 +38,17 @@ from links.connection import (
 )
 from links.mission_items import MissionItem
 from links.mission_protocol import MissionClient, MissionProtocolError
-from links.mission_upload import UploadMonitor, UploadOptions, VehicleUploadResult, upload_missions
+from links.mission_upload import (
+    UploadMonitor,
+    UploadOptions,
+    VehicleProgress,
+    VehicleUploadResult,
+    upload_missions,
+)
 from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
 
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
-           "TrackSample", "CaptureReport", "TransferOptions", "UploadProgress", "UploadOutcome"]
+           "TrackSample", "CaptureReport", "TransferOptions"]
 
 log = logging.getLogger(__name__)
 
@@ -121,15 +128,6 @@ class CaptureReport:
 
 
 @dataclass(frozen=True, slots=True)
-class UploadProgress:
-    system_id: int
-    step: str
-    items_done: int
-    items_total: int
-    attempt: int
-
-
-@dataclass(frozen=True, slots=True)
 class TransferOptions:
     """How the missions are sent: the item to start at (None: upload only, the vehicles are left alone), and
     whether item 0 is a home placeholder (ArduPilot reads its own home back there, so verification only
@@ -138,20 +136,6 @@ class TransferOptions:
     start_item: int | None = None
     leading_home_item: bool = False
     loiter_radius_step_m: float | None = None  # as encoded: read-back accepts the vehicle's rounding
-
-
-@dataclass(frozen=True, slots=True)
-class UploadOutcome:
-    system_id: int
-    ok: bool
-    step: str
-    reason: str
-    items: int
-    attempts: int
-    verified: bool
-    started: bool
-    duration_s: float
-    finished_utc_s: float | None  # the vehicle's clock when its upload finished (None: unknown)
 
 
 class _Track:
@@ -388,10 +372,14 @@ class VehicleLink:
             raise MissionTransferError(str(error)) from error
 
     def upload(self, missions: Mapping[int, Sequence[MissionItem]], transfer: TransferOptions,
-               on_progress: Callable[[dict[int, UploadProgress]], None] | None = None,
-               progress_period_s: float = 0.2) -> dict[int, UploadOutcome]:
-        """Upload every vehicle's mission concurrently (one result each, never raising for one vehicle);
-        with a start item, make it current and switch to AUTO. on_progress is called periodically."""
+               on_progress: Callable[[dict[int, VehicleProgress]], None] | None = None,
+               progress_period_s: float = 0.2) -> dict[int, VehicleUploadResult]:
+        """Upload every vehicle's mission concurrently, one links result each; with a start item, make it
+        current and switch to AUTO. on_progress is called periodically with every vehicle's progress.
+
+        links.upload_missions runs each vehicle on its own thread and turns anything that goes wrong with one
+        vehicle into that vehicle's failed result, so one vehicle's fault never discards the others' results.
+        """
         connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
         options = UploadOptions(start_item=transfer.start_item, switch_to_auto=transfer.start_item is not None,
@@ -401,42 +389,18 @@ class VehicleLink:
 
         def report() -> None:
             while not done.wait(progress_period_s):
-                on_progress(_progress(monitor))
+                on_progress(monitor.snapshot())
 
         reporter = None
         if on_progress is not None:
             reporter = threading.Thread(target=report, name="upload-progress", daemon=True)
             reporter.start()
         try:
-            # One links transfer per vehicle, so that an unexpected error in one vehicle's transfer becomes that
-            # vehicle's failure instead of discarding every other vehicle's result.
-            with ThreadPoolExecutor(max(len(missions), 1), thread_name_prefix="vehicle-upload") as pool:
-                futures = {sid: pool.submit(upload_missions, connection, {sid: items}, options, monitor)
-                           for sid, items in missions.items()}
-                outcomes = {sid: self._vehicle_outcome(sid, len(missions[sid]), future)
-                            for sid, future in futures.items()}
+            results = upload_missions(connection, missions, options, monitor)
         finally:
             done.set()
             if reporter is not None:
                 reporter.join(timeout=2.0)
         if on_progress is not None:
-            on_progress(_progress(monitor))
-        return outcomes
-
-    def _vehicle_outcome(self, system_id: int, item_count: int, future) -> UploadOutcome:
-        try:
-            return self._outcome(future.result()[system_id])
-        except Exception as error:  # not only MissionProtocolError: whatever it was, it is this vehicle's failure
-            log.exception("vehicle %d: the mission upload failed unexpectedly", system_id)
-            return UploadOutcome(system_id, False, "upload", f"vehicle {system_id}: upload failed: "
-                                 f"{type(error).__name__}: {error}", item_count, 0, False, False, 0.0, None)
-
-    def _outcome(self, result: VehicleUploadResult) -> UploadOutcome:
-        return UploadOutcome(result.system_id, result.ok, result.step, result.reason, result.items, result.attempts,
-                             result.verified, result.started, result.duration_s,
-                             self.recorder.vehicle_now_utc_s(result.system_id))
-
-
-def _progress(monitor: UploadMonitor) -> dict[int, UploadProgress]:
-    return {sid: UploadProgress(p.system_id, p.step, p.items_done, p.items_total, p.attempt)
-            for sid, p in monitor.snapshot().items()}
+            on_progress(monitor.snapshot())
+        return results

@@ -13,7 +13,7 @@ from pathlib import Path as FilePath
 import pytest
 
 from gcs.services.planning import plan_document
-from gcs.services.vehicle_link import UploadOutcome, UploadProgress
+from links.mission_upload import VehicleProgress, VehicleUploadResult
 from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
 
 EXAMPLES = FilePath(__file__).resolve().parents[2] / "examples"
@@ -126,6 +126,15 @@ def test_auth_on_and_off(tmp_path, scenario_data):
         assert client.post("/plans", json=scenario_data, headers=good).status_code == 201
 
 
+def _result(system_id: int, items: int, ok: bool, started: bool, duration_s: float,
+            reason: str = "") -> VehicleUploadResult:
+    """links' result for one vehicle: done (verified, and started if asked), or failed at the upload."""
+    return VehicleUploadResult(system_id=system_id, ok=ok, step="done" if ok else "upload", reason="" if ok else reason,
+                               result_name=None, items=items, attempts=1, verified=ok, acknowledged=ok,
+                               started=started and ok, requests=items if ok else 0, re_requests=0, resends=0,
+                               legacy_requests=0, duration_s=duration_s)
+
+
 def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, monkeypatch):
     settings = settings_for(tmp_path)
     with client_for(settings) as client:
@@ -135,9 +144,8 @@ def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, mon
 
         def fake_upload(missions, transfer, on_progress=None):
             sent.update(missions)
-            return {sid: UploadOutcome(sid, sid != 12, "done" if sid != 12 else "upload",
-                                       "" if sid != 12 else "vehicle 12: upload: no answer", len(items), 1,
-                                       sid != 12, transfer.start_item is not None and sid != 12, 0.1, None)
+            return {sid: _result(sid, len(items), ok=sid != 12, started=transfer.start_item is not None,
+                                 reason="vehicle 12: upload: no answer", duration_s=0.1)
                     for sid, items in missions.items()}
 
         monkeypatch.setattr(link, "require_connection", lambda: None)
@@ -164,11 +172,13 @@ def test_upload_progress_while_running(tmp_path, scenario_data, monkeypatch):
         release = threading.Event()
 
         def slow_upload(missions, transfer, on_progress=None):
-            progress = {sid: UploadProgress(sid, "upload", 2, len(items), 1) for sid, items in missions.items()}
+            progress = {sid: VehicleProgress(system_id=sid, step="upload", items_done=2, items_total=len(items),
+                                             attempt=1)
+                        for sid, items in missions.items()}
             on_progress(progress)
             assert release.wait(10), "the test never released the upload"
             started = transfer.start_item is not None
-            return {sid: UploadOutcome(sid, True, "done", "", len(items), 1, True, started, 0.2, None)
+            return {sid: _result(sid, len(items), ok=True, started=started, duration_s=0.2)
                     for sid, items in missions.items()}
 
         monkeypatch.setattr(link, "require_connection", lambda: None)

@@ -1,6 +1,8 @@
 """Uploads through the REST API with links' transfer replaced at its boundary (upload_missions), so what the
 service asks of each vehicle is seen exactly: the start item, one transfer per vehicle at a time, failures
-recorded per vehicle, and shutdown waiting for running transfers."""
+recorded per vehicle, and shutdown waiting for running transfers. Where one vehicle's failure must stay its
+own, only links' per-vehicle worker (mission_upload._deliver) is replaced, so that links' own isolation of
+each vehicle is what is tested."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import pytest
 
 import gcs.services.missions as missions_service
 import gcs.services.vehicle_link as vehicle_link
+import links.mission_upload as mission_upload
 from links.mission_items import MAV_CMD_DO_CHANGE_SPEED
 from links.mission_upload import VehicleUploadResult
 from tests.gcs.service_helpers import client_for, settings_for
@@ -21,7 +24,9 @@ pytestmark = pytest.mark.timeout(60)
 
 
 def _result(system_id: int, items: int, started: bool) -> VehicleUploadResult:
-    return VehicleUploadResult(system_id, True, "done", "", None, items, 1, True, True, started, items, 0, 0, 0, 0.1)
+    return VehicleUploadResult(system_id=system_id, ok=True, step="done", reason="", result_name=None, items=items,
+                               attempts=1, verified=True, acknowledged=True, started=started, requests=items,
+                               re_requests=0, resends=0, legacy_requests=0, duration_s=0.1)
 
 
 @pytest.fixture
@@ -67,7 +72,8 @@ def test_the_mission_starts_after_the_home_slot(tmp_path, monkeypatch, scenario_
 
 
 class Gate:
-    """upload_missions replaced by transfers that wait for release() (bounded), logging what happened."""
+    """Each vehicle's transfer (links' per-vehicle worker) replaced by one that waits for release() (bounded),
+    logging what happened."""
 
     def __init__(self, fail_system_ids: frozenset[int] = frozenset()):
         self.released = threading.Event()
@@ -77,20 +83,19 @@ class Gate:
     def release(self) -> None:
         self.released.set()
 
-    def upload_missions(self, connection, missions, options, monitor=None):
+    def deliver(self, connection, system_id, items, options, monitor):
         assert self.released.wait(10), "the test never released the transfer"
-        for system_id in missions:
-            if system_id in self.fail_system_ids:
-                self.events.append(f"failed {system_id}")
-                raise RuntimeError(f"socket buffer vanished under vehicle {system_id}")
-        self.events.extend(f"done {system_id}" for system_id in missions)
-        return {sid: _result(sid, len(items), options.start_item is not None) for sid, items in missions.items()}
+        if system_id in self.fail_system_ids:
+            self.events.append(f"failed {system_id}")
+            raise RuntimeError(f"socket buffer vanished under vehicle {system_id}")
+        self.events.append(f"done {system_id}")
+        return _result(system_id, len(items), options.start_item is not None)
 
 
 @pytest.fixture
 def gate(monkeypatch):
     gate = Gate()
-    monkeypatch.setattr(vehicle_link, "upload_missions", gate.upload_missions)
+    monkeypatch.setattr(mission_upload, "_deliver", gate.deliver)
     yield gate
     gate.release()  # never leave a transfer thread waiting
 

@@ -19,7 +19,9 @@ pytestmark = pytest.mark.timeout(60)
 
 
 def _result(system_id: int, items: int) -> VehicleUploadResult:
-    return VehicleUploadResult(system_id, True, "done", "", None, items, 1, True, True, False, items, 0, 0, 0, 0.1)
+    return VehicleUploadResult(system_id=system_id, ok=True, step="done", reason="", result_name=None, items=items,
+                               attempts=1, verified=True, acknowledged=True, started=False, requests=items,
+                               re_requests=0, resends=0, legacy_requests=0, duration_s=0.1)
 
 
 def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
@@ -29,7 +31,7 @@ def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
 
         def transfer(connection, missions, options, monitor=None):
             # The first thing a transfer does is send MISSION_COUNT: the record must already be there.
-            seen_in_store.append(store.upload(plan_id))
+            seen_in_store.append((sorted(missions), store.upload(plan_id)))
             return {sid: _result(sid, len(items)) for sid, items in missions.items()}
 
         monkeypatch.setattr(vehicle_link, "upload_missions", transfer)
@@ -38,8 +40,9 @@ def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
         response = client.post(f"/plans/{plan_id}/upload", json={})
         assert response.status_code == 200 and response.json()["state"] == "done"
         assert store.upload(plan_id)["state"] == "done"
-    assert len(seen_in_store) == 2  # UAVs 1 and 2, one transfer each
-    assert all(record is not None and record["state"] == "running" for record in seen_in_store)
+    ((system_ids, record),) = seen_in_store  # one transfer, links running UAVs 1 and 2 (system ids 11, 12) side by side
+    assert system_ids == [11, 12]
+    assert record is not None and record["state"] == "running"
 
 
 def test_a_store_that_refuses_the_record_stops_the_upload_before_anything_is_sent(tmp_path, monkeypatch):
