@@ -37,6 +37,13 @@ STEP_DONE = "done"
 STEP_FAILED = "failed"
 
 
+def first_mission_item(leading_home_item: bool) -> int:
+    """The item a mission starts at. ArduPilot keeps its home in item 0: with a leading home item the mission
+    proper begins at 1 (ArduPilot turns a request for 0 into 1 and confirms 1, so asking for 0 would never be
+    confirmed, and starting at 0 would fly to the placeholder first)."""
+    return 1 if leading_home_item else 0
+
+
 @dataclass(frozen=True, slots=True)
 class UploadOptions:
     timing: ProtocolTiming = ProtocolTiming()
@@ -62,6 +69,15 @@ class UploadOptions:
     def __post_init__(self):
         if self.loiter_radius_step_m is not None and not self.loiter_radius_step_m > 0:
             raise ValueError(f"loiter_radius_step_m must be positive, got {self.loiter_radius_step_m}")
+
+    @classmethod
+    def starting(cls, start: bool, leading_home_item: bool = False, loiter_radius_step_m: float | None = None,
+                 timing: ProtocolTiming | None = None) -> UploadOptions:
+        """Options that either start the mission (its first item current, then AUTO) or leave the vehicle
+        alone after the verified upload (start False). timing None: the spec's (ProtocolTiming())."""
+        return cls(timing=timing or ProtocolTiming(),
+                   start_item=first_mission_item(leading_home_item) if start else None, switch_to_auto=start,
+                   leading_home_item=leading_home_item, loiter_radius_step_m=loiter_radius_step_m)
 
     @property
     def silent_vehicle_budget_s(self) -> float:
@@ -189,9 +205,9 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
         if options.start_item is not None:
             step = STEP_SET_CURRENT
             monitor.update(system_id, step=step)
-            # Item 0 is the home slot with a leading home item: the mission proper starts at 1 (ArduPilot
-            # turns a request for 0 into 1 and confirms 1, so asking for 0 would never be confirmed).
-            start_item = 1 if options.leading_home_item and options.start_item == 0 else options.start_item
+            # Asked to start at 0 with a leading home item: that is the home slot, so the mission's first item.
+            start_item = (first_mission_item(options.leading_home_item) if options.start_item == 0
+                          else options.start_item)
             _with_attempts(lambda: client.set_current(start_item), options.attempts)
             if options.switch_to_auto:
                 step = STEP_AUTO

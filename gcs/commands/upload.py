@@ -114,9 +114,8 @@ def run(args) -> int:
     except (DocumentError, PlanFileError, EncodingError, GeodesyError, MavlinkConnectionError, ValueError) as error:
         print_error(str(error))
         return EXIT_USER_ERROR
-    options = UploadOptions(timing=timing, start_item=None if args.no_start else (1 if args.home_item else 0),
-                            switch_to_auto=not args.no_start, leading_home_item=args.home_item,
-                            loiter_radius_step_m=args.loiter_radius_step_m)
+    options = UploadOptions.starting(not args.no_start, leading_home_item=args.home_item,
+                                     loiter_radius_step_m=args.loiter_radius_step_m, timing=timing)
     uav_of = {system_id: uav_id for system_id, (uav_id, _) in missions.items()}
     monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, (_, items) in missions.items()})
     done = threading.Event()

@@ -32,9 +32,9 @@ from gcs.services.missions import (
     system_id_of,
     uav_plan,
 )
-from gcs.services.vehicle_link import LinkUnavailableError, TransferOptions, VehicleLink
+from gcs.services.vehicle_link import LinkUnavailableError, VehicleLink
 from gcs.store import Store, StoreError
-from links.mission_upload import VehicleProgress, VehicleUploadResult
+from links.mission_upload import UploadOptions, VehicleProgress, VehicleUploadResult
 
 log = logging.getLogger(__name__)
 
@@ -50,12 +50,11 @@ class UploadConflictError(RuntimeError):
     """An upload of this plan, or to one of its vehicles, is already running."""
 
 
-def transfer_options(request: UploadRequest) -> TransferOptions:
-    """The item each UAV starts at (None: not started). ArduPilot keeps home in item 0: with a leading home
-    item the mission proper begins at 1, and starting at 0 would fly to the placeholder first."""
-    start_item = (1 if request.leading_home_item else 0) if request.start else None
-    return TransferOptions(start_item=start_item, leading_home_item=request.leading_home_item,
-                           loiter_radius_step_m=request.loiter_radius_step_m)
+def upload_options(request: UploadRequest) -> UploadOptions:
+    """How the request's missions are sent: started or not (links picks the first item after a leading home
+    item), and verified as encoded (the home placeholder, the loiter radius step)."""
+    return UploadOptions.starting(request.start, leading_home_item=request.leading_home_item,
+                                  loiter_radius_step_m=request.loiter_radius_step_m)
 
 
 class UploadService:
@@ -179,7 +178,7 @@ class UploadService:
         try:
             finished_utc_s: dict[int, float | None] = {}
             try:
-                results = await anyio.to_thread.run_sync(self._link.upload, missions, transfer_options(request),
+                results = await anyio.to_thread.run_sync(self._link.upload, missions, upload_options(request),
                                                          on_progress)
                 # The vehicles' clocks as their uploads end: whether each finished after the plan's epoch.
                 finished_utc_s = {sid: self._link.recorder.vehicle_now_utc_s(sid) for sid in results}

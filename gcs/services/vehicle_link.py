@@ -48,7 +48,7 @@ from links.mission_upload import (
 from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
 
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
-           "TrackSample", "CaptureReport", "TransferOptions"]
+           "TrackSample", "CaptureReport"]
 
 log = logging.getLogger(__name__)
 
@@ -125,17 +125,6 @@ class CaptureReport:
     system_id: int
     utc_s: float  # estimated vehicle time of the report
     text: str
-
-
-@dataclass(frozen=True, slots=True)
-class TransferOptions:
-    """How the missions are sent: the item to start at (None: upload only, the vehicles are left alone), and
-    whether item 0 is a home placeholder (ArduPilot reads its own home back there, so verification only
-    checks that it exists)."""
-
-    start_item: int | None = None
-    leading_home_item: bool = False
-    loiter_radius_step_m: float | None = None  # as encoded: read-back accepts the vehicle's rounding
 
 
 class _Track:
@@ -371,20 +360,17 @@ class VehicleLink:
         except MissionProtocolError as error:
             raise MissionTransferError(str(error)) from error
 
-    def upload(self, missions: Mapping[int, Sequence[MissionItem]], transfer: TransferOptions,
+    def upload(self, missions: Mapping[int, Sequence[MissionItem]], options: UploadOptions,
                on_progress: Callable[[dict[int, VehicleProgress]], None] | None = None,
                progress_period_s: float = 0.2) -> dict[int, VehicleUploadResult]:
-        """Upload every vehicle's mission concurrently, one links result each; with a start item, make it
-        current and switch to AUTO. on_progress is called periodically with every vehicle's progress.
+        """Upload every vehicle's mission concurrently, one links result each; with options.start_item, make
+        it current and switch to AUTO. on_progress is called periodically with every vehicle's progress.
 
         links.upload_missions runs each vehicle on its own thread and turns anything that goes wrong with one
         vehicle into that vehicle's failed result, so one vehicle's fault never discards the others' results.
         """
         connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
-        options = UploadOptions(start_item=transfer.start_item, switch_to_auto=transfer.start_item is not None,
-                                leading_home_item=transfer.leading_home_item,
-                                loiter_radius_step_m=transfer.loiter_radius_step_m)
         done = threading.Event()
 
         def report() -> None:

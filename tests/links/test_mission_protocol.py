@@ -187,3 +187,12 @@ def test_a_failing_upload_worker_still_gives_a_failed_result():
         results = upload_missions(connection, {20: ITEMS}, UploadOptions(timing=FAST, discovery_timeout_s=0.0),
                                   monitor)
     assert not results[20].ok and "KeyError" in results[20].reason
+
+
+def test_a_started_mission_begins_after_a_leading_home_item():
+    """The one start-item rule, which the service and the CLI both use."""
+    assert (UploadOptions.starting(True).start_item, UploadOptions.starting(True).switch_to_auto) == (0, True)
+    assert UploadOptions.starting(True, leading_home_item=True).start_item == 1
+    not_started = UploadOptions.starting(False, leading_home_item=True, loiter_radius_step_m=10.0)
+    assert (not_started.start_item, not_started.switch_to_auto) == (None, False)
+    assert not_started.leading_home_item and not_started.loiter_radius_step_m == 10.0

@@ -14,7 +14,8 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from gcs.services.vehicle_link import TransferOptions, VehicleLink
+from gcs.services.vehicle_link import VehicleLink
+from links.mission_upload import UploadOptions
 from tests.robustness.links_helpers import FRAME, MUTATIONS, missions_for, mutated_frame, service_settings, simulator
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(120)]
@@ -71,7 +72,7 @@ def test_ten_thousand_mutated_frames_leave_the_service_link_intact(caplog):
             errors_after_m = {sid: _position_error_m(views[sid], process.snapshot(sid)) for sid in ALLOWED_UAVS}
             readers_alive = [t.is_alive() for t in threading.enumerate() if t.name.startswith("mavlink-read")]
             # Mission transfers still reach the real vehicles: their addresses were not moved.
-            outcomes = link.upload(missions_for(ALLOWED_UAVS, seed=9), TransferOptions(start_item=0))
+            outcomes = link.upload(missions_for(ALLOWED_UAVS, seed=9), UploadOptions(start_item=0))
         finally:
             link.close()
 

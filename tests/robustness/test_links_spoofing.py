@@ -9,9 +9,10 @@ import time
 
 import pytest
 
-from gcs.services.vehicle_link import TransferOptions, VehicleLink
+from gcs.services.vehicle_link import VehicleLink
 from links.connection import ConnectionSettings, MavlinkConnection, Received
 from links.mavlink_dialect import get_dialect
+from links.mission_upload import UploadOptions
 from links.telemetry import RoleConfig, TelemetryRegistry
 from tests.links.sim_fixtures import ORIGIN
 from tests.links.udp_helpers import free_udp_port
@@ -166,7 +167,7 @@ def test_the_service_link_keeps_uav_3_and_refuses_77_while_a_spoofer_talks():
             statistics = connection.statistics()[0]
             # Its mission target is where it always was: an upload with read-back reaches the real UAV 3.
             missions = missions_for([3], seed=7)
-            outcomes = link.upload(missions, TransferOptions(start_item=0))
+            outcomes = link.upload(missions, UploadOptions(start_item=0))
         finally:
             link.close()
     assert seen_ids == {1, 2, 3, 250}  # neither 77 (spoofed) nor 4 (real, but not a configured UAV)

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from gcs.services.vehicle_link import TransferOptions, VehicleLink
+from gcs.services.vehicle_link import VehicleLink
 from links.connection import ConnectionSettings, MavlinkConnection, signing_key_from_passphrase
 from links.mission_protocol import MissionClient, MissionProtocolError, ProtocolTiming
 from links.mission_upload import UploadOptions, upload_missions
@@ -94,7 +94,7 @@ def test_closing_the_service_link_ends_its_uploads_at_once():
         try:
             assert link.require_connection().wait_for_vehicles([1], 5.0)
             worker = threading.Thread(target=lambda: outcomes.update(link.upload(
-                missions_for([1], seed=6), TransferOptions(start_item=0))), daemon=True)
+                missions_for([1], seed=6), UploadOptions(start_item=0))), daemon=True)
             worker.start()
             time.sleep(0.5)  # waiting for an answer to MISSION_COUNT, 8.5 s of retries still ahead
             closed_at = time.monotonic()
