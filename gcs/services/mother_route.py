@@ -1,4 +1,5 @@
-"""The mother aircraft's route, read from her autopilot as a mission and decoded into a planner Path.
+"""The mother aircraft's route, read from her autopilot as a mission and decoded into a planner Path
+(links.mother_route does both; this service caches the result and gives its errors their HTTP meaning).
 
 Read once and cached (a mission download takes a round trip per item); `refresh` reads it again.
 """
@@ -6,24 +7,14 @@ Read once and cached (a mission download takes a round trip per item); `refresh`
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
 
 from gcs.services.vehicle_link import VehicleLink
 from links.geodesy import LocalFrame
-from links.mission_encoding import EncodingError, decode_mission
-from planner.path import Path
+from links.mother_route import MotherRoute, MotherRouteError
 
 
 class RouteUnavailableError(RuntimeError):
     """The mother's mission cannot be read or does not describe a route."""
-
-
-@dataclass(frozen=True)
-class MotherRoute:
-    system_id: int
-    path: Path  # local plane of `frame`
-    speed_m_s: float | None  # from the route's DO_CHANGE_SPEED item, if any
-    item_count: int
 
 
 class MotherRouteService:
@@ -35,17 +26,13 @@ class MotherRouteService:
 
     def route(self, frame: LocalFrame, refresh: bool = False) -> MotherRoute:
         """Blocking (a MAVLink download): call from a worker thread."""
-        system_id = self._link.mother_system_id
-        key = (system_id, frame)
+        key = (self._link.mother_system_id, frame)
         with self._lock:
             if not refresh and key in self._cache:
                 return self._cache[key]
-            items = self._link.download_mission(system_id)
             try:
-                decoded = decode_mission(items, frame, skip_items=self._skip_items)
-            except EncodingError as error:
-                raise RouteUnavailableError(f"mother {system_id}'s mission is not a route of lines and arcs: "
-                                            f"{error}") from error
-            route = MotherRoute(system_id, decoded.path, decoded.speed_m_s, len(items))
+                route = self._link.download_mother_route(frame, self._skip_items)
+            except MotherRouteError as error:
+                raise RouteUnavailableError(str(error)) from error
             self._cache[key] = route
             return route

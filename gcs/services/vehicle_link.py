@@ -36,6 +36,7 @@ from links.connection import (
     Received,
     signing_key_from_passphrase,
 )
+from links.geodesy import LocalFrame
 from links.mission_items import MissionItem
 from links.mission_protocol import MissionClient, MissionProtocolError
 from links.mission_upload import (
@@ -45,6 +46,7 @@ from links.mission_upload import (
     VehicleUploadResult,
     upload_missions,
 )
+from links.mother_route import MotherRoute, download_mother_route
 from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
 
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
@@ -353,10 +355,13 @@ class VehicleLink:
 
     # -- missions ------------------------------------------------------------------------------------------
 
-    def download_mission(self, system_id: int) -> tuple[MissionItem, ...]:
+    def download_mother_route(self, frame: LocalFrame, skip_items: int = 0) -> MotherRoute:
+        """The mother's mission as her route in `frame` (links.mother_route), after skip_items items that are
+        not part of it. Blocking (a download). MissionTransferError when she does not deliver it;
+        links' MotherRouteError when it is not a route."""
         connection = self.require_connection()
         try:
-            return MissionClient(connection, system_id).download()
+            return download_mother_route(MissionClient(connection, self.mother_system_id), frame, skip_items)
         except MissionProtocolError as error:
             raise MissionTransferError(str(error)) from error
 

@@ -10,7 +10,7 @@ import pytest
 
 from gcs.schemas import OriginModel
 from gcs.services.live_problem import frame_of
-from gcs.services.mother_route import MotherRoute
+from links.mother_route import MotherRoute
 from planner.path import Path, Pose, Segment
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
@@ -70,7 +70,8 @@ def test_a_live_plan_with_a_far_uav_is_422_naming_it(tmp_path, monkeypatch):
     views = {250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0,
                        speed_m_s=150.0),
              7: view(7, lat_deg=FAR_LAT_DEG, lon_deg=7.0)}
-    route = MotherRoute(250, Path(Pose(0.0, 0.0, 0.0), (Segment.line(300_000.0),)), 150.0, 2)
+    route = MotherRoute(system_id=250, path=Path(Pose(0.0, 0.0, 0.0), (Segment.line(300_000.0),)), speed_m_s=150.0,
+                        item_count=2, corner_count=0)
     with client_for(_origin_settings(tmp_path, mother_system_id=250)) as client:
         services = client.app.state.services
         monkeypatch.setattr(services.link, "vehicles", lambda: views)
