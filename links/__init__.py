@@ -1,6 +1,7 @@
 """The MAVLink ground side: the only package that imports pymavlink (through links.mavlink_dialect).
 
-One module per capability, each with its own error type:
+One module per capability, each with its own error type, all of them derived from links.errors.LinksError
+(and each keeping its builtin base, ValueError, RuntimeError or LookupError):
 - geodesy: lat/lon/alt <-> the planner's local east/north plane (GeodesyError)
 - connection: links, routing, vehicle discovery, signing (MavlinkConnectionError)
 - telemetry: the registry of vehicles and their latest state (TelemetryError)

@@ -43,6 +43,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 
+from links.errors import LinksError
 from links.mavlink_dialect import get_dialect, get_mavutil
 
 log = logging.getLogger(__name__)
@@ -61,7 +62,7 @@ _MAVLINK_IFLAG_SIGNED = 0x01
 _MAGIC_V2, _MAGIC_V1 = 0xFD, 0xFE
 
 
-class MavlinkConnectionError(RuntimeError):
+class MavlinkConnectionError(LinksError, RuntimeError):
     """A link cannot be opened, is closed, or a vehicle was not heard in time."""
 
 

@@ -25,8 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from pymap3d import vincenty
 
+from links.errors import LinksError
 
-class GeodesyError(ValueError):
+
+class GeodesyError(LinksError, ValueError):
     """A coordinate is outside the domain of the local frame (bad latitude, too far from the origin)."""
 
 

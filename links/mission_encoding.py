@@ -30,6 +30,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from links.errors import LinksError
 from links.geodesy import LocalFrame
 from links.mission_items import (
     MAV_CMD_DO_CHANGE_SPEED,
@@ -64,7 +65,7 @@ _EMPTY_SEGMENT_M = 1e-6
 MIN_CHORD_TOLERANCE_M = 0.1
 
 
-class EncodingError(ValueError):
+class EncodingError(LinksError, ValueError):
     """A path or a set of options cannot be encoded, or items cannot be decoded into a path."""
 
 

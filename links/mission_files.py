@@ -10,6 +10,7 @@ import json
 import math
 from collections.abc import Sequence
 
+from links.errors import LinksError
 from links.mission_items import DEG_E7_PER_DEG, MissionItem, from_deg_e7, to_deg_e7
 
 WPL_HEADER = "QGC WPL 110"
@@ -17,7 +18,7 @@ MAV_AUTOPILOT_GENERIC = 0
 MAV_TYPE_FIXED_WING = 1
 
 
-class MissionFileError(ValueError):
+class MissionFileError(LinksError, ValueError):
     """A mission file is malformed or of an unsupported version."""
 
 

@@ -31,6 +31,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 from links.connection import MavlinkConnection
+from links.errors import LinksError
 from links.mavlink_dialect import get_dialect, get_mavutil
 from links.mission_items import (
     MAV_CMD_NAV_LOITER_TURNS,
@@ -66,7 +67,7 @@ class ProtocolTiming:
         return (1 + self.retries) * self.response_timeout_s
 
 
-class MissionProtocolError(RuntimeError):
+class MissionProtocolError(LinksError, RuntimeError):
     """A mission transfer or command failed. `result_name` is the vehicle's MAV_MISSION_RESULT or MAV_RESULT
     name when it refused; None when it did not answer (`timed_out`)."""
 

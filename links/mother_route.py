@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from links.errors import LinksError
 from links.geodesy import LocalFrame
 from links.mission_encoding import EncodingError, decode_mission
 from links.mission_items import MissionItem
@@ -18,7 +19,7 @@ from planner.path import Path
 from planner.route import RouteError, RoutePosition, locate_on_route, route_ahead
 
 
-class MotherRouteError(RuntimeError):
+class MotherRouteError(LinksError, RuntimeError):
     """The mother's mission is not a route, or her position cannot be placed on it."""
 
 

@@ -15,12 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
+from links.errors import LinksError
 from links.geodesy import DEFAULT_ORIGIN, GeodeticPoint
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
 
 
-class PlanFileError(ValueError):
+class PlanFileError(LinksError, ValueError):
     """The plan file is unreadable or a field this tool needs is missing or malformed (named in the message)."""
 
 

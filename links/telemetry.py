@@ -30,6 +30,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 from links.connection import Received, names_vehicle
+from links.errors import LinksError
 from links.mavlink_dialect import get_mavutil
 from planner.angles import compass_deg_to_math_rad
 
@@ -43,7 +44,7 @@ MIN_COURSE_SPEED_M_S = 1.0
 _UINT16_UNKNOWN = 65535
 
 
-class TelemetryError(LookupError):
+class TelemetryError(LinksError, LookupError):
     """A vehicle is unknown to the registry, or has not reported what was asked for."""
 
 

@@ -7,14 +7,18 @@ Read once and cached (a mission download takes a round trip per item); `refresh`
 from __future__ import annotations
 
 import threading
+from typing import ClassVar
 
+from gcs.errors import ServiceError
 from gcs.services.vehicle_link import VehicleLink
 from links.geodesy import LocalFrame
 from links.mother_route import MotherRoute, MotherRouteError
 
 
-class RouteUnavailableError(RuntimeError):
+class RouteUnavailableError(ServiceError, RuntimeError):
     """The mother's mission cannot be read or does not describe a route."""
+
+    http_status: ClassVar[int] = 502
 
 
 class MotherRouteService:

@@ -20,10 +20,12 @@ import asyncio
 import logging
 import threading
 import time
+from typing import ClassVar
 
 import anyio.to_thread
 
 from gcs.api.models import PlanRecord, UploadRecord, UploadRequest, VehicleUploadStatus
+from gcs.errors import ServiceError
 from gcs.services.missions import (
     BuiltMission,
     MissionBuilder,
@@ -46,8 +48,10 @@ INTERRUPTED_REASON = ("the service stopped (a crash or a kill) while this vehicl
 PROGRESS_SAVE_PERIOD_S = 1.0
 
 
-class UploadConflictError(RuntimeError):
+class UploadConflictError(ServiceError, RuntimeError):
     """An upload of this plan, or to one of its vehicles, is already running."""
+
+    http_status: ClassVar[int] = 409
 
 
 def upload_options(request: UploadRequest) -> UploadOptions:

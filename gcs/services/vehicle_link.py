@@ -26,8 +26,10 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 from gcs.core.config import Settings
+from gcs.errors import ServiceError
 from links.connection import (
     DEFAULT_ADDRESS_TAKEOVER_AFTER_S,
     ConnectionSettings,
@@ -68,12 +70,16 @@ _CAPTURE_WORDS = ("captured",)
 DEFAULT_VEHICLE_EXPIRY_S = 30.0
 
 
-class LinkUnavailableError(RuntimeError):
+class LinkUnavailableError(ServiceError, RuntimeError):
     """No MAVLink link is configured, or the link could not be opened."""
 
+    http_status: ClassVar[int] = 503
 
-class MissionTransferError(RuntimeError):
+
+class MissionTransferError(ServiceError, RuntimeError):
     """A mission download (e.g. the mother's route) failed; the message says which vehicle and why."""
+
+    http_status: ClassVar[int] = 502
 
 
 @dataclass(frozen=True, slots=True)
