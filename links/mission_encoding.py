@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 
 from links.errors import LinksError
 from links.geodesy import LocalFrame
@@ -48,8 +49,18 @@ from links.mission_items import (
 from planner.angles import wrap_to_pi
 from planner.path import Path, Pose, Segment, advance_pose
 
-PROFILES = ("arc", "loiter", "waypoints")
-DEFAULT_PROFILE = "arc"
+
+class MissionProfile(StrEnum):
+    """How a path's arcs become mission items (see the module docstring)."""
+
+    ARC = "arc"
+    LOITER = "loiter"
+    WAYPOINTS = "waypoints"
+
+
+# The profiles' names, e.g. for a command line's choices.
+PROFILES = tuple(profile.value for profile in MissionProfile)
+DEFAULT_PROFILE = MissionProfile.ARC
 
 # A corner (heading jump) in a decoded path is a turn on this radius: tiny enough that positions are
 # the polyline's to a micrometre, finite so Path can integrate it.
@@ -76,7 +87,8 @@ LOITER_RADIUS_STEPS_STORED = 255
 
 @dataclass(frozen=True, slots=True)
 class EncodingOptions:
-    profile: str = DEFAULT_PROFILE
+    # A profile's name is accepted too, and taken as the MissionProfile it names.
+    profile: MissionProfile = DEFAULT_PROFILE
     # None: no DO_CHANGE_SPEED item.
     speed_m_s: float | None = None
     # DO_CHANGE_SPEED param1. Airspeed (0) by default: ArduPlane and PX4 both take it as the cruise target.
@@ -98,6 +110,7 @@ class EncodingOptions:
     def __post_init__(self):
         if self.profile not in PROFILES:
             raise EncodingError(f"unknown profile {self.profile!r}: choose one of {', '.join(PROFILES)}")
+        object.__setattr__(self, "profile", MissionProfile(self.profile))
         if self.speed_m_s is not None and not (math.isfinite(self.speed_m_s) and self.speed_m_s > 0):
             raise EncodingError(f"speed_m_s must be positive, got {self.speed_m_s}")
         if self.speed_type not in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
@@ -173,9 +186,9 @@ def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int
     for segment in canonical_segments(path):
         if segment.is_line:
             count += 1
-        elif options.profile == "arc":
+        elif options.profile == MissionProfile.ARC:
             count += arc_piece_count(segment, options.max_arc_piece_deg)
-        elif options.profile == "loiter":
+        elif options.profile == MissionProfile.LOITER:
             split = _loiter_split(segment, options)
             count += (split.full_turns > 0) + (densified_piece_count(split.rest, options.chord_tolerance_m)
                                                if split.rest is not None else 0)
@@ -187,7 +200,7 @@ def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int
 @dataclass(frozen=True)
 class EncodedMission:
     items: tuple[MissionItem, ...]
-    profile: str
+    profile: MissionProfile
     path_length_m: float
     # Length of the geometry the items describe: the path's for `arc` and full loiter circles, the
     # polyline's where arcs were densified.
@@ -239,9 +252,9 @@ def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = Encodi
             pose = advance_pose(pose, segment)
             encoder.add_waypoint(pose)
             encoder.mission_length_m += segment.length_m
-        elif options.profile == "arc":
+        elif options.profile == MissionProfile.ARC:
             pose = encoder.add_arc_pieces(pose, segment)
-        elif options.profile == "loiter":
+        elif options.profile == MissionProfile.LOITER:
             pose = encoder.add_loiter_then_densify(pose, segment)
         else:
             pose = encoder.add_densified_arc(pose, segment)

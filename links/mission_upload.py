@@ -14,6 +14,7 @@ import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from enum import StrEnum
 
 from links.connection import MavlinkConnection, MavlinkConnectionError
 from links.mission_items import MissionItem
@@ -28,13 +29,18 @@ from links.mission_protocol import (
 
 log = logging.getLogger(__name__)
 
-STEP_WAITING = "waiting"
-STEP_UPLOAD = "upload"
-STEP_VERIFY = "verify"
-STEP_SET_CURRENT = "set current"
-STEP_AUTO = "set AUTO"
-STEP_DONE = "done"
-STEP_FAILED = "failed"
+
+class UploadStep(StrEnum):
+    """Where a vehicle's upload is, or the step it failed in. The values are what progress, results, the CLI's
+    JSON and the REST API show."""
+
+    WAITING = "waiting"
+    UPLOAD = "upload"
+    VERIFY = "verify"
+    SET_CURRENT = "set current"
+    AUTO = "set AUTO"
+    DONE = "done"
+    FAILED = "failed"
 
 
 def first_mission_item(leading_home_item: bool) -> int:
@@ -88,7 +94,7 @@ class UploadOptions:
 @dataclass(frozen=True, slots=True)
 class VehicleProgress:
     system_id: int
-    step: str
+    step: UploadStep
     items_done: int
     items_total: int
     attempt: int
@@ -98,7 +104,7 @@ class VehicleProgress:
 class VehicleUploadResult:
     system_id: int
     ok: bool
-    step: str  # STEP_DONE, or the step that failed
+    step: UploadStep  # DONE, or the step that failed
     reason: str  # "" when ok
     result_name: str | None  # the vehicle's MAV_MISSION_RESULT / MAV_RESULT name when it refused
     items: int
@@ -113,7 +119,7 @@ class VehicleUploadResult:
     duration_s: float
 
     @classmethod
-    def failed(cls, system_id: int, step: str, reason: str, items: int) -> VehicleUploadResult:
+    def failed(cls, system_id: int, step: UploadStep, reason: str, items: int) -> VehicleUploadResult:
         """The result of a vehicle whose transfer failed before it exchanged anything (or whose worker
         itself failed): no transfer counts to report."""
         return cls(system_id=system_id, ok=False, step=step, reason=reason, result_name=None, items=items,
@@ -126,13 +132,20 @@ class UploadMonitor:
 
     def __init__(self, system_ids: Sequence[int], item_counts: Mapping[int, int]):
         self._lock = threading.Lock()
-        self._progress = {sid: VehicleProgress(system_id=sid, step=STEP_WAITING, items_done=0,
+        self._progress = {sid: VehicleProgress(system_id=sid, step=UploadStep.WAITING, items_done=0,
                                                items_total=item_counts[sid], attempt=0)
                           for sid in system_ids}
 
-    def update(self, system_id: int, **changes) -> None:
+    def update(self, system_id: int, *, step: UploadStep | None = None, items_done: int | None = None,
+               items_total: int | None = None, attempt: int | None = None) -> None:
+        """Change what is given of the vehicle's progress (None: unchanged)."""
         with self._lock:
-            self._progress[system_id] = replace(self._progress[system_id], **changes)
+            current = self._progress[system_id]
+            self._progress[system_id] = replace(
+                current, step=current.step if step is None else step,
+                items_done=current.items_done if items_done is None else items_done,
+                items_total=current.items_total if items_total is None else items_total,
+                attempt=current.attempt if attempt is None else attempt)
 
     def snapshot(self) -> dict[int, VehicleProgress]:
         with self._lock:
@@ -161,7 +174,7 @@ def _settled(future, system_id: int, item_count: int) -> VehicleUploadResult:
         return future.result()
     except Exception as error:
         log.exception("vehicle %d: upload worker failed", system_id)
-        return VehicleUploadResult.failed(system_id, STEP_FAILED, f"vehicle {system_id}: {type(error).__name__}: "
+        return VehicleUploadResult.failed(system_id, UploadStep.FAILED, f"vehicle {system_id}: {type(error).__name__}: "
                                           f"{error}", item_count)
 
 
@@ -171,7 +184,7 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
     stats = None
     verified = False
     attempt = 0
-    step = STEP_UPLOAD
+    step = UploadStep.UPLOAD
     try:
         endpoint = connection.wait_for_vehicles([system_id], options.discovery_timeout_s).get(system_id)
         component_id = endpoint.component_id if endpoint is not None else options.component_id
@@ -187,7 +200,7 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                 if not _worth_another_attempt(error) or attempt == options.attempts:
                     raise
         if options.verify:
-            step = STEP_VERIFY
+            step = UploadStep.VERIFY
             partial: list[MissionItem] = []
             for verify_attempt in range(1, options.attempts + 1):
                 monitor.update(system_id, step=step, items_done=0)
@@ -203,21 +216,22 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                              loiter_radius_step_m=options.loiter_radius_step_m)
             verified = True
         if options.start_item is not None:
-            step = STEP_SET_CURRENT
+            step = UploadStep.SET_CURRENT
             monitor.update(system_id, step=step)
             # Asked to start at 0 with a leading home item: that is the home slot, so the mission's first item.
             start_item = (first_mission_item(options.leading_home_item) if options.start_item == 0
                           else options.start_item)
             _with_attempts(lambda: client.set_current(start_item), options.attempts)
             if options.switch_to_auto:
-                step = STEP_AUTO
+                step = UploadStep.AUTO
                 monitor.update(system_id, step=step)
                 vehicle = connection.vehicles().get(system_id)
                 if vehicle is None:
-                    raise MissionProtocolError(system_id, STEP_AUTO, "no HEARTBEAT heard: autopilot type unknown")
+                    raise MissionProtocolError(system_id, UploadStep.AUTO,
+                                               "no HEARTBEAT heard: autopilot type unknown")
                 _with_attempts(lambda: client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot), options.attempts)
     except MissionProtocolError as error:
-        monitor.update(system_id, step=STEP_FAILED)
+        monitor.update(system_id, step=UploadStep.FAILED)
         if stats is None:  # the upload itself failed: report its resends, so a silent vehicle shows its retries
             stats = TransferStats(items=len(items), requests=0, re_requests=0, resends=error.resends,
                                   legacy_requests=0, acknowledged=False, duration_s=0.0)
@@ -226,11 +240,11 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
     except Exception as error:  # e.g. MavlinkConnectionError when the link closes: this vehicle fails alone
         if not isinstance(error, MavlinkConnectionError):
             log.exception("vehicle %d: %s failed unexpectedly", system_id, step)
-        monitor.update(system_id, step=STEP_FAILED)
+        monitor.update(system_id, step=UploadStep.FAILED)
         return _result(system_id, False, step, f"vehicle {system_id}: {step}: {type(error).__name__}: {error}",
                        None, items, attempt, verified, stats, False, started_s)
-    monitor.update(system_id, step=STEP_DONE)
-    return _result(system_id, True, STEP_DONE, "", None, items, attempt, verified, stats,
+    monitor.update(system_id, step=UploadStep.DONE)
+    return _result(system_id, True, UploadStep.DONE, "", None, items, attempt, verified, stats,
                    options.start_item is not None, started_s)
 
 

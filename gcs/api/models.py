@@ -22,6 +22,8 @@ from gcs.schemas import (
     UavId,
     UavParametersModel,
 )
+from links.mission_encoding import MissionProfile
+from links.mission_upload import UploadStep
 
 PLAN_SOURCES = ("live", "scenario")
 PROFILES = ("arc", "loiter", "waypoints")
@@ -67,8 +69,9 @@ class LivePlanRequest(ApiModel):
 class UploadRequest(ApiModel):
     start: bool = Field(default=False, description="make the first item current (item 1 with leading_home_item, "
                         "else 0) and switch each UAV to AUTO")
-    profile: Literal["arc", "loiter", "waypoints"] = Field(
-        default="arc", description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others")
+    profile: MissionProfile = Field(
+        default=MissionProfile.ARC,
+        description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others")
     leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")
     chord_tolerance_m: ChordToleranceM = 1.0
     loiter_radius_step_m: LoiterRadiusStepM | None = None
@@ -111,7 +114,7 @@ class PlanSummary(ApiModel):
 class VehicleUploadStatus(ApiModel):
     uav_id: int
     system_id: int
-    step: str
+    step: UploadStep
     ok: bool | None = Field(default=None, description="null while running")
     reason: str = ""
     items_done: int = 0
@@ -129,7 +132,7 @@ class UploadRecord(ApiModel):
 
     plan_id: str
     state: Literal["running", "done", "partial", "failed", "interrupted"]
-    profile: str
+    profile: MissionProfile
     start: bool
     started_utc_s: float
     finished_utc_s: float | None = None

@@ -36,7 +36,7 @@ from gcs.services.missions import (
 )
 from gcs.services.vehicle_link import LinkUnavailableError, VehicleLink
 from gcs.store import Store, StoreError
-from links.mission_upload import UploadOptions, VehicleProgress, VehicleUploadResult
+from links.mission_upload import UploadOptions, UploadStep, VehicleProgress, VehicleUploadResult
 
 log = logging.getLogger(__name__)
 
@@ -116,7 +116,7 @@ class UploadService:
         initial = UploadRecord(
             plan_id=record.id, state="running", profile=request.profile, start=request.start,
             started_utc_s=time.time(),
-            vehicles=[VehicleUploadStatus(uav_id=missions[sid].uav_id, system_id=sid, step="waiting",
+            vehicles=[VehicleUploadStatus(uav_id=missions[sid].uav_id, system_id=sid, step=UploadStep.WAITING,
                                           items_total=len(missions[sid].items)) for sid in sorted(missions)])
         with self._lock:
             self._claim(record.id, missions)
@@ -300,4 +300,4 @@ def _shut_down(current: UploadRecord) -> UploadRecord:
 
 def _failed(system_id: int, item_count: int, reason: str) -> VehicleUploadResult:
     """The result of a vehicle links never reported on (the link failed as a whole, or no result came)."""
-    return VehicleUploadResult.failed(system_id, "upload", reason, item_count)
+    return VehicleUploadResult.failed(system_id, UploadStep.UPLOAD, reason, item_count)

@@ -13,7 +13,7 @@ from pathlib import Path as FilePath
 import pytest
 
 from gcs.services.planning import plan_document
-from links.mission_upload import VehicleProgress, VehicleUploadResult
+from links.mission_upload import UploadStep, VehicleProgress, VehicleUploadResult
 from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
 
 EXAMPLES = FilePath(__file__).resolve().parents[2] / "examples"
@@ -129,10 +129,10 @@ def test_auth_on_and_off(tmp_path, scenario_data):
 def _result(system_id: int, items: int, ok: bool, started: bool, duration_s: float,
             reason: str = "") -> VehicleUploadResult:
     """links' result for one vehicle: done (verified, and started if asked), or failed at the upload."""
-    return VehicleUploadResult(system_id=system_id, ok=ok, step="done" if ok else "upload", reason="" if ok else reason,
-                               result_name=None, items=items, attempts=1, verified=ok, acknowledged=ok,
-                               started=started and ok, requests=items if ok else 0, re_requests=0, resends=0,
-                               legacy_requests=0, duration_s=duration_s)
+    return VehicleUploadResult(
+        system_id=system_id, ok=ok, step=UploadStep.DONE if ok else UploadStep.UPLOAD, reason="" if ok else reason,
+        result_name=None, items=items, attempts=1, verified=ok, acknowledged=ok, started=started and ok,
+        requests=items if ok else 0, re_requests=0, resends=0, legacy_requests=0, duration_s=duration_s)
 
 
 def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, monkeypatch):
@@ -172,8 +172,8 @@ def test_upload_progress_while_running(tmp_path, scenario_data, monkeypatch):
         release = threading.Event()
 
         def slow_upload(missions, transfer, on_progress=None):
-            progress = {sid: VehicleProgress(system_id=sid, step="upload", items_done=2, items_total=len(items),
-                                             attempt=1)
+            progress = {sid: VehicleProgress(system_id=sid, step=UploadStep.UPLOAD, items_done=2,
+                                             items_total=len(items), attempt=1)
                         for sid, items in missions.items()}
             on_progress(progress)
             assert release.wait(10), "the test never released the upload"

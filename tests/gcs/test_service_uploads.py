@@ -17,16 +17,17 @@ import gcs.services.missions as missions_service
 import gcs.services.vehicle_link as vehicle_link
 import links.mission_upload as mission_upload
 from links.mission_items import MAV_CMD_DO_CHANGE_SPEED
-from links.mission_upload import VehicleUploadResult
+from links.mission_upload import UploadStep, VehicleUploadResult
 from tests.gcs.service_helpers import client_for, settings_for
 
 pytestmark = pytest.mark.timeout(60)
 
 
 def _result(system_id: int, items: int, started: bool) -> VehicleUploadResult:
-    return VehicleUploadResult(system_id=system_id, ok=True, step="done", reason="", result_name=None, items=items,
-                               attempts=1, verified=True, acknowledged=True, started=started, requests=items,
-                               re_requests=0, resends=0, legacy_requests=0, duration_s=0.1)
+    return VehicleUploadResult(
+        system_id=system_id, ok=True, step=UploadStep.DONE, reason="", result_name=None, items=items, attempts=1,
+        verified=True, acknowledged=True, started=started, requests=items, re_requests=0, resends=0,
+        legacy_requests=0, duration_s=0.1)
 
 
 @pytest.fixture

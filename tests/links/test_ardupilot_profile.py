@@ -15,7 +15,7 @@ import pytest
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import EncodingOptions, encode_path
-from links.mission_upload import STEP_DONE, STEP_VERIFY, UploadOptions, upload_missions
+from links.mission_upload import UploadOptions, UploadStep, upload_missions
 from planner.path import Path, Pose, Segment
 from sim.config import SimConfig
 from sim.scenario import parse_scenario
@@ -78,7 +78,7 @@ def test_arduplane_guidance_verifies_starts_and_flies_the_path():
     with ardupilot_simulator() as process:
         result = upload(process, items, ARDUPLANE_UPLOAD)
         assert result.ok, result.reason
-        assert result.step == STEP_DONE and result.verified and result.started
+        assert result.step == UploadStep.DONE and result.verified and result.started
         east, north, speeds = fly_until_finished(process, PATH.length_m / PLANNED_SPEED_M_S + 150.0)
     # Samples from the start point to the end point (before it the UAV flies in on the same line; after the
     # last item it holds its course).
@@ -107,7 +107,7 @@ def test_without_the_home_item_the_read_back_fails_on_item_0():
                                                      loiter_radius_step_m=10.0)).items
     with ardupilot_simulator() as process:
         result = upload(process, items, UploadOptions(loiter_radius_step_m=10.0))
-    assert not result.ok and result.step == STEP_VERIFY
+    assert not result.ok and result.step == UploadStep.VERIFY
     assert "item 0" in result.reason, result.reason
     assert not result.started
 
@@ -117,7 +117,7 @@ def test_without_the_radius_step_the_read_back_fails_on_the_loiter_radius():
                                                      leading_home_item=True)).items
     with ardupilot_simulator() as process:
         result = upload(process, items, UploadOptions(leading_home_item=True, start_item=1))
-    assert not result.ok and result.step == STEP_VERIFY, result.reason
+    assert not result.ok and result.step == UploadStep.VERIFY, result.reason
     loiter_seq = next(index for index, item in enumerate(items) if item.command == 18)
     assert f"item {loiter_seq}" in result.reason, result.reason
 

@@ -10,7 +10,7 @@ import pytest
 
 import gcs.services.uploads as uploads_service
 import gcs.services.vehicle_link as vehicle_link
-from links.mission_upload import VehicleUploadResult
+from links.mission_upload import UploadStep, VehicleUploadResult
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
 from tests.robustness.service_helpers import wait_until
@@ -19,9 +19,10 @@ pytestmark = pytest.mark.timeout(60)
 
 
 def _result(system_id: int, items: int) -> VehicleUploadResult:
-    return VehicleUploadResult(system_id=system_id, ok=True, step="done", reason="", result_name=None, items=items,
-                               attempts=1, verified=True, acknowledged=True, started=False, requests=items,
-                               re_requests=0, resends=0, legacy_requests=0, duration_s=0.1)
+    return VehicleUploadResult(
+        system_id=system_id, ok=True, step=UploadStep.DONE, reason="", result_name=None, items=items, attempts=1,
+        verified=True, acknowledged=True, started=False, requests=items, re_requests=0, resends=0,
+        legacy_requests=0, duration_s=0.1)
 
 
 def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
@@ -73,7 +74,7 @@ def test_progress_reaches_the_store_while_the_upload_runs(tmp_path, monkeypatch)
 
     def slow_transfer(connection, missions, options, monitor=None):
         for sid in missions:
-            monitor.update(sid, step="upload", items_done=2, attempt=1)
+            monitor.update(sid, step=UploadStep.UPLOAD, items_done=2, attempt=1)
         assert release.wait(10), "the test never released the transfer"
         return {sid: _result(sid, len(items)) for sid, items in missions.items()}
 
