@@ -14,12 +14,12 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from gcs.core.config import Settings
+from gcs.services.fleet_link import VehicleLink
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.plans import PlanService
 from gcs.services.track_archive import TrackArchive
 from gcs.services.uploads import UploadService
-from gcs.services.vehicle_link import VehicleLink
 from gcs.store import Store
 
 

@@ -32,6 +32,7 @@ from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.scenario_io import validation_issues
+from gcs.services.fleet_link import LinkUnavailableError, MissionTransferError, VehicleLink
 from gcs.services.live_problem import FarFromOriginError, LiveStateError, RouteTrackingError
 from gcs.services.missions import (
     MissionBuilder,
@@ -45,7 +46,6 @@ from gcs.services.planning import PlannerUnavailableError, PlanningError, Planni
 from gcs.services.plans import PlanNotFoundError, PlanNotStoredError, PlanService, StoredRecordError
 from gcs.services.track_archive import TrackArchive
 from gcs.services.uploads import UploadConflictError, UploadService
-from gcs.services.vehicle_link import LinkUnavailableError, MissionTransferError, VehicleLink
 from gcs.store import Store, StoreError
 from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError

@@ -22,9 +22,9 @@ from typing import Protocol
 import numpy as np
 
 from gcs.api.models import ExecutionOut, PlanRecord, UavExecution
+from gcs.services.fleet_link import CaptureReport, TrackSample
 from gcs.services.live_problem import frame_of
 from gcs.services.missions import system_id_of
-from gcs.services.vehicle_link import CaptureReport, TrackSample
 from links.geodesy import LocalFrame
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from gcs.api.models import LivePlanRequest
 from gcs.convert import path_to_model
 from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
-from gcs.services.vehicle_link import ROLE_UAV, VehicleView
+from gcs.services.fleet_link import ROLE_UAV, VehicleView
 from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path

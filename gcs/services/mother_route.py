@@ -10,7 +10,7 @@ import threading
 from typing import ClassVar
 
 from gcs.errors import ServiceError
-from gcs.services.vehicle_link import VehicleLink
+from gcs.services.fleet_link import VehicleLink
 from links.geodesy import LocalFrame
 from links.mother_route import MotherRoute, MotherRouteError
 

@@ -19,10 +19,10 @@ from gcs.api.models import LivePlanRequest, PlanRecord, PlanSummary
 from gcs.core.config import Settings
 from gcs.scenario_io import validation_issues
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel
+from gcs.services.fleet_link import VehicleLink
 from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
-from gcs.services.vehicle_link import VehicleLink
 from gcs.store import Store, StoreError
 
 PLOT_NAMES = ("paths", "timeline", "distance")

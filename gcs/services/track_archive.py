@@ -14,7 +14,7 @@ import math
 import threading
 from collections.abc import Callable, Iterable
 
-from gcs.services.vehicle_link import CaptureReport, TrackRecorder, TrackSample
+from gcs.services.fleet_link import CaptureReport, TrackRecorder, TrackSample
 from gcs.store import Store, StoreError
 
 log = logging.getLogger(__name__)

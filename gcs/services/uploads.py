@@ -26,6 +26,7 @@ import anyio.to_thread
 
 from gcs.api.models import PlanRecord, UploadRecord, UploadRequest, VehicleUploadStatus
 from gcs.errors import ServiceError
+from gcs.services.fleet_link import LinkUnavailableError, VehicleLink
 from gcs.services.missions import (
     BuiltMission,
     MissionBuilder,
@@ -34,7 +35,6 @@ from gcs.services.missions import (
     system_id_of,
     uav_plan,
 )
-from gcs.services.vehicle_link import LinkUnavailableError, VehicleLink
 from gcs.store import Store, StoreError
 from links.mission_upload import UploadOptions, UploadStep, VehicleProgress, VehicleUploadResult
 

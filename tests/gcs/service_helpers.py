@@ -9,7 +9,7 @@ from fastapi.testclient import TestClient
 
 from gcs.core.config import Settings
 from gcs.main import create_app
-from gcs.services.vehicle_link import ROLE_MOTHER, ROLE_UAV, VehicleView
+from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, VehicleView
 
 
 def settings_for(tmp_path, **overrides) -> Settings:

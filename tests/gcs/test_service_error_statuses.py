@@ -4,9 +4,9 @@ with, and stay RuntimeErrors for the code that catches those."""
 import pytest
 
 from gcs.errors import ServiceError
+from gcs.services.fleet_link import LinkUnavailableError, MissionTransferError
 from gcs.services.mother_route import RouteUnavailableError
 from gcs.services.uploads import UploadConflictError
-from gcs.services.vehicle_link import LinkUnavailableError, MissionTransferError
 
 
 @pytest.mark.parametrize(("error_type", "http_status"), [

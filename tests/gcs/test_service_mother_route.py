@@ -5,9 +5,9 @@ import math
 
 import pytest
 
-import gcs.services.vehicle_link as vehicle_link
+import gcs.services.fleet_link as fleet_link
+from gcs.services.fleet_link import MissionTransferError, VehicleLink
 from gcs.services.mother_route import MotherRouteService, RouteUnavailableError
-from gcs.services.vehicle_link import MissionTransferError, VehicleLink
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import EncodingOptions, encode_path
 from links.mission_protocol import MissionProtocolError
@@ -46,7 +46,7 @@ def mother_link(tmp_path, monkeypatch):
 
     link = VehicleLink(settings_for(tmp_path, mother_system_id=250))
     monkeypatch.setattr(link, "require_connection", lambda: object())
-    monkeypatch.setattr(vehicle_link, "MissionClient", MotherClient)
+    monkeypatch.setattr(fleet_link, "MissionClient", MotherClient)
     link.downloads = downloads
     return link
 

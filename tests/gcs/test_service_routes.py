@@ -267,7 +267,7 @@ def test_serve_command_binds_loopback_by_default(tmp_path, monkeypatch):
 
 
 def test_a_track_keeps_vehicle_time_order_and_reads_recent_samples_from_its_end():
-    from gcs.services.vehicle_link import TrackSample, _Track
+    from gcs.services.fleet_link import TrackSample, _Track
 
     track = _Track()
     for ground_s, utc_s in ((0.0, 10.0), (0.1, 11.0), (0.2, 10.5), (0.3, 12.0), (0.4, 12.0)):

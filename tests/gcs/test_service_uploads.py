@@ -13,8 +13,8 @@ import time
 
 import pytest
 
+import gcs.services.fleet_link as fleet_link
 import gcs.services.missions as missions_service
-import gcs.services.vehicle_link as vehicle_link
 import links.mission_upload as mission_upload
 from links.mission_items import MAV_CMD_DO_CHANGE_SPEED
 from links.mission_upload import UploadStep, VehicleUploadResult
@@ -39,7 +39,7 @@ def transfers(monkeypatch):
         calls.append((dict(missions), options))
         return {sid: _result(sid, len(items), options.start_item is not None) for sid, items in missions.items()}
 
-    monkeypatch.setattr(vehicle_link, "upload_missions", fake_upload_missions)
+    monkeypatch.setattr(fleet_link, "upload_missions", fake_upload_missions)
     return calls
 
 
@@ -160,13 +160,13 @@ def test_an_unexpected_error_in_one_vehicle_is_its_failure_and_is_stored(tmp_pat
 
 def test_shutdown_waits_for_a_running_upload_before_closing_the_links(tmp_path, monkeypatch, scenario_data, gate):
     settings = settings_for(tmp_path)
-    real_close = vehicle_link.VehicleLink.close
+    real_close = fleet_link.VehicleLink.close
 
     def close_logged(link):
         gate.events.append("links closed")
         real_close(link)
 
-    monkeypatch.setattr(vehicle_link.VehicleLink, "close", close_logged)
+    monkeypatch.setattr(fleet_link.VehicleLink, "close", close_logged)
     with client_for(settings) as client:
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
         plan_id = client.post("/plans", json=scenario_data).json()["id"]
@@ -225,7 +225,7 @@ def test_everything_is_closed_even_when_one_close_fails(tmp_path, monkeypatch):
         raise RuntimeError("the serial port vanished")
 
     real_planning_close, real_store_close = planning.PlanningService.close, gcs.main.Store.close
-    monkeypatch.setattr(vehicle_link.VehicleLink, "close", failing_link_close)
+    monkeypatch.setattr(fleet_link.VehicleLink, "close", failing_link_close)
     monkeypatch.setattr(planning.PlanningService, "close",
                         lambda service: (closed.append("planner"), real_planning_close(service)))
     monkeypatch.setattr(gcs.main.Store, "close", lambda store: (closed.append("store"), real_store_close(store)))

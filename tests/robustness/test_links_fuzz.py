@@ -14,7 +14,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from gcs.services.vehicle_link import VehicleLink
+from gcs.services.fleet_link import VehicleLink
 from links.mission_upload import UploadOptions
 from tests.robustness.links_helpers import FRAME, MUTATIONS, missions_for, mutated_frame, service_settings, simulator
 

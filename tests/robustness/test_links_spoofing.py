@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from gcs.services.vehicle_link import VehicleLink
+from gcs.services.fleet_link import VehicleLink
 from links.connection import ConnectionSettings, MavlinkConnection, Received
 from links.mavlink_dialect import get_dialect
 from links.mission_upload import UploadOptions

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from gcs.services.vehicle_link import VehicleLink
+from gcs.services.fleet_link import VehicleLink
 from links.connection import ConnectionSettings, MavlinkConnection, signing_key_from_passphrase
 from links.mission_protocol import MissionClient, MissionProtocolError, ProtocolTiming
 from links.mission_upload import UploadOptions, upload_missions

@@ -9,8 +9,8 @@ import sqlite3
 
 import pytest
 
+from gcs.services.fleet_link import CaptureReport, TrackSample
 from gcs.services.track_archive import TrackArchive
-from gcs.services.vehicle_link import CaptureReport, TrackSample
 from gcs.store import SCHEMA_VERSION, Store, StoreError
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import client_for, settings_for

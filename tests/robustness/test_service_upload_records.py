@@ -8,8 +8,8 @@ import threading
 
 import pytest
 
+import gcs.services.fleet_link as fleet_link
 import gcs.services.uploads as uploads_service
-import gcs.services.vehicle_link as vehicle_link
 from links.mission_upload import UploadStep, VehicleUploadResult
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
@@ -35,7 +35,7 @@ def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
             seen_in_store.append((sorted(missions), store.upload(plan_id)))
             return {sid: _result(sid, len(items)) for sid, items in missions.items()}
 
-        monkeypatch.setattr(vehicle_link, "upload_missions", transfer)
+        monkeypatch.setattr(fleet_link, "upload_missions", transfer)
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
         plan_id = client.post("/plans", json=hand_made_scenario_data()).json()["id"]
         response = client.post(f"/plans/{plan_id}/upload", json={})
@@ -48,7 +48,7 @@ def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
 
 def test_a_store_that_refuses_the_record_stops_the_upload_before_anything_is_sent(tmp_path, monkeypatch):
     sent = []
-    monkeypatch.setattr(vehicle_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
+    monkeypatch.setattr(fleet_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
     with client_for(settings_for(tmp_path)) as client:
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
         plan_id = client.post("/plans", json=hand_made_scenario_data()).json()["id"]
@@ -62,7 +62,7 @@ def test_a_store_that_refuses_the_record_stops_the_upload_before_anything_is_sen
         assert "was not started" in refused.json()["error"]
         assert sent == []
         # Nothing is left claimed: the same upload goes once the store takes records again.
-        monkeypatch.setattr(vehicle_link, "upload_missions",
+        monkeypatch.setattr(fleet_link, "upload_missions",
                             lambda connection, missions, options, monitor=None:
                             {sid: _result(sid, len(items)) for sid, items in missions.items()})
         assert client.post(f"/plans/{plan_id}/upload", json={}).json()["state"] == "done"
@@ -78,7 +78,7 @@ def test_progress_reaches_the_store_while_the_upload_runs(tmp_path, monkeypatch)
         assert release.wait(10), "the test never released the transfer"
         return {sid: _result(sid, len(items)) for sid, items in missions.items()}
 
-    monkeypatch.setattr(vehicle_link, "upload_missions", slow_transfer)
+    monkeypatch.setattr(fleet_link, "upload_missions", slow_transfer)
     with client_for(settings_for(tmp_path)) as client:
         store = client.app.state.services.store
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
@@ -112,7 +112,7 @@ def test_health_is_degraded_with_the_reason_when_every_vehicle_is_stale(tmp_path
 
 def test_a_uav_whose_id_is_no_system_id_is_refused_before_anything_is_sent(tmp_path, monkeypatch):
     sent = []
-    monkeypatch.setattr(vehicle_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
+    monkeypatch.setattr(fleet_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
     data = hand_made_scenario_data()
     data["uavs"][0].update(id=1000)
     del data["uavs"][0]["system_id"]

@@ -1,5 +1,6 @@
-"""The service's one adapter to links/: MAVLink connections, the telemetry registry, mission transfers,
-and a recorder of position tracks and capture reports for execution tracking.
+"""The service's link to the fleet, its one adapter to links/: MAVLink connections, the telemetry registry,
+mission transfers, and a recorder of position tracks and capture reports for execution tracking. (Not to be
+confused with sim.vehicle_link, the simulated vehicles' side of MAVLink.)
 
 Everything the rest of gcs/ needs from the MAVLink links goes through here (encoding is services/missions.py's).
 Upload results and progress are links' own values (links.mission_upload), used as they are rather than copied
