@@ -16,7 +16,7 @@ import time
 
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
-from links.mission_encoding import PROFILES, EncodingOptions, encode_path
+from links.mission_encoding import PROFILES, EncodingOptions, MissionProfile, encode_path
 from links.mission_upload import UploadOptions, upload_missions
 from planner.path import Path, Pose, Segment
 from sim.config import SimConfig
@@ -42,7 +42,8 @@ def _missions(uav_count: int, profile: str, frame: LocalFrame):
         start = Pose(5000.0 * (index % 6), 5000.0 * (index // 6), math.radians(45.0))
         path = Path(start, (Segment.arc(2000.0, -1.2), Segment.line(30000.0), Segment.arc(2500.0, 2 * math.pi),
                             Segment.line(20000.0), Segment.arc(2000.0, 0.8)))
-        missions[index + 1] = encode_path(path, frame, EncodingOptions(profile=profile, speed_m_s=100.0)).items
+        options = EncodingOptions(profile=MissionProfile(profile), speed_m_s=100.0)
+        missions[index + 1] = encode_path(path, frame, options).items
     return missions
 
 

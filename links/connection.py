@@ -42,9 +42,11 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from typing import cast
 
 from links.errors import LinksError
-from links.mavlink_dialect import get_dialect, get_mavutil
+from links.mavlink_dialect import PymavlinkConnection, PymavlinkParser, get_dialect, get_mavutil
+from links.mavlink_messages import HeartbeatMessage, MavlinkMessage
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +90,7 @@ class ConnectionSettings:
     vehicle_expiry_s: float | None = None
     peer_expiry_s: float = DEFAULT_PEER_EXPIRY_S
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "urls", tuple(self.urls))
         if self.allowed_system_ids is not None:
             object.__setattr__(self, "allowed_system_ids", frozenset(self.allowed_system_ids))
@@ -119,10 +121,10 @@ class ConnectionSettings:
 class Received:
     """A message as it arrived: which link, when (monotonic ground time), from where."""
 
-    message: object
+    message: MavlinkMessage
     link_index: int
     received_s: float
-    address: object
+    address: object  # the sender's socket address on UDP (hashable, opaque), None off UDP
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,9 +160,9 @@ class _Link:
         self.index = index
         self.url = url
         try:
-            self.conn = mavutil.mavlink_connection(normalise_url(url), source_system=settings.gcs_system_id,
-                                                   source_component=settings.gcs_component_id,
-                                                   autoreconnect=True)
+            self.conn: PymavlinkConnection = mavutil.mavlink_connection(
+                normalise_url(url), source_system=settings.gcs_system_id, source_component=settings.gcs_component_id,
+                autoreconnect=True)
         except Exception as error:
             raise MavlinkConnectionError(f"cannot open MAVLink link {url!r}: {error}") from error
         self.conn.mav.robust_parsing = True
@@ -182,7 +184,7 @@ class _Link:
             self.conn.setup_signing(settings.signing_key, sign_outgoing=True, allow_unsigned_callback=allow,
                                     link_id=index)
 
-    def read(self) -> tuple[list[tuple[object, object]], list[int]]:
+    def read(self) -> tuple[list[tuple[MavlinkMessage, object]], list[int]]:
         """Messages waiting on the link, each with its source address (None off UDP), and the system ids of
         frames refused by the signature check."""
         try:
@@ -217,7 +219,7 @@ class _Link:
             # the start of the next datagram, which may come from another sender.
             self.bad_data += 1
             _reset_parser(parser)
-        result = []
+        result: list[tuple[MavlinkMessage, object]] = []
         refused_from: list[int] = []
         for message in messages:
             if message.get_type() == "BAD_DATA":
@@ -233,7 +235,7 @@ class _Link:
             result.append((message, address))
         return result, refused_from
 
-    def note_peer(self, address, now_s: float) -> None:
+    def note_peer(self, address: object, now_s: float) -> None:
         if address is not None:
             self.peers[address] = now_s
 
@@ -241,7 +243,7 @@ class _Link:
         for address in [a for a, heard_s in self.peers.items() if now_s - heard_s > expiry_s]:
             del self.peers[address]
 
-    def send(self, message, address=None) -> None:
+    def send(self, message: MavlinkMessage, address: object = None) -> None:
         with self.send_lock:
             mav = self.conn.mav
             buffer = message.pack(mav)
@@ -261,7 +263,7 @@ class _Link:
             self.conn.close()
 
 
-def _bind_udpout_to_loopback(conn, url: str) -> None:
+def _bind_udpout_to_loopback(conn: PymavlinkConnection, url: str) -> None:
     """Bind a udpout socket to 127.0.0.1 when its destination is a loopback address. Unbound, the first send
     binds it to 0.0.0.0, where any host on any network can send us MAVLink on that port."""
     host = conn.destination_addr[0]
@@ -277,7 +279,7 @@ def _bind_udpout_to_loopback(conn, url: str) -> None:
         raise MavlinkConnectionError(f"cannot bind the udpout socket of {url!r} to 127.0.0.1: {error}") from error
 
 
-def _reset_parser(parser) -> None:
+def _reset_parser(parser: PymavlinkParser) -> None:
     """Drop a partial frame from a pymavlink parser. pymavlink has no public reset; these are the fields its
     MAVLink.__init__ sets for an empty buffer."""
     parser.buf = bytearray()
@@ -286,9 +288,9 @@ def _reset_parser(parser) -> None:
     parser.have_prefix_error = False
 
 
-def _source_system_of_frame(frame) -> int | None:
+def _source_system_of_frame(raw: bytes | bytearray | None) -> int | None:
     """The sender's system id in a raw MAVLink frame's header (v2: byte 5, v1: byte 3), or None."""
-    frame = bytes(frame or b"")
+    frame = bytes(raw or b"")
     if len(frame) > 5 and frame[0] == _MAGIC_V2:
         return frame[5]
     if len(frame) > 3 and frame[0] == _MAGIC_V1:
@@ -296,14 +298,14 @@ def _source_system_of_frame(frame) -> int | None:
     return None
 
 
-def frame_is_signed(message) -> bool:
+def frame_is_signed(message: MavlinkMessage) -> bool:
     """Whether a received frame carried a signature (whether or not we checked it: pymavlink checks only with
     a key, and its get_signed() is True only for a checked one)."""
     header = getattr(message, "_header", None)
     return bool(getattr(header, "incompat_flags", 0) & _MAVLINK_IFLAG_SIGNED)
 
 
-def names_vehicle(heartbeat, known_component_id: int | None) -> bool:
+def names_vehicle(heartbeat: HeartbeatMessage, known_component_id: int | None) -> bool:
     """Whether this HEARTBEAT speaks for its vehicle (mission target, vehicle type, autopilot, mode), given
     the component that does so far (None: none yet).
 
@@ -331,9 +333,6 @@ class VehicleEndpoint:
     autopilot: int
 
 
-_CONNECTION_CLOSED = object()
-
-
 class Inbox:
     """Messages of chosen types from one system, queued for a waiting protocol. Close when done.
 
@@ -344,24 +343,25 @@ class Inbox:
         self._connection = connection
         self.system_id = system_id
         self.message_types = frozenset(message_types)
-        self._queue: queue.Queue = queue.Queue()
+        # None in the queue: the connection closed (a message is never None).
+        self._queue: queue.Queue[MavlinkMessage | None] = queue.Queue()
 
     def offer(self, received: Received) -> None:
         self._queue.put(received.message)
 
     def wake_closed(self) -> None:
         """Called when the connection closes: a waiting get() raises at once instead of waiting out its time."""
-        self._queue.put(_CONNECTION_CLOSED)
+        self._queue.put(None)
 
-    def get(self, timeout_s: float):
+    def get(self, timeout_s: float) -> MavlinkMessage | None:
         """The next message, or None after timeout_s. Raises MavlinkConnectionError once the connection is
         closed, so that no transfer outlives its link."""
         try:
             message = self._queue.get(timeout=max(timeout_s, 0.0))
         except queue.Empty:
             return None
-        if message is _CONNECTION_CLOSED:
-            self._queue.put(_CONNECTION_CLOSED)  # every later get() raises too
+        if message is None:
+            self._queue.put(None)  # every later get() raises too
             raise MavlinkConnectionError(f"the MAVLink connection closed while waiting for system "
                                          f"{self.system_id}")
         return message
@@ -372,7 +372,7 @@ class Inbox:
     def __enter__(self) -> Inbox:
         return self
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.close()
 
 
@@ -439,7 +439,7 @@ class MavlinkConnection:
     def __enter__(self) -> MavlinkConnection:
         return self.open()
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.close()
 
     # -- receiving -------------------------------------------------------------------------------------------
@@ -492,6 +492,7 @@ class MavlinkConnection:
                 link.foreign_system += 1
             return
         kind = message.get_type()
+        heartbeat = cast(HeartbeatMessage, message) if kind == "HEARTBEAT" else None
         now_s = received.received_s
         with self._lock:
             self._prune_locked(now_s)
@@ -500,8 +501,8 @@ class MavlinkConnection:
                 received.link_index, received.address)
             if known is not None and not from_known_address:
                 silent_s = now_s - self._endpoint_heard_s.get(system_id, float("-inf"))
-                takes_over = (kind == "HEARTBEAT" and silent_s >= self.settings.address_takeover_after_s
-                              and names_vehicle(message, None))
+                takes_over = (heartbeat is not None and silent_s >= self.settings.address_takeover_after_s
+                              and names_vehicle(heartbeat, None))
                 if not takes_over:
                     # The vehicle is alive at its own address: this is another sender using its system id
                     # (a spoofer, a loop, a second radio). Drop it, or it would move the vehicle's mission
@@ -512,10 +513,10 @@ class MavlinkConnection:
                 log.warning("vehicle %d moved from %s (link %d) to %s (link %d) after %.1f s of silence", system_id,
                             known.address, known.link_index, received.address, received.link_index, silent_s)
                 known = None  # the new address speaks for the vehicle from now on
-            if kind == "HEARTBEAT" and names_vehicle(message, known.component_id if known else None):
-                self._vehicles[system_id] = VehicleEndpoint(system_id, message.get_srcComponent(),
-                                                            received.link_index, received.address, message.type,
-                                                            message.autopilot)
+            if heartbeat is not None and names_vehicle(heartbeat, known.component_id if known else None):
+                self._vehicles[system_id] = VehicleEndpoint(system_id, heartbeat.get_srcComponent(),
+                                                            received.link_index, received.address, heartbeat.type,
+                                                            heartbeat.autopilot)
                 self._endpoint_heard_s[system_id] = now_s
                 self._vehicle_heard.notify_all()
             elif from_known_address:
@@ -551,7 +552,7 @@ class MavlinkConnection:
         for link in self._links:
             link.forget_silent_peers(now_s, self.settings.peer_expiry_s)
 
-    def _is_for_us(self, message) -> bool:
+    def _is_for_us(self, message: MavlinkMessage) -> bool:
         """Addressed to us or broadcast: by system and by component, since another ground station may share
         our system id (e.g. 255) and its MISSION_REQUESTs must not be answered by us."""
         target_system = getattr(message, "target_system", 0)
@@ -604,7 +605,7 @@ class MavlinkConnection:
 
     # -- sending -------------------------------------------------------------------------------------------
 
-    def send(self, message, target_system: int | None = None) -> None:
+    def send(self, message: MavlinkMessage, target_system: int | None = None) -> None:
         """Send to the link and address `target_system` was heard on, or to every link if unknown/None."""
         if self._stop.is_set():
             raise MavlinkConnectionError("the MAVLink connection is closed")

@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
+import numpy.typing as npt
 from pymap3d import vincenty
 
 from links.errors import LinksError
@@ -31,6 +33,9 @@ from links.errors import LinksError
 class GeodesyError(LinksError, ValueError):
     """A coordinate is outside the domain of the local frame (bad latitude, too far from the origin)."""
 
+
+# Coordinates of many points at once: the frame's methods take and return these as well as scalars.
+FloatArray = npt.NDArray[np.float64]
 
 # Beyond this distance from the origin a flat local plane stops making sense for this application
 # (scale error 1e-3 at ~490 km); refuse rather than silently distort.
@@ -62,13 +67,21 @@ class LocalFrame:
 
     origin: GeodeticPoint = DEFAULT_ORIGIN
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (math.isfinite(self.origin.lat_deg) and -89.0 <= self.origin.lat_deg <= 89.0):
             raise GeodesyError(f"origin latitude must be within [-89, 89] deg, got {self.origin.lat_deg}")
         if not math.isfinite(self.origin.lon_deg):
             raise GeodesyError(f"origin longitude must be finite, got {self.origin.lon_deg}")
 
-    def to_local(self, lat_deg, lon_deg, alt_m=0.0):
+    @overload
+    def to_local(self, lat_deg: float, lon_deg: float, alt_m: float = 0.0) -> tuple[float, float, float]: ...
+
+    @overload
+    def to_local(self, lat_deg: FloatArray, lon_deg: FloatArray,
+                 alt_m: float | FloatArray = 0.0) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+
+    def to_local(self, lat_deg: float | FloatArray, lon_deg: float | FloatArray,
+                 alt_m: float | FloatArray = 0.0) -> tuple[float | FloatArray, float | FloatArray, float | FloatArray]:
         """(east_m, north_m, up_m) of geodetic points; arrays in, arrays out."""
         lat = np.asarray(lat_deg, dtype=float)
         lon = np.asarray(lon_deg, dtype=float)
@@ -87,7 +100,15 @@ class LocalFrame:
         up = np.asarray(alt_m, dtype=float) - self.origin.alt_m
         return _scalar_or_array(east), _scalar_or_array(north), _scalar_or_array(up + 0.0 * east)
 
-    def to_geodetic(self, east_m, north_m, up_m=0.0):
+    @overload
+    def to_geodetic(self, east_m: float, north_m: float, up_m: float = 0.0) -> tuple[float, float, float]: ...
+
+    @overload
+    def to_geodetic(self, east_m: FloatArray, north_m: FloatArray,
+                    up_m: float | FloatArray = 0.0) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+
+    def to_geodetic(self, east_m: float | FloatArray, north_m: float | FloatArray, up_m: float | FloatArray = 0.0
+                    ) -> tuple[float | FloatArray, float | FloatArray, float | FloatArray]:
         """(lat_deg, lon_deg, alt_m) of local points; arrays in, arrays out."""
         east = np.asarray(east_m, dtype=float)
         north = np.asarray(north_m, dtype=float)
@@ -113,6 +134,6 @@ class LocalFrame:
         return GeodeticPoint(lat, lon, alt)
 
 
-def _scalar_or_array(value):
+def _scalar_or_array(value: npt.ArrayLike) -> float | FloatArray:
     array = np.asarray(value, dtype=float)
     return float(array) if array.ndim == 0 else array

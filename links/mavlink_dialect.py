@@ -17,6 +17,13 @@ from __future__ import annotations
 import importlib
 import os
 from types import ModuleType
+from typing import Any
+
+# pymavlink ships no type information. Its objects that links holds on to are named by these aliases, which say
+# what they are without claiming to know their interface: a connection (mavutil.mavfile: mavudp, mavtcp,
+# mavserial) and a parser/encoder (the dialect's MAVLink class). Messages are typed in links.mavlink_messages.
+PymavlinkConnection = Any
+PymavlinkParser = Any
 
 
 def _ensure_mavlink2() -> None:
@@ -31,7 +38,8 @@ def get_mavutil() -> ModuleType:
 
 def get_dialect() -> ModuleType:
     """The MAVLink 2 dialect module mavutil uses (message classes, enums, MAVLink parser/encoder)."""
-    return get_mavutil().mavlink
+    dialect: ModuleType = get_mavutil().mavlink
+    return dialect
 
 
 def get_mavwp() -> ModuleType:

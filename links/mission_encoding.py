@@ -107,7 +107,7 @@ class EncodingOptions:
     # change (2 pi turns x the rounding) is reported instead of being discovered in flight.
     loiter_radius_step_m: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.profile not in PROFILES:
             raise EncodingError(f"unknown profile {self.profile!r}: choose one of {', '.join(PROFILES)}")
         object.__setattr__(self, "profile", MissionProfile(self.profile))
@@ -271,10 +271,11 @@ class _Encoder:
         self.items: list[MissionItem] = []
         self.mission_length_m = 0.0
 
-    def _position_item(self, command: int, east_m: float, north_m: float, **params: float) -> MissionItem:
+    def _position_item(self, command: int, east_m: float, north_m: float, param1: float = 0.0,
+                       param3: float = 0.0) -> MissionItem:
         lat_deg, lon_deg, _ = self.frame.to_geodetic(east_m, north_m)
-        return MissionItem(command, self.options.altitude_frame, x=to_deg_e7(lat_deg), y=to_deg_e7(lon_deg),
-                           z=float(self.options.altitude_m), **params)
+        return MissionItem(command, self.options.altitude_frame, param1=param1, param3=param3, x=to_deg_e7(lat_deg),
+                           y=to_deg_e7(lon_deg), z=float(self.options.altitude_m))
 
     def add_waypoint(self, pose: Pose) -> None:
         self.items.append(self._position_item(MAV_CMD_NAV_WAYPOINT, pose.east_m, pose.north_m))
@@ -361,6 +362,8 @@ def _leg_start_heading(leg: _Leg) -> float:
     if leg.kind == "arc":
         # A circular arc leaves at half its turn off the chord.
         return _direction(leg.start, leg.end) - leg.turn_rad / 2.0
+    if leg.centre is None:
+        raise EncodingError(f"a {leg.kind} leg needs its centre")  # _legs_from_items always gives circles one
     side = 1.0 if leg.turn_rad > 0 else -1.0
     return _direction(leg.start, leg.centre) - side * math.pi / 2.0
 
@@ -374,10 +377,12 @@ def _leg_segment(leg: _Leg) -> Segment:
     return Segment.arc(leg.radius_m, leg.turn_rad)
 
 
-def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame):
+def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame
+                     ) -> tuple[list[_Leg], float | None, float | None, list[int]]:
+    """The legs, the speed (DO_CHANGE_SPEED), the altitude (of the last position) and the commands passed over."""
     legs: list[_Leg] = []
-    speed_m_s = None
-    altitude_m = None
+    speed_m_s: float | None = None
+    altitude_m: float | None = None
     skipped: list[int] = []
     previous: tuple[float, float] | None = None
     for index, item in enumerate(items):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from typing import Any
 
 from links.errors import LinksError
 from links.mission_items import DEG_E7_PER_DEG, MissionItem, from_deg_e7, to_deg_e7
@@ -27,7 +28,7 @@ def _position_or_zero(item: MissionItem) -> tuple[float, float]:
 
 
 def to_qgc_plan(items: Sequence[MissionItem], cruise_speed_m_s: float | None = None,
-                firmware_type: int = MAV_AUTOPILOT_GENERIC, vehicle_type: int = MAV_TYPE_FIXED_WING) -> dict:
+                firmware_type: int = MAV_AUTOPILOT_GENERIC, vehicle_type: int = MAV_TYPE_FIXED_WING) -> dict[str, Any]:
     """A QGroundControl plan document (the JSON QGC writes with File > Save)."""
     plan_items = []
     for index, item in enumerate(items):
@@ -63,8 +64,12 @@ def to_qgc_plan(items: Sequence[MissionItem], cruise_speed_m_s: float | None = N
     }
 
 
-def write_qgc_plan_text(items: Sequence[MissionItem], **kwargs) -> str:
-    return json.dumps(to_qgc_plan(items, **kwargs), indent=2) + "\n"
+def write_qgc_plan_text(items: Sequence[MissionItem], cruise_speed_m_s: float | None = None,
+                        firmware_type: int = MAV_AUTOPILOT_GENERIC, vehicle_type: int = MAV_TYPE_FIXED_WING) -> str:
+    """to_qgc_plan's document as the text of a .plan file."""
+    plan = to_qgc_plan(items, cruise_speed_m_s=cruise_speed_m_s, firmware_type=firmware_type,
+                       vehicle_type=vehicle_type)
+    return json.dumps(plan, indent=2) + "\n"
 
 
 def read_qgc_plan_text(text: str) -> tuple[MissionItem, ...]:
@@ -128,7 +133,7 @@ def _wpl_degrees(angle_e7: int) -> str:
     return f"{(angle_e7 + math.copysign(0.4, angle_e7)) / DEG_E7_PER_DEG:.9f}"
 
 
-def _json_number(value: float):
+def _json_number(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 

@@ -73,7 +73,8 @@ class MissionItem:
 
 def float32(value: float) -> float:
     """The value a MAVLink float parameter arrives as (params 1-4 and z are float32 on the wire)."""
-    return struct.unpack("<f", struct.pack("<f", float(value)))[0]
+    (stored,) = struct.unpack("<f", struct.pack("<f", float(value)))
+    return float(stored)
 
 
 def same_on_the_wire(sent: MissionItem, received: MissionItem, position_tolerance_e7: int = 0) -> bool:

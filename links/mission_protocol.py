@@ -29,10 +29,19 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import cast
 
-from links.connection import MavlinkConnection
+from links.connection import Inbox, MavlinkConnection
 from links.errors import LinksError
 from links.mavlink_dialect import get_dialect, get_mavutil
+from links.mavlink_messages import (
+    CommandAckMessage,
+    MavlinkMessage,
+    MissionAckMessage,
+    MissionCountMessage,
+    MissionItemMessage,
+    SequenceMessage,
+)
 from links.mission_items import (
     MAV_CMD_NAV_LOITER_TURNS,
     MAV_MISSION_TYPE_MISSION,
@@ -57,7 +66,7 @@ class ProtocolTiming:
     item_timeout_s: float = 0.25
     retries: int = 5
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (self.response_timeout_s > 0 and self.item_timeout_s > 0 and self.retries >= 0):
             raise ValueError("timeouts must be positive and retries non-negative")
 
@@ -175,7 +184,7 @@ class MissionClient:
                     continue  # the deadlines stand: only the awaited reply moves them
                 kind = message.get_type()
                 if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-                    seq = message.seq
+                    seq = cast(SequenceMessage, message).seq
                     if not 0 <= seq < count:
                         continue
                     requests += 1
@@ -196,7 +205,8 @@ class MissionClient:
                         retries_left = self.timing.retries
                         progress_deadline_s = time.monotonic() + self.timing.silent_vehicle_budget_s
                 elif kind == "MISSION_ACK":
-                    if message.type == d.MAV_MISSION_ACCEPTED:
+                    result = cast(MissionAckMessage, message).type
+                    if result == d.MAV_MISSION_ACCEPTED:
                         if not requested and count > 0:
                             continue  # a late ACK of an earlier transfer: this one has not started
                         # ACCEPTED with items never asked for: read-back verification decides.
@@ -204,20 +214,21 @@ class MissionClient:
                                              resends=resends, legacy_requests=legacy, acknowledged=True,
                                              duration_s=time.monotonic() - started)
                     raise MissionProtocolError(self.system_id, "upload", f"vehicle refused the mission: "
-                                               f"{mission_result_name(message.type)}",
-                                               result_name=mission_result_name(message.type),
-                                               items_sent=len(requested))
+                                               f"{mission_result_name(result)}",
+                                               result_name=mission_result_name(result), items_sent=len(requested))
 
-    def _item_message(self, item: MissionItem, seq: int, mission_type: int):
-        return self._dialect.MAVLink_mission_item_int_message(
+    def _item_message(self, item: MissionItem, seq: int, mission_type: int) -> MavlinkMessage:
+        message: MavlinkMessage = self._dialect.MAVLink_mission_item_int_message(
             self.system_id, self.component_id, seq, item.frame, item.command, 0, item.autocontinue, item.param1,
             item.param2, item.param3, item.param4, item.x, item.y, item.z, mission_type)
+        return message
 
-    def _legacy_item_message(self, item: MissionItem, seq: int, mission_type: int):
+    def _legacy_item_message(self, item: MissionItem, seq: int, mission_type: int) -> MavlinkMessage:
         x, y = (item.lat_deg, item.lon_deg) if item.is_position else (float(item.x), float(item.y))
-        return self._dialect.MAVLink_mission_item_message(
+        message: MavlinkMessage = self._dialect.MAVLink_mission_item_message(
             self.system_id, self.component_id, seq, item.frame, item.command, 0, item.autocontinue, item.param1,
             item.param2, item.param3, item.param4, x, y, item.z, mission_type)
+        return message
 
     # -- download --------------------------------------------------------------------------------------------
 
@@ -228,35 +239,42 @@ class MissionClient:
         d = self._dialect
         items = partial if partial is not None else []
 
-        def refused(message) -> bool:
+        def refused(message: MavlinkMessage) -> bool:
             # The vehicle ends the transfer with an error MISSION_ACK (e.g. ArduPilot's DENIED when busy):
             # stop at once rather than wait out the retries.
-            return (message.get_type() == "MISSION_ACK" and message.type != d.MAV_MISSION_ACCEPTED
+            return (message.get_type() == "MISSION_ACK"
+                    and cast(MissionAckMessage, message).type != d.MAV_MISSION_ACCEPTED
                     and getattr(message, "mission_type", mission_type) == mission_type)
 
-        def answer_or_refusal(message, waiting_for: str):
+        def answer_or_refusal(message: MavlinkMessage, waiting_for: str) -> MavlinkMessage:
             if message.get_type() == "MISSION_ACK":
-                name = mission_result_name(message.type)
+                name = mission_result_name(cast(MissionAckMessage, message).type)
                 raise MissionProtocolError(self.system_id, "download", f"vehicle refused the download at "
                                            f"{waiting_for}: {name}", result_name=name, items_sent=len(items))
             return message
 
+        def is_count(message: MavlinkMessage) -> bool:
+            return (message.get_type() == "MISSION_COUNT"
+                    and getattr(message, "mission_type", mission_type) == mission_type)
+
+        def item_or_refusal(seq: int) -> Callable[[MavlinkMessage], bool]:
+            return lambda m: (m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
+                              and cast(SequenceMessage, m).seq == seq) or refused(m)
+
         with self.connection.inbox(self.system_id, _DOWNLOAD_REPLIES) as inbox:
             request = d.MAVLink_mission_request_list_message(self.system_id, self.component_id, mission_type)
             count_message = answer_or_refusal(self._exchange(
-                inbox, request, self.timing.response_timeout_s, "download",
-                lambda m: (m.get_type() == "MISSION_COUNT"
-                           and getattr(m, "mission_type", mission_type) == mission_type) or refused(m),
+                inbox, request, self.timing.response_timeout_s, "download", lambda m: is_count(m) or refused(m),
                 "MISSION_COUNT"), "MISSION_COUNT")
-            count = count_message.count
+            count = cast(MissionCountMessage, count_message).count
             if len(items) > count:
                 items.clear()  # the mission changed since the broken-off attempt
             for seq in range(len(items), count):
                 request = d.MAVLink_mission_request_int_message(self.system_id, self.component_id, seq, mission_type)
                 message = answer_or_refusal(self._exchange(
                     inbox, request, self.timing.item_timeout_s, "download",
-                    lambda m, s=seq: (m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == s)
-                    or refused(m), f"item {seq} of {count}", items_done=seq), f"item {seq} of {count}")
+                    item_or_refusal(seq), f"item {seq} of {count}", items_done=seq),
+                    f"item {seq} of {count}")
                 items.append(_item_from_message(message))
                 self.on_item(seq + 1, count)
             self._send(d.MAVLink_mission_ack_message(self.system_id, self.component_id, d.MAV_MISSION_ACCEPTED,
@@ -272,8 +290,9 @@ class MissionClient:
                                                                                 mission_type),
                                      self.timing.response_timeout_s, "clear",
                                      lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK")
-        if message.type != d.MAV_MISSION_ACCEPTED:
-            name = mission_result_name(message.type)
+        result = cast(MissionAckMessage, message).type
+        if result != d.MAV_MISSION_ACCEPTED:
+            name = mission_result_name(result)
             raise MissionProtocolError(self.system_id, "clear", f"vehicle refused: {name}", result_name=name)
 
     def set_current(self, seq: int) -> None:
@@ -282,7 +301,8 @@ class MissionClient:
         with self.connection.inbox(self.system_id, _SET_CURRENT_REPLIES) as inbox:
             self._exchange(inbox, d.MAVLink_mission_set_current_message(self.system_id, self.component_id, seq),
                            self.timing.response_timeout_s, "set current",
-                           lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == seq, f"MISSION_CURRENT {seq}")
+                           lambda m: m.get_type() == "MISSION_CURRENT" and cast(SequenceMessage, m).seq == seq,
+                           f"MISSION_CURRENT {seq}")
 
     def command(self, command: int, params: Sequence[float], step: str) -> None:
         """COMMAND_LONG acknowledged by COMMAND_ACK; a result other than ACCEPTED raises with its name."""
@@ -295,7 +315,8 @@ class MissionClient:
                 self._send(d.MAVLink_command_long_message(self.system_id, self.component_id, command, confirmation,
                                                           *padded))
                 message = _wait_for(inbox, self.timing.response_timeout_s,
-                                    lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
+                                    lambda m: (m.get_type() == "COMMAND_ACK"
+                                               and cast(CommandAckMessage, m).command == command))
                 if message is not None:
                     break
                 if retries_left == 0:
@@ -303,8 +324,9 @@ class MissionClient:
                                           f"{self.timing.retries} retries", resends=self.timing.retries)
                 retries_left -= 1
                 confirmation = min(confirmation + 1, 255)
-        if message.result != d.MAV_RESULT_ACCEPTED:
-            name = command_result_name(message.result)
+        result = cast(CommandAckMessage, message).result
+        if result != d.MAV_RESULT_ACCEPTED:
+            name = command_result_name(result)
             raise MissionProtocolError(self.system_id, step, f"vehicle answered {name}", result_name=name)
 
     def set_mode_auto(self, vehicle_type: int, autopilot: int) -> None:
@@ -313,7 +335,7 @@ class MissionClient:
 
     # -- plumbing --------------------------------------------------------------------------------------------
 
-    def _send(self, message) -> None:
+    def _send(self, message: MavlinkMessage) -> None:
         self.connection.send(message, self.system_id)
 
     def _timed_out(self, step: str, message: str, items_done: int = 0, resends: int = 0) -> MissionProtocolError:
@@ -322,7 +344,8 @@ class MissionClient:
         return MissionProtocolError(self.system_id, step, f"{message}; {hint}" if hint else message, timed_out=True,
                                     items_sent=items_done, resends=resends)
 
-    def _exchange(self, inbox, request, timeout_s: float, step: str, accept, waiting_for: str, items_done: int = 0):
+    def _exchange(self, inbox: Inbox, request: MavlinkMessage, timeout_s: float, step: str,
+                  accept: Callable[[MavlinkMessage], bool], waiting_for: str, items_done: int = 0) -> MavlinkMessage:
         """Send `request` and wait for a message `accept` takes, resending up to `retries` times."""
         for _ in range(self.timing.retries + 1):
             self._send(request)
@@ -333,7 +356,7 @@ class MissionClient:
                               f"({timeout_s * (self.timing.retries + 1):.2f} s)", items_done, self.timing.retries)
 
 
-def _wait_for(inbox, timeout_s: float, accept):
+def _wait_for(inbox: Inbox, timeout_s: float, accept: Callable[[MavlinkMessage], bool]) -> MavlinkMessage | None:
     deadline = time.monotonic() + timeout_s
     while True:
         remaining = deadline - time.monotonic()
@@ -344,7 +367,8 @@ def _wait_for(inbox, timeout_s: float, accept):
             return message
 
 
-def _item_from_message(message) -> MissionItem:
+def _item_from_message(received: MavlinkMessage) -> MissionItem:
+    message = cast(MissionItemMessage, received)  # a MISSION_ITEM_INT or MISSION_ITEM (the download's check)
     if message.get_type() == "MISSION_ITEM_INT":
         x, y = int(message.x), int(message.y)
     else:

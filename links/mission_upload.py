@@ -11,8 +11,8 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
@@ -72,9 +72,11 @@ class UploadOptions:
     # encoder already rounded to the step must match exactly. None: every radius must match exactly.
     loiter_radius_step_m: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.loiter_radius_step_m is not None and not self.loiter_radius_step_m > 0:
             raise ValueError(f"loiter_radius_step_m must be positive, got {self.loiter_radius_step_m}")
+        if self.attempts < 1:
+            raise ValueError(f"attempts must be at least 1 (one try, no retry), got {self.attempts}")
 
     @classmethod
     def starting(cls, start: bool, leading_home_item: bool = False, loiter_radius_step_m: float | None = None,
@@ -167,7 +169,7 @@ def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequen
         return {sid: _settled(futures[sid], sid, len(missions[sid])) for sid in system_ids}
 
 
-def _settled(future, system_id: int, item_count: int) -> VehicleUploadResult:
+def _settled(future: Future[VehicleUploadResult], system_id: int, item_count: int) -> VehicleUploadResult:
     """The vehicle's result; should its worker itself have failed, a failed result saying why, so that one
     vehicle's fault never raises out of upload_missions."""
     try:
@@ -181,7 +183,7 @@ def _settled(future, system_id: int, item_count: int) -> VehicleUploadResult:
 def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[MissionItem, ...], options: UploadOptions,
              monitor: UploadMonitor) -> VehicleUploadResult:
     started_s = time.monotonic()
-    stats = None
+    stats: TransferStats | None = None
     verified = False
     attempt = 0
     step = UploadStep.UPLOAD
@@ -199,6 +201,7 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
             except MissionProtocolError as error:
                 if not _worth_another_attempt(error) or attempt == options.attempts:
                     raise
+        assert stats is not None  # attempts >= 1 (UploadOptions): the loop either set stats or raised
         if options.verify:
             step = UploadStep.VERIFY
             partial: list[MissionItem] = []
@@ -248,7 +251,7 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                    options.start_item is not None, started_s)
 
 
-def _with_attempts(step, attempts: int) -> None:
+def _with_attempts(step: Callable[[], None], attempts: int) -> None:
     """Run a set-current or mode step, again after a timeout, up to `attempts` times. The vehicle has just
     answered the whole transfer, so silence now is the link (at 25 % loss each way one exchange of six tries
     fails 0.7 % of the time); both steps are idempotent. A refusal is final."""
@@ -269,8 +272,9 @@ def _worth_another_attempt(error: MissionProtocolError) -> bool:
     return error.result_name is None and error.items_sent > 0
 
 
-def _result(system_id, ok, step, reason, result_name, items, attempts, verified, stats, started,
-            started_s) -> VehicleUploadResult:
+def _result(system_id: int, ok: bool, step: UploadStep, reason: str, result_name: str | None,
+            items: Sequence[MissionItem], attempts: int, verified: bool, stats: TransferStats | None, started: bool,
+            started_s: float) -> VehicleUploadResult:
     return VehicleUploadResult(
         system_id=system_id, ok=ok, step=step, reason=reason, result_name=result_name, items=len(items),
         attempts=attempts, verified=verified, acknowledged=stats.acknowledged if stats else False, started=started,

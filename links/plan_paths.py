@@ -110,7 +110,7 @@ def _segment(entry: Any, field: str) -> Segment:
     raise PlanFileError(f"{field}.kind: must be 'line' or 'arc', got {entry.get('kind')!r}")
 
 
-def _number(parent: dict, key: str, field: str, default: float | None = None) -> float:
+def _number(parent: dict[str, Any], key: str, field: str, default: float | None = None) -> float:
     value = parent.get(key, default)
     if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
         raise PlanFileError(f"{field}.{key}: must be a finite number, got {value!r}")

@@ -28,10 +28,18 @@ import threading
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
+from typing import cast
 
-from links.connection import Received, names_vehicle
+from links.connection import MavlinkConnection, Received, names_vehicle
 from links.errors import LinksError
 from links.mavlink_dialect import get_mavutil
+from links.mavlink_messages import (
+    GlobalPositionIntMessage,
+    HeartbeatMessage,
+    MavlinkMessage,
+    SequenceMessage,
+    SystemTimeMessage,
+)
 from planner.angles import compass_deg_to_math_rad
 
 ROLE_UAV = "uav"
@@ -147,7 +155,7 @@ class RoleConfig:
 
 
 class _SequenceCounter:
-    def __init__(self):
+    def __init__(self) -> None:
         self.last: dict[int, int] = {}
         self.received = 0
         self.lost = 0
@@ -177,7 +185,7 @@ class TelemetryRegistry:
         self._sequences: dict[int, _SequenceCounter] = {}
         self._pruned_s = float("-inf")
 
-    def attach(self, connection) -> TelemetryRegistry:
+    def attach(self, connection: MavlinkConnection) -> TelemetryRegistry:
         connection.subscribe(self.on_message)
         return self
 
@@ -190,20 +198,22 @@ class TelemetryRegistry:
         with self._lock:
             self._prune_locked(received.received_s)
             state = self._states.get(system_id)
-            if kind == "HEARTBEAT" and not names_vehicle(message, state.component_id if state else None):
+            heartbeat = cast(HeartbeatMessage, message) if kind == "HEARTBEAT" else None
+            if heartbeat is not None and not names_vehicle(heartbeat, state.component_id if state else None):
                 if state is None:
                     return
                 kind = "HEARTBEAT of another component"  # a gimbal or companion: link health only
+                heartbeat = None
             if state is None:
-                if kind != "HEARTBEAT":
+                if heartbeat is None:
                     return
-                state = self._new_state(system_id, message, received.received_s)
+                state = self._new_state(system_id, heartbeat, received.received_s)
             counter = self._sequences.setdefault(system_id, _SequenceCounter())
             counter.count(message.get_srcComponent(), message.get_seq())
             state = replace(state, link=LinkHealth(received.received_s, counter.received, counter.lost))
             self._states[system_id] = _apply(state, kind, message)
 
-    def _new_state(self, system_id: int, heartbeat, received_s: float) -> VehicleState:
+    def _new_state(self, system_id: int, heartbeat: HeartbeatMessage, received_s: float) -> VehicleState:
         return VehicleState(system_id, heartbeat.get_srcComponent(), self.roles.role_of(system_id), heartbeat.type,
                             heartbeat.autopilot, "", 0, False, None, MissionProgress(),
                             LinkHealth(received_s, 0, 0))
@@ -260,18 +270,20 @@ class TelemetryRegistry:
             time.sleep(0.02)
 
 
-def _apply(state: VehicleState, kind: str, message) -> VehicleState:
-    """The state after one message; unknown kinds change only the link health."""
+def _apply(state: VehicleState, kind: str, message: MavlinkMessage) -> VehicleState:
+    """The state after one message of type `kind` (as checked); unknown kinds change only the link health."""
     if kind == "HEARTBEAT":
+        heartbeat = cast(HeartbeatMessage, message)
         mavutil = get_mavutil()
-        armed = bool(message.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        return replace(state, component_id=message.get_srcComponent(), vehicle_type=message.type,
-                       autopilot=message.autopilot,
-                       mode=mavutil.mode_string_v10(message), custom_mode=message.custom_mode, armed=armed)
+        armed = bool(heartbeat.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        mode: str = mavutil.mode_string_v10(heartbeat)
+        return replace(state, component_id=heartbeat.get_srcComponent(), vehicle_type=heartbeat.type,
+                       autopilot=heartbeat.autopilot, mode=mode, custom_mode=heartbeat.custom_mode, armed=armed)
     if kind == "GLOBAL_POSITION_INT":
-        north_m_s, east_m_s = message.vx / 100.0, message.vy / 100.0
-        if message.hdg != _UINT16_UNKNOWN:
-            heading_deg = message.hdg / 100.0
+        position = cast(GlobalPositionIntMessage, message)
+        north_m_s, east_m_s = position.vx / 100.0, position.vy / 100.0
+        if position.hdg != _UINT16_UNKNOWN:
+            heading_deg = position.hdg / 100.0
         elif math.hypot(north_m_s, east_m_s) > 0.1:
             heading_deg = math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0
         else:
@@ -279,18 +291,22 @@ def _apply(state: VehicleState, kind: str, message) -> VehicleState:
         ground_speed_m_s = math.hypot(north_m_s, east_m_s)
         course_deg = (math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0 if ground_speed_m_s > MIN_COURSE_SPEED_M_S
                       else heading_deg)
-        pose = VehiclePose(message.lat / 1e7, message.lon / 1e7, message.alt / 1000.0, message.relative_alt / 1000.0,
-                           heading_deg, ground_speed_m_s, -message.vz / 100.0, message.time_boot_ms / 1000.0,
-                           course_deg)
+        pose = VehiclePose(position.lat / 1e7, position.lon / 1e7, position.alt / 1000.0,
+                           position.relative_alt / 1000.0, heading_deg, ground_speed_m_s, -position.vz / 100.0,
+                           position.time_boot_ms / 1000.0, course_deg)
         return replace(state, pose=pose, latest_time_boot_s=pose.time_boot_s)
     if kind == "SYSTEM_TIME":
-        time_boot_s = message.time_boot_ms / 1000.0
-        utc_at_boot = message.time_unix_usec / 1e6 - time_boot_s if message.time_unix_usec else state.utc_at_boot_s
+        system_time = cast(SystemTimeMessage, message)
+        time_boot_s = system_time.time_boot_ms / 1000.0
+        utc_at_boot = (system_time.time_unix_usec / 1e6 - time_boot_s if system_time.time_unix_usec
+                       else state.utc_at_boot_s)
         return replace(state, utc_at_boot_s=utc_at_boot, latest_time_boot_s=time_boot_s)
     if kind == "MISSION_CURRENT":
-        total = getattr(message, "total", None)
+        current = cast(SequenceMessage, message)
+        total = getattr(current, "total", None)  # a MAVLink 2 extension: absent from older senders
         total = None if total in (None, _UINT16_UNKNOWN) else total
-        return replace(state, mission=replace(state.mission, current_seq=message.seq, total_items=total))
+        return replace(state, mission=replace(state.mission, current_seq=current.seq, total_items=total))
     if kind == "MISSION_ITEM_REACHED":
-        return replace(state, mission=replace(state.mission, last_reached_seq=message.seq))
+        reached = cast(SequenceMessage, message)
+        return replace(state, mission=replace(state.mission, last_reached_seq=reached.seq))
     return state

@@ -10,6 +10,7 @@ RECOVERY_SIGNING_PASSPHRASE (never printed); --require-signing refuses unsigned 
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import threading
@@ -27,6 +28,7 @@ from links.connection import (
 )
 from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError
+from links.mission_items import MissionItem
 from links.mission_protocol import ProtocolTiming
 from links.mission_upload import UploadMonitor, UploadOptions, VehicleUploadResult, upload_missions
 from links.plan_paths import PlanFileError
@@ -34,7 +36,7 @@ from links.plan_paths import PlanFileError
 EXIT_UPLOAD_FAILED = 1
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
         "upload", help="upload planned missions to the vehicles over MAVLink, concurrently, with read-back",
         description="Uploads each selected UAV's mission (MAVLink mission protocol with the spec's timeouts "
@@ -58,7 +60,7 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _connection_settings(args) -> ConnectionSettings:
+def _connection_settings(args: argparse.Namespace) -> ConnectionSettings:
     settings = Settings()
     passphrase = settings.signing_passphrase.get_secret_value() if settings.signing_passphrase else None
     if args.require_signing and passphrase is None:
@@ -74,11 +76,12 @@ def _connection_settings(args) -> ConnectionSettings:
                                                   if settings.uav_system_id_set else None))
 
 
-def _missions(args):
+def _missions(args: argparse.Namespace) -> dict[int, tuple[int, tuple[MissionItem, ...]]]:
+    """system id -> (UAV id, its mission items) for each UAV to upload."""
     plan = load_plan(args.plan)
     options = encoding_options(args, plan)
     wanted = args.uav or [uav.uav_id for uav in plan.uavs if uav.path is not None]
-    missions = {}
+    missions: dict[int, tuple[int, tuple[MissionItem, ...]]] = {}
     for uav_id in wanted:
         uav = plan.uav(uav_id)
         if uav.system_id in missions:
@@ -106,7 +109,7 @@ def result_table(results: dict[int, VehicleUploadResult], uav_of: dict[int, int]
     return "\n".join(lines)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     try:
         missions = _missions(args)
         settings = _connection_settings(args)

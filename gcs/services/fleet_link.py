@@ -27,7 +27,7 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
-from typing import ClassVar
+from typing import ClassVar, cast
 
 from gcs.core.config import Settings
 from gcs.errors import ServiceError
@@ -40,6 +40,7 @@ from links.connection import (
     signing_key_from_passphrase,
 )
 from links.geodesy import LocalFrame
+from links.mavlink_messages import HeartbeatMessage, StatusTextMessage
 from links.mission_items import MissionItem
 from links.mission_protocol import MissionClient, MissionProtocolError
 from links.mission_upload import (
@@ -137,7 +138,7 @@ class CaptureReport:
 
 
 class _Track:
-    def __init__(self):
+    def __init__(self) -> None:
         self.samples: deque[TrackSample] = deque(maxlen=_TRACK_SAMPLES_KEPT)
         # (ground monotonic s, vehicle utc s) of recent samples, for the clock rate.
         self.clock_points: deque[tuple[float, float]] = deque()
@@ -192,14 +193,15 @@ class TrackRecorder:
             return
         if kind == "GLOBAL_POSITION_INT":
             utc_s = state.pose_utc_s()
-            if utc_s is None:
-                return
             pose = state.pose
+            if utc_s is None or pose is None:
+                return
             sample = TrackSample(utc_s, pose.lat_deg, pose.lon_deg, pose.heading_deg, pose.ground_speed_m_s)
             with self._lock:
                 self._tracks.setdefault(system_id, _Track()).add(received.received_s, sample)
             return
-        text = message.text if isinstance(message.text, str) else bytes(message.text).decode(errors="replace")
+        status = cast(StatusTextMessage, message)
+        text = status.text if isinstance(status.text, str) else bytes(status.text).decode(errors="replace")
         if not any(word in text.lower() for word in _CAPTURE_WORDS):
             return
         with self._lock:
@@ -314,7 +316,7 @@ class VehicleLink:
         """Ask each vehicle, once, for positions at RECOVERY_POSITION_RATE_HZ (execution tracking measures
         miss distances from them; autopilots often stream only a few per second)."""
         message = received.message
-        if message.get_type() != "HEARTBEAT" or message.type == _MAV_TYPE_GCS:
+        if message.get_type() != "HEARTBEAT" or cast(HeartbeatMessage, message).type == _MAV_TYPE_GCS:
             return
         system_id = message.get_srcSystem()
         if system_id in self._rate_requested or self._commands is None:
@@ -384,13 +386,14 @@ class VehicleLink:
         connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
         done = threading.Event()
-
-        def report() -> None:
-            while not done.wait(progress_period_s):
-                on_progress(monitor.snapshot())
-
         reporter = None
         if on_progress is not None:
+            report_progress = on_progress
+
+            def report() -> None:
+                while not done.wait(progress_period_s):
+                    report_progress(monitor.snapshot())
+
             reporter = threading.Thread(target=report, name="upload-progress", daemon=True)
             reporter.start()
         try:

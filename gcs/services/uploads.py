@@ -20,6 +20,7 @@ import asyncio
 import logging
 import threading
 import time
+from collections.abc import Iterable
 from typing import ClassVar
 
 import anyio.to_thread
@@ -36,6 +37,7 @@ from gcs.services.missions import (
     uav_plan,
 )
 from gcs.store import Store, StoreError
+from links.mission_items import MissionItem
 from links.mission_upload import UploadOptions, UploadStep, VehicleProgress, VehicleUploadResult
 
 log = logging.getLogger(__name__)
@@ -75,7 +77,7 @@ class UploadService:
         self._busy_systems: dict[int, str] = {}
         # Final records the store could not take (kept so GET still answers until a restart).
         self._unsaved: dict[str, UploadRecord] = {}
-        self._tasks: dict[asyncio.Task, str] = {}
+        self._tasks: dict[asyncio.Task[UploadRecord], str] = {}
         self._writers: dict[str, _ProgressWriter] = {}
         self._closing = False
 
@@ -139,7 +141,7 @@ class UploadService:
             return await asyncio.shield(task)
         return initial
 
-    def _claim(self, plan_id: str, missions) -> None:
+    def _claim(self, plan_id: str, missions: Iterable[int]) -> None:
         """Reserve the plan and its vehicles, or raise UploadConflictError (call with the lock held)."""
         if self._closing:
             raise LinkUnavailableError("the service is shutting down: no new uploads")
@@ -155,14 +157,15 @@ class UploadService:
         for sid in missions:
             self._busy_systems[sid] = plan_id
 
-    def _release(self, plan_id: str, missions) -> None:
+    def _release(self, plan_id: str, missions: Iterable[int]) -> None:
         with self._lock:
             self._running.pop(plan_id, None)
             for sid in missions:
                 if self._busy_systems.get(sid) == plan_id:
                     del self._busy_systems[sid]
 
-    async def _run(self, record: PlanRecord, request: UploadRequest, missions) -> UploadRecord:
+    async def _run(self, record: PlanRecord, request: UploadRequest,
+                   missions: dict[int, tuple[MissionItem, ...]]) -> UploadRecord:
         writer = self._writers[record.id]
 
         def on_progress(progress: dict[int, VehicleProgress]) -> None:
@@ -224,7 +227,7 @@ class UploadService:
                 step=result.step, ok=result.ok, reason=result.reason, attempts=result.attempts,
                 items_done=result.items if result.ok else status.items_done, verified=result.verified,
                 started=result.started, duration_s=result.duration_s, late=late)))
-        good = sum(v.ok for v in vehicles)
+        good = sum(1 for v in vehicles if v.ok)
         state = "done" if good == len(vehicles) else ("failed" if good == 0 else "partial")
         return current.model_copy(update=dict(state=state, finished_utc_s=time.time(), vehicles=vehicles))
 
@@ -251,7 +254,7 @@ class UploadService:
                 current = self._running.get(plan_id) if plan_id else None
             log.warning("plan %s: upload still running after %.0f s at shutdown; recorded as failed", plan_id,
                         self._shutdown_timeout_s)
-            if current is not None:
+            if plan_id is not None and current is not None:
                 writer = self._writers.get(plan_id)
                 if writer is not None:
                     await anyio.to_thread.run_sync(writer.finish)
@@ -269,7 +272,7 @@ class _ProgressWriter:
         self._plan_id = plan_id
         self._lock = threading.Lock()
         self._saved_at_s = time.monotonic()
-        self._saved_steps: list | None = None
+        self._saved_steps: list[tuple[UploadStep, int, int]] | None = None
         self._finished = False
 
     def save_progress(self, current: UploadRecord) -> None:
