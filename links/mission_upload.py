@@ -157,8 +157,54 @@ class UploadMonitor:
 def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequence[MissionItem]],
                     options: UploadOptions = UploadOptions(),
                     monitor: UploadMonitor | None = None) -> dict[int, VehicleUploadResult]:
-    """Upload each vehicle's mission concurrently; returns one result per system id (never raises for a
-    vehicle's failure)."""
+    """Upload each vehicle's mission concurrently, each on its own thread, and return one result per vehicle.
+
+    For every vehicle: wait for its HEARTBEAT (its address and autopilot component), upload the mission with
+    the protocol's timeouts and retries, read it back and compare (`options.verify`), make the start item
+    current and switch to AUTO (`options.start_item`, `options.switch_to_auto`). A vehicle that is silent,
+    refuses or corrupts its mission fails alone, with the step and the reason; the others carry on.
+
+    Parameters
+    ----------
+    connection : MavlinkConnection
+        An open connection on which the vehicles are (or will be) heard.
+    missions : Mapping[int, Sequence[MissionItem]]
+        Each vehicle's mission items, by MAVLink system id.
+    options : UploadOptions, optional
+        Timing, retries, verification and starting; `UploadOptions.starting` builds the usual ones.
+    monitor : UploadMonitor or None, optional
+        Where progress is posted while the upload runs (`UploadMonitor.snapshot()` from any thread);
+        None: an internal one.
+
+    Returns
+    -------
+    dict[int, VehicleUploadResult]
+        One result per system id of `missions`: `ok`, the step reached or failed (`UploadStep`), the reason,
+        the vehicle's refusal if it refused (`result_name`), and the transfer's counts and duration.
+
+    Raises
+    ------
+    RuntimeError
+        Only if the worker threads cannot be started (e.g. at interpreter shutdown). Nothing is raised on a
+        vehicle's account: whatever goes wrong with one (a refusal, silence, the connection closing, an
+        unexpected exception in its worker) is that vehicle's failed result.
+
+    Examples
+    --------
+    A vehicle that never answers fails alone, after the (here very short) silent-vehicle budget:
+
+    >>> from links.connection import ConnectionSettings, MavlinkConnection
+    >>> from links.mission_items import MissionItem
+    >>> from links.mission_protocol import ProtocolTiming
+    >>> options = UploadOptions(timing=ProtocolTiming(response_timeout_s=0.05, retries=0), discovery_timeout_s=0.0)
+    >>> with MavlinkConnection(ConnectionSettings(("udpin:127.0.0.1:0",))) as connection:
+    ...     results = upload_missions(connection, {7: [MissionItem(16)]}, options)
+    >>> result = results[7]
+    >>> result.ok, result.step, result.verified
+    (False, <UploadStep.UPLOAD: 'upload'>, False)
+    >>> result.reason
+    'vehicle 7: upload: no answer to MISSION_COUNT after 0 retries (...)'
+    """
     system_ids = sorted(missions)
     monitor = monitor or UploadMonitor(system_ids, {sid: len(missions[sid]) for sid in system_ids})
     if not system_ids:

@@ -172,7 +172,48 @@ class _SequenceCounter:
 
 
 class TelemetryRegistry:
-    """Thread-safe: `on_message` runs on the link reader threads, readers take immutable snapshots."""
+    """The vehicles heard on a connection and each one's latest state (`VehicleState`: role, mode, armed,
+    pose in vehicle time, mission progress, link health).
+
+    Thread-safe: `on_message` runs on the link reader threads (`attach` subscribes it), and the queries
+    (`get`, `vehicles`, `mother`, `stale_system_ids`, `wait_for_pose`) return immutable snapshots.
+
+    Parameters
+    ----------
+    roles : RoleConfig, optional
+        The mother's system id and the UAVs' (none: every other vehicle is a UAV); with
+        `only_configured_ids`, other ids are never registered.
+    expire_after_s : float or None, optional
+        A vehicle unheard this long (ground seconds) is dropped; None: never.
+
+    Raises
+    ------
+    ValueError
+        If `expire_after_s` is not positive.
+
+    Examples
+    --------
+    A vehicle appears with its autopilot's HEARTBEAT (here one encoded and parsed by pymavlink, as a link
+    would deliver it):
+
+    >>> import time
+    >>> from links.connection import Received
+    >>> from links.mavlink_dialect import get_dialect
+    >>> d = get_dialect()
+    >>> heartbeat = d.MAVLink_heartbeat_message(
+    ...     d.MAV_TYPE_FIXED_WING, d.MAV_AUTOPILOT_ARDUPILOTMEGA,
+    ...     d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | d.MAV_MODE_FLAG_SAFETY_ARMED, 10, d.MAV_STATE_ACTIVE, 3)
+    >>> frame = heartbeat.pack(d.MAVLink(None, srcSystem=7, srcComponent=1))
+    >>> registry = TelemetryRegistry(RoleConfig(mother_system_id=250))
+    >>> registry.on_message(Received(d.MAVLink(None).parse_char(frame), 0, time.monotonic(), None))
+    >>> state = registry.get(7)
+    >>> state.role, state.mode, state.armed, state.pose
+    ('uav', 'AUTO', True, None)
+    >>> registry.get(8)
+    Traceback (most recent call last):
+    ...
+    links.telemetry.TelemetryError: vehicle 8 has not been heard (no HEARTBEAT yet)
+    """
 
     def __init__(self, roles: RoleConfig = RoleConfig(), expire_after_s: float | None = None):
         if expire_after_s is not None and not expire_after_s > 0:
@@ -231,6 +272,23 @@ class TelemetryRegistry:
     # -- queries -------------------------------------------------------------------------------------------
 
     def get(self, system_id: int) -> VehicleState:
+        """The vehicle's latest state.
+
+        Parameters
+        ----------
+        system_id : int
+            Its MAVLink system id.
+
+        Returns
+        -------
+        VehicleState
+            An immutable snapshot; `pose` is None until a GLOBAL_POSITION_INT is heard.
+
+        Raises
+        ------
+        TelemetryError
+            If no HEARTBEAT of the vehicle has been heard, or it has been unheard for `expire_after_s`.
+        """
         now_s = time.monotonic()
         with self._lock:
             self._prune_locked(now_s)
@@ -249,6 +307,18 @@ class TelemetryRegistry:
         return frozenset(sid for sid, state in self.vehicles().items() if state.is_stale(stale_after_s, now_s))
 
     def vehicles(self, role: str | None = None) -> dict[int, VehicleState]:
+        """Every vehicle in the registry (expired ones dropped first), stale or not.
+
+        Parameters
+        ----------
+        role : str or None, optional
+            Only vehicles of this role (ROLE_UAV, ROLE_MOTHER, ROLE_OTHER); None: all.
+
+        Returns
+        -------
+        dict[int, VehicleState]
+            By system id, in ascending order.
+        """
         with self._lock:
             self._prune_locked(time.monotonic(), force=True)
             states = dict(self._states)

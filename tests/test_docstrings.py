@@ -17,6 +17,8 @@ ENTRY_POINTS = [
     ("planner.order_search", "search_order"),
     ("planner.bounds", "closing_upper_bound"),
     ("planner.schedule", "ScheduleRules"),
+    ("links.mission_upload", "upload_missions"),
+    ("links.telemetry", "TelemetryRegistry"),
 ]
 DOCTEST_MODULES = sorted({module for module, _ in ENTRY_POINTS})
 
