@@ -35,13 +35,13 @@ from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.errors import ServiceError, error_kind
 from gcs.scenario_io import FieldIssue, validation_issues
+from gcs.services.fleet_link import VehicleLink
 from gcs.services.missions import MissionBuilder
-from gcs.services.mother_route import MotherRouteService, RouteUnavailableError
+from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningService
 from gcs.services.plans import PlanService
 from gcs.services.track_archive import TrackArchive
-from gcs.services.uploads import UploadConflictError, UploadService
-from gcs.services.vehicle_link import LinkUnavailableError, MissionTransferError, VehicleLink
+from gcs.services.uploads import UploadService
 from gcs.store import Store
 from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError
@@ -115,6 +115,10 @@ def _unreadable_body_message(cause: BaseException | None) -> str:
     return f"the body could not be read as JSON ({name}); send a UTF-8 JSON document"
 
 
+async def _unprocessable(_request: Request, error: Exception) -> JSONResponse:
+    return _error(422, str(error), {"kind": error_kind(error)})
+
+
 def _install_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def invalid_request(_request: Request, error: RequestValidationError) -> JSONResponse:
@@ -144,15 +148,9 @@ def _install_error_handlers(app: FastAPI) -> None:
             log.error("%s: %s", type(error).__name__, error)
         return _error(error.http_status, error.message(), error.detail())
 
-    # GeodesyError and EncodingError are mapped where they arise, with context; these are the backstop.
-    # The upload-side errors are listed until they join the ServiceError family.
-    simple = {GeodesyError: 422, EncodingError: 422, UploadConflictError: 409, MissionTransferError: 502,
-              RouteUnavailableError: 502, LinkUnavailableError: 503}
-    for error_type, status_code in simple.items():
-        async def handler(_request: Request, error: Exception, status_code: int = status_code) -> JSONResponse:
-            return _error(status_code, str(error), {"kind": error_kind(error)})
-
-        app.add_exception_handler(error_type, handler)
+    # GeodesyError and EncodingError (links' own) are mapped where they arise, with context; this is the backstop.
+    for error_type in (GeodesyError, EncodingError):
+        app.add_exception_handler(error_type, _unprocessable)
 
 
 def _query_names(dependant: Dependant) -> set[str]:

@@ -29,7 +29,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 
+from links.errors import LinksError
 from links.geodesy import LocalFrame
 from links.mission_items import (
     MAV_CMD_DO_CHANGE_SPEED,
@@ -47,8 +49,18 @@ from links.mission_items import (
 from planner.angles import wrap_to_pi
 from planner.path import Path, Pose, Segment, advance_pose
 
-PROFILES = ("arc", "loiter", "waypoints")
-DEFAULT_PROFILE = "arc"
+
+class MissionProfile(StrEnum):
+    """How a path's arcs become mission items (see the module docstring)."""
+
+    ARC = "arc"
+    LOITER = "loiter"
+    WAYPOINTS = "waypoints"
+
+
+# The profiles' names, e.g. for a command line's choices.
+PROFILES = tuple(profile.value for profile in MissionProfile)
+DEFAULT_PROFILE = MissionProfile.ARC
 
 # A corner (heading jump) in a decoded path is a turn on this radius: tiny enough that positions are
 # the polyline's to a micrometre, finite so Path can integrate it.
@@ -64,7 +76,7 @@ _EMPTY_SEGMENT_M = 1e-6
 MIN_CHORD_TOLERANCE_M = 0.1
 
 
-class EncodingError(ValueError):
+class EncodingError(LinksError, ValueError):
     """A path or a set of options cannot be encoded, or items cannot be decoded into a path."""
 
 
@@ -75,7 +87,8 @@ LOITER_RADIUS_STEPS_STORED = 255
 
 @dataclass(frozen=True, slots=True)
 class EncodingOptions:
-    profile: str = DEFAULT_PROFILE
+    # A profile's name is accepted too, and taken as the MissionProfile it names.
+    profile: MissionProfile = DEFAULT_PROFILE
     # None: no DO_CHANGE_SPEED item.
     speed_m_s: float | None = None
     # DO_CHANGE_SPEED param1. Airspeed (0) by default: ArduPlane and PX4 both take it as the cruise target.
@@ -94,9 +107,10 @@ class EncodingOptions:
     # change (2 pi turns x the rounding) is reported instead of being discovered in flight.
     loiter_radius_step_m: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.profile not in PROFILES:
             raise EncodingError(f"unknown profile {self.profile!r}: choose one of {', '.join(PROFILES)}")
+        object.__setattr__(self, "profile", MissionProfile(self.profile))
         if self.speed_m_s is not None and not (math.isfinite(self.speed_m_s) and self.speed_m_s > 0):
             raise EncodingError(f"speed_m_s must be positive, got {self.speed_m_s}")
         if self.speed_type not in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
@@ -172,9 +186,9 @@ def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int
     for segment in canonical_segments(path):
         if segment.is_line:
             count += 1
-        elif options.profile == "arc":
+        elif options.profile == MissionProfile.ARC:
             count += arc_piece_count(segment, options.max_arc_piece_deg)
-        elif options.profile == "loiter":
+        elif options.profile == MissionProfile.LOITER:
             split = _loiter_split(segment, options)
             count += (split.full_turns > 0) + (densified_piece_count(split.rest, options.chord_tolerance_m)
                                                if split.rest is not None else 0)
@@ -186,7 +200,7 @@ def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int
 @dataclass(frozen=True)
 class EncodedMission:
     items: tuple[MissionItem, ...]
-    profile: str
+    profile: MissionProfile
     path_length_m: float
     # Length of the geometry the items describe: the path's for `arc` and full loiter circles, the
     # polyline's where arcs were densified.
@@ -238,9 +252,9 @@ def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = Encodi
             pose = advance_pose(pose, segment)
             encoder.add_waypoint(pose)
             encoder.mission_length_m += segment.length_m
-        elif options.profile == "arc":
+        elif options.profile == MissionProfile.ARC:
             pose = encoder.add_arc_pieces(pose, segment)
-        elif options.profile == "loiter":
+        elif options.profile == MissionProfile.LOITER:
             pose = encoder.add_loiter_then_densify(pose, segment)
         else:
             pose = encoder.add_densified_arc(pose, segment)
@@ -257,10 +271,11 @@ class _Encoder:
         self.items: list[MissionItem] = []
         self.mission_length_m = 0.0
 
-    def _position_item(self, command: int, east_m: float, north_m: float, **params: float) -> MissionItem:
+    def _position_item(self, command: int, east_m: float, north_m: float, param1: float = 0.0,
+                       param3: float = 0.0) -> MissionItem:
         lat_deg, lon_deg, _ = self.frame.to_geodetic(east_m, north_m)
-        return MissionItem(command, self.options.altitude_frame, x=to_deg_e7(lat_deg), y=to_deg_e7(lon_deg),
-                           z=float(self.options.altitude_m), **params)
+        return MissionItem(command, self.options.altitude_frame, param1=param1, param3=param3, x=to_deg_e7(lat_deg),
+                           y=to_deg_e7(lon_deg), z=float(self.options.altitude_m))
 
     def add_waypoint(self, pose: Pose) -> None:
         self.items.append(self._position_item(MAV_CMD_NAV_WAYPOINT, pose.east_m, pose.north_m))
@@ -347,6 +362,8 @@ def _leg_start_heading(leg: _Leg) -> float:
     if leg.kind == "arc":
         # A circular arc leaves at half its turn off the chord.
         return _direction(leg.start, leg.end) - leg.turn_rad / 2.0
+    if leg.centre is None:
+        raise EncodingError(f"a {leg.kind} leg needs its centre")  # _legs_from_items always gives circles one
     side = 1.0 if leg.turn_rad > 0 else -1.0
     return _direction(leg.start, leg.centre) - side * math.pi / 2.0
 
@@ -360,10 +377,12 @@ def _leg_segment(leg: _Leg) -> Segment:
     return Segment.arc(leg.radius_m, leg.turn_rad)
 
 
-def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame):
+def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame
+                     ) -> tuple[list[_Leg], float | None, float | None, list[int]]:
+    """The legs, the speed (DO_CHANGE_SPEED), the altitude (of the last position) and the commands passed over."""
     legs: list[_Leg] = []
-    speed_m_s = None
-    altitude_m = None
+    speed_m_s: float | None = None
+    altitude_m: float | None = None
     skipped: list[int] = []
     previous: tuple[float, float] | None = None
     for index, item in enumerate(items):

@@ -11,9 +11,10 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from enum import StrEnum
 
 from links.connection import MavlinkConnection, MavlinkConnectionError
 from links.mission_items import MissionItem
@@ -28,13 +29,25 @@ from links.mission_protocol import (
 
 log = logging.getLogger(__name__)
 
-STEP_WAITING = "waiting"
-STEP_UPLOAD = "upload"
-STEP_VERIFY = "verify"
-STEP_SET_CURRENT = "set current"
-STEP_AUTO = "set AUTO"
-STEP_DONE = "done"
-STEP_FAILED = "failed"
+
+class UploadStep(StrEnum):
+    """Where a vehicle's upload is, or the step it failed in. The values are what progress, results, the CLI's
+    JSON and the REST API show."""
+
+    WAITING = "waiting"
+    UPLOAD = "upload"
+    VERIFY = "verify"
+    SET_CURRENT = "set current"
+    AUTO = "set AUTO"
+    DONE = "done"
+    FAILED = "failed"
+
+
+def first_mission_item(leading_home_item: bool) -> int:
+    """The item a mission starts at. ArduPilot keeps its home in item 0: with a leading home item the mission
+    proper begins at 1 (ArduPilot turns a request for 0 into 1 and confirms 1, so asking for 0 would never be
+    confirmed, and starting at 0 would fly to the placeholder first)."""
+    return 1 if leading_home_item else 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,9 +72,20 @@ class UploadOptions:
     # encoder already rounded to the step must match exactly. None: every radius must match exactly.
     loiter_radius_step_m: float | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.loiter_radius_step_m is not None and not self.loiter_radius_step_m > 0:
             raise ValueError(f"loiter_radius_step_m must be positive, got {self.loiter_radius_step_m}")
+        if self.attempts < 1:
+            raise ValueError(f"attempts must be at least 1 (one try, no retry), got {self.attempts}")
+
+    @classmethod
+    def starting(cls, start: bool, leading_home_item: bool = False, loiter_radius_step_m: float | None = None,
+                 timing: ProtocolTiming | None = None) -> UploadOptions:
+        """Options that either start the mission (its first item current, then AUTO) or leave the vehicle
+        alone after the verified upload (start False). timing None: the spec's (ProtocolTiming())."""
+        return cls(timing=timing or ProtocolTiming(),
+                   start_item=first_mission_item(leading_home_item) if start else None, switch_to_auto=start,
+                   leading_home_item=leading_home_item, loiter_radius_step_m=loiter_radius_step_m)
 
     @property
     def silent_vehicle_budget_s(self) -> float:
@@ -72,7 +96,7 @@ class UploadOptions:
 @dataclass(frozen=True, slots=True)
 class VehicleProgress:
     system_id: int
-    step: str
+    step: UploadStep
     items_done: int
     items_total: int
     attempt: int
@@ -82,7 +106,7 @@ class VehicleProgress:
 class VehicleUploadResult:
     system_id: int
     ok: bool
-    step: str  # STEP_DONE, or the step that failed
+    step: UploadStep  # DONE, or the step that failed
     reason: str  # "" when ok
     result_name: str | None  # the vehicle's MAV_MISSION_RESULT / MAV_RESULT name when it refused
     items: int
@@ -96,17 +120,34 @@ class VehicleUploadResult:
     legacy_requests: int
     duration_s: float
 
+    @classmethod
+    def failed(cls, system_id: int, step: UploadStep, reason: str, items: int) -> VehicleUploadResult:
+        """The result of a vehicle whose transfer failed before it exchanged anything (or whose worker
+        itself failed): no transfer counts to report."""
+        return cls(system_id=system_id, ok=False, step=step, reason=reason, result_name=None, items=items,
+                   attempts=0, verified=False, acknowledged=False, started=False, requests=0, re_requests=0,
+                   resends=0, legacy_requests=0, duration_s=0.0)
+
 
 class UploadMonitor:
     """Thread-safe progress board for a running upload."""
 
     def __init__(self, system_ids: Sequence[int], item_counts: Mapping[int, int]):
         self._lock = threading.Lock()
-        self._progress = {sid: VehicleProgress(sid, STEP_WAITING, 0, item_counts[sid], 0) for sid in system_ids}
+        self._progress = {sid: VehicleProgress(system_id=sid, step=UploadStep.WAITING, items_done=0,
+                                               items_total=item_counts[sid], attempt=0)
+                          for sid in system_ids}
 
-    def update(self, system_id: int, **changes) -> None:
+    def update(self, system_id: int, *, step: UploadStep | None = None, items_done: int | None = None,
+               items_total: int | None = None, attempt: int | None = None) -> None:
+        """Change what is given of the vehicle's progress (None: unchanged)."""
         with self._lock:
-            self._progress[system_id] = replace(self._progress[system_id], **changes)
+            current = self._progress[system_id]
+            self._progress[system_id] = replace(
+                current, step=current.step if step is None else step,
+                items_done=current.items_done if items_done is None else items_done,
+                items_total=current.items_total if items_total is None else items_total,
+                attempt=current.attempt if attempt is None else attempt)
 
     def snapshot(self) -> dict[int, VehicleProgress]:
         with self._lock:
@@ -116,8 +157,54 @@ class UploadMonitor:
 def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequence[MissionItem]],
                     options: UploadOptions = UploadOptions(),
                     monitor: UploadMonitor | None = None) -> dict[int, VehicleUploadResult]:
-    """Upload each vehicle's mission concurrently; returns one result per system id (never raises for a
-    vehicle's failure)."""
+    """Upload each vehicle's mission concurrently, each on its own thread, and return one result per vehicle.
+
+    For every vehicle: wait for its HEARTBEAT (its address and autopilot component), upload the mission with
+    the protocol's timeouts and retries, read it back and compare (`options.verify`), make the start item
+    current and switch to AUTO (`options.start_item`, `options.switch_to_auto`). A vehicle that is silent,
+    refuses or corrupts its mission fails alone, with the step and the reason; the others carry on.
+
+    Parameters
+    ----------
+    connection : MavlinkConnection
+        An open connection on which the vehicles are (or will be) heard.
+    missions : Mapping[int, Sequence[MissionItem]]
+        Each vehicle's mission items, by MAVLink system id.
+    options : UploadOptions, optional
+        Timing, retries, verification and starting; `UploadOptions.starting` builds the usual ones.
+    monitor : UploadMonitor or None, optional
+        Where progress is posted while the upload runs (`UploadMonitor.snapshot()` from any thread);
+        None: an internal one.
+
+    Returns
+    -------
+    dict[int, VehicleUploadResult]
+        One result per system id of `missions`: `ok`, the step reached or failed (`UploadStep`), the reason,
+        the vehicle's refusal if it refused (`result_name`), and the transfer's counts and duration.
+
+    Raises
+    ------
+    RuntimeError
+        Only if the worker threads cannot be started (e.g. at interpreter shutdown). Nothing is raised on a
+        vehicle's account: whatever goes wrong with one (a refusal, silence, the connection closing, an
+        unexpected exception in its worker) is that vehicle's failed result.
+
+    Examples
+    --------
+    A vehicle that never answers fails alone, after the (here very short) silent-vehicle budget:
+
+    >>> from links.connection import ConnectionSettings, MavlinkConnection
+    >>> from links.mission_items import MissionItem
+    >>> from links.mission_protocol import ProtocolTiming
+    >>> options = UploadOptions(timing=ProtocolTiming(response_timeout_s=0.05, retries=0), discovery_timeout_s=0.0)
+    >>> with MavlinkConnection(ConnectionSettings(("udpin:127.0.0.1:0",))) as connection:
+    ...     results = upload_missions(connection, {7: [MissionItem(16)]}, options)
+    >>> result = results[7]
+    >>> result.ok, result.step, result.verified
+    (False, <UploadStep.UPLOAD: 'upload'>, False)
+    >>> result.reason
+    'vehicle 7: upload: no answer to MISSION_COUNT after 0 retries (...)'
+    """
     system_ids = sorted(missions)
     monitor = monitor or UploadMonitor(system_ids, {sid: len(missions[sid]) for sid in system_ids})
     if not system_ids:
@@ -128,24 +215,24 @@ def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequen
         return {sid: _settled(futures[sid], sid, len(missions[sid])) for sid in system_ids}
 
 
-def _settled(future, system_id: int, item_count: int) -> VehicleUploadResult:
+def _settled(future: Future[VehicleUploadResult], system_id: int, item_count: int) -> VehicleUploadResult:
     """The vehicle's result; should its worker itself have failed, a failed result saying why, so that one
     vehicle's fault never raises out of upload_missions."""
     try:
         return future.result()
     except Exception as error:
         log.exception("vehicle %d: upload worker failed", system_id)
-        return VehicleUploadResult(system_id, False, STEP_FAILED, f"vehicle {system_id}: {type(error).__name__}: "
-                                   f"{error}", None, item_count, 0, False, False, False, 0, 0, 0, 0, 0.0)
+        return VehicleUploadResult.failed(system_id, UploadStep.FAILED, f"vehicle {system_id}: {type(error).__name__}: "
+                                          f"{error}", item_count)
 
 
 def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[MissionItem, ...], options: UploadOptions,
              monitor: UploadMonitor) -> VehicleUploadResult:
     started_s = time.monotonic()
-    stats = None
+    stats: TransferStats | None = None
     verified = False
     attempt = 0
-    step = STEP_UPLOAD
+    step = UploadStep.UPLOAD
     try:
         endpoint = connection.wait_for_vehicles([system_id], options.discovery_timeout_s).get(system_id)
         component_id = endpoint.component_id if endpoint is not None else options.component_id
@@ -160,8 +247,9 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
             except MissionProtocolError as error:
                 if not _worth_another_attempt(error) or attempt == options.attempts:
                     raise
+        assert stats is not None  # attempts >= 1 (UploadOptions): the loop either set stats or raised
         if options.verify:
-            step = STEP_VERIFY
+            step = UploadStep.VERIFY
             partial: list[MissionItem] = []
             for verify_attempt in range(1, options.attempts + 1):
                 monitor.update(system_id, step=step, items_done=0)
@@ -177,37 +265,39 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                              loiter_radius_step_m=options.loiter_radius_step_m)
             verified = True
         if options.start_item is not None:
-            step = STEP_SET_CURRENT
+            step = UploadStep.SET_CURRENT
             monitor.update(system_id, step=step)
-            # Item 0 is the home slot with a leading home item: the mission proper starts at 1 (ArduPilot
-            # turns a request for 0 into 1 and confirms 1, so asking for 0 would never be confirmed).
-            start_item = 1 if options.leading_home_item and options.start_item == 0 else options.start_item
+            # Asked to start at 0 with a leading home item: that is the home slot, so the mission's first item.
+            start_item = (first_mission_item(options.leading_home_item) if options.start_item == 0
+                          else options.start_item)
             _with_attempts(lambda: client.set_current(start_item), options.attempts)
             if options.switch_to_auto:
-                step = STEP_AUTO
+                step = UploadStep.AUTO
                 monitor.update(system_id, step=step)
                 vehicle = connection.vehicles().get(system_id)
                 if vehicle is None:
-                    raise MissionProtocolError(system_id, STEP_AUTO, "no HEARTBEAT heard: autopilot type unknown")
+                    raise MissionProtocolError(system_id, UploadStep.AUTO,
+                                               "no HEARTBEAT heard: autopilot type unknown")
                 _with_attempts(lambda: client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot), options.attempts)
     except MissionProtocolError as error:
-        monitor.update(system_id, step=STEP_FAILED)
+        monitor.update(system_id, step=UploadStep.FAILED)
         if stats is None:  # the upload itself failed: report its resends, so a silent vehicle shows its retries
-            stats = TransferStats(len(items), 0, 0, error.resends, 0, False, 0.0)
+            stats = TransferStats(items=len(items), requests=0, re_requests=0, resends=error.resends,
+                                  legacy_requests=0, acknowledged=False, duration_s=0.0)
         return _result(system_id, False, step, str(error), error.result_name, items, attempt, verified, stats,
                        False, started_s)
     except Exception as error:  # e.g. MavlinkConnectionError when the link closes: this vehicle fails alone
         if not isinstance(error, MavlinkConnectionError):
             log.exception("vehicle %d: %s failed unexpectedly", system_id, step)
-        monitor.update(system_id, step=STEP_FAILED)
+        monitor.update(system_id, step=UploadStep.FAILED)
         return _result(system_id, False, step, f"vehicle {system_id}: {step}: {type(error).__name__}: {error}",
                        None, items, attempt, verified, stats, False, started_s)
-    monitor.update(system_id, step=STEP_DONE)
-    return _result(system_id, True, STEP_DONE, "", None, items, attempt, verified, stats,
+    monitor.update(system_id, step=UploadStep.DONE)
+    return _result(system_id, True, UploadStep.DONE, "", None, items, attempt, verified, stats,
                    options.start_item is not None, started_s)
 
 
-def _with_attempts(step, attempts: int) -> None:
+def _with_attempts(step: Callable[[], None], attempts: int) -> None:
     """Run a set-current or mode step, again after a timeout, up to `attempts` times. The vehicle has just
     answered the whole transfer, so silence now is the link (at 25 % loss each way one exchange of six tries
     fails 0.7 % of the time); both steps are idempotent. A refusal is final."""
@@ -228,10 +318,12 @@ def _worth_another_attempt(error: MissionProtocolError) -> bool:
     return error.result_name is None and error.items_sent > 0
 
 
-def _result(system_id, ok, step, reason, result_name, items, attempts, verified, stats, started,
-            started_s) -> VehicleUploadResult:
+def _result(system_id: int, ok: bool, step: UploadStep, reason: str, result_name: str | None,
+            items: Sequence[MissionItem], attempts: int, verified: bool, stats: TransferStats | None, started: bool,
+            started_s: float) -> VehicleUploadResult:
     return VehicleUploadResult(
-        system_id, ok, step, reason, result_name, len(items), attempts, verified,
-        stats.acknowledged if stats else False, started, stats.requests if stats else 0,
-        stats.re_requests if stats else 0, stats.resends if stats else 0, stats.legacy_requests if stats else 0,
-        time.monotonic() - started_s)
+        system_id=system_id, ok=ok, step=step, reason=reason, result_name=result_name, items=len(items),
+        attempts=attempts, verified=verified, acknowledged=stats.acknowledged if stats else False, started=started,
+        requests=stats.requests if stats else 0, re_requests=stats.re_requests if stats else 0,
+        resends=stats.resends if stats else 0, legacy_requests=stats.legacy_requests if stats else 0,
+        duration_s=time.monotonic() - started_s)

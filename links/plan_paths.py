@@ -15,12 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
+from links.errors import LinksError
 from links.geodesy import DEFAULT_ORIGIN, GeodeticPoint
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
 
 
-class PlanFileError(ValueError):
+class PlanFileError(LinksError, ValueError):
     """The plan file is unreadable or a field this tool needs is missing or malformed (named in the message)."""
 
 
@@ -109,7 +110,7 @@ def _segment(entry: Any, field: str) -> Segment:
     raise PlanFileError(f"{field}.kind: must be 'line' or 'arc', got {entry.get('kind')!r}")
 
 
-def _number(parent: dict, key: str, field: str, default: float | None = None) -> float:
+def _number(parent: dict[str, Any], key: str, field: str, default: float | None = None) -> float:
     value = parent.get(key, default)
     if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
         raise PlanFileError(f"{field}.{key}: must be a finite number, got {value!r}")

@@ -19,6 +19,8 @@ ENTRY_POINTS = [
     ("planner.schedule", "ScheduleRules"),
     ("gcs.main", "create_app"),
     ("gcs.scenario_io", "load_problem"),
+    ("links.mission_upload", "upload_missions"),
+    ("links.telemetry", "TelemetryRegistry"),
 ]
 DOCTEST_MODULES = sorted({module for module, _ in ENTRY_POINTS})
 

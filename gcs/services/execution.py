@@ -23,9 +23,9 @@ import numpy as np
 
 from gcs.api.models import ExecutionOut, ExecutionStatus, PlanRecord, UavExecution
 from gcs.schemas import UavPlanModel
+from gcs.services.fleet_link import CaptureReport, TrackSample
 from gcs.services.live_problem import frame_of
 from gcs.services.missions import system_id_of
-from gcs.services.vehicle_link import CaptureReport, TrackSample
 from links.geodesy import LocalFrame
 
 

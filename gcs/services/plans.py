@@ -20,10 +20,10 @@ from gcs.core.config import Settings
 from gcs.errors import ServiceError
 from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel, SolverModel
+from gcs.services.fleet_link import VehicleLink
 from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
-from gcs.services.vehicle_link import VehicleLink
 from gcs.store import Store, StoreError
 
 PLOT_NAMES = ("paths", "timeline", "distance")

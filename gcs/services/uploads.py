@@ -20,10 +20,14 @@ import asyncio
 import logging
 import threading
 import time
+from collections.abc import Iterable
+from typing import ClassVar
 
 import anyio.to_thread
 
 from gcs.api.models import PlanRecord, UploadRecord, UploadRequest, VehicleUploadStatus
+from gcs.errors import ServiceError
+from gcs.services.fleet_link import LinkUnavailableError, VehicleLink
 from gcs.services.missions import (
     BuiltMission,
     MissionBuilder,
@@ -32,14 +36,9 @@ from gcs.services.missions import (
     system_id_of,
     uav_plan,
 )
-from gcs.services.vehicle_link import (
-    LinkUnavailableError,
-    TransferOptions,
-    UploadOutcome,
-    UploadProgress,
-    VehicleLink,
-)
 from gcs.store import Store, StoreError
+from links.mission_items import MissionItem
+from links.mission_upload import UploadOptions, UploadStep, VehicleProgress, VehicleUploadResult
 
 log = logging.getLogger(__name__)
 
@@ -51,16 +50,17 @@ INTERRUPTED_REASON = ("the service stopped (a crash or a kill) while this vehicl
 PROGRESS_SAVE_PERIOD_S = 1.0
 
 
-class UploadConflictError(RuntimeError):
+class UploadConflictError(ServiceError, RuntimeError):
     """An upload of this plan, or to one of its vehicles, is already running."""
 
+    http_status: ClassVar[int] = 409
 
-def transfer_options(request: UploadRequest) -> TransferOptions:
-    """The item each UAV starts at (None: not started). ArduPilot keeps home in item 0: with a leading home
-    item the mission proper begins at 1, and starting at 0 would fly to the placeholder first."""
-    start_item = (1 if request.leading_home_item else 0) if request.start else None
-    return TransferOptions(start_item=start_item, leading_home_item=request.leading_home_item,
-                           loiter_radius_step_m=request.loiter_radius_step_m)
+
+def upload_options(request: UploadRequest) -> UploadOptions:
+    """How the request's missions are sent: started or not (links picks the first item after a leading home
+    item), and verified as encoded (the home placeholder, the loiter radius step)."""
+    return UploadOptions.starting(request.start, leading_home_item=request.leading_home_item,
+                                  loiter_radius_step_m=request.loiter_radius_step_m)
 
 
 class UploadService:
@@ -77,7 +77,7 @@ class UploadService:
         self._busy_systems: dict[int, str] = {}
         # Final records the store could not take (kept so GET still answers until a restart).
         self._unsaved: dict[str, UploadRecord] = {}
-        self._tasks: dict[asyncio.Task, str] = {}
+        self._tasks: dict[asyncio.Task[UploadRecord], str] = {}
         self._writers: dict[str, _ProgressWriter] = {}
         self._closing = False
 
@@ -118,7 +118,7 @@ class UploadService:
         initial = UploadRecord(
             plan_id=record.id, state="running", profile=request.profile, start=request.start,
             started_utc_s=time.time(),
-            vehicles=[VehicleUploadStatus(uav_id=missions[sid].uav_id, system_id=sid, step="waiting",
+            vehicles=[VehicleUploadStatus(uav_id=missions[sid].uav_id, system_id=sid, step=UploadStep.WAITING,
                                           items_total=len(missions[sid].items)) for sid in sorted(missions)])
         with self._lock:
             self._claim(record.id, missions)
@@ -141,7 +141,7 @@ class UploadService:
             return await asyncio.shield(task)
         return initial
 
-    def _claim(self, plan_id: str, missions) -> None:
+    def _claim(self, plan_id: str, missions: Iterable[int]) -> None:
         """Reserve the plan and its vehicles, or raise UploadConflictError (call with the lock held)."""
         if self._closing:
             raise LinkUnavailableError("the service is shutting down: no new uploads")
@@ -157,17 +157,18 @@ class UploadService:
         for sid in missions:
             self._busy_systems[sid] = plan_id
 
-    def _release(self, plan_id: str, missions) -> None:
+    def _release(self, plan_id: str, missions: Iterable[int]) -> None:
         with self._lock:
             self._running.pop(plan_id, None)
             for sid in missions:
                 if self._busy_systems.get(sid) == plan_id:
                     del self._busy_systems[sid]
 
-    async def _run(self, record: PlanRecord, request: UploadRequest, missions) -> UploadRecord:
+    async def _run(self, record: PlanRecord, request: UploadRequest,
+                   missions: dict[int, tuple[MissionItem, ...]]) -> UploadRecord:
         writer = self._writers[record.id]
 
-        def on_progress(progress: dict[int, UploadProgress]) -> None:
+        def on_progress(progress: dict[int, VehicleProgress]) -> None:
             # Called on the link's progress thread, never the event loop: writing to the store here is fine.
             with self._lock:
                 current = self._running.get(record.id)
@@ -182,14 +183,17 @@ class UploadService:
             writer.save_progress(current)
 
         try:
+            finished_utc_s: dict[int, float | None] = {}
             try:
-                outcomes = await anyio.to_thread.run_sync(self._link.upload, missions, transfer_options(request),
-                                                          on_progress)
+                results = await anyio.to_thread.run_sync(self._link.upload, missions, upload_options(request),
+                                                         on_progress)
+                # The vehicles' clocks as their uploads end: whether each finished after the plan's epoch.
+                finished_utc_s = {sid: self._link.recorder.vehicle_now_utc_s(sid) for sid in results}
             except Exception as error:  # the link failed as a whole: every vehicle fails with its reason
                 log.exception("plan %s: the upload failed as a whole", record.id)
-                outcomes = {sid: _failed(sid, len(items), f"{type(error).__name__}: {error}")
-                            for sid, items in missions.items()}
-            final = self._final_record(record, outcomes)
+                results = {sid: _failed(sid, len(items), f"{type(error).__name__}: {error}")
+                           for sid, items in missions.items()}
+            final = self._final_record(record, results, finished_utc_s)
             await anyio.to_thread.run_sync(writer.finish)
             await self._persist(final)
             return final
@@ -207,21 +211,23 @@ class UploadService:
             with self._lock:
                 self._unsaved[final.plan_id] = final
 
-    def _final_record(self, record: PlanRecord, outcomes: dict[int, UploadOutcome]) -> UploadRecord:
+    def _final_record(self, record: PlanRecord, results: dict[int, VehicleUploadResult],
+                      finished_utc_s: dict[int, float | None]) -> UploadRecord:
         with self._lock:
             current = self._running[record.id]
         vehicles = []
         for status in current.vehicles:
-            outcome = outcomes.get(status.system_id) or _failed(status.system_id, status.items_total,
-                                                                "no result was reported for this vehicle")
+            result = results.get(status.system_id) or _failed(status.system_id, status.items_total,
+                                                              "no result was reported for this vehicle")
+            finished_s = finished_utc_s.get(status.system_id)
             late = None
-            if record.epoch_utc_s is not None and outcome.finished_utc_s is not None:
-                late = outcome.finished_utc_s > record.epoch_utc_s
+            if record.epoch_utc_s is not None and finished_s is not None:
+                late = finished_s > record.epoch_utc_s
             vehicles.append(status.model_copy(update=dict(
-                step=outcome.step, ok=outcome.ok, reason=outcome.reason, attempts=outcome.attempts,
-                items_done=outcome.items if outcome.ok else status.items_done, verified=outcome.verified,
-                started=outcome.started, duration_s=outcome.duration_s, late=late)))
-        good = sum(v.ok for v in vehicles)
+                step=result.step, ok=result.ok, reason=result.reason, attempts=result.attempts,
+                items_done=result.items if result.ok else status.items_done, verified=result.verified,
+                started=result.started, duration_s=result.duration_s, late=late)))
+        good = sum(1 for v in vehicles if v.ok)
         state = "done" if good == len(vehicles) else ("failed" if good == 0 else "partial")
         return current.model_copy(update=dict(state=state, finished_utc_s=time.time(), vehicles=vehicles))
 
@@ -248,7 +254,7 @@ class UploadService:
                 current = self._running.get(plan_id) if plan_id else None
             log.warning("plan %s: upload still running after %.0f s at shutdown; recorded as failed", plan_id,
                         self._shutdown_timeout_s)
-            if current is not None:
+            if plan_id is not None and current is not None:
                 writer = self._writers.get(plan_id)
                 if writer is not None:
                     await anyio.to_thread.run_sync(writer.finish)
@@ -266,7 +272,7 @@ class _ProgressWriter:
         self._plan_id = plan_id
         self._lock = threading.Lock()
         self._saved_at_s = time.monotonic()
-        self._saved_steps: list | None = None
+        self._saved_steps: list[tuple[UploadStep, int, int]] | None = None
         self._finished = False
 
     def save_progress(self, current: UploadRecord) -> None:
@@ -295,5 +301,6 @@ def _shut_down(current: UploadRecord) -> UploadRecord:
     return current.model_copy(update=dict(state="failed", finished_utc_s=time.time(), vehicles=vehicles))
 
 
-def _failed(system_id: int, item_count: int, reason: str) -> UploadOutcome:
-    return UploadOutcome(system_id, False, "upload", reason, item_count, 0, False, False, 0.0, None)
+def _failed(system_id: int, item_count: int, reason: str) -> VehicleUploadResult:
+    """The result of a vehicle links never reported on (the link failed as a whole, or no result came)."""
+    return VehicleUploadResult.failed(system_id, UploadStep.UPLOAD, reason, item_count)

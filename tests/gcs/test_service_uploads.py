@@ -1,6 +1,8 @@
 """Uploads through the REST API with links' transfer replaced at its boundary (upload_missions), so what the
 service asks of each vehicle is seen exactly: the start item, one transfer per vehicle at a time, failures
-recorded per vehicle, and shutdown waiting for running transfers."""
+recorded per vehicle, and shutdown waiting for running transfers. Where one vehicle's failure must stay its
+own, only links' per-vehicle worker (mission_upload._deliver) is replaced, so that links' own isolation of
+each vehicle is what is tested."""
 
 from __future__ import annotations
 
@@ -11,17 +13,21 @@ import time
 
 import pytest
 
+import gcs.services.fleet_link as fleet_link
 import gcs.services.missions as missions_service
-import gcs.services.vehicle_link as vehicle_link
+import links.mission_upload as mission_upload
 from links.mission_items import MAV_CMD_DO_CHANGE_SPEED
-from links.mission_upload import VehicleUploadResult
+from links.mission_upload import UploadStep, VehicleUploadResult
 from tests.gcs.service_helpers import client_for, settings_for
 
 pytestmark = pytest.mark.timeout(60)
 
 
 def _result(system_id: int, items: int, started: bool) -> VehicleUploadResult:
-    return VehicleUploadResult(system_id, True, "done", "", None, items, 1, True, True, started, items, 0, 0, 0, 0.1)
+    return VehicleUploadResult(
+        system_id=system_id, ok=True, step=UploadStep.DONE, reason="", result_name=None, items=items, attempts=1,
+        verified=True, acknowledged=True, started=started, requests=items, re_requests=0, resends=0,
+        legacy_requests=0, duration_s=0.1)
 
 
 @pytest.fixture
@@ -33,7 +39,7 @@ def transfers(monkeypatch):
         calls.append((dict(missions), options))
         return {sid: _result(sid, len(items), options.start_item is not None) for sid, items in missions.items()}
 
-    monkeypatch.setattr(vehicle_link, "upload_missions", fake_upload_missions)
+    monkeypatch.setattr(fleet_link, "upload_missions", fake_upload_missions)
     return calls
 
 
@@ -67,7 +73,8 @@ def test_the_mission_starts_after_the_home_slot(tmp_path, monkeypatch, scenario_
 
 
 class Gate:
-    """upload_missions replaced by transfers that wait for release() (bounded), logging what happened."""
+    """Each vehicle's transfer (links' per-vehicle worker) replaced by one that waits for release() (bounded),
+    logging what happened."""
 
     def __init__(self, fail_system_ids: frozenset[int] = frozenset()):
         self.released = threading.Event()
@@ -77,20 +84,19 @@ class Gate:
     def release(self) -> None:
         self.released.set()
 
-    def upload_missions(self, connection, missions, options, monitor=None):
+    def deliver(self, connection, system_id, items, options, monitor):
         assert self.released.wait(10), "the test never released the transfer"
-        for system_id in missions:
-            if system_id in self.fail_system_ids:
-                self.events.append(f"failed {system_id}")
-                raise RuntimeError(f"socket buffer vanished under vehicle {system_id}")
-        self.events.extend(f"done {system_id}" for system_id in missions)
-        return {sid: _result(sid, len(items), options.start_item is not None) for sid, items in missions.items()}
+        if system_id in self.fail_system_ids:
+            self.events.append(f"failed {system_id}")
+            raise RuntimeError(f"socket buffer vanished under vehicle {system_id}")
+        self.events.append(f"done {system_id}")
+        return _result(system_id, len(items), options.start_item is not None)
 
 
 @pytest.fixture
 def gate(monkeypatch):
     gate = Gate()
-    monkeypatch.setattr(vehicle_link, "upload_missions", gate.upload_missions)
+    monkeypatch.setattr(mission_upload, "_deliver", gate.deliver)
     yield gate
     gate.release()  # never leave a transfer thread waiting
 
@@ -154,13 +160,13 @@ def test_an_unexpected_error_in_one_vehicle_is_its_failure_and_is_stored(tmp_pat
 
 def test_shutdown_waits_for_a_running_upload_before_closing_the_links(tmp_path, monkeypatch, scenario_data, gate):
     settings = settings_for(tmp_path)
-    real_close = vehicle_link.VehicleLink.close
+    real_close = fleet_link.VehicleLink.close
 
     def close_logged(link):
         gate.events.append("links closed")
         real_close(link)
 
-    monkeypatch.setattr(vehicle_link.VehicleLink, "close", close_logged)
+    monkeypatch.setattr(fleet_link.VehicleLink, "close", close_logged)
     with client_for(settings) as client:
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
         plan_id = client.post("/plans", json=scenario_data).json()["id"]
@@ -219,7 +225,7 @@ def test_everything_is_closed_even_when_one_close_fails(tmp_path, monkeypatch):
         raise RuntimeError("the serial port vanished")
 
     real_planning_close, real_store_close = planning.PlanningService.close, gcs.main.Store.close
-    monkeypatch.setattr(vehicle_link.VehicleLink, "close", failing_link_close)
+    monkeypatch.setattr(fleet_link.VehicleLink, "close", failing_link_close)
     monkeypatch.setattr(planning.PlanningService, "close",
                         lambda service: (closed.append("planner"), real_planning_close(service)))
     monkeypatch.setattr(gcs.main.Store, "close", lambda store: (closed.append("store"), real_store_close(store)))

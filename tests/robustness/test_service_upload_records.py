@@ -8,9 +8,9 @@ import threading
 
 import pytest
 
+import gcs.services.fleet_link as fleet_link
 import gcs.services.uploads as uploads_service
-import gcs.services.vehicle_link as vehicle_link
-from links.mission_upload import VehicleUploadResult
+from links.mission_upload import UploadStep, VehicleUploadResult
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
 from tests.robustness.service_helpers import wait_until
@@ -19,7 +19,10 @@ pytestmark = pytest.mark.timeout(60)
 
 
 def _result(system_id: int, items: int) -> VehicleUploadResult:
-    return VehicleUploadResult(system_id, True, "done", "", None, items, 1, True, True, False, items, 0, 0, 0, 0.1)
+    return VehicleUploadResult(
+        system_id=system_id, ok=True, step=UploadStep.DONE, reason="", result_name=None, items=items, attempts=1,
+        verified=True, acknowledged=True, started=False, requests=items, re_requests=0, resends=0,
+        legacy_requests=0, duration_s=0.1)
 
 
 def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
@@ -29,22 +32,23 @@ def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
 
         def transfer(connection, missions, options, monitor=None):
             # The first thing a transfer does is send MISSION_COUNT: the record must already be there.
-            seen_in_store.append(store.upload(plan_id))
+            seen_in_store.append((sorted(missions), store.upload(plan_id)))
             return {sid: _result(sid, len(items)) for sid, items in missions.items()}
 
-        monkeypatch.setattr(vehicle_link, "upload_missions", transfer)
+        monkeypatch.setattr(fleet_link, "upload_missions", transfer)
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
         plan_id = client.post("/plans", json=hand_made_scenario_data()).json()["id"]
         response = client.post(f"/plans/{plan_id}/upload", json={})
         assert response.status_code == 200 and response.json()["state"] == "done"
         assert store.upload(plan_id)["state"] == "done"
-    assert len(seen_in_store) == 2  # UAVs 1 and 2, one transfer each
-    assert all(record is not None and record["state"] == "running" for record in seen_in_store)
+    ((system_ids, record),) = seen_in_store  # one transfer, links running UAVs 1 and 2 (system ids 11, 12) side by side
+    assert system_ids == [11, 12]
+    assert record is not None and record["state"] == "running"
 
 
 def test_a_store_that_refuses_the_record_stops_the_upload_before_anything_is_sent(tmp_path, monkeypatch):
     sent = []
-    monkeypatch.setattr(vehicle_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
+    monkeypatch.setattr(fleet_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
     with client_for(settings_for(tmp_path)) as client:
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
         plan_id = client.post("/plans", json=hand_made_scenario_data()).json()["id"]
@@ -58,7 +62,7 @@ def test_a_store_that_refuses_the_record_stops_the_upload_before_anything_is_sen
         assert "was not started" in refused.json()["error"]
         assert sent == []
         # Nothing is left claimed: the same upload goes once the store takes records again.
-        monkeypatch.setattr(vehicle_link, "upload_missions",
+        monkeypatch.setattr(fleet_link, "upload_missions",
                             lambda connection, missions, options, monitor=None:
                             {sid: _result(sid, len(items)) for sid, items in missions.items()})
         assert client.post(f"/plans/{plan_id}/upload", json={}).json()["state"] == "done"
@@ -70,11 +74,11 @@ def test_progress_reaches_the_store_while_the_upload_runs(tmp_path, monkeypatch)
 
     def slow_transfer(connection, missions, options, monitor=None):
         for sid in missions:
-            monitor.update(sid, step="upload", items_done=2, attempt=1)
+            monitor.update(sid, step=UploadStep.UPLOAD, items_done=2, attempt=1)
         assert release.wait(10), "the test never released the transfer"
         return {sid: _result(sid, len(items)) for sid, items in missions.items()}
 
-    monkeypatch.setattr(vehicle_link, "upload_missions", slow_transfer)
+    monkeypatch.setattr(fleet_link, "upload_missions", slow_transfer)
     with client_for(settings_for(tmp_path)) as client:
         store = client.app.state.services.store
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
@@ -108,7 +112,7 @@ def test_health_is_degraded_with_the_reason_when_every_vehicle_is_stale(tmp_path
 
 def test_a_uav_whose_id_is_no_system_id_is_refused_before_anything_is_sent(tmp_path, monkeypatch):
     sent = []
-    monkeypatch.setattr(vehicle_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
+    monkeypatch.setattr(fleet_link, "upload_missions", lambda *args, **kwargs: sent.append(args))
     data = hand_made_scenario_data()
     data["uavs"][0].update(id=1000)
     del data["uavs"][0]["system_id"]

@@ -1,8 +1,10 @@
-"""The service's one adapter to links/: MAVLink connections, the telemetry registry, mission transfers,
-and a recorder of position tracks and capture reports for execution tracking.
+"""The service's link to the fleet, its one adapter to links/: MAVLink connections, the telemetry registry,
+mission transfers, and a recorder of position tracks and capture reports for execution tracking. (Not to be
+confused with sim.vehicle_link, the simulated vehicles' side of MAVLink.)
 
-Everything the rest of gcs/ needs from links/ goes through here, as values defined here, so changes to
-links/ stay local to this module (and to services/missions.py for encoding).
+Everything the rest of gcs/ needs from the MAVLink links goes through here (encoding is services/missions.py's).
+Upload results and progress are links' own values (links.mission_upload), used as they are rather than copied
+into look-alikes.
 
 Vehicle time: a vehicle's clock is its UTC from SYSTEM_TIME (utc at boot) plus the time_boot_ms of each
 message. Capture reports (STATUSTEXT) carry no timestamp, so their vehicle time is extrapolated from the
@@ -25,8 +27,10 @@ from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
+from typing import ClassVar, cast
 
 from gcs.core.config import Settings
+from gcs.errors import ServiceError
 from links.connection import (
     DEFAULT_ADDRESS_TAKEOVER_AFTER_S,
     ConnectionSettings,
@@ -35,13 +39,22 @@ from links.connection import (
     Received,
     signing_key_from_passphrase,
 )
+from links.geodesy import LocalFrame
+from links.mavlink_messages import HeartbeatMessage, StatusTextMessage
 from links.mission_items import MissionItem
 from links.mission_protocol import MissionClient, MissionProtocolError
-from links.mission_upload import UploadMonitor, UploadOptions, VehicleUploadResult, upload_missions
+from links.mission_upload import (
+    UploadMonitor,
+    UploadOptions,
+    VehicleProgress,
+    VehicleUploadResult,
+    upload_missions,
+)
+from links.mother_route import MotherRoute, download_mother_route
 from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
 
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
-           "TrackSample", "CaptureReport", "TransferOptions", "UploadProgress", "UploadOutcome"]
+           "TrackSample", "CaptureReport"]
 
 log = logging.getLogger(__name__)
 
@@ -59,12 +72,16 @@ _CAPTURE_WORDS = ("captured",)
 DEFAULT_VEHICLE_EXPIRY_S = 30.0
 
 
-class LinkUnavailableError(RuntimeError):
+class LinkUnavailableError(ServiceError, RuntimeError):
     """No MAVLink link is configured, or the link could not be opened."""
 
+    http_status: ClassVar[int] = 503
 
-class MissionTransferError(RuntimeError):
+
+class MissionTransferError(ServiceError, RuntimeError):
     """A mission download (e.g. the mother's route) failed; the message says which vehicle and why."""
+
+    http_status: ClassVar[int] = 502
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,42 +137,8 @@ class CaptureReport:
     text: str
 
 
-@dataclass(frozen=True, slots=True)
-class UploadProgress:
-    system_id: int
-    step: str
-    items_done: int
-    items_total: int
-    attempt: int
-
-
-@dataclass(frozen=True, slots=True)
-class TransferOptions:
-    """How the missions are sent: the item to start at (None: upload only, the vehicles are left alone), and
-    whether item 0 is a home placeholder (ArduPilot reads its own home back there, so verification only
-    checks that it exists)."""
-
-    start_item: int | None = None
-    leading_home_item: bool = False
-    loiter_radius_step_m: float | None = None  # as encoded: read-back accepts the vehicle's rounding
-
-
-@dataclass(frozen=True, slots=True)
-class UploadOutcome:
-    system_id: int
-    ok: bool
-    step: str
-    reason: str
-    items: int
-    attempts: int
-    verified: bool
-    started: bool
-    duration_s: float
-    finished_utc_s: float | None  # the vehicle's clock when its upload finished (None: unknown)
-
-
 class _Track:
-    def __init__(self):
+    def __init__(self) -> None:
         self.samples: deque[TrackSample] = deque(maxlen=_TRACK_SAMPLES_KEPT)
         # (ground monotonic s, vehicle utc s) of recent samples, for the clock rate.
         self.clock_points: deque[tuple[float, float]] = deque()
@@ -210,14 +193,15 @@ class TrackRecorder:
             return
         if kind == "GLOBAL_POSITION_INT":
             utc_s = state.pose_utc_s()
-            if utc_s is None:
-                return
             pose = state.pose
+            if utc_s is None or pose is None:
+                return
             sample = TrackSample(utc_s, pose.lat_deg, pose.lon_deg, pose.heading_deg, pose.ground_speed_m_s)
             with self._lock:
                 self._tracks.setdefault(system_id, _Track()).add(received.received_s, sample)
             return
-        text = message.text if isinstance(message.text, str) else bytes(message.text).decode(errors="replace")
+        status = cast(StatusTextMessage, message)
+        text = status.text if isinstance(status.text, str) else bytes(status.text).decode(errors="replace")
         if not any(word in text.lower() for word in _CAPTURE_WORDS):
             return
         with self._lock:
@@ -332,7 +316,7 @@ class VehicleLink:
         """Ask each vehicle, once, for positions at RECOVERY_POSITION_RATE_HZ (execution tracking measures
         miss distances from them; autopilots often stream only a few per second)."""
         message = received.message
-        if message.get_type() != "HEARTBEAT" or message.type == _MAV_TYPE_GCS:
+        if message.get_type() != "HEARTBEAT" or cast(HeartbeatMessage, message).type == _MAV_TYPE_GCS:
             return
         system_id = message.get_srcSystem()
         if system_id in self._rate_requested or self._commands is None:
@@ -380,63 +364,44 @@ class VehicleLink:
 
     # -- missions ------------------------------------------------------------------------------------------
 
-    def download_mission(self, system_id: int) -> tuple[MissionItem, ...]:
+    def download_mother_route(self, frame: LocalFrame, skip_items: int = 0) -> MotherRoute:
+        """The mother's mission as her route in `frame` (links.mother_route), after skip_items items that are
+        not part of it. Blocking (a download). MissionTransferError when she does not deliver it;
+        links' MotherRouteError when it is not a route."""
         connection = self.require_connection()
         try:
-            return MissionClient(connection, system_id).download()
+            return download_mother_route(MissionClient(connection, self.mother_system_id), frame, skip_items)
         except MissionProtocolError as error:
             raise MissionTransferError(str(error)) from error
 
-    def upload(self, missions: Mapping[int, Sequence[MissionItem]], transfer: TransferOptions,
-               on_progress: Callable[[dict[int, UploadProgress]], None] | None = None,
-               progress_period_s: float = 0.2) -> dict[int, UploadOutcome]:
-        """Upload every vehicle's mission concurrently (one result each, never raising for one vehicle);
-        with a start item, make it current and switch to AUTO. on_progress is called periodically."""
+    def upload(self, missions: Mapping[int, Sequence[MissionItem]], options: UploadOptions,
+               on_progress: Callable[[dict[int, VehicleProgress]], None] | None = None,
+               progress_period_s: float = 0.2) -> dict[int, VehicleUploadResult]:
+        """Upload every vehicle's mission concurrently, one links result each; with options.start_item, make
+        it current and switch to AUTO. on_progress is called periodically with every vehicle's progress.
+
+        links.upload_missions runs each vehicle on its own thread and turns anything that goes wrong with one
+        vehicle into that vehicle's failed result, so one vehicle's fault never discards the others' results.
+        """
         connection = self.require_connection()
         monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, items in missions.items()})
-        options = UploadOptions(start_item=transfer.start_item, switch_to_auto=transfer.start_item is not None,
-                                leading_home_item=transfer.leading_home_item,
-                                loiter_radius_step_m=transfer.loiter_radius_step_m)
         done = threading.Event()
-
-        def report() -> None:
-            while not done.wait(progress_period_s):
-                on_progress(_progress(monitor))
-
         reporter = None
         if on_progress is not None:
+            report_progress = on_progress
+
+            def report() -> None:
+                while not done.wait(progress_period_s):
+                    report_progress(monitor.snapshot())
+
             reporter = threading.Thread(target=report, name="upload-progress", daemon=True)
             reporter.start()
         try:
-            # One links transfer per vehicle, so that an unexpected error in one vehicle's transfer becomes that
-            # vehicle's failure instead of discarding every other vehicle's result.
-            with ThreadPoolExecutor(max(len(missions), 1), thread_name_prefix="vehicle-upload") as pool:
-                futures = {sid: pool.submit(upload_missions, connection, {sid: items}, options, monitor)
-                           for sid, items in missions.items()}
-                outcomes = {sid: self._vehicle_outcome(sid, len(missions[sid]), future)
-                            for sid, future in futures.items()}
+            results = upload_missions(connection, missions, options, monitor)
         finally:
             done.set()
             if reporter is not None:
                 reporter.join(timeout=2.0)
         if on_progress is not None:
-            on_progress(_progress(monitor))
-        return outcomes
-
-    def _vehicle_outcome(self, system_id: int, item_count: int, future) -> UploadOutcome:
-        try:
-            return self._outcome(future.result()[system_id])
-        except Exception as error:  # not only MissionProtocolError: whatever it was, it is this vehicle's failure
-            log.exception("vehicle %d: the mission upload failed unexpectedly", system_id)
-            return UploadOutcome(system_id, False, "upload", f"vehicle {system_id}: upload failed: "
-                                 f"{type(error).__name__}: {error}", item_count, 0, False, False, 0.0, None)
-
-    def _outcome(self, result: VehicleUploadResult) -> UploadOutcome:
-        return UploadOutcome(result.system_id, result.ok, result.step, result.reason, result.items, result.attempts,
-                             result.verified, result.started, result.duration_s,
-                             self.recorder.vehicle_now_utc_s(result.system_id))
-
-
-def _progress(monitor: UploadMonitor) -> dict[int, UploadProgress]:
-    return {sid: UploadProgress(p.system_id, p.step, p.items_done, p.items_total, p.attempt)
-            for sid, p in monitor.snapshot().items()}
+            on_progress(monitor.snapshot())
+        return results
