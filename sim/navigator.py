@@ -1,7 +1,7 @@
 """Mission execution: which item is current, what it asks of the guidance law, when it is reached.
 
 This is the part of an autopilot that turns stored mission items into legs to fly. It works in the
-local plane; item positions are converted with sim.geodesy around the configured origin.
+local plane; item positions are converted with links.geodesy's LocalFrame around the configured origin.
 
 Semantics (documented, ArduPlane-like):
 - Items are flown from seq 0 (from `first_flown_seq`, 1 in the ArduPilot storage mode, whose item 0 is
@@ -36,8 +36,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from links.geodesy import GeodeticPoint, LocalFrame, LocalPoint
 from sim import mission_items as mi
-from sim.geodesy import EastNorth, GeoOrigin, latlon_to_local
 from sim.guidance import GuidanceTuning, circle_turn_rate, line_turn_rate
 from sim.kinematics import KinematicState, VehicleLimits
 
@@ -84,7 +84,7 @@ class NavCommand:
 class _LineLeg:
     """Line following towards a waypoint, optionally entered through a fly-by fillet from the previous leg."""
 
-    def __init__(self, start: EastNorth, end: EastNorth, acceptance_m: float, fly_by: _FlyBy | None = None,
+    def __init__(self, start: LocalPoint, end: LocalPoint, acceptance_m: float, fly_by: _FlyBy | None = None,
                  entry: _OrbitLeg | None = None):
         self.start, self.end, self.acceptance_m = start, end, acceptance_m
         self.length_m = math.hypot(end.east_m - start.east_m, end.north_m - start.north_m)
@@ -123,7 +123,7 @@ class _LineLeg:
         tangent_north = self.end.north_m - fly_by.anticipation_m * unit_north
         radius_m = fly_by.anticipation_m / math.tan(abs(fly_by.turn_rad) / 2.0)
         side = 1.0 if fly_by.turn_rad > 0 else -1.0  # left turns: centre on the left-hand normal
-        centre = EastNorth(tangent_east - side * radius_m * unit_north, tangent_north + side * radius_m * unit_east)
+        centre = LocalPoint(tangent_east - side * radius_m * unit_north, tangent_north + side * radius_m * unit_east)
         start_bearing = math.atan2(tangent_north - centre.north_m, tangent_east - centre.east_m)
         return _OrbitLeg(centre, radius_m, fly_by.turn_rad < 0, abs(fly_by.turn_rad), start_bearing_rad=start_bearing)
 
@@ -137,7 +137,7 @@ class _FlyBy:
 class _OrbitLeg:
     """Circle following with swept-angle bookkeeping: arcs, loiter turns, loiter time, loiter forever."""
 
-    def __init__(self, centre: EastNorth, radius_m: float, clockwise: bool, sweep_rad: float,
+    def __init__(self, centre: LocalPoint, radius_m: float, clockwise: bool, sweep_rad: float,
                  duration_s: float = math.inf, start_bearing_rad: float | None = None):
         self.centre, self.radius_m, self.clockwise = centre, radius_m, clockwise
         self.sweep_rad, self.duration_s = sweep_rad, duration_s
@@ -174,7 +174,7 @@ class _OrbitLeg:
 class Navigator:
     """Holds the active mission and the current item, and turns them into turn-rate commands."""
 
-    def __init__(self, origin: GeoOrigin, limits: VehicleLimits, tuning: GuidanceTuning,
+    def __init__(self, origin: GeodeticPoint, limits: VehicleLimits, tuning: GuidanceTuning,
                  default_loiter_radius_m: float, first_flown_seq: int = 0, ground_speed_is_minimum: bool = False):
         self.origin = origin
         self.limits = limits
@@ -190,7 +190,7 @@ class Navigator:
         self.current_seq = 0
         self.finished = False
         self._leg = None
-        self._leg_origin: EastNorth | None = None
+        self._leg_origin: LocalPoint | None = None
         self._target_up_m: float | None = None
         self._events: list[NavigatorEvent] = []
         self._null_island_far: bool | None = None
@@ -272,38 +272,45 @@ class Navigator:
             self.finished = True
             self._events.append(NavigatorMessage("Mission complete: holding course"))
 
-    def _item_position(self, item: mi.MissionItem, state: KinematicState) -> EastNorth:
+    def _item_position(self, item: mi.MissionItem, state: KinematicState) -> LocalPoint:
         if not item.has_position and self._null_island_is_out_of_range:
-            return EastNorth(state.east_m, state.north_m)
+            return LocalPoint(state.east_m, state.north_m)
         try:
-            return latlon_to_local(item.lat_deg, item.lon_deg, self.origin)
+            return self._to_local(item.lat_deg, item.lon_deg)
         except ValueError:  # out of the local frame's range; uploads are checked, so only a defence
             self._events.append(NavigatorMessage(f"Item {item.seq} out of range: flying to own position", 4))
-            return EastNorth(state.east_m, state.north_m)
+            return LocalPoint(state.east_m, state.north_m)
 
     def check_item(self, item: mi.MissionItem) -> int:
         """MISSION_ACCEPTED, or why this vehicle cannot fly the item's position (beyond the local frame)."""
         if item.command not in mi.NAV_COMMANDS or (not item.has_position and self._null_island_is_out_of_range):
             return mi.MISSION_ACCEPTED
         try:
-            latlon_to_local(item.lat_deg, item.lon_deg, self.origin)
+            self._to_local(item.lat_deg, item.lon_deg)
         except ValueError:
             return mi.MISSION_INVALID_PARAM5_X
         return mi.MISSION_ACCEPTED
+
+    def _to_local(self, lat_deg: float, lon_deg: float) -> LocalPoint:
+        """A position in the local plane; GeodesyError (a ValueError) beyond the local frame's range."""
+        # Built per call rather than held: around an origin LocalFrame refuses (too near a pole) each item
+        # position is then refused as out of range, and the vehicle still flies.
+        east_m, north_m, _up_m = LocalFrame(self.origin).to_local(lat_deg, lon_deg)
+        return LocalPoint(east_m, north_m)
 
     @property
     def _null_island_is_out_of_range(self) -> bool:
         """Whether lat/lon 0/0 can only mean ArduPilot's 'own position' (it is no place this vehicle flies)."""
         if self._null_island_far is None:
             try:
-                latlon_to_local(0.0, 0.0, self.origin)
+                self._to_local(0.0, 0.0)
                 self._null_island_far = False
             except ValueError:
                 self._null_island_far = True
         return self._null_island_far
 
-    def _leg_start(self, state: KinematicState) -> EastNorth:
-        return self._leg_origin if self._leg_origin is not None else EastNorth(state.east_m, state.north_m)
+    def _leg_start(self, state: KinematicState) -> LocalPoint:
+        return self._leg_origin if self._leg_origin is not None else LocalPoint(state.east_m, state.north_m)
 
     def _update_altitude(self, item: mi.MissionItem) -> None:
         if item.z != 0 and math.isfinite(item.z):
@@ -351,7 +358,7 @@ class Navigator:
             self._cruise_speed_m_s = float(item.param2)
         return max(self._cruise_speed_m_s, self._min_ground_speed_m_s)
 
-    def _fly_by(self, start: EastNorth, corner: EastNorth, state: KinematicState) -> _FlyBy | None:
+    def _fly_by(self, start: LocalPoint, corner: LocalPoint, state: KinematicState) -> _FlyBy | None:
         """Fly-by geometry if the next nav item is a waypoint (as ArduPlane and PX4 do), else None.
 
         The fillet radius is FLY_BY_RADIUS_FACTOR times the vehicle's own minimum, so the vehicle still has
@@ -382,7 +389,7 @@ class Navigator:
         return _FlyBy(anticipation_m, turn)
 
     @staticmethod
-    def _arc_leg(start: EastNorth, end: EastNorth, arc_angle_deg: float):
+    def _arc_leg(start: LocalPoint, end: LocalPoint, arc_angle_deg: float):
         chord_m = math.hypot(end.east_m - start.east_m, end.north_m - start.north_m)
         sweep_rad = math.radians(abs(arc_angle_deg))
         if chord_m < 1e-6:
@@ -396,12 +403,12 @@ class Navigator:
 
 @dataclass(frozen=True, slots=True)
 class ArcGeometry:
-    centre: EastNorth
+    centre: LocalPoint
     radius_m: float
     clockwise: bool
 
 
-def arc_geometry(start: EastNorth, end: EastNorth, arc_angle_deg: float) -> ArcGeometry:
+def arc_geometry(start: LocalPoint, end: LocalPoint, arc_angle_deg: float) -> ArcGeometry:
     """The circle of an arc from start to end that turns by arc_angle_deg (positive clockwise)."""
     chord_east, chord_north = end.east_m - start.east_m, end.north_m - start.north_m
     chord_m = math.hypot(chord_east, chord_north)
@@ -413,6 +420,6 @@ def arc_geometry(start: EastNorth, end: EastNorth, arc_angle_deg: float) -> ArcG
     side = 1.0 if clockwise else -1.0
     # Right-hand normal of the chord direction (east, north) is (north, -east).
     normal_east, normal_north = side * chord_north / chord_m, -side * chord_east / chord_m
-    centre = EastNorth(start.east_m + 0.5 * chord_east + offset_m * normal_east,
+    centre = LocalPoint(start.east_m + 0.5 * chord_east + offset_m * normal_east,
                        start.north_m + 0.5 * chord_north + offset_m * normal_north)
     return ArcGeometry(centre, radius_m, clockwise)

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import math
 
+from links.geodesy import GeodeticPoint
 from planner.path import Path, Segment, advance_pose
 from sim import mission_items as mi
-from sim.geodesy import GeoOrigin, local_to_latlon
+from sim.geodesy import local_to_latlon
 
 _MAX_ARC_PIECE_RAD = math.pi
 # Segments shorter than this are corners, not legs: a route decoded from a mission (links.mission_encoding)
@@ -27,7 +28,7 @@ def _split(segment: Segment) -> list[Segment]:
     return [Segment(segment.curvature_per_m, segment.length_m / pieces)] * pieces
 
 
-def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: GeoOrigin) -> tuple[mi.MissionItem, ...]:
+def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: GeodeticPoint) -> tuple[mi.MissionItem, ...]:
     items: list[mi.MissionItem] = []
 
     def add(frame: int, command: int, params: tuple[float, float, float, float], x: int, y: int, z: float) -> None:

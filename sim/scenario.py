@@ -5,7 +5,7 @@ and ignores every other field, so the scenario format can grow without breaking 
 only `mother.route` and `uavs` are required; the rest defaults to the planner's values
 (planner.problem.RecoveryParameters). Airspeeds must be the planner's (1 to 1000 m/s). Headings in the
 file are compass degrees (0 = north, clockwise); positions are metres in the local east/north plane
-around `origin` (default: sim.geodesy's documented origin).
+around `origin` (default: links.geodesy's DEFAULT_ORIGIN, as on the ground side).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
+from links.geodesy import DEFAULT_ORIGIN, GeodeticPoint
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
 from planner.problem import MAX_SPEED_M_S, MIN_SPEED_M_S, RecoveryParameters
 from sim.errors import ScenarioError
-from sim.geodesy import GeoOrigin
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +39,7 @@ class SimScenario:
     mother_route: Path
     service_time_s: float
     uavs: tuple[UavStart, ...]
-    origin: GeoOrigin
+    origin: GeodeticPoint
     mother_system_id: int | None = None  # the scenario's mother.system_id, when it gives one
 
 
@@ -172,14 +172,14 @@ def _segment(entry: Any, field: str) -> Segment:
     raise ScenarioError(f"{field}.kind", f"must be 'line' or 'arc', got {kind!r}")
 
 
-def _origin(value: Any) -> GeoOrigin:
+def _origin(value: Any) -> GeodeticPoint:
     if value is None:
-        return GeoOrigin()
+        return DEFAULT_ORIGIN
     if not isinstance(value, dict):
         raise ScenarioError("origin", "must be a JSON object {lat_deg, lon_deg, alt_m}")
     lat = _number(value, "lat_deg", "origin.lat_deg")
     lon = _number(value, "lon_deg", "origin.lon_deg")
     if not (-90 < lat < 90 and -180 <= lon <= 180):
         raise ScenarioError("origin", f"lat/lon out of range: {lat}, {lon}")
-    alt = _number(value, "alt_m", "origin.alt_m") if "alt_m" in value else GeoOrigin().alt_m
-    return GeoOrigin(lat, lon, alt)
+    alt = _number(value, "alt_m", "origin.alt_m") if "alt_m" in value else DEFAULT_ORIGIN.alt_m
+    return GeodeticPoint(lat, lon, alt)

@@ -17,11 +17,12 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from links.geodesy import GeodeticPoint
 from links.mavlink_dialect import get_dialect
 from planner.angles import math_rad_to_compass_deg
 from sim.aircraft import MODE_AUTO, Aircraft
 from sim.ardupilot_storage import stored_mission
-from sim.geodesy import GeoOrigin, local_to_latlon
+from sim.geodesy import local_to_latlon
 from sim.mission_items import MissionItem
 from sim.mission_protocol import MissionServer, MissionTiming
 from sim.navigator import CurrentChanged, ItemReached, NavigatorMessage
@@ -75,7 +76,7 @@ class _FrameSink:
 
 
 class VehicleLink:
-    def __init__(self, aircraft: Aircraft, origin: GeoOrigin, transmit: Callable[[bytes], None],
+    def __init__(self, aircraft: Aircraft, origin: GeodeticPoint, transmit: Callable[[bytes], None],
                  clock: Callable[[], SimClock], rates: TelemetryRates | None = None,
                  mission_timing: MissionTiming | None = None, signing_key: bytes | None = None,
                  malformed_count: Callable[[], int] = lambda: 0, stagger_s: float = 0.0,

@@ -28,9 +28,8 @@ from collections import Counter
 import pytest
 
 from links.mavlink_dialect import get_dialect
-from sim.geodesy import latlon_to_local
 from tests.robustness.sim_helpers import SIGNING_KEY, RawStation, running_sim, wait_until
-from tests.sim.helpers import GCS_COMPONENT_ID, GCS_SYSTEM_ID, ORIGIN
+from tests.sim.helpers import GCS_COMPONENT_ID, GCS_SYSTEM_ID, local_position
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(90)]
 d = get_dialect()
@@ -192,7 +191,7 @@ def _check_telemetry(station: RawStation, sim, system_id: int) -> None:
                                 3.0)
     snapshot = sim.snapshot(system_id)
     assert position is not None, f"no GLOBAL_POSITION_INT from {system_id}"
-    reported = latlon_to_local(position.lat / 1e7, position.lon / 1e7, ORIGIN)
+    reported = local_position(position.lat / 1e7, position.lon / 1e7)
     gap_m = math.hypot(reported.east_m - snapshot.state.east_m, reported.north_m - snapshot.state.north_m)
     # The snapshot and the message are up to ~0.3 s apart, in simulated time: that far it flies, no farther.
     elapsed_s = abs(position.time_boot_ms / 1000.0 - snapshot.time_s)

@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 import time
 
+from links.geodesy import GeodeticPoint, LocalFrame, LocalPoint
 from links.mavlink_dialect import get_mavutil
 from sim import mission_items as mi
-from sim.geodesy import GeoOrigin, local_to_latlon
+from sim.geodesy import local_to_latlon
 
 # Away from lat/lon 0/0, so an item at local (0, 0) is an ordinary waypoint.
-ORIGIN = GeoOrigin(47.4, 8.5, 488.0)
+ORIGIN = GeodeticPoint(47.4, 8.5, 488.0)
 ORIGIN_JSON = {"lat_deg": ORIGIN.lat_deg, "lon_deg": ORIGIN.lon_deg, "alt_m": ORIGIN.alt_m}
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = 190
@@ -31,6 +32,12 @@ def scenario_document(uavs=((1, 0.0, 0.0, 0.0),), uav_speed_m_s=20.0, turn_radiu
         "origin": ORIGIN_JSON,
         "solver": {"method": "ga"},
     }
+
+
+def local_position(lat_deg: float, lon_deg: float) -> LocalPoint:
+    """Where a reported or stored lat/lon is in the local plane around ORIGIN (the simulator's own projection)."""
+    east_m, north_m, _up_m = LocalFrame(ORIGIN).to_local(lat_deg, lon_deg)
+    return LocalPoint(east_m, north_m)
 
 
 def nav_item(seq: int, command: int, east_m: float, north_m: float, param1=0.0, param2=0.0, param3=0.0,

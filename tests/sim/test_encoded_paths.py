@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from links.geodesy import GeodeticPoint, LocalFrame
+from links.geodesy import LocalFrame
 from links.mission_encoding import EncodingOptions, encode_path
 from planner.path import Path, Pose, Segment
 from sim import mission_items as mi
@@ -49,7 +49,7 @@ def as_sim_items(encoded_items) -> tuple[mi.MissionItem, ...]:
     ("waypoints", 5.0, 0.01 * PATH.length_m / SPEED_M_S),
 ])
 def test_encoded_path_is_flown_on_the_path_and_on_time(profile, distance_tolerance_m, time_tolerance_s):
-    frame = LocalFrame(GeodeticPoint(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m))
+    frame = LocalFrame(ORIGIN)
     encoded = encode_path(PATH, frame, EncodingOptions(profile=profile, speed_m_s=SPEED_M_S, altitude_m=100.0))
     items = as_sim_items(encoded.items)
     limits = VehicleLimits(0.95 * PLANNER_RADIUS_M)

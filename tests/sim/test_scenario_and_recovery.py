@@ -10,14 +10,13 @@ from planner.path import Path, Pose, Segment
 from sim import mission_items as mi
 from sim.aircraft import ROLE_MOTHER, Aircraft
 from sim.errors import ScenarioError
-from sim.geodesy import latlon_to_local
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits
 from sim.navigator import Navigator
 from sim.recovery import CaptureRules, RecoveryMonitor, closest_approach, load_event_log
 from sim.route_mission import route_to_mission
 from sim.scenario import parse_scenario
-from tests.sim.helpers import ORIGIN, scenario_document
+from tests.sim.helpers import ORIGIN, local_position, scenario_document
 
 
 def test_scenario_reads_the_fields_it_needs_and_ignores_the_rest():
@@ -71,7 +70,7 @@ def test_mother_route_mission_flies_the_route():
                                                mi.NAV_ARC_WAYPOINT, mi.NAV_ARC_WAYPOINT, mi.NAV_WAYPOINT]
     assert [item.param1 for item in items[3:5]] == pytest.approx([135.0, 135.0])  # right turn = clockwise
     end = route.end
-    last = latlon_to_local(items[-1].lat_deg, items[-1].lon_deg, ORIGIN)
+    last = local_position(items[-1].lat_deg, items[-1].lon_deg)
     assert (last.east_m, last.north_m) == pytest.approx((end.east_m, end.north_m), abs=0.02)
     limits = VehicleLimits(0.95 * 500.0)
     mother = Aircraft(250, ROLE_MOTHER, KinematicState(0.0, 0.0, 0.0, 10.0, 100.0), limits,
@@ -124,8 +123,9 @@ def test_capture_then_mother_busy_then_near_miss_log(tmp_path):
 
 def test_positions_beyond_the_local_frame_range_are_still_reported():
     """A vehicle may fly past links.geodesy's 500 km planning guard; its telemetry must not fail."""
-    from sim.geodesy import GeoOrigin, local_to_latlon
-    origin = GeoOrigin(0.0, 0.0, 0.0)
+    from links.geodesy import GeodeticPoint
+    from sim.geodesy import local_to_latlon
+    origin = GeodeticPoint(0.0, 0.0, 0.0)
     inside, outside = local_to_latlon(499_000.0, 0.0, origin), local_to_latlon(501_000.0, 0.0, origin)
     metres_per_deg_at_equator = 111_319.49
     assert (outside.lon_deg - inside.lon_deg) * metres_per_deg_at_equator == pytest.approx(2000.0, abs=0.5)
@@ -145,8 +145,8 @@ def test_a_route_read_back_from_a_mission_with_its_corner_arcs_is_flown_as_the_r
     corner_items = route_to_mission(with_corners, 30.0, 100.0, ORIGIN)
     assert [item.command for item in corner_items] == [item.command for item in plain_items]
     for plain, corner in zip(plain_items[1:], corner_items[1:], strict=True):  # after DO_CHANGE_SPEED
-        gap = latlon_to_local(corner.lat_deg, corner.lon_deg, ORIGIN)
-        expected = latlon_to_local(plain.lat_deg, plain.lon_deg, ORIGIN)
+        gap = local_position(corner.lat_deg, corner.lon_deg)
+        expected = local_position(plain.lat_deg, plain.lon_deg)
         assert math.hypot(gap.east_m - expected.east_m, gap.north_m - expected.north_m) < 1e-3
 
     document = scenario_document()
