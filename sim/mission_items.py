@@ -76,9 +76,13 @@ class MissionItem:
         return self.y / 1e7
 
     @property
-    def has_position(self) -> bool:
-        """ArduPilot's convention, kept here: a nav item at lat/lon 0/0 means 'where the vehicle is'."""
-        return not (self.x == 0 and self.y == 0)
+    def is_at_null_island(self) -> bool:
+        """Whether x/y are lat/lon 0/0 exactly: on a nav item, ArduPilot's way of saying 'where the vehicle is'.
+
+        Not links.mission_items' is_position (whether the command carries a position at all). Whether 0/0
+        is read as the vehicle's own position is the navigator's decision: near 0/0 it is a real place.
+        """
+        return self.x == 0 and self.y == 0
 
 
 def validate_item(item: MissionItem) -> int:

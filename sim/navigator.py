@@ -273,7 +273,7 @@ class Navigator:
             self._events.append(NavigatorMessage("Mission complete: holding course"))
 
     def _item_position(self, item: mi.MissionItem, state: KinematicState) -> LocalPoint:
-        if not item.has_position and self._null_island_is_out_of_range:
+        if item.is_at_null_island and self._null_island_is_out_of_range:
             return LocalPoint(state.east_m, state.north_m)
         try:
             return self._to_local(item.lat_deg, item.lon_deg)
@@ -283,7 +283,7 @@ class Navigator:
 
     def check_item(self, item: mi.MissionItem) -> int:
         """MISSION_ACCEPTED, or why this vehicle cannot fly the item's position (beyond the local frame)."""
-        if item.command not in mi.NAV_COMMANDS or (not item.has_position and self._null_island_is_out_of_range):
+        if item.command not in mi.NAV_COMMANDS or (item.is_at_null_island and self._null_island_is_out_of_range):
             return mi.MISSION_ACCEPTED
         try:
             self._to_local(item.lat_deg, item.lon_deg)
