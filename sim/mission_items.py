@@ -1,14 +1,16 @@
 """Mission items as the autopilot stores them: MISSION_ITEM_INT fields, as values.
 
 The numbers below are MAVLink's (common.xml); they are spelled out here so the pure flight code does
-not need pymavlink. Latitude/longitude are stored as degE7 integers, exactly as received, so a
-download returns bit for bit what was uploaded.
+not need pymavlink. Latitude/longitude are stored as degE7 integers (links.mission_items' scaling), exactly
+as received, so a download returns bit for bit what was uploaded.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from links.mission_items import from_deg_e7
 
 # MAV_CMD
 NAV_WAYPOINT = 16
@@ -69,11 +71,11 @@ class MissionItem:
 
     @property
     def lat_deg(self) -> float:
-        return self.x / 1e7
+        return from_deg_e7(self.x)
 
     @property
     def lon_deg(self) -> float:
-        return self.y / 1e7
+        return from_deg_e7(self.y)
 
     @property
     def is_at_null_island(self) -> bool:

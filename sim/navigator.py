@@ -205,9 +205,7 @@ class Navigator:
             # Nothing to fly (ArduPilot: a mission of only its home item): complete at once.
             self.current_seq = 0
             self.finished = True
-            self._leg = None
-            self._leg_origin = None
-            self._entry_fillet = None
+            self._forget_leg()
             self._events.append(CurrentChanged(0))
 
     def set_current(self, seq: int) -> bool:
@@ -217,11 +215,15 @@ class Navigator:
             return False
         self.current_seq = seq if self.mission else 0
         self.finished = False
+        self._forget_leg()
+        self._events.append(CurrentChanged(self.current_seq))
+        return True
+
+    def _forget_leg(self) -> None:
+        """Drop the leg in progress: the next item starts from wherever the vehicle is then."""
         self._leg = None
         self._leg_origin = None
         self._entry_fillet = None
-        self._events.append(CurrentChanged(self.current_seq))
-        return True
 
     def drain_events(self) -> list[NavigatorEvent]:
         events, self._events = self._events, []

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from links.geodesy import GeodeticPoint
+from links.mission_items import to_deg_e7
 from planner.path import Path, Segment, advance_pose
 from sim import mission_items as mi
 from sim.geodesy import local_to_latlon
@@ -36,8 +37,8 @@ def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: Geodeti
 
     def add_nav(command: int, param1: float, east_m: float, north_m: float) -> None:
         latlon = local_to_latlon(east_m, north_m, origin)
-        add(mi.FRAME_GLOBAL_RELATIVE_ALT_INT, command, (param1, 0.0, 0.0, 0.0), round(latlon.lat_deg * 1e7),
-            round(latlon.lon_deg * 1e7), up_m)
+        add(mi.FRAME_GLOBAL_RELATIVE_ALT_INT, command, (param1, 0.0, 0.0, 0.0), to_deg_e7(latlon.lat_deg),
+            to_deg_e7(latlon.lon_deg), up_m)
 
     add(mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, (0.0, speed_m_s, -1.0, 0.0), 0, 0, 0.0)
     pose = route.start

@@ -118,23 +118,23 @@ def _airspeed(parent: dict, key: str, field: str, default: float) -> float:
     return value
 
 
-def _optional_system_id(parent: dict, key: str, field: str) -> int | None:
-    value = parent.get(key)
-    if value is None:
-        return None
+def _system_id(value: Any, field: str) -> int:
+    # 0 is MAVLink's broadcast address and 255 the ground station's by convention: neither can be a vehicle.
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 254:
         raise ScenarioError(field, f"must be an integer MAVLink system id in 1..254, got {value!r}")
     return value
 
 
+def _optional_system_id(parent: dict, key: str, field: str) -> int | None:
+    value = parent.get(key)
+    return None if value is None else _system_id(value, field)
+
+
 def _uav_start(entry: Any, field: str) -> UavStart:
     if not isinstance(entry, dict):
         raise ScenarioError(field, "must be a JSON object")
-    uav_id = entry.get("id")
-    if isinstance(uav_id, bool) or not isinstance(uav_id, int) or not 1 <= uav_id <= 254:
-        raise ScenarioError(f"{field}.id", f"must be an integer MAVLink system id in 1..254, got {uav_id!r}")
     return UavStart(
-        uav_id=uav_id,
+        uav_id=_system_id(entry.get("id"), f"{field}.id"),
         east_m=_number(entry, "east_m", f"{field}.east_m"),
         north_m=_number(entry, "north_m", f"{field}.north_m"),
         heading_deg=_number(entry, "heading_deg", f"{field}.heading_deg"),

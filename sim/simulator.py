@@ -18,6 +18,7 @@ import threading
 import time
 from dataclasses import dataclass
 
+from links.mission_items import to_deg_e7
 from planner.angles import compass_deg_to_math_rad
 from sim.aircraft import ROLE_MOTHER, ROLE_UAV, Aircraft, AircraftSnapshot
 from sim.ardupilot_storage import ARDUPILOT_FIRST_FLOWN_SEQ, MISSION_STORAGE_ARDUPILOT, home_item
@@ -103,7 +104,7 @@ class Simulator:
             return None
         state = aircraft.state
         latlon = local_to_latlon(state.east_m, state.north_m, self.origin)
-        return home_item(round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7), self.origin.alt_m + state.up_m)
+        return home_item(to_deg_e7(latlon.lat_deg), to_deg_e7(latlon.lon_deg), self.origin.alt_m + state.up_m)
 
     def _build_links(self) -> None:
         config = self.config

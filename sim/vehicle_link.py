@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from links.geodesy import GeodeticPoint
 from links.mavlink_dialect import get_dialect
+from links.mission_items import to_deg_e7
 from planner.angles import math_rad_to_compass_deg
 from sim.aircraft import MODE_AUTO, Aircraft
 from sim.ardupilot_storage import stored_mission
@@ -286,7 +287,7 @@ class VehicleLink:
         # Saturated like an autopilot's fixed-width fields: vx/vy/vz are int16 cm/s, so above 327 m/s (the
         # simulator flies up to 1000 m/s) they read full scale instead of failing to pack.
         self.send(self.encoder.global_position_int_encode(
-            self._time_boot_ms(), round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7),
+            self._time_boot_ms(), to_deg_e7(latlon.lat_deg), to_deg_e7(latlon.lon_deg),
             _saturated((self.origin.alt_m + state.up_m) * 1000, 32), _saturated(state.up_m * 1000, 32),
             _saturated(north_cm_s, 16), _saturated(east_cm_s, 16), _saturated(-state.climb_rate_m_s * 100, 16),
             heading_cdeg))
@@ -335,7 +336,7 @@ class VehicleLink:
             lat_e7, lon_e7, alt_m = home.x, home.y, home.z
         else:
             origin = self.origin
-            lat_e7, lon_e7, alt_m = round(origin.lat_deg * 1e7), round(origin.lon_deg * 1e7), origin.alt_m
+            lat_e7, lon_e7, alt_m = to_deg_e7(origin.lat_deg), to_deg_e7(origin.lon_deg), origin.alt_m
         self.send(self.encoder.home_position_encode(lat_e7, lon_e7, round(alt_m * 1000), 0.0, 0.0, 0.0,
                                                     [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 from links.geodesy import GeodeticPoint, LocalFrame, LocalPoint
 from links.mavlink_dialect import get_mavutil
@@ -45,6 +46,16 @@ def nav_item(seq: int, command: int, east_m: float, north_m: float, param1=0.0, 
     latlon = local_to_latlon(east_m, north_m, ORIGIN)
     return mi.MissionItem(seq, frame, command, 0, 1, float(param1), float(param2), float(param3), float(param4),
                           round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7), float(z))
+
+
+def wait_until(condition: Callable[[], bool], timeout_s: float = 3.0, period_s: float = 0.02) -> bool:
+    """Poll condition() until it holds (True) or timeout_s of wall time has passed (False)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(period_s)
+    return False
 
 
 def speed_item(seq: int, speed_m_s: float, current: int = 0) -> mi.MissionItem:

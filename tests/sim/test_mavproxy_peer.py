@@ -15,13 +15,12 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from sim import mission_items as mi
-from tests.sim.helpers import lines_arcs_loiter_mission
+from tests.sim.helpers import lines_arcs_loiter_mission, wait_until
 
 pytestmark = pytest.mark.sitl
 
@@ -38,15 +37,6 @@ def wpl_text(items) -> str:
         lines.append("\t".join([f"{item.seq:d}", f"{item.current:d}", f"{frame:d}", f"{item.command:d}",
                                 *(f"{value:f}" for value in numbers), f"{item.autocontinue:d}"]))
     return "\n".join(lines) + "\n"
-
-
-def wait_for(condition, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.1)
-    return False
 
 
 @contextlib.contextmanager
@@ -77,11 +67,11 @@ def test_mavproxy_wp_load_then_wp_save_round_trip(start_sim, tmp_path):
     source, saved = tmp_path / "mission.txt", tmp_path / "saved.txt"
     source.write_text(wpl_text(items))
     with mavproxy(sim.port_of(1), tmp_path, f"wp load {source}") as process:
-        assert wait_for(lambda: sim.snapshot(1).mission_count == len(items), 30.0), (
+        assert wait_until(lambda: sim.snapshot(1).mission_count == len(items), 30.0), (
             (tmp_path / "mavproxy.log").read_text())
         process.stdin.write(f"wp save {saved}\n")
         process.stdin.flush()
-        assert wait_for(lambda: saved.exists() and saved.read_text().count("\n") == len(items) + 1, 30.0), (
+        assert wait_until(lambda: saved.exists() and saved.read_text().count("\n") == len(items) + 1, 30.0), (
             (tmp_path / "mavproxy.log").read_text())
     assert saved.read_text() == source.read_text()
     # And what the vehicle stores, item by item, is what the file says.

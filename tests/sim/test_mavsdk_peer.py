@@ -10,7 +10,7 @@ import pytest
 
 from sim.aircraft import MODE_AUTO, MODE_LOITER
 from sim.lossy_link import LossSettings
-from tests.sim.helpers import lines_arcs_loiter_mission
+from tests.sim.helpers import lines_arcs_loiter_mission, wait_until
 
 pytestmark = pytest.mark.sitl
 mavsdk = pytest.importorskip("mavsdk")
@@ -41,15 +41,6 @@ def assert_same_items(downloaded, uploaded):
     for got, sent in zip(downloaded, uploaded, strict=True):
         for name in FIELDS:
             assert getattr(got, name) == pytest.approx(getattr(sent, name), rel=0, abs=0), (sent.seq, name)
-
-
-def wait_until(condition, timeout_s=3.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def test_mission_raw_upload_download_lines_arcs_loiter_then_clear(start_sim):
