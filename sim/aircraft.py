@@ -70,6 +70,7 @@ class Aircraft:
                     self.set_speed(event.speed_m_s)
                 self._events.append(event)
         elif self.mode == MODE_LOITER:
+            assert self._loiter_centre is not None, "LOITER is entered through set_mode, which places the circle"
             centre_east, centre_north = self._loiter_centre
             command = NavCommand(circle_turn_rate(self.state, centre_east, centre_north, self._loiter_radius_m,
                                                   True, self.limits, self.navigator.tuning), self.state.up_m)

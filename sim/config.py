@@ -51,7 +51,7 @@ class SimConfig:
     # ArduPilot's AP_Mission does (home in item 0, packed loiter radii, ground speed as a minimum).
     mission_storage: str = MISSION_STORAGE_VERBATIM
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.mission_storage not in MISSION_STORAGES:
             raise ConfigError(f"mission_storage must be one of {', '.join(MISSION_STORAGES)}, "
                               f"got {self.mission_storage!r}")

@@ -23,16 +23,21 @@ import itertools
 import socket
 from collections.abc import Iterable
 from dataclasses import dataclass, fields
+from typing import Protocol
 
 from links.mavlink_dialect import get_dialect
 from sim.errors import ConfigError
 from sim.lossy_link import LossSettings, LossyLink
+from sim.mavlink_message import MavlinkMessage
 from sim.signing import Signature, signature_matches, signature_of
 from sim.vehicle_link import AUTOPILOT_COMPONENT_ID, VehicleLink
 
 PEER_TIMEOUT_S = 30.0
 _MAX_DATAGRAMS_PER_POLL = 500
 _UNSIGNED_ALLOWED_MESSAGE_IDS = frozenset({0, 109})  # HEARTBEAT, RADIO_STATUS: let peers be discovered
+
+# An IPv4 UDP address, as the socket module gives and takes it.
+Address = tuple[str, int]
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,28 +111,26 @@ class UdpLink:
         self.vehicles = {vehicle.system_id: vehicle for vehicle in vehicles}
         self.dialect = get_dialect()
         self._signing_key = signing_key
+        # udpout sends to its given address whether or not it has heard from it.
+        self._fixed_peer: Address | None = None if spec.mode == "udpin" else (spec.host, spec.port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            if spec.mode == "udpin":
-                self.sock.bind((spec.host, spec.port))
-                self._fixed_peer = None
-            else:
-                self.sock.bind((spec.host, 0))
-                self._fixed_peer = (spec.host, spec.port)
+            self.sock.bind((spec.host, spec.port) if spec.mode == "udpin" else (spec.host, 0))
         except OSError as error:
             self.sock.close()
             raise ConfigError(f"cannot bind UDP {spec.host}:{spec.port}: {error}") from error
         self.sock.setblocking(False)
-        self.address = self.sock.getsockname()
+        self.address: Address = self.sock.getsockname()
         # When each peer (UDP address) was last heard from, in wall seconds.
-        self._peers: dict[tuple, float] = {}
+        self._peers: dict[Address, float] = {}
         # One parser for the link: each datagram is parsed on its own (the parser is reset after each), and
         # no security state lives in it, so nothing depends on which address a datagram came from.
         self._parser = self.dialect.MAVLink(None)
         self._parser.robust_parsing = True
         self._loss_out = LossyLink(loss, stream=2 * stream)
         self._loss_in = LossyLink(loss, stream=2 * stream + 1)
-        self._delayed: list[tuple[float, int, str, tuple | None, bytes]] = []
+        # (release time, tie-break, sender, datagram); the sender is None for an outgoing datagram.
+        self._delayed: list[tuple[float, int, Address | None, bytes]] = []
         self._tiebreak = itertools.count()
         self.counters = _Counters()
 
@@ -145,7 +148,7 @@ class UdpLink:
             if delivery.release_time_s <= now_s:
                 self._send_now(frame)
             else:
-                heapq.heappush(self._delayed, (delivery.release_time_s, next(self._tiebreak), "out", None, frame))
+                heapq.heappush(self._delayed, (delivery.release_time_s, next(self._tiebreak), None, frame))
 
     def _send_now(self, frame: bytes) -> None:
         destinations = list(self._peers)
@@ -171,21 +174,20 @@ class UdpLink:
                 if delivery.release_time_s <= now_s:
                     self._receive(datagram, address, now_s)
                 else:
-                    heapq.heappush(self._delayed,
-                                   (delivery.release_time_s, next(self._tiebreak), "in", address, datagram))
+                    heapq.heappush(self._delayed, (delivery.release_time_s, next(self._tiebreak), address, datagram))
         while self._delayed and self._delayed[0][0] <= now_s:
-            _release, _order, direction, address, datagram = heapq.heappop(self._delayed)
-            if direction == "out":
+            _release, _order, sender, datagram = heapq.heappop(self._delayed)
+            if sender is None:
                 self._send_now(datagram)
             else:
-                self._receive(datagram, address, now_s)
+                self._receive(datagram, sender, now_s)
         for address in [a for a, heard_s in self._peers.items() if now_s - heard_s > PEER_TIMEOUT_S]:
             del self._peers[address]
 
     def next_delayed_s(self) -> float | None:
         return self._delayed[0][0] if self._delayed else None
 
-    def _receive(self, datagram: bytes, address, now_s: float) -> None:
+    def _receive(self, datagram: bytes, address: Address, now_s: float) -> None:
         counters = self.counters
         counters.datagrams += 1
         parser = self._parser
@@ -204,7 +206,7 @@ class UdpLink:
             if accepted and self._route(msg, signature, address, now_s):
                 counters.messages += 1
 
-    def _check_signature(self, msg) -> tuple[bool, Signature | None]:
+    def _check_signature(self, msg: MavlinkMessage) -> tuple[bool, Signature | None]:
         """(accepted, the verified signature or None). Without a key everything is accepted unverified; with
         one, correctly signed frames are, and so are the unsigned discovery messages."""
         if self._signing_key is None:
@@ -218,7 +220,7 @@ class UdpLink:
         self.counters.bad_signature += 1
         return False, None
 
-    def _classify_bad(self, msg) -> bool:
+    def _classify_bad(self, msg: MavlinkMessage) -> bool:
         counters = self.counters
         kind = msg.get_type()
         if kind == "BAD_DATA":
@@ -240,13 +242,14 @@ class UdpLink:
             return True
         return False
 
-    def _route(self, msg, signature: Signature | None, address, now_s: float) -> bool:
+    def _route(self, msg: MavlinkMessage, signature: Signature | None, address: Address, now_s: float) -> bool:
         """Note the sender as a peer and hand the message to the vehicles it is for.
 
         False if it was refused as a replay (its sender is then not noted), True otherwise.
         """
         target_system = getattr(msg, "target_system", None)
         target_component = getattr(msg, "target_component", 0)
+        targets: list[VehicleLink]
         if target_system is None:
             targets = []  # broadcasts such as a ground station's HEARTBEAT: only the peer is noted
         elif target_component not in (0, AUTOPILOT_COMPONENT_ID) or (target_system != 0
@@ -281,14 +284,23 @@ class UdpLink:
         return InputCounters(**{f.name: getattr(self.counters, f.name) for f in fields(_Counters)})
 
 
-def _not_replayed(msg, signature: Signature, targets: list[VehicleLink]) -> list[VehicleLink]:
+def _not_replayed(msg: MavlinkMessage, signature: Signature, targets: list[VehicleLink]) -> list[VehicleLink]:
     """The targets whose own replay state admits this verified signed frame (and records it)."""
     source_system, source_component = msg.get_srcSystem(), msg.get_srcComponent()
     return [vehicle for vehicle in targets
             if vehicle.replay_guard is None or vehicle.replay_guard.admit(source_system, source_component, signature)]
 
 
-def _reset_parser(parser, initial_expected_length: int) -> None:
+class _ParserBuffer(Protocol):
+    """The buffer state of pymavlink's MAVLink parser, which _reset_parser clears."""
+
+    buf: bytearray
+    buf_index: int
+    expected_length: int
+    have_prefix_error: bool
+
+
+def _reset_parser(parser: _ParserBuffer, initial_expected_length: int) -> None:
     """Drop a partial frame left at the end of a datagram, so it cannot swallow the next datagram.
 
     pymavlink has no public reset; these are the fields its MAVLink.__init__ sets for an empty buffer.

@@ -19,7 +19,7 @@ class LossSettings:
     delay_s: float = 0.2
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("drop_fraction", "duplicate_fraction", "delay_fraction"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:

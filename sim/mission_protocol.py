@@ -18,8 +18,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 from sim import mission_items as mi
+from sim.mavlink_message import MavlinkMessage
 
 # MISSION_ITEM carries floats: global frames in degrees (stored as degE7), local frames in metres
 # (stored as 1e4 * metres, MISSION_ITEM_INT's own local scaling); anything else (MAV_FRAME_MISSION) raw.
@@ -40,6 +42,28 @@ class MissionTiming:
 class Partner:
     system_id: int
     component_id: int
+
+
+class MissionEncoder(Protocol):
+    """The messages a MissionServer builds; pymavlink's MAVLink encoder has them, with these positional fields."""
+
+    def mission_count_encode(self, target_system: int, target_component: int, count: int, mission_type: int,
+                             /) -> MavlinkMessage: ...
+
+    def mission_request_int_encode(self, target_system: int, target_component: int, seq: int, mission_type: int,
+                                   /) -> MavlinkMessage: ...
+
+    def mission_ack_encode(self, target_system: int, target_component: int, result: int, mission_type: int,
+                           /) -> MavlinkMessage: ...
+
+    def mission_item_encode(self, target_system: int, target_component: int, seq: int, frame: int, command: int,
+                            current: int, autocontinue: int, param1: float, param2: float, param3: float,
+                            param4: float, x: float, y: float, z: float, mission_type: int, /) -> MavlinkMessage: ...
+
+    def mission_item_int_encode(self, target_system: int, target_component: int, seq: int, frame: int,
+                                command: int, current: int, autocontinue: int, param1: float, param2: float,
+                                param3: float, param4: float, x: int, y: int, z: float, mission_type: int,
+                                /) -> MavlinkMessage: ...
 
 
 def _legacy_scale(frame: int) -> float:
@@ -64,7 +88,7 @@ def _legacy_coordinate(value: float, scale: float, result: int) -> int:
     return round(scaled)
 
 
-def item_from_message(msg) -> mi.MissionItem:
+def item_from_message(msg: MavlinkMessage) -> mi.MissionItem:
     """A stored item from MISSION_ITEM_INT, or from legacy MISSION_ITEM (float x/y). Raises ItemRefused."""
     if msg.get_type() == "MISSION_ITEM_INT":
         x, y = int(msg.x), int(msg.y)
@@ -80,7 +104,8 @@ def item_from_message(msg) -> mi.MissionItem:
 class MissionServer:
     """Mission protocol state for one vehicle. `send(msg)` transmits a message built with `encoder`."""
 
-    def __init__(self, encoder, send: Callable, install_mission: Callable[[tuple[mi.MissionItem, ...]], None],
+    def __init__(self, encoder: MissionEncoder, send: Callable[[MavlinkMessage], None],
+                 install_mission: Callable[[tuple[mi.MissionItem, ...]], None],
                  active_mission: Callable[[], tuple[mi.MissionItem, ...]], set_current: Callable[[int], bool],
                  timing: MissionTiming | None = None,
                  check_item: Callable[[mi.MissionItem], int] = lambda item: mi.MISSION_ACCEPTED):
@@ -105,7 +130,7 @@ class MissionServer:
     def upload_in_progress(self) -> bool:
         return self._partner is not None
 
-    def handle(self, msg, now_s: float) -> bool:
+    def handle(self, msg: MavlinkMessage, now_s: float) -> bool:
         """Process one message addressed to this vehicle; False if it is not a mission message."""
         kind = msg.get_type()
         partner = Partner(msg.get_srcSystem(), msg.get_srcComponent())
@@ -131,18 +156,18 @@ class MissionServer:
 
     def poll(self, now_s: float) -> None:
         """Re-request a missing item, or abandon the upload after the retries."""
-        if self._partner is None or now_s - self._last_request_s < self.timing.retry_s:
+        partner = self._partner
+        if partner is None or now_s - self._last_request_s < self.timing.retry_s:
             return
         if self._retries >= self.timing.max_retries:
-            partner = self._partner
             self._abort(partner, mi.MISSION_OPERATION_CANCELLED)
             return
         self._retries += 1
-        self._request(len(self._staged), now_s)
+        self._request(partner, len(self._staged), now_s)
 
     # -- upload ----------------------------------------------------------------------------------------------
 
-    def _on_count(self, msg, partner: Partner, now_s: float) -> None:
+    def _on_count(self, msg: MavlinkMessage, partner: Partner, now_s: float) -> None:
         if self._partner is not None and partner != self._partner:
             self._ack(partner, mi.MISSION_DENIED, msg.mission_type)  # busy with another ground station
             return
@@ -160,10 +185,10 @@ class MissionServer:
         self._partner = partner
         self._expected_count = int(msg.count)
         self._staged = []
-        self._request(0, now_s)
+        self._request(partner, 0, now_s)
         self._retries = 0
 
-    def _on_item(self, msg, partner: Partner, now_s: float) -> None:
+    def _on_item(self, msg: MavlinkMessage, partner: Partner, now_s: float) -> None:
         if self._partner is None:
             completed = self._completed
             if completed is not None and completed[0] == partner and msg.seq == completed[1] - 1:
@@ -173,7 +198,7 @@ class MissionServer:
             return
         expected_seq = len(self._staged)
         if msg.seq != expected_seq:
-            self._request(expected_seq, now_s)  # duplicate or out of order: ask again for the one we need
+            self._request(partner, expected_seq, now_s)  # duplicate or out of order: ask again for the one we need
             return
         try:
             item = item_from_message(msg)
@@ -191,10 +216,9 @@ class MissionServer:
         if len(self._staged) == self._expected_count:
             self._finish(partner, tuple(self._staged))
         else:
-            self._request(len(self._staged), now_s)
+            self._request(partner, len(self._staged), now_s)
 
-    def _request(self, seq: int, now_s: float) -> None:
-        partner = self._partner
+    def _request(self, partner: Partner, seq: int, now_s: float) -> None:
         self._send(self._encoder.mission_request_int_encode(partner.system_id, partner.component_id, seq,
                                                             mi.MISSION_TYPE_MISSION))
         self._last_request_s = now_s
@@ -222,7 +246,7 @@ class MissionServer:
 
     # -- download, clear --------------------------------------------------------------------------------------
 
-    def _on_request(self, msg, partner: Partner, legacy: bool) -> None:
+    def _on_request(self, msg: MavlinkMessage, partner: Partner, legacy: bool) -> None:
         mission = self._active_mission() if msg.mission_type == mi.MISSION_TYPE_MISSION else ()
         if not 0 <= msg.seq < len(mission):
             self._ack(partner, mi.MISSION_INVALID_SEQUENCE, msg.mission_type)
@@ -240,7 +264,7 @@ class MissionServer:
                 item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z,
                 item.mission_type))
 
-    def _on_clear(self, msg, partner: Partner) -> None:
+    def _on_clear(self, msg: MavlinkMessage, partner: Partner) -> None:
         if msg.mission_type in (mi.MISSION_TYPE_MISSION, mi.MISSION_TYPE_ALL):
             self._install_mission(())
         self._ack(partner, mi.MISSION_ACCEPTED, msg.mission_type)

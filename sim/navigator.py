@@ -91,13 +91,13 @@ class _LineLeg:
         self.fly_by = fly_by
         self.entry = entry
 
-    def turn_rate(self, state, limits, tuning, time_s) -> float:
+    def turn_rate(self, state: KinematicState, limits: VehicleLimits, tuning: GuidanceTuning, time_s: float) -> float:
         if self.entry is not None:
             return self.entry.turn_rate(state, limits, tuning, time_s)
         return line_turn_rate(state, self.start.east_m, self.start.north_m, self.end.east_m, self.end.north_m,
                               limits, tuning)
 
-    def is_done(self, state, time_s) -> bool:
+    def is_done(self, state: KinematicState, time_s: float) -> bool:
         if self.entry is not None:
             if not self.entry.is_done(state, time_s):
                 return False
@@ -147,11 +147,11 @@ class _OrbitLeg:
         self._swept_rad = 0.0
         self._joined_time_s: float | None = None
 
-    def turn_rate(self, state, limits, tuning, time_s) -> float:
+    def turn_rate(self, state: KinematicState, limits: VehicleLimits, tuning: GuidanceTuning, time_s: float) -> float:
         return circle_turn_rate(state, self.centre.east_m, self.centre.north_m, self.radius_m, self.clockwise,
                                 limits, tuning)
 
-    def is_done(self, state, time_s) -> bool:
+    def is_done(self, state: KinematicState, time_s: float) -> bool:
         dx, dy = state.east_m - self.centre.east_m, state.north_m - self.centre.north_m
         bearing = math.atan2(dy, dx)
         direction = -1.0 if self.clockwise else 1.0
@@ -168,7 +168,13 @@ class _OrbitLeg:
         else:
             self._swept_rad += direction * math.remainder(bearing - self._last_bearing, _TWO_PI)
             self._last_bearing = bearing
-        return self._swept_rad >= self.sweep_rad or time_s - self._joined_time_s >= self.duration_s
+        joined_time_s = self._joined_time_s
+        assert joined_time_s is not None  # set with _last_bearing, on the first step on the circle
+        return self._swept_rad >= self.sweep_rad or time_s - joined_time_s >= self.duration_s
+
+
+# The legs a mission item is flown as.
+_Leg = _LineLeg | _OrbitLeg
 
 
 class Navigator:
@@ -189,7 +195,7 @@ class Navigator:
         self.mission: tuple[mi.MissionItem, ...] = ()
         self.current_seq = 0
         self.finished = False
-        self._leg = None
+        self._leg: _Leg | None = None
         self._leg_origin: LocalPoint | None = None
         self._target_up_m: float | None = None
         self._events: list[NavigatorEvent] = []
@@ -297,7 +303,8 @@ class Navigator:
         """A position in the local plane; GeodesyError (a ValueError) beyond the local frame's range."""
         # Built per call rather than held: around an origin LocalFrame refuses (too near a pole) each item
         # position is then refused as out of range, and the vehicle still flies.
-        east_m, north_m, _up_m = LocalFrame(self.origin).to_local(lat_deg, lon_deg)
+        # unused-ignore: so that this line needs no change once links.geodesy is annotated (it is not yet).
+        east_m, north_m, _up_m = LocalFrame(self.origin).to_local(lat_deg, lon_deg)  # type: ignore[no-untyped-call, unused-ignore]
         return LocalPoint(east_m, north_m)
 
     @property
@@ -318,7 +325,7 @@ class Navigator:
         if item.z != 0 and math.isfinite(item.z):
             self._target_up_m = item.z - self.origin.alt_m if item.frame in mi.ABSOLUTE_ALT_FRAMES else item.z
 
-    def _start_item(self, item: mi.MissionItem, state: KinematicState):
+    def _start_item(self, item: mi.MissionItem, state: KinematicState) -> _Leg | None:
         """The leg for a nav item, or None for an item that completes at once."""
         if item.command == mi.DO_CHANGE_SPEED:
             if math.isfinite(item.param2) and item.param2 > 0:
@@ -391,7 +398,7 @@ class Navigator:
         return _FlyBy(anticipation_m, turn)
 
     @staticmethod
-    def _arc_leg(start: LocalPoint, end: LocalPoint, arc_angle_deg: float):
+    def _arc_leg(start: LocalPoint, end: LocalPoint, arc_angle_deg: float) -> _Leg | None:
         chord_m = math.hypot(end.east_m - start.east_m, end.north_m - start.north_m)
         sweep_rad = math.radians(abs(arc_angle_deg))
         if chord_m < 1e-6:

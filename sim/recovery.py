@@ -17,6 +17,7 @@ import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path as FilePath
+from typing import Any
 
 from sim.kinematics import KinematicState
 
@@ -43,7 +44,7 @@ class RecoveryEvent:
     mother_busy: bool
     reason: str  # "" for a capture; otherwise why it was not one
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
 
@@ -81,7 +82,7 @@ class RecoveryMonitor:
         self.events: list[RecoveryEvent] = []
         self._encounters: dict[int, _Approach] = {}
         if self.log_path is not None:
-            self._write()
+            self._write(self.log_path)
 
     def check(self, uav_id: int, uav_before: KinematicState, uav_after: KinematicState,
               mother_before: KinematicState, mother_after: KinematicState, step_start_s: float,
@@ -121,14 +122,14 @@ class RecoveryMonitor:
     def _append(self, event: RecoveryEvent) -> None:
         self.events.append(event)
         if self.log_path is not None:
-            self._write()
+            self._write(self.log_path)
 
-    def _write(self) -> None:
+    def _write(self, path: FilePath) -> None:
         # Rewritten whole after each event (there are few): the file is always a complete JSON document.
         document = {"rules": asdict(self.rules), "events": [event.to_json() for event in self.events]}
-        temporary = self.log_path.with_suffix(self.log_path.suffix + ".tmp")
+        temporary = path.with_suffix(path.suffix + ".tmp")
         temporary.write_text(json.dumps(document, indent=2))
-        temporary.replace(self.log_path)
+        temporary.replace(path)
 
 
 def load_event_log(path: str | FilePath) -> list[RecoveryEvent]:

@@ -80,21 +80,22 @@ def parse_scenario(document: dict[str, Any]) -> SimScenario:
     )
 
 
-def _object(parent: dict, key: str, field: str | None = None) -> dict:
+def _object(parent: dict[str, Any], key: str, field: str | None = None) -> dict[str, Any]:
     value = parent.get(key)
     if not isinstance(value, dict):
         raise ScenarioError(field or key, "missing or not a JSON object")
     return value
 
 
-def _optional_object(parent: dict, key: str) -> dict:
+def _optional_object(parent: dict[str, Any], key: str) -> dict[str, Any]:
     value = parent.get(key, {})
     if not isinstance(value, dict):
         raise ScenarioError(key, "must be a JSON object")
     return value
 
 
-def _number(parent: dict, key: str, field: str, minimum: float | None = None, default: float | None = None) -> float:
+def _number(parent: dict[str, Any], key: str, field: str, minimum: float | None = None,
+            default: float | None = None) -> float:
     value = parent.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ScenarioError(field, f"must be a finite number, got {value!r}")
@@ -103,14 +104,14 @@ def _number(parent: dict, key: str, field: str, minimum: float | None = None, de
     return float(value)
 
 
-def _positive(parent: dict, key: str, field: str, default: float | None = None) -> float:
+def _positive(parent: dict[str, Any], key: str, field: str, default: float | None = None) -> float:
     value = _number(parent, key, field, default=default)
     if value <= 0:
         raise ScenarioError(field, f"must be positive, got {value}")
     return value
 
 
-def _airspeed(parent: dict, key: str, field: str, default: float) -> float:
+def _airspeed(parent: dict[str, Any], key: str, field: str, default: float) -> float:
     value = _number(parent, key, field, default=default)
     if not MIN_SPEED_M_S <= value <= MAX_SPEED_M_S:
         raise ScenarioError(field, f"must be an airspeed between {MIN_SPEED_M_S:g} and {MAX_SPEED_M_S:g} m/s, "
@@ -125,7 +126,7 @@ def _system_id(value: Any, field: str) -> int:
     return value
 
 
-def _optional_system_id(parent: dict, key: str, field: str) -> int | None:
+def _optional_system_id(parent: dict[str, Any], key: str, field: str) -> int | None:
     value = parent.get(key)
     return None if value is None else _system_id(value, field)
 
@@ -141,7 +142,7 @@ def _uav_start(entry: Any, field: str) -> UavStart:
     )
 
 
-def _route(route: dict, field: str) -> Path:
+def _route(route: dict[str, Any], field: str) -> Path:
     start = _object(route, "start", f"{field}.start")
     pose = Pose(
         _number(start, "east_m", f"{field}.start.east_m"),

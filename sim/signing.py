@@ -48,7 +48,7 @@ class Signature:
     signature: bytes
 
 
-def signature_of(frame: bytes) -> Signature | None:
+def signature_of(frame: bytes | bytearray) -> Signature | None:
     """The signature block of a whole MAVLink 2 frame, or None when the frame is not signed."""
     if len(frame) < 10 + 2 + SIGNATURE_BLOCK_BYTES or frame[0] != _MAVLINK2_MAGIC:
         return None
@@ -58,7 +58,7 @@ def signature_of(frame: bytes) -> Signature | None:
     return Signature(block[0], int.from_bytes(block[1:7], "little"), bytes(block[7:]))
 
 
-def signature_matches(frame: bytes, key: bytes) -> bool:
+def signature_matches(frame: bytes | bytearray, key: bytes) -> bool:
     """True when a signed frame's 48-bit signature is the one `key` gives (constant-time compare)."""
     expected = hashlib.sha256(key + bytes(frame[:-_SIGNATURE_BYTES])).digest()[:_SIGNATURE_BYTES]
     return hmac.compare_digest(expected, bytes(frame[-_SIGNATURE_BYTES:]))

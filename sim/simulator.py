@@ -16,6 +16,7 @@ import math
 import select
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from links.mission_items import to_deg_e7
@@ -72,12 +73,13 @@ class Simulator:
         loiter_radius = config.default_loiter_radius_m or scenario.uav_turn_radius_m
         uav_limits = VehicleLimits(config.uav_turn_radius_m)
         ardupilot = config.mission_storage == MISSION_STORAGE_ARDUPILOT
-        uav_semantics = ({"first_flown_seq": ARDUPILOT_FIRST_FLOWN_SEQ, "ground_speed_is_minimum": True}
-                         if ardupilot else {})
+        # ArduPilot storage: the UAVs also fly as ArduPlane does (item 0 is home; ground speed is a minimum).
+        first_flown_seq = ARDUPILOT_FIRST_FLOWN_SEQ if ardupilot else 0
         for start in scenario.uavs:
             state = KinematicState(start.east_m, start.north_m, compass_deg_to_math_rad(start.heading_deg),
                                    scenario.uav_speed_m_s, config.cruise_up_m)
-            navigator = Navigator(self.origin, uav_limits, tuning, loiter_radius, **uav_semantics)
+            navigator = Navigator(self.origin, uav_limits, tuning, loiter_radius, first_flown_seq=first_flown_seq,
+                                  ground_speed_is_minimum=ardupilot)
             self.aircraft[start.uav_id] = Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
         route = scenario.mother_route
         mother_limits = VehicleLimits(config.mother_turn_radius_m)
@@ -131,7 +133,7 @@ class Simulator:
             self.close()
             raise
 
-    def _transmitter(self, sysid: int):
+    def _transmitter(self, sysid: int) -> Callable[[bytes], None]:
         def transmit(frame: bytes) -> None:
             self.frames_sent += 1
             for link in self._links_of[sysid]:
@@ -189,7 +191,7 @@ class Simulator:
         for vehicle_link in self.vehicle_links.values():
             vehicle_link.service(now_s)
 
-    def run(self, stop: threading.Event, on_progress=None) -> RunStatistics:
+    def run(self, stop: threading.Event, on_progress: Callable[[Simulator], None] | None = None) -> RunStatistics:
         """Run until `stop` is set or duration_s of simulated time has passed."""
         config = self.config
         speedup = config.speedup
@@ -319,11 +321,12 @@ class SimulatorProcess:
     def __enter__(self) -> SimulatorProcess:
         return self.start()
 
-    def __exit__(self, *exc_info) -> None:
+    def __exit__(self, *exc_info: object) -> None:
         self.stop()
 
 
-def run_simulator(config: SimConfig, stop: threading.Event | None = None, on_progress=None) -> RunStatistics:
+def run_simulator(config: SimConfig, stop: threading.Event | None = None,
+                  on_progress: Callable[[Simulator], None] | None = None) -> RunStatistics:
     """Run in this thread until stopped (or duration_s). Closes the sockets on the way out."""
     simulator = Simulator(config)
     try:

@@ -23,7 +23,9 @@ from links.mission_items import to_deg_e7
 from planner.angles import math_rad_to_compass_deg
 from sim.aircraft import MODE_AUTO, Aircraft
 from sim.ardupilot_storage import stored_mission
-from sim.geodesy import local_to_latlon
+from sim.geodesy import LatLon, local_to_latlon
+from sim.kinematics import KinematicState
+from sim.mavlink_message import MavlinkMessage
 from sim.mission_items import MissionItem
 from sim.mission_protocol import MissionServer, MissionTiming
 from sim.navigator import CurrentChanged, ItemReached, NavigatorMessage
@@ -108,17 +110,23 @@ class VehicleLink:
         self._stagger_s = stagger_s
         self.unsupported_commands = 0
         self._params = _ParameterTable(self)
+        # What this vehicle sends when asked (MAV_CMD_REQUEST_MESSAGE) or when a streamed message is due.
+        self._senders: dict[int, Callable[[], None]] = {
+            HEARTBEAT: self._send_heartbeat, SYS_STATUS: self._send_sys_status, SYSTEM_TIME: self._send_system_time,
+            GLOBAL_POSITION_INT: self._send_global_position, ATTITUDE: self._send_attitude,
+            VFR_HUD: self._send_vfr_hud, MISSION_CURRENT: self._send_mission_current,
+            AUTOPILOT_VERSION: self._send_autopilot_version, HOME_POSITION: self._send_home_position}
 
     @property
     def system_id(self) -> int:
         return self.aircraft.system_id
 
-    def send(self, msg) -> None:
+    def send(self, msg: MavlinkMessage) -> None:
         self.encoder.send(msg)
 
     # -- incoming ------------------------------------------------------------------------------------------
 
-    def handle(self, msg, now_s: float) -> bool:
+    def handle(self, msg: MavlinkMessage, now_s: float) -> bool:
         """A message addressed to this vehicle (or broadcast). False if it means nothing to an autopilot."""
         if self.missions.handle(msg, now_s):
             if msg.get_type() == "MISSION_SET_CURRENT":
@@ -139,7 +147,7 @@ class VehicleLink:
             return False
         return True
 
-    def _on_command(self, msg) -> None:
+    def _on_command(self, msg: MavlinkMessage) -> None:
         if msg.get_type() == "COMMAND_LONG":
             params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         else:
@@ -150,7 +158,7 @@ class VehicleLink:
         if follow_up is not None:
             follow_up()
 
-    def _run_command(self, command: int, params: tuple) -> tuple[int, Callable[[], None] | None]:
+    def _run_command(self, command: int, params: tuple[float, ...]) -> tuple[int, Callable[[], None] | None]:
         """(MAV_RESULT, what to send after the ACK)."""
         d = self.dialect
         aircraft = self.aircraft
@@ -182,25 +190,25 @@ class VehicleLink:
                 return d.MAV_RESULT_ACCEPTED, None
             return (d.MAV_RESULT_ACCEPTED if aircraft.set_speed(speed_m_s) else d.MAV_RESULT_DENIED), None
         if command == d.MAV_CMD_REQUEST_MESSAGE:
-            sender = self._message_sender(int(params[0]) if math.isfinite(params[0]) else -1)
+            sender = self._senders.get(int(params[0]) if math.isfinite(params[0]) else -1)
             return (d.MAV_RESULT_ACCEPTED, sender) if sender else (d.MAV_RESULT_DENIED, None)
         if command == d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return d.MAV_RESULT_ACCEPTED, self._send_autopilot_version
         if command == d.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return self._set_interval(params[0], params[1]), None
+            return (d.MAV_RESULT_ACCEPTED if self._set_interval(params[0], params[1]) else d.MAV_RESULT_DENIED), None
         if command == d.MAV_CMD_COMPONENT_ARM_DISARM:
             wants_armed = params[0] >= 0.5
             return (d.MAV_RESULT_ACCEPTED if wants_armed == aircraft.armed else d.MAV_RESULT_DENIED), None
         self.unsupported_commands += 1
         return d.MAV_RESULT_UNSUPPORTED, None
 
-    def _set_interval(self, message_id: float, interval_us: float) -> int:
-        d = self.dialect
-        if not math.isfinite(message_id) or int(message_id) not in self._default_intervals:
-            return d.MAV_RESULT_DENIED
+    def _set_interval(self, message_id_param: float, interval_us: float) -> bool:
+        """Change a streamed message's interval (0: its default, negative: off); False if refused."""
+        if not math.isfinite(message_id_param) or int(message_id_param) not in self._default_intervals:
+            return False
         if not math.isfinite(interval_us) or 0 < interval_us < MIN_MESSAGE_INTERVAL_S * 1e6:
-            return d.MAV_RESULT_DENIED  # NaN, or faster than the simulator streams: a flood, not a rate
-        message_id = int(message_id)
+            return False  # NaN, or faster than the simulator streams: a flood, not a rate
+        message_id = int(message_id_param)
         if interval_us == 0:
             self._intervals[message_id] = self._default_intervals[message_id]
         elif interval_us < 0:
@@ -208,11 +216,11 @@ class VehicleLink:
         else:
             self._intervals[message_id] = interval_us / 1e6
         self._next_due.pop(message_id, None)
-        return d.MAV_RESULT_ACCEPTED
+        return True
 
-    def _install_mission(self, items) -> None:
+    def _install_mission(self, items: tuple[MissionItem, ...]) -> None:
         if self._ardupilot_home is not None:
-            items = stored_mission(tuple(items), self._ardupilot_home)
+            items = stored_mission(items, self._ardupilot_home)
         self.aircraft.navigator.replace_mission(items)
 
     def _set_current(self, seq: int) -> bool:
@@ -236,19 +244,12 @@ class VehicleLink:
                 due = now_s + self._stagger_s % max(interval_s, 1e-3) if math.isfinite(interval_s) else math.inf
                 self._next_due[message_id] = due
             if now_s >= due:
-                self._message_sender(message_id)()
+                self._senders[message_id]()  # streamed ids (TelemetryRates) all have a sender
                 # Keep the rate, but never try to catch up a backlog after a stall.
                 self._next_due[message_id] = max(due + interval_s, now_s)
 
     def next_due_s(self) -> float:
         return min(self._next_due.values(), default=0.0)
-
-    def _message_sender(self, message_id: int) -> Callable[[], None] | None:
-        return {HEARTBEAT: self._send_heartbeat, SYS_STATUS: self._send_sys_status,
-                SYSTEM_TIME: self._send_system_time, GLOBAL_POSITION_INT: self._send_global_position,
-                ATTITUDE: self._send_attitude, VFR_HUD: self._send_vfr_hud,
-                MISSION_CURRENT: self._send_mission_current, AUTOPILOT_VERSION: self._send_autopilot_version,
-                HOME_POSITION: self._send_home_position}.get(message_id)
 
     def _time_boot_ms(self) -> int:
         return int(self._clock().time_s * 1000) & 0xFFFFFFFF
@@ -275,7 +276,7 @@ class VehicleLink:
         self.send(self.encoder.system_time_encode(int((clock.start_utc_s + clock.time_s) * 1e6),
                                                   self._time_boot_ms()))
 
-    def _position(self):
+    def _position(self) -> tuple[KinematicState, LatLon]:
         state = self.aircraft.state
         return state, local_to_latlon(state.east_m, state.north_m, self.origin)
 
@@ -343,7 +344,7 @@ class VehicleLink:
 
 def _saturated(value: float, bits: int) -> int:
     """value rounded and clamped to a signed integer field of that many bits."""
-    limit = 2 ** (bits - 1)
+    limit = 1 << (bits - 1)
     return min(max(round(value), -limit), limit - 1)
 
 
@@ -353,7 +354,8 @@ class _ParameterTable:
     def __init__(self, link: VehicleLink):
         self._link = link
 
-    def _entries(self) -> list[tuple[str, float, Callable[[float], None] | None]]:
+    def _entries(self) -> list[tuple[str, float, Callable[[float], object] | None]]:
+        """(name, value, setter or None for a read-only one); a setter's result is not used."""
         link = self._link
         aircraft = link.aircraft
         navigator = aircraft.navigator
@@ -376,18 +378,18 @@ class _ParameterTable:
         for index in range(len(self._entries())):
             self._send(index)
 
-    def _index_of(self, name) -> int | None:
-        name = name.decode() if isinstance(name, bytes) else str(name)
+    def _index_of(self, name: str | bytes) -> int | None:
+        text = name.decode() if isinstance(name, bytes) else str(name)
         names = [entry[0] for entry in self._entries()]
-        return names.index(name) if name in names else None
+        return names.index(text) if text in names else None
 
-    def send_one(self, name, index: int) -> None:
-        if index < 0:
-            index = self._index_of(name)
-        if index is not None and 0 <= index < len(self._entries()):
-            self._send(index)
+    def send_one(self, name: str | bytes, index: int) -> None:
+        """PARAM_REQUEST_READ: by index, or by name when the index is negative."""
+        found = self._index_of(name) if index < 0 else index
+        if found is not None and 0 <= found < len(self._entries()):
+            self._send(found)
 
-    def set(self, name, value: float) -> None:
+    def set(self, name: str | bytes, value: float) -> None:
         index = self._index_of(name)
         if index is None:
             return
