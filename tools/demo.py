@@ -22,7 +22,9 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path as FilePath
+from typing import Any, TypeVar
 
 import httpx
 
@@ -30,6 +32,7 @@ ROOT = FilePath(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sim.config import SimConfig  # noqa: E402
+from sim.recovery import RecoveryEvent  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.simulator import SimulatorProcess  # noqa: E402
 
@@ -41,6 +44,9 @@ POSITION_RATE_HZ = 25
 FLIGHT_MARGIN_S = 60.0  # simulated seconds flown after the last planned recovery
 
 
+T = TypeVar("T")
+
+
 class DemoError(RuntimeError):
     pass
 
@@ -48,13 +54,14 @@ class DemoError(RuntimeError):
 def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
         probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
+        port: int = probe.getsockname()[1]
+        return port
 
 
-def wait_until(what: str, timeout_s: float, check, period_s: float = 0.25):
+def wait_until(what: str, timeout_s: float, check: Callable[[], T | None], period_s: float = 0.25) -> T:
     """check() until it returns something truthy; DemoError naming `what` after timeout_s."""
     deadline = time.monotonic() + timeout_s
-    last_error = None
+    last_error: Exception | None = None
     while time.monotonic() < deadline:
         try:
             value = check()
@@ -67,7 +74,7 @@ def wait_until(what: str, timeout_s: float, check, period_s: float = 0.25):
     raise DemoError(f"timed out after {timeout_s:.0f} s waiting for {what}{cause}")
 
 
-def service_environment(out: FilePath, origin: dict) -> dict[str, str]:
+def service_environment(out: FilePath, origin: dict[str, float]) -> dict[str, str]:
     """The service's environment: the caller's without any RECOVERY_* (a token, a signing passphrase or an
     origin set for another service must not change the demo), plus exactly what the demo needs."""
     env = {name: value for name, value in os.environ.items() if not name.startswith("RECOVERY_")}
@@ -77,7 +84,7 @@ def service_environment(out: FilePath, origin: dict) -> dict[str, str]:
     return env
 
 
-def start_service(sim_port: int, api_port: int, out: FilePath, origin: dict) -> subprocess.Popen:
+def start_service(sim_port: int, api_port: int, out: FilePath, origin: dict[str, float]) -> subprocess.Popen[bytes]:
     # The child gets its own copy of the log's descriptor: ours is closed as soon as it has started.
     with (out / "service.log").open("w") as log:
         return subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--mavlink",
@@ -85,7 +92,7 @@ def start_service(sim_port: int, api_port: int, out: FilePath, origin: dict) -> 
                                 cwd=ROOT, env=service_environment(out, origin), stdout=log, stderr=subprocess.STDOUT)
 
 
-def stop_service(process: subprocess.Popen) -> None:
+def stop_service(process: subprocess.Popen[bytes]) -> None:
     if process.poll() is None:
         process.terminate()
         try:
@@ -95,17 +102,19 @@ def stop_service(process: subprocess.Popen) -> None:
             process.wait(timeout=5)
 
 
-def check_ok(response: httpx.Response, what: str) -> dict:
+def check_ok(response: httpx.Response, what: str) -> dict[str, Any]:
     if response.status_code >= 400:
         raise DemoError(f"{what} failed with HTTP {response.status_code}: {response.text[:500]}")
-    return response.json()
+    document: dict[str, Any] = response.json()
+    return document
 
 
-def fmt(value, digits: int = 1) -> str:
+def fmt(value: float | None, digits: int = 1) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
-def _simulator_view(event, epoch_sim_s: float, planned_time_s: float | None) -> dict:
+def _simulator_view(event: RecoveryEvent | None, epoch_sim_s: float,
+                    planned_time_s: float | None) -> dict[str, float | None]:
     """The simulator's own log of the capture, as a check on what the service measured from telemetry."""
     if event is None:
         return {"sim_capture_distance_m": None, "sim_time_error_s": None}
@@ -113,7 +122,7 @@ def _simulator_view(event, epoch_sim_s: float, planned_time_s: float | None) -> 
     return {"sim_capture_distance_m": event.miss_distance_m, "sim_time_error_s": error}
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     out = FilePath(args.out)
     out.mkdir(parents=True, exist_ok=True)
     scenario = load_scenario(SCENARIO)
@@ -135,7 +144,7 @@ def run(args) -> int:
                            lambda: service.poll() is None and api.get("/health").status_code == 200)
                 print(f"service:   {base} (OpenAPI at {base}/docs), PID {service.pid}")
 
-                def all_fresh():
+                def all_fresh() -> bool:
                     vehicles = api.get("/vehicles").json()
                     fresh = {v["system_id"] for v in vehicles if not v["stale"] and v["vehicle_utc_s"]}
                     return expected <= fresh
@@ -161,7 +170,7 @@ def run(args) -> int:
                 planned = {u["id"] for u in plan["uavs"] if u["recovered"]}
                 flight_s = plan["completion_time_s"] + FLIGHT_MARGIN_S
 
-                def flown():
+                def flown() -> dict[str, Any] | None:
                     execution = api.get(f"/plans/{record['id']}/execution").json()
                     now = execution["vehicle_time_s"] or 0.0
                     captured = {u["id"] for u in execution["uavs"] if u["captured"]}

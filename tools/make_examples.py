@@ -25,6 +25,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any, Literal
 
 from gcs.schemas import DEFAULT_ORIGIN_ALT_M, DEFAULT_ORIGIN_LAT_DEG, DEFAULT_ORIGIN_LON_DEG, ScenarioModel
 
@@ -38,15 +39,18 @@ MOTHER_SYSTEM_ID = 250
 
 # Mother routes in the paper's units: start (x_km, y_km, heading CCW from east in degrees), then
 # ("line", length_km) or ("arc", radius_km, turn_deg) with turn_deg > 0 = left (CCW), < 0 = right.
+PaperPose = tuple[float, float, float]
+PaperSegment = tuple[Literal["line"], float] | tuple[Literal["arc"], float, float]
+PaperRoute = tuple[PaperPose, tuple[PaperSegment, ...]]
 # Both start at (100 km, 0), the middle of the southern edge of the 200 km x 200 km area, heading north.
-STRAIGHT_ROUTE = ((100.0, 0.0, 90.0), (("line", 300.0),))
+STRAIGHT_ROUTE: PaperRoute = ((100.0, 0.0, 90.0), (("line", 300.0),))
 # North 80 km, a 270 deg left turn of radius 30 km (now heading east at (70, 50) km), east 60 km, a
 # 270 deg right turn of radius 30 km (now heading north at (100, 20) km), north 100 km to (100, 120) km.
-MANOEUVRING_ROUTE = (
+MANOEUVRING_ROUTE: PaperRoute = (
     (100.0, 0.0, 90.0),
     (("line", 80.0), ("arc", 30.0, 270.0), ("line", 60.0), ("arc", 30.0, -270.0), ("line", 100.0)),
 )
-ROUTES = {"straight": STRAIGHT_ROUTE, "maneuvering": MANOEUVRING_ROUTE}
+ROUTES: dict[str, PaperRoute] = {"straight": STRAIGHT_ROUTE, "maneuvering": MANOEUVRING_ROUTE}
 ROUTE_WORDS = {
     "straight": "one straight line of 300 km from (100, 0) km heading north (non-manoeuvring mother)",
     "maneuvering": "lines and arcs of 30 km radius from (100, 0) km heading north, 523 km in all, "
@@ -63,13 +67,13 @@ def compass_deg(ccw_from_east_deg: float) -> float:
     return round((90.0 - ccw_from_east_deg) % 360.0, 9)
 
 
-def pose(x_km: float, y_km: float, ccw_deg: float) -> dict:
+def pose(x_km: float, y_km: float, ccw_deg: float) -> dict[str, float]:
     return {"east_m": metres(x_km), "north_m": metres(y_km), "heading_deg": compass_deg(ccw_deg)}
 
 
-def route_json(route) -> dict:
+def route_json(route: PaperRoute) -> dict[str, Any]:
     (x_km, y_km, ccw_deg), segments = route
-    out = []
+    out: list[dict[str, Any]] = []
     for segment in segments:
         if segment[0] == "line":
             out.append({"kind": "line", "length_m": metres(segment[1])})
@@ -80,7 +84,7 @@ def route_json(route) -> dict:
     return {"start": pose(x_km, y_km, ccw_deg), "segments": out}
 
 
-def swarm_scenario(tables: dict, size: int, route_name: str) -> dict:
+def swarm_scenario(tables: dict[str, Any], size: int, route_name: str) -> dict[str, Any]:
     settings = tables["common_settings"]
     ga = tables["table5_ga"]
     rows = tables["table4_swarm"][:size]
@@ -114,13 +118,13 @@ def swarm_scenario(tables: dict, size: int, route_name: str) -> dict:
     }
 
 
-def _command(start: dict, goal: dict, turn_radius_m: float) -> str:
-    def args(p):
+def _command(start: dict[str, float], goal: dict[str, float], turn_radius_m: float) -> str:
+    def args(p: dict[str, float]) -> str:
         return f"{p['east_m']:g} {p['north_m']:g} {p['heading_deg']:g}"
     return f"recovery path --start {args(start)} --goal {args(goal)} --turn-radius-m {turn_radius_m:g}"
 
 
-def table1_cases(tables: dict) -> dict:
+def table1_cases(tables: dict[str, Any]) -> dict[str, Any]:
     source = tables["table1_table2_path_length_coverage"]
     turn_radius_m = float(tables["common_settings"]["min_turn_radius_m"])
     start_row = source["uav_start"]
@@ -154,7 +158,7 @@ def table1_cases(tables: dict) -> dict:
     }
 
 
-def render(tables: dict) -> dict[str, str]:
+def render(tables: dict[str, Any]) -> dict[str, str]:
     """File name -> exact file text."""
     documents = {f"swarm{size}_{route}.json": swarm_scenario(tables, size, route)
                  for route in ROUTES for size in SWARM_SIZES}

@@ -12,6 +12,7 @@ import argparse
 import hashlib
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path as FilePath
 
 ROOT = FilePath(__file__).resolve().parents[1]
@@ -19,13 +20,14 @@ sys.path.insert(0, str(ROOT))
 
 from gcs.convert import plan_to_model  # noqa: E402
 from gcs.scenario_io import load_scenario, to_problem  # noqa: E402
+from gcs.schemas import ScenarioModel  # noqa: E402
 from gcs.synthetic import SyntheticSwarm, synthetic_scenario  # noqa: E402
 from planner.solve import plan_recovery  # noqa: E402
 
 SYNTHETIC = ((30, 0), (100, 1), (200, 2))
 
 
-def scenarios():
+def scenarios() -> Iterator[tuple[str, ScenarioModel]]:
     for path in sorted((ROOT / "examples").glob("swarm*.json")):
         yield path.stem, load_scenario(path)
     for uav_count, seed in SYNTHETIC:
@@ -36,7 +38,7 @@ def scenarios():
             update={"method": "ga"})})
 
 
-def digest(scenario) -> str:
+def digest(scenario: ScenarioModel) -> str:
     scenario = scenario.model_copy(update={"solver": scenario.solver.model_copy(update={"time_limit_s": 3600.0})})
     document = plan_to_model(plan_recovery(to_problem(scenario)), scenario).model_dump(mode="json")
     document["solver"].pop("runtime_s")
