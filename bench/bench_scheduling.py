@@ -19,7 +19,9 @@ import argparse
 import random
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path as FilePath
+from typing import ParamSpec, TypeVar
 
 import numpy as np
 
@@ -39,6 +41,15 @@ PAPER = GaSettings()                    # Table 5
 QUALITY_SEEDS = range(1, 7)
 QUALITY_GENERATIONS = 150
 DEAP_BUDGET_S = 45.0           # keeps the DEAP run under a minute; the probe underestimates a little
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def rules(table: FeasibilityTable, tau_s: float = TAU_S) -> ScheduleRules:
+    """New rules for each timed call: their transitions and batch evaluator are built lazily, on first use,
+    so each measurement includes building them, as it did when the solvers took the loose quadruple."""
+    return ScheduleRules(table, tau_s, ALPHA, BETA)
 
 
 def synthetic_table() -> FeasibilityTable:
@@ -67,8 +78,10 @@ def describe(table: FeasibilityTable) -> str:
 
 # ---- DEAP, the same GA ---------------------------------------------------------------------------------
 
-def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int):
-    """The same algorithm with DEAP's operators; only changed individuals are re-evaluated."""
+def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int) -> tuple[float, float, float]:
+    """The same algorithm with DEAP's operators; only changed individuals are re-evaluated.
+
+    Returns (wall seconds, best J, wall seconds spent in the fitness)."""
     from deap import base, creator, tools  # noqa: PLC0415 - bench-only dependency
 
     if not hasattr(creator, "RecoveryFitness"):
@@ -78,9 +91,9 @@ def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int):
     n = table.uav_count
     fitness_time = [0.0]
 
-    def evaluate(individual):
+    def evaluate(individual: list[int]) -> tuple[float]:
         started = time.perf_counter()
-        value = ScheduleRules(table, TAU_S, ALPHA, BETA).evaluate(individual).objective
+        value = rules(table).evaluate(individual).objective
         fitness_time[0] += time.perf_counter() - started
         return (value,)
 
@@ -116,12 +129,14 @@ def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int):
         population = elites + offspring
     elapsed = time.perf_counter() - started
     best = tools.selBest(population, 1)[0]
-    return elapsed, best.fitness.values[0], fitness_time[0]
+    best_objective: float = best.fitness.values[0]
+    return elapsed, best_objective, fitness_time[0]
 
 
 # ---- the benches ---------------------------------------------------------------------------------------
 
-def timed(function, *args, **kwargs):
+def timed(function: Callable[P, R], *args: P.args, **kwargs: P.kwargs) -> tuple[R, float, float]:
+    """(what function returns, wall seconds, CPU seconds of this process)."""
     started_wall, started_cpu = time.perf_counter(), time.process_time()
     value = function(*args, **kwargs)
     return value, time.perf_counter() - started_wall, time.process_time() - started_cpu
@@ -130,9 +145,9 @@ def timed(function, *args, **kwargs):
 def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: int) -> None:
     print("(b) paper GA (Ng=3000, Np=100, Ne=3, Pc=0.95, Pm=0.01), vectorised numpy")
     for name, table in tables.items():
-        result, wall_s, cpu_s = timed(run_ga, table, TAU_S, ALPHA, BETA, PAPER, seed)
-        found, found_s, _ = timed(search_order, table, TAU_S, ALPHA, BETA, seed, 10.0)
-        baseline = swap_hill_climb(ScheduleRules(table, TAU_S, ALPHA, BETA), earliest_window_order(table))
+        result, wall_s, cpu_s = timed(run_ga, rules(table), PAPER, seed)
+        found, found_s, _ = timed(search_order, rules(table), seed, 10.0)
+        baseline = swap_hill_climb(rules(table), earliest_window_order(table))
         print(f"    {name} ({describe(table)}):")
         print(f"      GA {result.generations_run} generations: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), "
               f"J*100 = {result.best_outcome.objective * 100:.3f}, recovered "
@@ -155,7 +170,7 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
         f"run {generations} generations here")
     print(f"    DEAP vs numpy, same operators and settings, {deap_table_name}, {generations} generations{note}:")
     deap_s, deap_objective, deap_fitness_s = deap_ga(table, settings, seed)
-    ours, ours_s, ours_cpu_s = timed(run_ga, table, TAU_S, ALPHA, BETA, settings, seed)
+    ours, ours_s, ours_cpu_s = timed(run_ga, rules(table), settings, seed)
     print(f"      DEAP  : {deap_s:.2f} s (of which scalar fitness {deap_fitness_s:.2f} s), "
           f"J*100 = {deap_objective * 100:.3f}")
     print(f"      numpy : {ours_s:.3f} s ({ours_cpu_s:.3f} s CPU), J*100 = {ours.best_outcome.objective * 100:.3f}")
@@ -164,8 +179,8 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
     # One run of a GA says little about its quality: compare the mean over seeds, same generations.
     short = GaSettings(generations=QUALITY_GENERATIONS)
     deap_objectives = [deap_ga(table, short, s)[1] for s in QUALITY_SEEDS]
-    rules = ScheduleRules(table, TAU_S, ALPHA, BETA)
-    ours_objectives = [run_ga(rules, short, s).best_outcome.objective for s in QUALITY_SEEDS]
+    shared = rules(table)
+    ours_objectives = [run_ga(shared, short, s).best_outcome.objective for s in QUALITY_SEEDS]
     print(f"      quality over seeds {list(QUALITY_SEEDS)} at {QUALITY_GENERATIONS} generations: "
           f"DEAP mean J*100 = {np.mean(deap_objectives) * 100:.3f} (min {min(deap_objectives) * 100:.3f}), "
           f"numpy mean J*100 = {np.mean(ours_objectives) * 100:.3f} (min {min(ours_objectives) * 100:.3f})")
@@ -175,9 +190,9 @@ def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
     print("(c) exact subset DP at N=20 (first 20 UAVs of each table)")
     for name, table in tables.items():
         sub = table.rows(range(20))
-        result, wall_s, cpu_s = timed(solve_exact, sub, TAU_S, ALPHA, BETA)
-        ga, ga_s, _ = timed(run_ga, sub, TAU_S, ALPHA, BETA, PAPER, seed, upper_bound=result.upper_bound)
-        found, found_s, _ = timed(search_order, sub, TAU_S, ALPHA, BETA, seed, 10.0)
+        result, wall_s, cpu_s = timed(solve_exact, rules(sub))
+        ga, ga_s, _ = timed(run_ga, rules(sub), PAPER, seed, upper_bound=result.upper_bound)
+        found, found_s, _ = timed(search_order, rules(sub), seed, 10.0)
         print(f"    {name}: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), status {result.status}, "
               f"J*100 = {result.objective * 100:.3f} (upper bound {result.upper_bound * 100:.3f}); "
               f"paper GA J*100 = {ga.best_outcome.objective * 100:.3f} after {ga.generations_run} generations "
@@ -197,15 +212,15 @@ def bench_ga_in_auto(seed: int) -> None:
         table = (random_table(rng, n, sample_count=400) if kind == 0 else late_window_table(rng, n, 300) if kind == 1
                  else realistic_table(rng, n, 6000))
         tau = TAU_S if kind == 2 else 4.0
-        found, found_s, _ = timed(search_order, table, tau, ALPHA, BETA, seed, 30.0)
+        found, found_s, _ = timed(search_order, rules(table, tau), seed, 30.0)
 
-        def ga_then_descents(table=table, tau=tau):
-            ga = run_ga(ScheduleRules(table, tau, ALPHA, BETA), PAPER, seed)
+        def ga_then_descents(table: FeasibilityTable = table, tau: float = tau) -> float:
+            ga = run_ga(rules(table, tau), PAPER, seed)
             starts = [ga.best_sequence]
             for row in ga.final_population:
                 if tuple(int(u) for u in row) not in starts and len(starts) < 5:
                     starts.append(tuple(int(u) for u in row))
-            return max(descend(ScheduleRules(table, tau, ALPHA, BETA), start).objective for start in starts)
+            return max(descend(rules(table, tau), start).objective for start in starts)
 
         ga_best, ga_s, _ = timed(ga_then_descents)
         verdict = "tie" if abs(ga_best - found.best.objective) < 1e-12 else \
