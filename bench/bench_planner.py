@@ -13,6 +13,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path as FilePath
 
 import numpy as np
@@ -22,9 +23,12 @@ sys.path.insert(0, str(ROOT))
 
 from planner.path import Path, Pose, Segment  # noqa: E402
 from planner.problem import RecoveryProblem, UavState  # noqa: E402
+from planner.route import RouteSamples  # noqa: E402
 from planner.windows import compute_windows  # noqa: E402
 
 TWO_PI = 2.0 * math.pi
+# (east_m, north_m, heading_rad): a pose as the scalar loop passes it.
+ScalarPose = tuple[float, float, float]
 
 
 def _scalar_mod(angle: float) -> float:
@@ -32,7 +36,7 @@ def _scalar_mod(angle: float) -> float:
     return 0.0 if wrapped > TWO_PI - 1e-9 else wrapped
 
 
-def scalar_dubins_words(start, goal, radius):
+def scalar_dubins_words(start: ScalarPose, goal: ScalarPose, radius: float) -> list[tuple[float, float]]:
     """(length, straight length) per word: the same normalised formulas, one pair at a time."""
     dx, dy = goal[0] - start[0], goal[1] - start[1]
     d = math.hypot(dx, dy) / radius
@@ -75,14 +79,14 @@ def scalar_dubins_words(start, goal, radius):
     return out
 
 
-def scalar_covered(extra, line, radius) -> bool:
+def scalar_covered(extra: float, line: float, radius: float) -> bool:
     if extra < 0:
         return False
     bump_max = (math.pi / 2 - 1) * line if line >= 4 * radius else 4 * radius * math.asin(line / (4 * radius)) - line
     return extra <= bump_max or extra >= TWO_PI * radius or (line >= 4 * radius and extra >= (TWO_PI - 4) * radius)
 
 
-def scalar_windows(problem: RecoveryProblem, samples) -> np.ndarray:
+def scalar_windows(problem: RecoveryProblem, samples: RouteSamples) -> np.ndarray:
     params = problem.parameters
     feasible = np.zeros((len(problem.uavs), len(samples)), dtype=bool)
     for i, uav in enumerate(problem.uavs):
@@ -106,7 +110,7 @@ def table4_problem(uav_count: int) -> RecoveryProblem:
     return RecoveryProblem(uavs, route)
 
 
-def best_of(function, repeats: int) -> float:
+def best_of(function: Callable[[], object], repeats: int) -> float:
     best = math.inf
     for _ in range(repeats):
         start = time.perf_counter()

@@ -21,6 +21,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path as FilePath
+from typing import Any
 
 ROOT = FilePath(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -36,7 +37,7 @@ PEER_MAX_UAVS = 100
 class Run:
     wall_s: float
     peak_rss_mb: float
-    plan: dict | None
+    plan: dict[str, Any] | None  # the plan's JSON; None when `recovery plan` failed
     error: str
 
 

@@ -26,6 +26,7 @@ import time
 import tracemalloc
 import types
 from pathlib import Path as FilePath
+from typing import Any
 
 import numpy as np
 
@@ -35,6 +36,8 @@ sys.path.insert(0, str(ROOT))
 from gcs.scenario_io import to_problem  # noqa: E402
 from gcs.synthetic import SyntheticSwarm, synthetic_scenario  # noqa: E402
 from planner.local_search import earliest_window_order  # noqa: E402
+from planner.problem import RecoveryProblem  # noqa: E402
+from planner.route import RouteSamples  # noqa: E402
 from planner.schedule import ScheduleRules  # noqa: E402
 from planner.windows import compute_windows  # noqa: E402
 
@@ -43,8 +46,11 @@ SIZES = (30, 200, 1000)
 OLD_SIZES = (30, 200)           # at 1000 the old check cannot even start
 OLD_MEMORY_LIMIT_GB = 6.0
 
+# One measurement as the child prints it in JSON: figures and flags, or {"error": why}.
+Measurement = dict[str, float | str]
 
-def earliest_window_schedule(uav_count: int, seed: int = 0):
+
+def earliest_window_schedule(uav_count: int, seed: int = 0) -> tuple[RecoveryProblem, RouteSamples, np.ndarray]:
     problem = to_problem(synthetic_scenario(SyntheticSwarm(uav_count, seed)))
     windows = compute_windows(problem)
     table = windows.table
@@ -52,8 +58,11 @@ def earliest_window_schedule(uav_count: int, seed: int = 0):
     return problem, windows.samples, outcome.recovery_sample_index
 
 
-def old_planner_class():
-    """RendezvousPlanner as it was at OLD_COMMIT, importing its own separation module."""
+def old_planner_class() -> type[Any]:
+    """RendezvousPlanner as it was at OLD_COMMIT, importing its own separation module.
+
+    Loaded from git at run time, so it has no static type beyond being a class.
+    """
     def source(path: str) -> str:
         return subprocess.run(["git", "-C", str(ROOT), "show", f"{OLD_COMMIT}:{path}"], check=True,
                               capture_output=True, text=True).stdout
@@ -65,7 +74,8 @@ def old_planner_class():
         exec(compile(source(path).replace("from planner.separation import", "from old_separation import"),
                      f"{OLD_COMMIT}:{path}", "exec"), module.__dict__)
         modules[name] = module
-    return modules["old_rendezvous"].RendezvousPlanner
+    planner_class: type[Any] = modules["old_rendezvous"].RendezvousPlanner
+    return planner_class
 
 
 # ----------------------------------------------------------------------------- one measurement (child)
@@ -84,7 +94,7 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def measure(which: str, schedule_file: str) -> dict:
+def measure(which: str, schedule_file: str) -> Measurement:
     with open(schedule_file, "rb") as handle:
         problem, samples, recovery_sample = pickle.load(handle)
     if which == "old":
@@ -101,7 +111,7 @@ def measure(which: str, schedule_file: str) -> dict:
         return {"error": f"MemoryError after {time.perf_counter() - started:.1f} s "
                          f"(address space limited to {OLD_MEMORY_LIMIT_GB:g} GB)"}
     wall_s = time.perf_counter() - started
-    result = {"wall_s": wall_s, "safe": planned.separation.is_safe,
+    result: Measurement = {"wall_s": wall_s, "safe": planned.separation.is_safe,
               "conflicts": len(planned.separation.conflicts), "min_m": planned.separation.min_distance_m,
               "overall_m": planned.overall_min_distance_m}
     if which == "old":
@@ -119,8 +129,8 @@ def measure(which: str, schedule_file: str) -> dict:
     return result
 
 
-def run_child(which: str, schedule_file: str) -> dict:
-    def limit_memory():
+def run_child(which: str, schedule_file: str) -> Measurement:
+    def limit_memory() -> None:
         limit = int(OLD_MEMORY_LIMIT_GB * 2 ** 30)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
@@ -128,15 +138,16 @@ def run_child(which: str, schedule_file: str) -> dict:
                           text=True, preexec_fn=limit_memory if which == "old" else None)
     if done.returncode != 0:
         return {"error": (done.stderr.strip().splitlines() or ["failed"])[-1]}
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    measurement: Measurement = json.loads(done.stdout.strip().splitlines()[-1])
+    return measurement
 
 
 # ----------------------------------------------------------------------------- report
 
 
-def describe(result: dict, pairs_label: str) -> str:
+def describe(result: Measurement, pairs_label: str) -> str:
     if "error" in result:
-        return result["error"]
+        return str(result["error"])
     return (f"{result['wall_s']:7.2f} s  peak {result['peak_mb']:7.1f} MB (RSS +{result['rss_mb']:5.0f} MB)  "
             f"{pairs_label} {result['pairs']:>7}  exact {result['exact']:>7}  "
             f"{'safe' if result['safe'] else 'unsafe'} ({result['conflicts']} conflicts), "

@@ -26,17 +26,18 @@ from links.mavlink_dialect import get_mavutil  # noqa: E402
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "examples" / "swarm30_straight.json"
 
 
-def run_once(scenario: Path, speedup: float, wall_s: float) -> dict:
+def run_once(scenario: Path, speedup: float, wall_s: float) -> dict[str, float]:
     command = [sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--mavlink", "udpin:127.0.0.1:0",
                "--speedup", str(speedup)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, start_new_session=True,
                                cwd=Path(__file__).resolve().parents[1])
+    assert process.stdout is not None  # stdout=PIPE
     try:
         link = json.loads(process.stdout.readline())
         aircraft = len(link["system_ids"])
         connection = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{link['port']}", source_system=255,
                                                       source_component=190)
-        counts: collections.Counter = collections.Counter()
+        counts: collections.Counter[str] = collections.Counter()
         first_boot_ms: dict[int, tuple[float, int]] = {}
         last_boot_ms: dict[int, tuple[float, int]] = {}
         start = time.monotonic()

@@ -13,10 +13,12 @@ import argparse
 import math
 import statistics
 import time
+from typing import Any
 
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import GeodeticPoint, LocalFrame
 from links.mission_encoding import PROFILES, EncodingOptions, encode_path
+from links.mission_items import MissionItem
 from links.mission_upload import UploadOptions, upload_missions
 from planner.path import Path, Pose, Segment
 from sim.config import SimConfig
@@ -27,7 +29,7 @@ from sim.simulator import SimulatorProcess
 ORIGIN = {"lat_deg": 47.4, "lon_deg": 8.5, "alt_m": 488.0}
 
 
-def _scenario(uav_count: int) -> dict:
+def _scenario(uav_count: int) -> dict[str, Any]:
     uavs = [{"id": i + 1, "east_m": 5000.0 * (i % 6), "north_m": 5000.0 * (i // 6), "heading_deg": 45.0}
             for i in range(uav_count)]
     route = {"start": {"east_m": -20000.0, "north_m": -10000.0, "heading_deg": 90.0},
@@ -36,7 +38,7 @@ def _scenario(uav_count: int) -> dict:
             "recovery": {"service_time_s": 60.0}, "uavs": uavs, "origin": ORIGIN}
 
 
-def _missions(uav_count: int, profile: str, frame: LocalFrame):
+def _missions(uav_count: int, profile: str, frame: LocalFrame) -> dict[int, tuple[MissionItem, ...]]:
     missions = {}
     for index in range(uav_count):
         start = Pose(5000.0 * (index % 6), 5000.0 * (index // 6), math.radians(45.0))
@@ -46,7 +48,7 @@ def _missions(uav_count: int, profile: str, frame: LocalFrame):
     return missions
 
 
-def run_once(uav_count: int, drop_fraction: float, profile: str, seed: int) -> dict:
+def run_once(uav_count: int, drop_fraction: float, profile: str, seed: int) -> dict[str, Any]:
     frame = LocalFrame(GeodeticPoint(**ORIGIN))
     missions = _missions(uav_count, profile, frame)
     config = SimConfig(parse_scenario(_scenario(uav_count)), link_urls=("udpin:127.0.0.1:0",),
