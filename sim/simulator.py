@@ -59,6 +59,41 @@ class RunStatistics:
 
 
 class Simulator:
+    """Every aircraft of a scenario, flown in fixed steps, each a simulated autopilot speaking MAVLink over UDP.
+
+    The UAVs (system id = UAV id) start where the scenario puts them and hold course until given a mission; the
+    mother aircraft flies its route, stored as her mission. Construction binds the sockets, so their ports are
+    known at once (`addresses`); `run` flies, in the calling thread; `close` releases the sockets. One thread
+    only: for a background thread use `SimulatorProcess`; `run_simulator` builds, runs and closes in one call.
+
+    Parameters
+    ----------
+    config : SimConfig
+        The scenario and the settings: MAVLink URLs or one port per vehicle, speedup, step, duration, signing
+        key, loss, telemetry rates, mission storage.
+
+    Raises
+    ------
+    ConfigError
+        A MAVLink URL is malformed or its address cannot be bound (the message names it); the sockets bound
+        before it are closed again.
+
+    Examples
+    --------
+    >>> import threading
+    >>> from sim.config import SimConfig
+    >>> from sim.scenario import parse_scenario
+    >>> scenario = parse_scenario({"uavs": [{"id": 1, "east_m": 0, "north_m": 0, "heading_deg": 0}],
+    ...     "mother": {"route": {"start": {"east_m": 0, "north_m": -3000, "heading_deg": 0},
+    ...                          "segments": [{"kind": "line", "length_m": 6000}]}}})
+    >>> simulator = Simulator(SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=0.0, duration_s=10.0))
+    >>> sorted(simulator.snapshots())  # UAV 1 and the mother, at the default system id 250
+    [1, 250]
+    >>> simulator.run(threading.Event()).steps  # 10 s of simulated time in steps of 0.1 s, flat out
+    100
+    >>> simulator.close()
+    """
+
     def __init__(self, config: SimConfig):
         self.config = config
         scenario = config.scenario
@@ -158,6 +193,20 @@ class Simulator:
         return {sysid: aircraft.snapshot() for sysid, aircraft in self.aircraft.items()}
 
     def close(self) -> None:
+        """Close every socket; the simulator sends and receives nothing after this. Closing twice is harmless.
+
+        Examples
+        --------
+        >>> from sim.config import SimConfig
+        >>> from sim.scenario import parse_scenario
+        >>> scenario = parse_scenario({"uavs": [{"id": 1, "east_m": 0, "north_m": 0, "heading_deg": 0}],
+        ...     "mother": {"route": {"start": {"east_m": 0, "north_m": -3000, "heading_deg": 0},
+        ...                          "segments": [{"kind": "line", "length_m": 6000}]}}})
+        >>> simulator = Simulator(SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",)))
+        >>> simulator.close()
+        >>> simulator.links[0].sock.fileno()  # a closed socket
+        -1
+        """
         for link in self.links:
             link.close()
 
@@ -192,7 +241,45 @@ class Simulator:
             vehicle_link.service(now_s)
 
     def run(self, stop: threading.Event, on_progress: Callable[[Simulator], None] | None = None) -> RunStatistics:
-        """Run until `stop` is set or duration_s of simulated time has passed."""
+        """Fly until `stop` is set or duration_s of simulated time has passed, in this thread.
+
+        Simulated time is kept at speedup x wall time (flat out with speedup 0); MAVLink I/O is served at
+        least every 20 ms of wall time. A loop that falls behind does not sprint later to catch up: the
+        achieved speedup is reported instead. The sockets stay open: call `close` afterwards.
+
+        Parameters
+        ----------
+        stop : threading.Event
+            Set it (from another thread) to end the run after the current pass.
+        on_progress : callable, optional
+            Called with this simulator about every 50 ms of wall time, and once at the end: where other
+            threads get their snapshots from.
+
+        Returns
+        -------
+        RunStatistics
+            Simulated and wall time, steps taken, frames sent, and the achieved speedup.
+
+        Raises
+        ------
+        Exception
+            Whatever `on_progress` raises ends the run and propagates. Malformed or hostile MAVLink input
+            never does: it is dropped and counted (`counters`).
+
+        Examples
+        --------
+        >>> import threading
+        >>> from sim.config import SimConfig
+        >>> from sim.scenario import parse_scenario
+        >>> scenario = parse_scenario({"uavs": [{"id": 1, "east_m": 0, "north_m": 0, "heading_deg": 0}],
+        ...     "mother": {"route": {"start": {"east_m": 0, "north_m": -3000, "heading_deg": 0},
+        ...                          "segments": [{"kind": "line", "length_m": 6000}]}}})
+        >>> simulator = Simulator(SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=0.0, duration_s=5.0))
+        >>> statistics = simulator.run(threading.Event())
+        >>> simulator.close()
+        >>> statistics.sim_time_s, statistics.steps
+        (5.0, 50)
+        """
         config = self.config
         speedup = config.speedup
         dt = config.step_s
@@ -238,9 +325,32 @@ class Simulator:
 
 
 class SimulatorProcess:
-    """The simulator on a background thread, with a clean stop. Use as a context manager.
+    """The simulator on a background thread, with a clean stop: how tests and the service fly it.
 
-    Construction binds the sockets (so ports are known at once); start() starts flying.
+    Construction binds the sockets (so ports are known at once); `start` starts flying; `stop` ends the run and
+    closes the sockets. As a context manager it starts on entry and stops on exit. Other threads read what the
+    flying thread publishes about every 50 ms: `snapshot`, `events`, `counters`, `sim_time_s`.
+
+    Parameters
+    ----------
+    config : SimConfig
+        The scenario and the simulator's settings (see `Simulator`).
+
+    Raises
+    ------
+    ConfigError
+        A MAVLink URL is malformed or its address cannot be bound (the message names it).
+
+    Examples
+    --------
+    >>> from sim.config import SimConfig
+    >>> from sim.scenario import parse_scenario
+    >>> scenario = parse_scenario({"uavs": [{"id": 1, "east_m": 0, "north_m": 0, "heading_deg": 0}],
+    ...     "mother": {"route": {"start": {"east_m": 0, "north_m": -3000, "heading_deg": 0},
+    ...                          "segments": [{"kind": "line", "length_m": 6000}]}}})
+    >>> with SimulatorProcess(SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=0.0)) as process:
+    ...     process.port_of(1) > 0 and process.mother_system_id
+    250
     """
 
     def __init__(self, config: SimConfig):
@@ -269,6 +379,30 @@ class SimulatorProcess:
         return self._simulator.mother.system_id
 
     def start(self) -> SimulatorProcess:
+        """Start flying on a daemon thread; call once. Returns immediately.
+
+        Returns
+        -------
+        SimulatorProcess
+            This process, so that `SimulatorProcess(config).start()` can be kept in one name.
+
+        Raises
+        ------
+        RuntimeError
+            The thread cannot be started (threading's own error, e.g. no resources for a new thread).
+
+        Examples
+        --------
+        >>> from sim.config import SimConfig
+        >>> from sim.scenario import parse_scenario
+        >>> scenario = parse_scenario({"uavs": [{"id": 1, "east_m": 0, "north_m": 0, "heading_deg": 0}],
+        ...     "mother": {"route": {"start": {"east_m": 0, "north_m": -3000, "heading_deg": 0},
+        ...                          "segments": [{"kind": "line", "length_m": 6000}]}}})
+        >>> process = SimulatorProcess(SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",))).start()
+        >>> process.is_running()
+        True
+        >>> process.stop()
+        """
         self._thread = threading.Thread(target=self._run, name="sitl-simulator", daemon=True)
         self._thread.start()
         return self
@@ -310,6 +444,35 @@ class SimulatorProcess:
         return self._thread is not None and self._thread.is_alive()
 
     def stop(self, timeout_s: float = 5.0) -> None:
+        """End the run and close the sockets; report a failure of the flying thread. Safe to call twice.
+
+        Parameters
+        ----------
+        timeout_s : float
+            How long to wait, in wall seconds, for the thread to finish its pass (it closes the sockets
+            itself); a thread still busy after that is left to end on its own (it is a daemon).
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        RuntimeError
+            The flying thread failed; the original error is its cause (``__cause__``).
+
+        Examples
+        --------
+        >>> from sim.config import SimConfig
+        >>> from sim.scenario import parse_scenario
+        >>> scenario = parse_scenario({"uavs": [{"id": 1, "east_m": 0, "north_m": 0, "heading_deg": 0}],
+        ...     "mother": {"route": {"start": {"east_m": 0, "north_m": -3000, "heading_deg": 0},
+        ...                          "segments": [{"kind": "line", "length_m": 6000}]}}})
+        >>> process = SimulatorProcess(SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=0.0)).start()
+        >>> process.stop()
+        >>> process.is_running(), process.statistics is not None
+        (False, True)
+        """
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout_s)
@@ -327,7 +490,40 @@ class SimulatorProcess:
 
 def run_simulator(config: SimConfig, stop: threading.Event | None = None,
                   on_progress: Callable[[Simulator], None] | None = None) -> RunStatistics:
-    """Run in this thread until stopped (or duration_s). Closes the sockets on the way out."""
+    """Fly a simulator in this thread until `stop` is set or duration_s has passed, then close its sockets.
+
+    `Simulator`, `run` and `close` in one call, for a caller that only waits for the end.
+
+    Parameters
+    ----------
+    config : SimConfig
+        The scenario and the simulator's settings (see `Simulator`).
+    stop : threading.Event, optional
+        Set it (from another thread or a signal handler) to end the run; without one it ends at duration_s,
+        or never.
+    on_progress : callable, optional
+        Called with the simulator about every 50 ms of wall time, and once at the end.
+
+    Returns
+    -------
+    RunStatistics
+        Simulated and wall time, steps taken, frames sent, and the achieved speedup.
+
+    Raises
+    ------
+    ConfigError
+        A MAVLink URL is malformed or its address cannot be bound (the message names it).
+
+    Examples
+    --------
+    >>> from sim.config import SimConfig
+    >>> from sim.scenario import parse_scenario
+    >>> scenario = parse_scenario({"uavs": [{"id": 1, "east_m": 0, "north_m": 0, "heading_deg": 0}],
+    ...     "mother": {"route": {"start": {"east_m": 0, "north_m": -3000, "heading_deg": 0},
+    ...                          "segments": [{"kind": "line", "length_m": 6000}]}}})
+    >>> run_simulator(SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=0.0, duration_s=2.0)).steps
+    20
+    """
     simulator = Simulator(config)
     try:
         return simulator.run(stop or threading.Event(), on_progress)

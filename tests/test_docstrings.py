@@ -17,6 +17,9 @@ ENTRY_POINTS = [
     ("planner.order_search", "search_order"),
     ("planner.bounds", "closing_upper_bound"),
     ("planner.schedule", "ScheduleRules"),
+    ("sim.simulator", "Simulator"),
+    ("sim.simulator", "SimulatorProcess"),
+    ("sim.simulator", "run_simulator"),
 ]
 DOCTEST_MODULES = sorted({module for module, _ in ENTRY_POINTS})
 
