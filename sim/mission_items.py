@@ -1,14 +1,16 @@
 """Mission items as the autopilot stores them: MISSION_ITEM_INT fields, as values.
 
 The numbers below are MAVLink's (common.xml); they are spelled out here so the pure flight code does
-not need pymavlink. Latitude/longitude are stored as degE7 integers, exactly as received, so a
-download returns bit for bit what was uploaded.
+not need pymavlink. Latitude/longitude are stored as degE7 integers (links.mission_items' scaling), exactly
+as received, so a download returns bit for bit what was uploaded.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from links.mission_items import from_deg_e7
 
 # MAV_CMD
 NAV_WAYPOINT = 16
@@ -69,16 +71,20 @@ class MissionItem:
 
     @property
     def lat_deg(self) -> float:
-        return self.x / 1e7
+        return from_deg_e7(self.x)
 
     @property
     def lon_deg(self) -> float:
-        return self.y / 1e7
+        return from_deg_e7(self.y)
 
     @property
-    def has_position(self) -> bool:
-        """ArduPilot's convention, kept here: a nav item at lat/lon 0/0 means 'where the vehicle is'."""
-        return not (self.x == 0 and self.y == 0)
+    def is_at_null_island(self) -> bool:
+        """Whether x/y are lat/lon 0/0 exactly: on a nav item, ArduPilot's way of saying 'where the vehicle is'.
+
+        Not links.mission_items' is_position (whether the command carries a position at all). Whether 0/0
+        is read as the vehicle's own position is the navigator's decision: near 0/0 it is a real place.
+        """
+        return self.x == 0 and self.y == 0
 
 
 def validate_item(item: MissionItem) -> int:

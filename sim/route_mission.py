@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import math
 
+from links.geodesy import GeodeticPoint
+from links.mission_items import to_deg_e7
 from planner.path import Path, Segment, advance_pose
 from sim import mission_items as mi
-from sim.geodesy import GeoOrigin, local_to_latlon
+from sim.geodesy import local_to_latlon
 
 _MAX_ARC_PIECE_RAD = math.pi
 # Segments shorter than this are corners, not legs: a route decoded from a mission (links.mission_encoding)
@@ -27,7 +29,7 @@ def _split(segment: Segment) -> list[Segment]:
     return [Segment(segment.curvature_per_m, segment.length_m / pieces)] * pieces
 
 
-def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: GeoOrigin) -> tuple[mi.MissionItem, ...]:
+def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: GeodeticPoint) -> tuple[mi.MissionItem, ...]:
     items: list[mi.MissionItem] = []
 
     def add(frame: int, command: int, params: tuple[float, float, float, float], x: int, y: int, z: float) -> None:
@@ -35,8 +37,8 @@ def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: GeoOrig
 
     def add_nav(command: int, param1: float, east_m: float, north_m: float) -> None:
         latlon = local_to_latlon(east_m, north_m, origin)
-        add(mi.FRAME_GLOBAL_RELATIVE_ALT_INT, command, (param1, 0.0, 0.0, 0.0), round(latlon.lat_deg * 1e7),
-            round(latlon.lon_deg * 1e7), up_m)
+        add(mi.FRAME_GLOBAL_RELATIVE_ALT_INT, command, (param1, 0.0, 0.0, 0.0), to_deg_e7(latlon.lat_deg),
+            to_deg_e7(latlon.lon_deg), up_m)
 
     add(mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, (0.0, speed_m_s, -1.0, 0.0), 0, 0, 0.0)
     pose = route.start

@@ -5,7 +5,7 @@ and ignores every other field, so the scenario format can grow without breaking 
 only `mother.route` and `uavs` are required; the rest defaults to the planner's values
 (planner.problem.RecoveryParameters). Airspeeds must be the planner's (1 to 1000 m/s). Headings in the
 file are compass degrees (0 = north, clockwise); positions are metres in the local east/north plane
-around `origin` (default: sim.geodesy's documented origin).
+around `origin` (default: links.geodesy's DEFAULT_ORIGIN, as on the ground side).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
+from links.geodesy import DEFAULT_ORIGIN, GeodeticPoint
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
 from planner.problem import MAX_SPEED_M_S, MIN_SPEED_M_S, RecoveryParameters
 from sim.errors import ScenarioError
-from sim.geodesy import GeoOrigin
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,7 +39,7 @@ class SimScenario:
     mother_route: Path
     service_time_s: float
     uavs: tuple[UavStart, ...]
-    origin: GeoOrigin
+    origin: GeodeticPoint
     mother_system_id: int | None = None  # the scenario's mother.system_id, when it gives one
 
 
@@ -80,21 +80,22 @@ def parse_scenario(document: dict[str, Any]) -> SimScenario:
     )
 
 
-def _object(parent: dict, key: str, field: str | None = None) -> dict:
+def _object(parent: dict[str, Any], key: str, field: str | None = None) -> dict[str, Any]:
     value = parent.get(key)
     if not isinstance(value, dict):
         raise ScenarioError(field or key, "missing or not a JSON object")
     return value
 
 
-def _optional_object(parent: dict, key: str) -> dict:
+def _optional_object(parent: dict[str, Any], key: str) -> dict[str, Any]:
     value = parent.get(key, {})
     if not isinstance(value, dict):
         raise ScenarioError(key, "must be a JSON object")
     return value
 
 
-def _number(parent: dict, key: str, field: str, minimum: float | None = None, default: float | None = None) -> float:
+def _number(parent: dict[str, Any], key: str, field: str, minimum: float | None = None,
+            default: float | None = None) -> float:
     value = parent.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ScenarioError(field, f"must be a finite number, got {value!r}")
@@ -103,14 +104,14 @@ def _number(parent: dict, key: str, field: str, minimum: float | None = None, de
     return float(value)
 
 
-def _positive(parent: dict, key: str, field: str, default: float | None = None) -> float:
+def _positive(parent: dict[str, Any], key: str, field: str, default: float | None = None) -> float:
     value = _number(parent, key, field, default=default)
     if value <= 0:
         raise ScenarioError(field, f"must be positive, got {value}")
     return value
 
 
-def _airspeed(parent: dict, key: str, field: str, default: float) -> float:
+def _airspeed(parent: dict[str, Any], key: str, field: str, default: float) -> float:
     value = _number(parent, key, field, default=default)
     if not MIN_SPEED_M_S <= value <= MAX_SPEED_M_S:
         raise ScenarioError(field, f"must be an airspeed between {MIN_SPEED_M_S:g} and {MAX_SPEED_M_S:g} m/s, "
@@ -118,30 +119,30 @@ def _airspeed(parent: dict, key: str, field: str, default: float) -> float:
     return value
 
 
-def _optional_system_id(parent: dict, key: str, field: str) -> int | None:
-    value = parent.get(key)
-    if value is None:
-        return None
+def _system_id(value: Any, field: str) -> int:
+    # 0 is MAVLink's broadcast address and 255 the ground station's by convention: neither can be a vehicle.
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 254:
         raise ScenarioError(field, f"must be an integer MAVLink system id in 1..254, got {value!r}")
     return value
 
 
+def _optional_system_id(parent: dict[str, Any], key: str, field: str) -> int | None:
+    value = parent.get(key)
+    return None if value is None else _system_id(value, field)
+
+
 def _uav_start(entry: Any, field: str) -> UavStart:
     if not isinstance(entry, dict):
         raise ScenarioError(field, "must be a JSON object")
-    uav_id = entry.get("id")
-    if isinstance(uav_id, bool) or not isinstance(uav_id, int) or not 1 <= uav_id <= 254:
-        raise ScenarioError(f"{field}.id", f"must be an integer MAVLink system id in 1..254, got {uav_id!r}")
     return UavStart(
-        uav_id=uav_id,
+        uav_id=_system_id(entry.get("id"), f"{field}.id"),
         east_m=_number(entry, "east_m", f"{field}.east_m"),
         north_m=_number(entry, "north_m", f"{field}.north_m"),
         heading_deg=_number(entry, "heading_deg", f"{field}.heading_deg"),
     )
 
 
-def _route(route: dict, field: str) -> Path:
+def _route(route: dict[str, Any], field: str) -> Path:
     start = _object(route, "start", f"{field}.start")
     pose = Pose(
         _number(start, "east_m", f"{field}.start.east_m"),
@@ -172,14 +173,14 @@ def _segment(entry: Any, field: str) -> Segment:
     raise ScenarioError(f"{field}.kind", f"must be 'line' or 'arc', got {kind!r}")
 
 
-def _origin(value: Any) -> GeoOrigin:
+def _origin(value: Any) -> GeodeticPoint:
     if value is None:
-        return GeoOrigin()
+        return DEFAULT_ORIGIN
     if not isinstance(value, dict):
         raise ScenarioError("origin", "must be a JSON object {lat_deg, lon_deg, alt_m}")
     lat = _number(value, "lat_deg", "origin.lat_deg")
     lon = _number(value, "lon_deg", "origin.lon_deg")
     if not (-90 < lat < 90 and -180 <= lon <= 180):
         raise ScenarioError("origin", f"lat/lon out of range: {lat}, {lon}")
-    alt = _number(value, "alt_m", "origin.alt_m") if "alt_m" in value else GeoOrigin().alt_m
-    return GeoOrigin(lat, lon, alt)
+    alt = _number(value, "alt_m", "origin.alt_m") if "alt_m" in value else DEFAULT_ORIGIN.alt_m
+    return GeodeticPoint(lat, lon, alt)

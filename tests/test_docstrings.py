@@ -21,6 +21,9 @@ ENTRY_POINTS = [
     ("gcs.scenario_io", "load_problem"),
     ("links.mission_upload", "upload_missions"),
     ("links.telemetry", "TelemetryRegistry"),
+    ("sim.simulator", "Simulator"),
+    ("sim.simulator", "SimulatorProcess"),
+    ("sim.simulator", "run_simulator"),
 ]
 DOCTEST_MODULES = sorted({module for module, _ in ENTRY_POINTS})
 
