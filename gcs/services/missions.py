@@ -25,7 +25,7 @@ from gcs.errors import ServiceError
 from gcs.schemas import PlanModel, UavPlanModel
 from gcs.services.live_problem import frame_of
 from links.geodesy import GeodesyError
-from links.mission_encoding import EncodingError, EncodingOptions, count_items, encode_path
+from links.mission_encoding import EncodingError, EncodingOptions, MissionProfile, count_items, encode_path
 from links.mission_files import write_qgc_plan_text, write_wpl_text
 from links.mission_items import MissionItem
 from planner.path import Path
@@ -63,7 +63,7 @@ class MissionBuildTimeoutError(ServiceError, RuntimeError):
 
 @dataclass(frozen=True)
 class MissionSettings:
-    profile: str = "arc"
+    profile: MissionProfile = MissionProfile.ARC
     altitude_m: float = 100.0
     leading_home_item: bool = False
     chord_tolerance_m: float = 1.0
@@ -78,7 +78,7 @@ class BuiltMission:
     items: tuple[MissionItem, ...]
     path_length_m: float
     mission_length_m: float
-    profile: str = "arc"
+    profile: MissionProfile = MissionProfile.ARC
     chord_tolerance_m: float = 1.0
     cruise_speed_m_s: float | None = None  # the plan's UAV speed, for QGroundControl's .plan header
 
@@ -121,7 +121,7 @@ def check_mission_size(plan: PlanModel, uav_id: int, settings: MissionSettings, 
         why = ("RECOVERY_MAX_MISSION_ITEMS" if max_items < MAVLINK_MAX_MISSION_ITEMS
                else "MAVLink counts mission items in 16 bits")
         raise MissionTooLargeError(
-            f"UAV {uav_id}: its mission would hold {count} items with profile {settings.profile!r} and "
+            f"UAV {uav_id}: its mission would hold {count} items with profile '{settings.profile}' and "
             f"chord_tolerance_m {settings.chord_tolerance_m:g}, more than the {cap} allowed ({why}): raise "
             "chord_tolerance_m, or use profile 'arc' (or 'loiter' for full circles)")
     return count
@@ -135,8 +135,10 @@ def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> Bu
         encoded = encode_path(path, frame_of(plan.origin), options)
     except (EncodingError, GeodesyError) as error:
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
-    return BuiltMission(uav_id, system_id_of(entry), encoded.items, encoded.path_length_m, encoded.mission_length_m,
-                        encoded.profile, encoded.chord_tolerance_m, plan.uav.speed_m_s)
+    return BuiltMission(uav_id=uav_id, system_id=system_id_of(entry), items=encoded.items,
+                        path_length_m=encoded.path_length_m, mission_length_m=encoded.mission_length_m,
+                        profile=encoded.profile, chord_tolerance_m=encoded.chord_tolerance_m,
+                        cruise_speed_m_s=plan.uav.speed_m_s)
 
 
 def mission_text(mission: BuiltMission, file_format: str) -> str:

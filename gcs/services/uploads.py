@@ -86,9 +86,11 @@ class UploadService:
         MissionTooLargeError (422) for an oversized mission, MissionBuildTimeoutError (504)."""
         plan = record.plan
         uav_ids = request.uav_ids if request.uav_ids is not None else [u.id for u in plan.uavs if u.recovered]
-        settings = MissionSettings(request.profile, request.altitude_m if request.altitude_m is not None
-                                   else self._default_altitude_m, request.leading_home_item, request.chord_tolerance_m,
-                                   request.loiter_radius_step_m)
+        altitude_m = request.altitude_m if request.altitude_m is not None else self._default_altitude_m
+        settings = MissionSettings(profile=request.profile, altitude_m=altitude_m,
+                                   leading_home_item=request.leading_home_item,
+                                   chord_tolerance_m=request.chord_tolerance_m,
+                                   loiter_radius_step_m=request.loiter_radius_step_m)
         # A UAV id doubles as its system id when none is given, and ids go far beyond MAVLink's one byte.
         unaddressable = [uav_id for uav_id in uav_ids if not 1 <= system_id_of(uav_plan(plan, uav_id)) <= 255]
         if unaddressable:

@@ -22,6 +22,7 @@ from gcs.deps import ServicesDep
 from gcs.schemas import MAX_UAV_ID, ScenarioModel
 from gcs.services.missions import FORMATS, MissionSettings
 from gcs.services.plans import PLOT_NAMES, render_plot
+from links.mission_encoding import MissionProfile
 
 router = APIRouter(prefix="/plans", tags=["plans"])
 
@@ -82,7 +83,7 @@ _MISSION_CONTENT = {"application/json": {"schema": {"type": "object"}}, "text/pl
             responses={200: {"content": _MISSION_CONTENT, "description": "the mission file"},
                        **error_responses(404, 409, 503, 504)})
 async def get_mission(services: ServicesDep, plan_id: str, uav_id: Annotated[int, Path(ge=1, le=MAX_UAV_ID)],
-                      profile: Annotated[Literal["arc", "loiter", "waypoints"], Query()] = "arc",
+                      profile: Annotated[MissionProfile, Query()] = MissionProfile.ARC,
                       format: Annotated[Literal["json", "plan", "wpl"], Query()] = "json",
                       altitude_m: Annotated[MissionAltitudeM | None, Query()] = None,
                       leading_home_item: bool = False,
@@ -92,7 +93,8 @@ async def get_mission(services: ServicesDep, plan_id: str, uav_id: Annotated[int
     same options as an upload (ArduPlane: `profile=loiter&leading_home_item=true&loiter_radius_step_m=10`)."""
     record = await services.plans.get(plan_id)
     altitude = altitude_m if altitude_m is not None else services.settings.mission_altitude_m
-    settings = MissionSettings(profile, altitude, leading_home_item, chord_tolerance_m, loiter_radius_step_m)
+    settings = MissionSettings(profile=profile, altitude_m=altitude, leading_home_item=leading_home_item,
+                               chord_tolerance_m=chord_tolerance_m, loiter_radius_step_m=loiter_radius_step_m)
     _mission, text = await services.missions.text(record.plan, uav_id, settings, format)
     suffix = {"json": "json", "plan": "plan", "wpl": "waypoints"}[format]
     return Response(text, media_type=FORMATS[format],
