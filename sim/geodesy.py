@@ -32,8 +32,7 @@ def local_to_latlon(east_m: float, north_m: float, origin: GeodeticPoint) -> Lat
     """
     try:
         # Built per call rather than cached in module state: it costs two comparisons, next to a reckoning.
-        # unused-ignore: so that this line needs no change once links.geodesy is annotated (it is not yet).
-        lat, lon, _alt = LocalFrame(origin).to_geodetic(float(east_m), float(north_m))  # type: ignore[no-untyped-call, unused-ignore]
+        lat, lon, _alt = LocalFrame(origin).to_geodetic(float(east_m), float(north_m))
     except GeodesyError:
         azimuth_deg = math.degrees(math.atan2(east_m, north_m)) % 360.0
         lat, lon = vincenty.vreckon(origin.lat_deg, origin.lon_deg, math.hypot(east_m, north_m), azimuth_deg)

@@ -303,8 +303,7 @@ class Navigator:
         """A position in the local plane; GeodesyError (a ValueError) beyond the local frame's range."""
         # Built per call rather than held: around an origin LocalFrame refuses (too near a pole) each item
         # position is then refused as out of range, and the vehicle still flies.
-        # unused-ignore: so that this line needs no change once links.geodesy is annotated (it is not yet).
-        east_m, north_m, _up_m = LocalFrame(self.origin).to_local(lat_deg, lon_deg)  # type: ignore[no-untyped-call, unused-ignore]
+        east_m, north_m, _up_m = LocalFrame(self.origin).to_local(lat_deg, lon_deg)
         return LocalPoint(east_m, north_m)
 
     @property
