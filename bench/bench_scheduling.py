@@ -90,10 +90,12 @@ def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int) -> tuple[f
     random.seed(seed)
     n = table.uav_count
     fitness_time = [0.0]
+    # Built once: ScheduleRules checks its table when made, and the old evaluate_sequence call made no such check.
+    schedule_rules = rules(table)
 
     def evaluate(individual: list[int]) -> tuple[float]:
         started = time.perf_counter()
-        value = rules(table).evaluate(individual).objective
+        value = schedule_rules.evaluate(individual).objective
         fitness_time[0] += time.perf_counter() - started
         return (value,)
 

@@ -37,15 +37,23 @@ def _at(frame, east_m: float, north_m: float) -> tuple[float, float]:
     return float(lat), float(lon)
 
 
+def _mother_at(frame, east_m: float, north_m: float, heading_deg: float = 90.0):
+    """The mother (system 250) at 150 m/s, reported at vehicle time 1000 s."""
+    lat, lon = _at(frame, east_m, north_m)
+    return view(250, role=ROLE_MOTHER, lat_deg=lat, lon_deg=lon, heading_deg=heading_deg, speed_m_s=150.0,
+                pose_utc_s=1000.0)
+
+
+def _uav_at(frame, system_id: int, east_m: float, north_m: float, **state):
+    """A UAV flying north at 100 m/s, reported at vehicle time 1000 s unless `state` says otherwise."""
+    lat, lon = _at(frame, east_m, north_m)
+    return view(system_id, **({"lat_deg": lat, "lon_deg": lon, "heading_deg": 0.0, "speed_m_s": 100.0,
+                               "pose_utc_s": 1000.0} | state))
+
+
 def test_live_scenario_at_the_epoch():
     frame = frame_of(ORIGIN)
-    mother_lat, mother_lon = _at(frame, 1500.0, 0.0)
-    uav_lat, uav_lon = _at(frame, 20_000.0, 3000.0)
-    vehicles = {
-        250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0, speed_m_s=150.0,
-                  pose_utc_s=1000.0),
-        7: view(7, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=1002.0),
-    }
+    vehicles = {250: _mother_at(frame, 1500.0, 0.0), 7: _uav_at(frame, 7, 20_000.0, 3000.0, pose_utc_s=1002.0)}
     request = LivePlanRequest(source="live", lead_time_s=60.0, origin=ORIGIN)
     live = build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, OriginModel(), 30.0, 3.0)
     assert live.epoch_utc_s == pytest.approx(1062.0)  # newest report + lead time
@@ -65,14 +73,8 @@ def test_live_scenario_at_the_epoch():
 def test_prediction_follows_the_course_over_ground_not_the_heading():
     # Crabbing in a crosswind: nose at 90 deg, but the aircraft moves along 80 deg.
     frame = frame_of(ORIGIN)
-    mother_lat, mother_lon = _at(frame, 1500.0, 0.0)
-    uav_lat, uav_lon = _at(frame, 0.0, 0.0)
-    vehicles = {
-        250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0, speed_m_s=150.0,
-                  pose_utc_s=1000.0),
-        7: view(7, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=90.0, course_deg=80.0, speed_m_s=100.0,
-                pose_utc_s=1000.0),
-    }
+    vehicles = {250: _mother_at(frame, 1500.0, 0.0),
+                7: _uav_at(frame, 7, 0.0, 0.0, heading_deg=90.0, course_deg=80.0)}
     live = build_live_scenario(LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN), vehicles, 250,
                                EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
     (uav,) = live.scenario.uavs
@@ -103,13 +105,10 @@ def test_a_stale_uav_blocks_only_plans_that_name_it():
     # A one-off spoofed HEARTBEAT (UAV 77, no position) and a UAV gone quiet (UAV 2) stay in the registry until
     # they expire; a plan that names no UAVs plans the fresh one and says whom it left out.
     frame = frame_of(ORIGIN)
-    mother_lat, mother_lon = _at(frame, 1500.0, 0.0)
-    uav_lat, uav_lon = _at(frame, 20_000.0, 3000.0)
     vehicles = {
-        250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0, speed_m_s=150.0,
-                  pose_utc_s=1000.0),
-        1: view(1, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=1000.0),
-        2: view(2, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=990.0, age_s=9.0),
+        250: _mother_at(frame, 1500.0, 0.0),
+        1: _uav_at(frame, 1, 20_000.0, 3000.0),
+        2: _uav_at(frame, 2, 20_000.0, 3000.0, pose_utc_s=990.0, age_s=9.0),
         77: view(77, has_pose=False, pose_utc_s=None),
     }
     live = build_live_scenario(LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN), vehicles, 250,
@@ -121,15 +120,9 @@ def test_a_stale_uav_blocks_only_plans_that_name_it():
 
 def test_a_mother_off_or_against_her_route_is_refused():
     frame = frame_of(ORIGIN)
-    uav_lat, uav_lon = _at(frame, 20_000.0, 3000.0)
     request = LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN)
     for east_m, north_m, heading_deg, message in ((1500.0, 0.0, 270.0, "against"), (1500.0, 5000.0, 90.0, "5000 m")):
-        mother_lat, mother_lon = _at(frame, east_m, north_m)
-        vehicles = {
-            250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=heading_deg,
-                      speed_m_s=150.0, pose_utc_s=1000.0),
-            7: view(7, lat_deg=uav_lat, lon_deg=uav_lon, heading_deg=0.0, speed_m_s=100.0, pose_utc_s=1000.0),
-        }
+        vehicles = {250: _mother_at(frame, east_m, north_m, heading_deg), 7: _uav_at(frame, 7, 20_000.0, 3000.0)}
         with pytest.raises(RouteTrackingError, match=message):
             build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
 

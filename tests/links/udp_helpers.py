@@ -11,6 +11,7 @@ import select
 import socket
 import threading
 import time
+from typing import Self
 
 import numpy as np
 
@@ -29,7 +30,31 @@ def free_tcp_port() -> int:
         return probe.getsockname()[1]
 
 
-class LossyUdpProxy:
+class BackgroundPeer:
+    """A test peer whose `_run` loop serves on a daemon thread for as long as it is used as a context manager;
+    `_run` returns once `_stop` is set, is waited for at most 2 s, and then `_close` releases its sockets."""
+
+    def __init__(self, thread_name: str):
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=thread_name, daemon=True)
+
+    def __enter__(self) -> Self:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self._close()
+
+    def _run(self) -> None:
+        raise NotImplementedError
+
+    def _close(self) -> None:
+        raise NotImplementedError
+
+
+class LossyUdpProxy(BackgroundPeer):
     """Vehicles send to `port`; each vehicle address gets its own socket towards the ground station at
     `gcs_port`, so the ground station sees one peer per vehicle. Each datagram, either way, is dropped
     with probability `drop_fraction` (seeded)."""
@@ -43,18 +68,11 @@ class LossyUdpProxy:
         self.port = self._vehicle_side.getsockname()[1]
         self._towards_gcs: dict[tuple, socket.socket] = {}
         self._vehicle_of: dict[socket.socket, tuple] = {}
-        self._stop = threading.Event()
         self.forwarded = 0
         self.dropped = 0
-        self._thread = threading.Thread(target=self._run, name="lossy-proxy", daemon=True)
+        super().__init__("lossy-proxy")
 
-    def __enter__(self) -> LossyUdpProxy:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
+    def _close(self) -> None:
         for sock in [self._vehicle_side, *self._towards_gcs.values()]:
             sock.close()
 
@@ -84,7 +102,7 @@ class LossyUdpProxy:
                         self._vehicle_side.sendto(data, self._vehicle_of[sock])
 
 
-class FakeVehicle:
+class FakeVehicle(BackgroundPeer):
     """A minimal vehicle on udpout to a ground station: heartbeat, position, and the vehicle side of the
     mission protocol with switchable misbehaviour."""
 
@@ -118,16 +136,9 @@ class FakeVehicle:
         self.custom_mode = 0
         self._staging: dict[int, object] = {}
         self._expected = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=f"fake-vehicle-{system_id}", daemon=True)
+        super().__init__(f"fake-vehicle-{system_id}")
 
-    def __enter__(self) -> FakeVehicle:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
+    def _close(self) -> None:
         self.connection.close()
 
     def _request(self, seq: int) -> None:

@@ -21,6 +21,7 @@ from sim.scenario import parse_scenario
 from sim.simulator import SimulatorProcess
 from tests.links.path_fixtures import random_path
 from tests.links.sim_fixtures import ORIGIN
+from tests.links.udp_helpers import BackgroundPeer
 
 FRAME = LocalFrame(GeodeticPoint(ORIGIN["lat_deg"], ORIGIN["lon_deg"], ORIGIN["alt_m"]))
 GRID_SPACING_M = 5000.0
@@ -73,7 +74,7 @@ def service_settings(**values) -> Settings:
     return Settings(_env_file=None, **values)
 
 
-class ChattyDeafVehicle:
+class ChattyDeafVehicle(BackgroundPeer):
     """A pymavlink vehicle on udpout to a ground station that sends HEARTBEAT and MISSION_CURRENT many times a
     second (as autopilots stream it) and ignores the first `ignore_counts` MISSION_COUNTs (None: all of them).
     After that it takes the mission as the protocol says: requests every item in order, then ACCEPTED."""
@@ -89,16 +90,9 @@ class ChattyDeafVehicle:
         self.items: dict[int, object] = {}
         self.accepted = threading.Event()
         self._expected = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=f"chatty-deaf-{system_id}", daemon=True)
+        super().__init__(f"chatty-deaf-{system_id}")
 
-    def __enter__(self) -> ChattyDeafVehicle:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc_info) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
+    def _close(self) -> None:
         self.connection.close()
 
     def _run(self) -> None:
