@@ -94,19 +94,26 @@ def scalar_windows(problem: RecoveryProblem, samples: RouteSamples) -> np.ndarra
         for k in range(len(samples)):
             goal = (samples.east_m[k], samples.north_m[k], samples.heading_rad[k])
             available = params.uav_speed_m_s * samples.times_s[k]
-            feasible[i, k] = any(scalar_covered(available - length, line, params.uav_turn_radius_m)
-                                 for length, line in scalar_dubins_words(start, goal, params.uav_turn_radius_m))
+            feasible[i, k] = any(
+                scalar_covered(available - length, line, params.uav_turn_radius_m)
+                for length, line in scalar_dubins_words(start, goal, params.uav_turn_radius_m)
+            )
     return feasible
 
 
 def table4_problem(uav_count: int) -> RecoveryProblem:
     tables = json.loads((ROOT / "tests/reference/paper_tables.json").read_text())
     rows = tables["table4_swarm"][:uav_count]
-    uavs = tuple(UavState(row["id"], Pose(row["x_km"] * 1000, row["y_km"] * 1000,
-                                          math.radians(row["heading_deg_ccw_from_east"]))) for row in rows)
+    uavs = tuple(
+        UavState(
+            row["id"], Pose(row["x_km"] * 1000, row["y_km"] * 1000, math.radians(row["heading_deg_ccw_from_east"]))
+        )
+        for row in rows
+    )
     # 300 km route = 3001 samples at 100 m: lines and arcs across the 200 km x 200 km area.
-    route = Path(Pose(0.0, 100000.0, 0.0), (Segment.line(100000.0), Segment.arc(10000.0, math.pi / 2),
-                                            Segment.line(184292.0)))
+    route = Path(
+        Pose(0.0, 100000.0, 0.0), (Segment.line(100000.0), Segment.arc(10000.0, math.pi / 2), Segment.line(184292.0))
+    )
     return RecoveryProblem(uavs, route)
 
 
@@ -127,10 +134,12 @@ def bench_windows() -> None:
     scalar = scalar_windows(problem, windows.samples)
     scalar_s = time.perf_counter() - start
     agree = np.array_equal(scalar, windows.table.dense_mask())
-    print(f"(a) windows, 30 UAVs x {len(windows.samples)} samples: "
-          f"vectorised {vectorised_s * 1e3:.1f} ms (best of 20), "
-          f"scalar per-pair loop {scalar_s * 1e3:.0f} ms, ratio {scalar_s / vectorised_s:.0f}x, "
-          f"tables identical: {agree}")
+    print(
+        f"(a) windows, 30 UAVs x {len(windows.samples)} samples: "
+        f"vectorised {vectorised_s * 1e3:.1f} ms (best of 20), "
+        f"scalar per-pair loop {scalar_s * 1e3:.0f} ms, ratio {scalar_s / vectorised_s:.0f}x, "
+        f"tables identical: {agree}"
+    )
 
 
 def bench_plan() -> None:
@@ -151,10 +160,12 @@ def bench_plan() -> None:
             plan = plan_recovery(variant)
             elapsed = time.perf_counter() - start
             no_window = sum(not uav.windows for uav in plan.uavs)
-            print(f"(d) whole plan {name}, method {method}: {elapsed:.2f} s, no window {no_window}, recovered "
-                  f"{plan.recovered_count}/{len(problem.uavs)}, J*100 = {plan.objective * 100:.2f}, solver "
-                  f"{plan.solver.method} ({plan.solver.status}, {plan.solver.generations_run} generations), "
-                  f"min separation {plan.min_separation_m:.0f} m")
+            print(
+                f"(d) whole plan {name}, method {method}: {elapsed:.2f} s, no window {no_window}, recovered "
+                f"{plan.recovered_count}/{len(problem.uavs)}, J*100 = {plan.objective * 100:.2f}, solver "
+                f"{plan.solver.method} ({plan.solver.status}, {plan.solver.generations_run} generations), "
+                f"min separation {plan.min_separation_m:.0f} m"
+            )
 
 
 def main() -> int:

@@ -44,8 +44,13 @@ class Run:
 def run_plan(scenario_file: FilePath, plan_file: FilePath) -> Run:
     """`recovery plan` in a child process; its wall time and its own peak RSS."""
     started = time.perf_counter()
-    child = subprocess.Popen([sys.executable, "-m", "gcs.cli", "plan", str(scenario_file), "-o", str(plan_file)],
-                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "plan", str(scenario_file), "-o", str(plan_file)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _, status, usage = os.wait4(child.pid, 0)
     wall_s = time.perf_counter() - started
     stderr = child.stderr.read() if child.stderr else ""
@@ -62,10 +67,12 @@ def describe(run: Run, uav_count: int) -> str:
     gap = solver["relative_gap"]
     separation = "safe" if plan["separation_ok"] else "NOT SAFE"
     closest = plan["min_separation_m"]
-    return (f"{run.wall_s:7.1f} s {run.peak_rss_mb:7.0f} MB  J = {plan['objective']:.6f}  bound = "
-            f"{solver['upper_bound']:.6f}  gap = {100 * gap:.3f} %  recovered {plan['recovered']}/{uav_count}  "
-            f"{solver['status']} ({solver['method']}), {separation}"
-            + (f", closest {closest:.0f} m" if closest is not None else ""))
+    return (
+        f"{run.wall_s:7.1f} s {run.peak_rss_mb:7.0f} MB  J = {plan['objective']:.6f}  bound = "
+        f"{solver['upper_bound']:.6f}  gap = {100 * gap:.3f} %  recovered {plan['recovered']}/{uav_count}  "
+        f"{solver['status']} ({solver['method']}), {separation}"
+        + (f", closest {closest:.0f} m" if closest is not None else "")
+    )
 
 
 def main() -> int:
@@ -81,9 +88,11 @@ def main() -> int:
             scenario_file = FilePath(folder) / f"swarm{uav_count}.json"
             scenario_file.write_text(scenario.model_dump_json())
             run = run_plan(scenario_file, FilePath(folder) / f"plan{uav_count}.json")
-            print(f"  N = {uav_count:4d}, K = {estimate.route_samples:6d} samples, route "
-                  f"{estimate.route_duration_s * scenario.mother.speed_m_s / 1000:6.0f} km, estimated "
-                  f"{estimate.memory_bytes / 2**20:5.0f} MB: {describe(run, uav_count)}")
+            print(
+                f"  N = {uav_count:4d}, K = {estimate.route_samples:6d} samples, route "
+                f"{estimate.route_duration_s * scenario.mother.speed_m_s / 1000:6.0f} km, estimated "
+                f"{estimate.memory_bytes / 2**20:5.0f} MB: {describe(run, uav_count)}"
+            )
             if uav_count <= PEER_MAX_UAVS:
                 peer = scenario.model_copy(update={"solver": scenario.solver.model_copy(update={"method": "ga"})})
                 peer_file = FilePath(folder) / f"swarm{uav_count}_ga.json"

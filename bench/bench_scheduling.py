@@ -37,10 +37,10 @@ from planner.schedule import ScheduleRules  # noqa: E402
 from tests.planner.tables import late_window_table, random_table, realistic_table  # noqa: E402
 
 TAU_S, ALPHA, BETA = 60.0, 0.5, 0.5
-PAPER = GaSettings()                    # Table 5
+PAPER = GaSettings()  # Table 5
 QUALITY_SEEDS = range(1, 7)
 QUALITY_GENERATIONS = 150
-DEAP_BUDGET_S = 45.0           # keeps the DEAP run under a minute; the probe underestimates a little
+DEAP_BUDGET_S = 45.0  # keeps the DEAP run under a minute; the probe underestimates a little
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -72,11 +72,14 @@ def example_table(name: str) -> FeasibilityTable | None:
 
 def describe(table: FeasibilityTable) -> str:
     regions = np.diff(table.run_offsets)
-    return (f"N={table.uav_count}, K={table.sample_count}, empty windows {int((regions == 0).sum())}, "
-            f"multi-region {int((regions > 1).sum())}")
+    return (
+        f"N={table.uav_count}, K={table.sample_count}, empty windows {int((regions == 0).sum())}, "
+        f"multi-region {int((regions > 1).sum())}"
+    )
 
 
 # ---- DEAP, the same GA ---------------------------------------------------------------------------------
+
 
 def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int) -> tuple[float, float, float]:
     """The same algorithm with DEAP's operators; only changed individuals are re-evaluated.
@@ -137,6 +140,7 @@ def deap_ga(table: FeasibilityTable, settings: GaSettings, seed: int) -> tuple[f
 
 # ---- the benches ---------------------------------------------------------------------------------------
 
+
 def timed(function: Callable[P, R], *args: P.args, **kwargs: P.kwargs) -> tuple[R, float, float]:
     """(what function returns, wall seconds, CPU seconds of this process)."""
     started_wall, started_cpu = time.perf_counter(), time.process_time()
@@ -151,13 +155,17 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
         found, found_s, _ = timed(search_order, rules(table), seed, 10.0)
         baseline = swap_hill_climb(rules(table), earliest_window_order(table))
         print(f"    {name} ({describe(table)}):")
-        print(f"      GA {result.generations_run} generations: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), "
-              f"J*100 = {result.best_outcome.objective * 100:.3f}, recovered "
-              f"{result.best_outcome.recovered_count}/{table.uav_count}")
-        print(f"      order search (the default above N=20): {found_s:.3f} s, J*100 = "
-              f"{found.best.objective * 100:.3f}, {found.status} against the closing bound "
-              f"{found.upper_bound * 100:.3f} (by {found.method}); first-improvement swap climb from "
-              f"earliest-window order alone: J*100 = {baseline.objective * 100:.3f}")
+        print(
+            f"      GA {result.generations_run} generations: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), "
+            f"J*100 = {result.best_outcome.objective * 100:.3f}, recovered "
+            f"{result.best_outcome.recovered_count}/{table.uav_count}"
+        )
+        print(
+            f"      order search (the default above N=20): {found_s:.3f} s, J*100 = "
+            f"{found.best.objective * 100:.3f}, {found.status} against the closing bound "
+            f"{found.upper_bound * 100:.3f} (by {found.method}); first-improvement swap climb from "
+            f"earliest-window order alone: J*100 = {baseline.objective * 100:.3f}"
+        )
 
     table = tables[deap_table_name]
     probe = GaSettings(generations=5)
@@ -167,25 +175,36 @@ def bench_ga(tables: dict[str, FeasibilityTable], deap_table_name: str, seed: in
     if per_generation_s * generations > DEAP_BUDGET_S:
         generations = max(10, int(DEAP_BUDGET_S / per_generation_s))
     settings = GaSettings(generations=generations)
-    note = "" if generations == PAPER.generations else (
-        f" -- DEAP would take ~{per_generation_s * PAPER.generations:.0f} s for 3000 generations, so BOTH "
-        f"run {generations} generations here")
+    note = (
+        ""
+        if generations == PAPER.generations
+        else (
+            f" -- DEAP would take ~{per_generation_s * PAPER.generations:.0f} s for 3000 generations, so BOTH "
+            f"run {generations} generations here"
+        )
+    )
     print(f"    DEAP vs numpy, same operators and settings, {deap_table_name}, {generations} generations{note}:")
     deap_s, deap_objective, deap_fitness_s = deap_ga(table, settings, seed)
     ours, ours_s, ours_cpu_s = timed(run_ga, rules(table), settings, seed)
-    print(f"      DEAP  : {deap_s:.2f} s (of which scalar fitness {deap_fitness_s:.2f} s), "
-          f"J*100 = {deap_objective * 100:.3f}")
+    print(
+        f"      DEAP  : {deap_s:.2f} s (of which scalar fitness {deap_fitness_s:.2f} s), "
+        f"J*100 = {deap_objective * 100:.3f}"
+    )
     print(f"      numpy : {ours_s:.3f} s ({ours_cpu_s:.3f} s CPU), J*100 = {ours.best_outcome.objective * 100:.3f}")
-    print(f"      speed ratio DEAP/numpy: {deap_s / ours_s:.0f}x "
-          f"(DEAP operators alone, fitness excluded: {(deap_s - deap_fitness_s) / ours_s:.0f}x)")
+    print(
+        f"      speed ratio DEAP/numpy: {deap_s / ours_s:.0f}x "
+        f"(DEAP operators alone, fitness excluded: {(deap_s - deap_fitness_s) / ours_s:.0f}x)"
+    )
     # One run of a GA says little about its quality: compare the mean over seeds, same generations.
     short = GaSettings(generations=QUALITY_GENERATIONS)
     deap_objectives = [deap_ga(table, short, s)[1] for s in QUALITY_SEEDS]
     shared = rules(table)
     ours_objectives = [run_ga(shared, short, s).best_outcome.objective for s in QUALITY_SEEDS]
-    print(f"      quality over seeds {list(QUALITY_SEEDS)} at {QUALITY_GENERATIONS} generations: "
-          f"DEAP mean J*100 = {np.mean(deap_objectives) * 100:.3f} (min {min(deap_objectives) * 100:.3f}), "
-          f"numpy mean J*100 = {np.mean(ours_objectives) * 100:.3f} (min {min(ours_objectives) * 100:.3f})")
+    print(
+        f"      quality over seeds {list(QUALITY_SEEDS)} at {QUALITY_GENERATIONS} generations: "
+        f"DEAP mean J*100 = {np.mean(deap_objectives) * 100:.3f} (min {min(deap_objectives) * 100:.3f}), "
+        f"numpy mean J*100 = {np.mean(ours_objectives) * 100:.3f} (min {min(ours_objectives) * 100:.3f})"
+    )
 
 
 def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
@@ -195,11 +214,13 @@ def bench_exact(tables: dict[str, FeasibilityTable], seed: int) -> None:
         result, wall_s, cpu_s = timed(solve_exact, rules(sub))
         ga, ga_s, _ = timed(run_ga, rules(sub), PAPER, seed, upper_bound=result.upper_bound)
         found, found_s, _ = timed(search_order, rules(sub), seed, 10.0)
-        print(f"    {name}: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), status {result.status}, "
-              f"J*100 = {result.objective * 100:.3f} (upper bound {result.upper_bound * 100:.3f}); "
-              f"paper GA J*100 = {ga.best_outcome.objective * 100:.3f} after {ga.generations_run} generations "
-              f"({ga_s:.2f} s, gap {(result.objective - ga.best_outcome.objective) * 100:.3f}); "
-              f"order search J*100 = {found.best.objective * 100:.3f} ({found_s:.2f} s)")
+        print(
+            f"    {name}: {wall_s:.2f} s wall ({cpu_s:.2f} s CPU), status {result.status}, "
+            f"J*100 = {result.objective * 100:.3f} (upper bound {result.upper_bound * 100:.3f}); "
+            f"paper GA J*100 = {ga.best_outcome.objective * 100:.3f} after {ga.generations_run} generations "
+            f"({ga_s:.2f} s, gap {(result.objective - ga.best_outcome.objective) * 100:.3f}); "
+            f"order search J*100 = {found.best.objective * 100:.3f} ({found_s:.2f} s)"
+        )
 
 
 def bench_ga_in_auto(seed: int) -> None:
@@ -211,8 +232,13 @@ def bench_ga_in_auto(seed: int) -> None:
         rng = np.random.default_rng(seed * 1000 + index)
         kind = index % 3
         n = int(rng.integers(25, 80))
-        table = (random_table(rng, n, sample_count=400) if kind == 0 else late_window_table(rng, n, 300) if kind == 1
-                 else realistic_table(rng, n, 6000))
+        table = (
+            random_table(rng, n, sample_count=400)
+            if kind == 0
+            else late_window_table(rng, n, 300)
+            if kind == 1
+            else realistic_table(rng, n, 6000)
+        )
         tau = TAU_S if kind == 2 else 4.0
         found, found_s, _ = timed(search_order, rules(table, tau), seed, 30.0)
 
@@ -225,13 +251,20 @@ def bench_ga_in_auto(seed: int) -> None:
             return max(descend(rules(table, tau), start).objective for start in starts)
 
         ga_best, ga_s, _ = timed(ga_then_descents)
-        verdict = "tie" if abs(ga_best - found.best.objective) < 1e-12 else \
-            "search" if found.best.objective > ga_best else "ga"
+        verdict = (
+            "tie"
+            if abs(ga_best - found.best.objective) < 1e-12
+            else "search"
+            if found.best.objective > ga_best
+            else "ga"
+        )
         wins[verdict] += 1
-        print(f"    {('random', 'adversarial', 'realistic')[kind]:>11} N={n:2d}: order search J*100 = "
-              f"{found.best.objective * 100:.3f} in {found_s:.2f} s ({found.status}, closing bound "
-              f"{found.upper_bound * 100:.3f}); GA + descents J*100 = "
-              f"{ga_best * 100:.3f} in {ga_s:.2f} s")
+        print(
+            f"    {('random', 'adversarial', 'realistic')[kind]:>11} N={n:2d}: order search J*100 = "
+            f"{found.best.objective * 100:.3f} in {found_s:.2f} s ({found.status}, closing bound "
+            f"{found.upper_bound * 100:.3f}); GA + descents J*100 = "
+            f"{ga_best * 100:.3f} in {ga_s:.2f} s"
+        )
     print(f"    better: order search {wins['search']}, GA + descents {wins['ga']}, equal {wins['tie']}")
 
 

@@ -41,9 +41,9 @@ from planner.route import RouteSamples  # noqa: E402
 from planner.schedule import ScheduleRules  # noqa: E402
 from planner.windows import compute_windows  # noqa: E402
 
-OLD_COMMIT = "9ab0276"          # the last commit with the all-pairs check
+OLD_COMMIT = "9ab0276"  # the last commit with the all-pairs check
 SIZES = (30, 200, 1000)
-OLD_SIZES = (30, 200)           # at 1000 the old check cannot even start
+OLD_SIZES = (30, 200)  # at 1000 the old check cannot even start
 OLD_MEMORY_LIMIT_GB = 6.0
 
 # One measurement as the child prints it in JSON: figures and flags, or {"error": why}.
@@ -63,16 +63,24 @@ def old_planner_class() -> type[Any]:
 
     Loaded from git at run time, so it has no static type beyond being a class.
     """
+
     def source(path: str) -> str:
-        return subprocess.run(["git", "-C", str(ROOT), "show", f"{OLD_COMMIT}:{path}"], check=True,
-                              capture_output=True, text=True).stdout
+        return subprocess.run(
+            ["git", "-C", str(ROOT), "show", f"{OLD_COMMIT}:{path}"], check=True, capture_output=True, text=True
+        ).stdout
 
     modules = {}
     for name, path in (("old_separation", "planner/separation.py"), ("old_rendezvous", "planner/rendezvous.py")):
         module = types.ModuleType(name)
-        sys.modules[name] = module    # dataclasses look their module up while the class is built
-        exec(compile(source(path).replace("from planner.separation import", "from old_separation import"),
-                     f"{OLD_COMMIT}:{path}", "exec"), module.__dict__)
+        sys.modules[name] = module  # dataclasses look their module up while the class is built
+        exec(
+            compile(
+                source(path).replace("from planner.separation import", "from old_separation import"),
+                f"{OLD_COMMIT}:{path}",
+                "exec",
+            ),
+            module.__dict__,
+        )
         modules[name] = module
     planner_class: type[Any] = modules["old_rendezvous"].RendezvousPlanner
     return planner_class
@@ -101,6 +109,7 @@ def measure(which: str, schedule_file: str) -> Measurement:
         planner_class = old_planner_class()
     else:
         from planner.rendezvous import RendezvousPlanner  # noqa: PLC0415
+
         planner_class = RendezvousPlanner
     rss_before_mb = peak_rss_mb()
     started = time.perf_counter()
@@ -108,12 +117,18 @@ def measure(which: str, schedule_file: str) -> Measurement:
         planner = planner_class(problem, samples)
         planned = planner.plan(recovery_sample)
     except MemoryError:
-        return {"error": f"MemoryError after {time.perf_counter() - started:.1f} s "
-                         f"(address space limited to {OLD_MEMORY_LIMIT_GB:g} GB)"}
+        return {
+            "error": f"MemoryError after {time.perf_counter() - started:.1f} s "
+            f"(address space limited to {OLD_MEMORY_LIMIT_GB:g} GB)"
+        }
     wall_s = time.perf_counter() - started
-    result: Measurement = {"wall_s": wall_s, "safe": planned.separation.is_safe,
-              "conflicts": len(planned.separation.conflicts), "min_m": planned.separation.min_distance_m,
-              "overall_m": planned.overall_min_distance_m}
+    result: Measurement = {
+        "wall_s": wall_s,
+        "safe": planned.separation.is_safe,
+        "conflicts": len(planned.separation.conflicts),
+        "min_m": planned.separation.min_distance_m,
+        "overall_m": planned.overall_min_distance_m,
+    }
     if which == "old":
         result["pairs"] = len(planner._bounds)
         result["exact"] = len(planner._approaches)
@@ -131,11 +146,15 @@ def measure(which: str, schedule_file: str) -> Measurement:
 
 def run_child(which: str, schedule_file: str) -> Measurement:
     def limit_memory() -> None:
-        limit = int(OLD_MEMORY_LIMIT_GB * 2 ** 30)
+        limit = int(OLD_MEMORY_LIMIT_GB * 2**30)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
-    done = subprocess.run([sys.executable, __file__, "--child", which, schedule_file], capture_output=True,
-                          text=True, preexec_fn=limit_memory if which == "old" else None)
+    done = subprocess.run(
+        [sys.executable, __file__, "--child", which, schedule_file],
+        capture_output=True,
+        text=True,
+        preexec_fn=limit_memory if which == "old" else None,
+    )
     if done.returncode != 0:
         return {"error": (done.stderr.strip().splitlines() or ["failed"])[-1]}
     measurement: Measurement = json.loads(done.stdout.strip().splitlines()[-1])
@@ -148,10 +167,12 @@ def run_child(which: str, schedule_file: str) -> Measurement:
 def describe(result: Measurement, pairs_label: str) -> str:
     if "error" in result:
         return str(result["error"])
-    return (f"{result['wall_s']:7.2f} s  peak {result['peak_mb']:7.1f} MB (RSS +{result['rss_mb']:5.0f} MB)  "
-            f"{pairs_label} {result['pairs']:>7}  exact {result['exact']:>7}  "
-            f"{'safe' if result['safe'] else 'unsafe'} ({result['conflicts']} conflicts), "
-            f"min {result['min_m']:.2f} m, overall {result['overall_m']:.2f} m")
+    return (
+        f"{result['wall_s']:7.2f} s  peak {result['peak_mb']:7.1f} MB (RSS +{result['rss_mb']:5.0f} MB)  "
+        f"{pairs_label} {result['pairs']:>7}  exact {result['exact']:>7}  "
+        f"{'safe' if result['safe'] else 'unsafe'} ({result['conflicts']} conflicts), "
+        f"min {result['min_m']:.2f} m, overall {result['overall_m']:.2f} m"
+    )
 
 
 def main() -> int:
@@ -173,9 +194,11 @@ def main() -> int:
             schedule_file = str(FilePath(scratch) / f"schedule{uav_count}.pkl")
             with open(schedule_file, "wb") as handle:
                 pickle.dump((problem, samples, recovery_sample), handle)
-            print(f"\nN = {uav_count}: horizon {samples.times_s[-1]:.0f} s, "
-                  f"{int(np.count_nonzero(recovery_sample >= 0))} recovered "
-                  f"(schedule built in {time.perf_counter() - started:.1f} s)")
+            print(
+                f"\nN = {uav_count}: horizon {samples.times_s[-1]:.0f} s, "
+                f"{int(np.count_nonzero(recovery_sample >= 0))} recovered "
+                f"(schedule built in {time.perf_counter() - started:.1f} s)"
+            )
             print(f"  new  {describe(run_child('new', schedule_file), 'candidate pairs')}")
             if not args.no_old and uav_count in OLD_SIZES:
                 print(f"  old  {describe(run_child('old', schedule_file), 'pairs bounded')}")

@@ -27,16 +27,27 @@ DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "examples" / "swarm30_s
 
 
 def run_once(scenario: Path, speedup: float, wall_s: float) -> dict[str, float]:
-    command = [sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--mavlink", "udpin:127.0.0.1:0",
-               "--speedup", str(speedup)]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, start_new_session=True,
-                               cwd=Path(__file__).resolve().parents[1])
+    command = [
+        sys.executable,
+        "-m",
+        "gcs.cli",
+        "sim",
+        str(scenario),
+        "--mavlink",
+        "udpin:127.0.0.1:0",
+        "--speedup",
+        str(speedup),
+    ]
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, text=True, start_new_session=True, cwd=Path(__file__).resolve().parents[1]
+    )
     assert process.stdout is not None  # stdout=PIPE
     try:
         link = json.loads(process.stdout.readline())
         aircraft = len(link["system_ids"])
-        connection = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{link['port']}", source_system=255,
-                                                      source_component=190)
+        connection = get_mavutil().mavlink_connection(
+            f"udpout:127.0.0.1:{link['port']}", source_system=255, source_component=190
+        )
         counts: collections.Counter[str] = collections.Counter()
         first_boot_ms: dict[int, tuple[float, int]] = {}
         last_boot_ms: dict[int, tuple[float, int]] = {}
@@ -65,8 +76,11 @@ def run_once(scenario: Path, speedup: float, wall_s: float) -> dict[str, float]:
             os.killpg(process.pid, signal.SIGKILL)
             output, _ = process.communicate()
     summary = json.loads(output.strip().splitlines()[-1])
-    wire_ratios = [(last[1] - first_boot_ms[s][1]) / 1000 / (last[0] - first_boot_ms[s][0])
-                   for s, last in last_boot_ms.items() if last[0] > first_boot_ms[s][0]]
+    wire_ratios = [
+        (last[1] - first_boot_ms[s][1]) / 1000 / (last[0] - first_boot_ms[s][0])
+        for s, last in last_boot_ms.items()
+        if last[0] > first_boot_ms[s][0]
+    ]
     total = sum(counts.values())
     return {
         "aircraft": aircraft,
@@ -89,10 +103,12 @@ def main() -> int:
     for speedup in (0.0, 50.0):
         result = run_once(args.scenario, speedup, args.wall_s)
         label = "flat out" if speedup == 0 else f"{speedup:.0f}x target"
-        print(f"{label:>12}: {result['aircraft']} aircraft, achieved speedup {result['achieved_speedup']:.1f}x "
-              f"(on the wire {result['wire_speedup']:.1f}x), telemetry {result['telemetry_msgs_per_wall_s']:.0f} "
-              f"msg/s ({result['position_msgs_per_aircraft_per_wall_s']:.1f} positions and "
-              f"{result['heartbeats_per_aircraft_per_wall_s']:.1f} heartbeats per aircraft per s)")
+        print(
+            f"{label:>12}: {result['aircraft']} aircraft, achieved speedup {result['achieved_speedup']:.1f}x "
+            f"(on the wire {result['wire_speedup']:.1f}x), telemetry {result['telemetry_msgs_per_wall_s']:.0f} "
+            f"msg/s ({result['position_msgs_per_aircraft_per_wall_s']:.1f} positions and "
+            f"{result['heartbeats_per_aircraft_per_wall_s']:.1f} heartbeats per aircraft per s)"
+        )
     return 0
 
 

@@ -122,8 +122,13 @@ def scenario_to_problem(scenario: ScenarioModel, limits: PlannerLimits | None = 
     )
     solver = SolverSettings(**scenario.solver.model_dump())
     uavs = tuple(UavState(uav.id, uav_start_pose(uav)) for uav in scenario.uavs)
-    return RecoveryProblem(uavs=uavs, mother_route=path_from_model(scenario.mother.route),
-                           parameters=parameters, solver=solver, limits=limits or PlannerLimits())
+    return RecoveryProblem(
+        uavs=uavs,
+        mother_route=path_from_model(scenario.mother.route),
+        parameters=parameters,
+        solver=solver,
+        limits=limits or PlannerLimits(),
+    )
 
 
 # ---------------------------------------------------------------- plan -> model

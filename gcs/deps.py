@@ -47,8 +47,9 @@ ServicesDep = Annotated[Services, Depends(get_services)]
 _bearer = HTTPBearer(auto_error=False, description="RECOVERY_API_TOKEN, when the service is started with one")
 
 
-def require_token(request: Request,
-                  credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
+def require_token(
+    request: Request, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+) -> None:
     """With RECOVERY_API_TOKEN set, every request must carry `Authorization: Bearer <token>`."""
     token = request.app.state.settings.api_token
     if token is None:
@@ -56,9 +57,11 @@ def require_token(request: Request,
     given = credentials.credentials if credentials is not None else ""
     # compare_digest: the time taken does not reveal how much of the token was right.
     if not hmac.compare_digest(given.encode(), token.get_secret_value().encode()):
-        raise HTTPException(status.HTTP_401_UNAUTHORIZED,
-                            "missing or wrong bearer token: send 'Authorization: Bearer <RECOVERY_API_TOKEN>'",
-                            headers={"WWW-Authenticate": "Bearer"})
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED,
+            "missing or wrong bearer token: send 'Authorization: Bearer <RECOVERY_API_TOKEN>'",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
 
 
 Authorized = Depends(require_token)

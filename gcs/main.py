@@ -104,13 +104,17 @@ def _json_syntax_message(error: RequestValidationError) -> str | None:
 def _unreadable_body_message(cause: BaseException | None) -> str:
     """Why a body could not be decoded as JSON at all, from the exception behind FastAPI's 400."""
     if isinstance(cause, UnicodeDecodeError):
-        return (f"the body is not UTF-8 text: byte 0x{cause.object[cause.start]:02x} at position {cause.start} "
-                "cannot be decoded; send JSON encoded as UTF-8")
+        return (
+            f"the body is not UTF-8 text: byte 0x{cause.object[cause.start]:02x} at position {cause.start} "
+            "cannot be decoded; send JSON encoded as UTF-8"
+        )
     if isinstance(cause, RecursionError):
         return "the body is nested too deeply to be read: no field of this API nests more than a few levels"
     if isinstance(cause, ValueError) and "integer string conversion" in str(cause):
-        return (f"the body holds an integer with more than {_INT_DIGITS_LIMIT} digits, which cannot be read: no "
-                "field of this API takes such a number")
+        return (
+            f"the body holds an integer with more than {_INT_DIGITS_LIMIT} digits, which cannot be read: no "
+            "field of this API takes such a number"
+        )
     name = type(cause).__name__ if cause is not None else "unknown"
     return f"the body could not be read as JSON ({name}); send a UTF-8 JSON document"
 
@@ -170,9 +174,17 @@ def _reject_unknown_query(request: Request) -> None:
     allowed = _query_names(dependant)
     unknown = [name for name in request.query_params if name not in allowed]
     if unknown:
-        raise RequestValidationError([{"type": "extra_forbidden", "loc": ("query", name),
-                                       "msg": "unknown query parameter", "input": request.query_params[name]}
-                                      for name in unknown])
+        raise RequestValidationError(
+            [
+                {
+                    "type": "extra_forbidden",
+                    "loc": ("query", name),
+                    "msg": "unknown query parameter",
+                    "input": request.query_params[name],
+                }
+                for name in unknown
+            ]
+        )
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -208,8 +220,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         async with contextlib.AsyncExitStack() as opened:
             store = Store(settings.database_path, timeout_s=settings.database_timeout_s)
             opened.callback(store.close)
-            planning = PlanningService(settings.planning_executor, settings.planning_workers, settings.plan_timeout_s,
-                                       limits=settings.planner_limits, memory_limit_mb=settings.planner_memory_mb)
+            planning = PlanningService(
+                settings.planning_executor,
+                settings.planning_workers,
+                settings.plan_timeout_s,
+                limits=settings.planner_limits,
+                memory_limit_mb=settings.planner_memory_mb,
+            )
             opened.callback(planning.close)
             link = VehicleLink(settings, vehicle_expiry_s=settings.vehicle_expiry_s)
             opened.callback(link.close)
@@ -220,19 +237,33 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             routes = MotherRouteService(link, settings.mother_route_skip_items)
             missions = MissionBuilder(settings.max_mission_items, settings.mission_build_timeout_s)
             opened.callback(missions.close)
-            uploads_service = UploadService(link, store, settings.mission_altitude_m,
-                                            settings.upload_shutdown_timeout_s, missions)
+            uploads_service = UploadService(
+                link, store, settings.mission_altitude_m, settings.upload_shutdown_timeout_s, missions
+            )
             uploads_service.recover_interrupted()
             opened.push_async_callback(uploads_service.close)
-            app.state.services = Services(settings, store, link, routes,
-                                          PlanService(settings, store, planning, link, routes), uploads_service,
-                                          missions, tracks)
-            log.info("service ready: MAVLink %s, database %s", settings.mavlink_url_list or "off",
-                     settings.database_path)
+            app.state.services = Services(
+                settings,
+                store,
+                link,
+                routes,
+                PlanService(settings, store, planning, link, routes),
+                uploads_service,
+                missions,
+                tracks,
+            )
+            log.info(
+                "service ready: MAVLink %s, database %s", settings.mavlink_url_list or "off", settings.database_path
+            )
             yield
 
-    app = FastAPI(title="swarm-recovery ground control", description=DESCRIPTION, version=package_version(),
-                  lifespan=lifespan, dependencies=[Depends(_reject_unknown_query)])
+    app = FastAPI(
+        title="swarm-recovery ground control",
+        description=DESCRIPTION,
+        version=package_version(),
+        lifespan=lifespan,
+        dependencies=[Depends(_reject_unknown_query)],
+    )
     app.state.settings = settings
     _install_error_handlers(app)
     app.include_router(health.router, responses=error_responses(413, 422, 500))

@@ -44,8 +44,9 @@ def _colour(index: int) -> tuple[float, float, float, float]:
     return colormaps["tab20"](index % 20)
 
 
-def _sample_path_km(path_model: RouteModel | PathModel,
-                    points: int = _ROUTE_DRAW_POINTS) -> tuple[np.ndarray, np.ndarray]:
+def _sample_path_km(
+    path_model: RouteModel | PathModel, points: int = _ROUTE_DRAW_POINTS
+) -> tuple[np.ndarray, np.ndarray]:
     path = path_from_model(path_model)
     samples = path.sample(np.linspace(0.0, path.length_m, points))
     return samples.east_m / 1000.0, samples.north_m / 1000.0
@@ -64,8 +65,9 @@ def plot_paths(plan: PlanModel, file: str | FilePath) -> FilePath:
     route = plan.mother.route
     east_km, north_km = _sample_path_km(route)
     axes.plot(east_km, north_km, color="black", linewidth=2.0, label="mother route")
-    axes.plot(east_km[0], north_km[0], marker="s", color="black", markersize=8, linestyle="none",
-              label="mother at epoch")
+    axes.plot(
+        east_km[0], north_km[0], marker="s", color="black", markersize=8, linestyle="none", label="mother at epoch"
+    )
     arrow_km = max(np.ptp(east_km), np.ptp(north_km), 1.0) * 0.03
     for index, uav in enumerate(plan.uavs):
         colour = _colour(index) if uav.recovered else "grey"
@@ -73,26 +75,56 @@ def plot_paths(plan: PlanModel, file: str | FilePath) -> FilePath:
             path_east_km, path_north_km = _sample_path_km(uav.path)
             axes.plot(path_east_km, path_north_km, color=colour, linewidth=1.0)
         if uav.recovery_pose is not None:
-            axes.plot(uav.recovery_pose.east_m / 1000.0, uav.recovery_pose.north_m / 1000.0, marker="*",
-                      color=colour, markeredgecolor="black", markersize=11, linestyle="none")
+            axes.plot(
+                uav.recovery_pose.east_m / 1000.0,
+                uav.recovery_pose.north_m / 1000.0,
+                marker="*",
+                color=colour,
+                markeredgecolor="black",
+                markersize=11,
+                linestyle="none",
+            )
         start_east_km, start_north_km = uav.start.east_m / 1000.0, uav.start.north_m / 1000.0
         d_east, d_north = _heading_vector(uav.start)
-        axes.arrow(start_east_km, start_north_km, d_east * arrow_km, d_north * arrow_km, color=colour,
-                   width=arrow_km * 0.06, head_width=arrow_km * 0.35, length_includes_head=True)
+        axes.arrow(
+            start_east_km,
+            start_north_km,
+            d_east * arrow_km,
+            d_north * arrow_km,
+            color=colour,
+            width=arrow_km * 0.06,
+            head_width=arrow_km * 0.35,
+            length_includes_head=True,
+        )
         axes.plot(start_east_km, start_north_km, marker="o", color=colour, markersize=5, linestyle="none")
         label = str(uav.id) if uav.recovered else f"{uav.id} (not recovered)"
-        axes.annotate(label, (start_east_km, start_north_km), textcoords="offset points", xytext=(5, 5),
-                      fontsize=8, color="black" if uav.recovered else "dimgrey")
-    axes.plot([], [], marker="*", color="white", markeredgecolor="black", markersize=11, linestyle="none",
-              label="recovery point")
+        axes.annotate(
+            label,
+            (start_east_km, start_north_km),
+            textcoords="offset points",
+            xytext=(5, 5),
+            fontsize=8,
+            color="black" if uav.recovered else "dimgrey",
+        )
+    axes.plot(
+        [],
+        [],
+        marker="*",
+        color="white",
+        markeredgecolor="black",
+        markersize=11,
+        linestyle="none",
+        label="recovery point",
+    )
     axes.plot([], [], marker="o", color="grey", linestyle="none", label="UAV at epoch (arrow: heading)")
     axes.set_aspect("equal", adjustable="datalim")
     axes.set_xlabel("east (km)")
     axes.set_ylabel("north (km)")
     axes.grid(True, alpha=0.3)
     axes.legend(loc="best", fontsize=8)
-    axes.set_title(f"{plan.name or 'recovery plan'}: {plan.recovered}/{plan.uav_count} recovered, "
-                   f"J = {plan.objective:.4f}")
+    axes.set_title(
+        f"{plan.name or 'recovery plan'}: {plan.recovered}/{plan.uav_count} recovered, J = {plan.objective:.4f}"
+    )
     return _save(figure, file)
 
 
@@ -105,16 +137,25 @@ def plot_timeline(plan: PlanModel, file: str | FilePath) -> FilePath:
     for row, uav in enumerate(plan.uavs):
         windows = [(start_s, max(end_s - start_s, 1e-3)) for start_s, end_s in uav.windows_s]
         if windows:
-            axes.broken_barh(windows, (row - bar_height / 2, bar_height), facecolor=_colour(row), alpha=0.45,
-                             edgecolor=_colour(row))
+            axes.broken_barh(
+                windows, (row - bar_height / 2, bar_height), facecolor=_colour(row), alpha=0.45, edgecolor=_colour(row)
+            )
         if uav.recovery_time_s is not None:
-            axes.broken_barh([(uav.recovery_time_s, service_s)], (row - bar_height / 4, bar_height / 2),
-                             facecolor="black", alpha=0.8)
+            axes.broken_barh(
+                [(uav.recovery_time_s, service_s)], (row - bar_height / 4, bar_height / 2), facecolor="black", alpha=0.8
+            )
             axes.plot(uav.recovery_time_s, row, marker="D", color="red", markersize=5, linestyle="none")
         elif not windows:
             # x in axes coordinates so the note shows whatever the time range is.
-            axes.text(0.01, row, uav.reason or "no window", transform=axes.get_yaxis_transform(),
-                      fontsize=7, color="dimgrey", va="center")
+            axes.text(
+                0.01,
+                row,
+                uav.reason or "no window",
+                transform=axes.get_yaxis_transform(),
+                fontsize=7,
+                color="dimgrey",
+                va="center",
+            )
     axes.broken_barh([], (0, 0), facecolor="grey", alpha=0.45, label="recovery window")
     axes.broken_barh([], (0, 0), facecolor="black", alpha=0.8, label=f"service ({service_s:g} s)")
     axes.plot([], [], marker="D", color="red", linestyle="none", label="recovery time")

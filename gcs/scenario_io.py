@@ -54,7 +54,7 @@ _MESSAGES = {
 
 @dataclass(frozen=True, slots=True)
 class FieldIssue:
-    field: str        # e.g. "uavs[3].id"; "" for the document as a whole
+    field: str  # e.g. "uavs[3].id"; "" for the document as a whole
     message: str
 
     def __str__(self) -> str:
@@ -153,7 +153,7 @@ def brief_value(value: Any, max_chars: int = 60) -> str:
     if isinstance(value, float):
         return repr(value) if math.isfinite(value) else json.dumps(value)
     if isinstance(value, str):
-        return json.dumps(value) if len(value) <= max_chars - 2 else json.dumps(value[:max_chars - 5]) + "..."
+        return json.dumps(value) if len(value) <= max_chars - 2 else json.dumps(value[: max_chars - 5]) + "..."
     if isinstance(value, list | tuple | dict):
         # Short containers are shown as JSON; long, deep or unprintable ones (huge ints) are described.
         if len(value) <= 10:
@@ -163,8 +163,11 @@ def brief_value(value: Any, max_chars: int = 60) -> str:
                 text = ""
             if text and len(text) <= max_chars:
                 return text
-        return f"a list of {len(value)} items" if isinstance(value, list | tuple) else \
-            f"an object with {len(value)} fields"
+        return (
+            f"a list of {len(value)} items"
+            if isinstance(value, list | tuple)
+            else f"an object with {len(value)} fields"
+        )
     return type(value).__name__
 
 
@@ -174,7 +177,7 @@ def _decimal_digits(value: int) -> int:
     digits = max(1, int(magnitude.bit_length() * math.log10(2)))
     while digits > 1 and magnitude < 10 ** (digits - 1):
         digits -= 1
-    while magnitude >= 10 ** digits:
+    while magnitude >= 10**digits:
         digits += 1
     return digits
 
@@ -192,8 +195,7 @@ class _RefusedNumber:
 def _integer_literal(text: str) -> int | _RefusedNumber:
     digits = len(text.lstrip("-"))
     if digits > MAX_INTEGER_DIGITS:
-        return _RefusedNumber(f"an integer of {digits} digits is far too large (at most {MAX_INTEGER_DIGITS} "
-                              "digits)")
+        return _RefusedNumber(f"an integer of {digits} digits is far too large (at most {MAX_INTEGER_DIGITS} digits)")
     return int(text)
 
 
@@ -217,12 +219,22 @@ def decode_json_document(data: bytes, source: str = "<document>", kind: str = "d
     except UnicodeDecodeError as error:
         line = data.count(b"\n", 0, error.start) + 1
         column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
-        raise DocumentError(source, [FieldIssue("", f"not UTF-8 text: byte 0x{data[error.start]:02x} at offset "
-                                                    f"{error.start} (line {line} column {column}) is not valid "
-                                                    "UTF-8; save the file as UTF-8")], kind) from None
+        raise DocumentError(
+            source,
+            [
+                FieldIssue(
+                    "",
+                    f"not UTF-8 text: byte 0x{data[error.start]:02x} at offset "
+                    f"{error.start} (line {line} column {column}) is not valid "
+                    "UTF-8; save the file as UTF-8",
+                )
+            ],
+            kind,
+        ) from None
     try:
-        return json.loads(text, parse_int=_integer_literal, parse_float=_float_literal,
-                          parse_constant=_constant_literal)
+        return json.loads(
+            text, parse_int=_integer_literal, parse_float=_float_literal, parse_constant=_constant_literal
+        )
     except json.JSONDecodeError as error:
         issue = FieldIssue("", f"not valid JSON: {error.msg} at line {error.lineno} column {error.colno}")
         raise DocumentError(source, [issue], kind) from None
@@ -252,11 +264,17 @@ def number_issues(data: Any) -> list[FieldIssue]:
             issues.append(FieldIssue(field, value.message))
         elif isinstance(value, int | float) and not isinstance(value, bool):
             if not math.isfinite(value):
-                issues.append(FieldIssue(field, f"{brief_value(value)} is not a number JSON allows; give a "
-                                                "finite number"))
+                issues.append(
+                    FieldIssue(field, f"{brief_value(value)} is not a number JSON allows; give a finite number")
+                )
             elif abs(value) > MAX_NUMBER_MAGNITUDE:
-                issues.append(FieldIssue(field, f"{brief_value(value)} is out of range: numbers here are at most "
-                                                f"{MAX_NUMBER_MAGNITUDE:g} in magnitude"))
+                issues.append(
+                    FieldIssue(
+                        field,
+                        f"{brief_value(value)} is out of range: numbers here are at most "
+                        f"{MAX_NUMBER_MAGNITUDE:g} in magnitude",
+                    )
+                )
         elif isinstance(value, dict):
             stack.extend((item, (*location, str(key))) for key, item in reversed(value.items()))
         elif isinstance(value, list):
@@ -303,8 +321,9 @@ def read_json_file(path: str | FilePath, kind: str = "document", max_bytes: int 
         issue = FieldIssue("", f"cannot read the file: {error.strerror or error}")
         raise DocumentError(source, [issue], kind) from None
     if len(data) > max_bytes:
-        issue = FieldIssue("", f"the file is larger than {max_bytes} bytes ({max_bytes / 2**20:g} MiB), the limit "
-                               f"for a {kind}")
+        issue = FieldIssue(
+            "", f"the file is larger than {max_bytes} bytes ({max_bytes / 2**20:g} MiB), the limit for a {kind}"
+        )
         raise DocumentError(source, [issue], kind)
     document = decode_json_document(data, source, kind)
     issues = number_issues(document)
@@ -326,8 +345,9 @@ def problem_error_issue(error: ProblemError) -> FieldIssue:
     return FieldIssue(scenario_field(error.field), error.message)
 
 
-def to_problem(scenario: ScenarioModel, source: str = "<scenario>",
-               limits: PlannerLimits | None = None) -> RecoveryProblem:
+def to_problem(
+    scenario: ScenarioModel, source: str = "<scenario>", limits: PlannerLimits | None = None
+) -> RecoveryProblem:
     try:
         return scenario_to_problem(scenario, limits)
     except ProblemError as error:

@@ -58,36 +58,64 @@ HeadingDeg = Annotated[float, Field(ge=-360, le=360, description="compass degree
 SystemId = Annotated[StrictInt, Field(ge=1, le=255, description="MAVLink system id, an integer from 1 to 255")]
 # A UAV's id names it in plans and requests; it is its system id unless system_id is given. int32, so every
 # JSON reader holds it exactly.
-UavId = Annotated[StrictInt, Field(ge=1, le=MAX_UAV_ID, description="UAV id, an integer from 1 to 2147483647; "
-                                   "also its MAVLink system id (1 to 255) unless system_id is given")]
+UavId = Annotated[
+    StrictInt,
+    Field(
+        ge=1,
+        le=MAX_UAV_ID,
+        description="UAV id, an integer from 1 to 2147483647; "
+        "also its MAVLink system id (1 to 255) unless system_id is given",
+    ),
+]
 # The planner's local plane (planner.problem.MAX_COORDINATE_M): beyond 10 000 km the Dubins computations
 # lose all precision, and the MAVLink side's local plane is far smaller (links.geodesy, 500 km).
-CoordinateM = Annotated[float, Field(ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M,
-                                     description="metres in the local plane, within 10 000 km of the origin")]
+CoordinateM = Annotated[
+    float,
+    Field(
+        ge=-MAX_COORDINATE_M,
+        le=MAX_COORDINATE_M,
+        description="metres in the local plane, within 10 000 km of the origin",
+    ),
+]
 
 
 def _airspeed(speed_m_s: float) -> float:
     if not MIN_SPEED_M_S <= speed_m_s <= MAX_SPEED_M_S:
-        raise PydanticCustomError("airspeed", f"must be an airspeed from {MIN_SPEED_M_S:g} to {MAX_SPEED_M_S:g} "
-                                  "m/s: a value outside is a unit mistake (km/h? km/s?), not an aircraft")
+        raise PydanticCustomError(
+            "airspeed",
+            f"must be an airspeed from {MIN_SPEED_M_S:g} to {MAX_SPEED_M_S:g} "
+            "m/s: a value outside is a unit mistake (km/h? km/s?), not an aircraft",
+        )
     return speed_m_s
 
 
 def _turn_radius(radius_m: float) -> float:
     if radius_m < MIN_TURN_RADIUS_M:
-        raise PydanticCustomError("turn_radius", f"must be at least {MIN_TURN_RADIUS_M:g} m: below that the path "
-                                  "computations lose their precision")
+        raise PydanticCustomError(
+            "turn_radius",
+            f"must be at least {MIN_TURN_RADIUS_M:g} m: below that the path computations lose their precision",
+        )
     return radius_m
 
 
 # Airspeeds outside 1-1000 m/s are unit mistakes (km/h, km/s), not aircraft; the planner refuses them too.
 # gt=0 first, so that a zero or negative speed reads as such.
-AirspeedMS = Annotated[float, Field(gt=0, description="airspeed in m/s, from 1 to 1000 (Mach 3)",
-                                    json_schema_extra={"minimum": MIN_SPEED_M_S, "maximum": MAX_SPEED_M_S}),
-                       AfterValidator(_airspeed)]
-TurnRadiusM = Annotated[float, Field(gt=0, le=MAX_COORDINATE_M, description="metres, at least 1",
-                                     json_schema_extra={"minimum": MIN_TURN_RADIUS_M}),
-                        AfterValidator(_turn_radius)]
+AirspeedMS = Annotated[
+    float,
+    Field(
+        gt=0,
+        description="airspeed in m/s, from 1 to 1000 (Mach 3)",
+        json_schema_extra={"minimum": MIN_SPEED_M_S, "maximum": MAX_SPEED_M_S},
+    ),
+    AfterValidator(_airspeed),
+]
+TurnRadiusM = Annotated[
+    float,
+    Field(
+        gt=0, le=MAX_COORDINATE_M, description="metres, at least 1", json_schema_extra={"minimum": MIN_TURN_RADIUS_M}
+    ),
+    AfterValidator(_turn_radius),
+]
 # A segment longer than the Earth's circumference is a unit mistake, not a route.
 SegmentLengthM = Annotated[float, Field(ge=0, le=MAX_SEGMENT_M, description="metres, at most 40 000 km")]
 
@@ -132,12 +160,28 @@ def _segment_json_schema(schema: dict[str, Any]) -> None:
     radius = next(option for option in properties["radius_m"]["anyOf"] if option.get("type") == "number")
     nothing = {"type": "null"}
     schema["oneOf"] = [
-        {"type": "object", "additionalProperties": False, "required": ["kind", "length_m"],
-         "properties": {"kind": {"const": "line"}, "length_m": properties["length_m"], "radius_m": nothing,
-                        "turn": nothing}},
-        {"type": "object", "additionalProperties": False, "required": ["kind", "length_m", "radius_m", "turn"],
-         "properties": {"kind": {"const": "arc"}, "length_m": properties["length_m"], "radius_m": radius,
-                        "turn": {"enum": ["left", "right"]}}},
+        {
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["kind", "length_m"],
+            "properties": {
+                "kind": {"const": "line"},
+                "length_m": properties["length_m"],
+                "radius_m": nothing,
+                "turn": nothing,
+            },
+        },
+        {
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["kind", "length_m", "radius_m", "turn"],
+            "properties": {
+                "kind": {"const": "arc"},
+                "length_m": properties["length_m"],
+                "radius_m": radius,
+                "turn": {"enum": ["left", "right"]},
+            },
+        },
     ]
 
 
@@ -195,8 +239,9 @@ class OriginModel(StrictModel):
     # The local frame (links.geodesy) refuses origins closer than 1 deg to a pole.
     lat_deg: Annotated[float, Field(ge=-89, le=89)] = DEFAULT_ORIGIN_LAT_DEG
     lon_deg: Annotated[float, Field(ge=-180, le=180)] = DEFAULT_ORIGIN_LON_DEG
-    alt_m: float = Field(default=DEFAULT_ORIGIN_ALT_M, ge=-500, le=20000,
-                         description="altitude above mean sea level, -500 to 20000 m")
+    alt_m: float = Field(
+        default=DEFAULT_ORIGIN_ALT_M, ge=-500, le=20000, description="altitude above mean sea level, -500 to 20000 m"
+    )
 
 
 class UavParametersModel(StrictModel):
@@ -228,8 +273,10 @@ class RecoveryModel(StrictModel):
             raise field_error("alpha", "alpha + beta must be positive")
         # A tolerance of a few ulps, so that weights written as 0.7 and 0.3 pass.
         if self.alpha + self.beta > 1 + 1e-9:
-            raise field_error("alpha", f"alpha + beta must be at most 1, so that J stays in [0, 1]; got "
-                              f"{self.alpha:g} + {self.beta:g}")
+            raise field_error(
+                "alpha",
+                f"alpha + beta must be at most 1, so that J stays in [0, 1]; got {self.alpha:g} + {self.beta:g}",
+            )
         return self
 
 
@@ -255,8 +302,14 @@ class SolverModel(StrictModel):
     mutation_probability: Probability = 0.01
     seed: Annotated[int, Field(ge=0, le=MAX_SEED, description="a non-negative integer below 2^63")] = 0
     exact_max_uavs: Annotated[int, Field(ge=0, le=24)] = 20
-    time_limit_s: Annotated[float, Field(gt=0, le=MAX_TIME_LIMIT_S, description="the order search stops here "
-                                         "with the best order found so far (it is anytime)")] = 5.0
+    time_limit_s: Annotated[
+        float,
+        Field(
+            gt=0,
+            le=MAX_TIME_LIMIT_S,
+            description="the order search stops here with the best order found so far (it is anytime)",
+        ),
+    ] = 5.0
 
     @model_validator(mode="after")
     def _check_elite(self) -> SolverModel:
@@ -275,8 +328,9 @@ def _duplicate_uav_id(uavs: Any) -> PydanticCustomError | None:
         if not isinstance(uav_id, int) or isinstance(uav_id, bool):
             continue
         if uav_id in first_index_of_id:
-            return field_error(f"uavs[{index}].id",
-                               f"duplicate UAV id {uav_id} (also uavs[{first_index_of_id[uav_id]}].id)")
+            return field_error(
+                f"uavs[{index}].id", f"duplicate UAV id {uav_id} (also uavs[{first_index_of_id[uav_id]}].id)"
+            )
         first_index_of_id[uav_id] = index
     return None
 
@@ -295,8 +349,9 @@ class ScenarioModel(StrictModel):
 
     @model_validator(mode="wrap")
     @classmethod
-    def _duplicates_reported_with_other_errors(cls, data: Any,
-                                               handler: ModelWrapValidatorHandler[ScenarioModel]) -> ScenarioModel:
+    def _duplicates_reported_with_other_errors(
+        cls, data: Any, handler: ModelWrapValidatorHandler[ScenarioModel]
+    ) -> ScenarioModel:
         """A duplicate UAV id is named beside the other errors, not only once they are fixed: the after
         validator below runs only on a document that is otherwise valid."""
         try:
@@ -306,9 +361,15 @@ class ScenarioModel(StrictModel):
             if duplicate is None:
                 raise
             kept: list[InitErrorDetails] = [
-                {"type": PydanticCustomError(d["type"], d["msg"].replace("{", "{{").replace("}", "}}"), d.get("ctx")),
-                 "loc": d["loc"], "input": d["input"]}
-                for d in error.errors()]
+                {
+                    "type": PydanticCustomError(
+                        d["type"], d["msg"].replace("{", "{{").replace("}", "}}"), d.get("ctx")
+                    ),
+                    "loc": d["loc"],
+                    "input": d["input"],
+                }
+                for d in error.errors()
+            ]
             kept.append({"type": duplicate, "loc": (), "input": data})
             raise ValidationError.from_exception_data(error.title, kept) from None
 
@@ -321,9 +382,12 @@ class ScenarioModel(StrictModel):
             raise duplicate
         if self.solver.method == "exact" and len(self.uavs) > self.solver.exact_max_uavs:
             # The subset DP needs 2^N * N memory: refuse here rather than exhaust the machine.
-            raise field_error("solver.method", f"'exact' is limited to solver.exact_max_uavs = "
-                              f"{self.solver.exact_max_uavs} UAVs and this swarm has {len(self.uavs)}: use 'auto' "
-                              f"or 'ga', or raise solver.exact_max_uavs (at most 24)")
+            raise field_error(
+                "solver.method",
+                f"'exact' is limited to solver.exact_max_uavs = "
+                f"{self.solver.exact_max_uavs} UAVs and this swarm has {len(self.uavs)}: use 'auto' "
+                f"or 'ga', or raise solver.exact_max_uavs (at most 24)",
+            )
         used_system_ids: dict[int, str] = {}
         owners = [(f"uavs[{i}].system_id", u.system_id) for i, u in enumerate(self.uavs)]
         owners.append(("mother.system_id", self.mother.system_id))
@@ -379,8 +443,9 @@ class SolverReportModel(StrictModel):
     upper_bound: float | None = Field(default=None, description="proven bound on the objective, if known")
     gap: float | None = Field(default=None, description="upper_bound - objective: 0 when proven optimal")
     relative_gap: float | None = Field(default=None, description="gap / upper_bound")
-    time_limited: bool = Field(default=False, description="solver.time_limit_s stopped the search with the best "
-                                                          "order found so far")
+    time_limited: bool = Field(
+        default=False, description="solver.time_limit_s stopped the search with the best order found so far"
+    )
     note: str = ""
 
 
@@ -401,7 +466,8 @@ class PlanModel(StrictModel):
     separation_ok: bool | None = Field(
         default=None,
         description="every recovered UAV keeps recovery.safe_separation_m from every other airborne UAV; "
-                    "false: no schedule could, do not fly this plan as is (null: not recorded)")
+        "false: no schedule could, do not fly this plan as is (null: not recorded)",
+    )
     uavs: list[UavPlanModel]
     origin: OriginModel
     uav: UavParametersModel

@@ -95,9 +95,15 @@ class StoreError(ServiceError, RuntimeError):
 def plan_summary_values(document: JsonObject) -> dict[str, object]:
     """The summary columns of a stored plan record."""
     plan = document["plan"]
-    return {"source": document["source"], "epoch_utc_s": document.get("epoch_utc_s"), "name": plan["name"],
-            "recovered": plan["recovered"], "uav_count": plan["uav_count"], "objective": plan["objective"],
-            "solver_status": plan["solver"]["status"]}
+    return {
+        "source": document["source"],
+        "epoch_utc_s": document.get("epoch_utc_s"),
+        "name": plan["name"],
+        "recovered": plan["recovered"],
+        "uav_count": plan["uav_count"],
+        "objective": plan["objective"],
+        "solver_status": plan["solver"]["status"],
+    }
 
 
 def _document(text: str) -> JsonObject:
@@ -136,8 +142,10 @@ class Store:
     def _migrate(self) -> None:
         version = self._db.execute("PRAGMA user_version").fetchone()[0]
         if version > SCHEMA_VERSION:
-            raise ValueError(f"it has schema version {version}, newer than this service's {SCHEMA_VERSION}: "
-                             "use the newer service, or another RECOVERY_DATABASE_PATH")
+            raise ValueError(
+                f"it has schema version {version}, newer than this service's {SCHEMA_VERSION}: "
+                "use the newer service, or another RECOVERY_DATABASE_PATH"
+            )
         if version == SCHEMA_VERSION:
             return
         # One transaction: a migration interrupted half-way leaves the old schema, never a mix.
@@ -158,8 +166,9 @@ class Store:
     def _fill_plan_summaries(self) -> None:
         """Copy each older plan's summary out of its document, a batch of documents at a time."""
         while True:
-            rows = self._db.execute("SELECT id, document FROM plans WHERE solver_status IS NULL LIMIT ?",
-                                    (_MIGRATION_BATCH,)).fetchall()
+            rows = self._db.execute(
+                "SELECT id, document FROM plans WHERE solver_status IS NULL LIMIT ?", (_MIGRATION_BATCH,)
+            ).fetchall()
             if not rows:
                 return
             for plan_id, document in rows:
@@ -170,8 +179,7 @@ class Store:
     def _fill_upload_states(self) -> None:
         rows = self._db.execute("SELECT plan_id, document FROM uploads WHERE state IS NULL").fetchall()
         for plan_id, document in rows:
-            self._db.execute("UPDATE uploads SET state = ? WHERE plan_id = ?",
-                             (json.loads(document)["state"], plan_id))
+            self._db.execute("UPDATE uploads SET state = ? WHERE plan_id = ?", (json.loads(document)["state"], plan_id))
 
     def _run(self, what: str, operation: Callable[[sqlite3.Connection], _Result]) -> _Result:
         """operation(db) under the lock, in a transaction; sqlite3 failures become StoreError naming `what`."""
@@ -188,37 +196,54 @@ class Store:
         names = ", ".join(values)
         marks = ", ".join("?" for _ in values)
         text = json.dumps(document)
-        self._run("store the plan", lambda db: db.execute(
-            f"INSERT INTO plans (id, created_utc_s, document, {names}) VALUES (?, ?, ?, {marks})",
-            (plan_id, created_utc_s, text, *values.values())))
+        self._run(
+            "store the plan",
+            lambda db: db.execute(
+                f"INSERT INTO plans (id, created_utc_s, document, {names}) VALUES (?, ?, ?, {marks})",
+                (plan_id, created_utc_s, text, *values.values()),
+            ),
+        )
 
     def plan(self, plan_id: str) -> JsonObject | None:
-        row = self._run("read the plan", lambda db: db.execute(
-            "SELECT document FROM plans WHERE id = ?", (plan_id,)).fetchone())
+        row = self._run(
+            "read the plan", lambda db: db.execute("SELECT document FROM plans WHERE id = ?", (plan_id,)).fetchone()
+        )
         return None if row is None else _document(row[0])
 
     def plan_summaries(self) -> list[dict[str, object]]:
         """Every plan's summary (SUMMARY_FIELDS), oldest first, from the columns alone."""
-        rows = self._run("list the plans", lambda db: db.execute(
-            f"SELECT {', '.join(SUMMARY_FIELDS)} FROM plans ORDER BY created_utc_s, id").fetchall())
+        rows = self._run(
+            "list the plans",
+            lambda db: db.execute(
+                f"SELECT {', '.join(SUMMARY_FIELDS)} FROM plans ORDER BY created_utc_s, id"
+            ).fetchall(),
+        )
         return [dict(zip(SUMMARY_FIELDS, row, strict=True)) for row in rows]
 
     # -- uploads -------------------------------------------------------------------------------------------
 
     def save_upload(self, plan_id: str, updated_utc_s: float, document: JsonObject) -> None:
         text = json.dumps(document)
-        self._run("store the upload record", lambda db: db.execute(
-            "INSERT OR REPLACE INTO uploads (plan_id, updated_utc_s, document, state) VALUES (?, ?, ?, ?)",
-            (plan_id, updated_utc_s, text, document["state"])))
+        self._run(
+            "store the upload record",
+            lambda db: db.execute(
+                "INSERT OR REPLACE INTO uploads (plan_id, updated_utc_s, document, state) VALUES (?, ?, ?, ?)",
+                (plan_id, updated_utc_s, text, document["state"]),
+            ),
+        )
 
     def upload(self, plan_id: str) -> JsonObject | None:
-        row = self._run("read the upload record", lambda db: db.execute(
-            "SELECT document FROM uploads WHERE plan_id = ?", (plan_id,)).fetchone())
+        row = self._run(
+            "read the upload record",
+            lambda db: db.execute("SELECT document FROM uploads WHERE plan_id = ?", (plan_id,)).fetchone(),
+        )
         return None if row is None else _document(row[0])
 
     def uploads_in_state(self, state: str) -> list[JsonObject]:
-        rows = self._run("read the upload records", lambda db: db.execute(
-            "SELECT document FROM uploads WHERE state = ? ORDER BY plan_id", (state,)).fetchall())
+        rows = self._run(
+            "read the upload records",
+            lambda db: db.execute("SELECT document FROM uploads WHERE state = ? ORDER BY plan_id", (state,)).fetchall(),
+        )
         return [_document(row[0]) for row in rows]
 
     # -- telemetry tracks ----------------------------------------------------------------------------------
@@ -227,25 +252,35 @@ class Store:
         """(system_id, utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s) rows; repeats are ignored."""
         rows = list(samples)
         if rows:
-            self._run("store telemetry", lambda db: db.executemany(
-                "INSERT OR IGNORE INTO track_samples VALUES (?, ?, ?, ?, ?, ?)", rows))
+            self._run(
+                "store telemetry",
+                lambda db: db.executemany("INSERT OR IGNORE INTO track_samples VALUES (?, ?, ?, ?, ?, ?)", rows),
+            )
 
     def track_samples(self, system_id: int, since_utc_s: float, before_utc_s: float) -> list[StoredTrackSample]:
         """(utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s) in [since, before), oldest first."""
-        return self._run("read telemetry", lambda db: db.execute(
-            "SELECT utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s FROM track_samples "
-            "WHERE system_id = ? AND utc_s >= ? AND utc_s < ? ORDER BY utc_s",
-            (system_id, since_utc_s, before_utc_s)).fetchall())
+        return self._run(
+            "read telemetry",
+            lambda db: db.execute(
+                "SELECT utc_s, lat_deg, lon_deg, heading_deg, ground_speed_m_s FROM track_samples "
+                "WHERE system_id = ? AND utc_s >= ? AND utc_s < ? ORDER BY utc_s",
+                (system_id, since_utc_s, before_utc_s),
+            ).fetchall(),
+        )
 
     def save_captures(self, captures: Iterable[CaptureRow]) -> None:
         rows = list(captures)
         if rows:
-            self._run("store capture reports", lambda db: db.executemany(
-                "INSERT OR IGNORE INTO captures VALUES (?, ?, ?)", rows))
+            self._run(
+                "store capture reports",
+                lambda db: db.executemany("INSERT OR IGNORE INTO captures VALUES (?, ?, ?)", rows),
+            )
 
     def captures(self) -> list[CaptureRow]:
-        return self._run("read capture reports", lambda db: db.execute(
-            "SELECT system_id, utc_s, text FROM captures ORDER BY utc_s").fetchall())
+        return self._run(
+            "read capture reports",
+            lambda db: db.execute("SELECT system_id, utc_s, text FROM captures ORDER BY utc_s").fetchall(),
+        )
 
     def forget_telemetry_before(self, utc_s: float) -> None:
         def forget(db: sqlite3.Connection) -> None:

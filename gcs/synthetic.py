@@ -70,7 +70,7 @@ def zigzag_route(rng: np.random.Generator, length_m: float, swarm: SyntheticSwar
         turn_rad = math.radians(rng.uniform(*swarm.turn_deg)) * (0.5 if first_turn else 1.0)
         first_turn = False
         arc = Segment.arc(rng.uniform(*swarm.turn_radius_m), side * turn_rad)
-        if flown_m + arc.length_m > length_m:        # no room for the turn: finish straight, exactly on length
+        if flown_m + arc.length_m > length_m:  # no room for the turn: finish straight, exactly on length
             segments.append(Segment.line(length_m - flown_m))
             break
         segments.append(arc)
@@ -94,7 +94,7 @@ def _scattered_positions(rng: np.random.Generator, route: Path, swarm: Synthetic
         pairs = tree.query_pairs(swarm.min_start_spacing_m, output_type="ndarray")
         if not pairs.size:
             return east_m, north_m
-        redraw = np.unique(pairs.max(axis=1))              # the later of each close pair is drawn again
+        redraw = np.unique(pairs.max(axis=1))  # the later of each close pair is drawn again
     raise ValueError(f"cannot place {n} UAVs {swarm.min_start_spacing_m:g} m apart beside this route")
 
 
@@ -106,19 +106,29 @@ def synthetic_scenario(swarm: SyntheticSwarm) -> ScenarioModel:
     route = zigzag_route(rng, length_m, swarm)
     east_m, north_m = _scattered_positions(rng, route, swarm)
     heading_rad = rng.uniform(0.0, 2.0 * math.pi, n)
-    uavs = [UavStateModel(id=index + 1, east_m=round(float(e), 1), north_m=round(float(nn), 1),
-                          heading_deg=round(math_rad_to_compass_deg(float(h)), 3))
-            for index, (e, nn, h) in enumerate(zip(east_m, north_m, heading_rad, strict=True))]
+    uavs = [
+        UavStateModel(
+            id=index + 1,
+            east_m=round(float(e), 1),
+            north_m=round(float(nn), 1),
+            heading_deg=round(math_rad_to_compass_deg(float(h)), 3),
+        )
+        for index, (e, nn, h) in enumerate(zip(east_m, north_m, heading_rad, strict=True))
+    ]
     segments = [segment_to_model(segment) for segment in route.segments]
     start = PoseModel(east_m=0.0, north_m=0.0, heading_deg=0.0)
     return ScenarioModel(
         name=f"synthetic{n}_seed{swarm.seed}",
-        description=(f"Synthetic swarm of {n} UAVs (gcs.synthetic, seed {swarm.seed}): a "
-                     f"{route.length_m / 1000:.0f} km zig-zag route, UAVs 20-150 km beside its first 70 %, "
-                     f"random headings."),
+        description=(
+            f"Synthetic swarm of {n} UAVs (gcs.synthetic, seed {swarm.seed}): a "
+            f"{route.length_m / 1000:.0f} km zig-zag route, UAVs 20-150 km beside its first 70 %, "
+            f"random headings."
+        ),
         # model_validate checks the start and the segments as a route's (LocalPoseModel, RouteSegmentModel).
-        mother=MotherModel(speed_m_s=swarm.mother_speed_m_s,
-                           route=MotherRouteModel.model_validate({"start": start, "segments": segments})),
+        mother=MotherModel(
+            speed_m_s=swarm.mother_speed_m_s,
+            route=MotherRouteModel.model_validate({"start": start, "segments": segments}),
+        ),
         recovery=RecoveryModel(service_time_s=swarm.service_time_s),
         uavs=uavs,
         solver=SolverModel(),

@@ -98,18 +98,23 @@ class ConnectionSettings:
             if bad:
                 raise MavlinkConnectionError(f"allowed_system_ids must be in 1..255, got {bad}")
         if not self.address_takeover_after_s >= 0:
-            raise MavlinkConnectionError(f"address_takeover_after_s must be >= 0 s, got "
-                                         f"{self.address_takeover_after_s}")
+            raise MavlinkConnectionError(
+                f"address_takeover_after_s must be >= 0 s, got {self.address_takeover_after_s}"
+            )
         if self.vehicle_expiry_s is not None and not self.vehicle_expiry_s > self.address_takeover_after_s:
-            raise MavlinkConnectionError(f"vehicle_expiry_s ({self.vehicle_expiry_s} s) must be longer than "
-                                         f"address_takeover_after_s ({self.address_takeover_after_s} s)")
+            raise MavlinkConnectionError(
+                f"vehicle_expiry_s ({self.vehicle_expiry_s} s) must be longer than "
+                f"address_takeover_after_s ({self.address_takeover_after_s} s)"
+            )
         if not self.peer_expiry_s > 0:
             raise MavlinkConnectionError(f"peer_expiry_s must be positive, got {self.peer_expiry_s}")
         if not self.urls:
             raise MavlinkConnectionError("give at least one connection URL, e.g. udpin:127.0.0.1:14550")
         if self.signing_key is not None and len(self.signing_key) != 32:
-            raise MavlinkConnectionError(f"a MAVLink signing key is 32 bytes, got {len(self.signing_key)} "
-                                         "(derive one with signing_key_from_passphrase)")
+            raise MavlinkConnectionError(
+                f"a MAVLink signing key is 32 bytes, got {len(self.signing_key)} "
+                "(derive one with signing_key_from_passphrase)"
+            )
         if self.signing_required and self.signing_key is None:
             raise MavlinkConnectionError("signing_required needs a signing_key")
         for name in ("gcs_system_id", "gcs_component_id"):
@@ -150,7 +155,7 @@ class SigningSeen:
 def normalise_url(url: str) -> str:
     for scheme in ("udpin", "udpout", "tcp", "tcpin", "udp"):
         if url.startswith(f"{scheme}://"):
-            return f"{scheme}:{url[len(scheme) + 3:]}"
+            return f"{scheme}:{url[len(scheme) + 3 :]}"
     return url
 
 
@@ -161,8 +166,11 @@ class _Link:
         self.url = url
         try:
             self.conn: PymavlinkConnection = mavutil.mavlink_connection(
-                normalise_url(url), source_system=settings.gcs_system_id, source_component=settings.gcs_component_id,
-                autoreconnect=True)
+                normalise_url(url),
+                source_system=settings.gcs_system_id,
+                source_component=settings.gcs_component_id,
+                autoreconnect=True,
+            )
         except Exception as error:
             raise MavlinkConnectionError(f"cannot open MAVLink link {url!r}: {error}") from error
         self.conn.mav.robust_parsing = True
@@ -181,8 +189,9 @@ class _Link:
         self.address_conflicts = 0
         if settings.signing_key is not None:
             allow = None if settings.signing_required else (lambda _mav, _message_id: True)
-            self.conn.setup_signing(settings.signing_key, sign_outgoing=True, allow_unsigned_callback=allow,
-                                    link_id=index)
+            self.conn.setup_signing(
+                settings.signing_key, sign_outgoing=True, allow_unsigned_callback=allow, link_id=index
+            )
 
     def read(self) -> tuple[list[tuple[MavlinkMessage, object]], list[int]]:
         """Messages waiting on the link, each with its source address (None off UDP), and the system ids of
@@ -251,7 +260,7 @@ class _Link:
             mav.total_packets_sent += 1
             try:
                 if self.is_udp_server:
-                    for peer in ([address] if address is not None else list(self.peers)):
+                    for peer in [address] if address is not None else list(self.peers):
                         self.conn.port.sendto(buffer, peer)
                 else:
                     self.conn.write(buffer)
@@ -317,8 +326,11 @@ def names_vehicle(heartbeat: HeartbeatMessage, known_component_id: int | None) -
     if heartbeat.type == d.MAV_TYPE_GCS or heartbeat.autopilot == d.MAV_AUTOPILOT_INVALID:
         return False
     component_id = heartbeat.get_srcComponent()
-    return (known_component_id is None or component_id == known_component_id
-            or (component_id == d.MAV_COMP_ID_AUTOPILOT1 and known_component_id != d.MAV_COMP_ID_AUTOPILOT1))
+    return (
+        known_component_id is None
+        or component_id == known_component_id
+        or (component_id == d.MAV_COMP_ID_AUTOPILOT1 and known_component_id != d.MAV_COMP_ID_AUTOPILOT1)
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -362,8 +374,7 @@ class Inbox:
             return None
         if message is None:
             self._queue.put(None)  # every later get() raises too
-            raise MavlinkConnectionError(f"the MAVLink connection closed while waiting for system "
-                                         f"{self.system_id}")
+            raise MavlinkConnectionError(f"the MAVLink connection closed while waiting for system {self.system_id}")
         return message
 
     def close(self) -> None:
@@ -408,8 +419,9 @@ class MavlinkConnection:
             self.close()
             raise
         for link in self._links:
-            thread = threading.Thread(target=self._read_loop, args=(link,), name=f"mavlink-read-{link.index}",
-                                      daemon=True)
+            thread = threading.Thread(
+                target=self._read_loop, args=(link,), name=f"mavlink-read-{link.index}", daemon=True
+            )
             thread.start()
             self._threads.append(thread)
         heartbeat = threading.Thread(target=self._heartbeat_loop, name="mavlink-heartbeat", daemon=True)
@@ -498,11 +510,16 @@ class MavlinkConnection:
             self._prune_locked(now_s)
             known = self._vehicles.get(system_id)
             from_known_address = known is not None and (known.link_index, known.address) == (
-                received.link_index, received.address)
+                received.link_index,
+                received.address,
+            )
             if known is not None and not from_known_address:
                 silent_s = now_s - self._endpoint_heard_s.get(system_id, float("-inf"))
-                takes_over = (heartbeat is not None and silent_s >= self.settings.address_takeover_after_s
-                              and names_vehicle(heartbeat, None))
+                takes_over = (
+                    heartbeat is not None
+                    and silent_s >= self.settings.address_takeover_after_s
+                    and names_vehicle(heartbeat, None)
+                )
                 if not takes_over:
                     # The vehicle is alive at its own address: this is another sender using its system id
                     # (a spoofer, a loop, a second radio). Drop it, or it would move the vehicle's mission
@@ -510,20 +527,35 @@ class MavlinkConnection:
                     if link is not None:
                         link.address_conflicts += 1
                     return
-                log.warning("vehicle %d moved from %s (link %d) to %s (link %d) after %.1f s of silence", system_id,
-                            known.address, known.link_index, received.address, received.link_index, silent_s)
+                log.warning(
+                    "vehicle %d moved from %s (link %d) to %s (link %d) after %.1f s of silence",
+                    system_id,
+                    known.address,
+                    known.link_index,
+                    received.address,
+                    received.link_index,
+                    silent_s,
+                )
                 known = None  # the new address speaks for the vehicle from now on
             if heartbeat is not None and names_vehicle(heartbeat, known.component_id if known else None):
-                self._vehicles[system_id] = VehicleEndpoint(system_id, heartbeat.get_srcComponent(),
-                                                            received.link_index, received.address, heartbeat.type,
-                                                            heartbeat.autopilot)
+                self._vehicles[system_id] = VehicleEndpoint(
+                    system_id,
+                    heartbeat.get_srcComponent(),
+                    received.link_index,
+                    received.address,
+                    heartbeat.type,
+                    heartbeat.autopilot,
+                )
                 self._endpoint_heard_s[system_id] = now_s
                 self._vehicle_heard.notify_all()
             elif from_known_address:
                 self._endpoint_heard_s[system_id] = now_s
             seen = self._signing_seen.get(system_id, SigningSeen())
-            self._signing_seen[system_id] = (replace(seen, signed=seen.signed + 1) if frame_is_signed(message)
-                                             else replace(seen, unsigned=seen.unsigned + 1))
+            self._signing_seen[system_id] = (
+                replace(seen, signed=seen.signed + 1)
+                if frame_is_signed(message)
+                else replace(seen, unsigned=seen.unsigned + 1)
+            )
             if link is not None:
                 link.note_peer(received.address, now_s)
             subscribers = list(self._subscribers)
@@ -557,8 +589,10 @@ class MavlinkConnection:
         our system id (e.g. 255) and its MISSION_REQUESTs must not be answered by us."""
         target_system = getattr(message, "target_system", 0)
         target_component = getattr(message, "target_component", 0)  # 0: MAV_COMP_ID_ALL
-        return (target_system in (0, self.settings.gcs_system_id)
-                and target_component in (0, self.settings.gcs_component_id))
+        return target_system in (0, self.settings.gcs_system_id) and target_component in (
+            0,
+            self.settings.gcs_component_id,
+        )
 
     # -- vehicles ------------------------------------------------------------------------------------------
 
@@ -592,15 +626,21 @@ class MavlinkConnection:
         seen = self.signing_seen(system_id)
         we_sign = self.settings.signing_key is not None
         if seen.refused:
-            return (f"signing may be the cause: {seen.refused} frames from system {system_id} failed our "
-                    "signature check (unsigned, or signed with another key); give the vehicle and this "
-                    "ground station the same signing passphrase")
+            return (
+                f"signing may be the cause: {seen.refused} frames from system {system_id} failed our "
+                "signature check (unsigned, or signed with another key); give the vehicle and this "
+                "ground station the same signing passphrase"
+            )
         if seen.signed and not we_sign:
-            return (f"signing may be the cause: system {system_id} signs its traffic and ours is unsigned, so it "
-                    "may be dropping everything we send; set the vehicle's signing passphrase on this side")
+            return (
+                f"signing may be the cause: system {system_id} signs its traffic and ours is unsigned, so it "
+                "may be dropping everything we send; set the vehicle's signing passphrase on this side"
+            )
         if seen.unsigned and not seen.signed and we_sign:
-            return (f"signing may be the cause: our traffic is signed and system {system_id}'s is not, so it may "
-                    "have another key, or may not accept signed MAVLink 2 frames")
+            return (
+                f"signing may be the cause: our traffic is signed and system {system_id}'s is not, so it may "
+                "have another key, or may not accept signed MAVLink 2 frames"
+            )
         return ""
 
     # -- sending -------------------------------------------------------------------------------------------
@@ -620,15 +660,25 @@ class MavlinkConnection:
     def _heartbeat_loop(self) -> None:
         dialect = get_dialect()
         while not self._stop.is_set():
-            message = dialect.MAVLink_heartbeat_message(dialect.MAV_TYPE_GCS, dialect.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                        dialect.MAV_STATE_ACTIVE, 3)
+            message = dialect.MAVLink_heartbeat_message(
+                dialect.MAV_TYPE_GCS, dialect.MAV_AUTOPILOT_INVALID, 0, 0, dialect.MAV_STATE_ACTIVE, 3
+            )
             for link in self._links:
                 link.send(message)
             self._stop.wait(self.settings.heartbeat_period_s)
 
     def statistics(self) -> list[LinkStatistics]:
-        return [LinkStatistics(link.datagrams, link.messages, link.rejected_signature, link.bad_data,
-                               link.foreign_system, link.address_conflicts) for link in self._links]
+        return [
+            LinkStatistics(
+                link.datagrams,
+                link.messages,
+                link.rejected_signature,
+                link.bad_data,
+                link.foreign_system,
+                link.address_conflicts,
+            )
+            for link in self._links
+        ]
 
     def local_addresses(self) -> list[object]:
         """Each link's local socket address (host, port) on UDP, None otherwise: where peers must send."""

@@ -77,11 +77,13 @@ class LocalFrame:
     def to_local(self, lat_deg: float, lon_deg: float, alt_m: float = 0.0) -> tuple[float, float, float]: ...
 
     @overload
-    def to_local(self, lat_deg: FloatArray, lon_deg: FloatArray,
-                 alt_m: float | FloatArray = 0.0) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+    def to_local(
+        self, lat_deg: FloatArray, lon_deg: FloatArray, alt_m: float | FloatArray = 0.0
+    ) -> tuple[FloatArray, FloatArray, FloatArray]: ...
 
-    def to_local(self, lat_deg: float | FloatArray, lon_deg: float | FloatArray,
-                 alt_m: float | FloatArray = 0.0) -> tuple[float | FloatArray, float | FloatArray, float | FloatArray]:
+    def to_local(
+        self, lat_deg: float | FloatArray, lon_deg: float | FloatArray, alt_m: float | FloatArray = 0.0
+    ) -> tuple[float | FloatArray, float | FloatArray, float | FloatArray]:
         """(east_m, north_m, up_m) of geodetic points; arrays in, arrays out."""
         lat = np.asarray(lat_deg, dtype=float)
         lon = np.asarray(lon_deg, dtype=float)
@@ -104,11 +106,13 @@ class LocalFrame:
     def to_geodetic(self, east_m: float, north_m: float, up_m: float = 0.0) -> tuple[float, float, float]: ...
 
     @overload
-    def to_geodetic(self, east_m: FloatArray, north_m: FloatArray,
-                    up_m: float | FloatArray = 0.0) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+    def to_geodetic(
+        self, east_m: FloatArray, north_m: FloatArray, up_m: float | FloatArray = 0.0
+    ) -> tuple[FloatArray, FloatArray, FloatArray]: ...
 
-    def to_geodetic(self, east_m: float | FloatArray, north_m: float | FloatArray, up_m: float | FloatArray = 0.0
-                    ) -> tuple[float | FloatArray, float | FloatArray, float | FloatArray]:
+    def to_geodetic(
+        self, east_m: float | FloatArray, north_m: float | FloatArray, up_m: float | FloatArray = 0.0
+    ) -> tuple[float | FloatArray, float | FloatArray, float | FloatArray]:
         """(lat_deg, lon_deg, alt_m) of local points; arrays in, arrays out."""
         east = np.asarray(east_m, dtype=float)
         north = np.asarray(north_m, dtype=float)

@@ -92,4 +92,3 @@ class CommandAckMessage(MavlinkMessage, Protocol):
 class StatusTextMessage(MavlinkMessage, Protocol):
     severity: int
     text: str | bytes  # pymavlink gives str, or bytes when the text is not valid UTF-8
-

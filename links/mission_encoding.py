@@ -114,11 +114,15 @@ class EncodingOptions:
         if self.speed_m_s is not None and not (math.isfinite(self.speed_m_s) and self.speed_m_s > 0):
             raise EncodingError(f"speed_m_s must be positive, got {self.speed_m_s}")
         if self.speed_type not in (SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED):
-            raise EncodingError(f"speed_type must be {SPEED_TYPE_AIRSPEED} (airspeed) or {SPEED_TYPE_GROUNDSPEED} "
-                                f"(ground speed), got {self.speed_type}")
+            raise EncodingError(
+                f"speed_type must be {SPEED_TYPE_AIRSPEED} (airspeed) or {SPEED_TYPE_GROUNDSPEED} "
+                f"(ground speed), got {self.speed_type}"
+            )
         if not (math.isfinite(self.chord_tolerance_m) and self.chord_tolerance_m >= MIN_CHORD_TOLERANCE_M):
-            raise EncodingError(f"chord_tolerance_m must be at least {MIN_CHORD_TOLERANCE_M} m (finer makes millions "
-                                f"of waypoints and no autopilot flies closer), got {self.chord_tolerance_m}")
+            raise EncodingError(
+                f"chord_tolerance_m must be at least {MIN_CHORD_TOLERANCE_M} m (finer makes millions "
+                f"of waypoints and no autopilot flies closer), got {self.chord_tolerance_m}"
+            )
         if not 1.0 <= self.max_arc_piece_deg < 359.0:
             raise EncodingError(f"max_arc_piece_deg must be in [1, 359), got {self.max_arc_piece_deg}")
         if self.loiter_radius_step_m is not None and not self.loiter_radius_step_m > 0:
@@ -138,7 +142,7 @@ def densified_piece_count(segment: Segment, chord_tolerance_m: float) -> int:
     radius_m = segment.radius_m
     max_piece_rad = math.pi if chord_tolerance_m >= radius_m else 2.0 * math.acos(1.0 - chord_tolerance_m / radius_m)
     if not max_piece_rad > 0:
-        return 1      # a radius beyond 2^52 tolerances: within any flyable length the arc is straight to 1 ulp
+        return 1  # a radius beyond 2^52 tolerances: within any flyable length the arc is straight to 1 ulp
     return max(1, math.ceil(abs(segment.turn_rad) / max_piece_rad - 1e-9))
 
 
@@ -173,9 +177,14 @@ def without_rounding_turns(path: Path) -> Path:
     """The decoded path as a person should read it: the corner turns that only absorb degE7 rounding where legs
     meet (CORNER_RADIUS_M arcs turning no more than CORNER_TOLERANCE_RAD) left out. Real corners stay. Positions
     move by at most a couple of centimetres; plan on the decoded path itself, which is exact."""
-    kept = tuple(segment for segment in path.segments
-                 if not (segment.length_m <= 2.0 * CORNER_RADIUS_M * CORNER_TOLERANCE_RAD
-                         and abs(segment.turn_rad) <= CORNER_TOLERANCE_RAD))
+    kept = tuple(
+        segment
+        for segment in path.segments
+        if not (
+            segment.length_m <= 2.0 * CORNER_RADIUS_M * CORNER_TOLERANCE_RAD
+            and abs(segment.turn_rad) <= CORNER_TOLERANCE_RAD
+        )
+    )
     return Path(path.start, kept)
 
 
@@ -190,8 +199,9 @@ def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int
             count += arc_piece_count(segment, options.max_arc_piece_deg)
         elif options.profile == MissionProfile.LOITER:
             split = _loiter_split(segment, options)
-            count += (split.full_turns > 0) + (densified_piece_count(split.rest, options.chord_tolerance_m)
-                                               if split.rest is not None else 0)
+            count += (split.full_turns > 0) + (
+                densified_piece_count(split.rest, options.chord_tolerance_m) if split.rest is not None else 0
+            )
         else:
             count += densified_piece_count(segment, options.chord_tolerance_m)
     return count
@@ -242,8 +252,17 @@ def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = Encodi
         encoder.add_waypoint(path.start)
     if options.speed_m_s is not None:
         encoder.items.append(
-            MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, float(options.speed_type),
-                        float(options.speed_m_s), -1.0, 0.0, 0, 0, 0.0)
+            MissionItem(
+                MAV_CMD_DO_CHANGE_SPEED,
+                MAV_FRAME_MISSION,
+                float(options.speed_type),
+                float(options.speed_m_s),
+                -1.0,
+                0.0,
+                0,
+                0,
+                0.0,
+            )
         )
     pose = path.start
     encoder.add_waypoint(pose)
@@ -258,8 +277,9 @@ def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = Encodi
             pose = encoder.add_loiter_then_densify(pose, segment)
         else:
             pose = encoder.add_densified_arc(pose, segment)
-    return EncodedMission(tuple(encoder.items), options.profile, path.length_m, encoder.mission_length_m,
-                          options.chord_tolerance_m)
+    return EncodedMission(
+        tuple(encoder.items), options.profile, path.length_m, encoder.mission_length_m, options.chord_tolerance_m
+    )
 
 
 class _Encoder:
@@ -271,11 +291,19 @@ class _Encoder:
         self.items: list[MissionItem] = []
         self.mission_length_m = 0.0
 
-    def _position_item(self, command: int, east_m: float, north_m: float, param1: float = 0.0,
-                       param3: float = 0.0) -> MissionItem:
+    def _position_item(
+        self, command: int, east_m: float, north_m: float, param1: float = 0.0, param3: float = 0.0
+    ) -> MissionItem:
         lat_deg, lon_deg, _ = self.frame.to_geodetic(east_m, north_m)
-        return MissionItem(command, self.options.altitude_frame, param1=param1, param3=param3, x=to_deg_e7(lat_deg),
-                           y=to_deg_e7(lon_deg), z=float(self.options.altitude_m))
+        return MissionItem(
+            command,
+            self.options.altitude_frame,
+            param1=param1,
+            param3=param3,
+            x=to_deg_e7(lat_deg),
+            y=to_deg_e7(lon_deg),
+            z=float(self.options.altitude_m),
+        )
 
     def add_waypoint(self, pose: Pose) -> None:
         self.items.append(self._position_item(MAV_CMD_NAV_WAYPOINT, pose.east_m, pose.north_m))
@@ -286,8 +314,11 @@ class _Encoder:
         for _ in range(pieces):
             pose = advance_pose(pose, piece)
             # MAVLink's arc angle is positive clockwise; the planner's turn is positive left.
-            self.items.append(self._position_item(MAV_CMD_NAV_ARC_WAYPOINT, pose.east_m, pose.north_m,
-                                                  param1=-math.degrees(piece.turn_rad)))
+            self.items.append(
+                self._position_item(
+                    MAV_CMD_NAV_ARC_WAYPOINT, pose.east_m, pose.north_m, param1=-math.degrees(piece.turn_rad)
+                )
+            )
         self.mission_length_m += segment.length_m
         return pose
 
@@ -297,9 +328,15 @@ class _Encoder:
             side = 1.0 if segment.curvature_per_m > 0 else -1.0
             centre_east = pose.east_m - side * split.radius_m * math.sin(pose.heading_rad)
             centre_north = pose.north_m + side * split.radius_m * math.cos(pose.heading_rad)
-            self.items.append(self._position_item(
-                MAV_CMD_NAV_LOITER_TURNS, centre_east, centre_north, param1=float(split.full_turns),
-                param3=-side * split.radius_m))
+            self.items.append(
+                self._position_item(
+                    MAV_CMD_NAV_LOITER_TURNS,
+                    centre_east,
+                    centre_north,
+                    param1=float(split.full_turns),
+                    param3=-side * split.radius_m,
+                )
+            )
             self.mission_length_m += split.full_turns * _FULL_TURN * split.radius_m
         return pose if split.rest is None else self.add_densified_arc(pose, split.rest)
 
@@ -377,8 +414,9 @@ def _leg_segment(leg: _Leg) -> Segment:
     return Segment.arc(leg.radius_m, leg.turn_rad)
 
 
-def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame
-                     ) -> tuple[list[_Leg], float | None, float | None, list[int]]:
+def _legs_from_items(
+    items: Sequence[MissionItem], frame: LocalFrame
+) -> tuple[list[_Leg], float | None, float | None, list[int]]:
     """The legs, the speed (DO_CHANGE_SPEED), the altitude (of the last position) and the commands passed over."""
     legs: list[_Leg] = []
     speed_m_s: float | None = None
@@ -417,7 +455,8 @@ def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame
             if abs(math.dist(previous, point) - radius_m) > max(1.0, 1e-3 * radius_m):
                 raise EncodingError(
                     f"item {index}: loiter circle of radius {radius_m:.1f} m is "
-                    f"{math.dist(previous, point):.1f} m from the previous waypoint; it must pass through it")
+                    f"{math.dist(previous, point):.1f} m from the previous waypoint; it must pass through it"
+                )
             # param3 positive = clockwise = a right turn, negative in the planner's convention.
             direction = -1.0 if item.param3 > 0 else 1.0
             turn = direction * _FULL_TURN * float(item.param1)
@@ -429,5 +468,3 @@ def _legs_from_items(items: Sequence[MissionItem], frame: LocalFrame
 
 def _direction(start: tuple[float, float], end: tuple[float, float]) -> float:
     return math.atan2(end[1] - start[1], end[0] - start[0])
-
-

@@ -27,23 +27,29 @@ def _position_or_zero(item: MissionItem) -> tuple[float, float]:
     return (from_deg_e7(item.x), from_deg_e7(item.y)) if item.is_position else (float(item.x), float(item.y))
 
 
-def to_qgc_plan(items: Sequence[MissionItem], cruise_speed_m_s: float | None = None,
-                firmware_type: int = MAV_AUTOPILOT_GENERIC, vehicle_type: int = MAV_TYPE_FIXED_WING) -> dict[str, Any]:
+def to_qgc_plan(
+    items: Sequence[MissionItem],
+    cruise_speed_m_s: float | None = None,
+    firmware_type: int = MAV_AUTOPILOT_GENERIC,
+    vehicle_type: int = MAV_TYPE_FIXED_WING,
+) -> dict[str, Any]:
     """A QGroundControl plan document (the JSON QGC writes with File > Save)."""
     plan_items = []
     for index, item in enumerate(items):
         x, y = _position_or_zero(item)
-        plan_items.append({
-            "type": "SimpleItem",
-            "autoContinue": bool(item.autocontinue),
-            "command": item.command,
-            "doJumpId": index + 1,
-            "frame": item.frame,
-            "params": [_json_number(value) for value in (*item.params(), x, y, item.z)],
-            "Altitude": item.z,
-            "AltitudeMode": 1,
-            "AMSLAltAboveTerrain": None,
-        })
+        plan_items.append(
+            {
+                "type": "SimpleItem",
+                "autoContinue": bool(item.autocontinue),
+                "command": item.command,
+                "doJumpId": index + 1,
+                "frame": item.frame,
+                "params": [_json_number(value) for value in (*item.params(), x, y, item.z)],
+                "Altitude": item.z,
+                "AltitudeMode": 1,
+                "AMSLAltAboveTerrain": None,
+            }
+        )
     first_position = next((item for item in items if item.is_position), None)
     home = [first_position.lat_deg, first_position.lon_deg, first_position.z] if first_position else [0, 0, 0]
     return {
@@ -64,11 +70,14 @@ def to_qgc_plan(items: Sequence[MissionItem], cruise_speed_m_s: float | None = N
     }
 
 
-def write_qgc_plan_text(items: Sequence[MissionItem], cruise_speed_m_s: float | None = None,
-                        firmware_type: int = MAV_AUTOPILOT_GENERIC, vehicle_type: int = MAV_TYPE_FIXED_WING) -> str:
+def write_qgc_plan_text(
+    items: Sequence[MissionItem],
+    cruise_speed_m_s: float | None = None,
+    firmware_type: int = MAV_AUTOPILOT_GENERIC,
+    vehicle_type: int = MAV_TYPE_FIXED_WING,
+) -> str:
     """to_qgc_plan's document as the text of a .plan file."""
-    plan = to_qgc_plan(items, cruise_speed_m_s=cruise_speed_m_s, firmware_type=firmware_type,
-                       vehicle_type=vehicle_type)
+    plan = to_qgc_plan(items, cruise_speed_m_s=cruise_speed_m_s, firmware_type=firmware_type, vehicle_type=vehicle_type)
     return json.dumps(plan, indent=2) + "\n"
 
 
@@ -86,8 +95,20 @@ def read_qgc_plan_text(text: str) -> tuple[MissionItem, ...]:
         p1, p2, p3, p4, x, y, z = (math.nan if value is None else float(value) for value in entry["params"])
         probe = MissionItem(int(entry["command"]))
         x_int, y_int = (to_deg_e7(x), to_deg_e7(y)) if probe.is_position else (int(x), int(y))
-        items.append(MissionItem(int(entry["command"]), int(entry["frame"]), p1, p2, p3, p4, x_int, y_int, z,
-                                 int(bool(entry.get("autoContinue", True)))))
+        items.append(
+            MissionItem(
+                int(entry["command"]),
+                int(entry["frame"]),
+                p1,
+                p2,
+                p3,
+                p4,
+                x_int,
+                y_int,
+                z,
+                int(bool(entry.get("autoContinue", True))),
+            )
+        )
     return tuple(items)
 
 
@@ -104,9 +125,17 @@ def write_wpl_text(items: Sequence[MissionItem]) -> str:
             x_text, y_text = _wpl_degrees(item.x), _wpl_degrees(item.y)
         else:
             x_text, y_text = _wpl_number(float(item.x)), _wpl_number(float(item.y))
-        fields = [str(index), "1" if index == 0 else "0", str(item.frame), str(item.command),
-                  *(_wpl_number(value) for value in item.params()), x_text, y_text,
-                  _wpl_number(item.z), str(item.autocontinue)]
+        fields = [
+            str(index),
+            "1" if index == 0 else "0",
+            str(item.frame),
+            str(item.command),
+            *(_wpl_number(value) for value in item.params()),
+            x_text,
+            y_text,
+            _wpl_number(item.z),
+            str(item.autocontinue),
+        ]
         lines.append("\t".join(fields))
     return "\n".join(lines) + "\n"
 

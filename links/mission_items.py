@@ -81,9 +81,7 @@ def same_on_the_wire(sent: MissionItem, received: MissionItem, position_toleranc
     """True when `received` is what a vehicle stores after being sent `sent` (float32 params, int x/y)."""
     if (sent.command, sent.frame, sent.autocontinue) != (received.command, received.frame, received.autocontinue):
         return False
-    for sent_value, received_value in zip(
-        (*sent.params(), sent.z), (*received.params(), received.z), strict=True
-    ):
+    for sent_value, received_value in zip((*sent.params(), sent.z), (*received.params(), received.z), strict=True):
         a, b = float32(sent_value), float32(received_value)
         if a != b and not (math.isnan(a) and math.isnan(b)):
             return False

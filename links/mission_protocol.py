@@ -80,8 +80,16 @@ class MissionProtocolError(LinksError, RuntimeError):
     """A mission transfer or command failed. `result_name` is the vehicle's MAV_MISSION_RESULT or MAV_RESULT
     name when it refused; None when it did not answer (`timed_out`)."""
 
-    def __init__(self, system_id: int, step: str, message: str, result_name: str | None = None,
-                 timed_out: bool = False, items_sent: int = 0, resends: int = 0):
+    def __init__(
+        self,
+        system_id: int,
+        step: str,
+        message: str,
+        result_name: str | None = None,
+        timed_out: bool = False,
+        items_sent: int = 0,
+        resends: int = 0,
+    ):
         super().__init__(f"vehicle {system_id}: {step}: {message}")
         self.system_id = system_id
         self.step = step
@@ -117,8 +125,14 @@ def command_result_name(result: int) -> str:
 class MissionClient:
     """Mission protocol with one vehicle over a MavlinkConnection. One operation at a time per vehicle."""
 
-    def __init__(self, connection: MavlinkConnection, system_id: int, component_id: int = AUTOPILOT_COMPONENT_ID,
-                 timing: ProtocolTiming = ProtocolTiming(), on_item: Callable[[int, int], None] | None = None):
+    def __init__(
+        self,
+        connection: MavlinkConnection,
+        system_id: int,
+        component_id: int = AUTOPILOT_COMPONENT_ID,
+        timing: ProtocolTiming = ProtocolTiming(),
+        on_item: Callable[[int, int], None] | None = None,
+    ):
         self.connection = connection
         self.system_id = system_id
         self.component_id = component_id
@@ -147,14 +161,26 @@ class MissionClient:
         requests = re_requests = resends = legacy = 0
 
         def unacknowledged() -> TransferStats:
-            return TransferStats(items=count, requests=requests, re_requests=re_requests, resends=resends,
-                                 legacy_requests=legacy, acknowledged=False, duration_s=time.monotonic() - started)
+            return TransferStats(
+                items=count,
+                requests=requests,
+                re_requests=re_requests,
+                resends=resends,
+                legacy_requests=legacy,
+                acknowledged=False,
+                duration_s=time.monotonic() - started,
+            )
 
         def no_answer() -> MissionProtocolError:
-            waiting_for = ("MISSION_COUNT" if not requested
-                           else f"the next request ({len(requested)} of {count} items sent)")
-            return self._timed_out("upload", f"no answer to {waiting_for} after {self.timing.retries} retries "
-                                   f"({time.monotonic() - started:.1f} s)", len(requested), resends)
+            waiting_for = (
+                "MISSION_COUNT" if not requested else f"the next request ({len(requested)} of {count} items sent)"
+            )
+            return self._timed_out(
+                "upload",
+                f"no answer to {waiting_for} after {self.timing.retries} retries ({time.monotonic() - started:.1f} s)",
+                len(requested),
+                resends,
+            )
 
         with self.connection.inbox(self.system_id, _UPLOAD_REPLIES) as inbox:
             last_sent = d.MAVLink_mission_count_message(self.system_id, self.component_id, count, mission_type)
@@ -210,30 +236,69 @@ class MissionClient:
                         if not requested and count > 0:
                             continue  # a late ACK of an earlier transfer: this one has not started
                         # ACCEPTED with items never asked for: read-back verification decides.
-                        return TransferStats(items=count, requests=requests, re_requests=re_requests,
-                                             resends=resends, legacy_requests=legacy, acknowledged=True,
-                                             duration_s=time.monotonic() - started)
-                    raise MissionProtocolError(self.system_id, "upload", f"vehicle refused the mission: "
-                                               f"{mission_result_name(result)}",
-                                               result_name=mission_result_name(result), items_sent=len(requested))
+                        return TransferStats(
+                            items=count,
+                            requests=requests,
+                            re_requests=re_requests,
+                            resends=resends,
+                            legacy_requests=legacy,
+                            acknowledged=True,
+                            duration_s=time.monotonic() - started,
+                        )
+                    raise MissionProtocolError(
+                        self.system_id,
+                        "upload",
+                        f"vehicle refused the mission: {mission_result_name(result)}",
+                        result_name=mission_result_name(result),
+                        items_sent=len(requested),
+                    )
 
     def _item_message(self, item: MissionItem, seq: int, mission_type: int) -> MavlinkMessage:
         message: MavlinkMessage = self._dialect.MAVLink_mission_item_int_message(
-            self.system_id, self.component_id, seq, item.frame, item.command, 0, item.autocontinue, item.param1,
-            item.param2, item.param3, item.param4, item.x, item.y, item.z, mission_type)
+            self.system_id,
+            self.component_id,
+            seq,
+            item.frame,
+            item.command,
+            0,
+            item.autocontinue,
+            item.param1,
+            item.param2,
+            item.param3,
+            item.param4,
+            item.x,
+            item.y,
+            item.z,
+            mission_type,
+        )
         return message
 
     def _legacy_item_message(self, item: MissionItem, seq: int, mission_type: int) -> MavlinkMessage:
         x, y = (item.lat_deg, item.lon_deg) if item.is_position else (float(item.x), float(item.y))
         message: MavlinkMessage = self._dialect.MAVLink_mission_item_message(
-            self.system_id, self.component_id, seq, item.frame, item.command, 0, item.autocontinue, item.param1,
-            item.param2, item.param3, item.param4, x, y, item.z, mission_type)
+            self.system_id,
+            self.component_id,
+            seq,
+            item.frame,
+            item.command,
+            0,
+            item.autocontinue,
+            item.param1,
+            item.param2,
+            item.param3,
+            item.param4,
+            x,
+            y,
+            item.z,
+            mission_type,
+        )
         return message
 
     # -- download --------------------------------------------------------------------------------------------
 
-    def download(self, mission_type: int = MAV_MISSION_TYPE_MISSION,
-                 partial: list[MissionItem] | None = None) -> tuple[MissionItem, ...]:
+    def download(
+        self, mission_type: int = MAV_MISSION_TYPE_MISSION, partial: list[MissionItem] | None = None
+    ) -> tuple[MissionItem, ...]:
         """The vehicle's mission. Pass the same `partial` list to a retry after a broken-off download to
         resume where it stopped instead of starting over (items received are appended to it)."""
         d = self._dialect
@@ -242,43 +307,70 @@ class MissionClient:
         def refused(message: MavlinkMessage) -> bool:
             # The vehicle ends the transfer with an error MISSION_ACK (e.g. ArduPilot's DENIED when busy):
             # stop at once rather than wait out the retries.
-            return (message.get_type() == "MISSION_ACK"
-                    and cast(MissionAckMessage, message).type != d.MAV_MISSION_ACCEPTED
-                    and getattr(message, "mission_type", mission_type) == mission_type)
+            return (
+                message.get_type() == "MISSION_ACK"
+                and cast(MissionAckMessage, message).type != d.MAV_MISSION_ACCEPTED
+                and getattr(message, "mission_type", mission_type) == mission_type
+            )
 
         def answer_or_refusal(message: MavlinkMessage, waiting_for: str) -> MavlinkMessage:
             if message.get_type() == "MISSION_ACK":
                 name = mission_result_name(cast(MissionAckMessage, message).type)
-                raise MissionProtocolError(self.system_id, "download", f"vehicle refused the download at "
-                                           f"{waiting_for}: {name}", result_name=name, items_sent=len(items))
+                raise MissionProtocolError(
+                    self.system_id,
+                    "download",
+                    f"vehicle refused the download at {waiting_for}: {name}",
+                    result_name=name,
+                    items_sent=len(items),
+                )
             return message
 
         def is_count(message: MavlinkMessage) -> bool:
-            return (message.get_type() == "MISSION_COUNT"
-                    and getattr(message, "mission_type", mission_type) == mission_type)
+            return (
+                message.get_type() == "MISSION_COUNT" and getattr(message, "mission_type", mission_type) == mission_type
+            )
 
         def item_or_refusal(seq: int) -> Callable[[MavlinkMessage], bool]:
-            return lambda m: (m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
-                              and cast(SequenceMessage, m).seq == seq) or refused(m)
+            return lambda m: (
+                (m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and cast(SequenceMessage, m).seq == seq)
+                or refused(m)
+            )
 
         with self.connection.inbox(self.system_id, _DOWNLOAD_REPLIES) as inbox:
             request = d.MAVLink_mission_request_list_message(self.system_id, self.component_id, mission_type)
-            count_message = answer_or_refusal(self._exchange(
-                inbox, request, self.timing.response_timeout_s, "download", lambda m: is_count(m) or refused(m),
-                "MISSION_COUNT"), "MISSION_COUNT")
+            count_message = answer_or_refusal(
+                self._exchange(
+                    inbox,
+                    request,
+                    self.timing.response_timeout_s,
+                    "download",
+                    lambda m: is_count(m) or refused(m),
+                    "MISSION_COUNT",
+                ),
+                "MISSION_COUNT",
+            )
             count = cast(MissionCountMessage, count_message).count
             if len(items) > count:
                 items.clear()  # the mission changed since the broken-off attempt
             for seq in range(len(items), count):
                 request = d.MAVLink_mission_request_int_message(self.system_id, self.component_id, seq, mission_type)
-                message = answer_or_refusal(self._exchange(
-                    inbox, request, self.timing.item_timeout_s, "download",
-                    item_or_refusal(seq), f"item {seq} of {count}", items_done=seq),
-                    f"item {seq} of {count}")
+                message = answer_or_refusal(
+                    self._exchange(
+                        inbox,
+                        request,
+                        self.timing.item_timeout_s,
+                        "download",
+                        item_or_refusal(seq),
+                        f"item {seq} of {count}",
+                        items_done=seq,
+                    ),
+                    f"item {seq} of {count}",
+                )
                 items.append(_item_from_message(message))
                 self.on_item(seq + 1, count)
-            self._send(d.MAVLink_mission_ack_message(self.system_id, self.component_id, d.MAV_MISSION_ACCEPTED,
-                                                     mission_type))
+            self._send(
+                d.MAVLink_mission_ack_message(self.system_id, self.component_id, d.MAV_MISSION_ACCEPTED, mission_type)
+            )
         return tuple(items)
 
     # -- clear, set current, mode ----------------------------------------------------------------------------
@@ -286,10 +378,14 @@ class MissionClient:
     def clear(self, mission_type: int = MAV_MISSION_TYPE_MISSION) -> None:
         d = self._dialect
         with self.connection.inbox(self.system_id, _CLEAR_REPLIES) as inbox:
-            message = self._exchange(inbox, d.MAVLink_mission_clear_all_message(self.system_id, self.component_id,
-                                                                                mission_type),
-                                     self.timing.response_timeout_s, "clear",
-                                     lambda m: m.get_type() == "MISSION_ACK", "MISSION_ACK")
+            message = self._exchange(
+                inbox,
+                d.MAVLink_mission_clear_all_message(self.system_id, self.component_id, mission_type),
+                self.timing.response_timeout_s,
+                "clear",
+                lambda m: m.get_type() == "MISSION_ACK",
+                "MISSION_ACK",
+            )
         result = cast(MissionAckMessage, message).type
         if result != d.MAV_MISSION_ACCEPTED:
             name = mission_result_name(result)
@@ -299,10 +395,14 @@ class MissionClient:
         """MISSION_SET_CURRENT, acknowledged by a MISSION_CURRENT that reports `seq`."""
         d = self._dialect
         with self.connection.inbox(self.system_id, _SET_CURRENT_REPLIES) as inbox:
-            self._exchange(inbox, d.MAVLink_mission_set_current_message(self.system_id, self.component_id, seq),
-                           self.timing.response_timeout_s, "set current",
-                           lambda m: m.get_type() == "MISSION_CURRENT" and cast(SequenceMessage, m).seq == seq,
-                           f"MISSION_CURRENT {seq}")
+            self._exchange(
+                inbox,
+                d.MAVLink_mission_set_current_message(self.system_id, self.component_id, seq),
+                self.timing.response_timeout_s,
+                "set current",
+                lambda m: m.get_type() == "MISSION_CURRENT" and cast(SequenceMessage, m).seq == seq,
+                f"MISSION_CURRENT {seq}",
+            )
 
     def command(self, command: int, params: Sequence[float], step: str) -> None:
         """COMMAND_LONG acknowledged by COMMAND_ACK; a result other than ACCEPTED raises with its name."""
@@ -312,16 +412,22 @@ class MissionClient:
             confirmation = 0
             retries_left = self.timing.retries
             while True:
-                self._send(d.MAVLink_command_long_message(self.system_id, self.component_id, command, confirmation,
-                                                          *padded))
-                message = _wait_for(inbox, self.timing.response_timeout_s,
-                                    lambda m: (m.get_type() == "COMMAND_ACK"
-                                               and cast(CommandAckMessage, m).command == command))
+                self._send(
+                    d.MAVLink_command_long_message(self.system_id, self.component_id, command, confirmation, *padded)
+                )
+                message = _wait_for(
+                    inbox,
+                    self.timing.response_timeout_s,
+                    lambda m: m.get_type() == "COMMAND_ACK" and cast(CommandAckMessage, m).command == command,
+                )
                 if message is not None:
                     break
                 if retries_left == 0:
-                    raise self._timed_out(step, f"no COMMAND_ACK for command {command} after "
-                                          f"{self.timing.retries} retries", resends=self.timing.retries)
+                    raise self._timed_out(
+                        step,
+                        f"no COMMAND_ACK for command {command} after {self.timing.retries} retries",
+                        resends=self.timing.retries,
+                    )
                 retries_left -= 1
                 confirmation = min(confirmation + 1, 255)
         result = cast(CommandAckMessage, message).result
@@ -341,19 +447,37 @@ class MissionClient:
     def _timed_out(self, step: str, message: str, items_done: int = 0, resends: int = 0) -> MissionProtocolError:
         """The error for a vehicle that did not answer, saying when its traffic suggests signing is why."""
         hint = self.connection.signing_hint(self.system_id)
-        return MissionProtocolError(self.system_id, step, f"{message}; {hint}" if hint else message, timed_out=True,
-                                    items_sent=items_done, resends=resends)
+        return MissionProtocolError(
+            self.system_id,
+            step,
+            f"{message}; {hint}" if hint else message,
+            timed_out=True,
+            items_sent=items_done,
+            resends=resends,
+        )
 
-    def _exchange(self, inbox: Inbox, request: MavlinkMessage, timeout_s: float, step: str,
-                  accept: Callable[[MavlinkMessage], bool], waiting_for: str, items_done: int = 0) -> MavlinkMessage:
+    def _exchange(
+        self,
+        inbox: Inbox,
+        request: MavlinkMessage,
+        timeout_s: float,
+        step: str,
+        accept: Callable[[MavlinkMessage], bool],
+        waiting_for: str,
+        items_done: int = 0,
+    ) -> MavlinkMessage:
         """Send `request` and wait for a message `accept` takes, resending up to `retries` times."""
         for _ in range(self.timing.retries + 1):
             self._send(request)
             message = _wait_for(inbox, timeout_s, accept)
             if message is not None:
                 return message
-        raise self._timed_out(step, f"no {waiting_for} after {self.timing.retries} retries "
-                              f"({timeout_s * (self.timing.retries + 1):.2f} s)", items_done, self.timing.retries)
+        raise self._timed_out(
+            step,
+            f"no {waiting_for} after {self.timing.retries} retries ({timeout_s * (self.timing.retries + 1):.2f} s)",
+            items_done,
+            self.timing.retries,
+        )
 
 
 def _wait_for(inbox: Inbox, timeout_s: float, accept: Callable[[MavlinkMessage], bool]) -> MavlinkMessage | None:
@@ -373,11 +497,21 @@ def _item_from_message(received: MavlinkMessage) -> MissionItem:
         x, y = int(message.x), int(message.y)
     else:
         probe = MissionItem(int(message.command))
-        x, y = (round(message.x * 1e7), round(message.y * 1e7)) if probe.is_position else (int(message.x),
-                                                                                            int(message.y))
-    return MissionItem(int(message.command), int(message.frame), float(message.param1), float(message.param2),
-                       float(message.param3), float(message.param4), x, y, float(message.z),
-                       int(message.autocontinue))
+        x, y = (
+            (round(message.x * 1e7), round(message.y * 1e7)) if probe.is_position else (int(message.x), int(message.y))
+        )
+    return MissionItem(
+        int(message.command),
+        int(message.frame),
+        float(message.param1),
+        float(message.param2),
+        float(message.param3),
+        float(message.param4),
+        x,
+        y,
+        float(message.z),
+        int(message.autocontinue),
+    )
 
 
 def auto_mode_parameters(vehicle_type: int, autopilot: int) -> tuple[float, ...]:
@@ -394,9 +528,15 @@ def auto_mode_parameters(vehicle_type: int, autopilot: int) -> tuple[float, ...]
     return (float(d.MAV_MODE_FLAG_AUTO_ENABLED),)
 
 
-def verify_read_back(system_id: int, sent: Sequence[MissionItem], received: Sequence[MissionItem],
-                     legacy_used: bool, *, home_item: bool = False,
-                     loiter_radius_step_m: float | None = None) -> None:
+def verify_read_back(
+    system_id: int,
+    sent: Sequence[MissionItem],
+    received: Sequence[MissionItem],
+    legacy_used: bool,
+    *,
+    home_item: bool = False,
+    loiter_radius_step_m: float | None = None,
+) -> None:
     """Raise MissionProtocolError unless the vehicle holds exactly what was sent (as float32 on the wire).
 
     home_item: item 0 was a placeholder for the home position, which ArduPilot replaces with its own
@@ -412,13 +552,17 @@ def verify_read_back(system_id: int, sent: Sequence[MissionItem], received: Sequ
         # A legacy MISSION_ITEM carries lat/lon as float32 degrees: allow that rounding (~1e-7 relative).
         tolerance = 0
         if legacy_used and a.is_position:
-            tolerance = int(math.ceil(max(abs(a.x), abs(a.y)) * 2.0 ** -23)) + 1
+            tolerance = int(math.ceil(max(abs(a.x), abs(a.y)) * 2.0**-23)) + 1
         if loiter_radius_step_m is not None and _radius_stored_in_steps(a, b, loiter_radius_step_m):
             b = replace(b, param3=a.param3)
         if not same_on_the_wire(a, b, tolerance):
-            raise MissionProtocolError(system_id, "verify", f"item {seq} read back differs: sent command {a.command} "
-                                       f"({a.x}, {a.y}, {float32(a.param1)}, {float32(a.param3)}), vehicle holds "
-                                       f"command {b.command} ({b.x}, {b.y}, {b.param1}, {b.param3})")
+            raise MissionProtocolError(
+                system_id,
+                "verify",
+                f"item {seq} read back differs: sent command {a.command} "
+                f"({a.x}, {a.y}, {float32(a.param1)}, {float32(a.param3)}), vehicle holds "
+                f"command {b.command} ({b.x}, {b.y}, {b.param1}, {b.param3})",
+            )
 
 
 def _radius_stored_in_steps(sent: MissionItem, received: MissionItem, step_m: float) -> bool:

@@ -79,13 +79,22 @@ class UploadOptions:
             raise ValueError(f"attempts must be at least 1 (one try, no retry), got {self.attempts}")
 
     @classmethod
-    def starting(cls, start: bool, leading_home_item: bool = False, loiter_radius_step_m: float | None = None,
-                 timing: ProtocolTiming | None = None) -> UploadOptions:
+    def starting(
+        cls,
+        start: bool,
+        leading_home_item: bool = False,
+        loiter_radius_step_m: float | None = None,
+        timing: ProtocolTiming | None = None,
+    ) -> UploadOptions:
         """Options that either start the mission (its first item current, then AUTO) or leave the vehicle
         alone after the verified upload (start False). timing None: the spec's (ProtocolTiming())."""
-        return cls(timing=timing or ProtocolTiming(),
-                   start_item=first_mission_item(leading_home_item) if start else None, switch_to_auto=start,
-                   leading_home_item=leading_home_item, loiter_radius_step_m=loiter_radius_step_m)
+        return cls(
+            timing=timing or ProtocolTiming(),
+            start_item=first_mission_item(leading_home_item) if start else None,
+            switch_to_auto=start,
+            leading_home_item=leading_home_item,
+            loiter_radius_step_m=loiter_radius_step_m,
+        )
 
     @property
     def silent_vehicle_budget_s(self) -> float:
@@ -124,9 +133,23 @@ class VehicleUploadResult:
     def failed(cls, system_id: int, step: UploadStep, reason: str, items: int) -> VehicleUploadResult:
         """The result of a vehicle whose transfer failed before it exchanged anything (or whose worker
         itself failed): no transfer counts to report."""
-        return cls(system_id=system_id, ok=False, step=step, reason=reason, result_name=None, items=items,
-                   attempts=0, verified=False, acknowledged=False, started=False, requests=0, re_requests=0,
-                   resends=0, legacy_requests=0, duration_s=0.0)
+        return cls(
+            system_id=system_id,
+            ok=False,
+            step=step,
+            reason=reason,
+            result_name=None,
+            items=items,
+            attempts=0,
+            verified=False,
+            acknowledged=False,
+            started=False,
+            requests=0,
+            re_requests=0,
+            resends=0,
+            legacy_requests=0,
+            duration_s=0.0,
+        )
 
 
 class UploadMonitor:
@@ -134,29 +157,44 @@ class UploadMonitor:
 
     def __init__(self, system_ids: Sequence[int], item_counts: Mapping[int, int]):
         self._lock = threading.Lock()
-        self._progress = {sid: VehicleProgress(system_id=sid, step=UploadStep.WAITING, items_done=0,
-                                               items_total=item_counts[sid], attempt=0)
-                          for sid in system_ids}
+        self._progress = {
+            sid: VehicleProgress(
+                system_id=sid, step=UploadStep.WAITING, items_done=0, items_total=item_counts[sid], attempt=0
+            )
+            for sid in system_ids
+        }
 
-    def update(self, system_id: int, *, step: UploadStep | None = None, items_done: int | None = None,
-               items_total: int | None = None, attempt: int | None = None) -> None:
+    def update(
+        self,
+        system_id: int,
+        *,
+        step: UploadStep | None = None,
+        items_done: int | None = None,
+        items_total: int | None = None,
+        attempt: int | None = None,
+    ) -> None:
         """Change what is given of the vehicle's progress (None: unchanged)."""
         with self._lock:
             current = self._progress[system_id]
             self._progress[system_id] = replace(
-                current, step=current.step if step is None else step,
+                current,
+                step=current.step if step is None else step,
                 items_done=current.items_done if items_done is None else items_done,
                 items_total=current.items_total if items_total is None else items_total,
-                attempt=current.attempt if attempt is None else attempt)
+                attempt=current.attempt if attempt is None else attempt,
+            )
 
     def snapshot(self) -> dict[int, VehicleProgress]:
         with self._lock:
             return dict(self._progress)
 
 
-def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequence[MissionItem]],
-                    options: UploadOptions = UploadOptions(),
-                    monitor: UploadMonitor | None = None) -> dict[int, VehicleUploadResult]:
+def upload_missions(
+    connection: MavlinkConnection,
+    missions: Mapping[int, Sequence[MissionItem]],
+    options: UploadOptions = UploadOptions(),
+    monitor: UploadMonitor | None = None,
+) -> dict[int, VehicleUploadResult]:
     """Upload each vehicle's mission concurrently, each on its own thread, and return one result per vehicle.
 
     For every vehicle: wait for its HEARTBEAT (its address and autopilot component), upload the mission with
@@ -210,8 +248,9 @@ def upload_missions(connection: MavlinkConnection, missions: Mapping[int, Sequen
     if not system_ids:
         return {}
     with ThreadPoolExecutor(max_workers=len(system_ids), thread_name_prefix="mission-upload") as pool:
-        futures = {sid: pool.submit(_deliver, connection, sid, tuple(missions[sid]), options, monitor)
-                   for sid in system_ids}
+        futures = {
+            sid: pool.submit(_deliver, connection, sid, tuple(missions[sid]), options, monitor) for sid in system_ids
+        }
         return {sid: _settled(futures[sid], sid, len(missions[sid])) for sid in system_ids}
 
 
@@ -222,12 +261,18 @@ def _settled(future: Future[VehicleUploadResult], system_id: int, item_count: in
         return future.result()
     except Exception as error:
         log.exception("vehicle %d: upload worker failed", system_id)
-        return VehicleUploadResult.failed(system_id, UploadStep.FAILED, f"vehicle {system_id}: {type(error).__name__}: "
-                                          f"{error}", item_count)
+        return VehicleUploadResult.failed(
+            system_id, UploadStep.FAILED, f"vehicle {system_id}: {type(error).__name__}: {error}", item_count
+        )
 
 
-def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[MissionItem, ...], options: UploadOptions,
-             monitor: UploadMonitor) -> VehicleUploadResult:
+def _deliver(
+    connection: MavlinkConnection,
+    system_id: int,
+    items: tuple[MissionItem, ...],
+    options: UploadOptions,
+    monitor: UploadMonitor,
+) -> VehicleUploadResult:
     started_s = time.monotonic()
     stats: TransferStats | None = None
     verified = False
@@ -236,9 +281,13 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
     try:
         endpoint = connection.wait_for_vehicles([system_id], options.discovery_timeout_s).get(system_id)
         component_id = endpoint.component_id if endpoint is not None else options.component_id
-        client = MissionClient(connection, system_id, component_id, options.timing,
-                               on_item=lambda done, total: monitor.update(system_id, items_done=done,
-                                                                          items_total=total))
+        client = MissionClient(
+            connection,
+            system_id,
+            component_id,
+            options.timing,
+            on_item=lambda done, total: monitor.update(system_id, items_done=done, items_total=total),
+        )
         for attempt in range(1, options.attempts + 1):
             monitor.update(system_id, step=step, attempt=attempt, items_done=0, items_total=len(items))
             try:
@@ -260,41 +309,76 @@ def _deliver(connection: MavlinkConnection, system_id: int, items: tuple[Mission
                     # The vehicle has just answered the upload: any silence now is the link, so retry.
                     if error.result_name is not None or verify_attempt == options.attempts:
                         raise
-            verify_read_back(system_id, items, held, stats.legacy_requests > 0,
-                             home_item=options.leading_home_item,
-                             loiter_radius_step_m=options.loiter_radius_step_m)
+            verify_read_back(
+                system_id,
+                items,
+                held,
+                stats.legacy_requests > 0,
+                home_item=options.leading_home_item,
+                loiter_radius_step_m=options.loiter_radius_step_m,
+            )
             verified = True
         if options.start_item is not None:
             step = UploadStep.SET_CURRENT
             monitor.update(system_id, step=step)
             # Asked to start at 0 with a leading home item: that is the home slot, so the mission's first item.
-            start_item = (first_mission_item(options.leading_home_item) if options.start_item == 0
-                          else options.start_item)
+            start_item = (
+                first_mission_item(options.leading_home_item) if options.start_item == 0 else options.start_item
+            )
             _with_attempts(lambda: client.set_current(start_item), options.attempts)
             if options.switch_to_auto:
                 step = UploadStep.AUTO
                 monitor.update(system_id, step=step)
                 vehicle = connection.vehicles().get(system_id)
                 if vehicle is None:
-                    raise MissionProtocolError(system_id, UploadStep.AUTO,
-                                               "no HEARTBEAT heard: autopilot type unknown")
+                    raise MissionProtocolError(system_id, UploadStep.AUTO, "no HEARTBEAT heard: autopilot type unknown")
                 _with_attempts(lambda: client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot), options.attempts)
     except MissionProtocolError as error:
         monitor.update(system_id, step=UploadStep.FAILED)
         if stats is None:  # the upload itself failed: report its resends, so a silent vehicle shows its retries
-            stats = TransferStats(items=len(items), requests=0, re_requests=0, resends=error.resends,
-                                  legacy_requests=0, acknowledged=False, duration_s=0.0)
-        return _result(system_id, False, step, str(error), error.result_name, items, attempt, verified, stats,
-                       False, started_s)
+            stats = TransferStats(
+                items=len(items),
+                requests=0,
+                re_requests=0,
+                resends=error.resends,
+                legacy_requests=0,
+                acknowledged=False,
+                duration_s=0.0,
+            )
+        return _result(
+            system_id, False, step, str(error), error.result_name, items, attempt, verified, stats, False, started_s
+        )
     except Exception as error:  # e.g. MavlinkConnectionError when the link closes: this vehicle fails alone
         if not isinstance(error, MavlinkConnectionError):
             log.exception("vehicle %d: %s failed unexpectedly", system_id, step)
         monitor.update(system_id, step=UploadStep.FAILED)
-        return _result(system_id, False, step, f"vehicle {system_id}: {step}: {type(error).__name__}: {error}",
-                       None, items, attempt, verified, stats, False, started_s)
+        return _result(
+            system_id,
+            False,
+            step,
+            f"vehicle {system_id}: {step}: {type(error).__name__}: {error}",
+            None,
+            items,
+            attempt,
+            verified,
+            stats,
+            False,
+            started_s,
+        )
     monitor.update(system_id, step=UploadStep.DONE)
-    return _result(system_id, True, UploadStep.DONE, "", None, items, attempt, verified, stats,
-                   options.start_item is not None, started_s)
+    return _result(
+        system_id,
+        True,
+        UploadStep.DONE,
+        "",
+        None,
+        items,
+        attempt,
+        verified,
+        stats,
+        options.start_item is not None,
+        started_s,
+    )
 
 
 def _with_attempts(step: Callable[[], None], attempts: int) -> None:
@@ -318,12 +402,33 @@ def _worth_another_attempt(error: MissionProtocolError) -> bool:
     return error.result_name is None and error.items_sent > 0
 
 
-def _result(system_id: int, ok: bool, step: UploadStep, reason: str, result_name: str | None,
-            items: Sequence[MissionItem], attempts: int, verified: bool, stats: TransferStats | None, started: bool,
-            started_s: float) -> VehicleUploadResult:
+def _result(
+    system_id: int,
+    ok: bool,
+    step: UploadStep,
+    reason: str,
+    result_name: str | None,
+    items: Sequence[MissionItem],
+    attempts: int,
+    verified: bool,
+    stats: TransferStats | None,
+    started: bool,
+    started_s: float,
+) -> VehicleUploadResult:
     return VehicleUploadResult(
-        system_id=system_id, ok=ok, step=step, reason=reason, result_name=result_name, items=len(items),
-        attempts=attempts, verified=verified, acknowledged=stats.acknowledged if stats else False, started=started,
-        requests=stats.requests if stats else 0, re_requests=stats.re_requests if stats else 0,
-        resends=stats.resends if stats else 0, legacy_requests=stats.legacy_requests if stats else 0,
-        duration_s=time.monotonic() - started_s)
+        system_id=system_id,
+        ok=ok,
+        step=step,
+        reason=reason,
+        result_name=result_name,
+        items=len(items),
+        attempts=attempts,
+        verified=verified,
+        acknowledged=stats.acknowledged if stats else False,
+        started=started,
+        requests=stats.requests if stats else 0,
+        re_requests=stats.re_requests if stats else 0,
+        resends=stats.resends if stats else 0,
+        legacy_requests=stats.legacy_requests if stats else 0,
+        duration_s=time.monotonic() - started_s,
+    )

@@ -48,15 +48,21 @@ def download_mother_route(client: MissionClient, frame: LocalFrame, skip_items: 
     return decode_mother_route(client.system_id, client.download(), frame, skip_items)
 
 
-def decode_mother_route(system_id: int, items: Sequence[MissionItem], frame: LocalFrame,
-                        skip_items: int = 0) -> MotherRoute:
+def decode_mother_route(
+    system_id: int, items: Sequence[MissionItem], frame: LocalFrame, skip_items: int = 0
+) -> MotherRoute:
     """The route a mother's mission describes (see download_mother_route)."""
     try:
         decoded = decode_mission(items, frame, skip_items=skip_items)
     except EncodingError as error:
         raise MotherRouteError(f"mother {system_id}'s mission is not a route of lines and arcs: {error}") from error
-    return MotherRoute(system_id=system_id, path=decoded.path, speed_m_s=decoded.speed_m_s, item_count=len(items),
-                       corner_count=decoded.corner_count)
+    return MotherRoute(
+        system_id=system_id,
+        path=decoded.path,
+        speed_m_s=decoded.speed_m_s,
+        item_count=len(items),
+        corner_count=decoded.corner_count,
+    )
 
 
 def locate_mother(route: MotherRoute, registry: TelemetryRegistry, frame: LocalFrame) -> MotherOnRoute:

@@ -59,9 +59,11 @@ def read_plan_paths(document: Any) -> PlanPaths:
         raise PlanFileError("uavs: a plan needs a list of UAVs")
     uavs = tuple(_uav(entry, f"uavs[{index}]") for index, entry in enumerate(document["uavs"]))
     origin_entry = document.get("origin") or {}
-    origin = GeodeticPoint(_number(origin_entry, "lat_deg", "origin", DEFAULT_ORIGIN.lat_deg),
-                           _number(origin_entry, "lon_deg", "origin", DEFAULT_ORIGIN.lon_deg),
-                           _number(origin_entry, "alt_m", "origin", DEFAULT_ORIGIN.alt_m))
+    origin = GeodeticPoint(
+        _number(origin_entry, "lat_deg", "origin", DEFAULT_ORIGIN.lat_deg),
+        _number(origin_entry, "lon_deg", "origin", DEFAULT_ORIGIN.lon_deg),
+        _number(origin_entry, "alt_m", "origin", DEFAULT_ORIGIN.alt_m),
+    )
     speed = (document.get("uav") or {}).get("speed_m_s")
     if speed is not None and not (isinstance(speed, int | float) and speed > 0):
         raise PlanFileError(f"uav.speed_m_s: must be a positive number, got {speed!r}")
@@ -83,8 +85,11 @@ def _path(entry: Any, field: str) -> Path:
     if not isinstance(entry, dict) or not isinstance(entry.get("start"), dict):
         raise PlanFileError(f"{field}.start: a path needs a start pose")
     start = entry["start"]
-    pose = Pose(_number(start, "east_m", f"{field}.start"), _number(start, "north_m", f"{field}.start"),
-                compass_deg_to_math_rad(_number(start, "heading_deg", f"{field}.start")))
+    pose = Pose(
+        _number(start, "east_m", f"{field}.start"),
+        _number(start, "north_m", f"{field}.start"),
+        compass_deg_to_math_rad(_number(start, "heading_deg", f"{field}.start")),
+    )
     segments = entry.get("segments")
     if not isinstance(segments, list):
         raise PlanFileError(f"{field}.segments: must be a list")

@@ -255,17 +255,28 @@ class TelemetryRegistry:
             self._states[system_id] = _apply(state, kind, message)
 
     def _new_state(self, system_id: int, heartbeat: HeartbeatMessage, received_s: float) -> VehicleState:
-        return VehicleState(system_id, heartbeat.get_srcComponent(), self.roles.role_of(system_id), heartbeat.type,
-                            heartbeat.autopilot, "", 0, False, None, MissionProgress(),
-                            LinkHealth(received_s, 0, 0))
+        return VehicleState(
+            system_id,
+            heartbeat.get_srcComponent(),
+            self.roles.role_of(system_id),
+            heartbeat.type,
+            heartbeat.autopilot,
+            "",
+            0,
+            False,
+            None,
+            MissionProgress(),
+            LinkHealth(received_s, 0, 0),
+        )
 
     def _prune_locked(self, now_s: float, force: bool = False) -> None:
         """Drop vehicles unheard for expire_after_s (at most once a second unless forced; lock held)."""
         if self.expire_after_s is None or (not force and now_s - self._pruned_s < _PRUNE_PERIOD_S):
             return
         self._pruned_s = now_s
-        for system_id in [sid for sid, state in self._states.items()
-                          if now_s - state.link.last_heard_s > self.expire_after_s]:
+        for system_id in [
+            sid for sid, state in self._states.items() if now_s - state.link.last_heard_s > self.expire_after_s
+        ]:
             del self._states[system_id]
             self._sequences.pop(system_id, None)
 
@@ -296,8 +307,7 @@ class TelemetryRegistry:
         if state is not None and self.expire_after_s is not None and state.age_s(now_s) > self.expire_after_s:
             state = None  # expired since the last pruning
         if state is None:
-            expiry = (f" or unheard for more than {self.expire_after_s:g} s" if self.expire_after_s is not None
-                      else "")
+            expiry = f" or unheard for more than {self.expire_after_s:g} s" if self.expire_after_s is not None else ""
             raise TelemetryError(f"vehicle {system_id} has not been heard (no HEARTBEAT yet{expiry})")
         return state
 
@@ -347,8 +357,15 @@ def _apply(state: VehicleState, kind: str, message: MavlinkMessage) -> VehicleSt
         mavutil = get_mavutil()
         armed = bool(heartbeat.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         mode: str = mavutil.mode_string_v10(heartbeat)
-        return replace(state, component_id=heartbeat.get_srcComponent(), vehicle_type=heartbeat.type,
-                       autopilot=heartbeat.autopilot, mode=mode, custom_mode=heartbeat.custom_mode, armed=armed)
+        return replace(
+            state,
+            component_id=heartbeat.get_srcComponent(),
+            vehicle_type=heartbeat.type,
+            autopilot=heartbeat.autopilot,
+            mode=mode,
+            custom_mode=heartbeat.custom_mode,
+            armed=armed,
+        )
     if kind == "GLOBAL_POSITION_INT":
         position = cast(GlobalPositionIntMessage, message)
         north_m_s, east_m_s = position.vx / 100.0, position.vy / 100.0
@@ -359,17 +376,29 @@ def _apply(state: VehicleState, kind: str, message: MavlinkMessage) -> VehicleSt
         else:
             heading_deg = state.pose.heading_deg if state.pose else 0.0
         ground_speed_m_s = math.hypot(north_m_s, east_m_s)
-        course_deg = (math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0 if ground_speed_m_s > MIN_COURSE_SPEED_M_S
-                      else heading_deg)
-        pose = VehiclePose(position.lat / 1e7, position.lon / 1e7, position.alt / 1000.0,
-                           position.relative_alt / 1000.0, heading_deg, ground_speed_m_s, -position.vz / 100.0,
-                           position.time_boot_ms / 1000.0, course_deg)
+        course_deg = (
+            math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0
+            if ground_speed_m_s > MIN_COURSE_SPEED_M_S
+            else heading_deg
+        )
+        pose = VehiclePose(
+            position.lat / 1e7,
+            position.lon / 1e7,
+            position.alt / 1000.0,
+            position.relative_alt / 1000.0,
+            heading_deg,
+            ground_speed_m_s,
+            -position.vz / 100.0,
+            position.time_boot_ms / 1000.0,
+            course_deg,
+        )
         return replace(state, pose=pose, latest_time_boot_s=pose.time_boot_s)
     if kind == "SYSTEM_TIME":
         system_time = cast(SystemTimeMessage, message)
         time_boot_s = system_time.time_boot_ms / 1000.0
-        utc_at_boot = (system_time.time_unix_usec / 1e6 - time_boot_s if system_time.time_unix_usec
-                       else state.utc_at_boot_s)
+        utc_at_boot = (
+            system_time.time_unix_usec / 1e6 - time_boot_s if system_time.time_unix_usec else state.utc_at_boot_s
+        )
         return replace(state, utc_at_boot_s=utc_at_boot, latest_time_boot_s=time_boot_s)
     if kind == "MISSION_CURRENT":
         current = cast(SequenceMessage, message)

@@ -82,7 +82,7 @@ def closing_upper_bound(rules: ScheduleRules) -> float:
     if chain.size == 0:
         return 0.0
     candidates = np.arange(k_count)
-    most_recovered = np.searchsorted(chain, candidates, side="right")                  # f_max(j)
+    most_recovered = np.searchsorted(chain, candidates, side="right")  # f_max(j)
     with_window = first < k_count
     last = table.last_feasible_index[with_window]
     release = first[with_window]

@@ -32,8 +32,8 @@ TRIALS_PER_CONFLICT = 6
 class RepairResult:
     outcome: ScheduleOutcome
     paths: RendezvousPaths
-    moves: int                 # order changes kept
-    trials: int                # schedules planned
+    moves: int  # order changes kept
+    trials: int  # schedules planned
 
 
 def _moves_around(first: int, second: int, uav_count: int) -> Moves:
@@ -52,8 +52,13 @@ def _moves_around(first: int, second: int, uav_count: int) -> Moves:
     return Moves(np.array(kinds, dtype=np.int8), np.array(firsts), np.array(lasts), np.array(shifts))
 
 
-def repair(rules: ScheduleRules, outcome: ScheduleOutcome, paths: RendezvousPaths, rendezvous: RendezvousPlanner,
-           deadline: float) -> RepairResult:
+def repair(
+    rules: ScheduleRules,
+    outcome: ScheduleOutcome,
+    paths: RendezvousPaths,
+    rendezvous: RendezvousPlanner,
+    deadline: float,
+) -> RepairResult:
     """The repaired schedule and its paths (the given ones if nothing helped)."""
     table, evaluator = rules.table, rules.batch
     row_of_id = {uav.uav_id: row for row, uav in enumerate(rendezvous.problem.uavs)}

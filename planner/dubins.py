@@ -71,9 +71,15 @@ class DubinsWords:
         return lines
 
 
-def dubins_words(start_east_m: npt.ArrayLike, start_north_m: npt.ArrayLike, start_heading_rad: npt.ArrayLike,
-                 goal_east_m: npt.ArrayLike, goal_north_m: npt.ArrayLike, goal_heading_rad: npt.ArrayLike,
-                 turn_radius_m: float) -> DubinsWords:
+def dubins_words(
+    start_east_m: npt.ArrayLike,
+    start_north_m: npt.ArrayLike,
+    start_heading_rad: npt.ArrayLike,
+    goal_east_m: npt.ArrayLike,
+    goal_north_m: npt.ArrayLike,
+    goal_heading_rad: npt.ArrayLike,
+    turn_radius_m: float,
+) -> DubinsWords:
     """Every Dubins word between (broadcast) starts and goals. Headings are CCW from east, radians."""
     if not turn_radius_m > 0:
         raise ValueError(f"turn radius must be positive, got {turn_radius_m}")
@@ -108,12 +114,10 @@ def dubins_words(start_east_m: npt.ArrayLike, start_north_m: npt.ArrayLike, star
         phi_rsr = np.arctan2(ca - cb, d - sa + sb)
         # LSL
         p_sq = 2.0 + d_sq - 2.0 * c_ab + 2.0 * d * (sa - sb)
-        _store(params[0], p_sq > -_P_SQ_TOL, _mod2pi(phi_lsl - a), np.sqrt(np.maximum(p_sq, 0.0)),
-               _mod2pi(b - phi_lsl))
+        _store(params[0], p_sq > -_P_SQ_TOL, _mod2pi(phi_lsl - a), np.sqrt(np.maximum(p_sq, 0.0)), _mod2pi(b - phi_lsl))
         # RSR
         p_sq = 2.0 + d_sq - 2.0 * c_ab + 2.0 * d * (sb - sa)
-        _store(params[1], p_sq > -_P_SQ_TOL, _mod2pi(a - phi_rsr), np.sqrt(np.maximum(p_sq, 0.0)),
-               _mod2pi(phi_rsr - b))
+        _store(params[1], p_sq > -_P_SQ_TOL, _mod2pi(a - phi_rsr), np.sqrt(np.maximum(p_sq, 0.0)), _mod2pi(phi_rsr - b))
         # LSR
         p_sq = -2.0 + d_sq + 2.0 * c_ab + 2.0 * d * (sa + sb)
         p = np.sqrt(np.maximum(p_sq, 0.0))
@@ -155,7 +159,7 @@ class DubinsPath:
     word: str
     start: Pose
     turn_radius_m: float
-    params: tuple[float, float, float]   # normalised (t, p, q), see DubinsWords
+    params: tuple[float, float, float]  # normalised (t, p, q), see DubinsWords
 
     @property
     def length_m(self) -> float:
@@ -168,8 +172,9 @@ class DubinsPath:
         return self.params[1] * self.turn_radius_m if self.word in CSC_WORDS else 0.0
 
     def segments(self) -> tuple[Segment, Segment, Segment]:
-        first, middle, last = (self._segment(letter, value)
-                               for letter, value in zip(self.word, self.params, strict=True))
+        first, middle, last = (
+            self._segment(letter, value) for letter, value in zip(self.word, self.params, strict=True)
+        )
         return first, middle, last
 
     def _segment(self, letter: str, value: float) -> Segment:
@@ -188,17 +193,28 @@ def dubins_word_paths(start: Pose, goal: Pose, turn_radius_m: float) -> list[Dub
 
 def dubins_word_paths_many(starts: list[Pose], goals: list[Pose], turn_radius_m: float) -> list[list[DubinsPath]]:
     """dubins_word_paths for many pairs with one vectorised computation."""
-    words = dubins_words([s.east_m for s in starts], [s.north_m for s in starts], [s.heading_rad for s in starts],
-                         [g.east_m for g in goals], [g.north_m for g in goals], [g.heading_rad for g in goals],
-                         turn_radius_m)
+    words = dubins_words(
+        [s.east_m for s in starts],
+        [s.north_m for s in starts],
+        [s.heading_rad for s in starts],
+        [g.east_m for g in goals],
+        [g.north_m for g in goals],
+        [g.heading_rad for g in goals],
+        turn_radius_m,
+    )
     order = np.argsort(words.lengths_m, axis=0, kind="stable")
     finite = np.isfinite(words.lengths_m)
     params = words.params.tolist()
     radius = float(turn_radius_m)
     out = []
     for column, start in enumerate(starts):
-        out.append([DubinsPath(WORDS[index], start, radius, tuple(params[index][column]))
-                    for index in order[:, column].tolist() if finite[index, column]])
+        out.append(
+            [
+                DubinsPath(WORDS[index], start, radius, tuple(params[index][column]))
+                for index in order[:, column].tolist()
+                if finite[index, column]
+            ]
+        )
     return out
 
 

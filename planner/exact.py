@@ -50,24 +50,25 @@ class ExactSolverLimitError(ExactSolverError, ValueError):
     """The swarm is too large for the subset DP, whose memory and time grow as 2^N."""
 
     def __init__(self, uav_count: int, max_uavs: int):
-        states = 2 ** uav_count
+        states = 2**uav_count
         # Measured peak: about 100 bytes per subset (state tables plus the per-subset bounds).
-        approx_mib = states * 100 / 2 ** 20
+        approx_mib = states * 100 / 2**20
         super().__init__(
             f"the exact solver is limited to {max_uavs} UAVs and this swarm has {uav_count}: it keeps one "
             f"state per subset of UAVs (2^{uav_count} = {states} subsets, about {approx_mib:.0f} MiB and "
-            f"2^N * N steps). Use the GA (method 'ga'), or raise max_uavs if the memory is there.")
+            f"2^N * N steps). Use the GA (method 'ga'), or raise max_uavs if the memory is there."
+        )
         self.uav_count = uav_count
         self.max_uavs = max_uavs
 
 
 @dataclass(frozen=True)
 class ExactResult:
-    status: SolverStatus                      # optimal / feasible (gap possible) / infeasible
-    objective: float                          # J of the returned sequence
-    upper_bound: float                        # proven upper bound on J over all sequences
-    sequence: tuple[int, ...]                 # full sequence: recovered UAVs in order, then the rest
-    outcome: ScheduleOutcome                  # evaluate_sequence of `sequence` (verified)
+    status: SolverStatus  # optimal / feasible (gap possible) / infeasible
+    objective: float  # J of the returned sequence
+    upper_bound: float  # proven upper bound on J over all sequences
+    sequence: tuple[int, ...]  # full sequence: recovered UAVs in order, then the rest
+    outcome: ScheduleOutcome  # evaluate_sequence of `sequence` (verified)
     runtime_s: float
     alternatives: tuple[ScheduleOutcome, ...]  # achievable sequences ranked by J, best first (incl. it)
 
@@ -83,21 +84,21 @@ def _subset_dp(table: FeasibilityTable, transitions: SampleTransitions) -> tuple
     inf = k_count + 1
     # Rank table: rank_next[i, r] = rank after recovering UAV i from rank r, INF if it cannot be.
     threshold = np.concatenate(([transitions.start_index], transitions.first_after))
-    sample = table.next_feasible(np.arange(n)[:, None], threshold[None, :])          # (N, K+1)
+    sample = table.next_feasible(np.arange(n)[:, None], threshold[None, :])  # (N, K+1)
     rank_next = np.full((n, k_count + 2), inf, dtype=np.int32)
     rank_next[:, : k_count + 1] = np.where(sample < k_count, sample + 1, inf)
 
     mask_count = 1 << n
     masks = np.arange(mask_count, dtype=np.int32)
     popcount = np.bitwise_count(masks).astype(np.uint8)
-    by_layer = np.argsort(popcount, kind="stable").astype(np.int32)           # radix sort on uint8
+    by_layer = np.argsort(popcount, kind="stable").astype(np.int32)  # radix sort on uint8
     layer_ends = np.cumsum(np.bincount(popcount, minlength=n + 1))
 
     best = np.full(mask_count, inf, dtype=np.int32)
     best[0] = 0
     last_uav = np.full(mask_count, -1, dtype=np.int8)
     for layer in range(1, n + 1):
-        layer_masks = by_layer[layer_ends[layer - 1]: layer_ends[layer]]
+        layer_masks = by_layer[layer_ends[layer - 1] : layer_ends[layer]]
         layer_best = np.full(layer_masks.size, inf, dtype=np.int32)
         layer_last = np.full(layer_masks.size, -1, dtype=np.int8)
         for uav in range(n):
@@ -118,8 +119,8 @@ def _outsider_last_index(last_feasible_index: np.ndarray) -> np.ndarray:
     inside = np.full(1 << n, -1, dtype=np.int64)
     for uav in range(n):
         low = 1 << uav
-        inside[low: 2 * low] = np.maximum(inside[:low], last_feasible_index[uav])
-    return inside[::-1]          # complement of mask = (2^N - 1) - mask: the reversed array
+        inside[low : 2 * low] = np.maximum(inside[:low], last_feasible_index[uav])
+    return inside[::-1]  # complement of mask = (2^N - 1) - mask: the reversed array
 
 
 def _reconstruct(mask: int, last_uav: np.ndarray, uav_count: int) -> tuple[int, ...]:
@@ -133,8 +134,9 @@ def _reconstruct(mask: int, last_uav: np.ndarray, uav_count: int) -> tuple[int, 
     return tuple(recovered + rest)
 
 
-def solve_exact(rules: ScheduleRules, max_uavs: int = DEFAULT_MAX_UAVS,
-                alternatives: int = DEFAULT_ALTERNATIVES) -> ExactResult:
+def solve_exact(
+    rules: ScheduleRules, max_uavs: int = DEFAULT_MAX_UAVS, alternatives: int = DEFAULT_ALTERNATIVES
+) -> ExactResult:
     """The best sequence under Eq. 7 / Eq. 10 with a proven upper bound, for N <= max_uavs.
 
     Parameters
@@ -175,15 +177,22 @@ def solve_exact(rules: ScheduleRules, max_uavs: int = DEFAULT_MAX_UAVS,
     if n == 0 or not np.any(transitions.first_feasible(table) < k_count):
         sequence = tuple(range(n))
         outcome = rules.evaluate(sequence)
-        return ExactResult(SolverStatus.INFEASIBLE, outcome.objective, 0.0, sequence, outcome,
-                           time.perf_counter() - started, (outcome,))
+        return ExactResult(
+            SolverStatus.INFEASIBLE,
+            outcome.objective,
+            0.0,
+            sequence,
+            outcome,
+            time.perf_counter() - started,
+            (outcome,),
+        )
 
     best, last_uav, popcount = _subset_dp(table, transitions)
     inf = k_count + 1
     achievable = best < inf
     completion_by_rank = np.concatenate(([0.0], transitions.completion_time_s, [np.inf]))
     completion = completion_by_rank[best]
-    objective = np.asarray(rules.objective(popcount, completion))    # one J per mask: already an array, not copied
+    objective = np.asarray(rules.objective(popcount, completion))  # one J per mask: already an array, not copied
 
     # "Every outsider has closed its windows by the completion" is decided in sample indices with the exact
     # service-time rule: an outsider offered after the last recovery (at sample j) is skipped iff its last
@@ -197,7 +206,7 @@ def solve_exact(rules: ScheduleRules, max_uavs: int = DEFAULT_MAX_UAVS,
     reachable = achievable & (earliest < k_count)
     bound = np.full(best.size, -np.inf)
     bound[reachable] = rules.objective(popcount[reachable], transitions.completion_time_s[earliest[reachable]])
-    bound[closed] = objective[closed]          # exact for closed masks (incl. the empty one)
+    bound[closed] = objective[closed]  # exact for closed masks (incl. the empty one)
     upper_bound = float(bound.max())
 
     closed_masks = np.flatnonzero(closed)
@@ -215,11 +224,20 @@ def solve_exact(rules: ScheduleRules, max_uavs: int = DEFAULT_MAX_UAVS,
         outcome = rules.evaluate(sequence)
         expected_recovered = [(int(mask) >> uav) & 1 == 1 for uav in range(n)]
         if outcome.recovered.tolist() != expected_recovered or outcome.objective != objective[mask]:
-            raise ExactSolverError(f"internal inconsistency: the DP's sequence {sequence} evaluates to "
-                                   f"J={outcome.objective}, the DP predicted J={objective[mask]}")
+            raise ExactSolverError(
+                f"internal inconsistency: the DP's sequence {sequence} evaluates to "
+                f"J={outcome.objective}, the DP predicted J={objective[mask]}"
+            )
         outcomes.append(outcome)
 
     best_outcome = outcomes[0]
     status = SolverStatus.OPTIMAL if best_outcome.objective >= upper_bound else SolverStatus.FEASIBLE
-    return ExactResult(status, best_outcome.objective, max(upper_bound, best_outcome.objective),
-                       best_outcome.sequence, best_outcome, time.perf_counter() - started, tuple(outcomes))
+    return ExactResult(
+        status,
+        best_outcome.objective,
+        max(upper_bound, best_outcome.objective),
+        best_outcome.sequence,
+        best_outcome,
+        time.perf_counter() - started,
+        tuple(outcomes),
+    )

@@ -29,8 +29,9 @@ import numpy.typing as npt
 TIME_TOLERANCE_S = 1e-9
 
 
-def first_admissible_samples(times_s: np.ndarray, service_time_s: float, sample_step_s: float | None = None,
-                             regular_sample_count: int = 0) -> np.ndarray:
+def first_admissible_samples(
+    times_s: np.ndarray, service_time_s: float, sample_step_s: float | None = None, regular_sample_count: int = 0
+) -> np.ndarray:
     """For each sample j, the first sample k with t_k >= t_j + tau (K if there is none): where the mother can
     make her next recovery after one at sample j.
 
@@ -82,10 +83,10 @@ class FeasibilityTable:
     service-time rule use integer offsets; None/0 for arbitrary times.
     """
 
-    times_s: npt.NDArray[np.float64]       # (K,) strictly increasing times at which the mother passes each sample
-    run_first: npt.NDArray[np.int64]       # (R,)
-    run_last: npt.NDArray[np.int64]        # (R,)
-    run_offsets: npt.NDArray[np.int64]     # (N+1,)
+    times_s: npt.NDArray[np.float64]  # (K,) strictly increasing times at which the mother passes each sample
+    run_first: npt.NDArray[np.int64]  # (R,)
+    run_last: npt.NDArray[np.int64]  # (R,)
+    run_offsets: npt.NDArray[np.int64]  # (N+1,)
     sample_step_s: float | None = None
     regular_sample_count: int = 0
 
@@ -95,15 +96,16 @@ class FeasibilityTable:
         last = np.asarray(self.run_last, dtype=np.int64)
         offsets = np.asarray(self.run_offsets, dtype=np.int64)
         if times.ndim != 1 or first.ndim != 1 or first.shape != last.shape or offsets.ndim != 1 or offsets.size < 1:
-            raise ValueError(f"shape mismatch: times {times.shape}, runs {first.shape} and {last.shape}, "
-                             f"offsets {offsets.shape}")
+            raise ValueError(
+                f"shape mismatch: times {times.shape}, runs {first.shape} and {last.shape}, offsets {offsets.shape}"
+            )
         if times.size > 1 and not np.all(np.diff(times) > 0):
             raise ValueError("sample times must be strictly increasing")
         if offsets[0] != 0 or offsets[-1] != first.size or np.any(np.diff(offsets) < 0):
             raise ValueError("run_offsets must rise from 0 to the number of runs")
         if first.size and (first.min() < 0 or last.max() >= times.size or np.any(last < first)):
             raise ValueError(f"runs must lie within the {times.size} samples, first <= last")
-        follows = np.ones(first.size, dtype=bool)          # run r follows run r-1 of the same UAV
+        follows = np.ones(first.size, dtype=bool)  # run r follows run r-1 of the same UAV
         follows[offsets[:-1][offsets[:-1] < first.size]] = False
         if np.any(follows[1:] & (first[1:] <= last[:-1] + 1)):
             raise ValueError("the runs of a UAV must be in time order, disjoint and not touching")
@@ -114,16 +116,21 @@ class FeasibilityTable:
             object.__setattr__(self, name, array)
 
     @staticmethod
-    def from_mask(times_s: npt.ArrayLike, feasible: npt.ArrayLike, sample_step_s: float | None = None,
-                  regular_sample_count: int = 0) -> FeasibilityTable:
+    def from_mask(
+        times_s: npt.ArrayLike,
+        feasible: npt.ArrayLike,
+        sample_step_s: float | None = None,
+        regular_sample_count: int = 0,
+    ) -> FeasibilityTable:
         """From a dense (N, K) boolean table (small tables, tests)."""
         feasible = np.asarray(feasible, dtype=bool)
         times = np.asarray(times_s, dtype=float)
         if feasible.ndim != 2 or feasible.shape[1] != times.size:
             raise ValueError(f"shape mismatch: times {times.shape}, feasible {feasible.shape}")
         counts, first, last = runs_of_mask(feasible)
-        return FeasibilityTable(times, first, last, np.concatenate(([0], np.cumsum(counts))),
-                                sample_step_s, regular_sample_count)
+        return FeasibilityTable(
+            times, first, last, np.concatenate(([0], np.cumsum(counts))), sample_step_s, regular_sample_count
+        )
 
     @property
     def uav_count(self) -> int:
@@ -168,9 +175,8 @@ class FeasibilityTable:
         """The last sample of the run holding each (UAV, feasible sample); vectorised. The samples must be
         feasible (from next_feasible, say)."""
         uav = np.asarray(uav_index, dtype=np.int64)
-        run = np.searchsorted(self._run_last_key, uav * (self.sample_count + 1) + np.asarray(sample_index),
-                              side="left")
-        return cast(np.ndarray, self.run_last[run])        # numpy's stubs: indexing by an untyped array is Any
+        run = np.searchsorted(self._run_last_key, uav * (self.sample_count + 1) + np.asarray(sample_index), side="left")
+        return cast(np.ndarray, self.run_last[run])  # numpy's stubs: indexing by an untyped array is Any
 
     def is_feasible(self, uav_index: npt.ArrayLike, sample_index: npt.ArrayLike) -> np.ndarray:
         # numpy's stubs type == on arrays as Any; it is a boolean array.
@@ -205,9 +211,14 @@ class FeasibilityTable:
         pieces = [np.arange(self.run_offsets[i], self.run_offsets[i + 1]) for i in indices]
         picked = np.concatenate(pieces) if pieces else np.empty(0, dtype=np.int64)
         counts = [piece.size for piece in pieces]
-        return FeasibilityTable(self.times_s, self.run_first[picked], self.run_last[picked],
-                                np.concatenate(([0], np.cumsum(counts, dtype=np.int64))), self.sample_step_s,
-                                self.regular_sample_count)
+        return FeasibilityTable(
+            self.times_s,
+            self.run_first[picked],
+            self.run_last[picked],
+            np.concatenate(([0], np.cumsum(counts, dtype=np.int64))),
+            self.sample_step_s,
+            self.regular_sample_count,
+        )
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:

@@ -54,11 +54,11 @@ class GaSettingsError(PlannerError, ValueError):
 class GaSettings:
     """Table 5 of the paper by default."""
 
-    generations: int = 3000               # Ng
-    population: int = 100                 # Np
-    elite: int = 3                        # Ne
-    crossover_probability: float = 0.95   # Pc, per parent pair
-    mutation_probability: float = 0.01    # Pm, per gene
+    generations: int = 3000  # Ng
+    population: int = 100  # Np
+    elite: int = 3  # Ne
+    crossover_probability: float = 0.95  # Pc, per parent pair
+    mutation_probability: float = 0.01  # Pm, per gene
     safety_checks_per_generation: int = 20
 
     def __post_init__(self) -> None:
@@ -78,6 +78,7 @@ class GaSettings:
 
 # ---- operators: small pure functions, the Generator injected -------------------------------------------
 
+
 class OrderCrossover:
     """OX1 (Davis' order crossover) on permutations of 0..N-1, vectorised over rows.
 
@@ -92,8 +93,8 @@ class OrderCrossover:
     def __init__(self, gene_count: int):
         n = gene_count
         self.gene_count = n
-        wrap = (np.arange(2 * n) % n)[np.add.outer(np.arange(n + 1), np.arange(n))]   # (s+j) mod n
-        lo, hi = np.triu_indices(n, k=1)                                 # every cut pair lo < hi
+        wrap = (np.arange(2 * n) % n)[np.add.outer(np.arange(n + 1), np.arange(n))]  # (s+j) mod n
+        lo, hi = np.triu_indices(n, k=1)  # every cut pair lo < hi
         self._pair_lo, self._pair_hi = lo, hi
         self._pair_of = np.full((max(n, 1), max(n, 1)), -1, dtype=np.intp)
         self._pair_of[lo, hi] = np.arange(lo.size)
@@ -121,8 +122,9 @@ class OrderCrossover:
     def _draw_pairs(self, rng: np.random.Generator, count: int) -> np.ndarray:
         return (rng.random(count) * self._pair_lo.size).astype(np.intp)
 
-    def __call__(self, segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray,
-                 cut_hi: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray, cut_hi: np.ndarray
+    ) -> np.ndarray:
         pair = self._pair_of[np.asarray(cut_lo), np.asarray(cut_hi)]
         if np.any(pair < 0):
             raise ValueError("OX1 cut points must satisfy 0 <= lo < hi < N")
@@ -144,8 +146,9 @@ class OrderCrossover:
         filled = np.append(fill_genes, np.zeros(n, dtype=fill_genes.dtype)).take(fill_start[:, None] + fill_rank)
         return np.where(outside_positions, filled, segment_parents)
 
-    def crossover_pairs(self, rng: np.random.Generator, population: np.ndarray, parent_rows: np.ndarray,
-                        probability: float) -> np.ndarray:
+    def crossover_pairs(
+        self, rng: np.random.Generator, population: np.ndarray, parent_rows: np.ndarray, probability: float
+    ) -> np.ndarray:
         """Pair parent_rows[p] with parent_rows[P + p] (2P rows). With probability Pc a pair is crossed
         and yields both OX1 children (same cut points), otherwise copies of its parents. Returns (2P, N):
         row p keeps the first parent's segment, row P + p the second's."""
@@ -161,8 +164,9 @@ class OrderCrossover:
         return self._cross(first_parents, second_parents, np.concatenate((pair, pair)))
 
 
-def order_crossover(segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray,
-                    cut_hi: np.ndarray) -> np.ndarray:
+def order_crossover(
+    segment_parents: np.ndarray, order_parents: np.ndarray, cut_lo: np.ndarray, cut_hi: np.ndarray
+) -> np.ndarray:
     """OX1 of each row pair with segment [cut_lo, cut_hi] inclusive; see OrderCrossover."""
     return OrderCrossover(segment_parents.shape[1])(segment_parents, order_parents, cut_lo, cut_hi)
 
@@ -186,7 +190,7 @@ def _mutate_in_place(rng: np.random.Generator, mutated: np.ndarray, probability:
         return mutated
     flat = mutated.reshape(-1)
     expected = total * probability
-    batch = int(expected + 6.0 * math.sqrt(expected) + 8)       # gaps drawn per call: almost always enough
+    batch = int(expected + 6.0 * math.sqrt(expected) + 8)  # gaps drawn per call: almost always enough
     hit = -1
     while True:
         gaps = rng.geometric(probability, size=batch).tolist()
@@ -198,7 +202,7 @@ def _mutate_in_place(rng: np.random.Generator, mutated: np.ndarray, probability:
                 return mutated
             position = hit % n
             partner = int(draw * (n - 1))
-            partner += partner >= position                      # any other position, uniformly
+            partner += partner >= position  # any other position, uniformly
             other = hit - position + partner
             flat[hit], flat[other] = flat[other], flat[hit]
 
@@ -221,20 +225,21 @@ def random_population(rng: np.random.Generator, size: int, gene_count: int) -> n
 
 # ---- the algorithm --------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class GaResult:
     best_sequence: tuple[int, ...]
     best_outcome: ScheduleOutcome
-    best_is_safe: bool | None          # None when no safety check was given
+    best_is_safe: bool | None  # None when no safety check was given
     generations_run: int
-    fitness_history: np.ndarray        # (generations_run,) best fitness of each generation
-    final_population: np.ndarray       # (Np, N) last population, best first (fallbacks for the caller)
-    final_fitness: np.ndarray          # (Np,) its fitness; -1 marks candidates found unsafe
-    reached_upper_bound: bool          # stopped early: the best J equals the given proven bound
-    nobody_feasible: bool              # no UAV has any feasible sample at or after t_0
-    safety_checks: int                 # calls made to the safety check (cache misses)
+    fitness_history: np.ndarray  # (generations_run,) best fitness of each generation
+    final_population: np.ndarray  # (Np, N) last population, best first (fallbacks for the caller)
+    final_fitness: np.ndarray  # (Np,) its fitness; -1 marks candidates found unsafe
+    reached_upper_bound: bool  # stopped early: the best J equals the given proven bound
+    nobody_feasible: bool  # no UAV has any feasible sample at or after t_0
+    safety_checks: int  # calls made to the safety check (cache misses)
     runtime_s: float
-    time_limited: bool = False         # stopped at the deadline before Ng generations
+    time_limited: bool = False  # stopped at the deadline before Ng generations
 
     @property
     def status(self) -> SolverStatus:
@@ -255,8 +260,9 @@ class _DeathPenalty:
     def is_known_safe(self, sequence: np.ndarray, recovered_at_step: np.ndarray) -> bool | None:
         return self._cache.get(tuple(sequence[recovered_at_step].tolist()))
 
-    def select_elites(self, population: np.ndarray, recovered_at_step: np.ndarray, fitness: np.ndarray,
-                      wanted: int) -> list[int]:
+    def select_elites(
+        self, population: np.ndarray, recovered_at_step: np.ndarray, fitness: np.ndarray, wanted: int
+    ) -> list[int]:
         """Rows of the `wanted` best safe candidates; penalises (in place) the unsafe ones met."""
         elites: list[int] = []
         new_checks = 0
@@ -279,9 +285,14 @@ class _DeathPenalty:
         return elites
 
 
-def run_ga(rules: ScheduleRules, settings: GaSettings | None = None, rng: np.random.Generator | int = 0,
-           upper_bound: float | None = None, is_sequence_safe: SafetyCheck | None = None,
-           deadline: float | None = None) -> GaResult:
+def run_ga(
+    rules: ScheduleRules,
+    settings: GaSettings | None = None,
+    rng: np.random.Generator | int = 0,
+    upper_bound: float | None = None,
+    is_sequence_safe: SafetyCheck | None = None,
+    deadline: float | None = None,
+) -> GaResult:
     """The paper's GA (module doc).
 
     Parameters
@@ -319,15 +330,16 @@ def run_ga(rules: ScheduleRules, settings: GaSettings | None = None, rng: np.ran
     evaluator = rules.batch
     crossover = OrderCrossover(table.uav_count)
     n, size, elite_count = table.uav_count, settings.population, settings.elite
-    penalty = _DeathPenalty(is_sequence_safe, settings.safety_checks_per_generation) \
-        if is_sequence_safe is not None else None
+    penalty = (
+        _DeathPenalty(is_sequence_safe, settings.safety_checks_per_generation) if is_sequence_safe is not None else None
+    )
     # With a safety check, at least the best is checked every generation, so the answer is a safe one.
     wanted_safe = max(elite_count, 1)
 
     population = random_population(rng, size, n)
     history = np.empty(settings.generations)
     best_sequence, best_fitness = population[0].copy(), -math.inf
-    best_checked = penalty is None          # without a safety check every candidate counts as checked
+    best_checked = penalty is None  # without a safety check every candidate counts as checked
     reached_bound = time_limited = False
     generation = 0
     while True:
@@ -349,8 +361,7 @@ def run_ga(rules: ScheduleRules, settings: GaSettings | None = None, rng: np.ran
             best_sequence, best_fitness = population[best_row].copy(), generation_best
             best_checked = row_checked
         generation += 1
-        if (upper_bound is not None and best_checked
-                and best_fitness >= upper_bound - UPPER_BOUND_TOLERANCE):
+        if upper_bound is not None and best_checked and best_fitness >= upper_bound - UPPER_BOUND_TOLERANCE:
             reached_bound = True
             break
         if generation == settings.generations:

@@ -52,8 +52,9 @@ def bump_max_extra_m(line_length_m: npt.ArrayLike, turn_radius_m: float) -> np.n
     """Largest extra length homotopy 1 can add to a straight segment (vectorised)."""
     line = np.asarray(line_length_m, dtype=float)
     ratio = np.clip(line / (4.0 * turn_radius_m), 0.0, 1.0)
-    return np.where(line >= 4.0 * turn_radius_m, (math.pi / 2.0 - 1.0) * line,
-                    4.0 * turn_radius_m * np.arcsin(ratio) - line)
+    return np.where(
+        line >= 4.0 * turn_radius_m, (math.pi / 2.0 - 1.0) * line, 4.0 * turn_radius_m * np.arcsin(ratio) - line
+    )
 
 
 def construction_for_extra(extra_m: npt.ArrayLike, line_length_m: npt.ArrayLike, turn_radius_m: float) -> np.ndarray:
@@ -69,8 +70,11 @@ def construction_for_extra(extra_m: npt.ArrayLike, line_length_m: npt.ArrayLike,
     by_bump = non_negative & (extra <= bump_max_extra_m(line, turn_radius_m))
     by_loops = extra >= TWO_PI * turn_radius_m
     by_legged = (line >= 4.0 * turn_radius_m) & (extra >= (TWO_PI - 4.0) * turn_radius_m)
-    return np.where(by_bump, HOMOTOPY_BUMP,
-                    np.where(by_loops, HOMOTOPY_LOOPS, np.where(by_legged, HOMOTOPY_LEGGED_BUMP, HOMOTOPY_NONE)))
+    return np.where(
+        by_bump,
+        HOMOTOPY_BUMP,
+        np.where(by_loops, HOMOTOPY_LOOPS, np.where(by_legged, HOMOTOPY_LEGGED_BUMP, HOMOTOPY_NONE)),
+    )
 
 
 def feasible_lengths(words: DubinsWords, path_length_m: npt.ArrayLike) -> np.ndarray:
@@ -78,7 +82,7 @@ def feasible_lengths(words: DubinsWords, path_length_m: npt.ArrayLike) -> np.nda
     lines = words.line_lengths_m
     extras = np.asarray(path_length_m, dtype=float) - words.lengths_m
     codes = construction_for_extra(np.where(np.isfinite(extras), extras, -1.0), lines, words.turn_radius_m)
-    return cast(np.ndarray, np.any(codes != HOMOTOPY_NONE, axis=0))     # numpy's stubs: a reduction is Any
+    return cast(np.ndarray, np.any(codes != HOMOTOPY_NONE, axis=0))  # numpy's stubs: a reduction is Any
 
 
 # ----------------------------------------------------------------------------- coverage
@@ -91,7 +95,7 @@ class LengthCoverage:
     dubins_length_m: float
     word: str
     line_length_m: float
-    intervals_m: tuple[tuple[float, float], ...]           # union over everything; hi may be inf
+    intervals_m: tuple[tuple[float, float], ...]  # union over everything; hi may be inf
     by_construction: dict[str, tuple[tuple[float, float], ...]]
 
     def covers(self, extra_m: float) -> bool:
@@ -108,7 +112,7 @@ class LengthCoverage:
         return lo, hi
 
 
-Intervals = tuple[tuple[float, float], ...]     # (lo, hi) bands of extra length, m; hi may be inf
+Intervals = tuple[tuple[float, float], ...]  # (lo, hi) bands of extra length, m; hi may be inf
 
 
 def _merge(intervals: Iterable[tuple[float, float]]) -> Intervals:
@@ -124,7 +128,8 @@ def _merge(intervals: Iterable[tuple[float, float]]) -> Intervals:
 def _word_intervals(base_extra_m: float, line_m: float, turn_radius_m: float) -> dict[str, Intervals]:
     out: dict[str, Intervals] = {
         "1": ((base_extra_m, base_extra_m + float(bump_max_extra_m(line_m, turn_radius_m))),),
-        "2": ((base_extra_m + TWO_PI * turn_radius_m, math.inf),)}
+        "2": ((base_extra_m + TWO_PI * turn_radius_m, math.inf),),
+    }
     out["3"] = ((base_extra_m + (TWO_PI - 4.0) * turn_radius_m, math.inf),) if line_m >= 4.0 * turn_radius_m else ()
     return out
 
@@ -135,8 +140,9 @@ def length_coverage(start: Pose, goal: Pose, turn_radius_m: float) -> LengthCove
     words = _words_or_error(start, goal, turn_radius_m)
     shortest = words[0]
     base = shortest.length_m
-    by_construction = {key: _merge(value) for key, value in
-                       _word_intervals(0.0, shortest.line_length_m, turn_radius_m).items()}
+    by_construction = {
+        key: _merge(value) for key, value in _word_intervals(0.0, shortest.line_length_m, turn_radius_m).items()
+    }
     others: list[tuple[float, float]] = []
     for word in words[1:]:
         for intervals in _word_intervals(word.length_m - base, word.line_length_m, turn_radius_m).values():
@@ -178,8 +184,9 @@ class ShapedPath:
     variant: PathVariant
 
 
-def path_of_length(start: Pose, goal: Pose, turn_radius_m: float, length_m: float,
-                   variant: PathVariant = PathVariant()) -> ShapedPath:
+def path_of_length(
+    start: Pose, goal: Pose, turn_radius_m: float, length_m: float, variant: PathVariant = PathVariant()
+) -> ShapedPath:
     """A curvature-bounded path from start to goal of exactly length_m, or UncoveredLengthError."""
     return shape_from_words(_words_or_error(start, goal, turn_radius_m), goal, turn_radius_m, length_m, variant)
 
@@ -187,13 +194,16 @@ def path_of_length(start: Pose, goal: Pose, turn_radius_m: float, length_m: floa
 def _words_or_error(start: Pose, goal: Pose, turn_radius_m: float) -> list[DubinsPath]:
     words = dubins_word_paths(start, goal, turn_radius_m)
     if not words:
-        raise PlannerError(f"no Dubins path could be computed from {start} to {goal} with a {turn_radius_m:g} m "
-                           "turn radius: the radius or the coordinates are out of the numerically usable range")
+        raise PlannerError(
+            f"no Dubins path could be computed from {start} to {goal} with a {turn_radius_m:g} m "
+            "turn radius: the radius or the coordinates are out of the numerically usable range"
+        )
     return words
 
 
-def construction_options(words: list[DubinsPath], length_m: float,
-                         turn_radius_m: float) -> list[tuple[DubinsPath, int]]:
+def construction_options(
+    words: list[DubinsPath], length_m: float, turn_radius_m: float
+) -> list[tuple[DubinsPath, int]]:
     """Every (word, construction) pair that makes exactly length_m: first each word that can (shortest first)
     with its preferred construction (construction_for_extra), then the other constructions that also cover
     the extra length on each word. Option 1 is thus another word where there is one: another first turn."""
@@ -205,15 +215,19 @@ def construction_options(words: list[DubinsPath], length_m: float,
         if code == HOMOTOPY_NONE:
             continue
         preferred.append((word, code))
-        covers = {HOMOTOPY_LOOPS: extra >= TWO_PI * turn_radius_m,
-                  HOMOTOPY_LEGGED_BUMP: word.word in CSC_WORDS and word.line_length_m >= 4.0 * turn_radius_m
-                  and extra >= (TWO_PI - 4.0) * turn_radius_m}
+        covers = {
+            HOMOTOPY_LOOPS: extra >= TWO_PI * turn_radius_m,
+            HOMOTOPY_LEGGED_BUMP: word.word in CSC_WORDS
+            and word.line_length_m >= 4.0 * turn_radius_m
+            and extra >= (TWO_PI - 4.0) * turn_radius_m,
+        }
         alternatives.extend((word, other) for other, covered in covers.items() if covered and other != code)
     return preferred + alternatives
 
 
-def shape_from_words(words: list[DubinsPath], goal: Pose, turn_radius_m: float, length_m: float,
-                     variant: PathVariant = PathVariant()) -> ShapedPath:
+def shape_from_words(
+    words: list[DubinsPath], goal: Pose, turn_radius_m: float, length_m: float, variant: PathVariant = PathVariant()
+) -> ShapedPath:
     """path_of_length, given every Dubins word from the start to goal (shortest first). A variant whose option
     does not exist for this length raises UncoveredLengthError like an uncovered length (option 0 exists
     whenever the length can be flown at all)."""
@@ -225,23 +239,30 @@ def shape_from_words(words: list[DubinsPath], goal: Pose, turn_radius_m: float, 
         verify_path(shaped.path, goal, turn_radius_m, length_m)
         return shaped
     if options:
-        raise UncoveredLengthError(f"this length has {len(options)} construction option(s); option "
-                                   f"{variant.option} does not exist", length_m - words[0].length_m, (0.0, 0.0))
+        raise UncoveredLengthError(
+            f"this length has {len(options)} construction option(s); option {variant.option} does not exist",
+            length_m - words[0].length_m,
+            (0.0, 0.0),
+        )
     coverage = length_coverage(start, goal, turn_radius_m)
     extra = length_m - coverage.dubins_length_m
     if extra < 0:
         raise UncoveredLengthError(
             f"{length_m:.1f} m is shorter than the shortest Dubins path ({coverage.dubins_length_m:.1f} m)",
-            extra, (-math.inf, 0.0))
+            extra,
+            (-math.inf, 0.0),
+        )
     band = coverage.gap_around(extra)
     raise UncoveredLengthError(
         f"no construction makes {length_m:.1f} m: the extra length {extra:.1f} m lies in the uncovered band "
         f"({band[0]:.1f} m, {band[1]:.1f} m) over the shortest Dubins path ({coverage.word}, "
-        f"{coverage.dubins_length_m:.1f} m)", extra, band)
+        f"{coverage.dubins_length_m:.1f} m)",
+        extra,
+        band,
+    )
 
 
-def _build(word: DubinsPath, extra_m: float, code: int, turn_radius_m: float,
-           variant: PathVariant) -> ShapedPath:
+def _build(word: DubinsPath, extra_m: float, code: int, turn_radius_m: float, variant: PathVariant) -> ShapedPath:
     first, middle, last = word.segments()
     side = 1.0 if variant.side >= 0 else -1.0
     line_m = word.line_length_m
@@ -264,8 +285,9 @@ def _build(word: DubinsPath, extra_m: float, code: int, turn_radius_m: float,
     return _finish(word, (first, *stretched, last), HOMOTOPY_NAMES[code], extra_m, variant)
 
 
-def _finish(word: DubinsPath, segments: tuple[Segment, ...], homotopy: Homotopy, extra_m: float,
-            variant: PathVariant) -> ShapedPath:
+def _finish(
+    word: DubinsPath, segments: tuple[Segment, ...], homotopy: Homotopy, extra_m: float, variant: PathVariant
+) -> ShapedPath:
     path = Path(word.start, tuple(segments)).without_empty_segments()
     return ShapedPath(path, homotopy, word.word, float(extra_m), variant)
 
@@ -284,8 +306,11 @@ def _bump(line_m: float, extra_m: float, turn_radius_m: float, side: float) -> t
     curvature = 4.0 * math.sin(theta) / line_m
     curvature = min(curvature, 1.0 / turn_radius_m)
     quarter = theta / curvature
-    return (Segment(side * curvature, quarter), Segment(-side * curvature, 2.0 * quarter),
-            Segment(side * curvature, quarter))
+    return (
+        Segment(side * curvature, quarter),
+        Segment(-side * curvature, 2.0 * quarter),
+        Segment(side * curvature, quarter),
+    )
 
 
 def _loops(extra_m: float, turn_radius_m: float, side: float, tight: bool = False) -> Segment:
@@ -298,15 +323,22 @@ def _loops(extra_m: float, turn_radius_m: float, side: float, tight: bool = Fals
     return Segment(side / radius, extra_m)
 
 
-def _legged_bump(line_m: float, extra_m: float, turn_radius_m: float, side: float,
-                 position: float) -> tuple[Segment, ...]:
+def _legged_bump(
+    line_m: float, extra_m: float, turn_radius_m: float, side: float, position: float
+) -> tuple[Segment, ...]:
     radius = turn_radius_m
     leg = max(0.0, (extra_m - (TWO_PI - 4.0) * radius) / 2.0)
     spare = max(0.0, line_m - 4.0 * radius)
     before = spare * min(max(position, 0.0), 1.0)
-    return (Segment.line(before), Segment.arc(radius, side * math.pi / 2.0), Segment.line(leg),
-            Segment.arc(radius, -side * math.pi), Segment.line(leg), Segment.arc(radius, side * math.pi / 2.0),
-            Segment.line(spare - before))
+    return (
+        Segment.line(before),
+        Segment.arc(radius, side * math.pi / 2.0),
+        Segment.line(leg),
+        Segment.arc(radius, -side * math.pi),
+        Segment.line(leg),
+        Segment.arc(radius, side * math.pi / 2.0),
+        Segment.line(spare - before),
+    )
 
 
 def verify_path(path: Path, goal: Pose, turn_radius_m: float, length_m: float) -> None:

@@ -67,8 +67,9 @@ class WorkEstimate:
     memory_bytes: int
 
 
-def estimate_work(uav_count: int, route_length_m: float, sample_spacing_m: float,
-                  mother_speed_m_s: float) -> WorkEstimate:
+def estimate_work(
+    uav_count: int, route_length_m: float, sample_spacing_m: float, mother_speed_m_s: float
+) -> WorkEstimate:
     samples = int(route_length_m / sample_spacing_m) + 2
     duration_s = route_length_m / mother_speed_m_s
     uav_seconds = uav_count * duration_s
@@ -80,25 +81,42 @@ def check_work(estimate: WorkEstimate, limits: PlannerLimits) -> None:
     """WorkLimitError for the first cap the estimate exceeds. Fields are the planner's (gcs maps them)."""
     e = estimate
     if e.uav_count > limits.max_uavs:
-        raise WorkLimitError("uavs", f"{e.uav_count} UAVs is more than the {limits.max_uavs} one plan may hold "
-                                     "(max_uavs): split the swarm", "max_uavs")
+        raise WorkLimitError(
+            "uavs",
+            f"{e.uav_count} UAVs is more than the {limits.max_uavs} one plan may hold (max_uavs): split the swarm",
+            "max_uavs",
+        )
     if e.route_samples > limits.max_route_samples:
-        raise WorkLimitError("parameters.sample_spacing_m",
-                             f"the route sampled at this spacing makes {e.route_samples} samples, more than the "
-                             f"{limits.max_route_samples} allowed (max_route_samples): use a coarser "
-                             "sample spacing or a shorter route", "max_route_samples")
+        raise WorkLimitError(
+            "parameters.sample_spacing_m",
+            f"the route sampled at this spacing makes {e.route_samples} samples, more than the "
+            f"{limits.max_route_samples} allowed (max_route_samples): use a coarser "
+            "sample spacing or a shorter route",
+            "max_route_samples",
+        )
     if e.window_cells > limits.max_window_cells:
-        raise WorkLimitError("uavs", f"{e.uav_count} UAVs x {e.route_samples} route samples = "
-                                     f"{e.window_cells:.3g} window cells, more than the {limits.max_window_cells:.3g} "
-                                     "allowed (max_window_cells): fewer UAVs, a shorter route or a coarser sample "
-                                     "spacing", "max_window_cells")
+        raise WorkLimitError(
+            "uavs",
+            f"{e.uav_count} UAVs x {e.route_samples} route samples = "
+            f"{e.window_cells:.3g} window cells, more than the {limits.max_window_cells:.3g} "
+            "allowed (max_window_cells): fewer UAVs, a shorter route or a coarser sample "
+            "spacing",
+            "max_window_cells",
+        )
     if e.uav_seconds > limits.max_uav_seconds:
-        raise WorkLimitError("parameters.mother_speed_m_s",
-                             f"the mother flies her route in {e.route_duration_s:.3g} s, so {e.uav_count} UAVs "
-                             f"make {e.uav_seconds:.3g} UAV-seconds of flight to plan and check, more than the "
-                             f"{limits.max_uav_seconds:.3g} allowed (max_uav_seconds): check the mother's speed "
-                             "(m/s), or plan fewer UAVs or a shorter route", "max_uav_seconds")
+        raise WorkLimitError(
+            "parameters.mother_speed_m_s",
+            f"the mother flies her route in {e.route_duration_s:.3g} s, so {e.uav_count} UAVs "
+            f"make {e.uav_seconds:.3g} UAV-seconds of flight to plan and check, more than the "
+            f"{limits.max_uav_seconds:.3g} allowed (max_uav_seconds): check the mother's speed "
+            "(m/s), or plan fewer UAVs or a shorter route",
+            "max_uav_seconds",
+        )
     if e.memory_bytes > limits.max_memory_bytes:
-        raise WorkLimitError("uavs", f"this plan would need about {e.memory_bytes / 2**30:.1f} GiB, more than the "
-                                     f"{limits.max_memory_bytes / 2**30:.1f} GiB allowed (max_memory_bytes): fewer "
-                                     "UAVs or a shorter route", "max_memory_bytes")
+        raise WorkLimitError(
+            "uavs",
+            f"this plan would need about {e.memory_bytes / 2**30:.1f} GiB, more than the "
+            f"{limits.max_memory_bytes / 2**30:.1f} GiB allowed (max_memory_bytes): fewer "
+            "UAVs or a shorter route",
+            "max_memory_bytes",
+        )

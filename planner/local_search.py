@@ -71,7 +71,7 @@ def earliest_closing_order(rules: ScheduleRules) -> tuple[int, ...]:
         if now >= k_count:
             break
         ready = remaining[soonest == now]
-        chosen = int(ready[np.argmin(table.run_last_through(ready, now))])   # first of equals: row order
+        chosen = int(ready[np.argmin(table.run_last_through(ready, now))])  # first of equals: row order
         order.append(chosen)
         remaining = remaining[remaining != chosen]
         earliest = int(transitions.first_after[now])
@@ -83,11 +83,11 @@ class LocalSearchResult:
     start_sequence: tuple[int, ...]
     start_objective: float
     sequence: tuple[int, ...]
-    outcome: ScheduleOutcome          # evaluate_sequence of `sequence`
-    moves: int                        # improving moves taken
-    evaluations: int                  # neighbours evaluated
+    outcome: ScheduleOutcome  # evaluate_sequence of `sequence`
+    moves: int  # improving moves taken
+    evaluations: int  # neighbours evaluated
     runtime_s: float
-    is_safe: bool | None = None       # the final sequence passed the safety check (None: no check given)
+    is_safe: bool | None = None  # the final sequence passed the safety check (None: no check given)
 
     @property
     def objective(self) -> float:
@@ -114,16 +114,25 @@ class SearchContext:
 
     rules: ScheduleRules
     neighbourhoods: tuple[Moves, ...]
-    deadline: float = float("inf")              # time.perf_counter() value
-    upper_bound: float = float("inf")           # stop once this is reached: nothing can be better
+    deadline: float = float("inf")  # time.perf_counter() value
+    upper_bound: float = float("inf")  # stop once this is reached: nothing can be better
     safety: SafetyCache | None = None
     evaluations: int = 0
 
     @staticmethod
-    def build(rules: ScheduleRules, deadline: float = float("inf"), upper_bound: float = float("inf"),
-              is_sequence_safe: SafetyCheck | None = None) -> SearchContext:
-        return SearchContext(rules, default_neighbourhoods(rules.uav_count), deadline, upper_bound,
-                             SafetyCache(is_sequence_safe) if is_sequence_safe is not None else None)
+    def build(
+        rules: ScheduleRules,
+        deadline: float = float("inf"),
+        upper_bound: float = float("inf"),
+        is_sequence_safe: SafetyCheck | None = None,
+    ) -> SearchContext:
+        return SearchContext(
+            rules,
+            default_neighbourhoods(rules.uav_count),
+            deadline,
+            upper_bound,
+            SafetyCache(is_sequence_safe) if is_sequence_safe is not None else None,
+        )
 
     @property
     def evaluator(self) -> BatchEvaluator:
@@ -138,8 +147,7 @@ class SearchContext:
 
 def default_neighbourhoods(uav_count: int, moves_per_neighbourhood: int = NEIGHBOURHOOD_MOVES) -> tuple[Moves, ...]:
     """Swaps, insertions, or-opt blocks and reversals, each limited to about moves_per_neighbourhood moves."""
-    builders = ((swap_moves, 1), (insertion_moves, 2), (lambda n, d: block_moves(n, (2, 3), d), 4),
-                (reversal_moves, 1))
+    builders = ((swap_moves, 1), (insertion_moves, 2), (lambda n, d: block_moves(n, (2, 3), d), 4), (reversal_moves, 1))
     hoods = []
     for build, moves_per_pair in builders:
         # A move per (position, distance) pair and direction: N * d * moves_per_pair moves at distance <= d.
@@ -148,16 +156,35 @@ def default_neighbourhoods(uav_count: int, moves_per_neighbourhood: int = NEIGHB
     return tuple(hood for hood in hoods if len(hood))
 
 
-def _result(start: Sequence[int] | np.ndarray, start_objective: float, current: np.ndarray, moves: int,
-            evaluations: int, started: float, context: SearchContext) -> LocalSearchResult:
+def _result(
+    start: Sequence[int] | np.ndarray,
+    start_objective: float,
+    current: np.ndarray,
+    moves: int,
+    evaluations: int,
+    started: float,
+    context: SearchContext,
+) -> LocalSearchResult:
     outcome = context.rules.evaluate(current)
     is_safe = None if context.safety is None else context.safety(current, outcome.recovered[current])
-    return LocalSearchResult(tuple(int(u) for u in start), start_objective, outcome.sequence, outcome, moves,
-                             evaluations, time.perf_counter() - started, is_safe)
+    return LocalSearchResult(
+        tuple(int(u) for u in start),
+        start_objective,
+        outcome.sequence,
+        outcome,
+        moves,
+        evaluations,
+        time.perf_counter() - started,
+        is_safe,
+    )
 
 
-def descend(rules: ScheduleRules, start: Sequence[int] | np.ndarray, context: SearchContext | None = None,
-            is_sequence_safe: SafetyCheck | None = None) -> LocalSearchResult:
+def descend(
+    rules: ScheduleRules,
+    start: Sequence[int] | np.ndarray,
+    context: SearchContext | None = None,
+    is_sequence_safe: SafetyCheck | None = None,
+) -> LocalSearchResult:
     """Variable neighbourhood descent from `start` (module doc).
 
     Parameters
@@ -199,8 +226,9 @@ def descend(rules: ScheduleRules, start: Sequence[int] | np.ndarray, context: Se
     safe = context.safety is None or context.safety(current, _recovered_at_step(context, current))
     moves = evaluations = 0
     hood = 0
-    while (hood < len(context.neighbourhoods) and not context.expired()
-           and not (safe and context.proven(walk.objective))):
+    while (
+        hood < len(context.neighbourhoods) and not context.expired() and not (safe and context.proven(walk.objective))
+    ):
         taken = _first_improving_batch(walk, context.neighbourhoods[hood], context, any_objective=not safe)
         evaluations += taken[1]
         if taken[0] is None:
@@ -219,8 +247,9 @@ def _recovered_at_step(context: SearchContext, sequence: np.ndarray) -> np.ndarr
     return cast(np.ndarray, context.evaluator.evaluate(sequence[None, :]).recovered_at_step[0])
 
 
-def _first_improving_batch(walk: OrderWalk, hood: Moves, context: SearchContext,
-                           any_objective: bool = False) -> tuple[np.ndarray | None, int]:
+def _first_improving_batch(
+    walk: OrderWalk, hood: Moves, context: SearchContext, any_objective: bool = False
+) -> tuple[np.ndarray | None, int]:
     """The best acceptable improving neighbour (any neighbour, with any_objective) of the first batch that has
     one, and the neighbours evaluated."""
     evaluated = 0
@@ -239,8 +268,9 @@ def _first_improving_batch(walk: OrderWalk, hood: Moves, context: SearchContext,
     return None, evaluated
 
 
-def _best_acceptable(walk: OrderWalk, batch: Moves, objective: np.ndarray, improving: np.ndarray,
-                     context: SearchContext) -> np.ndarray | None:
+def _best_acceptable(
+    walk: OrderWalk, batch: Moves, objective: np.ndarray, improving: np.ndarray, context: SearchContext
+) -> np.ndarray | None:
     # Best J first; among equal J the earlier move, so the search is deterministic.
     ranked = improving[np.argsort(-objective[improving], kind="stable")]
     if context.safety is None:
@@ -252,8 +282,9 @@ def _best_acceptable(walk: OrderWalk, batch: Moves, objective: np.ndarray, impro
     return None
 
 
-def swap_hill_climb(rules: ScheduleRules, start: Sequence[int] | np.ndarray, context: SearchContext | None = None
-                    ) -> LocalSearchResult:
+def swap_hill_climb(
+    rules: ScheduleRules, start: Sequence[int] | np.ndarray, context: SearchContext | None = None
+) -> LocalSearchResult:
     """First-improvement pairwise swaps: scan the pairs (i, j), i < j, in lexicographic order, make each
     improving swap at once and scan on from the next pair, until a whole scan improves nothing."""
     started = time.perf_counter()
@@ -300,9 +331,14 @@ def _waiting_positions(walk: OrderWalk, minimum_step: int) -> np.ndarray:
     return np.flatnonzero(skipped | waited)
 
 
-def iterated_local_search(rules: ScheduleRules, start: LocalSearchResult, rng: np.random.Generator,
-                          context: SearchContext | None = None, max_stale_rounds: int = 40,
-                          on_local_optimum: Callable[[LocalSearchResult], object] | None = None) -> LocalSearchResult:
+def iterated_local_search(
+    rules: ScheduleRules,
+    start: LocalSearchResult,
+    rng: np.random.Generator,
+    context: SearchContext | None = None,
+    max_stale_rounds: int = 40,
+    on_local_optimum: Callable[[LocalSearchResult], object] | None = None,
+) -> LocalSearchResult:
     """Perturb and descend from `start` (a local optimum) until the deadline, the bound, or max_stale_rounds
     rounds in a row without a strictly better J. Equal J is accepted, so the search drifts along plateaus.
     `on_local_optimum` sees every local optimum reached (the caller keeps candidates for the separation check)."""
@@ -323,7 +359,7 @@ def iterated_local_search(rules: ScheduleRules, start: LocalSearchResult, rng: n
         width = int(rng.integers(3, min(12, n) + 1))
         centre = int(rng.choice(hot)) if hot.size and rng.random() < 0.7 else int(rng.integers(n))
         first = min(max(centre - width // 2, 0), n - width)
-        sequence[first: first + width] = rng.permutation(sequence[first: first + width])
+        sequence[first : first + width] = rng.permutation(sequence[first : first + width])
         local = descend(rules, sequence, context)
         if on_local_optimum is not None:
             on_local_optimum(local)

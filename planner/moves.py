@@ -32,10 +32,10 @@ SWAP, ROTATE, REVERSE = 0, 1, 2
 class Moves:
     """M moves, as parallel arrays."""
 
-    kind: np.ndarray      # (M,) SWAP, ROTATE or REVERSE
-    first: np.ndarray     # (M,) first position of the range
-    last: np.ndarray      # (M,) last position of the range (inclusive)
-    shift: np.ndarray     # (M,) ROTATE's left shift, 0 otherwise
+    kind: np.ndarray  # (M,) SWAP, ROTATE or REVERSE
+    first: np.ndarray  # (M,) first position of the range
+    last: np.ndarray  # (M,) last position of the range (inclusive)
+    shift: np.ndarray  # (M,) ROTATE's left shift, 0 otherwise
 
     def __len__(self) -> int:
         return self.kind.size
@@ -47,8 +47,9 @@ class Moves:
     def concatenate(parts: list[Moves]) -> Moves:
         if not parts:
             return _moves(np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), SWAP)
-        return Moves(*(np.concatenate([getattr(p, name) for p in parts]) for name in ("kind", "first", "last",
-                                                                                       "shift")))
+        return Moves(
+            *(np.concatenate([getattr(p, name) for p in parts]) for name in ("kind", "first", "last", "shift"))
+        )
 
     def source_positions(self, position: np.ndarray) -> np.ndarray:
         """Where in the current sequence the UAV at `position` of each neighbour comes from."""
@@ -65,13 +66,17 @@ class Moves:
         """The neighbour made by move `index`."""
         one = self.take(np.array([index]))
         positions = np.arange(sequence.size)
-        return cast(np.ndarray, sequence[one.source_positions(positions)])   # numpy's stubs: indexing is Any
+        return cast(np.ndarray, sequence[one.source_positions(positions)])  # numpy's stubs: indexing is Any
 
 
 def _moves(first: np.ndarray, last: np.ndarray, kind: int, shift: np.ndarray | None = None) -> Moves:
     first = np.asarray(first, dtype=np.int64)
-    return Moves(np.full(first.size, kind, dtype=np.int8), first, np.asarray(last, dtype=np.int64),
-                 np.zeros(first.size, dtype=np.int64) if shift is None else np.asarray(shift, dtype=np.int64))
+    return Moves(
+        np.full(first.size, kind, dtype=np.int8),
+        first,
+        np.asarray(last, dtype=np.int64),
+        np.zeros(first.size, dtype=np.int64) if shift is None else np.asarray(shift, dtype=np.int64),
+    )
 
 
 def _ranges(uav_count: int, min_width: int, max_distance: int | None) -> tuple[np.ndarray, np.ndarray]:
@@ -94,8 +99,7 @@ def insertion_moves(uav_count: int, max_distance: int | None = None) -> Moves:
     """Every move of one UAV to another position, both ways (adjacent ones are swaps, so left out)."""
     first, last = _ranges(uav_count, 3, max_distance)
     width = last - first + 1
-    return Moves.concatenate([_moves(first, last, ROTATE, np.ones_like(first)),
-                              _moves(first, last, ROTATE, width - 1)])
+    return Moves.concatenate([_moves(first, last, ROTATE, np.ones_like(first)), _moves(first, last, ROTATE, width - 1)])
 
 
 def block_moves(uav_count: int, block_lengths: Sequence[int] = (2, 3), max_distance: int | None = None) -> Moves:
@@ -126,7 +130,7 @@ class OrderWalk:
         self.evaluator = evaluator
         self.sequence = np.asarray(sequence, dtype=np.int64)
         states = evaluator.states(self.sequence[None, :])[:, 0]
-        self.states = states                                            # (N+1,): state before each position
+        self.states = states  # (N+1,): state before each position
         self.recovered_before = np.concatenate(([0], np.cumsum(states[1:] != states[:-1])))
         self.objective = float(evaluator.objective_of(self.recovered_before[-1], states[-1]))
 

@@ -46,11 +46,11 @@ STALE_ROUNDS = 40
 
 @dataclass(frozen=True)
 class OrderSearchResult:
-    candidates: tuple[ScheduleOutcome, ...]   # distinct recovered orders, best J first
-    method: str                               # what found the best: "ls" (a descent) or "ils"
+    candidates: tuple[ScheduleOutcome, ...]  # distinct recovered orders, best J first
+    method: str  # what found the best: "ls" (a descent) or "ils"
     status: SolverStatus
     upper_bound: float
-    time_limited: bool                        # the time limit stopped the search before its own criteria
+    time_limited: bool  # the time limit stopped the search before its own criteria
     runtime_s: float
 
     @property
@@ -75,8 +75,13 @@ class CandidatePool:
         return sorted(self._by_order.values(), key=lambda item: -item[0].objective)[: self._capacity]
 
 
-def search_order(rules: ScheduleRules, seed: int, time_limit_s: float, candidates: int = 40,
-                 is_sequence_safe: SafetyCheck | None = None) -> OrderSearchResult:
+def search_order(
+    rules: ScheduleRules,
+    seed: int,
+    time_limit_s: float,
+    candidates: int = 40,
+    is_sequence_safe: SafetyCheck | None = None,
+) -> OrderSearchResult:
     """The pipeline of the module doc.
 
     Parameters
@@ -131,10 +136,14 @@ def search_order(rules: ScheduleRules, seed: int, time_limit_s: float, candidate
     if not settled():
         best_run = max(runs, key=lambda run: (run.is_safe is not False, run.objective))
         stale_rounds = STALE_ROUNDS + table.uav_count // 10
-        keep(iterated_local_search(rules, best_run, rng, context, stale_rounds,
-                                   on_local_optimum=lambda local: keep(local, "ils")), "ils")
+        keep(
+            iterated_local_search(
+                rules, best_run, rng, context, stale_rounds, on_local_optimum=lambda local: keep(local, "ils")
+            ),
+            "ils",
+        )
     ranked = pool.ranked()
-    if not ranked:        # a safety-constrained search that found nothing safe: the plain start, unchecked
+    if not ranked:  # a safety-constrained search that found nothing safe: the plain start, unchecked
         ranked = [(runs[0].outcome, "ls")]
     best = ranked[0][0]
     if best.recovered_count == 0:
@@ -142,6 +151,11 @@ def search_order(rules: ScheduleRules, seed: int, time_limit_s: float, candidate
     else:
         status = SolverStatus.OPTIMAL if best.objective >= bound - OBJECTIVE_TOLERANCE else SolverStatus.FEASIBLE
     time_limited = context.expired() and status is not SolverStatus.OPTIMAL
-    return OrderSearchResult(tuple(outcome for outcome, _ in ranked), ranked[0][1], status,
-                             max(bound, best.objective), time_limited,
-                             time.perf_counter() - started)
+    return OrderSearchResult(
+        tuple(outcome for outcome, _ in ranked),
+        ranked[0][1],
+        status,
+        max(bound, best.objective),
+        time_limited,
+        time.perf_counter() - started,
+    )

@@ -69,12 +69,15 @@ def advance_pose(pose: Pose, segment: Segment, distance_m: float | None = None) 
     s = segment.length_m if distance_m is None else float(distance_m)
     heading, curvature = pose.heading_rad, segment.curvature_per_m
     if abs(curvature) <= _STRAIGHT_CURVATURE_PER_M:
-        return Pose(pose.east_m + s * math.cos(heading), pose.north_m + s * math.sin(heading),
-                    float(wrap_to_2pi(heading)))
+        return Pose(
+            pose.east_m + s * math.cos(heading), pose.north_m + s * math.sin(heading), float(wrap_to_2pi(heading))
+        )
     new_heading = heading + curvature * s
-    return Pose(pose.east_m + (math.sin(new_heading) - math.sin(heading)) / curvature,
-                pose.north_m - (math.cos(new_heading) - math.cos(heading)) / curvature,
-                new_heading % (2.0 * math.pi))
+    return Pose(
+        pose.east_m + (math.sin(new_heading) - math.sin(heading)) / curvature,
+        pose.north_m - (math.cos(new_heading) - math.cos(heading)) / curvature,
+        new_heading % (2.0 * math.pi),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,8 +122,12 @@ class Path:
         for segment in self.segments:
             poses.append(advance_pose(poses[-1], segment))
         offsets = np.cumsum([0.0] + [segment.length_m for segment in self.segments[:-1]])
-        table = np.array([[p.east_m, p.north_m, p.heading_rad, segment.curvature_per_m, offset]
-                          for p, segment, offset in zip(poses, self.segments, offsets, strict=False)]).reshape(-1, 5)
+        table = np.array(
+            [
+                [p.east_m, p.north_m, p.heading_rad, segment.curvature_per_m, offset]
+                for p, segment, offset in zip(poses, self.segments, offsets, strict=False)
+            ]
+        ).reshape(-1, 5)
         return tuple(poses), table
 
     @property
@@ -136,8 +143,7 @@ class Path:
         s = np.clip(np.asarray(arc_length_m, dtype=float), 0.0, self.length_m)
         if not self.segments:
             full = np.full(s.shape, 1.0)
-            return PathSamples(s, full * self.start.east_m, full * self.start.north_m,
-                               full * self.start.heading_rad)
+            return PathSamples(s, full * self.start.east_m, full * self.start.north_m, full * self.start.heading_rad)
         table = self._segment_table[1]
         index = np.clip(np.searchsorted(table[:, 4], s, side="right") - 1, 0, len(self.segments) - 1)
         east0, north0, heading0, curvature, offset = table[index].T
@@ -145,10 +151,12 @@ class Path:
         heading = heading0 + curvature * along
         straight = np.abs(curvature) <= _STRAIGHT_CURVATURE_PER_M
         safe_curvature = np.where(straight, 1.0, curvature)
-        east = np.where(straight, east0 + along * np.cos(heading0),
-                        east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature)
-        north = np.where(straight, north0 + along * np.sin(heading0),
-                         north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature)
+        east = np.where(
+            straight, east0 + along * np.cos(heading0), east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature
+        )
+        north = np.where(
+            straight, north0 + along * np.sin(heading0), north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature
+        )
         return PathSamples(s, east, north, wrap_to_2pi(heading))
 
     def sample_every(self, spacing_m: float) -> PathSamples:

@@ -30,8 +30,9 @@ MAX_TIME_LIMIT_S = 3600.0
 def check_local_coordinates(field_name: str, *values_m: float) -> None:
     for value in values_m:
         if not (math.isfinite(value) and abs(value) <= MAX_COORDINATE_M):
-            raise ProblemError(field_name, f"must be finite and within {MAX_COORDINATE_M:.0e} m of the origin, "
-                                           f"got {value!r}")
+            raise ProblemError(
+                field_name, f"must be finite and within {MAX_COORDINATE_M:.0e} m of the origin, got {value!r}"
+            )
 
 
 def _require_positive(field_name: str, value: float) -> None:
@@ -65,26 +66,31 @@ class RecoveryParameters:
     safe_separation_m: float = 500.0
 
     def __post_init__(self) -> None:
-        for name in ("uav_speed_m_s", "uav_turn_radius_m", "mother_speed_m_s", "service_time_s",
-                     "sample_spacing_m"):
+        for name in ("uav_speed_m_s", "uav_turn_radius_m", "mother_speed_m_s", "service_time_s", "sample_spacing_m"):
             _require_positive(f"parameters.{name}", getattr(self, name))
         for name in ("alpha", "beta", "safe_separation_m"):
             _require_non_negative(f"parameters.{name}", getattr(self, name))
         for name in ("uav_speed_m_s", "mother_speed_m_s"):
             speed = getattr(self, name)
             if not MIN_SPEED_M_S <= speed <= MAX_SPEED_M_S:
-                raise ProblemError(f"parameters.{name}", f"must be an airspeed between {MIN_SPEED_M_S:g} and "
-                                                         f"{MAX_SPEED_M_S:g} m/s, got {speed!r}")
+                raise ProblemError(
+                    f"parameters.{name}",
+                    f"must be an airspeed between {MIN_SPEED_M_S:g} and {MAX_SPEED_M_S:g} m/s, got {speed!r}",
+                )
         step_s = self.sample_spacing_m / self.mother_speed_m_s
         if step_s > self.service_time_s:
-            raise ProblemError("parameters.sample_spacing_m",
-                               f"{self.sample_spacing_m!r} m at the mother's {self.mother_speed_m_s!r} m/s puts route "
-                               f"samples {step_s:.3g} s apart, longer than the service time "
-                               f"({self.service_time_s!r} s): recovery times would be coarser than a recovery; use "
-                               f"at most {self.service_time_s * self.mother_speed_m_s:.0f} m")
+            raise ProblemError(
+                "parameters.sample_spacing_m",
+                f"{self.sample_spacing_m!r} m at the mother's {self.mother_speed_m_s!r} m/s puts route "
+                f"samples {step_s:.3g} s apart, longer than the service time "
+                f"({self.service_time_s!r} s): recovery times would be coarser than a recovery; use "
+                f"at most {self.service_time_s * self.mother_speed_m_s:.0f} m",
+            )
         if self.uav_turn_radius_m < MIN_TURN_RADIUS_M:
-            raise ProblemError("parameters.uav_turn_radius_m",
-                               f"must be at least {MIN_TURN_RADIUS_M} m, got {self.uav_turn_radius_m!r}")
+            raise ProblemError(
+                "parameters.uav_turn_radius_m",
+                f"must be at least {MIN_TURN_RADIUS_M} m, got {self.uav_turn_radius_m!r}",
+            )
         if self.alpha + self.beta <= 0:
             raise ProblemError("parameters.alpha", "alpha + beta must be positive")
 
@@ -120,8 +126,9 @@ class SolverSettings:
             if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
                 raise ProblemError(f"solver.{name}", f"must be in [0, 1], got {value!r}")
         if not (isinstance(self.time_limit_s, int | float) and 0 < self.time_limit_s <= MAX_TIME_LIMIT_S):
-            raise ProblemError("solver.time_limit_s", f"must be in (0, {MAX_TIME_LIMIT_S:g}] s, "
-                                                      f"got {self.time_limit_s!r}")
+            raise ProblemError(
+                "solver.time_limit_s", f"must be in (0, {MAX_TIME_LIMIT_S:g}] s, got {self.time_limit_s!r}"
+            )
         if not isinstance(self.exact_max_uavs, int) or not 0 <= self.exact_max_uavs <= 24:
             raise ProblemError("solver.exact_max_uavs", "must be an integer in [0, 24] (memory grows as 2^N)")
 
@@ -158,8 +165,9 @@ class RecoveryProblem:
     @property
     def work(self) -> WorkEstimate:
         params = self.parameters
-        return estimate_work(len(self.uavs), self.mother_route.length_m, params.sample_spacing_m,
-                             params.mother_speed_m_s)
+        return estimate_work(
+            len(self.uavs), self.mother_route.length_m, params.sample_spacing_m, params.mother_speed_m_s
+        )
 
     @property
     def uav_ids(self) -> tuple[int, ...]:

@@ -52,9 +52,11 @@ from planner.separation import (
 # recovery point another way. A variant that does not exist for a path is skipped.
 _SHAPES = ((1, 0.0), (-1, 0.0), (1, 0.15), (-1, 0.15), (1, 0.5), (-1, 0.5), (1, 0.85), (-1, 0.85))
 _OTHER_OPTION_SHAPES = ((1, 0.0), (-1, 0.0), (1, 0.5), (-1, 0.5))
-VARIANTS = (tuple(PathVariant(side, position, 0, tight) for tight in (True, False) for side, position in _SHAPES)
-            + tuple(PathVariant(side, position, option, True) for option in range(1, 6)
-                    for side, position in _OTHER_OPTION_SHAPES))
+VARIANTS = tuple(
+    PathVariant(side, position, 0, tight) for tight in (True, False) for side, position in _SHAPES
+) + tuple(
+    PathVariant(side, position, option, True) for option in range(1, 6) for side, position in _OTHER_OPTION_SHAPES
+)
 NOT_RECOVERED = -1
 # Paths and boxes kept: enough for the GA's thousands of schedules of a small swarm to share them,
 # and for one plan of a large swarm (its N paths and the variants tried) to fit.
@@ -67,7 +69,7 @@ PAIR_TRIALS = 40
 # Moved UAVs are compared one by one beside the index; past this many the index is rebuilt.
 MAX_MOVED_BESIDE_INDEX = 32
 
-Key = tuple[int, int, int]   # (UAV index, recovery sample index or NOT_RECOVERED, variant index)
+Key = tuple[int, int, int]  # (UAV index, recovery sample index or NOT_RECOVERED, variant index)
 CacheKey = TypeVar("CacheKey")
 CacheValue = TypeVar("CacheValue")
 
@@ -81,20 +83,20 @@ class RendezvousPaths:
     pair comes within that cap; nan when plan(report=False).
     """
 
-    paths: dict[int, ShapedPath]        # by UAV index (row in the problem), recovered UAVs only
-    separation: SeparationReport        # over pairs with at least one recovered UAV
-    overall_min_distance_m: float       # over every pair of airborne UAVs, unrecovered ones included
+    paths: dict[int, ShapedPath]  # by UAV index (row in the problem), recovered UAVs only
+    separation: SeparationReport  # over pairs with at least one recovered UAV
+    overall_min_distance_m: float  # over every pair of airborne UAVs, unrecovered ones included
     overall_closest: ClosestApproach | None
-    keys: dict[int, Key] = field(default_factory=dict)   # every UAV's final (UAV, sample, variant)
+    keys: dict[int, Key] = field(default_factory=dict)  # every UAV's final (UAV, sample, variant)
 
 
 @dataclass
 class SweepStats:
     """What the separation checks have done since the planner was made (for benchmarks)."""
 
-    schedules: int = 0          # plan() calls
-    candidate_pairs: int = 0    # distinct pairs the broad phase could not clear, in whole-schedule checks
-    exact_blocks: int = 0       # (pair, time block)s handed to the narrow phase (screened, then exact)
+    schedules: int = 0  # plan() calls
+    candidate_pairs: int = 0  # distinct pairs the broad phase could not clear, in whole-schedule checks
+    exact_blocks: int = 0  # (pair, time block)s handed to the narrow phase (screened, then exact)
 
 
 class _LruCache(Generic[CacheKey, CacheValue]):
@@ -127,8 +129,9 @@ class _Schedule:
     Boxes of UAVs moved since the index was built are marked stale in it and compared directly instead.
     """
 
-    def __init__(self, keys: dict[int, Key], tracks: list[tuple[Flight, FlightBoxes]], safe_m: float,
-                 max_extent_m: float):
+    def __init__(
+        self, keys: dict[int, Key], tracks: list[tuple[Flight, FlightBoxes]], safe_m: float, max_extent_m: float
+    ):
         self.keys = keys
         self.flights = [flight for flight, _ in tracks]
         self.boxes = [boxes for _, boxes in tracks]
@@ -217,16 +220,17 @@ class RendezvousPlanner:
             return
         params = self._problem.parameters
         goals = [self._samples.pose(k[1]) for k in missing]
-        words = dubins_word_paths_many([self._problem.uavs[k[0]].pose for k in missing], goals,
-                                       params.uav_turn_radius_m)
+        words = dubins_word_paths_many(
+            [self._problem.uavs[k[0]].pose for k in missing], goals, params.uav_turn_radius_m
+        )
         for key, goal, word_paths in zip(missing, goals, words, strict=True):
             length_m = params.uav_speed_m_s * float(self._samples.times_s[key[1]])
             try:
                 shaped = shape_from_words(word_paths, goal, params.uav_turn_radius_m, length_m, VARIANTS[key[2]])
             except UncoveredLengthError:
                 if key[2] == 0:
-                    raise     # the schedule's own sample is always flyable: this would be a planner bug
-                shaped = None     # this variant's option does not exist for this path
+                    raise  # the schedule's own sample is always flyable: this would be a planner bug
+                shaped = None  # this variant's option does not exist for this path
             self._shapes.put(key, shaped)
 
     def variant_exists(self, key: Key) -> bool:
@@ -241,8 +245,9 @@ class RendezvousPlanner:
             if sample_index == NOT_RECOVERED:
                 flight = Flight.holding(uav.uav_id, uav.pose, speed, self._horizon_s)
             else:
-                flight = Flight(uav.uav_id, self._flown_path(key).path, speed,
-                                float(self._samples.times_s[sample_index]))
+                flight = Flight(
+                    uav.uav_id, self._flown_path(key).path, speed, float(self._samples.times_s[sample_index])
+                )
             track = (flight, flight_boxes(flight, self._grid))
             self._tracks.put(key, track)
         return track
@@ -250,13 +255,18 @@ class RendezvousPlanner:
     def _schedule(self, keys: dict[int, Key]) -> _Schedule:
         self._prepare_shapes(keys.values())
         max_extent_m = self._grid.box_extent_bound_m(self._problem.parameters.uav_speed_m_s)
-        return _Schedule(keys, [self._track(keys[i]) for i in range(len(keys))],
-                         self._problem.parameters.safe_separation_m, max_extent_m)
+        return _Schedule(
+            keys,
+            [self._track(keys[i]) for i in range(len(keys))],
+            self._problem.parameters.safe_separation_m,
+            max_extent_m,
+        )
 
     # --- schedules
 
-    def plan(self, recovery_sample: np.ndarray, report: bool = True,
-             warm_start: RendezvousPaths | None = None) -> RendezvousPaths:
+    def plan(
+        self, recovery_sample: np.ndarray, report: bool = True, warm_start: RendezvousPaths | None = None
+    ) -> RendezvousPaths:
         """Paths for a schedule (recovery sample index per UAV, NOT_RECOVERED for none), deconflicted.
 
         report: compute the closest approaches (else only the conflicts, a quicker yes/no).
@@ -281,8 +291,7 @@ class RendezvousPlanner:
                 break
             (i, j), _ = min(open_conflicts, key=lambda item: item[1].distance_m)
             moved = self._resolve_one(i, j, recovery_sample, variant, schedule)
-            moved_uavs = [moved] if moved is not None else self._resolve_pair(i, j, recovery_sample, variant,
-                                                                             schedule)
+            moved_uavs = [moved] if moved is not None else self._resolve_pair(i, j, recovery_sample, variant, schedule)
             if not moved_uavs:
                 stuck.add((i, j))
                 continue
@@ -309,13 +318,15 @@ class RendezvousPlanner:
     def _all_conflicts(self, schedule: _Schedule) -> dict[tuple[int, int], ClosestApproach]:
         """Every pair closer than the safe separation with at least one recovered UAV."""
         candidates = schedule.index.pairs(schedule.recovered)
-        a, b, distance, time = self._pair_approaches(schedule.flights, schedule.keys, candidates.flight_a,
-                                                     candidates.flight_b, candidates.block)
+        a, b, distance, time = self._pair_approaches(
+            schedule.flights, schedule.keys, candidates.flight_a, candidates.flight_b, candidates.block
+        )
         self.stats.candidate_pairs += a.size
         safe_m = self._problem.parameters.safe_separation_m
-        return {(int(a[k]), int(b[k])): self._approach(schedule, int(a[k]), int(b[k]), float(distance[k]),
-                                                       float(time[k]))
-                for k in np.flatnonzero(distance < safe_m)}
+        return {
+            (int(a[k]), int(b[k])): self._approach(schedule, int(a[k]), int(b[k]), float(distance[k]), float(time[k]))
+            for k in np.flatnonzero(distance < safe_m)
+        }
 
     def _conflicts_of(self, uav_index: int, key: Key, schedule: _Schedule) -> list[tuple[ClosestApproach, int]]:
         """Conflicts of one UAV, flying `key`, with every other UAV as the schedule flies them now."""
@@ -330,14 +341,20 @@ class RendezvousPlanner:
         found = []
         for k in np.flatnonzero(distance < self._problem.parameters.safe_separation_m):
             other = int(involved[b[k] - 1])
-            first, second = (flight, schedule.flights[other]) if uav_index < other else \
-                (schedule.flights[other], flight)
+            first, second = (
+                (flight, schedule.flights[other]) if uav_index < other else (schedule.flights[other], flight)
+            )
             found.append((ClosestApproach(first.uav_id, second.uav_id, float(distance[k]), float(time[k])), other))
         return found
 
-    def _pair_approaches(self, flights: Sequence[Flight], keys: Sequence[Key] | Mapping[int, Key],
-                         flight_a: np.ndarray, flight_b: np.ndarray,
-                         block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _pair_approaches(
+        self,
+        flights: Sequence[Flight],
+        keys: Sequence[Key] | Mapping[int, Key],
+        flight_a: np.ndarray,
+        flight_b: np.ndarray,
+        block: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per distinct pair among the candidate (pair, block)s: (a, b, distance, time), the closest approach
         if under the safe separation (else at least that, or inf). A pair's candidate blocks depend on its
         two paths alone, so the result is cached by their keys."""
@@ -354,8 +371,14 @@ class RendezvousPlanner:
                 distance[k], time[k] = cached
         rows = np.flatnonzero(missing[inverse])
         if rows.size:
-            found = block_closest_approaches(flights, flight_a[rows], flight_b[rows], block[rows], self._grid,
-                                             below_m=self._problem.parameters.safe_separation_m)
+            found = block_closest_approaches(
+                flights,
+                flight_a[rows],
+                flight_b[rows],
+                block[rows],
+                self._grid,
+                below_m=self._problem.parameters.safe_separation_m,
+            )
             self.stats.exact_blocks += rows.size
             found_a, found_b, found_m, found_s = pair_minima(flight_a[rows], flight_b[rows], *found)
             at = np.searchsorted(codes, found_a * len(flights) + found_b)
@@ -368,8 +391,9 @@ class RendezvousPlanner:
         conflicts = self._conflicts_of(uav_index, key, schedule)
         return len(conflicts), -min((a.distance_m for a, _ in conflicts), default=math.inf)
 
-    def _resolve_one(self, i: int, j: int, recovery_sample: np.ndarray, variant: dict[int, int],
-                     schedule: _Schedule) -> int | None:
+    def _resolve_one(
+        self, i: int, j: int, recovery_sample: np.ndarray, variant: dict[int, int], schedule: _Schedule
+    ) -> int | None:
         """Move i or j to a variant with fewer conflicts; returns the UAV moved, or None if neither can."""
         # The later-recovered UAV moves first: it has the longer, more flexible path.
         movable = sorted((u for u in (i, j) if u in variant), key=lambda u: -recovery_sample[u])
@@ -394,8 +418,9 @@ class RendezvousPlanner:
                 return uav_index
         return None
 
-    def _resolve_pair(self, i: int, j: int, recovery_sample: np.ndarray, variant: dict[int, int],
-                      schedule: _Schedule) -> list[int]:
+    def _resolve_pair(
+        self, i: int, j: int, recovery_sample: np.ndarray, variant: dict[int, int], schedule: _Schedule
+    ) -> list[int]:
         """Move i and j together, when neither alone can leave the other: the first pair of variants (fewest
         changes first) that keeps the two apart and gives them fewer conflicts with everyone than now.
         Needed where two UAVs fly nearly the same path (neighbours in the swarm and in the order): any loop
@@ -406,8 +431,12 @@ class RendezvousPlanner:
         sample_i, sample_j = int(recovery_sample[i]), int(recovery_sample[j])
         options_i = [v for v in range(len(VARIANTS)) if self.variant_exists((i, sample_i, v))]
         options_j = [v for v in range(len(VARIANTS)) if self.variant_exists((j, sample_j, v))]
-        now = {pair for u in (i, j) for _, other in self._conflicts_of(u, schedule.keys[u], schedule)
-               for pair in [(min(u, other), max(u, other))]}
+        now = {
+            pair
+            for u in (i, j)
+            for _, other in self._conflicts_of(u, schedule.keys[u], schedule)
+            for pair in [(min(u, other), max(u, other))]
+        }
         checked_against_all = 0
         for vi, vj in sorted(((a, b) for a in options_i for b in options_j), key=lambda ab: (ab[0] + ab[1], ab)):
             key_i, key_j = (i, sample_i, vi), (j, sample_j, vj)
@@ -416,8 +445,12 @@ class RendezvousPlanner:
             checked_against_all += 1
             if checked_against_all > PAIR_TRIALS:
                 break
-            others = {(min(u, other), max(u, other)) for u, key in ((i, key_i), (j, key_j))
-                      for _, other in self._conflicts_of(u, key, schedule) if other not in (i, j)}
+            others = {
+                (min(u, other), max(u, other))
+                for u, key in ((i, key_i), (j, key_j))
+                for _, other in self._conflicts_of(u, key, schedule)
+                if other not in (i, j)
+            }
             if len(others) < len(now):
                 for uav, key, chosen in ((i, key_i, vi), (j, key_j, vj)):
                     variant[uav] = chosen
@@ -435,8 +468,9 @@ class RendezvousPlanner:
         _, _, distance, _ = self._pair_approaches([flight_a, flight_b], [key_a, key_b], zeros, zeros + 1, blocks)
         return float(distance.min())
 
-    def _result(self, schedule: _Schedule, recovered: list[int], conflicts: dict[tuple[int, int], ClosestApproach],
-                report: bool) -> RendezvousPaths:
+    def _result(
+        self, schedule: _Schedule, recovered: list[int], conflicts: dict[tuple[int, int], ClosestApproach], report: bool
+    ) -> RendezvousPaths:
         report_conflicts = tuple(sorted(conflicts.values(), key=lambda c: c.distance_m))
         paths = {i: self._flown_path(schedule.keys[i]) for i in recovered}
         keys = dict(schedule.keys)
@@ -452,13 +486,24 @@ class RendezvousPlanner:
         else:
             relevant_m, relevant_pair = self._closest(schedule, schedule.recovered)
             relevant = self._as_approach(schedule, relevant_pair)
-        return RendezvousPaths(paths, SeparationReport(relevant_m, relevant, report_conflicts), overall_m,
-                               self._as_approach(schedule, overall), keys)
+        return RendezvousPaths(
+            paths,
+            SeparationReport(relevant_m, relevant, report_conflicts),
+            overall_m,
+            self._as_approach(schedule, overall),
+            keys,
+        )
 
     def _closest(self, schedule: _Schedule, eligible: np.ndarray | None) -> tuple[float, PairApproach | None]:
         params = self._problem.parameters
-        found = closest_pair(schedule.flights, schedule.boxes, params.safe_separation_m, eligible,
-                             max_extent_m=self._grid.box_extent_bound_m(params.uav_speed_m_s), grid=self._grid)
+        found = closest_pair(
+            schedule.flights,
+            schedule.boxes,
+            params.safe_separation_m,
+            eligible,
+            max_extent_m=self._grid.box_extent_bound_m(params.uav_speed_m_s),
+            grid=self._grid,
+        )
         self.stats.exact_blocks += found.candidates_examined
         return found.distance_m, found.approach
 

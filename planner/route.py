@@ -42,7 +42,7 @@ def sample_route(route: Path, mother_speed_m_s: float, spacing_m: float) -> Rout
     samples = route.sample_every(spacing_m)
     on_grid = samples.arc_length_m.size
     if samples.arc_length_m[-1] != (on_grid - 1) * spacing_m:
-        on_grid -= 1          # the route's end, appended off the grid (Path.sample_every)
+        on_grid -= 1  # the route's end, appended off the grid (Path.sample_every)
     return RouteSamples(
         arc_length_m=samples.arc_length_m,
         east_m=samples.east_m,
@@ -66,9 +66,9 @@ class RouteError(PlannerError, ValueError):
 
 @dataclass(frozen=True, slots=True)
 class RoutePosition:
-    along_track_m: float     # arc length from the route's start to the nearest route point
-    cross_track_m: float     # signed distance from the route: positive to the left of travel
-    distance_m: float        # unsigned distance to that nearest point
+    along_track_m: float  # arc length from the route's start to the nearest route point
+    cross_track_m: float  # signed distance from the route: positive to the left of travel
+    distance_m: float  # unsigned distance to that nearest point
     segment_index: int
 
 
@@ -77,8 +77,13 @@ class RoutePosition:
 DEFAULT_HEADING_TOLERANCE_RAD = math.radians(60.0)
 
 
-def locate_on_route(route: Path, east_m: float, north_m: float, heading_rad: float | None = None,
-                    heading_tolerance_rad: float = DEFAULT_HEADING_TOLERANCE_RAD) -> RoutePosition:
+def locate_on_route(
+    route: Path,
+    east_m: float,
+    north_m: float,
+    heading_rad: float | None = None,
+    heading_tolerance_rad: float = DEFAULT_HEADING_TOLERANCE_RAD,
+) -> RoutePosition:
     """The nearest route point to a position (exact per segment: projection onto lines, angle about the
     centre for arcs). With heading_rad, only points where the route heads within the tolerance of it."""
     best: RoutePosition | None = None
@@ -91,8 +96,10 @@ def locate_on_route(route: Path, east_m: float, north_m: float, heading_rad: flo
                 candidates.extend(_arc_lengths_at_heading(pose, segment, edge_rad))
         for along_m in candidates:
             point = advance_pose(pose, segment, along_m)
-            if (heading_rad is not None
-                    and abs(wrap_to_pi(point.heading_rad - heading_rad)) > heading_tolerance_rad + 1e-9):
+            if (
+                heading_rad is not None
+                and abs(wrap_to_pi(point.heading_rad - heading_rad)) > heading_tolerance_rad + 1e-9
+            ):
                 continue
             de, dn = east_m - point.east_m, north_m - point.north_m
             distance = math.hypot(de, dn)
@@ -101,8 +108,10 @@ def locate_on_route(route: Path, east_m: float, north_m: float, heading_rad: flo
                 best = RoutePosition(offset_m + along_m, left, distance, index)
         offset_m += segment.length_m
     if best is None:
-        raise RouteError("no point of the route heads the way the aircraft flies (it flies against its route, "
-                         "or the route has no segments)")
+        raise RouteError(
+            "no point of the route heads the way the aircraft flies (it flies against its route, "
+            "or the route has no segments)"
+        )
     return best
 
 
@@ -133,15 +142,20 @@ def _arc_lengths_at_heading(pose: Pose, segment: Segment, heading_rad: float) ->
     side = 1.0 if segment.curvature_per_m > 0 else -1.0
     first_m = (side * (heading_rad - pose.heading_rad)) % (2 * math.pi) * segment.radius_m
     lap_m = 2 * math.pi * segment.radius_m
-    return [first_m + lap * lap_m for lap in range(int((segment.length_m - first_m) // lap_m) + 1)
-            if first_m + lap * lap_m <= segment.length_m]
+    return [
+        first_m + lap * lap_m
+        for lap in range(int((segment.length_m - first_m) // lap_m) + 1)
+        if first_m + lap * lap_m <= segment.length_m
+    ]
 
 
 def route_ahead(route: Path, along_track_m: float) -> Path:
     """The route from along_track_m (clipped at 0) to its end, as a Path that starts there."""
     if along_track_m >= route.length_m:
-        raise RouteError(f"the point {along_track_m:.0f} m along is past the route's end ({route.length_m:.0f} m): "
-                         "no route is left to recover on")
+        raise RouteError(
+            f"the point {along_track_m:.0f} m along is past the route's end ({route.length_m:.0f} m): "
+            "no route is left to recover on"
+        )
     along_track_m = max(along_track_m, 0.0)
     offset_m = 0.0
     poses = route.segment_start_poses()
@@ -150,6 +164,6 @@ def route_ahead(route: Path, along_track_m: float) -> Path:
             into_m = along_track_m - offset_m
             start = advance_pose(poses[index], segment, into_m)
             rest = Segment(segment.curvature_per_m, segment.length_m - into_m)
-            return Path(start, (rest, *route.segments[index + 1:])).without_empty_segments()
+            return Path(start, (rest, *route.segments[index + 1 :])).without_empty_segments()
         offset_m += segment.length_m
     raise RouteError("the route has no segment left")  # unreachable: guarded above

@@ -53,8 +53,9 @@ def _check_service_time(service_time_s: float) -> float:
     return service_time_s
 
 
-def objective_rate(completion_time_s: float | np.ndarray, uav_count: int, service_time_s: float, alpha: float,
-                   beta: float) -> float | np.ndarray:
+def objective_rate(
+    completion_time_s: float | np.ndarray, uav_count: int, service_time_s: float, alpha: float, beta: float
+) -> float | np.ndarray:
     """J per recovered UAV: alpha/N + beta*tau/t_N, so that J = f1 * rate (Eq. 10 regrouped).
     (An empty swarm recovers nobody, so its J is 0 whatever N is taken to be.)"""
     return alpha / max(uav_count, 1) + (beta * service_time_s) / completion_time_s
@@ -62,13 +63,26 @@ def objective_rate(completion_time_s: float | np.ndarray, uav_count: int, servic
 
 # Scalars give a float; arrays give an array, except 0-d ones, which give a float.
 @overload
-def objective_value(recovered_count: float, completion_time_s: float, uav_count: int, service_time_s: float,
-                    alpha: float, beta: float) -> float: ...
+def objective_value(
+    recovered_count: float, completion_time_s: float, uav_count: int, service_time_s: float, alpha: float, beta: float
+) -> float: ...
 @overload
-def objective_value(recovered_count: float | np.ndarray, completion_time_s: float | np.ndarray, uav_count: int,
-                    service_time_s: float, alpha: float, beta: float) -> float | np.ndarray: ...
-def objective_value(recovered_count: float | np.ndarray, completion_time_s: float | np.ndarray, uav_count: int,
-                    service_time_s: float, alpha: float, beta: float) -> float | np.ndarray:
+def objective_value(
+    recovered_count: float | np.ndarray,
+    completion_time_s: float | np.ndarray,
+    uav_count: int,
+    service_time_s: float,
+    alpha: float,
+    beta: float,
+) -> float | np.ndarray: ...
+def objective_value(
+    recovered_count: float | np.ndarray,
+    completion_time_s: float | np.ndarray,
+    uav_count: int,
+    service_time_s: float,
+    alpha: float,
+    beta: float,
+) -> float | np.ndarray:
     """Eq. 10 for scalars or arrays: J = f1 * (alpha/N + beta*tau/t_N), and 0 where f1 = 0.
 
     Every evaluator computes J in exactly this order of operations, so equal (f1, t_N) give
@@ -87,26 +101,30 @@ class ScheduleOutcome:
     """What one sequence yields under Eq. 7. Per-UAV arrays are indexed by table row (UAV index).
     Two outcomes are equal when every field is (arrays element-wise, nan equal to nan)."""
 
-    sequence: tuple[int, ...]              # the full sequence evaluated (all N rows, in order)
-    recovered: np.ndarray                  # (N,) bool
-    recovery_sample_index: np.ndarray      # (N,) int, -1 where not recovered
-    recovery_time_s: np.ndarray            # (N,) float, nan where not recovered
-    recovered_count: int                   # f1
-    completion_time_s: float               # t_N: last recovery time + tau (0 when f1 = 0)
-    objective: float                       # J of Eq. 10
+    sequence: tuple[int, ...]  # the full sequence evaluated (all N rows, in order)
+    recovered: np.ndarray  # (N,) bool
+    recovery_sample_index: np.ndarray  # (N,) int, -1 where not recovered
+    recovery_time_s: np.ndarray  # (N,) float, nan where not recovered
+    recovered_count: int  # f1
+    completion_time_s: float  # t_N: last recovery time + tau (0 when f1 = 0)
+    objective: float  # J of Eq. 10
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ScheduleOutcome):
             return NotImplemented
-        return (self.sequence == other.sequence and self.recovered_count == other.recovered_count
-                and self.completion_time_s == other.completion_time_s and self.objective == other.objective
-                and np.array_equal(self.recovered, other.recovered)
-                and np.array_equal(self.recovery_sample_index, other.recovery_sample_index)
-                and np.array_equal(self.recovery_time_s, other.recovery_time_s, equal_nan=True))
+        return (
+            self.sequence == other.sequence
+            and self.recovered_count == other.recovered_count
+            and self.completion_time_s == other.completion_time_s
+            and self.objective == other.objective
+            and np.array_equal(self.recovered, other.recovered)
+            and np.array_equal(self.recovery_sample_index, other.recovery_sample_index)
+            and np.array_equal(self.recovery_time_s, other.recovery_time_s, equal_nan=True)
+        )
 
     # Unhashable: it holds arrays. (The ignore: object declares __hash__ as a method, and setting it to None,
     # the way a class opts out of hashing, is an assignment mypy flags.)
-    __hash__: ClassVar[None] = None   # type: ignore[assignment]
+    __hash__: ClassVar[None] = None  # type: ignore[assignment]
 
     @property
     def recovered_order(self) -> tuple[int, ...]:
@@ -118,13 +136,15 @@ def check_sequence(sequence: npt.ArrayLike, uav_count: int) -> np.ndarray:
     """Return `sequence` as an int array, or raise SequenceError if it is not a permutation of 0..N-1."""
     array = np.asarray(sequence)
     if array.size == 0 and array.ndim == 1:
-        array = array.astype(np.int64)          # () has no integer dtype of its own
+        array = array.astype(np.int64)  # () has no integer dtype of its own
     if array.ndim != 1 or array.size != uav_count or not np.issubdtype(array.dtype, np.integer):
-        raise SequenceError(f"a sequence must be {uav_count} integer UAV row indices, got shape "
-                            f"{array.shape} dtype {array.dtype}")
+        raise SequenceError(
+            f"a sequence must be {uav_count} integer UAV row indices, got shape {array.shape} dtype {array.dtype}"
+        )
     if not np.array_equal(np.sort(array), np.arange(uav_count)):
-        raise SequenceError(f"a sequence must contain every UAV row 0..{uav_count - 1} exactly once, "
-                            f"got {array.tolist()}")
+        raise SequenceError(
+            f"a sequence must contain every UAV row 0..{uav_count - 1} exactly once, got {array.tolist()}"
+        )
     return array.astype(np.int64)
 
 
@@ -139,12 +159,12 @@ def evaluate_sequence(rules: ScheduleRules, sequence: npt.ArrayLike) -> Schedule
     recovered = np.zeros(n, dtype=bool)
     sample_index = np.full(n, -1, dtype=np.int64)
     recovery_time = np.full(n, np.nan)
-    earliest = first_sample_at_or_after_epoch(times)        # the first sample the mother can use now
+    earliest = first_sample_at_or_after_epoch(times)  # the first sample the mother can use now
     t_s = 0.0
     for uav in order:
         k = int(table.next_feasible(uav, earliest))
         if k >= k_count:
-            continue                                         # not recovered, t unchanged
+            continue  # not recovered, t unchanged
         recovered[uav] = True
         sample_index[uav] = k
         recovery_time[uav] = times[k]
@@ -222,13 +242,16 @@ class ScheduleRules:
     @overload
     def objective(self, recovered_count: float, completion_time_s: float) -> float: ...
     @overload
-    def objective(self, recovered_count: float | np.ndarray,
-                  completion_time_s: float | np.ndarray) -> float | np.ndarray: ...
-    def objective(self, recovered_count: float | np.ndarray,
-                  completion_time_s: float | np.ndarray) -> float | np.ndarray:
+    def objective(
+        self, recovered_count: float | np.ndarray, completion_time_s: float | np.ndarray
+    ) -> float | np.ndarray: ...
+    def objective(
+        self, recovered_count: float | np.ndarray, completion_time_s: float | np.ndarray
+    ) -> float | np.ndarray:
         """J for scalars or arrays of (f1, t_N) (objective_value)."""
-        return objective_value(recovered_count, completion_time_s, self.uav_count, self.service_time_s,
-                               self.alpha, self.beta)
+        return objective_value(
+            recovered_count, completion_time_s, self.uav_count, self.service_time_s, self.alpha, self.beta
+        )
 
 
 @dataclass(frozen=True)
@@ -242,10 +265,10 @@ class SampleTransitions:
     completion_time_s[j] = times[j] + tau: t_s after a recovery at sample j.
     """
 
-    first_after: np.ndarray           # (K,) int64
+    first_after: np.ndarray  # (K,) int64
     start_index: int
-    threshold_by_state: np.ndarray    # (K+1,) int64
-    completion_time_s: np.ndarray     # (K,) float
+    threshold_by_state: np.ndarray  # (K+1,) int64
+    completion_time_s: np.ndarray  # (K,) float
 
     @staticmethod
     def build(table: FeasibilityTable, service_time_s: float) -> SampleTransitions:
@@ -269,10 +292,10 @@ class SampleTransitions:
 class BatchOutcome:
     """Eq. 7 / Eq. 10 for M sequences. `recovered_at_step[m, s]`: sequence m's s-th UAV was recovered."""
 
-    recovered_count: np.ndarray     # (M,) int
-    completion_time_s: np.ndarray   # (M,) float, 0 where nothing is recovered
-    objective: np.ndarray           # (M,) float
-    recovered_at_step: np.ndarray   # (M, N) bool, by sequence position (not by UAV)
+    recovered_count: np.ndarray  # (M,) int
+    completion_time_s: np.ndarray  # (M,) float, 0 where nothing is recovered
+    objective: np.ndarray  # (M,) float
+    recovered_at_step: np.ndarray  # (M, N) bool, by sequence position (not by UAV)
 
 
 class BatchEvaluator:
@@ -299,7 +322,8 @@ class BatchEvaluator:
         if n * self._stride <= DENSE_TRANSITION_CELLS:
             states = np.arange(self._stride, dtype=np.int64)
             self._flat_transition = np.ascontiguousarray(
-                self._searched_next_states(np.arange(n)[:, None], states[None, :]), dtype=np.intp).ravel()
+                self._searched_next_states(np.arange(n)[:, None], states[None, :]), dtype=np.intp
+            ).ravel()
         # t_N and J per recovered UAV for each final state. The start state means nothing was recovered:
         # t_N = t_0 = 0 and J = 0, which a rate of 0 gives without a branch.
         self._completion_by_state = np.append(self.transitions.completion_time_s, 0.0)
@@ -308,9 +332,11 @@ class BatchEvaluator:
         # their (unused) rate finite without a division by zero.
         completion = self.transitions.completion_time_s
         self._rate_by_state = np.append(
-            objective_rate(np.where(completion > 0, completion, np.inf), n, rules.service_time_s, rules.alpha,
-                           rules.beta),
-            0.0)
+            objective_rate(
+                np.where(completion > 0, completion, np.inf), n, rules.service_time_s, rules.alpha, rules.beta
+            ),
+            0.0,
+        )
 
     @property
     def start_state(self) -> int:
@@ -340,7 +366,7 @@ class BatchEvaluator:
     def _states(self, population: np.ndarray, reuse_buffer: bool = False) -> np.ndarray:
         m = population.shape[0]
         # intp throughout: take() with any other index type converts the indices on every call.
-        offsets = np.multiply(population.T, self._stride, dtype=np.intp, order="C")   # (N, M): a row a step
+        offsets = np.multiply(population.T, self._stride, dtype=np.intp, order="C")  # (N, M): a row a step
         if reuse_buffer:
             if self._buffer is None or self._buffer[0].shape[1] != m:
                 states = np.empty((self.uav_count + 1, m), dtype=np.intp)
@@ -355,7 +381,7 @@ class BatchEvaluator:
                 states[step + 1] = self._searched_next_states(population[:, step], states[step])
             return states
         take, add = self._flat_transition.take, np.add
-        offset_rows = list(offsets)                                            # views, made once
+        offset_rows = list(offsets)  # views, made once
         for step in range(self.uav_count):
             add(offset_rows[step], state_rows[step], out=index)
             # Indices are in range by construction (rows checked, states < K+1); mode="clip" skips
@@ -369,8 +395,12 @@ class BatchEvaluator:
         recovered_at_step = (states[1:] != states[:-1]).T
         f1 = recovered_at_step.sum(axis=1)
         final = states[-1]
-        return BatchOutcome(recovered_count=f1, completion_time_s=self._completion_by_state[final],
-                            objective=f1 * self._rate_by_state[final], recovered_at_step=recovered_at_step)
+        return BatchOutcome(
+            recovered_count=f1,
+            completion_time_s=self._completion_by_state[final],
+            objective=f1 * self._rate_by_state[final],
+            recovered_at_step=recovered_at_step,
+        )
 
     def objectives(self, population: np.ndarray) -> np.ndarray:
         """J for each row of an (M, N) population."""
@@ -389,8 +419,9 @@ class BatchEvaluator:
         # Callers that build rows from arbitrary input should use check_sequence first.
         population = np.asarray(population)
         if population.ndim != 2 or population.shape[1] != self.uav_count:
-            raise SequenceError(f"a population must be (M, {self.uav_count}) UAV row indices, "
-                                f"got shape {population.shape}")
+            raise SequenceError(
+                f"a population must be (M, {self.uav_count}) UAV row indices, got shape {population.shape}"
+            )
         if population.size and (population.min() < 0 or population.max() >= self.uav_count):
             raise SequenceError(f"UAV row indices must be in 0..{self.uav_count - 1}")
         return population

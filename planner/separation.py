@@ -80,8 +80,9 @@ class SweepGrid:
         for longer, shorter in (("block_s", "coarse_step_s"), ("coarse_step_s", "fine_step_s")):
             ratio = getattr(self, longer) / getattr(self, shorter)
             if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
-                raise ValueError(f"{longer} ({getattr(self, longer)}) must be a whole number of {shorter} "
-                                 f"({getattr(self, shorter)})")
+                raise ValueError(
+                    f"{longer} ({getattr(self, longer)}) must be a whole number of {shorter} ({getattr(self, shorter)})"
+                )
 
     @property
     def fine_per_block(self) -> int:
@@ -133,8 +134,12 @@ class Flight:
         poses = self.path.segment_start_poses()
         segments = self.path.segments or (Segment.line(0.0),)
         offsets = np.cumsum([0.0] + [segment.length_m for segment in segments[:-1]])
-        return np.array([[pose.east_m, pose.north_m, pose.heading_rad, segment.curvature_per_m, offset]
-                         for pose, segment, offset in zip(poses, segments, offsets, strict=False)])
+        return np.array(
+            [
+                [pose.east_m, pose.north_m, pose.heading_rad, segment.curvature_per_m, offset]
+                for pose, segment, offset in zip(poses, segments, offsets, strict=False)
+            ]
+        )
 
 
 @dataclass(frozen=True)
@@ -171,17 +176,24 @@ def flight_boxes(flight: Flight, grid: SweepGrid = DEFAULT_GRID) -> FlightBoxes:
     east_min, east_max, north_min, north_max = _piece_boxes(table[segment], start_m, stop_m)
     # Each block holds its edge positions too, so a block left with no piece (a zero-length end) has a box.
     edge_east, edge_north = _along_segments(
-        table[np.clip(np.searchsorted(segment_starts_m, edges_m, side="right") - 1, 0, table.shape[0] - 1)], edges_m)
-    box = [np.minimum(edge_east[:-1], edge_east[1:]), np.maximum(edge_east[:-1], edge_east[1:]),
-           np.minimum(edge_north[:-1], edge_north[1:]), np.maximum(edge_north[:-1], edge_north[1:])]
-    for column, values, reduce in zip(box, (east_min, east_max, north_min, north_max),
-                                      (np.minimum, np.maximum, np.minimum, np.maximum), strict=True):
+        table[np.clip(np.searchsorted(segment_starts_m, edges_m, side="right") - 1, 0, table.shape[0] - 1)], edges_m
+    )
+    box = [
+        np.minimum(edge_east[:-1], edge_east[1:]),
+        np.maximum(edge_east[:-1], edge_east[1:]),
+        np.minimum(edge_north[:-1], edge_north[1:]),
+        np.maximum(edge_north[:-1], edge_north[1:]),
+    ]
+    for column, values, reduce in zip(
+        box, (east_min, east_max, north_min, north_max), (np.minimum, np.maximum, np.minimum, np.maximum), strict=True
+    ):
         reduce.at(column, piece_block, values)
     return FlightBoxes(box[0] - _BOX_SLACK_M, box[1] + _BOX_SLACK_M, box[2] - _BOX_SLACK_M, box[3] + _BOX_SLACK_M)
 
 
-def _piece_boxes(rows: np.ndarray, start_m: np.ndarray,
-                 stop_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _piece_boxes(
+    rows: np.ndarray, start_m: np.ndarray, stop_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Bounding boxes of pieces [start_m, stop_m] (arc length along the path) of the segments in rows."""
     east_a, north_a = _along_segments(rows, start_m)
     east_b, north_b = _along_segments(rows, stop_m)
@@ -222,19 +234,29 @@ def _along_segments(rows: np.ndarray, arc_m: np.ndarray) -> tuple[np.ndarray, np
     straight = np.abs(curvature) <= _STRAIGHT_CURVATURE_PER_M
     safe_curvature = np.where(straight, 1.0, curvature)
     heading = heading0 + curvature * along
-    east = np.where(straight, east0 + along * np.cos(heading0),
-                    east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature)
-    north = np.where(straight, north0 + along * np.sin(heading0),
-                     north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature)
+    east = np.where(
+        straight, east0 + along * np.cos(heading0), east0 + (np.sin(heading) - np.sin(heading0)) / safe_curvature
+    )
+    north = np.where(
+        straight, north0 + along * np.sin(heading0), north0 - (np.cos(heading) - np.cos(heading0)) / safe_curvature
+    )
     return east, north
 
 
 def boxes_within(a: FlightBoxes, b: FlightBoxes, radius_m: float) -> np.ndarray:
     """Blocks in which the boxes of a and b are within radius_m on both axes."""
     common = min(a.block_count, b.block_count)
-    near = _near(a.east_min_m[:common], a.east_max_m[:common], a.north_min_m[:common], a.north_max_m[:common],
-                 b.east_min_m[:common], b.east_max_m[:common], b.north_min_m[:common], b.north_max_m[:common],
-                 radius_m)
+    near = _near(
+        a.east_min_m[:common],
+        a.east_max_m[:common],
+        a.north_min_m[:common],
+        a.north_max_m[:common],
+        b.east_min_m[:common],
+        b.east_max_m[:common],
+        b.north_min_m[:common],
+        b.north_max_m[:common],
+        radius_m,
+    )
     return np.flatnonzero(near)
 
 
@@ -247,14 +269,33 @@ def _box_rows(box: Box, rows: np.ndarray) -> Box:
     return east_min[rows], east_max[rows], north_min[rows], north_max[rows]
 
 
-def _near(ae0: np.ndarray, ae1: np.ndarray, an0: np.ndarray, an1: np.ndarray, be0: np.ndarray, be1: np.ndarray,
-          bn0: np.ndarray, bn1: np.ndarray, radius_m: float) -> np.ndarray:
-    return cast(np.ndarray, (ae0 - be1 <= radius_m) & (be0 - ae1 <= radius_m) & (an0 - bn1 <= radius_m)
-                & (bn0 - an1 <= radius_m))
+def _near(
+    ae0: np.ndarray,
+    ae1: np.ndarray,
+    an0: np.ndarray,
+    an1: np.ndarray,
+    be0: np.ndarray,
+    be1: np.ndarray,
+    bn0: np.ndarray,
+    bn1: np.ndarray,
+    radius_m: float,
+) -> np.ndarray:
+    return cast(
+        np.ndarray,
+        (ae0 - be1 <= radius_m) & (be0 - ae1 <= radius_m) & (an0 - bn1 <= radius_m) & (bn0 - an1 <= radius_m),
+    )
 
 
-def _box_gap_m(ae0: np.ndarray, ae1: np.ndarray, an0: np.ndarray, an1: np.ndarray, be0: np.ndarray,
-               be1: np.ndarray, bn0: np.ndarray, bn1: np.ndarray) -> np.ndarray:
+def _box_gap_m(
+    ae0: np.ndarray,
+    ae1: np.ndarray,
+    an0: np.ndarray,
+    an1: np.ndarray,
+    be0: np.ndarray,
+    be1: np.ndarray,
+    bn0: np.ndarray,
+    bn1: np.ndarray,
+) -> np.ndarray:
     """Euclidean distance between boxes: a lower bound on the distance between anything inside them."""
     gap_e = np.maximum(0.0, np.maximum(ae0 - be1, be0 - ae1))
     gap_n = np.maximum(0.0, np.maximum(an0 - bn1, bn0 - an1))
@@ -268,7 +309,7 @@ class Candidates:
     flight_a: np.ndarray
     flight_b: np.ndarray
     block: np.ndarray
-    lower_bound_m: np.ndarray   # distance between the two boxes: no closer than this in that block
+    lower_bound_m: np.ndarray  # distance between the two boxes: no closer than this in that block
 
     def __len__(self) -> int:
         return self.block.size
@@ -285,8 +326,12 @@ class Candidates:
     def concatenate(parts: Sequence[Candidates]) -> Candidates:
         if not parts:
             return Candidates.empty()
-        return Candidates(*(np.concatenate([getattr(p, name) for p in parts])
-                            for name in ("flight_a", "flight_b", "block", "lower_bound_m")))
+        return Candidates(
+            *(
+                np.concatenate([getattr(p, name) for p in parts])
+                for name in ("flight_a", "flight_b", "block", "lower_bound_m")
+            )
+        )
 
 
 class BoxIndex:
@@ -301,18 +346,26 @@ class BoxIndex:
         counts = np.array([b.block_count for b in boxes], dtype=np.int64)
         owner = np.repeat(np.arange(len(boxes), dtype=np.int64), counts)
         block = np.arange(owner.size, dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
-        columns = [np.concatenate([getattr(b, name) for b in boxes]) if boxes else np.empty(0)
-                   for name in ("east_min_m", "east_max_m", "north_min_m", "north_max_m")]
+        columns = [
+            np.concatenate([getattr(b, name) for b in boxes]) if boxes else np.empty(0)
+            for name in ("east_min_m", "east_max_m", "north_min_m", "north_max_m")
+        ]
         east_min, east_max, north_min, north_max = columns
-        extent = max(float(max_extent_m), float(np.max(east_max - east_min, initial=0.0)),
-                     float(np.max(north_max - north_min, initial=0.0)))
+        extent = max(
+            float(max_extent_m),
+            float(np.max(east_max - east_min, initial=0.0)),
+            float(np.max(north_max - north_min, initial=0.0)),
+        )
         # Two boxes within r with corners in cells two apart would need a box wider than the cell minus r.
         self.cell_m = (extent + self.radius_m) * (1.0 + 1e-6) + 1.0
         self._origin = (float(np.min(east_min, initial=0.0)), float(np.min(north_min, initial=0.0)))
         cell_e, cell_n = self._cells(east_min, north_min)
-        self._shape = (int(np.max(block, initial=0)) + 1, int(np.max(cell_e, initial=0)) + 1,
-                       int(np.max(cell_n, initial=0)) + 1)
-        while math.prod(self._shape) >= 2 ** 62:     # keys must fit in int64: coarser cells are still correct
+        self._shape = (
+            int(np.max(block, initial=0)) + 1,
+            int(np.max(cell_e, initial=0)) + 1,
+            int(np.max(cell_n, initial=0)) + 1,
+        )
+        while math.prod(self._shape) >= 2**62:  # keys must fit in int64: coarser cells are still correct
             self.cell_m *= 2.0
             cell_e, cell_n = self._cells(east_min, north_min)
             self._shape = (self._shape[0], int(cell_e.max()) + 1, int(cell_n.max()) + 1)
@@ -327,14 +380,17 @@ class BoxIndex:
         return self.owner.size
 
     def _cells(self, east_m: np.ndarray, north_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return (np.floor((east_m - self._origin[0]) / self.cell_m).astype(np.int64),
-                np.floor((north_m - self._origin[1]) / self.cell_m).astype(np.int64))
+        return (
+            np.floor((east_m - self._origin[0]) / self.cell_m).astype(np.int64),
+            np.floor((north_m - self._origin[1]) / self.cell_m).astype(np.int64),
+        )
 
     def _key(self, block: np.ndarray, cell_e: np.ndarray, cell_n: np.ndarray) -> np.ndarray:
         return cast(np.ndarray, (block * self._shape[1] + cell_e) * self._shape[2] + cell_n)
 
-    def _column_range(self, block: np.ndarray, cell_e: np.ndarray, cell_n_low: np.ndarray,
-                      cell_n_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _column_range(
+        self, block: np.ndarray, cell_e: np.ndarray, cell_n_low: np.ndarray, cell_n_high: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """[start, stop) of the sorted rows in cells (block, cell_e, cell_n_low .. cell_n_high): one run
         of keys, since the north cell is the key's last digit. Empty outside the grid."""
         low, high = np.maximum(cell_n_low, 0), np.minimum(cell_n_high, self._shape[2] - 1)
@@ -350,14 +406,17 @@ class BoxIndex:
         block, cell_e, cell_n = self.block, self._cell_e, self._cell_n
         # Half of the neighbourhood, so each pair of cells is visited once: the later rows of the same
         # cell, the cell to the north, and the three cells of the next column east.
-        ranges = [(rows + 1, np.searchsorted(self._key_sorted, self._key_sorted, side="right")),
-                  self._column_range(block, cell_e, cell_n + 1, cell_n + 1),
-                  self._column_range(block, cell_e + 1, cell_n - 1, cell_n + 1)]
+        ranges = [
+            (rows + 1, np.searchsorted(self._key_sorted, self._key_sorted, side="right")),
+            self._column_range(block, cell_e, cell_n + 1, cell_n + 1),
+            self._column_range(block, cell_e + 1, cell_n - 1, cell_n + 1),
+        ]
         parts = [self._pairs_in(rows, start, stop, eligible) for start, stop in ranges]
         return Candidates.concatenate([part for part in parts if len(part)])
 
-    def _pairs_in(self, query: np.ndarray, start: np.ndarray, stop: np.ndarray,
-                  eligible: np.ndarray | None) -> Candidates:
+    def _pairs_in(
+        self, query: np.ndarray, start: np.ndarray, stop: np.ndarray, eligible: np.ndarray | None
+    ) -> Candidates:
         parts = []
         for query_rows, other_rows in _expand_ranges(query, start, stop):
             a, b = self.owner[query_rows], self.owner[other_rows]
@@ -368,16 +427,21 @@ class BoxIndex:
             keep &= _near(*box_a, *box_b, self.radius_m)
             if np.any(keep):
                 lower = _box_gap_m(*_box_rows(box_a, keep), *_box_rows(box_b, keep))
-                parts.append(Candidates(np.minimum(a, b)[keep], np.maximum(a, b)[keep], self.block[query_rows][keep],
-                                        lower))
+                parts.append(
+                    Candidates(np.minimum(a, b)[keep], np.maximum(a, b)[keep], self.block[query_rows][keep], lower)
+                )
         return Candidates.concatenate(parts)
 
     def against(self, query: FlightBoxes, ignore: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(flight, block) of every indexed box within the radius of the query's box in the same block,
         skipping flights where ignore is True."""
         blocks = np.arange(min(query.block_count, self._shape[0]), dtype=np.int64)
-        q_box: Box = (query.east_min_m[:blocks.size], query.east_max_m[:blocks.size], query.north_min_m[:blocks.size],
-                      query.north_max_m[:blocks.size])
+        q_box: Box = (
+            query.east_min_m[: blocks.size],
+            query.east_max_m[: blocks.size],
+            query.north_min_m[: blocks.size],
+            query.north_max_m[: blocks.size],
+        )
         cell_e, cell_n = self._cells(q_box[0], q_box[2])
         flights, found_blocks = [], []
         for de in (-1, 0, 1):
@@ -394,8 +458,7 @@ class BoxIndex:
         return np.concatenate(flights), np.concatenate(found_blocks)
 
 
-def _expand_ranges(query: np.ndarray, start: np.ndarray,
-                   stop: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def _expand_ranges(query: np.ndarray, start: np.ndarray, stop: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Yield (query row, other row) arrays pairing query[i] with every row in [start[i], stop[i]),
     in chunks of at most _PAIR_CHUNK pairs."""
     counts = np.maximum(stop - start, 0)
@@ -440,9 +503,14 @@ class _StackedPaths:
         return _along_segments(self._table[index], s)
 
 
-def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, flight_b: np.ndarray,
-                             block: np.ndarray, grid: SweepGrid = DEFAULT_GRID,
-                             below_m: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+def block_closest_approaches(
+    flights: Sequence[Flight],
+    flight_a: np.ndarray,
+    flight_b: np.ndarray,
+    block: np.ndarray,
+    grid: SweepGrid = DEFAULT_GRID,
+    below_m: float = math.inf,
+) -> tuple[np.ndarray, np.ndarray]:
     """Exact closest approach (distance, time) of each (flight_a[i], flight_b[i]) within block[i], on the
     fine grid closed by the first of the two leaving the air. Blocks must be ones both fly in.
 
@@ -456,7 +524,7 @@ def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, fl
         return distance_m, time_s
     involved, inverse = np.unique(np.concatenate([flight_a, flight_b]), return_inverse=True)
     stacked = _StackedPaths([flights[i] for i in involved])
-    local_a, local_b = inverse[:block.size], inverse[block.size:]
+    local_a, local_b = inverse[: block.size], inverse[block.size :]
     until_s = np.array([flights[i].airborne_until_s for i in involved])
     speed_m_s = np.array([flights[i].speed_m_s for i in involved])
     for first in range(0, block.size, _NARROW_CHUNK):
@@ -465,8 +533,9 @@ def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, fl
         common_until_s = np.minimum(until_s[a], until_s[b])
         start_s = block[rows] * grid.block_s
         if math.isfinite(below_m):
-            rows, a, b, common_until_s, start_s = _coarse_screen(stacked, rows, a, b, common_until_s, start_s,
-                                                                 speed_m_s[a] + speed_m_s[b], grid, below_m)
+            rows, a, b, common_until_s, start_s = _coarse_screen(
+                stacked, rows, a, b, common_until_s, start_s, speed_m_s[a] + speed_m_s[b], grid, below_m
+            )
             step_s, steps = grid.coarse_step_s, grid.fine_per_coarse
             if not rows.size:
                 continue
@@ -474,8 +543,9 @@ def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, fl
             step_s, steps = grid.block_s, grid.fine_per_block
         # Nodes past the first landing collapse onto it: it closes the grid, as a node of its own.
         offsets_s = np.arange(steps + 1) * grid.fine_step_s
-        nodes_s = np.minimum(start_s[:, None] + offsets_s[None, :],
-                             np.minimum(start_s + step_s, common_until_s)[:, None])
+        nodes_s = np.minimum(
+            start_s[:, None] + offsets_s[None, :], np.minimum(start_s + step_s, common_until_s)[:, None]
+        )
         east_a, north_a = stacked.positions(a[:, None], nodes_s)
         east_b, north_b = stacked.positions(b[:, None], nodes_s)
         found_m, found_s = _polyline_minimum(east_a - east_b, north_a - north_b, nodes_s)
@@ -483,9 +553,17 @@ def block_closest_approaches(flights: Sequence[Flight], flight_a: np.ndarray, fl
     return distance_m, time_s
 
 
-def _coarse_screen(stacked: _StackedPaths, rows: np.ndarray, a: np.ndarray, b: np.ndarray,
-                   common_until_s: np.ndarray, start_s: np.ndarray, closing_m_s: np.ndarray, grid: SweepGrid,
-                   below_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _coarse_screen(
+    stacked: _StackedPaths,
+    rows: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    common_until_s: np.ndarray,
+    start_s: np.ndarray,
+    closing_m_s: np.ndarray,
+    grid: SweepGrid,
+    below_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The coarse intervals of each row in which the pair may come closer than below_m.
 
     Two UAVs closing at most at closing_m_s, d0 and d1 apart at the ends of an interval of length h, are
@@ -503,8 +581,9 @@ def _coarse_screen(stacked: _StackedPaths, rows: np.ndarray, a: np.ndarray, b: n
     return rows[row], a[row], b[row], common_until_s[row], nodes_s[row, interval]
 
 
-def _keep_smallest(distance_m: np.ndarray, time_s: np.ndarray, rows: np.ndarray, found_m: np.ndarray,
-                   found_s: np.ndarray) -> None:
+def _keep_smallest(
+    distance_m: np.ndarray, time_s: np.ndarray, rows: np.ndarray, found_m: np.ndarray, found_s: np.ndarray
+) -> None:
     """distance_m[rows] = min(distance_m[rows], found_m), with the time of the minimum; rows may repeat."""
     order = np.lexsort((found_m, rows))
     rows, found_m, found_s = rows[order], found_m[order], found_s[order]
@@ -516,8 +595,9 @@ def _keep_smallest(distance_m: np.ndarray, time_s: np.ndarray, rows: np.ndarray,
     time_s[rows[better]] = found_s[better]
 
 
-def _polyline_minimum(rel_east_m: np.ndarray, rel_north_m: np.ndarray,
-                      nodes_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _polyline_minimum(
+    rel_east_m: np.ndarray, rel_north_m: np.ndarray, nodes_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the smallest norm of the piecewise-linear relative position through the nodes, and when."""
     e0, n0 = rel_east_m[:, :-1], rel_north_m[:, :-1]
     de, dn = rel_east_m[:, 1:] - e0, rel_north_m[:, 1:] - n0
@@ -531,8 +611,9 @@ def _polyline_minimum(rel_east_m: np.ndarray, rel_north_m: np.ndarray,
     return distance[rows, best], t0 + fraction[rows, best] * (t1 - t0)
 
 
-def pair_minima(flight_a: np.ndarray, flight_b: np.ndarray, distance_m: np.ndarray,
-                time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pair_minima(
+    flight_a: np.ndarray, flight_b: np.ndarray, distance_m: np.ndarray, time_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The smallest distance (and its time) per distinct pair: (flight_a, flight_b, distance, time)."""
     if not distance_m.size:
         return flight_a, flight_b, distance_m, time_s
@@ -578,12 +659,18 @@ class PairApproach:
     time_s: float
 
 
-def find_conflicts(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], safe_m: float,
-                   eligible: np.ndarray | None = None, grid: SweepGrid = DEFAULT_GRID) -> list[PairApproach]:
+def find_conflicts(
+    flights: Sequence[Flight],
+    boxes: Sequence[FlightBoxes],
+    safe_m: float,
+    eligible: np.ndarray | None = None,
+    grid: SweepGrid = DEFAULT_GRID,
+) -> list[PairApproach]:
     """Every pair (with an eligible flight, if given) closer than safe_m, closest first."""
     candidates = BoxIndex(boxes, safe_m).pairs(eligible)
-    distance, time = block_closest_approaches(flights, candidates.flight_a, candidates.flight_b,
-                                              candidates.block, grid, below_m=safe_m)
+    distance, time = block_closest_approaches(
+        flights, candidates.flight_a, candidates.flight_b, candidates.block, grid, below_m=safe_m
+    )
     a, b, distance, time = pair_minima(candidates.flight_a, candidates.flight_b, distance, time)
     close = np.flatnonzero(distance < safe_m)
     close = close[np.argsort(distance[close], kind="stable")]
@@ -597,12 +684,18 @@ class ClosestPair:
 
     approach: PairApproach | None
     distance_m: float
-    candidates_examined: int    # (pair, block)s computed exactly, over all radii
+    candidates_examined: int  # (pair, block)s computed exactly, over all radii
 
 
-def closest_pair(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], start_radius_m: float,
-                 eligible: np.ndarray | None = None, cap_m: float = REPORT_RADIUS_CAP_M,
-                 max_extent_m: float = 0.0, grid: SweepGrid = DEFAULT_GRID) -> ClosestPair:
+def closest_pair(
+    flights: Sequence[Flight],
+    boxes: Sequence[FlightBoxes],
+    start_radius_m: float,
+    eligible: np.ndarray | None = None,
+    cap_m: float = REPORT_RADIUS_CAP_M,
+    max_extent_m: float = 0.0,
+    grid: SweepGrid = DEFAULT_GRID,
+) -> ClosestPair:
     """The exact closest pair (with at least one eligible flight, if given) over the whole flight.
 
     Every flight is airborne at t = 0, so any two share the air. At radius r, the closest approach found
@@ -626,25 +719,28 @@ def closest_pair(flights: Sequence[Flight], boxes: Sequence[FlightBoxes], start_
         radius_m = min(2.0 * radius_m, best.distance_m if best is not None else math.inf, cap_m)
 
 
-def _best_by_branch_and_bound(flights: Sequence[Flight], candidates: Candidates, below_m: float,
-                              grid: SweepGrid) -> tuple[PairApproach | None, int]:
+def _best_by_branch_and_bound(
+    flights: Sequence[Flight], candidates: Candidates, below_m: float, grid: SweepGrid
+) -> tuple[PairApproach | None, int]:
     """The closest approach below below_m among the candidates, taken in order of their box gaps, until
     the next gap is no smaller than the best found."""
     order = np.argsort(candidates.lower_bound_m, kind="stable")
     best: PairApproach | None = None
     computed, batch = 0, 256
     while computed < order.size:
-        rows = order[computed:computed + batch]
+        rows = order[computed : computed + batch]
         bound_m = best.distance_m if best is not None else below_m
         if candidates.lower_bound_m[rows[0]] >= bound_m:
             break
         chosen = candidates.take(rows)
-        distance, time = block_closest_approaches(flights, chosen.flight_a, chosen.flight_b, chosen.block, grid,
-                                                  below_m=bound_m)
+        distance, time = block_closest_approaches(
+            flights, chosen.flight_a, chosen.flight_b, chosen.block, grid, below_m=bound_m
+        )
         index = int(np.argmin(distance))
         if distance[index] < bound_m:
-            best = PairApproach(int(chosen.flight_a[index]), int(chosen.flight_b[index]), float(distance[index]),
-                                float(time[index]))
+            best = PairApproach(
+                int(chosen.flight_a[index]), int(chosen.flight_b[index]), float(distance[index]), float(time[index])
+            )
         computed += rows.size
         batch = min(2 * batch, _NARROW_CHUNK)
     return best, computed
@@ -663,11 +759,12 @@ class FlightTrack:
     uav_id: int
     east_m: np.ndarray
     north_m: np.ndarray
-    last_index: int          # last grid index at which it is airborne (-1: never)
+    last_index: int  # last grid index at which it is airborne (-1: never)
 
 
-def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S,
-              including_s: npt.ArrayLike | None = None) -> np.ndarray:
+def time_grid(
+    horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S, including_s: npt.ArrayLike | None = None
+) -> np.ndarray:
     """Instants from 0 to horizon_s at most step_s apart, plus every instant in including_s (within the
     horizon), such as recovery times: a UAV leaves the air at its recovery instant."""
     count = int(math.ceil(horizon_s / step_s - 1e-9))
@@ -679,8 +776,9 @@ def time_grid(horizon_s: float, step_s: float = DEFAULT_TIME_STEP_S,
     return grid
 
 
-def track_along_path(uav_id: int, path: Path, speed_m_s: float, airborne_until_s: float,
-                     grid_s: np.ndarray) -> FlightTrack:
+def track_along_path(
+    uav_id: int, path: Path, speed_m_s: float, airborne_until_s: float, grid_s: np.ndarray
+) -> FlightTrack:
     """The UAV flies path at speed_m_s and is airborne until airborne_until_s (inclusive)."""
     last = int(np.searchsorted(grid_s, airborne_until_s + 1e-9, side="right"))
     east = np.full(grid_s.shape, np.nan)

@@ -37,7 +37,7 @@ OPTIMALITY_TOLERANCE = 1e-12
 
 @dataclass(frozen=True)
 class _OrderSearch:
-    candidates: tuple[ScheduleOutcome, ...]   # ranked best first
+    candidates: tuple[ScheduleOutcome, ...]  # ranked best first
     method: str
     status: SolverStatus
     upper_bound: float | None
@@ -93,16 +93,30 @@ def plan_recovery(problem: RecoveryProblem) -> RecoveryPlan:
         note = _join(note, _unsafe_note(problem, paths))
     overall = paths.overall_closest
     if paths.separation.is_safe and overall and overall.distance_m < problem.parameters.safe_separation_m:
-        note = _join(note, f"UAVs {overall.uav_a} and {overall.uav_b} are not recovered and, holding their "
-                           f"courses, come within {overall.distance_m:.0f} m of each other at "
-                           f"t = {overall.time_s:.0f} s")
+        note = _join(
+            note,
+            f"UAVs {overall.uav_a} and {overall.uav_b} are not recovered and, holding their "
+            f"courses, come within {overall.distance_m:.0f} m of each other at "
+            f"t = {overall.time_s:.0f} s",
+        )
     status = _status(search, chosen, paths)
     if search.time_limited and status is SolverStatus.FEASIBLE:
-        note = _join(note, f"the order search stopped at solver.time_limit_s = {problem.solver.time_limit_s:g} s "
-                           "with the best order found so far")
+        note = _join(
+            note,
+            f"the order search stopped at solver.time_limit_s = {problem.solver.time_limit_s:g} s "
+            "with the best order found so far",
+        )
     upper_bound = None if search.upper_bound is None else max(search.upper_bound, float(chosen.objective))
-    report = SolverReport(search.method, status, time.perf_counter() - started, search.generations_run,
-                          upper_bound, note, search.time_limited, float(chosen.objective))
+    report = SolverReport(
+        search.method,
+        status,
+        time.perf_counter() - started,
+        search.generations_run,
+        upper_bound,
+        note,
+        search.time_limited,
+        float(chosen.objective),
+    )
     return _assemble(problem, windows, chosen, paths, report)
 
 
@@ -121,13 +135,18 @@ def _unsafe_note(problem: RecoveryProblem, paths: RendezvousPaths) -> str:
     pose_of = {uav.uav_id: uav.pose for uav in problem.uavs}
     already = [c for c in paths.separation.conflicts if pose_of[c.uav_a].distance_to_m(pose_of[c.uav_b]) < safe_m]
     worst = paths.separation.conflicts[0]
-    note = (f"no candidate schedule keeps the safe separation: UAVs {worst.uav_a} and {worst.uav_b} come within "
-            f"{worst.distance_m:.0f} m at t = {worst.time_s:.0f} s")
+    note = (
+        f"no candidate schedule keeps the safe separation: UAVs {worst.uav_a} and {worst.uav_b} come within "
+        f"{worst.distance_m:.0f} m at t = {worst.time_s:.0f} s"
+    )
     if already:
-        pairs = ", ".join(f"{c.uav_a} and {c.uav_b} "
-                          f"({pose_of[c.uav_a].distance_to_m(pose_of[c.uav_b]):.0f} m)" for c in already[:5])
-        note += (f"; UAVs {pairs} are already closer than {safe_m:.0f} m at the epoch, so no plan can keep them "
-                 "apart: separate them before planning")
+        pairs = ", ".join(
+            f"{c.uav_a} and {c.uav_b} ({pose_of[c.uav_a].distance_to_m(pose_of[c.uav_b]):.0f} m)" for c in already[:5]
+        )
+        note += (
+            f"; UAVs {pairs} are already closer than {safe_m:.0f} m at the epoch, so no plan can keep them "
+            "apart: separate them before planning"
+        )
     return note
 
 
@@ -135,18 +154,23 @@ def _join(first: str, second: str) -> str:
     return f"{first}; {second}" if first else second
 
 
-def _search_order(problem: RecoveryProblem, rules: ScheduleRules, rendezvous: RendezvousPlanner,
-                  deadline: float) -> _OrderSearch:
+def _search_order(
+    problem: RecoveryProblem, rules: ScheduleRules, rendezvous: RendezvousPlanner, deadline: float
+) -> _OrderSearch:
     solver = problem.solver
     n = len(problem.uavs)
     use_exact = solver.method == "exact" or (solver.method == "auto" and n <= solver.exact_max_uavs)
     if use_exact:
         # Raises ExactSolverLimitError (with the memory it would need) above exact_max_uavs.
         exact_result = exact.solve_exact(rules, max_uavs=solver.exact_max_uavs, alternatives=MAX_CANDIDATES)
-        note = "" if exact_result.status is not SolverStatus.FEASIBLE else \
-            f"optimality not proven: upper bound {exact_result.upper_bound:.6f}"
-        return _OrderSearch(exact_result.alternatives, "exact", exact_result.status, exact_result.upper_bound, 0,
-                            False, note)
+        note = (
+            ""
+            if exact_result.status is not SolverStatus.FEASIBLE
+            else f"optimality not proven: upper bound {exact_result.upper_bound:.6f}"
+        )
+        return _OrderSearch(
+            exact_result.alternatives, "exact", exact_result.status, exact_result.upper_bound, 0, False, note
+        )
     if solver.method == "auto":
         found = search_order(rules, solver.seed, max(deadline - time.perf_counter(), 0.0), MAX_CANDIDATES)
         return _OrderSearch(found.candidates, found.method, found.status, found.upper_bound, 0, found.time_limited)
@@ -155,15 +179,26 @@ def _search_order(problem: RecoveryProblem, rules: ScheduleRules, rendezvous: Re
         return rendezvous.is_safe(rules.evaluate(sequence).recovery_sample_index)
 
     # The paper's GA stops at Ng, or earlier once it reaches a proven optimum (here: the bound).
-    settings = ga.GaSettings(generations=solver.generations, population=solver.population, elite=solver.elite,
-                             crossover_probability=solver.crossover_probability,
-                             mutation_probability=solver.mutation_probability)
+    settings = ga.GaSettings(
+        generations=solver.generations,
+        population=solver.population,
+        elite=solver.elite,
+        crossover_probability=solver.crossover_probability,
+        mutation_probability=solver.mutation_probability,
+    )
     bound = bounds.closing_upper_bound(rules)
-    ga_result = ga.run_ga(rules, settings, np.random.default_rng(solver.seed), bound,
-                          is_sequence_safe=is_sequence_safe, deadline=deadline)
+    ga_result = ga.run_ga(
+        rules, settings, np.random.default_rng(solver.seed), bound, is_sequence_safe=is_sequence_safe, deadline=deadline
+    )
     outcomes = [ga_result.best_outcome, *(rules.evaluate(row) for row in ga_result.final_population)]
-    return _OrderSearch(tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]), "ga", ga_result.status, bound,
-                        ga_result.generations_run, ga_result.time_limited)
+    return _OrderSearch(
+        tuple(_rank_unique(outcomes)[:MAX_CANDIDATES]),
+        "ga",
+        ga_result.status,
+        bound,
+        ga_result.generations_run,
+        ga_result.time_limited,
+    )
 
 
 def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:
@@ -177,8 +212,12 @@ def _rank_unique(outcomes: list[ScheduleOutcome]) -> list[ScheduleOutcome]:
     return unique
 
 
-def _separate(problem: RecoveryProblem, rules: ScheduleRules, candidates: tuple[ScheduleOutcome, ...],
-              rendezvous: RendezvousPlanner) -> tuple[ScheduleOutcome, RendezvousPaths, str]:
+def _separate(
+    problem: RecoveryProblem,
+    rules: ScheduleRules,
+    candidates: tuple[ScheduleOutcome, ...],
+    rendezvous: RendezvousPlanner,
+) -> tuple[ScheduleOutcome, RendezvousPaths, str]:
     """The best candidate that keeps the safe separation, and what it took.
 
     The best candidate as planned (its paths' variants searched); else the best repaired by changing the order
@@ -192,22 +231,31 @@ def _separate(problem: RecoveryProblem, rules: ScheduleRules, candidates: tuple[
         return best, paths, ""
     deadline = time.perf_counter() + problem.solver.time_limit_s
     repaired = repair(rules, best, paths, rendezvous, deadline)
-    repair_note = (f"the best schedule had {len(paths.separation.conflicts)} separation conflict(s) its paths' "
-                   f"variants could not remove; {repaired.moves} change(s) to the order near them "
-                   f"({repaired.trials} schedules tried) left {len(repaired.paths.separation.conflicts)}")
+    repair_note = (
+        f"the best schedule had {len(paths.separation.conflicts)} separation conflict(s) its paths' "
+        f"variants could not remove; {repaired.moves} change(s) to the order near them "
+        f"({repaired.trials} schedules tried) left {len(repaired.paths.separation.conflicts)}"
+    )
     repaired_safe = repaired.paths.separation.is_safe
     for tried, outcome in enumerate(candidates[1:], start=2):
         if (repaired_safe and outcome.objective <= repaired.outcome.objective) or time.perf_counter() >= deadline:
             break
         candidate_paths = rendezvous.plan(outcome.recovery_sample_index, warm_start=paths)
         if candidate_paths.separation.is_safe:
-            return outcome, candidate_paths, (f"the first {tried - 1} ranked schedule(s) could not keep the safe "
-                                              f"separation; candidate {tried} was used")
+            return (
+                outcome,
+                candidate_paths,
+                (
+                    f"the first {tried - 1} ranked schedule(s) could not keep the safe "
+                    f"separation; candidate {tried} was used"
+                ),
+            )
     return repaired.outcome, repaired.paths, repair_note
 
 
-def _assemble(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutcome, paths: RendezvousPaths,
-              report: SolverReport) -> RecoveryPlan:
+def _assemble(
+    problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutcome, paths: RendezvousPaths, report: SolverReport
+) -> RecoveryPlan:
     ids = problem.uav_ids
     reasons = _reasons(problem, windows, chosen)
     uav_plans = []
@@ -216,8 +264,19 @@ def _assemble(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutc
         if chosen.recovered[index]:
             shaped = paths.paths[index]
             sample = int(chosen.recovery_sample_index[index])
-            uav_plans.append(UavPlan(uav.uav_id, True, uav_windows, None, float(chosen.recovery_time_s[index]),
-                                     windows.samples.pose(sample), shaped.path, shaped.homotopy, shaped.base_word))
+            uav_plans.append(
+                UavPlan(
+                    uav.uav_id,
+                    True,
+                    uav_windows,
+                    None,
+                    float(chosen.recovery_time_s[index]),
+                    windows.samples.pose(sample),
+                    shaped.path,
+                    shaped.homotopy,
+                    shaped.base_word,
+                )
+            )
         else:
             uav_plans.append(UavPlan(uav.uav_id, False, uav_windows, reasons[index]))
     closest = paths.overall_closest
@@ -247,13 +306,19 @@ def _reasons(problem: RecoveryProblem, windows: WindowSet, chosen: ScheduleOutco
             busy_with = ids[index]
             continue
         if not windows.can_reach[index]:
-            reasons[index] = (f"no recovery window: it cannot reach any point of the mother's route before she "
-                              f"passes it (route flown until t = {route_end_s:.0f} s)")
+            reasons[index] = (
+                f"no recovery window: it cannot reach any point of the mother's route before she "
+                f"passes it (route flown until t = {route_end_s:.0f} s)"
+            )
         elif not table.has_window[index]:
-            reasons[index] = ("no recovery window: every route point it can reach in time needs an extra path "
-                              "length that no construction can fly (the coverage gap of short straight segments)")
+            reasons[index] = (
+                "no recovery window: every route point it can reach in time needs an extra path "
+                "length that no construction can fly (the coverage gap of short straight segments)"
+            )
         else:
             last_s = float(table.times_s[table.last_feasible_index[index]])
-            reasons[index] = (f"its recovery windows close at t = {last_s:.0f} s, before the mother is free again "
-                              f"(t = {mother_free_s:.0f} s, after recovering UAV {busy_with})")
+            reasons[index] = (
+                f"its recovery windows close at t = {last_s:.0f} s, before the mother is free again "
+                f"(t = {mother_free_s:.0f} s, after recovering UAV {busy_with})"
+            )
     return reasons

@@ -30,7 +30,7 @@ CHUNK_CELLS = 1 << 20
 class WindowSet:
     samples: RouteSamples
     table: FeasibilityTable
-    can_reach: np.ndarray   # (N,) bool: some sample's shortest path is short enough (extra >= 0), covered or not
+    can_reach: np.ndarray  # (N,) bool: some sample's shortest path is short enough (extra >= 0), covered or not
 
     def windows(self, uav_index: int) -> tuple[TimeWindow, ...]:
         first, last = self.table.runs(uav_index)
@@ -74,20 +74,22 @@ def compute_windows(problem: RecoveryProblem) -> WindowSet:
     rows_per_chunk = max(1, CHUNK_CELLS // max(len(samples), 1))
     counts, firsts, lasts, can_reach = [], [], [], []
     for lo in range(0, uav_count, rows_per_chunk):
-        feasible, reachable = _window_masks(problem, samples, problem.uavs[lo: lo + rows_per_chunk])
+        feasible, reachable = _window_masks(problem, samples, problem.uavs[lo : lo + rows_per_chunk])
         chunk_counts, first, last = runs_of_mask(feasible)
         counts.append(chunk_counts)
         firsts.append(first)
         lasts.append(last)
         can_reach.append(reachable.any(axis=1))
     offsets = np.concatenate(([0], np.cumsum(np.concatenate(counts))))
-    table = FeasibilityTable(samples.times_s, np.concatenate(firsts), np.concatenate(lasts), offsets,
-                             samples.step_s, samples.regular_count)
+    table = FeasibilityTable(
+        samples.times_s, np.concatenate(firsts), np.concatenate(lasts), offsets, samples.step_s, samples.regular_count
+    )
     return WindowSet(samples, table, np.concatenate(can_reach))
 
 
-def _window_masks(problem: RecoveryProblem, samples: RouteSamples,
-                  uavs: Sequence[UavState]) -> tuple[np.ndarray, np.ndarray]:
+def _window_masks(
+    problem: RecoveryProblem, samples: RouteSamples, uavs: Sequence[UavState]
+) -> tuple[np.ndarray, np.ndarray]:
     """(feasible, reachable) boolean (len(uavs), K) masks."""
     params = problem.parameters
     east = np.array([uav.pose.east_m for uav in uavs])[:, None]
@@ -109,10 +111,16 @@ def _window_masks(problem: RecoveryProblem, samples: RouteSamples,
     band_uav, band_sample = np.nonzero(band)
     # The six words' intermediate arrays are several times the band's size: bound them too.
     for lo in range(0, band_uav.size, CHUNK_CELLS // 4):
-        uav_index, sample_index = band_uav[lo: lo + CHUNK_CELLS // 4], band_sample[lo: lo + CHUNK_CELLS // 4]
-        words = dubins_words(east[uav_index, 0], north[uav_index, 0], heading[uav_index, 0],
-                             samples.east_m[sample_index], samples.north_m[sample_index],
-                             samples.heading_rad[sample_index], radius)
+        uav_index, sample_index = band_uav[lo : lo + CHUNK_CELLS // 4], band_sample[lo : lo + CHUNK_CELLS // 4]
+        words = dubins_words(
+            east[uav_index, 0],
+            north[uav_index, 0],
+            heading[uav_index, 0],
+            samples.east_m[sample_index],
+            samples.north_m[sample_index],
+            samples.heading_rad[sample_index],
+            radius,
+        )
         band_available = available_m[0, sample_index]
         feasible[uav_index, sample_index] = feasible_lengths(words, band_available)
         reachable[uav_index, sample_index] = words.shortest_length_m <= band_available

@@ -41,8 +41,15 @@ class AircraftSnapshot:
 
 
 class Aircraft:
-    def __init__(self, system_id: int, role: str, initial_state: KinematicState, limits: VehicleLimits,
-                 navigator: Navigator, mode: int = MODE_AUTO):
+    def __init__(
+        self,
+        system_id: int,
+        role: str,
+        initial_state: KinematicState,
+        limits: VehicleLimits,
+        navigator: Navigator,
+        mode: int = MODE_AUTO,
+    ):
         self.system_id = system_id
         self.role = role
         self.state = initial_state
@@ -72,8 +79,18 @@ class Aircraft:
         elif self.mode == MODE_LOITER:
             assert self._loiter_centre is not None, "LOITER is entered through set_mode, which places the circle"
             centre_east, centre_north = self._loiter_centre
-            command = NavCommand(circle_turn_rate(self.state, centre_east, centre_north, self._loiter_radius_m,
-                                                  True, self.limits, self.navigator.tuning), self.state.up_m)
+            command = NavCommand(
+                circle_turn_rate(
+                    self.state,
+                    centre_east,
+                    centre_north,
+                    self._loiter_radius_m,
+                    True,
+                    self.limits,
+                    self.navigator.tuning,
+                ),
+                self.state.up_m,
+            )
         else:
             command = NavCommand(0.0, self.state.up_m)
         self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s)
@@ -87,8 +104,10 @@ class Aircraft:
                 # Clockwise circle whose centre is abeam to the right: the vehicle is on it already.
                 radius = self._loiter_radius_m
                 heading = self.state.heading_rad
-                self._loiter_centre = (self.state.east_m + radius * math.sin(heading),
-                                       self.state.north_m - radius * math.cos(heading))
+                self._loiter_centre = (
+                    self.state.east_m + radius * math.sin(heading),
+                    self.state.north_m - radius * math.cos(heading),
+                )
             self.mode = mode
             self._events.append(NavigatorMessage(f"Mode {MODE_NAMES[mode]}"))
         return True
@@ -111,8 +130,9 @@ class Aircraft:
 
     def carry_with(self, mother_state: KinematicState) -> None:
         """A captured UAV rides on the mother aircraft."""
-        self.state = KinematicState(mother_state.east_m, mother_state.north_m, mother_state.heading_rad, 0.0,
-                                    mother_state.up_m)
+        self.state = KinematicState(
+            mother_state.east_m, mother_state.north_m, mother_state.heading_rad, 0.0, mother_state.up_m
+        )
 
     def drain_events(self) -> list[NavigatorEvent]:
         events = self._events + self.navigator.drain_events()
@@ -120,6 +140,15 @@ class Aircraft:
         return events
 
     def snapshot(self) -> AircraftSnapshot:
-        return AircraftSnapshot(self.system_id, self.role, self.time_s, self.state, self.mode, self.armed,
-                                self.captured, self.navigator.current_seq, len(self.navigator.mission),
-                                self.navigator.finished)
+        return AircraftSnapshot(
+            self.system_id,
+            self.role,
+            self.time_s,
+            self.state,
+            self.mode,
+            self.armed,
+            self.captured,
+            self.navigator.current_seq,
+            len(self.navigator.mission),
+            self.navigator.finished,
+        )

@@ -27,8 +27,9 @@ _LARGE_RADIUS_STEP_M = 10
 
 def home_item(lat_e7: int, lon_e7: int, alt_msl_m: float) -> mi.MissionItem:
     """Item 0 as ArduPilot returns it: its home, as a waypoint in the global frame (altitude above MSL)."""
-    return mi.MissionItem(0, mi.FRAME_GLOBAL, mi.NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, lat_e7, lon_e7,
-                          float(alt_msl_m))
+    return mi.MissionItem(
+        0, mi.FRAME_GLOBAL, mi.NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, lat_e7, lon_e7, float(alt_msl_m)
+    )
 
 
 def packed_loiter_radius_m(radius_m: float) -> float:

@@ -53,8 +53,9 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         if self.mission_storage not in MISSION_STORAGES:
-            raise ConfigError(f"mission_storage must be one of {', '.join(MISSION_STORAGES)}, "
-                              f"got {self.mission_storage!r}")
+            raise ConfigError(
+                f"mission_storage must be one of {', '.join(MISSION_STORAGES)}, got {self.mission_storage!r}"
+            )
         if self.speedup < 0:
             raise ConfigError(f"speedup must be >= 0 (0 = as fast as possible), got {self.speedup}")
         if self.step_s <= 0:
@@ -69,12 +70,16 @@ class SimConfig:
         if self.mother_system_id in uav_ids:
             raise ConfigError(f"mother system id {self.mother_system_id} is also a UAV id; pick another")
         scenario = self.scenario
-        for name, speed, radius in (("UAV", scenario.uav_speed_m_s, self.uav_turn_radius_m),
-                                    ("mother", scenario.mother_speed_m_s, self.mother_turn_radius_m)):
+        for name, speed, radius in (
+            ("UAV", scenario.uav_speed_m_s, self.uav_turn_radius_m),
+            ("mother", scenario.mother_speed_m_s, self.mother_turn_radius_m),
+        ):
             turn_per_step = speed / radius * self.step_s
             if turn_per_step > MAX_TURN_PER_STEP_RAD:
-                raise ConfigError(f"step_s={self.step_s} is too coarse for the {name} (speed {speed} m/s, turn "
-                                  f"radius {radius:.1f} m): use step_s <= {MAX_TURN_PER_STEP_RAD * radius / speed:.3f}")
+                raise ConfigError(
+                    f"step_s={self.step_s} is too coarse for the {name} (speed {speed} m/s, turn "
+                    f"radius {radius:.1f} m): use step_s <= {MAX_TURN_PER_STEP_RAD * radius / speed:.3f}"
+                )
 
     @property
     def uav_turn_radius_m(self) -> float:
@@ -84,6 +89,9 @@ class SimConfig:
     def mother_turn_radius_m(self) -> float:
         """Tighter than the route's tightest arc (or than the UAVs' R for an all-straight route)."""
         # Corners (segments shorter than DEGENERATE_SEGMENT_M) are flown as fly-by turns, not at their radius.
-        arcs = [segment.radius_m for segment in self.scenario.mother_route.segments
-                if not segment.is_line and segment.length_m >= DEGENERATE_SEGMENT_M]
+        arcs = [
+            segment.radius_m
+            for segment in self.scenario.mother_route.segments
+            if not segment.is_line and segment.length_m >= DEGENERATE_SEGMENT_M
+        ]
         return self.turn_radius_fraction * min(arcs, default=self.scenario.uav_turn_radius_m)

@@ -105,8 +105,14 @@ class InputCounters:
 
 
 class UdpLink:
-    def __init__(self, spec: LinkSpec, vehicles: Iterable[VehicleLink], loss: LossSettings, stream: int,
-                 signing_key: bytes | None):
+    def __init__(
+        self,
+        spec: LinkSpec,
+        vehicles: Iterable[VehicleLink],
+        loss: LossSettings,
+        stream: int,
+        signing_key: bytes | None,
+    ):
         self.spec = spec
         self.vehicles = {vehicle.system_id: vehicle for vehicle in vehicles}
         self.dialect = get_dialect()
@@ -252,8 +258,9 @@ class UdpLink:
         targets: list[VehicleLink]
         if target_system is None:
             targets = []  # broadcasts such as a ground station's HEARTBEAT: only the peer is noted
-        elif target_component not in (0, AUTOPILOT_COMPONENT_ID) or (target_system != 0
-                                                                     and target_system not in self.vehicles):
+        elif target_component not in (0, AUTOPILOT_COMPONENT_ID) or (
+            target_system != 0 and target_system not in self.vehicles
+        ):
             targets = []
             self.counters.foreign_target += 1
         elif target_system == 0:
@@ -287,8 +294,11 @@ class UdpLink:
 def _not_replayed(msg: MavlinkMessage, signature: Signature, targets: list[VehicleLink]) -> list[VehicleLink]:
     """The targets whose own replay state admits this verified signed frame (and records it)."""
     source_system, source_component = msg.get_srcSystem(), msg.get_srcComponent()
-    return [vehicle for vehicle in targets
-            if vehicle.replay_guard is None or vehicle.replay_guard.admit(source_system, source_component, signature)]
+    return [
+        vehicle
+        for vehicle in targets
+        if vehicle.replay_guard is None or vehicle.replay_guard.admit(source_system, source_component, signature)
+    ]
 
 
 class _ParserBuffer(Protocol):

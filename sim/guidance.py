@@ -31,19 +31,32 @@ def _turn_rate_for_course(state: KinematicState, desired_course_rad: float, conv
     return 4.0 * state.speed_m_s / convergence_m * error
 
 
-def line_turn_rate(state: KinematicState, start_east_m: float, start_north_m: float, end_east_m: float,
-                   end_north_m: float, limits: VehicleLimits, tuning: GuidanceTuning) -> float:
+def line_turn_rate(
+    state: KinematicState,
+    start_east_m: float,
+    start_north_m: float,
+    end_east_m: float,
+    end_north_m: float,
+    limits: VehicleLimits,
+    tuning: GuidanceTuning,
+) -> float:
     """Follow the infinite line through start -> end, in that direction."""
     convergence = _convergence_m(limits, tuning)
     course = math.atan2(end_north_m - start_north_m, end_east_m - start_east_m)
     # Signed cross-track error, positive when the vehicle is left of the line.
-    left_m = (-(state.east_m - start_east_m) * math.sin(course)
-              + (state.north_m - start_north_m) * math.cos(course))
+    left_m = -(state.east_m - start_east_m) * math.sin(course) + (state.north_m - start_north_m) * math.cos(course)
     return _turn_rate_for_course(state, course - math.atan(left_m / convergence), convergence)
 
 
-def circle_turn_rate(state: KinematicState, centre_east_m: float, centre_north_m: float, radius_m: float,
-                     clockwise: bool, limits: VehicleLimits, tuning: GuidanceTuning) -> float:
+def circle_turn_rate(
+    state: KinematicState,
+    centre_east_m: float,
+    centre_north_m: float,
+    radius_m: float,
+    clockwise: bool,
+    limits: VehicleLimits,
+    tuning: GuidanceTuning,
+) -> float:
     """Orbit the circle in the given direction."""
     convergence = _convergence_m(limits, tuning)
     direction = -1.0 if clockwise else 1.0

@@ -46,8 +46,9 @@ class KinematicState:
     climb_rate_m_s: float = 0.0
 
 
-def step(state: KinematicState, commanded_turn_rate_rad_s: float, commanded_up_m: float,
-         limits: VehicleLimits, dt_s: float) -> KinematicState:
+def step(
+    state: KinematicState, commanded_turn_rate_rad_s: float, commanded_up_m: float, limits: VehicleLimits, dt_s: float
+) -> KinematicState:
     """The state after dt_s with the commanded turn rate, clamped to the vehicle's limit."""
     max_rate = limits.max_turn_rate_rad_s(state.speed_m_s)
     turn_rate = min(max(commanded_turn_rate_rad_s, -max_rate), max_rate)
@@ -63,10 +64,24 @@ def step(state: KinematicState, commanded_turn_rate_rad_s: float, commanded_up_m
         east = state.east_m + radius * (math.sin(new_heading) - math.sin(heading))
         north = state.north_m - radius * (math.cos(new_heading) - math.cos(heading))
     climb_step = min(max(commanded_up_m - state.up_m, -limits.climb_rate_m_s * dt_s), limits.climb_rate_m_s * dt_s)
-    return KinematicState(east, north, math.remainder(new_heading, 2.0 * math.pi), speed,
-                          state.up_m + climb_step, turn_rate, climb_step / dt_s)
+    return KinematicState(
+        east,
+        north,
+        math.remainder(new_heading, 2.0 * math.pi),
+        speed,
+        state.up_m + climb_step,
+        turn_rate,
+        climb_step / dt_s,
+    )
 
 
 def with_speed(state: KinematicState, speed_m_s: float) -> KinematicState:
-    return KinematicState(state.east_m, state.north_m, state.heading_rad, speed_m_s, state.up_m,
-                          state.turn_rate_rad_s, state.climb_rate_m_s)
+    return KinematicState(
+        state.east_m,
+        state.north_m,
+        state.heading_rad,
+        speed_m_s,
+        state.up_m,
+        state.turn_rate_rad_s,
+        state.climb_rate_m_s,
+    )

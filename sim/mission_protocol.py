@@ -47,23 +47,57 @@ class Partner:
 class MissionEncoder(Protocol):
     """The messages a MissionServer builds; pymavlink's MAVLink encoder has them, with these positional fields."""
 
-    def mission_count_encode(self, target_system: int, target_component: int, count: int, mission_type: int,
-                             /) -> MavlinkMessage: ...
+    def mission_count_encode(
+        self, target_system: int, target_component: int, count: int, mission_type: int, /
+    ) -> MavlinkMessage: ...
 
-    def mission_request_int_encode(self, target_system: int, target_component: int, seq: int, mission_type: int,
-                                   /) -> MavlinkMessage: ...
+    def mission_request_int_encode(
+        self, target_system: int, target_component: int, seq: int, mission_type: int, /
+    ) -> MavlinkMessage: ...
 
-    def mission_ack_encode(self, target_system: int, target_component: int, result: int, mission_type: int,
-                           /) -> MavlinkMessage: ...
+    def mission_ack_encode(
+        self, target_system: int, target_component: int, result: int, mission_type: int, /
+    ) -> MavlinkMessage: ...
 
-    def mission_item_encode(self, target_system: int, target_component: int, seq: int, frame: int, command: int,
-                            current: int, autocontinue: int, param1: float, param2: float, param3: float,
-                            param4: float, x: float, y: float, z: float, mission_type: int, /) -> MavlinkMessage: ...
+    def mission_item_encode(
+        self,
+        target_system: int,
+        target_component: int,
+        seq: int,
+        frame: int,
+        command: int,
+        current: int,
+        autocontinue: int,
+        param1: float,
+        param2: float,
+        param3: float,
+        param4: float,
+        x: float,
+        y: float,
+        z: float,
+        mission_type: int,
+        /,
+    ) -> MavlinkMessage: ...
 
-    def mission_item_int_encode(self, target_system: int, target_component: int, seq: int, frame: int,
-                                command: int, current: int, autocontinue: int, param1: float, param2: float,
-                                param3: float, param4: float, x: int, y: int, z: float, mission_type: int,
-                                /) -> MavlinkMessage: ...
+    def mission_item_int_encode(
+        self,
+        target_system: int,
+        target_component: int,
+        seq: int,
+        frame: int,
+        command: int,
+        current: int,
+        autocontinue: int,
+        param1: float,
+        param2: float,
+        param3: float,
+        param4: float,
+        x: int,
+        y: int,
+        z: float,
+        mission_type: int,
+        /,
+    ) -> MavlinkMessage: ...
 
 
 def _legacy_scale(frame: int) -> float:
@@ -96,19 +130,36 @@ def item_from_message(msg: MavlinkMessage) -> mi.MissionItem:
         scale = _legacy_scale(msg.frame)
         x = _legacy_coordinate(msg.x, scale, mi.MISSION_INVALID_PARAM5_X)
         y = _legacy_coordinate(msg.y, scale, mi.MISSION_INVALID_PARAM6_Y)
-    return mi.MissionItem(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current), int(msg.autocontinue),
-                          float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4), x, y,
-                          float(msg.z), int(getattr(msg, "mission_type", 0)))
+    return mi.MissionItem(
+        int(msg.seq),
+        int(msg.frame),
+        int(msg.command),
+        int(msg.current),
+        int(msg.autocontinue),
+        float(msg.param1),
+        float(msg.param2),
+        float(msg.param3),
+        float(msg.param4),
+        x,
+        y,
+        float(msg.z),
+        int(getattr(msg, "mission_type", 0)),
+    )
 
 
 class MissionServer:
     """Mission protocol state for one vehicle. `send(msg)` transmits a message built with `encoder`."""
 
-    def __init__(self, encoder: MissionEncoder, send: Callable[[MavlinkMessage], None],
-                 install_mission: Callable[[tuple[mi.MissionItem, ...]], None],
-                 active_mission: Callable[[], tuple[mi.MissionItem, ...]], set_current: Callable[[int], bool],
-                 timing: MissionTiming | None = None,
-                 check_item: Callable[[mi.MissionItem], int] = lambda item: mi.MISSION_ACCEPTED):
+    def __init__(
+        self,
+        encoder: MissionEncoder,
+        send: Callable[[MavlinkMessage], None],
+        install_mission: Callable[[tuple[mi.MissionItem, ...]], None],
+        active_mission: Callable[[], tuple[mi.MissionItem, ...]],
+        set_current: Callable[[int], bool],
+        timing: MissionTiming | None = None,
+        check_item: Callable[[mi.MissionItem], int] = lambda item: mi.MISSION_ACCEPTED,
+    ):
         self._encoder = encoder
         self._send = send
         self._install_mission = install_mission
@@ -140,8 +191,9 @@ class MissionServer:
             self._on_item(msg, partner, now_s)
         elif kind == "MISSION_REQUEST_LIST":
             count = len(self._active_mission()) if msg.mission_type == mi.MISSION_TYPE_MISSION else 0
-            self._send(self._encoder.mission_count_encode(partner.system_id, partner.component_id, count,
-                                                          msg.mission_type))
+            self._send(
+                self._encoder.mission_count_encode(partner.system_id, partner.component_id, count, msg.mission_type)
+            )
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             self._on_request(msg, partner, legacy=kind == "MISSION_REQUEST")
         elif kind == "MISSION_CLEAR_ALL":
@@ -219,8 +271,11 @@ class MissionServer:
             self._request(partner, len(self._staged), now_s)
 
     def _request(self, partner: Partner, seq: int, now_s: float) -> None:
-        self._send(self._encoder.mission_request_int_encode(partner.system_id, partner.component_id, seq,
-                                                            mi.MISSION_TYPE_MISSION))
+        self._send(
+            self._encoder.mission_request_int_encode(
+                partner.system_id, partner.component_id, seq, mi.MISSION_TYPE_MISSION
+            )
+        )
         self._last_request_s = now_s
 
     def _finish(self, partner: Partner, items: tuple[mi.MissionItem, ...]) -> None:
@@ -254,15 +309,45 @@ class MissionServer:
         item = mission[msg.seq]
         if legacy:
             scale = _legacy_scale(item.frame)
-            self._send(self._encoder.mission_item_encode(
-                partner.system_id, partner.component_id, item.seq, item.frame, item.command, item.current,
-                item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x / scale,
-                item.y / scale, item.z, item.mission_type))
+            self._send(
+                self._encoder.mission_item_encode(
+                    partner.system_id,
+                    partner.component_id,
+                    item.seq,
+                    item.frame,
+                    item.command,
+                    item.current,
+                    item.autocontinue,
+                    item.param1,
+                    item.param2,
+                    item.param3,
+                    item.param4,
+                    item.x / scale,
+                    item.y / scale,
+                    item.z,
+                    item.mission_type,
+                )
+            )
         else:
-            self._send(self._encoder.mission_item_int_encode(
-                partner.system_id, partner.component_id, item.seq, item.frame, item.command, item.current,
-                item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z,
-                item.mission_type))
+            self._send(
+                self._encoder.mission_item_int_encode(
+                    partner.system_id,
+                    partner.component_id,
+                    item.seq,
+                    item.frame,
+                    item.command,
+                    item.current,
+                    item.autocontinue,
+                    item.param1,
+                    item.param2,
+                    item.param3,
+                    item.param4,
+                    item.x,
+                    item.y,
+                    item.z,
+                    item.mission_type,
+                )
+            )
 
     def _on_clear(self, msg: MavlinkMessage, partner: Partner) -> None:
         if msg.mission_type in (mi.MISSION_TYPE_MISSION, mi.MISSION_TYPE_ALL):

@@ -84,8 +84,14 @@ class NavCommand:
 class _LineLeg:
     """Line following towards a waypoint, optionally entered through a fly-by fillet from the previous leg."""
 
-    def __init__(self, start: LocalPoint, end: LocalPoint, acceptance_m: float, fly_by: _FlyBy | None = None,
-                 entry: _OrbitLeg | None = None):
+    def __init__(
+        self,
+        start: LocalPoint,
+        end: LocalPoint,
+        acceptance_m: float,
+        fly_by: _FlyBy | None = None,
+        entry: _OrbitLeg | None = None,
+    ):
         self.start, self.end, self.acceptance_m = start, end, acceptance_m
         self.length_m = math.hypot(end.east_m - start.east_m, end.north_m - start.north_m)
         self.fly_by = fly_by
@@ -94,8 +100,9 @@ class _LineLeg:
     def turn_rate(self, state: KinematicState, limits: VehicleLimits, tuning: GuidanceTuning, time_s: float) -> float:
         if self.entry is not None:
             return self.entry.turn_rate(state, limits, tuning, time_s)
-        return line_turn_rate(state, self.start.east_m, self.start.north_m, self.end.east_m, self.end.north_m,
-                              limits, tuning)
+        return line_turn_rate(
+            state, self.start.east_m, self.start.north_m, self.end.east_m, self.end.north_m, limits, tuning
+        )
 
     def is_done(self, state: KinematicState, time_s: float) -> bool:
         if self.entry is not None:
@@ -109,8 +116,10 @@ class _LineLeg:
         anticipation_m = self.fly_by.anticipation_m if self.fly_by is not None else 0.0
         if along_m >= self.length_m - anticipation_m:
             return True
-        return self.acceptance_m > 0 and math.hypot(state.east_m - self.end.east_m,
-                                                    state.north_m - self.end.north_m) <= self.acceptance_m
+        return (
+            self.acceptance_m > 0
+            and math.hypot(state.east_m - self.end.east_m, state.north_m - self.end.north_m) <= self.acceptance_m
+        )
 
     def exit_fillet(self) -> _OrbitLeg | None:
         """The arc tangent to this leg and the next one, flown from where this leg ended early."""
@@ -137,8 +146,15 @@ class _FlyBy:
 class _OrbitLeg:
     """Circle following with swept-angle bookkeeping: arcs, loiter turns, loiter time, loiter forever."""
 
-    def __init__(self, centre: LocalPoint, radius_m: float, clockwise: bool, sweep_rad: float,
-                 duration_s: float = math.inf, start_bearing_rad: float | None = None):
+    def __init__(
+        self,
+        centre: LocalPoint,
+        radius_m: float,
+        clockwise: bool,
+        sweep_rad: float,
+        duration_s: float = math.inf,
+        start_bearing_rad: float | None = None,
+    ):
         self.centre, self.radius_m, self.clockwise = centre, radius_m, clockwise
         self.sweep_rad, self.duration_s = sweep_rad, duration_s
         # Arcs count from their geometric start; loiters from where the vehicle joins the circle.
@@ -148,8 +164,9 @@ class _OrbitLeg:
         self._joined_time_s: float | None = None
 
     def turn_rate(self, state: KinematicState, limits: VehicleLimits, tuning: GuidanceTuning, time_s: float) -> float:
-        return circle_turn_rate(state, self.centre.east_m, self.centre.north_m, self.radius_m, self.clockwise,
-                                limits, tuning)
+        return circle_turn_rate(
+            state, self.centre.east_m, self.centre.north_m, self.radius_m, self.clockwise, limits, tuning
+        )
 
     def is_done(self, state: KinematicState, time_s: float) -> bool:
         dx, dy = state.east_m - self.centre.east_m, state.north_m - self.centre.north_m
@@ -180,8 +197,15 @@ _Leg = _LineLeg | _OrbitLeg
 class Navigator:
     """Holds the active mission and the current item, and turns them into turn-rate commands."""
 
-    def __init__(self, origin: GeodeticPoint, limits: VehicleLimits, tuning: GuidanceTuning,
-                 default_loiter_radius_m: float, first_flown_seq: int = 0, ground_speed_is_minimum: bool = False):
+    def __init__(
+        self,
+        origin: GeodeticPoint,
+        limits: VehicleLimits,
+        tuning: GuidanceTuning,
+        default_loiter_radius_m: float,
+        first_flown_seq: int = 0,
+        ground_speed_is_minimum: bool = False,
+    ):
         self.origin = origin
         self.limits = limits
         self.tuning = tuning
@@ -373,8 +397,9 @@ class Navigator:
         turn rate left to correct errors on it; the anticipation is that radius * tan(turn / 2), capped by
         the legs' lengths (a shorter anticipation means a tighter fillet: never tighter than the vehicle).
         """
-        following = next((item for item in self.mission[self.current_seq + 1:] if item.command in mi.NAV_COMMANDS),
-                         None)
+        following = next(
+            (item for item in self.mission[self.current_seq + 1 :] if item.command in mi.NAV_COMMANDS), None
+        )
         if following is None or following.command != mi.NAV_WAYPOINT:
             return None
         after = self._item_position(following, state)
@@ -428,6 +453,8 @@ def arc_geometry(start: LocalPoint, end: LocalPoint, arc_angle_deg: float) -> Ar
     side = 1.0 if clockwise else -1.0
     # Right-hand normal of the chord direction (east, north) is (north, -east).
     normal_east, normal_north = side * chord_north / chord_m, -side * chord_east / chord_m
-    centre = LocalPoint(start.east_m + 0.5 * chord_east + offset_m * normal_east,
-                       start.north_m + 0.5 * chord_north + offset_m * normal_north)
+    centre = LocalPoint(
+        start.east_m + 0.5 * chord_east + offset_m * normal_east,
+        start.north_m + 0.5 * chord_north + offset_m * normal_north,
+    )
     return ArcGeometry(centre, radius_m, clockwise)

@@ -56,8 +56,9 @@ class _Approach:
     mother_busy: bool
 
 
-def closest_approach(uav_before: KinematicState, uav_after: KinematicState, mother_before: KinematicState,
-                     mother_after: KinematicState) -> tuple[float, float]:
+def closest_approach(
+    uav_before: KinematicState, uav_after: KinematicState, mother_before: KinematicState, mother_after: KinematicState
+) -> tuple[float, float]:
     """(fraction of the step in [0, 1], distance) of the closest approach, relative motion taken straight."""
     rel0_e = uav_before.east_m - mother_before.east_m
     rel0_n = uav_before.north_m - mother_before.north_m
@@ -84,9 +85,16 @@ class RecoveryMonitor:
         if self.log_path is not None:
             self._write(self.log_path)
 
-    def check(self, uav_id: int, uav_before: KinematicState, uav_after: KinematicState,
-              mother_before: KinematicState, mother_after: KinematicState, step_start_s: float,
-              dt_s: float) -> bool:
+    def check(
+        self,
+        uav_id: int,
+        uav_before: KinematicState,
+        uav_after: KinematicState,
+        mother_before: KinematicState,
+        mother_after: KinematicState,
+        step_start_s: float,
+        dt_s: float,
+    ) -> bool:
         """Record this step of one airborne UAV; True if it is captured now."""
         fraction, distance_m = closest_approach(uav_before, uav_after, mother_before, mother_after)
         rules = self.rules
@@ -116,8 +124,17 @@ class RecoveryMonitor:
             reasons.append("heading error too large")
         if approach.mother_busy:
             reasons.append("mother busy")
-        self._append(RecoveryEvent("near_miss", uav_id, approach.time_s, approach.distance_m,
-                                   approach.heading_error_deg, approach.mother_busy, ", ".join(reasons)))
+        self._append(
+            RecoveryEvent(
+                "near_miss",
+                uav_id,
+                approach.time_s,
+                approach.distance_m,
+                approach.heading_error_deg,
+                approach.mother_busy,
+                ", ".join(reasons),
+            )
+        )
 
     def _append(self, event: RecoveryEvent) -> None:
         self.events.append(event)

@@ -37,8 +37,14 @@ def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: Geodeti
 
     def add_nav(command: int, param1: float, east_m: float, north_m: float) -> None:
         latlon = local_to_latlon(east_m, north_m, origin)
-        add(mi.FRAME_GLOBAL_RELATIVE_ALT_INT, command, (param1, 0.0, 0.0, 0.0), to_deg_e7(latlon.lat_deg),
-            to_deg_e7(latlon.lon_deg), up_m)
+        add(
+            mi.FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command,
+            (param1, 0.0, 0.0, 0.0),
+            to_deg_e7(latlon.lat_deg),
+            to_deg_e7(latlon.lon_deg),
+            up_m,
+        )
 
     add(mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, (0.0, speed_m_s, -1.0, 0.0), 0, 0, 0.0)
     pose = route.start

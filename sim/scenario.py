@@ -72,8 +72,9 @@ def parse_scenario(document: dict[str, Any]) -> SimScenario:
         uav_turn_radius_m=_positive(uav, "turn_radius_m", "uav.turn_radius_m", defaults.uav_turn_radius_m),
         mother_speed_m_s=_airspeed(mother, "speed_m_s", "mother.speed_m_s", defaults.mother_speed_m_s),
         mother_route=_route(_object(mother, "route", "mother.route"), "mother.route"),
-        service_time_s=_number(recovery, "service_time_s", "recovery.service_time_s", minimum=0.0,
-                               default=defaults.service_time_s),
+        service_time_s=_number(
+            recovery, "service_time_s", "recovery.service_time_s", minimum=0.0, default=defaults.service_time_s
+        ),
         uavs=uavs,
         origin=_origin(document.get("origin")),
         mother_system_id=_optional_system_id(mother, "system_id", "mother.system_id"),
@@ -94,8 +95,9 @@ def _optional_object(parent: dict[str, Any], key: str) -> dict[str, Any]:
     return value
 
 
-def _number(parent: dict[str, Any], key: str, field: str, minimum: float | None = None,
-            default: float | None = None) -> float:
+def _number(
+    parent: dict[str, Any], key: str, field: str, minimum: float | None = None, default: float | None = None
+) -> float:
     value = parent.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ScenarioError(field, f"must be a finite number, got {value!r}")
@@ -114,8 +116,9 @@ def _positive(parent: dict[str, Any], key: str, field: str, default: float | Non
 def _airspeed(parent: dict[str, Any], key: str, field: str, default: float) -> float:
     value = _number(parent, key, field, default=default)
     if not MIN_SPEED_M_S <= value <= MAX_SPEED_M_S:
-        raise ScenarioError(field, f"must be an airspeed between {MIN_SPEED_M_S:g} and {MAX_SPEED_M_S:g} m/s, "
-                                   f"got {value:g}")
+        raise ScenarioError(
+            field, f"must be an airspeed between {MIN_SPEED_M_S:g} and {MAX_SPEED_M_S:g} m/s, got {value:g}"
+        )
     return value
 
 

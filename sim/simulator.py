@@ -111,23 +111,46 @@ class Simulator:
         # ArduPilot storage: the UAVs also fly as ArduPlane does (item 0 is home; ground speed is a minimum).
         first_flown_seq = ARDUPILOT_FIRST_FLOWN_SEQ if ardupilot else 0
         for start in scenario.uavs:
-            state = KinematicState(start.east_m, start.north_m, compass_deg_to_math_rad(start.heading_deg),
-                                   scenario.uav_speed_m_s, config.cruise_up_m)
-            navigator = Navigator(self.origin, uav_limits, tuning, loiter_radius, first_flown_seq=first_flown_seq,
-                                  ground_speed_is_minimum=ardupilot)
+            state = KinematicState(
+                start.east_m,
+                start.north_m,
+                compass_deg_to_math_rad(start.heading_deg),
+                scenario.uav_speed_m_s,
+                config.cruise_up_m,
+            )
+            navigator = Navigator(
+                self.origin,
+                uav_limits,
+                tuning,
+                loiter_radius,
+                first_flown_seq=first_flown_seq,
+                ground_speed_is_minimum=ardupilot,
+            )
             self.aircraft[start.uav_id] = Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
         route = scenario.mother_route
         mother_limits = VehicleLimits(config.mother_turn_radius_m)
         mother_navigator = Navigator(self.origin, mother_limits, tuning, loiter_radius)
-        mother_state = KinematicState(route.start.east_m, route.start.north_m, route.start.heading_rad,
-                                      scenario.mother_speed_m_s, config.cruise_up_m)
+        mother_state = KinematicState(
+            route.start.east_m,
+            route.start.north_m,
+            route.start.heading_rad,
+            scenario.mother_speed_m_s,
+            config.cruise_up_m,
+        )
         self.mother = Aircraft(config.mother_system_id, ROLE_MOTHER, mother_state, mother_limits, mother_navigator)
-        mother_navigator.replace_mission(route_to_mission(route, scenario.mother_speed_m_s, config.cruise_up_m,
-                                                          self.origin))
+        mother_navigator.replace_mission(
+            route_to_mission(route, scenario.mother_speed_m_s, config.cruise_up_m, self.origin)
+        )
         self.aircraft[self.mother.system_id] = self.mother
         self.recovery = RecoveryMonitor(
-            CaptureRules(config.capture_radius_m, config.heading_tolerance_deg, config.near_miss_radius_m,
-                         scenario.service_time_s), config.event_log_path)
+            CaptureRules(
+                config.capture_radius_m,
+                config.heading_tolerance_deg,
+                config.near_miss_radius_m,
+                scenario.service_time_s,
+            ),
+            config.event_log_path,
+        )
         self.links: list[UdpLink] = []
         self.vehicle_links: dict[int, VehicleLink] = {}
         self._links_of: dict[int, list[UdpLink]] = {sysid: [] for sysid in self.aircraft}
@@ -147,9 +170,17 @@ class Simulator:
         config = self.config
         for index, (sysid, aircraft) in enumerate(self.aircraft.items()):
             self.vehicle_links[sysid] = VehicleLink(
-                aircraft, self.origin, self._transmitter(sysid), self._clock, config.telemetry,
-                config.mission_timing, config.signing_key, self._malformed_count,
-                stagger_s=index * 0.013, ardupilot_home=self._ardupilot_home(aircraft))
+                aircraft,
+                self.origin,
+                self._transmitter(sysid),
+                self._clock,
+                config.telemetry,
+                config.mission_timing,
+                config.signing_key,
+                self._malformed_count,
+                stagger_s=index * 0.013,
+                ardupilot_home=self._ardupilot_home(aircraft),
+            )
         specs: list[tuple[LinkSpec, list[int]]] = []
         if config.port_per_vehicle_base is not None:
             for index, sysid in enumerate(self.aircraft):
@@ -173,6 +204,7 @@ class Simulator:
             self.frames_sent += 1
             for link in self._links_of[sysid]:
                 link.transmit(frame, self._now_s)
+
         return transmit
 
     def _clock(self) -> SimClock:
@@ -488,8 +520,9 @@ class SimulatorProcess:
         self.stop()
 
 
-def run_simulator(config: SimConfig, stop: threading.Event | None = None,
-                  on_progress: Callable[[Simulator], None] | None = None) -> RunStatistics:
+def run_simulator(
+    config: SimConfig, stop: threading.Event | None = None, on_progress: Callable[[Simulator], None] | None = None
+) -> RunStatistics:
     """Fly a simulator in this thread until `stop` is set or duration_s has passed, then close its sockets.
 
     `Simulator`, `run` and `close` in one call, for a caller that only waits for the end.

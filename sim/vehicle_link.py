@@ -55,9 +55,15 @@ class TelemetryRates:
     mission_current_s: float = 1.0
 
     def by_message_id(self) -> dict[int, float]:
-        return {HEARTBEAT: self.heartbeat_s, SYS_STATUS: self.sys_status_s, SYSTEM_TIME: self.system_time_s,
-                GLOBAL_POSITION_INT: self.global_position_int_s, ATTITUDE: self.attitude_s,
-                VFR_HUD: self.vfr_hud_s, MISSION_CURRENT: self.mission_current_s}
+        return {
+            HEARTBEAT: self.heartbeat_s,
+            SYS_STATUS: self.sys_status_s,
+            SYSTEM_TIME: self.system_time_s,
+            GLOBAL_POSITION_INT: self.global_position_int_s,
+            ATTITUDE: self.attitude_s,
+            VFR_HUD: self.vfr_hud_s,
+            MISSION_CURRENT: self.mission_current_s,
+        }
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,11 +85,19 @@ class _FrameSink:
 
 
 class VehicleLink:
-    def __init__(self, aircraft: Aircraft, origin: GeodeticPoint, transmit: Callable[[bytes], None],
-                 clock: Callable[[], SimClock], rates: TelemetryRates | None = None,
-                 mission_timing: MissionTiming | None = None, signing_key: bytes | None = None,
-                 malformed_count: Callable[[], int] = lambda: 0, stagger_s: float = 0.0,
-                 ardupilot_home: MissionItem | None = None):
+    def __init__(
+        self,
+        aircraft: Aircraft,
+        origin: GeodeticPoint,
+        transmit: Callable[[bytes], None],
+        clock: Callable[[], SimClock],
+        rates: TelemetryRates | None = None,
+        mission_timing: MissionTiming | None = None,
+        signing_key: bytes | None = None,
+        malformed_count: Callable[[], int] = lambda: 0,
+        stagger_s: float = 0.0,
+        ardupilot_home: MissionItem | None = None,
+    ):
         self.dialect = get_dialect()
         # ArduPilot storage mode: the home that item 0 always holds; None stores missions verbatim.
         self._ardupilot_home = ardupilot_home
@@ -91,8 +105,9 @@ class VehicleLink:
         self.origin = origin
         self._clock = clock
         self._malformed_count = malformed_count
-        self.encoder = self.dialect.MAVLink(_FrameSink(transmit), srcSystem=aircraft.system_id,
-                                            srcComponent=AUTOPILOT_COMPONENT_ID)
+        self.encoder = self.dialect.MAVLink(
+            _FrameSink(transmit), srcSystem=aircraft.system_id, srcComponent=AUTOPILOT_COMPONENT_ID
+        )
         # With signing, this vehicle's own replay state (per sender stream; see sim.signing). Every link
         # that serves the vehicle shares it, as an autopilot shares one table across its channels.
         self.replay_guard: ReplayGuard | None = None
@@ -101,9 +116,15 @@ class VehicleLink:
             self.encoder.signing.sign_outgoing = True
             self.encoder.signing.timestamp = signing_timestamp_now()
             self.replay_guard = ReplayGuard()
-        self.missions = MissionServer(self.encoder, self.send, self._install_mission,
-                                      lambda: self.aircraft.navigator.mission, self._set_current,
-                                      mission_timing or MissionTiming(), aircraft.navigator.check_item)
+        self.missions = MissionServer(
+            self.encoder,
+            self.send,
+            self._install_mission,
+            lambda: self.aircraft.navigator.mission,
+            self._set_current,
+            mission_timing or MissionTiming(),
+            aircraft.navigator.check_item,
+        )
         self._default_intervals = (rates or TelemetryRates()).by_message_id()
         self._intervals = dict(self._default_intervals)
         self._next_due: dict[int, float] = {}
@@ -112,10 +133,16 @@ class VehicleLink:
         self._params = _ParameterTable(self)
         # What this vehicle sends when asked (MAV_CMD_REQUEST_MESSAGE) or when a streamed message is due.
         self._senders: dict[int, Callable[[], None]] = {
-            HEARTBEAT: self._send_heartbeat, SYS_STATUS: self._send_sys_status, SYSTEM_TIME: self._send_system_time,
-            GLOBAL_POSITION_INT: self._send_global_position, ATTITUDE: self._send_attitude,
-            VFR_HUD: self._send_vfr_hud, MISSION_CURRENT: self._send_mission_current,
-            AUTOPILOT_VERSION: self._send_autopilot_version, HOME_POSITION: self._send_home_position}
+            HEARTBEAT: self._send_heartbeat,
+            SYS_STATUS: self._send_sys_status,
+            SYSTEM_TIME: self._send_system_time,
+            GLOBAL_POSITION_INT: self._send_global_position,
+            ATTITUDE: self._send_attitude,
+            VFR_HUD: self._send_vfr_hud,
+            MISSION_CURRENT: self._send_mission_current,
+            AUTOPILOT_VERSION: self._send_autopilot_version,
+            HOME_POSITION: self._send_home_position,
+        }
 
     @property
     def system_id(self) -> int:
@@ -153,8 +180,9 @@ class VehicleLink:
         else:
             params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
         result, follow_up = self._run_command(int(msg.command), params)
-        self.send(self.encoder.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(),
-                                                  msg.get_srcComponent()))
+        self.send(
+            self.encoder.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        )
         if follow_up is not None:
             follow_up()
 
@@ -263,18 +291,23 @@ class VehicleLink:
         if aircraft.armed:
             base_mode |= d.MAV_MODE_FLAG_SAFETY_ARMED
         status = d.MAV_STATE_STANDBY if aircraft.captured else d.MAV_STATE_ACTIVE
-        self.send(self.encoder.heartbeat_encode(d.MAV_TYPE_FIXED_WING, d.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode,
-                                                aircraft.mode, status))
+        self.send(
+            self.encoder.heartbeat_encode(
+                d.MAV_TYPE_FIXED_WING, d.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode, aircraft.mode, status
+            )
+        )
 
     def _send_sys_status(self) -> None:
         sensors = 0b101111  # gyro, accel, mag, absolute pressure, GPS
-        self.send(self.encoder.sys_status_encode(sensors, sensors, sensors, 100, 12600, -1, -1, 0,
-                                                 min(self._malformed_count(), 0xFFFF), 0, 0, 0, 0))
+        self.send(
+            self.encoder.sys_status_encode(
+                sensors, sensors, sensors, 100, 12600, -1, -1, 0, min(self._malformed_count(), 0xFFFF), 0, 0, 0, 0
+            )
+        )
 
     def _send_system_time(self) -> None:
         clock = self._clock()
-        self.send(self.encoder.system_time_encode(int((clock.start_utc_s + clock.time_s) * 1e6),
-                                                  self._time_boot_ms()))
+        self.send(self.encoder.system_time_encode(int((clock.start_utc_s + clock.time_s) * 1e6), self._time_boot_ms()))
 
     def _position(self) -> tuple[KinematicState, LatLon]:
         state = self.aircraft.state
@@ -287,11 +320,19 @@ class VehicleLink:
         heading_cdeg = round(math_rad_to_compass_deg(state.heading_rad) * 100) % 36000
         # Saturated like an autopilot's fixed-width fields: vx/vy/vz are int16 cm/s, so above 327 m/s (the
         # simulator flies up to 1000 m/s) they read full scale instead of failing to pack.
-        self.send(self.encoder.global_position_int_encode(
-            self._time_boot_ms(), to_deg_e7(latlon.lat_deg), to_deg_e7(latlon.lon_deg),
-            _saturated((self.origin.alt_m + state.up_m) * 1000, 32), _saturated(state.up_m * 1000, 32),
-            _saturated(north_cm_s, 16), _saturated(east_cm_s, 16), _saturated(-state.climb_rate_m_s * 100, 16),
-            heading_cdeg))
+        self.send(
+            self.encoder.global_position_int_encode(
+                self._time_boot_ms(),
+                to_deg_e7(latlon.lat_deg),
+                to_deg_e7(latlon.lon_deg),
+                _saturated((self.origin.alt_m + state.up_m) * 1000, 32),
+                _saturated(state.up_m * 1000, 32),
+                _saturated(north_cm_s, 16),
+                _saturated(east_cm_s, 16),
+                _saturated(-state.climb_rate_m_s * 100, 16),
+                heading_cdeg,
+            )
+        )
 
     def _send_attitude(self) -> None:
         state = self.aircraft.state
@@ -306,8 +347,16 @@ class VehicleLink:
         state = self.aircraft.state
         heading_deg = round(math_rad_to_compass_deg(state.heading_rad)) % 360
         throttle = 0 if self.aircraft.captured else 60
-        self.send(self.encoder.vfr_hud_encode(state.speed_m_s, state.speed_m_s, heading_deg, throttle,
-                                              self.origin.alt_m + state.up_m, state.climb_rate_m_s))
+        self.send(
+            self.encoder.vfr_hud_encode(
+                state.speed_m_s,
+                state.speed_m_s,
+                heading_deg,
+                throttle,
+                self.origin.alt_m + state.up_m,
+                state.climb_rate_m_s,
+            )
+        )
 
     def _send_mission_current(self) -> None:
         d = self.dialect
@@ -321,15 +370,23 @@ class VehicleLink:
         else:
             state = d.MISSION_STATE_PAUSED
         mission_mode = 1 if self.aircraft.mode == MODE_AUTO else 2
-        self.send(self.encoder.mission_current_encode(navigator.current_seq, len(navigator.mission), state,
-                                                      mission_mode))
+        self.send(
+            self.encoder.mission_current_encode(navigator.current_seq, len(navigator.mission), state, mission_mode)
+        )
 
     def _send_autopilot_version(self) -> None:
         d = self.dialect
-        capabilities = (d.MAV_PROTOCOL_CAPABILITY_MISSION_INT | d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                        | d.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | d.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
-        self.send(self.encoder.autopilot_version_encode(capabilities, 0x01000000, 0, 0, 0, [0] * 8, [0] * 8,
-                                                        [0] * 8, 0, 0, self.system_id))
+        capabilities = (
+            d.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | d.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | d.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+            | d.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        )
+        self.send(
+            self.encoder.autopilot_version_encode(
+                capabilities, 0x01000000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.system_id
+            )
+        )
 
     def _send_home_position(self) -> None:
         home = self._ardupilot_home
@@ -338,8 +395,11 @@ class VehicleLink:
         else:
             origin = self.origin
             lat_e7, lon_e7, alt_m = to_deg_e7(origin.lat_deg), to_deg_e7(origin.lon_deg), origin.alt_m
-        self.send(self.encoder.home_position_encode(lat_e7, lon_e7, round(alt_m * 1000), 0.0, 0.0, 0.0,
-                                                    [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
+        self.send(
+            self.encoder.home_position_encode(
+                lat_e7, lon_e7, round(alt_m * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0
+            )
+        )
 
 
 def _saturated(value: float, bits: int) -> int:
@@ -362,8 +422,11 @@ class _ParameterTable:
         return [
             ("SYSID_THISMAV", float(aircraft.system_id), None),
             ("TRIM_ARSPD_CM", aircraft.state.speed_m_s * 100.0, lambda value: aircraft.set_speed(value / 100.0)),
-            ("WP_LOITER_RAD", navigator.default_loiter_radius_m,
-             lambda value: setattr(navigator, "default_loiter_radius_m", abs(value))),
+            (
+                "WP_LOITER_RAD",
+                navigator.default_loiter_radius_m,
+                lambda value: setattr(navigator, "default_loiter_radius_m", abs(value)),
+            ),
             ("SIM_TURN_RAD_M", aircraft.limits.min_turn_radius_m, None),
         ]
 
@@ -371,8 +434,11 @@ class _ParameterTable:
         entries = self._entries()
         name, value, _setter = entries[index]
         link = self._link
-        link.send(link.encoder.param_value_encode(name.encode(), value, link.dialect.MAV_PARAM_TYPE_REAL32,
-                                                  len(entries), index))
+        link.send(
+            link.encoder.param_value_encode(
+                name.encode(), value, link.dialect.MAV_PARAM_TYPE_REAL32, len(entries), index
+            )
+        )
 
     def send_all(self) -> None:
         for index in range(len(self._entries())):

@@ -51,18 +51,31 @@ def wait_for(what: str, timeout_s: float, check, period_s: float = 0.2):
 @pytest.mark.timeout(240)
 def test_live_plan_upload_fly_capture(tmp_path):
     scenario = load_scenario(SCENARIO)
-    config = SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=SPEEDUP, start_utc_s=START_UTC_S,
-                       mother_system_id=MOTHER_SYSTEM_ID)
+    config = SimConfig(
+        scenario,
+        link_urls=("udpin:127.0.0.1:0",),
+        speedup=SPEEDUP,
+        start_utc_s=START_UTC_S,
+        mother_system_id=MOTHER_SYSTEM_ID,
+    )
     expected_ids = {start.uav_id for start in scenario.uavs}
     with SimulatorProcess(config) as simulator:
-        settings = Settings(database_path=str(tmp_path / "e2e.sqlite3"), planning_executor="process",
-                            mavlink_urls=f"udpout:127.0.0.1:{simulator.addresses()[0].port}",
-                            mother_system_id=MOTHER_SYSTEM_ID, api_token=None, position_rate_hz=POSITION_RATE_HZ)
+        settings = Settings(
+            database_path=str(tmp_path / "e2e.sqlite3"),
+            planning_executor="process",
+            mavlink_urls=f"udpout:127.0.0.1:{simulator.addresses()[0].port}",
+            mother_system_id=MOTHER_SYSTEM_ID,
+            api_token=None,
+            position_rate_hz=POSITION_RATE_HZ,
+        )
         with client_for(settings) as client:
+
             def fresh():
                 vehicles = client.get("/vehicles").json()
-                return {v["system_id"] for v in vehicles if not v["stale"] and v["vehicle_utc_s"]} >= \
-                    expected_ids | {MOTHER_SYSTEM_ID}
+                return {v["system_id"] for v in vehicles if not v["stale"] and v["vehicle_utc_s"]} >= expected_ids | {
+                    MOTHER_SYSTEM_ID
+                }
+
             wait_for("telemetry from every vehicle", 30, fresh)
 
             # A vehicle never heard: 409, named.
@@ -93,16 +106,23 @@ def test_live_plan_upload_fly_capture(tmp_path):
             def all_captured():
                 captured = {e.uav_id for e in simulator.events() if e.kind == "capture"}
                 return set(planned) <= captured or simulator.sim_time_s > end_sim_s
-            wait_for("the swarm to fly the plan", (end_sim_s - simulator.sim_time_s) / SPEEDUP * 2 + 30,
-                     all_captured, period_s=0.5)
+
+            wait_for(
+                "the swarm to fly the plan",
+                (end_sim_s - simulator.sim_time_s) / SPEEDUP * 2 + 30,
+                all_captured,
+                period_s=0.5,
+            )
             time.sleep(0.5)  # the last capture report crossing the link
             execution = {u["id"]: u for u in client.get(f"/plans/{record['id']}/execution").json()["uavs"]}
         events = {e.uav_id: e for e in simulator.events() if e.kind == "capture"}
 
     misses, time_errors, service_misses, laterals = [], [], [], []
     for uav_id, uav in planned.items():
-        assert uav_id in events, f"UAV {uav_id} was planned for recovery at {uav['recovery_time_s']:.1f} s " \
+        assert uav_id in events, (
+            f"UAV {uav_id} was planned for recovery at {uav['recovery_time_s']:.1f} s "
             f"but not captured; simulator log: {simulator.events()}"
+        )
         event = events[uav_id]
         time_error_s = event.time_s - epoch_sim_s - uav["recovery_time_s"]
         assert event.miss_distance_m <= DEFAULT_CAPTURE_RADIUS_M
@@ -118,15 +138,18 @@ def test_live_plan_upload_fly_capture(tmp_path):
         time_errors.append(time_error_s)
         service_misses.append(seen["miss_distance_m"])
         laterals.append(seen["lateral_offset_m"])
-    print(f"\n{len(planned)}/{plan['uav_count']} planned, all captured; simulator: median miss "
-          f"{statistics.median(misses):.1f} m, worst {max(misses):.1f} m, time error "
-          f"{min(time_errors):.2f}..{max(time_errors):.2f} s (worst |error| {max(map(abs, time_errors)):.2f} s); "
-          f"service from telemetry: median miss {statistics.median(service_misses):.1f} m, worst "
-          f"{max(service_misses):.1f} m, lateral offset median {statistics.median(laterals):.1f} m, worst "
-          f"{max(laterals):.1f} m")
+    print(
+        f"\n{len(planned)}/{plan['uav_count']} planned, all captured; simulator: median miss "
+        f"{statistics.median(misses):.1f} m, worst {max(misses):.1f} m, time error "
+        f"{min(time_errors):.2f}..{max(time_errors):.2f} s (worst |error| {max(map(abs, time_errors)):.2f} s); "
+        f"service from telemetry: median miss {statistics.median(service_misses):.1f} m, worst "
+        f"{max(service_misses):.1f} m, lateral offset median {statistics.median(laterals):.1f} m, worst "
+        f"{max(laterals):.1f} m"
+    )
 
     # The plan and its upload results are still there after a restart (no MAVLink this time).
-    with client_for(Settings(database_path=str(tmp_path / "e2e.sqlite3"), planning_executor="thread",
-                             api_token=None)) as client:
+    with client_for(
+        Settings(database_path=str(tmp_path / "e2e.sqlite3"), planning_executor="thread", api_token=None)
+    ) as client:
         assert client.get(f"/plans/{record['id']}").json()["plan"] == plan
         assert client.get(f"/plans/{record['id']}/upload").json() == upload

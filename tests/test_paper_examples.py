@@ -31,8 +31,7 @@ def _with(problem, **solver):
     return dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, **solver))
 
 
-@pytest.mark.parametrize("name", ["swarm10_straight", "swarm10_maneuvering", "swarm20_straight",
-                                  "swarm20_maneuvering"])
+@pytest.mark.parametrize("name", ["swarm10_straight", "swarm10_maneuvering", "swarm20_straight", "swarm20_maneuvering"])
 def test_auto_is_the_proven_optimum_for_small_swarms(name):
     problem = _example(name)
     plan = plan_recovery(problem)

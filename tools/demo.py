@@ -78,18 +78,38 @@ def service_environment(out: FilePath, origin: dict[str, float]) -> dict[str, st
     """The service's environment: the caller's without any RECOVERY_* (a token, a signing passphrase or an
     origin set for another service must not change the demo), plus exactly what the demo needs."""
     env = {name: value for name, value in os.environ.items() if not name.startswith("RECOVERY_")}
-    env.update(RECOVERY_DATABASE_PATH=str(out / "recovery.sqlite3"), RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID),
-               RECOVERY_POSITION_RATE_HZ=str(POSITION_RATE_HZ), RECOVERY_ORIGIN_LAT_DEG=str(origin["lat_deg"]),
-               RECOVERY_ORIGIN_LON_DEG=str(origin["lon_deg"]), RECOVERY_ORIGIN_ALT_M=str(origin["alt_m"]))
+    env.update(
+        RECOVERY_DATABASE_PATH=str(out / "recovery.sqlite3"),
+        RECOVERY_MOTHER_SYSTEM_ID=str(MOTHER_SYSTEM_ID),
+        RECOVERY_POSITION_RATE_HZ=str(POSITION_RATE_HZ),
+        RECOVERY_ORIGIN_LAT_DEG=str(origin["lat_deg"]),
+        RECOVERY_ORIGIN_LON_DEG=str(origin["lon_deg"]),
+        RECOVERY_ORIGIN_ALT_M=str(origin["alt_m"]),
+    )
     return env
 
 
 def start_service(sim_port: int, api_port: int, out: FilePath, origin: dict[str, float]) -> subprocess.Popen[bytes]:
     # The child gets its own copy of the log's descriptor: ours is closed as soon as it has started.
     with (out / "service.log").open("w") as log:
-        return subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve", "--mavlink",
-                                 f"udpout:127.0.0.1:{sim_port}", "--host", "127.0.0.1", "--port", str(api_port)],
-                                cwd=ROOT, env=service_environment(out, origin), stdout=log, stderr=subprocess.STDOUT)
+        return subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "gcs.cli",
+                "serve",
+                "--mavlink",
+                f"udpout:127.0.0.1:{sim_port}",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(api_port),
+            ],
+            cwd=ROOT,
+            env=service_environment(out, origin),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
 
 
 def stop_service(process: subprocess.Popen[bytes]) -> None:
@@ -113,8 +133,9 @@ def fmt(value: float | None, digits: int = 1) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
-def _simulator_view(event: RecoveryEvent | None, epoch_sim_s: float,
-                    planned_time_s: float | None) -> dict[str, float | None]:
+def _simulator_view(
+    event: RecoveryEvent | None, epoch_sim_s: float, planned_time_s: float | None
+) -> dict[str, float | None]:
     """The simulator's own log of the capture, as a check on what the service measured from telemetry."""
     if event is None:
         return {"sim_capture_distance_m": None, "sim_time_error_s": None}
@@ -127,9 +148,14 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     scenario = load_scenario(SCENARIO)
     start_utc_s = round(time.time())  # the simulator's SYSTEM_TIME at its time 0, to compare its log with the plan
-    config = SimConfig(scenario, link_urls=("udpin:127.0.0.1:0",), speedup=args.speedup,
-                       mother_system_id=MOTHER_SYSTEM_ID, start_utc_s=start_utc_s,
-                       event_log_path=str(out / "sim-events.json"))
+    config = SimConfig(
+        scenario,
+        link_urls=("udpin:127.0.0.1:0",),
+        speedup=args.speedup,
+        mother_system_id=MOTHER_SYSTEM_ID,
+        start_utc_s=start_utc_s,
+        event_log_path=str(out / "sim-events.json"),
+    )
     expected = {start.uav_id for start in scenario.uavs} | {MOTHER_SYSTEM_ID}
     started = time.monotonic()
     with SimulatorProcess(config) as simulator:
@@ -140,30 +166,48 @@ def run(args: argparse.Namespace) -> int:
         try:
             base = f"http://127.0.0.1:{api_port}"
             with httpx.Client(base_url=base, timeout=30.0) as api:
-                wait_until("the service to answer /health (see demo-out/service.log)", 60,
-                           lambda: service.poll() is None and api.get("/health").status_code == 200)
+                wait_until(
+                    "the service to answer /health (see demo-out/service.log)",
+                    60,
+                    lambda: service.poll() is None and api.get("/health").status_code == 200,
+                )
                 print(f"service:   {base} (OpenAPI at {base}/docs), PID {service.pid}")
 
                 def all_fresh() -> bool:
                     vehicles = api.get("/vehicles").json()
                     fresh = {v["system_id"] for v in vehicles if not v["stale"] and v["vehicle_utc_s"]}
                     return expected <= fresh
+
                 wait_until(f"telemetry from all {len(expected)} vehicles", 30, all_fresh)
                 print(f"telemetry: all {len(expected)} vehicles heard (sim time {simulator.sim_time_s:.0f} s)")
 
-                record = check_ok(api.post("/plans", json={"source": "live", "lead_time_s": args.lead_time_s,
-                                                           "name": "demo: swarm10_maneuvering, live"}), "live plan")
+                record = check_ok(
+                    api.post(
+                        "/plans",
+                        json={
+                            "source": "live",
+                            "lead_time_s": args.lead_time_s,
+                            "name": "demo: swarm10_maneuvering, live",
+                        },
+                    ),
+                    "live plan",
+                )
                 plan = record["plan"]
                 solver = plan["solver"]
-                print(f"plan {record['id']}: {plan['recovered']}/{plan['uav_count']} recovered, "
-                      f"J = {plan['objective']:.4f}, completion {plan['completion_time_s']:.0f} s after the epoch, "
-                      f"solver {solver['method']} ({solver['status']})")
-                upload = check_ok(api.post(f"/plans/{record['id']}/upload", json={"start": True}, timeout=120),
-                                  "upload")
+                print(
+                    f"plan {record['id']}: {plan['recovered']}/{plan['uav_count']} recovered, "
+                    f"J = {plan['objective']:.4f}, completion {plan['completion_time_s']:.0f} s after the epoch, "
+                    f"solver {solver['method']} ({solver['status']})"
+                )
+                upload = check_ok(
+                    api.post(f"/plans/{record['id']}/upload", json={"start": True}, timeout=120), "upload"
+                )
                 failed = [v for v in upload["vehicles"] if not v["ok"]]
                 late = [v["uav_id"] for v in upload["vehicles"] if v["late"]]
-                print(f"upload:    {upload['state']}, {len(upload['vehicles']) - len(failed)} of "
-                      f"{len(upload['vehicles'])} missions verified and started" + (f"; late: {late}" if late else ""))
+                print(
+                    f"upload:    {upload['state']}, {len(upload['vehicles']) - len(failed)} of "
+                    f"{len(upload['vehicles'])} missions verified and started" + (f"; late: {late}" if late else "")
+                )
                 for vehicle in failed:
                     print(f"  UAV {vehicle['uav_id']}: {vehicle['reason']}")
 
@@ -175,6 +219,7 @@ def run(args: argparse.Namespace) -> int:
                     now = execution["vehicle_time_s"] or 0.0
                     captured = {u["id"] for u in execution["uavs"] if u["captured"]}
                     return execution if (planned <= captured or now >= flight_s) else None
+
                 wall_budget_s = flight_s / args.speedup * 2 + 60
                 print(f"flying:    up to {flight_s:.0f} s of vehicle time (about {flight_s / args.speedup:.0f} s)...")
                 execution = wait_until("the swarm to fly the plan", wall_budget_s, flown, period_s=1.0)
@@ -194,34 +239,56 @@ def run(args: argparse.Namespace) -> int:
 
     report_uavs = []
     for uav in execution["uavs"]:
-        report_uavs.append({"id": uav["id"], "planned_recovered": uav["planned_recovered"],
-                            "planned_time_s": uav["planned_time_s"], "captured": uav["captured"],
-                            "capture_time_s": uav["capture_time_s"], "miss_distance_m": uav["miss_distance_m"],
-                            "lateral_offset_m": uav["lateral_offset_m"],
-                            "time_error_s": uav["time_error_s"], "status": uav["status"],
-                            **_simulator_view(captures.get(uav["id"]), epoch_sim_s, uav["planned_time_s"])})
+        report_uavs.append(
+            {
+                "id": uav["id"],
+                "planned_recovered": uav["planned_recovered"],
+                "planned_time_s": uav["planned_time_s"],
+                "captured": uav["captured"],
+                "capture_time_s": uav["capture_time_s"],
+                "miss_distance_m": uav["miss_distance_m"],
+                "lateral_offset_m": uav["lateral_offset_m"],
+                "time_error_s": uav["time_error_s"],
+                "status": uav["status"],
+                **_simulator_view(captures.get(uav["id"]), epoch_sim_s, uav["planned_time_s"]),
+            }
+        )
     missed = [u["id"] for u in report_uavs if u["planned_recovered"] and not u["captured"]]
-    report = {"plan_id": record["id"], "speedup": args.speedup, "lead_time_s": args.lead_time_s,
-              "recovered_planned": len(planned), "captured": sum(u["captured"] for u in report_uavs),
-              "simulator_captures": len(captures), "wall_time_s": round(time.monotonic() - started, 1),
-              "uavs": report_uavs}
+    report = {
+        "plan_id": record["id"],
+        "speedup": args.speedup,
+        "lead_time_s": args.lead_time_s,
+        "recovered_planned": len(planned),
+        "captured": sum(u["captured"] for u in report_uavs),
+        "simulator_captures": len(captures),
+        "wall_time_s": round(time.monotonic() - started, 1),
+        "uavs": report_uavs,
+    }
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
 
     print()
     print("                                    service (from telemetry)            simulator's log")
-    print(f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'miss (m)':>9} {'lateral (m)':>12}"
-          f" {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}")
+    print(
+        f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'miss (m)':>9} {'lateral (m)':>12}"
+        f" {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}"
+    )
     for uav in report_uavs:
         planned_text = "yes" if uav["planned_recovered"] else "no"
         captured_text = "yes" if uav["captured"] else "no"
-        print(f"{uav['id']:>4} {planned_text:>8} {captured_text:>9} "
-              f"{fmt(uav['planned_time_s']):>14} {fmt(uav['miss_distance_m']):>9} {fmt(uav['lateral_offset_m']):>12}"
-              f" {fmt(uav['time_error_s'], 2):>13}"
-              f" {fmt(uav['sim_capture_distance_m']):>9} {fmt(uav['sim_time_error_s'], 2):>13}")
-    print("(captures happen when the mother, closing at 50 m/s, is within the 100 m capture radius: about 2 s "
-          "before the planned meeting)")
-    print(f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
-          f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json)")
+        print(
+            f"{uav['id']:>4} {planned_text:>8} {captured_text:>9} "
+            f"{fmt(uav['planned_time_s']):>14} {fmt(uav['miss_distance_m']):>9} {fmt(uav['lateral_offset_m']):>12}"
+            f" {fmt(uav['time_error_s'], 2):>13}"
+            f" {fmt(uav['sim_capture_distance_m']):>9} {fmt(uav['sim_time_error_s'], 2):>13}"
+        )
+    print(
+        "(captures happen when the mother, closing at 50 m/s, is within the 100 m capture radius: about 2 s "
+        "before the planned meeting)"
+    )
+    print(
+        f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
+        f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json)"
+    )
     if missed:
         print(f"NOT captured: UAVs {missed}", file=sys.stderr)
         return 1
@@ -231,8 +298,12 @@ def run(args: argparse.Namespace) -> int:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speedup", type=float, default=25.0, help="simulated seconds per wall second")
-    parser.add_argument("--lead-time-s", type=float, default=120.0,
-                        help="vehicle seconds between the newest telemetry and the plan's epoch")
+    parser.add_argument(
+        "--lead-time-s",
+        type=float,
+        default=120.0,
+        help="vehicle seconds between the newest telemetry and the plan's epoch",
+    )
     parser.add_argument("--out", default=str(ROOT / "demo-out"))
     args = parser.parse_args()
     try:

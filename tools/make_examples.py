@@ -54,7 +54,7 @@ ROUTES: dict[str, PaperRoute] = {"straight": STRAIGHT_ROUTE, "maneuvering": MANO
 ROUTE_WORDS = {
     "straight": "one straight line of 300 km from (100, 0) km heading north (non-manoeuvring mother)",
     "maneuvering": "lines and arcs of 30 km radius from (100, 0) km heading north, 523 km in all, "
-                   "within the area (manoeuvring mother)",
+    "within the area (manoeuvring mother)",
 }
 
 
@@ -79,8 +79,14 @@ def route_json(route: PaperRoute) -> dict[str, Any]:
             out.append({"kind": "line", "length_m": metres(segment[1])})
         else:
             _, radius_km, turn_deg = segment
-            out.append({"kind": "arc", "length_m": round(metres(radius_km) * math.radians(abs(turn_deg)), 6),
-                        "radius_m": metres(radius_km), "turn": "left" if turn_deg > 0 else "right"})
+            out.append(
+                {
+                    "kind": "arc",
+                    "length_m": round(metres(radius_km) * math.radians(abs(turn_deg)), 6),
+                    "radius_m": metres(radius_km),
+                    "turn": "left" if turn_deg > 0 else "right",
+                }
+            )
     return {"start": pose(x_km, y_km, ccw_deg), "segments": out}
 
 
@@ -88,8 +94,9 @@ def swarm_scenario(tables: dict[str, Any], size: int, route_name: str) -> dict[s
     settings = tables["common_settings"]
     ga = tables["table5_ga"]
     rows = tables["table4_swarm"][:size]
-    table6 = tables["table6_monte_carlo_objective_x100"]["non_maneuvering" if route_name == "straight"
-                                                           else "maneuvering"][f"N{size}"]
+    table6 = tables["table6_monte_carlo_objective_x100"][
+        "non_maneuvering" if route_name == "straight" else "maneuvering"
+    ][f"N{size}"]
     description = (
         f"The first {size} UAVs of Table 4 of Liu et al. (Appl. Sci. 2020, 10, 4154), converted from the "
         f"paper's km and degrees counter-clockwise from east to metres and compass headings "
@@ -104,23 +111,42 @@ def swarm_scenario(tables: dict[str, Any], size: int, route_name: str) -> dict[s
         "description": description,
         "origin": {"lat_deg": DEFAULT_ORIGIN_LAT_DEG, "lon_deg": DEFAULT_ORIGIN_LON_DEG, "alt_m": DEFAULT_ORIGIN_ALT_M},
         "uav": {"speed_m_s": float(settings["uav_speed_m_s"]), "turn_radius_m": float(settings["min_turn_radius_m"])},
-        "mother": {"speed_m_s": float(settings["mother_speed_m_s"]), "route": route_json(ROUTES[route_name]),
-                   "system_id": MOTHER_SYSTEM_ID},
-        "recovery": {"service_time_s": float(settings["service_time_s"]),
-                     "sample_spacing_m": float(settings["route_sample_spacing_m"]),
-                     "alpha": float(settings["alpha"]), "beta": float(settings["beta"]),
-                     "safe_separation_m": 500.0},
-        "uavs": [{"id": row["id"], **pose(row["x_km"], row["y_km"], row["heading_deg_ccw_from_east"]),
-                  "system_id": row["id"]} for row in rows],
-        "solver": {"method": "auto", "generations": ga["generations"], "population": ga["population"],
-                   "elite": ga["elite"], "crossover_probability": ga["crossover_probability"],
-                   "mutation_probability": ga["mutation_probability"], "seed": 0},
+        "mother": {
+            "speed_m_s": float(settings["mother_speed_m_s"]),
+            "route": route_json(ROUTES[route_name]),
+            "system_id": MOTHER_SYSTEM_ID,
+        },
+        "recovery": {
+            "service_time_s": float(settings["service_time_s"]),
+            "sample_spacing_m": float(settings["route_sample_spacing_m"]),
+            "alpha": float(settings["alpha"]),
+            "beta": float(settings["beta"]),
+            "safe_separation_m": 500.0,
+        },
+        "uavs": [
+            {
+                "id": row["id"],
+                **pose(row["x_km"], row["y_km"], row["heading_deg_ccw_from_east"]),
+                "system_id": row["id"],
+            }
+            for row in rows
+        ],
+        "solver": {
+            "method": "auto",
+            "generations": ga["generations"],
+            "population": ga["population"],
+            "elite": ga["elite"],
+            "crossover_probability": ga["crossover_probability"],
+            "mutation_probability": ga["mutation_probability"],
+            "seed": 0,
+        },
     }
 
 
 def _command(start: dict[str, float], goal: dict[str, float], turn_radius_m: float) -> str:
     def args(p: dict[str, float]) -> str:
         return f"{p['east_m']:g} {p['north_m']:g} {p['heading_deg']:g}"
+
     return f"recovery path --start {args(start)} --goal {args(goal)} --turn-radius-m {turn_radius_m:g}"
 
 
@@ -134,14 +160,18 @@ def table1_cases(tables: dict[str, Any]) -> dict[str, Any]:
         recovery = case["recovery"]
         goal = pose(recovery["x_km"], recovery["y_km"], recovery["heading_deg_ccw_from_east"])
         lo_km, hi_km = case["homotopy1_extra_length_km"]
-        cases.append({
-            "index": case["index"],
-            "goal": goal,
-            "paper_ccw_heading_deg": recovery["heading_deg_ccw_from_east"],
-            "paper_table2": {"homotopy1_extra_length_m": [metres(lo_km), metres(hi_km)],
-                             "homotopy2_min_extra_length_m": metres(case["homotopy2_extra_length_km_min"])},
-            "command": _command(start, goal, turn_radius_m),
-        })
+        cases.append(
+            {
+                "index": case["index"],
+                "goal": goal,
+                "paper_ccw_heading_deg": recovery["heading_deg_ccw_from_east"],
+                "paper_table2": {
+                    "homotopy1_extra_length_m": [metres(lo_km), metres(hi_km)],
+                    "homotopy2_min_extra_length_m": metres(case["homotopy2_extra_length_km_min"]),
+                },
+                "command": _command(start, goal, turn_radius_m),
+            }
+        )
     return {
         "description": (
             "Table 1 of Liu et al. (Appl. Sci. 2020): one UAV start and eight recovery poses, with the "
@@ -160,10 +190,11 @@ def table1_cases(tables: dict[str, Any]) -> dict[str, Any]:
 
 def render(tables: dict[str, Any]) -> dict[str, str]:
     """File name -> exact file text."""
-    documents = {f"swarm{size}_{route}.json": swarm_scenario(tables, size, route)
-                 for route in ROUTES for size in SWARM_SIZES}
+    documents = {
+        f"swarm{size}_{route}.json": swarm_scenario(tables, size, route) for route in ROUTES for size in SWARM_SIZES
+    }
     for document in documents.values():
-        ScenarioModel.model_validate(document)   # never write an example the schema rejects
+        ScenarioModel.model_validate(document)  # never write an example the schema rejects
     documents["table1_cases.json"] = table1_cases(tables)
     return {name: json.dumps(document, indent=2) + "\n" for name, document in documents.items()}
 
@@ -183,8 +214,11 @@ def check(files: dict[str, str], out: Path, tables: Path) -> int:
             stale.append(name)
         print(f"{verdict:>11}: {path}")
     if stale:
-        print(f"{len(stale)} of {len(files)} files differ from what {tables} gives; run "
-              "`python tools/make_examples.py` to regenerate them", file=sys.stderr)
+        print(
+            f"{len(stale)} of {len(files)} files differ from what {tables} gives; run "
+            "`python tools/make_examples.py` to regenerate them",
+            file=sys.stderr,
+        )
         return 1
     print(f"all {len(files)} files match what {tables} gives")
     return 0

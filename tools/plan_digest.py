@@ -34,8 +34,10 @@ def scenarios() -> Iterator[tuple[str, ScenarioModel]]:
         yield f"synthetic{uav_count}_seed{seed}", synthetic_scenario(SyntheticSwarm(uav_count, seed))
     for path in sorted((ROOT / "examples").glob("swarm30*.json")):
         scenario = load_scenario(path)
-        yield f"{path.stem}_ga", scenario.model_copy(update={"solver": scenario.solver.model_copy(
-            update={"method": "ga"})})
+        yield (
+            f"{path.stem}_ga",
+            scenario.model_copy(update={"solver": scenario.solver.model_copy(update={"method": "ga"})}),
+        )
 
 
 def digest(scenario: ScenarioModel) -> str:

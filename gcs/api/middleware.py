@@ -34,12 +34,21 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 OPEN_PATHS = frozenset({"/health", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json"})
 
 
-async def send_json(send: Send, status: int, body: dict[str, object],
-                    headers: Sequence[tuple[bytes, bytes]] = ()) -> None:
+async def send_json(
+    send: Send, status: int, body: dict[str, object], headers: Sequence[tuple[bytes, bytes]] = ()
+) -> None:
     content = json.dumps(body).encode()
-    await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(content)).encode()),
-                            *headers]})
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(content)).encode()),
+                *headers,
+            ],
+        }
+    )
     await send({"type": "http.response.body", "body": content})
 
 
@@ -73,9 +82,14 @@ class ErrorBoundary:
             log.error("unhandled error on %s %s", scope.get("method"), scope.get("path"), exc_info=error)
             if started:
                 return  # half a response is out; the server ends this connection itself
-            await send_json(send, 500, {"error": "internal error: the service log has the traceback",
-                                        "detail": {"kind": "internal", "exception": type(error).__name__,
-                                                   "path": scope.get("path", "")}})
+            await send_json(
+                send,
+                500,
+                {
+                    "error": "internal error: the service log has the traceback",
+                    "detail": {"kind": "internal", "exception": type(error).__name__, "path": scope.get("path", "")},
+                },
+            )
 
 
 class BodyTooLargeError(Exception):
@@ -88,8 +102,10 @@ class BodyLimit:
         self.max_body_bytes = max_body_bytes
 
     def _too_large(self) -> dict[str, object]:
-        return {"error": f"the request body is larger than {self.max_body_bytes} bytes (RECOVERY_MAX_BODY_BYTES)",
-                "detail": {"kind": "body_too_large", "max_body_bytes": self.max_body_bytes}}
+        return {
+            "error": f"the request body is larger than {self.max_body_bytes} bytes (RECOVERY_MAX_BODY_BYTES)",
+            "detail": {"kind": "body_too_large", "max_body_bytes": self.max_body_bytes},
+        }
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -146,6 +162,12 @@ class BearerToken:
         if _header(scope, b"transfer-encoding") is not None:
             # A body of unknown length the server would otherwise read to its end to keep the connection.
             headers.append((b"connection", b"close"))
-        await send_json(send, 401, {
-            "error": "missing or wrong bearer token: send 'Authorization: Bearer <RECOVERY_API_TOKEN>'",
-            "detail": {"kind": "unauthorized"}}, headers)
+        await send_json(
+            send,
+            401,
+            {
+                "error": "missing or wrong bearer token: send 'Authorization: Bearer <RECOVERY_API_TOKEN>'",
+                "detail": {"kind": "unauthorized"},
+            },
+            headers,
+        )

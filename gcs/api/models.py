@@ -31,13 +31,28 @@ PlanSource = Literal["live", "scenario"]
 # Mission-building options, shared by uploads and GET /plans/{id}/missions/{uav_id}. Below 0.1 m a chord
 # tolerance only multiplies the waypoints (1e-12 once made millions and froze the service); a relative
 # altitude outside -500..20000 m is a mistake, not a mission.
-ChordToleranceM = Annotated[float, Field(ge=0.1, le=10_000, description="waypoints and loiter profiles: how far "
-                                         "the chords of a densified arc may stray from it, 0.1 to 10000 m")]
-LoiterRadiusStepM = Annotated[float, Field(ge=0.1, le=1000, description="loiter profile: the step the autopilot "
-                                           "stores loiter radii in (ArduPlane: 10 above 255 m); radii are rounded "
-                                           "to it and the read-back accepts the vehicle's rounding")]
-MissionAltitudeM = Annotated[float, Field(ge=-500, le=20_000, description="mission altitude relative to home, "
-                                          "-500 to 20000 m")]
+ChordToleranceM = Annotated[
+    float,
+    Field(
+        ge=0.1,
+        le=10_000,
+        description="waypoints and loiter profiles: how far "
+        "the chords of a densified arc may stray from it, 0.1 to 10000 m",
+    ),
+]
+LoiterRadiusStepM = Annotated[
+    float,
+    Field(
+        ge=0.1,
+        le=1000,
+        description="loiter profile: the step the autopilot "
+        "stores loiter radii in (ArduPlane: 10 above 255 m); radii are rounded "
+        "to it and the read-back accepts the vehicle's rounding",
+    ),
+]
+MissionAltitudeM = Annotated[
+    float, Field(ge=-500, le=20_000, description="mission altitude relative to home, -500 to 20000 m")
+]
 
 
 # ---------------------------------------------------------------- requests
@@ -49,31 +64,40 @@ class LivePlanRequest(StrictModel):
     source: Literal["live"]
     name: Annotated[str, Field(max_length=200)] = ""
     lead_time_s: Annotated[float, Field(gt=0, le=3600)] | None = Field(
-        default=None,
-        description="vehicle seconds from the newest telemetry to the epoch; default RECOVERY_LEAD_TIME_S")
-    uav_ids: list[SystemId] | None = Field(default=None, min_length=1, max_length=255,
-                                           description="UAV system ids to plan for; default every UAV heard")
+        default=None, description="vehicle seconds from the newest telemetry to the epoch; default RECOVERY_LEAD_TIME_S"
+    )
+    uav_ids: list[SystemId] | None = Field(
+        default=None, min_length=1, max_length=255, description="UAV system ids to plan for; default every UAV heard"
+    )
     origin: OriginModel | None = Field(default=None, description="local plane origin; default RECOVERY_ORIGIN_*")
     uav: UavParametersModel = Field(default_factory=UavParametersModel)
     refresh_route: bool = Field(default=False, description="read the mother's route again (it is cached)")
     mother_speed_m_s: AirspeedMS | None = Field(
-        default=None, description="default: the speed in the mother's route mission, else her ground speed")
+        default=None, description="default: the speed in the mother's route mission, else her ground speed"
+    )
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
     solver: SolverModel = Field(default_factory=SolverModel)
 
 
 class UploadRequest(StrictModel):
-    start: bool = Field(default=False, description="make the first item current (item 1 with leading_home_item, "
-                        "else 0) and switch each UAV to AUTO")
+    start: bool = Field(
+        default=False,
+        description="make the first item current (item 1 with leading_home_item, else 0) and switch each UAV to AUTO",
+    )
     profile: MissionProfile = Field(
         default=MissionProfile.ARC,
-        description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others")
+        description="arc: exact arcs (NAV_ARC_WAYPOINT); loiter: ArduPlane; waypoints: PX4 and others",
+    )
     leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")
     chord_tolerance_m: ChordToleranceM = 1.0
     loiter_radius_step_m: LoiterRadiusStepM | None = None
     altitude_m: MissionAltitudeM | None = Field(default=None, description="default RECOVERY_MISSION_ALTITUDE_M")
-    uav_ids: list[UavId] | None = Field(default=None, min_length=1, max_length=10_000,
-                                        description="UAV ids to upload; default: every UAV the plan recovers")
+    uav_ids: list[UavId] | None = Field(
+        default=None,
+        min_length=1,
+        max_length=10_000,
+        description="UAV ids to upload; default: every UAV the plan recovers",
+    )
     wait: bool = Field(default=True, description="answer when done (true) or at once with progress (false, 202)")
 
 
@@ -149,8 +173,9 @@ class VehicleOut(StrictModel):
     east_m: float | None = Field(description="in the default local plane (RECOVERY_ORIGIN_*)")
     north_m: float | None
     heading_deg: float | None
-    course_deg: float | None = Field(default=None, description="course over ground (compass deg), from the "
-                                                                 "velocity above 1 m/s, else the heading")
+    course_deg: float | None = Field(
+        default=None, description="course over ground (compass deg), from the velocity above 1 m/s, else the heading"
+    )
     ground_speed_m_s: float | None
     vehicle_utc_s: float | None = Field(description="vehicle time of the position (SYSTEM_TIME + time_boot_ms)")
     age_s: float = Field(description="ground seconds since the vehicle was last heard")
@@ -160,8 +185,11 @@ class VehicleOut(StrictModel):
     loss_fraction: float
     mission_current_seq: int | None
     mission_total_items: int | None
-    note: str | None = Field(default=None, description="why east_m/north_m are null for a vehicle with a "
-                             "position (e.g. too far from RECOVERY_ORIGIN_* for the local plane)")
+    note: str | None = Field(
+        default=None,
+        description="why east_m/north_m are null for a vehicle with a "
+        "position (e.g. too far from RECOVERY_ORIGIN_* for the local plane)",
+    )
 
 
 class MotherRouteOut(StrictModel):
@@ -188,11 +216,13 @@ class UavExecution(StrictModel):
     capture_time_s: float | None = Field(description="vehicle time of the capture report, s from the epoch")
     time_error_s: float | None = Field(description="capture_time_s - planned_time_s")
     miss_distance_m: float | None = Field(
-        description="closest approach to the mother before the capture, from telemetry (null: not captured)")
+        description="closest approach to the mother before the capture, from telemetry (null: not captured)"
+    )
     lateral_offset_m: float | None = Field(description="offset across the mother's heading at the capture")
     closest_approach_m: float | None = Field(description="closest approach to the mother seen in telemetry so far")
     recovery_point_error_m: float | None = Field(
-        description="distance from the planned recovery point to the mother at the capture time")
+        description="distance from the planned recovery point to the mother at the capture time"
+    )
     status: ExecutionStatus
 
 
@@ -206,8 +236,9 @@ class ExecutionOut(StrictModel):
 
 
 class HealthOut(StrictModel):
-    status: Literal["ok", "degraded"] = Field(description="degraded: the service answers, but cannot plan live "
-                                                          "(reason says why)")
+    status: Literal["ok", "degraded"] = Field(
+        description="degraded: the service answers, but cannot plan live (reason says why)"
+    )
     mavlink: bool = Field(description="a MAVLink link is open")
     vehicles: int = Field(description="vehicles heard")
     stale_vehicles: int = Field(description="vehicles unheard for longer than RECOVERY_STALE_AFTER_S")
@@ -225,4 +256,5 @@ class ErrorOut(BaseModel):
     error: str = Field(description="what went wrong and what to do about it")
     detail: list[FieldIssueOut] | dict[str, Any] = Field(
         description="422: one entry per problem, naming its field; 409 for live plans: {missing, stale} system "
-                    "ids; otherwise {kind, ...} with the error's kind and its particulars")
+        "ids; otherwise {kind, ...} with the error's kind and its particulars"
+    )

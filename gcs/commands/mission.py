@@ -32,10 +32,12 @@ FORMATS = ("json", "plan", "wpl")
 
 def register(subparsers: Subparsers) -> None:
     parser = subparsers.add_parser(
-        "mission", help="one UAV's planned path as MAVLink mission items (JSON, QGC .plan or WPL)",
+        "mission",
+        help="one UAV's planned path as MAVLink mission items (JSON, QGC .plan or WPL)",
         description="Encodes a UAV's planned path as mission items in a profile: 'arc' (NAV_ARC_WAYPOINT, "
         "default), 'loiter' (full circles as LOITER_TURNS, other arcs densified; for ArduPlane) or "
-        "'waypoints' (arcs densified to --chord-tolerance-m; for PX4 and others).")
+        "'waypoints' (arcs densified to --chord-tolerance-m; for PX4 and others).",
+    )
     parser.add_argument("plan", help="plan JSON written by `recovery plan`")
     parser.add_argument("--uav", type=int, required=True, help="the UAV's id in the plan")
     add_encoding_arguments(parser)
@@ -46,21 +48,37 @@ def register(subparsers: Subparsers) -> None:
 
 def add_encoding_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", choices=PROFILES, default=DEFAULT_PROFILE)
-    parser.add_argument("--altitude-m", type=float, default=100.0,
-                        help="mission altitude, metres above home (default 100)")
-    parser.add_argument("--chord-tolerance-m", type=positive_float, default=1.0,
-                        help="largest distance of a densified polyline from its arc (default 1 m)")
-    parser.add_argument("--loiter-radius-step-m", type=positive_float,
-                        help="loiter profile: round loiter radii to this step, as the autopilot stores them "
-                        "(ArduPlane: 10 above 255 m); the length change is reported")
-    parser.add_argument("--home-item", action="store_true",
-                        help="put a placeholder waypoint in item 0, which ArduPilot overwrites with its home")
+    parser.add_argument(
+        "--altitude-m", type=float, default=100.0, help="mission altitude, metres above home (default 100)"
+    )
+    parser.add_argument(
+        "--chord-tolerance-m",
+        type=positive_float,
+        default=1.0,
+        help="largest distance of a densified polyline from its arc (default 1 m)",
+    )
+    parser.add_argument(
+        "--loiter-radius-step-m",
+        type=positive_float,
+        help="loiter profile: round loiter radii to this step, as the autopilot stores them "
+        "(ArduPlane: 10 above 255 m); the length change is reported",
+    )
+    parser.add_argument(
+        "--home-item",
+        action="store_true",
+        help="put a placeholder waypoint in item 0, which ArduPilot overwrites with its home",
+    )
 
 
 def encoding_options(args: argparse.Namespace, plan: PlanPaths) -> EncodingOptions:
-    return EncodingOptions(profile=args.profile, speed_m_s=plan.speed_m_s, altitude_m=args.altitude_m,
-                           chord_tolerance_m=args.chord_tolerance_m, leading_home_item=args.home_item,
-                           loiter_radius_step_m=args.loiter_radius_step_m)
+    return EncodingOptions(
+        profile=args.profile,
+        speed_m_s=plan.speed_m_s,
+        altitude_m=args.altitude_m,
+        chord_tolerance_m=args.chord_tolerance_m,
+        leading_home_item=args.home_item,
+        loiter_radius_step_m=args.loiter_radius_step_m,
+    )
 
 
 def load_plan(path: str) -> PlanPaths:
@@ -91,9 +109,16 @@ def mission_json(uav_id: int, system_id: int, encoded: EncodedMission) -> JsonOb
         "length_change_m": encoded.length_change_m,
         "chord_tolerance_m": encoded.chord_tolerance_m,
         "items": [
-            {"seq": seq, "command": item.command, "frame": item.frame,
-             "params": [item.param1, item.param2, item.param3, item.param4], "x": item.x, "y": item.y, "z": item.z,
-             **({"lat_deg": item.lat_deg, "lon_deg": item.lon_deg} if item.is_position else {})}
+            {
+                "seq": seq,
+                "command": item.command,
+                "frame": item.frame,
+                "params": [item.param1, item.param2, item.param3, item.param4],
+                "x": item.x,
+                "y": item.y,
+                "z": item.z,
+                **({"lat_deg": item.lat_deg, "lon_deg": item.lon_deg} if item.is_position else {}),
+            }
             for seq, item in enumerate(encoded.items)
         ],
     }

@@ -69,8 +69,10 @@ def _band_text(band_m: tuple[float, float]) -> str:
 def _uncovered_text(error: UncoveredLengthError, output: JsonObject) -> str:
     if error.requested_extra_m < 0:
         return f"shorter than the shortest path between these poses ({output['dubins_length_m']:.1f} m)"
-    return (f"the extra length {error.requested_extra_m:.1f} m lies in the uncovered band "
-            f"{_band_text(error.uncovered_band_m)}; covered extra lengths: {json.dumps(output['coverage'])}")
+    return (
+        f"the extra length {error.requested_extra_m:.1f} m lies in the uncovered band "
+        f"{_band_text(error.uncovered_band_m)}; covered extra lengths: {json.dumps(output['coverage'])}"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,8 +88,7 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USER_ERROR
     if args.length_m is not None:
         try:
-            shaped = path_of_length(pose_from_model(start), pose_from_model(goal), args.turn_radius_m,
-                                    args.length_m)
+            shaped = path_of_length(pose_from_model(start), pose_from_model(goal), args.turn_radius_m, args.length_m)
         except UncoveredLengthError as error:
             print_error(f"--length-m {args.length_m:g}: {_uncovered_text(error, output)}")
             return EXIT_USER_ERROR

@@ -33,9 +33,11 @@ def register(subparsers: Subparsers) -> None:
 
 def _summary(plan: PlanModel, scenario_file: str) -> str:
     solver = plan.solver
-    summary = (f"{plan.name or scenario_file}: {plan.recovered}/{plan.uav_count} recovered, "
-               f"J = {plan.objective:.4f}, completion {plan.completion_time_s:.1f} s, "
-               f"solver {solver.method} ({solver.status}, {solver.runtime_s:.2f} s)")
+    summary = (
+        f"{plan.name or scenario_file}: {plan.recovered}/{plan.uav_count} recovered, "
+        f"J = {plan.objective:.4f}, completion {plan.completion_time_s:.1f} s, "
+        f"solver {solver.method} ({solver.status}, {solver.runtime_s:.2f} s)"
+    )
     if plan.separation_ok is False:
         summary += f"\n  WARNING: this plan breaks the safe separation; do not fly it as is: {solver.note}"
     return summary
@@ -58,8 +60,7 @@ def run(args: argparse.Namespace) -> int:
     except MemoryError:
         # The work caps (planner.limits) are meant to refuse such a problem first; should the estimate be
         # wrong, still no traceback.
-        print_error(f"cannot plan {args.scenario}: this machine ran out of memory; plan fewer UAVs or a shorter "
-                    "route")
+        print_error(f"cannot plan {args.scenario}: this machine ran out of memory; plan fewer UAVs or a shorter route")
         return EXIT_USER_ERROR
     plan_model = plan_to_model(plan, scenario)
     text = plan_model.model_dump_json(indent=2) + "\n"

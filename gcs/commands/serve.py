@@ -34,9 +34,13 @@ def register(subparsers: Subparsers) -> None:
         "uploads the missions and tracks the captures. Settings come from RECOVERY_* environment variables; "
         "these options override them.",
     )
-    parser.add_argument("--mavlink", action="append", metavar="URL",
-                        help="MAVLink link, e.g. udpin:127.0.0.1:14550 or udpout:127.0.0.1:14560; repeatable "
-                        "(default RECOVERY_MAVLINK_URLS)")
+    parser.add_argument(
+        "--mavlink",
+        action="append",
+        metavar="URL",
+        help="MAVLink link, e.g. udpin:127.0.0.1:14550 or udpout:127.0.0.1:14560; repeatable "
+        "(default RECOVERY_MAVLINK_URLS)",
+    )
     parser.add_argument("--host", help="address to listen on (default RECOVERY_HOST, 127.0.0.1)")
     parser.add_argument("--port", type=int, help="port to listen on (default RECOVERY_PORT, 8000)")
     parser.add_argument("--database", metavar="PATH", help="SQLite file (default RECOVERY_DATABASE_PATH)")
@@ -64,7 +68,7 @@ def mavlink_url_problem(url: str) -> str | None:
     text = url.strip()
     for scheme in _NETWORK_SCHEMES:
         if text.startswith(f"{scheme}://"):
-            text = f"{scheme}:{text[len(scheme) + 3:]}"
+            text = f"{scheme}:{text[len(scheme) + 3 :]}"
     scheme, _, rest = text.partition(":")
     if scheme in _NETWORK_SCHEMES:
         host, _, port_text = rest.rpartition(":")
@@ -124,8 +128,10 @@ def database_problem(path: str) -> str | None:
         finally:
             connection.close()
     except sqlite3.Error as error:
-        return (f"cannot write the database {path!r}: {error} (the directory and the file must be writable by "
-                f"uid {os.getuid()}, and no other process may hold the database locked)")
+        return (
+            f"cannot write the database {path!r}: {error} (the directory and the file must be writable by "
+            f"uid {os.getuid()}, and no other process may hold the database locked)"
+        )
     return None
 
 
@@ -147,9 +153,11 @@ def run(args: argparse.Namespace) -> int:
         print_error(f"invalid settings: {settings_problems(error)}")
         return EXIT_USER_ERROR
     if not settings.host_is_loopback and settings.api_token is None:
-        print_error(f"refusing to listen on {settings.host}, which is not a loopback address, without a token: "
-                    "set RECOVERY_API_TOKEN (clients then send 'Authorization: Bearer <token>'), or listen on "
-                    "127.0.0.1")
+        print_error(
+            f"refusing to listen on {settings.host}, which is not a loopback address, without a token: "
+            "set RECOVERY_API_TOKEN (clients then send 'Authorization: Bearer <token>'), or listen on "
+            "127.0.0.1"
+        )
         return EXIT_USER_ERROR
     for url in settings.mavlink_url_list:
         problem = mavlink_url_problem(url)
@@ -166,6 +174,11 @@ def run(args: argparse.Namespace) -> int:
     from gcs.main import create_app
 
     # A request still running at SIGTERM (a long plan) must not hold the shutdown past the uploads' own grace.
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info",
-                timeout_graceful_shutdown=int(settings.upload_shutdown_timeout_s) + 5)
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        log_level="info",
+        timeout_graceful_shutdown=int(settings.upload_shutdown_timeout_s) + 5,
+    )
     return 0

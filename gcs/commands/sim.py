@@ -58,36 +58,62 @@ def register(subparsers: Subparsers) -> None:
         "and the mother aircraft fly as curvature-bounded vehicles and speak MAVLink over UDP.",
     )
     parser.add_argument("scenario", help="scenario JSON file (the planner's format)")
-    parser.add_argument("--mavlink", action="append", metavar="URL",
-                        help=f"link serving all vehicles, udpin:HOST:PORT or udpout:HOST:PORT; repeatable "
-                        f"(default {DEFAULT_LINK_URL})")
-    parser.add_argument("--port-per-vehicle", type=int, metavar="BASE",
-                        help="one udpin port per vehicle instead: BASE+index (UAVs in scenario order, then the "
-                        "mother); 0 picks free ports")
+    parser.add_argument(
+        "--mavlink",
+        action="append",
+        metavar="URL",
+        help=f"link serving all vehicles, udpin:HOST:PORT or udpout:HOST:PORT; repeatable (default {DEFAULT_LINK_URL})",
+    )
+    parser.add_argument(
+        "--port-per-vehicle",
+        type=int,
+        metavar="BASE",
+        help="one udpin port per vehicle instead: BASE+index (UAVs in scenario order, then the "
+        "mother); 0 picks free ports",
+    )
     parser.add_argument("--host", default="127.0.0.1", help="address for --port-per-vehicle (default 127.0.0.1)")
-    parser.add_argument("--speedup", type=non_negative_float, default=1.0,
-                        help="simulated seconds per wall second (default 1; 0 = as fast as possible)")
+    parser.add_argument(
+        "--speedup",
+        type=non_negative_float,
+        default=1.0,
+        help="simulated seconds per wall second (default 1; 0 = as fast as possible)",
+    )
     parser.add_argument("--step-s", type=positive_float, default=0.1, help="integration step (default 0.1 s)")
     parser.add_argument("--duration-s", type=positive_float, help="stop after this much simulated time")
-    parser.add_argument("--mother-sysid", type=int,
-                        help="mother aircraft's MAVLink system id (default: the scenario's mother.system_id, else "
-                        f"{DEFAULT_MOTHER_SYSTEM_ID}, the service's default)")
-    parser.add_argument("--turn-radius-fraction", type=positive_float, default=0.95,
-                        help="vehicles' own minimum turn radius as a fraction of the planner's (default 0.95)")
+    parser.add_argument(
+        "--mother-sysid",
+        type=int,
+        help="mother aircraft's MAVLink system id (default: the scenario's mother.system_id, else "
+        f"{DEFAULT_MOTHER_SYSTEM_ID}, the service's default)",
+    )
+    parser.add_argument(
+        "--turn-radius-fraction",
+        type=positive_float,
+        default=0.95,
+        help="vehicles' own minimum turn radius as a fraction of the planner's (default 0.95)",
+    )
     parser.add_argument("--capture-radius-m", type=positive_float, default=DEFAULT_CAPTURE_RADIUS_M)
     parser.add_argument("--heading-tolerance-deg", type=positive_float, default=DEFAULT_HEADING_TOLERANCE_DEG)
     parser.add_argument("--event-log", metavar="PATH", help="JSON file of captures and near misses")
-    parser.add_argument("--signing-key", type=signing_key, metavar="HEX|PASSPHRASE",
-                        help="require MAVLink 2 signing: unsigned or badly signed commands are refused")
+    parser.add_argument(
+        "--signing-key",
+        type=signing_key,
+        metavar="HEX|PASSPHRASE",
+        help="require MAVLink 2 signing: unsigned or badly signed commands are refused",
+    )
     parser.add_argument("--drop", type=fraction, default=0.0, help="fraction of datagrams dropped (tests)")
     parser.add_argument("--duplicate", type=fraction, default=0.0, help="fraction of datagrams duplicated")
     parser.add_argument("--delay", type=fraction, default=0.0, help="fraction of datagrams delayed")
     parser.add_argument("--delay-s", type=non_negative_float, default=0.2, help="delay of delayed datagrams")
     parser.add_argument("--seed", type=int, default=0, help="seed of the lossy-link shim")
-    parser.add_argument("--mission-storage", choices=MISSION_STORAGES, default=MISSION_STORAGE_VERBATIM,
-                        help="how the UAVs store missions: verbatim (default), or as ArduPilot does (its home in "
-                        "item 0, flown from item 1; loiter radii in 10 m steps above 255 m; ground speed as a "
-                        "minimum)")
+    parser.add_argument(
+        "--mission-storage",
+        choices=MISSION_STORAGES,
+        default=MISSION_STORAGE_VERBATIM,
+        help="how the UAVs store missions: verbatim (default), or as ArduPilot does (its home in "
+        "item 0, flown from item 1; loiter radii in 10 m steps above 255 m; ground speed as a "
+        "minimum)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -128,8 +154,17 @@ def run(args: argparse.Namespace) -> int:
     previous_handlers = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         for address in simulator.addresses():
-            print(json.dumps({"link": address.mode, "host": address.host, "port": address.port,
-                              "system_ids": list(address.system_ids)}), flush=True)
+            print(
+                json.dumps(
+                    {
+                        "link": address.mode,
+                        "host": address.host,
+                        "port": address.port,
+                        "system_ids": list(address.system_ids),
+                    }
+                ),
+                flush=True,
+            )
         statistics = simulator.run(stop)
     finally:
         simulator.close()

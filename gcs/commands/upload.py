@@ -38,15 +38,26 @@ EXIT_UPLOAD_FAILED = 1
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = subparsers.add_parser(
-        "upload", help="upload planned missions to the vehicles over MAVLink, concurrently, with read-back",
+        "upload",
+        help="upload planned missions to the vehicles over MAVLink, concurrently, with read-back",
         description="Uploads each selected UAV's mission (MAVLink mission protocol with the spec's timeouts "
-        "and retries), verifies it by reading it back, sets the first item current and switches to AUTO.")
+        "and retries), verifies it by reading it back, sets the first item current and switches to AUTO.",
+    )
     parser.add_argument("plan", help="plan JSON written by `recovery plan`")
-    parser.add_argument("--connect", action="append", required=True, metavar="URL",
-                        help="MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial "
-                        "device; repeat for several")
-    parser.add_argument("--uav", type=int, action="append", metavar="ID",
-                        help="UAV id to upload (repeatable; default: every UAV with a path)")
+    parser.add_argument(
+        "--connect",
+        action="append",
+        required=True,
+        metavar="URL",
+        help="MAVLink link: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device; repeat for several",
+    )
+    parser.add_argument(
+        "--uav",
+        type=int,
+        action="append",
+        metavar="ID",
+        help="UAV id to upload (repeatable; default: every UAV with a path)",
+    )
     add_encoding_arguments(parser)
     parser.add_argument("--response-timeout-s", type=positive_float, default=1.5)
     parser.add_argument("--item-timeout-s", type=positive_float, default=0.25)
@@ -54,8 +65,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument("--no-start", action="store_true", help="upload and verify only: no set-current, no AUTO")
     parser.add_argument("--require-signing", action="store_true", help="refuse unsigned MAVLink traffic")
     parser.add_argument("--gcs-system-id", type=int, help="our system id (default RECOVERY_GCS_SYSTEM_ID, 255)")
-    parser.add_argument("--json", dest="json_path", help="write the JSON results here instead of stdout (stdout then "
-                        "gets the table, which otherwise goes to stderr)")
+    parser.add_argument(
+        "--json",
+        dest="json_path",
+        help="write the JSON results here instead of stdout (stdout then "
+        "gets the table, which otherwise goes to stderr)",
+    )
     parser.add_argument("--progress", action="store_true", help="print progress to stderr while uploading")
     parser.set_defaults(func=run)
 
@@ -65,15 +80,18 @@ def _connection_settings(args: argparse.Namespace) -> ConnectionSettings:
     passphrase = settings.signing_passphrase.get_secret_value() if settings.signing_passphrase else None
     if args.require_signing and passphrase is None:
         raise MavlinkConnectionError("--require-signing needs RECOVERY_SIGNING_PASSPHRASE set")
-    return ConnectionSettings(tuple(args.connect), gcs_system_id=args.gcs_system_id or settings.gcs_system_id,
-                              signing_key=signing_key_from_passphrase(passphrase) if passphrase else None,
-                              # As in the service: a passphrase means signed traffic only, unless
-                              # RECOVERY_REQUIRE_SIGNING=false says otherwise.
-                              signing_required=args.require_signing or (passphrase is not None
-                                                                        and settings.require_signing),
-                              # As in the service: with UAV ids configured, no other id is heard at all.
-                              allowed_system_ids=(settings.uav_system_id_set | {settings.mother_system_id}
-                                                  if settings.uav_system_id_set else None))
+    return ConnectionSettings(
+        tuple(args.connect),
+        gcs_system_id=args.gcs_system_id or settings.gcs_system_id,
+        signing_key=signing_key_from_passphrase(passphrase) if passphrase else None,
+        # As in the service: a passphrase means signed traffic only, unless
+        # RECOVERY_REQUIRE_SIGNING=false says otherwise.
+        signing_required=args.require_signing or (passphrase is not None and settings.require_signing),
+        # As in the service: with UAV ids configured, no other id is heard at all.
+        allowed_system_ids=(
+            settings.uav_system_id_set | {settings.mother_system_id} if settings.uav_system_id_set else None
+        ),
+    )
 
 
 def _missions(args: argparse.Namespace) -> dict[int, tuple[int, tuple[MissionItem, ...]]]:
@@ -100,12 +118,16 @@ def _print_progress(monitor: UploadMonitor, done: threading.Event) -> None:
 
 
 def result_table(results: dict[int, VehicleUploadResult], uav_of: dict[int, int]) -> str:
-    lines = [f"{'sysid':>5} {'uav':>5} {'result':<7} {'step':<12} {'items':>5} {'tries':>5} {'resend':>6} "
-             f"{'time_s':>7}  reason"]
+    lines = [
+        f"{'sysid':>5} {'uav':>5} {'result':<7} {'step':<12} {'items':>5} {'tries':>5} {'resend':>6} "
+        f"{'time_s':>7}  reason"
+    ]
     for system_id, result in sorted(results.items()):
-        lines.append(f"{system_id:>5} {uav_of[system_id]:>5} {'ok' if result.ok else 'FAILED':<7} {result.step:<12} "
-                     f"{result.items:>5} {result.attempts:>5} {result.resends + result.re_requests:>6} "
-                     f"{result.duration_s:>7.2f}  {result.reason}")
+        lines.append(
+            f"{system_id:>5} {uav_of[system_id]:>5} {'ok' if result.ok else 'FAILED':<7} {result.step:<12} "
+            f"{result.items:>5} {result.attempts:>5} {result.resends + result.re_requests:>6} "
+            f"{result.duration_s:>7.2f}  {result.reason}"
+        )
     return "\n".join(lines)
 
 
@@ -117,8 +139,12 @@ def run(args: argparse.Namespace) -> int:
     except (DocumentError, PlanFileError, EncodingError, GeodesyError, MavlinkConnectionError, ValueError) as error:
         print_error(str(error))
         return EXIT_USER_ERROR
-    options = UploadOptions.starting(not args.no_start, leading_home_item=args.home_item,
-                                     loiter_radius_step_m=args.loiter_radius_step_m, timing=timing)
+    options = UploadOptions.starting(
+        not args.no_start,
+        leading_home_item=args.home_item,
+        loiter_radius_step_m=args.loiter_radius_step_m,
+        timing=timing,
+    )
     uav_of = {system_id: uav_id for system_id, (uav_id, _) in missions.items()}
     monitor = UploadMonitor(sorted(missions), {sid: len(items) for sid, (_, items) in missions.items()})
     done = threading.Event()
@@ -126,8 +152,9 @@ def run(args: argparse.Namespace) -> int:
         with MavlinkConnection(settings) as connection:
             if args.progress:
                 threading.Thread(target=_print_progress, args=(monitor, done), daemon=True).start()
-            results = upload_missions(connection, {sid: items for sid, (_, items) in missions.items()}, options,
-                                      monitor)
+            results = upload_missions(
+                connection, {sid: items for sid, (_, items) in missions.items()}, options, monitor
+            )
     except MavlinkConnectionError as error:
         print_error(str(error))
         return EXIT_USER_ERROR

@@ -126,16 +126,17 @@ class Settings(BaseSettings):
     def _token_not_empty(cls, token: SecretStr | None) -> SecretStr | None:
         # An empty token would compare equal to an absent Authorization header: auth silently off.
         if token is not None and not token.get_secret_value().strip():
-            raise ValueError("RECOVERY_API_TOKEN is empty: set a real token, or unset it for no auth "
-                             "(loopback only)")
+            raise ValueError("RECOVERY_API_TOKEN is empty: set a real token, or unset it for no auth (loopback only)")
         return token
 
     @field_validator("planner_memory_mb")
     @classmethod
     def _memory_limit_usable(cls, megabytes: int) -> int:
         if 0 < megabytes < 512:
-            raise ValueError(f"RECOVERY_PLANNER_MEMORY_MB must be 0 (no limit) or at least 512, got {megabytes}: "
-                             "a planner process holds about 350 MB of address space before it plans anything")
+            raise ValueError(
+                f"RECOVERY_PLANNER_MEMORY_MB must be 0 (no limit) or at least 512, got {megabytes}: "
+                "a planner process holds about 350 MB of address space before it plans anything"
+            )
         return megabytes
 
     @field_validator("uav_system_ids")
@@ -144,8 +145,9 @@ class Settings(BaseSettings):
         try:
             system_ids = _system_ids(text)
         except ValueError:
-            raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS must be comma-separated integers, e.g. '1,2,3', "
-                             f"got {text!r}") from None
+            raise ValueError(
+                f"RECOVERY_UAV_SYSTEM_IDS must be comma-separated integers, e.g. '1,2,3', got {text!r}"
+            ) from None
         outside = [sid for sid in system_ids if not 1 <= sid <= 255]
         if outside:
             raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
@@ -153,9 +155,13 @@ class Settings(BaseSettings):
 
     @property
     def planner_limits(self) -> PlannerLimits:
-        return PlannerLimits(max_uavs=self.max_uavs, max_route_samples=self.max_route_samples,
-                             max_window_cells=self.max_window_cells, max_uav_seconds=self.max_uav_seconds,
-                             max_memory_bytes=self.max_plan_memory_mb * 2**20)
+        return PlannerLimits(
+            max_uavs=self.max_uavs,
+            max_route_samples=self.max_route_samples,
+            max_window_cells=self.max_window_cells,
+            max_uav_seconds=self.max_uav_seconds,
+            max_memory_bytes=self.max_plan_memory_mb * 2**20,
+        )
 
     @property
     def host_is_loopback(self) -> bool:

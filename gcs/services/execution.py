@@ -79,8 +79,9 @@ def _lateral_offset_m(rel_east: float, rel_north: float, mother_heading_deg: flo
     return abs(rel_east * along_north - rel_north * along_east)
 
 
-def _relative_track(uav: _Track, mother: _Track,
-                    until_utc_s: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _relative_track(
+    uav: _Track, mother: _Track, until_utc_s: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """UAV minus mother at the UAV's airborne sample times inside the mother's track."""
     (tu, eu, nu, speed), (tm, em, nm, _heading) = uav, mother
     keep = speed > _AIRBORNE_MIN_SPEED_M_S
@@ -94,8 +95,16 @@ def _relative_track(uav: _Track, mother: _Track,
     return t, eu[keep] - np.interp(t, tm, em), nu[keep] - np.interp(t, tm, nm)
 
 
-def _uav_execution(record: PlanRecord, epoch: float, entry: UavPlanModel, frame: LocalFrame, recorder: TrackSource,
-                   captures: list[CaptureReport], mother: _Track, now_s: float | None) -> UavExecution:
+def _uav_execution(
+    record: PlanRecord,
+    epoch: float,
+    entry: UavPlanModel,
+    frame: LocalFrame,
+    recorder: TrackSource,
+    captures: list[CaptureReport],
+    mother: _Track,
+    now_s: float | None,
+) -> UavExecution:
     """epoch is the record's epoch_utc_s, known for this report."""
     sid = system_id_of(entry)
     planned_time = entry.recovery_time_s if entry.recovered else None
@@ -103,10 +112,20 @@ def _uav_execution(record: PlanRecord, epoch: float, entry: UavPlanModel, frame:
     capture = next((c for c in captures if c.system_id == sid and c.utc_s >= since), None)
     samples = recorder.track(sid, since)
     if not samples:
-        return UavExecution(id=entry.id, system_id=sid, planned_recovered=entry.recovered,
-                            planned_time_s=planned_time, captured=capture is not None, capture_time_s=None,
-                            time_error_s=None, miss_distance_m=None, lateral_offset_m=None, closest_approach_m=None,
-                            recovery_point_error_m=None, status="no telemetry")
+        return UavExecution(
+            id=entry.id,
+            system_id=sid,
+            planned_recovered=entry.recovered,
+            planned_time_s=planned_time,
+            captured=capture is not None,
+            capture_time_s=None,
+            time_error_s=None,
+            miss_distance_m=None,
+            lateral_offset_m=None,
+            closest_approach_m=None,
+            recovery_point_error_m=None,
+            status="no telemetry",
+        )
     tu, eu, nu = _local_track(frame, samples)
     speed = np.array([s.ground_speed_m_s for s in samples])
     capture_utc = capture.utc_s if capture else None
@@ -139,8 +158,10 @@ def _uav_execution(record: PlanRecord, epoch: float, entry: UavPlanModel, frame:
                 lateral = _lateral_offset_m(float(we[-1]), float(wn[-1]), float(heading[nearest]))
         tm, em, nm, _heading = mother
         if entry.recovery_pose is not None and len(tm) >= 2:
-            point_error = math.hypot(float(np.interp(capture_utc, tm, em)) - entry.recovery_pose.east_m,
-                                     float(np.interp(capture_utc, tm, nm)) - entry.recovery_pose.north_m)
+            point_error = math.hypot(
+                float(np.interp(capture_utc, tm, em)) - entry.recovery_pose.east_m,
+                float(np.interp(capture_utc, tm, nm)) - entry.recovery_pose.north_m,
+            )
     status: ExecutionStatus
     if capture is not None:
         status = "captured"
@@ -150,22 +171,51 @@ def _uav_execution(record: PlanRecord, epoch: float, entry: UavPlanModel, frame:
         status = "missed"
     else:
         status = "pending"
-    return UavExecution(id=entry.id, system_id=sid, planned_recovered=entry.recovered, planned_time_s=planned_time,
-                        captured=capture is not None, capture_time_s=capture_time, time_error_s=time_error,
-                        miss_distance_m=miss, lateral_offset_m=lateral, closest_approach_m=closest,
-                        recovery_point_error_m=point_error, status=status)
+    return UavExecution(
+        id=entry.id,
+        system_id=sid,
+        planned_recovered=entry.recovered,
+        planned_time_s=planned_time,
+        captured=capture is not None,
+        capture_time_s=capture_time,
+        time_error_s=time_error,
+        miss_distance_m=miss,
+        lateral_offset_m=lateral,
+        closest_approach_m=closest,
+        recovery_point_error_m=point_error,
+        status=status,
+    )
 
 
 def execution_report(record: PlanRecord, recorder: TrackSource, mother_system_id: int) -> ExecutionOut:
     plan = record.plan
     if record.epoch_utc_s is None:
         # An explicit scenario has no vehicle-time epoch, so telemetry cannot be set against it.
-        uavs = [UavExecution(id=e.id, system_id=system_id_of(e), planned_recovered=e.recovered,
-                             planned_time_s=e.recovery_time_s, captured=False, capture_time_s=None,
-                             time_error_s=None, miss_distance_m=None, lateral_offset_m=None, closest_approach_m=None,
-                             recovery_point_error_m=None, status="no telemetry") for e in plan.uavs]
-        return ExecutionOut(plan_id=record.id, epoch_utc_s=None, vehicle_time_s=None, captured=0,
-                            planned_recovered=plan.recovered, uavs=uavs)
+        uavs = [
+            UavExecution(
+                id=e.id,
+                system_id=system_id_of(e),
+                planned_recovered=e.recovered,
+                planned_time_s=e.recovery_time_s,
+                captured=False,
+                capture_time_s=None,
+                time_error_s=None,
+                miss_distance_m=None,
+                lateral_offset_m=None,
+                closest_approach_m=None,
+                recovery_point_error_m=None,
+                status="no telemetry",
+            )
+            for e in plan.uavs
+        ]
+        return ExecutionOut(
+            plan_id=record.id,
+            epoch_utc_s=None,
+            vehicle_time_s=None,
+            captured=0,
+            planned_recovered=plan.recovered,
+            uavs=uavs,
+        )
     frame = frame_of(plan.origin)
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
     mother_id = plan.mother.system_id or mother_system_id
@@ -174,7 +224,15 @@ def execution_report(record: PlanRecord, recorder: TrackSource, mother_system_id
     now_utc = recorder.vehicle_now_utc_s(mother_id)
     now_s = None if now_utc is None else now_utc - record.epoch_utc_s
     captures = recorder.captures()
-    uavs = [_uav_execution(record, record.epoch_utc_s, entry, frame, recorder, captures, mother, now_s)
-            for entry in plan.uavs]
-    return ExecutionOut(plan_id=record.id, epoch_utc_s=record.epoch_utc_s, vehicle_time_s=now_s,
-                        captured=sum(u.captured for u in uavs), planned_recovered=plan.recovered, uavs=uavs)
+    uavs = [
+        _uav_execution(record, record.epoch_utc_s, entry, frame, recorder, captures, mother, now_s)
+        for entry in plan.uavs
+    ]
+    return ExecutionOut(
+        plan_id=record.id,
+        epoch_utc_s=record.epoch_utc_s,
+        vehicle_time_s=now_s,
+        captured=sum(u.captured for u in uavs),
+        planned_recovered=plan.recovered,
+        uavs=uavs,
+    )

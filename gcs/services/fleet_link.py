@@ -53,8 +53,16 @@ from links.mission_upload import (
 from links.mother_route import MotherRoute, download_mother_route
 from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
 
-__all__ = ["ROLE_MOTHER", "ROLE_UAV", "LinkUnavailableError", "MissionTransferError", "VehicleLink", "VehicleView",
-           "TrackSample", "CaptureReport"]
+__all__ = [
+    "ROLE_MOTHER",
+    "ROLE_UAV",
+    "LinkUnavailableError",
+    "MissionTransferError",
+    "VehicleLink",
+    "VehicleView",
+    "TrackSample",
+    "CaptureReport",
+]
 
 log = logging.getLogger(__name__)
 
@@ -235,14 +243,24 @@ class TrackRecorder:
 def _view(state: VehicleState, now_s: float, stale_after_s: float) -> VehicleView:
     pose = state.pose
     return VehicleView(
-        system_id=state.system_id, role=state.role, mode=state.mode, armed=state.armed,
-        lat_deg=pose.lat_deg if pose else None, lon_deg=pose.lon_deg if pose else None,
-        alt_m=pose.alt_m if pose else None, heading_deg=pose.heading_deg if pose else None,
-        ground_speed_m_s=pose.ground_speed_m_s if pose else None, pose_utc_s=state.pose_utc_s(),
-        age_s=state.age_s(now_s), received=state.link.received, lost=state.link.lost,
-        loss_fraction=state.link.loss_fraction, mission_current_seq=state.mission.current_seq,
+        system_id=state.system_id,
+        role=state.role,
+        mode=state.mode,
+        armed=state.armed,
+        lat_deg=pose.lat_deg if pose else None,
+        lon_deg=pose.lon_deg if pose else None,
+        alt_m=pose.alt_m if pose else None,
+        heading_deg=pose.heading_deg if pose else None,
+        ground_speed_m_s=pose.ground_speed_m_s if pose else None,
+        pose_utc_s=state.pose_utc_s(),
+        age_s=state.age_s(now_s),
+        received=state.link.received,
+        lost=state.link.lost,
+        loss_fraction=state.link.loss_fraction,
+        mission_current_seq=state.mission.current_seq,
         mission_total_items=state.mission.total_items,
-        course_deg=pose.course_deg if pose else None, stale=state.is_stale(stale_after_s, now_s),
+        course_deg=pose.course_deg if pose else None,
+        stale=state.is_stale(stale_after_s, now_s),
     )
 
 
@@ -257,17 +275,24 @@ class VehicleLink:
     def __init__(self, settings: Settings, vehicle_expiry_s: float | None = None):
         self.settings = settings
         self.mother_system_id = settings.mother_system_id
-        self.vehicle_expiry_s = (vehicle_expiry_s if vehicle_expiry_s is not None
-                                 else max(DEFAULT_VEHICLE_EXPIRY_S, 2.0 * settings.stale_after_s))
+        self.vehicle_expiry_s = (
+            vehicle_expiry_s
+            if vehicle_expiry_s is not None
+            else max(DEFAULT_VEHICLE_EXPIRY_S, 2.0 * settings.stale_after_s)
+        )
         if not self.vehicle_expiry_s > DEFAULT_ADDRESS_TAKEOVER_AFTER_S:
-            raise ValueError(f"vehicle_expiry_s must be longer than {DEFAULT_ADDRESS_TAKEOVER_AFTER_S:g} s (the "
-                             f"address takeover time), got {self.vehicle_expiry_s}")
+            raise ValueError(
+                f"vehicle_expiry_s must be longer than {DEFAULT_ADDRESS_TAKEOVER_AFTER_S:g} s (the "
+                f"address takeover time), got {self.vehicle_expiry_s}"
+            )
         uav_ids = settings.uav_system_id_set
         # With UAV ids configured, nothing else is heard: neither as a vehicle nor as telemetry nor as a mission
         # target address. Without them every id is a candidate UAV, as before.
         self.allowed_system_ids = frozenset(uav_ids | {settings.mother_system_id}) if uav_ids else None
-        self._registry = TelemetryRegistry(RoleConfig(settings.mother_system_id, uav_ids, only_configured_ids=True),
-                                           expire_after_s=self.vehicle_expiry_s)
+        self._registry = TelemetryRegistry(
+            RoleConfig(settings.mother_system_id, uav_ids, only_configured_ids=True),
+            expire_after_s=self.vehicle_expiry_s,
+        )
         self.recorder = TrackRecorder(self._registry)
         self._connection: MavlinkConnection | None = None
         # Commands to newly heard vehicles go out on this worker, never on a link's reader thread.
@@ -287,10 +312,14 @@ class VehicleLink:
             key = signing_key_from_passphrase(self.settings.signing_passphrase.get_secret_value())
         # With a key, signing is required unless explicitly turned off: accepting unsigned traffic would let
         # anyone on the network put vehicles and positions into the registry that live plans are made from.
-        connection_settings = ConnectionSettings(urls, gcs_system_id=self.settings.gcs_system_id, signing_key=key,
-                                                 signing_required=key is not None and self.settings.require_signing,
-                                                 allowed_system_ids=self.allowed_system_ids,
-                                                 vehicle_expiry_s=self.vehicle_expiry_s)
+        connection_settings = ConnectionSettings(
+            urls,
+            gcs_system_id=self.settings.gcs_system_id,
+            signing_key=key,
+            signing_required=key is not None and self.settings.require_signing,
+            allowed_system_ids=self.allowed_system_ids,
+            vehicle_expiry_s=self.vehicle_expiry_s,
+        )
         try:
             connection = MavlinkConnection(connection_settings).open()
         except MavlinkConnectionError as error:
@@ -330,15 +359,17 @@ class VehicleLink:
             return
         interval_us = 1e6 / self.settings.position_rate_hz
         try:
-            MissionClient(connection, system_id).command(MAV_CMD_SET_MESSAGE_INTERVAL,
-                                                         [GLOBAL_POSITION_INT_ID, interval_us], "position rate")
+            MissionClient(connection, system_id).command(
+                MAV_CMD_SET_MESSAGE_INTERVAL, [GLOBAL_POSITION_INT_ID, interval_us], "position rate"
+            )
         except MissionProtocolError as error:
             log.warning("vehicle %d keeps its position rate: %s", system_id, error)
 
     def require_connection(self) -> MavlinkConnection:
         if self._connection is None:
-            raise LinkUnavailableError("no MAVLink link is configured: start the service with --mavlink URL "
-                                       "(or RECOVERY_MAVLINK_URLS)")
+            raise LinkUnavailableError(
+                "no MAVLink link is configured: start the service with --mavlink URL (or RECOVERY_MAVLINK_URLS)"
+            )
         return self._connection
 
     # -- telemetry -----------------------------------------------------------------------------------------
@@ -374,9 +405,13 @@ class VehicleLink:
         except MissionProtocolError as error:
             raise MissionTransferError(str(error)) from error
 
-    def upload(self, missions: Mapping[int, Sequence[MissionItem]], options: UploadOptions,
-               on_progress: Callable[[dict[int, VehicleProgress]], None] | None = None,
-               progress_period_s: float = 0.2) -> dict[int, VehicleUploadResult]:
+    def upload(
+        self,
+        missions: Mapping[int, Sequence[MissionItem]],
+        options: UploadOptions,
+        on_progress: Callable[[dict[int, VehicleProgress]], None] | None = None,
+        progress_period_s: float = 0.2,
+    ) -> dict[int, VehicleUploadResult]:
         """Upload every vehicle's mission concurrently, one links result each; with options.start_item, make
         it current and switch to AUTO. on_progress is called periodically with every vehicle's progress.
 

@@ -80,8 +80,10 @@ def _fix_of(view: VehicleView) -> _Fix:
     always comes with a heading: the LiveStateError is for a view that breaks that."""
     track_deg = view.track_deg
     if view.lat_deg is None or view.lon_deg is None or track_deg is None or view.pose_utc_s is None:
-        raise LiveStateError(f"cannot plan from live telemetry: no position with vehicle time from vehicle "
-                             f"{view.system_id}", missing=(view.system_id,))
+        raise LiveStateError(
+            f"cannot plan from live telemetry: no position with vehicle time from vehicle {view.system_id}",
+            missing=(view.system_id,),
+        )
     return _Fix(view.lat_deg, view.lon_deg, track_deg, view.pose_utc_s)
 
 
@@ -89,37 +91,46 @@ def _local_position(frame: LocalFrame, fix: _Fix, label: str) -> tuple[float, fl
     try:
         local = frame.point_to_local(GeodeticPoint(fix.lat_deg, fix.lon_deg))
     except GeodesyError as error:
-        raise FarFromOriginError(f"{label}: {error} (pass `origin` in the request or set RECOVERY_ORIGIN_*)") \
-            from error
+        raise FarFromOriginError(f"{label}: {error} (pass `origin` in the request or set RECOVERY_ORIGIN_*)") from error
     return float(local.east_m), float(local.north_m)
 
 
-def _check_fresh(system_ids: list[int], vehicles: Mapping[int, VehicleView], stale_after_s: float,
-                 labels: Mapping[int, str]) -> None:
-    missing = tuple(sid for sid in system_ids if sid not in vehicles or not vehicles[sid].has_pose
-                    or vehicles[sid].pose_utc_s is None)
+def _check_fresh(
+    system_ids: list[int], vehicles: Mapping[int, VehicleView], stale_after_s: float, labels: Mapping[int, str]
+) -> None:
+    missing = tuple(
+        sid
+        for sid in system_ids
+        if sid not in vehicles or not vehicles[sid].has_pose or vehicles[sid].pose_utc_s is None
+    )
     stale = tuple(sid for sid in system_ids if sid not in missing and vehicles[sid].age_s > stale_after_s)
     if not missing and not stale:
         return
     parts = []
     if missing:
-        parts.append("no position with vehicle time (GLOBAL_POSITION_INT and SYSTEM_TIME) from "
-                     + ", ".join(labels.get(sid, f"UAV {sid}") for sid in missing))
+        parts.append(
+            "no position with vehicle time (GLOBAL_POSITION_INT and SYSTEM_TIME) from "
+            + ", ".join(labels.get(sid, f"UAV {sid}") for sid in missing)
+        )
     if stale:
-        parts.append(f"telemetry older than {stale_after_s:g} s from "
-                     + ", ".join(f"{labels.get(sid, f'UAV {sid}')} ({vehicles[sid].age_s:.1f} s)" for sid in stale))
+        parts.append(
+            f"telemetry older than {stale_after_s:g} s from "
+            + ", ".join(f"{labels.get(sid, f'UAV {sid}')} ({vehicles[sid].age_s:.1f} s)" for sid in stale)
+        )
     raise LiveStateError("cannot plan from live telemetry: " + "; ".join(parts), missing, stale)
 
 
-def predict_straight(east_m: float, north_m: float, heading_deg: float, speed_m_s: float,
-                     dt_s: float) -> tuple[float, float]:
+def predict_straight(
+    east_m: float, north_m: float, heading_deg: float, speed_m_s: float, dt_s: float
+) -> tuple[float, float]:
     """Position after holding the course for dt_s."""
     heading_rad = compass_deg_to_math_rad(heading_deg)
     return (east_m + speed_m_s * dt_s * math.cos(heading_rad), north_m + speed_m_s * dt_s * math.sin(heading_rad))
 
 
-def checked_uav_ids(request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int,
-                    stale_after_s: float) -> list[int]:
+def checked_uav_ids(
+    request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int, stale_after_s: float
+) -> list[int]:
     """The UAVs to plan for, once their and the mother's telemetry is known fresh (else LiveStateError).
 
     Named UAVs must all be fresh. Without names, every UAV heard and not stale is planned: a stale vehicle
@@ -128,12 +139,16 @@ def checked_uav_ids(request: LivePlanRequest, vehicles: Mapping[int, VehicleView
     if request.uav_ids is not None:
         uav_ids = sorted(set(request.uav_ids))
     else:
-        uav_ids = sorted(sid for sid, view in vehicles.items()
-                         if view.role == ROLE_UAV and _plannable(view, stale_after_s))
+        uav_ids = sorted(
+            sid for sid, view in vehicles.items() if view.role == ROLE_UAV and _plannable(view, stale_after_s)
+        )
     if not uav_ids:
         stale = stale_uav_ids(vehicles, stale_after_s)
-        heard = (f"every UAV heard is stale ({', '.join(f'UAV {sid}' for sid in stale)})" if stale
-                 else "no UAV has been heard (no HEARTBEAT yet)")
+        heard = (
+            f"every UAV heard is stale ({', '.join(f'UAV {sid}' for sid in stale)})"
+            if stale
+            else "no UAV has been heard (no HEARTBEAT yet)"
+        )
         raise LiveStateError(f"cannot plan from live telemetry: {heard}", stale=stale)
     labels = {mother_system_id: f"mother {mother_system_id}"}
     _check_fresh([*uav_ids, mother_system_id], vehicles, stale_after_s, labels)
@@ -148,13 +163,21 @@ def _plannable(view: VehicleView, stale_after_s: float) -> bool:
 def stale_uav_ids(vehicles: Mapping[int, VehicleView], stale_after_s: float) -> tuple[int, ...]:
     """UAVs heard and not yet expired, but stale or without a position: left out of plans that do not name
     them."""
-    return tuple(sorted(sid for sid, view in vehicles.items()
-                        if view.role == ROLE_UAV and not _plannable(view, stale_after_s)))
+    return tuple(
+        sorted(sid for sid, view in vehicles.items() if view.role == ROLE_UAV and not _plannable(view, stale_after_s))
+    )
 
 
-def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int,
-                        mother_route: Path, route_speed_m_s: float | None, default_origin: OriginModel,
-                        default_lead_time_s: float, stale_after_s: float) -> LiveScenario:
+def build_live_scenario(
+    request: LivePlanRequest,
+    vehicles: Mapping[int, VehicleView],
+    mother_system_id: int,
+    mother_route: Path,
+    route_speed_m_s: float | None,
+    default_origin: OriginModel,
+    default_lead_time_s: float,
+    stale_after_s: float,
+) -> LiveScenario:
     """The scenario at the epoch. Raises LiveStateError (409: which vehicles) or RouteTrackingError."""
     uav_ids = checked_uav_ids(request, vehicles, mother_system_id, stale_after_s)
     origin = request.origin or default_origin
@@ -168,14 +191,18 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
     mother_east, mother_north = _local_position(frame, mother_fix, f"mother {mother_system_id}")
     mother_speed_m_s = request.mother_speed_m_s or route_speed_m_s or mother.ground_speed_m_s
     if not mother_speed_m_s or mother_speed_m_s <= 0:
-        raise LiveStateError(f"mother {mother_system_id} reports no speed and her route gives none: "
-                             "pass mother_speed_m_s", stale=(mother_system_id,))
+        raise LiveStateError(
+            f"mother {mother_system_id} reports no speed and her route gives none: pass mother_speed_m_s",
+            stale=(mother_system_id,),
+        )
     try:
-        position = locate_on_route(mother_route, float(mother_east), float(mother_north),
-                                   compass_deg_to_math_rad(mother_fix.track_deg))
+        position = locate_on_route(
+            mother_route, float(mother_east), float(mother_north), compass_deg_to_math_rad(mother_fix.track_deg)
+        )
         if position.distance_m > MAX_ROUTE_OFFSET_M:
-            raise RouteTrackingError(f"the mother is {position.distance_m:.0f} m from her route; is the "
-                                     "downloaded route the one she flies?")
+            raise RouteTrackingError(
+                f"the mother is {position.distance_m:.0f} m from her route; is the downloaded route the one she flies?"
+            )
         along_epoch_m = position.along_track_m + mother_speed_m_s * (epoch_utc_s - mother_fix.pose_utc_s)
         route_model = path_to_model(route_ahead(mother_route, along_epoch_m))
     except RouteError as error:
@@ -188,25 +215,40 @@ def build_live_scenario(request: LivePlanRequest, vehicles: Mapping[int, Vehicle
         reported_m_s = vehicles[sid].ground_speed_m_s or 0.0
         speed_m_s = reported_m_s if reported_m_s > 1 else request.uav.speed_m_s
         east_m, north_m = predict_straight(east_m, north_m, fix.track_deg, speed_m_s, epoch_utc_s - fix.pose_utc_s)
-        uavs.append(UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=fix.track_deg % 360.0,
-                                  system_id=sid))
+        uavs.append(
+            UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=fix.track_deg % 360.0, system_id=sid)
+        )
     left_out = [sid for sid in stale_uav_ids(vehicles, stale_after_s) if sid not in uav_ids]
     description = f"from live telemetry, {lead_time_s:g} s lead time"
     if left_out:
         description += "; left out, no fresh position: " + ", ".join(
-            f"UAV {sid} ({vehicles[sid].age_s:.1f} s since heard)" for sid in left_out[:50])
+            f"UAV {sid} ({vehicles[sid].age_s:.1f} s since heard)" for sid in left_out[:50]
+        )
     scenario = ScenarioModel(
         name=request.name or f"live plan, epoch {epoch_utc_s:.1f} s UTC",
         description=description,
-        origin=origin, uav=request.uav,
+        origin=origin,
+        uav=request.uav,
         # model_validate checks the path's start and segments as a route's (LocalPoseModel, RouteSegmentModel).
-        mother=MotherModel(speed_m_s=mother_speed_m_s, system_id=mother_system_id,
-                           route=MotherRouteModel.model_validate({"start": route_model.start,
-                                                                  "segments": route_model.segments})),
-        recovery=request.recovery, uavs=uavs, solver=request.solver,
+        mother=MotherModel(
+            speed_m_s=mother_speed_m_s,
+            system_id=mother_system_id,
+            route=MotherRouteModel.model_validate({"start": route_model.start, "segments": route_model.segments}),
+        ),
+        recovery=request.recovery,
+        uavs=uavs,
+        solver=request.solver,
     )
     return LiveScenario(scenario, epoch_utc_s, lead_time_s)
 
 
-__all__ = ["FarFromOriginError", "LiveScenario", "LiveStateError", "RouteTrackingError", "build_live_scenario",
-           "checked_uav_ids", "frame_of", "predict_straight"]
+__all__ = [
+    "FarFromOriginError",
+    "LiveScenario",
+    "LiveStateError",
+    "RouteTrackingError",
+    "build_live_scenario",
+    "checked_uav_ids",
+    "frame_of",
+    "predict_straight",
+]

@@ -96,10 +96,14 @@ def system_id_of(entry: UavPlanModel) -> int:
 
 def _encoding_options(plan: PlanModel, uav_id: int, settings: MissionSettings) -> EncodingOptions:
     try:
-        return EncodingOptions(profile=settings.profile, speed_m_s=plan.uav.speed_m_s,
-                               altitude_m=settings.altitude_m, chord_tolerance_m=settings.chord_tolerance_m,
-                               leading_home_item=settings.leading_home_item,
-                               loiter_radius_step_m=settings.loiter_radius_step_m)
+        return EncodingOptions(
+            profile=settings.profile,
+            speed_m_s=plan.uav.speed_m_s,
+            altitude_m=settings.altitude_m,
+            chord_tolerance_m=settings.chord_tolerance_m,
+            leading_home_item=settings.leading_home_item,
+            loiter_radius_step_m=settings.loiter_radius_step_m,
+        )
     except EncodingError as error:
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
 
@@ -118,12 +122,16 @@ def check_mission_size(plan: PlanModel, uav_id: int, settings: MissionSettings, 
     count = count_items(path, options)
     cap = min(max_items, MAVLINK_MAX_MISSION_ITEMS)
     if count > cap:
-        why = ("RECOVERY_MAX_MISSION_ITEMS" if max_items < MAVLINK_MAX_MISSION_ITEMS
-               else "MAVLink counts mission items in 16 bits")
+        why = (
+            "RECOVERY_MAX_MISSION_ITEMS"
+            if max_items < MAVLINK_MAX_MISSION_ITEMS
+            else "MAVLink counts mission items in 16 bits"
+        )
         raise MissionTooLargeError(
             f"UAV {uav_id}: its mission would hold {count} items with profile '{settings.profile}' and "
             f"chord_tolerance_m {settings.chord_tolerance_m:g}, more than the {cap} allowed ({why}): raise "
-            "chord_tolerance_m, or use profile 'arc' (or 'loiter' for full circles)")
+            "chord_tolerance_m, or use profile 'arc' (or 'loiter' for full circles)"
+        )
     return count
 
 
@@ -135,10 +143,16 @@ def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> Bu
         encoded = encode_path(path, frame_of(plan.origin), options)
     except (EncodingError, GeodesyError) as error:
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
-    return BuiltMission(uav_id=uav_id, system_id=system_id_of(entry), items=encoded.items,
-                        path_length_m=encoded.path_length_m, mission_length_m=encoded.mission_length_m,
-                        profile=encoded.profile, chord_tolerance_m=encoded.chord_tolerance_m,
-                        cruise_speed_m_s=plan.uav.speed_m_s)
+    return BuiltMission(
+        uav_id=uav_id,
+        system_id=system_id_of(entry),
+        items=encoded.items,
+        path_length_m=encoded.path_length_m,
+        mission_length_m=encoded.mission_length_m,
+        profile=encoded.profile,
+        chord_tolerance_m=encoded.chord_tolerance_m,
+        cruise_speed_m_s=plan.uav.speed_m_s,
+    )
 
 
 def mission_text(mission: BuiltMission, file_format: str) -> str:
@@ -149,14 +163,26 @@ def mission_text(mission: BuiltMission, file_format: str) -> str:
     if file_format == "wpl":
         return write_wpl_text(mission.items)
     document = {
-        "uav": mission.uav_id, "system_id": mission.system_id, "profile": mission.profile,
-        "path_length_m": mission.path_length_m, "mission_length_m": mission.mission_length_m,
+        "uav": mission.uav_id,
+        "system_id": mission.system_id,
+        "profile": mission.profile,
+        "path_length_m": mission.path_length_m,
+        "mission_length_m": mission.mission_length_m,
         "length_change_m": mission.mission_length_m - mission.path_length_m,
         "chord_tolerance_m": mission.chord_tolerance_m,
-        "items": [{"seq": seq, "command": item.command, "frame": item.frame, "params": list(item.params()),
-                   "x": item.x, "y": item.y, "z": item.z,
-                   **({"lat_deg": item.lat_deg, "lon_deg": item.lon_deg} if item.is_position else {})}
-                  for seq, item in enumerate(mission.items)],
+        "items": [
+            {
+                "seq": seq,
+                "command": item.command,
+                "frame": item.frame,
+                "params": list(item.params()),
+                "x": item.x,
+                "y": item.y,
+                "z": item.z,
+                **({"lat_deg": item.lat_deg, "lon_deg": item.lon_deg} if item.is_position else {}),
+            }
+            for seq, item in enumerate(mission.items)
+        ],
     }
     return json.dumps(document, indent=2) + "\n"
 
@@ -171,8 +197,14 @@ class MissionBuilder:
         # requests from taking every core away from the event loop.
         self._executor = ThreadPoolExecutor(1, thread_name_prefix="mission-build")
 
-    def _build_all(self, plan: PlanModel, uav_ids: Sequence[int], settings: MissionSettings,
-                   cancelled: threading.Event, file_format: str | None) -> list[tuple[BuiltMission, str | None]]:
+    def _build_all(
+        self,
+        plan: PlanModel,
+        uav_ids: Sequence[int],
+        settings: MissionSettings,
+        cancelled: threading.Event,
+        file_format: str | None,
+    ) -> list[tuple[BuiltMission, str | None]]:
         # Every size first: a request with one oversized mission builds none.
         for uav_id in uav_ids:
             check_mission_size(plan, uav_id, settings, self.max_items)
@@ -184,26 +216,30 @@ class MissionBuilder:
             built.append((mission, mission_text(mission, file_format) if file_format else None))
         return built
 
-    async def _run(self, plan: PlanModel, uav_ids: Sequence[int], settings: MissionSettings,
-                   file_format: str | None) -> list[tuple[BuiltMission, str | None]]:
+    async def _run(
+        self, plan: PlanModel, uav_ids: Sequence[int], settings: MissionSettings, file_format: str | None
+    ) -> list[tuple[BuiltMission, str | None]]:
         cancelled = threading.Event()
-        future = asyncio.get_running_loop().run_in_executor(self._executor, self._build_all, plan, list(uav_ids),
-                                                            settings, cancelled, file_format)
+        future = asyncio.get_running_loop().run_in_executor(
+            self._executor, self._build_all, plan, list(uav_ids), settings, cancelled, file_format
+        )
         try:
             return await asyncio.wait_for(future, self.timeout_s)
         except TimeoutError:
             cancelled.set()  # the thread stops at the next UAV
             raise MissionBuildTimeoutError(
                 f"building {len(uav_ids)} missions took longer than {self.timeout_s:g} s "
-                "(RECOVERY_MISSION_BUILD_TIMEOUT_S): raise chord_tolerance_m, or upload fewer UAVs at once") from None
+                "(RECOVERY_MISSION_BUILD_TIMEOUT_S): raise chord_tolerance_m, or upload fewer UAVs at once"
+            ) from None
 
     async def build(self, plan: PlanModel, uav_ids: Sequence[int], settings: MissionSettings) -> list[BuiltMission]:
         """The UAVs' missions, in order. MissionBuildError (404), MissionTooLargeError or MissionEncodingError
         (422), MissionBuildTimeoutError (504)."""
         return [mission for mission, _ in await self._run(plan, uav_ids, settings, None)]
 
-    async def text(self, plan: PlanModel, uav_id: int, settings: MissionSettings,
-                   file_format: str) -> tuple[BuiltMission, str]:
+    async def text(
+        self, plan: PlanModel, uav_id: int, settings: MissionSettings, file_format: str
+    ) -> tuple[BuiltMission, str]:
         """One UAV's mission and its file text, both made off the event loop."""
         ((mission, text),) = await self._run(plan, [uav_id], settings, file_format)
         assert text is not None  # _build_all writes the text of every mission when given a format

@@ -54,6 +54,7 @@ SOLVER_LIMITS: dict[str, float] = {"generations": 20_000, "population": 2_000}
 PARENT_CHECK_PERIOD_S = 0.5
 _PR_SET_PDEATHSIG = 1
 
+
 class PlanningError(ServiceError, ValueError):
     """The scenario cannot be planned (a value the planner rejects, or a deliberate refusal): 422.
 
@@ -90,8 +91,11 @@ def check_solver_limits(solver: SolverModel, limits: dict[str, float] | None = N
     """PlanningError (422, naming the field) for solver settings beyond `limits` (field name -> largest value;
     default SOLVER_LIMITS)."""
     limits = limits or SOLVER_LIMITS
-    issues = tuple(FieldIssue(f"solver.{name}", f"must be at most {limit}, got {getattr(solver, name)}")
-                   for name, limit in limits.items() if getattr(solver, name) > limit)
+    issues = tuple(
+        FieldIssue(f"solver.{name}", f"must be at most {limit}, got {getattr(solver, name)}")
+        for name, limit in limits.items()
+        if getattr(solver, name) > limit
+    )
     if issues:
         raise PlanningError("solver settings beyond the service's limits", issues)
 
@@ -103,8 +107,10 @@ class PlanningOutcome:
     issues: tuple[tuple[str, str], ...] = ()  # (field, message)
 
 
-OUT_OF_MEMORY_MESSAGE = ("the plan needed more memory than a planner process may use (RECOVERY_PLANNER_MEMORY_MB); "
-                         "plan fewer UAVs, a shorter route or a coarser recovery.sample_spacing_m")
+OUT_OF_MEMORY_MESSAGE = (
+    "the plan needed more memory than a planner process may use (RECOVERY_PLANNER_MEMORY_MB); "
+    "plan fewer UAVs, a shorter route or a coarser recovery.sample_spacing_m"
+)
 
 
 def plan_document(scenario_document: JsonObject, limits: PlannerLimits | None = None) -> PlanningOutcome:
@@ -172,8 +178,9 @@ def worker_initializer(memory_limit_bytes: int | None, parent_pid: int) -> None:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if os.getppid() != parent_pid:
         os._exit(1)  # the service died before the death signal was armed
-    threading.Thread(target=_exit_when_orphaned, args=(parent_pid, PARENT_CHECK_PERIOD_S),
-                     name="parent-watchdog", daemon=True).start()
+    threading.Thread(
+        target=_exit_when_orphaned, args=(parent_pid, PARENT_CHECK_PERIOD_S), name="parent-watchdog", daemon=True
+    ).start()
 
 
 def memory_limit_of_this_process() -> int | None:
@@ -185,9 +192,15 @@ def memory_limit_of_this_process() -> int | None:
 
 
 class PlanningService:
-    def __init__(self, executor_kind: str = "process", workers: int = 2, timeout_s: float = 120.0,
-                 work: Callable[[JsonObject, PlannerLimits], PlanningOutcome] | None = None,
-                 limits: PlannerLimits | None = None, memory_limit_mb: int = 0):
+    def __init__(
+        self,
+        executor_kind: str = "process",
+        workers: int = 2,
+        timeout_s: float = 120.0,
+        work: Callable[[JsonObject, PlannerLimits], PlanningOutcome] | None = None,
+        limits: PlannerLimits | None = None,
+        memory_limit_mb: int = 0,
+    ):
         self._executor_kind = executor_kind
         self._workers = workers
         self._timeout_s = timeout_s
@@ -202,9 +215,12 @@ class PlanningService:
         if self._executor_kind != "process":
             return ThreadPoolExecutor(self._workers, thread_name_prefix="planner")
         # spawn, not fork: the service has MAVLink reader threads, which must not be forked mid-lock.
-        executor = ProcessPoolExecutor(self._workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=worker_initializer,
-                                       initargs=(self._memory_limit_bytes, os.getpid()))
+        executor = ProcessPoolExecutor(
+            self._workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=worker_initializer,
+            initargs=(self._memory_limit_bytes, os.getpid()),
+        )
         # Start the workers now (in the background), so the first plan does not pay for their start-up out
         # of its lead time.
         for _ in range(self._workers):
@@ -228,19 +244,24 @@ class PlanningService:
         try:
             outcome = await asyncio.wait_for(
                 loop.run_in_executor(executor, self._work, scenario.model_dump(mode="json"), self._limits),
-                self._timeout_s)
+                self._timeout_s,
+            )
         except TimeoutError:
             log.warning("a plan took longer than %g s: its worker pool is replaced", self._timeout_s)
             self._replace_executor(executor)
-            raise PlanTimeoutError(f"planning took longer than {self._timeout_s:g} s (RECOVERY_PLAN_TIMEOUT_S) "
-                                   "and was stopped: lower solver.generations or solver.population, or "
-                                   "plan fewer UAVs") from None
+            raise PlanTimeoutError(
+                f"planning took longer than {self._timeout_s:g} s (RECOVERY_PLAN_TIMEOUT_S) "
+                "and was stopped: lower solver.generations or solver.population, or "
+                "plan fewer UAVs"
+            ) from None
         except BrokenProcessPool as error:
             log.error("the planner pool broke (%s): replacing it", error)
             self._replace_executor(executor)
-            raise PlannerUnavailableError("the planner workers stopped (a worker died or was stopped after "
-                                          "another plan's timeout); they have been restarted: retry the "
-                                          "request") from error
+            raise PlannerUnavailableError(
+                "the planner workers stopped (a worker died or was stopped after "
+                "another plan's timeout); they have been restarted: retry the "
+                "request"
+            ) from error
         if outcome.plan is None:
             issues = tuple(FieldIssue(field, message) for field, message in outcome.issues)
             raise PlanningError(outcome.error, issues)

@@ -39,8 +39,10 @@ class PlanNotStoredError(StoreError):
     """The plan was computed, but the store refused it: 503, with the record in the answer."""
 
     def __init__(self, record: PlanRecord, cause: StoreError):
-        super().__init__(f"plan {record.id} was computed but could not be stored, so it is not kept: {cause}. "
-                         "The whole plan record is in detail.record; retry once the database is writable")
+        super().__init__(
+            f"plan {record.id} was computed but could not be stored, so it is not kept: {cause}. "
+            "The whole plan record is in detail.record; retry once the database is writable"
+        )
         self.record = record
 
     def message(self) -> str:
@@ -56,13 +58,18 @@ class StoredRecordError(ServiceError, ValueError):
     http_status = 409
 
     def __init__(self, plan_id: str, issues: list[FieldIssue]):
-        super().__init__(f"plan {plan_id} was stored by an earlier version with values this version refuses ("
-                         + "; ".join(str(issue) for issue in issues[:5]) + "): plan it again")
+        super().__init__(
+            f"plan {plan_id} was stored by an earlier version with values this version refuses ("
+            + "; ".join(str(issue) for issue in issues[:5])
+            + "): plan it again"
+        )
         self.issues = issues
 
     def detail(self) -> object:
-        return {"kind": self.kind, "issues": [{"field": issue.field, "message": issue.message}
-                                              for issue in self.issues]}
+        return {
+            "kind": self.kind,
+            "issues": [{"field": issue.field, "message": issue.message} for issue in self.issues],
+        }
 
 
 def default_origin(settings: Settings) -> OriginModel:
@@ -70,30 +77,50 @@ def default_origin(settings: Settings) -> OriginModel:
 
 
 class PlanService:
-    def __init__(self, settings: Settings, store: Store, planning: PlanningService, link: VehicleLink,
-                 routes: MotherRouteService):
+    def __init__(
+        self, settings: Settings, store: Store, planning: PlanningService, link: VehicleLink, routes: MotherRouteService
+    ):
         self._settings = settings
         self._store = store
         self._planning = planning
         self._link = link
         self._routes = routes
 
-    async def _save(self, source: PlanSource, scenario: ScenarioModel, plan: PlanModel, epoch_utc_s: float | None,
-                    lead_time_s: float | None) -> PlanRecord:
-        record = PlanRecord(id=uuid.uuid4().hex[:12], source=source, created_utc_s=time.time(),
-                            epoch_utc_s=epoch_utc_s, lead_time_s=lead_time_s, scenario=scenario, plan=plan)
+    async def _save(
+        self,
+        source: PlanSource,
+        scenario: ScenarioModel,
+        plan: PlanModel,
+        epoch_utc_s: float | None,
+        lead_time_s: float | None,
+    ) -> PlanRecord:
+        record = PlanRecord(
+            id=uuid.uuid4().hex[:12],
+            source=source,
+            created_utc_s=time.time(),
+            epoch_utc_s=epoch_utc_s,
+            lead_time_s=lead_time_s,
+            scenario=scenario,
+            plan=plan,
+        )
         try:
-            await anyio.to_thread.run_sync(self._store.save_plan, record.id, record.created_utc_s,
-                                           record.model_dump(mode="json"))
+            await anyio.to_thread.run_sync(
+                self._store.save_plan, record.id, record.created_utc_s, record.model_dump(mode="json")
+            )
         except StoreError as error:
             raise PlanNotStoredError(record, error) from error
         return record
 
     def _check_solver(self, scenario_solver: SolverModel) -> None:
         settings = self._settings
-        check_solver_limits(scenario_solver, {"generations": settings.max_generations,
-                                              "population": settings.max_population,
-                                              "time_limit_s": settings.max_solver_time_limit_s})
+        check_solver_limits(
+            scenario_solver,
+            {
+                "generations": settings.max_generations,
+                "population": settings.max_population,
+                "time_limit_s": settings.max_solver_time_limit_s,
+            },
+        )
 
     async def create_from_scenario(self, scenario: ScenarioModel) -> PlanRecord:
         self._check_solver(scenario.solver)
@@ -110,15 +137,20 @@ class PlanService:
         fallback_origin = default_origin(settings)
         route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin), request.refresh_route)
         try:
-            live = build_live_scenario(request=request, vehicles=self._link.vehicles(),
-                                       mother_system_id=settings.mother_system_id, mother_route=route.path,
-                                       route_speed_m_s=route.speed_m_s, default_origin=fallback_origin,
-                                       default_lead_time_s=settings.lead_time_s, stale_after_s=settings.stale_after_s)
+            live = build_live_scenario(
+                request=request,
+                vehicles=self._link.vehicles(),
+                mother_system_id=settings.mother_system_id,
+                mother_route=route.path,
+                route_speed_m_s=route.speed_m_s,
+                default_origin=fallback_origin,
+                default_lead_time_s=settings.lead_time_s,
+                stale_after_s=settings.stale_after_s,
+            )
         except ValidationError as error:
             # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):
             # the fields are named as in a scenario.
-            raise PlanningError("the live state is not a plannable scenario",
-                                tuple(validation_issues(error))) from None
+            raise PlanningError("the live state is not a plannable scenario", tuple(validation_issues(error))) from None
         plan = await self._planning.plan(live.scenario)
         return await self._save("live", live.scenario, plan, live.epoch_utc_s, live.lead_time_s)
 

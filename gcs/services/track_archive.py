@@ -25,8 +25,14 @@ _FORGET_EVERY = 60
 
 
 class TrackArchive:
-    def __init__(self, recorder: TrackRecorder, store: Store, system_ids: Callable[[], Iterable[int]],
-                 retention_s: float, period_s: float = DEFAULT_PERIOD_S):
+    def __init__(
+        self,
+        recorder: TrackRecorder,
+        store: Store,
+        system_ids: Callable[[], Iterable[int]],
+        retention_s: float,
+        period_s: float = DEFAULT_PERIOD_S,
+    ):
         self._recorder = recorder
         self._store = store
         self._system_ids = system_ids
@@ -71,14 +77,15 @@ class TrackArchive:
             after = saved_until.get(system_id, -math.inf)
             fresh = self._recorder.track_after(system_id, after)
             if fresh:
-                rows.extend((system_id, s.utc_s, s.lat_deg, s.lon_deg, s.heading_deg, s.ground_speed_m_s)
-                            for s in fresh)
+                rows.extend(
+                    (system_id, s.utc_s, s.lat_deg, s.lon_deg, s.heading_deg, s.ground_speed_m_s) for s in fresh
+                )
                 saved_until[system_id] = fresh[-1].utc_s
                 newest_utc_s = max(newest_utc_s, fresh[-1].utc_s)
         self._store.save_track_samples(rows)
         self._saved_until_utc_s = saved_until
         captures = self._recorder.captures()
-        self._store.save_captures((c.system_id, c.utc_s, c.text) for c in captures[self._captures_saved:])
+        self._store.save_captures((c.system_id, c.utc_s, c.text) for c in captures[self._captures_saved :])
         self._captures_saved = len(captures)
         self._copies += 1
         if self._copies % _FORGET_EVERY == 0 and math.isfinite(newest_utc_s):

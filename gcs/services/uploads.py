@@ -44,8 +44,10 @@ log = logging.getLogger(__name__)
 
 DEFAULT_SHUTDOWN_TIMEOUT_S = 10.0
 SHUTDOWN_REASON = "the service shut down before this vehicle's upload finished"
-INTERRUPTED_REASON = ("the service stopped (a crash or a kill) while this vehicle's upload ran: what the vehicle "
-                      "holds is unknown; upload the plan again")
+INTERRUPTED_REASON = (
+    "the service stopped (a crash or a kill) while this vehicle's upload ran: what the vehicle "
+    "holds is unknown; upload the plan again"
+)
 # Progress is written to the store at most this often while an upload runs.
 PROGRESS_SAVE_PERIOD_S = 1.0
 
@@ -59,13 +61,20 @@ class UploadConflictError(ServiceError, RuntimeError):
 def upload_options(request: UploadRequest) -> UploadOptions:
     """How the request's missions are sent: started or not (links picks the first item after a leading home
     item), and verified as encoded (the home placeholder, the loiter radius step)."""
-    return UploadOptions.starting(request.start, leading_home_item=request.leading_home_item,
-                                  loiter_radius_step_m=request.loiter_radius_step_m)
+    return UploadOptions.starting(
+        request.start, leading_home_item=request.leading_home_item, loiter_radius_step_m=request.loiter_radius_step_m
+    )
 
 
 class UploadService:
-    def __init__(self, link: VehicleLink, store: Store, default_altitude_m: float,
-                 shutdown_timeout_s: float = DEFAULT_SHUTDOWN_TIMEOUT_S, builder: MissionBuilder | None = None):
+    def __init__(
+        self,
+        link: VehicleLink,
+        store: Store,
+        default_altitude_m: float,
+        shutdown_timeout_s: float = DEFAULT_SHUTDOWN_TIMEOUT_S,
+        builder: MissionBuilder | None = None,
+    ):
         self._link = link
         self._store = store
         self._builder = builder or MissionBuilder()
@@ -87,16 +96,20 @@ class UploadService:
         plan = record.plan
         uav_ids = request.uav_ids if request.uav_ids is not None else [u.id for u in plan.uavs if u.recovered]
         altitude_m = request.altitude_m if request.altitude_m is not None else self._default_altitude_m
-        settings = MissionSettings(profile=request.profile, altitude_m=altitude_m,
-                                   leading_home_item=request.leading_home_item,
-                                   chord_tolerance_m=request.chord_tolerance_m,
-                                   loiter_radius_step_m=request.loiter_radius_step_m)
+        settings = MissionSettings(
+            profile=request.profile,
+            altitude_m=altitude_m,
+            leading_home_item=request.leading_home_item,
+            chord_tolerance_m=request.chord_tolerance_m,
+            loiter_radius_step_m=request.loiter_radius_step_m,
+        )
         # A UAV id doubles as its system id when none is given, and ids go far beyond MAVLink's one byte.
         unaddressable = [uav_id for uav_id in uav_ids if not 1 <= system_id_of(uav_plan(plan, uav_id)) <= 255]
         if unaddressable:
             raise MissionEncodingError(
                 f"no MAVLink system id (1 to 255) for UAV ids {', '.join(map(str, unaddressable))}: a UAV id is "
-                "its system id unless uavs[i].system_id is given, so give those UAVs one in the scenario")
+                "its system id unless uavs[i].system_id is given, so give those UAVs one in the scenario"
+            )
         built = await self._builder.build(plan, uav_ids, settings)
         return {mission.system_id: mission for mission in built}
 
@@ -105,12 +118,13 @@ class UploadService:
         recovered = []
         for document in self._store.uploads_in_state("running"):
             record = UploadRecord.model_validate(document)
-            vehicles = [v.model_copy(update=dict(ok=False, reason=INTERRUPTED_REASON)) if v.ok is None else v
-                        for v in record.vehicles]
+            vehicles = [
+                v.model_copy(update=dict(ok=False, reason=INTERRUPTED_REASON)) if v.ok is None else v
+                for v in record.vehicles
+            ]
             interrupted = record.model_copy(update=dict(state="interrupted", vehicles=vehicles))
             self._store.save_upload(record.plan_id, time.time(), interrupted.model_dump(mode="json"))
-            log.warning("plan %s: its upload was cut short by a crash or kill; recorded as interrupted",
-                        record.plan_id)
+            log.warning("plan %s: its upload was cut short by a crash or kill; recorded as interrupted", record.plan_id)
             recovered.append(record.plan_id)
         return recovered
 
@@ -118,10 +132,21 @@ class UploadService:
         self._link.require_connection()  # fail at once (LinkUnavailableError) rather than per vehicle
         missions = await self.missions_for(record, request)
         initial = UploadRecord(
-            plan_id=record.id, state="running", profile=request.profile, start=request.start,
+            plan_id=record.id,
+            state="running",
+            profile=request.profile,
+            start=request.start,
             started_utc_s=time.time(),
-            vehicles=[VehicleUploadStatus(uav_id=missions[sid].uav_id, system_id=sid, step=UploadStep.WAITING,
-                                          items_total=len(missions[sid].items)) for sid in sorted(missions)])
+            vehicles=[
+                VehicleUploadStatus(
+                    uav_id=missions[sid].uav_id,
+                    system_id=sid,
+                    step=UploadStep.WAITING,
+                    items_total=len(missions[sid].items),
+                )
+                for sid in sorted(missions)
+            ],
+        )
         with self._lock:
             self._claim(record.id, missions)
             self._running[record.id] = initial
@@ -129,13 +154,13 @@ class UploadService:
         self._writers[record.id] = _ProgressWriter(self._store, record.id)
         try:
             # Recorded before the first MAVLink byte: a crash from here on leaves a record to mark interrupted.
-            await anyio.to_thread.run_sync(self._store.save_upload, record.id, time.time(),
-                                           initial.model_dump(mode="json"))
+            await anyio.to_thread.run_sync(
+                self._store.save_upload, record.id, time.time(), initial.model_dump(mode="json")
+            )
         except StoreError as error:
             self._release(record.id, missions)
             self._writers.pop(record.id, None)
-            raise StoreError(f"the upload was not started, because its record could not be stored: {error}") \
-                from error
+            raise StoreError(f"the upload was not started, because its record could not be stored: {error}") from error
         task = asyncio.create_task(self._run(record, request, {sid: m.items for sid, m in missions.items()}))
         self._tasks[task] = record.id
         task.add_done_callback(lambda done: self._tasks.pop(done, None))
@@ -148,14 +173,16 @@ class UploadService:
         if self._closing:
             raise LinkUnavailableError("the service is shutting down: no new uploads")
         if plan_id in self._running:
-            raise UploadConflictError(f"an upload of plan {plan_id} is already running: see GET "
-                                      f"/plans/{plan_id}/upload")
+            raise UploadConflictError(
+                f"an upload of plan {plan_id} is already running: see GET /plans/{plan_id}/upload"
+            )
         busy = sorted(sid for sid in missions if sid in self._busy_systems)
         if busy:
             holders = sorted({self._busy_systems[sid] for sid in busy})
             raise UploadConflictError(
                 f"UAV system ids {', '.join(map(str, busy))} have a mission transfer in progress (plan "
-                f"{', '.join(holders)}): wait for it to finish (GET /plans/{holders[0]}/upload)")
+                f"{', '.join(holders)}): wait for it to finish (GET /plans/{holders[0]}/upload)"
+            )
         for sid in missions:
             self._busy_systems[sid] = plan_id
 
@@ -166,8 +193,9 @@ class UploadService:
                 if self._busy_systems.get(sid) == plan_id:
                     del self._busy_systems[sid]
 
-    async def _run(self, record: PlanRecord, request: UploadRequest,
-                   missions: dict[int, tuple[MissionItem, ...]]) -> UploadRecord:
+    async def _run(
+        self, record: PlanRecord, request: UploadRequest, missions: dict[int, tuple[MissionItem, ...]]
+    ) -> UploadRecord:
         writer = self._writers[record.id]
 
         def on_progress(progress: dict[int, VehicleProgress]) -> None:
@@ -176,10 +204,18 @@ class UploadService:
                 current = self._running.get(record.id)
                 if current is None:
                     return
-                vehicles = [v.model_copy(update=dict(step=progress[v.system_id].step,
-                                                     items_done=progress[v.system_id].items_done,
-                                                     attempts=progress[v.system_id].attempt))
-                            if v.system_id in progress else v for v in current.vehicles]
+                vehicles = [
+                    v.model_copy(
+                        update=dict(
+                            step=progress[v.system_id].step,
+                            items_done=progress[v.system_id].items_done,
+                            attempts=progress[v.system_id].attempt,
+                        )
+                    )
+                    if v.system_id in progress
+                    else v
+                    for v in current.vehicles
+                ]
                 current = current.model_copy(update={"vehicles": vehicles})
                 self._running[record.id] = current
             writer.save_progress(current)
@@ -187,14 +223,16 @@ class UploadService:
         try:
             finished_utc_s: dict[int, float | None] = {}
             try:
-                results = await anyio.to_thread.run_sync(self._link.upload, missions, upload_options(request),
-                                                         on_progress)
+                results = await anyio.to_thread.run_sync(
+                    self._link.upload, missions, upload_options(request), on_progress
+                )
                 # The vehicles' clocks as their uploads end: whether each finished after the plan's epoch.
                 finished_utc_s = {sid: self._link.recorder.vehicle_now_utc_s(sid) for sid in results}
             except Exception as error:  # the link failed as a whole: every vehicle fails with its reason
                 log.exception("plan %s: the upload failed as a whole", record.id)
-                results = {sid: _failed(sid, len(items), f"{type(error).__name__}: {error}")
-                           for sid, items in missions.items()}
+                results = {
+                    sid: _failed(sid, len(items), f"{type(error).__name__}: {error}") for sid, items in missions.items()
+                }
             final = self._final_record(record, results, finished_utc_s)
             await anyio.to_thread.run_sync(writer.finish)
             await self._persist(final)
@@ -205,30 +243,45 @@ class UploadService:
 
     async def _persist(self, final: UploadRecord) -> None:
         try:
-            await anyio.to_thread.run_sync(self._store.save_upload, final.plan_id, time.time(),
-                                           final.model_dump(mode="json"))
+            await anyio.to_thread.run_sync(
+                self._store.save_upload, final.plan_id, time.time(), final.model_dump(mode="json")
+            )
         except Exception:
-            log.exception("plan %s: the upload result could not be stored; it is kept in memory until a restart",
-                          final.plan_id)
+            log.exception(
+                "plan %s: the upload result could not be stored; it is kept in memory until a restart", final.plan_id
+            )
             with self._lock:
                 self._unsaved[final.plan_id] = final
 
-    def _final_record(self, record: PlanRecord, results: dict[int, VehicleUploadResult],
-                      finished_utc_s: dict[int, float | None]) -> UploadRecord:
+    def _final_record(
+        self, record: PlanRecord, results: dict[int, VehicleUploadResult], finished_utc_s: dict[int, float | None]
+    ) -> UploadRecord:
         with self._lock:
             current = self._running[record.id]
         vehicles = []
         for status in current.vehicles:
-            result = results.get(status.system_id) or _failed(status.system_id, status.items_total,
-                                                              "no result was reported for this vehicle")
+            result = results.get(status.system_id) or _failed(
+                status.system_id, status.items_total, "no result was reported for this vehicle"
+            )
             finished_s = finished_utc_s.get(status.system_id)
             late = None
             if record.epoch_utc_s is not None and finished_s is not None:
                 late = finished_s > record.epoch_utc_s
-            vehicles.append(status.model_copy(update=dict(
-                step=result.step, ok=result.ok, reason=result.reason, attempts=result.attempts,
-                items_done=result.items if result.ok else status.items_done, verified=result.verified,
-                started=result.started, duration_s=result.duration_s, late=late)))
+            vehicles.append(
+                status.model_copy(
+                    update=dict(
+                        step=result.step,
+                        ok=result.ok,
+                        reason=result.reason,
+                        attempts=result.attempts,
+                        items_done=result.items if result.ok else status.items_done,
+                        verified=result.verified,
+                        started=result.started,
+                        duration_s=result.duration_s,
+                        late=late,
+                    )
+                )
+            )
         good = sum(1 for v in vehicles if v.ok)
         state = "done" if good == len(vehicles) else ("failed" if good == 0 else "partial")
         return current.model_copy(update=dict(state=state, finished_utc_s=time.time(), vehicles=vehicles))
@@ -254,8 +307,11 @@ class UploadService:
             plan_id = self._tasks.get(task)
             with self._lock:
                 current = self._running.get(plan_id) if plan_id else None
-            log.warning("plan %s: upload still running after %.0f s at shutdown; recorded as failed", plan_id,
-                        self._shutdown_timeout_s)
+            log.warning(
+                "plan %s: upload still running after %.0f s at shutdown; recorded as failed",
+                plan_id,
+                self._shutdown_timeout_s,
+            )
             if plan_id is not None and current is not None:
                 writer = self._writers.get(plan_id)
                 if writer is not None:
@@ -288,8 +344,11 @@ class _ProgressWriter:
             try:
                 self._store.save_upload(self._plan_id, time.time(), current.model_dump(mode="json"))
             except StoreError:
-                log.warning("plan %s: upload progress could not be stored (the final record will be tried)",
-                            self._plan_id, exc_info=True)
+                log.warning(
+                    "plan %s: upload progress could not be stored (the final record will be tried)",
+                    self._plan_id,
+                    exc_info=True,
+                )
 
     def finish(self) -> None:
         with self._lock:

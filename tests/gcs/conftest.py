@@ -29,8 +29,10 @@ def hand_made_scenario_data() -> dict:
         "name": "hand-made",
         "mother": {
             "speed_m_s": 150.0,
-            "route": {"start": {"east_m": 0.0, "north_m": 0.0, "heading_deg": 90.0},
-                      "segments": [{"kind": "line", "length_m": 300000.0}]},
+            "route": {
+                "start": {"east_m": 0.0, "north_m": 0.0, "heading_deg": 90.0},
+                "segments": [{"kind": "line", "length_m": 300000.0}],
+            },
             "system_id": 200,
         },
         "uavs": [
@@ -55,15 +57,32 @@ def hand_made_plan(min_separation_m: float = 4000.0) -> RecoveryPlan:
     east = 0.0  # planner heading of east, CCW from east
     path_1 = Path(Pose(20000.0, 0.0, east), (Segment.line(100.0 * UAV1_RECOVERY_S),))
     line_2 = 100.0 * UAV2_RECOVERY_S - 2000.0 * math.pi
-    path_2 = Path(Pose(80000.0, -4000.0, east),
-                  (Segment.arc(2000.0, math.pi / 2), Segment.arc(2000.0, -math.pi / 2), Segment.line(line_2)))
+    path_2 = Path(
+        Pose(80000.0, -4000.0, east),
+        (Segment.arc(2000.0, math.pi / 2), Segment.arc(2000.0, -math.pi / 2), Segment.line(line_2)),
+    )
     completion_s = UAV2_RECOVERY_S + SERVICE_TIME_S
     uavs = (
-        UavPlan(1, True, (TimeWindow(350.0, 2000.0),), recovery_time_s=UAV1_RECOVERY_S,
-                recovery_pose=Pose(60000.0, 0.0, east), path=path_1, homotopy="dubins", base_word="LSL"),
-        UavPlan(2, True, (TimeWindow(1500.0, 1700.0), TimeWindow(1800.0, 2000.0)),
-                recovery_time_s=UAV2_RECOVERY_S, recovery_pose=Pose(150.0 * UAV2_RECOVERY_S, 0.0, east),
-                path=path_2, homotopy="dubins", base_word="LSR"),
+        UavPlan(
+            1,
+            True,
+            (TimeWindow(350.0, 2000.0),),
+            recovery_time_s=UAV1_RECOVERY_S,
+            recovery_pose=Pose(60000.0, 0.0, east),
+            path=path_1,
+            homotopy="dubins",
+            base_word="LSL",
+        ),
+        UavPlan(
+            2,
+            True,
+            (TimeWindow(1500.0, 1700.0), TimeWindow(1800.0, 2000.0)),
+            recovery_time_s=UAV2_RECOVERY_S,
+            recovery_pose=Pose(150.0 * UAV2_RECOVERY_S, 0.0, east),
+            path=path_2,
+            homotopy="dubins",
+            base_word="LSR",
+        ),
         UavPlan(3, False, (), reason="no recovery window: the mother never comes within reach"),
     )
     return RecoveryPlan(

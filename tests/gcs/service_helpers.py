@@ -13,16 +13,18 @@ from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, VehicleView
 
 
 def settings_for(tmp_path, **overrides) -> Settings:
-    values = dict(database_path=str(tmp_path / "recovery.sqlite3"), planning_executor="thread",
-                  mavlink_urls="", api_token=None)
+    values = dict(
+        database_path=str(tmp_path / "recovery.sqlite3"), planning_executor="thread", mavlink_urls="", api_token=None
+    )
     values.update(overrides)
     return Settings(**values)
 
 
 @contextlib.contextmanager
 def client_for(settings: Settings, headers: dict | None = None, raise_server_exceptions: bool = True):
-    with TestClient(create_app(settings), headers=headers or {},
-                    raise_server_exceptions=raise_server_exceptions) as client:
+    with TestClient(
+        create_app(settings), headers=headers or {}, raise_server_exceptions=raise_server_exceptions
+    ) as client:
         yield client
 
 
@@ -32,15 +34,37 @@ def free_udp_port() -> int:
         return probe.getsockname()[1]
 
 
-def view(system_id: int, role: str = ROLE_UAV, age_s: float = 0.1, has_pose: bool = True, lat_deg: float = 0.0,
-         lon_deg: float = 0.0, heading_deg: float = 90.0, speed_m_s: float = 100.0,
-         pose_utc_s: float | None = 1000.0, course_deg: float | None = None) -> VehicleView:
-    return VehicleView(system_id=system_id, role=role, mode="AUTO", armed=True,
-                       lat_deg=lat_deg if has_pose else None, lon_deg=lon_deg if has_pose else None,
-                       alt_m=100.0 if has_pose else None, heading_deg=heading_deg if has_pose else None,
-                       ground_speed_m_s=speed_m_s if has_pose else None, pose_utc_s=pose_utc_s if has_pose else None,
-                       age_s=age_s, received=10, lost=0, loss_fraction=0.0, mission_current_seq=None,
-                       mission_total_items=None, course_deg=course_deg if has_pose else None)
+def view(
+    system_id: int,
+    role: str = ROLE_UAV,
+    age_s: float = 0.1,
+    has_pose: bool = True,
+    lat_deg: float = 0.0,
+    lon_deg: float = 0.0,
+    heading_deg: float = 90.0,
+    speed_m_s: float = 100.0,
+    pose_utc_s: float | None = 1000.0,
+    course_deg: float | None = None,
+) -> VehicleView:
+    return VehicleView(
+        system_id=system_id,
+        role=role,
+        mode="AUTO",
+        armed=True,
+        lat_deg=lat_deg if has_pose else None,
+        lon_deg=lon_deg if has_pose else None,
+        alt_m=100.0 if has_pose else None,
+        heading_deg=heading_deg if has_pose else None,
+        ground_speed_m_s=speed_m_s if has_pose else None,
+        pose_utc_s=pose_utc_s if has_pose else None,
+        age_s=age_s,
+        received=10,
+        lost=0,
+        loss_fraction=0.0,
+        mission_current_seq=None,
+        mission_total_items=None,
+        course_deg=course_deg if has_pose else None,
+    )
 
 
 __all__ = ["ROLE_MOTHER", "ROLE_UAV", "client_for", "free_udp_port", "settings_for", "view"]

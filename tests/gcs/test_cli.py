@@ -26,13 +26,13 @@ def _run(capsys, argv):
 
 
 def _case_argv(case) -> list[str]:
-    return case["command"].split()[1:]   # drop the program name "recovery"
+    return case["command"].split()[1:]  # drop the program name "recovery"
 
 
 def _integrate_end(path: dict) -> tuple[float, float, float]:
     """End pose of a path JSON, integrated here from the segments (compass degrees in, out)."""
     east, north = path["start"]["east_m"], path["start"]["north_m"]
-    heading = math.radians(90.0 - path["start"]["heading_deg"])   # CCW from east, for the formulas
+    heading = math.radians(90.0 - path["start"]["heading_deg"])  # CCW from east, for the formulas
     for segment in path["segments"]:
         length = segment["length_m"]
         if segment["kind"] == "line":
@@ -90,8 +90,7 @@ def test_path_of_exact_length_ends_at_goal(capsys, extra_m):
     PathModel.model_validate(path)
     assert sum(segment["length_m"] for segment in path["segments"]) == pytest.approx(length_m, abs=1e-3)
     assert path["length_m"] == pytest.approx(length_m, abs=1e-3)
-    assert all(segment.get("radius_m") is None or segment["radius_m"] >= 2000.0 - 1e-6
-               for segment in path["segments"])
+    assert all(segment.get("radius_m") is None or segment["radius_m"] >= 2000.0 - 1e-6 for segment in path["segments"])
     east, north, heading = _integrate_end(path)
     assert math.hypot(east - 12500.0, north - 0.0) < 1e-3
     assert _heading_gap_deg(heading, 45.0) < 1e-6
@@ -110,8 +109,24 @@ def test_path_in_the_coverage_gap_is_exit_2_naming_the_band(capsys):
 
 
 def test_path_shorter_than_dubins_is_exit_2(capsys):
-    code, out, err = _run(capsys, ["path", "--start", "0", "0", "90", "--goal", "5000", "0", "90",
-                                   "--turn-radius-m", "2000", "--length-m", "4000"])
+    code, out, err = _run(
+        capsys,
+        [
+            "path",
+            "--start",
+            "0",
+            "0",
+            "90",
+            "--goal",
+            "5000",
+            "0",
+            "90",
+            "--turn-radius-m",
+            "2000",
+            "--length-m",
+            "4000",
+        ],
+    )
     assert code == 2 and out == "" and "shorter than the shortest path" in err
 
 
@@ -165,7 +180,7 @@ def test_plan_with_output_and_plots(capsys, scenario_file, tmp_path):
 
 def test_plan_where_nobody_can_be_recovered(capsys, tmp_path):
     data = hand_made_scenario_data()
-    data["uavs"] = [data["uavs"][2]]          # only the UAV far behind the mother
+    data["uavs"] = [data["uavs"][2]]  # only the UAV far behind the mother
     file = tmp_path / "hopeless.json"
     file.write_text(json.dumps(data))
     code, out, err = _run(capsys, ["plan", str(file)])
@@ -175,12 +190,15 @@ def test_plan_where_nobody_can_be_recovered(capsys, tmp_path):
     assert plan.solver.status == "infeasible" and plan.uavs[0].reason
 
 
-@pytest.mark.parametrize(("change", "field"), [
-    (lambda d: d["uavs"].append(dict(d["uavs"][0])), "uavs[3].id"),
-    (lambda d: d.update(uavs=[]), "uavs"),
-    (lambda d: d["mother"].update(speed_m_s=0), "mother.speed_m_s"),
-    (lambda d: d.update(color="red"), "color"),
-])
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        (lambda d: d["uavs"].append(dict(d["uavs"][0])), "uavs[3].id"),
+        (lambda d: d.update(uavs=[]), "uavs"),
+        (lambda d: d["mother"].update(speed_m_s=0), "mother.speed_m_s"),
+        (lambda d: d.update(color="red"), "color"),
+    ],
+)
 def test_plan_bad_scenario_is_exit_2_naming_the_field(capsys, tmp_path, change, field):
     data = hand_made_scenario_data()
     change(data)
@@ -204,8 +222,9 @@ def test_plan_unwritable_output_is_exit_2(capsys, scenario_file, tmp_path):
 def test_console_script_prints_no_traceback_for_user_errors(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text('{"uavs": []')
-    result = subprocess.run([sys.executable, "-m", "gcs.cli", "plan", str(bad)], capture_output=True, text=True,
-                            timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "plan", str(bad)], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and "not valid JSON" in result.stderr
 
@@ -228,25 +247,31 @@ def test_plan_surfaces_planner_refusals_as_exit_2(capsys, scenario_file, monkeyp
     assert code == 2 and out == "" and "limited to 20 UAVs" in err
 
 
-@pytest.mark.parametrize("argv, field", [
-    (["--start", "0", "0", "0", "--goal", "1000", "0", "90", "--turn-radius-m", "1e-300"], "--turn-radius-m"),
-    (["--start", "1e300", "0", "0", "--goal", "0", "0", "0", "--turn-radius-m", "2000"], "--start"),
-    (["--start", "0", "0", "0", "--goal", "0", "2e7", "0", "--turn-radius-m", "2000"], "--goal"),
-])
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--start", "0", "0", "0", "--goal", "1000", "0", "90", "--turn-radius-m", "1e-300"], "--turn-radius-m"),
+        (["--start", "1e300", "0", "0", "--goal", "0", "0", "0", "--turn-radius-m", "2000"], "--start"),
+        (["--start", "0", "0", "0", "--goal", "0", "2e7", "0", "--turn-radius-m", "2000"], "--goal"),
+    ],
+)
 def test_path_out_of_range_geometry_is_exit_2_naming_the_argument(capsys, argv, field):
     code, out, err = _run(capsys, ["path", *argv])
     assert code == 2 and out == "" and field in err and "Traceback" not in err
 
 
-@pytest.mark.parametrize("edit, field", [
-    (lambda d: d.setdefault("uav", {}).update(turn_radius_m=1e-200), "uav.turn_radius_m"),
-    (lambda d: d.setdefault("recovery", {}).update(sample_spacing_m=0.001), "recovery.sample_spacing_m"),
-    (lambda d: d["uavs"][0].update(east_m=1e12), "uavs[0].east_m"),
-    (lambda d: d["mother"].update(speed_m_s=0.003), "mother.speed_m_s"),
-    (lambda d: d["mother"].update(speed_m_s=1e-300), "mother.speed_m_s"),
-    (lambda d: d.setdefault("recovery", {}).update(sample_spacing_m=1e7), "recovery.sample_spacing_m"),
-    (lambda d: d.update(uavs=[dict(d["uavs"][0], id=i + 1) for i in range(2001)]), "uavs"),
-])
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (lambda d: d.setdefault("uav", {}).update(turn_radius_m=1e-200), "uav.turn_radius_m"),
+        (lambda d: d.setdefault("recovery", {}).update(sample_spacing_m=0.001), "recovery.sample_spacing_m"),
+        (lambda d: d["uavs"][0].update(east_m=1e12), "uavs[0].east_m"),
+        (lambda d: d["mother"].update(speed_m_s=0.003), "mother.speed_m_s"),
+        (lambda d: d["mother"].update(speed_m_s=1e-300), "mother.speed_m_s"),
+        (lambda d: d.setdefault("recovery", {}).update(sample_spacing_m=1e7), "recovery.sample_spacing_m"),
+        (lambda d: d.update(uavs=[dict(d["uavs"][0], id=i + 1) for i in range(2001)]), "uavs"),
+    ],
+)
 def test_plan_out_of_range_scenarios_are_exit_2_naming_the_field(capsys, tmp_path, edit, field):
     data = hand_made_scenario_data()
     edit(data)
@@ -265,9 +290,24 @@ def test_upload_prints_json_on_stdout_and_the_table_on_stderr_or_the_table_alone
     from tests.links.sim_fixtures import ORIGIN, running_simulator
 
     plan = tmp_path / "plan.json"
-    plan.write_text(json.dumps({"origin": ORIGIN, "uav": {"speed_m_s": 100.0}, "uavs": [
-        {"id": 1, "recovered": True, "path": {"start": {"east_m": 0.0, "north_m": 0.0, "heading_deg": 45.0},
-                                              "segments": [{"kind": "line", "length_m": 5000.0}]}}]}))
+    plan.write_text(
+        json.dumps(
+            {
+                "origin": ORIGIN,
+                "uav": {"speed_m_s": 100.0},
+                "uavs": [
+                    {
+                        "id": 1,
+                        "recovered": True,
+                        "path": {
+                            "start": {"east_m": 0.0, "north_m": 0.0, "heading_deg": 45.0},
+                            "segments": [{"kind": "line", "length_m": 5000.0}],
+                        },
+                    }
+                ],
+            }
+        )
+    )
     with running_simulator(1) as simulator:
         connect = ["--connect", f"udpout:127.0.0.1:{simulator.addresses()[0].port}", "--no-start"]
         code, out, err = _run(capsys, ["upload", str(plan), *connect])

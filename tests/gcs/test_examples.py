@@ -17,13 +17,14 @@ from gcs.schemas import PlanModel, PoseModel
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = REPO / "examples"
-PAPER_TABLES = REPO / "tests" / "reference" / "paper_tables.json"   # the paper's tables
+PAPER_TABLES = REPO / "tests" / "reference" / "paper_tables.json"  # the paper's tables
 SWARM_FILES = sorted(EXAMPLES.glob("swarm*.json"))
 
 
 def test_all_six_swarm_examples_are_there():
-    assert [f.name for f in SWARM_FILES] == sorted(f"swarm{n}_{route}.json" for n in (10, 20, 30)
-                                                   for route in ("straight", "maneuvering"))
+    assert [f.name for f in SWARM_FILES] == sorted(
+        f"swarm{n}_{route}.json" for n in (10, 20, 30) for route in ("straight", "maneuvering")
+    )
 
 
 @pytest.mark.parametrize("file", SWARM_FILES, ids=[f.stem for f in SWARM_FILES])
@@ -62,8 +63,13 @@ def test_example_uavs_are_the_paper_table4_rows(file):
 
 
 def _check(*extra: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(REPO / "tools" / "make_examples.py"), "--check", *extra],
-                          capture_output=True, text=True, timeout=120, cwd=REPO)
+    return subprocess.run(
+        [sys.executable, str(REPO / "tools" / "make_examples.py"), "--check", *extra],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+    )
 
 
 def test_generator_output_is_committed_and_deterministic():
@@ -100,7 +106,7 @@ def test_examples_name_the_mother_as_the_simulator_and_the_service_do(file):
 def test_table1_cases():
     data = json.loads((EXAMPLES / "table1_cases.json").read_text())
     start = PoseModel.model_validate(data["start"])
-    assert (start.east_m, start.north_m, start.heading_deg) == (-25000.0, 0.0, 315.0)   # 135 deg CCW
+    assert (start.east_m, start.north_m, start.heading_deg) == (-25000.0, 0.0, 315.0)  # 135 deg CCW
     assert [case["index"] for case in data["cases"]] == list("abcdefgh")
     for case in data["cases"]:
         goal = PoseModel.model_validate(case["goal"])
@@ -112,8 +118,13 @@ def test_table1_cases():
 
 def _plan(file: Path, tmp_path: Path) -> PlanModel:
     out = tmp_path / f"{file.stem}.plan.json"
-    result = subprocess.run([sys.executable, "-m", "gcs.cli", "plan", str(file), "-o", str(out)],
-                            capture_output=True, text=True, timeout=240, cwd=REPO)
+    result = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "plan", str(file), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=REPO,
+    )
     assert result.returncode == 0, result.stderr
     return PlanModel.model_validate_json(out.read_text())
 
@@ -141,5 +152,7 @@ def test_recovery_plan_on_example(file, tmp_path):
             continue
         assert uav.path.length_m == pytest.approx(plan.uav.speed_m_s * uav.recovery_time_s, abs=1e-3)
         mother = route.sample(np.array([plan.mother.speed_m_s * uav.recovery_time_s]))
-        assert math.hypot(mother.east_m[0] - uav.recovery_pose.east_m,
-                          mother.north_m[0] - uav.recovery_pose.north_m) < 1e-3
+        assert (
+            math.hypot(mother.east_m[0] - uav.recovery_pose.east_m, mother.north_m[0] - uav.recovery_pose.north_m)
+            < 1e-3
+        )

@@ -34,9 +34,19 @@ def test_write_plots_makes_three_real_images(tmp_path, plan, scenario):
 def test_plots_of_a_plan_where_nobody_is_recovered(tmp_path, scenario):
     plan = hand_made_plan()
     nobody = plan_to_model(plan, scenario).model_copy(update={"recovered": 0, "sequence": [], "objective": 0.0})
-    nobody.uavs = [uav.model_copy(update={"recovered": False, "path": None, "recovery_time_s": None,
-                                          "recovery_pose": None, "windows_s": [], "reason": "no window"})
-                   for uav in nobody.uavs]
+    nobody.uavs = [
+        uav.model_copy(
+            update={
+                "recovered": False,
+                "path": None,
+                "recovery_time_s": None,
+                "recovery_pose": None,
+                "windows_s": [],
+                "reason": "no window",
+            }
+        )
+        for uav in nobody.uavs
+    ]
     files = write_plots(nobody, tmp_path)
     assert all(file.stat().st_size > 1000 for file in files)
 

@@ -48,23 +48,49 @@ BAD_INPUTS = [
     ("zero UAV speed", lambda d: d.update(uav={"speed_m_s": 0}), "uav.speed_m_s", "greater than 0"),
     ("negative mother speed", lambda d: d["mother"].update(speed_m_s=-150), "mother.speed_m_s", "greater than 0"),
     ("zero turn radius", lambda d: d.update(uav={"turn_radius_m": 0}), "uav.turn_radius_m", "greater than 0"),
-    ("negative arc radius",
-     lambda d: _route(d)["segments"].append({"kind": "arc", "length_m": 10, "radius_m": -5, "turn": "left"}),
-     "mother.route.segments[1].radius_m", "greater than 0"),
-    ("arc without turn", lambda d: _route(d)["segments"].append({"kind": "arc", "length_m": 10, "radius_m": 5000}),
-     "mother.route.segments[1].turn", "needs radius_m and turn"),
-    ("line with a radius",
-     lambda d: _route(d)["segments"].append({"kind": "line", "length_m": 10, "radius_m": 5000}),
-     "mother.route.segments[1].radius_m", "a line has no radius_m"),
-    ("unknown segment kind", lambda d: _route(d)["segments"].append({"kind": "spiral", "length_m": 10}),
-     "mother.route.segments[1].kind", "'line' or 'arc'"),
-    ("negative segment length", lambda d: _route(d)["segments"].append({"kind": "line", "length_m": -1}),
-     "mother.route.segments[1].length_m", "greater than or equal to 0"),
+    (
+        "negative arc radius",
+        lambda d: _route(d)["segments"].append({"kind": "arc", "length_m": 10, "radius_m": -5, "turn": "left"}),
+        "mother.route.segments[1].radius_m",
+        "greater than 0",
+    ),
+    (
+        "arc without turn",
+        lambda d: _route(d)["segments"].append({"kind": "arc", "length_m": 10, "radius_m": 5000}),
+        "mother.route.segments[1].turn",
+        "needs radius_m and turn",
+    ),
+    (
+        "line with a radius",
+        lambda d: _route(d)["segments"].append({"kind": "line", "length_m": 10, "radius_m": 5000}),
+        "mother.route.segments[1].radius_m",
+        "a line has no radius_m",
+    ),
+    (
+        "unknown segment kind",
+        lambda d: _route(d)["segments"].append({"kind": "spiral", "length_m": 10}),
+        "mother.route.segments[1].kind",
+        "'line' or 'arc'",
+    ),
+    (
+        "negative segment length",
+        lambda d: _route(d)["segments"].append({"kind": "line", "length_m": -1}),
+        "mother.route.segments[1].length_m",
+        "greater than or equal to 0",
+    ),
     ("route with no segments", lambda d: _route(d).update(segments=[]), "mother.route.segments", "zero length"),
-    ("route of zero-length segments", lambda d: _route(d).update(segments=[{"kind": "line", "length_m": 0}]),
-     "mother.route.segments", "zero length"),
-    ("duplicate UAV id", lambda d: d["uavs"].append({"id": 2, "east_m": 0, "north_m": 0, "heading_deg": 0}),
-     "uavs[3].id", "duplicate UAV id 2"),
+    (
+        "route of zero-length segments",
+        lambda d: _route(d).update(segments=[{"kind": "line", "length_m": 0}]),
+        "mother.route.segments",
+        "zero length",
+    ),
+    (
+        "duplicate UAV id",
+        lambda d: d["uavs"].append({"id": 2, "east_m": 0, "north_m": 0, "heading_deg": 0}),
+        "uavs[3].id",
+        "duplicate UAV id 2",
+    ),
     ("empty swarm", lambda d: d.update(uavs=[]), "uavs", "empty"),
     ("missing swarm", lambda d: d.pop("uavs"), "uavs", "required"),
     ("missing UAV heading", lambda d: d["uavs"][0].pop("heading_deg"), "uavs[0].heading_deg", "required"),
@@ -72,22 +98,43 @@ BAD_INPUTS = [
     ("id that is not an integer", lambda d: d["uavs"][0].update(id="seven"), "uavs[0].id", "integer"),
     ("duplicate system id", lambda d: d["uavs"][1].update(system_id=200), "mother.system_id", "also used by"),
     ("unknown solver method", lambda d: d.update(solver={"method": "anneal"}), "solver.method", "'ga'"),
-    ("exact solver on a large swarm",
-     lambda d: d.update(solver={"method": "exact", "exact_max_uavs": 2}), "solver.method", "limited to"),
+    (
+        "exact solver on a large swarm",
+        lambda d: d.update(solver={"method": "exact", "exact_max_uavs": 2}),
+        "solver.method",
+        "limited to",
+    ),
     ("too many elites", lambda d: d.update(solver={"population": 10, "elite": 10}), "solver.elite", "below"),
-    ("probability above 1", lambda d: d.update(solver={"mutation_probability": 1.5}),
-     "solver.mutation_probability", "less than or equal to 1"),
-    ("negative service time", lambda d: d.update(recovery={"service_time_s": -60}), "recovery.service_time_s",
-     "greater than 0"),
-    ("origin at a pole", lambda d: d.update(origin={"lat_deg": 90.0, "lon_deg": 0.0}), "origin.lat_deg",
-     "less than or equal to 89"),
-    ("objective weights both zero", lambda d: d.update(recovery={"alpha": 0, "beta": 0}), "recovery.alpha",
-     "alpha + beta"),
+    (
+        "probability above 1",
+        lambda d: d.update(solver={"mutation_probability": 1.5}),
+        "solver.mutation_probability",
+        "less than or equal to 1",
+    ),
+    (
+        "negative service time",
+        lambda d: d.update(recovery={"service_time_s": -60}),
+        "recovery.service_time_s",
+        "greater than 0",
+    ),
+    (
+        "origin at a pole",
+        lambda d: d.update(origin={"lat_deg": 90.0, "lon_deg": 0.0}),
+        "origin.lat_deg",
+        "less than or equal to 89",
+    ),
+    (
+        "objective weights both zero",
+        lambda d: d.update(recovery={"alpha": 0, "beta": 0}),
+        "recovery.alpha",
+        "alpha + beta",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("change", "field", "words"), [case[1:] for case in BAD_INPUTS],
-                         ids=[case[0] for case in BAD_INPUTS])
+@pytest.mark.parametrize(
+    ("change", "field", "words"), [case[1:] for case in BAD_INPUTS], ids=[case[0] for case in BAD_INPUTS]
+)
 def test_bad_scenario_names_the_field(change, field, words):
     issues = _issues_of(_mutated(change))
     assert any(issue.startswith(f"{field}: ") and words in issue for issue in issues), issues
@@ -161,8 +208,8 @@ def test_every_planner_field_maps_to_a_scenario_field():
 
 
 def test_scenario_to_problem_converts_headings_and_turns(scenario_data):
-    scenario_data["uavs"][2]["heading_deg"] = 0.0       # north
-    scenario_data["uavs"][1]["heading_deg"] = 225.0     # south-west
+    scenario_data["uavs"][2]["heading_deg"] = 0.0  # north
+    scenario_data["uavs"][1]["heading_deg"] = 225.0  # south-west
     scenario_data["mother"]["route"]["segments"] += [
         {"kind": "arc", "length_m": 5000.0 * math.pi / 2, "radius_m": 5000.0, "turn": "left"},
         {"kind": "arc", "length_m": 1000.0, "radius_m": 8000.0, "turn": "right"},
@@ -170,8 +217,8 @@ def test_scenario_to_problem_converts_headings_and_turns(scenario_data):
     scenario_data["recovery"] = {"safe_separation_m": 123.0}
     problem = scenario_to_problem(ScenarioModel.model_validate(scenario_data))
     assert problem.uav_ids == (1, 2, 3)
-    assert problem.uavs[0].pose.heading_rad == pytest.approx(0.0)               # compass 90 = east
-    assert problem.uavs[2].pose.heading_rad == pytest.approx(math.pi / 2)       # compass 0 = north
+    assert problem.uavs[0].pose.heading_rad == pytest.approx(0.0)  # compass 90 = east
+    assert problem.uavs[2].pose.heading_rad == pytest.approx(math.pi / 2)  # compass 0 = north
     assert problem.uavs[1].pose.heading_rad == pytest.approx(math.radians(225.0))  # SW is 225 deg CCW too
     route = problem.mother_route
     assert route.segments[1].curvature_per_m == pytest.approx(1 / 5000.0)
@@ -193,7 +240,10 @@ def test_load_problem_from_file(tmp_path, scenario_data):
     from links.geodesy import DEFAULT_ORIGIN
 
     assert (scenario.origin.lat_deg, scenario.origin.lon_deg, scenario.origin.alt_m) == (
-        DEFAULT_ORIGIN.lat_deg, DEFAULT_ORIGIN.lon_deg, DEFAULT_ORIGIN.alt_m)
+        DEFAULT_ORIGIN.lat_deg,
+        DEFAULT_ORIGIN.lon_deg,
+        DEFAULT_ORIGIN.alt_m,
+    )
     assert problem.mother_route.length_m == 300000.0
 
 
@@ -217,9 +267,17 @@ def test_plan_round_trip_through_json(plan, scenario):
     data = json.loads(text)
     assert data["sequence"] == [1, 2]
     assert data["recovered"] == 2 and data["uav_count"] == 3
-    assert data["solver"] == {"method": "exact", "status": "optimal", "runtime_s": 0.01, "generations_run": 0,
-                              "upper_bound": None, "gap": None, "relative_gap": None, "time_limited": False,
-                              "note": ""}
+    assert data["solver"] == {
+        "method": "exact",
+        "status": "optimal",
+        "runtime_s": 0.01,
+        "generations_run": 0,
+        "upper_bound": None,
+        "gap": None,
+        "relative_gap": None,
+        "time_limited": False,
+        "note": "",
+    }
     assert data["min_separation_m"] == 4000.0 and data["min_separation_pair"] == [1, 2]
     uav1, uav2, uav3 = data["uavs"]
     assert uav1["windows_s"] == [[350.0, 2000.0]]
@@ -232,8 +290,9 @@ def test_plan_round_trip_through_json(plan, scenario):
     assert uav3["recovered"] is False and "no recovery window" in uav3["reason"] and uav3["path"] is None
     # The plan carries what mission building needs.
     assert data["uav"]["speed_m_s"] == 100.0
-    assert data["mother"]["route"]["segments"] == [{"kind": "line", "length_m": 300000.0, "radius_m": None,
-                                                    "turn": None}]
+    assert data["mother"]["route"]["segments"] == [
+        {"kind": "line", "length_m": 300000.0, "radius_m": None, "turn": None}
+    ]
     assert set(data["origin"]) == {"lat_deg", "lon_deg", "alt_m"}
 
 

@@ -22,9 +22,13 @@ def demo():
 
 
 def test_the_service_gets_no_recovery_variable_from_the_caller(demo, tmp_path, monkeypatch):
-    for name, value in (("RECOVERY_API_TOKEN", "callers-token"), ("RECOVERY_SIGNING_PASSPHRASE", "callers-key"),
-                        ("RECOVERY_ORIGIN_LAT_DEG", "45"), ("RECOVERY_UAV_SYSTEM_IDS", "1,2"),
-                        ("RECOVERY_MOTHER_SYSTEM_ID", "7")):
+    for name, value in (
+        ("RECOVERY_API_TOKEN", "callers-token"),
+        ("RECOVERY_SIGNING_PASSPHRASE", "callers-key"),
+        ("RECOVERY_ORIGIN_LAT_DEG", "45"),
+        ("RECOVERY_UAV_SYSTEM_IDS", "1,2"),
+        ("RECOVERY_MOTHER_SYSTEM_ID", "7"),
+    ):
         monkeypatch.setenv(name, value)
     monkeypatch.setenv("DEMO_UNRELATED", "kept")
     started = {}

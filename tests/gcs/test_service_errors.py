@@ -31,8 +31,10 @@ def _origin_settings(tmp_path, **overrides):
 
 def test_a_far_vehicle_is_listed_without_local_coordinates(tmp_path, monkeypatch):
     near_lat, near_lon = _near(3000.0, 4000.0)
-    views = {1: view(1, lat_deg=near_lat, lon_deg=near_lon, course_deg=80.0),
-             2: view(2, lat_deg=FAR_LAT_DEG, lon_deg=7.0)}
+    views = {
+        1: view(1, lat_deg=near_lat, lon_deg=near_lon, course_deg=80.0),
+        2: view(2, lat_deg=FAR_LAT_DEG, lon_deg=7.0),
+    }
     with client_for(_origin_settings(tmp_path)) as client:
         monkeypatch.setattr(client.app.state.services.link, "vehicles", lambda: views)
         response = client.get("/vehicles")
@@ -67,11 +69,17 @@ def test_missions_that_leave_the_local_plane_or_bad_options_are_422(tmp_path, mo
 
 def test_a_live_plan_with_a_far_uav_is_422_naming_it(tmp_path, monkeypatch):
     mother_lat, mother_lon = _near(1000.0, 0.0)
-    views = {250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0,
-                       speed_m_s=150.0),
-             7: view(7, lat_deg=FAR_LAT_DEG, lon_deg=7.0)}
-    route = MotherRoute(system_id=250, path=Path(Pose(0.0, 0.0, 0.0), (Segment.line(300_000.0),)), speed_m_s=150.0,
-                        item_count=2, corner_count=0)
+    views = {
+        250: view(250, role=ROLE_MOTHER, lat_deg=mother_lat, lon_deg=mother_lon, heading_deg=90.0, speed_m_s=150.0),
+        7: view(7, lat_deg=FAR_LAT_DEG, lon_deg=7.0),
+    }
+    route = MotherRoute(
+        system_id=250,
+        path=Path(Pose(0.0, 0.0, 0.0), (Segment.line(300_000.0),)),
+        speed_m_s=150.0,
+        item_count=2,
+        corner_count=0,
+    )
     with client_for(_origin_settings(tmp_path, mother_system_id=250)) as client:
         services = client.app.state.services
         monkeypatch.setattr(services.link, "vehicles", lambda: views)

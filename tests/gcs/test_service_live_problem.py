@@ -40,15 +40,18 @@ def _at(frame, east_m: float, north_m: float) -> tuple[float, float]:
 def _mother_at(frame, east_m: float, north_m: float, heading_deg: float = 90.0):
     """The mother (system 250) at 150 m/s, reported at vehicle time 1000 s."""
     lat, lon = _at(frame, east_m, north_m)
-    return view(250, role=ROLE_MOTHER, lat_deg=lat, lon_deg=lon, heading_deg=heading_deg, speed_m_s=150.0,
-                pose_utc_s=1000.0)
+    return view(
+        250, role=ROLE_MOTHER, lat_deg=lat, lon_deg=lon, heading_deg=heading_deg, speed_m_s=150.0, pose_utc_s=1000.0
+    )
 
 
 def _uav_at(frame, system_id: int, east_m: float, north_m: float, **state):
     """A UAV flying north at 100 m/s, reported at vehicle time 1000 s unless `state` says otherwise."""
     lat, lon = _at(frame, east_m, north_m)
-    return view(system_id, **({"lat_deg": lat, "lon_deg": lon, "heading_deg": 0.0, "speed_m_s": 100.0,
-                               "pose_utc_s": 1000.0} | state))
+    return view(
+        system_id,
+        **({"lat_deg": lat, "lon_deg": lon, "heading_deg": 0.0, "speed_m_s": 100.0, "pose_utc_s": 1000.0} | state),
+    )
 
 
 def test_live_scenario_at_the_epoch():
@@ -73,10 +76,17 @@ def test_live_scenario_at_the_epoch():
 def test_prediction_follows_the_course_over_ground_not_the_heading():
     # Crabbing in a crosswind: nose at 90 deg, but the aircraft moves along 80 deg.
     frame = frame_of(ORIGIN)
-    vehicles = {250: _mother_at(frame, 1500.0, 0.0),
-                7: _uav_at(frame, 7, 0.0, 0.0, heading_deg=90.0, course_deg=80.0)}
-    live = build_live_scenario(LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN), vehicles, 250,
-                               EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+    vehicles = {250: _mother_at(frame, 1500.0, 0.0), 7: _uav_at(frame, 7, 0.0, 0.0, heading_deg=90.0, course_deg=80.0)}
+    live = build_live_scenario(
+        LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN),
+        vehicles,
+        250,
+        EAST_LINE,
+        150.0,
+        ORIGIN,
+        30.0,
+        3.0,
+    )
     (uav,) = live.scenario.uavs
     assert uav.heading_deg == pytest.approx(80.0)
     assert uav.east_m == pytest.approx(1000.0 * math.sin(math.radians(80.0)), abs=0.5)
@@ -111,8 +121,16 @@ def test_a_stale_uav_blocks_only_plans_that_name_it():
         2: _uav_at(frame, 2, 20_000.0, 3000.0, pose_utc_s=990.0, age_s=9.0),
         77: view(77, has_pose=False, pose_utc_s=None),
     }
-    live = build_live_scenario(LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN), vehicles, 250,
-                               EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+    live = build_live_scenario(
+        LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN),
+        vehicles,
+        250,
+        EAST_LINE,
+        150.0,
+        ORIGIN,
+        30.0,
+        3.0,
+    )
     assert [uav.id for uav in live.scenario.uavs] == [1]
     assert "left out" in live.scenario.description and "UAV 2" in live.scenario.description
     assert "UAV 77" in live.scenario.description

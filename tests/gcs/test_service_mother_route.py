@@ -15,14 +15,16 @@ from planner.path import Path, Pose, Segment
 from tests.gcs.service_helpers import settings_for
 
 FRAME = LocalFrame(GeodeticPoint(45.0, 7.0, 0.0))
-ROUTE = Path(Pose(10000.0, 0.0, math.pi / 2), (Segment.line(30000.0), Segment.arc(8000.0, math.pi / 2),
-                                                Segment.line(20000.0)))
+ROUTE = Path(
+    Pose(10000.0, 0.0, math.pi / 2), (Segment.line(30000.0), Segment.arc(8000.0, math.pi / 2), Segment.line(20000.0))
+)
 
 
 def _home_then_route():
     # A waypoint near (0, 0), 10 km from the route's start: where an ArduPilot mother keeps her home.
-    home = next(item for item in encode_path(Path(Pose(0.0, 0.0, 0.0), (Segment.line(1.0),)), FRAME).items
-                if item.command == 16)
+    home = next(
+        item for item in encode_path(Path(Pose(0.0, 0.0, 0.0), (Segment.line(1.0),)), FRAME).items if item.command == 16
+    )
     route_items = encode_path(ROUTE, FRAME, EncodingOptions(speed_m_s=150.0)).items
     return (home, *route_items)
 

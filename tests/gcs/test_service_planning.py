@@ -30,8 +30,9 @@ def test_solver_settings_beyond_the_limits_are_422(tmp_path, scenario_data, fiel
         too_much["solver"] = {field: value}
         response = client.post("/plans", json=too_much)
         assert response.status_code == 422, response.text
-        assert response.json()["detail"] == [{"field": f"solver.{field}", "message": f"must be at most "
-                                              f"{planning.SOLVER_LIMITS[field]}, got {value}"}]
+        assert response.json()["detail"] == [
+            {"field": f"solver.{field}", "message": f"must be at most {planning.SOLVER_LIMITS[field]}, got {value}"}
+        ]
         live = client.post("/plans", json={"source": "live", "solver": {field: value}})
         assert live.status_code == 422 and live.json()["detail"][0]["field"] == f"solver.{field}"
         at_the_limit = copy.deepcopy(scenario_data)
@@ -39,13 +40,17 @@ def test_solver_settings_beyond_the_limits_are_422(tmp_path, scenario_data, fiel
         assert client.post("/plans", json=at_the_limit).status_code == 201
 
 
-@pytest.mark.parametrize(("setting", "value", "edit", "field", "limit"), [
-    ("max_uavs", 2, lambda d: None, "uavs", "max_uavs"),
-    ("max_uav_seconds", 1000.0, lambda d: None, "mother.speed_m_s", "max_uav_seconds"),
-    ("max_route_samples", 100, lambda d: None, "recovery.sample_spacing_m", "max_route_samples"),
-])
-def test_work_beyond_the_configured_caps_is_422_naming_the_field_and_the_limit(tmp_path, scenario_data, setting,
-                                                                               value, edit, field, limit):
+@pytest.mark.parametrize(
+    ("setting", "value", "edit", "field", "limit"),
+    [
+        ("max_uavs", 2, lambda d: None, "uavs", "max_uavs"),
+        ("max_uav_seconds", 1000.0, lambda d: None, "mother.speed_m_s", "max_uav_seconds"),
+        ("max_route_samples", 100, lambda d: None, "recovery.sample_spacing_m", "max_route_samples"),
+    ],
+)
+def test_work_beyond_the_configured_caps_is_422_naming_the_field_and_the_limit(
+    tmp_path, scenario_data, setting, value, edit, field, limit
+):
     with client_for(settings_for(tmp_path, **{setting: value})) as client:
         response = client.post("/plans", json=scenario_data)
         assert response.status_code == 422, response.text

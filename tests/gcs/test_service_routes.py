@@ -73,8 +73,13 @@ def test_422_names_the_fields(tmp_path, scenario_data):
 
 def test_404_for_unknown_ids(tmp_path, scenario_data):
     with client_for(settings_for(tmp_path)) as client:
-        for path in ("/plans/nope", "/plans/nope/execution", "/plans/nope/upload", "/plans/nope/plot/paths.png",
-                     "/plans/nope/missions/1"):
+        for path in (
+            "/plans/nope",
+            "/plans/nope/execution",
+            "/plans/nope/upload",
+            "/plans/nope/plot/paths.png",
+            "/plans/nope/missions/1",
+        ):
             response = client.get(path)
             assert response.status_code == 404, path
             assert "nope" in response.json()["error"]
@@ -89,8 +94,12 @@ def test_live_plan_409_names_stale_and_missing_vehicles(tmp_path, monkeypatch):
     with client_for(settings_for(tmp_path, mother_system_id=250)) as client:
         link = client.app.state.services.link
         assert client.post("/plans", json={"source": "live"}).status_code == 503  # no MAVLink link at all
-        views = {1: view(1), 2: view(2, age_s=12.5), 3: view(3, has_pose=False),
-                 250: view(250, role=ROLE_MOTHER, speed_m_s=150.0)}
+        views = {
+            1: view(1),
+            2: view(2, age_s=12.5),
+            3: view(3, has_pose=False),
+            250: view(250, role=ROLE_MOTHER, speed_m_s=150.0),
+        }
         monkeypatch.setattr(link, "vehicles", lambda: views)
         monkeypatch.setattr(link, "require_connection", lambda: None)
         response = client.post("/plans", json={"source": "live", "uav_ids": [1, 2, 3]})
@@ -126,13 +135,27 @@ def test_auth_on_and_off(tmp_path, scenario_data):
         assert client.post("/plans", json=scenario_data, headers=good).status_code == 201
 
 
-def _result(system_id: int, items: int, ok: bool, started: bool, duration_s: float,
-            reason: str = "") -> VehicleUploadResult:
+def _result(
+    system_id: int, items: int, ok: bool, started: bool, duration_s: float, reason: str = ""
+) -> VehicleUploadResult:
     """links' result for one vehicle: done (verified, and started if asked), or failed at the upload."""
     return VehicleUploadResult(
-        system_id=system_id, ok=ok, step=UploadStep.DONE if ok else UploadStep.UPLOAD, reason="" if ok else reason,
-        result_name=None, items=items, attempts=1, verified=ok, acknowledged=ok, started=started and ok,
-        requests=items if ok else 0, re_requests=0, resends=0, legacy_requests=0, duration_s=duration_s)
+        system_id=system_id,
+        ok=ok,
+        step=UploadStep.DONE if ok else UploadStep.UPLOAD,
+        reason="" if ok else reason,
+        result_name=None,
+        items=items,
+        attempts=1,
+        verified=ok,
+        acknowledged=ok,
+        started=started and ok,
+        requests=items if ok else 0,
+        re_requests=0,
+        resends=0,
+        legacy_requests=0,
+        duration_s=duration_s,
+    )
 
 
 def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, monkeypatch):
@@ -144,9 +167,17 @@ def test_plans_and_upload_results_survive_a_restart(tmp_path, scenario_data, mon
 
         def fake_upload(missions, transfer, on_progress=None):
             sent.update(missions)
-            return {sid: _result(sid, len(items), ok=sid != 12, started=transfer.start_item is not None,
-                                 reason="vehicle 12: upload: no answer", duration_s=0.1)
-                    for sid, items in missions.items()}
+            return {
+                sid: _result(
+                    sid,
+                    len(items),
+                    ok=sid != 12,
+                    started=transfer.start_item is not None,
+                    reason="vehicle 12: upload: no answer",
+                    duration_s=0.1,
+                )
+                for sid, items in missions.items()
+            }
 
         monkeypatch.setattr(link, "require_connection", lambda: None)
         monkeypatch.setattr(link, "upload", fake_upload)
@@ -172,14 +203,19 @@ def test_upload_progress_while_running(tmp_path, scenario_data, monkeypatch):
         release = threading.Event()
 
         def slow_upload(missions, transfer, on_progress=None):
-            progress = {sid: VehicleProgress(system_id=sid, step=UploadStep.UPLOAD, items_done=2,
-                                             items_total=len(items), attempt=1)
-                        for sid, items in missions.items()}
+            progress = {
+                sid: VehicleProgress(
+                    system_id=sid, step=UploadStep.UPLOAD, items_done=2, items_total=len(items), attempt=1
+                )
+                for sid, items in missions.items()
+            }
             on_progress(progress)
             assert release.wait(10), "the test never released the upload"
             started = transfer.start_item is not None
-            return {sid: _result(sid, len(items), ok=True, started=started, duration_s=0.2)
-                    for sid, items in missions.items()}
+            return {
+                sid: _result(sid, len(items), ok=True, started=started, duration_s=0.2)
+                for sid, items in missions.items()
+            }
 
         monkeypatch.setattr(link, "require_connection", lambda: None)
         monkeypatch.setattr(link, "upload", slow_upload)
@@ -189,6 +225,7 @@ def test_upload_progress_while_running(tmp_path, scenario_data, monkeypatch):
         def running_with_progress():
             body = client.get(f"/plans/{plan_id}/upload").json()
             return body["state"] == "running" and all(v["items_done"] == 2 for v in body["vehicles"])
+
         deadline = time.monotonic() + 5
         while not running_with_progress():
             assert time.monotonic() < deadline, "no progress reported"
@@ -255,8 +292,20 @@ def test_serve_command_binds_loopback_by_default(tmp_path, monkeypatch):
     monkeypatch.delenv("RECOVERY_PORT", raising=False)
     monkeypatch.delenv("RECOVERY_API_TOKEN", raising=False)
     database = str(tmp_path / "serve.sqlite3")
-    assert main(["serve", "--mavlink", "udpin:127.0.0.1:14550", "--mavlink", "udpout:127.0.0.1:14560",
-                 "--database", database]) == 0
+    assert (
+        main(
+            [
+                "serve",
+                "--mavlink",
+                "udpin:127.0.0.1:14550",
+                "--mavlink",
+                "udpout:127.0.0.1:14560",
+                "--database",
+                database,
+            ]
+        )
+        == 0
+    )
     assert (served["host"], served["port"]) == ("127.0.0.1", 8000)
     settings = served["app"].state.settings
     assert settings.mavlink_url_list == ("udpin:127.0.0.1:14550", "udpout:127.0.0.1:14560")
@@ -272,7 +321,7 @@ def test_a_track_keeps_vehicle_time_order_and_reads_recent_samples_from_its_end(
     track = _Track()
     for ground_s, utc_s in ((0.0, 10.0), (0.1, 11.0), (0.2, 10.5), (0.3, 12.0), (0.4, 12.0)):
         track.add(ground_s, TrackSample(utc_s, 0.0, 0.0, 0.0, 0.0))
-    assert [s.utc_s for s in track.samples] == [10.0, 11.0, 12.0, 12.0]     # the delayed 10.5 is dropped
+    assert [s.utc_s for s in track.samples] == [10.0, 11.0, 12.0, 12.0]  # the delayed 10.5 is dropped
     assert [s.utc_s for s in track.since(11.0)] == [11.0, 12.0, 12.0]
     assert [s.utc_s for s in track.since(11.0, inclusive=False)] == [12.0, 12.0]
     assert track.since(13.0) == []

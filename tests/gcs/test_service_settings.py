@@ -61,8 +61,7 @@ def test_auth_is_on_with_any_real_token(tmp_path):
 
 
 @pytest.mark.parametrize("text", ["1,a", "300", "0", "1,,x"])
-def test_a_malformed_uav_id_list_is_an_invalid_setting_naming_the_variable(tmp_path, served, monkeypatch,
-                                                                            capsys, text):
+def test_a_malformed_uav_id_list_is_an_invalid_setting_naming_the_variable(tmp_path, served, monkeypatch, capsys, text):
     monkeypatch.setenv("RECOVERY_UAV_SYSTEM_IDS", text)
     assert main(["serve", "--database", str(tmp_path / "db.sqlite3")]) == 2
     error = capsys.readouterr().err

@@ -28,15 +28,27 @@ def vehicle_sending(port: int, system_id: int, signing_key: bytes | None):
     settings = ConnectionSettings((f"udpout:127.0.0.1:{port}",), gcs_system_id=system_id, signing_key=signing_key)
     stop = threading.Event()
     with MavlinkConnection(settings) as connection:
+
         def send_loop():
             boot_ms = 0
             while not stop.wait(0.05):
                 boot_ms += 50
-                connection.send(dialect.MAVLink_heartbeat_message(dialect.MAV_TYPE_FIXED_WING,
-                                                                  dialect.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0,
-                                                                  dialect.MAV_STATE_ACTIVE, 3))
-                connection.send(dialect.MAVLink_global_position_int_message(boot_ms, 450_000_000, 70_000_000,
-                                                                            100_000, 100_000, 1000, 0, 0, 9000))
+                connection.send(
+                    dialect.MAVLink_heartbeat_message(
+                        dialect.MAV_TYPE_FIXED_WING,
+                        dialect.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                        0,
+                        0,
+                        dialect.MAV_STATE_ACTIVE,
+                        3,
+                    )
+                )
+                connection.send(
+                    dialect.MAVLink_global_position_int_message(
+                        boot_ms, 450_000_000, 70_000_000, 100_000, 100_000, 1000, 0, 0, 9000
+                    )
+                )
+
         sender = threading.Thread(target=send_loop, daemon=True)
         sender.start()
         try:
@@ -52,12 +64,20 @@ def _heard(client) -> set[int]:
 
 def _heard_with_both_sending(tmp_path, **overrides) -> set[int]:
     port = free_udp_port()
-    settings = settings_for(tmp_path, mavlink_urls=f"udpin:127.0.0.1:{port}", signing_passphrase=PASSPHRASE,
-                            origin_lat_deg=45.0, origin_lon_deg=7.0,
-                            **overrides)
+    settings = settings_for(
+        tmp_path,
+        mavlink_urls=f"udpin:127.0.0.1:{port}",
+        signing_passphrase=PASSPHRASE,
+        origin_lat_deg=45.0,
+        origin_lon_deg=7.0,
+        **overrides,
+    )
     key = signing_key_from_passphrase(PASSPHRASE)
-    with client_for(settings) as client, vehicle_sending(port, SIGNED_ID, key), \
-            vehicle_sending(port, UNSIGNED_ID, None):
+    with (
+        client_for(settings) as client,
+        vehicle_sending(port, SIGNED_ID, key),
+        vehicle_sending(port, UNSIGNED_ID, None),
+    ):
         deadline = time.monotonic() + 10
         while SIGNED_ID not in _heard(client):
             assert time.monotonic() < deadline, "the signed vehicle was never heard"

@@ -25,9 +25,22 @@ pytestmark = pytest.mark.timeout(60)
 
 def _result(system_id: int, items: int, started: bool) -> VehicleUploadResult:
     return VehicleUploadResult(
-        system_id=system_id, ok=True, step=UploadStep.DONE, reason="", result_name=None, items=items, attempts=1,
-        verified=True, acknowledged=True, started=started, requests=items, re_requests=0, resends=0,
-        legacy_requests=0, duration_s=0.1)
+        system_id=system_id,
+        ok=True,
+        step=UploadStep.DONE,
+        reason="",
+        result_name=None,
+        items=items,
+        attempts=1,
+        verified=True,
+        acknowledged=True,
+        started=started,
+        requests=items,
+        re_requests=0,
+        resends=0,
+        legacy_requests=0,
+        duration_s=0.1,
+    )
 
 
 @pytest.fixture
@@ -51,13 +64,17 @@ def connected_client(tmp_path, monkeypatch):
         yield client
 
 
-@pytest.mark.parametrize(("body", "start_item", "auto"), [
-    ({"start": True, "leading_home_item": True}, 1, True),
-    ({"start": True}, 0, True),
-    ({"start": False, "leading_home_item": True}, None, False),
-])
-def test_the_mission_starts_after_the_home_slot(tmp_path, monkeypatch, scenario_data, transfers, body, start_item,
-                                                auto):
+@pytest.mark.parametrize(
+    ("body", "start_item", "auto"),
+    [
+        ({"start": True, "leading_home_item": True}, 1, True),
+        ({"start": True}, 0, True),
+        ({"start": False, "leading_home_item": True}, None, False),
+    ],
+)
+def test_the_mission_starts_after_the_home_slot(
+    tmp_path, monkeypatch, scenario_data, transfers, body, start_item, auto
+):
     with connected_client(tmp_path, monkeypatch) as client:
         plan_id = client.post("/plans", json=scenario_data).json()["id"]
         response = client.post(f"/plans/{plan_id}/upload", json=body)
@@ -139,8 +156,7 @@ def test_a_second_upload_to_a_busy_vehicle_is_409_naming_it(tmp_path, monkeypatc
         assert again.status_code == 200 and again.json()["state"] == "done"
 
 
-def test_an_unexpected_error_in_one_vehicle_is_its_failure_and_is_stored(tmp_path, monkeypatch, scenario_data,
-                                                                        gate):
+def test_an_unexpected_error_in_one_vehicle_is_its_failure_and_is_stored(tmp_path, monkeypatch, scenario_data, gate):
     gate.fail_system_ids = frozenset({12})
     gate.release()
     settings = settings_for(tmp_path)
@@ -195,8 +211,7 @@ def test_shutdown_is_bounded_and_records_unfinished_uploads_as_failed(tmp_path, 
     assert all(not v["ok"] and "shut down" in v["reason"] for v in stored["vehicles"])
 
 
-def test_loiter_radii_are_sent_in_the_autopilots_step_and_verified_so(tmp_path, monkeypatch, scenario_data,
-                                                                      transfers):
+def test_loiter_radii_are_sent_in_the_autopilots_step_and_verified_so(tmp_path, monkeypatch, scenario_data, transfers):
     encoded_with = []
     real_encode = missions_service.encode_path
 
@@ -226,8 +241,9 @@ def test_everything_is_closed_even_when_one_close_fails(tmp_path, monkeypatch):
 
     real_planning_close, real_store_close = planning.PlanningService.close, gcs.main.Store.close
     monkeypatch.setattr(fleet_link.VehicleLink, "close", failing_link_close)
-    monkeypatch.setattr(planning.PlanningService, "close",
-                        lambda service: (closed.append("planner"), real_planning_close(service)))
+    monkeypatch.setattr(
+        planning.PlanningService, "close", lambda service: (closed.append("planner"), real_planning_close(service))
+    )
     monkeypatch.setattr(gcs.main.Store, "close", lambda store: (closed.append("store"), real_store_close(store)))
     with pytest.raises(RuntimeError, match="serial port vanished"), client_for(settings_for(tmp_path)) as client:
         assert client.get("/health").status_code == 200

@@ -13,14 +13,14 @@ from planner.route import locate_on_route
 def test_a_swarm_is_what_its_description_says(uav_count, seed):
     swarm = SyntheticSwarm(uav_count, seed)
     scenario = synthetic_scenario(swarm)
-    problem = to_problem(scenario)                      # a valid planner problem
+    problem = to_problem(scenario)  # a valid planner problem
     route = path_from_model(scenario.mother.route)
     assert len(scenario.uavs) == uav_count and len({u.id for u in scenario.uavs}) == uav_count
     assert route.length_m == pytest.approx(max(swarm.min_route_m, 1.6 * uav_count * 60.0 * 150.0), abs=1e-6)
     kinds = [s.kind for s in scenario.mother.route.segments]
     assert kinds[0] == "line" and ("arc" in kinds or route.length_m < 200_000)
     turns = [s.turn for s in scenario.mother.route.segments if s.kind == "arc"]
-    assert all(a != b for a, b in zip(turns, turns[1:], strict=False))          # a zig-zag: turns alternate
+    assert all(a != b for a, b in zip(turns, turns[1:], strict=False))  # a zig-zag: turns alternate
     positions = np.array([[u.east_m, u.north_m] for u in scenario.uavs])
     gaps = np.linalg.norm(positions[:, None] - positions[None], axis=-1) + np.eye(uav_count) * 1e9
     assert gaps.min() >= swarm.min_start_spacing_m

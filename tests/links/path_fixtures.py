@@ -10,8 +10,9 @@ from planner.path import Path, Pose, Segment, advance_pose
 def random_path(rng: np.random.Generator, segment_count: int = 8, with_full_circles: bool = True) -> Path:
     """Lines of 50 m - 20 km and arcs of 100 m - 5 km radius, turns up to 1.5 revolutions either way,
     sometimes whole circles (as the planner's homotopy 2 inserts them), sometimes arcs back to back."""
-    start = Pose(float(rng.uniform(-40_000, 40_000)), float(rng.uniform(-40_000, 40_000)),
-                 float(rng.uniform(0, 2 * math.pi)))
+    start = Pose(
+        float(rng.uniform(-40_000, 40_000)), float(rng.uniform(-40_000, 40_000)), float(rng.uniform(0, 2 * math.pi))
+    )
     segments = []
     for _ in range(segment_count):
         choice = rng.uniform()
@@ -23,8 +24,9 @@ def random_path(rng: np.random.Generator, segment_count: int = 8, with_full_circ
             segments.append(Segment.arc(float(rng.uniform(2000, 4000)), direction * 2 * math.pi * turns))
             segments.append(Segment.line(float(rng.uniform(50, 5000))))
         else:
-            segments.append(Segment.arc(float(rng.uniform(100, 5000)),
-                                        float(rng.choice([-1, 1]) * rng.uniform(0.02, 3 * math.pi))))
+            segments.append(
+                Segment.arc(float(rng.uniform(100, 5000)), float(rng.choice([-1, 1]) * rng.uniform(0.02, 3 * math.pi)))
+            )
     return Path(start, tuple(segments))
 
 

@@ -34,21 +34,35 @@ PLANNED_SPEED_M_S = 80.0  # differs from the cruise speed, so a lost DO_CHANGE_S
 # in 10 m steps), a line.
 CIRCLE_RADIUS_M = 2504.0
 START = Pose(12000.0 * math.cos(math.pi / 4), 12000.0 * math.sin(math.pi / 4), math.pi / 4)
-PATH = Path(START, (Segment.line(2000.0), Segment.arc(2500.0, -math.pi / 2), Segment.line(3000.0),
-                    Segment.arc(CIRCLE_RADIUS_M, 2 * math.pi), Segment.line(3000.0)))
+PATH = Path(
+    START,
+    (
+        Segment.line(2000.0),
+        Segment.arc(2500.0, -math.pi / 2),
+        Segment.line(3000.0),
+        Segment.arc(CIRCLE_RADIUS_M, 2 * math.pi),
+        Segment.line(3000.0),
+    ),
+)
 # Guidance settling at arc entries, as tests/links/test_sim_flight.py allows for the loiter profile (15 m),
 # plus the stored circle's 4 m smaller radius: tangent at the entry, so up to 8 m inside the planned one.
 TOLERANCE_M = 15.0 + 2 * (CIRCLE_RADIUS_M - 2500.0)
 
-ARDUPLANE_ENCODING = EncodingOptions(profile="loiter", speed_m_s=PLANNED_SPEED_M_S, leading_home_item=True,
-                                     loiter_radius_step_m=10.0)
+ARDUPLANE_ENCODING = EncodingOptions(
+    profile="loiter", speed_m_s=PLANNED_SPEED_M_S, leading_home_item=True, loiter_radius_step_m=10.0
+)
 ARDUPLANE_UPLOAD = UploadOptions(leading_home_item=True, loiter_radius_step_m=10.0, start_item=1)
 
 
 def ardupilot_simulator():
-    config = SimConfig(parse_scenario(swarm_scenario(1)), link_urls=("udpin:127.0.0.1:0",),
-                       mother_system_id=MOTHER_SYSTEM_ID, speedup=SPEEDUP, start_utc_s=1_700_000_000.0,
-                       mission_storage="ardupilot")
+    config = SimConfig(
+        parse_scenario(swarm_scenario(1)),
+        link_urls=("udpin:127.0.0.1:0",),
+        mother_system_id=MOTHER_SYSTEM_ID,
+        speedup=SPEEDUP,
+        start_utc_s=1_700_000_000.0,
+        mission_storage="ardupilot",
+    )
     return SimulatorProcess(config)
 
 
@@ -83,7 +97,8 @@ def test_arduplane_guidance_verifies_starts_and_flies_the_path():
     # Samples from the start point to the end point (before it the UAV flies in on the same line; after the
     # last item it holds its course).
     along_start = (east - START.east_m) * math.cos(START.heading_rad) + (north - START.north_m) * math.sin(
-        START.heading_rad)
+        START.heading_rad
+    )
     end = PATH.end
     past_end = (east - end.east_m) * math.cos(end.heading_rad) + (north - end.north_m) * math.sin(end.heading_rad)
     on_path = (np.arange(len(east)) >= int(np.argmax(along_start >= 0))) & (past_end <= 0)
@@ -103,8 +118,9 @@ def test_arduplane_guidance_verifies_starts_and_flies_the_path():
 
 
 def test_without_the_home_item_the_read_back_fails_on_item_0():
-    items = encode_path(PATH, FRAME, EncodingOptions(profile="loiter", speed_m_s=PLANNED_SPEED_M_S,
-                                                     loiter_radius_step_m=10.0)).items
+    items = encode_path(
+        PATH, FRAME, EncodingOptions(profile="loiter", speed_m_s=PLANNED_SPEED_M_S, loiter_radius_step_m=10.0)
+    ).items
     with ardupilot_simulator() as process:
         result = upload(process, items, UploadOptions(loiter_radius_step_m=10.0))
     assert not result.ok and result.step == UploadStep.VERIFY
@@ -113,8 +129,9 @@ def test_without_the_home_item_the_read_back_fails_on_item_0():
 
 
 def test_without_the_radius_step_the_read_back_fails_on_the_loiter_radius():
-    items = encode_path(PATH, FRAME, EncodingOptions(profile="loiter", speed_m_s=PLANNED_SPEED_M_S,
-                                                     leading_home_item=True)).items
+    items = encode_path(
+        PATH, FRAME, EncodingOptions(profile="loiter", speed_m_s=PLANNED_SPEED_M_S, leading_home_item=True)
+    ).items
     with ardupilot_simulator() as process:
         result = upload(process, items, UploadOptions(leading_home_item=True, start_item=1))
     assert not result.ok and result.step == UploadStep.VERIFY, result.reason
@@ -124,8 +141,9 @@ def test_without_the_radius_step_the_read_back_fails_on_the_loiter_radius():
 
 @pytest.mark.slow
 def test_without_the_home_item_a_vehicle_started_anyway_loses_the_speed_change():
-    items = encode_path(PATH, FRAME, EncodingOptions(profile="loiter", speed_m_s=PLANNED_SPEED_M_S,
-                                                     loiter_radius_step_m=10.0)).items
+    items = encode_path(
+        PATH, FRAME, EncodingOptions(profile="loiter", speed_m_s=PLANNED_SPEED_M_S, loiter_radius_step_m=10.0)
+    ).items
     with ardupilot_simulator() as process:
         result = upload(process, items, UploadOptions(verify=False, loiter_radius_step_m=10.0, start_item=1))
         assert result.ok and result.started, result.reason
@@ -143,6 +161,5 @@ def test_with_a_home_item_start_item_0_means_the_first_item_after_home():
     # for 1 itself when a home item leads, so the default start_item=0 works against ArduPilot too.
     items = encode_path(PATH, FRAME, ARDUPLANE_ENCODING).items
     with ardupilot_simulator() as process:
-        result = upload(process, items, UploadOptions(leading_home_item=True, loiter_radius_step_m=10.0,
-                                                      start_item=0))
+        result = upload(process, items, UploadOptions(leading_home_item=True, loiter_radius_step_m=10.0, start_item=0))
     assert result.ok and result.verified and result.started, result.reason

@@ -22,12 +22,23 @@ def _plan(tmp_path, uav_ids=(1, 2, 3)):
     """A plan in the format `recovery plan` writes (only the fields these commands read)."""
     uavs = []
     for uav_id in uav_ids:
-        uavs.append({"id": uav_id, "recovered": True, "recovery_time_s": 200.0, "path": {
-            "start": {"east_m": 5000.0 * (uav_id - 1), "north_m": 0.0, "heading_deg": 45.0},
-            "length_m": 20000.0 + math.pi * 1000.0, "homotopy": "1",
-            "segments": [{"kind": "line", "length_m": 10000.0},
-                         {"kind": "arc", "length_m": math.pi * 2000.0, "radius_m": 2000.0, "turn": "right"},
-                         {"kind": "line", "length_m": 10000.0}]}})
+        uavs.append(
+            {
+                "id": uav_id,
+                "recovered": True,
+                "recovery_time_s": 200.0,
+                "path": {
+                    "start": {"east_m": 5000.0 * (uav_id - 1), "north_m": 0.0, "heading_deg": 45.0},
+                    "length_m": 20000.0 + math.pi * 1000.0,
+                    "homotopy": "1",
+                    "segments": [
+                        {"kind": "line", "length_m": 10000.0},
+                        {"kind": "arc", "length_m": math.pi * 2000.0, "radius_m": 2000.0, "turn": "right"},
+                        {"kind": "line", "length_m": 10000.0},
+                    ],
+                },
+            }
+        )
     uavs.append({"id": 9, "recovered": False, "path": None})
     file = tmp_path / "plan.json"
     file.write_text(json.dumps({"uavs": uavs, "origin": ORIGIN, "uav": {"speed_m_s": 100.0}}))
@@ -52,8 +63,23 @@ def test_mission_json_is_the_planned_path(tmp_path, capsys):
 @pytest.mark.parametrize("file_format", ["plan", "wpl"])
 def test_mission_files_load(tmp_path, file_format):
     output = tmp_path / f"mission.{file_format}"
-    assert main(["mission", str(_plan(tmp_path)), "--uav", "1", "--profile", "waypoints", "--format", file_format,
-                 "-o", str(output)]) == 0
+    assert (
+        main(
+            [
+                "mission",
+                str(_plan(tmp_path)),
+                "--uav",
+                "1",
+                "--profile",
+                "waypoints",
+                "--format",
+                file_format,
+                "-o",
+                str(output),
+            ]
+        )
+        == 0
+    )
     if file_format == "wpl":
         loader = get_mavwp().MAVWPLoader()
         assert loader.load(str(output)) > 20
@@ -73,8 +99,20 @@ def test_upload_prints_a_table_and_json_and_fails_only_the_missing_vehicle(tmp_p
     plan = _plan(tmp_path, uav_ids=(1, 2, 3, 4))
     with running_simulator(3) as process:
         port = process.addresses()[0].port
-        code = main(["upload", str(plan), "--connect", f"udpout:127.0.0.1:{port}", "--response-timeout-s", "0.5",
-                     "--retries", "2", "--json", str(tmp_path / "results.json")])
+        code = main(
+            [
+                "upload",
+                str(plan),
+                "--connect",
+                f"udpout:127.0.0.1:{port}",
+                "--response-timeout-s",
+                "0.5",
+                "--retries",
+                "2",
+                "--json",
+                str(tmp_path / "results.json"),
+            ]
+        )
         snapshots = {sid: process.snapshot(sid) for sid in (1, 2, 3)}
     assert code == 1
     table = capsys.readouterr().out
@@ -90,9 +128,24 @@ def test_upload_prints_a_table_and_json_and_fails_only_the_missing_vehicle(tmp_p
 def test_upload_with_home_item_verifies_against_a_vehicle_that_keeps_its_home_in_item_0(tmp_path):
     port = free_udp_port()
     with FakeVehicle(port, 1, home_in_item_0=(47.1, 8.2, 612.0)) as vehicle:
-        code = main(["upload", str(_plan(tmp_path, uav_ids=(1,))), "--uav", "1", "--connect",
-                     f"udpin:127.0.0.1:{port}", "--home-item", "--no-start", "--response-timeout-s", "0.5",
-                     "--retries", "2", "--json", str(tmp_path / "results.json")])
+        code = main(
+            [
+                "upload",
+                str(_plan(tmp_path, uav_ids=(1,))),
+                "--uav",
+                "1",
+                "--connect",
+                f"udpin:127.0.0.1:{port}",
+                "--home-item",
+                "--no-start",
+                "--response-timeout-s",
+                "0.5",
+                "--retries",
+                "2",
+                "--json",
+                str(tmp_path / "results.json"),
+            ]
+        )
     result = json.loads((tmp_path / "results.json").read_text())["results"][0]
     assert code == 0 and result["ok"] and result["verified"], result["reason"]
     assert vehicle.items[0].x == round(47.1 * 1e7)

@@ -13,11 +13,19 @@ from links.plan_paths import PlanFileError
 from links.telemetry import TelemetryError, TelemetryRegistry
 
 
-@pytest.mark.parametrize(("error_type", "builtin"), [
-    (MavlinkConnectionError, RuntimeError), (GeodesyError, ValueError), (EncodingError, ValueError),
-    (MissionFileError, ValueError), (MissionProtocolError, RuntimeError), (MotherRouteError, RuntimeError),
-    (PlanFileError, ValueError), (TelemetryError, LookupError),
-])
+@pytest.mark.parametrize(
+    ("error_type", "builtin"),
+    [
+        (MavlinkConnectionError, RuntimeError),
+        (GeodesyError, ValueError),
+        (EncodingError, ValueError),
+        (MissionFileError, ValueError),
+        (MissionProtocolError, RuntimeError),
+        (MotherRouteError, RuntimeError),
+        (PlanFileError, ValueError),
+        (TelemetryError, LookupError),
+    ],
+)
 def test_every_links_error_is_a_links_error_and_keeps_its_builtin_base(error_type, builtin):
     assert issubclass(error_type, LinksError) and issubclass(error_type, builtin)
 

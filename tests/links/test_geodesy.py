@@ -8,8 +8,12 @@ from pymap3d import vincenty
 
 from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame, LocalPoint
 
-ORIGINS = [GeodeticPoint(0.0, 0.0, 0.0), GeodeticPoint(47.3977, 8.5456, 488.0), GeodeticPoint(-35.36, 149.16, 584.0),
-           GeodeticPoint(64.1, -21.9, 10.0)]
+ORIGINS = [
+    GeodeticPoint(0.0, 0.0, 0.0),
+    GeodeticPoint(47.3977, 8.5456, 488.0),
+    GeodeticPoint(-35.36, 149.16, 584.0),
+    GeodeticPoint(64.1, -21.9, 10.0),
+]
 
 
 @pytest.mark.parametrize("origin", ORIGINS)

@@ -25,17 +25,37 @@ MAVPROXY = FilePath(sys.executable).parent / "mavproxy.py"
 @pytest.mark.parametrize("profile", ["arc", "loiter"])
 def test_mavproxy_loads_and_uploads_our_wpl(tmp_path, profile):
     frame = LocalFrame(GeodeticPoint(**ORIGIN))
-    path = Path(Pose(0.0, 0.0, 0.5), (Segment.line(3000.0), Segment.arc(2000.0, 1.5), Segment.line(1000.0),
-                                      Segment.arc(2500.0, -6.283185307179586), Segment.line(500.0)))
+    path = Path(
+        Pose(0.0, 0.0, 0.5),
+        (
+            Segment.line(3000.0),
+            Segment.arc(2000.0, 1.5),
+            Segment.line(1000.0),
+            Segment.arc(2500.0, -6.283185307179586),
+            Segment.line(500.0),
+        ),
+    )
     items = encode_path(path, frame, EncodingOptions(profile=profile, speed_m_s=100.0, chord_tolerance_m=20.0)).items
     wpl = tmp_path / "mission.waypoints"
     wpl.write_text(write_wpl_text(items))
     with running_simulator(1) as process:
         port = process.addresses()[0].port
         mavproxy = subprocess.Popen(
-            [sys.executable, str(MAVPROXY), f"--master=udpout:127.0.0.1:{port}", "--daemon", "--non-interactive",
-             "--target-system=1", "--target-component=1", "--source-system=254", f"--cmd=wp load {wpl}"],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
+            [
+                sys.executable,
+                str(MAVPROXY),
+                f"--master=udpout:127.0.0.1:{port}",
+                "--daemon",
+                "--non-interactive",
+                "--target-system=1",
+                "--target-component=1",
+                "--source-system=254",
+                f"--cmd=wp load {wpl}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            cwd=tmp_path,
+        )
         try:
             deadline = time.monotonic() + 40.0
             while time.monotonic() < deadline and process.snapshot(1).mission_count != len(items):

@@ -50,8 +50,10 @@ def test_every_profile_arrives_item_for_item(profile):
     path = random_path(np.random.default_rng(21), segment_count=6)
     items = encode_path(path, FRAME, EncodingOptions(profile=profile, speed_m_s=100.0, chord_tolerance_m=5.0)).items
     port = free_udp_port()
-    with MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection, \
-            vehicles([11], port) as (vehicle,):
+    with (
+        MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection,
+        vehicles([11], port) as (vehicle,),
+    ):
         results = upload_missions(connection, {11: items}, NO_AUTO)
         assert results[11].ok, results[11].reason
         assert results[11].verified and results[11].acknowledged and results[11].started
@@ -70,8 +72,10 @@ def test_dead_vehicle_fails_alone_within_budget_while_others_succeed():
     port = free_udp_port()
     timing = ProtocolTiming(response_timeout_s=0.5, item_timeout_s=0.25, retries=3)
     options = UploadOptions(timing=timing, switch_to_auto=False, discovery_timeout_s=1.0)
-    with MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection, \
-            vehicles([21, 22, 23], port):
+    with (
+        MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection,
+        vehicles([21, 22, 23], port),
+    ):
         assert set(connection.wait_for_vehicles([21, 22, 23], 5.0)) == {21, 22, 23}
         started = time.monotonic()
         results = upload_missions(connection, {21: items, 22: items, 23: items, 24: items}, options)
@@ -89,8 +93,11 @@ def test_lossy_link_still_completes_and_verifies():
     path = random_path(np.random.default_rng(8), segment_count=6)
     items = encode_path(path, FRAME, EncodingOptions(speed_m_s=100.0)).items
     port = free_udp_port()
-    with MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection, \
-            LossyUdpProxy(port, drop_fraction=0.2, seed=3) as proxy, vehicles([31, 32, 33], proxy.port) as fleet:
+    with (
+        MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection,
+        LossyUdpProxy(port, drop_fraction=0.2, seed=3) as proxy,
+        vehicles([31, 32, 33], proxy.port) as fleet,
+    ):
         monitor = UploadMonitor([31, 32, 33], {31: len(items), 32: len(items), 33: len(items)})
         results = upload_missions(connection, {sid: items for sid in (31, 32, 33)}, NO_AUTO, monitor)
         assert proxy.dropped > 0
@@ -109,8 +116,12 @@ def test_several_links_at_once_udp_and_tcp_each_vehicle_on_its_own():
     tcp_port = free_tcp_port()
     tcp_vehicle = MavsdkVehicle(42, url=f"tcpin://127.0.0.1:{tcp_port}")
     try:
-        with vehicles([41], udp_port) as (udp_vehicle,), MavlinkConnection(
-                ConnectionSettings((f"udpin:127.0.0.1:{udp_port}", f"tcp:127.0.0.1:{tcp_port}"))) as connection:
+        with (
+            vehicles([41], udp_port) as (udp_vehicle,),
+            MavlinkConnection(
+                ConnectionSettings((f"udpin:127.0.0.1:{udp_port}", f"tcp:127.0.0.1:{tcp_port}"))
+            ) as connection,
+        ):
             endpoints = connection.wait_for_vehicles([41, 42], 5.0)
             assert (endpoints[41].link_index, endpoints[42].link_index) == (0, 1)
             results = upload_missions(connection, {41: items, 42: other_items}, NO_AUTO)
@@ -124,8 +135,10 @@ def test_several_links_at_once_udp_and_tcp_each_vehicle_on_its_own():
 def test_clear_is_acknowledged():
     items = encode_path(random_path(np.random.default_rng(4), segment_count=3), FRAME).items
     port = free_udp_port()
-    with MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection, \
-            vehicles([51], port) as (vehicle,):
+    with (
+        MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection,
+        vehicles([51], port) as (vehicle,),
+    ):
         connection.wait_for_vehicles([51], 5.0)
         client = MissionClient(connection, 51)
         client.upload(items)

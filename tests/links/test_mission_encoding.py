@@ -34,8 +34,10 @@ def _max_distance_between(path_a: Path, path_b: Path, spacing_m: float = 40.0) -
     """Symmetric: farthest sample of either path from the other path."""
     a = path_a.sample_every(spacing_m)
     b = path_b.sample_every(spacing_m)
-    return max(float(np.max(distance_to_path_m(a.east_m, a.north_m, path_b))),
-               float(np.max(distance_to_path_m(b.east_m, b.north_m, path_a))))
+    return max(
+        float(np.max(distance_to_path_m(a.east_m, a.north_m, path_b))),
+        float(np.max(distance_to_path_m(b.east_m, b.north_m, path_a))),
+    )
 
 
 def _random_paths(seed: int, count: int):
@@ -80,8 +82,7 @@ def test_densifying_profiles_stay_within_chord_tolerance_and_report_length(profi
 
 def test_loiter_profile_turns_whole_circles_into_loiter_turns():
     radius_m = 2500.0
-    path = Path(Pose(0.0, 0.0, 0.3), (Segment.line(3000.0), Segment.arc(radius_m, -4 * math.pi),
-                                      Segment.line(2000.0)))
+    path = Path(Pose(0.0, 0.0, 0.3), (Segment.line(3000.0), Segment.arc(radius_m, -4 * math.pi), Segment.line(2000.0)))
     encoded = encode_path(path, FRAME, EncodingOptions(profile="loiter"))
     commands = [item.command for item in encoded.items]
     assert commands == [MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TURNS, MAV_CMD_NAV_WAYPOINT]
@@ -117,8 +118,10 @@ def test_arcs_of_359_degrees_or_more_are_split():
     encoded = encode_path(path, FRAME, EncodingOptions(max_arc_piece_deg=358.0))
     angles = [item.param1 for item in encoded.items if item.command == MAV_CMD_NAV_ARC_WAYPOINT]
     assert len(angles) == 2 and sum(angles) == pytest.approx(-359.5) and max(map(abs, angles)) < 359
-    assert all(abs(a) <= 180 for a in
-               (i.param1 for i in encode_path(path, FRAME).items if i.command == MAV_CMD_NAV_ARC_WAYPOINT))
+    assert all(
+        abs(a) <= 180
+        for a in (i.param1 for i in encode_path(path, FRAME).items if i.command == MAV_CMD_NAV_ARC_WAYPOINT)
+    )
 
 
 def test_chord_tolerance_sets_the_number_of_waypoints():
@@ -137,14 +140,18 @@ def test_home_placeholder_and_skipped_items():
     assert encoded.items[0].command == MAV_CMD_NAV_WAYPOINT and encoded.items[1].command == MAV_CMD_DO_CHANGE_SPEED
     assert _max_distance_between(path, decode_mission(encoded.items, FRAME).path) < ONE_CM
     # ArduPilot replaces item 0 with its real home, far away: skip it.
-    moved = (MissionItem(MAV_CMD_NAV_WAYPOINT, x=encoded.items[0].x + 100_000, y=encoded.items[0].y),
-             *encoded.items[1:])
+    moved = (
+        MissionItem(MAV_CMD_NAV_WAYPOINT, x=encoded.items[0].x + 100_000, y=encoded.items[0].y),
+        *encoded.items[1:],
+    )
     assert _max_distance_between(path, decode_mission(moved, FRAME, skip_items=1).path) < ONE_CM
 
 
 def test_plain_waypoint_corners_are_counted():
-    items = [MissionItem(MAV_CMD_NAV_WAYPOINT, x=473977000 + dx, y=85456000 + dy)
-             for dx, dy in [(0, 0), (10000, 0), (10000, 10000)]]
+    items = [
+        MissionItem(MAV_CMD_NAV_WAYPOINT, x=473977000 + dx, y=85456000 + dy)
+        for dx, dy in [(0, 0), (10000, 0), (10000, 10000)]
+    ]
     decoded = decode_mission(items, FRAME)
     assert decoded.corner_count == 1
     turns = [s.turn_rad for s in decoded.path.segments if abs(s.turn_rad) > CORNER_TOLERANCE_RAD]
@@ -183,8 +190,9 @@ def test_loiter_radius_step_rounds_the_radius_and_reports_the_length_change():
 def test_loiters_too_large_for_the_radius_storage_are_flown_as_waypoints():
     # 255 steps of 10 m: a 3 km homotopy-2 loop cannot be a LOITER_TURNS on ArduPlane; a 2.5 km one can.
     for radius_m, loiters in ((3000.0, False), (2500.0, True)):
-        path = Path(Pose(0.0, 0.0, 0.0),
-                    (Segment.line(1000.0), Segment.arc(radius_m, 2 * math.pi), Segment.line(500.0)))
+        path = Path(
+            Pose(0.0, 0.0, 0.0), (Segment.line(1000.0), Segment.arc(radius_m, 2 * math.pi), Segment.line(500.0))
+        )
         encoded = encode_path(path, FRAME, EncodingOptions(profile="loiter", loiter_radius_step_m=10.0))
         commands = {item.command for item in encoded.items}
         assert (MAV_CMD_NAV_LOITER_TURNS in commands) == loiters
@@ -211,11 +219,18 @@ def test_a_decoded_route_reads_without_its_rounding_turns():
     from links.mission_encoding import CORNER_RADIUS_M, without_rounding_turns
     from planner.path import Path, Pose, Segment
 
-    rounding = Segment.arc(CORNER_RADIUS_M, 2e-7)          # what degE7 rounding leaves where legs meet
-    corner = Segment.arc(CORNER_RADIUS_M, 0.5)               # a real waypoint corner
-    path = Path(Pose(0.0, 0.0, 0.0), (Segment.line(1000.0), rounding, Segment.line(500.0), corner,
-                                      Segment.line(200.0), Segment.arc(3000.0, 1e-3)))
+    rounding = Segment.arc(CORNER_RADIUS_M, 2e-7)  # what degE7 rounding leaves where legs meet
+    corner = Segment.arc(CORNER_RADIUS_M, 0.5)  # a real waypoint corner
+    path = Path(
+        Pose(0.0, 0.0, 0.0),
+        (Segment.line(1000.0), rounding, Segment.line(500.0), corner, Segment.line(200.0), Segment.arc(3000.0, 1e-3)),
+    )
     shown = without_rounding_turns(path)
-    assert shown.segments == (Segment.line(1000.0), Segment.line(500.0), corner, Segment.line(200.0),
-                              Segment.arc(3000.0, 1e-3))
+    assert shown.segments == (
+        Segment.line(1000.0),
+        Segment.line(500.0),
+        corner,
+        Segment.line(200.0),
+        Segment.arc(3000.0, 1e-3),
+    )
     assert shown.end.distance_to_m(path.end) < 0.02

@@ -17,8 +17,11 @@ from tests.links.udp_helpers import FakeVehicle, free_udp_port
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(60)]
 
 FRAME = LocalFrame(GeodeticPoint(47.3977, 8.5456, 488.0))
-ITEMS = encode_path(Path(Pose(0.0, 0.0, 0.5), (Segment.line(2000.0), Segment.arc(2000.0, 2.0), Segment.line(500.0))),
-                    FRAME, EncodingOptions(speed_m_s=100.0)).items
+ITEMS = encode_path(
+    Path(Pose(0.0, 0.0, 0.5), (Segment.line(2000.0), Segment.arc(2000.0, 2.0), Segment.line(500.0))),
+    FRAME,
+    EncodingOptions(speed_m_s=100.0),
+).items
 FAST = ProtocolTiming(response_timeout_s=0.4, item_timeout_s=0.2, retries=2)
 
 
@@ -90,13 +93,17 @@ def test_lost_final_ack_is_left_to_read_back_verification():
 
 
 def test_home_written_into_item_0_by_the_vehicle_passes_verification_of_a_home_item_mission():
-    items = encode_path(Path(Pose(0.0, 0.0, 0.5), (Segment.line(2000.0), Segment.arc(2000.0, 2.0))), FRAME,
-                        EncodingOptions(speed_m_s=100.0, leading_home_item=True)).items
+    items = encode_path(
+        Path(Pose(0.0, 0.0, 0.5), (Segment.line(2000.0), Segment.arc(2000.0, 2.0))),
+        FRAME,
+        EncodingOptions(speed_m_s=100.0, leading_home_item=True),
+    ).items
     port, connection = _connection()
     with connection, FakeVehicle(port, 11, home_in_item_0=(47.1, 8.2, 612.0)) as vehicle:
         refused = upload_missions(connection, {11: items}, UploadOptions(timing=FAST, start_item=None))[11]
-        result = upload_missions(connection, {11: items}, UploadOptions(timing=FAST, start_item=None,
-                                                                        leading_home_item=True))[11]
+        result = upload_missions(
+            connection, {11: items}, UploadOptions(timing=FAST, start_item=None, leading_home_item=True)
+        )[11]
     assert not refused.ok and refused.step == "verify" and "item 0" in refused.reason
     assert result.ok and result.verified, result.reason
     assert vehicle.items[0].x == round(47.1 * 1e7)  # the vehicle really kept its own home
@@ -137,8 +144,9 @@ class _LinkBreaksFor:
 def test_a_link_error_fails_that_vehicle_alone_with_the_error_text():
     port, connection = _connection()
     with connection, FakeVehicle(port, 13), FakeVehicle(port, 14):
-        results = upload_missions(_LinkBreaksFor(connection, 14), {13: ITEMS, 14: ITEMS},
-                                  UploadOptions(timing=FAST, switch_to_auto=False))
+        results = upload_missions(
+            _LinkBreaksFor(connection, 14), {13: ITEMS, 14: ITEMS}, UploadOptions(timing=FAST, switch_to_auto=False)
+        )
     assert results[13].ok, results[13].reason
     broken = results[14]
     assert not broken.ok and broken.step == "upload" and broken.result_name is None
@@ -184,8 +192,7 @@ def test_a_failing_upload_worker_still_gives_a_failed_result():
     _, connection = _connection()
     monitor = UploadMonitor([19], {19: len(ITEMS)})
     with connection:
-        results = upload_missions(connection, {20: ITEMS}, UploadOptions(timing=FAST, discovery_timeout_s=0.0),
-                                  monitor)
+        results = upload_missions(connection, {20: ITEMS}, UploadOptions(timing=FAST, discovery_timeout_s=0.0), monitor)
     assert not results[20].ok and "KeyError" in results[20].reason
 
 

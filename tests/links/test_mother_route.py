@@ -33,8 +33,9 @@ def test_download_from_simulator_matches_its_route_and_finds_the_mother():
     start = scenario_route["start"]
     assert route.path.start.distance_to_m(Pose(start["east_m"], start["north_m"], 0.0)) < 0.01
     samples = route.path.sample_every(500.0)
-    truth = Path(Pose(-20000.0, -10000.0, 0.0), (Segment.line(30000.0), Segment.arc(4000.0, math.pi / 2),
-                                                 Segment.line(40000.0)))
+    truth = Path(
+        Pose(-20000.0, -10000.0, 0.0), (Segment.line(30000.0), Segment.arc(4000.0, math.pi / 2), Segment.line(40000.0))
+    )
     assert max(distance_to_path_m(samples.east_m, samples.north_m, truth)) < 0.01
     # She started at the route's start at 150 m/s: along-track = 150 m/s x her vehicle time.
     assert mother.position.along_track_m == pytest.approx(150.0 * mother.pose_time_boot_s, abs=20.0)

@@ -13,8 +13,7 @@ from links.mission_protocol import MissionProtocolError, verify_read_back
 from planner.path import Path, Pose, Segment
 
 FRAME = LocalFrame(GeodeticPoint(47.3977, 8.5456, 488.0))
-LOITER_PATH = Path(Pose(0.0, 0.0, 0.3), (Segment.line(3000.0), Segment.arc(1234.5, -4 * math.pi),
-                                         Segment.line(2000.0)))
+LOITER_PATH = Path(Pose(0.0, 0.0, 0.3), (Segment.line(3000.0), Segment.arc(1234.5, -4 * math.pi), Segment.line(2000.0)))
 
 
 def _with_ardupilot_home(items):
@@ -24,12 +23,14 @@ def _with_ardupilot_home(items):
 
 def _as_arduplane_stores(items):
     """AP_Mission keeps a loiter radius as a uint8 of metres, or of tens of metres above 255 m (truncated)."""
+
     def stored(item):
         if item.command != MAV_CMD_NAV_LOITER_TURNS:
             return item
         radius_m = abs(item.param3)
         stored_m = float(int(radius_m)) if radius_m <= 255 else 10.0 * min(255, int(radius_m * 0.1))
         return replace(item, param3=math.copysign(stored_m, item.param3))
+
     return tuple(stored(item) for item in items)
 
 
@@ -57,8 +58,9 @@ def test_loiter_radius_rounded_by_the_vehicle_is_accepted_with_its_step():
     verify_read_back(1, items, held, False, loiter_radius_step_m=10.0)
     # More than a step off, or the other way round, is still a difference.
     for wrong_m in (1220.0, -1230.0):
-        wrong = tuple(replace(item, param3=wrong_m) if item.command == MAV_CMD_NAV_LOITER_TURNS else item
-                      for item in held)
+        wrong = tuple(
+            replace(item, param3=wrong_m) if item.command == MAV_CMD_NAV_LOITER_TURNS else item for item in held
+        )
         with pytest.raises(MissionProtocolError, match="read back differs"):
             verify_read_back(1, items, wrong, False, loiter_radius_step_m=10.0)
 
@@ -68,15 +70,17 @@ def test_loiter_radius_the_encoder_rounded_must_match_exactly():
     held = _as_arduplane_stores(items)
     assert held == items  # ArduPlane keeps a radius already on its step unchanged
     verify_read_back(1, items, held, False, loiter_radius_step_m=10.0)
-    off_by_one = tuple(replace(item, param3=item.param3 + 1.0) if item.command == MAV_CMD_NAV_LOITER_TURNS else item
-                       for item in held)
+    off_by_one = tuple(
+        replace(item, param3=item.param3 + 1.0) if item.command == MAV_CMD_NAV_LOITER_TURNS else item for item in held
+    )
     with pytest.raises(MissionProtocolError, match="read back differs"):
         verify_read_back(1, items, off_by_one, False, loiter_radius_step_m=10.0)
 
 
 def test_waypoints_are_never_given_the_loiter_tolerance():
     items = encode_path(LOITER_PATH, FRAME, EncodingOptions(profile="loiter")).items
-    changed = tuple(replace(item, param3=item.param3 + 5.0) if item.command == MAV_CMD_NAV_WAYPOINT else item
-                    for item in items)
+    changed = tuple(
+        replace(item, param3=item.param3 + 5.0) if item.command == MAV_CMD_NAV_WAYPOINT else item for item in items
+    )
     with pytest.raises(MissionProtocolError, match="item 0 read back differs"):
         verify_read_back(1, items, changed, False, loiter_radius_step_m=10.0)

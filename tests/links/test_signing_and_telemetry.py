@@ -19,10 +19,8 @@ SPOOFED_ID = 77
 
 def _spoof(port: int, seconds: float) -> None:
     """Unsigned HEARTBEAT from a new id and a false position for UAV 1, from another socket."""
-    spoofer = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=SPOOFED_ID,
-                                               source_component=1)
-    intruder_uav1 = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
-                                                     source_component=1)
+    spoofer = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=SPOOFED_ID, source_component=1)
+    intruder_uav1 = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         spoofer.mav.heartbeat_send(1, 3, 0, 0, 4)
@@ -36,8 +34,10 @@ def _spoof(port: int, seconds: float) -> None:
 def _registry_after_spoofing(signing_required: bool):
     port = free_udp_port()
     settings = ConnectionSettings((f"udpin:127.0.0.1:{port}",), signing_key=KEY, signing_required=signing_required)
-    with running_simulator(3, signing_key=KEY, link_url=f"udpout:127.0.0.1:{port}"), \
-            MavlinkConnection(settings) as connection:
+    with (
+        running_simulator(3, signing_key=KEY, link_url=f"udpout:127.0.0.1:{port}"),
+        MavlinkConnection(settings) as connection,
+    ):
         registry = TelemetryRegistry(RoleConfig(MOTHER_SYSTEM_ID)).attach(connection)
         assert set(registry.wait_for_pose([1, 2, 3], 5.0)) == {1, 2, 3}
         _spoof(port, 1.5)

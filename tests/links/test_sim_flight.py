@@ -27,8 +27,16 @@ SPEEDUP = 50.0
 # that course, as a plan starts at the UAV's predicted pose: a right quarter turn, a line, a left full
 # circle (a homotopy-2 loop), a line.
 START = Pose(12000.0 * math.cos(math.pi / 4), 12000.0 * math.sin(math.pi / 4), math.pi / 4)
-PATH = Path(START, (Segment.line(2000.0), Segment.arc(2500.0, -math.pi / 2), Segment.line(3000.0),
-                    Segment.arc(2500.0, 2 * math.pi), Segment.line(3000.0)))
+PATH = Path(
+    START,
+    (
+        Segment.line(2000.0),
+        Segment.arc(2500.0, -math.pi / 2),
+        Segment.line(3000.0),
+        Segment.arc(2500.0, 2 * math.pi),
+        Segment.line(3000.0),
+    ),
+)
 # Largest distance from the path once on it: guidance settling at arc entries (the simulated UAV turns
 # at most on 0.95 R) and, for densified profiles, the corner fillets the navigator flies.
 TOLERANCE_M = {"arc": 10.0, "loiter": 15.0, "waypoints": 20.0}  # measured: 2.1, 5.1, 5.9 m
@@ -62,7 +70,8 @@ def test_uploaded_profile_is_flown_along_the_path(profile):
     east, north = np.array(east), np.array(north)
     # Samples from the start point on (before it the UAV is still on its way in, on the same line)...
     along_start = (east - START.east_m) * math.cos(START.heading_rad) + (north - START.north_m) * math.sin(
-        START.heading_rad)
+        START.heading_rad
+    )
     # ...and up to the end point (after the last item the UAV holds its course, beyond the path).
     end = PATH.end
     past_end = (east - end.east_m) * math.cos(end.heading_rad) + (north - end.north_m) * math.sin(end.heading_rad)

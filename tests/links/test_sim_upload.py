@@ -101,8 +101,10 @@ def test_thirty_uavs_receive_their_missions_concurrently():
     assert any(p.step == "verify" for p in run.observed)
     # The simulator holds what was sent, and it decodes back to the planned path.
     for sid in (1, 30):
-        assert decode_mission(held[sid], FRAME).path.end.distance_to_m(
-            decode_mission(missions[sid], FRAME).path.end) < 1e-6
+        assert (
+            decode_mission(held[sid], FRAME).path.end.distance_to_m(decode_mission(missions[sid], FRAME).path.end)
+            < 1e-6
+        )
     assert elapsed < 20.0
 
 

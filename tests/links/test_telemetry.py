@@ -23,8 +23,9 @@ def _heartbeat(vehicle_type: int = 1, autopilot: int = 3):
 
 def _position(north_m_s: float, east_m_s: float, heading_deg: float | None):
     hdg = 65535 if heading_deg is None else round(heading_deg * 100)
-    return D.MAVLink_global_position_int_message(1000, 473977000, 85456000, 500000, 100000, round(north_m_s * 100),
-                                                  round(east_m_s * 100), 0, hdg)
+    return D.MAVLink_global_position_int_message(
+        1000, 473977000, 85456000, 500000, 100000, round(north_m_s * 100), round(east_m_s * 100), 0, hdg
+    )
 
 
 def _pose_after(*messages):
@@ -43,8 +44,7 @@ def test_course_over_ground_comes_from_the_velocity_and_heading_stays_the_nose()
     assert pose.course_rad == pytest.approx(math.pi / 4)  # planner convention: CCW from east
     # Due west and due south-south-east: compass degrees in [0, 360).
     assert _pose_after(_position(0.0, -5.0, 10.0)).course_deg == pytest.approx(270.0)
-    assert _pose_after(_position(-20.0, 8.0, None)).course_deg == pytest.approx(
-        math.degrees(math.atan2(8.0, -20.0)))
+    assert _pose_after(_position(-20.0, 8.0, None)).course_deg == pytest.approx(math.degrees(math.atan2(8.0, -20.0)))
 
 
 def test_slow_vehicles_take_their_heading_as_course():
@@ -57,11 +57,11 @@ def test_a_gimbal_heartbeat_changes_neither_the_vehicle_nor_its_mode():
     gimbal = D.MAVLink_heartbeat_message(26, D.MAV_AUTOPILOT_INVALID, 0, 0, D.MAV_STATE_ACTIVE, 3)
     registry.on_message(_received(gimbal, component_id=154))
     assert 5 not in registry.vehicles()  # a gimbal alone is no vehicle
-    armed_auto = D.MAVLink_heartbeat_message(1, 3, D.MAV_MODE_FLAG_SAFETY_ARMED | D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                             10, D.MAV_STATE_ACTIVE, 3)
+    armed_auto = D.MAVLink_heartbeat_message(
+        1, 3, D.MAV_MODE_FLAG_SAFETY_ARMED | D.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10, D.MAV_STATE_ACTIVE, 3
+    )
     registry.on_message(_received(armed_auto))
     registry.on_message(_received(gimbal, component_id=154))
     state = registry.get(5)
-    assert (state.component_id, state.vehicle_type, state.autopilot, state.mode, state.armed) == (
-        1, 1, 3, "AUTO", True)
+    assert (state.component_id, state.vehicle_type, state.autopilot, state.mode, state.armed) == (1, 1, 3, "AUTO", True)
     assert state.link.received == 2  # the gimbal's frames still count for the link

@@ -106,14 +106,27 @@ class FakeVehicle(BackgroundPeer):
     """A minimal vehicle on udpout to a ground station: heartbeat, position, and the vehicle side of the
     mission protocol with switchable misbehaviour."""
 
-    def __init__(self, gcs_port: int, system_id: int, *, legacy_requests: bool = False,
-                 refuse_with: int | None = None, request_order: str = "in order", signing_key: bytes | None = None,
-                 position=(47.3977, 8.5456), heartbeat_period_s: float = 0.2, send_final_ack: bool = True,
-                 home_in_item_0: tuple[float, float, float] | None = None, arduplane_loiter_radii: bool = False,
-                 refuse_download_with: int | None = None, refuse_download_at_item: int | None = None):
+    def __init__(
+        self,
+        gcs_port: int,
+        system_id: int,
+        *,
+        legacy_requests: bool = False,
+        refuse_with: int | None = None,
+        request_order: str = "in order",
+        signing_key: bytes | None = None,
+        position=(47.3977, 8.5456),
+        heartbeat_period_s: float = 0.2,
+        send_final_ack: bool = True,
+        home_in_item_0: tuple[float, float, float] | None = None,
+        arduplane_loiter_radii: bool = False,
+        refuse_download_with: int | None = None,
+        refuse_download_at_item: int | None = None,
+    ):
         mavutil = get_mavutil()
-        self.connection = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=system_id,
-                                                     source_component=1)
+        self.connection = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{gcs_port}", source_system=system_id, source_component=1
+        )
         if signing_key is not None:
             self.connection.setup_signing(signing_key, sign_outgoing=True)
         self.mav = self.connection.mav
@@ -162,8 +175,17 @@ class FakeVehicle(BackgroundPeer):
             if now - last_beat > self.heartbeat_period_s:
                 last_beat = now
                 self.mav.heartbeat_send(1, 3, 1, self.custom_mode, 4)  # fixed wing, ArduPilot
-                self.mav.global_position_int_send(int(now * 1000) % 2**32, round(self.position[0] * 1e7),
-                                                  round(self.position[1] * 1e7), 500000, 100000, 1000, 0, 0, 9000)
+                self.mav.global_position_int_send(
+                    int(now * 1000) % 2**32,
+                    round(self.position[0] * 1e7),
+                    round(self.position[1] * 1e7),
+                    500000,
+                    100000,
+                    1000,
+                    0,
+                    0,
+                    9000,
+                )
                 self.mav.system_time_send(1_700_000_000_000_000, int(now * 1000) % 2**32)
             if self._expected and now - self._last_request_s > 0.25:
                 missing = self._next_missing()
@@ -177,8 +199,9 @@ class FakeVehicle(BackgroundPeer):
     def _stored(self, seq: int, item):
         if seq == 0 and self.home_in_item_0 is not None:
             lat_deg, lon_deg, alt_m = self.home_in_item_0
-            home = self.mav.mission_item_int_encode(255, 190, 0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0,
-                                                    round(lat_deg * 1e7), round(lon_deg * 1e7), alt_m, 0)
+            home = self.mav.mission_item_int_encode(
+                255, 190, 0, 0, 16, 0, 1, 0.0, 0.0, 0.0, 0.0, round(lat_deg * 1e7), round(lon_deg * 1e7), alt_m, 0
+            )
             return home  # MAV_FRAME_GLOBAL, absolute altitude: ArduPilot's home
         if self.arduplane_loiter_radii and item.command == 18:
             radius_m = abs(item.param3)
@@ -215,16 +238,39 @@ class FakeVehicle(BackgroundPeer):
                 self.mav.mission_ack_send(255, 190, self.refuse_download_with, 0)
             else:
                 self.mav.mission_count_send(255, 190, len(self.items), 0)
-        elif kind == "MISSION_REQUEST_INT" and self.refuse_download_with is not None \
-                and message.seq == self.refuse_download_at_item:
+        elif (
+            kind == "MISSION_REQUEST_INT"
+            and self.refuse_download_with is not None
+            and message.seq == self.refuse_download_at_item
+        ):
             self.mav.mission_ack_send(255, 190, self.refuse_download_with, 0)
         elif kind == "MISSION_REQUEST_INT" and message.seq < len(self.items):
             item = self.items[message.seq]
-            x, y = (item.x, item.y) if item.get_type() == "MISSION_ITEM_INT" else (
-                round(item.x * 1e7) if item.command != 178 else int(item.x),
-                round(item.y * 1e7) if item.command != 178 else int(item.y))
-            self.mav.mission_item_int_send(255, 190, message.seq, item.frame, item.command, 0, item.autocontinue,
-                                           item.param1, item.param2, item.param3, item.param4, x, y, item.z, 0)
+            x, y = (
+                (item.x, item.y)
+                if item.get_type() == "MISSION_ITEM_INT"
+                else (
+                    round(item.x * 1e7) if item.command != 178 else int(item.x),
+                    round(item.y * 1e7) if item.command != 178 else int(item.y),
+                )
+            )
+            self.mav.mission_item_int_send(
+                255,
+                190,
+                message.seq,
+                item.frame,
+                item.command,
+                0,
+                item.autocontinue,
+                item.param1,
+                item.param2,
+                item.param3,
+                item.param4,
+                x,
+                y,
+                item.z,
+                0,
+            )
         elif kind == "MISSION_SET_CURRENT":
             self.current = message.seq
             self.mav.mission_current_send(self.current)

@@ -28,9 +28,11 @@ def pair_grid_closest(a: Flight, b: Flight, step_s: float = DEFAULT_GRID.fine_st
 
 def all_pairs(flights, step_s: float = DEFAULT_GRID.fine_step_s, eligible=None) -> dict[tuple[int, int], float]:
     """Closest approach of every pair (with an eligible flight, if given), by flight index."""
-    return {(i, j): pair_grid_closest(flights[i], flights[j], step_s)[0]
-            for i, j in itertools.combinations(range(len(flights)), 2)
-            if eligible is None or eligible[i] or eligible[j]}
+    return {
+        (i, j): pair_grid_closest(flights[i], flights[j], step_s)[0]
+        for i, j in itertools.combinations(range(len(flights)), 2)
+        if eligible is None or eligible[i] or eligible[j]
+    }
 
 
 def dense_closest(a: Flight, b: Flight, step_s: float = 0.02) -> float:
@@ -39,8 +41,13 @@ def dense_closest(a: Flight, b: Flight, step_s: float = 0.02) -> float:
     return pair_grid_closest(a, b, step_s)[0]
 
 
-def random_flight(rng: np.random.Generator, uav_id: int, horizon_s: float, area_m: float = 15000.0,
-                  speeds_m_s: tuple[float, float] = (100.0, 100.0)) -> Flight:
+def random_flight(
+    rng: np.random.Generator,
+    uav_id: int,
+    horizon_s: float,
+    area_m: float = 15000.0,
+    speeds_m_s: tuple[float, float] = (100.0, 100.0),
+) -> Flight:
     """A flight of lines, arcs (either way, 2-4 km radius) and whole loops, from a random pose in a square
     of side area_m, recovered at a random instant (not on the fine grid) or, one time in four, holding on
     to the horizon."""
@@ -61,8 +68,9 @@ def random_flight(rng: np.random.Generator, uav_id: int, horizon_s: float, area_
     return Flight(uav_id, Path(pose, tuple(segments)), speed, until_s)
 
 
-def pair_block_minima(a: Flight, b: Flight, block_s: float = DEFAULT_GRID.block_s,
-                      step_s: float = DEFAULT_GRID.fine_step_s) -> dict[int, float]:
+def pair_block_minima(
+    a: Flight, b: Flight, block_s: float = DEFAULT_GRID.block_s, step_s: float = DEFAULT_GRID.fine_step_s
+) -> dict[int, float]:
     """Closest approach of the pair's linear motion between grid nodes, per time block: each grid
     segment belongs to the block its start lies in (block edges are nodes, so none straddles one)."""
     until_s = min(a.airborne_until_s, b.airborne_until_s)
@@ -88,6 +96,9 @@ def planned_flights(problem, samples, recovery_sample, paths) -> list[Flight]:
     holding their course until the route's last sample time."""
     speed = problem.parameters.uav_speed_m_s
     horizon_s = float(samples.times_s[-1])
-    return [Flight(uav.uav_id, paths[i].path, speed, float(samples.times_s[recovery_sample[i]]))
-            if recovery_sample[i] >= 0 else Flight.holding(uav.uav_id, uav.pose, speed, horizon_s)
-            for i, uav in enumerate(problem.uavs)]
+    return [
+        Flight(uav.uav_id, paths[i].path, speed, float(samples.times_s[recovery_sample[i]]))
+        if recovery_sample[i] >= 0
+        else Flight.holding(uav.uav_id, uav.pose, speed, horizon_s)
+        for i, uav in enumerate(problem.uavs)
+    ]

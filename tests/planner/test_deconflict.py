@@ -39,7 +39,7 @@ def test_repair_separates_the_swarm_by_changing_the_order_near_the_conflict(uav_
     best = search_order(ScheduleRules(windows.table, 60.0, 0.5, 0.5), seed=0, time_limit_s=30.0).best
     rendezvous = RendezvousPlanner(problem, windows.samples)
     paths = rendezvous.plan(best.recovery_sample_index)
-    assert not paths.separation.is_safe                  # the case this test is about
+    assert not paths.separation.is_safe  # the case this test is about
     assert brute_force_min_separation(problem, best, paths.paths) < problem.parameters.safe_separation_m
     repaired = repair(ScheduleRules(windows.table, 60.0, 0.5, 0.5), best, paths, rendezvous, deadline=math.inf)
     assert repaired.paths.separation.is_safe and repaired.moves >= 1
@@ -61,8 +61,11 @@ def test_the_whole_plan_is_safe_and_still_proven_optimal(one_variant):
 def test_a_repair_that_cannot_help_returns_the_schedule_it_was_given():
     # Two UAVs that start 300 m apart: nothing later can undo the first moments.
     route = Path(Pose(0.0, 0.0, math.pi / 2), (Segment.line(400_000.0),))
-    uavs = (UavState(1, Pose(30_000.0, 40_000.0, math.pi)), UavState(2, Pose(30_000.0, 40_300.0, math.pi)),
-            UavState(3, Pose(-40_000.0, 90_000.0, 0.0)))
+    uavs = (
+        UavState(1, Pose(30_000.0, 40_000.0, math.pi)),
+        UavState(2, Pose(30_000.0, 40_300.0, math.pi)),
+        UavState(3, Pose(-40_000.0, 90_000.0, 0.0)),
+    )
     problem = RecoveryProblem(uavs, route)
     windows = compute_windows(problem)
     best = search_order(ScheduleRules(windows.table, 60.0, 0.5, 0.5), seed=0, time_limit_s=30.0).best

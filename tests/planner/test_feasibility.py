@@ -22,7 +22,7 @@ def dense_next_feasible(mask: np.ndarray) -> np.ndarray:
 def test_runs_round_trip_and_lookups_equal_a_dense_scan(seed):
     rng = np.random.default_rng(seed)
     mask = rng.random((int(rng.integers(1, 12)), int(rng.integers(1, 90)))) < rng.uniform(0.05, 0.9)
-    mask[rng.integers(mask.shape[0])] = False                      # a UAV with no window at all
+    mask[rng.integers(mask.shape[0])] = False  # a UAV with no window at all
     table = FeasibilityTable.from_mask(np.arange(mask.shape[1]) * 0.7, mask)
     assert np.array_equal(table.dense_mask(), mask)
     expected = dense_next_feasible(mask)
@@ -42,12 +42,15 @@ def test_runs_of_mask_finds_runs_touching_both_ends():
     assert last.tolist() == [1, 3, 3]
 
 
-@pytest.mark.parametrize(("first", "last", "offsets", "message"), [
-    ([0, 2], [1, 3], [0, 2], "not touching"),          # runs 0-1 and 2-3 touch: they are one run
-    ([4, 0], [5, 1], [0, 2], "time order"),
-    ([0], [9], [0, 1], "within"),                       # past the 8 samples
-    ([0], [1], [0, 2], "rise from 0"),
-])
+@pytest.mark.parametrize(
+    ("first", "last", "offsets", "message"),
+    [
+        ([0, 2], [1, 3], [0, 2], "not touching"),  # runs 0-1 and 2-3 touch: they are one run
+        ([4, 0], [5, 1], [0, 2], "time order"),
+        ([0], [9], [0, 1], "within"),  # past the 8 samples
+        ([0], [1], [0, 2], "rise from 0"),
+    ],
+)
 def test_malformed_runs_are_refused(first, last, offsets, message):
     with pytest.raises(ValueError, match=message):
         FeasibilityTable(np.arange(8.0), np.array(first), np.array(last), np.array(offsets))

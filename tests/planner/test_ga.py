@@ -28,8 +28,9 @@ from tests.planner.tables import random_table, realistic_table
 
 def ox1(parent_with_segment, parent_with_order, lo, hi):
     """One child through the vectorised operator, genes given 1-based as in the textbooks."""
-    child = order_crossover(np.array([parent_with_segment]) - 1, np.array([parent_with_order]) - 1,
-                            np.array([lo]), np.array([hi]))
+    child = order_crossover(
+        np.array([parent_with_segment]) - 1, np.array([parent_with_order]) - 1, np.array([lo]), np.array([hi])
+    )
     return (child[0] + 1).tolist()
 
 
@@ -47,9 +48,9 @@ def test_ox1_reversed_parents():
     # position 7 round: positions 7, 8, 0, 1, 2 get 2, 1, 9, 8, 3.
     ascending, descending = list(range(1, 10)), list(range(9, 0, -1))
     assert ox1(ascending, descending, 3, 6) == [9, 8, 3, 4, 5, 6, 7, 2, 1]
-    assert ox1(ascending, descending, 7, 8) == [7, 6, 5, 4, 3, 2, 1, 8, 9]     # segment at the end
-    assert ox1(ascending, descending, 0, 1) == [1, 2, 7, 6, 5, 4, 3, 9, 8]     # segment at the start
-    assert ox1(ascending, descending, 0, 8) == ascending                         # whole: a copy
+    assert ox1(ascending, descending, 7, 8) == [7, 6, 5, 4, 3, 2, 1, 8, 9]  # segment at the end
+    assert ox1(ascending, descending, 0, 1) == [1, 2, 7, 6, 5, 4, 3, 9, 8]  # segment at the start
+    assert ox1(ascending, descending, 0, 8) == ascending  # whole: a copy
 
 
 def test_ox1_equals_deap_cx_ordered_on_random_parents(monkeypatch):
@@ -62,15 +63,16 @@ def test_ox1_equals_deap_cx_ordered_on_random_parents(monkeypatch):
         monkeypatch.setattr(deap_crossover.random, "sample", lambda population, k, cut=(lo, hi): list(cut))
         # DEAP's first child keeps the SECOND parent's segment and the first parent's order elsewhere.
         deap_first, deap_second = deap_crossover.cxOrdered(first.tolist(), second.tolist())
-        ours = order_crossover(np.array([second, first]), np.array([first, second]), np.array([lo, lo]),
-                               np.array([hi, hi]))
+        ours = order_crossover(
+            np.array([second, first]), np.array([first, second]), np.array([lo, lo]), np.array([hi, hi])
+        )
         assert ours.tolist() == [deap_first, deap_second]
 
 
 def test_cut_points_are_distinct_sorted_and_cover_every_pair():
     lo, hi = OrderCrossover(5).draw_cut_points(np.random.default_rng(0), 5000)
     assert np.all(lo < hi) and lo.min() == 0 and hi.max() == 4
-    assert len(set(zip(lo.tolist(), hi.tolist(), strict=True))) == 10           # all C(5, 2) pairs
+    assert len(set(zip(lo.tolist(), hi.tolist(), strict=True))) == 10  # all C(5, 2) pairs
 
 
 def test_crossover_probability_zero_copies_the_parents():
@@ -92,7 +94,7 @@ def test_exchange_mutation_keeps_permutations_and_zero_probability_changes_nothi
     mutated = exchange_mutation(rng, population, 0.3)
     assert np.all(np.sort(mutated, axis=1) == np.arange(20))
     assert (mutated != original).any()
-    assert population.tolist() == original.tolist()               # the input is not modified
+    assert population.tolist() == original.tolist()  # the input is not modified
 
 
 def test_exchange_mutation_is_applied_gene_by_gene_in_order():
@@ -121,7 +123,7 @@ def test_roulette_is_fitness_proportional():
 def test_roulette_never_picks_the_death_penalty_while_anything_else_can_be():
     fitness = np.array([DEATH_PENALTY_FITNESS, 0.0, 0.0, DEATH_PENALTY_FITNESS])
     picks = roulette_select(np.random.default_rng(5), fitness, 10_000)
-    assert set(picks.tolist()) == {1, 2}                          # all-zero: uniform among the others
+    assert set(picks.tolist()) == {1, 2}  # all-zero: uniform among the others
     all_penalised = roulette_select(np.random.default_rng(5), np.full(3, DEATH_PENALTY_FITNESS), 3000)
     assert set(all_penalised.tolist()) == {0, 1, 2}
 
@@ -145,10 +147,10 @@ def test_result_is_consistent():
     table = realistic_table(np.random.default_rng(1), 12, sample_count=600)
     result = run_ga(ScheduleRules(table, 60.0), settings=GaSettings(generations=40, population=20), rng=0)
     assert result.generations_run == 40 and result.fitness_history.size == 40
-    assert np.all(np.diff(result.fitness_history) >= 0)            # elitism: the best never gets worse
+    assert np.all(np.diff(result.fitness_history) >= 0)  # elitism: the best never gets worse
     assert result.best_outcome == ScheduleRules(table, 60.0).evaluate(result.best_sequence)
     assert result.best_outcome.objective == result.fitness_history[-1] == result.final_fitness[0]
-    assert np.all(np.diff(result.final_fitness) <= 0)              # sorted best first
+    assert np.all(np.diff(result.final_fitness) <= 0)  # sorted best first
     assert result.final_population.shape == (20, 12)
     assert result.status == SolverStatus.FEASIBLE and result.best_is_safe is None
 
@@ -163,10 +165,10 @@ def test_reaches_the_exact_optimum_on_small_swarms(seed):
         table, tau = realistic_table(rng, uav_count, sample_count=900), 60.0
     exact = solve_exact(ScheduleRules(table, tau))
     assert exact.status == SolverStatus.OPTIMAL
-    result = run_ga(ScheduleRules(table, tau), rng=seed, upper_bound=exact.upper_bound)      # Table 5 settings
+    result = run_ga(ScheduleRules(table, tau), rng=seed, upper_bound=exact.upper_bound)  # Table 5 settings
     assert result.best_outcome.objective == exact.objective
     assert result.reached_upper_bound and result.status == SolverStatus.OPTIMAL
-    assert result.generations_run < 3000                                       # stopped early
+    assert result.generations_run < 3000  # stopped early
 
 
 def test_an_empty_swarm_is_infeasible_not_an_error():
@@ -186,6 +188,7 @@ def test_death_penalty_keeps_unsafe_sequences_out_of_the_elites():
     # Declare unsafe every sequence whose FIRST recovery is UAV 0 or UAV 1 (a stand-in for the lead's
     # separation check). The true optimum among safe sequences is then found by brute force.
     import itertools
+
     rng = np.random.default_rng(9)
     table = random_table(rng, 6, sample_count=80, spacing_s=1.0)
     calls = []
@@ -199,15 +202,19 @@ def test_death_penalty_keeps_unsafe_sequences_out_of_the_elites():
         order = recovered_order(sequence)
         return not order or order[0] not in (0, 1)
 
-    best_safe = max(ScheduleRules(table, 5.0).evaluate(p).objective
-                    for p in itertools.permutations(range(6)) if is_safe(np.array(p)))
+    best_safe = max(
+        ScheduleRules(table, 5.0).evaluate(p).objective
+        for p in itertools.permutations(range(6))
+        if is_safe(np.array(p))
+    )
     calls.clear()
-    result = run_ga(ScheduleRules(table, 5.0), settings=GaSettings(generations=200, population=40), rng=1,
-                    is_sequence_safe=is_safe)
+    result = run_ga(
+        ScheduleRules(table, 5.0), settings=GaSettings(generations=200, population=40), rng=1, is_sequence_safe=is_safe
+    )
     assert result.best_is_safe is True
     assert result.best_outcome.objective == pytest.approx(best_safe)
     assert is_safe(np.array(result.best_sequence))
-    assert result.safety_checks == len(calls) - 1                     # the assert above made one more
+    assert result.safety_checks == len(calls) - 1  # the assert above made one more
     # The cache is keyed by recovered order: never asked twice about the same schedule.
     assert len({recovered_order(np.array(c)) for c in calls[:-1]}) == len(calls) - 1
     penalised = result.final_fitness == DEATH_PENALTY_FITNESS
@@ -229,8 +236,16 @@ def test_when_nothing_is_safe_the_result_says_so_and_checks_stay_bounded():
     assert result.status == SolverStatus.FEASIBLE and not result.reached_upper_bound
 
 
-@pytest.mark.parametrize("field, value", [("generations", 0), ("population", 1.5), ("elite", 100),
-                                          ("crossover_probability", 1.2), ("mutation_probability", -0.1)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("generations", 0),
+        ("population", 1.5),
+        ("elite", 100),
+        ("crossover_probability", 1.2),
+        ("mutation_probability", -0.1),
+    ],
+)
 def test_settings_are_validated_with_a_typed_error(field, value):
     with pytest.raises(GaSettingsError) as error:
         GaSettings(**{field: value})

@@ -26,10 +26,10 @@ START = _paper_pose(TABLES["table1_table2_path_length_coverage"]["uav_start"])
 @pytest.mark.parametrize("case", CASES, ids=[c["index"] for c in CASES])
 def test_table2_coverage(case):
     coverage = length_coverage(START, _paper_pose(case["recovery"]), R_M)
-    (h1_lo, h1_hi), = coverage.by_construction["1"]
+    ((h1_lo, h1_hi),) = coverage.by_construction["1"]
     assert h1_lo == 0.0
     assert h1_hi == pytest.approx(case["homotopy1_extra_length_km"][1] * 1000.0, abs=100.0)
-    (h2_lo, h2_hi), = coverage.by_construction["2"]
+    ((h2_lo, h2_hi),) = coverage.by_construction["2"]
     assert h2_lo == pytest.approx(case["homotopy2_extra_length_km_min"] * 1000.0, abs=10.0)
     assert h2_hi == math.inf
     assert coverage.intervals_m == ((0.0, math.inf),)
@@ -41,8 +41,9 @@ def assert_flyable(shaped, start: Pose, goal: Pose, length_m: float, radius_m: f
     assert math.fsum(s.length_m for s in segments) == pytest.approx(length_m, abs=1e-3)
     assert all(abs(s.curvature_per_m) <= 1.0 / radius_m * (1 + 1e-9) for s in segments)
     assert all(s.length_m >= 0 for s in segments)
-    x, y, h = integrate_segments((start.east_m, start.north_m, start.heading_rad),
-                                 [(s.curvature_per_m, s.length_m) for s in segments])
+    x, y, h = integrate_segments(
+        (start.east_m, start.north_m, start.heading_rad), [(s.curvature_per_m, s.length_m) for s in segments]
+    )
     assert math.hypot(x - goal.east_m, y - goal.north_m) < 1e-3
     assert abs(math.remainder(h - goal.heading_rad, 2 * math.pi)) < 1e-6
 
@@ -107,8 +108,13 @@ def test_random_requests_are_exact_or_refused_consistently_with_coverage():
         extra = rng.choice([rng.uniform(0, 2000), rng.uniform(0, 20000), rng.uniform(0, 200000)])
         length = coverage.dubins_length_m + extra
         if coverage.covers(extra):
-            assert_flyable(path_of_length(start, goal, R_M, length, PathVariant(int(rng.choice([-1, 1])))),
-                           start, goal, length, R_M)
+            assert_flyable(
+                path_of_length(start, goal, R_M, length, PathVariant(int(rng.choice([-1, 1])))),
+                start,
+                goal,
+                length,
+                R_M,
+            )
             built += 1
         else:
             with pytest.raises(UncoveredLengthError):
@@ -145,7 +151,7 @@ def test_every_construction_option_is_flyable_and_options_differ():
             mid = shaped.path.sample([length / 2])
             midpoints.add((round(float(mid.east_m[0])), round(float(mid.north_m[0]))))
         multi += len(options) > 1
-        assert len(midpoints) == len(options)              # each option is a different path
+        assert len(midpoints) == len(options)  # each option is a different path
         with pytest.raises(UncoveredLengthError):
             path_of_length(start, goal, R_M, length, PathVariant(1, 0.5, len(options)))
-    assert multi > 60           # most lengths can be made more than one way
+    assert multi > 60  # most lengths can be made more than one way

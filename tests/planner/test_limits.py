@@ -31,12 +31,15 @@ def test_a_slow_mother_over_a_long_route_is_refused_for_its_flight_time():
     assert error.value.limit == "max_uav_seconds" and error.value.field == "parameters.mother_speed_m_s"
 
 
-@pytest.mark.parametrize(("spacing_m", "message", "field"), [
-    (1e-6, "samples", "parameters.sample_spacing_m"),
-    (0.5, "samples", "parameters.sample_spacing_m"),
-    (1e7, "longer than the service time", "parameters.sample_spacing_m"),
-    (9001.0, "longer than the service time", "parameters.sample_spacing_m"),   # 60.007 s apart at 150 m/s
-])
+@pytest.mark.parametrize(
+    ("spacing_m", "message", "field"),
+    [
+        (1e-6, "samples", "parameters.sample_spacing_m"),
+        (0.5, "samples", "parameters.sample_spacing_m"),
+        (1e7, "longer than the service time", "parameters.sample_spacing_m"),
+        (9001.0, "longer than the service time", "parameters.sample_spacing_m"),  # 60.007 s apart at 150 m/s
+    ],
+)
 def test_absurd_sample_spacings_are_refused(spacing_m, message, field):
     with pytest.raises(ProblemError, match=message) as error:
         problem(sample_spacing_m=spacing_m)
@@ -48,10 +51,13 @@ def test_a_spacing_of_exactly_one_service_time_is_allowed():
 
 
 def test_each_cap_names_itself():
-    cases = [(PlannerLimits(max_uavs=2), "max_uavs"), (PlannerLimits(max_route_samples=1000), "max_route_samples"),
-             (PlannerLimits(max_window_cells=5000), "max_window_cells"),
-             (PlannerLimits(max_uav_seconds=1000.0), "max_uav_seconds"),
-             (PlannerLimits(max_memory_bytes=1000), "max_memory_bytes")]
+    cases = [
+        (PlannerLimits(max_uavs=2), "max_uavs"),
+        (PlannerLimits(max_route_samples=1000), "max_route_samples"),
+        (PlannerLimits(max_window_cells=5000), "max_window_cells"),
+        (PlannerLimits(max_uav_seconds=1000.0), "max_uav_seconds"),
+        (PlannerLimits(max_memory_bytes=1000), "max_memory_bytes"),
+    ]
     for limits, name in cases:
         with pytest.raises(WorkLimitError) as error:
             problem(limits=limits)

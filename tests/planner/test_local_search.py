@@ -32,10 +32,10 @@ def every_neighbour(sequence: tuple[int, ...]) -> set[tuple[int, ...]]:
         swapped[i], swapped[j] = swapped[j], swapped[i]
         found.add(tuple(swapped))
         if i < j:
-            found.add(tuple(sequence[:i]) + tuple(reversed(sequence[i: j + 1])) + tuple(sequence[j + 1:]))
+            found.add(tuple(sequence[:i]) + tuple(reversed(sequence[i : j + 1])) + tuple(sequence[j + 1 :]))
     for length in (2, 3):
         for i in range(n - length + 1):
-            block, rest = list(sequence[i: i + length]), list(sequence[:i]) + list(sequence[i + length:])
+            block, rest = list(sequence[i : i + length]), list(sequence[:i]) + list(sequence[i + length :])
             for j in range(len(rest) + 1):
                 found.add(tuple(rest[:j] + block + rest[j:]))
     found.discard(tuple(sequence))
@@ -62,8 +62,8 @@ def literal_swap_climb(table, start, tau) -> tuple[int, ...]:
 def test_earliest_window_order_sorts_by_first_feasible_time_empty_last():
     feasible = np.zeros((4, 6), dtype=bool)
     feasible[0, 4] = True
-    feasible[1, [0, 5]] = True      # sample 0 is before the epoch: first usable is sample 5
-    feasible[3, 2:4] = True         # UAV 2 has no window at all
+    feasible[1, [0, 5]] = True  # sample 0 is before the epoch: first usable is sample 5
+    feasible[3, 2:4] = True  # UAV 2 has no window at all
     table = FeasibilityTable.from_mask(np.arange(6.0) - 1.0, feasible)
     assert earliest_window_order(table) == (3, 0, 1, 2)
 
@@ -97,13 +97,16 @@ def test_earliest_closing_order_recovers_exactly_the_uavs_it_schedules_in_order(
 @pytest.mark.parametrize("seed", range(12))
 def test_descend_is_never_worse_than_its_start_and_ends_in_a_local_optimum(seed):
     rng = np.random.default_rng(seed)
-    table = random_table(rng, int(rng.integers(2, 9)), sample_count=100) if seed % 2 else \
-        late_window_table(rng, int(rng.integers(2, 9)))
+    table = (
+        random_table(rng, int(rng.integers(2, 9)), sample_count=100)
+        if seed % 2
+        else late_window_table(rng, int(rng.integers(2, 9)))
+    )
     start = tuple(int(u) for u in rng.permutation(table.uav_count))
     result = descend(ScheduleRules(table, 4.0), start)
     assert result.objective >= ScheduleRules(table, 4.0).evaluate(start).objective == result.start_objective
     assert result.outcome == ScheduleRules(table, 4.0).evaluate(result.sequence)
-    for neighbour in every_neighbour(result.sequence):      # checked with the scalar reference
+    for neighbour in every_neighbour(result.sequence):  # checked with the scalar reference
         assert ScheduleRules(table, 4.0).evaluate(neighbour).objective <= result.objective + 1e-12
 
 
@@ -119,7 +122,7 @@ def test_descend_only_moves_to_safe_neighbours():
     banned = descend(ScheduleRules(table, 4.0), earliest_window_order(table)).outcome.recovered_order[0]
     checked = []
 
-    def is_safe(sequence):        # stand-in separation check: the unconstrained best's first UAV never first
+    def is_safe(sequence):  # stand-in separation check: the unconstrained best's first UAV never first
         order = ScheduleRules(table, 4.0).evaluate(sequence).recovered_order
         checked.append(order)
         return not order or order[0] != banned
@@ -130,7 +133,7 @@ def test_descend_only_moves_to_safe_neighbours():
         if result.moves:
             assert result.is_safe is True
         assert result.is_safe == is_safe(np.array(result.sequence))
-    assert any(order and order[0] == banned for order in checked)    # the check did refuse some neighbours
+    assert any(order and order[0] == banned for order in checked)  # the check did refuse some neighbours
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -160,6 +163,6 @@ def test_a_search_context_stops_at_its_bound_and_its_deadline():
     start = tuple(int(u) for u in rng.permutation(20))
     rules = ScheduleRules(table, 4.0)
     at_bound = descend(rules, start, context=SearchContext.build(rules, upper_bound=0.0))
-    assert at_bound.moves == 0                               # already "proven": nothing to do
+    assert at_bound.moves == 0  # already "proven": nothing to do
     expired = descend(rules, start, context=SearchContext.build(rules, deadline=0.0))
     assert expired.moves == 0 and expired.sequence == start

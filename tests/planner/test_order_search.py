@@ -37,8 +37,13 @@ def test_larger_swarms_never_worse_than_the_swap_climb_and_reproducible(seed):
     rng = np.random.default_rng(500 + seed)
     kind = seed % 3
     n = int(rng.integers(22, 45))
-    table = (random_table(rng, n, sample_count=300) if kind == 0 else late_window_table(rng, n, 200) if kind == 1
-             else realistic_table(rng, n, 4000))
+    table = (
+        random_table(rng, n, sample_count=300)
+        if kind == 0
+        else late_window_table(rng, n, 200)
+        if kind == 1
+        else realistic_table(rng, n, 4000)
+    )
     tau = 60.0 if kind == 2 else 4.0
     found = search_order(ScheduleRules(table, tau, 0.5, 0.5), seed=3, time_limit_s=60.0)
     again = search_order(ScheduleRules(table, tau, 0.5, 0.5), seed=3, time_limit_s=60.0)

@@ -32,9 +32,11 @@ def brute_force_min_separation(problem, schedule, paths, every_pair: bool = Fals
             tracks.append(track_along_path(uav.uav_id, paths[index].path, speed, schedule.recovery_time_s[index], grid))
         else:
             tracks.append(holding_course(uav.uav_id, uav.pose, speed, grid))
-    distances = [closest_approach(tracks[i], tracks[j], grid).distance_m
-                 for i, j in itertools.combinations(range(len(tracks)), 2)
-                 if every_pair or schedule.recovered[i] or schedule.recovered[j]]
+    distances = [
+        closest_approach(tracks[i], tracks[j], grid).distance_m
+        for i, j in itertools.combinations(range(len(tracks)), 2)
+        if every_pair or schedule.recovered[i] or schedule.recovered[j]
+    ]
     return min(distances, default=math.inf)
 
 
@@ -64,8 +66,9 @@ def test_deconflicted_paths_are_safe_by_brute_force_and_keep_their_schedule():
             assert brute < problem.parameters.safe_separation_m
         # Whatever the variant, each path still has its schedule's length and end.
         for index, shaped in planned.paths.items():
-            assert shaped.path.length_m == pytest.approx(problem.parameters.uav_speed_m_s
-                                                         * schedule.recovery_time_s[index], abs=1e-3)
+            assert shaped.path.length_m == pytest.approx(
+                problem.parameters.uav_speed_m_s * schedule.recovery_time_s[index], abs=1e-3
+            )
             goal = windows.samples.pose(int(schedule.recovery_sample_index[index]))
             assert shaped.path.end.distance_to_m(goal) < 1e-3
     # With the construction options and tighter loops among the variants, all twelve are made safe (with
@@ -114,12 +117,17 @@ def example_schedules():
     course) one made safe by moving UAVs whose closest pair is two unrecovered UAVs; on the manoeuvring
     route an unsafe one (3 random orders in 600 are, with every variant tried) and a safe one that needs five
     variant moves (last)."""
-    straight = _ga_schedules("swarm30_straight", [
-        lambda problem, s, p: p.separation.is_safe and _moved(p) > 0 and _closest_pair_unrecovered(problem, s, p)])
-    maneuvering = _ga_schedules("swarm30_maneuvering", [lambda problem, s, p: not p.separation.is_safe,
-                                                        lambda problem, s, p: p.separation.is_safe and _moved(p) >= 5])
-    return [(straight[0], straight[1], straight[2][0])] + \
-        [(maneuvering[0], maneuvering[1], schedule) for schedule in maneuvering[2]]
+    straight = _ga_schedules(
+        "swarm30_straight",
+        [lambda problem, s, p: p.separation.is_safe and _moved(p) > 0 and _closest_pair_unrecovered(problem, s, p)],
+    )
+    maneuvering = _ga_schedules(
+        "swarm30_maneuvering",
+        [lambda problem, s, p: not p.separation.is_safe, lambda problem, s, p: p.separation.is_safe and _moved(p) >= 5],
+    )
+    return [(straight[0], straight[1], straight[2][0])] + [
+        (maneuvering[0], maneuvering[1], schedule) for schedule in maneuvering[2]
+    ]
 
 
 def _uav_pair(problem, approach) -> tuple[int, int]:
@@ -147,8 +155,12 @@ def test_plans_agree_with_an_all_pairs_brute_force_on_the_planners_own_grid(exam
 
 def _outcome(planner, recovery_sample):
     planned = planner.plan(recovery_sample)
-    return ({i: s.variant for i, s in planned.paths.items()}, planned.separation.conflicts,
-            planned.separation.min_distance_m, planned.overall_closest)
+    return (
+        {i: s.variant for i, s in planned.paths.items()},
+        planned.separation.conflicts,
+        planned.separation.min_distance_m,
+        planned.overall_closest,
+    )
 
 
 def test_incremental_index_and_small_caches_change_no_decision(example_schedules, monkeypatch):

@@ -20,7 +20,10 @@ def test_samples_are_passed_at_the_mothers_speed():
 def test_locate_on_line_and_arc():
     on_line = locate_on_route(ROUTE, 400.0, 30.0)
     assert (on_line.along_track_m, on_line.cross_track_m, on_line.segment_index) == (
-        pytest.approx(400.0), pytest.approx(30.0), 0)
+        pytest.approx(400.0),
+        pytest.approx(30.0),
+        0,
+    )
     # A point 100 m outside the arc, 45 degrees into it (angle -45 deg about its centre), right of track.
     east, north = 1000.0 + 600.0 * math.cos(-math.pi / 4), 500.0 + 600.0 * math.sin(-math.pi / 4)
     on_arc = locate_on_route(ROUTE, east, north)
@@ -33,8 +36,7 @@ def test_locate_on_line_and_arc():
 def test_heading_tells_the_legs_of_a_self_crossing_route_apart():
     # East 5 km, a left 270 degree turn of radius 2 km (centre (5000, 2000)) ending at (3000, 2000) heading
     # south, then south 5 km: the route crosses itself at (3000, 0), first heading east, then south.
-    route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(5000.0), Segment.arc(2000.0, 1.5 * math.pi),
-                                       Segment.line(5000.0)))
+    route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(5000.0), Segment.arc(2000.0, 1.5 * math.pi), Segment.line(5000.0)))
     second_pass_m = 5000.0 + 2000.0 * 1.5 * math.pi + 2000.0
     assert locate_on_route(route, 3000.0, 10.0, 0.0).along_track_m == pytest.approx(3000.0)
     assert locate_on_route(route, 3010.0, 0.0, -math.pi / 2).along_track_m == pytest.approx(second_pass_m)

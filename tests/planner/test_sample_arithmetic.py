@@ -68,8 +68,10 @@ def test_first_admissible_equals_rational_arithmetic(seed):
     assert np.allclose(times, [float(t) for t in exact], rtol=1e-13, atol=0)
     # A whole number of steps, and a service time that is not one (a decimal of its own).
     tau_steps = int(rng.integers(1, max(2, regular // 3)))
-    for tau, tau_s in ((tau_steps * Fraction(spacing) / Fraction(speed), tau_steps * float(spacing) / float(speed)),
-                       (Fraction(f"{rng.integers(1, 90)}.{rng.integers(0, 10)}"), None)):
+    for tau, tau_s in (
+        (tau_steps * Fraction(spacing) / Fraction(speed), tau_steps * float(spacing) / float(speed)),
+        (Fraction(f"{rng.integers(1, 90)}.{rng.integers(0, 10)}"), None),
+    ):
         tau_s = float(tau) if tau_s is None else tau_s
         assert first_admissible_samples(times, tau_s, step, regular).tolist() == exact_first_admissible(exact, tau)
 
@@ -98,8 +100,12 @@ def test_every_evaluator_keeps_the_recovery_exactly_tau_later():
         batch = BatchEvaluator(ScheduleRules(table, tau_s)).evaluate(np.array([[0, 1]]))
         exact = solve_exact(ScheduleRules(table, tau_s))
         bound = release_date_upper_bound(ScheduleRules(table, tau_s))
-        if not (scalar.recovered_count == 2 and batch.recovered_count[0] == 2 and exact.outcome.recovered_count == 2
-                and bound == pytest.approx(scalar.objective, abs=0)):
+        if not (
+            scalar.recovered_count == 2
+            and batch.recovered_count[0] == 2
+            and exact.outcome.recovered_count == 2
+            and bound == pytest.approx(scalar.objective, abs=0)
+        ):
             lost.append(j)
     assert lost == []
 
@@ -123,12 +129,13 @@ def random_clock_table(rng: np.random.Generator):
     for uav in range(uav_count):
         for _ in range(int(rng.integers(0, 3))):
             first = int(rng.integers(0, times.size))
-            mask[uav, first: first + int(rng.integers(1, 6))] = True
+            mask[uav, first : first + int(rng.integers(1, 6))] = True
     return FeasibilityTable.from_mask(times, mask, step, regular), mask, exact, tau, tau_s
 
 
-def brute_force_best(mask: np.ndarray, exact_times_s: list[Fraction], tau: Fraction, alpha=Fraction(1, 2),
-                     beta=Fraction(1, 2)) -> Fraction:
+def brute_force_best(
+    mask: np.ndarray, exact_times_s: list[Fraction], tau: Fraction, alpha=Fraction(1, 2), beta=Fraction(1, 2)
+) -> Fraction:
     """max J over every order, in fractions, with its own next-feasible scan and its own tau rule."""
     uav_count, sample_count = mask.shape
     after = exact_first_admissible(exact_times_s, tau)

@@ -88,9 +88,13 @@ def test_service_time_must_be_positive(service_time_s):
 def test_batch_agrees_exactly_with_scalar_on_random_tables(seed):
     rng = np.random.default_rng(seed)
     uav_count = int(rng.integers(1, 12))
-    table = random_table(rng, uav_count, sample_count=int(rng.integers(1, 200)),
-                         spacing_s=float(rng.choice([0.7, 1.0 / 3.0, 2.5])),
-                         start_s=float(rng.choice([0.0, -3.1, 4.2])))
+    table = random_table(
+        rng,
+        uav_count,
+        sample_count=int(rng.integers(1, 200)),
+        spacing_s=float(rng.choice([0.7, 1.0 / 3.0, 2.5])),
+        start_s=float(rng.choice([0.0, -3.1, 4.2])),
+    )
     tau = float(rng.choice([0.9, 7.3, 12.5, 60.0]))
     alpha = float(rng.choice([0.5, 0.2, 1.0]))
     evaluator = BatchEvaluator(ScheduleRules(table, tau, alpha, 1.0 - alpha))
@@ -99,7 +103,7 @@ def test_batch_agrees_exactly_with_scalar_on_random_tables(seed):
     objectives = evaluator.objectives(population)
     for row, sequence in enumerate(population):
         scalar = ScheduleRules(table, tau, alpha, 1.0 - alpha).evaluate(sequence)
-        assert objectives[row] == scalar.objective                     # bit for bit
+        assert objectives[row] == scalar.objective  # bit for bit
         assert batch.objective[row] == scalar.objective
         assert batch.recovered_count[row] == scalar.recovered_count
         assert batch.completion_time_s[row] == scalar.completion_time_s

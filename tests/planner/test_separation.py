@@ -51,15 +51,16 @@ def test_the_recovery_instant_is_checked_even_between_whole_seconds():
     assert approach.time_s == pytest.approx(40.9)
     # On a whole-second grid the last 0.9 s would be missed: 127 m instead of 0.
     coarse = time_grid(100.0, 1.0)
-    missed = closest_approach(track_along_path(1, path_a, 100.0, 40.9, coarse),
-                              track_along_path(2, path_b, 100.0, 100.0, coarse), coarse)
+    missed = closest_approach(
+        track_along_path(1, path_a, 100.0, 40.9, coarse), track_along_path(2, path_b, 100.0, 100.0, coarse), coarse
+    )
     assert missed.distance_m > 100.0
 
 
 def test_recovered_uav_leaves_the_air():
     grid = time_grid(200.0)
     path = Path(Pose(0.0, 0.0, 0.0), (Segment.line(20000.0),))
-    a = track_along_path(1, path, 100.0, 40.0, grid)          # recovered at t = 40 s, 4 km out
+    a = track_along_path(1, path, 100.0, 40.0, grid)  # recovered at t = 40 s, 4 km out
     b = holding_course(2, Pose(10000.0, 0.0, math.pi), 100.0, grid)
     approach = closest_approach(a, b, grid)
     assert approach.distance_m == pytest.approx(10000.0 - 8000.0, abs=1e-6)
@@ -72,8 +73,9 @@ def random_swarm(seed: int, count: int = 36, horizon_s: float = 420.0, **kwargs)
 
 
 def line_flight(uav_id, east_m, north_m, heading_rad, until_s, speed_m_s=100.0) -> Flight:
-    return Flight(uav_id, Path(Pose(east_m, north_m, heading_rad), (Segment.line(speed_m_s * until_s + 1.0),)),
-                  speed_m_s, until_s)
+    return Flight(
+        uav_id, Path(Pose(east_m, north_m, heading_rad), (Segment.line(speed_m_s * until_s + 1.0),)), speed_m_s, until_s
+    )
 
 
 # ----------------------------------------------------------------------------- boxes
@@ -143,9 +145,10 @@ def test_conflicts_and_minimum_equal_an_all_pairs_brute_force(seed, radius_m):
         best_pair = min(brute, key=brute.get)
         assert closest.distance_m == pytest.approx(brute[best_pair], abs=1e-6)
         assert (closest.approach.flight_a, closest.approach.flight_b) == best_pair
-        assert pair_grid_closest(flights[best_pair[0]], flights[best_pair[1]])[1] == \
-            pytest.approx(closest.approach.time_s, abs=1e-6)
-    assert len(expected) > 0   # the swarm is crowded enough for the comparison to mean something
+        assert pair_grid_closest(flights[best_pair[0]], flights[best_pair[1]])[1] == pytest.approx(
+            closest.approach.time_s, abs=1e-6
+        )
+    assert len(expected) > 0  # the swarm is crowded enough for the comparison to mean something
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -154,8 +157,9 @@ def test_the_broad_phase_keeps_every_block_in_which_a_pair_comes_within_the_radi
     boxes = [flight_boxes(f) for f in flights]
     for radius_m in (300.0, 1000.0, 4000.0):
         candidates = BoxIndex(boxes, radius_m).pairs()
-        kept = set(zip(candidates.flight_a.tolist(), candidates.flight_b.tolist(), candidates.block.tolist(),
-                       strict=True))
+        kept = set(
+            zip(candidates.flight_a.tolist(), candidates.flight_b.tolist(), candidates.block.tolist(), strict=True)
+        )
         close = 0
         for i, j in itertools.combinations(range(len(flights)), 2):
             for block, distance in pair_block_minima(flights[i], flights[j]).items():
@@ -174,8 +178,9 @@ def test_the_screened_narrow_phase_is_exact_below_its_threshold(seed):
     candidates = BoxIndex([flight_boxes(f) for f in flights], 3000.0).pairs()
     full, full_time = block_closest_approaches(flights, candidates.flight_a, candidates.flight_b, candidates.block)
     for below_m in (200.0, 800.0, 3000.0):
-        screened, screened_time = block_closest_approaches(flights, candidates.flight_a, candidates.flight_b,
-                                                           candidates.block, below_m=below_m)
+        screened, screened_time = block_closest_approaches(
+            flights, candidates.flight_a, candidates.flight_b, candidates.block, below_m=below_m
+        )
         under = full < below_m
         assert under.any() and (~under).any()
         np.testing.assert_allclose(screened[under], full[under], atol=1e-9)
@@ -194,8 +199,9 @@ def test_one_against_all_finds_what_all_pairs_finds():
         others, blocks = index.against(boxes[i], ignore)
         mine = (candidates.flight_a == i) | (candidates.flight_b == i)
         partner = np.where(candidates.flight_a == i, candidates.flight_b, candidates.flight_a)[mine]
-        assert sorted(zip(others.tolist(), blocks.tolist(), strict=True)) == \
-            sorted(zip(partner.tolist(), candidates.block[mine].tolist(), strict=True))
+        assert sorted(zip(others.tolist(), blocks.tolist(), strict=True)) == sorted(
+            zip(partner.tolist(), candidates.block[mine].tolist(), strict=True)
+        )
 
 
 def test_small_chunks_change_nothing(monkeypatch):
@@ -291,8 +297,12 @@ def test_overtaking_at_different_speeds():
 def test_the_minimum_is_searched_beyond_the_first_close_pair_found():
     # Within 500 m of each other's boxes only A and B: their paths cross 34.5 s apart, closest 636 m. C and
     # D fly side by side 560 m apart, far away: not candidates at 500 m, yet the closest pair.
-    flights = [line_flight(1, 0.0, 0.0, 0.0, 100.0), line_flight(2, 3000.0, -3900.0, math.pi / 2, 100.0),
-               line_flight(3, 100000.0, 0.0, 0.0, 100.0), line_flight(4, 100000.0, 560.0, 0.0, 100.0)]
+    flights = [
+        line_flight(1, 0.0, 0.0, 0.0, 100.0),
+        line_flight(2, 3000.0, -3900.0, math.pi / 2, 100.0),
+        line_flight(3, 100000.0, 0.0, 0.0, 100.0),
+        line_flight(4, 100000.0, 560.0, 0.0, 100.0),
+    ]
     boxes = [flight_boxes(f) for f in flights]
     assert all_pairs(flights)[(0, 1)] == pytest.approx(450.0 * math.sqrt(2.0), abs=1e-6)
     found = closest_pair(flights, boxes, 500.0)

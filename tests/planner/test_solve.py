@@ -31,8 +31,9 @@ def assert_plan_is_flyable(problem: RecoveryProblem, plan) -> None:
         assert max(abs(s.curvature_per_m) for s in path.segments) <= 1 / params.uav_turn_radius_m * (1 + 1e-9)
         start = starts[uav.uav_id]
         assert path.start == start
-        x, y, h = integrate_segments((start.east_m, start.north_m, start.heading_rad),
-                                     [(s.curvature_per_m, s.length_m) for s in path.segments])
+        x, y, h = integrate_segments(
+            (start.east_m, start.north_m, start.heading_rad), [(s.curvature_per_m, s.length_m) for s in path.segments]
+        )
         mother_east, mother_north = mother_position_at(problem.mother_route, params.mother_speed_m_s, [t])
         assert math.hypot(x - mother_east[0], y - mother_north[0]) < 1e-3
         assert math.hypot(x - uav.recovery_pose.east_m, y - uav.recovery_pose.north_m) < 1e-3
@@ -128,8 +129,10 @@ def test_large_swarms_with_closing_windows_report_an_honest_status(seed):
     # so windows close and the order matters. Above the exact limit: the order search.
     rng = np.random.default_rng(seed)
     route = Path(Pose(0.0, 0.0, 0.0), (Segment.line(150000.0),))
-    uavs = tuple(UavState(i + 1, Pose(rng.uniform(10000, 60000), rng.uniform(-8000, 8000), rng.uniform(-0.6, 0.6)))
-                 for i in range(24))
+    uavs = tuple(
+        UavState(i + 1, Pose(rng.uniform(10000, 60000), rng.uniform(-8000, 8000), rng.uniform(-0.6, 0.6)))
+        for i in range(24)
+    )
     problem = RecoveryProblem(uavs, route)
     plan = plan_recovery(problem)
     assert plan.solver.method in ("ls", "ils")

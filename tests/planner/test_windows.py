@@ -12,11 +12,19 @@ from planner.windows import compute_windows, intervals_of
 
 
 def _random_problem(rng, uav_count=12) -> RecoveryProblem:
-    uavs = tuple(UavState(i + 1, Pose(*rng.uniform(0, 120000, 2), rng.uniform(0, 2 * math.pi)))
-                 for i in range(uav_count))
-    route = Path(Pose(0.0, 60000.0, rng.uniform(-0.3, 0.3)),
-                 (Segment.line(60000), Segment.arc(8000, 1.2), Segment.line(40000), Segment.arc(6000, -2.0),
-                  Segment.line(80000)))
+    uavs = tuple(
+        UavState(i + 1, Pose(*rng.uniform(0, 120000, 2), rng.uniform(0, 2 * math.pi))) for i in range(uav_count)
+    )
+    route = Path(
+        Pose(0.0, 60000.0, rng.uniform(-0.3, 0.3)),
+        (
+            Segment.line(60000),
+            Segment.arc(8000, 1.2),
+            Segment.line(40000),
+            Segment.arc(6000, -2.0),
+            Segment.line(80000),
+        ),
+    )
     return RecoveryProblem(uavs, route, RecoveryParameters())
 
 
@@ -26,8 +34,15 @@ def test_prefiltered_windows_equal_the_full_computation():
     windows = compute_windows(problem)
     samples = windows.samples
     pose = np.array([[u.pose.east_m, u.pose.north_m, u.pose.heading_rad] for u in problem.uavs])
-    words = dubins_words(pose[:, :1], pose[:, 1:2], pose[:, 2:], samples.east_m[None], samples.north_m[None],
-                         samples.heading_rad[None], problem.parameters.uav_turn_radius_m)
+    words = dubins_words(
+        pose[:, :1],
+        pose[:, 1:2],
+        pose[:, 2:],
+        samples.east_m[None],
+        samples.north_m[None],
+        samples.heading_rad[None],
+        problem.parameters.uav_turn_radius_m,
+    )
     available = problem.parameters.uav_speed_m_s * samples.times_s[None, :]
     full = feasible_lengths(words, np.broadcast_to(available, words.shortest_length_m.shape))
     assert np.array_equal(windows.table.dense_mask(), full)

@@ -35,23 +35,46 @@ def grid_east_north_m(system_id: int) -> tuple[float, float]:
 
 def scenario_for(uav_ids) -> dict:
     """tests.links.sim_fixtures' swarm, with the UAV ids chosen (each placed on the grid by its id)."""
-    uavs = [{"id": sid, "east_m": grid_east_north_m(sid)[0], "north_m": grid_east_north_m(sid)[1],
-             "heading_deg": 45.0} for sid in uav_ids]
-    route = {"start": {"east_m": -20000.0, "north_m": -10000.0, "heading_deg": 90.0},
-             "segments": [{"kind": "line", "length_m": 30000.0},
-                          {"kind": "arc", "length_m": 0.5 * math.pi * 4000.0, "radius_m": 4000.0, "turn": "left"},
-                          {"kind": "line", "length_m": 40000.0}]}
-    return {"uav": {"speed_m_s": 100.0, "turn_radius_m": 2000.0}, "mother": {"speed_m_s": 150.0, "route": route},
-            "recovery": {"service_time_s": 60.0}, "uavs": uavs, "origin": ORIGIN}
+    uavs = [
+        {"id": sid, "east_m": grid_east_north_m(sid)[0], "north_m": grid_east_north_m(sid)[1], "heading_deg": 45.0}
+        for sid in uav_ids
+    ]
+    route = {
+        "start": {"east_m": -20000.0, "north_m": -10000.0, "heading_deg": 90.0},
+        "segments": [
+            {"kind": "line", "length_m": 30000.0},
+            {"kind": "arc", "length_m": 0.5 * math.pi * 4000.0, "radius_m": 4000.0, "turn": "left"},
+            {"kind": "line", "length_m": 40000.0},
+        ],
+    }
+    return {
+        "uav": {"speed_m_s": 100.0, "turn_radius_m": 2000.0},
+        "mother": {"speed_m_s": 150.0, "route": route},
+        "recovery": {"service_time_s": 60.0},
+        "uavs": uavs,
+        "origin": ORIGIN,
+    }
 
 
 @contextlib.contextmanager
-def simulator(uav_ids, *, mother_system_id: int = 250, signing_key: bytes | None = None,
-              link_url: str = "udpin:127.0.0.1:0", drop_fraction: float = 0.0, seed: int = 0):
+def simulator(
+    uav_ids,
+    *,
+    mother_system_id: int = 250,
+    signing_key: bytes | None = None,
+    link_url: str = "udpin:127.0.0.1:0",
+    drop_fraction: float = 0.0,
+    seed: int = 0,
+):
     """The project's simulator flying these UAV ids and a mother, on loopback."""
-    config = SimConfig(parse_scenario(scenario_for(uav_ids)), link_urls=(link_url,), mother_system_id=mother_system_id,
-                       signing_key=signing_key, loss=LossSettings(drop_fraction=drop_fraction, seed=seed),
-                       start_utc_s=1_700_000_000.0)
+    config = SimConfig(
+        parse_scenario(scenario_for(uav_ids)),
+        link_urls=(link_url,),
+        mother_system_id=mother_system_id,
+        signing_key=signing_key,
+        loss=LossSettings(drop_fraction=drop_fraction, seed=seed),
+        start_utc_s=1_700_000_000.0,
+    )
     with SimulatorProcess(config) as process:
         yield process
 
@@ -80,8 +103,9 @@ class ChattyDeafVehicle(BackgroundPeer):
     After that it takes the mission as the protocol says: requests every item in order, then ACCEPTED."""
 
     def __init__(self, gcs_port: int, system_id: int, ignore_counts: int | None, chatter_period_s: float = 0.05):
-        self.connection = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=system_id,
-                                                           source_component=1)
+        self.connection = get_mavutil().mavlink_connection(
+            f"udpout:127.0.0.1:{gcs_port}", source_system=system_id, source_component=1
+        )
         self.mav = self.connection.mav
         self.ignore_counts = ignore_counts
         self.chatter_period_s = chatter_period_s
@@ -131,8 +155,9 @@ class Spoofer:
     """Sends, from its own loopback socket, HEARTBEATs and positions claiming to be `system_id`."""
 
     def __init__(self, port: int, system_id: int, lat_deg: float = 10.0, lon_deg: float = 10.0):
-        self.connection = get_mavutil().mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=system_id,
-                                                           source_component=1)
+        self.connection = get_mavutil().mavlink_connection(
+            f"udpout:127.0.0.1:{port}", source_system=system_id, source_component=1
+        )
         self.lat_deg = lat_deg
         self.lon_deg = lon_deg
         self.sent = 0
@@ -140,8 +165,17 @@ class Spoofer:
     def send_once(self) -> None:
         mav = self.connection.mav
         mav.heartbeat_send(1, 3, 0, 0, 4)  # fixed wing, ArduPilot: it claims to be an autopilot
-        mav.global_position_int_send(int(time.monotonic() * 1000) % 2**32, round(self.lat_deg * 1e7),
-                                     round(self.lon_deg * 1e7), 500_000, 100_000, 1000, 0, 0, 9000)
+        mav.global_position_int_send(
+            int(time.monotonic() * 1000) % 2**32,
+            round(self.lat_deg * 1e7),
+            round(self.lon_deg * 1e7),
+            500_000,
+            100_000,
+            1000,
+            0,
+            0,
+            9000,
+        )
         self.sent += 2
 
     def send_for(self, seconds: float, period_s: float = 0.02, during=None) -> None:
@@ -165,8 +199,17 @@ class Spoofer:
 
 # -- fuzzing -------------------------------------------------------------------------------------------------
 
-MUTATIONS = ("bit flips", "truncated", "wrong CRC", "wrong length", "spoofed id", "garbage", "two frames, one cut",
-             "v1 frame", "unknown message id")
+MUTATIONS = (
+    "bit flips",
+    "truncated",
+    "wrong CRC",
+    "wrong length",
+    "spoofed id",
+    "garbage",
+    "two frames, one cut",
+    "v1 frame",
+    "unknown message id",
+)
 
 
 def _valid_frame(rng: np.random.Generator, system_id: int) -> bytes:
@@ -179,10 +222,16 @@ def _valid_frame(rng: np.random.Generator, system_id: int) -> bytes:
         message = d.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3)
     elif choice == 1:
         message = d.MAVLink_global_position_int_message(
-            int(rng.integers(0, 2**32)), int(rng.integers(-900_000_000, 900_000_000)),
-            int(rng.integers(-1_800_000_000, 1_800_000_000)), int(rng.integers(-2**31, 2**31)),
-            int(rng.integers(-2**31, 2**31)), int(rng.integers(-2**15, 2**15)), int(rng.integers(-2**15, 2**15)),
-            int(rng.integers(-2**15, 2**15)), int(rng.integers(0, 2**16)))
+            int(rng.integers(0, 2**32)),
+            int(rng.integers(-900_000_000, 900_000_000)),
+            int(rng.integers(-1_800_000_000, 1_800_000_000)),
+            int(rng.integers(-(2**31), 2**31)),
+            int(rng.integers(-(2**31), 2**31)),
+            int(rng.integers(-(2**15), 2**15)),
+            int(rng.integers(-(2**15), 2**15)),
+            int(rng.integers(-(2**15), 2**15)),
+            int(rng.integers(0, 2**16)),
+        )
     elif choice == 2:
         message = d.MAVLink_system_time_message(int(rng.integers(0, 2**63)), int(rng.integers(0, 2**32)))
     elif choice == 3:
@@ -205,7 +254,7 @@ def mutated_frame(rng: np.random.Generator, kind: str, spoofed_ids, foreign_ids)
             position = int(rng.integers(0, len(frame)))
             frame[position] ^= 1 << int(rng.integers(0, 8))
     elif kind == "truncated":
-        frame = frame[:int(rng.integers(1, len(frame)))]
+        frame = frame[: int(rng.integers(1, len(frame)))]
     elif kind == "wrong CRC":
         frame[-1] ^= 0xFF
     elif kind == "wrong length":
@@ -218,7 +267,7 @@ def mutated_frame(rng: np.random.Generator, kind: str, spoofed_ids, foreign_ids)
             frame[0] = 0xFD  # looks like the start of a frame
     elif kind == "two frames, one cut":
         second = _valid_frame(rng, int(rng.choice(ids)))
-        frame = frame[:int(rng.integers(1, len(frame)))] + bytearray(second)
+        frame = frame[: int(rng.integers(1, len(frame)))] + bytearray(second)
     elif kind == "v1 frame":
         d = get_dialect()
         sender = d.MAVLink(None, srcSystem=int(rng.choice(ids)), srcComponent=1)
@@ -229,4 +278,3 @@ def mutated_frame(rng: np.random.Generator, kind: str, spoofed_ids, foreign_ids)
     elif kind == "unknown message id":
         frame[7], frame[8], frame[9] = 0xEE, 0xEE, 0x0E  # no such message in any dialect
     return bytes(frame)
-

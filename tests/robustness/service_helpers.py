@@ -47,8 +47,9 @@ def served(settings: Settings):
     """The app under a real uvicorn server on 127.0.0.1 and a free port, in a thread: yields (base URL, app)."""
     app = create_app(settings)
     port = free_tcp_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
-                                           timeout_graceful_shutdown=10))
+    server = uvicorn.Server(
+        uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", timeout_graceful_shutdown=10)
+    )
     thread = threading.Thread(target=server.run, name="uvicorn-under-test", daemon=True)
     thread.start()
     try:
@@ -74,7 +75,7 @@ def _stat_fields(pid: int) -> list[str] | None:
     except (FileNotFoundError, ProcessLookupError, PermissionError):
         return None
     # The command name is in parentheses and may hold spaces: the fields after it are fixed.
-    return text[text.rindex(")") + 2:].split()
+    return text[text.rindex(")") + 2 :].split()
 
 
 def is_alive(pid: int) -> bool:
@@ -114,13 +115,24 @@ class ServiceProcess:
     def __init__(self, log_path: FilePath, database: FilePath, mavlink_url: str | None = None, **variables: str):
         self.port = free_tcp_port()
         self.base_url = f"http://127.0.0.1:{self.port}"
-        command = [sys.executable, "-m", "gcs.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
-                   "--database", str(database)]
+        command = [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "serve",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(self.port),
+            "--database",
+            str(database),
+        ]
         if mavlink_url:
             command += ["--mavlink", mavlink_url]
         with log_path.open("a") as log:
-            self.process = subprocess.Popen(command, cwd=REPO, env=service_environment(**variables), stdout=log,
-                                            stderr=subprocess.STDOUT)
+            self.process = subprocess.Popen(
+                command, cwd=REPO, env=service_environment(**variables), stdout=log, stderr=subprocess.STDOUT
+            )
         self.pid = self.process.pid
 
     def wait_ready(self, timeout_s: float = 60.0) -> ServiceProcess:
@@ -154,11 +166,11 @@ class SimulatorProcess:
     it printed."""
 
     def __init__(self, scenario: FilePath, log_path: FilePath, *arguments: str):
-        command = [sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--mavlink", "udpin:127.0.0.1:0",
-                   *arguments]
+        command = [sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--mavlink", "udpin:127.0.0.1:0", *arguments]
         self._log = log_path.open("w")
-        self.process = subprocess.Popen(command, cwd=REPO, env=service_environment(), stdout=subprocess.PIPE,
-                                        stderr=self._log, text=True)
+        self.process = subprocess.Popen(
+            command, cwd=REPO, env=service_environment(), stdout=subprocess.PIPE, stderr=self._log, text=True
+        )
         self.pid = self.process.pid
         line = self._first_line(timeout_s=60.0)
         self.port = json.loads(line)["port"]

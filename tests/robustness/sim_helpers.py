@@ -43,9 +43,15 @@ class RawStation:
     (system id, component id, link id), with a timestamp in 10 us ticks since 2015.
     """
 
-    def __init__(self, port: int, signing_key: bytes | None = None, link_id: int = 0,
-                 initial_timestamp: int | None = None, system_id: int = GCS_SYSTEM_ID,
-                 component_id: int = GCS_COMPONENT_ID):
+    def __init__(
+        self,
+        port: int,
+        signing_key: bytes | None = None,
+        link_id: int = 0,
+        initial_timestamp: int | None = None,
+        system_id: int = GCS_SYSTEM_ID,
+        component_id: int = GCS_COMPONENT_ID,
+    ):
         self.dialect = get_dialect()
         self.address = ("127.0.0.1", port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -56,8 +62,7 @@ class RawStation:
             self.encoder.signing.secret_key = signing_key
             self.encoder.signing.sign_outgoing = True
             self.encoder.signing.link_id = link_id
-            self.encoder.signing.timestamp = (signing_timestamp_now() if initial_timestamp is None
-                                              else initial_timestamp)
+            self.encoder.signing.timestamp = signing_timestamp_now() if initial_timestamp is None else initial_timestamp
         self._parser = self.dialect.MAVLink(None)
         self._parser.robust_parsing = True
 

@@ -20,18 +20,31 @@ from gcs.schemas import ScenarioModel
 from tests.gcs.conftest import hand_made_scenario_data
 
 
-@pytest.mark.parametrize("value, shown", [
-    (10**5000, "an integer of 5001 digits"),
-    (-(10**70), "an integer of 71 digits"),
-    (12, "12"),
-    (float("nan"), "NaN"),
-    ([1, 2], "[1, 2]"),
-    ([10**5000], "a list of 1 items"),
-    (list(range(1000)), "a list of 1000 items"),
-    ({"a": [[[]]]}, '{"a": [[[]]]}'),
-    ("x" * 500, json.dumps("x" * 55) + "..."),
-], ids=["5000 digits", "71 digits", "int", "nan", "short list", "list of a huge int", "long list", "nested dict",
-        "long string"])
+@pytest.mark.parametrize(
+    "value, shown",
+    [
+        (10**5000, "an integer of 5001 digits"),
+        (-(10**70), "an integer of 71 digits"),
+        (12, "12"),
+        (float("nan"), "NaN"),
+        ([1, 2], "[1, 2]"),
+        ([10**5000], "a list of 1 items"),
+        (list(range(1000)), "a list of 1000 items"),
+        ({"a": [[[]]]}, '{"a": [[[]]]}'),
+        ("x" * 500, json.dumps("x" * 55) + "..."),
+    ],
+    ids=[
+        "5000 digits",
+        "71 digits",
+        "int",
+        "nan",
+        "short list",
+        "list of a huge int",
+        "long list",
+        "nested dict",
+        "long string",
+    ],
+)
 def test_brief_value_never_raises_and_stays_short(value, shown):
     assert brief_value(value) == shown and len(shown) <= 60
 
@@ -55,8 +68,15 @@ def test_a_json_syntax_error_names_the_document_and_the_place_not_a_field():
     class FastApiStyle:  # RequestValidationError's shape: located by character offset, input {}
         @staticmethod
         def errors():
-            return [{"type": "json_invalid", "loc": (10,), "msg": "JSON decode error", "input": {},
-                     "ctx": {"error": "Expecting value"}}]
+            return [
+                {
+                    "type": "json_invalid",
+                    "loc": (10,),
+                    "msg": "JSON decode error",
+                    "input": {},
+                    "ctx": {"error": "Expecting value"},
+                }
+            ]
 
     (issue,) = validation_issues(FastApiStyle())
     assert str(issue) == "not valid JSON: Expecting value at character 10"

@@ -55,27 +55,50 @@ def _deep(levels: int) -> str:
 # (id, file bytes, words the one error line must contain)
 SCENARIO_CASES = [
     ("5000-digit id", _with_literal(("uavs", 0, "id"), "9" * 5000).encode(), ["uavs[0].id", "5000 digits"]),
-    ("5000-digit position", _with_literal(("uavs", 1, "east_m"), "-" + "7" * 5000).encode(),
-     ["uavs[1].east_m", "5000 digits"]),
-    ("int beyond float range", _with_literal(("mother", "speed_m_s"), "1" + "0" * 400).encode(),
-     ["mother.speed_m_s", "401 digits"]),
-    ("float literal beyond float range", _with_literal(("uavs", 0, "north_m"), "1e400").encode(),
-     ["uavs[0].north_m", "beyond the range"]),
-    ("1e308 in a position", _scenario_text(lambda d: d["uavs"][2].update(east_m=1e308)).encode(),
-     ["uavs[2].east_m", "out of range"]),
-    ("-1e308 in a heading", _scenario_text(lambda d: d["uavs"][0].update(heading_deg=-1e308)).encode(),
-     ["uavs[0].heading_deg", "out of range"]),
-    ("1e-300 mother speed", _scenario_text(lambda d: d["mother"].update(speed_m_s=1e-300)).encode(),
-     ["mother.speed_m_s"]),
-    ("1e300 m segment", _scenario_text(lambda d: d["mother"]["route"]["segments"][0].update(length_m=1e300)).encode(),
-     ["mother.route.segments[0].length_m", "out of range"]),
-    ("negative seed", _scenario_text(lambda d: d.update(solver={"method": "ga", "seed": -1})).encode(),
-     ["solver.seed", "greater than or equal to 0"]),
+    (
+        "5000-digit position",
+        _with_literal(("uavs", 1, "east_m"), "-" + "7" * 5000).encode(),
+        ["uavs[1].east_m", "5000 digits"],
+    ),
+    (
+        "int beyond float range",
+        _with_literal(("mother", "speed_m_s"), "1" + "0" * 400).encode(),
+        ["mother.speed_m_s", "401 digits"],
+    ),
+    (
+        "float literal beyond float range",
+        _with_literal(("uavs", 0, "north_m"), "1e400").encode(),
+        ["uavs[0].north_m", "beyond the range"],
+    ),
+    (
+        "1e308 in a position",
+        _scenario_text(lambda d: d["uavs"][2].update(east_m=1e308)).encode(),
+        ["uavs[2].east_m", "out of range"],
+    ),
+    (
+        "-1e308 in a heading",
+        _scenario_text(lambda d: d["uavs"][0].update(heading_deg=-1e308)).encode(),
+        ["uavs[0].heading_deg", "out of range"],
+    ),
+    (
+        "1e-300 mother speed",
+        _scenario_text(lambda d: d["mother"].update(speed_m_s=1e-300)).encode(),
+        ["mother.speed_m_s"],
+    ),
+    (
+        "1e300 m segment",
+        _scenario_text(lambda d: d["mother"]["route"]["segments"][0].update(length_m=1e300)).encode(),
+        ["mother.route.segments[0].length_m", "out of range"],
+    ),
+    (
+        "negative seed",
+        _scenario_text(lambda d: d.update(solver={"method": "ga", "seed": -1})).encode(),
+        ["solver.seed", "greater than or equal to 0"],
+    ),
     ("NaN", _with_literal(("recovery",), '{"alpha": NaN}').encode(), ["recovery.alpha", "NaN"]),
     ("deep nesting beyond the JSON reader", _deep(100_000).encode(), ["nested far too deeply"]),
     ("deep nesting the reader takes", _deep(200).encode(), ["name[0]", "nested too deeply"]),
-    ("not UTF-8", _scenario_text().encode().replace(b"hand-made", b"hand\xff\xfemade"),
-     ["not UTF-8", "line 1 column"]),
+    ("not UTF-8", _scenario_text().encode().replace(b"hand-made", b"hand\xff\xfemade"), ["not UTF-8", "line 1 column"]),
     ("UTF-16", _scenario_text().encode("utf-16"), ["not UTF-8"]),
     ("not an object", b"[1, 2]", ["must be a JSON object"]),
     ("syntax error", b'{"uavs": [}', ["not valid JSON", "line 1 column 11"]),
@@ -84,13 +107,26 @@ SCENARIO_CASES = [
 
 
 # `recovery sim` reads files with the same reader; these show it (each process costs a second of imports).
-SIM_CASES = {"5000-digit id", "float literal beyond float range", "1e-300 mother speed", "1e300 m segment",
-             "deep nesting beyond the JSON reader", "not UTF-8", "too large"}
+SIM_CASES = {
+    "5000-digit id",
+    "float literal beyond float range",
+    "1e-300 mother speed",
+    "1e300 m segment",
+    "deep nesting beyond the JSON reader",
+    "not UTF-8",
+    "too large",
+}
 
 
 def _start(argv: list[str], **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "gcs.cli", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=REPO, **kwargs)
+    return subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        **kwargs,
+    )
 
 
 def _assert_one_line_exit_2(process: subprocess.Popen, words: list[str]) -> str:
@@ -130,9 +166,11 @@ def test_hostile_scenario_files_are_one_line_and_exit_2_for_plan_and_sim(tmp_pat
 
 def test_hostile_plan_files_are_one_line_and_exit_2_for_mission_and_upload(tmp_path):
     cases = []
-    for name, data, words in [("deep", b"[" * 100_000 + b"]" * 100_000, ["nested far too deeply"]),
-                              ("latin1", '{"uavs": [], "name": "Zürich"}'.encode("latin-1"), ["not UTF-8"]),
-                              ("digits", b'{"uavs": [{"id": ' + b"1" * 5000 + b"}]}", ["uavs[0].id", "5000 digits"])]:
+    for name, data, words in [
+        ("deep", b"[" * 100_000 + b"]" * 100_000, ["nested far too deeply"]),
+        ("latin1", '{"uavs": [], "name": "Zürich"}'.encode("latin-1"), ["not UTF-8"]),
+        ("digits", b'{"uavs": [{"id": ' + b"1" * 5000 + b"}]}", ["uavs[0].id", "5000 digits"]),
+    ]:
         file = tmp_path / f"{name}.plan.json"
         file.write_bytes(data)
         cases.append((["mission", str(file), "--uav", "1"], ["invalid plan", *words]))
@@ -142,14 +180,21 @@ def test_hostile_plan_files_are_one_line_and_exit_2_for_mission_and_upload(tmp_p
 
 def test_mission_output_that_cannot_be_written_is_one_line_and_exit_2(tmp_path):
     plan = tmp_path / "plan.json"
-    result = subprocess.run([sys.executable, "-m", "gcs.cli", "plan", str(EXAMPLE), "-o", str(plan)],
-                            capture_output=True, text=True, timeout=PROCESS_TIMEOUT_S, cwd=REPO)
+    result = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "plan", str(EXAMPLE), "-o", str(plan)],
+        capture_output=True,
+        text=True,
+        timeout=PROCESS_TIMEOUT_S,
+        cwd=REPO,
+    )
     assert result.returncode == 0, result.stderr
     recovered = json.loads(plan.read_text())["sequence"][0]
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    _assert_one_line_exit_2(_start(["mission", str(plan), "--uav", str(recovered), "-o",
-                                    str(blocker / "mission.json")]), ["cannot write", "mission.json"])
+    _assert_one_line_exit_2(
+        _start(["mission", str(plan), "--uav", str(recovered), "-o", str(blocker / "mission.json")]),
+        ["cannot write", "mission.json"],
+    )
 
 
 def _free_port() -> int:
@@ -212,7 +257,12 @@ def test_serve_refuses_a_read_only_directory_with_one_line(tmp_path):
 
 
 def test_version_is_the_installed_distributions():
-    result = subprocess.run([sys.executable, "-m", "gcs.cli", "--version"], capture_output=True, text=True,
-                            timeout=PROCESS_TIMEOUT_S, cwd=REPO)
+    result = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "--version"],
+        capture_output=True,
+        text=True,
+        timeout=PROCESS_TIMEOUT_S,
+        cwd=REPO,
+    )
     assert result.returncode == 0 and result.stdout.strip() == f"recovery {package_version()}"
     assert package_version()[0].isdigit()

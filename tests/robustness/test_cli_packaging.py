@@ -43,8 +43,13 @@ def test_mavsdk_is_a_test_dependency_only_and_no_runtime_module_imports_it():
     for package in ("planner", "links", "sim", "gcs"):
         for file in (REPO / package).rglob("*.py"):
             for node in ast.walk(ast.parse(file.read_text(), str(file))):
-                names = ([alias.name for alias in node.names] if isinstance(node, ast.Import)
-                         else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                names = (
+                    [alias.name for alias in node.names]
+                    if isinstance(node, ast.Import)
+                    else [node.module or ""]
+                    if isinstance(node, ast.ImportFrom)
+                    else []
+                )
                 if any(name.split(".")[0] == "mavsdk" for name in names):
                     importers.append(str(file.relative_to(REPO)))
     assert importers == []
@@ -52,8 +57,12 @@ def test_mavsdk_is_a_test_dependency_only_and_no_runtime_module_imports_it():
 
 def test_every_example_is_a_data_file_of_the_wheel():
     data_files = PYPROJECT["tool"]["setuptools"]["data-files"]
-    shipped = {Path(match).name for patterns in data_files.values() for pattern in patterns
-               for match in glob.glob(str(REPO / pattern))}
+    shipped = {
+        Path(match).name
+        for patterns in data_files.values()
+        for pattern in patterns
+        for match in glob.glob(str(REPO / pattern))
+    }
     assert shipped == {file.name for file in (REPO / "examples").glob("*.json")}
     assert len(shipped) == 7
     assert list(data_files) == ["share/swarm-recovery/examples"]
@@ -88,10 +97,18 @@ def test_the_image_healthcheck_passes_against_a_running_service_and_fails_withou
     argv = _healthcheck_argv()
     port = _free_port()
     env = {key: value for key, value in os.environ.items() if not key.startswith("RECOVERY_")}
-    env.update(RECOVERY_PORT=str(port), RECOVERY_DATABASE_PATH=str(tmp_path / "recovery.sqlite3"),
-               RECOVERY_PLANNING_EXECUTOR="thread")
-    service = subprocess.Popen([sys.executable, "-m", "gcs.cli", "serve"], env=env, cwd=REPO,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env.update(
+        RECOVERY_PORT=str(port),
+        RECOVERY_DATABASE_PATH=str(tmp_path / "recovery.sqlite3"),
+        RECOVERY_PLANNING_EXECUTOR="thread",
+    )
+    service = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "serve"],
+        env=env,
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 60
         healthy = False

@@ -44,8 +44,12 @@ def test_ten_thousand_mutated_frames_leave_the_service_link_intact(caplog):
     kinds = [MUTATIONS[i % len(MUTATIONS)] for i in range(FRAME_COUNT)]
     frames = [mutated_frame(rng, kind, SPOOFED_IDS, FOREIGN_IDS) for kind in kinds]
     with simulator(FLOWN) as process:
-        link = VehicleLink(service_settings(mavlink_urls=f"udpout:127.0.0.1:{process.addresses()[0].port}",
-                                            uav_system_ids=",".join(map(str, ALLOWED_UAVS)))).open()
+        link = VehicleLink(
+            service_settings(
+                mavlink_urls=f"udpout:127.0.0.1:{process.addresses()[0].port}",
+                uav_system_ids=",".join(map(str, ALLOWED_UAVS)),
+            )
+        ).open()
         try:
             connection = link.require_connection()
             assert set(connection.wait_for_vehicles([*ALLOWED_UAVS, MOTHER], 10.0)) == {*ALLOWED_UAVS, MOTHER}
@@ -76,11 +80,13 @@ def test_ten_thousand_mutated_frames_leave_the_service_link_intact(caplog):
         finally:
             link.close()
 
-    print(f"\nfuzz: {FRAME_COUNT} frames in {fuzz_s:.1f} s, {Counter(kinds).most_common(3)}..., "
-          f"received {after.datagrams - before.datagrams} datagrams; dropped: bad data "
-          f"{after.bad_data - before.bad_data}, foreign id {after.foreign_system - before.foreign_system}, "
-          f"address conflicts {after.address_conflicts - before.address_conflicts}; "
-          f"worst position error during {worst_error_m:.0f} m, after {max(errors_after_m.values()):.0f} m")
+    print(
+        f"\nfuzz: {FRAME_COUNT} frames in {fuzz_s:.1f} s, {Counter(kinds).most_common(3)}..., "
+        f"received {after.datagrams - before.datagrams} datagrams; dropped: bad data "
+        f"{after.bad_data - before.bad_data}, foreign id {after.foreign_system - before.foreign_system}, "
+        f"address conflicts {after.address_conflicts - before.address_conflicts}; "
+        f"worst position error during {worst_error_m:.0f} m, after {max(errors_after_m.values()):.0f} m"
+    )
     # 0 crashes: the reader thread lives and nothing failed inside the link.
     assert readers_alive == [True]
     failures = [r.getMessage() for r in caplog.records if "failed" in r.getMessage()]
@@ -96,5 +102,6 @@ def test_ten_thousand_mutated_frames_leave_the_service_link_intact(caplog):
     assert worst_error_m < POSITION_TOLERANCE_M
     assert max(errors_after_m.values()) < POSITION_TOLERANCE_M
     assert all(not views[sid].stale and views[sid].age_s < 1.0 for sid in (*ALLOWED_UAVS, MOTHER))
-    assert all(outcomes[sid].ok and outcomes[sid].verified for sid in ALLOWED_UAVS), \
-        {sid: o.reason for sid, o in outcomes.items()}
+    assert all(outcomes[sid].ok and outcomes[sid].verified for sid in ALLOWED_UAVS), {
+        sid: o.reason for sid, o in outcomes.items()
+    }

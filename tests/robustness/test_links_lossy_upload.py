@@ -38,6 +38,8 @@ def test_an_upload_at_25_percent_loss_verifies_30_of_30_through_real_retries():
     resends = sum(r.resends for r in results.values())
     re_requests = sum(r.re_requests for r in results.values())
     assert resends >= 5 and re_requests >= 30, (resends, re_requests)
-    print(f"\n25 % loss: 30/30 verified and started, {elapsed_s:.1f} s in all, "
-          f"{resends} resends, {re_requests} re-requests, "
-          f"{sum(r.attempts > 1 for r in results.values())} needed a second attempt")
+    print(
+        f"\n25 % loss: 30/30 verified and started, {elapsed_s:.1f} s in all, "
+        f"{resends} resends, {re_requests} re-requests, "
+        f"{sum(r.attempts > 1 for r in results.values())} needed a second attempt"
+    )

@@ -36,8 +36,12 @@ def _heartbeat(system_id: int):
 
 
 def _position(system_id: int, lat_deg: float):
-    return _frame(D.MAVLink_global_position_int_message(1000, round(lat_deg * 1e7), round(8.5 * 1e7), 500_000,
-                                                        100_000, 1000, 0, 0, 9000), system_id)
+    return _frame(
+        D.MAVLink_global_position_int_message(
+            1000, round(lat_deg * 1e7), round(8.5 * 1e7), 500_000, 100_000, 1000, 0, 0, 9000
+        ),
+        system_id,
+    )
 
 
 class _Unopened:
@@ -130,6 +134,7 @@ def test_a_udpout_link_to_loopback_listens_on_loopback_only():
 
 # -- the service link against the simulator ------------------------------------------------------------------
 
+
 def _service_link(sim_port: int, **settings) -> VehicleLink:
     return VehicleLink(service_settings(mavlink_urls=f"udpout:127.0.0.1:{sim_port}", **settings))
 
@@ -180,8 +185,10 @@ def test_the_service_link_keeps_uav_3_and_refuses_77_while_a_spoofer_talks():
 def test_a_one_off_spoofed_vehicle_goes_stale_then_expires_while_the_real_ones_stay():
     expiry_s = 6.0
     with simulator([1]) as process:
-        link = VehicleLink(service_settings(mavlink_urls=f"udpout:127.0.0.1:{process.addresses()[0].port}",
-                                            stale_after_s=2.0), vehicle_expiry_s=expiry_s).open()
+        link = VehicleLink(
+            service_settings(mavlink_urls=f"udpout:127.0.0.1:{process.addresses()[0].port}", stale_after_s=2.0),
+            vehicle_expiry_s=expiry_s,
+        ).open()
         try:
             connection = link.require_connection()
             assert connection.wait_for_vehicles([1, 250], 10.0)

@@ -68,8 +68,12 @@ def test_closing_the_connection_ends_a_running_upload_at_once():
         try:
             assert connection.wait_for_vehicles([1], 5.0)
             results = {}
-            worker = threading.Thread(target=lambda: results.update(upload_missions(
-                connection, {1: items}, UploadOptions(timing=slow_timing))), daemon=True)
+            worker = threading.Thread(
+                target=lambda: results.update(
+                    upload_missions(connection, {1: items}, UploadOptions(timing=slow_timing))
+                ),
+                daemon=True,
+            )
             worker.start()
             time.sleep(0.5)  # the upload is waiting for an answer to MISSION_COUNT
             closed_at = time.monotonic()
@@ -93,8 +97,10 @@ def test_closing_the_service_link_ends_its_uploads_at_once():
     with ChattyDeafVehicle(port, 1, ignore_counts=None):
         try:
             assert link.require_connection().wait_for_vehicles([1], 5.0)
-            worker = threading.Thread(target=lambda: outcomes.update(link.upload(
-                missions_for([1], seed=6), UploadOptions(start_item=0))), daemon=True)
+            worker = threading.Thread(
+                target=lambda: outcomes.update(link.upload(missions_for([1], seed=6), UploadOptions(start_item=0))),
+                daemon=True,
+            )
             worker.start()
             time.sleep(0.5)  # waiting for an answer to MISSION_COUNT, 8.5 s of retries still ahead
             closed_at = time.monotonic()
@@ -126,9 +132,11 @@ def test_a_signing_mismatched_vehicle_fails_alone_within_15_s_saying_signing_may
     port = free_udp_port()
     url = f"udpout:127.0.0.1:{port}"
     settings = {"signing_key": ground_key, "signing_required": ground_key is not None}
-    with _ground(port, **settings) as connection, \
-            simulator(good_ids, signing_key=good_key, link_url=url), \
-            simulator([odd_id], mother_system_id=251, signing_key=odd_key, link_url=url):
+    with (
+        _ground(port, **settings) as connection,
+        simulator(good_ids, signing_key=good_key, link_url=url),
+        simulator([odd_id], mother_system_id=251, signing_key=odd_key, link_url=url),
+    ):
         _wait_for_all(connection, good_ids)
         if ground_key is None:
             _wait_for_all(connection, [odd_id])  # its traffic is heard, it just does not listen to us
@@ -138,8 +146,9 @@ def test_a_signing_mismatched_vehicle_fails_alone_within_15_s_saying_signing_may
         results = upload_missions(connection, missions, UploadOptions())
         elapsed_s = time.monotonic() - started
     print(f"\n{case}: UAV {odd_id} failed after {results[odd_id].duration_s:.2f} s: {results[odd_id].reason}")
-    assert all(results[sid].ok and results[sid].verified for sid in good_ids), \
-        {sid: results[sid].reason for sid in good_ids if not results[sid].ok}
+    assert all(results[sid].ok and results[sid].verified for sid in good_ids), {
+        sid: results[sid].reason for sid in good_ids if not results[sid].ok
+    }
     odd = results[odd_id]
     assert not odd.ok and odd.step == "upload"
     assert "no answer to MISSION_COUNT after 5 retries" in odd.reason and odd.resends == 5

@@ -32,15 +32,19 @@ def server(tmp_path_factory):
 def test_unauthenticated_malformed_json_is_401_not_422(server):
     with httpx.Client(base_url=server, timeout=10) as client:
         for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Basic {TOKEN}"}):
-            response = client.post("/plans", content=b"{not json", headers={"content-type": "application/json",
-                                                                              **headers})
+            response = client.post(
+                "/plans", content=b"{not json", headers={"content-type": "application/json", **headers}
+            )
             assert response.status_code == 401, response.text
             assert response.json()["detail"] == {"kind": "unauthorized"}
             assert response.headers["www-authenticate"] == "Bearer"
         health = client.get("/health")
         assert health.status_code == 200 and client_port(health) == client_port(response)
-        good = client.post("/plans", content=b"{not json", headers={"content-type": "application/json",
-                                                                     "Authorization": f"Bearer {TOKEN}"})
+        good = client.post(
+            "/plans",
+            content=b"{not json",
+            headers={"content-type": "application/json", "Authorization": f"Bearer {TOKEN}"},
+        )
         assert good.status_code == 422  # with the token, the body is read and found wanting
 
 
@@ -62,8 +66,11 @@ def _raw_request(base_url: str, head: bytes, body_part: bytes, timeout_s: float 
 def test_a_declared_50_mb_body_is_413_before_it_is_sent(server):
     # Only 10 bytes of the 50 MB follow the head: an answer within the timeout proves nothing waited for them.
     for authorization in (b"", f"Authorization: Bearer {TOKEN}\r\n".encode()):
-        head = (b"POST /plans HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n" + authorization
-                + b"Content-Length: 50000000\r\n\r\n")
+        head = (
+            b"POST /plans HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+            + authorization
+            + b"Content-Length: 50000000\r\n\r\n"
+        )
         response, elapsed_s = _raw_request(server, head, b'{"uavs": [')
         assert response.startswith(b"HTTP/1.1 413"), response[:200]
         assert b"connection: close" in response.lower()
@@ -72,6 +79,7 @@ def test_a_declared_50_mb_body_is_413_before_it_is_sent(server):
 
 def test_a_chunked_body_over_the_limit_is_413(server):
     with httpx.Client(base_url=server, timeout=10, headers={"Authorization": f"Bearer {TOKEN}"}) as client:
+
         def chunks():
             for _ in range(3 * LIMIT_BYTES // 10_000):
                 yield b" " * 10_000
@@ -109,8 +117,9 @@ def test_the_limit_reads_no_more_than_the_limit():
 
 
 def test_health_stays_fast_while_bodies_are_refused(server):
-    head = (b"POST /plans HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
-            b"Content-Length: 50000000\r\n\r\n")
+    head = (
+        b"POST /plans HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\nContent-Length: 50000000\r\n\r\n"
+    )
     with httpx.Client(base_url=server, timeout=10) as client:
         for _ in range(20):
             _raw_request(server, head, b"[")

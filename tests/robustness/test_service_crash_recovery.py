@@ -34,9 +34,13 @@ MOTHER_SYSTEM_ID = 250
 
 def _origin_variables() -> dict[str, str]:
     origin = json.loads(SCENARIO.read_text())["origin"]
-    return {"RECOVERY_ORIGIN_LAT_DEG": str(origin["lat_deg"]), "RECOVERY_ORIGIN_LON_DEG": str(origin["lon_deg"]),
-            "RECOVERY_ORIGIN_ALT_M": str(origin["alt_m"]), "RECOVERY_MOTHER_SYSTEM_ID": str(MOTHER_SYSTEM_ID),
-            "RECOVERY_POSITION_RATE_HZ": "5"}
+    return {
+        "RECOVERY_ORIGIN_LAT_DEG": str(origin["lat_deg"]),
+        "RECOVERY_ORIGIN_LON_DEG": str(origin["lon_deg"]),
+        "RECOVERY_ORIGIN_ALT_M": str(origin["alt_m"]),
+        "RECOVERY_MOTHER_SYSTEM_ID": str(MOTHER_SYSTEM_ID),
+        "RECOVERY_POSITION_RATE_HZ": "5",
+    }
 
 
 def _archived_since(database, since_utc_s: float) -> set[int]:
@@ -53,15 +57,27 @@ def _archived_since(database, since_utc_s: float) -> set[int]:
 def test_kill_9_during_an_upload_leaves_an_interrupted_record_and_the_tracks(tmp_path):
     database = tmp_path / "recovery.sqlite3"
     log = tmp_path / "service.log"
-    simulator = SimulatorProcess(SCENARIO, tmp_path / "sim.log", "--speedup", "5", "--delay", "1",
-                                 "--delay-s", "0.25", "--mother-sysid", str(MOTHER_SYSTEM_ID))
+    simulator = SimulatorProcess(
+        SCENARIO,
+        tmp_path / "sim.log",
+        "--speedup",
+        "5",
+        "--delay",
+        "1",
+        "--delay-s",
+        "0.25",
+        "--mother-sysid",
+        str(MOTHER_SYSTEM_ID),
+    )
     service = None
     children: list[int] = []
     try:
-        service = ServiceProcess(log, database, f"udpout:127.0.0.1:{simulator.port}",
-                                 **_origin_variables()).wait_ready()
+        service = ServiceProcess(
+            log, database, f"udpout:127.0.0.1:{simulator.port}", **_origin_variables()
+        ).wait_ready()
         expected = {uav["id"] for uav in json.loads(SCENARIO.read_text())["uavs"]} | {MOTHER_SYSTEM_ID}
         with httpx.Client(base_url=service.base_url, timeout=60) as api:
+
             def all_fresh():
                 fresh = {v["system_id"] for v in api.get("/vehicles").json() if not v["stale"] and v["vehicle_utc_s"]}
                 return expected <= fresh
@@ -81,8 +97,12 @@ def test_kill_9_during_an_upload_leaves_an_interrupted_record_and_the_tracks(tmp
             # The archive copies telemetry about once a second: wait until it holds every vehicle's samples
             # from the plan's track window on (what a kill -9 may cost is the last second).
             since_utc_s = plan.json()["epoch_utc_s"] - plan.json()["lead_time_s"]
-            wait_until("every vehicle's track since the plan in the database", 15,
-                       lambda: _archived_since(database, since_utc_s) >= expected, period_s=0.1)
+            wait_until(
+                "every vehicle's track since the plan in the database",
+                15,
+                lambda: _archived_since(database, since_utc_s) >= expected,
+                period_s=0.1,
+            )
             running = api.get(f"/plans/{plan_id}/upload").json()
             assert running["state"] == "running"
             assert not all(v["ok"] for v in running["vehicles"])
@@ -99,8 +119,9 @@ def test_kill_9_during_an_upload_leaves_an_interrupted_record_and_the_tracks(tmp
         check = sqlite3.connect(database)
         try:
             assert check.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-            stored = json.loads(check.execute("SELECT document FROM uploads WHERE plan_id = ?",
-                                              (plan_id,)).fetchone()[0])
+            stored = json.loads(
+                check.execute("SELECT document FROM uploads WHERE plan_id = ?", (plan_id,)).fetchone()[0]
+            )
             samples = check.execute("SELECT COUNT(DISTINCT system_id) FROM track_samples").fetchone()[0]
         finally:
             check.close()
@@ -111,15 +132,18 @@ def test_kill_9_during_an_upload_leaves_an_interrupted_record_and_the_tracks(tmp
         with httpx.Client(base_url=service.base_url, timeout=60) as api:
             upload = api.get(f"/plans/{plan_id}/upload").json()
             assert upload["state"] == "interrupted"
-            assert all(v["ok"] is False and "crash or a kill" in v["reason"] for v in upload["vehicles"]
-                       if not v["verified"])
+            assert all(
+                v["ok"] is False and "crash or a kill" in v["reason"] for v in upload["vehicles"] if not v["verified"]
+            )
             execution = api.get(f"/plans/{plan_id}/execution").json()
             statuses = {u["id"]: u["status"] for u in execution["uavs"]}
             assert "no telemetry" not in statuses.values(), statuses
             assert all(u["closest_approach_m"] is not None for u in execution["uavs"] if u["planned_recovered"])
-        print(f"\nkill -9 during an upload: {len(child_lines)} service children gone {gone_after_s:.2f} s after the "
-              f"kill; upload {upload['state']}, {sum(v['items_done'] for v in upload['vehicles'])} items had gone; "
-              f"tracks of {samples} vehicles kept; execution after restart: {sorted(set(statuses.values()))}")
+        print(
+            f"\nkill -9 during an upload: {len(child_lines)} service children gone {gone_after_s:.2f} s after the "
+            f"kill; upload {upload['state']}, {sum(v['items_done'] for v in upload['vehicles'])} items had gone; "
+            f"tracks of {samples} vehicles kept; execution after restart: {sorted(set(statuses.values()))}"
+        )
     finally:
         if service is not None:
             service.stop()

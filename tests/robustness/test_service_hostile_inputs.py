@@ -30,12 +30,14 @@ def _scenario(edit) -> dict:
 
 def _set(path: str, value):
     """An edit that sets a dotted path ('mother.speed_m_s', 'uavs.0.id') in a scenario."""
+
     def edit(data):
         *parents, last = path.split(".")
         node = data
         for part in parents:
             node = node[int(part)] if part.isdigit() else node.setdefault(part, {})
         node[int(last) if last.isdigit() else last] = value
+
     return edit
 
 
@@ -47,16 +49,30 @@ def _raw(text: bytes) -> dict:
 HOSTILE_PLAN_BODIES = [
     ("negative seed", {"json": _scenario(_set("solver.seed", -1))}, 422, "solver.seed", "greater than or equal to 0"),
     ("seed beyond int64", {"json": _scenario(_set("solver.seed", 2**70))}, 422, "solver.seed", "less than"),
-    ("a mother at 1e-300 m/s", {"json": _scenario(_set("mother.speed_m_s", 1e-300))}, 422, "mother.speed_m_s",
-     "airspeed from 1 to 1000 m/s"),
-    ("a UAV at 1e6 m/s", {"json": _scenario(_set("uav.speed_m_s", 1e6))}, 422, "uav.speed_m_s",
-     "unit mistake"),
-    ("a 1e300 m segment", {"json": _scenario(_set("mother.route.segments.0.length_m", 1e300))}, 422,
-     "mother.route.segments[0].length_m", "less than or equal to 40000000"),
+    (
+        "a mother at 1e-300 m/s",
+        {"json": _scenario(_set("mother.speed_m_s", 1e-300))},
+        422,
+        "mother.speed_m_s",
+        "airspeed from 1 to 1000 m/s",
+    ),
+    ("a UAV at 1e6 m/s", {"json": _scenario(_set("uav.speed_m_s", 1e6))}, 422, "uav.speed_m_s", "unit mistake"),
+    (
+        "a 1e300 m segment",
+        {"json": _scenario(_set("mother.route.segments.0.length_m", 1e300))},
+        422,
+        "mother.route.segments[0].length_m",
+        "less than or equal to 40000000",
+    ),
     ("a UAV 1e300 m away", {"json": _scenario(_set("uavs.0.east_m", 1e300))}, 422, "uavs[0].east_m", "less than"),
     ("alpha 1e300", {"json": _scenario(_set("recovery.alpha", 1e300))}, 422, "recovery.alpha", "less than"),
-    ("alpha + beta above 1", {"json": _scenario(lambda d: d.update(recovery={"alpha": 0.8, "beta": 0.8}))}, 422,
-     "recovery.alpha", "alpha + beta must be at most 1"),
+    (
+        "alpha + beta above 1",
+        {"json": _scenario(lambda d: d.update(recovery={"alpha": 0.8, "beta": 0.8}))},
+        422,
+        "recovery.alpha",
+        "alpha + beta must be at most 1",
+    ),
     ("UAV id 10**30", {"json": _scenario(_set("uavs.0.id", 10**30))}, 422, "uavs[0].id", "less than or equal"),
     ("UAV id -5", {"json": _scenario(_set("uavs.0.id", -5))}, 422, "uavs[0].id", "greater than or equal to 1"),
     ("UAV id true", {"json": _scenario(_set("uavs.0.id", True))}, 422, "uavs[0].id", "valid integer"),
@@ -109,8 +125,11 @@ def _same_connection_still_works(client: httpx.Client, after: httpx.Response) ->
     assert client_port(health) == client_port(after), "the keep-alive connection was dropped"
 
 
-@pytest.mark.parametrize(("body", "status", "field", "words"), [case[1:] for case in HOSTILE_PLAN_BODIES],
-                         ids=[case[0] for case in HOSTILE_PLAN_BODIES])
+@pytest.mark.parametrize(
+    ("body", "status", "field", "words"),
+    [case[1:] for case in HOSTILE_PLAN_BODIES],
+    ids=[case[0] for case in HOSTILE_PLAN_BODIES],
+)
 def test_a_hostile_plan_body_is_a_json_4xx_and_the_connection_lives_on(client, body, status, field, words):
     client.get("/health")  # open the connection first
     response = client.post("/plans", **copy.deepcopy(body))
@@ -141,8 +160,9 @@ HOSTILE_QUERIES = [
 ]
 
 
-@pytest.mark.parametrize(("query", "field"), [case[1:] for case in HOSTILE_QUERIES],
-                         ids=[case[0] for case in HOSTILE_QUERIES])
+@pytest.mark.parametrize(
+    ("query", "field"), [case[1:] for case in HOSTILE_QUERIES], ids=[case[0] for case in HOSTILE_QUERIES]
+)
 def test_a_hostile_mission_query_is_422_naming_it(client, plan_id, query, field):
     response = client.get(f"/plans/{plan_id}/missions/1", params=query)
     _check_error(response, 422, field, "")
@@ -158,8 +178,9 @@ HOSTILE_UPLOADS = [
 ]
 
 
-@pytest.mark.parametrize(("body", "field"), [case[1:] for case in HOSTILE_UPLOADS],
-                         ids=[case[0] for case in HOSTILE_UPLOADS])
+@pytest.mark.parametrize(
+    ("body", "field"), [case[1:] for case in HOSTILE_UPLOADS], ids=[case[0] for case in HOSTILE_UPLOADS]
+)
 def test_a_hostile_upload_body_is_422_naming_it(client, plan_id, body, field):
     response = client.post(f"/plans/{plan_id}/upload", json=body)
     _check_error(response, 422, field, "")
@@ -175,10 +196,17 @@ def test_live_request_ids_are_strict_system_ids(client):
     _same_connection_still_works(client, response)
 
 
-@pytest.mark.parametrize(("method", "path", "status"), [
-    ("GET", "/no/such/route", 404), ("GET", "/plans/nope", 404), ("GET", "/plans/nope/missions/1", 404),
-    ("GET", "/plans/nope/upload", 404), ("DELETE", "/plans", 405), ("GET", "/plans/x/missions/notanumber", 422),
-])
+@pytest.mark.parametrize(
+    ("method", "path", "status"),
+    [
+        ("GET", "/no/such/route", 404),
+        ("GET", "/plans/nope", 404),
+        ("GET", "/plans/nope/missions/1", 404),
+        ("GET", "/plans/nope/upload", 404),
+        ("DELETE", "/plans", 405),
+        ("GET", "/plans/x/missions/notanumber", 422),
+    ],
+)
 def test_errors_outside_bodies_have_a_json_detail(client, method, path, status):
     response = client.request(method, path)
     body = _check_error(response, status, None, "")

@@ -66,19 +66,25 @@ def test_chord_tolerance_below_a_tenth_of_a_metre_is_refused(tmp_path):
     with client_for(settings_for(tmp_path)) as client:
         plan_id = client.post("/plans", json=hand_made_scenario_data()).json()["id"]
         for tolerance in ("1e-12", "1e-6", "0.05"):
-            response = client.get(f"/plans/{plan_id}/missions/2", params={"profile": "waypoints",
-                                                                         "chord_tolerance_m": tolerance})
+            response = client.get(
+                f"/plans/{plan_id}/missions/2", params={"profile": "waypoints", "chord_tolerance_m": tolerance}
+            )
             assert response.status_code == 422 and response.json()["detail"][0]["field"] == "chord_tolerance_m"
-        assert client.get(f"/plans/{plan_id}/missions/2", params={"profile": "waypoints",
-                                                                 "chord_tolerance_m": "0.1"}).status_code == 200
+        assert (
+            client.get(
+                f"/plans/{plan_id}/missions/2", params={"profile": "waypoints", "chord_tolerance_m": "0.1"}
+            ).status_code
+            == 200
+        )
 
 
 def test_a_mission_over_the_configured_cap_is_422_naming_the_uav_and_the_count(tmp_path, monkeypatch):
     with client_for(settings_for(tmp_path, max_mission_items=500)) as client:
         plan_id = _store_plan_with_loops(client, circles=3)
         built = []
-        monkeypatch.setattr("gcs.services.missions.encode_path",
-                            lambda *a, **k: built.append(a) or encode_path(*a, **k))
+        monkeypatch.setattr(
+            "gcs.services.missions.encode_path", lambda *a, **k: built.append(a) or encode_path(*a, **k)
+        )
         query = {"profile": "waypoints", "chord_tolerance_m": "0.1"}
         response = client.get(f"/plans/{plan_id}/missions/2", params=query)
         assert response.status_code == 422, response.text
@@ -98,8 +104,9 @@ def test_a_mission_over_mavlinks_65535_items_is_refused(tmp_path):
     with client_for(settings_for(tmp_path, max_mission_items=65535)) as client:
         plan_id = _store_plan_with_loops(client, circles=150)
         started = time.monotonic()
-        response = client.get(f"/plans/{plan_id}/missions/2", params={"profile": "waypoints",
-                                                                     "chord_tolerance_m": "0.1"})
+        response = client.get(
+            f"/plans/{plan_id}/missions/2", params={"profile": "waypoints", "chord_tolerance_m": "0.1"}
+        )
         assert response.status_code == 422, response.text
         # 150 circles at about 444 chords each (2 acos(1 - 0.1 / 4000) rad per chord), and the rest of the path.
         expected = _counted(client, plan_id, 0.1)
@@ -121,8 +128,9 @@ def test_health_answers_while_a_large_mission_is_built(tmp_path):
         def fetch_mission():
             with httpx.Client(base_url=base_url, timeout=60) as client:
                 started = time.monotonic()
-                result["response"] = client.get(f"/plans/{plan_id}/missions/2",
-                                                params={"profile": "waypoints", "chord_tolerance_m": "0.1"})
+                result["response"] = client.get(
+                    f"/plans/{plan_id}/missions/2", params={"profile": "waypoints", "chord_tolerance_m": "0.1"}
+                )
                 result["elapsed_s"] = time.monotonic() - started
             done.set()
 
@@ -143,8 +151,9 @@ def test_a_mission_build_past_its_timeout_is_a_json_504(tmp_path):
     with client_for(settings_for(tmp_path, max_mission_items=65535, mission_build_timeout_s=0.1)) as client:
         plan_id = _store_plan_with_loops(client, circles=30)
         started = time.monotonic()
-        response = client.get(f"/plans/{plan_id}/missions/2", params={"profile": "waypoints",
-                                                                     "chord_tolerance_m": "0.1"})
+        response = client.get(
+            f"/plans/{plan_id}/missions/2", params={"profile": "waypoints", "chord_tolerance_m": "0.1"}
+        )
         assert response.status_code == 504, response.text
         assert "RECOVERY_MISSION_BUILD_TIMEOUT_S" in response.json()["error"]
         assert time.monotonic() - started < 1.0
@@ -165,13 +174,16 @@ def test_the_mission_file_honours_chord_tolerance_and_loiter_step(tmp_path):
         fine = items(profile="waypoints", chord_tolerance_m=0.5)
         assert len(fine) > 5 * len(coarse)
         loiter = [i for i in items(profile="loiter") if i["command"] == MAV_CMD_NAV_LOITER_TURNS]
-        stepped = [i for i in items(profile="loiter", loiter_radius_step_m=30) if i["command"] ==
-                   MAV_CMD_NAV_LOITER_TURNS]
+        stepped = [
+            i for i in items(profile="loiter", loiter_radius_step_m=30) if i["command"] == MAV_CMD_NAV_LOITER_TURNS
+        ]
         assert loiter and stepped
         assert abs(stepped[0]["params"][2]) % 30 == pytest.approx(0.0, abs=1e-9)
         assert abs(loiter[0]["params"][2]) == pytest.approx(LOOP_RADIUS_M)
-        wpl = client.get(path, params={"format": "wpl", "profile": "loiter", "leading_home_item": "true",
-                                       "loiter_radius_step_m": "10"})
+        wpl = client.get(
+            path,
+            params={"format": "wpl", "profile": "loiter", "leading_home_item": "true", "loiter_radius_step_m": "10"},
+        )
         assert wpl.status_code == 200 and wpl.text.startswith("QGC WPL 110")  # the README's ArduPlane recipe
 
 
@@ -185,15 +197,18 @@ def test_the_item_count_is_the_encoders_on_random_paths():
                 segments.append(Segment.line(rng.uniform(0.0, 5000.0)))
             else:
                 radius_m = rng.choice([rng.uniform(50.0, 5000.0), 2000.0, 2540.0, 2560.0])
-                turn_rad = rng.choice([-1, 1]) * rng.choice([rng.uniform(0.01, 3.0), 2 * math.pi,
-                                                             2 * math.pi * rng.randint(1, 3) + rng.uniform(0, 1)])
+                turn_rad = rng.choice([-1, 1]) * rng.choice(
+                    [rng.uniform(0.01, 3.0), 2 * math.pi, 2 * math.pi * rng.randint(1, 3) + rng.uniform(0, 1)]
+                )
                 segments.append(Segment.arc(radius_m, turn_rad))
         path = Path(Pose(rng.uniform(-5e4, 5e4), rng.uniform(-5e4, 5e4), rng.uniform(-3, 3)), tuple(segments))
-        options = EncodingOptions(profile=rng.choice(["arc", "loiter", "waypoints"]),
-                                  speed_m_s=rng.choice([None, 100.0]),
-                                  chord_tolerance_m=rng.choice([1.0, 5.0, 100.0, 10_000.0]),
-                                  leading_home_item=rng.random() < 0.5,
-                                  loiter_radius_step_m=rng.choice([None, 10.0, 0.1]))
+        options = EncodingOptions(
+            profile=rng.choice(["arc", "loiter", "waypoints"]),
+            speed_m_s=rng.choice([None, 100.0]),
+            chord_tolerance_m=rng.choice([1.0, 5.0, 100.0, 10_000.0]),
+            leading_home_item=rng.random() < 0.5,
+            loiter_radius_step_m=rng.choice([None, 10.0, 0.1]),
+        )
         assert count_items(path, options) == len(encode_path(path, frame, options).items), (path, options)
 
 
@@ -201,8 +216,13 @@ def test_the_item_count_is_the_encoders_on_random_paths():
 def test_rest_and_cli_give_the_same_mission_file(tmp_path, capsys, file_format):
     from gcs.cli import main
 
-    options = {"profile": "loiter", "altitude_m": "120", "chord_tolerance_m": "2.5", "loiter_radius_step_m": "10",
-               "leading_home_item": "true"}
+    options = {
+        "profile": "loiter",
+        "altitude_m": "120",
+        "chord_tolerance_m": "2.5",
+        "loiter_radius_step_m": "10",
+        "leading_home_item": "true",
+    }
     with client_for(settings_for(tmp_path)) as client:
         plan_id = _store_plan_with_loops(client, circles=2)
         rest = client.get(f"/plans/{plan_id}/missions/2", params={**options, "format": file_format})
@@ -210,9 +230,28 @@ def test_rest_and_cli_give_the_same_mission_file(tmp_path, capsys, file_format):
         plan_file = tmp_path / "plan.json"
         plan_file.write_text(json.dumps(client.get(f"/plans/{plan_id}").json()["plan"]))
     capsys.readouterr()
-    assert main(["mission", str(plan_file), "--uav", "2", "--profile", "loiter", "--altitude-m", "120",
-                 "--chord-tolerance-m", "2.5", "--loiter-radius-step-m", "10", "--home-item",
-                 "--format", file_format]) == 0
+    assert (
+        main(
+            [
+                "mission",
+                str(plan_file),
+                "--uav",
+                "2",
+                "--profile",
+                "loiter",
+                "--altitude-m",
+                "120",
+                "--chord-tolerance-m",
+                "2.5",
+                "--loiter-radius-step-m",
+                "10",
+                "--home-item",
+                "--format",
+                file_format,
+            ]
+        )
+        == 0
+    )
     cli = capsys.readouterr().out
     if file_format == "wpl":
         assert rest.text == cli

@@ -42,6 +42,7 @@ def hog_when_asked(document: dict, limits: PlannerLimits) -> planning.PlanningOu
     """Worker entry point: a scenario described as 'hog' grows its memory 64 MB at a time, as a runaway plan
     would, until the worker's limit stops it; others plan. Each answer carries the worker's pid and its
     resident memory afterwards, in the plan's name."""
+
     def compute() -> dict:
         if document["description"] == "hog":
             held = []
@@ -64,8 +65,7 @@ def _scenario(description: str) -> ScenarioModel:
 def test_each_worker_process_has_the_configured_memory_limit():
     service = PlanningService("process", 2, memory_limit_mb=WORKER_MEMORY_MB)
     try:
-        limits = {service._executor.submit(planning.memory_limit_of_this_process).result(timeout=60)
-                  for _ in range(4)}
+        limits = {service._executor.submit(planning.memory_limit_of_this_process).result(timeout=60) for _ in range(4)}
     finally:
         service.close()
     assert limits == {WORKER_MEMORY_MB * 2**20}
@@ -76,8 +76,9 @@ def test_a_runaway_plan_fails_alone_and_its_worker_lives_on():
 
     async def plans():
         # The runaway and a normal plan at once, in the same pool.
-        return await asyncio.gather(service.plan(_scenario("hog")), service.plan(_scenario("normal")),
-                                    return_exceptions=True)
+        return await asyncio.gather(
+            service.plan(_scenario("hog")), service.plan(_scenario("normal")), return_exceptions=True
+        )
 
     try:
         runaway, normal = asyncio.run(plans())
@@ -87,6 +88,7 @@ def test_a_runaway_plan_fails_alone_and_its_worker_lives_on():
         assert "RECOVERY_PLANNER_MEMORY_MB" in issues[""]
         runaway_pid, rss_after_mb = (int(issues["worker"].split()[1]), float(issues["worker"].split()[3]))
         assert rss_after_mb < 400  # the runaway's gigabyte went back; it did not stay with the worker
+
         # The pool was not broken: both workers, the runaway's included, keep planning.
         async def four_more():
             return await asyncio.wait_for(asyncio.gather(*(service.plan(_scenario("normal")) for _ in range(4))), 60)
@@ -104,6 +106,7 @@ def test_a_runaway_plan_over_rest_is_a_422_naming_the_setting(tmp_path, monkeypa
     def hog(document, limits):
         def compute():
             raise MemoryError  # what RLIMIT_AS makes an allocation raise
+
         return planning_outcome(compute)
 
     monkeypatch.setattr(planning, "plan_document", hog)
@@ -138,17 +141,27 @@ def test_kill_9_during_planning_leaves_no_orphans_and_a_consistent_database(tmp_
         for _ in range(2):
             threading.Thread(target=lambda: _post_quietly(service.base_url, _slow_scenario()), daemon=True).start()
         last_ticks: dict[int, int] = {}
-        processes = wait_until("two busy workers and the resource tracker", 30,
-                               lambda: _busy_workers(service.pid, last_ticks), period_s=0.2)
+        processes = wait_until(
+            "two busy workers and the resource tracker",
+            30,
+            lambda: _busy_workers(service.pid, last_ticks),
+            period_s=0.2,
+        )
         assert sum("resource_tracker" in line for line in processes.values()) == 1
         service.kill_hard()
         started = time.monotonic()
         survivors = list(processes)
-        wait_until("the workers and the resource tracker to end", 10,
-                   lambda: not any(is_alive(pid) for pid in survivors), period_s=0.05)
-        print(f"\nkill -9 during planning: {len(processes)} children "
-              f"({', '.join(sorted({'tracker' if 'resource_tracker' in c else 'worker' for c in processes.values()}))})"
-              f" all gone {time.monotonic() - started:.2f} s after the kill")
+        wait_until(
+            "the workers and the resource tracker to end",
+            10,
+            lambda: not any(is_alive(pid) for pid in survivors),
+            period_s=0.05,
+        )
+        print(
+            f"\nkill -9 during planning: {len(processes)} children "
+            f"({', '.join(sorted({'tracker' if 'resource_tracker' in c else 'worker' for c in processes.values()}))})"
+            f" all gone {time.monotonic() - started:.2f} s after the kill"
+        )
         survivors = []
     finally:
         service.stop()

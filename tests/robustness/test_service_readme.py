@@ -13,9 +13,18 @@ REQUIRED = {
     "404": [],
     "409": ["RECOVERY_STALE_AFTER_S"],
     "413": ["RECOVERY_MAX_BODY_BYTES"],
-    "422": ["RECOVERY_MAX_GENERATIONS", "RECOVERY_MAX_POPULATION", "RECOVERY_MAX_SOLVER_TIME_LIMIT_S",
-            "RECOVERY_MAX_UAVS", "RECOVERY_MAX_ROUTE_SAMPLES", "RECOVERY_MAX_WINDOW_CELLS", "RECOVERY_MAX_UAV_SECONDS",
-            "RECOVERY_MAX_PLAN_MEMORY_MB", "RECOVERY_PLANNER_MEMORY_MB", "RECOVERY_MAX_MISSION_ITEMS"],
+    "422": [
+        "RECOVERY_MAX_GENERATIONS",
+        "RECOVERY_MAX_POPULATION",
+        "RECOVERY_MAX_SOLVER_TIME_LIMIT_S",
+        "RECOVERY_MAX_UAVS",
+        "RECOVERY_MAX_ROUTE_SAMPLES",
+        "RECOVERY_MAX_WINDOW_CELLS",
+        "RECOVERY_MAX_UAV_SECONDS",
+        "RECOVERY_MAX_PLAN_MEMORY_MB",
+        "RECOVERY_PLANNER_MEMORY_MB",
+        "RECOVERY_MAX_MISSION_ITEMS",
+    ],
     "503": ["RECOVERY_DATABASE_TIMEOUT_S"],
     "504": ["RECOVERY_PLAN_TIMEOUT_S", "RECOVERY_MISSION_BUILD_TIMEOUT_S"],
 }
@@ -24,7 +33,7 @@ REQUIRED = {
 def _service_section() -> str:
     text = (REPO / "README.md").read_text()
     start = text.index("## Ground-control service")
-    return text[start:text.index("\n## ", start + 1)]
+    return text[start : text.index("\n## ", start + 1)]
 
 
 def test_the_error_table_covers_every_status_with_its_settings():
@@ -41,6 +50,7 @@ def test_the_error_table_covers_every_status_with_its_settings():
 
 def test_every_service_setting_is_in_the_readme():
     section = _service_section()
+
     # The origin's three settings share one row, written RECOVERY_ORIGIN_LAT_DEG / _LON_DEG / _ALT_M.
     def documented(name: str) -> bool:
         short = "_" + name.upper().removeprefix("ORIGIN_") if name.startswith("origin_") else name.upper()

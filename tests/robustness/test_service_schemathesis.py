@@ -35,8 +35,7 @@ from tests.gcs.service_helpers import settings_for
 
 pytestmark = pytest.mark.timeout(240)
 
-CHECKS = [status_code_conformance, content_type_conformance, response_headers_conformance,
-          response_schema_conformance]
+CHECKS = [status_code_conformance, content_type_conformance, response_headers_conformance, response_schema_conformance]
 # The in-process app has no MAVLink link, so routes that need one answer the documented 503; that is the
 # only 5xx allowed (schemathesis' not_a_server_error counts every 5xx, so it is applied to everything else).
 ALLOWED_UNAVAILABLE_KINDS = {"link_unavailable"}
@@ -48,31 +47,56 @@ AUTHORIZATION = {"Authorization": f"Bearer {TOKEN}"}
 
 
 def _app(tmp_path):
-    return create_app(settings_for(tmp_path, api_token=TOKEN, max_uavs=4, max_route_samples=4000,
-                                   max_window_cells=16_000, max_uav_seconds=40_000, max_solver_time_limit_s=5,
-                                   plan_timeout_s=10))
+    return create_app(
+        settings_for(
+            tmp_path,
+            api_token=TOKEN,
+            max_uavs=4,
+            max_route_samples=4000,
+            max_window_cells=16_000,
+            max_uav_seconds=40_000,
+            max_solver_time_limit_s=5,
+            plan_timeout_s=10,
+        )
+    )
 
 
-def _fuzz(operation, mode: GenerationMode, path_parameters: dict, cases: collections.Counter,
-          statuses: collections.Counter, unavailable: collections.Counter, failures: list[str]) -> None:
+def _fuzz(
+    operation,
+    mode: GenerationMode,
+    path_parameters: dict,
+    cases: collections.Counter,
+    statuses: collections.Counter,
+    unavailable: collections.Counter,
+    failures: list[str],
+) -> None:
     """EXAMPLES_PER_OPERATION_AND_MODE generated cases against the operation, each response checked."""
     checks = CHECKS + ([negative_data_rejection] if mode is GenerationMode.NEGATIVE else [])
 
     @given(case=operation.as_strategy(generation_mode=mode, path_parameters=path_parameters or None))
-    @hypothesis_settings(max_examples=EXAMPLES_PER_OPERATION_AND_MODE, deadline=None, derandomize=True,
-                         database=None, phases=[Phase.explicit, Phase.generate],
-                         suppress_health_check=list(HealthCheck))
+    @hypothesis_settings(
+        max_examples=EXAMPLES_PER_OPERATION_AND_MODE,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        phases=[Phase.explicit, Phase.generate],
+        suppress_health_check=list(HealthCheck),
+    )
     def run(case):
         response = case.call(headers=AUTHORIZATION)
         cases[operation.label] += 1
         statuses[response.status_code] += 1
-        expected_unavailable = (response.status_code == 503
-                                and response.json().get("detail", {}).get("kind") in ALLOWED_UNAVAILABLE_KINDS)
+        expected_unavailable = (
+            response.status_code == 503 and response.json().get("detail", {}).get("kind") in ALLOWED_UNAVAILABLE_KINDS
+        )
         if expected_unavailable:
             unavailable[operation.label] += 1
         try:
-            case.validate_response(response, headers=AUTHORIZATION,
-                                   checks=checks if expected_unavailable else [not_a_server_error, *checks])
+            case.validate_response(
+                response,
+                headers=AUTHORIZATION,
+                checks=checks if expected_unavailable else [not_a_server_error, *checks],
+            )
         except FailureGroup as failure:  # collected, not shrunk: the report lists them all
             failures.append(f"{operation.label} ({mode}): {str(failure)[:1500]}")
 
@@ -109,9 +133,11 @@ def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(tmp_path):
     finally:
         shutdown_lifespans()
     total = sum(cases.values())
-    print(f"\nschemathesis: {total} cases over {len(cases)} operations in {time.monotonic() - started:.1f} s, "
-          f"statuses {dict(sorted(statuses.items()))} (503 without MAVLink: {dict(unavailable)}), "
-          f"failures {len(failures)}")
+    print(
+        f"\nschemathesis: {total} cases over {len(cases)} operations in {time.monotonic() - started:.1f} s, "
+        f"statuses {dict(sorted(statuses.items()))} (503 without MAVLink: {dict(unavailable)}), "
+        f"failures {len(failures)}"
+    )
     assert not failures, "\n\n".join(failures[:10])
     assert total >= MIN_CASES
     assert statuses[500] == 0

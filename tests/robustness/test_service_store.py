@@ -34,17 +34,41 @@ CREATE TABLE IF NOT EXISTS uploads (
 
 def _plan_documents(tmp_path, count: int) -> list[dict]:
     with client_for(settings_for(tmp_path / "source")) as client:
-        return [client.post("/plans", json=dict(hand_made_scenario_data(), name=f"plan {i}")).json()
-                for i in range(count)]
+        return [
+            client.post("/plans", json=dict(hand_made_scenario_data(), name=f"plan {i}")).json() for i in range(count)
+        ]
 
 
 def _running_upload(plan_id: str) -> dict:
-    return {"plan_id": plan_id, "state": "running", "profile": "arc", "start": True, "started_utc_s": 1000.0,
-            "finished_utc_s": None,
-            "vehicles": [{"uav_id": 1, "system_id": 11, "step": "upload", "ok": None, "items_done": 3,
-                          "items_total": 9, "attempts": 1},
-                         {"uav_id": 2, "system_id": 12, "step": "done", "ok": True, "items_done": 9,
-                          "items_total": 9, "attempts": 1, "verified": True}]}
+    return {
+        "plan_id": plan_id,
+        "state": "running",
+        "profile": "arc",
+        "start": True,
+        "started_utc_s": 1000.0,
+        "finished_utc_s": None,
+        "vehicles": [
+            {
+                "uav_id": 1,
+                "system_id": 11,
+                "step": "upload",
+                "ok": None,
+                "items_done": 3,
+                "items_total": 9,
+                "attempts": 1,
+            },
+            {
+                "uav_id": 2,
+                "system_id": 12,
+                "step": "done",
+                "ok": True,
+                "items_done": 9,
+                "items_total": 9,
+                "attempts": 1,
+                "verified": True,
+            },
+        ],
+    }
 
 
 def test_a_first_release_database_is_migrated_and_keeps_working(tmp_path):
@@ -53,10 +77,13 @@ def test_a_first_release_database_is_migrated_and_keeps_working(tmp_path):
     old = sqlite3.connect(path)
     old.executescript(FIRST_RELEASE_SCHEMA)
     for document in documents:
-        old.execute("INSERT INTO plans VALUES (?, ?, ?)", (document["id"], document["created_utc_s"],
-                                                           json.dumps(document)))
-    old.execute("INSERT INTO uploads VALUES (?, ?, ?)", (documents[0]["id"], 1000.0,
-                                                         json.dumps(_running_upload(documents[0]["id"]))))
+        old.execute(
+            "INSERT INTO plans VALUES (?, ?, ?)", (document["id"], document["created_utc_s"], json.dumps(document))
+        )
+    old.execute(
+        "INSERT INTO uploads VALUES (?, ?, ?)",
+        (documents[0]["id"], 1000.0, json.dumps(_running_upload(documents[0]["id"]))),
+    )
     old.commit()
     old.close()
 

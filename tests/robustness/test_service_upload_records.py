@@ -20,9 +20,22 @@ pytestmark = pytest.mark.timeout(60)
 
 def _result(system_id: int, items: int) -> VehicleUploadResult:
     return VehicleUploadResult(
-        system_id=system_id, ok=True, step=UploadStep.DONE, reason="", result_name=None, items=items, attempts=1,
-        verified=True, acknowledged=True, started=False, requests=items, re_requests=0, resends=0,
-        legacy_requests=0, duration_s=0.1)
+        system_id=system_id,
+        ok=True,
+        step=UploadStep.DONE,
+        reason="",
+        result_name=None,
+        items=items,
+        attempts=1,
+        verified=True,
+        acknowledged=True,
+        started=False,
+        requests=items,
+        re_requests=0,
+        resends=0,
+        legacy_requests=0,
+        duration_s=0.1,
+    )
 
 
 def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
@@ -62,9 +75,13 @@ def test_a_store_that_refuses_the_record_stops_the_upload_before_anything_is_sen
         assert "was not started" in refused.json()["error"]
         assert sent == []
         # Nothing is left claimed: the same upload goes once the store takes records again.
-        monkeypatch.setattr(fleet_link, "upload_missions",
-                            lambda connection, missions, options, monitor=None:
-                            {sid: _result(sid, len(items)) for sid, items in missions.items()})
+        monkeypatch.setattr(
+            fleet_link,
+            "upload_missions",
+            lambda connection, missions, options, monitor=None: {
+                sid: _result(sid, len(items)) for sid, items in missions.items()
+            },
+        )
         assert client.post(f"/plans/{plan_id}/upload", json={}).json()["state"] == "done"
 
 
@@ -85,9 +102,15 @@ def test_progress_reaches_the_store_while_the_upload_runs(tmp_path, monkeypatch)
         plan_id = client.post("/plans", json=hand_made_scenario_data()).json()["id"]
         try:
             assert client.post(f"/plans/{plan_id}/upload", json={"wait": False}).status_code == 202
-            stored = wait_until("progress in the store", 10, lambda: (
-                (record := store.upload(plan_id)) and all(v["items_done"] == 2 for v in record["vehicles"])
-                and record))
+            stored = wait_until(
+                "progress in the store",
+                10,
+                lambda: (
+                    (record := store.upload(plan_id))
+                    and all(v["items_done"] == 2 for v in record["vehicles"])
+                    and record
+                ),
+            )
             assert stored["state"] == "running"
         finally:
             release.set()
@@ -97,8 +120,13 @@ def test_progress_reaches_the_store_while_the_upload_runs(tmp_path, monkeypatch)
 def test_health_is_degraded_with_the_reason_when_every_vehicle_is_stale(tmp_path, monkeypatch):
     with client_for(settings_for(tmp_path, stale_after_s=3.0)) as client:
         link = client.app.state.services.link
-        assert client.get("/health").json() == {"status": "ok", "mavlink": False, "vehicles": 0,
-                                                "stale_vehicles": 0, "reason": None}
+        assert client.get("/health").json() == {
+            "status": "ok",
+            "mavlink": False,
+            "vehicles": 0,
+            "stale_vehicles": 0,
+            "reason": None,
+        }
         views = {1: view(1, age_s=12.0), 2: view(2, age_s=40.0), 250: view(250, role=ROLE_MOTHER, age_s=9.0)}
         monkeypatch.setattr(link, "vehicles", lambda: views)
         degraded = client.get("/health").json()

@@ -72,27 +72,54 @@ def _pack(message, encoder) -> bytes:
 
 def _hostile_message(rng: random.Random, target: int):
     """A well-formed message whose fields hold extreme values (never the mother's route: see below)."""
+
     def real() -> float:
         return rng.choice(EXTREME_FLOATS) if rng.random() < 0.7 else rng.uniform(-1e4, 1e4)
 
     def int32() -> int:
         return rng.choice(EXTREME_INT32) if rng.random() < 0.5 else rng.randint(-(2**31), 2**31 - 1)
 
-    commands = (d.MAV_CMD_DO_SET_MODE, d.MAV_CMD_MISSION_START, d.MAV_CMD_DO_SET_MISSION_CURRENT,
-                d.MAV_CMD_DO_CHANGE_SPEED, d.MAV_CMD_REQUEST_MESSAGE, d.MAV_CMD_SET_MESSAGE_INTERVAL,
-                d.MAV_CMD_COMPONENT_ARM_DISARM, d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, rng.randint(0, 65535))
+    commands = (
+        d.MAV_CMD_DO_SET_MODE,
+        d.MAV_CMD_MISSION_START,
+        d.MAV_CMD_DO_SET_MISSION_CURRENT,
+        d.MAV_CMD_DO_CHANGE_SPEED,
+        d.MAV_CMD_REQUEST_MESSAGE,
+        d.MAV_CMD_SET_MESSAGE_INTERVAL,
+        d.MAV_CMD_COMPONENT_ARM_DISARM,
+        d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+        rng.randint(0, 65535),
+    )
     mission_types = (0, 1, 2, 255, rng.randint(0, 255))
     nav = (16, 17, 18, 19, 36, 178, rng.randint(0, 65535))
-    param_ids = (b"SYSID_THISMAV", b"TRIM_ARSPD_CM", b"WP_LOITER_RAD", b"SIM_TURN_RAD_M",
-                 bytes(rng.randint(1, 255) for _ in range(16)))
+    param_ids = (
+        b"SYSID_THISMAV",
+        b"TRIM_ARSPD_CM",
+        b"WP_LOITER_RAD",
+        b"SIM_TURN_RAD_M",
+        bytes(rng.randint(1, 255) for _ in range(16)),
+    )
     kind = rng.randrange(12)
     if kind == 0:
-        return d.MAVLink_command_long_message(target, 1, rng.choice(commands), rng.randint(0, 255),
-                                              *(real() for _ in range(7)))
+        return d.MAVLink_command_long_message(
+            target, 1, rng.choice(commands), rng.randint(0, 255), *(real() for _ in range(7))
+        )
     if kind == 1:
-        return d.MAVLink_command_int_message(target, 1, rng.randint(0, 255), rng.choice(commands), rng.randint(0, 255),
-                                             rng.randint(0, 255), real(), real(), real(), real(), int32(), int32(),
-                                             real())
+        return d.MAVLink_command_int_message(
+            target,
+            1,
+            rng.randint(0, 255),
+            rng.choice(commands),
+            rng.randint(0, 255),
+            rng.randint(0, 255),
+            real(),
+            real(),
+            real(),
+            real(),
+            int32(),
+            int32(),
+            real(),
+        )
     if kind == 2:
         return d.MAVLink_set_mode_message(target, rng.randint(0, 255), rng.randint(0, 2**32 - 1))
     if kind == 3:
@@ -103,15 +130,41 @@ def _hostile_message(rng: random.Random, target: int):
         count = rng.choice((0, 1, 2, 1000, 1001, 65535, rng.randint(0, 65535)))
         return d.MAVLink_mission_count_message(target, 1, count, rng.choice(mission_types))
     if kind == 6:
-        return d.MAVLink_mission_item_int_message(target, 1, rng.choice((0, 1, rng.randint(0, 65535))),
-                                                  rng.randint(0, 255), rng.choice(nav), rng.randint(0, 255),
-                                                  rng.randint(0, 255), real(), real(), real(), real(), int32(),
-                                                  int32(), real(), rng.choice(mission_types))
+        return d.MAVLink_mission_item_int_message(
+            target,
+            1,
+            rng.choice((0, 1, rng.randint(0, 65535))),
+            rng.randint(0, 255),
+            rng.choice(nav),
+            rng.randint(0, 255),
+            rng.randint(0, 255),
+            real(),
+            real(),
+            real(),
+            real(),
+            int32(),
+            int32(),
+            real(),
+            rng.choice(mission_types),
+        )
     if kind == 7:
-        return d.MAVLink_mission_item_message(target, 1, rng.choice((0, 1, rng.randint(0, 65535))),
-                                              rng.randint(0, 255), rng.choice(nav), rng.randint(0, 255),
-                                              rng.randint(0, 255), real(), real(), real(), real(), real(), real(),
-                                              real(), rng.choice(mission_types))
+        return d.MAVLink_mission_item_message(
+            target,
+            1,
+            rng.choice((0, 1, rng.randint(0, 65535))),
+            rng.randint(0, 255),
+            rng.choice(nav),
+            rng.randint(0, 255),
+            rng.randint(0, 255),
+            real(),
+            real(),
+            real(),
+            real(),
+            real(),
+            real(),
+            real(),
+            rng.choice(mission_types),
+        )
     if kind == 8:
         return d.MAVLink_mission_request_int_message(target, 1, rng.randint(0, 65535), rng.choice(mission_types))
     if kind == 9:
@@ -131,13 +184,25 @@ def _mutated_datagrams(rng: random.Random) -> tuple[list[bytes], Counter]:
     datagrams: list[bytes] = []
     for _ in range(FRAME_COUNT):
         frame = bytearray(rng.choice(seeds))
-        kind = rng.choice(("bit_flip", "truncated", "bad_crc", "wrong_length", "spoofed_source", "foreign_target",
-                           "garbage", "prefix_garbage", "glued", "hostile_values"))
+        kind = rng.choice(
+            (
+                "bit_flip",
+                "truncated",
+                "bad_crc",
+                "wrong_length",
+                "spoofed_source",
+                "foreign_target",
+                "garbage",
+                "prefix_garbage",
+                "glued",
+                "hostile_values",
+            )
+        )
         if kind == "bit_flip":  # 1 to 3 bits anywhere in the frame
             for _ in range(rng.randint(1, 3)):
                 frame[rng.randrange(len(frame))] ^= 1 << rng.randrange(8)
         elif kind == "truncated":
-            frame = frame[:rng.randrange(1, len(frame))]
+            frame = frame[: rng.randrange(1, len(frame))]
         elif kind == "bad_crc":  # the CRC is the last two bytes of an unsigned frame
             frame[-2:] = (int.from_bytes(frame[-2:], "little") ^ rng.randint(1, 0xFFFF)).to_bytes(2, "little")
         elif kind == "wrong_length":
@@ -148,8 +213,9 @@ def _mutated_datagrams(rng: random.Random) -> tuple[list[bytes], Counter]:
             if rng.random() < 0.5:
                 message = rng.choice(_valid_commands(rng.choice((3, 77, 249, 254))))
             else:
-                message = d.MAVLink_command_long_message(rng.choice(UAVS), rng.choice((42, 190, 255)),
-                                                         d.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+                message = d.MAVLink_command_long_message(
+                    rng.choice(UAVS), rng.choice((42, 190, 255)), d.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0
+                )
             frame = bytearray(_pack(message, gcs))
         elif kind == "garbage":  # random bytes; may hold MAVLink magic bytes anywhere
             frame = bytearray(rng.randbytes(rng.randint(1, 300)))
@@ -157,7 +223,7 @@ def _mutated_datagrams(rng: random.Random) -> tuple[list[bytes], Counter]:
             frame = bytearray(b for b in rng.randbytes(rng.randint(1, 300)) if b not in (0xFD, 0xFE)) or b"\x00"
         elif kind == "glued":  # a valid frame with a fragment of another after it in the same datagram
             other = rng.choice(seeds)
-            frame = frame + other[:rng.randrange(1, len(other))]
+            frame = frame + other[: rng.randrange(1, len(other))]
         else:  # hostile_values: only UAVs, so the mother keeps her route for the checks at the end
             frame = bytearray(_pack(_hostile_message(rng, rng.choice(UAVS)), gcs))
         kinds[kind] += 1
@@ -187,8 +253,7 @@ def _answered(station: RawStation, request: int, index: int) -> bool:
 
 def _check_telemetry(station: RawStation, sim, system_id: int) -> None:
     """GLOBAL_POSITION_INT and VFR_HUD agree with the simulator's own state of the vehicle."""
-    position = station.wait_for(lambda m: m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == system_id,
-                                3.0)
+    position = station.wait_for(lambda m: m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == system_id, 3.0)
     snapshot = sim.snapshot(system_id)
     assert position is not None, f"no GLOBAL_POSITION_INT from {system_id}"
     reported = local_position(position.lat / 1e7, position.lon / 1e7)
@@ -220,7 +285,7 @@ def test_ten_thousand_mutated_frames_leave_the_simulator_running_counting_and_re
             unanswered = []
             started = time.monotonic()
             for batch, first in enumerate(range(0, FRAME_COUNT, BATCH)):
-                for datagram in datagrams[first:first + BATCH]:
+                for datagram in datagrams[first : first + BATCH]:
                     fuzzer.sendto(datagram, ("127.0.0.1", port))
                 if not _answered(station, mother_items, batch):
                     unanswered.append(batch)
@@ -234,9 +299,19 @@ def test_ten_thousand_mutated_frames_leave_the_simulator_running_counting_and_re
             assert sim.is_running() and sim.error is None
             assert unanswered == [], f"real commands unanswered in batches {unanswered}"
             after = sim.counters()
-            delta = {name: getattr(after, name) - getattr(before, name)
-                     for name in ("datagrams", "garbage", "bad_crc", "truncated", "malformed_other",
-                                  "unknown_message", "foreign_target", "handler_errors")}
+            delta = {
+                name: getattr(after, name) - getattr(before, name)
+                for name in (
+                    "datagrams",
+                    "garbage",
+                    "bad_crc",
+                    "truncated",
+                    "malformed_other",
+                    "unknown_message",
+                    "foreign_target",
+                    "handler_errors",
+                )
+            }
             assert delta["datagrams"] == FRAME_COUNT + station_datagrams
             # Exact lower bounds where the kind decides the outcome; the other kinds add to these.
             assert delta["bad_crc"] >= kinds["bad_crc"]
@@ -246,8 +321,14 @@ def test_ten_thousand_mutated_frames_leave_the_simulator_running_counting_and_re
             refused = sum(value for name, value in delta.items() if name not in ("datagrams", "handler_errors"))
             assert refused >= FRAME_COUNT - kinds["hostile_values"] - kinds["glued"]
             # The vehicles report the malformed input themselves too.
-            status = station.wait_for(lambda m: m.get_type() == "SYS_STATUS" and m.get_srcSystem() == 1
-                                      and m.errors_comm >= min(after.malformed, 0xFFFF) - 500, 3.0)
+            status = station.wait_for(
+                lambda m: (
+                    m.get_type() == "SYS_STATUS"
+                    and m.get_srcSystem() == 1
+                    and m.errors_comm >= min(after.malformed, 0xFFFF) - 500
+                ),
+                3.0,
+            )
             assert status is not None
 
             # Telemetry is still the truth, and a real command is still flown and reported.
@@ -258,8 +339,14 @@ def test_ten_thousand_mutated_frames_leave_the_simulator_running_counting_and_re
                 station.send(d.MAVLink_set_mode_message(uav, 1, 7))  # CRUISE: hold course at the new speed
                 station.drain()
                 station.command_long(uav, d.MAV_CMD_DO_CHANGE_SPEED, 0, 25.0, -1)
-                ack = station.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.get_srcSystem() == uav  # noqa: B023
-                                       and m.command == d.MAV_CMD_DO_CHANGE_SPEED, 2.0)
+                ack = station.wait_for(
+                    lambda m: (
+                        m.get_type() == "COMMAND_ACK"
+                        and m.get_srcSystem() == uav  # noqa: B023
+                        and m.command == d.MAV_CMD_DO_CHANGE_SPEED
+                    ),
+                    2.0,
+                )
                 assert ack is not None and ack.result == d.MAV_RESULT_ACCEPTED
                 assert wait_until(lambda: sim.snapshot(uav).state.speed_m_s == pytest.approx(25.0), 2.0)  # noqa: B023
                 _check_telemetry(station, sim, uav)
@@ -300,7 +387,7 @@ def test_mutated_signed_frames_are_all_refused_and_never_lock_the_real_station_o
                         for _ in range(rng.randint(1, 3)):
                             frame[rng.randrange(len(frame))] ^= 1 << rng.randrange(8)
                     else:
-                        frame = frame[:rng.randrange(1, len(frame))]
+                        frame = frame[: rng.randrange(1, len(frame))]
                     fuzzer.sendto(bytes(frame), ("127.0.0.1", port))
                 station.drain()
                 station.command_long(1, d.MAV_CMD_REQUEST_MESSAGE, 148)

@@ -21,8 +21,10 @@ UAV = 1
 
 
 def _speed_ack(station: RawStation, timeout_s: float = 2.0):
-    return station.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.command == d.MAV_CMD_DO_CHANGE_SPEED
-                            and m.get_srcSystem() == UAV, timeout_s)
+    return station.wait_for(
+        lambda m: m.get_type() == "COMMAND_ACK" and m.command == d.MAV_CMD_DO_CHANGE_SPEED and m.get_srcSystem() == UAV,
+        timeout_s,
+    )
 
 
 def _speed_m_s(sim) -> float:
@@ -47,8 +49,8 @@ def test_a_signed_command_replayed_from_another_address_is_refused_and_other_str
         second_link = None
         try:
             captured = _set_speed(ground, sim, 23.0)  # the attacker captures this frame on the wire
-            _set_speed(ground, sim, 21.0)            # the operator then changes the speed again
-            attacker.heartbeat()                     # unsigned heartbeats still make it a peer
+            _set_speed(ground, sim, 21.0)  # the operator then changes the speed again
+            attacker.heartbeat()  # unsigned heartbeats still make it a peer
 
             for _ in range(3):
                 attacker.send_frame(captured)

@@ -18,13 +18,22 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = 190
 
 
-def scenario_document(uavs=((1, 0.0, 0.0, 0.0),), uav_speed_m_s=20.0, turn_radius_m=100.0,
-                      mother_speed_m_s=30.0, service_time_s=10.0, route=None) -> dict:
-    route = route or {"start": {"east_m": 0.0, "north_m": -3000.0, "heading_deg": 90.0},
-                      "segments": [{"kind": "line", "length_m": 3000.0},
-                                   {"kind": "arc", "length_m": 0.5 * math.pi * 400.0, "radius_m": 400.0,
-                                    "turn": "left"},
-                                   {"kind": "line", "length_m": 2000.0}]}
+def scenario_document(
+    uavs=((1, 0.0, 0.0, 0.0),),
+    uav_speed_m_s=20.0,
+    turn_radius_m=100.0,
+    mother_speed_m_s=30.0,
+    service_time_s=10.0,
+    route=None,
+) -> dict:
+    route = route or {
+        "start": {"east_m": 0.0, "north_m": -3000.0, "heading_deg": 90.0},
+        "segments": [
+            {"kind": "line", "length_m": 3000.0},
+            {"kind": "arc", "length_m": 0.5 * math.pi * 400.0, "radius_m": 400.0, "turn": "left"},
+            {"kind": "line", "length_m": 2000.0},
+        ],
+    }
     return {
         "uav": {"speed_m_s": uav_speed_m_s, "turn_radius_m": turn_radius_m, "extra": "ignored"},
         "mother": {"speed_m_s": mother_speed_m_s, "route": route},
@@ -41,11 +50,33 @@ def local_position(lat_deg: float, lon_deg: float) -> LocalPoint:
     return LocalPoint(east_m, north_m)
 
 
-def nav_item(seq: int, command: int, east_m: float, north_m: float, param1=0.0, param2=0.0, param3=0.0,
-             param4=0.0, z=100.0, frame=mi.FRAME_GLOBAL_RELATIVE_ALT_INT) -> mi.MissionItem:
+def nav_item(
+    seq: int,
+    command: int,
+    east_m: float,
+    north_m: float,
+    param1=0.0,
+    param2=0.0,
+    param3=0.0,
+    param4=0.0,
+    z=100.0,
+    frame=mi.FRAME_GLOBAL_RELATIVE_ALT_INT,
+) -> mi.MissionItem:
     latlon = local_to_latlon(east_m, north_m, ORIGIN)
-    return mi.MissionItem(seq, frame, command, 0, 1, float(param1), float(param2), float(param3), float(param4),
-                          round(latlon.lat_deg * 1e7), round(latlon.lon_deg * 1e7), float(z))
+    return mi.MissionItem(
+        seq,
+        frame,
+        command,
+        0,
+        1,
+        float(param1),
+        float(param2),
+        float(param3),
+        float(param4),
+        round(latlon.lat_deg * 1e7),
+        round(latlon.lon_deg * 1e7),
+        float(z),
+    )
 
 
 def wait_until(condition: Callable[[], bool], timeout_s: float = 3.0, period_s: float = 0.02) -> bool:
@@ -59,8 +90,7 @@ def wait_until(condition: Callable[[], bool], timeout_s: float = 3.0, period_s: 
 
 
 def speed_item(seq: int, speed_m_s: float, current: int = 0) -> mi.MissionItem:
-    return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, current, 1, 1.0, speed_m_s, -1.0, 0.0, 0, 0,
-                          0.0)
+    return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, current, 1, 1.0, speed_m_s, -1.0, 0.0, 0, 0, 0.0)
 
 
 def lines_arcs_loiter_mission() -> tuple[mi.MissionItem, ...]:
@@ -80,8 +110,9 @@ class Gcs:
 
     def __init__(self, port: int, signing_key: bytes | None = None, sign: bool = True):
         mavutil = get_mavutil()
-        self.connection = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=GCS_SYSTEM_ID,
-                                                     source_component=GCS_COMPONENT_ID)
+        self.connection = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{port}", source_system=GCS_SYSTEM_ID, source_component=GCS_COMPONENT_ID
+        )
         if signing_key is not None and sign:
             self.connection.setup_signing(signing_key, sign_outgoing=True)
         self.mav = self.connection.mav
@@ -113,11 +144,26 @@ class Gcs:
         Retries like a real ground station: after a silent second it re-sends the item last requested
         (the vehicle's ACK may have been lost), and after two it starts over with MISSION_COUNT.
         """
+
         def send_item(seq: int) -> None:
             item = items[seq]
-            self.mav.mission_item_int_send(target, 1, item.seq, item.frame, item.command, item.current,
-                                           item.autocontinue, item.param1, item.param2, item.param3,
-                                           item.param4, item.x, item.y, item.z, item.mission_type)
+            self.mav.mission_item_int_send(
+                target,
+                1,
+                item.seq,
+                item.frame,
+                item.command,
+                item.current,
+                item.autocontinue,
+                item.param1,
+                item.param2,
+                item.param3,
+                item.param4,
+                item.x,
+                item.y,
+                item.z,
+                item.mission_type,
+            )
 
         self.mav.mission_count_send(target, 1, len(items), mission_type)
         deadline = time.monotonic() + timeout_s
@@ -157,12 +203,25 @@ class Gcs:
         while len(items) < count and time.monotonic() < deadline:
             expected_seq = len(items)
             self.mav.mission_request_int_send(target, 1, expected_seq, 0)
-            msg = self.wait("MISSION_ITEM_INT", timeout_s=0.5, src=target,
-                            condition=lambda m: m.seq == expected_seq)  # noqa: B023 (used before the loop moves on)
+            msg = self.wait("MISSION_ITEM_INT", timeout_s=0.5, src=target, condition=lambda m: m.seq == expected_seq)  # noqa: B023 (used before the loop moves on)
             if msg is not None:
-                items.append(mi.MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
-                                            msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z,
-                                            msg.mission_type))
+                items.append(
+                    mi.MissionItem(
+                        msg.seq,
+                        msg.frame,
+                        msg.command,
+                        msg.current,
+                        msg.autocontinue,
+                        msg.param1,
+                        msg.param2,
+                        msg.param3,
+                        msg.param4,
+                        msg.x,
+                        msg.y,
+                        msg.z,
+                        msg.mission_type,
+                    )
+                )
         self.mav.mission_ack_send(target, 1, 0, 0)
         return items if len(items) == count else None
 

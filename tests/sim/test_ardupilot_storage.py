@@ -28,8 +28,7 @@ AIRSPEED, GROUND_SPEED = 0.0, 1.0  # DO_CHANGE_SPEED param1
 
 
 def speed_change(seq: int, speed_type: float, speed_m_s: float) -> mi.MissionItem:
-    return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, 0, 1, speed_type, speed_m_s, -1.0, 0.0, 0, 0,
-                          0.0)
+    return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, 0, 1, speed_type, speed_m_s, -1.0, 0.0, 0, 0, 0.0)
 
 
 def ap_mission_radius_m(param3: float) -> float:
@@ -39,16 +38,42 @@ def ap_mission_radius_m(param3: float) -> float:
     return -float(stored) if param3 < 0 else float(stored)
 
 
-@pytest.mark.parametrize("param3", [0.0, 1.0, 100.6, 255.0, 255.9, 256.0, 259.9, 300.0, 305.9, 1234.5, 2550.0,
-                                    2559.0, 2600.0, 9999.0, -80.2, -257.0, -1000.0])
+@pytest.mark.parametrize(
+    "param3",
+    [
+        0.0,
+        1.0,
+        100.6,
+        255.0,
+        255.9,
+        256.0,
+        259.9,
+        300.0,
+        305.9,
+        1234.5,
+        2550.0,
+        2559.0,
+        2600.0,
+        9999.0,
+        -80.2,
+        -257.0,
+        -1000.0,
+    ],
+)
 def test_loiter_radius_packing_matches_ap_mission(param3):
     assert packed_loiter_radius_m(param3) == ap_mission_radius_m(param3)
 
 
 def test_loiter_radius_packing_known_values():
     # Independent of the formula above: whole metres, then 10 m steps, at most 2550 m, sign kept.
-    assert [packed_loiter_radius_m(r) for r in (100.6, 255.0, 256.0, 305.9, -257.0, 3000.0)] == \
-        [100.0, 255.0, 250.0, 300.0, -250.0, 2550.0]
+    assert [packed_loiter_radius_m(r) for r in (100.6, 255.0, 256.0, 305.9, -257.0, 3000.0)] == [
+        100.0,
+        255.0,
+        250.0,
+        300.0,
+        -250.0,
+        2550.0,
+    ]
 
 
 def test_unknown_mission_storage_is_refused():
@@ -57,8 +82,14 @@ def test_unknown_mission_storage_is_refused():
 
 
 def _speeds_after(items, ground_speed_is_minimum: bool, cruise_m_s: float = 20.0) -> list[float]:
-    navigator = Navigator(ORIGIN, VehicleLimits(95.0), GuidanceTuning(), 100.0, first_flown_seq=1,
-                          ground_speed_is_minimum=ground_speed_is_minimum)
+    navigator = Navigator(
+        ORIGIN,
+        VehicleLimits(95.0),
+        GuidanceTuning(),
+        100.0,
+        first_flown_seq=1,
+        ground_speed_is_minimum=ground_speed_is_minimum,
+    )
     navigator.replace_mission(tuple(items))
     navigator.command(KinematicState(0.0, 0.0, math.pi / 2, cruise_m_s, CRUISE_UP_M), 0.0)
     return [event.speed_m_s for event in navigator.drain_events() if isinstance(event, SpeedChanged)]
@@ -67,8 +98,14 @@ def _speeds_after(items, ground_speed_is_minimum: bool, cruise_m_s: float = 20.0
 def test_ground_speed_is_only_a_minimum_and_airspeed_sets_the_cruise():
     home = nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0)
     far = nav_item(5, mi.NAV_WAYPOINT, 0.0, 5000.0)
-    items = [home, speed_change(1, GROUND_SPEED, 15.0), speed_change(2, AIRSPEED, 24.0),
-             speed_change(3, GROUND_SPEED, 28.0), speed_change(4, AIRSPEED, 22.0), far]
+    items = [
+        home,
+        speed_change(1, GROUND_SPEED, 15.0),
+        speed_change(2, AIRSPEED, 24.0),
+        speed_change(3, GROUND_SPEED, 28.0),
+        speed_change(4, AIRSPEED, 22.0),
+        far,
+    ]
     # 15 ground: the cruise (20) is faster, kept; 24 air: cruise; 28 ground: raises it; 22 air: the floor holds.
     assert _speeds_after(items, ground_speed_is_minimum=True) == [20.0, 24.0, 28.0, 28.0]
     # The default (verbatim) vehicle takes every param2 as the new speed.
@@ -78,20 +115,34 @@ def test_ground_speed_is_only_a_minimum_and_airspeed_sets_the_cruise():
 def _home_of_uav_1() -> mi.MissionItem:
     """UAV 1 of the default scenario starts at the origin, at CRUISE_UP_M: its home, as ArduPilot returns it."""
     latlon = local_to_latlon(0.0, 0.0, ORIGIN)
-    return mi.MissionItem(0, mi.FRAME_GLOBAL, mi.NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0, round(latlon.lat_deg * 1e7),
-                          round(latlon.lon_deg * 1e7), ORIGIN.alt_m + CRUISE_UP_M)
+    return mi.MissionItem(
+        0,
+        mi.FRAME_GLOBAL,
+        mi.NAV_WAYPOINT,
+        0,
+        1,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        round(latlon.lat_deg * 1e7),
+        round(latlon.lon_deg * 1e7),
+        ORIGIN.alt_m + CRUISE_UP_M,
+    )
 
 
 def _loiter_mission() -> list[mi.MissionItem]:
     # Radii exact in float32 (MISSION_ITEM_INT carries float params). Item 0 is not home on purpose: a far
     # waypoint, as a planner that forgot the home slot sends.
-    return [nav_item(0, mi.NAV_WAYPOINT, 5000.0, 0.0, z=50.0),
-            speed_change(1, AIRSPEED, 20.0),
-            nav_item(2, mi.NAV_WAYPOINT, 0.0, 500.0),
-            nav_item(3, mi.NAV_LOITER_TURNS, 0.0, 1200.0, param1=1.0, param3=305.5),
-            nav_item(4, mi.NAV_LOITER_TURNS, 0.0, 2500.0, param1=2.0, param3=-257.25),
-            nav_item(5, mi.NAV_LOITER_TURNS, 0.0, 4000.0, param1=3.0, param3=180.5),
-            nav_item(6, mi.NAV_WAYPOINT, 0.0, 6000.0)]
+    return [
+        nav_item(0, mi.NAV_WAYPOINT, 5000.0, 0.0, z=50.0),
+        speed_change(1, AIRSPEED, 20.0),
+        nav_item(2, mi.NAV_WAYPOINT, 0.0, 500.0),
+        nav_item(3, mi.NAV_LOITER_TURNS, 0.0, 1200.0, param1=1.0, param3=305.5),
+        nav_item(4, mi.NAV_LOITER_TURNS, 0.0, 2500.0, param1=2.0, param3=-257.25),
+        nav_item(5, mi.NAV_LOITER_TURNS, 0.0, 4000.0, param1=3.0, param3=180.5),
+        nav_item(6, mi.NAV_WAYPOINT, 0.0, 6000.0),
+    ]
 
 
 @pytest.mark.sitl
@@ -153,8 +204,12 @@ def test_ground_speed_change_on_the_wire_keeps_the_faster_cruise(start_sim):
     sim = start_sim(speedup=20.0, mission_storage="ardupilot")
     gcs = start_sim.gcs(sim.port_of(1))
     far = nav_item(3, mi.NAV_WAYPOINT, 0.0, 8000.0)
-    mission = [nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0), speed_change(1, AIRSPEED, 24.0),
-               speed_change(2, GROUND_SPEED, 15.0), far]
+    mission = [
+        nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
+        speed_change(1, AIRSPEED, 24.0),
+        speed_change(2, GROUND_SPEED, 15.0),
+        far,
+    ]
     assert gcs.upload(1, mission) == d.MAV_MISSION_ACCEPTED
     assert gcs.wait("MISSION_CURRENT", src=1, condition=lambda m: m.seq == 3, timeout_s=5.0) is not None
     assert gcs.wait("VFR_HUD", src=1, condition=lambda m: abs(m.groundspeed - 24.0) < 1e-3) is not None

@@ -52,9 +52,26 @@ def test_recovery_sim_command_runs_and_reports(tmp_path):
     scenario.write_text(json.dumps(scenario_document(uavs=((1, 0.0, 0.0, 0.0), (2, 100.0, 0.0, 90.0)))))
     log = tmp_path / "events.json"
     result = subprocess.run(
-        [sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--port-per-vehicle", "0", "--speedup", "0",
-         "--duration-s", "120", "--event-log", str(log)],
-        cwd=REPO, capture_output=True, text=True, timeout=60)
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "sim",
+            str(scenario),
+            "--port-per-vehicle",
+            "0",
+            "--speedup",
+            "0",
+            "--duration-s",
+            "120",
+            "--event-log",
+            str(log),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 0, result.stderr
     lines = [json.loads(line) for line in result.stdout.splitlines()]
     links, summary = lines[:-1], lines[-1]
@@ -70,7 +87,12 @@ def test_recovery_sim_command_rejects_a_bad_scenario_with_the_field_named(tmp_pa
     document["uav"]["turn_radius_m"] = "wide"  # a missing one takes the format's default (2000 m)
     scenario = tmp_path / "bad.json"
     scenario.write_text(json.dumps(document))
-    result = subprocess.run([sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--duration-s", "1"],
-                            cwd=REPO, capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "sim", str(scenario), "--duration-s", "1"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 2
     assert "uav.turn_radius_m" in result.stderr and "Traceback" not in result.stderr

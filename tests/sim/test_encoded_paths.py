@@ -28,26 +28,46 @@ PLANNER_RADIUS_M = 300.0
 SPEED_M_S = 20.0
 DT_S = 0.1
 
-PATH = Path(Pose(0.0, 0.0, 0.0), (
-    Segment.line(1500.0),
-    Segment.arc(PLANNER_RADIUS_M, 2 * math.pi),      # a full loop to the left (homotopy 2)
-    Segment.line(1000.0),
-    Segment.arc(400.0, -math.pi / 2),                 # a right quarter turn
-    Segment.line(800.0),
-))
+PATH = Path(
+    Pose(0.0, 0.0, 0.0),
+    (
+        Segment.line(1500.0),
+        Segment.arc(PLANNER_RADIUS_M, 2 * math.pi),  # a full loop to the left (homotopy 2)
+        Segment.line(1000.0),
+        Segment.arc(400.0, -math.pi / 2),  # a right quarter turn
+        Segment.line(800.0),
+    ),
+)
 
 
 def as_sim_items(encoded_items) -> tuple[mi.MissionItem, ...]:
-    return tuple(mi.MissionItem(seq, item.frame, item.command, 1 if seq == 0 else 0, item.autocontinue,
-                                item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z)
-                 for seq, item in enumerate(encoded_items))
+    return tuple(
+        mi.MissionItem(
+            seq,
+            item.frame,
+            item.command,
+            1 if seq == 0 else 0,
+            item.autocontinue,
+            item.param1,
+            item.param2,
+            item.param3,
+            item.param4,
+            item.x,
+            item.y,
+            item.z,
+        )
+        for seq, item in enumerate(encoded_items)
+    )
 
 
-@pytest.mark.parametrize("profile, distance_tolerance_m, time_tolerance_s", [
-    ("arc", 2.0, 0.5),
-    ("loiter", 2.0, 0.5),
-    ("waypoints", 5.0, 0.01 * PATH.length_m / SPEED_M_S),
-])
+@pytest.mark.parametrize(
+    "profile, distance_tolerance_m, time_tolerance_s",
+    [
+        ("arc", 2.0, 0.5),
+        ("loiter", 2.0, 0.5),
+        ("waypoints", 5.0, 0.01 * PATH.length_m / SPEED_M_S),
+    ],
+)
 def test_encoded_path_is_flown_on_the_path_and_on_time(profile, distance_tolerance_m, time_tolerance_s):
     frame = LocalFrame(ORIGIN)
     encoded = encode_path(PATH, frame, EncodingOptions(profile=profile, speed_m_s=SPEED_M_S, altitude_m=100.0))

@@ -77,10 +77,18 @@ def test_square_of_waypoints_is_flown_by_with_tangent_fillets():
     assert sorted(reached) == [0, 1, 2, 3, 4]
     fillet_m = FLY_BY_RADIUS_FACTOR * OWN_RADIUS_M
     quarter = Segment.arc(fillet_m, math.pi / 2)  # counter-clockwise square: left turns
-    expected = Path(Pose(-200.0, 0.0, 0.0), (Segment.line(200.0 + side - fillet_m), quarter,
-                                             Segment.line(side - 2 * fillet_m), quarter,
-                                             Segment.line(side - 2 * fillet_m), quarter,
-                                             Segment.line(side - fillet_m)))
+    expected = Path(
+        Pose(-200.0, 0.0, 0.0),
+        (
+            Segment.line(200.0 + side - fillet_m),
+            quarter,
+            Segment.line(side - 2 * fillet_m),
+            quarter,
+            Segment.line(side - 2 * fillet_m),
+            quarter,
+            Segment.line(side - fillet_m),
+        ),
+    )
     # The vehicle holds course after the last waypoint; the track ends a step or two past it.
     samples = Path(expected.start, expected.segments + (Segment.line(10.0),)).sample_every(0.5)
     points = np.column_stack([samples.east_m, samples.north_m])
@@ -94,30 +102,37 @@ def test_square_of_waypoints_is_flown_by_with_tangent_fillets():
         assert closest == pytest.approx(fillet_m * (math.sqrt(2) - 1), abs=0.5)
     for seq in (1, 2, 3):
         _t, e, n, _h = reached[seq]
-        assert math.hypot(e - corners[seq][0], n - corners[seq][1]) == pytest.approx(fillet_m,
-                                                                                     abs=2 * SPEED_M_S * DT_S)
+        assert math.hypot(e - corners[seq][0], n - corners[seq][1]) == pytest.approx(fillet_m, abs=2 * SPEED_M_S * DT_S)
     # Constant speed: the last waypoint is passed at the closed-form path length over the speed (two
     # steps of event latency, plus 0.1 s for the fillets flown up to 0.5 m wide).
     assert reached[4][0] == pytest.approx(expected.length_m / SPEED_M_S, abs=2 * DT_S + 0.1)
 
 
 def test_reversal_is_flown_by_overshooting_not_by_an_impossible_fillet():
-    items = [nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0), nav_item(1, mi.NAV_WAYPOINT, 1000.0, 0.0),
-             nav_item(2, mi.NAV_WAYPOINT, 0.0, 0.0)]
+    items = [
+        nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
+        nav_item(1, mi.NAV_WAYPOINT, 1000.0, 0.0),
+        nav_item(2, mi.NAV_WAYPOINT, 0.0, 0.0),
+    ]
     track, reached = fly(make_aircraft(), items)
     assert math.hypot(reached[1][1] - 1000.0, reached[1][2]) < 5.0  # passes the waypoint itself
     assert track[:, 1].max() > 1000.0 + 0.9 * OWN_RADIUS_M  # then turns round at its own radius
 
 
-@pytest.mark.parametrize("arc_angle_deg, exit_point, centre, next_point", [
-    (90.0, (500.0, -500.0), (0.0, -500.0), (500.0, -1500.0)),       # clockwise quarter, centre on the right
-    (-270.0, (-500.0, 500.0), (0.0, 500.0), (-500.0, -1000.0)),     # counter-clockwise three quarters
-])
+@pytest.mark.parametrize(
+    "arc_angle_deg, exit_point, centre, next_point",
+    [
+        (90.0, (500.0, -500.0), (0.0, -500.0), (500.0, -1500.0)),  # clockwise quarter, centre on the right
+        (-270.0, (-500.0, 500.0), (0.0, 500.0), (-500.0, -1000.0)),  # counter-clockwise three quarters
+    ],
+)
 def test_arc_waypoint_matches_the_closed_form_circle(arc_angle_deg, exit_point, centre, next_point):
     radius = 500.0
-    items = [nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
-             nav_item(1, mi.NAV_ARC_WAYPOINT, *exit_point, param1=arc_angle_deg),
-             nav_item(2, mi.NAV_WAYPOINT, *next_point)]
+    items = [
+        nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
+        nav_item(1, mi.NAV_ARC_WAYPOINT, *exit_point, param1=arc_angle_deg),
+        nav_item(2, mi.NAV_WAYPOINT, *next_point),
+    ]
     track, reached = fly(make_aircraft(), items)
     on_arc = track[:, 4] == 1
     t, east, north = track[on_arc, 0], track[on_arc, 1], track[on_arc, 2]
@@ -136,16 +151,27 @@ def test_arc_waypoint_matches_the_closed_form_circle(arc_angle_deg, exit_point, 
     assert reached[1][0] - t_start == pytest.approx(arc_time_s, abs=0.3)
     _t, e, n, heading = reached[1]
     assert math.hypot(e - exit_point[0], n - exit_point[1]) < 5.0
-    assert math.degrees(abs(math.remainder(heading - (start_bearing + sense * math.radians(abs(arc_angle_deg))
-                                                      + sense * math.pi / 2), 2 * math.pi))) < 1.0
+    assert (
+        math.degrees(
+            abs(
+                math.remainder(
+                    heading - (start_bearing + sense * math.radians(abs(arc_angle_deg)) + sense * math.pi / 2),
+                    2 * math.pi,
+                )
+            )
+        )
+        < 1.0
+    )
 
 
 def test_loiter_turns_fly_the_circle_for_the_given_turns():
     radius, turns = 300.0, 2.0
     centre = (0.0, -radius)  # heading east at (0, 0): tangent to a clockwise circle centred south
-    items = [nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
-             nav_item(1, mi.NAV_LOITER_TURNS, *centre, param1=turns, param3=radius),
-             nav_item(2, mi.NAV_WAYPOINT, 2000.0, 0.0)]
+    items = [
+        nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
+        nav_item(1, mi.NAV_LOITER_TURNS, *centre, param1=turns, param3=radius),
+        nav_item(2, mi.NAV_WAYPOINT, 2000.0, 0.0),
+    ]
     track, reached = fly(make_aircraft(), items)
     on_circle = track[:, 4] == 1
     t, east, north = track[on_circle, 0], track[on_circle, 1], track[on_circle, 2]
@@ -160,8 +186,10 @@ def test_loiter_turns_fly_the_circle_for_the_given_turns():
 
 def test_counter_clockwise_loiter_with_negative_radius():
     radius = 300.0
-    items = [nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
-             nav_item(1, mi.NAV_LOITER_TURNS, 0.0, radius, param1=1.0, param3=-radius)]
+    items = [
+        nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
+        nav_item(1, mi.NAV_LOITER_TURNS, 0.0, radius, param1=1.0, param3=-radius),
+    ]
     track, _reached = fly(make_aircraft(), items)
     on_circle = track[:, 4] == 1
     assert np.max(np.abs(np.hypot(track[on_circle, 1], track[on_circle, 2] - radius) - radius)) < 0.5
@@ -170,8 +198,10 @@ def test_counter_clockwise_loiter_with_negative_radius():
 
 def test_circle_tighter_than_the_vehicle_can_turn_is_not_faked():
     """A 50 m loiter with a 95 m own radius: the flown circle is the vehicle's, not the commanded one."""
-    items = [nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
-             nav_item(1, mi.NAV_LOITER_TURNS, 0.0, -50.0, param1=1.0, param3=50.0)]
+    items = [
+        nav_item(0, mi.NAV_WAYPOINT, 0.0, 0.0),
+        nav_item(1, mi.NAV_LOITER_TURNS, 0.0, -50.0, param1=1.0, param3=50.0),
+    ]
     track, _ = fly(make_aircraft(), items, max_time_s=120.0, until_finished=False)
     on_circle = track[:, 4] == 1
     distance = np.hypot(track[on_circle, 1], track[on_circle, 2] + 50.0)
@@ -190,8 +220,9 @@ def test_change_speed_item_then_holds_course_after_the_last_item():
     for index in range(200):
         aircraft.step(DT_S, 100.0 + index * DT_S)
     assert aircraft.state.heading_rad == pytest.approx(heading_after, abs=1e-12)
-    assert aircraft.state.north_m == pytest.approx(reached[2][2] + 25.0 * (track[-1, 0] - reached[2][0]) + 25.0 * 20.0,
-                                                   abs=3.0)
+    assert aircraft.state.north_m == pytest.approx(
+        reached[2][2] + 25.0 * (track[-1, 0] - reached[2][0]) + 25.0 * 20.0, abs=3.0
+    )
 
 
 def test_cruise_mode_holds_heading_even_with_a_mission():

@@ -59,8 +59,7 @@ def test_legacy_mission_item_and_request_are_answered(start_sim):
     item = nav_item(0, mi.NAV_WAYPOINT, 100.0, 200.0)
     gcs.mav.mission_count_send(1, 1, 1, 0)
     assert gcs.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST"], src=1).seq == 0
-    gcs.mav.mission_item_send(1, 1, 0, item.frame, item.command, 0, 1, 0, 0, 0, 0, item.lat_deg, item.lon_deg,
-                              item.z)
+    gcs.mav.mission_item_send(1, 1, 0, item.frame, item.command, 0, 1, 0, 0, 0, 0, item.lat_deg, item.lon_deg, item.z)
     assert gcs.wait("MISSION_ACK", src=1).type == d.MAV_MISSION_ACCEPTED
     gcs.mav.mission_request_send(1, 1, 0, 0)
     legacy = gcs.wait("MISSION_ITEM", src=1)
@@ -73,12 +72,21 @@ def test_legacy_mission_item_and_request_are_answered(start_sim):
 
 def _wpl_line(seq, current, frame, command, p1, p2, p3, p4, x, y, z, autocontinue) -> str:
     """One line in exactly mavwp's own save format."""
-    return "\t".join([f"{seq:d}", f"{current:d}", f"{frame:d}", f"{command:d}",
-                      *(f"{value:f}" for value in (p1, p2, p3, p4, x, y, z)), f"{autocontinue:d}"])
+    return "\t".join(
+        [
+            f"{seq:d}",
+            f"{current:d}",
+            f"{frame:d}",
+            f"{command:d}",
+            *(f"{value:f}" for value in (p1, p2, p3, p4, x, y, z)),
+            f"{autocontinue:d}",
+        ]
+    )
 
 
 def test_mavwp_loader_round_trips_a_qgc_wpl_110_file(start_sim, tmp_path):
     from links.mavlink_dialect import get_mavwp
+
     mavwp = get_mavwp()
     sim = start_sim()
     gcs = start_sim.gcs(sim.port_of(1))
@@ -87,8 +95,22 @@ def test_mavwp_loader_round_trips_a_qgc_wpl_110_file(start_sim, tmp_path):
     for item in lines_arcs_loiter_mission():
         frame = mi.FRAME_GLOBAL_RELATIVE_ALT if item.frame == mi.FRAME_GLOBAL_RELATIVE_ALT_INT else item.frame
         # Six decimals, as mavwp writes them, so the text itself must survive the round trip.
-        lines.append(_wpl_line(item.seq, 0, frame, item.command, item.param1, item.param2, item.param3, item.param4,
-                               round(item.lat_deg, 6), round(item.lon_deg, 6), item.z, 1))
+        lines.append(
+            _wpl_line(
+                item.seq,
+                0,
+                frame,
+                item.command,
+                item.param1,
+                item.param2,
+                item.param3,
+                item.param4,
+                round(item.lat_deg, 6),
+                round(item.lon_deg, 6),
+                item.z,
+                1,
+            )
+        )
     source.write_text("\n".join(lines) + "\n")
     loader = mavwp.MAVWPLoader(target_system=1, target_component=1)
     assert loader.load(str(source)) == len(lines) - 1
@@ -96,17 +118,46 @@ def test_mavwp_loader_round_trips_a_qgc_wpl_110_file(start_sim, tmp_path):
     for index in range(loader.count()):
         w = loader.wp(index)
         scale = 1e7 if w.frame != mi.FRAME_MISSION else 1.0
-        uploaded.append(mi.MissionItem(w.seq, w.frame, w.command, w.current, w.autocontinue, w.param1, w.param2,
-                                       w.param3, w.param4, round(w.x * scale), round(w.y * scale), w.z))
+        uploaded.append(
+            mi.MissionItem(
+                w.seq,
+                w.frame,
+                w.command,
+                w.current,
+                w.autocontinue,
+                w.param1,
+                w.param2,
+                w.param3,
+                w.param4,
+                round(w.x * scale),
+                round(w.y * scale),
+                w.z,
+            )
+        )
     assert gcs.upload(1, uploaded) == d.MAV_MISSION_ACCEPTED
     downloaded = gcs.download(1)
     assert downloaded == uploaded  # field by field
     back = mavwp.MAVWPLoader(target_system=1, target_component=1)
     for item in downloaded:
         scale = 1e7 if item.frame != mi.FRAME_MISSION else 1.0
-        back.add(d.MAVLink_mission_item_message(1, 1, item.seq, item.frame, item.command, item.current,
-                                                 item.autocontinue, item.param1, item.param2, item.param3,
-                                                 item.param4, item.x / scale, item.y / scale, item.z))
+        back.add(
+            d.MAVLink_mission_item_message(
+                1,
+                1,
+                item.seq,
+                item.frame,
+                item.command,
+                item.current,
+                item.autocontinue,
+                item.param1,
+                item.param2,
+                item.param3,
+                item.param4,
+                item.x / scale,
+                item.y / scale,
+                item.z,
+            )
+        )
     saved = tmp_path / "saved.txt"
     back.save(str(saved))
     assert saved.read_text() == source.read_text()
@@ -122,8 +173,10 @@ def test_commands_params_clear_and_set_current(start_sim):
     assert version.capabilities & d.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert gcs.command_long(1, 31999).result == d.MAV_RESULT_UNSUPPORTED
     # Modes
-    assert gcs.command_long(1, d.MAV_CMD_DO_SET_MODE, d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                            MODE_CRUISE).result == d.MAV_RESULT_ACCEPTED
+    assert (
+        gcs.command_long(1, d.MAV_CMD_DO_SET_MODE, d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_CRUISE).result
+        == d.MAV_RESULT_ACCEPTED
+    )
     assert gcs.wait("HEARTBEAT", src=1, condition=lambda m: m.custom_mode == MODE_CRUISE) is not None
     assert gcs.command_long(1, d.MAV_CMD_MISSION_START).result == d.MAV_RESULT_DENIED  # no mission yet
     items = lines_arcs_loiter_mission()
@@ -201,15 +254,15 @@ def test_garbage_truncated_bad_crc_and_foreign_messages_are_counted_not_fatal(st
     address = ("127.0.0.1", sim.port_of(1))
     encoder = d.MAVLink(None, srcSystem=GCS_SYSTEM_ID, srcComponent=GCS_COMPONENT_ID)
     frame = encoder.mission_request_list_encode(1, 1, 0).pack(encoder)
-    sock.sendto(bytes(range(7, 200)), address)                       # garbage
-    sock.sendto(frame[: len(frame) // 2], address)                   # truncated
+    sock.sendto(bytes(range(7, 200)), address)  # garbage
+    sock.sendto(frame[: len(frame) // 2], address)  # truncated
     corrupted = bytearray(frame)
-    corrupted[-3] ^= 0xFF                                            # payload byte flipped: CRC mismatch
+    corrupted[-3] ^= 0xFF  # payload byte flipped: CRC mismatch
     sock.sendto(bytes(corrupted), address)
     sock.sendto(encoder.mission_request_list_encode(99, 1, 0).pack(encoder), address)  # another system
     sock.sendto(encoder.mission_request_list_encode(1, 42, 0).pack(encoder), address)  # another component
-    sock.sendto(b"\xfd\x01\x00\x00\x00\xff\xbe\x60\xea\x00\x00\x00\x00", address)     # unknown message id
-    sock.sendto(frame + frame[:5], address)                           # good frame, then a fragment
+    sock.sendto(b"\xfd\x01\x00\x00\x00\xff\xbe\x60\xea\x00\x00\x00\x00", address)  # unknown message id
+    sock.sendto(frame + frame[:5], address)  # good frame, then a fragment
     deadline = time.monotonic() + 5.0
     counters = sim.counters()
     while time.monotonic() < deadline:
@@ -223,7 +276,7 @@ def test_garbage_truncated_bad_crc_and_foreign_messages_are_counted_not_fatal(st
     assert counters.foreign_target == 2
     # The unknown id has no CRC_EXTRA to check against: pymavlink reports it as a CRC failure or unknown.
     assert counters.bad_crc + counters.unknown_message + counters.malformed_other >= 2
-    assert gcs.wait("MISSION_COUNT", src=1) is not None               # the good frame was answered
+    assert gcs.wait("MISSION_COUNT", src=1) is not None  # the good frame was answered
     assert sim.is_running()
     assert gcs.download(1) == []
     status = gcs.wait("SYS_STATUS", src=1, condition=lambda m: m.errors_comm >= 4)
@@ -250,8 +303,10 @@ def test_signing_refuses_unsigned_and_wrongly_signed_commands(start_sim):
 @pytest.mark.slow
 def test_upload_through_20_percent_loss_completes_and_never_half_replaces(start_sim):
     from sim.lossy_link import LossSettings
-    sim = start_sim(loss=LossSettings(drop_fraction=0.2, duplicate_fraction=0.05, delay_fraction=0.05,
-                                      delay_s=0.05, seed=7))
+
+    sim = start_sim(
+        loss=LossSettings(drop_fraction=0.2, duplicate_fraction=0.05, delay_fraction=0.05, delay_s=0.05, seed=7)
+    )
     gcs = start_sim.gcs(sim.port_of(1))
     first = lines_arcs_loiter_mission()
     second = tuple(nav_item(seq, mi.NAV_WAYPOINT, 100.0 * seq, 50.0 * seq) for seq in range(12))
@@ -283,6 +338,7 @@ def test_udpout_link_pushes_telemetry_to_a_listening_ground_station(start_sim):
     import socket
 
     from links.mavlink_dialect import get_mavutil
+
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]

@@ -34,19 +34,41 @@ def wpl_text(items) -> str:
         frame = mi.FRAME_GLOBAL_RELATIVE_ALT if item.frame == mi.FRAME_GLOBAL_RELATIVE_ALT_INT else item.frame
         lat, lon = (round(item.lat_deg, 6), round(item.lon_deg, 6)) if item.frame != mi.FRAME_MISSION else (0, 0)
         numbers = (item.param1, item.param2, item.param3, item.param4, lat, lon, item.z)
-        lines.append("\t".join([f"{item.seq:d}", f"{item.current:d}", f"{frame:d}", f"{item.command:d}",
-                                *(f"{value:f}" for value in numbers), f"{item.autocontinue:d}"]))
+        lines.append(
+            "\t".join(
+                [
+                    f"{item.seq:d}",
+                    f"{item.current:d}",
+                    f"{frame:d}",
+                    f"{item.command:d}",
+                    *(f"{value:f}" for value in numbers),
+                    f"{item.autocontinue:d}",
+                ]
+            )
+        )
     return "\n".join(lines) + "\n"
 
 
 @contextlib.contextmanager
 def mavproxy(port: int, workdir: Path, commands: str):
     process = subprocess.Popen(
-        [str(MAVPROXY), f"--master=udpout:127.0.0.1:{port}", "--target-system=1", "--target-component=1",
-         "--default-modules=wp", f"--state-basedir={workdir}", f"--logfile={workdir / 'mavproxy.tlog'}",
-         f"--cmd={commands}"],
-        cwd=workdir, stdin=subprocess.PIPE, stdout=(workdir / "mavproxy.log").open("w"), stderr=subprocess.STDOUT,
-        start_new_session=True, text=True)
+        [
+            str(MAVPROXY),
+            f"--master=udpout:127.0.0.1:{port}",
+            "--target-system=1",
+            "--target-component=1",
+            "--default-modules=wp",
+            f"--state-basedir={workdir}",
+            f"--logfile={workdir / 'mavproxy.tlog'}",
+            f"--cmd={commands}",
+        ],
+        cwd=workdir,
+        stdin=subprocess.PIPE,
+        stdout=(workdir / "mavproxy.log").open("w"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        text=True,
+    )
     try:
         yield process
     finally:
@@ -68,18 +90,25 @@ def test_mavproxy_wp_load_then_wp_save_round_trip(start_sim, tmp_path):
     source.write_text(wpl_text(items))
     with mavproxy(sim.port_of(1), tmp_path, f"wp load {source}") as process:
         assert wait_until(lambda: sim.snapshot(1).mission_count == len(items), 30.0), (
-            (tmp_path / "mavproxy.log").read_text())
+            tmp_path / "mavproxy.log"
+        ).read_text()
         process.stdin.write(f"wp save {saved}\n")
         process.stdin.flush()
         assert wait_until(lambda: saved.exists() and saved.read_text().count("\n") == len(items) + 1, 30.0), (
-            (tmp_path / "mavproxy.log").read_text())
+            tmp_path / "mavproxy.log"
+        ).read_text()
     assert saved.read_text() == source.read_text()
     # And what the vehicle stores, item by item, is what the file says.
     gcs = start_sim.gcs(sim.port_of(1))
     stored = gcs.download(1)
     for original, kept in zip(items, stored, strict=True):
-        assert (kept.seq, kept.command, kept.current, kept.autocontinue) == (original.seq, original.command,
-                                                                             original.current, original.autocontinue)
+        assert (kept.seq, kept.command, kept.current, kept.autocontinue) == (
+            original.seq,
+            original.command,
+            original.current,
+            original.autocontinue,
+        )
         assert (kept.param1, kept.param2, kept.param3, kept.param4, kept.z) == pytest.approx(
-            (original.param1, original.param2, original.param3, original.param4, original.z))
+            (original.param1, original.param2, original.param3, original.param4, original.z)
+        )
         assert abs(kept.x - original.x) <= 10 and abs(kept.y - original.y) <= 10  # the file has 6 decimals

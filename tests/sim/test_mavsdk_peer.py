@@ -16,8 +16,21 @@ pytestmark = pytest.mark.sitl
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
 
-FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4", "x", "y",
-          "z", "mission_type")
+FIELDS = (
+    "seq",
+    "frame",
+    "command",
+    "current",
+    "autocontinue",
+    "param1",
+    "param2",
+    "param3",
+    "param4",
+    "x",
+    "y",
+    "z",
+    "mission_type",
+)
 
 
 @contextlib.contextmanager

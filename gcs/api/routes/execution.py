@@ -17,5 +17,4 @@ router = APIRouter(prefix="/plans", tags=["execution"])
 async def plan_execution(services: ServicesDep, plan_id: str) -> ExecutionOut:
     record = await services.plans.get(plan_id)
     # The tracks come from the telemetry archive, so a report still has them after a restart.
-    return await anyio.to_thread.run_sync(execution_report, record, services.tracks,
-                                          services.settings.mother_system_id)
+    return await anyio.to_thread.run_sync(execution_report, record, services.tracks, services.settings.mother_system_id)

@@ -20,7 +20,14 @@ async def health(services: ServicesDep) -> HealthOut:
     stale = sum(view.age_s > stale_after_s or not view.has_pose for view in vehicles.values())
     reason = None
     if vehicles and stale == len(vehicles):
-        reason = (f"every vehicle heard ({len(vehicles)}) is stale: none reported a position within "
-                  f"{stale_after_s:g} s (RECOVERY_STALE_AFTER_S); check the MAVLink links")
-    return HealthOut(status="degraded" if reason else "ok", mavlink=services.link.is_open, vehicles=len(vehicles),
-                     stale_vehicles=stale, reason=reason)
+        reason = (
+            f"every vehicle heard ({len(vehicles)}) is stale: none reported a position within "
+            f"{stale_after_s:g} s (RECOVERY_STALE_AFTER_S); check the MAVLink links"
+        )
+    return HealthOut(
+        status="degraded" if reason else "ok",
+        mavlink=services.link.is_open,
+        vehicles=len(vehicles),
+        stale_vehicles=stale,
+        reason=reason,
+    )

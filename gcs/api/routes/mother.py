@@ -23,7 +23,12 @@ async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRo
     route = await anyio.to_thread.run_sync(services.routes.route, frame_of(origin), refresh)
     # Shown without the micrometre turns that only absorb coordinate rounding (planning uses the exact path).
     path = path_to_model(without_rounding_turns(route.path))
-    return MotherRouteOut(system_id=route.system_id, origin=origin, speed_m_s=route.speed_m_s,
-                          item_count=route.item_count, length_m=route.path.length_m,
-                          # model_validate checks the path's start and segments as a route's.
-                          route=RouteModel.model_validate({"start": path.start, "segments": path.segments}))
+    return MotherRouteOut(
+        system_id=route.system_id,
+        origin=origin,
+        speed_m_s=route.speed_m_s,
+        item_count=route.item_count,
+        length_m=route.path.length_m,
+        # model_validate checks the path's start and segments as a route's.
+        route=RouteModel.model_validate({"start": path.start, "segments": path.segments}),
+    )

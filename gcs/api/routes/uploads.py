@@ -12,10 +12,16 @@ from gcs.services.plans import PlanNotFoundError
 router = APIRouter(prefix="/plans", tags=["uploads"])
 
 
-@router.post("/{plan_id}/upload", responses={202: {"model": UploadRecord, "description": "started (wait: false)"},
-                                             **error_responses(404, 409, 503, 504)})
-async def upload_plan(services: ServicesDep, plan_id: str, response: Response,
-                      request: UploadRequest | None = None) -> UploadRecord:
+@router.post(
+    "/{plan_id}/upload",
+    responses={
+        202: {"model": UploadRecord, "description": "started (wait: false)"},
+        **error_responses(404, 409, 503, 504),
+    },
+)
+async def upload_plan(
+    services: ServicesDep, plan_id: str, response: Response, request: UploadRequest | None = None
+) -> UploadRecord:
     """Upload each recovered UAV's mission (optionally `start`: the first item, 1 after a leading home item,
     current and AUTO). With `wait`
     (default) the answer holds every vehicle's result; otherwise 202 and progress."""

@@ -26,12 +26,29 @@ def list_vehicles(services: ServicesDep) -> list[VehicleOut]:
                 east, north = local.east_m, local.north_m
             except GeodesyError as error:  # one far vehicle must not hide the others
                 note = f"no local coordinates: {error} (RECOVERY_ORIGIN_*)"
-        result.append(VehicleOut(
-            system_id=view.system_id, role=view.role, mode=view.mode, armed=view.armed, lat_deg=view.lat_deg,
-            lon_deg=view.lon_deg, alt_m=view.alt_m, east_m=east, north_m=north, heading_deg=view.heading_deg,
-            course_deg=view.course_deg, ground_speed_m_s=view.ground_speed_m_s, vehicle_utc_s=view.pose_utc_s,
-            age_s=view.age_s,
-            stale=view.age_s > stale_after_s or not view.has_pose, packets_received=view.received,
-            packets_lost=view.lost, loss_fraction=view.loss_fraction, mission_current_seq=view.mission_current_seq,
-            mission_total_items=view.mission_total_items, note=note))
+        result.append(
+            VehicleOut(
+                system_id=view.system_id,
+                role=view.role,
+                mode=view.mode,
+                armed=view.armed,
+                lat_deg=view.lat_deg,
+                lon_deg=view.lon_deg,
+                alt_m=view.alt_m,
+                east_m=east,
+                north_m=north,
+                heading_deg=view.heading_deg,
+                course_deg=view.course_deg,
+                ground_speed_m_s=view.ground_speed_m_s,
+                vehicle_utc_s=view.pose_utc_s,
+                age_s=view.age_s,
+                stale=view.age_s > stale_after_s or not view.has_pose,
+                packets_received=view.received,
+                packets_lost=view.lost,
+                loss_fraction=view.loss_fraction,
+                mission_current_seq=view.mission_current_seq,
+                mission_total_items=view.mission_total_items,
+                note=note,
+            )
+        )
     return result
