@@ -19,8 +19,7 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-test: $(STAMP)
-	$(BIN)/ruff check $(PACKAGES)
+test: lint
 	$(BIN)/python -m pytest -q
 
 test-fast: $(STAMP)
