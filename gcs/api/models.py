@@ -99,6 +99,11 @@ class UploadRequest(StrictModel):
         description="UAV ids to upload; default: every UAV the plan recovers",
     )
     wait: bool = Field(default=True, description="answer when done (true) or at once with progress (false, 202)")
+    allow_late: bool = Field(
+        default=False,
+        description="upload a live plan even once its epoch has passed (409 otherwise): its paths start from where "
+        "the UAVs were predicted to be at the epoch, which they have already flown past",
+    )
 
 
 # ---------------------------------------------------------------- plans

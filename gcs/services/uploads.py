@@ -58,6 +58,23 @@ class UploadConflictError(ServiceError, RuntimeError):
     http_status: ClassVar[int] = 409
 
 
+class PlanExpiredError(ServiceError, RuntimeError):
+    """A live plan uploaded after its epoch, without allow_late: its paths start from where the UAVs were
+    predicted to be at the epoch, which they have flown past: 409, saying how late."""
+
+    http_status: ClassVar[int] = 409
+
+    def __init__(self, plan_id: str, late_s: float):
+        super().__init__(
+            f"plan {plan_id} is {late_s:.1f} s past its epoch (vehicle time): its UAVs have flown past its start "
+            "poses; plan again from live telemetry, or upload with allow_late: true"
+        )
+        self.late_s = late_s
+
+    def detail(self) -> object:
+        return {"kind": self.kind, "late_s": round(self.late_s, 3)}
+
+
 def upload_options(request: UploadRequest) -> UploadOptions:
     """How the request's missions are sent: started or not (links picks the first item after a leading home
     item), and verified as encoded (the home placeholder, the loiter radius step)."""
@@ -131,6 +148,8 @@ class UploadService:
     async def start(self, record: PlanRecord, request: UploadRequest) -> UploadRecord:
         self._link.require_connection()  # fail at once (LinkUnavailableError) rather than per vehicle
         missions = await self.missions_for(record, request)
+        if not request.allow_late:
+            self._refuse_if_expired(record, missions)
         initial = UploadRecord(
             plan_id=record.id,
             state="running",
@@ -167,6 +186,16 @@ class UploadService:
         if request.wait:
             return await asyncio.shield(task)
         return initial
+
+    def _refuse_if_expired(self, record: PlanRecord, system_ids: Iterable[int]) -> None:
+        """PlanExpiredError when the vehicles' clocks (the newest of them) are past a live plan's epoch. A plan
+        from a scenario has no epoch; vehicles whose clock is unknown cannot say, and do not refuse."""
+        if record.epoch_utc_s is None:
+            return
+        clocks = [self._link.recorder.vehicle_now_utc_s(sid) for sid in system_ids]
+        known = [clock for clock in clocks if clock is not None]
+        if known and max(known) > record.epoch_utc_s:
+            raise PlanExpiredError(record.id, max(known) - record.epoch_utc_s)
 
     def _claim(self, plan_id: str, missions: Iterable[int]) -> None:
         """Reserve the plan and its vehicles, or raise UploadConflictError (call with the lock held)."""
