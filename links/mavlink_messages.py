@@ -35,6 +35,7 @@ class HeartbeatMessage(MavlinkMessage, Protocol):
     autopilot: int  # MAV_AUTOPILOT
     base_mode: int  # MAV_MODE_FLAG bits
     custom_mode: int
+    system_status: int  # MAV_STATE
 
 
 class GlobalPositionIntMessage(MavlinkMessage, Protocol):

@@ -46,6 +46,8 @@ ROLE_UAV = "uav"
 ROLE_MOTHER = "mother"
 ROLE_OTHER = "other"
 DEFAULT_STALE_AFTER_S = 3.0
+# MAV_STATE_STANDBY: a vehicle on the ground, ready; a recovered UAV reports it once aboard the mother.
+MAV_STATE_STANDBY = 3
 _PRUNE_PERIOD_S = 1.0
 # Below this ground speed the course over ground falls back to the heading.
 MIN_COURSE_SPEED_M_S = 1.0
@@ -117,6 +119,8 @@ class VehicleState:
     # Vehicle UTC minus vehicle boot time, from SYSTEM_TIME; None until one is heard.
     utc_at_boot_s: float | None = None
     latest_time_boot_s: float | None = None
+    # MAV_STATE from the HEARTBEAT (0: MAV_STATE_UNINIT, until one is heard); STANDBY is a vehicle on the ground.
+    system_status: int = 0
 
     def pose_utc_s(self) -> float | None:
         """The vehicle's UTC time at which `pose` was measured."""
@@ -365,6 +369,7 @@ def _apply(state: VehicleState, kind: str, message: MavlinkMessage) -> VehicleSt
             mode=mode,
             custom_mode=heartbeat.custom_mode,
             armed=armed,
+            system_status=heartbeat.system_status,
         )
     if kind == "GLOBAL_POSITION_INT":
         position = cast(GlobalPositionIntMessage, message)

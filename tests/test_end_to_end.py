@@ -103,6 +103,27 @@ def test_live_plan_upload_fly_capture(tmp_path):
             planned = {u["id"]: u for u in plan["uavs"] if u["recovered"]}
             end_sim_s = epoch_sim_s + plan["completion_time_s"] + 10.0
 
+            def captured_ids() -> set[int]:
+                return {e.uav_id for e in simulator.events() if e.kind == "capture"}
+
+            # A replan in flight, once three are aboard, leaves them out (the capture reports, the disarmed
+            # and STANDBY heartbeats) and says so; it is not uploaded.
+            wait_for(
+                "three captures",
+                (end_sim_s - simulator.sim_time_s) / SPEEDUP * 2 + 30,
+                lambda: len(captured_ids()) >= 3,
+                period_s=0.5,
+            )
+            time.sleep(0.5)  # the capture reports crossing the link
+            aboard = captured_ids()
+            replan = client.post("/plans", json={"source": "live", "lead_time_s": 30})
+            assert replan.status_code == 201, replan.text
+            replanned_ids = {u["id"] for u in replan.json()["scenario"]["uavs"]}
+            assert replanned_ids and not replanned_ids & aboard, (replanned_ids, aboard)
+            description = replan.json()["scenario"]["description"]
+            assert "already recovered" in description
+            assert all(f"UAV {sid} (" in description for sid in aboard)
+
             def all_captured():
                 captured = {e.uav_id for e in simulator.events() if e.kind == "capture"}
                 return set(planned) <= captured or simulator.sim_time_s > end_sim_s

@@ -118,6 +118,7 @@ class VehicleView:
     # Unheard for longer than RECOVERY_STALE_AFTER_S: no live plan should name it (it is dropped altogether
     # after the vehicle expiry).
     stale: bool = False
+    system_status: int = 0  # MAV_STATE of the latest HEARTBEAT
 
     @property
     def has_pose(self) -> bool:
@@ -261,6 +262,7 @@ def _view(state: VehicleState, now_s: float, stale_after_s: float) -> VehicleVie
         mission_total_items=state.mission.total_items,
         course_deg=pose.course_deg if pose else None,
         stale=state.is_stale(stale_after_s, now_s),
+        system_status=state.system_status,
     )
 
 

@@ -10,7 +10,7 @@ and explicit plans share one pipeline, and a live plan stays reproducible from w
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 from gcs.api.models import LivePlanRequest
@@ -19,6 +19,7 @@ from gcs.errors import ServiceError
 from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
 from gcs.services.fleet_link import ROLE_UAV, VehicleView
 from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
+from links.telemetry import MAV_STATE_STANDBY
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path
 from planner.route import RouteError, locate_on_route, route_ahead
@@ -128,31 +129,64 @@ def predict_straight(
     return (east_m + speed_m_s * dt_s * math.cos(heading_rad), north_m + speed_m_s * dt_s * math.sin(heading_rad))
 
 
+def recovered_uav_reasons(
+    vehicles: Mapping[int, VehicleView], captured_system_ids: Iterable[int] = ()
+) -> dict[int, str]:
+    """UAVs already recovered, each with how we know: a capture was reported (the simulator's, or the mother's
+    capture system), or the UAV is disarmed or in MAV_STATE_STANDBY (aboard, or on the ground)."""
+    captured = set(captured_system_ids)
+    reasons: dict[int, str] = {}
+    for sid, view in vehicles.items():
+        if view.role != ROLE_UAV:
+            continue
+        if sid in captured:
+            reasons[sid] = "capture reported"
+        elif not view.armed:
+            reasons[sid] = "disarmed"
+        elif view.system_status == MAV_STATE_STANDBY:
+            reasons[sid] = "in STANDBY"
+    return reasons
+
+
 def checked_uav_ids(
-    request: LivePlanRequest, vehicles: Mapping[int, VehicleView], mother_system_id: int, stale_after_s: float
+    request: LivePlanRequest,
+    vehicles: Mapping[int, VehicleView],
+    mother_system_id: int,
+    stale_after_s: float,
+    recovered: Mapping[int, str] | None = None,
 ) -> list[int]:
     """The UAVs to plan for, once their and the mother's telemetry is known fresh (else LiveStateError).
 
-    Named UAVs must all be fresh. Without names, every UAV heard and not stale is planned: a stale vehicle
-    (a lost link, or a one-off spoofed HEARTBEAT until it expires) blocks only plans that name it; the plan's
-    description lists the ones left out (stale_uav_ids)."""
+    Named UAVs must all be fresh, and are planned as named (a UAV relaunched after a capture is planned when
+    named). Without names, every UAV heard, not stale and not recovered (`recovered`, from
+    recovered_uav_reasons) is planned: a stale vehicle (a lost link, or a one-off spoofed HEARTBEAT until it
+    expires) blocks only plans that name it, and a recovered one is not scheduled again; the plan's
+    description lists those left out."""
+    recovered = recovered or {}
     if request.uav_ids is not None:
         uav_ids = sorted(set(request.uav_ids))
     else:
         uav_ids = sorted(
-            sid for sid, view in vehicles.items() if view.role == ROLE_UAV and _plannable(view, stale_after_s)
+            sid
+            for sid, view in vehicles.items()
+            if view.role == ROLE_UAV and sid not in recovered and _plannable(view, stale_after_s)
         )
     if not uav_ids:
-        stale = stale_uav_ids(vehicles, stale_after_s)
-        heard = (
-            f"every UAV heard is stale ({', '.join(f'UAV {sid}' for sid in stale)})"
-            if stale
-            else "no UAV has been heard (no HEARTBEAT yet)"
-        )
+        stale = tuple(sid for sid in stale_uav_ids(vehicles, stale_after_s) if sid not in recovered)
+        if stale:
+            heard = f"every UAV heard is stale ({', '.join(f'UAV {sid}' for sid in stale)})"
+        elif recovered:
+            heard = f"every UAV heard is already recovered ({_recovered_text(recovered)})"
+        else:
+            heard = "no UAV has been heard (no HEARTBEAT yet)"
         raise LiveStateError(f"cannot plan from live telemetry: {heard}", stale=stale)
     labels = {mother_system_id: f"mother {mother_system_id}"}
     _check_fresh([*uav_ids, mother_system_id], vehicles, stale_after_s, labels)
     return uav_ids
+
+
+def _recovered_text(recovered: Mapping[int, str]) -> str:
+    return ", ".join(f"UAV {sid} ({reason})" for sid, reason in sorted(recovered.items())[:50])
 
 
 def _plannable(view: VehicleView, stale_after_s: float) -> bool:
@@ -177,9 +211,13 @@ def build_live_scenario(
     default_origin: OriginModel,
     default_lead_time_s: float,
     stale_after_s: float,
+    recovered: Mapping[int, str] | None = None,
 ) -> LiveScenario:
-    """The scenario at the epoch. Raises LiveStateError (409: which vehicles) or RouteTrackingError."""
-    uav_ids = checked_uav_ids(request, vehicles, mother_system_id, stale_after_s)
+    """The scenario at the epoch. Raises LiveStateError (409: which vehicles) or RouteTrackingError.
+
+    `recovered` (recovered_uav_reasons) are left out unless named, and listed in the description."""
+    recovered = recovered or {}
+    uav_ids = checked_uav_ids(request, vehicles, mother_system_id, stale_after_s, recovered)
     origin = request.origin or default_origin
     frame = frame_of(origin)
     lead_time_s = request.lead_time_s or default_lead_time_s
@@ -218,8 +256,11 @@ def build_live_scenario(
         uavs.append(
             UavStateModel(id=sid, east_m=east_m, north_m=north_m, heading_deg=fix.track_deg % 360.0, system_id=sid)
         )
-    left_out = [sid for sid in stale_uav_ids(vehicles, stale_after_s) if sid not in uav_ids]
+    left_out = [sid for sid in stale_uav_ids(vehicles, stale_after_s) if sid not in uav_ids and sid not in recovered]
     description = f"from live telemetry, {lead_time_s:g} s lead time"
+    recovered_left_out = {sid: reason for sid, reason in recovered.items() if sid not in uav_ids}
+    if recovered_left_out:
+        description += "; left out, already recovered: " + _recovered_text(recovered_left_out)
     if left_out:
         description += "; left out, no fresh position: " + ", ".join(
             f"UAV {sid} ({vehicles[sid].age_s:.1f} s since heard)" for sid in left_out[:50]

@@ -21,7 +21,7 @@ from gcs.errors import ServiceError
 from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel, SolverModel
 from gcs.services.fleet_link import VehicleLink
-from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of
+from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of, recovered_uav_reasons
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
 from gcs.store import Store, StoreError
@@ -133,7 +133,10 @@ class PlanService:
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
-        checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s)
+        recovered = recovered_uav_reasons(
+            self._link.vehicles(), (capture.system_id for capture in self._link.recorder.captures())
+        )
+        checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s, recovered)
         fallback_origin = default_origin(settings)
         route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin), request.refresh_route)
         try:
@@ -146,6 +149,7 @@ class PlanService:
                 default_origin=fallback_origin,
                 default_lead_time_s=settings.lead_time_s,
                 stale_after_s=settings.stale_after_s,
+                recovered=recovered,
             )
         except ValidationError as error:
             # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):

@@ -45,12 +45,14 @@ def view(
     speed_m_s: float = 100.0,
     pose_utc_s: float | None = 1000.0,
     course_deg: float | None = None,
+    armed: bool = True,
+    system_status: int = 4,  # MAV_STATE_ACTIVE
 ) -> VehicleView:
     return VehicleView(
         system_id=system_id,
         role=role,
         mode="AUTO",
-        armed=True,
+        armed=armed,
         lat_deg=lat_deg if has_pose else None,
         lon_deg=lon_deg if has_pose else None,
         alt_m=100.0 if has_pose else None,
@@ -64,6 +66,7 @@ def view(
         mission_current_seq=None,
         mission_total_items=None,
         course_deg=course_deg if has_pose else None,
+        system_status=system_status,
     )
 
 

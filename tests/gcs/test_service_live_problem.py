@@ -17,6 +17,7 @@ from gcs.services.live_problem import (
     build_live_scenario,
     frame_of,
     predict_straight,
+    recovered_uav_reasons,
 )
 from planner.path import Path, Pose, Segment
 from tests.gcs.service_helpers import ROLE_MOTHER, view
@@ -158,3 +159,43 @@ def test_lateral_offset_across_the_mother_heading():
     assert _lateral_offset_m(-12.0, -95.0, 0.0) == pytest.approx(12.0)
     # Heading north-east: a point straight behind her has no offset.
     assert _lateral_offset_m(-70.0, -70.0, 45.0) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_recovered_uavs_are_known_by_capture_report_disarm_or_standby():
+    vehicles = {
+        1: view(1),
+        2: view(2),
+        3: view(3, armed=False),
+        4: view(4, system_status=3),  # MAV_STATE_STANDBY
+        250: view(250, role=ROLE_MOTHER, armed=False),  # the mother is never a recovered UAV
+    }
+    assert recovered_uav_reasons(vehicles, captured_system_ids=[2]) == {
+        2: "capture reported",
+        3: "disarmed",
+        4: "in STANDBY",
+    }
+
+
+def test_a_live_replan_leaves_recovered_uavs_out_unless_named():
+    frame = frame_of(ORIGIN)
+    vehicles = {250: _mother_at(frame, 1500.0, 0.0)}
+    for sid in (1, 2, 3):
+        vehicles[sid] = _uav_at(frame, sid, 20_000.0 + 3000.0 * sid, 3000.0)
+    recovered = {2: "capture reported", 3: "disarmed"}
+    request = LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN)
+    live = build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0, recovered)
+    assert [uav.id for uav in live.scenario.uavs] == [1]
+    assert "already recovered: UAV 2 (capture reported), UAV 3 (disarmed)" in live.scenario.description
+    # Named, a UAV is planned as asked: one relaunched after its capture.
+    named = LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN, uav_ids=[1, 2])
+    live = build_live_scenario(named, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0, recovered)
+    assert [uav.id for uav in live.scenario.uavs] == [1, 2]
+    assert "UAV 2" not in live.scenario.description and "UAV 3 (disarmed)" in live.scenario.description
+
+
+def test_a_swarm_all_recovered_is_409_saying_so():
+    vehicles = {1: view(1, armed=False), 250: view(250, role=ROLE_MOTHER)}
+    with pytest.raises(LiveStateError, match=r"every UAV heard is already recovered \(UAV 1 \(disarmed\)\)"):
+        build_live_scenario(
+            LivePlanRequest(source="live"), vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0, {1: "disarmed"}
+        )
