@@ -19,6 +19,7 @@ import argparse
 import json
 import os
 import socket
+import statistics
 import subprocess
 import sys
 import time
@@ -246,6 +247,9 @@ def run(args: argparse.Namespace) -> int:
                 "planned_time_s": uav["planned_time_s"],
                 "captured": uav["captured"],
                 "capture_time_s": uav["capture_time_s"],
+                "error_at_planned_instant_m": uav["error_at_planned_instant_m"],
+                "along_track_error_m": uav["along_track_error_m"],
+                "cross_track_error_m": uav["cross_track_error_m"],
                 "miss_distance_m": uav["miss_distance_m"],
                 "lateral_offset_m": uav["lateral_offset_m"],
                 "time_error_s": uav["time_error_s"],
@@ -262,29 +266,37 @@ def run(args: argparse.Namespace) -> int:
         "captured": sum(u["captured"] for u in report_uavs),
         "simulator_captures": len(captures),
         "wall_time_s": round(time.monotonic() - started, 1),
+        **_error_summary(report_uavs),
         "uavs": report_uavs,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
 
     print()
-    print("                                    service (from telemetry)            simulator's log")
+    print("                                  at the planned instant (m)      service, at capture     simulator's log")
     print(
-        f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'miss (m)':>9} {'lateral (m)':>12}"
-        f" {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}"
+        f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'error':>7} {'along':>7} {'across':>7}"
+        f" {'miss (m)':>9} {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}"
     )
     for uav in report_uavs:
         planned_text = "yes" if uav["planned_recovered"] else "no"
         captured_text = "yes" if uav["captured"] else "no"
         print(
             f"{uav['id']:>4} {planned_text:>8} {captured_text:>9} "
-            f"{fmt(uav['planned_time_s']):>14} {fmt(uav['miss_distance_m']):>9} {fmt(uav['lateral_offset_m']):>12}"
-            f" {fmt(uav['time_error_s'], 2):>13}"
+            f"{fmt(uav['planned_time_s']):>14} {fmt(uav['error_at_planned_instant_m']):>7}"
+            f" {fmt(uav['along_track_error_m']):>7} {fmt(uav['cross_track_error_m']):>7}"
+            f" {fmt(uav['miss_distance_m']):>9} {fmt(uav['time_error_s'], 2):>13}"
             f" {fmt(uav['sim_capture_distance_m']):>9} {fmt(uav['sim_time_error_s'], 2):>13}"
         )
     print(
-        "(captures happen when the mother, closing at 50 m/s, is within the 100 m capture radius: about 2 s "
-        "before the planned meeting)"
+        "(the error at the planned instant is the UAV, from telemetry, against its planned meeting point beside the "
+        "mother, along and across her heading; captures happen when the mother, closing at 50 m/s, is within the "
+        "100 m capture radius, about 2 s before that instant)"
     )
+    if report["error_at_planned_instant_median_m"] is not None:
+        print(
+            f"error at the planned instant: median {report['error_at_planned_instant_median_m']:.1f} m, "
+            f"worst {report['error_at_planned_instant_worst_m']:.1f} m"
+        )
     print(
         f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
         f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json)"
@@ -293,6 +305,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"NOT captured: UAVs {missed}", file=sys.stderr)
         return 1
     return 0
+
+
+def _error_summary(report_uavs: list[dict]) -> dict[str, float | None]:
+    """Median and worst error at the planned instant over the UAVs that have one."""
+    errors = [u["error_at_planned_instant_m"] for u in report_uavs if u["error_at_planned_instant_m"] is not None]
+    return {
+        "error_at_planned_instant_median_m": round(statistics.median(errors), 2) if errors else None,
+        "error_at_planned_instant_worst_m": round(max(errors), 2) if errors else None,
+    }
 
 
 def main() -> int:

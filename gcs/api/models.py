@@ -228,6 +228,17 @@ class UavExecution(StrictModel):
     recovery_point_error_m: float | None = Field(
         description="distance from the planned recovery point to the mother at the capture time"
     )
+    along_track_error_m: float | None = Field(
+        default=None,
+        description="at the planned instant, the UAV's position against its planned meeting point along the "
+        "mother's heading (positive: ahead of it)",
+    )
+    cross_track_error_m: float | None = Field(
+        default=None, description="the same, across the mother's heading (positive: to her right)"
+    )
+    error_at_planned_instant_m: float | None = Field(
+        default=None, description="the distance between the UAV and its planned meeting point at the planned instant"
+    )
     status: ExecutionStatus
 
 

@@ -10,6 +10,10 @@ Definitions (all times vehicle UTC, reported in seconds from the plan's epoch):
   well its path lined it up behind her. Captures happen as she closes to the capture radius, so the miss
   distance is about that radius by construction; the lateral offset measures the aim.
 - recovery_point_error_m: where the mother was at the capture time against the planned recovery point.
+- error_at_planned_instant_m, along_track_error_m, cross_track_error_m: where the UAV was at the planned
+  recovery instant against its planned meeting point, split along and across the mother's heading there.
+  The UAV's airborne track is interpolated at that instant; a UAV captured just before it (the mother enters
+  the capture radius about 2 s early) is carried on its last airborne velocity, at most _EXTRAPOLATE_MAX_S.
 A planned UAV not captured by 120 s after its planned time is `missed`.
 """
 
@@ -17,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -44,6 +49,8 @@ MISSED_AFTER_S = 120.0
 # Samples before the capture over which the miss distance is looked for.
 _MISS_WINDOW_S = 60.0
 _AIRBORNE_MIN_SPEED_M_S = 1.0
+# The longest a track is carried on past its last airborne sample to reach the planned instant.
+_EXTRAPOLATE_MAX_S = 10.0
 
 # A vehicle's track in the local plane, one entry per sample: (utc_s, east_m, north_m, and ground_speed_m_s for a
 # UAV or heading_deg for the mother).
@@ -77,6 +84,50 @@ def _lateral_offset_m(rel_east: float, rel_north: float, mother_heading_deg: flo
     heading = math.radians(mother_heading_deg)
     along_east, along_north = math.sin(heading), math.cos(heading)
     return abs(rel_east * along_north - rel_north * along_east)
+
+
+@dataclass(frozen=True)
+class PlannedInstantError:
+    """The UAV at its planned recovery instant against its planned meeting point (metres)."""
+
+    along_track_m: float  # along the mother's heading, positive ahead of the point
+    cross_track_m: float  # across it, positive to her right
+    distance_m: float
+
+
+def planned_instant_error(
+    track: _Track,
+    until_utc_s: float | None,
+    planned_utc_s: float,
+    point_east_m: float,
+    point_north_m: float,
+    mother_heading_deg: float,
+) -> PlannedInstantError | None:
+    """The error at the planned instant from the UAV's airborne samples (up to until_utc_s, its capture); None
+    when the track does not reach the instant, or stops more than _EXTRAPOLATE_MAX_S before it."""
+    times, east, north, speed = track
+    keep = speed > _AIRBORNE_MIN_SPEED_M_S
+    if until_utc_s is not None:
+        keep &= times <= until_utc_s
+    t, e, n = times[keep], east[keep], north[keep]
+    if len(t) < 2 or planned_utc_s < t[0] or planned_utc_s > t[-1] + _EXTRAPOLATE_MAX_S:
+        return None
+    if planned_utc_s <= t[-1]:
+        at_east, at_north = float(np.interp(planned_utc_s, t, e)), float(np.interp(planned_utc_s, t, n))
+    else:
+        step_s = t[-1] - t[-2]
+        if step_s <= 0:
+            return None
+        ahead_s = planned_utc_s - t[-1]
+        at_east = float(e[-1] + (e[-1] - e[-2]) / step_s * ahead_s)
+        at_north = float(n[-1] + (n[-1] - n[-2]) / step_s * ahead_s)
+    heading = math.radians(mother_heading_deg)
+    along_east, along_north = math.sin(heading), math.cos(heading)
+    d_east, d_north = at_east - point_east_m, at_north - point_north_m
+    along = d_east * along_east + d_north * along_north
+    # Compass headings turn clockwise, so (cos, -sin) of the heading points to the right of the track.
+    cross = d_east * along_north - d_north * along_east
+    return PlannedInstantError(along_track_m=along, cross_track_m=cross, distance_m=math.hypot(d_east, d_north))
 
 
 def _relative_track(
@@ -162,6 +213,19 @@ def _uav_execution(
                 float(np.interp(capture_utc, tm, em)) - entry.recovery_pose.east_m,
                 float(np.interp(capture_utc, tm, nm)) - entry.recovery_pose.north_m,
             )
+    instant: PlannedInstantError | None = None
+    tm, heading = mother[0], mother[3]
+    if planned_time is not None and entry.recovery_pose is not None and len(tm):
+        planned_utc = epoch + planned_time
+        mother_heading = float(heading[int(np.argmin(np.abs(tm - planned_utc)))])
+        instant = planned_instant_error(
+            (tu, eu, nu, speed),
+            capture_utc,
+            planned_utc,
+            entry.recovery_pose.east_m,
+            entry.recovery_pose.north_m,
+            mother_heading,
+        )
     status: ExecutionStatus
     if capture is not None:
         status = "captured"
@@ -183,6 +247,9 @@ def _uav_execution(
         lateral_offset_m=lateral,
         closest_approach_m=closest,
         recovery_point_error_m=point_error,
+        along_track_error_m=instant.along_track_m if instant else None,
+        cross_track_error_m=instant.cross_track_m if instant else None,
+        error_at_planned_instant_m=instant.distance_m if instant else None,
         status=status,
     )
 

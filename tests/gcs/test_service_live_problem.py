@@ -10,7 +10,7 @@ import pytest
 
 from gcs.api.models import LivePlanRequest
 from gcs.schemas import OriginModel
-from gcs.services.execution import _lateral_offset_m, _segment_minimum
+from gcs.services.execution import _lateral_offset_m, _segment_minimum, planned_instant_error
 from gcs.services.live_problem import (
     LiveStateError,
     RouteTrackingError,
@@ -199,3 +199,31 @@ def test_a_swarm_all_recovered_is_409_saying_so():
         build_live_scenario(
             LivePlanRequest(source="live"), vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0, {1: "disarmed"}
         )
+
+
+def _eastward_track(until_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A UAV flying east at 100 m/s along north = 0, sampled every second from t = 0."""
+    times = np.arange(0.0, until_s + 0.5, 1.0)
+    return times, 100.0 * times, np.zeros_like(times), np.full_like(times, 100.0)
+
+
+def test_the_error_at_the_planned_instant_splits_along_and_across_the_mothers_heading():
+    # At t = 10 s the UAV is at (1000, 0); the planned point is 5 m ahead and 3 m north of it. The mother
+    # flies east, so north is to her left: the UAV is 5 m behind (along -5) and 3 m to her right (+3).
+    error = planned_instant_error(_eastward_track(20.0), None, 10.0, 1005.0, 3.0, 90.0)
+    assert error is not None
+    assert (error.along_track_m, error.cross_track_m) == pytest.approx((-5.0, 3.0))
+    assert error.distance_m == pytest.approx(math.hypot(5.0, 3.0))
+    # Heading north instead, the same offsets turn: east of the track is her right.
+    error = planned_instant_error(_eastward_track(20.0), None, 10.0, 1000.0, -4.0, 0.0)
+    assert (error.along_track_m, error.cross_track_m) == pytest.approx((4.0, 0.0))
+
+
+def test_a_capture_just_before_the_planned_instant_carries_the_last_velocity_on():
+    # Captured at 8 s (the samples after it ride on the mother and are ignored): carried on to 10 s.
+    track = _eastward_track(20.0)
+    error = planned_instant_error(track, 8.0, 10.0, 1000.0, 0.0, 90.0)
+    assert error is not None and error.distance_m == pytest.approx(0.0, abs=1e-9)
+    # More than 10 s short of the instant, or an instant before the track: no figure rather than a guess.
+    assert planned_instant_error(track, 8.0, 19.0, 1900.0, 0.0, 90.0) is None
+    assert planned_instant_error(track, None, -1.0, 0.0, 0.0, 90.0) is None
