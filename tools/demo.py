@@ -147,6 +147,9 @@ def _simulator_view(
 def run(args: argparse.Namespace) -> int:
     out = FilePath(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    # A fresh database each run: the simulator's clock starts anew, and a kept one would mix two flights.
+    for stale in out.glob("recovery.sqlite3*"):
+        stale.unlink()
     scenario = load_scenario(SCENARIO)
     start_utc_s = round(time.time())  # the simulator's SYSTEM_TIME at its time 0, to compare its log with the plan
     config = SimConfig(

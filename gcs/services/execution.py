@@ -45,12 +45,36 @@ class TrackSource(Protocol):
     def vehicle_now_utc_s(self, system_id: int) -> float | None: ...
 
 
+class _ThisFlight:
+    """A TrackSource without what is stamped after the vehicles' clock now (_FUTURE_SLACK_S)."""
+
+    def __init__(self, source: TrackSource, now_utc_s: float | None):
+        self._source = source
+        self._until_utc_s = None if now_utc_s is None else now_utc_s + _FUTURE_SLACK_S
+
+    def track(self, system_id: int, since_utc_s: float = -math.inf) -> list[TrackSample]:
+        samples = self._source.track(system_id, since_utc_s)
+        until = self._until_utc_s
+        return samples if until is None else [s for s in samples if s.utc_s <= until]
+
+    def captures(self) -> list[CaptureReport]:
+        until = self._until_utc_s
+        reports = self._source.captures()
+        return reports if until is None else [c for c in reports if c.utc_s <= until]
+
+    def vehicle_now_utc_s(self, system_id: int) -> float | None:
+        return self._source.vehicle_now_utc_s(system_id)
+
+
 MISSED_AFTER_S = 120.0
 # Samples before the capture over which the miss distance is looked for.
 _MISS_WINDOW_S = 60.0
 _AIRBORNE_MIN_SPEED_M_S = 1.0
 # The longest a track is carried on past its last airborne sample to reach the planned instant.
 _EXTRAPOLATE_MAX_S = 10.0
+# Samples and capture reports stamped later than the vehicles' clock now (plus this) come from another run of
+# that clock (a simulator restarted, faster than real time, into a kept database): they are not this flight's.
+_FUTURE_SLACK_S = 5.0
 
 # A vehicle's track in the local plane, one entry per sample: (utc_s, east_m, north_m, and ground_speed_m_s for a
 # UAV or heading_deg for the mother).
@@ -115,12 +139,10 @@ def planned_instant_error(
     if planned_utc_s <= t[-1]:
         at_east, at_north = float(np.interp(planned_utc_s, t, e)), float(np.interp(planned_utc_s, t, n))
     else:
-        step_s = t[-1] - t[-2]
-        if step_s <= 0:
+        carried = _carried_on(t, e, n, planned_utc_s - t[-1])
+        if carried is None:
             return None
-        ahead_s = planned_utc_s - t[-1]
-        at_east = float(e[-1] + (e[-1] - e[-2]) / step_s * ahead_s)
-        at_north = float(n[-1] + (n[-1] - n[-2]) / step_s * ahead_s)
+        at_east, at_north = carried
     heading = math.radians(mother_heading_deg)
     along_east, along_north = math.sin(heading), math.cos(heading)
     d_east, d_north = at_east - point_east_m, at_north - point_north_m
@@ -128,6 +150,36 @@ def planned_instant_error(
     # Compass headings turn clockwise, so (cos, -sin) of the heading points to the right of the track.
     cross = d_east * along_north - d_north * along_east
     return PlannedInstantError(along_track_m=along, cross_track_m=cross, distance_m=math.hypot(d_east, d_north))
+
+
+def _carried_on(t: np.ndarray, e: np.ndarray, n: np.ndarray, ahead_s: float) -> tuple[float, float] | None:
+    """The last sample carried on ahead_s at its speed and turn rate (from the last three samples, else two):
+    a final approach is an arc of the turn radius, and a straight extrapolation of one would miss it by
+    v^2 t^2 / 2R, 15 m after 2.5 s at 100 m/s and 2 km."""
+    step_s = t[-1] - t[-2]
+    if step_s <= 0:
+        return None
+    d_east, d_north = e[-1] - e[-2], n[-1] - n[-2]
+    speed_m_s = math.hypot(d_east, d_north) / step_s
+    course_rad = math.atan2(d_east, d_north)  # compass: clockwise from north
+    turn_rate_rad_s = 0.0
+    if len(t) >= 3 and t[-2] > t[-3]:
+        before_rad = math.atan2(e[-2] - e[-3], n[-2] - n[-3])
+        change_rad = (course_rad - before_rad + math.pi) % (2.0 * math.pi) - math.pi
+        turn_rate_rad_s = change_rad / (0.5 * (t[-1] - t[-3]))
+    # The chord between the last two samples points along the course half a step back: start from there.
+    course_rad += turn_rate_rad_s * 0.5 * step_s
+    if abs(turn_rate_rad_s) < 1e-9:
+        return (
+            float(e[-1] + speed_m_s * math.sin(course_rad) * ahead_s),
+            float(n[-1] + speed_m_s * math.cos(course_rad) * ahead_s),
+        )
+    radius_m = speed_m_s / turn_rate_rad_s
+    end_rad = course_rad + turn_rate_rad_s * ahead_s
+    return (
+        float(e[-1] + radius_m * (math.cos(course_rad) - math.cos(end_rad))),
+        float(n[-1] + radius_m * (math.sin(end_rad) - math.sin(course_rad))),
+    )
 
 
 def _relative_track(
@@ -286,14 +338,14 @@ def execution_report(record: PlanRecord, recorder: TrackSource, mother_system_id
     frame = frame_of(plan.origin)
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
     mother_id = plan.mother.system_id or mother_system_id
-    mother_samples = recorder.track(mother_id, since)
-    mother: _Track = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
     now_utc = recorder.vehicle_now_utc_s(mother_id)
     now_s = None if now_utc is None else now_utc - record.epoch_utc_s
-    captures = recorder.captures()
+    flight = _ThisFlight(recorder, now_utc)
+    mother_samples = flight.track(mother_id, since)
+    mother: _Track = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
+    captures = flight.captures()
     uavs = [
-        _uav_execution(record, record.epoch_utc_s, entry, frame, recorder, captures, mother, now_s)
-        for entry in plan.uavs
+        _uav_execution(record, record.epoch_utc_s, entry, frame, flight, captures, mother, now_s) for entry in plan.uavs
     ]
     return ExecutionOut(
         plan_id=record.id,

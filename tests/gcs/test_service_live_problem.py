@@ -227,3 +227,46 @@ def test_a_capture_just_before_the_planned_instant_carries_the_last_velocity_on(
     # More than 10 s short of the instant, or an instant before the track: no figure rather than a guess.
     assert planned_instant_error(track, 8.0, 19.0, 1900.0, 0.0, 90.0) is None
     assert planned_instant_error(track, None, -1.0, 0.0, 0.0, 90.0) is None
+
+
+def test_a_final_approach_on_an_arc_is_carried_on_along_the_arc():
+    # A left turn of radius 2 km at 100 m/s around (0, 0), starting due north of it heading west (compass 270):
+    # captured at 8 s, the planned instant 10.5 s later is on the same circle, where a straight line misses by
+    # v^2 t^2 / 2R = 5 * 2.5^2 = 15.6 m.
+    radius_m, speed_m_s = 2000.0, 100.0
+    times = np.arange(0.0, 20.5, 1.0)
+    angle = math.pi / 2 + speed_m_s / radius_m * times  # math angle of the position, counter-clockwise
+    track = (times, radius_m * np.cos(angle), radius_m * np.sin(angle), np.full_like(times, speed_m_s))
+    planned_s = 10.5
+    point_angle = math.pi / 2 + speed_m_s / radius_m * planned_s
+    point = (radius_m * math.cos(point_angle), radius_m * math.sin(point_angle))
+    error = planned_instant_error(track, 8.0, planned_s, point[0], point[1], 270.0)
+    assert error is not None and error.distance_m < 0.05
+
+
+def test_reports_from_after_the_vehicles_clock_now_are_another_flights():
+    # A simulator restarted faster than real time into a kept database: the kept capture and samples are
+    # stamped later than the clock now, so they are not this flight's.
+    from gcs.services.execution import _ThisFlight
+    from gcs.services.fleet_link import CaptureReport, TrackSample
+
+    class Kept:
+        def track(self, system_id, since_utc_s=-math.inf):
+            return [
+                TrackSample(utc_s=t, lat_deg=45.0, lon_deg=7.0, heading_deg=0.0, ground_speed_m_s=100.0)
+                for t in (990.0, 1000.0, 1004.0, 2000.0)
+            ]
+
+        def captures(self):
+            return [
+                CaptureReport(system_id=7, utc_s=1003.0, text="captured"),
+                CaptureReport(system_id=7, utc_s=1800.0, text="captured"),
+            ]
+
+        def vehicle_now_utc_s(self, system_id):
+            return 1000.0
+
+    flight = _ThisFlight(Kept(), now_utc_s=1000.0)
+    assert [s.utc_s for s in flight.track(7)] == [990.0, 1000.0, 1004.0]
+    assert [c.utc_s for c in flight.captures()] == [1003.0]
+    assert [c.utc_s for c in _ThisFlight(Kept(), now_utc_s=None).captures()] == [1003.0, 1800.0]
