@@ -23,6 +23,7 @@ from gcs.schemas import (
     UavId,
     UavParametersModel,
 )
+from gcs.services.monitor import MonitorState
 from links.mission_encoding import MissionProfile
 from links.mission_upload import UploadStep
 
@@ -240,6 +241,21 @@ class UavExecution(StrictModel):
         default=None, description="the distance between the UAV and its planned meeting point at the planned instant"
     )
     status: ExecutionStatus
+    state: MonitorState | None = Field(
+        default=None,
+        description="the execution monitor's state of a planned UAV: on_track, deviating (beyond "
+        "RECOVERY_MONITOR_DEVIATING_*), off_plan (not in AUTO, or beyond RECOVERY_MONITOR_OFF_PLAN_*), lost "
+        "(telemetry stale), captured or missed",
+    )
+    mode: str | None = Field(default=None, description="the flight mode the vehicle reports now")
+    along_track_time_error_s: float | None = Field(
+        default=None,
+        description="now: the UAV's position projected on its planned path against where the plan puts it, as a "
+        "time (positive: ahead of schedule)",
+    )
+    cross_track_now_m: float | None = Field(
+        default=None, description="now: the distance from the planned path (positive: to its right)"
+    )
 
 
 class ExecutionOut(StrictModel):

@@ -56,6 +56,7 @@ from typing import Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from gcs.services.monitor import MonitorThresholds
 from planner.limits import PlannerLimits
 
 _DEFAULT_LIMITS = PlannerLimits()
@@ -95,6 +96,12 @@ class Settings(BaseSettings):
     # Longer than staleness and than links' 5 s address takeover: a vehicle unheard this long is forgotten.
     vehicle_expiry_s: float = Field(default=30.0, gt=5.0)
     lead_time_s: float = Field(default=30.0, gt=0)
+    # The execution monitor (gcs.services.monitor): a UAV further off its planned path than these, along track
+    # (as a time) or across it, is deviating, and beyond the off-plan ones off_plan.
+    monitor_deviating_time_s: float = Field(default=5.0, gt=0)
+    monitor_deviating_cross_track_m: float = Field(default=100.0, gt=0)
+    monitor_off_plan_time_s: float = Field(default=30.0, gt=0)
+    monitor_off_plan_cross_track_m: float = Field(default=500.0, gt=0)
     origin_lat_deg: float = Field(default=0.0, ge=-89, le=89)
     origin_lon_deg: float = Field(default=0.0, ge=-180, le=180)
     origin_alt_m: float = 0.0
@@ -152,6 +159,15 @@ class Settings(BaseSettings):
         if outside:
             raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
         return text
+
+    @property
+    def monitor_thresholds(self) -> MonitorThresholds:
+        return MonitorThresholds(
+            deviating_time_s=self.monitor_deviating_time_s,
+            deviating_cross_track_m=self.monitor_deviating_cross_track_m,
+            off_plan_time_s=max(self.monitor_off_plan_time_s, self.monitor_deviating_time_s),
+            off_plan_cross_track_m=max(self.monitor_off_plan_cross_track_m, self.monitor_deviating_cross_track_m),
+        )
 
     @property
     def planner_limits(self) -> PlannerLimits:

@@ -20,17 +20,19 @@ A planned UAV not captured by 120 s after its planned time is `missed`.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from gcs.api.models import ExecutionOut, ExecutionStatus, PlanRecord, UavExecution
+from gcs.convert import path_from_model
 from gcs.schemas import UavPlanModel
-from gcs.services.fleet_link import CaptureReport, TrackSample
+from gcs.services.fleet_link import CaptureReport, TrackSample, VehicleView
 from gcs.services.live_problem import frame_of
 from gcs.services.missions import system_id_of
+from gcs.services.monitor import MonitorState, MonitorThresholds, PathDeviation, monitor_state, path_deviation
 from links.geodesy import LocalFrame
 
 
@@ -207,8 +209,11 @@ def _uav_execution(
     captures: list[CaptureReport],
     mother: _Track,
     now_s: float | None,
+    view: VehicleView | None,
+    thresholds: MonitorThresholds,
 ) -> UavExecution:
-    """epoch is the record's epoch_utc_s, known for this report."""
+    """epoch is the record's epoch_utc_s, known for this report; view is the vehicle's live state (None: not
+    heard now, or a report without live state)."""
     sid = system_id_of(entry)
     planned_time = entry.recovery_time_s if entry.recovered else None
     since = epoch - (record.lead_time_s or 0.0)
@@ -228,6 +233,7 @@ def _uav_execution(
             closest_approach_m=None,
             recovery_point_error_m=None,
             status="no telemetry",
+            state=("captured" if capture is not None else "lost") if entry.recovered else None,
         )
     tu, eu, nu = _local_track(frame, samples)
     speed = np.array([s.ground_speed_m_s for s in samples])
@@ -279,14 +285,36 @@ def _uav_execution(
             mother_heading,
         )
     status: ExecutionStatus
+    missed = (
+        capture is None and now_s is not None and planned_time is not None and now_s > planned_time + MISSED_AFTER_S
+    )
     if capture is not None:
         status = "captured"
     elif not entry.recovered:
         status = "not planned"
-    elif now_s is not None and planned_time is not None and now_s > planned_time + MISSED_AFTER_S:
+    elif missed:
         status = "missed"
     else:
         status = "pending"
+    deviation: PathDeviation | None = None
+    state: MonitorState | None = None
+    if entry.recovered:
+        if capture is None and entry.path is not None and speed[-1] > _AIRBORNE_MIN_SPEED_M_S:
+            deviation = path_deviation(
+                path_from_model(entry.path),
+                record.plan.uav.speed_m_s,
+                float(tu[-1]) - epoch,
+                float(eu[-1]),
+                float(nu[-1]),
+            )
+        state = monitor_state(
+            captured=capture is not None,
+            missed=missed,
+            stale=view is None or view.stale,
+            mode=view.mode if view is not None else None,
+            deviation=deviation,
+            thresholds=thresholds,
+        )
     return UavExecution(
         id=entry.id,
         system_id=sid,
@@ -303,10 +331,25 @@ def _uav_execution(
         cross_track_error_m=instant.cross_track_m if instant else None,
         error_at_planned_instant_m=instant.distance_m if instant else None,
         status=status,
+        state=state,
+        mode=view.mode if view is not None else None,
+        along_track_time_error_s=deviation.along_track_time_s if deviation else None,
+        cross_track_now_m=deviation.cross_track_m if deviation else None,
     )
 
 
-def execution_report(record: PlanRecord, recorder: TrackSource, mother_system_id: int) -> ExecutionOut:
+def execution_report(
+    record: PlanRecord,
+    recorder: TrackSource,
+    mother_system_id: int,
+    vehicles: Mapping[int, VehicleView] | None = None,
+    thresholds: MonitorThresholds | None = None,
+) -> ExecutionOut:
+    """How the plan is being flown, per UAV (module docstring); with `vehicles` (the live states), each planned
+    UAV's monitor state too (gcs.services.monitor). Without them (a report from the archive alone) a UAV not
+    captured is `lost`."""
+    thresholds = thresholds or MonitorThresholds()
+    vehicles = vehicles or {}
     plan = record.plan
     if record.epoch_utc_s is None:
         # An explicit scenario has no vehicle-time epoch, so telemetry cannot be set against it.
@@ -345,7 +388,19 @@ def execution_report(record: PlanRecord, recorder: TrackSource, mother_system_id
     mother: _Track = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
     captures = flight.captures()
     uavs = [
-        _uav_execution(record, record.epoch_utc_s, entry, frame, flight, captures, mother, now_s) for entry in plan.uavs
+        _uav_execution(
+            record,
+            record.epoch_utc_s,
+            entry,
+            frame,
+            flight,
+            captures,
+            mother,
+            now_s,
+            vehicles.get(system_id_of(entry)),
+            thresholds,
+        )
+        for entry in plan.uavs
     ]
     return ExecutionOut(
         plan_id=record.id,

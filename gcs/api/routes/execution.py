@@ -17,4 +17,12 @@ router = APIRouter(prefix="/plans", tags=["execution"])
 async def plan_execution(services: ServicesDep, plan_id: str) -> ExecutionOut:
     record = await services.plans.get(plan_id)
     # The tracks come from the telemetry archive, so a report still has them after a restart.
-    return await anyio.to_thread.run_sync(execution_report, record, services.tracks, services.settings.mother_system_id)
+    settings = services.settings
+    return await anyio.to_thread.run_sync(
+        execution_report,
+        record,
+        services.tracks,
+        settings.mother_system_id,
+        services.link.vehicles(),
+        settings.monitor_thresholds,
+    )
