@@ -116,8 +116,12 @@ def test_live_plan_upload_fly_capture(tmp_path):
             )
             time.sleep(0.5)  # the capture reports crossing the link
             aboard = captured_ids()
-            replan = client.post("/plans", json={"source": "live", "lead_time_s": 30})
+            replan = client.post(
+                "/plans",
+                json={"source": "live", "lead_time_s": 30, "replaces": record["id"], "reason": "three aboard"},
+            )
             assert replan.status_code == 201, replan.text
+            assert (replan.json()["replaces"], replan.json()["reason"]) == (record["id"], "three aboard")
             replanned_ids = {u["id"] for u in replan.json()["scenario"]["uavs"]}
             assert replanned_ids and not replanned_ids & aboard, (replanned_ids, aboard)
             description = replan.json()["scenario"]["description"]

@@ -78,6 +78,12 @@ class LivePlanRequest(StrictModel):
     )
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
     solver: SolverModel = Field(default_factory=SolverModel)
+    replaces: Annotated[str, Field(min_length=1, max_length=64)] | None = Field(
+        default=None, description="the id of the plan this one replaces (404 if there is none); kept in the record"
+    )
+    reason: Annotated[str, Field(max_length=500)] | None = Field(
+        default=None, description="why this plan was made (a replan's trigger, say); kept in the record"
+    )
 
 
 class UploadRequest(StrictModel):
@@ -118,6 +124,8 @@ class PlanRecord(StrictModel):
     created_utc_s: float
     epoch_utc_s: float | None = Field(description="vehicle UTC of the plan's time 0 (live plans); null otherwise")
     lead_time_s: float | None = None
+    replaces: str | None = Field(default=None, description="the plan this one replaces")
+    reason: str | None = Field(default=None, description="why it was made")
     scenario: ScenarioModel
     plan: PlanModel
 

@@ -93,6 +93,8 @@ class PlanService:
         plan: PlanModel,
         epoch_utc_s: float | None,
         lead_time_s: float | None,
+        replaces: str | None = None,
+        reason: str | None = None,
     ) -> PlanRecord:
         record = PlanRecord(
             id=uuid.uuid4().hex[:12],
@@ -100,6 +102,8 @@ class PlanService:
             created_utc_s=time.time(),
             epoch_utc_s=epoch_utc_s,
             lead_time_s=lead_time_s,
+            replaces=replaces,
+            reason=reason,
             scenario=scenario,
             plan=plan,
         )
@@ -130,6 +134,8 @@ class PlanService:
     async def create_live(self, request: LivePlanRequest) -> PlanRecord:
         settings = self._settings
         self._check_solver(request.solver)
+        if request.replaces is not None:
+            await self.get(request.replaces)  # PlanNotFoundError (404) for a plan that does not exist
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
@@ -156,7 +162,9 @@ class PlanService:
             # the fields are named as in a scenario.
             raise PlanningError("the live state is not a plannable scenario", tuple(validation_issues(error))) from None
         plan = await self._planning.plan(live.scenario)
-        return await self._save("live", live.scenario, plan, live.epoch_utc_s, live.lead_time_s)
+        return await self._save(
+            "live", live.scenario, plan, live.epoch_utc_s, live.lead_time_s, request.replaces, request.reason
+        )
 
     async def get(self, plan_id: str) -> PlanRecord:
         document = await anyio.to_thread.run_sync(self._store.plan, plan_id)
