@@ -14,6 +14,7 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from gcs.core.config import Settings
+from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
@@ -35,6 +36,7 @@ class Services:
     uploads: UploadService
     missions: MissionBuilder
     tracks: TrackArchive
+    events: EventLog
 
 
 def get_services(request: Request) -> Services:

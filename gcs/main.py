@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Any
 
 from fastapi import Depends, FastAPI, Request, status
@@ -30,11 +30,14 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from gcs import package_version
 from gcs.api.errors import error_responses
 from gcs.api.middleware import BearerToken, BodyLimit, ErrorBoundary
+from gcs.api.models import PlanRecord
+from gcs.api.routes import events as events_route
 from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.errors import ServiceError, error_kind
 from gcs.scenario_io import FieldIssue, validation_issues
+from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
@@ -42,6 +45,7 @@ from gcs.services.planning import PlanningService
 from gcs.services.plans import PlanService
 from gcs.services.track_archive import TrackArchive
 from gcs.services.uploads import UploadService
+from gcs.services.watcher import ExecutionWatcher
 from gcs.store import Store
 from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError
@@ -187,6 +191,25 @@ def _reject_unknown_query(request: Request) -> None:
         )
 
 
+def _active_plan(store: Store, uploads: UploadService) -> Callable[[], PlanRecord | None]:
+    """The record of the plan last started on its UAVs, for the execution watcher (read once per plan)."""
+    cached: dict[str, PlanRecord] = {}
+
+    def active() -> PlanRecord | None:
+        plan_id = uploads.active_plan_id
+        if plan_id is None:
+            return None
+        if plan_id not in cached:
+            document = store.plan(plan_id)
+            if document is None:
+                return None
+            cached.clear()
+            cached[plan_id] = PlanRecord.model_validate(document)
+        return cached[plan_id]
+
+    return active
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The service's FastAPI app, assembled from its settings; nothing opens until uvicorn starts it.
 
@@ -220,6 +243,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         async with contextlib.AsyncExitStack() as opened:
             store = Store(settings.database_path, timeout_s=settings.database_timeout_s)
             opened.callback(store.close)
+            events = EventLog(store)
             planning = PlanningService(
                 settings.planning_executor,
                 settings.planning_workers,
@@ -238,19 +262,30 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             missions = MissionBuilder(settings.max_mission_items, settings.mission_build_timeout_s)
             opened.callback(missions.close)
             uploads_service = UploadService(
-                link, store, settings.mission_altitude_m, settings.upload_shutdown_timeout_s, missions
+                link, store, settings.mission_altitude_m, settings.upload_shutdown_timeout_s, missions, events
             )
             uploads_service.recover_interrupted()
             opened.push_async_callback(uploads_service.close)
+            watcher = ExecutionWatcher(
+                events,
+                link.vehicles,
+                tracks,
+                _active_plan(store, uploads_service),
+                settings.mother_system_id,
+                settings.monitor_thresholds,
+            )
+            opened.callback(watcher.close)
+            watcher.start()
             app.state.services = Services(
                 settings,
                 store,
                 link,
                 routes,
-                PlanService(settings, store, planning, link, routes),
+                PlanService(settings, store, planning, link, routes, events),
                 uploads_service,
                 missions,
                 tracks,
+                events,
             )
             log.info(
                 "service ready: MAVLink %s, database %s", settings.mavlink_url_list or "off", settings.database_path
@@ -267,7 +302,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     _install_error_handlers(app)
     app.include_router(health.router, responses=error_responses(413, 422, 500))
-    for router in (vehicles.router, mother.router, plans.router, uploads.router, execution.router):
+    for router in (vehicles.router, mother.router, plans.router, uploads.router, execution.router, events_route.router):
         app.include_router(router, dependencies=[Authorized], responses=error_responses(401, 413, 422, 500))
     # Added innermost first: ErrorBoundary ends up outermost, then BodyLimit, then BearerToken.
     api_token = settings.api_token.get_secret_value() if settings.api_token is not None else None

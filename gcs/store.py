@@ -26,7 +26,7 @@ from typing import TypeVar
 from gcs.errors import ServiceError
 from gcs.schemas import JsonObject
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 _TABLES = """
 CREATE TABLE IF NOT EXISTS plans (
@@ -53,6 +53,12 @@ CREATE TABLE IF NOT EXISTS captures (
     utc_s REAL NOT NULL,
     text TEXT NOT NULL,
     PRIMARY KEY (system_id, utc_s, text)
+);
+CREATE TABLE IF NOT EXISTS events (
+    id INTEGER PRIMARY KEY,
+    utc_s REAL NOT NULL,
+    kind TEXT NOT NULL,
+    document TEXT NOT NULL
 );
 """
 
@@ -281,6 +287,31 @@ class Store:
             "read capture reports",
             lambda db: db.execute("SELECT system_id, utc_s, text FROM captures ORDER BY utc_s").fetchall(),
         )
+
+    def save_event(self, utc_s: float, kind: str, document: JsonObject) -> int:
+        """Store an event; its id, increasing (the SSE stream's event id)."""
+
+        def insert(db: sqlite3.Connection) -> int:
+            cursor = db.execute(
+                "INSERT INTO events (utc_s, kind, document) VALUES (?, ?, ?)", (utc_s, kind, json.dumps(document))
+            )
+            return int(cursor.lastrowid or 0)
+
+        return self._run("store an event", insert)
+
+    def newest_event_id(self) -> int:
+        row = self._run("read events", lambda db: db.execute("SELECT MAX(id) FROM events").fetchone())
+        return int(row[0] or 0)
+
+    def events_after(self, after_id: int, limit: int) -> list[tuple[int, JsonObject]]:
+        """Up to `limit` stored events with an id above after_id, oldest first."""
+        rows = self._run(
+            "read events",
+            lambda db: db.execute(
+                "SELECT id, document FROM events WHERE id > ? ORDER BY id LIMIT ?", (after_id, limit)
+            ).fetchall(),
+        )
+        return [(int(event_id), json.loads(document)) for event_id, document in rows]
 
     def forget_telemetry_before(self, utc_s: float) -> None:
         def forget(db: sqlite3.Connection) -> None:

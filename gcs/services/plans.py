@@ -20,6 +20,7 @@ from gcs.core.config import Settings
 from gcs.errors import ServiceError
 from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel, SolverModel
+from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
 from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of, recovered_uav_reasons
 from gcs.services.mother_route import MotherRouteService
@@ -78,8 +79,15 @@ def default_origin(settings: Settings) -> OriginModel:
 
 class PlanService:
     def __init__(
-        self, settings: Settings, store: Store, planning: PlanningService, link: VehicleLink, routes: MotherRouteService
+        self,
+        settings: Settings,
+        store: Store,
+        planning: PlanningService,
+        link: VehicleLink,
+        routes: MotherRouteService,
+        events: EventLog | None = None,
     ):
+        self._events = events
         self._settings = settings
         self._store = store
         self._planning = planning
@@ -113,6 +121,18 @@ class PlanService:
             )
         except StoreError as error:
             raise PlanNotStoredError(record, error) from error
+        if self._events is not None:
+            self._events.publish(
+                "replan" if replaces is not None else "plan",
+                {
+                    "plan_id": record.id,
+                    "source": source,
+                    "replaces": replaces,
+                    "reason": reason,
+                    "recovered": plan.recovered,
+                    "uav_count": plan.uav_count,
+                },
+            )
         return record
 
     def _check_solver(self, scenario_solver: SolverModel) -> None:

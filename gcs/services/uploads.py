@@ -27,6 +27,7 @@ import anyio.to_thread
 
 from gcs.api.models import PlanRecord, UploadRecord, UploadRequest, VehicleUploadStatus
 from gcs.errors import ServiceError
+from gcs.services.events import EventLog
 from gcs.services.fleet_link import LinkUnavailableError, VehicleLink
 from gcs.services.missions import (
     BuiltMission,
@@ -91,9 +92,13 @@ class UploadService:
         default_altitude_m: float,
         shutdown_timeout_s: float = DEFAULT_SHUTDOWN_TIMEOUT_S,
         builder: MissionBuilder | None = None,
+        events: EventLog | None = None,
     ):
         self._link = link
         self._store = store
+        self._events = events
+        # The plan whose missions were last started on its UAVs: the one the execution monitor watches.
+        self._active_plan_id: str | None = None
         self._builder = builder or MissionBuilder()
         self._default_altitude_m = default_altitude_m
         self._shutdown_timeout_s = shutdown_timeout_s
@@ -265,10 +270,31 @@ class UploadService:
             final = self._final_record(record, results, finished_utc_s)
             await anyio.to_thread.run_sync(writer.finish)
             await self._persist(final)
+            if request.start and final.state in ("done", "partial"):
+                with self._lock:
+                    self._active_plan_id = record.id
+            if self._events is not None:
+                self._events.publish(
+                    "upload",
+                    {
+                        "plan_id": record.id,
+                        "state": final.state,
+                        "start": request.start,
+                        "uploaded_uavs": [v.uav_id for v in final.vehicles if v.ok],
+                        "failed_uavs": [v.uav_id for v in final.vehicles if not v.ok],
+                    },
+                )
             return final
         finally:
             self._release(record.id, missions)
             self._writers.pop(record.id, None)
+
+    @property
+    def active_plan_id(self) -> str | None:
+        """The plan last uploaded with start that reached its vehicles (done or partial), since the service
+        started."""
+        with self._lock:
+            return self._active_plan_id
 
     async def _persist(self, final: UploadRecord) -> None:
         try:

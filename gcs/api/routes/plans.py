@@ -57,7 +57,7 @@ _EXAMPLES = {
 }
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, responses=error_responses(409, 502, 503, 504))
+@router.post("", status_code=status.HTTP_201_CREATED, responses=error_responses(404, 409, 502, 503, 504))
 async def create_plan(
     services: ServicesDep, body: Annotated[PlanRequest, Body(openapi_examples=_EXAMPLES)]
 ) -> PlanRecord:

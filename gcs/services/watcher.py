@@ -1,0 +1,128 @@
+"""The execution watcher: a background thread that turns what the link hears into events (gcs.services.events).
+
+Once a period it compares the vehicles heard, the mother's mission and the active plan's execution report
+(gcs.services.execution, with the monitor's states) with what it saw before, and publishes the changes:
+vehicle_seen / vehicle_lost, mother_route_change, and for the active plan's UAVs capture, miss and deviation
+(a monitor state other than on_track, and the return to on_track). The first look at a plan reports only
+what is not on_track, so that a restart does not repeat a swarm's worth of news.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Mapping
+
+from gcs.api.models import PlanRecord, UavExecution
+from gcs.services.events import EventLog
+from gcs.services.execution import TrackSource, execution_report
+from gcs.services.fleet_link import ROLE_MOTHER, VehicleView
+from gcs.services.monitor import MonitorThresholds
+
+log = logging.getLogger(__name__)
+
+DEFAULT_PERIOD_S = 1.0
+
+
+class ExecutionWatcher:
+    def __init__(
+        self,
+        events: EventLog,
+        vehicles: Callable[[], Mapping[int, VehicleView]],
+        tracks: TrackSource,
+        active_plan: Callable[[], PlanRecord | None],
+        mother_system_id: int,
+        thresholds: MonitorThresholds,
+        period_s: float = DEFAULT_PERIOD_S,
+    ):
+        self._events = events
+        self._vehicles = vehicles
+        self._tracks = tracks
+        self._active_plan = active_plan
+        self._mother_system_id = mother_system_id
+        self._thresholds = thresholds
+        self._period_s = period_s
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._heard: dict[int, bool] = {}  # system id -> stale
+        self._mother_items: int | None = None
+        self._plan_id: str | None = None
+        self._states: dict[int, str | None] = {}
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="execution-watcher", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self._period_s):
+            try:
+                self.check()
+            except Exception:  # one bad look must not end the watching
+                log.exception("the execution watcher failed once; it goes on")
+
+    def check(self) -> None:
+        """One look (the thread calls it every period; tests call it directly)."""
+        vehicles = dict(self._vehicles())
+        self._check_vehicles(vehicles)
+        self._check_mother_route(vehicles.get(self._mother_system_id))
+        record = self._active_plan()
+        if record is not None and record.epoch_utc_s is not None:
+            report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+            self._check_plan(record.id, report.uavs)
+
+    def _check_vehicles(self, vehicles: Mapping[int, VehicleView]) -> None:
+        for sid, view in vehicles.items():
+            before = self._heard.get(sid)
+            if before is None or (before and not view.stale):
+                self._events.publish("vehicle_seen", {"system_id": sid, "role": view.role, "mode": view.mode})
+            elif not before and view.stale:
+                self._events.publish("vehicle_lost", {"system_id": sid, "role": view.role, "age_s": view.age_s})
+            self._heard[sid] = view.stale
+        for sid in [sid for sid in self._heard if sid not in vehicles]:
+            if not self._heard.pop(sid):
+                self._events.publish("vehicle_lost", {"system_id": sid, "expired": True})
+
+    def _check_mother_route(self, mother: VehicleView | None) -> None:
+        if mother is None or mother.role != ROLE_MOTHER or mother.mission_total_items is None:
+            return
+        items = mother.mission_total_items
+        if self._mother_items is not None and items != self._mother_items:
+            self._events.publish(
+                "mother_route_change",
+                {"system_id": mother.system_id, "items_before": self._mother_items, "items_now": items},
+            )
+        self._mother_items = items
+
+    def _check_plan(self, plan_id: str, uavs: list[UavExecution]) -> None:
+        first_look = plan_id != self._plan_id
+        if first_look:
+            self._plan_id, self._states = plan_id, {}
+        for uav in uavs:
+            if uav.state is None:
+                continue
+            before = self._states.get(uav.id)
+            self._states[uav.id] = uav.state
+            if uav.state == before or (before is None and uav.state == "on_track"):
+                continue
+            data = {
+                "plan_id": plan_id,
+                "uav_id": uav.id,
+                "system_id": uav.system_id,
+                "state": uav.state,
+                "previous": before,
+                "mode": uav.mode,
+                "along_track_time_error_s": uav.along_track_time_error_s,
+                "cross_track_now_m": uav.cross_track_now_m,
+            }
+            if uav.state == "captured":
+                data |= {"time_error_s": uav.time_error_s, "error_at_planned_instant_m": uav.error_at_planned_instant_m}
+                self._events.publish("capture", data)
+            elif uav.state == "missed":
+                self._events.publish("miss", data)
+            else:
+                self._events.publish("deviation", data)

@@ -1,0 +1,122 @@
+"""The event log and its SSE stream: plans and replans, uploads and the watcher's vehicle, route and execution
+events, each stored with an increasing id and replayed to a client that reconnects after an id."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+from gcs.api.models import UavExecution
+from gcs.services.events import EventLog
+from gcs.services.monitor import MonitorThresholds
+from gcs.services.watcher import ExecutionWatcher
+from gcs.store import Store
+from tests.gcs.conftest import hand_made_scenario_data
+from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
+
+
+def _sse_events(text: str) -> list[dict]:
+    """The data objects of an SSE body, checking each frame's id and event lines against them."""
+    events = []
+    for frame in text.strip().split("\n\n"):
+        lines = dict(line.split(": ", 1) for line in frame.splitlines() if not line.startswith(":"))
+        data = json.loads(lines["data"])
+        assert (int(lines["id"]), lines["event"]) == (data["id"], data["kind"])
+        events.append(data)
+    return events
+
+
+def test_a_plan_is_an_event_on_the_stream_and_a_reconnect_gets_only_what_it_missed(tmp_path):
+    with client_for(settings_for(tmp_path)) as client:
+        first = client.post("/plans", json=hand_made_scenario_data()).json()
+        second = client.post("/plans", json=hand_made_scenario_data()).json()
+        answer = client.get("/events", params={"follow": "false"})
+        assert answer.status_code == 200 and answer.headers["content-type"].startswith("text/event-stream")
+        events = _sse_events(answer.text)
+        assert [(e["kind"], e["data"]["plan_id"]) for e in events] == [("plan", first["id"]), ("plan", second["id"])]
+        assert events[0]["id"] < events[1]["id"]
+        again = client.get("/events", params={"follow": "false"}, headers={"Last-Event-ID": str(events[0]["id"])})
+        assert [e["data"]["plan_id"] for e in _sse_events(again.text)] == [second["id"]]
+
+
+def test_events_survive_a_restart_and_ids_keep_increasing(tmp_path):
+    store = Store(tmp_path / "events.sqlite3")
+    log = EventLog(store)
+    first = log.publish("vehicle_seen", {"system_id": 1})
+    store.close()
+    store = Store(tmp_path / "events.sqlite3")
+    log = EventLog(store)
+    second = log.publish("vehicle_lost", {"system_id": 1})
+    assert second.id > first.id
+    assert [(e.kind, e.data) for e in log.after(0)] == [
+        ("vehicle_seen", {"system_id": 1}),
+        ("vehicle_lost", {"system_id": 1}),
+    ]
+    store.close()
+
+
+class _Tracks:
+    def track(self, system_id, since_utc_s=0.0):
+        return []
+
+    def captures(self):
+        return []
+
+    def vehicle_now_utc_s(self, system_id):
+        return None
+
+
+def test_the_watcher_reports_vehicles_seen_and_lost_and_the_mothers_mission_changing():
+    log = EventLog(None)
+    vehicles = {1: view(1), 250: replace(view(250, role=ROLE_MOTHER), mission_total_items=6)}
+    watcher = ExecutionWatcher(log, lambda: vehicles, _Tracks(), lambda: None, 250, MonitorThresholds())
+    watcher.check()
+    assert sorted(e.data["system_id"] for e in log.after(0) if e.kind == "vehicle_seen") == [1, 250]
+    seen = log.last_id
+    watcher.check()
+    assert log.after(seen) == []  # nothing changed, nothing said
+    vehicles[1] = replace(view(1, age_s=9.0), stale=True)
+    vehicles[250] = replace(vehicles[250], mission_total_items=8)  # a new leg on her route
+    watcher.check()
+    assert [(e.kind, e.data["system_id"]) for e in log.after(seen)] == [
+        ("vehicle_lost", 1),
+        ("mother_route_change", 250),
+    ]
+    assert log.after(seen)[1].data["items_before"] == 6 and log.after(seen)[1].data["items_now"] == 8
+    del vehicles[1]  # expired after being lost: no second word
+    mark = log.last_id
+    watcher.check()
+    assert log.after(mark) == []
+
+
+def test_the_watcher_reports_state_changes_of_the_active_plans_uavs_not_a_swarm_on_track():
+    log = EventLog(None)
+    watcher = ExecutionWatcher(log, dict, _Tracks(), lambda: None, 250, MonitorThresholds())
+
+    def uav(uav_id: int, state: str, mode: str = "AUTO") -> UavExecution:
+        return UavExecution(
+            id=uav_id,
+            system_id=uav_id,
+            planned_recovered=True,
+            planned_time_s=100.0,
+            captured=state == "captured",
+            capture_time_s=None,
+            time_error_s=None,
+            miss_distance_m=None,
+            lateral_offset_m=None,
+            closest_approach_m=None,
+            recovery_point_error_m=None,
+            status="pending",
+            state=state,
+            mode=mode,
+        )
+
+    watcher._check_plan("p1", [uav(1, "on_track"), uav(2, "on_track"), uav(3, "off_plan", "LOITER")])
+    assert [(e.kind, e.data["uav_id"], e.data["state"]) for e in log.after(0)] == [("deviation", 3, "off_plan")]
+    mark = log.last_id
+    watcher._check_plan("p1", [uav(1, "captured"), uav(2, "missed"), uav(3, "on_track")])
+    assert [(e.kind, e.data["uav_id"], e.data["previous"]) for e in log.after(mark)] == [
+        ("capture", 1, "on_track"),
+        ("miss", 2, "on_track"),
+        ("deviation", 3, "off_plan"),
+    ]
