@@ -258,7 +258,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             tracks = TrackArchive(link.recorder, store, lambda: link.vehicles().keys(), settings.track_retention_s)
             opened.callback(tracks.close)
             tracks.start()
-            routes = MotherRouteService(link, settings.mother_route_skip_items)
+            routes = MotherRouteService(
+                link,
+                settings.mother_route_skip_items,
+                settings.mother_route_source,
+                settings.mother_prediction_horizon_s,
+            )
             missions = MissionBuilder(settings.max_mission_items, settings.mission_build_timeout_s)
             opened.callback(missions.close)
             uploads_service = UploadService(

@@ -111,6 +111,10 @@ class Settings(BaseSettings):
     mission_build_timeout_s: float = Field(default=30.0, gt=0, le=600)
     # Items before the route in the mother's mission: 1 for ArduPilot, which keeps its home in item 0.
     mother_route_skip_items: int = Field(default=0, ge=0, le=10)
+    # Where a live plan's mother route comes from (gcs.services.mother_route.RouteSource), and how far ahead a
+    # route predicted from her track reaches.
+    mother_route_source: Literal["mission", "predicted", "auto"] = "auto"
+    mother_prediction_horizon_s: float = Field(default=900.0, gt=0, le=7200)
     position_rate_hz: float = Field(default=0.0, ge=0, le=100)
     upload_shutdown_timeout_s: float = Field(default=10.0, ge=0, le=600)
     planning_workers: int = Field(default=2, ge=1, le=16)

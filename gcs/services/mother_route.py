@@ -6,13 +6,25 @@ Read once and cached (a mission download takes a round trip per item); `refresh`
 
 from __future__ import annotations
 
+import math
 import threading
-from typing import ClassVar
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
 
 from gcs.errors import ServiceError
 from gcs.services.fleet_link import VehicleLink
+from gcs.services.route_prediction import DEFAULT_HORIZON_S, RoutePredictionError, predict_route
 from links.geodesy import LocalFrame
 from links.mother_route import MotherRoute, MotherRouteError
+from planner.path import Path
+
+# Where a live plan's mother route comes from: her mission; her track, predicted; or her mission when it can be
+# read and is a route, else her track (RECOVERY_MOTHER_ROUTE_SOURCE).
+RouteSource = Literal["mission", "predicted", "auto"]
+# How much of her track the prediction reads (it fits over its own, shorter, window).
+_PREDICTION_TRACK_S = 60.0
 
 
 class RouteUnavailableError(ServiceError, RuntimeError):
@@ -21,8 +33,26 @@ class RouteUnavailableError(ServiceError, RuntimeError):
     http_status: ClassVar[int] = 502
 
 
+@dataclass(frozen=True)
+class PlanningRoute:
+    """The route a live plan is made on, and where it came from."""
+
+    path: Path
+    speed_m_s: float | None
+    source: Literal["mission", "predicted"]
+    note: str  # for the plan's description: "" for her mission
+
+
 class MotherRouteService:
-    def __init__(self, link: VehicleLink, skip_items: int = 0):
+    def __init__(
+        self,
+        link: VehicleLink,
+        skip_items: int = 0,
+        source: RouteSource = "auto",
+        prediction_horizon_s: float = DEFAULT_HORIZON_S,
+    ):
+        self._source = source
+        self._prediction_horizon_s = prediction_horizon_s
         self._link = link
         self._skip_items = skip_items  # items before the route (ArduPilot: its home in item 0)
         self._lock = threading.Lock()
@@ -40,3 +70,45 @@ class MotherRouteService:
                 raise RouteUnavailableError(str(error)) from error
             self._cache[key] = route
             return route
+
+    def planning_route(self, frame: LocalFrame, refresh: bool = False) -> PlanningRoute:
+        """Blocking: her mission's route, or (source permitting) her route predicted from her track when the
+        mission cannot be read or is no route. RouteUnavailableError says why neither could be had."""
+        why_not_mission = ""
+        if self._source != "predicted":
+            try:
+                route = self.route(frame, refresh)
+                return PlanningRoute(path=route.path, speed_m_s=route.speed_m_s, source="mission", note="")
+            except RouteUnavailableError as error:
+                if self._source == "mission":
+                    raise
+                why_not_mission = f"{error}; "
+        mother_id = self._link.mother_system_id
+        track = self._link.recorder.track(mother_id, -math.inf)
+        now_utc_s = track[-1].utc_s if track else 0.0
+        recent = [sample for sample in track if sample.utc_s >= now_utc_s - _PREDICTION_TRACK_S]
+        try:
+            if not recent:
+                raise RoutePredictionError(f"no track of mother {mother_id} has been heard")
+            east, north, _ = frame.to_local(
+                np.array([s.lat_deg for s in recent]), np.array([s.lon_deg for s in recent])
+            )
+            predicted = predict_route(
+                np.array([s.utc_s for s in recent]),
+                np.atleast_1d(east),
+                np.atleast_1d(north),
+                horizon_s=self._prediction_horizon_s,
+            )
+        except RoutePredictionError as error:
+            raise RouteUnavailableError(f"{why_not_mission}and her route cannot be predicted: {error}") from error
+        turn = (
+            "straight"
+            if predicted.turn_rate_rad_s == 0.0
+            else f"turning {math.degrees(predicted.turn_rate_rad_s):+.2f} deg/s"
+        )
+        note = (
+            f"mother route predicted from her track ({turn} at {predicted.speed_m_s:.1f} m/s over "
+            f"{predicted.horizon_s:g} s{', her mission: ' + why_not_mission.rstrip('; ') if why_not_mission else ''}): "
+            "replan as she flies"
+        )
+        return PlanningRoute(path=predicted.path, speed_m_s=predicted.speed_m_s, source="predicted", note=note)

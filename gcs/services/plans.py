@@ -164,7 +164,7 @@ class PlanService:
         )
         checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s, recovered)
         fallback_origin = default_origin(settings)
-        route = await anyio.to_thread.run_sync(self._routes.route, frame_of(origin), request.refresh_route)
+        route = await anyio.to_thread.run_sync(self._routes.planning_route, frame_of(origin), request.refresh_route)
         try:
             live = build_live_scenario(
                 request=request,
@@ -181,9 +181,12 @@ class PlanService:
             # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):
             # the fields are named as in a scenario.
             raise PlanningError("the live state is not a plannable scenario", tuple(validation_issues(error))) from None
-        plan = await self._planning.plan(live.scenario)
+        scenario = live.scenario
+        if route.note:
+            scenario = scenario.model_copy(update={"description": f"{scenario.description}; {route.note}"})
+        plan = await self._planning.plan(scenario)
         return await self._save(
-            "live", live.scenario, plan, live.epoch_utc_s, live.lead_time_s, request.replaces, request.reason
+            "live", scenario, plan, live.epoch_utc_s, live.lead_time_s, request.replaces, request.reason
         )
 
     async def get(self, plan_id: str) -> PlanRecord:
