@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.errors import ConfigError
+from sim.faults import MotherReroute
 from sim.lossy_link import LossSettings
 from sim.mission_protocol import MissionTiming
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG, DEFAULT_NEAR_MISS_RADIUS_M
@@ -28,7 +29,8 @@ MAX_TURN_PER_STEP_RAD = 0.1
 class SimConfig:
     scenario: SimScenario
     link_urls: tuple[str, ...] = (DEFAULT_LINK_URL,)
-    # One udpin port per vehicle, BASE + index (UAVs in scenario order, then the mother); 0 = free ports.
+    # One udpin port per vehicle, BASE + index (UAVs in scenario order, then the mother, then the UAVs that
+    # join in flight, bound from the start); 0 = free ports.
     port_per_vehicle_base: int | None = None
     port_per_vehicle_host: str = "127.0.0.1"
     speedup: float = 1.0  # simulated seconds per wall second; 0 = as fast as possible
@@ -69,6 +71,11 @@ class SimConfig:
         uav_ids = {start.uav_id for start in self.scenario.uavs}
         if self.mother_system_id in uav_ids:
             raise ConfigError(f"mother system id {self.mother_system_id} is also a UAV id; pick another")
+        if self.mother_system_id in {start.uav_id for start in self.scenario.joined_uavs}:
+            raise ConfigError(
+                f"mother system id {self.mother_system_id} is also the id of a UAV that joins in flight "
+                "(events uav_join); pick another"
+            )
         scenario = self.scenario
         for name, speed, radius in (
             ("UAV", scenario.uav_speed_m_s, self.uav_turn_radius_m),
@@ -87,11 +94,13 @@ class SimConfig:
 
     @property
     def mother_turn_radius_m(self) -> float:
-        """Tighter than the route's tightest arc (or than the UAVs' R for an all-straight route)."""
+        """Tighter than the route's tightest arc, reroutes included (or than the UAVs' R for straight routes)."""
+        segments = list(self.scenario.mother_route.segments)
+        for event in self.scenario.events:
+            if isinstance(event, MotherReroute):
+                segments.extend(event.segments)
         # Corners (segments shorter than DEGENERATE_SEGMENT_M) are flown as fly-by turns, not at their radius.
         arcs = [
-            segment.radius_m
-            for segment in self.scenario.mother_route.segments
-            if not segment.is_line and segment.length_m >= DEGENERATE_SEGMENT_M
+            segment.radius_m for segment in segments if not segment.is_line and segment.length_m >= DEGENERATE_SEGMENT_M
         ]
         return self.turn_radius_fraction * min(arcs, default=self.scenario.uav_turn_radius_m)

@@ -6,12 +6,17 @@ only `mother.route` and `uavs` are required; the rest defaults to the planner's 
 (planner.problem.RecoveryParameters). Airspeeds must be the planner's (1 to 1000 m/s). Headings in the
 file are compass degrees (0 = north, clockwise); positions are metres in the local east/north plane
 around `origin` (default: links.geodesy's DEFAULT_ORIGIN, as on the ground side).
+
+`events` (optional, simulator only: the planner's reader refuses the field, so keep events in a file of their
+own, `recovery sim --events`, to plan the same scenario) lists faults to inject; see sim.faults. Events given
+apart from the document (`extra_events` of parse_scenario) are validated with the scenario's own, as one list.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
@@ -21,14 +26,29 @@ from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
 from planner.problem import MAX_SPEED_M_S, MIN_SPEED_M_S, RecoveryParameters
 from sim.errors import ScenarioError
+from sim.faults import (
+    CAPTURE_FAILED,
+    EVENT_KINDS,
+    MOTHER_REROUTE,
+    UAV_JOIN,
+    UAV_LOITER,
+    CaptureFailed,
+    FaultEvent,
+    MotherReroute,
+    UavJoin,
+    UavLoiter,
+    UavStart,
+)
 
+__all__ = ["SimScenario", "UavStart", "load_scenario", "parse_scenario"]
 
-@dataclass(frozen=True, slots=True)
-class UavStart:
-    uav_id: int
-    east_m: float
-    north_m: float
-    heading_deg: float
+# The fields each event kind takes; any other is refused, so a misspelt one is not silently ignored.
+_EVENT_FIELDS = {
+    UAV_LOITER: frozenset({"kind", "at_s", "uav_id", "duration_s"}),
+    MOTHER_REROUTE: frozenset({"kind", "at_s", "segments"}),
+    CAPTURE_FAILED: frozenset({"kind", "at_s", "uav_id"}),
+    UAV_JOIN: frozenset({"kind", "at_s", "uavs"}),
+}
 
 
 @dataclass(frozen=True)
@@ -41,6 +61,12 @@ class SimScenario:
     uavs: tuple[UavStart, ...]
     origin: GeodeticPoint
     mother_system_id: int | None = None  # the scenario's mother.system_id, when it gives one
+    events: tuple[FaultEvent, ...] = ()  # in the order they are applied: by at_s, then as listed
+
+    @property
+    def joined_uavs(self) -> tuple[UavStart, ...]:
+        """The UAVs that join in flight (uav_join events), in the order they join."""
+        return tuple(start for event in self.events if isinstance(event, UavJoin) for start in event.uavs)
 
 
 def load_scenario(path: str | FilePath) -> SimScenario:
@@ -53,7 +79,12 @@ def load_scenario(path: str | FilePath) -> SimScenario:
     return parse_scenario(document)
 
 
-def parse_scenario(document: dict[str, Any]) -> SimScenario:
+def parse_scenario(document: dict[str, Any], extra_events: Sequence[tuple[str, Any]] = ()) -> SimScenario:
+    """The scenario in a parsed JSON document; ScenarioError (naming the field) if it cannot be flown.
+
+    extra_events are (field name for messages, event object) pairs given apart from the document (the CLI's
+    --event and --events), checked with the document's own `events` as one list.
+    """
     if not isinstance(document, dict):
         raise ScenarioError("(root)", "must be a JSON object")
     uav = _optional_object(document, "uav")
@@ -78,6 +109,7 @@ def parse_scenario(document: dict[str, Any]) -> SimScenario:
         uavs=uavs,
         origin=_origin(document.get("origin")),
         mother_system_id=_optional_system_id(mother, "system_id", "mother.system_id"),
+        events=_events(document.get("events"), extra_events, uavs),
     )
 
 
@@ -187,3 +219,81 @@ def _origin(value: Any) -> GeodeticPoint:
         raise ScenarioError("origin", f"lat/lon out of range: {lat}, {lon}")
     alt = _number(value, "alt_m", "origin.alt_m") if "alt_m" in value else DEFAULT_ORIGIN.alt_m
     return GeodeticPoint(lat, lon, alt)
+
+
+def _events(value: Any, extra_events: Sequence[tuple[str, Any]], uavs: tuple[UavStart, ...]) -> tuple[FaultEvent, ...]:
+    if value is None:
+        value = []
+    if not isinstance(value, list):
+        raise ScenarioError("events", "must be a list of {kind, at_s, ...} objects")
+    entries = [(f"events[{index}]", entry) for index, entry in enumerate(value)] + list(extra_events)
+    parsed = [_event(entry, field) for field, entry in entries]
+    # Applied by time, then as listed: every check below follows that order.
+    ordered = sorted(parsed, key=lambda event: event.at_s)
+    present: dict[int, str] = {start.uav_id: "the scenario's uavs" for start in uavs}
+    loiter_ends_s: dict[int, tuple[float, str]] = {}
+    for event in ordered:
+        if isinstance(event, UavJoin):
+            for index, start in enumerate(event.uavs):
+                if start.uav_id in present:
+                    raise ScenarioError(
+                        f"{event.field}.uavs[{index}].id",
+                        f"UAV {start.uav_id} is already in {present[start.uav_id]}; a joining UAV needs a new id",
+                    )
+                present[start.uav_id] = f"the UAVs joined by {event.field}"
+        elif isinstance(event, UavLoiter | CaptureFailed):
+            if event.uav_id not in present:
+                raise ScenarioError(
+                    f"{event.field}.uav_id", f"no UAV {event.uav_id} in the scenario (or joined before at_s)"
+                )
+            if isinstance(event, UavLoiter):
+                previous = loiter_ends_s.get(event.uav_id)
+                if previous is not None and event.at_s < previous[0]:
+                    raise ScenarioError(
+                        f"{event.field}.at_s",
+                        f"UAV {event.uav_id} is still loitering then, from {previous[1]} (until "
+                        f"{previous[0]:g} s): start it at or after that",
+                    )
+                loiter_ends_s[event.uav_id] = (event.at_s + event.duration_s, event.field)
+    return tuple(ordered)
+
+
+def _event(entry: Any, field: str) -> FaultEvent:
+    if not isinstance(entry, dict):
+        raise ScenarioError(field, "must be a JSON object {kind, at_s, ...}")
+    kind = entry.get("kind")
+    if kind not in EVENT_KINDS:
+        raise ScenarioError(f"{field}.kind", f"must be one of {', '.join(EVENT_KINDS)}, got {kind!r}")
+    unknown = sorted(str(key) for key in entry if key not in _EVENT_FIELDS[kind])
+    if unknown:
+        allowed = ", ".join(sorted(_EVENT_FIELDS[kind]))
+        raise ScenarioError(f"{field}.{unknown[0]}", f"is not a field of a {kind} event (its fields: {allowed})")
+    if "at_s" not in entry:
+        raise ScenarioError(f"{field}.at_s", "missing: the simulated time of the event, in seconds from the start")
+    at_s = _number(entry, "at_s", f"{field}.at_s", minimum=0.0)
+    if kind == UAV_LOITER:
+        return UavLoiter(
+            at_s,
+            _system_id(entry.get("uav_id"), f"{field}.uav_id"),
+            _positive(entry, "duration_s", f"{field}.duration_s"),
+            field,
+        )
+    if kind == CAPTURE_FAILED:
+        return CaptureFailed(at_s, _system_id(entry.get("uav_id"), f"{field}.uav_id"), field)
+    if kind == MOTHER_REROUTE:
+        segments = entry.get("segments")
+        if not isinstance(segments, list) or not segments:
+            raise ScenarioError(f"{field}.segments", "must be a non-empty list of route segments (line or arc)")
+        return MotherReroute(
+            at_s,
+            tuple(_segment(segment, f"{field}.segments[{index}]") for index, segment in enumerate(segments)),
+            field,
+        )
+    starts = entry.get("uavs")
+    if not isinstance(starts, list) or not starts:
+        raise ScenarioError(f"{field}.uavs", "must be a non-empty list of {id, east_m, north_m, heading_deg}")
+    uavs = tuple(_uav_start(start, f"{field}.uavs[{index}]") for index, start in enumerate(starts))
+    ids = [start.uav_id for start in uavs]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError(f"{field}.uavs", f"UAV ids must be unique, got {ids}")
+    return UavJoin(at_s, uavs, field)
