@@ -112,6 +112,16 @@ class Aircraft:
             self._events.append(NavigatorMessage(f"Mode {MODE_NAMES[mode]}"))
         return True
 
+    def resume_auto(self) -> bool:
+        """Back to AUTO, restarting the current item from where the vehicle is, as ArduPilot does when AUTO is
+        re-entered (its next leg starts at its position); False (no change) for a captured UAV."""
+        if not self.set_mode(MODE_AUTO):
+            return False
+        navigator = self.navigator
+        if navigator.has_mission and not navigator.finished:
+            navigator.set_current(navigator.current_seq)
+        return True
+
     @property
     def _loiter_radius_m(self) -> float:
         return max(self.navigator.default_loiter_radius_m, self.limits.min_turn_radius_m)

@@ -144,6 +144,10 @@ class UdpLink:
     def port(self) -> int:
         return self.address[1]
 
+    def add_vehicle(self, vehicle: VehicleLink) -> None:
+        """Serve one more vehicle from now on (a UAV that joins in flight)."""
+        self.vehicles[vehicle.system_id] = vehicle
+
     def close(self) -> None:
         self.sock.close()
 

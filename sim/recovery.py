@@ -7,6 +7,11 @@ cannot jump over the capture zone between two steps. After a capture the mother 
 service time. An encounter (the UAV inside the near-miss radius) that ends without a capture is a
 near miss, logged at its closest approach with the reason it failed.
 
+Injected faults (sim.faults) are logged here too, as they happen. A capture that an injected capture_failed
+makes fail is logged as `capture_failed` (with its miss distance, heading error and reason); the mother stays
+free, and that UAV cannot be captured again until it has left the near-miss radius (the failed encounter is
+over), nor is that encounter logged again as a near miss.
+
 Defaults: capture radius 100 m (1 s of the 50 m/s closing speed of the paper's 100 and 150 m/s),
 heading tolerance 15 deg, near-miss radius 1000 m.
 """
@@ -36,13 +41,15 @@ class CaptureRules:
 
 @dataclass(frozen=True, slots=True)
 class RecoveryEvent:
-    kind: str  # "capture" or "near_miss"
-    uav_id: int
+    # "capture", "near_miss", "capture_failed", or an injected fault: "uav_loiter", "uav_loiter_end",
+    # "mother_reroute", "uav_join" (sim.faults).
+    kind: str
+    uav_id: int  # the mother's system id for a mother_reroute
     time_s: float
-    miss_distance_m: float
-    heading_error_deg: float
+    miss_distance_m: float | None  # None for an injected fault that is no encounter
+    heading_error_deg: float | None
     mother_busy: bool
-    reason: str  # "" for a capture; otherwise why it was not one
+    reason: str  # "" for a capture; otherwise why it was not one, or what the injected fault did
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -82,6 +89,10 @@ class RecoveryMonitor:
         self.mother_busy_until_s = -math.inf
         self.events: list[RecoveryEvent] = []
         self._encounters: dict[int, _Approach] = {}
+        # Injected capture_failed faults armed, per UAV: how many of its next captures fail.
+        self._failures_armed: dict[int, int] = {}
+        # UAVs whose capture failed in the encounter under way: no capture until it is over.
+        self._failed_encounters: set[int] = set()
         if self.log_path is not None:
             self._write(self.log_path)
 
@@ -99,15 +110,24 @@ class RecoveryMonitor:
         fraction, distance_m = closest_approach(uav_before, uav_after, mother_before, mother_after)
         rules = self.rules
         if distance_m > rules.near_miss_radius_m:
+            self._failed_encounters.discard(uav_id)
             encounter = self._encounters.pop(uav_id, None)
             if encounter is not None:
                 self._log_near_miss(uav_id, encounter)
+            return False
+        if uav_id in self._failed_encounters:
             return False
         time_s = step_start_s + fraction * dt_s
         heading_error = heading_error_deg(uav_after, mother_after)
         busy = time_s < self.mother_busy_until_s
         if distance_m <= rules.capture_radius_m and heading_error <= rules.heading_tolerance_deg and not busy:
             self._encounters.pop(uav_id, None)
+            if self._failures_armed.get(uav_id, 0) > 0:
+                self._failures_armed[uav_id] -= 1
+                self._failed_encounters.add(uav_id)
+                reason = "injected fault (capture_failed): the capture mechanism missed; the UAV flies on"
+                self._append(RecoveryEvent("capture_failed", uav_id, time_s, distance_m, heading_error, False, reason))
+                return False
             self.mother_busy_until_s = time_s + rules.service_time_s
             self._append(RecoveryEvent("capture", uav_id, time_s, distance_m, heading_error, False, ""))
             return True
@@ -115,6 +135,14 @@ class RecoveryMonitor:
         if best is None or distance_m < best.distance_m:
             self._encounters[uav_id] = _Approach(time_s, distance_m, heading_error, busy)
         return False
+
+    def arm_capture_failure(self, uav_id: int) -> None:
+        """Make the next capture of this UAV fail (one more, if some are armed already)."""
+        self._failures_armed[uav_id] = self._failures_armed.get(uav_id, 0) + 1
+
+    def log_fault(self, kind: str, uav_id: int, time_s: float, reason: str) -> None:
+        """Record an injected fault as it happens (sim.faults)."""
+        self._append(RecoveryEvent(kind, uav_id, time_s, None, None, False, reason))
 
     def _log_near_miss(self, uav_id: int, approach: _Approach) -> None:
         reasons = []

@@ -12,6 +12,8 @@ Use `SimulatorProcess(config)` as a context manager from tests and the service, 
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 import select
 import threading
@@ -21,10 +23,23 @@ from dataclasses import dataclass
 
 from links.mission_items import to_deg_e7
 from planner.angles import compass_deg_to_math_rad
-from sim.aircraft import ROLE_MOTHER, ROLE_UAV, Aircraft, AircraftSnapshot
+from planner.path import Path, Pose
+from sim.aircraft import MODE_LOITER, MODE_NAMES, ROLE_MOTHER, ROLE_UAV, Aircraft, AircraftSnapshot
 from sim.ardupilot_storage import ARDUPILOT_FIRST_FLOWN_SEQ, MISSION_STORAGE_ARDUPILOT, home_item
 from sim.config import SimConfig
 from sim.endpoint import InputCounters, LinkSpec, UdpLink, sum_counters
+from sim.faults import (
+    MOTHER_REROUTE,
+    UAV_JOIN,
+    UAV_LOITER,
+    UAV_LOITER_END,
+    CaptureFailed,
+    FaultEvent,
+    MotherReroute,
+    UavJoin,
+    UavLoiter,
+    UavStart,
+)
 from sim.geodesy import local_to_latlon
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits
@@ -35,6 +50,8 @@ from sim.route_mission import route_to_mission
 from sim.vehicle_link import SimClock, VehicleLink
 
 _IO_PERIOD_S = 0.02
+# In a route's mission (sim.route_mission), item 0 sets the speed, item 1 is the start, item 2 ends the first leg.
+_REROUTE_FIRST_LEG_SEQ = 2
 _SNAPSHOT_PERIOD_S = 0.05
 
 
@@ -56,6 +73,14 @@ class RunStatistics:
     @property
     def achieved_speedup(self) -> float:
         return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class _LoiterEnd:
+    """The end of a uav_loiter fault: back to AUTO."""
+
+    uav_id: int
+    field: str
 
 
 class Simulator:
@@ -104,29 +129,12 @@ class Simulator:
         self.start_utc_s = config.start_utc_s if config.start_utc_s is not None else time.time()
         self._now_s = time.monotonic()
         self.aircraft: dict[int, Aircraft] = {}
-        tuning = GuidanceTuning()
+        self._tuning = GuidanceTuning()
+        tuning = self._tuning
         loiter_radius = config.default_loiter_radius_m or scenario.uav_turn_radius_m
-        uav_limits = VehicleLimits(config.uav_turn_radius_m)
-        ardupilot = config.mission_storage == MISSION_STORAGE_ARDUPILOT
-        # ArduPilot storage: the UAVs also fly as ArduPlane does (item 0 is home; ground speed is a minimum).
-        first_flown_seq = ARDUPILOT_FIRST_FLOWN_SEQ if ardupilot else 0
+        self._loiter_radius_m = loiter_radius
         for start in scenario.uavs:
-            state = KinematicState(
-                start.east_m,
-                start.north_m,
-                compass_deg_to_math_rad(start.heading_deg),
-                scenario.uav_speed_m_s,
-                config.cruise_up_m,
-            )
-            navigator = Navigator(
-                self.origin,
-                uav_limits,
-                tuning,
-                loiter_radius,
-                first_flown_seq=first_flown_seq,
-                ground_speed_is_minimum=ardupilot,
-            )
-            self.aircraft[start.uav_id] = Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
+            self.aircraft[start.uav_id] = self._new_uav(start)
         route = scenario.mother_route
         mother_limits = VehicleLimits(config.mother_turn_radius_m)
         mother_navigator = Navigator(self.origin, mother_limits, tuning, loiter_radius)
@@ -152,11 +160,57 @@ class Simulator:
             config.event_log_path,
         )
         self.links: list[UdpLink] = []
+        # The system ids each link serves, UAVs that join later included (they are silent until then).
+        self._link_system_ids: list[tuple[int, ...]] = []
         self.vehicle_links: dict[int, VehicleLink] = {}
-        self._links_of: dict[int, list[UdpLink]] = {sysid: [] for sysid in self.aircraft}
+        joining = [start.uav_id for start in scenario.joined_uavs]
+        self._links_of: dict[int, list[UdpLink]] = {sysid: [] for sysid in [*self.aircraft, *joining]}
+        # Injected faults still to come: (sim time, tie-break keeping the listed order, event).
+        self._pending_faults: list[tuple[float, int, FaultEvent | _LoiterEnd]] = []
+        self._fault_order = itertools.count()
+        for event in scenario.events:
+            self._schedule(event.at_s, event)
         self._build_links()
 
     # -- construction -------------------------------------------------------------------------------------
+
+    def _new_uav(self, start: UavStart) -> Aircraft:
+        config = self.config
+        ardupilot = config.mission_storage == MISSION_STORAGE_ARDUPILOT
+        uav_limits = VehicleLimits(config.uav_turn_radius_m)
+        state = KinematicState(
+            start.east_m,
+            start.north_m,
+            compass_deg_to_math_rad(start.heading_deg),
+            config.scenario.uav_speed_m_s,
+            config.cruise_up_m,
+        )
+        # ArduPilot storage: the UAVs also fly as ArduPlane does (item 0 is home; ground speed is a minimum).
+        navigator = Navigator(
+            self.origin,
+            uav_limits,
+            self._tuning,
+            self._loiter_radius_m,
+            first_flown_seq=ARDUPILOT_FIRST_FLOWN_SEQ if ardupilot else 0,
+            ground_speed_is_minimum=ardupilot,
+        )
+        return Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
+
+    def _new_vehicle_link(self, sysid: int, index: int) -> VehicleLink:
+        config = self.config
+        aircraft = self.aircraft[sysid]
+        return VehicleLink(
+            aircraft,
+            self.origin,
+            self._transmitter(sysid),
+            self._clock,
+            config.telemetry,
+            config.mission_timing,
+            config.signing_key,
+            self._malformed_count,
+            stagger_s=index * 0.013,
+            ardupilot_home=self._ardupilot_home(aircraft),
+        )
 
     def _ardupilot_home(self, aircraft: Aircraft) -> MissionItem | None:
         """A UAV's home in the ArduPilot storage mode: where it was at start (it is armed from the start)."""
@@ -168,31 +222,24 @@ class Simulator:
 
     def _build_links(self) -> None:
         config = self.config
-        for index, (sysid, aircraft) in enumerate(self.aircraft.items()):
-            self.vehicle_links[sysid] = VehicleLink(
-                aircraft,
-                self.origin,
-                self._transmitter(sysid),
-                self._clock,
-                config.telemetry,
-                config.mission_timing,
-                config.signing_key,
-                self._malformed_count,
-                stagger_s=index * 0.013,
-                ardupilot_home=self._ardupilot_home(aircraft),
-            )
+        for index, sysid in enumerate(self.aircraft):
+            self.vehicle_links[sysid] = self._new_vehicle_link(sysid, index)
+        # Every system id, the joining UAVs' last (their ports come after the mother's: the others keep theirs).
+        all_sysids = list(self._links_of)
         specs: list[tuple[LinkSpec, list[int]]] = []
         if config.port_per_vehicle_base is not None:
-            for index, sysid in enumerate(self.aircraft):
+            for index, sysid in enumerate(all_sysids):
                 port = 0 if config.port_per_vehicle_base == 0 else config.port_per_vehicle_base + index
                 specs.append((LinkSpec("udpin", config.port_per_vehicle_host, port), [sysid]))
         else:
             for url in config.link_urls:
-                specs.append((LinkSpec.parse(url), list(self.aircraft)))
+                specs.append((LinkSpec.parse(url), all_sysids))
         try:
             for stream, (spec, sysids) in enumerate(specs):
-                link = UdpLink(spec, [self.vehicle_links[s] for s in sysids], config.loss, stream, config.signing_key)
+                flying = [self.vehicle_links[s] for s in sysids if s in self.vehicle_links]
+                link = UdpLink(spec, flying, config.loss, stream, config.signing_key)
                 self.links.append(link)
+                self._link_system_ids.append(tuple(sysids))
                 for sysid in sysids:
                     self._links_of[sysid].append(link)
         except Exception:
@@ -216,7 +263,11 @@ class Simulator:
     # -- state --------------------------------------------------------------------------------------------
 
     def addresses(self) -> list[LinkAddress]:
-        return [LinkAddress(link.address[0], link.port, link.spec.mode, tuple(link.vehicles)) for link in self.links]
+        """Each link's address and the system ids it serves, UAVs that join in flight included."""
+        return [
+            LinkAddress(link.address[0], link.port, link.spec.mode, sysids)
+            for link, sysids in zip(self.links, self._link_system_ids, strict=True)
+        ]
 
     def counters(self) -> InputCounters:
         return sum_counters(link.snapshot_counters() for link in self.links)
@@ -245,9 +296,10 @@ class Simulator:
     # -- stepping -----------------------------------------------------------------------------------------
 
     def step(self) -> None:
-        """Advance every aircraft by one step and decide captures."""
+        """Inject the faults due now, then advance every aircraft by one step and decide captures."""
         dt = self.config.step_s
         t = self.time_s
+        self._inject_due_faults()
         mother = self.mother
         mother_before = mother.state
         mother.step(dt, t)
@@ -264,6 +316,77 @@ class Simulator:
                 aircraft.capture_by(mother.state)
         self.steps += 1
         self.time_s = self.steps * dt
+
+    # -- injected faults (sim.faults) ----------------------------------------------------------------------
+
+    def _schedule(self, time_s: float, event: FaultEvent | _LoiterEnd) -> None:
+        heapq.heappush(self._pending_faults, (time_s, next(self._fault_order), event))
+
+    def _inject_due_faults(self) -> None:
+        # A fault is due at the first step that starts at or after its time (within rounding of the steps).
+        while self._pending_faults and self._pending_faults[0][0] <= self.time_s + 1e-9:
+            _time_s, _order, event = heapq.heappop(self._pending_faults)
+            if isinstance(event, UavLoiter):
+                self._start_loiter(event)
+            elif isinstance(event, _LoiterEnd):
+                self._end_loiter(event)
+            elif isinstance(event, MotherReroute):
+                self._reroute_mother(event)
+            elif isinstance(event, CaptureFailed):
+                self.recovery.arm_capture_failure(event.uav_id)
+            else:
+                self._join(event)
+
+    def _start_loiter(self, event: UavLoiter) -> None:
+        aircraft = self.aircraft[event.uav_id]  # the scenario checked that it is flying by then
+        if not aircraft.set_mode(MODE_LOITER):
+            reason = f"injected fault ({event.field}) not applied: UAV {event.uav_id} is captured"
+            self.recovery.log_fault(UAV_LOITER, event.uav_id, self.time_s, reason)
+            return
+        reason = f"injected fault ({event.field}): LOITER for {event.duration_s:g} s, then AUTO"
+        self.recovery.log_fault(UAV_LOITER, event.uav_id, self.time_s, reason)
+        self._schedule(self.time_s + event.duration_s, _LoiterEnd(event.uav_id, event.field))
+
+    def _end_loiter(self, end: _LoiterEnd) -> None:
+        aircraft = self.aircraft[end.uav_id]
+        # A ground station that changed the mode meanwhile has the last word.
+        if aircraft.mode != MODE_LOITER or not aircraft.resume_auto():
+            reason = f"end of injected fault ({end.field}): mode left as it is ({MODE_NAMES[aircraft.mode]})"
+        else:
+            reason = f"end of injected fault ({end.field}): back to AUTO, current item {aircraft.navigator.current_seq}"
+        self.recovery.log_fault(UAV_LOITER_END, end.uav_id, self.time_s, reason)
+
+    def _reroute_mother(self, event: MotherReroute) -> None:
+        mother = self.mother
+        state = mother.state
+        route = Path(Pose(state.east_m, state.north_m, state.heading_rad), event.segments)
+        mission = route_to_mission(route, state.speed_m_s, self.config.cruise_up_m, self.origin)
+        # Installed as an accepted upload would be (MISSION_CURRENT reports the new total, a download returns the
+        # new route), then started at its first leg, as a ground station would: the start waypoint is where she
+        # is, and flying to it (a centimetre away, after rounding to degE7) could turn her about.
+        mother.navigator.replace_mission(mission)
+        if len(mission) > _REROUTE_FIRST_LEG_SEQ:
+            mother.navigator.set_current(_REROUTE_FIRST_LEG_SEQ)
+        reason = (
+            f"injected fault ({event.field}): route replaced from ({state.east_m:.0f}, {state.north_m:.0f}) m by "
+            f"{len(event.segments)} segments, {route.length_m:.0f} m; mission now {len(mission)} items"
+        )
+        self.recovery.log_fault(MOTHER_REROUTE, mother.system_id, self.time_s, reason)
+
+    def _join(self, event: UavJoin) -> None:
+        for start in event.uavs:
+            aircraft = self._new_uav(start)
+            aircraft.time_s = self.time_s
+            sysid = start.uav_id
+            self.aircraft[sysid] = aircraft
+            vehicle_link = self._new_vehicle_link(sysid, len(self.aircraft) - 1)
+            self.vehicle_links[sysid] = vehicle_link
+            for link in self._links_of[sysid]:
+                link.add_vehicle(vehicle_link)
+            reason = f"injected fault ({event.field}): UAV {sysid} joins at ({start.east_m:.0f}, {start.north_m:.0f}) m"
+            self.recovery.log_fault(UAV_JOIN, sysid, self.time_s, reason)
+
+    # -- I/O ------------------------------------------------------------------------------------------------
 
     def service_io(self, now_s: float) -> None:
         self._now_s = now_s
