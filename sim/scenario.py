@@ -40,7 +40,7 @@ from sim.faults import (
     UavStart,
 )
 
-__all__ = ["SimScenario", "UavStart", "load_scenario", "parse_scenario"]
+__all__ = ["SimScenario", "UavStart", "load_scenario", "parse_event_flag", "parse_scenario"]
 
 # The fields each event kind takes; any other is refused, so a misspelt one is not silently ignored.
 _EVENT_FIELDS = {
@@ -297,3 +297,42 @@ def _event(entry: Any, field: str) -> FaultEvent:
     if len(set(ids)) != len(ids):
         raise ScenarioError(f"{field}.uavs", f"UAV ids must be unique, got {ids}")
     return UavJoin(at_s, uavs, field)
+
+
+def parse_event_flag(text: str, field: str) -> Any:
+    """An event given on the command line: 'KIND:key=value,...' with numeric values (the kinds whose fields
+    are all numbers: uav_loiter, capture_failed), or a JSON object for any kind. ScenarioError names `field`."""
+    stripped = text.strip()
+    if stripped.startswith("{"):
+        try:
+            return json.loads(stripped)
+        except (ValueError, RecursionError) as error:
+            raise ScenarioError(field, f"is not a JSON object: {error}") from None
+    kind, separator, rest = stripped.partition(":")
+    if not separator or not kind:
+        raise ScenarioError(
+            field,
+            "must look like KIND:key=value,... (e.g. uav_loiter:at_s=300,uav_id=5,duration_s=120) or be a "
+            f"JSON object, got {text!r}",
+        )
+    entry: dict[str, Any] = {"kind": kind}
+    for pair in filter(None, (part.strip() for part in rest.split(","))):
+        key, equals, value = pair.partition("=")
+        if not equals or not key:
+            raise ScenarioError(field, f"{pair!r} is not key=value")
+        entry[key.strip()] = _flag_number(value.strip(), f"{field}.{key.strip()}")
+    return entry
+
+
+def _flag_number(text: str, field: str) -> int | float:
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        raise ScenarioError(field, f"must be a number, got {text!r} (give other values as a JSON object)") from None
+    if not math.isfinite(value):
+        raise ScenarioError(field, f"must be a finite number, got {text!r}")
+    return value

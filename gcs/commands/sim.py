@@ -2,7 +2,10 @@
 
 Prints one JSON line per MAVLink link ({"link": ..., "host", "port", "system_ids"}) as soon as the
 sockets are bound, runs until Ctrl-C (or --duration-s of simulated time), then prints one JSON line
-with the run statistics, the input counters and the recovery events.
+with the run statistics, the input counters and the recovery events (injected faults included).
+
+Faults to inject (sim.faults) come from the scenario's `events`, from --events files and from --event flags,
+checked together as one list.
 """
 
 from __future__ import annotations
@@ -19,10 +22,10 @@ from gcs.commands.common import EXIT_USER_ERROR, Subparsers, finite_float, posit
 from gcs.scenario_io import DocumentError, read_json_file
 from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
-from sim.errors import SimulatorError
+from sim.errors import ScenarioError, SimulatorError
 from sim.lossy_link import LossSettings
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
-from sim.scenario import parse_scenario
+from sim.scenario import parse_event_flag, parse_scenario
 from sim.simulator import Simulator
 
 
@@ -114,6 +117,25 @@ def register(subparsers: Subparsers) -> None:
         "item 0, flown from item 1; loiter radii in 10 m steps above 255 m; ground speed as a "
         "minimum)",
     )
+    parser.add_argument(
+        "--event",
+        action="append",
+        default=[],
+        metavar="KIND:KEY=VALUE,...|JSON",
+        help="inject a fault, as an entry of the scenario's events list; repeatable. Flat form for the kinds "
+        "with numeric fields: uav_loiter:at_s=300,uav_id=5,duration_s=120 (LOITER for duration_s, then AUTO) or "
+        "capture_failed:at_s=0,uav_id=7 (its next capture fails); any kind as a JSON object, e.g. "
+        '\'{"kind": "mother_reroute", "at_s": 400, "segments": [{"kind": "line", "length_m": 20000}]}\' or '
+        '\'{"kind": "uav_join", "at_s": 200, "uavs": [{"id": 31, "east_m": 0, "north_m": 0, "heading_deg": 90}]}\'',
+    )
+    parser.add_argument(
+        "--events",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="JSON file of faults to inject: a list of events, or an object with an 'events' list; repeatable. "
+        "Events kept apart leave the scenario as `recovery plan` reads it (it refuses an events field)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -121,7 +143,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     """Raises DocumentError for a file that is not sound JSON, SimulatorError for one it cannot fly."""
     # The same hardened reader as `recovery plan`: size limit, UTF-8, nesting and number checks.
     document = read_json_file(args.scenario, "scenario")
-    scenario = parse_scenario(document)
+    scenario = parse_scenario(document, extra_events(args))
     mother_system_id = args.mother_sysid
     if mother_system_id is None:
         mother_system_id = scenario.mother_system_id or DEFAULT_MOTHER_SYSTEM_ID
@@ -142,6 +164,21 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         loss=LossSettings(args.drop, args.duplicate, args.delay, args.delay_s, args.seed),
         mission_storage=args.mission_storage,
     )
+
+
+def extra_events(args: argparse.Namespace) -> list[tuple[str, object]]:
+    """(field name for messages, event) of --events files, then of --event flags, in the order given."""
+    events: list[tuple[str, object]] = []
+    for path in args.events:
+        data = read_json_file(path, "events file")
+        entries = data.get("events") if isinstance(data, dict) else data
+        if not isinstance(entries, list):
+            raise ScenarioError(f"--events {path}", "must hold a list of events, or an object with an 'events' list")
+        events.extend((f"--events {path}[{index}]", entry) for index, entry in enumerate(entries))
+    for index, text in enumerate(args.event):
+        field = f"--event[{index}]"
+        events.append((field, parse_event_flag(text, field)))
+    return events
 
 
 def run(args: argparse.Namespace) -> int:
