@@ -346,6 +346,10 @@ class ScenarioModel(StrictModel):
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
     uavs: list[UavStateModel]
     solver: SolverModel = Field(default_factory=SolverModel)
+    # Faults for the simulator to inject (sim.faults, checked by `recovery sim`); the planner plans without them.
+    events: list[dict[str, Any]] | None = Field(
+        default=None, max_length=10_000, description="simulator fault events (recovery sim); ignored by the planner"
+    )
 
     @model_validator(mode="wrap")
     @classmethod

@@ -337,3 +337,13 @@ def test_a_duplicate_uav_id_is_named_beside_the_other_errors():
         parse_scenario(data)
     fields = caught.value.fields
     assert "uavs[1].heading_deg" in fields and f"uavs[{len(data['uavs']) - 1}].id" in fields
+
+
+def test_a_scenario_with_simulator_events_is_planned_without_them():
+    from gcs.scenario_io import parse_scenario as parse
+    from tests.gcs.conftest import hand_made_scenario_data
+
+    document = hand_made_scenario_data()
+    plain = parse(document, "plain")
+    with_events = parse(document | {"events": [{"kind": "uav_loiter", "at_s": 10, "uav_id": 1, "duration_s": 5}]}, "x")
+    assert with_events.events and with_events.model_copy(update={"events": None}) == plain

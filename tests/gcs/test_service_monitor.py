@@ -86,15 +86,18 @@ def test_on_track_while_flying_the_plan_and_off_plan_once_switched_to_loiter(tmp
             )
             try:
                 mavlink = get_mavutil().mavlink
-                other.mav.set_mode_send(LOITERING_UAV, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_LOITER)
-                _wait_for(
-                    f"UAV {LOITERING_UAV} off_plan in LOITER",
-                    15,
-                    lambda: execution()[LOITERING_UAV]["state"] == "off_plan",
-                )
+                deadline = time.monotonic() + 15.0
+                seen: dict = {}
+                while time.monotonic() < deadline:
+                    # Sent again until it shows: a datagram may be lost on a loaded machine.
+                    other.mav.set_mode_send(LOITERING_UAV, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_LOITER)
+                    time.sleep(0.5)
+                    seen = execution()[LOITERING_UAV]
+                    if seen["mode"] == "LOITER":
+                        break
+                assert seen["mode"] == "LOITER" and seen["state"] == "off_plan", seen
             finally:
                 other.close()
             now = execution()
-            assert now[LOITERING_UAV]["mode"] == "LOITER"
             others = [u for uid, u in now.items() if uid != LOITERING_UAV and uid in flying]
             assert all(u["state"] in ("on_track", "captured") for u in others), others
