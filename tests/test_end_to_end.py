@@ -22,6 +22,7 @@ from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
 from sim.scenario import load_scenario
 from sim.simulator import SimulatorProcess
 from tests.gcs.service_helpers import client_for
+from tests.gcs.sitl_service import wait_for
 
 SCENARIO = FilePath(__file__).resolve().parents[1] / "examples" / "swarm10_maneuvering.json"
 SPEEDUP = 25.0
@@ -34,16 +35,6 @@ POSITION_RATE_HZ = 25.0
 EXPECTED_EARLY_S = DEFAULT_CAPTURE_RADIUS_M / CLOSING_SPEED_M_S
 # The capture step (0.1 s) and the guidance's small along-track errors.
 CAPTURE_TIME_TOLERANCE_S = 1.0
-
-
-def wait_for(what: str, timeout_s: float, check, period_s: float = 0.2):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = check()
-        if value:
-            return value
-        time.sleep(period_s)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
 @pytest.mark.sitl

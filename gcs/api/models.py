@@ -227,15 +227,22 @@ class UavExecution(StrictModel):
     planned_recovered: bool
     planned_time_s: float | None = Field(description="planned recovery time, s from the epoch")
     captured: bool
-    capture_time_s: float | None = Field(description="vehicle time of the capture report, s from the epoch")
-    time_error_s: float | None = Field(description="capture_time_s - planned_time_s")
-    miss_distance_m: float | None = Field(
-        description="closest approach to the mother before the capture, from telemetry (null: not captured)"
+    capture_time_s: float | None = Field(
+        default=None, description="vehicle time of the capture report, s from the epoch"
     )
-    lateral_offset_m: float | None = Field(description="offset across the mother's heading at the capture")
-    closest_approach_m: float | None = Field(description="closest approach to the mother seen in telemetry so far")
+    time_error_s: float | None = Field(default=None, description="capture_time_s - planned_time_s")
+    miss_distance_m: float | None = Field(
+        default=None,
+        description="closest approach to the mother before the capture, from telemetry (null: not captured)",
+    )
+    lateral_offset_m: float | None = Field(
+        default=None, description="offset across the mother's heading at the capture"
+    )
+    closest_approach_m: float | None = Field(
+        default=None, description="closest approach to the mother seen in telemetry so far"
+    )
     recovery_point_error_m: float | None = Field(
-        description="distance from the planned recovery point to the mother at the capture time"
+        default=None, description="distance from the planned recovery point to the mother at the capture time"
     )
     along_track_error_m: float | None = Field(
         default=None,

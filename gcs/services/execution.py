@@ -226,12 +226,6 @@ def _uav_execution(
             planned_recovered=entry.recovered,
             planned_time_s=planned_time,
             captured=capture is not None,
-            capture_time_s=None,
-            time_error_s=None,
-            miss_distance_m=None,
-            lateral_offset_m=None,
-            closest_approach_m=None,
-            recovery_point_error_m=None,
             status="no telemetry",
             state=("captured" if capture is not None else "lost") if entry.recovered else None,
         )
@@ -360,12 +354,6 @@ def execution_report(
                 planned_recovered=e.recovered,
                 planned_time_s=e.recovery_time_s,
                 captured=False,
-                capture_time_s=None,
-                time_error_s=None,
-                miss_distance_m=None,
-                lateral_offset_m=None,
-                closest_approach_m=None,
-                recovery_point_error_m=None,
                 status="no telemetry",
             )
             for e in plan.uavs

@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 from gcs.core.config import Settings
 from gcs.main import create_app
 from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, VehicleView
+from links.mission_upload import UploadStep, VehicleUploadResult
 
 
 def settings_for(tmp_path, **overrides) -> Settings:
@@ -26,6 +27,27 @@ def client_for(settings: Settings, headers: dict | None = None, raise_server_exc
         create_app(settings), headers=headers or {}, raise_server_exceptions=raise_server_exceptions
     ) as client:
         yield client
+
+
+def verified_upload(system_id: int, items: int, started: bool = False) -> VehicleUploadResult:
+    """What links reports for a vehicle that took its mission at the first attempt and verified it."""
+    return VehicleUploadResult(
+        system_id=system_id,
+        ok=True,
+        step=UploadStep.DONE,
+        reason="",
+        result_name=None,
+        items=items,
+        attempts=1,
+        verified=True,
+        acknowledged=True,
+        started=started,
+        requests=items,
+        re_requests=0,
+        resends=0,
+        legacy_requests=0,
+        duration_s=0.1,
+    )
 
 
 def free_udp_port() -> int:
@@ -70,4 +92,4 @@ def view(
     )
 
 
-__all__ = ["ROLE_MOTHER", "ROLE_UAV", "client_for", "free_udp_port", "settings_for", "view"]
+__all__ = ["ROLE_MOTHER", "ROLE_UAV", "client_for", "free_udp_port", "settings_for", "verified_upload", "view"]

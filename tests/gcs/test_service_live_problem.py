@@ -38,6 +38,12 @@ def _at(frame, east_m: float, north_m: float) -> tuple[float, float]:
     return float(lat), float(lon)
 
 
+def _live_in_10_s(vehicles, **request):
+    """The live scenario 10 s ahead, from these vehicles, on EAST_LINE."""
+    plan_request = LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN, **request)
+    return build_live_scenario(plan_request, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0)
+
+
 def _mother_at(frame, east_m: float, north_m: float, heading_deg: float = 90.0):
     """The mother (system 250) at 150 m/s, reported at vehicle time 1000 s."""
     lat, lon = _at(frame, east_m, north_m)
@@ -78,16 +84,7 @@ def test_prediction_follows_the_course_over_ground_not_the_heading():
     # Crabbing in a crosswind: nose at 90 deg, but the aircraft moves along 80 deg.
     frame = frame_of(ORIGIN)
     vehicles = {250: _mother_at(frame, 1500.0, 0.0), 7: _uav_at(frame, 7, 0.0, 0.0, heading_deg=90.0, course_deg=80.0)}
-    live = build_live_scenario(
-        LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN),
-        vehicles,
-        250,
-        EAST_LINE,
-        150.0,
-        ORIGIN,
-        30.0,
-        3.0,
-    )
+    live = _live_in_10_s(vehicles)
     (uav,) = live.scenario.uavs
     assert uav.heading_deg == pytest.approx(80.0)
     assert uav.east_m == pytest.approx(1000.0 * math.sin(math.radians(80.0)), abs=0.5)
@@ -122,16 +119,7 @@ def test_a_stale_uav_blocks_only_plans_that_name_it():
         2: _uav_at(frame, 2, 20_000.0, 3000.0, pose_utc_s=990.0, age_s=9.0),
         77: view(77, has_pose=False, pose_utc_s=None),
     }
-    live = build_live_scenario(
-        LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN),
-        vehicles,
-        250,
-        EAST_LINE,
-        150.0,
-        ORIGIN,
-        30.0,
-        3.0,
-    )
+    live = _live_in_10_s(vehicles)
     assert [uav.id for uav in live.scenario.uavs] == [1]
     assert "left out" in live.scenario.description and "UAV 2" in live.scenario.description
     assert "UAV 77" in live.scenario.description

@@ -3,83 +3,39 @@ MAVLink, with the simulator's clock running past the epoch of a plan made with a
 
 from __future__ import annotations
 
-import time
-from pathlib import Path as FilePath
-
 import pytest
 
-from gcs.core.config import Settings
 from gcs.services.uploads import PlanExpiredError, UploadService
-from sim.config import SimConfig
-from sim.scenario import load_scenario
-from sim.simulator import SimulatorProcess
-from tests.gcs.service_helpers import client_for
+from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, wait_for
 
-SCENARIO = FilePath(__file__).resolve().parents[2] / "examples" / "swarm10_straight.json"
-START_UTC_S = 1_700_000_000.0
-MOTHER_SYSTEM_ID = 250
 SPEEDUP = 20.0
 LEAD_TIME_S = 5.0
-
-
-def _wait_for(what: str, timeout_s: float, check):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = check()
-        if value:
-            return value
-        time.sleep(0.1)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
 @pytest.mark.sitl
 @pytest.mark.timeout(120)
 def test_a_live_plan_past_its_epoch_is_409_unless_allowed_late(tmp_path):
-    scenario = load_scenario(SCENARIO)
-    config = SimConfig(
-        scenario,
-        link_urls=("udpin:127.0.0.1:0",),
-        speedup=SPEEDUP,
-        start_utc_s=START_UTC_S,
-        mother_system_id=MOTHER_SYSTEM_ID,
-    )
-    uav_ids = {start.uav_id for start in scenario.uavs}
-    with SimulatorProcess(config) as simulator:
-        settings = Settings(
-            database_path=str(tmp_path / "stale.sqlite3"),
-            planning_executor="thread",
-            mavlink_urls=f"udpout:127.0.0.1:{simulator.addresses()[0].port}",
-            mother_system_id=MOTHER_SYSTEM_ID,
-            api_token=None,
-            position_rate_hz=SPEEDUP,
-        )
-        with client_for(settings) as client:
+    with service_on_simulator(tmp_path, "swarm10_straight.json", SPEEDUP) as (simulator, client, _scenario, _ports):
+        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
+        assert made.status_code == 201, made.text
+        record = made.json()
+        epoch_sim_s = record["epoch_utc_s"] - START_UTC_S
+        # 5 vehicle seconds are a quarter of a wall second at 20x; wait until the vehicles are 2 s past it.
+        wait_for("the vehicles' clocks past the epoch", 30, lambda: simulator.sim_time_s > epoch_sim_s + 2.0)
 
-            def fresh() -> bool:
-                heard = {v["system_id"] for v in client.get("/vehicles").json() if not v["stale"]}
-                return heard >= uav_ids | {MOTHER_SYSTEM_ID}
+        refused = client.post(f"/plans/{record['id']}/upload", json={"start": True})
+        assert refused.status_code == 409, refused.text
+        answer = refused.json()
+        assert answer["detail"]["kind"] == "plan_expired"
+        assert answer["detail"]["late_s"] >= 2.0
+        assert "past its epoch" in answer["error"] and "allow_late" in answer["error"]
+        # Nothing was sent: the vehicles' missions are untouched, so no upload is recorded.
+        assert client.get(f"/plans/{record['id']}/upload").status_code == 404
 
-            _wait_for("telemetry from every vehicle", 30, fresh)
-            made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
-            assert made.status_code == 201, made.text
-            record = made.json()
-            epoch_sim_s = record["epoch_utc_s"] - START_UTC_S
-            # 5 vehicle seconds are a quarter of a wall second at 20x; wait until the vehicles are 2 s past it.
-            _wait_for("the vehicles' clocks past the epoch", 30, lambda: simulator.sim_time_s > epoch_sim_s + 2.0)
-
-            refused = client.post(f"/plans/{record['id']}/upload", json={"start": True})
-            assert refused.status_code == 409, refused.text
-            answer = refused.json()
-            assert answer["detail"]["kind"] == "plan_expired"
-            assert answer["detail"]["late_s"] >= 2.0
-            assert "past its epoch" in answer["error"] and "allow_late" in answer["error"]
-            # Nothing was sent: the vehicles' missions are untouched, so no upload is recorded.
-            assert client.get(f"/plans/{record['id']}/upload").status_code == 404
-
-            allowed = client.post(f"/plans/{record['id']}/upload", json={"start": False, "allow_late": True})
-            assert allowed.status_code == 200, allowed.text
-            vehicles = allowed.json()["vehicles"]
-            assert vehicles and all(v["verified"] and v["late"] is True for v in vehicles)
+        allowed = client.post(f"/plans/{record['id']}/upload", json={"start": False, "allow_late": True})
+        assert allowed.status_code == 200, allowed.text
+        vehicles = allowed.json()["vehicles"]
+        assert vehicles and all(v["verified"] and v["late"] is True for v in vehicles)
 
 
 class _Clocks:

@@ -17,30 +17,9 @@ import gcs.services.fleet_link as fleet_link
 import gcs.services.missions as missions_service
 import links.mission_upload as mission_upload
 from links.mission_items import MAV_CMD_DO_CHANGE_SPEED
-from links.mission_upload import UploadStep, VehicleUploadResult
-from tests.gcs.service_helpers import client_for, settings_for
+from tests.gcs.service_helpers import client_for, settings_for, verified_upload
 
 pytestmark = pytest.mark.timeout(60)
-
-
-def _result(system_id: int, items: int, started: bool) -> VehicleUploadResult:
-    return VehicleUploadResult(
-        system_id=system_id,
-        ok=True,
-        step=UploadStep.DONE,
-        reason="",
-        result_name=None,
-        items=items,
-        attempts=1,
-        verified=True,
-        acknowledged=True,
-        started=started,
-        requests=items,
-        re_requests=0,
-        resends=0,
-        legacy_requests=0,
-        duration_s=0.1,
-    )
 
 
 @pytest.fixture
@@ -50,7 +29,9 @@ def transfers(monkeypatch):
 
     def fake_upload_missions(connection, missions, options, monitor=None):
         calls.append((dict(missions), options))
-        return {sid: _result(sid, len(items), options.start_item is not None) for sid, items in missions.items()}
+        return {
+            sid: verified_upload(sid, len(items), options.start_item is not None) for sid, items in missions.items()
+        }
 
     monkeypatch.setattr(fleet_link, "upload_missions", fake_upload_missions)
     return calls
@@ -107,7 +88,7 @@ class Gate:
             self.events.append(f"failed {system_id}")
             raise RuntimeError(f"socket buffer vanished under vehicle {system_id}")
         self.events.append(f"done {system_id}")
-        return _result(system_id, len(items), options.start_item is not None)
+        return verified_upload(system_id, len(items), options.start_item is not None)
 
 
 @pytest.fixture

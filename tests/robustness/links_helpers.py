@@ -4,7 +4,6 @@ that talks but will not listen, a spoofer, and a generator of mutated MAVLink fr
 from __future__ import annotations
 
 import contextlib
-import math
 import threading
 import time
 
@@ -20,7 +19,7 @@ from sim.lossy_link import LossSettings
 from sim.scenario import parse_scenario
 from sim.simulator import SimulatorProcess
 from tests.links.path_fixtures import random_path
-from tests.links.sim_fixtures import ORIGIN
+from tests.links.sim_fixtures import ORIGIN, swarm_scenario
 from tests.links.udp_helpers import BackgroundPeer
 
 FRAME = LocalFrame(GeodeticPoint(ORIGIN["lat_deg"], ORIGIN["lon_deg"], ORIGIN["alt_m"]))
@@ -35,25 +34,12 @@ def grid_east_north_m(system_id: int) -> tuple[float, float]:
 
 def scenario_for(uav_ids) -> dict:
     """tests.links.sim_fixtures' swarm, with the UAV ids chosen (each placed on the grid by its id)."""
-    uavs = [
+    document = swarm_scenario(0)
+    document["uavs"] = [
         {"id": sid, "east_m": grid_east_north_m(sid)[0], "north_m": grid_east_north_m(sid)[1], "heading_deg": 45.0}
         for sid in uav_ids
     ]
-    route = {
-        "start": {"east_m": -20000.0, "north_m": -10000.0, "heading_deg": 90.0},
-        "segments": [
-            {"kind": "line", "length_m": 30000.0},
-            {"kind": "arc", "length_m": 0.5 * math.pi * 4000.0, "radius_m": 4000.0, "turn": "left"},
-            {"kind": "line", "length_m": 40000.0},
-        ],
-    }
-    return {
-        "uav": {"speed_m_s": 100.0, "turn_radius_m": 2000.0},
-        "mother": {"speed_m_s": 150.0, "route": route},
-        "recovery": {"service_time_s": 60.0},
-        "uavs": uavs,
-        "origin": ORIGIN,
-    }
+    return document
 
 
 @contextlib.contextmanager

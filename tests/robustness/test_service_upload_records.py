@@ -10,32 +10,12 @@ import pytest
 
 import gcs.services.fleet_link as fleet_link
 import gcs.services.uploads as uploads_service
-from links.mission_upload import UploadStep, VehicleUploadResult
+from links.mission_upload import UploadStep
 from tests.gcs.conftest import hand_made_scenario_data
-from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, view
+from tests.gcs.service_helpers import ROLE_MOTHER, client_for, settings_for, verified_upload, view
 from tests.robustness.service_helpers import wait_until
 
 pytestmark = pytest.mark.timeout(60)
-
-
-def _result(system_id: int, items: int) -> VehicleUploadResult:
-    return VehicleUploadResult(
-        system_id=system_id,
-        ok=True,
-        step=UploadStep.DONE,
-        reason="",
-        result_name=None,
-        items=items,
-        attempts=1,
-        verified=True,
-        acknowledged=True,
-        started=False,
-        requests=items,
-        re_requests=0,
-        resends=0,
-        legacy_requests=0,
-        duration_s=0.1,
-    )
 
 
 def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
@@ -46,7 +26,7 @@ def test_the_upload_is_recorded_before_its_first_byte(tmp_path, monkeypatch):
         def transfer(connection, missions, options, monitor=None):
             # The first thing a transfer does is send MISSION_COUNT: the record must already be there.
             seen_in_store.append((sorted(missions), store.upload(plan_id)))
-            return {sid: _result(sid, len(items)) for sid, items in missions.items()}
+            return {sid: verified_upload(sid, len(items)) for sid, items in missions.items()}
 
         monkeypatch.setattr(fleet_link, "upload_missions", transfer)
         monkeypatch.setattr(client.app.state.services.link, "require_connection", lambda: object())
@@ -79,7 +59,7 @@ def test_a_store_that_refuses_the_record_stops_the_upload_before_anything_is_sen
             fleet_link,
             "upload_missions",
             lambda connection, missions, options, monitor=None: {
-                sid: _result(sid, len(items)) for sid, items in missions.items()
+                sid: verified_upload(sid, len(items)) for sid, items in missions.items()
             },
         )
         assert client.post(f"/plans/{plan_id}/upload", json={}).json()["state"] == "done"
@@ -93,7 +73,7 @@ def test_progress_reaches_the_store_while_the_upload_runs(tmp_path, monkeypatch)
         for sid in missions:
             monitor.update(sid, step=UploadStep.UPLOAD, items_done=2, attempt=1)
         assert release.wait(10), "the test never released the transfer"
-        return {sid: _result(sid, len(items)) for sid, items in missions.items()}
+        return {sid: verified_upload(sid, len(items)) for sid, items in missions.items()}
 
     monkeypatch.setattr(fleet_link, "upload_missions", slow_transfer)
     with client_for(settings_for(tmp_path)) as client:

@@ -1,0 +1,70 @@
+"""The service on the simulator over real MAVLink, for the closed-loop tests: a simulator process flying an
+example scenario, a service client whose link reaches it, and a bounded wait."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path as FilePath
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from gcs.core.config import Settings
+from sim.config import SimConfig
+from sim.scenario import SimScenario, load_scenario
+from sim.simulator import SimulatorProcess
+from tests.gcs.service_helpers import client_for
+
+EXAMPLES = FilePath(__file__).resolve().parents[2] / "examples"
+START_UTC_S = 1_700_000_000.0
+MOTHER_SYSTEM_ID = 250
+
+
+def wait_for(what: str, timeout_s: float, check: Callable[[], Any], period_s: float = 0.1) -> Any:
+    """check()'s first truthy value, or a test failure naming what was waited for after timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = check()
+        if value:
+            return value
+        time.sleep(period_s)
+    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@contextlib.contextmanager
+def service_on_simulator(
+    tmp_path: FilePath, example: str, speedup: float, extra_links: int = 0, **settings: Any
+) -> Iterator[tuple[SimulatorProcess, TestClient, SimScenario, tuple[int, ...]]]:
+    """The simulator flying examples/<example> at `speedup`, and a service client once it has heard every
+    vehicle. Yields (simulator, client, scenario, the ports of `extra_links` more simulator links, for other
+    ground stations)."""
+    scenario = load_scenario(EXAMPLES / example)
+    config = SimConfig(
+        scenario,
+        link_urls=("udpin:127.0.0.1:0",) * (1 + extra_links),
+        speedup=speedup,
+        start_utc_s=START_UTC_S,
+        mother_system_id=MOTHER_SYSTEM_ID,
+    )
+    with SimulatorProcess(config) as simulator:
+        ports = tuple(address.port for address in simulator.addresses())
+        service_settings = Settings(
+            database_path=str(tmp_path / "service.sqlite3"),
+            planning_executor="thread",
+            mavlink_urls=f"udpout:127.0.0.1:{ports[0]}",
+            mother_system_id=MOTHER_SYSTEM_ID,
+            api_token=None,
+            position_rate_hz=speedup,
+            **settings,
+        )
+        with client_for(service_settings) as client:
+            expected = {start.uav_id for start in scenario.uavs} | {MOTHER_SYSTEM_ID}
+
+            def heard_all() -> bool:
+                return {v["system_id"] for v in client.get("/vehicles").json() if not v["stale"]} >= expected
+
+            wait_for("telemetry from every vehicle", 30, heard_all)
+            yield simulator, client, scenario, ports[1:]
