@@ -189,7 +189,16 @@ class Settings(BaseSettings):
 
     @property
     def mavlink_url_list(self) -> tuple[str, ...]:
-        return tuple(part.strip() for part in self.mavlink_urls.split(",") if part.strip())
+        """The comma-separated links; a serial device keeps its baud rate (`/dev/ttyUSB0,57600` is one link)."""
+        urls: list[str] = []
+        for part in (part.strip() for part in self.mavlink_urls.split(",")):
+            if not part:
+                continue
+            if part.isdigit() and urls and ":" not in urls[-1] and "," not in urls[-1]:
+                urls[-1] = f"{urls[-1]},{part}"  # the baud rate of the serial device before it
+            else:
+                urls.append(part)
+        return tuple(urls)
 
     @property
     def uav_system_id_set(self) -> frozenset[int]:

@@ -81,3 +81,15 @@ def test_empty_uav_id_lists_are_422(tmp_path, scenario_data):
         assert upload.status_code == 422 and upload.json()["detail"][0]["field"] == "uav_ids"
         live = client.post("/plans", json={"source": "live", "uav_ids": []})
         assert live.status_code == 422 and live.json()["detail"][0]["field"] == "uav_ids"
+
+
+def test_a_serial_device_keeps_its_baud_rate_among_the_links():
+    from gcs.core.config import Settings
+
+    settings = Settings(mavlink_urls="udpin:127.0.0.1:14550, /dev/ttyUSB0,57600 ,tcp:10.0.0.2:5760,/dev/ttyACM0")
+    assert settings.mavlink_url_list == (
+        "udpin:127.0.0.1:14550",
+        "/dev/ttyUSB0,57600",
+        "tcp:10.0.0.2:5760",
+        "/dev/ttyACM0",
+    )
