@@ -16,7 +16,7 @@ from pathlib import Path as FilePath
 from typing import Any
 
 from links.errors import LinksError
-from links.geodesy import DEFAULT_ORIGIN, GeodeticPoint
+from links.geodesy import DEFAULT_ORIGIN, GeodesyError, GeodeticPoint
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
 
@@ -54,18 +54,33 @@ def load_plan_paths(file: str | FilePath) -> PlanPaths:
     return read_plan_paths(document)
 
 
+def _object(document: dict[str, Any], name: str) -> dict[str, Any]:
+    """document[name], an object, or {} when it is absent or null."""
+    entry = document.get(name)
+    if entry is None:
+        return {}
+    if not isinstance(entry, dict):
+        raise PlanFileError(f"{name}: must be an object, got {type(entry).__name__}")
+    return entry
+
+
 def read_plan_paths(document: Any) -> PlanPaths:
     if not isinstance(document, dict) or not isinstance(document.get("uavs"), list):
         raise PlanFileError("uavs: a plan needs a list of UAVs")
     uavs = tuple(_uav(entry, f"uavs[{index}]") for index, entry in enumerate(document["uavs"]))
-    origin_entry = document.get("origin") or {}
-    origin = GeodeticPoint(
-        _number(origin_entry, "lat_deg", "origin", DEFAULT_ORIGIN.lat_deg),
-        _number(origin_entry, "lon_deg", "origin", DEFAULT_ORIGIN.lon_deg),
-        _number(origin_entry, "alt_m", "origin", DEFAULT_ORIGIN.alt_m),
-    )
-    speed = (document.get("uav") or {}).get("speed_m_s")
-    if speed is not None and not (isinstance(speed, int | float) and speed > 0):
+    origin_entry = _object(document, "origin")
+    try:
+        origin = GeodeticPoint(
+            _number(origin_entry, "lat_deg", "origin", DEFAULT_ORIGIN.lat_deg),
+            _number(origin_entry, "lon_deg", "origin", DEFAULT_ORIGIN.lon_deg),
+            _number(origin_entry, "alt_m", "origin", DEFAULT_ORIGIN.alt_m),
+        )
+    except GeodesyError as error:
+        raise PlanFileError(f"origin: {error}") from None
+    speed = _object(document, "uav").get("speed_m_s")
+    if speed is not None and not (
+        isinstance(speed, int | float) and not isinstance(speed, bool) and math.isfinite(speed) and speed > 0
+    ):
         raise PlanFileError(f"uav.speed_m_s: must be a positive number, got {speed!r}")
     return PlanPaths(uavs, origin, None if speed is None else float(speed))
 
