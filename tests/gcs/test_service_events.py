@@ -4,6 +4,7 @@ events, each stored with an increasing id and replayed to a client that reconnec
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import replace
 
 from gcs.api.models import UavExecution
@@ -114,3 +115,30 @@ def test_the_watcher_reports_state_changes_of_the_active_plans_uavs_not_a_swarm_
         ("miss", 2, "on_track"),
         ("deviation", 3, "off_plan"),
     ]
+
+
+def test_a_following_stream_delivers_an_event_published_after_it_opened(tmp_path):
+    # A real uvicorn server: the stream stays open, and an event published later arrives on it.
+    import threading
+
+    import httpx
+
+    from tests.robustness.service_helpers import served
+
+    with served(settings_for(tmp_path)) as (base, app):
+        received: list[dict] = []
+
+        def read_stream() -> None:
+            with httpx.stream("GET", f"{base}/events", timeout=10.0) as answer:
+                for line in answer.iter_lines():
+                    if line.startswith("data: "):
+                        received.append(json.loads(line[len("data: ") :]))
+                        return
+
+        reader = threading.Thread(target=read_stream, daemon=True)
+        reader.start()
+        time.sleep(0.5)  # the stream is open and waiting
+        assert received == []
+        published = app.state.services.events.publish("vehicle_seen", {"system_id": 7, "role": "uav"})
+        reader.join(10.0)
+        assert received and received[0]["id"] == published.id and received[0]["data"]["system_id"] == 7
