@@ -205,6 +205,50 @@ class FeasibilityTable:
         np.add.at(mask, (self._run_uav, self.run_last + 1), -1)
         return np.cumsum(mask, axis=1)[:, :-1] > 0
 
+    def without_service_near(self, committed_times_s: Iterable[float], service_time_s: float) -> FeasibilityTable:
+        """The table without the samples at which a recovery would come within service_time_s of one of the
+        mother's committed recoveries (at committed_times_s, outside this problem): she recovers one UAV per
+        service time. A sample exactly service_time_s away stays, to within TIME_TOLERANCE_S, as in
+        first_admissible_samples."""
+        committed = sorted(float(t) for t in committed_times_s)
+        if not committed or self.run_count == 0:
+            return self
+        times = self.times_s
+        # Blocked sample index ranges [lo, hi), one per committed recovery: c - tau < t < c + tau.
+        blocked = [
+            (
+                int(np.searchsorted(times, c - service_time_s + TIME_TOLERANCE_S, side="right")),
+                int(np.searchsorted(times, c + service_time_s - TIME_TOLERANCE_S, side="left")),
+            )
+            for c in committed
+        ]
+        firsts: list[int] = []
+        lasts: list[int] = []
+        counts: list[int] = []
+        for uav in range(self.uav_count):
+            count = 0
+            for run in range(int(self.run_offsets[uav]), int(self.run_offsets[uav + 1])):
+                pieces = [(int(self.run_first[run]), int(self.run_last[run]))]
+                for lo, hi in blocked:
+                    pieces = [
+                        piece
+                        for first, last in pieces
+                        for piece in ((first, min(last, lo - 1)), (max(first, hi), last))
+                        if piece[0] <= piece[1]
+                    ]
+                firsts.extend(first for first, _ in pieces)
+                lasts.extend(last for _, last in pieces)
+                count += len(pieces)
+            counts.append(count)
+        return FeasibilityTable(
+            times,
+            np.array(firsts, dtype=np.int64),
+            np.array(lasts, dtype=np.int64),
+            np.concatenate(([0], np.cumsum(counts, dtype=np.int64))),
+            self.sample_step_s,
+            self.regular_sample_count,
+        )
+
     def rows(self, uav_indices: Iterable[int]) -> FeasibilityTable:
         """The table of a subset of the UAVs, in the order given."""
         indices = [int(i) for i in uav_indices]

@@ -142,9 +142,16 @@ class RecoveryProblem:
     parameters: RecoveryParameters = field(default_factory=RecoveryParameters)
     solver: SolverSettings = field(default_factory=SolverSettings)
     limits: PlannerLimits = field(default_factory=PlannerLimits)
+    # Times (s from the epoch) of recoveries the mother is committed to outside this problem (a replan keeps
+    # the UAVs on final approach): no recovery here comes within the service time of one of them.
+    committed_recovery_times_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "uavs", tuple(self.uavs))
+        object.__setattr__(self, "committed_recovery_times_s", tuple(float(t) for t in self.committed_recovery_times_s))
+        for index, committed_s in enumerate(self.committed_recovery_times_s):
+            if not math.isfinite(committed_s):
+                raise ProblemError(f"committed_recovery_times_s[{index}]", f"must be finite, got {committed_s!r}")
         if not self.uavs:
             raise ProblemError("uavs", "the swarm is empty: give at least one UAV")
         seen: set[int] = set()

@@ -83,7 +83,7 @@ def compute_windows(problem: RecoveryProblem) -> WindowSet:
     offsets = np.concatenate(([0], np.cumsum(np.concatenate(counts))))
     table = FeasibilityTable(
         samples.times_s, np.concatenate(firsts), np.concatenate(lasts), offsets, samples.step_s, samples.regular_count
-    )
+    ).without_service_near(problem.committed_recovery_times_s, params.service_time_s)
     return WindowSet(samples, table, np.concatenate(can_reach))
 
 
