@@ -128,6 +128,7 @@ def scenario_to_problem(scenario: ScenarioModel, limits: PlannerLimits | None = 
         parameters=parameters,
         solver=solver,
         limits=limits or PlannerLimits(),
+        committed_recovery_times_s=tuple(scenario.committed_recovery_times_s),
     )
 
 

@@ -37,6 +37,7 @@ from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.errors import ServiceError, error_kind
 from gcs.scenario_io import FieldIssue, validation_issues
+from gcs.services.auto_replan import AutoReplanner
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
 from gcs.services.missions import MissionBuilder
@@ -191,23 +192,31 @@ def _reject_unknown_query(request: Request) -> None:
         )
 
 
-def _active_plan(store: Store, uploads: UploadService) -> Callable[[], PlanRecord | None]:
-    """The record of the plan last started on its UAVs, for the execution watcher (read once per plan)."""
+def _active_lineage(store: Store, uploads: UploadService, depth: int = 10) -> Callable[[], list[PlanRecord]]:
+    """The plan last started on its UAVs and the plans it replaced, newest first, for the execution watcher
+    (each record read once)."""
     cached: dict[str, PlanRecord] = {}
 
-    def active() -> PlanRecord | None:
-        plan_id = uploads.active_plan_id
-        if plan_id is None:
-            return None
+    def record(plan_id: str) -> PlanRecord | None:
         if plan_id not in cached:
             document = store.plan(plan_id)
             if document is None:
                 return None
-            cached.clear()
             cached[plan_id] = PlanRecord.model_validate(document)
         return cached[plan_id]
 
-    return active
+    def lineage() -> list[PlanRecord]:
+        records: list[PlanRecord] = []
+        plan_id = uploads.active_plan_id
+        while plan_id is not None and len(records) < depth:
+            found = record(plan_id)
+            if found is None:
+                break
+            records.append(found)
+            plan_id = found.replaces
+        return records
+
+    return lineage
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -275,18 +284,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 events,
                 link.vehicles,
                 tracks,
-                _active_plan(store, uploads_service),
+                _active_lineage(store, uploads_service),
                 settings.mother_system_id,
                 settings.monitor_thresholds,
             )
             opened.callback(watcher.close)
             watcher.start()
+            plans_service = PlanService(settings, store, planning, link, routes, events)
+            replanner = AutoReplanner(settings, events, plans_service, uploads_service, link)
+            replanner.start()
+            opened.push_async_callback(replanner.close)
             app.state.services = Services(
                 settings,
                 store,
                 link,
                 routes,
-                PlanService(settings, store, planning, link, routes, events),
+                plans_service,
                 uploads_service,
                 missions,
                 tracks,

@@ -43,6 +43,8 @@ MAX_SEGMENT_M = 4.0e7
 # numpy's SeedSequence takes any non-negative integer (a negative one was a 500); int64 keeps seeds exact
 # for JSON readers that hold integers in 64 bits.
 MAX_SEED = 2**63 - 1
+# Committed recovery times are seconds from the epoch; ten days either way is beyond any route.
+MAX_TIME_S = 864_000.0
 
 # A model dumped to JSON data (model_dump(mode="json")), or a JSON object read back: field names to any JSON value.
 # What crosses to planner workers and what the store keeps; pydantic validates it on the way back.
@@ -346,6 +348,12 @@ class ScenarioModel(StrictModel):
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
     uavs: list[UavStateModel]
     solver: SolverModel = Field(default_factory=SolverModel)
+    committed_recovery_times_s: list[Annotated[float, Field(ge=-MAX_TIME_S, le=MAX_TIME_S)]] = Field(
+        default_factory=list,
+        max_length=10_000,
+        description="s from the epoch: recoveries the mother is committed to outside this scenario (a replan keeps "
+        "the UAVs on final approach); no recovery here comes within the service time of one of them",
+    )
     # Faults for the simulator to inject (sim.faults, checked by `recovery sim`); the planner plans without them.
     events: list[dict[str, Any]] | None = Field(
         default=None, max_length=10_000, description="simulator fault events (recovery sim); ignored by the planner"

@@ -118,6 +118,13 @@ def test_live_plan_upload_fly_capture(tmp_path):
             description = replan.json()["scenario"]["description"]
             assert "already recovered" in description
             assert all(f"UAV {sid} (" in description for sid in aboard)
+            # UAVs within a minute of their slot keep it; the replan keeps the service time from each of them.
+            replanned = replan.json()
+            committed_s = replanned["scenario"]["committed_recovery_times_s"]
+            tau_s = replanned["scenario"]["recovery"]["service_time_s"]
+            new_times = [u["recovery_time_s"] for u in replanned["plan"]["uavs"] if u["recovered"]]
+            assert all(abs(t - c) >= tau_s - 1e-6 for t in new_times for c in committed_s)
+            assert description.count("committed: its recovery") == len(committed_s)
 
             def all_captured():
                 captured = {e.uav_id for e in simulator.events() if e.kind == "capture"}

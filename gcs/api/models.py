@@ -84,6 +84,17 @@ class LivePlanRequest(StrictModel):
     reason: Annotated[str, Field(max_length=500)] | None = Field(
         default=None, description="why this plan was made (a replan's trigger, say); kept in the record"
     )
+    keep_uav_ids: list[SystemId] | None = Field(
+        default=None,
+        max_length=255,
+        description="with replaces: UAVs of the replaced plan that keep their planned recoveries and missions "
+        "(committed, as those within RECOVERY_COMMIT_WINDOW_S of their slot are); the rest is planned around them",
+    )
+    auto_replan: bool | None = Field(
+        default=None,
+        description="replan and re-upload by itself on a miss, a deviation, a new UAV or a mother route change, "
+        "once uploaded with start; default RECOVERY_AUTO_REPLAN; a replan inherits it",
+    )
 
 
 class UploadRequest(StrictModel):
@@ -126,6 +137,7 @@ class PlanRecord(StrictModel):
     lead_time_s: float | None = None
     replaces: str | None = Field(default=None, description="the plan this one replaces")
     reason: str | None = Field(default=None, description="why it was made")
+    auto_replan: bool | None = Field(default=None, description="whether it replans by itself (null: the setting)")
     scenario: ScenarioModel
     plan: PlanModel
 

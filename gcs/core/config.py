@@ -102,6 +102,12 @@ class Settings(BaseSettings):
     monitor_deviating_cross_track_m: float = Field(default=100.0, gt=0)
     monitor_off_plan_time_s: float = Field(default=30.0, gt=0)
     monitor_off_plan_cross_track_m: float = Field(default=500.0, gt=0)
+    # A replan keeps the replaced plan's UAVs whose recovery is at most this far ahead (on final approach).
+    commit_window_s: float = Field(default=60.0, ge=0, le=3600)
+    # Auto-replan (gcs.services.auto_replan), opt-in: the lead time of its plans, and the least time between two.
+    auto_replan: bool = False
+    auto_replan_lead_time_s: float = Field(default=20.0, gt=0, le=600)
+    auto_replan_min_interval_s: float = Field(default=10.0, ge=0, le=3600)
     origin_lat_deg: float = Field(default=0.0, ge=-89, le=89)
     origin_lon_deg: float = Field(default=0.0, ge=-180, le=180)
     origin_alt_m: float = 0.0

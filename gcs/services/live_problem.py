@@ -10,10 +10,10 @@ and explicit plans share one pipeline, and a live plan stays reproducible from w
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-from gcs.api.models import LivePlanRequest
+from gcs.api.models import LivePlanRequest, PlanRecord
 from gcs.convert import path_to_model
 from gcs.errors import ServiceError
 from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
@@ -148,6 +148,55 @@ def recovered_uav_reasons(
     return reasons
 
 
+def committed_recoveries(
+    replaced: PlanRecord,
+    vehicles: Mapping[int, VehicleView],
+    recovered: Mapping[int, str],
+    commit_window_s: float,
+    keep_ids: Iterable[int] = (),
+) -> dict[int, float]:
+    """The replaced plan's recoveries that are committed: UAVs not yet recovered whose planned recovery is at most
+    commit_window_s ahead of the vehicles' clock now (on final approach), and those in keep_ids whose recovery is
+    still ahead. System id -> planned vehicle time."""
+    kept = set(keep_ids)
+    if replaced.epoch_utc_s is None:
+        return {}
+    clocks = [view.pose_utc_s for view in vehicles.values() if view.pose_utc_s is not None and not view.stale]
+    if not clocks:
+        return {}
+    now_utc_s = max(clocks)
+    committed = {}
+    for entry in replaced.plan.uavs:
+        sid = entry.system_id or entry.id
+        if not entry.recovered or entry.recovery_time_s is None or sid in recovered:
+            continue
+        planned_utc_s = replaced.epoch_utc_s + entry.recovery_time_s
+        ahead_s = planned_utc_s - now_utc_s
+        if ahead_s >= 0.0 and (ahead_s <= commit_window_s or sid in kept):
+            committed[sid] = planned_utc_s
+    return committed
+
+
+def lineage_committed(
+    lineage: Sequence[PlanRecord],
+    vehicles: Mapping[int, VehicleView],
+    recovered: Mapping[int, str],
+    commit_window_s: float,
+    keep_ids: Iterable[int] = (),
+) -> dict[int, float]:
+    """committed_recoveries over a plan and the plans it replaced (newest first): each UAV by the newest plan
+    that holds it, so a UAV kept by one replan stays committed through the next."""
+    committed: dict[int, float] = {}
+    covered: set[int] = set()
+    keep = list(keep_ids)
+    for record in lineage:
+        for sid, planned_utc_s in committed_recoveries(record, vehicles, recovered, commit_window_s, keep).items():
+            if sid not in covered:
+                committed[sid] = planned_utc_s
+        covered |= {entry.system_id or entry.id for entry in record.plan.uavs}
+    return committed
+
+
 def checked_uav_ids(
     request: LivePlanRequest,
     vehicles: Mapping[int, VehicleView],
@@ -260,7 +309,7 @@ def build_live_scenario(
     description = f"from live telemetry, {lead_time_s:g} s lead time"
     recovered_left_out = {sid: reason for sid, reason in recovered.items() if sid not in uav_ids}
     if recovered_left_out:
-        description += "; left out, already recovered: " + _recovered_text(recovered_left_out)
+        description += "; left out, already recovered or committed: " + _recovered_text(recovered_left_out)
     if left_out:
         description += "; left out, no fresh position: " + ", ".join(
             f"UAV {sid} ({vehicles[sid].age_s:.1f} s since heard)" for sid in left_out[:50]

@@ -22,7 +22,14 @@ from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.schemas import OriginModel, PlanModel, ScenarioModel, SolverModel
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
-from gcs.services.live_problem import build_live_scenario, checked_uav_ids, frame_of, recovered_uav_reasons
+from gcs.services.live_problem import (
+    LiveStateError,
+    build_live_scenario,
+    checked_uav_ids,
+    frame_of,
+    lineage_committed,
+    recovered_uav_reasons,
+)
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
 from gcs.store import Store, StoreError
@@ -103,6 +110,7 @@ class PlanService:
         lead_time_s: float | None,
         replaces: str | None = None,
         reason: str | None = None,
+        auto_replan: bool | None = None,
     ) -> PlanRecord:
         record = PlanRecord(
             id=uuid.uuid4().hex[:12],
@@ -112,6 +120,7 @@ class PlanService:
             lead_time_s=lead_time_s,
             replaces=replaces,
             reason=reason,
+            auto_replan=auto_replan,
             scenario=scenario,
             plan=plan,
         )
@@ -154,14 +163,23 @@ class PlanService:
     async def create_live(self, request: LivePlanRequest) -> PlanRecord:
         settings = self._settings
         self._check_solver(request.solver)
-        if request.replaces is not None:
-            await self.get(request.replaces)  # PlanNotFoundError (404) for a plan that does not exist
+        lineage = [] if request.replaces is None else await self.lineage(request.replaces)  # 404 if there is none
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
-        recovered = recovered_uav_reasons(
-            self._link.vehicles(), (capture.system_id for capture in self._link.recorder.captures())
+        vehicles = self._link.vehicles()
+        recovered = recovered_uav_reasons(vehicles, (capture.system_id for capture in self._link.recorder.captures()))
+        # A replan keeps the replaced plan's UAVs on final approach as they fly, and plans around them.
+        committed = lineage_committed(
+            lineage, vehicles, recovered, settings.commit_window_s, request.keep_uav_ids or ()
         )
+        for sid, planned_utc_s in committed.items():
+            recovered[sid] = f"committed: its recovery at vehicle time {planned_utc_s:.1f} s stays as planned"
+        if committed and request.uav_ids is not None:
+            named = [uav_id for uav_id in request.uav_ids if uav_id not in committed]
+            if not named:
+                raise LiveStateError(f"every UAV named is committed to its recovery in plan {request.replaces}")
+            request = request.model_copy(update={"uav_ids": named})
         checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s, recovered)
         fallback_origin = default_origin(settings)
         route = await anyio.to_thread.run_sync(self._routes.planning_route, frame_of(origin), request.refresh_route)
@@ -182,12 +200,29 @@ class PlanService:
             # the fields are named as in a scenario.
             raise PlanningError("the live state is not a plannable scenario", tuple(validation_issues(error))) from None
         scenario = live.scenario
+        if committed:
+            times = [planned_utc_s - live.epoch_utc_s for planned_utc_s in sorted(committed.values())]
+            scenario = scenario.model_copy(update={"committed_recovery_times_s": times})
         if route.note:
             scenario = scenario.model_copy(update={"description": f"{scenario.description}; {route.note}"})
         plan = await self._planning.plan(scenario)
+        auto_replan = request.auto_replan
+        if auto_replan is None and lineage:
+            auto_replan = lineage[0].auto_replan
         return await self._save(
-            "live", scenario, plan, live.epoch_utc_s, live.lead_time_s, request.replaces, request.reason
+            "live", scenario, plan, live.epoch_utc_s, live.lead_time_s, request.replaces, request.reason, auto_replan
         )
+
+    async def lineage(self, plan_id: str, depth: int = 10) -> list[PlanRecord]:
+        """The plan and the plans it replaced, newest first, at most `depth` of them. PlanNotFoundError (404)
+        for the first; an older one that is gone ends the list."""
+        records = [await self.get(plan_id)]
+        while len(records) < depth and records[-1].replaces is not None:
+            try:
+                records.append(await self.get(records[-1].replaces))
+            except PlanNotFoundError:
+                break
+        return records
 
     async def get(self, plan_id: str) -> PlanRecord:
         document = await anyio.to_thread.run_sync(self._store.plan, plan_id)

@@ -99,6 +99,7 @@ class UploadService:
         self._events = events
         # The plan whose missions were last started on its UAVs: the one the execution monitor watches.
         self._active_plan_id: str | None = None
+        self._active_request: UploadRequest | None = None  # how it was uploaded: a replan is uploaded alike
         self._builder = builder or MissionBuilder()
         self._default_altitude_m = default_altitude_m
         self._shutdown_timeout_s = shutdown_timeout_s
@@ -273,6 +274,7 @@ class UploadService:
             if request.start and final.state in ("done", "partial"):
                 with self._lock:
                     self._active_plan_id = record.id
+                    self._active_request = request
             if self._events is not None:
                 self._events.publish(
                     "upload",
@@ -288,6 +290,11 @@ class UploadService:
         finally:
             self._release(record.id, missions)
             self._writers.pop(record.id, None)
+
+    @property
+    def active_upload_request(self) -> UploadRequest | None:
+        with self._lock:
+            return self._active_request
 
     @property
     def active_plan_id(self) -> str | None:

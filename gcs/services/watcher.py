@@ -1,17 +1,18 @@
 """The execution watcher: a background thread that turns what the link hears into events (gcs.services.events).
 
 Once a period it compares the vehicles heard, the mother's mission and the active plan's execution report
-(gcs.services.execution, with the monitor's states) with what it saw before, and publishes the changes:
+(gcs.services.execution, with the monitor's states; each UAV by the newest plan that holds it, the active
+one or those it replaced) with what it saw before, and publishes the changes:
 vehicle_seen / vehicle_lost, mother_route_change, and for the active plan's UAVs capture, miss and deviation
-(a monitor state other than on_track, and the return to on_track). The first look at a plan reports only
-what is not on_track, so that a restart does not repeat a swarm's worth of news.
+(a monitor state other than on_track, a change of its mode, and the return to on_track). The first look at a
+plan reports only what is not on_track, so that a restart does not repeat a swarm's worth of news.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
 from gcs.api.models import PlanRecord, UavExecution
 from gcs.services.events import EventLog
@@ -30,7 +31,7 @@ class ExecutionWatcher:
         events: EventLog,
         vehicles: Callable[[], Mapping[int, VehicleView]],
         tracks: TrackSource,
-        active_plan: Callable[[], PlanRecord | None],
+        active_plans: Callable[[], Sequence[PlanRecord]],
         mother_system_id: int,
         thresholds: MonitorThresholds,
         period_s: float = DEFAULT_PERIOD_S,
@@ -38,7 +39,7 @@ class ExecutionWatcher:
         self._events = events
         self._vehicles = vehicles
         self._tracks = tracks
-        self._active_plan = active_plan
+        self._active_plans = active_plans
         self._mother_system_id = mother_system_id
         self._thresholds = thresholds
         self._period_s = period_s
@@ -47,7 +48,7 @@ class ExecutionWatcher:
         self._heard: dict[int, bool] = {}  # system id -> stale
         self._mother_items: int | None = None
         self._plan_id: str | None = None
-        self._states: dict[int, str | None] = {}
+        self._states: dict[int, tuple[str, str | None]] = {}  # UAV id -> (monitor state, mode)
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name="execution-watcher", daemon=True)
@@ -70,10 +71,18 @@ class ExecutionWatcher:
         vehicles = dict(self._vehicles())
         self._check_vehicles(vehicles)
         self._check_mother_route(vehicles.get(self._mother_system_id))
-        record = self._active_plan()
-        if record is not None and record.epoch_utc_s is not None:
-            report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
-            self._check_plan(record.id, report.uavs)
+        records = self._active_plans()
+        if not records:
+            return
+        # Each UAV by the newest plan that holds it: a replan leaves the UAVs it keeps to the plans before it.
+        watched: list[tuple[str, UavExecution]] = []
+        covered: set[int] = set()
+        for record in records:
+            if record.epoch_utc_s is not None:
+                report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+                watched.extend((record.id, uav) for uav in report.uavs if uav.id not in covered)
+            covered |= {entry.id for entry in record.plan.uavs}
+        self._check_plan(records[0].id, watched)
 
     def _check_vehicles(self, vehicles: Mapping[int, VehicleView]) -> None:
         for sid, view in vehicles.items():
@@ -98,17 +107,20 @@ class ExecutionWatcher:
             )
         self._mother_items = items
 
-    def _check_plan(self, plan_id: str, uavs: list[UavExecution]) -> None:
-        first_look = plan_id != self._plan_id
-        if first_look:
-            self._plan_id, self._states = plan_id, {}
-        for uav in uavs:
+    def _check_plan(self, active_plan_id: str, watched: list[tuple[str, UavExecution]]) -> None:
+        """watched: (the plan that holds the UAV, its execution), for the active plan and those it replaced."""
+        if active_plan_id != self._plan_id:
+            self._plan_id, self._states = active_plan_id, {}
+        for plan_id, uav in watched:
             if uav.state is None:
                 continue
-            before = self._states.get(uav.id)
-            self._states[uav.id] = uav.state
-            if uav.state == before or (before is None and uav.state == "on_track"):
+            seen = self._states.get(uav.id)
+            now = (uav.state, uav.mode)
+            self._states[uav.id] = now
+            # A change of mode is news too: off_plan in LOITER and off_plan back in AUTO call for different things.
+            if now == seen or (seen is None and uav.state == "on_track"):
                 continue
+            before = seen[0] if seen is not None else None
             data = {
                 "plan_id": plan_id,
                 "uav_id": uav.id,

@@ -70,7 +70,7 @@ class _Tracks:
 def test_the_watcher_reports_vehicles_seen_and_lost_and_the_mothers_mission_changing():
     log = EventLog(None)
     vehicles = {1: view(1), 250: replace(view(250, role=ROLE_MOTHER), mission_total_items=6)}
-    watcher = ExecutionWatcher(log, lambda: vehicles, _Tracks(), lambda: None, 250, MonitorThresholds())
+    watcher = ExecutionWatcher(log, lambda: vehicles, _Tracks(), list, 250, MonitorThresholds())
     watcher.check()
     assert sorted(e.data["system_id"] for e in log.after(0) if e.kind == "vehicle_seen") == [1, 250]
     seen = log.last_id
@@ -92,7 +92,7 @@ def test_the_watcher_reports_vehicles_seen_and_lost_and_the_mothers_mission_chan
 
 def test_the_watcher_reports_state_changes_of_the_active_plans_uavs_not_a_swarm_on_track():
     log = EventLog(None)
-    watcher = ExecutionWatcher(log, dict, _Tracks(), lambda: None, 250, MonitorThresholds())
+    watcher = ExecutionWatcher(log, dict, _Tracks(), list, 250, MonitorThresholds())
 
     def uav(uav_id: int, state: str, mode: str = "AUTO") -> UavExecution:
         return UavExecution(
@@ -106,10 +106,15 @@ def test_the_watcher_reports_state_changes_of_the_active_plans_uavs_not_a_swarm_
             mode=mode,
         )
 
-    watcher._check_plan("p1", [uav(1, "on_track"), uav(2, "on_track"), uav(3, "off_plan", "LOITER")])
-    assert [(e.kind, e.data["uav_id"], e.data["state"]) for e in log.after(0)] == [("deviation", 3, "off_plan")]
+    watcher._check_plan(
+        "p1", [("p1", uav(1, "on_track")), ("p1", uav(2, "on_track")), ("p0", uav(3, "off_plan", "LOITER"))]
+    )
+    # UAV 3 is held by the plan p1 replaced (p1 kept it): its events name that plan.
+    assert [(e.kind, e.data["uav_id"], e.data["state"], e.data["plan_id"]) for e in log.after(0)] == [
+        ("deviation", 3, "off_plan", "p0")
+    ]
     mark = log.last_id
-    watcher._check_plan("p1", [uav(1, "captured"), uav(2, "missed"), uav(3, "on_track")])
+    watcher._check_plan("p1", [("p1", uav(1, "captured")), ("p1", uav(2, "missed")), ("p0", uav(3, "on_track"))])
     assert [(e.kind, e.data["uav_id"], e.data["previous"]) for e in log.after(mark)] == [
         ("capture", 1, "on_track"),
         ("miss", 2, "on_track"),

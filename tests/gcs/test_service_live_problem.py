@@ -173,7 +173,7 @@ def test_a_live_replan_leaves_recovered_uavs_out_unless_named():
     request = LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN)
     live = build_live_scenario(request, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0, recovered)
     assert [uav.id for uav in live.scenario.uavs] == [1]
-    assert "already recovered: UAV 2 (capture reported), UAV 3 (disarmed)" in live.scenario.description
+    assert "already recovered or committed: UAV 2 (capture reported), UAV 3 (disarmed)" in live.scenario.description
     # Named, a UAV is planned as asked: one relaunched after its capture.
     named = LivePlanRequest(source="live", lead_time_s=10.0, origin=ORIGIN, uav_ids=[1, 2])
     live = build_live_scenario(named, vehicles, 250, EAST_LINE, 150.0, ORIGIN, 30.0, 3.0, recovered)
@@ -258,3 +258,20 @@ def test_reports_from_after_the_vehicles_clock_now_are_another_flights():
     assert [s.utc_s for s in flight.track(7)] == [990.0, 1000.0, 1004.0]
     assert [c.utc_s for c in flight.captures()] == [1003.0]
     assert [c.utc_s for c in _ThisFlight(Kept(), now_utc_s=None).captures()] == [1003.0, 1800.0]
+
+
+def test_a_replan_keeps_the_recoveries_on_final_approach_committed():
+    from types import SimpleNamespace
+
+    from gcs.services.live_problem import committed_recoveries
+
+    # Epoch 1000 s; planned recoveries at +30 s (UAV 1), +55 s (UAV 2), +200 s (UAV 3), +5 s (UAV 4, captured),
+    # UAV 5 overdue at -20 s, UAV 6 not recovered. The clock says 1000 s: UAVs 1 and 2 are within 60 s.
+    planned = ((1, 30.0), (2, 55.0), (3, 200.0), (4, 5.0), (5, -20.0), (6, None))
+    uavs = [SimpleNamespace(id=uid, system_id=None, recovered=t is not None, recovery_time_s=t) for uid, t in planned]
+    record = SimpleNamespace(epoch_utc_s=1000.0, plan=SimpleNamespace(uavs=uavs))
+    vehicles = {uid: view(uid, pose_utc_s=1000.0) for uid, _ in planned}
+    committed = committed_recoveries(record, vehicles, {4: "capture reported"}, commit_window_s=60.0)
+    assert committed == {1: 1030.0, 2: 1055.0}
+    assert committed_recoveries(record, vehicles, {}, commit_window_s=0.0) == {}
+    assert committed_recoveries(SimpleNamespace(epoch_utc_s=None, plan=record.plan), vehicles, {}, 60.0) == {}

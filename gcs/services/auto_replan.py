@@ -1,0 +1,205 @@
+"""Auto-replan, opt-in (RECOVERY_AUTO_REPLAN, or a plan's auto_replan flag): on the events that change what can
+be recovered, replan the active plan and upload the new one, logging event -> decision -> outcome.
+
+Triggers (gcs.services.events): a `miss` (the UAV is re-queued if it can still be reached), a `deviation` into
+deviating or off_plan, a `vehicle_seen` UAV the active plan does not hold (the swarm grows), and a
+`mother_route_change` (her route is read again). A replan leaves out the recovered UAVs, keeps those on final
+approach committed (they keep their missions: they are not re-uploaded) and plans the rest around them; UAVs
+in a mode other than AUTO are left to whoever put them there, and planned again once back in AUTO. Replans
+are spaced by RECOVERY_AUTO_REPLAN_MIN_INTERVAL_S, and events arriving meanwhile are folded into the next.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+
+from gcs.api.models import LivePlanRequest, PlanRecord, UploadRequest
+from gcs.core.config import Settings
+from gcs.errors import ServiceError
+from gcs.services.events import EventLog, ServiceEvent
+from gcs.services.fleet_link import ROLE_UAV, VehicleLink
+from gcs.services.live_problem import recovered_uav_reasons
+from gcs.services.monitor import MISSION_MODE
+from gcs.services.plans import PlanService
+from gcs.services.uploads import UploadService
+
+log = logging.getLogger(__name__)
+
+_POLL_S = 0.25
+
+
+class AutoReplanner:
+    def __init__(
+        self, settings: Settings, events: EventLog, plans: PlanService, uploads: UploadService, link: VehicleLink
+    ):
+        self._settings = settings
+        self._events = events
+        self._plans = plans
+        self._uploads = uploads
+        self._link = link
+        self._task: asyncio.Task[None] | None = None
+        self._last_replan_s = -float("inf")
+
+    def start(self) -> None:
+        self._task = asyncio.get_running_loop().create_task(self._run(), name="auto-replan")
+
+    async def close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+
+    async def _run(self) -> None:
+        seen = self._events.last_id
+        pending: list[ServiceEvent] = []
+        while True:
+            await asyncio.sleep(_POLL_S)
+            fresh = self._events.after(seen)
+            if fresh:
+                seen = fresh[-1].id
+            lineage = await self._active_lineage()
+            if not lineage or not self._enabled(lineage[0]):
+                pending.clear()
+                continue
+            pending.extend(event for event in fresh if self._is_trigger(event, lineage))
+            for sid in self._flying_outside(lineage):
+                if not any(event.data.get("system_id") == sid and event.kind == "vehicle_seen" for event in pending):
+                    # Back in AUTO after someone else's mode (LOITER, say) left it out of the plan: plan it again.
+                    back = {"system_id": sid, "role": ROLE_UAV, "mode": MISSION_MODE, "back_in_auto": True}
+                    pending.append(self._events.publish("vehicle_seen", back))
+            if pending and time.monotonic() - self._last_replan_s >= self._settings.auto_replan_min_interval_s:
+                triggers, pending = pending, []
+                self._last_replan_s = time.monotonic()
+                try:
+                    await self.replan(lineage, triggers)
+                except Exception:  # one failed replan must not end auto-replanning
+                    log.exception("auto-replan of plan %s failed", lineage[0].id)
+
+    async def _active_lineage(self) -> list[PlanRecord]:
+        plan_id = self._uploads.active_plan_id
+        if plan_id is None:
+            return []
+        try:
+            return await self._plans.lineage(plan_id)
+        except ServiceError:
+            return []
+
+    def _flying_outside(self, lineage: list[PlanRecord]) -> list[int]:
+        """UAVs flying in AUTO, fresh and not recovered, that no plan of the lineage holds."""
+        planned = _planned_ids(lineage)
+        return [sid for sid in self._flying() if sid not in planned]
+
+    def _flying(self) -> list[int]:
+        vehicles = self._link.vehicles()
+        recovered = recovered_uav_reasons(vehicles, (c.system_id for c in self._link.recorder.captures()))
+        return sorted(
+            sid
+            for sid, view in vehicles.items()
+            if view.role == ROLE_UAV
+            and not view.stale
+            and view.has_pose
+            and view.mode == MISSION_MODE
+            and sid not in recovered
+        )
+
+    def _enabled(self, record: PlanRecord) -> bool:
+        return record.auto_replan if record.auto_replan is not None else self._settings.auto_replan
+
+    def _is_trigger(self, event: ServiceEvent, lineage: list[PlanRecord]) -> bool:
+        data = event.data
+        plan_ids = {record.id for record in lineage}
+        if event.kind == "miss":
+            return data.get("plan_id") in plan_ids
+        if event.kind == "deviation":
+            # Not in AUTO: someone else flies it; it is planned again once back in AUTO (_flying_outside).
+            return (
+                data.get("plan_id") in plan_ids
+                and data.get("state") in ("deviating", "off_plan")
+                and data.get("mode") == MISSION_MODE
+            )
+        if event.kind == "vehicle_seen":
+            return (
+                data.get("role") == ROLE_UAV
+                and not data.get("back_in_auto")
+                and data.get("system_id") not in _planned_ids(lineage)
+            )
+        return event.kind == "mother_route_change"
+
+    async def replan(self, lineage: list[PlanRecord], triggers: list[ServiceEvent]) -> PlanRecord | None:
+        """Replan the UAVs the triggers concern and upload their missions alone, the others keeping theirs (all
+        of them when the mother's route changed); the new record, or None when there is nothing to replan (the
+        outcome is an event either way)."""
+        record = lineage[0]
+        why = "; ".join(_describe(event) for event in triggers[:5])
+        flying = self._flying()
+        if any(event.kind == "mother_route_change" for event in triggers):
+            affected, keep = set(flying), []
+        else:
+            affected = {
+                int(event.data[key])
+                for event in triggers
+                for key in ("uav_id", "system_id")
+                if isinstance(event.data.get(key), int)
+            }
+            keep = sorted(_recovered_ids(lineage) - affected)
+        uav_ids = sorted(affected & set(flying))
+        log.info("auto-replan of plan %s: %s -> replanning UAVs %s, keeping %s", record.id, why, uav_ids, keep)
+        if not uav_ids:
+            self._events.publish("replan", {"replaces": record.id, "reason": why, "outcome": "nothing to replan"})
+            return None
+        scenario = record.scenario
+        request = LivePlanRequest(
+            source="live",
+            lead_time_s=self._settings.auto_replan_lead_time_s,
+            uav_ids=uav_ids,
+            keep_uav_ids=keep or None,
+            origin=scenario.origin,
+            uav=scenario.uav,
+            recovery=scenario.recovery,
+            solver=scenario.solver,
+            refresh_route=any(event.kind == "mother_route_change" for event in triggers),
+            replaces=record.id,
+            reason=f"auto-replan: {why}"[:500],
+        )
+        try:
+            replanned = await self._plans.create_live(request)
+            upload = self._uploads.active_upload_request or UploadRequest(start=True)
+            result = await self._uploads.start(replanned, upload.model_copy(update={"uav_ids": None, "wait": True}))
+        except ServiceError as error:
+            log.warning("auto-replan of plan %s: %s", record.id, error)
+            self._events.publish("replan", {"replaces": record.id, "reason": why, "outcome": f"failed: {error}"})
+            return None
+        log.info("auto-replan of plan %s: plan %s, upload %s", record.id, replanned.id, result.state)
+        return replanned
+
+
+def _planned_ids(lineage: list[PlanRecord]) -> set[int]:
+    return {entry.system_id or entry.id for record in lineage for entry in record.plan.uavs}
+
+
+def _recovered_ids(lineage: list[PlanRecord]) -> set[int]:
+    """UAVs whose newest plan in the lineage recovers them."""
+    recovered: set[int] = set()
+    covered: set[int] = set()
+    for record in lineage:
+        for entry in record.plan.uavs:
+            sid = entry.system_id or entry.id
+            if sid not in covered and entry.recovered:
+                recovered.add(sid)
+            covered.add(sid)
+    return recovered
+
+
+def _describe(event: ServiceEvent) -> str:
+    data = event.data
+    if event.kind == "deviation":
+        return f"UAV {data.get('uav_id')} {data.get('state')} (event {event.id})"
+    if event.kind == "miss":
+        return f"UAV {data.get('uav_id')} missed (event {event.id})"
+    if event.kind == "vehicle_seen":
+        what = "back in AUTO" if data.get("back_in_auto") else "new"
+        return f"UAV {data.get('system_id')} {what} (event {event.id})"
+    return f"mother route changed (event {event.id})"

@@ -1,0 +1,93 @@
+"""Auto-replan over real MAVLink on the simulator: a UAV that another ground station holds in LOITER is left to
+it; once back in AUTO and behind its plan, it alone is replanned and re-uploaded, around the others' recoveries,
+which keep their missions."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+from links.mavlink_dialect import get_mavutil
+from sim.aircraft import MODE_AUTO, MODE_LOITER
+from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, wait_for
+
+SPEEDUP = 20.0
+LEAD_TIME_S = 60.0
+# Vehicle seconds: the UAV comes back about this far behind its plan, beyond the deviating 5 s. A longer hold
+# can leave it unrecoverable (the mother passes before it can reach her route): the replan then says so.
+LOITER_S = 10.0
+
+
+def _events(client) -> list[dict]:
+    answer = client.get("/events", params={"follow": "false"})
+    return [json.loads(line[len("data: ") :]) for line in answer.text.splitlines() if line.startswith("data: ")]
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(180)
+def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
+    with service_on_simulator(
+        tmp_path,
+        "swarm10_straight.json",
+        SPEEDUP,
+        extra_links=1,
+        auto_replan=True,
+        auto_replan_lead_time_s=60.0,
+        auto_replan_min_interval_s=0.5,
+    ) as (simulator, client, _scenario, (other_port,)):
+        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
+        assert made.status_code == 201, made.text
+        first = made.json()
+        upload = client.post(f"/plans/{first['id']}/upload", json={"start": True})
+        assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
+        epoch_sim_s = first["epoch_utc_s"] - START_UTC_S
+        wait_for("30 s of the plan flown", 60, lambda: simulator.sim_time_s > epoch_sim_s + 30.0)
+        recovered = [u for u in first["plan"]["uavs"] if u["recovered"]]
+        assert len(recovered) >= 2, first["plan"]["solver"]
+        # The UAV with the latest recovery has the most time in hand.
+        held = max(recovered, key=lambda u: u["recovery_time_s"])["id"]
+
+        other = get_mavutil().mavlink_connection(
+            f"udpout:127.0.0.1:{other_port}", source_system=254, source_component=190
+        )
+        flag = get_mavutil().mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+        def switch(mode: int, name: str) -> None:
+            deadline = time.monotonic() + 15.0
+            while time.monotonic() < deadline:
+                other.mav.set_mode_send(held, flag, mode)
+                time.sleep(0.3)
+                if any(v["system_id"] == held and v["mode"] == name for v in client.get("/vehicles").json()):
+                    return
+            pytest.fail(f"UAV {held} did not switch to {name}")
+
+        try:
+            switch(MODE_LOITER, "LOITER")
+            held_from_s = simulator.sim_time_s
+            wait_for("the loiter", 30, lambda: simulator.sim_time_s > held_from_s + LOITER_S)
+            # Held by someone else: no replan for it (its off_plan event says LOITER and triggers nothing).
+            assert not [e for e in _events(client) if e["kind"] == "replan"]
+            switch(MODE_AUTO, "AUTO")
+        finally:
+            other.close()
+
+        def replanned_upload():
+            uploads = [e for e in _events(client) if e["kind"] == "upload" and e["data"]["plan_id"] != first["id"]]
+            return uploads[0] if uploads else None
+
+        upload_event = wait_for("the auto-replan's upload", 60, replanned_upload)
+        replan = client.get(f"/plans/{upload_event['data']['plan_id']}").json()
+    # Only the UAV back from its loiter is replanned and re-uploaded; the others keep their recoveries, which
+    # the new plan keeps the service time from.
+    assert upload_event["data"]["uploaded_uavs"] == [held], (upload_event, replan["plan"]["uavs"])
+    assert upload_event["data"]["start"] is True
+    assert replan["replaces"] == first["id"] and f"UAV {held}" in replan["reason"]
+    assert [u["id"] for u in replan["scenario"]["uavs"]] == [held]
+    kept = replan["scenario"]["committed_recovery_times_s"]
+    # The first recovery is minutes after the replan: none is captured yet, so every other one is kept.
+    assert len(kept) == len(recovered) - 1
+    tau_s = replan["scenario"]["recovery"]["service_time_s"]
+    times = [u["recovery_time_s"] for u in replan["plan"]["uavs"] if u["recovered"]]
+    assert all(abs(t - c) >= tau_s - 1e-6 for t in times for c in kept)
