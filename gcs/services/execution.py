@@ -14,7 +14,7 @@ Definitions (all times vehicle UTC, reported in seconds from the plan's epoch):
   recovery instant against its planned meeting point, split along and across the mother's heading there.
   The UAV's airborne track is interpolated at that instant; a UAV captured just before it (the mother enters
   the capture radius about 2 s early) is carried on its last airborne velocity, at most _EXTRAPOLATE_MAX_S.
-A planned UAV not captured by 120 s after its planned time is `missed`.
+A planned UAV not captured by MonitorThresholds.missed_after_s after its planned time is `missed`.
 """
 
 from __future__ import annotations
@@ -68,7 +68,6 @@ class _ThisFlight:
         return self._source.vehicle_now_utc_s(system_id)
 
 
-MISSED_AFTER_S = 120.0
 # Samples before the capture over which the miss distance is looked for.
 _MISS_WINDOW_S = 60.0
 _AIRBORNE_MIN_SPEED_M_S = 1.0
@@ -280,7 +279,10 @@ def _uav_execution(
         )
     status: ExecutionStatus
     missed = (
-        capture is None and now_s is not None and planned_time is not None and now_s > planned_time + MISSED_AFTER_S
+        capture is None
+        and now_s is not None
+        and planned_time is not None
+        and now_s > planned_time + thresholds.missed_after_s
     )
     if capture is not None:
         status = "captured"

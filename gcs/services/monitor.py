@@ -6,7 +6,7 @@ the execution report (gcs.services.execution) applies them to live telemetry.
 - The along-track error is a time: the UAV's position projected on its planned path, against where the
   plan puts it now (arc length V * (now - epoch)), divided by V. Positive: ahead of its schedule.
 - The cross-track error is the distance to the planned path at that projection. Positive: to the right.
-- States, first match wins: `captured` (a capture report), `missed` (not captured MISSED_AFTER_S after its
+- States, first match wins: `captured` (a capture report), `missed` (not captured missed_after_s after its
   planned time), `lost` (telemetry stale), `off_plan` (a mode other than AUTO, or beyond the off-plan
   thresholds), `deviating` (beyond the deviating thresholds), else `on_track`.
 """
@@ -38,6 +38,9 @@ class MonitorThresholds:
     deviating_cross_track_m: float = 100.0
     off_plan_time_s: float = 30.0
     off_plan_cross_track_m: float = 500.0
+    # Not captured this long after its planned time: missed. Captures come about 2 s early (the capture
+    # radius over the closing speed), so 15 s is a miss, not a late report.
+    missed_after_s: float = 15.0
 
 
 @dataclass(frozen=True)
