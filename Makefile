@@ -9,7 +9,7 @@ PACKAGES := planner gcs links sim tests bench tools
 # What mypy checks: strict on planner/ and links/ (pyproject.toml), default on the rest. tests/ is not type-checked.
 TYPED_PACKAGES := planner links gcs sim bench tools
 
-.PHONY: venv test test-fast lint format coverage demo bench clean
+.PHONY: venv test test-fast lint format coverage demo demo-faults bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -39,6 +39,9 @@ coverage: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/python tools/demo.py
+
+demo-faults: $(STAMP)
+	$(BIN)/python tools/demo.py --faults
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_planner.py

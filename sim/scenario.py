@@ -7,8 +7,8 @@ only `mother.route` and `uavs` are required; the rest defaults to the planner's 
 file are compass degrees (0 = north, clockwise); positions are metres in the local east/north plane
 around `origin` (default: links.geodesy's DEFAULT_ORIGIN, as on the ground side).
 
-`events` (optional, simulator only: the planner's reader refuses the field, so keep events in a file of their
-own, `recovery sim --events`, to plan the same scenario) lists faults to inject; see sim.faults. Events given
+`events` (optional, for the simulator: the planner's reader accepts the field and plans without it) lists
+faults to inject; see sim.faults. Events given
 apart from the document (`extra_events` of parse_scenario) are validated with the scenario's own, as one list.
 """
 

@@ -75,7 +75,7 @@ def wait_until(what: str, timeout_s: float, check: Callable[[], T | None], perio
     raise DemoError(f"timed out after {timeout_s:.0f} s waiting for {what}{cause}")
 
 
-def service_environment(out: FilePath, origin: dict[str, float]) -> dict[str, str]:
+def service_environment(out: FilePath, origin: dict[str, float], extra: dict[str, str] | None = None) -> dict[str, str]:
     """The service's environment: the caller's without any RECOVERY_* (a token, a signing passphrase or an
     origin set for another service must not change the demo), plus exactly what the demo needs."""
     env = {name: value for name, value in os.environ.items() if not name.startswith("RECOVERY_")}
@@ -87,10 +87,13 @@ def service_environment(out: FilePath, origin: dict[str, float]) -> dict[str, st
         RECOVERY_ORIGIN_LON_DEG=str(origin["lon_deg"]),
         RECOVERY_ORIGIN_ALT_M=str(origin["alt_m"]),
     )
+    env.update(extra or {})
     return env
 
 
-def start_service(sim_port: int, api_port: int, out: FilePath, origin: dict[str, float]) -> subprocess.Popen[bytes]:
+def start_service(
+    sim_port: int, api_port: int, out: FilePath, origin: dict[str, float], extra_env: dict[str, str] | None = None
+) -> subprocess.Popen[bytes]:
     # The child gets its own copy of the log's descriptor: ours is closed as soon as it has started.
     with (out / "service.log").open("w") as log:
         return subprocess.Popen(
@@ -107,7 +110,7 @@ def start_service(sim_port: int, api_port: int, out: FilePath, origin: dict[str,
                 str(api_port),
             ],
             cwd=ROOT,
-            env=service_environment(out, origin),
+            env=service_environment(out, origin, extra_env),
             stdout=log,
             stderr=subprocess.STDOUT,
         )
@@ -329,8 +332,17 @@ def main() -> int:
         help="vehicle seconds between the newest telemetry and the plan's epoch",
     )
     parser.add_argument("--out", default=str(ROOT / "demo-out"))
+    parser.add_argument(
+        "--faults",
+        action="store_true",
+        help="the closed loop: 25 UAVs with auto-replan, and faults injected in flight (tools/demo_faults.py)",
+    )
     args = parser.parse_args()
     try:
+        if args.faults:
+            from demo_faults import run_faults  # noqa: PLC0415 - the faults demo only when asked
+
+            return run_faults(args)
         return run(args)
     except DemoError as error:
         print(f"demo failed: {error}", file=sys.stderr)

@@ -67,7 +67,7 @@ class AutoReplanner:
             pending.extend(event for event in fresh if self._is_trigger(event, lineage))
             for sid in self._flying_outside(lineage):
                 if not any(event.data.get("system_id") == sid and event.kind == "vehicle_seen" for event in pending):
-                    # Back in AUTO after someone else's mode (LOITER, say) left it out of the plan: plan it again.
+                    # Flying in AUTO and in no plan: joined, or back from another station's mode (LOITER, say).
                     back = {"system_id": sid, "role": ROLE_UAV, "mode": MISSION_MODE, "back_in_auto": True}
                     pending.append(self._events.publish("vehicle_seen", back))
             if pending and time.monotonic() - self._last_replan_s >= self._settings.auto_replan_min_interval_s:
@@ -200,6 +200,6 @@ def _describe(event: ServiceEvent) -> str:
     if event.kind == "miss":
         return f"UAV {data.get('uav_id')} missed (event {event.id})"
     if event.kind == "vehicle_seen":
-        what = "back in AUTO" if data.get("back_in_auto") else "new"
+        what = "flying in no plan" if data.get("back_in_auto") else "new"
         return f"UAV {data.get('system_id')} {what} (event {event.id})"
     return f"mother route changed (event {event.id})"

@@ -5,7 +5,8 @@ Once a period it compares the vehicles heard, the mother's mission and the activ
 one or those it replaced) with what it saw before, and publishes the changes:
 vehicle_seen / vehicle_lost, mother_route_change, and for the active plan's UAVs capture, miss and deviation
 (a monitor state other than on_track, a change of its mode, and the return to on_track). The first look at a
-plan reports only what is not on_track, so that a restart does not repeat a swarm's worth of news.
+plan reports only what is not on_track, so that a restart does not repeat a swarm's worth of news; states
+are kept across replans, so a capture is reported once.
 """
 
 from __future__ import annotations
@@ -109,8 +110,8 @@ class ExecutionWatcher:
 
     def _check_plan(self, active_plan_id: str, watched: list[tuple[str, UavExecution]]) -> None:
         """watched: (the plan that holds the UAV, its execution), for the active plan and those it replaced."""
-        if active_plan_id != self._plan_id:
-            self._plan_id, self._states = active_plan_id, {}
+        # States are kept across replans: a UAV captured under the first plan is not news again under the next.
+        self._plan_id = active_plan_id
         for plan_id, uav in watched:
             if uav.state is None:
                 continue
