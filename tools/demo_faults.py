@@ -52,6 +52,8 @@ SERVICE_SETTINGS = {
     # 12 s of wall time at 10x to plan and upload a replan before its epoch.
     "RECOVERY_AUTO_REPLAN_LEAD_TIME_S": "120",
     "RECOVERY_AUTO_REPLAN_MIN_INTERVAL_S": "0.5",
+    # A failed capture is a miss 5 s after its planned time (captures come 2 s early), not the default 15 s.
+    "RECOVERY_MONITOR_MISSED_AFTER_S": "5",
     "RECOVERY_POSITION_RATE_HZ": str(SPEEDUP),
 }
 # Which service event detects each injected fault, and for which vehicle.
@@ -229,6 +231,7 @@ def run_faults(args: argparse.Namespace) -> int:
                 wait_until("the flight", FLIGHT_LIMIT_S / SPEEDUP * 2 + 120, flown, period_s=1.0)
                 events = _service_events(api)
                 lineage = _lineage(api)
+                errors = _errors_at_planned_instant(api, lineage)
         finally:
             stop_service(service)
         sim_log = simulator.events()
@@ -237,7 +240,12 @@ def run_faults(args: argparse.Namespace) -> int:
     recoverable = _recoverable(lineage)
     faults = _fault_rows(injected, events, clock)
     uavs = [
-        {"id": uid, "recoverable": uid in recoverable, "captured": uid in captured}
+        {
+            "id": uid,
+            "recoverable": uid in recoverable,
+            "captured": uid in captured,
+            "error_at_planned_instant_m": errors.get(uid),
+        }
         for uid in sorted({start.uav_id for start in scenario.uavs} | set(JOINING_IDS))
     ]
     report = {
@@ -275,6 +283,17 @@ def _lineage(api: httpx.Client) -> list[dict[str, Any]]:
     while records[-1].get("replaces") and len(records) < 50:
         records.append(api.get(f"/plans/{records[-1]['replaces']}").json())
     return records
+
+
+def _errors_at_planned_instant(api: httpx.Client, lineage: list[dict[str, Any]]) -> dict[int, float | None]:
+    """Each UAV's error at its planned instant, by the newest plan that holds it."""
+    errors: dict[int, float | None] = {}
+    for record in lineage:
+        for uav in api.get(f"/plans/{record['id']}/execution").json()["uavs"]:
+            if uav["id"] not in errors:
+                value = uav["error_at_planned_instant_m"]
+                errors[uav["id"]] = None if value is None else round(value, 1)
+    return errors
 
 
 def _recoverable(lineage: list[dict[str, Any]]) -> set[int]:

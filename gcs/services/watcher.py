@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable, Mapping, Sequence
 
 from gcs.api.models import PlanRecord, UavExecution
@@ -23,7 +24,8 @@ from gcs.services.monitor import MonitorThresholds
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PERIOD_S = 1.0
+# Wall seconds between looks: a simulator at 10x flies 2.5 s in one.
+DEFAULT_PERIOD_S = 0.25
 
 
 class ExecutionWatcher:
@@ -62,10 +64,14 @@ class ExecutionWatcher:
 
     def _run(self) -> None:
         while not self._stop.wait(self._period_s):
+            started_s = time.monotonic()
             try:
                 self.check()
             except Exception:  # one bad look must not end the watching
                 log.exception("the execution watcher failed once; it goes on")
+            took_s = time.monotonic() - started_s
+            if took_s > 4 * self._period_s:
+                log.warning("the execution watcher took %.2f s for one look (period %.2f s)", took_s, self._period_s)
 
     def check(self) -> None:
         """One look (the thread calls it every period; tests call it directly)."""
