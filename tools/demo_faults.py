@@ -52,8 +52,8 @@ SERVICE_SETTINGS = {
     # 12 s of wall time at 10x to plan and upload a replan before its epoch.
     "RECOVERY_AUTO_REPLAN_LEAD_TIME_S": "120",
     "RECOVERY_AUTO_REPLAN_MIN_INTERVAL_S": "0.5",
-    # A failed capture is a miss 5 s after its planned time (captures come 2 s early), not the default 15 s.
-    "RECOVERY_MONITOR_MISSED_AFTER_S": "5",
+    # A failed capture is a miss 3 s after its planned time (captures come 2 s early), not the default 15 s.
+    "RECOVERY_MONITOR_MISSED_AFTER_S": "3",
     "RECOVERY_POSITION_RATE_HZ": str(SPEEDUP),
 }
 # Which service event detects each injected fault, and for which vehicle.
