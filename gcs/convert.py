@@ -132,6 +132,11 @@ def scenario_to_problem(scenario: ScenarioModel, limits: PlannerLimits | None = 
     )
 
 
+def system_id_of(entry: UavPlanModel) -> int:
+    """The MAVLink system id of a planned UAV: its own, or its UAV id when the scenario gave none."""
+    return entry.system_id if entry.system_id is not None else entry.id
+
+
 # ---------------------------------------------------------------- plan -> model
 
 

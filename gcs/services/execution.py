@@ -27,11 +27,10 @@ from typing import Protocol
 import numpy as np
 
 from gcs.api.models import ExecutionOut, ExecutionStatus, PlanRecord, UavExecution
-from gcs.convert import path_from_model
+from gcs.convert import path_from_model, system_id_of
 from gcs.schemas import UavPlanModel
 from gcs.services.fleet_link import CaptureReport, TrackSample, VehicleView
 from gcs.services.live_problem import frame_of
-from gcs.services.missions import system_id_of
 from gcs.services.monitor import MonitorState, MonitorThresholds, PathDeviation, monitor_state, path_deviation
 from links.geodesy import LocalFrame
 

@@ -14,7 +14,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from gcs.api.models import LivePlanRequest, PlanRecord
-from gcs.convert import path_to_model
+from gcs.convert import path_to_model, system_id_of
 from gcs.errors import ServiceError
 from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
 from gcs.services.fleet_link import ROLE_UAV, VehicleView
@@ -167,7 +167,7 @@ def committed_recoveries(
     now_utc_s = max(clocks)
     committed = {}
     for entry in replaced.plan.uavs:
-        sid = entry.system_id or entry.id
+        sid = system_id_of(entry)
         if not entry.recovered or entry.recovery_time_s is None or sid in recovered:
             continue
         planned_utc_s = replaced.epoch_utc_s + entry.recovery_time_s
@@ -193,7 +193,7 @@ def lineage_committed(
         for sid, planned_utc_s in committed_recoveries(record, vehicles, recovered, commit_window_s, keep).items():
             if sid not in covered:
                 committed[sid] = planned_utc_s
-        covered |= {entry.system_id or entry.id for entry in record.plan.uavs}
+        covered |= {system_id_of(entry) for entry in record.plan.uavs}
     return committed
 
 
@@ -218,7 +218,7 @@ def checked_uav_ids(
         uav_ids = sorted(
             sid
             for sid, view in vehicles.items()
-            if view.role == ROLE_UAV and sid not in recovered and _plannable(view, stale_after_s)
+            if view.role == ROLE_UAV and sid not in recovered and is_plannable(view, stale_after_s)
         )
     if not uav_ids:
         stale = tuple(sid for sid in stale_uav_ids(vehicles, stale_after_s) if sid not in recovered)
@@ -238,7 +238,7 @@ def _recovered_text(recovered: Mapping[int, str]) -> str:
     return ", ".join(f"UAV {sid} ({reason})" for sid, reason in sorted(recovered.items())[:50])
 
 
-def _plannable(view: VehicleView, stale_after_s: float) -> bool:
+def is_plannable(view: VehicleView, stale_after_s: float) -> bool:
     """A position with vehicle time, fresh: what a live plan needs of a vehicle."""
     return view.has_pose and view.pose_utc_s is not None and not view.stale and view.age_s <= stale_after_s
 
@@ -247,7 +247,7 @@ def stale_uav_ids(vehicles: Mapping[int, VehicleView], stale_after_s: float) -> 
     """UAVs heard and not yet expired, but stale or without a position: left out of plans that do not name
     them."""
     return tuple(
-        sorted(sid for sid, view in vehicles.items() if view.role == ROLE_UAV and not _plannable(view, stale_after_s))
+        sorted(sid for sid, view in vehicles.items() if view.role == ROLE_UAV and not is_plannable(view, stale_after_s))
     )
 
 
@@ -339,6 +339,10 @@ __all__ = [
     "RouteTrackingError",
     "build_live_scenario",
     "checked_uav_ids",
+    "committed_recoveries",
     "frame_of",
+    "is_plannable",
+    "lineage_committed",
     "predict_straight",
+    "recovered_uav_reasons",
 ]

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-from gcs.convert import path_from_model
+from gcs.convert import path_from_model, system_id_of
 from gcs.errors import ServiceError
 from gcs.schemas import PlanModel, UavPlanModel
 from gcs.services.live_problem import frame_of
@@ -88,10 +88,6 @@ def uav_plan(plan: PlanModel, uav_id: int) -> UavPlanModel:
         if entry.id == uav_id:
             return entry
     raise MissionBuildError(f"UAV {uav_id} is not in this plan (its UAVs: {', '.join(str(u.id) for u in plan.uavs)})")
-
-
-def system_id_of(entry: UavPlanModel) -> int:
-    return entry.system_id if entry.system_id is not None else entry.id
 
 
 def _encoding_options(plan: PlanModel, uav_id: int, settings: MissionSettings) -> EncodingOptions:
