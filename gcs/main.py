@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import threading
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
@@ -205,16 +206,21 @@ def _active_lineage(store: Store, uploads: UploadService, depth: int = 10) -> Ca
             cached[plan_id] = PlanRecord.model_validate(document)
         return cached[plan_id]
 
+    lock = threading.Lock()  # called from the watcher's thread and from auto-replan's worker threads
+
     def lineage() -> list[PlanRecord]:
-        records: list[PlanRecord] = []
-        plan_id = uploads.active_plan_id
-        while plan_id is not None and len(records) < depth:
-            found = record(plan_id)
-            if found is None:
-                break
-            records.append(found)
-            plan_id = found.replaces
-        return records
+        with lock:
+            records: list[PlanRecord] = []
+            plan_id = uploads.active_plan_id
+            while plan_id is not None and len(records) < depth:
+                found = record(plan_id)
+                if found is None:
+                    break
+                records.append(found)
+                plan_id = found.replaces
+            for stale in set(cached) - {r.id for r in records}:  # records are immutable; keep only the lineage's
+                del cached[stale]
+            return records
 
     return lineage
 
@@ -280,18 +286,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             )
             uploads_service.recover_interrupted()
             opened.push_async_callback(uploads_service.close)
+            active_lineage = _active_lineage(store, uploads_service)
             watcher = ExecutionWatcher(
                 events,
                 link.vehicles,
                 tracks,
-                _active_lineage(store, uploads_service),
+                active_lineage,
                 settings.mother_system_id,
                 settings.monitor_thresholds,
             )
             opened.callback(watcher.close)
             watcher.start()
             plans_service = PlanService(settings, store, planning, link, routes, events)
-            replanner = AutoReplanner(settings, events, plans_service, uploads_service, link)
+            replanner = AutoReplanner(settings, events, plans_service, uploads_service, link, active_lineage)
             replanner.start()
             opened.push_async_callback(replanner.close)
             app.state.services = Services(

@@ -15,13 +15,17 @@ import asyncio
 import contextlib
 import logging
 import time
+from collections.abc import Callable
+
+import anyio.to_thread
 
 from gcs.api.models import LivePlanRequest, PlanRecord, UploadRequest
+from gcs.convert import system_id_of
 from gcs.core.config import Settings
 from gcs.errors import ServiceError
 from gcs.services.events import EventLog, ServiceEvent
 from gcs.services.fleet_link import ROLE_UAV, VehicleLink
-from gcs.services.live_problem import recovered_uav_reasons
+from gcs.services.live_problem import is_plannable, recovered_uav_reasons
 from gcs.services.monitor import MISSION_MODE
 from gcs.services.plans import PlanService
 from gcs.services.uploads import UploadService
@@ -33,8 +37,17 @@ _POLL_S = 0.25
 
 class AutoReplanner:
     def __init__(
-        self, settings: Settings, events: EventLog, plans: PlanService, uploads: UploadService, link: VehicleLink
+        self,
+        settings: Settings,
+        events: EventLog,
+        plans: PlanService,
+        uploads: UploadService,
+        link: VehicleLink,
+        active_lineage: Callable[[], list[PlanRecord]],
     ):
+        """active_lineage: the plan last started and those it replaced, newest first (blocking: it may read the
+        store), the one the execution watcher reads too."""
+        self._active_lineage = active_lineage
         self._settings = settings
         self._events = events
         self._plans = plans
@@ -60,7 +73,11 @@ class AutoReplanner:
             fresh = self._events.after(seen)
             if fresh:
                 seen = fresh[-1].id
-            lineage = await self._active_lineage()
+            try:
+                lineage = await anyio.to_thread.run_sync(self._active_lineage)
+            except Exception:  # a stored plan this version cannot read must not end auto-replanning
+                log.exception("auto-replan cannot read the active plan")
+                continue
             if not lineage or not self._enabled(lineage[0]):
                 pending.clear()
                 continue
@@ -78,15 +95,6 @@ class AutoReplanner:
                 except Exception:  # one failed replan must not end auto-replanning
                     log.exception("auto-replan of plan %s failed", lineage[0].id)
 
-    async def _active_lineage(self) -> list[PlanRecord]:
-        plan_id = self._uploads.active_plan_id
-        if plan_id is None:
-            return []
-        try:
-            return await self._plans.lineage(plan_id)
-        except ServiceError:
-            return []
-
     def _flying_outside(self, lineage: list[PlanRecord]) -> list[int]:
         """UAVs flying in AUTO, fresh and not recovered, that no plan of the lineage holds."""
         planned = _planned_ids(lineage)
@@ -99,8 +107,7 @@ class AutoReplanner:
             sid
             for sid, view in vehicles.items()
             if view.role == ROLE_UAV
-            and not view.stale
-            and view.has_pose
+            and is_plannable(view, self._settings.stale_after_s)
             and view.mode == MISSION_MODE
             and sid not in recovered
         )
@@ -138,12 +145,8 @@ class AutoReplanner:
         if any(event.kind == "mother_route_change" for event in triggers):
             affected, keep = set(flying), []
         else:
-            affected = {
-                int(event.data[key])
-                for event in triggers
-                for key in ("uav_id", "system_id")
-                if isinstance(event.data.get(key), int)
-            }
+            # By system id, which every trigger carries (a plan's UAV id may differ from it).
+            affected = {event.data["system_id"] for event in triggers if isinstance(event.data.get("system_id"), int)}
             keep = sorted(_recovered_ids(lineage) - affected)
         uav_ids = sorted(affected & set(flying))
         log.info("auto-replan of plan %s: %s -> replanning UAVs %s, keeping %s", record.id, why, uav_ids, keep)
@@ -177,7 +180,7 @@ class AutoReplanner:
 
 
 def _planned_ids(lineage: list[PlanRecord]) -> set[int]:
-    return {entry.system_id or entry.id for record in lineage for entry in record.plan.uavs}
+    return {system_id_of(entry) for record in lineage for entry in record.plan.uavs}
 
 
 def _recovered_ids(lineage: list[PlanRecord]) -> set[int]:
@@ -186,7 +189,7 @@ def _recovered_ids(lineage: list[PlanRecord]) -> set[int]:
     covered: set[int] = set()
     for record in lineage:
         for entry in record.plan.uavs:
-            sid = entry.system_id or entry.id
+            sid = system_id_of(entry)
             if sid not in covered and entry.recovered:
                 recovered.add(sid)
             covered.add(sid)

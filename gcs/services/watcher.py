@@ -50,7 +50,6 @@ class ExecutionWatcher:
         self._thread: threading.Thread | None = None
         self._heard: dict[int, bool] = {}  # system id -> stale
         self._mother_items: int | None = None
-        self._plan_id: str | None = None
         self._states: dict[int, tuple[str, str | None]] = {}  # UAV id -> (monitor state, mode)
 
     def start(self) -> None:
@@ -89,7 +88,7 @@ class ExecutionWatcher:
                 report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
                 watched.extend((record.id, uav) for uav in report.uavs if uav.id not in covered)
             covered |= {entry.id for entry in record.plan.uavs}
-        self._check_plan(records[0].id, watched)
+        self._check_plan(watched)
 
     def _check_vehicles(self, vehicles: Mapping[int, VehicleView]) -> None:
         for sid, view in vehicles.items():
@@ -114,10 +113,9 @@ class ExecutionWatcher:
             )
         self._mother_items = items
 
-    def _check_plan(self, active_plan_id: str, watched: list[tuple[str, UavExecution]]) -> None:
-        """watched: (the plan that holds the UAV, its execution), for the active plan and those it replaced."""
-        # States are kept across replans: a UAV captured under the first plan is not news again under the next.
-        self._plan_id = active_plan_id
+    def _check_plan(self, watched: list[tuple[str, UavExecution]]) -> None:
+        """watched: (the plan that holds the UAV, its execution), for the active plan and those it replaced.
+        States are kept across replans: a UAV captured under the first plan is not news again under the next."""
         for plan_id, uav in watched:
             if uav.state is None:
                 continue

@@ -106,15 +106,13 @@ def test_the_watcher_reports_state_changes_of_the_active_plans_uavs_not_a_swarm_
             mode=mode,
         )
 
-    watcher._check_plan(
-        "p1", [("p1", uav(1, "on_track")), ("p1", uav(2, "on_track")), ("p0", uav(3, "off_plan", "LOITER"))]
-    )
+    watcher._check_plan([("p1", uav(1, "on_track")), ("p1", uav(2, "on_track")), ("p0", uav(3, "off_plan", "LOITER"))])
     # UAV 3 is held by the plan p1 replaced (p1 kept it): its events name that plan.
     assert [(e.kind, e.data["uav_id"], e.data["state"], e.data["plan_id"]) for e in log.after(0)] == [
         ("deviation", 3, "off_plan", "p0")
     ]
     mark = log.last_id
-    watcher._check_plan("p1", [("p1", uav(1, "captured")), ("p1", uav(2, "missed")), ("p0", uav(3, "on_track"))])
+    watcher._check_plan([("p1", uav(1, "captured")), ("p1", uav(2, "missed")), ("p0", uav(3, "on_track"))])
     assert [(e.kind, e.data["uav_id"], e.data["previous"]) for e in log.after(mark)] == [
         ("capture", 1, "on_track"),
         ("miss", 2, "on_track"),
