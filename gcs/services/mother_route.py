@@ -14,7 +14,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from gcs.errors import ServiceError
-from gcs.services.fleet_link import VehicleLink
+from gcs.services.fleet_link import MissionTransferError, VehicleLink
 from gcs.services.route_prediction import DEFAULT_HORIZON_S, RoutePredictionError, predict_route
 from links.geodesy import LocalFrame
 from links.mother_route import MotherRoute, MotherRouteError
@@ -79,14 +79,14 @@ class MotherRouteService:
             try:
                 route = self.route(frame, refresh)
                 return PlanningRoute(path=route.path, speed_m_s=route.speed_m_s, source="mission", note="")
-            except RouteUnavailableError as error:
+            except (RouteUnavailableError, MissionTransferError) as error:  # no route in it, or none delivered
                 if self._source == "mission":
                     raise
                 why_not_mission = f"{error}; "
         mother_id = self._link.mother_system_id
-        track = self._link.recorder.track(mother_id, -math.inf)
-        now_utc_s = track[-1].utc_s if track else 0.0
-        recent = [sample for sample in track if sample.utc_s >= now_utc_s - _PREDICTION_TRACK_S]
+        # Only the recent samples are read (the recorder reads from the newest back), not her whole track.
+        now_utc_s = self._link.recorder.vehicle_now_utc_s(mother_id)
+        recent = [] if now_utc_s is None else self._link.recorder.track(mother_id, now_utc_s - _PREDICTION_TRACK_S)
         try:
             if not recent:
                 raise RoutePredictionError(f"no track of mother {mother_id} has been heard")

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.angles import wrap_to_2pi
 from planner.path import Path, Pose, Segment
 
 DEFAULT_HORIZON_S = 900.0
@@ -65,11 +66,12 @@ def predict_route(
     else:
         turn_rate, intercept = 0.0, float(headings[-1])
     turn_rate = float(turn_rate)
+    straight = abs(turn_rate) < _STRAIGHT_TURN_RATE_RAD_S
     # Her heading at the latest sample: the fitted line carried on from the last chord's mid-time.
     heading_rad = float(intercept) + turn_rate * float(t[-1] - mid_t[-1])
-    start = Pose(float(e[-1]), float(n[-1]), math.remainder(heading_rad, 2.0 * math.pi) % (2.0 * math.pi))
+    start = Pose(float(e[-1]), float(n[-1]), float(wrap_to_2pi(heading_rad)))
     length_m = speed_m_s * horizon_s
-    if abs(turn_rate) < _STRAIGHT_TURN_RATE_RAD_S:
+    if straight:
         segment = Segment.line(length_m)
     else:
         segment = Segment.arc(
@@ -79,6 +81,6 @@ def predict_route(
         path=Path(start, (segment,)),
         start_utc_s=float(t[-1]),
         speed_m_s=speed_m_s,
-        turn_rate_rad_s=turn_rate if abs(turn_rate) >= _STRAIGHT_TURN_RATE_RAD_S else 0.0,
+        turn_rate_rad_s=0.0 if straight else turn_rate,
         horizon_s=horizon_s,
     )
