@@ -311,7 +311,7 @@ class Store:
                 "SELECT id, document FROM events WHERE id > ? ORDER BY id LIMIT ?", (after_id, limit)
             ).fetchall(),
         )
-        return [(int(event_id), json.loads(document)) for event_id, document in rows]
+        return [(int(event_id), _document(document)) for event_id, document in rows]
 
     def forget_telemetry_before(self, utc_s: float) -> None:
         def forget(db: sqlite3.Connection) -> None:

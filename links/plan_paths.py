@@ -16,7 +16,7 @@ from pathlib import Path as FilePath
 from typing import Any
 
 from links.errors import LinksError
-from links.geodesy import DEFAULT_ORIGIN, GeodesyError, GeodeticPoint
+from links.geodesy import DEFAULT_ORIGIN, GeodeticPoint
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose, Segment
 
@@ -69,14 +69,11 @@ def read_plan_paths(document: Any) -> PlanPaths:
         raise PlanFileError("uavs: a plan needs a list of UAVs")
     uavs = tuple(_uav(entry, f"uavs[{index}]") for index, entry in enumerate(document["uavs"]))
     origin_entry = _object(document, "origin")
-    try:
-        origin = GeodeticPoint(
-            _number(origin_entry, "lat_deg", "origin", DEFAULT_ORIGIN.lat_deg),
-            _number(origin_entry, "lon_deg", "origin", DEFAULT_ORIGIN.lon_deg),
-            _number(origin_entry, "alt_m", "origin", DEFAULT_ORIGIN.alt_m),
-        )
-    except GeodesyError as error:
-        raise PlanFileError(f"origin: {error}") from None
+    origin = GeodeticPoint(
+        _number(origin_entry, "lat_deg", "origin", DEFAULT_ORIGIN.lat_deg),
+        _number(origin_entry, "lon_deg", "origin", DEFAULT_ORIGIN.lon_deg),
+        _number(origin_entry, "alt_m", "origin", DEFAULT_ORIGIN.alt_m),
+    )
     speed = _object(document, "uav").get("speed_m_s")
     if speed is not None and not (
         isinstance(speed, int | float) and not isinstance(speed, bool) and math.isfinite(speed) and speed > 0
