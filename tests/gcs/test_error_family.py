@@ -24,7 +24,8 @@ def _service_error_types() -> list[type[ServiceError]]:
         error_type = pending.pop()
         found.append(error_type)
         pending.extend(error_type.__subclasses__())
-    return sorted(set(found), key=lambda t: t.__qualname__)
+    # Only the service's own: the tests below define local subclasses that must not count.
+    return sorted({t for t in found if t.__module__.startswith("gcs.")}, key=lambda t: t.__qualname__)
 
 
 def test_every_service_error_names_a_status_of_its_own():
