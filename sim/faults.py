@@ -1,6 +1,6 @@
 """Faults injected into a flying swarm at given simulated times: the scenario's `events` list, as values.
 
-Four kinds (parsed and validated by sim.scenario, applied by sim.simulator at the first step that starts at or
+Five kinds (parsed and validated by sim.scenario, applied by sim.simulator at the first step that starts at or
 after `at_s`; events with the same `at_s` in the order they are listed):
 - UavLoiter: the UAV switches to LOITER (as a SET_MODE to LOITER would) for duration_s, then back to AUTO,
   restarting its current mission item from where it is (as ArduPilot does when AUTO is re-entered). If a ground
@@ -11,6 +11,9 @@ after `at_s`; events with the same `at_s` in the order they are listed):
   `capture_failed` event with the miss distance and a reason, and the UAV keeps flying its mission.
 - UavJoin: new UAVs appear where given, send telemetry on the links with their own system ids, and take
   missions like the others.
+- UavLinkLoss: the UAV's radio goes quiet for duration_s, both ways, on every link: it sends nothing and what is
+  sent to it is lost, while it keeps flying its mission (as an autopilot out of range does, its failsafe not
+  set). At the end it is heard again, where it has flown meanwhile.
 
 Each applied fault is logged in the simulator's event log (sim.recovery), with its kind, time and UAV id (the
 mother's system id for a reroute), so a test can compare when a fault was injected with when it was detected.
@@ -26,9 +29,12 @@ UAV_LOITER = "uav_loiter"
 MOTHER_REROUTE = "mother_reroute"
 CAPTURE_FAILED = "capture_failed"
 UAV_JOIN = "uav_join"
-EVENT_KINDS = (UAV_LOITER, MOTHER_REROUTE, CAPTURE_FAILED, UAV_JOIN)
+UAV_LINK_LOSS = "uav_link_loss"
+EVENT_KINDS = (UAV_LOITER, MOTHER_REROUTE, CAPTURE_FAILED, UAV_JOIN, UAV_LINK_LOSS)
 # The event log's kind for the end of a uav_loiter fault (the UAV back in AUTO).
 UAV_LOITER_END = "uav_loiter_end"
+# The event log's kind for the end of a uav_link_loss fault (the UAV heard again).
+UAV_LINK_LOSS_END = "uav_link_loss_end"
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,4 +90,16 @@ class UavJoin:
         return UAV_JOIN
 
 
-FaultEvent = UavLoiter | MotherReroute | CaptureFailed | UavJoin
+@dataclass(frozen=True, slots=True)
+class UavLinkLoss:
+    at_s: float
+    uav_id: int
+    duration_s: float
+    field: str
+
+    @property
+    def kind(self) -> str:
+        return UAV_LINK_LOSS
+
+
+FaultEvent = UavLoiter | MotherReroute | CaptureFailed | UavJoin | UavLinkLoss

@@ -31,11 +31,13 @@ from sim.faults import (
     EVENT_KINDS,
     MOTHER_REROUTE,
     UAV_JOIN,
+    UAV_LINK_LOSS,
     UAV_LOITER,
     CaptureFailed,
     FaultEvent,
     MotherReroute,
     UavJoin,
+    UavLinkLoss,
     UavLoiter,
     UavStart,
 )
@@ -48,6 +50,7 @@ _EVENT_FIELDS = {
     MOTHER_REROUTE: frozenset({"kind", "at_s", "segments"}),
     CAPTURE_FAILED: frozenset({"kind", "at_s", "uav_id"}),
     UAV_JOIN: frozenset({"kind", "at_s", "uavs"}),
+    UAV_LINK_LOSS: frozenset({"kind", "at_s", "uav_id", "duration_s"}),
 }
 
 
@@ -231,7 +234,8 @@ def _events(value: Any, extra_events: Sequence[tuple[str, Any]], uavs: tuple[Uav
     # Applied by time, then as listed: every check below follows that order.
     ordered = sorted(parsed, key=lambda event: event.at_s)
     present: dict[int, str] = {start.uav_id: "the scenario's uavs" for start in uavs}
-    loiter_ends_s: dict[int, tuple[float, str]] = {}
+    # Per UAV and kind of fault that lasts (loiter, link loss): when the last one ends, and where it was given.
+    ends_s: dict[tuple[int, str], tuple[float, str]] = {}
     for event in ordered:
         if isinstance(event, UavJoin):
             for index, start in enumerate(event.uavs):
@@ -241,20 +245,21 @@ def _events(value: Any, extra_events: Sequence[tuple[str, Any]], uavs: tuple[Uav
                         f"UAV {start.uav_id} is already in {present[start.uav_id]}; a joining UAV needs a new id",
                     )
                 present[start.uav_id] = f"the UAVs joined by {event.field}"
-        elif isinstance(event, UavLoiter | CaptureFailed):
+        elif isinstance(event, UavLoiter | CaptureFailed | UavLinkLoss):
             if event.uav_id not in present:
                 raise ScenarioError(
                     f"{event.field}.uav_id", f"no UAV {event.uav_id} in the scenario (or joined before at_s)"
                 )
-            if isinstance(event, UavLoiter):
-                previous = loiter_ends_s.get(event.uav_id)
+            if isinstance(event, UavLoiter | UavLinkLoss):
+                state = "loitering" if isinstance(event, UavLoiter) else "out of radio contact"
+                previous = ends_s.get((event.uav_id, event.kind))
                 if previous is not None and event.at_s < previous[0]:
                     raise ScenarioError(
                         f"{event.field}.at_s",
-                        f"UAV {event.uav_id} is still loitering then, from {previous[1]} (until "
+                        f"UAV {event.uav_id} is still {state} then, from {previous[1]} (until "
                         f"{previous[0]:g} s): start it at or after that",
                     )
-                loiter_ends_s[event.uav_id] = (event.at_s + event.duration_s, event.field)
+                ends_s[(event.uav_id, event.kind)] = (event.at_s + event.duration_s, event.field)
     return tuple(ordered)
 
 
@@ -273,6 +278,13 @@ def _event(entry: Any, field: str) -> FaultEvent:
     at_s = _number(entry, "at_s", f"{field}.at_s", minimum=0.0)
     if kind == UAV_LOITER:
         return UavLoiter(
+            at_s,
+            _system_id(entry.get("uav_id"), f"{field}.uav_id"),
+            _positive(entry, "duration_s", f"{field}.duration_s"),
+            field,
+        )
+    if kind == UAV_LINK_LOSS:
+        return UavLinkLoss(
             at_s,
             _system_id(entry.get("uav_id"), f"{field}.uav_id"),
             _positive(entry, "duration_s", f"{field}.duration_s"),
@@ -301,7 +313,7 @@ def _event(entry: Any, field: str) -> FaultEvent:
 
 def parse_event_flag(text: str, field: str) -> Any:
     """An event given on the command line: 'KIND:key=value,...' with numeric values (the kinds whose fields
-    are all numbers: uav_loiter, capture_failed), or a JSON object for any kind. ScenarioError names `field`."""
+    are all numbers: uav_loiter, capture_failed, uav_link_loss), or a JSON object for any kind. ScenarioError names `field`."""
     stripped = text.strip()
     if stripped.startswith("{"):
         try:

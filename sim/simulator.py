@@ -31,12 +31,15 @@ from sim.endpoint import InputCounters, LinkSpec, UdpLink, sum_counters
 from sim.faults import (
     MOTHER_REROUTE,
     UAV_JOIN,
+    UAV_LINK_LOSS,
+    UAV_LINK_LOSS_END,
     UAV_LOITER,
     UAV_LOITER_END,
     CaptureFailed,
     FaultEvent,
     MotherReroute,
     UavJoin,
+    UavLinkLoss,
     UavLoiter,
     UavStart,
 )
@@ -78,6 +81,14 @@ class RunStatistics:
 @dataclass(frozen=True, slots=True)
 class _LoiterEnd:
     """The end of a uav_loiter fault: back to AUTO."""
+
+    uav_id: int
+    field: str
+
+
+@dataclass(frozen=True, slots=True)
+class _LinkLossEnd:
+    """The end of a uav_link_loss fault: heard again."""
 
     uav_id: int
     field: str
@@ -166,7 +177,7 @@ class Simulator:
         joining = [start.uav_id for start in scenario.joined_uavs]
         self._links_of: dict[int, list[UdpLink]] = {sysid: [] for sysid in [*self.aircraft, *joining]}
         # Injected faults still to come: (sim time, tie-break keeping the listed order, event).
-        self._pending_faults: list[tuple[float, int, FaultEvent | _LoiterEnd]] = []
+        self._pending_faults: list[tuple[float, int, FaultEvent | _LoiterEnd | _LinkLossEnd]] = []
         self._fault_order = itertools.count()
         for event in scenario.events:
             self._schedule(event.at_s, event)
@@ -319,7 +330,7 @@ class Simulator:
 
     # -- injected faults (sim.faults) ----------------------------------------------------------------------
 
-    def _schedule(self, time_s: float, event: FaultEvent | _LoiterEnd) -> None:
+    def _schedule(self, time_s: float, event: FaultEvent | _LoiterEnd | _LinkLossEnd) -> None:
         heapq.heappush(self._pending_faults, (time_s, next(self._fault_order), event))
 
     def _inject_due_faults(self) -> None:
@@ -334,6 +345,10 @@ class Simulator:
                 self._reroute_mother(event)
             elif isinstance(event, CaptureFailed):
                 self.recovery.arm_capture_failure(event.uav_id)
+            elif isinstance(event, UavLinkLoss):
+                self._start_link_loss(event)
+            elif isinstance(event, _LinkLossEnd):
+                self._end_link_loss(event)
             else:
                 self._join(event)
 
@@ -355,6 +370,17 @@ class Simulator:
         else:
             reason = f"end of injected fault ({end.field}): back to AUTO, current item {aircraft.navigator.current_seq}"
         self.recovery.log_fault(UAV_LOITER_END, end.uav_id, self.time_s, reason)
+
+    def _start_link_loss(self, event: UavLinkLoss) -> None:
+        self.vehicle_links[event.uav_id].radio_silent = True
+        reason = f"injected fault ({event.field}): no radio contact for {event.duration_s:g} s, both ways"
+        self.recovery.log_fault(UAV_LINK_LOSS, event.uav_id, self.time_s, reason)
+        self._schedule(self.time_s + event.duration_s, _LinkLossEnd(event.uav_id, event.field))
+
+    def _end_link_loss(self, end: _LinkLossEnd) -> None:
+        self.vehicle_links[end.uav_id].radio_silent = False
+        reason = f"end of injected fault ({end.field}): radio contact again"
+        self.recovery.log_fault(UAV_LINK_LOSS_END, end.uav_id, self.time_s, reason)
 
     def _reroute_mother(self, event: MotherReroute) -> None:
         mother = self.mother

@@ -101,6 +101,8 @@ class VehicleLink:
         self.dialect = get_dialect()
         # ArduPilot storage mode: the home that item 0 always holds; None stores missions verbatim.
         self._ardupilot_home = ardupilot_home
+        # Out of radio contact (an injected uav_link_loss): nothing goes out and what comes in is lost.
+        self.radio_silent = False
         self.aircraft = aircraft
         self.origin = origin
         self._clock = clock
@@ -149,12 +151,15 @@ class VehicleLink:
         return self.aircraft.system_id
 
     def send(self, msg: MavlinkMessage) -> None:
-        self.encoder.send(msg)
+        if not self.radio_silent:
+            self.encoder.send(msg)
 
     # -- incoming ------------------------------------------------------------------------------------------
 
     def handle(self, msg: MavlinkMessage, now_s: float) -> bool:
         """A message addressed to this vehicle (or broadcast). False if it means nothing to an autopilot."""
+        if self.radio_silent:
+            return True  # lost on the way, as far as the autopilot is concerned
         if self.missions.handle(msg, now_s):
             if msg.get_type() == "MISSION_SET_CURRENT":
                 self._send_mission_current()

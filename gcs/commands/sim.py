@@ -124,7 +124,8 @@ def register(subparsers: Subparsers) -> None:
         metavar="KIND:KEY=VALUE,...|JSON",
         help="inject a fault, as an entry of the scenario's events list; repeatable. Flat form for the kinds "
         "with numeric fields: uav_loiter:at_s=300,uav_id=5,duration_s=120 (LOITER for duration_s, then AUTO) or "
-        "capture_failed:at_s=0,uav_id=7 (its next capture fails); any kind as a JSON object, e.g. "
+        "capture_failed:at_s=0,uav_id=7 (its next capture fails) or uav_link_loss:at_s=300,uav_id=5,duration_s=30 "
+        "(no radio contact for duration_s, both ways); any kind as a JSON object, e.g. "
         '\'{"kind": "mother_reroute", "at_s": 400, "segments": [{"kind": "line", "length_m": 20000}]}\' or '
         '\'{"kind": "uav_join", "at_s": 200, "uavs": [{"id": 31, "east_m": 0, "north_m": 0, "heading_deg": 90}]}\'',
     )

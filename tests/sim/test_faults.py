@@ -217,6 +217,15 @@ def _join(at_s, *ids):
             "events[1].at_s",
             "still loitering then, from events[0] (until 100 s)",
         ),
+        ([{"kind": "uav_link_loss", "at_s": 0, "uav_id": 1}], "events[0].duration_s", "finite number"),
+        (
+            [
+                {"kind": "uav_link_loss", "at_s": 0, "uav_id": 1, "duration_s": 30},
+                {"kind": "uav_link_loss", "at_s": 10, "uav_id": 1, "duration_s": 5},
+            ],
+            "events[1].at_s",
+            "still out of radio contact then, from events[0] (until 30 s)",
+        ),
         ([{"kind": "mother_reroute", "at_s": 0}], "events[0].segments", "non-empty list"),
         ([{"kind": "mother_reroute", "at_s": 0, "segments": []}], "events[0].segments", "non-empty list"),
         (
@@ -254,6 +263,15 @@ def test_every_event_error_names_its_field(events, field, text):
         parse_scenario(document)
     assert error.value.field == field
     assert text in str(error.value)
+
+
+def test_a_link_loss_and_a_loiter_may_overlap_on_one_uav():
+    document = scenario_document()
+    document["events"] = [
+        {"kind": "uav_link_loss", "at_s": 0, "uav_id": 1, "duration_s": 30},
+        {"kind": "uav_loiter", "at_s": 10, "uav_id": 1, "duration_s": 5},
+    ]
+    assert [event.kind for event in parse_scenario(document).events] == ["uav_link_loss", "uav_loiter"]
 
 
 def test_events_given_apart_are_checked_with_the_scenario_ones_under_their_own_name():

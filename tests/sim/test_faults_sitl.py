@@ -169,6 +169,44 @@ def test_joined_uavs_are_heard_with_their_system_ids_after_at_s_only_and_take_mi
     assert [(e.kind, e.uav_id) for e in sim.events()] == [("uav_join", 31), ("uav_join", 32)]
 
 
+def test_uav_link_loss_silences_it_both_ways_while_it_flies_on(start_sim):
+    document = scenario_document(uavs=((1, 0.0, 0.0, 0.0), (2, 1000.0, 0.0, 0.0)))
+    document["events"] = [{"kind": "uav_link_loss", "at_s": 10, "uav_id": 1, "duration_s": 20}]
+    sim = start_sim(document, speedup=10.0, telemetry=FAST_TELEMETRY)
+    gcs = start_sim.gcs(sim.port_of(1))
+    mission = (speed_item(0, 20.0, current=1), nav_item(1, mi.NAV_WAYPOINT, 0.0, 5000.0))
+    assert gcs.upload(1, mission) == d.MAV_MISSION_ACCEPTED
+    assert wait_until(lambda: sim.sim_time_s > 15.0, timeout_s=10.0)
+    # Sent while it hears nothing: lost, so it stays in AUTO.
+    for _ in range(3):
+        gcs.connection.mav.set_mode_send(1, d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_LOITER)
+    heard = listen(gcs, 40.0)
+    # UAV 2's clock (the latest time it reported) when each of UAV 1's messages arrived.
+    clock_s = 0.0
+    heard_from_1_at_s = []
+    for t, msg in heard:
+        if msg.get_srcSystem() == 2 and t is not None:
+            clock_s = t
+        elif msg.get_srcSystem() == 1:
+            heard_from_1_at_s.append((clock_s, msg))
+    # Telemetry is at most 0.5 s behind: nothing from UAV 1 from 11 s to 30 s of UAV 2's clock.
+    assert not [msg for at_s, msg in heard_from_1_at_s if 11.0 < at_s < 30.0]
+    assert [at_s for at_s, _ in heard_from_1_at_s if at_s > 30.0], "UAV 1 was not heard again"
+    positions = [msg for _at_s, msg in heard_from_1_at_s if msg.get_type() == "GLOBAL_POSITION_INT"]
+    after = [msg for msg in positions if msg.time_boot_ms > 31_000]
+    assert after and all(msg.time_boot_ms < 10_600 or msg.time_boot_ms > 29_400 for msg in positions)
+    # It flew on north at 20 m/s meanwhile: where it is heard again is where its mission put it.
+    first = min(after, key=lambda msg: msg.time_boot_ms)
+    north_m = local_position(first.lat / 1e7, first.lon / 1e7).north_m
+    assert north_m == pytest.approx(20.0 * first.time_boot_ms / 1000.0, abs=25.0)
+    modes = {msg.custom_mode for _at_s, msg in heard_from_1_at_s if msg.get_type() == "HEARTBEAT"}
+    assert modes == {MODE_AUTO}
+    assert [(e.kind, e.time_s) for e in sim.events()] == [
+        ("uav_link_loss", pytest.approx(10.0)),
+        ("uav_link_loss_end", pytest.approx(30.0)),
+    ]
+
+
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "gcs.cli", "sim", *args], cwd=REPO, capture_output=True, text=True, timeout=60
