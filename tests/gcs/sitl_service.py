@@ -4,6 +4,7 @@ example scenario, a service client whose link reaches it, and a bounded wait."""
 from __future__ import annotations
 
 import contextlib
+import json
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path as FilePath
@@ -14,7 +15,7 @@ from fastapi.testclient import TestClient
 
 from gcs.core.config import Settings
 from sim.config import SimConfig
-from sim.scenario import SimScenario, load_scenario
+from sim.scenario import SimScenario, parse_scenario
 from sim.simulator import SimulatorProcess
 from tests.gcs.service_helpers import client_for
 
@@ -36,12 +37,19 @@ def wait_for(what: str, timeout_s: float, check: Callable[[], Any], period_s: fl
 
 @contextlib.contextmanager
 def service_on_simulator(
-    tmp_path: FilePath, example: str, speedup: float, extra_links: int = 0, **settings: Any
+    tmp_path: FilePath,
+    example: str,
+    speedup: float,
+    extra_links: int = 0,
+    faults: list[dict[str, Any]] | None = None,
+    **settings: Any,
 ) -> Iterator[tuple[SimulatorProcess, TestClient, SimScenario, tuple[int, ...]]]:
-    """The simulator flying examples/<example> at `speedup`, and a service client once it has heard every
-    vehicle. Yields (simulator, client, scenario, the ports of `extra_links` more simulator links, for other
-    ground stations)."""
-    scenario = load_scenario(EXAMPLES / example)
+    """The simulator flying examples/<example> at `speedup`, with `faults` (the scenario's events, sim.faults)
+    injected, and a service client once it has heard every vehicle. Yields (simulator, client, scenario, the
+    ports of `extra_links` more simulator links, for other ground stations)."""
+    document = json.loads((EXAMPLES / example).read_text())
+    document["events"] = faults or []
+    scenario = parse_scenario(document)
     config = SimConfig(
         scenario,
         link_urls=("udpin:127.0.0.1:0",) * (1 + extra_links),
@@ -68,3 +76,10 @@ def service_on_simulator(
 
             wait_for("telemetry from every vehicle", 30, heard_all)
             yield simulator, client, scenario, ports[1:]
+
+
+def stream_events(client: TestClient) -> list[dict[str, Any]]:
+    """Every stored event so far, from the service's event stream (GET /events, not following)."""
+    answer = client.get("/events", params={"follow": "false"})
+    assert answer.status_code == 200, answer.text
+    return [json.loads(line[len("data: ") :]) for line in answer.text.splitlines() if line.startswith("data: ")]

@@ -4,25 +4,19 @@ which keep their missions."""
 
 from __future__ import annotations
 
-import json
 import time
 
 import pytest
 
 from links.mavlink_dialect import get_mavutil
 from sim.aircraft import MODE_AUTO, MODE_LOITER
-from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, wait_for
+from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, stream_events, wait_for
 
 SPEEDUP = 20.0
 LEAD_TIME_S = 60.0
 # Vehicle seconds: the UAV comes back about this far behind its plan, beyond the deviating 5 s. A longer hold
 # can leave it unrecoverable (the mother passes before it can reach her route): the replan then says so.
 LOITER_S = 10.0
-
-
-def _events(client) -> list[dict]:
-    answer = client.get("/events", params={"follow": "false"})
-    return [json.loads(line[len("data: ") :]) for line in answer.text.splitlines() if line.startswith("data: ")]
 
 
 @pytest.mark.sitl
@@ -68,13 +62,13 @@ def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
             held_from_s = simulator.sim_time_s
             wait_for("the loiter", 30, lambda: simulator.sim_time_s > held_from_s + LOITER_S)
             # Held by someone else: no replan for it (its off_plan event says LOITER and triggers nothing).
-            assert not [e for e in _events(client) if e["kind"] == "replan"]
+            assert not [e for e in stream_events(client) if e["kind"] == "replan"]
             switch(MODE_AUTO, "AUTO")
         finally:
             other.close()
 
         def replanned_upload():
-            uploads = [e for e in _events(client) if e["kind"] == "upload" and e["data"]["plan_id"] != first["id"]]
+            uploads = [e for e in stream_events(client) if e["kind"] == "upload" and e["data"]["plan_id"] != first["id"]]
             return uploads[0] if uploads else None
 
         upload_event = wait_for("the auto-replan's upload", 60, replanned_upload)
