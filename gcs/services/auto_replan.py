@@ -68,11 +68,15 @@ class AutoReplanner:
     async def _run(self) -> None:
         seen = self._events.last_id
         pending: list[ServiceEvent] = []
+        # The vehicles the watcher has reported: one it has not yet is left to its vehicle_seen event, so that a
+        # UAV joining the swarm is replanned as new, not as one found flying in no plan.
+        reported = set(self._link.vehicles())
         while True:
             await asyncio.sleep(_POLL_S)
             fresh = self._events.after(seen)
             if fresh:
                 seen = fresh[-1].id
+            reported |= {e.data["system_id"] for e in fresh if e.kind == "vehicle_seen" and "system_id" in e.data}
             try:
                 lineage = await anyio.to_thread.run_sync(self._active_lineage)
             except Exception:  # a stored plan this version cannot read must not end auto-replanning
@@ -83,7 +87,7 @@ class AutoReplanner:
                 continue
             pending.extend(event for event in fresh if self._is_trigger(event, lineage))
             for sid in self._flying_outside(lineage):
-                if not any(event.data.get("system_id") == sid and event.kind == "vehicle_seen" for event in pending):
+                if sid in reported and not any(event.data.get("system_id") == sid and event.kind == "vehicle_seen" for event in pending):
                     # Flying in AUTO and in no plan: joined, or back from another station's mode (LOITER, say).
                     back = {"system_id": sid, "role": ROLE_UAV, "mode": MISSION_MODE, "back_in_auto": True}
                     pending.append(self._events.publish("vehicle_seen", back))
