@@ -313,7 +313,8 @@ def _event(entry: Any, field: str) -> FaultEvent:
 
 def parse_event_flag(text: str, field: str) -> Any:
     """An event given on the command line: 'KIND:key=value,...' with numeric values (the kinds whose fields
-    are all numbers: uav_loiter, capture_failed, uav_link_loss), or a JSON object for any kind. ScenarioError names `field`."""
+    are all numbers: uav_loiter, capture_failed, uav_link_loss), or a JSON object for any kind. ScenarioError
+    names `field`."""
     stripped = text.strip()
     if stripped.startswith("{"):
         try:

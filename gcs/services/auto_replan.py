@@ -87,7 +87,8 @@ class AutoReplanner:
                 continue
             pending.extend(event for event in fresh if self._is_trigger(event, lineage))
             for sid in self._flying_outside(lineage):
-                if sid in reported and not any(event.data.get("system_id") == sid and event.kind == "vehicle_seen" for event in pending):
+                already = any(e.data.get("system_id") == sid and e.kind == "vehicle_seen" for e in pending)
+                if sid in reported and not already:
                     # Flying in AUTO and in no plan: joined, or back from another station's mode (LOITER, say).
                     back = {"system_id": sid, "role": ROLE_UAV, "mode": MISSION_MODE, "back_in_auto": True}
                     pending.append(self._events.publish("vehicle_seen", back))

@@ -68,7 +68,9 @@ def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
             other.close()
 
         def replanned_upload():
-            uploads = [e for e in stream_events(client) if e["kind"] == "upload" and e["data"]["plan_id"] != first["id"]]
+            uploads = [
+                e for e in stream_events(client) if e["kind"] == "upload" and e["data"]["plan_id"] != first["id"]
+            ]
             return uploads[0] if uploads else None
 
         upload_event = wait_for("the auto-replan's upload", 60, replanned_upload)
