@@ -1,5 +1,6 @@
 """The mother's route as the service reads it: ArduPilot's home item is skipped when configured, a mission
-that is not a route and a mother that does not answer are the service's errors, and the route is cached."""
+that is not a route and a mother that does not answer are the service's errors, the route is cached, and with source auto a mission that
+cannot be read or is no route gives way to her route predicted from her track, saying why."""
 
 import math
 
@@ -85,3 +86,56 @@ def test_a_mission_that_is_no_route_and_a_silent_mother_are_the_services_errors(
         service.route(FRAME)
     with pytest.raises(MissionTransferError, match="vehicle 250: download: no MISSION_COUNT"):
         service.route(FRAME)
+
+
+class _StraightTrack:
+    """The recorder's view of a mother heard flying north at 150 m/s from (10 km, 0) for the last 60 s."""
+
+    def __init__(self, now_utc_s: float):
+        self.now_utc_s = now_utc_s
+
+    def vehicle_now_utc_s(self, system_id):
+        return self.now_utc_s if system_id == 250 else None
+
+    def track(self, system_id, since_utc_s=0.0):
+        samples = []
+        for step in range(61):
+            utc_s = self.now_utc_s - 60.0 + step
+            lat_deg, lon_deg, _ = FRAME.to_geodetic(10000.0, 150.0 * step)
+            samples.append(type("Sample", (), {"utc_s": utc_s, "lat_deg": lat_deg, "lon_deg": lon_deg})())
+        return [s for s in samples if s.utc_s >= since_utc_s]
+
+
+@pytest.mark.parametrize(
+    "answer, why",
+    [
+        (MissionProtocolError(250, "download", "no MISSION_COUNT after 5 retries"), "no MISSION_COUNT"),
+        ((), "not a route of lines and arcs"),
+    ],
+)
+def test_auto_falls_back_to_her_predicted_route_when_her_mission_fails_and_says_why(mother_link, answer, why):
+    mother_link.downloads.append(answer)
+    mother_link.recorder = _StraightTrack(now_utc_s=1_700_000_060.0)
+    route = MotherRouteService(mother_link, source="auto", prediction_horizon_s=600.0).planning_route(FRAME)
+    assert route.source == "predicted"
+    assert why in route.note and "straight" in route.note
+    # Her line north from where she was last heard, at her speed, for the horizon.
+    assert route.path.start.east_m == pytest.approx(10000.0, abs=1.0)
+    assert route.path.start.north_m == pytest.approx(9000.0, abs=1.0)
+    assert route.speed_m_s == pytest.approx(150.0, rel=1e-3)
+    end = route.path.end
+    assert (end.east_m, end.north_m) == pytest.approx((10000.0, 9000.0 + 150.0 * 600.0), abs=5.0)
+
+
+def test_source_mission_does_not_fall_back(mother_link):
+    mother_link.downloads.append(MissionProtocolError(250, "download", "no MISSION_COUNT after 5 retries"))
+    mother_link.recorder = _StraightTrack(now_utc_s=1_700_000_060.0)
+    with pytest.raises(MissionTransferError, match="no MISSION_COUNT"):
+        MotherRouteService(mother_link, source="mission").planning_route(FRAME)
+
+
+def test_auto_with_no_track_either_says_both_reasons(mother_link):
+    mother_link.downloads.append(MissionProtocolError(250, "download", "no MISSION_COUNT after 5 retries"))
+    mother_link.recorder = type("Silent", (), {"vehicle_now_utc_s": lambda self, sid: None})()
+    with pytest.raises(RouteUnavailableError, match="no MISSION_COUNT.*and her route cannot be predicted: no track"):
+        MotherRouteService(mother_link, source="auto").planning_route(FRAME)
