@@ -1,6 +1,7 @@
 """The mother's route as the service reads it: ArduPilot's home item is skipped when configured, a mission
-that is not a route and a mother that does not answer are the service's errors, the route is cached, and with source auto a mission that
-cannot be read or is no route gives way to her route predicted from her track, saying why."""
+that is not a route and a mother that does not answer are the service's errors, the route is cached, and with
+source auto a mission that cannot be read or is no route gives way to her route predicted from her track,
+saying why."""
 
 import math
 
