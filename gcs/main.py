@@ -34,6 +34,7 @@ from gcs.api.middleware import BearerToken, BodyLimit, ErrorBoundary
 from gcs.api.models import PlanRecord
 from gcs.api.routes import events as events_route
 from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
+from gcs.api.routes import metrics as metrics_route
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.errors import ServiceError, error_kind
@@ -41,6 +42,7 @@ from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.services.auto_replan import AutoReplanner
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
+from gcs.services.metrics import ServiceMetrics
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningService
@@ -270,6 +272,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             link = VehicleLink(settings, vehicle_expiry_s=settings.vehicle_expiry_s)
             opened.callback(link.close)
             link.open()
+            # Before anything publishes: the metrics count every event from here on.
+            metrics = ServiceMetrics(link, events, store).start()
+            opened.callback(metrics.close)
             tracks = TrackArchive(link.recorder, store, lambda: link.vehicles().keys(), settings.track_retention_s)
             opened.callback(tracks.close)
             tracks.start()
@@ -311,6 +316,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 missions,
                 tracks,
                 events,
+                metrics,
             )
             log.info(
                 "service ready: MAVLink %s, database %s", settings.mavlink_url_list or "off", settings.database_path
@@ -329,6 +335,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router, responses=error_responses(413, 422, 500))
     for router in (vehicles.router, mother.router, plans.router, uploads.router, execution.router, events_route.router):
         app.include_router(router, dependencies=[Authorized], responses=error_responses(401, 413, 422, 500))
+    app.include_router(metrics_route.router, dependencies=[Authorized], responses=error_responses(401, 413, 422, 500))
     # Added innermost first: ErrorBoundary ends up outermost, then BodyLimit, then BearerToken.
     api_token = settings.api_token.get_secret_value() if settings.api_token is not None else None
     app.add_middleware(BearerToken, token=api_token)

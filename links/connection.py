@@ -140,6 +140,8 @@ class LinkStatistics:
     bad_data: int  # bad prefix, CRC, length, truncated: any datagram part that is not a whole valid frame
     foreign_system: int = 0  # from a system id not in allowed_system_ids (or 0)
     address_conflicts: int = 0  # a vehicle's system id from another address while its own is alive
+    bad_crc: int = 0  # of bad_data: frames whose checksum was wrong (noise on a radio link, or another dialect)
+    last_message_s: float | None = None  # monotonic ground time of the last message passed on; None: none yet
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +189,8 @@ class _Link:
         self.bad_data = 0
         self.foreign_system = 0
         self.address_conflicts = 0
+        self.bad_crc = 0
+        self.last_message_s: float | None = None
         if settings.signing_key is not None:
             allow = None if settings.signing_required else (lambda _mav, _message_id: True)
             self.conn.setup_signing(
@@ -239,9 +243,13 @@ class _Link:
                         refused_from.append(system_id)
                 else:
                     self.bad_data += 1
+                    if "crc" in str(getattr(message, "reason", "")).lower():
+                        self.bad_crc += 1
                 continue
             self.messages += 1
             result.append((message, address))
+        if result:
+            self.last_message_s = time.monotonic()
         return result, refused_from
 
     def note_peer(self, address: object, now_s: float) -> None:
@@ -676,6 +684,8 @@ class MavlinkConnection:
                 link.bad_data,
                 link.foreign_system,
                 link.address_conflicts,
+                bad_crc=link.bad_crc,
+                last_message_s=link.last_message_s,
             )
             for link in self._links
         ]

@@ -294,14 +294,25 @@ class ExecutionOut(StrictModel):
     uavs: list[UavExecution]
 
 
+class LinkHealthOut(StrictModel):
+    url: str = Field(description="the link, as in RECOVERY_MAVLINK_URLS")
+    messages: int = Field(description="whole MAVLink frames parsed on this link")
+    bad_crc: int = Field(description="frames whose checksum was wrong")
+    dropped: int = Field(description="frames dropped: bad data (CRC included), signature, foreign or conflicting ids")
+    last_message_age_s: float | None = Field(description="ground seconds since the last message; null: none yet")
+
+
 class HealthOut(StrictModel):
     status: Literal["ok", "degraded"] = Field(
-        description="degraded: the service answers, but cannot plan live (reason says why)"
+        description="degraded: the service answers, but cannot plan live or a link is quiet (reason says why)"
     )
     mavlink: bool = Field(description="a MAVLink link is open")
     vehicles: int = Field(description="vehicles heard")
     stale_vehicles: int = Field(description="vehicles unheard for longer than RECOVERY_STALE_AFTER_S")
     reason: str | None = Field(default=None, description="why the status is degraded; null when ok")
+    fresh_vehicles: int = Field(default=0, description="vehicles heard, with a position, within RECOVERY_STALE_AFTER_S")
+    stale_system_ids: list[int] = Field(default_factory=list, description="the stale vehicles' system ids")
+    links: list[LinkHealthOut] = Field(default_factory=list, description="each MAVLink link's traffic")
 
 
 class FieldIssueOut(BaseModel):

@@ -171,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
 
     import uvicorn
 
+    from gcs.core.logs import logging_config
     from gcs.main import create_app
 
     # A request still running at SIGTERM (a long plan) must not hold the shutdown past the uploads' own grace.
@@ -179,6 +180,7 @@ def run(args: argparse.Namespace) -> int:
         host=settings.host,
         port=settings.port,
         log_level="info",
+        log_config=logging_config(settings.log_format),  # RECOVERY_LOG_FORMAT: text, or JSON lines
         timeout_graceful_shutdown=int(settings.upload_shutdown_timeout_s) + 5,
     )
     return 0

@@ -46,6 +46,8 @@
 | RECOVERY_MAX_WINDOW_CELLS | 5e8 | most UAVs x route samples one plan may evaluate (422 beyond) |
 | RECOVERY_MAX_UAV_SECONDS | 3e8 | most UAVs x route duration (route length / mother speed) in one plan (422 beyond) |
 | RECOVERY_MAX_PLAN_MEMORY_MB | 4096 | a plan whose estimated memory is larger is refused up front (422) |
+| RECOVERY_LOG_FORMAT | text | `recovery serve`'s log lines on stderr: `text`, or `json` (one JSON object a line: |
+|  |  | time, level, logger, message and the record's extras; gcs.core.logs) |
 """
 
 from __future__ import annotations
@@ -138,6 +140,7 @@ class Settings(BaseSettings):
     max_window_cells: int = Field(default=_DEFAULT_LIMITS.max_window_cells, ge=1)
     max_uav_seconds: float = Field(default=_DEFAULT_LIMITS.max_uav_seconds, gt=0)
     max_plan_memory_mb: int = Field(default=_DEFAULT_LIMITS.max_memory_bytes // 2**20, ge=64)
+    log_format: Literal["text", "json"] = "text"
 
     @field_validator("api_token")
     @classmethod

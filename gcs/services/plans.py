@@ -111,6 +111,7 @@ class PlanService:
         replaces: str | None = None,
         reason: str | None = None,
         auto_replan: bool | None = None,
+        started_s: float | None = None,
     ) -> PlanRecord:
         record = PlanRecord(
             id=uuid.uuid4().hex[:12],
@@ -140,6 +141,9 @@ class PlanService:
                     "reason": reason,
                     "recovered": plan.recovered,
                     "uav_count": plan.uav_count,
+                    "solver_status": plan.solver.status,
+                    # From the request's start to the stored plan (monotonic), for the plan latency metric.
+                    "duration_s": None if started_s is None else round(time.monotonic() - started_s, 6),
                 },
             )
         return record
@@ -156,11 +160,13 @@ class PlanService:
         )
 
     async def create_from_scenario(self, scenario: ScenarioModel) -> PlanRecord:
+        started_s = time.monotonic()
         self._check_solver(scenario.solver)
         plan = await self._planning.plan(scenario)
-        return await self._save("scenario", scenario, plan, None, None)
+        return await self._save("scenario", scenario, plan, None, None, started_s=started_s)
 
     async def create_live(self, request: LivePlanRequest) -> PlanRecord:
+        started_s = time.monotonic()
         settings = self._settings
         self._check_solver(request.solver)
         lineage = [] if request.replaces is None else await self.lineage(request.replaces)  # 404 if there is none
@@ -210,7 +216,15 @@ class PlanService:
         if auto_replan is None and lineage:
             auto_replan = lineage[0].auto_replan
         return await self._save(
-            "live", scenario, plan, live.epoch_utc_s, live.lead_time_s, request.replaces, request.reason, auto_replan
+            "live",
+            scenario,
+            plan,
+            live.epoch_utc_s,
+            live.lead_time_s,
+            request.replaces,
+            request.reason,
+            auto_replan,
+            started_s=started_s,
         )
 
     async def lineage(self, plan_id: str, depth: int = 10) -> list[PlanRecord]:

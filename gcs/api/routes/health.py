@@ -1,33 +1,88 @@
-"""GET /health: liveness, open to everyone (no token). `degraded`, with the reason, when every vehicle heard
-is stale: the service answers, but no live plan can be made."""
+"""GET /health: liveness, open to everyone (no token), with each link's traffic and the vehicles' freshness.
+
+`degraded`, with every reason, when the service answers but no live plan can be made or a link has gone
+quiet: every vehicle heard is stale, the mother is stale (or unheard while UAVs are heard), or a link has
+passed no message on within RECOVERY_STALE_AFTER_S (or none at all yet). Some UAVs stale while others are
+fresh is `ok`: plans that do not name them can still be made; stale_system_ids names them.
+"""
 
 from __future__ import annotations
 
 from fastapi import APIRouter
 
-from gcs.api.models import HealthOut
+from gcs.api.models import HealthOut, LinkHealthOut
 from gcs.deps import ServicesDep
+from gcs.services.fleet_link import ROLE_UAV, VehicleView
+from gcs.services.metrics import LinkReport, link_reports
 
 router = APIRouter(tags=["health"])
 
 
-@router.get("/health")
-async def health(services: ServicesDep) -> HealthOut:
-    # async and cheap (a copy of the registry under its lock): it must answer while the worker threads are
-    # busy building missions or waiting for the database.
-    stale_after_s = services.settings.stale_after_s
-    vehicles = services.link.vehicles()
-    stale = sum(view.age_s > stale_after_s or not view.has_pose for view in vehicles.values())
-    reason = None
-    if vehicles and stale == len(vehicles):
-        reason = (
+def _is_stale(view: VehicleView, stale_after_s: float) -> bool:
+    return view.age_s > stale_after_s or not view.has_pose
+
+
+def _vehicle_problems(vehicles: dict[int, VehicleView], mother_system_id: int, stale_after_s: float) -> list[str]:
+    stale = [sid for sid, view in vehicles.items() if _is_stale(view, stale_after_s)]
+    if vehicles and len(stale) == len(vehicles):
+        return [
             f"every vehicle heard ({len(vehicles)}) is stale: none reported a position within "
             f"{stale_after_s:g} s (RECOVERY_STALE_AFTER_S); check the MAVLink links"
+        ]
+    mother = vehicles.get(mother_system_id)
+    if mother is not None and _is_stale(mother, stale_after_s):
+        return [
+            f"the mother (system {mother_system_id}) is stale: no position from her within {stale_after_s:g} s "
+            "(RECOVERY_STALE_AFTER_S), and every live plan needs her"
+        ]
+    if mother is None and any(view.role == ROLE_UAV for view in vehicles.values()):
+        return [
+            f"the mother (system {mother_system_id}, RECOVERY_MOTHER_SYSTEM_ID) has not been heard, and every live "
+            "plan needs her"
+        ]
+    return []
+
+
+def _link_problem(report: LinkReport, stale_after_s: float) -> str | None:
+    if report.last_message_age_s is None:
+        return f"link {report.url} has passed on no MAVLink message yet"
+    if report.last_message_age_s > stale_after_s:
+        return (
+            f"link {report.url} has passed on no message for {report.last_message_age_s:.1f} s "
+            f"(more than RECOVERY_STALE_AFTER_S, {stale_after_s:g} s)"
         )
+    return None
+
+
+def _link_out(report: LinkReport) -> LinkHealthOut:
+    counts = report.statistics
+    return LinkHealthOut(
+        url=report.url,
+        messages=counts.messages,
+        bad_crc=counts.bad_crc,
+        dropped=counts.bad_data + counts.rejected_signature + counts.foreign_system + counts.address_conflicts,
+        last_message_age_s=None if report.last_message_age_s is None else round(report.last_message_age_s, 3),
+    )
+
+
+@router.get("/health")
+async def health(services: ServicesDep) -> HealthOut:
+    # async and cheap (a copy of the registry under its lock, the links' counters): it must answer while the
+    # worker threads are busy building missions or waiting for the database.
+    settings = services.settings
+    stale_after_s = settings.stale_after_s
+    vehicles = services.link.vehicles()
+    stale_ids = sorted(sid for sid, view in vehicles.items() if _is_stale(view, stale_after_s))
+    links = link_reports(services.link)
+    problems = _vehicle_problems(vehicles, settings.mother_system_id, stale_after_s)
+    problems += [problem for report in links if (problem := _link_problem(report, stale_after_s)) is not None]
     return HealthOut(
-        status="degraded" if reason else "ok",
+        status="degraded" if problems else "ok",
         mavlink=services.link.is_open,
         vehicles=len(vehicles),
-        stale_vehicles=stale,
-        reason=reason,
+        stale_vehicles=len(stale_ids),
+        reason="; ".join(problems) or None,
+        fresh_vehicles=len(vehicles) - len(stale_ids),
+        stale_system_ids=stale_ids,
+        links=[_link_out(report) for report in links],
     )
