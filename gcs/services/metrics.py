@@ -34,7 +34,7 @@ from pydantic import ValidationError
 
 from gcs.api.models import UploadRecord
 from gcs.services.events import EventLog, ServiceEvent
-from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, LinkUnavailableError, VehicleLink
+from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, VehicleLink
 from gcs.store import Store, StoreError
 from links.connection import LinkStatistics
 
@@ -66,14 +66,12 @@ class LinkReport:
 
 
 def link_reports(link: VehicleLink) -> list[LinkReport]:
-    """Every configured link's report, in RECOVERY_MAVLINK_URLS order; empty when no link is open."""
-    try:
-        connection = link.require_connection()
-    except LinkUnavailableError:
-        return []
+    """Every configured link's report, in RECOVERY_MAVLINK_URLS order (the order links opens them in); empty
+    when no link is open."""
     now_s = time.monotonic()
     reports = []
-    for url, statistics in zip(connection.settings.urls, connection.statistics(), strict=True):
+    for url, counts in zip(link.settings.mavlink_url_list, link.link_statistics(), strict=False):
+        statistics = LinkStatistics(**counts)
         heard_s = statistics.last_message_s
         reports.append(LinkReport(url, statistics, None if heard_s is None else max(0.0, now_s - heard_s)))
     return reports

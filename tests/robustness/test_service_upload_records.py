@@ -106,6 +106,9 @@ def test_health_is_degraded_with_the_reason_when_every_vehicle_is_stale(tmp_path
             "vehicles": 0,
             "stale_vehicles": 0,
             "reason": None,
+            "fresh_vehicles": 0,
+            "stale_system_ids": [],
+            "links": [],
         }
         views = {1: view(1, age_s=12.0), 2: view(2, age_s=40.0), 250: view(250, role=ROLE_MOTHER, age_s=9.0)}
         monkeypatch.setattr(link, "vehicles", lambda: views)
@@ -114,8 +117,12 @@ def test_health_is_degraded_with_the_reason_when_every_vehicle_is_stale(tmp_path
         assert "every vehicle heard (3) is stale" in degraded["reason"]
         assert "RECOVERY_STALE_AFTER_S" in degraded["reason"]
         views[2] = view(2, age_s=0.5)
+        mother_stale = client.get("/health").json()  # no live plan can be made without her
+        assert mother_stale["status"] == "degraded" and "the mother (system 250) is stale" in mother_stale["reason"]
+        views[250] = view(250, role=ROLE_MOTHER, age_s=0.5)
         fresh_one = client.get("/health").json()
-        assert fresh_one["status"] == "ok" and fresh_one["stale_vehicles"] == 2 and fresh_one["reason"] is None
+        assert fresh_one["status"] == "ok" and fresh_one["stale_vehicles"] == 1 and fresh_one["reason"] is None
+        assert fresh_one["stale_system_ids"] == [1] and fresh_one["fresh_vehicles"] == 2
 
 
 def test_a_uav_whose_id_is_no_system_id_is_refused_before_anything_is_sent(tmp_path, monkeypatch):
