@@ -169,10 +169,14 @@ def run(args: argparse.Namespace) -> int:
         print_error(problem)
         return EXIT_USER_ERROR
 
+    import logging
+
     import uvicorn
 
     from gcs.core.logs import logging_config
     from gcs.main import create_app
+
+    logging.captureWarnings(True)  # warnings go to the log (the py.warnings logger), in its format
 
     # A request still running at SIGTERM (a long plan) must not hold the shutdown past the uploads' own grace.
     uvicorn.run(

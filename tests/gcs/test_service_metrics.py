@@ -136,6 +136,21 @@ def test_an_upload_counts_each_vehicles_transfer_retries_and_failure(tmp_path, m
         assert value(again, "recovery_vehicle_upload_retries_total", system_id="11") == 4
 
 
+def test_captures_misses_and_every_event_kind_are_counted_from_the_event_log(tmp_path):
+    with client_for(settings_for(tmp_path)) as client:
+        events = client.app.state.services.events
+        for kind in ("capture", "capture", "miss", "deviation", "vehicle_seen"):
+            events.publish(kind, {"uav_id": 1})
+        # Auto-replan's report of a replan that made no plan: an event, but no plan.
+        events.publish("replan", {"replaces": "abc", "reason": "UAV 1 missed", "outcome": "nothing to replan"})
+        samples = scrape(client)
+        assert value(samples, "recovery_captures_total") == 2
+        assert value(samples, "recovery_misses_total") == 1
+        counted = {labels[0][1]: count for labels, count in samples["recovery_events_total"].items()}
+        assert counted == {"capture": 2, "miss": 1, "deviation": 1, "vehicle_seen": 1, "replan": 1}
+        assert samples.get("recovery_plans_total", {}) == {}
+
+
 def test_metrics_need_the_token_when_one_is_set_and_health_does_not(tmp_path):
     with client_for(settings_for(tmp_path, api_token="s3cret")) as client:
         assert client.get("/metrics").status_code == 401
