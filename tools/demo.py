@@ -28,6 +28,7 @@ from pathlib import Path as FilePath
 from typing import Any, TypeVar
 
 import httpx
+from prometheus_client.parser import text_string_to_metric_families
 
 ROOT = FilePath(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -187,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
 
                 wait_until(f"telemetry from all {len(expected)} vehicles", 30, all_fresh)
                 print(f"telemetry: all {len(expected)} vehicles heard (sim time {simulator.sim_time_s:.0f} s)")
+                metrics_before = api.get("/metrics").text
 
                 record = check_ok(
                     api.post(
@@ -230,6 +232,10 @@ def run(args: argparse.Namespace) -> int:
                 wall_budget_s = flight_s / args.speedup * 2 + 60
                 print(f"flying:    up to {flight_s:.0f} s of vehicle time (about {flight_s / args.speedup:.0f} s)...")
                 execution = wait_until("the swarm to fly the plan", wall_budget_s, flown, period_s=1.0)
+                metrics_after = api.get("/metrics").text
+                (out / "metrics-before.prom").write_text(metrics_before)
+                (out / "metrics-after.prom").write_text(metrics_after)
+                print(metrics_line(metrics_before, metrics_after))
 
                 (out / "plan.json").write_text(json.dumps(plan, indent=2) + "\n")
                 (out / "plan-record.json").write_text(json.dumps(record, indent=2) + "\n")
@@ -320,6 +326,35 @@ def _error_summary(report_uavs: list[dict]) -> dict[str, float | None]:
         "error_at_planned_instant_median_m": round(statistics.median(errors), 2) if errors else None,
         "error_at_planned_instant_worst_m": round(max(errors), 2) if errors else None,
     }
+
+
+# GET /metrics before the plan and after the flight, read with prometheus_client's own parser: the counters move.
+# Sample name -> what the demo calls it; labelled series are summed.
+WATCHED = {
+    "recovery_plans_total": "plans",
+    "recovery_uploads_total": "uploads",
+    "recovery_vehicle_uploads_total": "vehicle transfers",
+    "recovery_vehicle_upload_retries_total": "retries",
+    "recovery_captures_total": "captures",
+    "recovery_misses_total": "misses",
+    "recovery_link_messages_total": "link messages",
+}
+
+
+def metric_totals(text: str) -> dict[str, float]:
+    """The WATCHED samples of a scrape, each summed over its labels (0 when absent)."""
+    totals = dict.fromkeys(WATCHED, 0.0)
+    for family in text_string_to_metric_families(text):
+        for sample in family.samples:
+            if sample.name in totals:
+                totals[sample.name] += sample.value
+    return totals
+
+
+def metrics_line(before: str, after: str) -> str:
+    """'metrics:   plans 0 -> 1, uploads 0 -> 1, ...' from two scrapes."""
+    start, end = metric_totals(before), metric_totals(after)
+    return "metrics:   " + ", ".join(f"{label} {start[name]:g} -> {end[name]:g}" for name, label in WATCHED.items())
 
 
 def main() -> int:
