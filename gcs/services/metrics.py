@@ -34,7 +34,7 @@ from pydantic import ValidationError
 
 from gcs.api.models import UploadRecord
 from gcs.services.events import EventLog, ServiceEvent
-from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, VehicleLink
+from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, VehicleLink, VehicleView
 from gcs.store import Store, StoreError
 from links.connection import LinkStatistics
 
@@ -63,6 +63,11 @@ class LinkReport:
     url: str
     statistics: LinkStatistics
     last_message_age_s: float | None
+
+
+def is_stale(view: VehicleView, stale_after_s: float) -> bool:
+    """Unheard for longer than stale_after_s, or heard without a position: no live plan can use it."""
+    return view.age_s > stale_after_s or not view.has_pose
 
 
 def link_reports(link: VehicleLink) -> list[LinkReport]:
@@ -167,9 +172,7 @@ class _LiveStateCollector:
         for role in sorted({*_ROLES, *(view.role for view in vehicles.values())}):
             views = [view for view in vehicles.values() if view.role == role]
             families.vehicles.add_metric([role], len(views))
-            families.vehicles_stale.add_metric(
-                [role], sum(view.age_s > stale_after_s or not view.has_pose for view in views)
-            )
+            families.vehicles_stale.add_metric([role], sum(is_stale(view, stale_after_s) for view in views))
         for system_id, view in sorted(vehicles.items()):
             label = [str(system_id)]
             families.vehicle_age.add_metric(label, view.age_s)

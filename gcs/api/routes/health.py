@@ -13,24 +13,20 @@ from fastapi import APIRouter
 from gcs.api.models import HealthOut, LinkHealthOut
 from gcs.deps import ServicesDep
 from gcs.services.fleet_link import ROLE_UAV, VehicleView
-from gcs.services.metrics import LinkReport, link_reports
+from gcs.services.metrics import LinkReport, is_stale, link_reports
 
 router = APIRouter(tags=["health"])
 
 
-def _is_stale(view: VehicleView, stale_after_s: float) -> bool:
-    return view.age_s > stale_after_s or not view.has_pose
-
-
 def _vehicle_problems(vehicles: dict[int, VehicleView], mother_system_id: int, stale_after_s: float) -> list[str]:
-    stale = [sid for sid, view in vehicles.items() if _is_stale(view, stale_after_s)]
+    stale = [sid for sid, view in vehicles.items() if is_stale(view, stale_after_s)]
     if vehicles and len(stale) == len(vehicles):
         return [
             f"every vehicle heard ({len(vehicles)}) is stale: none reported a position within "
             f"{stale_after_s:g} s (RECOVERY_STALE_AFTER_S); check the MAVLink links"
         ]
     mother = vehicles.get(mother_system_id)
-    if mother is not None and _is_stale(mother, stale_after_s):
+    if mother is not None and is_stale(mother, stale_after_s):
         return [
             f"the mother (system {mother_system_id}) is stale: no position from her within {stale_after_s:g} s "
             "(RECOVERY_STALE_AFTER_S), and every live plan needs her"
@@ -72,7 +68,7 @@ async def health(services: ServicesDep) -> HealthOut:
     settings = services.settings
     stale_after_s = settings.stale_after_s
     vehicles = services.link.vehicles()
-    stale_ids = sorted(sid for sid, view in vehicles.items() if _is_stale(view, stale_after_s))
+    stale_ids = sorted(sid for sid, view in vehicles.items() if is_stale(view, stale_after_s))
     links = link_reports(services.link)
     problems = _vehicle_problems(vehicles, settings.mother_system_id, stale_after_s)
     problems += [problem for report in links if (problem := _link_problem(report, stale_after_s)) is not None]
