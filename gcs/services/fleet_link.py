@@ -26,7 +26,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import ClassVar, cast
 
 from gcs.core.config import Settings
@@ -34,6 +34,7 @@ from gcs.errors import ServiceError
 from links.connection import (
     DEFAULT_ADDRESS_TAKEOVER_AFTER_S,
     ConnectionSettings,
+    LinkStatistics,
     MavlinkConnection,
     MavlinkConnectionError,
     Received,
@@ -387,13 +388,14 @@ class VehicleLink:
         one that names none of them need not be."""
         return self._registry.stale_system_ids(self.settings.stale_after_s)
 
-    def link_statistics(self) -> list[dict[str, int]]:
+    def link_statistics(self) -> list[LinkStatistics]:
         """Per link: frames passed on, and frames dropped (bad signature, malformed, foreign system id,
-        another address using a live vehicle's id). Empty when no link is open."""
+        another address using a live vehicle's id), bad checksums, and when the last message came (monotonic
+        seconds, None before the first). Empty when no link is open."""
         connection = self._connection
         if connection is None:
             return []
-        return [asdict(statistics) for statistics in connection.statistics()]
+        return list(connection.statistics())
 
     # -- missions ------------------------------------------------------------------------------------------
 

@@ -75,8 +75,7 @@ def link_reports(link: VehicleLink) -> list[LinkReport]:
     when no link is open."""
     now_s = time.monotonic()
     reports = []
-    for url, counts in zip(link.settings.mavlink_url_list, link.link_statistics(), strict=False):
-        statistics = LinkStatistics(**counts)
+    for url, statistics in zip(link.settings.mavlink_url_list, link.link_statistics(), strict=False):
         heard_s = statistics.last_message_s
         reports.append(LinkReport(url, statistics, None if heard_s is None else max(0.0, now_s - heard_s)))
     return reports
