@@ -1,8 +1,12 @@
 """Latitude/longitude/altitude to and from the planner's local east/north plane around an origin.
 
-The projection is azimuthal equidistant on the WGS-84 ellipsoid, computed with pymap3d's Vincenty
-geodesics: a point's local position is its geodesic distance from the origin along its azimuth from
-the origin. Why this and not a tangent (ENU) plane: the planner measures path lengths in the plane and
+The projection is azimuthal equidistant on the WGS-84 ellipsoid, computed with PROJ's geodesics (pyproj's
+Geod, Karney's algorithm: exact to nanometres, and vectorised element by element): a point's local position
+is its geodesic distance from the origin along its azimuth from the origin. (pymap3d's vectorised Vincenty,
+used before, computed every point of an array wrong by up to 0.3 % as soon as one point of it lay on the
+origin, and failed on several points of the equator: tests/links/test_geodesy.py keeps both cases.)
+
+Why this and not a tangent (ENU) plane: the planner measures path lengths in the plane and
 timing comes from length, so the projection should keep distances; azimuthal equidistant keeps every
 distance from the origin exactly and distorts only the tangential scale, by about (d/R)^2/6 at distance
 d, where an ENU plane shrinks radial distances by (d/R)^2/2, three times more.
@@ -25,7 +29,7 @@ from typing import overload
 
 import numpy as np
 import numpy.typing as npt
-from pymap3d import vincenty
+from pyproj import Geod
 
 from links.errors import LinksError
 
@@ -36,6 +40,9 @@ class GeodesyError(LinksError, ValueError):
 
 # Coordinates of many points at once: the frame's methods take and return these as well as scalars.
 FloatArray = npt.NDArray[np.float64]
+
+# The ellipsoid's geodesics; immutable, and PROJ's geodesic routines are reentrant.
+_WGS84 = Geod(ellps="WGS84")
 
 # Beyond this distance from the origin a flat local plane stops making sense for this application
 # (scale error 1e-3 at ~490 km); refuse rather than silently distort.
@@ -89,7 +96,10 @@ class LocalFrame:
         lon = np.asarray(lon_deg, dtype=float)
         if np.any(~np.isfinite(lat)) or np.any(np.abs(lat) > 90.0):
             raise GeodesyError(f"latitude must be within [-90, 90] deg, got {lat_deg}")
-        range_m, azimuth_deg = vincenty.vdist(self.origin.lat_deg, self.origin.lon_deg, lat, lon)
+        origin_lat, origin_lon = np.broadcast_arrays(
+            np.full(lat.shape, self.origin.lat_deg), np.full(lon.shape, self.origin.lon_deg)
+        )
+        azimuth_deg, _back_deg, range_m = _WGS84.inv(origin_lon, origin_lat, lon, lat)
         range_m = np.asarray(range_m, dtype=float)
         if np.any(range_m > MAX_RANGE_M):
             raise GeodesyError(
@@ -122,10 +132,7 @@ class LocalFrame:
                 f"local point is {float(np.max(range_m)) / 1000:.0f} km from the origin; the local plane "
                 f"is only valid within {MAX_RANGE_M / 1000:.0f} km"
             )
-        azimuth_deg = np.degrees(np.arctan2(east, north)) % 360.0
-        lat, lon = vincenty.vreckon(self.origin.lat_deg, self.origin.lon_deg, range_m, azimuth_deg)
-        # vreckon returns longitudes in [0, 360); keep them next to the origin's for readability.
-        lon = (np.asarray(lon, dtype=float) - self.origin.lon_deg + 180.0) % 360.0 - 180.0 + self.origin.lon_deg
+        lat, lon = reckon(self.origin, east, north)
         alt = np.asarray(up_m, dtype=float) + self.origin.alt_m
         return _scalar_or_array(lat), _scalar_or_array(lon), _scalar_or_array(alt + 0.0 * range_m)
 
@@ -136,6 +143,20 @@ class LocalFrame:
     def point_to_geodetic(self, point: LocalPoint) -> GeodeticPoint:
         lat, lon, alt = self.to_geodetic(point.east_m, point.north_m, point.up_m)
         return GeodeticPoint(lat, lon, alt)
+
+
+def reckon(origin: GeodeticPoint, east_m: npt.ArrayLike, north_m: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(lat_deg, lon_deg) arrays of local points, with no range guard: LocalFrame.to_geodetic guards it; the
+    simulator, whose aircraft may fly anywhere, needs a conversion that never refuses. Longitudes are kept
+    within 180 degrees of the origin's."""
+    east = np.asarray(east_m, dtype=float)
+    north = np.asarray(north_m, dtype=float)
+    azimuth_deg = np.degrees(np.arctan2(east, north))
+    origin_lat = np.full(azimuth_deg.shape, origin.lat_deg)
+    origin_lon = np.full(azimuth_deg.shape, origin.lon_deg)
+    lon, lat, _back_deg = _WGS84.fwd(origin_lon, origin_lat, azimuth_deg, np.hypot(east, north))
+    lon = (np.asarray(lon, dtype=float) - origin.lon_deg + 180.0) % 360.0 - 180.0 + origin.lon_deg
+    return np.asarray(lat, dtype=float), lon
 
 
 def _scalar_or_array(value: npt.ArrayLike) -> float | FloatArray:

@@ -8,12 +8,9 @@ Horizontal only: altitude is handled by the navigator as height above the origin
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from pymap3d import vincenty
-
-from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
+from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame, reckon
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,16 +22,14 @@ class LatLon:
 def local_to_latlon(east_m: float, north_m: float, origin: GeodeticPoint) -> LatLon:
     """Never refuses: an aircraft that has flown beyond the local frame's range still reports a position.
 
-    Within range this is links.geodesy's LocalFrame.to_geodetic. Past its range guard (or around an origin
-    it refuses) the same azimuthal-equidistant reckoning is applied here: a simulated vehicle flies wherever
-    its course takes it, and only planning inputs need the guard. links.geodesy has no unguarded entry point,
-    so these few lines restate its formula; they go once it has one.
+    Within range this is links.geodesy's LocalFrame.to_geodetic; past its range guard (or around an origin it
+    refuses), links.geodesy's unguarded reckoning: a simulated vehicle flies wherever its course takes it, and
+    only planning inputs need the guard.
     """
     try:
         # Built per call rather than cached in module state: it costs two comparisons, next to a reckoning.
         lat, lon, _alt = LocalFrame(origin).to_geodetic(float(east_m), float(north_m))
     except GeodesyError:
-        azimuth_deg = math.degrees(math.atan2(east_m, north_m)) % 360.0
-        lat, lon = vincenty.vreckon(origin.lat_deg, origin.lon_deg, math.hypot(east_m, north_m), azimuth_deg)
-        lon = (float(lon) - origin.lon_deg + 180.0) % 360.0 - 180.0 + origin.lon_deg
+        lats, lons = reckon(origin, east_m, north_m)
+        lat, lon = float(lats), float(lons)
     return LatLon(float(lat), float(lon))

@@ -91,3 +91,24 @@ def test_point_helpers_and_errors():
         frame.to_local(91.0, 8.5)
     with pytest.raises(GeodesyError):
         LocalFrame(GeodeticPoint(90.0, 0.0))
+
+
+@pytest.mark.parametrize("origin", ORIGINS)
+def test_an_array_holding_the_origin_or_points_on_its_parallel_converts_as_each_point_alone(origin):
+    # pymap3d's vectorised Vincenty got every point of such an array wrong (0.2-0.3 %) or raised: each point of
+    # an array must come out as it does alone, checked against the scalar Vincenty geodesic, independently.
+    frame = LocalFrame(origin)
+    lat = np.array([origin.lat_deg, origin.lat_deg, origin.lat_deg, origin.lat_deg + 0.5])
+    lon = np.array([origin.lon_deg, origin.lon_deg + 0.05, origin.lon_deg + 0.1347, origin.lon_deg - 0.3])
+    east, north, _ = frame.to_local(lat, lon)
+    assert (east[0], north[0]) == (pytest.approx(0.0, abs=1e-9), pytest.approx(0.0, abs=1e-9))
+    for index in range(len(lat)):
+        alone = frame.to_local(float(lat[index]), float(lon[index]))
+        assert (east[index], north[index]) == (pytest.approx(alone[0], abs=1e-6), pytest.approx(alone[1], abs=1e-6))
+        if index:
+            range_m, azimuth_deg = vincenty.vdist(origin.lat_deg, origin.lon_deg, float(lat[index]), float(lon[index]))
+            assert math.hypot(east[index], north[index]) == pytest.approx(float(range_m), abs=1e-3)
+            azimuth_here = math.degrees(math.atan2(east[index], north[index])) % 360.0
+            assert abs((azimuth_here - float(azimuth_deg) + 180.0) % 360.0 - 180.0) < 1e-7
+    back_lat, back_lon, _ = frame.to_geodetic(east, north)
+    assert np.allclose(back_lat, lat, atol=1e-10) and np.allclose(back_lon, lon, atol=1e-10)
