@@ -73,6 +73,11 @@ class LivePlanRequest(StrictModel):
     origin: OriginModel | None = Field(default=None, description="local plane origin; default RECOVERY_ORIGIN_*")
     uav: UavParametersModel = Field(default_factory=UavParametersModel)
     refresh_route: bool = Field(default=False, description="read the mother's route again (it is cached)")
+    mother_route_source: Literal["mission", "predicted", "auto"] | None = Field(
+        default=None,
+        description="where her route comes from for this plan: her mission, predicted from her track, or her "
+        "mission else predicted; default RECOVERY_MOTHER_ROUTE_SOURCE",
+    )
     mother_speed_m_s: AirspeedMS | None = Field(
         default=None, description="default: the speed in the mother's route mission, else her ground speed"
     )
@@ -285,6 +290,18 @@ class UavExecution(StrictModel):
     )
 
 
+class MotherExecution(StrictModel):
+    """The mother against the route the plan was made on, from her latest telemetry."""
+
+    system_id: int
+    on_route: bool = Field(
+        description="within RECOVERY_MONITOR_MOTHER_OFF_ROUTE_M across and RECOVERY_MONITOR_MOTHER_OFF_SCHEDULE_S "
+        "along her planned route; false: the meeting points no longer hold"
+    )
+    along_track_time_error_s: float = Field(description="positive: ahead of where the plan puts her now")
+    cross_track_now_m: float = Field(description="positive: right of her planned route")
+
+
 class ExecutionOut(StrictModel):
     plan_id: str
     epoch_utc_s: float | None
@@ -292,6 +309,9 @@ class ExecutionOut(StrictModel):
     captured: int
     planned_recovered: int
     uavs: list[UavExecution]
+    mother: MotherExecution | None = Field(
+        default=None, description="null before the epoch or without her recent telemetry"
+    )
 
 
 class LinkHealthOut(StrictModel):

@@ -105,6 +105,8 @@ class Settings(BaseSettings):
     monitor_off_plan_time_s: float = Field(default=30.0, gt=0)
     monitor_off_plan_cross_track_m: float = Field(default=500.0, gt=0)
     monitor_missed_after_s: float = Field(default=15.0, gt=0, le=3600)
+    monitor_mother_off_route_m: float = Field(default=1000.0, gt=0)
+    monitor_mother_off_schedule_s: float = Field(default=15.0, gt=0)
     # A replan keeps the replaced plan's UAVs whose recovery is at most this far ahead (on final approach).
     commit_window_s: float = Field(default=60.0, ge=0, le=3600)
     # Auto-replan (gcs.services.auto_replan), opt-in: the lead time of its plans, and the least time between two.
@@ -182,6 +184,8 @@ class Settings(BaseSettings):
             off_plan_time_s=max(self.monitor_off_plan_time_s, self.monitor_deviating_time_s),
             off_plan_cross_track_m=max(self.monitor_off_plan_cross_track_m, self.monitor_deviating_cross_track_m),
             missed_after_s=self.monitor_missed_after_s,
+            mother_off_route_m=self.monitor_mother_off_route_m,
+            mother_off_schedule_s=self.monitor_mother_off_schedule_s,
         )
 
     @property

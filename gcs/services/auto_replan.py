@@ -3,10 +3,12 @@ be recovered, replan the active plan and upload the new one, logging event -> de
 
 Triggers (gcs.services.events): a `miss` (the UAV is re-queued if it can still be reached), a `deviation` into
 deviating or off_plan, a `vehicle_seen` UAV the active plan does not hold (the swarm grows), and a
-`mother_route_change` (her route is read again). A replan leaves out the recovered UAVs, keeps those on final
-approach committed (they keep their missions: they are not re-uploaded) and plans the rest around them; UAVs
-in a mode other than AUTO are left to whoever put them there, and planned again once back in AUTO. Replans
-are spaced by RECOVERY_AUTO_REPLAN_MIN_INTERVAL_S, and events arriving meanwhile are folded into the next.
+`mother_route_change`: her mission changed (her route is read again), or she left the plan's route (her route
+is predicted from her track; with RECOVERY_MOTHER_ROUTE_SOURCE=mission that leaves nothing to plan on).
+A replan leaves out the recovered UAVs, keeps those on final approach committed (they keep their missions: they are
+not re-uploaded) and plans the rest around them; UAVs in a mode other than AUTO are left to whoever put them there,
+and planned again once back in AUTO. Replans are spaced by RECOVERY_AUTO_REPLAN_MIN_INTERVAL_S, and events arriving
+meanwhile are folded into the next.
 """
 
 from __future__ import annotations
@@ -147,7 +149,15 @@ class AutoReplanner:
         record = lineage[0]
         why = "; ".join(_describe(event) for event in triggers[:5])
         flying = self._flying()
-        if any(event.kind == "mother_route_change" for event in triggers):
+        route_changes = [event for event in triggers if event.kind == "mother_route_change"]
+        # She left the plan's route without a new mission: the route she flies is read from her track. With
+        # RECOVERY_MOTHER_ROUTE_SOURCE=mission there is none other to plan on.
+        off_route = bool(route_changes) and all(event.data.get("cause") == "off_route" for event in route_changes)
+        if off_route and self._settings.mother_route_source == "mission":
+            outcome = "nothing to replan: she left her mission's route, and RECOVERY_MOTHER_ROUTE_SOURCE=mission"
+            self._events.publish("replan", {"replaces": record.id, "reason": why, "outcome": outcome})
+            return None
+        if route_changes:
             affected, keep = set(flying), []
         else:
             # By system id, which every trigger carries (a plan's UAV id may differ from it).
@@ -168,7 +178,8 @@ class AutoReplanner:
             uav=scenario.uav,
             recovery=scenario.recovery,
             solver=scenario.solver,
-            refresh_route=any(event.kind == "mother_route_change" for event in triggers),
+            refresh_route=bool(route_changes),
+            mother_route_source="predicted" if off_route else None,
             replaces=record.id,
             reason=f"auto-replan: {why}"[:500],
         )
@@ -210,4 +221,6 @@ def _describe(event: ServiceEvent) -> str:
     if event.kind == "vehicle_seen":
         what = "flying in no plan" if data.get("back_in_auto") else "new"
         return f"UAV {data.get('system_id')} {what} (event {event.id})"
+    if data.get("cause") == "off_route":
+        return f"mother off the planned route, {data.get('cross_track_now_m', 0.0):.0f} m across (event {event.id})"
     return f"mother route changed (event {event.id})"

@@ -15,6 +15,8 @@ Definitions (all times vehicle UTC, reported in seconds from the plan's epoch):
   The UAV's airborne track is interpolated at that instant; a UAV captured just before it (the mother enters
   the capture radius about 2 s early) is carried on its last airborne velocity, at most _EXTRAPOLATE_MAX_S.
 A planned UAV not captured by MonitorThresholds.missed_after_s after its planned time is `missed`.
+The mother, from the epoch on, is set against the route the plan was made on (gcs.services.monitor's along-
+and cross-track errors): off it beyond the thresholds, the plan's meeting points no longer hold.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
-from gcs.api.models import ExecutionOut, ExecutionStatus, PlanRecord, UavExecution
+from gcs.api.models import ExecutionOut, ExecutionStatus, MotherExecution, PlanRecord, UavExecution
 from gcs.convert import path_from_model, system_id_of
 from gcs.schemas import UavPlanModel
 from gcs.services.fleet_link import CaptureReport, TrackSample, VehicleView
@@ -398,4 +400,29 @@ def execution_report(
         captured=sum(u.captured for u in uavs),
         planned_recovered=plan.recovered,
         uavs=uavs,
+        mother=_mother_execution(record, mother_id, mother, thresholds),
+    )
+
+
+def _mother_execution(
+    record: PlanRecord, mother_id: int, mother: _Track, thresholds: MonitorThresholds
+) -> MotherExecution | None:
+    """Her latest sample against her planned route, once the plan has begun (before it, the route's start is
+    still ahead of her)."""
+    times, east, north, _heading = mother
+    if not len(times) or record.epoch_utc_s is None or times[-1] < record.epoch_utc_s:
+        return None
+    plan = record.plan
+    deviation = path_deviation(
+        path_from_model(plan.mother.route),
+        plan.mother.speed_m_s,
+        float(times[-1]) - record.epoch_utc_s,
+        float(east[-1]),
+        float(north[-1]),
+    )
+    return MotherExecution(
+        system_id=mother_id,
+        on_route=thresholds.mother_on_route(deviation),
+        along_track_time_error_s=deviation.along_track_time_s,
+        cross_track_now_m=deviation.cross_track_m,
     )

@@ -41,6 +41,16 @@ class MonitorThresholds:
     # Not captured this long after its planned time: missed. Captures come about 2 s early (the capture
     # radius over the closing speed), so 15 s is a miss, not a late report.
     missed_after_s: float = 15.0
+    # The mother this far across her planned route, or this far ahead or behind on it, has left it: the
+    # meeting points are off by as much (half a UAV turn radius; a quarter of the default commit window).
+    mother_off_route_m: float = 1000.0
+    mother_off_schedule_s: float = 15.0
+
+    def mother_on_route(self, deviation: PathDeviation) -> bool:
+        return (
+            abs(deviation.cross_track_m) <= self.mother_off_route_m
+            and abs(deviation.along_track_time_s) <= self.mother_off_schedule_s
+        )
 
 
 @dataclass(frozen=True)

@@ -71,16 +71,20 @@ class MotherRouteService:
             self._cache[key] = route
             return route
 
-    def planning_route(self, frame: LocalFrame, refresh: bool = False) -> PlanningRoute:
-        """Blocking: her mission's route, or (source permitting) her route predicted from her track when the
-        mission cannot be read or is no route. RouteUnavailableError says why neither could be had."""
+    def planning_route(
+        self, frame: LocalFrame, refresh: bool = False, source: RouteSource | None = None
+    ) -> PlanningRoute:
+        """Blocking: her mission's route, or (source permitting; default the service's) her route predicted from
+        her track when the mission cannot be read or is no route. RouteUnavailableError says why neither could
+        be had."""
+        source = source or self._source
         why_not_mission = ""
-        if self._source != "predicted":
+        if source != "predicted":
             try:
                 route = self.route(frame, refresh)
                 return PlanningRoute(path=route.path, speed_m_s=route.speed_m_s, source="mission", note="")
             except (RouteUnavailableError, MissionTransferError) as error:  # no route in it, or none delivered
-                if self._source == "mission":
+                if source == "mission":
                     raise
                 why_not_mission = f"{error}; "
         mother_id = self._link.mother_system_id

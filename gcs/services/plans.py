@@ -188,7 +188,9 @@ class PlanService:
             request = request.model_copy(update={"uav_ids": named})
         checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s, recovered)
         fallback_origin = default_origin(settings)
-        route = await anyio.to_thread.run_sync(self._routes.planning_route, frame_of(origin), request.refresh_route)
+        route = await anyio.to_thread.run_sync(
+            self._routes.planning_route, frame_of(origin), request.refresh_route, request.mother_route_source
+        )
         try:
             live = build_live_scenario(
                 request=request,

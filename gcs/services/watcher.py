@@ -3,8 +3,10 @@
 Once a period it compares the vehicles heard, the mother's mission and the active plan's execution report
 (gcs.services.execution, with the monitor's states; each UAV by the newest plan that holds it, the active
 one or those it replaced) with what it saw before, and publishes the changes:
-vehicle_seen / vehicle_lost, mother_route_change, and for the active plan's UAVs capture, miss and deviation
-(a monitor state other than on_track, a change of its mode, and the return to on_track). The first look at a
+vehicle_seen / vehicle_lost, mother_route_change (her mission's item count changed, `cause` mission_changed;
+or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once per plan), and for
+the active plan's UAVs capture, miss and deviation (a monitor state other than on_track, a change of its mode,
+and the return to on_track). The first look at a
 plan reports only what is not on_track, so that a restart does not repeat a swarm's worth of news; states
 are kept across replans, so a capture is reported once.
 """
@@ -16,7 +18,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 
-from gcs.api.models import PlanRecord, UavExecution
+from gcs.api.models import MotherExecution, PlanRecord, UavExecution
 from gcs.services.events import EventLog
 from gcs.services.execution import TrackSource, execution_report
 from gcs.services.fleet_link import ROLE_MOTHER, VehicleView
@@ -51,6 +53,7 @@ class ExecutionWatcher:
         self._heard: dict[int, bool] = {}  # system id -> stale
         self._mother_items: int | None = None
         self._states: dict[int, tuple[str, str | None]] = {}  # UAV id -> (monitor state, mode)
+        self._mother_off_route_of: str | None = None  # the plan whose route she was last reported off
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name="execution-watcher", daemon=True)
@@ -87,6 +90,8 @@ class ExecutionWatcher:
             if record.epoch_utc_s is not None:
                 report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
                 watched.extend((record.id, uav) for uav in report.uavs if uav.id not in covered)
+                if record is records[0]:
+                    self._check_mother_on_route(record.id, report.mother)
             covered |= {entry.id for entry in record.plan.uavs}
         self._check_plan(watched)
 
@@ -109,9 +114,34 @@ class ExecutionWatcher:
         if self._mother_items is not None and items != self._mother_items:
             self._events.publish(
                 "mother_route_change",
-                {"system_id": mother.system_id, "items_before": self._mother_items, "items_now": items},
+                {
+                    "system_id": mother.system_id,
+                    "cause": "mission_changed",
+                    "items_before": self._mother_items,
+                    "items_now": items,
+                },
             )
         self._mother_items = items
+
+    def _check_mother_on_route(self, plan_id: str, mother: MotherExecution | None) -> None:
+        """Once per active plan: she has left the route it was made on (flown by hand, or not as predicted)."""
+        if mother is None or mother.on_route:
+            if mother is not None and self._mother_off_route_of == plan_id:
+                self._mother_off_route_of = None  # back on it: leaving it again is news again
+            return
+        if self._mother_off_route_of == plan_id:
+            return
+        self._mother_off_route_of = plan_id
+        self._events.publish(
+            "mother_route_change",
+            {
+                "system_id": mother.system_id,
+                "cause": "off_route",
+                "plan_id": plan_id,
+                "along_track_time_error_s": mother.along_track_time_error_s,
+                "cross_track_now_m": mother.cross_track_now_m,
+            },
+        )
 
     def _check_plan(self, watched: list[tuple[str, UavExecution]]) -> None:
         """watched: (the plan that holds the UAV, its execution), for the active plan and those it replaced.

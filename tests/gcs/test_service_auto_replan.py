@@ -87,3 +87,66 @@ def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
     tau_s = replan["scenario"]["recovery"]["service_time_s"]
     times = [u["recovery_time_s"] for u in replan["plan"]["uavs"] if u["recovered"]]
     assert all(abs(t - c) >= tau_s - 1e-6 for t in times for c in kept)
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(180)
+def test_the_mother_leaving_her_route_is_a_replan_on_her_route_predicted_from_her_track(tmp_path):
+    with service_on_simulator(
+        tmp_path,
+        "swarm10_straight.json",
+        SPEEDUP,
+        extra_links=1,
+        auto_replan=True,
+        auto_replan_lead_time_s=60.0,
+        auto_replan_min_interval_s=0.5,
+    ) as (simulator, client, scenario, (other_port,)):
+        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
+        assert made.status_code == 201, made.text
+        first = made.json()
+        upload = client.post(f"/plans/{first['id']}/upload", json={"start": True})
+        assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
+        epoch_sim_s = first["epoch_utc_s"] - START_UTC_S
+        wait_for("20 s of the plan flown", 60, lambda: simulator.sim_time_s > epoch_sim_s + 20.0)
+        execution = client.get(f"/plans/{first['id']}/execution").json()
+        assert execution["mother"]["on_route"], execution["mother"]
+        assert abs(execution["mother"]["cross_track_now_m"]) < 50.0, execution["mother"]
+
+        other = get_mavutil().mavlink_connection(
+            f"udpout:127.0.0.1:{other_port}", source_system=254, source_component=190
+        )
+        flag = get_mavutil().mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        mother_id = simulator.mother_system_id
+
+        def off_route() -> dict | None:
+            other.mav.set_mode_send(mother_id, flag, MODE_LOITER)  # again until heard: a datagram may be lost
+            changes = [e for e in stream_events(client) if e["kind"] == "mother_route_change"]
+            return changes[0] if changes else None
+
+        try:
+            change = wait_for("her leaving the planned route", 30, off_route, 0.3)
+            left_at_sim_s = simulator.sim_time_s
+
+            def replanned() -> dict | None:
+                replans = [e for e in stream_events(client) if e["kind"] == "replan"]
+                return replans[0] if replans else None
+
+            replan_event = wait_for("the replan", 30, replanned)
+        finally:
+            for _ in range(5):
+                other.mav.set_mode_send(mother_id, flag, MODE_AUTO)
+            other.close()
+        record = client.get(f"/plans/{replan_event['data']['plan_id']}").json()
+    assert change["data"]["cause"] == "off_route" and change["data"]["plan_id"] == first["id"], change
+    offset_m = abs(change["data"]["cross_track_now_m"])
+    late_s = abs(change["data"]["along_track_time_error_s"])
+    assert offset_m > 1000.0 or late_s > 15.0, change
+    assert record["replaces"] == first["id"]
+    assert "mother off the planned route" in record["reason"], record["reason"]
+    # Planned on her route as her track says she flies it, from where she is at the replan's epoch: circling.
+    description = record["scenario"]["description"]
+    assert "mother route predicted from her track (turning" in description, description
+    assert record["epoch_utc_s"] - START_UTC_S > left_at_sim_s - 5.0
+    route_start = record["scenario"]["mother"]["route"]["start"]
+    first_start = first["scenario"]["mother"]["route"]["start"]
+    assert abs(route_start["east_m"] - first_start["east_m"]) > 100.0 or abs(route_start["heading_deg"]) > 10.0
