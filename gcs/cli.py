@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "gcs.commands.serve",
     "gcs.commands.mission",
     "gcs.commands.upload",
+    "gcs.commands.replay",
 )
 
 

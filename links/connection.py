@@ -27,6 +27,12 @@ that without a key (it narrows what a spoofer can do, it does not authenticate a
   to it.
 - Each UDP datagram is parsed on its own: a truncated frame at its end is dropped, never joined to the next
   datagram (which may come from another sender).
+
+Telemetry logs (`tlog_dir`, links.tlog): each link's frames, both directions, go to its own .tlog files. Received:
+every frame the parser accepted (valid CRC; with `signing_required`, a valid signature), before any check of
+this module, so frames then dropped (foreign system ids, address conflicts, our own id) are in the log too;
+what the parser refused (bad CRC, truncated, refused signature) is counted, not logged, as MAVProxy and
+QGroundControl do. Sent: every frame that left a socket (ours: HEARTBEAT, mission transfers, commands).
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ from typing import cast
 from links.errors import LinksError
 from links.mavlink_dialect import PymavlinkConnection, PymavlinkParser, get_dialect, get_mavutil
 from links.mavlink_messages import HeartbeatMessage, MavlinkMessage
+from links.tlog import DEFAULT_TLOG_ROTATE_BYTES, DEFAULT_TLOG_ROTATE_S, TlogRecorder, TlogStatus
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +96,11 @@ class ConnectionSettings:
     # None: a vehicle once heard is kept. Otherwise it is forgotten after this long without any traffic.
     vehicle_expiry_s: float | None = None
     peer_expiry_s: float = DEFAULT_PEER_EXPIRY_S
+    # None: no telemetry logs. Otherwise each link's frames go to .tlog files there (links.tlog), rotated at
+    # tlog_rotate_bytes or after tlog_rotate_s.
+    tlog_dir: str | None = None
+    tlog_rotate_bytes: int = DEFAULT_TLOG_ROTATE_BYTES
+    tlog_rotate_s: float = DEFAULT_TLOG_ROTATE_S
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "urls", tuple(self.urls))
@@ -108,6 +120,11 @@ class ConnectionSettings:
             )
         if not self.peer_expiry_s > 0:
             raise MavlinkConnectionError(f"peer_expiry_s must be positive, got {self.peer_expiry_s}")
+        if self.tlog_rotate_bytes < 1 or not self.tlog_rotate_s > 0:
+            raise MavlinkConnectionError(
+                f"tlog_rotate_bytes and tlog_rotate_s must be positive, got {self.tlog_rotate_bytes} and "
+                f"{self.tlog_rotate_s}"
+            )
         if not self.urls:
             raise MavlinkConnectionError("give at least one connection URL, e.g. udpin:127.0.0.1:14550")
         if self.signing_key is not None and len(self.signing_key) != 32:
@@ -160,10 +177,11 @@ def normalise_url(url: str) -> str:
 
 
 class _Link:
-    def __init__(self, index: int, url: str, settings: ConnectionSettings):
+    def __init__(self, index: int, url: str, settings: ConnectionSettings, tlog: TlogRecorder | None = None):
         mavutil = get_mavutil()
         self.index = index
         self.url = url
+        self.tlog = tlog
         try:
             self.conn: PymavlinkConnection = mavutil.mavlink_connection(
                 normalise_url(url),
@@ -241,6 +259,8 @@ class _Link:
                     self.bad_data += 1
                 continue
             self.messages += 1
+            if self.tlog is not None:
+                self.tlog.record(self.index, message.get_msgbuf())
             result.append((message, address))
         return result, refused_from
 
@@ -260,12 +280,17 @@ class _Link:
             mav.total_packets_sent += 1
             try:
                 if self.is_udp_server:
-                    for peer in [address] if address is not None else list(self.peers):
+                    peers = [address] if address is not None else list(self.peers)
+                    for peer in peers:
                         self.conn.port.sendto(buffer, peer)
                 else:
+                    peers = [None]
                     self.conn.write(buffer)
             except OSError as error:
                 log.debug("send on %s failed: %s", self.url, error)
+                return
+            if self.tlog is not None and peers:  # logged once, however many peers it went to
+                self.tlog.record(self.index, buffer)
 
     def close(self) -> None:
         with contextlib.suppress(Exception):  # closing must never raise during teardown
@@ -408,13 +433,18 @@ class MavlinkConnection:
         self._signing_seen: dict[int, SigningSeen] = {}
         self._pruned_s = float("-inf")
         self._vehicle_heard = threading.Condition(self._lock)
+        self._tlog: TlogRecorder | None = None
 
     # -- life cycle -----------------------------------------------------------------------------------------
 
     def open(self) -> MavlinkConnection:
+        if self.settings.tlog_dir is not None:
+            self._tlog = TlogRecorder(
+                self.settings.tlog_dir, self.settings.urls, self.settings.tlog_rotate_bytes, self.settings.tlog_rotate_s
+            ).start()
         try:
             for index, url in enumerate(self.settings.urls):
-                self._links.append(_Link(index, url, self.settings))
+                self._links.append(_Link(index, url, self.settings, self._tlog))
         except Exception:
             self.close()
             raise
@@ -443,6 +473,8 @@ class MavlinkConnection:
         for link in self._links:
             link.close()
         self._threads.clear()
+        if self._tlog is not None:
+            self._tlog.close()  # after the links: their last frames are in the log
 
     @property
     def is_closed(self) -> bool:
@@ -679,6 +711,11 @@ class MavlinkConnection:
             )
             for link in self._links
         ]
+
+    def tlog_status(self) -> TlogStatus | None:
+        """What the telemetry log recorder has done (files, counts, the error that stopped it); None without
+        `tlog_dir`."""
+        return self._tlog.status() if self._tlog is not None else None
 
     def local_addresses(self) -> list[object]:
         """Each link's local socket address (host, port) on UDP, None otherwise: where peers must send."""

@@ -86,6 +86,7 @@ def service_environment(out: FilePath, origin: dict[str, float], extra: dict[str
         RECOVERY_ORIGIN_LAT_DEG=str(origin["lat_deg"]),
         RECOVERY_ORIGIN_LON_DEG=str(origin["lon_deg"]),
         RECOVERY_ORIGIN_ALT_M=str(origin["alt_m"]),
+        RECOVERY_TLOG_DIR=str(out / "tlogs"),  # every link's MAVLink frames, for mavlogdump.py or `recovery replay`
     )
     env.update(extra or {})
     return env

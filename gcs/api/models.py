@@ -302,6 +302,11 @@ class HealthOut(StrictModel):
     vehicles: int = Field(description="vehicles heard")
     stale_vehicles: int = Field(description="vehicles unheard for longer than RECOVERY_STALE_AFTER_S")
     reason: str | None = Field(default=None, description="why the status is degraded; null when ok")
+    tlog_error: str | None = Field(
+        default=None,
+        description="why the telemetry logs (RECOVERY_TLOG_DIR) stopped recording, e.g. a full disk; null while "
+        "they record or when none are kept. The links fly on without them",
+    )
 
 
 class FieldIssueOut(BaseModel):

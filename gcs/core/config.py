@@ -46,6 +46,10 @@
 | RECOVERY_MAX_WINDOW_CELLS | 5e8 | most UAVs x route samples one plan may evaluate (422 beyond) |
 | RECOVERY_MAX_UAV_SECONDS | 3e8 | most UAVs x route duration (route length / mother speed) in one plan (422 beyond) |
 | RECOVERY_MAX_PLAN_MEMORY_MB | 4096 | a plan whose estimated memory is larger is refused up front (422) |
+| RECOVERY_TLOG_DIR | unset | record every MAVLink frame of every link to .tlog files in this directory (created |
+|  |  | if missing); unset or empty: no logs. A write error stops the logs, never the links |
+| RECOVERY_TLOG_ROTATE_MB / RECOVERY_TLOG_ROTATE_S | 64 / 3600 | start a link's next .tlog file at this size, |
+|  |  | or when the current one holds this many seconds |
 """
 
 from __future__ import annotations
@@ -138,6 +142,15 @@ class Settings(BaseSettings):
     max_window_cells: int = Field(default=_DEFAULT_LIMITS.max_window_cells, ge=1)
     max_uav_seconds: float = Field(default=_DEFAULT_LIMITS.max_uav_seconds, gt=0)
     max_plan_memory_mb: int = Field(default=_DEFAULT_LIMITS.max_memory_bytes // 2**20, ge=64)
+    # Telemetry logs (links.tlog), one series of files per link per session; None: none.
+    tlog_dir: str | None = None
+    tlog_rotate_mb: float = Field(default=64.0, gt=0, le=2**20)
+    tlog_rotate_s: float = Field(default=3600.0, gt=0, le=7 * 86400)
+
+    @field_validator("tlog_dir")
+    @classmethod
+    def _blank_tlog_dir_is_none(cls, directory: str | None) -> str | None:
+        return directory if directory is not None and directory.strip() else None
 
     @field_validator("api_token")
     @classmethod
@@ -207,6 +220,10 @@ class Settings(BaseSettings):
             else:
                 urls.append(part)
         return tuple(urls)
+
+    @property
+    def tlog_rotate_bytes(self) -> int:
+        return max(1, round(self.tlog_rotate_mb * 2**20))
 
     @property
     def uav_system_id_set(self) -> frozenset[int]:

@@ -52,6 +52,7 @@ from links.mission_upload import (
 )
 from links.mother_route import MotherRoute, download_mother_route
 from links.telemetry import ROLE_MOTHER, ROLE_UAV, RoleConfig, TelemetryError, TelemetryRegistry, VehicleState
+from links.tlog import TlogStatus
 
 __all__ = [
     "ROLE_MOTHER",
@@ -321,6 +322,9 @@ class VehicleLink:
             signing_required=key is not None and self.settings.require_signing,
             allowed_system_ids=self.allowed_system_ids,
             vehicle_expiry_s=self.vehicle_expiry_s,
+            tlog_dir=self.settings.tlog_dir,
+            tlog_rotate_bytes=self.settings.tlog_rotate_bytes,
+            tlog_rotate_s=self.settings.tlog_rotate_s,
         )
         try:
             connection = MavlinkConnection(connection_settings).open()
@@ -366,6 +370,11 @@ class VehicleLink:
             )
         except MissionProtocolError as error:
             log.warning("vehicle %d keeps its position rate: %s", system_id, error)
+
+    def tlog_status(self) -> TlogStatus | None:
+        """The telemetry logs' recorder (RECOVERY_TLOG_DIR): files, counts, the error that stopped it; None
+        without logs or links."""
+        return self._connection.tlog_status() if self._connection is not None else None
 
     def require_connection(self) -> MavlinkConnection:
         if self._connection is None:

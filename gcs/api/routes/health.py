@@ -24,10 +24,12 @@ async def health(services: ServicesDep) -> HealthOut:
             f"every vehicle heard ({len(vehicles)}) is stale: none reported a position within "
             f"{stale_after_s:g} s (RECOVERY_STALE_AFTER_S); check the MAVLink links"
         )
+    tlog = services.link.tlog_status()
     return HealthOut(
         status="degraded" if reason else "ok",
         mavlink=services.link.is_open,
         vehicles=len(vehicles),
         stale_vehicles=stale,
         reason=reason,
+        tlog_error=tlog.error if tlog is not None else None,
     )
