@@ -159,6 +159,7 @@ class TlogWriter:
         self.rotate_bytes = rotate_bytes
         self.rotate_s = rotate_s
         self.files: list[Path] = []
+        self.records_written = 0  # whole records on disk (or in the OS's cache), all files together
         self._part = 0
         self._fd: int | None = None
         self._size = 0
@@ -169,19 +170,22 @@ class TlogWriter:
         return self.files[-1] if self._fd is not None else None
 
     def write(self, records: Iterable[tuple[int, bytes]]) -> int:
-        """Append (timestamp_us, frame) records, rotating as needed; returns how many were written."""
+        """Append (timestamp_us, frame) records, rotating as needed; returns how many were written. After an
+        OSError, `records_written` says how many of them reached the file: a file never ends in half a record."""
         pending = bytearray()
-        written = 0
+        count = written = 0
         for timestamp_us, frame in records:
             record = encode_record(timestamp_us, frame)
             if self._fd is None or self._is_due(timestamp_us, len(pending) + len(record)):
-                self._write_all(pending)
+                self._write_all(pending, count)
+                written += count
                 pending.clear()
+                count = 0
                 self._open_next(timestamp_us)
             pending += record
-            written += 1
-        self._write_all(pending)
-        return written
+            count += 1
+        self._write_all(pending, count)
+        return written + count
 
     def sync(self) -> None:
         """Force what was written to the disk (fsync)."""
@@ -218,13 +222,24 @@ class TlogWriter:
         self._size = 0
         self._first_us = first_us
 
-    def _write_all(self, data: bytes | bytearray) -> None:
+    def _write_all(self, data: bytes | bytearray, records: int) -> None:
+        if not data:
+            return
+        assert self._fd is not None
+        whole_size = self._size
         view = memoryview(data)
-        while view:
-            assert self._fd is not None
-            count = os.write(self._fd, view)
-            self._size += count
-            view = view[count:]
+        try:
+            while view:
+                count = os.write(self._fd, view)
+                self._size += count
+                view = view[count:]
+        except OSError:
+            if self._size != whole_size:  # cut back to the last whole record: the file stays readable
+                with contextlib.suppress(OSError):
+                    os.ftruncate(self._fd, whole_size)
+                    self._size = whole_size
+            raise
+        self.records_written += records
 
 
 class TlogRecorder:
@@ -343,7 +358,14 @@ class TlogRecorder:
                 records = list(pending)
                 pending.clear()
             if records:
-                self._written += writer.write(records)
+                before = writer.records_written
+                try:
+                    self._written += writer.write(records)
+                except OSError:
+                    self._written += writer.records_written - before
+                    with self._lock:
+                        self._dropped += len(records) - (writer.records_written - before)
+                    raise
 
     def _fail(self, message: str) -> None:
         with self._lock:
@@ -432,9 +454,11 @@ def _parse_record(buffer: bytes, position: int, offset: int, name: str) -> TlogR
     start = position + _TIMESTAMP.size
     magic = buffer[start]
     if magic not in (_MAGIC_V1, _MAGIC_V2):
+        raw = buffer[position] in (_MAGIC_V1, _MAGIC_V2)
         raise TlogError(
             f"{name}: no MAVLink frame at byte {offset + _TIMESTAMP.size} (found 0x{magic:02x}, expected 0xfd or "
             "0xfe after the 8-byte timestamp): not a tlog from there on"
+            + (" (a MAVLink frame starts at its timestamp: raw MAVLink without timestamps?)" if raw else "")
         )
     if not _PLAUSIBLE_US[0] <= timestamp_us < _PLAUSIBLE_US[1]:
         raise TlogError(
