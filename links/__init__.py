@@ -11,4 +11,6 @@ One module per capability, each with its own error type, all of them derived fro
 - mission_upload: concurrent delivery to many vehicles, one result each
 - mother_route: the mother's mission as a planner route, and where she is on it (MotherRouteError)
 - plan_paths: the fields of a plan file that encoding and upload need (PlanFileError)
+- tlog: telemetry logs, .tlog files written (rotated) and read (TlogError)
+- tlog_replay: a tlog sent again over a link as a MAVLink source (ReplayError)
 """

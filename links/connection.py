@@ -32,7 +32,7 @@ Telemetry logs (`tlog_dir`, links.tlog): each link's frames, both directions, go
 every frame the parser accepted (valid CRC; with `signing_required`, a valid signature), before any check of
 this module, so frames then dropped (foreign system ids, address conflicts, our own id) are in the log too;
 what the parser refused (bad CRC, truncated, refused signature) is counted, not logged, as MAVProxy and
-QGroundControl do. Sent: every frame that left a socket (ours: HEARTBEAT, mission transfers, commands).
+QGroundControl do. Sent: every frame handed to a socket (ours: HEARTBEAT, mission transfers, commands).
 """
 
 from __future__ import annotations
@@ -283,13 +283,14 @@ class _Link:
                     peers = [address] if address is not None else list(self.peers)
                     for peer in peers:
                         self.conn.port.sendto(buffer, peer)
+                    sent = bool(peers)
                 else:
-                    peers = [None]
                     self.conn.write(buffer)
+                    sent = True
             except OSError as error:
                 log.debug("send on %s failed: %s", self.url, error)
                 return
-            if self.tlog is not None and peers:  # logged once, however many peers it went to
+            if self.tlog is not None and sent:  # logged once, however many peers it went to
                 self.tlog.record(self.index, buffer)
 
     def close(self) -> None:

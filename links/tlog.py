@@ -50,8 +50,8 @@ _MAVLINK_IFLAG_SIGNED = 0x01
 _PLAUSIBLE_US = (946_684_800 * 10**6, 4_102_444_800 * 10**6)
 _DRAIN_PERIOD_S = 0.2
 _SYNC_PERIOD_S = 1.0
-# Frames waiting for the writer thread, per link, beyond which new ones are dropped (and counted): about 10 MB
-# of memory, a minute of a busy link, only reached when the disk stalls.
+# Frames waiting for the writer thread, per link, beyond which new ones are dropped (and counted): about 16 MB
+# of memory, minutes of a busy link, only reached when the disk stalls.
 _MAX_PENDING_FRAMES = 100_000
 _READ_CHUNK_BYTES = 1 << 16
 # The longest record: timestamp, MAVLink 2 header, 255 payload bytes, CRC, signature.
@@ -335,37 +335,39 @@ class TlogRecorder:
 
     def _write_loop(self) -> None:
         synced_s = time.monotonic()
+        writer = self._writers[0]  # the one being written, for the error message
         try:
             while not self._stop.wait(_DRAIN_PERIOD_S):
-                self._drain()
+                for writer, pending in zip(self._writers, self._pending, strict=True):
+                    self._drain(writer, pending)
                 if time.monotonic() - synced_s >= _SYNC_PERIOD_S:
                     for writer in self._writers:
                         writer.sync()
                     synced_s = time.monotonic()
-            self._drain()
-            for writer in self._writers:
+            for writer, pending in zip(self._writers, self._pending, strict=True):
+                self._drain(writer, pending)
                 writer.close()
         except OSError as error:
-            where = next((str(w.current) for w in self._writers if w.current is not None), self.directory)
-            self._fail(f"cannot write the telemetry log {where}: {error}")
+            self._fail(f"cannot write the telemetry log {writer.current or self.directory}: {error}")
             for writer in self._writers:
                 with contextlib.suppress(OSError):  # the first error is the one reported
                     writer.close()
 
-    def _drain(self) -> None:
-        for writer, pending in zip(self._writers, self._pending, strict=True):
-            with self._lock:
-                records = list(pending)
-                pending.clear()
-            if records:
-                before = writer.records_written
-                try:
-                    self._written += writer.write(records)
-                except OSError:
-                    self._written += writer.records_written - before
-                    with self._lock:
-                        self._dropped += len(records) - (writer.records_written - before)
-                    raise
+    def _drain(self, writer: TlogWriter, pending: deque[tuple[int, bytes]]) -> None:
+        with self._lock:
+            records = list(pending)
+            pending.clear()
+        if not records:
+            return
+        before = writer.records_written
+        try:
+            writer.write(records)
+        finally:
+            written = writer.records_written - before
+            self._written += written
+            if written < len(records):
+                with self._lock:
+                    self._dropped += len(records) - written
 
     def _fail(self, message: str) -> None:
         with self._lock:

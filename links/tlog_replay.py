@@ -15,6 +15,8 @@ whole, naming the file and the byte, instead of half replayed.
 
 from __future__ import annotations
 
+import os
+import stat
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -30,6 +32,7 @@ from links.tlog import TlogRecord, read_tlog
 _HEARTBEAT_ID = 0
 _MAV_TYPE_GCS = 6
 _HEARTBEAT_TYPE_BYTE = 4  # HEARTBEAT payload: custom_mode (uint32), then type (uint8)
+_NETWORK_SCHEMES = ("udpin", "udpout", "udp", "tcp", "tcpin")
 _POLL_S = 0.02  # longest wait between two looks at what the other end sends
 _MAX_READS_PER_POLL = 200
 # What a ground station sends to a vehicle and expects an answer to.
@@ -46,13 +49,13 @@ class TlogSummary:
 
     files: tuple[str, ...]
     records: int
-    first_utc_s: float
-    last_utc_s: float
+    first_timestamp_us: int  # UTC microseconds of the first record and of the last, as recorded
+    last_timestamp_us: int
     ground_stations: frozenset[tuple[int, int]]  # (system, component) of MAV_TYPE_GCS heartbeats
 
     @property
     def span_s(self) -> float:
-        return self.last_utc_s - self.first_utc_s
+        return (self.last_timestamp_us - self.first_timestamp_us) / 1e6
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,8 +119,8 @@ def summarise_tlogs(paths: Sequence[str | Path]) -> TlogSummary:
     return TlogSummary(
         files=tuple(str(path) for path in paths),
         records=records,
-        first_utc_s=first_us / 1e6,
-        last_utc_s=last_us / 1e6,
+        first_timestamp_us=first_us,
+        last_timestamp_us=last_us,
         ground_stations=frozenset(ground_stations),
     )
 
@@ -129,7 +132,6 @@ def replay_tlogs(
     peer_timeout_s: float = 30.0,
     stop: threading.Event | None = None,
     on_notice: Callable[[str], None] = lambda _text: None,
-    summary: TlogSummary | None = None,
 ) -> ReplayResult:
     """Send the vehicles' frames of tlog files over a MAVLink link, paced by their timestamps / speedup.
 
@@ -148,10 +150,8 @@ def replay_tlogs(
     stop : threading.Event, optional
         Set it to end the replay early.
     on_notice : callable, optional
-        Called with a sentence for each thing worth telling a user: a request the replay cannot answer (once
-        per message type), the wait for a peer.
-    summary : TlogSummary, optional
-        `summarise_tlogs(paths)`, when the caller has it already (it saves reading the files once more).
+        Called with a sentence for each thing worth telling a user: what is about to be sent, the wait for a
+        peer, a request the replay cannot answer (once per message type).
 
     Returns
     -------
@@ -180,10 +180,14 @@ def replay_tlogs(
     """
     if not 0 < speedup <= 1e6:
         raise ReplayError(f"speedup must be positive (recorded seconds per replayed second), got {speedup}")
-    summary = summary or summarise_tlogs(paths)
+    summary = summarise_tlogs(paths)
     stop = stop or threading.Event()
     connection = _open(url)
     sender = _Sender(connection, on_notice)
+    on_notice(
+        f"{summary.records} frames over {summary.span_s:.1f} s in {len(summary.files)} file(s); sending to {url} "
+        f"at {speedup:g}x (about {summary.span_s / speedup:.1f} s)"
+    )
     try:
         if sender.needs_peer:
             on_notice(f"waiting up to {peer_timeout_s:g} s for a ground station to reach {url}")
@@ -198,7 +202,7 @@ def replay_tlogs(
                     )
                 sender.poll(_POLL_S)
         started_s = time.monotonic()
-        first_us = round(summary.first_utc_s * 1e6)
+        first_us = summary.first_timestamp_us
         sent = skipped = 0
         for path in paths:
             for record in read_tlog(path):
@@ -209,7 +213,8 @@ def replay_tlogs(
                 while (wait_s := due_s - time.monotonic()) > 0 and not stop.is_set():
                     sender.poll(min(wait_s, _POLL_S))
                 if stop.is_set():
-                    return ReplayResult(summary, sent, skipped, time.monotonic() - started_s, sender.unanswered(), True)
+                    wall_s = time.monotonic() - started_s
+                    return ReplayResult(summary, sent, skipped, wall_s, sender.unanswered(), stopped=True)
                 sender.send(record.frame)
                 sent += 1
         sender.poll(0.0)
@@ -228,12 +233,26 @@ def _is_gcs_heartbeat(record: TlogRecord) -> bool:
 
 
 def _open(url: str) -> Any:
+    scheme = normalise_url(url).partition(":")[0]
+    if scheme not in _NETWORK_SCHEMES and not _is_character_device(url.split(",")[0]):
+        # mavutil would open a regular file as a log, and could write into it.
+        raise ReplayError(
+            f"{url!r} is not a MAVLink URL: give udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT, tcp:HOST:PORT "
+            "or a serial device"
+        )
     try:
         connection = get_mavutil().mavlink_connection(normalise_url(url), autoreconnect=True)
     except Exception as error:  # mavutil raises anything from ValueError to OSError for a bad URL
         raise ReplayError(f"cannot open MAVLink link {url!r}: {error}") from error
     connection.mav.robust_parsing = True
     return connection
+
+
+def _is_character_device(path: str) -> bool:
+    try:
+        return stat.S_ISCHR(os.stat(path).st_mode)
+    except OSError:
+        return False
 
 
 class _Sender:

@@ -306,7 +306,7 @@ def run(args: argparse.Namespace) -> int:
         )
     print(
         f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
-        f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json)"
+        f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json, tlogs/)"
     )
     if missed:
         print(f"NOT captured: UAVs {missed}", file=sys.stderr)

@@ -17,7 +17,7 @@ import sys
 
 from gcs.commands.common import EXIT_USER_ERROR, Subparsers, positive_float, print_error
 from links.tlog import TlogError
-from links.tlog_replay import ReplayError, replay_tlogs, summarise_tlogs
+from links.tlog_replay import ReplayError, replay_tlogs
 
 
 def register(subparsers: Subparsers) -> None:
@@ -53,25 +53,15 @@ def _notice(text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        summary = summarise_tlogs(args.files)
-        _notice(
-            f"{summary.records} frames over {summary.span_s:.1f} s in {len(summary.files)} file(s); sending to "
-            f"{args.mavlink} at {args.speedup:g}x (about {summary.span_s / args.speedup:.1f} s)"
-        )
         result = replay_tlogs(
-            args.files,
-            args.mavlink,
-            speedup=args.speedup,
-            peer_timeout_s=args.peer_timeout_s,
-            on_notice=_notice,
-            summary=summary,
+            args.files, args.mavlink, speedup=args.speedup, peer_timeout_s=args.peer_timeout_s, on_notice=_notice
         )
     except (TlogError, ReplayError) as error:
         print_error(str(error))
         return EXIT_USER_ERROR
     skipped = ""
     if result.frames_skipped:
-        stations = ", ".join(f"{system}/{component}" for system, component in sorted(summary.ground_stations))
+        stations = ", ".join(f"{system}/{component}" for system, component in sorted(result.summary.ground_stations))
         skipped = f", {result.frames_skipped} of ground stations ({stations}) not re-sent"
     _notice(f"replayed {result.frames_sent} frames in {result.wall_s:.1f} s{skipped}")
     return 0

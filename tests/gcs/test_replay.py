@@ -126,7 +126,8 @@ def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_missi
     received = []
     try:
         time.sleep(0.3)  # the replay is waiting: nothing is sent before a ground station is heard
-        assert notices and "waiting up to 10 s for a ground station" in notices[0]
+        assert notices[0].startswith("31 frames over 0.6 s in 1 file(s); sending to udpin:")
+        assert "waiting up to 10 s for a ground station" in notices[1]
         station.mav.heartbeat_send(6, 8, 0, 0, 4)
         station.mav.mission_request_list_send(2, 1)
         deadline = time.monotonic() + 10
@@ -198,9 +199,26 @@ def test_nothing_is_sent_from_a_log_damaged_anywhere(tmp_path, capsys):
     assert station.frames == []
 
 
+def test_a_url_that_is_no_link_is_refused_and_a_file_there_is_left_alone(tmp_path, capsys):
+    (good,), _ = _flight(tmp_path, seconds=0.1)
+    other = tmp_path / "other.tlog"
+    other.write_bytes(good.read_bytes())
+    line = _replay_error(capsys, str(good), "--mavlink", str(other))
+    assert f"{str(other)!r} is not a MAVLink URL: give udpout:HOST:PORT" in line
+    assert other.read_bytes() == good.read_bytes()
+
+
 def test_a_speedup_that_is_not_positive_is_refused(tmp_path, capsys):
     (good,), _ = _flight(tmp_path, seconds=0.1)
     with pytest.raises(SystemExit) as caught:
         main(["replay", str(good), "--mavlink", "udpout:127.0.0.1:9", "--speedup", "0"])
     assert caught.value.code == 2
     assert "must be positive" in capsys.readouterr().err
+
+
+def test_a_stop_event_ends_the_replay_early(tmp_path):
+    files, vehicle_frames = _flight(tmp_path, seconds=3.0)
+    stop = threading.Event()
+    threading.Timer(0.3, stop.set).start()
+    result = replay_tlogs(files, f"udpout:127.0.0.1:{free_udp_port()}", stop=stop)
+    assert result.stopped and 0 < result.frames_sent < len(vehicle_frames) and result.wall_s < 1.0

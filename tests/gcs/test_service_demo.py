@@ -48,6 +48,7 @@ def test_the_service_gets_no_recovery_variable_from_the_caller(demo, tmp_path, m
         "RECOVERY_ORIGIN_LAT_DEG": str(origin["lat_deg"]),
         "RECOVERY_ORIGIN_LON_DEG": str(origin["lon_deg"]),
         "RECOVERY_ORIGIN_ALT_M": str(origin["alt_m"]),
+        "RECOVERY_TLOG_DIR": str(tmp_path / "tlogs"),
     }
     assert env["DEMO_UNRELATED"] == "kept"
     assert started["command"][:4] == [sys.executable, "-m", "gcs.cli", "serve"]
