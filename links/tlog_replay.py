@@ -33,7 +33,8 @@ _HEARTBEAT_ID = 0
 _MAV_TYPE_GCS = 6
 _HEARTBEAT_TYPE_BYTE = 4  # HEARTBEAT payload: custom_mode (uint32), then type (uint8)
 _NETWORK_SCHEMES = ("udpin", "udpout", "udp", "tcp", "tcpin")
-_POLL_S = 0.02  # longest wait between two looks at what the other end sends
+_POLL_S = 0.02
+_LONG_GAP_S = 60.0  # longest wait between two looks at what the other end sends
 _MAX_READS_PER_POLL = 200
 # What a ground station sends to a vehicle and expects an answer to.
 _UNANSWERABLE = frozenset({"COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ"})
@@ -52,6 +53,7 @@ class TlogSummary:
     first_timestamp_us: int  # UTC microseconds of the first record and of the last, as recorded
     last_timestamp_us: int
     ground_stations: frozenset[tuple[int, int]]  # (system, component) of MAV_TYPE_GCS heartbeats
+    longest_gap_s: float = 0.0  # the longest silence between two records, which a replay waits out
 
     @property
     def span_s(self) -> float:
@@ -106,10 +108,14 @@ def summarise_tlogs(paths: Sequence[str | Path]) -> TlogSummary:
     first_us: int | None = None
     last_us = 0
     ground_stations: set[tuple[int, int]] = set()
+    longest_gap_us = 0
     for path in paths:
         for record in read_tlog(path):
             records += 1
-            first_us = record.timestamp_us if first_us is None else first_us
+            if first_us is None:
+                first_us = record.timestamp_us
+            else:
+                longest_gap_us = max(longest_gap_us, record.timestamp_us - last_us)
             last_us = record.timestamp_us
             if _is_gcs_heartbeat(record):
                 ground_stations.add((record.source_system, record.source_component))
@@ -122,6 +128,7 @@ def summarise_tlogs(paths: Sequence[str | Path]) -> TlogSummary:
         first_timestamp_us=first_us,
         last_timestamp_us=last_us,
         ground_stations=frozenset(ground_stations),
+        longest_gap_s=longest_gap_us / 1e6,
     )
 
 
@@ -188,6 +195,11 @@ def replay_tlogs(
         f"{summary.records} frames over {summary.span_s:.1f} s in {len(summary.files)} file(s); sending to {url} "
         f"at {speedup:g}x (about {summary.span_s / speedup:.1f} s)"
     )
+    if summary.longest_gap_s > _LONG_GAP_S:
+        on_notice(
+            f"the log falls silent for {summary.longest_gap_s:.0f} s at one point, and the replay waits it out: "
+            "are these the files of several sessions? Give the parts of one (same name up to the part number)"
+        )
     try:
         if sender.needs_peer:
             on_notice(f"waiting up to {peer_timeout_s:g} s for a ground station to reach {url}")

@@ -152,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     out = FilePath(args.out)
     out.mkdir(parents=True, exist_ok=True)
     # A fresh database each run: the simulator's clock starts anew, and a kept one would mix two flights.
-    for stale in out.glob("recovery.sqlite3*"):
+    for stale in [*out.glob("recovery.sqlite3*"), *out.glob("tlogs/*.tlog")]:  # tlogs/ too: this run's flight only
         stale.unlink()
     scenario = load_scenario(SCENARIO)
     start_utc_s = round(time.time())  # the simulator's SYSTEM_TIME at its time 0, to compare its log with the plan

@@ -222,3 +222,19 @@ def test_a_stop_event_ends_the_replay_early(tmp_path):
     threading.Timer(0.3, stop.set).start()
     result = replay_tlogs(files, f"udpout:127.0.0.1:{free_udp_port()}", stop=stop)
     assert result.stopped and 0 < result.frames_sent < len(vehicle_frames) and result.wall_s < 1.0
+
+
+def test_the_files_of_two_sessions_are_replayed_with_a_warning_about_the_silence_between(tmp_path):
+    (tmp_path / "a").mkdir()
+    first, _ = _flight(tmp_path / "a", seconds=0.2)  # a session, then another an hour later
+    later = TlogWriter(tmp_path, "later", rotate_bytes=10**6, rotate_s=3600.0)
+    later.write([(START_US + 3_600_000_000, _pack(D.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3), 1))])
+    later.close()
+    notices: list[str] = []
+    stop = threading.Event()
+    threading.Timer(0.5, stop.set).start()
+    result = replay_tlogs(
+        [*first, *later.files], f"udpout:127.0.0.1:{free_udp_port()}", stop=stop, on_notice=notices.append
+    )
+    assert result.stopped and result.summary.longest_gap_s == pytest.approx(3599.8)
+    assert any("the log falls silent for 3600 s at one point" in notice for notice in notices), notices
