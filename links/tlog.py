@@ -153,7 +153,7 @@ class TlogWriter:
 
     def __init__(self, directory: Path, stem: str, rotate_bytes: int, rotate_s: float):
         if rotate_bytes < 1 or not rotate_s > 0:
-            raise ValueError(f"rotate_bytes and rotate_s must be positive, got {rotate_bytes} and {rotate_s}")
+            raise TlogError(f"rotate_bytes and rotate_s must be positive, got {rotate_bytes} and {rotate_s}")
         self.directory = directory
         self.stem = stem
         self.rotate_bytes = rotate_bytes
