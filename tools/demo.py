@@ -87,6 +87,7 @@ def service_environment(out: FilePath, origin: dict[str, float], extra: dict[str
         RECOVERY_ORIGIN_LAT_DEG=str(origin["lat_deg"]),
         RECOVERY_ORIGIN_LON_DEG=str(origin["lon_deg"]),
         RECOVERY_ORIGIN_ALT_M=str(origin["alt_m"]),
+        RECOVERY_TLOG_DIR=str(out / "tlogs"),  # every link's MAVLink frames, for mavlogdump.py or `recovery replay`
     )
     env.update(extra or {})
     return env
@@ -152,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
     out = FilePath(args.out)
     out.mkdir(parents=True, exist_ok=True)
     # A fresh database each run: the simulator's clock starts anew, and a kept one would mix two flights.
-    for stale in out.glob("recovery.sqlite3*"):
+    for stale in [*out.glob("recovery.sqlite3*"), *out.glob("tlogs/*.tlog")]:  # tlogs/ too: this run's flight only
         stale.unlink()
     scenario = load_scenario(SCENARIO)
     start_utc_s = round(time.time())  # the simulator's SYSTEM_TIME at its time 0, to compare its log with the plan
@@ -311,7 +312,7 @@ def run(args: argparse.Namespace) -> int:
         )
     print(
         f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
-        f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json)"
+        f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json, tlogs/)"
     )
     if missed:
         print(f"NOT captured: UAVs {missed}", file=sys.stderr)

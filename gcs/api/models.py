@@ -333,6 +333,11 @@ class HealthOut(StrictModel):
     fresh_vehicles: int = Field(default=0, description="vehicles heard, with a position, within RECOVERY_STALE_AFTER_S")
     stale_system_ids: list[int] = Field(default_factory=list, description="the stale vehicles' system ids")
     links: list[LinkHealthOut] = Field(default_factory=list, description="each MAVLink link's traffic")
+    tlog_error: str | None = Field(
+        default=None,
+        description="why the telemetry logs (RECOVERY_TLOG_DIR) stopped recording, e.g. a full disk; null while "
+        "they record or when none are kept. The links fly on without them",
+    )
 
 
 class FieldIssueOut(BaseModel):

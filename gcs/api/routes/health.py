@@ -72,6 +72,9 @@ async def health(services: ServicesDep) -> HealthOut:
     links = link_reports(services.link)
     problems = _vehicle_problems(vehicles, settings.mother_system_id, stale_after_s)
     problems += [problem for report in links if (problem := _link_problem(report, stale_after_s)) is not None]
+    tlog = services.link.tlog_status()
+    if tlog is not None and tlog.error is not None:
+        problems.append(f"telemetry logs stopped: {tlog.error}")
     return HealthOut(
         status="degraded" if problems else "ok",
         mavlink=services.link.is_open,
@@ -81,4 +84,5 @@ async def health(services: ServicesDep) -> HealthOut:
         fresh_vehicles=len(vehicles) - len(stale_ids),
         stale_system_ids=stale_ids,
         links=[_link_out(report) for report in links],
+        tlog_error=tlog.error if tlog is not None else None,
     )
