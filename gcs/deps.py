@@ -16,6 +16,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from gcs.core.config import Settings
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
+from gcs.services.live_stream import LiveFeed
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.plans import PlanService
@@ -37,6 +38,7 @@ class Services:
     missions: MissionBuilder
     tracks: TrackArchive
     events: EventLog
+    live: LiveFeed
 
 
 def get_services(request: Request) -> Services:

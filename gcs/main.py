@@ -32,6 +32,7 @@ from gcs import package_version
 from gcs.api.errors import error_responses
 from gcs.api.middleware import BearerToken, BodyLimit, ErrorBoundary
 from gcs.api.models import PlanRecord
+from gcs.api.routes import console
 from gcs.api.routes import events as events_route
 from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
@@ -41,10 +42,12 @@ from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.services.auto_replan import AutoReplanner
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
+from gcs.services.live_stream import LiveFeed
+from gcs.services.live_problem import frame_of
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningService
-from gcs.services.plans import PlanService
+from gcs.services.plans import PlanService, default_origin
 from gcs.services.track_archive import TrackArchive
 from gcs.services.uploads import UploadService
 from gcs.services.watcher import ExecutionWatcher
@@ -301,6 +304,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             replanner = AutoReplanner(settings, events, plans_service, uploads_service, link, active_lineage)
             replanner.start()
             opened.push_async_callback(replanner.close)
+            live = LiveFeed(
+                link.vehicles,
+                frame_of(default_origin(settings)),
+                settings.stale_after_s,
+                tracks,
+                active_lineage,
+                settings.mother_system_id,
+                settings.monitor_thresholds,
+                settings.stream_telemetry_rate_hz,
+                settings.stream_execution_rate_hz,
+            )
             app.state.services = Services(
                 settings,
                 store,
@@ -311,6 +325,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 missions,
                 tracks,
                 events,
+                live,
             )
             log.info(
                 "service ready: MAVLink %s, database %s", settings.mavlink_url_list or "off", settings.database_path
@@ -327,6 +342,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     _install_error_handlers(app)
     app.include_router(health.router, responses=error_responses(413, 422, 500))
+    console.install(app)  # GET / and its static files, open without the token (gcs.api.middleware)
     for router in (vehicles.router, mother.router, plans.router, uploads.router, execution.router, events_route.router):
         app.include_router(router, dependencies=[Authorized], responses=error_responses(401, 413, 422, 500))
     # Added innermost first: ErrorBoundary ends up outermost, then BodyLimit, then BearerToken.

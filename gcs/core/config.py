@@ -46,6 +46,11 @@
 | RECOVERY_MAX_WINDOW_CELLS | 5e8 | most UAVs x route samples one plan may evaluate (422 beyond) |
 | RECOVERY_MAX_UAV_SECONDS | 3e8 | most UAVs x route duration (route length / mother speed) in one plan (422 beyond) |
 | RECOVERY_MAX_PLAN_MEMORY_MB | 4096 | a plan whose estimated memory is larger is refused up front (422) |
+| RECOVERY_STREAM_TELEMETRY_RATE_HZ | 5 | GET /events?live=true: telemetry snapshots (every vehicle in one) per second |
+| RECOVERY_STREAM_EXECUTION_RATE_HZ | 1 | GET /events?live=true: execution updates of the active plan per second |
+| RECOVERY_CONSOLE_TILE_URL | "" | the console's basemap tiles, e.g. `https://tile.example/{z}/{x}/{y}.png`; empty (default): |
+|  |  | no basemap, the local plane in metres, and no request leaves the service |
+| RECOVERY_CONSOLE_TILE_ATTRIBUTION | "" | the attribution the tiles' licence asks for, shown on the map |
 """
 
 from __future__ import annotations
@@ -138,6 +143,12 @@ class Settings(BaseSettings):
     max_window_cells: int = Field(default=_DEFAULT_LIMITS.max_window_cells, ge=1)
     max_uav_seconds: float = Field(default=_DEFAULT_LIMITS.max_uav_seconds, gt=0)
     max_plan_memory_mb: int = Field(default=_DEFAULT_LIMITS.max_memory_bytes // 2**20, ge=64)
+    # The live part of GET /events (gcs.services.live_stream): computed per stream, never stored.
+    stream_telemetry_rate_hz: float = Field(default=5.0, ge=0.1, le=50)
+    stream_execution_rate_hz: float = Field(default=1.0, ge=0.1, le=10)
+    # The console's basemap (gcs/static): off by default, so that the console works offline.
+    console_tile_url: str = Field(default="", max_length=2000)
+    console_tile_attribution: str = Field(default="", max_length=500)
 
     @field_validator("api_token")
     @classmethod
@@ -146,6 +157,17 @@ class Settings(BaseSettings):
         if token is not None and not token.get_secret_value().strip():
             raise ValueError("RECOVERY_API_TOKEN is empty: set a real token, or unset it for no auth (loopback only)")
         return token
+
+    @field_validator("console_tile_url")
+    @classmethod
+    def _tile_url_usable(cls, url: str) -> str:
+        url = url.strip()
+        if url and (not url.startswith(("https://", "http://")) or not all(f"{{{k}}}" in url for k in "zxy")):
+            raise ValueError(
+                f"RECOVERY_CONSOLE_TILE_URL must be an http(s) URL with {{z}}, {{x}} and {{y}}, e.g. "
+                f"'https://tiles.example/{{z}}/{{x}}/{{y}}.png', got {url!r}; leave it empty for no basemap"
+            )
+        return url
 
     @field_validator("planner_memory_mb")
     @classmethod

@@ -1,0 +1,136 @@
+"""The live-only events of GET /events?live=true: telemetry snapshots and execution updates.
+
+They share the stream with the stored events (gcs.services.events) so that a client, the console, needs one
+connection for everything, but they are computed afresh for each stream at a rate and are never stored: 31
+vehicles at 5 Hz would put 450 000 rows a day in the events table and drown the events worth replaying.
+So a live event has no id (`id: null` in its data, no SSE `id:` line), a client's Last-Event-ID is left as the
+last stored event, and a reconnect replays stored events only; the next snapshot brings it up to date.
+
+- `telemetry`: every vehicle heard, in one message: role, mode, position in latitude/longitude and in the
+  service's local plane (RECOVERY_ORIGIN_*), heading, course, speed, vehicle time, age and staleness.
+- `execution`: the active plan (the last uploaded with start) and the plans it replaced, each UAV by the
+  newest plan that holds it, with the execution monitor's state and its errors along and across track now;
+  `{"plan_id": null, "uavs": []}` before anything was started.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from gcs.api.models import PlanRecord
+from gcs.schemas import JsonObject
+from gcs.services.execution import TrackSource, execution_report
+from gcs.services.fleet_link import VehicleView
+from gcs.services.monitor import MonitorThresholds
+from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
+
+LiveEventKind = Literal["telemetry", "execution"]
+
+
+@dataclass(frozen=True)
+class LiveEvent:
+    """An event of the stream that is not stored: it has no id."""
+
+    kind: LiveEventKind
+    utc_s: float  # ground time it was computed
+    data: JsonObject
+
+    def to_json(self) -> JsonObject:
+        return {"id": None, "kind": self.kind, "utc_s": self.utc_s, "data": self.data}
+
+
+def _rounded(value: float | None, digits: int) -> float | None:
+    # Centimetres and 1e-7 degrees (1 cm) are what telemetry resolves: the rest only lengthens the message.
+    return None if value is None else round(value, digits)
+
+
+def vehicle_snapshot(view: VehicleView, frame: LocalFrame, stale_after_s: float) -> JsonObject:
+    """One vehicle as a telemetry snapshot carries it (the fields of GET /vehicles that move)."""
+    east_m = north_m = None
+    if view.lat_deg is not None and view.lon_deg is not None:
+        try:
+            local = frame.point_to_local(GeodeticPoint(view.lat_deg, view.lon_deg))
+            east_m, north_m = local.east_m, local.north_m
+        except GeodesyError:
+            pass  # too far from the origin for the local plane: shown by latitude and longitude only
+    return {
+        "system_id": view.system_id,
+        "role": view.role,
+        "mode": view.mode,
+        "armed": view.armed,
+        "lat_deg": _rounded(view.lat_deg, 7),
+        "lon_deg": _rounded(view.lon_deg, 7),
+        "alt_m": _rounded(view.alt_m, 2),
+        "east_m": _rounded(east_m, 2),
+        "north_m": _rounded(north_m, 2),
+        "heading_deg": _rounded(view.heading_deg, 2),
+        "course_deg": _rounded(view.course_deg, 2),
+        "ground_speed_m_s": _rounded(view.ground_speed_m_s, 2),
+        "vehicle_utc_s": _rounded(view.pose_utc_s, 3),
+        "age_s": round(view.age_s, 3),
+        "stale": view.age_s > stale_after_s or not view.has_pose,
+        "mission_current_seq": view.mission_current_seq,
+        "mission_total_items": view.mission_total_items,
+    }
+
+
+class LiveFeed:
+    """Computes the live events from the link's vehicles and the active plans; holds no state of its own, so
+    each stream may call it from its own worker thread."""
+
+    def __init__(
+        self,
+        vehicles: Callable[[], Mapping[int, VehicleView]],
+        frame: LocalFrame,
+        stale_after_s: float,
+        tracks: TrackSource,
+        active_plans: Callable[[], Sequence[PlanRecord]],
+        mother_system_id: int,
+        thresholds: MonitorThresholds,
+        telemetry_rate_hz: float,
+        execution_rate_hz: float,
+    ):
+        self._vehicles = vehicles
+        self._frame = frame
+        self._stale_after_s = stale_after_s
+        self._tracks = tracks
+        self._active_plans = active_plans
+        self._mother_system_id = mother_system_id
+        self._thresholds = thresholds
+        self.telemetry_period_s = 1.0 / telemetry_rate_hz
+        self.execution_period_s = 1.0 / execution_rate_hz
+
+    def telemetry(self) -> LiveEvent:
+        """Every vehicle heard, by system id."""
+        views = sorted(self._vehicles().values(), key=lambda view: view.system_id)
+        snapshots = [vehicle_snapshot(view, self._frame, self._stale_after_s) for view in views]
+        return LiveEvent("telemetry", time.time(), {"vehicles": snapshots})
+
+    def execution(self) -> LiveEvent:
+        """The active plan's execution, each UAV by the newest plan of its lineage that holds it (as the
+        execution watcher looks at it)."""
+        records = self._active_plans()
+        vehicles = dict(self._vehicles())
+        uavs: list[JsonObject] = []
+        covered: set[int] = set()
+        vehicle_time_s = None
+        for index, record in enumerate(records):
+            if record.epoch_utc_s is not None:
+                report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+                if index == 0:
+                    vehicle_time_s = report.vehicle_time_s
+                for uav in report.uavs:
+                    if uav.id not in covered:
+                        uavs.append({"plan_id": record.id, **uav.model_dump(mode="json")})
+            covered |= {entry.id for entry in record.plan.uavs}
+        uavs.sort(key=lambda entry: entry["id"])
+        data: JsonObject = {
+            "plan_id": records[0].id if records else None,
+            "epoch_utc_s": records[0].epoch_utc_s if records else None,
+            "vehicle_time_s": vehicle_time_s,
+            "uavs": uavs,
+        }
+        return LiveEvent("execution", time.time(), data)
