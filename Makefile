@@ -9,7 +9,7 @@ PACKAGES := planner gcs links sim tests bench tools
 # What mypy checks: strict on planner/ and links/ (pyproject.toml), default on the rest. tests/ is not type-checked.
 TYPED_PACKAGES := planner links gcs sim bench tools
 
-.PHONY: venv test test-fast lint format coverage demo demo-faults bench clean
+.PHONY: venv test test-fast lint format coverage demo demo-faults bench clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,8 +19,25 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-test: lint
+# The console's browser tests (tests/browser) drive Debian's chromium: installed here with apt-get when missing
+# (as root). A failed install does not fail the target: those tests then skip, saying why.
+CHROMIUM := /usr/bin/chromium
+
+test: lint browser
 	$(BIN)/python -m pytest -q
+
+browser:
+	@if [ -x $(CHROMIUM) ]; then \
+		echo "browser: $(CHROMIUM) is there"; \
+	elif [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null; then \
+		echo "browser: $(CHROMIUM) is missing and cannot be installed here (needs apt-get as root): the browser tests will skip"; \
+	else \
+		echo "browser: installing Debian's chromium with apt-get"; \
+		(DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null 2>&1 \
+			|| (apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null 2>&1)) \
+			&& echo "browser: installed $$($(CHROMIUM) --version 2>/dev/null)" \
+			|| echo "browser: apt-get could not install chromium: the browser tests will skip"; \
+	fi
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not sitl"
@@ -50,6 +67,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_sim.py
 	$(BIN)/python bench/bench_upload.py
+	$(BIN)/python bench/bench_console.py
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache

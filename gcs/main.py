@@ -32,9 +32,8 @@ from gcs import package_version
 from gcs.api.errors import error_responses
 from gcs.api.middleware import BearerToken, BodyLimit, ErrorBoundary
 from gcs.api.models import PlanRecord
-from gcs.api.routes import console
+from gcs.api.routes import console, execution, health, mother, plans, uploads, vehicles
 from gcs.api.routes import events as events_route
-from gcs.api.routes import execution, health, mother, plans, uploads, vehicles
 from gcs.core.config import Settings
 from gcs.deps import Authorized, Services
 from gcs.errors import ServiceError, error_kind
@@ -42,8 +41,8 @@ from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.services.auto_replan import AutoReplanner
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
-from gcs.services.live_stream import LiveFeed
 from gcs.services.live_problem import frame_of
+from gcs.services.live_stream import LiveFeed
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningService

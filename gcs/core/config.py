@@ -48,8 +48,8 @@
 | RECOVERY_MAX_PLAN_MEMORY_MB | 4096 | a plan whose estimated memory is larger is refused up front (422) |
 | RECOVERY_STREAM_TELEMETRY_RATE_HZ | 5 | GET /events?live=true: telemetry snapshots (every vehicle in one) per second |
 | RECOVERY_STREAM_EXECUTION_RATE_HZ | 1 | GET /events?live=true: execution updates of the active plan per second |
-| RECOVERY_CONSOLE_TILE_URL | "" | the console's basemap tiles, e.g. `https://tile.example/{z}/{x}/{y}.png`; empty (default): |
-|  |  | no basemap, the local plane in metres, and no request leaves the service |
+| RECOVERY_CONSOLE_TILE_URL | "" | the console's basemap tiles, e.g. `https://tile.example/{z}/{x}/{y}.png`; |
+|  |  | empty (default): no basemap, the local plane in metres, and no request leaves the service |
 | RECOVERY_CONSOLE_TILE_ATTRIBUTION | "" | the attribution the tiles' licence asks for, shown on the map |
 """
 

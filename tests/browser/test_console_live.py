@@ -54,7 +54,11 @@ def _positions_against_simulator(console: WatchedPage, stack: ConsoleStack) -> d
     for sid in stack.system_ids:
         truth = stack.simulator.snapshot(sid).state
         drawn = shown[str(sid)]
-        result[sid] = (drawn["east_m"], drawn["north_m"], math.hypot(drawn["east_m"] - truth.east_m, drawn["north_m"] - truth.north_m))
+        result[sid] = (
+            drawn["east_m"],
+            drawn["north_m"],
+            math.hypot(drawn["east_m"] - truth.east_m, drawn["north_m"] - truth.north_m),
+        )
     return result
 
 
@@ -65,7 +69,9 @@ def test_the_page_loads_with_no_console_error_and_no_external_request(console, s
     assert console.errors == []
     assert console.refused == []
     assert console.requests and all(url.startswith(stack.base_url + "/") for url in console.requests)
-    assert {"/", "/console/config.json", "/events?live=true"} <= {url[len(stack.base_url) :] for url in console.requests}
+    assert {"/", "/console/config.json", "/events?live=true"} <= {
+        url[len(stack.base_url) :] for url in console.requests
+    }
 
 
 def test_every_vehicle_appears_where_the_simulator_has_it_and_moves_as_it_flies(console, stack):
@@ -120,11 +126,13 @@ def test_plan_draws_the_planned_paths_and_the_recovery_points_numbered_in_recove
     assert {int(paths.nth(i).get_attribute("data-plan-uav-id")) for i in range(paths.count())} == recovered
     points = page.locator("[data-recovery-order]")
     by_order = {
-        int(points.nth(i).get_attribute("data-recovery-order")): int(points.nth(i).get_attribute("data-recovery-uav-id"))
+        int(points.nth(i).get_attribute("data-recovery-order")): int(
+            points.nth(i).get_attribute("data-recovery-uav-id")
+        )
         for i in range(points.count())
     }
     assert by_order == {order: uav_id for order, uav_id in enumerate(plan["sequence"], start=1)}
-    assert page.locator(f"[data-recovery-order='1']").inner_text() == "1"
+    assert page.locator("[data-recovery-order='1']").inner_text() == "1"
     # The page's own path sampler ends each path at the planner's recovery pose.
     ends = page.evaluate(
         """async (uavs) => {

@@ -1,0 +1,79 @@
+"""The console against a service that requires its API token (no MAVLink link: explicit-scenario plans only).
+
+The page, its scripts and its config load without the token; it asks for the token before it opens the stream,
+sends it as a header (the stream is read with fetch, not EventSource), and with it shows a plan made through the
+API, its plots and its mission files, byte for byte as the API serves them. A wrong token is refused and the
+page asks again.
+"""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+
+from tests.browser.conftest import watched_page
+from tests.gcs.conftest import hand_made_scenario_data
+from tests.gcs.sitl_service import wait_for
+from tests.gcs.service_helpers import settings_for
+from tests.robustness.service_helpers import served
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(120)]
+
+TOKEN = "console-token-for-tests"
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    with served(settings_for(tmp_path_factory.mktemp("token"), api_token=TOKEN)) as (base, _app):
+        yield base
+
+
+def test_the_console_asks_for_the_token_and_shows_plans_plots_and_missions_with_it(browser, service):
+    authorization = {"Authorization": f"Bearer {TOKEN}"}
+    with httpx.Client(base_url=service, headers=authorization, timeout=30) as api:
+        record = api.post("/plans", json=hand_made_scenario_data()).json()
+        paths_png = api.get(f"/plans/{record['id']}/plot/paths.png").content
+        mission = api.get(f"/plans/{record['id']}/missions/1", params={"format": "json"}).text
+    with watched_page(browser) as console:
+        page = console.page
+        page.goto(service + "/")
+        page.wait_for_selector("#stream-status[data-state=unauthorized]", timeout=10_000)
+        assert page.is_visible("#token-form")
+        assert not any("/events" in url for url in console.requests)  # no stream without the token
+        page.fill("#token-input", TOKEN)
+        page.click("#token-form button")
+        page.wait_for_selector("#stream-status[data-state=live]", timeout=10_000)
+        # Polled from here: the page's Content-Security-Policy (no eval) rules out wait_for_function.
+        wait_for("the plan shown", 10, lambda: page.evaluate("window.recoveryConsole.shownPlanId()") == record["id"])
+        recovered = {u["id"] for u in record["plan"]["uavs"] if u["recovered"]}
+        shown = page.locator("[data-plan-uav-id]")
+        assert {int(shown.nth(i).get_attribute("data-plan-uav-id")) for i in range(shown.count())} == recovered
+        assert "plan" in page.locator("#event-log li").first.get_attribute("data-kind")
+
+        page.click("[data-plot=paths]")
+        wait_for("the plot shown", 10, lambda: page.evaluate("document.querySelector('#viewer-body img')?.naturalWidth"))
+        with page.expect_download() as download:
+            page.click("#viewer-download")
+        assert open(download.value.path(), "rb").read() == paths_png
+        console.screenshot("10-token-plot")
+        page.click("#viewer button")
+
+        page.select_option("#mission-format", "json")
+        page.click("#mission-view")
+        page.wait_for_selector("#viewer-body pre", timeout=10_000)
+        assert page.inner_text("#viewer-body pre") == mission
+        page.click("#viewer button")
+        assert console.errors == [] and console.refused == []
+
+
+def test_a_wrong_token_is_refused_and_the_console_asks_again(browser, service):
+    with watched_page(browser) as console:
+        page = console.page
+        page.goto(service + "/")
+        page.wait_for_selector("#token-form:not([hidden])", timeout=10_000)
+        page.fill("#token-input", "not-the-token")
+        page.click("#token-form button")
+        page.wait_for_selector("#stream-status[data-state=unauthorized]", timeout=10_000)
+        assert "refused the token" in page.inner_text("#action-message")
+        # The browser logs the refused requests themselves; nothing else went wrong.
+        assert all("401" in error for error in console.errors), console.errors
