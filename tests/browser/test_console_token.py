@@ -8,13 +8,15 @@ page asks again.
 
 from __future__ import annotations
 
+from pathlib import Path as FilePath
+
 import httpx
 import pytest
 
 from tests.browser.conftest import watched_page
 from tests.gcs.conftest import hand_made_scenario_data
-from tests.gcs.sitl_service import wait_for
 from tests.gcs.service_helpers import settings_for
+from tests.gcs.sitl_service import wait_for
 from tests.robustness.service_helpers import served
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(120)]
@@ -51,10 +53,12 @@ def test_the_console_asks_for_the_token_and_shows_plans_plots_and_missions_with_
         assert "plan" in page.locator("#event-log li").first.get_attribute("data-kind")
 
         page.click("[data-plot=paths]")
-        wait_for("the plot shown", 10, lambda: page.evaluate("document.querySelector('#viewer-body img')?.naturalWidth"))
+        wait_for(
+            "the plot shown", 10, lambda: page.evaluate("document.querySelector('#viewer-body img')?.naturalWidth")
+        )
         with page.expect_download() as download:
             page.click("#viewer-download")
-        assert open(download.value.path(), "rb").read() == paths_png
+        assert FilePath(download.value.path()).read_bytes() == paths_png
         console.screenshot("10-token-plot")
         page.click("#viewer button")
 
