@@ -179,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
                     lambda: service.poll() is None and api.get("/health").status_code == 200,
                 )
                 print(f"service:   {base} (OpenAPI at {base}/docs), PID {service.pid}")
+                print(f"console:   {base}/ (open it in a browser: live while the swarm flies)", flush=True)
 
                 def all_fresh() -> bool:
                     vehicles = api.get("/vehicles").json()
