@@ -161,7 +161,7 @@ def main() -> int:
                 browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
                 page = browser.new_page(viewport={"width": 1500, "height": 950})
                 errors: list[str] = []
-                page.on("console", lambda message: message.type == "error" and errors.append(message.text))
+                page.on("console", lambda message: errors.extend([message.text] if message.type == "error" else []))
                 page.goto(base + "/")
                 wait_until("the plan on the page", 20, lambda: page.evaluate("window.recoveryConsole.shownPlanId()"))
                 page.wait_for_timeout(2000)  # trails start, the first fit is done
