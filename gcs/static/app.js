@@ -159,7 +159,7 @@ class ConsoleApp {
     this.map.showPlan(plan);
     this.timeline.show(plan);
     this.table.show(plan);
-    if (!this.routeFromMother) this.map.showRoute(plan.mother.route);
+    if (!this.routeFromMother) this.map.showRoute(plan.mother.route, plan.origin);
     const solver = plan.solver;
     $("plan-summary").textContent =
       `${record.id}${record.replaces ? ` (replaces ${record.replaces})` : ""}: ${plan.recovered}/${plan.uav_count} recovered, ` +
@@ -205,11 +205,11 @@ class ConsoleApp {
     try {
       const route = await this.api.json("GET", "mother/route");
       this.routeFromMother = true;
-      this.map.showRoute(route.route);
+      this.map.showRoute(route.route, route.origin);
     } catch {
       // No link, or the mother does not answer: the shown plan's route stands in for hers.
       this.routeFromMother = false;
-      if (this.record) this.map.showRoute(this.record.plan.mother.route);
+      if (this.record) this.map.showRoute(this.record.plan.mother.route, this.record.plan.origin);
     }
   }
 

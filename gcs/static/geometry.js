@@ -3,7 +3,6 @@
 // Headings are compass degrees (0 = north, clockwise); the sampling works counter-clockwise from east.
 
 const ARC_STEP_RAD = Math.PI / 90; // 2 degrees: under 0.2 m off a 2 km turn
-const EARTH_RADIUS_M = 6371008.8;
 
 export function compassToMathRad(headingDeg) {
   return ((90 - headingDeg) * Math.PI) / 180;
@@ -38,12 +37,26 @@ export function samplePath(start, segments) {
   return points;
 }
 
-// The local plane's metres as latitude and longitude near the origin, for drawing on a basemap only: an
-// equirectangular approximation of the service's azimuthal equidistant plane, off by about 30 m at 100 km
-// from the origin (planning and telemetry use the exact projection on the service side).
+// The local plane's metres as latitude and longitude, for drawing on a basemap only. The service's plane is the
+// azimuthal equidistant projection on WGS-84 (links.geodesy); this is its spherical form on the Gaussian radius at
+// the origin, the metres first scaled by the meridian and prime-vertical radii there. Against the service's own
+// projection: within 0.1 m at 10 km, 8 m at 100 km and 32 m at 200 km from the origin (tests/browser).
+const WGS84_A_M = 6378137.0;
+const WGS84_E2 = (1 / 298.257223563) * (2 - 1 / 298.257223563);
+
 export function localToLatLon(origin, east, north) {
   const lat0 = (origin.lat_deg * Math.PI) / 180;
-  const lat = origin.lat_deg + ((north / EARTH_RADIUS_M) * 180) / Math.PI;
-  const lon = origin.lon_deg + ((east / (EARTH_RADIUS_M * Math.cos(lat0))) * 180) / Math.PI;
-  return [lat, lon];
+  const sin0 = Math.sin(lat0);
+  const w = 1 - WGS84_E2 * sin0 * sin0;
+  const meridianM = (WGS84_A_M * (1 - WGS84_E2)) / w ** 1.5;
+  const primeVerticalM = WGS84_A_M / Math.sqrt(w);
+  const gaussianM = Math.sqrt(meridianM * primeVerticalM);
+  const x = (east * gaussianM) / primeVerticalM;
+  const y = (north * gaussianM) / meridianM;
+  const angle = Math.hypot(x, y) / gaussianM; // the central angle on the sphere
+  if (angle === 0) return [origin.lat_deg, origin.lon_deg];
+  const azimuth = Math.atan2(x, y);
+  const lat = Math.asin(sin0 * Math.cos(angle) + Math.cos(lat0) * Math.sin(angle) * Math.cos(azimuth));
+  const dLon = Math.atan2(Math.sin(azimuth) * Math.sin(angle) * Math.cos(lat0), Math.cos(angle) - sin0 * Math.sin(lat));
+  return [(lat * 180) / Math.PI, origin.lon_deg + (dLon * 180) / Math.PI];
 }

@@ -41,14 +41,15 @@ export class MapView {
     this.fitted = false;
   }
 
-  latLng(east, north) {
-    return this.geographic ? localToLatLon(this.origin, east, north) : [north, east];
+  // A point of a local plane: the service's (RECOVERY_ORIGIN_*, the telemetry's) unless a plan or route names its own.
+  latLng(east, north, origin = this.origin) {
+    return this.geographic ? localToLatLon(origin, east, north) : [north, east];
   }
 
   vehicleLatLng(vehicle) {
-    if (vehicle.east_m !== null && vehicle.north_m !== null) return this.latLng(vehicle.east_m, vehicle.north_m);
-    if (this.geographic && vehicle.lat_deg !== null) return [vehicle.lat_deg, vehicle.lon_deg];
-    return null; // no position, or no local coordinates on the plane
+    if (this.geographic) return vehicle.lat_deg === null ? null : [vehicle.lat_deg, vehicle.lon_deg];
+    if (vehicle.east_m !== null && vehicle.north_m !== null) return [vehicle.north_m, vehicle.east_m];
+    return null; // no position, or too far from the origin for the local plane
   }
 
   updateVehicles(vehicles) {
@@ -125,10 +126,10 @@ export class MapView {
     return result;
   }
 
-  showRoute(route) {
+  showRoute(route, origin) {
     this.routeLayer.clearLayers();
     if (!route) return;
-    const points = samplePath(route.start, route.segments).map(([e, n]) => this.latLng(e, n));
+    const points = samplePath(route.start, route.segments).map(([e, n]) => this.latLng(e, n, origin));
     const line = L.polyline(points, { color: "#d84315", weight: 2, dashArray: "8 6", opacity: 0.8, interactive: false });
     line.addTo(this.routeLayer);
     line.getElement()?.setAttribute("data-mother-route", "");
@@ -142,13 +143,13 @@ export class MapView {
       if (!uav.recovered || !uav.path) continue;
       const order = orderOf.get(uav.id);
       const colour = PLAN_COLOURS[(order - 1) % PLAN_COLOURS.length];
-      const points = samplePath(uav.path.start, uav.path.segments).map(([e, n]) => this.latLng(e, n));
+      const points = samplePath(uav.path.start, uav.path.segments).map(([e, n]) => this.latLng(e, n, plan.origin));
       const path = L.polyline(points, { color: colour, weight: 2, opacity: 0.9 });
       path.bindTooltip(`UAV ${uav.id}: recovery ${order} at ${uav.recovery_time_s.toFixed(0)} s`, { sticky: true });
       path.addTo(this.planLayer);
       path.getElement().setAttribute("data-plan-uav-id", String(uav.id));
       const pose = uav.recovery_pose;
-      const point = L.marker(this.latLng(pose.east_m, pose.north_m), {
+      const point = L.marker(this.latLng(pose.east_m, pose.north_m, plan.origin), {
         icon: L.divIcon({ className: "recovery-point", html: `<span>${order}</span>`, iconSize: [20, 20], iconAnchor: [10, 10] }),
         keyboard: false,
         zIndexOffset: 500,

@@ -8,11 +8,13 @@ page asks again.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path as FilePath
 
 import httpx
 import pytest
 
+from links.geodesy import GeodeticPoint, LocalFrame
 from tests.browser.conftest import watched_page
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import settings_for
@@ -81,3 +83,29 @@ def test_a_wrong_token_is_refused_and_the_console_asks_again(browser, service):
         assert "refused the token" in page.inner_text("#action-message")
         # The browser logs the refused requests themselves; nothing else went wrong.
         assert all("401" in error for error in console.errors), console.errors
+
+
+def test_the_basemap_placement_of_local_metres_matches_the_services_projection(browser, service):
+    # The page's localToLatLon (for a basemap) against links.geodesy's azimuthal equidistant plane on WGS-84.
+    points = [
+        (origin_lat_deg, distance_m * math.sin(math.radians(bearing)), distance_m * math.cos(math.radians(bearing)))
+        for origin_lat_deg in (0.0, 45.0, -60.0)
+        for distance_m in (10_000.0, 100_000.0, 200_000.0)
+        for bearing in range(0, 360, 30)
+    ]
+    with watched_page(browser) as console:
+        console.page.goto(service + "/")
+        placed = console.page.evaluate(
+            """async (points) => {
+                const { localToLatLon } = await import('./console/static/geometry.js');
+                return points.map(([lat, east, north]) => localToLatLon({ lat_deg: lat, lon_deg: 10 }, east, north));
+            }""",
+            points,
+        )
+    worst_m: dict[float, float] = {}
+    for (origin_lat_deg, east_m, north_m), (lat_deg, lon_deg) in zip(points, placed, strict=True):
+        local = LocalFrame(GeodeticPoint(origin_lat_deg, 10.0)).point_to_local(GeodeticPoint(lat_deg, lon_deg))
+        distance_m = round(math.hypot(east_m, north_m))
+        error_m = math.hypot(local.east_m - east_m, local.north_m - north_m)
+        worst_m[distance_m] = max(worst_m.get(distance_m, 0.0), error_m)
+    assert worst_m[10_000] < 0.2 and worst_m[100_000] < 10.0 and worst_m[200_000] < 40.0, worst_m
