@@ -163,7 +163,7 @@ def main() -> int:
                 errors: list[str] = []
                 page.on("console", lambda message: errors.extend([message.text] if message.type == "error" else []))
                 page.goto(base + "/")
-                wait_until("the plan on the page", 20, lambda: page.evaluate("window.recoveryConsole.shownPlanId()"))
+                wait_until("the plan on the page", 20, lambda: page.evaluate("window.recoveryConsole?.shownPlanId()"))
                 page.wait_for_timeout(2000)  # trails start, the first fit is done
                 page.evaluate("window.recoveryConsole.clearRenderTimes()")
                 count_before = page.evaluate("window.recoveryConsole.telemetryCount()")

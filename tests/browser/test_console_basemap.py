@@ -34,7 +34,7 @@ def test_a_tile_url_gives_a_geographic_map_with_tiles_from_that_host_only(browse
 
         console.page.route(f"https://*.{TILE_HOST}/**", tile)  # the newest route is tried first
         console.page.goto(base + "/")
-        wait_for("the plan shown", 10, lambda: console.page.evaluate("window.recoveryConsole.shownPlanId()"))
+        wait_for("the plan shown", 10, lambda: console.page.evaluate("window.recoveryConsole?.shownPlanId()"))
         wait_for("tiles", 10, lambda: console.page.locator("img.leaflet-tile-loaded").count() > 0)
         recovered = {u["id"] for u in record["plan"]["uavs"] if u["recovered"]}
         assert console.page.locator("[data-plan-uav-id]").count() == len(recovered)

@@ -93,6 +93,16 @@ def test_every_vehicle_appears_where_the_simulator_has_it_and_moves_as_it_flies(
         assert after[sid][2] < tolerance_m, f"vehicle {sid} drawn {after[sid][2]:.0f} m from where it is"
         moved_m = math.hypot(after[sid][0] - before[sid][0], after[sid][1] - before[sid][1])
         assert moved_m > speed_m_s * SPEEDUP * 1.0, f"vehicle {sid} moved only {moved_m:.0f} m in 2 s"
+    # Each marker points along the vehicle's course (the simulator's heading: no wind), within what it turns in
+    # half a second at 10x (2 km turns at 100 m/s: 14 degrees).
+    rotations = console.page.evaluate(
+        """() => Object.fromEntries([...document.querySelectorAll('.leaflet-marker-pane [data-uav-id]')].map(
+            (m) => [m.dataset.uavId, parseFloat(m.querySelector('svg').style.transform.slice(7))]))"""
+    )
+    for sid in stack.system_ids:
+        compass_deg = (90.0 - math.degrees(stack.simulator.snapshot(sid).state.heading_rad)) % 360.0
+        off_deg = abs((rotations[str(sid)] - compass_deg + 180.0) % 360.0 - 180.0)
+        assert off_deg < 25.0, f"vehicle {sid} drawn heading {rotations[str(sid)]:.0f}, flies {compass_deg:.0f}"
     renders = console.page.evaluate("window.recoveryConsole.renderTimes()")
     assert renders and {r["vehicles"] for r in renders} == {len(stack.system_ids)}
     frame_ms = [r["frame_ms"] for r in renders]
@@ -105,13 +115,13 @@ def test_every_vehicle_appears_where_the_simulator_has_it_and_moves_as_it_flies(
 
 def _click_plan(console: WatchedPage, stack: ConsoleStack) -> dict:
     page = console.page
-    before = page.evaluate("window.recoveryConsole.shownPlanId()")
+    before = page.evaluate("window.recoveryConsole?.shownPlanId()")
     page.fill("#lead-time", str(LEAD_TIME_S))
     page.click("#plan-button")
     plan_id = wait_for(
         "the console to show its new plan",
         30,
-        lambda: (shown := page.evaluate("window.recoveryConsole.shownPlanId()")) != before and shown,
+        lambda: (shown := page.evaluate("window.recoveryConsole?.shownPlanId()")) != before and shown,
     )
     return stack.api.get(f"/plans/{plan_id}").json()
 
@@ -185,5 +195,9 @@ def test_upload_and_start_change_the_execution_states(console, stack):
     print(f"\nexecution states on the page {time.monotonic() - started_at:.1f} s after Start")
     modes = console.page.locator("#execution-table tr[data-execution-uav-id] td:nth-child(4)").all_inner_texts()
     assert "AUTO" in modes
+    # The timeline's "now" is the mother's clock against the plan's epoch, as the execution report has it.
+    now_s = float(console.page.get_attribute("#timeline line.now", "data-now-s"))
+    vehicle_time_s = stack.api.get(f"/plans/{record['id']}/execution").json()["vehicle_time_s"]
+    assert abs(now_s - vehicle_time_s) < 2 * SPEEDUP, (now_s, vehicle_time_s)
     console.screenshot("03-started")
     assert console.errors == []

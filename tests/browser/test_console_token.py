@@ -48,7 +48,7 @@ def test_the_console_asks_for_the_token_and_shows_plans_plots_and_missions_with_
         page.click("#token-form button")
         page.wait_for_selector("#stream-status[data-state=live]", timeout=10_000)
         # Polled from here: the page's Content-Security-Policy (no eval) rules out wait_for_function.
-        wait_for("the plan shown", 10, lambda: page.evaluate("window.recoveryConsole.shownPlanId()") == record["id"])
+        wait_for("the plan shown", 10, lambda: page.evaluate("window.recoveryConsole?.shownPlanId()") == record["id"])
         recovered = {u["id"] for u in record["plan"]["uavs"] if u["recovered"]}
         shown = page.locator("[data-plan-uav-id]")
         assert {int(shown.nth(i).get_attribute("data-plan-uav-id")) for i in range(shown.count())} == recovered
@@ -109,3 +109,35 @@ def test_the_basemap_placement_of_local_metres_matches_the_services_projection(b
         error_m = math.hypot(local.east_m - east_m, local.north_m - north_m)
         worst_m[distance_m] = max(worst_m.get(distance_m, 0.0), error_m)
     assert worst_m[10_000] < 0.2 and worst_m[100_000] < 10.0 and worst_m[200_000] < 40.0, worst_m
+
+
+def test_vehicles_are_drawn_from_snapshots_the_mother_apart_stale_ones_grey_and_gone_ones_removed(browser, service):
+    # Snapshots fed to the page's own render hook (no token given, so the page has no stream to overwrite them).
+    def vehicle(system_id: int, role: str, east_m: float, stale: bool = False) -> dict:
+        return {
+            "system_id": system_id, "role": role, "mode": "AUTO", "armed": True, "lat_deg": 0.0, "lon_deg": 0.0,
+            "alt_m": 100.0, "east_m": east_m, "north_m": 1000.0, "heading_deg": 90.0, "course_deg": 90.0,
+            "ground_speed_m_s": 100.0, "vehicle_utc_s": 1.0, "age_s": 9.0 if stale else 0.1, "stale": stale,
+            "mission_current_seq": None, "mission_total_items": None,
+        }  # fmt: skip
+
+    with watched_page(browser) as console:
+        page = console.page
+        page.goto(service + "/")
+        page.wait_for_selector("#stream-status[data-state=unauthorized]", timeout=10_000)
+        first = [vehicle(1, "uav", 0.0), vehicle(2, "uav", 5000.0), vehicle(250, "mother", -5000.0)]
+        page.evaluate("(data) => window.recoveryConsole.applyTelemetry(data)", {"vehicles": first})
+        markers = page.locator(".leaflet-marker-pane [data-uav-id]")
+        assert sorted(int(markers.nth(i).get_attribute("data-uav-id")) for i in range(markers.count())) == [1, 2, 250]
+        assert page.get_attribute("[data-uav-id='250']", "data-role") == "mother"
+        second = [vehicle(1, "uav", 1000.0), vehicle(250, "mother", -4000.0, stale=True)]
+        page.evaluate("(data) => window.recoveryConsole.applyTelemetry(data)", {"vehicles": second})
+        assert page.locator("[data-uav-id='2']").count() == 0  # no longer heard (expired): removed
+        fills = page.evaluate(
+            """() => Object.fromEntries([...document.querySelectorAll('[data-uav-id]')].map(
+                (m) => [m.dataset.uavId, getComputedStyle(m.querySelector('.body')).fill]))"""
+        )
+        assert fills["250"] == "rgb(154, 160, 166)" and fills["1"] == "rgb(21, 101, 192)"  # grey; the UAV blue
+        assert page.evaluate("window.recoveryConsole.vehiclePositions()")["1"] == {"east_m": 1000.0, "north_m": 1000.0}
+        assert "2 vehicles, 1 stale" in page.inner_text("#vehicle-count")
+        assert console.errors == []
