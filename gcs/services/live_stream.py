@@ -15,10 +15,13 @@ last stored event, and a reconnect replays stored events only; the next snapshot
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
+
+import numpy as np
 
 from gcs.api.models import PlanRecord
 from gcs.schemas import JsonObject
@@ -47,15 +50,10 @@ def _rounded(value: float | None, digits: int) -> float | None:
     return None if value is None else round(value, digits)
 
 
-def vehicle_snapshot(view: VehicleView, frame: LocalFrame, stale_after_s: float) -> JsonObject:
-    """One vehicle as a telemetry snapshot carries it (the fields of GET /vehicles that move)."""
-    east_m = north_m = None
-    if view.lat_deg is not None and view.lon_deg is not None:
-        try:
-            local = frame.point_to_local(GeodeticPoint(view.lat_deg, view.lon_deg))
-            east_m, north_m = local.east_m, local.north_m
-        except GeodesyError:
-            pass  # too far from the origin for the local plane: shown by latitude and longitude only
+def vehicle_snapshot(view: VehicleView, stale_after_s: float, local_m: tuple[float, float] | None = None) -> JsonObject:
+    """One vehicle as a telemetry snapshot carries it (the fields of GET /vehicles that move); local_m is its
+    (east_m, north_m) in the service's plane, None when it has no position or is too far from the origin."""
+    east_m, north_m = local_m if local_m is not None else (None, None)
     return {
         "system_id": view.system_id,
         "role": view.role,
@@ -77,9 +75,32 @@ def vehicle_snapshot(view: VehicleView, frame: LocalFrame, stale_after_s: float)
     }
 
 
+def local_positions(views: Sequence[VehicleView], frame: LocalFrame) -> list[tuple[float, float] | None]:
+    """Each vehicle's (east_m, north_m) in the frame, in one vectorised projection; None for a vehicle without a
+    position or too far from the origin (then the others are projected one by one, so that it hides nobody)."""
+    placed = [view for view in views if view.lat_deg is not None and view.lon_deg is not None]
+    positions: dict[int, tuple[float, float] | None] = {}
+    try:
+        east, north, _up = frame.to_local(
+            np.array([view.lat_deg for view in placed], dtype=float),
+            np.array([view.lon_deg for view in placed], dtype=float),
+        )
+        positions = {view.system_id: (float(e), float(n)) for view, e, n in zip(placed, east, north, strict=True)}
+    except GeodesyError:
+        for view in placed:
+            try:
+                local = frame.point_to_local(GeodeticPoint(float(view.lat_deg or 0.0), float(view.lon_deg or 0.0)))
+                positions[view.system_id] = (local.east_m, local.north_m)
+            except GeodesyError:
+                positions[view.system_id] = None
+    return [positions.get(view.system_id) for view in views]
+
+
 class LiveFeed:
-    """Computes the live events from the link's vehicles and the active plans; holds no state of its own, so
-    each stream may call it from its own worker thread."""
+    """Computes the live events from the link's vehicles and the active plans, for every stream. Thread-safe:
+    each stream calls it from its own worker thread; an event computed less than half its period ago is handed
+    to the next stream that asks rather than computed again, so streams that ask at about the same time share
+    one computation."""
 
     def __init__(
         self,
@@ -102,16 +123,38 @@ class LiveFeed:
         self._thresholds = thresholds
         self.telemetry_period_s = 1.0 / telemetry_rate_hz
         self.execution_period_s = 1.0 / execution_rate_hz
+        self._locks: dict[LiveEventKind, threading.Lock] = {
+            "telemetry": threading.Lock(),
+            "execution": threading.Lock(),
+        }
+        self._latest: dict[LiveEventKind, tuple[float, LiveEvent]] = {}  # kind -> (monotonic s, event)
+
+    def _shared(self, kind: LiveEventKind, period_s: float, compute: Callable[[], LiveEvent]) -> LiveEvent:
+        with self._locks[kind]:  # held while computing: a second stream waits for the event rather than redo it
+            now_s = time.monotonic()
+            cached = self._latest.get(kind)
+            if cached is not None and now_s - cached[0] < period_s / 2:
+                return cached[1]
+            event = compute()
+            self._latest[kind] = (now_s, event)
+            return event
 
     def telemetry(self) -> LiveEvent:
         """Every vehicle heard, by system id."""
-        views = sorted(self._vehicles().values(), key=lambda view: view.system_id)
-        snapshots = [vehicle_snapshot(view, self._frame, self._stale_after_s) for view in views]
-        return LiveEvent("telemetry", time.time(), {"vehicles": snapshots})
+        return self._shared("telemetry", self.telemetry_period_s, self._telemetry)
 
     def execution(self) -> LiveEvent:
         """The active plan's execution, each UAV by the newest plan of its lineage that holds it (as the
         execution watcher looks at it)."""
+        return self._shared("execution", self.execution_period_s, self._execution)
+
+    def _telemetry(self) -> LiveEvent:
+        views = sorted(self._vehicles().values(), key=lambda view: view.system_id)
+        local = local_positions(views, self._frame)
+        snapshots = [vehicle_snapshot(view, self._stale_after_s, at) for view, at in zip(views, local, strict=True)]
+        return LiveEvent("telemetry", time.time(), {"vehicles": snapshots})
+
+    def _execution(self) -> LiveEvent:
         records = self._active_plans()
         vehicles = dict(self._vehicles())
         uavs: list[JsonObject] = []

@@ -14,7 +14,7 @@ import pytest
 from pydantic import ValidationError
 
 from gcs.core.config import Settings
-from gcs.services.live_stream import vehicle_snapshot
+from gcs.services.live_stream import local_positions, vehicle_snapshot
 from gcs.store import Store
 from links.geodesy import GeodeticPoint, LocalFrame
 from tests.gcs.conftest import hand_made_scenario_data
@@ -61,16 +61,23 @@ def test_a_live_stream_carries_the_stored_events_then_telemetry_and_execution_wi
 
 def test_a_vehicle_snapshot_is_in_the_local_plane_and_stale_by_the_setting():
     frame = LocalFrame(GeodeticPoint(0.0, 0.0))
-    east = vehicle_snapshot(view(3, lat_deg=0.0, lon_deg=0.01, age_s=0.5), frame, stale_after_s=3.0)
+    views = [
+        view(3, lat_deg=0.0, lon_deg=0.01, age_s=0.5),
+        view(250, role=ROLE_MOTHER, lat_deg=0.01, age_s=4.0),
+        view(4, has_pose=False),
+    ]
+    east, north, unplaced = (
+        vehicle_snapshot(v, 3.0, at) for v, at in zip(views, local_positions(views, frame), strict=True)
+    )
     assert east["east_m"] == pytest.approx(0.01 * EQUATOR_DEGREE_OF_LONGITUDE_M, abs=0.05)
     assert east["north_m"] == pytest.approx(0.0, abs=0.01) and east["stale"] is False
-    north = vehicle_snapshot(view(250, role=ROLE_MOTHER, lat_deg=0.01, age_s=4.0), frame, stale_after_s=3.0)
     assert north["north_m"] == pytest.approx(0.01 * EQUATOR_DEGREE_OF_LATITUDE_M, abs=0.5)
     assert north["stale"] is True and north["role"] == ROLE_MOTHER
-    unplaced = vehicle_snapshot(view(4, has_pose=False), frame, stale_after_s=3.0)
     assert unplaced["east_m"] is None and unplaced["stale"] is True
-    far = vehicle_snapshot(view(5, lat_deg=20.0), frame, stale_after_s=3.0)  # beyond the local plane's 500 km
-    assert far["east_m"] is None and far["lat_deg"] == 20.0
+    # One vehicle beyond the local plane's 500 km has no local position, and hides no other.
+    views.append(view(5, lat_deg=20.0))
+    local = local_positions(views, frame)
+    assert local[3] is None and local[0] == pytest.approx((0.01 * EQUATOR_DEGREE_OF_LONGITUDE_M, 0.0), abs=0.05)
 
 
 def test_a_following_live_stream_sends_telemetry_at_the_rate_setting_and_still_delivers_stored_events(tmp_path):
