@@ -69,9 +69,10 @@ def test_the_page_loads_with_no_console_error_and_no_external_request(console, s
     assert console.errors == []
     assert console.refused == []
     assert console.requests and all(url.startswith(stack.base_url + "/") for url in console.requests)
-    assert {"/", "/console/config.json", "/events?live=true"} <= {
-        url[len(stack.base_url) :] for url in console.requests
-    }
+    paths = {url[len(stack.base_url) :] for url in console.requests}
+    assert {"/", "/console/config.json", "/events?live=true"} <= paths
+    # Everything live comes on the one stream: no vehicle, nor execution report, is polled.
+    assert not [path for path in paths if path.startswith("/vehicles") or path.endswith("/execution")]
 
 
 def test_every_vehicle_appears_where_the_simulator_has_it_and_moves_as_it_flies(console, stack):
@@ -200,4 +201,19 @@ def test_upload_and_start_change_the_execution_states(console, stack):
     vehicle_time_s = stack.api.get(f"/plans/{record['id']}/execution").json()["vehicle_time_s"]
     assert abs(now_s - vehicle_time_s) < 2 * SPEEDUP, (now_s, vehicle_time_s)
     console.screenshot("03-started")
+    assert console.errors == []
+
+
+def test_replan_makes_a_live_plan_that_replaces_the_shown_one(console, stack):
+    shown = console.page.evaluate("window.recoveryConsole?.shownPlanId()")
+    console.page.click("#replan-button")
+    replan_id = wait_for(
+        "the replan shown",
+        30,
+        lambda: (now := console.page.evaluate("window.recoveryConsole?.shownPlanId()")) != shown and now,
+    )
+    record = stack.api.get(f"/plans/{replan_id}").json()
+    assert record["replaces"] == shown and record["source"] == "live"
+    assert f"replaces {shown}" in console.page.inner_text("#plan-summary")
+    wait_for("the replan event in the log", 10, lambda: console.page.locator("#event-log li[data-kind=replan]").count())
     assert console.errors == []
