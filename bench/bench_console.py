@@ -2,13 +2,14 @@
 
 The simulator flies examples/swarm30_maneuvering.json (30 UAVs and the mother: 31 vehicles) at 10x over MAVLink;
 the service runs under uvicorn on 127.0.0.1 with its telemetry stream at 5 Hz; the console is open in headless
-chromium, with a live plan of the 30 UAVs drawn. For --wall-s seconds it applies the stream's snapshots as they
+chromium, with a live plan of the 30 UAVs uploaded, started and drawn. For --wall-s seconds it applies the stream's snapshots as they
 come. For each snapshot the page records (window.recoveryConsole.renderTimes):
 - `handled_ms`: the page's whole refresh, every marker, heading, trail, staleness, the count and the timeline's
   cursor, from the parsed snapshot to the DOM updated;
 - `frame_ms`: from the same start to the end of the browser frame that shows it (requestAnimationFrame, then a
   task): style, layout and paint included, and the wait for the frame.
-Printed with the snapshots received per second (5 when the page keeps up).
+Printed with the snapshots received per second (5 when the page keeps up), and the time the execution table takes
+to apply each execution update (1 Hz).
 
 The peer, in the same page and measured the same way: Leaflet alone, 31 plain divIcon markers moved by setLatLng
 per update, nothing else: the least a Leaflet map can do per snapshot.
@@ -156,7 +157,10 @@ def main() -> int:
                 30,
                 lambda: expected <= {v["system_id"] for v in api.get("/vehicles").json() if not v["stale"]},
             )
-            record = api.post("/plans", json={"source": "live", "lead_time_s": 60, "name": "bench"}).json()
+            record = api.post("/plans", json={"source": "live", "lead_time_s": 120, "name": "bench"}).json()
+            upload = api.post(f"/plans/{record['id']}/upload", json={"start": True}, timeout=120).json()
+            if upload["state"] != "done":
+                raise SystemExit(f"bench_console: the upload ended {upload['state']}")
             with sync_playwright() as playwright:
                 browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
                 page = browser.new_page(viewport={"width": 1500, "height": 950})
@@ -171,6 +175,7 @@ def main() -> int:
                 page.wait_for_timeout(args.wall_s * 1000)
                 elapsed_s = time.monotonic() - started
                 live = page.evaluate("window.recoveryConsole.renderTimes()")
+                execution = page.evaluate("window.recoveryConsole.executionTimes()")
                 received = page.evaluate("window.recoveryConsole.telemetryCount()") - count_before
                 vehicles = {entry["vehicles"] for entry in live}
                 peer = page.evaluate(PEER_SCRIPT, max(len(live), 20))
@@ -182,6 +187,11 @@ def main() -> int:
     )
     print(summary("console, full refresh (live stream)", live))
     print(summary("peer: Leaflet alone, 31 markers", peer))
+    handled = sorted(t["handled_ms"] for t in execution)
+    print(
+        f"{'execution table, 30 UAVs (1 Hz)':<34} {len(execution):>5}  update median "
+        f"{statistics.median(handled):5.2f} ms, worst {handled[-1]:6.2f}"
+    )
     return 0
 
 

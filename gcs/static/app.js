@@ -28,6 +28,7 @@ class ConsoleApp {
     this.routeFromMother = false;
     this.planTimer = null;
     this.renderTimes = [];
+    this.executionTimes = [];
     this.telemetryCount = 0;
     this.lastMotherUtcS = null;
     this.busy = false;
@@ -132,7 +133,11 @@ class ConsoleApp {
   applyExecution(data) {
     if (data.plan_id === null) return;
     if (this.record === null && !this.pinned) this.schedulePlan(data.plan_id);
-    if (this.record && data.plan_id === this.record.id) this.table.showExecution(data);
+    if (!this.record || data.plan_id !== this.record.id) return;
+    const startedMs = performance.now();
+    this.table.showExecution(data);
+    this.executionTimes.push({ uavs: data.uavs.length, handled_ms: performance.now() - startedMs });
+    if (this.executionTimes.length > RENDER_TIMES_KEPT) this.executionTimes.shift();
   }
 
   // ------------------------------------------------------------ plans
@@ -301,8 +306,10 @@ class ConsoleApp {
     return {
       applyTelemetry: (data) => this.applyTelemetry(data),
       renderTimes: () => this.renderTimes.slice(),
+      executionTimes: () => this.executionTimes.slice(),
       clearRenderTimes: () => {
         this.renderTimes = [];
+        this.executionTimes = [];
       },
       telemetryCount: () => this.telemetryCount,
       shownPlanId: () => this.record?.id ?? null,
