@@ -2,8 +2,8 @@
 
 The simulator flies examples/swarm30_maneuvering.json (30 UAVs and the mother: 31 vehicles) at 10x over MAVLink;
 the service runs under uvicorn on 127.0.0.1 with its telemetry stream at 5 Hz; the console is open in headless
-chromium, with a live plan of the 30 UAVs uploaded, started and drawn. For --wall-s seconds it applies the stream's snapshots as they
-come. For each snapshot the page records (window.recoveryConsole.renderTimes):
+chromium, with a live plan of the 30 UAVs uploaded, started and drawn. For --wall-s seconds it applies the
+stream's snapshots as they come. For each snapshot the page records (window.recoveryConsole.renderTimes):
 - `handled_ms`: the page's whole refresh, every marker, heading, trail, staleness, the count and the timeline's
   cursor, from the parsed snapshot to the DOM updated;
 - `frame_ms`: from the same start to the end of the browser frame that shows it (requestAnimationFrame, then a
