@@ -143,7 +143,7 @@ class Settings(BaseSettings):
     max_window_cells: int = Field(default=_DEFAULT_LIMITS.max_window_cells, ge=1)
     max_uav_seconds: float = Field(default=_DEFAULT_LIMITS.max_uav_seconds, gt=0)
     max_plan_memory_mb: int = Field(default=_DEFAULT_LIMITS.max_memory_bytes // 2**20, ge=64)
-    # The live part of GET /events (gcs.services.live_stream): computed per stream, never stored.
+    # The live part of GET /events (gcs.services.live_stream): computed for the open streams, never stored.
     stream_telemetry_rate_hz: float = Field(default=5.0, ge=0.1, le=50)
     stream_execution_rate_hz: float = Field(default=1.0, ge=0.1, le=10)
     # The console's basemap (gcs/static): off by default, so that the console works offline.

@@ -99,8 +99,7 @@ class ConsoleApp {
     this.log.add(envelope);
     const data = envelope.data || {};
     if ((kind === "plan" || kind === "replan") && data.plan_id) {
-      this.refreshPlanList(false);
-      if (!this.pinned) this.schedulePlan(data.plan_id);
+      this.schedulePlan(data.plan_id);
     } else if (kind === "mother_route_change") {
       this.loadRoute();
     } else if (kind === "upload" && data.plan_id) {
@@ -132,7 +131,7 @@ class ConsoleApp {
 
   applyExecution(data) {
     if (data.plan_id === null) return;
-    if (this.record === null && !this.pinned) this.schedulePlan(data.plan_id);
+    if (this.record === null && this.planTimer === null) this.schedulePlan(data.plan_id);
     if (!this.record || data.plan_id !== this.record.id) return;
     const startedMs = performance.now();
     this.table.showExecution(data);
@@ -142,10 +141,14 @@ class ConsoleApp {
 
   // ------------------------------------------------------------ plans
 
+  // A plan announced on the stream: the list is read again and the plan shown (unless one was chosen), once the
+  // announcements settle (a connection replays them all).
   schedulePlan(planId) {
     clearTimeout(this.planTimer);
     this.planTimer = setTimeout(() => {
-      if (planId !== this.record?.id) this.loadPlan(planId, false);
+      this.planTimer = null;
+      this.refreshPlanList(false);
+      if (!this.pinned && planId !== this.record?.id) this.loadPlan(planId, false);
     }, PLAN_SETTLE_MS);
   }
 

@@ -38,7 +38,7 @@ export class ExecutionTable {
       const badge = document.createElement("span");
       badge.className = "badge";
       cell(row, "state").appendChild(badge);
-      const entry = { row, badge, mode: cell(row), along: cell(row), across: cell(row) };
+      const entry = { row, badge, mode: cell(row), along: cell(row), across: cell(row), monitored: false };
       cell(row).textContent = fixed(uav.recovery_time_s, 0);
       this.rows.set(uav.id, entry);
       this.setState(entry, uav.recovered ? "planned" : "not recovered");
@@ -58,7 +58,7 @@ export class ExecutionTable {
   showUpload(upload) {
     for (const vehicle of upload.vehicles) {
       const entry = this.rows.get(vehicle.uav_id);
-      if (entry === undefined) continue;
+      if (entry === undefined || entry.monitored) continue; // the execution monitor's state is newer news
       this.setState(entry, vehicle.ok ? (upload.start && vehicle.started ? "started" : "uploaded") : "upload failed");
       entry.row.title = vehicle.reason || "";
     }
@@ -70,7 +70,10 @@ export class ExecutionTable {
     for (const uav of execution.uavs) {
       const entry = this.rows.get(uav.id);
       if (entry === undefined) continue;
-      if (uav.state) this.setState(entry, uav.state);
+      if (uav.state) {
+        this.setState(entry, uav.state);
+        entry.monitored = true;
+      }
       entry.mode.textContent = uav.mode ?? "–";
       entry.along.textContent = fixed(uav.along_track_time_error_s, 1);
       entry.across.textContent = fixed(uav.cross_track_now_m, 0);

@@ -14,6 +14,7 @@ export class EventStream {
     this.lastEventId = null;
     this.controller = null;
     this.running = false;
+    this.generation = 0; // a restarted stream's old loop sees a newer generation and ends
   }
 
   start() {
@@ -34,13 +35,15 @@ export class EventStream {
   }
 
   async run() {
-    while (this.running) {
+    const generation = ++this.generation;
+    while (this.running && generation === this.generation) {
       this.controller = new AbortController();
       try {
         this.onStatus("connecting");
         const headers = this.api.headers({ Accept: "text/event-stream" });
         if (this.lastEventId !== null) headers["Last-Event-ID"] = this.lastEventId;
         const response = await fetch(this.path, { headers, signal: this.controller.signal, cache: "no-store" });
+        if (generation !== this.generation) return;
         if (response.status === 401) {
           this.running = false;
           this.onStatus("unauthorized");
@@ -49,9 +52,9 @@ export class EventStream {
         if (!response.ok) throw new Error(`HTTP ${response.status}`);
         this.onStatus("live");
         await this.read(response.body);
-        if (this.running) this.onStatus("reconnecting");
+        if (this.running && generation === this.generation) this.onStatus("reconnecting");
       } catch (error) {
-        if (!this.running) return;
+        if (!this.running || generation !== this.generation) return;
         this.onStatus("error", String(error.message || error));
       }
       await new Promise((resolve) => setTimeout(resolve, RECONNECT_S * 1000));
