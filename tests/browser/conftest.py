@@ -33,7 +33,9 @@ ARTIFACTS = FilePath(__file__).resolve().parents[2] / "test-artifacts" / "browse
 VIEWPORT = {"width": 1500, "height": 950}
 
 
-@pytest.fixture(scope="session")
+# Per module, not per session: while playwright's sync API is open, its event loop counts as running in this
+# thread, and a later test's asyncio.run() would refuse to start.
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Browser]:
     if not CHROMIUM.exists():
         pytest.skip(
