@@ -17,6 +17,7 @@ from gcs.core.config import Settings
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
 from gcs.services.metrics import ServiceMetrics
+from gcs.services.live_stream import LiveFeed
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.plans import PlanService
@@ -39,6 +40,7 @@ class Services:
     tracks: TrackArchive
     events: EventLog
     metrics: ServiceMetrics
+    live: LiveFeed
 
 
 def get_services(request: Request) -> Services:

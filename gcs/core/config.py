@@ -52,6 +52,11 @@
 |  |  | if missing); unset or empty: no logs. A write error stops the logs, never the links |
 | RECOVERY_TLOG_ROTATE_MB / RECOVERY_TLOG_ROTATE_S | 64 / 3600 | start a link's next .tlog file at this size, |
 |  |  | or when the current one holds this many seconds |
+| RECOVERY_STREAM_TELEMETRY_RATE_HZ | 5 | GET /events?live=true: telemetry snapshots (every vehicle in one) per second |
+| RECOVERY_STREAM_EXECUTION_RATE_HZ | 1 | GET /events?live=true: execution updates of the active plan per second |
+| RECOVERY_CONSOLE_TILE_URL | "" | the console's basemap tiles, e.g. `https://tile.example/{z}/{x}/{y}.png`; |
+|  |  | empty (default): no basemap, the local plane in metres, and no request leaves the service |
+| RECOVERY_CONSOLE_TILE_ATTRIBUTION | "" | the attribution the tiles' licence asks for, shown on the map |
 """
 
 from __future__ import annotations
@@ -156,6 +161,12 @@ class Settings(BaseSettings):
     @classmethod
     def _blank_tlog_dir_is_none(cls, directory: str | None) -> str | None:
         return directory if directory is not None and directory.strip() else None
+    # The live part of GET /events (gcs.services.live_stream): computed for the open streams, never stored.
+    stream_telemetry_rate_hz: float = Field(default=5.0, ge=0.1, le=50)
+    stream_execution_rate_hz: float = Field(default=1.0, ge=0.1, le=10)
+    # The console's basemap (gcs/static): off by default, so that the console works offline.
+    console_tile_url: str = Field(default="", max_length=2000)
+    console_tile_attribution: str = Field(default="", max_length=500)
 
     @field_validator("api_token")
     @classmethod
@@ -164,6 +175,17 @@ class Settings(BaseSettings):
         if token is not None and not token.get_secret_value().strip():
             raise ValueError("RECOVERY_API_TOKEN is empty: set a real token, or unset it for no auth (loopback only)")
         return token
+
+    @field_validator("console_tile_url")
+    @classmethod
+    def _tile_url_usable(cls, url: str) -> str:
+        url = url.strip()
+        if url and (not url.startswith(("https://", "http://")) or not all(f"{{{k}}}" in url for k in "zxy")):
+            raise ValueError(
+                f"RECOVERY_CONSOLE_TILE_URL must be an http(s) URL with {{z}}, {{x}} and {{y}}, e.g. "
+                f"'https://tiles.example/{{z}}/{{x}}/{{y}}.png', got {url!r}; leave it empty for no basemap"
+            )
+        return url
 
     @field_validator("planner_memory_mb")
     @classmethod
