@@ -16,8 +16,8 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from gcs.core.config import Settings
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
-from gcs.services.metrics import ServiceMetrics
 from gcs.services.live_stream import LiveFeed
+from gcs.services.metrics import ServiceMetrics
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.plans import PlanService

@@ -42,9 +42,9 @@ from gcs.scenario_io import FieldIssue, validation_issues
 from gcs.services.auto_replan import AutoReplanner
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
-from gcs.services.metrics import ServiceMetrics
 from gcs.services.live_problem import frame_of
 from gcs.services.live_stream import LiveFeed
+from gcs.services.metrics import ServiceMetrics
 from gcs.services.missions import MissionBuilder
 from gcs.services.mother_route import MotherRouteService
 from gcs.services.planning import PlanningService

@@ -161,6 +161,7 @@ class Settings(BaseSettings):
     @classmethod
     def _blank_tlog_dir_is_none(cls, directory: str | None) -> str | None:
         return directory if directory is not None and directory.strip() else None
+
     # The live part of GET /events (gcs.services.live_stream): computed for the open streams, never stored.
     stream_telemetry_rate_hz: float = Field(default=5.0, ge=0.1, le=50)
     stream_execution_rate_hz: float = Field(default=1.0, ge=0.1, le=10)
