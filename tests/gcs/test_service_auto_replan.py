@@ -10,7 +10,7 @@ import pytest
 
 from links.mavlink_dialect import get_mavutil
 from sim.aircraft import MODE_AUTO, MODE_LOITER
-from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, stream_events, wait_for
+from tests.gcs.sitl_service import START_UTC_S, fly_live_plan, service_on_simulator, stream_events, wait_for
 
 SPEEDUP = 20.0
 LEAD_TIME_S = 60.0
@@ -31,12 +31,7 @@ def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
         auto_replan_lead_time_s=60.0,
         auto_replan_min_interval_s=0.5,
     ) as (simulator, client, _scenario, (other_port,)):
-        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
-        assert made.status_code == 201, made.text
-        first = made.json()
-        upload = client.post(f"/plans/{first['id']}/upload", json={"start": True})
-        assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
-        epoch_sim_s = first["epoch_utc_s"] - START_UTC_S
+        first, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
         wait_for("30 s of the plan flown", 60, lambda: simulator.sim_time_s > epoch_sim_s + 30.0)
         recovered = [u for u in first["plan"]["uavs"] if u["recovered"]]
         assert len(recovered) >= 2, first["plan"]["solver"]
@@ -101,12 +96,7 @@ def test_the_mother_leaving_her_route_is_a_replan_on_her_route_predicted_from_he
         auto_replan_lead_time_s=60.0,
         auto_replan_min_interval_s=0.5,
     ) as (simulator, client, scenario, (other_port,)):
-        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
-        assert made.status_code == 201, made.text
-        first = made.json()
-        upload = client.post(f"/plans/{first['id']}/upload", json={"start": True})
-        assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
-        epoch_sim_s = first["epoch_utc_s"] - START_UTC_S
+        first, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
         wait_for("20 s of the plan flown", 60, lambda: simulator.sim_time_s > epoch_sim_s + 20.0)
         execution = client.get(f"/plans/{first['id']}/execution").json()
         assert execution["mother"]["on_route"], execution["mother"]

@@ -14,7 +14,7 @@ import math
 
 import pytest
 
-from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, stream_events, wait_for
+from tests.gcs.sitl_service import START_UTC_S, fly_live_plan, service_on_simulator, stream_events, wait_for
 
 SPEEDUP = 20.0
 LEAD_TIME_S = 60.0
@@ -73,12 +73,8 @@ def test_a_join_a_miss_and_a_reroute_each_replan_what_they_concern(tmp_path):
         auto_replan_min_interval_s=0.5,
         monitor_missed_after_s=3.0,
     ) as (simulator, client, _scenario, _ports):
-        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
-        assert made.status_code == 201, made.text
-        first = made.json()
-        assert first["epoch_utc_s"] - START_UTC_S < JOIN_AT_S - 30.0, "the plan came too late for the faults"
-        upload = client.post(f"/plans/{first['id']}/upload", json={"start": True})
-        assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
+        first, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
+        assert epoch_sim_s < JOIN_AT_S - 30.0, "the plan came too late for the faults"
         planned = [u["id"] for u in first["plan"]["uavs"] if u["recovered"]]
         assert MISSING_UAV in planned, first["plan"]["solver"]
 

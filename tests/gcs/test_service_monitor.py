@@ -9,7 +9,7 @@ import pytest
 
 from links.mavlink_dialect import get_mavutil
 from sim.aircraft import MODE_LOITER
-from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, wait_for
+from tests.gcs.sitl_service import fly_live_plan, service_on_simulator, wait_for
 
 SPEEDUP = 20.0
 LEAD_TIME_S = 60.0
@@ -26,12 +26,7 @@ def test_on_track_while_flying_the_plan_and_off_plan_once_switched_to_loiter(tmp
         _scenario,
         (other_port,),
     ):
-        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
-        assert made.status_code == 201, made.text
-        record = made.json()
-        upload = client.post(f"/plans/{record['id']}/upload", json={"start": True})
-        assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
-        epoch_sim_s = record["epoch_utc_s"] - START_UTC_S
+        record, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
         wait_for("a minute of the plan flown", 60, lambda: simulator.sim_time_s > epoch_sim_s + 60.0)
 
         def execution() -> dict[int, dict]:

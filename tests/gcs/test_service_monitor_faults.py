@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, stream_events, wait_for
+from tests.gcs.sitl_service import fly_live_plan, service_on_simulator, stream_events, wait_for
 
 SPEEDUP = 20.0
 LEAD_TIME_S = 60.0
@@ -51,13 +51,8 @@ def test_lost_deviating_off_plan_missed_and_captured_from_injected_faults(tmp_pa
     with service_on_simulator(
         tmp_path, "swarm10_straight.json", SPEEDUP, faults=FAULTS, monitor_missed_after_s=MISSED_AFTER_S
     ) as (simulator, client, _scenario, _ports):
-        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S})
-        assert made.status_code == 201, made.text
-        record = made.json()
-        epoch_sim_s = record["epoch_utc_s"] - START_UTC_S
+        record, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
         assert epoch_sim_s < LOST_AT_S - 50.0, "the plan came too late for the faults"
-        upload = client.post(f"/plans/{record['id']}/upload", json={"start": True})
-        assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
         planned = {u["id"]: u for u in record["plan"]["uavs"] if u["recovered"]}
         assert {MISSING_UAV, LOST_UAV, LOITERING_UAV} <= set(planned), record["plan"]["solver"]
         last_slot_sim_s = epoch_sim_s + max(u["recovery_time_s"] for u in planned.values())
