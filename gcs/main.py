@@ -312,10 +312,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 link.vehicles,
                 frame_of(default_origin(settings)),
                 settings.stale_after_s,
-                tracks,
-                active_lineage,
-                settings.mother_system_id,
-                settings.monitor_thresholds,
+                watcher.current_execution,
                 settings.stream_telemetry_rate_hz,
                 settings.stream_execution_rate_hz,
             )

@@ -426,3 +426,43 @@ def _mother_execution(
         along_track_time_error_s=deviation.along_track_time_s,
         cross_track_now_m=deviation.cross_track_m,
     )
+
+
+@dataclass(frozen=True)
+class LineageExecution:
+    """The execution of the active plan and of the plans it replaced, as one swarm: each UAV by the newest plan
+    of the lineage that holds it (a replan leaves the UAVs it keeps to the plans before it)."""
+
+    plan_id: str | None  # the active plan; None before any was started
+    epoch_utc_s: float | None
+    vehicle_time_s: float | None  # the mother's clock, s from the active plan's epoch
+    uavs: tuple[tuple[str, UavExecution], ...]  # (the plan that holds it, its execution), by UAV id
+    mother: MotherExecution | None  # her against the active plan's route
+
+
+def lineage_execution(
+    records: Sequence[PlanRecord],
+    recorder: TrackSource,
+    mother_system_id: int,
+    vehicles: Mapping[int, VehicleView],
+    thresholds: MonitorThresholds,
+) -> LineageExecution:
+    """records: the active plan first, then the plans it replaced, newest first."""
+    watched: list[tuple[str, UavExecution]] = []
+    covered: set[int] = set()
+    vehicle_time_s: float | None = None
+    mother: MotherExecution | None = None
+    for index, record in enumerate(records):
+        if record.epoch_utc_s is not None:
+            report = execution_report(record, recorder, mother_system_id, vehicles, thresholds)
+            if index == 0:
+                vehicle_time_s, mother = report.vehicle_time_s, report.mother
+            watched.extend((record.id, uav) for uav in report.uavs if uav.id not in covered)
+        covered |= {entry.id for entry in record.plan.uavs}
+    return LineageExecution(
+        plan_id=records[0].id if records else None,
+        epoch_utc_s=records[0].epoch_utc_s if records else None,
+        vehicle_time_s=vehicle_time_s,
+        uavs=tuple(sorted(watched, key=lambda held: held[1].id)),
+        mother=mother,
+    )

@@ -9,8 +9,9 @@ last stored event, and a reconnect replays stored events only; the next snapshot
 - `telemetry`: every vehicle heard, in one message: role, mode, position in latitude/longitude and in the
   service's local plane (RECOVERY_ORIGIN_*), heading, course, speed, vehicle time, age and staleness.
 - `execution`: the active plan (the last uploaded with start) and the plans it replaced, each UAV by the
-  newest plan that holds it, with the execution monitor's state and its errors along and across track now;
-  `{"plan_id": null, "uavs": []}` before anything was started.
+  newest plan that holds it, with the execution monitor's state and its errors along and across track now, as
+  the execution watcher last looked at it (gcs.services.execution.lineage_execution, shared, not computed
+  again); `{"plan_id": null, "uavs": []}` before anything was started.
 """
 
 from __future__ import annotations
@@ -23,11 +24,10 @@ from typing import Literal
 
 import numpy as np
 
-from gcs.api.models import PlanRecord
 from gcs.schemas import JsonObject
-from gcs.services.execution import TrackSource, execution_report
+from gcs.services.execution import LineageExecution
 from gcs.services.fleet_link import VehicleView
-from gcs.services.monitor import MonitorThresholds
+from gcs.services.metrics import is_stale
 from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
 
 LiveEventKind = Literal["telemetry", "execution"]
@@ -69,7 +69,7 @@ def vehicle_snapshot(view: VehicleView, stale_after_s: float, local_m: tuple[flo
         "ground_speed_m_s": _rounded(view.ground_speed_m_s, 2),
         "vehicle_utc_s": _rounded(view.pose_utc_s, 3),
         "age_s": round(view.age_s, 3),
-        "stale": view.age_s > stale_after_s or not view.has_pose,
+        "stale": is_stale(view, stale_after_s),
         "mission_current_seq": view.mission_current_seq,
         "mission_total_items": view.mission_total_items,
     }
@@ -107,20 +107,14 @@ class LiveFeed:
         vehicles: Callable[[], Mapping[int, VehicleView]],
         frame: LocalFrame,
         stale_after_s: float,
-        tracks: TrackSource,
-        active_plans: Callable[[], Sequence[PlanRecord]],
-        mother_system_id: int,
-        thresholds: MonitorThresholds,
+        current_execution: Callable[[], LineageExecution],
         telemetry_rate_hz: float,
         execution_rate_hz: float,
     ):
         self._vehicles = vehicles
         self._frame = frame
         self._stale_after_s = stale_after_s
-        self._tracks = tracks
-        self._active_plans = active_plans
-        self._mother_system_id = mother_system_id
-        self._thresholds = thresholds
+        self._current_execution = current_execution
         self.telemetry_period_s = 1.0 / telemetry_rate_hz
         self.execution_period_s = 1.0 / execution_rate_hz
         self._locks: dict[LiveEventKind, threading.Lock] = {
@@ -155,25 +149,11 @@ class LiveFeed:
         return LiveEvent("telemetry", time.time(), {"vehicles": snapshots})
 
     def _execution(self) -> LiveEvent:
-        records = self._active_plans()
-        vehicles = dict(self._vehicles())
-        uavs: list[JsonObject] = []
-        covered: set[int] = set()
-        vehicle_time_s = None
-        for index, record in enumerate(records):
-            if record.epoch_utc_s is not None:
-                report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
-                if index == 0:
-                    vehicle_time_s = report.vehicle_time_s
-                for uav in report.uavs:
-                    if uav.id not in covered:
-                        uavs.append({"plan_id": record.id, **uav.model_dump(mode="json")})
-            covered |= {entry.id for entry in record.plan.uavs}
-        uavs.sort(key=lambda entry: entry["id"])
+        execution = self._current_execution()
         data: JsonObject = {
-            "plan_id": records[0].id if records else None,
-            "epoch_utc_s": records[0].epoch_utc_s if records else None,
-            "vehicle_time_s": vehicle_time_s,
-            "uavs": uavs,
+            "plan_id": execution.plan_id,
+            "epoch_utc_s": execution.epoch_utc_s,
+            "vehicle_time_s": execution.vehicle_time_s,
+            "uavs": [{"plan_id": plan_id, **uav.model_dump(mode="json")} for plan_id, uav in execution.uavs],
         }
         return LiveEvent("execution", time.time(), data)

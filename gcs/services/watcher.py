@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 from gcs.api.models import MotherExecution, PlanRecord, UavExecution
 from gcs.services.events import EventLog
-from gcs.services.execution import TrackSource, execution_report
+from gcs.services.execution import LineageExecution, TrackSource, lineage_execution
 from gcs.services.fleet_link import ROLE_MOTHER, VehicleView
 from gcs.services.monitor import MonitorThresholds
 
@@ -54,6 +54,7 @@ class ExecutionWatcher:
         self._mother_items: int | None = None
         self._states: dict[int, tuple[str, str | None]] = {}  # UAV id -> (monitor state, mode)
         self._mother_off_route_of: str | None = None  # the plan whose route she was last reported off
+        self._latest: tuple[float, LineageExecution] | None = None  # (monotonic s, the last look's execution)
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name="execution-watcher", daemon=True)
@@ -83,17 +84,21 @@ class ExecutionWatcher:
         records = self._active_plans()
         if not records:
             return
-        # Each UAV by the newest plan that holds it: a replan leaves the UAVs it keeps to the plans before it.
-        watched: list[tuple[str, UavExecution]] = []
-        covered: set[int] = set()
-        for record in records:
-            if record.epoch_utc_s is not None:
-                report = execution_report(record, self._tracks, self._mother_system_id, vehicles, self._thresholds)
-                watched.extend((record.id, uav) for uav in report.uavs if uav.id not in covered)
-                if record is records[0]:
-                    self._check_mother_on_route(record.id, report.mother)
-            covered |= {entry.id for entry in record.plan.uavs}
-        self._check_plan(watched)
+        execution = lineage_execution(records, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+        self._latest = (time.monotonic(), execution)
+        if execution.plan_id is not None:
+            self._check_mother_on_route(execution.plan_id, execution.mother)
+        self._check_plan(list(execution.uavs))
+
+    def current_execution(self) -> LineageExecution:
+        """The active lineage's execution now: the last look's when it is at most two periods old (the live
+        stream shares it rather than compute it again), else computed afresh (no events)."""
+        latest = self._latest
+        if latest is not None and time.monotonic() - latest[0] <= 2 * self._period_s:
+            return latest[1]
+        return lineage_execution(
+            self._active_plans(), self._tracks, self._mother_system_id, dict(self._vehicles()), self._thresholds
+        )
 
     def _check_vehicles(self, vehicles: Mapping[int, VehicleView]) -> None:
         for sid, view in vehicles.items():
