@@ -83,6 +83,11 @@ class TlogRecord:
         return self.frame[6] if self.frame[0] == _MAGIC_V2 else self.frame[4]
 
     @property
+    def sequence(self) -> int:
+        """The frame's MAVLink sequence number (0..255, counted per sender)."""
+        return self.frame[4] if self.frame[0] == _MAGIC_V2 else self.frame[2]
+
+    @property
     def message_id(self) -> int:
         if self.frame[0] == _MAGIC_V2:
             return int.from_bytes(self.frame[7:10], "little")

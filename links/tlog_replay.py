@@ -6,8 +6,12 @@ frames of ground stations (any system and component that sent a HEARTBEAT of typ
 log), which are the recording ground station's own commands and mission uploads. Re-sent, they would reach
 whatever is on the other end (a real autopilot, if the URL is wrong) as fresh orders.
 
-A replay answers nothing: a mission upload, download or command sent to it (the ground station believes it is
-talking to the vehicles) is reported once per message type through `on_notice`, and left unanswered.
+A replay answers mission downloads, and nothing else. A ground station downloading a replayed vehicle's mission
+gets the mission that vehicle sent when the recording ground station downloaded it, as of that point of the
+replay (links.tlog_missions: which download, and why). A mission upload, a command or a parameter request sent to
+it (the ground station believes it is talking to the vehicles) is reported once per message type through
+`on_notice` and left unanswered, as is a download of a mission the log holds no download of. MISSION_CURRENT and
+MISSION_ITEM_REACHED are the vehicles' telemetry: they are replayed as recorded, whatever was asked.
 
 Every file is read and checked (links.tlog.read_tlog) before the first frame is sent: a damaged log is refused
 whole, naming the file and the byte, instead of half replayed.
@@ -28,16 +32,18 @@ from links.connection import normalise_url
 from links.errors import LinksError
 from links.mavlink_dialect import get_mavutil
 from links.tlog import TlogRecord, read_tlog
+from links.tlog_missions import MissionCollector, RecordedMissions, RecordedMissionServer
 
 _HEARTBEAT_ID = 0
 _MAV_TYPE_GCS = 6
 _HEARTBEAT_TYPE_BYTE = 4  # HEARTBEAT payload: custom_mode (uint32), then type (uint8)
 _NETWORK_SCHEMES = ("udpin", "udpout", "udp", "tcp", "tcpin")
 _POLL_S = 0.02
-_LONG_GAP_S = 60.0  # longest wait between two looks at what the other end sends
+_LONG_GAP_S = 60.0  # a silence in the log worth a warning
 _MAX_READS_PER_POLL = 200
-# What a ground station sends to a vehicle and expects an answer to.
+# What a ground station sends to a vehicle and expects an answer to (besides a mission download).
 _UNANSWERABLE = frozenset({"COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ"})
+_MAX_LINGER_S = 86_400.0
 
 
 class ReplayError(LinksError, RuntimeError):
@@ -54,6 +60,7 @@ class TlogSummary:
     last_timestamp_us: int
     ground_stations: frozenset[tuple[int, int]]  # (system, component) of MAV_TYPE_GCS heartbeats
     longest_gap_s: float = 0.0  # the longest silence between two records, which a replay waits out
+    missions: RecordedMissions = RecordedMissions()  # the vehicles' missions, as downloaded in the log
 
     @property
     def span_s(self) -> float:
@@ -68,6 +75,7 @@ class ReplayResult:
     wall_s: float
     unanswered: tuple[str, ...]  # message types the other end sent and the replay could not answer
     stopped: bool  # ended by the caller's stop event before the last frame
+    answers_sent: int = 0  # frames sent in answer to mission downloads (not counted in frames_sent)
 
 
 def summarise_tlogs(paths: Sequence[str | Path]) -> TlogSummary:
@@ -81,7 +89,7 @@ def summarise_tlogs(paths: Sequence[str | Path]) -> TlogSummary:
     Returns
     -------
     TlogSummary
-        Record count, first and last timestamps, the ground stations found.
+        Record count, first and last timestamps, the ground stations found, the missions downloaded.
 
     Raises
     ------
@@ -109,9 +117,11 @@ def summarise_tlogs(paths: Sequence[str | Path]) -> TlogSummary:
     last_us = 0
     ground_stations: set[tuple[int, int]] = set()
     longest_gap_us = 0
+    missions = MissionCollector()
     for path in paths:
         for record in read_tlog(path):
             records += 1
+            missions.add(record)
             if first_us is None:
                 first_us = record.timestamp_us
             else:
@@ -129,6 +139,7 @@ def summarise_tlogs(paths: Sequence[str | Path]) -> TlogSummary:
         last_timestamp_us=last_us,
         ground_stations=frozenset(ground_stations),
         longest_gap_s=longest_gap_us / 1e6,
+        missions=missions.missions({system for system, _component in ground_stations}),
     )
 
 
@@ -139,6 +150,7 @@ def replay_tlogs(
     peer_timeout_s: float = 30.0,
     stop: threading.Event | None = None,
     on_notice: Callable[[str], None] = lambda _text: None,
+    linger_s: float = 0.0,
 ) -> ReplayResult:
     """Send the vehicles' frames of tlog files over a MAVLink link, paced by their timestamps / speedup.
 
@@ -158,19 +170,23 @@ def replay_tlogs(
         Set it to end the replay early.
     on_notice : callable, optional
         Called with a sentence for each thing worth telling a user: what is about to be sent, the wait for a
-        peer, a request the replay cannot answer (once per message type).
+        peer, a mission download answered (once per vehicle and mission), a request the replay cannot answer
+        (once per message type, or per vehicle for a download).
+    linger_s : float
+        After the last frame, keep the link open this long (or until `stop`), answering mission downloads: a
+        ground station that plans on the replayed state can still download the vehicles' missions.
 
     Returns
     -------
     ReplayResult
-        What was sent and skipped, and how long it took.
+        What was sent and skipped, how long the frames took (the linger not counted), the answers sent.
 
     Raises
     ------
     TlogError
         A file cannot be read or is damaged (checked before anything is sent).
     ReplayError
-        Bad speedup, no records, a URL that cannot be opened, no peer within peer_timeout_s.
+        Bad speedup or linger_s, no records, a URL that cannot be opened, no peer within peer_timeout_s.
 
     Examples
     --------
@@ -187,14 +203,23 @@ def replay_tlogs(
     """
     if not 0 < speedup <= 1e6:
         raise ReplayError(f"speedup must be positive (recorded seconds per replayed second), got {speedup}")
+    if not 0 <= linger_s <= _MAX_LINGER_S:
+        raise ReplayError(f"linger_s must be between 0 and {_MAX_LINGER_S:g} seconds, got {linger_s}")
     summary = summarise_tlogs(paths)
     stop = stop or threading.Event()
     connection = _open(url)
-    sender = _Sender(connection, on_notice)
+    missions = RecordedMissionServer(summary.missions, connection.write, on_notice, summary.first_timestamp_us)
+    sender = _Sender(connection, on_notice, missions)
     on_notice(
         f"{summary.records} frames over {summary.span_s:.1f} s in {len(summary.files)} file(s); sending to {url} "
         f"at {speedup:g}x (about {summary.span_s / speedup:.1f} s)"
     )
+    if summary.missions.system_ids:
+        systems = ", ".join(map(str, summary.missions.system_ids))
+        on_notice(
+            f"the log holds downloads of the missions of system(s) {systems}: a download of one is answered with "
+            "the mission as last downloaded before that point of the replay"
+        )
     if summary.longest_gap_s > _LONG_GAP_S:
         on_notice(
             f"the log falls silent for {summary.longest_gap_s:.0f} s at one point, and the replay waits it out: "
@@ -220,17 +245,29 @@ def replay_tlogs(
             for record in read_tlog(path):
                 if (record.source_system, record.source_component) in summary.ground_stations:
                     skipped += 1
+                    missions.played(record)
                     continue
                 due_s = started_s + (record.timestamp_us - first_us) / 1e6 / speedup
                 while (wait_s := due_s - time.monotonic()) > 0 and not stop.is_set():
                     sender.poll(min(wait_s, _POLL_S))
                 if stop.is_set():
                     wall_s = time.monotonic() - started_s
-                    return ReplayResult(summary, sent, skipped, wall_s, sender.unanswered(), stopped=True)
+                    return ReplayResult(
+                        summary, sent, skipped, wall_s, sender.unanswered(), True, missions.frames_sent
+                    )
                 sender.send(record.frame)
+                missions.played(record)
                 sent += 1
+                # Behind its schedule the loop never waits: it still reads requests, or a download would time out.
+                sender.poll_if_due()
         sender.poll(0.0)
-        return ReplayResult(summary, sent, skipped, time.monotonic() - started_s, sender.unanswered(), stopped=False)
+        wall_s = time.monotonic() - started_s
+        if linger_s > 0 and not stop.is_set():
+            on_notice(f"every frame sent; answering mission downloads for {linger_s:g} s more (or until stopped)")
+            deadline_s = time.monotonic() + linger_s
+            while (left_s := deadline_s - time.monotonic()) > 0 and not stop.is_set():
+                sender.poll(min(left_s, _POLL_S))
+        return ReplayResult(summary, sent, skipped, wall_s, sender.unanswered(), False, missions.frames_sent)
     finally:
         connection.close()
 
@@ -268,12 +305,15 @@ def _is_character_device(path: str) -> bool:
 
 
 class _Sender:
-    """The replay's end of the link: sends frames, reads what the other end says, reports what it cannot answer."""
+    """The replay's end of the link: sends frames, reads what the other end says, has mission downloads answered,
+    reports what it cannot answer."""
 
-    def __init__(self, connection: Any, on_notice: Callable[[str], None]):
+    def __init__(self, connection: Any, on_notice: Callable[[str], None], missions: RecordedMissionServer):
         self._connection = connection
         self._on_notice = on_notice
+        self._missions = missions
         self._unanswered: list[str] = []
+        self._polled_s = time.monotonic()
         mavutil = get_mavutil()
         self._is_udp_server = isinstance(connection, mavutil.mavudp) and connection.udp_server
         self._is_tcp_server = isinstance(connection, mavutil.mavtcpin)
@@ -293,10 +333,16 @@ class _Sender:
         self._connection.write(frame)
 
     def unanswered(self) -> tuple[str, ...]:
-        return tuple(self._unanswered)
+        return (*self._unanswered, *(kind for kind in self._missions.unanswered if kind not in self._unanswered))
+
+    def poll_if_due(self) -> None:
+        """Read what has arrived if the last look was _POLL_S ago or more."""
+        if time.monotonic() - self._polled_s >= _POLL_S:
+            self.poll(0.0)
 
     def poll(self, timeout_s: float) -> None:
         """Read what has arrived, waiting up to timeout_s for something to."""
+        self._polled_s = time.monotonic()
         if timeout_s > 0:
             self._connection.select(timeout_s)
         for _ in range(_MAX_READS_PER_POLL):
@@ -309,6 +355,8 @@ class _Sender:
             self._note(message)
 
     def _note(self, message: Any) -> None:
+        if self._missions.handle(message):
+            return
         kind = message.get_type()
         if not (kind.startswith("MISSION_") or kind in _UNANSWERABLE) or kind in self._unanswered:
             return
@@ -317,6 +365,6 @@ class _Sender:
         self._on_notice(
             f"replay cannot answer {kind} from system {message.get_srcSystem()}"
             + (f" to system {target}" if target is not None else "")
-            + ": a recorded flight takes no mission uploads, downloads or commands; send them to the "
-            "simulator or the vehicles"
+            + ": a recorded flight takes no mission uploads, commands or parameter requests (it answers mission "
+            "downloads only); send them to the simulator or the vehicles"
         )

@@ -107,7 +107,9 @@ def test_the_vehicles_frames_arrive_byte_for_byte_at_the_recorded_pace_without_t
     assert f"{skipped} of ground stations (255/190) not re-sent" in err
 
 
-def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_mission_request(tmp_path):
+def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_upload_command_or_unrecorded_mission(
+    tmp_path,
+):
     files, vehicle_frames = _flight(tmp_path, seconds=0.6)
     replay_port = free_udp_port()
     notices: list[str] = []
@@ -129,7 +131,10 @@ def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_missi
         assert notices[0].startswith("31 frames over 0.6 s in 1 file(s); sending to udpin:")
         assert "waiting up to 10 s for a ground station" in notices[1]
         station.mav.heartbeat_send(6, 8, 0, 0, 4)
-        station.mav.mission_request_list_send(2, 1)
+        station.mav.mission_request_list_send(2, 1)  # the log holds no download of system 2's mission
+        station.mav.mission_request_list_send(2, 1)  # asked again: told once
+        station.mav.mission_count_send(3, 1, 4, 0)  # an upload
+        station.mav.command_long_send(1, 1, D.MAV_CMD_DO_SET_MODE, 0, 1, 10, 0, 0, 0, 0, 0)
         deadline = time.monotonic() + 10
         while thread.is_alive() and time.monotonic() < deadline:
             message = station.recv_match(blocking=True, timeout=0.1)
@@ -140,13 +145,16 @@ def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_missi
     finally:
         station.close()
     thread.join(2)
-    assert received == vehicle_frames
-    assert outcome["result"].frames_sent == len(vehicle_frames) and outcome["result"].unanswered == (
-        "MISSION_REQUEST_LIST",
-    )
-    (asked,) = [n for n in notices if "cannot answer" in n]
-    assert "replay cannot answer MISSION_REQUEST_LIST from system 255 to system 2" in asked
-    assert "a recorded flight takes no mission uploads, downloads or commands" in asked
+    assert received == vehicle_frames  # and nothing else: no answer
+    result = outcome["result"]
+    assert result.frames_sent == len(vehicle_frames) and result.answers_sent == 0
+    assert sorted(result.unanswered) == ["COMMAND_LONG", "MISSION_COUNT", "MISSION_REQUEST_LIST"]
+    (no_mission,) = [n for n in notices if "no recorded mission" in n]
+    assert no_mission.startswith("no recorded mission for system 2: the log holds no download of it")
+    upload, command = [n for n in notices if "cannot answer" in n]
+    assert upload.startswith("replay cannot answer MISSION_COUNT from system 255 to system 3: a recorded flight ")
+    assert command.startswith("replay cannot answer COMMAND_LONG from system 255 to system 1")
+    assert "takes no mission uploads, commands or parameter requests (it answers mission downloads only)" in command
 
 
 def test_no_ground_station_in_time_is_a_clear_error(tmp_path):
