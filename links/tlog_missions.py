@@ -155,7 +155,11 @@ class MissionCollector:
         dialect = get_dialect()
         self._parser = dialect.MAVLink(None)
         self._wanted_ids = frozenset(
-            {dialect.MAVLINK_MSG_ID_MISSION_COUNT, dialect.MAVLINK_MSG_ID_MISSION_ITEM_INT, dialect.MAVLINK_MSG_ID_MISSION_ACK}
+            {
+                dialect.MAVLINK_MSG_ID_MISSION_COUNT,
+                dialect.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+                dialect.MAVLINK_MSG_ID_MISSION_ACK,
+            }
         )
         self._index = -1
         self._downloads: dict[_DownloadKey, _Download] = {}
@@ -305,9 +309,9 @@ class RecordedMissionServer:
         if kind == "MISSION_REQUEST_LIST":
             self._tell_once(
                 ("answering", transfer, mission.record_index),
-                f"answering system {transfer[0]}'s download of system {mission.system_id}'s {mission_name(mission_type)}"
-                f" with the {len(mission.items)} items it sent {self._into_log_s(mission.recorded_us):.1f} s into "
-                "the log",
+                f"answering system {transfer[0]}'s download of system {mission.system_id}'s "
+                f"{mission_name(mission_type)} with the {len(mission.items)} items it sent "
+                f"{self._into_log_s(mission.recorded_us):.1f} s into the log",
             )
             answer = self._dialect.MAVLink_mission_count_message(
                 transfer[0], transfer[1], len(mission.items), mission_type
@@ -365,7 +369,9 @@ class RecordedMissionServer:
         build = self._dialect.MAVLink_mission_item_int_message
         if legacy:
             build = self._dialect.MAVLink_mission_item_message
-            scale = _SCALE_GLOBAL if item.frame in _GLOBAL_FRAMES else _SCALE_LOCAL if item.frame in _LOCAL_FRAMES else 1
+            scale = (
+                _SCALE_GLOBAL if item.frame in _GLOBAL_FRAMES else _SCALE_LOCAL if item.frame in _LOCAL_FRAMES else 1
+            )
             x, y = item.x / scale, item.y / scale
         message: MavlinkMessage = build(
             transfer[0],

@@ -252,9 +252,7 @@ def replay_tlogs(
                     sender.poll(min(wait_s, _POLL_S))
                 if stop.is_set():
                     wall_s = time.monotonic() - started_s
-                    return ReplayResult(
-                        summary, sent, skipped, wall_s, sender.unanswered(), True, missions.frames_sent
-                    )
+                    return ReplayResult(summary, sent, skipped, wall_s, sender.unanswered(), True, missions.frames_sent)
                 sender.send(record.frame)
                 missions.played(record)
                 sent += 1

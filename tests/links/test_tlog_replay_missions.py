@@ -154,12 +154,14 @@ def test_a_replay_behind_its_schedule_still_answers_in_time(tmp_path):
     frames = [heartbeat, *download(route), *(position(i) for i in range(30_000))]
     files = write_log(tmp_path, [(START_US, frame) for frame in frames])
     port = free_udp_port()
-    with MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection:
-        with replaying(files, f"udpout:127.0.0.1:{port}", linger_s=0.0) as (_notices, outcome):
-            wait_for("the vehicle", 10, lambda: VEHICLE in connection.vehicles())
-            items = MissionClient(connection, VEHICLE).download()
-            done_while_sending = "result" not in outcome
-            wait_for("the replay's end", 30, lambda: "result" in outcome)
+    with (
+        MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection,
+        replaying(files, f"udpout:127.0.0.1:{port}", linger_s=0.0) as (_notices, outcome),
+    ):
+        wait_for("the vehicle", 10, lambda: VEHICLE in connection.vehicles())
+        items = MissionClient(connection, VEHICLE).download()
+        done_while_sending = "result" not in outcome
+        wait_for("the replay's end", 30, lambda: "result" in outcome)
     assert items == route
     assert done_while_sending, f"the replay ended first: {outcome['result']}"
 
@@ -199,7 +201,9 @@ def test_a_pymavlink_station_gets_legacy_items_refusals_and_notices_for_what_is_
     assert (count.get_srcSystem(), count.get_srcComponent(), count.target_component) == (VEHICLE, 1, 191)
     assert count.count == len(route)
     assert legacy.seq == 1 and legacy.command == route[1].command
-    assert legacy.x == pytest.approx(route[1].lat_deg, abs=1e-5) and legacy.y == pytest.approx(route[1].lon_deg, abs=1e-5)
+    assert legacy.x == pytest.approx(route[1].lat_deg, abs=1e-5) and legacy.y == pytest.approx(
+        route[1].lon_deg, abs=1e-5
+    )
     assert refusal.type == D.MAV_MISSION_INVALID_SEQUENCE
     told = [n for n in notices if n.startswith("no recorded")]
     assert told[0].startswith(f"no recorded mission for system {VEHICLE} yet: the first download of it in the log ends")
