@@ -1,12 +1,17 @@
 """`recovery replay`: what reaches a pymavlink ground station (the vehicles' frames byte for byte, at the
 recorded pace divided by --speedup, never the recording ground station's own), what it says when asked for a
-mission or a command, and its one-line errors for missing, damaged or empty logs."""
+mission it holds no download of, an upload or a command, how Ctrl-C ends it, and its one-line errors for missing,
+damaged or empty logs. Answered downloads: tests/links/test_tlog_replay_missions.py."""
 
 from __future__ import annotations
 
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -20,6 +25,7 @@ D = get_dialect()
 START_US = 1_700_000_000_000_000
 FRAME_INTERVAL_US = 20_000  # 50 frames a second of recording
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
+ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -246,3 +252,45 @@ def test_the_files_of_two_sessions_are_replayed_with_a_warning_about_the_silence
     )
     assert result.stopped and result.summary.longest_gap_s == pytest.approx(3599.8)
     assert any("the log falls silent for 3600 s at one point" in notice for notice in notices), notices
+
+
+def test_a_linger_that_is_negative_is_refused(tmp_path, capsys):
+    (good,), _ = _flight(tmp_path, seconds=0.1)
+    with pytest.raises(SystemExit) as caught:
+        main(["replay", str(good), "--mavlink", "udpout:127.0.0.1:9", "--linger-s", "-1"])
+    assert caught.value.code == 2
+    assert "must be between 0 and 86400 seconds" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_a_replay_with_its_summary_and_the_interrupted_exit(tmp_path):
+    files, vehicle_frames = _flight(tmp_path, seconds=5.0)
+    replay = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "replay",
+            *map(str, files),
+            "--mavlink",
+            f"udpout:127.0.0.1:{free_udp_port()}",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    try:
+        first = replay.stderr.readline()  # the replay has begun
+        assert "frames over 5.0 s" in first, first
+        time.sleep(0.3)
+        replay.send_signal(signal.SIGINT)
+        code = replay.wait(timeout=10)
+        rest = replay.stderr.read()
+    finally:
+        if replay.poll() is None:
+            replay.kill()
+            replay.wait(5)
+    assert code == 130, rest
+    (stopped,) = [line for line in rest.splitlines() if "stopped after" in line]
+    sent = int(stopped.split("stopped after ")[1].split()[0])
+    assert 0 < sent < len(vehicle_frames)
+    assert rest.strip().endswith("recovery: interrupted")
