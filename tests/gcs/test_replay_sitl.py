@@ -111,12 +111,9 @@ def test_a_replayed_flight_rebuilds_the_vehicles_and_the_live_plans_with_her_dow
     kinds = Counter(line["meta"]["type"] for line in lines)
     assert sum(kinds.values()) == len(records)
     assert kinds["HEARTBEAT"] > 0 and kinds["SYSTEM_TIME"] > 0 and kinds["GLOBAL_POSITION_INT"] > 0
-    (her_count,) = [
-        line
-        for line in lines
-        if line["meta"]["type"] == "MISSION_COUNT" and line["meta"]["srcSystem"] == MOTHER_SYSTEM_ID
-    ]
-    assert her_count["data"]["count"] == live_route["item_count"]
+    # Her answer to the service's download (mavlogdump's JSON names no sender; nothing else sends a count to 255).
+    (her_count,) = [line["data"] for line in lines if line["meta"]["type"] == "MISSION_COUNT"]
+    assert her_count["target_system"] == 255 and her_count["count"] == live_route["item_count"]
     print(f"\nrecorded {len(records)} frames over {(records[-1].time_s - records[0].time_s):.1f} s: {dict(kinds)}")
 
     port = free_udp_port()
