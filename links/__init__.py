@@ -13,4 +13,5 @@ One module per capability, each with its own error type, all of them derived fro
 - plan_paths: the fields of a plan file that encoding and upload need (PlanFileError)
 - tlog: telemetry logs, .tlog files written (rotated) and read (TlogError)
 - tlog_replay: a tlog sent again over a link as a MAVLink source (ReplayError)
+- tlog_missions: the vehicles' missions as downloaded in a tlog, and a replay's answers to mission downloads
 """

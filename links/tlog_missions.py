@@ -141,8 +141,8 @@ class MissionCollector:
     >>> from links.tlog import TlogRecord
     >>> d = get_dialect()
     >>> vehicle = d.MAVLink(None, srcSystem=7, srcComponent=1)
-    >>> frames = [d.MAVLink_mission_count_message(255, 190, 1, 0)]
-    >>> frames.append(d.MAVLink_mission_item_int_message(255, 190, 0, 3, 16, 1, 1, 0, 0, 0, 0, 515_000_000, -1_000_000, 80, 0))
+    >>> waypoint = d.MAVLink_mission_item_int_message(255, 190, 0, 3, 16, 1, 1, 0, 0, 0, 0, 515_000_000, 0, 80, 0)
+    >>> frames = [d.MAVLink_mission_count_message(255, 190, 1, 0), waypoint]  # to the ground station 255/190
     >>> collector = MissionCollector()
     >>> for i, message in enumerate(frames):
     ...     collector.add(TlogRecord(1_700_000_000_000_000 + i, bytes(message.pack(vehicle)), 0))
