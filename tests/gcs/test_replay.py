@@ -1,12 +1,17 @@
 """`recovery replay`: what reaches a pymavlink ground station (the vehicles' frames byte for byte, at the
 recorded pace divided by --speedup, never the recording ground station's own), what it says when asked for a
-mission or a command, and its one-line errors for missing, damaged or empty logs."""
+mission it holds no download of, an upload or a command, how Ctrl-C ends it, and its one-line errors for missing,
+damaged or empty logs. Answered downloads: tests/links/test_tlog_replay_missions.py."""
 
 from __future__ import annotations
 
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -20,6 +25,7 @@ D = get_dialect()
 START_US = 1_700_000_000_000_000
 FRAME_INTERVAL_US = 20_000  # 50 frames a second of recording
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
+ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -107,7 +113,9 @@ def test_the_vehicles_frames_arrive_byte_for_byte_at_the_recorded_pace_without_t
     assert f"{skipped} of ground stations (255/190) not re-sent" in err
 
 
-def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_mission_request(tmp_path):
+def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_upload_command_or_unrecorded_mission(
+    tmp_path,
+):
     files, vehicle_frames = _flight(tmp_path, seconds=0.6)
     replay_port = free_udp_port()
     notices: list[str] = []
@@ -129,7 +137,10 @@ def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_missi
         assert notices[0].startswith("31 frames over 0.6 s in 1 file(s); sending to udpin:")
         assert "waiting up to 10 s for a ground station" in notices[1]
         station.mav.heartbeat_send(6, 8, 0, 0, 4)
-        station.mav.mission_request_list_send(2, 1)
+        station.mav.mission_request_list_send(2, 1)  # the log holds no download of system 2's mission
+        station.mav.mission_request_list_send(2, 1)  # asked again: told once
+        station.mav.mission_count_send(3, 1, 4, 0)  # an upload
+        station.mav.command_long_send(1, 1, D.MAV_CMD_DO_SET_MODE, 0, 1, 10, 0, 0, 0, 0, 0)
         deadline = time.monotonic() + 10
         while thread.is_alive() and time.monotonic() < deadline:
             message = station.recv_match(blocking=True, timeout=0.1)
@@ -140,13 +151,16 @@ def test_over_udpin_the_replay_waits_for_its_ground_station_and_answers_no_missi
     finally:
         station.close()
     thread.join(2)
-    assert received == vehicle_frames
-    assert outcome["result"].frames_sent == len(vehicle_frames) and outcome["result"].unanswered == (
-        "MISSION_REQUEST_LIST",
-    )
-    (asked,) = [n for n in notices if "cannot answer" in n]
-    assert "replay cannot answer MISSION_REQUEST_LIST from system 255 to system 2" in asked
-    assert "a recorded flight takes no mission uploads, downloads or commands" in asked
+    assert received == vehicle_frames  # and nothing else: no answer
+    result = outcome["result"]
+    assert result.frames_sent == len(vehicle_frames) and result.answers_sent == 0
+    assert sorted(result.unanswered) == ["COMMAND_LONG", "MISSION_COUNT", "MISSION_REQUEST_LIST"]
+    (no_mission,) = [n for n in notices if "no recorded mission" in n]
+    assert no_mission.startswith("no recorded mission for system 2: the log holds no download of it")
+    upload, command = [n for n in notices if "cannot answer" in n]
+    assert upload.startswith("replay cannot answer MISSION_COUNT from system 255 to system 3: a recorded flight ")
+    assert command.startswith("replay cannot answer COMMAND_LONG from system 255 to system 1")
+    assert "takes no mission uploads, commands or parameter requests (it answers mission downloads only)" in command
 
 
 def test_no_ground_station_in_time_is_a_clear_error(tmp_path):
@@ -238,3 +252,45 @@ def test_the_files_of_two_sessions_are_replayed_with_a_warning_about_the_silence
     )
     assert result.stopped and result.summary.longest_gap_s == pytest.approx(3599.8)
     assert any("the log falls silent for 3600 s at one point" in notice for notice in notices), notices
+
+
+def test_a_linger_that_is_negative_is_refused(tmp_path, capsys):
+    (good,), _ = _flight(tmp_path, seconds=0.1)
+    with pytest.raises(SystemExit) as caught:
+        main(["replay", str(good), "--mavlink", "udpout:127.0.0.1:9", "--linger-s", "-1"])
+    assert caught.value.code == 2
+    assert "must be between 0 and 86400 seconds" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_a_replay_with_its_summary_and_the_interrupted_exit(tmp_path):
+    files, vehicle_frames = _flight(tmp_path, seconds=5.0)
+    replay = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "replay",
+            *map(str, files),
+            "--mavlink",
+            f"udpout:127.0.0.1:{free_udp_port()}",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    try:
+        first = replay.stderr.readline()  # the replay has begun
+        assert "frames over 5.0 s" in first, first
+        time.sleep(0.3)
+        replay.send_signal(signal.SIGINT)
+        code = replay.wait(timeout=10)
+        rest = replay.stderr.read()
+    finally:
+        if replay.poll() is None:
+            replay.kill()
+            replay.wait(5)
+    assert code == 130, rest
+    (stopped,) = [line for line in rest.splitlines() if "stopped after" in line]
+    sent = int(stopped.split("stopped after ")[1].split()[0])
+    assert 0 < sent < len(vehicle_frames)
+    assert rest.strip().endswith("recovery: interrupted")
