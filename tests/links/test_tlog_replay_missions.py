@@ -147,23 +147,57 @@ def test_a_download_mid_replay_gets_the_mission_of_that_point_and_after_the_last
     assert at_the_end == second
 
 
-def test_a_replay_behind_its_schedule_still_answers_in_time(tmp_path):
-    # Every frame due at once: the replay sends without ever waiting, and must still read the requests.
+class _SlowLink:
+    """The replay's link, standing in for a socket: each frame takes 0.2 ms to send, so a log whose frames are
+    all due at once keeps the replay behind its schedule for as long as it sends; a ground station's
+    MISSION_REQUEST_LIST arrives after the 50th frame."""
+
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+        self._inbox: list[Any] = []
+        self._parser = D.MAVLink(None)
+        self._parser.robust_parsing = True
+
+    def write(self, frame: bytes) -> None:
+        time.sleep(0.0002)
+        self.sent.append(bytes(frame))
+        if len(self.sent) == 50:
+            request = pack(D.MAVLink_mission_request_list_message(VEHICLE, 1, 0), *GCS)
+            self._inbox.extend(self._parser.parse_buffer(request) or [])
+
+    def recv_msg(self) -> Any:
+        return self._inbox.pop(0) if self._inbox else None
+
+    def select(self, timeout_s: float) -> None:
+        time.sleep(timeout_s)
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_replay_behind_its_schedule_still_answers_in_time(tmp_path, monkeypatch):
+    # Every frame due at once: the replay sends without ever waiting, and must still read the requests (a replay
+    # that read them only while waiting for its next frame answered after its last one, too late for a download).
     route = mission(515_000_000)
     heartbeat = pack(D.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3), VEHICLE)
-    frames = [heartbeat, *download(route), *(position(i) for i in range(30_000))]
+    frames = [heartbeat, *download(route), *(position(i) for i in range(2_000))]
     files = write_log(tmp_path, [(START_US, frame) for frame in frames])
-    port = free_udp_port()
-    with (
-        MavlinkConnection(ConnectionSettings((f"udpin:127.0.0.1:{port}",))) as connection,
-        replaying(files, f"udpout:127.0.0.1:{port}", linger_s=0.0) as (_notices, outcome),
-    ):
-        wait_for("the vehicle", 10, lambda: VEHICLE in connection.vehicles())
-        items = MissionClient(connection, VEHICLE).download()
-        done_while_sending = "result" not in outcome
-        wait_for("the replay's end", 30, lambda: "result" in outcome)
-    assert items == route
-    assert done_while_sending, f"the replay ended first: {outcome['result']}"
+    link = _SlowLink()
+    monkeypatch.setattr("links.tlog_replay._open", lambda url: link)
+    result = replay_tlogs(files, "udpout:127.0.0.1:9")
+    assert result.frames_sent == len(frames)
+    parser = D.MAVLink(None)
+    kinds = [message.get_type() for frame in link.sent for message in (parser.parse_buffer(frame) or [])]
+    answer_at = next(
+        index
+        for index, frame in enumerate(link.sent)
+        if frame[7] == 44
+        and frame[5] == VEHICLE  # MAVLink 2: message id 44, MISSION_COUNT, from the vehicle
+        and index > len(download(route))  # not the recorded download's own MISSION_COUNT
+    )
+    # Answered within the next poll (every 20 ms: about 100 frames), long before the last of the 2000.
+    assert 50 < answer_at < 50 + 400, answer_at
+    assert kinds.count("MISSION_COUNT") == 2
 
 
 def test_a_pymavlink_station_gets_legacy_items_refusals_and_notices_for_what_is_not_recorded(tmp_path):
