@@ -24,8 +24,9 @@ from tests.gcs.sitl_service import wait_for
 pytestmark = [pytest.mark.browser, pytest.mark.sitl, pytest.mark.timeout(240)]
 
 SPEEDUP = 10.0
-# Vehicle seconds to the plan's epoch: 15 wall seconds at 10x, for planning and two uploads of 30 missions.
-LEAD_TIME_S = 150
+# Vehicle seconds to the plan's epoch: 40 wall seconds at 10x, for planning and two uploads of 30 missions on
+# a loaded machine (with 15 s, a Start that came after the epoch was refused as stale, and the states never moved).
+LEAD_TIME_S = 400
 MONITOR_STATES = {"on_track", "deviating", "off_plan", "lost", "captured", "missed"}
 
 
