@@ -29,13 +29,14 @@ MAX_TURN_PER_STEP_RAD = 0.1
 class SimConfig:
     scenario: SimScenario
     link_urls: tuple[str, ...] = (DEFAULT_LINK_URL,)
-    # One udpin port per vehicle, BASE + index (UAVs in scenario order, then the mother, then the UAVs that
+    # One udpin port per vehicle, BASE + index (UAVs in scenario order, then the mothers, then the UAVs that
     # join in flight, bound from the start); 0 = free ports.
     port_per_vehicle_base: int | None = None
     port_per_vehicle_host: str = "127.0.0.1"
     speedup: float = 1.0  # simulated seconds per wall second; 0 = as fast as possible
     step_s: float = 0.1
     duration_s: float | None = None  # simulated seconds; None = until stopped
+    # The single `mother` block's system id. A scenario with `mothers` gives each hers: leave this at its default.
     mother_system_id: int = DEFAULT_MOTHER_SYSTEM_ID
     turn_radius_fraction: float = DEFAULT_TURN_RADIUS_FRACTION
     cruise_up_m: float = 100.0  # initial altitude above the origin
@@ -66,21 +67,35 @@ class SimConfig:
             raise ConfigError(f"turn_radius_fraction must be in (0, 1], got {self.turn_radius_fraction}")
         if self.signing_key is not None and len(self.signing_key) != 32:
             raise ConfigError(f"a MAVLink signing key is 32 bytes, got {len(self.signing_key)}")
+        scenario = self.scenario
+        if scenario.mothers_listed and self.mother_system_id != DEFAULT_MOTHER_SYSTEM_ID:
+            raise ConfigError(
+                f"mother system id {self.mother_system_id} set, but the scenario lists `mothers`, each with her "
+                "own system_id: leave the setting at its default"
+            )
         if not 1 <= self.mother_system_id <= 254:
             raise ConfigError(f"mother system id must be in 1..254, got {self.mother_system_id}")
-        uav_ids = {start.uav_id for start in self.scenario.uavs}
-        if self.mother_system_id in uav_ids:
-            raise ConfigError(f"mother system id {self.mother_system_id} is also a UAV id; pick another")
-        if self.mother_system_id in {start.uav_id for start in self.scenario.joined_uavs}:
-            raise ConfigError(
-                f"mother system id {self.mother_system_id} is also the id of a UAV that joins in flight "
-                "(events uav_join); pick another"
-            )
-        scenario = self.scenario
-        for name, speed, radius in (
-            ("UAV", scenario.uav_speed_m_s, self.uav_turn_radius_m),
-            ("mother", scenario.mother_speed_m_s, self.mother_turn_radius_m),
-        ):
+        if not scenario.mothers_listed:
+            # With `mothers`, sim.scenario has checked the ids the scenario gives.
+            uav_ids = {start.uav_id for start in scenario.uavs}
+            if self.mother_system_id in uav_ids:
+                raise ConfigError(f"mother system id {self.mother_system_id} is also a UAV id; pick another")
+            if self.mother_system_id in {start.uav_id for start in scenario.joined_uavs}:
+                raise ConfigError(
+                    f"mother system id {self.mother_system_id} is also the id of a UAV that joins in flight "
+                    "(events uav_join); pick another"
+                )
+        mother_ids = self.mother_system_ids
+        for event in scenario.events:
+            if isinstance(event, MotherReroute) and event.system_id is not None and event.system_id not in mother_ids:
+                raise ConfigError(
+                    f"scenario {event.field}.system_id: no mother has system id {event.system_id} (the mothers': "
+                    f"{', '.join(map(str, mother_ids))})"
+                )
+        checks = [("UAV", scenario.uav_speed_m_s, self.uav_turn_radius_m)]
+        for mother, system_id, radius in zip(scenario.mothers, mother_ids, self.mother_turn_radii_m, strict=True):
+            checks.append((f"mother {system_id}" if scenario.mothers_listed else "mother", mother.speed_m_s, radius))
+        for name, speed, radius in checks:
             turn_per_step = speed / radius * self.step_s
             if turn_per_step > MAX_TURN_PER_STEP_RAD:
                 raise ConfigError(
@@ -93,14 +108,34 @@ class SimConfig:
         return self.turn_radius_fraction * self.scenario.uav_turn_radius_m
 
     @property
+    def mother_system_ids(self) -> tuple[int, ...]:
+        """Every mother's system id, in the scenario's order: `mothers`' own, or (mother_system_id,)."""
+        if self.scenario.mothers_listed:
+            return tuple(mother.system_id or 0 for mother in self.scenario.mothers)  # sim.scenario requires them
+        return (self.mother_system_id,)
+
+    @property
     def mother_turn_radius_m(self) -> float:
-        """Tighter than the route's tightest arc, reroutes included (or than the UAVs' R for straight routes)."""
-        segments = list(self.scenario.mother_route.segments)
-        for event in self.scenario.events:
-            if isinstance(event, MotherReroute):
-                segments.extend(event.segments)
-        # Corners (segments shorter than DEGENERATE_SEGMENT_M) are flown as fly-by turns, not at their radius.
-        arcs = [
-            segment.radius_m for segment in segments if not segment.is_line and segment.length_m >= DEGENERATE_SEGMENT_M
-        ]
-        return self.turn_radius_fraction * min(arcs, default=self.scenario.uav_turn_radius_m)
+        """The first mother's own minimum turn radius (the only mother's, with one)."""
+        return self.mother_turn_radii_m[0]
+
+    @property
+    def mother_turn_radii_m(self) -> tuple[float, ...]:
+        """Each mother's: tighter than her route's tightest arc, her reroutes included (or than the UAVs' R for
+        straight routes)."""
+        mother_ids = self.mother_system_ids
+        reroutes = [event for event in self.scenario.events if isinstance(event, MotherReroute)]
+        radii = []
+        for index, mother in enumerate(self.scenario.mothers):
+            segments = list(mother.route.segments)
+            for event in reroutes:
+                if event.system_id in (None, *mother_ids) and event.mother_index(mother_ids) == index:
+                    segments.extend(event.segments)
+            # Corners (segments shorter than DEGENERATE_SEGMENT_M) are flown as fly-by turns, not at their radius.
+            arcs = [
+                segment.radius_m
+                for segment in segments
+                if not segment.is_line and segment.length_m >= DEGENERATE_SEGMENT_M
+            ]
+            radii.append(self.turn_radius_fraction * min(arcs, default=self.scenario.uav_turn_radius_m))
+        return tuple(radii)

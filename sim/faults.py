@@ -6,7 +6,8 @@ after `at_s`; events with the same `at_s` in the order they are listed):
   restarting its current mission item from where it is (as ArduPilot does when AUTO is re-entered). If a ground
   station changed its mode meanwhile, the end of the fault leaves that mode alone.
 - MotherReroute: the rest of the mother's route is replaced, from her pose at that instant, by these segments;
-  her mission (what a ground station downloads) becomes the new route, and MISSION_CURRENT reports it.
+  her mission (what a ground station downloads) becomes the new route, and MISSION_CURRENT reports it. With
+  several mothers, `system_id` names the one rerouted (default: the first).
 - CaptureFailed: the next capture of that UAV after at_s fails (one failure per event): it is logged as a
   `capture_failed` event with the miss distance and a reason, and the UAV keeps flying its mission.
 - UavJoin: new UAVs appear where given, send telemetry on the links with their own system ids, and take
@@ -21,6 +22,7 @@ mother's system id for a reroute), so a test can compare when a fault was inject
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from planner.path import Segment
@@ -62,10 +64,16 @@ class MotherReroute:
     at_s: float
     segments: tuple[Segment, ...]
     field: str
+    system_id: int | None = None  # the mother rerouted; None: the first (the only one, with one mother)
 
     @property
     def kind(self) -> str:
         return MOTHER_REROUTE
+
+    def mother_index(self, mother_system_ids: Sequence[int]) -> int:
+        """Which of the mothers (their system ids, in order) this reroutes: the one named, else the first.
+        ValueError if it names none of them (sim.config refuses such a scenario)."""
+        return 0 if self.system_id is None else list(mother_system_ids).index(self.system_id)
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,6 +8,7 @@ as received, so a download returns bit for bit what was uploaded.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from links.mission_items import from_deg_e7
@@ -18,9 +19,13 @@ NAV_LOITER_UNLIM = 17
 NAV_LOITER_TURNS = 18
 NAV_LOITER_TIME = 19
 NAV_ARC_WAYPOINT = 36
+# A DO command despite its number (MAVLink's NAV range is 16..99): param1 the system id to follow, 0 none.
+DO_FOLLOW = 32
 DO_CHANGE_SPEED = 178
 NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_ARC_WAYPOINT})
 FLOWN_COMMANDS = NAV_COMMANDS | {DO_CHANGE_SPEED}
+# DO_FOLLOW param1 (a system id) bounds.
+_MAX_SYSTEM_ID = 255
 
 # MAV_FRAME
 FRAME_GLOBAL = 0
@@ -111,4 +116,19 @@ def validate_item(item: MissionItem) -> int:
         return MISSION_INVALID_PARAM1
     if item.command == NAV_LOITER_TIME and not (math.isfinite(item.param1) and item.param1 >= 0):
         return MISSION_INVALID_PARAM1
+    if item.command == DO_FOLLOW and not (
+        math.isfinite(item.param1) and item.param1 == int(item.param1) and 0 <= item.param1 <= _MAX_SYSTEM_ID
+    ):
+        return MISSION_INVALID_PARAM1  # not a system id: the mission would name no mother anyone can find
     return MISSION_ACCEPTED
+
+
+def planned_mother_id(mission: Sequence[MissionItem]) -> int | None:
+    """The mother a UAV's mission names: param1 of its last DO_FOLLOW item (MAVLink's "begin following a target",
+    param1 the target's system id). None when it names none: no DO_FOLLOW, or the last one's param1 is 0 (MAVLink's
+    "stop following")."""
+    for item in reversed(mission):
+        if item.command == DO_FOLLOW:
+            system_id = int(item.param1) if math.isfinite(item.param1) else 0
+            return system_id or None
+    return None

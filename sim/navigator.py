@@ -25,6 +25,8 @@ Semantics (documented, ArduPlane-like):
 - NAV_LOITER_TIME (param1 seconds) and NAV_LOITER_UNLIM orbit the same way, by time or forever.
 - DO_CHANGE_SPEED: param2 m/s (ignored if <= 0), executed when it becomes current. With
   `ground_speed_is_minimum` (ArduPlane), param1 = 1 only sets a minimum ground speed under the cruise speed.
+- DO_FOLLOW completes at once, leaving the path alone: it names the UAV's mother (param1, her system id),
+  which the recovery reads from the stored mission (sim.mission_items.planned_mother_id).
 - Other commands are skipped with a message. After the last item the vehicle holds its heading:
   it keeps flying straight, at its speed and altitude, as it did before it had a mission.
 - Altitude: z sets the target altitude (relative frames: above the origin; absolute frames: MSL);
@@ -353,6 +355,8 @@ class Navigator:
         if item.command == mi.DO_CHANGE_SPEED:
             if math.isfinite(item.param2) and item.param2 > 0:
                 self._events.append(SpeedChanged(self._speed_after_change(item, state)))
+            return None
+        if item.command == mi.DO_FOLLOW:
             return None
         if item.command not in mi.NAV_COMMANDS:
             self._events.append(NavigatorMessage(f"Skipping unsupported command {item.command}", severity=4))

@@ -7,6 +7,11 @@ cannot jump over the capture zone between two steps. After a capture the mother 
 service time. An encounter (the UAV inside the near-miss radius) that ends without a capture is a
 near miss, logged at its closest approach with the reason it failed.
 
+With several mothers each is free or busy on her own (her own service time), and each encounter is one UAV's
+with one mother. A UAV whose mission names its mother (a DO_FOLLOW item, sim.mission_items.planned_mother_id) is
+captured by her only: meeting another is no capture, and is logged as a near miss "planned for mother N". A UAV
+whose mission names none may be captured by any (as with one mother).
+
 Injected faults (sim.faults) are logged here too, as they happen. A capture that an injected capture_failed
 makes fail is logged as `capture_failed` (with its miss distance, heading error and reason); the mother stays
 free, and that UAV cannot be captured again until it has left the near-miss radius (the failed encounter is
@@ -20,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path as FilePath
 from typing import Any
@@ -50,6 +56,9 @@ class RecoveryEvent:
     heading_error_deg: float | None
     mother_busy: bool
     reason: str  # "" for a capture; otherwise why it was not one, or what the injected fault did
+    # The mother of the encounter (capture, near miss, capture failed); None for an injected fault, and for a
+    # monitor told no mother ids (one mother).
+    mother_id: int | None = None
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -61,6 +70,11 @@ class _Approach:
     distance_m: float
     heading_error_deg: float
     mother_busy: bool
+    planned_mother_id: int | None  # when it names another mother than this encounter's: no capture
+
+
+# An encounter: (UAV id, mother id).
+_Pair = tuple[int, int | None]
 
 
 def closest_approach(
@@ -81,20 +95,39 @@ def heading_error_deg(uav: KinematicState, mother: KinematicState) -> float:
 
 
 class RecoveryMonitor:
-    """Decides captures step by step and keeps the event log (in memory, optionally mirrored to a file)."""
+    """Decides captures step by step and keeps the event log (in memory, optionally mirrored to a file).
 
-    def __init__(self, rules: CaptureRules, log_path: str | FilePath | None = None):
+    `service_times_s` gives mothers (by system id) a service time of their own; the others have the rules'.
+    """
+
+    def __init__(
+        self,
+        rules: CaptureRules,
+        log_path: str | FilePath | None = None,
+        service_times_s: Mapping[int | None, float] | None = None,
+    ):
         self.rules = rules
         self.log_path = FilePath(log_path) if log_path is not None else None
-        self.mother_busy_until_s = -math.inf
+        self._service_times_s: dict[int | None, float] = dict(service_times_s or {})
+        # Per mother: until when she is busy with the UAV she captured last.
+        self._busy_until_s: dict[int | None, float] = {}
         self.events: list[RecoveryEvent] = []
-        self._encounters: dict[int, _Approach] = {}
+        self._encounters: dict[_Pair, _Approach] = {}
         # Injected capture_failed faults armed, per UAV: how many of its next captures fail.
         self._failures_armed: dict[int, int] = {}
-        # UAVs whose capture failed in the encounter under way: no capture until it is over.
-        self._failed_encounters: set[int] = set()
+        # Encounters in which the capture failed: no capture until that encounter is over.
+        self._failed_encounters: set[_Pair] = set()
         if self.log_path is not None:
             self._write(self.log_path)
+
+    @property
+    def mother_busy_until_s(self) -> float:
+        """Until when the mother is busy (with several: the latest of them); -inf before any capture."""
+        return max(self._busy_until_s.values(), default=-math.inf)
+
+    def busy_until_s(self, mother_id: int | None = None) -> float:
+        """Until when this mother is busy; -inf before her first capture."""
+        return self._busy_until_s.get(mother_id, -math.inf)
 
     def check(
         self,
@@ -105,36 +138,54 @@ class RecoveryMonitor:
         mother_after: KinematicState,
         step_start_s: float,
         dt_s: float,
+        mother_id: int | None = None,
+        planned_mother_id: int | None = None,
     ) -> bool:
-        """Record this step of one airborne UAV; True if it is captured now."""
+        """Record this step of one airborne UAV with one mother; True if she captures it now.
+
+        mother_id is hers (None: the only mother); planned_mother_id the one the UAV's mission names (None: any).
+        """
+        pair = (uav_id, mother_id)
         fraction, distance_m = closest_approach(uav_before, uav_after, mother_before, mother_after)
         rules = self.rules
         if distance_m > rules.near_miss_radius_m:
-            self._failed_encounters.discard(uav_id)
-            encounter = self._encounters.pop(uav_id, None)
+            self._failed_encounters.discard(pair)
+            encounter = self._encounters.pop(pair, None)
             if encounter is not None:
-                self._log_near_miss(uav_id, encounter)
+                self._log_near_miss(pair, encounter)
             return False
-        if uav_id in self._failed_encounters:
+        if pair in self._failed_encounters:
             return False
         time_s = step_start_s + fraction * dt_s
         heading_error = heading_error_deg(uav_after, mother_after)
-        busy = time_s < self.mother_busy_until_s
-        if distance_m <= rules.capture_radius_m and heading_error <= rules.heading_tolerance_deg and not busy:
-            self._encounters.pop(uav_id, None)
+        busy = time_s < self.busy_until_s(mother_id)
+        hers = planned_mother_id is None or planned_mother_id == mother_id
+        in_reach = distance_m <= rules.capture_radius_m and heading_error <= rules.heading_tolerance_deg
+        if in_reach and not busy and hers:
+            self._encounters.pop(pair, None)
             if self._failures_armed.get(uav_id, 0) > 0:
                 self._failures_armed[uav_id] -= 1
-                self._failed_encounters.add(uav_id)
+                self._failed_encounters.add(pair)
                 reason = "injected fault (capture_failed): the capture mechanism missed; the UAV flies on"
-                self._append(RecoveryEvent("capture_failed", uav_id, time_s, distance_m, heading_error, False, reason))
+                self._append(
+                    RecoveryEvent("capture_failed", uav_id, time_s, distance_m, heading_error, False, reason, mother_id)
+                )
                 return False
-            self.mother_busy_until_s = time_s + rules.service_time_s
-            self._append(RecoveryEvent("capture", uav_id, time_s, distance_m, heading_error, False, ""))
+            self._busy_until_s[mother_id] = time_s + self._service_time_s(mother_id)
+            # Captured: its encounters with other mothers end here, unlogged (it is no longer flying).
+            for other in [key for key in self._encounters if key[0] == uav_id]:
+                del self._encounters[other]
+            self._append(RecoveryEvent("capture", uav_id, time_s, distance_m, heading_error, False, "", mother_id))
             return True
-        best = self._encounters.get(uav_id)
+        best = self._encounters.get(pair)
         if best is None or distance_m < best.distance_m:
-            self._encounters[uav_id] = _Approach(time_s, distance_m, heading_error, busy)
+            self._encounters[pair] = _Approach(
+                time_s, distance_m, heading_error, busy, None if hers else planned_mother_id
+            )
         return False
+
+    def _service_time_s(self, mother_id: int | None) -> float:
+        return self._service_times_s.get(mother_id, self.rules.service_time_s)
 
     def arm_capture_failure(self, uav_id: int) -> None:
         """Make the next capture of this UAV fail (one more, if some are armed already)."""
@@ -144,8 +195,11 @@ class RecoveryMonitor:
         """Record an injected fault as it happens (sim.faults)."""
         self._append(RecoveryEvent(kind, uav_id, time_s, None, None, False, reason))
 
-    def _log_near_miss(self, uav_id: int, approach: _Approach) -> None:
+    def _log_near_miss(self, pair: _Pair, approach: _Approach) -> None:
+        uav_id, mother_id = pair
         reasons = []
+        if approach.planned_mother_id is not None:
+            reasons.append(f"planned for mother {approach.planned_mother_id}")
         if approach.distance_m > self.rules.capture_radius_m:
             reasons.append("outside capture radius")
         if approach.heading_error_deg > self.rules.heading_tolerance_deg:
@@ -161,6 +215,7 @@ class RecoveryMonitor:
                 approach.heading_error_deg,
                 approach.mother_busy,
                 ", ".join(reasons),
+                mother_id,
             )
         )
 

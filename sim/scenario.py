@@ -7,6 +7,11 @@ only `mother.route` and `uavs` are required; the rest defaults to the planner's 
 file are compass degrees (0 = north, clockwise); positions are metres in the local east/north plane
 around `origin` (default: links.geodesy's DEFAULT_ORIGIN, as on the ground side).
 
+Several mother aircraft: `mothers: [{system_id, speed_m_s, route, service_time_s?}, ...]` instead of `mother`
+(giving both is an error). Each needs her own MAVLink system id, unique and no UAV's; her speed defaults as
+`mother.speed_m_s` does and her service time to `recovery.service_time_s`. The single `mother` block is one
+mother, whose system id the simulator's settings decide (sim.config).
+
 `events` (optional, for the simulator: the planner's reader accepts the field and plans without it) lists
 faults to inject; see sim.faults. Events given
 apart from the document (`extra_events` of parse_scenario) are validated with the scenario's own, as one list.
@@ -42,34 +47,59 @@ from sim.faults import (
     UavStart,
 )
 
-__all__ = ["SimScenario", "UavStart", "load_scenario", "parse_event_flag", "parse_scenario"]
+__all__ = ["SimMother", "SimScenario", "UavStart", "load_scenario", "parse_event_flag", "parse_scenario"]
 
 # The fields each event kind takes; any other is refused, so a misspelt one is not silently ignored.
 _EVENT_FIELDS = {
     UAV_LOITER: frozenset({"kind", "at_s", "uav_id", "duration_s"}),
-    MOTHER_REROUTE: frozenset({"kind", "at_s", "segments"}),
+    MOTHER_REROUTE: frozenset({"kind", "at_s", "segments", "system_id"}),
     CAPTURE_FAILED: frozenset({"kind", "at_s", "uav_id"}),
     UAV_JOIN: frozenset({"kind", "at_s", "uavs"}),
     UAV_LINK_LOSS: frozenset({"kind", "at_s", "uav_id", "duration_s"}),
 }
 
 
+@dataclass(frozen=True, slots=True)
+class SimMother:
+    """One mother aircraft: the scenario's `mother`, or an entry of its `mothers`."""
+
+    speed_m_s: float
+    route: Path
+    service_time_s: float  # hers, else the scenario's recovery.service_time_s
+    system_id: int | None  # None only for a `mother` block without one (the simulator's setting decides)
+    field: str  # where she was given, "mother" or "mothers[1]", for messages
+
+
 @dataclass(frozen=True)
 class SimScenario:
     uav_speed_m_s: float
     uav_turn_radius_m: float
-    mother_speed_m_s: float
-    mother_route: Path
-    service_time_s: float
+    mothers: tuple[SimMother, ...]  # at least one, in the order given
+    service_time_s: float  # recovery.service_time_s: the default of every mother's
     uavs: tuple[UavStart, ...]
     origin: GeodeticPoint
-    mother_system_id: int | None = None  # the scenario's mother.system_id, when it gives one
     events: tuple[FaultEvent, ...] = ()  # in the order they are applied: by at_s, then as listed
+    # Given as `mothers` (each with her system id) rather than as the single `mother` block.
+    mothers_listed: bool = False
 
     @property
     def joined_uavs(self) -> tuple[UavStart, ...]:
         """The UAVs that join in flight (uav_join events), in the order they join."""
         return tuple(start for event in self.events if isinstance(event, UavJoin) for start in event.uavs)
+
+    # The first mother's, as when a scenario had only one.
+    @property
+    def mother_speed_m_s(self) -> float:
+        return self.mothers[0].speed_m_s
+
+    @property
+    def mother_route(self) -> Path:
+        return self.mothers[0].route
+
+    @property
+    def mother_system_id(self) -> int | None:
+        """The first mother's system id: the scenario's mother.system_id (None if not given), or mothers[0]'s."""
+        return self.mothers[0].system_id
 
 
 def load_scenario(path: str | FilePath) -> SimScenario:
@@ -91,9 +121,20 @@ def parse_scenario(document: dict[str, Any], extra_events: Sequence[tuple[str, A
     if not isinstance(document, dict):
         raise ScenarioError("(root)", "must be a JSON object")
     uav = _optional_object(document, "uav")
-    mother = _object(document, "mother")
     recovery = _optional_object(document, "recovery")
     defaults = RecoveryParameters()
+    service_time_s = _number(
+        recovery, "service_time_s", "recovery.service_time_s", minimum=0.0, default=defaults.service_time_s
+    )
+    mothers_listed = "mothers" in document
+    if mothers_listed and "mother" in document:
+        raise ScenarioError(
+            "mothers", "give either `mother` (one mother aircraft) or `mothers` (a list of them), not both"
+        )
+    if mothers_listed:
+        mothers = _mothers(document["mothers"], service_time_s)
+    else:
+        mothers = (_mother(_object(document, "mother"), "mother", service_time_s, system_id_required=False),)
     uav_entries = document.get("uavs")
     if not isinstance(uav_entries, list):
         raise ScenarioError("uavs", "must be a list of {id, east_m, north_m, heading_deg}")
@@ -101,19 +142,63 @@ def parse_scenario(document: dict[str, Any], extra_events: Sequence[tuple[str, A
     ids = [start.uav_id for start in uavs]
     if len(set(ids)) != len(ids):
         raise ScenarioError("uavs", f"UAV ids must be unique, got {ids}")
-    return SimScenario(
+    scenario = SimScenario(
         uav_speed_m_s=_airspeed(uav, "speed_m_s", "uav.speed_m_s", defaults.uav_speed_m_s),
         uav_turn_radius_m=_positive(uav, "turn_radius_m", "uav.turn_radius_m", defaults.uav_turn_radius_m),
-        mother_speed_m_s=_airspeed(mother, "speed_m_s", "mother.speed_m_s", defaults.mother_speed_m_s),
-        mother_route=_route(_object(mother, "route", "mother.route"), "mother.route"),
-        service_time_s=_number(
-            recovery, "service_time_s", "recovery.service_time_s", minimum=0.0, default=defaults.service_time_s
-        ),
+        mothers=mothers,
+        service_time_s=service_time_s,
         uavs=uavs,
         origin=_origin(document.get("origin")),
-        mother_system_id=_optional_system_id(mother, "system_id", "mother.system_id"),
         events=_events(document.get("events"), extra_events, uavs),
+        mothers_listed=mothers_listed,
     )
+    if mothers_listed:
+        _check_mother_ids_are_no_uavs(scenario)
+    return scenario
+
+
+def _mothers(value: Any, service_time_s: float) -> tuple[SimMother, ...]:
+    if not isinstance(value, list) or not value:
+        raise ScenarioError("mothers", "must be a non-empty list of {system_id, speed_m_s, route, service_time_s?}")
+    mothers: list[SimMother] = []
+    for index, entry in enumerate(value):
+        field = f"mothers[{index}]"
+        if not isinstance(entry, dict):
+            raise ScenarioError(field, "must be a JSON object {system_id, speed_m_s, route, service_time_s?}")
+        mother = _mother(entry, field, service_time_s, system_id_required=True)
+        earlier = next((other for other in mothers if other.system_id == mother.system_id), None)
+        if earlier is not None:
+            raise ScenarioError(
+                f"{field}.system_id",
+                f"system id {mother.system_id} is also {earlier.field}'s: each mother needs her own",
+            )
+        mothers.append(mother)
+    return tuple(mothers)
+
+
+def _mother(entry: dict[str, Any], field: str, service_time_s: float, system_id_required: bool) -> SimMother:
+    if system_id_required and entry.get("system_id") is None:
+        raise ScenarioError(f"{field}.system_id", "missing: each of several mothers needs her MAVLink system id")
+    return SimMother(
+        speed_m_s=_airspeed(entry, "speed_m_s", f"{field}.speed_m_s", RecoveryParameters().mother_speed_m_s),
+        route=_route(_object(entry, "route", f"{field}.route"), f"{field}.route"),
+        service_time_s=_number(entry, "service_time_s", f"{field}.service_time_s", minimum=0.0, default=service_time_s),
+        system_id=_optional_system_id(entry, "system_id", f"{field}.system_id"),
+        field=field,
+    )
+
+
+def _check_mother_ids_are_no_uavs(scenario: SimScenario) -> None:
+    owners = {start.uav_id: f"uavs[{index}]" for index, start in enumerate(scenario.uavs)}
+    for event in scenario.events:
+        if isinstance(event, UavJoin):
+            owners.update({start.uav_id: f"{event.field}.uavs[{i}]" for i, start in enumerate(event.uavs)})
+    for mother in scenario.mothers:
+        if mother.system_id in owners:
+            raise ScenarioError(
+                f"{mother.field}.system_id",
+                f"system id {mother.system_id} is also the id of the UAV {owners[mother.system_id]}: pick another",
+            )
 
 
 def _object(parent: dict[str, Any], key: str, field: str | None = None) -> dict[str, Any]:
@@ -300,6 +385,7 @@ def _event(entry: Any, field: str) -> FaultEvent:
             at_s,
             tuple(_segment(segment, f"{field}.segments[{index}]") for index, segment in enumerate(segments)),
             field,
+            _optional_system_id(entry, "system_id", f"{field}.system_id"),
         )
     starts = entry.get("uavs")
     if not isinstance(starts, list) or not starts:

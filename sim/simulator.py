@@ -46,10 +46,11 @@ from sim.faults import (
 from sim.geodesy import local_to_latlon
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits
-from sim.mission_items import MissionItem
+from sim.mission_items import MissionItem, planned_mother_id
 from sim.navigator import Navigator
 from sim.recovery import CaptureRules, RecoveryEvent, RecoveryMonitor
 from sim.route_mission import route_to_mission
+from sim.scenario import SimMother
 from sim.vehicle_link import SimClock, VehicleLink
 
 _IO_PERIOD_S = 0.02
@@ -97,10 +98,12 @@ class _LinkLossEnd:
 class Simulator:
     """Every aircraft of a scenario, flown in fixed steps, each a simulated autopilot speaking MAVLink over UDP.
 
-    The UAVs (system id = UAV id) start where the scenario puts them and hold course until given a mission; the
-    mother aircraft flies its route, stored as her mission. Construction binds the sockets, so their ports are
-    known at once (`addresses`); `run` flies, in the calling thread; `close` releases the sockets. One thread
-    only: for a background thread use `SimulatorProcess`; `run_simulator` builds, runs and closes in one call.
+    The UAVs (system id = UAV id) start where the scenario puts them and hold course until given a mission; each
+    mother aircraft flies her route, stored as her mission (`mother` is the first, `mothers` all of them). A mother
+    captures only the UAVs whose mission names her (a DO_FOLLOW item), or names no mother. Construction binds the
+    sockets, so their ports are known at once (`addresses`); `run` flies, in the calling thread; `close` releases
+    the sockets. One thread only: for a background thread use `SimulatorProcess`; `run_simulator` builds, runs and
+    closes in one call.
 
     Parameters
     ----------
@@ -141,26 +144,20 @@ class Simulator:
         self._now_s = time.monotonic()
         self.aircraft: dict[int, Aircraft] = {}
         self._tuning = GuidanceTuning()
-        tuning = self._tuning
         loiter_radius = config.default_loiter_radius_m or scenario.uav_turn_radius_m
         self._loiter_radius_m = loiter_radius
         for start in scenario.uavs:
             self.aircraft[start.uav_id] = self._new_uav(start)
-        route = scenario.mother_route
-        mother_limits = VehicleLimits(config.mother_turn_radius_m)
-        mother_navigator = Navigator(self.origin, mother_limits, tuning, loiter_radius)
-        mother_state = KinematicState(
-            route.start.east_m,
-            route.start.north_m,
-            route.start.heading_rad,
-            scenario.mother_speed_m_s,
-            config.cruise_up_m,
+        # Every mother on her route, in the scenario's order; `mother` is the first (the only one, with one).
+        self.mothers = tuple(
+            self._new_mother(mother, system_id, radius_m)
+            for mother, system_id, radius_m in zip(
+                scenario.mothers, config.mother_system_ids, config.mother_turn_radii_m, strict=True
+            )
         )
-        self.mother = Aircraft(config.mother_system_id, ROLE_MOTHER, mother_state, mother_limits, mother_navigator)
-        mother_navigator.replace_mission(
-            route_to_mission(route, scenario.mother_speed_m_s, config.cruise_up_m, self.origin)
-        )
-        self.aircraft[self.mother.system_id] = self.mother
+        self.mother = self.mothers[0]
+        for mother_aircraft in self.mothers:
+            self.aircraft[mother_aircraft.system_id] = mother_aircraft
         self.recovery = RecoveryMonitor(
             CaptureRules(
                 config.capture_radius_m,
@@ -169,7 +166,15 @@ class Simulator:
                 scenario.service_time_s,
             ),
             config.event_log_path,
+            {
+                aircraft.system_id: mother.service_time_s
+                for aircraft, mother in zip(self.mothers, scenario.mothers, strict=True)
+            },
         )
+        # Which mother carries each captured UAV.
+        self._carrier: dict[int, Aircraft] = {}
+        # Per UAV: the mission last read and the mother it names (read again only when the mission changes).
+        self._planned_mothers: dict[int, tuple[tuple[MissionItem, ...], int | None]] = {}
         self.links: list[UdpLink] = []
         # The system ids each link serves, UAVs that join later included (they are silent until then).
         self._link_system_ids: list[tuple[int, ...]] = []
@@ -206,6 +211,18 @@ class Simulator:
             ground_speed_is_minimum=ardupilot,
         )
         return Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
+
+    def _new_mother(self, mother: SimMother, system_id: int, turn_radius_m: float) -> Aircraft:
+        config = self.config
+        route = mother.route
+        limits = VehicleLimits(turn_radius_m)
+        navigator = Navigator(self.origin, limits, self._tuning, self._loiter_radius_m)
+        state = KinematicState(
+            route.start.east_m, route.start.north_m, route.start.heading_rad, mother.speed_m_s, config.cruise_up_m
+        )
+        aircraft = Aircraft(system_id, ROLE_MOTHER, state, limits, navigator)
+        navigator.replace_mission(route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin))
+        return aircraft
 
     def _new_vehicle_link(self, sysid: int, index: int) -> VehicleLink:
         config = self.config
@@ -311,22 +328,46 @@ class Simulator:
         dt = self.config.step_s
         t = self.time_s
         self._inject_due_faults()
-        mother = self.mother
-        mother_before = mother.state
-        mother.step(dt, t)
+        mothers_before = [mother.state for mother in self.mothers]
+        for mother in self.mothers:
+            mother.step(dt, t)
         for aircraft in self.aircraft.values():
-            if aircraft is mother:
+            if aircraft.role == ROLE_MOTHER:
                 continue
             if aircraft.captured:
-                aircraft.carry_with(mother.state)
+                aircraft.carry_with(self._carrier[aircraft.system_id].state)
                 aircraft.step(dt, t)
                 continue
             before = aircraft.state
             aircraft.step(dt, t)
-            if self.recovery.check(aircraft.system_id, before, aircraft.state, mother_before, mother.state, t, dt):
-                aircraft.capture_by(mother.state)
+            planned = self._planned_mother_id(aircraft)
+            for mother, mother_before in zip(self.mothers, mothers_before, strict=True):
+                captured = self.recovery.check(
+                    aircraft.system_id,
+                    before,
+                    aircraft.state,
+                    mother_before,
+                    mother.state,
+                    t,
+                    dt,
+                    mother_id=mother.system_id,
+                    planned_mother_id=planned,
+                )
+                if captured:
+                    aircraft.capture_by(mother.state)
+                    self._carrier[aircraft.system_id] = mother
+                    break
         self.steps += 1
         self.time_s = self.steps * dt
+
+    def _planned_mother_id(self, uav: Aircraft) -> int | None:
+        """The mother the UAV's stored mission names (its last DO_FOLLOW), None for any."""
+        mission = uav.navigator.mission
+        cached = self._planned_mothers.get(uav.system_id)
+        if cached is None or cached[0] is not mission:
+            cached = (mission, planned_mother_id(mission))
+            self._planned_mothers[uav.system_id] = cached
+        return cached[1]
 
     # -- injected faults (sim.faults) ----------------------------------------------------------------------
 
@@ -383,7 +424,7 @@ class Simulator:
         self.recovery.log_fault(UAV_LINK_LOSS_END, end.uav_id, self.time_s, reason)
 
     def _reroute_mother(self, event: MotherReroute) -> None:
-        mother = self.mother
+        mother = self.mothers[event.mother_index(self.config.mother_system_ids)]
         state = mother.state
         route = Path(Pose(state.east_m, state.north_m, state.heading_rad), event.segments)
         mission = route_to_mission(route, state.speed_m_s, self.config.cruise_up_m, self.origin)
@@ -557,7 +598,13 @@ class SimulatorProcess:
 
     @property
     def mother_system_id(self) -> int:
+        """The first mother's system id (the only mother's, with one)."""
         return self._simulator.mother.system_id
+
+    @property
+    def mother_system_ids(self) -> tuple[int, ...]:
+        """Every mother's system id, in the scenario's order."""
+        return tuple(mother.system_id for mother in self._simulator.mothers)
 
     def start(self) -> SimulatorProcess:
         """Start flying on a daemon thread; call once. Returns immediately.

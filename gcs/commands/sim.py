@@ -72,7 +72,7 @@ def register(subparsers: Subparsers) -> None:
         type=int,
         metavar="BASE",
         help="one udpin port per vehicle instead: BASE+index (UAVs in scenario order, then the "
-        "mother); 0 picks free ports",
+        "mothers); 0 picks free ports",
     )
     parser.add_argument("--host", default="127.0.0.1", help="address for --port-per-vehicle (default 127.0.0.1)")
     parser.add_argument(
@@ -87,7 +87,7 @@ def register(subparsers: Subparsers) -> None:
         "--mother-sysid",
         type=int,
         help="mother aircraft's MAVLink system id (default: the scenario's mother.system_id, else "
-        f"{DEFAULT_MOTHER_SYSTEM_ID}, the service's default)",
+        f"{DEFAULT_MOTHER_SYSTEM_ID}, the service's default); a scenario's `mothers` give their own",
     )
     parser.add_argument(
         "--turn-radius-fraction",
@@ -146,7 +146,13 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     document = read_json_file(args.scenario, "scenario")
     scenario = parse_scenario(document, extra_events(args))
     mother_system_id = args.mother_sysid
-    if mother_system_id is None:
+    if scenario.mothers_listed:
+        if mother_system_id is not None:
+            raise ScenarioError(
+                "mothers", "--mother-sysid is for a single `mother`: each of `mothers` has her system_id"
+            )
+        mother_system_id = DEFAULT_MOTHER_SYSTEM_ID  # unused: the scenario's mothers bring theirs
+    elif mother_system_id is None:
         mother_system_id = scenario.mother_system_id or DEFAULT_MOTHER_SYSTEM_ID
     return SimConfig(
         scenario=scenario,
