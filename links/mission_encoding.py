@@ -1,7 +1,8 @@
 """A planner path to MAVLink mission items and back, in profiles that suit different autopilots.
 
-Profiles (the first item is always DO_CHANGE_SPEED when a speed is given, the second the path's start
-point as a NAV_WAYPOINT, which makes the start of the path the point the vehicle first flies to):
+Profiles (the first item is always DO_CHANGE_SPEED when a speed is given, then DO_FOLLOW when a mother is
+named, then the path's start point as a NAV_WAYPOINT, which makes the start of the path the point the vehicle
+first flies to):
 
 - `arc` (default): NAV_WAYPOINT at each line end, NAV_ARC_WAYPOINT (cmd 36) for arcs: param1 the arc
   angle in degrees, positive clockwise, x/y the exit point; the arc starts at the previous position.
@@ -22,6 +23,11 @@ geometry: a line's from its two end points, an arc's from its chord and param1. 
 corners of a polyline, and the microradian mismatches degE7 rounding leaves where legs meet) become
 turns on a 1 micrometre radius (CORNER_RADIUS_M); jumps over CORNER_TOLERANCE_RAD are counted as
 corners. So a waypoints mission still decodes to a Path that samples the polyline exactly.
+
+With several mother aircraft, `mother_system_id` names the UAV's own: a MAV_CMD_DO_FOLLOW item (param1 her system
+id, the MAVLink target of "begin following") right after the speed change, so it is in force from the start of the
+mission. It carries no geometry: decoding reads it into DecodedMission.mother_system_id and the path is the same.
+Without it (the default) missions are as they always were.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from links.errors import LinksError
 from links.geodesy import LocalFrame
 from links.mission_items import (
     MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_DO_FOLLOW,
     MAV_CMD_NAV_ARC_WAYPOINT,
     MAV_CMD_NAV_LOITER_TURNS,
     MAV_CMD_NAV_WAYPOINT,
@@ -106,6 +113,8 @@ class EncodingOptions:
     # 255 m). The radius is rounded to it, the circle stays tangent at the same point, and the length
     # change (2 pi turns x the rounding) is reported instead of being discovered in flight.
     loiter_radius_step_m: float | None = None
+    # The UAV's mother aircraft (her MAVLink system id), named by a DO_FOLLOW item; None: no such item.
+    mother_system_id: int | None = None
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
@@ -129,6 +138,9 @@ class EncodingOptions:
             raise EncodingError(f"loiter_radius_step_m must be positive, got {self.loiter_radius_step_m}")
         if not math.isfinite(self.altitude_m):
             raise EncodingError(f"altitude_m must be finite, got {self.altitude_m}")
+        mother = self.mother_system_id
+        if mother is not None and (isinstance(mother, bool) or not isinstance(mother, int) or not 1 <= mother <= 255):
+            raise EncodingError(f"mother_system_id must be a MAVLink system id 1..255, got {mother!r}")
 
 
 def arc_piece_count(segment: Segment, max_arc_piece_deg: float) -> int:
@@ -192,6 +204,7 @@ def count_items(path: Path, options: EncodingOptions = EncodingOptions()) -> int
     """How many items encode_path(path, ..., options) makes, without making them: to refuse a mission too
     large for the autopilot (MAVLink counts items in 16 bits) before spending the time to build it."""
     count = int(options.leading_home_item) + int(options.speed_m_s is not None) + 1
+    count += int(options.mother_system_id is not None)
     for segment in canonical_segments(path):
         if segment.is_line:
             count += 1
@@ -228,8 +241,10 @@ class DecodedMission:
     speed_m_s: float | None
     altitude_m: float | None
     corner_count: int
-    # Commands that carry no geometry and were passed over (e.g. DO_ commands other than speed).
+    # Commands that carry no geometry and were passed over (e.g. DO_ commands other than speed and follow).
     skipped_commands: tuple[int, ...]
+    # The mother the last DO_FOLLOW names (its param1); None without one, or when it is 0 (MAVLink's "stop").
+    mother_system_id: int | None = None
 
 
 def canonical_segments(path: Path) -> tuple[Segment, ...]:
@@ -264,6 +279,8 @@ def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = Encodi
                 0.0,
             )
         )
+    if options.mother_system_id is not None:
+        encoder.items.append(MissionItem(MAV_CMD_DO_FOLLOW, MAV_FRAME_MISSION, float(options.mother_system_id)))
     pose = path.start
     encoder.add_waypoint(pose)
     for segment in canonical_segments(path):
@@ -376,6 +393,7 @@ def decode_mission(items: Sequence[MissionItem], frame: LocalFrame, skip_items: 
     home in item 0.
     """
     legs, speed_m_s, altitude_m, skipped = _legs_from_items(items[skip_items:], frame)
+    mother_system_id = _named_mother(items[skip_items:])
     if not legs:
         raise EncodingError("the mission has fewer than two positions: there is no path to decode")
     start = Pose(legs[0].start[0], legs[0].start[1], _leg_start_heading(legs[0]))
@@ -390,7 +408,19 @@ def decode_mission(items: Sequence[MissionItem], frame: LocalFrame, skip_items: 
         segment = _leg_segment(leg)
         segments.append(segment)
         heading = _leg_start_heading(leg) + segment.turn_rad
-    return DecodedMission(Path(start, tuple(segments)), speed_m_s, altitude_m, corners, tuple(skipped))
+    return DecodedMission(
+        Path(start, tuple(segments)), speed_m_s, altitude_m, corners, tuple(skipped), mother_system_id
+    )
+
+
+def _named_mother(items: Sequence[MissionItem]) -> int | None:
+    follows = [item for item in items if item.command == MAV_CMD_DO_FOLLOW]
+    if not follows:
+        return None
+    param1 = follows[-1].param1
+    if not (math.isfinite(param1) and param1 == int(param1) and 0 <= param1 <= 255):
+        raise EncodingError(f"DO_FOLLOW param1 {param1} is not a MAVLink system id (0..255)")
+    return int(param1) or None
 
 
 def _leg_start_heading(leg: _Leg) -> float:
@@ -429,6 +459,8 @@ def _legs_from_items(
             if item.param2 > 0:
                 speed_m_s = float(item.param2)
             continue
+        if item.command == MAV_CMD_DO_FOLLOW:
+            continue  # no geometry: who the mother is (decode_mission reads it)
         if not item.is_position:
             if 16 <= item.command < 100:
                 # A NAV command we cannot turn into lines and arcs (take-off, land, timed loiter...).

@@ -13,6 +13,9 @@ from dataclasses import dataclass
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_LOITER_TURNS = 18
 MAV_CMD_NAV_ARC_WAYPOINT = 36
+# "Begin following a target", param1 its system id (0: stop following). A DO command despite its number, which
+# is in MAVLink's NAV range (16..99): a mission names a UAV's mother aircraft with it.
+MAV_CMD_DO_FOLLOW = 32
 MAV_CMD_DO_CHANGE_SPEED = 178
 
 MAV_FRAME_GLOBAL = 0
