@@ -55,7 +55,9 @@ from sim.vehicle_link import SimClock, VehicleLink
 
 _IO_PERIOD_S = 0.02
 # In a route's mission (sim.route_mission), item 0 sets the speed, item 1 is the start, item 2 ends the first leg.
-_REROUTE_FIRST_LEG_SEQ = 2
+# A mother flies hers from that leg: the start waypoint is where she is, and flying to it (a millimetre away after
+# rounding to degE7, possibly behind her) could turn her about.
+_ROUTE_FIRST_LEG_SEQ = 2
 _SNAPSHOT_PERIOD_S = 0.05
 
 
@@ -221,7 +223,10 @@ class Simulator:
             route.start.east_m, route.start.north_m, route.start.heading_rad, mother.speed_m_s, config.cruise_up_m
         )
         aircraft = Aircraft(system_id, ROLE_MOTHER, state, limits, navigator)
-        navigator.replace_mission(route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin))
+        mission = route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin)
+        navigator.replace_mission(mission)
+        if len(mission) > _ROUTE_FIRST_LEG_SEQ:
+            navigator.set_current(_ROUTE_FIRST_LEG_SEQ)  # she is at its start, at its speed
         return aircraft
 
     def _new_vehicle_link(self, sysid: int, index: int) -> VehicleLink:
@@ -429,11 +434,10 @@ class Simulator:
         route = Path(Pose(state.east_m, state.north_m, state.heading_rad), event.segments)
         mission = route_to_mission(route, state.speed_m_s, self.config.cruise_up_m, self.origin)
         # Installed as an accepted upload would be (MISSION_CURRENT reports the new total, a download returns the
-        # new route), then started at its first leg, as a ground station would: the start waypoint is where she
-        # is, and flying to it (a centimetre away, after rounding to degE7) could turn her about.
+        # new route), then started at its first leg, as a ground station would (see _ROUTE_FIRST_LEG_SEQ).
         mother.navigator.replace_mission(mission)
-        if len(mission) > _REROUTE_FIRST_LEG_SEQ:
-            mother.navigator.set_current(_REROUTE_FIRST_LEG_SEQ)
+        if len(mission) > _ROUTE_FIRST_LEG_SEQ:
+            mother.navigator.set_current(_ROUTE_FIRST_LEG_SEQ)
         reason = (
             f"injected fault ({event.field}): route replaced from ({state.east_m:.0f}, {state.north_m:.0f}) m by "
             f"{len(event.segments)} segments, {route.length_m:.0f} m; mission now {len(mission)} items"
