@@ -44,6 +44,21 @@ def scenario_document(
     }
 
 
+def east_line(east_m: float, north_m: float, length_m: float = 20_000.0) -> dict:
+    return {
+        "start": {"east_m": east_m, "north_m": north_m, "heading_deg": 90.0},
+        "segments": [{"kind": "line", "length_m": length_m}],
+    }
+
+
+def mothers_document(uavs, mothers, default_speed=True) -> dict:
+    """scenario_document's UAVs and parameters, with `mothers` (at 30 m/s unless they say) instead of its `mother`."""
+    document = scenario_document(uavs=uavs)
+    del document["mother"]
+    document["mothers"] = [{"speed_m_s": 30.0, **mother} if default_speed else mother for mother in mothers]
+    return document
+
+
 def local_position(lat_deg: float, lon_deg: float) -> LocalPoint:
     """Where a reported or stored lat/lon is in the local plane around ORIGIN (the simulator's own projection)."""
     east_m, north_m, _up_m = LocalFrame(ORIGIN).to_local(lat_deg, lon_deg)

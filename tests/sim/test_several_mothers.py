@@ -22,24 +22,9 @@ from sim.navigator import NavigatorMessage
 from sim.route_mission import route_to_mission
 from sim.scenario import parse_scenario
 from sim.simulator import Simulator
-from tests.sim.helpers import ORIGIN, nav_item, scenario_document
+from tests.sim.helpers import ORIGIN, east_line, mothers_document, nav_item, scenario_document
 
 DT_S = 0.1
-
-
-def east_line(east_m: float, north_m: float, length_m: float = 20_000.0) -> dict:
-    return {
-        "start": {"east_m": east_m, "north_m": north_m, "heading_deg": 90.0},
-        "segments": [{"kind": "line", "length_m": length_m}],
-    }
-
-
-def mothers_document(uavs, mothers, default_speed=True) -> dict:
-    """scenario_document's UAVs and parameters, with `mothers` (at 30 m/s unless they say) instead of its `mother`."""
-    document = scenario_document(uavs=uavs)
-    del document["mother"]
-    document["mothers"] = [{"speed_m_s": 30.0, **mother} if default_speed else mother for mother in mothers]
-    return document
 
 
 def follow_item(seq: int, system_id: float) -> mi.MissionItem:
