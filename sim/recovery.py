@@ -56,8 +56,8 @@ class RecoveryEvent:
     heading_error_deg: float | None
     mother_busy: bool
     reason: str  # "" for a capture; otherwise why it was not one, or what the injected fault did
-    # The mother of the encounter (capture, near miss, capture failed); None for an injected fault, and for a
-    # monitor told no mother ids (one mother).
+    # The mother's system id in an encounter (capture, near miss, capture failed); None for an injected fault, and
+    # when `check` was given none.
     mother_id: int | None = None
 
     def to_json(self) -> dict[str, Any]:

@@ -10,7 +10,7 @@ import pytest
 from links.connection import ConnectionSettings, MavlinkConnection
 from links.geodesy import LocalFrame
 from links.mission_encoding import EncodingOptions, decode_mission, encode_path
-from links.mission_items import MAV_CMD_DO_FOLLOW
+from links.mission_items import MAV_CMD_DO_FOLLOW, float32
 from links.mission_items import MissionItem as LinksItem
 from links.mission_protocol import MissionClient
 from links.mother_route import download_mother_route
@@ -86,6 +86,8 @@ def test_a_mission_naming_its_mother_goes_through_mavsdk_mission_raw_unchanged(s
 
 
 def _sim_item(seq: int, item: LinksItem) -> mi.MissionItem:
+    """The item as MISSION_ITEM_INT carries it (float32 params), so what comes back can be compared exactly."""
+    params = (float32(value) for value in item.params())
     return mi.MissionItem(
-        seq, item.frame, item.command, int(seq == 0), item.autocontinue, *item.params(), item.x, item.y, item.z
+        seq, item.frame, item.command, int(seq == 0), item.autocontinue, *params, item.x, item.y, float32(item.z)
     )
