@@ -120,3 +120,22 @@ def check_work(estimate: WorkEstimate, limits: PlannerLimits) -> None:
             "UAVs or a shorter route",
             "max_memory_bytes",
         )
+
+
+def combine_work(per_mother: list[WorkEstimate]) -> WorkEstimate:
+    """The work of one swarm planned with several mothers, from each mother's own estimate.
+
+    Windows are computed per (UAV, mother), so samples and window cells add up; the UAVs fly (and the separation
+    check follows them) until the last mother's route ends, so UAV-seconds are those of the longest route. The
+    memory model is estimate_work's, with the fixed parts counted once.
+    """
+    if not per_mother:
+        raise ValueError("combine_work needs at least one mother's estimate")
+    uav_count = per_mother[0].uav_count
+    samples = sum(e.route_samples for e in per_mother)
+    duration_s = max(e.route_duration_s for e in per_mother)
+    uav_seconds = uav_count * duration_s
+    memory = BASE_BYTES + WINDOW_CHUNK_BYTES + BYTES_PER_SAMPLE * samples + BYTES_PER_UAV_SECOND * uav_seconds
+    return WorkEstimate(
+        uav_count, samples, sum(e.window_cells for e in per_mother), duration_s, uav_seconds, int(memory)
+    )
