@@ -1,32 +1,30 @@
-"""The proven optimum for several mothers and a small swarm: per mother, the best for every split of every
-subset of UAVs; then the best combination over the partitions of the swarm among the mothers.
+"""The proven optimum for several mothers and a small swarm: per mother, the best finish of every subset of UAVs
+for every closure requirement; then the best over every split of the swarm among the mothers and the unrecovered.
 
 Per mother m (her table, her tau):
 
 1. Achievable last recoveries. For a set S recovered in some order, the sample of the last recovery is not one
-   number but a set Ach(S): Eq. 7 is forced, so a later finish can be what lets an outsider's window close in
-   time (the single-mother proof that the earliest finish is enough does not carry over: with several mothers
-   the time t_N is shared, and recovering an extra UAV late can cost more than it brings). Every recovery
-   sample is the first sample tau after the last one, or the first sample of one of the UAV's runs, or the
-   first usable sample: so Ach(S) lies in a candidate set C of the (start and run starts) advanced by up to
-   N-1 service times, a few hundred samples whatever the route's length. Ach is a boolean table over
-   (subset, C), built one popcount layer at a time:
+   number but a set Ach(S). Eq. 7 is forced, so a later finish can be what lets a left-out UAV's window close in
+   time: the single-mother proof that the earliest finish is enough (planner.exact) does not carry over, since
+   t_N is shared and recovering one more UAV late can cost more than it brings. Every recovery sample is the
+   first sample tau after the last one, or the first sample of one of the UAV's runs, or the first usable
+   sample; so Ach(S) lies in a candidate set C (the start and the run starts, advanced by up to N-1 service
+   times): a few hundred samples whatever the route's length. Ach is a boolean table over (subset, C), built
+   one popcount layer at a time:
        Ach(S) = union over i in S of { next_i(first_after[j]) : j in Ach(S - {i}) }.
    Each UAV's map j -> next_i(first_after[j]) never decreases, so each step is a grouped OR (reduceat).
-2. Splits. For A, the UAVs offered to her, and S within A, the ones she recovers: the others (A - S) must
-   all be skipped, i.e. each has its last feasible sample before her last threshold first_after[j] (put them
-   at the end of her order: anywhere earlier is harder). So the best finish for (A, S) is the smallest
-   j in Ach(S) with first_after[j] > max_{u in A-S} L_u, and P_m(A, f) is the earliest completion over the
-   S of size f. All 3^N pairs (A, S) are enumerated at once.
+2. Closure levels. The UAVs nobody recovers (U) must have closed their windows on every route by each
+   mother's last threshold (planner.fleet_schedule): first_after[j] > lam_m(U) = max_{u in U} L^m_u. lam_m
+   takes at most N+1 values; for each, the best finish of S is the smallest j in Ach(S) that meets it, read
+   from a suffix minimum over C: a (2^N, N+1) table of completions per mother.
 
-Combination. J depends on F, sum tau_m f_m and t_N = max_m T_m only, so per partition it is the min-max of
-the completions for each vector of counts (counts are kept per distinct service time, which fixes the
-weighted service). Mothers are added one at a time over the pairs (union, part) (3^N again), the last one
-only over the partitions of the whole swarm.
+Combination. Each UAV is recovered by one of the M mothers or by nobody: all (M+1)^N labellings are enumerated,
+vectorised a block of UAVs at a time; each gives the counts, t_N = max over the mothers of their completion at
+the labelling's closure level, and J. The best is rebuilt as one order per mother (the unrecovered offered
+last to the first mother, who skips them) and checked with the scalar evaluator before it is returned.
 
-Work: about M * 3^N * (N+1)^2 steps and (2^N x |C|) booleans per mother. Limits (EXACT_MAX_UAVS) keep it
-under a few seconds; beyond them FleetExactLimitError. The answer is rebuilt as one order per mother and
-checked with the scalar evaluator (planner.fleet_schedule) before it is returned.
+Work: (M+1)^N labellings, and N * 2^N * |C| booleans per mother. EXACT_MAX_LABELLINGS keeps that under a few
+seconds (exact_max_uavs(M): 15 UAVs for 2 mothers, 12 for 3, 10 for 4, 7 for 8); beyond, FleetExactLimitError.
 """
 
 from __future__ import annotations
@@ -37,22 +35,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.errors import FleetExactLimitError, PlannerError
-from planner.fleet_schedule import FleetOutcome, FleetRules, fleet_objective_value
+from planner.fleet_schedule import FleetOutcome, FleetRules, fleet_objective_value, weighted_service_s
 from planner.result import SolverStatus
 from planner.schedule import ScheduleRules
 
-# The most UAVs the exact solver takes for each number of mothers (about M * 3^N * (N+1)^2 steps: a few seconds
-# at these sizes on the 2-core reference machine). Six or more: EXACT_MAX_UAVS_MANY (the counts are kept per distinct service time, so many mothers with
-# different ones multiply the states).
-EXACT_MAX_UAVS = {2: 13, 3: 12, 4: 10, 5: 8}
-EXACT_MAX_UAVS_MANY = 6
+# (M+1)^N labellings are enumerated: at most this many (about 2 s on the 2-core reference machine).
+EXACT_MAX_LABELLINGS = 1 << 24
+# Beyond this the per-mother tables (2^N x |C| booleans) dominate.
+EXACT_MAX_UAVS_ANY = 15
 DEFAULT_ALTERNATIVES = 10
+# Labellings evaluated per vectorised block.
+_BLOCK_LABELLINGS = 1 << 18
 _NONE = np.iinfo(np.int32).max  # "no achievable sample" in index tables
 
 
 def exact_max_uavs(mother_count: int) -> int:
-    """The exact solver's limit on N for this many mothers."""
-    return EXACT_MAX_UAVS.get(mother_count, EXACT_MAX_UAVS_MANY)
+    """The exact solver's limit on N for this many mothers: (M+1)^N <= EXACT_MAX_LABELLINGS, N <= 15."""
+    n = 0
+    while n < EXACT_MAX_UAVS_ANY and (mother_count + 1) ** (n + 1) <= EXACT_MAX_LABELLINGS:
+        n += 1
+    return n
 
 
 class FleetExactError(PlannerError):
@@ -67,17 +69,6 @@ class FleetExactResult:
     outcome: FleetOutcome  # the best, as evaluated by FleetRules.evaluate
     alternatives: tuple[FleetOutcome, ...]  # distinct achievable schedules, best first (incl. the best)
     runtime_s: float
-
-
-def _subset_pairs(uav_count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Every (outer, inner) with inner a subset of outer: 3^N pairs, each UAV out, in outer only, or in both."""
-    outer = np.zeros(1, dtype=np.int64)
-    inner = np.zeros(1, dtype=np.int64)
-    for uav in range(uav_count):
-        bit = np.int64(1 << uav)
-        outer = np.concatenate((outer, outer | bit, outer | bit))
-        inner = np.concatenate((inner, inner, inner | bit))
-    return outer, inner
 
 
 def _max_over_subsets(values: np.ndarray) -> np.ndarray:
@@ -98,12 +89,12 @@ class _MotherTables:
     first_step: np.ndarray  # (N,) C index of each UAV's first recovery from the start, _NONE if none
     step: np.ndarray  # (N, |C|) C index after recovering UAV i from last recovery C[c], _NONE if none
     achievable: np.ndarray  # (2^N, |C|) bool
-    best_completion: np.ndarray  # (2^N, N+1) P(A, f), inf where no split of A recovers exactly f
-    best_inner: np.ndarray  # (2^N, N+1) the S achieving it
-    best_sample: np.ndarray  # (2^N, N+1) its last recovery sample (-1 for S empty)
+    level_of: np.ndarray  # (2^N,) the closure level of an unrecovered set U: index of max_{u in U} L_u
+    completion: np.ndarray  # (2^N, levels) the earliest completion of S meeting each level, inf if none
+    last_sample: np.ndarray  # (2^N, levels) its last recovery sample, -1 for S empty or none
 
     @staticmethod
-    def build(rules: ScheduleRules, outer: np.ndarray, inner: np.ndarray) -> _MotherTables:
+    def build(rules: ScheduleRules) -> _MotherTables:
         table, transitions = rules.table, rules.transitions
         n, k_count = table.uav_count, table.sample_count
         first_after, start = transitions.first_after, transitions.start_index
@@ -154,41 +145,24 @@ class _MotherTables:
         # First achievable candidate at or after each candidate, per subset (a suffix minimum of indices).
         index = np.where(achievable, np.arange(candidates.size, dtype=np.int32)[None, :], _NONE).astype(np.int32)
         suffix_first = np.minimum.accumulate(index[:, ::-1], axis=1)[:, ::-1] if candidates.size else index
-        # Closure levels: an outsider set's latest last-feasible sample lam needs a last recovery j with
-        # first_after[j] > lam, i.e. j >= searchsorted(first_after, lam, 'right').
+        # Closure levels: an unrecovered set whose latest last-feasible sample is lam needs a last recovery j
+        # with first_after[j] > lam, i.e. j >= searchsorted(first_after, lam, 'right').
         last = table.last_feasible_index.astype(np.int64)
-        outsider_last = _max_over_subsets(last)
-        pair_outsider_last = outsider_last[outer ^ inner]
-        needed_sample = np.searchsorted(first_after, pair_outsider_last, side="right")
-        needed_candidate = np.searchsorted(candidates, needed_sample, side="left")
-        in_range = needed_candidate < candidates.size
-        pair_first = np.full(outer.size, _NONE, dtype=np.int64)
-        pair_first[in_range] = suffix_first[inner[in_range], needed_candidate[in_range]]
-        nonempty = inner != 0
-        completion_by_candidate = np.append(transitions.completion_time_s[candidates], np.inf)
-        reachable = pair_first != _NONE
-        pair_completion = np.full(outer.size, np.inf)
-        pair_completion[nonempty & reachable] = completion_by_candidate[pair_first[nonempty & reachable]]
-        # Nobody recovered: every UAV offered must have closed its windows before the start.
-        empty_ok = ~nonempty & (pair_outsider_last < start)
-        pair_completion[empty_ok] = 0.0
-        pair_sample = np.full(outer.size, -1, dtype=np.int64)
-        pair_sample[nonempty & reachable] = candidates[pair_first[nonempty & reachable]]
-        counts = popcount[inner]
-
-        best_completion = np.full((mask_count, n + 1), np.inf)
-        best_inner = np.full((mask_count, n + 1), -1, dtype=np.int64)
-        best_sample = np.full((mask_count, n + 1), -1, dtype=np.int64)
-        # Smallest completion per (outer, count); among equals the smallest inner mask (deterministic).
-        order = np.lexsort((inner, pair_completion, counts, outer))
-        cell = outer[order] * (n + 1) + counts[order]
-        first = np.concatenate(([True], cell[1:] != cell[:-1]))
-        chosen = order[first]
-        flat = outer[chosen] * (n + 1) + counts[chosen]
-        best_completion.ravel()[flat] = pair_completion[chosen]
-        best_inner.ravel()[flat] = np.where(np.isfinite(pair_completion[chosen]), inner[chosen], -1)
-        best_sample.ravel()[flat] = pair_sample[chosen]
-        return _MotherTables(rules, candidates, first_step, step, achievable, best_completion, best_inner, best_sample)
+        levels = np.unique(np.concatenate(([-1], last)))
+        level_of = np.searchsorted(levels, _max_over_subsets(last))
+        needed = np.searchsorted(candidates, np.searchsorted(first_after, levels, side="right"), side="left")
+        first_met = np.full((mask_count, levels.size), _NONE, dtype=np.int64)
+        in_range = needed < candidates.size
+        first_met[:, in_range] = suffix_first[:, needed[in_range]]
+        met = first_met != _NONE
+        completion = np.full((mask_count, levels.size), np.inf)
+        completion[met] = transitions.completion_time_s[candidates[first_met[met]]]
+        last_sample = np.full((mask_count, levels.size), -1, dtype=np.int64)
+        last_sample[met] = candidates[first_met[met]]
+        # Nobody recovered: the unrecovered must have closed their windows before her start.
+        completion[0] = np.where(levels < start, 0.0, np.inf)
+        last_sample[0] = -1
+        return _MotherTables(rules, candidates, first_step, step, achievable, level_of, completion, last_sample)
 
     def order_of(self, inner: int, last_sample: int) -> tuple[int, ...]:
         """An order of the UAVs in `inner` whose walk recovers them all and ends at last_sample."""
@@ -214,18 +188,15 @@ class _MotherTables:
         return tuple(reversed(order))
 
 
-def _group_of(service_times_s: tuple[float, ...]) -> tuple[list[int], list[float]]:
-    """Each mother's group among the distinct service times (first appearance order), and those times."""
-    distinct: list[float] = []
-    group = []
-    for tau in service_times_s:
-        if tau not in distinct:
-            distinct.append(tau)
-        group.append(distinct.index(tau))
-    return group, distinct
-
-
-Key = tuple[int, ...]  # recovered counts per service-time group
+def _labelling_block(uav_count: int, mother_count: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Every labelling of uav_count UAVs (label m < M: recovered by mother m; M: by nobody), as (unrecovered mask,
+    [recovered mask per mother]), in lexicographic order of the labels."""
+    if uav_count == 0:
+        return np.zeros(1, dtype=np.int64), [np.zeros(1, dtype=np.int64) for _ in range(mother_count)]
+    labels = np.indices((mother_count + 1,) * uav_count).reshape(uav_count, -1)  # (UAVs, labellings)
+    bits = (np.int64(1) << np.arange(uav_count, dtype=np.int64))[:, None]
+    nobody = np.sum((labels == mother_count) * bits, axis=0, dtype=np.int64)
+    return nobody, [np.sum((labels == m) * bits, axis=0, dtype=np.int64) for m in range(mother_count)]
 
 
 def solve_fleet_exact(rules: FleetRules, alternatives: int = DEFAULT_ALTERNATIVES) -> FleetExactResult:
@@ -236,8 +207,7 @@ def solve_fleet_exact(rules: FleetRules, alternatives: int = DEFAULT_ALTERNATIVE
     rules : FleetRules
         One feasibility table and service time per mother (M >= 2), alpha and beta.
     alternatives : int
-        How many distinct schedules to return, best first (the separation check tries them in turn): the best
-        for each vector of recovered counts.
+        How many distinct schedules to return, best first (the separation check tries them in turn).
 
     Returns
     -------
@@ -266,141 +236,67 @@ def solve_fleet_exact(rules: FleetRules, alternatives: int = DEFAULT_ALTERNATIVE
     limit = exact_max_uavs(m_count)
     if n > limit:
         raise FleetExactLimitError(n, m_count, limit)
-    outer, inner = _subset_pairs(n)
-    mothers = [_MotherTables.build(mother_rules, outer, inner) for mother_rules in rules.mothers]
-    group, distinct = _group_of(rules.service_times_s)
-    full = (1 << n) - 1
-
-    # states[m][key] = (2^N,) min over ways of the first m+1 mothers recovering key from exactly U of max T.
-    states: list[dict[Key, np.ndarray]] = []
-    first: dict[Key, np.ndarray] = {}
-    for f in range(n + 1):
-        column = mothers[0].best_completion[:, f]
-        if np.isfinite(column).any():
-            first[_bump((0,) * len(distinct), group[0], f)] = column.copy()
-    states.append(first)
-    by_outer = np.argsort(outer, kind="stable")
-    sorted_outer, sorted_inner = outer[by_outer], inner[by_outer]
-    group_starts = np.flatnonzero(np.concatenate(([True], sorted_outer[1:] != sorted_outer[:-1])))
-    for mother in range(1, m_count - 1):
-        tables, combined = mothers[mother], {}
-        for key, previous in states[-1].items():
-            for f in range(n + 1):
-                own = tables.best_completion[sorted_inner, f]
-                if not np.isfinite(own).any():
-                    continue
-                value = np.maximum(previous[sorted_outer ^ sorted_inner], own)
-                best = np.minimum.reduceat(value, group_starts)
-                new_key = _bump(key, group[mother], f)
-                combined[new_key] = np.minimum(combined[new_key], best) if new_key in combined else best
-        states.append(combined)
-
-    # The last mother takes the rest of the swarm: only partitions of all N UAVs.
-    last_tables = mothers[-1]
-    everyone = np.arange(1 << n, dtype=np.int64)
-    finals: list[tuple[float, Key, int, int, float]] = []  # (J, key, f, part, T)
-    for key, previous in states[-1].items():
-        rest_completion = previous[full ^ everyone]
-        for f in range(n + 1):
-            value = np.maximum(rest_completion, last_tables.best_completion[:, f])
-            if not np.isfinite(value).any():
-                continue
-            part = int(np.argmin(value))  # smallest t_N for this count vector; first part among equals
-            new_key = _bump(key, group[-1], f)
-            completion = float(value[part])
-            finals.append((_objective(rules, new_key, distinct, completion), new_key, f, part, completion))
-    if not finals:
-        raise FleetExactError("internal: no partition of the swarm is achievable (every UAV offered somewhere is)")
-    # Best J first; one per count vector.
-    finals.sort(key=lambda item: -item[0])
-    seen: set[Key] = set()
-    outcomes: list[FleetOutcome] = []
-    for objective, key, f, part, completion in finals:
-        if key in seen or len(outcomes) >= max(alternatives, 1):
-            continue
-        seen.add(key)
-        parts = _backtrack(states, mothers, group, key, f, part, completion, n)
-        sequences = []
-        for tables, (offered, count) in zip(mothers, parts, strict=True):
-            recovered = int(tables.best_inner[offered, count])
-            sample = int(tables.best_sample[offered, count])
-            order = tables.order_of(recovered, sample) if recovered else ()
-            outsiders = tuple(u for u in range(n) if offered >> u & 1 and not recovered >> u & 1)
-            sequences.append(order + outsiders)
+    mothers = [_MotherTables.build(mother_rules) for mother_rules in rules.mothers]
+    taus = rules.service_times_s
+    # The last `low` UAVs are labelled in one vectorised block; the first `high` ones in a loop around it.
+    low = n
+    while low > 0 and (m_count + 1) ** low > _BLOCK_LABELLINGS:
+        low -= 1
+    high = n - low
+    low_nobody, low_parts = _labelling_block(low, m_count)
+    low_nobody, low_parts = low_nobody << high, [part << high for part in low_parts]
+    high_nobody, high_parts = _labelling_block(high, m_count)
+    keep = max(alternatives, 1)
+    best_values = np.empty(0)
+    best_index = np.empty(0, dtype=np.int64)
+    for high_index in range(high_nobody.size):
+        nobody = low_nobody | high_nobody[high_index]
+        parts = [low_parts[m] | high_parts[m][high_index] for m in range(m_count)]
+        completion = np.zeros(nobody.size)
+        counts = []
+        for tables, part in zip(mothers, parts, strict=True):
+            np.maximum(completion, tables.completion[part, tables.level_of[nobody]], out=completion)
+            counts.append(np.bitwise_count(part).astype(np.int64))
+        count_array = np.stack(counts, axis=-1)
+        values = fleet_objective_value(
+            count_array.sum(axis=-1),
+            weighted_service_s(count_array, taus),
+            completion,
+            n,
+            m_count,
+            rules.alpha,
+            rules.beta,
+        )
+        values = np.where(np.isfinite(completion), values, -np.inf)
+        # Keep the best few, first labelling first among equal J (a stable sort on -J of the merged candidates).
+        top = np.argsort(-values, kind="stable")[:keep]
+        best_values = np.concatenate((best_values, values[top]))
+        best_index = np.concatenate((best_index, high_index * low_nobody.size + top))
+        order = np.lexsort((best_index, -best_values))[:keep]
+        best_values, best_index = best_values[order], best_index[order]
+    if not np.isfinite(best_values[0]):
+        raise FleetExactError("internal: no labelling of the swarm is achievable (all unrecovered always is)")
+    outcomes = []
+    for value, index in zip(best_values.tolist(), best_index.tolist(), strict=True):
+        if not np.isfinite(value):
+            break
+        high_index, low_index = divmod(int(index), low_nobody.size)
+        nobody = int(low_nobody[low_index] | high_nobody[high_index])
+        sequences: list[tuple[int, ...]] = []
+        for m, tables in enumerate(mothers):
+            part = int(low_parts[m][low_index] | high_parts[m][high_index])
+            level = int(tables.level_of[nobody])
+            sample = int(tables.last_sample[part, level])
+            sequences.append(tables.order_of(part, sample) if part else ())
+        sequences[0] = sequences[0] + tuple(u for u in range(n) if nobody >> u & 1)
         outcome = rules.evaluate(sequences)
-        if outcome.recovered_count != sum(key) or outcome.completion_time_s > completion:
+        if not outcome.admissible or outcome.objective < value - 1e-12:
             raise FleetExactError(
-                f"internal: the exact schedule {sequences} evaluates to {outcome.recovered_count} recovered by "
-                f"{outcome.completion_time_s} s, the solver predicted {sum(key)} by {completion} s"
+                f"internal: the exact schedule {sequences} evaluates to J = {outcome.objective} (left open: "
+                f"{outcome.left_open}), the solver predicted {value}"
             )
         outcomes.append(outcome)
     outcomes.sort(key=lambda o: -o.objective)
     best = outcomes[0]
     status = SolverStatus.INFEASIBLE if best.recovered_count == 0 else SolverStatus.OPTIMAL
-    return FleetExactResult(
-        status, best.objective, best.objective, best, tuple(outcomes), time.perf_counter() - started
-    )
-
-
-def _bump(key: Key, group: int, count: int) -> Key:
-    return tuple(c + count if g == group else c for g, c in enumerate(key))
-
-
-def _objective(rules: FleetRules, key: Key, distinct: list[float], completion_s: float) -> float:
-    total = sum(key)
-    weighted = 0.0
-    for count, tau in zip(key, distinct, strict=True):
-        weighted = weighted + count * tau
-    return float(
-        fleet_objective_value(total, weighted, completion_s, rules.uav_count, rules.mother_count, rules.alpha, rules.beta)
-    )
-
-
-def _backtrack(
-    states: list[dict[Key, np.ndarray]],
-    mothers: list[_MotherTables],
-    group: list[int],
-    key: Key,
-    last_count: int,
-    last_part: int,
-    completion_s: float,
-    uav_count: int,
-) -> list[tuple[int, int]]:
-    """(offered set, recovered count) per mother for the final choice, by walking the states back: at each mother,
-    some part and count that keep every completion within completion_s."""
-    full = (1 << uav_count) - 1
-    parts = [(last_part, last_count)]
-    union = full ^ last_part
-    key = _bump(key, group[-1], -last_count)
-    for mother in range(len(mothers) - 2, 0, -1):
-        tables = mothers[mother]
-        found = None
-        for part in _submasks(union):
-            for f in range(uav_count + 1):
-                previous_key = _bump(key, group[mother], -f)
-                previous = states[mother - 1].get(previous_key)
-                if previous is None or min(previous_key) < 0:
-                    continue
-                if max(previous[union ^ part], tables.best_completion[part, f]) <= completion_s:
-                    found = (part, f, previous_key)
-                    break
-            if found:
-                break
-        if found is None:
-            raise FleetExactError("internal: the exact solver's states cannot be walked back")
-        part, f, key = found
-        parts.append((part, f))
-        union ^= part
-    parts.append((union, key[group[0]]))  # what is left of the counts is the first mother's
-    parts.reverse()
-    return parts
-
-
-def _submasks(mask: int) -> list[int]:
-    subs, sub = [], mask
-    while True:
-        subs.append(sub)
-        if sub == 0:
-            break
-        sub = (sub - 1) & mask
-    return subs
+    return FleetExactResult(status, best.objective, best.objective, best, tuple(outcomes), time.perf_counter() - started)

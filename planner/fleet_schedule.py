@@ -2,8 +2,14 @@
 
 Every UAV is offered to exactly one mother, in that mother's order. Each mother applies the paper's Eq. 7 to
 her own sequence on her own windows, with her own service time tau_m: a UAV feasible at its turn IS recovered,
-at its earliest feasible sample at least tau_m after her last recovery; one that is not is skipped. (A UAV
-left unrecovered is therefore offered to a mother whose windows for it have closed by her last recovery.)
+at its earliest feasible sample at least tau_m after her last recovery; one that is not is skipped.
+
+The forced rule holds across the mothers too: a schedule may leave a UAV unrecovered only if no mother could
+still recover it after her last recovery (its windows on every route have closed by then). With one mother this
+is Eq. 7 itself (a skipped UAV's windows have closed by her last recovery). Without it, a UAV could be "parked"
+on a mother that cannot reach it, and a schedule could drop any UAV another mother could have taken, which is
+what the paper's forced rule prevents. A schedule that leaves such a UAV is not admissible:
+FleetOutcome.left_open names those UAVs, and its J is -inf, so that no search ever prefers it.
 
 The objective generalises Eq. 10. With f_m recovered by mother m, F = sum f_m, t_N the latest completion over
 all mothers (a mother's completion is her last recovery plus tau_m, 0 if she recovers nobody) and M mothers:
@@ -107,7 +113,12 @@ class FleetOutcome:
     mothers: tuple[MotherSchedule, ...]
     recovered_count: int  # F
     completion_time_s: float  # t_N: the latest completion over all mothers (0 when F = 0)
-    objective: float  # J (module doc)
+    objective: float  # J (module doc); -inf when not admissible
+    left_open: tuple[int, ...] = ()  # unrecovered UAVs some mother could still recover after her last recovery
+
+    @property
+    def admissible(self) -> bool:
+        return not self.left_open
 
     @property
     def key(self) -> tuple[tuple[int, ...], ...]:
@@ -127,6 +138,14 @@ class FleetOutcome:
         for index, mother in enumerate(self.mothers):
             owner[list(mother.sequence)] = index
         return owner
+
+
+def final_threshold(rules: ScheduleRules, schedule: MotherSchedule) -> int:
+    """The first sample a mother could use after her last recovery (her start if she recovers nobody)."""
+    transitions = rules.transitions
+    if not schedule.recovered_order:
+        return transitions.start_index
+    return int(transitions.first_after[schedule.recovery_sample_index[-1]])
 
 
 def evaluate_mother_sequence(rules: ScheduleRules, sequence: Sequence[int]) -> MotherSchedule:
@@ -219,15 +238,21 @@ class FleetRules:
         )
 
     def outcome_of(self, schedules: Sequence[MotherSchedule]) -> FleetOutcome:
+        """The fleet outcome of one schedule per mother (together offering every UAV once): counts, t_N, J, and
+        the UAVs left open (then J = -inf)."""
         counts = [schedule.recovered_count for schedule in schedules]
         completions = [schedule.completion_time_s for schedule in schedules]
         total = sum(counts)
-        return FleetOutcome(
-            tuple(schedules),
-            total,
-            max(completions) if total else 0.0,
-            float(self.objective(counts, completions)),
-        )
+        recovered = {u for schedule in schedules for u in schedule.recovered_order}
+        unrecovered = np.array(sorted(set(range(self.uav_count)) - recovered), dtype=np.int64)
+        open_mask = np.zeros(unrecovered.size, dtype=bool)
+        for rules, schedule in zip(self.mothers, schedules, strict=True):
+            if unrecovered.size:
+                reach = rules.table.next_feasible(unrecovered, final_threshold(rules, schedule))
+                open_mask |= reach < rules.table.sample_count
+        left_open = tuple(int(u) for u in unrecovered[open_mask])
+        objective = float(self.objective(counts, completions)) if not left_open else -np.inf
+        return FleetOutcome(tuple(schedules), total, max(completions) if total else 0.0, objective, left_open)
 
     def evaluate(self, sequences: Sequence[Sequence[int]]) -> FleetOutcome:
         """Eq. 7 per mother and J, for one sequence per mother that together offer every UAV exactly once."""
