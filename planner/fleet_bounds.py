@@ -12,9 +12,9 @@ recovery, so T is one of the times t^m_j + tau_m). Then:
 * f_m <= n_m(T), the chain entries of mother m that complete by T (the release-date argument, per mother);
 * F <= R(T) = #{u : E_u <= T}: every recovered UAV has some mother that finished it by T;
 * forced recoveries: mother m's last threshold is at most G_m(T) = first_after_m[j_m(T)], j_m(T) her last
-  sample completing by T (her start, if none), and a UAV offered to her is skipped only if L^m_u is before
-  it. So a UAV with L^m_u >= G_m(T) for every m is recovered: there are at most F of them, and each has
-  E_u <= T. A T that fails either is no schedule's t_N.
+  sample completing by T (her start, if none), and a schedule leaves a UAV out only if its windows on every
+  route have closed by each mother's last threshold. So a UAV with L^m_u >= G_m(T) for some m is recovered:
+  there are at most F of them, and each has E_u <= T. A T that fails either is no schedule's t_N.
 
 So J <= max over admissible T of  alpha F(T) / N + beta W(T) / (M T), where F(T) = min(R(T), sum_m n_m(T)) and
 W(T) is the largest sum tau_m f_m with f_m <= n_m(T) and sum f_m <= F(T) (the largest tau first). Between two
@@ -75,14 +75,15 @@ def fleet_upper_bound(rules: FleetRules) -> float:
     reach = np.searchsorted(np.sort(earliest_finish), candidates, side="right")
     total = np.minimum(reach, chain_count.sum(axis=0))
 
-    # Forced recoveries: u is forced at candidate t iff t < forced_until[u] (a prefix, since G_m grows with T).
-    forced_until = np.full(n, candidates.size, dtype=np.int64)
+    # Forced recoveries: u is forced at candidate t iff t < forced_until[u] (a prefix, since G_m grows with T):
+    # forced on some route.
+    forced_until = np.zeros(n, dtype=np.int64)
     for transitions, completion, _, _, last in per_mother:
         last_index = np.searchsorted(completion, candidates, side="right") - 1  # j_m(T)
         start = transitions.start_index
         safe = np.clip(last_index, 0, max(completion.size - 1, 0))
         threshold = np.where(last_index >= start, transitions.first_after[safe], start)  # G_m(T), non-decreasing
-        forced_until = np.minimum(forced_until, np.searchsorted(threshold, last, side="right"))
+        forced_until = np.maximum(forced_until, np.searchsorted(threshold, last, side="right"))
     by_forced = np.argsort(-forced_until, kind="stable")
     forced_count = n - np.searchsorted(np.sort(forced_until), np.arange(candidates.size), side="right")
     latest_finish = np.maximum.accumulate(earliest_finish[by_forced])

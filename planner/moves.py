@@ -124,18 +124,84 @@ def reversal_moves(uav_count: int, max_distance: int | None = None) -> Moves:
 
 
 class OrderWalk:
-    """The current order's Eq. 7 walk, and the objective of neighbours computed from it."""
+    """The current order's Eq. 7 walk, and the objective of neighbours computed from it.
 
-    def __init__(self, evaluator: BatchEvaluator, sequence: np.ndarray):
+    The sequence is a permutation of the table's rows; or, built with `stepped`, any sequence of rows (one
+    mother's share of the swarm, planner.fleet_search), whose neighbours' counts and final states
+    (final_after_moves, final_after_edits) are what matter there, not this J.
+    """
+
+    def __init__(self, evaluator: BatchEvaluator, sequence: np.ndarray, states: np.ndarray | None = None):
         self.evaluator = evaluator
         self.sequence = np.asarray(sequence, dtype=np.int64)
-        states = evaluator.states(self.sequence[None, :])[:, 0]
+        if states is None:
+            states = evaluator.states(self.sequence[None, :])[:, 0]
         self.states = states  # (N+1,): state before each position
         self.recovered_before = np.concatenate(([0], np.cumsum(states[1:] != states[:-1])))
         self.objective = float(evaluator.objective_of(self.recovered_before[-1], states[-1]))
 
+    @staticmethod
+    def stepped(evaluator: BatchEvaluator, sequence: np.ndarray) -> OrderWalk:
+        """The walk of any sequence of rows (not necessarily all of them), stepped one UAV at a time."""
+        sequence = np.asarray(sequence, dtype=np.int64)
+        states = np.empty(sequence.size + 1, dtype=np.int64)
+        states[0] = evaluator.start_state
+        for position, uav in enumerate(sequence.tolist()):
+            states[position + 1] = int(evaluator.next_states(np.array([uav]), np.array([states[position]]))[0])
+        return OrderWalk(evaluator, sequence, states)
+
+    @property
+    def recovered_count(self) -> int:
+        return int(self.recovered_before[-1])
+
     def evaluate(self, moves: Moves) -> np.ndarray:
         """(M,) J of each neighbour, exactly as BatchEvaluator would compute it for the whole sequence."""
+        return self.evaluator.objective_of(*self.final_after_moves(moves))
+
+    def final_after_edits(
+        self, first: np.ndarray, inserted: np.ndarray, resume: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(recovered count, final state) of each edited sequence: positions [0, first) kept, then the UAV
+        `inserted` (none where -1), then the sequence from position `resume` on. Deleting position p is
+        (p, -1, p + 1); inserting u before position q is (q, u, q); replacing position p by u is (p, u, p + 1).
+        Walked in lockstep, each edit dropping out once its state equals the current walk's again."""
+        n = self.sequence.size
+        first = np.asarray(first, dtype=np.int64)
+        inserted = np.asarray(inserted, dtype=np.int64)
+        count = first.size
+        final_count = np.empty(count, dtype=np.int64)
+        final_state = np.empty(count, dtype=np.int64)
+        state = self.states[first]
+        recovered = self.recovered_before[first].copy()
+        with_insert = inserted >= 0
+        if with_insert.any():
+            stepped = self.evaluator.next_states(inserted[with_insert], state[with_insert])
+            recovered[with_insert] += stepped != state[with_insert]
+            state = state.copy()
+            state[with_insert] = stepped
+        ids = np.arange(count)
+        position = np.asarray(resume, dtype=np.int64).copy()
+        while ids.size:
+            resynced = (position < n) & (state == self.states[np.minimum(position, n)])
+            ended = position >= n
+            done = resynced | ended
+            if done.any():
+                done_ids = ids[done]
+                tail = self.recovered_before[-1] - self.recovered_before[np.minimum(position[done], n)]
+                final_state[done_ids] = np.where(resynced[done], self.states[-1], state[done])
+                final_count[done_ids] = recovered[done] + np.where(resynced[done], tail, 0)
+                keep = ~done
+                ids, position, state, recovered = ids[keep], position[keep], state[keep], recovered[keep]
+            if not ids.size:
+                break
+            new_state = self.evaluator.next_states(self.sequence[position], state)
+            recovered = recovered + (new_state != state)
+            state = new_state
+            position = position + 1
+        return final_count, final_state
+
+    def final_after_moves(self, moves: Moves) -> tuple[np.ndarray, np.ndarray]:
+        """(M,) recovered count and final state of each neighbour."""
         n = self.sequence.size
         count = len(moves)
         final_count = np.empty(count, dtype=np.int64)
@@ -164,4 +230,4 @@ class OrderWalk:
                 active = active.take(keep)
             else:
                 position = after
-        return self.evaluator.objective_of(final_count, final_state)
+        return final_count, final_state

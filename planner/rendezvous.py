@@ -12,6 +12,11 @@ so they are kept beside the index (and the index rebuilt once many have moved).
 
 Paths and their boxes are cached by (UAV, recovery sample, variant), in bounded least-recently-used
 caches, because the GA's death penalty asks about many schedules that share most of their UAVs' paths.
+
+Several mothers (planner.fleet_solve): the samples are every mother's route samples end to end, with
+`sample_owner` naming each sample's mother, and the mothers fly as fixed flights. A recovered UAV must keep the
+safe separation from every other airborne UAV and from every mother but her own (whom it joins); the fixed
+flights never move, and conflicts with them are removed with the same variant search.
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ VARIANTS = tuple(
     PathVariant(side, position, option, True) for option in range(1, 6) for side, position in _OTHER_OPTION_SHAPES
 )
 NOT_RECOVERED = -1
+FIXED_FLIGHT = -2  # the sample field of a fixed flight's cache key
 # Paths and boxes kept: enough for the GA's thousands of schedules of a small swarm to share them,
 # and for one plan of a large swarm (its N paths and the variants tried) to fit.
 MIN_CACHED_KEYS = 4096
@@ -88,6 +94,18 @@ class RendezvousPaths:
     overall_min_distance_m: float  # over every pair of airborne UAVs, unrecovered ones included
     overall_closest: ClosestApproach | None
     keys: dict[int, Key] = field(default_factory=dict)  # every UAV's final (UAV, sample, variant)
+    # Conflicts between a recovered UAV and a fixed flight (a mother it does not join), also in `separation`.
+    fixed_conflicts: tuple[FixedApproach, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class FixedApproach:
+    """A recovered UAV (by row) closer than the safe separation to a fixed flight (by index into fixed_flights)."""
+
+    uav_index: int
+    fixed_index: int
+    distance_m: float
+    time_s: float
 
 
 @dataclass
@@ -130,15 +148,32 @@ class _Schedule:
     """
 
     def __init__(
-        self, keys: dict[int, Key], tracks: list[tuple[Flight, FlightBoxes]], safe_m: float, max_extent_m: float
+        self,
+        keys: dict[int, Key],
+        tracks: list[tuple[Flight, FlightBoxes]],
+        safe_m: float,
+        max_extent_m: float,
+        fixed: Sequence[tuple[Flight, FlightBoxes]] = (),
+        joins: np.ndarray | None = None,
     ):
         self.keys = keys
-        self.flights = [flight for flight, _ in tracks]
-        self.boxes = [boxes for _, boxes in tracks]
+        self.uav_count = len(keys)
+        # Fixed flights (the mothers) follow the UAVs: flight uav_count + f is fixed flight f.
+        self.flights = [flight for flight, _ in tracks] + [flight for flight, _ in fixed]
+        self.boxes = [boxes for _, boxes in tracks] + [boxes for _, boxes in fixed]
         self.recovered = np.array([keys[i][1] != NOT_RECOVERED for i in range(len(keys))], dtype=bool)
+        self.eligible = np.concatenate((self.recovered, np.zeros(len(fixed), dtype=bool)))
+        # The flight index of the fixed flight each UAV joins (-1: none): that pair is exempt.
+        self.joins = np.full(len(self.flights), -1, dtype=np.int64) if joins is None else joins
+        self.all_keys: dict[int, Key] = dict(keys)
+        self.all_keys.update({self.uav_count + f: (self.uav_count + f, FIXED_FLIGHT, 0) for f in range(len(fixed))})
         self._safe_m = safe_m
         self._max_extent_m = max_extent_m
         self._rebuild()
+
+    def exempt(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether each flight pair is a UAV and the mother it joins."""
+        return (self.joins[a] == b) | (self.joins[b] == a)
 
     def _rebuild(self) -> None:
         self._index: BoxIndex | None = BoxIndex(self.boxes, self._safe_m, self._max_extent_m)
@@ -182,11 +217,25 @@ class _Schedule:
 class RendezvousPlanner:
     """Builds and caches paths and their boxes for one problem. Not thread-safe."""
 
-    def __init__(self, problem: RecoveryProblem, samples: RouteSamples):
+    def __init__(
+        self,
+        problem: RecoveryProblem,
+        samples: RouteSamples,
+        fixed_flights: Sequence[Flight] = (),
+        sample_owner: np.ndarray | None = None,
+    ):
+        """problem gives the swarm and the parameters (UAV speed, turn radius, safe separation), samples the
+        recovery points. With several mothers, samples are all their routes' samples, sample_owner[k] the index
+        into fixed_flights of the mother who passes sample k, and fixed_flights the mothers' flights."""
         self._problem = problem
         self._samples = samples
-        self._horizon_s = float(samples.times_s[-1])
+        # (The samples of several routes are not in time order: the horizon is the latest.)
+        self._horizon_s = float(np.max(samples.times_s))
         self._grid = DEFAULT_GRID
+        self._fixed = [(flight, flight_boxes(flight, self._grid)) for flight in fixed_flights]
+        self._sample_owner = sample_owner
+        if self._fixed and (sample_owner is None or len(sample_owner) != len(samples)):
+            raise PlannerError("internal: fixed flights need the owner of every sample")
         capacity = max(MIN_CACHED_KEYS, CACHED_KEYS_PER_UAV * len(problem.uavs))
         # A shape is None where its variant's option does not exist for that path.
         self._shapes: _LruCache[Key, ShapedPath | None] = _LruCache(capacity)
@@ -255,12 +304,28 @@ class RendezvousPlanner:
     def _schedule(self, keys: dict[int, Key]) -> _Schedule:
         self._prepare_shapes(keys.values())
         max_extent_m = self._grid.box_extent_bound_m(self._problem.parameters.uav_speed_m_s)
+        joins = None
+        if self._fixed:
+            max_extent_m = max(
+                max_extent_m, *(self._grid.box_extent_bound_m(flight.speed_m_s) for flight, _ in self._fixed)
+            )
+            joins = np.full(len(keys) + len(self._fixed), -1, dtype=np.int64)
+            for i in range(len(keys)):
+                joins[i] = self._joined_flight(keys[i], len(keys))
         return _Schedule(
             keys,
             [self._track(keys[i]) for i in range(len(keys))],
             self._problem.parameters.safe_separation_m,
             max_extent_m,
+            self._fixed,
+            joins,
         )
+
+    def _joined_flight(self, key: Key, uav_count: int) -> int:
+        """The flight index of the fixed flight (mother) a UAV flying `key` joins; -1 when none."""
+        if not self._fixed or key[1] == NOT_RECOVERED or self._sample_owner is None:
+            return -1
+        return uav_count + int(self._sample_owner[key[1]])
 
     # --- schedules
 
@@ -317,9 +382,11 @@ class RendezvousPlanner:
 
     def _all_conflicts(self, schedule: _Schedule) -> dict[tuple[int, int], ClosestApproach]:
         """Every pair closer than the safe separation with at least one recovered UAV."""
-        candidates = schedule.index.pairs(schedule.recovered)
+        candidates = schedule.index.pairs(schedule.eligible)
+        if self._fixed:
+            candidates = candidates.take(np.flatnonzero(~schedule.exempt(candidates.flight_a, candidates.flight_b)))
         a, b, distance, time = self._pair_approaches(
-            schedule.flights, schedule.keys, candidates.flight_a, candidates.flight_b, candidates.block
+            schedule.flights, schedule.all_keys, candidates.flight_a, candidates.flight_b, candidates.block
         )
         self.stats.candidate_pairs += a.size
         safe_m = self._problem.parameters.safe_separation_m
@@ -332,11 +399,14 @@ class RendezvousPlanner:
         """Conflicts of one UAV, flying `key`, with every other UAV as the schedule flies them now."""
         flight, boxes = self._track(key)
         others, blocks = schedule.near(uav_index, boxes)
+        if self._fixed:
+            joined = others != self._joined_flight(key, schedule.uav_count)
+            others, blocks = others[joined], blocks[joined]
         if not others.size:
             return []
         involved, local = np.unique(others, return_inverse=True)
         flights = [flight, *(schedule.flights[o] for o in involved)]
-        keys = [key, *(schedule.keys[int(o)] for o in involved)]
+        keys = [key, *(schedule.all_keys[int(o)] for o in involved)]
         _, b, distance, time = self._pair_approaches(flights, keys, np.zeros_like(local), local + 1, blocks)
         found = []
         for k in np.flatnonzero(distance < self._problem.parameters.safe_separation_m):
@@ -474,8 +544,21 @@ class RendezvousPlanner:
         report_conflicts = tuple(sorted(conflicts.values(), key=lambda c: c.distance_m))
         paths = {i: self._flown_path(schedule.keys[i]) for i in recovered}
         keys = dict(schedule.keys)
+        n = schedule.uav_count
+        fixed_conflicts = tuple(
+            sorted(
+                (
+                    FixedApproach(min(pair), max(pair) - n, approach.distance_m, approach.time_s)
+                    for pair, approach in conflicts.items()
+                    if max(pair) >= n
+                ),
+                key=lambda c: c.distance_m,
+            )
+        )
         if not report:
-            return RendezvousPaths(paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None, keys)
+            return RendezvousPaths(
+                paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None, keys, fixed_conflicts
+            )
         overall_m, overall = self._closest(schedule, None)
         relevant: ClosestApproach | None
         if report_conflicts:
@@ -492,13 +575,15 @@ class RendezvousPlanner:
             overall_m,
             self._as_approach(schedule, overall),
             keys,
+            fixed_conflicts,
         )
 
     def _closest(self, schedule: _Schedule, eligible: np.ndarray | None) -> tuple[float, PairApproach | None]:
         params = self._problem.parameters
+        n = schedule.uav_count  # between UAVs only: a UAV's closest approach to its own mother is its recovery
         found = closest_pair(
-            schedule.flights,
-            schedule.boxes,
+            schedule.flights[:n],
+            schedule.boxes[:n],
             params.safe_separation_m,
             eligible,
             max_extent_m=self._grid.box_extent_bound_m(params.uav_speed_m_s),
