@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.errors import ProblemError
+from planner.fleet_deconflict import repair_fleet
 from planner.fleet_exact import exact_max_uavs, solve_fleet_exact
 from planner.fleet_problem import FleetProblem
 from planner.fleet_result import FleetPlan, FleetUavPlan, MotherApproach, MotherPlan, RouteProximity
@@ -103,7 +104,7 @@ def plan_fleet(problem: FleetProblem) -> FleetPlan:
     mother_flights = _mother_flights(problem)
     owner = np.repeat(np.arange(problem.mother_count), [len(w.samples) for w in windows.by_mother])
     rendezvous = RendezvousPlanner(problem.mother_problem(0), samples, mother_flights, owner)
-    chosen, paths, separation_note = _separate(problem, search.candidates, rendezvous, offsets)
+    chosen, paths, separation_note = _separate(problem, rules, search.candidates, rendezvous, offsets)
 
     note = separation_note
     if not paths.separation.is_safe:
@@ -201,26 +202,46 @@ def _recovery_samples(outcome: FleetOutcome, uav_count: int, offsets: np.ndarray
 
 def _separate(
     problem: FleetProblem,
+    rules: FleetRules,
     candidates: tuple[FleetOutcome, ...],
     rendezvous: RendezvousPlanner,
     offsets: np.ndarray,
 ) -> tuple[FleetOutcome, RendezvousPaths, str]:
-    """The best candidate whose paths keep the safe separation, else the best one as planned. After the first
-    plan, this gets a budget of solver.time_limit_s."""
+    """The best candidate that keeps the safe separation, and what it took (as planner.solve for one mother).
+
+    The best candidate as planned (its paths' variants searched); else the best repaired by changing the
+    assignment and orders near its conflicts (planner.fleet_deconflict), kept if no later candidate could beat
+    it; else the later candidates in turn. If none is safe, the best one, repaired as far as it went. After the
+    first plan, this gets a budget of solver.time_limit_s.
+    """
     n = len(problem.uavs)
+
+    def samples_of(outcome: FleetOutcome) -> np.ndarray:
+        return _recovery_samples(outcome, n, offsets)
+
     best = candidates[0]
-    paths = rendezvous.plan(_recovery_samples(best, n, offsets))
+    paths = rendezvous.plan(samples_of(best))
     if paths.separation.is_safe:
         return best, paths, ""
     deadline = time.perf_counter() + problem.solver.time_limit_s
+    repaired = repair_fleet(rules, best, paths, rendezvous, samples_of, deadline)
+    repair_note = (
+        f"the best schedule had {len(paths.separation.conflicts)} separation conflict(s) its paths' variants "
+        f"could not remove; {repaired.moves} change(s) to the assignment and orders near them ({repaired.trials} "
+        f"schedules tried) left {len(repaired.paths.separation.conflicts)}"
+    )
+    repaired_safe = repaired.paths.separation.is_safe
     for tried, outcome in enumerate(candidates[1:], start=2):
-        if time.perf_counter() >= deadline:
+        if (repaired_safe and outcome.objective <= repaired.outcome.objective) or time.perf_counter() >= deadline:
             break
-        candidate_paths = rendezvous.plan(_recovery_samples(outcome, n, offsets), warm_start=paths)
+        candidate_paths = rendezvous.plan(samples_of(outcome), warm_start=paths)
         if candidate_paths.separation.is_safe:
-            note = f"the first {tried - 1} ranked schedule(s) could not keep the safe separation; candidate {tried} was used"
+            note = (
+                f"the first {tried - 1} ranked schedule(s) could not keep the safe separation; candidate {tried} "
+                "was used"
+            )
             return outcome, candidate_paths, note
-    return best, paths, ""
+    return repaired.outcome, repaired.paths, repair_note
 
 
 def _route_warnings(problem: FleetProblem, flights: list[Flight]) -> tuple[RouteProximity, ...]:

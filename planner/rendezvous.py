@@ -96,6 +96,8 @@ class RendezvousPaths:
     keys: dict[int, Key] = field(default_factory=dict)  # every UAV's final (UAV, sample, variant)
     # Conflicts between a recovered UAV and a fixed flight (a mother it does not join), also in `separation`.
     fixed_conflicts: tuple[FixedApproach, ...] = ()
+    # The (flight, flight) of each of separation.conflicts: UAV rows, and len(uavs) + f for fixed flight f.
+    conflict_flights: tuple[tuple[int, int], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -541,7 +543,9 @@ class RendezvousPlanner:
     def _result(
         self, schedule: _Schedule, recovered: list[int], conflicts: dict[tuple[int, int], ClosestApproach], report: bool
     ) -> RendezvousPaths:
-        report_conflicts = tuple(sorted(conflicts.values(), key=lambda c: c.distance_m))
+        ranked = sorted(conflicts.items(), key=lambda item: item[1].distance_m)
+        report_conflicts = tuple(approach for _, approach in ranked)
+        conflict_flights = tuple(pair for pair, _ in ranked)
         paths = {i: self._flown_path(schedule.keys[i]) for i in recovered}
         keys = dict(schedule.keys)
         n = schedule.uav_count
@@ -557,7 +561,13 @@ class RendezvousPlanner:
         )
         if not report:
             return RendezvousPaths(
-                paths, SeparationReport(math.nan, None, report_conflicts), math.nan, None, keys, fixed_conflicts
+                paths,
+                SeparationReport(math.nan, None, report_conflicts),
+                math.nan,
+                None,
+                keys,
+                fixed_conflicts,
+                conflict_flights,
             )
         overall_m, overall = self._closest(schedule, None)
         relevant: ClosestApproach | None
@@ -576,6 +586,7 @@ class RendezvousPlanner:
             self._as_approach(schedule, overall),
             keys,
             fixed_conflicts,
+            conflict_flights,
         )
 
     def _closest(self, schedule: _Schedule, eligible: np.ndarray | None) -> tuple[float, PairApproach | None]:
