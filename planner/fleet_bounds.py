@@ -95,13 +95,13 @@ def fleet_upper_bound(rules: FleetRules) -> float:
     # The largest weighted service: fill the mothers with the longest service times first.
     remaining = total[admissible].astype(np.int64)
     counts = np.zeros((m_count, remaining.size), dtype=np.int64)
-    for mother in np.argsort(-taus, kind="stable"):
-        take = np.minimum(chain_count[mother, admissible], remaining)
-        counts[mother] = take
+    for longest in np.argsort(-taus, kind="stable").tolist():
+        take = np.minimum(chain_count[longest, admissible], remaining)
+        counts[longest] = take
         remaining = remaining - take
     weighted = np.zeros(remaining.size)
-    for mother in range(m_count):  # left to right, as planner.fleet_schedule.weighted_service_s
-        weighted = weighted + counts[mother] * float(taus[mother])
+    for index in range(m_count):  # left to right, as planner.fleet_schedule.weighted_service_s
+        weighted = weighted + counts[index] * float(taus[index])
     values = fleet_objective_value(
         total[admissible], weighted, candidates[admissible], n, m_count, rules.alpha, rules.beta
     )

@@ -195,8 +195,8 @@ def _labelling_block(uav_count: int, mother_count: int) -> tuple[np.ndarray, lis
         return np.zeros(1, dtype=np.int64), [np.zeros(1, dtype=np.int64) for _ in range(mother_count)]
     labels = np.indices((mother_count + 1,) * uav_count).reshape(uav_count, -1)  # (UAVs, labellings)
     bits = (np.int64(1) << np.arange(uav_count, dtype=np.int64))[:, None]
-    nobody = np.sum((labels == mother_count) * bits, axis=0, dtype=np.int64)
-    return nobody, [np.sum((labels == m) * bits, axis=0, dtype=np.int64) for m in range(mother_count)]
+    nobody = np.asarray(np.sum((labels == mother_count) * bits, axis=0, dtype=np.int64))
+    return nobody, [np.asarray(np.sum((labels == m) * bits, axis=0, dtype=np.int64)) for m in range(mother_count)]
 
 
 def solve_fleet_exact(rules: FleetRules, alternatives: int = DEFAULT_ALTERNATIVES) -> FleetExactResult:
@@ -299,4 +299,6 @@ def solve_fleet_exact(rules: FleetRules, alternatives: int = DEFAULT_ALTERNATIVE
     outcomes.sort(key=lambda o: -o.objective)
     best = outcomes[0]
     status = SolverStatus.INFEASIBLE if best.recovered_count == 0 else SolverStatus.OPTIMAL
-    return FleetExactResult(status, best.objective, best.objective, best, tuple(outcomes), time.perf_counter() - started)
+    return FleetExactResult(
+        status, best.objective, best.objective, best, tuple(outcomes), time.perf_counter() - started
+    )

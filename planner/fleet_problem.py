@@ -59,6 +59,8 @@ class FleetProblem:
     parameters: RecoveryParameters = field(default_factory=RecoveryParameters)
     solver: SolverSettings = field(default_factory=SolverSettings)
     limits: PlannerLimits = field(default_factory=PlannerLimits)
+    # Each mother's own problem (mother_problem), built and validated on construction.
+    _mother_problems: tuple[RecoveryProblem, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "uavs", tuple(self.uavs))
@@ -117,8 +119,7 @@ class FleetProblem:
 
     def mother_problem(self, index: int) -> RecoveryProblem:
         """The whole swarm with mother `index` alone: her route, speed, service time and committed recoveries."""
-        problems: tuple[RecoveryProblem, ...] = getattr(self, "_mother_problems")
-        return problems[index]
+        return self._mother_problems[index]
 
     def service_time_s(self, index: int) -> float:
         return self.mother_problem(index).parameters.service_time_s

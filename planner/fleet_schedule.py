@@ -165,7 +165,9 @@ def evaluate_mother_sequence(rules: ScheduleRules, sequence: Sequence[int]) -> M
         recovery_times.append(float(times[k]))
         completion = float(times[k]) + tau
         earliest = int(admissible_after[k])
-    return MotherSchedule(tuple(int(u) for u in sequence), tuple(order), tuple(samples), tuple(recovery_times), completion)
+    return MotherSchedule(
+        tuple(int(u) for u in sequence), tuple(order), tuple(samples), tuple(recovery_times), completion
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,9 +223,7 @@ class FleetRules:
     def service_times_s(self) -> tuple[float, ...]:
         return tuple(rules.service_time_s for rules in self.mothers)
 
-    def objective(
-        self, counts: npt.ArrayLike, completions_s: npt.ArrayLike
-    ) -> float | np.ndarray:
+    def objective(self, counts: npt.ArrayLike, completions_s: npt.ArrayLike) -> float | np.ndarray:
         """J from per-mother counts and completions (last axis: one entry per mother)."""
         counts_array = np.asarray(counts, dtype=float)
         completion = np.max(np.asarray(completions_s, dtype=float), axis=-1)
@@ -260,7 +260,9 @@ class FleetRules:
         return self.outcome_of([evaluate_mother_sequence(r, s) for r, s in zip(self.mothers, sequences, strict=True)])
 
 
-def check_assignment(sequences: Sequence[Sequence[int]], uav_count: int, mother_count: int) -> tuple[tuple[int, ...], ...]:
+def check_assignment(
+    sequences: Sequence[Sequence[int]], uav_count: int, mother_count: int
+) -> tuple[tuple[int, ...], ...]:
     """The sequences as tuples, or SequenceError unless there is one per mother and together they hold every UAV
     row 0..N-1 exactly once."""
     if len(sequences) != mother_count:

@@ -114,7 +114,10 @@ class _FleetSearch:
         )
 
     def solution(self, sequences: list[np.ndarray], pool: np.ndarray) -> _Solution:
-        walks = [OrderWalk.stepped(ev, np.asarray(seq, dtype=np.int64)) for ev, seq in zip(self.evaluators, sequences)]
+        walks = [
+            OrderWalk.stepped(ev, np.asarray(seq, dtype=np.int64))
+            for ev, seq in zip(self.evaluators, sequences, strict=True)
+        ]
         states = np.array([walk.states[-1] for walk in walks])
         counts = np.array([walk.recovered_count for walk in walks], dtype=np.int64)
         completions = np.array([self.completion_by_state[m][states[m]] for m in range(self.mother_count)])
@@ -193,7 +196,9 @@ class _FleetSearch:
             counts[:, mother] = count
             completions[:, mother] = self.completion_by_state[mother][state]
             thresholds[:, mother] = self.threshold_by_state[mother][state]
-        last = np.broadcast_to(solution.pool_last[None, :], (size, self.mother_count)) if pool_last is None else pool_last
+        last = (
+            np.broadcast_to(solution.pool_last[None, :], (size, self.mother_count)) if pool_last is None else pool_last
+        )
         self.evaluations += size
         return self.objective(counts, completions), np.all(last < thresholds, axis=1)
 
@@ -327,7 +332,7 @@ class _FleetSearch:
         """The best improving neighbour of the first neighbourhood (in the module doc's order) that has one."""
         threshold = solution.objective + OBJECTIVE_TOLERANCE
         mothers = np.argsort(-solution.completions, kind="stable").tolist()  # who finishes last first
-        batches = [
+        batches: list[Callable[[], _Batch]] = [
             *(
                 (lambda s=source, t=target: self._relocation_batch(solution, s, t))
                 for source in mothers

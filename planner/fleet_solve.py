@@ -257,10 +257,12 @@ def _route_warnings(problem: FleetProblem, flights: list[Flight]) -> tuple[Route
     return tuple(sorted(warnings, key=lambda w: (w.mother_a, w.mother_b)))
 
 
-def _uav_flights(problem: FleetProblem, outcome: FleetOutcome, paths: RendezvousPaths, horizon_s: float) -> list[Flight]:
+def _uav_flights(
+    problem: FleetProblem, outcome: FleetOutcome, paths: RendezvousPaths, horizon_s: float
+) -> list[Flight]:
     speed = problem.parameters.uav_speed_m_s
     flights = []
-    recovered_time = {}
+    recovered_time: dict[int, float] = {}
     for schedule in outcome.mothers:
         recovered_time.update(zip(schedule.recovered_order, schedule.recovery_time_s, strict=True))
     for index, uav in enumerate(problem.uavs):
@@ -315,10 +317,10 @@ def _assemble(
     reasons = _reasons(problem, windows, rules, chosen)
     recovery: dict[int, tuple[int, float]] = {}
     for schedule in chosen.mothers:
-        for uav, sample, time_s in zip(
+        for row, sample, time_s in zip(
             schedule.recovered_order, schedule.recovery_sample_index, schedule.recovery_time_s, strict=True
         ):
-            recovery[uav] = (sample, time_s)
+            recovery[row] = (sample, time_s)
     uav_plans = []
     for index, uav in enumerate(problem.uavs):
         uav_windows = tuple(w.windows(index) for w in windows.by_mother)
@@ -404,7 +406,9 @@ def _reasons(problem: FleetProblem, windows: FleetWindows, rules: FleetRules, ch
                 table = windows.by_mother[m].table
                 last_s = float(table.times_s[table.last_feasible_index[index]])
                 free_s = chosen.mothers[m].completion_time_s
-                parts.append(f"on mother {ids[m]}'s route at t = {last_s:.0f} s, before she is free again (t = {free_s:.0f} s)")
+                parts.append(
+                    f"on mother {ids[m]}'s route at t = {last_s:.0f} s, before she is free again (t = {free_s:.0f} s)"
+                )
             reasons[index] = "its recovery windows close " + "; ".join(parts)
     return reasons
 

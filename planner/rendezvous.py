@@ -25,7 +25,7 @@ import math
 from collections import OrderedDict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Generic, TypeVar
+from typing import Generic, TypeVar, cast
 
 import numpy as np
 
@@ -175,7 +175,8 @@ class _Schedule:
 
     def exempt(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Whether each flight pair is a UAV and the mother it joins."""
-        return (self.joins[a] == b) | (self.joins[b] == a)
+        # (The cast: numpy's stubs type == on arrays as Any; it is a boolean array.)
+        return cast(np.ndarray, (self.joins[a] == b) | (self.joins[b] == a))
 
     def _rebuild(self) -> None:
         self._index: BoxIndex | None = BoxIndex(self.boxes, self._safe_m, self._max_extent_m)
