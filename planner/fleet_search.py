@@ -41,6 +41,9 @@ FIT_REACH = 3
 # perturbation relocates.
 STALE_ROUNDS = 30
 PERTURB_UAVS = (2, 6)
+# Neighbours that make a mother skip a UAV are built and checked (is the UAV then closed everywhere?) at most this
+# many per batch, best first.
+UNCLEAN_CHECKS = 8
 
 
 @dataclass(frozen=True)
@@ -223,13 +226,13 @@ class _FleetSearch:
         )
         clean = (count_s[origin] == n_s - 1) & (count_t == n_t + 1)
 
-        def make(index: int) -> _Solution:
+        def make(index: int) -> _Solution | None:
             sequences = self._sequences(solution)
             sequences[source] = np.delete(sequences[source], origin[index])
             sequences[target] = np.insert(sequences[target], insert_at[index], uavs[index])
-            return self.solution(sequences, solution.pool)
+            return self.normalized(sequences, solution.pool)
 
-        return _Batch(np.where(clean & admissible, values, -np.inf), make)
+        return _Batch(np.where(admissible, values, -np.inf), clean, make)
 
     def _exchange_batch(self, solution: _Solution, source: int, target: int) -> _Batch:
         """Each UAV u of `source` exchanged with a UAV of `target` near where u first fits in her order."""
@@ -254,13 +257,13 @@ class _FleetSearch:
         values, admissible = self._fleet_values(solution, [(source, count_s, state_s), (target, count_t, state_t)])
         clean = (count_s == n_s) & (count_t == n_t)
 
-        def make(index: int) -> _Solution:
+        def make(index: int) -> _Solution | None:
             sequences = self._sequences(solution)
             sequences[source][origin[index]] = others[index]
             sequences[target][at[index]] = uavs[index]
-            return self.solution(sequences, solution.pool)
+            return self.normalized(sequences, solution.pool)
 
-        return _Batch(np.where(clean & admissible, values, -np.inf), make)
+        return _Batch(np.where(admissible, values, -np.inf), clean, make)
 
     def _pool_batch(self, solution: _Solution, target: int) -> _Batch:
         """Each pool UAV recovered by `target`, at its fit positions."""
@@ -274,12 +277,12 @@ class _FleetSearch:
         values, admissible = self._fleet_values(solution, [(target, count_t, state_t)], pool_last)
         clean = count_t == n_t + 1
 
-        def make(index: int) -> _Solution:
+        def make(index: int) -> _Solution | None:
             sequences = self._sequences(solution)
             sequences[target] = np.insert(sequences[target], insert_at[index], uavs[index])
-            return self.solution(sequences, solution.pool[solution.pool != uavs[index]])
+            return self.normalized(sequences, solution.pool[solution.pool != uavs[index]])
 
-        return _Batch(np.where(clean & admissible, values, -np.inf), make)
+        return _Batch(np.where(admissible, values, -np.inf), clean, make)
 
     def _pool_last_without(self, solution: _Solution, uav: int) -> np.ndarray:
         rest = solution.pool[solution.pool != uav]
@@ -297,13 +300,13 @@ class _FleetSearch:
         values, admissible = self._fleet_values(solution, [(source, count_s, state_s)], pool_last)
         clean = count_s == n_s - 1
 
-        def make(index: int) -> _Solution:
+        def make(index: int) -> _Solution | None:
             sequences = self._sequences(solution)
             dropped = sequences[source][index]
             sequences[source] = np.delete(sequences[source], index)
-            return self.solution(sequences, np.append(solution.pool, dropped))
+            return self.normalized(sequences, np.append(solution.pool, dropped))
 
-        return _Batch(np.where(clean & admissible, values, -np.inf), make)
+        return _Batch(np.where(admissible, values, -np.inf), clean, make)
 
     def _own_order(self, solution: _Solution, mother: int, threshold: float) -> _Solution | None:
         """The best improving move of one mother's own order, batch by batch (planner.moves)."""
@@ -318,14 +321,15 @@ class _FleetSearch:
                 batch = hood.take(np.arange(lo, min(lo + DESCENT_BATCH_MOVES, len(hood))))
                 count, state = walk.final_after_moves(batch)
                 values, admissible = self._fleet_values(solution, [(mother, count, state)])
-                values = np.where((count == n) & admissible, values, -np.inf)
-                best = int(np.argmax(values))
-                if values[best] > threshold:
+
+                def make(index: int, batch: Moves = batch) -> _Solution | None:
                     sequences = self._sequences(solution)
-                    sequences[mother] = batch.apply(walk.sequence, best)
-                    return self.solution(sequences, solution.pool)
-                if self.expired():
-                    return None
+                    sequences[mother] = batch.apply(walk.sequence, index)
+                    return self.normalized(sequences, solution.pool)
+
+                found = self._take(_Batch(np.where(admissible, values, -np.inf), count == n, make), threshold)
+                if found is not None or self.expired():
+                    return found
         return None
 
     def best_move(self, solution: _Solution) -> _Solution | None:
@@ -349,18 +353,72 @@ class _FleetSearch:
             *((lambda s=source: self._drop_batch(solution, s)) for source in mothers),
         ]
         for build in batches:
-            batch = build()
-            if batch.values.size:
-                best = int(np.argmax(batch.values))
-                if batch.values[best] > threshold:
-                    return batch.make(best)
-            if self.expired():
-                return None
+            found = self._take(build(), threshold)
+            if found is not None or self.expired():
+                return found
         for mother in mothers:
             found = self._own_order(solution, mother, threshold)
             if found is not None or self.expired():
                 return found
         return None
+
+    def _take(self, batch: _Batch, threshold: float) -> _Solution | None:
+        """The best neighbour above threshold: a clean one as evaluated, or one that makes a mother skip UAVs
+        that may then be left out (at most UNCLEAN_CHECKS of those are built and checked per batch)."""
+        above = np.flatnonzero(batch.values > threshold)
+        checked = 0
+        for index in above[np.argsort(-batch.values[above], kind="stable")].tolist():
+            if batch.clean[index]:
+                return batch.make(index)
+            if checked >= UNCLEAN_CHECKS:
+                continue
+            checked += 1
+            found = batch.make(index)
+            if found is not None and found.objective > threshold:
+                return found
+        return None
+
+    def normalized(self, sequences: list[np.ndarray], pool: np.ndarray) -> _Solution | None:
+        """The solution of these sequences, the UAVs they skip handed to the mother (and position) where they fit
+        best, or else left out; None when a UAV left out could still be recovered by some mother (the forced rule
+        across mothers). Handing a skipped UAV on is what lets one move recover another UAV at the price of
+        re-placing a third (an ejection chain of one link)."""
+        solution = self.solution(sequences, pool)
+        skipped = [walk.states[1:] == walk.states[:-1] for walk in solution.walks]
+        if any(mask.any() for mask in skipped):
+            ejected = np.concatenate([walk.sequence[mask] for walk, mask in zip(solution.walks, skipped, strict=True)])
+            solution = self.solution(
+                [walk.sequence[~mask] for walk, mask in zip(solution.walks, skipped, strict=True)], solution.pool
+            )
+            for uav in ejected.tolist():
+                placed = self._best_insertion(solution, uav)
+                solution = (
+                    placed
+                    if placed is not None
+                    else self.solution([walk.sequence for walk in solution.walks], np.append(solution.pool, uav))
+                )
+        return solution if bool(np.all(solution.pool_last < solution.thresholds)) else None
+
+    def _best_insertion(self, solution: _Solution, uav: int) -> _Solution | None:
+        """The best clean admissible solution with `uav` (in no sequence and not in the pool) inserted into some
+        mother's order where it fits; None if there is none."""
+        best_value, best = -np.inf, None
+        for mother in range(self.mother_count):
+            uavs, at = self._fit_positions(solution, mother, np.array([uav], dtype=np.int64))
+            if not uavs.size:
+                continue
+            walk = solution.walks[mother]
+            count, state = walk.final_after_edits(at, uavs, at)
+            values, admissible = self._fleet_values(solution, [(mother, count, state)])
+            values = np.where(admissible & (count == walk.sequence.size + 1), values, -np.inf)
+            index = int(np.argmax(values))
+            if values[index] > best_value:
+                best_value, best = float(values[index]), (mother, int(at[index]))
+        if best is None:
+            return None
+        sequences = self._sequences(solution)
+        sequences[best[0]] = np.insert(sequences[best[0]], best[1], uav)
+        return self.solution(sequences, solution.pool)
 
     def descend(self, solution: _Solution) -> _Solution:
         while not self.expired() and not self.proven(solution.objective):
@@ -373,29 +431,52 @@ class _FleetSearch:
     # ------------------------------------------------------------------ iterated local search
 
     def perturb(self, solution: _Solution, rng: np.random.Generator) -> _Solution:
-        """Relocate a few UAVs of the mother who finishes last (or of a random one) to other mothers, each where
-        it first fits (at a random one of those positions); a relocation that would make anyone skip is not made."""
-        if self.mother_count < 2:
-            return solution
+        """A few random changes: recover a left-out UAV where it fits (displacing whom it must); relocate a UAV of
+        the mother who finishes last (or of a random one) to another mother, at a random one of the positions
+        where it first fits; or shuffle a window of one mother's order. A change that would leave a recoverable
+        UAV out is not made."""
         count = int(rng.integers(PERTURB_UAVS[0], PERTURB_UAVS[1] + 1))
         for _ in range(count):
-            source = (
-                int(np.argmax(solution.completions)) if rng.random() < 0.7 else int(rng.integers(self.mother_count))
-            )
-            others = [m for m in range(self.mother_count) if m != source]
-            target = others[int(rng.integers(len(others)))]
-            sequence = solution.walks[source].sequence
-            if not sequence.size:
-                continue
-            uav = int(sequence[int(rng.integers(sequence.size))])
-            uavs, positions = self._fit_positions(solution, target, np.array([uav]))
-            if not uavs.size:
-                continue
-            sequences = self._sequences(solution)
-            sequences[source] = sequences[source][sequences[source] != uav]
-            sequences[target] = np.insert(sequences[target], int(positions[int(rng.integers(positions.size))]), uav)
-            moved = self.solution(sequences, solution.pool)
-            if self.is_clean(moved):
+            if solution.pool.size and rng.random() < 0.2:
+                # Recover a left-out UAV somewhere it fits, whatever it displaces (handed on, or left out).
+                uav = int(solution.pool[int(rng.integers(solution.pool.size))])
+                mother = int(rng.integers(self.mother_count))
+                uavs, positions = self._fit_positions(solution, mother, np.array([uav]))
+                if not uavs.size:
+                    continue
+                sequences = self._sequences(solution)
+                at = int(positions[int(rng.integers(positions.size))])
+                sequences[mother] = np.insert(sequences[mother], at, uav)
+                moved = self.normalized(sequences, solution.pool[solution.pool != uav])
+            elif self.mother_count < 2 or rng.random() < 0.3:
+                mother = int(rng.integers(self.mother_count))
+                sequence = solution.walks[mother].sequence
+                if sequence.size < 3:
+                    continue
+                width = int(rng.integers(3, min(8, sequence.size) + 1))
+                first = int(rng.integers(0, sequence.size - width + 1))
+                sequences = self._sequences(solution)
+                sequences[mother][first : first + width] = rng.permutation(sequences[mother][first : first + width])
+                moved = self.normalized(sequences, solution.pool)
+            else:
+                source = (
+                    int(np.argmax(solution.completions)) if rng.random() < 0.7 else int(rng.integers(self.mother_count))
+                )
+                others = [m for m in range(self.mother_count) if m != source]
+                target = others[int(rng.integers(len(others)))]
+                sequence = solution.walks[source].sequence
+                if not sequence.size:
+                    continue
+                uav = int(sequence[int(rng.integers(sequence.size))])
+                uavs, positions = self._fit_positions(solution, target, np.array([uav]))
+                if not uavs.size:
+                    continue
+                sequences = self._sequences(solution)
+                sequences[source] = sequences[source][sequences[source] != uav]
+                at = int(positions[int(rng.integers(positions.size))])
+                sequences[target] = np.insert(sequences[target], at, uav)
+                moved = self.normalized(sequences, solution.pool)
+            if moved is not None:
                 solution = moved
         return solution
 
@@ -407,15 +488,16 @@ class _FleetSearch:
 
 @dataclass(frozen=True)
 class _Batch:
-    values: np.ndarray  # J of each neighbour, -inf where it is not admissible
-    make: Callable[[int], _Solution]
+    values: np.ndarray  # J of each neighbour, -inf where a pool UAV would become recoverable
+    clean: np.ndarray  # (bool) the neighbour recovers every UAV in its sequences
+    make: Callable[[int], _Solution | None]  # the neighbour, with UAVs it skips in the pool; None if not admissible
 
     @staticmethod
     def empty() -> _Batch:
-        return _Batch(np.empty(0), _no_neighbour)
+        return _Batch(np.empty(0), np.empty(0, dtype=bool), _no_neighbour)
 
 
-def _no_neighbour(index: int) -> _Solution:
+def _no_neighbour(index: int) -> _Solution | None:
     raise IndexError(f"an empty batch has no neighbour {index}")
 
 
