@@ -20,7 +20,9 @@ UAVS = (UavState(1, Pose(20_000.0, 10_000.0, 0.0)), UavState(2, Pose(30_000.0, 4
 def test_each_mother_has_her_own_route_speed_and_service_time_and_the_problems_by_default():
     params = RecoveryParameters(mother_speed_m_s=150.0, service_time_s=60.0)
     problem = FleetProblem(
-        UAVS, (Mother(7, ROUTE), Mother(9, OTHER, speed_m_s=120.0, service_time_s=90.0, committed_recovery_times_s=[5])), params
+        UAVS,
+        (Mother(7, ROUTE), Mother(9, OTHER, speed_m_s=120.0, service_time_s=90.0, committed_recovery_times_s=[5])),
+        params,
     )
     first, second = problem.mother_problem(0), problem.mother_problem(1)
     assert first.mother_route == ROUTE and first.parameters == params and first.committed_recovery_times_s == ()
@@ -47,7 +49,11 @@ def test_a_single_problem_is_a_fleet_of_one():
         ((Mother(1, ROUTE), Mother(2, "north")), "mothers[1].route", "must be a Path"),
         ((Mother(1, ROUTE), Mother(2, OTHER, speed_m_s=5000.0)), "mothers[1].speed_m_s", "between 1 and 1000 m/s"),
         ((Mother(1, ROUTE), Mother(2, OTHER, service_time_s=-1.0)), "mothers[1].service_time_s", "positive"),
-        ((Mother(1, ROUTE), Mother(2, OTHER, service_time_s=0.1)), "parameters.sample_spacing_m", r"with mothers\[1\] \(system id 2\)"),
+        (
+            (Mother(1, ROUTE), Mother(2, OTHER, service_time_s=0.1)),
+            "parameters.sample_spacing_m",
+            r"with mothers\[1\] \(system id 2\)",
+        ),
         (
             (Mother(1, ROUTE), Mother(2, OTHER, committed_recovery_times_s=(float("nan"),))),
             "mothers[1].committed_recovery_times_s[0]",

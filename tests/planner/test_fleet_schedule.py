@@ -14,7 +14,9 @@ TIMES = np.arange(10) * 10.0
 
 def rules_of(*masks, taus=(20.0, 20.0), alpha=0.5, beta=0.5) -> FleetRules:
     return FleetRules(
-        tuple(ScheduleRules(FeasibilityTable.from_mask(TIMES, mask), tau) for mask, tau in zip(masks, taus, strict=True)),
+        tuple(
+            ScheduleRules(FeasibilityTable.from_mask(TIMES, mask), tau) for mask, tau in zip(masks, taus, strict=True)
+        ),
         alpha,
         beta,
     )
