@@ -155,7 +155,9 @@ def _mother_error(index: int, mother: Mother, error: ProblemError) -> ProblemErr
             field_name = f"mothers[{index}].{renamed}{field_name[len(own) :]}"
             break
     else:
-        message = f"with mothers[{index}] (system id {mother.system_id}): {message}"
+        # The swarm's own faults (an empty swarm, a duplicate id) are no mother's; the rest failed with hers.
+        if isinstance(error, WorkLimitError) or not field_name.startswith("uavs"):
+            message = f"with mothers[{index}] (system id {mother.system_id}): {message}"
     if isinstance(error, WorkLimitError):
         return WorkLimitError(field_name, message, error.limit)
     return ProblemError(field_name, message)

@@ -91,3 +91,11 @@ def test_a_mothers_own_work_limit_names_her():
     with pytest.raises(WorkLimitError, match=r"with mothers\[0\] \(system id 4\)") as raised:
         FleetProblem(UAVS, (Mother(4, ROUTE), Mother(5, OTHER)), limits=limits)
     assert raised.value.limit == "max_route_samples"
+
+
+def test_the_swarms_own_faults_are_named_as_the_swarms():
+    with pytest.raises(ProblemError) as raised:
+        FleetProblem((UAVS[0], UAVS[0]), (Mother(1, ROUTE), Mother(2, OTHER)))
+    assert raised.value.field == "uavs[1].uav_id" and raised.value.message == "duplicate UAV id 1"
+    with pytest.raises(ProblemError, match="the swarm is empty"):
+        FleetProblem((), (Mother(1, ROUTE),))
