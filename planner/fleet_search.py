@@ -368,11 +368,10 @@ class _FleetSearch:
         above = np.flatnonzero(batch.values > threshold)
         checked = 0
         for index in above[np.argsort(-batch.values[above], kind="stable")].tolist():
-            if batch.clean[index]:
-                return batch.make(index)
-            if checked >= UNCLEAN_CHECKS:
-                continue
-            checked += 1
+            if not batch.clean[index]:
+                if checked >= UNCLEAN_CHECKS:
+                    continue
+                checked += 1
             found = batch.make(index)
             if found is not None and found.objective > threshold:
                 return found

@@ -34,7 +34,7 @@ from planner.fleet_windows import FleetWindows, compute_fleet_windows
 from planner.rendezvous import NOT_RECOVERED, RendezvousPaths, RendezvousPlanner
 from planner.result import RecoveryPlan, SolverReport, SolverStatus
 from planner.route import RouteSamples
-from planner.separation import Flight, closest_pair, find_conflicts, flight_boxes
+from planner.separation import DEFAULT_GRID, Flight, closest_pair, find_conflicts, flight_boxes
 from planner.solve import plan_recovery
 
 # How many ranked candidate schedules are tried for separation (as planner.solve).
@@ -112,7 +112,8 @@ def plan_fleet(problem: FleetProblem) -> FleetPlan:
         note = _join(
             note,
             f"no candidate schedule keeps the safe separation: {len(paths.separation.conflicts)} conflict(s), the "
-            f"closest {worst.distance_m:.0f} m at t = {worst.time_s:.0f} s",
+            f"closest {_conflict_words(problem, paths.conflict_flights[0])} within {worst.distance_m:.0f} m at "
+            f"t = {worst.time_s:.0f} s",
         )
     status = _status(search, chosen, paths)
     if search.time_limited and status is SolverStatus.FEASIBLE:
@@ -139,6 +140,17 @@ def plan_fleet(problem: FleetProblem) -> FleetPlan:
         chosen.objective,
     )
     return _assemble(problem, windows, rules, chosen, paths, report, route_warnings, mother_flights, offsets)
+
+
+def _conflict_words(problem: FleetProblem, flights: tuple[int, int]) -> str:
+    """Who a conflict is between: two UAVs, or a UAV and a mother it does not join (flight N + m is mother m)."""
+    n = len(problem.uavs)
+    uav, other = min(flights), max(flights)
+    if other >= n:
+        return (
+            f"UAV {problem.uavs[uav].uav_id} and mother {problem.mothers[other - n].system_id} (whom it does not join)"
+        )
+    return f"UAVs {problem.uavs[uav].uav_id} and {problem.uavs[other].uav_id}"
 
 
 def _join(first: str, second: str) -> str:
@@ -298,7 +310,8 @@ def _closest_to_other_mothers(
 
 
 def _extent(flights: list[Flight]) -> float:
-    return max(flight.speed_m_s for flight in flights) * 60.0 * (1.0 + 1e-9) + 1.0
+    """No box of these flights is wider than this (the box index's cells must hold the largest)."""
+    return DEFAULT_GRID.box_extent_bound_m(max(flight.speed_m_s for flight in flights))
 
 
 def _assemble(

@@ -269,3 +269,14 @@ def test_two_mothers_pay_off_on_a_synthetic_swarm():
         together.recovered_count == best_alone.recovered_count
         and together.completion_time_s < best_alone.completion_time_s
     )
+
+
+@pytest.mark.timeout(120)
+def test_a_plan_that_cannot_keep_the_separation_says_so():
+    # Two UAVs 100 m apart at the epoch: whatever the plan, they start inside the safe separation.
+    uavs = (UavState(1, Pose(20_000.0, 10_000.0, 0.0)), UavState(2, Pose(20_100.0, 10_000.0, 0.0)))
+    plan = plan_fleet(FleetProblem(uavs, (SOUTH, NORTH), solver=SolverSettings(time_limit_s=1.0)))
+    assert not plan.separation_ok and plan.solver.status is SolverStatus.FEASIBLE
+    assert "no candidate schedule keeps the safe separation" in plan.solver.note
+    assert "UAVs 1 and 2 within 100 m at t = 0 s" in plan.solver.note
+    assert plan.min_separation_m == pytest.approx(100.0, abs=1e-6)
