@@ -30,13 +30,14 @@ class UncoveredLengthError(PlannerError, ValueError):
 
 
 class FleetExactLimitError(PlannerError, ValueError):
-    """The swarm is too large for the exact solver of several mothers, whose work grows as 3^N per mother."""
+    """The swarm is too large for the exact solver of several mothers, whose work grows as (M+1)^N."""
 
     def __init__(self, uav_count: int, mother_count: int, max_uavs: int):
         super().__init__(
             f"the exact solver for {mother_count} mothers is limited to {max_uavs} UAVs and this swarm has "
-            f"{uav_count}: it keeps every split of the swarm between each mother and the rest (3^N = "
-            f"{3**uav_count:.3g} per mother). Use method 'auto' (local search with a proven bound), or fewer UAVs."
+            f"{uav_count}: it tries every way of giving each UAV to a mother or to none ((M+1)^N = "
+            f"{float(mother_count + 1) ** uav_count:.3g} of them). Use method 'auto' (local search with a proven "
+            "bound), or fewer UAVs."
         )
         self.uav_count = uav_count
         self.mother_count = mother_count
