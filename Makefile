@@ -67,6 +67,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_scale.py
 	$(BIN)/python bench/bench_sim.py
 	$(BIN)/python bench/bench_upload.py
+	$(BIN)/python bench/bench_mothers.py
 	$(BIN)/python bench/bench_console.py
 
 clean:
