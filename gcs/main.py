@@ -262,7 +262,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         async with contextlib.AsyncExitStack() as opened:
             store = Store(settings.database_path, timeout_s=settings.database_timeout_s)
             opened.callback(store.close)
-            events = EventLog(store)
+            events = EventLog(store, settings.event_retention_s)
             planning = PlanningService(
                 settings.planning_executor,
                 settings.planning_workers,

@@ -288,12 +288,16 @@ class Store:
             lambda db: db.execute("SELECT system_id, utc_s, text FROM captures ORDER BY utc_s").fetchall(),
         )
 
-    def save_event(self, utc_s: float, kind: str, document: JsonObject) -> int:
-        """Store an event; its id, increasing (the SSE stream's event id)."""
+    def save_event(self, utc_s: float, kind: str, document: JsonObject, min_id: int = 1) -> int:
+        """Store an event; its id (the SSE stream's event id): at least min_id and above every stored one. Given
+        explicitly, since SQLite would reuse the ids of forgotten (deleted) events, and a client's Last-Event-ID
+        must never name two events."""
 
         def insert(db: sqlite3.Connection) -> int:
             cursor = db.execute(
-                "INSERT INTO events (utc_s, kind, document) VALUES (?, ?, ?)", (utc_s, kind, json.dumps(document))
+                "INSERT INTO events (id, utc_s, kind, document) "
+                "VALUES (MAX(?, (SELECT IFNULL(MAX(id), 0) + 1 FROM events)), ?, ?, ?)",
+                (min_id, utc_s, kind, json.dumps(document)),
             )
             return int(cursor.lastrowid or 0)
 
@@ -312,6 +316,14 @@ class Store:
             ).fetchall(),
         )
         return [(int(event_id), _document(document)) for event_id, document in rows]
+
+    def forget_events_before(self, utc_s: float) -> int:
+        """Delete the events published before utc_s (ground time); how many went."""
+
+        def forget(db: sqlite3.Connection) -> int:
+            return int(db.execute("DELETE FROM events WHERE utc_s < ?", (utc_s,)).rowcount)
+
+        return self._run("forget old events", forget)
 
     def forget_telemetry_before(self, utc_s: float) -> None:
         def forget(db: sqlite3.Connection) -> None:

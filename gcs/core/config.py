@@ -41,6 +41,7 @@
 |  |  | solver.population in a request (422 beyond) |
 | RECOVERY_MAX_SOLVER_TIME_LIMIT_S | 3600 | cap on solver.time_limit_s in a request (422 beyond) |
 | RECOVERY_TRACK_RETENTION_S | 21600 | vehicle seconds of telemetry tracks kept in the database for execution reports |
+| RECOVERY_EVENT_RETENTION_S | 604800 | ground seconds of events (GET /events) kept in the database |
 | RECOVERY_MAX_UAVS | 2000 | most UAVs one plan may hold (422 beyond) |
 | RECOVERY_MAX_ROUTE_SAMPLES | 500000 | most route samples (route length / sample spacing) in one plan (422 beyond) |
 | RECOVERY_MAX_WINDOW_CELLS | 5e8 | most UAVs x route samples one plan may evaluate (422 beyond) |
@@ -146,6 +147,7 @@ class Settings(BaseSettings):
     max_population: int = Field(default=2_000, ge=2)
     max_solver_time_limit_s: float = Field(default=3600.0, gt=0, le=3600)
     track_retention_s: float = Field(default=6 * 3600.0, gt=0)
+    event_retention_s: float = Field(default=7 * 86400.0, gt=0)
     max_uavs: int = Field(default=_DEFAULT_LIMITS.max_uavs, ge=1)
     max_route_samples: int = Field(default=_DEFAULT_LIMITS.max_route_samples, ge=2)
     max_window_cells: int = Field(default=_DEFAULT_LIMITS.max_window_cells, ge=1)

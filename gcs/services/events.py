@@ -34,6 +34,9 @@ EventKind = Literal[
 ]
 # Events kept in memory for subscribers that are behind; older ones are read from the store.
 _RECENT_EVENTS_KEPT = 10_000
+# How often (in events published) the store forgets the events older than the retention.
+_PRUNE_EVERY_EVENTS = 1_000
+DEFAULT_RETENTION_S = 7 * 86400.0
 
 
 @dataclass(frozen=True)
@@ -50,8 +53,12 @@ class ServiceEvent:
 class EventLog:
     """Thread-safe: published from the link's, the uploads' and the monitor's threads, read by SSE streams."""
 
-    def __init__(self, store: Store | None):
+    def __init__(self, store: Store | None, retention_s: float = DEFAULT_RETENTION_S):
+        """retention_s: ground seconds a stored event is kept (RECOVERY_EVENT_RETENTION_S); older ones are
+        forgotten at start and every _PRUNE_EVERY_EVENTS events, so a service that runs for months keeps a
+        bounded table."""
         self._store = store
+        self._retention_s = retention_s
         self._lock = threading.Condition()
         self._recent: deque[ServiceEvent] = deque(maxlen=_RECENT_EVENTS_KEPT)
         self._last_id = 0
@@ -60,6 +67,18 @@ class EventLog:
                 self._last_id = store.newest_event_id()  # ids keep increasing across restarts
             except StoreError as error:
                 log.error("the event log cannot read the stored events: %s", error)
+            self._forget_old()
+
+    def _forget_old(self) -> None:
+        if self._store is None:
+            return
+        try:
+            forgotten = self._store.forget_events_before(time.time() - self._retention_s)
+        except StoreError as error:
+            log.error("old events not forgotten (they stay stored): %s", error)
+            return
+        if forgotten:
+            log.info("forgot %d events older than %.0f s", forgotten, self._retention_s)
 
     def publish(self, kind: EventKind, data: JsonObject | None = None) -> ServiceEvent:
         payload = dict(data or {})
@@ -69,7 +88,7 @@ class EventLog:
             if self._store is not None:
                 try:
                     document = {"kind": kind, "utc_s": utc_s, "data": payload}
-                    event_id = max(event_id, self._store.save_event(utc_s, kind, document))
+                    event_id = self._store.save_event(utc_s, kind, document, min_id=event_id)
                 except StoreError as error:
                     log.error("event %s not stored (it is still streamed): %s", kind, error)
             self._last_id = event_id
@@ -77,12 +96,20 @@ class EventLog:
             self._recent.append(event)
             self._lock.notify_all()
         log.info("event %d %s %s", event.id, kind, payload)
+        if event_id % _PRUNE_EVERY_EVENTS == 0:
+            self._forget_old()
         return event
 
     def after(self, after_id: int, limit: int = 1000) -> list[ServiceEvent]:
         """Events with an id above after_id, oldest first: from memory, or from the store when older."""
         with self._lock:
-            recent = [event for event in self._recent if event.id > after_id]
+            # From the newest back: a subscriber is usually a few events behind, not 10 000.
+            recent: list[ServiceEvent] = []
+            for event in reversed(self._recent):
+                if event.id <= after_id:
+                    break
+                recent.append(event)
+            recent.reverse()
             oldest_kept = self._recent[0].id if self._recent else self._last_id + 1
         if after_id + 1 >= oldest_kept or self._store is None:
             return recent[:limit]

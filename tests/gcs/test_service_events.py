@@ -145,3 +145,26 @@ def test_a_following_stream_delivers_an_event_published_after_it_opened(tmp_path
         published = app.state.services.events.publish("vehicle_seen", {"system_id": 7, "role": "uav"})
         reader.join(10.0)
         assert received and received[0]["id"] == published.id and received[0]["data"]["system_id"] == 7
+
+
+def test_events_older_than_the_retention_are_forgotten_at_start_and_as_events_come(tmp_path, monkeypatch):
+    import gcs.services.events as events_module
+
+    store = Store(tmp_path / "events.sqlite3")
+    clock = {"utc_s": 1_000_000.0}
+    monkeypatch.setattr(events_module.time, "time", lambda: clock["utc_s"])
+    monkeypatch.setattr(events_module, "_PRUNE_EVERY_EVENTS", 5)
+    log = EventLog(store, retention_s=100.0)
+    old = [log.publish("vehicle_seen", {"system_id": n}) for n in range(3)]
+    clock["utc_s"] += 150.0
+    # Restarted 150 s later: the three are past the 100 s retention.
+    log = EventLog(store, retention_s=100.0)
+    assert store.events_after(0, 100) == []
+    fresh = [log.publish("vehicle_lost", {"system_id": n}) for n in range(2)]  # ids 4 and 5: 5 prunes
+    assert [event.id for event in fresh] == [old[-1].id + 1, old[-1].id + 2]
+    clock["utc_s"] += 150.0
+    later = [log.publish("vehicle_seen", {"system_id": n}) for n in range(5)]  # ids 6..10: 10 prunes
+    assert [event_id for event_id, _ in store.events_after(0, 100)] == [event.id for event in later]
+    # A subscriber behind by some events gets them in order, from memory.
+    assert [event.id for event in log.after(later[1].id)] == [event.id for event in later[2:]]
+    store.close()
