@@ -10,10 +10,14 @@ import math
 import re
 
 from gcs.schemas import (
+    FleetMotherModel,
+    MotherApproachModel,
     PathModel,
     PlanModel,
+    PlanMotherModel,
     PoseModel,
     RouteModel,
+    RouteProximityModel,
     ScenarioModel,
     SegmentModel,
     SolverReportModel,
@@ -21,11 +25,13 @@ from gcs.schemas import (
     UavStateModel,
 )
 from planner.angles import compass_deg_to_math_rad, math_rad_to_compass_deg
+from planner.fleet_problem import FleetProblem, Mother
+from planner.fleet_result import FleetPlan, FleetUavPlan
 from planner.homotopy import Homotopy
 from planner.limits import PlannerLimits
 from planner.path import Path, Pose, Segment
 from planner.problem import RecoveryParameters, RecoveryProblem, SolverSettings, UavState
-from planner.result import RecoveryPlan, UavPlan
+from planner.result import RecoveryPlan, SolverReport, UavPlan
 
 # Planner parameter names -> the scenario field that sets them.
 _PARAMETER_FIELDS = {
@@ -104,31 +110,60 @@ def scenario_field(planner_field: str) -> str:
         return f"uavs[{match.group(1)}].{_UAV_FIELDS[match.group(2)]}"
     if planner_field == "mother.route":
         return "mother.route.segments"
+    if re.fullmatch(r"mothers\[\d+\]\.route", planner_field):
+        return f"{planner_field}.segments"
     return planner_field
 
 
-def scenario_to_problem(scenario: ScenarioModel, limits: PlannerLimits | None = None) -> RecoveryProblem:
-    """Raises planner.errors.ProblemError (its field in planner terms: see scenario_field); a problem beyond
-    `limits` (default PlannerLimits()) raises its WorkLimitError subclass."""
-    parameters = RecoveryParameters(
+def _parameters(scenario: ScenarioModel, mother_speed_m_s: float) -> RecoveryParameters:
+    return RecoveryParameters(
         uav_speed_m_s=scenario.uav.speed_m_s,
         uav_turn_radius_m=scenario.uav.turn_radius_m,
-        mother_speed_m_s=scenario.mother.speed_m_s,
+        mother_speed_m_s=mother_speed_m_s,
         service_time_s=scenario.recovery.service_time_s,
         sample_spacing_m=scenario.recovery.sample_spacing_m,
         alpha=scenario.recovery.alpha,
         beta=scenario.recovery.beta,
         safe_separation_m=scenario.recovery.safe_separation_m,
     )
-    solver = SolverSettings(**scenario.solver.model_dump())
-    uavs = tuple(UavState(uav.id, uav_start_pose(uav)) for uav in scenario.uavs)
+
+
+def _uav_states(scenario: ScenarioModel) -> tuple[UavState, ...]:
+    return tuple(UavState(uav.id, uav_start_pose(uav)) for uav in scenario.uavs)
+
+
+def scenario_to_problem(scenario: ScenarioModel, limits: PlannerLimits | None = None) -> RecoveryProblem:
+    """The problem of a scenario with a `mother` block. Raises planner.errors.ProblemError (its field in planner
+    terms: see scenario_field); a problem beyond `limits` (default PlannerLimits()) raises its WorkLimitError
+    subclass."""
+    if scenario.mother is None:
+        raise ValueError("this scenario gives `mothers`: plan it as a FleetProblem (scenario_to_fleet_problem)")
     return RecoveryProblem(
-        uavs=uavs,
+        uavs=_uav_states(scenario),
         mother_route=path_from_model(scenario.mother.route),
-        parameters=parameters,
-        solver=solver,
+        parameters=_parameters(scenario, scenario.mother.speed_m_s),
+        solver=SolverSettings(**scenario.solver.model_dump()),
         limits=limits or PlannerLimits(),
         committed_recovery_times_s=tuple(scenario.committed_recovery_times_s),
+    )
+
+
+def _mother(entry: FleetMotherModel) -> Mother:
+    return Mother(entry.system_id, path_from_model(entry.route), entry.speed_m_s, entry.service_time_s)
+
+
+def scenario_to_fleet_problem(scenario: ScenarioModel, limits: PlannerLimits | None = None) -> FleetProblem:
+    """The problem of a scenario with `mothers` (one or more). Raises ProblemError and WorkLimitError as
+    scenario_to_problem does, their fields naming mothers[i] where they are one mother's."""
+    if scenario.mothers is None:
+        raise ValueError("this scenario gives one `mother`: plan it as a RecoveryProblem (scenario_to_problem)")
+    return FleetProblem(
+        uavs=_uav_states(scenario),
+        mothers=tuple(_mother(entry) for entry in scenario.mothers),
+        # Every mother has her own speed: the shared parameter is the first mother's.
+        parameters=_parameters(scenario, scenario.mothers[0].speed_m_s),
+        solver=SolverSettings(**scenario.solver.model_dump()),
+        limits=limits or PlannerLimits(),
     )
 
 
@@ -158,9 +193,27 @@ def _uav_plan_to_model(uav_plan: UavPlan, scenario: ScenarioModel) -> UavPlanMod
     )
 
 
+def _solver_report_model(solver: SolverReport) -> SolverReportModel:
+    return SolverReportModel(
+        method=solver.method,
+        status=solver.status.value,
+        runtime_s=solver.runtime_s,
+        generations_run=solver.generations_run,
+        upper_bound=solver.upper_bound,
+        gap=solver.gap,
+        relative_gap=solver.relative_gap,
+        time_limited=solver.time_limited,
+        note=solver.note,
+    )
+
+
+def _finite_or_none(value_m: float) -> float | None:
+    # JSON has no infinity: "nobody else airborne" is written as null.
+    return value_m if math.isfinite(value_m) else None
+
+
 def plan_to_model(plan: RecoveryPlan, scenario: ScenarioModel) -> PlanModel:
     """The plan as its JSON model, carrying the scenario parameters needed to build missions."""
-    solver = plan.solver
     return PlanModel(
         name=scenario.name,
         objective=plan.objective,
@@ -168,24 +221,93 @@ def plan_to_model(plan: RecoveryPlan, scenario: ScenarioModel) -> PlanModel:
         uav_count=len(plan.uavs),
         completion_time_s=plan.completion_time_s,
         sequence=list(plan.sequence),
-        solver=SolverReportModel(
-            method=solver.method,
-            status=solver.status.value,
-            runtime_s=solver.runtime_s,
-            generations_run=solver.generations_run,
-            upper_bound=solver.upper_bound,
-            gap=solver.gap,
-            relative_gap=solver.relative_gap,
-            time_limited=solver.time_limited,
-            note=solver.note,
-        ),
-        # JSON has no infinity: "nobody else airborne" is written as null.
-        min_separation_m=plan.min_separation_m if math.isfinite(plan.min_separation_m) else None,
+        solver=_solver_report_model(plan.solver),
+        min_separation_m=_finite_or_none(plan.min_separation_m),
         min_separation_pair=plan.min_separation_pair,
         separation_ok=plan.separation_ok,
         uavs=[_uav_plan_to_model(uav_plan, scenario) for uav_plan in plan.uavs],
         origin=scenario.origin,
         uav=scenario.uav,
         mother=scenario.mother,
+        recovery=scenario.recovery,
+    )
+
+
+# ---------------------------------------------------------------- fleet plan -> model
+
+
+def _fleet_uav_plan_to_model(uav_plan: FleetUavPlan, state: UavStateModel) -> UavPlanModel:
+    by_mother = [[(window.start_s, window.end_s) for window in windows] for windows in uav_plan.windows]
+    if uav_plan.mother_index is not None:
+        windows = by_mother[uav_plan.mother_index]
+    else:
+        windows = sorted(window for mother_windows in by_mother for window in mother_windows)
+    path = None
+    if uav_plan.path is not None:
+        path = path_to_model(uav_plan.path, uav_plan.homotopy, uav_plan.base_word)
+    return UavPlanModel(
+        id=uav_plan.uav_id,
+        system_id=state.system_id,
+        mother_system_id=uav_plan.mother_id,
+        recovered=uav_plan.recovered,
+        reason=uav_plan.reason,
+        windows_s=windows,
+        windows_by_mother_s=by_mother,
+        start=PoseModel(east_m=state.east_m, north_m=state.north_m, heading_deg=state.heading_deg),
+        recovery_time_s=uav_plan.recovery_time_s,
+        recovery_pose=None if uav_plan.recovery_pose is None else pose_to_model(uav_plan.recovery_pose),
+        path=path,
+    )
+
+
+def fleet_plan_to_model(plan: FleetPlan, scenario: ScenarioModel) -> PlanModel:
+    """The plan of a scenario with `mothers` as its JSON model: per UAV its mother, per mother her route, sequence
+    and completion; `sequence` is every recovery in time order."""
+    if scenario.mothers is None:
+        raise ValueError("this scenario gives one `mother`: its plan is a RecoveryPlan (plan_to_model)")
+    states = {uav.id: uav for uav in scenario.uavs}
+    recovered = sorted(
+        (u.recovery_time_s, u.mother_index, u.uav_id)
+        for u in plan.uavs
+        if u.recovery_time_s is not None and u.mother_index is not None
+    )
+    return PlanModel(
+        name=scenario.name,
+        objective=plan.objective,
+        recovered=plan.recovered_count,
+        uav_count=len(plan.uavs),
+        completion_time_s=plan.completion_time_s,
+        sequence=[uav_id for _, _, uav_id in recovered],
+        solver=_solver_report_model(plan.solver),
+        min_separation_m=_finite_or_none(plan.min_separation_m),
+        min_separation_pair=plan.min_separation_pair,
+        separation_ok=plan.separation_ok,
+        mother_conflicts=[
+            MotherApproachModel(uav_id=c.uav_id, mother_system_id=c.mother_id, distance_m=c.distance_m, time_s=c.time_s)
+            for c in plan.mother_conflicts
+        ],
+        min_mother_separation_m=_finite_or_none(plan.min_mother_separation_m),
+        route_warnings=[
+            RouteProximityModel(
+                mother_system_ids=(w.mother_a_id, w.mother_b_id), distance_m=w.distance_m, time_s=w.time_s
+            )
+            for w in plan.route_warnings
+        ],
+        uavs=[_fleet_uav_plan_to_model(uav_plan, states[uav_plan.uav_id]) for uav_plan in plan.uavs],
+        origin=scenario.origin,
+        uav=scenario.uav,
+        mothers=[
+            PlanMotherModel(
+                system_id=mother_plan.system_id,
+                speed_m_s=mother_plan.speed_m_s,
+                route=scenario.mothers[mother_plan.index].route,
+                service_time_s=mother_plan.service_time_s,
+                recovered=mother_plan.recovered_count,
+                sequence=list(mother_plan.sequence),
+                recovery_times_s=list(mother_plan.recovery_times_s),
+                completion_time_s=mother_plan.completion_time_s,
+            )
+            for mother_plan in plan.mothers
+        ],
         recovery=scenario.recovery,
     )

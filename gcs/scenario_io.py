@@ -25,9 +25,10 @@ from typing import Any, Protocol
 
 from pydantic import ValidationError
 
-from gcs.convert import scenario_field, scenario_to_problem
+from gcs.convert import scenario_field, scenario_to_fleet_problem, scenario_to_problem
 from gcs.schemas import ScenarioModel
 from planner.errors import ProblemError
+from planner.fleet_problem import FleetProblem
 from planner.limits import PlannerLimits
 from planner.problem import RecoveryProblem
 
@@ -354,6 +355,16 @@ def to_problem(
         raise InvalidScenarioError(source, [problem_error_issue(error)]) from None
 
 
+def to_fleet_problem(
+    scenario: ScenarioModel, source: str = "<scenario>", limits: PlannerLimits | None = None
+) -> FleetProblem:
+    """The FleetProblem of a scenario with `mothers`; InvalidScenarioError naming the field (mothers[i]...)."""
+    try:
+        return scenario_to_fleet_problem(scenario, limits)
+    except ProblemError as error:
+        raise InvalidScenarioError(source, [problem_error_issue(error)]) from None
+
+
 def load_problem(path: str | FilePath) -> tuple[ScenarioModel, RecoveryProblem]:
     """The validated scenario at path and the planner problem it describes.
 
@@ -365,7 +376,8 @@ def load_problem(path: str | FilePath) -> tuple[ScenarioModel, RecoveryProblem]:
     Returns
     -------
     tuple of (ScenarioModel, RecoveryProblem)
-        The scenario as read, and the problem planner.solve.plan_recovery takes.
+        The scenario as read, and the problem planner.solve.plan_recovery takes. A scenario with `mothers`
+        is refused here (InvalidScenarioError): gcs.plan_scenario plans both kinds.
 
     Raises
     ------
@@ -387,4 +399,7 @@ def load_problem(path: str | FilePath) -> tuple[ScenarioModel, RecoveryProblem]:
     1
     """
     scenario = load_scenario(path)
+    if scenario.mothers is not None:
+        issue = FieldIssue("mothers", "several mothers: plan this scenario with gcs.plan_scenario.plan_scenario")
+        raise InvalidScenarioError(str(path), [issue])
     return scenario, to_problem(scenario, str(path))

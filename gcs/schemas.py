@@ -8,12 +8,20 @@ dataclass defaults (planner/problem.py; a test keeps them equal).
 A segment is {"kind": "line", "length_m"} or {"kind": "arc", "length_m", "radius_m", "turn":
 "left"|"right"}, in both formats. One model with a validator, rather than a tagged union, so that
 error locations read "mother.route.segments[2].radius_m" with no union tag in the middle.
+
+Several mother aircraft: a scenario gives `mothers: [{system_id, speed_m_s, route, service_time_s?}, ...]`
+instead of `mother` (the simulator reads the same shape, sim/scenario.py, so one file feeds both); `mother`
+alone is one mother, as it always was. Its plan then says, for each recovered UAV, which mother recovers it
+(`mother_system_id`), and per mother her sequence, recovery times and completion (`mothers`). The fields only a
+plan for `mothers` has are left out of the JSON of a plan for `mother`, so that one is written as before, byte
+for byte.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal
+from collections.abc import Iterable
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import (
     AfterValidator,
@@ -21,13 +29,16 @@ from pydantic import (
     ConfigDict,
     Field,
     ModelWrapValidatorHandler,
+    SerializerFunctionWrapHandler,
     StrictInt,
     ValidationError,
+    model_serializer,
     model_validator,
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from links.geodesy import DEFAULT_ORIGIN
+from planner.fleet_problem import MAX_MOTHERS
 from planner.homotopy import Homotopy
 from planner.problem import MAX_COORDINATE_M, MAX_SPEED_M_S, MAX_TIME_LIMIT_S, MIN_SPEED_M_S, MIN_TURN_RADIUS_M
 
@@ -58,6 +69,11 @@ TurnDirection = Literal["left", "right"]
 HeadingDeg = Annotated[float, Field(ge=-360, le=360, description="compass degrees, 0 = north, clockwise")]
 # Strict: true, "7" and 7.0 are not system ids. MAVLink system ids are one byte, and 0 means "everyone".
 SystemId = Annotated[StrictInt, Field(ge=1, le=255, description="MAVLink system id, an integer from 1 to 255")]
+# One of several mothers: 0 is MAVLink's broadcast address and 255 the ground station's by convention (as
+# sim/scenario.py requires of them).
+MotherSystemId = Annotated[
+    StrictInt, Field(ge=1, le=254, description="the mother's MAVLink system id, an integer from 1 to 254")
+]
 # A UAV's id names it in plans and requests; it is its system id unless system_id is given. int32, so every
 # JSON reader holds it exactly.
 UavId = Annotated[
@@ -134,6 +150,14 @@ def field_error(relative_field: str, message: str) -> PydanticCustomError:
 class StrictModel(BaseModel):
     # allow_inf_nan=False: Python's json module reads NaN and Infinity, which are never valid here.
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def _without(data: Any, names: Iterable[str]) -> Any:
+    """The serialized model `data` (a dict) without the fields `names`."""
+    if isinstance(data, dict):
+        for name in names:
+            data.pop(name, None)
+    return data
 
 
 class PoseModel(StrictModel):
@@ -259,11 +283,29 @@ class MotherModel(StrictModel):
     system_id: SystemId | None = None
 
 
+ServiceTimeS = Annotated[float, Field(gt=0, le=86400, description="seconds, at most a day")]
+
+
+class FleetMotherModel(StrictModel):
+    """One of several mother aircraft (a scenario's `mothers`), in the shape the simulator reads too."""
+
+    system_id: MotherSystemId
+    speed_m_s: AirspeedMS = 150.0
+    route: MotherRouteModel
+    service_time_s: ServiceTimeS | None = Field(default=None, description="hers; default recovery.service_time_s")
+
+    @model_serializer(mode="wrap")
+    def _no_null_service_time(self, handler: SerializerFunctionWrapHandler) -> Any:
+        # Left out rather than null: the simulator reads a null service time as a mistake.
+        data = handler(self)
+        return data if self.service_time_s is not None else _without(data, ("service_time_s",))
+
+
 class RecoveryModel(StrictModel):
     """J = alpha f1/N + beta tau f1/t_N (Eq. 10). Both ratios are in [0, 1] (t_N, the completion time, is at
     least f1 service times), so J is in [0, 1] exactly when alpha + beta <= 1."""
 
-    service_time_s: Annotated[float, Field(gt=0, le=86400, description="seconds, at most a day")] = 60.0
+    service_time_s: ServiceTimeS = 60.0
     sample_spacing_m: Annotated[float, Field(gt=0, le=MAX_SEGMENT_M)] = 100.0
     alpha: Annotated[float, Field(ge=0, le=1, description="weight of the recovered fraction; alpha + beta <= 1")] = 0.5
     beta: Annotated[float, Field(ge=0, le=1, description="weight of the recovery rate; alpha + beta <= 1")] = 0.5
@@ -337,14 +379,35 @@ def _duplicate_uav_id(uavs: Any) -> PydanticCustomError | None:
     return None
 
 
+def _mother_blocks_error(document: Any) -> PydanticCustomError | None:
+    """The error for a raw scenario with both `mother` and `mothers`, or with neither, if so."""
+    if not isinstance(document, dict):
+        return None
+    if "mother" in document and "mothers" in document:
+        return field_error(
+            "mothers", "give either `mother` (one mother aircraft) or `mothers` (a list of them), not both"
+        )
+    if document.get("mother") is None and document.get("mothers") is None:
+        return field_error(
+            "mother", "required field is missing: give `mother` (one mother aircraft) or `mothers` (a list of them)"
+        )
+    return None
+
+
 class ScenarioModel(StrictModel):
-    """Everything the planner needs: the swarm at the epoch, the mother's route, parameters."""
+    """Everything the planner needs: the swarm at the epoch, the mother's route (or the mothers'), parameters."""
 
     name: Annotated[str, Field(max_length=200)] = ""
     description: Annotated[str, Field(max_length=10_000)] = ""
     origin: OriginModel = Field(default_factory=OriginModel)
     uav: UavParametersModel = Field(default_factory=UavParametersModel)
-    mother: MotherModel
+    mother: MotherModel | None = Field(default=None, description="the mother aircraft; or give `mothers`")
+    mothers: list[FleetMotherModel] | None = Field(
+        default=None,
+        min_length=1,
+        max_length=MAX_MOTHERS,
+        description=f"several mother aircraft (at most {MAX_MOTHERS}) sharing the recovery, instead of `mother`",
+    )
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
     uavs: list[UavStateModel]
     solver: SolverModel = Field(default_factory=SolverModel)
@@ -364,13 +427,15 @@ class ScenarioModel(StrictModel):
     def _duplicates_reported_with_other_errors(
         cls, data: Any, handler: ModelWrapValidatorHandler[ScenarioModel]
     ) -> ScenarioModel:
-        """A duplicate UAV id is named beside the other errors, not only once they are fixed: the after
-        validator below runs only on a document that is otherwise valid."""
+        """A duplicate UAV id, and a missing (or doubled) mother block, are named beside the other errors, not only
+        once they are fixed: the after validator below runs only on a document that is otherwise valid."""
+        mother_blocks = _mother_blocks_error(data)
         try:
-            return handler(data)
+            scenario = handler(data)
         except ValidationError as error:
             duplicate = _duplicate_uav_id(data.get("uavs") if isinstance(data, dict) else None)
-            if duplicate is None:
+            found = [issue for issue in (mother_blocks, duplicate) if issue is not None]
+            if not found:
                 raise
             kept: list[InitErrorDetails] = [
                 {
@@ -382,8 +447,20 @@ class ScenarioModel(StrictModel):
                 }
                 for d in error.errors()
             ]
-            kept.append({"type": duplicate, "loc": (), "input": data})
+            kept.extend({"type": issue, "loc": (), "input": data} for issue in found)
             raise ValidationError.from_exception_data(error.title, kept) from None
+        if mother_blocks is not None:
+            raise mother_blocks
+        return scenario
+
+    @model_serializer(mode="wrap")
+    def _only_the_mother_blocks_given(self, handler: SerializerFunctionWrapHandler) -> Any:
+        # `mother` or `mothers`, never the other as null: the simulator refuses a document naming both.
+        return _without(handler(self), [name for name in ("mother", "mothers") if getattr(self, name) is None])
+
+    @property
+    def mother_count(self) -> int:
+        return len(self.mothers) if self.mothers is not None else 1
 
     @model_validator(mode="after")
     def _check_swarm(self) -> ScenarioModel:
@@ -402,7 +479,8 @@ class ScenarioModel(StrictModel):
             )
         used_system_ids: dict[int, str] = {}
         owners = [(f"uavs[{i}].system_id", u.system_id) for i, u in enumerate(self.uavs)]
-        owners.append(("mother.system_id", self.mother.system_id))
+        if self.mother is not None:
+            owners.append(("mother.system_id", self.mother.system_id))
         for owner, system_id in owners:
             if system_id is None:
                 continue
@@ -410,7 +488,39 @@ class ScenarioModel(StrictModel):
                 other = used_system_ids[system_id]
                 raise field_error(owner, f"system id {system_id} is also used by {other}")
             used_system_ids[system_id] = owner
+        if self.mothers is not None:
+            self._check_mothers(self.mothers)
         return self
+
+    def _check_mothers(self, mothers: list[FleetMotherModel]) -> None:
+        # A UAV's MAVLink system id is its id when it gives none (gcs.convert.system_id_of): a mother may have
+        # neither, or the simulator and the missions could not tell the two apart.
+        uav_system_ids: dict[int, str] = {}
+        for index, uav in enumerate(self.uavs):
+            if uav.system_id is not None:
+                uav_system_ids.setdefault(uav.system_id, f"uavs[{index}].system_id")
+            else:
+                uav_system_ids.setdefault(uav.id, f"uavs[{index}].id (its system id, as it gives none)")
+        mother_fields: dict[int, str] = {}
+        for index, mother in enumerate(mothers):
+            field = f"mothers[{index}].system_id"
+            if mother.system_id in mother_fields:
+                raise field_error(
+                    field,
+                    f"system id {mother.system_id} is also {mother_fields[mother.system_id]}: each mother needs her "
+                    "own",
+                )
+            if mother.system_id in uav_system_ids:
+                raise field_error(
+                    field, f"system id {mother.system_id} is also used by {uav_system_ids[mother.system_id]}"
+                )
+            mother_fields[mother.system_id] = field
+        if self.committed_recovery_times_s:
+            raise field_error(
+                "committed_recovery_times_s",
+                "recoveries committed outside the scenario are the single `mother` block's (a live replan's); "
+                "with `mothers` they cannot name their mother: leave this out",
+            )
 
 
 # ---------------------------------------------------------------- plan
@@ -431,16 +541,40 @@ class PathModel(StrictModel):
     base_word: str | None = Field(default=None, description="the Dubins word the path stretches, e.g. 'LSR'")
 
 
+def _given_only(model: BaseModel, data: Any, names: Iterable[str]) -> Any:
+    """The serialized `data` of `model` without those of `names` that were not given (set) when it was made."""
+    return _without(data, [name for name in names if name not in model.model_fields_set])
+
+
+TimeWindow = tuple[float, float]
+
+
 class UavPlanModel(StrictModel):
+    # Only a plan for several mothers (scenario `mothers`) has these: left out of the others' JSON.
+    SEVERAL_MOTHERS_FIELDS: ClassVar[tuple[str, ...]] = ("mother_system_id", "windows_by_mother_s")
+
     id: int
     system_id: SystemId | None = None
+    mother_system_id: int | None = Field(
+        default=None, description="several mothers: the system id of the mother recovering it; null if none does"
+    )
     recovered: bool
     reason: str | None = Field(default=None, description="why the UAV is not recovered; null when it is")
-    windows_s: list[tuple[float, float]] = Field(description="recovery time windows [start_s, end_s]")
+    windows_s: list[TimeWindow] = Field(
+        description="recovery time windows [start_s, end_s]; with several mothers those on its mother's route "
+        "(not recovered: on every mother's route, in time order)"
+    )
+    windows_by_mother_s: list[list[TimeWindow]] | None = Field(
+        default=None, description="several mothers: its windows on each mother's route, in the order of `mothers`"
+    )
     start: PoseModel = Field(description="the UAV's pose at the planning epoch")
     recovery_time_s: float | None = None
     recovery_pose: PoseModel | None = None
     path: PathModel | None = None
+
+    @model_serializer(mode="wrap")
+    def _several_mothers_fields_when_given(self, handler: SerializerFunctionWrapHandler) -> Any:
+        return _given_only(self, handler(self), self.SEVERAL_MOTHERS_FIELDS)
 
 
 # planner.result.SolverStatus's values (mypy checks gcs.convert's use of them against these).
@@ -461,8 +595,45 @@ class SolverReportModel(StrictModel):
     note: str = ""
 
 
+class PlanMotherModel(FleetMotherModel):
+    """One mother's part of a plan for several: her scenario entry (service time filled in), then her recoveries."""
+
+    service_time_s: ServiceTimeS
+    recovered: int = Field(ge=0, description="number of UAVs she recovers")
+    sequence: list[int] = Field(description="the UAV ids she recovers, in recovery order")
+    recovery_times_s: list[float] = Field(description="their recovery times, parallel to sequence")
+    completion_time_s: NonNegativeFloat = Field(description="her last recovery plus her service time; 0 if none")
+
+
+class MotherApproachModel(StrictModel):
+    """A recovered UAV's closest approach to a mother it does not join, within the safe separation."""
+
+    uav_id: int
+    mother_system_id: int
+    distance_m: NonNegativeFloat
+    time_s: float
+
+
+class RouteProximityModel(StrictModel):
+    """Two mothers whose routes, flown as planned, come within the safe separation of each other."""
+
+    mother_system_ids: tuple[int, int]
+    distance_m: NonNegativeFloat
+    time_s: float
+
+
 class PlanModel(StrictModel):
-    """The recovery plan, with the scenario parameters needed to fly it, so the file stands alone."""
+    """The recovery plan, with the scenario parameters needed to fly it, so the file stands alone.
+
+    A plan for `mothers` has `mothers` (with their routes and recoveries) and no `mother`, and the fields of
+    SEVERAL_MOTHERS_FIELDS; a plan for `mother` has none of them, in its JSON as in the format before them."""
+
+    SEVERAL_MOTHERS_FIELDS: ClassVar[tuple[str, ...]] = (
+        "mother_conflicts",
+        "min_mother_separation_m",
+        "route_warnings",
+        "mothers",
+    )
 
     name: str = ""
     objective: float = Field(description="J of the paper's Eq. 10, in [0, 1] (its tables print 100 * J)")
@@ -480,8 +651,36 @@ class PlanModel(StrictModel):
         description="every recovered UAV keeps recovery.safe_separation_m from every other airborne UAV; "
         "false: no schedule could, do not fly this plan as is (null: not recorded)",
     )
+    mother_conflicts: list[MotherApproachModel] | None = Field(
+        default=None, description="several mothers: recovered UAVs within the safe separation of a mother not theirs"
+    )
+    min_mother_separation_m: NonNegativeFloat | None = Field(
+        default=None,
+        description="several mothers: closest approach of a UAV to a mother it does not join (null: infinite)",
+    )
+    route_warnings: list[RouteProximityModel] | None = Field(
+        default=None, description="several mothers: pairs of mothers whose routes come within the safe separation"
+    )
     uavs: list[UavPlanModel]
     origin: OriginModel
     uav: UavParametersModel
-    mother: MotherModel
+    mother: MotherModel | None = Field(default=None, description="the mother (a plan for one); null with `mothers`")
+    mothers: list[PlanMotherModel] | None = Field(
+        default=None, description="several mothers: each with her route, her sequence and her completion"
+    )
     recovery: RecoveryModel
+
+    @model_validator(mode="after")
+    def _check_mother_blocks(self) -> PlanModel:
+        if (self.mother is None) == (self.mothers is None):
+            raise field_error("mothers", "a plan has either `mother` (one mother) or `mothers`, not both or neither")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _several_mothers_fields_when_given(self, handler: SerializerFunctionWrapHandler) -> Any:
+        return _given_only(self, handler(self), ("mother", *self.SEVERAL_MOTHERS_FIELDS))
+
+    @property
+    def mothers_listed(self) -> bool:
+        """Planned for `mothers` (even a list of one): each UAV names its mother."""
+        return self.mothers is not None

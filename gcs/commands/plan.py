@@ -11,11 +11,10 @@ import sys
 from pathlib import Path as FilePath
 
 from gcs.commands.common import EXIT_USER_ERROR, Subparsers, print_error
-from gcs.convert import plan_to_model
-from gcs.scenario_io import InvalidScenarioError, load_problem, problem_error_issue
+from gcs.plan_scenario import plan_scenario
+from gcs.scenario_io import InvalidScenarioError, load_scenario, problem_error_issue
 from gcs.schemas import PlanModel
 from planner.errors import PlannerError, ProblemError
-from planner.solve import plan_recovery
 
 
 def register(subparsers: Subparsers) -> None:
@@ -38,15 +37,24 @@ def _summary(plan: PlanModel, scenario_file: str) -> str:
         f"J = {plan.objective:.4f}, completion {plan.completion_time_s:.1f} s, "
         f"solver {solver.method} ({solver.status}, {solver.runtime_s:.2f} s)"
     )
+    if plan.mothers is not None:
+        summary += "; " + ", ".join(
+            f"mother {m.system_id} {m.recovered} (completion {m.completion_time_s:.1f} s)" for m in plan.mothers
+        )
     if plan.separation_ok is False:
         summary += f"\n  WARNING: this plan breaks the safe separation; do not fly it as is: {solver.note}"
+    for warning in plan.route_warnings or ():
+        first, second = warning.mother_system_ids
+        summary += (
+            f"\n  WARNING: the routes of mothers {first} and {second} come within {warning.distance_m:.0f} m "
+            f"of each other at t = {warning.time_s:.0f} s (recovery.safe_separation_m)"
+        )
     return summary
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        scenario, problem = load_problem(args.scenario)
-        plan = plan_recovery(problem)
+        plan_model = plan_scenario(load_scenario(args.scenario), args.scenario)
     except InvalidScenarioError as error:
         print_error(str(error))
         return EXIT_USER_ERROR
@@ -62,7 +70,6 @@ def run(args: argparse.Namespace) -> int:
         # wrong, still no traceback.
         print_error(f"cannot plan {args.scenario}: this machine ran out of memory; plan fewer UAVs or a shorter route")
         return EXIT_USER_ERROR
-    plan_model = plan_to_model(plan, scenario)
     text = plan_model.model_dump_json(indent=2) + "\n"
     try:
         if args.output:

@@ -369,6 +369,8 @@ def execution_report(
             planned_recovered=plan.recovered,
             uavs=uavs,
         )
+    # Only a live plan has an epoch, and live plans are for one mother (gcs.services.plans).
+    assert plan.mother is not None, "a plan with an epoch is a live plan, for one mother"
     frame = frame_of(plan.origin)
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
     mother_id = plan.mother.system_id or mother_system_id
@@ -413,6 +415,7 @@ def _mother_execution(
     if not len(times) or record.epoch_utc_s is None or times[-1] < record.epoch_utc_s:
         return None
     plan = record.plan
+    assert plan.mother is not None, "a plan with an epoch is a live plan, for one mother"
     deviation = path_deviation(
         path_from_model(plan.mother.route),
         plan.mother.speed_m_s,

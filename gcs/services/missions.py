@@ -1,7 +1,10 @@
 """A plan's UAV paths as MAVLink missions and mission files: the adapter to links' encoding and files.
 
 The first position item is the path's start, the UAV's predicted pose at the epoch, so a UAV holding its
-course flies into its planned path on time; a DO_CHANGE_SPEED item before it sets the plan's speed.
+course flies into its planned path on time; a DO_CHANGE_SPEED item before it sets the plan's speed. In a plan
+for several mothers (`mothers`) a MAV_CMD_DO_FOLLOW item after it names the UAV's mother (links'
+EncodingOptions.mother_system_id), so that she, and no other, captures it; a plan for one `mother` names none,
+and its missions are as they always were.
 
 Building is bounded before it starts: each mission's item count is computed from its path and the options
 (links.mission_encoding.count_items, a few operations per segment), and a mission over
@@ -90,7 +93,8 @@ def uav_plan(plan: PlanModel, uav_id: int) -> UavPlanModel:
     raise MissionBuildError(f"UAV {uav_id} is not in this plan (its UAVs: {', '.join(str(u.id) for u in plan.uavs)})")
 
 
-def _encoding_options(plan: PlanModel, uav_id: int, settings: MissionSettings) -> EncodingOptions:
+def _encoding_options(plan: PlanModel, entry: UavPlanModel, settings: MissionSettings) -> EncodingOptions:
+    uav_id = entry.id
     try:
         return EncodingOptions(
             profile=settings.profile,
@@ -99,6 +103,7 @@ def _encoding_options(plan: PlanModel, uav_id: int, settings: MissionSettings) -
             chord_tolerance_m=settings.chord_tolerance_m,
             leading_home_item=settings.leading_home_item,
             loiter_radius_step_m=settings.loiter_radius_step_m,
+            mother_system_id=entry.mother_system_id,
         )
     except EncodingError as error:
         raise MissionEncodingError(f"UAV {uav_id}: cannot encode its mission: {error}") from error
@@ -114,7 +119,7 @@ def _path_of(plan: PlanModel, uav_id: int) -> tuple[UavPlanModel, Path]:
 def check_mission_size(plan: PlanModel, uav_id: int, settings: MissionSettings, max_items: int) -> int:
     """The UAV's item count, or MissionTooLargeError (422) above max_items or MAVLink's limit."""
     entry, path = _path_of(plan, uav_id)
-    options = _encoding_options(plan, uav_id, settings)
+    options = _encoding_options(plan, entry, settings)
     count = count_items(path, options)
     cap = min(max_items, MAVLINK_MAX_MISSION_ITEMS)
     if count > cap:
@@ -134,7 +139,7 @@ def check_mission_size(plan: PlanModel, uav_id: int, settings: MissionSettings, 
 def build_mission(plan: PlanModel, uav_id: int, settings: MissionSettings) -> BuiltMission:
     """Blocking: call check_mission_size first, and from a worker thread (MissionBuilder)."""
     entry, path = _path_of(plan, uav_id)
-    options = _encoding_options(plan, uav_id, settings)
+    options = _encoding_options(plan, entry, settings)
     try:
         encoded = encode_path(path, frame_of(plan.origin), options)
     except (EncodingError, GeodesyError) as error:

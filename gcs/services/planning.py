@@ -38,13 +38,12 @@ from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-from gcs.convert import plan_to_model
 from gcs.errors import ServiceError
-from gcs.scenario_io import FieldIssue, InvalidScenarioError, parse_scenario, problem_error_issue, to_problem
+from gcs.plan_scenario import plan_scenario
+from gcs.scenario_io import FieldIssue, InvalidScenarioError, parse_scenario, problem_error_issue
 from gcs.schemas import JsonObject, PlanModel, ScenarioModel, SolverModel
 from planner.errors import PlannerError, ProblemError
 from planner.limits import PlannerLimits
-from planner.solve import plan_recovery
 
 log = logging.getLogger(__name__)
 
@@ -115,12 +114,11 @@ OUT_OF_MEMORY_MESSAGE = (
 
 def plan_document(scenario_document: JsonObject, limits: PlannerLimits | None = None) -> PlanningOutcome:
     """Worker entry point: a scenario (as JSON data) -> the plan (as JSON data) or why not. A problem beyond
-    `limits` is refused before anything is allocated (422, naming the fields)."""
+    `limits` is refused before anything is allocated (422, naming the fields). A scenario with `mothers` is
+    planned for all of them (planner.fleet_solve)."""
 
     def compute() -> JsonObject:
-        scenario = parse_scenario(scenario_document)
-        plan = plan_recovery(to_problem(scenario, limits=limits))
-        return plan_to_model(plan, scenario).model_dump(mode="json")
+        return plan_scenario(parse_scenario(scenario_document), limits=limits).model_dump(mode="json")
 
     return planning_outcome(compute)
 

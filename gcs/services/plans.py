@@ -80,6 +80,24 @@ class StoredRecordError(ServiceError, ValueError):
         }
 
 
+def _refuse_several_mothers(lineage: list[PlanRecord]) -> None:
+    """A live plan is for the one mother of RECOVERY_MOTHER_SYSTEM_ID: it cannot replace a plan for several (whose
+    UAVs fly to other mothers too), so such a replan is refused rather than planned for her alone."""
+    for record in lineage:
+        if record.plan.mothers_listed:
+            raise PlanningError(
+                "a live plan cannot replace a plan for several mothers",
+                (
+                    FieldIssue(
+                        "replaces",
+                        f"plan {record.id} was planned for the mothers "
+                        f"{', '.join(str(m.system_id) for m in record.plan.mothers or ())}, and a live plan is for "
+                        "one mother (RECOVERY_MOTHER_SYSTEM_ID): plan a scenario with `mothers` instead",
+                    ),
+                ),
+            )
+
+
 def default_origin(settings: Settings) -> OriginModel:
     return OriginModel(lat_deg=settings.origin_lat_deg, lon_deg=settings.origin_lon_deg, alt_m=settings.origin_alt_m)
 
@@ -170,6 +188,7 @@ class PlanService:
         settings = self._settings
         self._check_solver(request.solver)
         lineage = [] if request.replaces is None else await self.lineage(request.replaces)  # 404 if there is none
+        _refuse_several_mothers(lineage)
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
