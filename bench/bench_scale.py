@@ -84,13 +84,14 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as folder:
         for uav_count in args.sizes:
             scenario = synthetic_scenario(SyntheticSwarm(uav_count, args.seed))
-            estimate = to_problem(scenario).work
+            problem = to_problem(scenario)
+            estimate = problem.work
             scenario_file = FilePath(folder) / f"swarm{uav_count}.json"
             scenario_file.write_text(scenario.model_dump_json())
             run = run_plan(scenario_file, FilePath(folder) / f"plan{uav_count}.json")
             print(
                 f"  N = {uav_count:4d}, K = {estimate.route_samples:6d} samples, route "
-                f"{estimate.route_duration_s * scenario.mother.speed_m_s / 1000:6.0f} km, estimated "
+                f"{estimate.route_duration_s * problem.parameters.mother_speed_m_s / 1000:6.0f} km, estimated "
                 f"{estimate.memory_bytes / 2**20:5.0f} MB: {describe(run, uav_count)}"
             )
             if uav_count <= PEER_MAX_UAVS:

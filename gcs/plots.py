@@ -244,7 +244,8 @@ def _fleet_timeline_figure(plan: PlanModel, mothers: list[PlanMotherModel]) -> F
     for uav in plan.uavs:
         index = _mother_index(plan, uav)
         (nobody if index is None else by_mother[index]).append(uav)
-    panels = [(index, rows) for index, rows in enumerate(by_mother)]
+    # (index into mothers, her UAVs); None: the UAVs nobody recovers.
+    panels: list[tuple[int | None, list[UavPlanModel]]] = list(enumerate(by_mother))
     if nobody:
         panels.append((None, nobody))
     rows_total = sum(max(len(rows), 1) for _, rows in panels)

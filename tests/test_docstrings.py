@@ -19,6 +19,7 @@ ENTRY_POINTS = [
     ("planner.schedule", "ScheduleRules"),
     ("gcs.main", "create_app"),
     ("gcs.scenario_io", "load_problem"),
+    ("gcs.plan_scenario", "plan_scenario"),
     ("links.mission_upload", "upload_missions"),
     ("links.telemetry", "TelemetryRegistry"),
     ("sim.simulator", "Simulator"),

@@ -235,14 +235,14 @@ def test_plan_surfaces_planner_refusals_as_exit_2(capsys, scenario_file, monkeyp
     def refuse(problem):
         raise ProblemError("parameters.sample_spacing_m", "is too coarse for this route")
 
-    monkeypatch.setattr("gcs.commands.plan.plan_recovery", refuse)
+    monkeypatch.setattr("gcs.plan_scenario.plan_recovery", refuse)
     code, out, err = _run(capsys, ["plan", str(scenario_file)])
     assert code == 2 and out == "" and "recovery.sample_spacing_m: is too coarse" in err
 
     def give_up(problem):
         raise PlannerError("the exact solver is limited to 20 UAVs")
 
-    monkeypatch.setattr("gcs.commands.plan.plan_recovery", give_up)
+    monkeypatch.setattr("gcs.plan_scenario.plan_recovery", give_up)
     code, out, err = _run(capsys, ["plan", str(scenario_file)])
     assert code == 2 and out == "" and "limited to 20 UAVs" in err
 

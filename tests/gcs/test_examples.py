@@ -76,9 +76,9 @@ def test_generator_output_is_committed_and_deterministic():
     result = _check()
     assert result.returncode == 0, result.stderr
     # --check says what it compared and the verdict, one line per file and a summary.
-    for file in [*SWARM_FILES, EXAMPLES / "table1_cases.json"]:
+    for file in [*SWARM_FILES, EXAMPLES / "table1_cases.json", EXAMPLES / "two_mothers_60.json"]:
         assert f"up to date: {file}" in result.stdout
-    assert "all 7 files match" in result.stdout
+    assert "all 8 files match" in result.stdout
 
 
 def test_check_names_a_stale_or_missing_file_and_fails(tmp_path):
@@ -91,7 +91,7 @@ def test_check_names_a_stale_or_missing_file_and_fails(tmp_path):
     assert result.returncode == 1
     assert f"out of date: {edited}" in result.stdout and f"missing: {tmp_path / 'table1_cases.json'}" in result.stdout
     assert f"up to date: {tmp_path / 'swarm30_maneuvering.json'}" in result.stdout
-    assert "2 of 7 files differ" in result.stderr
+    assert "2 of 8 files differ" in result.stderr
 
 
 @pytest.mark.parametrize("file", SWARM_FILES, ids=[f.stem for f in SWARM_FILES])

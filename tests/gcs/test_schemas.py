@@ -19,7 +19,16 @@ from gcs.convert import (
     segment_to_model,
 )
 from gcs.scenario_io import InvalidScenarioError, load_problem, load_scenario, parse_scenario
-from gcs.schemas import PlanModel, RecoveryModel, ScenarioModel, SegmentModel, SolverModel, UavParametersModel
+from gcs.schemas import (
+    FleetMotherModel,
+    MotherModel,
+    PlanModel,
+    RecoveryModel,
+    ScenarioModel,
+    SegmentModel,
+    SolverModel,
+    UavParametersModel,
+)
 from planner.path import Segment
 from planner.problem import RecoveryParameters, SolverSettings
 from tests.gcs.conftest import UAV2_RECOVERY_S, hand_made_plan, hand_made_scenario_data
@@ -170,7 +179,8 @@ def test_file_errors_are_scenario_errors(tmp_path):
 def test_defaults_equal_the_planner_defaults():
     planner = RecoveryParameters()
     uav, recovery = UavParametersModel(), RecoveryModel()
-    mother_speed_default = ScenarioModel.model_fields["mother"].annotation.model_fields["speed_m_s"].default
+    mother_speed_default = MotherModel.model_fields["speed_m_s"].default
+    assert FleetMotherModel.model_fields["speed_m_s"].default == mother_speed_default
     assert uav.speed_m_s == planner.uav_speed_m_s
     assert uav.turn_radius_m == planner.uav_turn_radius_m
     assert mother_speed_default == planner.mother_speed_m_s
