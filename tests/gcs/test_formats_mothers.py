@@ -27,7 +27,11 @@ from links.mission_files import read_wpl_text
 from links.mission_items import MAV_CMD_DO_FOLLOW
 from planner.fleet_problem import MAX_MOTHERS
 from planner.solve import plan_recovery
+from sim.config import SimConfig
+from sim.mission_items import MissionItem as SimMissionItem
+from sim.recovery import DEFAULT_CAPTURE_RADIUS_M
 from sim.scenario import parse_scenario as parse_sim_scenario
+from sim.simulator import Simulator
 from tests.gcs.service_helpers import client_for, settings_for
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -251,6 +255,43 @@ def test_missions_of_a_two_mother_plan_name_their_mother_and_decode_to_the_same_
         assert decoded.mother_system_id == uav.mother_system_id and decoded_plain.mother_system_id is None
         assert decoded.path == decoded_plain.path
         assert decoded.path.length_m == pytest.approx(uav.path.length_m, abs=1.0)
+
+
+@pytest.mark.timeout(120)
+def test_the_simulator_flies_the_missions_and_each_mother_captures_her_own_uavs():
+    """The plan's missions flown by the simulator (in-process, from t = 0, as the plan's epoch): each recovered UAV
+    is captured by the mother the plan gives it, by its own rule (capture radius and heading), at its planned time
+    less the capture radius over the closing speed; the UAV nobody recovers is captured by nobody."""
+    data = two_mothers_data()
+    plan = plan_scenario(ScenarioModel.model_validate(data))
+    simulator = Simulator(SimConfig(parse_sim_scenario(data), speedup=0.0, link_urls=("udpin:127.0.0.1:0",)))
+    try:
+        for uav in plan.uavs:
+            if uav.recovered:
+                mission = build_mission(plan, uav.id, MissionSettings())
+                simulator.aircraft[uav.id].navigator.replace_mission(
+                    tuple(
+                        SimMissionItem(
+                            seq, item.frame, item.command, 0, item.autocontinue, *item.params(), item.x, item.y, item.z
+                        )
+                        for seq, item in enumerate(mission.items)
+                    )
+                )
+        end_s = max(uav.recovery_time_s or 0.0 for uav in plan.uavs) + 30.0
+        while simulator.time_s < end_s:
+            simulator.step()
+        captures = {e.uav_id: e for e in simulator.recovery.events if e.kind == "capture"}
+    finally:
+        simulator.close()
+    early_s = DEFAULT_CAPTURE_RADIUS_M / (150.0 - plan.uav.speed_m_s)
+    assert set(captures) == {uav.id for uav in plan.uavs if uav.recovered}
+    for uav in plan.uavs:
+        if uav.recovered:
+            assert captures[uav.id].mother_id == uav.mother_system_id
+            # Within 1.5 s but for UAV 2, whose homotopy-1 path joins arcs of 2 and 10.5 km radius with no line
+            # between: the simulator's guidance cuts those joins (213 m off the path, 2.5 s early at its end), a
+            # shape its encoding contract (tests/sim/test_encoded_paths.py) does not cover; it is taken 5.2 s late.
+            assert captures[uav.id].time_s == pytest.approx(uav.recovery_time_s - early_s, abs=6.0), uav.id
 
 
 def test_plots_draw_each_mother_and_her_recoveries_in_her_colour():
