@@ -458,10 +458,6 @@ class ScenarioModel(StrictModel):
         # `mother` or `mothers`, never the other as null: the simulator refuses a document naming both.
         return _without(handler(self), [name for name in ("mother", "mothers") if getattr(self, name) is None])
 
-    @property
-    def mother_count(self) -> int:
-        return len(self.mothers) if self.mothers is not None else 1
-
     @model_validator(mode="after")
     def _check_swarm(self) -> ScenarioModel:
         if not self.uavs:
@@ -493,14 +489,13 @@ class ScenarioModel(StrictModel):
         return self
 
     def _check_mothers(self, mothers: list[FleetMotherModel]) -> None:
-        # A UAV's MAVLink system id is its id when it gives none (gcs.convert.system_id_of): a mother may have
-        # neither, or the simulator and the missions could not tell the two apart.
+        # A UAV's MAVLink system id is its id when it gives none (gcs.convert.system_id_of), and the simulator
+        # flies every UAV as its id: a mother may have neither, or the vehicles could not be told apart.
         uav_system_ids: dict[int, str] = {}
         for index, uav in enumerate(self.uavs):
             if uav.system_id is not None:
                 uav_system_ids.setdefault(uav.system_id, f"uavs[{index}].system_id")
-            else:
-                uav_system_ids.setdefault(uav.id, f"uavs[{index}].id (its system id, as it gives none)")
+            uav_system_ids.setdefault(uav.id, f"uavs[{index}].id")
         mother_fields: dict[int, str] = {}
         for index, mother in enumerate(mothers):
             field = f"mothers[{index}].system_id"
@@ -664,7 +659,7 @@ class PlanModel(StrictModel):
     uavs: list[UavPlanModel]
     origin: OriginModel
     uav: UavParametersModel
-    mother: MotherModel | None = Field(default=None, description="the mother (a plan for one); null with `mothers`")
+    mother: MotherModel | None = Field(default=None, description="the mother (a plan for one); absent with `mothers`")
     mothers: list[PlanMotherModel] | None = Field(
         default=None, description="several mothers: each with her route, her sequence and her completion"
     )

@@ -93,8 +93,9 @@ def _mother_block() -> dict:
         (lambda d: d["mothers"][1].update(system_id=True), "mothers[1].system_id", "valid integer"),
         (lambda d: d["mothers"][1].update(system_id=21), "mothers[1].system_id", "also mothers[0].system_id"),
         (lambda d: d["mothers"][1].update(system_id=11), "mothers[1].system_id", "also used by uavs[0].system_id"),
-        # UAV 3 gives no system id: its id is its system id.
-        (lambda d: d["mothers"][0].update(system_id=3), "mothers[0].system_id", "uavs[2].id (its system id"),
+        # UAV 3 gives no system id: its id is its system id. UAV 1's id is what the simulator flies it as.
+        (lambda d: d["mothers"][0].update(system_id=3), "mothers[0].system_id", "also used by uavs[2].id"),
+        (lambda d: d["mothers"][0].update(system_id=1), "mothers[0].system_id", "also used by uavs[0].id"),
         (lambda d: d["mothers"][1].update(speed_m_s=0.5), "mothers[1].speed_m_s", "airspeed from 1 to 1000"),
         (lambda d: d["mothers"][1].update(service_time_s=0), "mothers[1].service_time_s", "greater than 0"),
         (lambda d: d["mothers"][0].update(colour="red"), "mothers[0].colour", "unknown field"),
