@@ -167,7 +167,7 @@ class ConsoleApp {
     this.map.showPlan(plan);
     this.timeline.show(plan);
     this.table.show(plan);
-    if (!this.routeFromMother) this.map.showRoute(plan.mother.route, plan.origin);
+    if (!this.routeFromMother) this.map.showRoutes(planRoutes(plan), plan.origin);
     const solver = plan.solver;
     $("plan-summary").textContent =
       `${record.id}${record.replaces ? ` (replaces ${record.replaces})` : ""}: ${plan.recovered}/${plan.uav_count} recovered, ` +
@@ -213,11 +213,11 @@ class ConsoleApp {
     try {
       const route = await this.api.json("GET", "mother/route");
       this.routeFromMother = true;
-      this.map.showRoute(route.route, route.origin);
+      this.map.showRoutes([route.route], route.origin);
     } catch {
       // No link, or the mother does not answer: the shown plan's route stands in for hers.
       this.routeFromMother = false;
-      if (this.record) this.map.showRoute(this.record.plan.mother.route, this.record.plan.origin);
+      if (this.record) this.map.showRoutes(planRoutes(this.record.plan), this.record.plan.origin);
     }
   }
 
@@ -332,3 +332,8 @@ boot().catch((error) => {
   $("action-message").textContent = `the console could not start: ${error.message}`;
   console.error(error);
 });
+
+// The mothers' routes of a plan: one `mother`, or several `mothers` (issue 13).
+function planRoutes(plan) {
+  return plan.mothers ? plan.mothers.map((mother) => mother.route) : [plan.mother.route];
+}

@@ -126,13 +126,16 @@ export class MapView {
     return result;
   }
 
-  showRoute(route, origin) {
+  // One route per mother (a plan for several mothers has several).
+  showRoutes(routes, origin) {
     this.routeLayer.clearLayers();
-    if (!route) return;
-    const points = samplePath(route.start, route.segments).map(([e, n]) => this.latLng(e, n, origin));
-    const line = L.polyline(points, { color: "#d84315", weight: 2, dashArray: "8 6", opacity: 0.8, interactive: false });
-    line.addTo(this.routeLayer);
-    line.getElement()?.setAttribute("data-mother-route", "");
+    for (const route of routes) {
+      if (!route) continue;
+      const points = samplePath(route.start, route.segments).map(([e, n]) => this.latLng(e, n, origin));
+      const line = L.polyline(points, { color: "#d84315", weight: 2, dashArray: "8 6", opacity: 0.8, interactive: false });
+      line.addTo(this.routeLayer);
+      line.getElement()?.setAttribute("data-mother-route", "");
+    }
   }
 
   showPlan(plan) {

@@ -101,6 +101,9 @@ function describe(kind, data) {
     case "deviation":
       return `UAV ${data.uav_id} ${data.previous ?? "–"} → ${data.state}${data.mode ? ` (${data.mode})` : ""}`;
     case "mother_route_change":
+      if (data.cause === "off_route") {
+        return `mother ${data.system_id}: off the planned route, ${fixed(data.cross_track_now_m, 0)} m across, ${fixed(data.along_track_time_error_s, 1)} s along`;
+      }
       return `mother ${data.system_id}: ${data.items_before} → ${data.items_now} mission items`;
     default:
       return JSON.stringify(data);

@@ -8,6 +8,7 @@ page asks again.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path as FilePath
 
@@ -141,3 +142,27 @@ def test_vehicles_are_drawn_from_snapshots_the_mother_apart_stale_ones_grey_and_
         assert page.evaluate("window.recoveryConsole.vehiclePositions()")["1"] == {"east_m": 1000.0, "north_m": 1000.0}
         assert "2 vehicles, 1 stale" in page.inner_text("#vehicle-count")
         assert console.errors == []
+
+
+def test_a_plan_for_two_mothers_shows_both_routes_and_every_recovery_point(browser, service):
+    scenario = json.loads((FilePath(__file__).resolve().parents[2] / "examples" / "two_mothers_60.json").read_text())
+    authorization = {"Authorization": f"Bearer {TOKEN}"}
+    with httpx.Client(base_url=service, headers=authorization, timeout=60) as api:
+        made = api.post("/plans", json=scenario)
+        assert made.status_code == 201, made.text
+        record = made.json()
+    assert len(record["plan"]["mothers"]) == 2
+    with watched_page(browser) as console:
+        page = console.page
+        page.goto(service + "/")
+        page.wait_for_selector("#token-form:not([hidden])", timeout=10_000)
+        page.fill("#token-input", TOKEN)
+        page.click("#token-form button")
+        page.wait_for_selector("#stream-status[data-state=live]", timeout=10_000)
+        wait_for("the plan shown", 10, lambda: page.evaluate("window.recoveryConsole?.shownPlanId()") == record["id"])
+        assert page.locator("[data-mother-route]").count() == 2
+        recovered = [u for u in record["plan"]["uavs"] if u["recovered"]]
+        assert page.locator("[data-plan-uav-id]").count() == len(recovered)
+        assert page.locator("[data-recovery-order]").count() == len(recovered)
+        console.screenshot("11-two-mothers")
+        assert console.errors == [] and console.refused == []
