@@ -19,10 +19,10 @@ LEAD_TIME_S = 60.0
 LOITER_S = 10.0
 
 
-@pytest.mark.sitl
-@pytest.mark.timeout(180)
-def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
-    with service_on_simulator(
+def _auto_replanning_service(tmp_path):
+    """swarm10_straight at SPEEDUP with auto-replan on (60 s of lead, replans 0.5 s apart), and a second
+    simulator link for the other ground station that switches modes."""
+    return service_on_simulator(
         tmp_path,
         "swarm10_straight.json",
         SPEEDUP,
@@ -30,7 +30,13 @@ def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
         auto_replan=True,
         auto_replan_lead_time_s=60.0,
         auto_replan_min_interval_s=0.5,
-    ) as (simulator, client, _scenario, (other_port,)):
+    )
+
+
+@pytest.mark.sitl
+@pytest.mark.timeout(180)
+def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
+    with _auto_replanning_service(tmp_path) as (simulator, client, _scenario, (other_port,)):
         first, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
         wait_for("30 s of the plan flown", 60, lambda: simulator.sim_time_s > epoch_sim_s + 30.0)
         recovered = [u for u in first["plan"]["uavs"] if u["recovered"]]
@@ -87,15 +93,7 @@ def test_a_uav_back_from_loiter_is_replanned_and_uploaded_alone(tmp_path):
 @pytest.mark.sitl
 @pytest.mark.timeout(180)
 def test_the_mother_leaving_her_route_is_a_replan_on_her_route_predicted_from_her_track(tmp_path):
-    with service_on_simulator(
-        tmp_path,
-        "swarm10_straight.json",
-        SPEEDUP,
-        extra_links=1,
-        auto_replan=True,
-        auto_replan_lead_time_s=60.0,
-        auto_replan_min_interval_s=0.5,
-    ) as (simulator, client, scenario, (other_port,)):
+    with _auto_replanning_service(tmp_path) as (simulator, client, scenario, (other_port,)):
         first, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
         wait_for("20 s of the plan flown", 60, lambda: simulator.sim_time_s > epoch_sim_s + 20.0)
         execution = client.get(f"/plans/{first['id']}/execution").json()

@@ -6,8 +6,25 @@ import pytest
 
 from sim.config import SimConfig
 from sim.scenario import parse_scenario
-from sim.simulator import SimulatorProcess
+from sim.simulator import Simulator, SimulatorProcess
 from tests.sim.helpers import Gcs, scenario_document
+
+
+@pytest.fixture
+def build():
+    """Build simulators stepped in process (speedup 0: step() is called directly, so time is exact; sockets bound
+    on free loopback ports, never talked to); all are closed at teardown."""
+    built: list[Simulator] = []
+
+    def make(document, **overrides):
+        overrides.setdefault("link_urls", ("udpin:127.0.0.1:0",))
+        simulator = Simulator(SimConfig(parse_scenario(document), speedup=0.0, **overrides))
+        built.append(simulator)
+        return simulator
+
+    yield make
+    for simulator in built:
+        simulator.close()
 
 
 @pytest.fixture

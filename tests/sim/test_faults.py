@@ -24,21 +24,6 @@ from tests.sim.helpers import ORIGIN, nav_item, scenario_document
 DT_S = 0.1
 
 
-@pytest.fixture
-def build():
-    built: list[Simulator] = []
-
-    def make(document, **overrides):
-        overrides.setdefault("link_urls", ("udpin:127.0.0.1:0",))
-        simulator = Simulator(SimConfig(parse_scenario(document), speedup=0.0, **overrides))
-        built.append(simulator)
-        return simulator
-
-    yield make
-    for simulator in built:
-        simulator.close()
-
-
 def fly_until(simulator: Simulator, time_s: float, each_step=None) -> None:
     """Step until simulated time_s (bounded: time_s / step_s steps)."""
     for _ in range(round((time_s - simulator.time_s) / DT_S)):

@@ -31,21 +31,6 @@ def follow_item(seq: int, system_id: float) -> mi.MissionItem:
     return mi.MissionItem(seq, mi.FRAME_MISSION, mi.DO_FOLLOW, 0, 1, float(system_id), 0.0, 0.0, 0.0, 0, 0, 0.0)
 
 
-@pytest.fixture
-def build():
-    built: list[Simulator] = []
-
-    def make(document, **overrides):
-        overrides.setdefault("link_urls", ("udpin:127.0.0.1:0",))
-        simulator = Simulator(SimConfig(parse_scenario(document), speedup=0.0, **overrides))
-        built.append(simulator)
-        return simulator
-
-    yield make
-    for simulator in built:
-        simulator.close()
-
-
 def fly_until(simulator: Simulator, time_s: float) -> None:
     for _ in range(round((time_s - simulator.time_s) / DT_S)):
         simulator.step()
