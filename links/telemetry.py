@@ -144,14 +144,21 @@ class RoleConfig:
     # True (and UAV ids given): only the mother and the configured UAVs are kept; others are ignored rather
     # than listed with the role `other`.
     only_configured_ids: bool = False
+    # Several mothers: the others than mother_system_id (the first), each one also of role `mother`.
+    other_mother_system_ids: frozenset[int] = field(default_factory=frozenset)
+
+    @property
+    def mother_system_ids(self) -> frozenset[int]:
+        first = frozenset() if self.mother_system_id is None else frozenset({self.mother_system_id})
+        return first | self.other_mother_system_ids
 
     def admits(self, system_id: int) -> bool:
         if not self.only_configured_ids or not self.uav_system_ids:
             return True
-        return system_id == self.mother_system_id or system_id in self.uav_system_ids
+        return system_id in self.mother_system_ids or system_id in self.uav_system_ids
 
     def role_of(self, system_id: int) -> str:
-        if system_id == self.mother_system_id:
+        if system_id in self.mother_system_ids:
             return ROLE_MOTHER
         if not self.uav_system_ids or system_id in self.uav_system_ids:
             return ROLE_UAV

@@ -89,7 +89,7 @@ def _connection_settings(args: argparse.Namespace) -> ConnectionSettings:
         signing_required=args.require_signing or (passphrase is not None and settings.require_signing),
         # As in the service: with UAV ids configured, no other id is heard at all.
         allowed_system_ids=(
-            settings.uav_system_id_set | {settings.mother_system_id} if settings.uav_system_id_set else None
+            settings.uav_system_id_set | set(settings.mother_system_id_list) if settings.uav_system_id_set else None
         ),
     )
 

@@ -11,7 +11,9 @@
 | RECOVERY_DATABASE_TIMEOUT_S | 5 | how long a write waits for another connection's lock before the request is |
 |  |  | answered 503 (the database is locked) |
 | RECOVERY_MAX_BODY_BYTES | 5242880 | largest request body (5 MiB); larger ones are 413, refused before they are read |
-| RECOVERY_MOTHER_SYSTEM_ID | 250 | the mother aircraft's MAVLink system id |
+| RECOVERY_MOTHER_SYSTEM_ID | 250 | the mother aircraft's MAVLink system id (one mother) |
+| RECOVERY_MOTHER_SYSTEM_IDS | "" | comma-separated system ids of several mothers, e.g. `250,251`; the first is the |
+|  |  | one of GET /mother/route. Empty: the one of RECOVERY_MOTHER_SYSTEM_ID; both set: that one must be the first |
 | RECOVERY_UAV_SYSTEM_IDS | "" | comma-separated UAV system ids; empty: every other vehicle heard is a UAV |
 | RECOVERY_GCS_SYSTEM_ID | 255 | the service's own MAVLink system id |
 | RECOVERY_SIGNING_PASSPHRASE | unset | sign MAVLink 2 traffic with the SHA-256 of this passphrase |
@@ -65,7 +67,7 @@ from __future__ import annotations
 import ipaddress
 from typing import Literal
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from gcs.services.monitor import MonitorThresholds
@@ -100,6 +102,8 @@ class Settings(BaseSettings):
     # 5 MiB holds a scenario of about 20 000 UAVs, ten times the planner's default max_uavs.
     max_body_bytes: int = Field(default=5 * 2**20, ge=1024, le=2**30)
     mother_system_id: int = Field(default=250, ge=1, le=255)
+    # Several mothers (issue 13); empty: the one of mother_system_id. See mother_system_id_list.
+    mother_system_ids: str = ""
     uav_system_ids: str = ""
     gcs_system_id: int = Field(default=255, ge=1, le=255)
     signing_passphrase: SecretStr | None = None
@@ -213,6 +217,44 @@ class Settings(BaseSettings):
         if outside:
             raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
         return text
+
+    @field_validator("mother_system_ids")
+    @classmethod
+    def _mother_ids_valid(cls, text: str) -> str:
+        try:
+            system_ids = _system_ids(text)
+        except ValueError:
+            raise ValueError(
+                f"RECOVERY_MOTHER_SYSTEM_IDS must be comma-separated integers, e.g. '250,251', got {text!r}"
+            ) from None
+        outside = [sid for sid in system_ids if not 1 <= sid <= 255]
+        if outside:
+            raise ValueError(f"RECOVERY_MOTHER_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
+        repeated = sorted({sid for sid in system_ids if system_ids.count(sid) > 1})
+        if repeated:
+            raise ValueError(f"RECOVERY_MOTHER_SYSTEM_IDS names {repeated} more than once")
+        return text
+
+    @model_validator(mode="after")
+    def _mothers_agree(self) -> Settings:
+        mother_ids = _system_ids(self.mother_system_ids)
+        if mother_ids:
+            # Code that knows one mother reads mother_system_id: it is the first of the list.
+            if "mother_system_id" in self.model_fields_set and self.mother_system_id != mother_ids[0]:
+                raise ValueError(
+                    f"RECOVERY_MOTHER_SYSTEM_ID ({self.mother_system_id}) and RECOVERY_MOTHER_SYSTEM_IDS "
+                    f"({self.mother_system_ids!r}) disagree: the former must be the first of the latter, or unset"
+                )
+            self.mother_system_id = mother_ids[0]
+        both = sorted(set(self.mother_system_id_list) & self.uav_system_id_set)
+        if both:
+            raise ValueError(f"system ids {both} are both a mother's and a UAV's (RECOVERY_UAV_SYSTEM_IDS)")
+        return self
+
+    @property
+    def mother_system_id_list(self) -> tuple[int, ...]:
+        """Every mother's system id, the first mother first (one: RECOVERY_MOTHER_SYSTEM_ID)."""
+        return _system_ids(self.mother_system_ids) or (self.mother_system_id,)
 
     @property
     def monitor_thresholds(self) -> MonitorThresholds:

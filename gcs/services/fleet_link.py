@@ -11,7 +11,7 @@ message. Capture reports (STATUSTEXT) carry no timestamp, so their vehicle time 
 vehicle's latest position timestamp at the vehicle clock's observed rate against the ground's monotonic
 clock (1 for a real aircraft, the speedup for a fast SITL).
 
-Spoofing with signing off: with RECOVERY_UAV_SYSTEM_IDS set, only those ids and the mother's are heard at
+Spoofing with signing off: with RECOVERY_UAV_SYSTEM_IDS set, only those ids and the mothers' are heard at
 all (links drops every other id before the registry, the mission target addresses and the transfers). A
 vehicle's address is sticky while it is alive (links.connection), and a vehicle unheard for
 `vehicle_expiry_s` is forgotten, so a one-off spoofed HEARTBEAT leaves nothing behind. `stale_system_ids()`
@@ -279,6 +279,8 @@ class VehicleLink:
     def __init__(self, settings: Settings, vehicle_expiry_s: float | None = None):
         self.settings = settings
         self.mother_system_id = settings.mother_system_id
+        # Every mother, the first (mother_system_id) first.
+        self.mother_system_ids = settings.mother_system_id_list
         self.vehicle_expiry_s = (
             vehicle_expiry_s
             if vehicle_expiry_s is not None
@@ -292,9 +294,15 @@ class VehicleLink:
         uav_ids = settings.uav_system_id_set
         # With UAV ids configured, nothing else is heard: neither as a vehicle nor as telemetry nor as a mission
         # target address. Without them every id is a candidate UAV, as before.
-        self.allowed_system_ids = frozenset(uav_ids | {settings.mother_system_id}) if uav_ids else None
+        self.allowed_system_ids = frozenset(uav_ids | set(self.mother_system_ids)) if uav_ids else None
+        roles = RoleConfig(
+            settings.mother_system_id,
+            uav_ids,
+            only_configured_ids=True,
+            other_mother_system_ids=frozenset(self.mother_system_ids[1:]),
+        )
         self._registry = TelemetryRegistry(
-            RoleConfig(settings.mother_system_id, uav_ids, only_configured_ids=True),
+            roles,
             expire_after_s=self.vehicle_expiry_s,
         )
         self.recorder = TrackRecorder(self._registry)
@@ -408,13 +416,16 @@ class VehicleLink:
 
     # -- missions ------------------------------------------------------------------------------------------
 
-    def download_mother_route(self, frame: LocalFrame, skip_items: int = 0) -> MotherRoute:
-        """The mother's mission as her route in `frame` (links.mother_route), after skip_items items that are
-        not part of it. Blocking (a download). MissionTransferError when she does not deliver it;
-        links' MotherRouteError when it is not a route."""
+    def download_mother_route(
+        self, frame: LocalFrame, skip_items: int = 0, mother_system_id: int | None = None
+    ) -> MotherRoute:
+        """A mother's mission (by default the first mother's) as her route in `frame` (links.mother_route),
+        after skip_items items that are not part of it. Blocking (a download). MissionTransferError when she
+        does not deliver it; links' MotherRouteError when it is not a route."""
         connection = self.require_connection()
+        system_id = self.mother_system_id if mother_system_id is None else mother_system_id
         try:
-            return download_mother_route(MissionClient(connection, self.mother_system_id), frame, skip_items)
+            return download_mother_route(MissionClient(connection, system_id), frame, skip_items)
         except MissionProtocolError as error:
             raise MissionTransferError(str(error)) from error
 
