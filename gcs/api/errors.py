@@ -8,7 +8,7 @@ from gcs.api.models import ErrorOut
 
 ERROR_DESCRIPTIONS = {
     401: "missing or wrong bearer token (RECOVERY_API_TOKEN); checked before the body is read",
-    404: "unknown plan or UAV id, a UAV without a path, or a plan never uploaded",
+    404: "unknown plan, UAV or mother id, a UAV without a path, or a plan never uploaded",
     409: "a live plan without fresh telemetry ({missing, stale} system ids), a mother off or against her route, "
     "an upload while one of the same plan or to one of its UAVs runs, or a stored plan this version refuses",
     413: "a body larger than RECOVERY_MAX_BODY_BYTES (5 MiB by default), refused before it is read",

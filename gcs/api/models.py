@@ -232,6 +232,20 @@ class MotherRouteOut(StrictModel):
     route: RouteModel
 
 
+class MotherOut(StrictModel):
+    system_id: int
+    heard: bool = Field(description="heard within the vehicle expiry")
+    stale: bool = Field(
+        description="unheard within RECOVERY_STALE_AFTER_S, or without a position: no live plan uses her"
+    )
+
+
+class MothersOut(StrictModel):
+    mothers: list[MotherOut] = Field(
+        description="every configured mother (RECOVERY_MOTHER_SYSTEM_IDS), the first first"
+    )
+
+
 # ---------------------------------------------------------------- execution
 
 

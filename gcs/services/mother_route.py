@@ -33,6 +33,12 @@ class RouteUnavailableError(ServiceError, RuntimeError):
     http_status: ClassVar[int] = 502
 
 
+class UnknownMotherError(ServiceError, LookupError):
+    """A mother was named whose system id is not configured (RECOVERY_MOTHER_SYSTEM_IDS)."""
+
+    http_status: ClassVar[int] = 404
+
+
 @dataclass(frozen=True)
 class PlanningRoute:
     """The route a live plan is made on, and where it came from."""
@@ -58,36 +64,54 @@ class MotherRouteService:
         self._lock = threading.Lock()
         self._cache: dict[tuple[int, LocalFrame], MotherRoute] = {}
 
-    def route(self, frame: LocalFrame, refresh: bool = False) -> MotherRoute:
-        """Blocking (a MAVLink download): call from a worker thread."""
-        key = (self._link.mother_system_id, frame)
+    def mother_id(self, mother_system_id: int | None = None) -> int:
+        """`mother_system_id` if it is a configured mother's (UnknownMotherError if not); None: the first."""
+        configured = self._link.mother_system_ids
+        if mother_system_id is None:
+            return configured[0]
+        if mother_system_id not in configured:
+            raise UnknownMotherError(
+                f"system {mother_system_id} is not a mother: the mothers are {', '.join(map(str, configured))} "
+                "(RECOVERY_MOTHER_SYSTEM_IDS)"
+            )
+        return mother_system_id
+
+    def route(self, frame: LocalFrame, refresh: bool = False, mother_system_id: int | None = None) -> MotherRoute:
+        """Blocking (a MAVLink download): call from a worker thread. The route of mother `mother_system_id`
+        (None: the first), each mother's cached on its own."""
+        mother_id = self.mother_id(mother_system_id)
+        key = (mother_id, frame)
         with self._lock:
             if not refresh and key in self._cache:
                 return self._cache[key]
             try:
-                route = self._link.download_mother_route(frame, self._skip_items)
+                route = self._link.download_mother_route(frame, self._skip_items, mother_id)
             except MotherRouteError as error:
                 raise RouteUnavailableError(str(error)) from error
             self._cache[key] = route
             return route
 
     def planning_route(
-        self, frame: LocalFrame, refresh: bool = False, source: RouteSource | None = None
+        self,
+        frame: LocalFrame,
+        refresh: bool = False,
+        source: RouteSource | None = None,
+        mother_system_id: int | None = None,
     ) -> PlanningRoute:
-        """Blocking: her mission's route, or (source permitting; default the service's) her route predicted from
-        her track when the mission cannot be read or is no route. RouteUnavailableError says why neither could
-        be had."""
+        """Blocking: mother `mother_system_id`'s (None: the first's) mission's route, or (source permitting;
+        default the service's) her route predicted from her track when the mission cannot be read or is no
+        route. RouteUnavailableError says why neither could be had."""
         source = source or self._source
+        mother_id = self.mother_id(mother_system_id)
         why_not_mission = ""
         if source != "predicted":
             try:
-                route = self.route(frame, refresh)
+                route = self.route(frame, refresh, mother_id)
                 return PlanningRoute(path=route.path, speed_m_s=route.speed_m_s, source="mission", note="")
             except (RouteUnavailableError, MissionTransferError) as error:  # no route in it, or none delivered
                 if source == "mission":
                     raise
                 why_not_mission = f"{error}; "
-        mother_id = self._link.mother_system_id
         # Only the recent samples are read (the recorder reads from the newest back), not her whole track.
         now_utc_s = self._link.recorder.vehicle_now_utc_s(mother_id)
         recent = [] if now_utc_s is None else self._link.recorder.track(mother_id, now_utc_s - _PREDICTION_TRACK_S)

@@ -1,4 +1,5 @@
-"""GET /mother/route: the mother's route as read from her autopilot (cached; ?refresh=true reads again)."""
+"""The mothers' routes as read from their autopilots (cached; ?refresh=true reads again): GET /mother/route is
+the first mother's, GET /mothers/{system_id}/route any configured mother's; GET /mothers lists them."""
 
 from __future__ import annotations
 
@@ -6,21 +7,21 @@ import anyio.to_thread
 from fastapi import APIRouter
 
 from gcs.api.errors import error_responses
-from gcs.api.models import MotherRouteOut
+from gcs.api.models import MotherOut, MotherRouteOut, MothersOut
 from gcs.convert import path_to_model
-from gcs.deps import ServicesDep
+from gcs.deps import Services, ServicesDep
 from gcs.schemas import OriginModel, RouteModel
 from gcs.services.live_problem import frame_of
+from gcs.services.metrics import is_stale
 from gcs.services.plans import default_origin
 from links.mission_encoding import without_rounding_turns
 
 router = APIRouter(tags=["mother"])
 
 
-@router.get("/mother/route", responses=error_responses(502, 503))
-async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRouteOut:
+async def _route_out(services: Services, refresh: bool, mother_system_id: int | None) -> MotherRouteOut:
     origin: OriginModel = default_origin(services.settings)
-    route = await anyio.to_thread.run_sync(services.routes.route, frame_of(origin), refresh)
+    route = await anyio.to_thread.run_sync(services.routes.route, frame_of(origin), refresh, mother_system_id)
     # Shown without the micrometre turns that only absorb coordinate rounding (planning uses the exact path).
     path = path_to_model(without_rounding_turns(route.path))
     return MotherRouteOut(
@@ -32,3 +33,29 @@ async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRo
         # model_validate checks the path's start and segments as a route's.
         route=RouteModel.model_validate({"start": path.start, "segments": path.segments}),
     )
+
+
+@router.get("/mother/route", responses=error_responses(502, 503))
+async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRouteOut:
+    return await _route_out(services, refresh, None)
+
+
+@router.get("/mothers")
+async def mothers(services: ServicesDep) -> MothersOut:
+    vehicles = services.link.vehicles()
+    stale_after_s = services.settings.stale_after_s
+    return MothersOut(
+        mothers=[
+            MotherOut(
+                system_id=sid,
+                heard=sid in vehicles,
+                stale=sid not in vehicles or is_stale(vehicles[sid], stale_after_s),
+            )
+            for sid in services.link.mother_system_ids
+        ]
+    )
+
+
+@router.get("/mothers/{system_id}/route", responses=error_responses(404, 502, 503))
+async def a_mother_route(system_id: int, services: ServicesDep, refresh: bool = False) -> MotherRouteOut:
+    return await _route_out(services, refresh, system_id)
