@@ -12,11 +12,20 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from gcs.api.models import LivePlanRequest, PlanRecord
 from gcs.convert import path_to_model, system_id_of
 from gcs.errors import ServiceError
-from gcs.schemas import MotherModel, MotherRouteModel, OriginModel, ScenarioModel, UavStateModel
+from gcs.schemas import (
+    FleetMotherModel,
+    MotherModel,
+    MotherRouteModel,
+    OriginModel,
+    PathModel,
+    ScenarioModel,
+    UavStateModel,
+)
 from gcs.services.fleet_link import ROLE_UAV, VehicleView
 from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
 from links.telemetry import MAV_STATE_STANDBY
@@ -60,6 +69,37 @@ class LiveScenario:
     scenario: ScenarioModel
     epoch_utc_s: float
     lead_time_s: float
+
+
+@dataclass(frozen=True)
+class LiveMotherRoute:
+    """One more mother of a live plan for several: her system id, and the route she is planned on."""
+
+    system_id: int
+    path: Path
+    speed_m_s: float | None  # the route's; None: her reported ground speed
+
+
+def plannable_mother_ids(
+    mother_ids: Sequence[int], vehicles: Mapping[int, VehicleView], stale_after_s: float
+) -> tuple[tuple[int, ...], dict[int, str]]:
+    """Of the configured mothers, those a live plan can use (a fresh position with vehicle time), and why each
+    other one is left out (by system id). LiveStateError (409) naming every mother when none can be used."""
+    fresh = tuple(sid for sid in mother_ids if sid in vehicles and is_plannable(vehicles[sid], stale_after_s))
+    left_out = {
+        sid: "not heard" if sid not in vehicles else f"no fresh position, {vehicles[sid].age_s:.1f} s since heard"
+        for sid in mother_ids
+        if sid not in fresh
+    }
+    if not fresh:
+        raise LiveStateError(
+            "cannot plan from live telemetry: no mother has a fresh position ("
+            + ", ".join(f"mother {sid}: {why}" for sid, why in left_out.items())
+            + ")",
+            missing=tuple(sid for sid in mother_ids if sid not in vehicles),
+            stale=tuple(sid for sid in mother_ids if sid in vehicles),
+        )
+    return fresh, left_out
 
 
 def frame_of(origin: OriginModel) -> LocalFrame:
@@ -261,39 +301,31 @@ def build_live_scenario(
     default_lead_time_s: float,
     stale_after_s: float,
     recovered: Mapping[int, str] | None = None,
+    more_mothers: Sequence[LiveMotherRoute] = (),
+    several_mothers: bool = False,
 ) -> LiveScenario:
     """The scenario at the epoch. Raises LiveStateError (409: which vehicles) or RouteTrackingError.
 
-    `recovered` (recovered_uav_reasons) are left out unless named, and listed in the description."""
+    `recovered` (recovered_uav_reasons) are left out unless named, and listed in the description. With
+    `more_mothers`, or `several_mothers` (the service is configured for several, of which only the first may be
+    there), the scenario gives `mothers`, the first being mother_system_id on mother_route; otherwise `mother`.
+    """
     recovered = recovered or {}
     uav_ids = checked_uav_ids(request, vehicles, mother_system_id, stale_after_s, recovered)
+    more_ids = [m.system_id for m in more_mothers]
+    _check_fresh(more_ids, vehicles, stale_after_s, {sid: f"mother {sid}" for sid in more_ids})
     origin = request.origin or default_origin
     frame = frame_of(origin)
     lead_time_s = request.lead_time_s or default_lead_time_s
-    fixes = {sid: _fix_of(vehicles[sid]) for sid in [*uav_ids, mother_system_id]}
+    fixes = {sid: _fix_of(vehicles[sid]) for sid in [*uav_ids, mother_system_id, *more_ids]}
     epoch_utc_s = max(fix.pose_utc_s for fix in fixes.values()) + lead_time_s
 
-    mother = vehicles[mother_system_id]
-    mother_fix = fixes[mother_system_id]
-    mother_east, mother_north = _local_position(frame, mother_fix, f"mother {mother_system_id}")
-    mother_speed_m_s = request.mother_speed_m_s or route_speed_m_s or mother.ground_speed_m_s
-    if not mother_speed_m_s or mother_speed_m_s <= 0:
-        raise LiveStateError(
-            f"mother {mother_system_id} reports no speed and her route gives none: pass mother_speed_m_s",
-            stale=(mother_system_id,),
-        )
-    try:
-        position = locate_on_route(
-            mother_route, float(mother_east), float(mother_north), compass_deg_to_math_rad(mother_fix.track_deg)
-        )
-        if position.distance_m > MAX_ROUTE_OFFSET_M:
-            raise RouteTrackingError(
-                f"the mother is {position.distance_m:.0f} m from her route; is the downloaded route the one she flies?"
-            )
-        along_epoch_m = position.along_track_m + mother_speed_m_s * (epoch_utc_s - mother_fix.pose_utc_s)
-        route_model = path_to_model(route_ahead(mother_route, along_epoch_m))
-    except RouteError as error:
-        raise RouteTrackingError(f"mother {mother_system_id}: {error}") from error
+    mother_routes = [LiveMotherRoute(mother_system_id, mother_route, route_speed_m_s), *more_mothers]
+    ahead = [
+        _mother_ahead(frame, vehicles[m.system_id], fixes[m.system_id], m, request.mother_speed_m_s, epoch_utc_s)
+        for m in mother_routes
+    ]
+    mother_speed_m_s, route_model = ahead[0]
 
     uavs = []
     for sid in uav_ids:
@@ -314,22 +346,72 @@ def build_live_scenario(
         description += "; left out, no fresh position: " + ", ".join(
             f"UAV {sid} ({vehicles[sid].age_s:.1f} s since heard)" for sid in left_out[:50]
         )
+    # model_validate checks the path's start and segments as a route's (LocalPoseModel, RouteSegmentModel).
+    # One of `mother` or `mothers`, the other left unset (so that a one-mother scenario is written as before).
+    mothers: dict[str, Any]
+    if more_mothers or several_mothers:
+        mothers = {
+            "mothers": [
+                FleetMotherModel(
+                    system_id=m.system_id,
+                    speed_m_s=speed_m_s,
+                    route=MotherRouteModel.model_validate({"start": model.start, "segments": model.segments}),
+                )
+                for m, (speed_m_s, model) in zip(mother_routes, ahead, strict=True)
+            ]
+        }
+    else:
+        mothers = {
+            "mother": MotherModel(
+                speed_m_s=mother_speed_m_s,
+                system_id=mother_system_id,
+                route=MotherRouteModel.model_validate({"start": route_model.start, "segments": route_model.segments}),
+            )
+        }
     scenario = ScenarioModel(
         name=request.name or f"live plan, epoch {epoch_utc_s:.1f} s UTC",
         description=description,
         origin=origin,
         uav=request.uav,
-        # model_validate checks the path's start and segments as a route's (LocalPoseModel, RouteSegmentModel).
-        mother=MotherModel(
-            speed_m_s=mother_speed_m_s,
-            system_id=mother_system_id,
-            route=MotherRouteModel.model_validate({"start": route_model.start, "segments": route_model.segments}),
-        ),
+        **mothers,
         recovery=request.recovery,
         uavs=uavs,
         solver=request.solver,
     )
     return LiveScenario(scenario, epoch_utc_s, lead_time_s)
+
+
+def _mother_ahead(
+    frame: LocalFrame,
+    mother: VehicleView,
+    mother_fix: _Fix,
+    route: LiveMotherRoute,
+    requested_speed_m_s: float | None,
+    epoch_utc_s: float,
+) -> tuple[float, PathModel]:
+    """A mother's speed and her route ahead of where she will be at the epoch. LiveStateError without a speed,
+    RouteTrackingError when she is not on her route."""
+    mother_system_id = route.system_id
+    mother_east, mother_north = _local_position(frame, mother_fix, f"mother {mother_system_id}")
+    mother_speed_m_s = requested_speed_m_s or route.speed_m_s or mother.ground_speed_m_s
+    if not mother_speed_m_s or mother_speed_m_s <= 0:
+        raise LiveStateError(
+            f"mother {mother_system_id} reports no speed and her route gives none: pass mother_speed_m_s",
+            stale=(mother_system_id,),
+        )
+    try:
+        position = locate_on_route(
+            route.path, float(mother_east), float(mother_north), compass_deg_to_math_rad(mother_fix.track_deg)
+        )
+        if position.distance_m > MAX_ROUTE_OFFSET_M:
+            raise RouteTrackingError(
+                f"mother {mother_system_id} is {position.distance_m:.0f} m from her route; is the downloaded "
+                "route the one she flies?"
+            )
+        along_epoch_m = position.along_track_m + mother_speed_m_s * (epoch_utc_s - mother_fix.pose_utc_s)
+        return mother_speed_m_s, path_to_model(route_ahead(route.path, along_epoch_m))
+    except RouteError as error:
+        raise RouteTrackingError(f"mother {mother_system_id}: {error}") from error
 
 
 __all__ = [
