@@ -23,11 +23,13 @@ from gcs.schemas import OriginModel, PlanModel, ScenarioModel, SolverModel
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
 from gcs.services.live_problem import (
+    LiveMotherRoute,
     LiveStateError,
     build_live_scenario,
     checked_uav_ids,
     frame_of,
     lineage_committed,
+    plannable_mother_ids,
     recovered_uav_reasons,
 )
 from gcs.services.mother_route import MotherRouteService
@@ -189,6 +191,12 @@ class PlanService:
         self._check_solver(request.solver)
         lineage = [] if request.replaces is None else await self.lineage(request.replaces)  # 404 if there is none
         _refuse_several_mothers(lineage)
+        if lineage and len(settings.mother_system_id_list) > 1:
+            # Committed recoveries are one mother's (committed_recovery_times_s): not yet shared across mothers.
+            raise PlanningError(
+                "a live replan with several mothers (RECOVERY_MOTHER_SYSTEM_IDS) is not supported yet",
+                (FieldIssue("replaces", "plan afresh (no `replaces`) across the mothers"),),
+            )
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
@@ -205,22 +213,43 @@ class PlanService:
             if not named:
                 raise LiveStateError(f"every UAV named is committed to its recovery in plan {request.replaces}")
             request = request.model_copy(update={"uav_ids": named})
-        checked_uav_ids(request, self._link.vehicles(), settings.mother_system_id, settings.stale_after_s, recovered)
+        # Several mothers: the plan is for those that are there (409 when none is), and says which are not.
+        mother_ids: tuple[int, ...] = (settings.mother_system_id,)
+        mothers_left_out: dict[int, str] = {}
+        several = len(settings.mother_system_id_list) > 1
+        if several:
+            mother_ids, mothers_left_out = plannable_mother_ids(
+                settings.mother_system_id_list, self._link.vehicles(), settings.stale_after_s
+            )
+        checked_uav_ids(request, self._link.vehicles(), mother_ids[0], settings.stale_after_s, recovered)
         fallback_origin = default_origin(settings)
-        route = await anyio.to_thread.run_sync(
-            self._routes.planning_route, frame_of(origin), request.refresh_route, request.mother_route_source
-        )
+        routes = [
+            await anyio.to_thread.run_sync(
+                self._routes.planning_route,
+                frame_of(origin),
+                request.refresh_route,
+                request.mother_route_source,
+                mother_id,
+            )
+            for mother_id in mother_ids
+        ]
+        route = routes[0]
         try:
             live = build_live_scenario(
                 request=request,
                 vehicles=self._link.vehicles(),
-                mother_system_id=settings.mother_system_id,
+                mother_system_id=mother_ids[0],
                 mother_route=route.path,
                 route_speed_m_s=route.speed_m_s,
                 default_origin=fallback_origin,
                 default_lead_time_s=settings.lead_time_s,
                 stale_after_s=settings.stale_after_s,
                 recovered=recovered,
+                more_mothers=[
+                    LiveMotherRoute(mother_id, other.path, other.speed_m_s)
+                    for mother_id, other in zip(mother_ids[1:], routes[1:], strict=True)
+                ],
+                several_mothers=several,
             )
         except ValidationError as error:
             # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):
@@ -230,8 +259,17 @@ class PlanService:
         if committed:
             times = [planned_utc_s - live.epoch_utc_s for planned_utc_s in sorted(committed.values())]
             scenario = scenario.model_copy(update={"committed_recovery_times_s": times})
-        if route.note:
-            scenario = scenario.model_copy(update={"description": f"{scenario.description}; {route.note}"})
+        notes = [
+            f"mother {mother_id}: {other.note}" if several else other.note
+            for mother_id, other in zip(mother_ids, routes, strict=True)
+            if other.note
+        ]
+        if mothers_left_out:
+            notes.append(
+                "left out, mothers: " + ", ".join(f"mother {sid} ({why})" for sid, why in mothers_left_out.items())
+            )
+        if notes:
+            scenario = scenario.model_copy(update={"description": "; ".join([scenario.description, *notes])})
         plan = await self._planning.plan(scenario)
         auto_replan = request.auto_replan
         if auto_replan is None and lineage:
