@@ -30,7 +30,7 @@ import numpy as np
 
 from gcs.api.models import ExecutionOut, ExecutionStatus, MotherExecution, PlanRecord, UavExecution
 from gcs.convert import path_from_model, system_id_of
-from gcs.schemas import UavPlanModel
+from gcs.schemas import MotherRouteModel, PlanModel, UavPlanModel
 from gcs.services.fleet_link import CaptureReport, TrackSample, VehicleView
 from gcs.services.live_problem import frame_of
 from gcs.services.monitor import MonitorState, MonitorThresholds, PathDeviation, monitor_state, path_deviation
@@ -369,16 +369,19 @@ def execution_report(
             planned_recovered=plan.recovered,
             uavs=uavs,
         )
-    # Only a live plan has an epoch, and live plans are for one mother (gcs.services.plans).
-    assert plan.mother is not None, "a plan with an epoch is a live plan, for one mother"
     frame = frame_of(plan.origin)
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
-    mother_id = plan.mother.system_id or mother_system_id
+    # Every mother of the plan, the first first: her clock is the report's; each UAV is judged against its own.
+    planned_mothers = _planned_mothers(plan, mother_system_id)
+    mother_id = planned_mothers[0][0]
     now_utc = recorder.vehicle_now_utc_s(mother_id)
     now_s = None if now_utc is None else now_utc - record.epoch_utc_s
     flight = _ThisFlight(recorder, now_utc)
-    mother_samples = flight.track(mother_id, since)
-    mother: _Track = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
+    tracks: dict[int, _Track] = {}
+    for planned_id, _route, _speed in planned_mothers:
+        samples = flight.track(planned_id, since)
+        tracks[planned_id] = (*_local_track(frame, samples), np.array([s.heading_deg for s in samples]))
+    mother = tracks[mother_id]
     captures = flight.captures()
     uavs = [
         _uav_execution(
@@ -388,7 +391,7 @@ def execution_report(
             frame,
             flight,
             captures,
-            mother,
+            tracks.get(entry.mother_system_id or mother_id, mother),
             now_s,
             vehicles.get(system_id_of(entry)),
             thresholds,
@@ -402,23 +405,35 @@ def execution_report(
         captured=sum(u.captured for u in uavs),
         planned_recovered=plan.recovered,
         uavs=uavs,
-        mother=_mother_execution(record, mother_id, mother, thresholds),
+        mother=_mother_execution(record, mother_id, planned_mothers[0][1], planned_mothers[0][2], mother, thresholds),
     )
 
 
+def _planned_mothers(plan: PlanModel, mother_system_id: int) -> list[tuple[int, MotherRouteModel, float]]:
+    """(system id, route, speed) of each of the plan's mothers, the first first; one mother without a system id
+    is the service's (RECOVERY_MOTHER_SYSTEM_ID)."""
+    if plan.mothers is not None:
+        return [(m.system_id, m.route, m.speed_m_s) for m in plan.mothers]
+    assert plan.mother is not None, "a plan has `mother` or `mothers` (PlanModel)"
+    return [(plan.mother.system_id or mother_system_id, plan.mother.route, plan.mother.speed_m_s)]
+
+
 def _mother_execution(
-    record: PlanRecord, mother_id: int, mother: _Track, thresholds: MonitorThresholds
+    record: PlanRecord,
+    mother_id: int,
+    route: MotherRouteModel,
+    speed_m_s: float,
+    mother: _Track,
+    thresholds: MonitorThresholds,
 ) -> MotherExecution | None:
     """Her latest sample against her planned route, once the plan has begun (before it, the route's start is
     still ahead of her)."""
     times, east, north, _heading = mother
     if not len(times) or record.epoch_utc_s is None or times[-1] < record.epoch_utc_s:
         return None
-    plan = record.plan
-    assert plan.mother is not None, "a plan with an epoch is a live plan, for one mother"
     deviation = path_deviation(
-        path_from_model(plan.mother.route),
-        plan.mother.speed_m_s,
+        path_from_model(route),
+        speed_m_s,
         float(times[-1]) - record.epoch_utc_s,
         float(east[-1]),
         float(north[-1]),
