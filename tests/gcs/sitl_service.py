@@ -46,16 +46,27 @@ def service_on_simulator(
 ) -> Iterator[tuple[SimulatorProcess, TestClient, SimScenario, tuple[int, ...]]]:
     """The simulator flying examples/<example> at `speedup`, with `faults` (the scenario's events, sim.faults)
     injected, and a service client once it has heard every vehicle. Yields (simulator, client, scenario, the
-    ports of `extra_links` more simulator links, for other ground stations)."""
+    ports of `extra_links` more simulator links, for other ground stations).
+
+    One `mother` flies as MOTHER_SYSTEM_ID. A scenario with `mothers` brings their system ids: the service is
+    told them all (RECOVERY_MOTHER_SYSTEM_IDS, unless `settings` says otherwise)."""
     document = json.loads((EXAMPLES / example).read_text())
     document["events"] = faults or []
     scenario = parse_scenario(document)
+    mother_ids = (
+        tuple(mother.system_id for mother in scenario.mothers if mother.system_id is not None)
+        if scenario.mothers_listed
+        else (MOTHER_SYSTEM_ID,)
+    )
+    if scenario.mothers_listed:
+        settings.setdefault("mother_system_ids", ",".join(map(str, mother_ids)))
     config = SimConfig(
         scenario,
         link_urls=("udpin:127.0.0.1:0",) * (1 + extra_links),
         speedup=speedup,
         start_utc_s=START_UTC_S,
-        mother_system_id=MOTHER_SYSTEM_ID,
+        # Several mothers fly as their own ids: SimConfig's is the single `mother` block's.
+        **({} if scenario.mothers_listed else {"mother_system_id": MOTHER_SYSTEM_ID}),
     )
     with SimulatorProcess(config) as simulator:
         ports = tuple(address.port for address in simulator.addresses())
@@ -63,13 +74,13 @@ def service_on_simulator(
             database_path=str(tmp_path / "service.sqlite3"),
             planning_executor="thread",
             mavlink_urls=f"udpout:127.0.0.1:{ports[0]}",
-            mother_system_id=MOTHER_SYSTEM_ID,
+            mother_system_id=mother_ids[0],
             api_token=None,
             position_rate_hz=speedup,
             **settings,
         )
         with client_for(service_settings) as client:
-            expected = {start.uav_id for start in scenario.uavs} | {MOTHER_SYSTEM_ID}
+            expected = {start.uav_id for start in scenario.uavs} | set(mother_ids)
 
             def heard_all() -> bool:
                 return {v["system_id"] for v in client.get("/vehicles").json() if not v["stale"]} >= expected
