@@ -255,6 +255,11 @@ ExecutionStatus = Literal["captured", "pending", "missed", "not planned", "no te
 class UavExecution(StrictModel):
     id: int
     system_id: int
+    mother_system_id: int | None = Field(
+        default=None,
+        description="several mothers: the system id of the mother the plan gives it, the one it is judged "
+        "against; null for a plan for one mother",
+    )
     planned_recovered: bool
     planned_time_s: float | None = Field(description="planned recovery time, s from the epoch")
     captured: bool

@@ -223,6 +223,7 @@ def _uav_execution(
         return UavExecution(
             id=entry.id,
             system_id=sid,
+            mother_system_id=entry.mother_system_id,
             planned_recovered=entry.recovered,
             planned_time_s=planned_time,
             captured=capture is not None,
@@ -315,6 +316,7 @@ def _uav_execution(
     return UavExecution(
         id=entry.id,
         system_id=sid,
+        mother_system_id=entry.mother_system_id,
         planned_recovered=entry.recovered,
         planned_time_s=planned_time,
         captured=capture is not None,
@@ -354,6 +356,7 @@ def execution_report(
             UavExecution(
                 id=e.id,
                 system_id=system_id_of(e),
+                mother_system_id=e.mother_system_id,
                 planned_recovered=e.recovered,
                 planned_time_s=e.recovery_time_s,
                 captured=False,

@@ -6,7 +6,7 @@ one or those it replaced) with what it saw before, and publishes the changes:
 vehicle_seen / vehicle_lost, mother_route_change (her mission's item count changed, `cause` mission_changed;
 or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once per plan), and for
 the active plan's UAVs capture, miss and deviation (a monitor state other than on_track, a change of its mode,
-and the return to on_track). The first look at a
+and the return to on_track; with several mothers each names the UAV's, mother_system_id). The first look at a
 plan reports only what is not on_track, so that a restart does not repeat a swarm's worth of news; states
 are kept across replans, so a capture is reported once.
 """
@@ -171,6 +171,9 @@ class ExecutionWatcher:
                 "along_track_time_error_s": uav.along_track_time_error_s,
                 "cross_track_now_m": uav.cross_track_now_m,
             }
+            if uav.mother_system_id is not None:
+                # Several mothers: which one the UAV flies to (a plan for one mother names none).
+                data["mother_system_id"] = uav.mother_system_id
             if uav.state == "captured":
                 data |= {"time_error_s": uav.time_error_s, "error_at_planned_instant_m": uav.error_at_planned_instant_m}
                 self._events.publish("capture", data)

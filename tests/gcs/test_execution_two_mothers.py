@@ -7,9 +7,12 @@ from __future__ import annotations
 import pytest
 
 from gcs.api.models import PlanRecord
+from gcs.services.events import EventLog
 from gcs.services.execution import execution_report
 from gcs.services.fleet_link import CaptureReport, TrackSample
 from gcs.services.live_problem import frame_of
+from gcs.services.monitor import MonitorThresholds
+from gcs.services.watcher import ExecutionWatcher
 from tests.gcs.service_helpers import client_for, settings_for
 
 EPOCH_UTC_S = 1_700_000_000.0
@@ -118,3 +121,21 @@ def test_a_uav_far_from_its_own_mother_is_not_close_because_another_mother_passe
     uav = next(u for u in execution_report(record, flying, 250).uavs if u.id == 2)
     assert uav.closest_approach_m == pytest.approx(MOTHER_NORTH_M[251], rel=0.01)
     assert uav.miss_distance_m == pytest.approx(MOTHER_NORTH_M[251], rel=0.01)
+
+
+def test_the_watchers_events_name_each_uavs_mother(record):
+    entry = next(e for e in record.plan.uavs if e.id == 2)
+    assert entry.recovery_time_s is not None
+    capture_s = float(int(entry.recovery_time_s))
+    log = EventLog(None)
+    flying = _TwoMothersFlying(record, capture_s + 20.0, capture_s)
+    watcher = ExecutionWatcher(log, dict, flying, lambda: [record], 250, MonitorThresholds())
+    watcher.check()
+    news = {e.data["uav_id"]: (e.kind, e.data) for e in log.after(0) if e.kind in ("capture", "miss", "deviation")}
+    kind, data = news[2]
+    assert kind == "capture" and data["mother_system_id"] == 251 and data["system_id"] == UAV_SYSTEM_IDS[2]
+    # UAV 1 was never heard: lost, and its news names its own mother.
+    kind, data = news[1]
+    assert (kind, data["state"], data["mother_system_id"]) == ("deviation", "lost", 250)
+    report = execution_report(record, flying, 250)
+    assert {u.id: u.mother_system_id for u in report.uavs} == {1: 250, 2: 251}

@@ -118,6 +118,8 @@ def test_the_watcher_reports_state_changes_of_the_active_plans_uavs_not_a_swarm_
         ("miss", 2, "on_track"),
         ("deviation", 3, "off_plan"),
     ]
+    # A plan for one mother names none (tests/gcs/test_execution_two_mothers.py: one for several does).
+    assert all("mother_system_id" not in e.data for e in log.after(0))
 
 
 def test_a_following_stream_delivers_an_event_published_after_it_opened(tmp_path):

@@ -1,14 +1,15 @@
 """Two mothers on the simulator over real MAVLink: the service told both (RECOVERY_MOTHER_SYSTEM_IDS=250,251)
 makes a live plan across them, uploads it with start, each UAV's mission names its mother (a DO_FOLLOW item, read
 back from the simulator by a pymavlink ground station), and the first recoveries are captured by the mother
-the plan gave them (the simulator's own capture events say which mother caught each UAV)."""
+the plan gave them (the simulator's own capture events say which mother caught each UAV), as the service's
+capture events say too."""
 
 from __future__ import annotations
 
 import pytest
 
 from links.mavlink_dialect import get_mavutil
-from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, wait_for
+from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, stream_events, wait_for
 from tests.sim.helpers import Gcs
 
 SPEEDUP = 40.0
@@ -77,3 +78,19 @@ def test_a_live_plan_across_two_mothers_is_flown_each_uav_to_its_own_mother(tmp_
                 assert planned_mother[uav_id] == mother_id, (uav_id, mother_id)
                 # She enters the capture radius a couple of seconds before the planned instant.
                 assert time_s == pytest.approx(planned_s[uav_id], abs=5.0), (uav_id, time_s, planned_s[uav_id])
+
+        # The service's capture events name the mother too, the one the simulator says caught the UAV.
+        caught_by = {
+            uav_id: mother_id for mother_id, captures in captures_by_mother().items() for uav_id, _ in captures
+        }
+
+        def service_captures() -> dict[int, int] | None:
+            named = {
+                e["data"]["system_id"]: e["data"].get("mother_system_id")
+                for e in stream_events(client)
+                if e["kind"] == "capture"
+            }
+            return named if set(caught_by) <= set(named) else None
+
+        named = wait_for("the service's capture events", 15.0, service_captures, period_s=0.5)
+        assert {sid: named[sid] for sid in caught_by} == caught_by
