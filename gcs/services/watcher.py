@@ -3,7 +3,7 @@
 Once a period it compares the vehicles heard, the mother's mission and the active plan's execution report
 (gcs.services.execution, with the monitor's states; each UAV by the newest plan that holds it, the active
 one or those it replaced) with what it saw before, and publishes the changes:
-vehicle_seen / vehicle_lost, mother_route_change (her mission's item count changed, `cause` mission_changed;
+vehicle_seen / vehicle_lost, mother_route_change (a mother's mission's item count changed, `cause` mission_changed;
 or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once per plan), and for
 the active plan's UAVs capture, miss and deviation (a monitor state other than on_track, a change of its mode,
 and the return to on_track; with several mothers each names the UAV's, mother_system_id). The first look at a
@@ -51,7 +51,7 @@ class ExecutionWatcher:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._heard: dict[int, bool] = {}  # system id -> stale
-        self._mother_items: int | None = None
+        self._mother_items: dict[int, int] = {}  # each mother's system id -> her mission's item count
         self._states: dict[int, tuple[str, str | None]] = {}  # UAV id -> (monitor state, mode)
         self._mother_off_route_of: str | None = None  # the plan whose route she was last reported off
         self._latest: tuple[float, LineageExecution] | None = None  # (monotonic s, the last look's execution)
@@ -80,7 +80,10 @@ class ExecutionWatcher:
         """One look (the thread calls it every period; tests call it directly)."""
         vehicles = dict(self._vehicles())
         self._check_vehicles(vehicles)
-        self._check_mother_route(vehicles.get(self._mother_system_id))
+        # Every mother heard (several: RECOVERY_MOTHER_SYSTEM_IDS, each of role mother), the first among them.
+        for view in vehicles.values():
+            if view.role == ROLE_MOTHER:
+                self._check_mother_route(view)
         records = self._active_plans()
         if not records:
             return
@@ -112,21 +115,17 @@ class ExecutionWatcher:
             if not self._heard.pop(sid):
                 self._events.publish("vehicle_lost", {"system_id": sid, "expired": True})
 
-    def _check_mother_route(self, mother: VehicleView | None) -> None:
-        if mother is None or mother.role != ROLE_MOTHER or mother.mission_total_items is None:
+    def _check_mother_route(self, mother: VehicleView) -> None:
+        if mother.mission_total_items is None:
             return
         items = mother.mission_total_items
-        if self._mother_items is not None and items != self._mother_items:
+        before = self._mother_items.get(mother.system_id)
+        if before is not None and items != before:
             self._events.publish(
                 "mother_route_change",
-                {
-                    "system_id": mother.system_id,
-                    "cause": "mission_changed",
-                    "items_before": self._mother_items,
-                    "items_now": items,
-                },
+                {"system_id": mother.system_id, "cause": "mission_changed", "items_before": before, "items_now": items},
             )
-        self._mother_items = items
+        self._mother_items[mother.system_id] = items
 
     def _check_mother_on_route(self, plan_id: str, mother: MotherExecution | None) -> None:
         """Once per active plan: she has left the route it was made on (flown by hand, or not as predicted)."""

@@ -90,6 +90,26 @@ def test_the_watcher_reports_vehicles_seen_and_lost_and_the_mothers_mission_chan
     assert log.after(mark) == []
 
 
+def test_the_watcher_reports_each_mothers_mission_changing_on_its_own():
+    log = EventLog(None)
+    vehicles = {
+        mother_id: replace(view(mother_id, role=ROLE_MOTHER), mission_total_items=items)
+        for mother_id, items in ((250, 6), (251, 9))
+    }
+    watcher = ExecutionWatcher(log, lambda: vehicles, _Tracks(), list, 250, MonitorThresholds())
+    watcher.check()
+    mark = log.last_id
+    vehicles[251] = replace(vehicles[251], mission_total_items=4)  # the second mother's route cut short
+    watcher.check()
+    [change] = log.after(mark)
+    assert change.kind == "mother_route_change"
+    assert (change.data["system_id"], change.data["items_before"], change.data["items_now"]) == (251, 9, 4)
+    mark = log.last_id
+    vehicles[250] = replace(vehicles[250], mission_total_items=7)
+    watcher.check()
+    assert [(e.data["system_id"], e.data["items_before"]) for e in log.after(mark)] == [(250, 6)]
+
+
 def test_the_watcher_reports_state_changes_of_the_active_plans_uavs_not_a_swarm_on_track():
     log = EventLog(None)
     watcher = ExecutionWatcher(log, dict, _Tracks(), list, 250, MonitorThresholds())
