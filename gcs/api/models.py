@@ -331,6 +331,11 @@ class ExecutionOut(StrictModel):
     mother: MotherExecution | None = Field(
         default=None, description="null before the epoch or without her recent telemetry"
     )
+    mothers: list[MotherExecution] | None = Field(
+        default=None,
+        description="several mothers: each judged against her own planned route, the first (`mother`) first, "
+        "those not judged yet (before the epoch, no recent telemetry) left out; null for a plan for one mother",
+    )
 
 
 class LinkHealthOut(StrictModel):

@@ -401,6 +401,10 @@ def execution_report(
         )
         for entry in plan.uavs
     ]
+    judged = {
+        planned_id: _mother_execution(record, planned_id, route, speed_m_s, tracks[planned_id], thresholds)
+        for planned_id, route, speed_m_s in planned_mothers
+    }
     return ExecutionOut(
         plan_id=record.id,
         epoch_utc_s=record.epoch_utc_s,
@@ -408,7 +412,8 @@ def execution_report(
         captured=sum(u.captured for u in uavs),
         planned_recovered=plan.recovered,
         uavs=uavs,
-        mother=_mother_execution(record, mother_id, planned_mothers[0][1], planned_mothers[0][2], mother, thresholds),
+        mother=judged[mother_id],
+        mothers=None if plan.mothers is None else [m for m in judged.values() if m is not None],
     )
 
 
@@ -459,6 +464,8 @@ class LineageExecution:
     vehicle_time_s: float | None  # the mother's clock, s from the active plan's epoch
     uavs: tuple[tuple[str, UavExecution], ...]  # (the plan that holds it, its execution), by UAV id
     mother: MotherExecution | None  # her against the active plan's route
+    # Several mothers: each judged against her route in the active plan (the first is `mother`); one: empty.
+    mothers: tuple[MotherExecution, ...] = ()
 
 
 def lineage_execution(
@@ -473,11 +480,13 @@ def lineage_execution(
     covered: set[int] = set()
     vehicle_time_s: float | None = None
     mother: MotherExecution | None = None
+    mothers: tuple[MotherExecution, ...] = ()
     for index, record in enumerate(records):
         if record.epoch_utc_s is not None:
             report = execution_report(record, recorder, mother_system_id, vehicles, thresholds)
             if index == 0:
                 vehicle_time_s, mother = report.vehicle_time_s, report.mother
+                mothers = tuple(report.mothers or ())
             watched.extend((record.id, uav) for uav in report.uavs if uav.id not in covered)
         covered |= {entry.id for entry in record.plan.uavs}
     return LineageExecution(
@@ -486,4 +495,5 @@ def lineage_execution(
         vehicle_time_s=vehicle_time_s,
         uavs=tuple(sorted(watched, key=lambda held: held[1].id)),
         mother=mother,
+        mothers=mothers,
     )

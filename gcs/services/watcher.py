@@ -1,14 +1,14 @@
 """The execution watcher: a background thread that turns what the link hears into events (gcs.services.events).
 
-Once a period it compares the vehicles heard, the mother's mission and the active plan's execution report
+Once a period it compares the vehicles heard, the mothers' missions and the active plan's execution report
 (gcs.services.execution, with the monitor's states; each UAV by the newest plan that holds it, the active
 one or those it replaced) with what it saw before, and publishes the changes:
-vehicle_seen / vehicle_lost, mother_route_change (a mother's mission's item count changed, `cause` mission_changed;
-or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once per plan), and for
-the active plan's UAVs capture, miss and deviation (a monitor state other than on_track, a change of its mode,
-and the return to on_track; with several mothers each names the UAV's, mother_system_id). The first look at a
-plan reports only what is not on_track, so that a restart does not repeat a swarm's worth of news; states
-are kept across replans, so a capture is reported once.
+vehicle_seen / vehicle_lost, mother_route_change (a mother's mission's item count changed, `cause`
+mission_changed; or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once
+per plan and mother), and for the active plan's UAVs capture, miss and deviation (a monitor state other than
+on_track, a change of its mode, and the return to on_track; with several mothers each names the UAV's,
+mother_system_id). The first look at a plan reports only what is not on_track, so that a restart does not
+repeat a swarm's worth of news; states are kept across replans, so a capture is reported once.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ class ExecutionWatcher:
         self._heard: dict[int, bool] = {}  # system id -> stale
         self._mother_items: dict[int, int] = {}  # each mother's system id -> her mission's item count
         self._states: dict[int, tuple[str, str | None]] = {}  # UAV id -> (monitor state, mode)
-        self._mother_off_route_of: str | None = None  # the plan whose route she was last reported off
+        # Each mother's system id -> the plan whose route she was last reported off.
+        self._mother_off_route_of: dict[int, str] = {}
         self._latest: tuple[float, LineageExecution] | None = None  # (monotonic s, the last look's execution)
 
     def start(self) -> None:
@@ -90,7 +91,9 @@ class ExecutionWatcher:
         execution = lineage_execution(records, self._tracks, self._mother_system_id, vehicles, self._thresholds)
         self._latest = (time.monotonic(), execution)
         if execution.plan_id is not None:
-            self._check_mother_on_route(execution.plan_id, execution.mother)
+            # Several mothers: each against her own route in the plan; one: `mother` alone.
+            for mother in execution.mothers or (execution.mother,):
+                self._check_mother_on_route(execution.plan_id, mother)
         self._check_plan(list(execution.uavs))
 
     def current_execution(self) -> LineageExecution:
@@ -129,13 +132,15 @@ class ExecutionWatcher:
 
     def _check_mother_on_route(self, plan_id: str, mother: MotherExecution | None) -> None:
         """Once per active plan: she has left the route it was made on (flown by hand, or not as predicted)."""
-        if mother is None or mother.on_route:
-            if mother is not None and self._mother_off_route_of == plan_id:
-                self._mother_off_route_of = None  # back on it: leaving it again is news again
+        if mother is None:
             return
-        if self._mother_off_route_of == plan_id:
+        if mother.on_route:
+            if self._mother_off_route_of.get(mother.system_id) == plan_id:
+                del self._mother_off_route_of[mother.system_id]  # back on it: leaving it again is news again
             return
-        self._mother_off_route_of = plan_id
+        if self._mother_off_route_of.get(mother.system_id) == plan_id:
+            return
+        self._mother_off_route_of[mother.system_id] = plan_id
         self._events.publish(
             "mother_route_change",
             {

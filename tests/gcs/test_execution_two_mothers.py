@@ -52,9 +52,17 @@ def record(tmp_path_factory) -> PlanRecord:
 
 class _TwoMothersFlying:
     """The recorder's view: both mothers on their routes once a second up to `now_s` after the epoch; UAV 2
-    BEHIND_M behind mother `beside` (251 is its own) for 30 s up to its capture report."""
+    BEHIND_M behind mother `beside` (251 is its own) for 30 s up to its capture report. `off_m`: how far north of
+    her route each mother flies (none: on it)."""
 
-    def __init__(self, record: PlanRecord, now_s: float, uav_2_capture_s: float, beside: int = 251):
+    def __init__(
+        self,
+        record: PlanRecord,
+        now_s: float,
+        uav_2_capture_s: float,
+        beside: int = 251,
+        off_m: dict[int, float] | None = None,
+    ):
         frame = frame_of(record.plan.origin)
         self._capture_s = uav_2_capture_s
         self._tracks: dict[int, list[TrackSample]] = {250: [], 251: [], UAV_SYSTEM_IDS[2]: []}
@@ -65,6 +73,7 @@ class _TwoMothersFlying:
 
         for t in range(int(now_s) + 1):
             for system_id, north_m in MOTHER_NORTH_M.items():
+                north_m += (off_m or {}).get(system_id, 0.0)
                 self._tracks[system_id].append(sample(float(t), MOTHER_SPEED_M_S * t, north_m))
         for t in range(int(uav_2_capture_s) - 30, int(uav_2_capture_s) + 1):
             east_m = MOTHER_SPEED_M_S * t - BEHIND_M
@@ -139,3 +148,45 @@ def test_the_watchers_events_name_each_uavs_mother(record):
     assert (kind, data["state"], data["mother_system_id"]) == ("deviation", "lost", 250)
     report = execution_report(record, flying, 250)
     assert {u.id: u.mother_system_id for u in report.uavs} == {1: 250, 2: 251}
+
+
+def test_each_mother_is_judged_against_her_own_route_and_the_watcher_says_which_left_it(record):
+    entry = next(e for e in record.plan.uavs if e.id == 2)
+    assert entry.recovery_time_s is not None
+    capture_s = float(int(entry.recovery_time_s))
+    on_route = _TwoMothersFlying(record, capture_s + 20.0, capture_s)
+    report = execution_report(record, on_route, 250)
+    assert [(m.system_id, m.on_route) for m in report.mothers or []] == [(250, True), (251, True)]
+    assert report.mother == (report.mothers or [None])[0]
+    # 251 flies 3 km north of her eastward route: to her left, negative; 250 stays on hers.
+    off = _TwoMothersFlying(record, capture_s + 20.0, capture_s, off_m={251: 3000.0})
+    report = execution_report(record, off, 250)
+    by_id = {m.system_id: m for m in report.mothers or []}
+    assert by_id[250].on_route and not by_id[251].on_route
+    assert by_id[251].cross_track_now_m == pytest.approx(-3000.0, abs=1.0)
+    assert by_id[251].along_track_time_error_s == pytest.approx(0.0, abs=0.05)
+    log = EventLog(None)
+    flying = {"now": off}
+
+    class Tracks:
+        def __getattr__(self, name):
+            return getattr(flying["now"], name)
+
+    watcher = ExecutionWatcher(log, dict, Tracks(), lambda: [record], 250, MonitorThresholds())
+    watcher.check()
+    watcher.check()
+
+    def off_route() -> list[tuple[int, str]]:
+        return [
+            (e.data["system_id"], e.data["plan_id"])
+            for e in log.after(0)
+            if e.kind == "mother_route_change" and e.data["cause"] == "off_route"
+        ]
+
+    assert off_route() == [(251, record.id)]  # once, and only hers
+    flying["now"] = on_route
+    watcher.check()
+    flying["now"] = _TwoMothersFlying(record, capture_s + 20.0, capture_s, off_m={250: -3000.0, 251: 3000.0})
+    watcher.check()
+    # 251 back on her route, then off again (news again), and 250 off hers: in the plan's order of mothers.
+    assert off_route() == [(251, record.id), (250, record.id), (251, record.id)]

@@ -68,6 +68,7 @@ def test_her_errors_against_the_planned_route_are_the_closed_form_ones(record, w
     report = execution_report(record, _MotherFlying(record, 100.0, where), MOTHER_ID)
     mother = report.mother
     assert mother is not None and mother.system_id == MOTHER_ID
+    assert report.mothers is None  # a plan for one mother: `mother` alone
     assert mother.on_route is on_route
     assert mother.along_track_time_error_s == pytest.approx(along_s, abs=0.05)
     assert mother.cross_track_now_m == pytest.approx(cross_m, abs=1.0)
