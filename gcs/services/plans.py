@@ -83,8 +83,8 @@ class StoredRecordError(ServiceError, ValueError):
 
 
 def _refuse_several_mothers(lineage: list[PlanRecord]) -> None:
-    """A live plan is for the one mother of RECOVERY_MOTHER_SYSTEM_ID: it cannot replace a plan for several (whose
-    UAVs fly to other mothers too), so such a replan is refused rather than planned for her alone."""
+    """With one mother configured (RECOVERY_MOTHER_SYSTEM_ID) a live plan is for her alone: it cannot replace a plan
+    for several (whose UAVs fly to other mothers too), so such a replan is refused rather than planned for her."""
     for record in lineage:
         if record.plan.mothers_listed:
             raise PlanningError(
@@ -94,7 +94,8 @@ def _refuse_several_mothers(lineage: list[PlanRecord]) -> None:
                         "replaces",
                         f"plan {record.id} was planned for the mothers "
                         f"{', '.join(str(m.system_id) for m in record.plan.mothers or ())}, and a live plan is for "
-                        "one mother (RECOVERY_MOTHER_SYSTEM_ID): plan a scenario with `mothers` instead",
+                        "one mother (RECOVERY_MOTHER_SYSTEM_ID): plan a scenario with `mothers` instead, or "
+                        "configure the mothers (RECOVERY_MOTHER_SYSTEM_IDS) and plan afresh",
                     ),
                 ),
             )
@@ -190,13 +191,13 @@ class PlanService:
         settings = self._settings
         self._check_solver(request.solver)
         lineage = [] if request.replaces is None else await self.lineage(request.replaces)  # 404 if there is none
-        _refuse_several_mothers(lineage)
         if lineage and len(settings.mother_system_id_list) > 1:
             # Committed recoveries are one mother's (committed_recovery_times_s): not yet shared across mothers.
             raise PlanningError(
                 "a live replan with several mothers (RECOVERY_MOTHER_SYSTEM_IDS) is not supported yet",
                 (FieldIssue("replaces", "plan afresh (no `replaces`) across the mothers"),),
             )
+        _refuse_several_mothers(lineage)
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
