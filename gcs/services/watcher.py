@@ -81,7 +81,7 @@ class ExecutionWatcher:
         """One look (the thread calls it every period; tests call it directly)."""
         vehicles = dict(self._vehicles())
         self._check_vehicles(vehicles)
-        # Every mother heard (several: RECOVERY_MOTHER_SYSTEM_IDS, each of role mother), the first among them.
+        # Every mother heard: the link gives each of RECOVERY_MOTHER_SYSTEM_IDS the role mother.
         for view in vehicles.values():
             if view.role == ROLE_MOTHER:
                 self._check_mother_route(view)
