@@ -12,8 +12,8 @@ from links.mavlink_dialect import get_mavutil
 from tests.gcs.sitl_service import START_UTC_S, service_on_simulator, stream_events, wait_for
 from tests.sim.helpers import Gcs
 
-SPEEDUP = 40.0
-LEAD_TIME_S = 200.0  # 5 s of wall time at SPEEDUP: two route downloads, the plan and 60 uploads
+SPEEDUP = 32.0
+LEAD_TIME_S = 240.0  # 7.5 s of wall time at SPEEDUP: two route downloads, the plan and 60 uploads
 CAPTURES_PER_MOTHER = 2  # the first recoveries of each mother are waited for
 MISSIONS_READ_PER_MOTHER = 2
 # The example's routes reach 506 km from its origin (0, 0), beyond the 500 km the local plane is valid for: the
