@@ -232,6 +232,20 @@ class MotherRouteOut(StrictModel):
     route: RouteModel
 
 
+class MotherOut(StrictModel):
+    system_id: int
+    heard: bool = Field(description="heard within the vehicle expiry")
+    stale: bool = Field(
+        description="unheard within RECOVERY_STALE_AFTER_S, or without a position: no live plan uses her"
+    )
+
+
+class MothersOut(StrictModel):
+    mothers: list[MotherOut] = Field(
+        description="every configured mother (RECOVERY_MOTHER_SYSTEM_IDS), the first first"
+    )
+
+
 # ---------------------------------------------------------------- execution
 
 
@@ -241,6 +255,11 @@ ExecutionStatus = Literal["captured", "pending", "missed", "not planned", "no te
 class UavExecution(StrictModel):
     id: int
     system_id: int
+    mother_system_id: int | None = Field(
+        default=None,
+        description="several mothers: the system id of the mother the plan gives it, the one it is judged "
+        "against; null for a plan for one mother",
+    )
     planned_recovered: bool
     planned_time_s: float | None = Field(description="planned recovery time, s from the epoch")
     captured: bool
@@ -311,6 +330,11 @@ class ExecutionOut(StrictModel):
     uavs: list[UavExecution]
     mother: MotherExecution | None = Field(
         default=None, description="null before the epoch or without her recent telemetry"
+    )
+    mothers: list[MotherExecution] | None = Field(
+        default=None,
+        description="several mothers: each judged against her own planned route, the first (`mother`) first, "
+        "those not judged yet (before the epoch, no recent telemetry) left out; null for a plan for one mother",
     )
 
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from gcs.api.models import ExecutionOut, ExecutionStatus, MotherExecution, PlanRecord, UavExecution
 from gcs.convert import path_from_model, system_id_of
-from gcs.schemas import UavPlanModel
+from gcs.schemas import MotherRouteModel, PlanModel, UavPlanModel
 from gcs.services.fleet_link import CaptureReport, TrackSample, VehicleView
 from gcs.services.live_problem import frame_of
 from gcs.services.monitor import MonitorState, MonitorThresholds, PathDeviation, monitor_state, path_deviation
@@ -223,6 +223,7 @@ def _uav_execution(
         return UavExecution(
             id=entry.id,
             system_id=sid,
+            mother_system_id=entry.mother_system_id,
             planned_recovered=entry.recovered,
             planned_time_s=planned_time,
             captured=capture is not None,
@@ -315,6 +316,7 @@ def _uav_execution(
     return UavExecution(
         id=entry.id,
         system_id=sid,
+        mother_system_id=entry.mother_system_id,
         planned_recovered=entry.recovered,
         planned_time_s=planned_time,
         captured=capture is not None,
@@ -354,6 +356,7 @@ def execution_report(
             UavExecution(
                 id=e.id,
                 system_id=system_id_of(e),
+                mother_system_id=e.mother_system_id,
                 planned_recovered=e.recovered,
                 planned_time_s=e.recovery_time_s,
                 captured=False,
@@ -369,16 +372,19 @@ def execution_report(
             planned_recovered=plan.recovered,
             uavs=uavs,
         )
-    # Only a live plan has an epoch, and live plans are for one mother (gcs.services.plans).
-    assert plan.mother is not None, "a plan with an epoch is a live plan, for one mother"
     frame = frame_of(plan.origin)
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
-    mother_id = plan.mother.system_id or mother_system_id
+    # Every mother of the plan, the first first: her clock is the report's; each UAV is judged against its own.
+    planned_mothers = _planned_mothers(plan, mother_system_id)
+    mother_id = planned_mothers[0][0]
     now_utc = recorder.vehicle_now_utc_s(mother_id)
     now_s = None if now_utc is None else now_utc - record.epoch_utc_s
     flight = _ThisFlight(recorder, now_utc)
-    mother_samples = flight.track(mother_id, since)
-    mother: _Track = (*_local_track(frame, mother_samples), np.array([s.heading_deg for s in mother_samples]))
+    tracks: dict[int, _Track] = {}
+    for planned_id, _route, _speed in planned_mothers:
+        samples = flight.track(planned_id, since)
+        tracks[planned_id] = (*_local_track(frame, samples), np.array([s.heading_deg for s in samples]))
+    mother = tracks[mother_id]
     captures = flight.captures()
     uavs = [
         _uav_execution(
@@ -388,13 +394,17 @@ def execution_report(
             frame,
             flight,
             captures,
-            mother,
+            tracks.get(entry.mother_system_id or mother_id, mother),
             now_s,
             vehicles.get(system_id_of(entry)),
             thresholds,
         )
         for entry in plan.uavs
     ]
+    judged = {
+        planned_id: _mother_execution(record, planned_id, route, speed_m_s, tracks[planned_id], thresholds)
+        for planned_id, route, speed_m_s in planned_mothers
+    }
     return ExecutionOut(
         plan_id=record.id,
         epoch_utc_s=record.epoch_utc_s,
@@ -402,23 +412,36 @@ def execution_report(
         captured=sum(u.captured for u in uavs),
         planned_recovered=plan.recovered,
         uavs=uavs,
-        mother=_mother_execution(record, mother_id, mother, thresholds),
+        mother=judged[mother_id],
+        mothers=None if plan.mothers is None else [m for m in judged.values() if m is not None],
     )
 
 
+def _planned_mothers(plan: PlanModel, mother_system_id: int) -> list[tuple[int, MotherRouteModel, float]]:
+    """(system id, route, speed) of each of the plan's mothers, the first first; one mother without a system id
+    is the service's (RECOVERY_MOTHER_SYSTEM_ID)."""
+    if plan.mothers is not None:
+        return [(m.system_id, m.route, m.speed_m_s) for m in plan.mothers]
+    assert plan.mother is not None, "a plan has `mother` or `mothers` (PlanModel)"
+    return [(plan.mother.system_id or mother_system_id, plan.mother.route, plan.mother.speed_m_s)]
+
+
 def _mother_execution(
-    record: PlanRecord, mother_id: int, mother: _Track, thresholds: MonitorThresholds
+    record: PlanRecord,
+    mother_id: int,
+    route: MotherRouteModel,
+    speed_m_s: float,
+    mother: _Track,
+    thresholds: MonitorThresholds,
 ) -> MotherExecution | None:
     """Her latest sample against her planned route, once the plan has begun (before it, the route's start is
     still ahead of her)."""
     times, east, north, _heading = mother
     if not len(times) or record.epoch_utc_s is None or times[-1] < record.epoch_utc_s:
         return None
-    plan = record.plan
-    assert plan.mother is not None, "a plan with an epoch is a live plan, for one mother"
     deviation = path_deviation(
-        path_from_model(plan.mother.route),
-        plan.mother.speed_m_s,
+        path_from_model(route),
+        speed_m_s,
         float(times[-1]) - record.epoch_utc_s,
         float(east[-1]),
         float(north[-1]),
@@ -441,6 +464,8 @@ class LineageExecution:
     vehicle_time_s: float | None  # the mother's clock, s from the active plan's epoch
     uavs: tuple[tuple[str, UavExecution], ...]  # (the plan that holds it, its execution), by UAV id
     mother: MotherExecution | None  # her against the active plan's route
+    # Several mothers: each judged against her route in the active plan (the first is `mother`); one: empty.
+    mothers: tuple[MotherExecution, ...] = ()
 
 
 def lineage_execution(
@@ -455,11 +480,13 @@ def lineage_execution(
     covered: set[int] = set()
     vehicle_time_s: float | None = None
     mother: MotherExecution | None = None
+    mothers: tuple[MotherExecution, ...] = ()
     for index, record in enumerate(records):
         if record.epoch_utc_s is not None:
             report = execution_report(record, recorder, mother_system_id, vehicles, thresholds)
             if index == 0:
                 vehicle_time_s, mother = report.vehicle_time_s, report.mother
+                mothers = tuple(report.mothers or ())
             watched.extend((record.id, uav) for uav in report.uavs if uav.id not in covered)
         covered |= {entry.id for entry in record.plan.uavs}
     return LineageExecution(
@@ -468,4 +495,5 @@ def lineage_execution(
         vehicle_time_s=vehicle_time_s,
         uavs=tuple(sorted(watched, key=lambda held: held[1].id)),
         mother=mother,
+        mothers=mothers,
     )

@@ -1,14 +1,14 @@
 """The execution watcher: a background thread that turns what the link hears into events (gcs.services.events).
 
-Once a period it compares the vehicles heard, the mother's mission and the active plan's execution report
+Once a period it compares the vehicles heard, the mothers' missions and the active plan's execution report
 (gcs.services.execution, with the monitor's states; each UAV by the newest plan that holds it, the active
 one or those it replaced) with what it saw before, and publishes the changes:
-vehicle_seen / vehicle_lost, mother_route_change (her mission's item count changed, `cause` mission_changed;
-or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once per plan), and for
-the active plan's UAVs capture, miss and deviation (a monitor state other than on_track, a change of its mode,
-and the return to on_track). The first look at a
-plan reports only what is not on_track, so that a restart does not repeat a swarm's worth of news; states
-are kept across replans, so a capture is reported once.
+vehicle_seen / vehicle_lost, mother_route_change (a mother's mission's item count changed, `cause`
+mission_changed; or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once
+per plan and mother), and for the active plan's UAVs capture, miss and deviation (a monitor state other than
+on_track, a change of its mode, and the return to on_track; with several mothers each names the UAV's,
+mother_system_id). The first look at a plan reports only what is not on_track, so that a restart does not
+repeat a swarm's worth of news; states are kept across replans, so a capture is reported once.
 """
 
 from __future__ import annotations
@@ -51,9 +51,10 @@ class ExecutionWatcher:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._heard: dict[int, bool] = {}  # system id -> stale
-        self._mother_items: int | None = None
+        self._mother_items: dict[int, int] = {}  # each mother's system id -> her mission's item count
         self._states: dict[int, tuple[str, str | None]] = {}  # UAV id -> (monitor state, mode)
-        self._mother_off_route_of: str | None = None  # the plan whose route she was last reported off
+        # Each mother's system id -> the plan whose route she was last reported off.
+        self._mother_off_route_of: dict[int, str] = {}
         self._latest: tuple[float, LineageExecution] | None = None  # (monotonic s, the last look's execution)
 
     def start(self) -> None:
@@ -80,14 +81,19 @@ class ExecutionWatcher:
         """One look (the thread calls it every period; tests call it directly)."""
         vehicles = dict(self._vehicles())
         self._check_vehicles(vehicles)
-        self._check_mother_route(vehicles.get(self._mother_system_id))
+        # Every mother heard: the link gives each of RECOVERY_MOTHER_SYSTEM_IDS the role mother.
+        for view in vehicles.values():
+            if view.role == ROLE_MOTHER:
+                self._check_mother_route(view)
         records = self._active_plans()
         if not records:
             return
         execution = lineage_execution(records, self._tracks, self._mother_system_id, vehicles, self._thresholds)
         self._latest = (time.monotonic(), execution)
         if execution.plan_id is not None:
-            self._check_mother_on_route(execution.plan_id, execution.mother)
+            # Several mothers: each against her own route in the plan; one: `mother` alone.
+            for mother in execution.mothers or (execution.mother,):
+                self._check_mother_on_route(execution.plan_id, mother)
         self._check_plan(list(execution.uavs))
 
     def current_execution(self) -> LineageExecution:
@@ -112,31 +118,29 @@ class ExecutionWatcher:
             if not self._heard.pop(sid):
                 self._events.publish("vehicle_lost", {"system_id": sid, "expired": True})
 
-    def _check_mother_route(self, mother: VehicleView | None) -> None:
-        if mother is None or mother.role != ROLE_MOTHER or mother.mission_total_items is None:
+    def _check_mother_route(self, mother: VehicleView) -> None:
+        if mother.mission_total_items is None:
             return
         items = mother.mission_total_items
-        if self._mother_items is not None and items != self._mother_items:
+        before = self._mother_items.get(mother.system_id)
+        if before is not None and items != before:
             self._events.publish(
                 "mother_route_change",
-                {
-                    "system_id": mother.system_id,
-                    "cause": "mission_changed",
-                    "items_before": self._mother_items,
-                    "items_now": items,
-                },
+                {"system_id": mother.system_id, "cause": "mission_changed", "items_before": before, "items_now": items},
             )
-        self._mother_items = items
+        self._mother_items[mother.system_id] = items
 
     def _check_mother_on_route(self, plan_id: str, mother: MotherExecution | None) -> None:
         """Once per active plan: she has left the route it was made on (flown by hand, or not as predicted)."""
-        if mother is None or mother.on_route:
-            if mother is not None and self._mother_off_route_of == plan_id:
-                self._mother_off_route_of = None  # back on it: leaving it again is news again
+        if mother is None:
             return
-        if self._mother_off_route_of == plan_id:
+        if mother.on_route:
+            if self._mother_off_route_of.get(mother.system_id) == plan_id:
+                del self._mother_off_route_of[mother.system_id]  # back on it: leaving it again is news again
             return
-        self._mother_off_route_of = plan_id
+        if self._mother_off_route_of.get(mother.system_id) == plan_id:
+            return
+        self._mother_off_route_of[mother.system_id] = plan_id
         self._events.publish(
             "mother_route_change",
             {
@@ -171,6 +175,9 @@ class ExecutionWatcher:
                 "along_track_time_error_s": uav.along_track_time_error_s,
                 "cross_track_now_m": uav.cross_track_now_m,
             }
+            if uav.mother_system_id is not None:
+                # Several mothers: which one the UAV flies to (a plan for one mother names none).
+                data["mother_system_id"] = uav.mother_system_id
             if uav.state == "captured":
                 data |= {"time_error_s": uav.time_error_s, "error_at_planned_instant_m": uav.error_at_planned_instant_m}
                 self._events.publish("capture", data)
