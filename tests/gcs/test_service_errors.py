@@ -84,7 +84,7 @@ def test_a_live_plan_with_a_far_uav_is_422_naming_it(tmp_path, monkeypatch):
         services = client.app.state.services
         monkeypatch.setattr(services.link, "vehicles", lambda: views)
         monkeypatch.setattr(services.link, "require_connection", lambda: None)
-        monkeypatch.setattr(services.routes, "route", lambda frame, refresh=False: route)
+        monkeypatch.setattr(services.routes, "route", lambda frame, refresh=False, mother_system_id=None: route)
         response = client.post("/plans", json={"source": "live"})
     assert response.status_code == 422, response.text
     assert "UAV 7" in response.json()["error"] and "km from the origin" in response.json()["error"]
