@@ -2,9 +2,10 @@
 
 Read here on purpose, leniently: links/ must not import gcs/, and a plan file stays usable by these
 tools as the full format grows. Fields used: uavs[].id, uavs[].system_id (default: the id),
-uavs[].recovered, uavs[].path {start {east_m, north_m, heading_deg}, segments [{kind: line, length_m} |
-{kind: arc, length_m, radius_m, turn: left|right}]}, origin {lat_deg, lon_deg, alt_m} (default
-links.geodesy.DEFAULT_ORIGIN, 0/0/0) and uav.speed_m_s. Headings are compass degrees.
+uavs[].recovered, uavs[].mother_system_id (a plan for several mothers: the mother recovering the UAV, null
+for none; absent in a plan for one mother), uavs[].path {start {east_m, north_m, heading_deg}, segments
+[{kind: line, length_m} | {kind: arc, length_m, radius_m, turn: left|right}]}, origin {lat_deg, lon_deg,
+alt_m} (default links.geodesy.DEFAULT_ORIGIN, 0/0/0) and uav.speed_m_s. Headings are compass degrees.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ class PlannedUav:
     system_id: int
     recovered: bool
     path: Path | None
+    # The mother aircraft recovering it, in a plan for several (its missions name her with DO_FOLLOW); None for one.
+    mother_system_id: int | None = None
 
 
 @dataclass(frozen=True)
@@ -90,7 +93,14 @@ def _uav(entry: Any, field: str) -> PlannedUav:
         raise PlanFileError(f"{field}.system_id: must be a MAVLink system id 1..255, got {system_id!r}")
     path_entry = entry.get("path")
     path = None if path_entry is None else _path(path_entry, f"{field}.path")
-    return PlannedUav(entry["id"], system_id, bool(entry.get("recovered", path is not None)), path)
+    mother_system_id = entry.get("mother_system_id")
+    if mother_system_id is not None and (
+        isinstance(mother_system_id, bool) or not isinstance(mother_system_id, int) or not 1 <= mother_system_id <= 255
+    ):
+        raise PlanFileError(
+            f"{field}.mother_system_id: must be a MAVLink system id 1..255 or null, got {mother_system_id!r}"
+        )
+    return PlannedUav(entry["id"], system_id, bool(entry.get("recovered", path is not None)), path, mother_system_id)
 
 
 def _path(entry: Any, field: str) -> Path:

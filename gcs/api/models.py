@@ -362,6 +362,9 @@ class HealthOut(StrictModel):
         description="why the telemetry logs (RECOVERY_TLOG_DIR) stopped recording, e.g. a full disk; null while "
         "they record or when none are kept. The links fly on without them",
     )
+    mothers: list[MotherOut] = Field(
+        default_factory=list, description="every configured mother (RECOVERY_MOTHER_SYSTEM_IDS), as GET /mothers"
+    )
 
 
 class FieldIssueOut(BaseModel):

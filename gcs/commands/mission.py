@@ -2,7 +2,8 @@
 
 Formats: `json` (items with decoded positions, and the length change of the profile), `plan`
 (QGroundControl .plan, mission version 2) and `wpl` (QGC WPL 110, as Mission Planner and MAVProxy
-load). Printed on stdout, or written to --output.
+load). Printed on stdout, or written to --output. A UAV of a plan for several mothers gets a DO_FOLLOW item
+naming its own mother (the plan's uavs[].mother_system_id), as the service's missions do.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path as FilePath
 
 from gcs.commands.common import EXIT_USER_ERROR, Subparsers, positive_float, print_error
@@ -96,7 +98,8 @@ def encode_uav(plan: PlanPaths, uav_id: int, options: EncodingOptions) -> Encode
     uav = plan.uav(uav_id)
     if uav.path is None:
         raise PlanFileError(f"UAV {uav_id} has no path in the plan (not recovered)")
-    return encode_path(uav.path, LocalFrame(plan.origin), options)
+    # A plan for several mothers names each UAV's own (DO_FOLLOW), as the service's missions do.
+    return encode_path(uav.path, LocalFrame(plan.origin), replace(options, mother_system_id=uav.mother_system_id))
 
 
 def mission_json(uav_id: int, system_id: int, encoded: EncodedMission) -> JsonObject:

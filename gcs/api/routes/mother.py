@@ -3,6 +3,8 @@ the first mother's, GET /mothers/{system_id}/route any configured mother's; GET 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import anyio.to_thread
 from fastapi import APIRouter
 
@@ -11,6 +13,7 @@ from gcs.api.models import MotherOut, MotherRouteOut, MothersOut
 from gcs.convert import path_to_model
 from gcs.deps import Services, ServicesDep
 from gcs.schemas import OriginModel, RouteModel
+from gcs.services.fleet_link import VehicleView
 from gcs.services.live_problem import frame_of
 from gcs.services.metrics import is_stale
 from gcs.services.plans import default_origin
@@ -40,20 +43,24 @@ async def mother_route(services: ServicesDep, refresh: bool = False) -> MotherRo
     return await _route_out(services, refresh, None)
 
 
+def mother_states(
+    vehicles: dict[int, VehicleView], mother_system_ids: Sequence[int], stale_after_s: float
+) -> list[MotherOut]:
+    """Every configured mother, the first first: heard, and stale (no live plan uses her)."""
+    return [
+        MotherOut(
+            system_id=sid,
+            heard=sid in vehicles,
+            stale=sid not in vehicles or is_stale(vehicles[sid], stale_after_s),
+        )
+        for sid in mother_system_ids
+    ]
+
+
 @router.get("/mothers")
 async def mothers(services: ServicesDep) -> MothersOut:
-    vehicles = services.link.vehicles()
-    stale_after_s = services.settings.stale_after_s
-    return MothersOut(
-        mothers=[
-            MotherOut(
-                system_id=sid,
-                heard=sid in vehicles,
-                stale=sid not in vehicles or is_stale(vehicles[sid], stale_after_s),
-            )
-            for sid in services.link.mother_system_ids
-        ]
-    )
+    mothers = mother_states(services.link.vehicles(), services.link.mother_system_ids, services.settings.stale_after_s)
+    return MothersOut(mothers=mothers)
 
 
 @router.get("/mothers/{system_id}/route", responses=error_responses(404, 502, 503))
