@@ -135,13 +135,7 @@ def parse_scenario(document: dict[str, Any], extra_events: Sequence[tuple[str, A
         mothers = _mothers(document["mothers"], service_time_s)
     else:
         mothers = (_mother(_object(document, "mother"), "mother", service_time_s, system_id_required=False),)
-    uav_entries = document.get("uavs")
-    if not isinstance(uav_entries, list):
-        raise ScenarioError("uavs", "must be a list of {id, east_m, north_m, heading_deg}")
-    uavs = tuple(_uav_start(entry, f"uavs[{index}]") for index, entry in enumerate(uav_entries))
-    ids = [start.uav_id for start in uavs]
-    if len(set(ids)) != len(ids):
-        raise ScenarioError("uavs", f"UAV ids must be unique, got {ids}")
+    uavs = _uav_starts(document.get("uavs"), "uavs", may_be_empty=True)
     scenario = SimScenario(
         uav_speed_m_s=_airspeed(uav, "speed_m_s", "uav.speed_m_s", defaults.uav_speed_m_s),
         uav_turn_radius_m=_positive(uav, "turn_radius_m", "uav.turn_radius_m", defaults.uav_turn_radius_m),
@@ -252,6 +246,18 @@ def _system_id(value: Any, field: str) -> int:
 def _optional_system_id(parent: dict[str, Any], key: str, field: str) -> int | None:
     value = parent.get(key)
     return None if value is None else _system_id(value, field)
+
+
+def _uav_starts(entries: Any, field: str, may_be_empty: bool) -> tuple[UavStart, ...]:
+    """The scenario's UAVs, or those a join brings (which must bring one at least), each id once."""
+    if not isinstance(entries, list) or not (entries or may_be_empty):
+        what = "a list" if may_be_empty else "a non-empty list"
+        raise ScenarioError(field, f"must be {what} of {{id, east_m, north_m, heading_deg}}")
+    uavs = tuple(_uav_start(entry, f"{field}[{index}]") for index, entry in enumerate(entries))
+    ids = [start.uav_id for start in uavs]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError(field, f"UAV ids must be unique, got {ids}")
+    return uavs
 
 
 def _uav_start(entry: Any, field: str) -> UavStart:
@@ -387,14 +393,7 @@ def _event(entry: Any, field: str) -> FaultEvent:
             field,
             _optional_system_id(entry, "system_id", f"{field}.system_id"),
         )
-    starts = entry.get("uavs")
-    if not isinstance(starts, list) or not starts:
-        raise ScenarioError(f"{field}.uavs", "must be a non-empty list of {id, east_m, north_m, heading_deg}")
-    uavs = tuple(_uav_start(start, f"{field}.uavs[{index}]") for index, start in enumerate(starts))
-    ids = [start.uav_id for start in uavs]
-    if len(set(ids)) != len(ids):
-        raise ScenarioError(f"{field}.uavs", f"UAV ids must be unique, got {ids}")
-    return UavJoin(at_s, uavs, field)
+    return UavJoin(at_s, _uav_starts(entry.get("uavs"), f"{field}.uavs", may_be_empty=False), field)
 
 
 def parse_event_flag(text: str, field: str) -> Any:
