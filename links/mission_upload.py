@@ -15,6 +15,7 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from enum import StrEnum
+from typing import TypeVar
 
 from links.connection import MavlinkConnection, MavlinkConnectionError
 from links.mission_items import MissionItem
@@ -26,6 +27,8 @@ from links.mission_protocol import (
     TransferStats,
     verify_read_back,
 )
+
+Result = TypeVar("Result")
 
 log = logging.getLogger(__name__)
 
@@ -288,27 +291,23 @@ def _deliver(
             options.timing,
             on_item=lambda done, total: monitor.update(system_id, items_done=done, items_total=total),
         )
-        for attempt in range(1, options.attempts + 1):
-            monitor.update(system_id, step=step, attempt=attempt, items_done=0, items_total=len(items))
-            try:
-                stats = client.upload(items)
-                break
-            except MissionProtocolError as error:
-                if not _worth_another_attempt(error) or attempt == options.attempts:
-                    raise
-        assert stats is not None  # attempts >= 1 (UploadOptions): the loop either set stats or raised
+
+        def upload_attempt(number: int) -> None:
+            nonlocal attempt
+            attempt = number
+            monitor.update(system_id, step=step, attempt=number, items_done=0, items_total=len(items))
+
+        stats = _with_attempts(lambda: client.upload(items), options.attempts, _worth_another_attempt, upload_attempt)
         if options.verify:
             step = UploadStep.VERIFY
             partial: list[MissionItem] = []
-            for verify_attempt in range(1, options.attempts + 1):
-                monitor.update(system_id, step=step, items_done=0)
-                try:
-                    held = client.download(partial=partial)
-                    break
-                except MissionProtocolError as error:
-                    # The vehicle has just answered the upload: any silence now is the link, so retry.
-                    if error.result_name is not None or verify_attempt == options.attempts:
-                        raise
+            held = _with_attempts(
+                lambda: client.download(partial=partial),
+                options.attempts,
+                # The vehicle has just answered the upload: any silence now is the link, so retry.
+                lambda error: error.result_name is None,
+                lambda _: monitor.update(system_id, step=step, items_done=0),
+            )
             verify_read_back(
                 system_id,
                 items,
@@ -325,14 +324,16 @@ def _deliver(
             start_item = (
                 first_mission_item(options.leading_home_item) if options.start_item == 0 else options.start_item
             )
-            _with_attempts(lambda: client.set_current(start_item), options.attempts)
+            _with_attempts(lambda: client.set_current(start_item), options.attempts, _timed_out)
             if options.switch_to_auto:
                 step = UploadStep.AUTO
                 monitor.update(system_id, step=step)
                 vehicle = connection.vehicles().get(system_id)
                 if vehicle is None:
                     raise MissionProtocolError(system_id, UploadStep.AUTO, "no HEARTBEAT heard: autopilot type unknown")
-                _with_attempts(lambda: client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot), options.attempts)
+                _with_attempts(
+                    lambda: client.set_mode_auto(vehicle.vehicle_type, vehicle.autopilot), options.attempts, _timed_out
+                )
     except MissionProtocolError as error:
         monitor.update(system_id, step=UploadStep.FAILED)
         if stats is None:  # the upload itself failed: report its resends, so a silent vehicle shows its retries
@@ -381,17 +382,30 @@ def _deliver(
     )
 
 
-def _with_attempts(step: Callable[[], None], attempts: int) -> None:
-    """Run a set-current or mode step, again after a timeout, up to `attempts` times. The vehicle has just
-    answered the whole transfer, so silence now is the link (at 25 % loss each way one exchange of six tries
-    fails 0.7 % of the time); both steps are idempotent. A refusal is final."""
-    for attempt in range(1, attempts + 1):
+def _with_attempts(
+    exchange: Callable[[], Result],
+    attempts: int,
+    worth_another_attempt: Callable[[MissionProtocolError], bool],
+    on_attempt: Callable[[int], None] = lambda _: None,
+) -> Result:
+    """Run one exchange with the vehicle, again while `worth_another_attempt` says a failure is the link's, up
+    to `attempts` times (UploadOptions keeps it at 1 at least); the last failure, or a final one, is raised."""
+    for attempt in range(1, attempts):
+        on_attempt(attempt)
         try:
-            step()
-            return
+            return exchange()
         except MissionProtocolError as error:
-            if not error.timed_out or attempt == attempts:
+            if not worth_another_attempt(error):
                 raise
+    on_attempt(attempts)
+    return exchange()
+
+
+def _timed_out(error: MissionProtocolError) -> bool:
+    """A set-current or mode step is tried again after a timeout: the vehicle has just answered the whole
+    transfer, so silence now is the link (at 25 % loss each way one exchange of six tries fails 0.7 % of the
+    time), and both steps are idempotent. A refusal is final."""
+    return error.timed_out
 
 
 def _worth_another_attempt(error: MissionProtocolError) -> bool:

@@ -110,6 +110,7 @@ def test_health_is_degraded_with_the_reason_when_every_vehicle_is_stale(tmp_path
             "stale_system_ids": [],
             "links": [],
             "tlog_error": None,
+            "mothers": [{"system_id": 250, "heard": False, "stale": True}],
         }
         views = {1: view(1, age_s=12.0), 2: view(2, age_s=40.0), 250: view(250, role=ROLE_MOTHER, age_s=9.0)}
         monkeypatch.setattr(link, "vehicles", lambda: views)
