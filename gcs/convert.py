@@ -149,7 +149,13 @@ def scenario_to_problem(scenario: ScenarioModel, limits: PlannerLimits | None = 
 
 
 def _mother(entry: FleetMotherModel) -> Mother:
-    return Mother(entry.system_id, path_from_model(entry.route), entry.speed_m_s, entry.service_time_s)
+    return Mother(
+        entry.system_id,
+        path_from_model(entry.route),
+        entry.speed_m_s,
+        entry.service_time_s,
+        tuple(entry.committed_recovery_times_s),
+    )
 
 
 def scenario_to_fleet_problem(scenario: ScenarioModel, limits: PlannerLimits | None = None) -> FleetProblem:

@@ -9,12 +9,12 @@ A segment is {"kind": "line", "length_m"} or {"kind": "arc", "length_m", "radius
 "left"|"right"}, in both formats. One model with a validator, rather than a tagged union, so that
 error locations read "mother.route.segments[2].radius_m" with no union tag in the middle.
 
-Several mother aircraft: a scenario gives `mothers: [{system_id, speed_m_s, route, service_time_s?}, ...]`
-instead of `mother` (the simulator reads the same shape, sim/scenario.py, so one file feeds both); `mother`
-alone is one mother, as it always was. Its plan then says, for each recovered UAV, which mother recovers it
-(`mother_system_id`), and per mother her sequence, recovery times and completion (`mothers`). The fields only a
-plan for `mothers` has are left out of the JSON of a plan for `mother`, so that one is written as before, byte
-for byte.
+Several mother aircraft: a scenario gives `mothers: [{system_id, speed_m_s, route, service_time_s?,
+committed_recovery_times_s?}, ...]` instead of `mother` (the simulator reads the same shape, sim/scenario.py, so
+one file feeds both); `mother` alone is one mother, as it always was. Its plan then says, for each recovered
+UAV, which mother recovers it (`mother_system_id`), and per mother her sequence, recovery times and completion
+(`mothers`). The fields only a plan for `mothers` has are left out of the JSON of a plan for `mother`, so that one
+is written as before, byte for byte.
 """
 
 from __future__ import annotations
@@ -284,6 +284,9 @@ class MotherModel(StrictModel):
 
 
 ServiceTimeS = Annotated[float, Field(gt=0, le=86400, description="seconds, at most a day")]
+# Recoveries a mother is committed to outside a scenario, in s from its epoch (a live replan's).
+CommittedTimesS = list[Annotated[float, Field(ge=-MAX_TIME_S, le=MAX_TIME_S)]]
+MAX_COMMITTED_RECOVERIES = 10_000
 
 
 class FleetMotherModel(StrictModel):
@@ -293,12 +296,22 @@ class FleetMotherModel(StrictModel):
     speed_m_s: AirspeedMS = 150.0
     route: MotherRouteModel
     service_time_s: ServiceTimeS | None = Field(default=None, description="hers; default recovery.service_time_s")
+    committed_recovery_times_s: CommittedTimesS = Field(
+        default_factory=list,
+        max_length=MAX_COMMITTED_RECOVERIES,
+        description="s from the epoch: recoveries she is committed to outside this scenario (a live replan keeps "
+        "the UAVs on final approach to her); none of hers here comes within her service time of one of them",
+    )
 
     @model_serializer(mode="wrap")
     def _no_null_service_time(self, handler: SerializerFunctionWrapHandler) -> Any:
-        # Left out rather than null: the simulator reads a null service time as a mistake.
+        # Left out rather than null: the simulator reads a null service time as a mistake. No committed
+        # recoveries are left out too, so that a scenario without them is written as before.
         data = handler(self)
-        return data if self.service_time_s is not None else _without(data, ("service_time_s",))
+        empty = ["service_time_s"] if self.service_time_s is None else []
+        if not self.committed_recovery_times_s:
+            empty.append("committed_recovery_times_s")
+        return _without(data, empty)
 
 
 class RecoveryModel(StrictModel):
@@ -411,9 +424,9 @@ class ScenarioModel(StrictModel):
     recovery: RecoveryModel = Field(default_factory=RecoveryModel)
     uavs: list[UavStateModel]
     solver: SolverModel = Field(default_factory=SolverModel)
-    committed_recovery_times_s: list[Annotated[float, Field(ge=-MAX_TIME_S, le=MAX_TIME_S)]] = Field(
+    committed_recovery_times_s: CommittedTimesS = Field(
         default_factory=list,
-        max_length=10_000,
+        max_length=MAX_COMMITTED_RECOVERIES,
         description="s from the epoch: recoveries the mother is committed to outside this scenario (a replan keeps "
         "the UAVs on final approach); no recovery here comes within the service time of one of them",
     )
@@ -514,7 +527,7 @@ class ScenarioModel(StrictModel):
             raise field_error(
                 "committed_recovery_times_s",
                 "recoveries committed outside the scenario are the single `mother` block's (a live replan's); "
-                "with `mothers` they cannot name their mother: leave this out",
+                "with `mothers` give each mother hers, as mothers[i].committed_recovery_times_s",
             )
 
 

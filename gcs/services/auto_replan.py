@@ -9,6 +9,12 @@ A replan leaves out the recovered UAVs, keeps those on final approach committed 
 not re-uploaded) and plans the rest around them; UAVs in a mode other than AUTO are left to whoever put them there,
 and planned again once back in AUTO. Replans are spaced by RECOVERY_AUTO_REPLAN_MIN_INTERVAL_S, and events arriving
 meanwhile are folded into the next.
+
+Several mothers (RECOVERY_MOTHER_SYSTEM_IDS): a replan is planned across every mother there is, so a missed UAV is
+re-queued on whichever can still recover it, and a joining UAV goes to whichever mother suits. A mother's route
+change replans her UAVs and those no mother recovers yet, the other mothers' UAVs keeping their recoveries; only
+the route of a mother off hers is predicted from her track. Recoveries committed to a mother no longer there
+(stale, or not configured) are planned again on the others (gcs.services.plans).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from gcs.services.events import EventLog, ServiceEvent
 from gcs.services.fleet_link import ROLE_UAV, VehicleLink
 from gcs.services.live_problem import is_plannable, recovered_uav_reasons
 from gcs.services.monitor import MISSION_MODE
+from gcs.services.mother_route import RouteSource
 from gcs.services.plans import PlanService
 from gcs.services.uploads import UploadService
 
@@ -157,7 +164,18 @@ class AutoReplanner:
             outcome = "nothing to replan: she left her mission's route, and RECOVERY_MOTHER_ROUTE_SOURCE=mission"
             self._events.publish("replan", {"replaces": record.id, "reason": why, "outcome": outcome})
             return None
-        if route_changes:
+        several = record.plan.mothers_listed
+        changed_mothers = {event.data.get("system_id") for event in route_changes}
+        # Several mothers: the route of each mother off hers alone is predicted, the others' read as they are.
+        route_sources: dict[int, RouteSource] = {}
+        if several and off_route:
+            route_sources = {sid: "predicted" for sid in changed_mothers if isinstance(sid, int)}
+        if route_changes and several and None not in changed_mothers:
+            # Her UAVs, and those no mother recovers yet, are planned again across every mother; the others keep
+            # their recoveries with theirs.
+            affected = _uavs_of_mothers(lineage, changed_mothers, set(flying))
+            keep = sorted(_recovered_ids(lineage) - affected)
+        elif route_changes:
             affected, keep = set(flying), []
         else:
             # By system id, which every trigger carries (a plan's UAV id may differ from it).
@@ -179,12 +197,12 @@ class AutoReplanner:
             recovery=scenario.recovery,
             solver=scenario.solver,
             refresh_route=bool(route_changes),
-            mother_route_source="predicted" if off_route else None,
+            mother_route_source="predicted" if off_route and not route_sources else None,
             replaces=record.id,
             reason=f"auto-replan: {why}"[:500],
         )
         try:
-            replanned = await self._plans.create_live(request)
+            replanned = await self._plans.create_live(request, route_sources or None)
             upload = self._uploads.active_upload_request or UploadRequest(start=True)
             result = await self._uploads.start(replanned, upload.model_copy(update={"uav_ids": None, "wait": True}))
         except ServiceError as error:
@@ -197,6 +215,16 @@ class AutoReplanner:
 
 def _planned_ids(lineage: list[PlanRecord]) -> set[int]:
     return {system_id_of(entry) for record in lineage for entry in record.plan.uavs}
+
+
+def _uavs_of_mothers(lineage: list[PlanRecord], mother_ids: set[int | None], flying: set[int]) -> set[int]:
+    """Of the UAVs flying, those whose newest plan in the lineage gives them to one of mother_ids, or to none (not
+    recovered, or in no plan)."""
+    mother_of: dict[int, int | None] = {}
+    for record in lineage:
+        for entry in record.plan.uavs:
+            mother_of.setdefault(system_id_of(entry), entry.mother_system_id if entry.recovered else None)
+    return {sid for sid in flying if mother_of.get(sid) is None or mother_of.get(sid) in mother_ids}
 
 
 def _recovered_ids(lineage: list[PlanRecord]) -> set[int]:

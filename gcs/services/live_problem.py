@@ -9,6 +9,7 @@ and explicit plans share one pipeline, and a live plan stays reproducible from w
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -217,23 +218,78 @@ def committed_recoveries(
     return committed
 
 
-def lineage_committed(
+@dataclass(frozen=True)
+class CommittedRecovery:
+    """A recovery of a replaced plan that a replan keeps as planned: when (vehicle UTC), and by which mother (the
+    one its plan named; None: a plan for one mother that gave her no system id)."""
+
+    planned_utc_s: float
+    mother_system_id: int | None
+    planned_for_mothers: bool  # its plan was for `mothers` (each UAV's entry named its mother)
+
+
+@dataclass(frozen=True)
+class CommitmentSplit:
+    """A replan's commitments once its mothers are known: those kept on a mother it plans for, each with her
+    system id, and those planned again (by system id, why: their mother is not in this plan)."""
+
+    kept: dict[int, CommittedRecovery]
+    displaced: dict[int, str]
+
+
+def split_commitments(
+    commitments: Mapping[int, CommittedRecovery],
+    mother_ids: Sequence[int],
+    mothers_left_out: Mapping[int, str],
+    several_mothers: bool,
+) -> CommitmentSplit:
+    """Keep each commitment on its mother when this replan plans for her (`mother_ids`, the first the default for
+    a plan for one mother that named none); the others are displaced, with why (`mothers_left_out`: the configured
+    mothers left out of this plan, and why). With one mother configured (not several_mothers), the commitments of a
+    plan for one mother are hers whatever her system id, as they always were."""
+    kept: dict[int, CommittedRecovery] = {}
+    displaced: dict[int, str] = {}
+    for sid, commitment in commitments.items():
+        if not several_mothers and not commitment.planned_for_mothers:
+            kept[sid] = commitment
+            continue
+        mother_id = mother_ids[0] if commitment.mother_system_id is None else commitment.mother_system_id
+        if mother_id in mother_ids:
+            kept[sid] = dataclasses.replace(commitment, mother_system_id=mother_id)
+        else:
+            why = mothers_left_out.get(mother_id, "not configured now")
+            displaced[sid] = f"committed to mother {mother_id}: {why}"
+    return CommitmentSplit(kept, displaced)
+
+
+def _mother_of_entries(record: PlanRecord) -> dict[int, int | None]:
+    """Each planned UAV's mother (by system id) in a plan: its own entry's for a plan for `mothers`, else the plan's
+    one mother's."""
+    one_mother = None if record.plan.mother is None else record.plan.mother.system_id
+    return {
+        system_id_of(entry): entry.mother_system_id if record.plan.mothers_listed else one_mother
+        for entry in record.plan.uavs
+    }
+
+
+def lineage_commitments(
     lineage: Sequence[PlanRecord],
     vehicles: Mapping[int, VehicleView],
     recovered: Mapping[int, str],
     commit_window_s: float,
     keep_ids: Iterable[int] = (),
-) -> dict[int, float]:
+) -> dict[int, CommittedRecovery]:
     """committed_recoveries over a plan and the plans it replaced (newest first): each UAV by the newest plan
-    that holds it, so a UAV kept by one replan stays committed through the next."""
-    committed: dict[int, float] = {}
+    that holds it, so a UAV kept by one replan stays committed through the next, with the mother that plan gave it."""
+    committed: dict[int, CommittedRecovery] = {}
     covered: set[int] = set()
     keep = list(keep_ids)
     for record in lineage:
+        mothers = _mother_of_entries(record)
         for sid, planned_utc_s in committed_recoveries(record, vehicles, recovered, commit_window_s, keep).items():
             if sid not in covered:
-                committed[sid] = planned_utc_s
-        covered |= {system_id_of(entry) for entry in record.plan.uavs}
+                committed[sid] = CommittedRecovery(planned_utc_s, mothers[sid], record.plan.mothers_listed)
+        covered |= set(mothers)
     return committed
 
 
@@ -415,6 +471,8 @@ def _mother_ahead(
 
 
 __all__ = [
+    "CommittedRecovery",
+    "CommitmentSplit",
     "FarFromOriginError",
     "LiveScenario",
     "LiveStateError",
@@ -424,7 +482,8 @@ __all__ = [
     "committed_recoveries",
     "frame_of",
     "is_plannable",
-    "lineage_committed",
+    "lineage_commitments",
     "predict_straight",
     "recovered_uav_reasons",
+    "split_commitments",
 ]

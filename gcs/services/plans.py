@@ -10,6 +10,7 @@ from __future__ import annotations
 import tempfile
 import time
 import uuid
+from collections.abc import Mapping
 from pathlib import Path as FilePath
 
 import anyio.to_thread
@@ -23,16 +24,19 @@ from gcs.schemas import OriginModel, PlanModel, ScenarioModel, SolverModel
 from gcs.services.events import EventLog
 from gcs.services.fleet_link import VehicleLink
 from gcs.services.live_problem import (
+    CommittedRecovery,
     LiveMotherRoute,
     LiveStateError,
     build_live_scenario,
     checked_uav_ids,
     frame_of,
-    lineage_committed,
+    is_plannable,
+    lineage_commitments,
     plannable_mother_ids,
     recovered_uav_reasons,
+    split_commitments,
 )
-from gcs.services.mother_route import MotherRouteService
+from gcs.services.mother_route import MotherRouteService, RouteSource
 from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
 from gcs.store import Store, StoreError
 
@@ -82,23 +86,49 @@ class StoredRecordError(ServiceError, ValueError):
         }
 
 
-def _refuse_several_mothers(lineage: list[PlanRecord]) -> None:
-    """With one mother configured (RECOVERY_MOTHER_SYSTEM_ID) a live plan is for her alone: it cannot replace a plan
-    for several (whose UAVs fly to other mothers too), so such a replan is refused rather than planned for her."""
-    for record in lineage:
-        if record.plan.mothers_listed:
-            raise PlanningError(
-                "a live plan cannot replace a plan for several mothers",
-                (
-                    FieldIssue(
-                        "replaces",
-                        f"plan {record.id} was planned for the mothers "
-                        f"{', '.join(str(m.system_id) for m in record.plan.mothers or ())}, and a live plan is for "
-                        "one mother (RECOVERY_MOTHER_SYSTEM_ID): plan a scenario with `mothers` instead, or "
-                        "configure the mothers (RECOVERY_MOTHER_SYSTEM_IDS) and plan afresh",
-                    ),
-                ),
-            )
+def _refuse_unconfigured_mothers(lineage: list[PlanRecord], configured_ids: tuple[int, ...]) -> None:
+    """A replan keeps the replaced plan's recoveries on those of its mothers still configured, and plans the others'
+    UAVs on the mothers there are (an operator who reconfigured to one mother, say). When none of a plan for
+    several mothers' mothers is configured any more, it is another operation, not a replan: refused (422)."""
+    if not lineage or not lineage[0].plan.mothers_listed:
+        return
+    record = lineage[0]
+    planned_ids = [mother.system_id for mother in record.plan.mothers or ()]
+    if set(planned_ids) & set(configured_ids):
+        return
+    raise PlanningError(
+        "a live plan cannot replace a plan for mothers none of which is configured",
+        (
+            FieldIssue(
+                "replaces",
+                f"plan {record.id} was planned for the mothers {', '.join(map(str, planned_ids))}, and the mothers "
+                f"configured are {', '.join(map(str, configured_ids))} (RECOVERY_MOTHER_SYSTEM_ID, "
+                "RECOVERY_MOTHER_SYSTEM_IDS): plan afresh (no `replaces`), or configure one of its mothers",
+            ),
+        ),
+    )
+
+
+def _with_commitments(
+    scenario: ScenarioModel, committed: dict[int, CommittedRecovery], epoch_utc_s: float
+) -> ScenarioModel:
+    """The scenario with the recoveries kept outside it, in s from its epoch: the one mother's, or each mother's."""
+    if not committed:
+        return scenario
+    if scenario.mothers is None:
+        times = [c.planned_utc_s - epoch_utc_s for c in sorted(committed.values(), key=lambda c: c.planned_utc_s)]
+        return scenario.model_copy(update={"committed_recovery_times_s": times})
+    mothers = [
+        mother.model_copy(
+            update={
+                "committed_recovery_times_s": sorted(
+                    c.planned_utc_s - epoch_utc_s for c in committed.values() if c.mother_system_id == mother.system_id
+                )
+            }
+        )
+        for mother in scenario.mothers
+    ]
+    return scenario.model_copy(update={"mothers": mothers})
 
 
 def default_origin(settings: Settings) -> OriginModel:
@@ -186,42 +216,56 @@ class PlanService:
         plan = await self._planning.plan(scenario)
         return await self._save("scenario", scenario, plan, None, None, started_s=started_s)
 
-    async def create_live(self, request: LivePlanRequest) -> PlanRecord:
+    async def create_live(
+        self, request: LivePlanRequest, route_sources: Mapping[int, RouteSource] | None = None
+    ) -> PlanRecord:
+        """A live plan (a replan with `replaces`). route_sources: where some mothers' routes come from (by system
+        id), instead of request.mother_route_source (auto-replan predicts the route of a mother off hers alone)."""
         started_s = time.monotonic()
         settings = self._settings
         self._check_solver(request.solver)
         lineage = [] if request.replaces is None else await self.lineage(request.replaces)  # 404 if there is none
-        if lineage and len(settings.mother_system_id_list) > 1:
-            # Committed recoveries are one mother's (committed_recovery_times_s): not yet shared across mothers.
-            raise PlanningError(
-                "a live replan with several mothers (RECOVERY_MOTHER_SYSTEM_IDS) is not supported yet",
-                (FieldIssue("replaces", "plan afresh (no `replaces`) across the mothers"),),
-            )
-        _refuse_several_mothers(lineage)
+        several = len(settings.mother_system_id_list) > 1
+        _refuse_unconfigured_mothers(lineage, settings.mother_system_id_list)
         self._link.require_connection()
         origin = request.origin or default_origin(settings)
         # Check the telemetry first (cheap, and the 409 a crew needs), then read the route.
         vehicles = self._link.vehicles()
         recovered = recovered_uav_reasons(vehicles, (capture.system_id for capture in self._link.recorder.captures()))
-        # A replan keeps the replaced plan's UAVs on final approach as they fly, and plans around them.
-        committed = lineage_committed(
-            lineage, vehicles, recovered, settings.commit_window_s, request.keep_uav_ids or ()
-        )
-        for sid, planned_utc_s in committed.items():
-            recovered[sid] = f"committed: its recovery at vehicle time {planned_utc_s:.1f} s stays as planned"
-        if committed and request.uav_ids is not None:
-            named = [uav_id for uav_id in request.uav_ids if uav_id not in committed]
-            if not named:
-                raise LiveStateError(f"every UAV named is committed to its recovery in plan {request.replaces}")
-            request = request.model_copy(update={"uav_ids": named})
         # Several mothers: the plan is for those that are there (409 when none is), and says which are not.
         mother_ids: tuple[int, ...] = (settings.mother_system_id,)
         mothers_left_out: dict[int, str] = {}
-        several = len(settings.mother_system_id_list) > 1
         if several:
             mother_ids, mothers_left_out = plannable_mother_ids(
-                settings.mother_system_id_list, self._link.vehicles(), settings.stale_after_s
+                settings.mother_system_id_list, vehicles, settings.stale_after_s
             )
+        # A replan keeps the replaced plan's UAVs on final approach as they fly, each on her mother if she is in
+        # this plan, and plans around them; those whose mother is not are planned again, on the mothers there are.
+        split = split_commitments(
+            lineage_commitments(lineage, vehicles, recovered, settings.commit_window_s, request.keep_uav_ids or ()),
+            mother_ids,
+            mothers_left_out,
+            several,
+        )
+        committed = split.kept
+        for sid, commitment in committed.items():
+            with_mother = f" with mother {commitment.mother_system_id}" if several else ""
+            planned_utc_s = commitment.planned_utc_s
+            kept = f"its recovery at vehicle time {planned_utc_s:.1f} s stays as planned{with_mother}"
+            recovered[sid] = f"committed: {kept}"
+        if request.uav_ids is not None and (committed or split.displaced):
+            # Named or not, a UAV whose mother is not in this plan is planned again (if its telemetry is fresh).
+            again = [
+                sid
+                for sid in sorted(split.displaced)
+                if sid not in request.uav_ids
+                and sid in vehicles
+                and is_plannable(vehicles[sid], settings.stale_after_s)
+            ]
+            named = [uav_id for uav_id in request.uav_ids if uav_id not in committed] + again
+            if not named:
+                raise LiveStateError(f"every UAV named is committed to its recovery in plan {request.replaces}")
+            request = request.model_copy(update={"uav_ids": named})
         checked_uav_ids(request, self._link.vehicles(), mother_ids[0], settings.stale_after_s, recovered)
         fallback_origin = default_origin(settings)
         routes = [
@@ -229,7 +273,7 @@ class PlanService:
                 self._routes.planning_route,
                 frame_of(origin),
                 request.refresh_route,
-                request.mother_route_source,
+                (route_sources or {}).get(mother_id, request.mother_route_source),
                 mother_id,
             )
             for mother_id in mother_ids
@@ -256,15 +300,17 @@ class PlanService:
             # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):
             # the fields are named as in a scenario.
             raise PlanningError("the live state is not a plannable scenario", tuple(validation_issues(error))) from None
-        scenario = live.scenario
-        if committed:
-            times = [planned_utc_s - live.epoch_utc_s for planned_utc_s in sorted(committed.values())]
-            scenario = scenario.model_copy(update={"committed_recovery_times_s": times})
+        scenario = _with_commitments(live.scenario, committed, live.epoch_utc_s)
         notes = [
             f"mother {mother_id}: {other.note}" if several else other.note
             for mother_id, other in zip(mother_ids, routes, strict=True)
             if other.note
         ]
+        if split.displaced:
+            notes.append(
+                "planned again, their mother not in this plan: "
+                + ", ".join(f"UAV {sid} ({why})" for sid, why in sorted(split.displaced.items())[:50])
+            )
         if mothers_left_out:
             notes.append(
                 "left out, mothers: " + ", ".join(f"mother {sid} ({why})" for sid, why in mothers_left_out.items())

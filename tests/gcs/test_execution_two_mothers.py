@@ -4,22 +4,16 @@ fly their planned routes exactly, and the UAV sits a fixed distance behind its o
 
 from __future__ import annotations
 
-import asyncio
-
 import pytest
 
 from gcs.api.models import PlanRecord
-from gcs.services.auto_replan import AutoReplanner
 from gcs.services.events import EventLog
 from gcs.services.execution import execution_report
 from gcs.services.fleet_link import CaptureReport, TrackSample
 from gcs.services.live_problem import frame_of
 from gcs.services.monitor import MonitorThresholds
-from gcs.services.planning import PlanningService
-from gcs.services.plans import PlanService
 from gcs.services.watcher import ExecutionWatcher
-from gcs.store import Store
-from tests.gcs.service_helpers import client_for, settings_for, view
+from tests.gcs.service_helpers import client_for, settings_for
 
 EPOCH_UTC_S = 1_700_000_000.0
 MOTHER_SPEED_M_S = 150.0
@@ -196,44 +190,3 @@ def test_each_mother_is_judged_against_her_own_route_and_the_watcher_says_which_
     watcher.check()
     # 251 back on her route, then off again (news again), and 250 off hers: in the plan's order of mothers.
     assert off_route() == [(251, record.id), (250, record.id), (251, record.id)]
-
-
-class _FlyingLink:
-    """A UAV of the plan flying its mission: what auto-replan would replan after a mother's route change."""
-
-    def vehicles(self):
-        return {UAV_SYSTEM_IDS[2]: view(UAV_SYSTEM_IDS[2])}
-
-    def require_connection(self):
-        return object()
-
-    class recorder:  # noqa: N801 - stands in for the fleet link's recorder attribute
-        @staticmethod
-        def captures():
-            return []
-
-
-@pytest.mark.timeout(30)
-def test_auto_replan_after_a_mothers_route_change_is_refused_and_says_so(record, tmp_path):
-    """Live replans across mothers are not supported yet: the replan event says why rather than plan for one."""
-    settings = settings_for(tmp_path, mother_system_ids="250,251")
-    store = Store(settings.database_path)
-    planning = PlanningService("thread", 1, 30.0)
-    try:
-        store.save_plan(record.id, record.created_utc_s, record.model_dump(mode="json"))
-        log = EventLog(None)
-        plans = PlanService(settings, store, planning, _FlyingLink(), routes=None)
-        replanner = AutoReplanner(settings, log, plans, uploads=None, link=_FlyingLink(), active_lineage=list)
-        trigger = log.publish(
-            "mother_route_change",
-            {"system_id": 251, "cause": "mission_changed", "items_before": 9, "items_now": 4},
-        )
-        assert asyncio.run(replanner.replan([record], [trigger])) is None
-    finally:
-        planning.close()
-        store.close()
-    [replan] = [e for e in log.after(trigger.id) if e.kind == "replan"]
-    assert replan.data["replaces"] == record.id
-    assert replan.data["outcome"].startswith(
-        "failed: a live replan with several mothers (RECOVERY_MOTHER_SYSTEM_IDS) is not supported yet"
-    )

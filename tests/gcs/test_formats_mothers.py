@@ -100,7 +100,26 @@ def _mother_block() -> dict:
         (lambda d: d["mothers"][1].update(service_time_s=0), "mothers[1].service_time_s", "greater than 0"),
         (lambda d: d["mothers"][0].update(colour="red"), "mothers[0].colour", "unknown field"),
         (lambda d: d["mothers"][0]["route"].update(segments=[]), "mothers[0].route.segments", "zero length"),
-        (lambda d: d.update(committed_recovery_times_s=[100.0]), "committed_recovery_times_s", "cannot name"),
+        (
+            lambda d: d.update(committed_recovery_times_s=[100.0]),
+            "committed_recovery_times_s",
+            "give each mother hers, as mothers[i].committed_recovery_times_s",
+        ),
+        (
+            lambda d: d["mothers"][1].update(committed_recovery_times_s=[100.0, "soon"]),
+            "mothers[1].committed_recovery_times_s[1]",
+            "valid number",
+        ),
+        (
+            lambda d: d["mothers"][0].update(committed_recovery_times_s=[1e9]),
+            "mothers[0].committed_recovery_times_s[0]",
+            "less than or equal to 864000",
+        ),
+        (
+            lambda d: d["mothers"][0].update(committed_recovery_times_s=100.0),
+            "mothers[0].committed_recovery_times_s",
+            "valid list",
+        ),
     ],
 )
 def test_each_mistake_in_mothers_is_named_by_its_field(edit, field, words):
@@ -226,7 +245,7 @@ def test_post_plans_with_two_mothers(tmp_path):
         follows = [loader.wp(i) for i in range(loader.count()) if loader.wp(i).command == MAV_CMD_DO_FOLLOW]
         assert [int(item.param1) for item in follows] == [22]
         assert decode_mission(read_wpl_text(wpl.text), frame_of(plan.origin)).mother_system_id == 22
-        # A live plan is for one mother: it cannot replace this one.
+        # None of its mothers is the service's (its one mother, 250): a live plan cannot replace it.
         refused = client.post("/plans", json={"source": "live", "replaces": record["id"]})
         assert refused.status_code == 422
         assert refused.json()["detail"][0]["field"] == "replaces"
