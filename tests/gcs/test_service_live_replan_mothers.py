@@ -19,7 +19,8 @@ from types import SimpleNamespace
 import pytest
 
 from gcs.api.models import LivePlanRequest, PlanRecord
-from gcs.schemas import OriginModel
+from gcs.plan_scenario import plan_scenario
+from gcs.schemas import OriginModel, ScenarioModel
 from gcs.services.auto_replan import AutoReplanner
 from gcs.services.events import EventLog
 from gcs.services.live_problem import frame_of
@@ -252,3 +253,28 @@ def test_a_miss_requeues_the_uav_across_the_mothers(tmp_path, lineage):
     miss = {"plan_id": lineage[1].id, "uav_id": 7, "system_id": 7, "mother_system_id": 250}
     request, route_sources = _auto_replan(tmp_path, lineage, "miss", miss)
     assert request.uav_ids == [7] and request.keep_uav_ids == [8, 10] and route_sources is None
+
+
+@pytest.mark.timeout(30)
+def test_a_mothers_own_commitments_plan_as_the_single_mothers():
+    # The same mother, as `mother` with committed_recovery_times_s and as a one-element `mothers` with hers: the
+    # same recovery times, and each kept a service time from the commitments (the planner's rule, not this test's).
+    route = {"start": {"east_m": 0, "north_m": 0, "heading_deg": 90}, "segments": [{"kind": "line", "length_m": 3e5}]}
+    uavs = [{"id": i, "east_m": 20_000.0 * i, "north_m": 2000.0, "heading_deg": 90} for i in (1, 2, 3)]
+    committed_s = [150.0, 330.0]
+    single = plan_scenario(
+        ScenarioModel.model_validate(
+            {"mother": {"system_id": 21, "route": route}, "uavs": uavs, "committed_recovery_times_s": committed_s}
+        )
+    )
+    several = plan_scenario(
+        ScenarioModel.model_validate(
+            {"mothers": [{"system_id": 21, "route": route, "committed_recovery_times_s": committed_s}], "uavs": uavs}
+        )
+    )
+    assert [e.recovery_time_s for e in several.uavs] == [e.recovery_time_s for e in single.uavs]
+    free = plan_scenario(ScenarioModel.model_validate({"mothers": [{"system_id": 21, "route": route}], "uavs": uavs}))
+    assert [e.recovery_time_s for e in free.uavs] != [e.recovery_time_s for e in several.uavs]
+    tau_s = 60.0
+    for entry in several.uavs:
+        assert entry.recovered and all(abs(entry.recovery_time_s - c) >= tau_s - 1e-6 for c in committed_s)
