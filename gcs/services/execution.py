@@ -22,30 +22,20 @@ and cross-track errors): off it beyond the thresholds, the plan's meeting points
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
 from gcs.api.models import ExecutionOut, ExecutionStatus, MotherExecution, PlanRecord, UavExecution
 from gcs.convert import path_from_model, system_id_of
-from gcs.schemas import MotherRouteModel, PlanModel, UavPlanModel
+from gcs.schemas import MotherRouteModel, PathModel, PlanModel, UavPlanModel
 from gcs.services.fleet_link import CaptureReport, TrackSample, VehicleView
 from gcs.services.live_problem import frame_of
+from gcs.services.local_tracks import LocalTrack, TrackCache, TrackSource
 from gcs.services.monitor import MonitorState, MonitorThresholds, PathDeviation, monitor_state, path_deviation
-from links.geodesy import LocalFrame
-
-
-class TrackSource(Protocol):
-    """Where tracks come from: the link's TrackRecorder, or TrackArchive (the recorder plus what the store
-    kept from before a restart)."""
-
-    def track(self, system_id: int, since_utc_s: float = ...) -> list[TrackSample]: ...
-
-    def captures(self) -> list[CaptureReport]: ...
-
-    def vehicle_now_utc_s(self, system_id: int) -> float | None: ...
+from planner.path import Path
 
 
 class _ThisFlight:
@@ -54,6 +44,11 @@ class _ThisFlight:
     def __init__(self, source: TrackSource, now_utc_s: float | None):
         self._source = source
         self._until_utc_s = None if now_utc_s is None else now_utc_s + _FUTURE_SLACK_S
+
+    @property
+    def until_utc_s(self) -> float:
+        """The last time stamp of this flight (infinite when the clock is not known)."""
+        return math.inf if self._until_utc_s is None else self._until_utc_s
 
     def track(self, system_id: int, since_utc_s: float = -math.inf) -> list[TrackSample]:
         samples = self._source.track(system_id, since_utc_s)
@@ -69,6 +64,34 @@ class _ThisFlight:
         return self._source.vehicle_now_utc_s(system_id)
 
 
+class ExecutionCache:
+    """What one look at the execution keeps for the next (the watcher holds one): the tracks in the plans' local
+    planes, converted only where new (TrackCache), and the plans' paths and routes, built once (they are fixed
+    for a plan's life). Thread-safe; end_look() forgets what the look did not use."""
+
+    def __init__(self, source: TrackSource):
+        self.source = source
+        self.tracks = TrackCache(source)
+        self._lock = threading.Lock()
+        self._paths: dict[str, Path] = {}  # the model's JSON -> the path
+        self._used: set[str] = set()
+
+    def path(self, model: PathModel | MotherRouteModel) -> Path:
+        key = model.model_dump_json()
+        with self._lock:
+            path = self._paths.get(key)
+            if path is None:
+                path = self._paths[key] = path_from_model(model)
+            self._used.add(key)
+            return path
+
+    def end_look(self) -> None:
+        self.tracks.end_look()
+        with self._lock:
+            self._paths = {key: path for key, path in self._paths.items() if key in self._used}
+            self._used = set()
+
+
 # Samples before the capture over which the miss distance is looked for.
 _MISS_WINDOW_S = 60.0
 _AIRBORNE_MIN_SPEED_M_S = 1.0
@@ -81,14 +104,6 @@ _FUTURE_SLACK_S = 5.0
 # A vehicle's track in the local plane, one entry per sample: (utc_s, east_m, north_m, and ground_speed_m_s for a
 # UAV or heading_deg for the mother).
 _Track = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
-
-def _local_track(frame: LocalFrame, samples: Sequence[TrackSample]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    times = np.array([s.utc_s for s in samples], dtype=float)
-    if not samples:
-        return times, np.zeros(0), np.zeros(0)
-    east, north, _ = frame.to_local(np.array([s.lat_deg for s in samples]), np.array([s.lon_deg for s in samples]))
-    return times, np.atleast_1d(east), np.atleast_1d(north)
 
 
 def _segment_minimum(rel_east: np.ndarray, rel_north: np.ndarray) -> float:
@@ -204,22 +219,22 @@ def _uav_execution(
     record: PlanRecord,
     epoch: float,
     entry: UavPlanModel,
-    frame: LocalFrame,
-    recorder: TrackSource,
+    track: LocalTrack,
+    cache: ExecutionCache,
     captures: list[CaptureReport],
     mother: _Track,
     now_s: float | None,
     view: VehicleView | None,
     thresholds: MonitorThresholds,
 ) -> UavExecution:
-    """epoch is the record's epoch_utc_s, known for this report; view is the vehicle's live state (None: not
-    heard now, or a report without live state)."""
+    """epoch is the record's epoch_utc_s, known for this report; track is the UAV's since the plan was made (its
+    epoch less its lead time); view is the vehicle's live state (None: not heard now, or a report without live
+    state)."""
     sid = system_id_of(entry)
     planned_time = entry.recovery_time_s if entry.recovered else None
     since = epoch - (record.lead_time_s or 0.0)
     capture = next((c for c in captures if c.system_id == sid and c.utc_s >= since), None)
-    samples = recorder.track(sid, since)
-    if not samples:
+    if not len(track):
         return UavExecution(
             id=entry.id,
             system_id=sid,
@@ -230,8 +245,7 @@ def _uav_execution(
             status="no telemetry",
             state=("captured" if capture is not None else "lost") if entry.recovered else None,
         )
-    tu, eu, nu = _local_track(frame, samples)
-    speed = np.array([s.ground_speed_m_s for s in samples])
+    tu, eu, nu, speed = track.utc_s, track.east_m, track.north_m, track.ground_speed_m_s
     capture_utc = capture.utc_s if capture else None
     t, rel_e, rel_n = _relative_track((tu, eu, nu, speed), mother, capture_utc)
     closest = _segment_minimum(rel_e, rel_n) if len(t) else None
@@ -299,7 +313,7 @@ def _uav_execution(
     if entry.recovered:
         if capture is None and entry.path is not None and speed[-1] > _AIRBORNE_MIN_SPEED_M_S:
             deviation = path_deviation(
-                path_from_model(entry.path),
+                cache.path(entry.path),
                 record.plan.uav.speed_m_s,
                 float(tu[-1]) - epoch,
                 float(eu[-1]),
@@ -339,14 +353,15 @@ def _uav_execution(
 
 def execution_report(
     record: PlanRecord,
-    recorder: TrackSource,
+    recorder: TrackSource | ExecutionCache,
     mother_system_id: int,
     vehicles: Mapping[int, VehicleView] | None = None,
     thresholds: MonitorThresholds | None = None,
 ) -> ExecutionOut:
     """How the plan is being flown, per UAV (module docstring); with `vehicles` (the live states), each planned
     UAV's monitor state too (gcs.services.monitor). Without them (a report from the archive alone) a UAV not
-    captured is `lost`."""
+    captured is `lost`. recorder: where the tracks come from, or an ExecutionCache over it that keeps them converted
+    from one report to the next (the watcher's)."""
     thresholds = thresholds or MonitorThresholds()
     vehicles = vehicles or {}
     plan = record.plan
@@ -372,18 +387,23 @@ def execution_report(
             planned_recovered=plan.recovered,
             uavs=uavs,
         )
+    cache = recorder if isinstance(recorder, ExecutionCache) else ExecutionCache(recorder)
     frame = frame_of(plan.origin)
     since = record.epoch_utc_s - (record.lead_time_s or 0.0)
     # Every mother of the plan, the first first: her clock is the report's; each UAV is judged against its own.
     planned_mothers = _planned_mothers(plan, mother_system_id)
     mother_id = planned_mothers[0][0]
-    now_utc = recorder.vehicle_now_utc_s(mother_id)
+    now_utc = cache.source.vehicle_now_utc_s(mother_id)
     now_s = None if now_utc is None else now_utc - record.epoch_utc_s
-    flight = _ThisFlight(recorder, now_utc)
+    flight = _ThisFlight(cache.source, now_utc)
+
+    def track_of(system_id: int) -> LocalTrack:
+        return cache.tracks.track(frame, system_id, since).between(since, flight.until_utc_s)
+
     tracks: dict[int, _Track] = {}
     for planned_id, _route, _speed in planned_mothers:
-        samples = flight.track(planned_id, since)
-        tracks[planned_id] = (*_local_track(frame, samples), np.array([s.heading_deg for s in samples]))
+        held = track_of(planned_id)
+        tracks[planned_id] = (held.utc_s, held.east_m, held.north_m, held.heading_deg)
     mother = tracks[mother_id]
     captures = flight.captures()
     uavs = [
@@ -391,8 +411,8 @@ def execution_report(
             record,
             record.epoch_utc_s,
             entry,
-            frame,
-            flight,
+            track_of(system_id_of(entry)),
+            cache,
             captures,
             tracks.get(entry.mother_system_id or mother_id, mother),
             now_s,
@@ -402,7 +422,7 @@ def execution_report(
         for entry in plan.uavs
     ]
     judged = {
-        planned_id: _mother_execution(record, planned_id, route, speed_m_s, tracks[planned_id], thresholds)
+        planned_id: _mother_execution(record, planned_id, cache.path(route), speed_m_s, tracks[planned_id], thresholds)
         for planned_id, route, speed_m_s in planned_mothers
     }
     return ExecutionOut(
@@ -429,7 +449,7 @@ def _planned_mothers(plan: PlanModel, mother_system_id: int) -> list[tuple[int, 
 def _mother_execution(
     record: PlanRecord,
     mother_id: int,
-    route: MotherRouteModel,
+    route: Path,
     speed_m_s: float,
     mother: _Track,
     thresholds: MonitorThresholds,
@@ -440,7 +460,7 @@ def _mother_execution(
     if not len(times) or record.epoch_utc_s is None or times[-1] < record.epoch_utc_s:
         return None
     deviation = path_deviation(
-        path_from_model(route),
+        route,
         speed_m_s,
         float(times[-1]) - record.epoch_utc_s,
         float(east[-1]),
@@ -470,12 +490,14 @@ class LineageExecution:
 
 def lineage_execution(
     records: Sequence[PlanRecord],
-    recorder: TrackSource,
+    recorder: TrackSource | ExecutionCache,
     mother_system_id: int,
     vehicles: Mapping[int, VehicleView],
     thresholds: MonitorThresholds,
 ) -> LineageExecution:
-    """records: the active plan first, then the plans it replaced, newest first."""
+    """records: the active plan first, then the plans it replaced, newest first (their tracks converted once,
+    once, in one ExecutionCache, when recorder is not one already)."""
+    cache = recorder if isinstance(recorder, ExecutionCache) else ExecutionCache(recorder)
     watched: list[tuple[str, UavExecution]] = []
     covered: set[int] = set()
     vehicle_time_s: float | None = None
@@ -483,7 +505,7 @@ def lineage_execution(
     mothers: tuple[MotherExecution, ...] = ()
     for index, record in enumerate(records):
         if record.epoch_utc_s is not None:
-            report = execution_report(record, recorder, mother_system_id, vehicles, thresholds)
+            report = execution_report(record, cache, mother_system_id, vehicles, thresholds)
             if index == 0:
                 vehicle_time_s, mother = report.vehicle_time_s, report.mother
                 mothers = tuple(report.mothers or ())

@@ -20,8 +20,9 @@ from collections.abc import Callable, Mapping, Sequence
 
 from gcs.api.models import MotherExecution, PlanRecord, UavExecution
 from gcs.services.events import EventLog
-from gcs.services.execution import LineageExecution, TrackSource, lineage_execution
+from gcs.services.execution import ExecutionCache, LineageExecution, lineage_execution
 from gcs.services.fleet_link import ROLE_MOTHER, VehicleView
+from gcs.services.local_tracks import TrackSource
 from gcs.services.monitor import MonitorThresholds
 
 log = logging.getLogger(__name__)
@@ -43,7 +44,10 @@ class ExecutionWatcher:
     ):
         self._events = events
         self._vehicles = vehicles
-        self._tracks = tracks
+        # The tracks in the plans' local planes and the plans' paths, kept from look to look: each look converts
+        # only the samples that are new.
+        self._tracks = ExecutionCache(tracks)
+        self._looking = threading.Lock()  # one computation at a time: the thread's look, or a stream's
         self._active_plans = active_plans
         self._mother_system_id = mother_system_id
         self._thresholds = thresholds
@@ -88,7 +92,7 @@ class ExecutionWatcher:
         records = self._active_plans()
         if not records:
             return
-        execution = lineage_execution(records, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+        execution = self._execution(records, vehicles)
         self._latest = (time.monotonic(), execution)
         if execution.plan_id is not None:
             # Several mothers: each against her own route in the plan; one: `mother` alone.
@@ -102,9 +106,13 @@ class ExecutionWatcher:
         latest = self._latest
         if latest is not None and time.monotonic() - latest[0] <= 2 * self._period_s:
             return latest[1]
-        return lineage_execution(
-            self._active_plans(), self._tracks, self._mother_system_id, dict(self._vehicles()), self._thresholds
-        )
+        return self._execution(self._active_plans(), dict(self._vehicles()))
+
+    def _execution(self, records: Sequence[PlanRecord], vehicles: Mapping[int, VehicleView]) -> LineageExecution:
+        with self._looking:
+            execution = lineage_execution(records, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+            self._tracks.end_look()
+            return execution
 
     def _check_vehicles(self, vehicles: Mapping[int, VehicleView]) -> None:
         for sid, view in vehicles.items():
