@@ -75,6 +75,8 @@ class ExecutionCache:
         self._lock = threading.Lock()
         self._paths: dict[str, Path] = {}  # the model's JSON -> the path
         self._used: set[str] = set()
+        self._closest: dict[tuple[object, ...], _ClosestSoFar] = {}
+        self._closest_used: set[tuple[object, ...]] = set()
 
     def path(self, model: PathModel | MotherRouteModel) -> Path:
         key = model.model_dump_json()
@@ -85,11 +87,47 @@ class ExecutionCache:
             self._used.add(key)
             return path
 
+    def closest_approach_m(
+        self, key: tuple[object, ...], t: np.ndarray, rel_east: np.ndarray, rel_north: np.ndarray
+    ) -> float:
+        """_segment_minimum of the relative track (at least one point), from the minimum over the part of it the
+        last look saw when the track goes on from there (key: what the track depends on besides its samples)."""
+        count = len(t)
+        with self._lock:
+            held = self._closest.get(key)
+        if (
+            held is not None
+            and held.count <= count
+            and (t[held.count - 1], rel_east[held.count - 1], rel_north[held.count - 1]) == held.last
+        ):
+            # The minimum over overlapping parts is the minimum over the whole: the same figure, to the bit.
+            start = held.count - 1
+            closest_m = min(held.closest_m, _segment_minimum(rel_east[start:], rel_north[start:]))
+        else:
+            closest_m = _segment_minimum(rel_east, rel_north)
+        last = (float(t[-1]), float(rel_east[-1]), float(rel_north[-1]))
+        with self._lock:
+            self._closest[key] = _ClosestSoFar(count, last, closest_m)
+            self._closest_used.add(key)
+        return closest_m
+
     def end_look(self) -> None:
         self.tracks.end_look()
         with self._lock:
             self._paths = {key: path for key, path in self._paths.items() if key in self._used}
             self._used = set()
+            self._closest = {key: held for key, held in self._closest.items() if key in self._closest_used}
+            self._closest_used = set()
+
+
+@dataclass(frozen=True)
+class _ClosestSoFar:
+    """The closest approach over the first `count` points of a relative track, the last of them (t, east,
+    north)."""
+
+    count: int
+    last: tuple[float, float, float]
+    closest_m: float
 
 
 # Samples before the capture over which the miss distance is looked for.
@@ -248,7 +286,8 @@ def _uav_execution(
     tu, eu, nu, speed = track.utc_s, track.east_m, track.north_m, track.ground_speed_m_s
     capture_utc = capture.utc_s if capture else None
     t, rel_e, rel_n = _relative_track((tu, eu, nu, speed), mother, capture_utc)
-    closest = _segment_minimum(rel_e, rel_n) if len(t) else None
+    closest_key = (record.id, epoch, sid, entry.mother_system_id, capture_utc)
+    closest = cache.closest_approach_m(closest_key, t, rel_e, rel_n) if len(t) else None
     miss: float | None = None
     capture_time: float | None = None
     time_error: float | None = None

@@ -4,9 +4,9 @@ A plan (gcs.synthetic swarms, or examples/two_mothers_60.json) is flown on paper
 route (straight back along her start heading before the epoch), each planned UAV straight into its path's start
 before the epoch, then along its path at the plan's speed, shifted sideways and in time by a random offset per
 UAV, until its capture report 2 s (plus noise) before its planned time; some captures are left out (the UAV flies
-on straight: missed). A UAV not planned flies straight. Samples come at `rate_hz` of vehicle time, as the
-simulator's GLOBAL_POSITION_INT does (5 Hz), and the source answers as the link's TrackRecorder does: the
-samples up to the vehicles' clock now, which the test or bench moves on (`advance_to`).
+on straight: missed). A UAV not planned loiters on a circle of its turn radius. Samples come at `rate_hz` of
+vehicle time, as the simulator's GLOBAL_POSITION_INT does (5 Hz), and the source answers as the link's
+TrackRecorder does: the samples up to the vehicles' clock now, which the test or bench moves on (`advance_to`).
 """
 
 from __future__ import annotations
@@ -44,10 +44,11 @@ EPOCH_UTC_S = 1_700_000_000.0
 MOTHER_SYSTEM_IDS = (250, 251, 252)
 
 
-def swarm_scenario(uav_count: int, mother_count: int, seed: int = 0) -> ScenarioModel:
+def swarm_scenario(uav_count: int, mother_count: int, seed: int = 0, route_factor: float = 1.6) -> ScenarioModel:
     """gcs.synthetic's swarm; with two or more mothers, mother k flies the corridor from k/M of the way along the
-    part the UAVs are beside (as tools/make_examples.py makes examples/two_mothers_60.json)."""
-    swarm = SyntheticSwarm(uav_count, seed)
+    part the UAVs are beside (as tools/make_examples.py makes examples/two_mothers_60.json). route_factor: see
+    SyntheticSwarm (above 60 UAVs the default route leaves the local plane's 500 km)."""
+    swarm = SyntheticSwarm(uav_count, seed, route_factor=route_factor)
     scenario = synthetic_scenario(swarm)
     document = scenario.model_dump(mode="json", exclude={"events"})
     document["uavs"] = [{**uav, "system_id": uav["id"]} for uav in document["uavs"]]
@@ -175,18 +176,21 @@ class GeneratedFlight:
             ]
         )
         for system_id, route, speed_m_s in mothers:
-            keep(system_id, times_s, *flown(route, speed_m_s, times_s), speed_m_s)
+            east, north, heading = flown(route, speed_m_s, times_s)
+            keep(system_id, times_s, east, north, heading, speed_m_s)
         speed = plan.uav.speed_m_s
         for entry in plan.uavs:
             sid = system_id_of(entry)
             cross_m = rng.normal(0.0, noise.cross_track_m)
             late_s = rng.normal(0.0, noise.late_s)
             if entry.path is None:
-                heading = math.radians(90.0 - entry.start.heading_deg)
-                s = speed * times_s
-                east = entry.start.east_m + s * math.cos(heading)
-                north = entry.start.north_m + s * math.sin(heading)
-                keep(sid, times_s, east, north, np.full(times_s.shape, heading), speed)
+                # Not planned: it loiters, a left circle of the turn radius from its start pose.
+                radius_m = plan.uav.turn_radius_m
+                heading0 = math.radians(90.0 - entry.start.heading_deg)
+                heading = heading0 + speed * times_s / radius_m
+                east = entry.start.east_m + radius_m * (np.sin(heading) - math.sin(heading0))
+                north = entry.start.north_m - radius_m * (np.cos(heading) - math.cos(heading0))
+                keep(sid, times_s, east, north, heading, speed)
                 continue
             path = path_from_model(entry.path)
             east, north, heading = flown(path, speed, times_s - late_s)
