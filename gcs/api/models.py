@@ -296,7 +296,8 @@ class UavExecution(StrictModel):
         default=None,
         description="the execution monitor's state of a planned UAV: on_track, deviating (beyond "
         "RECOVERY_MONITOR_DEVIATING_*), off_plan (not in AUTO, or beyond RECOVERY_MONITOR_OFF_PLAN_*), lost "
-        "(telemetry stale), captured or missed",
+        "(telemetry stale), captured, missed, or awaiting_epoch (its latest fix is before the plan's epoch: not "
+        "on its path yet, so its mode and path are judged from the epoch on)",
     )
     mode: str | None = Field(default=None, description="the flight mode the vehicle reports now")
     along_track_time_error_s: float | None = Field(

@@ -350,7 +350,10 @@ def _uav_execution(
     deviation: PathDeviation | None = None
     state: MonitorState | None = None
     if entry.recovered:
-        if capture is None and entry.path is not None and speed[-1] > _AIRBORNE_MIN_SPEED_M_S:
+        # Before the epoch (its latest sample) a UAV flies to its path's start, not on the path: nothing to judge
+        # it against yet (monitor.py).
+        before_epoch = capture is None and float(tu[-1]) < epoch
+        if capture is None and not before_epoch and entry.path is not None and speed[-1] > _AIRBORNE_MIN_SPEED_M_S:
             deviation = path_deviation(
                 cache.path(entry.path),
                 record.plan.uav.speed_m_s,
@@ -365,6 +368,7 @@ def _uav_execution(
             mode=view.mode if view is not None else None,
             deviation=deviation,
             thresholds=thresholds,
+            before_epoch=before_epoch,
         )
     return UavExecution(
         id=entry.id,

@@ -7,8 +7,15 @@ the execution report (gcs.services.execution) applies them to live telemetry.
   plan puts it now (arc length V * (now - epoch)), divided by V. Positive: ahead of its schedule.
 - The cross-track error is the distance to the planned path at that projection. Positive: to the right.
 - States, first match wins: `captured` (a capture report), `missed` (not captured missed_after_s after its
-  planned time), `lost` (telemetry stale), `off_plan` (a mode other than AUTO, or beyond the off-plan
-  thresholds), `deviating` (beyond the deviating thresholds), else `on_track`.
+  planned time), `lost` (telemetry stale), `awaiting_epoch` (its latest fix is before the plan's epoch),
+  `off_plan` (a mode other than AUTO, or beyond the off-plan thresholds), `deviating` (beyond the deviating
+  thresholds), else `on_track`.
+- Before the epoch a UAV is not on its path yet: the plan starts it at the path's start at the epoch, and until
+  then it flies its track from before the plan (a lead of minutes: its own mission, turns included, or a
+  loiter), in whatever mode it was in (uploaded without start, or its upload not reached yet), or in AUTO to
+  its first item. Judged against the path there, a UAV coming in from the side of its start heading was
+  off_plan for the whole lead (a false alarm). So before the epoch it is judged only on what can be judged:
+  its capture and its link (`lost`); its mode and its path are judged from the epoch on.
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ import numpy as np
 
 from planner.path import Path
 
-MonitorState = Literal["on_track", "deviating", "off_plan", "lost", "captured", "missed"]
+MonitorState = Literal["awaiting_epoch", "on_track", "deviating", "off_plan", "lost", "captured", "missed"]
 # The flight mode in which an autopilot flies its uploaded mission (ArduPilot, and the simulator).
 MISSION_MODE = "AUTO"
 # How far along the path, each way from where the plan puts the UAV now, its projection is looked for; and
@@ -96,14 +103,18 @@ def monitor_state(
     mode: str | None,
     deviation: PathDeviation | None,
     thresholds: MonitorThresholds,
+    before_epoch: bool = False,
 ) -> MonitorState:
-    """The state of one planned UAV (module docstring)."""
+    """The state of one planned UAV (module docstring); before_epoch: its latest fix is before the plan's epoch
+    (then its mode and deviation are not judged)."""
     if captured:
         return "captured"
     if missed:
         return "missed"
     if stale:
         return "lost"
+    if before_epoch:
+        return "awaiting_epoch"
     if mode is not None and mode != MISSION_MODE:
         return "off_plan"
     if deviation is None:

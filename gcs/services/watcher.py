@@ -6,9 +6,10 @@ one or those it replaced) with what it saw before, and publishes the changes:
 vehicle_seen / vehicle_lost, mother_route_change (a mother's mission's item count changed, `cause`
 mission_changed; or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once
 per plan and mother), and for the active plan's UAVs capture, miss and deviation (a monitor state other than
-on_track, a change of its mode, and the return to on_track; with several mothers each names the UAV's,
-mother_system_id). The first look at a plan reports only what is not on_track, so that a restart does not
-repeat a swarm's worth of news; states are kept across replans, so a capture is reported once.
+on_track or awaiting_epoch, a change of its mode, and the return to either; with several mothers each names
+the UAV's, mother_system_id). The first look at a plan reports only what is not on_track or awaiting_epoch, so
+that a restart does not repeat a swarm's worth of news, and a UAV going from awaiting_epoch to on_track at the
+epoch is no news either; states are kept across replans, so a capture is reported once.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ log = logging.getLogger(__name__)
 
 # Wall seconds between looks: a simulator at 10x flies 2.5 s in one.
 DEFAULT_PERIOD_S = 0.25
+# The monitor states of a UAV flying as planned: the first look at a plan, and a change among them, is no news.
+_AS_PLANNED = ("awaiting_epoch", "on_track")
 
 
 class ExecutionWatcher:
@@ -170,7 +173,8 @@ class ExecutionWatcher:
             now = (uav.state, uav.mode)
             self._states[uav.id] = now
             # A change of mode is news too: off_plan in LOITER and off_plan back in AUTO call for different things.
-            if now == seen or (seen is None and uav.state == "on_track"):
+            # Waiting for the epoch, then on track from it, is the plan going as planned: not news.
+            if now == seen or (uav.state in _AS_PLANNED and (seen is None or seen[0] in _AS_PLANNED)):
                 continue
             before = seen[0] if seen is not None else None
             data = {

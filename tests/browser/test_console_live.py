@@ -27,7 +27,8 @@ SPEEDUP = 10.0
 # Vehicle seconds to the plan's epoch: 40 wall seconds at 10x, for planning and two uploads of 30 missions on
 # a loaded machine (with 15 s, a Start that came after the epoch was refused as stale, and the states never moved).
 LEAD_TIME_S = 400
-MONITOR_STATES = {"on_track", "deviating", "off_plan", "lost", "captured", "missed"}
+# awaiting_epoch: Start comes well before the epoch (LEAD_TIME_S), so the UAVs are first awaiting it.
+MONITOR_STATES = {"awaiting_epoch", "on_track", "deviating", "off_plan", "lost", "captured", "missed"}
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """The execution report as gcs.services.execution computed it before it kept anything between looks (b876338):
 every look converts every track afresh, sample by sample from the source. Kept as the reference that the
 report must equal (tests/gcs/test_execution_reference.py) and as the peer of bench/bench_execution.py; only the
-monitor's rules (gcs.services.monitor) are shared.
+monitor's rules (gcs.services.monitor) are shared, and its rule before the epoch is applied here too.
 """
 
 from __future__ import annotations
@@ -282,7 +282,9 @@ def _uav_execution(
     deviation: PathDeviation | None = None
     state: MonitorState | None = None
     if entry.recovered:
-        if capture is None and entry.path is not None and speed[-1] > _AIRBORNE_MIN_SPEED_M_S:
+        # The one change since b876338, the monitor's rule before the epoch (gcs.services.monitor).
+        before_epoch = capture is None and float(tu[-1]) < epoch
+        if capture is None and not before_epoch and entry.path is not None and speed[-1] > _AIRBORNE_MIN_SPEED_M_S:
             deviation = path_deviation(
                 path_from_model(entry.path),
                 record.plan.uav.speed_m_s,
@@ -297,6 +299,7 @@ def _uav_execution(
             mode=view.mode if view is not None else None,
             deviation=deviation,
             thresholds=thresholds,
+            before_epoch=before_epoch,
         )
     return UavExecution(
         id=entry.id,
