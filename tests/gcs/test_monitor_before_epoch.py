@@ -70,11 +70,11 @@ class _Flying:
         self._captures = [] if captured_s is None else [CaptureReport(UAV_SYSTEM_ID, EPOCH_UTC_S + captured_s, "x")]
         for step in range(int(now_s + LEAD_TIME_S) + 1):
             t = step - LEAD_TIME_S
-            (east_m, north_m), (next_east_m, next_north_m) = where(t), where(t + 1.0)
-            heading_deg = math.degrees(math.atan2(next_east_m - east_m, next_north_m - north_m)) % 360.0
+            (uav_east_m, uav_north_m), (next_east_m, next_north_m) = where(t), where(t + 1.0)
+            uav_heading_deg = math.degrees(math.atan2(next_east_m - uav_east_m, next_north_m - uav_north_m)) % 360.0
             for system_id, (east_m, north_m), heading_deg in (
                 (MOTHER_ID, (150.0 * t, 0.0), 90.0),
-                (UAV_SYSTEM_ID, (east_m, north_m), heading_deg),
+                (UAV_SYSTEM_ID, (uav_east_m, uav_north_m), uav_heading_deg),
             ):
                 lat_deg, lon_deg, _ = frame.to_geodetic(east_m, north_m)
                 speed = 150.0 if system_id == MOTHER_ID else UAV_SPEED_M_S
