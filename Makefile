@@ -69,6 +69,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_upload.py
 	$(BIN)/python bench/bench_mothers.py
 	$(BIN)/python bench/bench_console.py
+	$(BIN)/python bench/bench_execution.py
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache
