@@ -39,7 +39,8 @@ from planner.path import Path
 
 
 class _ThisFlight:
-    """A TrackSource without what is stamped after the vehicles' clock now (_FUTURE_SLACK_S)."""
+    """A TrackSource without what is stamped after the vehicles' clock now (_FUTURE_SLACK_S). The report cuts
+    the kept tracks at until_utc_s, and takes the captures from here."""
 
     def __init__(self, source: TrackSource, now_utc_s: float | None):
         self._source = source
@@ -66,8 +67,9 @@ class _ThisFlight:
 
 class ExecutionCache:
     """What one look at the execution keeps for the next (the watcher holds one): the tracks in the plans' local
-    planes, converted only where new (TrackCache), and the plans' paths and routes, built once (they are fixed
-    for a plan's life). Thread-safe; end_look() forgets what the look did not use."""
+    planes, converted only where new (TrackCache); the plans' paths and routes, built once (they are fixed for a
+    plan's life); each UAV's closest approach so far. Every figure is the one computing afresh gives
+    (tests/gcs/test_execution_reference.py). Thread-safe; end_look() forgets what the look did not use."""
 
     def __init__(self, source: TrackSource):
         self.source = source
@@ -538,8 +540,8 @@ def lineage_execution(
     vehicles: Mapping[int, VehicleView],
     thresholds: MonitorThresholds,
 ) -> LineageExecution:
-    """records: the active plan first, then the plans it replaced, newest first (their tracks converted once,
-    once, in one ExecutionCache, when recorder is not one already)."""
+    """records: the active plan first, then the plans it replaced, newest first (their tracks converted once, in
+    one ExecutionCache, when recorder is not one already)."""
     cache = recorder if isinstance(recorder, ExecutionCache) else ExecutionCache(recorder)
     watched: list[tuple[str, UavExecution]] = []
     covered: set[int] = set()
