@@ -6,9 +6,10 @@ one or those it replaced) with what it saw before, and publishes the changes:
 vehicle_seen / vehicle_lost, mother_route_change (a mother's mission's item count changed, `cause`
 mission_changed; or she left the active plan's route beyond the monitor's thresholds, `cause` off_route, once
 per plan and mother), and for the active plan's UAVs capture, miss and deviation (a monitor state other than
-on_track, a change of its mode, and the return to on_track; with several mothers each names the UAV's,
-mother_system_id). The first look at a plan reports only what is not on_track, so that a restart does not
-repeat a swarm's worth of news; states are kept across replans, so a capture is reported once.
+on_track or awaiting_epoch, a change of its mode, and the return to either; with several mothers each names
+the UAV's, mother_system_id). The first look at a plan reports only what is not on_track or awaiting_epoch, so
+that a restart does not repeat a swarm's worth of news, and a UAV going from awaiting_epoch to on_track at the
+epoch is no news either; states are kept across replans, so a capture is reported once.
 """
 
 from __future__ import annotations
@@ -20,14 +21,17 @@ from collections.abc import Callable, Mapping, Sequence
 
 from gcs.api.models import MotherExecution, PlanRecord, UavExecution
 from gcs.services.events import EventLog
-from gcs.services.execution import LineageExecution, TrackSource, lineage_execution
+from gcs.services.execution import ExecutionCache, LineageExecution, lineage_execution
 from gcs.services.fleet_link import ROLE_MOTHER, VehicleView
+from gcs.services.local_tracks import TrackSource
 from gcs.services.monitor import MonitorThresholds
 
 log = logging.getLogger(__name__)
 
 # Wall seconds between looks: a simulator at 10x flies 2.5 s in one.
 DEFAULT_PERIOD_S = 0.25
+# The monitor states of a UAV flying as planned: the first look at a plan, and a change among them, is no news.
+_AS_PLANNED = ("awaiting_epoch", "on_track")
 
 
 class ExecutionWatcher:
@@ -43,7 +47,10 @@ class ExecutionWatcher:
     ):
         self._events = events
         self._vehicles = vehicles
-        self._tracks = tracks
+        # The tracks in the plans' local planes and the plans' paths, kept from look to look: each look converts
+        # only the samples that are new.
+        self._tracks = ExecutionCache(tracks)
+        self._looking = threading.Lock()  # one computation at a time: the thread's look, or a stream's
         self._active_plans = active_plans
         self._mother_system_id = mother_system_id
         self._thresholds = thresholds
@@ -88,7 +95,7 @@ class ExecutionWatcher:
         records = self._active_plans()
         if not records:
             return
-        execution = lineage_execution(records, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+        execution = self._execution(records, vehicles)
         self._latest = (time.monotonic(), execution)
         if execution.plan_id is not None:
             # Several mothers: each against her own route in the plan; one: `mother` alone.
@@ -102,9 +109,13 @@ class ExecutionWatcher:
         latest = self._latest
         if latest is not None and time.monotonic() - latest[0] <= 2 * self._period_s:
             return latest[1]
-        return lineage_execution(
-            self._active_plans(), self._tracks, self._mother_system_id, dict(self._vehicles()), self._thresholds
-        )
+        return self._execution(self._active_plans(), dict(self._vehicles()))
+
+    def _execution(self, records: Sequence[PlanRecord], vehicles: Mapping[int, VehicleView]) -> LineageExecution:
+        with self._looking:
+            execution = lineage_execution(records, self._tracks, self._mother_system_id, vehicles, self._thresholds)
+            self._tracks.end_look()
+            return execution
 
     def _check_vehicles(self, vehicles: Mapping[int, VehicleView]) -> None:
         for sid, view in vehicles.items():
@@ -162,7 +173,8 @@ class ExecutionWatcher:
             now = (uav.state, uav.mode)
             self._states[uav.id] = now
             # A change of mode is news too: off_plan in LOITER and off_plan back in AUTO call for different things.
-            if now == seen or (seen is None and uav.state == "on_track"):
+            # Waiting for the epoch, then on track from it, is the plan going as planned: not news.
+            if now == seen or (uav.state in _AS_PLANNED and (seen is None or seen[0] in _AS_PLANNED)):
                 continue
             before = seen[0] if seen is not None else None
             data = {
