@@ -137,14 +137,14 @@ def test_kill_9_during_planning_leaves_no_orphans_and_a_consistent_database(tmp_
         with httpx.Client(base_url=service.base_url, timeout=30) as client:
             first = client.post("/plans", json=hand_made_scenario_data())
             assert first.status_code == 201, first.text
+        idle_ticks = {pid: _cpu_ticks(pid) for pid in _processes_of(service.pid)}
         # Two slow plans, one per worker, from threads: their requests die with the service.
         for _ in range(2):
             threading.Thread(target=lambda: _post_quietly(service.base_url, _slow_scenario()), daemon=True).start()
-        last_ticks: dict[int, int] = {}
         processes = wait_until(
             "two busy workers and the resource tracker",
             30,
-            lambda: _busy_workers(service.pid, last_ticks),
+            lambda: _busy_workers(service.pid, idle_ticks),
             period_s=0.2,
         )
         assert sum("resource_tracker" in line for line in processes.values()) == 1
@@ -190,15 +190,13 @@ def _post_quietly(base_url: str, body: dict) -> None:
         httpx.post(base_url + "/plans", json=copy.deepcopy(body), timeout=120)
 
 
-def _busy_workers(service_pid: int, last_ticks: dict[int, int]) -> dict[int, str] | None:
-    """The service's children once both planner workers are burning CPU (more than 10 ticks, a tenth of a
-    second, since the previous call 0.2 s before: planning, not starting up idle), else None."""
+def _busy_workers(service_pid: int, idle_ticks: dict[int, int]) -> dict[int, str] | None:
+    """The service's children once both planner workers have burnt half a second of CPU (50 ticks) since
+    idle_ticks were read, before the slow plans were sent: planning, whatever the machine's load (a rate
+    threshold fails when other jobs share the two cores)."""
     processes = _processes_of(service_pid)
     workers = [pid for pid, line in processes.items() if "spawn_main" in line]
-    ticks = {pid: _cpu_ticks(pid) for pid in workers}
-    busy = len(workers) >= 2 and all(pid in last_ticks and ticks[pid] - last_ticks[pid] > 10 for pid in workers)
-    last_ticks.clear()
-    last_ticks.update(ticks)
+    busy = len(workers) >= 2 and all(_cpu_ticks(pid) - idle_ticks.get(pid, 0) > 50 for pid in workers)
     return processes if busy else None
 
 
