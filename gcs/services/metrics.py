@@ -33,6 +33,7 @@ from prometheus_client.exposition import choose_encoder
 from pydantic import ValidationError
 
 from gcs.api.models import UploadRecord
+from gcs.schemas import JsonObject
 from gcs.services.events import EventLog, ServiceEvent
 from gcs.services.fleet_link import ROLE_MOTHER, ROLE_UAV, VehicleLink, VehicleView
 from gcs.store import Store, StoreError
@@ -253,10 +254,23 @@ class ServiceMetrics:
             ["system_id"],
             registry=registry,
         )
-        self.captures = Counter("recovery_captures", "UAVs captured (the execution monitor)", registry=registry)
-        self.misses = Counter(
-            "recovery_misses", "UAVs that missed their recovery (the execution monitor)", registry=registry
+        # By mother (her system id), each configured one there from the start at 0; one mother: hers.
+        self._first_mother_label = str(link.mother_system_ids[0])
+        self.captures = Counter(
+            "recovery_captures",
+            "UAVs captured (the execution monitor), by mother",
+            ["mother_system_id"],
+            registry=registry,
         )
+        self.misses = Counter(
+            "recovery_misses",
+            "UAVs that missed their recovery (the execution monitor), by the mother they missed",
+            ["mother_system_id"],
+            registry=registry,
+        )
+        for mother_system_id in link.mother_system_ids:
+            self.captures.labels(str(mother_system_id))
+            self.misses.labels(str(mother_system_id))
         registry.register(_LiveStateCollector(link))
         ProcessCollector(registry=registry)  # this process's CPU, memory and file descriptors, from /proc
 
@@ -309,9 +323,14 @@ class ServiceMetrics:
             self.uploads.labels(str(data.get("state"))).inc()
             self._count_vehicle_uploads(event)
         elif event.kind == "capture":
-            self.captures.inc()
+            self.captures.labels(self._mother_label(data)).inc()
         elif event.kind == "miss":
-            self.misses.inc()
+            self.misses.labels(self._mother_label(data)).inc()
+
+    def _mother_label(self, data: JsonObject) -> str:
+        """The mother a capture or miss event names (several mothers), else the one mother."""
+        mother_system_id = data.get("mother_system_id")
+        return self._first_mother_label if mother_system_id is None else str(mother_system_id)
 
     def _count_vehicle_uploads(self, event: ServiceEvent) -> None:
         """Each vehicle's outcome and attempts, from the upload's final record (the event names UAV ids only).

@@ -136,6 +136,25 @@ def test_an_upload_counts_each_vehicles_transfer_retries_and_failure(tmp_path, m
         assert value(again, "recovery_vehicle_upload_retries_total", system_id="11") == 4
 
 
+def test_captures_and_misses_are_counted_by_the_mother_each_event_names(tmp_path):
+    with client_for(settings_for(tmp_path, mother_system_ids="250,251")) as client:
+        before = scrape(client)
+        # Every configured mother is there from the start, at 0.
+        assert before["recovery_captures_total"] == {
+            (("mother_system_id", "250"),): 0,
+            (("mother_system_id", "251"),): 0,
+        }
+        events = client.app.state.services.events
+        for uav_id, mother_system_id in ((1, 251), (2, 251), (3, 250)):
+            events.publish("capture", {"uav_id": uav_id, "mother_system_id": mother_system_id})
+        events.publish("miss", {"uav_id": 4, "mother_system_id": 251})
+        samples = scrape(client)
+        assert value(samples, "recovery_captures_total", mother_system_id="250") == 1
+        assert value(samples, "recovery_captures_total", mother_system_id="251") == 2
+        assert value(samples, "recovery_misses_total", mother_system_id="250") == 0
+        assert value(samples, "recovery_misses_total", mother_system_id="251") == 1
+
+
 def test_captures_misses_and_every_event_kind_are_counted_from_the_event_log(tmp_path):
     with client_for(settings_for(tmp_path)) as client:
         events = client.app.state.services.events
@@ -144,8 +163,9 @@ def test_captures_misses_and_every_event_kind_are_counted_from_the_event_log(tmp
         # Auto-replan's report of a replan that made no plan: an event, but no plan.
         events.publish("replan", {"replaces": "abc", "reason": "UAV 1 missed", "outcome": "nothing to replan"})
         samples = scrape(client)
-        assert value(samples, "recovery_captures_total") == 2
-        assert value(samples, "recovery_misses_total") == 1
+        # One mother: every capture and miss is hers (the events name no mother).
+        assert value(samples, "recovery_captures_total", mother_system_id="250") == 2
+        assert value(samples, "recovery_misses_total", mother_system_id="250") == 1
         counted = {labels[0][1]: count for labels, count in samples["recovery_events_total"].items()}
         assert counted == {"capture": 2, "miss": 1, "deviation": 1, "vehicle_seen": 1, "replan": 1}
         assert samples.get("recovery_plans_total", {}) == {}
