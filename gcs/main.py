@@ -269,8 +269,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 settings.plan_timeout_s,
                 limits=settings.planner_limits,
                 memory_limit_mb=settings.planner_memory_mb,
+                dask_scheduler=settings.dask_scheduler,
             )
-            opened.callback(planning.close)
+            opened.push_async_callback(planning.aclose)
+            await planning.start()
             link = VehicleLink(settings, vehicle_expiry_s=settings.vehicle_expiry_s)
             opened.callback(link.close)
             link.open()

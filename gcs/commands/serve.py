@@ -2,9 +2,9 @@
 
 Options override the RECOVERY_* environment variables (gcs/core/config.py lists them all). Exit 2, with
 one line on stderr, on invalid settings, when asked to listen on a non-loopback address without
-RECOVERY_API_TOKEN, on a MAVLink URL that no link can open, and on a database that cannot be written.
-Those last two are checked here, before the service starts: found in its start-up instead, they end in
-a traceback from uvicorn.
+RECOVERY_API_TOKEN, on a MAVLink URL that no link can open, on a database that cannot be written, and on
+a Dask scheduler (RECOVERY_PLANNING_EXECUTOR=dask) that cannot be reached. Those last three are checked
+here, before the service starts: found in its start-up instead, they end in a traceback from uvicorn.
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ URL_FORMS = "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device
 _NETWORK_SCHEMES = ("udpin", "udpout", "udp", "tcp", "tcpin")
 # How long the database check waits for another process's lock before calling the database locked.
 _DATABASE_LOCK_TIMEOUT_S = 2.0
+# How long the Dask scheduler check waits for the scheduler to accept a connection.
+_DASK_CONNECT_TIMEOUT_S = 5.0
 
 
 def register(subparsers: Subparsers) -> None:
@@ -135,6 +137,21 @@ def database_problem(path: str) -> str | None:
     return None
 
 
+def dask_scheduler_problem(address: str) -> str | None:
+    """Why the service could not send its plans to the Dask scheduler at `address` (tcp://HOST:PORT, as
+    Settings checked it), or None when it accepts a connection."""
+    host, _, port = address.removeprefix("tcp://").rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=_DASK_CONNECT_TIMEOUT_S):
+            return None
+    except OSError as error:
+        return (
+            f"RECOVERY_PLANNING_EXECUTOR=dask: cannot reach the Dask scheduler RECOVERY_DASK_SCHEDULER={address} "
+            f"({error.strerror or error}); start it (`dask scheduler`, and `dask worker {address}`), or plan "
+            "locally with RECOVERY_PLANNING_EXECUTOR=process"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     from gcs.core.config import Settings
 
@@ -165,6 +182,8 @@ def run(args: argparse.Namespace) -> int:
             print_error(problem)
             return EXIT_USER_ERROR
     problem = database_problem(settings.database_path)
+    if problem is None and settings.planning_executor == "dask":
+        problem = dask_scheduler_problem(settings.dask_scheduler)
     if problem is not None:
         print_error(problem)
         return EXIT_USER_ERROR

@@ -36,7 +36,10 @@
 | RECOVERY_PLANNING_WORKERS | 2 | planner processes; plans run there, never on the event loop |
 | RECOVERY_PLAN_TIMEOUT_S | 120 | longest a plan computation may take (504 beyond; the worker pool is then |
 |  |  | replaced) |
-| RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL) or `thread` |
+| RECOVERY_PLANNING_EXECUTOR | process | `process` (default, the planner never holds the service's GIL), `thread`, |
+|  |  | or `dask`: plans go to the Dask cluster of RECOVERY_DASK_SCHEDULER (gcs.services.dask_planning) |
+| RECOVERY_DASK_SCHEDULER | "" | the Dask scheduler's address, `tcp://HOST:PORT`; required with |
+|  |  | RECOVERY_PLANNING_EXECUTOR=dask |
 | RECOVERY_PLANNER_MEMORY_MB | 6144 | address-space limit (RLIMIT_AS) of each planner process: a plan that needs more |
 |  |  | fails alone (422) and the worker lives on; 0: no limit. Keep it above RECOVERY_MAX_PLAN_MEMORY_MB |
 | RECOVERY_MAX_GENERATIONS / RECOVERY_MAX_POPULATION | 20000 / 2000 | caps on solver.generations and |
@@ -143,7 +146,9 @@ class Settings(BaseSettings):
     position_rate_hz: float = Field(default=0.0, ge=0, le=100)
     upload_shutdown_timeout_s: float = Field(default=10.0, ge=0, le=600)
     planning_workers: int = Field(default=2, ge=1, le=16)
-    planning_executor: Literal["process", "thread"] = "process"
+    planning_executor: Literal["process", "thread", "dask"] = "process"
+    # The cluster that RECOVERY_PLANNING_EXECUTOR=dask sends the plans to, e.g. tcp://10.0.0.5:8786.
+    dask_scheduler: str = ""
     plan_timeout_s: float = Field(default=120.0, gt=0, le=3600)
     # 0: no limit. Below 512 MB a worker could not even hold the planner's libraries once it starts work.
     planner_memory_mb: int = Field(default=6144, ge=0)
@@ -203,6 +208,28 @@ class Settings(BaseSettings):
                 "a planner process holds about 350 MB of address space before it plans anything"
             )
         return megabytes
+
+    @field_validator("dask_scheduler")
+    @classmethod
+    def _dask_scheduler_address(cls, address: str) -> str:
+        address = address.strip()
+        host, _, port = address.removeprefix("tcp://").rpartition(":")
+        if address and (not address.startswith("tcp://") or not host or not port.isdigit() or int(port) > 65535):
+            raise ValueError(
+                f"RECOVERY_DASK_SCHEDULER must be a Dask scheduler's address, tcp://HOST:PORT (e.g. "
+                f"tcp://127.0.0.1:8786), got {address!r}"
+            )
+        return address
+
+    @model_validator(mode="after")
+    def _dask_has_a_scheduler(self) -> Settings:
+        if self.planning_executor == "dask" and not self.dask_scheduler:
+            raise ValueError(
+                "RECOVERY_PLANNING_EXECUTOR=dask needs RECOVERY_DASK_SCHEDULER, the scheduler's address "
+                "(e.g. tcp://127.0.0.1:8786, started with `dask scheduler`); or plan locally with "
+                "RECOVERY_PLANNING_EXECUTOR=process"
+            )
+        return self
 
     @field_validator("uav_system_ids")
     @classmethod

@@ -1,4 +1,5 @@
-"""Running the planner off the event loop: in a process pool by default (a thread pool on request).
+"""Running the planner off the event loop: in a process pool by default (a thread pool, or a Dask cluster:
+gcs.services.dask_planning, on request).
 
 Planning can take seconds (the GA at N = 30); in a worker process it never holds the service's GIL, so
 telemetry keeps flowing and other requests are answered meanwhile. Workers exchange plain JSON-ready
@@ -37,6 +38,7 @@ from collections.abc import Callable
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from gcs.errors import ServiceError
 from gcs.plan_scenario import plan_scenario
@@ -44,6 +46,9 @@ from gcs.scenario_io import FieldIssue, InvalidScenarioError, parse_scenario, pr
 from gcs.schemas import JsonObject, PlanModel, ScenarioModel, SolverModel
 from planner.errors import PlannerError, ProblemError
 from planner.limits import PlannerLimits
+
+if TYPE_CHECKING:
+    from gcs.services.dask_planning import DaskPlanner
 
 log = logging.getLogger(__name__)
 
@@ -80,8 +85,18 @@ class PlanTimeoutError(ServiceError, RuntimeError):
     http_status = 504
 
 
+def plan_timeout_error(timeout_s: float) -> PlanTimeoutError:
+    """The answer to a plan that ran past RECOVERY_PLAN_TIMEOUT_S, the same whichever executor ran it."""
+    return PlanTimeoutError(
+        f"planning took longer than {timeout_s:g} s (RECOVERY_PLAN_TIMEOUT_S) "
+        "and was stopped: lower solver.generations or solver.population, or "
+        "plan fewer UAVs"
+    )
+
+
 class PlannerUnavailableError(ServiceError, RuntimeError):
-    """The planner workers broke (a worker died, or was stopped after a timeout); retry: 503."""
+    """The planner workers broke (a worker died, or was stopped after a timeout), or the Dask cluster cannot be
+    reached; retry: 503."""
 
     http_status = 503
 
@@ -161,14 +176,22 @@ def _exit_when_orphaned(parent_pid: int, period_s: float) -> None:
         time.sleep(period_s)
 
 
+def limit_address_space(limit_bytes: int) -> tuple[int, int]:
+    """Lower this process's RLIMIT_AS soft limit to `limit_bytes` (at most its hard limit); returns the
+    (soft, hard) limits it had before."""
+    import resource  # POSIX only, so imported where it is used
+
+    before = resource.getrlimit(resource.RLIMIT_AS)
+    hard = before[1]
+    limit = limit_bytes if hard == resource.RLIM_INFINITY else min(limit_bytes, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    return before
+
+
 def worker_initializer(memory_limit_bytes: int | None, parent_pid: int) -> None:
     """Runs first in each planner process: its memory limit, and ending with the service."""
     if memory_limit_bytes:
-        import resource  # POSIX only, so imported where it is used
-
-        _soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-        limit = memory_limit_bytes if hard == resource.RLIM_INFINITY else min(memory_limit_bytes, hard)
-        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+        limit_address_space(memory_limit_bytes)
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             # SIGKILL from the kernel when the thread that started this process ends; the pool starts its
@@ -198,6 +221,7 @@ class PlanningService:
         work: Callable[[JsonObject, PlannerLimits], PlanningOutcome] | None = None,
         limits: PlannerLimits | None = None,
         memory_limit_mb: int = 0,
+        dask_scheduler: str = "",
     ):
         self._executor_kind = executor_kind
         self._workers = workers
@@ -207,7 +231,15 @@ class PlanningService:
         self._memory_limit_bytes = memory_limit_mb * 2**20 if memory_limit_mb else None
         # The worker entry point; tests pass another importable function.
         self._work = work or plan_document
-        self._executor = self._new_executor()
+        # RECOVERY_PLANNING_EXECUTOR=dask: plans go to the cluster of `dask_scheduler` instead of a local pool.
+        self._dask: DaskPlanner | None = None
+        self._executor: Executor | None = None
+        if executor_kind == "dask":
+            from gcs.services.dask_planning import DaskPlanner  # imports distributed: only when it is used
+
+            self._dask = DaskPlanner(dask_scheduler, timeout_s, self._memory_limit_bytes)
+        else:
+            self._executor = self._new_executor()
 
     def _new_executor(self) -> Executor:
         if self._executor_kind != "process":
@@ -236,22 +268,35 @@ class PlanningService:
             process.terminate()
         broken.shutdown(wait=False, cancel_futures=True)
 
+    async def start(self) -> None:
+        """Connect to the Dask scheduler (RECOVERY_PLANNING_EXECUTOR=dask), so that a service whose cluster
+        cannot be reached does not start; the pools need nothing here (their workers start in the background)."""
+        if self._dask is not None:
+            await self._dask.start()
+
     async def plan(self, scenario: ScenarioModel) -> PlanModel:
+        document = scenario.model_dump(mode="json")
+        if self._dask is not None:
+            outcome = await self._dask.run(self._work, document, self._limits)
+        else:
+            outcome = await self._run_in_pool(document)
+        if outcome.plan is None:
+            issues = tuple(FieldIssue(field, message) for field, message in outcome.issues)
+            raise PlanningError(outcome.error, issues)
+        return PlanModel.model_validate(outcome.plan)
+
+    async def _run_in_pool(self, document: JsonObject) -> PlanningOutcome:
         loop = asyncio.get_running_loop()
         executor = self._executor
+        assert executor is not None  # every kind but dask has a pool
         try:
-            outcome = await asyncio.wait_for(
-                loop.run_in_executor(executor, self._work, scenario.model_dump(mode="json"), self._limits),
-                self._timeout_s,
+            outcome: PlanningOutcome = await asyncio.wait_for(
+                loop.run_in_executor(executor, self._work, document, self._limits), self._timeout_s
             )
         except TimeoutError:
             log.warning("a plan took longer than %g s: its worker pool is replaced", self._timeout_s)
             self._replace_executor(executor)
-            raise PlanTimeoutError(
-                f"planning took longer than {self._timeout_s:g} s (RECOVERY_PLAN_TIMEOUT_S) "
-                "and was stopped: lower solver.generations or solver.population, or "
-                "plan fewer UAVs"
-            ) from None
+            raise plan_timeout_error(self._timeout_s) from None
         except BrokenProcessPool as error:
             log.error("the planner pool broke (%s): replacing it", error)
             self._replace_executor(executor)
@@ -260,14 +305,20 @@ class PlanningService:
                 "another plan's timeout); they have been restarted: retry the "
                 "request"
             ) from error
-        if outcome.plan is None:
-            issues = tuple(FieldIssue(field, message) for field, message in outcome.issues)
-            raise PlanningError(outcome.error, issues)
-        return PlanModel.model_validate(outcome.plan)
+        return outcome
+
+    async def aclose(self) -> None:
+        """close(), and for a Dask cluster the service's connection to it (the cluster and its workers are not
+        the service's to stop)."""
+        if self._dask is not None:
+            await self._dask.close()
+        self.close()
 
     def close(self) -> None:
         """Stop the pool without waiting for a plan still running (its request is answered 503 as the service
         goes): a long plan must not keep the service from ending."""
+        if self._executor is None:
+            return  # a Dask cluster's connection is closed by aclose
         processes = list((getattr(self._executor, "_processes", None) or {}).values())
         self._executor.shutdown(wait=False, cancel_futures=True)
         for process in processes:
