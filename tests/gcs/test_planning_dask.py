@@ -11,6 +11,7 @@ import json
 import os
 import socket
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -125,7 +126,7 @@ def test_a_plan_over_the_memory_limit_is_a_422_and_its_worker_lives_on(tmp_path,
         settings = _dask_settings(tmp_path, cluster.scheduler_address, planner_memory_mb=MEMORY_LIMIT_MB)
         with client_for(settings) as client:
             hog = client.post("/plans", json=dict(_example(), description="hog"))
-            assert hog.status_code == 422, hog.text
+            assert hog.status_code == 422, hog.text[:300]
             assert "RECOVERY_PLANNER_MEMORY_MB" in hog.json()["error"]
             for _ in range(2):  # on both workers, the hog's included
                 assert client.post("/plans", json=_example()).status_code == 201
@@ -135,7 +136,7 @@ def test_a_plan_over_the_memory_limit_is_a_422_and_its_worker_lives_on(tmp_path,
 
 
 @pytest.mark.timeout(60)
-def test_a_scheduler_gone_is_a_503_naming_it_and_plans_resume_when_it_is_back(tmp_path):
+def test_a_scheduler_gone_during_or_before_a_plan_is_a_503_naming_it_and_plans_resume_when_it_is_back(tmp_path):
     first = _local_cluster(n_workers=1)
     address = first.scheduler_address
     port = int(address.rpartition(":")[2])
@@ -143,7 +144,13 @@ def test_a_scheduler_gone_is_a_503_naming_it_and_plans_resume_when_it_is_back(tm
     try:
         with client_for(_dask_settings(tmp_path, address)) as client:
             assert client.post("/plans", json=_example()).status_code == 201
-            first.close()
+            with ThreadPoolExecutor(1) as requests:
+                during = requests.submit(client.post, "/plans", json=_slow_example())
+                time.sleep(1.0)  # the GA is running on the worker (for 3 s)
+                first.close()
+                lost = during.result(timeout=20)
+            assert lost.status_code == 503, lost.text
+            assert address in lost.json()["error"] and "lost during the plan" in lost.json()["error"]
             gone = client.post("/plans", json=_example())
             assert gone.status_code == 503, gone.text
             assert address in gone.json()["error"] and "RECOVERY_DASK_SCHEDULER" in gone.json()["error"]
