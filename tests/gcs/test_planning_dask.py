@@ -173,7 +173,7 @@ def _closed_port() -> int:
 
 
 @pytest.mark.timeout(30)
-def test_without_a_scheduler_the_service_does_not_start(tmp_path, monkeypatch, capsys):
+def test_without_a_scheduler_the_service_does_not_start(tmp_path, cluster, monkeypatch, capsys):
     with pytest.raises(ValidationError, match="RECOVERY_PLANNING_EXECUTOR=dask needs RECOVERY_DASK_SCHEDULER"):
         settings_for(tmp_path, planning_executor="dask")
     with pytest.raises(ValidationError, match="RECOVERY_DASK_SCHEDULER must be"):
@@ -188,7 +188,10 @@ def test_without_a_scheduler_the_service_does_not_start(tmp_path, monkeypatch, c
 
     import uvicorn
 
-    monkeypatch.setattr(uvicorn, "run", lambda *args, **kwargs: pytest.fail("the service started"))
+    started = []
+    monkeypatch.setattr(uvicorn, "run", lambda app, **_: started.append(app))
+    for name in ("RECOVERY_HOST", "RECOVERY_API_TOKEN", "RECOVERY_MAVLINK_URLS"):
+        monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("RECOVERY_PLANNING_EXECUTOR", "dask")
     monkeypatch.setenv("RECOVERY_DASK_SCHEDULER", address)
     assert main(["serve", "--database", str(tmp_path / "serve.sqlite3")]) == 2
@@ -197,3 +200,7 @@ def test_without_a_scheduler_the_service_does_not_start(tmp_path, monkeypatch, c
     monkeypatch.delenv("RECOVERY_DASK_SCHEDULER")
     assert main(["serve", "--database", str(tmp_path / "serve.sqlite3")]) == 2
     assert "RECOVERY_DASK_SCHEDULER" in capsys.readouterr().err
+    assert started == []
+    monkeypatch.setenv("RECOVERY_DASK_SCHEDULER", cluster.scheduler_address)  # one that is there: serve starts
+    assert main(["serve", "--database", str(tmp_path / "serve.sqlite3")]) == 0
+    assert len(started) == 1
