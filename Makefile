@@ -9,7 +9,7 @@ PACKAGES := planner gcs links sim tests bench tools
 # What mypy checks: strict on planner/ and links/ (pyproject.toml), default on the rest. tests/ is not type-checked.
 TYPED_PACKAGES := planner links gcs sim bench tools
 
-.PHONY: venv test test-fast lint format coverage demo demo-faults bench clean browser
+.PHONY: venv test test-fast lint format coverage demo demo-faults bench clean browser study
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -59,6 +59,10 @@ demo: $(STAMP)
 
 demo-faults: $(STAMP)
 	$(BIN)/python tools/demo.py --faults
+
+# The paper's Monte Carlo study (Table 6): its six examples, ga and auto, 100 seeds each; report in study-out/table6.md.
+study: $(STAMP)
+	$(BIN)/python -m gcs.cli study examples/study_table6.json --out study-out
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_planner.py
