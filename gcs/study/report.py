@@ -324,6 +324,10 @@ def _best_known(group: GroupSummary, scale: float) -> str:
     return f"{scale * group.best_known:.{digits}f}" + (" (proven)" if group.best_known_proven else "")
 
 
+def _count(number: int, noun: str) -> str:
+    return f"{number} {noun}" + ("" if number == 1 else "s")
+
+
 def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(_cell(value) for value in row) + " |" for row in rows]
@@ -494,7 +498,8 @@ def render_table6(runs: Sequence[RunRow], summary: StudySummary, errors: Sequenc
     lines = [
         title,
         "",
-        f"{len(runs)} runs: {len(scenarios)} scenario instances × {len(methods)} methods ({', '.join(methods)}).",
+        f"{_count(len(runs), 'run')}: {_count(len(scenarios), 'scenario instance')} × "
+        f"{_count(len(methods), 'method')} ({', '.join(methods)}).",
         "",
         *_table6_section(scenarios, methods, summary, counts),
     ]
