@@ -64,7 +64,7 @@ def test_every_example_is_a_data_file_of_the_wheel():
         for match in glob.glob(str(REPO / pattern))
     }
     assert shipped == {file.name for file in (REPO / "examples").glob("*.json")}
-    assert len(shipped) == 8  # six of the paper, table1_cases, two_mothers_60
+    assert len(shipped) == 9  # six of the paper, table1_cases, two_mothers_60, study_table6
     assert list(data_files) == ["share/swarm-recovery/examples"]
 
 
