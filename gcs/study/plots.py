@@ -9,6 +9,7 @@ Failed runs (status error or no objective) have no J: they are left out of the b
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,6 +27,10 @@ FIGURE_HEIGHT_IN = 6.0
 MIN_FIGURE_WIDTH_IN = 8.0
 MAX_FIGURE_WIDTH_IN = 30.0
 BOX_WIDTH_IN = 0.45  # room per box, so that a study of many scenarios stays readable
+PANEL_COLUMNS = 6
+PANEL_WIDTH_IN = 2.6
+PANEL_HEIGHT_IN = 3.0
+MAX_PANELS = 60  # ten rows of panels: beyond that the figure stops being readable
 OBJECTIVE_PLOT = "objective_box.png"
 RUNTIME_PLOT = "runtime_vs_n.png"
 BOUND_GAP_PLOT = "bound_gap.png"
@@ -34,11 +39,11 @@ PLOT_FILES = (OBJECTIVE_PLOT, RUNTIME_PLOT, BOUND_GAP_PLOT)
 LOG_SCALE_SPAN = 10.0
 
 
-def _new_figure(width_in: float) -> Figure:
+def _new_figure(width_in: float, height_in: float = FIGURE_HEIGHT_IN) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(width_in, FIGURE_HEIGHT_IN), dpi=DPI, layout="constrained")
+    figure = Figure(figsize=(width_in, height_in), dpi=DPI, layout="constrained")
     FigureCanvasAgg(figure)
     return figure
 
@@ -109,12 +114,56 @@ def _methods(runs: Sequence[RunRow]) -> list[str]:
 
 
 def objective_figure(runs: Sequence[RunRow]) -> Figure:
-    """Box plots of J per method and scenario (failed runs left out)."""
+    """Box plots of J per method, a panel per scenario with its own J axis (failed runs left out).
+
+    Scenarios' J differ by far more than a method's spread on one of them, so one shared axis would flatten
+    every box; at most MAX_PANELS scenarios are drawn (the first ones; the title says so), the tables hold all.
+    """
+    from matplotlib.patches import Patch
+
     values: dict[tuple[str, str], list[float]] = {}
     for run in runs:
         if not run.failed and run.objective is not None:
             values.setdefault((run.scenario, run.method), []).append(run.objective)
-    return _box_figure(values, _methods(runs), "objective J", "J per method and scenario", "no run gave an objective")
+    methods = _methods(runs)
+    scenarios = _in_order([scenario for scenario, _ in values])
+    if not scenarios:
+        figure = _new_figure(MIN_FIGURE_WIDTH_IN)
+        _say_nothing(figure.add_subplot(), "no run gave an objective")
+        return figure
+    drawn = scenarios[:MAX_PANELS]
+    columns = min(PANEL_COLUMNS, len(drawn))
+    rows = math.ceil(len(drawn) / columns)
+    figure = _new_figure(max(MIN_FIGURE_WIDTH_IN, PANEL_WIDTH_IN * columns), max(4.5, PANEL_HEIGHT_IN * rows + 1.0))
+    for index, scenario in enumerate(drawn):
+        axes = figure.add_subplot(rows, columns, index + 1)
+        keys = [(scenario, method) for method in methods if (scenario, method) in values]
+        boxes = axes.boxplot(
+            [values[key] for key in keys],
+            positions=[methods.index(method) for _, method in keys],
+            widths=0.6,
+            patch_artist=True,
+            medianprops={"color": "black", "linewidth": 1.5},  # visible on a box of no spread, in any colour
+        )
+        for box, key in zip(boxes["boxes"], keys, strict=True):
+            box.set_facecolor(_method_colour(methods.index(key[1])))
+            box.set_gid(f"box {key[0]} {key[1]}")
+        axes.set_xticks(range(len(methods)), methods)
+        axes.set_xlim(-0.6, len(methods) - 0.4)
+        axes.set_title(scenario, fontsize="medium")
+        axes.grid(axis="y", alpha=0.3)
+        if index % columns == 0:
+            axes.set_ylabel("objective J")
+    title = "J per method and scenario"
+    if len(drawn) < len(scenarios):
+        title += f" (the first {len(drawn)} of {len(scenarios)} scenarios)"
+    figure.suptitle(title)
+    figure.legend(
+        handles=[Patch(facecolor=_method_colour(index), label=method) for index, method in enumerate(methods)],
+        title="method",
+        loc="outside right upper",
+    )
+    return figure
 
 
 def bound_gap_figure(runs: Sequence[RunRow]) -> Figure:

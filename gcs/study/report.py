@@ -390,11 +390,17 @@ def _table6_section(
     lines = [
         "## Table 6: objective J × 100, ours beside the paper's",
         "",
-        "Mean, standard deviation and best of J × 100 over the runs of each example and method. std is the "
-        "population standard deviation (ddof = 0; the paper does not say which). The paper's figures are its "
-        "Table 6 (100 GA runs with its Table 5 settings), set beside each of our methods. Best known: the largest J "
-        "of any run of this study on the example, proven when a run reaching it is optimal. Runs with status error "
-        "or no objective are counted under errors and left out of the statistics.",
+        " ".join(
+            (
+                "Mean, standard deviation and best of J × 100 over the runs of each example and method.",
+                "std is the population standard deviation (ddof = 0; the paper does not say which).",
+                "The paper's figures are its Table 6 (100 GA runs with its Table 5 settings), set beside each of our",
+                "methods; the paper only draws its mother routes, so ours differ and the figures compare in kind,",
+                "not digit for digit. Best known: the largest J of any run of this study on the example, proven",
+                "when a run reaching it is optimal. Runs with status error or no objective are counted under",
+                "errors and left out of the statistics.",
+            )
+        ),
         "",
     ]
     in_study = [name for name in PAPER_ROWS if name in scenarios]

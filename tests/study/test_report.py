@@ -282,7 +282,7 @@ def test_the_three_plots_are_written_as_pngs_of_sensible_size(tmp_path):
     for name in ("objective_box.png", "runtime_vs_n.png", "bound_gap.png"):
         path = tmp_path / "plots" / name
         width, height = png_size(path)
-        assert 600 <= width <= 3000 and 400 <= height <= 1000, (name, width, height)
+        assert 600 <= width <= 3000 and 400 <= height <= 1000, (name, width, height)  # one row of panels
         pixels = imread(path)  # decodes: a whole, valid image
         assert pixels.shape[:2] == (height, width)
         assert pixels.std() > 0.01, f"{name} is blank"  # something is drawn
@@ -329,3 +329,17 @@ def test_runtime_is_drawn_on_a_log_scale_only_when_it_spans_a_decade():
     assert figure.axes[0].get_yscale() == "linear"
     (mean_line,) = [line for line in figure.axes[0].lines if line.get_gid() == "mean ga"]
     assert list(mean_line.get_xdata()) == [10.0, 20.0] and list(mean_line.get_ydata()) == [1.0, 2.0]
+
+
+def test_the_objective_plot_gives_each_scenario_its_own_panel_up_to_sixty():
+    from gcs.study.report import RunRow
+
+    def runs(count):
+        return [RunRow(f"gen#{i}", "ga", 0, 10, 0.1 * (i % 9), 1, 1.0, "feasible", None, 0.5) for i in range(count)]
+
+    figure = objective_figure(runs(8))
+    assert [axes.get_title() for axes in figure.axes] == [f"gen#{i}" for i in range(8)]
+    assert len({axes.get_subplotspec().rowspan.start for axes in figure.axes}) == 2  # six a row
+    crowded = objective_figure(runs(61))
+    assert len(crowded.axes) == 60
+    assert crowded.get_suptitle() == "J per method and scenario (the first 60 of 61 scenarios)"
