@@ -156,15 +156,18 @@ def _required_int(text: str, line: int, column: str) -> int:
         raise StudyReportError(f"{RESULTS_FILE} line {line}, column {column}: not an integer: {text!r}") from None
 
 
+def _optional_int(text: str, line: int, column: str) -> int | None:
+    return None if text.strip() == "" else _required_int(text, line, column)
+
+
 def _run_row(record: Mapping[str, str], line: int) -> RunRow:
-    recovered = _optional_float(record["recovered"], line, "recovered")
     return RunRow(
         scenario=record["scenario"],
         method=record["method"],
         seed=_required_int(record["seed"], line, "seed"),
         uav_count=_required_int(record["uav_count"], line, "uav_count"),
         objective=_optional_float(record["objective"], line, "objective"),
-        recovered=None if recovered is None else int(recovered),
+        recovered=_optional_int(record["recovered"], line, "recovered"),
         completion_time_s=_optional_float(record["completion_time_s"], line, "completion_time_s"),
         status=record["status"].strip(),
         upper_bound=_optional_float(record["upper_bound"], line, "upper_bound"),
@@ -253,7 +256,7 @@ def read_summary(path: Path) -> StudySummary:
         raise StudyReportError(f"{SUMMARY_FILE}: groups must be a list, got {type(groups).__name__}")
     return StudySummary(
         name=str(document.get("name", "")),
-        runs=int(document.get("runs", 0)),
+        runs=document.get("runs") if isinstance(document.get("runs"), int) else len(groups),
         groups=tuple(_group_summary(group, index) for index, group in enumerate(groups)),
     )
 
