@@ -2,9 +2,12 @@
 // One stream (GET /events?live=true) brings everything live: telemetry snapshots of every vehicle, execution
 // updates of the active plan, and the stored events (plans, uploads, captures...). Nothing polls the vehicles.
 // window.recoveryConsole exposes the render hook and its timings to the browser tests and the bench.
+// Several mothers (the config's mother_system_ids): each is drawn as a mother in her colour (MotherPalette), her
+// route read from her autopilot, and the timeline's "now" is the clock of the first fresh one.
 
 import { Api } from "./api.js";
 import { MapView } from "./map_view.js";
+import { MotherPalette } from "./mothers.js";
 import { ExecutionTable, EventLogView } from "./panels.js";
 import { EventStream } from "./stream.js";
 import { Timeline } from "./timeline.js";
@@ -18,14 +21,22 @@ class ConsoleApp {
   constructor(config) {
     this.config = config;
     this.api = new Api();
-    this.map = new MapView($("map"), config);
+    this.palette = new MotherPalette(config);
+    this.map = new MapView($("map"), config, this.palette);
     this.timeline = new Timeline($("timeline"));
-    this.table = new ExecutionTable(document.querySelector("#execution-table tbody"), $("execution-note"));
+    this.table = new ExecutionTable({
+      body: document.querySelector("#execution-table tbody"),
+      note: $("execution-note"),
+      motherHeading: $("mother-heading"),
+      mothersTable: $("mothers-table"),
+      mothersBody: document.querySelector("#mothers-table tbody"),
+    });
     this.log = new EventLogView($("event-log"));
     this.stream = new EventStream(this.api, "events?live=true", (kind, envelope) => this.onEvent(kind, envelope), (state, detail) => this.onStatus(state, detail));
     this.record = null; // the plan record shown
     this.pinned = false; // chosen in the list: newer plans do not replace it
-    this.routeFromMother = false;
+    this.liveRoutes = new Map(); // mother system id -> {route, origin}, as read from her autopilot
+    this.planColours = new Map(); // the shown plan's mothers' colours (MotherPalette.planColours)
     this.planTimer = null;
     this.renderTimes = [];
     this.executionTimes = [];
@@ -113,8 +124,7 @@ class ConsoleApp {
   applyTelemetry(data) {
     const startedMs = performance.now();
     this.map.updateVehicles(data.vehicles);
-    const mother = data.vehicles.find((v) => v.system_id === this.config.mother_system_id);
-    this.lastMotherUtcS = mother?.vehicle_utc_s ?? this.lastMotherUtcS;
+    this.lastMotherUtcS = this.motherClockUtcS(data.vehicles) ?? this.lastMotherUtcS;
     const epoch = this.record?.epoch_utc_s ?? null;
     this.timeline.setNow(epoch !== null && this.lastMotherUtcS !== null ? this.lastMotherUtcS - epoch : null);
     const fresh = data.vehicles.filter((v) => !v.stale).length;
@@ -127,6 +137,19 @@ class ConsoleApp {
         if (this.renderTimes.length > RENDER_TIMES_KEPT) this.renderTimes.shift();
       }, 0),
     );
+  }
+
+  // The first fresh mother's clock, in the configured order; none fresh, the first heard (her last clock).
+  motherClockUtcS(vehicles) {
+    let firstFresh = null;
+    let firstHeard = null;
+    for (const vehicle of vehicles) {
+      const rank = this.palette.configured.indexOf(vehicle.system_id);
+      if (rank < 0 || vehicle.vehicle_utc_s === null) continue;
+      if (!vehicle.stale && (firstFresh === null || rank < firstFresh.rank)) firstFresh = { rank, vehicle };
+      if (firstHeard === null || rank < firstHeard.rank) firstHeard = { rank, vehicle };
+    }
+    return (firstFresh ?? firstHeard)?.vehicle.vehicle_utc_s ?? null;
   }
 
   applyExecution(data) {
@@ -164,10 +187,12 @@ class ConsoleApp {
     this.record = record;
     this.pinned = pinned;
     const plan = record.plan;
-    this.map.showPlan(plan);
-    this.timeline.show(plan);
-    this.table.show(plan);
-    if (!this.routeFromMother) this.map.showRoutes(planRoutes(plan), plan.origin);
+    this.planColours = this.palette.planColours(plan);
+    this.map.showPlan(plan, this.planColours);
+    this.map.colourUavs(uavColours(plan, this.planColours));
+    this.timeline.show(plan, this.planColours);
+    this.table.show(plan, this.planColours);
+    this.drawRoutes();
     const solver = plan.solver;
     $("plan-summary").textContent =
       `${record.id}${record.replaces ? ` (replaces ${record.replaces})` : ""}: ${plan.recovered}/${plan.uav_count} recovered, ` +
@@ -208,17 +233,34 @@ class ConsoleApp {
     }
   }
 
+  // Each configured mother's route from her autopilot (one mother: GET /mother/route, as always).
   async loadRoute() {
-    if (!this.config.mavlink) return; // explicit-scenario plans only: the shown plan's route is the one
-    try {
-      const route = await this.api.json("GET", "mother/route");
-      this.routeFromMother = true;
-      this.map.showRoutes([route.route], route.origin);
-    } catch {
-      // No link, or the mother does not answer: the shown plan's route stands in for hers.
-      this.routeFromMother = false;
-      if (this.record) this.map.showRoutes(planRoutes(this.record.plan), this.record.plan.origin);
+    if (!this.config.mavlink) return; // explicit-scenario plans only: the shown plan's routes are the ones
+    const paths = this.palette.several ? this.palette.configured.map((id) => `mothers/${id}/route`) : ["mother/route"];
+    const answers = await Promise.allSettled(paths.map((path) => this.api.json("GET", path)));
+    // A mother who does not answer (no link, no mission): the shown plan's route stands in for hers.
+    this.liveRoutes = new Map(
+      answers.filter((a) => a.status === "fulfilled").map(({ value }) => [value.system_id, { route: value.route, origin: value.origin }]),
+    );
+    this.drawRoutes();
+  }
+
+  // The routes read from the mothers, and the shown plan's for any mother not read.
+  drawRoutes() {
+    const routes = [];
+    for (const [systemId, { route, origin }] of this.liveRoutes) routes.push({ systemId, route, origin, colour: this.routeColour(systemId) });
+    if (this.record) {
+      const plan = this.record.plan;
+      for (const { systemId, route } of planRoutes(plan, this.config.mother_system_id)) {
+        if (!this.liveRoutes.has(systemId)) routes.push({ systemId, route, origin: plan.origin, colour: this.routeColour(systemId) });
+      }
     }
+    this.map.showRoutes(routes);
+  }
+
+  // Null: the one mother's red.
+  routeColour(systemId) {
+    return this.planColours.get(systemId) ?? (this.palette.several ? this.palette.configuredColour(systemId) : null);
   }
 
   // ------------------------------------------------------------ actions
@@ -333,7 +375,18 @@ boot().catch((error) => {
   console.error(error);
 });
 
-// The mothers' routes of a plan: one `mother`, or several `mothers` (issue 13).
-function planRoutes(plan) {
-  return plan.mothers ? plan.mothers.map((mother) => mother.route) : [plan.mother.route];
+// The mothers' routes of a plan: one `mother` (hers is the configured mother's when it names none), or several
+// `mothers` (issue 13).
+function planRoutes(plan, motherSystemId) {
+  if (plan.mothers) return plan.mothers.map((mother) => ({ systemId: mother.system_id, route: mother.route }));
+  return [{ systemId: plan.mother.system_id ?? motherSystemId, route: plan.mother.route }];
+}
+
+// A plan for several mothers: each recovered UAV's system id -> its mother's colour (empty for a plan for one).
+function uavColours(plan, planColours) {
+  const colours = new Map();
+  for (const uav of plan.uavs) {
+    if (uav.recovered && planColours.has(uav.mother_system_id)) colours.set(uav.system_id ?? uav.id, planColours.get(uav.mother_system_id));
+  }
+  return colours;
 }

@@ -1,7 +1,35 @@
 // The execution table (each UAV of the shown plan: its recovery order, the monitor's state, its mode and its
 // errors along and across track) and the event log. Rows are made once per plan and updated in place.
+// A plan for several mothers adds the table's mother column (each UAV's, as the execution report gives it) and
+// the mothers' own rows (each judged against her planned route: the report's `mothers`).
 
 const LOG_LINES_KEPT = 300;
+
+// What each state means, for the badge's tooltip.
+const STATE_HELP = {
+  planned: "in the plan, not uploaded yet",
+  "not recovered": "the plan cannot recover it",
+  uploaded: "its mission is on board, not started",
+  started: "its mission is started",
+  "upload failed": "its upload failed",
+  awaiting_epoch: "before the plan's epoch: on its way to its first item, judged on its link and capture only",
+  on_track: "on its planned path and schedule",
+  deviating: "beyond the deviating thresholds",
+  off_plan: "not in AUTO, or beyond the off-plan thresholds",
+  lost: "its telemetry is stale",
+  captured: "captured by its mother",
+  missed: "not captured after its planned time",
+  on_route: "on her planned route and schedule",
+  off_route: "off her planned route or schedule: the meeting points no longer hold",
+  not_judged: "not judged yet: before the plan's epoch, or no recent telemetry",
+};
+
+function swatch(colour) {
+  const element = document.createElement("span");
+  element.className = "swatch";
+  if (colour) element.style.background = colour;
+  return element;
+}
 
 function cell(row, className = "") {
   const td = document.createElement("td");
@@ -17,16 +45,29 @@ function fixed(value, digits) {
 }
 
 export class ExecutionTable {
-  constructor(body, note) {
+  // `elements`: the UAVs' tbody, the note, the mother column's heading, and the mothers' table and its tbody.
+  constructor({ body, note, motherHeading, mothersTable, mothersBody }) {
     this.body = body;
     this.note = note;
-    this.rows = new Map(); // UAV id -> {row, state, mode, along, across}
+    this.motherHeading = motherHeading;
+    this.mothersTable = mothersTable;
+    this.mothersBody = mothersBody;
+    this.rows = new Map(); // UAV id -> {row, badge, mother, mode, along, across, monitored}
+    this.motherRows = new Map(); // mother system id -> {row, badge, along, across, captured}
+    this.colours = new Map();
   }
 
-  show(plan) {
+  // `colours`: MotherPalette.planColours(plan), empty for a plan for one mother.
+  show(plan, colours) {
     this.body.replaceChildren();
+    this.mothersBody.replaceChildren();
     this.rows.clear();
+    this.motherRows.clear();
+    this.colours = colours;
     this.note.textContent = "";
+    const several = Boolean(plan?.mothers);
+    this.motherHeading.hidden = !several;
+    this.mothersTable.hidden = !several;
     if (!plan) return;
     const orderOf = new Map(plan.sequence.map((uavId, index) => [uavId, index + 1]));
     const uavs = [...plan.uavs].sort((a, b) => (orderOf.get(a.id) ?? 1e9) - (orderOf.get(b.id) ?? 1e9) || a.id - b.id);
@@ -35,22 +76,47 @@ export class ExecutionTable {
       row.dataset.executionUavId = String(uav.id);
       cell(row).textContent = orderOf.get(uav.id) ?? "";
       cell(row).textContent = uav.id;
+      const mother = several ? cell(row, "mother") : null;
       const badge = document.createElement("span");
       badge.className = "badge";
       cell(row, "state").appendChild(badge);
-      const entry = { row, badge, mode: cell(row), along: cell(row), across: cell(row), monitored: false };
-      cell(row).textContent = fixed(uav.recovery_time_s, 0);
+      const entry = { row, badge, mother, mode: cell(row, "mode"), along: cell(row, "along"), across: cell(row, "across"), monitored: false };
+      cell(row, "recovery").textContent = fixed(uav.recovery_time_s, 0);
       this.rows.set(uav.id, entry);
+      if (mother) this.setMother(entry, uav.mother_system_id ?? null);
       this.setState(entry, uav.recovered ? "planned" : "not recovered");
       this.body.appendChild(row);
     }
+    for (const mother of plan.mothers ?? []) this.addMotherRow(mother);
     this.note.textContent = "not started";
+  }
+
+  addMotherRow(mother) {
+    const row = document.createElement("tr");
+    row.dataset.executionMotherId = String(mother.system_id);
+    const name = cell(row, "mother");
+    name.append(swatch(this.colours.get(mother.system_id)), `mother ${mother.system_id}`);
+    const badge = document.createElement("span");
+    badge.className = "badge";
+    cell(row, "state").appendChild(badge);
+    const entry = { row, badge, along: cell(row, "along"), across: cell(row, "across"), captured: cell(row, "captured") };
+    entry.captured.textContent = `0/${mother.recovered}`;
+    this.motherRows.set(mother.system_id, entry);
+    this.setState(entry, "not_judged");
+    this.mothersBody.appendChild(row);
+  }
+
+  setMother(entry, systemId) {
+    if (entry.mother.dataset.motherSystemId === String(systemId ?? "")) return;
+    entry.mother.dataset.motherSystemId = String(systemId ?? "");
+    entry.mother.replaceChildren(...(systemId === null ? ["–"] : [swatch(this.colours.get(systemId)), String(systemId)]));
   }
 
   setState(entry, state) {
     if (entry.badge.dataset.state === state) return;
     entry.badge.dataset.state = state;
-    entry.badge.textContent = state.replace("_", " ");
+    entry.badge.textContent = state.replaceAll("_", " ");
+    entry.badge.title = STATE_HELP[state] ?? "";
     entry.row.dataset.state = state;
   }
 
@@ -74,14 +140,29 @@ export class ExecutionTable {
         this.setState(entry, uav.state);
         entry.monitored = true;
       }
+      if (entry.mother) this.setMother(entry, uav.mother_system_id ?? null);
       entry.mode.textContent = uav.mode ?? "–";
       entry.along.textContent = fixed(uav.along_track_time_error_s, 1);
       entry.across.textContent = fixed(uav.cross_track_now_m, 0);
     }
+    if (this.motherRows.size) this.showMothers(execution);
     const captured = execution.uavs.filter((uav) => uav.captured).length;
     const planned = execution.uavs.filter((uav) => uav.planned_recovered).length;
     const clock = execution.vehicle_time_s === null ? "" : `, t = ${execution.vehicle_time_s.toFixed(0)} s`;
     this.note.textContent = `${captured}/${planned} captured${clock}`;
+  }
+
+  // Each mother against her planned route; one the report leaves out is not judged yet.
+  showMothers(execution) {
+    const judged = new Map((execution.mothers ?? []).map((mother) => [mother.system_id, mother]));
+    for (const [systemId, entry] of this.motherRows) {
+      const mother = judged.get(systemId);
+      this.setState(entry, mother === undefined ? "not_judged" : mother.on_route ? "on_route" : "off_route");
+      entry.along.textContent = fixed(mother?.along_track_time_error_s, 1);
+      entry.across.textContent = fixed(mother?.cross_track_now_m, 0);
+      const hers = execution.uavs.filter((uav) => uav.mother_system_id === systemId && uav.planned_recovered);
+      entry.captured.textContent = `${hers.filter((uav) => uav.captured).length}/${hers.length}`;
+    }
   }
 }
 

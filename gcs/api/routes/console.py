@@ -8,6 +8,10 @@ OpenAPI document, which describes the API.
 
 The page's Content-Security-Policy allows requests to the service itself only (and, with
 RECOVERY_CONSOLE_TILE_URL, images from the tile server), so the browser itself refuses anything else.
+
+The config names every configured mother (`mother_system_ids`, the first first; `mother_system_id` is the first,
+for pages that know one) and sends the plots' mother colours (gcs.plots.mother_colour), so that the page draws
+each mother in the colour her plots give her without a second copy of the palette.
 """
 
 from __future__ import annotations
@@ -24,10 +28,21 @@ from gcs.core.config import Settings
 router = APIRouter(tags=["console"], include_in_schema=False)
 
 STATIC_PREFIX = "/console/static"
+# mother_colour is matplotlib's tab10: it repeats after ten colours, the page wraps around as it does.
+MOTHER_PALETTE_SIZE = 10
 
 
 def _static_text(name: str) -> str:
     return (resources.files("gcs") / "static" / name).read_text(encoding="utf-8")
+
+
+def _mother_colours_hex() -> list[str]:
+    # matplotlib is imported here, on the first config request, not when the app is built.
+    from matplotlib.colors import to_hex
+
+    from gcs.plots import mother_colour
+
+    return [to_hex(mother_colour(index)) for index in range(MOTHER_PALETTE_SIZE)]
 
 
 def _content_security_policy(settings: Settings) -> str:
@@ -67,6 +82,8 @@ def console_config(request: Request) -> JSONResponse:
                 "alt_m": settings.origin_alt_m,
             },
             "mother_system_id": settings.mother_system_id,
+            "mother_system_ids": list(settings.mother_system_id_list),
+            "mother_colours": _mother_colours_hex(),
             "stale_after_s": settings.stale_after_s,
             "telemetry_rate_hz": settings.stream_telemetry_rate_hz,
         },
