@@ -196,7 +196,7 @@ def test_upload_and_start_change_the_execution_states(console, stack):
 
     wait_for("the execution states of the started plan, as the API gives them", 60, states_as_the_api_says)
     print(f"\nexecution states on the page {time.monotonic() - started_at:.1f} s after Start")
-    modes = console.page.locator("#execution-table tr[data-execution-uav-id] td:nth-child(4)").all_inner_texts()
+    modes = console.page.locator("#execution-table tr[data-execution-uav-id] td.mode").all_inner_texts()
     assert "AUTO" in modes
     # The timeline's "now" is the mother's clock against the plan's epoch, as the execution report has it.
     now_s = float(console.page.get_attribute("#timeline line.now", "data-now-s"))

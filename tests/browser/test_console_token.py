@@ -17,6 +17,7 @@ import pytest
 
 from links.geodesy import GeodeticPoint, LocalFrame
 from tests.browser.conftest import watched_page
+from tests.browser.plan_colours import drawn_colours, expected_colours, plotted_colours
 from tests.gcs.conftest import hand_made_scenario_data
 from tests.gcs.service_helpers import settings_for
 from tests.gcs.sitl_service import wait_for
@@ -54,6 +55,10 @@ def test_the_console_asks_for_the_token_and_shows_plans_plots_and_missions_with_
         shown = page.locator("[data-plan-uav-id]")
         assert {int(shown.nth(i).get_attribute("data-plan-uav-id")) for i in range(shown.count())} == recovered
         assert "plan" in page.locator("#event-log li").first.get_attribute("data-kind")
+        # A plan for one mother is drawn as it always was: her route red, no mother column, no mothers' rows.
+        assert page.get_attribute("[data-mother-route]", "stroke") == "#d84315"
+        assert page.locator("td.mother, [data-timeline-mother]").count() == 0
+        assert not page.is_visible("#mother-heading") and not page.is_visible("#mothers-table")
 
         page.click("[data-plot=paths]")
         wait_for(
@@ -144,14 +149,21 @@ def test_vehicles_are_drawn_from_snapshots_the_mother_apart_stale_ones_grey_and_
         assert console.errors == []
 
 
-def test_a_plan_for_two_mothers_shows_both_routes_and_every_recovery_point(browser, service):
+def test_a_plan_for_two_mothers_is_drawn_each_uav_in_its_mothers_colour(browser, service):
     scenario = json.loads((FilePath(__file__).resolve().parents[2] / "examples" / "two_mothers_60.json").read_text())
     authorization = {"Authorization": f"Bearer {TOKEN}"}
     with httpx.Client(base_url=service, headers=authorization, timeout=60) as api:
         made = api.post("/plans", json=scenario)
         assert made.status_code == 201, made.text
         record = made.json()
-    assert len(record["plan"]["mothers"]) == 2
+        config = api.get("/console/config.json").json()
+    plan = record["plan"]
+    assert [m["system_id"] for m in plan["mothers"]] == [250, 251]
+    assert config["mother_system_ids"] == [250] and config["mother_system_id"] == 250
+    plotted = plotted_colours(plan)
+    # The config's palette is the plots': mother 250 (configured) the first colour, 251 (not) the next.
+    assert config["mother_colours"][:2] == [plotted["route 250"], plotted["route 251"]]
+    expected = expected_colours(plan, config["mother_colours"], config["mother_system_ids"])
     with watched_page(browser) as console:
         page = console.page
         page.goto(service + "/")
@@ -161,8 +173,25 @@ def test_a_plan_for_two_mothers_shows_both_routes_and_every_recovery_point(brows
         page.wait_for_selector("#stream-status[data-state=live]", timeout=10_000)
         wait_for("the plan shown", 10, lambda: page.evaluate("window.recoveryConsole?.shownPlanId()") == record["id"])
         assert page.locator("[data-mother-route]").count() == 2
-        recovered = [u for u in record["plan"]["uavs"] if u["recovered"]]
+        recovered = [u for u in plan["uavs"] if u["recovered"]]
         assert page.locator("[data-plan-uav-id]").count() == len(recovered)
         assert page.locator("[data-recovery-order]").count() == len(recovered)
+        drawn = drawn_colours(page)
+        assert drawn == expected
+        # Each path, recovery point and route as the plots colour it (gcs.plots.paths_figure).
+        assert drawn == {name: plotted[name] for name in drawn}
+        assert {expected[f"path {u['id']}"] for u in recovered} == set(config["mother_colours"][:2])
+        # The table names each UAV's mother; the timeline has a lane group per mother, then the unrecovered.
+        mothers = page.evaluate(
+            """() => Object.fromEntries([...document.querySelectorAll('tr[data-execution-uav-id]')].map(
+                (row) => [row.dataset.executionUavId, row.querySelector('td.mother').dataset.motherSystemId]))"""
+        )
+        assert mothers == {str(u["id"]): str(u["mother_system_id"] or "") for u in plan["uavs"]}
+        assert page.is_visible("#mother-heading") and page.is_visible("#mothers-table")
+        lanes = page.locator("[data-timeline-mother]")
+        assert [lanes.nth(i).get_attribute("data-timeline-mother") for i in range(lanes.count())] == (
+            ["250", "251"] + ([""] if len(recovered) < len(plan["uavs"]) else [])
+        )
+        assert page.locator("[data-timeline-order]").count() == len(recovered)
         console.screenshot("11-two-mothers")
         assert console.errors == [] and console.refused == []
