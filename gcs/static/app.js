@@ -14,6 +14,7 @@ import { Timeline } from "./timeline.js";
 
 const RENDER_TIMES_KEPT = 2000;
 const PLAN_SETTLE_MS = 250; // plan events replayed on connection: only the newest is loaded
+const UNRECOVERED_UAV_COLOUR = "#455a64";
 
 const $ = (id) => document.getElementById(id);
 
@@ -382,11 +383,11 @@ function planRoutes(plan, motherSystemId) {
   return [{ systemId: plan.mother.system_id ?? motherSystemId, route: plan.mother.route }];
 }
 
-// A plan for several mothers: each recovered UAV's system id -> its mother's colour (empty for a plan for one).
+// A plan for several mothers: each UAV's system id -> its mother's colour, slate for one nobody recovers (blue
+// would read as the first mother's). Empty for a plan for one mother.
 function uavColours(plan, planColours) {
   const colours = new Map();
-  for (const uav of plan.uavs) {
-    if (uav.recovered && planColours.has(uav.mother_system_id)) colours.set(uav.system_id ?? uav.id, planColours.get(uav.mother_system_id));
-  }
+  if (!plan.mothers) return colours;
+  for (const uav of plan.uavs) colours.set(uav.system_id ?? uav.id, planColours.get(uav.mother_system_id) ?? UNRECOVERED_UAV_COLOUR);
   return colours;
 }

@@ -68,6 +68,7 @@ export class ExecutionTable {
     const several = Boolean(plan?.mothers);
     this.motherHeading.hidden = !several;
     this.mothersTable.hidden = !several;
+    this.body.closest("table").classList.toggle("several", several); // one column more: tighter cells
     if (!plan) return;
     const orderOf = new Map(plan.sequence.map((uavId, index) => [uavId, index + 1]));
     const uavs = [...plan.uavs].sort((a, b) => (orderOf.get(a.id) ?? 1e9) - (orderOf.get(b.id) ?? 1e9) || a.id - b.id);

@@ -22,12 +22,18 @@ def drawn_colours(page: Page) -> dict[str, str]:
     """What the page draws, named as the plots name it: each planned path's, recovery point's and route's colour."""
     return page.evaluate(
         """() => {
-            const hex = (rgb) => '#' + rgb.match(/\\d+/g).slice(0, 3).map((c) => Number(c).toString(16).padStart(2, '0')).join('');
+            const hex = (rgb) => '#' + rgb.match(/\\d+/g).slice(0, 3)
+                .map((c) => Number(c).toString(16).padStart(2, '0')).join('');
             const found = {};
-            for (const path of document.querySelectorAll('[data-plan-uav-id]')) found[`path ${path.dataset.planUavId}`] = path.getAttribute('stroke');
-            for (const route of document.querySelectorAll('[data-mother-route]')) found[`route ${route.dataset.motherRoute}`] = route.getAttribute('stroke');
+            for (const path of document.querySelectorAll('[data-plan-uav-id]')) {
+                found[`path ${path.dataset.planUavId}`] = path.getAttribute('stroke');
+            }
+            for (const route of document.querySelectorAll('[data-mother-route]')) {
+                found[`route ${route.dataset.motherRoute}`] = route.getAttribute('stroke');
+            }
             for (const point of document.querySelectorAll('[data-recovery-uav-id]')) {
-                found[`recovery ${point.dataset.recoveryUavId}`] = hex(getComputedStyle(point.firstElementChild).borderTopColor);
+                const border = getComputedStyle(point.firstElementChild).borderTopColor;
+                found[`recovery ${point.dataset.recoveryUavId}`] = hex(border);
             }
             return found;
         }"""
