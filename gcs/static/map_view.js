@@ -127,8 +127,8 @@ export class MapView {
     return entry;
   }
 
-  // A plan for several mothers: each UAV's marker and trail in its mother's colour (UAV system id -> colour); the
-  // others, and every UAV with a plan for one mother, in the UAVs' blue.
+  // A plan for several mothers: each UAV's marker and trail in the colour given (UAV system id -> its mother's, or
+  // slate when nobody recovers it); a UAV not given one, and every UAV of a plan for one mother, in the UAVs' blue.
   colourUavs(uavColours) {
     this.uavColours = uavColours;
     for (const [systemId, entry] of this.vehicles) {
