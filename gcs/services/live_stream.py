@@ -11,7 +11,8 @@ last stored event, and a reconnect replays stored events only; the next snapshot
 - `execution`: the active plan (the last uploaded with start) and the plans it replaced, each UAV by the
   newest plan that holds it, with the execution monitor's state and its errors along and across track now, as
   the execution watcher last looked at it (gcs.services.execution.lineage_execution, shared, not computed
-  again); `{"plan_id": null, "uavs": []}` before anything was started.
+  again), and `mother` / `mothers` as in GET /plans/{id}/execution; `plan_id` null and no UAVs before anything
+  was started.
 """
 
 from __future__ import annotations
@@ -155,5 +156,8 @@ class LiveFeed:
             "epoch_utc_s": execution.epoch_utc_s,
             "vehicle_time_s": execution.vehicle_time_s,
             "uavs": [{"plan_id": plan_id, **uav.model_dump(mode="json")} for plan_id, uav in execution.uavs],
+            # The mother against the active plan's route; several mothers: each against her own (else null).
+            "mother": None if execution.mother is None else execution.mother.model_dump(mode="json"),
+            "mothers": [mother.model_dump(mode="json") for mother in execution.mothers] or None,
         }
         return LiveEvent("execution", time.time(), data)

@@ -5,8 +5,8 @@
 - a live plan across them colours each UAV's path, recovery point and marker by the mother the plan gives it;
 - started, the execution table's mother column is the REST execution report's (the UAVs first awaiting the
   epoch), and the timeline's "now" is on the report's clock;
-- the mothers' rows take the report's `mothers` states once they are judged: expected to fail (strict xfail)
-  until the live stream's `execution` event carries `mothers` (gcs/services/live_stream.py sends `uavs` only).
+- the mothers' rows take the report's `mothers` states once they are judged (the live stream's `execution` event
+  carries the report's `mothers`).
 
 Geometry (local metres; mothers east at 150 m/s, UAVs at 100 m/s): mother 250 along north = 0, mother 251 along
 north = -40 km; three UAVs ahead of each, flying west towards her, so each recovers some.
@@ -171,11 +171,6 @@ def test_a_started_live_plan_is_drawn_by_mother_and_the_mother_column_is_the_exe
     assert console.errors == [] and console.refused == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the live stream's execution event does not carry the report's `mothers` yet "
-    "(gcs/services/live_stream.py _execution sends plan_id, epoch_utc_s, vehicle_time_s and uavs only)",
-)
 def test_the_mothers_rows_take_the_execution_reports_mothers_states(console, stack):
     plan_id = console.page.evaluate("window.recoveryConsole?.shownPlanId()")
     # What the page is sent: one execution event of the live stream (follow=false ends it after one).
