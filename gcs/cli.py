@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "gcs.commands.mission",
     "gcs.commands.upload",
     "gcs.commands.replay",
+    "gcs.commands.study",
 )
 
 
