@@ -15,7 +15,7 @@ from gcs.commands.common import EXIT_USER_ERROR, Subparsers, print_error
 from gcs.study.executors import SchedulerUnreachableError, default_worker_count, open_executor
 from gcs.study.runner import StudyOutcome, run_study
 from gcs.study.spec import InvalidStudySpecError, load_study
-from gcs.study.store import StudyDirectoryError
+from gcs.study.store import StudyDirectoryError, open_store
 
 # Some runs have no row, or their tasks were lost on the cluster: a rerun with the same --out retries them.
 EXIT_INCOMPLETE = 1
@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USER_ERROR
     try:
         study = load_study(args.spec)
+        open_store(study, Path(args.out))  # another study's directory is refused before a cluster starts
         with open_executor(args.scheduler, args.workers) as executor:
             print(
                 f"study {study.name or args.spec}: {study.run_count} runs on {_where(args)} ({executor.workers} "

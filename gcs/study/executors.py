@@ -25,6 +25,8 @@ from gcs.study.tasks import StudyTask, TaskResult, run_task, task_failure_rows
 TASK_RETRIES = 2
 # How long to wait for an existing scheduler to answer before telling the user it is not there.
 CONNECT_TIMEOUT_S = 10.0
+# The local cluster listens on loopback only.
+LOCAL_HOST = "127.0.0.1"
 
 
 class SchedulerUnreachableError(ServiceError):
@@ -92,7 +94,9 @@ class DaskExecutor:
             else:
                 # Raised more than TASK_RETRIES times, or its worker died more often than Dask allows.
                 error = future.exception()
-                yield Finished(task, None, f"the cluster could not run this run's task: {type(error).__name__}: {error}")
+                yield Finished(
+                    task, None, f"the cluster could not run this run's task: {type(error).__name__}: {error}"
+                )
             future.release()
 
 
@@ -141,8 +145,11 @@ def open_executor(scheduler: str | None = None, workers: int | None = None) -> I
                 n_workers=workers or default_worker_count(),
                 threads_per_worker=1,  # the planner is CPU-bound Python: one run per process at a time
                 processes=True,
-                host="127.0.0.1",
+                host=LOCAL_HOST,
                 dashboard_address=None,
+                # The scheduler serves HTTP (health, metrics) even without a dashboard, by default on 8787 (taken
+                # by any other cluster on the machine): a free loopback port instead.
+                scheduler_kwargs={"dashboard_address": f"{LOCAL_HOST}:0"},
                 silence_logs=logging.ERROR,
             )
             client = Client(cluster)

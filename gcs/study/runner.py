@@ -77,6 +77,7 @@ def run_study(
     progress: bool = True,
     progress_stream: TextIO | None = None,
     on_task_written: Callable[[TaskResult, Path], None] | None = None,
+    report: bool = True,
 ) -> StudyOutcome:
     """Run the runs of `study` not yet in out_dir/batches/, then write the outputs.
 
@@ -92,6 +93,8 @@ def run_study(
         Show a progress bar on progress_stream (default stderr).
     on_task_written
         Called with each task's result and its batch file once that is written (the tests interrupt here).
+    report
+        Write the report (table6.md, plots) by gcs.study.report where that module exists.
 
     Returns
     -------
@@ -124,7 +127,7 @@ def run_study(
         time_limited_runs=sum(row.time_limited for row in rows.values()),
         elapsed_s=time.perf_counter() - started,
         results=results,
-        report_note=write_report_if_available(out_dir),
+        report_note=write_report_if_available(out_dir) if report else "no report: not asked for",
     )
 
 

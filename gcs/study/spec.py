@@ -138,14 +138,17 @@ class StudySpecModel(StrictModel):
 
     @model_validator(mode="after")
     def _unique_names(self) -> StudySpecModel:
-        for kind, entries in (("scenarios", self.scenarios), ("methods", self.methods)):
+        for kind, names in (
+            ("scenarios", [family.name for family in self.scenarios]),
+            ("methods", [method.name for method in self.methods]),
+        ):
             first_index: dict[str, int] = {}
-            for index, entry in enumerate(entries):
-                if entry.name in first_index:
+            for index, name in enumerate(names):
+                if name in first_index:
                     raise field_error(
-                        f"{kind}[{index}].name", f"duplicate name {entry.name!r} (also {kind}[{first_index[entry.name]}])"
+                        f"{kind}[{index}].name", f"duplicate name {name!r} (also {kind}[{first_index[name]}])"
                     )
-                first_index[entry.name] = index
+                first_index[name] = index
         return self
 
 
@@ -291,9 +294,7 @@ def _file_field(index: int, family: ScenarioFamilyModel) -> tuple[str, str]:
     return f"scenarios[{index}].file", family.file
 
 
-def _read_scenario_files(
-    model: StudySpecModel, folder: FilePath
-) -> tuple[dict[str, ScenarioModel], list[FieldIssue]]:
+def _read_scenario_files(model: StudySpecModel, folder: FilePath) -> tuple[dict[str, ScenarioModel], list[FieldIssue]]:
     """Each file or perturbed family's scenario, by family name; a file's problems under its field."""
     scenarios: dict[str, ScenarioModel] = {}
     issues: list[FieldIssue] = []
