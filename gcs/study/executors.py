@@ -109,7 +109,9 @@ def default_worker_count() -> int:
 
 
 @contextmanager
-def open_executor(scheduler: str | None = None, workers: int | None = None) -> Iterator[TaskExecutor]:
+def open_executor(
+    scheduler: str | None = None, workers: int | None = None, connect_timeout_s: float = CONNECT_TIMEOUT_S
+) -> Iterator[TaskExecutor]:
     """The executor a study runs on, closed (cluster and client) on leaving.
 
     Parameters
@@ -118,6 +120,8 @@ def open_executor(scheduler: str | None = None, workers: int | None = None) -> I
         tcp://HOST:PORT of an existing Dask scheduler; None: a LocalCluster in this process.
     workers
         Worker processes of the LocalCluster (default: one per core); 0 or 1 runs the tasks here, serially.
+    connect_timeout_s
+        How long to wait for the scheduler at `scheduler` to answer.
 
     Raises
     ------
@@ -134,7 +138,7 @@ def open_executor(scheduler: str | None = None, workers: int | None = None) -> I
     try:
         if scheduler is not None:
             try:
-                client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+                client = Client(scheduler, timeout=connect_timeout_s)
             except (OSError, TimeoutError) as error:
                 raise SchedulerUnreachableError(
                     f"no Dask scheduler answers at {scheduler} ({error}): start one with `dask scheduler`, "

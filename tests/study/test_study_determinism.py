@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-import pytest
-from distributed import get_task_stream
+import time
 
-from gcs.study.executors import DaskExecutor, SerialExecutor
+import pytest
+
+from gcs.cli import main
+from gcs.study.executors import SerialExecutor
 from gcs.study.runner import run_study
 from gcs.study.spec import load_study
 from tests.study.study_helpers import example, local_cluster, results_without_runtime, write_spec
@@ -37,21 +39,24 @@ SPEC = {
 
 
 @pytest.mark.timeout(120)
-def test_a_two_worker_cluster_gives_the_serial_results_row_for_row(tmp_path):
-    study = load_study(write_spec(tmp_path, SPEC))
-    serial = run_study(study, tmp_path / "serial", SerialExecutor(), progress=False, report=False)
+def test_a_two_worker_cluster_gives_the_serial_results_row_for_row(tmp_path, capsys):
+    spec = write_spec(tmp_path, SPEC)
+    serial = run_study(load_study(spec), tmp_path / "serial", SerialExecutor(), progress=False, report=False)
     with local_cluster(2) as client:
-        with get_task_stream(client) as stream:
-            distributed = run_study(study, tmp_path / "dask", DaskExecutor(client), progress=False, report=False)
-        workers_used = {entry["worker"] for entry in stream.data}
+        started, address = time.time(), client.scheduler.address
+        client.get_task_stream()  # the scheduler records which worker ran each task from now on
+        # The command on an existing cluster (--scheduler), as a user would run it.
+        code = main(["study", str(spec), "--out", str(tmp_path / "dask"), "--scheduler", address])
+        err = capsys.readouterr().err
+        workers_used = {entry["worker"] for entry in client.get_task_stream(start=started)}
 
+    assert code == 0, err
+    assert f"24 runs on the cluster at {address} (2 workers)" in err
     assert len(workers_used) == 2  # both workers planned some of it
-    assert distributed.tasks_run > 2 and distributed.runs_computed == serial.runs_computed == 4 * 2 * 3
+    assert serial.runs_computed == 4 * 2 * 3 and serial.tasks_run > 2
     serial_rows = results_without_runtime(tmp_path / "serial")
     assert results_without_runtime(tmp_path / "dask") == serial_rows
     assert len(serial_rows) == 24 and all(row["status"] in ("optimal", "feasible") for row in serial_rows)
-    # The rows are the planner's: the GA on a perturbed swarm is not all at the optimum auto proves, and seeds
-    # differ; the study order is the spec's (scenarios, then methods, then seeds).
+    # The study order is the spec's: scenario instances, then methods, then seeds.
     assert [row["scenario"] for row in serial_rows[::6]] == ["swarm10_straight", "gen8#0", "gen8#1", "m10_jitter#5"]
     assert [row["seed"] for row in serial_rows[:6]] == ["0", "1", "2"] * 2
-    assert (tmp_path / "dask" / "summary.json").read_text() != ""

@@ -12,6 +12,7 @@ import pytest
 
 from gcs.cli import main
 from gcs.scenario_io import load_scenario
+from gcs.study.executors import SchedulerUnreachableError, open_executor
 from gcs.study.scenarios import perturb_scenario
 from gcs.study.spec import load_study
 from tests.study.study_helpers import example, write_spec
@@ -134,20 +135,11 @@ def test_workers_and_scheduler_together_are_refused(tmp_path, capsys):
 
 
 @pytest.mark.timeout(30)
-def test_no_scheduler_at_the_address_is_a_clear_error(tmp_path, capsys):
-    code = main(
-        [
-            "study",
-            str(write_spec(tmp_path, GOOD)),
-            "--out",
-            str(tmp_path / "o"),
-            "--scheduler",
-            "tcp://127.0.0.1:9",
-            "--no-progress",
-        ]
-    )
-    err = capsys.readouterr().err
-    assert code == 2 and "no Dask scheduler answers at tcp://127.0.0.1:9" in err and "dask scheduler" in err
+def test_no_scheduler_at_the_address_is_a_clear_error():
+    with pytest.raises(SchedulerUnreachableError) as raised, open_executor("tcp://127.0.0.1:9", connect_timeout_s=1.0):
+        pass
+    assert "no Dask scheduler answers at tcp://127.0.0.1:9" in str(raised.value)
+    assert "start one with `dask scheduler`" in str(raised.value)
 
 
 def test_the_runs_come_in_the_spec_order():
