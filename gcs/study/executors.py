@@ -92,8 +92,12 @@ class DaskExecutor:
             if future.status == "finished":
                 yield Finished(task, future.result())
             else:
-                # Raised more than TASK_RETRIES times, or its worker died more often than Dask allows.
-                error = future.exception()
+                # Raised more than TASK_RETRIES times, its worker died more often than Dask allows, or the
+                # scheduler cancelled it (it lost its client or shut down).
+                try:
+                    error = future.exception()
+                except Exception as cancelled:  # a cancelled future has no exception but raises one
+                    error = cancelled
                 yield Finished(
                     task, None, f"the cluster could not run this run's task: {type(error).__name__}: {error}"
                 )
