@@ -3,7 +3,7 @@
 Each batch file is written whole or not at all (a temporary file in batches/, flushed to disk, then renamed
 over its name), so a study killed at any moment leaves complete batch files and perhaps a temporary one, which
 the next open removes. A rerun reads the rows of batches/ and runs only the rest; a row is keyed by its run, so a
-run found twice (a task that reran after its worker died, say) counts once: the first in file-name order.
+run found twice counts once (BatchStore.read_rows says which).
 """
 
 from __future__ import annotations
@@ -55,11 +55,14 @@ class BatchStore:
         return sorted(self.batches_dir.glob(f"*{BATCH_SUFFIX}"))
 
     def read_rows(self) -> dict[RunKey, RunRow]:
-        """Every row of batches/, by run; the first of a run found twice."""
+        """Every row of batches/, by run: of a run found twice, the first in file-name order, except that a row
+        of a task lost on the cluster (error_kind "task") gives way to the run's row from a later attempt."""
         rows: dict[RunKey, RunRow] = {}
         for path in self.batch_files():
             for row in read_batch(path):
-                rows.setdefault(row.key, row)
+                kept = rows.get(row.key)
+                if kept is None or (kept.error_kind == "task" and row.error_kind != "task"):
+                    rows[row.key] = row
         return rows
 
     def write(self, task_id: str, rows: Iterable[RunRow]) -> Path:

@@ -12,9 +12,12 @@ from pathlib import Path
 
 import pytest
 
+from gcs.study.batching import make_task
 from gcs.study.executors import SerialExecutor
 from gcs.study.runner import run_study
 from gcs.study.spec import load_study
+from gcs.study.store import open_store
+from gcs.study.tasks import task_failure_rows
 from tests.study.study_helpers import batch_keys, example, results_without_runtime, write_spec
 
 SEEDS = 10
@@ -97,3 +100,19 @@ def test_a_finished_study_rerun_computes_nothing(tmp_path):
     again = run_study(study, tmp_path / "out", SerialExecutor(), progress=False, report=False)
     assert (first.runs_computed, again.runs_computed, again.runs_already_done) == (4, 0, 4)
     assert again.results.rows == first.results.rows
+
+
+@pytest.mark.timeout(60)
+def test_runs_of_a_task_lost_on_the_cluster_are_rerun_and_their_rows_replace_the_error_rows(tmp_path):
+    spec = write_spec(tmp_path, {**SPEC, "scenarios": SPEC["scenarios"][1:], "seeds": {"count": 2}})
+    study = load_study(spec)
+    out = tmp_path / "out"
+    lost = make_task(list(study.runs())[:3])
+    # What the runner stores for a task Dask gave up on (its worker killed allowed-failures times).
+    open_store(study, out).write(lost.task_id, task_failure_rows(lost, "KilledWorker: ..."))
+
+    outcome = run_study(study, out, SerialExecutor(), progress=False, report=False)
+
+    assert (outcome.runs_already_done, outcome.runs_computed) == (0, 4)
+    assert outcome.results.failed == 0 and [row.status for row in outcome.results.rows] == ["optimal"] * 4
+    assert len(batch_keys(out)) == 4 + 3  # the lost task's error rows are still on disk, and give way
