@@ -127,6 +127,11 @@ def open_executor(
     connect_timeout_s
         How long to wait for the scheduler at `scheduler` to answer.
 
+    Yields
+    ------
+    TaskExecutor
+        A DaskExecutor on the cluster, or a SerialExecutor.
+
     Raises
     ------
     SchedulerUnreachableError
@@ -143,6 +148,10 @@ def open_executor(
         if scheduler is not None:
             try:
                 client = Client(scheduler, timeout=connect_timeout_s)
+            except ValueError as error:  # distributed's address parser
+                raise SchedulerUnreachableError(
+                    f"--scheduler {scheduler!r} is not a scheduler address ({error}): give tcp://HOST:PORT"
+                ) from None
             except (OSError, TimeoutError) as error:
                 raise SchedulerUnreachableError(
                     f"no Dask scheduler answers at {scheduler} ({error}): start one with `dask scheduler`, "
