@@ -16,9 +16,6 @@ SPEEDUP = 32.0
 LEAD_TIME_S = 240.0  # 7.5 s of wall time at SPEEDUP: two route downloads, the plan and 60 uploads
 CAPTURES_PER_MOTHER = 2  # the first recoveries of each mother are waited for
 MISSIONS_READ_PER_MOTHER = 2
-# The example's routes reach 506 km from its origin (0, 0), beyond the 500 km the local plane is valid for: the
-# live plan is made in a plane about the middle of the operation (every route point within 300 km of it).
-ORIGIN = {"lat_deg": 2.2, "lon_deg": 0.7, "alt_m": 0.0}
 
 
 @pytest.mark.sitl
@@ -27,11 +24,18 @@ def test_a_live_plan_across_two_mothers_is_flown_each_uav_to_its_own_mother(tmp_
     with service_on_simulator(tmp_path, "two_mothers_60.json", SPEEDUP, extra_links=1) as (
         simulator,
         client,
-        _scenario,
+        scenario,
         (station_port,),
     ):
+        # The live plan is made in the plane the simulator flies, the example's: its origin is about the middle
+        # of the operation (every route point within 300 km of it).
+        origin = {
+            "lat_deg": scenario.origin.lat_deg,
+            "lon_deg": scenario.origin.lon_deg,
+            "alt_m": scenario.origin.alt_m,
+        }
         assert [m["system_id"] for m in client.get("/mothers").json()["mothers"]] == [250, 251]
-        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S, "origin": ORIGIN})
+        made = client.post("/plans", json={"source": "live", "lead_time_s": LEAD_TIME_S, "origin": origin})
         assert made.status_code == 201, made.text
         record = made.json()
         epoch_s = record["epoch_utc_s"] - START_UTC_S
