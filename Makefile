@@ -60,6 +60,11 @@ demo: $(STAMP)
 demo-faults: $(STAMP)
 	$(BIN)/python tools/demo.py --faults
 
+# Two mothers and 60 UAVs (examples/two_mothers_60.json) at 40x: about 2 minutes; writes demo-out/two_mothers_60/.
+.PHONY: demo-mothers
+demo-mothers: $(STAMP)
+	$(BIN)/python tools/demo.py --scenario examples/two_mothers_60.json
+
 bench: $(STAMP)
 	$(BIN)/python bench/bench_planner.py
 	$(BIN)/python bench/bench_scheduling.py

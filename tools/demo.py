@@ -1,7 +1,7 @@
 """`make demo`: the whole loop on the simulator, over real MAVLink and the REST API.
 
 1. starts the SITL simulator (sim's Python API, on a thread of this process) with
-   examples/swarm10_maneuvering.json at a high speedup, speaking MAVLink on a free UDP port;
+   examples/swarm10_maneuvering.json (or --scenario) at a high speedup, speaking MAVLink on a free UDP port;
 2. starts the service (`recovery serve`, uvicorn on 127.0.0.1 and a free port) as a subprocess;
 3. waits for telemetry from every vehicle, asks for a live plan by REST, uploads it with start;
 4. lets the swarm fly, then prints a per-UAV table and writes demo-out/: plan.json, the plots,
@@ -9,8 +9,13 @@
    report.json;
 5. stops what it started (the service by its PID, the simulator by its handle).
 
+A scenario with `mothers` (`make demo-mothers`: examples/two_mothers_60.json, written to
+demo-out/two_mothers_60/) flies every mother: the service is told them all (RECOVERY_MOTHER_SYSTEM_IDS), the
+live plan is made across them, and the table says, per UAV, the mother the plan gives it and the one that
+captured it (the simulator's capture log), then a line per mother.
+
 Every wait is bounded; a failure says what did not happen. Exit code 0 when every UAV the plan recovers
-was captured.
+was captured (with several mothers: by the mother the plan gives it).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any, TypeVar
 
@@ -33,9 +39,9 @@ from prometheus_client.parser import text_string_to_metric_families
 ROOT = FilePath(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim.config import SimConfig  # noqa: E402
+from sim.config import DEFAULT_MOTHER_SYSTEM_ID, SimConfig  # noqa: E402
 from sim.recovery import RecoveryEvent  # noqa: E402
-from sim.scenario import load_scenario  # noqa: E402
+from sim.scenario import SimScenario, load_scenario  # noqa: E402
 from sim.simulator import SimulatorProcess  # noqa: E402
 
 SCENARIO = ROOT / "examples" / "swarm10_maneuvering.json"
@@ -44,6 +50,14 @@ MOTHER_SYSTEM_ID = 250
 # enough to measure miss distances from telemetry.
 POSITION_RATE_HZ = 25
 FLIGHT_MARGIN_S = 60.0  # simulated seconds flown after the last planned recovery
+# Several mothers (examples/two_mothers_60.json: 60 UAVs, recoveries until about 3240 s after the epoch): 40x flies
+# it in under 2 minutes of wall time. Positions come at one per simulated second, as above, but over 62 vehicles
+# that is 2500 messages a second for the service: every second simulated second (20 Hz of wall time) is still
+# enough to interpolate a straight final approach exactly, and leaves the two cores room for the simulator.
+MOTHERS_SPEEDUP = 40.0
+MOTHERS_POSITIONS_PER_SIM_S = 0.5
+# 7.5 s of wall time at MOTHERS_SPEEDUP for the mothers' route downloads, the plan and 60 uploads.
+MOTHERS_LEAD_TIME_S = 300.0
 
 
 T = TypeVar("T")
@@ -149,34 +163,85 @@ def _simulator_view(
     return {"sim_capture_distance_m": event.miss_distance_m, "sim_time_error_s": error}
 
 
+@dataclass(frozen=True)
+class DemoSettings:
+    """What the demo flies, and how fast: the defaults of one scenario, with the command line's overrides."""
+
+    scenario_path: FilePath
+    mother_ids: tuple[int, ...]  # every mother's system id, the first the service's RECOVERY_MOTHER_SYSTEM_ID
+    several_mothers: bool  # the scenario lists `mothers`
+    speedup: float
+    lead_time_s: float
+    out: FilePath
+
+    @property
+    def service_env(self) -> dict[str, str]:
+        """What the service needs beyond service_environment's defaults: nothing with one mother."""
+        if not self.several_mothers:
+            return {}
+        return {
+            "RECOVERY_MOTHER_SYSTEM_ID": str(self.mother_ids[0]),
+            "RECOVERY_MOTHER_SYSTEM_IDS": ",".join(map(str, self.mother_ids)),
+            "RECOVERY_POSITION_RATE_HZ": f"{self.speedup * MOTHERS_POSITIONS_PER_SIM_S:g}",
+        }
+
+
+def demo_settings(args: argparse.Namespace, scenario: SimScenario) -> DemoSettings:
+    """The defaults for the scenario (one mother: 25x, 120 s of lead, demo-out/; several: MOTHERS_SPEEDUP,
+    MOTHERS_LEAD_TIME_S, demo-out/<scenario name>/) with what the command line gives."""
+    path = FilePath(args.scenario)
+    several = scenario.mothers_listed
+    if several:
+        mother_ids = tuple(mother.system_id for mother in scenario.mothers if mother.system_id is not None)
+    else:
+        mother_ids = (MOTHER_SYSTEM_ID,)
+    default_out = ROOT / "demo-out" if path.resolve() == SCENARIO else ROOT / "demo-out" / path.stem
+    return DemoSettings(
+        scenario_path=path,
+        mother_ids=mother_ids,
+        several_mothers=several,
+        speedup=args.speedup if args.speedup is not None else (MOTHERS_SPEEDUP if several else 25.0),
+        lead_time_s=args.lead_time_s if args.lead_time_s is not None else (MOTHERS_LEAD_TIME_S if several else 120.0),
+        out=FilePath(args.out) if args.out else default_out,
+    )
+
+
 def run(args: argparse.Namespace) -> int:
-    out = FilePath(args.out)
+    scenario = load_scenario(args.scenario)
+    demo = demo_settings(args, scenario)
+    out = demo.out
     out.mkdir(parents=True, exist_ok=True)
     # A fresh database each run: the simulator's clock starts anew, and a kept one would mix two flights.
     for stale in [*out.glob("recovery.sqlite3*"), *out.glob("tlogs/*.tlog")]:  # tlogs/ too: this run's flight only
         stale.unlink()
-    scenario = load_scenario(SCENARIO)
     start_utc_s = round(time.time())  # the simulator's SYSTEM_TIME at its time 0, to compare its log with the plan
     config = SimConfig(
         scenario,
         link_urls=("udpin:127.0.0.1:0",),
-        speedup=args.speedup,
-        mother_system_id=MOTHER_SYSTEM_ID,
+        speedup=demo.speedup,
+        # Several mothers fly as their own system ids: SimConfig's is the single `mother` block's.
+        mother_system_id=DEFAULT_MOTHER_SYSTEM_ID if demo.several_mothers else MOTHER_SYSTEM_ID,
         start_utc_s=start_utc_s,
         event_log_path=str(out / "sim-events.json"),
     )
-    expected = {start.uav_id for start in scenario.uavs} | {MOTHER_SYSTEM_ID}
+    expected = {start.uav_id for start in scenario.uavs} | set(demo.mother_ids)
     started = time.monotonic()
     with SimulatorProcess(config) as simulator:
         sim_port = simulator.addresses()[0].port
         api_port = free_tcp_port()
-        print(f"simulator: {len(expected) - 1} UAVs and the mother on udpin:127.0.0.1:{sim_port}, {args.speedup:g}x")
-        service = start_service(sim_port, api_port, out, json.loads(SCENARIO.read_text())["origin"])
+        flying = (
+            f"{len(demo.mother_ids)} mothers ({', '.join(map(str, demo.mother_ids))})"
+            if demo.several_mothers
+            else "the mother"
+        )
+        print(f"simulator: {len(scenario.uavs)} UAVs and {flying} on udpin:127.0.0.1:{sim_port}, {demo.speedup:g}x")
+        origin = json.loads(demo.scenario_path.read_text())["origin"]
+        service = start_service(sim_port, api_port, out, origin, demo.service_env)
         try:
             base = f"http://127.0.0.1:{api_port}"
             with httpx.Client(base_url=base, timeout=30.0) as api:
                 wait_until(
-                    "the service to answer /health (see demo-out/service.log)",
+                    f"the service to answer /health (see {out / 'service.log'})",
                     60,
                     lambda: service.poll() is None and api.get("/health").status_code == 200,
                 )
@@ -197,8 +262,8 @@ def run(args: argparse.Namespace) -> int:
                         "/plans",
                         json={
                             "source": "live",
-                            "lead_time_s": args.lead_time_s,
-                            "name": "demo: swarm10_maneuvering, live",
+                            "lead_time_s": demo.lead_time_s,
+                            "name": f"demo: {demo.scenario_path.stem}, live",
                         },
                     ),
                     "live plan",
@@ -210,6 +275,11 @@ def run(args: argparse.Namespace) -> int:
                     f"J = {plan['objective']:.4f}, completion {plan['completion_time_s']:.0f} s after the epoch, "
                     f"solver {solver['method']} ({solver['status']})"
                 )
+                for mother in plan.get("mothers") or []:
+                    print(
+                        f"  mother {mother['system_id']}: {mother['recovered']} UAVs, "
+                        f"completion {mother['completion_time_s']:.0f} s"
+                    )
                 upload = check_ok(
                     api.post(f"/plans/{record['id']}/upload", json={"start": True}, timeout=120), "upload"
                 )
@@ -231,8 +301,8 @@ def run(args: argparse.Namespace) -> int:
                     captured = {u["id"] for u in execution["uavs"] if u["captured"]}
                     return execution if (planned <= captured or now >= flight_s) else None
 
-                wall_budget_s = flight_s / args.speedup * 2 + 60
-                print(f"flying:    up to {flight_s:.0f} s of vehicle time (about {flight_s / args.speedup:.0f} s)...")
+                wall_budget_s = flight_s / demo.speedup * 2 + 60
+                print(f"flying:    up to {flight_s:.0f} s of vehicle time (about {flight_s / demo.speedup:.0f} s)...")
                 execution = wait_until("the swarm to fly the plan", wall_budget_s, flown, period_s=1.0)
                 metrics_after = api.get("/metrics").text
                 (out / "metrics-before.prom").write_text(metrics_before)
@@ -254,6 +324,7 @@ def run(args: argparse.Namespace) -> int:
 
     report_uavs = []
     for uav in execution["uavs"]:
+        capture = captures.get(uav["id"])
         report_uavs.append(
             {
                 "id": uav["id"],
@@ -268,44 +339,46 @@ def run(args: argparse.Namespace) -> int:
                 "lateral_offset_m": uav["lateral_offset_m"],
                 "time_error_s": uav["time_error_s"],
                 "status": uav["status"],
-                **_simulator_view(captures.get(uav["id"]), epoch_sim_s, uav["planned_time_s"]),
+                **_simulator_view(capture, epoch_sim_s, uav["planned_time_s"]),
+                **(
+                    {
+                        "planned_mother_system_id": uav["mother_system_id"] if uav["planned_recovered"] else None,
+                        "captured_by_mother_system_id": capture.mother_id if capture else None,
+                    }
+                    if demo.several_mothers
+                    else {}
+                ),
             }
         )
-    missed = [u["id"] for u in report_uavs if u["planned_recovered"] and not u["captured"]]
+    if demo.several_mothers:
+        # The simulator's capture log says which mother caught each UAV: it must be the one the plan gives it.
+        missed = [
+            u["id"]
+            for u in report_uavs
+            if u["planned_recovered"] and u["captured_by_mother_system_id"] != u["planned_mother_system_id"]
+        ]
+    else:
+        missed = [u["id"] for u in report_uavs if u["planned_recovered"] and not u["captured"]]
     report = {
         "plan_id": record["id"],
-        "speedup": args.speedup,
-        "lead_time_s": args.lead_time_s,
+        "scenario": str(demo.scenario_path),
+        "speedup": demo.speedup,
+        "lead_time_s": demo.lead_time_s,
         "recovered_planned": len(planned),
         "captured": sum(u["captured"] for u in report_uavs),
         "simulator_captures": len(captures),
         "wall_time_s": round(time.monotonic() - started, 1),
         **_error_summary(report_uavs),
+        **({"mothers": _mother_summaries(report_uavs, demo.mother_ids)} if demo.several_mothers else {}),
         "uavs": report_uavs,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
 
     print()
-    print("                                  at the planned instant (m)      service, at capture     simulator's log")
-    print(
-        f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'error':>7} {'along':>7} {'across':>7}"
-        f" {'miss (m)':>9} {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}"
-    )
-    for uav in report_uavs:
-        planned_text = "yes" if uav["planned_recovered"] else "no"
-        captured_text = "yes" if uav["captured"] else "no"
-        print(
-            f"{uav['id']:>4} {planned_text:>8} {captured_text:>9} "
-            f"{fmt(uav['planned_time_s']):>14} {fmt(uav['error_at_planned_instant_m']):>7}"
-            f" {fmt(uav['along_track_error_m']):>7} {fmt(uav['cross_track_error_m']):>7}"
-            f" {fmt(uav['miss_distance_m']):>9} {fmt(uav['time_error_s'], 2):>13}"
-            f" {fmt(uav['sim_capture_distance_m']):>9} {fmt(uav['sim_time_error_s'], 2):>13}"
-        )
-    print(
-        "(the error at the planned instant is the UAV, from telemetry, against its planned meeting point beside the "
-        "mother, along and across her heading; captures happen when the mother, closing at 50 m/s, is within the "
-        "100 m capture radius, about 2 s before that instant)"
-    )
+    if demo.several_mothers:
+        print_mothers_table(report)
+    else:
+        print_table(report)
     if report["error_at_planned_instant_median_m"] is not None:
         print(
             f"error at the planned instant: median {report['error_at_planned_instant_median_m']:.1f} m, "
@@ -316,9 +389,93 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json, tlogs/)"
     )
     if missed:
-        print(f"NOT captured: UAVs {missed}", file=sys.stderr)
+        print(
+            f"NOT captured{' by the mother the plan gives them' if demo.several_mothers else ''}: UAVs {missed}",
+            file=sys.stderr,
+        )
         return 1
     return 0
+
+
+_ERROR_NOTE = (
+    "(the error at the planned instant is the UAV, from telemetry, against its planned meeting point beside the "
+    "mother, along and across her heading; captures happen when the mother, closing at 50 m/s, is within the "
+    "100 m capture radius, about 2 s before that instant)"
+)
+
+
+def print_table(report: dict[str, Any]) -> None:
+    """One mother: the per-UAV table."""
+    print("                                  at the planned instant (m)      service, at capture     simulator's log")
+    print(
+        f"{'UAV':>4} {'planned':>8} {'captured':>9} {'planned t (s)':>14} {'error':>7} {'along':>7} {'across':>7}"
+        f" {'miss (m)':>9} {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}"
+    )
+    for uav in report["uavs"]:
+        planned_text = "yes" if uav["planned_recovered"] else "no"
+        captured_text = "yes" if uav["captured"] else "no"
+        print(
+            f"{uav['id']:>4} {planned_text:>8} {captured_text:>9} "
+            f"{fmt(uav['planned_time_s']):>14} {fmt(uav['error_at_planned_instant_m']):>7}"
+            f" {fmt(uav['along_track_error_m']):>7} {fmt(uav['cross_track_error_m']):>7}"
+            f" {fmt(uav['miss_distance_m']):>9} {fmt(uav['time_error_s'], 2):>13}"
+            f" {fmt(uav['sim_capture_distance_m']):>9} {fmt(uav['sim_time_error_s'], 2):>13}"
+        )
+    print(_ERROR_NOTE)
+
+
+def print_mothers_table(report: dict[str, Any]) -> None:
+    """Several mothers: the per-UAV table with the mother the plan gives each UAV and the one that captured it
+    (the simulator's log), then a line per mother."""
+    print(
+        "                                         at the planned instant (m)      service, at capture     "
+        "simulator's log"
+    )
+    print(
+        f"{'UAV':>4} {'planned':>8} {'captured by':>12} {'planned t (s)':>14} {'error':>7} {'along':>7}"
+        f" {'across':>7} {'miss (m)':>9} {'time err (s)':>13} {'miss (m)':>9} {'time err (s)':>13}"
+    )
+    for uav in report["uavs"]:
+        planned_text = str(uav["planned_mother_system_id"]) if uav["planned_recovered"] else "no"
+        by = uav["captured_by_mother_system_id"]
+        captured_text = "no" if by is None else str(by)
+        if by is not None and uav["planned_recovered"] and by != uav["planned_mother_system_id"]:
+            captured_text += " (!)"
+        print(
+            f"{uav['id']:>4} {planned_text:>8} {captured_text:>12} "
+            f"{fmt(uav['planned_time_s']):>14} {fmt(uav['error_at_planned_instant_m']):>7}"
+            f" {fmt(uav['along_track_error_m']):>7} {fmt(uav['cross_track_error_m']):>7}"
+            f" {fmt(uav['miss_distance_m']):>9} {fmt(uav['time_error_s'], 2):>13}"
+            f" {fmt(uav['sim_capture_distance_m']):>9} {fmt(uav['sim_time_error_s'], 2):>13}"
+        )
+    print(_ERROR_NOTE.replace("the mother,", "its own mother,", 1))
+    for mother in report["mothers"]:
+        errors = (
+            f"error at the planned instant median {mother['error_at_planned_instant_median_m']:.1f} m, "
+            f"worst {mother['error_at_planned_instant_worst_m']:.1f} m"
+            if mother["error_at_planned_instant_median_m"] is not None
+            else "no error measured"
+        )
+        print(
+            f"mother {mother['system_id']}: {mother['captured']}/{mother['planned']} of her planned UAVs captured by "
+            f"her, {errors}"
+        )
+
+
+def _mother_summaries(report_uavs: list[dict], mother_ids: tuple[int, ...]) -> list[dict[str, Any]]:
+    """Per mother: her planned UAVs, how many of them she captured, and their error at the planned instant."""
+    summaries = []
+    for mother_id in mother_ids:
+        hers = [u for u in report_uavs if u["planned_recovered"] and u["planned_mother_system_id"] == mother_id]
+        summaries.append(
+            {
+                "system_id": mother_id,
+                "planned": len(hers),
+                "captured": sum(u["captured_by_mother_system_id"] == mother_id for u in hers),
+                **_error_summary(hers),
+            }
+        )
+    return summaries
 
 
 def _error_summary(report_uavs: list[dict]) -> dict[str, float | None]:
@@ -361,14 +518,27 @@ def metrics_line(before: str, after: str) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--speedup", type=float, default=25.0, help="simulated seconds per wall second")
+    parser.add_argument(
+        "--scenario",
+        default=str(SCENARIO),
+        help="the scenario to fly (default: examples/swarm10_maneuvering.json); one with `mothers` flies them all",
+    )
+    parser.add_argument(
+        "--speedup",
+        type=float,
+        default=None,
+        help=f"simulated seconds per wall second (default: 25, with several mothers {MOTHERS_SPEEDUP:g})",
+    )
     parser.add_argument(
         "--lead-time-s",
         type=float,
-        default=120.0,
-        help="vehicle seconds between the newest telemetry and the plan's epoch",
+        default=None,
+        help="vehicle seconds between the newest telemetry and the plan's epoch "
+        f"(default: 120, with several mothers {MOTHERS_LEAD_TIME_S:g})",
     )
-    parser.add_argument("--out", default=str(ROOT / "demo-out"))
+    parser.add_argument(
+        "--out", default=None, help="where to write (default: demo-out/, or demo-out/<scenario name>/ for another)"
+    )
     parser.add_argument(
         "--faults",
         action="store_true",
@@ -379,6 +549,7 @@ def main() -> int:
         if args.faults:
             from demo_faults import run_faults  # noqa: PLC0415 - the faults demo only when asked
 
+            args.out = args.out or str(ROOT / "demo-out")  # it writes demo-out/faults/
             return run_faults(args)
         return run(args)
     except DemoError as error:
