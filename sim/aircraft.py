@@ -15,7 +15,14 @@ from dataclasses import dataclass
 
 from sim.guidance import circle_turn_rate
 from sim.kinematics import KinematicState, VehicleLimits, commandable_speed, step, with_speed
-from sim.navigator import NavCommand, Navigator, NavigatorEvent, NavigatorMessage, SpeedChanged
+from sim.navigator import (
+    REACHED_TOLERANCE_M,
+    NavCommand,
+    Navigator,
+    NavigatorEvent,
+    NavigatorMessage,
+    SpeedChanged,
+)
 
 MODE_CRUISE = 7  # ArduPlane custom_mode numbers
 MODE_AUTO = 10
@@ -24,6 +31,10 @@ MODE_NAMES = {MODE_CRUISE: "CRUISE", MODE_AUTO: "AUTO", MODE_LOITER: "LOITER"}
 
 ROLE_UAV = "uav"
 ROLE_MOTHER = "mother"
+# A step is split where a leg of the mission ends (sim.navigator: NavCommand.leg_remaining_s), so the next leg
+# starts at its junction; never for less than the navigator's own tolerance on reaching a leg's end.
+# Legs that may end within one step: several short ones (a mission's DO items end at once, and are not legs).
+_MAX_LEGS_PER_STEP = 8
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,12 +82,9 @@ class Aircraft:
             self.time_s = time_s + dt_s
             return
         if self.mode == MODE_AUTO:
-            command = self.navigator.command(self.state, time_s)
-            for event in self.navigator.drain_events():
-                if isinstance(event, SpeedChanged):
-                    self.set_speed(event.speed_m_s)
-                self._events.append(event)
-        elif self.mode == MODE_LOITER:
+            self._step_auto(dt_s, time_s)
+            return
+        if self.mode == MODE_LOITER:
             assert self._loiter_centre is not None, "LOITER is entered through set_mode, which places the circle"
             centre_east, centre_north = self._loiter_centre
             command = NavCommand(
@@ -94,6 +102,27 @@ class Aircraft:
         else:
             command = NavCommand(0.0, self.state.up_m)
         self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s)
+        self.time_s = time_s + dt_s
+
+    def _step_auto(self, dt_s: float, time_s: float) -> None:
+        """Fly the mission for dt_s: each command until its leg ends, then the next leg's from there (at most
+        _MAX_LEGS_PER_STEP legs in one step; the last flies the rest of it)."""
+        flown_s = 0.0
+        for leg_index in range(_MAX_LEGS_PER_STEP):
+            command = self.navigator.command(self.state, time_s + flown_s)
+            for event in self.navigator.drain_events():
+                if isinstance(event, SpeedChanged):
+                    self.set_speed(event.speed_m_s)
+                self._events.append(event)
+            part_s = dt_s - flown_s
+            remaining_s = command.leg_remaining_s
+            last = leg_index == _MAX_LEGS_PER_STEP - 1
+            if not last and math.isfinite(remaining_s) and remaining_s * self.state.speed_m_s > REACHED_TOLERANCE_M:
+                part_s = min(part_s, remaining_s)
+            self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, part_s)
+            flown_s += part_s
+            if flown_s >= dt_s:
+                break
         self.time_s = time_s + dt_s
 
     def set_mode(self, mode: int) -> bool:

@@ -31,6 +31,12 @@ Semantics (documented, ArduPlane-like):
   it keeps flying straight, at its speed and altitude, as it did before it had a mission.
 - Altitude: z sets the target altitude (relative frames: above the origin; absolute frames: MSL);
   z = 0 keeps the current target, so no item can fly the aircraft into the ground.
+- Legs end where they end, not at the next step: each command says how long the current leg has left to
+  fly (NavCommand.leg_remaining_s) and the aircraft ends its step there and asks again (sim.aircraft), so a
+  turn starts at its junction. Switching at the first step past it instead flew up to one step (10 m at
+  100 m/s and 0.1 s) beyond each junction with the old turn rate, a heading error the guidance then took
+  tens of seconds to remove: 1.8 m off a 2 km turn entered from a line and about 2 m behind schedule per
+  change of curvature.
 """
 
 from __future__ import annotations
@@ -51,6 +57,9 @@ FLY_BY_RADIUS_FACTOR = 1.05
 _TWO_PI = 2.0 * math.pi
 # DO_CHANGE_SPEED param1 (SPEED_TYPE_GROUNDSPEED).
 _SPEED_TYPE_GROUND = 1
+# A leg is done this close to its end: an aircraft that ends its step at the end of a leg (leg_remaining_s)
+# lands there only to rounding, and must then see the leg done rather than split its step again.
+REACHED_TOLERANCE_M = 1e-3
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +90,9 @@ NavigatorEvent = ItemReached | CurrentChanged | NavigatorMessage | SpeedChanged
 class NavCommand:
     turn_rate_rad_s: float
     target_up_m: float
+    # Simulated seconds until the current leg ends, flown at the present speed (inf: no end in sight, or
+    # none). The command holds until then only: the next leg starts at the end of this one.
+    leg_remaining_s: float = math.inf
 
 
 class _LineLeg:
@@ -113,15 +125,27 @@ class _LineLeg:
             self.entry = None
         if self.length_m < 1e-6:
             return True
-        dx, dy = self.end.east_m - self.start.east_m, self.end.north_m - self.start.north_m
-        along_m = ((state.east_m - self.start.east_m) * dx + (state.north_m - self.start.north_m) * dy) / self.length_m
-        anticipation_m = self.fly_by.anticipation_m if self.fly_by is not None else 0.0
-        if along_m >= self.length_m - anticipation_m:
+        if self._to_go_m(state) <= REACHED_TOLERANCE_M:
             return True
         return (
             self.acceptance_m > 0
             and math.hypot(state.east_m - self.end.east_m, state.north_m - self.end.north_m) <= self.acceptance_m
         )
+
+    def remaining_s(self, state: KinematicState, time_s: float) -> float:
+        """Until the plane where this leg ends (its waypoint, or where its fly-by fillet starts) is passed."""
+        if self.entry is not None:
+            return self.entry.remaining_s(state, time_s)
+        if self.length_m < 1e-6:
+            return 0.0
+        return max(self._to_go_m(state), 0.0) / state.speed_m_s
+
+    def _to_go_m(self, state: KinematicState) -> float:
+        """Along the leg, from the vehicle to where it ends (negative: past it)."""
+        dx, dy = self.end.east_m - self.start.east_m, self.end.north_m - self.start.north_m
+        along_m = ((state.east_m - self.start.east_m) * dx + (state.north_m - self.start.north_m) * dy) / self.length_m
+        anticipation_m = self.fly_by.anticipation_m if self.fly_by is not None else 0.0
+        return self.length_m - anticipation_m - along_m
 
     def exit_fillet(self) -> _OrbitLeg | None:
         """The arc tangent to this leg and the next one, flown from where this leg ended early."""
@@ -189,7 +213,17 @@ class _OrbitLeg:
             self._last_bearing = bearing
         joined_time_s = self._joined_time_s
         assert joined_time_s is not None  # set with _last_bearing, on the first step on the circle
-        return self._swept_rad >= self.sweep_rad or time_s - joined_time_s >= self.duration_s
+        to_go_m = (self.sweep_rad - self._swept_rad) * math.hypot(dx, dy)
+        return to_go_m <= REACHED_TOLERANCE_M or time_s - joined_time_s >= self.duration_s
+
+    def remaining_s(self, state: KinematicState, time_s: float) -> float:
+        """Until the sweep or the duration is done, from the angle swept as of the last is_done (this state's)."""
+        if self._joined_time_s is None:
+            return math.inf  # a loiter not joined yet: it ends no sooner than it is joined
+        radius_now_m = math.hypot(state.east_m - self.centre.east_m, state.north_m - self.centre.north_m)
+        sweep_s = max(self.sweep_rad - self._swept_rad, 0.0) * radius_now_m / state.speed_m_s
+        duration_s = self.duration_s - (time_s - self._joined_time_s)
+        return max(min(sweep_s, duration_s), 0.0)
 
 
 # The legs a mission item is flown as.
@@ -278,7 +312,11 @@ class Navigator:
             if self._leg is None:
                 self._leg = self._start_item(self.mission[self.current_seq], state)
             if self._leg is not None and not self._leg.is_done(state, time_s):
-                return NavCommand(self._leg.turn_rate(state, self.limits, self.tuning, time_s), self._target_up_m)
+                return NavCommand(
+                    self._leg.turn_rate(state, self.limits, self.tuning, time_s),
+                    self._target_up_m,
+                    self._leg.remaining_s(state, time_s),
+                )
             self._advance(state)
         return NavCommand(0.0, self._target_up_m)
 
