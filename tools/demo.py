@@ -384,10 +384,25 @@ def run(args: argparse.Namespace) -> int:
             f"error at the planned instant: median {report['error_at_planned_instant_median_m']:.1f} m, "
             f"worst {report['error_at_planned_instant_worst_m']:.1f} m"
         )
-    print(
-        f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
-        f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json, tlogs/)"
-    )
+    if demo.several_mothers:
+        by_planned = sum(m["captured"] for m in report["mothers"])
+        print(
+            f"\n{by_planned}/{len(planned)} planned recoveries captured by the mother the plan gives them (the "
+            f"simulator's log), {report['captured']} of them heard by the service, in {report['wall_time_s']:.0f} s; "
+            f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json, tlogs/)"
+        )
+        unheard = [
+            u["id"] for u in report["uavs"] if u["captured_by_mother_system_id"] is not None and not u["captured"]
+        ]
+        if unheard:
+            # The capture report is one STATUSTEXT: a datagram lost on the link (see the metrics line's "lost") is
+            # a capture the service never hears of, and judges missed.
+            print(f"the service did not hear the capture report of UAVs {unheard} (see {out / 'execution.json'})")
+    else:
+        print(
+            f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
+            f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json, tlogs/)"
+        )
     if missed:
         print(
             f"NOT captured{' by the mother the plan gives them' if demo.several_mothers else ''}: UAVs {missed}",
@@ -497,6 +512,7 @@ WATCHED = {
     "recovery_captures_total": "captures",
     "recovery_misses_total": "misses",
     "recovery_link_messages_total": "link messages",
+    "recovery_vehicle_messages_lost_total": "lost (sequence gaps)",
 }
 
 
