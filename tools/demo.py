@@ -226,7 +226,11 @@ def run(args: argparse.Namespace) -> int:
     )
     expected = {start.uav_id for start in scenario.uavs} | set(demo.mother_ids)
     started = time.monotonic()
-    with SimulatorProcess(config) as simulator:
+    # The simulator binds its link now and flies from start(), once the service answers: the swarm must not fly
+    # on while the service starts (seconds of wall time on a loaded machine, minutes of simulated time at 40x,
+    # enough for a UAV to lose its last window).
+    simulator = SimulatorProcess(config)
+    try:
         sim_port = simulator.addresses()[0].port
         api_port = free_tcp_port()
         flying = (
@@ -245,6 +249,7 @@ def run(args: argparse.Namespace) -> int:
                     60,
                     lambda: service.poll() is None and api.get("/health").status_code == 200,
                 )
+                simulator.start()
                 print(f"service:   {base} (OpenAPI at {base}/docs), PID {service.pid}")
                 print(f"console:   {base}/ (open it in a browser: live while the swarm flies)", flush=True)
 
@@ -296,7 +301,7 @@ def run(args: argparse.Namespace) -> int:
                 flight_s = plan["completion_time_s"] + FLIGHT_MARGIN_S
 
                 def flown() -> dict[str, Any] | None:
-                    execution = api.get(f"/plans/{record['id']}/execution").json()
+                    execution = check_ok(api.get(f"/plans/{record['id']}/execution"), "the execution report")
                     now = execution["vehicle_time_s"] or 0.0
                     captured = {u["id"] for u in execution["uavs"] if u["captured"]}
                     return execution if (planned <= captured or now >= flight_s) else None
@@ -320,6 +325,8 @@ def run(args: argparse.Namespace) -> int:
         finally:
             stop_service(service)
         captures = {e.uav_id: e for e in simulator.events() if e.kind == "capture"}
+    finally:
+        simulator.stop()
     epoch_sim_s = record["epoch_utc_s"] - start_utc_s
 
     report_uavs = []
