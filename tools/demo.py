@@ -50,10 +50,10 @@ MOTHER_SYSTEM_ID = 250
 # enough to measure miss distances from telemetry.
 POSITION_RATE_HZ = 25
 FLIGHT_MARGIN_S = 60.0  # simulated seconds flown after the last planned recovery
-# Several mothers (examples/two_mothers_60.json: 60 UAVs, recoveries until about 3240 s after the epoch): 40x flies
-# it in under 2 minutes of wall time. Positions come at one per simulated second, as above, but over 62 vehicles
-# that is 2500 messages a second for the service: every second simulated second (20 Hz of wall time) is still
-# enough to interpolate a straight final approach exactly, and leaves the two cores room for the simulator.
+# Several mothers (examples/two_mothers_60.json: 60 UAVs, recoveries until about 3200 s after the epoch): 40x flies
+# it in under 2 minutes of wall time. One position a simulated second, as above, would be 2500 messages a second
+# from 62 vehicles for the service, with the simulator on the same two cores: one every second simulated second
+# (20 Hz of wall time) halves that and still measures the error at the planned instant to about a metre.
 MOTHERS_SPEEDUP = 40.0
 MOTHERS_POSITIONS_PER_SIM_S = 0.5
 # 7.5 s of wall time at MOTHERS_SPEEDUP for the mothers' route downloads, the plan and 60 uploads.
