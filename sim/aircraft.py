@@ -31,9 +31,8 @@ MODE_NAMES = {MODE_CRUISE: "CRUISE", MODE_AUTO: "AUTO", MODE_LOITER: "LOITER"}
 
 ROLE_UAV = "uav"
 ROLE_MOTHER = "mother"
-# A step is split where a leg of the mission ends (sim.navigator: NavCommand.leg_remaining_s), so the next leg
-# starts at its junction; never for less than the navigator's own tolerance on reaching a leg's end.
-# Legs that may end within one step: several short ones (a mission's DO items end at once, and are not legs).
+# In AUTO a step is split where a leg of the mission ends (sim.navigator: NavCommand.leg_remaining_s), so the next
+# leg starts at its junction. Several short legs may end within one step; beyond this many, the last flies the rest.
 _MAX_LEGS_PER_STEP = 8
 
 
@@ -105,24 +104,26 @@ class Aircraft:
         self.time_s = time_s + dt_s
 
     def _step_auto(self, dt_s: float, time_s: float) -> None:
-        """Fly the mission for dt_s: each command until its leg ends, then the next leg's from there (at most
-        _MAX_LEGS_PER_STEP legs in one step; the last flies the rest of it)."""
-        flown_s = 0.0
+        """Fly the mission for dt_s: each command until its leg ends, then the next leg's from there. A split
+        shorter than the navigator's tolerance on reaching a leg's end is not made: the leg is done there."""
+        left_s = dt_s
         for leg_index in range(_MAX_LEGS_PER_STEP):
-            command = self.navigator.command(self.state, time_s + flown_s)
+            command = self.navigator.command(self.state, time_s + dt_s - left_s)
             for event in self.navigator.drain_events():
                 if isinstance(event, SpeedChanged):
                     self.set_speed(event.speed_m_s)
                 self._events.append(event)
-            part_s = dt_s - flown_s
             remaining_s = command.leg_remaining_s
-            last = leg_index == _MAX_LEGS_PER_STEP - 1
-            if not last and math.isfinite(remaining_s) and remaining_s * self.state.speed_m_s > REACHED_TOLERANCE_M:
-                part_s = min(part_s, remaining_s)
+            split = (
+                leg_index < _MAX_LEGS_PER_STEP - 1
+                and remaining_s < left_s
+                and remaining_s * self.state.speed_m_s > REACHED_TOLERANCE_M
+            )
+            part_s = remaining_s if split else left_s
             self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, part_s)
-            flown_s += part_s
-            if flown_s >= dt_s:
+            if not split:
                 break
+            left_s -= part_s
         self.time_s = time_s + dt_s
 
     def set_mode(self, mode: int) -> bool:
