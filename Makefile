@@ -60,6 +60,11 @@ demo: $(STAMP)
 demo-faults: $(STAMP)
 	$(BIN)/python tools/demo.py --faults
 
+# Two mothers and 60 UAVs (examples/two_mothers_60.json) at 40x: about 2 minutes; writes demo-out/two_mothers_60/.
+.PHONY: demo-mothers
+demo-mothers: $(STAMP)
+	$(BIN)/python tools/demo.py --scenario examples/two_mothers_60.json
+
 # The paper's Monte Carlo study (Table 6): its six examples, ga and auto, 100 seeds each; report in study-out/table6.md.
 study: $(STAMP)
 	$(BIN)/python -m gcs.cli study examples/study_table6.json --out study-out
