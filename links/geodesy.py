@@ -112,6 +112,17 @@ class LocalFrame:
         up = np.asarray(alt_m, dtype=float) - self.origin.alt_m
         return _scalar_or_array(east), _scalar_or_array(north), _scalar_or_array(up + 0.0 * east)
 
+    def range_m(self, lat_deg: FloatArray, lon_deg: FloatArray) -> FloatArray:
+        """Each point's geodesic distance from the origin, in metres (the local plane holds those within
+        MAX_RANGE_M)."""
+        lat = np.asarray(lat_deg, dtype=float)
+        lon = np.asarray(lon_deg, dtype=float)
+        origin_lat, origin_lon = np.broadcast_arrays(
+            np.full(lat.shape, self.origin.lat_deg), np.full(lon.shape, self.origin.lon_deg)
+        )
+        _azimuth_deg, _back_deg, range_m = _WGS84.inv(origin_lon, origin_lat, lon, lat)
+        return np.asarray(range_m, dtype=float)
+
     @overload
     def to_geodetic(self, east_m: float, north_m: float, up_m: float = 0.0) -> tuple[float, float, float]: ...
 

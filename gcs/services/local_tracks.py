@@ -23,7 +23,7 @@ from typing import Protocol
 import numpy as np
 
 from gcs.services.fleet_link import CaptureReport, TrackSample
-from links.geodesy import GeodeticPoint, LocalFrame
+from links.geodesy import MAX_RANGE_M, GeodesyError, GeodeticPoint, LocalFrame
 
 
 class TrackSource(Protocol):
@@ -62,18 +62,24 @@ class LocalTrack:
 
 
 def local_track(frame: LocalFrame, samples: Sequence[TrackSample]) -> LocalTrack:
-    """The samples converted to the frame, in one vectorised conversion."""
+    """The samples converted to the frame, in one vectorised conversion. Samples beyond the local plane's range
+    (links.geodesy.MAX_RANGE_M from the plan's origin) are left out: a UAV the plan left out may fly on that far,
+    and it must not stop the report of the others (the plan's paths all lie within the plane)."""
     times = np.array([s.utc_s for s in samples], dtype=float)
     if not samples:
         return LocalTrack(times, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
-    east, north, _ = frame.to_local(np.array([s.lat_deg for s in samples]), np.array([s.lon_deg for s in samples]))
-    return LocalTrack(
-        times,
-        np.atleast_1d(east),
-        np.atleast_1d(north),
-        np.array([s.heading_deg for s in samples], dtype=float),
-        np.array([s.ground_speed_m_s for s in samples], dtype=float),
-    )
+    lat = np.array([s.lat_deg for s in samples])
+    lon = np.array([s.lon_deg for s in samples])
+    headings = np.array([s.heading_deg for s in samples], dtype=float)
+    speeds = np.array([s.ground_speed_m_s for s in samples], dtype=float)
+    try:
+        east, north, _ = frame.to_local(lat, lon)
+    except GeodesyError:
+        # Rare (a vehicle hundreds of km out), so the ranges are only computed then.
+        inside = frame.range_m(lat, lon) <= MAX_RANGE_M
+        times, lat, lon, headings, speeds = (values[inside] for values in (times, lat, lon, headings, speeds))
+        east, north, _ = frame.to_local(lat, lon)
+    return LocalTrack(times, np.atleast_1d(east), np.atleast_1d(north), headings, speeds)
 
 
 class _Kept:

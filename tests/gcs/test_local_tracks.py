@@ -102,3 +102,24 @@ def test_frames_are_kept_apart():
     here = cache.track(FRAME, 7)
     there = cache.track(other, 7)
     assert there.north_m[0] == pytest.approx(here.north_m[0] - 11_120.0, abs=20.0)
+
+
+def test_samples_beyond_the_local_plane_are_left_out_and_the_rest_kept():
+    # 45 N 7 E: 1e-4 deg of longitude per second is about 7.9 m; a latitude 5 deg north is about 556 km away.
+    near = [_sample(float(t)) for t in range(10)]
+    far = [_sample(10.0, lat_deg=50.0), _sample(11.0, lat_deg=49.0)]  # 556 km and 445 km north
+    track = local_track(FRAME, near + far)
+    assert list(track.utc_s) == [float(t) for t in range(10)] + [11.0]
+    assert track.north_m[-1] == pytest.approx(FRAME.to_local(49.0, 7.0011)[1])
+    _same(track.between(0.0, 9.5), near)
+    # Through the cache too: a far sample arriving in a later look is left out, the near ones after it kept.
+    recorder = _Recorder(list(near))
+    cache = TrackCache(recorder)
+    cache.track(FRAME, 3)
+    recorder.samples += [far[0], _sample(12.0)]
+    assert list(cache.track(FRAME, 3).utc_s) == [float(t) for t in range(10)] + [12.0]
+
+
+def test_range_is_the_geodesic_distance_from_the_origin():
+    ranges = FRAME.range_m(np.array([45.0, 50.0]), np.array([7.0, 7.0]))
+    assert ranges[0] == 0.0 and ranges[1] == pytest.approx(556_000.0, rel=0.002)  # 5 deg of meridian
