@@ -67,6 +67,7 @@ class Aircraft:
         self.navigator = navigator
         self.mode = mode
         self.captured = False
+        self.capture_report: str | None = None  # the STATUSTEXT saying so, once captured
         self.time_s = 0.0
         self._events: list[NavigatorEvent] = []
         self._loiter_centre: tuple[float, float] | None = None
@@ -163,10 +164,12 @@ class Aircraft:
         self.state = with_speed(self.state, float(speed_m_s))
         return True
 
-    def capture_by(self, mother_state: KinematicState) -> None:
+    def capture_by(self, mother_state: KinematicState, report: str) -> None:
+        """Captured: it rides on the mother from now on, and says so (`report`, a STATUSTEXT the link repeats)."""
         self.captured = True
+        self.capture_report = report
         self.carry_with(mother_state)
-        self._events.append(NavigatorMessage("Captured by mother aircraft", severity=5))
+        self._events.append(NavigatorMessage(report, severity=5))
 
     def carry_with(self, mother_state: KinematicState) -> None:
         """A captured UAV rides on the mother aircraft."""

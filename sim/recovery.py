@@ -35,6 +35,15 @@ from sim.kinematics import KinematicState
 DEFAULT_CAPTURE_RADIUS_M = 100.0
 DEFAULT_HEADING_TOLERANCE_DEG = 15.0
 DEFAULT_NEAR_MISS_RADIUS_M = 1000.0
+# How often a captured UAV repeats its capture report, one with each of its next heartbeats: one lost
+# STATUSTEXT must not make a ground station take a capture for a miss.
+CAPTURE_REPORT_REPEATS = 5
+
+
+def capture_report(mother_system_id: int, utc_s: float) -> str:
+    """The STATUSTEXT a captured UAV sends, and repeats (CAPTURE_REPORT_REPEATS): who caught it and when, in vehicle
+    UTC seconds, so that any copy gives the ground station the capture's own instant. At most 50 characters."""
+    return f"Captured by mother {mother_system_id} at {utc_s:.3f}"
 
 
 @dataclass(frozen=True, slots=True)

@@ -48,7 +48,7 @@ from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits
 from sim.mission_items import MissionItem, planned_mother_id
 from sim.navigator import Navigator
-from sim.recovery import CaptureRules, RecoveryEvent, RecoveryMonitor
+from sim.recovery import CaptureRules, RecoveryEvent, RecoveryMonitor, capture_report
 from sim.route_mission import route_to_mission
 from sim.scenario import SimMother
 from sim.vehicle_link import SimClock, VehicleLink
@@ -359,7 +359,8 @@ class Simulator:
                     planned_mother_id=planned,
                 )
                 if captured:
-                    aircraft.capture_by(mother.state)
+                    captured_at_utc_s = self.start_utc_s + self.recovery.events[-1].time_s
+                    aircraft.capture_by(mother.state, capture_report(mother.system_id, captured_at_utc_s))
                     self._carrier[aircraft.system_id] = mother
                     break
         self.steps += 1

@@ -29,6 +29,7 @@ from sim.mavlink_message import MavlinkMessage
 from sim.mission_items import MissionItem
 from sim.mission_protocol import MissionServer, MissionTiming
 from sim.navigator import CurrentChanged, ItemReached, NavigatorMessage
+from sim.recovery import CAPTURE_REPORT_REPEATS
 from sim.signing import ReplayGuard, signing_timestamp_now
 
 AUTOPILOT_COMPONENT_ID = 1
@@ -107,6 +108,7 @@ class VehicleLink:
         self.origin = origin
         self._clock = clock
         self._malformed_count = malformed_count
+        self._capture_reports_left = CAPTURE_REPORT_REPEATS
         self.encoder = self.dialect.MAVLink(
             _FrameSink(transmit), srcSystem=aircraft.system_id, srcComponent=AUTOPILOT_COMPONENT_ID
         )
@@ -290,6 +292,11 @@ class VehicleLink:
     def _send_heartbeat(self) -> None:
         d = self.dialect
         aircraft = self.aircraft
+        if aircraft.capture_report is not None and self._capture_reports_left > 0:
+            # The capture report again (its first copy went out as the capture's event): a STATUSTEXT is sent once
+            # and may be lost, and a ground station that misses it would take the capture for a miss.
+            self._capture_reports_left -= 1
+            self.send(self.encoder.statustext_encode(d.MAV_SEVERITY_NOTICE, aircraft.capture_report[:50].encode()))
         base_mode = d.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | d.MAV_MODE_FLAG_STABILIZE_ENABLED
         if aircraft.mode == MODE_AUTO:
             base_mode |= d.MAV_MODE_FLAG_AUTO_ENABLED | d.MAV_MODE_FLAG_GUIDED_ENABLED

@@ -21,6 +21,7 @@ names the vehicles heard but stale, so that only plans naming them need be refus
 from __future__ import annotations
 
 import logging
+import re
 import threading
 import time
 from collections import deque
@@ -183,6 +184,28 @@ class _Track:
         return u1 + max(rate, 0.0) * (ground_s - g1)
 
 
+# "... at 1700000123.456": the vehicle UTC seconds of the capture, at the end of a capture report.
+_CAPTURE_INSTANT = re.compile(r"\bat (\d+(?:\.\d+)?)$")
+# A reported instant this far from when the report was heard is not believed (a garbled or foreign text).
+_CAPTURE_INSTANT_TOLERANCE_S = 600.0
+# The same text from the same vehicle within this many vehicle seconds is one capture, reported again.
+_CAPTURE_REPEAT_WINDOW_S = 120.0
+
+
+def _reported_capture_utc_s(text: str, heard_utc_s: float) -> float | None:
+    match = _CAPTURE_INSTANT.search(text)
+    if match is None:
+        return None
+    utc_s = float(match.group(1))
+    return utc_s if abs(utc_s - heard_utc_s) <= _CAPTURE_INSTANT_TOLERANCE_S else None
+
+
+def _same_capture(report: CaptureReport, system_id: int, text: str, utc_s: float) -> bool:
+    return (
+        report.system_id == system_id and report.text == text and abs(report.utc_s - utc_s) <= _CAPTURE_REPEAT_WINDOW_S
+    )
+
+
 class TrackRecorder:
     """Position tracks and capture reports, fed on the link reader threads (after the registry)."""
 
@@ -215,11 +238,17 @@ class TrackRecorder:
         text = status.text if isinstance(status.text, str) else bytes(status.text).decode(errors="replace")
         if not any(word in text.lower() for word in _CAPTURE_WORDS):
             return
+        text = text.rstrip("\x00")
         with self._lock:
             track = self._tracks.get(system_id)
-            utc_s = track.vehicle_time_at(received.received_s) if track else None
-            if utc_s is not None:
-                self._captures.append(CaptureReport(system_id, utc_s, text.rstrip("\x00")))
+            heard_utc_s = track.vehicle_time_at(received.received_s) if track else None
+            if heard_utc_s is None:
+                return
+            # The report's own instant when it gives one (the simulator's does), else when it was heard.
+            utc_s = _reported_capture_utc_s(text, heard_utc_s) or heard_utc_s
+            if any(_same_capture(report, system_id, text, utc_s) for report in self._captures):
+                return  # a repeat of a report already heard (a vehicle repeats it, as one may be lost)
+            self._captures.append(CaptureReport(system_id, utc_s, text))
 
     def track(self, system_id: int, since_utc_s: float = float("-inf")) -> list[TrackSample]:
         """The vehicle's samples at or after since_utc_s, oldest first."""

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from links.mavlink_dialect import get_dialect
-from sim.recovery import load_event_log
+from sim.recovery import capture_report, load_event_log
 from tests.sim.helpers import scenario_document
 
 pytestmark = pytest.mark.sitl
@@ -39,7 +39,17 @@ def test_mother_overtakes_a_uav_on_its_course_and_captures_it(start_sim, tmp_pat
     assert near_miss.kind == "near_miss" and near_miss.reason == "outside capture radius, mother busy"
     assert near_miss.miss_distance_m == pytest.approx(200.0, abs=1.0)
     assert [e.kind for e in load_event_log(log)] == [e.kind for e in sim.events()]
-    assert gcs.wait("STATUSTEXT", src=1, condition=lambda m: "Captured" in m.text) is not None
+    # The report names the mother and the capture's own instant (vehicle UTC: the fixture starts at 1.7e9 s), and
+    # comes again with the next heartbeats (one per wall second), so that one lost frame loses no capture.
+    expected = capture_report(sim.mother_system_id, 1_700_000_000.0 + capture.time_s)
+    assert expected == f"Captured by mother 250 at {1_700_000_000.0 + capture.time_s:.3f}"
+    reports = []
+    deadline = time.monotonic() + 4.0
+    while time.monotonic() < deadline and len(reports) < 3:
+        report = gcs.wait("STATUSTEXT", src=1, condition=lambda m: "Captured" in m.text, timeout_s=2.0)
+        if report is not None:
+            reports.append(report.text)
+    assert reports == [expected] * 3
     heartbeat = gcs.wait("HEARTBEAT", src=1, condition=lambda m: m.system_status == d.MAV_STATE_STANDBY)
     assert heartbeat is not None and not heartbeat.base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED
     captured, mother = sim.snapshot(1), sim.snapshot(sim.mother_system_id)
