@@ -28,26 +28,14 @@ from typing import Any
 
 from gcs.errors import ServiceError
 from gcs.study.plots import write_plots
+from gcs.study.rows import CSV_COLUMNS as RESULTS_COLUMNS
+from gcs.study.rows import ERROR_STATUS
 
 RESULTS_FILE = "results.csv"
 SUMMARY_FILE = "summary.json"
 ERRORS_FILE = "errors.jsonl"
 TABLE_FILE = "table6.md"
 PLOTS_DIR = "plots"
-# results.csv's header, in this order (issue 14's contract).
-RESULTS_COLUMNS = (
-    "scenario",
-    "method",
-    "seed",
-    "uav_count",
-    "objective",
-    "recovered",
-    "completion_time_s",
-    "status",
-    "upper_bound",
-    "runtime_s",
-)
-ERROR_STATUS = "error"
 PAPER_TABLE_RESOURCE = "paper_table6.json"
 PAPER_TABLE_KEY = "table6_monte_carlo_objective_x100"
 # scenario name in the spec -> (the paper's Table 6 group, its N key); in the paper's order.

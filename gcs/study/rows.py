@@ -5,12 +5,13 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
-from gcs.study.spec import RunKey
+from gcs.study.spec import Run, RunKey
 
 # "run": the run itself raised (a scenario the planner refuses, say): it would raise again, so a resumed study
 # keeps the row. "task": its task was lost on the cluster (a worker killed over and over): a resume reruns it.
 ErrorKind = Literal["run", "task"]
 
+ERROR_STATUS = "error"
 # The columns of results.csv, in this order (the study contract).
 CSV_COLUMNS = (
     "scenario",
@@ -51,7 +52,26 @@ class RunRow:
 
     @property
     def failed(self) -> bool:
-        return self.status == "error"
+        return self.status == ERROR_STATUS
+
+    @classmethod
+    def error_row(cls, run: Run, message: str, kind: ErrorKind, elapsed_s: float) -> RunRow:
+        """A run that gave no plan: status "error", no objective, the message kept."""
+        return cls(
+            scenario=run.instance.name,
+            method=run.method.name,
+            seed=run.seed,
+            uav_count=run.instance.uav_count,
+            objective=None,
+            recovered=None,
+            completion_time_s=None,
+            status=ERROR_STATUS,
+            upper_bound=None,
+            runtime_s=elapsed_s,
+            wall_s=elapsed_s,
+            error=message,
+            error_kind=kind,
+        )
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

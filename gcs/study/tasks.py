@@ -64,22 +64,7 @@ def _run_one(run: Run, scenarios: dict[str, ScenarioModel]) -> RunRow:
             scenario = scenarios[run.instance.name] = run.instance.build()
         plan = plan_scenario(scenario.model_copy(update={"solver": run.solver()}), run.instance.name)
     except Exception as error:  # any failure of one run is its row's, and the next run goes on
-        elapsed_s = time.perf_counter() - started
-        return RunRow(
-            scenario=run.instance.name,
-            method=run.method.name,
-            seed=run.seed,
-            uav_count=run.instance.uav_count,
-            objective=None,
-            recovered=None,
-            completion_time_s=None,
-            status="error",
-            upper_bound=None,
-            runtime_s=elapsed_s,
-            wall_s=elapsed_s,
-            error=f"{type(error).__name__}: {error}",
-            error_kind="run",
-        )
+        return RunRow.error_row(run, f"{type(error).__name__}: {error}", "run", time.perf_counter() - started)
     return RunRow(
         scenario=run.instance.name,
         method=run.method.name,
@@ -98,21 +83,4 @@ def _run_one(run: Run, scenarios: dict[str, ScenarioModel]) -> RunRow:
 
 def task_failure_rows(task: StudyTask, message: str) -> tuple[RunRow, ...]:
     """Error rows for a task the cluster could not run (its worker died more often than Dask allows)."""
-    return tuple(
-        RunRow(
-            scenario=run.instance.name,
-            method=run.method.name,
-            seed=run.seed,
-            uav_count=run.instance.uav_count,
-            objective=None,
-            recovered=None,
-            completion_time_s=None,
-            status="error",
-            upper_bound=None,
-            runtime_s=0.0,
-            wall_s=0.0,
-            error=message,
-            error_kind="task",
-        )
-        for run in task.runs
-    )
+    return tuple(RunRow.error_row(run, message, "task", 0.0) for run in task.runs)
