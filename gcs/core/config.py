@@ -93,6 +93,18 @@ def _system_ids(text: str) -> tuple[int, ...]:
     return tuple(int(part) for part in text.split(",") if part.strip())
 
 
+def _checked_system_ids(text: str, setting: str, example: str) -> tuple[int, ...]:
+    """A comma-separated list of MAVLink system ids, or ValueError naming the setting."""
+    try:
+        system_ids = _system_ids(text)
+    except ValueError:
+        raise ValueError(f"{setting} must be comma-separated integers, e.g. '{example}', got {text!r}") from None
+    outside = [sid for sid in system_ids if not 1 <= sid <= 255]
+    if outside:
+        raise ValueError(f"{setting}: MAVLink system ids are 1..255, got {outside}")
+    return system_ids
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="RECOVERY_", extra="ignore")
 
@@ -234,29 +246,13 @@ class Settings(BaseSettings):
     @field_validator("uav_system_ids")
     @classmethod
     def _system_ids_valid(cls, text: str) -> str:
-        try:
-            system_ids = _system_ids(text)
-        except ValueError:
-            raise ValueError(
-                f"RECOVERY_UAV_SYSTEM_IDS must be comma-separated integers, e.g. '1,2,3', got {text!r}"
-            ) from None
-        outside = [sid for sid in system_ids if not 1 <= sid <= 255]
-        if outside:
-            raise ValueError(f"RECOVERY_UAV_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
+        _checked_system_ids(text, "RECOVERY_UAV_SYSTEM_IDS", "1,2,3")
         return text
 
     @field_validator("mother_system_ids")
     @classmethod
     def _mother_ids_valid(cls, text: str) -> str:
-        try:
-            system_ids = _system_ids(text)
-        except ValueError:
-            raise ValueError(
-                f"RECOVERY_MOTHER_SYSTEM_IDS must be comma-separated integers, e.g. '250,251', got {text!r}"
-            ) from None
-        outside = [sid for sid in system_ids if not 1 <= sid <= 255]
-        if outside:
-            raise ValueError(f"RECOVERY_MOTHER_SYSTEM_IDS: MAVLink system ids are 1..255, got {outside}")
+        system_ids = _checked_system_ids(text, "RECOVERY_MOTHER_SYSTEM_IDS", "250,251")
         repeated = sorted({sid for sid in system_ids if system_ids.count(sid) > 1})
         if repeated:
             raise ValueError(f"RECOVERY_MOTHER_SYSTEM_IDS names {repeated} more than once")
