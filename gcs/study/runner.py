@@ -5,8 +5,6 @@ report (gcs.study.report, where there is one).
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -16,13 +14,12 @@ from typing import TextIO
 
 from gcs.study.batching import batch, cost_groups, make_task
 from gcs.study.executors import Finished, TaskExecutor, failure_result
+from gcs.study.report import StudyReportError, write_report
 from gcs.study.results import StudyResults, write_results
 from gcs.study.rows import RunRow
 from gcs.study.spec import Run, RunKey, Study
 from gcs.study.store import BatchStore, open_store
 from gcs.study.tasks import TaskResult
-
-REPORT_MODULE = "gcs.study.report"
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,7 +91,7 @@ def run_study(
     on_task_written
         Called with each task's result and its batch file once that is written (the tests interrupt here).
     report
-        Write the report (table6.md, plots) by gcs.study.report where that module exists.
+        Write the report (table6.md, plots) by gcs.study.report; one that cannot be made is said in report_note.
 
     Returns
     -------
@@ -127,7 +124,7 @@ def run_study(
         time_limited_runs=sum(row.time_limited for row in rows.values()),
         elapsed_s=time.perf_counter() - started,
         results=results,
-        report_note=write_report_if_available(out_dir) if report else "no report: not asked for",
+        report_note=write_study_report(out_dir) if report else "no report: not asked for",
     )
 
 
@@ -193,10 +190,10 @@ def _known_costs_s(rows: Iterable[RunRow]) -> dict[tuple[str, str], float]:
     return {group: sum(walls) / len(walls) for group, walls in totals.items()}
 
 
-def write_report_if_available(out_dir: Path) -> str:
-    """table6.md and the plots, by gcs.study.report.write_report where that module exists (it is optional)."""
-    if importlib.util.find_spec(REPORT_MODULE) is None:
-        return f"no report: {REPORT_MODULE} is not installed (results.csv and summary.json are written)"
-    report = importlib.import_module(REPORT_MODULE)
-    report.write_report(out_dir)
-    return f"report written by {REPORT_MODULE}"
+def write_study_report(out_dir: Path) -> str:
+    """table6.md and the plots (gcs.study.report); a report that cannot be made is said, and the results stay."""
+    try:
+        write_report(out_dir)
+    except StudyReportError as error:
+        return f"no report: {error} (results.csv and summary.json are written)"
+    return f"report: {out_dir / 'table6.md'} and {out_dir / 'plots'}"
