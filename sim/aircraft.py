@@ -13,8 +13,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sim.autopilot_path import CirclePath
+from sim.dynamics import Dynamics, KinematicDynamics
 from sim.guidance import circle_turn_rate
-from sim.kinematics import KinematicState, VehicleLimits, commandable_speed, step, with_speed
+from sim.kinematics import KinematicState, VehicleLimits, commandable_speed
 from sim.navigator import (
     REACHED_TOLERANCE_M,
     NavCommand,
@@ -59,10 +61,13 @@ class Aircraft:
         limits: VehicleLimits,
         navigator: Navigator,
         mode: int = MODE_AUTO,
+        dynamics: Dynamics | None = None,
     ):
+        """`dynamics` flies it (sim.dynamics): by default the kinematic model from initial_state and limits; a
+        given one starts from its own state (initial_state is then unused)."""
         self.system_id = system_id
         self.role = role
-        self.state = initial_state
+        self.dynamics: Dynamics = dynamics if dynamics is not None else KinematicDynamics(initial_state, limits)
         self.limits = limits
         self.navigator = navigator
         self.mode = mode
@@ -71,6 +76,10 @@ class Aircraft:
         self.time_s = 0.0
         self._events: list[NavigatorEvent] = []
         self._loiter_centre: tuple[float, float] | None = None
+
+    @property
+    def state(self) -> KinematicState:
+        return self.dynamics.state
 
     @property
     def armed(self) -> bool:
@@ -98,22 +107,44 @@ class Aircraft:
                     self.navigator.tuning,
                 ),
                 self.state.up_m,
+                path=CirclePath(centre_east, centre_north, self._loiter_radius_m, True),
             )
         else:
             command = NavCommand(0.0, self.state.up_m)
-        self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s)
+        self.dynamics.fly(command, dt_s)
         self.time_s = time_s + dt_s
 
     def _step_auto(self, dt_s: float, time_s: float) -> None:
+        period_s = self.dynamics.command_period_s
+        if period_s is None:
+            self._step_auto_to_junctions(dt_s, time_s)
+        else:
+            self._step_auto_sampled(dt_s, time_s, period_s)
+
+    def _step_auto_sampled(self, dt_s: float, time_s: float, period_s: float) -> None:
+        """Fly the mission for dt_s with a new command every period_s or so (an autopilot's navigation rate:
+        its own lateral guidance turns into the next leg, as ArduPlane's does)."""
+        parts = max(1, round(dt_s / period_s))
+        part_s = dt_s / parts
+        for index in range(parts):
+            command = self.navigator.command(self.state, time_s + index * part_s)
+            self._take_navigator_events()
+            self.dynamics.fly(command, part_s)
+        self.time_s = time_s + dt_s
+
+    def _take_navigator_events(self) -> None:
+        for event in self.navigator.drain_events():
+            if isinstance(event, SpeedChanged):
+                self.set_speed(event.speed_m_s)
+            self._events.append(event)
+
+    def _step_auto_to_junctions(self, dt_s: float, time_s: float) -> None:
         """Fly the mission for dt_s: each command until its leg ends, then the next leg's from there. A split
         shorter than the navigator's tolerance on reaching a leg's end is not made: the leg is done there."""
         left_s = dt_s
         for leg_index in range(_MAX_LEGS_PER_STEP):
             command = self.navigator.command(self.state, time_s + dt_s - left_s)
-            for event in self.navigator.drain_events():
-                if isinstance(event, SpeedChanged):
-                    self.set_speed(event.speed_m_s)
-                self._events.append(event)
+            self._take_navigator_events()
             remaining_s = command.leg_remaining_s
             split = (
                 leg_index < _MAX_LEGS_PER_STEP - 1
@@ -121,7 +152,7 @@ class Aircraft:
                 and remaining_s * self.state.speed_m_s > REACHED_TOLERANCE_M
             )
             part_s = remaining_s if split else left_s
-            self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, part_s)
+            self.dynamics.fly(command, part_s)
             if not split:
                 break
             left_s -= part_s
@@ -161,7 +192,7 @@ class Aircraft:
         """Fly at this speed from now on; False (and no change) for a speed no command may set."""
         if not commandable_speed(speed_m_s):
             return False
-        self.state = with_speed(self.state, float(speed_m_s))
+        self.dynamics.set_speed(float(speed_m_s))
         return True
 
     def capture_by(self, mother_state: KinematicState, report: str) -> None:
@@ -173,8 +204,8 @@ class Aircraft:
 
     def carry_with(self, mother_state: KinematicState) -> None:
         """A captured UAV rides on the mother aircraft."""
-        self.state = KinematicState(
-            mother_state.east_m, mother_state.north_m, mother_state.heading_rad, 0.0, mother_state.up_m
+        self.dynamics.place(
+            KinematicState(mother_state.east_m, mother_state.north_m, mother_state.heading_rad, 0.0, mother_state.up_m)
         )
 
     def drain_events(self) -> list[NavigatorEvent]:

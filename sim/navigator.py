@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 from links.geodesy import GeodeticPoint, LocalFrame, LocalPoint
 from sim import mission_items as mi
+from sim.autopilot_path import CirclePath, FlightPath, LinePath
 from sim.guidance import GuidanceTuning, circle_turn_rate, line_turn_rate
 from sim.kinematics import KinematicState, VehicleLimits
 
@@ -93,6 +94,8 @@ class NavCommand:
     # Simulated seconds until the current leg ends, flown at the present speed (inf: no end in sight, or
     # none). The command holds until then only: the next leg starts at the end of this one.
     leg_remaining_s: float = math.inf
+    # The path the leg follows (None: hold course), for autopilots that track it themselves (sim.autopilot).
+    path: FlightPath | None = None
 
 
 class _LineLeg:
@@ -117,6 +120,11 @@ class _LineLeg:
         return line_turn_rate(
             state, self.start.east_m, self.start.north_m, self.end.east_m, self.end.north_m, limits, tuning
         )
+
+    def path(self) -> FlightPath:
+        if self.entry is not None:
+            return self.entry.path()
+        return LinePath(self.start.east_m, self.start.north_m, self.end.east_m, self.end.north_m)
 
     def is_done(self, state: KinematicState, time_s: float) -> bool:
         if self.entry is not None:
@@ -193,6 +201,9 @@ class _OrbitLeg:
         return circle_turn_rate(
             state, self.centre.east_m, self.centre.north_m, self.radius_m, self.clockwise, limits, tuning
         )
+
+    def path(self) -> FlightPath:
+        return CirclePath(self.centre.east_m, self.centre.north_m, self.radius_m, self.clockwise)
 
     def is_done(self, state: KinematicState, time_s: float) -> bool:
         dx, dy = state.east_m - self.centre.east_m, state.north_m - self.centre.north_m
@@ -316,6 +327,7 @@ class Navigator:
                     self._leg.turn_rate(state, self.limits, self.tuning, time_s),
                     self._target_up_m,
                     self._leg.remaining_s(state, time_s),
+                    self._leg.path(),
                 )
             self._advance(state)
         return NavCommand(0.0, self._target_up_m)
