@@ -14,7 +14,7 @@ TYPED_PACKAGES := planner links gcs sim bench tools
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
+	$(BIN)/python -m pip install --quiet -e '.[test,bench,jsbsim]'
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
+from sim.dynamics import DYNAMICS_JSBSIM, DYNAMICS_KINEMATIC, DYNAMICS_MODELS
 from sim.errors import ConfigError
 from sim.faults import MotherReroute
 from sim.lossy_link import LossSettings
@@ -53,12 +54,17 @@ class SimConfig:
     # "verbatim": missions are stored as sent and flown from item 0. "ardupilot": the UAVs store them as
     # ArduPilot's AP_Mission does (home in item 0, packed loiter radii, ground speed as a minimum).
     mission_storage: str = MISSION_STORAGE_VERBATIM
+    # What flies the aircraft (sim.dynamics): "kinematic" (the curvature-bounded model) or "jsbsim" (JSBSim's
+    # T-37 for the UAVs and C-130 for the mothers, flown by sim.autopilot; needs the `jsbsim` extra).
+    dynamics: str = DYNAMICS_KINEMATIC
 
     def __post_init__(self) -> None:
         if self.mission_storage not in MISSION_STORAGES:
             raise ConfigError(
                 f"mission_storage must be one of {', '.join(MISSION_STORAGES)}, got {self.mission_storage!r}"
             )
+        if self.dynamics not in DYNAMICS_MODELS:
+            raise ConfigError(f"dynamics must be one of {', '.join(DYNAMICS_MODELS)}, got {self.dynamics!r}")
         if self.speedup < 0:
             raise ConfigError(f"speedup must be >= 0 (0 = as fast as possible), got {self.speedup}")
         if self.step_s <= 0:
@@ -102,6 +108,20 @@ class SimConfig:
                     f"step_s={self.step_s} is too coarse for the {name} (speed {speed} m/s, turn "
                     f"radius {radius:.1f} m): use step_s <= {MAX_TURN_PER_STEP_RAD * radius / speed:.3f}"
                 )
+        if self.dynamics == DYNAMICS_JSBSIM:
+            self._check_jsbsim_envelope()
+
+    def _check_jsbsim_envelope(self) -> None:
+        """Refuse speeds and turns the JSBSim models cannot fly (sim.jsbsim_models.DynamicsEnvelopeError)."""
+        from sim.jsbsim_models import MOTHER_MODEL, UAV_MODEL
+
+        UAV_MODEL.check("UAV", self.scenario.uav_speed_m_s, self.uav_turn_radius_m)
+        for mother, system_id, radius in zip(
+            self.scenario.mothers, self.mother_system_ids, self.mother_turn_radii_m, strict=True
+        ):
+            # A straight route has no turn to fly: its radius above is only the UAVs' fallback.
+            turns = any(not segment.is_line for segment in mother.route.segments)
+            MOTHER_MODEL.check(f"mother {system_id}", mother.speed_m_s, radius if turns else None)
 
     @property
     def uav_turn_radius_m(self) -> float:

@@ -27,7 +27,9 @@ from planner.path import Path, Pose
 from sim.aircraft import MODE_LOITER, MODE_NAMES, ROLE_MOTHER, ROLE_UAV, Aircraft, AircraftSnapshot
 from sim.ardupilot_storage import ARDUPILOT_FIRST_FLOWN_SEQ, MISSION_STORAGE_ARDUPILOT, home_item
 from sim.config import SimConfig
+from sim.dynamics import DYNAMICS_JSBSIM, Dynamics
 from sim.endpoint import InputCounters, LinkSpec, UdpLink, sum_counters
+from sim.errors import ConfigError
 from sim.faults import (
     MOTHER_REROUTE,
     UAV_JOIN,
@@ -212,7 +214,9 @@ class Simulator:
             first_flown_seq=ARDUPILOT_FIRST_FLOWN_SEQ if ardupilot else 0,
             ground_speed_is_minimum=ardupilot,
         )
-        return Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
+        return Aircraft(
+            start.uav_id, ROLE_UAV, state, uav_limits, navigator, dynamics=self._dynamics(ROLE_UAV, state, uav_limits)
+        )
 
     def _new_mother(self, mother: SimMother, system_id: int, turn_radius_m: float) -> Aircraft:
         config = self.config
@@ -222,12 +226,29 @@ class Simulator:
         state = KinematicState(
             route.start.east_m, route.start.north_m, route.start.heading_rad, mother.speed_m_s, config.cruise_up_m
         )
-        aircraft = Aircraft(system_id, ROLE_MOTHER, state, limits, navigator)
+        aircraft = Aircraft(
+            system_id, ROLE_MOTHER, state, limits, navigator, dynamics=self._dynamics(ROLE_MOTHER, state, limits)
+        )
         mission = route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin)
         navigator.replace_mission(mission)
         if len(mission) > _ROUTE_FIRST_LEG_SEQ:
             navigator.set_current(_ROUTE_FIRST_LEG_SEQ)  # she is at its start, at its speed
         return aircraft
+
+    def _dynamics(self, role: str, state: KinematicState, limits: VehicleLimits) -> Dynamics | None:
+        """What flies a new aircraft: None for the Aircraft's own kinematic model, else a JSBSim model."""
+        if self.config.dynamics != DYNAMICS_JSBSIM:
+            return None
+        try:
+            from sim.jsbsim_dynamics import JsbsimDynamics  # the `jsbsim` extra, needed only here
+        except ImportError as error:
+            raise ConfigError(
+                f"dynamics jsbsim needs the jsbsim package ({error}): pip install 'swarm-recovery[jsbsim]'"
+            ) from error
+        from sim.jsbsim_models import MOTHER_MODEL, UAV_MODEL
+
+        model = UAV_MODEL if role == ROLE_UAV else MOTHER_MODEL
+        return JsbsimDynamics(model, state, limits, wind=None, role=role)
 
     def _new_vehicle_link(self, sysid: int, index: int) -> VehicleLink:
         config = self.config

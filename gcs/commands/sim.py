@@ -22,6 +22,7 @@ from gcs.commands.common import EXIT_USER_ERROR, Subparsers, finite_float, posit
 from gcs.scenario_io import DocumentError, read_json_file
 from sim.ardupilot_storage import MISSION_STORAGE_VERBATIM, MISSION_STORAGES
 from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
+from sim.dynamics import DYNAMICS_KINEMATIC, DYNAMICS_MODELS
 from sim.errors import ScenarioError, SimulatorError
 from sim.lossy_link import LossSettings
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
@@ -118,6 +119,14 @@ def register(subparsers: Subparsers) -> None:
         "minimum)",
     )
     parser.add_argument(
+        "--dynamics",
+        choices=DYNAMICS_MODELS,
+        default=DYNAMICS_KINEMATIC,
+        help="what flies the aircraft: kinematic (default, the curvature-bounded model) or jsbsim (JSBSim's T-37 "
+        "UAVs and C-130 mother on six-degree-of-freedom dynamics, flown by an ArduPlane-like autopilot; needs the "
+        "`jsbsim` extra)",
+    )
+    parser.add_argument(
         "--event",
         action="append",
         default=[],
@@ -170,6 +179,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         signing_key=args.signing_key,
         loss=LossSettings(args.drop, args.duplicate, args.delay, args.delay_s, args.seed),
         mission_storage=args.mission_storage,
+        dynamics=args.dynamics,
     )
 
 

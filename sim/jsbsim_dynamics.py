@@ -1,0 +1,219 @@
+"""JSBSim six-degree-of-freedom dynamics behind the sim.dynamics seam, flown by sim.autopilot.
+
+Each aircraft is its own FGFDMExec at JSBSim's usual 120 Hz, trimmed at start (JSBSim's trim) on the
+scenario's heading, speed and altitude, gear up. The navigator's command (its leg's path and altitude) is taken
+at NAVIGATION_RATE_HZ, as ArduPlane's navigation runs slower than its attitude loops; the control loops run at
+every JSBSim step.
+
+The local plane: JSBSim flies at latitude and longitude 0 (where its north-east-down axes and the plane's agree
+best), and the position in the plane is its ground velocity integrated (trapezoidal) from the start, so a
+straight path in the plane is one the aircraft flies straight, as in the kinematic model. Altitude: JSBSim's
+above AIR_BASE_ALTITUDE_M (sim.jsbsim_models). The state reported is the ground track and ground speed, as the
+navigator and MAVLink's velocities want them.
+
+Wind: `wind.at(time_s, east_m, north_m) -> (east_m_s, north_m_s)`, the air's velocity (where it blows to),
+set on JSBSim's atmosphere/wind-east-fps and wind-north-fps at each navigation step; the airspeed held is the
+commanded speed, so the ground speed is what the wind makes of it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Protocol
+
+import jsbsim
+
+from sim.autopilot import Autopilot, SensedState, Trim, bank_limit_rad
+from sim.jsbsim_models import AIR_BASE_ALTITUDE_M, BANK_MARGIN_DEG, DynamicsEnvelopeError, JsbsimModel
+from sim.kinematics import KinematicState, VehicleLimits
+from sim.navigator import NavCommand
+
+JSBSIM_RATE_HZ = 120.0
+NAVIGATION_RATE_HZ = 30.0
+_FT = 0.3048
+
+
+class WindSource(Protocol):
+    """sim.wind's WindField, or anything with its `at`."""
+
+    def at(self, time_s: float, east_m: float, north_m: float) -> tuple[float, float]: ...
+
+
+def _load(model: JsbsimModel) -> jsbsim.FGFDMExec:
+    root = Path(jsbsim.get_default_root_dir())
+    fdm = jsbsim.FGFDMExec(str(root))
+    fdm.set_debug_level(0)
+    if model.direct_thrust_replaces is None:
+        loaded = fdm.load_model(model.name)
+    else:
+        # The corrected file exists only while JSBSim reads it (it reads every file at load time).
+        text = (root / "aircraft" / model.name / f"{model.name}.xml").read_text()
+        text = text.replace(f'thruster file="{model.direct_thrust_replaces}"', 'thruster file="direct"')
+        with tempfile.TemporaryDirectory(prefix="jsbsim-aircraft-") as directory:
+            (Path(directory) / model.name).mkdir()
+            (Path(directory) / model.name / f"{model.name}.xml").write_text(text)
+            loaded = fdm.load_model_with_paths(
+                model.name, directory, os.fspath(root / "engine"), os.fspath(root / "systems")
+            )
+    if not loaded:
+        raise DynamicsEnvelopeError(f"JSBSim could not load its {model.name} model from {root}")
+    return fdm
+
+
+class JsbsimDynamics:
+    """One aircraft on a JSBSim model, flown by its own autopilot."""
+
+    command_period_s: float | None = 1.0 / NAVIGATION_RATE_HZ
+
+    def __init__(
+        self,
+        model: JsbsimModel,
+        initial_state: KinematicState,
+        limits: VehicleLimits,
+        wind: WindSource | None = None,
+        role: str = "aircraft",
+    ):
+        """Load and trim the model at the initial state (its heading, speed and altitude).
+
+        Raises
+        ------
+        DynamicsEnvelopeError
+            The speed is outside the model's envelope, or JSBSim's trim fails there.
+        """
+        model.check(role, initial_state.speed_m_s, None)
+        self.model = model
+        self.wind = wind
+        self._time_s = 0.0
+        fdm = _load(model)
+        self._fdm = fdm
+        fdm.set_dt(1.0 / JSBSIM_RATE_HZ)
+        self._engines = fdm.get_propulsion().get_num_engines()
+        wind_east, wind_north = self._wind_at(initial_state.east_m, initial_state.north_m)
+        fdm["atmosphere/wind-east-fps"] = wind_east / _FT
+        fdm["atmosphere/wind-north-fps"] = wind_north / _FT
+        fdm["ic/lat-geod-deg"] = 0.0
+        fdm["ic/long-gc-deg"] = 0.0
+        fdm["ic/h-sl-ft"] = (AIR_BASE_ALTITUDE_M + initial_state.up_m) / _FT
+        fdm["ic/vt-fps"] = initial_state.speed_m_s / _FT
+        fdm["ic/psi-true-deg"] = math.degrees(0.5 * math.pi - initial_state.heading_rad) % 360.0
+        fdm["ic/gamma-deg"] = 0.0
+        fdm["gear/gear-cmd-norm"] = 0.0
+        fdm["gear/gear-pos-norm"] = 0.0
+        if not fdm.run_ic():
+            raise DynamicsEnvelopeError(f"JSBSim {model.name}: its initial conditions were refused")
+        fdm["propulsion/set-running"] = -1
+        try:
+            fdm["simulation/do_simple_trim"] = 1
+        except jsbsim.TrimFailureError as error:
+            raise DynamicsEnvelopeError(
+                f"JSBSim {model.name} cannot be trimmed level at {initial_state.speed_m_s} m/s "
+                f"({AIR_BASE_ALTITUDE_M + initial_state.up_m:.0f} m): {error}"
+            ) from error
+        trim = Trim(fdm["fcs/throttle-cmd-norm"], fdm["fcs/elevator-cmd-norm"], fdm["attitude/theta-rad"])
+        # JSBSim's trim sets the pitch trim; the autopilot flies the elevator on top of it.
+        fdm["fcs/elevator-cmd-norm"] = 0.0
+        trim = Trim(trim.throttle, 0.0, trim.pitch_rad)
+        bank = bank_limit_rad(
+            initial_state.speed_m_s,
+            limits.min_turn_radius_m,
+            math.radians(BANK_MARGIN_DEG),
+            math.radians(model.max_bank_deg),
+        )
+        self._limits = limits
+        self.autopilot = Autopilot(model.gains, trim, bank, initial_state.speed_m_s)
+        self.autopilot.target_up_m = initial_state.up_m
+        self._east_m, self._north_m = initial_state.east_m, initial_state.north_m
+        self._carried = False
+        self._state = self._read_state(0.0)
+        self._state = KinematicState(
+            initial_state.east_m,
+            initial_state.north_m,
+            self._state.heading_rad,
+            self._state.speed_m_s,
+            self._state.up_m,
+        )
+
+    @property
+    def state(self) -> KinematicState:
+        return self._state
+
+    def _wind_at(self, east_m: float, north_m: float) -> tuple[float, float]:
+        if self.wind is None:
+            return 0.0, 0.0
+        return self.wind.at(self._time_s, east_m, north_m)
+
+    def _sensed(self) -> SensedState:
+        fdm = self._fdm
+        return SensedState(
+            self._east_m,
+            self._north_m,
+            fdm["position/h-sl-meters"] - AIR_BASE_ALTITUDE_M,
+            fdm["velocities/v-east-fps"] * _FT,
+            fdm["velocities/v-north-fps"] * _FT,
+            -fdm["velocities/v-down-fps"] * _FT,
+            fdm["velocities/vt-fps"] * _FT,
+            fdm["attitude/phi-rad"],
+            fdm["attitude/theta-rad"],
+            fdm["velocities/p-rad_sec"],
+            fdm["velocities/q-rad_sec"],
+            fdm["aero/beta-rad"],
+        )
+
+    def _read_state(self, dt_s: float) -> KinematicState:
+        fdm = self._fdm
+        east_m_s, north_m_s = fdm["velocities/v-east-fps"] * _FT, fdm["velocities/v-north-fps"] * _FT
+        course = math.atan2(north_m_s, east_m_s)
+        previous = getattr(self, "_state", None)
+        turn_rate = 0.0
+        if previous is not None and dt_s > 0:
+            turn_rate = math.remainder(course - previous.heading_rad, 2.0 * math.pi) / dt_s
+        return KinematicState(
+            self._east_m,
+            self._north_m,
+            course,
+            math.hypot(east_m_s, north_m_s),
+            fdm["position/h-sl-meters"] - AIR_BASE_ALTITUDE_M,
+            turn_rate,
+            -fdm["velocities/v-down-fps"] * _FT,
+        )
+
+    def fly(self, command: NavCommand, dt_s: float) -> KinematicState:
+        if self._carried:
+            return self._state
+        fdm = self._fdm
+        steps = max(1, round(dt_s * JSBSIM_RATE_HZ))
+        step_s = dt_s / steps
+        if abs(fdm.get_delta_t() - step_s) > 1e-12:
+            fdm.set_dt(step_s)
+        wind_east, wind_north = self._wind_at(self._east_m, self._north_m)
+        fdm["atmosphere/wind-east-fps"] = wind_east / _FT
+        fdm["atmosphere/wind-north-fps"] = wind_north / _FT
+        autopilot = self.autopilot
+        autopilot.navigate(self._sensed(), command.path, command.target_up_m, dt_s)
+        engines = range(self._engines)
+        for _ in range(steps):
+            demand = autopilot.control(self._sensed(), step_s)
+            fdm["fcs/aileron-cmd-norm"] = demand.aileron
+            fdm["fcs/elevator-cmd-norm"] = demand.elevator
+            fdm["fcs/rudder-cmd-norm"] = demand.rudder
+            for engine in engines:
+                fdm[f"fcs/throttle-cmd-norm[{engine}]"] = demand.throttle
+            east_before = fdm["velocities/v-east-fps"] * _FT
+            north_before = fdm["velocities/v-north-fps"] * _FT
+            fdm.run()
+            self._east_m += 0.5 * (east_before + fdm["velocities/v-east-fps"] * _FT) * step_s
+            self._north_m += 0.5 * (north_before + fdm["velocities/v-north-fps"] * _FT) * step_s
+        self._time_s += dt_s
+        self._state = self._read_state(dt_s)
+        return self._state
+
+    def set_speed(self, speed_m_s: float) -> None:
+        """The airspeed to hold, kept inside the model's envelope (as ArduPlane keeps it in ARSPD_FBW_MIN..MAX)."""
+        self.autopilot.target_speed_m_s = min(max(speed_m_s, self.model.min_speed_m_s), self.model.max_speed_m_s)
+
+    def place(self, state: KinematicState) -> None:
+        self._carried = True
+        self._state = state
