@@ -7,8 +7,8 @@ airspeed with the control surfaces and the throttle.
 - Lateral guidance: the nonlinear L1 law of Park, Deyst and How (AIAA 2004-4900) as ArduPilot's AP_L1_Control
   applies it: on a line, the lateral acceleration K V^2 / L1 sin(eta) towards a reference point L1 ahead on the
   track, with L1 = period * damping * V / pi, a capture angle bounded at 45 deg and a small cross-track
-  integrator; on a circle, a PD law on the radial error plus the centripetal acceleration of the circle, and the
-  L1 capture law while outside it until the two agree. No mission item changes that: the navigator (sim.navigator)
+  integrator; on a circle, a PD law on the radial error plus the centripetal acceleration of the circle, and,
+  while outside it until the two agree, the L1 law along the tangent to it. No mission item changes that: the navigator (sim.navigator)
   still decides which leg is current; this only flies it.
 - The bank limit comes from the vehicle's turn radius: the bank a coordinated turn at that radius needs at the
   commanded speed, plus a margin to correct errors with, never beyond the airframe's limit.
@@ -34,6 +34,8 @@ _MAX_SINE_CAPTURE = math.sqrt(0.5)
 # Cross-track integration only close to the track (|Nu1| below 5 deg), bounded at 0.1 rad, as AP_L1_Control.
 _XTRACK_I_BAND_RAD = math.radians(5.0)
 _XTRACK_I_LIMIT_RAD = 0.1
+# Within this fraction of L1 outside a circle, its own law flies (see Autopilot._circle).
+_CIRCLE_BAND_L1 = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,15 +195,20 @@ class Autopilot:
         omega = 2.0 * math.pi / self.gains.l1_period_s
         # PD on the radial error (towards the centre) plus the circle's own centripetal acceleration.
         pd = error_m * omega**2 + outward_m_s * 2.0 * self.gains.l1_damping * omega
-        if outward_m_s < 0.0 and tangential_m_s < 0.0:
+        if outward_m_s > 0.0 and tangential_m_s < 0.0:
             pd = max(pd, 0.0)  # flying the wrong way round: let the centripetal term turn it, not the PD
         centripetal = tangential_m_s**2 / max(0.5 * path.radius_m, distance)
         on_circle = direction * (pd + centripetal)
-        # Capture from outside: the L1 law towards the centre, until the circle's own command asks for more.
-        # The angle from the velocity to the centre's direction, positive when the centre is to the left.
-        to_centre = math.atan2(ux * velocity[1] - uy * velocity[0], -outward_m_s)
-        capture = self._k_l1() * ground_speed**2 / l1_m * math.sin(_clamp(to_centre, -0.5 * math.pi, 0.5 * math.pi))
-        if error_m > 0.0 and direction * capture < direction * on_circle:
+        # Capture from outside: the L1 law along the tangent from the vehicle to the circle (ArduPilot aims at the
+        # centre, right for loiters smaller than L1; a 2 km circle entered radially is overshot by 500 m), until
+        # the circle's own command asks for more turn.
+        course = math.atan2(velocity[1], velocity[0])
+        tangent = math.atan2(-uy, -ux) - direction * math.asin(min(path.radius_m / max(distance, 1e-6), 1.0))
+        to_tangent = math.remainder(tangent - course, 2.0 * math.pi)
+        capture = self._k_l1() * ground_speed**2 / l1_m * math.sin(_clamp(to_tangent, -0.5 * math.pi, 0.5 * math.pi))
+        # Along a tangent both commands ask for nearly the same turn: the capture could hold a steady 11 m off the
+        # circle, so the circle's law takes over within a tenth of L1 of it whatever they ask.
+        if error_m > _CIRCLE_BAND_L1 * l1_m and direction * capture < direction * on_circle:
             return capture
         return on_circle
 
@@ -244,8 +251,11 @@ class Autopilot:
         )
         # Speed.
         speed_error = self.target_speed_m_s - sensed.airspeed_m_s
-        self._throttle_i = _clamp(self._throttle_i + gains.throttle_i * speed_error * dt_s, -1.0, 1.0)
         throttle = self.trim.throttle + gains.throttle_p * speed_error + self._throttle_i
+        # No integration while the throttle is saturated the same way (anti-windup): a 20 m/s speed change then
+        # overshoots by 0.3 m/s, not 5.
+        if 0.0 < throttle < 1.0 or (throttle >= 1.0) != (speed_error > 0.0):
+            self._throttle_i = _clamp(self._throttle_i + gains.throttle_i * speed_error * dt_s, -1.0, 1.0)
         return ControlDemand(
             _clamp(aileron, -1.0, 1.0), _clamp(elevator, -1.0, 1.0), _clamp(rudder, -1.0, 1.0), _clamp(throttle, 0, 1)
         )

@@ -210,6 +210,10 @@ class JsbsimDynamics:
         self._state = self._read_state(dt_s)
         return self._state
 
+    def autopilot_airspeed_m_s(self) -> float:
+        """The true airspeed the autopilot reads (the state's speed is the ground speed)."""
+        return float(self._fdm["velocities/vt-fps"]) * _FT
+
     def set_speed(self, speed_m_s: float) -> None:
         """The airspeed to hold, kept inside the model's envelope (as ArduPlane keeps it in ARSPD_FBW_MIN..MAX)."""
         self.autopilot.target_speed_m_s = min(max(speed_m_s, self.model.min_speed_m_s), self.model.max_speed_m_s)
