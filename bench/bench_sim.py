@@ -2,9 +2,11 @@
 
 Runs `recovery sim` on a 30-UAV scenario (plus the mother: 31 aircraft) in a subprocess, as the service
 would, with one pymavlink ground station listening on loopback, twice: flat out (--speedup 0) and at
-the 50x target. Prints the simulated/wall time ratio the simulator reports, the same ratio seen on
-the wire (GLOBAL_POSITION_INT time_boot_ms against the wall clock), and the telemetry messages per
-wall second received. Usage: .venv/bin/python bench/bench_sim.py [--scenario FILE] [--wall-s 10]
+the 50x target; then flat out on JSBSim (--dynamics jsbsim: 31 six-degree-of-freedom models at 120 Hz and
+their autopilots), so the two real-time factors are measured in the same run. Prints the simulated/wall time
+ratio the simulator reports, the same ratio seen on the wire (GLOBAL_POSITION_INT time_boot_ms against the wall
+clock), and the telemetry messages per wall second received.
+Usage: .venv/bin/python bench/bench_sim.py [--scenario FILE] [--wall-s 10] [--no-jsbsim]
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from links.mavlink_dialect import get_mavutil  # noqa: E402
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "examples" / "swarm30_straight.json"
 
 
-def run_once(scenario: Path, speedup: float, wall_s: float) -> dict[str, float]:
+def run_once(scenario: Path, speedup: float, wall_s: float, dynamics: str = "kinematic") -> dict[str, float]:
     command = [
         sys.executable,
         "-m",
@@ -37,6 +39,8 @@ def run_once(scenario: Path, speedup: float, wall_s: float) -> dict[str, float]:
         "udpin:127.0.0.1:0",
         "--speedup",
         str(speedup),
+        "--dynamics",
+        dynamics,
     ]
     process = subprocess.Popen(
         command, stdout=subprocess.PIPE, text=True, start_new_session=True, cwd=Path(__file__).resolve().parents[1]
@@ -98,13 +102,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
     parser.add_argument("--wall-s", type=float, default=10.0, help="wall seconds per run (default 10)")
+    parser.add_argument("--no-jsbsim", action="store_true", help="skip the JSBSim run")
     args = parser.parse_args()
     print(f"scenario: {args.scenario.name}, {args.wall_s:.0f} wall s per run, cpu count {os.cpu_count()}")
-    for speedup in (0.0, 50.0):
-        result = run_once(args.scenario, speedup, args.wall_s)
-        label = "flat out" if speedup == 0 else f"{speedup:.0f}x target"
+    runs = [("kinematic", 0.0), ("kinematic", 50.0)] + ([] if args.no_jsbsim else [("jsbsim", 0.0)])
+    for dynamics, speedup in runs:
+        result = run_once(args.scenario, speedup, args.wall_s, dynamics)
+        label = f"{dynamics} " + ("flat out" if speedup == 0 else f"{speedup:.0f}x target")
         print(
-            f"{label:>12}: {result['aircraft']} aircraft, achieved speedup {result['achieved_speedup']:.1f}x "
+            f"{label:>22}: {result['aircraft']} aircraft, achieved speedup {result['achieved_speedup']:.1f}x "
             f"(on the wire {result['wire_speedup']:.1f}x), telemetry {result['telemetry_msgs_per_wall_s']:.0f} "
             f"msg/s ({result['position_msgs_per_aircraft_per_wall_s']:.1f} positions and "
             f"{result['heartbeats_per_aircraft_per_wall_s']:.1f} heartbeats per aircraft per s)"

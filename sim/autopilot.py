@@ -7,9 +7,9 @@ airspeed with the control surfaces and the throttle.
 - Lateral guidance: the nonlinear L1 law of Park, Deyst and How (AIAA 2004-4900) as ArduPilot's AP_L1_Control
   applies it: on a line, the lateral acceleration K V^2 / L1 sin(eta) towards a reference point L1 ahead on the
   track, with L1 = period * damping * V / pi, a capture angle bounded at 45 deg and a small cross-track
-  integrator; on a circle, a PD law on the radial error plus the centripetal acceleration of the circle, and,
-  while outside it until the two agree, the L1 law along the tangent to it. No mission item changes that: the navigator (sim.navigator)
-  still decides which leg is current; this only flies it.
+  integrator (off by default, see AutopilotGains); on a circle, a PD law on the radial error plus the
+  centripetal acceleration of the circle, and, while outside it until the two agree, the L1 law along the
+  tangent to it. The navigator (sim.navigator) still decides which leg is current; this only flies it.
 - The bank limit comes from the vehicle's turn radius: the bank a coordinated turn at that radius needs at the
   commanded speed, plus a margin to correct errors with, never beyond the airframe's limit.
 - Roll: PI on the bank error with roll-rate damping (aileron). Yaw: sideslip feedback (rudder), for coordinated

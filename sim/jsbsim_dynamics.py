@@ -44,6 +44,9 @@ class WindSource(Protocol):
 
 def _load(model: JsbsimModel) -> jsbsim.FGFDMExec:
     root = Path(jsbsim.get_default_root_dir())
+    # JSBSim prints a banner and its trim's progress on stdout, where `recovery sim` writes its JSON lines. Its
+    # debug level is a static of the library (FGJSBBase::debug_lvl): quiet for every model of the process.
+    jsbsim.FGJSBBase().debug_lvl = 0
     fdm = jsbsim.FGFDMExec(str(root))
     fdm.set_debug_level(0)
     if model.direct_thrust_replaces is None:

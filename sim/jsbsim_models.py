@@ -66,11 +66,12 @@ class JsbsimModel:
         bank_deg = math.degrees(math.atan(speed_m_s**2 / (GRAVITY_M_S2 * turn_radius_m)))
         allowed_deg = self.max_bank_deg - BANK_MARGIN_DEG
         if bank_deg > allowed_deg:
-            slowest_radius_m = speed_m_s**2 / (GRAVITY_M_S2 * math.tan(math.radians(allowed_deg)))
+            tightest_radius_m = speed_m_s**2 / (GRAVITY_M_S2 * math.tan(math.radians(allowed_deg)))
             raise DynamicsEnvelopeError(
                 f"{role} turn radius {turn_radius_m:.0f} m at {speed_m_s} m/s needs {bank_deg:.1f} deg of bank; the "
                 f"JSBSim {self.name} flies at most {allowed_deg:g} deg ({self.max_bank_deg:g} deg less a "
-                f"{BANK_MARGIN_DEG:g} deg margin): use a turn radius of at least {slowest_radius_m:.0f} m at this speed"
+                f"{BANK_MARGIN_DEG:g} deg margin): use a turn radius of at least {tightest_radius_m:.0f} m at this "
+                "speed"
             )
 
 

@@ -8,8 +8,9 @@ values in brackets):
 - a 90 deg arc of 2 km radius entered from a line: radial error < 20 m over the whole arc [7.3 m], < 5 m after
   its first 30 s [0.6 m];
 - a loiter of 2 km radius captured from outside: radial error < 20 m once joined [< 1 m], its turn counted;
-- a speed change 100 -> 120 m/s: airspeed within +-1 m/s of 120 within 60 s [~35 s], and stays there;
-- trimmed at 100 m/s (T-37) and 150 m/s (C-130), 60 s with no mission: altitude within 2 m, speed within 1 m/s.
+- a speed change 100 -> 120 m/s: airspeed within +-1 m/s of 120 within 60 s [~18 s], and stays there;
+- trimmed at 100 m/s (T-37) and 150 m/s (C-130), 60 s with no mission: altitude within 2 m, speed within
+  1 m/s [5 mm, 1 mm/s].
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ def fly(aircraft, items, duration_s):
         aircraft.step(DT_S, index * DT_S)
         state = aircraft.state
         airspeed = aircraft.dynamics.autopilot_airspeed_m_s()
-        rows.append((index * DT_S + DT_S, state.east_m, state.north_m, state.up_m, airspeed, aircraft.navigator.current_seq))
+        seq = aircraft.navigator.current_seq
+        rows.append((index * DT_S + DT_S, state.east_m, state.north_m, state.up_m, airspeed, seq))
         for event in aircraft.drain_events():
             if isinstance(event, ItemReached):
                 reached[event.seq] = index * DT_S + DT_S
