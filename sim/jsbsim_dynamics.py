@@ -130,14 +130,7 @@ class JsbsimDynamics:
         self.autopilot.target_up_m = initial_state.up_m
         self._east_m, self._north_m = initial_state.east_m, initial_state.north_m
         self._carried = False
-        self._state = self._read_state(0.0)
-        self._state = KinematicState(
-            initial_state.east_m,
-            initial_state.north_m,
-            self._state.heading_rad,
-            self._state.speed_m_s,
-            self._state.up_m,
-        )
+        self._state = self._read_state(None, 0.0)
 
     @property
     def state(self) -> KinematicState:
@@ -165,14 +158,14 @@ class JsbsimDynamics:
             fdm["aero/beta-rad"],
         )
 
-    def _read_state(self, dt_s: float) -> KinematicState:
+    def _read_state(self, previous_course_rad: float | None, dt_s: float) -> KinematicState:
+        """The state now; its turn rate is the course's change since previous_course_rad, dt_s ago."""
         fdm = self._fdm
         east_m_s, north_m_s = fdm["velocities/v-east-fps"] * _FT, fdm["velocities/v-north-fps"] * _FT
         course = math.atan2(north_m_s, east_m_s)
-        previous = getattr(self, "_state", None)
         turn_rate = 0.0
-        if previous is not None and dt_s > 0:
-            turn_rate = math.remainder(course - previous.heading_rad, 2.0 * math.pi) / dt_s
+        if previous_course_rad is not None and dt_s > 0:
+            turn_rate = math.remainder(course - previous_course_rad, 2.0 * math.pi) / dt_s
         return KinematicState(
             self._east_m,
             self._north_m,
@@ -210,7 +203,7 @@ class JsbsimDynamics:
             self._east_m += 0.5 * (east_before + fdm["velocities/v-east-fps"] * _FT) * step_s
             self._north_m += 0.5 * (north_before + fdm["velocities/v-north-fps"] * _FT) * step_s
         self._time_s += dt_s
-        self._state = self._read_state(dt_s)
+        self._state = self._read_state(self._state.heading_rad, dt_s)
         return self._state
 
     def autopilot_airspeed_m_s(self) -> float:
