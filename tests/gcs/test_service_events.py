@@ -190,3 +190,15 @@ def test_events_older_than_the_retention_are_forgotten_at_start_and_as_events_co
     # A subscriber behind by some events gets them in order, from memory.
     assert [event.id for event in log.after(later[1].id)] == [event.id for event in later[2:]]
     store.close()
+
+
+def test_an_event_id_is_decimal_digits_in_the_query_and_the_header(tmp_path):
+    # pydantic alone would read "0.0" as 0 (found by schemathesis: a request the schema says is invalid, accepted).
+    with client_for(settings_for(tmp_path)) as client:
+        for text in ("0.0", "1e3", " 1", "-1", "١"):  # the last: an Arabic-Indic one, a digit to str.isdigit
+            answer = client.get("/events", params={"after": text, "follow": "false"})
+            assert answer.status_code == 422, (text, answer.text)
+        for text in ("0.0", "1e3", "-1"):  # HTTP headers are ASCII
+            assert client.get("/events", params={"follow": "false"}, headers={"Last-Event-ID": text}).status_code == 422
+        assert client.get("/events", params={"after": "0", "follow": "false"}).status_code == 200
+        assert client.get("/events", params={"follow": "false"}, headers={"Last-Event-ID": "12"}).status_code == 200

@@ -21,6 +21,7 @@ from typing import Annotated
 import anyio.to_thread
 from fastapi import APIRouter, Header, Query
 from fastapi.responses import StreamingResponse
+from pydantic import BeforeValidator, Field
 
 from gcs.deps import ServicesDep
 from gcs.services.events import EventLog, ServiceEvent
@@ -68,6 +69,16 @@ async def _stream(events: EventLog, after_id: int, follow: bool, live: LiveFeed 
             yield ": keep-alive\n\n"
 
 
+def _event_id_text(value: object) -> object:
+    """An event id as a query or a header gives it: decimal digits (pydantic would take "0.0" or " 1 " too)."""
+    if isinstance(value, str) and not (value.isascii() and value.isdigit()):
+        raise ValueError("an event id is a whole number written in decimal digits")
+    return value
+
+
+EventId = Annotated[int, Field(ge=0), BeforeValidator(_event_id_text)]
+
+
 @router.get(
     "/events",
     response_class=StreamingResponse,
@@ -75,7 +86,7 @@ async def _stream(events: EventLog, after_id: int, follow: bool, live: LiveFeed 
 )
 async def stream_events(
     services: ServicesDep,
-    after: Annotated[int, Query(ge=0, description="stream the events with an id above this")] = 0,
+    after: Annotated[EventId, Query(description="stream the events with an id above this")] = 0,
     follow: Annotated[
         bool, Query(description="keep the stream open for new events (false: end after the stored ones)")
     ] = True,
@@ -86,7 +97,7 @@ async def stream_events(
             "RECOVERY_STREAM_TELEMETRY_RATE_HZ) and `execution` (the active plan, RECOVERY_STREAM_EXECUTION_RATE_HZ)"
         ),
     ] = False,
-    last_event_id: Annotated[int | None, Header(ge=0)] = None,
+    last_event_id: Annotated[EventId | None, Header()] = None,
 ) -> StreamingResponse:
     """Vehicle seen or lost, deviation, capture, miss, mother route change, plan, replan and upload events; with
     `live`, telemetry snapshots and execution updates too."""
