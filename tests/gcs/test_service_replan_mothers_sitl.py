@@ -8,8 +8,8 @@ from (0, 0) along north = 0; mother B (251) from (-20, -4) km along north = -4 k
 B could only later). 60 km rather than less, so that a plan made late on a loaded machine (seconds of wall time are
 a minute of flight at 20x) still finds A ahead of the UAV. After the failed capture the UAV flies on east behind
 A, on her line: A, faster, pulls away and can never be reached again, while B comes up from behind, 4 km to the
-south, 50 m/s faster than the UAV, and recovers it a few minutes later (the planner's windows: none on A's route, B's from about 180 s after the replan's
-epoch).
+south, 50 m/s faster than the UAV, and recovers it a few minutes later (the planner's windows: none on A's route,
+B's from about 180 s after the replan's epoch).
 """
 
 from __future__ import annotations
