@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 from sim.guidance import circle_turn_rate
-from sim.kinematics import KinematicState, VehicleLimits, commandable_speed, step, with_speed
+from sim.kinematics import KinematicState, VehicleLimits, commandable_speed, step, with_speed, with_wind
 from sim.navigator import (
     REACHED_TOLERANCE_M,
     NavCommand,
@@ -23,6 +23,7 @@ from sim.navigator import (
     NavigatorMessage,
     SpeedChanged,
 )
+from sim.wind import NO_WIND, WindField, WindVelocity
 
 MODE_CRUISE = 7  # ArduPlane custom_mode numbers
 MODE_AUTO = 10
@@ -59,6 +60,7 @@ class Aircraft:
         limits: VehicleLimits,
         navigator: Navigator,
         mode: int = MODE_AUTO,
+        wind: WindField = NO_WIND,
     ):
         self.system_id = system_id
         self.role = role
@@ -66,6 +68,7 @@ class Aircraft:
         self.limits = limits
         self.navigator = navigator
         self.mode = mode
+        self.wind = wind  # the air mass it flies in (sim.wind): the same field for every aircraft of a simulation
         self.captured = False
         self.capture_report: str | None = None  # the STATUSTEXT saying so, once captured
         self.time_s = 0.0
@@ -81,6 +84,7 @@ class Aircraft:
         if self.captured:
             self.time_s = time_s + dt_s
             return
+        self._sense_wind(time_s)
         if self.mode == MODE_AUTO:
             self._step_auto(dt_s, time_s)
             return
@@ -101,14 +105,28 @@ class Aircraft:
             )
         else:
             command = NavCommand(0.0, self.state.up_m)
-        self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s)
+        self.state = self._flown(command, dt_s)
         self.time_s = time_s + dt_s
+
+    def _sense_wind(self, time_s: float) -> None:
+        """Give the state the wind here and now, as an ideal wind estimator would: the guidance crabs for it, and
+        the step flies in it (taken constant over the step). Calm air leaves the state as it is."""
+        if not self.wind.is_calm:
+            self.state = with_wind(self.state, self.wind.at(time_s, self.state.east_m, self.state.north_m))
+
+    def _flown(self, command: NavCommand, dt_s: float) -> KinematicState:
+        """The state after flying this command for dt_s in the wind the state carries."""
+        state = self.state
+        wind = WindVelocity(state.wind_east_m_s, state.wind_north_m_s)
+        return step(state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s, wind)
 
     def _step_auto(self, dt_s: float, time_s: float) -> None:
         """Fly the mission for dt_s: each command until its leg ends, then the next leg's from there. A split
         shorter than the navigator's tolerance on reaching a leg's end is not made: the leg is done there."""
         left_s = dt_s
         for leg_index in range(_MAX_LEGS_PER_STEP):
+            if leg_index > 0:
+                self._sense_wind(time_s + dt_s - left_s)
             command = self.navigator.command(self.state, time_s + dt_s - left_s)
             for event in self.navigator.drain_events():
                 if isinstance(event, SpeedChanged):
@@ -121,7 +139,7 @@ class Aircraft:
                 and remaining_s * self.state.speed_m_s > REACHED_TOLERANCE_M
             )
             part_s = remaining_s if split else left_s
-            self.state = step(self.state, command.turn_rate_rad_s, command.target_up_m, self.limits, part_s)
+            self.state = self._flown(command, part_s)
             if not split:
                 break
             left_s -= part_s

@@ -5,6 +5,12 @@ convention; compass degrees appear only at the MAVLink boundary). The turn rate 
 speed / min_turn_radius, the vehicle's own limit. Each step integrates the commanded (clamped) turn
 rate exactly over dt, so the vehicle moves along the arc it can really fly and tracking errors of the
 guidance law remain visible.
+
+Wind (sim.wind): the vehicle flies in the air mass. Its heading, speed and turn rate are air-relative (what it
+commands and what its limits bound); the wind, taken constant over a step, adds its drift: ground velocity = air
+velocity + wind. The state keeps the wind it last flew in, as an autopilot keeps its wind estimate, so that
+telemetry can report course and ground speed and the guidance can crab (an ideal estimator). With no wind
+(the default) every figure is exactly what it was before wind existed: the drift added is 0.0.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import math
 from dataclasses import dataclass
 
 from planner.problem import MAX_SPEED_M_S
+from sim.wind import CALM, WindVelocity
 
 # Below this turn rate a step is integrated as a straight line (avoids dividing by ~0).
 _STRAIGHT_TURN_RATE_RAD_S = 1e-12
@@ -39,17 +46,76 @@ class VehicleLimits:
 class KinematicState:
     east_m: float
     north_m: float
-    heading_rad: float
-    speed_m_s: float
+    heading_rad: float  # air-relative: where the nose points
+    speed_m_s: float  # airspeed
     up_m: float = 0.0
     turn_rate_rad_s: float = 0.0
     climb_rate_m_s: float = 0.0
+    # The wind the vehicle flew in during its last step (sim.wind), m/s; 0 in calm air.
+    wind_east_m_s: float = 0.0
+    wind_north_m_s: float = 0.0
+
+    @property
+    def ground_east_m_s(self) -> float:
+        return self.speed_m_s * math.cos(self.heading_rad) + self.wind_east_m_s
+
+    @property
+    def ground_north_m_s(self) -> float:
+        return self.speed_m_s * math.sin(self.heading_rad) + self.wind_north_m_s
+
+    @property
+    def ground_speed_m_s(self) -> float:
+        return math.hypot(self.ground_east_m_s, self.ground_north_m_s)
+
+    @property
+    def course_rad(self) -> float:
+        """The direction of motion over the ground (counter-clockwise from east); the heading when not moving."""
+        if self.wind_east_m_s == 0 and self.wind_north_m_s == 0:
+            return self.heading_rad
+        return math.atan2(self.ground_north_m_s, self.ground_east_m_s)
+
+
+def _wind_across_and_along(state: KinematicState, course_rad: float) -> tuple[float, float]:
+    """The state's wind, across (positive to the left of) and along a ground course."""
+    cos_course, sin_course = math.cos(course_rad), math.sin(course_rad)
+    across = -state.wind_east_m_s * sin_course + state.wind_north_m_s * cos_course
+    along = state.wind_east_m_s * cos_course + state.wind_north_m_s * sin_course
+    return across, along
+
+
+def heading_for_course(state: KinematicState, course_rad: float) -> float:
+    """The heading that makes good this ground course in the state's wind: the course less the crab angle
+    asin(crosswind / airspeed). A crosswind at or above the airspeed cannot be crabbed out: the vehicle then heads
+    straight across it (the best it can do). In calm air, the course itself."""
+    across, _along = _wind_across_and_along(state, course_rad)
+    ratio = min(max(across / state.speed_m_s, -1.0), 1.0) if state.speed_m_s > 0 else 0.0
+    return course_rad - math.asin(ratio)
+
+
+def air_speed_along_course_m_s(state: KinematicState, course_rad: float) -> float:
+    """The airspeed's component along this ground course when the vehicle holds it crabbed: sqrt(airspeed^2 -
+    crosswind^2) (0 when the crosswind reaches the airspeed). In calm air, the airspeed."""
+    across, _along = _wind_across_and_along(state, course_rad)
+    return math.sqrt(max(state.speed_m_s * state.speed_m_s - across * across, 0.0))
+
+
+def ground_speed_on_course_m_s(state: KinematicState, course_rad: float) -> float:
+    """How fast the vehicle moves along this ground course when it holds it (crabbed) in the state's wind: the
+    airspeed along it plus the wind along it, at least 0. In calm air, the airspeed."""
+    _across, along = _wind_across_and_along(state, course_rad)
+    return max(air_speed_along_course_m_s(state, course_rad) + along, 0.0)
 
 
 def step(
-    state: KinematicState, commanded_turn_rate_rad_s: float, commanded_up_m: float, limits: VehicleLimits, dt_s: float
+    state: KinematicState,
+    commanded_turn_rate_rad_s: float,
+    commanded_up_m: float,
+    limits: VehicleLimits,
+    dt_s: float,
+    wind: WindVelocity = CALM,
 ) -> KinematicState:
-    """The state after dt_s with the commanded turn rate, clamped to the vehicle's limit."""
+    """The state after dt_s with the commanded turn rate, clamped to the vehicle's limit, in this wind (constant
+    over the step): the air-relative arc, plus the wind's drift."""
     max_rate = limits.max_turn_rate_rad_s(state.speed_m_s)
     turn_rate = min(max(commanded_turn_rate_rad_s, -max_rate), max_rate)
     speed = state.speed_m_s
@@ -65,13 +131,15 @@ def step(
         north = state.north_m - radius * (math.cos(new_heading) - math.cos(heading))
     climb_step = min(max(commanded_up_m - state.up_m, -limits.climb_rate_m_s * dt_s), limits.climb_rate_m_s * dt_s)
     return KinematicState(
-        east,
-        north,
+        east + wind.east_m_s * dt_s,
+        north + wind.north_m_s * dt_s,
         math.remainder(new_heading, 2.0 * math.pi),
         speed,
         state.up_m + climb_step,
         turn_rate,
         climb_step / dt_s,
+        wind.east_m_s,
+        wind.north_m_s,
     )
 
 
@@ -84,4 +152,21 @@ def with_speed(state: KinematicState, speed_m_s: float) -> KinematicState:
         state.up_m,
         state.turn_rate_rad_s,
         state.climb_rate_m_s,
+        state.wind_east_m_s,
+        state.wind_north_m_s,
+    )
+
+
+def with_wind(state: KinematicState, wind: WindVelocity) -> KinematicState:
+    """The same state, carrying this wind (what the vehicle's wind estimate says now)."""
+    return KinematicState(
+        state.east_m,
+        state.north_m,
+        state.heading_rad,
+        state.speed_m_s,
+        state.up_m,
+        state.turn_rate_rad_s,
+        state.climb_rate_m_s,
+        wind.east_m_s,
+        wind.north_m_s,
     )

@@ -36,7 +36,7 @@ Semantics (documented, ArduPlane-like):
   turn starts at its junction. Switching at the first step past it instead flew up to one step (10 m at
   100 m/s and 0.1 s) beyond each junction with the old turn rate, a heading error the guidance then took
   tens of seconds to remove: 1.8 m off a 2 km turn entered from a line and about 2 m behind schedule per
-  change of curvature.
+  change of curvature. In wind, that time is at the ground speed along the leg (sim.kinematics).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from links.geodesy import GeodeticPoint, LocalFrame, LocalPoint
 from sim import mission_items as mi
 from sim.guidance import GuidanceTuning, circle_turn_rate, line_turn_rate
-from sim.kinematics import KinematicState, VehicleLimits
+from sim.kinematics import KinematicState, VehicleLimits, ground_speed_on_course_m_s
 
 # A loiter starts counting turns when the vehicle is within this band of the circle.
 _ORBIT_CAPTURE_FRACTION = 0.05
@@ -138,7 +138,8 @@ class _LineLeg:
             return self.entry.remaining_s(state, time_s)
         if self.length_m < 1e-6:
             return 0.0
-        return max(self._to_go_m(state), 0.0) / state.speed_m_s
+        course = math.atan2(self.end.north_m - self.start.north_m, self.end.east_m - self.start.east_m)
+        return _time_to_cover_s(max(self._to_go_m(state), 0.0), ground_speed_on_course_m_s(state, course))
 
     def _to_go_m(self, state: KinematicState) -> float:
         """Along the leg, from the vehicle to where it ends (negative: past it)."""
@@ -220,10 +221,19 @@ class _OrbitLeg:
         """Until the sweep or the duration is done, from the angle swept as of the last is_done (this state's)."""
         if self._joined_time_s is None:
             return math.inf  # a loiter not joined yet: it ends no sooner than it is joined
-        radius_now_m = math.hypot(state.east_m - self.centre.east_m, state.north_m - self.centre.north_m)
-        sweep_s = max(self.sweep_rad - self._swept_rad, 0.0) * radius_now_m / state.speed_m_s
+        dx, dy = state.east_m - self.centre.east_m, state.north_m - self.centre.north_m
+        tangent_course = math.atan2(dy, dx) + (-0.5 if self.clockwise else 0.5) * math.pi
+        sweep_s = _time_to_cover_s(
+            max(self.sweep_rad - self._swept_rad, 0.0) * math.hypot(dx, dy),
+            ground_speed_on_course_m_s(state, tangent_course),
+        )
         duration_s = self.duration_s - (time_s - self._joined_time_s)
         return max(min(sweep_s, duration_s), 0.0)
+
+
+def _time_to_cover_s(distance_m: float, ground_speed_m_s: float) -> float:
+    """At this ground speed along the leg (in calm air the airspeed); never, when the wind stops all progress."""
+    return distance_m / ground_speed_m_s if ground_speed_m_s > 0 else math.inf
 
 
 # The legs a mission item is flown as.

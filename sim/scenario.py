@@ -12,6 +12,12 @@ Several mother aircraft: `mothers: [{system_id, speed_m_s, route, service_time_s
 `mother.speed_m_s` does and her service time to `recovery.service_time_s`. The single `mother` block is one
 mother, whose system id the simulator's settings decide (sim.config).
 
+`wind` (optional, for the simulator: the planner ignores wind, as the paper does) is `{speed_m_s, from_deg,
+gusts?: {intensity: light|moderate|severe, or sigma_m_s, seed?, altitude_m?}}`: a steady wind (its speed and the
+compass direction it blows FROM) and Dryden turbulence (sim.wind; MIL-F-8785C's intensity and scale length at
+altitude_m above ground, default the simulator's cruise altitude, 100 m). No `wind`: calm air. The steady wind
+must be slower than every aircraft's airspeed, or it could not make headway.
+
 `events` (optional, for the simulator: the planner's reader accepts the field and plans without it) lists
 faults to inject; see sim.faults. Events given
 apart from the document (`extra_events` of parse_scenario) are validated with the scenario's own, as one list.
@@ -46,6 +52,7 @@ from sim.faults import (
     UavLoiter,
     UavStart,
 )
+from sim.wind import DEFAULT_GUST_ALTITUDE_M, GUST_INTENSITIES, NO_WIND, DrydenGusts, WindField
 
 __all__ = ["SimMother", "SimScenario", "UavStart", "load_scenario", "parse_event_flag", "parse_scenario"]
 
@@ -81,6 +88,7 @@ class SimScenario:
     events: tuple[FaultEvent, ...] = ()  # in the order they are applied: by at_s, then as listed
     # Given as `mothers` (each with her system id) rather than as the single `mother` block.
     mothers_listed: bool = False
+    wind: WindField = NO_WIND  # the air mass every aircraft flies in (sim.wind)
 
     @property
     def joined_uavs(self) -> tuple[UavStart, ...]:
@@ -145,10 +153,73 @@ def parse_scenario(document: dict[str, Any], extra_events: Sequence[tuple[str, A
         origin=_origin(document.get("origin")),
         events=_events(document.get("events"), extra_events, uavs),
         mothers_listed=mothers_listed,
+        wind=_wind(document.get("wind")),
     )
+    check_wind(scenario)
     if mothers_listed:
         _check_mother_ids_are_no_uavs(scenario)
     return scenario
+
+
+_WIND_FIELDS = frozenset({"speed_m_s", "from_deg", "gusts"})
+_GUST_FIELDS = frozenset({"intensity", "sigma_m_s", "seed", "altitude_m"})
+
+
+def _wind(value: Any) -> WindField:
+    if value is None:
+        return NO_WIND
+    if not isinstance(value, dict):
+        raise ScenarioError("wind", "must be a JSON object {speed_m_s, from_deg, gusts?}")
+    _refuse_unknown(value, _WIND_FIELDS, "wind")
+    speed_m_s = _number(value, "speed_m_s", "wind.speed_m_s", minimum=0.0, default=0.0)
+    from_deg = _number(value, "from_deg", "wind.from_deg", default=0.0)
+    gusts = value.get("gusts")
+    return WindField(speed_m_s, from_deg % 360.0, None if gusts is None else _gusts(gusts))
+
+
+def _gusts(value: Any) -> DrydenGusts:
+    if not isinstance(value, dict):
+        raise ScenarioError("wind.gusts", "must be a JSON object {intensity or sigma_m_s, seed?, altitude_m?}")
+    _refuse_unknown(value, _GUST_FIELDS, "wind.gusts")
+    altitude_m = _positive(value, "altitude_m", "wind.gusts.altitude_m", default=DEFAULT_GUST_ALTITUDE_M)
+    seed = value.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError("wind.gusts.seed", f"must be an integer >= 0, got {seed!r}")
+    if ("intensity" in value) == ("sigma_m_s" in value):
+        raise ScenarioError(
+            "wind.gusts", f"give either intensity ({', '.join(GUST_INTENSITIES)}) or sigma_m_s (m/s), one of them"
+        )
+    if "intensity" in value:
+        intensity = value["intensity"]
+        if intensity not in GUST_INTENSITIES:
+            raise ScenarioError(
+                "wind.gusts.intensity", f"must be one of {', '.join(GUST_INTENSITIES)}, got {intensity!r}"
+            )
+        return DrydenGusts.of_intensity(intensity, altitude_m, seed)
+    return DrydenGusts.of_sigma(_positive(value, "sigma_m_s", "wind.gusts.sigma_m_s"), altitude_m, seed)
+
+
+def check_wind(scenario: SimScenario) -> None:
+    """ScenarioError unless every aircraft is faster than the steady wind (it could not make headway)."""
+    wind = scenario.wind
+    speeds = [("uav.speed_m_s", scenario.uav_speed_m_s)] + [
+        (f"{mother.field}.speed_m_s", mother.speed_m_s) for mother in scenario.mothers
+    ]
+    field, slowest_m_s = min(speeds, key=lambda named: named[1])
+    if wind.speed_m_s >= slowest_m_s:
+        raise ScenarioError(
+            "wind.speed_m_s",
+            f"{wind.speed_m_s:g} m/s is not slower than the airspeed {field} = {slowest_m_s:g} m/s: that aircraft "
+            "could not fly upwind",
+        )
+
+
+def _refuse_unknown(value: dict[str, Any], allowed: frozenset[str], field: str) -> None:
+    unknown = sorted(str(key) for key in value if key not in allowed)
+    if unknown:
+        raise ScenarioError(
+            f"{field}.{unknown[0]}", f"is not a field of {field} (its fields: {', '.join(sorted(allowed))})"
+        )
 
 
 def _mothers(value: Any, service_time_s: float) -> tuple[SimMother, ...]:

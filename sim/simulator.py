@@ -212,7 +212,7 @@ class Simulator:
             first_flown_seq=ARDUPILOT_FIRST_FLOWN_SEQ if ardupilot else 0,
             ground_speed_is_minimum=ardupilot,
         )
-        return Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator)
+        return Aircraft(start.uav_id, ROLE_UAV, state, uav_limits, navigator, wind=config.scenario.wind)
 
     def _new_mother(self, mother: SimMother, system_id: int, turn_radius_m: float) -> Aircraft:
         config = self.config
@@ -222,7 +222,7 @@ class Simulator:
         state = KinematicState(
             route.start.east_m, route.start.north_m, route.start.heading_rad, mother.speed_m_s, config.cruise_up_m
         )
-        aircraft = Aircraft(system_id, ROLE_MOTHER, state, limits, navigator)
+        aircraft = Aircraft(system_id, ROLE_MOTHER, state, limits, navigator, wind=config.scenario.wind)
         mission = route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin)
         navigator.replace_mission(mission)
         if len(mission) > _ROUTE_FIRST_LEG_SEQ:
