@@ -434,6 +434,10 @@ class ScenarioModel(StrictModel):
     events: list[dict[str, Any]] | None = Field(
         default=None, max_length=10_000, description="simulator fault events (recovery sim); ignored by the planner"
     )
+    # The air mass the simulator flies in (sim.scenario checks it, `recovery sim`); the planner plans in calm air.
+    wind: dict[str, Any] | None = Field(
+        default=None, description="steady wind and gusts for the simulator (recovery sim); ignored by the planner"
+    )
 
     @model_validator(mode="wrap")
     @classmethod

@@ -64,13 +64,19 @@ class KinematicState:
         return self.speed_m_s * math.sin(self.heading_rad) + self.wind_north_m_s
 
     @property
+    def in_calm_air(self) -> bool:
+        return self.wind_east_m_s == 0 and self.wind_north_m_s == 0
+
+    @property
     def ground_speed_m_s(self) -> float:
+        if self.in_calm_air:
+            return self.speed_m_s
         return math.hypot(self.ground_east_m_s, self.ground_north_m_s)
 
     @property
     def course_rad(self) -> float:
         """The direction of motion over the ground (counter-clockwise from east); the heading when not moving."""
-        if self.wind_east_m_s == 0 and self.wind_north_m_s == 0:
+        if self.in_calm_air:
             return self.heading_rad
         return math.atan2(self.ground_north_m_s, self.ground_east_m_s)
 

@@ -327,8 +327,9 @@ class VehicleLink:
 
     def _send_global_position(self) -> None:
         state, latlon = self._position()
-        north_cm_s = state.speed_m_s * math.sin(state.heading_rad) * 100
-        east_cm_s = state.speed_m_s * math.cos(state.heading_rad) * 100
+        # vx, vy: the velocity over the ground (air velocity + wind); hdg: the heading, where the nose points.
+        north_cm_s = state.ground_north_m_s * 100
+        east_cm_s = state.ground_east_m_s * 100
         heading_cdeg = round(math_rad_to_compass_deg(state.heading_rad) * 100) % 36000
         # Saturated like an autopilot's fixed-width fields: vx/vy/vz are int16 cm/s, so above 327 m/s (the
         # simulator flies up to 1000 m/s) they read full scale instead of failing to pack.
@@ -359,10 +360,11 @@ class VehicleLink:
         state = self.aircraft.state
         heading_deg = round(math_rad_to_compass_deg(state.heading_rad)) % 360
         throttle = 0 if self.aircraft.captured else 60
+        # Airspeed and ground speed differ in wind; the heading is the nose's, not the course.
         self.send(
             self.encoder.vfr_hud_encode(
                 state.speed_m_s,
-                state.speed_m_s,
+                state.ground_speed_m_s,
                 heading_deg,
                 throttle,
                 self.origin.alt_m + state.up_m,

@@ -16,7 +16,7 @@ import json
 import signal
 import sys
 import threading
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 from gcs.commands.common import EXIT_USER_ERROR, Subparsers, finite_float, positive_float, print_error
 from gcs.scenario_io import DocumentError, read_json_file
@@ -25,8 +25,9 @@ from sim.config import DEFAULT_LINK_URL, DEFAULT_MOTHER_SYSTEM_ID, SimConfig
 from sim.errors import ScenarioError, SimulatorError
 from sim.lossy_link import LossSettings
 from sim.recovery import DEFAULT_CAPTURE_RADIUS_M, DEFAULT_HEADING_TOLERANCE_DEG
-from sim.scenario import parse_event_flag, parse_scenario
+from sim.scenario import SimScenario, check_wind, parse_event_flag, parse_scenario
 from sim.simulator import Simulator
+from sim.wind import GUST_INTENSITIES, DrydenGusts, WindField
 
 
 def non_negative_float(text: str) -> float:
@@ -137,6 +138,13 @@ def register(subparsers: Subparsers) -> None:
         help="JSON file of faults to inject: a list of events, or an object with an 'events' list; repeatable. "
         "Events kept apart leave the scenario as `recovery plan` reads it (it refuses an events field)",
     )
+    wind = parser.add_argument_group("wind", "replaces the scenario's `wind` (sim.wind); the planner ignores wind")
+    wind.add_argument("--wind-m-s", type=non_negative_float, metavar="W", help="steady wind speed, m/s")
+    wind.add_argument(
+        "--wind-from-deg", type=finite_float, metavar="D", help="compass direction the wind blows FROM (default 0)"
+    )
+    wind.add_argument("--gusts", choices=GUST_INTENSITIES, help="Dryden turbulence of this intensity (MIL-F-8785C)")
+    wind.add_argument("--gust-seed", type=int, metavar="S", help="seed of the gusts (default 0): same seed, same gusts")
     parser.set_defaults(func=run)
 
 
@@ -144,7 +152,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     """Raises DocumentError for a file that is not sound JSON, SimulatorError for one it cannot fly."""
     # The same hardened reader as `recovery plan`: size limit, UTF-8, nesting and number checks.
     document = read_json_file(args.scenario, "scenario")
-    scenario = parse_scenario(document, extra_events(args))
+    scenario = with_wind_flags(parse_scenario(document, extra_events(args)), args)
     mother_system_id = args.mother_sysid
     if scenario.mothers_listed:
         if mother_system_id is not None:
@@ -171,6 +179,22 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         loss=LossSettings(args.drop, args.duplicate, args.delay, args.delay_s, args.seed),
         mission_storage=args.mission_storage,
     )
+
+
+def with_wind_flags(scenario: SimScenario, args: argparse.Namespace) -> SimScenario:
+    """The scenario with the wind the flags give, if any: --wind-m-s replaces its whole `wind`, gusts included."""
+    if args.wind_m_s is None:
+        if args.wind_from_deg is not None or args.gusts is not None or args.gust_seed is not None:
+            raise ScenarioError("wind", "--wind-from-deg, --gusts and --gust-seed need --wind-m-s (0 for gusts alone)")
+        return scenario
+    if args.gust_seed is not None and args.gusts is None:
+        raise ScenarioError("wind", "--gust-seed needs --gusts")
+    if args.gust_seed is not None and args.gust_seed < 0:
+        raise ScenarioError("wind", f"--gust-seed must be >= 0, got {args.gust_seed}")
+    gusts = None if args.gusts is None else DrydenGusts.of_intensity(args.gusts, seed=args.gust_seed or 0)
+    windy = replace(scenario, wind=WindField(args.wind_m_s, (args.wind_from_deg or 0.0) % 360.0, gusts))
+    check_wind(windy)
+    return windy
 
 
 def extra_events(args: argparse.Namespace) -> list[tuple[str, object]]:
