@@ -2,9 +2,10 @@
 
 Vehicle: the paper's UAV, 100 m/s airspeed, own minimum turn radius 1900 m (0.95 x the planner's 2 km), step 0.1 s.
 Stated bounds: on a straight leg in a 10 m/s crosswind, entered uncrabbed, the track is at most 40 m off during the
-entry transient and, once it is over (120 s), within 0.01 m of the line, the heading is crabbed by asin(10/100) within 0.01 deg and the ground speed is
-sqrt(100^2 - 10^2) within 1 mm/s; with the wind along the leg a 20 km leg takes 20000 / 90 or 20000 / 110 s within
-one step. Calm air: the same flight, state for state, as on commit 961fd36, before wind existed.
+entry transient and, once it is over (120 s), within 0.01 m of the line, the heading is crabbed by asin(10/100)
+within 0.01 deg and the ground speed is sqrt(100^2 - 10^2) within 1 mm/s; with the wind along the leg a 20 km leg
+takes 20000 / 90 or 20000 / 110 s within one step. Calm air: the same flight, state for state, as on commit
+961fd36, before wind existed.
 """
 
 from __future__ import annotations
