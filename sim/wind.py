@@ -224,24 +224,25 @@ class WindField:
     speed_m_s: float = 0.0
     from_deg: float = 0.0
     gusts: DrydenGusts | None = None
+    # The steady wind's velocity (it blows towards from_deg + 180), derived once: it is asked for every step.
+    steady: WindVelocity = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.speed_m_s) and self.speed_m_s >= 0):
             raise ValueError(f"wind speed must be a finite number >= 0, got {self.speed_m_s!r}")
         if not math.isfinite(self.from_deg):
             raise ValueError(f"wind direction must be a finite number of degrees, got {self.from_deg!r}")
+        towards_rad = compass_deg_to_math_rad(self.from_deg + 180.0)
+        steady = (
+            CALM
+            if self.speed_m_s == 0
+            else WindVelocity(self.speed_m_s * math.cos(towards_rad), self.speed_m_s * math.sin(towards_rad))
+        )
+        object.__setattr__(self, "steady", steady)
 
     @property
     def is_calm(self) -> bool:
         return self.speed_m_s == 0 and self.gusts is None
-
-    @property
-    def steady(self) -> WindVelocity:
-        """The steady wind's velocity: it blows towards from_deg + 180."""
-        if self.speed_m_s == 0:
-            return CALM
-        towards_rad = compass_deg_to_math_rad(self.from_deg + 180.0)
-        return WindVelocity(self.speed_m_s * math.cos(towards_rad), self.speed_m_s * math.sin(towards_rad))
 
     def at(self, time_s: float, east_m: float, north_m: float) -> WindVelocity:
         """The wind at this instant (simulated seconds) and place (local plane, m): m/s east and north."""
