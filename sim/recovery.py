@@ -17,6 +17,11 @@ makes fail is logged as `capture_failed` (with its miss distance, heading error 
 free, and that UAV cannot be captured again until it has left the near-miss radius (the failed encounter is
 over), nor is that encounter logged again as a near miss.
 
+Headings are air-relative (sim.kinematics), so in wind the rule still compares where the noses point, not the
+courses over the ground: the capture happens in the air mass, where the relative velocity of the two aircraft is
+the difference of their air velocities. On one ground track in a crosswind they crab by different angles (10 m/s
+across: 5.7 deg at 100 m/s, 3.8 deg at 150 m/s), far less than the tolerance.
+
 Defaults: capture radius 100 m (1 s of the 50 m/s closing speed of the paper's 100 and 150 m/s),
 heading tolerance 15 deg, near-miss radius 1000 m.
 """
