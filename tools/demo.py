@@ -9,6 +9,11 @@
    report.json;
 5. stops what it started (the service by its PID, the simulator by its handle).
 
+`--dynamics jsbsim` flies it on JSBSim (sim.jsbsim_dynamics) at JSBSIM_SPEEDUP, `--wind-m-s W --wind-from-deg D`
+in a steady wind (sim.wind; the planner plans in calm air, as always), `--auto-replan` with the service's closed
+loop on (RECOVERY_AUTO_REPLAN: deviations and misses replanned), and `--fidelity` (tools/fidelity.py) flies the
+demo kinematic and on JSBSim, calm and in 10 m/s of wind, side by side in demo-out/fidelity.json.
+
 A scenario with `mothers` (`make demo-mothers`: examples/two_mothers_60.json, written to
 demo-out/two_mothers_60/) flies every mother: the service is told them all (RECOVERY_MOTHER_SYSTEM_IDS), the
 live plan is made across them, and the table says, per UAV, the mother the plan gives it and the one that
@@ -29,7 +34,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path as FilePath
 from typing import Any, TypeVar
 
@@ -40,9 +45,12 @@ ROOT = FilePath(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sim.config import DEFAULT_MOTHER_SYSTEM_ID, SimConfig  # noqa: E402
+from sim.dynamics import DYNAMICS_JSBSIM, DYNAMICS_KINEMATIC, DYNAMICS_MODELS  # noqa: E402
+from sim.errors import ScenarioError  # noqa: E402
 from sim.recovery import RecoveryEvent  # noqa: E402
-from sim.scenario import SimScenario, load_scenario  # noqa: E402
+from sim.scenario import SimScenario, check_wind, load_scenario  # noqa: E402
 from sim.simulator import SimulatorProcess  # noqa: E402
+from sim.wind import WindField  # noqa: E402
 
 SCENARIO = ROOT / "examples" / "swarm10_maneuvering.json"
 MOTHER_SYSTEM_ID = 250
@@ -58,6 +66,19 @@ MOTHERS_SPEEDUP = 40.0
 MOTHERS_POSITIONS_PER_SIM_S = 0.5
 # 7.5 s of wall time at MOTHERS_SPEEDUP for the mothers' route downloads, the plan and 60 uploads.
 MOTHERS_LEAD_TIME_S = 300.0
+# JSBSim (120 Hz per aircraft) runs the demo's 11 aircraft at about 20x flat out on this machine with nothing else
+# (bench/bench_sim.py: 8x for 31); with the service on the same two cores, 8x is held with room to spare.
+JSBSIM_SPEEDUP = 8.0
+# The closed loop (--auto-replan), as tools/demo_faults.py runs it: a replan's lead time is 4.8 s of wall time at
+# 25x (15 s at 8x) to plan and upload, and a failed capture is a miss 3 s after its planned time (captures come
+# about 2 s early), not the default 15 s. It flies on for up to this long after the first plan's last recovery.
+AUTO_REPLAN_SETTINGS = {
+    "RECOVERY_AUTO_REPLAN": "true",
+    "RECOVERY_AUTO_REPLAN_LEAD_TIME_S": "120",
+    "RECOVERY_AUTO_REPLAN_MIN_INTERVAL_S": "0.5",
+    "RECOVERY_MONITOR_MISSED_AFTER_S": "3",
+}
+AUTO_REPLAN_EXTRA_FLIGHT_S = 900.0
 
 
 T = TypeVar("T")
@@ -173,13 +194,19 @@ class DemoSettings:
     speedup: float
     lead_time_s: float
     out: FilePath
+    dynamics: str = DYNAMICS_KINEMATIC
+    wind: WindField = WindField()
+    auto_replan: bool = False  # the service's closed loop (AUTO_REPLAN_SETTINGS)
 
     @property
     def service_env(self) -> dict[str, str]:
-        """What the service needs beyond service_environment's defaults: nothing with one mother."""
+        """What the service needs beyond service_environment's defaults: nothing with one mother and no closed
+        loop."""
+        env = dict(AUTO_REPLAN_SETTINGS) if self.auto_replan else {}
         if not self.several_mothers:
-            return {}
+            return env
         return {
+            **env,
             "RECOVERY_MOTHER_SYSTEM_ID": str(self.mother_ids[0]),
             "RECOVERY_MOTHER_SYSTEM_IDS": ",".join(map(str, self.mother_ids)),
             "RECOVERY_POSITION_RATE_HZ": f"{self.speedup * MOTHERS_POSITIONS_PER_SIM_S:g}",
@@ -188,7 +215,7 @@ class DemoSettings:
 
 def demo_settings(args: argparse.Namespace, scenario: SimScenario) -> DemoSettings:
     """The defaults for the scenario (one mother: 25x, 120 s of lead, demo-out/; several: MOTHERS_SPEEDUP,
-    MOTHERS_LEAD_TIME_S, demo-out/<scenario name>/) with what the command line gives."""
+    MOTHERS_LEAD_TIME_S, demo-out/<scenario name>/; on JSBSim: JSBSIM_SPEEDUP) with what the command line gives."""
     path = FilePath(args.scenario)
     several = scenario.mothers_listed
     if several:
@@ -196,19 +223,43 @@ def demo_settings(args: argparse.Namespace, scenario: SimScenario) -> DemoSettin
     else:
         mother_ids = (MOTHER_SYSTEM_ID,)
     default_out = ROOT / "demo-out" if path.resolve() == SCENARIO else ROOT / "demo-out" / path.stem
+    default_speedup = MOTHERS_SPEEDUP if several else 25.0
+    if args.dynamics == DYNAMICS_JSBSIM:
+        default_speedup = JSBSIM_SPEEDUP
     return DemoSettings(
         scenario_path=path,
         mother_ids=mother_ids,
         several_mothers=several,
-        speedup=args.speedup if args.speedup is not None else (MOTHERS_SPEEDUP if several else 25.0),
+        speedup=args.speedup if args.speedup is not None else default_speedup,
         lead_time_s=args.lead_time_s if args.lead_time_s is not None else (MOTHERS_LEAD_TIME_S if several else 120.0),
         out=FilePath(args.out) if args.out else default_out,
+        dynamics=args.dynamics,
+        wind=wind_of(args),
+        auto_replan=args.auto_replan,
     )
+
+
+def wind_of(args: argparse.Namespace) -> WindField:
+    """The steady wind the command line gives (calm without --wind-m-s)."""
+    if args.wind_m_s is None:
+        if args.wind_from_deg is not None:
+            raise DemoError("--wind-from-deg needs --wind-m-s")
+        return WindField()
+    try:
+        return WindField(args.wind_m_s, (args.wind_from_deg or 0.0) % 360.0)
+    except ValueError as error:
+        raise DemoError(str(error)) from error
 
 
 def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     demo = demo_settings(args, scenario)
+    if not demo.wind.is_calm:
+        scenario = replace(scenario, wind=demo.wind)
+        try:
+            check_wind(scenario)
+        except ScenarioError as error:
+            raise DemoError(str(error)) from error
     out = demo.out
     out.mkdir(parents=True, exist_ok=True)
     # A fresh database each run: the simulator's clock starts anew, and a kept one would mix two flights.
@@ -223,6 +274,7 @@ def run(args: argparse.Namespace) -> int:
         mother_system_id=DEFAULT_MOTHER_SYSTEM_ID if demo.several_mothers else MOTHER_SYSTEM_ID,
         start_utc_s=start_utc_s,
         event_log_path=str(out / "sim-events.json"),
+        dynamics=demo.dynamics,
     )
     expected = {start.uav_id for start in scenario.uavs} | set(demo.mother_ids)
     started = time.monotonic()
@@ -238,7 +290,10 @@ def run(args: argparse.Namespace) -> int:
             if demo.several_mothers
             else "the mother"
         )
-        print(f"simulator: {len(scenario.uavs)} UAVs and {flying} on udpin:127.0.0.1:{sim_port}, {demo.speedup:g}x")
+        print(
+            f"simulator: {len(scenario.uavs)} UAVs and {flying} on udpin:127.0.0.1:{sim_port}, {demo.speedup:g}x, "
+            f"{demo.dynamics} dynamics, wind {demo.wind.describe()}" + (", auto-replan" if demo.auto_replan else "")
+        )
         origin = json.loads(demo.scenario_path.read_text())["origin"]
         service = start_service(sim_port, api_port, out, origin, demo.service_env)
         try:
@@ -269,6 +324,7 @@ def run(args: argparse.Namespace) -> int:
                             "source": "live",
                             "lead_time_s": demo.lead_time_s,
                             "name": f"demo: {demo.scenario_path.stem}, live",
+                            **({"auto_replan": True} if demo.auto_replan else {}),
                         },
                     ),
                     "live plan",
@@ -299,16 +355,25 @@ def run(args: argparse.Namespace) -> int:
 
                 planned = {u["id"] for u in plan["uavs"] if u["recovered"]}
                 flight_s = plan["completion_time_s"] + FLIGHT_MARGIN_S
+                if demo.auto_replan:
+                    flight_s += AUTO_REPLAN_EXTRA_FLIGHT_S
 
                 def flown() -> dict[str, Any] | None:
                     execution = check_ok(api.get(f"/plans/{record['id']}/execution"), "the execution report")
                     now = execution["vehicle_time_s"] or 0.0
-                    captured = {u["id"] for u in execution["uavs"] if u["captured"]}
-                    return execution if (planned <= captured or now >= flight_s) else None
+                    if demo.auto_replan:
+                        # Done when every UAV the plans in force recover is captured (the simulator's log).
+                        captured = {e.uav_id for e in simulator.events() if e.kind == "capture"}
+                        recoverable = recoverable_by_plans_in_force(plans_in_force(api))
+                        done = bool(recoverable) and recoverable <= captured
+                    else:
+                        done = planned <= {u["id"] for u in execution["uavs"] if u["captured"]}
+                    return execution if (done or now >= flight_s) else None
 
                 wall_budget_s = flight_s / demo.speedup * 2 + 60
                 print(f"flying:    up to {flight_s:.0f} s of vehicle time (about {flight_s / demo.speedup:.0f} s)...")
                 execution = wait_until("the swarm to fly the plan", wall_budget_s, flown, period_s=1.0)
+                lineage = plans_in_force(api) if demo.auto_replan else [record]
                 metrics_after = api.get("/metrics").text
                 (out / "metrics-before.prom").write_text(metrics_before)
                 (out / "metrics-after.prom").write_text(metrics_after)
@@ -375,7 +440,11 @@ def run(args: argparse.Namespace) -> int:
         "captured": sum(u["captured"] for u in report_uavs),
         "simulator_captures": len(captures),
         "wall_time_s": round(time.monotonic() - started, 1),
+        "dynamics": demo.dynamics,
+        "wind": {"speed_m_s": demo.wind.speed_m_s, "from_deg": demo.wind.from_deg},
         **_error_summary(report_uavs),
+        **_timing_summary(report_uavs),
+        **({"closed_loop": _closed_loop_summary(lineage, captures)} if demo.auto_replan else {}),
         **({"mothers": _mother_summaries(report_uavs, demo.mother_ids)} if demo.several_mothers else {}),
         "uavs": report_uavs,
     }
@@ -410,6 +479,15 @@ def run(args: argparse.Namespace) -> int:
             f"\n{report['captured']}/{len(planned)} planned recoveries captured in {report['wall_time_s']:.0f} s; "
             f"wrote {out}/ (plan.json, report.json, plots, execution.json, sim-events.json, tlogs/)"
         )
+    if demo.auto_replan:
+        loop = report["closed_loop"]
+        print(
+            f"closed loop: {loop['captured']}/{loop['recoverable']} UAVs that the plans in force recover captured "
+            f"({loop['capture_rate']:.0%}), {len(loop['plans'])} plans; "
+            f"{loop['captured_of_first_plan']}/{len(planned)} of the first plan's"
+        )
+        # The closed loop's target (issue 15): >= 90 % of the recoverable UAVs captured, whatever the first plan.
+        return 0 if loop["capture_rate"] >= CLOSED_LOOP_TARGET_RATE else 1
     if missed:
         print(
             f"NOT captured{' by the mother the plan gives them' if demo.several_mothers else ''}: UAVs {missed}",
@@ -500,6 +578,64 @@ def _mother_summaries(report_uavs: list[dict], mother_ids: tuple[int, ...]) -> l
     return summaries
 
 
+CLOSED_LOOP_TARGET_RATE = 0.9
+
+
+def plans_in_force(api: httpx.Client) -> list[dict[str, Any]]:
+    """The newest plan and the plans it replaced, newest first (full records)."""
+    response = api.get("/plans")
+    if response.status_code >= 400:
+        raise DemoError(f"the plan list failed with HTTP {response.status_code}: {response.text[:500]}")
+    summaries: list[dict[str, Any]] = response.json()
+    if not summaries:
+        return []
+    newest = max(summaries, key=lambda s: s["created_utc_s"])
+    records = [check_ok(api.get(f"/plans/{newest['id']}"), "the newest plan")]
+    while records[-1].get("replaces") and len(records) < 200:
+        records.append(check_ok(api.get(f"/plans/{records[-1]['replaces']}"), "a replaced plan"))
+    return records
+
+
+def recoverable_by_plans_in_force(lineage: list[dict[str, Any]]) -> set[int]:
+    """The UAVs whose newest plan (the first of the lineage that holds them) recovers them."""
+    recoverable: set[int] = set()
+    covered: set[int] = set()
+    for record in lineage:
+        for entry in record["plan"]["uavs"]:
+            if entry["id"] not in covered and entry["recovered"]:
+                recoverable.add(entry["id"])
+            covered.add(entry["id"])
+    return recoverable
+
+
+def _closed_loop_summary(lineage: list[dict[str, Any]], captures: dict[int, RecoveryEvent]) -> dict[str, Any]:
+    """How many of the UAVs that the plans in force recover were captured (the simulator's log)."""
+    recoverable = recoverable_by_plans_in_force(lineage)
+    first = lineage[-1] if lineage else None
+    first_planned = {u["id"] for u in first["plan"]["uavs"] if u["recovered"]} if first else set()
+    captured = recoverable & set(captures)
+    return {
+        "plans": [r["id"] for r in reversed(lineage)],
+        "recoverable": len(recoverable),
+        "captured": len(captured),
+        "capture_rate": round(len(captured) / len(recoverable), 3) if recoverable else 0.0,
+        "captured_of_first_plan": len(first_planned & set(captures)),
+        "not_recoverable_any_more": sorted(first_planned - recoverable),
+    }
+
+
+def _timing_summary(report_uavs: list[dict]) -> dict[str, float | None]:
+    """Median and worst (largest in size) capture time error against the planned instant, the simulator's log."""
+    errors: list[float] = [u["sim_time_error_s"] for u in report_uavs if u["sim_time_error_s"] is not None]
+    if not errors:
+        return {"capture_time_error_median_s": None, "capture_time_error_worst_s": None}
+    worst: float = max(errors, key=abs)
+    return {
+        "capture_time_error_median_s": round(statistics.median(errors), 2),
+        "capture_time_error_worst_s": round(worst, 2),
+    }
+
+
 def _error_summary(report_uavs: list[dict]) -> dict[str, float | None]:
     """Median and worst error at the planned instant over the UAVs that have one."""
     errors = [u["error_at_planned_instant_m"] for u in report_uavs if u["error_at_planned_instant_m"] is not None]
@@ -563,12 +699,36 @@ def main() -> int:
         "--out", default=None, help="where to write (default: demo-out/, or demo-out/<scenario name>/ for another)"
     )
     parser.add_argument(
+        "--dynamics",
+        choices=DYNAMICS_MODELS,
+        default=DYNAMICS_KINEMATIC,
+        help=f"what flies the aircraft (sim.dynamics; default kinematic); jsbsim flies at {JSBSIM_SPEEDUP:g}x",
+    )
+    parser.add_argument("--wind-m-s", type=float, default=None, metavar="W", help="a steady wind of W m/s (sim.wind)")
+    parser.add_argument(
+        "--wind-from-deg", type=float, default=None, metavar="D", help="the compass direction it blows FROM (default 0)"
+    )
+    parser.add_argument(
+        "--auto-replan",
+        action="store_true",
+        help="the closed loop: the service replans deviations and misses by itself (RECOVERY_AUTO_REPLAN)",
+    )
+    parser.add_argument(
+        "--fidelity",
+        action="store_true",
+        help="kinematic and JSBSim, calm and in 10 m/s of wind, side by side in demo-out/fidelity.json",
+    )
+    parser.add_argument(
         "--faults",
         action="store_true",
         help="the closed loop: 25 UAVs with auto-replan, and faults injected in flight (tools/demo_faults.py)",
     )
     args = parser.parse_args()
     try:
+        if args.fidelity:
+            from fidelity import run_fidelity  # noqa: PLC0415 - the fidelity report only when asked
+
+            return run_fidelity(args.scenario, FilePath(args.out) if args.out else ROOT / "demo-out")
         if args.faults:
             from demo_faults import run_faults  # noqa: PLC0415 - the faults demo only when asked
 
