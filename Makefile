@@ -65,6 +65,12 @@ demo-faults: $(STAMP)
 demo-mothers: $(STAMP)
 	$(BIN)/python tools/demo.py --scenario examples/two_mothers_60.json
 
+# The demo kinematic and on JSBSim, calm and in a 10 m/s wind, then the closed loop in that wind on both, side by
+# side in demo-out/fidelity.json (tools/fidelity.py; see README "Fidelity").
+.PHONY: fidelity
+fidelity: $(STAMP)
+	$(BIN)/python tools/fidelity.py --closed-loop
+
 # The paper's Monte Carlo study (Table 6): its six examples, ga and auto, 100 seeds each; report in study-out/table6.md.
 study: $(STAMP)
 	$(BIN)/python -m gcs.cli study examples/study_table6.json --out study-out

@@ -68,7 +68,7 @@ MOTHERS_POSITIONS_PER_SIM_S = 0.5
 MOTHERS_LEAD_TIME_S = 300.0
 # JSBSim (120 Hz per aircraft) runs the demo's 11 aircraft at about 20x flat out on this machine with nothing else
 # (bench/bench_sim.py: 8x for 31); with the service on the same two cores, 8x is held with room to spare.
-JSBSIM_SPEEDUP = 8.0
+JSBSIM_SPEEDUP = 10.0
 # The closed loop (--auto-replan), as tools/demo_faults.py runs it: a replan's lead time is 4.8 s of wall time at
 # 25x (15 s at 8x) to plan and upload, and a failed capture is a miss 3 s after its planned time (captures come
 # about 2 s early), not the default 15 s. It flies on for up to this long after the first plan's last recovery.
@@ -362,10 +362,9 @@ def run(args: argparse.Namespace) -> int:
                     execution = check_ok(api.get(f"/plans/{record['id']}/execution"), "the execution report")
                     now = execution["vehicle_time_s"] or 0.0
                     if demo.auto_replan:
-                        # Done when every UAV the plans in force recover is captured (the simulator's log).
-                        captured = {e.uav_id for e in simulator.events() if e.kind == "capture"}
-                        recoverable = recoverable_by_plans_in_force(plans_in_force(api))
-                        done = bool(recoverable) and recoverable <= captured
+                        # Replans move recoveries, and a UAV a replan gave up on may be planned again: done when
+                        # the simulator's log has every UAV of the first plan, or at the flight's end.
+                        done = planned <= {e.uav_id for e in simulator.events() if e.kind == "capture"}
                     else:
                         done = planned <= {u["id"] for u in execution["uavs"] if u["captured"]}
                     return execution if (done or now >= flight_s) else None
@@ -482,11 +481,12 @@ def run(args: argparse.Namespace) -> int:
     if demo.auto_replan:
         loop = report["closed_loop"]
         print(
-            f"closed loop: {loop['captured']}/{loop['recoverable']} UAVs that the plans in force recover captured "
-            f"({loop['capture_rate']:.0%}), {len(loop['plans'])} plans; "
-            f"{loop['captured_of_first_plan']}/{len(planned)} of the first plan's"
+            f"closed loop: {loop['captured']}/{loop['recoverable']} of the first plan's recoveries captured "
+            f"({loop['capture_rate']:.0%}), {len(loop['plans'])} plans; the plans in force at the end recover "
+            f"{loop['recoverable_by_last_plans']} (captured {loop['captured_of_last_plans']}), gave up on UAVs "
+            f"{loop['given_up']}"
         )
-        # The closed loop's target (issue 15): >= 90 % of the recoverable UAVs captured, whatever the first plan.
+        # The closed loop's target (issue 15): >= 90 % of the recoverable UAVs captured.
         return 0 if loop["capture_rate"] >= CLOSED_LOOP_TARGET_RATE else 1
     if missed:
         print(
@@ -609,18 +609,20 @@ def recoverable_by_plans_in_force(lineage: list[dict[str, Any]]) -> set[int]:
 
 
 def _closed_loop_summary(lineage: list[dict[str, Any]], captures: dict[int, RecoveryEvent]) -> dict[str, Any]:
-    """How many of the UAVs that the plans in force recover were captured (the simulator's log)."""
-    recoverable = recoverable_by_plans_in_force(lineage)
+    """The capture rate of the closed loop (the simulator's log): of the UAVs the first plan recovers (those
+    recoverable when the flight started: a replan that finds no slot for one gives up on it, which must count as
+    a loss), and of those the plans in force still recover at the end."""
     first = lineage[-1] if lineage else None
     first_planned = {u["id"] for u in first["plan"]["uavs"] if u["recovered"]} if first else set()
-    captured = recoverable & set(captures)
+    still = recoverable_by_plans_in_force(lineage)
     return {
         "plans": [r["id"] for r in reversed(lineage)],
-        "recoverable": len(recoverable),
-        "captured": len(captured),
-        "capture_rate": round(len(captured) / len(recoverable), 3) if recoverable else 0.0,
-        "captured_of_first_plan": len(first_planned & set(captures)),
-        "not_recoverable_any_more": sorted(first_planned - recoverable),
+        "recoverable": len(first_planned),
+        "captured": len(first_planned & set(captures)),
+        "capture_rate": round(len(first_planned & set(captures)) / len(first_planned), 3) if first_planned else 0.0,
+        "recoverable_by_last_plans": len(still),
+        "captured_of_last_plans": len(still & set(captures)),
+        "given_up": sorted(first_planned - still),
     }
 
 
