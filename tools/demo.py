@@ -44,7 +44,7 @@ from prometheus_client.parser import text_string_to_metric_families
 ROOT = FilePath(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim.config import DEFAULT_MOTHER_SYSTEM_ID, SimConfig  # noqa: E402
+from sim.config import DEFAULT_MOTHER_SYSTEM_ID, DEFAULT_TURN_RADIUS_FRACTION, SimConfig  # noqa: E402
 from sim.dynamics import DYNAMICS_JSBSIM, DYNAMICS_KINEMATIC, DYNAMICS_MODELS  # noqa: E402
 from sim.errors import ScenarioError  # noqa: E402
 from sim.recovery import RecoveryEvent  # noqa: E402
@@ -197,6 +197,7 @@ class DemoSettings:
     dynamics: str = DYNAMICS_KINEMATIC
     wind: WindField = WindField()
     auto_replan: bool = False  # the service's closed loop (AUTO_REPLAN_SETTINGS)
+    turn_radius_fraction: float = DEFAULT_TURN_RADIUS_FRACTION  # the vehicles' own radius, of the planned one
 
     @property
     def service_env(self) -> dict[str, str]:
@@ -236,6 +237,9 @@ def demo_settings(args: argparse.Namespace, scenario: SimScenario) -> DemoSettin
         dynamics=args.dynamics,
         wind=wind_of(args),
         auto_replan=args.auto_replan,
+        turn_radius_fraction=(
+            args.turn_radius_fraction if args.turn_radius_fraction is not None else DEFAULT_TURN_RADIUS_FRACTION
+        ),
     )
 
 
@@ -275,6 +279,7 @@ def run(args: argparse.Namespace) -> int:
         start_utc_s=start_utc_s,
         event_log_path=str(out / "sim-events.json"),
         dynamics=demo.dynamics,
+        turn_radius_fraction=demo.turn_radius_fraction,
     )
     expected = {start.uav_id for start in scenario.uavs} | set(demo.mother_ids)
     started = time.monotonic()
@@ -709,6 +714,14 @@ def main() -> int:
     parser.add_argument("--wind-m-s", type=float, default=None, metavar="W", help="a steady wind of W m/s (sim.wind)")
     parser.add_argument(
         "--wind-from-deg", type=float, default=None, metavar="D", help="the compass direction it blows FROM (default 0)"
+    )
+    parser.add_argument(
+        "--turn-radius-fraction",
+        type=float,
+        default=None,
+        metavar="F",
+        help=f"the vehicles' own turn radius, of the planned one (default {DEFAULT_TURN_RADIUS_FRACTION:g}); in a wind "
+        "W a kinematic vehicle holds a planned ground circle only below (V / (V + W))^2",
     )
     parser.add_argument(
         "--auto-replan",

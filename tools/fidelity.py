@@ -70,6 +70,7 @@ def _demo_args(flight: FidelityRun, scenario: str, out: FilePath) -> argparse.Na
         wind_m_s=flight.wind_m_s,
         wind_from_deg=WIND_FROM_DEG if flight.wind_m_s is not None else None,
         auto_replan=flight.auto_replan,
+        turn_radius_fraction=None,
         fidelity=False,
         faults=False,
     )
