@@ -198,6 +198,9 @@ class DemoSettings:
     wind: WindField = WindField()
     auto_replan: bool = False  # the service's closed loop (AUTO_REPLAN_SETTINGS)
     turn_radius_fraction: float = DEFAULT_TURN_RADIUS_FRACTION  # the vehicles' own radius, of the planned one
+    # Ask for the plan once the simulator has flown this long (None: as soon as every vehicle is heard), so that
+    # runs that differ only in their dynamics plan from the same states (tools/fidelity.py).
+    plan_at_sim_s: float | None = None
 
     @property
     def service_env(self) -> dict[str, str]:
@@ -240,6 +243,7 @@ def demo_settings(args: argparse.Namespace, scenario: SimScenario) -> DemoSettin
         turn_radius_fraction=(
             args.turn_radius_fraction if args.turn_radius_fraction is not None else DEFAULT_TURN_RADIUS_FRACTION
         ),
+        plan_at_sim_s=args.plan_at_sim_s,
     )
 
 
@@ -320,6 +324,13 @@ def run(args: argparse.Namespace) -> int:
 
                 wait_until(f"telemetry from all {len(expected)} vehicles", 30, all_fresh)
                 print(f"telemetry: all {len(expected)} vehicles heard (sim time {simulator.sim_time_s:.0f} s)")
+                plan_at_s = demo.plan_at_sim_s
+                if plan_at_s is not None:
+                    wait_until(
+                        f"sim time {plan_at_s:g} s",
+                        60 + plan_at_s / demo.speedup,
+                        lambda: simulator.sim_time_s >= plan_at_s,
+                    )
                 metrics_before = api.get("/metrics").text
 
                 record = check_ok(
@@ -722,6 +733,13 @@ def main() -> int:
         metavar="F",
         help=f"the vehicles' own turn radius, of the planned one (default {DEFAULT_TURN_RADIUS_FRACTION:g}); in a wind "
         "W a kinematic vehicle holds a planned ground circle only below (V / (V + W))^2",
+    )
+    parser.add_argument(
+        "--plan-at-sim-s",
+        type=float,
+        default=None,
+        metavar="T",
+        help="ask for the plan once the simulator has flown T s (default: as soon as every vehicle is heard)",
     )
     parser.add_argument(
         "--auto-replan",

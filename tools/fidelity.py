@@ -35,6 +35,9 @@ WIND_FROM_DEG = 0.0
 TARGET_MEDIAN_M = 15.0
 TARGET_WORST_M = 40.0
 SAME_PLAN_TOLERANCE_S = 1.0
+# Every run asks for its plan at this simulated time: in calm air both models have flown the same straight lines
+# until then, so they plan from the same states (in wind the telemetry, and so the plan, is the wind's).
+PLAN_AT_SIM_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,7 @@ def _demo_args(flight: FidelityRun, scenario: str, out: FilePath) -> argparse.Na
         wind_from_deg=WIND_FROM_DEG if flight.wind_m_s is not None else None,
         auto_replan=flight.auto_replan,
         turn_radius_fraction=None,
+        plan_at_sim_s=PLAN_AT_SIM_S,
         fidelity=False,
         faults=False,
     )
