@@ -25,6 +25,7 @@ from sim.navigator import (
     NavigatorMessage,
     SpeedChanged,
 )
+from sim.wind import NO_WIND, WindField
 
 MODE_CRUISE = 7  # ArduPlane custom_mode numbers
 MODE_AUTO = 10
@@ -62,6 +63,7 @@ class Aircraft:
         navigator: Navigator,
         mode: int = MODE_AUTO,
         dynamics: Dynamics | None = None,
+        wind: WindField = NO_WIND,
     ):
         """`dynamics` flies it (sim.dynamics): by default the kinematic model from initial_state and limits; a
         given one starts from its own state (initial_state is then unused)."""
@@ -71,6 +73,7 @@ class Aircraft:
         self.limits = limits
         self.navigator = navigator
         self.mode = mode
+        self.wind = wind  # the air mass it flies in (sim.wind): the same field for every aircraft of a simulation
         self.captured = False
         self.capture_report: str | None = None  # the STATUSTEXT saying so, once captured
         self.time_s = 0.0
@@ -90,6 +93,7 @@ class Aircraft:
         if self.captured:
             self.time_s = time_s + dt_s
             return
+        self._sense_wind(time_s)
         if self.mode == MODE_AUTO:
             self._step_auto(dt_s, time_s)
             return
@@ -113,6 +117,12 @@ class Aircraft:
             command = NavCommand(0.0, self.state.up_m)
         self.dynamics.fly(command, dt_s)
         self.time_s = time_s + dt_s
+
+    def _sense_wind(self, time_s: float) -> None:
+        """Tell the dynamics the wind here and now, as an ideal wind estimator would (sim.dynamics: the kinematic
+        model flies the step in it, taken constant over the step). Calm air leaves the state as it is."""
+        if not self.wind.is_calm:
+            self.dynamics.sense_wind(self.wind.at(time_s, self.state.east_m, self.state.north_m))
 
     def _step_auto(self, dt_s: float, time_s: float) -> None:
         period_s = self.dynamics.command_period_s
@@ -143,6 +153,8 @@ class Aircraft:
         shorter than the navigator's tolerance on reaching a leg's end is not made: the leg is done there."""
         left_s = dt_s
         for leg_index in range(_MAX_LEGS_PER_STEP):
+            if leg_index > 0:
+                self._sense_wind(time_s + dt_s - left_s)
             command = self.navigator.command(self.state, time_s + dt_s - left_s)
             self._take_navigator_events()
             remaining_s = command.leg_remaining_s

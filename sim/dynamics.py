@@ -4,7 +4,7 @@ An Aircraft asks its Navigator (or its LOITER circle) for a NavCommand and hands
 flies it and reports a KinematicState in the local plane: east, north, up, course, speed. Two kinds:
 
 - `kinematic` (KinematicDynamics, the default): the curvature-bounded unicycle of sim.kinematics, flying the
-  command's turn rate; the simulator's behaviour before dynamics existed, bit for bit.
+  command's turn rate in the air mass (sim.wind); the simulator's behaviour before dynamics existed, bit for bit.
 - `jsbsim` (sim.jsbsim_dynamics.JsbsimDynamics): a JSBSim six-degree-of-freedom model flown by an
   ArduPlane-like autopilot (sim.autopilot) that tracks the command's path.
 """
@@ -13,8 +13,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from sim.kinematics import KinematicState, VehicleLimits, step, with_speed
+from sim.kinematics import KinematicState, VehicleLimits, step, with_speed, with_wind
 from sim.navigator import NavCommand
+from sim.wind import WindVelocity
 
 DYNAMICS_KINEMATIC = "kinematic"
 DYNAMICS_JSBSIM = "jsbsim"
@@ -47,6 +48,10 @@ class Dynamics(Protocol):
         """Put the aircraft at this state (a captured UAV riding on its mother: it is not flown any more)."""
         ...
 
+    def sense_wind(self, wind: WindVelocity) -> None:
+        """The wind where the aircraft is now (an ideal estimator's), for the steps that follow."""
+        ...
+
 
 class KinematicDynamics:
     """The curvature-bounded unicycle: turns at the commanded rate (clamped to the limits), climbs at a bounded
@@ -63,7 +68,10 @@ class KinematicDynamics:
         return self._state
 
     def fly(self, command: NavCommand, dt_s: float) -> KinematicState:
-        self._state = step(self._state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s)
+        """Fly the command for dt_s in the wind the state carries (the last sense_wind's)."""
+        state = self._state
+        wind = WindVelocity(state.wind_east_m_s, state.wind_north_m_s)
+        self._state = step(state, command.turn_rate_rad_s, command.target_up_m, self.limits, dt_s, wind)
         return self._state
 
     def set_speed(self, speed_m_s: float) -> None:
@@ -71,3 +79,7 @@ class KinematicDynamics:
 
     def place(self, state: KinematicState) -> None:
         self._state = state
+
+    def sense_wind(self, wind: WindVelocity) -> None:
+        """The state carries it: the guidance crabs for it and the next steps fly in it (sim.kinematics)."""
+        self._state = with_wind(self._state, wind)

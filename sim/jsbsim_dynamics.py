@@ -8,12 +8,15 @@ every JSBSim step.
 The local plane: JSBSim flies at latitude and longitude 0 (where its north-east-down axes and the plane's agree
 best), and the position in the plane is its ground velocity integrated (trapezoidal) from the start, so a
 straight path in the plane is one the aircraft flies straight, as in the kinematic model. Altitude: JSBSim's
-above AIR_BASE_ALTITUDE_M (sim.jsbsim_models). The state reported is the ground track and ground speed, as the
-navigator and MAVLink's velocities want them.
+above AIR_BASE_ALTITUDE_M (sim.jsbsim_models). The state reported is air-relative, as sim.kinematics defines
+it: the horizontal air velocity's direction and magnitude in `heading_rad` and `speed_m_s`, the wind in
+`wind_east_m_s` and `wind_north_m_s`, so that its ground velocity (air velocity + wind) is JSBSim's; in calm air,
+the ground track and ground speed.
 
-Wind: `wind.at(time_s, east_m, north_m) -> (east_m_s, north_m_s)`, the air's velocity (where it blows to),
-set on JSBSim's atmosphere/wind-east-fps and wind-north-fps at each navigation step; the airspeed held is the
-commanded speed, so the ground speed is what the wind makes of it.
+Wind: the scenario's sim.wind.WindField, sampled at the aircraft's position and time at each navigation step
+and set on JSBSim's atmosphere/wind-east-fps and wind-north-fps (constant until the next); the airspeed held is
+the commanded speed, so the ground speed is what the wind makes of it. The autopilot's L1 guidance works on the
+ground velocity, as ArduPlane's does, so it needs no wind estimate: it crabs by itself.
 """
 
 from __future__ import annotations
@@ -22,7 +25,6 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Protocol
 
 import jsbsim
 
@@ -30,16 +32,11 @@ from sim.autopilot import Autopilot, SensedState, Trim, bank_limit_rad
 from sim.jsbsim_models import AIR_BASE_ALTITUDE_M, BANK_MARGIN_DEG, DynamicsEnvelopeError, JsbsimModel
 from sim.kinematics import KinematicState, VehicleLimits
 from sim.navigator import NavCommand
+from sim.wind import CALM, WindField, WindVelocity
 
 JSBSIM_RATE_HZ = 120.0
 NAVIGATION_RATE_HZ = 30.0
 _FT = 0.3048
-
-
-class WindSource(Protocol):
-    """sim.wind's WindField, or anything with its `at`."""
-
-    def at(self, time_s: float, east_m: float, north_m: float) -> tuple[float, float]: ...
 
 
 def _load(model: JsbsimModel) -> jsbsim.FGFDMExec:
@@ -76,10 +73,12 @@ class JsbsimDynamics:
         model: JsbsimModel,
         initial_state: KinematicState,
         limits: VehicleLimits,
-        wind: WindSource | None = None,
+        wind: WindField | None = None,
         role: str = "aircraft",
+        time_s: float = 0.0,
     ):
-        """Load and trim the model at the initial state (its heading, speed and altitude).
+        """Load and trim the model at the initial state (its heading, speed and altitude), at time_s of the
+        simulation (when the wind field is sampled: an aircraft may join a running simulation).
 
         Raises
         ------
@@ -89,14 +88,14 @@ class JsbsimDynamics:
         model.check(role, initial_state.speed_m_s, None)
         self.model = model
         self.wind = wind
-        self._time_s = 0.0
+        self._time_s = time_s
         fdm = _load(model)
         self._fdm = fdm
         fdm.set_dt(1.0 / JSBSIM_RATE_HZ)
         self._engines = fdm.get_propulsion().get_num_engines()
-        wind_east, wind_north = self._wind_at(initial_state.east_m, initial_state.north_m)
-        fdm["atmosphere/wind-east-fps"] = wind_east / _FT
-        fdm["atmosphere/wind-north-fps"] = wind_north / _FT
+        self._wind = self._wind_at(initial_state.east_m, initial_state.north_m)
+        fdm["atmosphere/wind-east-fps"] = self._wind.east_m_s / _FT
+        fdm["atmosphere/wind-north-fps"] = self._wind.north_m_s / _FT
         fdm["ic/lat-geod-deg"] = 0.0
         fdm["ic/long-gc-deg"] = 0.0
         fdm["ic/h-sl-ft"] = (AIR_BASE_ALTITUDE_M + initial_state.up_m) / _FT
@@ -136,9 +135,9 @@ class JsbsimDynamics:
     def state(self) -> KinematicState:
         return self._state
 
-    def _wind_at(self, east_m: float, north_m: float) -> tuple[float, float]:
+    def _wind_at(self, east_m: float, north_m: float) -> WindVelocity:
         if self.wind is None:
-            return 0.0, 0.0
+            return CALM
         return self.wind.at(self._time_s, east_m, north_m)
 
     def _sensed(self) -> SensedState:
@@ -158,22 +157,28 @@ class JsbsimDynamics:
             fdm["aero/beta-rad"],
         )
 
-    def _read_state(self, previous_course_rad: float | None, dt_s: float) -> KinematicState:
-        """The state now; its turn rate is the course's change since previous_course_rad, dt_s ago."""
+    def _read_state(self, previous_heading_rad: float | None, dt_s: float) -> KinematicState:
+        """The state now, in the wind of this navigation step; its turn rate is the (air-relative) heading's change
+        since previous_heading_rad, dt_s ago."""
         fdm = self._fdm
-        east_m_s, north_m_s = fdm["velocities/v-east-fps"] * _FT, fdm["velocities/v-north-fps"] * _FT
-        course = math.atan2(north_m_s, east_m_s)
+        wind = self._wind
+        # The horizontal air velocity: JSBSim's over the ground less the wind it flies in (exactly it in calm air).
+        air_east_m_s = fdm["velocities/v-east-fps"] * _FT - wind.east_m_s
+        air_north_m_s = fdm["velocities/v-north-fps"] * _FT - wind.north_m_s
+        heading = math.atan2(air_north_m_s, air_east_m_s)
         turn_rate = 0.0
-        if previous_course_rad is not None and dt_s > 0:
-            turn_rate = math.remainder(course - previous_course_rad, 2.0 * math.pi) / dt_s
+        if previous_heading_rad is not None and dt_s > 0:
+            turn_rate = math.remainder(heading - previous_heading_rad, 2.0 * math.pi) / dt_s
         return KinematicState(
             self._east_m,
             self._north_m,
-            course,
-            math.hypot(east_m_s, north_m_s),
+            heading,
+            math.hypot(air_east_m_s, air_north_m_s),
             fdm["position/h-sl-meters"] - AIR_BASE_ALTITUDE_M,
             turn_rate,
             -fdm["velocities/v-down-fps"] * _FT,
+            wind.east_m_s,
+            wind.north_m_s,
         )
 
     def fly(self, command: NavCommand, dt_s: float) -> KinematicState:
@@ -184,9 +189,9 @@ class JsbsimDynamics:
         step_s = dt_s / steps
         if abs(fdm.get_delta_t() - step_s) > 1e-12:
             fdm.set_dt(step_s)
-        wind_east, wind_north = self._wind_at(self._east_m, self._north_m)
-        fdm["atmosphere/wind-east-fps"] = wind_east / _FT
-        fdm["atmosphere/wind-north-fps"] = wind_north / _FT
+        self._wind = self._wind_at(self._east_m, self._north_m)
+        fdm["atmosphere/wind-east-fps"] = self._wind.east_m_s / _FT
+        fdm["atmosphere/wind-north-fps"] = self._wind.north_m_s / _FT
         autopilot = self.autopilot
         autopilot.navigate(self._sensed(), command.path, command.target_up_m, dt_s)
         engines = range(self._engines)
@@ -217,3 +222,6 @@ class JsbsimDynamics:
     def place(self, state: KinematicState) -> None:
         self._carried = True
         self._state = state
+
+    def sense_wind(self, wind: WindVelocity) -> None:
+        """Nothing to do: JSBSim samples its wind field itself, at each navigation step (see the module)."""

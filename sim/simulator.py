@@ -214,8 +214,9 @@ class Simulator:
             first_flown_seq=ARDUPILOT_FIRST_FLOWN_SEQ if ardupilot else 0,
             ground_speed_is_minimum=ardupilot,
         )
+        dynamics = self._dynamics(ROLE_UAV, state, uav_limits)
         return Aircraft(
-            start.uav_id, ROLE_UAV, state, uav_limits, navigator, dynamics=self._dynamics(ROLE_UAV, state, uav_limits)
+            start.uav_id, ROLE_UAV, state, uav_limits, navigator, dynamics=dynamics, wind=config.scenario.wind
         )
 
     def _new_mother(self, mother: SimMother, system_id: int, turn_radius_m: float) -> Aircraft:
@@ -226,8 +227,9 @@ class Simulator:
         state = KinematicState(
             route.start.east_m, route.start.north_m, route.start.heading_rad, mother.speed_m_s, config.cruise_up_m
         )
+        dynamics = self._dynamics(ROLE_MOTHER, state, limits)
         aircraft = Aircraft(
-            system_id, ROLE_MOTHER, state, limits, navigator, dynamics=self._dynamics(ROLE_MOTHER, state, limits)
+            system_id, ROLE_MOTHER, state, limits, navigator, dynamics=dynamics, wind=config.scenario.wind
         )
         mission = route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin)
         navigator.replace_mission(mission)
@@ -248,7 +250,9 @@ class Simulator:
         from sim.jsbsim_models import MOTHER_MODEL, UAV_MODEL
 
         model = UAV_MODEL if role == ROLE_UAV else MOTHER_MODEL
-        return JsbsimDynamics(model, state, limits, wind=None, role=role)
+        # JSBSim samples the scenario's wind field itself, at its own position, at each navigation step.
+        wind = self.config.scenario.wind
+        return JsbsimDynamics(model, state, limits, wind=None if wind.is_calm else wind, role=role, time_s=self.time_s)
 
     def _new_vehicle_link(self, sysid: int, index: int) -> VehicleLink:
         config = self.config
