@@ -693,7 +693,7 @@ def metrics_line(before: str, after: str) -> str:
     return "metrics:   " + ", ".join(f"{label} {start[name]:g} -> {end[name]:g}" for name, label in WATCHED.items())
 
 
-def main() -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--scenario",
@@ -756,7 +756,11 @@ def main() -> int:
         action="store_true",
         help="the closed loop: 25 UAVs with auto-replan, and faults injected in flight (tools/demo_faults.py)",
     )
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> int:
+    args = build_parser().parse_args()
     try:
         if args.fidelity:
             from fidelity import run_fidelity  # noqa: PLC0415 - the fidelity report only when asked

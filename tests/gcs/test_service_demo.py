@@ -70,7 +70,7 @@ def _fake_popen(demo, monkeypatch) -> dict:
 
 
 def test_the_default_scenario_is_flown_as_before(demo):
-    args = demo.argparse.Namespace(scenario=str(demo.SCENARIO), speedup=None, lead_time_s=None, out=None)
+    args = demo.build_parser().parse_args([])
     settings = demo.demo_settings(args, demo.load_scenario(demo.SCENARIO))
     assert (settings.speedup, settings.lead_time_s, settings.out) == (25.0, 120.0, REPO / "demo-out")
     assert settings.mother_ids == (250,) and not settings.several_mothers
@@ -79,7 +79,7 @@ def test_the_default_scenario_is_flown_as_before(demo):
 
 def test_two_mothers_are_all_told_to_the_service(demo, tmp_path, monkeypatch):
     path = REPO / "examples" / "two_mothers_60.json"
-    args = demo.argparse.Namespace(scenario=str(path), speedup=None, lead_time_s=None, out=None)
+    args = demo.build_parser().parse_args(["--scenario", str(path)])
     settings = demo.demo_settings(args, demo.load_scenario(path))
     assert settings.several_mothers and settings.mother_ids == (250, 251)
     assert settings.speedup == demo.MOTHERS_SPEEDUP and settings.lead_time_s == demo.MOTHERS_LEAD_TIME_S
