@@ -233,9 +233,11 @@ class MissionClient:
                 elif kind == "MISSION_ACK":
                     result = cast(MissionAckMessage, message).type
                     if result == d.MAV_MISSION_ACCEPTED:
-                        if not requested and count > 0:
-                            continue  # a late ACK of an earlier transfer: this one has not started
-                        # ACCEPTED with items never asked for: read-back verification decides.
+                        if len(requested) < count:
+                            # A vehicle accepts only once it holds every item, and it holds only items it asked for
+                            # (we send none unasked): this is a late ACK of an earlier transfer (a broken-off
+                            # attempt, delayed on a loaded link), and this transfer goes on.
+                            continue
                         return TransferStats(
                             items=count,
                             requests=requests,

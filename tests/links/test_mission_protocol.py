@@ -50,6 +50,18 @@ def test_legacy_requests_are_answered_and_verified_with_float_tolerance():
     assert all(m.get_type() == "MISSION_ITEM" for m in vehicle.items)
 
 
+def test_a_late_ack_of_an_earlier_transfer_does_not_end_this_one():
+    # Seen at 25 % loss on a loaded machine: a retry's transfer taken as done on the first attempt's late ACK, and
+    # the read-back then found the vehicle holding nothing.
+    port, connection = _connection()
+    with connection, FakeVehicle(port, 8, stale_ack_after_first_item=True) as vehicle:
+        stats = MissionClient(connection, 8, timing=FAST).upload(ITEMS)
+        result = upload_missions(connection, {8: ITEMS}, UploadOptions(timing=FAST, switch_to_auto=False))[8]
+    assert stats.acknowledged and stats.requests == len(ITEMS)
+    assert result.ok and result.verified, result.reason
+    assert [m.seq for m in vehicle.items] == list(range(len(ITEMS)))
+
+
 def test_items_requested_in_reverse_order_still_upload():
     port, connection = _connection()
     with connection, FakeVehicle(port, 7, request_order="reversed") as vehicle:

@@ -118,6 +118,7 @@ class FakeVehicle(BackgroundPeer):
         position=(47.3977, 8.5456),
         heartbeat_period_s: float = 0.2,
         send_final_ack: bool = True,
+        stale_ack_after_first_item: bool = False,
         home_in_item_0: tuple[float, float, float] | None = None,
         arduplane_loiter_radii: bool = False,
         refuse_download_with: int | None = None,
@@ -137,6 +138,8 @@ class FakeVehicle(BackgroundPeer):
         self.position = position
         self.heartbeat_period_s = heartbeat_period_s
         self.send_final_ack = send_final_ack
+        # A late MISSION_ACK ACCEPTED of an earlier transfer, arriving once this one has begun (a loaded link).
+        self.stale_ack_after_first_item = stale_ack_after_first_item
         # As ArduPilot: item 0 holds this home (lat deg, lon deg, alt m AMSL) whatever was uploaded there.
         self.home_in_item_0 = home_in_item_0
         # As ArduPlane's AP_Mission: loiter radii stored as whole metres up to 255 m, in 10 m steps above.
@@ -224,6 +227,8 @@ class FakeVehicle(BackgroundPeer):
             else:
                 self._request(self._next_missing())
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and self._expected:
+            if self.stale_ack_after_first_item and not self._staging:
+                self.mav.mission_ack_send(255, 190, 0, 0)
             self._staging[message.seq] = message
             missing = self._next_missing()
             if missing is None:
