@@ -6,6 +6,11 @@ holds course when there is none or it is finished); CRUISE holds the current hea
 clockwise, at the default loiter radius, on a circle through the point where it was entered (how
 MAVSDK pauses an ArduPilot mission). A captured UAV no longer flies: it is carried by the mother
 aircraft, disarmed, and reports so.
+
+Speed: an airspeed (DO_CHANGE_SPEED param1 = 0) is flown as it is; a ground speed (param1 = 1, outside the
+ArduPilot storage mode) is held in every mode until the next speed change: before each step, and each leg of it,
+the airspeed is set to what makes good that speed along the course in the wind sensed there (an ideal wind
+estimate, sim.kinematics.airspeed_for_ground_speed_m_s). In calm air the two are the same, bit for bit.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ from dataclasses import dataclass
 from sim.autopilot_path import CirclePath
 from sim.dynamics import Dynamics, KinematicDynamics
 from sim.guidance import circle_turn_rate
-from sim.kinematics import KinematicState, VehicleLimits, commandable_speed
+from sim.kinematics import KinematicState, VehicleLimits, airspeed_for_ground_speed_m_s, commandable_speed
 from sim.navigator import (
     REACHED_TOLERANCE_M,
     NavCommand,
@@ -79,6 +84,7 @@ class Aircraft:
         self.time_s = 0.0
         self._events: list[NavigatorEvent] = []
         self._loiter_centre: tuple[float, float] | None = None
+        self._held_ground_speed_m_s: float | None = None  # a ground speed to hold, not an airspeed
 
     @property
     def state(self) -> KinematicState:
@@ -120,9 +126,14 @@ class Aircraft:
 
     def _sense_wind(self, time_s: float) -> None:
         """Tell the dynamics the wind here and now, as an ideal wind estimator would (sim.dynamics: the kinematic
-        model flies the step in it, taken constant over the step). Calm air leaves the state as it is."""
+        model flies the step in it, taken constant over the step), and set the airspeed that holds a held ground
+        speed in it. Calm air leaves the state as it is."""
         if not self.wind.is_calm:
             self.dynamics.sense_wind(self.wind.at(time_s, self.state.east_m, self.state.north_m))
+            if self._held_ground_speed_m_s is not None:
+                airspeed_m_s = airspeed_for_ground_speed_m_s(self.state, self._held_ground_speed_m_s)
+                if commandable_speed(airspeed_m_s):
+                    self.dynamics.set_speed(airspeed_m_s)
 
     def _step_auto(self, dt_s: float, time_s: float) -> None:
         period_s = self.dynamics.command_period_s
@@ -145,7 +156,7 @@ class Aircraft:
     def _take_navigator_events(self) -> None:
         for event in self.navigator.drain_events():
             if isinstance(event, SpeedChanged):
-                self.set_speed(event.speed_m_s)
+                self.set_speed(event.speed_m_s, over_ground=event.over_ground)
             self._events.append(event)
 
     def _step_auto_to_junctions(self, dt_s: float, time_s: float) -> None:
@@ -200,10 +211,16 @@ class Aircraft:
     def _loiter_radius_m(self) -> float:
         return max(self.navigator.default_loiter_radius_m, self.limits.min_turn_radius_m)
 
-    def set_speed(self, speed_m_s: float) -> bool:
-        """Fly at this speed from now on; False (and no change) for a speed no command may set."""
+    def set_speed(self, speed_m_s: float, over_ground: bool = False) -> bool:
+        """Fly at this airspeed, or hold this ground speed (over_ground), from now on; False (and no change) for a
+        speed no command may set."""
         if not commandable_speed(speed_m_s):
             return False
+        self._held_ground_speed_m_s = float(speed_m_s) if over_ground else None
+        if over_ground and not self.wind.is_calm:
+            speed_m_s = airspeed_for_ground_speed_m_s(self.state, float(speed_m_s))
+            if not commandable_speed(speed_m_s):
+                return True  # held from the next step's wind on
         self.dynamics.set_speed(float(speed_m_s))
         return True
 

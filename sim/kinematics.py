@@ -2,7 +2,8 @@
 
 State is in the local plane: metres, heading in radians counter-clockwise from east (the planner's
 convention; compass degrees appear only at the MAVLink boundary). The turn rate is limited to
-speed / min_turn_radius, the vehicle's own limit. Each step integrates the commanded (clamped) turn
+speed / min_turn_radius, the vehicle's own limit (with a reference speed: the bank that turn needs at that speed,
+see VehicleLimits). Each step integrates the commanded (clamped) turn
 rate exactly over dt, so the vehicle moves along the arc it can really fly and tracking errors of the
 guidance law remain visible.
 
@@ -35,11 +36,22 @@ def commandable_speed(speed_m_s: float) -> bool:
 
 @dataclass(frozen=True, slots=True)
 class VehicleLimits:
+    """min_turn_radius_m is the tightest turn at reference_speed_m_s. Without a reference speed the radius holds
+    at every speed (turn rate speed / radius). With one, the limit is the bank that turn needs, as an aircraft's
+    is: a lateral acceleration of reference^2 / radius, so the turn rate is that over the speed and the radius
+    grows with the square of the speed. Both are the same at the reference speed, bit for bit; they differ when
+    the airspeed moves away from it, e.g. holding a ground speed in wind (sim.aircraft), where the vehicle flies
+    slower through the air downwind, just where a ground circle needs its fastest turn."""
+
     min_turn_radius_m: float
     climb_rate_m_s: float = 5.0
+    reference_speed_m_s: float | None = None
 
     def max_turn_rate_rad_s(self, speed_m_s: float) -> float:
-        return speed_m_s / self.min_turn_radius_m
+        reference = self.reference_speed_m_s
+        if reference is None or speed_m_s <= 0:
+            return speed_m_s / self.min_turn_radius_m
+        return (reference / self.min_turn_radius_m) * (reference / speed_m_s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,6 +122,18 @@ def ground_speed_on_course_m_s(state: KinematicState, course_rad: float) -> floa
     airspeed along it plus the wind along it, at least 0. In calm air, the airspeed."""
     _across, along = _wind_across_and_along(state, course_rad)
     return max(air_speed_along_course_m_s(state, course_rad) + along, 0.0)
+
+
+def airspeed_for_ground_speed_m_s(state: KinematicState, ground_speed_m_s: float) -> float:
+    """The airspeed that makes good this ground speed along the state's course in its wind: |Vg - wind| for the
+    ground velocity Vg of that speed on the course (an ideal wind estimate). In calm air, the ground speed."""
+    if state.in_calm_air:
+        return ground_speed_m_s
+    course = state.course_rad
+    return math.hypot(
+        ground_speed_m_s * math.cos(course) - state.wind_east_m_s,
+        ground_speed_m_s * math.sin(course) - state.wind_north_m_s,
+    )
 
 
 def step(

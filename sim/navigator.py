@@ -23,7 +23,8 @@ Semantics (documented, ArduPlane-like):
 - NAV_LOITER_TURNS: param1 turns (fractions allowed) about (x, y), radius |param3| (positive
   clockwise; 0 or NaN: the default loiter radius). Turns are counted once the vehicle is on the circle.
 - NAV_LOITER_TIME (param1 seconds) and NAV_LOITER_UNLIM orbit the same way, by time or forever.
-- DO_CHANGE_SPEED: param2 m/s (ignored if <= 0), executed when it becomes current. With
+- DO_CHANGE_SPEED: param2 m/s (ignored if <= 0), executed when it becomes current. param1 = 0 sets the airspeed;
+  param1 = 1 a ground speed, held as such (sim.aircraft: the airspeed follows the wind along the course). With
   `ground_speed_is_minimum` (ArduPlane), param1 = 1 only sets a minimum ground speed under the cruise speed.
 - DO_FOLLOW completes at once, leaving the path alone: it names the UAV's mother (param1, her system id),
   which the recovery reads from the stored mission (sim.mission_items.planned_mother_id).
@@ -82,6 +83,8 @@ class NavigatorMessage:
 @dataclass(frozen=True, slots=True)
 class SpeedChanged:
     speed_m_s: float
+    # A ground speed to hold (DO_CHANGE_SPEED param1 = 1), not an airspeed.
+    over_ground: bool = False
 
 
 NavigatorEvent = ItemReached | CurrentChanged | NavigatorMessage | SpeedChanged
@@ -414,7 +417,8 @@ class Navigator:
         """The leg for a nav item, or None for an item that completes at once."""
         if item.command == mi.DO_CHANGE_SPEED:
             if math.isfinite(item.param2) and item.param2 > 0:
-                self._events.append(SpeedChanged(self._speed_after_change(item, state)))
+                over_ground = item.param1 == _SPEED_TYPE_GROUND and not self.ground_speed_is_minimum
+                self._events.append(SpeedChanged(self._speed_after_change(item, state), over_ground))
             return None
         if item.command == mi.DO_FOLLOW:
             return None

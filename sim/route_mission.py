@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from links.geodesy import GeodeticPoint
-from links.mission_items import to_deg_e7
+from links.mission_items import SPEED_TYPE_AIRSPEED, to_deg_e7
 from planner.path import Path, Segment, advance_pose
 from sim import mission_items as mi
 from sim.geodesy import local_to_latlon
@@ -29,7 +29,10 @@ def _split(segment: Segment) -> list[Segment]:
     return [Segment(segment.curvature_per_m, segment.length_m / pieces)] * pieces
 
 
-def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: GeodeticPoint) -> tuple[mi.MissionItem, ...]:
+def route_to_mission(
+    route: Path, speed_m_s: float, up_m: float, origin: GeodeticPoint, speed_type: int = SPEED_TYPE_AIRSPEED
+) -> tuple[mi.MissionItem, ...]:
+    """The route's mission; speed_type is DO_CHANGE_SPEED's param1 (airspeed, or SPEED_TYPE_GROUNDSPEED)."""
     items: list[mi.MissionItem] = []
 
     def add(frame: int, command: int, params: tuple[float, float, float, float], x: int, y: int, z: float) -> None:
@@ -46,7 +49,7 @@ def route_to_mission(route: Path, speed_m_s: float, up_m: float, origin: Geodeti
             up_m,
         )
 
-    add(mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, (0.0, speed_m_s, -1.0, 0.0), 0, 0, 0.0)
+    add(mi.FRAME_MISSION, mi.DO_CHANGE_SPEED, (float(speed_type), speed_m_s, -1.0, 0.0), 0, 0, 0.0)
     pose = route.start
     add_nav(mi.NAV_WAYPOINT, 0.0, pose.east_m, pose.north_m)
     for segment in route.segments:

@@ -13,10 +13,12 @@ Several mother aircraft: `mothers: [{system_id, speed_m_s, route, service_time_s
 mother, whose system id the simulator's settings decide (sim.config).
 
 `wind` (optional, for the simulator: the planner ignores wind, as the paper does) is `{speed_m_s, from_deg,
-gusts?: {intensity: light|moderate|severe, or sigma_m_s, seed?, altitude_m?}}`: a steady wind (its speed and the
-compass direction it blows FROM) and Dryden turbulence (sim.wind; MIL-F-8785C's intensity and scale length at
-altitude_m above ground, default the simulator's cruise altitude, 100 m). No `wind`: calm air. The steady wind
-must be slower than every aircraft's airspeed, or it could not make headway.
+gusts?: {intensity: light|moderate|severe, or sigma_m_s, seed?, altitude_m?}, mother_speed_type?}`: a steady wind
+(its speed and the compass direction it blows FROM) and Dryden turbulence (sim.wind; MIL-F-8785C's intensity and
+scale length at altitude_m above ground, default the simulator's cruise altitude, 100 m). No `wind`: calm air. The
+steady wind must be slower than every aircraft's airspeed, or it could not make headway. `mother_speed_type` says
+how the mothers hold their speed in it: `airspeed` (the default) or `ground_speed` (their route missions'
+DO_CHANGE_SPEED is then of the ground-speed type).
 
 `events` (optional, for the simulator: the planner's reader accepts the field and plans without it) lists
 faults to inject; see sim.faults. Events given
@@ -89,6 +91,9 @@ class SimScenario:
     # Given as `mothers` (each with her system id) rather than as the single `mother` block.
     mothers_listed: bool = False
     wind: WindField = NO_WIND  # the air mass every aircraft flies in (sim.wind)
+    # How every mother holds her route's speed (wind.mother_speed_type): as an airspeed (a crewed aircraft's way),
+    # or as a ground speed, so that she keeps the calm-air schedule a plan times her by (sim.aircraft).
+    mother_speed_type: str = "airspeed"
 
     @property
     def joined_uavs(self) -> tuple[UavStart, ...]:
@@ -154,6 +159,7 @@ def parse_scenario(document: dict[str, Any], extra_events: Sequence[tuple[str, A
         events=_events(document.get("events"), extra_events, uavs),
         mothers_listed=mothers_listed,
         wind=_wind(document.get("wind")),
+        mother_speed_type=_mother_speed_type(document.get("wind")),
     )
     check_wind(scenario)
     if mothers_listed:
@@ -161,7 +167,8 @@ def parse_scenario(document: dict[str, Any], extra_events: Sequence[tuple[str, A
     return scenario
 
 
-_WIND_FIELDS = frozenset({"speed_m_s", "from_deg", "gusts"})
+_WIND_FIELDS = frozenset({"speed_m_s", "from_deg", "gusts", "mother_speed_type"})
+MOTHER_SPEED_TYPES = ("airspeed", "ground_speed")
 _GUST_FIELDS = frozenset({"intensity", "sigma_m_s", "seed", "altitude_m"})
 
 
@@ -175,6 +182,16 @@ def _wind(value: Any) -> WindField:
     from_deg = _number(value, "from_deg", "wind.from_deg", default=0.0)
     gusts = value.get("gusts")
     return WindField(speed_m_s, from_deg % 360.0, None if gusts is None else _gusts(gusts))
+
+
+def _mother_speed_type(wind: Any) -> str:
+    """wind.mother_speed_type (wind itself is checked by _wind first): airspeed unless given."""
+    speed_type = wind.get("mother_speed_type", "airspeed") if isinstance(wind, dict) else "airspeed"
+    if speed_type not in MOTHER_SPEED_TYPES:
+        raise ScenarioError(
+            "wind.mother_speed_type", f"must be one of {', '.join(MOTHER_SPEED_TYPES)}, got {speed_type!r}"
+        )
+    return str(speed_type)
 
 
 def _gusts(value: Any) -> DrydenGusts:

@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from links.mission_items import to_deg_e7
+from links.mission_items import SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED, to_deg_e7
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path, Pose
 from sim.aircraft import MODE_LOITER, MODE_NAMES, ROLE_MOTHER, ROLE_UAV, Aircraft, AircraftSnapshot
@@ -197,7 +197,7 @@ class Simulator:
     def _new_uav(self, start: UavStart) -> Aircraft:
         config = self.config
         ardupilot = config.mission_storage == MISSION_STORAGE_ARDUPILOT
-        uav_limits = VehicleLimits(config.uav_turn_radius_m)
+        uav_limits = VehicleLimits(config.uav_turn_radius_m, reference_speed_m_s=config.scenario.uav_speed_m_s)
         state = KinematicState(
             start.east_m,
             start.north_m,
@@ -222,7 +222,7 @@ class Simulator:
     def _new_mother(self, mother: SimMother, system_id: int, turn_radius_m: float) -> Aircraft:
         config = self.config
         route = mother.route
-        limits = VehicleLimits(turn_radius_m)
+        limits = VehicleLimits(turn_radius_m, reference_speed_m_s=mother.speed_m_s)
         navigator = Navigator(self.origin, limits, self._tuning, self._loiter_radius_m)
         state = KinematicState(
             route.start.east_m, route.start.north_m, route.start.heading_rad, mother.speed_m_s, config.cruise_up_m
@@ -231,10 +231,14 @@ class Simulator:
         aircraft = Aircraft(
             system_id, ROLE_MOTHER, state, limits, navigator, dynamics=dynamics, wind=config.scenario.wind
         )
-        mission = route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin)
+        over_ground = config.scenario.mother_speed_type == "ground_speed"
+        speed_type = SPEED_TYPE_GROUNDSPEED if over_ground else SPEED_TYPE_AIRSPEED
+        mission = route_to_mission(route, mother.speed_m_s, config.cruise_up_m, self.origin, speed_type)
         navigator.replace_mission(mission)
         if len(mission) > _ROUTE_FIRST_LEG_SEQ:
             navigator.set_current(_ROUTE_FIRST_LEG_SEQ)  # she is at its start, at its speed
+            if over_ground:
+                aircraft.set_speed(mother.speed_m_s, over_ground=True)  # what her item 0, passed over, asks
         return aircraft
 
     def _dynamics(self, role: str, state: KinematicState, limits: VehicleLimits) -> Dynamics | None:

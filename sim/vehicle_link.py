@@ -223,7 +223,10 @@ class VehicleLink:
             speed_m_s = params[1]
             if speed_m_s == -1:
                 return d.MAV_RESULT_ACCEPTED, None
-            return (d.MAV_RESULT_ACCEPTED if aircraft.set_speed(speed_m_s) else d.MAV_RESULT_DENIED), None
+            # param1 = 1: a ground speed, held as such (sim.aircraft), except as ArduPlane (a minimum there).
+            over_ground = params[0] == 1 and not navigator.ground_speed_is_minimum
+            accepted = aircraft.set_speed(speed_m_s, over_ground=over_ground)
+            return (d.MAV_RESULT_ACCEPTED if accepted else d.MAV_RESULT_DENIED), None
         if command == d.MAV_CMD_REQUEST_MESSAGE:
             sender = self._senders.get(int(params[0]) if math.isfinite(params[0]) else -1)
             return (d.MAV_RESULT_ACCEPTED, sender) if sender else (d.MAV_RESULT_DENIED, None)
