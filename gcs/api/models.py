@@ -54,6 +54,8 @@ LoiterRadiusStepM = Annotated[
 MissionAltitudeM = Annotated[
     float, Field(ge=-500, le=20_000, description="mission altitude relative to home, -500 to 20000 m")
 ]
+# DO_CHANGE_SPEED's param1: 0 airspeed, 1 ground speed (gcs.services.missions.MissionSettings.speed_type).
+SpeedType = Literal["airspeed", "ground_speed"]
 
 
 # ---------------------------------------------------------------- requests
@@ -114,6 +116,11 @@ class UploadRequest(StrictModel):
     leading_home_item: bool = Field(default=False, description="put a placeholder item 0 (ArduPilot keeps home there)")
     chord_tolerance_m: ChordToleranceM = 1.0
     loiter_radius_step_m: LoiterRadiusStepM | None = None
+    speed_type: SpeedType = Field(
+        default="airspeed",
+        description="DO_CHANGE_SPEED's type: airspeed (ArduPlane, PX4) or ground_speed, for an autopilot that holds "
+        "one: the plan is timed over the ground, so in wind only a held ground speed keeps its schedule",
+    )
     altitude_m: MissionAltitudeM | None = Field(default=None, description="default RECOVERY_MISSION_ALTITUDE_M")
     uav_ids: list[UavId] | None = Field(
         default=None,

@@ -30,7 +30,7 @@ from gcs.services.live_problem import frame_of
 from links.geodesy import GeodesyError
 from links.mission_encoding import EncodingError, EncodingOptions, MissionProfile, count_items, encode_path
 from links.mission_files import write_qgc_plan_text, write_wpl_text
-from links.mission_items import MissionItem
+from links.mission_items import SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED, MissionItem
 from planner.path import Path
 
 FORMATS = {"json": "application/json", "plan": "application/json", "wpl": "text/plain"}
@@ -72,6 +72,10 @@ class MissionSettings:
     chord_tolerance_m: float = 1.0
     # `loiter` profile: the step in which the autopilot stores loiter radii (ArduPlane: 10 m above 255 m).
     loiter_radius_step_m: float | None = None
+    # DO_CHANGE_SPEED's speed type: "airspeed" (ArduPlane and PX4 cruise at it) or "ground_speed", for an autopilot
+    # that holds a ground speed (the simulator's default storage mode): the plan's timing is over the ground, so
+    # in wind only a held ground speed keeps it.
+    speed_type: str = "airspeed"
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,7 @@ def _encoding_options(plan: PlanModel, entry: UavPlanModel, settings: MissionSet
         return EncodingOptions(
             profile=settings.profile,
             speed_m_s=plan.uav.speed_m_s,
+            speed_type=SPEED_TYPE_GROUNDSPEED if settings.speed_type == "ground_speed" else SPEED_TYPE_AIRSPEED,
             altitude_m=settings.altitude_m,
             chord_tolerance_m=settings.chord_tolerance_m,
             leading_home_item=settings.leading_home_item,

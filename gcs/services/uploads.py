@@ -125,6 +125,7 @@ class UploadService:
             leading_home_item=request.leading_home_item,
             chord_tolerance_m=request.chord_tolerance_m,
             loiter_radius_step_m=request.loiter_radius_step_m,
+            speed_type=request.speed_type,
         )
         # A UAV id doubles as its system id when none is given, and ids go far beyond MAVLink's one byte.
         unaddressable = [uav_id for uav_id in uav_ids if not 1 <= system_id_of(uav_plan(plan, uav_id)) <= 255]

@@ -44,6 +44,13 @@ def test_explicit_scenario_plan_matches_closed_form(tmp_path, scenario_data):
         assert [p["id"] for p in client.get("/plans").json()] == [record["id"]]
         mission = client.get(f"/plans/{record['id']}/missions/1").json()
         assert mission["system_id"] == 11
+        # DO_CHANGE_SPEED (178) first, at the plan's speed: an airspeed (param1 0) unless a ground speed is asked for.
+        for speed_type, param1 in (("airspeed", 0.0), ("ground_speed", 1.0)):
+            items = client.get(f"/plans/{record['id']}/missions/1", params={"speed_type": speed_type}).json()["items"]
+            assert (items[0]["command"], items[0]["params"][:2]) == (178, [param1, 100.0])
+        assert mission["items"][0]["params"][0] == 0.0
+        bad = client.get(f"/plans/{record['id']}/missions/1", params={"speed_type": "mach"})
+        assert bad.status_code == 422 and "speed_type" in bad.text
         assert abs(mission["path_length_m"] - 100.0 * uavs[1]["recovery_time_s"]) < 1e-6
         wpl = client.get(f"/plans/{record['id']}/missions/2", params={"format": "wpl", "profile": "waypoints"})
         assert wpl.status_code == 200 and wpl.text.startswith("QGC WPL 110")

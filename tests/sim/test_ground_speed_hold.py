@@ -3,10 +3,10 @@ simulator is built (stepped in process).
 
 Vehicle: the paper's UAV, 100 m/s, own minimum turn radius 1900 m at that speed (0.95 x the planner's 2 km), bank-
 limited (VehicleLimits.reference_speed_m_s), step 0.1 s. Stated bounds: on a 20 km line in a 10 m/s head, tail or
-crosswind the ground speed is 100 m/s within 1 mm/s once settled and the leg takes 200 s within one step, at the
-wind triangle's airspeed; on a 2 km ground circle in 10 m/s of wind the vehicle stays within 5 m of it once on it (2.8 m measured),
-and each lap takes 2 pi 2000 / 100 s within 0.5 s (held as an airspeed instead, the same circle cannot be held:
-test_wind's 400 m); in calm air a ground speed flies the same states as that airspeed, bit for bit.
+crosswind the ground speed is 100 m/s within 1 mm/s once settled and the leg takes 200 s within two steps, at the
+wind triangle's airspeed; on a 2 km ground circle in 10 m/s of wind the vehicle stays within 5 m of it once on it
+(2.8 m measured) and each lap takes 2 pi 2000 / 100 s within 0.5 s (held as an airspeed instead, the same circle
+cannot be held: test_wind's 400 m); in calm air a ground speed flies the same states as that airspeed, bit for bit.
 """
 
 from __future__ import annotations

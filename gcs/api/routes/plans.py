@@ -17,6 +17,7 @@ from gcs.api.models import (
     PlanRecord,
     PlanSource,
     PlanSummary,
+    SpeedType,
 )
 from gcs.deps import ServicesDep
 from gcs.schemas import MAX_UAV_ID, ScenarioModel
@@ -111,6 +112,7 @@ async def get_mission(
     leading_home_item: bool = False,
     chord_tolerance_m: Annotated[ChordToleranceM, Query()] = 1.0,
     loiter_radius_step_m: Annotated[LoiterRadiusStepM | None, Query()] = None,
+    speed_type: Annotated[SpeedType, Query()] = "airspeed",
 ) -> Response:
     """The UAV's mission: `json` (items), `plan` (QGroundControl .plan) or `wpl` (QGC WPL 110), built with the
     same options as an upload (ArduPlane: `profile=loiter&leading_home_item=true&loiter_radius_step_m=10`)."""
@@ -122,6 +124,7 @@ async def get_mission(
         leading_home_item=leading_home_item,
         chord_tolerance_m=chord_tolerance_m,
         loiter_radius_step_m=loiter_radius_step_m,
+        speed_type=speed_type,
     )
     _mission, text = await services.missions.text(record.plan, uav_id, settings, format)
     suffix = {"json": "json", "plan": "plan", "wpl": "waypoints"}[format]
