@@ -197,10 +197,17 @@ class DemoSettings:
     dynamics: str = DYNAMICS_KINEMATIC
     wind: WindField = WindField()
     auto_replan: bool = False  # the service's closed loop (AUTO_REPLAN_SETTINGS)
+    # Every aircraft holds its planned speed over the ground (missions' speed_type, the mothers' wind.mother_speed_type)
+    ground_speed: bool = False
     turn_radius_fraction: float = DEFAULT_TURN_RADIUS_FRACTION  # the vehicles' own radius, of the planned one
     # Ask for the plan once the simulator has flown this long (None: as soon as every vehicle is heard), so that
     # runs that differ only in their dynamics plan from the same states (tools/fidelity.py).
     plan_at_sim_s: float | None = None
+
+    @property
+    def upload_options(self) -> dict[str, str]:
+        """What the upload asks beyond start (the service's auto-replan reuses it)."""
+        return {"speed_type": "ground_speed"} if self.ground_speed else {}
 
     @property
     def service_env(self) -> dict[str, str]:
@@ -240,6 +247,7 @@ def demo_settings(args: argparse.Namespace, scenario: SimScenario) -> DemoSettin
         dynamics=args.dynamics,
         wind=wind_of(args),
         auto_replan=args.auto_replan,
+        ground_speed=args.ground_speed,
         turn_radius_fraction=(
             args.turn_radius_fraction if args.turn_radius_fraction is not None else DEFAULT_TURN_RADIUS_FRACTION
         ),
@@ -268,6 +276,8 @@ def run(args: argparse.Namespace) -> int:
             check_wind(scenario)
         except ScenarioError as error:
             raise DemoError(str(error)) from error
+    if demo.ground_speed:
+        scenario = replace(scenario, mother_speed_type="ground_speed")
     out = demo.out
     out.mkdir(parents=True, exist_ok=True)
     # A fresh database each run: the simulator's clock starts anew, and a kept one would mix two flights.
@@ -301,7 +311,9 @@ def run(args: argparse.Namespace) -> int:
         )
         print(
             f"simulator: {len(scenario.uavs)} UAVs and {flying} on udpin:127.0.0.1:{sim_port}, {demo.speedup:g}x, "
-            f"{demo.dynamics} dynamics, wind {demo.wind.describe()}" + (", auto-replan" if demo.auto_replan else "")
+            f"{demo.dynamics} dynamics, wind {demo.wind.describe()}"
+            + (", ground speeds held" if demo.ground_speed else "")
+            + (", auto-replan" if demo.auto_replan else "")
         )
         origin = json.loads(demo.scenario_path.read_text())["origin"]
         service = start_service(sim_port, api_port, out, origin, demo.service_env)
@@ -358,7 +370,8 @@ def run(args: argparse.Namespace) -> int:
                         f"completion {mother['completion_time_s']:.0f} s"
                     )
                 upload = check_ok(
-                    api.post(f"/plans/{record['id']}/upload", json={"start": True}, timeout=120), "upload"
+                    api.post(f"/plans/{record['id']}/upload", json={"start": True, **demo.upload_options}, timeout=120),
+                    "upload",
                 )
                 failed = [v for v in upload["vehicles"] if not v["ok"]]
                 late = [v["uav_id"] for v in upload["vehicles"] if v["late"]]
@@ -457,6 +470,7 @@ def run(args: argparse.Namespace) -> int:
         "wall_time_s": round(time.monotonic() - started, 1),
         "dynamics": demo.dynamics,
         "wind": {"speed_m_s": demo.wind.speed_m_s, "from_deg": demo.wind.from_deg},
+        "speed_type": "ground_speed" if demo.ground_speed else "airspeed",
         **_error_summary(report_uavs),
         **_timing_summary(report_uavs),
         **({"closed_loop": _closed_loop_summary(lineage, captures)} if demo.auto_replan else {}),
@@ -740,6 +754,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="T",
         help="ask for the plan once the simulator has flown T s (default: as soon as every vehicle is heard)",
+    )
+    parser.add_argument(
+        "--ground-speed",
+        action="store_true",
+        help="every aircraft holds its planned speed over the ground (DO_CHANGE_SPEED of the ground-speed type; the "
+        "mothers' wind.mother_speed_type), so that the calm-air plan keeps its timing in wind; default: airspeeds",
     )
     parser.add_argument(
         "--auto-replan",

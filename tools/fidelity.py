@@ -1,9 +1,10 @@
-"""`make fidelity`: the demo flown four ways, side by side in demo-out/fidelity.json.
+"""`make fidelity`: the demo flown six ways, side by side in demo-out/fidelity.json.
 
 examples/swarm10_maneuvering.json through tools/demo.py (simulator, service, live plan, upload over MAVLink),
 on the kinematic model and on JSBSim (sim.jsbsim_dynamics), each in calm air and in a steady 10 m/s wind
-(from the north). The planner plans in calm air every time; in the wind it is flown open loop, as `make demo`
-flies it (no auto-replan). `--closed-loop` adds the two windy runs again with the service's closed loop on
+(from the north), the windy runs once holding airspeeds and once holding the planned ground speeds
+(tools/demo.py --ground-speed). The planner plans in calm air every time; in the wind it is flown open loop, as
+`make demo` flies it (no auto-replan). `--closed-loop` adds windy runs again with the service's closed loop on
 (tools/demo.py --auto-replan).
 
 Per run: the planned recoveries and the captures, the error at the planned instant (median and worst), along and
@@ -48,6 +49,7 @@ class FidelityRun:
     dynamics: str
     wind_m_s: float | None
     auto_replan: bool = False
+    ground_speed: bool = False  # every aircraft holds its planned ground speed (tools/demo.py --ground-speed)
 
 
 RUNS = (
@@ -55,10 +57,19 @@ RUNS = (
     FidelityRun("kinematic, 10 m/s", DYNAMICS_KINEMATIC, WIND_M_S),
     FidelityRun("jsbsim, calm", DYNAMICS_JSBSIM, None),
     FidelityRun("jsbsim, 10 m/s", DYNAMICS_JSBSIM, WIND_M_S),
+    FidelityRun("kinematic, 10 m/s, ground speed", DYNAMICS_KINEMATIC, WIND_M_S, ground_speed=True),
+    FidelityRun("jsbsim, 10 m/s, ground speed", DYNAMICS_JSBSIM, WIND_M_S, ground_speed=True),
 )
 CLOSED_LOOP_RUNS = (
     FidelityRun("kinematic, 10 m/s, auto-replan", DYNAMICS_KINEMATIC, WIND_M_S, auto_replan=True),
     FidelityRun("jsbsim, 10 m/s, auto-replan", DYNAMICS_JSBSIM, WIND_M_S, auto_replan=True),
+    FidelityRun(
+        "kinematic, 10 m/s, ground speed, auto-replan",
+        DYNAMICS_KINEMATIC,
+        WIND_M_S,
+        auto_replan=True,
+        ground_speed=True,
+    ),
 )
 
 
@@ -73,6 +84,7 @@ def _demo_args(flight: FidelityRun, scenario: str, out: FilePath) -> argparse.Na
         wind_m_s=flight.wind_m_s,
         wind_from_deg=WIND_FROM_DEG if flight.wind_m_s is not None else None,
         auto_replan=flight.auto_replan,
+        ground_speed=flight.ground_speed,
         turn_radius_fraction=None,
         plan_at_sim_s=PLAN_AT_SIM_S,
         fidelity=False,
@@ -101,6 +113,7 @@ def summarise(flight: FidelityRun, exit_code: int, report: dict[str, Any], plan:
         "dynamics": flight.dynamics,
         "wind": report["wind"],
         "auto_replan": flight.auto_replan,
+        "speed_type": report["speed_type"],
         "speedup": report["speedup"],
         "demo_exit_code": exit_code,
         "planned": report["recovered_planned"],
@@ -168,7 +181,7 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def print_table(rows: list[dict[str, Any]]) -> None:
     print(
-        f"{'run':<32} {'captured':>9} {'error median':>13} {'worst':>7} {'along med':>10} {'worst':>7}"
+        f"{'run':<46} {'captured':>9} {'error median':>13} {'worst':>7} {'along med':>10} {'worst':>7}"
         f" {'across med':>11} {'worst':>7} {'t err med (s)':>14} {'worst':>7} {'same plan':>10}"
     )
     for row in rows:
@@ -177,7 +190,7 @@ def print_table(rows: list[dict[str, Any]]) -> None:
             loop = row["closed_loop"]
             captured = f"{loop['captured']}/{loop['recoverable']}*"
         print(
-            f"{row['name']:<32} {captured:>9} {fmt(row['error_at_planned_instant_median_m']):>13}"
+            f"{row['name']:<46} {captured:>9} {fmt(row['error_at_planned_instant_median_m']):>13}"
             f" {fmt(row['error_at_planned_instant_worst_m']):>7} {fmt(row['along_track_error_median_m']):>10}"
             f" {fmt(row['along_track_error_worst_m']):>7} {fmt(row['cross_track_error_median_m']):>11}"
             f" {fmt(row['cross_track_error_worst_m']):>7} {fmt(row['capture_time_error_median_s'], 2):>14}"

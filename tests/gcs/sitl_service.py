@@ -96,11 +96,13 @@ def stream_events(client: TestClient) -> list[dict[str, Any]]:
     return [json.loads(line[len("data: ") :]) for line in answer.text.splitlines() if line.startswith("data: ")]
 
 
-def fly_live_plan(client: TestClient, lead_time_s: float) -> tuple[dict[str, Any], float]:
-    """A live plan made and uploaded with start: (its record, its epoch in simulated seconds)."""
+def fly_live_plan(
+    client: TestClient, lead_time_s: float, upload_options: dict[str, Any] | None = None
+) -> tuple[dict[str, Any], float]:
+    """A live plan made and uploaded with start (and upload_options): (its record, its epoch in simulated seconds)."""
     made = client.post("/plans", json={"source": "live", "lead_time_s": lead_time_s})
     assert made.status_code == 201, made.text
     record: dict[str, Any] = made.json()
-    upload = client.post(f"/plans/{record['id']}/upload", json={"start": True})
+    upload = client.post(f"/plans/{record['id']}/upload", json={"start": True, **(upload_options or {})})
     assert upload.status_code == 200 and upload.json()["state"] == "done", upload.text
     return record, record["epoch_utc_s"] - START_UTC_S

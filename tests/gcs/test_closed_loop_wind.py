@@ -3,13 +3,17 @@ a steady 10 m/s wind takes the swarm and the mother off their schedules, and the
 and auto-replan (RECOVERY_AUTO_REPLAN) are to keep the capture rate at >= 90 % of the recoverable UAVs (issue 15).
 
 examples/swarm10_straight.json (the mother north on a straight line; 5 of its 10 UAVs recoverable in calm air) in
-a 10 m/s wind from the north, her headwind: she makes good 140 m/s, not the 150 the first plan assumes.
+a 10 m/s wind from the north, her headwind. Flown two ways:
 
-What holds, asserted: the loop acts in the wind (deviations detected, replans made and uploaded). What does not
-yet, a strict xfail (CaptureRateBelowTarget): the 90 % (measured 3/5 here; README "Fidelity" says why: replans
-of a UAV behind its slot keep the others' recoveries, packed a service time apart, and find it no slot, so the
-loop gives up on it). A real failure of anything else still fails the test; reaching the target makes it XPASS,
-which fails too, so that this file is updated.
+- `ground_speed`: the missions' DO_CHANGE_SPEED is of the ground-speed type (upload speed_type) and the mother
+  holds her route speed over the ground too (wind.mother_speed_type), so the plan's timing, which is over the
+  ground, holds in the wind: the target is asserted.
+- `airspeed` (ArduPlane's way: it reads a ground-speed type as a minimum only): every aircraft holds its airspeed,
+  the mother makes good 140 m/s, not the 150 the first plan assumes. The loop acts (deviations detected, replans
+  made and uploaded, asserted), but the 90 % is not reached: a strict xfail (CaptureRateBelowTarget; measured 3/5;
+  README "Fidelity" says why: replans of a UAV behind its slot keep the others' recoveries, packed a service time
+  apart, and find it no slot, and each replan is timed in calm air again). A real failure of anything else still
+  fails the test; reaching the target makes it XPASS, which fails too, so that this file is updated.
 """
 
 from __future__ import annotations
@@ -47,10 +51,13 @@ MARGIN_S = 600.0
 
 
 @contextlib.contextmanager
-def service_on_windy_simulator(tmp_path: FilePath) -> Iterator[tuple[SimulatorProcess, TestClient]]:
-    """swarm10_straight in WIND at SPEEDUP, and a service with auto-replan on that has heard every vehicle."""
+def service_on_windy_simulator(
+    tmp_path: FilePath, mother_speed_type: str
+) -> Iterator[tuple[SimulatorProcess, TestClient]]:
+    """swarm10_straight in WIND at SPEEDUP (the mother holding her speed as mother_speed_type says), and a service
+    with auto-replan on that has heard every vehicle."""
     document = json.loads((EXAMPLES / "swarm10_straight.json").read_text())
-    document["wind"] = WIND
+    document["wind"] = {**WIND, "mother_speed_type": mother_speed_type}
     scenario = parse_scenario(document)
     config = SimConfig(
         scenario,
@@ -112,14 +119,24 @@ def recoverable(lineage: list[dict[str, Any]]) -> set[int]:
 @pytest.mark.sitl
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-@pytest.mark.xfail(
-    raises=CaptureRateBelowTarget,
-    strict=True,
-    reason="issue 15: in a 10 m/s wind the closed loop captures about 60 % (README Fidelity), not 90 %",
+@pytest.mark.parametrize(
+    "speed_type",
+    [
+        "ground_speed",
+        pytest.param(
+            "airspeed",
+            marks=pytest.mark.xfail(
+                raises=CaptureRateBelowTarget,
+                strict=True,
+                reason="issue 15: holding airspeeds in a 10 m/s wind the closed loop captures about 60 % (README "
+                "Fidelity), not 90 %",
+            ),
+        ),
+    ],
 )
-def test_auto_replan_keeps_90_percent_captured_in_a_10_m_s_wind(tmp_path):
-    with service_on_windy_simulator(tmp_path) as (simulator, client):
-        first, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S)
+def test_auto_replan_keeps_90_percent_captured_in_a_10_m_s_wind(tmp_path, speed_type):
+    with service_on_windy_simulator(tmp_path, speed_type) as (simulator, client):
+        first, epoch_sim_s = fly_live_plan(client, LEAD_TIME_S, {"speed_type": speed_type})
         first_planned = {u["id"] for u in first["plan"]["uavs"] if u["recovered"]}
         assert len(first_planned) >= 4, first["plan"]["uavs"]
         end_s = epoch_sim_s + first["plan"]["completion_time_s"] + MARGIN_S
@@ -136,12 +153,13 @@ def test_auto_replan_keeps_90_percent_captured_in_a_10_m_s_wind(tmp_path):
         lineage = plans_in_force(client)
         events = stream_events(client)
         got = captured()
-    # The loop acted: the wind made deviations, and replans were made and uploaded.
-    deviations = [e for e in events if e["kind"] == "deviation" and e["data"].get("state") == "deviating"]
-    replans = [e for e in events if e["kind"] == "replan" and "outcome" not in e["data"]]
-    uploads = [e for e in events if e["kind"] == "upload" and e["data"]["plan_id"] != first["id"]]
-    assert deviations, "no deviation detected in a 10 m/s wind"
-    assert replans and uploads and len(lineage) > 1
+    if speed_type == "airspeed":
+        # The loop acted: the wind made deviations, and replans were made and uploaded.
+        deviations = [e for e in events if e["kind"] == "deviation" and e["data"].get("state") == "deviating"]
+        replans = [e for e in events if e["kind"] == "replan" and "outcome" not in e["data"]]
+        uploads = [e for e in events if e["kind"] == "upload" and e["data"]["plan_id"] != first["id"]]
+        assert deviations, "no deviation detected in a 10 m/s wind"
+        assert replans and uploads and len(lineage) > 1
     # The rate, of the UAVs recoverable when the flight started (a replan that gives up on one counts as a loss).
     rate = len(first_planned & got) / len(first_planned)
     if rate < TARGET_RATE:
