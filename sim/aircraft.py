@@ -130,10 +130,16 @@ class Aircraft:
         speed in it. Calm air leaves the state as it is."""
         if not self.wind.is_calm:
             self.dynamics.sense_wind(self.wind.at(time_s, self.state.east_m, self.state.north_m))
-            if self._held_ground_speed_m_s is not None:
-                airspeed_m_s = airspeed_for_ground_speed_m_s(self.state, self._held_ground_speed_m_s)
-                if commandable_speed(airspeed_m_s):
-                    self.dynamics.set_speed(airspeed_m_s)
+            self._fly_held_ground_speed()
+
+    def _fly_held_ground_speed(self) -> None:
+        """Set the airspeed that makes good the held ground speed in the wind the state carries, if one is held
+        (in calm air the airspeed already is it)."""
+        if self._held_ground_speed_m_s is None or self.wind.is_calm:
+            return
+        airspeed_m_s = airspeed_for_ground_speed_m_s(self.state, self._held_ground_speed_m_s)
+        if commandable_speed(airspeed_m_s):
+            self.dynamics.set_speed(airspeed_m_s)
 
     def _step_auto(self, dt_s: float, time_s: float) -> None:
         period_s = self.dynamics.command_period_s
@@ -217,11 +223,8 @@ class Aircraft:
         if not commandable_speed(speed_m_s):
             return False
         self._held_ground_speed_m_s = float(speed_m_s) if over_ground else None
-        if over_ground and not self.wind.is_calm:
-            speed_m_s = airspeed_for_ground_speed_m_s(self.state, float(speed_m_s))
-            if not commandable_speed(speed_m_s):
-                return True  # held from the next step's wind on
         self.dynamics.set_speed(float(speed_m_s))
+        self._fly_held_ground_speed()
         return True
 
     def capture_by(self, mother_state: KinematicState, report: str) -> None:
