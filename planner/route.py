@@ -76,6 +76,19 @@ class RoutePosition:
 # there, so a route that passes near itself (a 270 degree turn) is not confused with its other leg.
 DEFAULT_HEADING_TOLERANCE_RAD = math.radians(60.0)
 
+# Two passes of the route over the same place (route points this close, aircraft distances this close) are one to a
+# position's eye. The legs of a decoded mission that overlap differ by the degE7 rounding of their end points (about
+# 1 cm) and a route's float arithmetic by micrometres: a metre is a hundred times that, still well under what a GPS
+# fix tells apart, and small enough that legs visibly apart (parallel lanes a few metres off) go by distance.
+ROUTE_TIE_TOLERANCE_M = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class _Candidate:
+    position: RoutePosition
+    east_m: float  # the route point's
+    north_m: float
+
 
 def locate_on_route(
     route: Path,
@@ -83,10 +96,74 @@ def locate_on_route(
     north_m: float,
     heading_rad: float | None = None,
     heading_tolerance_rad: float = DEFAULT_HEADING_TOLERANCE_RAD,
+    along_track_range_m: tuple[float, float] | None = None,
+    tie_tolerance_m: float = ROUTE_TIE_TOLERANCE_M,
 ) -> RoutePosition:
-    """The nearest route point to a position (exact per segment: projection onto lines, angle about the
-    centre for arcs). With heading_rad, only points where the route heads within the tolerance of it."""
-    best: RoutePosition | None = None
+    """The nearest admissible route point to a position.
+
+    Exact per segment: projection onto lines, angle about the centre for arcs.
+
+    Parameters
+    ----------
+    route
+        The route, flown from its start.
+    east_m, north_m
+        The aircraft's position in the route's plane.
+    heading_rad
+        The aircraft's heading: only route points heading within `heading_tolerance_rad` of it are admissible.
+        None: every point is.
+    heading_tolerance_rad
+        See heading_rad.
+    along_track_range_m
+        (first, last) arc lengths: only route points between them are admissible, e.g. the leg of the mission item
+        the aircraft flies. When no admissible point lies in the range (the aircraft left that leg, or the range is
+        off the route), the whole route is searched, so that a range never refuses a position the route accepts.
+    tie_tolerance_m
+        Where the route passes the same place twice (two legs on top of each other: the points and the aircraft's
+        distances to them within this), which pass is nearer is floating-point noise or rounding. The earliest
+        pass along the route is chosen: a route is flown from its start, so with nothing else known (no
+        along_track_range_m) she reaches that pass first. Points of one pass (a line's end and the arc it joins)
+        are never such a tie, so the rule moves no position along the pass it is on.
+
+    Returns
+    -------
+    RoutePosition
+
+    Raises
+    ------
+    RouteError
+        No route point is admissible, or along_track_range_m is not an ordered pair of finite arc lengths.
+    """
+    if along_track_range_m is not None:
+        first_m, last_m = along_track_range_m
+        if not (math.isfinite(first_m) and math.isfinite(last_m) and first_m <= last_m):
+            raise RouteError(
+                f"along_track_range_m must be two finite arc lengths, first <= last, got {along_track_range_m}"
+            )
+        in_range = _admissible_candidates(
+            route, east_m, north_m, heading_rad, heading_tolerance_rad, along_track_range_m
+        )
+        if in_range:
+            return _chosen(in_range, tie_tolerance_m)
+    candidates = _admissible_candidates(route, east_m, north_m, heading_rad, heading_tolerance_rad, None)
+    if not candidates:
+        raise RouteError(
+            "no point of the route heads the way the aircraft flies (it flies against its route, "
+            "or the route has no segments)"
+        )
+    return _chosen(candidates, tie_tolerance_m)
+
+
+def _admissible_candidates(
+    route: Path,
+    east_m: float,
+    north_m: float,
+    heading_rad: float | None,
+    heading_tolerance_rad: float,
+    along_track_range_m: tuple[float, float] | None,
+) -> list[_Candidate]:
+    """Every point where the nearest admissible point can be, in route order."""
+    found: list[_Candidate] = []
     offset_m = 0.0
     for index, (pose, segment) in enumerate(zip(route.segment_start_poses(), route.segments, strict=False)):
         candidates = _candidates_on_segment(pose, segment, east_m, north_m)
@@ -94,6 +171,14 @@ def locate_on_route(
             # On an arc the best admissible point may be where the heading band starts or ends.
             for edge_rad in (heading_rad - heading_tolerance_rad, heading_rad + heading_tolerance_rad):
                 candidates.extend(_arc_lengths_at_heading(pose, segment, edge_rad))
+        if along_track_range_m is not None:
+            # Within the range the nearest point is one of those inside it or one of its ends.
+            low_m = max(along_track_range_m[0] - offset_m, 0.0)
+            high_m = min(along_track_range_m[1] - offset_m, segment.length_m)
+            if low_m > high_m:
+                offset_m += segment.length_m
+                continue
+            candidates = [along for along in candidates if low_m <= along <= high_m] + [low_m, high_m]
         for along_m in candidates:
             point = advance_pose(pose, segment, along_m)
             if (
@@ -102,17 +187,45 @@ def locate_on_route(
             ):
                 continue
             de, dn = east_m - point.east_m, north_m - point.north_m
-            distance = math.hypot(de, dn)
-            if best is None or distance < best.distance_m - 1e-9:
-                left = -de * math.sin(point.heading_rad) + dn * math.cos(point.heading_rad)
-                best = RoutePosition(offset_m + along_m, left, distance, index)
+            left = -de * math.sin(point.heading_rad) + dn * math.cos(point.heading_rad)
+            position = RoutePosition(offset_m + along_m, left, math.hypot(de, dn), index)
+            found.append(_Candidate(position, point.east_m, point.north_m))
         offset_m += segment.length_m
-    if best is None:
-        raise RouteError(
-            "no point of the route heads the way the aircraft flies (it flies against its route, "
-            "or the route has no segments)"
-        )
-    return best
+    return found
+
+
+def _chosen(candidates: list[_Candidate], tie_tolerance_m: float) -> RoutePosition:
+    """The nearest candidate, or, where the route passes the same place again, the nearest on its earliest pass."""
+    best = candidates[0]
+    for candidate in candidates[1:]:
+        if candidate.position.distance_m < best.position.distance_m - 1e-9:
+            best = candidate
+    same_place = [
+        candidate
+        for candidate in candidates
+        if candidate.position.distance_m <= best.position.distance_m + tie_tolerance_m
+        and _apart_m(candidate, best) <= tie_tolerance_m
+    ]
+    earliest = min(same_place, key=lambda candidate: candidate.position.along_track_m)
+    if not _on_other_passes(earliest, best, tie_tolerance_m):
+        return best.position
+    on_earliest_pass = [c for c in same_place if not _on_other_passes(c, earliest, tie_tolerance_m)]
+    nearest = on_earliest_pass[0]
+    for candidate in on_earliest_pass[1:]:
+        if candidate.position.distance_m < nearest.position.distance_m - 1e-9:
+            nearest = candidate
+    return nearest.position
+
+
+def _apart_m(one: _Candidate, other: _Candidate) -> float:
+    return math.hypot(one.east_m - other.east_m, one.north_m - other.north_m)
+
+
+def _on_other_passes(one: _Candidate, other: _Candidate, tie_tolerance_m: float) -> bool:
+    """Along one pass the route between two points is about as long as they are apart; between two passes over the
+    same place it goes away and comes back (a loop, a lap)."""
+    along_gap_m = abs(one.position.along_track_m - other.position.along_track_m)
+    return along_gap_m > _apart_m(one, other) + tie_tolerance_m
 
 
 def _candidates_on_segment(pose: Pose, segment: Segment, east_m: float, north_m: float) -> list[float]:
