@@ -235,6 +235,18 @@ class EncodedMission:
         return self.mission_length_m - self.path_length_m
 
 
+@dataclass(frozen=True, slots=True)
+class ItemLeg:
+    """What one position item flies, as arc lengths along the decoded path: from where the previous position item
+    left off (its corner turn included) to the item's own point. seq is the item's place in the mission as given to
+    decode_mission, the skipped leading items counted (ArduPilot's home is item 0), as a vehicle's MISSION_CURRENT
+    names it. The legs tile the path: each starts where the one before ends, the first at 0, the last at its end."""
+
+    seq: int
+    start_m: float
+    end_m: float
+
+
 @dataclass(frozen=True)
 class DecodedMission:
     path: Path
@@ -245,6 +257,14 @@ class DecodedMission:
     skipped_commands: tuple[int, ...]
     # The mother the last DO_FOLLOW names (its param1); None without one, or when it is 0 (MAVLink's "stop").
     mother_system_id: int | None = None
+    # The stretch of the path each position item flies, in route order (see ItemLeg).
+    item_legs: tuple[ItemLeg, ...] = ()
+
+
+def leg_of_item(item_legs: Sequence[ItemLeg], seq: int | None) -> ItemLeg | None:
+    """The leg mission item `seq` flies (e.g. a vehicle's MISSION_CURRENT): None for None, the first position (no
+    leg ends there), an item without geometry (a speed change, ArduPilot's home) or a seq outside the mission."""
+    return next((leg for leg in item_legs if leg.seq == seq), None)
 
 
 def canonical_segments(path: Path) -> tuple[Segment, ...]:
@@ -378,6 +398,7 @@ class _Leg:
     kind: str  # "line", "arc" or "circle"
     start: tuple[float, float]
     end: tuple[float, float]
+    item_index: int  # the item it ends at, among the items decoded (after skip_items)
     turn_rad: float = 0.0  # arcs and circles, positive left
     radius_m: float = 0.0  # circles only (arcs take theirs from the end points)
     centre: tuple[float, float] | None = None  # circles only
@@ -390,7 +411,7 @@ def decode_mission(items: Sequence[MissionItem], frame: LocalFrame, skip_items: 
     exactly the rounded chord and rounding errors never accumulate along the path. The headings where
     legs meet then differ by about rounding/leg length (microradians); those differences, and real
     corners, become corner turns. skip_items leaves out that many leading items, e.g. 1 for ArduPilot's
-    home in item 0.
+    home in item 0. DecodedMission.item_legs says which stretch of the path each position item flies.
     """
     legs, speed_m_s, altitude_m, skipped = _legs_from_items(items[skip_items:], frame)
     mother_system_id = _named_mother(items[skip_items:])
@@ -398,18 +419,30 @@ def decode_mission(items: Sequence[MissionItem], frame: LocalFrame, skip_items: 
         raise EncodingError("the mission has fewer than two positions: there is no path to decode")
     start = Pose(legs[0].start[0], legs[0].start[1], _leg_start_heading(legs[0]))
     segments: list[Segment] = []
+    item_legs: list[ItemLeg] = []
     corners = 0
     heading = start.heading_rad
+    along_m = 0.0
     for leg in legs:
+        leg_start_m = along_m
         delta = wrap_to_pi(_leg_start_heading(leg) - heading)
         if abs(delta) > 1e-12:
             segments.append(Segment.arc(CORNER_RADIUS_M, delta))
             corners += abs(delta) > CORNER_TOLERANCE_RAD
+            along_m += segments[-1].length_m
         segment = _leg_segment(leg)
         segments.append(segment)
+        along_m += segment.length_m  # summed in route order, as planner.route measures along-track
         heading = _leg_start_heading(leg) + segment.turn_rad
+        item_legs.append(ItemLeg(skip_items + leg.item_index, leg_start_m, along_m))
     return DecodedMission(
-        Path(start, tuple(segments)), speed_m_s, altitude_m, corners, tuple(skipped), mother_system_id
+        Path(start, tuple(segments)),
+        speed_m_s,
+        altitude_m,
+        corners,
+        tuple(skipped),
+        mother_system_id,
+        tuple(item_legs),
     )
 
 
@@ -472,7 +505,7 @@ def _legs_from_items(
         altitude_m = float(item.z)
         if item.command == MAV_CMD_NAV_WAYPOINT:
             if previous is not None and math.dist(previous, point) > 1e-6:
-                legs.append(_Leg("line", previous, point))
+                legs.append(_Leg("line", previous, point, index))
             previous = point
             continue
         if previous is None:
@@ -480,7 +513,7 @@ def _legs_from_items(
         if item.command == MAV_CMD_NAV_ARC_WAYPOINT:
             if not 0.0 < abs(item.param1) < 360.0:
                 raise EncodingError(f"item {index}: arc angle {item.param1} deg outside (-360, 360) or zero")
-            legs.append(_Leg("arc", previous, point, turn_rad=-math.radians(item.param1)))
+            legs.append(_Leg("arc", previous, point, index, turn_rad=-math.radians(item.param1)))
             previous = point
         else:  # LOITER_TURNS: circles around `point`, entered and left at `previous`
             radius_m = abs(float(item.param3)) or math.dist(previous, point)
@@ -492,7 +525,7 @@ def _legs_from_items(
             # param3 positive = clockwise = a right turn, negative in the planner's convention.
             direction = -1.0 if item.param3 > 0 else 1.0
             turn = direction * _FULL_TURN * float(item.param1)
-            legs.append(_Leg("circle", previous, previous, turn_rad=turn, radius_m=radius_m, centre=point))
+            legs.append(_Leg("circle", previous, previous, index, turn_rad=turn, radius_m=radius_m, centre=point))
             if float(item.param1) != round(float(item.param1)):
                 raise EncodingError(f"item {index}: {item.param1} loiter turns; only whole turns decode")
     return legs, speed_m_s, altitude_m, skipped
