@@ -2,8 +2,10 @@
 
 Plans are made for an epoch, not for "now": the vehicles keep flying while the service plans and uploads.
 The epoch is the newest vehicle time seen (vehicle UTC, never the service's clock) plus the lead time.
-Each UAV is predicted there by holding its course at its ground speed; the mother is moved along her
-route at her speed, and the route is cut at that point. The result is an ordinary ScenarioModel, so live
+Each UAV is predicted there by holding its course at its ground speed; the mother is placed on her route (on
+the leg of her current mission item when her route is her mission and she reports one, since a route can run
+over itself: links.mother_route.locate_on_mission_route), moved along it at her speed, and the route is cut at that
+point. The result is an ordinary ScenarioModel, so live
 and explicit plans share one pipeline, and a live plan stays reproducible from what it stores.
 """
 
@@ -29,10 +31,12 @@ from gcs.schemas import (
 )
 from gcs.services.fleet_link import ROLE_UAV, VehicleView
 from links.geodesy import GeodesyError, GeodeticPoint, LocalFrame
+from links.mission_encoding import ItemLeg
+from links.mother_route import locate_on_mission_route
 from links.telemetry import MAV_STATE_STANDBY
 from planner.angles import compass_deg_to_math_rad
 from planner.path import Path
-from planner.route import RouteError, locate_on_route, route_ahead
+from planner.route import RouteError, route_ahead
 
 # The mother must be this close to her downloaded route for a live plan: farther off, the route she
 # reported is not the one she flies.
@@ -79,6 +83,8 @@ class LiveMotherRoute:
     system_id: int
     path: Path
     speed_m_s: float | None  # the route's; None: her reported ground speed
+    # Her mission's items' legs, to place her on the one she flies (MISSION_CURRENT); (): a route without items.
+    item_legs: tuple[ItemLeg, ...] = ()
 
 
 def plannable_mother_ids(
@@ -359,12 +365,15 @@ def build_live_scenario(
     recovered: Mapping[int, str] | None = None,
     more_mothers: Sequence[LiveMotherRoute] = (),
     several_mothers: bool = False,
+    mother_item_legs: tuple[ItemLeg, ...] = (),
 ) -> LiveScenario:
     """The scenario at the epoch. Raises LiveStateError (409: which vehicles) or RouteTrackingError.
 
     `recovered` (recovered_uav_reasons) are left out unless named, and listed in the description. With
     `more_mothers`, or `several_mothers` (the service is configured for several, of which only the first may be
     there), the scenario gives `mothers`, the first being mother_system_id on mother_route; otherwise `mother`.
+    mother_item_legs are mother_route's mission items' legs (PlanningRoute.item_legs): with them and her reported
+    MISSION_CURRENT she is placed on the leg she flies, where her route runs over itself.
     """
     recovered = recovered or {}
     uav_ids = checked_uav_ids(request, vehicles, mother_system_id, stale_after_s, recovered)
@@ -376,7 +385,7 @@ def build_live_scenario(
     fixes = {sid: _fix_of(vehicles[sid]) for sid in [*uav_ids, mother_system_id, *more_ids]}
     epoch_utc_s = max(fix.pose_utc_s for fix in fixes.values()) + lead_time_s
 
-    mother_routes = [LiveMotherRoute(mother_system_id, mother_route, route_speed_m_s), *more_mothers]
+    mother_routes = [LiveMotherRoute(mother_system_id, mother_route, route_speed_m_s, mother_item_legs), *more_mothers]
     ahead = [
         _mother_ahead(frame, vehicles[m.system_id], fixes[m.system_id], m, request.mother_speed_m_s, epoch_utc_s)
         for m in mother_routes
@@ -456,8 +465,14 @@ def _mother_ahead(
             stale=(mother_system_id,),
         )
     try:
-        position = locate_on_route(
-            route.path, float(mother_east), float(mother_north), compass_deg_to_math_rad(mother_fix.track_deg)
+        position = locate_on_mission_route(
+            route.path,
+            route.item_legs,
+            mother.mission_current_seq,
+            float(mother_east),
+            float(mother_north),
+            compass_deg_to_math_rad(mother_fix.track_deg),
+            max_leg_offset_m=MAX_ROUTE_OFFSET_M,
         )
         if position.distance_m > MAX_ROUTE_OFFSET_M:
             raise RouteTrackingError(

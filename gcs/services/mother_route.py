@@ -17,6 +17,7 @@ from gcs.errors import ServiceError
 from gcs.services.fleet_link import MissionTransferError, VehicleLink
 from gcs.services.route_prediction import DEFAULT_HORIZON_S, RoutePredictionError, predict_route
 from links.geodesy import LocalFrame
+from links.mission_encoding import ItemLeg
 from links.mother_route import MotherRoute, MotherRouteError
 from planner.path import Path
 
@@ -47,6 +48,8 @@ class PlanningRoute:
     speed_m_s: float | None
     source: Literal["mission", "predicted"]
     note: str  # for the plan's description: "" for her mission
+    # Her mission's items' legs (links.mother_route: her current item tells overlapping legs apart); () predicted.
+    item_legs: tuple[ItemLeg, ...] = ()
 
 
 class MotherRouteService:
@@ -107,7 +110,9 @@ class MotherRouteService:
         if source != "predicted":
             try:
                 route = self.route(frame, refresh, mother_id)
-                return PlanningRoute(path=route.path, speed_m_s=route.speed_m_s, source="mission", note="")
+                return PlanningRoute(
+                    path=route.path, speed_m_s=route.speed_m_s, source="mission", note="", item_legs=route.item_legs
+                )
             except (RouteUnavailableError, MissionTransferError) as error:  # no route in it, or none delivered
                 if source == "mission":
                     raise

@@ -291,10 +291,11 @@ class PlanService:
                 stale_after_s=settings.stale_after_s,
                 recovered=recovered,
                 more_mothers=[
-                    LiveMotherRoute(mother_id, other.path, other.speed_m_s)
+                    LiveMotherRoute(mother_id, other.path, other.speed_m_s, other.item_legs)
                     for mother_id, other in zip(mother_ids[1:], routes[1:], strict=True)
                 ],
                 several_mothers=several,
+                mother_item_legs=route.item_legs,
             )
         except ValidationError as error:
             # Telemetry the scenario format refuses (a mother parked at 0.5 m/s, a UAV beyond the local plane):

@@ -43,7 +43,9 @@ LANES_LEGS_M = {
 
 def _links_items(sim_items) -> list[MissionItem]:
     return [
-        MissionItem(item.command, item.frame, item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z)
+        MissionItem(
+            item.command, item.frame, item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z
+        )
         for item in sim_items
     ]
 

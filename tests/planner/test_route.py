@@ -152,7 +152,11 @@ def test_a_range_without_an_admissible_point_falls_back_to_the_whole_route():
     route = _lanes_route()
     quarter_m = 30_000.0 * math.pi / 2
     position = locate_on_route(
-        route, 100_000.0, 50_000.0, math.pi / 2, along_track_range_m=(80_000.0 + 2 * quarter_m, 80_000.0 + 3 * quarter_m)
+        route,
+        100_000.0,
+        50_000.0,
+        math.pi / 2,
+        along_track_range_m=(80_000.0 + 2 * quarter_m, 80_000.0 + 3 * quarter_m),
     )
     assert (position.segment_index, position.along_track_m) == (0, pytest.approx(50_000.0, abs=1e-6))
     # Past the route's end too.
