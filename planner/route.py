@@ -117,13 +117,15 @@ def locate_on_route(
     along_track_range_m
         (first, last) arc lengths: only route points between them are admissible, e.g. the leg of the mission item
         the aircraft flies. When no admissible point lies in the range (the aircraft left that leg, or the range is
-        off the route), the whole route is searched, so that a range never refuses a position the route accepts.
+        off the route), the whole route is searched, so that a range never makes the search fail where it succeeds
+        without one. A range whose nearest point is far from the aircraft is returned as it is: the caller judges
+        (compare distance_m with a search without the range, or with a limit).
     tie_tolerance_m
         Where the route passes the same place twice (two legs on top of each other: the points and the aircraft's
         distances to them within this), which pass is nearer is floating-point noise or rounding. The earliest
         pass along the route is chosen: a route is flown from its start, so with nothing else known (no
-        along_track_range_m) she reaches that pass first. Points of one pass (a line's end and the arc it joins)
-        are never such a tie, so the rule moves no position along the pass it is on.
+        along_track_range_m) the aircraft reaches that pass first. Points of one pass (a line's end and the arc
+        it joins) are never such a tie, so the rule moves no position along the pass it is on.
 
     Returns
     -------
@@ -132,8 +134,11 @@ def locate_on_route(
     Raises
     ------
     RouteError
-        No route point is admissible, or along_track_range_m is not an ordered pair of finite arc lengths.
+        No route point is admissible, along_track_range_m is not an ordered pair of finite arc lengths, or
+        tie_tolerance_m is negative or not finite.
     """
+    if not (math.isfinite(tie_tolerance_m) and tie_tolerance_m >= 0):
+        raise RouteError(f"tie_tolerance_m must be a finite length >= 0, got {tie_tolerance_m}")
     if along_track_range_m is not None:
         first_m, last_m = along_track_range_m
         if not (math.isfinite(first_m) and math.isfinite(last_m) and first_m <= last_m):

@@ -4,9 +4,9 @@ Plans are made for an epoch, not for "now": the vehicles keep flying while the s
 The epoch is the newest vehicle time seen (vehicle UTC, never the service's clock) plus the lead time.
 Each UAV is predicted there by holding its course at its ground speed; the mother is placed on her route (on
 the leg of her current mission item when her route is her mission and she reports one, since a route can run
-over itself: links.mother_route.locate_on_mission_route), moved along it at her speed, and the route is cut at that
-point. The result is an ordinary ScenarioModel, so live
-and explicit plans share one pipeline, and a live plan stays reproducible from what it stores.
+over itself: links.mother_route.locate_on_mission_route), moved along it at her speed, and the route is cut at
+that point. The result is an ordinary ScenarioModel, so live and explicit plans share one pipeline, and a live
+plan stays reproducible from what it stores.
 """
 
 from __future__ import annotations

@@ -113,3 +113,11 @@ def test_with_her_last_legs_item_current_she_is_on_the_last_leg(cross_m):
     assert ahead.start.north_m == pytest.approx(50_000.0 + AHEAD_M, abs=0.05)
     assert _length_m(ahead) == pytest.approx(100_000.0 - 30_000.0 - AHEAD_M, abs=0.05)
     assert _length_m(ahead) == pytest.approx(mission.path.length_m - last_leg.start_m - 30_000.0 - AHEAD_M, abs=0.05)
+
+
+def test_switched_early_to_the_next_item_she_stays_where_she_is():
+    # Autopilots make the next item current before they reach a waypoint: 200 m short of her first line's end with
+    # the arc's first item current, she is placed 200 m short of it (CURRENT_LEG_MARGIN_M), not at the arc's start.
+    mission = _mission_route()
+    ahead = _live(mission.path, mission.item_legs, 100_000.0, 79_800.0, FIRST_LINE_SEQ + 1)
+    assert _length_m(ahead) == pytest.approx(mission.path.length_m - 79_800.0 - AHEAD_M, abs=0.05)

@@ -168,3 +168,9 @@ def test_a_range_without_an_admissible_point_falls_back_to_the_whole_route():
 def test_a_bad_along_track_range_is_refused(bad):
     with pytest.raises(RouteError, match="along_track_range_m"):
         locate_on_route(ROUTE, 400.0, 30.0, along_track_range_m=bad)
+
+
+def test_a_bad_tie_tolerance_is_refused():
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(RouteError, match="tie_tolerance_m"):
+            locate_on_route(ROUTE, 400.0, 30.0, tie_tolerance_m=bad)
