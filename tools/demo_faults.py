@@ -28,6 +28,7 @@ from demo import (
     check_ok,
     fmt,
     free_tcp_port,
+    recoverable_by_plans_in_force,
     start_service,
     stop_service,
     wait_until,
@@ -237,7 +238,7 @@ def run_faults(args: argparse.Namespace) -> int:
         sim_log = simulator.events()
     injected = [e for e in sim_log if e.kind in _DETECTED_BY]
     captured = {e.uav_id for e in sim_log if e.kind == "capture"}
-    recoverable = _recoverable(lineage)
+    recoverable = recoverable_by_plans_in_force(lineage)
     faults = _fault_rows(injected, events, clock)
     uavs = [
         {
@@ -296,20 +297,8 @@ def _errors_at_planned_instant(api: httpx.Client, lineage: list[dict[str, Any]])
     return errors
 
 
-def _recoverable(lineage: list[dict[str, Any]]) -> set[int]:
-    """UAVs whose newest plan recovers them."""
-    recoverable: set[int] = set()
-    covered: set[int] = set()
-    for record in lineage:
-        for entry in record["plan"]["uavs"]:
-            if entry["id"] not in covered and entry["recovered"]:
-                recoverable.add(entry["id"])
-            covered.add(entry["id"])
-    return recoverable
-
-
 def _all_recoverable_captured(api: httpx.Client, simulator: SimulatorProcess) -> bool:
     captured = {e.uav_id for e in simulator.events() if e.kind == "capture"}
     lineage = _lineage(api)
-    recoverable = _recoverable(lineage)
+    recoverable = recoverable_by_plans_in_force(lineage)
     return bool(recoverable) and recoverable <= captured and simulator.sim_time_s > REROUTE_AT_S + 60.0
