@@ -100,7 +100,8 @@ class EncodingOptions:
     speed_m_s: float | None = None
     # DO_CHANGE_SPEED param1. Airspeed (0) by default: ArduPlane and PX4 both take it as the cruise target.
     # ArduPlane reads ground speed (1) as the minimum ground speed only (Plane::do_change_speed), so the
-    # planned speed would never be flown. Choose 1 for an autopilot that flies a ground speed target.
+    # planned speed would never be flown. Choose 1 for an autopilot that flies a ground speed target; the item
+    # then follows the start waypoint (encode_path says why).
     speed_type: int = SPEED_TYPE_AIRSPEED
     altitude_m: float = 100.0
     altitude_frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT
@@ -285,24 +286,33 @@ def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = Encodi
     encoder = _Encoder(frame, options)
     if options.leading_home_item:
         encoder.add_waypoint(path.start)
-    if options.speed_m_s is not None:
-        encoder.items.append(
-            MissionItem(
-                MAV_CMD_DO_CHANGE_SPEED,
-                MAV_FRAME_MISSION,
-                float(options.speed_type),
-                float(options.speed_m_s),
-                -1.0,
-                0.0,
-                0,
-                0,
-                0.0,
-            )
+    speed_change = (
+        None
+        if options.speed_m_s is None
+        else MissionItem(
+            MAV_CMD_DO_CHANGE_SPEED,
+            MAV_FRAME_MISSION,
+            float(options.speed_type),
+            float(options.speed_m_s),
+            -1.0,
+            0.0,
+            0,
+            0,
+            0.0,
         )
+    )
+    # A ground speed takes effect at the path's start, not before: a live plan predicts each UAV to its start at
+    # the speed it makes good now (gcs.services.live_problem), which in wind is not the ground speed it is to hold.
+    # An airspeed is set first, as always (it is the one the UAV flies already when the plan is its own).
+    speed_first = speed_change is not None and options.speed_type != SPEED_TYPE_GROUNDSPEED
+    if speed_first and speed_change is not None:
+        encoder.items.append(speed_change)
     if options.mother_system_id is not None:
         encoder.items.append(MissionItem(MAV_CMD_DO_FOLLOW, MAV_FRAME_MISSION, float(options.mother_system_id)))
     pose = path.start
     encoder.add_waypoint(pose)
+    if not speed_first and speed_change is not None:
+        encoder.items.append(speed_change)
     for segment in canonical_segments(path):
         if segment.is_line:
             pose = advance_pose(pose, segment)

@@ -44,11 +44,18 @@ def test_explicit_scenario_plan_matches_closed_form(tmp_path, scenario_data):
         assert [p["id"] for p in client.get("/plans").json()] == [record["id"]]
         mission = client.get(f"/plans/{record['id']}/missions/1").json()
         assert mission["system_id"] == 11
-        # DO_CHANGE_SPEED (178) first, at the plan's speed: an airspeed (param1 0) unless a ground speed is asked for.
-        for speed_type, param1 in (("airspeed", 0.0), ("ground_speed", 1.0)):
-            items = client.get(f"/plans/{record['id']}/missions/1", params={"speed_type": speed_type}).json()["items"]
-            assert (items[0]["command"], items[0]["params"][:2]) == (178, [param1, 100.0])
-        assert mission["items"][0]["params"][0] == 0.0
+        # DO_CHANGE_SPEED (178) at the plan's speed: an airspeed (param1 0) first; a ground speed (1), when asked for,
+        # after the start waypoint (16), where the UAV's prediction to the plan's start ends.
+        airspeed = client.get(f"/plans/{record['id']}/missions/1", params={"speed_type": "airspeed"}).json()["items"]
+        ground = client.get(f"/plans/{record['id']}/missions/1", params={"speed_type": "ground_speed"}).json()["items"]
+        assert (airspeed[0]["command"], airspeed[0]["params"][:2], airspeed[1]["command"]) == (178, [0.0, 100.0], 16)
+        assert (ground[0]["command"], ground[1]["command"], ground[1]["params"][:2]) == (16, 178, [1.0, 100.0])
+        assert airspeed == mission["items"]
+
+        def without_seq(items: list[dict]) -> list[dict]:
+            return [{key: value for key, value in item.items() if key != "seq"} for item in items]
+
+        assert without_seq(airspeed[1:]) == without_seq([ground[0], *ground[2:]])
         bad = client.get(f"/plans/{record['id']}/missions/1", params={"speed_type": "mach"})
         assert bad.status_code == 422 and "speed_type" in bad.text
         assert abs(mission["path_length_m"] - 100.0 * uavs[1]["recovery_time_s"]) < 1e-6

@@ -16,6 +16,7 @@ from links.mission_encoding import (
 )
 from links.mission_items import (
     MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_DO_FOLLOW,
     MAV_CMD_NAV_ARC_WAYPOINT,
     MAV_CMD_NAV_LOITER_TURNS,
     MAV_CMD_NAV_WAYPOINT,
@@ -208,7 +209,20 @@ def test_speed_is_an_airspeed_by_default_and_decodes_from_either_type():
     default = encode_path(path, FRAME, EncodingOptions(speed_m_s=25.0)).items[0]
     assert (default.command, default.param1, default.param2) == (MAV_CMD_DO_CHANGE_SPEED, SPEED_TYPE_AIRSPEED, 25.0)
     ground = encode_path(path, FRAME, EncodingOptions(speed_m_s=25.0, speed_type=SPEED_TYPE_GROUNDSPEED)).items
-    assert ground[0].param1 == SPEED_TYPE_GROUNDSPEED
+    # A ground speed follows the start waypoint: it takes effect where the path starts.
+    assert [item.command for item in ground[:2]] == [MAV_CMD_NAV_WAYPOINT, MAV_CMD_DO_CHANGE_SPEED]
+    assert (ground[1].param1, ground[1].param2) == (SPEED_TYPE_GROUNDSPEED, 25.0)
+    with_home = EncodingOptions(
+        speed_m_s=25.0, speed_type=SPEED_TYPE_GROUNDSPEED, leading_home_item=True, mother_system_id=7
+    )
+    commands = [item.command for item in encode_path(path, FRAME, with_home).items]
+    assert commands == [
+        MAV_CMD_NAV_WAYPOINT,
+        MAV_CMD_DO_FOLLOW,
+        MAV_CMD_NAV_WAYPOINT,
+        MAV_CMD_DO_CHANGE_SPEED,
+        MAV_CMD_NAV_WAYPOINT,
+    ]
     for items in (encode_path(path, FRAME, EncodingOptions(speed_m_s=25.0)).items, ground):
         assert decode_mission(items, FRAME).speed_m_s == pytest.approx(25.0)
     with pytest.raises(EncodingError, match="speed_type"):
