@@ -122,6 +122,10 @@ class SimConfig:
             # A straight route has no turn to fly: its radius above is only the UAVs' fallback.
             turns = any(not segment.is_line for segment in mother.route.segments)
             MOTHER_MODEL.check(f"mother {system_id}", mother.speed_m_s, radius if turns else None)
+            if self.scenario.mother_speed_type == "ground_speed":
+                MOTHER_MODEL.check_ground_speed_hold(
+                    f"mother {system_id}", mother.speed_m_s, self.scenario.wind.speed_m_s
+                )
 
     @property
     def uav_turn_radius_m(self) -> float:

@@ -63,6 +63,21 @@ class JsbsimModel:
             )
         if turn_radius_m is None:
             return
+        self._check_bank(role, speed_m_s, turn_radius_m)
+
+    def check_ground_speed_hold(self, role: str, ground_speed_m_s: float, wind_m_s: float) -> None:
+        """Refuse (DynamicsEnvelopeError) holding this ground speed in a steady wind of this speed when the airspeed
+        it takes, from ground speed less wind (downwind) to ground speed plus wind (upwind), leaves the envelope."""
+        slowest_m_s, fastest_m_s = ground_speed_m_s - wind_m_s, ground_speed_m_s + wind_m_s
+        if slowest_m_s < self.min_speed_m_s or fastest_m_s > self.max_speed_m_s:
+            raise DynamicsEnvelopeError(
+                f"{role} holding {ground_speed_m_s:g} m/s over the ground in a {wind_m_s:g} m/s wind needs "
+                f"{slowest_m_s:g} to {fastest_m_s:g} m/s of airspeed, outside the JSBSim {self.name}'s envelope "
+                f"({self.min_speed_m_s:g}-{self.max_speed_m_s:g} m/s): hold the airspeed (wind.mother_speed_type "
+                "airspeed), slow down, or use --dynamics kinematic"
+            )
+
+    def _check_bank(self, role: str, speed_m_s: float, turn_radius_m: float) -> None:
         bank_deg = math.degrees(math.atan(speed_m_s**2 / (GRAVITY_M_S2 * turn_radius_m)))
         allowed_deg = self.max_bank_deg - BANK_MARGIN_DEG
         if bank_deg > allowed_deg:

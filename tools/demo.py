@@ -197,8 +197,10 @@ class DemoSettings:
     dynamics: str = DYNAMICS_KINEMATIC
     wind: WindField = WindField()
     auto_replan: bool = False  # the service's closed loop (AUTO_REPLAN_SETTINGS)
-    # Every aircraft holds its planned speed over the ground (missions' speed_type, the mothers' wind.mother_speed_type)
+    # The UAVs hold their planned speed over the ground (the missions' speed_type), and the mothers theirs
+    # (wind.mother_speed_type) unless mothers_hold_airspeed.
     ground_speed: bool = False
+    mothers_hold_airspeed: bool = False
     turn_radius_fraction: float = DEFAULT_TURN_RADIUS_FRACTION  # the vehicles' own radius, of the planned one
     # Ask for the plan once the simulator has flown this long (None: as soon as every vehicle is heard), so that
     # runs that differ only in their dynamics plan from the same states (tools/fidelity.py).
@@ -248,6 +250,7 @@ def demo_settings(args: argparse.Namespace, scenario: SimScenario) -> DemoSettin
         wind=wind_of(args),
         auto_replan=args.auto_replan,
         ground_speed=args.ground_speed,
+        mothers_hold_airspeed=args.mothers_hold_airspeed,
         turn_radius_fraction=(
             args.turn_radius_fraction if args.turn_radius_fraction is not None else DEFAULT_TURN_RADIUS_FRACTION
         ),
@@ -276,7 +279,7 @@ def run(args: argparse.Namespace) -> int:
             check_wind(scenario)
         except ScenarioError as error:
             raise DemoError(str(error)) from error
-    if demo.ground_speed:
+    if demo.ground_speed and not demo.mothers_hold_airspeed:
         scenario = replace(scenario, mother_speed_type="ground_speed")
     out = demo.out
     out.mkdir(parents=True, exist_ok=True)
@@ -313,6 +316,7 @@ def run(args: argparse.Namespace) -> int:
             f"simulator: {len(scenario.uavs)} UAVs and {flying} on udpin:127.0.0.1:{sim_port}, {demo.speedup:g}x, "
             f"{demo.dynamics} dynamics, wind {demo.wind.describe()}"
             + (", ground speeds held" if demo.ground_speed else "")
+            + (" (mothers: airspeed)" if demo.ground_speed and demo.mothers_hold_airspeed else "")
             + (", auto-replan" if demo.auto_replan else "")
         )
         origin = json.loads(demo.scenario_path.read_text())["origin"]
@@ -471,6 +475,7 @@ def run(args: argparse.Namespace) -> int:
         "dynamics": demo.dynamics,
         "wind": {"speed_m_s": demo.wind.speed_m_s, "from_deg": demo.wind.from_deg},
         "speed_type": "ground_speed" if demo.ground_speed else "airspeed",
+        "mother_speed_type": scenario.mother_speed_type,
         **_error_summary(report_uavs),
         **_timing_summary(report_uavs),
         **({"closed_loop": _closed_loop_summary(lineage, captures)} if demo.auto_replan else {}),
@@ -760,6 +765,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="every aircraft holds its planned speed over the ground (DO_CHANGE_SPEED of the ground-speed type; the "
         "mothers' wind.mother_speed_type), so that the calm-air plan keeps its timing in wind; default: airspeeds",
+    )
+    parser.add_argument(
+        "--mothers-hold-airspeed",
+        action="store_true",
+        help="with --ground-speed: the mothers hold their airspeed all the same (JSBSim's C-130 tops out at 152 m/s, "
+        "short of 150 m/s over the ground into a 10 m/s wind)",
     )
     parser.add_argument(
         "--auto-replan",

@@ -50,6 +50,7 @@ class FidelityRun:
     wind_m_s: float | None
     auto_replan: bool = False
     ground_speed: bool = False  # every aircraft holds its planned ground speed (tools/demo.py --ground-speed)
+    mothers_hold_airspeed: bool = False  # with ground_speed: the mothers hold their airspeed all the same
 
 
 RUNS = (
@@ -58,7 +59,11 @@ RUNS = (
     FidelityRun("jsbsim, calm", DYNAMICS_JSBSIM, None),
     FidelityRun("jsbsim, 10 m/s", DYNAMICS_JSBSIM, WIND_M_S),
     FidelityRun("kinematic, 10 m/s, ground speed", DYNAMICS_KINEMATIC, WIND_M_S, ground_speed=True),
-    FidelityRun("jsbsim, 10 m/s, ground speed", DYNAMICS_JSBSIM, WIND_M_S, ground_speed=True),
+    # JSBSim's C-130 cannot make good 150 m/s into 10 m/s of wind (152 m/s at most, sim.jsbsim_models): she holds
+    # her airspeed, the UAVs their ground speed.
+    FidelityRun(
+        "jsbsim, 10 m/s, UAV ground speed", DYNAMICS_JSBSIM, WIND_M_S, ground_speed=True, mothers_hold_airspeed=True
+    ),
 )
 CLOSED_LOOP_RUNS = (
     FidelityRun("kinematic, 10 m/s, auto-replan", DYNAMICS_KINEMATIC, WIND_M_S, auto_replan=True),
@@ -85,6 +90,7 @@ def _demo_args(flight: FidelityRun, scenario: str, out: FilePath) -> argparse.Na
         wind_from_deg=WIND_FROM_DEG if flight.wind_m_s is not None else None,
         auto_replan=flight.auto_replan,
         ground_speed=flight.ground_speed,
+        mothers_hold_airspeed=flight.mothers_hold_airspeed,
         turn_radius_fraction=None,
         plan_at_sim_s=PLAN_AT_SIM_S,
         fidelity=False,
@@ -114,6 +120,7 @@ def summarise(flight: FidelityRun, exit_code: int, report: dict[str, Any], plan:
         "wind": report["wind"],
         "auto_replan": flight.auto_replan,
         "speed_type": report["speed_type"],
+        "mother_speed_type": report["mother_speed_type"],
         "speedup": report["speedup"],
         "demo_exit_code": exit_code,
         "planned": report["recovered_planned"],

@@ -51,6 +51,11 @@ def test_unknown_dynamics_is_refused():
             ),
             r"mother 250 turn radius 1900 m at 150.0 m/s needs 50.4 deg of bank; the JSBSim C130 flies at most 25",
         ),
+        (
+            {**jsbsim_document(), "wind": {"speed_m_s": 10.0, "mother_speed_type": "ground_speed"}},
+            r"mother 250 holding 150 m/s over the ground in a 10 m/s wind needs 140 to 160 m/s of airspeed, outside "
+            r"the JSBSim C130's envelope \(80-152 m/s\)",
+        ),
     ],
 )
 def test_scenario_the_models_cannot_fly_is_refused_with_the_reason(document, message):
