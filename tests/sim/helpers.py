@@ -10,6 +10,7 @@ from links.geodesy import GeodeticPoint, LocalFrame, LocalPoint
 from links.mavlink_dialect import get_mavutil
 from sim import mission_items as mi
 from sim.geodesy import local_to_latlon
+from sim.navigator import ItemReached
 
 # Away from lat/lon 0/0, so an item at local (0, 0) is an ordinary waypoint.
 ORIGIN = GeodeticPoint(47.4, 8.5, 488.0)
@@ -247,3 +248,19 @@ class Gcs:
 
     def close(self) -> None:
         self.connection.close()
+
+
+def fly_mission(aircraft, items, max_time_s: float, dt_s: float = 0.1):
+    """Fly an aircraft (sim.aircraft.Aircraft, no sockets) through these items until its mission is finished or
+    max_time_s: ([(time, state) each step], {seq: time it was reached})."""
+    aircraft.navigator.replace_mission(tuple(items))
+    rows, reached = [], {}
+    t = 0.0
+    while t < max_time_s and not aircraft.navigator.finished:
+        aircraft.step(dt_s, t)
+        t = round(t + dt_s, 9)
+        rows.append((t, aircraft.state))
+        for event in aircraft.drain_events():
+            if isinstance(event, ItemReached):
+                reached[event.seq] = t
+    return rows, reached

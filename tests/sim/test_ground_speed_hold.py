@@ -20,10 +20,10 @@ from sim.aircraft import ROLE_UAV, Aircraft
 from sim.errors import ScenarioError
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits
-from sim.navigator import ItemReached, Navigator
+from sim.navigator import Navigator
 from sim.scenario import parse_scenario
 from sim.wind import NO_WIND, WindField
-from tests.sim.helpers import ORIGIN, nav_item, scenario_document
+from tests.sim.helpers import ORIGIN, fly_mission, nav_item, scenario_document
 
 SPEED_M_S = 100.0
 OWN_RADIUS_M = 1900.0
@@ -39,21 +39,6 @@ def make_aircraft(wind: WindField, heading_rad: float = 0.0) -> Aircraft:
     limits = VehicleLimits(OWN_RADIUS_M, reference_speed_m_s=SPEED_M_S)
     navigator = Navigator(ORIGIN, limits, GuidanceTuning(), default_loiter_radius_m=2000.0)
     return Aircraft(1, ROLE_UAV, KinematicState(0.0, 0.0, heading_rad, SPEED_M_S, 100.0), limits, navigator, wind=wind)
-
-
-def fly(aircraft: Aircraft, items, max_time_s: float):
-    """(time, state) each step, and when each item was reached."""
-    aircraft.navigator.replace_mission(tuple(items))
-    rows, reached = [], {}
-    t = 0.0
-    while t < max_time_s and not aircraft.navigator.finished:
-        aircraft.step(DT_S, t)
-        t = round(t + DT_S, 9)
-        rows.append((t, aircraft.state))
-        for event in aircraft.drain_events():
-            if isinstance(event, ItemReached):
-                reached[event.seq] = t
-    return rows, reached
 
 
 def test_the_bank_limited_turn_is_the_radius_at_its_reference_speed_and_tighter_slower():
@@ -72,7 +57,7 @@ def test_the_bank_limited_turn_is_the_radius_at_its_reference_speed_and_tighter_
 def test_a_ground_speed_is_held_on_a_line_at_the_wind_triangles_airspeed(from_deg, airspeed_m_s):
     aircraft = make_aircraft(WindField(10.0, from_deg))
     items = [speed_change(0, SPEED_TYPE_GROUND, SPEED_M_S), nav_item(1, mi.NAV_WAYPOINT, 20_000.0, 0.0)]
-    rows, reached = fly(aircraft, items, max_time_s=400.0)
+    rows, reached = fly_mission(aircraft, items, max_time_s=400.0)
     settled = [s for t, s in rows if t >= 120.0]
     assert max(abs(s.ground_speed_m_s - SPEED_M_S) for s in settled) < 1e-3
     assert max(abs(s.speed_m_s - airspeed_m_s) for s in settled) < 1e-3
@@ -88,7 +73,7 @@ def _laps(speed_type: float, wind: WindField, radius_m: float = 2000.0):
         speed_change(0, speed_type, SPEED_M_S),
         nav_item(1, mi.NAV_LOITER_TURNS, 0.0, radius_m, param1=3.0, param3=-radius_m),
     ]
-    rows, _reached = fly(aircraft, items, max_time_s=3.5 * 2 * math.pi * radius_m / 90.0)
+    rows, _reached = fly_mission(aircraft, items, max_time_s=3.5 * 2 * math.pi * radius_m / 90.0)
     first_lap_s = 2 * math.pi * radius_m / SPEED_M_S
     errors = [math.hypot(s.east_m, s.north_m - radius_m) - radius_m for t, s in rows if t > first_lap_s]
     crossings = [
@@ -114,7 +99,7 @@ def test_in_calm_air_a_ground_speed_flies_exactly_as_that_airspeed():
     items = [nav_item(1, mi.NAV_WAYPOINT, 5000.0, 3000.0), nav_item(2, mi.NAV_ARC_WAYPOINT, 9000.0, 3000.0, 90.0)]
     flights = []
     for speed_type in (SPEED_TYPE_AIR, SPEED_TYPE_GROUND):
-        rows, _reached = fly(make_aircraft(NO_WIND), [speed_change(0, speed_type, 120.0), *items], 300.0)
+        rows, _reached = fly_mission(make_aircraft(NO_WIND), [speed_change(0, speed_type, 120.0), *items], 300.0)
         flights.append([state for _t, state in rows])
     assert flights[0] == flights[1] and flights[0][-1].speed_m_s == 120.0
 
@@ -127,7 +112,7 @@ def test_an_airspeed_change_ends_a_held_ground_speed():
         speed_change(2, SPEED_TYPE_AIR, 95.0),
         nav_item(3, mi.NAV_WAYPOINT, 20_000.0, 0.0),
     ]
-    rows, reached = fly(aircraft, items, max_time_s=400.0)
+    rows, reached = fly_mission(aircraft, items, max_time_s=400.0)
     assert [s.speed_m_s for t, s in rows if t < reached[1] - 1.0][-1] == pytest.approx(110.0)
     assert aircraft.state.speed_m_s == 95.0 and aircraft.state.ground_speed_m_s == pytest.approx(85.0)
 

@@ -23,11 +23,11 @@ from sim.aircraft import ROLE_UAV, Aircraft
 from sim.errors import ScenarioError
 from sim.guidance import GuidanceTuning
 from sim.kinematics import KinematicState, VehicleLimits, ground_speed_on_course_m_s, heading_for_course, step
-from sim.navigator import ItemReached, Navigator
+from sim.navigator import Navigator
 from sim.recovery import heading_error_deg
 from sim.scenario import parse_scenario
 from sim.wind import CALM, NO_WIND, DrydenGusts, WindField, WindVelocity
-from tests.sim.helpers import ORIGIN, lines_arcs_loiter_mission, nav_item, scenario_document
+from tests.sim.helpers import ORIGIN, fly_mission, lines_arcs_loiter_mission, nav_item, scenario_document
 
 SPEED_M_S = 100.0
 OWN_RADIUS_M = 1900.0
@@ -41,21 +41,6 @@ def make_aircraft(
     navigator = Navigator(ORIGIN, limits, GuidanceTuning(), default_loiter_radius_m=2000.0)
     state = KinematicState(east_m, north_m, heading_rad, speed_m_s, 100.0)
     return Aircraft(1, ROLE_UAV, state, limits, navigator, wind=wind)
-
-
-def fly(aircraft, items, max_time_s):
-    """Fly until the mission is finished or max_time_s; (time, state) each step and when each item was reached."""
-    aircraft.navigator.replace_mission(tuple(items))
-    rows, reached = [], {}
-    t = 0.0
-    while t < max_time_s and not aircraft.navigator.finished:
-        aircraft.step(DT_S, t)
-        t = round(t + DT_S, 9)
-        rows.append((t, aircraft.state))
-        for event in aircraft.drain_events():
-            if isinstance(event, ItemReached):
-                reached[event.seq] = t
-    return rows, reached
 
 
 def test_steady_wind_blows_from_its_compass_direction():
@@ -84,7 +69,7 @@ def test_the_wind_triangle_closed_forms():
 def test_a_crosswind_is_crabbed_into_and_the_ground_track_kept():
     wind = WindField(10.0, 0.0)  # from the north, across an eastbound leg
     aircraft = make_aircraft(wind)  # on the line, heading along it: not crabbed yet
-    rows, reached = fly(aircraft, [nav_item(0, mi.NAV_WAYPOINT, 30_000.0, 0.0)], max_time_s=400.0)
+    rows, reached = fly_mission(aircraft, [nav_item(0, mi.NAV_WAYPOINT, 30_000.0, 0.0)], max_time_s=400.0)
     assert 0 in reached
     # The entry transient: the drift while the heading converges on the crab (time constant L / 4v = 4.75 s).
     assert max(abs(s.north_m) for _t, s in rows) < 40.0
@@ -102,7 +87,7 @@ def test_a_crosswind_is_crabbed_into_and_the_ground_track_kept():
 @pytest.mark.parametrize(("from_deg", "ground_speed_m_s"), [(90.0, 90.0), (270.0, 110.0)])
 def test_a_head_or_tail_wind_changes_the_ground_speed_and_the_time_along_a_leg(from_deg, ground_speed_m_s):
     aircraft = make_aircraft(WindField(10.0, from_deg))
-    _rows, reached = fly(aircraft, [nav_item(0, mi.NAV_WAYPOINT, 20_000.0, 0.0)], max_time_s=400.0)
+    _rows, reached = fly_mission(aircraft, [nav_item(0, mi.NAV_WAYPOINT, 20_000.0, 0.0)], max_time_s=400.0)
     assert reached[0] == pytest.approx(20_000.0 / ground_speed_m_s, abs=DT_S)
     assert aircraft.state.ground_speed_m_s == pytest.approx(ground_speed_m_s)
     assert abs(aircraft.state.north_m) < 0.01 and abs(aircraft.state.heading_rad) < 1e-5
@@ -113,7 +98,7 @@ def _radial_errors_after_a_turn_m(wind: WindField, radius_m: float) -> list[floa
     clockwise), and return the distances outside the ground circle (negative: inside) after the first turn."""
     aircraft = make_aircraft(wind)
     item = nav_item(0, mi.NAV_LOITER_TURNS, 0.0, radius_m, param1=3.0, param3=-radius_m)
-    rows, _reached = fly(aircraft, [item], max_time_s=6.0 * math.pi * radius_m / 90.0 + 200.0)
+    rows, _reached = fly_mission(aircraft, [item], max_time_s=6.0 * math.pi * radius_m / 90.0 + 200.0)
     first_turn_s = rows[-1][0] / 3.0
     return [math.hypot(s.east_m, s.north_m - radius_m) - radius_m for t, s in rows if t > first_turn_s]
 
