@@ -50,6 +50,11 @@ class GlobalPositionIntMessage(MavlinkMessage, Protocol):
     hdg: int  # cdeg, 65535 when unknown
 
 
+class VfrHudMessage(MavlinkMessage, Protocol):
+    airspeed: float  # m/s, indicated or true as the autopilot reports it
+    groundspeed: float  # m/s
+
+
 class SystemTimeMessage(MavlinkMessage, Protocol):
     time_unix_usec: int  # 0 when the vehicle does not know UTC
     time_boot_ms: int

@@ -39,6 +39,7 @@ from links.mavlink_messages import (
     MavlinkMessage,
     SequenceMessage,
     SystemTimeMessage,
+    VfrHudMessage,
 )
 from planner.angles import compass_deg_to_math_rad
 
@@ -51,6 +52,8 @@ MAV_STATE_STANDBY = 3
 _PRUNE_PERIOD_S = 1.0
 # Below this ground speed the course over ground falls back to the heading.
 MIN_COURSE_SPEED_M_S = 1.0
+# A VFR_HUD airspeed above this is a garbled or hostile value, not a reading (the planner's own bound).
+MAX_AIRSPEED_M_S = 1000.0
 _UINT16_UNKNOWN = 65535
 
 
@@ -72,6 +75,9 @@ class VehiclePose:
     # position (wind makes it differ from the heading). The heading when slower than MIN_COURSE_SPEED_M_S,
     # where the velocity's direction is noise.
     course_deg: float
+    # Whether the vehicle reported its heading (GLOBAL_POSITION_INT hdg), rather than it being read off the velocity:
+    # only a reported heading tells the wind (VehicleState.wind_m_s).
+    heading_reported: bool = True
 
     @property
     def heading_rad(self) -> float:
@@ -121,6 +127,27 @@ class VehicleState:
     latest_time_boot_s: float | None = None
     # MAV_STATE from the HEARTBEAT (0: MAV_STATE_UNINIT, until one is heard); STANDBY is a vehicle on the ground.
     system_status: int = 0
+    # VFR_HUD airspeed (m/s); None until one is heard, or when it is not a plausible airspeed.
+    airspeed_m_s: float | None = None
+
+    def wind_m_s(self) -> tuple[float, float] | None:
+        """The wind this vehicle flies in, (east, north) m/s, by the wind triangle: its ground velocity less its
+        airspeed along its heading. None without a reported heading, an airspeed, or ground speed to read the course
+        from (the triangle needs all three; a vehicle on the ground tells nothing)."""
+        pose = self.pose
+        airspeed = self.airspeed_m_s
+        if (
+            pose is None
+            or airspeed is None
+            or not pose.heading_reported
+            or pose.ground_speed_m_s <= MIN_COURSE_SPEED_M_S
+        ):
+            return None
+        course, heading = math.radians(pose.course_deg), math.radians(pose.heading_deg)
+        return (
+            pose.ground_speed_m_s * math.sin(course) - airspeed * math.sin(heading),
+            pose.ground_speed_m_s * math.cos(course) - airspeed * math.cos(heading),
+        )
 
     def pose_utc_s(self) -> float | None:
         """The vehicle's UTC time at which `pose` was measured."""
@@ -381,7 +408,8 @@ def _apply(state: VehicleState, kind: str, message: MavlinkMessage) -> VehicleSt
     if kind == "GLOBAL_POSITION_INT":
         position = cast(GlobalPositionIntMessage, message)
         north_m_s, east_m_s = position.vx / 100.0, position.vy / 100.0
-        if position.hdg != _UINT16_UNKNOWN:
+        heading_reported = position.hdg != _UINT16_UNKNOWN
+        if heading_reported:
             heading_deg = position.hdg / 100.0
         elif math.hypot(north_m_s, east_m_s) > 0.1:
             heading_deg = math.degrees(math.atan2(east_m_s, north_m_s)) % 360.0
@@ -403,6 +431,7 @@ def _apply(state: VehicleState, kind: str, message: MavlinkMessage) -> VehicleSt
             -position.vz / 100.0,
             position.time_boot_ms / 1000.0,
             course_deg,
+            heading_reported,
         )
         return replace(state, pose=pose, latest_time_boot_s=pose.time_boot_s)
     if kind == "SYSTEM_TIME":
@@ -412,6 +441,10 @@ def _apply(state: VehicleState, kind: str, message: MavlinkMessage) -> VehicleSt
             system_time.time_unix_usec / 1e6 - time_boot_s if system_time.time_unix_usec else state.utc_at_boot_s
         )
         return replace(state, utc_at_boot_s=utc_at_boot, latest_time_boot_s=time_boot_s)
+    if kind == "VFR_HUD":
+        airspeed_m_s = float(cast(VfrHudMessage, message).airspeed)
+        plausible = math.isfinite(airspeed_m_s) and 0.0 <= airspeed_m_s <= MAX_AIRSPEED_M_S
+        return replace(state, airspeed_m_s=airspeed_m_s if plausible else None)
     if kind == "MISSION_CURRENT":
         current = cast(SequenceMessage, message)
         total = getattr(current, "total", None)  # a MAVLink 2 extension: absent from older senders

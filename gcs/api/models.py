@@ -215,6 +215,13 @@ class VehicleOut(StrictModel):
         default=None, description="course over ground (compass deg), from the velocity above 1 m/s, else the heading"
     )
     ground_speed_m_s: float | None
+    airspeed_m_s: float | None = Field(default=None, description="VFR_HUD's airspeed")
+    wind_east_m_s: float | None = Field(
+        default=None,
+        description="the wind it flies in, by its wind triangle (ground velocity less airspeed along the "
+        "heading); null without a reported heading, an airspeed or a ground speed over 1 m/s",
+    )
+    wind_north_m_s: float | None = None
     vehicle_utc_s: float | None = Field(description="vehicle time of the position (SYSTEM_TIME + time_boot_ms)")
     age_s: float = Field(description="ground seconds since the vehicle was last heard")
     stale: bool
@@ -228,6 +235,17 @@ class VehicleOut(StrictModel):
         description="why east_m/north_m are null for a vehicle with a "
         "position (e.g. too far from RECOVERY_ORIGIN_* for the local plane)",
     )
+
+
+class WindOut(StrictModel):
+    """The wind the fresh airborne vehicles fly in: the median of their own wind triangles."""
+
+    east_m_s: float
+    north_m_s: float
+    speed_m_s: float
+    from_deg: float = Field(description="compass direction it blows FROM, as METAR gives it")
+    system_ids: list[int] = Field(description="the vehicles it is estimated from")
+    spread_m_s: float = Field(description="the largest distance of one vehicle's wind from the median")
 
 
 class MotherRouteOut(StrictModel):

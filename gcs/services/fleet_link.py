@@ -122,6 +122,10 @@ class VehicleView:
     # after the vehicle expiry).
     stale: bool = False
     system_status: int = 0  # MAV_STATE of the latest HEARTBEAT
+    airspeed_m_s: float | None = None  # VFR_HUD's
+    # The wind it flies in by its own wind triangle (links.telemetry.VehicleState.wind_m_s), m/s; None: untold.
+    wind_east_m_s: float | None = None
+    wind_north_m_s: float | None = None
 
     @property
     def has_pose(self) -> bool:
@@ -274,6 +278,7 @@ class TrackRecorder:
 
 def _view(state: VehicleState, now_s: float, stale_after_s: float) -> VehicleView:
     pose = state.pose
+    wind = state.wind_m_s()
     return VehicleView(
         system_id=state.system_id,
         role=state.role,
@@ -294,6 +299,9 @@ def _view(state: VehicleState, now_s: float, stale_after_s: float) -> VehicleVie
         course_deg=pose.course_deg if pose else None,
         stale=state.is_stale(stale_after_s, now_s),
         system_status=state.system_status,
+        airspeed_m_s=state.airspeed_m_s,
+        wind_east_m_s=None if wind is None else wind[0],
+        wind_north_m_s=None if wind is None else wind[1],
     )
 
 

@@ -42,16 +42,20 @@ def service_on_simulator(
     speedup: float,
     extra_links: int = 0,
     faults: list[dict[str, Any]] | None = None,
+    wind: dict[str, Any] | None = None,
     **settings: Any,
 ) -> Iterator[tuple[SimulatorProcess, TestClient, SimScenario, tuple[int, ...]]]:
     """The simulator flying examples/<example> at `speedup`, with `faults` (the scenario's events, sim.faults)
-    injected, and a service client once it has heard every vehicle. Yields (simulator, client, scenario, the
-    ports of `extra_links` more simulator links, for other ground stations).
+    injected and in `wind` (the scenario's, sim.wind), and a service client once it has heard every vehicle.
+    Yields (simulator, client, scenario, the ports of `extra_links` more simulator links, for other ground
+    stations).
 
     One `mother` flies as MOTHER_SYSTEM_ID. A scenario with `mothers` brings their system ids: the service is
     told them all (RECOVERY_MOTHER_SYSTEM_IDS, unless `settings` says otherwise)."""
     document = json.loads((EXAMPLES / example).read_text())
     document["events"] = faults or []
+    if wind is not None:
+        document["wind"] = wind
     scenario = parse_scenario(document)
     mother_ids = (
         tuple(mother.system_id for mother in scenario.mothers if mother.system_id is not None)

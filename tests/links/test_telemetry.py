@@ -65,3 +65,42 @@ def test_a_gimbal_heartbeat_changes_neither_the_vehicle_nor_its_mode():
     state = registry.get(5)
     assert (state.component_id, state.vehicle_type, state.autopilot, state.mode, state.armed) == (1, 1, 3, "AUTO", True)
     assert state.link.received == 2  # the gimbal's frames still count for the link
+
+
+def _state_after(*messages):
+    registry = TelemetryRegistry()
+    for message in (_heartbeat(), *messages):
+        registry.on_message(_received(message))
+    return registry.get(5)
+
+
+def _vfr_hud(airspeed_m_s: float, groundspeed_m_s: float = 0.0):
+    return D.MAVLink_vfr_hud_message(airspeed_m_s, groundspeed_m_s, 0, 50, 100.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("heading_deg", "airspeed_m_s", "wind_from_deg"), [(0.0, 100.0, 270.0), (90.0, 100.0, 0.0), (225.0, 30.0, 135.0)]
+)
+def test_the_wind_is_the_ground_velocity_less_the_airspeed_along_the_heading(heading_deg, airspeed_m_s, wind_from_deg):
+    # The closed form: air velocity (airspeed along the heading) plus a 10 m/s wind blowing from wind_from_deg.
+    heading, towards = math.radians(heading_deg), math.radians(wind_from_deg + 180.0)
+    wind_east, wind_north = 10.0 * math.sin(towards), 10.0 * math.cos(towards)
+    ground_east = airspeed_m_s * math.sin(heading) + wind_east
+    ground_north = airspeed_m_s * math.cos(heading) + wind_north
+    state = _state_after(_position(ground_north, ground_east, heading_deg), _vfr_hud(airspeed_m_s))
+    assert state.airspeed_m_s == pytest.approx(airspeed_m_s)
+    # cm/s velocities and cdeg headings: 0.01 m/s, plus 0.005 deg of the airspeed (0.01 m/s at 100 m/s).
+    assert state.wind_m_s() == pytest.approx((wind_east, wind_north), abs=0.02)
+
+
+def test_no_wind_without_a_reported_heading_an_airspeed_or_a_course():
+    assert _state_after(_position(100.0, 0.0, 0.0)).wind_m_s() is None  # no VFR_HUD yet
+    assert _state_after(_position(100.0, 0.0, None), _vfr_hud(95.0)).wind_m_s() is None  # heading off the velocity
+    assert _state_after(_position(0.5, 0.0, 0.0), _vfr_hud(0.0)).wind_m_s() is None  # on the ground
+    assert _state_after(_position(100.0, 0.0, 0.0), _vfr_hud(95.0)).wind_m_s() == pytest.approx((0.0, 5.0))
+
+
+@pytest.mark.parametrize("airspeed_m_s", [float("nan"), float("inf"), -3.0, 1e9])
+def test_an_implausible_airspeed_is_no_airspeed(airspeed_m_s):
+    state = _state_after(_position(100.0, 0.0, 0.0), _vfr_hud(95.0), _vfr_hud(airspeed_m_s))
+    assert state.airspeed_m_s is None and state.wind_m_s() is None

@@ -1,13 +1,15 @@
-"""GET /vehicles: every vehicle heard, with pose, mode, link health and staleness."""
+"""GET /vehicles: every vehicle heard, with pose, mode, link health and staleness; GET /wind: the wind they fly in."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter
 
-from gcs.api.models import VehicleOut
+from gcs.api.errors import error_responses
+from gcs.api.models import VehicleOut, WindOut
 from gcs.deps import ServicesDep
 from gcs.services.live_problem import frame_of
 from gcs.services.plans import default_origin
+from gcs.services.wind_estimate import estimate_wind
 from links.geodesy import GeodesyError, GeodeticPoint
 
 router = APIRouter(tags=["vehicles"])
@@ -40,6 +42,9 @@ def list_vehicles(services: ServicesDep) -> list[VehicleOut]:
                 heading_deg=view.heading_deg,
                 course_deg=view.course_deg,
                 ground_speed_m_s=view.ground_speed_m_s,
+                airspeed_m_s=view.airspeed_m_s,
+                wind_east_m_s=view.wind_east_m_s,
+                wind_north_m_s=view.wind_north_m_s,
                 vehicle_utc_s=view.pose_utc_s,
                 age_s=view.age_s,
                 stale=view.age_s > stale_after_s or not view.has_pose,
@@ -52,3 +57,18 @@ def list_vehicles(services: ServicesDep) -> list[VehicleOut]:
             )
         )
     return result
+
+
+@router.get("/wind", responses=error_responses(409))
+def get_wind(services: ServicesDep) -> WindOut:
+    """The median of the fresh vehicles' wind triangles (ground velocity less airspeed along the heading); 409 when
+    no vehicle reports heading, airspeed and a ground speed."""
+    estimate = estimate_wind(services.link.vehicles().values())
+    return WindOut(
+        east_m_s=estimate.east_m_s,
+        north_m_s=estimate.north_m_s,
+        speed_m_s=estimate.speed_m_s,
+        from_deg=estimate.from_deg,
+        system_ids=list(estimate.system_ids),
+        spread_m_s=estimate.spread_m_s,
+    )
