@@ -139,6 +139,17 @@ class UploadRequest(StrictModel):
 # ---------------------------------------------------------------- plans
 
 
+class WindOut(StrictModel):
+    """The wind the fresh airborne vehicles fly in: the median of their own wind triangles."""
+
+    east_m_s: float
+    north_m_s: float
+    speed_m_s: float
+    from_deg: float = Field(description="compass direction it blows FROM, as METAR gives it")
+    system_ids: list[int] = Field(description="the vehicles it is estimated from")
+    spread_m_s: float = Field(description="the largest distance of one vehicle's wind from the median")
+
+
 class PlanRecord(StrictModel):
     """A stored plan: the plan itself, the scenario it was made from, and when it is for."""
 
@@ -150,6 +161,11 @@ class PlanRecord(StrictModel):
     replaces: str | None = Field(default=None, description="the plan this one replaces")
     reason: str | None = Field(default=None, description="why it was made")
     auto_replan: bool | None = Field(default=None, description="whether it replans by itself (null: the setting)")
+    wind: WindOut | None = Field(
+        default=None,
+        description="live plans: the wind the vehicles told when it was made (GET /wind; the planner ignores it); "
+        "null when none told one, and for scenario plans",
+    )
     scenario: ScenarioModel
     plan: PlanModel
 
@@ -235,17 +251,6 @@ class VehicleOut(StrictModel):
         description="why east_m/north_m are null for a vehicle with a "
         "position (e.g. too far from RECOVERY_ORIGIN_* for the local plane)",
     )
-
-
-class WindOut(StrictModel):
-    """The wind the fresh airborne vehicles fly in: the median of their own wind triangles."""
-
-    east_m_s: float
-    north_m_s: float
-    speed_m_s: float
-    from_deg: float = Field(description="compass direction it blows FROM, as METAR gives it")
-    system_ids: list[int] = Field(description="the vehicles it is estimated from")
-    spread_m_s: float = Field(description="the largest distance of one vehicle's wind from the median")
 
 
 class MotherRouteOut(StrictModel):

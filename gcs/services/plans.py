@@ -16,7 +16,7 @@ from pathlib import Path as FilePath
 import anyio.to_thread
 from pydantic import ValidationError
 
-from gcs.api.models import LivePlanRequest, PlanRecord, PlanSource, PlanSummary
+from gcs.api.models import LivePlanRequest, PlanRecord, PlanSource, PlanSummary, WindOut
 from gcs.core.config import Settings
 from gcs.errors import ServiceError
 from gcs.scenario_io import FieldIssue, validation_issues
@@ -38,6 +38,7 @@ from gcs.services.live_problem import (
 )
 from gcs.services.mother_route import MotherRouteService, RouteSource
 from gcs.services.planning import PlanningError, PlanningService, check_solver_limits
+from gcs.services.wind_estimate import NoWindEstimateError, estimate_wind, wind_out
 from gcs.store import Store, StoreError
 
 PLOT_NAMES = ("paths", "timeline", "distance")
@@ -152,6 +153,13 @@ class PlanService:
         self._link = link
         self._routes = routes
 
+    def _told_wind(self) -> WindOut | None:
+        """The wind the vehicles tell now (GET /wind's), kept with a live plan; None when none tells one."""
+        try:
+            return wind_out(estimate_wind(self._link.vehicles().values()))
+        except NoWindEstimateError:
+            return None
+
     async def _save(
         self,
         source: PlanSource,
@@ -166,6 +174,7 @@ class PlanService:
     ) -> PlanRecord:
         record = PlanRecord(
             id=uuid.uuid4().hex[:12],
+            wind=self._told_wind() if source == "live" else None,
             source=source,
             created_utc_s=time.time(),
             epoch_utc_s=epoch_utc_s,

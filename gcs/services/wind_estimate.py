@@ -14,6 +14,7 @@ import statistics
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from gcs.api.models import WindOut
 from gcs.errors import ServiceError
 from gcs.services.fleet_link import VehicleView
 
@@ -39,6 +40,18 @@ class WindEstimate:
     def from_deg(self) -> float:
         """Compass direction it blows FROM (0 when calm)."""
         return math.degrees(math.atan2(-self.east_m_s, -self.north_m_s)) % 360.0 if self.speed_m_s > 0 else 0.0
+
+
+def wind_out(estimate: WindEstimate) -> WindOut:
+    """The estimate as GET /wind and plan records give it."""
+    return WindOut(
+        east_m_s=estimate.east_m_s,
+        north_m_s=estimate.north_m_s,
+        speed_m_s=estimate.speed_m_s,
+        from_deg=estimate.from_deg,
+        system_ids=list(estimate.system_ids),
+        spread_m_s=estimate.spread_m_s,
+    )
 
 
 def estimate_wind(vehicles: Iterable[VehicleView]) -> WindEstimate:

@@ -3,6 +3,7 @@ simulator flying in a known wind."""
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -11,7 +12,7 @@ import pytest
 from gcs.services.fleet_link import VehicleView
 from gcs.services.wind_estimate import NoWindEstimateError, estimate_wind
 from tests.gcs.service_helpers import client_for, settings_for
-from tests.gcs.sitl_service import service_on_simulator, wait_for
+from tests.gcs.sitl_service import EXAMPLES, service_on_simulator, wait_for
 
 BASE = VehicleView(1, "uav", "AUTO", True, 47.0, 8.0, 500.0, 0.0, 90.0, 0.0, 0.1, 10, 0, 0.0, None, None)
 
@@ -45,7 +46,9 @@ def test_no_vehicle_that_tells_the_wind_is_a_409_naming_what_is_missing(tmp_path
         estimate_wind([view(1, None), view(2, (3.0, 4.0), stale=True)])
     with client_for(settings_for(tmp_path)) as client:
         response = client.get("/wind")
+        scenario_plan = client.post("/plans", json=json.loads((EXAMPLES / "swarm10_straight.json").read_text()))
     assert response.status_code == 409 and "VFR_HUD" in response.json()["error"]
+    assert scenario_plan.status_code == 201 and scenario_plan.json()["wind"] is None
 
 
 @pytest.mark.sitl
@@ -61,6 +64,8 @@ def test_the_service_reads_the_simulators_wind_from_its_telemetry(tmp_path):
 
         body = wait_for("every vehicle's wind", 30, every_vehicle_tells)
         vehicles = client.get("/vehicles").json()
+        live = client.post("/plans", json={"source": "live", "lead_time_s": 60.0})
+        assert live.status_code == 201, live.text
     # From 300 deg, blowing towards 120: east 10 sin(120), north 10 cos(120).
     expected = (10.0 * math.sin(math.radians(120.0)), 10.0 * math.cos(math.radians(120.0)))
     # Telemetry's resolution: cm/s velocities and cdeg headings (0.02 m/s at 150 m/s) plus the steps between a
@@ -68,6 +73,9 @@ def test_the_service_reads_the_simulators_wind_from_its_telemetry(tmp_path):
     assert (body["east_m_s"], body["north_m_s"]) == pytest.approx(expected, abs=0.1)
     assert body["speed_m_s"] == pytest.approx(10.0, abs=0.1) and body["from_deg"] == pytest.approx(300.0, abs=0.5)
     assert body["spread_m_s"] < 0.5
+    # The live plan keeps the wind told when it was made.
+    kept = live.json()["wind"]
+    assert (kept["east_m_s"], kept["north_m_s"]) == pytest.approx(expected, abs=0.1) and kept["system_ids"]
     for vehicle in vehicles:
         assert vehicle["airspeed_m_s"] is not None
         assert (vehicle["wind_east_m_s"], vehicle["wind_north_m_s"]) == pytest.approx(expected, abs=0.5)

@@ -9,7 +9,7 @@ from gcs.api.models import VehicleOut, WindOut
 from gcs.deps import ServicesDep
 from gcs.services.live_problem import frame_of
 from gcs.services.plans import default_origin
-from gcs.services.wind_estimate import estimate_wind
+from gcs.services.wind_estimate import estimate_wind, wind_out
 from links.geodesy import GeodesyError, GeodeticPoint
 
 router = APIRouter(tags=["vehicles"])
@@ -63,12 +63,4 @@ def list_vehicles(services: ServicesDep) -> list[VehicleOut]:
 def get_wind(services: ServicesDep) -> WindOut:
     """The median of the fresh vehicles' wind triangles (ground velocity less airspeed along the heading); 409 when
     no vehicle reports heading, airspeed and a ground speed."""
-    estimate = estimate_wind(services.link.vehicles().values())
-    return WindOut(
-        east_m_s=estimate.east_m_s,
-        north_m_s=estimate.north_m_s,
-        speed_m_s=estimate.speed_m_s,
-        from_deg=estimate.from_deg,
-        system_ids=list(estimate.system_ids),
-        spread_m_s=estimate.spread_m_s,
-    )
+    return wind_out(estimate_wind(services.link.vehicles().values()))
