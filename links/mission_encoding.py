@@ -304,14 +304,14 @@ def encode_path(path: Path, frame: LocalFrame, options: EncodingOptions = Encodi
     # A ground speed takes effect at the path's start, not before: a live plan predicts each UAV to its start at
     # the speed it makes good now (gcs.services.live_problem), which in wind is not the ground speed it is to hold.
     # An airspeed is set first, as always (it is the one the UAV flies already when the plan is its own).
-    speed_first = speed_change is not None and options.speed_type != SPEED_TYPE_GROUNDSPEED
-    if speed_first and speed_change is not None:
+    speed_at_start = options.speed_type == SPEED_TYPE_GROUNDSPEED
+    if speed_change is not None and not speed_at_start:
         encoder.items.append(speed_change)
     if options.mother_system_id is not None:
         encoder.items.append(MissionItem(MAV_CMD_DO_FOLLOW, MAV_FRAME_MISSION, float(options.mother_system_id)))
     pose = path.start
     encoder.add_waypoint(pose)
-    if not speed_first and speed_change is not None:
+    if speed_change is not None and speed_at_start:
         encoder.items.append(speed_change)
     for segment in canonical_segments(path):
         if segment.is_line:
