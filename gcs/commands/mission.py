@@ -27,6 +27,7 @@ from links.mission_encoding import (
     encode_path,
 )
 from links.mission_files import write_qgc_plan_text, write_wpl_text
+from links.mission_items import SPEED_TYPE_AIRSPEED, SPEED_TYPE_GROUNDSPEED
 from links.plan_paths import PlanFileError, PlanPaths, read_plan_paths
 
 FORMATS = ("json", "plan", "wpl")
@@ -70,12 +71,20 @@ def add_encoding_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="put a placeholder waypoint in item 0, which ArduPilot overwrites with its home",
     )
+    parser.add_argument(
+        "--speed-type",
+        choices=("airspeed", "ground_speed"),
+        default="airspeed",
+        help="DO_CHANGE_SPEED's type: airspeed (default; ArduPlane, PX4) or ground_speed, for an autopilot that holds "
+        "one (the plan is timed over the ground: in wind only a held ground speed keeps it)",
+    )
 
 
 def encoding_options(args: argparse.Namespace, plan: PlanPaths) -> EncodingOptions:
     return EncodingOptions(
         profile=args.profile,
         speed_m_s=plan.speed_m_s,
+        speed_type=SPEED_TYPE_GROUNDSPEED if args.speed_type == "ground_speed" else SPEED_TYPE_AIRSPEED,
         altitude_m=args.altitude_m,
         chord_tolerance_m=args.chord_tolerance_m,
         leading_home_item=args.home_item,

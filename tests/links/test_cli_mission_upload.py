@@ -60,6 +60,13 @@ def test_mission_json_is_the_planned_path(tmp_path, capsys):
     assert math.degrees(decoded.end.heading_rad) % 360 == pytest.approx((90 - 225) % 360, abs=0.01)
 
 
+def test_mission_speed_type_ground_speed_sets_it_at_the_start_waypoint(tmp_path, capsys):
+    assert main(["mission", str(_plan(tmp_path)), "--uav", "2", "--speed-type", "ground_speed"]) == 0
+    items = json.loads(capsys.readouterr().out)["items"]
+    assert [item["command"] for item in items[:2]] == [16, MAV_CMD_DO_CHANGE_SPEED]
+    assert items[1]["params"][:2] == [1.0, 100.0]  # param1 1: a ground speed
+
+
 @pytest.mark.parametrize("file_format", ["plan", "wpl"])
 def test_mission_files_load(tmp_path, file_format):
     output = tmp_path / f"mission.{file_format}"
