@@ -43,13 +43,25 @@ def _origin_variables() -> dict[str, str]:
     }
 
 
-def _archived_since(database, since_utc_s: float) -> set[int]:
+def _every_uav_meets_the_mother(database, since_utc_s: float, expected: set[int]) -> bool:
+    """Every vehicle archived since since_utc_s, and every UAV with a sample inside the mother's archived span, which
+    the execution report's closest approach needs (the archive copies about once a second: on a loaded machine one
+    vehicle may have a single sample, or all of its after her last)."""
     reader = sqlite3.connect(f"file:{database}?mode=ro", uri=True, timeout=1.0)
     try:
-        rows = reader.execute("SELECT DISTINCT system_id FROM track_samples WHERE utc_s >= ?", (since_utc_s,))
-        return {row[0] for row in rows}
+        rows = reader.execute(
+            "SELECT system_id, MIN(utc_s), MAX(utc_s) FROM track_samples WHERE utc_s >= ? GROUP BY system_id",
+            (since_utc_s,),
+        )
+        spans = {row[0]: (row[1], row[2]) for row in rows}
+        if not expected <= spans.keys() or spans[MOTHER_SYSTEM_ID][1] <= spans[MOTHER_SYSTEM_ID][0]:
+            return False
+        met = reader.execute(
+            "SELECT DISTINCT system_id FROM track_samples WHERE utc_s BETWEEN ? AND ?", spans[MOTHER_SYSTEM_ID]
+        )
+        return expected <= {row[0] for row in met}
     except sqlite3.OperationalError:
-        return set()  # busy: the service is writing; asked again shortly
+        return False  # busy: the service is writing; asked again shortly
     finally:
         reader.close()
 
@@ -100,7 +112,7 @@ def test_kill_9_during_an_upload_leaves_an_interrupted_record_and_the_tracks(tmp
             wait_until(
                 "every vehicle's track since the plan in the database",
                 15,
-                lambda: _archived_since(database, since_utc_s) >= expected,
+                lambda: _every_uav_meets_the_mother(database, since_utc_s, expected),
                 period_s=0.1,
             )
             running = api.get(f"/plans/{plan_id}/upload").json()

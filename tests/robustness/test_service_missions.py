@@ -143,7 +143,9 @@ def test_health_answers_while_a_large_mission_is_built(tmp_path):
         assert done.wait(60)
     assert result["response"].status_code == 200
     assert len(result["response"].json()["items"]) > 13_000
-    assert result["elapsed_s"] > 0.5 and len(latencies_s) >= 10  # the build took a while, and was watched
+    # The build took a while and was watched: polled every 0.02 s, each answer under 0.5 s (below), so at least one
+    # answer per 0.52 s of it (on a loaded machine 7 in 1.07 s, each up to 0.26 s: a count like 10 is the machine's).
+    assert result["elapsed_s"] > 0.5 and len(latencies_s) >= int(result["elapsed_s"] / 0.52)
     assert max(latencies_s) < 0.5, max(latencies_s)
 
 

@@ -31,11 +31,11 @@ SPEC = {
     "seeds": {"start": 0, "count": SEEDS},
     "batch_target_s": 0.01,  # a task per run: many batch files to interrupt between
 }
-# The interrupted study: enough runs (about 70 ms each) that the SIGINT sent once 3 batches are stored lands with
-# seconds of work left. With SEEDS (30 runs) a quiet machine once finished them all before it arrived (exit 0).
-INTERRUPTED_SEEDS = 40
-INTERRUPTED_SPEC = {**SPEC, "seeds": {"start": 0, "count": INTERRUPTED_SEEDS}}
-INTERRUPTED_RUNS = 3 * INTERRUPTED_SEEDS
+TOTAL_RUNS = 3 * SEEDS
+
+
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _interrupt_after_batches(spec: Path, out: Path, batches: int, timeout_s: float = 60.0) -> int:
@@ -45,6 +45,9 @@ def _interrupt_after_batches(spec: Path, out: Path, batches: int, timeout_s: flo
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         start_new_session=True,  # its own process group: its cluster's processes are ours to end if it hangs
+        # Ctrl-C as a terminal delivers it: a test run started in the background (`make test &`) inherits SIGINT
+        # ignored, Python then installs no KeyboardInterrupt handler, and the study ran on to its end (exit 0).
+        preexec_fn=_sigint_default,
     )
     try:
         deadline = time.monotonic() + timeout_s
@@ -62,14 +65,14 @@ def _interrupt_after_batches(spec: Path, out: Path, batches: int, timeout_s: flo
 
 @pytest.mark.timeout(180)
 def test_a_rerun_skips_the_stored_runs_and_ends_as_an_uninterrupted_study(tmp_path):
-    spec = write_spec(tmp_path, INTERRUPTED_SPEC)
+    spec = write_spec(tmp_path, SPEC)
     out = tmp_path / "interrupted"
     assert _interrupt_after_batches(spec, out, batches=3) == 130  # the shell's code for Ctrl-C
 
     assert not (out / "results.csv").exists()  # it stopped before the end
     stored = {path.name: (path.read_bytes(), path.stat().st_mtime_ns) for path in (out / "batches").glob("*.jsonl")}
     done_keys = batch_keys(out)  # every stored file is whole: each line a row
-    assert 3 <= len(done_keys) < INTERRUPTED_RUNS and len(set(done_keys)) == len(done_keys)
+    assert 3 <= len(done_keys) < TOTAL_RUNS and len(set(done_keys)) == len(done_keys)
 
     computed: list[tuple[str, str, int]] = []
     study = load_study(spec)
@@ -83,15 +86,15 @@ def test_a_rerun_skips_the_stored_runs_and_ends_as_an_uninterrupted_study(tmp_pa
     )
 
     assert outcome.runs_already_done == len(done_keys)
-    assert outcome.runs_computed == len(computed) == INTERRUPTED_RUNS - len(done_keys)
+    assert outcome.runs_computed == len(computed) == TOTAL_RUNS - len(done_keys)
     assert not {(key.scenario, key.method, key.seed) for key in computed} & set(done_keys)  # nothing ran twice
     for name, (content, mtime_ns) in stored.items():  # the first attempt's batches are untouched
         assert (out / "batches" / name).read_bytes() == content
         assert (out / "batches" / name).stat().st_mtime_ns == mtime_ns
-    assert sorted(batch_keys(out)) == sorted(set(batch_keys(out))) and len(batch_keys(out)) == INTERRUPTED_RUNS
+    assert sorted(batch_keys(out)) == sorted(set(batch_keys(out))) and len(batch_keys(out)) == TOTAL_RUNS
 
     uninterrupted = run_study(study, tmp_path / "once", SerialExecutor(), progress=False, report=False)
-    assert uninterrupted.runs_computed == INTERRUPTED_RUNS
+    assert uninterrupted.runs_computed == TOTAL_RUNS
     assert results_without_runtime(out) == results_without_runtime(tmp_path / "once")
     assert (out / "summary.json").exists()
 
