@@ -201,10 +201,7 @@ def _admissible_candidates(
 
 def _chosen(candidates: list[_Candidate], tie_tolerance_m: float) -> RoutePosition:
     """The nearest candidate, or, where the route passes the same place again, the nearest on its earliest pass."""
-    best = candidates[0]
-    for candidate in candidates[1:]:
-        if candidate.position.distance_m < best.position.distance_m - 1e-9:
-            best = candidate
+    best = _nearest(candidates)
     same_place = [
         candidate
         for candidate in candidates
@@ -214,12 +211,16 @@ def _chosen(candidates: list[_Candidate], tie_tolerance_m: float) -> RoutePositi
     earliest = min(same_place, key=lambda candidate: candidate.position.along_track_m)
     if not _on_other_passes(earliest, best, tie_tolerance_m):
         return best.position
-    on_earliest_pass = [c for c in same_place if not _on_other_passes(c, earliest, tie_tolerance_m)]
-    nearest = on_earliest_pass[0]
-    for candidate in on_earliest_pass[1:]:
+    return _nearest([c for c in same_place if not _on_other_passes(c, earliest, tie_tolerance_m)]).position
+
+
+def _nearest(candidates: list[_Candidate]) -> _Candidate:
+    """The nearest candidate; of those nearer than each other by 1e-9 m at most, the first in route order."""
+    nearest = candidates[0]
+    for candidate in candidates[1:]:
         if candidate.position.distance_m < nearest.position.distance_m - 1e-9:
             nearest = candidate
-    return nearest.position
+    return nearest
 
 
 def _apart_m(one: _Candidate, other: _Candidate) -> float:
