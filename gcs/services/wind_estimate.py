@@ -67,18 +67,17 @@ def estimate_wind(vehicles: Iterable[VehicleView]) -> WindEstimate:
     >>> round(estimate.speed_m_s, 2), round(estimate.from_deg), estimate.system_ids, round(estimate.spread_m_s, 2)
     (10.0, 0, (1, 2, 3), 0.1)
     """
-    telling = [
-        view
+    winds = {
+        view.system_id: (view.wind_east_m_s, view.wind_north_m_s)
         for view in vehicles
         if not view.stale and view.wind_east_m_s is not None and view.wind_north_m_s is not None
-    ]
-    if not telling:
+    }
+    if not winds:
         raise NoWindEstimateError(
             "no fresh airborne vehicle reports a heading (GLOBAL_POSITION_INT hdg), an airspeed (VFR_HUD) and a ground "
             "speed over 1 m/s, which the wind triangle needs"
         )
-    winds = [(float(view.wind_east_m_s or 0.0), float(view.wind_north_m_s or 0.0)) for view in telling]
-    east = statistics.median(w[0] for w in winds)
-    north = statistics.median(w[1] for w in winds)
-    spread = max(math.hypot(w[0] - east, w[1] - north) for w in winds)
-    return WindEstimate(east, north, tuple(sorted(view.system_id for view in telling)), spread)
+    east = statistics.median(east for east, _north in winds.values())
+    north = statistics.median(north for _east, north in winds.values())
+    spread = max(math.hypot(e - east, n - north) for e, n in winds.values())
+    return WindEstimate(east, north, tuple(sorted(winds)), spread)
