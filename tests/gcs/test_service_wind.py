@@ -76,6 +76,10 @@ def test_the_service_reads_the_simulators_wind_from_its_telemetry(tmp_path):
     # The live plan keeps the wind told when it was made.
     kept = live.json()["wind"]
     assert (kept["east_m_s"], kept["north_m_s"]) == pytest.approx(expected, abs=0.1) and kept["system_ids"]
+    per_vehicle_m_s = []
     for vehicle in vehicles:
         assert vehicle["airspeed_m_s"] is not None
         assert (vehicle["wind_east_m_s"], vehicle["wind_north_m_s"]) == pytest.approx(expected, abs=0.5)
+        per_vehicle_m_s.append(math.dist((vehicle["wind_east_m_s"], vehicle["wind_north_m_s"]), expected))
+    median_m_s = math.dist((body["east_m_s"], body["north_m_s"]), expected)
+    print(f"\nwind from telemetry: median {median_m_s:.3f} m/s off, worst vehicle {max(per_vehicle_m_s):.3f} m/s off")
